@@ -1,0 +1,108 @@
+"""Gradient flows of a scene: the core's batched integrator applied to navigation and formations."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from rantzer_envs.core import formation as fcore
+from rantzer_envs.core import navigation as ncore
+from rantzer_envs.core.flow import FlowResult, integrate_flow
+from rantzer_envs.scenes.model import FormationSpec, NavScene
+
+
+def navigation_flow(
+    scene: NavScene,
+    k_a: float,
+    starts: ArrayLike,
+    *,
+    dt: float = 0.05,
+    max_speed: float = 1.0,
+    max_steps: int = 4000,
+    goal_tolerance: float = 0.05,
+    stall_speed: float | None = None,
+    patience: int = 20,
+) -> FlowResult:
+    """Integrate ``q' = -grad phi`` of ``scene`` at gain ``k_a`` from ``starts`` ``(B, 2)``.
+
+    ``stall_speed`` defaults to ``0.1 * 2 k_a * goal_tolerance``, well below the attractive speed
+    anywhere outside the goal tolerance, so only traps (and saddles it could not leave) stall.
+    """
+    if not np.isfinite(k_a) or k_a <= 0:
+        raise ValueError(f"k_a={k_a!r}: must be a finite number > 0")
+    goal = np.asarray(scene.goal)
+    args = (scene.centers, scene.radii, scene.repulsion, scene.robot_radius)
+
+    def grad(q: np.ndarray) -> np.ndarray:
+        return ncore.grad_phi(q, goal, k_a, *args)
+
+    def hess(q: np.ndarray) -> np.ndarray:
+        return ncore.hess_phi(q, goal, k_a, *args)
+
+    def converged(q: np.ndarray) -> np.ndarray:
+        return np.linalg.norm(q - goal, axis=-1) < goal_tolerance
+
+    def free(q: np.ndarray) -> np.ndarray:
+        betas = scene.betas(q)
+        return np.all(betas > 0, axis=-1) if betas.shape[-1] else np.ones(q.shape[0], dtype=bool)
+
+    return integrate_flow(
+        grad,
+        np.asarray(starts, dtype=np.float64).reshape(-1, 2),
+        converged_fn=converged,
+        dt=dt,
+        max_speed=max_speed,
+        max_steps=max_steps,
+        stall_speed=0.1 * 2 * k_a * goal_tolerance if stall_speed is None else stall_speed,
+        patience=patience,
+        hess_fn=hess,
+        free_fn=free,
+    )
+
+
+def formation_flow(
+    spec: FormationSpec,
+    k_f: float,
+    starts: ArrayLike,
+    *,
+    dt: float = 0.05,
+    max_speed: float = 1.0,
+    max_steps: int = 4000,
+    tolerance: float | None = None,
+    stall_speed: float | None = None,
+    patience: int = 20,
+) -> FlowResult:
+    """Integrate controller (8), ``q' = -(1/2) grad phi``, from ``starts`` ``(B, N, 2)``.
+
+    Converged when every edge error ``|q_i - q_j - c_ij|`` is below ``tolerance`` (default: 5% of
+    the shortest desired edge). Explicit, norm-saturated steps.
+    """
+    if not np.isfinite(k_f) or k_f <= 0:
+        raise ValueError(f"k_f={k_f!r}: must be a finite number > 0")
+    edges, offsets = spec.edge_array, spec.offset_array
+    tol = 0.05 * float(np.min(np.linalg.norm(offsets, axis=1))) if tolerance is None else tolerance
+
+    def grad(q: np.ndarray) -> np.ndarray:
+        return -fcore.controller_8(q, spec.table, k_f, spec.repulsion, spec.robot_radius, spec.sensing_range)
+
+    def converged(q: np.ndarray) -> np.ndarray:
+        err = fcore.edge_errors(q, edges, offsets)
+        return np.all(np.linalg.norm(err, axis=-1) < tol, axis=-1)
+
+    def free(q: np.ndarray) -> np.ndarray:
+        beta = fcore.pair_betas(q, spec.robot_radius)
+        n = q.shape[-2]
+        beta = beta + np.eye(n) * 1.0
+        return np.all(beta > 0, axis=(-2, -1))
+
+    return integrate_flow(
+        grad,
+        np.asarray(starts, dtype=np.float64),
+        converged_fn=converged,
+        dt=dt,
+        max_speed=max_speed,
+        max_steps=max_steps,
+        stall_speed=0.1 * k_f * tol if stall_speed is None else stall_speed,
+        patience=patience,
+        free_fn=free,
+    )
