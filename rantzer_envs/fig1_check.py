@@ -16,7 +16,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.parse_args(argv)
     scene = paper_fig1()
     assert scene.start is not None
-    print(f"paper-fig1: m1 = {m1(scene.repulsion, scene.radii):.5f}, M*m1 = {gain_bound_single(scene.repulsion, scene.radii):.5f}")
+    bound = gain_bound_single(scene.repulsion, scene.radii)
+    print(f"paper-fig1: m1 = {m1(scene.repulsion, scene.radii):.5f}, M*m1 = {bound:.5f}")
     for k_a in (0.02, 0.2):
         result = navigation_flow(scene, k_a, [scene.start])
         q = result.final[0]

@@ -153,7 +153,7 @@ class RepulsiveProfile:
         p = np.polynomial.Polynomial(self._coeffs, domain=[self.c, self.d], window=[0, 1]).convert()
         objective = -p.deriv(1) - np.polynomial.Polynomial([radius**2, 1.0]) * p.deriv(2)
         candidates = [self.c, self.d]
-        for root in objective.deriv().roots():
-            if abs(root.imag) < 1e-9 and self.c < root.real < self.d:
+        for root in np.asarray(objective.deriv().roots(), dtype=np.complex128):
+            if abs(root.imag) < 1e-9 and self.c < float(root.real) < self.d:
                 candidates.append(float(root.real))
         return float(max(objective(np.array(candidates))))
