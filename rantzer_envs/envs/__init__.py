@@ -1,0 +1,1 @@
+"""Environment implementations: RantzerNav (Gymnasium) and the formation ParallelEnv (PettingZoo)."""
