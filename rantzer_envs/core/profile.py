@@ -76,7 +76,7 @@ class RepulsiveProfile:
     def __post_init__(self) -> None:
         for name in ("k_r", "c", "d"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
                 raise ValueError(f"repulsion.{name}={value!r}: must be a real number")
             if not np.isfinite(value):
                 raise ValueError(f"repulsion.{name}={value!r}: must be finite")
@@ -124,7 +124,9 @@ class RepulsiveProfile:
         else:
             raise ValueError(f"order={order!r}: must be 0, 1 or 2")
         out = np.where(inner, branch, 0.0)
-        out = np.where(middle, self._bridge(b, order), out)
+        # the bridge is evaluated on beta clipped to [c, d] only: far-away or infinite beta would
+        # overflow its powers (and the np.where discards those entries anyway)
+        out = np.where(middle, self._bridge(np.clip(b, self.c, self.d), order), out)
         inside = np.inf if order == 0 else np.nan
         return np.where(b > 0, out, inside)
 
