@@ -22,6 +22,7 @@ def navigation_flow(
     goal_tolerance: float = 0.05,
     stall_speed: float | None = None,
     patience: int = 20,
+    record_every: int = 0,
 ) -> FlowResult:
     """Integrate ``q' = -grad phi`` of ``scene`` at gain ``k_a`` from ``starts`` ``(B, 2)``.
 
@@ -55,6 +56,7 @@ def navigation_flow(
         max_steps=max_steps,
         stall_speed=0.1 * 2 * k_a * goal_tolerance if stall_speed is None else stall_speed,
         patience=patience,
+        record_every=record_every,
         hess_fn=hess,
         free_fn=free,
     )
@@ -71,6 +73,7 @@ def formation_flow(
     tolerance: float | None = None,
     stall_speed: float | None = None,
     patience: int = 20,
+    record_every: int = 0,
 ) -> FlowResult:
     """Integrate controller (8), ``q' = -(1/2) grad phi``, from ``starts`` ``(B, N, 2)``.
 
@@ -104,5 +107,6 @@ def formation_flow(
         max_steps=max_steps,
         stall_speed=0.1 * k_f * tol if stall_speed is None else stall_speed,
         patience=patience,
+        record_every=record_every,
         free_fn=free,
     )

@@ -44,12 +44,16 @@ class FlowResult:
         Steps taken until the start stopped.
     path_length : ndarray, shape (B,)
         Length of the travelled path.
+    trajectory : ndarray, shape (T, B, ...), optional
+        States every ``record_every`` steps (starts that stopped keep their final state); None unless
+        recording was asked for.
     """
 
     final: FloatArray
     outcome: NDArray[np.int64]
     steps: NDArray[np.int64]
     path_length: FloatArray
+    trajectory: FloatArray | None = None
 
     @property
     def converged(self) -> NDArray[np.bool_]:
@@ -77,6 +81,7 @@ def integrate_flow(
     patience: int = 20,
     hess_fn: StateFn | None = None,
     free_fn: MaskFn | None = None,
+    record_every: int = 0,
 ) -> FlowResult:
     """Integrate ``q' = -grad phi(q)`` from ``B`` starts.
 
@@ -99,6 +104,8 @@ def integrate_flow(
         ``(B, *S) -> (B, n, n)`` Hessian (``n = prod(S)``); enables linearly implicit steps.
     free_fn : callable, optional
         ``(B, *S) -> (B,)`` True in free space; steps leaving it are halved (up to 30 times).
+    record_every : int
+        When > 0, record all states every that many steps (and the initial and final states).
     """
     q = np.array(q0, dtype=np.float64, copy=True)
     batch = q.shape[0]
@@ -112,7 +119,10 @@ def integrate_flow(
     outcome[done] = FlowOutcome.CONVERGED
     active &= ~done
     cap = max_speed * dt
-    for _ in range(max_steps):
+    frames: list[FloatArray] = [q.copy()] if record_every > 0 else []
+    for step in range(max_steps):
+        if record_every > 0 and step > 0 and step % record_every == 0:
+            frames.append(q.copy())
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
@@ -145,4 +155,7 @@ def integrate_flow(
         stalled = ~reached & (slow[idx] >= patience)
         outcome[idx[stalled]] = FlowOutcome.STALLED
         active[idx[reached | stalled]] = False
-    return FlowResult(final=q.reshape((batch, *shape)), outcome=outcome, steps=steps, path_length=path)
+    trajectory = np.stack([*frames, q.copy()]) if record_every > 0 else None
+    return FlowResult(
+        final=q.reshape((batch, *shape)), outcome=outcome, steps=steps, path_length=path, trajectory=trajectory
+    )
