@@ -1,0 +1,158 @@
+"""Regenerate the paper's Figures 1 and 2 and a table of its bounds from the package's own code.
+
+Usage: ``python scripts/reproduce_paper.py --out DIR [--fast]``. Writes ``fig1.png``, ``fig2.png``,
+``bounds.md`` and ``outcomes.json`` (what each panel shows: trapped / reached / formed, with the
+final positions), so a test can check the outcomes and not just the files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rantzer_envs.core.bounds import gain_bound_formation, gain_bound_single, m1, m2
+from rantzer_envs.core.flow import FlowOutcome
+from rantzer_envs.flows import formation_flow, navigation_flow
+from rantzer_envs.scenes import gap_trap, paper_fig1, paper_fig1_narrow, paper_fig2, paper_fig2_wide
+from rantzer_envs.scenes.model import NavScene
+
+NAV_OUTCOME = {FlowOutcome.CONVERGED: "reached", FlowOutcome.STALLED: "trapped", FlowOutcome.UNFINISHED: "unfinished"}
+
+
+def _nav_panel(scene: NavScene, k_a: float, label: str, fast: bool) -> dict[str, Any]:
+    assert scene.start is not None
+    result = navigation_flow(scene, k_a, [scene.start], dt=0.05, max_steps=2000 if fast else 6000, record_every=1)
+    assert result.trajectory is not None
+    return {
+        "label": label,
+        "scene": scene.name,
+        "k_a": k_a,
+        "k_a_over_bound": k_a / gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius),
+        "outcome": NAV_OUTCOME[FlowOutcome(int(result.outcome[0]))],
+        "final": result.final[0].round(4).tolist(),
+        "trajectory": result.trajectory[:, 0, :],
+    }
+
+
+def figure1(out: Path, fast: bool) -> list[dict[str, Any]]:
+    import matplotlib.pyplot as plt
+
+    from rantzer_envs.plotting import draw_nav_scene
+
+    fig1, narrow = paper_fig1(), paper_fig1_narrow()
+    bound_narrow = gain_bound_single(narrow.repulsion, narrow.radii)
+    panels = [
+        _nav_panel(fig1, 0.02, "paper-fig1, k_a = 0.02 < M m1", fast),
+        _nav_panel(fig1, 0.2, "paper-fig1, k_a = 0.2", fast),
+        _nav_panel(narrow, 10 * bound_narrow, "paper-fig1-narrow, k_a = 10 M m1", fast),
+    ]
+    fig, axes = plt.subplots(1, 3, figsize=(10.5, 4.2), dpi=80 if fast else 110)
+    for ax, panel, scene in zip(axes, panels, (fig1, fig1, narrow)):
+        draw_nav_scene(ax, scene)
+        traj = panel["trajectory"]
+        ax.plot(traj[:, 0], traj[:, 1], "-", color="tab:red", lw=1.4, zorder=3)
+        ax.plot(*traj[-1], "x", color="tab:red", ms=8, mew=2, zorder=5)
+        ax.set_title(f"{panel['label']}\n{panel['outcome']}", fontsize=9)
+        ax.set_xlim(-2.5, 2.5)
+        ax.set_ylim(-3.4, 3.4)
+    fig.suptitle("Figure 1 reproduced: u = -grad phi, quintic bridge (THEORY 7)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "fig1.png")
+    plt.close(fig)
+    return panels
+
+
+def figure2(out: Path, fast: bool) -> list[dict[str, Any]]:
+    import matplotlib.pyplot as plt
+
+    from rantzer_envs.plotting import draw_formation_run
+
+    panels = []
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 4.2), dpi=80 if fast else 110)
+    for ax, spec in zip(axes, (paper_fig2(), paper_fig2_wide())):
+        assert spec.start is not None
+        k_f = 1.1 * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
+        result = formation_flow(spec, k_f, [spec.start], dt=0.02, max_speed=0.05, max_steps=20000, record_every=1)
+        assert result.trajectory is not None
+        traj = result.trajectory[:, 0]
+        diff = traj[:, :, None, :] - traj[:, None, :, :]
+        dist = np.sqrt(np.einsum("tijk,tijk->tij", diff, diff)) + np.eye(spec.num_robots) * 1e9
+        min_gap = float(dist.min()) - 2 * spec.robot_radius
+        formed = bool(result.outcome[0] == FlowOutcome.CONVERGED) and min_gap > 0
+        draw_formation_run(ax, spec, traj)
+        ax.set_title(f"{spec.name}: sensing radius {spec.sensing_range:g}\n{'formed' if formed else 'not formed'}")
+        panels.append(
+            {
+                "scene": spec.name,
+                "k_f": k_f,
+                "outcome": "formed" if formed else "not formed",
+                "min_surface_gap": min_gap,
+                "final": traj[-1].round(5).tolist(),
+            }
+        )
+    fig.suptitle("Figure 2 reproduced: controller (8) on the corrected square (THEORY 6)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(out / "fig2.png")
+    plt.close(fig)
+    return panels
+
+
+def bounds_table() -> tuple[str, list[dict[str, Any]]]:
+    from rantzer_envs.audit import safe_gain
+
+    rows: list[dict[str, Any]] = []
+    lines = ["| scene | m1 | M*m1 (6) | auditor safe gain | m2 | bound (11) |", "|---|---|---|---|---|---|"]
+    for scene in (paper_fig1(), paper_fig1_narrow(), gap_trap()):
+        row = {
+            "scene": scene.name,
+            "m1": m1(scene.repulsion, scene.radii),
+            "paper_bound": gain_bound_single(scene.repulsion, scene.radii),
+            "safe_gain": safe_gain(scene),
+        }
+        rows.append(row)
+        lines.append(f"| {row['scene']} | {row['m1']:.5f} | {row['paper_bound']:.5f} | {row['safe_gain']:.5f} | | |")
+    for spec in (paper_fig2(), paper_fig2_wide()):
+        row = {
+            "scene": spec.name,
+            "m2": m2(spec.repulsion, spec.robot_radius),
+            "bound_11": gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees),
+        }
+        rows.append(row)
+        lines.append(f"| {row['scene']} | | | | {row['m2']:.5g} | {row['bound_11']:.5g} |")
+    return "\n".join(lines) + "\n", rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, required=True, help="output directory (created)")
+    parser.add_argument("--fast", action="store_true", help="lower resolution and step budget (for tests)")
+    args = parser.parse_args(argv)
+    t0 = time.perf_counter()
+    args.out.mkdir(parents=True, exist_ok=True)
+    fig1 = figure1(args.out, args.fast)
+    fig2 = figure2(args.out, args.fast)
+    table, rows = bounds_table()
+    (args.out / "bounds.md").write_text(table, encoding="utf-8")
+    outcomes = {
+        "figure1": [{k: v for k, v in p.items() if k != "trajectory"} for p in fig1],
+        "figure2": fig2,
+        "bounds": rows,
+    }
+    (args.out / "outcomes.json").write_text(json.dumps(outcomes, indent=2), encoding="utf-8")
+    print(table)
+    for p in fig1:
+        print(f"Figure 1 | {p['label']}: {p['outcome']} at {p['final']}")
+    for p in fig2:
+        print(f"Figure 2 | {p['scene']}: {p['outcome']} (min surface gap {p['min_surface_gap']:.2e})")
+    print(f"wrote {args.out}/fig1.png, fig2.png, bounds.md, outcomes.json in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
