@@ -135,9 +135,7 @@ def phi(
     sensing_range: float,
 ) -> FloatArray:
     """``phi = a + r_F``, shape ``(...)``."""
-    return attractive_potential(q, edges, offsets, k_f) + repulsive_potential(
-        q, profile, robot_radius, sensing_range
-    )
+    return attractive_potential(q, edges, offsets, k_f) + repulsive_potential(q, profile, robot_radius, sensing_range)
 
 
 def grad_phi(
@@ -214,8 +212,9 @@ def local_controller(
     """
     err = np.asarray(errors, dtype=np.float64)
     nvalid = np.asarray(neighbour_valid, dtype=bool)
-    rel = np.asarray(sensed_relative, dtype=np.float64)
     svalid = np.asarray(sensed_valid, dtype=bool)
+    # padded slots may hold any value (nan included): zero them before they meet 0 * value
+    rel = np.where(svalid[..., None], np.asarray(sensed_relative, dtype=np.float64), 0.0)
     attract = k_f * np.sum(np.where(nvalid[..., None], err, 0.0), axis=-2)
     beta = np.einsum("...i,...i->...", rel, rel) - 4.0 * robot_radius**2
     d1 = np.where(svalid, profile.d1(np.where(svalid, beta, profile.d)), 0.0)
