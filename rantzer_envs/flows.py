@@ -47,9 +47,24 @@ def navigation_flow(
         betas = scene.betas(q)
         return np.all(betas > 0, axis=-1) if betas.shape[-1] else np.ones(q.shape[0], dtype=bool)
 
+    q0 = np.asarray(starts, dtype=np.float64)
+    if q0.ndim == 0 or q0.shape[-1] != 2:
+        raise ValueError(f"starts has shape {q0.shape}: must be (B, 2) (leading axes are flattened)")
+    q0 = q0.reshape(-1, 2)
+    if not np.all(np.isfinite(q0)):
+        bad = int(np.flatnonzero(~np.all(np.isfinite(q0), axis=1))[0])
+        raise ValueError(f"starts[{bad}]={q0[bad].tolist()}: must be finite")
+    if len(scene.obstacles):
+        blocked = ~np.all(scene.betas(q0) > 0, axis=-1)
+        if blocked.any():
+            bad = int(np.flatnonzero(blocked)[0])
+            raise ValueError(
+                f"starts[{bad}]={q0[bad].tolist()}: inside an (inflated) obstacle; "
+                f"{int(blocked.sum())} of {len(q0)} starts are not in free space"
+            )
     return integrate_flow(
         grad,
-        np.asarray(starts, dtype=np.float64).reshape(-1, 2),
+        q0,
         converged_fn=converged,
         dt=dt,
         max_speed=max_speed,

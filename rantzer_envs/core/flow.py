@@ -107,7 +107,18 @@ def integrate_flow(
     record_every : int
         When > 0, record all states every that many steps (and the initial and final states).
     """
+    for name, value in (("dt", dt), ("max_speed", max_speed)):
+        if not np.isfinite(value) or value <= 0:
+            raise ValueError(f"{name}={value!r}: must be a finite number > 0")
+    if not np.isfinite(stall_speed) or stall_speed < 0:
+        raise ValueError(f"stall_speed={stall_speed!r}: must be a finite number >= 0")
+    if max_steps < 0:
+        raise ValueError(f"max_steps={max_steps!r}: must be >= 0")
+    if patience < 1:
+        raise ValueError(f"patience={patience!r}: must be >= 1")
     q = np.array(q0, dtype=np.float64, copy=True)
+    if q.ndim < 1:
+        raise ValueError(f"q0 has shape {q.shape}: must be (B, *S) with a leading batch axis")
     batch = q.shape[0]
     shape = q.shape[1:]
     outcome = np.full(batch, FlowOutcome.UNFINISHED, dtype=np.int64)
@@ -144,7 +155,9 @@ def integrate_flow(
                 delta[bad] *= 0.5
                 new[bad] = qa[bad] + delta[bad]
             else:
-                new[~free_fn(new)] = qa[~free_fn(new)]
+                stuck = ~free_fn(new)
+                new[stuck] = qa[stuck]
+                delta[stuck] = 0.0
         moved = np.linalg.norm(delta.reshape(idx.size, -1), axis=1)
         q[idx] = new
         path[idx] += moved
