@@ -30,9 +30,7 @@ def _prepare(
     return diff, beta, ra
 
 
-def obstacle_betas(
-    q: ArrayLike, centers: ArrayLike, radii: ArrayLike, robot_radius: float = 0.0
-) -> FloatArray:
+def obstacle_betas(q: ArrayLike, centers: ArrayLike, radii: ArrayLike, robot_radius: float = 0.0) -> FloatArray:
     """``beta_o(q)`` for every obstacle, shape ``(..., M)`` (THEORY 1)."""
     return _prepare(q, centers, radii, robot_radius)[1]
 
@@ -92,9 +90,7 @@ def phi(
     robot_radius: float = 0.0,
 ) -> FloatArray:
     """``phi(q) = a(q) + r_S(q)``, shape ``(...)``; ``+inf`` inside an obstacle."""
-    return attractive_potential(q, goal, k_a) + repulsive_potential(
-        q, centers, radii, profile, robot_radius
-    )
+    return attractive_potential(q, goal, k_a) + repulsive_potential(q, centers, radii, profile, robot_radius)
 
 
 def grad_phi(

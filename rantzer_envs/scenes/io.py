@@ -54,7 +54,9 @@ def repulsion_to_dict(profile: RepulsiveProfile) -> dict[str, float]:
 def nav_scene_from_dict(data: object) -> NavScene:
     """A :class:`NavScene` from the public scene-file mapping (see ``docs/scene-format.md``)."""
     d = _check_keys(data, NAV_KEYS, NAV_REQUIRED, "scene")
-    obstacles_raw = d.get("obstacles") or []
+    obstacles_raw = d.get("obstacles")
+    if obstacles_raw is None:
+        obstacles_raw = []
     if not isinstance(obstacles_raw, list):
         raise ValueError(f"obstacles={obstacles_raw!r}: must be a list of {{center, radius}}")
     obstacles = []
@@ -71,7 +73,7 @@ def nav_scene_from_dict(data: object) -> NavScene:
         start=d.get("start"),
         robot_radius=d.get("robot_radius", 0.0),
         arena=d.get("arena"),
-        name=str(d.get("name", "custom")),
+        name=d.get("name", "custom"),
     )
 
 
@@ -129,7 +131,7 @@ def formation_from_dict(data: object) -> FormationSpec:
         start=tuple(start) if start is not None else None,
         arena=d.get("arena"),
         allow_active_repulsion=d.get("allow_active_repulsion", False),
-        name=str(d.get("name", "custom")),
+        name=d.get("name", "custom"),
     )
 
 

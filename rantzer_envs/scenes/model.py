@@ -21,6 +21,10 @@ def as_point(value: object, name: str) -> Point:
         raise ValueError(f"{name}={value!r}: must be a pair of numbers [x, y]") from None
     if arr.shape != (2,) or isinstance(value, (str, bytes)):
         raise ValueError(f"{name}={value!r}: must be a pair of numbers [x, y]")
+    if isinstance(value, (list, tuple)) and any(isinstance(v, (bool, np.bool_)) for v in value):
+        raise ValueError(f"{name}={value!r}: must be a pair of numbers [x, y], not booleans")
+    if isinstance(value, np.ndarray) and value.dtype.kind not in "iuf":
+        raise ValueError(f"{name}={value!r}: must be a pair of numbers [x, y]")
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}={value!r}: must be finite")
     return (float(arr[0]), float(arr[1]))
@@ -49,6 +53,13 @@ def as_arena(value: object, name: str = "arena") -> tuple[Point, Point] | None:
     if not (lo[0] < hi[0] and lo[1] < hi[1]):
         raise ValueError(f"{name}={value!r}: lower corner must be below and left of the upper corner")
     return (lo, hi)
+
+
+def as_name(value: object, name: str = "name") -> str:
+    """A label: a non-empty string."""
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"{name}={value!r}: must be a non-empty string")
+    return value
 
 
 def _inside_arena(p: Point, arena: tuple[Point, Point] | None) -> bool:
@@ -101,6 +112,7 @@ class NavScene:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        as_name(self.name)
         set_(self, "goal", as_point(self.goal, "goal"))
         if not isinstance(self.repulsion, RepulsiveProfile):
             raise ValueError(f"repulsion={self.repulsion!r}: must be a RepulsiveProfile")
@@ -131,6 +143,12 @@ class NavScene:
                         "obstacles must be disjoint"
                     )
         beta_goal = self.betas(self.goal)
+        for k, b in enumerate(beta_goal):
+            if b <= 0:
+                raise ValueError(
+                    f"goal={list(self.goal)}: inside obstacles[{k}] (beta={b:.6g} <= 0); "
+                    "the goal must be clear of every obstacle and its repulsion zone"
+                )
         for k, b in enumerate(beta_goal):
             if b < self.repulsion.d:
                 raise ValueError(
@@ -232,6 +250,7 @@ class FormationSpec:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        as_name(self.name)
         n = self.num_robots
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
             raise ValueError(f"num_robots={n!r}: must be an integer >= 2")

@@ -201,9 +201,7 @@ def _free_point(
     """A point inside the arena (0.25 margin) with ``beta_o >= d`` for every obstacle."""
     for _try in range(500):
         p = rng.uniform(lo + 0.25, hi - 0.25)
-        ok = all(
-            float(np.sum((p - c) ** 2)) - (r + robot_radius) ** 2 >= repulsion.d for c, r in zip(centers, radii)
-        )
+        ok = all(float(np.sum((p - c) ** 2)) - (r + robot_radius) ** 2 >= repulsion.d for c, r in zip(centers, radii))
         if ok:
             return (float(p[0]), float(p[1]))
     return None
