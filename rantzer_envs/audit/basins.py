@@ -1,0 +1,117 @@
+"""Trapped fraction of a scene: uniform free starts, one batched flow, an exact binomial interval."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.stats import beta as beta_dist
+
+from rantzer_envs.core.flow import FlowOutcome
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.flows import navigation_flow
+from rantzer_envs.scenes.model import NavScene
+
+#: Flow settings for basin estimates: linearly implicit steps stay accurate at this ``dt`` (checked
+#: against scipy's LSODA in ``tests/audit/test_basins.py``) and finish 10,000 starts in seconds.
+BASIN_DT = 0.2
+BASIN_MAX_STEPS = 3000
+
+
+@dataclass(frozen=True)
+class BasinEstimate:
+    """Outcome of the flow from ``samples`` uniform free starts.
+
+    Attributes
+    ----------
+    starts : ndarray, shape (n, 2)
+    outcome : ndarray of int, shape (n,)
+        :class:`~rantzer_envs.core.flow.FlowOutcome` codes; trapped = not converged.
+    finals : ndarray, shape (n, 2)
+    ci : (float, float)
+        Clopper-Pearson 95% interval of the trapped fraction.
+    """
+
+    starts: FloatArray
+    outcome: np.ndarray
+    finals: FloatArray
+    ci: tuple[float, float]
+
+    @property
+    def samples(self) -> int:
+        """Number of starts."""
+        return int(self.outcome.size)
+
+    @property
+    def trapped(self) -> np.ndarray:
+        """Mask of starts that did not reach the goal, shape ``(n,)``."""
+        return self.outcome != FlowOutcome.CONVERGED
+
+    @property
+    def fraction(self) -> float:
+        """Trapped fraction."""
+        return float(np.mean(self.trapped)) if self.samples else 0.0
+
+    @property
+    def stalled(self) -> int:
+        """Starts that stopped away from the goal (at a spurious minimum, or a saddle)."""
+        return int(np.sum(self.outcome == FlowOutcome.STALLED))
+
+    @property
+    def unfinished(self) -> int:
+        """Starts still moving after the step budget."""
+        return int(np.sum(self.outcome == FlowOutcome.UNFINISHED))
+
+
+def clopper_pearson(successes: int, trials: int, level: float = 0.95) -> tuple[float, float]:
+    """Exact binomial interval for ``successes / trials`` (``(0, 1)`` when ``trials == 0``)."""
+    if trials <= 0:
+        return (0.0, 1.0)
+    alpha = 1.0 - level
+    lo = 0.0 if successes == 0 else float(beta_dist.ppf(alpha / 2, successes, trials - successes + 1))
+    hi = 1.0 if successes == trials else float(beta_dist.ppf(1 - alpha / 2, successes + 1, trials - successes))
+    return (lo, hi)
+
+
+def start_region(scene: NavScene) -> tuple[FloatArray, FloatArray]:
+    """The arena's corners, or (no arena) the box around the goal, start and zones."""
+    if scene.arena is not None:
+        return np.asarray(scene.arena[0], dtype=np.float64), np.asarray(scene.arena[1], dtype=np.float64)
+    from rantzer_envs.audit.critical import search_box
+
+    return search_box(scene)
+
+
+def sample_free_starts(scene: NavScene, count: int, rng: np.random.Generator) -> FloatArray:
+    """``count`` points uniform in free space inside the arena (rejection sampling), shape ``(count, 2)``."""
+    lo, hi = start_region(scene)
+    out = np.zeros((0, 2))
+    while out.shape[0] < count:
+        draw = rng.uniform(lo, hi, size=(max(2 * (count - out.shape[0]), 16), 2))
+        betas = scene.betas(draw)
+        free = np.all(betas > 0, axis=-1) if betas.shape[-1] else np.ones(draw.shape[0], dtype=bool)
+        out = np.concatenate([out, draw[free]])
+    return out[:count]
+
+
+def estimate_basins(
+    scene: NavScene,
+    k_a: float,
+    samples: int,
+    seed: int = 0,
+    *,
+    dt: float = BASIN_DT,
+    max_steps: int = BASIN_MAX_STEPS,
+) -> BasinEstimate:
+    """Integrate the flow from ``samples`` seeded uniform free starts in one batch."""
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise ValueError(f"basins={samples!r}: must be an integer >= 1")
+    starts = sample_free_starts(scene, int(samples), np.random.default_rng(seed))
+    result = navigation_flow(scene, k_a, starts, dt=dt, max_steps=max_steps)
+    trapped = int(np.sum(result.outcome != FlowOutcome.CONVERGED))
+    return BasinEstimate(
+        starts=starts,
+        outcome=result.outcome,
+        finals=result.final,
+        ci=clopper_pearson(trapped, int(samples)),
+    )

@@ -1,0 +1,198 @@
+"""Batched damped Newton solvers for ``grad phi_k = 0``: any critical point, or a local minimum.
+
+Both work on ``B`` points at once, each with its own gain, and keep every iterate in free space.
+Steps are capped at half the distance to the nearest obstacle surface so that an iterate never
+jumps across an obstacle or a narrow gap.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rantzer_envs.audit.field import SceneField
+from rantzer_envs.core.profile import FloatArray
+
+#: Convergence threshold on ``|grad phi|`` (the issue's 1e-8).
+GRAD_TOL = 1e-8
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """Final points ``q`` ``(B, 2)``, ``converged`` ``(B,)`` and the final ``|grad phi|`` ``(B,)``."""
+
+    q: FloatArray
+    converged: NDArray[np.bool_]
+    grad_norm: FloatArray
+
+
+def surface_distance(field: SceneField, q: FloatArray) -> FloatArray:
+    """Distance from ``q`` ``(B, 2)`` to the nearest inflated obstacle surface, ``(B,)`` (inf if none)."""
+    scene = field.scene
+    if not len(scene.obstacles):
+        return np.full(q.shape[0], np.inf)
+    diff = q[:, None, :] - scene.centers
+    return np.min(np.linalg.norm(diff, axis=-1) - scene.inflated_radii, axis=-1)
+
+
+def _tolerance(field: SceneField, q: FloatArray, k: FloatArray) -> FloatArray:
+    """``max(GRAD_TOL, 1e-13 x scale)``: float64 cannot cancel large terms below their rounding."""
+    e = q - field.goal
+    scale = 2.0 * k * np.linalg.norm(e, axis=-1) + np.linalg.norm(field.repulsive_gradient(q), axis=-1)
+    return np.maximum(GRAD_TOL, 1e-13 * scale)
+
+
+def _capped(step: FloatArray, cap: FloatArray) -> FloatArray:
+    length = np.linalg.norm(step, axis=-1)
+    factor = np.where(length > cap, cap / np.maximum(length, 1e-300), 1.0)
+    return step * factor[:, None]
+
+
+def newton_roots(field: SceneField, q0: ArrayLike, k: ArrayLike, *, max_iter: int = 80) -> NewtonResult:
+    """Damped Newton on ``grad phi_k(q) = 0`` from ``q0`` ``(B, 2)``; ``k`` scalar or ``(B,)``.
+
+    Merit ``|grad phi_k|^2`` with backtracking; converges to minima, saddles or maxima alike.
+    """
+    q = np.array(q0, dtype=np.float64, copy=True).reshape(-1, 2)
+    kk = np.broadcast_to(np.asarray(k, dtype=np.float64), (q.shape[0],)).copy()
+    g = field.gradient(q, kk)
+    gn = np.linalg.norm(g, axis=-1)
+    converged = gn < _tolerance(field, q, kk)
+    active = ~converged & np.isfinite(gn)
+    for _ in range(max_iter):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        qa, ka, ga = q[idx], kk[idx], g[idx]
+        h = field.hessian(qa, ka)
+        det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] * h[:, 1, 0]
+        scale = np.maximum(np.abs(h).max(axis=(1, 2)), 1e-300)
+        singular = np.abs(det) < 1e-14 * scale**2
+        reg = np.where(singular, 1e-7 * scale, 0.0)
+        h = h + reg[:, None, None] * np.eye(2)
+        step = np.asarray(-np.linalg.solve(h, ga[..., None])[..., 0], dtype=np.float64)
+        step = _capped(step, 0.5 * surface_distance(field, qa))
+        t = np.ones(idx.size)
+        merit = np.einsum("bi,bi->b", ga, ga)
+        accepted = np.zeros(idx.size, dtype=bool)
+        new_q, new_g = qa.copy(), ga.copy()
+        for _halving in range(40):
+            todo = ~accepted
+            if not todo.any():
+                break
+            trial = qa[todo] + t[todo, None] * step[todo]
+            ok = field.free(trial)
+            gt = np.full_like(trial, np.inf)
+            if ok.any():
+                gt[ok] = field.gradient(trial[ok], ka[todo][ok])
+            mt = np.einsum("bi,bi->b", gt, gt)
+            good = ok & (mt <= (1.0 - 1e-4 * t[todo]) * merit[todo])
+            sel = np.flatnonzero(todo)[good]
+            new_q[sel], new_g[sel] = trial[good], gt[good]
+            accepted[sel] = True
+            t[np.flatnonzero(todo)[~good]] *= 0.5
+        q[idx], g[idx] = new_q, new_g
+        gn[idx] = np.linalg.norm(new_g, axis=-1)
+        done = gn[idx] < _tolerance(field, new_q, ka)
+        converged[idx] = done
+        active[idx] = ~done & accepted
+    return NewtonResult(q=q, converged=converged, grad_norm=gn)
+
+
+def newton_minimize(
+    field: SceneField,
+    q0: ArrayLike,
+    k: ArrayLike,
+    *,
+    max_iter: int = 100,
+    radius: ArrayLike | None = None,
+) -> NewtonResult:
+    """Saddle-free damped Newton descent of ``phi_k`` from ``q0`` ``(B, 2)``.
+
+    The Hessian's eigenvalues are replaced by their absolute values (floored), so the direction
+    is always a descent direction and saddles repel; Armijo backtracking on ``phi_k``. Converged
+    means ``|grad phi_k|`` below tolerance with a positive definite Hessian: a strict local minimum.
+    With ``radius`` (scalar or ``(B,)``) a point that moves farther than that from its start is
+    abandoned (not converged): the caller only wants a minimum near the start.
+    """
+    q = np.array(q0, dtype=np.float64, copy=True).reshape(-1, 2)
+    start = q.copy()
+    far = np.full(q.shape[0], np.inf) if radius is None else np.broadcast_to(radius, (q.shape[0],))
+    kk = np.broadcast_to(np.asarray(k, dtype=np.float64), (q.shape[0],)).copy()
+    g = field.gradient(q, kk)
+    gn = np.linalg.norm(g, axis=-1)
+    converged = np.zeros(q.shape[0], dtype=bool)
+    active = np.isfinite(gn)
+    for _ in range(max_iter):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        qa, ka, ga = q[idx], kk[idx], g[idx]
+        w, v = np.linalg.eigh(field.hessian(qa, ka))
+        at_min = (gn[idx] < _tolerance(field, qa, ka)) & (w[:, 0] > 0)
+        converged[idx[at_min]] = True
+        floor = np.maximum(1e-10 * np.abs(w).max(axis=1), 1e-300)
+        aw = np.maximum(np.abs(w), floor[:, None])
+        coords = np.einsum("bji,bj->bi", v, ga) / aw
+        step = -np.einsum("bij,bj->bi", v, coords)
+        step = _capped(step, 0.5 * surface_distance(field, qa))
+        f0 = field.value(qa, ka)
+        slope = np.einsum("bi,bi->b", ga, step)
+        t = np.ones(idx.size)
+        accepted = np.zeros(idx.size, dtype=bool)
+        new_q = qa.copy()
+        for _halving in range(40):
+            todo = ~accepted
+            if not todo.any():
+                break
+            trial = qa[todo] + t[todo, None] * step[todo]
+            ok = field.free(trial)
+            ft = np.full(trial.shape[0], np.inf)
+            if ok.any():
+                ft[ok] = field.value(trial[ok], ka[todo][ok])
+            good = ok & (ft <= f0[todo] + 1e-4 * t[todo] * slope[todo])
+            sel = np.flatnonzero(todo)[good]
+            new_q[sel] = trial[good]
+            accepted[sel] = True
+            t[np.flatnonzero(todo)[~good]] *= 0.5
+        moved = accepted & ~at_min
+        q[idx[moved]] = new_q[moved]
+        g[idx] = field.gradient(q[idx], ka)
+        gn[idx] = np.linalg.norm(g[idx], axis=-1)
+        escaped = np.linalg.norm(q[idx] - start[idx], axis=-1) > far[idx]
+        active[idx] = moved & ~escaped
+    # final check for points that stopped moving (line search exhausted at the minimum)
+    w_all = np.linalg.eigvalsh(field.hessian(q, kk))
+    converged |= (gn < _tolerance(field, q, kk)) & (w_all[:, 0] > 0)
+    converged &= np.linalg.norm(q - start, axis=-1) <= far
+    return NewtonResult(q=q, converged=converged, grad_norm=gn)
+
+
+def polish(field: SceneField, q0: ArrayLike, k: ArrayLike, *, iterations: int = 4) -> NewtonResult:
+    """A few undamped Newton steps past the tolerance, each kept only if ``|grad phi|`` does not grow.
+
+    Pins non-degenerate critical points to float64 accuracy so that copies found from different
+    seeds coincide to far below the merge distance.
+    """
+    q = np.array(q0, dtype=np.float64, copy=True).reshape(-1, 2)
+    kk = np.broadcast_to(np.asarray(k, dtype=np.float64), (q.shape[0],)).copy()
+    g = field.gradient(q, kk)
+    gn = np.linalg.norm(g, axis=-1)
+    for _ in range(iterations):
+        h = field.hessian(q, kk)
+        det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] * h[:, 1, 0]
+        ok = np.abs(det) > 1e-300
+        if not ok.any():
+            break
+        step = np.zeros_like(q)
+        step[ok] = -np.linalg.solve(h[ok], g[ok][..., None])[..., 0]
+        trial = q + step
+        free = field.free(trial)
+        gt = np.full_like(trial, np.inf)
+        gt[free] = field.gradient(trial[free], kk[free])
+        gtn = np.linalg.norm(gt, axis=-1)
+        better = ok & free & (gtn <= gn)
+        q[better], g[better], gn[better] = trial[better], gt[better], gtn[better]
+    return NewtonResult(q=q, converged=gn < _tolerance(field, q, kk), grad_norm=gn)

@@ -1,0 +1,169 @@
+"""The audit of a navigation scene: a typed result, its JSON form and the function that computes it."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from rantzer_envs.audit.basins import BasinEstimate, estimate_basins
+from rantzer_envs.audit.critical import CriticalPoint, find_critical_points
+from rantzer_envs.audit.spectrum import safe_gain, zones_disjoint
+from rantzer_envs.audit.trace import trace_minimum
+from rantzer_envs.core.bounds import gain_bound_single, m1
+from rantzer_envs.scenes.model import NavScene
+
+#: Default audited gain: the paper's bound (6) with this factor (1.0 when the scene has no obstacle).
+DEFAULT_GAIN_FACTOR = 1.1
+
+
+@dataclass(frozen=True)
+class AuditReport:
+    """Everything the auditor says about one scene at one gain (JSON keys of issue 5).
+
+    Attributes
+    ----------
+    scene : str
+        Scene name.
+    m1, paper_bound : float
+        THEORY 4's ``m1`` and bound (6) ``M m1``.
+    gain : float
+        The audited ``k_a``.
+    trace_min : float
+        Minimum of ``trace Hess phi`` over free space in the arena at ``gain``.
+    zones_disjoint : bool
+        THEORY 5's certificate (then ``safe_gain == 0``).
+    safe_gain : float
+        ``sup T``: for every larger gain ``q*`` is the only local minimum.
+    critical_points : tuple of CriticalPoint
+    basins : BasinEstimate or None
+        Present when starts were integrated.
+    """
+
+    scene: str
+    m1: float
+    paper_bound: float
+    gain: float
+    trace_min: float
+    zones_disjoint: bool
+    safe_gain: float
+    critical_points: tuple[CriticalPoint, ...]
+    basins: BasinEstimate | None = None
+
+    @property
+    def trace_condition_holds(self) -> bool:
+        """``trace Hess phi > 0`` on free space (the paper's condition, which rules out maxima only)."""
+        return self.trace_min > 0
+
+    @property
+    def spurious_minima(self) -> int:
+        """Number of local minima other than ``q*``."""
+        return sum(c.spurious_minimum for c in self.critical_points)
+
+    @property
+    def verdict(self) -> str:
+        """One line: safe or trapped, and why."""
+        bound = "satisfies" if self.gain > self.paper_bound else "violates"
+        if self.spurious_minima:
+            head = (
+                f"TRAPPED: {self.spurious_minima} spurious minim{'um' if self.spurious_minima == 1 else 'a'} "
+                f"at k_a={self.gain:.6g} (safe gain {self.safe_gain:.6g}); the gain {bound} bound (6) M*m1="
+                f"{self.paper_bound:.6g}"
+            )
+        elif self.gain > self.safe_gain:
+            why = "disjoint zones certificate" if self.zones_disjoint else f"k_a > safe gain {self.safe_gain:.6g}"
+            head = f"SAFE: q* is the only local minimum at k_a={self.gain:.6g} ({why})"
+        else:
+            head = (
+                f"SAFE AT THIS GAIN: no spurious minimum at k_a={self.gain:.6g}, but gains up to "
+                f"{self.safe_gain:.6g} can trap"
+            )
+        if self.basins is not None:
+            lo, hi = self.basins.ci
+            head += f"; trapped fraction {self.basins.fraction:.4f} [{lo:.4f}, {hi:.4f}] of {self.basins.samples}"
+        return head
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON mapping (issue 5 keys; basin keys only with basins)."""
+        out: dict[str, Any] = {
+            "scene": self.scene,
+            "m1": self.m1,
+            "paper_bound": self.paper_bound,
+            "gain": self.gain,
+            "trace_min": self.trace_min,
+            "trace_condition_holds": self.trace_condition_holds,
+            "zones_disjoint": self.zones_disjoint,
+            "safe_gain": self.safe_gain,
+            "critical_points": [
+                {
+                    "q": list(c.q),
+                    "kind": c.kind,
+                    "eigenvalues": list(c.eigenvalues),
+                    "phi": c.phi,
+                    "is_goal": c.is_goal,
+                }
+                for c in self.critical_points
+            ],
+            "spurious_minima": self.spurious_minima,
+        }
+        if self.basins is not None:
+            out.update(
+                trapped_fraction=self.basins.fraction,
+                trapped_ci=list(self.basins.ci),
+                samples=self.basins.samples,
+                stalled=self.basins.stalled,
+                unfinished=self.basins.unfinished,
+            )
+        out["verdict"] = self.verdict
+        return out
+
+    def to_json(self, indent: int | None = 2) -> str:
+        """``to_dict`` as JSON text."""
+        return json.dumps(self.to_dict(), indent=indent)
+
+
+def _check_gain(gain: object) -> float:
+    if isinstance(gain, bool) or not isinstance(gain, (int, float)):
+        raise ValueError(f"gain={gain!r}: must be a real number")
+    value = float(gain)
+    if not value > 0 or value == float("inf"):
+        raise ValueError(f"gain={gain!r}: must be a finite number > 0")
+    return value
+
+
+def default_gain(scene: NavScene) -> float:
+    """``1.1 x M m1`` (the gain-bounded controller just above bound (6)); 1.0 without obstacles."""
+    bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
+    return DEFAULT_GAIN_FACTOR * bound if bound > 0 else 1.0
+
+
+def audit_scene(scene: NavScene, gain: float | None = None, basins: int = 0, seed: int = 0) -> AuditReport:
+    """Audit ``scene`` at ``gain`` (default :func:`default_gain`: ``1.1 x M m1``).
+
+    Parameters
+    ----------
+    scene : NavScene
+    gain : float, optional
+        ``k_a > 0``.
+    basins : int
+        Number of uniform free starts to integrate (0: none).
+    seed : int
+        Seed of the starts.
+    """
+    if not isinstance(scene, NavScene):
+        raise ValueError(f"scene={scene!r}: must be a NavScene")
+    k_a = default_gain(scene) if gain is None else _check_gain(gain)
+    if isinstance(basins, bool) or not isinstance(basins, int) or basins < 0:
+        raise ValueError(f"basins={basins!r}: must be an integer >= 0")
+    trace_min, _where = trace_minimum(scene, k_a)
+    return AuditReport(
+        scene=scene.name,
+        m1=m1(scene.repulsion, scene.radii, scene.robot_radius),
+        paper_bound=gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius),
+        gain=k_a,
+        trace_min=trace_min,
+        zones_disjoint=zones_disjoint(scene),
+        safe_gain=safe_gain(scene),
+        critical_points=tuple(find_critical_points(scene, k_a)),
+        basins=estimate_basins(scene, k_a, basins, seed) if basins else None,
+    )

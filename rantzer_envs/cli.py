@@ -1,0 +1,47 @@
+"""The ``rantzer`` console script: a small dispatcher over subcommand modules.
+
+Each module in :data:`SUBCOMMANDS` exposes ``add_parser(subparsers)`` (which registers its parser
+and sets ``run`` as the default ``func``) and ``run(args) -> int``. Adding a subcommand is one line.
+Input errors (``ValueError`` from the library, or argparse's own) print one line on stderr and exit 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from typing import NoReturn
+
+#: Modules providing a subcommand.
+SUBCOMMANDS: tuple[str, ...] = ("rantzer_envs.audit.cli",)
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose errors are one stderr line and exit code 2 (no usage block)."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: error: {' '.join(message.split())}", file=sys.stderr)
+        sys.exit(2)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every subcommand registered."""
+    parser = OneLineParser(prog="rantzer", description="rantzer_envs command line tools")
+    subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name in SUBCOMMANDS:
+        importlib.import_module(name).add_parser(subparsers)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse ``argv`` and run the chosen subcommand; returns the exit code."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except ValueError as exc:
+        print(f"rantzer {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
