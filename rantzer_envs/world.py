@@ -106,6 +106,17 @@ class World:
         )
         return 1.0 if hit is None else float(hit.alpha)
 
+    def sweep_static_xy(self, x: float, y: float, dx: float, dy: float) -> float:
+        """:meth:`sweep_static` on plain floats (the single-robot env's per-step fast path)."""
+        hit = self.space.segment_query_first((x, y), (x + dx, y + dy), self.robot_radius, _STATIC_ONLY)
+        return 1.0 if hit is None else float(hit.alpha)
+
+    def place_robot_xy(self, i: int, x: float, y: float) -> None:
+        """:meth:`set_robot` on plain floats."""
+        body = self.bodies[i]
+        body.position = (x, y)
+        self.space.reindex_shapes_for_body(body)
+
     def sweep_robot_pair(self, i: int, j: int, delta_i: ArrayLike, delta_j: ArrayLike) -> float:
         """Fraction in ``[0, 1]`` of a simultaneous motion before robots ``i`` and ``j`` touch.
 
@@ -170,7 +181,9 @@ class World:
             return float(max_distance)
         return float(info.distance) - self.robot_radius
 
-    def ray_cast(self, origin: ArrayLike, directions: Sequence[ArrayLike] | ArrayLike, max_range: float) -> FloatArray:
+    def ray_cast(
+        self, origin: ArrayLike, directions: Sequence[ArrayLike] | ArrayLike, max_range: float
+    ) -> FloatArray:
         """Lidar: distance along unit directions ``(R, 2)`` to static geometry, capped at ``max_range``."""
         o = np.asarray(origin, dtype=np.float64)
         dirs = np.asarray(directions, dtype=np.float64).reshape(-1, 2)

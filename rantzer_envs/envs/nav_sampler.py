@@ -1,0 +1,171 @@
+"""The fast seeded random-scene sampler shared by the single and the batched navigation env.
+
+Both envs draw their random scenes here, from their own ``np_random``, so a batched env row and a single
+env seeded alike see the same scenes. Uniforms are drawn from the generator in blocks of
+:data:`BLOCK` and consumed as Python floats (rejection sampling on tiny arrays is dominated by numpy call
+overhead otherwise); a scene costs tens of microseconds.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from rantzer_envs.envs.nav_config import RandomScenes
+from rantzer_envs.scenes.model import NavScene, Obstacle, Point
+
+#: Uniforms drawn from the generator at a time.
+BLOCK = 256
+#: Goal and start keep this distance from the arena walls.
+WALL_MARGIN = 0.25
+#: Minimum surface gap of obstacles not placed as a narrow pair.
+MIN_GAP = 0.01
+_TWO_PI = 2.0 * math.pi
+
+
+class Layout(NamedTuple):
+    """A sampled scene as plain floats: obstacle centres and radii (not inflated), goal and start."""
+
+    centers: list[Point]
+    radii: list[float]
+    goal: Point
+    start: Point
+
+
+class _Uniforms:
+    """Uniform ``[0, 1)`` floats from ``rng``, fetched :data:`BLOCK` at a time."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._buf: list[float] = []
+        self._pos = 0
+
+    def __call__(self) -> float:
+        if self._pos == len(self._buf):
+            self._buf = self._rng.random(BLOCK).tolist()
+            self._pos = 0
+        u = self._buf[self._pos]
+        self._pos += 1
+        return u
+
+
+def _clear(
+    cx: float, cy: float, r: float, centers: list[Point], radii: list[float], spec: RandomScenes
+) -> bool:
+    if spec.disjoint_zones:
+        zone = spec.repulsion.d
+        rr = spec.robot_radius
+        for (ox, oy), ro in zip(centers, radii):
+            reach = math.sqrt(zone + (r + rr) ** 2) + math.sqrt(zone + (ro + rr) ** 2)
+            if (cx - ox) ** 2 + (cy - oy) ** 2 <= reach * reach:
+                return False
+        return True
+    for (ox, oy), ro in zip(centers, radii):
+        reach = r + ro + MIN_GAP
+        if (cx - ox) ** 2 + (cy - oy) ** 2 <= reach * reach:
+            return False
+    return True
+
+
+def free_point(
+    u: _Uniforms,
+    lo: Point,
+    hi: Point,
+    centers: list[Point],
+    inflated: list[float],
+    d: float,
+    tries: int = 500,
+) -> Point | None:
+    """A uniform point of the arena shrunk by :data:`WALL_MARGIN`, outside every zone (``beta >= d``)."""
+    x0, y0 = lo[0] + WALL_MARGIN, lo[1] + WALL_MARGIN
+    wx, wy = hi[0] - lo[0] - 2 * WALL_MARGIN, hi[1] - lo[1] - 2 * WALL_MARGIN
+    for _ in range(tries):
+        px = x0 + wx * u()
+        py = y0 + wy * u()
+        for (ox, oy), ro in zip(centers, inflated):
+            if (px - ox) ** 2 + (py - oy) ** 2 - ro * ro < d:
+                break
+        else:
+            return (px, py)
+    return None
+
+
+def sample_start(
+    rng: np.random.Generator, scene: NavScene, arena: tuple[Point, Point], min_start_goal: float = 0.0
+) -> Point:
+    """A random start for a scene without one: in ``arena``, outside every repulsion zone."""
+    u = _Uniforms(rng)
+    centers = [(float(c[0]), float(c[1])) for c in scene.centers]
+    inflated = [float(r) for r in scene.inflated_radii]
+    gx, gy = scene.goal
+    for _ in range(200):
+        p = free_point(u, arena[0], arena[1], centers, inflated, scene.repulsion.d)
+        if p is not None and math.hypot(p[0] - gx, p[1] - gy) >= min_start_goal:
+            return p
+    raise ValueError(
+        f"scene {scene.name!r}: no start outside the repulsion zones could be drawn in arena={arena}"
+    )
+
+
+def sample_layout(rng: np.random.Generator, spec: RandomScenes) -> Layout:
+    """Draw one random scene (disjoint discs in the arena; goal and start outside every repulsion zone)."""
+    u = _Uniforms(rng)
+    (x0, y0), (x1, y1) = spec.arena
+    r0, r1 = spec.radius_range
+    g0, g1 = spec.narrow_gap_range
+    rr = spec.robot_radius
+    d = spec.repulsion.d
+    narrow = spec.narrow_gap_prob if not spec.disjoint_zones else 0.0
+    for _attempt in range(200):
+        centers: list[Point] = []
+        radii: list[float] = []
+        for _k in range(spec.num_obstacles):
+            for _try in range(200):
+                r = r0 + (r1 - r0) * u()
+                if centers and u() < narrow:
+                    base = min(int(u() * len(centers)), len(centers) - 1)
+                    angle = _TWO_PI * u()
+                    dist = radii[base] + r + g0 + (g1 - g0) * u()
+                    cx = centers[base][0] + dist * math.cos(angle)
+                    cy = centers[base][1] + dist * math.sin(angle)
+                else:
+                    cx = x0 + r + (x1 - x0 - 2 * r) * u()
+                    cy = y0 + r + (y1 - y0 - 2 * r) * u()
+                if cx - r < x0 or cx + r > x1 or cy - r < y0 or cy + r > y1:
+                    continue
+                if _clear(cx, cy, r, centers, radii, spec):
+                    centers.append((cx, cy))
+                    radii.append(r)
+                    break
+        if len(centers) < spec.num_obstacles:
+            continue
+        inflated = [r + rr for r in radii]
+        goal = free_point(u, (x0, y0), (x1, y1), centers, inflated, d)
+        if goal is None:
+            continue
+        for _try in range(200):
+            start = free_point(u, (x0, y0), (x1, y1), centers, inflated, d)
+            if (
+                start is not None
+                and math.hypot(start[0] - goal[0], start[1] - goal[1]) >= spec.min_start_goal
+            ):
+                return Layout(centers, radii, goal, start)
+    raise ValueError(
+        f"num_obstacles={spec.num_obstacles}: could not place that many obstacles in the arena of "
+        f"half_size={spec.half_size}"
+    )
+
+
+def layout_scene(layout: Layout, spec: RandomScenes) -> NavScene:
+    """The validated :class:`NavScene` of a sampled layout."""
+    return NavScene(
+        goal=layout.goal,
+        start=layout.start,
+        repulsion=spec.repulsion,
+        obstacles=tuple(Obstacle(center=c, radius=r) for c, r in zip(layout.centers, layout.radii)),
+        robot_radius=spec.robot_radius,
+        arena=spec.arena,
+        name="random",
+    )

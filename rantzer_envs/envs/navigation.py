@@ -1,0 +1,398 @@
+"""RantzerNav-v0: a single disc robot steering to a goal among circular obstacles on a pymunk world."""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from pathlib import Path
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.envs.nav_config import NavConfig, RandomScenes
+from rantzer_envs.envs.nav_sampler import layout_scene, sample_layout, sample_start
+from rantzer_envs.envs.nav_scene_checks import (
+    Arena,
+    arena_span,
+    check_scene,
+    check_start,
+    required_sensing_range,
+)
+from rantzer_envs.envs.observation import NavObservationLayout
+from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.world import CONTACT_SKIN, World
+
+ObsType = NDArray[np.float32]
+SceneSpec = str | Path | NavScene | None
+RESET_OPTIONS = ("scene", "start")
+TRAIL_LIMIT = 10_000
+
+
+def build_observation_space(
+    layout: NavObservationLayout, position_bound: float, sensing_range: float, lidar_range: float
+) -> gym.spaces.Box:
+    """The ``float32`` Box of a layout: goal within ``position_bound``, table within the sensing range."""
+    low = np.zeros(layout.size, dtype=np.float32)
+    high = np.zeros(layout.size, dtype=np.float32)
+    low[0:2], high[0:2] = -position_bound, position_bound
+    if layout.mode == "table":
+        rows_low = np.array([-sensing_range, -sensing_range, 0.0, 0.0], dtype=np.float32)
+        rows_high = np.array([sensing_range, sensing_range, sensing_range, 1.0], dtype=np.float32)
+        low[2:] = np.tile(rows_low, layout.max_obstacles)
+        high[2:] = np.tile(rows_high, layout.max_obstacles)
+    else:
+        high[2:] = lidar_range
+    return gym.spaces.Box(low=low, high=high, dtype=np.float32)
+
+
+def resolve_sensing(config: NavConfig, scene: NavScene | None) -> tuple[float, float]:
+    """``(sensing_range, position_bound)`` for a fixed scene or for the random scenes of ``config``."""
+    if scene is None:
+        need = config.random_scenes.max_zone_radius
+        bound = 2.0 * config.random_scenes.half_size
+        where = "the random scenes"
+    else:
+        from rantzer_envs.envs.nav_scene_checks import scene_arena
+
+        need = required_sensing_range(scene)
+        bound = arena_span(scene_arena(scene, config.arena_margin))
+        where = f"scene {scene.name!r}"
+    if config.sensing_range is None:
+        return need + config.sensing_margin, bound
+    if config.sensing_range < need:
+        raise ValueError(
+            f"sensing_range={config.sensing_range!r}: must be >= max_o sqrt(d + R_o^2) = {need:.6g} "
+            f"for {where}, or an active repulsion zone would not be sensed (THEORY 2)"
+        )
+    return config.sensing_range, bound
+
+
+def validate_scene_kwargs(config: NavConfig, scene: NavScene | None) -> None:
+    """Random-scene parameters with a fixed scene, or too small a K for random scenes, are errors."""
+    if scene is not None and config.random_scenes != RandomScenes():
+        raise ValueError("random_scenes: only used with scene=None (random scenes); remove it or the scene")
+    if scene is None and config.observation_mode == "table":
+        n = config.random_scenes.num_obstacles
+        if n > config.max_obstacles:
+            raise ValueError(
+                f"max_obstacles={config.max_obstacles}: must be >= random_scenes.num_obstacles={n}, "
+                "or the obstacle table would be truncated"
+            )
+
+
+class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
+    """Navigate a disc robot ``q' = u`` to a goal among circular obstacles (Dimarogonas & Kyriakopoulos).
+
+    ## Description
+
+    The paper's single-robot task (THEORY 1): a robot at ``q`` in the plane moves with the commanded
+    velocity to the goal ``q*`` while avoiding ``M`` disjoint circular obstacles inside an arena with walls.
+    Motion is resolved on a pymunk world by a swept query per step, so no step tunnels through an
+    obstacle: a motion that would touch an obstacle or wall stops just before contact and ends the episode.
+    The paper's analytic controller ``u = -grad phi`` is
+    :class:`rantzer_envs.policies.analytic_nav.AnalyticNavPolicy`.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)``: the velocity command in units of ``v_max``. The velocity is
+    ``v_max * a`` norm-saturated to ``|v| <= v_max`` (saturation keeps the direction, so flow lines of the
+    analytic controller are kept); out-of-box finite actions are accepted and saturated the same way.
+    The velocity is held for ``dt`` (zero-order hold). NaN/inf or a shape other than ``(2,)`` raise
+    ``ValueError``.
+
+    ## Observation Space
+
+    ``Box(float32)``, layout :class:`~rantzer_envs.envs.observation.NavObservationLayout` (use its
+    ``decode``). Table mode (default, ``2 + 4K`` entries, ``K = max_obstacles = 8``):
+
+    | Index           | Observation                                         | Min   | Max   |
+    |-----------------|-----------------------------------------------------|-------|-------|
+    | 0, 1            | goal relative position ``q* - q``                   | -L    | L     |
+    | 2 + 4k, 3 + 4k  | k-th nearest sensed obstacle centre ``q_o - q``     | -s    | s     |
+    | 4 + 4k          | its radius inflated by the robot radius ``R_o``     | 0     | s     |
+    | 5 + 4k          | valid flag (1 sensed, 0 padding row of zeros)       | 0     | 1     |
+
+    ``L`` is the arena side, ``s`` the sensing range: an obstacle is sensed when its centre is within ``s``.
+    ``s`` defaults to ``max_o sqrt(d + R_o^2) + sensing_margin`` (every active repulsion zone, THEORY 2); a
+    smaller value is rejected. A scene with more than ``K`` obstacles is rejected (no silent truncation).
+    Lidar mode: ``[q* - q, num_rays ranges]``, rays cast from the robot centre to obstacle surfaces and walls.
+
+    ## Rewards
+
+    A weighted sum of named terms (weights ``reward_weights``), each reported in ``info["reward_terms"]``:
+    ``progress = w_p (d_prev - d)`` (decrease of the goal distance), ``time = -w_t`` per step,
+    ``goal = w_g`` on success, ``collision = -w_c`` on collision. Defaults ``w = (1, 0.01, 10, 10)``.
+
+    ## Starting State
+
+    The scene's start, else a uniform point of the arena outside every repulsion zone. With ``scene=None``
+    every reset draws a new random scene (8 obstacles, some in narrow pairs) with its start and goal from
+    ``np_random``. ``reset(options={"scene": ...})`` switches the scene (None: back to random scenes);
+    ``options={"start": (x, y)}`` sets the start of this episode.
+
+    ## Episode End
+
+    1. Termination: the goal distance is ``<= goal_tolerance`` (``info["is_success"]``).
+    2. Termination: the step's motion touched an obstacle or a wall (``info["collision"]``).
+    3. Truncation: the time limit, ``max_episode_steps = 1000`` in the registered spec.
+
+    ``info`` also holds ``distance`` (to the goal) and ``clearance`` (robot disc to the nearest surface).
+
+    ## Arguments
+
+    ``gymnasium.make("RantzerNav-v0", scene=None, render_mode=None, **config)``: ``scene`` is a preset name
+    (``"paper-fig1"``, ``"paper-fig1-narrow"``, ``"gap-trap"``), a scene file path or a ``NavScene``;
+    ``render_mode`` ``"rgb_array"`` or ``"human"``; the remaining keywords are the fields of
+    :class:`~rantzer_envs.envs.nav_config.NavConfig` (``dt=0.1, v_max=1.0, goal_tolerance=0.1,
+    max_obstacles=8, sensing_range=None, observation_mode="table", reward_weights=..., random_scenes=...,
+    heatmap_k_a=None, ...``). Invalid values raise ``ValueError`` naming the field.
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
+
+    def __init__(self, scene: SceneSpec = None, render_mode: str | None = None, **kwargs: Any) -> None:
+        self.config = NavConfig.from_kwargs(**kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode={render_mode!r}: must be None or one of {self.metadata['render_modes']}"
+            )
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
+        fixed = None if scene is None else nav_scene(scene)
+        validate_scene_kwargs(self.config, fixed)
+        self.sensing_range, self.position_bound = resolve_sensing(self.config, fixed)
+        cfg = self.config
+        self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
+        self.layout = NavObservationLayout(cfg.observation_mode, cfg.max_obstacles, cfg.num_rays)
+        self.observation_space: gym.spaces.Box = build_observation_space(  # type: ignore[assignment]
+            self.layout, self.position_bound, self.sensing_range, self.lidar_range
+        )
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self._fixed_scene = fixed
+        self._step_len = cfg.v_max * cfg.dt
+        self._s2 = self.sensing_range * self.sensing_range
+        self._pad = [0.0] * (4 * cfg.max_obstacles)
+        angles = np.linspace(0.0, 2 * np.pi, cfg.num_rays, endpoint=False)
+        self._rays = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        self._renderer: Any = None
+        self._world: World | None = None
+        self.scene: NavScene | None = None
+        self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
+        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
+        if fixed is not None:
+            self._set_scene(fixed)
+        self._x = self._y = 0.0
+        self._dist = 0.0
+
+    # -- scene -----------------------------------------------------------------------------------------------
+    def _set_scene(self, scene: NavScene) -> None:
+        self._arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
+        self.scene = scene
+        self._world = World(scene.centers, scene.radii, scene.robot_radius, 1, self._arena)
+        self._obstacles = [
+            (cx, cy, r, r * r) for (cx, cy), r in zip(scene.centers.tolist(), scene.inflated_radii.tolist())
+        ]
+        self._gx, self._gy = scene.goal
+        self._rho = scene.robot_radius
+        if self._renderer is not None:
+            self._renderer.set_scene(scene, self._arena)
+
+    @property
+    def arena(self) -> Arena:
+        """The walls of the current scene ``((xmin, ymin), (xmax, ymax))``."""
+        return self._arena
+
+    @property
+    def position(self) -> NDArray[np.float64]:
+        """The robot position ``q``, shape ``(2,)`` (a new array)."""
+        return np.array([self._x, self._y])
+
+    # -- sensing ---------------------------------------------------------------------------------------------
+    def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
+        """Observation, goal distance, clearance, and whether the disc at ``(x, y)`` overlaps anything."""
+        (x0, y0), (x1, y1) = self._arena
+        clear = min(x - x0, x1 - x, y - y0, y1 - y) - self._rho
+        inside = clear <= 0.0
+        gx = self._gx - x
+        gy = self._gy - y
+        s2 = self._s2
+        rows = []
+        sqrt = math.sqrt
+        for k, (cx, cy, r, r2) in enumerate(self._obstacles):
+            ox = cx - x
+            oy = cy - y
+            d2 = ox * ox + oy * oy
+            if d2 <= r2:
+                inside = True
+            c = sqrt(d2) - r
+            if c < clear:
+                clear = c
+            if d2 <= s2:
+                rows.append((d2, k, ox, oy, r))
+        buf = [gx, gy]
+        if self.layout.mode == "table":
+            rows.sort()
+            for _, _, ox, oy, r in rows:
+                buf += (ox, oy, r, 1.0)
+            buf += self._pad[: 4 * (self.config.max_obstacles - len(rows))]
+        else:
+            assert self._world is not None
+            buf += self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
+        return np.array(buf, dtype=np.float32), sqrt(gx * gx + gy * gy), clear, inside
+
+    def _info(
+        self, terms: dict[str, float], success: bool, collision: bool, dist: float, clear: float
+    ) -> dict:
+        return {
+            "reward_terms": terms,
+            "is_success": success,
+            "collision": collision,
+            "distance": dist,
+            "clearance": clear,
+        }
+
+    # -- gymnasium API ---------------------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[ObsType, dict[str, Any]]:
+        super().reset(seed=seed)
+        options = {} if options is None else options
+        if not isinstance(options, dict):
+            raise ValueError(f"options={options!r}: must be a dict or None")
+        unknown = sorted(set(map(str, options)) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"options: unknown key(s) {unknown}; allowed keys are {list(RESET_OPTIONS)}")
+        if "scene" in options:
+            spec = options["scene"]
+            new = None if spec is None else nav_scene(spec)
+            if new is None:
+                validate_scene_kwargs(self.config, None)
+                if self.config.random_scenes.max_zone_radius > self.sensing_range:
+                    raise ValueError(
+                        f"sensing_range={self.sensing_range!r}: too small for random scenes (need "
+                        f">= {self.config.random_scenes.max_zone_radius:.6g})"
+                    )
+            else:
+                self._set_scene(new)
+            self._fixed_scene = new
+        if self._fixed_scene is None:
+            spec_r = self.config.random_scenes
+            self._set_scene(layout_scene(sample_layout(self.np_random, spec_r), spec_r))
+        scene = self.scene
+        assert scene is not None
+        if options.get("start") is not None:
+            start = check_start(options["start"], scene, self._arena, "options['start']")
+        elif scene.start is not None:
+            start = check_start(scene.start, scene, self._arena, "scene.start")
+        else:
+            start = check_start(sample_start(self.np_random, scene, self._arena), scene, self._arena)
+        self._x, self._y = start
+        assert self._world is not None
+        self._world.place_robot_xy(0, self._x, self._y)
+        obs, dist, clear, _ = self._sense(self._x, self._y)
+        self._dist = dist
+        self._trail.clear()
+        self._trail.append(start)
+        zero = {"progress": 0.0, "time": 0.0, "goal": 0.0, "collision": 0.0}
+        if self.render_mode == "human":
+            self.render()
+        return obs, self._info(zero, False, False, dist, clear)
+
+    def _action_xy(self, action: object) -> tuple[float, float]:
+        if type(action) is np.ndarray and action.shape == (2,):
+            ax, ay = action.tolist()
+        else:
+            arr = np.asarray(action, dtype=np.float64)
+            if arr.shape != (2,):
+                raise ValueError(f"action: must have shape (2,), got shape {arr.shape}")
+            ax, ay = arr.tolist()
+        if not (math.isfinite(ax) and math.isfinite(ay)):
+            raise ValueError(f"action={[ax, ay]}: must be finite (no NaN or inf)")
+        return float(ax), float(ay)
+
+    def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
+        if self.scene is None:
+            raise RuntimeError("RantzerNav: call reset() before step()")
+        ax, ay = self._action_xy(action)
+        n2 = ax * ax + ay * ay
+        if n2 > 1.0:
+            n = math.sqrt(n2)
+            ax = ax / n
+            ay = ay / n
+        dx = self._step_len * ax
+        dy = self._step_len * ay
+        x, y = self._x, self._y
+        world = self._world
+        assert world is not None
+        collided = False
+        frac = 1.0
+        if dx != 0.0 or dy != 0.0:
+            alpha = world.sweep_static_xy(x, y, dx, dy)
+            if alpha < 1.0:
+                collided = True
+                frac = max(0.0, alpha - CONTACT_SKIN / math.sqrt(dx * dx + dy * dy))
+        nx = x + frac * dx
+        ny = y + frac * dy
+        obs, dist, clear, inside = self._sense(nx, ny)
+        if inside:  # pymunk's query is not exact for grazing or tiny motions: never end inside, stay put
+            nx, ny, collided = x, y, True
+            obs, dist, clear, _ = self._sense(nx, ny)
+        self._x, self._y = nx, ny
+        world.place_robot_xy(0, nx, ny)
+        w = self.config.reward_weights
+        success = dist <= self.config.goal_tolerance and not collided
+        progress = w.progress * (self._dist - dist)
+        time = -w.time
+        goal = w.goal if success else 0.0
+        collision = -w.collision if collided else 0.0
+        reward = progress + time + goal + collision
+        self._dist = dist
+        terms = {"progress": progress, "time": time, "goal": goal, "collision": collision}
+        if self.render_mode is not None:
+            self._trail.append((nx, ny))
+            if self.render_mode == "human":
+                self.render()
+        return obs, reward, success or collided, False, self._info(terms, success, collided, dist, clear)
+
+    # -- rendering -------------------------------------------------------------------------------------------
+    def render(self) -> NDArray[np.uint8] | None:
+        if self.render_mode is None:
+            gym.logger.warn(
+                "RantzerNav.render() called without a render_mode; pass render_mode at construction"
+            )
+            return None
+        if self.scene is None:
+            raise RuntimeError("RantzerNav: call reset() before render()")
+        if self._renderer is None:
+            from rantzer_envs.envs.nav_render import NavRenderer
+
+            self._renderer = NavRenderer(
+                self.config, self.sensing_range, self.render_mode, self.metadata["render_fps"]
+            )
+            self._renderer.set_scene(self.scene, self._arena)
+        return self._renderer.draw((self._x, self._y), list(self._trail))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- pickling: the pymunk world and the renderer are rebuilt ---------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_world"] = None
+        state["_renderer"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if self.scene is not None:
+            self._world = World(self.scene.centers, self.scene.radii, self.scene.robot_radius, 1, self._arena)
+            self._world.place_robot_xy(0, self._x, self._y)

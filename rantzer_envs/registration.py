@@ -1,0 +1,37 @@
+"""Gymnasium registration of the rantzer_envs environments (idempotent; run at ``import rantzer_envs``).
+
+* ``RantzerNav-v0``: a new seeded random scene each reset; pass ``scene="paper-fig1"``,
+  ``"paper-fig1-narrow"``, ``"gap-trap"``, a scene file or a ``NavScene`` (and any ``NavConfig`` field)
+  as ``gymnasium.make`` kwargs.
+* ``RantzerNavFig1-v0``: the paper's Figure 1 scene (``scene="paper-fig1"``) as its own id.
+
+Both have ``max_episode_steps=1000`` and a native batched ``vector_entry_point``.
+"""
+
+from __future__ import annotations
+
+from gymnasium.envs.registration import register, registry
+
+NAV_ENTRY_POINT = "rantzer_envs.envs.navigation:RantzerNavEnv"
+NAV_VECTOR_ENTRY_POINT = "rantzer_envs.envs.nav_vector:RantzerNavVectorEnv"
+NAV_MAX_EPISODE_STEPS = 1000
+
+#: id -> kwargs of the registered navigation variants.
+NAV_IDS: dict[str, dict[str, object]] = {
+    "RantzerNav-v0": {},
+    "RantzerNavFig1-v0": {"scene": "paper-fig1"},
+}
+
+
+def register_envs() -> None:
+    """Register every id that is not registered yet (calling it twice is harmless)."""
+    for env_id, kwargs in NAV_IDS.items():
+        if env_id in registry:
+            continue
+        register(
+            id=env_id,
+            entry_point=NAV_ENTRY_POINT,
+            vector_entry_point=NAV_VECTOR_ENTRY_POINT,
+            max_episode_steps=NAV_MAX_EPISODE_STEPS,
+            kwargs=dict(kwargs),
+        )
