@@ -78,7 +78,7 @@ def newton_roots(field: SceneField, q0: ArrayLike, k: ArrayLike, *, max_iter: in
         merit = np.einsum("bi,bi->b", ga, ga)
         accepted = np.zeros(idx.size, dtype=bool)
         new_q, new_g = qa.copy(), ga.copy()
-        for _halving in range(40):
+        for _halving in range(25):
             todo = ~accepted
             if not todo.any():
                 break
@@ -143,7 +143,7 @@ def newton_minimize(
         t = np.ones(idx.size)
         accepted = np.zeros(idx.size, dtype=bool)
         new_q = qa.copy()
-        for _halving in range(40):
+        for _halving in range(25):
             todo = ~accepted
             if not todo.any():
                 break

@@ -1,0 +1,138 @@
+"""Figures of an audit (matplotlib, imported lazily): phi contours, critical points, zones, trapped starts."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rantzer_envs.audit.basins import start_region
+from rantzer_envs.audit.formation import FormationReport, start_box
+from rantzer_envs.audit.report import AuditReport
+from rantzer_envs.audit.spectrum import overlapping_pairs
+from rantzer_envs.core import navigation as ncore
+from rantzer_envs.scenes.model import FormationSpec, NavScene
+
+_STYLE = {
+    "minimum": {"marker": "o", "color": "red", "label": "spurious minimum"},
+    "saddle": {"marker": "x", "color": "darkorange", "label": "saddle"},
+    "maximum": {"marker": "^", "color": "purple", "label": "maximum"},
+}
+
+
+def _zoom_window(scene: NavScene, report: AuditReport) -> tuple[np.ndarray, float] | None:
+    """Centre and half-width of a window on the narrowest gap and its spurious minima, if any gap."""
+    pairs = overlapping_pairs(scene)
+    if not pairs:
+        return None
+    c, big_r = scene.centers, scene.inflated_radii
+    gaps = [float(np.linalg.norm(c[i] - c[j]) - big_r[i] - big_r[j]) for i, j in pairs]
+    i, j = pairs[int(np.argmin(gaps))]
+    u = (c[j] - c[i]) / np.linalg.norm(c[j] - c[i])
+    mid = c[i] + u * (big_r[i] + min(gaps) / 2)
+    mins = [np.asarray(p.q) for p in report.critical_points if p.spurious_minimum]
+    reach = max([float(np.linalg.norm(m - mid)) for m in mins], default=0.0)
+    return mid, max(0.15, 1.4 * reach, 3.0 * min(gaps))
+
+
+def _draw_scene(ax: Any, scene: NavScene, report: AuditReport, lo: np.ndarray, hi: np.ndarray) -> None:
+    import matplotlib.pyplot as plt
+
+    xs = np.linspace(lo[0], hi[0], 300)
+    ys = np.linspace(lo[1], hi[1], 300)
+    grid = np.stack(np.meshgrid(xs, ys), axis=-1)
+    args = (scene.centers, scene.radii, scene.repulsion, scene.robot_radius)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        values = ncore.phi(grid, scene.goal, report.gain, *args)
+        finite = np.isfinite(values)
+        base = float(np.min(values[finite])) if finite.any() else 0.0
+        level = np.where(finite, np.log10(values - base + 1e-4), np.nan)
+    levels = np.unique(np.nanquantile(level, np.linspace(0.01, 0.99, 32))) if finite.any() else 10
+    ax.contour(xs, ys, level, levels=levels, cmap="viridis", linewidths=0.6)
+    for n, (cx, cy) in enumerate(scene.centers):
+        ax.add_patch(plt.Circle((cx, cy), scene.inflated_radii[n], color="0.55", zorder=2))
+        ax.add_patch(plt.Circle((cx, cy), scene.zone_radii()[n], fill=False, ls="--", lw=0.7, color="0.35", zorder=2))
+    if report.basins is not None:
+        trapped = report.basins.starts[report.basins.trapped]
+        ax.scatter(
+            trapped[:, 0], trapped[:, 1], s=3, color="crimson", alpha=0.35, lw=0, zorder=1, label="trapped start"
+        )
+    ax.plot(*scene.goal, marker="*", ms=14, color="limegreen", mec="k", zorder=4, ls="", label="goal q*")
+    for kind, style in _STYLE.items():
+        pts = np.array([p.q for p in report.critical_points if p.kind == kind and not p.is_goal]).reshape(-1, 2)
+        if pts.size:
+            ax.scatter(
+                pts[:, 0],
+                pts[:, 1],
+                marker=style["marker"],
+                color=style["color"],
+                s=40,
+                zorder=5,
+                label=style["label"],
+                edgecolors="k" if kind == "minimum" else None,
+            )
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+
+
+def _plot_navigation(scene: NavScene, report: AuditReport, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    zoom = _zoom_window(scene, report)
+    fig, axes = plt.subplots(1, 2 if zoom else 1, figsize=(13 if zoom else 7, 6.5), squeeze=False)
+    lo, hi = start_region(scene)
+    _draw_scene(axes[0, 0], scene, report, lo, hi)
+    axes[0, 0].set_title(f"{scene.name}: k_a = {report.gain:.4g}, safe gain = {report.safe_gain:.4g}")
+    axes[0, 0].legend(loc="upper right", fontsize=8)
+    if zoom:
+        mid, half = zoom
+        _draw_scene(axes[0, 1], scene, report, mid - half, mid + half)
+        axes[0, 1].set_title("narrowest gap")
+    fig.suptitle(report.verdict, fontsize=8, wrap=True)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _plot_formation(spec: FormationSpec, report: FormationReport, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 6.5))
+    for i, j in spec.edges:
+        ax.plot(*zip(spec.desired[i], spec.desired[j]), color="0.4", lw=1)
+    for p in spec.desired:
+        ax.add_patch(plt.Circle(tuple(p), spec.robot_radius, color="royalblue", zorder=3))
+        ax.add_patch(plt.Circle(tuple(p), spec.sensing_range, fill=False, ls="--", lw=0.6, color="0.4"))
+    if report.basins is not None:
+        centroid = report.basins.starts.mean(axis=1)
+        failed = report.basins.outcome != 0
+        ax.scatter(*centroid[~failed].T, s=4, color="seagreen", alpha=0.4, lw=0, label="start centroid: reached")
+        ax.scatter(*centroid[failed].T, s=10, color="crimson", lw=0, label="start centroid: failed")
+        ax.legend(fontsize=8)
+    lo, hi = start_box(spec)
+    ax.set_xlim(lo[0], hi[0])
+    ax.set_ylim(lo[1], hi[1])
+    ax.set_aspect("equal")
+    ax.set_title(f"{spec.name}: k_f = {report.gain:.4g}, bound (11) = {report.paper_bound:.4g}")
+    fig.suptitle(report.verdict, fontsize=8, wrap=True)
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_report(scene: NavScene | FormationSpec, report: AuditReport | FormationReport, path: str | Path) -> Path:
+    """Write the figure of ``report`` to ``path`` (PNG) and return the path."""
+    import matplotlib
+
+    if matplotlib.get_backend().lower() not in {"agg", "png"}:
+        matplotlib.use("Agg")
+    out = Path(path)
+    if isinstance(scene, NavScene) and isinstance(report, AuditReport):
+        _plot_navigation(scene, report, out)
+    elif isinstance(scene, FormationSpec) and isinstance(report, FormationReport):
+        _plot_formation(scene, report, out)
+    else:
+        raise ValueError(f"plot: report of type {type(report).__name__} does not match scene {scene!r}")
+    return out
