@@ -116,6 +116,7 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         n = spec.num_robots
         self.possible_agents = [f"robot_{k}" for k in range(n)]
         self.agents: list[str] = []
+        self._live: frozenset[str] = frozenset()
         self.layout = FormationObsLayout(
             max_degree=int(spec.table.index.shape[1]),
             max_sensed=cfg.max_sensed,
@@ -162,6 +163,7 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
             self.np_random, self._np_random_seed = seeding.np_random(seed)
         self.q = self._initial_positions(options or {})
         self.agents = list(self.possible_agents)
+        self._live = frozenset(self.agents)
         self.num_cycles = 0
         self.collided = np.zeros(self.config.num_robots, dtype=bool)
         pairs = candidate_pairs(self.q, self.config.spec.sensing_range, self._brute)
@@ -171,7 +173,7 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         infos = {a: {"is_success": success, "collision": False, "agent_collided": False} for a in self.agents}
         if self.render_mode == "human":
             self.render()
-        return {a: obs[k] for k, a in enumerate(self.agents)}, infos
+        return dict(zip(self.agents, obs)), infos
 
     def _initial_positions(self, options: dict[str, Any]) -> FloatArray:
         spec = self.config.spec
@@ -200,16 +202,16 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         spec = self.config.spec
         table = spec.table
         err = local_errors(self.q, table)
-        err2 = np.einsum("ndi,ndi->nd", err, err)
+        err2 = err[..., 0] * err[..., 0] + err[..., 1] * err[..., 1]
         rel, valid = sensed_slots(self.q, pairs, spec.sensing_range, self.config.max_sensed)
         return self.layout.encode(err, table.valid, rel, valid), err2
 
     def _actions_array(self, actions: dict[str, Any]) -> FloatArray:
         """Validated actions stacked in agent order, shape ``(N, 2)``."""
         agents = self.agents
-        if len(actions) != len(agents) or any(a not in actions for a in agents):
+        if actions.keys() != self._live:
             missing = [a for a in agents if a not in actions]
-            extra = [a for a in actions if a not in agents]
+            extra = [a for a in actions if a not in self._live]
             raise ValueError(f"actions: missing agent(s) {missing[:5]}, unexpected agent(s) {extra[:5]}")
         try:
             arr = np.array([actions[a] for a in agents], dtype=np.float64)
@@ -221,8 +223,8 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
                 if shape != (2,):
                     raise ValueError(f"actions[{a!r}]: shape {shape}, must be (2,)")
             raise ValueError("actions: must be numeric arrays of shape (2,)")
-        if not np.all(np.isfinite(arr)):
-            bad = agents[int(np.argmax(~np.all(np.isfinite(arr), axis=1)))]
+        if not np.isfinite(arr).all():
+            bad = agents[int(np.argmax(~np.isfinite(arr).all(axis=1)))]
             raise ValueError(f"actions[{bad!r}]={actions[bad]!r}: must be finite (no NaN or inf)")
         return arr
 
@@ -239,46 +241,59 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
             raise RuntimeError("step() called on a finished episode; call reset() first")
         cfg = self.config
         spec = cfg.spec
-        a = np.clip(self._actions_array(actions), -1.0, 1.0)
-        norm = np.sqrt(np.einsum("ni,ni->n", a, a))
+        a = self._actions_array(actions).clip(-1.0, 1.0)
+        norm = np.sqrt(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1])
         a /= np.maximum(norm, 1.0)[:, None]
         pairs = candidate_pairs(self.q, self._reach, self._brute)
         self.q, _fraction, hits = swept_step(self.q, a * self._step_length, spec.robot_radius, pairs)
         self.num_cycles += 1
         obs, err2 = self._observe(pairs)
-        gamma = 0.5 * np.sum(err2, axis=1)
-        success = bool(np.all(err2 < self._tol2))
+        gamma = 0.5 * err2.sum(axis=1)
+        success = bool((err2 < self._tol2).all())
         collided = np.zeros(spec.num_robots, dtype=bool)
         collided[hits.ravel()] = True
         self.collided = collided
         any_hit = len(hits) > 0
         bonus = cfg.success_bonus if success else 0.0
         agents = self.agents
+        flags = collided.tolist()
         if cfg.reward == "team":
-            progress = float(np.sum(self._gamma) - np.sum(gamma)) * self._inv_area / spec.num_robots
-            team_terms = {"formation": progress, "collision": -cfg.collision_penalty if any_hit else 0.0}
-            team_terms["success"] = bonus
-            total = team_terms["formation"] + team_terms["collision"] + bonus
+            progress = float(self._gamma.sum() - gamma.sum()) * self._inv_area / spec.num_robots
+            hit_term = -cfg.collision_penalty if any_hit else 0.0
+            total = progress + hit_term + bonus
             rewards = dict.fromkeys(agents, total)
-            terms = [team_terms] * len(agents)
+            infos = {
+                ag: {
+                    "reward_terms": {"formation": progress, "collision": hit_term, "success": bonus},
+                    "is_success": success,
+                    "collision": any_hit,
+                    "agent_collided": f,
+                }
+                for ag, f in zip(agents, flags)
+            }
         else:
             progress_i = ((self._gamma - gamma) * self._inv_area).tolist()
-            penalty = (-cfg.collision_penalty * collided).tolist()
-            terms = [{"formation": f, "collision": c, "success": bonus} for f, c in zip(progress_i, penalty)]
-            rewards = {ag: f + c + bonus for ag, f, c in zip(agents, progress_i, penalty)}
+            penalty = -cfg.collision_penalty
+            rewards = {}
+            infos = {}
+            for ag, p, f in zip(agents, progress_i, flags):
+                c = penalty if f else 0.0
+                rewards[ag] = p + c + bonus
+                infos[ag] = {
+                    "reward_terms": {"formation": p, "collision": c, "success": bonus},
+                    "is_success": success,
+                    "collision": any_hit,
+                    "agent_collided": f,
+                }
         self._gamma = gamma
         done = success or any_hit
         truncated = not done and self.num_cycles >= cfg.max_cycles
-        flags = collided.tolist()
-        infos = {
-            ag: {"reward_terms": dict(t), "is_success": success, "collision": any_hit, "agent_collided": f}
-            for ag, t, f in zip(agents, terms, flags)
-        }
-        observations = {ag: obs[k] for k, ag in enumerate(agents)}
+        observations = dict(zip(agents, obs))
         terminations = dict.fromkeys(agents, done)
         truncations = dict.fromkeys(agents, truncated)
         if done or truncated:
             self.agents = []
+            self._live = frozenset()
         if self.render_mode == "human":
             self.render()
         return observations, rewards, terminations, truncations, infos

@@ -6,8 +6,9 @@ zone (centre distance) ``sqrt(d + 4 r_a^2) = 0.4 L`` that is also the sensing ra
 formation keeps neighbours at least ``0.6 L`` apart, so repulsion is inactive at ``Phi`` (Lemma 6).
 
 The arena (region of random starts) is the bounding box of the desired formation grown by ``L`` on every
-side, so ``line``, ``grid`` and ``random`` keep a fixed number of robots per unit area (per unit length for
-``line``) as ``num_robots`` grows.
+side for the rings (``square``, ``triangle``, ``hexagon``), by ``L / 2`` for ``grid`` and ``random`` (about
+one robot per ``L^2``) and by ``L / 2`` along ``line`` (one robot per ``L`` of length, height ``2 L``): the
+scalable presets keep their density as ``num_robots`` grows.
 """
 
 from __future__ import annotations
@@ -41,13 +42,18 @@ GENERIC_REPULSION = RepulsiveProfile(k_r=0.0425 * _D**2, c=_D / 3, d=_D)
 DEFAULT_SIZES = {"line": 5, "grid": 16, "random": 10}
 
 
-def _from_positions(name: str, positions: np.ndarray, edges: list[tuple[int, int]]) -> FormationSpec:
-    """A generic-scale spec whose offsets are ``c_ij = p_i - p_j`` of ``positions`` ``(N, 2)``."""
+def _from_positions(
+    name: str, positions: np.ndarray, edges: list[tuple[int, int]], margin: tuple[float, float]
+) -> FormationSpec:
+    """A generic-scale spec whose offsets are ``c_ij = p_i - p_j`` of ``positions`` ``(N, 2)``.
+
+    The arena is the bounding box of the centred positions grown by ``margin`` ``(x, y)``.
+    """
     pos = np.asarray(positions, dtype=np.float64)
     offsets = tuple((float(pos[i, 0] - pos[j, 0]), float(pos[i, 1] - pos[j, 1])) for i, j in edges)
     centred = pos - pos.mean(axis=0)
-    lo = centred.min(axis=0) - SPACING
-    hi = centred.max(axis=0) + SPACING
+    lo = centred.min(axis=0) - np.asarray(margin)
+    hi = centred.max(axis=0) + np.asarray(margin)
     return FormationSpec(
         num_robots=len(pos),
         robot_radius=ROBOT_RADIUS,
@@ -65,7 +71,7 @@ def _ring(name: str, n: int) -> FormationSpec:
     radius = SPACING / (2 * np.sin(np.pi / n))
     angles = 2 * np.pi * np.arange(n) / n + np.pi / 2
     pos = radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
-    return _from_positions(name, pos, [(k, (k + 1) % n) for k in range(n)])
+    return _from_positions(name, pos, [(k, (k + 1) % n) for k in range(n)], (SPACING, SPACING))
 
 
 def square() -> FormationSpec:
@@ -86,7 +92,7 @@ def hexagon() -> FormationSpec:
 def line(num_robots: int) -> FormationSpec:
     """``num_robots`` robots on a horizontal line with spacing ``L``, graph the path."""
     pos = np.stack([SPACING * np.arange(num_robots), np.zeros(num_robots)], axis=1)
-    return _from_positions("line", pos, [(k, k + 1) for k in range(num_robots - 1)])
+    return _from_positions("line", pos, [(k, k + 1) for k in range(num_robots - 1)], (SPACING / 2, SPACING))
 
 
 def grid(num_robots: int) -> FormationSpec:
@@ -96,24 +102,26 @@ def grid(num_robots: int) -> FormationSpec:
     pos = SPACING * np.stack([k % cols, k // cols], axis=1).astype(np.float64)
     edges = [(i, i + 1) for i in range(num_robots - 1) if (i + 1) % cols != 0]
     edges += [(i, i + cols) for i in range(num_robots - cols)]
-    return _from_positions("grid", pos, edges)
+    return _from_positions("grid", pos, edges, (SPACING / 2, SPACING / 2))
 
 
 def random_formation(num_robots: int, seed: int | None) -> FormationSpec:
     """A seeded random shape and connected graph for any ``N``.
 
-    Shape: ``N`` distinct sites of a ``ceil(sqrt N)``-square lattice of spacing ``L``, each jittered
+    Shape: ``N`` distinct random sites of a lattice of spacing ``L`` with ``ceil(sqrt N)`` columns and
+    ``ceil(N / columns)`` rows, each jittered
     uniformly by at most ``0.2 L`` per axis (neighbours stay at least ``0.6 L`` apart). Graph: the Delaunay
     edges no longer than ``1.5 L`` together with a Euclidean minimum spanning tree of the Delaunay graph
     (connected for any ``N``).
     """
     rng = np.random.default_rng(seed)
     cols = int(np.ceil(np.sqrt(num_robots)))
-    sites = np.sort(rng.choice(cols * cols, size=num_robots, replace=False))
+    rows = int(np.ceil(num_robots / cols))
+    sites = np.sort(rng.choice(cols * rows, size=num_robots, replace=False))
     pos = SPACING * np.stack([sites % cols, sites // cols], axis=1).astype(np.float64)
     pos += rng.uniform(-0.2 * SPACING, 0.2 * SPACING, size=pos.shape)
     if num_robots == 2:
-        return _from_positions("random", pos, [(0, 1)])
+        return _from_positions("random", pos, [(0, 1)], (SPACING / 2, SPACING / 2))
     if num_robots == 3 or np.linalg.matrix_rank(pos[1:] - pos[0]) < 2:
         tri_edges = {(i, j) for i in range(num_robots) for j in range(i + 1, num_robots)}
     else:
@@ -126,7 +134,7 @@ def random_formation(num_robots: int, seed: int | None) -> FormationSpec:
     tree = minimum_spanning_tree(weights).tocoo()
     keep = {(int(min(i, j)), int(max(i, j))) for i, j in zip(tree.row, tree.col)}
     keep |= {(int(i), int(j)) for (i, j), ell in zip(pairs, length) if ell <= 1.5 * SPACING}
-    return _from_positions("random", pos, sorted(keep))
+    return _from_positions("random", pos, sorted(keep), (SPACING / 2, SPACING / 2))
 
 
 _FIXED: dict[str, Callable[[], FormationSpec]] = {
