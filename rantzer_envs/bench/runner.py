@@ -1,0 +1,232 @@
+"""Run a job - one policy on a list of suite episodes - and return one :class:`EpisodeResult` per episode.
+
+Batched-capable policies (analytic, SB3, random, zero, user objects with ``batched = True``) run their
+episodes as rows of the native batched navigation env; the others step one env at a time. Every
+episode is seeded by its own seed, so results do not depend on the batching (``tests/bench``).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from rantzer_envs.bench.actors import make_actor, user_policy_batched
+from rantzer_envs.bench.metrics import EpisodeResult
+from rantzer_envs.bench.sims import FormationSim, NavBatchSim, NavSingleSim, nav_start_goal
+from rantzer_envs.bench.specs import PolicySpec
+from rantzer_envs.bench.suites import Episode
+from rantzer_envs.bench.tracker import SUCCESS, Tracker
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.scenes.model import FormationSpec, NavScene
+
+#: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0).
+DEFAULT_MAX_STEPS = 1000
+#: Default stall detector: speed below 0.005 length/time for 30 consecutive steps (3 s at dt = 0.1).
+DEFAULT_STALL_SPEED = 0.005
+DEFAULT_STALL_WINDOW = 30
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How episodes are stepped.
+
+    Attributes
+    ----------
+    max_steps : int
+        Step budget of an episode (``timeout`` after it).
+    stall_speed : float
+        Speed (length / time) below which an episode is ``stalled`` after ``stall_window`` steps.
+    stall_window : int
+        Steps of the stall window.
+    """
+
+    max_steps: int = DEFAULT_MAX_STEPS
+    stall_speed: float = DEFAULT_STALL_SPEED
+    stall_window: int = DEFAULT_STALL_WINDOW
+
+    def __post_init__(self) -> None:
+        for name in ("max_steps", "stall_window"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name}={v!r}: must be an integer >= 1")
+        if not math.isfinite(self.stall_speed) or self.stall_speed < 0:
+            raise ValueError(f"stall_speed={self.stall_speed!r}: must be a finite number >= 0")
+
+
+@dataclass(frozen=True)
+class Job:
+    """One policy on some episodes.
+
+    Attributes
+    ----------
+    policy : PolicySpec
+    episodes : tuple of Episode
+    settings : RunSettings
+    batched : bool or None
+        Step the episodes together in the batched env (None: when the policy can act on batches).
+    record : tuple of bool
+        Per episode, whether its trajectory is returned (for the plots).
+    """
+
+    policy: PolicySpec
+    episodes: tuple[Episode, ...]
+    settings: RunSettings
+    batched: bool | None = None
+    record: tuple[bool, ...] = ()
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """Results of a :class:`Job`, in episode order, with the recorded trajectories ``(T + 1, R, 2)``."""
+
+    results: tuple[EpisodeResult, ...]
+    trajectories: tuple[FloatArray | None, ...]
+
+
+def _record_mask(job: Job) -> np.ndarray:
+    mask = np.zeros(len(job.episodes), dtype=bool)
+    mask[: len(job.record)] = job.record[: len(job.episodes)]
+    return mask
+
+
+def _rollout(sim: object, actor: object, tracker: Tracker, obs: np.ndarray, max_steps: int) -> None:
+    step = sim.step  # type: ignore[attr-defined]
+    for _ in range(max_steps):
+        if not tracker.active.any():
+            break
+        obs, pos, success, collision, truncated, clearance = step(actor(obs))  # type: ignore[operator]
+        tracker.update(pos, success, collision, truncated, clearance)
+    tracker.finish()
+
+
+def _nav_result(job: Job, episode: Episode, tracker: Tracker, b: int, dt: float) -> EpisodeResult:
+    scene = episode.scene
+    assert isinstance(scene, NavScene)
+    start, goal = nav_start_goal(scene)
+    final = tracker.last[b, 0]
+    straight = float(np.linalg.norm(goal - start))
+    return _result(job, episode, tracker, b, dt, straight, float(np.linalg.norm(goal - final)))
+
+
+def _result(
+    job: Job, episode: Episode, tracker: Tracker, b: int, dt: float, straight: float, final: float
+) -> EpisodeResult:
+    steps = int(tracker.steps[b])
+    success = int(tracker.status[b]) == SUCCESS
+    return EpisodeResult(
+        policy=job.policy.text,
+        suite=episode.suite,
+        scene=episode.scene_name,
+        episode=episode.episode,
+        seed=episode.seed,
+        outcome=tracker.outcome(b),
+        steps=steps,
+        time_to_goal=steps * dt if success else math.nan,
+        path_length=float(tracker.path[b]),
+        straight_line=straight,
+        min_clearance=float(tracker.min_clearance[b]),
+        control_effort=float(tracker.effort[b]),
+        final_distance=final,
+    )
+
+
+def _tracker(settings: RunSettings, pos: FloatArray, clearance: FloatArray, dt: float, record: np.ndarray) -> Tracker:
+    return Tracker(
+        pos, dt=dt, stall_speed=settings.stall_speed, window=settings.stall_window, clearance=clearance, record=record
+    )
+
+
+def _run_nav_batched(job: Job) -> JobResult:
+    record = _record_mask(job)
+    groups: dict[NavScene | None, list[int]] = {}
+    for b, e in enumerate(job.episodes):
+        groups.setdefault(e.env_scene, []).append(b)
+    results: list[EpisodeResult | None] = [None] * len(job.episodes)
+    trajectories: list[FloatArray | None] = [None] * len(job.episodes)
+    for rows in groups.values():
+        episodes = [job.episodes[b] for b in rows]
+        sim = NavBatchSim(episodes)
+        obs, pos, clear = sim.reset()
+        tracker = _tracker(job.settings, pos, clear, sim.dt, record[rows])
+        _rollout(sim, make_actor(job.policy, episodes), tracker, obs, job.settings.max_steps)
+        for k, b in enumerate(rows):
+            results[b] = _nav_result(job, job.episodes[b], tracker, k, sim.dt)
+            trajectories[b] = tracker.trajectory(k)
+    return JobResult(tuple(r for r in results if r is not None), tuple(trajectories))
+
+
+def _run_nav_single(job: Job) -> JobResult:
+    sim = NavSingleSim()
+    record = _record_mask(job)
+    results, trajectories = [], []
+    for b, episode in enumerate(job.episodes):
+        obs, pos, clear = sim.reset(episode)
+        tracker = _tracker(job.settings, pos, clear, sim.dt, record[b : b + 1])
+        _rollout(sim, make_actor(job.policy, [episode]), tracker, obs, job.settings.max_steps)
+        results.append(_nav_result(job, episode, tracker, 0, sim.dt))
+        trajectories.append(tracker.trajectory(0))
+    return JobResult(tuple(results), tuple(trajectories))
+
+
+def _run_formation(job: Job) -> JobResult:
+    record = _record_mask(job)
+    results, trajectories = [], []
+    sims: dict[bool, FormationSim] = {}
+    for b, episode in enumerate(job.episodes):
+        spec = episode.scene
+        assert isinstance(spec, FormationSpec)
+        random_start = episode.suite != "preset"
+        if random_start not in sims:
+            sims[random_start] = FormationSim(spec, random_start, job.settings.max_steps)
+        sim = sims[random_start]
+        obs, pos, clear = sim.reset(episode)
+        tracker = _tracker(job.settings, pos, clear, sim.dt, record[b : b + 1])
+        actor = make_actor(job.policy, [episode], rows=spec.num_robots, env=sim.env)
+        _rollout(sim, actor, tracker, obs, job.settings.max_steps)
+        results.append(_result(job, episode, tracker, 0, sim.dt, math.nan, sim.edge_error()))
+        traj = tracker.trajectory(0)
+        trajectories.append(traj)
+    return JobResult(tuple(results), tuple(trajectories))
+
+
+def is_batched(job: Job) -> bool:
+    """Whether the job's episodes are stepped together in the batched env."""
+    if isinstance(job.episodes[0].scene, FormationSpec):
+        return False
+    if job.batched is not None:
+        return job.batched
+    return job.policy.batched or (job.policy.kind == "module" and user_policy_batched(job.policy))
+
+
+def run_job(job: Job) -> JobResult:
+    """Run one job (in this process); the function every parallel backend calls."""
+    if not job.episodes:
+        return JobResult((), ())
+    if isinstance(job.episodes[0].scene, FormationSpec):
+        return _run_formation(job)
+    return _run_nav_batched(job) if is_batched(job) else _run_nav_single(job)
+
+
+def split_jobs(
+    policy: PolicySpec,
+    episodes: tuple[Episode, ...],
+    settings: RunSettings,
+    *,
+    chunk: int,
+    record: int = 0,
+    batched: bool | None = None,
+) -> list[Job]:
+    """Cut a policy's episodes into jobs of ``chunk`` episodes (fixed, whatever the worker count).
+
+    The first ``record`` episodes of every suite have their trajectories recorded.
+    """
+    if chunk < 1:
+        raise ValueError(f"chunk={chunk!r}: must be >= 1")
+    jobs = []
+    for lo in range(0, len(episodes), chunk):
+        part = episodes[lo : lo + chunk]
+        rec = tuple(e.episode < record for e in part)
+        jobs.append(Job(policy=policy, episodes=part, settings=settings, batched=batched, record=rec))
+    return jobs

@@ -1,0 +1,90 @@
+"""The auditor's safe gain of every suite scene, computed once per distinct scene and cached on disk.
+
+``analytic:safe`` and ``--sweep-gain`` need :func:`rantzer_envs.audit.safe_gain` per scene (about half
+a second for a random 8-obstacle scene). The values are computed in the parent before the episodes
+are dispatched (over ``--workers`` processes), stored in ``OUT/safe_gains.json`` keyed by a
+fingerprint of the scene's geometry (start and name excluded), and reused by later runs.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+from rantzer_envs.bench.suites import Episode
+from rantzer_envs.core.bounds import gain_bound_single
+from rantzer_envs.scenes.io import nav_scene_to_dict
+from rantzer_envs.scenes.model import NavScene
+
+CACHE_VERSION = 1
+
+
+def scene_key(scene: NavScene) -> str:
+    """A fingerprint of a scene's goal, obstacles, robot radius, repulsion and arena (not start or name)."""
+    data = nav_scene_to_dict(scene.with_start(None))
+    data.pop("name", None)
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:32]
+
+
+def _compute(scene: NavScene) -> float:
+    from rantzer_envs.audit import safe_gain
+
+    return float(safe_gain(scene))
+
+
+def policy_safe_gain(scene: NavScene, safe: float, margin: float) -> float:
+    """``analytic:safe``'s gain from a precomputed safe gain: the rule of ``audit.safe_policy_gain``.
+
+    ``safe x (1 + margin)``; when the safe gain is 0 (every gain is safe), ``(1 + margin) x 1e-3 x M m1``
+    (``1e-3`` without obstacles). ``tests/bench/test_safe_gains.py`` checks it equals
+    :func:`rantzer_envs.audit.safe_policy_gain`.
+    """
+    bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
+    return float((1.0 + margin) * (safe if safe > 0 else 1e-3 * (bound if bound > 0 else 1.0)))
+
+
+def _load(path: Path) -> dict[str, float]:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    if not isinstance(data, dict) or data.get("version") != CACHE_VERSION or not isinstance(data.get("gains"), dict):
+        return {}
+    return {str(k): float(v) for k, v in data["gains"].items() if isinstance(v, (int, float))}
+
+
+def attach_safe_gains(
+    suites: dict[str, tuple[Episode, ...]], cache: Path, *, workers: int = 1
+) -> dict[str, tuple[Episode, ...]]:
+    """The suites with ``Episode.safe_gain`` set for every navigation episode."""
+    import dataclasses
+
+    known = _load(cache)
+    todo: dict[str, NavScene] = {}
+    for episodes in suites.values():
+        for e in episodes:
+            if isinstance(e.scene, NavScene):
+                key = scene_key(e.scene)
+                if key not in known:
+                    todo.setdefault(key, e.scene.with_start(None))
+    if todo:
+        keys = list(todo)
+        scenes = [todo[k] for k in keys]
+        if workers > 1 and len(scenes) > 4:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
+                values = list(pool.map(_compute, scenes, chunksize=max(1, len(scenes) // (4 * workers))))
+        else:
+            values = [_compute(s) for s in scenes]
+        known.update(zip(keys, values))
+        cache.write_text(json.dumps({"version": CACHE_VERSION, "gains": known}, indent=1) + "\n", encoding="utf-8")
+    out: dict[str, tuple[Episode, ...]] = {}
+    for name, episodes in suites.items():
+        out[name] = tuple(
+            dataclasses.replace(e, safe_gain=known[scene_key(e.scene)]) if isinstance(e.scene, NavScene) else e
+            for e in episodes
+        )
+    return out

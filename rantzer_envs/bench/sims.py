@@ -1,0 +1,138 @@
+"""Env adapters of the benchmark: reset a batch of suite episodes, step it, report what the tracker needs.
+
+Every adapter returns, per step, ``(obs (B, D), positions (B, R, 2), success (B,), collision (B,),
+truncated (B,), clearance (B,))``, with ``R`` robots per episode (1 for navigation).
+
+* :class:`NavBatchSim` - ``B`` navigation episodes in one native batched ``RantzerNavVectorEnv``;
+* :class:`NavSingleSim` - one navigation episode at a time in a single ``RantzerNavEnv``;
+* :class:`FormationSim` - one formation episode in the PettingZoo parallel env (a row per agent).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.bench.suites import Episode
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.scenes.model import FormationSpec, NavScene
+
+BoolArray = NDArray[np.bool_]
+StepOut = tuple[np.ndarray, FloatArray, BoolArray, BoolArray, BoolArray, FloatArray]
+
+
+def _flags(value: Any, rows: int) -> BoolArray:
+    return np.asarray(value, dtype=bool).reshape(rows)
+
+
+class NavSingleSim:
+    """One navigation episode at a time, in a single :class:`~rantzer_envs.envs.navigation.RantzerNavEnv`."""
+
+    def __init__(self) -> None:
+        from rantzer_envs.envs.navigation import RantzerNavEnv
+
+        self.env = RantzerNavEnv()
+        self.dt = float(self.env.config.dt)
+
+    def reset(self, episode: Episode) -> tuple[np.ndarray, FloatArray, FloatArray]:
+        """``(obs (1, D), positions (1, 1, 2), clearance (1,))`` of a new episode."""
+        obs, info = self.env.reset(seed=episode.seed, options={"scene": episode.env_scene})
+        return obs[None], self.env.position.reshape(1, 1, 2), np.array([info["clearance"]])
+
+    def step(self, actions: np.ndarray) -> StepOut:
+        obs, _reward, terminated, truncated, info = self.env.step(np.asarray(actions[0], dtype=np.float32))
+        del terminated
+        return (
+            obs[None],
+            self.env.position.reshape(1, 1, 2),
+            np.array([bool(info["is_success"])]),
+            np.array([bool(info["collision"])]),
+            np.array([bool(truncated)]),
+            np.array([float(info["clearance"])]),
+        )
+
+
+class NavBatchSim:
+    """``B`` navigation episodes that share an ``env_scene`` as the rows of one native batched env.
+
+    Row ``b`` is reset with its episode's seed, so it holds the scene and start a single env has after
+    ``reset(seed=...)`` (the batched env's contract).
+    """
+
+    def __init__(self, episodes: Sequence[Episode]) -> None:
+        from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
+
+        scenes = {e.env_scene for e in episodes}
+        if len(scenes) != 1:
+            raise ValueError("NavBatchSim: the episodes of one batch must share their env_scene")
+        self.rows = len(episodes)
+        self.episodes = list(episodes)
+        self.env = RantzerNavVectorEnv(num_envs=self.rows, scene=episodes[0].env_scene)
+        self.dt = float(self.env.config.dt)
+
+    def reset(self) -> tuple[np.ndarray, FloatArray, FloatArray]:
+        """``(obs (B, D), positions (B, 1, 2), clearance (B,))``."""
+        obs, info = self.env.reset(seed=[e.seed for e in self.episodes])
+        return obs, self.env.positions.reshape(self.rows, 1, 2), np.asarray(info["clearance"], dtype=np.float64)
+
+    def step(self, actions: np.ndarray) -> StepOut:
+        obs, _reward, _terminated, truncated, info = self.env.step(np.asarray(actions, dtype=np.float32))
+        return (
+            obs,
+            self.env.positions.reshape(self.rows, 1, 2),
+            _flags(info["is_success"], self.rows),
+            _flags(info["collision"], self.rows),
+            _flags(truncated, self.rows),
+            np.asarray(info["clearance"], dtype=np.float64).reshape(self.rows),
+        )
+
+
+class FormationSim:
+    """One formation episode in :class:`~rantzer_envs.envs.formation.FormationEnv`; agents are the rows."""
+
+    def __init__(self, spec: FormationSpec, random_start: bool, max_steps: int) -> None:
+        from rantzer_envs.envs.formation import FormationEnv
+
+        self.env = FormationEnv(formation=spec, start="random" if random_start else "spec", max_cycles=max_steps)
+        self.spec = spec
+        self.dt = float(self.env.config.dt)
+        self.agents = list(self.env.possible_agents)
+
+    def _clearance(self) -> FloatArray:
+        from scipy.spatial import cKDTree
+
+        q = self.env.q
+        dist = np.asarray(cKDTree(q).query(q, k=2)[0], dtype=np.float64)
+        return np.array([float(np.min(dist[:, 1])) - 2.0 * self.spec.robot_radius])
+
+    def edge_error(self) -> float:
+        """The largest ``|q_i - q_j - c_ij|`` now."""
+        return float(np.max(self.env.edge_errors()))
+
+    def reset(self, episode: Episode) -> tuple[np.ndarray, FloatArray, FloatArray]:
+        obs, _infos = self.env.reset(seed=episode.seed)
+        stacked = np.stack([obs[a] for a in self.agents])
+        return stacked, self.env.q[None].copy(), self._clearance()
+
+    def step(self, actions: np.ndarray) -> StepOut:
+        act = {a: np.asarray(actions[k], dtype=np.float32) for k, a in enumerate(self.agents)}
+        obs, _rew, _term, trunc, infos = self.env.step(act)
+        first = self.agents[0]
+        stacked = np.stack([obs[a] for a in self.agents])
+        return (
+            stacked,
+            self.env.q[None].copy(),
+            np.array([bool(infos[first]["is_success"])]),
+            np.array([bool(infos[first]["collision"])]),
+            np.array([bool(trunc[first])]),
+            self._clearance(),
+        )
+
+
+def nav_start_goal(scene: NavScene) -> tuple[FloatArray, FloatArray]:
+    """``(start (2,), goal (2,))`` of a navigation scene that has its start."""
+    assert scene.start is not None
+    return np.asarray(scene.start, dtype=np.float64), np.asarray(scene.goal, dtype=np.float64)
