@@ -10,7 +10,6 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
-from rantzer_envs.core.formation import local_errors
 from rantzer_envs.envs.formation_config import FormationConfig
 from rantzer_envs.envs.formation_layout import FormationObsLayout
 from rantzer_envs.envs.formation_physics import (
@@ -128,6 +127,7 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         self.action_spaces = {a: spaces.Box(-1.0, 1.0, (2,), dtype=np.float32) for a in self.possible_agents}
         self.state_space = spaces.Box(-np.inf, np.inf, (4 * n,), dtype=np.float32)
         self._brute = all_pairs(n) if n <= BRUTE_FORCE_MAX else None
+        self._slot_index = np.where(spec.table.valid, spec.table.index, np.arange(n)[:, None])
         self._step_length = cfg.v_max * cfg.dt
         self._reach = spec.sensing_range + 2.0 * self._step_length
         self._tol2 = (cfg.success_tolerance * cfg.length_scale) ** 2
@@ -201,9 +201,12 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         """Observations ``(N, size)`` and squared edge errors per slot ``(N, D)`` at the current positions."""
         spec = self.config.spec
         table = spec.table
-        err = local_errors(self.q, table)
+        q = self.q
+        # core.local_errors with padded slots pointing at the robot itself (0 error without a mask);
+        # tests/envs/test_formation_env.py checks it against the core.
+        err = q[:, None, :] - q[self._slot_index] - table.offset
         err2 = err[..., 0] * err[..., 0] + err[..., 1] * err[..., 1]
-        rel, valid = sensed_slots(self.q, pairs, spec.sensing_range, self.config.max_sensed)
+        rel, valid = sensed_slots(q, pairs, spec.sensing_range, self.config.max_sensed)
         return self.layout.encode(err, table.valid, rel, valid), err2
 
     def _actions_array(self, actions: dict[str, Any]) -> FloatArray:

@@ -43,7 +43,7 @@ def candidate_pairs(q: FloatArray, reach: float, brute: IntArray | None = None) 
     """
     if brute is not None:
         diff = q[brute[:, 0]] - q[brute[:, 1]]
-        return brute[np.einsum("pi,pi->p", diff, diff) <= reach * reach]
+        return brute[diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1] <= reach * reach]
     return cKDTree(q).query_pairs(reach, output_type="ndarray").astype(np.int64, copy=False)
 
 
