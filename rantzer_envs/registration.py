@@ -3,7 +3,9 @@
 * ``RantzerNav-v0``: a new seeded random scene each reset; pass ``scene="paper-fig1"``,
   ``"paper-fig1-narrow"``, ``"gap-trap"``, a scene file or a ``NavScene`` (and any ``NavConfig`` field)
   as ``gymnasium.make`` kwargs.
-* ``RantzerNavFig1-v0``: the paper's Figure 1 scene (``scene="paper-fig1"``) as its own id.
+* ``RantzerNavFig1-v0``: the paper's Figure 1 scene (``scene="paper-fig1"``) with ``dt=0.05``: the
+  analytic controller is stiff in the 0.1-wide gaps, and its Euler steps at the default ``dt=0.1`` collide
+  at ``k_a = 0.2`` where the flow passes (at ``dt=0.05`` it reaches the goal in 259 steps).
 
 Both have ``max_episode_steps=1000`` and a native batched ``vector_entry_point``.
 """
@@ -19,7 +21,7 @@ NAV_MAX_EPISODE_STEPS = 1000
 #: id -> kwargs of the registered navigation variants.
 NAV_IDS: dict[str, dict[str, object]] = {
     "RantzerNav-v0": {},
-    "RantzerNavFig1-v0": {"scene": "paper-fig1"},
+    "RantzerNavFig1-v0": {"scene": "paper-fig1", "dt": 0.05},
 }
 
 

@@ -1,9 +1,10 @@
 """The pymunk world: the one module that owns a ``pymunk.Space`` (nothing else imports pymunk).
 
 Obstacles are static circles, arena walls static segments, robots kinematic discs. Motion is resolved
-by *swept* queries (pymunk's segment query with a radius), so no step can tunnel through an obstacle
-or another robot at any ``dt`` or speed: a robot that would touch something stops just before the
-first contact and is flagged as collided.
+by *swept* queries (pymunk segment queries: against a copy of the static geometry grown by the robot
+radius, see ``World._inflated_statics``, and robot against robot with a radius), so no step can tunnel
+through an obstacle or another robot at any ``dt`` or speed: a robot that would touch something stops
+just before the first contact and is flagged as collided.
 """
 
 from __future__ import annotations
@@ -79,6 +80,32 @@ class World:
             self.bodies.append(body)
             self.robot_shapes.append(shape)
         self._robot_index: dict[pymunk.Shape, int] = {shape: k for k, shape in enumerate(self.robot_shapes)}
+        self._sweep_space = self._inflated_statics() if self.robot_radius > 0.0 else self.space
+
+    def _inflated_statics(self) -> pymunk.Space:
+        """Static geometry grown by the robot radius, for swept queries with a point.
+
+        pymunk's ``segment_query_first(a, b, radius)`` misses shapes whose bounding box the centre line
+        ``a -> b`` does not cross (its spatial index ignores ``radius``; e.g. a disc robot sliding along a
+        wall, or passing an obstacle's corner of its box). A disc of radius ``rho`` against a circle of radius ``r``
+        is exactly a point against a circle of radius ``r + rho``, and against a wall a point against the
+        wall segment of radius ``rho``; those shapes' boxes contain them, so a radius-0 query is exact.
+        """
+        space = pymunk.Space()
+        rho = self.robot_radius
+        static_filter = pymunk.ShapeFilter(categories=STATIC_CATEGORY)
+        for c, r in zip(self.centers, self.radii):
+            shape = pymunk.Circle(space.static_body, float(r) + rho, (float(c[0]), float(c[1])))
+            shape.filter = static_filter
+            space.add(shape)
+        if self.arena is not None:
+            (x0, y0), (x1, y1) = self.arena
+            corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+            for a, b in zip(corners, corners[1:] + corners[:1]):
+                wall = pymunk.Segment(space.static_body, a, b, rho)
+                wall.filter = static_filter
+                space.add(wall)
+        return space
 
     @property
     def num_robots(self) -> int:
@@ -101,14 +128,14 @@ class World:
         geometry (1.0 when the whole motion is free)."""
         s = np.asarray(start, dtype=np.float64)
         e = s + np.asarray(delta, dtype=np.float64)
-        hit = self.space.segment_query_first(
-            (float(s[0]), float(s[1])), (float(e[0]), float(e[1])), self.robot_radius, _STATIC_ONLY
+        hit = self._sweep_space.segment_query_first(
+            (float(s[0]), float(s[1])), (float(e[0]), float(e[1])), 0.0, _STATIC_ONLY
         )
         return 1.0 if hit is None else float(hit.alpha)
 
     def sweep_static_xy(self, x: float, y: float, dx: float, dy: float) -> float:
         """:meth:`sweep_static` on plain floats (the single-robot env's per-step fast path)."""
-        hit = self.space.segment_query_first((x, y), (x + dx, y + dy), self.robot_radius, _STATIC_ONLY)
+        hit = self._sweep_space.segment_query_first((x, y), (x + dx, y + dy), 0.0, _STATIC_ONLY)
         return 1.0 if hit is None else float(hit.alpha)
 
     def place_robot_xy(self, i: int, x: float, y: float) -> None:

@@ -76,11 +76,12 @@ def free_point(
     centers: list[Point],
     inflated: list[float],
     d: float,
+    margin: float = WALL_MARGIN,
     tries: int = 500,
 ) -> Point | None:
-    """A uniform point of the arena shrunk by :data:`WALL_MARGIN`, outside every zone (``beta >= d``)."""
-    x0, y0 = lo[0] + WALL_MARGIN, lo[1] + WALL_MARGIN
-    wx, wy = hi[0] - lo[0] - 2 * WALL_MARGIN, hi[1] - lo[1] - 2 * WALL_MARGIN
+    """A uniform point of the arena shrunk by ``margin``, outside every repulsion zone (``beta >= d``)."""
+    x0, y0 = lo[0] + margin, lo[1] + margin
+    wx, wy = hi[0] - lo[0] - 2 * margin, hi[1] - lo[1] - 2 * margin
     for _ in range(tries):
         px = x0 + wx * u()
         py = y0 + wy * u()
@@ -101,7 +102,9 @@ def sample_start(
     inflated = [float(r) for r in scene.inflated_radii]
     gx, gy = scene.goal
     for _ in range(200):
-        p = free_point(u, arena[0], arena[1], centers, inflated, scene.repulsion.d)
+        p = free_point(
+            u, arena[0], arena[1], centers, inflated, scene.repulsion.d, WALL_MARGIN + scene.robot_radius
+        )
         if p is not None and math.hypot(p[0] - gx, p[1] - gy) >= min_start_goal:
             return p
     raise ValueError(
@@ -142,11 +145,12 @@ def sample_layout(rng: np.random.Generator, spec: RandomScenes) -> Layout:
         if len(centers) < spec.num_obstacles:
             continue
         inflated = [r + rr for r in radii]
-        goal = free_point(u, (x0, y0), (x1, y1), centers, inflated, d)
+        margin = WALL_MARGIN + rr
+        goal = free_point(u, (x0, y0), (x1, y1), centers, inflated, d, margin)
         if goal is None:
             continue
         for _try in range(200):
-            start = free_point(u, (x0, y0), (x1, y1), centers, inflated, d)
+            start = free_point(u, (x0, y0), (x1, y1), centers, inflated, d, margin)
             if (
                 start is not None
                 and math.hypot(start[0] - goal[0], start[1] - goal[1]) >= spec.min_start_goal

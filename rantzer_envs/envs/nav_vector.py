@@ -1,0 +1,353 @@
+"""The native batched RantzerNav: ``B`` robots stepped together in numpy (``gymnasium.vector.VectorEnv``).
+
+Same semantics as ``SyncVectorEnv`` over ``B`` single ``RantzerNav-v0`` envs with the same seeds: env ``i``
+is seeded with ``seed + i``, draws its random scenes from its own generator with the same sampler, and is
+auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). Collisions use the exact circle
+sweep of :mod:`rantzer_envs.envs.nav_kernels` instead of pymunk (tested to agree).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+from numpy.typing import NDArray
+
+from rantzer_envs.envs.nav_config import NavConfig
+from rantzer_envs.envs.nav_kernels import Obstacles, Sensed, sense, sweep_fraction
+from rantzer_envs.envs.nav_sampler import Layout, layout_scene, sample_layout, sample_start
+from rantzer_envs.envs.nav_scene_checks import check_scene, check_start
+from rantzer_envs.envs.navigation import (
+    SceneSpec,
+    build_observation_space,
+    resolve_sensing,
+    validate_scene_kwargs,
+)
+from rantzer_envs.envs.observation import NavObservationLayout
+from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.world import CONTACT_SKIN
+
+REWARD_TERMS = ("progress", "time", "goal", "collision")
+
+
+class RantzerNavVectorEnv(VectorEnv):
+    """``num_envs`` RantzerNav robots in one numpy state; the arguments are those of ``RantzerNav-v0``.
+
+    Parameters
+    ----------
+    num_envs : int
+        ``B``.
+    scene : preset name, path, NavScene or None
+        One scene for every row, or None for a new random scene per row and episode.
+    max_episode_steps : int or None
+        Truncation after that many steps (``gymnasium.make_vec`` passes the spec's 1000).
+    render_mode : None
+        The batched env does not render (use a single env).
+    **kwargs
+        :class:`~rantzer_envs.envs.nav_config.NavConfig` fields (table observations only).
+
+    Notes
+    -----
+    ``reset(options={"scene": ...})`` switches every row. :meth:`scene_at` returns row ``i``'s current
+    scene (e.g. to bind the analytic policy's per-row gains).
+    """
+
+    metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
+
+    def __init__(
+        self,
+        num_envs: int,
+        scene: SceneSpec = None,
+        max_episode_steps: int | None = None,
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, int)
+            or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps={max_episode_steps!r}: must be None or an integer >= 1")
+        if render_mode is not None:
+            raise ValueError(
+                f"render_mode={render_mode!r}: the batched env does not render; use a single env"
+            )
+        self.config = cfg = NavConfig.from_kwargs(**kwargs)
+        if cfg.observation_mode != "table":
+            raise ValueError(
+                f"observation_mode={cfg.observation_mode!r}: the batched env supports 'table' only; "
+                "use SyncVectorEnv for lidar"
+            )
+        self.num_envs = num_envs
+        self.max_episode_steps = max_episode_steps
+        self.render_mode = None
+        fixed = None if scene is None else nav_scene(scene)
+        validate_scene_kwargs(cfg, fixed)
+        self.sensing_range, self.position_bound = resolve_sensing(cfg, fixed)
+        self.layout = NavObservationLayout("table", cfg.max_obstacles, cfg.num_rays)
+        self.single_observation_space = build_observation_space(
+            self.layout, self.position_bound, self.sensing_range, self.sensing_range
+        )
+        self.single_action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, num_envs)
+        self.action_space = batch_space(self.single_action_space, num_envs)
+        self._fixed_scene = fixed
+        if fixed is not None:
+            check_scene(fixed, cfg, self.sensing_range, self.position_bound)
+        self._step_len = cfg.v_max * cfg.dt
+        n, k = num_envs, cfg.max_obstacles
+        self._q = np.zeros((n, 2))
+        self._goal = np.zeros((n, 2))
+        # Slot-major obstacle table (see nav_kernels): row k of every array is obstacle slot k.
+        self._ob = Obstacles(
+            cx=np.zeros((k, n)),
+            cy=np.zeros((k, n)),
+            radius=np.zeros((k, n)),
+            mask=np.zeros((k, n), dtype=bool),
+            lo=np.zeros((n, 2)),
+            hi=np.ones((n, 2)),
+            rho=np.zeros(n),
+        )
+        self._dist = np.zeros(n)
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._layouts: list[Layout | None] = [None] * n
+        self._scenes: list[NavScene | None] = [None] * n
+        self._started = False
+
+    # -- rows ------------------------------------------------------------------------------------------------
+    def _rng(self, i: int) -> np.random.Generator:
+        rng = self._rngs[i]
+        if rng is None:
+            rng, _ = seeding.np_random()
+            self._rngs[i] = rng
+        return rng
+
+    def _fill_row(self, i: int, centers: Any, inflated: Any, arena: Any, rho: float) -> None:
+        ob = self._ob
+        m = len(inflated)
+        for arr in (ob.cx, ob.cy, ob.radius):
+            arr[:, i] = 0.0
+        ob.mask[:, i] = False
+        if m:
+            c = np.asarray(centers, dtype=np.float64).reshape(m, 2)
+            ob.cx[:m, i] = c[:, 0]
+            ob.cy[:m, i] = c[:, 1]
+            ob.radius[:m, i] = inflated
+            ob.mask[:m, i] = True
+        ob.lo[i] = arena[0]
+        ob.hi[i] = arena[1]
+        ob.rho[i] = rho
+
+    def _load_scene_row(self, i: int, scene: NavScene) -> None:
+        arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
+        self._fill_row(i, scene.centers, scene.inflated_radii, arena, scene.robot_radius)
+        self._goal[i] = scene.goal
+        self._scenes[i] = scene
+        self._layouts[i] = None
+        if scene.start is not None:
+            self._q[i] = check_start(scene.start, scene, arena, "scene.start")
+        else:
+            start = sample_start(self._rng(i), scene, arena)
+            self._q[i] = check_start(start, scene, arena)
+
+    def _load_layout_row(self, i: int, layout: Layout) -> None:
+        spec = self.config.random_scenes
+        rr = spec.robot_radius
+        self._fill_row(i, layout.centers, [r + rr for r in layout.radii], spec.arena, rr)
+        self._goal[i] = layout.goal
+        self._q[i] = layout.start
+        self._layouts[i] = layout
+        self._scenes[i] = None
+
+    def _reset_rows(self, rows: NDArray[np.intp]) -> None:
+        fixed = self._fixed_scene
+        for i in rows.tolist():
+            if fixed is None:
+                self._load_layout_row(i, sample_layout(self._rng(i), self.config.random_scenes))
+            elif self._scenes[i] is not fixed or fixed.start is None:
+                self._load_scene_row(i, fixed)
+            else:
+                self._q[i] = fixed.start
+        self._steps[rows] = 0
+
+    def scene_at(self, i: int) -> NavScene:
+        """The current scene of row ``i`` (built on demand for random scenes)."""
+        if not self._started:
+            raise RuntimeError("RantzerNavVectorEnv: call reset() first")
+        scene = self._scenes[i]
+        if scene is None:
+            layout = self._layouts[i]
+            assert layout is not None
+            scene = layout_scene(layout, self.config.random_scenes)
+            self._scenes[i] = scene
+        return scene
+
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """Robot positions, shape ``(B, 2)`` (a copy)."""
+        return self._q.copy()
+
+    # -- infos -----------------------------------------------------------------------------------------------
+    def _infos(
+        self,
+        terms: dict[str, NDArray[np.float64]],
+        success: NDArray[np.bool_],
+        collision: NDArray[np.bool_],
+        dist: NDArray[np.float64],
+        clear: NDArray[np.float64],
+    ) -> dict[str, Any]:
+        n = self.num_envs
+        ones = np.ones(n, dtype=bool)
+        rt: dict[str, Any] = {}
+        for name in REWARD_TERMS:
+            rt[name] = terms[name]
+            rt[f"_{name}"] = ones.copy()
+        return {
+            "reward_terms": rt,
+            "_reward_terms": ones.copy(),
+            "is_success": success,
+            "_is_success": ones.copy(),
+            "collision": collision,
+            "_collision": ones.copy(),
+            "distance": dist,
+            "_distance": ones.copy(),
+            "clearance": clear,
+            "_clearance": ones.copy(),
+        }
+
+    def _sense(self, q: NDArray[np.float64], rows: NDArray[np.intp] | slice = slice(None)) -> Sensed:
+        """What the robots of ``rows`` sense at positions ``q`` (already restricted to ``rows``)."""
+        ob = self._ob
+        if not isinstance(rows, slice):
+            ob = Obstacles(
+                ob.cx[:, rows],
+                ob.cy[:, rows],
+                ob.radius[:, rows],
+                ob.mask[:, rows],
+                ob.lo[rows],
+                ob.hi[rows],
+                ob.rho[rows],
+            )
+        return sense(q, self._goal[rows], ob, self.sensing_range, self.config.max_obstacles)
+
+    # -- gymnasium API ---------------------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float32], dict[str, Any]]:
+        n = self.num_envs
+        if seed is None:
+            seeds: list[int | None] = [None] * n
+        elif isinstance(seed, int) and not isinstance(seed, bool):
+            seeds = [seed + i for i in range(n)]
+            self._np_random, self._np_random_seed = seeding.np_random(seed)
+        elif isinstance(seed, (list, tuple)) and len(seed) == n:
+            seeds = list(seed)
+        else:
+            raise ValueError(f"seed={seed!r}: must be None, an int or a list of {n} seeds")
+        for i, row_seed in enumerate(seeds):
+            if row_seed is not None:
+                self._rngs[i], _ = seeding.np_random(row_seed)
+        options = {} if options is None else options
+        if not isinstance(options, dict):
+            raise ValueError(f"options={options!r}: must be a dict or None")
+        unknown = sorted(set(map(str, options)) - {"scene"})
+        if unknown:
+            raise ValueError(f"options: unknown key(s) {unknown}; the batched env accepts only 'scene'")
+        if "scene" in options:
+            new = None if options["scene"] is None else nav_scene(options["scene"])
+            validate_scene_kwargs(self.config, new)
+            if new is None and self.config.random_scenes.max_zone_radius > self.sensing_range:
+                raise ValueError(f"sensing_range={self.sensing_range!r}: too small for random scenes")
+            if new is not None:
+                check_scene(new, self.config, self.sensing_range, self.position_bound)
+            self._fixed_scene = new
+            self._scenes = [None] * n
+        self._reset_rows(np.arange(n))
+        self._started = True
+        self._autoreset[:] = False
+        s = self._sense(self._q)
+        self._dist = s.distance
+        zeros = {name: np.zeros(n) for name in REWARD_TERMS}
+        no = np.zeros(n, dtype=bool)
+        return s.obs, self._infos(zeros, no, no.copy(), s.distance.copy(), s.clearance)
+
+    def step(
+        self, actions: Any
+    ) -> tuple[
+        NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]
+    ]:
+        if not self._started:
+            raise RuntimeError("RantzerNavVectorEnv: call reset() before step()")
+        a = np.asarray(actions, dtype=np.float64)
+        n = self.num_envs
+        if a.shape != (n, 2):
+            raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+            raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
+        n2 = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]
+        big = n2 > 1.0
+        if big.any():
+            a[big] = a[big] / np.sqrt(n2[big])[:, None]
+        delta = self._step_len * a
+        q = self._q
+        alpha = sweep_fraction(q, delta, self._ob)
+        collided = alpha < 1.0
+        frac = np.ones(n)
+        if collided.any():
+            length = np.sqrt(delta[collided, 0] ** 2 + delta[collided, 1] ** 2)
+            frac[collided] = np.maximum(0.0, alpha[collided] - CONTACT_SKIN / length)
+        new = q + frac[:, None] * delta
+        s = self._sense(new)
+        if s.inside.any():  # never end inside: those rows stay put (as the single env does)
+            new[s.inside] = q[s.inside]
+            collided = collided | s.inside
+            s = self._sense(new)
+        resetting = self._autoreset
+        w = self.config.reward_weights
+        success = (s.distance <= self.config.goal_tolerance) & ~collided
+        terms = {
+            "progress": w.progress * (self._dist - s.distance),
+            "time": np.full(n, -w.time),
+            "goal": np.where(success, w.goal, 0.0),
+            "collision": np.where(collided, -w.collision, 0.0),
+        }
+        reward = terms["progress"] + terms["time"] + terms["goal"] + terms["collision"]
+        terminated = success | collided
+        self._q = new
+        self._steps += 1
+        truncated = (
+            self._steps >= self.max_episode_steps
+            if self.max_episode_steps is not None
+            else np.zeros(n, dtype=bool)
+        )
+        obs, dist, clear = s.obs, s.distance, s.clearance
+        if resetting.any():
+            rows = np.flatnonzero(resetting)
+            self._reset_rows(rows)
+            r = self._sense(self._q[rows], rows)
+            obs[rows] = r.obs
+            dist[rows] = r.distance
+            clear[rows] = r.clearance
+            for name in REWARD_TERMS:
+                terms[name][rows] = 0.0
+            reward[rows] = 0.0
+            terminated[rows] = False
+            truncated[rows] = False
+            success[rows] = False
+            collided[rows] = False
+        self._dist = dist.copy()
+        self._autoreset = terminated | truncated
+        return obs, reward, terminated, truncated, self._infos(terms, success, collided, dist.copy(), clear)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release (no worker processes, no window)."""
