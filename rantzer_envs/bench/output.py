@@ -6,6 +6,7 @@ The schema of ``results.json`` is documented in ``docs/bench.md`` (``SCHEMA_VERS
 from __future__ import annotations
 
 import csv
+import sys
 import json
 import math
 from collections.abc import Sequence
@@ -108,7 +109,7 @@ def _pct(entry: dict[str, Any]) -> str:
     v, (lo, hi) = entry["value"], entry["ci"]
     if v is None:
         return "-"
-    return f"{100 * v:.0f}% [{100 * lo:.0f}, {100 * hi:.0f}]"
+    return f"{100 * v:.0f}% [{100 * lo:.0f}-{100 * hi:.0f}]"
 
 
 def _num(entry: dict[str, Any], key: str, fmt: str = ".3g") -> str:
@@ -121,7 +122,7 @@ def print_table(doc: dict[str, Any], *, console: Any = None) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    con = console if console is not None else Console()
+    con = console if console is not None else Console(width=None if sys.stdout.isatty() else 160)
     table = Table(title="rantzer bench (rates with Wilson 95% intervals)", show_lines=False)
     for name, justify in (
         ("policy", "left"),
@@ -178,10 +179,8 @@ def plot_trajectories(
 
     ``episodes`` holds ``(scene, {policy: (result, trajectory (T, 2) or (T, N, 2))})`` per panel.
     """
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
     from rantzer_envs.plotting import draw_formation_run, draw_nav_scene
     from rantzer_envs.scenes.model import NavScene
@@ -189,7 +188,8 @@ def plot_trajectories(
     n = len(episodes)
     cols = min(n, 3)
     rows = math.ceil(n / cols)
-    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 4.2 * rows), squeeze=False, dpi=90)
+    fig = Figure(figsize=(4.2 * cols, 4.2 * rows), dpi=90)
+    axes = fig.subplots(rows, cols, squeeze=False)
     policies = list(dict.fromkeys(p for _, runs in episodes for p in runs))
     colors = {p: f"C{k % 10}" for k, p in enumerate(policies)}
     for ax, (scene, runs) in zip(axes.flat, episodes):
@@ -207,23 +207,20 @@ def plot_trajectories(
         ax.set_title(f"{label}, seed {some.seed}", fontsize=9)
     for ax in axes.flat[n:]:
         ax.set_axis_off()
-    handles = [plt.Line2D([], [], color=colors[p], lw=2) for p in policies]
-    handles += [plt.Line2D([], [], ls="", marker=m, color="0.2") for m in OUTCOME_MARKERS.values()]
+    handles = [Line2D([], [], color=colors[p], lw=2) for p in policies]
+    handles += [Line2D([], [], ls="", marker=m, color="0.2") for m in OUTCOME_MARKERS.values()]
     fig.legend(handles, policies + list(OUTCOME_MARKERS), loc="lower center", ncol=min(6, len(handles)), fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.06 + 0.02 * (len(handles) // 6), 1, 0.97))
     fig.savefig(path)
-    plt.close(fig)
 
 
 def plot_sweep(sweep: dict[str, Any], path: Path) -> None:
     """Success rate against ``k_a / (M m1)``, with the paper bound (1) and each scene's safe gain marked."""
-    import matplotlib
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=100)
+    fig = Figure(figsize=(6.4, 4.2), dpi=100)
+    ax = fig.subplots()
     factors = np.asarray(sweep["factors"], dtype=np.float64)
     for k, curve in enumerate(sweep["curves"]):
         color = f"C{k % 10}"
@@ -245,4 +242,3 @@ def plot_sweep(sweep: dict[str, Any], path: Path) -> None:
     ax.set_title("analytic controller: success against the gain", fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
-    plt.close(fig)

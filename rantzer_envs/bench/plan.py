@@ -18,6 +18,7 @@ from rantzer_envs.bench.runner import (
     DEFAULT_MAX_STEPS,
     DEFAULT_STALL_SPEED,
     DEFAULT_STALL_WINDOW,
+    FORMATION_MAX_STEPS,
     Job,
     JobResult,
     RunSettings,
@@ -174,7 +175,9 @@ def build_plan(args: argparse.Namespace) -> BenchPlan:
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r}: exists and is not a directory")
     settings = RunSettings(
-        max_steps=DEFAULT_MAX_STEPS if args.max_steps is None else args.max_steps,
+        max_steps=(DEFAULT_MAX_STEPS if args.env == "nav" else FORMATION_MAX_STEPS)
+        if args.max_steps is None
+        else args.max_steps,
         stall_speed=DEFAULT_STALL_SPEED if args.stall_speed is None else args.stall_speed,
         stall_window=DEFAULT_STALL_WINDOW if args.stall_window is None else args.stall_window,
     )

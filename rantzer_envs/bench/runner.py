@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -23,7 +24,9 @@ from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 #: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0).
 DEFAULT_MAX_STEPS = 1000
-#: Default stall detector: speed below 0.005 length/time for 30 consecutive steps (3 s at dt = 0.1).
+#: Default budget of a formation episode (paper-fig2 needs about 1,600 steps of the env's default dt).
+FORMATION_MAX_STEPS = 3000
+#: Default stall detector: speed below 0.005 v_max for 30 consecutive steps (3 s at RantzerNav's dt = 0.1).
 DEFAULT_STALL_SPEED = 0.005
 DEFAULT_STALL_WINDOW = 30
 
@@ -37,7 +40,8 @@ class RunSettings:
     max_steps : int
         Step budget of an episode (``timeout`` after it).
     stall_speed : float
-        Speed (length / time) below which an episode is ``stalled`` after ``stall_window`` steps.
+        Fraction of the env's ``v_max`` below which a speed is slow; an episode slow for ``stall_window``
+        consecutive steps away from the goal is ``stalled``.
     stall_window : int
         Steps of the stall window.
     """
@@ -132,9 +136,14 @@ def _result(
     )
 
 
-def _tracker(settings: RunSettings, pos: FloatArray, clearance: FloatArray, dt: float, record: np.ndarray) -> Tracker:
+def _tracker(settings: RunSettings, sim: Any, pos: FloatArray, clearance: FloatArray, record: np.ndarray) -> Tracker:
     return Tracker(
-        pos, dt=dt, stall_speed=settings.stall_speed, window=settings.stall_window, clearance=clearance, record=record
+        pos,
+        dt=sim.dt,
+        stall_speed=settings.stall_speed * sim.v_max,
+        window=settings.stall_window,
+        clearance=clearance,
+        record=record,
     )
 
 
@@ -149,7 +158,7 @@ def _run_nav_batched(job: Job) -> JobResult:
         episodes = [job.episodes[b] for b in rows]
         sim = NavBatchSim(episodes)
         obs, pos, clear = sim.reset()
-        tracker = _tracker(job.settings, pos, clear, sim.dt, record[rows])
+        tracker = _tracker(job.settings, sim, pos, clear, record[rows])
         _rollout(sim, make_actor(job.policy, episodes), tracker, obs, job.settings.max_steps)
         for k, b in enumerate(rows):
             results[b] = _nav_result(job, job.episodes[b], tracker, k, sim.dt)
@@ -163,7 +172,7 @@ def _run_nav_single(job: Job) -> JobResult:
     results, trajectories = [], []
     for b, episode in enumerate(job.episodes):
         obs, pos, clear = sim.reset(episode)
-        tracker = _tracker(job.settings, pos, clear, sim.dt, record[b : b + 1])
+        tracker = _tracker(job.settings, sim, pos, clear, record[b : b + 1])
         _rollout(sim, make_actor(job.policy, [episode]), tracker, obs, job.settings.max_steps)
         results.append(_nav_result(job, episode, tracker, 0, sim.dt))
         trajectories.append(tracker.trajectory(0))
@@ -182,7 +191,7 @@ def _run_formation(job: Job) -> JobResult:
             sims[random_start] = FormationSim(spec, random_start, job.settings.max_steps)
         sim = sims[random_start]
         obs, pos, clear = sim.reset(episode)
-        tracker = _tracker(job.settings, pos, clear, sim.dt, record[b : b + 1])
+        tracker = _tracker(job.settings, sim, pos, clear, record[b : b + 1])
         actor = make_actor(job.policy, [episode], rows=spec.num_robots, env=sim.env)
         _rollout(sim, actor, tracker, obs, job.settings.max_steps)
         results.append(_result(job, episode, tracker, 0, sim.dt, math.nan, sim.edge_error()))

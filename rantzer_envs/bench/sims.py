@@ -36,6 +36,7 @@ class NavSingleSim:
 
         self.env = RantzerNavEnv()
         self.dt = float(self.env.config.dt)
+        self.v_max = float(self.env.config.v_max)
 
     def reset(self, episode: Episode) -> tuple[np.ndarray, FloatArray, FloatArray]:
         """``(obs (1, D), positions (1, 1, 2), clearance (1,))`` of a new episode."""
@@ -72,6 +73,7 @@ class NavBatchSim:
         self.episodes = list(episodes)
         self.env = RantzerNavVectorEnv(num_envs=self.rows, scene=episodes[0].env_scene)
         self.dt = float(self.env.config.dt)
+        self.v_max = float(self.env.config.v_max)
 
     def reset(self) -> tuple[np.ndarray, FloatArray, FloatArray]:
         """``(obs (B, D), positions (B, 1, 2), clearance (B,))``."""
@@ -99,6 +101,7 @@ class FormationSim:
         self.env = FormationEnv(formation=spec, start="random" if random_start else "spec", max_cycles=max_steps)
         self.spec = spec
         self.dt = float(self.env.config.dt)
+        self.v_max = float(self.env.config.v_max)
         self.agents = list(self.env.possible_agents)
 
     def _clearance(self) -> FloatArray:

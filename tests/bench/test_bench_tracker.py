@@ -1,0 +1,66 @@
+"""Outcome rules of the tracker: success, collision, stalled (slow for a window), timeout; path and effort."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rantzer_envs.bench.tracker import Tracker
+
+
+def _tracker(batch: int, window: int = 3) -> Tracker:
+    return Tracker(
+        np.zeros((batch, 1, 2)),
+        dt=0.1,
+        stall_speed=0.01,
+        window=window,
+        clearance=np.ones(batch),
+        record=np.array([True] + [False] * (batch - 1)),
+    )
+
+
+def test_outcomes_and_bookkeeping() -> None:
+    t = _tracker(4)
+    no = np.zeros(4, dtype=bool)
+    pos = np.zeros((4, 1, 2))
+    for step in range(5):
+        pos = pos.copy()
+        pos[0, 0, 0] += 0.1  # row 0 moves at speed 1
+        pos[2, 0, 0] += 0.1
+        pos[3, 0, 1] += 0.0005  # row 3 creeps at 0.005 < 0.01: stalls after 3 steps
+        success = no.copy()
+        collision = no.copy()
+        if step == 1:
+            success[0] = True
+            collision[0] = True  # success wins over collision on the same step
+        if step == 2:
+            collision[2] = True
+        t.update(pos, success, collision, no, np.full(4, 0.5 - 0.1 * step))
+    t.finish()
+    assert [t.outcome(b) for b in range(4)] == ["success", "stalled", "collision", "stalled"]
+    assert t.steps.tolist() == [2, 3, 3, 3]
+    assert t.path[0] == pytest.approx(0.2) and t.path[2] == pytest.approx(0.3)
+    assert t.effort[0] == pytest.approx(2 * 0.1**2 / 0.1)  # sum |v|^2 dt with |v| = 1
+    assert t.min_clearance[0] == pytest.approx(0.4) and t.min_clearance[1] == pytest.approx(0.3)
+    traj = t.trajectory(0)
+    assert traj is not None and traj.shape == (3, 1, 2) and t.trajectory(1) is None
+
+
+def test_timeout_and_truncation() -> None:
+    t = _tracker(2, window=100)
+    pos = np.zeros((2, 1, 2))
+    trunc = np.array([True, False])
+    pos[:, 0, 0] = 0.1
+    t.update(pos, np.zeros(2, bool), np.zeros(2, bool), trunc, np.ones(2))
+    assert t.outcome(0) == "timeout" and t.active.tolist() == [False, True]
+    t.finish()
+    assert t.outcome(1) == "timeout"
+
+
+def test_slow_counter_resets_when_moving() -> None:
+    t = _tracker(1, window=3)
+    pos = np.zeros((1, 1, 2))
+    for speed in (0.0, 0.0, 1.0, 0.0, 0.0):
+        pos = pos + speed * 0.1
+        t.update(pos, np.zeros(1, bool), np.zeros(1, bool), np.zeros(1, bool), np.ones(1))
+    assert t.active[0]  # never 3 slow steps in a row
