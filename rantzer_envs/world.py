@@ -87,9 +87,10 @@ class World:
 
         pymunk's ``segment_query_first(a, b, radius)`` misses shapes whose bounding box the centre line
         ``a -> b`` does not cross (its spatial index ignores ``radius``; e.g. a disc robot sliding along a
-        wall, or passing an obstacle's corner of its box). A disc of radius ``rho`` against a circle of radius ``r``
-        is exactly a point against a circle of radius ``r + rho``, and against a wall a point against the
-        wall segment of radius ``rho``; those shapes' boxes contain them, so a radius-0 query is exact.
+        wall, or passing an obstacle's corner of its box). A disc of radius ``rho`` against a circle of
+        radius ``r`` is exactly a point against a circle of radius ``r + rho``, and against a wall a point
+        against the wall segment of radius ``rho``; those shapes' boxes contain them, so a radius-0 query
+        is exact.
         """
         space = pymunk.Space()
         rho = self.robot_radius

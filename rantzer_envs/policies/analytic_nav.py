@@ -171,11 +171,9 @@ class AnalyticNavPolicy:
             raise ValueError(f"obs: must have shape (obs_dim,) or (B, obs_dim), got {o.shape}")
         fields = self.layout.decode(rows)
         n = rows.shape[0]
-        gains = (
-            np.broadcast_to(np.asarray(self.k_a, dtype=np.float64), (n,))
-            if np.ndim(self.k_a) == 0
-            else self.k_a
-        )
+        gains = np.asarray(self.k_a, dtype=np.float64)
+        if gains.ndim == 0:
+            gains = np.full(n, float(gains))
         if gains.shape != (n,):
             raise ValueError(f"obs: {n} rows for a policy bound to {gains.shape[0]} rows")
         u = np.empty((n, 2))
