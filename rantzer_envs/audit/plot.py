@@ -12,6 +12,7 @@ from rantzer_envs.audit.formation import FormationReport, start_box
 from rantzer_envs.audit.report import AuditReport
 from rantzer_envs.audit.spectrum import overlapping_pairs
 from rantzer_envs.core import navigation as ncore
+from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 _STYLE = {
@@ -107,9 +108,10 @@ def _plot_formation(spec: FormationSpec, report: FormationReport, path: Path) ->
         ax.add_patch(plt.Circle(tuple(p), spec.sensing_range, fill=False, ls="--", lw=0.6, color="0.4"))
     if report.basins is not None:
         centroid = report.basins.starts.mean(axis=1)
-        failed = report.basins.outcome != 0
-        ax.scatter(*centroid[~failed].T, s=4, color="seagreen", alpha=0.4, lw=0, label="start centroid: reached")
-        ax.scatter(*centroid[failed].T, s=10, color="crimson", lw=0, label="start centroid: failed")
+        failed = report.basins.outcome != FlowOutcome.CONVERGED
+        ok, bad = centroid[~failed], centroid[failed]
+        ax.scatter(ok[:, 0], ok[:, 1], s=4, color="seagreen", alpha=0.4, lw=0, label="start centroid: reached")
+        ax.scatter(bad[:, 0], bad[:, 1], s=10, color="crimson", lw=0, label="start centroid: failed")
         ax.legend(fontsize=8)
     lo, hi = start_box(spec)
     ax.set_xlim(lo[0], hi[0])
