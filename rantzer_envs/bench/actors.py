@@ -13,14 +13,17 @@ from typing import Any
 
 import numpy as np
 
+from rantzer_envs.bench.safe_gains import policy_safe_gain
 from rantzer_envs.bench.specs import PolicySpec, load_sb3, load_user_policy
 from rantzer_envs.bench.suites import Episode
-from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 Actor = Callable[[np.ndarray], FloatArray]
-#: Margin of the ``analytic:safe`` gain above the auditor's safe gain.
+#: Margin of the ``analytic:safe`` gain above the auditor's safe gain (``AnalyticNavPolicy``'s "safe").
 SAFE_MARGIN = 0.1
+#: Factor of ``analytic:paper`` over ``M m1`` (``AnalyticNavPolicy``'s default).
+PAPER_FACTOR = 1.1
 
 
 @functools.lru_cache(maxsize=8)
@@ -82,30 +85,65 @@ def _zero_actor(obs: np.ndarray) -> FloatArray:
     return np.zeros((obs.shape[0], 2))
 
 
-def nav_gain(spec: PolicySpec, scene: NavScene) -> float | str:
-    """The gain argument of ``AnalyticNavPolicy.for_scene`` for a spec on a scene (the safe gain computed)."""
+def nav_gain(spec: PolicySpec, episode: Episode) -> float:
+    """``k_a`` of an analytic spec on an episode's scene (the safe gain from ``episode.safe_gain`` when set)."""
+    from rantzer_envs.policies.analytic_nav import scene_gain
+
+    scene = episode.scene
+    assert isinstance(scene, NavScene)
     if spec.gain == "safe":
-        return _cached_safe_gain(scene.with_start(None), SAFE_MARGIN)
+        if episode.safe_gain is None:
+            return float(scene_gain(scene, "safe"))
+        return policy_safe_gain(scene, episode.safe_gain, SAFE_MARGIN)
     assert spec.gain is not None
-    return spec.gain
+    return float(scene_gain(scene, spec.gain, PAPER_FACTOR if spec.factor is None else spec.factor))
 
 
-@functools.lru_cache(maxsize=4096)
-def _cached_safe_gain(scene: NavScene, margin: float) -> float:
-    from rantzer_envs.audit import safe_policy_gain
+def batched_velocity(obs: np.ndarray, layout: Any, k_a: FloatArray, profile: RepulsiveProfile) -> FloatArray:
+    """``u = -grad phi`` at the robot for a batch of observations ``(B, D)``, gains ``(B,)``: ``(B, 2)``.
 
-    return float(safe_policy_gain(scene, margin))
+    The same as ``AnalyticNavPolicy.velocity`` row by row (``tests/bench/test_bench_actors.py``), in the
+    robot-centred frame of the observation: ``grad phi(0) = -2 k_a g - sum_o 2 r'(beta_o) p_o`` with the goal
+    offset ``g = q* - q``, obstacle offsets ``p_o = q_o - q`` and ``beta_o = |p_o|^2 - R_o^2``.
+    """
+    f = layout.decode(obs)
+    off = f["obstacle_offset"]
+    beta = np.einsum("bki,bki->bk", off, off) - f["obstacle_radius"] ** 2
+    beta = np.where(f["obstacle_valid"], beta, 2.0 * profile.d)  # padding rows: no repulsion
+    d1 = profile.d1(beta)
+    return 2.0 * k_a[:, None] * f["goal"] + 2.0 * np.einsum("bk,bki->bi", d1, off)
 
 
-def _analytic_nav_actor(spec: PolicySpec, scenes: Sequence[NavScene]) -> Actor:
-    from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
+class _AnalyticNavActor:
+    """The analytic controller for a batch of episodes, one gain per row."""
 
-    policies = [AnalyticNavPolicy.for_scene(s, gain=nav_gain(spec, s), factor=spec.factor) for s in scenes]
+    def __init__(self, spec: PolicySpec, episodes: Sequence[Episode], layout: Any, v_max: float) -> None:
+        scenes = [e.scene for e in episodes]
+        self.k_a = np.array([nav_gain(spec, e) for e in episodes], dtype=np.float64)
+        self.layout = layout
+        self.v_max = v_max
+        self.profile = scenes[0].repulsion
+        if any(s.repulsion != self.profile for s in scenes):
+            raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
 
-    def act(obs: np.ndarray) -> FloatArray:
-        return np.stack([p.predict(obs[b], deterministic=True)[0] for b, p in enumerate(policies)])
+    def __call__(self, obs: np.ndarray) -> FloatArray:
+        a = batched_velocity(obs, self.layout, self.k_a, self.profile) / self.v_max
+        norm = np.linalg.norm(a, axis=-1, keepdims=True)
+        return np.where(norm > 1.0, a / np.maximum(norm, 1e-300), a)
 
-    return act
+
+class _AnalyticSingleActor:
+    """``AnalyticNavPolicy.predict`` on one observation at a time (the policy's own code path)."""
+
+    def __init__(self, spec: PolicySpec, episode: Episode, layout: Any, v_max: float) -> None:
+        from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
+
+        scene = episode.scene
+        assert isinstance(scene, NavScene)
+        self.policy = AnalyticNavPolicy.for_scene(scene, layout, nav_gain(spec, episode), v_max=v_max)
+
+    def __call__(self, obs: np.ndarray) -> FloatArray:
+        return np.asarray(self.policy.predict(obs[0])[0], dtype=np.float64)[None]
 
 
 def _analytic_formation_actor(spec: PolicySpec, env: Any) -> Actor:
@@ -120,7 +158,14 @@ def _analytic_formation_actor(spec: PolicySpec, env: Any) -> Actor:
     return act
 
 
-def make_actor(spec: PolicySpec, episodes: Sequence[Episode], *, rows: int | None = None, env: Any = None) -> Actor:
+def make_actor(
+    spec: PolicySpec,
+    episodes: Sequence[Episode],
+    *,
+    rows: int | None = None,
+    env: Any = None,
+    batched: bool = True,
+) -> Actor:
     """An actor for ``episodes`` stepped together (nav: one row each; formation: one episode, a row per agent).
 
     Parameters
@@ -130,8 +175,10 @@ def make_actor(spec: PolicySpec, episodes: Sequence[Episode], *, rows: int | Non
         The episodes of the batch; a formation batch is one episode.
     rows : int, optional
         Rows of the observation batch (default ``len(episodes)``; the number of agents for a formation).
-    env : FormationEnv, optional
-        The formation env (the analytic formation policy reads its layout and config).
+    env : env, optional
+        The env the batch runs in (the analytic policies read its observation layout and ``v_max``).
+    batched : bool
+        False: one navigation episode stepped alone (the analytic policy's own ``predict`` is used).
     """
     n = len(episodes) if rows is None else rows
     if spec.kind == "zero":
@@ -146,4 +193,8 @@ def make_actor(spec: PolicySpec, episodes: Sequence[Episode], *, rows: int | Non
         return _PredictActor(obj, n, batched=bool(getattr(obj, "batched", False)))
     if isinstance(episodes[0].scene, FormationSpec):
         return _analytic_formation_actor(spec, env)
-    return _analytic_nav_actor(spec, [e.scene for e in episodes])  # type: ignore[misc]
+    base = env.unwrapped if hasattr(env, "unwrapped") else env
+    v_max = float(base.config.v_max)
+    if batched:
+        return _AnalyticNavActor(spec, episodes, base.layout, v_max)
+    return _AnalyticSingleActor(spec, episodes[0], base.layout, v_max)

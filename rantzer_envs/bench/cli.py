@@ -74,6 +74,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=None, metavar="S", help="first evaluation seed (>= 1000000)")
     p.add_argument("--env", choices=("nav", "formation"), default="nav")
     p.add_argument("--formation", metavar="PRESET", help="formation preset or file (with --env formation)")
+    p.add_argument(
+        "--env-arg",
+        action="append",
+        metavar="KEY=VALUE",
+        help="an env keyword argument (repeatable), e.g. dt=0.05; VALUE is read as a YAML scalar or mapping",
+    )
     p.add_argument("--max-steps", type=_positive_int, default=None, metavar="N", help="episode step budget")
     p.add_argument("--stall-speed", type=_non_negative_float, default=None, metavar="V")
     p.add_argument("--stall-window", type=_positive_int, default=None, metavar="STEPS")

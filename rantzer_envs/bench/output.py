@@ -6,9 +6,9 @@ The schema of ``results.json`` is documented in ``docs/bench.md`` (``SCHEMA_VERS
 from __future__ import annotations
 
 import csv
-import sys
 import json
 import math
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any

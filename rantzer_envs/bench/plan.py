@@ -115,6 +115,41 @@ def parse_sweep(text: str) -> tuple[float, ...]:
     return tuple(float(f) for f in grid)
 
 
+RESERVED_ENV_ARGS = ("scene", "formation", "start", "max_cycles", "max_episode_steps", "render_mode", "num_envs")
+
+
+def parse_env_args(items: list[str] | None, env: str) -> tuple[tuple[str, Any], ...]:
+    """``KEY=VALUE`` strings to env keyword arguments (values by ``yaml.safe_load``), checked by building the env."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise ValueError(f"--env-arg {item!r}: must be KEY=VALUE, e.g. dt=0.05")
+        if key in RESERVED_ENV_ARGS:
+            raise ValueError(f"--env-arg {item!r}: {key} is set by the bench (use the suite options)")
+        try:
+            out[key] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ValueError(f"--env-arg {item!r}: VALUE is not valid YAML") from None
+    args = tuple(sorted(out.items()))
+    if args:
+        try:
+            if env == "nav":
+                from rantzer_envs.envs.navigation import RantzerNavEnv
+
+                RantzerNavEnv(**out)
+            else:
+                from rantzer_envs.envs.formation import FormationEnv
+
+                FormationEnv(formation="square", **out)
+        except TypeError as exc:
+            raise ValueError(f"--env-arg: {exc}") from None
+    return args
+
+
 def _policies(args: argparse.Namespace) -> tuple[PolicySpec, ...]:
     texts = args.policy or default_policies(args.env)
     specs = [parse_policy(t, args.env) for t in texts]
@@ -127,15 +162,17 @@ def _policies(args: argparse.Namespace) -> tuple[PolicySpec, ...]:
     return tuple(specs)
 
 
-def _nav_suites(args: argparse.Namespace, episodes: int, seed: int) -> dict[str, tuple[Episode, ...]]:
+def _nav_suites(
+    args: argparse.Namespace, episodes: int, seed: int, env_args: tuple[tuple[str, Any], ...]
+) -> dict[str, tuple[Episode, ...]]:
     names = list(args.suite or ([] if args.scene else ["paper", "random"]))
     if "preset" in names:
         raise ValueError("--suite preset: is a formation suite; use it with --env formation")
     suites: dict[str, tuple[Episode, ...]] = {}
     for name in dict.fromkeys(names):
-        suites[name] = paper_suite(seed) if name == "paper" else random_suite(episodes, seed)
+        suites[name] = paper_suite(seed) if name == "paper" else random_suite(episodes, seed, env_args)
     if args.scene:
-        suites["files"] = file_suite(args.scene, episodes, seed)
+        suites["files"] = file_suite(args.scene, episodes, seed, env_args)
     return suites
 
 
@@ -174,16 +211,21 @@ def build_plan(args: argparse.Namespace) -> BenchPlan:
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r}: exists and is not a directory")
+    env_args = parse_env_args(args.env_arg, args.env)
     settings = RunSettings(
         max_steps=(DEFAULT_MAX_STEPS if args.env == "nav" else FORMATION_MAX_STEPS)
         if args.max_steps is None
         else args.max_steps,
         stall_speed=DEFAULT_STALL_SPEED if args.stall_speed is None else args.stall_speed,
         stall_window=DEFAULT_STALL_WINDOW if args.stall_window is None else args.stall_window,
+        env_args=env_args,
     )
     sweep = parse_sweep(args.sweep_gain) if args.sweep_gain is not None else None
     policies = _policies(args)
-    suites = _nav_suites(args, episodes, seed) if args.env == "nav" else _formation_suites(args, episodes, seed)
+    if args.env == "nav":
+        suites = _nav_suites(args, episodes, seed, env_args)
+    else:
+        suites = _formation_suites(args, episodes, seed)
     config = {
         "env": args.env,
         "formation": args.formation,
@@ -194,6 +236,7 @@ def build_plan(args: argparse.Namespace) -> BenchPlan:
         "max_steps": settings.max_steps,
         "stall_speed": settings.stall_speed,
         "stall_window": settings.stall_window,
+        "env_args": dict(env_args),
         "workers": args.workers,
         "backend": args.backend,
         "sweep_gain": list(sweep) if sweep else None,

@@ -17,7 +17,7 @@ from rantzer_envs.bench.actors import make_actor, user_policy_batched
 from rantzer_envs.bench.metrics import EpisodeResult
 from rantzer_envs.bench.sims import FormationSim, NavBatchSim, NavSingleSim, nav_start_goal
 from rantzer_envs.bench.specs import PolicySpec
-from rantzer_envs.bench.suites import Episode
+from rantzer_envs.bench.suites import EnvArgs, Episode
 from rantzer_envs.bench.tracker import SUCCESS, Tracker
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
@@ -44,11 +44,14 @@ class RunSettings:
         consecutive steps away from the goal is ``stalled``.
     stall_window : int
         Steps of the stall window.
+    env_args : tuple of (str, value)
+        Keyword arguments of the env (``--env-arg``), e.g. ``(("dt", 0.05),)``.
     """
 
     max_steps: int = DEFAULT_MAX_STEPS
     stall_speed: float = DEFAULT_STALL_SPEED
     stall_window: int = DEFAULT_STALL_WINDOW
+    env_args: EnvArgs = ()
 
     def __post_init__(self) -> None:
         for name in ("max_steps", "stall_window"):
@@ -156,10 +159,10 @@ def _run_nav_batched(job: Job) -> JobResult:
     trajectories: list[FloatArray | None] = [None] * len(job.episodes)
     for rows in groups.values():
         episodes = [job.episodes[b] for b in rows]
-        sim = NavBatchSim(episodes)
+        sim = NavBatchSim(episodes, job.settings.env_args)
         obs, pos, clear = sim.reset()
         tracker = _tracker(job.settings, sim, pos, clear, record[rows])
-        _rollout(sim, make_actor(job.policy, episodes), tracker, obs, job.settings.max_steps)
+        _rollout(sim, make_actor(job.policy, episodes, env=sim.env), tracker, obs, job.settings.max_steps)
         for k, b in enumerate(rows):
             results[b] = _nav_result(job, job.episodes[b], tracker, k, sim.dt)
             trajectories[b] = tracker.trajectory(k)
@@ -167,13 +170,14 @@ def _run_nav_batched(job: Job) -> JobResult:
 
 
 def _run_nav_single(job: Job) -> JobResult:
-    sim = NavSingleSim()
+    sim = NavSingleSim(job.settings.env_args)
     record = _record_mask(job)
     results, trajectories = [], []
     for b, episode in enumerate(job.episodes):
         obs, pos, clear = sim.reset(episode)
         tracker = _tracker(job.settings, sim, pos, clear, record[b : b + 1])
-        _rollout(sim, make_actor(job.policy, [episode]), tracker, obs, job.settings.max_steps)
+        actor = make_actor(job.policy, [episode], env=sim.env, batched=False)
+        _rollout(sim, actor, tracker, obs, job.settings.max_steps)
         results.append(_nav_result(job, episode, tracker, 0, sim.dt))
         trajectories.append(tracker.trajectory(0))
     return JobResult(tuple(results), tuple(trajectories))
@@ -188,7 +192,7 @@ def _run_formation(job: Job) -> JobResult:
         assert isinstance(spec, FormationSpec)
         random_start = episode.suite != "preset"
         if random_start not in sims:
-            sims[random_start] = FormationSim(spec, random_start, job.settings.max_steps)
+            sims[random_start] = FormationSim(spec, random_start, job.settings.max_steps, job.settings.env_args)
         sim = sims[random_start]
         obs, pos, clear = sim.reset(episode)
         tracker = _tracker(job.settings, sim, pos, clear, record[b : b + 1])

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.bench.suites import Episode
+from rantzer_envs.bench.suites import EnvArgs, Episode
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
@@ -31,10 +31,10 @@ def _flags(value: Any, rows: int) -> BoolArray:
 class NavSingleSim:
     """One navigation episode at a time, in a single :class:`~rantzer_envs.envs.navigation.RantzerNavEnv`."""
 
-    def __init__(self) -> None:
+    def __init__(self, env_args: EnvArgs = ()) -> None:
         from rantzer_envs.envs.navigation import RantzerNavEnv
 
-        self.env = RantzerNavEnv()
+        self.env = RantzerNavEnv(**dict(env_args))
         self.dt = float(self.env.config.dt)
         self.v_max = float(self.env.config.v_max)
 
@@ -63,7 +63,7 @@ class NavBatchSim:
     ``reset(seed=...)`` (the batched env's contract).
     """
 
-    def __init__(self, episodes: Sequence[Episode]) -> None:
+    def __init__(self, episodes: Sequence[Episode], env_args: EnvArgs = ()) -> None:
         from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
 
         scenes = {e.env_scene for e in episodes}
@@ -71,7 +71,7 @@ class NavBatchSim:
             raise ValueError("NavBatchSim: the episodes of one batch must share their env_scene")
         self.rows = len(episodes)
         self.episodes = list(episodes)
-        self.env = RantzerNavVectorEnv(num_envs=self.rows, scene=episodes[0].env_scene)
+        self.env = RantzerNavVectorEnv(num_envs=self.rows, scene=episodes[0].env_scene, **dict(env_args))
         self.dt = float(self.env.config.dt)
         self.v_max = float(self.env.config.v_max)
 
@@ -95,10 +95,11 @@ class NavBatchSim:
 class FormationSim:
     """One formation episode in :class:`~rantzer_envs.envs.formation.FormationEnv`; agents are the rows."""
 
-    def __init__(self, spec: FormationSpec, random_start: bool, max_steps: int) -> None:
+    def __init__(self, spec: FormationSpec, random_start: bool, max_steps: int, env_args: EnvArgs = ()) -> None:
         from rantzer_envs.envs.formation import FormationEnv
 
-        self.env = FormationEnv(formation=spec, start="random" if random_start else "spec", max_cycles=max_steps)
+        start = "random" if random_start else "spec"
+        self.env = FormationEnv(formation=spec, start=start, max_cycles=max_steps, **dict(env_args))
         self.spec = spec
         self.dt = float(self.env.config.dt)
         self.v_max = float(self.env.config.v_max)

@@ -20,7 +20,6 @@ below that, so no evaluation episode is ever a training episode.
 from __future__ import annotations
 
 import dataclasses
-import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -83,24 +82,34 @@ def _seed_range(episodes: int, seed: int) -> range:
     return range(seed, seed + episodes)
 
 
-def env_draw(seed: int, scene: NavScene | None = None) -> NavScene:
+EnvArgs = tuple[tuple[str, Any], ...]
+
+
+def env_draw(seed: int, scene: NavScene | None = None, env_args: EnvArgs = ()) -> NavScene:
     """The scene (with its start) a single ``RantzerNav-v0`` has after ``reset(seed=seed)``.
 
     ``scene=None``: the env's own random scene of that seed (the training distribution); a fixed
-    scene without a start gets the start the env draws from the seed.
+    scene without a start gets the start the env draws from the seed. ``env_args`` are the env's
+    keyword arguments (``--env-arg``).
     """
-    env = _draw_env()
+    env = draw_env(env_args)
     env.reset(seed=seed, options={"scene": scene})
     q = env.position
     assert env.scene is not None
     return env.scene.with_start((float(q[0]), float(q[1])))
 
 
-@functools.lru_cache(maxsize=1)
-def _draw_env() -> Any:
-    from rantzer_envs.envs.navigation import RantzerNavEnv
+def draw_env(env_args: EnvArgs = ()) -> Any:
+    """A single ``RantzerNavEnv`` with ``env_args`` (one per distinct ``env_args`` in this process)."""
+    key = repr(env_args)
+    if key not in _DRAW_ENVS:
+        from rantzer_envs.envs.navigation import RantzerNavEnv
 
-    return RantzerNavEnv()
+        _DRAW_ENVS[key] = RantzerNavEnv(**dict(env_args))
+    return _DRAW_ENVS[key]
+
+
+_DRAW_ENVS: dict[str, Any] = {}
 
 
 def paper_suite(seed: int = EVAL_SEED_BASE) -> tuple[Episode, ...]:
@@ -112,13 +121,17 @@ def paper_suite(seed: int = EVAL_SEED_BASE) -> tuple[Episode, ...]:
     return tuple(out)
 
 
-def random_suite(episodes: int, seed: int = EVAL_SEED_BASE) -> tuple[Episode, ...]:
+def random_suite(episodes: int, seed: int = EVAL_SEED_BASE, env_args: EnvArgs = ()) -> tuple[Episode, ...]:
     """``episodes`` random scenes and starts of ``RantzerNav-v0``, seeds ``seed .. seed + episodes - 1``."""
     seeds = _seed_range(episodes, seed)
-    return tuple(Episode(suite="random", episode=k, seed=s, scene=env_draw(s)) for k, s in enumerate(seeds))
+    return tuple(
+        Episode(suite="random", episode=k, seed=s, scene=env_draw(s, None, env_args)) for k, s in enumerate(seeds)
+    )
 
 
-def file_suite(paths: Sequence[str | Path], episodes: int, seed: int = EVAL_SEED_BASE) -> tuple[Episode, ...]:
+def file_suite(
+    paths: Sequence[str | Path], episodes: int, seed: int = EVAL_SEED_BASE, env_args: EnvArgs = ()
+) -> tuple[Episode, ...]:
     """One episode per scene file with a start, ``episodes`` seeded starts (drawn by the env) otherwise."""
     out: list[Episode] = []
     seeds = _seed_range(episodes, seed)
@@ -126,18 +139,20 @@ def file_suite(paths: Sequence[str | Path], episodes: int, seed: int = EVAL_SEED
         scene = load_nav_scene(path)
         if scene.name == "custom":
             scene = dataclasses.replace(scene, name=Path(path).stem)
-        _check_env_accepts(scene, path)
+        _check_env_accepts(scene, path, env_args)
         if scene.start is not None:
             out.append(Episode(suite="files", episode=len(out), seed=seed, scene=scene, env_scene=scene))
             continue
         for s in seeds:
-            out.append(Episode(suite="files", episode=len(out), seed=s, scene=env_draw(s, scene), env_scene=scene))
+            out.append(
+                Episode(suite="files", episode=len(out), seed=s, scene=env_draw(s, scene, env_args), env_scene=scene)
+            )
     return tuple(out)
 
 
-def _check_env_accepts(scene: NavScene, path: str | Path) -> None:
+def _check_env_accepts(scene: NavScene, path: str | Path, env_args: EnvArgs) -> None:
     try:
-        _draw_env().reset(seed=EVAL_SEED_BASE, options={"scene": scene})
+        draw_env(env_args).reset(seed=EVAL_SEED_BASE, options={"scene": scene})
     except ValueError as exc:
         raise ValueError(f"scene file {str(path)!r}: {exc}") from None
 
