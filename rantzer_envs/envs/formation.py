@@ -50,12 +50,12 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
     Per agent a float32 ``Box`` of size ``3 (D + K)`` (``D`` = maximum degree, ``K = max_sensed``); lengths
     are divided by ``length_scale`` (the median ``|c_ij|``). Decode with ``env.layout.decode(obs)``.
 
-    | Field               | Shape  | Meaning                                                 | Bounds    |
-    |---------------------|--------|---------------------------------------------------------|-----------|
-    | ``errors``          | (D, 2) | ``q_i - q_j - c_ij`` for ``j in N_i`` (0 if padded)      | unbounded |
-    | ``neighbour_valid`` | (D,)   | 1 where the slot holds a neighbour                       | [0, 1]    |
-    | ``sensed``          | (K, 2) | ``q_j - q_i`` of sensed robots, nearest first (0 if none) | ``±s/L``  |
-    | ``sensed_valid``    | (K,)   | 1 where the slot holds a sensed robot                    | [0, 1]    |
+    | Field               | Shape  | Meaning                                                    | Bounds    |
+    |---------------------|--------|------------------------------------------------------------|-----------|
+    | ``errors``          | (D, 2) | ``q_i - q_j - c_ij`` for ``j in N_i`` (0 if padded)        | unbounded |
+    | ``neighbour_valid`` | (D,)   | 1 where the slot holds a neighbour                         | [0, 1]    |
+    | ``sensed``          | (K, 2) | ``q_j - q_i`` of sensed robots, nearest first (0 if empty) | ``±s/L``  |
+    | ``sensed_valid``    | (K,)   | 1 where the slot holds a sensed robot                      | [0, 1]    |
 
     ``K`` defaults to the most robots that fit within ``sensing_range`` without overlapping (capped at
     ``N - 1``); more sensed robots than ``K`` raise an error naming ``K``. ``state()`` is the global state
@@ -88,12 +88,15 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
     ## Arguments
 
     ``formation_v0.parallel_env(formation="paper-fig2", num_robots=None, formation_seed=0, reward="agent",
-    max_cycles=1000, dt=None, v_max=None, success_tolerance=0.02, collision_penalty=10.0,
+    max_cycles=None, dt=None, v_max=None, success_tolerance=0.02, collision_penalty=10.0,
     success_bonus=10.0, max_sensed=None, start="auto", render_mode=None)``: ``formation`` is a preset name
     (:data:`rantzer_envs.scenes.formations.FORMATION_PRESETS`), a formation file or a ``FormationSpec``;
     ``num_robots`` resizes ``line``, ``grid`` and ``random``; ``formation_seed`` seeds the ``random`` shape.
-    ``v_max`` defaults to ``L`` per time unit and ``dt`` to ``min(0.05, 0.2 (sqrt(d + 4 r_a^2) - 2 r_a) /
-    v_max)``. See :class:`rantzer_envs.envs.formation_config.FormationConfig`.
+    ``v_max`` defaults to ``L`` per time unit; ``dt`` (``default_dt``) keeps a full-speed step below half the
+    gap at which repulsion balances an attraction of ``4 v_max`` (so the controller (8) never touches), and
+    ``max_cycles`` (``default_max_cycles``) is twice the steps needed to cross the arena at full speed; both
+    live in :mod:`rantzer_envs.envs.formation_config`. For ``paper-fig2``: ``dt = 0.0024``, ``v_max = 0.02``,
+    ``max_cycles = 3700``; for the generic presets ``v_max = 1``, ``dt ~ 0.01``.
 
     ## Version History
 

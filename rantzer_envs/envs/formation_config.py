@@ -59,11 +59,15 @@ def default_dt(spec: FormationSpec, v_max: float) -> float:
 
 
 def default_max_cycles(spec: FormationSpec, step_length: float) -> int:
-    """Steps to cross the arena's (or the start positions') diagonal at full speed, at least 500."""
+    """Twice the steps to cross the arena's (or the start positions') diagonal at full speed, at least 500.
+
+    Enough for the controller (8) with the paper gain to form every preset from its starts (the slowest is
+    ``line``, whose path graph has the smallest algebraic connectivity).
+    """
     pts = np.array(spec.start if spec.start is not None else spec.arena, dtype=np.float64).reshape(-1, 2)
     pts = np.concatenate([pts, spec.desired])
     diagonal = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
-    return max(500, int(np.ceil(diagonal / step_length / 100.0)) * 100)
+    return max(500, int(np.ceil(2.0 * diagonal / step_length / 100.0)) * 100)
 
 
 def _positive(value: object, name: str) -> float:

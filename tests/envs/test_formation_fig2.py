@@ -1,4 +1,4 @@
-"""Paper Figure 2 through the env: controller (8) with the paper gain reaches Phi without any collision."""
+"""Paper Figure 2 (and every generic preset) through the env: controller (8), paper gain, no collision."""
 
 from __future__ import annotations
 
@@ -54,5 +54,12 @@ def test_figure_2_reaches_phi_from_the_paper_start_without_collision(formation: 
 @pytest.mark.parametrize("formation", ["paper-fig2", "paper-fig2-wide"])
 def test_figure_2_from_random_starts(formation: str) -> None:
     for seed in range(3):
+        success, collided, min_ratio, err, _ = _closed_loop(formation, "random", seed)
+        assert success and not collided and min_ratio > 1.0 and err < 0.02, seed
+
+
+@pytest.mark.parametrize("formation", ["square", "triangle", "hexagon", "line", "grid", "random"])
+def test_paper_gain_forms_every_generic_preset_within_max_cycles(formation: str) -> None:
+    for seed in range(2):
         success, collided, min_ratio, err, _ = _closed_loop(formation, "random", seed)
         assert success and not collided and min_ratio > 1.0 and err < 0.02, seed
