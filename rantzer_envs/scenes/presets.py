@@ -116,20 +116,33 @@ def random_scene(
     min_start_goal: float = 4.0,
     robot_radius: float = 0.0,
     name: str = "random",
+    max_attempts: int = 20,
 ) -> NavScene:
     """A seeded random scene: ``num_obstacles`` disjoint discs, goal and start clear of every zone.
 
     With probability ``narrow_gap_prob`` an obstacle is placed next to an earlier one with a surface
     gap drawn from ``narrow_gap_range`` (the gaps that trap the analytic controller, THEORY 5). With
     ``disjoint_zones`` the repulsion zones are pairwise disjoint (no narrow gaps; THEORY 5's theorem).
+    ``max_attempts`` whole-scene restarts are tried before a ``ValueError`` (the request is too dense).
     """
     if num_obstacles < 0:
         raise ValueError(f"num_obstacles={num_obstacles!r}: must be >= 0")
     if not 0.0 <= narrow_gap_prob <= 1.0:
         raise ValueError(f"narrow_gap_prob={narrow_gap_prob!r}: must be in [0, 1]")
+    if max_attempts < 1:
+        raise ValueError(f"max_attempts={max_attempts!r}: must be >= 1")
     lo = np.array(arena[0], dtype=np.float64)
     hi = np.array(arena[1], dtype=np.float64)
-    for _attempt in range(200):
+    if not (radius_range[0] > 0 and radius_range[0] <= radius_range[1]):
+        raise ValueError(f"radius_range={radius_range!r}: must satisfy 0 < min <= max")
+    if not np.all(hi - lo > 2 * radius_range[0]):
+        raise ValueError(f"arena={arena!r}: too small for obstacles of radius_range={radius_range!r}")
+    # densest packing of equal discs covers pi / sqrt(12) of the plane: beyond that no attempt can succeed
+    if num_obstacles * np.pi * radius_range[0] ** 2 > np.pi / np.sqrt(12) * float(np.prod(hi - lo)):
+        raise ValueError(
+            f"num_obstacles={num_obstacles}: discs of radius >= {radius_range[0]} cannot fit in arena={arena}"
+        )
+    for _attempt in range(max_attempts):
         centers: list[np.ndarray] = []
         radii: list[float] = []
         for _k in range(num_obstacles):
@@ -149,6 +162,8 @@ def random_scene(
                     centers.append(c)
                     radii.append(r)
                     break
+            else:
+                break  # this obstacle found no room: restart the scene
         if len(centers) < num_obstacles:
             continue
         obstacles = tuple(Obstacle(center=(float(c[0]), float(c[1])), radius=r) for c, r in zip(centers, radii))
@@ -167,7 +182,10 @@ def random_scene(
                     arena=arena,
                     name=name,
                 )
-    raise ValueError(f"num_obstacles={num_obstacles}: could not place that many obstacles in arena={arena}")
+    raise ValueError(
+        f"num_obstacles={num_obstacles}: could not place that many obstacles (with goal and start clear of "
+        f"every zone) in arena={arena} in {max_attempts} attempts"
+    )
 
 
 def _clear(
@@ -179,14 +197,16 @@ def _clear(
     robot_radius: float,
     disjoint_zones: bool,
 ) -> bool:
-    for c2, r2 in zip(centers, radii):
-        dist = float(np.linalg.norm(c - c2))
-        if disjoint_zones:
-            if dist <= float(repulsion.zone_radius(r + robot_radius) + repulsion.zone_radius(r2 + robot_radius)):
-                return False
-        elif dist <= r + r2 + 0.01:
-            return False
-    return True
+    """True when a disc ``(c, r)`` keeps clear of the placed ones (their zones, with ``disjoint_zones``)."""
+    if not centers:
+        return True
+    dist = np.linalg.norm(np.asarray(centers) - c, axis=1)
+    other = np.asarray(radii)
+    if disjoint_zones:
+        need = repulsion.zone_radius(r + robot_radius) + repulsion.zone_radius(other + robot_radius)
+    else:
+        need = r + other + 0.01
+    return bool(np.all(dist > need))
 
 
 def _free_point(
@@ -199,9 +219,10 @@ def _free_point(
     robot_radius: float,
 ) -> Point | None:
     """A point inside the arena (0.25 margin) with ``beta_o >= d`` for every obstacle."""
+    cs = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
+    inflated2 = (np.asarray(radii, dtype=np.float64) + robot_radius) ** 2
     for _try in range(500):
         p = rng.uniform(lo + 0.25, hi - 0.25)
-        ok = all(float(np.sum((p - c) ** 2)) - (r + robot_radius) ** 2 >= repulsion.d for c, r in zip(centers, radii))
-        if ok:
+        if np.all(np.sum((p - cs) ** 2, axis=1) - inflated2 >= repulsion.d):
             return (float(p[0]), float(p[1]))
     return None
