@@ -56,7 +56,7 @@ def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles) -> Fl
     c = mx * mx + my * my - ob.radius * ob.radius
     disc = b * b - a * c
     hit = ob.mask & (b < 0.0) & (disc >= 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         t = np.where(hit, c / (np.sqrt(np.where(hit, disc, 0.0)) - b), np.inf)
         alpha = np.minimum(t.min(axis=0, initial=np.inf), 1.0)
         for pos, d, k in ((x, dx, 0), (y, dy, 1)):

@@ -1,0 +1,164 @@
+"""The native batched RantzerNav: same observations, rewards and flags as a SyncVectorEnv of single envs."""
+
+from __future__ import annotations
+
+import pickle
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode
+
+from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
+from rantzer_envs.envs.navigation import RantzerNavEnv
+
+ENV_ID = "rantzer_envs:RantzerNav-v0"
+CASES = [
+    {},
+    {"scene": "paper-fig1"},
+    {"scene": "gap-trap"},
+    {"scene": "paper-fig1-narrow", "dt": 0.3, "v_max": 2.0},
+    {"random_scenes": {"num_obstacles": 5, "robot_radius": 0.2, "narrow_gap_prob": 0.8}},
+    {"random_scenes": {"num_obstacles": 3, "disjoint_zones": True}, "max_obstacles": 4},
+]
+
+
+def pair(num_envs: int, **kwargs: object) -> tuple[gym.vector.VectorEnv, gym.vector.VectorEnv]:
+    sync = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="sync", **kwargs)
+    native = gym.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    return sync, native
+
+
+def test_make_vec_builds_the_native_env_with_declared_autoreset() -> None:
+    env = gym.make_vec(ENV_ID, num_envs=4, vectorization_mode="vector_entry_point")
+    assert isinstance(env, RantzerNavVectorEnv)
+    assert env.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
+    assert env.max_episode_steps == 1000
+    single = gym.make(ENV_ID)
+    assert env.single_observation_space == single.observation_space
+    assert env.single_action_space == single.action_space
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (4, 34) and obs.dtype == np.float32
+    assert env.observation_space.contains(obs)
+
+
+@pytest.mark.parametrize("kwargs", CASES)
+def test_same_trajectories_as_sync_vector_env(kwargs: dict) -> None:
+    sync, native = pair(8, **kwargs)
+    o1, i1 = sync.reset(seed=11)
+    o2, i2 = native.reset(seed=11)
+    np.testing.assert_array_equal(o1, o2)
+    assert i1.keys() == i2.keys()
+    rng = np.random.default_rng(1)
+    dones = collisions = 0
+    for t in range(600):
+        actions = rng.uniform(-1.5, 1.5, (8, 2)).astype(np.float32)
+        if t % 50 == 0:
+            actions[0] = [1e6, -1e6]  # extreme: saturated to the unit disc
+        s1 = sync.step(actions)
+        s2 = native.step(actions)
+        np.testing.assert_allclose(s2[0], s1[0], rtol=0, atol=1e-6)
+        np.testing.assert_allclose(s2[1], s1[1], rtol=0, atol=1e-9)
+        np.testing.assert_array_equal(s2[2], s1[2])
+        np.testing.assert_array_equal(s2[3], s1[3])
+        for key in ("is_success", "collision", "_is_success"):
+            np.testing.assert_array_equal(s2[4][key], s1[4][key])
+        for key in ("distance", "clearance"):
+            np.testing.assert_allclose(s2[4][key], s1[4][key], rtol=0, atol=1e-9)
+        for name in ("progress", "time", "goal", "collision"):
+            np.testing.assert_allclose(s2[4]["reward_terms"][name], s1[4]["reward_terms"][name], atol=1e-9)
+        dones += int(np.sum(s1[2] | s1[3]))
+        collisions += int(np.sum(s1[4]["collision"]))
+    assert dones > 5 and collisions > 0  # autoreset and the collision path were exercised
+
+
+def test_truncation_matches_time_limit() -> None:
+    sync, native = pair(3, scene="paper-fig1", max_episode_steps=7)
+    sync.reset(seed=0)
+    native.reset(seed=0)
+    zero = np.zeros((3, 2), dtype=np.float32)
+    for t in range(16):
+        s1 = sync.step(zero)
+        s2 = native.step(zero)
+        np.testing.assert_array_equal(s1[3], s2[3])
+        np.testing.assert_array_equal(s1[0], s2[0])
+        assert bool(s2[3].all()) == (t in (6, 14))
+
+
+def test_rows_see_the_same_scenes_as_single_envs() -> None:
+    native = RantzerNavVectorEnv(num_envs=3)
+    native.reset(seed=[5, 9, 5])
+    for i, seed in enumerate([5, 9, 5]):
+        single = RantzerNavEnv()
+        single.reset(seed=seed)
+        assert native.scene_at(i) == single.scene
+    assert native.scene_at(0) == native.scene_at(2) != native.scene_at(1)
+
+
+def test_seeded_rollouts_are_deterministic_and_pickle() -> None:
+    def run(env: RantzerNavVectorEnv) -> list[np.ndarray]:
+        rng = np.random.default_rng(3)
+        return [env.step(rng.uniform(-1, 1, (5, 2)).astype(np.float32))[0] for _ in range(200)]
+
+    a = RantzerNavVectorEnv(num_envs=5)
+    b = RantzerNavVectorEnv(num_envs=5)
+    a.reset(seed=2)
+    b.reset(seed=2)
+    clone = pickle.loads(pickle.dumps(b))
+    ra, rb, rc = run(a), run(b), run(clone)
+    assert all(np.array_equal(x, y) and np.array_equal(x, z) for x, y, z in zip(ra, rb, rc))
+
+
+def test_reset_option_switches_every_row() -> None:
+    env = RantzerNavVectorEnv(num_envs=2)
+    env.reset(seed=0, options={"scene": "gap-trap"})
+    assert env.scene_at(0).name == env.scene_at(1).name == "gap-trap"
+    np.testing.assert_array_equal(env.positions, [[0.0, 1.0], [0.0, 1.0]])
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"num_envs": 0}, "num_envs"),
+        ({"num_envs": 2, "max_episode_steps": 0}, "max_episode_steps"),
+        ({"num_envs": 2, "observation_mode": "lidar"}, "observation_mode"),
+        ({"num_envs": 2, "render_mode": "rgb_array"}, "render_mode"),
+        ({"num_envs": 2, "dt": -1.0}, "dt"),
+        ({"num_envs": 2, "scene": "nowhere"}, "scene"),
+    ],
+)
+def test_bad_arguments_name_the_field(kwargs: dict, field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        RantzerNavVectorEnv(**kwargs)
+
+
+def test_bad_actions_and_seeds_raise() -> None:
+    env = RantzerNavVectorEnv(num_envs=3)
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros((3, 2)))
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros((2, 2)))
+    bad = np.zeros((3, 2))
+    bad[1, 0] = np.nan
+    with pytest.raises(ValueError, match=r"rows \[1\]"):
+        env.step(bad)
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=[1, 2])
+    with pytest.raises(ValueError, match="options"):
+        env.reset(options={"start": (0, 0)})
+
+
+def test_nearest_first_order_is_exact_for_ties_and_near_ties() -> None:
+    from rantzer_envs.envs.nav_kernels import _nearest_first
+
+    rng = np.random.default_rng(0)
+    keys = rng.uniform(0.0, 4.0, (8, 300))
+    keys[3, :100] = keys[5, :100]  # exact ties: slot order
+    keys[6, 100:200] = np.nextafter(keys[2, 100:200], np.inf)  # one ulp apart: value order
+    keys[1, 100:200] = np.nextafter(keys[2, 100:200], -np.inf)
+    keys[:, 200:] = np.where(rng.uniform(size=(8, 100)) < 0.5, np.inf, keys[:, 200:])  # unsensed slots
+    order = _nearest_first(keys)
+    for b in range(300):
+        expected = sorted(range(8), key=lambda k: (keys[k, b], k))
+        assert order[b].tolist() == expected
