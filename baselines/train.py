@@ -1,0 +1,198 @@
+"""Train a Stable-Baselines3 agent on RantzerNav-v0 or a formation (shared policy); save model + metadata.
+
+Usage::
+
+    python baselines/train.py --env RantzerNav-v0 --algo ppo --seed 0 --out baselines/models
+    python baselines/train.py --env formation:square --algo ppo --seed 0 --out baselines/models
+
+Writes ``OUT/<algo>-<env>.zip``, ``OUT/<algo>-<env>.vecnormalize.pkl`` (if the hyperparameters normalise) and
+``OUT/<algo>-<env>.json`` (command, seed, steps, wall time, package versions, evaluation results). Training
+seeds are ``< 1_000_000``; the final evaluation uses the evaluation seeds ``1_000_000 + i``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ALGOS = ("ppo", "sac", "td3")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--env", required=True, help="Gymnasium id (RantzerNav-v0) or formation:PRESET")
+    p.add_argument("--algo", choices=ALGOS, required=True)
+    p.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the file)")
+    p.add_argument("--seed", type=int, default=0, help="training seed, 0 <= seed < 1_000_000 - n_envs")
+    p.add_argument(
+        "--n-envs", type=int, default=None, help="parallel envs / formation copies (default: file)"
+    )
+    p.add_argument(
+        "--hyperparams", type=Path, default=None, help="YAML file (default hyperparams/<algo>.yml)"
+    )
+    p.add_argument("--out", type=Path, default=Path("rantzer-out/train"), help="output directory")
+    p.add_argument("--name", default=None, help="file stem (default <algo>-<env>)")
+    p.add_argument(
+        "--eval-episodes", type=int, default=20, help="final evaluation episodes (seeds 1_000_000+i)"
+    )
+    p.add_argument(
+        "--eval-freq", type=int, default=50_000, help="evaluate every this many env steps (0: never)"
+    )
+    p.add_argument("--eval-cb-episodes", type=int, default=10, help="episodes of each periodic evaluation")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bar")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--verbose", type=int, default=0)
+    return p
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of the packages that determine a run."""
+    out = {"python": platform.python_version()}
+    for name in ("rantzer-envs", "stable-baselines3", "torch", "gymnasium", "pettingzoo", "numpy", "pymunk"):
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Train, save and evaluate; returns the process exit code."""
+    args = build_parser().parse_args(argv)
+    import numpy as np
+    import torch
+    from stable_baselines3 import PPO, SAC, TD3
+    from stable_baselines3.common.callbacks import EvalCallback
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from rantzer_envs.sb3.evaluation import evaluate_episodes, evaluation_seeds
+    from rantzer_envs.sb3.hyperparams import load_hyperparams, resolve_learning_rate, torch_policy_kwargs
+    from rantzer_envs.sb3.make import EVAL_SEED_START, env_file_stem, make_vec_env, wrap_normalize
+
+    torch.set_num_threads(max(1, args.threads))
+    hp_file = args.hyperparams or HERE / "hyperparams" / f"{args.algo}.yml"
+    hp = load_hyperparams(hp_file, args.env, args.algo)
+    n_envs = args.n_envs if args.n_envs is not None else hp.n_envs
+    timesteps = args.timesteps if args.timesteps is not None else hp.n_timesteps
+    for name, value in (
+        ("--timesteps", timesteps),
+        ("--n-envs", n_envs),
+        ("--eval-episodes", args.eval_episodes),
+    ):
+        if value < 1:
+            raise SystemExit(f"{name}={value}: must be >= 1")
+    stem = args.name or f"{args.algo}-{env_file_stem(args.env)}"
+    args.out.mkdir(parents=True, exist_ok=True)
+
+    train_env = wrap_normalize(
+        make_vec_env(args.env, n_envs, args.seed, env_kwargs=hp.env_kwargs, vec_env=hp.vec_env),
+        hp.normalize,
+        training=True,
+    )
+    algo_kwargs: dict[str, Any] = dict(hp.algo_kwargs)
+    if "learning_rate" in algo_kwargs:
+        algo_kwargs["learning_rate"] = resolve_learning_rate(algo_kwargs["learning_rate"])
+    noise_std = algo_kwargs.pop("action_noise_std", None)
+    if noise_std is not None:
+        dim = int(train_env.action_space.shape[0])  # type: ignore[index]
+        algo_kwargs["action_noise"] = NormalActionNoise(
+            mean=np.zeros(dim), sigma=float(noise_std) * np.ones(dim)
+        )
+    algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
+    model = algo_cls(
+        hp.policy,
+        train_env,
+        seed=args.seed,
+        device="cpu",
+        verbose=args.verbose,
+        policy_kwargs=torch_policy_kwargs(hp.policy_kwargs),
+        **algo_kwargs,
+    )
+    callback = None
+    if args.eval_freq > 0:
+        eval_env = wrap_normalize(
+            make_vec_env(
+                args.env, 1, EVAL_SEED_START // 2 + args.seed, env_kwargs=hp.env_kwargs, vec_env="dummy"
+            ),
+            hp.normalize,
+            training=False,
+        )
+        callback = EvalCallback(
+            eval_env,
+            n_eval_episodes=args.eval_cb_episodes,
+            eval_freq=max(1, args.eval_freq // train_env.num_envs),
+            deterministic=True,
+            verbose=args.verbose,
+            log_path=str(args.out / f"{stem}-evaluations"),
+        )
+    t0 = time.perf_counter()
+    model.learn(total_timesteps=timesteps, callback=callback, progress_bar=args.progress)
+    train_wall = time.perf_counter() - t0
+
+    model_path = args.out / f"{stem}.zip"
+    model.save(model_path)
+    normalize_obs = None
+    files = {"model": model_path.name}
+    if isinstance(train_env, VecNormalize):
+        stats = args.out / f"{stem}.vecnormalize.pkl"
+        train_env.save(str(stats))
+        files["vecnormalize"] = stats.name
+        normalize_obs = train_env.normalize_obs if train_env.norm_obs else None
+    seeds = evaluation_seeds(EVAL_SEED_START, args.eval_episodes)
+    final = evaluate_episodes(model, args.env, seeds, env_kwargs=hp.env_kwargs, normalize_obs=normalize_obs)
+    periodic = []
+    if callback is not None:
+        periodic = [
+            {"timesteps": int(t), "mean_reward": float(r)}
+            for t, r in zip(
+                callback.evaluations_timesteps, [float(sum(x) / len(x)) for x in callback.evaluations_results]
+            )
+        ]
+    meta = {
+        "command": [
+            Path(sys.executable).name,
+            "baselines/train.py",
+            *(argv if argv is not None else sys.argv[1:]),
+        ],
+        "env": args.env,
+        "algo": args.algo,
+        "seed": args.seed,
+        "n_envs": n_envs,
+        "timesteps": int(model.num_timesteps),
+        "train_wall_time_s": round(train_wall, 1),
+        "torch_threads": torch.get_num_threads(),
+        "hyperparams_file": str(hp_file),
+        "hyperparams": {
+            "n_envs": hp.n_envs,
+            "policy": hp.policy,
+            "normalize": hp.normalize,
+            "vec_env": hp.vec_env,
+            "env_kwargs": hp.env_kwargs,
+            "policy_kwargs": hp.policy_kwargs,
+            **hp.algo_kwargs,
+        },
+        "files": files,
+        "versions": package_versions(),
+        "evaluation": {"suite": f"random, seeds {seeds[0]}..{seeds[-1]}", **final.as_dict()},
+        "periodic_evaluation": periodic,
+    }
+    (args.out / f"{stem}.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    print(
+        f"{stem}: {model.num_timesteps} steps in {train_wall:.0f} s; success {final.success_rate:.1%}, "
+        f"collision {final.collision_rate:.1%} over {final.episodes} episodes -> {model_path}"
+    )
+    train_env.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

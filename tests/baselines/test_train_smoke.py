@@ -1,0 +1,109 @@
+"""Subprocess smoke tests of baselines/train.py: every algorithm x env trains, saves, reloads, evaluates.
+
+Small networks and short warm-ups (a hyperparameter file written per test) keep each run to seconds.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from stable_baselines3 import PPO, SAC, TD3
+from stable_baselines3.common.vec_env import VecNormalize
+
+from rantzer_envs.sb3.evaluation import evaluate_episodes
+from rantzer_envs.sb3.make import make_vec_env
+
+ROOT = Path(__file__).resolve().parents[2]
+TRAIN = ROOT / "baselines" / "train.py"
+ALGOS = {"ppo": PPO, "sac": SAC, "td3": TD3}
+SMALL = {
+    "ppo": "n_envs: 2\n  normalize: {norm_obs: true, norm_reward: true}\n  n_steps: 256\n  batch_size: 128\n"
+    "  n_epochs: 2\n  policy_kwargs: {net_arch: [32, 32]}",
+    "sac": "n_envs: 2\n  learning_starts: 500\n  batch_size: 64\n  buffer_size: 5000\n"
+    "  policy_kwargs: {net_arch: [32, 32]}",
+    "td3": "n_envs: 2\n  learning_starts: 500\n  batch_size: 64\n  buffer_size: 5000\n"
+    "  action_noise_std: 0.1\n  policy_kwargs: {net_arch: [32, 32]}",
+}
+ENVS: dict[str, dict[str, int]] = {
+    "RantzerNav-v0": {"max_episode_steps": 200},
+    "formation:square": {"max_cycles": 100},
+}
+
+
+def _write_hyperparams(tmp: Path, algo: str) -> Path:
+    text = ""
+    for env_id, kwargs in ENVS.items():
+        text += f"{env_id}:\n  n_timesteps: 100000\n  {SMALL[algo]}\n  env_kwargs: {json.dumps(kwargs)}\n"
+    path = tmp / f"{algo}.yml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("env_id", list(ENVS))
+@pytest.mark.parametrize("algo", list(ALGOS))
+def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> None:
+    hp = _write_hyperparams(tmp_path, algo)
+    out = tmp_path / "out"
+    steps = 1500 if env_id == "RantzerNav-v0" else 2400
+    cmd = [
+        sys.executable,
+        str(TRAIN),
+        "--env",
+        env_id,
+        "--algo",
+        algo,
+        "--timesteps",
+        str(steps),
+        "--seed",
+        "3",
+    ]
+    cmd += ["--hyperparams", str(hp), "--out", str(out), "--eval-episodes", "2", "--eval-freq", "1000"]
+    cmd += ["--eval-cb-episodes", "1", "--no-progress"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    stem = f"{algo}-{env_id.replace(':', '-')}"
+    meta = json.loads((out / f"{stem}.json").read_text())
+    assert meta["algo"] == algo and meta["env"] == env_id and meta["seed"] == 3
+    assert meta["timesteps"] >= steps and meta["train_wall_time_s"] > 0
+    assert meta["versions"]["stable-baselines3"].startswith("2.")
+    ev = meta["evaluation"]
+    assert ev["episodes"] == 2 and ev["seeds"] == [1_000_000, 1_000_001]
+    assert ev["success_rate"] + ev["collision_rate"] + ev["timeout_rate"] == pytest.approx(1.0)
+    assert len(meta["periodic_evaluation"]) >= 1
+
+    model = ALGOS[algo].load(out / f"{stem}.zip", device="cpu")
+    normalize_obs = None
+    if algo == "ppo":
+        stats = VecNormalize.load(
+            str(out / f"{stem}.vecnormalize.pkl"), make_vec_env(env_id, 1, 0, env_kwargs=ENVS[env_id])
+        )
+        stats.training = False
+        normalize_obs = stats.normalize_obs
+    else:
+        assert not (out / f"{stem}.vecnormalize.pkl").exists()
+    again = evaluate_episodes(
+        model, env_id, [1_000_000, 1_000_001], env_kwargs=ENVS[env_id], normalize_obs=normalize_obs
+    )
+    assert again.as_dict()["success_rate"] == ev["success_rate"]  # deterministic: reload reproduces the JSON
+    assert again.mean_length == ev["mean_length"]
+
+
+def test_bad_arguments_fail_cleanly(tmp_path: Path) -> None:
+    cmd = [sys.executable, str(TRAIN), "--env", "RantzerNav-v0", "--algo", "a2c", "--out", str(tmp_path)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert proc.returncode == 2 and "invalid choice: 'a2c'" in proc.stderr
+    proc = subprocess.run(
+        [sys.executable, str(TRAIN), "--env", "Nope-v0", "--algo", "ppo", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        cwd=ROOT,
+    )
+    assert proc.returncode != 0 and "env='Nope-v0': no block" in proc.stderr
