@@ -46,7 +46,5 @@ def gain_bound_formation(profile: RepulsiveProfile, robot_radius: float, degrees
     deg = np.asarray(degrees, dtype=np.float64).reshape(-1)
     n = deg.size
     if n < 2 or not np.all(np.isfinite(deg) & (deg >= 0)) or float(np.sum(deg)) <= 0:
-        raise ValueError(
-            f"degrees={deg.tolist()!r}: need N >= 2 robots with degrees |N_j| >= 0 and at least one edge"
-        )
+        raise ValueError(f"degrees={deg.tolist()!r}: need N >= 2 robots with degrees |N_j| >= 0 and at least one edge")
     return 2.0 * m2(profile, robot_radius) * n * (n - 1) / float(np.sum(deg))

@@ -75,7 +75,9 @@ def test_bound_residual_single_obstacle(fig1_profile: RepulsiveProfile, radius: 
     """(6) with M = 1 is tight: trace Hess phi >= 0 at k_a = m1 (1 + eps), negative somewhere at m1 (1 - eps)."""
     center = np.zeros((1, 2))
     bound = gain_bound_single(fig1_profile, [radius])
-    grid = np.concatenate([_single_obstacle_grid(radius, fig1_profile), np.random.default_rng(0).uniform(-3, 3, (20000, 2))])
+    grid = np.concatenate(
+        [_single_obstacle_grid(radius, fig1_profile), np.random.default_rng(0).uniform(-3, 3, (20000, 2))]
+    )
     grid = grid[nav.obstacle_betas(grid, center, [radius])[:, 0] > 0]
     eps = 1e-3
     above = nav.trace_hess_phi(grid, bound * (1 + eps), center, [radius], fig1_profile)

@@ -117,9 +117,7 @@ def test_monotonicity_threshold_is_one_sixth_numerically() -> None:
     for ratio, increases in ((1.0 / 6.0 - 1e-3, True), (1.0 / 6.0 + 1e-3, False), (0.3, False)):
         c = ratio * d
         beta = np.linspace(c, d, 200001)[1:-1]
-        slope = np.asarray(
-            sp.lambdify(BETA, sp.diff(PI_CLOSED, BETA).subs({K_R: k_r, C: c, D: d}), "numpy")(beta)
-        )
+        slope = np.asarray(sp.lambdify(BETA, sp.diff(PI_CLOSED, BETA).subs({K_R: k_r, C: c, D: d}), "numpy")(beta))
         assert bool(np.any(slope > 0)) is increases, ratio
 
 

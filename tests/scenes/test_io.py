@@ -81,7 +81,7 @@ def test_formation_by_desired_positions_equals_offsets() -> None:
     by_desired["desired"] = [[0.0, 0.0], [1.0, 0.0], [1.0, -1.0], [0.0, -1.0]]
     spec = formation_from_dict(by_desired)
     assert spec == formation_from_dict(FORMATION)
-    with pytest.raises(ValueError, match="offsets.*desired"):
+    with pytest.raises(ValueError, match=r"offsets.*desired"):
         formation_from_dict({**by_desired, "offsets": FORMATION["offsets"]})
 
 

@@ -127,7 +127,12 @@ def test_narrow_gap_prob_changes_gap_statistics() -> None:
     assert np.mean(never <= 0.15) < 0.5
     # and the number of narrow pairs grows with the knob
     narrow_pairs = [
-        np.mean([np.sum(_surface_gaps(random_scene(np.random.default_rng(s), narrow_gap_prob=p)) <= 0.15) for s in range(15)])
+        np.mean(
+            [
+                np.sum(_surface_gaps(random_scene(np.random.default_rng(s), narrow_gap_prob=p)) <= 0.15)
+                for s in range(15)
+            ]
+        )
         for p in (0.0, 0.5, 1.0)
     ]
     assert narrow_pairs[0] < narrow_pairs[1] < narrow_pairs[2]

@@ -90,7 +90,7 @@ def test_non_numeric_constructor_arguments() -> None:
         _scene(repulsion={"k_r": 1, "c": 0.3, "d": 1})
     with pytest.raises(ValueError, match=r"obstacles\[1\]="):
         _scene(obstacles=(OBSTACLES[0], ((0, 0), 0.5)))
-    with pytest.raises(ValueError, match="obstacle.radius="):
+    with pytest.raises(ValueError, match=r"obstacle\.radius="):
         Obstacle(center=(0.0, 0.0), radius=float("nan"))
 
 
