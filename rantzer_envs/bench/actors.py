@@ -96,7 +96,17 @@ def nav_gain(spec: PolicySpec, episode: Episode) -> float:
             return float(scene_gain(scene, "safe"))
         return policy_safe_gain(scene, episode.safe_gain, SAFE_MARGIN)
     assert spec.gain is not None
-    return float(scene_gain(scene, spec.gain, PAPER_FACTOR if spec.factor is None else spec.factor))
+    if isinstance(spec.gain, float):
+        return spec.gain
+    return _paper_gain(scene.with_start(None), PAPER_FACTOR if spec.factor is None else spec.factor)
+
+
+@functools.lru_cache(maxsize=65536)
+def _paper_gain(scene: NavScene, factor: float) -> float:
+    """``AnalyticNavPolicy``'s ``"paper"`` gain, cached per scene (``M m1`` costs ~20 ms for 8 obstacles)."""
+    from rantzer_envs.policies.analytic_nav import scene_gain
+
+    return float(scene_gain(scene, "paper", factor))
 
 
 def batched_velocity(obs: np.ndarray, layout: Any, k_a: FloatArray, profile: RepulsiveProfile) -> FloatArray:

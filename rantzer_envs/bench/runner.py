@@ -29,6 +29,9 @@ FORMATION_MAX_STEPS = 3000
 #: Default stall detector: speed below 0.005 v_max for 30 consecutive steps (3 s at RantzerNav's dt = 0.1).
 DEFAULT_STALL_SPEED = 0.005
 DEFAULT_STALL_WINDOW = 30
+#: Default oscillation test: 100 steps inside a box of two step lengths.
+DEFAULT_CONFINE_STEPS = 2.0
+DEFAULT_CONFINE_WINDOW = 100
 
 
 @dataclass(frozen=True)
@@ -44,6 +47,11 @@ class RunSettings:
         consecutive steps away from the goal is ``stalled``.
     stall_window : int
         Steps of the stall window.
+    confine_steps : float
+        An episode whose robots stay ``confine_window`` steps inside a box of side ``confine_steps``
+        step lengths (``v_max dt``) is ``stalled`` too (oscillation in a trap); 0 disables the test.
+    confine_window : int
+        Steps of that test.
     env_args : tuple of (str, value)
         Keyword arguments of the env (``--env-arg``), e.g. ``(("dt", 0.05),)``.
     """
@@ -51,15 +59,19 @@ class RunSettings:
     max_steps: int = DEFAULT_MAX_STEPS
     stall_speed: float = DEFAULT_STALL_SPEED
     stall_window: int = DEFAULT_STALL_WINDOW
+    confine_steps: float = DEFAULT_CONFINE_STEPS
+    confine_window: int = DEFAULT_CONFINE_WINDOW
     env_args: EnvArgs = ()
 
     def __post_init__(self) -> None:
-        for name in ("max_steps", "stall_window"):
+        for name in ("max_steps", "stall_window", "confine_window"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"{name}={v!r}: must be an integer >= 1")
         if not math.isfinite(self.stall_speed) or self.stall_speed < 0:
             raise ValueError(f"stall_speed={self.stall_speed!r}: must be a finite number >= 0")
+        if not math.isfinite(self.confine_steps) or self.confine_steps < 0:
+            raise ValueError(f"confine_steps={self.confine_steps!r}: must be a finite number >= 0")
 
 
 @dataclass(frozen=True)
@@ -98,12 +110,19 @@ def _record_mask(job: Job) -> np.ndarray:
     return mask
 
 
-def _rollout(sim: object, actor: object, tracker: Tracker, obs: np.ndarray, max_steps: int) -> None:
-    step = sim.step  # type: ignore[attr-defined]
+def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, max_steps: int, job: Job) -> None:
     for _ in range(max_steps):
-        if not tracker.active.any():
+        active = tracker.active
+        if not active.any():
             break
-        obs, pos, success, collision, truncated, clearance = step(actor(obs))  # type: ignore[operator]
+        actions = np.array(actor(obs), dtype=np.float64)
+        if actions.shape[0] == active.shape[0]:
+            # rows whose episode ended hold still: no new episodes after the env's auto-reset, and the
+            # terminal observation (e.g. at contact) may not give a finite action
+            actions[~active] = 0.0
+        if not np.all(np.isfinite(actions)):
+            raise ValueError(f"policy {job.policy.text!r}: returned a non-finite action")
+        obs, pos, success, collision, truncated, clearance = sim.step(actions)
         tracker.update(pos, success, collision, truncated, clearance)
     tracker.finish()
 
@@ -145,6 +164,8 @@ def _tracker(settings: RunSettings, sim: Any, pos: FloatArray, clearance: FloatA
         dt=sim.dt,
         stall_speed=settings.stall_speed * sim.v_max,
         window=settings.stall_window,
+        confine_side=settings.confine_steps * sim.v_max * sim.dt,
+        confine_window=settings.confine_window,
         clearance=clearance,
         record=record,
     )
@@ -162,7 +183,7 @@ def _run_nav_batched(job: Job) -> JobResult:
         sim = NavBatchSim(episodes, job.settings.env_args)
         obs, pos, clear = sim.reset()
         tracker = _tracker(job.settings, sim, pos, clear, record[rows])
-        _rollout(sim, make_actor(job.policy, episodes, env=sim.env), tracker, obs, job.settings.max_steps)
+        _rollout(sim, make_actor(job.policy, episodes, env=sim.env), tracker, obs, job.settings.max_steps, job)
         for k, b in enumerate(rows):
             results[b] = _nav_result(job, job.episodes[b], tracker, k, sim.dt)
             trajectories[b] = tracker.trajectory(k)
@@ -177,7 +198,7 @@ def _run_nav_single(job: Job) -> JobResult:
         obs, pos, clear = sim.reset(episode)
         tracker = _tracker(job.settings, sim, pos, clear, record[b : b + 1])
         actor = make_actor(job.policy, [episode], env=sim.env, batched=False)
-        _rollout(sim, actor, tracker, obs, job.settings.max_steps)
+        _rollout(sim, actor, tracker, obs, job.settings.max_steps, job)
         results.append(_nav_result(job, episode, tracker, 0, sim.dt))
         trajectories.append(tracker.trajectory(0))
     return JobResult(tuple(results), tuple(trajectories))
@@ -197,7 +218,7 @@ def _run_formation(job: Job) -> JobResult:
         obs, pos, clear = sim.reset(episode)
         tracker = _tracker(job.settings, sim, pos, clear, record[b : b + 1])
         actor = make_actor(job.policy, [episode], rows=spec.num_robots, env=sim.env)
-        _rollout(sim, actor, tracker, obs, job.settings.max_steps)
+        _rollout(sim, actor, tracker, obs, job.settings.max_steps, job)
         results.append(_result(job, episode, tracker, 0, sim.dt, math.nan, sim.edge_error()))
         traj = tracker.trajectory(0)
         trajectories.append(traj)

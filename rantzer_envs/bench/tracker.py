@@ -4,13 +4,17 @@ Outcomes (``docs/bench.md``), decided in this order at every step:
 
 * ``success`` - the env reports ``is_success`` (goal reached / formation reached);
 * ``collision`` - the env reports a collision;
-* ``stalled`` - the speed of every robot stayed below ``stall_speed`` for ``window`` consecutive steps
-  while the goal is not reached: a trap (a spurious minimum or a saddle the policy cannot leave) or a
-  policy that stopped;
+* ``stalled`` - the goal is not reached and either the speed of every robot stayed below
+  ``stall_speed`` for ``window`` consecutive steps (the robot came to rest: a spurious minimum, a saddle
+  it cannot leave, or a policy that stopped), or every robot stayed inside a box of side
+  ``confine_side`` for the last ``confine_window`` steps (it oscillates in place, e.g. a controller
+  chattering in a trap at a large time step); confinement is checked every :data:`CONFINE_EVERY` steps;
 * ``timeout`` - ``max_steps`` steps (or the env's truncation) without any of the above.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,6 +24,8 @@ from rantzer_envs.core.profile import FloatArray
 BoolArray = NDArray[np.bool_]
 OUTCOME_NAMES = ("running", "success", "collision", "stalled", "timeout")
 RUNNING, SUCCESS, COLLISION, STALLED, TIMEOUT = range(5)
+#: Steps between two confinement checks.
+CONFINE_EVERY = 10
 
 
 class Tracker:
@@ -35,6 +41,10 @@ class Tracker:
         Speed (length / time) under which an episode is stalled when it stays under it ``window`` steps.
     window : int
         Steps of the stall window.
+    confine_side : float
+        Side (length) of the box an oscillating robot stays in to be stalled (0 disables the test).
+    confine_window : int
+        Steps it must stay in that box.
     clearance : array, shape (B,)
         Initial surface distance to the nearest obstacle, wall or robot.
     record : array of bool, shape (B,)
@@ -48,6 +58,8 @@ class Tracker:
         dt: float,
         stall_speed: float,
         window: int,
+        confine_side: float = 0.0,
+        confine_window: int = 100,
         clearance: FloatArray,
         record: BoolArray,
     ) -> None:
@@ -63,6 +75,9 @@ class Tracker:
         self.effort = np.zeros(self.batch)
         self.min_clearance = np.array(clearance, dtype=np.float64)
         self.last = q
+        self.t = 0
+        self.confine_side = confine_side
+        self.ring = np.repeat(q[None], confine_window, axis=0)  # (W, B, R, 2) last positions
         self.record = np.asarray(record, dtype=bool)
         self.trajectories: list[list[FloatArray]] = [[q[b].copy()] if self.record[b] else [] for b in range(self.batch)]
 
@@ -80,6 +95,9 @@ class Tracker:
         clearance: FloatArray,
     ) -> None:
         """Account one env step of the running episodes; finished ones are left untouched."""
+        if self.batch == 1 and self.last.shape[1] == 1:
+            self._update_one(positions, bool(success[0]), bool(collision[0]), bool(truncated[0]), float(clearance[0]))
+            return
         act = self.active
         q = np.asarray(positions, dtype=np.float64)
         delta = np.linalg.norm(q - self.last, axis=-1)  # (B, R)
@@ -88,11 +106,13 @@ class Tracker:
         self.steps[act] += 1
         self.min_clearance[act] = np.minimum(self.min_clearance, clearance)[act]
         self.last = np.where(act[:, None, None], q, self.last)
+        self.t += 1
+        self.ring[self.t % self.ring.shape[0]] = self.last
         for b in np.flatnonzero(act & self.record):
             self.trajectories[b].append(q[b].copy())
         slow = np.max(delta, axis=-1) < self.stall_step
         self.slow[act] = np.where(slow, self.slow + 1, 0)[act]
-        stalled = self.slow >= self.window
+        stalled = (self.slow >= self.window) | self._confined()
         s = np.asarray(success, dtype=bool)
         c = np.asarray(collision, dtype=bool) & ~s
         st = stalled & ~s & ~c
@@ -101,6 +121,42 @@ class Tracker:
         self.status[act & c] = COLLISION
         self.status[act & st] = STALLED
         self.status[act & t] = TIMEOUT
+
+    def _update_one(self, positions: FloatArray, success: bool, collision: bool, truncated: bool, clear: float) -> None:
+        """:meth:`update` for one single-robot episode, in Python floats (the one-env-at-a-time path)."""
+        if self.status[0] != RUNNING:
+            return
+        x, y = float(positions[0, 0, 0]), float(positions[0, 0, 1])
+        dx, dy = x - float(self.last[0, 0, 0]), y - float(self.last[0, 0, 1])
+        d2 = dx * dx + dy * dy
+        step = math.sqrt(d2)
+        self.path[0] += step
+        self.effort[0] += d2 / self.dt
+        self.steps[0] += 1
+        if clear < self.min_clearance[0]:
+            self.min_clearance[0] = clear
+        self.last = np.array([[[x, y]]])
+        self.t += 1
+        self.ring[self.t % self.ring.shape[0], 0, 0] = (x, y)
+        if self.record[0]:
+            self.trajectories[0].append(self.last[0].copy())
+        self.slow[0] = self.slow[0] + 1 if step < self.stall_step else 0
+        if success:
+            self.status[0] = SUCCESS
+        elif collision:
+            self.status[0] = COLLISION
+        elif self.slow[0] >= self.window or self._confined()[0]:
+            self.status[0] = STALLED
+        elif truncated:
+            self.status[0] = TIMEOUT
+
+    def _confined(self) -> BoolArray:
+        """Rows whose robots all stayed in a box of side ``confine_side`` over the whole ring, shape ``(B,)``."""
+        w = self.ring.shape[0]
+        if self.confine_side <= 0 or self.t < w or self.t % CONFINE_EVERY:
+            return np.zeros(self.batch, dtype=bool)
+        spread = np.ptp(self.ring, axis=0)  # (B, R, 2)
+        return np.max(spread, axis=(-2, -1)) <= self.confine_side
 
     def finish(self) -> None:
         """Mark every still running episode as a timeout (the step budget is spent)."""
