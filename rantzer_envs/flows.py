@@ -110,12 +110,23 @@ def formation_flow(
     def free(q: np.ndarray) -> np.ndarray:
         beta = fcore.pair_betas(q, spec.robot_radius)
         n = q.shape[-2]
-        beta = beta + np.eye(n) * 1.0
-        return np.all(beta > 0, axis=(-2, -1))
+        diagonal = np.eye(n, dtype=bool)  # beta_ii = -4 r_a^2 is no collision
+        return np.all((beta > 0) | diagonal, axis=(-2, -1))
 
+    q0 = np.asarray(starts, dtype=np.float64)
+    if q0.ndim != 3 or q0.shape[1:] != (spec.num_robots, 2):
+        raise ValueError(f"starts has shape {q0.shape}: must be (B, {spec.num_robots}, 2)")
+    if not np.all(np.isfinite(q0)):
+        raise ValueError("starts: every position must be finite")
+    blocked = ~free(q0)
+    if blocked.any():
+        bad = int(np.flatnonzero(blocked)[0])
+        raise ValueError(
+            f"starts[{bad}]: robots overlap (|q_i - q_j| <= 2 robot_radius); starts must be collision free"
+        )
     return integrate_flow(
         grad,
-        np.asarray(starts, dtype=np.float64),
+        q0,
         converged_fn=converged,
         dt=dt,
         max_speed=max_speed,

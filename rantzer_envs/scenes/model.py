@@ -46,7 +46,7 @@ def as_arena(value: object, name: str = "arena") -> tuple[Point, Point] | None:
     """``((xmin, ymin), (xmax, ymax))`` with ``min < max``, or None."""
     if value is None:
         return None
-    if not isinstance(value, (list, tuple)) or len(value) != 2:
+    if not isinstance(value, (list, tuple, np.ndarray)) or len(value) != 2:
         raise ValueError(f"{name}={value!r}: must be [[xmin, ymin], [xmax, ymax]]")
     lo = as_point(value[0], f"{name}[0]")
     hi = as_point(value[1], f"{name}[1]")
@@ -276,7 +276,7 @@ class FormationSpec:
         edges: list[tuple[int, int]] = []
         seen: set[frozenset[int]] = set()
         for k, e in enumerate(self.edges):
-            if not isinstance(e, (list, tuple)) or len(e) != 2:
+            if not isinstance(e, (list, tuple, np.ndarray)) or len(e) != 2:
                 raise ValueError(f"edges[{k}]={e!r}: must be a pair [i, j]")
             i, j = e
             for v in (i, j):

@@ -8,7 +8,15 @@ import pytest
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.flow import FlowOutcome, FlowResult, integrate_flow
 from rantzer_envs.flows import formation_flow, navigation_flow
-from rantzer_envs.scenes import NavScene, gap_trap, paper_fig1, paper_fig1_narrow, paper_fig2, random_scene
+from rantzer_envs.scenes import (
+    NavScene,
+    formation_from_dict,
+    gap_trap,
+    paper_fig1,
+    paper_fig1_narrow,
+    paper_fig2,
+    random_scene,
+)
 
 
 def _single(scene: NavScene, k_a: float) -> tuple[FlowOutcome, np.ndarray]:
@@ -134,6 +142,36 @@ def test_formation_flow_shapes_and_convergence() -> None:
     assert result.final.shape == (2, 4, 2)
     assert result.outcome.shape == (2,)
     assert np.all(result.converged)
+
+
+def test_formation_flow_with_large_robots() -> None:
+    """Robots of radius >= 0.5 move too (the free-space test once flagged every state as a collision)."""
+    spec = formation_from_dict(
+        {
+            "num_robots": 3,
+            "robot_radius": 0.6,
+            "edges": [[0, 1], [1, 2]],
+            "offsets": [[-3.0, 0.0], [-3.0, 0.0]],
+            "sensing_range": 2.0,
+            "repulsion": {"k_r": 0.01, "c": 0.1, "d": 0.5},
+        }
+    )
+    starts = (spec.desired + np.array([[0.5, 0.5], [0.0, -0.5], [0.3, 0.2]]))[None]
+    result = formation_flow(spec, 1.0, starts, max_steps=2000)
+    assert result.outcome.tolist() == [FlowOutcome.CONVERGED]
+
+
+def test_formation_flow_validation() -> None:
+    spec = paper_fig2()
+    assert spec.start is not None
+    with pytest.raises(ValueError, match="k_f"):
+        formation_flow(spec, 0.0, [spec.start])
+    with pytest.raises(ValueError, match=r"starts has shape \(4, 2\)"):
+        formation_flow(spec, 1.0, spec.start)
+    overlapping = np.array(spec.start)
+    overlapping[1] = overlapping[0] + 1e-4
+    with pytest.raises(ValueError, match=r"starts\[1\]: robots overlap"):
+        formation_flow(spec, 1.0, [spec.start, overlapping])
 
 
 def test_integrate_flow_on_a_quadratic_bowl() -> None:

@@ -202,3 +202,21 @@ def test_nav_scene_file_geometry_errors() -> None:
     }
     with pytest.raises(ValueError, match="goal="):
         nav_scene_from_dict(data)
+
+
+def test_numpy_inputs_accepted() -> None:
+    """Arrays are as good as lists for arena, points and edges (programmatic construction)."""
+    import numpy as np
+
+    scene = _scene(arena=np.array([[-4.0, -4.0], [4.0, 4.0]]), goal=np.array([0.0, 3.0]))
+    assert scene.arena == ((-4.0, -4.0), (4.0, 4.0)) and scene.goal == (0.0, 3.0)
+    base = _formation()
+    spec = FormationSpec(
+        num_robots=4,
+        robot_radius=0.05,
+        edges=tuple(np.array(base.edges)),  # type: ignore[arg-type]
+        offsets=tuple(np.array(base.offsets)),  # type: ignore[arg-type]
+        sensing_range=0.5,
+        repulsion=base.repulsion,
+    )
+    assert spec == FormationSpec(4, 0.05, base.edges, base.offsets, 0.5, base.repulsion)
