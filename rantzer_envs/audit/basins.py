@@ -16,6 +16,9 @@ from rantzer_envs.scenes.model import NavScene
 #: against scipy's LSODA in ``tests/audit/test_basins.py``) and finish 10,000 starts in seconds.
 BASIN_DT = 0.2
 BASIN_MAX_STEPS = 3000
+#: Patience (steps) of the second pass over stalled starts: a start that slowed down near a saddle
+#: (close to its stable manifold) gets this long to leave on its own side before it counts as trapped.
+RETRY_PATIENCE = 400
 
 
 @dataclass(frozen=True)
@@ -101,17 +104,29 @@ def estimate_basins(
     seed: int = 0,
     *,
     dt: float = BASIN_DT,
-    max_steps: int = BASIN_MAX_STEPS,
+    max_steps: int | None = None,
 ) -> BasinEstimate:
-    """Integrate the flow from ``samples`` seeded uniform free starts in one batch."""
+    """Integrate the flow from ``samples`` seeded uniform free starts in one batch.
+
+    Starts that stall are integrated once more from where they stopped with ``RETRY_PATIENCE``: the
+    flow's stall test also fires near saddles, whose stable manifolds attract only a null set. The
+    step budget defaults to three times the time the attraction needs to bring the farthest start
+    within the goal tolerance (``ln(L / 0.05) / (2 k_a)`` plus the travel time), at least
+    ``BASIN_MAX_STEPS``, at most 20,000.
+    """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ValueError(f"basins={samples!r}: must be an integer >= 1")
     starts = sample_free_starts(scene, int(samples), np.random.default_rng(seed))
+    if max_steps is None:
+        lo, hi = start_region(scene)
+        span = float(np.linalg.norm(hi - lo))
+        horizon = np.log(max(span, 0.1) / 0.05) / (2.0 * k_a) + 2.0 * span
+        max_steps = int(np.clip(3.0 * horizon / dt, BASIN_MAX_STEPS, 20_000))
     result = navigation_flow(scene, k_a, starts, dt=dt, max_steps=max_steps)
-    trapped = int(np.sum(result.outcome != FlowOutcome.CONVERGED))
-    return BasinEstimate(
-        starts=starts,
-        outcome=result.outcome,
-        finals=result.final,
-        ci=clopper_pearson(trapped, int(samples)),
-    )
+    outcome, finals = result.outcome.copy(), result.final.copy()
+    stalled = np.flatnonzero(outcome == FlowOutcome.STALLED)
+    if stalled.size:
+        again = navigation_flow(scene, k_a, finals[stalled], dt=dt, max_steps=max_steps, patience=RETRY_PATIENCE)
+        outcome[stalled], finals[stalled] = again.outcome, again.final
+    trapped = int(np.sum(outcome != FlowOutcome.CONVERGED))
+    return BasinEstimate(starts=starts, outcome=outcome, finals=finals, ci=clopper_pearson(trapped, int(samples)))
