@@ -16,6 +16,7 @@ settings.register_profile(
     max_examples=30,
     deadline=None,
     derandomize=True,
+    database=None,
     suppress_health_check=[HealthCheck.too_slow],
 )
 settings.load_profile("rantzer")

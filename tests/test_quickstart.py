@@ -12,7 +12,11 @@ import pytest
 @pytest.fixture(scope="module")
 def fig1_output() -> str:
     proc = subprocess.run(
-        [sys.executable, "-m", "rantzer_envs.fig1_check"], capture_output=True, text=True, timeout=300, check=False
+        [sys.executable, "-m", "rantzer_envs.fig1_check"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     return proc.stdout

@@ -114,3 +114,13 @@ def test_negative_robot_radius_rejected(fig1_profile: RepulsiveProfile) -> None:
         m2(fig1_profile, -0.1)
     with pytest.raises(ValueError, match="robot_radius"):
         m1(fig1_profile, [0.5], robot_radius=-0.1)
+
+
+@pytest.mark.parametrize("scale", [1e-6, 1e-3, 1.0, 1e3, 1e6])
+def test_m1_is_scale_robust(scale: float) -> None:
+    """The exact maximisation works at any length scale (paper-fig2 has d ~ 1e-5): compare to brute force."""
+    prof = RepulsiveProfile(k_r=0.01 * scale**2, c=0.3 * scale, d=1.0 * scale)
+    radius = 0.5 * np.sqrt(scale)
+    assert m1(prof, [radius]) == pytest.approx(brute_force_gap(prof, radius), rel=1e-8)
+    # the gap is scale invariant under (k_r, c, d, R^2) -> (s^2 k_r, s c, s d, s R^2)
+    assert m1(prof, [radius]) == pytest.approx(m1(RepulsiveProfile(0.01, 0.3, 1.0), [0.5]), rel=1e-9)

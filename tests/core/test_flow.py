@@ -171,7 +171,7 @@ def test_formation_flow_validation() -> None:
     overlapping = np.array(spec.start)
     overlapping[1] = overlapping[0] + 1e-4
     with pytest.raises(ValueError, match=r"starts\[1\]: robots overlap"):
-        formation_flow(spec, 1.0, [spec.start, overlapping])
+        formation_flow(spec, 1.0, np.array([spec.start, overlapping]))
 
 
 def test_integrate_flow_on_a_quadratic_bowl() -> None:
@@ -191,7 +191,14 @@ def test_integrate_flow_on_a_quadratic_bowl() -> None:
     q0_copy = q0.copy()
     for hess_fn in (None, hess):
         res = integrate_flow(
-            grad, q0, converged_fn=near, dt=0.1, max_speed=2.0, max_steps=500, stall_speed=1e-6, hess_fn=hess_fn
+            grad,
+            q0,
+            converged_fn=near,
+            dt=0.1,
+            max_speed=2.0,
+            max_steps=500,
+            stall_speed=1e-6,
+            hess_fn=hess_fn,
         )
         assert np.all(res.converged)
         # the speed cap holds: never more than max_speed * dt per step
@@ -217,6 +224,7 @@ def test_integrate_flow_stalls_at_a_spurious_minimum() -> None:
 
 def test_unfinished_when_out_of_steps() -> None:
     scene = paper_fig1()
+    assert scene.start is not None
     result = navigation_flow(scene, 0.2, [scene.start], max_steps=3)
     assert result.outcome[0] == FlowOutcome.UNFINISHED and result.steps[0] == 3
 

@@ -86,7 +86,11 @@ def test_formation_by_desired_positions_equals_offsets() -> None:
 
 
 def test_allow_active_repulsion_round_trips(tmp_path: Path) -> None:
-    data = {**FORMATION, "offsets": [[-0.3, 0.0], [0.0, 0.3], [0.3, 0.0], [0.0, -0.3]], "allow_active_repulsion": True}
+    data = {
+        **FORMATION,
+        "offsets": [[-0.3, 0.0], [0.0, 0.3], [0.3, 0.0], [0.0, -0.3]],
+        "allow_active_repulsion": True,
+    }
     spec = formation_from_dict(data)
     path = tmp_path / "f.yaml"
     dump(formation_to_dict(spec), path)
@@ -215,3 +219,13 @@ def test_types_are_frozen() -> None:
     with pytest.raises(ValueError):
         spec.desired[0, 0] = 1.0
     assert isinstance(scene, NavScene) and isinstance(spec, FormationSpec)
+
+
+def test_scenes_pickle_and_copy() -> None:
+    import pickle
+
+    for obj in (paper_fig1(), gap_trap(), paper_fig2(), formation_from_dict(FORMATION)):
+        again = pickle.loads(pickle.dumps(obj))
+        assert again == obj and copy.deepcopy(obj) == obj
+    scene = pickle.loads(pickle.dumps(paper_fig1()))
+    assert scene.centers.shape == (3, 2) and scene.repulsion.value(0.5) == paper_fig1().repulsion.value(0.5)

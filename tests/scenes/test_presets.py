@@ -98,7 +98,10 @@ def test_random_scene_is_seeded() -> None:
 def test_random_scene_geometry(disjoint_zones: bool, robot_radius: float) -> None:
     for seed in range(10):
         scene = random_scene(
-            np.random.default_rng(seed), num_obstacles=6, disjoint_zones=disjoint_zones, robot_radius=robot_radius
+            np.random.default_rng(seed),
+            num_obstacles=6,
+            disjoint_zones=disjoint_zones,
+            robot_radius=robot_radius,
         )
         assert len(scene.obstacles) == 6 and scene.robot_radius == robot_radius
         assert np.all(_surface_gaps(scene) > 0)

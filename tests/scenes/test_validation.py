@@ -15,7 +15,12 @@ OBSTACLES = (Obstacle(center=(-1.1, 0.0), radius=0.5), Obstacle(center=(0.0, 0.0
 
 
 def _scene(**kwargs: Any) -> NavScene:
-    args: dict[str, Any] = {"goal": (0.0, 3.0), "repulsion": PROFILE, "obstacles": OBSTACLES, "start": (0.05, -3.0)}
+    args: dict[str, Any] = {
+        "goal": (0.0, 3.0),
+        "repulsion": PROFILE,
+        "obstacles": OBSTACLES,
+        "start": (0.05, -3.0),
+    }
     args.update(kwargs)
     return NavScene(**args)
 
@@ -181,7 +186,7 @@ def test_formation_constructor_rejects_bad_types() -> None:
     base = _formation()
     with pytest.raises(ValueError, match="num_robots="):
         FormationSpec(
-            num_robots=True,  # type: ignore[arg-type]
+            num_robots=True,
             robot_radius=0.05,
             edges=base.edges,
             offsets=base.offsets,
@@ -214,8 +219,8 @@ def test_numpy_inputs_accepted() -> None:
     spec = FormationSpec(
         num_robots=4,
         robot_radius=0.05,
-        edges=tuple(np.array(base.edges)),  # type: ignore[arg-type]
-        offsets=tuple(np.array(base.offsets)),  # type: ignore[arg-type]
+        edges=tuple(np.array(base.edges)),
+        offsets=tuple(np.array(base.offsets)),
         sensing_range=0.5,
         repulsion=base.repulsion,
     )
