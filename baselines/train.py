@@ -6,7 +6,9 @@ Usage::
     python baselines/train.py --env formation:square --algo ppo --seed 0 --out baselines/models
 
 Writes ``OUT/<algo>-<env>.zip``, ``OUT/<algo>-<env>.vecnormalize.pkl`` (if the hyperparameters normalise) and
-``OUT/<algo>-<env>.json`` (command, seed, steps, wall time, package versions, evaluation results). Training
+``OUT/<algo>-<env>.json`` (command, seed, steps, wall time, package versions, evaluation results). Observation
+normalisation is baked into the zip (:mod:`rantzer_envs.sb3.obs_normalizer`): the zip alone acts on raw
+observations; the ``.pkl`` is kept for continuing training (reward statistics). Training
 seeds are ``< 1_000_000``; the final evaluation uses the evaluation seeds ``1_000_000 + i``.
 """
 
@@ -77,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     from rantzer_envs.sb3.evaluation import evaluate_episodes, evaluation_seeds
     from rantzer_envs.sb3.hyperparams import load_hyperparams, resolve_learning_rate, torch_policy_kwargs
     from rantzer_envs.sb3.make import EVAL_SEED_START, env_file_stem, make_vec_env, wrap_normalize
+    from rantzer_envs.sb3.obs_normalizer import bake_obs_normalization
 
     torch.set_num_threads(max(1, args.threads))
     hp_file = args.hyperparams or HERE / "hyperparams" / f"{args.algo}.yml"
@@ -139,16 +142,20 @@ def main(argv: list[str] | None = None) -> int:
     train_wall = time.perf_counter() - t0
 
     model_path = args.out / f"{stem}.zip"
-    model.save(model_path)
-    normalize_obs = None
     files = {"model": model_path.name}
+    baked = False
     if isinstance(train_env, VecNormalize):
         stats = args.out / f"{stem}.vecnormalize.pkl"
         train_env.save(str(stats))
         files["vecnormalize"] = stats.name
-        normalize_obs = train_env.normalize_obs if train_env.norm_obs else None
+        if train_env.norm_obs:
+            bake_obs_normalization(model, train_env)
+            baked = True
+    model.save(model_path)
+    # Evaluate what was written: the zip alone, on raw observations (normalisation baked in).
+    saved = algo_cls.load(model_path, device="cpu")
     seeds = evaluation_seeds(EVAL_SEED_START, args.eval_episodes)
-    final = evaluate_episodes(model, args.env, seeds, env_kwargs=hp.env_kwargs, normalize_obs=normalize_obs)
+    final = evaluate_episodes(saved, args.env, seeds, env_kwargs=hp.env_kwargs)
     periodic = []
     if callback is not None:
         periodic = [
@@ -181,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
             **hp.algo_kwargs,
         },
         "files": files,
+        "obs_normalization_baked_into_zip": baked,
         "versions": package_versions(),
         "evaluation": {"suite": f"random, seeds {seeds[0]}..{seeds[-1]}", **final.as_dict()},
         "periodic_evaluation": periodic,

@@ -13,10 +13,8 @@ from pathlib import Path
 
 import pytest
 from stable_baselines3 import PPO, SAC, TD3
-from stable_baselines3.common.vec_env import VecNormalize
 
 from rantzer_envs.sb3.evaluation import evaluate_episodes
-from rantzer_envs.sb3.make import make_vec_env
 
 ROOT = Path(__file__).resolve().parents[2]
 TRAIN = ROOT / "baselines" / "train.py"
@@ -79,18 +77,12 @@ def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> N
     assert len(meta["periodic_evaluation"]) >= 1
 
     model = ALGOS[algo].load(out / f"{stem}.zip", device="cpu")
-    normalize_obs = None
-    if algo == "ppo":
-        stats = VecNormalize.load(
-            str(out / f"{stem}.vecnormalize.pkl"), make_vec_env(env_id, 1, 0, env_kwargs=ENVS[env_id])
-        )
-        stats.training = False
-        normalize_obs = stats.normalize_obs
-    else:
-        assert not (out / f"{stem}.vecnormalize.pkl").exists()
+    assert (out / f"{stem}.vecnormalize.pkl").exists() == (algo == "ppo")
+    assert meta["obs_normalization_baked_into_zip"] == (algo == "ppo")
+    seeds = [1_000_000, 1_000_001]
     again = evaluate_episodes(
-        model, env_id, [1_000_000, 1_000_001], env_kwargs=ENVS[env_id], normalize_obs=normalize_obs
-    )
+        model, env_id, seeds, env_kwargs=ENVS[env_id]
+    )  # raw obs: the zip is self-contained
     assert again.as_dict()["success_rate"] == ev["success_rate"]  # deterministic: reload reproduces the JSON
     assert again.mean_length == ev["mean_length"]
 
