@@ -2,7 +2,8 @@
 
 Training with ``VecNormalize(norm_obs=True)`` gives a model that expects normalised observations; anyone
 who loads the ``.zip`` alone (``PPO.load(path).predict(raw_obs)``, ``rantzer bench --policy sb3:PPO:path``)
-would feed it raw ones. :func:`bake_obs_normalization` swaps the policy's (parameter-free) ``FlattenExtractor`` for
+would feed it raw ones. :func:`bake_obs_normalization` swaps the policy's (parameter-free)
+``FlattenExtractor`` for
 :class:`NormalizedFlatten`, which applies exactly VecNormalize's map
 
 .. math:: \\mathrm{clip}((o - \\mu) / \\sqrt{\\sigma^2 + \\epsilon}, -c, c)
