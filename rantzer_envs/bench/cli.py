@@ -13,8 +13,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from rantzer_envs.bench.plan import BenchPlan, build_plan, execute
-
 DEFAULT_EPISODES = 200
 DEFAULT_OUT = "rantzer-out"
 
@@ -96,8 +94,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark; ``ValueError`` on bad input (the dispatcher prints it and exits 2)."""
+    from rantzer_envs.bench.plan import build_plan, execute
+
     started = time.perf_counter()
-    plan: BenchPlan = build_plan(args)
+    plan = build_plan(args)
     out = Path(args.out)
     execute(plan, out, quiet=bool(args.quiet), started=started)
     print(f"rantzer bench: wrote {out.resolve()}")

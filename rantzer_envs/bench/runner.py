@@ -17,7 +17,7 @@ from rantzer_envs.bench.actors import make_actor, user_policy_batched
 from rantzer_envs.bench.metrics import EpisodeResult
 from rantzer_envs.bench.sims import FormationSim, NavBatchSim, NavSingleSim, nav_start_goal
 from rantzer_envs.bench.specs import PolicySpec
-from rantzer_envs.bench.suites import EnvArgs, Episode
+from rantzer_envs.bench.suites import EnvArgs, Episode, merge_env_args
 from rantzer_envs.bench.tracker import SUCCESS, Tracker
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
@@ -171,16 +171,21 @@ def _tracker(settings: RunSettings, sim: Any, pos: FloatArray, clearance: FloatA
     )
 
 
+def _env_args(job: Job, episode: Episode) -> EnvArgs:
+    """The env arguments of an episode: its suite's, overridden by ``--env-arg``."""
+    return merge_env_args(episode.env_args, job.settings.env_args)
+
+
 def _run_nav_batched(job: Job) -> JobResult:
     record = _record_mask(job)
-    groups: dict[NavScene | None, list[int]] = {}
+    groups: dict[tuple[NavScene | None, str], list[int]] = {}
     for b, e in enumerate(job.episodes):
-        groups.setdefault(e.env_scene, []).append(b)
+        groups.setdefault((e.env_scene, repr(_env_args(job, e))), []).append(b)  # repr: values may be dicts
     results: list[EpisodeResult | None] = [None] * len(job.episodes)
     trajectories: list[FloatArray | None] = [None] * len(job.episodes)
     for rows in groups.values():
         episodes = [job.episodes[b] for b in rows]
-        sim = NavBatchSim(episodes, job.settings.env_args)
+        sim = NavBatchSim(episodes, _env_args(job, episodes[0]))
         obs, pos, clear = sim.reset()
         tracker = _tracker(job.settings, sim, pos, clear, record[rows])
         _rollout(sim, make_actor(job.policy, episodes, env=sim.env), tracker, obs, job.settings.max_steps, job)
@@ -191,10 +196,14 @@ def _run_nav_batched(job: Job) -> JobResult:
 
 
 def _run_nav_single(job: Job) -> JobResult:
-    sim = NavSingleSim(job.settings.env_args)
+    sims: dict[str, NavSingleSim] = {}
     record = _record_mask(job)
     results, trajectories = [], []
     for b, episode in enumerate(job.episodes):
+        env_args = _env_args(job, episode)
+        if repr(env_args) not in sims:
+            sims[repr(env_args)] = NavSingleSim(env_args)
+        sim = sims[repr(env_args)]
         obs, pos, clear = sim.reset(episode)
         tracker = _tracker(job.settings, sim, pos, clear, record[b : b + 1])
         actor = make_actor(job.policy, [episode], env=sim.env, batched=False)

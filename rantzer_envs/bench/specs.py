@@ -172,7 +172,7 @@ def load_sb3(spec: PolicySpec) -> Any:
 
 
 def load_user_policy(spec: PolicySpec) -> Any:
-    """Import ``module:callable``; return the object if it has ``predict``, else call it and check the result."""
+    """Import ``module:callable``; return the object if it has ``predict``, else (or for a class) call it."""
     module_name, _, attr = str(spec.target).partition(":")
     try:
         module = importlib.import_module(module_name)
@@ -183,7 +183,7 @@ def load_user_policy(spec: PolicySpec) -> Any:
         if not hasattr(obj, part):
             raise ValueError(f"policy {spec.text!r}: module {module_name!r} has no attribute {attr!r}")
         obj = getattr(obj, part)
-    if not callable(getattr(obj, "predict", None)):
+    if isinstance(obj, type) or not callable(getattr(obj, "predict", None)):
         if not callable(obj):
             raise ValueError(f"policy {spec.text!r}: {attr!r} has no predict method and is not callable")
         try:
