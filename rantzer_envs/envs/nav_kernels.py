@@ -66,33 +66,46 @@ def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles) -> Fl
     return alpha
 
 
+def overlaps(q: FloatArray, obstacles: Obstacles) -> BoolArray:
+    """Whether each robot disc at ``q`` ``(B, 2)`` overlaps (or touches) an obstacle or a wall, ``(B,)``."""
+    ob = obstacles
+    x = q[:, 0]
+    y = q[:, 1]
+    wall = np.minimum(
+        np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y)
+    )
+    ox = ob.cx - x
+    oy = ob.cy - y
+    hit = ob.mask & (ox * ox + oy * oy <= ob.radius * ob.radius)
+    return (wall - ob.rho <= 0.0) | np.logical_or.reduce(hit, axis=0)
+
+
 class Sensed(NamedTuple):
     """What the robots sense at their positions."""
 
     obs: NDArray[np.float32]  #: (B, 2 + 4K) observations
     distance: FloatArray  #: (B,) goal distance
     clearance: FloatArray  #: (B,) distance of each disc to the nearest surface
-    inside: BoolArray  #: (B,) disc overlaps an obstacle or wall
 
 
 def _nearest_first(key: FloatArray) -> NDArray[np.intp]:
-    """Per env, the slots sorted by ``key`` ``(M, B)`` (ties by slot index), as ``(B, M)`` slot indices.
+    """Per env, the slots sorted by ``key`` ``(B, M)`` (ties by slot index), as flat indices into ``(B, M)``.
 
     A stable argsort of ``(B, 8)`` rows is slow in numpy; instead the slot index is packed into the lowest
     mantissa bits of the (non-negative) float key, whose bit pattern sorts like the float, and the packed
     integers are sorted. Envs where truncating those bits reordered distinct keys are re-sorted exactly.
     """
-    m, n = key.shape
+    n, m = key.shape
     bits = max(1, (m - 1).bit_length())
     low = np.uint64((1 << bits) - 1)
-    packed = (key.view(np.uint64) & ~low) | np.arange(m, dtype=np.uint64)[:, None]
-    order = (np.sort(np.ascontiguousarray(packed.T), axis=1) & low).astype(np.intp)
-    flat = order * n + np.arange(n)[:, None]
+    packed = (key.view(np.uint64) & ~low) | np.arange(m, dtype=np.uint64)
+    order = (np.sort(packed, axis=1) & low).astype(np.intp)
+    flat = order + (np.arange(n) * m)[:, None]
     ks = key.ravel()[flat]
     if m > 1 and (ks[:, 1:] < ks[:, :-1]).any():
         bad = np.flatnonzero(np.any(ks[:, 1:] < ks[:, :-1], axis=1))
-        order[bad] = np.argsort(key[:, bad].T, axis=1, kind="stable")
-    return order
+        flat[bad] = np.argsort(key[bad], axis=1, kind="stable") + (bad * m)[:, None]
+    return flat
 
 
 def sense(
@@ -102,7 +115,7 @@ def sense(
     sensing_range: float,
     max_obstacles: int,
 ) -> Sensed:
-    """Observation table, goal distance, clearance and overlap at ``q`` ``(B, 2)``, goal ``(B, 2)``.
+    """Observation table, goal distance and clearance at ``q`` ``(B, 2)``, goal ``(B, 2)``.
 
     Rows are the obstacles with centre distance ``<= sensing_range``, nearest first (ties by slot index),
     ``[dx, dy, R, 1]``, then zero rows up to ``max_obstacles`` (requires ``M <= max_obstacles``).
@@ -119,7 +132,6 @@ def sense(
     ox = ob.cx - x
     oy = ob.cy - y
     d2 = ox * ox + oy * oy
-    inside = (wall <= 0.0) | np.logical_or.reduce(ob.mask & (d2 <= ob.radius * ob.radius), axis=0)
     surface = np.where(ob.mask, np.sqrt(d2) - ob.radius, np.inf)
     clearance = np.minimum(wall, surface.min(axis=0, initial=np.inf))
     gx = goal[:, 0] - x
@@ -128,14 +140,13 @@ def sense(
     obs[:, 0] = gx
     obs[:, 1] = gy
     if m:
-        sensed = ob.mask & (d2 <= sensing_range * sensing_range)
-        order = _nearest_first(np.where(sensed, d2, np.inf))
-        flat = order * n + np.arange(n)[:, None]
+        # Env-major copies (B, M): gathers within a row are local in memory, hence fast.
+        sensed = np.ascontiguousarray((ob.mask & (d2 <= sensing_range * sensing_range)).T)
+        flat = _nearest_first(np.where(sensed, np.ascontiguousarray(d2.T), np.inf))
         valid = sensed.ravel()[flat]
         table = np.empty((n, m, 4), dtype=np.float32)
-        table[..., 0] = np.where(valid, ox.ravel()[flat], 0.0)
-        table[..., 1] = np.where(valid, oy.ravel()[flat], 0.0)
-        table[..., 2] = np.where(valid, ob.radius.ravel()[flat], 0.0)
+        for col, field in enumerate((ox, oy, ob.radius)):
+            table[..., col] = np.where(valid, np.ascontiguousarray(field.T).ravel()[flat], 0.0)
         table[..., 3] = valid
         obs[:, 2 : 2 + 4 * m] = table.reshape(n, 4 * m)
-    return Sensed(obs, np.sqrt(gx * gx + gy * gy), clearance, inside)
+    return Sensed(obs, np.sqrt(gx * gx + gy * gy), clearance)

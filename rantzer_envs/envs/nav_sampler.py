@@ -9,6 +9,7 @@ overhead otherwise); a scene costs tens of microseconds.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -34,21 +35,15 @@ class Layout(NamedTuple):
     start: Point
 
 
-class _Uniforms:
+def _uniform_stream(rng: np.random.Generator) -> Iterator[float]:
     """Uniform ``[0, 1)`` floats from ``rng``, fetched :data:`BLOCK` at a time."""
+    while True:
+        yield from rng.random(BLOCK).tolist()
 
-    def __init__(self, rng: np.random.Generator) -> None:
-        self._rng = rng
-        self._buf: list[float] = []
-        self._pos = 0
 
-    def __call__(self) -> float:
-        if self._pos == len(self._buf):
-            self._buf = self._rng.random(BLOCK).tolist()
-            self._pos = 0
-        u = self._buf[self._pos]
-        self._pos += 1
-        return u
+def _uniforms(rng: np.random.Generator) -> Callable[[], float]:
+    """A cheap ``u()`` drawing the next uniform (a generator's ``__next__``: no per-call numpy)."""
+    return _uniform_stream(rng).__next__
 
 
 def _clear(
@@ -70,7 +65,7 @@ def _clear(
 
 
 def free_point(
-    u: _Uniforms,
+    u: Callable[[], float],
     lo: Point,
     hi: Point,
     centers: list[Point],
@@ -97,7 +92,7 @@ def sample_start(
     rng: np.random.Generator, scene: NavScene, arena: tuple[Point, Point], min_start_goal: float = 0.0
 ) -> Point:
     """A random start for a scene without one: in ``arena``, outside every repulsion zone."""
-    u = _Uniforms(rng)
+    u = _uniforms(rng)
     centers = [(float(c[0]), float(c[1])) for c in scene.centers]
     inflated = [float(r) for r in scene.inflated_radii]
     gx, gy = scene.goal
@@ -114,7 +109,7 @@ def sample_start(
 
 def sample_layout(rng: np.random.Generator, spec: RandomScenes) -> Layout:
     """Draw one random scene (disjoint discs in the arena; goal and start outside every repulsion zone)."""
-    u = _Uniforms(rng)
+    u = _uniforms(rng)
     (x0, y0), (x1, y1) = spec.arena
     r0, r1 = spec.radius_range
     g0, g1 = spec.narrow_gap_range

@@ -18,7 +18,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav_config import NavConfig
-from rantzer_envs.envs.nav_kernels import Obstacles, Sensed, sense, sweep_fraction
+from rantzer_envs.envs.nav_kernels import Obstacles, Sensed, overlaps, sense, sweep_fraction
 from rantzer_envs.envs.nav_sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav_scene_checks import check_scene, check_start
 from rantzer_envs.envs.navigation import (
@@ -224,20 +224,9 @@ class RantzerNavVectorEnv(VectorEnv):
             "_clearance": ones.copy(),
         }
 
-    def _sense(self, q: NDArray[np.float64], rows: NDArray[np.intp] | slice = slice(None)) -> Sensed:
-        """What the robots of ``rows`` sense at positions ``q`` (already restricted to ``rows``)."""
-        ob = self._ob
-        if not isinstance(rows, slice):
-            ob = Obstacles(
-                ob.cx[:, rows],
-                ob.cy[:, rows],
-                ob.radius[:, rows],
-                ob.mask[:, rows],
-                ob.lo[rows],
-                ob.hi[rows],
-                ob.rho[rows],
-            )
-        return sense(q, self._goal[rows], ob, self.sensing_range, self.config.max_obstacles)
+    def _sense(self, q: NDArray[np.float64]) -> Sensed:
+        """What every robot senses at positions ``q`` ``(B, 2)``."""
+        return sense(q, self._goal, self._ob, self.sensing_range, self.config.max_obstacles)
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
     def reset(
@@ -307,47 +296,36 @@ class RantzerNavVectorEnv(VectorEnv):
             length = np.sqrt(delta[collided, 0] ** 2 + delta[collided, 1] ** 2)
             frac[collided] = np.maximum(0.0, alpha[collided] - CONTACT_SKIN / length)
         new = q + frac[:, None] * delta
-        s = self._sense(new)
-        if s.inside.any():  # never end inside: those rows stay put (as the single env does)
-            new[s.inside] = q[s.inside]
-            collided = collided | s.inside
-            s = self._sense(new)
+        inside = overlaps(new, self._ob)
+        if inside.any():  # never end inside: those rows stay put (as the single env does)
+            new[inside] = q[inside]
+            collided = collided | inside
         resetting = self._autoreset
+        self._q = new
+        self._steps += 1
+        if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead
+            self._reset_rows(np.flatnonzero(resetting))
+        s = self._sense(self._q)
         w = self.config.reward_weights
-        success = (s.distance <= self.config.goal_tolerance) & ~collided
+        keep = ~resetting
+        collided &= keep
+        success = (s.distance <= self.config.goal_tolerance) & ~collided & keep
         terms = {
-            "progress": w.progress * (self._dist - s.distance),
-            "time": np.full(n, -w.time),
+            "progress": np.where(keep, w.progress * (self._dist - s.distance), 0.0),
+            "time": np.where(keep, -w.time, 0.0),
             "goal": np.where(success, w.goal, 0.0),
             "collision": np.where(collided, -w.collision, 0.0),
         }
         reward = terms["progress"] + terms["time"] + terms["goal"] + terms["collision"]
         terminated = success | collided
-        self._q = new
-        self._steps += 1
-        truncated = (
-            self._steps >= self.max_episode_steps
-            if self.max_episode_steps is not None
-            else np.zeros(n, dtype=bool)
-        )
-        obs, dist, clear = s.obs, s.distance, s.clearance
-        if resetting.any():
-            rows = np.flatnonzero(resetting)
-            self._reset_rows(rows)
-            r = self._sense(self._q[rows], rows)
-            obs[rows] = r.obs
-            dist[rows] = r.distance
-            clear[rows] = r.clearance
-            for name in REWARD_TERMS:
-                terms[name][rows] = 0.0
-            reward[rows] = 0.0
-            terminated[rows] = False
-            truncated[rows] = False
-            success[rows] = False
-            collided[rows] = False
-        self._dist = dist.copy()
+        if self.max_episode_steps is not None:
+            truncated = (self._steps >= self.max_episode_steps) & keep
+        else:
+            truncated = np.zeros(n, dtype=bool)
+        self._dist = s.distance
         self._autoreset = terminated | truncated
-        return obs, reward, terminated, truncated, self._infos(terms, success, collided, dist.copy(), clear)
+        infos = self._infos(terms, success, collided, s.distance.copy(), s.clearance)
+        return s.obs, reward, terminated, truncated, infos
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (no worker processes, no window)."""

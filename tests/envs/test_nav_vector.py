@@ -158,7 +158,7 @@ def test_nearest_first_order_is_exact_for_ties_and_near_ties() -> None:
     keys[6, 100:200] = np.nextafter(keys[2, 100:200], np.inf)  # one ulp apart: value order
     keys[1, 100:200] = np.nextafter(keys[2, 100:200], -np.inf)
     keys[:, 200:] = np.where(rng.uniform(size=(8, 100)) < 0.5, np.inf, keys[:, 200:])  # unsensed slots
-    order = _nearest_first(keys)
+    order = _nearest_first(np.ascontiguousarray(keys.T)) % 8
     for b in range(300):
         expected = sorted(range(8), key=lambda k: (keys[k, b], k))
         assert order[b].tolist() == expected
