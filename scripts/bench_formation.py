@@ -4,7 +4,9 @@
     python scripts/bench_formation.py --soak-steps 100000   # also the soak: N = 100, random + extreme actions
 
 ``run_formation_section(args)`` returns the printed lines (``scripts/bench_throughput.py`` imports it).
-Timings are the best of ``--repeats`` interleaved rounds (robust to other processes on the machine).
+Timings are the best of ``--repeats`` interleaved rounds (robust to other processes on the machine). The
+N = 4 figures: ``square`` with random actions (the acceptance case) and ``paper-fig2-wide`` with all four
+robots sensing each other at every step (the worst case of the sensing path).
 """
 
 from __future__ import annotations
@@ -55,6 +57,21 @@ def _stepper(env: Any, seed: int, scale: float) -> Callable[[int], None]:
     return run
 
 
+def _crowded_stepper(env: Any) -> Callable[[int], None]:
+    """Worst case at N = 4: every robot senses the other three at every step (zero actions)."""
+    env.reset(seed=0, options={"start": 0.6 * env.config.spec.desired})
+    zero = {a: np.zeros(2, dtype=np.float32) for a in env.possible_agents}
+    obs, *_ = env.step(zero)
+    if not all(env.layout.decode(o).sensed_valid.all() for o in obs.values()):
+        raise RuntimeError("crowded benchmark: robots must sense each other")
+
+    def run(k: int) -> None:
+        for _ in range(k):
+            env.step(zero)
+
+    return run
+
+
 def _best_step_time(runners: dict[str, tuple[Callable[[int], None], int]], repeats: int) -> dict[str, float]:
     """Seconds per step of each runner: best of ``repeats`` interleaved rounds."""
     best = dict.fromkeys(runners, float("inf"))
@@ -71,11 +88,13 @@ def run_formation_section(args: argparse.Namespace) -> list[str]:
     """Run the speed (and, with ``args.soak_steps``, the soak) benchmarks; return the printed lines."""
     lines: list[str] = ["## formation_v0"]
     small, large = args.sizes
+    crowded = formation_v0.parallel_env(formation="paper-fig2-wide", max_cycles=10**9)
     runners: dict[str, tuple[Callable[[int], None], int]] = {
         "formation_v0 square N=4": (
             _stepper(formation_v0.parallel_env(formation="square"), 0, 0.3),
             args.steps,
         ),
+        "formation_v0 N=4 all sensing": (_crowded_stepper(crowded), args.steps),
         f"formation_v0 grid N={small}": (
             _stepper(formation_v0.parallel_env(formation="grid", num_robots=small), 0, 0.3),
             args.large_steps,
@@ -94,11 +113,12 @@ def run_formation_section(args: argparse.Namespace) -> list[str]:
     for name, t in times.items():
         lines.append(f"{name:32s} {t * 1e6:10.1f} us/step")
     if not args.no_mpe:
-        ratio = times["formation_v0 square N=4"] / times["mpe2 simple_spread_v3 N=3"]
-        verdict = "ok" if ratio <= MAX_RATIO_VS_MPE else "TOO SLOW"
-        lines.append(
-            f"ratio formation N=4 / mpe2 simple_spread N=3: {ratio:.3f} (limit {MAX_RATIO_VS_MPE}) {verdict}"
-        )
+        for name in ("formation_v0 square N=4", "formation_v0 N=4 all sensing"):
+            ratio = times[name] / times["mpe2 simple_spread_v3 N=3"]
+            verdict = "ok" if ratio <= MAX_RATIO_VS_MPE else "TOO SLOW"
+            lines.append(
+                f"ratio {name} / mpe2 simple_spread N=3: {ratio:.3f} (limit {MAX_RATIO_VS_MPE}) {verdict}"
+            )
     scaling = times[f"formation_v0 grid N={large}"] / times[f"formation_v0 grid N={small}"]
     verdict = "ok" if scaling <= MAX_SCALING_RATIO else "TOO SLOW"
     lines.append(f"ratio grid N={large} / N={small}: {scaling:.2f} (limit {MAX_SCALING_RATIO}) {verdict}")

@@ -16,8 +16,10 @@ from rantzer_envs.envs.formation_physics import (
     BRUTE_FORCE_MAX,
     all_pairs,
     candidate_pairs,
+    near_pairs,
     random_positions,
     sensed_slots,
+    sensed_slots_dense,
     swept_step,
 )
 from rantzer_envs.world import World
@@ -138,7 +140,9 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         self._desired_state = (spec.desired.ravel() / cfg.length_scale).astype(np.float32)
         self.q: FloatArray = np.zeros((n, 2))
         self.num_cycles = 0
-        self.collided = np.zeros(n, dtype=bool)
+        self._no_contact = np.zeros(n, dtype=bool)
+        self._no_contact.setflags(write=False)
+        self.collided = self._no_contact
         self._gamma = np.zeros(n)
         self._world: World | None = None
         self._renderer: Any = None
@@ -168,11 +172,11 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         self.agents = list(self.possible_agents)
         self._live = frozenset(self.agents)
         self.num_cycles = 0
-        self.collided = np.zeros(self.config.num_robots, dtype=bool)
+        self.collided = self._no_contact
         pairs = candidate_pairs(self.q, self.config.spec.sensing_range, self._brute)
         obs, err2 = self._observe(pairs)
         self._gamma = 0.5 * np.sum(err2, axis=1)
-        success = bool(np.all(err2 < self._tol2))
+        success = bool(err2.max(initial=0.0) < self._tol2)
         infos = {a: {"is_success": success, "collision": False, "agent_collided": False} for a in self.agents}
         if self.render_mode == "human":
             self.render()
@@ -200,7 +204,9 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         zone = self.config.zone_radius
         return random_positions(self.np_random, spec.num_robots, spec.arena, zone, spec.robot_radius)
 
-    def _observe(self, pairs: NDArray[np.int64]) -> tuple[ObsType, FloatArray]:
+    def _observe(
+        self, pairs: NDArray[np.int64], separation: FloatArray | None = None
+    ) -> tuple[ObsType, FloatArray]:
         """Observations ``(N, size)`` and squared edge errors per slot ``(N, D)`` at the current positions."""
         spec = self.config.spec
         table = spec.table
@@ -209,7 +215,10 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         # tests/envs/test_formation_env.py checks it against the core.
         err = q[:, None, :] - q[self._slot_index] - table.offset
         err2 = err[..., 0] * err[..., 0] + err[..., 1] * err[..., 1]
-        rel, valid = sensed_slots(q, pairs, spec.sensing_range, self.config.max_sensed)
+        if self._brute is not None and len(pairs):
+            rel, valid = sensed_slots_dense(q, spec.sensing_range, self.config.max_sensed)
+        else:
+            rel, valid = sensed_slots(q, pairs, spec.sensing_range, self.config.max_sensed, separation)
         return self.layout.encode(err, table.valid, rel, valid), err2
 
     def _actions_array(self, actions: dict[str, Any]) -> FloatArray:
@@ -248,21 +257,31 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         cfg = self.config
         spec = cfg.spec
         a = self._actions_array(actions).clip(-1.0, 1.0)
-        norm = np.sqrt(a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1])
-        a /= np.maximum(norm, 1.0)[:, None]
-        pairs = candidate_pairs(self.q, self._reach, self._brute)
-        self.q, _fraction, hits = swept_step(self.q, a * self._step_length, spec.robot_radius, pairs)
+        norm2 = np.einsum("ni,ni->n", a, a)
+        if norm2.max() > 1.0:
+            a /= np.sqrt(np.maximum(norm2, 1.0))[:, None]
+        if self._brute is not None:
+            pairs, start = near_pairs(self.q, self._reach, self._brute)
+        else:
+            pairs, start = candidate_pairs(self.q, self._reach), None
+        self.q, _, hits, separation = swept_step(
+            self.q, a * self._step_length, spec.robot_radius, pairs, start
+        )
         self.num_cycles += 1
-        obs, err2 = self._observe(pairs)
+        obs, err2 = self._observe(pairs, separation)
         gamma = 0.5 * err2.sum(axis=1)
-        success = bool((err2 < self._tol2).all())
-        collided = np.zeros(spec.num_robots, dtype=bool)
-        collided[hits.ravel()] = True
-        self.collided = collided
+        success = bool(err2.max(initial=0.0) < self._tol2)
         any_hit = len(hits) > 0
+        if any_hit:
+            collided = np.zeros(spec.num_robots, dtype=bool)
+            collided[hits.ravel()] = True
+            flags = collided.tolist()
+            self.collided = collided
+        else:
+            flags = [False] * spec.num_robots
+            self.collided = self._no_contact
         bonus = cfg.success_bonus if success else 0.0
         agents = self.agents
-        flags = collided.tolist()
         if cfg.reward == "team":
             progress = float(self._gamma.sum() - gamma.sum()) * self._inv_area / spec.num_robots
             hit_term = -cfg.collision_penalty if any_hit else 0.0

@@ -31,6 +31,13 @@ def all_pairs(num_robots: int) -> IntArray:
     return np.stack([i, j], axis=1).astype(np.int64)
 
 
+def near_pairs(q: FloatArray, reach: float, brute: IntArray) -> tuple[IntArray, FloatArray]:
+    """The pairs of ``brute`` within ``reach`` and their separations ``q_i - q_j``, ``(P, 2)`` each."""
+    sep = q[brute[:, 0]] - q[brute[:, 1]]
+    near = sep[:, 0] * sep[:, 0] + sep[:, 1] * sep[:, 1] <= reach * reach
+    return brute[near], sep[near]
+
+
 def candidate_pairs(q: FloatArray, reach: float, brute: IntArray | None = None) -> IntArray:
     """Pairs ``(i, j)``, ``i < j``, with ``|q_i - q_j| <= reach``, shape ``(P, 2)``.
 
@@ -52,22 +59,29 @@ def contact_times(rel_start: FloatArray, rel_motion: FloatArray, contact: float)
 
     ``p = q_i - q_j`` ``(P, 2)`` must satisfy ``|p| > contact``; ``v = delta_i - delta_j`` ``(P, 2)``. With
     ``a = |v|^2``, ``b = p . v``, ``c = |p|^2 - contact^2 > 0`` the first root of ``a t^2 + 2 b t + c`` is
-    ``c / (-b + sqrt(b^2 - a c))`` (stable form); it exists iff the pair approaches (``b < 0``) and
-    ``b^2 >= a c`` (grazing included).
+    ``c / (-b + sqrt(b^2 - a c))`` (stable form, positive denominator); it exists iff the pair approaches
+    (``b < 0``) and ``b^2 >= a c`` (grazing included).
     """
-    a = np.einsum("pi,pi->p", rel_motion, rel_motion)
-    b = np.einsum("pi,pi->p", rel_start, rel_motion)
-    c = np.einsum("pi,pi->p", rel_start, rel_start) - contact * contact
-    disc = b * b - a * c
+    px, py = rel_start[:, 0], rel_start[:, 1]
+    vx, vy = rel_motion[:, 0], rel_motion[:, 1]
+    b = px * vx + py * vy
+    c = px * px + py * py - contact * contact
+    disc = b * b - (vx * vx + vy * vy) * c
     hit = (b < 0.0) & (disc >= 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(hit, c / (np.sqrt(np.where(hit, disc, 0.0)) - b), np.inf)
-    return np.where(t <= 1.0, np.maximum(t, 0.0), np.inf)
+    t = np.full(len(b), np.inf)
+    if hit.any():
+        th = c[hit] / (np.sqrt(disc[hit]) - b[hit])
+        t[hit] = np.where(th <= 1.0, np.maximum(th, 0.0), np.inf)
+    return t
 
 
 def swept_step(
-    q: FloatArray, delta: FloatArray, robot_radius: float, pairs: IntArray
-) -> tuple[FloatArray, float, IntArray]:
+    q: FloatArray,
+    delta: FloatArray,
+    robot_radius: float,
+    pairs: IntArray,
+    start_separation: FloatArray | None = None,
+) -> tuple[FloatArray, float, IntArray, FloatArray]:
     """Move every robot by ``delta`` simultaneously, stopping all of them just before the first contact.
 
     Parameters
@@ -78,6 +92,8 @@ def swept_step(
     robot_radius : float
     pairs : ndarray, shape (P, 2)
         Candidate pairs: must contain every pair that can come within ``2 r_a`` during the motion.
+    start_separation : ndarray, shape (P, 2), optional
+        ``q_i - q_j`` per pair before the move, if already known.
 
     Returns
     -------
@@ -86,29 +102,35 @@ def swept_step(
         Fraction of the motion carried out (1.0 without contact).
     contacts : ndarray, shape (C, 2)
         The pairs that touch first (empty without contact).
+    separation : ndarray, shape (P, 2)
+        ``q_i - q_j`` of every pair after the move.
     """
-    if len(pairs) == 0:
-        return q + delta, 1.0, pairs
-    p = q[pairs[:, 0]] - q[pairs[:, 1]]
-    v = delta[pairs[:, 0]] - delta[pairs[:, 1]]
+    i, j = pairs[:, 0], pairs[:, 1]
+    p = q[i] - q[j] if start_separation is None else start_separation
+    v = delta[i] - delta[j]
     t = contact_times(p, v, 2.0 * robot_radius)
-    first = float(np.min(t))
+    first = float(t.min()) if len(t) else np.inf
     if first > 1.0:
-        return q + delta, 1.0, pairs[:0]
-    hits = pairs[t <= first]
-    speed = float(np.max(np.linalg.norm(v[t <= first], axis=1)))
+        return q + delta, 1.0, pairs[:0], p + v
+    touching = t <= first
+    hits = pairs[touching]
+    vt = v[touching]
+    speed = float(np.sqrt((vt * vt).sum(axis=1)).max())
     fraction = max(0.0, first - CONTACT_SKIN / speed) if speed > 0 else 0.0
-    new_q = q + fraction * delta
-    gap = new_q[pairs[:, 0]] - new_q[pairs[:, 1]]
-    if np.any(np.einsum("pi,pi->p", gap, gap) <= 4.0 * robot_radius**2):
-        fraction, new_q = 0.0, q.copy()
-    return new_q, fraction, hits
+    sep = p + fraction * v
+    if ((sep * sep).sum(axis=1) <= 4.0 * robot_radius**2).any():
+        return q.copy(), 0.0, hits, p
+    return q + fraction * delta, fraction, hits, sep
 
 
 def sensed_slots(
-    q: FloatArray, pairs: IntArray, sensing_range: float, max_sensed: int
+    q: FloatArray,
+    pairs: IntArray,
+    sensing_range: float,
+    max_sensed: int,
+    separation: FloatArray | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """``q_j - q_i`` of the robots within ``sensing_range`` of each robot, nearest first.
+    """``q_j - q_i`` of the robots within ``sensing_range`` of each robot, nearest first (ties by index).
 
     Parameters
     ----------
@@ -118,6 +140,8 @@ def sensed_slots(
     sensing_range : float
     max_sensed : int
         ``K`` slots per robot.
+    separation : ndarray, shape (P, 2), optional
+        ``q_i - q_j`` per pair if already known (from :func:`swept_step`).
 
     Returns
     -------
@@ -135,29 +159,66 @@ def sensed_slots(
     valid = np.zeros((n, max_sensed), dtype=bool)
     if len(pairs) == 0:
         return relative, valid
-    diff = q[pairs[:, 1]] - q[pairs[:, 0]]
-    dist2 = np.einsum("pi,pi->p", diff, diff)
+    sep = q[pairs[:, 0]] - q[pairs[:, 1]] if separation is None else separation
+    dist2 = sep[:, 0] * sep[:, 0] + sep[:, 1] * sep[:, 1]
     inside = dist2 <= sensing_range * sensing_range
-    if not np.any(inside):
+    if not inside.any():
         return relative, valid
-    pr, dd, d2 = pairs[inside], diff[inside], dist2[inside]
+    pr, dd, d2 = pairs[inside], sep[inside], dist2[inside]
     src = np.concatenate([pr[:, 0], pr[:, 1]])
-    rel = np.concatenate([dd, -dd])
-    key = np.concatenate([d2, d2])
-    order = np.lexsort((key, src))
-    src, rel = src[order], rel[order]
+    dst = np.concatenate([pr[:, 1], pr[:, 0]])
+    order = np.lexsort((dst, np.concatenate([d2, d2]), src))
+    src = src[order]
     counts = np.bincount(src, minlength=n)
-    first = np.cumsum(counts) - counts
-    rank = np.arange(len(src)) - first[src]
     if int(counts.max()) > max_sensed:
-        worst = int(np.argmax(counts))
-        raise SensingOverflowError(
-            f"max_sensed={max_sensed}: robot {worst} senses {int(counts[worst])} robots within "
-            f"sensing_range={sensing_range}; raise max_sensed (K) to at least {int(counts.max())}"
-        )
-    relative[src, rank] = rel
+        raise _overflow(max_sensed, sensing_range, counts)
+    rank = np.arange(len(src)) - (np.cumsum(counts) - counts)[src]
+    # robot i sees q_j - q_i = -sep for its pairs (i, j); robot j sees +sep
+    relative[src, rank] = np.concatenate([-dd, dd])[order]
     valid[src, rank] = True
     return relative, valid
+
+
+def _overflow(max_sensed: int, sensing_range: float, counts: NDArray[np.int64]) -> SensingOverflowError:
+    worst = int(np.argmax(counts))
+    return SensingOverflowError(
+        f"max_sensed={max_sensed}: robot {worst} senses {int(counts[worst])} robots within "
+        f"sensing_range={sensing_range}; raise max_sensed (K) to at least {int(counts.max())}"
+    )
+
+
+def sensed_slots_dense(
+    q: FloatArray, sensing_range: float, max_sensed: int
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """:func:`sensed_slots` from the full distance matrix: fewer numpy calls, for small ``N`` only.
+
+    Same results (nearest first, ties by index), same :class:`SensingOverflowError`.
+    """
+    n = len(q)
+    rows = _rows(n)
+    diff = q[None, :, :] - q[:, None, :]  # diff[i, j] = q_j - q_i
+    d2 = diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1]
+    d2[rows[:, 0], rows[:, 0]] = np.inf
+    order = d2.argsort(axis=1, kind="stable")
+    inside = d2[rows, order] <= sensing_range * sensing_range
+    if max_sensed < n - 1 and inside[:, max_sensed].any():
+        raise _overflow(max_sensed, sensing_range, inside.sum(axis=1))
+    valid = inside[:, :max_sensed]
+    relative = diff[rows, order[:, :max_sensed]] * valid[..., None]
+    return relative, valid
+
+
+_ROWS: dict[int, IntArray] = {}
+
+
+def _rows(n: int) -> IntArray:
+    """``arange(n)[:, None]``, cached (read-only)."""
+    out = _ROWS.get(n)
+    if out is None:
+        out = np.arange(n, dtype=np.int64)[:, None]
+        out.setflags(write=False)
+        _ROWS[n] = out
+    return out
 
 
 def random_positions(

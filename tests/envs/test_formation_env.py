@@ -259,3 +259,11 @@ def test_rgb_render_draws_robots_and_ghost(tmp_path: Path) -> None:
     assert (tmp_path / "frame.png").stat().st_size > 1000
     env.close()
     assert formation_v0.parallel_env(formation="square").render() is None
+
+
+def test_human_render_opens_a_window_and_returns_none() -> None:
+    env = formation_v0.parallel_env(formation="triangle", render_mode="human")
+    env.reset(seed=0)
+    _, _, _, _, infos = env.step(_zero(env))
+    assert env.render() is None and "robot_0" in infos
+    env.close()

@@ -71,7 +71,7 @@ def test_gain_modes() -> None:
     )
     for bad, field in ((-1.0, "gain"), ("fast", "gain"), (float("inf"), "gain")):
         with pytest.raises(ValueError, match=field):
-            formation_gain(spec, bad)  # type: ignore[arg-type]
+            formation_gain(spec, bad)
     with pytest.raises(ValueError, match="factor"):
         formation_gain(spec, "paper", factor=0.0)
     with pytest.raises(ValueError, match="v_max"):
