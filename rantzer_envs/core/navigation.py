@@ -25,6 +25,10 @@ def _prepare(
     qa = np.asarray(q, dtype=np.float64)
     ca = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
     ra = np.asarray(radii, dtype=np.float64).reshape(-1) + robot_radius
+    if ra.shape[0] != ca.shape[0]:
+        raise ValueError(f"radii: {ra.shape[0]} given for {ca.shape[0]} obstacle centers; need one radius per center")
+    if qa.shape[-1:] != (2,):
+        raise ValueError(f"q has shape {qa.shape}: points must have shape (..., 2)")
     diff = qa[..., None, :] - ca
     beta = np.einsum("...i,...i->...", diff, diff) - ra**2
     return diff, beta, ra

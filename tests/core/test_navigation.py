@@ -202,3 +202,11 @@ def test_no_obstacles_is_pure_attraction() -> None:
     np.testing.assert_allclose(nav.phi(q, GOAL, 0.2, empty_c, empty_r, prof), 0.2 * np.sum((q - GOAL) ** 2, -1))
     np.testing.assert_allclose(nav.grad_phi(q, GOAL, 0.2, empty_c, empty_r, prof), 0.4 * (q - GOAL))
     np.testing.assert_allclose(nav.trace_hess_phi(q, 0.2, empty_c, empty_r, prof), 0.8)
+
+
+def test_mismatched_inputs_rejected() -> None:
+    centers, radii = LAYOUTS[0]
+    with pytest.raises(ValueError, match="radii"):
+        nav.phi([0.0, 3.0], GOAL, 0.1, centers, radii[:2], PROFILES[0])
+    with pytest.raises(ValueError, match=r"q has shape \(3,\)"):
+        nav.repulsive_gradient([0.0, 3.0, 1.0], centers, radii, PROFILES[0])
