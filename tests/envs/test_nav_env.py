@@ -200,13 +200,17 @@ def test_fixed_scene_without_start_draws_a_free_start() -> None:
         ({"random_scenes": {"narrow_gap_prob": 2.0}}, "narrow_gap_prob"),
         ({"random_scenes": {"num_obstacles": 3}, "scene": "gap-trap"}, "random_scenes"),
         ({"scene": "no-such-scene"}, "scene"),
-        ({"render_mode": "ascii"}, "render_mode"),
         ({"colour": "red"}, "colour"),
     ],
 )
 def test_bad_kwargs_name_the_field(kwargs: dict, field: str) -> None:
     with pytest.raises(ValueError, match=field):
         gym.make("RantzerNav-v0", **kwargs)
+
+
+def test_bad_render_mode_names_the_field() -> None:
+    with pytest.raises(ValueError, match="render_mode"):
+        RantzerNavEnv(render_mode="ascii")
 
 
 @pytest.mark.parametrize(
@@ -252,3 +256,19 @@ def test_sensing_range_covers_every_active_zone_and_table_is_sorted() -> None:
     np.testing.assert_allclose(fields["obstacle_radius"][valid], 0.5)
     assert np.all(obs[2 + 4 * int(valid.sum()) :] == 0)
     np.testing.assert_allclose(fields["goal"], np.array(scene.goal) - q, atol=1e-6)
+
+
+def test_scene_from_a_file_and_from_an_object(tmp_path) -> None:
+    from rantzer_envs.scenes.io import dump, nav_scene_to_dict
+
+    path = tmp_path / "fig1.yaml"
+    dump(nav_scene_to_dict(paper_fig1()), path)
+    from_file = gym.make("RantzerNav-v0", scene=str(path))
+    from_object = gym.make("RantzerNav-v0", scene=paper_fig1())
+    a = rollout(from_file, seed=0, steps=50)
+    b = rollout(from_object, seed=0, steps=50)
+    c = rollout(gym.make("RantzerNav-v0", scene="paper-fig1"), seed=0, steps=50)
+    assert same(a, b) and same(a, c)
+    assert pickle.loads(pickle.dumps(from_object)).unwrapped.scene == paper_fig1()
+    with pytest.raises(ValueError, match="scene file"):
+        gym.make("RantzerNav-v0", scene=str(tmp_path / "missing.yaml"))
