@@ -176,19 +176,35 @@ class AnalyticNavPolicy:
             gains = np.full(n, float(gains))
         if gains.shape != (n,):
             raise ValueError(f"obs: {n} rows for a policy bound to {gains.shape[0]} rows")
-        u = np.empty((n, 2))
-        for i in range(n):
-            valid = fields["obstacle_valid"][i]
-            u[i] = -grad_phi(
+        if n == 1:
+            valid = fields["obstacle_valid"][0]
+            u = -grad_phi(
                 _ORIGIN,
-                fields["goal"][i],
-                float(gains[i]),
-                fields["obstacle_offset"][i][valid],
-                fields["obstacle_radius"][i][valid],
+                fields["goal"][0],
+                float(gains[0]),
+                fields["obstacle_offset"][0][valid],
+                fields["obstacle_radius"][0][valid],
                 self.repulsion,
                 0.0,
             )
-        return u[0] if single else u
+            return u if single else u[None]
+        return self._batched_velocity(fields, gains)
+
+    def _batched_velocity(
+        self, fields: dict[str, NDArray[Any]], gains: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """``-grad phi`` of every row at once, ``(B, 2)``: ``grad_phi`` with per-row obstacle tables.
+
+        ``grad phi(0) = -2 k_a (q* - q) - sum_o 2 r'(beta_o) (q_o - q)`` with ``beta_o = |q_o - q|^2 - R_o^2``
+        (THEORY 1, 3), ``r'`` from the core's profile; padding rows get ``beta = d`` where ``r' = 0``.
+        ``tests/policies/test_analytic_nav.py`` checks it against ``grad_phi`` row by row.
+        """
+        offset = fields["obstacle_offset"]
+        beta = np.einsum("bki,bki->bk", offset, offset) - fields["obstacle_radius"] ** 2
+        beta = np.where(fields["obstacle_valid"], beta, self.repulsion.d)
+        d1 = self.repulsion.d1(beta)
+        grad = -2.0 * gains[:, None] * fields["goal"] - 2.0 * np.einsum("bk,bki->bi", d1, offset)
+        return -grad
 
     def predict(
         self,

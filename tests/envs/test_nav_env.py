@@ -272,3 +272,13 @@ def test_scene_from_a_file_and_from_an_object(tmp_path) -> None:
     assert pickle.loads(pickle.dumps(from_object)).unwrapped.scene == paper_fig1()
     with pytest.raises(ValueError, match="scene file"):
         gym.make("RantzerNav-v0", scene=str(tmp_path / "missing.yaml"))
+
+
+def test_lidar_ranges_are_exact_distances_to_surfaces() -> None:
+    env = RantzerNavEnv(scene="paper-fig1", observation_mode="lidar", num_rays=4, lidar_range=5.0)
+    obs, _ = env.reset(options={"start": (0.0, -2.0)})
+    fields = env.layout.decode(obs)
+    # Rays at 0, 90, 180, 270 degrees: right wall at x=4, middle obstacle surface at y=-0.5, left wall, floor.
+    np.testing.assert_allclose(fields["lidar"], [4.0, 1.5, 4.0, 2.0], atol=1e-6)
+    np.testing.assert_allclose(fields["goal"], [0.0, 5.0], atol=1e-6)
+    assert env.observation_space.contains(obs)

@@ -58,7 +58,7 @@ def test_predict_single_and_batched_agree_and_saturate() -> None:
     assert state == "kept" and actions.shape == (6, 2) and actions.dtype == np.float32
     for i in range(6):  # a batch row is what a single-row policy with that row's gain computes
         row_policy = AnalyticNavPolicy(env.layout, env.scene_at(i).repulsion, float(policy.k_a[i]), 1.0)
-        np.testing.assert_array_equal(row_policy.predict(obs[i])[0], actions[i])
+        np.testing.assert_allclose(row_policy.predict(obs[i])[0], actions[i], rtol=1e-6, atol=1e-7)
     assert np.all(np.linalg.norm(actions, axis=1) <= 1.0 + 1e-6)
     u = policy.velocity(obs)
     far = np.linalg.norm(u, axis=1) > 1.0
@@ -144,3 +144,26 @@ def test_bad_observations_and_layouts_raise() -> None:
         AnalyticNavPolicy(lidar.layout, paper_fig1().repulsion, 0.2, 1.0)
     with pytest.raises(ValueError, match="repulsion"):
         policy.bind_scene(gap_trap(), 0.2)
+
+
+def test_batched_velocity_equals_the_core_gradient_row_by_row() -> None:
+    env = RantzerNavVectorEnv(num_envs=64, random_scenes={"robot_radius": 0.05})
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    gains = rng.uniform(0.01, 2.0, 64)
+    policy = AnalyticNavPolicy(env.layout, env.scene_at(0).repulsion, gains, 1.0)
+    for _ in range(40):
+        obs, *_ = env.step(rng.uniform(-1, 1, (64, 2)).astype(np.float32))
+        batched = policy.velocity(obs)
+        fields = env.layout.decode(obs)
+        for i in range(64):
+            valid = fields["obstacle_valid"][i]
+            core = -grad_phi(
+                np.zeros(2),
+                fields["goal"][i],
+                gains[i],
+                fields["obstacle_offset"][i][valid],
+                fields["obstacle_radius"][i][valid],
+                policy.repulsion,
+            )
+            np.testing.assert_allclose(batched[i], core, rtol=1e-12, atol=1e-14)
