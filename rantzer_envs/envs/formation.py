@@ -16,7 +16,7 @@ from rantzer_envs.envs.formation_physics import (
     BRUTE_FORCE_MAX,
     all_pairs,
     candidate_pairs,
-    near_pairs,
+    pair_matrices,
     random_positions,
     sensed_slots,
     sensed_slots_dense,
@@ -132,6 +132,7 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         self.action_spaces = {a: spaces.Box(-1.0, 1.0, (2,), dtype=np.float32) for a in self.possible_agents}
         self.state_space = spaces.Box(-np.inf, np.inf, (4 * n,), dtype=np.float32)
         self._brute = all_pairs(n) if n <= BRUTE_FORCE_MAX else None
+        self._pair_diff = np.zeros((n, n, 2))
         self._slot_index = np.where(spec.table.valid, spec.table.index, np.arange(n)[:, None])
         self._step_length = cfg.v_max * cfg.dt
         self._reach = spec.sensing_range + 2.0 * self._step_length
@@ -204,10 +205,12 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         zone = self.config.zone_radius
         return random_positions(self.np_random, spec.num_robots, spec.arena, zone, spec.robot_radius)
 
-    def _observe(
-        self, pairs: NDArray[np.int64], separation: FloatArray | None = None
-    ) -> tuple[ObsType, FloatArray]:
-        """Observations ``(N, size)`` and squared edge errors per slot ``(N, D)`` at the current positions."""
+    def _observe(self, pairs: NDArray[np.int64]) -> tuple[ObsType, FloatArray]:
+        """Observations ``(N, size)`` and squared edge errors per slot ``(N, D)`` at the current positions.
+
+        ``pairs`` must hold every pair within sensing range (unused on the small-``N`` path, which caches
+        the pair matrices for the next step's sweep).
+        """
         spec = self.config.spec
         table = spec.table
         q = self.q
@@ -215,10 +218,11 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         # tests/envs/test_formation_env.py checks it against the core.
         err = q[:, None, :] - q[self._slot_index] - table.offset
         err2 = err[..., 0] * err[..., 0] + err[..., 1] * err[..., 1]
-        if self._brute is not None and len(pairs):
-            rel, valid = sensed_slots_dense(q, spec.sensing_range, self.config.max_sensed)
+        if self._brute is not None:
+            self._pair_diff, d2 = pair_matrices(q)
+            rel, valid = sensed_slots_dense(self._pair_diff, d2, spec.sensing_range, self.config.max_sensed)
         else:
-            rel, valid = sensed_slots(q, pairs, spec.sensing_range, self.config.max_sensed, separation)
+            rel, valid = sensed_slots(q, pairs, spec.sensing_range, self.config.max_sensed)
         return self.layout.encode(err, table.valid, rel, valid), err2
 
     def _actions_array(self, actions: dict[str, Any]) -> FloatArray:
@@ -260,15 +264,15 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         norm2 = np.einsum("ni,ni->n", a, a)
         if norm2.max() > 1.0:
             a /= np.sqrt(np.maximum(norm2, 1.0))[:, None]
+        delta = a * self._step_length
         if self._brute is not None:
-            pairs, start = near_pairs(self.q, self._reach, self._brute)
+            # q_i - q_j = -diff[i, j] of the matrices cached at the current positions
+            pairs, start = self._brute, -self._pair_diff[self._brute[:, 0], self._brute[:, 1]]
         else:
             pairs, start = candidate_pairs(self.q, self._reach), None
-        self.q, _, hits, separation = swept_step(
-            self.q, a * self._step_length, spec.robot_radius, pairs, start
-        )
+        self.q, _, hits = swept_step(self.q, delta, spec.robot_radius, pairs, start, self._step_length)
         self.num_cycles += 1
-        obs, err2 = self._observe(pairs, separation)
+        obs, err2 = self._observe(pairs)
         gamma = 0.5 * err2.sum(axis=1)
         success = bool(err2.max(initial=0.0) < self._tol2)
         any_hit = len(hits) > 0

@@ -8,6 +8,8 @@ relative motion of two discs. :class:`rantzer_envs.world.World` (pymunk) is the 
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
@@ -18,7 +20,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 #: Up to this many robots the broad phase tests all pairs (cheaper than building a tree).
-BRUTE_FORCE_MAX = 48
+BRUTE_FORCE_MAX = 24
 
 
 class SensingOverflowError(ValueError):
@@ -29,13 +31,6 @@ def all_pairs(num_robots: int) -> IntArray:
     """Every pair ``(i, j)``, ``i < j``, shape ``(N (N - 1) / 2, 2)``."""
     i, j = np.triu_indices(num_robots, 1)
     return np.stack([i, j], axis=1).astype(np.int64)
-
-
-def near_pairs(q: FloatArray, reach: float, brute: IntArray) -> tuple[IntArray, FloatArray]:
-    """The pairs of ``brute`` within ``reach`` and their separations ``q_i - q_j``, ``(P, 2)`` each."""
-    sep = q[brute[:, 0]] - q[brute[:, 1]]
-    near = sep[:, 0] * sep[:, 0] + sep[:, 1] * sep[:, 1] <= reach * reach
-    return brute[near], sep[near]
 
 
 def candidate_pairs(q: FloatArray, reach: float, brute: IntArray | None = None) -> IntArray:
@@ -62,11 +57,9 @@ def contact_times(rel_start: FloatArray, rel_motion: FloatArray, contact: float)
     ``c / (-b + sqrt(b^2 - a c))`` (stable form, positive denominator); it exists iff the pair approaches
     (``b < 0``) and ``b^2 >= a c`` (grazing included).
     """
-    px, py = rel_start[:, 0], rel_start[:, 1]
-    vx, vy = rel_motion[:, 0], rel_motion[:, 1]
-    b = px * vx + py * vy
-    c = px * px + py * py - contact * contact
-    disc = b * b - (vx * vx + vy * vy) * c
+    b = np.einsum("pi,pi->p", rel_start, rel_motion)
+    c = np.einsum("pi,pi->p", rel_start, rel_start) - contact * contact
+    disc = b * b - np.einsum("pi,pi->p", rel_motion, rel_motion) * c
     hit = (b < 0.0) & (disc >= 0.0)
     t = np.full(len(b), np.inf)
     if hit.any():
@@ -81,7 +74,8 @@ def swept_step(
     robot_radius: float,
     pairs: IntArray,
     start_separation: FloatArray | None = None,
-) -> tuple[FloatArray, float, IntArray, FloatArray]:
+    max_step: float | None = None,
+) -> tuple[FloatArray, float, IntArray]:
     """Move every robot by ``delta`` simultaneously, stopping all of them just before the first contact.
 
     Parameters
@@ -94,6 +88,8 @@ def swept_step(
         Candidate pairs: must contain every pair that can come within ``2 r_a`` during the motion.
     start_separation : ndarray, shape (P, 2), optional
         ``q_i - q_j`` per pair before the move, if already known.
+    max_step : float, optional
+        A bound on every ``|delta_i|``: pairs more than ``2 r_a + 2 max_step`` apart are skipped.
 
     Returns
     -------
@@ -102,25 +98,28 @@ def swept_step(
         Fraction of the motion carried out (1.0 without contact).
     contacts : ndarray, shape (C, 2)
         The pairs that touch first (empty without contact).
-    separation : ndarray, shape (P, 2)
-        ``q_i - q_j`` of every pair after the move.
     """
-    i, j = pairs[:, 0], pairs[:, 1]
-    p = q[i] - q[j] if start_separation is None else start_separation
-    v = delta[i] - delta[j]
+    p = q[pairs[:, 0]] - q[pairs[:, 1]] if start_separation is None else start_separation
+    if max_step is not None:
+        close = np.einsum("pi,pi->p", p, p) <= (2.0 * robot_radius + 2.0 * max_step) ** 2
+        if not close.any():
+            return q + delta, 1.0, pairs[:0]
+        pairs, p = pairs[close], p[close]
+    v = delta[pairs[:, 0]] - delta[pairs[:, 1]]
     t = contact_times(p, v, 2.0 * robot_radius)
     first = float(t.min()) if len(t) else np.inf
     if first > 1.0:
-        return q + delta, 1.0, pairs[:0], p + v
+        return q + delta, 1.0, pairs[:0]
     touching = t <= first
     hits = pairs[touching]
     vt = v[touching]
-    speed = float(np.sqrt((vt * vt).sum(axis=1)).max())
+    speed = float(np.sqrt(np.einsum("pi,pi->p", vt, vt)).max())
     fraction = max(0.0, first - CONTACT_SKIN / speed) if speed > 0 else 0.0
+    # pairs skipped by max_step stay more than 2 r_a apart; check the others after backing off
     sep = p + fraction * v
-    if ((sep * sep).sum(axis=1) <= 4.0 * robot_radius**2).any():
-        return q.copy(), 0.0, hits, p
-    return q + fraction * delta, fraction, hits, sep
+    if (np.einsum("pi,pi->p", sep, sep) <= 4.0 * robot_radius**2).any():
+        return q.copy(), 0.0, hits
+    return q + fraction * delta, fraction, hits
 
 
 def sensed_slots(
@@ -187,37 +186,41 @@ def _overflow(max_sensed: int, sensing_range: float, counts: NDArray[np.int64]) 
     )
 
 
+def pair_matrices(q: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``diff[i, j] = q_j - q_i`` ``(N, N, 2)`` and ``d2[i, j] = |q_j - q_i|^2`` ``(N, N)``, diagonal inf.
+
+    The small-``N`` path: one matrix serves the sensing and, at the next step, the sweep's broad phase.
+    """
+    diff = q[None, :, :] - q[:, None, :]
+    d2 = np.einsum("ijk,ijk->ij", diff, diff)
+    d2.flat[:: len(q) + 1] = np.inf
+    return diff, d2
+
+
 def sensed_slots_dense(
-    q: FloatArray, sensing_range: float, max_sensed: int
+    diff: FloatArray, d2: FloatArray, sensing_range: float, max_sensed: int
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """:func:`sensed_slots` from the full distance matrix: fewer numpy calls, for small ``N`` only.
+    """:func:`sensed_slots` from the matrices of :func:`pair_matrices` (fewer numpy calls; small ``N``).
 
     Same results (nearest first, ties by index), same :class:`SensingOverflowError`.
     """
-    n = len(q)
+    n = len(d2)
+    if d2.min(initial=np.inf) > sensing_range * sensing_range:
+        return np.zeros((n, max_sensed, 2)), np.zeros((n, max_sensed), dtype=bool)
     rows = _rows(n)
-    diff = q[None, :, :] - q[:, None, :]  # diff[i, j] = q_j - q_i
-    d2 = diff[..., 0] * diff[..., 0] + diff[..., 1] * diff[..., 1]
-    d2[rows[:, 0], rows[:, 0]] = np.inf
     order = d2.argsort(axis=1, kind="stable")
     inside = d2[rows, order] <= sensing_range * sensing_range
     if max_sensed < n - 1 and inside[:, max_sensed].any():
         raise _overflow(max_sensed, sensing_range, inside.sum(axis=1))
     valid = inside[:, :max_sensed]
-    relative = diff[rows, order[:, :max_sensed]] * valid[..., None]
-    return relative, valid
+    return diff[rows, order[:, :max_sensed]] * valid[..., None], valid
 
 
-_ROWS: dict[int, IntArray] = {}
-
-
+@lru_cache(maxsize=16)
 def _rows(n: int) -> IntArray:
-    """``arange(n)[:, None]``, cached (read-only)."""
-    out = _ROWS.get(n)
-    if out is None:
-        out = np.arange(n, dtype=np.int64)[:, None]
-        out.setflags(write=False)
-        _ROWS[n] = out
+    """``arange(n)[:, None]``, read-only and cached."""
+    out = np.arange(n, dtype=np.int64)[:, None]
+    out.setflags(write=False)
     return out
 
 

@@ -11,6 +11,7 @@ from rantzer_envs.envs.formation_physics import (
     all_pairs,
     candidate_pairs,
     contact_times,
+    pair_matrices,
     random_positions,
     sensed_slots,
     sensed_slots_dense,
@@ -82,7 +83,7 @@ def test_contact_times_definition() -> None:
 def test_no_tunnelling_at_any_speed(speed: float) -> None:
     q = np.array([[-1.0, 0.0], [1.0, 0.001]])
     delta = np.array([[speed, 0.0], [-speed, 0.0]])
-    new_q, fraction, hits, _ = swept_step(q, delta, R, all_pairs(2))
+    new_q, fraction, hits = swept_step(q, delta, R, all_pairs(2))
     if speed < 0.9:
         assert fraction == 1.0 and len(hits) == 0
     else:
@@ -98,8 +99,9 @@ def test_swept_step_never_overlaps_with_extreme_random_motion() -> None:
         q = random_positions(rng, 60, ((-3.0, -3.0), (3.0, 3.0)), 2 * R * 1.01, R)
         delta = rng.normal(size=q.shape) * rng.choice([0.01, 1.0, 100.0])
         pairs = all_pairs(60)
-        new_q, fraction, hits, separation = swept_step(q, delta, R, pairs)
-        np.testing.assert_allclose(separation, new_q[pairs[:, 0]] - new_q[pairs[:, 1]], atol=1e-12)
+        new_q, fraction, hits = swept_step(q, delta, R, pairs)
+        bound = float(np.max(np.linalg.norm(delta, axis=1)))
+        assert swept_step(q, delta, R, pairs, max_step=bound)[1] == fraction
         d = np.linalg.norm(new_q[:, None] - new_q[None], axis=2) + np.eye(60)
         assert d.min() > 2 * R
         # every pair was collision free up to the fraction carried out
@@ -137,7 +139,7 @@ def test_dense_and_pair_sensing_agree_including_ties() -> None:
         else:  # a lattice: many equal distances
             q = 0.25 * np.stack(np.meshgrid(np.arange(6), np.arange(6)), axis=-1).reshape(-1, 2).astype(float)
         a = sensed_slots(q, all_pairs(len(q)), 0.55, 24)
-        b = sensed_slots_dense(q, 0.55, 24)
+        b = sensed_slots_dense(*pair_matrices(q), 0.55, 24)
         np.testing.assert_array_equal(a[1], b[1])
         np.testing.assert_allclose(a[0], b[0], atol=1e-15)
 
@@ -147,7 +149,7 @@ def test_sensing_overflow_names_max_sensed() -> None:
     with pytest.raises(SensingOverflowError, match="max_sensed=2"):
         sensed_slots(q, all_pairs(4), 0.5, 2)
     with pytest.raises(SensingOverflowError, match="max_sensed=2"):
-        sensed_slots_dense(q, 0.5, 2)
+        sensed_slots_dense(*pair_matrices(q), 0.5, 2)
 
 
 def test_random_positions_respect_min_distance_and_arena() -> None:
@@ -176,7 +178,7 @@ def test_first_contact_of_a_whole_step_matches_pymunk_world() -> None:
         if reference < 1.0:
             contacts += 1
             assert first == pytest.approx(reference, abs=1e-7)
-            _, fraction, hits, _ = swept_step(q, delta, R, pairs)
+            _, fraction, hits = swept_step(q, delta, R, pairs)
             assert fraction <= first and len(hits) >= 1
         else:
             assert np.isinf(first)
