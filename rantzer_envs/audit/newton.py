@@ -7,6 +7,7 @@ jumps across an obstacle or a narrow gap.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -17,6 +18,8 @@ from rantzer_envs.core.profile import FloatArray
 
 #: Convergence threshold on ``|grad phi|`` (the issue's 1e-8).
 GRAD_TOL = 1e-8
+#: Step lengths tried by the line search: ``1, 1/2, ..., 2^-(LEVELS-1)`` of the Newton step.
+LEVELS = 16
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,45 @@ def _capped(step: FloatArray, cap: FloatArray) -> FloatArray:
     return step * factor[:, None]
 
 
+def _backtrack(
+    field: SceneField,
+    qa: FloatArray,
+    ka: FloatArray,
+    step: FloatArray,
+    merit: Callable[[FloatArray, FloatArray], FloatArray],
+    base: FloatArray,
+    slope: FloatArray,
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Vectorised Armijo backtracking: the longest of ``t = 1, 1/2, ..., 2^-(LEVELS-1)`` whose trial
+    point is free and satisfies ``merit(trial) <= base + t slope``.
+
+    ``merit(points (n, 2), gains (n,)) -> (n,)``; ``base`` and ``slope`` ``(B,)``. Returns the new
+    points ``(B, 2)``, the accepted ``t`` ``(B,)`` (0 where none) and the mask of accepted points.
+    """
+    ts = 0.5 ** np.arange(LEVELS, dtype=np.float64)
+    trial = qa[None] + ts[:, None, None] * step[None]
+    flat = trial.reshape(-1, 2)
+    gains = np.broadcast_to(ka, (LEVELS, ka.size)).reshape(-1)
+    free = field.free(flat)
+    values = np.full(flat.shape[0], np.inf)
+    if free.any():
+        values[free] = merit(flat[free], gains[free])
+    good = values.reshape(LEVELS, -1) <= base[None] + ts[:, None] * slope[None]
+    accepted: NDArray[np.bool_] = np.asarray(good.any(axis=0), dtype=bool)
+    first = np.argmax(good, axis=0)
+    cols = np.arange(qa.shape[0])
+    new_q = np.where(accepted[:, None], trial[first, cols], qa)
+    return new_q, np.where(accepted, ts[first], 0.0), accepted
+
+
+def _grad_merit(field: SceneField) -> Callable[[FloatArray, FloatArray], FloatArray]:
+    def merit(p: FloatArray, kp: FloatArray) -> FloatArray:
+        gp = field.gradient(p, kp)
+        return np.einsum("bi,bi->b", gp, gp)
+
+    return merit
+
+
 def newton_roots(field: SceneField, q0: ArrayLike, k: ArrayLike, *, max_iter: int = 80) -> NewtonResult:
     """Damped Newton on ``grad phi_k(q) = 0`` from ``q0`` ``(B, 2)``; ``k`` scalar or ``(B,)``.
 
@@ -74,25 +116,9 @@ def newton_roots(field: SceneField, q0: ArrayLike, k: ArrayLike, *, max_iter: in
         h = h + reg[:, None, None] * np.eye(2)
         step = np.asarray(-np.linalg.solve(h, ga[..., None])[..., 0], dtype=np.float64)
         step = _capped(step, 0.5 * surface_distance(field, qa))
-        t = np.ones(idx.size)
         merit = np.einsum("bi,bi->b", ga, ga)
-        accepted = np.zeros(idx.size, dtype=bool)
-        new_q, new_g = qa.copy(), ga.copy()
-        for _halving in range(25):
-            todo = ~accepted
-            if not todo.any():
-                break
-            trial = qa[todo] + t[todo, None] * step[todo]
-            ok = field.free(trial)
-            gt = np.full_like(trial, np.inf)
-            if ok.any():
-                gt[ok] = field.gradient(trial[ok], ka[todo][ok])
-            mt = np.einsum("bi,bi->b", gt, gt)
-            good = ok & (mt <= (1.0 - 1e-4 * t[todo]) * merit[todo])
-            sel = np.flatnonzero(todo)[good]
-            new_q[sel], new_g[sel] = trial[good], gt[good]
-            accepted[sel] = True
-            t[np.flatnonzero(todo)[~good]] *= 0.5
+        new_q, _t, accepted = _backtrack(field, qa, ka, step, _grad_merit(field), merit, -1e-4 * merit)
+        new_g = field.gradient(new_q, ka)
         q[idx], g[idx] = new_q, new_g
         gn[idx] = np.linalg.norm(new_g, axis=-1)
         done = gn[idx] < _tolerance(field, new_q, ka)
@@ -140,23 +166,7 @@ def newton_minimize(
         step = _capped(step, 0.5 * surface_distance(field, qa))
         f0 = field.value(qa, ka)
         slope = np.einsum("bi,bi->b", ga, step)
-        t = np.ones(idx.size)
-        accepted = np.zeros(idx.size, dtype=bool)
-        new_q = qa.copy()
-        for _halving in range(25):
-            todo = ~accepted
-            if not todo.any():
-                break
-            trial = qa[todo] + t[todo, None] * step[todo]
-            ok = field.free(trial)
-            ft = np.full(trial.shape[0], np.inf)
-            if ok.any():
-                ft[ok] = field.value(trial[ok], ka[todo][ok])
-            good = ok & (ft <= f0[todo] + 1e-4 * t[todo] * slope[todo])
-            sel = np.flatnonzero(todo)[good]
-            new_q[sel] = trial[good]
-            accepted[sel] = True
-            t[np.flatnonzero(todo)[~good]] *= 0.5
+        new_q, _t, accepted = _backtrack(field, qa, ka, step, field.value, f0, 1e-4 * slope)
         moved = accepted & ~at_min
         q[idx[moved]] = new_q[moved]
         g[idx] = field.gradient(q[idx], ka)
