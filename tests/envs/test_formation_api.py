@@ -84,9 +84,9 @@ def _assert_same(a: Any, b: Any) -> None:
         assert a == b
 
 
-@pytest.mark.parametrize("formation", ["square", "random"])
-def test_seeded_rollouts_are_identical(formation: str) -> None:
-    kwargs = {"formation": formation, "max_cycles": 60}
+@pytest.mark.parametrize(("formation", "num_robots"), [("square", None), ("random", 10), ("random", 40)])
+def test_seeded_rollouts_are_identical(formation: str, num_robots: int | None) -> None:
+    kwargs = {"formation": formation, "num_robots": num_robots, "max_cycles": 60}
     a = _rollout(formation_v0.parallel_env(**kwargs), 3, 200)
     b = _rollout(formation_v0.parallel_env(**kwargs), 3, 200)
     _assert_same(a, b)

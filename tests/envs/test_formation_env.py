@@ -21,11 +21,13 @@ def _zero(env: Any) -> dict[str, np.ndarray]:
     return {a: np.zeros(2, np.float32) for a in env.agents}
 
 
-def test_observation_fields_match_the_core() -> None:
-    env = formation_v0.parallel_env(formation="random", num_robots=30)
+@pytest.mark.parametrize("num_robots", [12, 30])  # the small-N (dense) and the KD-tree paths
+def test_observation_fields_match_the_core(num_robots: int) -> None:
+    env = formation_v0.parallel_env(formation="random", num_robots=num_robots)
     spec = env.config.spec
-    obs, _ = env.reset(seed=1)
+    obs, _ = env.reset(seed=1, options={"start": 0.45 * spec.desired})  # crowded: robots sense others
     rng = np.random.default_rng(0)
+    sensed = 0
     for _ in range(30):
         obs, *_ = env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
         q = env.q
@@ -36,11 +38,13 @@ def test_observation_fields_match_the_core() -> None:
         np.testing.assert_array_equal(local.neighbour_valid, spec.table.valid)
         mask = sensed_mask(q, spec.sensing_range)
         np.testing.assert_array_equal(local.sensed_valid.sum(axis=1), mask.sum(axis=1))
+        sensed += int(mask.sum())
         for i in range(spec.num_robots):
             expect = q[mask[i]] - q[i]
             expect = expect[np.argsort(np.linalg.norm(expect, axis=1))]
             k = len(expect)
             np.testing.assert_allclose(local.sensed[i, :k], expect, atol=1e-6 * env.config.length_scale)
+    assert sensed > 0
 
 
 def test_state_holds_positions_and_desired_shape() -> None:
