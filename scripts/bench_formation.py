@@ -32,9 +32,7 @@ def add_formation_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--steps", type=int, default=2000, help="timed steps per round at N <= 4")
     parser.add_argument("--large-steps", type=int, default=100, help="timed steps per round at N = 100, 1000")
     parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds; the best is reported")
-    parser.add_argument(
-        "--sizes", type=int, nargs=2, default=(100, 1000), help="the two N of the scaling test"
-    )
+    parser.add_argument("--sizes", type=int, nargs=2, default=(100, 1000), help="the two N of the scaling test")
     parser.add_argument("--soak-steps", type=int, default=0, help="soak steps at N = 100 (0: skip)")
     parser.add_argument("--no-mpe", action="store_true", help="skip the MPE2 comparison")
 
@@ -116,9 +114,7 @@ def run_formation_section(args: argparse.Namespace) -> list[str]:
         for name in ("formation_v0 square N=4", "formation_v0 N=4 all sensing"):
             ratio = times[name] / times["mpe2 simple_spread_v3 N=3"]
             verdict = "ok" if ratio <= MAX_RATIO_VS_MPE else "TOO SLOW"
-            lines.append(
-                f"ratio {name} / mpe2 simple_spread N=3: {ratio:.3f} (limit {MAX_RATIO_VS_MPE}) {verdict}"
-            )
+            lines.append(f"ratio {name} / mpe2 simple_spread N=3: {ratio:.3f} (limit {MAX_RATIO_VS_MPE}) {verdict}")
     scaling = times[f"formation_v0 grid N={large}"] / times[f"formation_v0 grid N={small}"]
     verdict = "ok" if scaling <= MAX_SCALING_RATIO else "TOO SLOW"
     lines.append(f"ratio grid N={large} / N={small}: {scaling:.2f} (limit {MAX_SCALING_RATIO}) {verdict}")

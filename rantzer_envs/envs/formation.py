@@ -189,15 +189,11 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         if "start" in options:
             q = np.array(options["start"], dtype=np.float64)
             if q.shape != (spec.num_robots, 2) or not np.all(np.isfinite(q)):
-                raise ValueError(
-                    f"options['start']: must be finite positions of shape ({spec.num_robots}, 2)"
-                )
+                raise ValueError(f"options['start']: must be finite positions of shape ({spec.num_robots}, 2)")
             close = candidate_pairs(q, 2 * spec.robot_radius, self._brute)
             if len(close):
                 i, j = close[0]
-                raise ValueError(
-                    f"options['start']: robots {i} and {j} overlap; positions must be collision free"
-                )
+                raise ValueError(f"options['start']: robots {i} and {j} overlap; positions must be collision free")
             return q
         if spec.start is not None and self.config.start != "random":
             return np.array(spec.start, dtype=np.float64)

@@ -146,9 +146,7 @@ class FormationConfig:
         if self.start == "spec" and self.spec.start is None:
             raise ValueError(f"start='spec': the formation {self.spec.name!r} has no start positions")
         if self.start != "spec" and self.spec.arena is None and self.spec.start is None:
-            raise ValueError(
-                f"start={self.start!r}: the formation {self.spec.name!r} has no arena for random starts"
-            )
+            raise ValueError(f"start={self.start!r}: the formation {self.spec.name!r} has no arena for random starts")
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:
             raise ValueError(f"render_mode={self.render_mode!r}: must be None or one of {RENDER_MODES}")
         set_ = object.__setattr__
@@ -188,13 +186,9 @@ class FormationConfig:
         args = {**DEFAULT_KWARGS, **kwargs}
         formation = args["formation"]
         if not isinstance(formation, (str, Path, FormationSpec)):
-            raise ValueError(
-                f"formation={formation!r}: must be a preset name, a file path or a FormationSpec"
-            )
+            raise ValueError(f"formation={formation!r}: must be a preset name, a file path or a FormationSpec")
         seed = args["formation_seed"]
-        if seed is not None and (
-            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
-        ):
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
             raise ValueError(f"formation_seed={seed!r}: must be None or an integer >= 0")
         spec = formation_spec(formation, args["num_robots"], None if seed is None else int(seed))
         lengths = np.linalg.norm(spec.offset_array, axis=1)

@@ -17,9 +17,7 @@ from rantzer_envs.scenes.model import FormationSpec
 PAPER_GAIN_FACTOR = 1.1
 
 
-def formation_gain(
-    spec: FormationSpec, gain: float | str = "paper", factor: float = PAPER_GAIN_FACTOR
-) -> float:
+def formation_gain(spec: FormationSpec, gain: float | str = "paper", factor: float = PAPER_GAIN_FACTOR) -> float:
     """``k_f``: an explicit positive number, or ``"paper"`` = ``factor x`` bound (11) of the spec.
 
     Bound (11): ``k_f > 2 m2 N (N - 1) / sum_j |N_j|`` (THEORY 4), from
@@ -28,12 +26,7 @@ def formation_gain(
     if isinstance(gain, str):
         if gain != "paper":
             raise ValueError(f"gain={gain!r}: must be 'paper' or a number > 0")
-        if (
-            isinstance(factor, bool)
-            or not isinstance(factor, (int, float))
-            or not np.isfinite(factor)
-            or factor <= 0
-        ):
+        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not np.isfinite(factor) or factor <= 0:
             raise ValueError(f"factor={factor!r}: must be a finite number > 0")
         return float(factor) * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
     if isinstance(gain, bool) or not isinstance(gain, (int, float)) or not np.isfinite(gain) or gain <= 0:
@@ -71,12 +64,7 @@ class AnalyticFormationPolicy:
         v_max: float,
     ) -> None:
         for name, value in (("k_f", k_f), ("robot_radius", robot_radius), ("v_max", v_max)):
-            if (
-                isinstance(value, bool)
-                or not isinstance(value, (int, float))
-                or not np.isfinite(value)
-                or value <= 0
-            ):
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name}={value!r}: must be a finite number > 0")
         self.layout = layout
         self.k_f = float(k_f)

@@ -178,9 +178,7 @@ def formation_preset(name: str, num_robots: int | None = None, seed: int | None 
         n = DEFAULT_SIZES[name] if num_robots is None else num_robots
         if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 2 <= n <= MAX_ROBOTS:
             raise ValueError(f"num_robots={n!r}: must be an integer in [2, {MAX_ROBOTS}]")
-        if seed is not None and (
-            isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
-        ):
+        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
             raise ValueError(f"seed={seed!r}: must be None or an integer >= 0")
         return _SCALABLE[name](int(n), seed)
     raise ValueError(f"formation={name!r}: not a preset; presets are {', '.join(FORMATION_PRESETS)}")

@@ -39,9 +39,7 @@ def test_aec_api(kwargs: dict[str, Any]) -> None:
 
 @pytest.mark.parametrize("reward", ["agent", "team"])
 def test_parallel_api_team_reward(reward: str) -> None:
-    parallel_api_test(
-        formation_v0.parallel_env(formation="random", num_robots=5, reward=reward), num_cycles=100
-    )
+    parallel_api_test(formation_v0.parallel_env(formation="random", num_robots=5, reward=reward), num_cycles=100)
 
 
 def test_metadata_and_module_entry_points() -> None:

@@ -32,9 +32,7 @@ def test_observation_fields_match_the_core(num_robots: int) -> None:
         obs, *_ = env.step({a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.agents})
         q = env.q
         local = env.layout.decode(np.stack([obs[a] for a in env.possible_agents]))
-        np.testing.assert_allclose(
-            local.errors, local_errors(q, spec.table), atol=1e-6 * env.config.length_scale
-        )
+        np.testing.assert_allclose(local.errors, local_errors(q, spec.table), atol=1e-6 * env.config.length_scale)
         np.testing.assert_array_equal(local.neighbour_valid, spec.table.valid)
         mask = sensed_mask(q, spec.sensing_range)
         np.testing.assert_array_equal(local.sensed_valid.sum(axis=1), mask.sum(axis=1))
@@ -217,9 +215,7 @@ def test_default_max_sensed_cannot_be_exceeded_and_smaller_k_errors() -> None:
     assert spec_env.config.max_sensed == k == 24
     # densest hexagonal packing at contact: every robot senses fewer than K robots
     r = spec.robot_radius * (1 + 1e-9)
-    pts = np.array(
-        [[2 * r * (a + 0.5 * b), 2 * r * b * np.sqrt(3) / 2] for a in range(10) for b in range(10)]
-    )
+    pts = np.array([[2 * r * (a + 0.5 * b), 2 * r * b * np.sqrt(3) / 2] for a in range(10) for b in range(10)])
     spec_env.reset(options={"start": pts})
     env = formation_v0.parallel_env(formation="grid", num_robots=100, max_sensed=3)
     with pytest.raises(SensingOverflowError, match="max_sensed=3"):

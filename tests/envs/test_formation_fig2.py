@@ -19,9 +19,7 @@ def _closed_loop(
     )
     spec = env.config.spec
     policy = AnalyticFormationPolicy.from_env(env, gain="paper")
-    assert policy.k_f == pytest.approx(
-        1.1 * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
-    )
+    assert policy.k_f == pytest.approx(1.1 * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees))
     obs, _ = env.reset(seed=seed)
     min_ratio = np.inf
     collided = success = False

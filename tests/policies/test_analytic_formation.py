@@ -66,9 +66,7 @@ def test_gain_modes() -> None:
     assert formation_gain(spec) == pytest.approx(1.1 * bound)
     assert formation_gain(spec, "paper", factor=3.0) == pytest.approx(3.0 * bound)
     assert AnalyticFormationPolicy.from_env(env, gain=0.7).k_f == 0.7
-    assert AnalyticFormationPolicy.from_env(formation_v0.env(formation="hexagon")).k_f == pytest.approx(
-        1.1 * bound
-    )
+    assert AnalyticFormationPolicy.from_env(formation_v0.env(formation="hexagon")).k_f == pytest.approx(1.1 * bound)
     for bad, field in ((-1.0, "gain"), ("fast", "gain"), (float("inf"), "gain")):
         with pytest.raises(ValueError, match=field):
             formation_gain(spec, bad)
