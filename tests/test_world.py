@@ -63,6 +63,7 @@ def batched(world: World) -> Obstacles:
         cx=world.centers[:, 0:1].copy(),
         cy=world.centers[:, 1:2].copy(),
         radius=(world.radii + world.robot_radius)[:, None],
+        r2=((world.radii + world.robot_radius) ** 2)[:, None],
         mask=np.ones((len(world.radii), 1), dtype=bool),
         lo=np.array([[x0, y0]]),
         hi=np.array([[x1, y1]]),

@@ -18,26 +18,61 @@ BoolArray = NDArray[np.bool_]
 
 
 class Obstacles(NamedTuple):
-    """Slot-major obstacle table of ``B`` envs: centres ``cx, cy``, inflated radii ``R``, used ``mask``, all
-    ``(M, B)``; arena corners ``lo, hi`` ``(B, 2)``; robot radius ``rho`` ``(B,)``."""
+    """Slot-major obstacle table of ``B`` envs.
+
+    Centres ``cx, cy``, inflated radii ``radius`` and their squares ``r2``, used ``mask``, all ``(M, B)``;
+    arena corners ``lo, hi`` ``(B, 2)``; robot radius ``rho`` ``(B,)``.
+    """
 
     cx: FloatArray
     cy: FloatArray
     radius: FloatArray
+    r2: FloatArray
     mask: BoolArray
     lo: FloatArray
     hi: FloatArray
     rho: FloatArray
 
 
-def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles) -> FloatArray:
+class Relative(NamedTuple):
+    """Obstacle centres relative to the robots, ``ox, oy = q_o - q`` and ``d2 = |q_o - q|^2``, all ``(M, B)``.
+
+    Computed once per position and shared by :func:`overlaps`, :func:`sense` and the next step's
+    :func:`sweep_fraction`.
+    """
+
+    ox: FloatArray
+    oy: FloatArray
+    d2: FloatArray
+
+
+def relative(q: FloatArray, obstacles: Obstacles) -> Relative:
+    """:class:`Relative` geometry of robots at ``q`` ``(B, 2)``."""
+    ox = obstacles.cx - q[:, 0]
+    oy = obstacles.cy - q[:, 1]
+    return Relative(ox, oy, ox * ox + oy * oy)
+
+
+#: Relative slack of the candidate filter of :func:`sweep_fraction` (it only has to be conservative).
+_CANDIDATE_SLACK = 1e-6
+
+
+def sweep_fraction(
+    q: FloatArray, delta: FloatArray, obstacles: Obstacles, rel: Relative | None = None
+) -> FloatArray:
     """First-contact fraction in ``[0, 1]`` of the motions ``q -> q + delta`` ``(B, 2)`` of the robot discs.
 
     The disc touches obstacle ``o`` (inflated radius ``R_o``) at the smallest root ``t`` of
     ``|m + t delta|^2 = R_o^2``, ``m = q - q_o``: with ``A = |delta|^2``, ``b = m . delta``,
     ``C = |m|^2 - R_o^2 > 0`` it is ``t = C / (-b + sqrt(b^2 - A C))`` (the cancellation-free root), a
-    contact iff ``b < 0``, ``b^2 >= A C`` and ``t <= 1``. The wall ``x = x_max`` is met at
-    ``t = (x_max - rho - x) / delta_x`` for ``delta_x > 0``, and likewise for the other three walls.
+    contact iff ``b < 0``, ``b^2 >= A C`` and ``t <= 1``. Only pairs with ``|m| <= R_o + |delta|`` (a
+    necessary condition, tested as ``C <= L (L + 2 R_o)`` with slack) are solved. The wall ``x = x_max`` is
+    met at ``t = (x_max - rho - x) / delta_x`` for ``delta_x > 0``, and likewise for the other three walls.
+
+    Parameters
+    ----------
+    rel : Relative, optional
+        The relative geometry at ``q`` if already known.
 
     Returns
     -------
@@ -45,20 +80,26 @@ def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles) -> Fl
         1.0 where the whole motion is free.
     """
     ob = obstacles
+    rel = relative(q, ob) if rel is None else rel
     x = q[:, 0]
     y = q[:, 1]
     dx = delta[:, 0]
     dy = delta[:, 1]
-    mx = x - ob.cx
-    my = y - ob.cy
     a = dx * dx + dy * dy
-    b = mx * dx + my * dy
-    c = mx * mx + my * my - ob.radius * ob.radius
-    disc = b * b - a * c
-    hit = ob.mask & (b < 0.0) & (disc >= 0.0)
+    length = np.sqrt(a)
+    c = rel.d2 - ob.r2
+    reach = length * (length + 2.0 * ob.radius)
+    slots, envs = np.nonzero(ob.mask & (c <= reach * (1.0 + _CANDIDATE_SLACK) + 1e-300))
+    alpha = np.ones(q.shape[0])
+    if slots.size:
+        cc = c[slots, envs]
+        bp = rel.ox[slots, envs] * dx[envs] + rel.oy[slots, envs] * dy[envs]  # = -b
+        disc = bp * bp - a[envs] * cc
+        hit = (bp > 0.0) & (disc >= 0.0)
+        if hit.any():
+            t = cc[hit] / (np.sqrt(disc[hit]) + bp[hit])
+            np.minimum.at(alpha, envs[hit], t)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        t = np.where(hit, c / (np.sqrt(np.where(hit, disc, 0.0)) - b), np.inf)
-        alpha = np.minimum(t.min(axis=0, initial=np.inf), 1.0)
         for pos, d, k in ((x, dx, 0), (y, dy, 1)):
             t_hi = np.where(d > 0.0, (ob.hi[:, k] - ob.rho - pos) / d, np.inf)
             t_lo = np.where(d < 0.0, (ob.lo[:, k] + ob.rho - pos) / d, np.inf)
@@ -66,18 +107,16 @@ def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles) -> Fl
     return alpha
 
 
-def overlaps(q: FloatArray, obstacles: Obstacles) -> BoolArray:
+def overlaps(q: FloatArray, obstacles: Obstacles, rel: Relative | None = None) -> BoolArray:
     """Whether each robot disc at ``q`` ``(B, 2)`` overlaps (or touches) an obstacle or a wall, ``(B,)``."""
     ob = obstacles
+    rel = relative(q, ob) if rel is None else rel
     x = q[:, 0]
     y = q[:, 1]
     wall = np.minimum(
         np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y)
     )
-    ox = ob.cx - x
-    oy = ob.cy - y
-    hit = ob.mask & (ox * ox + oy * oy <= ob.radius * ob.radius)
-    return (wall - ob.rho <= 0.0) | np.logical_or.reduce(hit, axis=0)
+    return (wall - ob.rho <= 0.0) | np.logical_or.reduce(ob.mask & (rel.d2 <= ob.r2), axis=0)
 
 
 class Sensed(NamedTuple):
@@ -114,6 +153,7 @@ def sense(
     obstacles: Obstacles,
     sensing_range: float,
     max_obstacles: int,
+    rel: Relative | None = None,
 ) -> Sensed:
     """Observation table, goal distance and clearance at ``q`` ``(B, 2)``, goal ``(B, 2)``.
 
@@ -129,9 +169,7 @@ def sense(
         np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y)
     )
     wall = wall - ob.rho
-    ox = ob.cx - x
-    oy = ob.cy - y
-    d2 = ox * ox + oy * oy
+    ox, oy, d2 = relative(q, ob) if rel is None else rel
     surface = np.where(ob.mask, np.sqrt(d2) - ob.radius, np.inf)
     clearance = np.minimum(wall, surface.min(axis=0, initial=np.inf))
     gx = goal[:, 0] - x

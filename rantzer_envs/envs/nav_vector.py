@@ -18,7 +18,15 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav_config import NavConfig
-from rantzer_envs.envs.nav_kernels import Obstacles, Sensed, overlaps, sense, sweep_fraction
+from rantzer_envs.envs.nav_kernels import (
+    Obstacles,
+    Relative,
+    Sensed,
+    overlaps,
+    relative,
+    sense,
+    sweep_fraction,
+)
 from rantzer_envs.envs.nav_sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav_scene_checks import check_scene, check_start
 from rantzer_envs.envs.navigation import (
@@ -110,6 +118,7 @@ class RantzerNavVectorEnv(VectorEnv):
             cx=np.zeros((k, n)),
             cy=np.zeros((k, n)),
             radius=np.zeros((k, n)),
+            r2=np.zeros((k, n)),
             mask=np.zeros((k, n), dtype=bool),
             lo=np.zeros((n, 2)),
             hi=np.ones((n, 2)),
@@ -121,6 +130,7 @@ class RantzerNavVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._layouts: list[Layout | None] = [None] * n
         self._scenes: list[NavScene | None] = [None] * n
+        self._rel = relative(self._q, self._ob)
         self._started = False
 
     # -- rows ------------------------------------------------------------------------------------------------
@@ -134,7 +144,7 @@ class RantzerNavVectorEnv(VectorEnv):
     def _fill_row(self, i: int, centers: Any, inflated: Any, arena: Any, rho: float) -> None:
         ob = self._ob
         m = len(inflated)
-        for arr in (ob.cx, ob.cy, ob.radius):
+        for arr in (ob.cx, ob.cy, ob.radius, ob.r2):
             arr[:, i] = 0.0
         ob.mask[:, i] = False
         if m:
@@ -142,6 +152,7 @@ class RantzerNavVectorEnv(VectorEnv):
             ob.cx[:m, i] = c[:, 0]
             ob.cy[:m, i] = c[:, 1]
             ob.radius[:m, i] = inflated
+            ob.r2[:m, i] = ob.radius[:m, i] * ob.radius[:m, i]
             ob.mask[:m, i] = True
         ob.lo[i] = arena[0]
         ob.hi[i] = arena[1]
@@ -159,21 +170,42 @@ class RantzerNavVectorEnv(VectorEnv):
             start = sample_start(self._rng(i), scene, arena)
             self._q[i] = check_start(start, scene, arena)
 
-    def _load_layout_row(self, i: int, layout: Layout) -> None:
+    def _load_layouts(self, rows: list[int], layouts: list[Layout]) -> None:
+        """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path)."""
         spec = self.config.random_scenes
-        rr = spec.robot_radius
-        self._fill_row(i, layout.centers, [r + rr for r in layout.radii], spec.arena, rr)
-        self._goal[i] = layout.goal
-        self._q[i] = layout.start
-        self._layouts[i] = layout
-        self._scenes[i] = None
+        ob = self._ob
+        m = spec.num_obstacles
+        if m:
+            centers = np.array([lay.centers for lay in layouts]).reshape(len(rows), m, 2)
+            radii = np.array([lay.radii for lay in layouts]).reshape(len(rows), m) + spec.robot_radius
+            ob.cx[:m, rows] = centers[:, :, 0].T
+            ob.cy[:m, rows] = centers[:, :, 1].T
+            ob.radius[:m, rows] = radii.T
+            ob.r2[:m, rows] = (radii * radii).T
+            ob.mask[:m, rows] = True
+        for arr in (ob.cx, ob.cy, ob.radius, ob.r2):
+            arr[m:, rows] = 0.0
+        ob.mask[m:, rows] = False
+        (x0, y0), (x1, y1) = spec.arena
+        ob.lo[rows] = (x0, y0)
+        ob.hi[rows] = (x1, y1)
+        ob.rho[rows] = spec.robot_radius
+        self._goal[rows] = [lay.goal for lay in layouts]
+        self._q[rows] = [lay.start for lay in layouts]
+        for i, lay in zip(rows, layouts):
+            self._layouts[i] = lay
+            self._scenes[i] = None
 
     def _reset_rows(self, rows: NDArray[np.intp]) -> None:
         fixed = self._fixed_scene
+        if fixed is None:
+            spec = self.config.random_scenes
+            idx = rows.tolist()
+            self._load_layouts(idx, [sample_layout(self._rng(i), spec) for i in idx])
+            self._steps[rows] = 0
+            return
         for i in rows.tolist():
-            if fixed is None:
-                self._load_layout_row(i, sample_layout(self._rng(i), self.config.random_scenes))
-            elif self._scenes[i] is not fixed or fixed.start is None:
+            if self._scenes[i] is not fixed or fixed.start is None:
                 self._load_scene_row(i, fixed)
             else:
                 self._q[i] = fixed.start
@@ -224,9 +256,9 @@ class RantzerNavVectorEnv(VectorEnv):
             "_clearance": ones.copy(),
         }
 
-    def _sense(self, q: NDArray[np.float64]) -> Sensed:
-        """What every robot senses at positions ``q`` ``(B, 2)``."""
-        return sense(q, self._goal, self._ob, self.sensing_range, self.config.max_obstacles)
+    def _sense(self, q: NDArray[np.float64], rel: Relative) -> Sensed:
+        """What every robot senses at positions ``q`` ``(B, 2)`` (``rel``: the relative geometry there)."""
+        return sense(q, self._goal, self._ob, self.sensing_range, self.config.max_obstacles, rel)
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
     def reset(
@@ -263,7 +295,8 @@ class RantzerNavVectorEnv(VectorEnv):
         self._reset_rows(np.arange(n))
         self._started = True
         self._autoreset[:] = False
-        s = self._sense(self._q)
+        self._rel = relative(self._q, self._ob)
+        s = self._sense(self._q, self._rel)
         self._dist = s.distance
         zeros = {name: np.zeros(n) for name in REWARD_TERMS}
         no = np.zeros(n, dtype=bool)
@@ -276,7 +309,7 @@ class RantzerNavVectorEnv(VectorEnv):
     ]:
         if not self._started:
             raise RuntimeError("RantzerNavVectorEnv: call reset() before step()")
-        a = np.asarray(actions, dtype=np.float64)
+        a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
         n = self.num_envs
         if a.shape != (n, 2):
             raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
@@ -284,28 +317,38 @@ class RantzerNavVectorEnv(VectorEnv):
             bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
             raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
         n2 = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]
-        big = n2 > 1.0
-        if big.any():
-            a[big] = a[big] / np.sqrt(n2[big])[:, None]
+        a /= np.where(n2 > 1.0, np.sqrt(n2), 1.0)[:, None]  # norm saturation (dividing by 1 is exact)
         delta = self._step_len * a
         q = self._q
-        alpha = sweep_fraction(q, delta, self._ob)
+        ob = self._ob
+        rel0 = self._rel
+        alpha = sweep_fraction(q, delta, ob, rel0)
         collided = alpha < 1.0
         frac = np.ones(n)
         if collided.any():
             length = np.sqrt(delta[collided, 0] ** 2 + delta[collided, 1] ** 2)
             frac[collided] = np.maximum(0.0, alpha[collided] - CONTACT_SKIN / length)
         new = q + frac[:, None] * delta
-        inside = overlaps(new, self._ob)
+        rel = relative(new, ob)
+        inside = overlaps(new, ob, rel)
         if inside.any():  # never end inside: those rows stay put (as the single env does)
             new[inside] = q[inside]
             collided = collided | inside
+            for now, before in zip(rel, rel0):
+                now[:, inside] = before[:, inside]
         resetting = self._autoreset
         self._q = new
         self._steps += 1
         if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead
-            self._reset_rows(np.flatnonzero(resetting))
-        s = self._sense(self._q)
+            rows = np.flatnonzero(resetting)
+            self._reset_rows(rows)
+            ox = ob.cx[:, rows] - new[rows, 0]
+            oy = ob.cy[:, rows] - new[rows, 1]
+            rel.ox[:, rows] = ox
+            rel.oy[:, rows] = oy
+            rel.d2[:, rows] = ox * ox + oy * oy
+        self._rel = rel
+        s = self._sense(new, rel)
         w = self.config.reward_weights
         keep = ~resetting
         collided &= keep

@@ -162,3 +162,11 @@ def test_nearest_first_order_is_exact_for_ties_and_near_ties() -> None:
     for b in range(300):
         expected = sorted(range(8), key=lambda k: (keys[k, b], k))
         assert order[b].tolist() == expected
+
+
+def test_step_does_not_modify_the_callers_actions() -> None:
+    env = RantzerNavVectorEnv(num_envs=2)
+    env.reset(seed=0)
+    actions = np.array([[3.0, 4.0], [0.1, 0.2]])
+    env.step(actions)
+    np.testing.assert_array_equal(actions, [[3.0, 4.0], [0.1, 0.2]])
