@@ -52,7 +52,14 @@ def reference_trapped(scene, k_a: float, start: np.ndarray) -> bool:
     arrived.terminal = True  # type: ignore[attr-defined]
     stopped.terminal = True  # type: ignore[attr-defined]
     sol = solve_ivp(
-        rhs, (0.0, 500.0), start, method="LSODA", events=(arrived, stopped), rtol=1e-8, atol=1e-10, max_step=0.2
+        rhs,
+        (0.0, 500.0),
+        start,
+        method="LSODA",
+        events=(arrived, stopped),
+        rtol=1e-8,
+        atol=1e-10,
+        max_step=0.2,
     )
     assert np.all(np.isfinite(sol.y)), "reference left free space"
     assert sol.t_events[0].size or sol.t_events[1].size, "reference did not settle"
@@ -86,3 +93,15 @@ def test_basin_input_validation():
         estimate_basins(gap_trap(), 0.3, 0)
     with pytest.raises(ValueError, match="k_a"):
         estimate_basins(gap_trap(), -0.3, 10)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [26, 30])
+def test_nothing_is_trapped_just_above_the_safe_gain(seed):
+    """These scenes have starts that slow down next to a saddle; the second pass must release them."""
+    from rantzer_envs.audit import safe_gain
+    from rantzer_envs.scenes import random_scene
+
+    scene = random_scene(np.random.default_rng(seed), num_obstacles=8)
+    est = estimate_basins(scene, 1.02 * safe_gain(scene), 3000, seed=seed)
+    assert est.fraction == 0.0

@@ -10,7 +10,8 @@ from rantzer_envs.audit import safe_gain, zones_disjoint
 from rantzer_envs.audit.spectrum import overlapping_pairs, sample_alignment_curve, trap_spectrum
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.bounds import gain_bound_single
-from rantzer_envs.scenes import gap_trap, paper_fig1, paper_fig1_narrow, random_scene
+from rantzer_envs.core.profile import RepulsiveProfile
+from rantzer_envs.scenes import NavScene, Obstacle, gap_trap, paper_fig1, paper_fig1_narrow, random_scene
 
 
 def closed_form_k_star(scene) -> float:
@@ -110,3 +111,60 @@ def test_disjoint_scenes_have_empty_spectrum_numerically(seed):
 def test_zones_disjoint_detects_overlap():
     assert not zones_disjoint(gap_trap())
     assert not zones_disjoint(paper_fig1())
+
+
+def two_discs(a: float, radius: float, depth: float, robot_radius: float = 0.0) -> NavScene:
+    return NavScene(
+        goal=(0.0, -depth),
+        repulsion=RepulsiveProfile(k_r=0.01, c=0.3, d=1.0),
+        obstacles=(Obstacle((-a, 0.0), radius - robot_radius), Obstacle((a, 0.0), radius - robot_radius)),
+        robot_radius=robot_radius,
+        arena=((-3.0, -depth - 1.0), (3.0, 3.0)),
+    )
+
+
+@pytest.mark.parametrize(
+    ("a", "radius", "depth", "robot_radius"),
+    [(0.6, 0.5999, 2.0, 0.0), (0.6, 0.55, 2.0, 0.0), (0.6, 0.45, 2.0, 0.0), (1.0, 0.98, 2.5, 0.1)],
+)
+def test_symmetric_gaps_match_closed_form(a, radius, depth, robot_radius):
+    """Gaps from 2e-4 to 0.3, with and without a robot radius (measured: within 3e-6)."""
+    scene = two_discs(a, radius, depth, robot_radius)
+    assert safe_gain(scene) == pytest.approx(closed_form_k_star(scene), rel=1e-4)
+
+
+def test_asymmetric_gap_against_multistart_minimisation():
+    """No symmetry, no closed form: BFGS from a grid of starts finds a spurious minimum just below
+    sup T and none just above it."""
+    scene = NavScene(
+        goal=(0.5, -2.2),
+        repulsion=RepulsiveProfile(k_r=0.01, c=0.3, d=1.0),
+        obstacles=(Obstacle((-0.6, 0.0), 0.58), Obstacle((0.65, 0.1), 0.62)),
+        arena=((-3.0, -3.0), (3.0, 3.0)),
+    )
+    sup = safe_gain(scene)
+    args = (scene.centers, scene.radii, scene.repulsion, scene.robot_radius)
+
+    def spurious_count(k_a: float) -> int:
+        found = 0
+        for x in np.linspace(-0.6, 0.7, 18):
+            for y in np.linspace(-0.3, 1.0, 18):
+                p = np.array([x, y])
+                if np.any(scene.betas(p) <= 0):
+                    continue
+                res = minimize(
+                    lambda z: float(ncore.phi(z, scene.goal, k_a, *args)),
+                    p,
+                    jac=lambda z: ncore.grad_phi(z, scene.goal, k_a, *args),
+                    method="BFGS",
+                    options={"gtol": 1e-9},
+                )
+                away = np.linalg.norm(res.x - np.asarray(scene.goal)) > 0.1
+                if np.isfinite(res.fun) and away:
+                    stationary = np.linalg.norm(ncore.grad_phi(res.x, scene.goal, k_a, *args)) < 1e-6
+                    convex = np.linalg.eigvalsh(ncore.hess_phi(res.x, scene.goal, k_a, *args))[0] > 0
+                    found += int(stationary and convex)
+        return found
+
+    assert spurious_count(0.97 * sup) > 0
+    assert spurious_count(1.03 * sup) == 0
