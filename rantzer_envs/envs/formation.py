@@ -98,7 +98,7 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
     gap at which repulsion balances an attraction of ``4 v_max`` (so the controller (8) never touches), and
     ``max_cycles`` (``default_max_cycles``) is twice the steps needed to cross the arena at full speed; both
     live in :mod:`rantzer_envs.envs.formation_config`. For ``paper-fig2``: ``dt = 0.0024``, ``v_max = 0.02``,
-    ``max_cycles = 3700``; for the generic presets ``v_max = 1``, ``dt ~ 0.01``.
+    ``max_cycles = 6000``; for the generic presets ``v_max = 1``, ``dt ~ 0.01``.
 
     ## Version History
 

@@ -59,13 +59,16 @@ def default_dt(spec: FormationSpec, v_max: float) -> float:
 
 
 def default_max_cycles(spec: FormationSpec, step_length: float) -> int:
-    """Twice the steps to cross the arena's (or the start positions') diagonal at full speed, at least 500.
+    """Twice the steps to cross the bounding box of arena, start and desired shape at full speed, at least 500.
 
     Enough for the controller (8) with the paper gain to form every preset from its starts (the slowest is
     ``line``, whose path graph has the smallest algebraic connectivity).
     """
-    pts = np.array(spec.start if spec.start is not None else spec.arena, dtype=np.float64).reshape(-1, 2)
-    pts = np.concatenate([pts, spec.desired])
+    parts = [spec.desired]
+    for extra in (spec.start, spec.arena):
+        if extra is not None:
+            parts.append(np.array(extra, dtype=np.float64).reshape(-1, 2))
+    pts = np.concatenate(parts)
     diagonal = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
     return max(500, int(np.ceil(2.0 * diagonal / step_length / 100.0)) * 100)
 

@@ -8,11 +8,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+from pettingzoo.test import parallel_api_test
 
 from rantzer_envs import formation_v0
 from rantzer_envs.core.formation import attractive_potential, gamma, local_errors, sensed_mask
 from rantzer_envs.envs.formation_config import max_sensed_bound
 from rantzer_envs.envs.formation_physics import SensingOverflowError
+from rantzer_envs.scenes.io import dump
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 
@@ -267,3 +269,38 @@ def test_human_render_opens_a_window_and_returns_none() -> None:
     _, _, _, _, infos = env.step(_zero(env))
     assert env.render() is None and "robot_0" in infos
     env.close()
+
+
+def _formation_file(tmp_path: Path, **overrides: Any) -> Path:
+    data: dict[str, Any] = {
+        "name": "pair",
+        "robot_radius": 0.1,
+        "edges": [[0, 1], [1, 2]],
+        "desired": [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]],
+        "sensing_range": 0.4,
+        "repulsion": {"k_r": 0.001, "c": 0.04, "d": 0.12},
+        "arena": [[-2.0, -2.0], [4.0, 2.0]],
+    }
+    data.update(overrides)
+    path = tmp_path / "formation.yaml"
+    dump(data, path)
+    return path
+
+
+def test_formation_files_are_validated_naming_the_field(tmp_path: Path) -> None:
+    env = formation_v0.parallel_env(formation=str(_formation_file(tmp_path)))
+    assert env.config.spec.num_robots == 3 and env.config.length_scale == pytest.approx(1.0)
+    parallel_api_test(env, num_cycles=50)
+    with pytest.raises(ValueError, match="disconnected"):
+        formation_v0.parallel_env(formation=_formation_file(tmp_path, edges=[[0, 1]]))
+    close = [[0.0, 0.0], [0.3, 0.0], [1.3, 0.0]]  # robots 0 and 1 inside the repulsion zone at Phi
+    with pytest.raises(ValueError, match="allow_active_repulsion"):
+        formation_v0.parallel_env(formation=_formation_file(tmp_path, desired=close))
+    opted = formation_v0.parallel_env(formation=_formation_file(tmp_path, desired=close, allow_active_repulsion=True))
+    assert opted.config.spec.allow_active_repulsion
+    with pytest.raises(ValueError, match="sensing_range"):
+        formation_v0.parallel_env(formation=_formation_file(tmp_path, sensing_range=0.2))
+    with pytest.raises(ValueError, match="colour"):
+        formation_v0.parallel_env(formation=_formation_file(tmp_path, colour="red"))
+    with pytest.raises(ValueError, match="arena"):
+        formation_v0.parallel_env(formation=_formation_file(tmp_path, arena=None), start="random")
