@@ -81,7 +81,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--max-steps", type=_positive_int, default=None, metavar="N", help="episode step budget")
     p.add_argument("--stall-speed", type=_non_negative_float, default=None, metavar="V")
     p.add_argument("--stall-window", type=_positive_int, default=None, metavar="STEPS")
-    p.add_argument("--workers", type=_positive_int, default=1, metavar="N", help="processes (or Ray CPUs)")
+    p.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=None,
+        metavar="N",
+        help="processes (or Ray CPUs); default: the CPU count, at most 8 (results do not depend on it)",
+    )
     p.add_argument("--backend", choices=("process", "ray"), default="process")
     p.add_argument("--address", default=None, metavar="ADDR", help="Ray cluster address (with --backend ray)")
     p.add_argument("--chunk", type=_positive_int, default=None, metavar="N", help="episodes per job")

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +42,7 @@ from rantzer_envs.scenes.model import NavScene
 SHIPPED_PPO = Path("baselines") / "models" / "ppo-RantzerNav-v0.zip"
 DEFAULT_CHUNK = 100
 SINGLE_CHUNK = 20
+MAX_DEFAULT_WORKERS = 8
 
 
 @dataclass(frozen=True)
@@ -192,8 +194,14 @@ def _formation_suites(args: argparse.Namespace, episodes: int, seed: int) -> dic
     return {name: formation_suite(spec, name, episodes, seed) for name in dict.fromkeys(names)}
 
 
+def default_workers() -> int:
+    """The CPU count, at most :data:`MAX_DEFAULT_WORKERS`."""
+    return max(1, min(MAX_DEFAULT_WORKERS, os.cpu_count() or 1))
+
+
 def build_plan(args: argparse.Namespace) -> BenchPlan:
     """Validate the options of ``rantzer bench``; every bad input raises ``ValueError`` (exit code 2)."""
+    workers = default_workers() if args.workers is None else int(args.workers)
     if args.formation is not None and args.env != "formation":
         raise ValueError(f"--formation {args.formation!r}: needs --env formation")
     if args.address is not None and args.backend != "ray":
@@ -237,7 +245,7 @@ def build_plan(args: argparse.Namespace) -> BenchPlan:
         "stall_speed": settings.stall_speed,
         "stall_window": settings.stall_window,
         "env_args": dict(env_args),
-        "workers": args.workers,
+        "workers": workers,
         "backend": args.backend,
         "sweep_gain": list(sweep) if sweep else None,
     }
@@ -246,7 +254,7 @@ def build_plan(args: argparse.Namespace) -> BenchPlan:
         policies=policies,
         suites=suites,
         settings=settings,
-        workers=args.workers,
+        workers=workers,
         backend=args.backend,
         address=args.address,
         chunk=args.chunk,

@@ -122,8 +122,8 @@ def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, max_steps:
             actions[~active] = 0.0
         if not np.all(np.isfinite(actions)):
             raise ValueError(f"policy {job.policy.text!r}: returned a non-finite action")
-        obs, pos, success, collision, truncated, clearance = sim.step(actions)
-        tracker.update(pos, success, collision, truncated, clearance)
+        obs, pos, success, collision, truncated, clearance, distance = sim.step(actions)
+        tracker.update(pos, success, collision, truncated, clearance, distance)
     tracker.finish()
 
 
@@ -158,9 +158,11 @@ def _result(
     )
 
 
-def _tracker(settings: RunSettings, sim: Any, pos: FloatArray, clearance: FloatArray, record: np.ndarray) -> Tracker:
+def _tracker(settings: RunSettings, sim: Any, start: tuple[Any, ...], record: np.ndarray) -> Tracker:
+    _obs, pos, clearance, distance = start
     return Tracker(
         pos,
+        distance=distance,
         dt=sim.dt,
         stall_speed=settings.stall_speed * sim.v_max,
         window=settings.stall_window,
@@ -186,8 +188,9 @@ def _run_nav_batched(job: Job) -> JobResult:
     for rows in groups.values():
         episodes = [job.episodes[b] for b in rows]
         sim = NavBatchSim(episodes, _env_args(job, episodes[0]))
-        obs, pos, clear = sim.reset()
-        tracker = _tracker(job.settings, sim, pos, clear, record[rows])
+        start = sim.reset()
+        obs = start[0]
+        tracker = _tracker(job.settings, sim, start, record[rows])
         _rollout(sim, make_actor(job.policy, episodes, env=sim.env), tracker, obs, job.settings.max_steps, job)
         for k, b in enumerate(rows):
             results[b] = _nav_result(job, job.episodes[b], tracker, k, sim.dt)
@@ -204,8 +207,9 @@ def _run_nav_single(job: Job) -> JobResult:
         if repr(env_args) not in sims:
             sims[repr(env_args)] = NavSingleSim(env_args)
         sim = sims[repr(env_args)]
-        obs, pos, clear = sim.reset(episode)
-        tracker = _tracker(job.settings, sim, pos, clear, record[b : b + 1])
+        start = sim.reset(episode)
+        obs = start[0]
+        tracker = _tracker(job.settings, sim, start, record[b : b + 1])
         actor = make_actor(job.policy, [episode], env=sim.env, batched=False)
         _rollout(sim, actor, tracker, obs, job.settings.max_steps, job)
         results.append(_nav_result(job, episode, tracker, 0, sim.dt))
@@ -224,8 +228,9 @@ def _run_formation(job: Job) -> JobResult:
         if random_start not in sims:
             sims[random_start] = FormationSim(spec, random_start, job.settings.max_steps, job.settings.env_args)
         sim = sims[random_start]
-        obs, pos, clear = sim.reset(episode)
-        tracker = _tracker(job.settings, sim, pos, clear, record[b : b + 1])
+        start = sim.reset(episode)
+        obs = start[0]
+        tracker = _tracker(job.settings, sim, start, record[b : b + 1])
         actor = make_actor(job.policy, [episode], rows=spec.num_robots, env=sim.env)
         _rollout(sim, actor, tracker, obs, job.settings.max_steps, job)
         results.append(_result(job, episode, tracker, 0, sim.dt, math.nan, sim.edge_error()))

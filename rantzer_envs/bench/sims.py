@@ -1,7 +1,9 @@
 """Env adapters of the benchmark: reset a batch of suite episodes, step it, report what the tracker needs.
 
 Every adapter returns, per step, ``(obs (B, D), positions (B, R, 2), success (B,), collision (B,),
-truncated (B,), clearance (B,))``, with ``R`` robots per episode (1 for navigation).
+truncated (B,), clearance (B,), distance (B,))``, with ``R`` robots per episode (1 for navigation) and
+``distance`` the goal distance (formation: the largest edge error). ``reset`` returns
+``(obs, positions, clearance, distance)``.
 
 * :class:`NavBatchSim` - ``B`` navigation episodes in one native batched ``RantzerNavVectorEnv``;
 * :class:`NavSingleSim` - one navigation episode at a time in a single ``RantzerNavEnv``;
@@ -21,7 +23,8 @@ from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 BoolArray = NDArray[np.bool_]
-StepOut = tuple[np.ndarray, FloatArray, BoolArray, BoolArray, BoolArray, FloatArray]
+StepOut = tuple[np.ndarray, FloatArray, BoolArray, BoolArray, BoolArray, FloatArray, FloatArray]
+ResetOut = tuple[np.ndarray, FloatArray, FloatArray, FloatArray]
 
 
 def _flags(value: Any, rows: int) -> BoolArray:
@@ -38,10 +41,11 @@ class NavSingleSim:
         self.dt = float(self.env.config.dt)
         self.v_max = float(self.env.config.v_max)
 
-    def reset(self, episode: Episode) -> tuple[np.ndarray, FloatArray, FloatArray]:
-        """``(obs (1, D), positions (1, 1, 2), clearance (1,))`` of a new episode."""
+    def reset(self, episode: Episode) -> ResetOut:
+        """``(obs (1, D), positions (1, 1, 2), clearance (1,), distance (1,))`` of a new episode."""
         obs, info = self.env.reset(seed=episode.seed, options={"scene": episode.env_scene})
-        return obs[None], self.env.position.reshape(1, 1, 2), np.array([info["clearance"]])
+        pos = self.env.position.reshape(1, 1, 2)
+        return obs[None], pos, np.array([info["clearance"]]), np.array([info["distance"]])
 
     def step(self, actions: np.ndarray) -> StepOut:
         obs, _reward, terminated, truncated, info = self.env.step(np.asarray(actions[0], dtype=np.float32))
@@ -53,6 +57,7 @@ class NavSingleSim:
             np.array([bool(info["collision"])]),
             np.array([bool(truncated)]),
             np.array([float(info["clearance"])]),
+            np.array([float(info["distance"])]),
         )
 
 
@@ -75,10 +80,11 @@ class NavBatchSim:
         self.dt = float(self.env.config.dt)
         self.v_max = float(self.env.config.v_max)
 
-    def reset(self) -> tuple[np.ndarray, FloatArray, FloatArray]:
-        """``(obs (B, D), positions (B, 1, 2), clearance (B,))``."""
+    def reset(self) -> ResetOut:
+        """``(obs (B, D), positions (B, 1, 2), clearance (B,), distance (B,))``."""
         obs, info = self.env.reset(seed=[e.seed for e in self.episodes])
-        return obs, self.env.positions.reshape(self.rows, 1, 2), np.asarray(info["clearance"], dtype=np.float64)
+        pos = self.env.positions.reshape(self.rows, 1, 2)
+        return obs, pos, np.asarray(info["clearance"], dtype=np.float64), np.asarray(info["distance"], dtype=np.float64)
 
     def step(self, actions: np.ndarray) -> StepOut:
         obs, _reward, _terminated, truncated, info = self.env.step(np.asarray(actions, dtype=np.float32))
@@ -89,6 +95,7 @@ class NavBatchSim:
             _flags(info["collision"], self.rows),
             _flags(truncated, self.rows),
             np.asarray(info["clearance"], dtype=np.float64).reshape(self.rows),
+            np.asarray(info["distance"], dtype=np.float64).reshape(self.rows),
         )
 
 
@@ -116,10 +123,10 @@ class FormationSim:
         """The largest ``|q_i - q_j - c_ij|`` now."""
         return float(np.max(self.env.edge_errors()))
 
-    def reset(self, episode: Episode) -> tuple[np.ndarray, FloatArray, FloatArray]:
+    def reset(self, episode: Episode) -> ResetOut:
         obs, _infos = self.env.reset(seed=episode.seed)
         stacked = np.stack([obs[a] for a in self.agents])
-        return stacked, self.env.q[None].copy(), self._clearance()
+        return stacked, self.env.q[None].copy(), self._clearance(), np.array([self.edge_error()])
 
     def step(self, actions: np.ndarray) -> StepOut:
         act = {a: np.asarray(actions[k], dtype=np.float32) for k, a in enumerate(self.agents)}
@@ -133,6 +140,7 @@ class FormationSim:
             np.array([bool(infos[first]["collision"])]),
             np.array([bool(trunc[first])]),
             self._clearance(),
+            np.array([self.edge_error()]),
         )
 
 

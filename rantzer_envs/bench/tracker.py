@@ -4,11 +4,15 @@ Outcomes (``docs/bench.md``), decided in this order at every step:
 
 * ``success`` - the env reports ``is_success`` (goal reached / formation reached);
 * ``collision`` - the env reports a collision;
-* ``stalled`` - the goal is not reached and either the speed of every robot stayed below
-  ``stall_speed`` for ``window`` consecutive steps (the robot came to rest: a spurious minimum, a saddle
-  it cannot leave, or a policy that stopped), or every robot stayed inside a box of side
-  ``confine_side`` for the last ``confine_window`` steps (it oscillates in place, e.g. a controller
-  chattering in a trap at a large time step); confinement is checked every :data:`CONFINE_EVERY` steps;
+* ``stalled`` - the goal is not reached and either, for ``window`` consecutive steps, the speed of every
+  robot stayed below ``stall_speed`` and the goal distance shrank by less than half of
+  ``stall_speed * window * dt`` (the robot came to rest, or creeps at under half the stall speed: a
+  spurious minimum, a saddle it cannot leave, or a policy that stopped; a slow but steady approach is
+  not a stall), or every robot stayed inside a box of side ``confine_side`` for the last
+  ``confine_window`` steps while the smallest goal distance of its second half is less than
+  ``stall_speed * confine_window * dt / 4`` below that of its first half (it oscillates in place, e.g.
+  a controller chattering in a trap at a large time step); confinement is checked every
+  :data:`CONFINE_EVERY` steps;
 * ``timeout`` - ``max_steps`` steps (or the env's truncation) without any of the above.
 """
 
@@ -47,6 +51,8 @@ class Tracker:
         Steps it must stay in that box.
     clearance : array, shape (B,)
         Initial surface distance to the nearest obstacle, wall or robot.
+    distance : array, shape (B,)
+        Initial goal distance (formation: largest edge error).
     record : array of bool, shape (B,)
         Episodes whose trajectory is kept.
     """
@@ -61,6 +67,7 @@ class Tracker:
         confine_side: float = 0.0,
         confine_window: int = 100,
         clearance: FloatArray,
+        distance: FloatArray,
         record: BoolArray,
     ) -> None:
         q = np.array(positions, dtype=np.float64)
@@ -69,6 +76,9 @@ class Tracker:
         self.window = window
         self.stall_step = stall_speed * dt
         self.slow = np.zeros(self.batch, dtype=np.int64)
+        self.progress_min = 0.5 * stall_speed * window * dt
+        self.distance = np.array(distance, dtype=np.float64).reshape(self.batch)
+        self.streak_distance = self.distance.copy()  # goal distance when the current slow streak began
         self.status = np.full(self.batch, RUNNING, dtype=np.int64)
         self.steps = np.zeros(self.batch, dtype=np.int64)
         self.path = np.zeros(self.batch)
@@ -78,6 +88,8 @@ class Tracker:
         self.t = 0
         self.confine_side = confine_side
         self.ring = np.repeat(q[None], confine_window, axis=0)  # (W, B, R, 2) last positions
+        self.dist_ring = np.repeat(self.distance[None], confine_window, axis=0)  # (W, B) their goal distances
+        self.confine_progress = 0.25 * stall_speed * confine_window * dt  # half the stall speed, half the window
         self.record = np.asarray(record, dtype=bool)
         self.trajectories: list[list[FloatArray]] = [[q[b].copy()] if self.record[b] else [] for b in range(self.batch)]
 
@@ -93,13 +105,16 @@ class Tracker:
         collision: BoolArray,
         truncated: BoolArray,
         clearance: FloatArray,
+        distance: FloatArray,
     ) -> None:
         """Account one env step of the running episodes; finished ones are left untouched."""
         if self.batch == 1 and self.last.shape[1] == 1:
-            self._update_one(positions, bool(success[0]), bool(collision[0]), bool(truncated[0]), float(clearance[0]))
+            flags = (bool(success[0]), bool(collision[0]), bool(truncated[0]))
+            self._update_one(positions, *flags, float(clearance[0]), float(distance[0]))
             return
         act = self.active
         q = np.asarray(positions, dtype=np.float64)
+        dist = np.asarray(distance, dtype=np.float64).reshape(self.batch)
         delta = np.linalg.norm(q - self.last, axis=-1)  # (B, R)
         self.path[act] += delta.sum(axis=-1)[act]
         self.effort[act] += (delta**2).sum(axis=-1)[act] / self.dt
@@ -108,11 +123,18 @@ class Tracker:
         self.last = np.where(act[:, None, None], q, self.last)
         self.t += 1
         self.ring[self.t % self.ring.shape[0]] = self.last
+        self.dist_ring[self.t % self.ring.shape[0]] = np.where(act, dist, self.distance)
         for b in np.flatnonzero(act & self.record):
             self.trajectories[b].append(q[b].copy())
         slow = np.max(delta, axis=-1) < self.stall_step
+        fresh = act & slow & (self.slow == 0)
+        self.streak_distance[fresh] = self.distance[fresh]
         self.slow[act] = np.where(slow, self.slow + 1, 0)[act]
-        stalled = (self.slow >= self.window) | self._confined()
+        self.distance[act] = dist[act]
+        full = act & (self.slow >= self.window)
+        creeping = full & (self.streak_distance - self.distance >= self.progress_min)
+        self.slow[creeping] = 0  # a steady approach: start a new window
+        stalled = (full & ~creeping) | self._confined()
         s = np.asarray(success, dtype=bool)
         c = np.asarray(collision, dtype=bool) & ~s
         st = stalled & ~s & ~c
@@ -122,7 +144,9 @@ class Tracker:
         self.status[act & st] = STALLED
         self.status[act & t] = TIMEOUT
 
-    def _update_one(self, positions: FloatArray, success: bool, collision: bool, truncated: bool, clear: float) -> None:
+    def _update_one(
+        self, positions: FloatArray, success: bool, collision: bool, truncated: bool, clear: float, dist: float
+    ) -> None:
         """:meth:`update` for one single-robot episode, in Python floats (the one-env-at-a-time path)."""
         if self.status[0] != RUNNING:
             return
@@ -138,14 +162,27 @@ class Tracker:
         self.last = np.array([[[x, y]]])
         self.t += 1
         self.ring[self.t % self.ring.shape[0], 0, 0] = (x, y)
+        self.dist_ring[self.t % self.ring.shape[0], 0] = dist
         if self.record[0]:
             self.trajectories[0].append(self.last[0].copy())
-        self.slow[0] = self.slow[0] + 1 if step < self.stall_step else 0
+        if step < self.stall_step:
+            if self.slow[0] == 0:
+                self.streak_distance[0] = self.distance[0]
+            self.slow[0] += 1
+        else:
+            self.slow[0] = 0
+        self.distance[0] = dist
+        stalled = False
+        if self.slow[0] >= self.window:
+            if self.streak_distance[0] - dist >= self.progress_min:
+                self.slow[0] = 0
+            else:
+                stalled = True
         if success:
             self.status[0] = SUCCESS
         elif collision:
             self.status[0] = COLLISION
-        elif self.slow[0] >= self.window or self._confined()[0]:
+        elif stalled or self._confined()[0]:
             self.status[0] = STALLED
         elif truncated:
             self.status[0] = TIMEOUT
@@ -156,7 +193,9 @@ class Tracker:
         if self.confine_side <= 0 or self.t < w or self.t % CONFINE_EVERY:
             return np.zeros(self.batch, dtype=bool)
         spread = np.ptp(self.ring, axis=0)  # (B, R, 2)
-        return np.max(spread, axis=(-2, -1)) <= self.confine_side
+        d = self.dist_ring[(self.t + 1 + np.arange(w)) % w]  # chronological, (W, B)
+        progress = d[: w // 2].min(axis=0) - d[w // 2 :].min(axis=0)  # robust to oscillating distances
+        return (np.max(spread, axis=(-2, -1)) <= self.confine_side) & (progress < self.confine_progress)
 
     def finish(self) -> None:
         """Mark every still running episode as a timeout (the step budget is spent)."""

@@ -15,6 +15,7 @@ def _tracker(batch: int, window: int = 3) -> Tracker:
         stall_speed=0.01,
         window=window,
         clearance=np.ones(batch),
+        distance=np.full(batch, 5.0),
         record=np.array([True] + [False] * (batch - 1)),
     )
 
@@ -35,7 +36,7 @@ def test_outcomes_and_bookkeeping() -> None:
             collision[0] = True  # success wins over collision on the same step
         if step == 2:
             collision[2] = True
-        t.update(pos, success, collision, no, np.full(4, 0.5 - 0.1 * step))
+        t.update(pos, success, collision, no, np.full(4, 0.5 - 0.1 * step), np.full(4, 5.0))
     t.finish()
     assert [t.outcome(b) for b in range(4)] == ["success", "stalled", "collision", "stalled"]
     assert t.steps.tolist() == [2, 3, 3, 3]
@@ -51,7 +52,7 @@ def test_timeout_and_truncation() -> None:
     pos = np.zeros((2, 1, 2))
     trunc = np.array([True, False])
     pos[:, 0, 0] = 0.1
-    t.update(pos, np.zeros(2, bool), np.zeros(2, bool), trunc, np.ones(2))
+    t.update(pos, np.zeros(2, bool), np.zeros(2, bool), trunc, np.ones(2), np.full(2, 5.0))
     assert t.outcome(0) == "timeout" and t.active.tolist() == [False, True]
     t.finish()
     assert t.outcome(1) == "timeout"
@@ -62,5 +63,46 @@ def test_slow_counter_resets_when_moving() -> None:
     pos = np.zeros((1, 1, 2))
     for speed in (0.0, 0.0, 1.0, 0.0, 0.0):
         pos = pos + speed * 0.1
-        t.update(pos, np.zeros(1, bool), np.zeros(1, bool), np.zeros(1, bool), np.ones(1))
+        t.update(pos, np.zeros(1, bool), np.zeros(1, bool), np.zeros(1, bool), np.ones(1), np.full(1, 5.0))
     assert t.active[0]  # never 3 slow steps in a row
+
+
+@pytest.mark.parametrize("batch", [1, 3])
+def test_slow_steady_approach_is_not_a_stall(batch: int) -> None:
+    t = _tracker(batch, window=3)
+    pos = np.zeros((batch, 1, 2))
+    no = np.zeros(batch, dtype=bool)
+    dist = 5.0
+    step = np.array([0.0008, 0.0])
+    for _ in range(12):  # speed 0.008 < 0.01, straight at the goal: closer by 0.0024 > 0.5 * 0.01 * 3 * 0.1
+        pos = pos + step
+        dist -= 0.0008
+        t.update(pos, no, no, no, np.ones(batch), np.full(batch, dist))
+    assert t.active.all()
+    for _ in range(3):  # creeping sideways at the same speed: no progress, a stall
+        pos = pos + step
+        t.update(pos, no, no, no, np.ones(batch), np.full(batch, dist))
+    assert [t.outcome(b) for b in range(batch)] == ["stalled"] * batch
+
+
+@pytest.mark.parametrize("batch", [1, 2])
+def test_oscillation_in_place_is_a_stall(batch: int) -> None:
+    t = Tracker(
+        np.zeros((batch, 1, 2)),
+        dt=0.1,
+        stall_speed=0.01,
+        window=30,
+        confine_side=0.2,
+        confine_window=20,
+        clearance=np.ones(batch),
+        distance=np.full(batch, 3.0),
+        record=np.zeros(batch, dtype=bool),
+    )
+    no = np.zeros(batch, dtype=bool)
+    for k in range(1, 40):  # full speed back and forth between two points 0.1 apart
+        pos = np.full((batch, 1, 2), 0.1 * (k % 2))
+        t.update(pos, no, no, no, np.ones(batch), np.full(batch, 3.0))
+        if not t.active.any():
+            break
+    assert [t.outcome(b) for b in range(batch)] == ["stalled"] * batch
+    assert t.steps[0] == 20  # the first check (every 10 steps) with a full window
