@@ -2,6 +2,7 @@
 
     python scripts/bench_formation.py                       # speed section (ratios printed)
     python scripts/bench_formation.py --soak-steps 100000   # also the soak: N = 100, random + extreme actions
+    python scripts/bench_formation.py --no-mpe              # without MPE2 (``pip install mpe2``)
 
 ``run_formation_section(args)`` returns the printed lines (``scripts/bench_throughput.py`` imports it).
 Timings are the best of ``--repeats`` interleaved rounds (robust to other processes on the machine). The
@@ -27,13 +28,31 @@ MAX_RATIO_VS_MPE = 0.2
 MAX_SCALING_RATIO = 15.0
 
 
+#: Options of the formation section and their defaults (attribute names of the ``args`` namespace).
+DEFAULTS: dict[str, Any] = {
+    "formation_steps": 2000,
+    "formation_large_steps": 100,
+    "formation_repeats": 5,
+    "formation_sizes": (100, 1000),
+    "soak_steps": 0,
+    "no_mpe": False,
+}
+
+
 def add_formation_arguments(parser: argparse.ArgumentParser) -> None:
-    """The options of the formation section (shared with ``bench_throughput.py``)."""
-    parser.add_argument("--steps", type=int, default=2000, help="timed steps per round at N <= 4")
-    parser.add_argument("--large-steps", type=int, default=100, help="timed steps per round at N = 100, 1000")
-    parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds; the best is reported")
-    parser.add_argument("--sizes", type=int, nargs=2, default=(100, 1000), help="the two N of the scaling test")
-    parser.add_argument("--soak-steps", type=int, default=0, help="soak steps at N = 100 (0: skip)")
+    """The options of the formation section (prefixed, so ``bench_throughput.py`` can add them to its own)."""
+    d = DEFAULTS
+    parser.add_argument("--formation-steps", type=int, default=d["formation_steps"], help="timed steps per round, N=4")
+    parser.add_argument(
+        "--formation-large-steps", type=int, default=d["formation_large_steps"], help="timed steps per round, large N"
+    )
+    parser.add_argument(
+        "--formation-repeats", type=int, default=d["formation_repeats"], help="interleaved rounds; the best is kept"
+    )
+    parser.add_argument(
+        "--formation-sizes", type=int, nargs=2, default=d["formation_sizes"], help="the two N of the scaling test"
+    )
+    parser.add_argument("--soak-steps", type=int, default=d["soak_steps"], help="soak steps at N = 100 (0: skip)")
     parser.add_argument("--no-mpe", action="store_true", help="skip the MPE2 comparison")
 
 
@@ -83,34 +102,38 @@ def _best_step_time(runners: dict[str, tuple[Callable[[int], None], int]], repea
 
 
 def run_formation_section(args: argparse.Namespace) -> list[str]:
-    """Run the speed (and, with ``args.soak_steps``, the soak) benchmarks; return the printed lines."""
+    """Run the speed (and, with ``opt["soak_steps"]``, the soak) benchmarks; return the printed lines.
+
+    Options missing from ``args`` take their :data:`DEFAULTS`.
+    """
+    opt = {name: getattr(args, name, default) for name, default in DEFAULTS.items()}
     lines: list[str] = ["## formation_v0"]
-    small, large = args.sizes
+    small, large = opt["formation_sizes"]
     crowded = formation_v0.parallel_env(formation="paper-fig2-wide", max_cycles=10**9)
     runners: dict[str, tuple[Callable[[int], None], int]] = {
         "formation_v0 square N=4": (
             _stepper(formation_v0.parallel_env(formation="square"), 0, 0.3),
-            args.steps,
+            opt["formation_steps"],
         ),
-        "formation_v0 N=4 all sensing": (_crowded_stepper(crowded), args.steps),
+        "formation_v0 N=4 all sensing": (_crowded_stepper(crowded), opt["formation_steps"]),
         f"formation_v0 grid N={small}": (
             _stepper(formation_v0.parallel_env(formation="grid", num_robots=small), 0, 0.3),
-            args.large_steps,
+            opt["formation_large_steps"],
         ),
         f"formation_v0 grid N={large}": (
             _stepper(formation_v0.parallel_env(formation="grid", num_robots=large), 0, 0.3),
-            args.large_steps,
+            opt["formation_large_steps"],
         ),
     }
-    if not args.no_mpe:
+    if not opt["no_mpe"]:
         from mpe2 import simple_spread_v3
 
         mpe = simple_spread_v3.parallel_env(N=3, continuous_actions=True, max_cycles=25)
-        runners["mpe2 simple_spread_v3 N=3"] = (_stepper(mpe, 0, 1.0), args.steps)
-    times = _best_step_time(runners, args.repeats)
+        runners["mpe2 simple_spread_v3 N=3"] = (_stepper(mpe, 0, 1.0), opt["formation_steps"])
+    times = _best_step_time(runners, opt["formation_repeats"])
     for name, t in times.items():
         lines.append(f"{name:32s} {t * 1e6:10.1f} us/step")
-    if not args.no_mpe:
+    if not opt["no_mpe"]:
         for name in ("formation_v0 square N=4", "formation_v0 N=4 all sensing"):
             ratio = times[name] / times["mpe2 simple_spread_v3 N=3"]
             verdict = "ok" if ratio <= MAX_RATIO_VS_MPE else "TOO SLOW"
@@ -118,8 +141,8 @@ def run_formation_section(args: argparse.Namespace) -> list[str]:
     scaling = times[f"formation_v0 grid N={large}"] / times[f"formation_v0 grid N={small}"]
     verdict = "ok" if scaling <= MAX_SCALING_RATIO else "TOO SLOW"
     lines.append(f"ratio grid N={large} / N={small}: {scaling:.2f} (limit {MAX_SCALING_RATIO}) {verdict}")
-    if args.soak_steps > 0:
-        lines.extend(soak(args.soak_steps))
+    if opt["soak_steps"] > 0:
+        lines.extend(soak(opt["soak_steps"]))
     return lines
 
 

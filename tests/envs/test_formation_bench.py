@@ -27,11 +27,14 @@ def test_formation_section_returns_its_lines() -> None:
 
     parser = argparse.ArgumentParser()
     bench.add_formation_arguments(parser)
-    args = parser.parse_args(
-        ["--steps", "50", "--large-steps", "3", "--repeats", "1", "--sizes", "20", "60", "--no-mpe"]
-    )
+    argv = "--formation-steps 50 --formation-large-steps 3 --formation-repeats 1 --formation-sizes 20 60 --no-mpe"
+    args = parser.parse_args(argv.split())
     lines = bench.run_formation_section(args)
     assert lines[0] == "## formation_v0"
+    # a foreign namespace (bench_throughput.py's) falls back to the defaults for missing options
+    small = argparse.Namespace(formation_steps=5, formation_large_steps=1, formation_repeats=1)
+    small.formation_sizes, small.no_mpe = (10, 20), True
+    assert any("ratio grid N=20 / N=10" in line for line in bench.run_formation_section(small))
     assert any(line.startswith("formation_v0 square N=4") for line in lines)
     assert any("ratio grid N=60 / N=20" in line for line in lines)
 
@@ -39,8 +42,8 @@ def test_formation_section_returns_its_lines() -> None:
 def test_script_runs_standalone() -> None:
     out = subprocess.run(
         [
-            *(sys.executable, str(SCRIPT), "--steps", "20", "--large-steps", "2", "--repeats", "1"),
-            *("--sizes", "10", "30", "--no-mpe", "--soak-steps", "50"),
+            *(sys.executable, str(SCRIPT), "--formation-steps", "20", "--formation-large-steps", "2"),
+            *("--formation-repeats", "1", "--formation-sizes", "10", "30", "--no-mpe", "--soak-steps", "50"),
         ],
         capture_output=True,
         text=True,
