@@ -63,7 +63,10 @@ class CriticalPoint:
 
 
 def search_box(scene: NavScene, margin: float = 0.0) -> tuple[FloatArray, FloatArray]:
-    """Lower and upper corners ``(2,)`` of a box holding the arena, the goal, the start and every zone."""
+    """Lower and upper corners ``(2,)`` of a box holding the arena, the goal, the start and every zone.
+
+    Each side is at least 2 long and grows by ``margin`` times the longest side on both ends.
+    """
     pts = [np.asarray(scene.goal)[None]]
     if scene.start is not None:
         pts.append(np.asarray(scene.start)[None])
@@ -74,8 +77,9 @@ def search_box(scene: NavScene, margin: float = 0.0) -> tuple[FloatArray, FloatA
         pts += [scene.centers - z, scene.centers + z]
     allp = np.concatenate(pts)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
-    pad = margin * float(np.max(hi - lo)) + 1e-9
-    return lo - pad, hi + pad
+    centre, half = 0.5 * (lo + hi), np.maximum(0.5 * (hi - lo), 1.0)  # at least 2 x 2 (a bare goal)
+    half = half + margin * float(np.max(2 * half))
+    return centre - half, centre + half
 
 
 def _grid_minima(field: SceneField, grid: FloatArray, k: float) -> FloatArray:

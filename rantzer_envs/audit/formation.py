@@ -123,10 +123,14 @@ def audit_formation(spec: FormationSpec, gain: float | None = None, basins: int 
     if gain is None:
         k_f = DEFAULT_GAIN_FACTOR * bound
     else:
-        if isinstance(gain, bool) or not isinstance(gain, (int, float)) or not 0 < gain < float("inf"):
+        if (
+            isinstance(gain, bool)
+            or not isinstance(gain, (int, float, np.integer, np.floating))
+            or not 0 < gain < float("inf")
+        ):
             raise ValueError(f"gain={gain!r}: must be a finite number > 0")
         k_f = float(gain)
-    if isinstance(basins, bool) or not isinstance(basins, int) or basins < 0:
+    if isinstance(basins, bool) or not isinstance(basins, (int, np.integer)) or basins < 0:
         raise ValueError(f"basins={basins!r}: must be an integer >= 0")
     estimate = None
     if basins:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from rantzer_envs.audit.spectrum import safe_gain
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.scenes.model import NavScene
@@ -20,7 +22,11 @@ def safe_policy_gain(scene: NavScene, margin: float = 0.1, at_least_paper: bool 
     ValueError
         If ``margin`` is negative or not finite.
     """
-    if isinstance(margin, bool) or not isinstance(margin, (int, float)) or not 0 <= margin < float("inf"):
+    if (
+        isinstance(margin, bool)
+        or not isinstance(margin, (int, float, np.integer, np.floating))
+        or not 0 <= margin < float("inf")
+    ):
         raise ValueError(f"margin={margin!r}: must be a finite number >= 0")
     bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
     base = safe_gain(scene)

@@ -6,6 +6,8 @@ import json
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from rantzer_envs.audit.basins import BasinEstimate, estimate_basins
 from rantzer_envs.audit.critical import CriticalPoint, find_critical_points
 from rantzer_envs.audit.spectrum import safe_gain, zones_disjoint
@@ -123,7 +125,7 @@ class AuditReport:
 
 
 def _check_gain(gain: object) -> float:
-    if isinstance(gain, bool) or not isinstance(gain, (int, float)):
+    if isinstance(gain, bool) or not isinstance(gain, (int, float, np.integer, np.floating)):
         raise ValueError(f"gain={gain!r}: must be a real number")
     value = float(gain)
     if not value > 0 or value == float("inf"):
@@ -153,7 +155,7 @@ def audit_scene(scene: NavScene, gain: float | None = None, basins: int = 0, see
     if not isinstance(scene, NavScene):
         raise ValueError(f"scene={scene!r}: must be a NavScene")
     k_a = default_gain(scene) if gain is None else _check_gain(gain)
-    if isinstance(basins, bool) or not isinstance(basins, int) or basins < 0:
+    if isinstance(basins, bool) or not isinstance(basins, (int, np.integer)) or basins < 0:
         raise ValueError(f"basins={basins!r}: must be an integer >= 0")
     trace_min, _where = trace_minimum(scene, k_a)
     return AuditReport(
