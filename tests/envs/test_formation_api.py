@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import functools
+import os
 import pickle
 import warnings
 from typing import Any
 
 import numpy as np
 import pytest
-from pettingzoo.test import api_test, parallel_api_test
+from pettingzoo.test import api_test, max_cycles_test, parallel_api_test, parallel_seed_test, render_test, seed_test
 
 from rantzer_envs import formation_v0
 from rantzer_envs.scenes.formations import FORMATION_PRESETS
@@ -40,6 +42,14 @@ def test_aec_api(kwargs: dict[str, Any]) -> None:
 @pytest.mark.parametrize("reward", ["agent", "team"])
 def test_parallel_api_team_reward(reward: str) -> None:
     parallel_api_test(formation_v0.parallel_env(formation="random", num_robots=5, reward=reward), num_cycles=100)
+
+
+def test_pettingzoo_seed_max_cycles_and_render_tests() -> None:
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    parallel_seed_test(functools.partial(formation_v0.parallel_env, formation="random", num_robots=6))
+    seed_test(functools.partial(formation_v0.env, formation="square"), num_cycles=50)
+    max_cycles_test(formation_v0)
+    render_test(functools.partial(formation_v0.env, formation="hexagon"))
 
 
 def test_metadata_and_module_entry_points() -> None:
