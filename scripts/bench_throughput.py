@@ -39,7 +39,7 @@ def add_nav_arguments(parser: argparse.ArgumentParser) -> None:
         "--nav-batch-steps", type=int, default=200, help="timed native batched steps per round"
     )
     parser.add_argument("--nav-sync-steps", type=int, default=10, help="timed SyncVectorEnv steps per round")
-    parser.add_argument("--nav-repeats", type=int, default=3, help="interleaved rounds; the best is reported")
+    parser.add_argument("--nav-repeats", type=int, default=5, help="interleaved rounds; the best is reported")
     parser.add_argument("--nav-soak", action="store_true", help="run the soak after the speed section")
     parser.add_argument("--nav-soak-single", type=int, default=100_000, help="single-env soak steps")
     parser.add_argument("--nav-soak-batched", type=int, default=1_000_000, help="batched soak env-steps")

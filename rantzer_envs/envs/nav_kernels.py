@@ -178,13 +178,25 @@ def sense(
     obs[:, 0] = gx
     obs[:, 1] = gy
     if m:
-        # Env-major copies (B, M): gathers within a row are local in memory, hence fast.
-        sensed = np.ascontiguousarray((ob.mask & (d2 <= sensing_range * sensing_range)).T)
-        flat = _nearest_first(np.where(sensed, np.ascontiguousarray(d2.T), np.inf))
-        valid = sensed.ravel()[flat]
-        table = np.empty((n, m, 4), dtype=np.float32)
-        for col, field in enumerate((ox, oy, ob.radius)):
-            table[..., col] = np.where(valid, np.ascontiguousarray(field.T).ravel()[flat], 0.0)
-        table[..., 3] = valid
+        sensed = ob.mask & (d2 <= sensing_range * sensing_range)
+        count = np.add.reduce(sensed, axis=0, dtype=np.int64)
+        table = np.zeros((n, m, 4), dtype=np.float32)
+        fields = (ox, oy, ob.radius)
+        one = np.flatnonzero(count == 1)
+        if one.size:  # a single sensed obstacle: it is row 0, no sorting needed
+            flat = np.argmax(sensed[:, one], axis=0) * n + one
+            for col, field in enumerate(fields):
+                table[one, 0, col] = field.ravel()[flat]
+            table[one, 0, 3] = 1.0
+        many = np.flatnonzero(count > 1)
+        if many.size:  # env-major copies (envs, M) of those envs: gathers within a row are local
+            sub = np.ascontiguousarray(sensed[:, many].T)
+            order = _nearest_first(np.where(sub, np.ascontiguousarray(d2[:, many].T), np.inf))
+            valid = sub.ravel()[order]
+            for col, field in enumerate(fields):
+                table[many, :, col] = np.where(
+                    valid, np.ascontiguousarray(field[:, many].T).ravel()[order], 0.0
+                )
+            table[many, :, 3] = valid
         obs[:, 2 : 2 + 4 * m] = table.reshape(n, 4 * m)
     return Sensed(obs, np.sqrt(gx * gx + gy * gy), clearance)
