@@ -1,7 +1,7 @@
 """The ``rantzer`` console script: a small dispatcher over subcommand modules.
 
-Each module in :data:`SUBCOMMANDS` exposes ``add_parser(subparsers)`` (which registers its parser
-and sets ``run`` as the default ``func``) and ``run(args) -> int``. Adding a subcommand is one line.
+Each module in :data:`SUBCOMMANDS` exposes ``add_parser(subparsers)`` (which registers its parser with
+``subparsers.add_parser(name, ...)``) and ``run(args) -> int``. Adding a subcommand is one line here.
 Input errors (``ValueError`` from the library, or argparse's own) print one line on stderr and exit 2.
 """
 
@@ -29,7 +29,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(prog="rantzer", description="rantzer_envs command line tools")
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name in SUBCOMMANDS:
-        importlib.import_module(name).add_parser(subparsers)
+        module = importlib.import_module(name)
+        before = set(subparsers.choices)
+        module.add_parser(subparsers)
+        for command in set(subparsers.choices) - before:
+            subparsers.choices[command].set_defaults(func=module.run)
     return parser
 
 

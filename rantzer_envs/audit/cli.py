@@ -94,7 +94,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--plot", type=Path, default=None, metavar="FILE", help="write a PNG figure")
-    parser.set_defaults(func=run)
     return parser
 
 
