@@ -340,7 +340,9 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         if self._renderer is None:
             from rantzer_envs.envs.formation_render import FormationRenderer
 
-            self._renderer = FormationRenderer(self.config, human=self.render_mode == "human")
+            self._renderer = FormationRenderer(
+                self.config, human=self.render_mode == "human", fps=int(self.metadata["render_fps"])
+            )
         return self._renderer.draw(self.q, self.collided)
 
     def close(self) -> None:

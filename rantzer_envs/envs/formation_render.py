@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -21,20 +19,30 @@ COLLIDED = (220, 40, 40)
 class FormationRenderer:
     """Draws frames of ``SIZE x SIZE`` pixels; a window for ``human``, an offscreen surface otherwise.
 
-    The view follows the robots: the bounding box of the robots, the ghost and (at reset) the arena, grown
-    by the sensing range.
+    The offscreen surface needs no display (headless ``rgb_array``). The view is the bounding box of the
+    robots, the ghost and the arena, grown by the sensing range.
+
+    Parameters
+    ----------
+    config : FormationConfig
+    human : bool
+        Open a window and pace frames at ``fps``.
+    fps : int
     """
 
-    def __init__(self, config: FormationConfig, human: bool) -> None:
+    def __init__(self, config: FormationConfig, human: bool, fps: int) -> None:
         import pygame
 
-        if not human:
-            os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-        pygame.init()
         self.pygame = pygame
         self.config = config
         self.human = human
-        self.surface = pygame.display.set_mode((SIZE, SIZE)) if human else pygame.Surface((SIZE, SIZE))
+        self.fps = fps
+        if human:
+            pygame.display.init()
+            pygame.display.set_caption(f"formation_v0: {config.spec.name}")
+            self.surface = pygame.display.set_mode((SIZE, SIZE))
+        else:
+            self.surface = pygame.Surface((SIZE, SIZE))
         self.clock = pygame.time.Clock() if human else None
 
     def draw(self, q: NDArray[np.float64], collided: NDArray[np.bool_]) -> NDArray[np.uint8] | None:
@@ -75,15 +83,9 @@ class FormationRenderer:
             pg.event.pump()
             pg.display.flip()
             assert self.clock is not None
-            self.clock.tick(self.config_fps())
+            self.clock.tick(self.fps)
             return None
         return np.transpose(pg.surfarray.array3d(s), (1, 0, 2)).astype(np.uint8)
-
-    @staticmethod
-    def config_fps() -> int:
-        from rantzer_envs.envs.formation import FormationEnv
-
-        return int(FormationEnv.metadata["render_fps"])
 
     def close(self) -> None:
         if self.human:
