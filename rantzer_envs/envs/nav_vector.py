@@ -32,6 +32,7 @@ from rantzer_envs.envs.nav_scene_checks import check_scene, check_start
 from rantzer_envs.envs.navigation import (
     SceneSpec,
     build_observation_space,
+    check_random_scenes,
     resolve_sensing,
     validate_scene_kwargs,
 )
@@ -285,10 +286,9 @@ class RantzerNavVectorEnv(VectorEnv):
             raise ValueError(f"options: unknown key(s) {unknown}; the batched env accepts only 'scene'")
         if "scene" in options:
             new = None if options["scene"] is None else nav_scene(options["scene"])
-            validate_scene_kwargs(self.config, new)
-            if new is None and self.config.random_scenes.max_zone_radius > self.sensing_range:
-                raise ValueError(f"sensing_range={self.sensing_range!r}: too small for random scenes")
-            if new is not None:
+            if new is None:
+                check_random_scenes(self.config, self.sensing_range, self.position_bound)
+            else:
                 check_scene(new, self.config, self.sensing_range, self.position_bound)
             self._fixed_scene = new
             self._scenes = [None] * n

@@ -83,6 +83,22 @@ def validate_scene_kwargs(config: NavConfig, scene: NavScene | None) -> None:
             )
 
 
+def check_random_scenes(config: NavConfig, sensing_range: float, position_bound: float) -> None:
+    """Switching a built env to random scenes: its K, sensing range and observation bound must fit them."""
+    validate_scene_kwargs(config, None)
+    spec = config.random_scenes
+    if spec.max_zone_radius > sensing_range:
+        raise ValueError(
+            f"sensing_range={sensing_range!r}: too small for random scenes (must be >= max_o sqrt(d + R_o^2) "
+            f"= {spec.max_zone_radius:.6g})"
+        )
+    if 2.0 * spec.half_size > position_bound:
+        raise ValueError(
+            f"scene=None: random arenas of side {2.0 * spec.half_size:.6g} exceed the observation bound "
+            f"{position_bound:.6g} fixed when the env was built; build the env with scene=None instead"
+        )
+
+
 class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     """Navigate a disc robot ``q' = u`` to a goal among circular obstacles (Dimarogonas & Kyriakopoulos).
 
@@ -273,12 +289,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             spec = options["scene"]
             new = None if spec is None else nav_scene(spec)
             if new is None:
-                validate_scene_kwargs(self.config, None)
-                if self.config.random_scenes.max_zone_radius > self.sensing_range:
-                    raise ValueError(
-                        f"sensing_range={self.sensing_range!r}: too small for random scenes (need "
-                        f">= {self.config.random_scenes.max_zone_radius:.6g})"
-                    )
+                check_random_scenes(self.config, self.sensing_range, self.position_bound)
             else:
                 self._set_scene(new)
             self._fixed_scene = new

@@ -282,3 +282,13 @@ def test_lidar_ranges_are_exact_distances_to_surfaces() -> None:
     np.testing.assert_allclose(fields["lidar"], [4.0, 1.5, 4.0, 2.0], atol=1e-6)
     np.testing.assert_allclose(fields["goal"], [0.0, 5.0], atol=1e-6)
     assert env.observation_space.contains(obs)
+
+
+def test_switching_to_random_scenes_must_fit_the_built_spaces() -> None:
+    env = RantzerNavEnv(scene="paper-fig1")  # arena side 8 < the random arenas' 10
+    with pytest.raises(ValueError, match="observation bound"):
+        env.reset(options={"scene": None})
+    random = RantzerNavEnv(random_scenes={"num_obstacles": 4})
+    random.reset(seed=0, options={"scene": "paper-fig1"})
+    random.reset(seed=0, options={"scene": None})
+    assert random.scene is not None and random.scene.name == "random" and len(random.scene.obstacles) == 4

@@ -170,3 +170,13 @@ def test_step_does_not_modify_the_callers_actions() -> None:
     actions = np.array([[3.0, 4.0], [0.1, 0.2]])
     env.step(actions)
     np.testing.assert_array_equal(actions, [[3.0, 4.0], [0.1, 0.2]])
+
+
+def test_switching_scenes_keeps_custom_random_scenes_valid() -> None:
+    env = RantzerNavVectorEnv(num_envs=2, random_scenes={"num_obstacles": 4})
+    env.reset(seed=0, options={"scene": "gap-trap"})
+    env.reset(seed=0, options={"scene": None})
+    assert len(env.scene_at(1).obstacles) == 4
+    fixed = RantzerNavVectorEnv(num_envs=2, scene="paper-fig1")
+    with pytest.raises(ValueError, match="observation bound"):
+        fixed.reset(options={"scene": None})
