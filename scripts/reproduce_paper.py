@@ -29,6 +29,8 @@ def _nav_panel(scene: NavScene, k_a: float, label: str, fast: bool) -> dict[str,
     assert scene.start is not None
     result = navigation_flow(scene, k_a, [scene.start], dt=0.05, max_steps=2000 if fast else 6000, record_every=1)
     assert result.trajectory is not None
+    traj = result.trajectory[:, 0, :]
+    centre_dist = np.linalg.norm(traj[:, None, :] - scene.centers[None, :, :], axis=-1)
     return {
         "label": label,
         "scene": scene.name,
@@ -36,7 +38,9 @@ def _nav_panel(scene: NavScene, k_a: float, label: str, fast: bool) -> dict[str,
         "k_a_over_bound": k_a / gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius),
         "outcome": NAV_OUTCOME[FlowOutcome(int(result.outcome[0]))],
         "final": result.final[0].round(4).tolist(),
-        "trajectory": result.trajectory[:, 0, :],
+        "goal_distance": float(np.linalg.norm(result.final[0] - scene.goal)),
+        "min_clearance": float((centre_dist - scene.inflated_radii[None, :]).min()),
+        "trajectory": traj,
     }
 
 
