@@ -56,9 +56,7 @@ def _draw_scene(ax: Any, scene: NavScene, report: AuditReport, lo: np.ndarray, h
         ax.add_patch(plt.Circle((cx, cy), scene.zone_radii()[n], fill=False, ls="--", lw=0.7, color="0.35", zorder=2))
     if report.basins is not None:
         trapped = report.basins.starts[report.basins.trapped]
-        ax.scatter(
-            trapped[:, 0], trapped[:, 1], s=3, color="crimson", alpha=0.35, lw=0, zorder=1, label="trapped start"
-        )
+        ax.scatter(trapped[:, 0], trapped[:, 1], s=6, color="crimson", alpha=0.5, lw=0, zorder=1, label="trapped start")
     ax.plot(*scene.goal, marker="*", ms=14, color="limegreen", mec="k", zorder=4, ls="", label="goal q*")
     for kind, style in _STYLE.items():
         pts = np.array([p.q for p in report.critical_points if p.kind == kind and not p.is_goal]).reshape(-1, 2)
@@ -78,7 +76,7 @@ def _draw_scene(ax: Any, scene: NavScene, report: AuditReport, lo: np.ndarray, h
     ax.set_aspect("equal")
 
 
-def _plot_navigation(scene: NavScene, report: AuditReport, path: Path) -> None:
+def _plot_navigation(scene: NavScene, report: AuditReport, path: Path, dpi: int) -> None:
     import matplotlib.pyplot as plt
 
     zoom = _zoom_window(scene, report)
@@ -93,11 +91,11 @@ def _plot_navigation(scene: NavScene, report: AuditReport, path: Path) -> None:
         axes[0, 1].set_title("narrowest gap")
     fig.suptitle(report.verdict, fontsize=8, wrap=True)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
 
 
-def _plot_formation(spec: FormationSpec, report: FormationReport, path: Path) -> None:
+def _plot_formation(spec: FormationSpec, report: FormationReport, path: Path, dpi: int) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 6.5))
@@ -120,21 +118,23 @@ def _plot_formation(spec: FormationSpec, report: FormationReport, path: Path) ->
     ax.set_title(f"{spec.name}: k_f = {report.gain:.4g}, bound (11) = {report.paper_bound:.4g}")
     fig.suptitle(report.verdict, fontsize=8, wrap=True)
     fig.tight_layout(rect=(0, 0, 1, 0.95))
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=dpi)
     plt.close(fig)
 
 
-def plot_report(scene: NavScene | FormationSpec, report: AuditReport | FormationReport, path: str | Path) -> Path:
-    """Write the figure of ``report`` to ``path`` (PNG) and return the path."""
+def plot_report(
+    scene: NavScene | FormationSpec, report: AuditReport | FormationReport, path: str | Path, *, dpi: int = 110
+) -> Path:
+    """Write the figure of ``report`` to ``path`` (PNG, ``dpi`` dots per inch) and return the path."""
     import matplotlib
 
     if matplotlib.get_backend().lower() not in {"agg", "png"}:
         matplotlib.use("Agg")
     out = Path(path)
     if isinstance(scene, NavScene) and isinstance(report, AuditReport):
-        _plot_navigation(scene, report, out)
+        _plot_navigation(scene, report, out, dpi)
     elif isinstance(scene, FormationSpec) and isinstance(report, FormationReport):
-        _plot_formation(scene, report, out)
+        _plot_formation(scene, report, out, dpi)
     else:
         raise ValueError(f"plot: report of type {type(report).__name__} does not match scene {scene!r}")
     return out
