@@ -285,9 +285,12 @@ def test_lidar_ranges_are_exact_distances_to_surfaces() -> None:
 
 
 def test_switching_to_random_scenes_must_fit_the_built_spaces() -> None:
-    env = RantzerNavEnv(scene="paper-fig1")  # arena side 8 < the random arenas' 10
+    env = RantzerNavEnv(scene="paper-fig1")
+    with pytest.raises(ValueError, match="sensing_range"):
+        env.reset(options={"scene": None})  # fig1's zones are smaller than the random scenes' ones
+    env = RantzerNavEnv(scene="paper-fig1", sensing_range=2.0)
     with pytest.raises(ValueError, match="observation bound"):
-        env.reset(options={"scene": None})
+        env.reset(options={"scene": None})  # arena side 8 < the random arenas' 10
     random = RantzerNavEnv(random_scenes={"num_obstacles": 4})
     random.reset(seed=0, options={"scene": "paper-fig1"})
     random.reset(seed=0, options={"scene": None})

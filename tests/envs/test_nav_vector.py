@@ -177,6 +177,6 @@ def test_switching_scenes_keeps_custom_random_scenes_valid() -> None:
     env.reset(seed=0, options={"scene": "gap-trap"})
     env.reset(seed=0, options={"scene": None})
     assert len(env.scene_at(1).obstacles) == 4
-    fixed = RantzerNavVectorEnv(num_envs=2, scene="paper-fig1")
+    fixed = RantzerNavVectorEnv(num_envs=2, scene="paper-fig1", sensing_range=2.0)
     with pytest.raises(ValueError, match="observation bound"):
         fixed.reset(options={"scene": None})
