@@ -10,6 +10,8 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 
@@ -18,8 +20,11 @@ from rantzer_envs.audit.basins import estimate_basins
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.scenes import gap_trap, random_scene
 
+T = TypeVar("T")
 
-def _timed(fn):  # type: ignore[no-untyped-def]
+
+def _timed(fn: Callable[[], T]) -> tuple[T, float, float]:
+    """``fn()`` with its wall and CPU seconds."""
     wall, cpu = time.perf_counter(), time.process_time()
     out = fn()
     return out, time.perf_counter() - wall, time.process_time() - cpu
