@@ -11,6 +11,7 @@ import argparse
 import sys
 import time
 from collections.abc import Callable
+from functools import partial
 from typing import TypeVar
 
 import numpy as np
@@ -38,14 +39,14 @@ def main(argv: list[str] | None = None) -> int:
     worst = 0.0
     for seed in range(args.scenes):
         scene = random_scene(np.random.default_rng(seed), num_obstacles=8)
-        value, wall, cpu = _timed(lambda scene=scene: safe_gain(scene))
+        value, wall, cpu = _timed(partial(safe_gain, scene))
         worst = max(worst, wall)
         print(f"safe_gain random seed={seed}: {value:.6g}  wall {wall:.3f} s  cpu {cpu:.3f} s")
     print(f"safe_gain worst wall time over {args.scenes} scenes: {worst:.3f} s (target < 5 s)")
     cases = [("gap-trap", gap_trap()), ("random seed=0", random_scene(np.random.default_rng(0), num_obstacles=8))]
     for name, scene in cases:
         k_a = 2 * gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
-        est, wall, cpu = _timed(lambda scene=scene, k_a=k_a: estimate_basins(scene, k_a, args.starts, seed=0))
+        est, wall, cpu = _timed(partial(estimate_basins, scene, k_a, args.starts, seed=0))
         lo, hi = est.ci
         print(
             f"basins {name} at 2 M m1 = {k_a:.4g}: {args.starts} starts, trapped {est.fraction:.4f} "
