@@ -7,7 +7,6 @@ the robot, the trail and the robot.
 
 from __future__ import annotations
 
-import os
 from typing import Any
 
 import numpy as np
@@ -61,9 +60,7 @@ class NavRenderer:
     """Draws one RantzerNav state; ``mode`` is ``"rgb_array"`` (returns frames) or ``"human"`` (a window)."""
 
     def __init__(self, config: NavConfig, sensing_range: float, mode: str, fps: int) -> None:
-        if mode == "rgb_array" and "DISPLAY" not in os.environ:
-            os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-        import pygame
+        import pygame  # rgb_array draws on an offscreen Surface: no display, no video driver needed
 
         self._pygame = pygame
         self.mode = mode
