@@ -27,7 +27,8 @@ PAPER_FACTOR = 1.1
 
 
 @functools.lru_cache(maxsize=8)
-def _sb3_model(spec: PolicySpec) -> Any:
+def sb3_model(spec: PolicySpec) -> Any:
+    """The loaded SB3 model of a spec, once per process."""
     return load_sb3(spec)
 
 
@@ -197,7 +198,7 @@ def make_actor(
         seeds = [e.seed for e in episodes] if rows is None else [episodes[0].seed * 10_000 + k for k in range(n)]
         return _RandomActor(seeds)
     if spec.kind == "sb3":
-        return _PredictActor(_sb3_model(spec), n, batched=True)
+        return _PredictActor(sb3_model(spec), n, batched=True)
     if spec.kind == "module":
         obj = _user_object(spec)
         return _PredictActor(obj, n, batched=bool(getattr(obj, "batched", False)))

@@ -98,6 +98,10 @@ def default_policies(env: str) -> list[str]:
     out = ["analytic:paper", "analytic:safe"]
     ckpt = shipped_checkpoint()
     if ckpt is not None:
+        try:
+            ckpt = ckpt.relative_to(Path.cwd())
+        except ValueError:
+            pass
         out.append(f"sb3:PPO:{ckpt}")
     return out
 
@@ -152,7 +156,7 @@ def parse_env_args(items: list[str] | None, env: str) -> tuple[tuple[str, Any], 
     return args
 
 
-def _policies(args: argparse.Namespace) -> tuple[PolicySpec, ...]:
+def _policies(args: argparse.Namespace, env_args: tuple[tuple[str, Any], ...]) -> tuple[PolicySpec, ...]:
     texts = args.policy or default_policies(args.env)
     specs = [parse_policy(t, args.env) for t in texts]
     seen: set[str] = set()
@@ -160,8 +164,27 @@ def _policies(args: argparse.Namespace) -> tuple[PolicySpec, ...]:
         if s.text in seen:
             raise ValueError(f"--policy {s.text!r}: given twice")
         seen.add(s.text)
-        check_policy(s)
+        if s.kind == "sb3" and args.env == "nav":
+            _check_sb3_spaces(s, env_args)  # loads it (once per process)
+        else:
+            check_policy(s)
     return tuple(specs)
+
+
+def _check_sb3_spaces(spec: PolicySpec, env_args: tuple[tuple[str, Any], ...]) -> None:
+    """The checkpoint must take RantzerNav's observations and give its 2-d actions."""
+    from rantzer_envs.bench.actors import sb3_model
+    from rantzer_envs.envs.navigation import RantzerNavEnv
+
+    model = sb3_model(spec)
+    env = RantzerNavEnv(**dict(env_args))
+    want_obs, got_obs = env.observation_space.shape, getattr(model.observation_space, "shape", None)
+    want_act, got_act = env.action_space.shape, getattr(model.action_space, "shape", None)
+    if got_obs != want_obs or got_act != want_act:
+        raise ValueError(
+            f"policy {spec.text!r}: checkpoint {spec.path!r} takes observations {got_obs} and gives actions "
+            f"{got_act}; RantzerNav has observations {want_obs} and actions {want_act}"
+        )
 
 
 def _nav_suites(
@@ -229,7 +252,7 @@ def build_plan(args: argparse.Namespace) -> BenchPlan:
         env_args=env_args,
     )
     sweep = parse_sweep(args.sweep_gain) if args.sweep_gain is not None else None
-    policies = _policies(args)
+    policies = _policies(args, env_args)
     if args.env == "nav":
         suites = _nav_suites(args, episodes, seed, env_args)
     else:
