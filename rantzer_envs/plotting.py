@@ -11,7 +11,29 @@ from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 
 def draw_nav_scene(ax: Any, scene: NavScene, *, zones: bool = True, start: ArrayLike | None = None) -> None:
-    """Obstacles (grey), repulsion zones ``beta_o < d`` (dashed), goal (circle) and start (triangle)."""
+    """Obstacles (grey), repulsion zones ``beta_o < d`` (dashed), goal (circle) and start (triangle).
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    scene : NavScene
+    zones : bool
+        Draw the repulsion zones, circles of radius ``sqrt(d + R_o^2)``.
+    start : array_like of shape (2,), optional
+        Start marker instead of ``scene.start``.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> from rantzer_envs.scenes import paper_fig1
+    >>> fig, ax = plt.subplots()
+    >>> draw_nav_scene(ax, paper_fig1())
+    >>> len(ax.patches)  # three obstacles and their three repulsion zones
+    6
+    >>> plt.close(fig)
+    """
     from matplotlib.patches import Circle
 
     for c, r, z in zip(scene.centers, scene.radii, scene.zone_radii()):
@@ -30,7 +52,31 @@ def draw_nav_scene(ax: Any, scene: NavScene, *, zones: bool = True, start: Array
 
 
 def draw_formation_run(ax: Any, spec: FormationSpec, trajectory: ArrayLike, *, sensing: bool = True) -> None:
-    """Trajectories ``(T, N, 2)`` of a formation run: A_i start, T_i end, final graph, sensing discs."""
+    """Trajectories ``(T, N, 2)`` of a formation run: A_i start, T_i end, final graph, sensing discs.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    spec : FormationSpec
+    trajectory : array_like of shape (T, N, 2)
+        Positions of the ``N`` robots at ``T`` times (at least the start and the end).
+    sensing : bool
+        Draw each robot's sensing disc at its final position.
+
+    Examples
+    --------
+    >>> import matplotlib
+    >>> matplotlib.use("Agg")
+    >>> import matplotlib.pyplot as plt
+    >>> import numpy as np
+    >>> from rantzer_envs.scenes import paper_fig2
+    >>> spec = paper_fig2()
+    >>> fig, ax = plt.subplots()
+    >>> draw_formation_run(ax, spec, np.stack([spec.start, spec.desired]))
+    >>> len(ax.lines)  # one path per robot and one segment per edge
+    8
+    >>> plt.close(fig)
+    """
     from matplotlib.patches import Circle
 
     traj = np.asarray(trajectory, dtype=np.float64)

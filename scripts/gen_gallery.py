@@ -58,7 +58,7 @@ def nav_frame(path: Path) -> str:
         done = terminated or truncated
     frame = env.render()
     env.close()
-    assert frame is not None
+    assert isinstance(frame, np.ndarray)
     outcome = "reached the goal" if info["is_success"] else "did not reach the goal"
     _save_rgb(frame, path, f"RantzerNavFig1-v0, analytic k_a = 0.2: {outcome}")
     return outcome

@@ -8,7 +8,6 @@ from pathlib import Path
 
 import pytest
 import yaml
-
 from doc_blocks import NO_RUN, ROOT, Block, blocks, shell_commands
 
 PYTHON = blocks("python")
@@ -55,9 +54,9 @@ def test_yaml_block_loads(block: Block, tmp_path: Path) -> None:
         if spec.start is not None or spec.arena is not None:
             from rantzer_envs import formation_v0
 
-            env = formation_v0.parallel_env(formation=path)
-            observations, _ = env.reset(seed=0)
-            assert set(observations) == set(env.possible_agents)
+            formation = formation_v0.parallel_env(formation=path)
+            observations, _ = formation.reset(seed=0)
+            assert set(observations) == set(formation.possible_agents)
     else:
         import gymnasium as gym
 
@@ -71,9 +70,9 @@ def test_yaml_block_loads(block: Block, tmp_path: Path) -> None:
 @pytest.mark.parametrize("block", BASH, ids=lambda b: b.id)
 def test_commands_parse(block: Block) -> None:
     """Each ``rantzer ...`` and ``python baselines/train.py ...`` line parses with the live parser."""
-    from rantzer_envs.cli import build_parser
-
     import importlib.util
+
+    from rantzer_envs.cli import build_parser
 
     spec = importlib.util.spec_from_file_location("train", ROOT / "baselines" / "train.py")
     assert spec is not None and spec.loader is not None

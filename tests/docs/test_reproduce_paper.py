@@ -100,3 +100,10 @@ def test_figures_are_images(reproduced: tuple[Path, dict[str, Any], str]) -> Non
         img = imread(out / name)
         assert img.ndim == 3 and img.shape[0] > 200 and img.shape[1] > 400
         assert float(img[..., :3].std()) > 0.05  # not blank
+
+
+def test_readme_bounds_table_is_current(reproduced: tuple[Path, dict[str, Any], str]) -> None:
+    out, _, _ = reproduced
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = readme.split("<!-- BEGIN bounds")[1].split("-->", 1)[1].split("<!-- END bounds -->")[0]
+    assert block.strip() == (out / "bounds.md").read_text(encoding="utf-8").strip()
