@@ -19,6 +19,7 @@ from rantzer_envs.scenes import NAV_PRESETS, paper_fig1
 VARIANTS = [("RantzerNav-v0", {})] + [("RantzerNav-v0", {"scene": name}) for name in sorted(NAV_PRESETS)]
 VARIANTS += [(env_id, {}) for env_id in NAV_IDS if env_id != "RantzerNav-v0"]
 VARIANTS += [("RantzerNav-v0", {"observation_mode": "lidar", "num_rays": 16})]
+VARIANTS += [("RantzerNav-v0", {"render_mode": mode, "render_size": 128}) for mode in ("rgb_array", "human")]
 
 
 @pytest.fixture(autouse=True)
