@@ -28,8 +28,8 @@ def safe_policy_gain(scene: NavScene, margin: float = 0.1, at_least_paper: bool 
         or not 0 <= margin < float("inf")
     ):
         raise ValueError(f"margin={margin!r}: must be a finite number >= 0")
+    base = safe_gain(scene)  # validates the scene
     bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
-    base = safe_gain(scene)
     gain = (1.0 + margin) * (base if base > 0 else 1e-3 * (bound if bound > 0 else 1.0))
     if at_least_paper:
         gain = max(gain, bound)

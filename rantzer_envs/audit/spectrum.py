@@ -302,6 +302,8 @@ def safe_gain(scene: NavScene) -> float:
 
     Scenes with the disjoint-zones certificate return 0.0 exactly (THEORY 5's theorem).
     """
+    if not isinstance(scene, NavScene):
+        raise ValueError(f"scene={scene!r}: must be a NavScene (use rantzer_envs.scenes.nav_scene for names/files)")
     if zones_disjoint(scene):
         return 0.0
     return trap_spectrum(scene).sup

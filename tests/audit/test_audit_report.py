@@ -93,6 +93,12 @@ def test_bad_basins(basins):
         audit_scene(gap_trap(), basins=basins)
 
 
+def test_scene_type_is_checked():
+    for fn in (safe_gain, safe_policy_gain, audit_scene):
+        with pytest.raises(ValueError, match="NavScene"):
+            fn("gap-trap")  # type: ignore[arg-type]
+
+
 def test_safe_policy_gain():
     scene = gap_trap()
     sg = safe_gain(scene)
