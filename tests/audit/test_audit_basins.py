@@ -105,3 +105,17 @@ def test_nothing_is_trapped_just_above_the_safe_gain(seed):
     scene = random_scene(np.random.default_rng(seed), num_obstacles=8)
     est = estimate_basins(scene, 1.02 * safe_gain(scene), 3000, seed=seed)
     assert est.fraction == 0.0
+
+
+@pytest.mark.slow
+def test_paper_fig1_trapped_fraction_jumps_at_the_safe_gain():
+    """Measured: 22% trapped at 0.98 x safe gain, none at 1.02 x (3000 starts)."""
+    from rantzer_envs.audit import safe_gain
+    from rantzer_envs.scenes import paper_fig1
+
+    scene = paper_fig1()
+    sup = safe_gain(scene)
+    below = estimate_basins(scene, 0.98 * sup, 1500, seed=0)
+    above = estimate_basins(scene, 1.02 * sup, 1500, seed=0)
+    assert below.ci[0] > 0.1
+    assert above.fraction == 0.0
