@@ -74,10 +74,14 @@ class NavRenderer:
         self._scale = 1.0
         self._arena: Arena = ((0.0, 0.0), (1.0, 1.0))
         if mode == "human":
-            pygame.display.init()
-            self._window = pygame.display.set_mode((self.size, self.size))
-            pygame.display.set_caption("RantzerNav")
-            self._clock = pygame.time.Clock()
+            self._open_window()
+
+    def _open_window(self) -> None:
+        pg = self._pygame
+        pg.display.init()
+        self._window = pg.display.set_mode((self.size, self.size))
+        pg.display.set_caption("RantzerNav")
+        self._clock = pg.time.Clock()
 
     def _px(self, p: Point) -> tuple[int, int]:
         (x0, _), (_, y1) = self._arena
@@ -121,6 +125,8 @@ class NavRenderer:
             pg.draw.lines(frame, TRAIL, False, [self._px(p) for p in trail], 2)
         pg.draw.circle(frame, ROBOT, centre, max(3, round(self._robot_radius * self._scale)))
         if self.mode == "human":
+            if not pg.display.get_init() or pg.display.get_surface() is None:
+                self._open_window()  # another env closed the (process-wide) pygame display
             pg.event.pump()
             self._window.blit(frame, (0, 0))
             pg.display.flip()

@@ -19,7 +19,7 @@ from rantzer_envs.scenes import NAV_PRESETS, paper_fig1
 VARIANTS = [("RantzerNav-v0", {})] + [("RantzerNav-v0", {"scene": name}) for name in sorted(NAV_PRESETS)]
 VARIANTS += [(env_id, {}) for env_id in NAV_IDS if env_id != "RantzerNav-v0"]
 VARIANTS += [("RantzerNav-v0", {"observation_mode": "lidar", "num_rays": 16})]
-VARIANTS += [("RantzerNav-v0", {"render_mode": mode, "render_size": 128}) for mode in ("rgb_array", "human")]
+RENDERED = [("RantzerNav-v0", {"render_mode": mode, "render_size": 128}) for mode in ("rgb_array", "human")]
 
 
 @pytest.fixture(autouse=True)
@@ -48,7 +48,7 @@ def same(a: list[tuple], b: list[tuple]) -> bool:
     )
 
 
-@pytest.mark.parametrize(("env_id", "kwargs"), VARIANTS)
+@pytest.mark.parametrize(("env_id", "kwargs"), VARIANTS + RENDERED)
 def test_checkers_pass_without_warnings(env_id: str, kwargs: dict) -> None:
     env = gym.make(env_id, **kwargs)
     with warnings.catch_warnings():

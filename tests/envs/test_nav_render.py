@@ -64,3 +64,14 @@ def test_render_before_reset_raises() -> None:
     env = RantzerNavEnv(render_mode="rgb_array")
     with pytest.raises(RuntimeError, match="reset"):
         env.render()
+
+
+def test_two_human_windows_survive_one_closing() -> None:
+    a = RantzerNavEnv(render_mode="human", render_size=96)
+    b = RantzerNavEnv(render_mode="human", render_size=96)
+    a.reset(seed=0)
+    b.reset(seed=1)
+    a.close()  # quits pygame's display for the whole process
+    b.step(np.array([0.1, 0.0], dtype=np.float32))
+    assert b.render() is None
+    b.close()
