@@ -228,7 +228,8 @@ def plot_sweep(sweep: dict[str, Any], path: Path) -> None:
         lo = np.array([np.nan if c[0] is None else c[0] for c in curve["ci"]], dtype=np.float64)
         hi = np.array([np.nan if c[1] is None else c[1] for c in curve["ci"]], dtype=np.float64)
         ax.plot(factors, rates, "o-", color=color, label=f"{curve['label']} (n={curve['episodes']})")
-        ax.fill_between(factors, lo, hi, color=color, alpha=0.15)
+        if curve["episodes"] >= 5:  # a band over one or two episodes would only hide the curves
+            ax.fill_between(factors, lo, hi, color=color, alpha=0.15)
         safe = curve.get("safe_ratio")
         if safe is not None and math.isfinite(safe):
             ax.axvline(safe, color=color, ls=":", lw=1.2)
@@ -236,7 +237,7 @@ def plot_sweep(sweep: dict[str, Any], path: Path) -> None:
     ax.axvline(1.0, color="k", ls="--", lw=1.0, label="paper bound k_a = M m1")
     ax.set_xscale("log" if factors.min() > 0 and factors.max() / factors.min() > 20 else "linear")
     ax.set_xlabel("k_a / (M m1)")
-    ax.set_ylabel("success rate (Wilson 95%)")
+    ax.set_ylabel("success rate (Wilson 95% band when n >= 5)")
     ax.set_ylim(-0.02, 1.02)
     ax.legend(fontsize=8)
     ax.set_title("analytic controller: success against the gain", fontsize=10)

@@ -80,30 +80,37 @@ class BenchPlan:
     config: dict[str, Any]
 
 
-def shipped_checkpoint() -> Path | None:
-    """``baselines/models/ppo-RantzerNav-v0.zip`` in the working directory or the source checkout, if present."""
+def shipped_checkpoint(name: str = SHIPPED_PPO.name) -> Path | None:
+    """``baselines/models/NAME`` in the working directory or the source checkout, if present."""
     import rantzer_envs
 
     for root in (Path.cwd(), Path(rantzer_envs.__file__).resolve().parents[1]):
-        path = root / SHIPPED_PPO
+        path = root / SHIPPED_PPO.parent / name
         if path.is_file():
             return path
     return None
 
 
-def default_policies(env: str) -> list[str]:
-    """The embedded default policies of ``env``."""
+def _sb3_default(name: str) -> list[str]:
+    ckpt = shipped_checkpoint(name)
+    if ckpt is None:
+        return []
+    try:
+        ckpt = ckpt.relative_to(Path.cwd())
+    except ValueError:
+        pass
+    return [f"sb3:PPO:{ckpt}"]
+
+
+def default_policies(env: str, formation: str | None = None) -> list[str]:
+    """The embedded default policies: the analytic ones and the shipped PPO checkpoint when it exists.
+
+    Navigation: ``baselines/models/ppo-RantzerNav-v0.zip``; formation ``PRESET``:
+    ``baselines/models/ppo-formation-PRESET.zip``.
+    """
     if env == "formation":
-        return ["analytic:paper", "zero"]
-    out = ["analytic:paper", "analytic:safe"]
-    ckpt = shipped_checkpoint()
-    if ckpt is not None:
-        try:
-            ckpt = ckpt.relative_to(Path.cwd())
-        except ValueError:
-            pass
-        out.append(f"sb3:PPO:{ckpt}")
-    return out
+        return ["analytic:paper", "zero", *_sb3_default(f"ppo-formation-{formation or 'square'}.zip")]
+    return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_PPO.name)]
 
 
 def parse_sweep(text: str) -> tuple[float, ...]:
@@ -157,33 +164,42 @@ def parse_env_args(items: list[str] | None, env: str) -> tuple[tuple[str, Any], 
 
 
 def _policies(args: argparse.Namespace, env_args: tuple[tuple[str, Any], ...]) -> tuple[PolicySpec, ...]:
-    texts = args.policy or default_policies(args.env)
+    texts = args.policy or default_policies(args.env, args.formation)
     specs = [parse_policy(t, args.env) for t in texts]
     seen: set[str] = set()
     for s in specs:
         if s.text in seen:
             raise ValueError(f"--policy {s.text!r}: given twice")
         seen.add(s.text)
-        if s.kind == "sb3" and args.env == "nav":
-            _check_sb3_spaces(s, env_args)  # loads it (once per process)
+        if s.kind == "sb3":
+            _check_sb3_spaces(s, args, env_args)  # loads it (once per process)
         else:
             check_policy(s)
     return tuple(specs)
 
 
-def _check_sb3_spaces(spec: PolicySpec, env_args: tuple[tuple[str, Any], ...]) -> None:
-    """The checkpoint must take RantzerNav's observations and give its 2-d actions."""
+def _check_sb3_spaces(spec: PolicySpec, args: argparse.Namespace, env_args: tuple[tuple[str, Any], ...]) -> None:
+    """The checkpoint must take the env's (per-agent) observations and give its 2-d actions."""
     from rantzer_envs.bench.actors import sb3_model
-    from rantzer_envs.envs.navigation import RantzerNavEnv
 
     model = sb3_model(spec)
-    env = RantzerNavEnv(**dict(env_args))
-    want_obs, got_obs = env.observation_space.shape, getattr(model.observation_space, "shape", None)
-    want_act, got_act = env.action_space.shape, getattr(model.action_space, "shape", None)
+    if args.env == "nav":
+        from rantzer_envs.envs.navigation import RantzerNavEnv
+
+        env: Any = RantzerNavEnv(**dict(env_args))
+        obs_space, act_space, name = env.observation_space, env.action_space, "RantzerNav"
+    else:
+        from rantzer_envs.envs.formation import FormationEnv
+
+        env = FormationEnv(formation=args.formation or "square", **dict(env_args))
+        agent = env.possible_agents[0]
+        obs_space, act_space, name = env.observation_space(agent), env.action_space(agent), "the formation env"
+    want_obs, got_obs = obs_space.shape, getattr(model.observation_space, "shape", None)
+    want_act, got_act = act_space.shape, getattr(model.action_space, "shape", None)
     if got_obs != want_obs or got_act != want_act:
         raise ValueError(
             f"policy {spec.text!r}: checkpoint {spec.path!r} takes observations {got_obs} and gives actions "
-            f"{got_act}; RantzerNav has observations {want_obs} and actions {want_act}"
+            f"{got_act}; {name} has observations {want_obs} and actions {want_act}"
         )
 
 

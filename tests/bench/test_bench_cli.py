@@ -115,6 +115,10 @@ def test_sb3_zip_is_benchmarked(bench: Any, tmp_path: Path) -> None:
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / "rantzer-out" / "results.json").read_text())
     assert doc["results"][f"sb3:PPO:{path}"]["random"]["episodes"] == 3
+    # a navigation checkpoint does not fit the formation env's observations: one line, exit 2
+    wrong = bench(["--env", "formation", "--episodes", "2", "--policy", f"sb3:PPO:{path}", "--quiet", "--out", "w"])
+    assert wrong.returncode == 2 and len(wrong.stderr.strip().splitlines()) == 1
+    assert "takes observations (34,)" in wrong.stderr and str(path) in wrong.stderr
 
 
 @pytest.mark.parametrize(

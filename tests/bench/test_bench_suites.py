@@ -60,3 +60,15 @@ def test_batched_and_single_paths_agree_on_every_episode() -> None:
         # chunking changes nothing, to the bit
         parts = [r for job in split_jobs(spec, episodes, RunSettings(), chunk=5) for r in run_job(job).results]
         assert tuple(parts) == batched.results
+
+
+def test_bench_speed_script_smoke() -> None:
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[2] / "scripts" / "bench_speed.py"
+    proc = subprocess.run(
+        [sys.executable, str(script), "--episodes", "12"], capture_output=True, text=True, timeout=120, check=False
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "ratio" in proc.stdout and "outcomes agree            12/12" in proc.stdout
