@@ -55,6 +55,8 @@ def relative(q: FloatArray, obstacles: Obstacles) -> Relative:
 
 #: Relative slack of the candidate filter of :func:`sweep_fraction` (it only has to be conservative).
 _CANDIDATE_SLACK = 1e-6
+#: Absolute slack (squared length) of that filter, above the rounding of ``|m|^2 - R^2``.
+_CANDIDATE_FLOOR = 1e-12
 
 
 def sweep_fraction(
@@ -89,7 +91,7 @@ def sweep_fraction(
     length = np.sqrt(a)
     c = rel.d2 - ob.r2
     reach = length * (length + 2.0 * ob.radius)
-    slots, envs = np.nonzero(ob.mask & (c <= reach * (1.0 + _CANDIDATE_SLACK) + 1e-300))
+    slots, envs = np.nonzero(ob.mask & (c <= reach * (1.0 + _CANDIDATE_SLACK) + _CANDIDATE_FLOOR))
     alpha = np.ones(q.shape[0])
     if slots.size:
         cc = c[slots, envs]
