@@ -66,6 +66,13 @@ class BasinEstimate:
         return int(np.sum(self.outcome == FlowOutcome.UNFINISHED))
 
 
+def check_seed(seed: object) -> int:
+    """``seed`` as an int, or ``ValueError`` unless it is an integer ``>= 0``."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed={seed!r}: must be an integer >= 0")
+    return int(seed)
+
+
 def clopper_pearson(successes: int, trials: int, level: float = 0.95) -> tuple[float, float]:
     """Exact binomial interval for ``successes / trials`` (``(0, 1)`` when ``trials == 0``)."""
     if trials <= 0:
@@ -116,6 +123,7 @@ def estimate_basins(
     """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ValueError(f"basins={samples!r}: must be an integer >= 1")
+    check_seed(seed)
     starts = sample_free_starts(scene, int(samples), np.random.default_rng(seed))
     if max_steps is None:
         lo, hi = start_region(scene)

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from rantzer_envs.audit.basins import clopper_pearson
+from rantzer_envs.audit.basins import check_seed, clopper_pearson
 from rantzer_envs.core.bounds import gain_bound_formation, m2
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.profile import FloatArray
@@ -132,6 +132,7 @@ def audit_formation(spec: FormationSpec, gain: float | None = None, basins: int 
         k_f = float(gain)
     if isinstance(basins, bool) or not isinstance(basins, (int, np.integer)) or basins < 0:
         raise ValueError(f"basins={basins!r}: must be an integer >= 0")
+    check_seed(seed)
     estimate = None
     if basins:
         starts = sample_configurations(spec, basins, np.random.default_rng(seed))

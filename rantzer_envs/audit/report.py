@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from rantzer_envs.audit.basins import BasinEstimate, estimate_basins
+from rantzer_envs.audit.basins import BasinEstimate, check_seed, estimate_basins
 from rantzer_envs.audit.critical import CriticalPoint, find_critical_points
 from rantzer_envs.audit.spectrum import safe_gain, zones_disjoint
 from rantzer_envs.audit.trace import trace_minimum
@@ -157,6 +157,7 @@ def audit_scene(scene: NavScene, gain: float | None = None, basins: int = 0, see
     k_a = default_gain(scene) if gain is None else _check_gain(gain)
     if isinstance(basins, bool) or not isinstance(basins, (int, np.integer)) or basins < 0:
         raise ValueError(f"basins={basins!r}: must be an integer >= 0")
+    check_seed(seed)
     trace_min, _where = trace_minimum(scene, k_a)
     return AuditReport(
         scene=scene.name,

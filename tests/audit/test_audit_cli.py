@@ -83,6 +83,7 @@ def test_console_script():
         (("audit", "gap-trap", "--basins", "-5"), "--basins"),
         (("audit", "gap-trap", "--basins", "many"), "--basins"),
         (("audit", "gap-trap", "--colour"), "unrecognized"),
+        (("audit", "gap-trap", "--basins", "5", "--seed", "-1"), "seed"),
         (("audit",), "required"),
         (("frobnicate",), "invalid choice"),
     ],
