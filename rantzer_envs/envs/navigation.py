@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav_config import NavConfig, RandomScenes
-from rantzer_envs.envs.nav_sampler import layout_scene, sample_layout, sample_start
+from rantzer_envs.envs.nav_sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav_scene_checks import (
     Arena,
     arena_span,
@@ -206,7 +206,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._rays = np.stack([np.cos(angles), np.sin(angles)], axis=1)
         self._renderer: Any = None
         self._world: World | None = None
-        self.scene: NavScene | None = None
+        self._world_spec: tuple[Any, Any, float, Arena] | None = None
+        self._scene: NavScene | None = None
+        self._layout: Layout | None = None
         self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
         if fixed is not None:
@@ -216,16 +218,36 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:
-        self._arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
-        self.scene = scene
-        self._world = World(scene.centers, scene.radii, scene.robot_radius, 1, self._arena)
-        self._obstacles = [
-            (cx, cy, r, r * r) for (cx, cy), r in zip(scene.centers.tolist(), scene.inflated_radii.tolist())
-        ]
-        self._gx, self._gy = scene.goal
-        self._rho = scene.robot_radius
+        arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
+        self._load(scene.centers.tolist(), scene.radii.tolist(), scene.robot_radius, arena, scene.goal)
+        self._scene = scene
+        self._layout = None
         if self._renderer is not None:
             self._renderer.set_scene(scene, self._arena)
+
+    def _set_layout(self, layout: Layout) -> None:
+        """A random scene: valid by construction, so its :class:`NavScene` is only built when asked for."""
+        spec = self.config.random_scenes
+        self._load(layout.centers, layout.radii, spec.robot_radius, spec.arena, layout.goal)
+        self._scene = None
+        self._layout = layout
+        if self._renderer is not None:
+            self._renderer.set_scene(self.scene, self._arena)
+
+    def _load(self, centers: list, radii: list, rho: float, arena: Arena, goal: tuple[float, float]) -> None:
+        self._arena = arena
+        self._world_spec = (centers, radii, rho, arena)
+        self._world = World(centers, radii, rho, 1, arena)
+        self._obstacles = [(cx, cy, r + rho, (r + rho) * (r + rho)) for (cx, cy), r in zip(centers, radii)]
+        self._gx, self._gy = goal
+        self._rho = rho
+
+    @property
+    def scene(self) -> NavScene | None:
+        """The current scene (None before the first reset of an env with random scenes)."""
+        if self._scene is None and self._layout is not None:
+            self._scene = layout_scene(self._layout, self.config.random_scenes)
+        return self._scene
 
     @property
     def arena(self) -> Arena:
@@ -301,16 +323,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 self._set_scene(new)
             self._fixed_scene = new
         if self._fixed_scene is None:
-            spec_r = self.config.random_scenes
-            self._set_scene(layout_scene(sample_layout(self.np_random, spec_r), spec_r))
-        scene = self.scene
-        assert scene is not None
-        if options.get("start") is not None:
-            start = check_start(options["start"], scene, self._arena, "options['start']")
-        elif scene.start is not None:
-            start = check_start(scene.start, scene, self._arena, "scene.start")
-        else:
-            start = check_start(sample_start(self.np_random, scene, self._arena), scene, self._arena)
+            self._set_layout(sample_layout(self.np_random, self.config.random_scenes))
+        start = self._start(options.get("start"))
         self._x, self._y = start
         assert self._world is not None
         self._world.place_robot_xy(0, self._x, self._y)
@@ -322,6 +336,18 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self.render_mode == "human":
             self.render()
         return obs, self._info(zero, False, False, dist, clear)
+
+    def _start(self, requested: object) -> tuple[float, float]:
+        """``options["start"]``, else the scene's start, else a random free start (all checked)."""
+        if requested is None and self._layout is not None:
+            return self._layout.start  # drawn clear of every zone and wall by the sampler
+        scene = self.scene
+        assert scene is not None
+        if requested is not None:
+            return check_start(requested, scene, self._arena, "options['start']")
+        if scene.start is not None:
+            return check_start(scene.start, scene, self._arena, "scene.start")
+        return check_start(sample_start(self.np_random, scene, self._arena), scene, self._arena)
 
     def _action_xy(self, action: object) -> tuple[float, float]:
         if type(action) is np.ndarray and action.shape == (2,):
@@ -336,7 +362,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         return float(ax), float(ay)
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
-        if self.scene is None:
+        if self._world is None:
             raise RuntimeError("RantzerNav: call reset() before step()")
         ax, ay = self._action_xy(action)
         n2 = ax * ax + ay * ay
@@ -411,6 +437,6 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        if self.scene is not None:
-            self._world = World(self.scene.centers, self.scene.radii, self.scene.robot_radius, 1, self._arena)
+        if self._world_spec is not None:
+            self._world = World(*self._world_spec[:3], 1, self._world_spec[3])
             self._world.place_robot_xy(0, self._x, self._y)
