@@ -59,7 +59,9 @@ def _clear(
         return True
     for (ox, oy), ro in zip(centers, radii):
         reach = r + ro + MIN_GAP
-        if (cx - ox) ** 2 + (cy - oy) ** 2 <= reach * reach:
+        ex = cx - ox
+        ey = cy - oy
+        if ex * ex + ey * ey <= reach * reach:
             return False
     return True
 
@@ -81,7 +83,9 @@ def free_point(
         px = x0 + wx * u()
         py = y0 + wy * u()
         for (ox, oy), ro in zip(centers, inflated):
-            if (px - ox) ** 2 + (py - oy) ** 2 - ro * ro < d:
+            ex = px - ox
+            ey = py - oy
+            if ex * ex + ey * ey - ro * ro < d:
                 break
         else:
             return (px, py)
