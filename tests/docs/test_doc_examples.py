@@ -18,7 +18,7 @@ BASH = [b for b in blocks("bash") if any(c.startswith(("rantzer ", "python basel
 def test_blocks_found() -> None:
     # guards the extraction itself: the README has several examples of each kind
     readme = [b for b in PYTHON if b.path.name == "README.md"]
-    assert len(readme) >= 6
+    assert len(readme) >= 7
     assert len(YAML) >= 3
     assert len(BASH) >= 3
 
@@ -37,7 +37,7 @@ def test_python_block_runs(block: Block, tmp_path: Path, monkeypatch: pytest.Mon
     monkeypatch.chdir(tmp_path)
     code = compile(block.text, block.id, "exec")
     t0 = time.perf_counter()
-    exec(code, {"__name__": "__doc_example__"})
+    exec(code, {"__name__": "__main__"})  # as a script would run it
     assert time.perf_counter() - t0 < 60.0, f"{block.id}: examples must stay fast"
 
 

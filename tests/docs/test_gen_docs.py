@@ -28,6 +28,8 @@ def gen_docs() -> ModuleType:
 def test_committed_page_is_current(gen_docs: ModuleType, rel: str) -> None:
     committed = (ROOT / rel).read_text(encoding="utf-8")
     generated = gen_docs.PAGES[rel]()
+    if rel == "docs/cli.md":  # argparse wraps a little differently across Python versions
+        committed, generated = " ".join(committed.split()), " ".join(generated.split())
     assert committed == generated, f"{rel} is stale: run python scripts/gen_docs.py"
 
 
