@@ -50,7 +50,7 @@ def figure1(out: Path, fast: bool) -> list[dict[str, Any]]:
     from rantzer_envs.plotting import draw_nav_scene
 
     fig1, narrow = paper_fig1(), paper_fig1_narrow()
-    bound_narrow = gain_bound_single(narrow.repulsion, narrow.radii)
+    bound_narrow = gain_bound_single(narrow.repulsion, narrow.radii, narrow.robot_radius)
     panels = [
         _nav_panel(fig1, 0.02, "paper-fig1, k_a = 0.02 < M m1", fast),
         _nav_panel(fig1, 0.2, "paper-fig1, k_a = 0.2", fast),
@@ -115,8 +115,8 @@ def bounds_table() -> tuple[str, list[dict[str, Any]]]:
     for scene in (paper_fig1(), paper_fig1_narrow(), gap_trap()):
         row = {
             "scene": scene.name,
-            "m1": m1(scene.repulsion, scene.radii),
-            "paper_bound": gain_bound_single(scene.repulsion, scene.radii),
+            "m1": m1(scene.repulsion, scene.radii, scene.robot_radius),
+            "paper_bound": gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius),
             "safe_gain": safe_gain(scene),
         }
         rows.append(row)

@@ -80,8 +80,8 @@ def test_bounds_table(reproduced: tuple[Path, dict[str, Any], str]) -> None:
     assert round(fig1["m1"], 4) == 0.0170
     assert round(fig1["paper_bound"], 4) == 0.0510
     scene = paper_fig1()
-    assert fig1["m1"] == pytest.approx(m1(scene.repulsion, scene.radii))
-    assert fig1["paper_bound"] == pytest.approx(gain_bound_single(scene.repulsion, scene.radii))
+    assert fig1["m1"] == pytest.approx(m1(scene.repulsion, scene.radii, scene.robot_radius))
+    assert fig1["paper_bound"] == pytest.approx(gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius))
     # the auditor's safe gain of the narrow scene exceeds 10 x M m1: why the third panel is trapped
     narrow = rows["paper-fig1-narrow"]
     assert narrow["safe_gain"] > 10 * narrow["paper_bound"]
