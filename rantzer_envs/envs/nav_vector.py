@@ -268,9 +268,9 @@ class RantzerNavVectorEnv(VectorEnv):
         n = self.num_envs
         if seed is None:
             seeds: list[int | None] = [None] * n
-        elif isinstance(seed, int) and not isinstance(seed, bool):
-            seeds = [seed + i for i in range(n)]
-            self._np_random, self._np_random_seed = seeding.np_random(seed)
+        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seeds = [int(seed) + i for i in range(n)]
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
         elif isinstance(seed, (list, tuple)) and len(seed) == n:
             seeds = list(seed)
         else:
