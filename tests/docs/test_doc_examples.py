@@ -12,7 +12,12 @@ from doc_blocks import NO_RUN, ROOT, Block, blocks, shell_commands
 
 PYTHON = blocks("python")
 YAML = blocks("yaml")
-BASH = [b for b in blocks("bash") if any(c.startswith(("rantzer ", "python baselines/")) for c in shell_commands(b))]
+BASH = [
+    b
+    for b in blocks()
+    if b.lang in ("", "bash", "sh", "console")
+    and any(c.startswith(("rantzer ", "python baselines/")) for c in shell_commands(b))
+]
 
 
 def test_blocks_found() -> None:
