@@ -6,7 +6,8 @@ Seeds come from four places, so that no critical point is missed at any scale:
 * discrete local minima of ``|grad phi|`` on a uniform grid over the search box (the arena and every
   repulsion zone);
 * the same on the graded grids laid over each pair of overlapping zones (narrow gaps), plus the
-  points of the alignment curve ``Gamma`` whose gain ``k(q)`` is within a factor 2 of the gain;
+  points of the alignment curve ``Gamma`` whose gain ``k(q)`` is within a factor 2 of the gain, plus
+  points on the line through each such gap (perpendicular to the centre line, denser near the gap);
 * for each obstacle, the sign changes of ``k(q) - k_a`` on the ray from ``q*`` through its centre,
   where the single-obstacle saddles lie (THEORY 5).
 
@@ -119,6 +120,23 @@ def _ray_seeds(field: SceneField, k: float, samples: int = 400) -> FloatArray:
     return np.concatenate(out).reshape(-1, 2) if out else np.zeros((0, 2))
 
 
+def _gap_axis_seeds(scene: NavScene, i: int, j: int, samples: int = 161) -> FloatArray:
+    """Points on the line through the gap of discs ``i, j``, perpendicular to their centre line.
+
+    Narrow gaps hold a saddle on (or near) this line whose Hessian is so anisotropic that grid minima
+    of ``|grad phi|`` miss it; Newton from these points finds it.
+    """
+    c, big_r, z = scene.centers, scene.inflated_radii, scene.zone_radii()
+    axis = c[j] - c[i]
+    dist = float(np.linalg.norm(axis))
+    u_hat = axis / dist
+    v_hat = np.array([-u_hat[1], u_hat[0]])
+    mid = c[i] + u_hat * (big_r[i] + (dist - big_r[i] - big_r[j]) / 2.0)
+    half = float(min(z[i], z[j]))
+    t = np.sign(np.linspace(-1.0, 1.0, samples)) * np.linspace(-1.0, 1.0, samples) ** 2 * half
+    return mid + t[:, None] * v_hat
+
+
 def _classify(eig: FloatArray) -> str:
     if eig[0] > 0:
         return "minimum"
@@ -145,6 +163,7 @@ def find_critical_points(scene: NavScene, k_a: float, *, grid_points: int = 200)
         gamma = alignment_points(sub, grid, region)
         ratio = sub.alignment_gain(gamma) / k_a
         seeds.append(gamma[(ratio > 0.5) & (ratio < 2.0)])
+        seeds.append(_gap_axis_seeds(scene, i, j))
     q0 = np.concatenate(seeds)
     res = newton_roots(field, q0, k_a)
     fine = polish(field, res.q[res.converged], k_a)

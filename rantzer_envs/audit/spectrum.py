@@ -171,20 +171,22 @@ def alignment_points(field: SceneField, grid: FloatArray, region: np.ndarray) ->
     """Points of ``Gamma`` found on a grid ``(ny, nx, 2)`` restricted to ``region`` ``(ny, nx)``.
 
     Grid nodes where the sine vanishes exactly are kept; every edge with a strict sign change between
-    two valid nodes is bisected to ``1e-13`` of its length.
+    two valid nodes, one of them opposed, is bisected to ``1e-13`` of its length. Roots where
+    ``grad r_S`` does not point against ``q - q*`` are removed by the caller.
     """
     valid = region & field.free(grid)
     s = np.zeros(grid.shape[:2])
     opposed = np.zeros(grid.shape[:2], dtype=bool)
     if valid.any():
         s[valid], opposed[valid] = _sine(field, grid[valid])
-    valid &= opposed
-    found = [grid[valid & (s == 0)]]
+    found = [grid[valid & opposed & (s == 0)]]
     for a_sl, b_sl in (
         ((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
         ((slice(None, -1), slice(None)), (slice(1, None), slice(None))),
     ):
-        edge = valid[a_sl] & valid[b_sl] & (s[a_sl] * s[b_sl] < 0)
+        # one opposed end suffices: across a narrow gap grad r_S turns so fast that the far end of an
+        # edge crossing Gamma can already point with q - q*; roots that are not opposed are dropped later
+        edge = valid[a_sl] & valid[b_sl] & (s[a_sl] * s[b_sl] < 0) & (opposed[a_sl] | opposed[b_sl])
         if not edge.any():
             continue
         a, b = grid[a_sl][edge], grid[b_sl][edge]

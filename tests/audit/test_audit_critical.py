@@ -20,6 +20,12 @@ def bound(scene) -> float:
     return gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
 
 
+def euler_count(points) -> int:
+    """``#minima - #saddles + #maxima``."""
+    sign = {"minimum": 1, "saddle": -1, "maximum": 1}
+    return sum(sign[p.kind] for p in points)
+
+
 def check_residuals(scene, k_a, points) -> None:
     args = (scene.centers, scene.radii, scene.repulsion, scene.robot_radius)
     assert sum(p.is_goal for p in points) == 1
@@ -98,4 +104,24 @@ def test_fifty_disjoint_scenes_have_no_spurious_minimum():
         assert zones_disjoint(scene)
         assert safe_gain(scene) == 0.0
         for factor in (0.01, 1.0, 10.0):
-            assert spurious(find_critical_points(scene, factor * bound(scene))) == 0, (seed, factor)
+            points = find_critical_points(scene, factor * bound(scene))
+            assert spurious(points) == 0, (seed, factor)
+            assert euler_count(points) == 1 - len(scene.obstacles), (seed, factor)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(0, 20))
+def test_no_critical_point_is_missed_morse_count(seed):
+    """phi is a proper Morse function on the plane minus M discs (+inf on their boundaries and at
+    infinity), so #minima - #saddles + #maxima = Euler characteristic = 1 - M at non-degenerate gains.
+    A missed critical point (e.g. the stiff saddle in a narrow gap) breaks the count."""
+    scene = random_scene(np.random.default_rng(seed))
+    for k_a in (0.05, 0.3, 1.0):
+        points = find_critical_points(scene, k_a)
+        assert euler_count(points) == 1 - len(scene.obstacles), k_a
+
+
+def test_morse_count_on_presets():
+    for scene, gains in ((gap_trap(), (0.14, 1.4, 14.0)), (paper_fig1(), (0.02, 0.2)), (paper_fig1_narrow(), (0.51,))):
+        for k_a in gains:
+            assert euler_count(find_critical_points(scene, k_a)) == 1 - len(scene.obstacles), (scene.name, k_a)
