@@ -80,6 +80,19 @@ def test_safe_gain_separates_trapped_from_safe(seed):
     assert spurious(above) == 0
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(3, 13))
+def test_no_spurious_minimum_anywhere_above_the_safe_gain(seed):
+    """The critical-point search (complete by the Morse count) confirms sup T from above."""
+    scene = random_scene(np.random.default_rng(seed))
+    sup = trap_spectrum(scene).sup
+    assert spurious(find_critical_points(scene, 0.999 * sup)) >= 1
+    for factor in (1.01, 1.5, 4.0):
+        points = find_critical_points(scene, factor * sup)
+        assert spurious(points) == 0, factor
+        assert euler_count(points) == 1 - len(scene.obstacles), factor
+
+
 def test_disjoint_scene_has_one_saddle_per_obstacle_at_the_paper_gain():
     scene = random_scene(np.random.default_rng(11), disjoint_zones=True)
     k_a = 1.1 * bound(scene)
