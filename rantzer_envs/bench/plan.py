@@ -6,6 +6,7 @@ import argparse
 import dataclasses
 import math
 import os
+import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -359,7 +360,7 @@ def execute(plan: BenchPlan, out: Path, *, quiet: bool, started: float) -> dict[
     sweep_specs = sweep_policies(plan.sweep) if plan.sweep else ()
     jobs += _jobs(plan, sweep_specs, record=False)
     total = sum(len(j.episodes) for j in jobs)
-    with progress_bar(total, disable=quiet or total < 50) as tick:
+    with progress_bar(total, disable=quiet or total < 50 or not sys.stderr.isatty()) as tick:
         job_results = run_jobs(jobs, workers=plan.workers, backend=plan.backend, address=plan.address, progress=tick)
     main_results, sweep_results, records = _collect(job_results, n_main)
     suite_blocks = {name: _suite_block(eps, name) for name, eps in suites.items()}

@@ -41,7 +41,9 @@ class RunSettings:
     Attributes
     ----------
     max_steps : int
-        Step budget of an episode (``timeout`` after it).
+        Step budget of an episode (``timeout`` after it). Navigation step counts (this, ``stall_window``,
+        ``confine_window``) are at RantzerNav's default ``dt = 0.1``; at another ``dt`` (the paper suite's
+        0.05, or ``--env-arg dt=...``) they are scaled to the same simulated time.
     stall_speed : float
         Fraction of the env's ``v_max`` below which a speed is slow; an episode slow for ``stall_window``
         consecutive steps away from the goal is ``stalled``.
@@ -110,8 +112,13 @@ def _record_mask(job: Job) -> np.ndarray:
     return mask
 
 
-def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, max_steps: int, job: Job) -> None:
-    for _ in range(max_steps):
+def _steps(count: int, sim: Any) -> int:
+    """``count`` steps at the reference ``dt`` of the sim, in its own steps (the same simulated time)."""
+    return max(1, round(count * sim.reference_dt / sim.dt))
+
+
+def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, job: Job) -> None:
+    for _ in range(_steps(job.settings.max_steps, sim)):
         active = tracker.active
         if not active.any():
             break
@@ -165,9 +172,9 @@ def _tracker(settings: RunSettings, sim: Any, start: tuple[Any, ...], record: np
         distance=distance,
         dt=sim.dt,
         stall_speed=settings.stall_speed * sim.v_max,
-        window=settings.stall_window,
+        window=_steps(settings.stall_window, sim),
         confine_side=settings.confine_steps * sim.v_max * sim.dt,
-        confine_window=settings.confine_window,
+        confine_window=_steps(settings.confine_window, sim),
         clearance=clearance,
         record=record,
     )
@@ -191,7 +198,7 @@ def _run_nav_batched(job: Job) -> JobResult:
         start = sim.reset()
         obs = start[0]
         tracker = _tracker(job.settings, sim, start, record[rows])
-        _rollout(sim, make_actor(job.policy, episodes, env=sim.env), tracker, obs, job.settings.max_steps, job)
+        _rollout(sim, make_actor(job.policy, episodes, env=sim.env), tracker, obs, job)
         for k, b in enumerate(rows):
             results[b] = _nav_result(job, job.episodes[b], tracker, k, sim.dt)
             trajectories[b] = tracker.trajectory(k)
@@ -211,7 +218,7 @@ def _run_nav_single(job: Job) -> JobResult:
         obs = start[0]
         tracker = _tracker(job.settings, sim, start, record[b : b + 1])
         actor = make_actor(job.policy, [episode], env=sim.env, batched=False)
-        _rollout(sim, actor, tracker, obs, job.settings.max_steps, job)
+        _rollout(sim, actor, tracker, obs, job)
         results.append(_nav_result(job, episode, tracker, 0, sim.dt))
         trajectories.append(tracker.trajectory(0))
     return JobResult(tuple(results), tuple(trajectories))
@@ -226,13 +233,13 @@ def _run_formation(job: Job) -> JobResult:
         assert isinstance(spec, FormationSpec)
         random_start = episode.suite != "preset"
         if random_start not in sims:
-            sims[random_start] = FormationSim(spec, random_start, job.settings.max_steps, job.settings.env_args)
+            sims[random_start] = FormationSim(spec, random_start, job.settings.max_steps + 1, job.settings.env_args)
         sim = sims[random_start]
         start = sim.reset(episode)
         obs = start[0]
         tracker = _tracker(job.settings, sim, start, record[b : b + 1])
         actor = make_actor(job.policy, [episode], rows=spec.num_robots, env=sim.env)
-        _rollout(sim, actor, tracker, obs, job.settings.max_steps, job)
+        _rollout(sim, actor, tracker, obs, job)
         results.append(_result(job, episode, tracker, 0, sim.dt, math.nan, sim.edge_error()))
         traj = tracker.trajectory(0)
         trajectories.append(traj)

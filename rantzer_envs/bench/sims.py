@@ -20,11 +20,14 @@ from numpy.typing import NDArray
 
 from rantzer_envs.bench.suites import EnvArgs, Episode
 from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.envs.nav_config import NavConfig
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 BoolArray = NDArray[np.bool_]
 StepOut = tuple[np.ndarray, FloatArray, BoolArray, BoolArray, BoolArray, FloatArray, FloatArray]
 ResetOut = tuple[np.ndarray, FloatArray, FloatArray, FloatArray]
+#: RantzerNav's default ``dt``: navigation step budgets and windows are counted at it.
+NAV_REFERENCE_DT = float(NavConfig().dt)
 
 
 def _flags(value: Any, rows: int) -> BoolArray:
@@ -39,6 +42,7 @@ class NavSingleSim:
 
         self.env = RantzerNavEnv(**dict(env_args))
         self.dt = float(self.env.config.dt)
+        self.reference_dt = NAV_REFERENCE_DT
         self.v_max = float(self.env.config.v_max)
 
     def reset(self, episode: Episode) -> ResetOut:
@@ -78,6 +82,7 @@ class NavBatchSim:
         self.episodes = list(episodes)
         self.env = RantzerNavVectorEnv(num_envs=self.rows, scene=episodes[0].env_scene, **dict(env_args))
         self.dt = float(self.env.config.dt)
+        self.reference_dt = NAV_REFERENCE_DT
         self.v_max = float(self.env.config.v_max)
 
     def reset(self) -> ResetOut:
@@ -109,6 +114,7 @@ class FormationSim:
         self.env = FormationEnv(formation=spec, start=start, max_cycles=max_steps, **dict(env_args))
         self.spec = spec
         self.dt = float(self.env.config.dt)
+        self.reference_dt = self.dt  # formation budgets are in the env's own steps
         self.v_max = float(self.env.config.v_max)
         self.agents = list(self.env.possible_agents)
 
