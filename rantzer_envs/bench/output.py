@@ -137,7 +137,7 @@ def print_table(doc: dict[str, Any], *, console: Any = None) -> None:
         ("min clear", "right"),
         ("effort (mean)", "right"),
     ):
-        table.add_column(name, justify=justify)  # type: ignore[arg-type]
+        table.add_column(name, justify=justify, overflow="fold")  # type: ignore[arg-type]
     for policy, per_suite in doc["results"].items():
         for suite, s in per_suite.items():
             table.add_row(
@@ -157,7 +157,7 @@ def print_table(doc: dict[str, Any], *, console: Any = None) -> None:
     if doc["comparisons"]:
         comp = Table(title="paired success, exact McNemar test")
         for name in ("suite", "A", "B", "n", "A only", "B only", "p-value"):
-            comp.add_column(name)
+            comp.add_column(name, overflow="fold")
         for c in doc["comparisons"]:
             comp.add_row(
                 c["suite"], c["policy_a"], c["policy_b"], str(c["n"]), str(c["a_only"]), str(c["b_only"]),
