@@ -70,11 +70,28 @@ def _run_processes(jobs: Sequence[Job], workers: int, tick: Progress) -> list[Jo
     return [r for r in results if r is not None]
 
 
+def _check_reachable(address: str) -> None:
+    """Fail fast (Ray itself retries for minutes) when ``HOST:PORT`` or ``ray://HOST:PORT`` takes no connection."""
+    import socket
+
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    if not sep or not port.isdigit():
+        return  # "auto" and other forms are Ray's to resolve
+    try:
+        with socket.create_connection((host, int(port)), timeout=5.0):
+            pass
+    except OSError as exc:
+        raise ValueError(f"--address {address!r}: no Ray cluster reachable there ({exc})") from None
+
+
 def _run_ray(jobs: Sequence[Job], workers: int, address: str | None, tick: Progress) -> list[JobResult]:
     try:
         import ray
     except ImportError as exc:
         raise ValueError(f"--backend ray needs ray (pip install rantzer-envs[ray]): {exc}") from None
+    if address is not None:
+        _check_reachable(address)
     started_here = not ray.is_initialized()
     if started_here:
         init: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}

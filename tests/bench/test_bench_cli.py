@@ -138,6 +138,8 @@ def test_sb3_zip_is_benchmarked(bench: Any, tmp_path: Path) -> None:
         (["--sweep-gain", "3:1:4"], "--sweep-gain"),
         (["--env-arg", "dt=-1"], "dt"),
         (["--policy", "zero", "--policy", "zero"], "given twice"),
+        (["--address", "127.0.0.1:1"], "needs --backend ray"),
+        (["--suite", "paper", "--policy", "zero", "--backend", "ray", "--address", "127.0.0.1:1"], "no Ray cluster"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(bench: Any, tmp_path: Path, args: list[str], needle: str) -> None:
