@@ -60,9 +60,8 @@ def main(argv: list[str] | None = None) -> int:
         results[name] = round(_rate(venv.step, venv.reset, actions, args.steps, n))
         venv.close()
     native = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
-    results["native_raw"] = round(
-        _rate(native.step, lambda: native.reset(seed=args.seed), actions, args.steps, n)
-    )
+    reset_native = lambda: native.reset(seed=args.seed)  # noqa: E731
+    results["native_raw"] = round(_rate(native.step, reset_native, actions, args.steps, n))
     if sb3_compatible(native):
         adapted = GymVectorVecEnv(native)
         adapted.seed(args.seed)

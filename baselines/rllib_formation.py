@@ -31,9 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--formation", default="square", help="formation preset or file")
     p.add_argument("--iterations", type=int, default=20, help="training iterations")
-    p.add_argument(
-        "--seed", type=int, default=0, help="training seed (< 1_000_000; evaluation seeds are above)"
-    )
+    p.add_argument("--seed", type=int, default=0, help="training seed, < 1_000_000")
     p.add_argument("--max-cycles", type=int, default=None, help="episode length limit (default: the env's)")
     p.add_argument("--env-runners", type=int, default=0, help="remote env runners (0: sample in the driver)")
     p.add_argument("--envs-per-runner", type=int, default=1)
@@ -54,6 +52,11 @@ def env_creator(config: dict[str, Any]) -> Any:
     from rantzer_envs import formation_v0
 
     return ParallelPettingZooEnv(formation_v0.parallel_env(**dict(config)))
+
+
+def shared_policy_mapping(agent_id: Any, episode: Any, **kwargs: Any) -> str:
+    """Every agent -> the one shared policy."""
+    return SHARED_POLICY
 
 
 def reward_metric(result: dict[str, Any]) -> float:
@@ -86,9 +89,7 @@ def main(argv: list[str] | None = None) -> int:
         .api_stack(enable_rl_module_and_learner=True, enable_env_runner_and_connector_v2=True)
         .environment("rantzer_formation", env_config=env_config)
         .env_runners(num_env_runners=args.env_runners, num_envs_per_env_runner=args.envs_per_runner)
-        .multi_agent(
-            policies={SHARED_POLICY}, policy_mapping_fn=lambda agent_id, episode, **kw: SHARED_POLICY
-        )
+        .multi_agent(policies={SHARED_POLICY}, policy_mapping_fn=shared_policy_mapping)
         .rl_module(rl_module_spec=MultiRLModuleSpec(rl_module_specs={SHARED_POLICY: RLModuleSpec()}))
         .training(
             train_batch_size_per_learner=args.train_batch,
@@ -118,9 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         algo.stop()
         ray.shutdown()
-    print(
-        json.dumps({"done": True, "iterations": args.iterations, "episode_return_mean": metric}), flush=True
-    )
+    summary = {"done": True, "iterations": args.iterations, "episode_return_mean": metric}
+    print(json.dumps(summary), flush=True)
     return 0 if math.isfinite(metric) else 1
 
 

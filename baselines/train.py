@@ -34,20 +34,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", choices=ALGOS, required=True)
     p.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the file)")
     p.add_argument("--seed", type=int, default=0, help="training seed, 0 <= seed < 1_000_000 - n_envs")
-    p.add_argument(
-        "--n-envs", type=int, default=None, help="parallel envs / formation copies (default: file)"
-    )
-    p.add_argument(
-        "--hyperparams", type=Path, default=None, help="YAML file (default hyperparams/<algo>.yml)"
-    )
+    p.add_argument("--n-envs", type=int, default=None, help="envs / formation copies (default: file)")
+    p.add_argument("--hyperparams", type=Path, default=None, help="YAML (default hyperparams/<algo>.yml)")
     p.add_argument("--out", type=Path, default=Path("rantzer-out/train"), help="output directory")
     p.add_argument("--name", default=None, help="file stem (default <algo>-<env>)")
-    p.add_argument(
-        "--eval-episodes", type=int, default=20, help="final evaluation episodes (seeds 1_000_000+i)"
-    )
-    p.add_argument(
-        "--eval-freq", type=int, default=50_000, help="evaluate every this many env steps (0: never)"
-    )
+    p.add_argument("--eval-episodes", type=int, default=20, help="final evaluation episodes")
+    p.add_argument("--eval-freq", type=int, default=50_000, help="periodic evaluation (0: never)")
     p.add_argument("--eval-cb-episodes", type=int, default=10, help="episodes of each periodic evaluation")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bar")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
@@ -107,9 +99,8 @@ def main(argv: list[str] | None = None) -> int:
     noise_std = algo_kwargs.pop("action_noise_std", None)
     if noise_std is not None:
         dim = int(train_env.action_space.shape[0])  # type: ignore[index]
-        algo_kwargs["action_noise"] = NormalActionNoise(
-            mean=np.zeros(dim), sigma=float(noise_std) * np.ones(dim)
-        )
+        sigma = float(noise_std) * np.ones(dim)
+        algo_kwargs["action_noise"] = NormalActionNoise(mean=np.zeros(dim), sigma=sigma)
     algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
     model = algo_cls(
         hp.policy,
@@ -122,10 +113,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     callback = None
     if args.eval_freq > 0:
+        eval_seed = EVAL_SEED_START // 2 + args.seed  # periodic evaluation: still below the evaluation seeds
         eval_env = wrap_normalize(
-            make_vec_env(
-                args.env, 1, EVAL_SEED_START // 2 + args.seed, env_kwargs=hp.env_kwargs, vec_env="dummy"
-            ),
+            make_vec_env(args.env, 1, eval_seed, env_kwargs=hp.env_kwargs, vec_env="dummy"),
             hp.normalize,
             training=False,
         )

@@ -22,7 +22,11 @@ class Predictor(Protocol):
     """What the evaluation needs of a model: SB3's ``predict``."""
 
     def predict(
-        self, observation: Any, state: Any = ..., episode_start: Any = ..., deterministic: bool = ...
+        self,
+        observation: Any,
+        state: Any = ...,
+        episode_start: Any = ...,
+        deterministic: bool = ...,
     ) -> Any:
         """``(actions, state)`` for a batch of observations."""
 
@@ -127,9 +131,7 @@ def evaluate_episodes(
                 steps += 1
                 if terminated or truncated:
                     break
-            outcomes.append(
-                (bool(info.get("is_success", False)), bool(info.get("collision", False)), total, steps)
-            )
+            outcomes.append((_flag(info, "is_success"), _flag(info, "collision"), total, steps))
     finally:
         env.close()
     return _summarise(outcomes, seeds, t0)
@@ -144,9 +146,8 @@ def _formation_episode(
     while True:
         batch = np.stack([obs[a] for a in agents])
         actions, _ = model.predict(norm(batch), deterministic=True)
-        obs, rewards, terms, truncs, infos = penv.step(
-            {a: np.asarray(actions)[j] for j, a in enumerate(agents)}
-        )
+        action_dict = {a: np.asarray(actions)[j] for j, a in enumerate(agents)}
+        obs, rewards, terms, truncs, infos = penv.step(action_dict)
         total += float(np.mean([rewards[a] for a in agents]))
         steps += 1
         if all(terms[a] or truncs[a] for a in agents):
@@ -154,7 +155,11 @@ def _formation_episode(
         if any(terms[a] or truncs[a] for a in agents):
             raise RuntimeError("formation env: agents ended their episode at different steps")
     info = infos[agents[0]]
-    return bool(info.get("is_success", False)), bool(info.get("collision", False)), total, steps
+    return _flag(info, "is_success"), _flag(info, "collision"), total, steps
+
+
+def _flag(info: Mapping[str, Any], key: str) -> bool:
+    return bool(info.get(key, False))
 
 
 def evaluation_seeds(first: int, count: int) -> list[int]:

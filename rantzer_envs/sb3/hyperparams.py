@@ -188,9 +188,7 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     lr = block.get("learning_rate")
     if isinstance(lr, str) and _parse_linear(lr) is None:
         hint = " (YAML reads 3e-4 as a string: write 3.0e-4)" if _is_float_text(lr) else ""
-        raise ValueError(
-            f"{where}.learning_rate={lr!r}: a string must be 'lin_<float>', e.g. 'lin_3.0e-4'{hint}"
-        )
+        raise ValueError(f"{where}.learning_rate={lr!r}: a string must be 'lin_<float>' (lin_3.0e-4){hint}")
     algo_kwargs = {k: v for k, v in block.items() if k in ALGO_KEYS[algo]}
     return Hyperparams(
         env_id=env_id,

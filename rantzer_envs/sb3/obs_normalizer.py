@@ -94,9 +94,7 @@ def bake_obs_normalization(model: BaseAlgorithm, vec_normalize: VecNormalize) ->
         raise ValueError(f"observation_space={model.observation_space}: only Box observations can be baked")
     current = model.policy_kwargs.get("features_extractor_class", FlattenExtractor)
     if current is not FlattenExtractor:
-        raise ValueError(
-            f"features_extractor_class={current.__name__}: only FlattenExtractor policies can be baked"
-        )
+        raise ValueError(f"features_extractor_class={current.__name__}: only FlattenExtractor can be baked")
     rms: Any = vec_normalize.obs_rms
     kwargs = {
         "mean": [float(x) for x in np.asarray(rms.mean).reshape(-1)],

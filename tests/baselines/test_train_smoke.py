@@ -80,9 +80,8 @@ def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> N
     assert (out / f"{stem}.vecnormalize.pkl").exists() == (algo == "ppo")
     assert meta["obs_normalization_baked_into_zip"] == (algo == "ppo")
     seeds = [1_000_000, 1_000_001]
-    again = evaluate_episodes(
-        model, env_id, seeds, env_kwargs=ENVS[env_id]
-    )  # raw obs: the zip is self-contained
+    # raw observations: the zip is self-contained (normalisation baked in)
+    again = evaluate_episodes(model, env_id, seeds, env_kwargs=ENVS[env_id])
     assert again.as_dict()["success_rate"] == ev["success_rate"]  # deterministic: reload reproduces the JSON
     assert again.mean_length == ev["mean_length"]
 

@@ -21,11 +21,8 @@ def _venv() -> VecNormalize:
 def test_baked_model_matches_vecnormalize(tmp_path: Path, algo: type) -> None:
     venv = _venv()
     venv.seed(0)
-    kw = (
-        {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
-        if algo is PPO
-        else {"learning_starts": 50, "batch_size": 32}
-    )
+    ppo_kw = {"n_steps": 64, "batch_size": 64, "n_epochs": 1}
+    kw = ppo_kw if algo is PPO else {"learning_starts": 50, "batch_size": 32}
     model = algo("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [16]}, **kw)
     model.learn(256)
     venv.training = False

@@ -26,11 +26,9 @@ def _rollout(vec: VecEnv, steps: int) -> list[tuple]:
     out: list[tuple] = [(vec.reset().copy(),)]
     for _ in range(steps):
         obs, rew, done, infos = vec.step(rng.integers(0, 2, size=N))
-        term = [
-            (i, infos[i]["TimeLimit.truncated"], infos[i]["terminal_observation"].copy())
-            for i in range(N)
-            if done[i]
-        ]
+        term = []
+        for i in np.flatnonzero(done):
+            term.append((i, infos[i]["TimeLimit.truncated"], infos[i]["terminal_observation"].copy()))
         out.append((obs.copy(), rew.copy(), done.copy(), term))
     return out
 
