@@ -192,12 +192,15 @@ def plot_trajectories(
     axes = fig.subplots(rows, cols, squeeze=False)
     policies = list(dict.fromkeys(p for _, runs in episodes for p in runs))
     colors = {p: f"C{k % 10}" for k, p in enumerate(policies)}
+    # paths of several policies often coincide: wide solid lines under narrower dashed ones
+    styles = {p: (("-", "--", "-.", ":")[k % 4], max(0.8, 2.6 - 0.5 * k)) for k, p in enumerate(policies)}
     for ax, (scene, runs) in zip(axes.flat, episodes):
         label = scene.name
         if isinstance(scene, NavScene):
             draw_nav_scene(ax, scene)
             for policy, (result, traj) in runs.items():
-                ax.plot(traj[:, 0], traj[:, 1], "-", lw=1.3, color=colors[policy], zorder=3, label=policy)
+                ls, lw = styles[policy]
+                ax.plot(traj[:, 0], traj[:, 1], ls, lw=lw, color=colors[policy], zorder=3, label=policy)
                 ax.plot(*traj[-1], OUTCOME_MARKERS[result.outcome], ms=8, color=colors[policy], zorder=5)
         else:
             first = next(iter(runs.values()))
@@ -207,7 +210,7 @@ def plot_trajectories(
         ax.set_title(f"{label}, seed {some.seed}", fontsize=9)
     for ax in axes.flat[n:]:
         ax.set_axis_off()
-    handles = [Line2D([], [], color=colors[p], lw=2) for p in policies]
+    handles = [Line2D([], [], color=colors[p], ls=styles[p][0], lw=styles[p][1]) for p in policies]
     handles += [Line2D([], [], ls="", marker=m, color="0.2") for m in OUTCOME_MARKERS.values()]
     fig.legend(handles, policies + list(OUTCOME_MARKERS), loc="lower center", ncol=min(6, len(handles)), fontsize=8)
     fig.suptitle(title, fontsize=10)
