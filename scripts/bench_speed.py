@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     outcomes: dict[str, int] = {}
     for r in batched.results:
         outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
-    print(f"{args.episodes} episodes of {spec.text} on the random suite (seeds {args.seed}..), {steps} env steps")
+    print(f"{args.episodes} episodes of {spec.text}, random suite (seeds {args.seed}..), {steps} env steps")
     print(f"  suite construction        {t_suite:8.2f} s")
     print(f"  per-scene gains (cached)  {t_gains:8.2f} s")
     print(f"  batched (1 vector env)    {t_batched:8.2f} s   {steps / t_batched:12.0f} episode-steps/s")

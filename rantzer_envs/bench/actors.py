@@ -1,4 +1,4 @@
-"""Policies of a :class:`~rantzer_envs.bench.specs.PolicySpec` as actors: batch of observations in, actions out.
+"""Policies of a :class:`~rantzer_envs.bench.specs.PolicySpec` as actors: observations in, actions out.
 
 An actor serves ``B`` episodes stepped together (rows of a batched env, or the agents of one formation
 episode): ``actor(obs (B, D)) -> actions (B, 2)``. Everything an actor draws at random comes from
@@ -87,7 +87,7 @@ def _zero_actor(obs: np.ndarray) -> FloatArray:
 
 
 def nav_gain(spec: PolicySpec, episode: Episode) -> float:
-    """``k_a`` of an analytic spec on an episode's scene (the safe gain from ``episode.safe_gain`` when set)."""
+    """``k_a`` of an analytic spec on an episode's scene (the safe gain from ``episode.safe_gain`` if set)."""
     from rantzer_envs.policies.analytic_nav import scene_gain
 
     scene = episode.scene
@@ -177,7 +177,7 @@ def make_actor(
     env: Any = None,
     batched: bool = True,
 ) -> Actor:
-    """An actor for ``episodes`` stepped together (nav: one row each; formation: one episode, a row per agent).
+    """An actor for ``episodes`` stepped together (nav: a row each; formation: one episode, a row per agent).
 
     Parameters
     ----------
@@ -195,7 +195,8 @@ def make_actor(
     if spec.kind == "zero":
         return _zero_actor
     if spec.kind == "random":
-        seeds = [e.seed for e in episodes] if rows is None else [episodes[0].seed * 10_000 + k for k in range(n)]
+        first = episodes[0].seed * 10_000
+        seeds = [e.seed for e in episodes] if rows is None else [first + k for k in range(n)]
         return _RandomActor(seeds)
     if spec.kind == "sb3":
         return _PredictActor(sb3_model(spec), n, batched=True)

@@ -61,7 +61,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "load only files you trust)",
     )
     p.add_argument("--suite", action="append", choices=("paper", "random", "preset"), help="repeatable")
-    p.add_argument("--scene", action="append", metavar="FILE", help="a scene file (repeatable): the files suite")
+    p.add_argument("--scene", action="append", metavar="FILE", help="a scene file (repeatable): suite files")
     p.add_argument(
         "--episodes",
         type=_positive_int,
@@ -92,9 +92,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--address", default=None, metavar="ADDR", help="Ray cluster address (with --backend ray)")
     p.add_argument("--chunk", type=_positive_int, default=None, metavar="N", help="episodes per job")
     p.add_argument("--sweep-gain", default=None, metavar="LO:HI:N", help="sweep k_a / (M m1) over N gains")
-    p.add_argument("--plot-episodes", type=int, default=3, metavar="K", help="random episodes plotted per suite")
+    p.add_argument("--plot-episodes", type=int, default=3, metavar="K", help="random episodes plotted")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output directory (default ./{DEFAULT_OUT})")
+    p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output directory (./{DEFAULT_OUT})")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table; print the output path")
 
 

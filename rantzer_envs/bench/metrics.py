@@ -141,7 +141,8 @@ class PairedComparison:
 def mcnemar(success_a: Sequence[bool], success_b: Sequence[bool]) -> tuple[int, int, int, int, float]:
     """``(both, a_only, b_only, neither, p_value)`` of paired success flags of equal length."""
     if len(success_a) != len(success_b):
-        raise ValueError(f"success flags: lengths {len(success_a)} and {len(success_b)} differ; pairs must match")
+        n_a, n_b = len(success_a), len(success_b)
+        raise ValueError(f"success flags: lengths {n_a} and {n_b} differ; pairs must match")
     a = np.asarray(success_a, dtype=bool)
     b = np.asarray(success_b, dtype=bool)
     both, a_only = int(np.sum(a & b)), int(np.sum(a & ~b))

@@ -212,7 +212,8 @@ def plot_trajectories(
         ax.set_axis_off()
     handles = [Line2D([], [], color=colors[p], ls=styles[p][0], lw=styles[p][1]) for p in policies]
     handles += [Line2D([], [], ls="", marker=m, color="0.2") for m in OUTCOME_MARKERS.values()]
-    fig.legend(handles, policies + list(OUTCOME_MARKERS), loc="lower center", ncol=min(6, len(handles)), fontsize=8)
+    labels = policies + list(OUTCOME_MARKERS)
+    fig.legend(handles, labels, loc="lower center", ncol=min(6, len(handles)), fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout(rect=(0, 0.06 + 0.02 * (len(handles) // 6), 1, 0.97))
     fig.savefig(path)

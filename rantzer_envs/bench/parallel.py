@@ -71,7 +71,7 @@ def _run_processes(jobs: Sequence[Job], workers: int, tick: Progress) -> list[Jo
 
 
 def _check_reachable(address: str) -> None:
-    """Fail fast (Ray itself retries for minutes) when ``HOST:PORT`` or ``ray://HOST:PORT`` takes no connection."""
+    """Fail fast (Ray retries for minutes) when ``HOST:PORT`` or ``ray://HOST:PORT`` takes no connection."""
     import socket
 
     target = address.removeprefix("ray://")
@@ -94,7 +94,11 @@ def _run_ray(jobs: Sequence[Job], workers: int, address: str | None, tick: Progr
         _check_reachable(address)
     started_here = not ray.is_initialized()
     if started_here:
-        init: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+        init: dict[str, Any] = {
+            "include_dashboard": False,
+            "log_to_driver": False,
+            "configure_logging": False,
+        }
         if address is None:
             init["num_cpus"] = workers
         else:

@@ -1,4 +1,4 @@
-"""From ``rantzer bench`` options to a validated :class:`BenchPlan`, and its execution into the output files."""
+"""From ``rantzer bench`` options to a validated :class:`BenchPlan`, and its execution into the outputs."""
 
 from __future__ import annotations
 
@@ -30,6 +30,7 @@ from rantzer_envs.bench.safe_gains import attach_safe_gains
 from rantzer_envs.bench.specs import PolicySpec, check_policy, parse_policy
 from rantzer_envs.bench.suites import (
     EVAL_SEED_BASE,
+    EnvArgs,
     Episode,
     file_suite,
     formation_suite,
@@ -129,11 +130,19 @@ def parse_sweep(text: str) -> tuple[float, ...]:
     return tuple(float(f) for f in grid)
 
 
-RESERVED_ENV_ARGS = ("scene", "formation", "start", "max_cycles", "max_episode_steps", "render_mode", "num_envs")
+RESERVED_ENV_ARGS = (
+    "scene",
+    "formation",
+    "start",
+    "max_cycles",
+    "max_episode_steps",
+    "render_mode",
+    "num_envs",
+)
 
 
 def parse_env_args(items: list[str] | None, env: str) -> tuple[tuple[str, Any], ...]:
-    """``KEY=VALUE`` strings to env keyword arguments (values by ``yaml.safe_load``), checked by building the env."""
+    """``KEY=VALUE`` strings to env keyword arguments (values by ``yaml.safe_load``), checked on the env."""
     import yaml
 
     out: dict[str, Any] = {}
@@ -179,7 +188,7 @@ def _policies(args: argparse.Namespace, env_args: tuple[tuple[str, Any], ...]) -
     return tuple(specs)
 
 
-def _check_sb3_spaces(spec: PolicySpec, args: argparse.Namespace, env_args: tuple[tuple[str, Any], ...]) -> None:
+def _check_sb3_spaces(spec: PolicySpec, args: argparse.Namespace, env_args: EnvArgs) -> None:
     """The checkpoint must take the env's (per-agent) observations and give its 2-d actions."""
     from rantzer_envs.bench.actors import sb3_model
 
@@ -194,7 +203,11 @@ def _check_sb3_spaces(spec: PolicySpec, args: argparse.Namespace, env_args: tupl
 
         env = FormationEnv(formation=args.formation or "square", **dict(env_args))
         agent = env.possible_agents[0]
-        obs_space, act_space, name = env.observation_space(agent), env.action_space(agent), "the formation env"
+        obs_space, act_space, name = (
+            env.observation_space(agent),
+            env.action_space(agent),
+            "the formation env",
+        )
     want_obs, got_obs = obs_space.shape, getattr(model.observation_space, "shape", None)
     want_act, got_act = act_space.shape, getattr(model.action_space, "shape", None)
     if got_obs != want_obs or got_act != want_act:
@@ -225,9 +238,8 @@ def _formation_suites(args: argparse.Namespace, episodes: int, seed: int) -> dic
         raise ValueError("--scene: scene files are navigation scenes; the formation env takes --formation")
     names = list(args.suite or [])
     if "paper" in names:
-        raise ValueError(
-            "--suite paper: the paper suite holds navigation scenes; with --env formation use --suite preset or random"
-        )
+        msg = "--suite paper: the paper suite holds navigation scenes; use --suite preset or random"
+        raise ValueError(msg)
     spec = formation_spec(args.formation or "square")
     if not names:
         names = ["preset", "random"] if spec.start is not None else ["random"]
@@ -255,7 +267,8 @@ def build_plan(args: argparse.Namespace) -> BenchPlan:
     episodes = DEFAULT_EPISODES if args.episodes is None else int(args.episodes)
     seed = EVAL_SEED_BASE if args.seed is None else int(args.seed)
     if seed < EVAL_SEED_BASE:
-        raise ValueError(f"--seed {seed}: evaluation seeds must be >= {EVAL_SEED_BASE} (training seeds are below)")
+        msg = f"--seed {seed}: evaluation seeds must be >= {EVAL_SEED_BASE} (training's are below)"
+        raise ValueError(msg)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {str(out)!r}: exists and is not a directory")
@@ -350,7 +363,8 @@ def execute(plan: BenchPlan, out: Path, *, quiet: bool, started: float) -> dict[
     from rantzer_envs.bench.sweep import sweep_block, sweep_policies
 
     out.mkdir(parents=True, exist_ok=True)
-    needs_safe = plan.env == "nav" and (any(p.gain == "safe" for p in plan.policies) or plan.sweep is not None)
+    wants_safe = any(p.gain == "safe" for p in plan.policies) or plan.sweep is not None
+    needs_safe = plan.env == "nav" and wants_safe
     suites = plan.suites
     if needs_safe:
         suites = attach_safe_gains(suites, out / "safe_gains.json", workers=plan.workers)
@@ -361,7 +375,13 @@ def execute(plan: BenchPlan, out: Path, *, quiet: bool, started: float) -> dict[
     jobs += _jobs(plan, sweep_specs, record=False)
     total = sum(len(j.episodes) for j in jobs)
     with progress_bar(total, disable=quiet or total < 50 or not sys.stderr.isatty()) as tick:
-        job_results = run_jobs(jobs, workers=plan.workers, backend=plan.backend, address=plan.address, progress=tick)
+        job_results = run_jobs(
+            jobs,
+            workers=plan.workers,
+            backend=plan.backend,
+            address=plan.address,
+            progress=tick,
+        )
     main_results, sweep_results, records = _collect(job_results, n_main)
     suite_blocks = {name: _suite_block(eps, name) for name, eps in suites.items()}
     sweep = sweep_block(plan.sweep, sweep_results, suites) if plan.sweep else None
@@ -385,7 +405,10 @@ def execute(plan: BenchPlan, out: Path, *, quiet: bool, started: float) -> dict[
 Records = dict[tuple[str, int], dict[str, tuple[EpisodeResult, FloatArray]]]
 
 
-def _collect(results: list[JobResult], n_main: int) -> tuple[list[EpisodeResult], list[EpisodeResult], Records]:
+def _collect(
+    results: list[JobResult],
+    n_main: int,
+) -> tuple[list[EpisodeResult], list[EpisodeResult], Records]:
     main: list[EpisodeResult] = []
     sweep: list[EpisodeResult] = []
     records: Records = {}
@@ -410,9 +433,11 @@ def _plots(
         for e in episodes:
             runs = records.get((name, e.episode))
             if runs:
-                trajs = {p: (r, t[:, 0] if isinstance(e.scene, NavScene) else t) for p, (r, t) in runs.items()}
+                nav = isinstance(e.scene, NavScene)
+                trajs = {p: (r, t[:, 0] if nav else t) for p, (r, t) in runs.items()}
                 panels.append((e.scene, trajs))
         if panels:
-            output.plot_trajectories(panels, out / f"trajectories-{name}.png", title=f"rantzer bench: {name} suite")
+            path = out / f"trajectories-{name}.png"
+            output.plot_trajectories(panels, path, title=f"rantzer bench: {name} suite")
     if sweep is not None:
         output.plot_sweep(sweep, out / "sweep-gain.png")

@@ -233,7 +233,8 @@ def _run_formation(job: Job) -> JobResult:
         assert isinstance(spec, FormationSpec)
         random_start = episode.suite != "preset"
         if random_start not in sims:
-            sims[random_start] = FormationSim(spec, random_start, job.settings.max_steps + 1, job.settings.env_args)
+            budget = job.settings.max_steps + 1
+            sims[random_start] = FormationSim(spec, random_start, budget, job.settings.env_args)
         sim = sims[random_start]
         start = sim.reset(episode)
         obs = start[0]

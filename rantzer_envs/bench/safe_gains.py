@@ -52,16 +52,25 @@ def _load(path: Path) -> dict[str, float]:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
-    if not isinstance(data, dict) or data.get("version") != CACHE_VERSION or not isinstance(data.get("gains"), dict):
+    if not isinstance(data, dict) or data.get("version") != CACHE_VERSION:
+        return {}
+    if not isinstance(data.get("gains"), dict):
         return {}
     return {str(k): float(v) for k, v in data["gains"].items() if isinstance(v, (int, float))}
+
+
+def _with_gain(episode: Episode, known: dict[str, float]) -> Episode:
+    import dataclasses
+
+    if not isinstance(episode.scene, NavScene):
+        return episode
+    return dataclasses.replace(episode, safe_gain=known[scene_key(episode.scene)])
 
 
 def attach_safe_gains(
     suites: dict[str, tuple[Episode, ...]], cache: Path, *, workers: int = 1
 ) -> dict[str, tuple[Episode, ...]]:
     """The suites with ``Episode.safe_gain`` set for every navigation episode."""
-    import dataclasses
 
     known = _load(cache)
     todo: dict[str, NavScene] = {}
@@ -80,11 +89,9 @@ def attach_safe_gains(
         else:
             values = [_compute(s) for s in scenes]
         known.update(zip(keys, values))
-        cache.write_text(json.dumps({"version": CACHE_VERSION, "gains": known}, indent=1) + "\n", encoding="utf-8")
+        text = json.dumps({"version": CACHE_VERSION, "gains": known}, indent=1)
+        cache.write_text(text + "\n", encoding="utf-8")
     out: dict[str, tuple[Episode, ...]] = {}
     for name, episodes in suites.items():
-        out[name] = tuple(
-            dataclasses.replace(e, safe_gain=known[scene_key(e.scene)]) if isinstance(e.scene, NavScene) else e
-            for e in episodes
-        )
+        out[name] = tuple(_with_gain(e, known) for e in episodes)
     return out

@@ -89,7 +89,12 @@ class NavBatchSim:
         """``(obs (B, D), positions (B, 1, 2), clearance (B,), distance (B,))``."""
         obs, info = self.env.reset(seed=[e.seed for e in self.episodes])
         pos = self.env.positions.reshape(self.rows, 1, 2)
-        return obs, pos, np.asarray(info["clearance"], dtype=np.float64), np.asarray(info["distance"], dtype=np.float64)
+        return (
+            obs,
+            pos,
+            np.asarray(info["clearance"], dtype=np.float64),
+            np.asarray(info["distance"], dtype=np.float64),
+        )
 
     def step(self, actions: np.ndarray) -> StepOut:
         obs, _reward, _terminated, truncated, info = self.env.step(np.asarray(actions, dtype=np.float32))
@@ -107,7 +112,13 @@ class NavBatchSim:
 class FormationSim:
     """One formation episode in :class:`~rantzer_envs.envs.formation.FormationEnv`; agents are the rows."""
 
-    def __init__(self, spec: FormationSpec, random_start: bool, max_steps: int, env_args: EnvArgs = ()) -> None:
+    def __init__(
+        self,
+        spec: FormationSpec,
+        random_start: bool,
+        max_steps: int,
+        env_args: EnvArgs = (),
+    ) -> None:
         from rantzer_envs.envs.formation import FormationEnv
 
         start = "random" if random_start else "spec"

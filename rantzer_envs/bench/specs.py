@@ -7,7 +7,7 @@ Grammar (``ENV`` is ``nav`` or ``formation``)::
     analytic:safe           nav only: the auditor's safe gain x (1 + margin)
     analytic:k=0.2          nav: an explicit attractive gain k_a
     analytic:k_f=0.5        formation: an explicit formation gain k_f
-    sb3:ALGO:PATH.zip       any Stable-Baselines3 algorithm (PPO, SAC, TD3, A2C, DQN, DDPG, ...) loaded from PATH
+    sb3:ALGO:PATH.zip       any Stable-Baselines3 algorithm (PPO, SAC, TD3, A2C, DQN, DDPG, ...) from PATH
     random                  uniform actions in the action space, seeded per episode
     zero                    the zero action (the robot stays where it is)
     module:callable         a user object with an SB3-style ``predict``, or a callable returning one
@@ -26,9 +26,7 @@ from typing import Any, Literal
 PolicyKind = Literal["analytic", "sb3", "random", "zero", "module"]
 EnvKind = Literal["nav", "formation"]
 
-ANALYTIC_HELP = (
-    "analytic:paper, analytic:paper=<factor>, analytic:safe, analytic:k=<k_a> (nav) or analytic:k_f=<k_f> (formation)"
-)
+ANALYTIC_HELP = "analytic:paper, analytic:paper=<factor>, analytic:safe, analytic:k=<k_a>, analytic:k_f=<k_f>"
 SPEC_HELP = f"{ANALYTIC_HELP}, sb3:ALGO:PATH.zip, random, zero or module:callable"
 
 
@@ -80,7 +78,7 @@ def _positive(text: str, value: str, name: str) -> float:
 def _parse_analytic(text: str, rest: str, env: EnvKind) -> PolicySpec:
     if rest in ("paper", "safe"):
         if rest == "safe" and env == "formation":
-            raise ValueError(f"policy {text!r}: the safe gain is defined for navigation only; use analytic:paper")
+            raise ValueError(f"policy {text!r}: the safe gain is for navigation only; use analytic:paper")
         return PolicySpec(text=text, kind="analytic", gain=rest)
     key, sep, value = rest.partition("=")
     if sep and key == "paper":
@@ -139,16 +137,17 @@ def resolve_sb3_class(spec: PolicySpec) -> Any:
         modules.append(sb3_contrib)
     except ImportError:
         pass
+
+    def is_algorithm(obj: object) -> bool:
+        return isinstance(obj, type) and issubclass(obj, BaseAlgorithm)
+
     wanted = str(spec.algo).lower()
     for module in modules:
         for name in dir(module):
-            obj = getattr(module, name)
-            if name.lower() == wanted and isinstance(obj, type) and issubclass(obj, BaseAlgorithm):
-                return obj
-    known = sorted(
-        n for n in dir(sb3) if isinstance(getattr(sb3, n), type) and issubclass(getattr(sb3, n), BaseAlgorithm)
-    )
-    raise ValueError(f"policy {spec.text!r}: unknown SB3 algorithm {spec.algo!r}; known: {', '.join(known)}")
+            if name.lower() == wanted and is_algorithm(getattr(module, name)):
+                return getattr(module, name)
+    known = ", ".join(sorted(n for n in dir(sb3) if is_algorithm(getattr(sb3, n))))
+    raise ValueError(f"policy {spec.text!r}: unknown SB3 algorithm {spec.algo!r}; known: {known}")
 
 
 def load_sb3(spec: PolicySpec) -> Any:
@@ -189,9 +188,11 @@ def load_user_policy(spec: PolicySpec) -> Any:
         try:
             obj = obj()
         except Exception as exc:  # user code: report any failure as bad input
-            raise ValueError(f"policy {spec.text!r}: calling {attr}() failed ({type(exc).__name__}: {exc})") from None
+            reason = f"{type(exc).__name__}: {exc}"
+            raise ValueError(f"policy {spec.text!r}: calling {attr}() failed ({reason})") from None
         if not callable(getattr(obj, "predict", None)):
-            raise ValueError(f"policy {spec.text!r}: {attr}() returned {type(obj).__name__}, which has no predict")
+            kind = type(obj).__name__
+            raise ValueError(f"policy {spec.text!r}: {attr}() returned {kind}, which has no predict")
     return obj
 
 

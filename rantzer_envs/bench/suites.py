@@ -82,9 +82,8 @@ def _seed_range(episodes: int, seed: int) -> range:
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes={episodes!r}: must be an integer >= 1")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < EVAL_SEED_BASE:
-        raise ValueError(
-            f"seed={seed!r}: evaluation seeds must be integers >= {EVAL_SEED_BASE} so they never overlap training seeds"
-        )
+        msg = f"seed={seed!r}: evaluation seeds must be integers >= {EVAL_SEED_BASE} (never training seeds)"
+        raise ValueError(msg)
     return range(seed, seed + episodes)
 
 
@@ -137,16 +136,15 @@ def paper_suite(seed: int = EVAL_SEED_BASE) -> tuple[Episode, ...]:
     args = paper_env_args()
     for k, name in enumerate(PAPER_SCENES):
         scene = NAV_PRESETS[name]()
-        out.append(Episode(suite="paper", episode=k, seed=seed + k, scene=scene, env_scene=scene, env_args=args))
+        episode = Episode("paper", k, seed + k, scene, env_scene=scene, env_args=args)
+        out.append(episode)
     return tuple(out)
 
 
 def random_suite(episodes: int, seed: int = EVAL_SEED_BASE, env_args: EnvArgs = ()) -> tuple[Episode, ...]:
     """``episodes`` random scenes and starts of ``RantzerNav-v0``, seeds ``seed .. seed + episodes - 1``."""
     seeds = _seed_range(episodes, seed)
-    return tuple(
-        Episode(suite="random", episode=k, seed=s, scene=env_draw(s, None, env_args)) for k, s in enumerate(seeds)
-    )
+    return tuple(Episode("random", k, s, env_draw(s, None, env_args)) for k, s in enumerate(seeds))
 
 
 def file_suite(
@@ -165,7 +163,13 @@ def file_suite(
             continue
         for s in seeds:
             out.append(
-                Episode(suite="files", episode=len(out), seed=s, scene=env_draw(s, scene, env_args), env_scene=scene)
+                Episode(
+                    suite="files",
+                    episode=len(out),
+                    seed=s,
+                    scene=env_draw(s, scene, env_args),
+                    env_scene=scene,
+                )
             )
     return tuple(out)
 
@@ -177,7 +181,12 @@ def _check_env_accepts(scene: NavScene, path: str | Path, env_args: EnvArgs) -> 
         raise ValueError(f"scene file {str(path)!r}: {exc}") from None
 
 
-def formation_suite(spec: FormationSpec, suite: str, episodes: int, seed: int = EVAL_SEED_BASE) -> tuple[Episode, ...]:
+def formation_suite(
+    spec: FormationSpec,
+    suite: str,
+    episodes: int,
+    seed: int = EVAL_SEED_BASE,
+) -> tuple[Episode, ...]:
     """Formation episodes: ``preset`` (the spec's own start) or ``random`` (seeded starts from the env)."""
     if suite == "preset":
         if spec.start is None:

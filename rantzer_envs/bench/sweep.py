@@ -1,4 +1,4 @@
-"""``--sweep-gain LO:HI:N``: success of the analytic controller against ``k_a / (M m1)``, per suite and scene."""
+"""``--sweep-gain LO:HI:N``: success of the analytic controller against ``k_a / (M m1)``, per scene."""
 
 from __future__ import annotations
 
@@ -32,7 +32,12 @@ def _safe_ratio(episode: Episode) -> float | None:
     return episode.safe_gain / bound if bound > 0 else None
 
 
-def _curve(label: str, factors: Sequence[float], rows: list[list[EpisodeResult]], safe: float | None) -> dict[str, Any]:
+def _curve(
+    label: str,
+    factors: Sequence[float],
+    rows: list[list[EpisodeResult]],
+    safe: float | None,
+) -> dict[str, Any]:
     rates, cis = [], []
     for per_factor in rows:
         k = sum(r.outcome == "success" for r in per_factor)
@@ -66,5 +71,6 @@ def sweep_block(
             rows = [[by_key[(sweep_label(f), name, e.episode)] for e in eps] for f in factors]
             ratios = [r for r in (_safe_ratio(e) for e in eps) if r is not None]
             safe = float(np.median(ratios)) if ratios else None
-            curves.append(_curve(label if name != "random" else f"random ({len(eps)} scenes)", factors, rows, safe))
+            title = label if name != "random" else f"random ({len(eps)} scenes)"
+            curves.append(_curve(title, factors, rows, safe))
     return {"factors": list(factors), "x": "k_a / (M m1)", "paper_bound": 1.0, "curves": curves}

@@ -89,9 +89,11 @@ class Tracker:
         self.confine_side = confine_side
         self.ring = np.repeat(q[None], confine_window, axis=0)  # (W, B, R, 2) last positions
         self.dist_ring = np.repeat(self.distance[None], confine_window, axis=0)  # (W, B) their goal distances
-        self.confine_progress = 0.25 * stall_speed * confine_window * dt  # half the stall speed, half the window
+        # half the stall speed over half the window
+        self.confine_progress = 0.25 * stall_speed * confine_window * dt
         self.record = np.asarray(record, dtype=bool)
-        self.trajectories: list[list[FloatArray]] = [[q[b].copy()] if self.record[b] else [] for b in range(self.batch)]
+        keep = self.record
+        self.trajectories: list[list[FloatArray]] = [[q[b].copy()] if k else [] for b, k in enumerate(keep)]
 
     @property
     def active(self) -> BoolArray:
@@ -145,7 +147,13 @@ class Tracker:
         self.status[act & t] = TIMEOUT
 
     def _update_one(
-        self, positions: FloatArray, success: bool, collision: bool, truncated: bool, clear: float, dist: float
+        self,
+        positions: FloatArray,
+        success: bool,
+        collision: bool,
+        truncated: bool,
+        clear: float,
+        dist: float,
     ) -> None:
         """:meth:`update` for one single-robot episode, in Python floats (the one-env-at-a-time path)."""
         if self.status[0] != RUNNING:
@@ -188,7 +196,7 @@ class Tracker:
             self.status[0] = TIMEOUT
 
     def _confined(self) -> BoolArray:
-        """Rows whose robots all stayed in a box of side ``confine_side`` over the whole ring, shape ``(B,)``."""
+        """Rows whose robots all stayed in a box of side ``confine_side`` over the ring, shape ``(B,)``."""
         w = self.ring.shape[0]
         if self.confine_side <= 0 or self.t < w or self.t % CONFINE_EVERY:
             return np.zeros(self.batch, dtype=bool)

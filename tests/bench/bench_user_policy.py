@@ -12,7 +12,7 @@ import numpy as np
 
 
 class StraightToGoal:
-    """SB3-style ``predict`` for one observation ``(D,)`` (not batched: the bench steps it one env at a time)."""
+    """SB3-style ``predict`` for one observation ``(D,)`` (not batched: stepped one env at a time)."""
 
     def __init__(self) -> None:
         self.calls = 0

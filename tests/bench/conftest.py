@@ -13,7 +13,7 @@ HERE = Path(__file__).resolve().parent
 
 
 def run_bench(args: list[str], cwd: Path, timeout: float = 120.0) -> subprocess.CompletedProcess[str]:
-    """``rantzer bench ARGS`` in ``cwd`` with this directory on ``PYTHONPATH`` (for the user policy module)."""
+    """``rantzer bench ARGS`` in ``cwd`` with this directory on ``PYTHONPATH`` (the user policy module)."""
     env = dict(os.environ)
     env["MPLBACKEND"] = "Agg"
     env["SDL_VIDEODRIVER"] = "dummy"

@@ -33,7 +33,8 @@ def test_gains_follow_the_policy_and_the_auditor() -> None:
     paper = paper_suite()
     fig1, gap = paper[0], paper[2]
     assert nav_gain(parse_policy("analytic:paper"), fig1) == pytest.approx(scene_gain(paper_fig1(), "paper"))
-    assert nav_gain(parse_policy("analytic:paper=3"), gap) == pytest.approx(scene_gain(gap_trap(), "paper", 3.0))
+    wanted = scene_gain(gap_trap(), "paper", 3.0)
+    assert nav_gain(parse_policy("analytic:paper=3"), gap) == pytest.approx(wanted)
     assert nav_gain(parse_policy("analytic:k=0.3"), gap) == 0.3
     from rantzer_envs.audit import safe_gain
 

@@ -1,4 +1,4 @@
-"""``rantzer bench`` end to end in a subprocess (issue 6 acceptance): outputs, paper outcomes, user policies, errors."""
+"""``rantzer bench`` end to end in a subprocess (issue 6 acceptance): outputs, outcomes, policies, errors."""
 
 from __future__ import annotations
 
@@ -111,12 +111,14 @@ def test_sb3_zip_is_benchmarked(bench: Any, tmp_path: Path) -> None:
     model.learn(total_timesteps=128)
     path = tmp_path / "tiny ppo.zip"
     model.save(str(path))
-    proc = bench(["--suite", "random", "--episodes", "3", "--policy", f"sb3:PPO:{path}", "--policy", "zero", "--quiet"])
+    args = ["--suite", "random", "--episodes", "3", "--policy", f"sb3:PPO:{path}", "--policy", "zero"]
+    proc = bench([*args, "--quiet"])
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / "rantzer-out" / "results.json").read_text())
     assert doc["results"][f"sb3:PPO:{path}"]["random"]["episodes"] == 3
     # a navigation checkpoint does not fit the formation env's observations: one line, exit 2
-    wrong = bench(["--env", "formation", "--episodes", "2", "--policy", f"sb3:PPO:{path}", "--quiet", "--out", "w"])
+    args = ["--env", "formation", "--episodes", "2", "--policy", f"sb3:PPO:{path}"]
+    wrong = bench([*args, "--quiet", "--out", "w"])
     assert wrong.returncode == 2 and len(wrong.stderr.strip().splitlines()) == 1
     assert "takes observations (34,)" in wrong.stderr and str(path) in wrong.stderr
 
@@ -139,7 +141,10 @@ def test_sb3_zip_is_benchmarked(bench: Any, tmp_path: Path) -> None:
         (["--env-arg", "dt=-1"], "dt"),
         (["--policy", "zero", "--policy", "zero"], "given twice"),
         (["--address", "127.0.0.1:1"], "needs --backend ray"),
-        (["--suite", "paper", "--policy", "zero", "--backend", "ray", "--address", "127.0.0.1:1"], "no Ray cluster"),
+        (
+            ["--suite", "paper", "--policy", "zero", "--backend", "ray", "--address", "127.0.0.1:1"],
+            "no Ray cluster",
+        ),
     ],
 )
 def test_bad_input_exits_2_with_one_line(bench: Any, tmp_path: Path, args: list[str], needle: str) -> None:

@@ -50,7 +50,8 @@ def _result(policy: str, episode: int, outcome: str, **kw: float) -> EpisodeResu
         final_distance=0.0,
     )
     base.update(kw)
-    return EpisodeResult(policy, "random", "random", episode, 1_000_000 + episode, outcome, **base)  # type: ignore[arg-type]
+    seed = 1_000_000 + episode
+    return EpisodeResult(policy, "random", "random", episode, seed, outcome, **base)  # type: ignore[arg-type]
 
 
 def test_summarize_rates_and_metrics() -> None:

@@ -52,13 +52,15 @@ def test_batched_and_single_paths_agree_on_every_episode() -> None:
         batched = run_job(Job(spec, episodes, RunSettings(), batched=True))
         single = run_job(Job(spec, episodes, RunSettings(), batched=False))
         # the batched env's exact circle sweep and the single env's pymunk world agree to rounding
-        assert [(r.outcome, r.steps) for r in batched.results] == [(r.outcome, r.steps) for r in single.results]
+        fast = [(r.outcome, r.steps) for r in batched.results]
+        assert fast == [(r.outcome, r.steps) for r in single.results]
         for a, b in zip(batched.results, single.results):
             assert a.path_length == pytest.approx(b.path_length, rel=1e-6, abs=1e-9)
             assert a.control_effort == pytest.approx(b.control_effort, rel=1e-6, abs=1e-9)
             assert a.min_clearance == pytest.approx(b.min_clearance, rel=1e-6, abs=1e-6)
         # chunking changes nothing, to the bit
-        parts = [r for job in split_jobs(spec, episodes, RunSettings(), chunk=5) for r in run_job(job).results]
+        jobs = split_jobs(spec, episodes, RunSettings(), chunk=5)
+        parts = [r for job in jobs for r in run_job(job).results]
         assert tuple(parts) == batched.results
 
 
@@ -68,7 +70,11 @@ def test_bench_speed_script_smoke() -> None:
 
     script = Path(__file__).resolve().parents[2] / "scripts" / "bench_speed.py"
     proc = subprocess.run(
-        [sys.executable, str(script), "--episodes", "12"], capture_output=True, text=True, timeout=120, check=False
+        [sys.executable, str(script), "--episodes", "12"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
     )
     assert proc.returncode == 0, proc.stderr
     assert "ratio" in proc.stdout and "outcomes agree            12/12" in proc.stdout
