@@ -156,3 +156,24 @@ def test_bad_input_exits_2_with_one_line(bench: Any, tmp_path: Path, args: list[
     assert len(lines) == 1, proc.stderr
     assert needle in lines[0] and "error" in lines[0]
     assert not (tmp_path / "rantzer-out" / "results.json").exists()
+
+
+def test_scene_files_suite(bench: Any, tmp_path: Path) -> None:
+    from rantzer_envs.scenes.io import dump, nav_scene_to_dict
+    from rantzer_envs.scenes.presets import gap_trap
+
+    data = nav_scene_to_dict(gap_trap())
+    dump(data, tmp_path / "trap.yaml")  # with its start: one episode
+    del data["start"]
+    data["name"] = "open-trap"
+    dump(data, tmp_path / "open.json")  # without: --episodes starts drawn by the env
+    args = ["--scene", "trap.yaml", "--scene", "open.json", "--episodes", "2", "--policy", "analytic:k=0.3"]
+    proc = bench([*args, "--quiet"])
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads((tmp_path / "rantzer-out" / "results.json").read_text())
+    assert list(doc["suites"]) == ["files"]
+    scenes = [s["scene"] for s in doc["suites"]["files"]["scenes"]]
+    assert scenes == ["gap-trap", "open-trap", "open-trap"]
+    rows = _rows(tmp_path / "rantzer-out" / "episodes.csv")
+    assert rows[0]["outcome"] == "stalled"  # 0.3 = 2.1 M m1 is trapped above the gap (THEORY 5)
+    assert (tmp_path / "rantzer-out" / "trajectories-files.png").exists()
