@@ -175,9 +175,10 @@ def plot_trajectories(
     *,
     title: str,
 ) -> None:
-    """Figure-1-style panels: one per scene, every policy's trajectory overlaid, marker by outcome.
+    """Figure-1-style panels: one per navigation scene with every policy's path overlaid (marker by
+    outcome); one per formation episode and policy (robots, graph and sensing discs).
 
-    ``episodes`` holds ``(scene, {policy: (result, trajectory (T, 2) or (T, N, 2))})`` per panel.
+    ``episodes`` holds ``(scene, {policy: (result, trajectory (T, 2) or (T, N, 2))})`` per scene.
     """
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
@@ -185,37 +186,46 @@ def plot_trajectories(
     from rantzer_envs.plotting import draw_formation_run, draw_nav_scene
     from rantzer_envs.scenes.model import NavScene
 
-    n = len(episodes)
+    panels = []
+    for scene, runs in episodes:
+        if isinstance(scene, NavScene):
+            panels.append((scene, runs))
+        else:  # a formation run is drawn alone: its colours are the robots'
+            panels += [(scene, {policy: run}) for policy, run in runs.items()]
+    n = len(panels)
     cols = min(n, 3)
     rows = math.ceil(n / cols)
     fig = Figure(figsize=(4.2 * cols, 4.2 * rows), dpi=90)
     axes = fig.subplots(rows, cols, squeeze=False)
-    policies = list(dict.fromkeys(p for _, runs in episodes for p in runs))
+    nav = [runs for scene, runs in panels if isinstance(scene, NavScene)]
+    policies = list(dict.fromkeys(p for runs in nav for p in runs))
     colors = {p: f"C{k % 10}" for k, p in enumerate(policies)}
     # paths of several policies often coincide: wide solid lines under narrower dashed ones
     styles = {p: (("-", "--", "-.", ":")[k % 4], max(0.8, 2.6 - 0.5 * k)) for k, p in enumerate(policies)}
-    for ax, (scene, runs) in zip(axes.flat, episodes):
-        label = scene.name
+    for ax, (scene, runs) in zip(axes.flat, panels):
+        some = next(iter(runs.values()))[0]
         if isinstance(scene, NavScene):
             draw_nav_scene(ax, scene)
             for policy, (result, traj) in runs.items():
                 ls, lw = styles[policy]
                 ax.plot(traj[:, 0], traj[:, 1], ls, lw=lw, color=colors[policy], zorder=3, label=policy)
                 ax.plot(*traj[-1], OUTCOME_MARKERS[result.outcome], ms=8, color=colors[policy], zorder=5)
+            ax.set_title(f"{scene.name}, seed {some.seed}", fontsize=9)
         else:
-            first = next(iter(runs.values()))
-            draw_formation_run(ax, scene, first[1])
-            label += f" ({next(iter(runs))})"
-        some = next(iter(runs.values()))[0]
-        ax.set_title(f"{label}, seed {some.seed}", fontsize=9)
+            draw_formation_run(ax, scene, next(iter(runs.values()))[1])
+            label = some.policy if len(some.policy) <= 40 else "..." + some.policy[-37:]
+            ax.set_title(f"{scene.name}, seed {some.seed}: {label} ({some.outcome})", fontsize=8)
     for ax in axes.flat[n:]:
         ax.set_axis_off()
-    handles = [Line2D([], [], color=colors[p], ls=styles[p][0], lw=styles[p][1]) for p in policies]
-    handles += [Line2D([], [], ls="", marker=m, color="0.2") for m in OUTCOME_MARKERS.values()]
-    labels = policies + list(OUTCOME_MARKERS)
-    fig.legend(handles, labels, loc="lower center", ncol=min(6, len(handles)), fontsize=8)
+    bottom = 0.0
+    if policies:
+        handles = [Line2D([], [], color=colors[p], ls=styles[p][0], lw=styles[p][1]) for p in policies]
+        handles += [Line2D([], [], ls="", marker=m, color="0.2") for m in OUTCOME_MARKERS.values()]
+        labels = policies + list(OUTCOME_MARKERS)
+        fig.legend(handles, labels, loc="lower center", ncol=min(6, len(handles)), fontsize=8)
+        bottom = 0.06 + 0.02 * (len(handles) // 6)
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout(rect=(0, 0.06 + 0.02 * (len(handles) // 6), 1, 0.97))
+    fig.tight_layout(rect=(0, bottom, 1, 0.97))
     fig.savefig(path)
 
 
