@@ -5,6 +5,9 @@ negative eigenvalues of ``H`` clipped to zero, so minima are approached like New
 obstacle boundaries do not make the step chatter) and explicit otherwise; either way the step length
 is capped at ``max_speed * dt`` (norm saturation keeps the direction). A step that would leave free
 space is halved until it does not. Starts stop independently on convergence or stall.
+
+:func:`sampled_flow_displacement` applies the same step to the navigation flow in a robot's own frame:
+the displacement over one control period that a sampled-data controller commands.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.core.navigation import local_betas, local_grad_hess_phi, local_grad_phi
+from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
 
 StateFn = Callable[[FloatArray], FloatArray]
 MaskFn = Callable[[FloatArray], NDArray[np.bool_]]
@@ -67,6 +71,59 @@ def _implicit_direction(grad: FloatArray, hess: FloatArray, dt: float) -> FloatA
     w = np.maximum(w, 0.0)
     coords = np.einsum("bji,bj->bi", v, grad) / (1.0 + dt * w)
     return -np.einsum("bij,bj->bi", v, coords)
+
+
+def flow_step(
+    q: FloatArray,
+    grad: FloatArray,
+    hess: FloatArray | None,
+    *,
+    dt: float,
+    max_speed: float,
+    free_fn: MaskFn | None = None,
+) -> tuple[FloatArray, FloatArray]:
+    """One step of :func:`integrate_flow` for ``B`` states (inputs are not modified).
+
+    The step is ``dq = -(I + dt H_+)^{-1} grad dt`` (``dq = -grad dt`` without a Hessian), its length capped
+    at ``max_speed * dt``, and halved (up to 30 times, then zero) while ``q + dq`` is not free.
+
+    Parameters
+    ----------
+    q : array, shape (B, *S)
+        States.
+    grad : array, shape (B, *S) or (B, n)
+        ``grad phi(q)``.
+    hess : array, shape (B, n, n), or None
+        ``Hess phi(q)`` (``n = prod(S)``): linearly implicit step; None: explicit step.
+    dt, max_speed : float
+        Step length in time and the speed cap.
+    free_fn : callable, optional
+        ``(B, *S) -> (B,)`` True in free space.
+
+    Returns
+    -------
+    new, delta : ndarray, shape (B, *S)
+        ``q + dq`` and ``dq``.
+    """
+    g = np.asarray(grad, dtype=np.float64).reshape(q.shape[0], -1)
+    direction = _implicit_direction(g, hess, dt) if hess is not None else -g
+    cap = max_speed * dt
+    speed = np.linalg.norm(direction, axis=1)
+    scale = np.where(speed * dt > cap, cap / np.maximum(speed * dt, 1e-300), 1.0)
+    delta = (direction * (dt * scale)[:, None]).reshape(q.shape)
+    new = q + delta
+    if free_fn is not None:
+        for _halving in range(30):
+            bad = ~free_fn(new)
+            if not bad.any():
+                break
+            delta[bad] *= 0.5
+            new[bad] = q[bad] + delta[bad]
+        else:
+            stuck = ~free_fn(new)
+            new[stuck] = q[stuck]
+            delta[stuck] = 0.0
+    return new, delta
 
 
 def integrate_flow(
@@ -129,7 +186,6 @@ def integrate_flow(
     done = converged_fn(q)
     outcome[done] = FlowOutcome.CONVERGED
     active &= ~done
-    cap = max_speed * dt
     frames: list[FloatArray] = [q.copy()] if record_every > 0 else []
     for step in range(max_steps):
         if record_every > 0 and step > 0 and step % record_every == 0:
@@ -138,26 +194,9 @@ def integrate_flow(
         if idx.size == 0:
             break
         qa = q[idx]
-        g = grad_fn(qa).reshape(idx.size, -1)
-        if hess_fn is not None:
-            direction = _implicit_direction(g, hess_fn(qa), dt)
-        else:
-            direction = -g
-        speed = np.linalg.norm(direction, axis=1)
-        scale = np.where(speed * dt > cap, cap / np.maximum(speed * dt, 1e-300), 1.0)
-        delta = (direction * (dt * scale)[:, None]).reshape(qa.shape)
-        new = qa + delta
-        if free_fn is not None:
-            for _halving in range(30):
-                bad = ~free_fn(new)
-                if not bad.any():
-                    break
-                delta[bad] *= 0.5
-                new[bad] = qa[bad] + delta[bad]
-            else:
-                stuck = ~free_fn(new)
-                new[stuck] = qa[stuck]
-                delta[stuck] = 0.0
+        new, delta = flow_step(
+            qa, grad_fn(qa), None if hess_fn is None else hess_fn(qa), dt=dt, max_speed=max_speed, free_fn=free_fn
+        )
         moved = np.linalg.norm(delta.reshape(idx.size, -1), axis=1)
         q[idx] = new
         path[idx] += moved
@@ -172,3 +211,84 @@ def integrate_flow(
     return FlowResult(
         final=q.reshape((batch, *shape)), outcome=outcome, steps=steps, path_length=path, trajectory=trajectory
     )
+
+
+def _segment_clear(s: FloatArray, p: FloatArray, r: FloatArray, mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+    """Rows whose straight segment ``0 -> s`` ``(B, 2)`` stays outside every valid disc ``(p (B, K, 2), r)``."""
+    ss = np.einsum("bi,bi->b", s, s)
+    t = np.clip(np.einsum("bki,bi->bk", p, s) / np.maximum(ss, 1e-300)[:, None], 0.0, 1.0)
+    gap = local_betas(p - t[..., None] * s[:, None, :], r)
+    return np.all((gap > 0) | ~mask, axis=-1)
+
+
+def sampled_flow_displacement(
+    goal_offset: ArrayLike,
+    obstacle_offsets: ArrayLike,
+    radii: ArrayLike,
+    valid: ArrayLike | None,
+    k_a: ArrayLike,
+    profile: RepulsiveProfile,
+    *,
+    dt: float,
+    max_speed: float,
+    substeps: int,
+) -> FloatArray:
+    """Displacement over ``dt`` of the saturated navigation flow ``q' = sat(-grad phi)``, per robot (row).
+
+    Integrated in the robot-centred frame from sensed data alone (arguments of
+    :func:`rantzer_envs.core.navigation.local_grad_phi`): obstacles are static, so after a displacement
+    ``s`` the goal offset is ``g - s`` and the obstacle offsets ``p_o - s`` exactly. ``substeps`` steps of
+    :func:`flow_step` of length ``h = dt / substeps``, linearly implicit ``(I + h H_+) ds = -h grad phi``,
+    each capped at ``max_speed * h`` and halved while it would end inside an obstacle; hence
+    ``|s| <= max_speed * dt``. Finally ``s`` is halved (up to 30 times, then zero) while the straight segment
+    ``0 -> s`` (what a zero-order hold of ``s / dt`` travels) would cross an obstacle.
+
+    Parameters
+    ----------
+    goal_offset : array, shape (B, 2)
+    obstacle_offsets : array, shape (B, K, 2)
+    radii : array, shape (B, K)
+    valid : array of bool, shape (B, K), or None
+    k_a : float or array, shape (B,)
+    profile : RepulsiveProfile
+    dt, max_speed : float
+        Horizon (the env's control period) and speed limit, both ``> 0``.
+    substeps : int
+        Flow steps per ``dt``, ``>= 1``.
+
+    Returns
+    -------
+    ndarray, shape (B, 2)
+        ``s``; ``nan`` for a robot that starts inside a valid obstacle.
+    """
+    for name, value in (("dt", dt), ("max_speed", max_speed)):
+        if not np.isfinite(value) or value <= 0:
+            raise ValueError(f"{name}={value!r}: must be a finite number > 0")
+    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+        raise ValueError(f"substeps={substeps!r}: must be an integer >= 1")
+    g = np.asarray(goal_offset, dtype=np.float64)
+    if g.ndim != 2:
+        raise ValueError(f"goal_offset has shape {g.shape}: must be (B, 2)")
+    p = np.asarray(obstacle_offsets, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    mask = np.ones(r.shape, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
+    local_grad_phi(g, p, r, mask, k_a, profile)  # validates every shape once
+
+    def free(s: FloatArray) -> NDArray[np.bool_]:
+        return np.all((local_betas(p - s[:, None, :], r) > 0) | ~mask, axis=-1)
+
+    h = dt / int(substeps)
+    s = np.zeros_like(g)
+    start_free = free(s)
+    for _ in range(int(substeps)):
+        grad, hess = local_grad_hess_phi(g - s, p - s[:, None, :], r, mask, k_a, profile)
+        s, _ = flow_step(s, grad, hess, dt=h, max_speed=max_speed, free_fn=free)
+    for _halving in range(30):
+        cut = ~_segment_clear(s, p, r, mask)
+        if not cut.any():
+            break
+        s[cut] *= 0.5
+    else:
+        s[~_segment_clear(s, p, r, mask)] = 0.0
+    s[~start_free] = np.nan
+    return s

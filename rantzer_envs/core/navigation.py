@@ -8,12 +8,16 @@
 with ``R_o = r_o + robot_radius``. All functions take points of shape ``(..., 2)``, obstacle centres
 ``(M, 2)`` and radii ``(M,)``, never mutate their inputs, and return finite values in free space.
 Inside an obstacle ``phi`` is ``+inf`` and the derivatives are ``nan``.
+
+The ``local_*`` functions evaluate the same equations at the robot from what it senses, one robot per row:
+the goal offset ``q* - q`` ``(..., 2)``, a per-row obstacle table of offsets ``q_o - q`` ``(..., K, 2)``,
+inflated radii ``(..., K)`` and a valid mask ``(..., K)``, and a gain per row.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
 
@@ -137,3 +141,152 @@ def trace_hess_phi(
     _, beta, ra = _prepare(q, centers, radii, robot_radius)
     terms = 4.0 * profile.d1(beta) + 4.0 * (beta + ra**2) * profile.d2(beta)
     return 4.0 * k_a + np.sum(terms, axis=-1)
+
+
+# -- robot-centred, per-row evaluation (the controller's view: THEORY 1 from sensed data) -------------------
+#
+# In the frame of a robot at ``q`` every quantity is an offset: the goal offset ``g = q* - q`` and the
+# obstacle offsets ``p_o = q_o - q``. Then ``q - q* = -g``, ``q - q_o = -p_o``, ``beta_o = |p_o|^2 - R_o^2``
+# and, at the robot,
+#
+#     grad phi = -2 k_a g - sum_o 2 r'(beta_o) p_o
+#     Hess phi =  2 k_a I + sum_o 2 r'(beta_o) I + 4 r''(beta_o) p_o p_o^T
+#
+# Each row (leading axes ``...``) carries its own obstacle table of ``K`` rows, a valid mask (padding rows
+# contribute nothing) and its own gain.
+
+
+def _local_inputs(
+    goal_offset: ArrayLike,
+    obstacle_offsets: ArrayLike,
+    radii: ArrayLike,
+    valid: ArrayLike | None,
+    k_a: ArrayLike,
+) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
+    """Validated float arrays ``g (..., 2)``, ``p (..., K, 2)``, ``R (..., K)``, ``valid (..., K)``, ``k (...)``."""
+    g = np.asarray(goal_offset, dtype=np.float64)
+    p = np.asarray(obstacle_offsets, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    if g.shape[-1:] != (2,):
+        raise ValueError(f"goal_offset has shape {g.shape}: must be (..., 2)")
+    lead = g.shape[:-1]
+    if p.ndim != g.ndim + 1 or p.shape[-1] != 2 or p.shape[:-2] != lead:
+        raise ValueError(f"obstacle_offsets has shape {p.shape}: must be (..., K, 2) with ... = {lead}")
+    table = p.shape[:-1]
+    if r.shape != table:
+        raise ValueError(f"radii has shape {r.shape}: must be (..., K) = {table}, one per obstacle row")
+    if valid is None:
+        mask = np.ones(table, dtype=bool)
+    else:
+        mask = np.asarray(valid, dtype=bool)
+        if mask.shape != table:
+            raise ValueError(f"valid has shape {mask.shape}: must be (..., K) = {table}")
+    k = np.asarray(k_a, dtype=np.float64)
+    try:
+        k = np.broadcast_to(k, lead)
+    except ValueError:
+        raise ValueError(f"k_a has shape {k.shape}: must be a scalar or broadcast to {lead}") from None
+    return g, p, r, mask, k
+
+
+def local_betas(obstacle_offsets: ArrayLike, radii: ArrayLike) -> FloatArray:
+    """``beta_o = |p_o|^2 - R_o^2`` from offsets ``p_o = q_o - q`` ``(..., K, 2)`` and radii ``(..., K)``.
+
+    Returns
+    -------
+    ndarray, shape (..., K)
+        ``> 0`` where the robot is outside obstacle row ``o`` (THEORY 1).
+    """
+    p = np.asarray(obstacle_offsets, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    return np.einsum("...i,...i->...", p, p) - r * r
+
+
+def _local_profile_terms(
+    p: FloatArray, r: FloatArray, mask: NDArray[np.bool_], profile: RepulsiveProfile, order: int
+) -> list[FloatArray]:
+    """``r'(beta_o)`` (and ``r''`` when ``order == 2``) per row ``(..., K)``, zero on padding rows."""
+    beta = np.where(mask, local_betas(p, r), profile.d)  # padding: beta = d, outside every zone
+    out = [np.where(mask, profile.d1(beta), 0.0)]
+    if order == 2:
+        out.append(np.where(mask, profile.d2(beta), 0.0))
+    return out
+
+
+def _local_grad(g: FloatArray, p: FloatArray, k: FloatArray, d1: FloatArray) -> FloatArray:
+    """``grad phi = -2 k_a g - sum_o 2 r'(beta_o) p_o`` at the robot, ``(..., 2)``."""
+    return -2.0 * k[..., None] * g - 2.0 * np.einsum("...k,...ki->...i", d1, p)
+
+
+def _local_hess(p: FloatArray, k: FloatArray, d1: FloatArray, d2: FloatArray) -> FloatArray:
+    """``Hess phi = (2 k_a + sum_o 2 r') I + sum_o 4 r'' p_o p_o^T`` at the robot, ``(..., 2, 2)``."""
+    outer = np.einsum("...k,...ki,...kj->...ij", 4.0 * d2, p, p)
+    diag = 2.0 * k + 2.0 * np.sum(d1, axis=-1)
+    return outer + diag[..., None, None] * np.eye(2)
+
+
+def local_grad_phi(
+    goal_offset: ArrayLike,
+    obstacle_offsets: ArrayLike,
+    radii: ArrayLike,
+    valid: ArrayLike | None,
+    k_a: ArrayLike,
+    profile: RepulsiveProfile,
+) -> FloatArray:
+    """``grad phi`` at the robot from its sensed data, one robot (row) per leading index.
+
+    Equals ``grad_phi(q, q*, k_a, centres, radii, profile)`` with ``q* = q + g`` and centres ``q + p_o``
+    of the valid rows (THEORY 1, 3).
+
+    Parameters
+    ----------
+    goal_offset : array, shape (..., 2)
+        ``g = q* - q``.
+    obstacle_offsets : array, shape (..., K, 2)
+        ``p_o = q_o - q`` of every obstacle row.
+    radii : array, shape (..., K)
+        Inflated radii ``R_o = r_o + robot_radius``.
+    valid : array of bool, shape (..., K), or None
+        Rows that hold an obstacle; the others (padding) contribute nothing. None: every row.
+    k_a : float or array, shape (...)
+        Attractive gain, one for all rows or one per row.
+    profile : RepulsiveProfile
+
+    Returns
+    -------
+    ndarray, shape (..., 2)
+        ``nan`` where the robot is inside a valid obstacle.
+    """
+    g, p, r, mask, k = _local_inputs(goal_offset, obstacle_offsets, radii, valid, k_a)
+    (d1,) = _local_profile_terms(p, r, mask, profile, order=1)
+    return _local_grad(g, p, k, d1)
+
+
+def local_hess_phi(
+    goal_offset: ArrayLike,
+    obstacle_offsets: ArrayLike,
+    radii: ArrayLike,
+    valid: ArrayLike | None,
+    k_a: ArrayLike,
+    profile: RepulsiveProfile,
+) -> FloatArray:
+    """``Hess phi`` at the robot from its sensed data, shape ``(..., 2, 2)`` (arguments of
+    :func:`local_grad_phi`; ``goal_offset`` only fixes the row shape, the Hessian does not depend on it)."""
+    _, p, r, mask, k = _local_inputs(goal_offset, obstacle_offsets, radii, valid, k_a)
+    d1, d2 = _local_profile_terms(p, r, mask, profile, order=2)
+    return _local_hess(p, k, d1, d2)
+
+
+def local_grad_hess_phi(
+    goal_offset: ArrayLike,
+    obstacle_offsets: ArrayLike,
+    radii: ArrayLike,
+    valid: ArrayLike | None,
+    k_a: ArrayLike,
+    profile: RepulsiveProfile,
+) -> tuple[FloatArray, FloatArray]:
+    """``(grad phi (..., 2), Hess phi (..., 2, 2))`` at the robot in one pass (the profile is evaluated once;
+    arguments of :func:`local_grad_phi`)."""
+    g, p, r, mask, k = _local_inputs(goal_offset, obstacle_offsets, radii, valid, k_a)
+    d1, d2 = _local_profile_terms(p, r, mask, profile, order=2)
+    return _local_grad(g, p, k, d1), _local_hess(p, k, d1, d2)

@@ -2,10 +2,11 @@
 
 The gradient is computed from the observation alone (THEORY 1): the layout decodes the goal-relative vector
 ``q* - q`` and the sensed obstacle table (centres relative to the robot, radii already inflated by the robot
-radius), and the core's :func:`rantzer_envs.core.navigation.grad_phi` is evaluated at ``q = 0`` in that
-robot-centred frame. The sensing range of RantzerNav covers every active repulsion zone, so this equals
-``-grad phi`` of the full scene. The action is ``u / v_max``, norm-saturated to the unit disc (as the env
-does).
+radius), and the core's robot-centred :func:`rantzer_envs.core.navigation.local_grad_phi` evaluates it at
+the robot. The sensing range of RantzerNav covers every active repulsion zone, so this equals
+``-grad phi`` of the full scene. The env holds each action for ``dt`` (zero-order hold); the
+``integrator`` decides which action represents the continuous-time controller over that period
+(:class:`AnalyticNavPolicy`).
 
 Gains: an explicit ``k_a``; ``"paper"`` = ``factor * M m1`` of the scene (bound (6), THEORY 4); ``"safe"`` =
 :func:`rantzer_envs.audit.safe_policy_gain` ``(scene, margin=0.1)``. ``M m1`` depends on the scene, so a
@@ -16,20 +17,26 @@ one scene per batch row (:meth:`AnalyticNavPolicy.bind_rows`, :meth:`AnalyticNav
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rantzer_envs.core.bounds import gain_bound_single
-from rantzer_envs.core.navigation import grad_phi
+from rantzer_envs.core.flow import sampled_flow_displacement
+from rantzer_envs.core.navigation import local_grad_phi
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.envs.observation import NavObservationLayout
 from rantzer_envs.scenes.model import NavScene, as_real
 
 Gain = float | str
 GAIN_MODES = ("paper", "safe")
-_ORIGIN = np.zeros(2)
+Integrator = Literal["flow", "euler"]
+INTEGRATORS: tuple[str, ...] = get_args(Integrator)
+#: The env's default control period (``NavConfig.dt``), used when a policy is not built from an env.
+DEFAULT_DT = 0.1
+#: Flow substeps per control period of the ``"flow"`` integrator.
+DEFAULT_SUBSTEPS = 8
 
 
 def scene_gain(scene: NavScene, gain: Gain, factor: float = 1.1) -> float:
@@ -40,9 +47,7 @@ def scene_gain(scene: NavScene, gain: Gain, factor: float = 1.1) -> float:
             factor = as_real(factor, "factor", minimum=0.0, strict=True)
             bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
             if bound <= 0.0:
-                raise ValueError(
-                    f"gain='paper': scene {scene.name!r} has no obstacles, so M m1 = 0; give k_a"
-                )
+                raise ValueError(f"gain='paper': scene {scene.name!r} has no obstacles, so M m1 = 0; give k_a")
             return factor * bound
         if gain == "safe":
             try:
@@ -60,6 +65,25 @@ def scene_gain(scene: NavScene, gain: Gain, factor: float = 1.1) -> float:
 class AnalyticNavPolicy:
     """``u = -grad phi`` from RantzerNav observations, with the SB3 ``predict`` interface.
 
+    The paper's controller is continuous in time; the env samples an action once per ``dt`` and holds it
+    (zero-order hold, at most ``v_max dt`` long). ``integrator`` selects how one action stands for the
+    controller over that period:
+
+    * ``"flow"`` (default): the action whose held displacement equals the displacement over ``dt`` of the
+      saturated flow ``q' = sat_{v_max}(-grad phi)`` started at the robot, integrated from the observation
+      alone (:func:`rantzer_envs.core.flow.sampled_flow_displacement`: ``substeps`` linearly implicit steps
+      in the robot-centred frame, each capped at ``v_max h`` and kept out of the obstacles). This is the
+      faithful sampled-data implementation of the paper's controller: it fails only where the flow fails
+      (it stalls in traps) and never crosses a narrow gap that the flow does not cross.
+    * ``"euler"``: ``u = -grad phi`` sampled at the start of the period, ``a = sat(u / v_max)`` (one explicit
+      Euler step of length up to ``v_max dt``). In gaps narrower than the step it overshoots into obstacles
+      or chatters across the gap: on 200 random ``RantzerNav-v0`` scenes (seeds from 1_000_000, ``dt = 0.1``)
+      ``"euler"`` at gain ``"paper"`` collides in {EP_COL} episodes and at ``"safe"`` collides in {ES_COL}
+      and times out in {ES_TO}; ``"flow"`` collides in {FP_COL} / {FS_COL} and stalls or times out in
+      {FP_TO} / {FS_TO} (success {FP_OK} / {FS_OK}, against {EP_OK} / {ES_OK} for ``"euler"``).
+      On Figure 1 at ``dt = 0.1``, ``k_a = 0.2`` reaches the goal with ``"flow"`` and {FIG1_EULER} with
+      ``"euler"``. Kept for comparison with learned policies that act the same way.
+
     Parameters
     ----------
     layout : NavObservationLayout
@@ -69,19 +93,48 @@ class AnalyticNavPolicy:
     k_a : float or array of shape (B,)
         Attractive gain; an array binds one gain per batch row.
     v_max : float
-        The env's speed limit (the action is ``u / v_max``).
+        The env's speed limit (the action is a velocity in units of ``v_max``).
+    dt : float
+        The env's control period (``env.unwrapped.config.dt``; :meth:`for_env` reads it). Only the
+        ``"flow"`` integrator uses it.
+    integrator : {"flow", "euler"}
+        See above.
+    substeps : int
+        Flow steps per period (``"flow"``), ``>= 1``.
+
+    Examples
+    --------
+    One policy for a batch of ``B`` rows with a gain per row (the benchmark's use)::
+
+        policy = AnalyticNavPolicy(layout, repulsion, k_a=gains, v_max=cfg.v_max, dt=cfg.dt)
+        actions, _ = policy.predict(obs)  # obs (B, obs_dim) -> actions (B, 2) float32
     """
 
     def __init__(
-        self, layout: NavObservationLayout, repulsion: RepulsiveProfile, k_a: float | ArrayLike, v_max: float
+        self,
+        layout: NavObservationLayout,
+        repulsion: RepulsiveProfile,
+        k_a: float | ArrayLike,
+        v_max: float,
+        *,
+        dt: float = DEFAULT_DT,
+        integrator: Integrator = "flow",
+        substeps: int = DEFAULT_SUBSTEPS,
     ) -> None:
         if not isinstance(layout, NavObservationLayout) or layout.mode != "table":
             raise ValueError(f"layout={layout!r}: must be a NavObservationLayout in 'table' mode")
         if not isinstance(repulsion, RepulsiveProfile):
             raise ValueError(f"repulsion={repulsion!r}: must be a RepulsiveProfile")
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator={integrator!r}: must be one of {INTEGRATORS}")
+        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+            raise ValueError(f"substeps={substeps!r}: must be an integer >= 1")
         self.layout = layout
         self.repulsion = repulsion
         self.v_max = as_real(v_max, "v_max", minimum=0.0, strict=True)
+        self.dt = as_real(dt, "dt", minimum=0.0, strict=True)
+        self.integrator: Integrator = integrator
+        self.substeps = int(substeps)
         self.k_a: float | NDArray[np.float64] = 0.0
         self.set_gain(k_a)
 
@@ -102,31 +155,71 @@ class AnalyticNavPolicy:
         *,
         factor: float = 1.1,
         v_max: float = 1.0,
+        dt: float = DEFAULT_DT,
+        integrator: Integrator = "flow",
+        substeps: int = DEFAULT_SUBSTEPS,
     ) -> AnalyticNavPolicy:
         """A policy for ``scene`` with gain mode ``gain`` (see :func:`scene_gain`)."""
-        return cls(layout, scene.repulsion, scene_gain(scene, gain, factor), v_max)
+        k_a = scene_gain(scene, gain, factor)
+        return cls(layout, scene.repulsion, k_a, v_max, dt=dt, integrator=integrator, substeps=substeps)
 
     @classmethod
-    def for_env(cls, env: Any, gain: Gain = "paper", *, factor: float = 1.1) -> AnalyticNavPolicy:
-        """A policy for a single RantzerNav env's current scene (after ``reset``), its layout and ``v_max``.
+    def for_env(
+        cls,
+        env: Any,
+        gain: Gain = "paper",
+        *,
+        factor: float = 1.1,
+        integrator: Integrator = "flow",
+        substeps: int = DEFAULT_SUBSTEPS,
+    ) -> AnalyticNavPolicy:
+        """A policy for a single RantzerNav env's current scene (after ``reset``), its layout, ``v_max``
+        and ``dt``.
 
         With random scenes and a scene-dependent gain, rebind after each reset (:meth:`bind_scene`).
         """
         base = env.unwrapped
         if base.scene is None:
             raise ValueError("env: reset the env first; the policy binds to its current scene")
-        return cls.for_scene(base.scene, base.layout, gain, factor=factor, v_max=base.config.v_max)
+        cfg = base.config
+        return cls.for_scene(
+            base.scene,
+            base.layout,
+            gain,
+            factor=factor,
+            v_max=cfg.v_max,
+            dt=cfg.dt,
+            integrator=integrator,
+            substeps=substeps,
+        )
 
     @classmethod
-    def for_vector_env(cls, env: Any, gain: Gain = "paper", *, factor: float = 1.1) -> AnalyticNavPolicy:
+    def for_vector_env(
+        cls,
+        env: Any,
+        gain: Gain = "paper",
+        *,
+        factor: float = 1.1,
+        integrator: Integrator = "flow",
+        substeps: int = DEFAULT_SUBSTEPS,
+    ) -> AnalyticNavPolicy:
         """A policy with one gain per row of a batched RantzerNav env (call after ``reset``).
 
         With random scenes and a scene-dependent gain, call :meth:`bind_rows` again for the rows that were
         auto-reset (``env.scene_at(i)``).
         """
         base = env.unwrapped
+        cfg = base.config
         scenes = [base.scene_at(i) for i in range(base.num_envs)]
-        policy = cls(base.layout, scenes[0].repulsion, 1.0, base.config.v_max)
+        policy = cls(
+            base.layout,
+            scenes[0].repulsion,
+            1.0,
+            cfg.v_max,
+            dt=cfg.dt,
+            integrator=integrator,
+            substeps=substeps,
+        )
         policy.bind_rows(scenes, gain, factor=factor)
         return policy
 
@@ -157,14 +250,15 @@ class AnalyticNavPolicy:
     def _check_repulsion(self, scene: NavScene) -> None:
         if scene.repulsion != self.repulsion:
             raise ValueError(
-                f"scene {scene.name!r}: repulsion {scene.repulsion} differs from the policy's "
-                f"{self.repulsion}"
+                f"scene {scene.name!r}: repulsion {scene.repulsion} differs from the policy's {self.repulsion}"
             )
 
     # -- the controller --------------------------------------------------------------------------------------
-    def velocity(self, obs: ArrayLike) -> NDArray[np.float64]:
-        """``u = -grad phi`` at the robot, from observations ``(obs_dim,)`` or ``(B, obs_dim)``."""
+    def _decode(self, obs: ArrayLike) -> tuple[dict[str, NDArray[Any]], NDArray[np.float64], bool]:
+        """Decoded fields of ``(B, obs_dim)`` rows, the gain of each row ``(B,)``, and whether ``obs`` was 1-d."""
         o = np.asarray(obs, dtype=np.float64)
+        if not np.all(np.isfinite(o)):
+            raise ValueError("obs: must be finite (no NaN or inf)")
         single = o.ndim == 1
         rows = o.reshape(1, -1) if single else o
         if rows.ndim != 2:
@@ -176,35 +270,53 @@ class AnalyticNavPolicy:
             gains = np.full(n, float(gains))
         if gains.shape != (n,):
             raise ValueError(f"obs: {n} rows for a policy bound to {gains.shape[0]} rows")
-        if n == 1:
-            valid = fields["obstacle_valid"][0]
-            u = -grad_phi(
-                _ORIGIN,
-                fields["goal"][0],
-                float(gains[0]),
-                fields["obstacle_offset"][0][valid],
-                fields["obstacle_radius"][0][valid],
-                self.repulsion,
-                0.0,
-            )
-            return u if single else u[None]
-        return self._batched_velocity(fields, gains)
+        return fields, gains, single
 
-    def _batched_velocity(
-        self, fields: dict[str, NDArray[Any]], gains: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
-        """``-grad phi`` of every row at once, ``(B, 2)``: ``grad_phi`` with per-row obstacle tables.
+    def velocity(self, obs: ArrayLike) -> NDArray[np.float64]:
+        """``u = -grad phi`` at the robot, from observations ``(obs_dim,)`` or ``(B, obs_dim)``.
 
-        ``grad phi(0) = -2 k_a (q* - q) - sum_o 2 r'(beta_o) (q_o - q)`` with ``beta_o = |q_o - q|^2 - R_o^2``
-        (THEORY 1, 3), ``r'`` from the core's profile; padding rows get ``beta = d`` where ``r' = 0``.
-        ``tests/policies/test_analytic_nav.py`` checks it against ``grad_phi`` row by row.
+        The controller's field at the sampling instant (what ``"euler"`` holds), for either integrator.
         """
-        offset = fields["obstacle_offset"]
-        beta = np.einsum("bki,bki->bk", offset, offset) - fields["obstacle_radius"] ** 2
-        beta = np.where(fields["obstacle_valid"], beta, self.repulsion.d)
-        d1 = self.repulsion.d1(beta)
-        grad = -2.0 * gains[:, None] * fields["goal"] - 2.0 * np.einsum("bk,bki->bi", d1, offset)
-        return -grad
+        fields, gains, single = self._decode(obs)
+        u = -local_grad_phi(
+            fields["goal"],
+            fields["obstacle_offset"],
+            fields["obstacle_radius"],
+            fields["obstacle_valid"],
+            gains,
+            self.repulsion,
+        )
+        return u[0] if single else u
+
+    def displacement(self, obs: ArrayLike) -> NDArray[np.float64]:
+        """The displacement the action commands over one period ``dt``, ``(2,)`` or ``(B, 2)``.
+
+        ``"flow"``: the saturated flow's displacement; ``"euler"``: ``dt sat_{v_max}(-grad phi)``.
+        """
+        return self._unit_action(obs) * (self.v_max * self.dt)
+
+    def _unit_action(self, obs: ArrayLike) -> NDArray[np.float64]:
+        if self.integrator == "euler":
+            a = self.velocity(obs) / self.v_max
+        else:
+            fields, gains, single = self._decode(obs)
+            s = sampled_flow_displacement(
+                fields["goal"],
+                fields["obstacle_offset"],
+                fields["obstacle_radius"],
+                fields["obstacle_valid"],
+                gains,
+                self.repulsion,
+                dt=self.dt,
+                max_speed=self.v_max,
+                substeps=self.substeps,
+            )
+            a = s[0] / (self.v_max * self.dt) if single else s / (self.v_max * self.dt)
+        # A robot touching an obstacle (e.g. a collided row's final observation, rounded to float32) has no
+        # gradient: its action is zero.
+        a = np.where(np.isfinite(a), a, 0.0)
+        norm = np.linalg.norm(a, axis=-1, keepdims=True)
+        return np.where(norm > 1.0, a / np.maximum(norm, 1e-300), a)
 
     def predict(
         self,
@@ -213,11 +325,10 @@ class AnalyticNavPolicy:
         episode_start: ArrayLike | None = None,
         deterministic: bool = True,
     ) -> tuple[NDArray[np.float32], Any]:
-        """SB3-style: actions ``(2,)`` or ``(B, 2)`` ``float32`` in the unit disc, and ``state`` unchanged."""
+        """SB3-style: actions ``(2,)`` or ``(B, 2)`` ``float32`` in the unit disc, and ``state`` unchanged.
+
+        A row whose robot touches or overlaps a sensed obstacle (``beta_o <= 0``: the potential is not
+        defined there; a collided row's final observation can round to it) gets the zero action.
+        """
         del episode_start, deterministic  # memoryless and deterministic
-        a = self.velocity(observation) / self.v_max
-        norm = np.linalg.norm(a, axis=-1, keepdims=True)
-        a = np.where(norm > 1.0, a / np.maximum(norm, 1e-300), a)
-        if not np.all(np.isfinite(a)):
-            raise ValueError("observation: the potential gradient is not finite (robot inside an obstacle?)")
-        return a.astype(np.float32), state
+        return self._unit_action(observation).astype(np.float32), state
