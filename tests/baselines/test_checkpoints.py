@@ -1,0 +1,59 @@
+"""The shipped checkpoints load, are small, carry metadata, and pass `rantzer bench` above stated floors.
+
+Floors (deliberately below the figures in baselines/README.md, which use 200 episodes; these runs use few):
+navigation success >= 65% on 20 random-suite episodes (seeds 1_000_000..1_000_019), formation ``square``
+success >= 80% on 10 episodes.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+MODELS = ROOT / "baselines" / "models"
+NAV = MODELS / "ppo-RantzerNav-v0.zip"
+FORMATION = MODELS / "ppo-formation-square.zip"
+NAV_FLOOR = 0.65
+FORMATION_FLOOR = 0.80
+
+
+@pytest.mark.parametrize("path", [NAV, FORMATION], ids=["nav", "formation"])
+def test_checkpoint_files(path: Path) -> None:
+    assert path.is_file(), f"{path} is missing"
+    assert path.stat().st_size < 5 * 2**20
+    meta = json.loads(path.with_suffix(".json").read_text())
+    assert meta["algo"] == "ppo" and meta["seed"] < 1_000_000
+    assert meta["obs_normalization_baked_into_zip"] is True
+    assert meta["evaluation"]["seeds"][0] >= 1_000_000
+    assert set(meta["versions"]) >= {"stable-baselines3", "torch", "gymnasium"}
+
+
+def _bench(tmp_path: Path, *args: str) -> dict:
+    cmd = [sys.executable, "-m", "rantzer_envs.cli", "bench", *args, "--no-plots", "--quiet"]
+    cmd += ["--workers", "1", "--out", str(tmp_path)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads((tmp_path / "results.json").read_text())
+
+
+@pytest.mark.slow
+def test_nav_checkpoint_bench(tmp_path: Path) -> None:
+    spec = f"sb3:PPO:{NAV}"
+    out = _bench(tmp_path, "--policy", spec, "--suite", "random", "--episodes", "20")
+    res = out["results"][spec]["random"]
+    assert res["episodes"] == 20
+    assert res["success_rate"]["value"] >= NAV_FLOOR, res
+
+
+@pytest.mark.slow
+def test_formation_checkpoint_bench(tmp_path: Path) -> None:
+    spec = f"sb3:PPO:{FORMATION}"
+    args = ["--env", "formation", "--formation", "square", "--policy", spec, "--episodes", "10"]
+    out = _bench(tmp_path, *args)
+    suite = next(iter(out["results"][spec].values()))
+    assert suite["success_rate"]["value"] >= FORMATION_FLOOR, suite
