@@ -240,8 +240,9 @@ def sampled_flow_displacement(
     ``s`` the goal offset is ``g - s`` and the obstacle offsets ``p_o - s`` exactly. ``substeps`` steps of
     :func:`flow_step` of length ``h = dt / substeps``, linearly implicit ``(I + h H_+) ds = -h grad phi``,
     each capped at ``max_speed * h`` and halved while it would end inside an obstacle; hence
-    ``|s| <= max_speed * dt``. Finally ``s`` is halved (up to 30 times, then zero) while the straight segment
-    ``0 -> s`` (what a zero-order hold of ``s / dt`` travels) would cross an obstacle.
+    ``|s| <= max_speed * dt``. A zero-order hold of ``s / dt`` travels the straight segment ``0 -> s``; where
+    that chord would cut an obstacle (the flow sliding along a surface), ``s`` is the furthest substep
+    point whose chord is clear (else the first substep, halved up to 30 times, else zero).
 
     Parameters
     ----------
@@ -280,15 +281,28 @@ def sampled_flow_displacement(
     h = dt / int(substeps)
     s = np.zeros_like(g)
     start_free = free(s)
+    path = []
     for _ in range(int(substeps)):
         grad, hess = local_grad_hess_phi(g - s, p - s[:, None, :], r, mask, k_a, profile)
         s, _ = flow_step(s, grad, hess, dt=h, max_speed=max_speed, free_fn=free)
-    for _halving in range(30):
-        cut = ~_segment_clear(s, p, r, mask)
-        if not cut.any():
+        path.append(s)
+    # The held action travels the chord 0 -> s. Where the flow hugs a surface the chord of its whole path
+    # can cut the obstacle: take the furthest point of the path whose chord is clear, else halve the first.
+    out = s.copy()
+    pending = ~_segment_clear(out, p, r, mask)
+    for point in path[-2::-1]:
+        if not pending.any():
             break
-        s[cut] *= 0.5
-    else:
-        s[~_segment_clear(s, p, r, mask)] = 0.0
-    s[~start_free] = np.nan
-    return s
+        rows = np.flatnonzero(pending)
+        clear = _segment_clear(point[rows], p[rows], r[rows], mask[rows])
+        out[rows[clear]] = point[rows[clear]]
+        pending[rows[clear]] = False
+    for halving in range(30):
+        if not pending.any():
+            break
+        rows = np.flatnonzero(pending)
+        out[rows] = 0.5 * (path[0][rows] if halving == 0 else out[rows])
+        pending[rows] = ~_segment_clear(out[rows], p[rows], r[rows], mask[rows])
+    out[pending] = 0.0
+    out[~start_free] = np.nan
+    return out

@@ -205,11 +205,19 @@ def local_betas(obstacle_offsets: ArrayLike, radii: ArrayLike) -> FloatArray:
 def _local_profile_terms(
     p: FloatArray, r: FloatArray, mask: NDArray[np.bool_], profile: RepulsiveProfile, order: int
 ) -> list[FloatArray]:
-    """``r'(beta_o)`` (and ``r''`` when ``order == 2``) per row ``(..., K)``, zero on padding rows."""
-    beta = np.where(mask, local_betas(p, r), profile.d)  # padding: beta = d, outside every zone
-    out = [np.where(mask, profile.d1(beta), 0.0)]
-    if order == 2:
-        out.append(np.where(mask, profile.d2(beta), 0.0))
+    """``r'(beta_o)`` (and ``r''`` when ``order == 2``) per row ``(..., K)``, zero on padding rows.
+
+    The profile is evaluated only where a valid row is inside its zone (``beta < d``); ``r' = r'' = 0``
+    elsewhere (THEORY 2), and ``nan`` inside an obstacle as from the profile itself.
+    """
+    beta = local_betas(p, r)
+    active = mask & ~(beta >= profile.d)  # keeps nan betas (so nan propagates) and beta <= 0 (inside)
+    b = beta[active]
+    out = []
+    for derivative in (profile.d1, profile.d2)[:order]:
+        term = np.zeros(beta.shape)
+        term[active] = derivative(b)
+        out.append(term)
     return out
 
 
@@ -220,9 +228,16 @@ def _local_grad(g: FloatArray, p: FloatArray, k: FloatArray, d1: FloatArray) -> 
 
 def _local_hess(p: FloatArray, k: FloatArray, d1: FloatArray, d2: FloatArray) -> FloatArray:
     """``Hess phi = (2 k_a + sum_o 2 r') I + sum_o 4 r'' p_o p_o^T`` at the robot, ``(..., 2, 2)``."""
-    outer = np.einsum("...k,...ki,...kj->...ij", 4.0 * d2, p, p)
+    w = 4.0 * d2
+    px, py = p[..., 0], p[..., 1]
+    hxy = np.sum(w * px * py, axis=-1)
     diag = 2.0 * k + 2.0 * np.sum(d1, axis=-1)
-    return outer + diag[..., None, None] * np.eye(2)
+    hess = np.empty((*hxy.shape, 2, 2))
+    hess[..., 0, 0] = diag + np.sum(w * px * px, axis=-1)
+    hess[..., 0, 1] = hxy
+    hess[..., 1, 0] = hxy
+    hess[..., 1, 1] = diag + np.sum(w * py * py, axis=-1)
+    return hess
 
 
 def local_grad_phi(
