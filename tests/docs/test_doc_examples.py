@@ -39,6 +39,7 @@ def test_few_blocks_skipped() -> None:
 def test_python_block_runs(block: Block, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    (tmp_path / "baselines").symlink_to(ROOT / "baselines")  # examples load the shipped checkpoints
     monkeypatch.chdir(tmp_path)
     code = compile(block.text, block.id, "exec")
     t0 = time.perf_counter()
