@@ -16,7 +16,7 @@ import numpy as np
 from rantzer_envs.bench.safe_gains import policy_safe_gain
 from rantzer_envs.bench.specs import PolicySpec, load_sb3, load_user_policy
 from rantzer_envs.bench.suites import Episode
-from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
+from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 Actor = Callable[[np.ndarray], FloatArray]
@@ -110,51 +110,31 @@ def _paper_gain(scene: NavScene, factor: float) -> float:
     return float(scene_gain(scene, "paper", factor))
 
 
-def batched_velocity(obs: np.ndarray, layout: Any, k_a: FloatArray, profile: RepulsiveProfile) -> FloatArray:
-    """``u = -grad phi`` at the robot for a batch of observations ``(B, D)``, gains ``(B,)``: ``(B, 2)``.
-
-    The same as ``AnalyticNavPolicy.velocity`` row by row (``tests/bench/test_bench_actors.py``), in the
-    robot-centred frame of the observation: ``grad phi(0) = -2 k_a g - sum_o 2 r'(beta_o) p_o`` with the goal
-    offset ``g = q* - q``, obstacle offsets ``p_o = q_o - q`` and ``beta_o = |p_o|^2 - R_o^2``.
-    """
-    f = layout.decode(obs)
-    off = f["obstacle_offset"]
-    beta = np.einsum("bki,bki->bk", off, off) - f["obstacle_radius"] ** 2
-    beta = np.where(f["obstacle_valid"], beta, 2.0 * profile.d)  # padding rows: no repulsion
-    d1 = profile.d1(beta)
-    return 2.0 * k_a[:, None] * f["goal"] + 2.0 * np.einsum("bk,bki->bi", d1, off)
-
-
 class _AnalyticNavActor:
-    """The analytic controller for a batch of episodes, one gain per row."""
+    """``AnalyticNavPolicy`` for a batch of episodes, one gain per row (one ``predict`` per step)."""
 
-    def __init__(self, spec: PolicySpec, episodes: Sequence[Episode], layout: Any, v_max: float) -> None:
-        scenes = [e.scene for e in episodes]
-        self.k_a = np.array([nav_gain(spec, e) for e in episodes], dtype=np.float64)
-        self.layout = layout
-        self.v_max = v_max
-        self.profile = scenes[0].repulsion
-        if any(s.repulsion != self.profile for s in scenes):
-            raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
-
-    def __call__(self, obs: np.ndarray) -> FloatArray:
-        a = batched_velocity(obs, self.layout, self.k_a, self.profile) / self.v_max
-        norm = np.linalg.norm(a, axis=-1, keepdims=True)
-        return np.where(norm > 1.0, a / np.maximum(norm, 1e-300), a)
-
-
-class _AnalyticSingleActor:
-    """``AnalyticNavPolicy.predict`` on one observation at a time (the policy's own code path)."""
-
-    def __init__(self, spec: PolicySpec, episode: Episode, layout: Any, v_max: float) -> None:
+    def __init__(self, spec: PolicySpec, episodes: Sequence[Episode], layout: Any, config: Any) -> None:
         from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
 
-        scene = episode.scene
-        assert isinstance(scene, NavScene)
-        self.policy = AnalyticNavPolicy.for_scene(scene, layout, nav_gain(spec, episode), v_max=v_max)
+        scenes = [e.scene for e in episodes]
+        profile = scenes[0].repulsion
+        if any(s.repulsion != profile for s in scenes):
+            raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
+        k_a = np.array([nav_gain(spec, e) for e in episodes], dtype=np.float64)
+        self.policy = AnalyticNavPolicy(
+            layout,
+            profile,
+            k_a if len(episodes) > 1 else float(k_a[0]),
+            float(config.v_max),
+            dt=float(config.dt),
+            integrator=spec.integrator,  # type: ignore[arg-type]
+        )
+        self.single = len(episodes) == 1
 
     def __call__(self, obs: np.ndarray) -> FloatArray:
-        return np.asarray(self.policy.predict(obs[0])[0], dtype=np.float64)[None]
+        if self.single:  # one env stepped alone: the policy's single-observation call
+            return np.asarray(self.policy.predict(obs[0])[0], dtype=np.float64)[None]
+        return np.asarray(self.policy.predict(obs)[0], dtype=np.float64)
 
 
 def _analytic_formation_actor(spec: PolicySpec, env: Any) -> Actor:
@@ -206,7 +186,4 @@ def make_actor(
     if isinstance(episodes[0].scene, FormationSpec):
         return _analytic_formation_actor(spec, env)
     base = env.unwrapped if hasattr(env, "unwrapped") else env
-    v_max = float(base.config.v_max)
-    if batched:
-        return _AnalyticNavActor(spec, episodes, base.layout, v_max)
-    return _AnalyticSingleActor(spec, episodes[0], base.layout, v_max)
+    return _AnalyticNavActor(spec, episodes if batched else episodes[:1], base.layout, base.config)

@@ -17,7 +17,7 @@ from rantzer_envs.bench.actors import make_actor, user_policy_batched
 from rantzer_envs.bench.metrics import EpisodeResult
 from rantzer_envs.bench.sims import FormationSim, NavBatchSim, NavSingleSim, nav_start_goal
 from rantzer_envs.bench.specs import PolicySpec
-from rantzer_envs.bench.suites import EnvArgs, Episode, merge_env_args
+from rantzer_envs.bench.suites import EnvArgs, Episode
 from rantzer_envs.bench.tracker import SUCCESS, Tracker
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
@@ -42,8 +42,8 @@ class RunSettings:
     ----------
     max_steps : int
         Step budget of an episode (``timeout`` after it). Navigation step counts (this, ``stall_window``,
-        ``confine_window``) are at RantzerNav's default ``dt = 0.1``; at another ``dt`` (the paper suite's
-        0.05, or ``--env-arg dt=...``) they are scaled to the same simulated time.
+        ``confine_window``) are at RantzerNav's default ``dt = 0.1``; at another ``dt``
+        (``--env-arg dt=...``) they are scaled to the same simulated time.
     stall_speed : float
         Fraction of the env's ``v_max`` below which a speed is slow; an episode slow for ``stall_window``
         consecutive steps away from the goal is ``stalled``.
@@ -180,21 +180,16 @@ def _tracker(settings: RunSettings, sim: Any, start: tuple[Any, ...], record: np
     )
 
 
-def _env_args(job: Job, episode: Episode) -> EnvArgs:
-    """The env arguments of an episode: its suite's, overridden by ``--env-arg``."""
-    return merge_env_args(episode.env_args, job.settings.env_args)
-
-
 def _run_nav_batched(job: Job) -> JobResult:
     record = _record_mask(job)
-    groups: dict[tuple[NavScene | None, str], list[int]] = {}
+    groups: dict[NavScene | None, list[int]] = {}
     for b, e in enumerate(job.episodes):
-        groups.setdefault((e.env_scene, repr(_env_args(job, e))), []).append(b)  # repr: values may be dicts
+        groups.setdefault(e.env_scene, []).append(b)
     results: list[EpisodeResult | None] = [None] * len(job.episodes)
     trajectories: list[FloatArray | None] = [None] * len(job.episodes)
     for rows in groups.values():
         episodes = [job.episodes[b] for b in rows]
-        sim = NavBatchSim(episodes, _env_args(job, episodes[0]))
+        sim = NavBatchSim(episodes, job.settings.env_args)
         start = sim.reset()
         obs = start[0]
         tracker = _tracker(job.settings, sim, start, record[rows])
@@ -206,14 +201,10 @@ def _run_nav_batched(job: Job) -> JobResult:
 
 
 def _run_nav_single(job: Job) -> JobResult:
-    sims: dict[str, NavSingleSim] = {}
+    sim = NavSingleSim(job.settings.env_args)
     record = _record_mask(job)
     results, trajectories = [], []
     for b, episode in enumerate(job.episodes):
-        env_args = _env_args(job, episode)
-        if repr(env_args) not in sims:
-            sims[repr(env_args)] = NavSingleSim(env_args)
-        sim = sims[repr(env_args)]
         start = sim.reset(episode)
         obs = start[0]
         tracker = _tracker(job.settings, sim, start, record[b : b + 1])

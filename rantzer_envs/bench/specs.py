@@ -7,6 +7,8 @@ Grammar (``ENV`` is ``nav`` or ``formation``)::
     analytic:safe           nav only: the auditor's safe gain x (1 + margin)
     analytic:k=0.2          nav: an explicit attractive gain k_a
     analytic:k_f=0.5        formation: an explicit formation gain k_f
+    analytic:MODE:euler     navigation: the same gain with the explicit Euler sampling of u = -grad phi
+                            (default ``flow``: the sampled flow, see ``AnalyticNavPolicy``)
     sb3:ALGO:PATH.zip       any Stable-Baselines3 algorithm (PPO, SAC, TD3, A2C, DQN, DDPG, ...) from PATH
     random                  uniform actions in the action space, seeded per episode
     zero                    the zero action (the robot stays where it is)
@@ -17,6 +19,7 @@ SB3 ``.zip`` files are pickles: loading one runs code from it. Load only files y
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 from dataclasses import dataclass
@@ -43,6 +46,8 @@ class PolicySpec:
         ``"paper"``, ``"safe"`` or an explicit gain, for ``analytic``.
     factor : float or None
         Factor of the ``"paper"`` gain (None: the policy's default, 1.1).
+    integrator : {"flow", "euler"}
+        How the navigation controller is sampled (``AnalyticNavPolicy``'s ``integrator``).
     algo : str or None
         SB3 algorithm class name, for ``sb3``.
     path : str or None
@@ -55,6 +60,7 @@ class PolicySpec:
     kind: PolicyKind
     gain: str | float | None = None
     factor: float | None = None
+    integrator: str = "flow"
     algo: str | None = None
     path: str | None = None
     target: str | None = None
@@ -75,7 +81,18 @@ def _positive(text: str, value: str, name: str) -> float:
     return out
 
 
+INTEGRATORS = ("flow", "euler")
+
+
 def _parse_analytic(text: str, rest: str, env: EnvKind) -> PolicySpec:
+    mode, sep, integrator = rest.partition(":")
+    if sep:
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"policy {text!r}: integrator {integrator!r} must be one of {', '.join(INTEGRATORS)}")
+        if env == "formation":
+            raise ValueError(f"policy {text!r}: the integrator suffix is for navigation only")
+        base = _parse_analytic(text, mode, env)
+        return dataclasses.replace(base, integrator=integrator)
     if rest in ("paper", "safe"):
         if rest == "safe" and env == "formation":
             raise ValueError(f"policy {text!r}: the safe gain is for navigation only; use analytic:paper")

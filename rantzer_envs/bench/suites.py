@@ -7,8 +7,7 @@ per-episode outcomes can be compared between policies.
 Seeds. Evaluation seeds are ``>= EVAL_SEED_BASE = 1_000_000``; training code must keep its seeds
 below that, so no evaluation episode is ever a training episode.
 
-* ``paper``: ``paper-fig1``, ``paper-fig1-narrow`` and ``gap-trap`` from their own starts, at the time
-  step of ``RantzerNavFig1-v0`` (``dt = 0.05``).
+* ``paper``: ``paper-fig1``, ``paper-fig1-narrow`` and ``gap-trap`` from their own starts.
 * ``random``: ``--episodes N`` scenes and starts drawn by ``RantzerNav-v0``'s own random-scene
   generator (the training distribution) from seeds ``S, S + 1, ..., S + N - 1`` (``--seed S``,
   default ``EVAL_SEED_BASE``).
@@ -59,9 +58,6 @@ class Episode:
         seed), or None for the env's own random scene of the seed. Formations: None.
     safe_gain : float or None
         The auditor's safe gain of the scene, once computed (``analytic:safe``, ``--sweep-gain``).
-    env_args : tuple of (str, value)
-        Env keyword arguments of this suite (the ``paper`` suite: ``RantzerNavFig1-v0``'s ``dt``); the
-        ``--env-arg`` options override them.
     """
 
     suite: str
@@ -70,7 +66,6 @@ class Episode:
     scene: Scene
     env_scene: NavScene | None = None
     safe_gain: float | None = None
-    env_args: EnvArgs = ()
 
     @property
     def scene_name(self) -> str:
@@ -114,29 +109,12 @@ def draw_env(env_args: EnvArgs = ()) -> Any:
 _DRAW_ENVS: dict[str, Any] = {}
 
 
-def paper_env_args() -> EnvArgs:
-    """Env arguments of the paper suite: the ``dt`` of ``RantzerNavFig1-v0`` (0.05).
-
-    The analytic controller is stiff in the 0.1-wide gaps of Figure 1; its Euler steps at the default
-    ``dt = 0.1`` collide at ``k_a = 0.2``, where the flow passes (``rantzer_envs.registration``).
-    """
-    from rantzer_envs.registration import NAV_IDS
-
-    return (("dt", NAV_IDS["RantzerNavFig1-v0"]["dt"]),)
-
-
-def merge_env_args(base: EnvArgs, override: EnvArgs) -> EnvArgs:
-    """``base`` updated by ``override``, sorted by key."""
-    return tuple(sorted({**dict(base), **dict(override)}.items()))
-
-
 def paper_suite(seed: int = EVAL_SEED_BASE) -> tuple[Episode, ...]:
-    """The three named scenes of THEORY 5 and 7, each from its own start (at ``paper_env_args()``)."""
+    """The three named scenes of THEORY 5 and 7, each from its own start."""
     out = []
-    args = paper_env_args()
     for k, name in enumerate(PAPER_SCENES):
         scene = NAV_PRESETS[name]()
-        episode = Episode("paper", k, seed + k, scene, env_scene=scene, env_args=args)
+        episode = Episode("paper", k, seed + k, scene, env_scene=scene)
         out.append(episode)
     return tuple(out)
 

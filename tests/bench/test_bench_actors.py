@@ -6,27 +6,32 @@ import numpy as np
 import pytest
 
 from rantzer_envs.audit import safe_policy_gain
-from rantzer_envs.bench.actors import batched_velocity, nav_gain
+from rantzer_envs.bench.actors import make_actor, nav_gain
 from rantzer_envs.bench.safe_gains import policy_safe_gain, scene_key
 from rantzer_envs.bench.specs import parse_policy
-from rantzer_envs.bench.suites import paper_suite
+from rantzer_envs.bench.suites import paper_suite, random_suite
 from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
 from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy, scene_gain
 from rantzer_envs.scenes import gap_trap, paper_fig1
 
 
-def test_batched_velocity_equals_policy_velocity_row_by_row() -> None:
-    env = RantzerNavVectorEnv(num_envs=16)
-    obs, _ = env.reset(seed=list(range(1_000_000, 1_000_016)))
+@pytest.mark.parametrize("integrator", ["flow", "euler"])
+def test_batched_actor_is_the_policy_row_by_row(integrator: str) -> None:
+    episodes = random_suite(6)
+    env = RantzerNavVectorEnv(num_envs=6)
+    obs, _ = env.reset(seed=[e.seed for e in episodes])
     rng = np.random.default_rng(3)
-    for _ in range(5):  # a few states away from the starts, some near obstacles
-        obs, *_ = env.step(rng.uniform(-1, 1, (16, 2)).astype(np.float32))
-    scenes = [env.scene_at(i) for i in range(16)]
-    k_a = rng.uniform(0.01, 2.0, 16)
-    fast = batched_velocity(obs, env.layout, k_a, scenes[0].repulsion)
-    for i in range(16):
-        ref = AnalyticNavPolicy(env.layout, scenes[i].repulsion, float(k_a[i]), 1.0).velocity(obs[i])
-        np.testing.assert_allclose(fast[i], ref, rtol=1e-12, atol=1e-12)
+    for _ in range(4):  # a few states away from the starts
+        obs, *_ = env.step(rng.uniform(-1, 1, (6, 2)).astype(np.float32))
+    text = "analytic:paper" if integrator == "flow" else "analytic:paper:euler"
+    spec = parse_policy(text)
+    assert spec.integrator == integrator
+    actions = make_actor(spec, episodes, env=env)(obs)
+    for i, e in enumerate(episodes):
+        single = AnalyticNavPolicy.for_scene(
+            e.scene, env.layout, "paper", v_max=env.config.v_max, dt=env.config.dt, integrator=integrator
+        )
+        np.testing.assert_allclose(actions[i], single.predict(obs[i])[0], rtol=1e-6, atol=1e-7)
 
 
 def test_gains_follow_the_policy_and_the_auditor() -> None:

@@ -19,6 +19,7 @@ sys.path.insert(0, str(Path(__file__).parent))
         ("analytic:paper=2.5", "analytic", "paper", 2.5),
         ("analytic:safe", "analytic", "safe", None),
         ("analytic:k=0.2", "analytic", 0.2, None),
+        ("analytic:k=0.2:euler", "analytic", 0.2, None),
         ("random", "random", None, None),
         ("zero", "zero", None, None),
     ],
@@ -50,6 +51,8 @@ def test_formation_and_sb3_and_module_specs() -> None:
         ("ppo", "nav", "unknown policy spec"),
         ("", "nav", "non-empty"),
         ("1mod:thing", "nav", "unknown policy spec"),
+        ("analytic:paper:rk4", "nav", "integrator 'rk4'"),
+        ("analytic:paper:euler", "formation", "navigation only"),
     ],
 )
 def test_bad_specs(text: str, env: str, needle: str) -> None:
