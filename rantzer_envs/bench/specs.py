@@ -88,7 +88,8 @@ def _parse_analytic(text: str, rest: str, env: EnvKind) -> PolicySpec:
     mode, sep, integrator = rest.partition(":")
     if sep:
         if integrator not in INTEGRATORS:
-            raise ValueError(f"policy {text!r}: integrator {integrator!r} must be one of {', '.join(INTEGRATORS)}")
+            choices = ", ".join(INTEGRATORS)
+            raise ValueError(f"policy {text!r}: integrator {integrator!r} must be one of {choices}")
         if env == "formation":
             raise ValueError(f"policy {text!r}: the integrator suffix is for navigation only")
         base = _parse_analytic(text, mode, env)
