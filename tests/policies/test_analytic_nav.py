@@ -40,9 +40,7 @@ def test_velocity_is_minus_grad_phi_of_the_whole_scene() -> None:
                 break
             # The observation is float32: compare with the gradient at the float32-rounded geometry.
             q = env.position
-            full = -grad_phi(
-                q, scene.goal, 0.3, scene.centers, scene.radii, scene.repulsion, scene.robot_radius
-            )
+            full = -grad_phi(q, scene.goal, 0.3, scene.centers, scene.radii, scene.repulsion, scene.robot_radius)
             u = policy.velocity(obs)
             assert np.allclose(u, full, rtol=1e-4, atol=1e-5)
             checked += 1
@@ -62,18 +60,18 @@ def test_predict_single_and_batched_agree_and_saturate() -> None:
     assert np.all(np.linalg.norm(actions, axis=1) <= 1.0 + 1e-6)
     u = policy.velocity(obs)
     far = np.linalg.norm(u, axis=1) > 1.0
-    np.testing.assert_allclose(
-        actions[far], u[far] / np.linalg.norm(u[far], axis=1, keepdims=True), atol=1e-6
-    )
+    np.testing.assert_allclose(actions[far], u[far] / np.linalg.norm(u[far], axis=1, keepdims=True), atol=1e-6)
 
 
-def test_figure_1_reaches_the_goal_at_0_2_and_stalls_at_0_02() -> None:
+@pytest.mark.parametrize("integrator", ["flow", "euler"])
+def test_figure_1_reaches_the_goal_at_0_2_and_stalls_at_0_02(integrator: str) -> None:
+    """At Figure 1's dt = 0.05 both integrators reproduce it (``test_analytic_nav_flow.py``: dt = 0.1)."""
     env = gym.make("RantzerNavFig1-v0", max_episode_steps=1500)
     assert env.unwrapped.config.dt == 0.05
-    info, _, steps = run(env, AnalyticNavPolicy.for_env(env, 0.2), 1500)
+    info, _, steps = run(env, AnalyticNavPolicy.for_env(env, 0.2, integrator=integrator), 1500)  # type: ignore[arg-type]
     assert info["is_success"] and not info["collision"] and steps < 1000
-    info, obs, steps = run(env, AnalyticNavPolicy.for_env(env, 0.02), 1500)
-    policy = AnalyticNavPolicy.for_env(env, 0.02)
+    policy = AnalyticNavPolicy.for_env(env, 0.02, integrator=integrator)  # type: ignore[arg-type]
+    info, obs, steps = run(env, policy, 1500)
     assert not info["is_success"] and not info["collision"] and steps == 1500
     assert np.linalg.norm(policy.velocity(obs)) < 1e-5  # stalled at a spurious minimum
     q = env.unwrapped.position
@@ -118,9 +116,7 @@ def test_per_row_binding_follows_autoreset_scenes() -> None:
     np.testing.assert_allclose(policy.k_a, expected)
     assert len(set(np.round(expected, 12))) > 1  # M m1 differs between random scenes
     policy.bind_rows([env.scene_at(2)], "paper", factor=3.0, rows=[2])
-    assert policy.k_a[2] == pytest.approx(
-        3.0 * gain_bound_single(env.scene_at(2).repulsion, env.scene_at(2).radii)
-    )
+    assert policy.k_a[2] == pytest.approx(3.0 * gain_bound_single(env.scene_at(2).repulsion, env.scene_at(2).radii))
     with pytest.raises(ValueError, match="rows"):
         policy.predict(np.zeros((3, 34), dtype=np.float32))
 
