@@ -76,13 +76,29 @@ class AnalyticNavPolicy:
       faithful sampled-data implementation of the paper's controller: it fails only where the flow fails
       (it stalls in traps) and never crosses a narrow gap that the flow does not cross.
     * ``"euler"``: ``u = -grad phi`` sampled at the start of the period, ``a = sat(u / v_max)`` (one explicit
-      Euler step of length up to ``v_max dt``). In gaps narrower than the step it overshoots into obstacles
-      or chatters across the gap: on 200 random ``RantzerNav-v0`` scenes (seeds from 1_000_000, ``dt = 0.1``)
-      ``"euler"`` at gain ``"paper"`` collides in {EP_COL} episodes and at ``"safe"`` collides in {ES_COL}
-      and times out in {ES_TO}; ``"flow"`` collides in {FP_COL} / {FS_COL} and stalls or times out in
-      {FP_TO} / {FS_TO} (success {FP_OK} / {FS_OK}, against {EP_OK} / {ES_OK} for ``"euler"``).
-      On Figure 1 at ``dt = 0.1``, ``k_a = 0.2`` reaches the goal with ``"flow"`` and {FIG1_EULER} with
-      ``"euler"``. Kept for comparison with learned policies that act the same way.
+      Euler step of length up to ``v_max dt``; the behaviour before ``integrator`` existed). In gaps
+      narrower than the step it overshoots into obstacles or chatters across the gap. Kept available for
+      comparison, e.g. with learned policies, which act the same way.
+
+    Measured on ``RantzerNav-v0`` (``dt = 0.1``, ``v_max = 1``, 200 random scenes seeded 1_000_000 + i,
+    1000 steps; success / collision / no outcome):
+
+    ==============  ================  ================
+    gain            ``"euler"``       ``"flow"``
+    ==============  ================  ================
+    ``"paper"``     170 / 27 / 3      199 / 0 / 1
+    ``"safe"``      125 / 14 / 61     140 / 0 / 60
+    ==============  ================  ================
+
+    With ``"flow"`` every episode ends as the continuous flow (``rantzer_envs.flows.navigation_flow``,
+    ``dt = 0.02``, 100 s) ends: the ``"paper"`` failure is a stall at a spurious minimum (THEORY 5), and
+    the ``"safe"`` gains (often ``< 0.01``) leave 60 robots still crawling towards the goal after 100 s. On
+    Figure 1 at ``dt = 0.1``, ``k_a = 0.2`` reaches the goal in 128 steps with ``"flow"`` and collides
+    after 58 with ``"euler"``; ``k_a = 0.02`` stalls with both.
+
+    Cost of one batched ``predict`` (``substeps = 8``, 8 obstacle rows): about 1.1 ms at ``B = 1`` and 7 ms at
+    ``B = 1024`` for ``"flow"`` (roughly linear in ``substeps``), 0.06 ms and 0.3 ms for ``"euler"``. A row's
+    action does not depend on the other rows of the batch, to the bit.
 
     Parameters
     ----------

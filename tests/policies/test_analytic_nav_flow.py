@@ -85,9 +85,13 @@ def test_batched_and_single_predict_agree_with_flow() -> None:
                 row = AnalyticNavPolicy(env.layout, policy.repulsion, float(policy.k_a[i]), 1.0, dt=0.1)
                 single, _ = row.predict(obs[i])
                 assert single.shape == (2,) and single.dtype == np.float32
-                np.testing.assert_allclose(single, actions[i], rtol=1e-6, atol=1e-7)
+                # to the bit: a row's action does not depend on the batch (the benchmark relies on it)
+                np.testing.assert_array_equal(single, actions[i])
                 compared += 1
                 unsaturated += int(np.linalg.norm(single) < 0.99)
+            for c in range(0, env.num_envs, 5):  # and chunks of rows
+                chunk = AnalyticNavPolicy(env.layout, policy.repulsion, policy.k_a[c : c + 5], 1.0, dt=0.1)
+                np.testing.assert_array_equal(chunk.predict(obs[c : c + 5])[0], actions[c : c + 5])
         # half the rows follow the policy, half move at random (to visit more of the scenes)
         noise = rng.uniform(-1, 1, actions.shape).astype(np.float32)
         obs, *_ = env.step(np.where(np.arange(env.num_envs)[:, None] % 2 == 0, actions, noise))
@@ -162,7 +166,7 @@ def test_touching_rows_get_zero_and_bad_arguments_raise() -> None:
     assert not np.any(env.layout.decode(obs)["obstacle_valid"])  # the start senses nothing
     touching[2:6] = [0.5, 0.0, 0.5, 1.0]  # an obstacle of inflated radius 0.5 at distance 0.5: touching
     for integrator in ("flow", "euler"):
-        policy.integrator = integrator  # type: ignore[assignment]
+        policy.integrator = integrator
         actions, _ = policy.predict(np.stack([obs, touching]))
         assert np.all(actions[1] == 0.0) and np.linalg.norm(actions[0]) > 0.5
     with pytest.raises(ValueError, match="obs"):
@@ -175,4 +179,4 @@ def test_touching_rows_get_zero_and_bad_arguments_raise() -> None:
         ({"dt": float("inf")}, "dt"),
     ):
         with pytest.raises(ValueError, match=match):
-            AnalyticNavPolicy(env.layout, paper_fig1().repulsion, 0.2, 1.0, **kwargs)  # type: ignore[arg-type]
+            AnalyticNavPolicy(env.layout, paper_fig1().repulsion, 0.2, 1.0, **kwargs)
