@@ -1,10 +1,13 @@
-# Shared by scripts/test and scripts/quickstart: create .venv and install what the caller asks for,
-# skipping pip entirely when pyproject.toml and the requested extras are unchanged since the last run.
-# Override the torch requirement with RANTZER_TORCH (default: the CPU build torch==2.13.0).
+# Shared by scripts/test and scripts/quickstart: create .venv and install what the caller asks for.
+# pip is skipped entirely when pyproject.toml is unchanged since an earlier install that covered every
+# requested extra (so a second run is fast). Override the torch requirement with RANTZER_TORCH
+# (default: the CPU build torch==2.13.0, installed before the package so no CUDA build is pulled).
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 VENV="${RANTZER_VENV:-$ROOT/.venv}"
 PY="${PYTHON:-python3}"
+
+# ensure_venv EXTRAS NEED_TORCH   e.g. ensure_venv "dev,train" yes
 ensure_venv() {
   local extras="$1" need_torch="$2"
   if [ ! -x "$VENV/bin/python" ]; then
@@ -12,15 +15,25 @@ ensure_venv() {
     "$VENV/bin/python" -m pip install -q --upgrade pip
   fi
   local torch_req="${RANTZER_TORCH:-torch==2.13.0}"
-  local stamp="$VENV/.rantzer-install-$(echo "$extras" | tr ',' '-')"
-  local want
-  want="$(cat "$ROOT/pyproject.toml"; echo "$extras $need_torch $torch_req")"
-  if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
-    return 0
-  fi
+  local fingerprint
+  fingerprint="$(cat "$ROOT/pyproject.toml"; echo "torch: $torch_req")"
+  local stamp
+  for stamp in "$VENV"/.rantzer-install-*; do
+    [ -f "$stamp" ] || continue
+    [ "$(tail -n +2 "$stamp")" = "$fingerprint" ] || continue
+    local have missing=no extra
+    have=",$(head -n 1 "$stamp"),"
+    for extra in ${extras//,/ }; do
+      case "$have" in *",$extra,"*) ;; *) missing=yes ;; esac
+    done
+    if [ "$need_torch" = "yes" ] && [ "${have#*,torch,}" = "$have" ]; then missing=yes; fi
+    [ "$missing" = "no" ] && return 0
+  done
+  local recorded="$extras"
   if [ "$need_torch" = "yes" ]; then
     "$VENV/bin/python" -m pip install -q "$torch_req"
+    recorded="$extras,torch"
   fi
   "$VENV/bin/python" -m pip install -q -e "$ROOT[$extras]"
-  printf '%s' "$want" > "$stamp"
+  printf '%s\n%s' "$recorded" "$fingerprint" > "$VENV/.rantzer-install-$(echo "$recorded" | tr ',' '-')"
 }

@@ -1,10 +1,14 @@
-"""Subprocess smoke test of the Figure 1 check, ``python -m rantzer_envs.fig1_check`` (THEORY 7)."""
+"""Subprocess smoke tests: the Figure 1 check (``python -m rantzer_envs.fig1_check``, THEORY 7) and
+``scripts/quickstart``."""
 
 from __future__ import annotations
 
+import json
+import os
 import re
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -56,3 +60,25 @@ def test_main_rejects_unknown_arguments() -> None:
         check=False,
     )
     assert proc.returncode == 2 and "--bogus" in proc.stderr
+
+
+def test_quickstart_script_runs_the_benchmark(tmp_path: Path) -> None:
+    """``scripts/quickstart`` (install step skipped: the test venv already covers its extras) runs ``rantzer
+    bench`` and writes its outputs; extra arguments reach the benchmark."""
+    root = Path(__file__).resolve().parents[1]
+    venv = Path(sys.executable).resolve().parents[1]
+    env = {**os.environ, "RANTZER_VENV": str(venv), "MPLBACKEND": "Agg"}
+    proc = subprocess.run(
+        ["bash", str(root / "scripts" / "quickstart"), "--episodes", "2", "--no-plots", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+        env=env,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    results = json.loads((tmp_path / "results.json").read_text())
+    assert "analytic:paper" in json.dumps(results)
+    header = (tmp_path / "episodes.csv").read_text().splitlines()[0].split(",")
+    assert {"policy", "scene", "episode", "seed", "outcome"} <= set(header)
