@@ -4,8 +4,9 @@
   ``"paper-fig1-narrow"``, ``"gap-trap"``, a scene file or a ``NavScene`` (and any ``NavConfig`` field)
   as ``gymnasium.make`` kwargs.
 * ``RantzerNavFig1-v0``: the paper's Figure 1 scene (``scene="paper-fig1"``) with ``dt=0.05``: the
-  analytic controller is stiff in the 0.1-wide gaps, and its Euler steps at the default ``dt=0.1`` collide
-  at ``k_a = 0.2`` where the flow passes (at ``dt=0.05`` it reaches the goal in 259 steps).
+  analytic controller is stiff in the 0.1-wide gaps; sampled once per step (``integrator="euler"``) at the
+  default ``dt=0.1`` it collides at ``k_a = 0.2`` where the flow passes (at ``dt=0.05`` it reaches the goal
+  in 259 steps). The policy's default ``integrator="flow"`` reaches it at ``dt=0.1`` too.
 
 Both have ``max_episode_steps=1000`` and a native batched ``vector_entry_point``.
 """

@@ -165,8 +165,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     :class:`~rantzer_envs.envs.nav_config.NavConfig` (``dt=0.1, v_max=1.0, goal_tolerance=0.1,
     max_obstacles=8, sensing_range=None, observation_mode="table", reward_weights=..., random_scenes=...,
     heatmap_k_a=None, ...``). Invalid values raise ``ValueError`` naming the field. ``"RantzerNavFig1-v0"``
-    is ``scene="paper-fig1", dt=0.05`` (the analytic controller's Euler steps need ``dt <= 0.05`` in the
-    0.1-wide gaps of Figure 1).
+    is ``scene="paper-fig1", dt=0.05`` (the analytic policy's ``integrator="euler"`` mode, one sample of
+    ``-grad phi`` per step, needs ``dt <= 0.05`` in the 0.1-wide gaps of Figure 1; its default
+    ``integrator="flow"`` reaches the goal at ``dt=0.1`` too).
 
     ``gymnasium.make_vec("RantzerNav-v0", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)``
     builds the native batched :class:`~rantzer_envs.envs.nav_vector.RantzerNavVectorEnv` (numpy over ``B``
