@@ -62,8 +62,9 @@ class RantzerNavVectorEnv(VectorEnv):
 
     Notes
     -----
-    ``reset(options={"scene": ...})`` switches every row. :meth:`scene_at` returns row ``i``'s current
-    scene (e.g. to bind the analytic policy's per-row gains).
+    ``reset(options={"scene": ...})`` switches every row; ``reset(options={"reset_mask": mask})`` resets only
+    the rows where ``mask`` is True (as Gymnasium's ``SyncVectorEnv``), returning the whole batch.
+    :meth:`scene_at` returns row ``i``'s current scene (e.g. to bind the analytic policy's per-row gains).
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
@@ -79,15 +80,11 @@ class RantzerNavVectorEnv(VectorEnv):
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
         if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool)
-            or not isinstance(max_episode_steps, int)
-            or max_episode_steps < 1
+            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
         ):
             raise ValueError(f"max_episode_steps={max_episode_steps!r}: must be None or an integer >= 1")
         if render_mode is not None:
-            raise ValueError(
-                f"render_mode={render_mode!r}: the batched env does not render; use a single env"
-            )
+            raise ValueError(f"render_mode={render_mode!r}: the batched env does not render; use a single env")
         self.config = cfg = NavConfig.from_kwargs(**kwargs)
         if cfg.observation_mode != "table":
             raise ValueError(
@@ -281,9 +278,21 @@ class RantzerNavVectorEnv(VectorEnv):
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"options={options!r}: must be a dict or None")
-        unknown = sorted(set(map(str, options)) - {"scene"})
+        unknown = sorted(set(map(str, options)) - {"scene", "reset_mask"})
         if unknown:
-            raise ValueError(f"options: unknown key(s) {unknown}; the batched env accepts only 'scene'")
+            raise ValueError(
+                f"options: unknown key(s) {unknown}; the batched env accepts only 'scene' and 'reset_mask'"
+            )
+        rows = np.arange(n)
+        if "reset_mask" in options:
+            mask = np.asarray(options["reset_mask"])
+            if mask.dtype != np.bool_ or mask.shape != (n,):
+                raise ValueError(f"options['reset_mask']: must be a bool array of shape ({n},), got {mask!r}")
+            if "scene" in options:
+                raise ValueError("options: 'scene' switches every row and cannot be combined with 'reset_mask'")
+            if not self._started and not mask.all():
+                raise ValueError("options['reset_mask']: the first reset must reset every row")
+            rows = np.flatnonzero(mask)
         if "scene" in options:
             new = None if options["scene"] is None else nav_scene(options["scene"])
             if new is None:
@@ -292,9 +301,9 @@ class RantzerNavVectorEnv(VectorEnv):
                 check_scene(new, self.config, self.sensing_range, self.position_bound)
             self._fixed_scene = new
             self._scenes = [None] * n
-        self._reset_rows(np.arange(n))
+        self._reset_rows(rows)
         self._started = True
-        self._autoreset[:] = False
+        self._autoreset[rows] = False
         self._rel = relative(self._q, self._ob)
         s = self._sense(self._q, self._rel)
         self._dist = s.distance
@@ -304,9 +313,7 @@ class RantzerNavVectorEnv(VectorEnv):
 
     def step(
         self, actions: Any
-    ) -> tuple[
-        NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]
-    ]:
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if not self._started:
             raise RuntimeError("RantzerNavVectorEnv: call reset() before step()")
         a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below

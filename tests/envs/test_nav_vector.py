@@ -180,3 +180,19 @@ def test_switching_scenes_keeps_custom_random_scenes_valid() -> None:
     fixed = RantzerNavVectorEnv(num_envs=2, scene="paper-fig1", sensing_range=2.0)
     with pytest.raises(ValueError, match="observation bound"):
         fixed.reset(options={"scene": None})
+
+
+def test_reset_mask_resets_only_the_masked_rows() -> None:
+    env = gym.make_vec("rantzer_envs:RantzerNav-v0", num_envs=3, vectorization_mode="vector_entry_point")
+    obs0, _ = env.reset(seed=5)
+    env.step(np.full((3, 2), 0.3, dtype=np.float32))
+    moved, *_ = env.step(np.full((3, 2), 0.3, dtype=np.float32))
+    mask = np.array([False, True, False])
+    obs, _ = env.reset(options={"reset_mask": mask})
+    np.testing.assert_array_equal(obs[~mask], moved[~mask])
+    assert not np.array_equal(obs[1], moved[1])
+    with pytest.raises(ValueError, match="reset_mask"):
+        env.reset(options={"reset_mask": np.array([True, False])})
+    with pytest.raises(ValueError, match="reset_mask"):
+        env.reset(options={"reset_mask": mask, "scene": "paper-fig1"})
+    env.close()

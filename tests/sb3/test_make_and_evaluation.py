@@ -80,7 +80,6 @@ def test_formation_evaluation_counts_timeouts() -> None:
 
 def test_native_vector_env_is_used_only_when_exact() -> None:
     import gymnasium as gym
-    from stable_baselines3.common.vec_env import DummyVecEnv
 
     from rantzer_envs.sb3 import GymVectorVecEnv
     from rantzer_envs.sb3.make import sb3_compatible
@@ -89,11 +88,7 @@ def test_native_vector_env_is_used_only_when_exact() -> None:
     exact = sb3_compatible(native)
     native.close()
     venv = make_vec_env("RantzerNav-v0", 2, 0, vec_env="auto")
-    if not exact:
-        assert isinstance(venv.venv, DummyVecEnv)  # type: ignore[attr-defined]
-        with pytest.raises(ValueError, match="reset_mask"):
-            make_vec_env("RantzerNav-v0", 2, 0, vec_env="native")
-        return
+    assert exact, "the native batched env supports reset_mask, so SB3 gets it exactly"
     assert isinstance(venv.venv, GymVectorVecEnv)  # type: ignore[attr-defined]
     ref = make_vec_env("RantzerNav-v0", 2, 0, vec_env="dummy")
     rng = np.random.default_rng(0)
