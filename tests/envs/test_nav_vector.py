@@ -184,7 +184,7 @@ def test_switching_scenes_keeps_custom_random_scenes_valid() -> None:
 
 def test_reset_mask_resets_only_the_masked_rows() -> None:
     env = gym.make_vec("rantzer_envs:RantzerNav-v0", num_envs=3, vectorization_mode="vector_entry_point")
-    obs0, _ = env.reset(seed=5)
+    env.reset(seed=5)
     env.step(np.full((3, 2), 0.3, dtype=np.float32))
     moved, *_ = env.step(np.full((3, 2), 0.3, dtype=np.float32))
     mask = np.array([False, True, False])
