@@ -209,9 +209,7 @@ class World:
             return float(max_distance)
         return float(info.distance) - self.robot_radius
 
-    def ray_cast(
-        self, origin: ArrayLike, directions: Sequence[ArrayLike] | ArrayLike, max_range: float
-    ) -> FloatArray:
+    def ray_cast(self, origin: ArrayLike, directions: Sequence[ArrayLike] | ArrayLike, max_range: float) -> FloatArray:
         """Lidar: distance along unit directions ``(R, 2)`` to static geometry, capped at ``max_range``."""
         o = np.asarray(origin, dtype=np.float64)
         dirs = np.asarray(directions, dtype=np.float64).reshape(-1, 2)

@@ -35,9 +35,7 @@ def add_nav_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of the navigation section (prefixed, so they do not clash with the formation ones)."""
     parser.add_argument("--nav-steps", type=int, default=20000, help="timed single-env steps per round")
     parser.add_argument("--nav-batch", type=int, default=1024, help="B of the batched comparison")
-    parser.add_argument(
-        "--nav-batch-steps", type=int, default=200, help="timed native batched steps per round"
-    )
+    parser.add_argument("--nav-batch-steps", type=int, default=200, help="timed native batched steps per round")
     parser.add_argument("--nav-sync-steps", type=int, default=10, help="timed SyncVectorEnv steps per round")
     parser.add_argument("--nav-repeats", type=int, default=5, help="interleaved rounds; the best is reported")
     parser.add_argument("--nav-soak", action="store_true", help="run the soak after the speed section")
@@ -120,9 +118,7 @@ def run_nav_section(args: argparse.Namespace) -> list[str]:
         args.nav_repeats,
     )
     speedup = batched["sync"] / batched["native"]
-    verdict = (
-        "goal met" if ratio <= SINGLE_GOAL else ("target met" if ratio <= SINGLE_TARGET else "TARGET MISSED")
-    )
+    verdict = "goal met" if ratio <= SINGLE_GOAL else ("target met" if ratio <= SINGLE_TARGET else "TARGET MISSED")
     return [
         "== navigation (RantzerNav-v0, random 8-obstacle scenes, random actions) ==",
         f"single env via gymnasium.make: {single['nav'] * 1e6:.2f} us/step; CartPole-v1: "
@@ -161,9 +157,7 @@ def soak_single(steps: int, seed: int = 0) -> tuple[list[str], bool]:
         actions = _soak_actions(rng, (min(block, steps - start), 2))
         for a in actions:
             obs, reward, terminated, truncated, info = env.step(a)
-            if not (
-                np.all(np.isfinite(obs)) and np.isfinite(float(reward)) and np.isfinite(info["clearance"])
-            ):
+            if not (np.all(np.isfinite(obs)) and np.isfinite(float(reward)) and np.isfinite(info["clearance"])):
                 finite = False
             collisions += info["collision"]
             if terminated or truncated:
@@ -193,9 +187,7 @@ def soak_batched(env_steps: int, num_envs: int = 1024, seed: int = 0) -> tuple[l
         if (k + 1) % max(1, steps // 10) == 0:
             rss.append(rss_bytes())
     elapsed = time.perf_counter() - t0
-    return _soak_lines(
-        f"batched B={num_envs}", steps * num_envs, elapsed, episodes, collisions, finite, rss
-    ), finite
+    return _soak_lines(f"batched B={num_envs}", steps * num_envs, elapsed, episodes, collisions, finite, rss), finite
 
 
 def _soak_lines(

@@ -94,10 +94,7 @@ def test_sweep_matches_exact_geometry_on_random_layouts(rho: float) -> None:
             numpy_alpha = float(sweep_fraction(start[None], delta[None], table)[0])
             assert alpha == pytest.approx(exact, abs=1e-9)
             assert numpy_alpha == pytest.approx(exact, abs=1e-12)
-            assert (
-                world.sweep_static_xy(float(start[0]), float(start[1]), float(delta[0]), float(delta[1]))
-                == alpha
-            )
+            assert world.sweep_static_xy(float(start[0]), float(start[1]), float(delta[0]), float(delta[1])) == alpha
             hits += exact < 1.0
     assert hits > 100  # the layouts exercise contacts, not only free motions
 
@@ -157,9 +154,7 @@ def test_move_robot_never_ends_inside(x: float, y: float, angle: float, length: 
     assert np.all(np.abs(new) <= 5.0 - rho + 1e-12)
     np.testing.assert_array_equal(world.positions[0], new)
     if not collided:
-        np.testing.assert_allclose(
-            new - start, length * np.array([math.cos(angle), math.sin(angle)]), atol=1e-9
-        )
+        np.testing.assert_allclose(new - start, length * np.array([math.cos(angle), math.sin(angle)]), atol=1e-9)
 
 
 def test_move_robot_stops_a_skin_before_contact() -> None:

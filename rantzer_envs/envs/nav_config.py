@@ -208,14 +208,10 @@ class NavConfig:
         set_(self, "goal_tolerance", as_real(self.goal_tolerance, "goal_tolerance", minimum=0.0, strict=True))
         set_(self, "max_obstacles", _positive_int(self.max_obstacles, "max_obstacles"))
         if self.sensing_range is not None:
-            set_(
-                self, "sensing_range", as_real(self.sensing_range, "sensing_range", minimum=0.0, strict=True)
-            )
+            set_(self, "sensing_range", as_real(self.sensing_range, "sensing_range", minimum=0.0, strict=True))
         set_(self, "sensing_margin", as_real(self.sensing_margin, "sensing_margin", minimum=0.0))
         if self.observation_mode not in OBSERVATION_MODES:
-            raise ValueError(
-                f"observation_mode={self.observation_mode!r}: must be one of {OBSERVATION_MODES}"
-            )
+            raise ValueError(f"observation_mode={self.observation_mode!r}: must be one of {OBSERVATION_MODES}")
         set_(self, "num_rays", _positive_int(self.num_rays, "num_rays"))
         if self.lidar_range is not None:
             set_(self, "lidar_range", as_real(self.lidar_range, "lidar_range", minimum=0.0, strict=True))
@@ -232,7 +228,5 @@ class NavConfig:
         allowed = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(kwargs) - allowed)
         if unknown:
-            raise ValueError(
-                f"unknown argument(s) {unknown}; allowed are {sorted(allowed)} plus scene, render_mode"
-            )
+            raise ValueError(f"unknown argument(s) {unknown}; allowed are {sorted(allowed)} plus scene, render_mode")
         return cls(**kwargs)

@@ -59,9 +59,7 @@ _CANDIDATE_SLACK = 1e-6
 _CANDIDATE_FLOOR = 1e-12
 
 
-def sweep_fraction(
-    q: FloatArray, delta: FloatArray, obstacles: Obstacles, rel: Relative | None = None
-) -> FloatArray:
+def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles, rel: Relative | None = None) -> FloatArray:
     """First-contact fraction in ``[0, 1]`` of the motions ``q -> q + delta`` ``(B, 2)`` of the robot discs.
 
     The disc touches obstacle ``o`` (inflated radius ``R_o``) at the smallest root ``t`` of
@@ -115,9 +113,7 @@ def overlaps(q: FloatArray, obstacles: Obstacles, rel: Relative | None = None) -
     rel = relative(q, ob) if rel is None else rel
     x = q[:, 0]
     y = q[:, 1]
-    wall = np.minimum(
-        np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y)
-    )
+    wall = np.minimum(np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y))
     return (wall - ob.rho <= 0.0) | np.logical_or.reduce(ob.mask & (rel.d2 <= ob.r2), axis=0)
 
 
@@ -167,9 +163,7 @@ def sense(
     y = q[:, 1]
     n = q.shape[0]
     m = ob.cx.shape[0]
-    wall = np.minimum(
-        np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y)
-    )
+    wall = np.minimum(np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y))
     wall = wall - ob.rho
     ox, oy, d2 = relative(q, ob) if rel is None else rel
     surface = np.where(ob.mask, np.sqrt(d2) - ob.radius, np.inf)
@@ -196,9 +190,7 @@ def sense(
             order = _nearest_first(np.where(sub, np.ascontiguousarray(d2[:, many].T), np.inf))
             valid = sub.ravel()[order]
             for col, field in enumerate(fields):
-                table[many, :, col] = np.where(
-                    valid, np.ascontiguousarray(field[:, many].T).ravel()[order], 0.0
-                )
+                table[many, :, col] = np.where(valid, np.ascontiguousarray(field[:, many].T).ravel()[order], 0.0)
             table[many, :, 3] = valid
         obs[:, 2 : 2 + 4 * m] = table.reshape(n, 4 * m)
     return Sensed(obs, np.sqrt(gx * gx + gy * gy), clearance)

@@ -99,9 +99,7 @@ class NavRenderer:
         if self.heatmap_k_a is not None:
             side = round(inner)
             rgb = heatmap_rgb(scene, arena, self.heatmap_k_a, side)
-            surf.blit(
-                pg.surfarray.make_surface(np.ascontiguousarray(rgb.transpose(1, 0, 2))), (BORDER, BORDER)
-            )
+            surf.blit(pg.surfarray.make_surface(np.ascontiguousarray(rgb.transpose(1, 0, 2))), (BORDER, BORDER))
         zones = scene.zone_radii().tolist() if scene.obstacles else []
         for (cx, cy), zone in zip(scene.centers.tolist(), zones):
             pg.draw.circle(surf, ZONE, self._px((cx, cy)), max(1, round(zone * self._scale)), width=1)
@@ -109,9 +107,7 @@ class NavRenderer:
             pg.draw.circle(surf, OBSTACLE, self._px((cx, cy)), max(1, round(r * self._scale)))
         pg.draw.circle(surf, GOAL, self._px(scene.goal), max(3, round(0.1 * self._scale)))
         corner = self._px((x0, y1))
-        pg.draw.rect(
-            surf, WALL, pg.Rect(corner, (round((x1 - x0) * self._scale), round((y1 - y0) * self._scale))), 2
-        )
+        pg.draw.rect(surf, WALL, pg.Rect(corner, (round((x1 - x0) * self._scale), round((y1 - y0) * self._scale))), 2)
         self._background = surf
         self._robot_radius = scene.robot_radius
 

@@ -46,9 +46,7 @@ def _uniforms(rng: np.random.Generator) -> Callable[[], float]:
     return _uniform_stream(rng).__next__
 
 
-def _clear(
-    cx: float, cy: float, r: float, centers: list[Point], radii: list[float], spec: RandomScenes
-) -> bool:
+def _clear(cx: float, cy: float, r: float, centers: list[Point], radii: list[float], spec: RandomScenes) -> bool:
     if spec.disjoint_zones:
         zone = spec.repulsion.d
         rr = spec.robot_radius
@@ -101,14 +99,10 @@ def sample_start(
     inflated = [float(r) for r in scene.inflated_radii]
     gx, gy = scene.goal
     for _ in range(200):
-        p = free_point(
-            u, arena[0], arena[1], centers, inflated, scene.repulsion.d, WALL_MARGIN + scene.robot_radius
-        )
+        p = free_point(u, arena[0], arena[1], centers, inflated, scene.repulsion.d, WALL_MARGIN + scene.robot_radius)
         if p is not None and math.hypot(p[0] - gx, p[1] - gy) >= min_start_goal:
             return p
-    raise ValueError(
-        f"scene {scene.name!r}: no start outside the repulsion zones could be drawn in arena={arena}"
-    )
+    raise ValueError(f"scene {scene.name!r}: no start outside the repulsion zones could be drawn in arena={arena}")
 
 
 def sample_layout(rng: np.random.Generator, spec: RandomScenes) -> Layout:
@@ -150,10 +144,7 @@ def sample_layout(rng: np.random.Generator, spec: RandomScenes) -> Layout:
             continue
         for _try in range(200):
             start = free_point(u, (x0, y0), (x1, y1), centers, inflated, d, margin)
-            if (
-                start is not None
-                and math.hypot(start[0] - goal[0], start[1] - goal[1]) >= spec.min_start_goal
-            ):
+            if start is not None and math.hypot(start[0] - goal[0], start[1] - goal[1]) >= spec.min_start_goal:
                 return Layout(centers, radii, goal, start)
     raise ValueError(
         f"num_obstacles={spec.num_obstacles}: could not place that many obstacles in the arena of "

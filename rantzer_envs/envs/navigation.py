@@ -184,9 +184,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     def __init__(self, scene: SceneSpec = None, render_mode: str | None = None, **kwargs: Any) -> None:
         self.config = NavConfig.from_kwargs(**kwargs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
-                f"render_mode={render_mode!r}: must be None or one of {self.metadata['render_modes']}"
-            )
+            raise ValueError(f"render_mode={render_mode!r}: must be None or one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
         self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / self.config.dt))}
         fixed = None if scene is None else nav_scene(scene)
@@ -293,9 +291,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             buf += self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
         return np.array(buf, dtype=np.float32), sqrt(gx * gx + gy * gy), clear, inside
 
-    def _info(
-        self, terms: dict[str, float], success: bool, collision: bool, dist: float, clear: float
-    ) -> dict:
+    def _info(self, terms: dict[str, float], success: bool, collision: bool, dist: float, clear: float) -> dict:
         return {
             "reward_terms": terms,
             "is_success": success,
@@ -409,18 +405,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     # -- rendering -------------------------------------------------------------------------------------------
     def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode is None:
-            gym.logger.warn(
-                "RantzerNav.render() called without a render_mode; pass render_mode at construction"
-            )
+            gym.logger.warn("RantzerNav.render() called without a render_mode; pass render_mode at construction")
             return None
         if self.scene is None:
             raise RuntimeError("RantzerNav: call reset() before render()")
         if self._renderer is None:
             from rantzer_envs.envs.nav_render import NavRenderer
 
-            self._renderer = NavRenderer(
-                self.config, self.sensing_range, self.render_mode, self.metadata["render_fps"]
-            )
+            self._renderer = NavRenderer(self.config, self.sensing_range, self.render_mode, self.metadata["render_fps"])
             self._renderer.set_scene(self.scene, self._arena)
         return self._renderer.draw((self._x, self._y), list(self._trail))
 

@@ -57,9 +57,7 @@ class NavObservationLayout:
         """
         a = np.asarray(obs, dtype=np.float64)
         if a.shape[-1:] != (self.size,):
-            raise ValueError(
-                f"obs: last axis must have length {self.size} for this layout, got shape {a.shape}"
-            )
+            raise ValueError(f"obs: last axis must have length {self.size} for this layout, got shape {a.shape}")
         out: dict[str, NDArray[Any]] = {"goal": a[..., 0:2].copy()}
         if self.mode == "table":
             rows = a[..., 2:].reshape(*a.shape[:-1], self.max_obstacles, 4)

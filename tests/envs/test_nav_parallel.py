@@ -30,15 +30,11 @@ def test_async_vector_env_by_string_id_matches_sync() -> None:
 
 
 def test_sb3_subproc_vec_env_with_spawn() -> None:
-    venv = make_vec_env(
-        ENV_ID, n_envs=2, seed=0, vec_env_cls=SubprocVecEnv, vec_env_kwargs={"start_method": "spawn"}
-    )
+    venv = make_vec_env(ENV_ID, n_envs=2, seed=0, vec_env_cls=SubprocVecEnv, vec_env_kwargs={"start_method": "spawn"})
     obs = venv.reset()
     assert obs.shape == (2, 34)
     for _ in range(50):
-        obs, rewards, dones, infos = venv.step(
-            np.random.default_rng(1).uniform(-1, 1, (2, 2)).astype(np.float32)
-        )
+        obs, rewards, dones, infos = venv.step(np.random.default_rng(1).uniform(-1, 1, (2, 2)).astype(np.float32))
         assert np.all(np.isfinite(obs)) and np.all(np.isfinite(rewards))
         assert all("is_success" in info and "reward_terms" in info for info in infos)
         assert dones.dtype == bool

@@ -59,9 +59,7 @@ def test_single_env_never_ends_inside(
     robot_radius=st.sampled_from([0.0, 0.3]),
     plan=st.lists(st.lists(actions, min_size=4, max_size=4), min_size=1, max_size=25),
 )
-def test_batched_env_never_ends_inside(
-    seed: int, dt: float, v_max: float, robot_radius: float, plan: list
-) -> None:
+def test_batched_env_never_ends_inside(seed: int, dt: float, v_max: float, robot_radius: float, plan: list) -> None:
     env = RantzerNavVectorEnv(num_envs=4, dt=dt, v_max=v_max, random_scenes={"robot_radius": robot_radius})
     env.reset(seed=seed)
     for step in plan:
