@@ -323,6 +323,7 @@ class RantzerNavVectorEnv(VectorEnv):
         if not np.all(np.isfinite(a)):
             bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
             raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
+        np.clip(a, -1.0, 1.0, out=a)  # out-of-range actions are clipped to the action space
         n2 = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]
         a /= np.where(n2 > 1.0, np.sqrt(n2), 1.0)[:, None]  # norm saturation (dividing by 1 is exact)
         delta = self._step_len * a

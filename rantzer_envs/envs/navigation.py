@@ -115,7 +115,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     ``Box(-1, 1, (2,), float32)``: the velocity command in units of ``v_max``. The velocity is
     ``v_max * a`` norm-saturated to ``|v| <= v_max`` (saturation keeps the direction, so flow lines of the
-    analytic controller are kept); out-of-box finite actions are accepted and saturated the same way.
+    analytic controller are kept); out-of-range finite actions are first clipped to the action space
+    (each component to ``[-1, 1]``, as Gymnasium envs do), then saturated.
     The velocity is held for ``dt`` (zero-order hold). NaN/inf or a shape other than ``(2,)`` raise
     ``ValueError``.
 
@@ -356,7 +357,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             ax, ay = arr.tolist()
         if not (math.isfinite(ax) and math.isfinite(ay)):
             raise ValueError(f"action={[ax, ay]}: must be finite (no NaN or inf)")
-        return float(ax), float(ay)
+        # out-of-range actions are clipped to the action space, as Gymnasium envs do
+        return min(1.0, max(-1.0, float(ax))), min(1.0, max(-1.0, float(ay)))
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._world is None:

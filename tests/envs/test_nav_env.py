@@ -151,14 +151,17 @@ def test_goal_reached_terminates_with_success() -> None:
     assert info["distance"] <= 0.2
 
 
-def test_action_saturation_keeps_direction() -> None:
+def test_action_clipping_then_saturation_keeps_direction() -> None:
     env = gym.make("RantzerNav-v0", scene="paper-fig1", v_max=0.5, dt=0.2)
     env.reset(seed=0, options={"start": (-3.0, 2.0)})
-    env.step(np.array([30.0, 40.0]))  # out of the box: saturated to the unit disc, direction kept
+    env.step(np.array([30.0, 40.0]))  # out of the box: clipped to (1, 1), then saturated to the unit disc
     q = env.unwrapped.position
-    np.testing.assert_allclose(q - [-3.0, 2.0], [0.06, 0.08], atol=1e-12)
+    np.testing.assert_allclose(q - [-3.0, 2.0], [0.1 / np.sqrt(2), 0.1 / np.sqrt(2)], atol=1e-12)
+    env.step(np.array([0.9, 0.9], dtype=np.float32))  # inside the box, outside the disc: direction kept
+    q2 = env.unwrapped.position
+    np.testing.assert_allclose(q2 - q, [0.1 / np.sqrt(2), 0.1 / np.sqrt(2)], atol=1e-7)
     env.step(np.array([0.3, 0.0], dtype=np.float32))  # inside the disc: used as is
-    np.testing.assert_allclose(env.unwrapped.position - q, [0.03, 0.0], atol=1e-7)
+    np.testing.assert_allclose(env.unwrapped.position - q2, [0.03, 0.0], atol=1e-7)
 
 
 def test_reset_options_switch_scene_and_back() -> None:
