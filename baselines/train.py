@@ -69,7 +69,12 @@ def main(argv: list[str] | None = None) -> int:
     from stable_baselines3.common.vec_env import VecNormalize
 
     from rantzer_envs.sb3.evaluation import evaluate_episodes, evaluation_seeds
-    from rantzer_envs.sb3.hyperparams import load_hyperparams, resolve_learning_rate, torch_policy_kwargs
+    from rantzer_envs.sb3.hyperparams import (
+        load_hyperparams,
+        resolve_learning_rate,
+        resolve_policy,
+        torch_policy_kwargs,
+    )
     from rantzer_envs.sb3.make import EVAL_SEED_START, env_file_stem, make_vec_env, wrap_normalize
     from rantzer_envs.sb3.obs_normalizer import bake_obs_normalization
 
@@ -103,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         algo_kwargs["action_noise"] = NormalActionNoise(mean=np.zeros(dim), sigma=sigma)
     algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
     model = algo_cls(
-        hp.policy,
+        resolve_policy(hp.policy),
         train_env,
         seed=args.seed,
         device="cpu",

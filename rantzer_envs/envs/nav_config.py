@@ -12,6 +12,7 @@ from rantzer_envs.scenes.model import as_real
 from rantzer_envs.scenes.presets import FIG1_REPULSION
 
 OBSERVATION_MODES = ("table", "lidar")
+PROGRESS_METRICS = ("euclidean", "geodesic")
 
 
 def _positive_int(value: object, name: str, minimum: int = 1) -> int:
@@ -175,6 +176,13 @@ class NavConfig:
         Maximum lidar range; None: the sensing range.
     reward_weights : RewardWeights or mapping
         Weights of the named reward terms.
+    progress_metric : {"euclidean", "geodesic"}
+        The goal distance ``d`` of the ``progress`` reward term: straight-line, or the length of the shortest
+        path around the obstacles on a grid of spacing ``geodesic_resolution``
+        (:mod:`rantzer_envs.envs.geodesic`; a shaping term that points around obstacles, as PointNav
+        rewards do). Success and ``info["distance"]`` always use the straight-line distance.
+    geodesic_resolution : float
+        Grid spacing of the geodesic distance (length units), ``> 0``.
     random_scenes : RandomScenes or mapping
         Random-scene parameters (only with ``scene=None``).
     arena_margin : float
@@ -196,6 +204,8 @@ class NavConfig:
     num_rays: int = 32
     lidar_range: float | None = None
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
+    progress_metric: str = "euclidean"
+    geodesic_resolution: float = 0.1
     random_scenes: RandomScenes = field(default_factory=RandomScenes)
     arena_margin: float = 1.0
     heatmap_k_a: float | None = None
@@ -216,6 +226,10 @@ class NavConfig:
         if self.lidar_range is not None:
             set_(self, "lidar_range", as_real(self.lidar_range, "lidar_range", minimum=0.0, strict=True))
         set_(self, "reward_weights", RewardWeights.coerce(self.reward_weights))
+        if self.progress_metric not in PROGRESS_METRICS:
+            raise ValueError(f"progress_metric={self.progress_metric!r}: must be one of {PROGRESS_METRICS}")
+        h = as_real(self.geodesic_resolution, "geodesic_resolution", minimum=0.0, strict=True)
+        set_(self, "geodesic_resolution", h)
         set_(self, "random_scenes", RandomScenes.coerce(self.random_scenes))
         set_(self, "arena_margin", as_real(self.arena_margin, "arena_margin", minimum=0.0, strict=True))
         if self.heatmap_k_a is not None:

@@ -17,6 +17,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav_config import NavConfig
 from rantzer_envs.envs.nav_kernels import (
     Obstacles,
@@ -123,6 +124,10 @@ class RantzerNavVectorEnv(VectorEnv):
             rho=np.zeros(n),
         )
         self._dist = np.zeros(n)
+        self._pdist = np.zeros(n)  # the progress term's distance (straight-line or geodesic)
+        self._geo_grid: GeodesicGrid | None = None
+        self._geo_fields: NDArray[np.float64] | None = None
+        self._geo_fixed: tuple[NavScene, NDArray[np.float64]] | None = None
         self._steps = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=bool)
         self._rngs: list[np.random.Generator | None] = [None] * n
@@ -200,14 +205,47 @@ class RantzerNavVectorEnv(VectorEnv):
             spec = self.config.random_scenes
             idx = rows.tolist()
             self._load_layouts(idx, [sample_layout(self._rng(i), spec) for i in idx])
-            self._steps[rows] = 0
-            return
-        for i in rows.tolist():
-            if self._scenes[i] is not fixed or fixed.start is None:
-                self._load_scene_row(i, fixed)
-            else:
-                self._q[i] = fixed.start
+        else:
+            for i in rows.tolist():
+                if self._scenes[i] is not fixed or fixed.start is None:
+                    self._load_scene_row(i, fixed)
+                else:
+                    self._q[i] = fixed.start
         self._steps[rows] = 0
+        if self.config.progress_metric == "geodesic":
+            self._solve_geodesic(rows)
+
+    def _solve_geodesic(self, rows: NDArray[np.intp]) -> None:
+        """Geodesic distance fields of the scenes now in ``rows`` (a fixed scene is solved once).
+
+        Every row has the same arena (switching the scene resets every row), so one grid serves them all.
+        """
+        ob = self._ob
+        i0 = int(rows[0]) if rows.size else 0
+        arena = ((float(ob.lo[i0, 0]), float(ob.lo[i0, 1])), (float(ob.hi[i0, 0]), float(ob.hi[i0, 1])))
+        grid = self._geo_grid
+        if grid is None or grid.arena != arena or self._geo_fields is None:
+            grid = self._geo_grid = GeodesicGrid(arena, self.config.geodesic_resolution)
+            self._geo_fields = np.zeros((self.num_envs, grid.size))
+            self._geo_fixed = None
+        fields = self._geo_fields
+        fixed = self._fixed_scene
+        for i in rows.tolist():
+            if fixed is not None and self._geo_fixed is not None and self._geo_fixed[0] is fixed:
+                fields[i] = self._geo_fixed[1]
+                continue
+            m = ob.mask[:, i]
+            centers = np.stack((ob.cx[m, i], ob.cy[m, i]), axis=1)
+            fields[i] = grid.field(centers, ob.radius[m, i], self._goal[i])
+            if fixed is not None:
+                self._geo_fixed = (fixed, fields[i].copy())
+
+    def _progress_distance(self, q: NDArray[np.float64], dist: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The distances of the progress term at ``q`` ``(B, 2)``; ``dist`` are the straight-line ones."""
+        if self.config.progress_metric != "geodesic":
+            return dist
+        assert self._geo_grid is not None and self._geo_fields is not None
+        return self._geo_grid.lookup(self._geo_fields, q, self._goal)
 
     def scene_at(self, i: int) -> NavScene:
         """The current scene of row ``i`` (built on demand for random scenes)."""
@@ -307,6 +345,7 @@ class RantzerNavVectorEnv(VectorEnv):
         self._rel = relative(self._q, self._ob)
         s = self._sense(self._q, self._rel)
         self._dist = s.distance
+        self._pdist = self._progress_distance(self._q, s.distance)
         zeros = {name: np.zeros(n) for name in REWARD_TERMS}
         no = np.zeros(n, dtype=bool)
         return s.obs, self._infos(zeros, no, no.copy(), s.distance.copy(), s.clearance)
@@ -361,8 +400,9 @@ class RantzerNavVectorEnv(VectorEnv):
         keep = ~resetting
         collided &= keep
         success = (s.distance <= self.config.goal_tolerance) & ~collided & keep
+        pdist = self._progress_distance(new, s.distance)
         terms = {
-            "progress": np.where(keep, w.progress * (self._dist - s.distance), 0.0),
+            "progress": np.where(keep, w.progress * (self._pdist - pdist), 0.0),
             "time": np.where(keep, -w.time, 0.0),
             "goal": np.where(success, w.goal, 0.0),
             "collision": np.where(collided, -w.collision, 0.0),
@@ -374,6 +414,7 @@ class RantzerNavVectorEnv(VectorEnv):
         else:
             truncated = np.zeros(n, dtype=bool)
         self._dist = s.distance
+        self._pdist = pdist
         self._autoreset = terminated | truncated
         infos = self._infos(terms, success, collided, s.distance.copy(), s.clearance)
         return s.obs, reward, terminated, truncated, infos

@@ -11,6 +11,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav_config import NavConfig, RandomScenes
 from rantzer_envs.envs.nav_sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav_scene_checks import (
@@ -142,6 +143,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     A weighted sum of named terms (weights ``reward_weights``), each reported in ``info["reward_terms"]``:
     ``progress = w_p (d_prev - d)`` (decrease of the goal distance), ``time = -w_t`` per step,
     ``goal = w_g`` on success, ``collision = -w_c`` on collision. Defaults ``w = (1, 0.01, 10, 10)``.
+    ``d`` is the straight-line distance by default; ``progress_metric="geodesic"`` makes it the length of the
+    shortest path around the obstacles (computed on a grid at each new scene, :mod:`rantzer_envs.envs.geodesic`),
+    so that going around an obstacle is rewarded from its first step.
 
     ## Starting State
 
@@ -211,10 +215,13 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._layout: Layout | None = None
         self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
+        self._geo_grid: GeodesicGrid | None = None
+        self._geo_field: NDArray[np.float64] | None = None
         if fixed is not None:
             self._set_scene(fixed)
         self._x = self._y = 0.0
         self._dist = 0.0
+        self._pdist = 0.0  # the progress term's distance (straight-line or geodesic)
 
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:
@@ -241,6 +248,19 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._obstacles = [(cx, cy, r + rho, (r + rho) * (r + rho)) for (cx, cy), r in zip(centers, radii)]
         self._gx, self._gy = goal
         self._rho = rho
+        if self.config.progress_metric == "geodesic":
+            grid = self._geo_grid
+            if grid is None or grid.arena != arena:
+                grid = self._geo_grid = GeodesicGrid(arena, self.config.geodesic_resolution)
+            inflated = [r + rho for r in radii]
+            self._geo_field = grid.field(np.asarray(centers, dtype=np.float64).reshape(-1, 2), inflated, goal)
+
+    def _progress_distance(self, x: float, y: float, dist: float) -> float:
+        """The distance of the progress term at ``(x, y)``; ``dist`` is the straight-line one."""
+        if self._geo_field is None:
+            return dist
+        assert self._geo_grid is not None
+        return self._geo_grid.distance(self._geo_field, x, y, (self._gx, self._gy))
 
     @property
     def scene(self) -> NavScene | None:
@@ -328,6 +348,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._world.place_robot_xy(0, self._x, self._y)
         obs, dist, clear, _ = self._sense(self._x, self._y)
         self._dist = dist
+        self._pdist = self._progress_distance(self._x, self._y, dist)
         self._trail.clear()
         self._trail.append(start)
         zero = {"progress": 0.0, "time": 0.0, "goal": 0.0, "collision": 0.0}
@@ -391,12 +412,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         world.place_robot_xy(0, nx, ny)
         w = self.config.reward_weights
         success = dist <= self.config.goal_tolerance and not collided
-        progress = w.progress * (self._dist - dist)
+        pdist = self._progress_distance(nx, ny, dist)
+        progress = w.progress * (self._pdist - pdist)
         time = -w.time
         goal = w.goal if success else 0.0
         collision = -w.collision if collided else 0.0
         reward = progress + time + goal + collision
         self._dist = dist
+        self._pdist = pdist
         terms = {"progress": progress, "time": time, "goal": goal, "collision": collision}
         if self.render_mode is not None:
             self._trail.append((nx, ny))

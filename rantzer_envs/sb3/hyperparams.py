@@ -103,6 +103,8 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
     "squash_output": bool,
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
+#: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).
+POLICIES = ("MlpPolicy", "GoalFramePolicy")
 
 
 @dataclass(frozen=True)
@@ -185,6 +187,11 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     if "activation_fn" in policy_kwargs and policy_kwargs["activation_fn"] not in ACTIVATIONS:
         name = policy_kwargs["activation_fn"]
         raise ValueError(f"{where}.policy_kwargs.activation_fn={name!r}: must be one of {ACTIVATIONS}")
+    policy = block.get("policy", "MlpPolicy")
+    if policy not in POLICIES:
+        raise ValueError(f"{where}.policy={policy!r}: must be one of {POLICIES}")
+    if policy == "GoalFramePolicy" and algo != "ppo":
+        raise ValueError(f"{where}.policy={policy!r}: is an actor-critic policy, for algo ppo only (got {algo!r})")
     lr = block.get("learning_rate")
     if isinstance(lr, str) and _parse_linear(lr) is None:
         hint = " (YAML reads 3e-4 as a string: write 3.0e-4)" if _is_float_text(lr) else ""
@@ -195,7 +202,7 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
         algo=algo,
         n_timesteps=int(block.get("n_timesteps", 100_000)),
         n_envs=int(block.get("n_envs", 1)),
-        policy=str(block.get("policy", "MlpPolicy")),
+        policy=str(policy),
         normalize=normalize,
         vec_env=vec_env,
         env_kwargs=dict(block.get("env_kwargs", {})),
@@ -250,6 +257,17 @@ def resolve_learning_rate(value: float | int | str) -> float | Callable[[float],
             raise ValueError(f"learning_rate={value!r}: a string must be 'lin_<float>'")
         return linear_schedule(initial)
     return float(value)
+
+
+def resolve_policy(name: str) -> Any:
+    """What SB3 takes as ``policy``: the name itself for SB3's policies, the class for this package's."""
+    if name == "GoalFramePolicy":
+        from rantzer_envs.sb3.goal_frame import GoalFramePolicy
+
+        return GoalFramePolicy
+    if name not in POLICIES:
+        raise ValueError(f"policy={name!r}: must be one of {POLICIES}")
+    return name
 
 
 def torch_policy_kwargs(policy_kwargs: Mapping[str, Any]) -> dict[str, Any]:

@@ -20,6 +20,8 @@ CASES = [
     {"scene": "paper-fig1-narrow", "dt": 0.3, "v_max": 2.0},
     {"random_scenes": {"num_obstacles": 5, "robot_radius": 0.2, "narrow_gap_prob": 0.8}},
     {"random_scenes": {"num_obstacles": 3, "disjoint_zones": True}, "max_obstacles": 4},
+    {"progress_metric": "geodesic"},
+    {"progress_metric": "geodesic", "scene": "gap-trap", "geodesic_resolution": 0.05},
 ]
 
 
@@ -125,6 +127,8 @@ def test_reset_option_switches_every_row() -> None:
         ({"num_envs": 2, "render_mode": "rgb_array"}, "render_mode"),
         ({"num_envs": 2, "dt": -1.0}, "dt"),
         ({"num_envs": 2, "scene": "nowhere"}, "scene"),
+        ({"num_envs": 2, "progress_metric": "manhattan"}, "progress_metric"),
+        ({"num_envs": 2, "geodesic_resolution": 0.0}, "geodesic_resolution"),
     ],
 )
 def test_bad_arguments_name_the_field(kwargs: dict, field: str) -> None:

@@ -1,0 +1,173 @@
+"""A rotation-equivariant actor-critic for RantzerNav table observations (``policy: GoalFramePolicy``).
+
+RantzerNav is symmetric under rotations about the robot: rotating the goal offset and every obstacle offset
+by ``R`` rotates the right action by ``R``. An ``MlpPolicy`` has to learn that symmetry from data (and, with
+a memoryless policy, learns it badly: it hovers short of the goal and stalls in front of obstacles).
+:class:`GoalFramePolicy` builds it in:
+
+* :class:`GoalFrameFeatures` expresses the observation in the **goal frame** (first axis ``u = (q* - q) /
+  |q* - q|``, second axis ``u`` turned by +90 degrees): the goal distance and, per sensed obstacle, its
+  along/lateral offset, inflated radius, surface distance and direction. These features are invariant.
+* The Gaussian action distribution lives in the goal frame too; :class:`GoalFrameGaussian` rotates samples
+  and the mode into the world frame and rotates world actions back for ``log_prob``. A rotation has unit
+  Jacobian, so log-probabilities and entropies are exact.
+
+The policy reads raw observations (do not normalise them: the features are already on unit scales), so a
+checkpoint acts on ``gymnasium.make("RantzerNav-v0")`` observations as they are. Only ``observation_mode=
+"table"`` is supported, with any ``max_obstacles``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import DiagGaussianDistribution
+from stable_baselines3.common.policies import ActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+
+#: Features per obstacle row: valid, along, lateral, radius, surface distance, along / |o|, lateral / |o|.
+ROW_FEATURES = 7
+#: Features of the goal: min(d, 1), min(d, 5) / 5, log(d + 0.01).
+GOAL_FEATURES = 3
+_EPS = 1e-6
+
+
+def _table_size(observation_space: spaces.Space) -> int:
+    """``K`` of a RantzerNav table observation space ``(2 + 4 K,)``; anything else is a ``ValueError``."""
+    shape = getattr(observation_space, "shape", None)
+    if not isinstance(observation_space, spaces.Box) or shape is None or len(shape) != 1 or (shape[0] - 2) % 4:
+        raise ValueError(
+            f"observation_space={observation_space!r}: GoalFramePolicy needs a RantzerNav table observation, "
+            "a Box of shape (2 + 4 K,) (observation_mode='table')"
+        )
+    return (shape[0] - 2) // 4
+
+
+def goal_frame(obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """Goal distance ``d`` ``(B,)`` and the goal-frame axis ``u`` ``(B, 2)`` (``(1, 0)`` at the goal)."""
+    g = obs[:, 0:2]
+    d = th.linalg.vector_norm(g, dim=1)
+    safe = d > _EPS
+    u = th.where(safe[:, None], g / th.clamp(d, min=_EPS)[:, None], th.tensor([1.0, 0.0], dtype=obs.dtype))
+    return d, u
+
+
+def to_world(u: th.Tensor, a: th.Tensor) -> th.Tensor:
+    """Goal-frame vectors ``a`` ``(B, 2)`` in the world frame: ``a_0 u + a_1 u_perp``."""
+    return th.stack((a[:, 0] * u[:, 0] - a[:, 1] * u[:, 1], a[:, 0] * u[:, 1] + a[:, 1] * u[:, 0]), dim=1)
+
+
+def to_goal(u: th.Tensor, a: th.Tensor) -> th.Tensor:
+    """World vectors ``a`` ``(B, 2)`` in the goal frame (the inverse of :func:`to_world`)."""
+    return th.stack((a[:, 0] * u[:, 0] + a[:, 1] * u[:, 1], -a[:, 0] * u[:, 1] + a[:, 1] * u[:, 0]), dim=1)
+
+
+class GoalFrameFeatures(BaseFeaturesExtractor):
+    """Rotation-invariant features of a RantzerNav table observation, ``3 + 7 K`` of them.
+
+    Goal: ``min(d, 1)``, ``min(d, 5) / 5``, ``log(d + 0.01)``. Per row (zero for unused rows): ``valid``,
+    the goal-frame offset ``(a, b)`` of the obstacle centre, the inflated radius ``R``, the surface distance
+    ``|o| - R`` and the direction ``(a, b) / |o|``.
+    """
+
+    def __init__(self, observation_space: spaces.Space) -> None:
+        k = _table_size(observation_space)
+        super().__init__(observation_space, GOAL_FEATURES + ROW_FEATURES * k)
+        self.max_obstacles = k
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        obs = observations.reshape(observations.shape[0], -1)
+        d, u = goal_frame(obs)
+        rows = obs[:, 2:].reshape(obs.shape[0], self.max_obstacles, 4)
+        ox, oy, radius, valid = rows.unbind(dim=2)
+        ux, uy = u[:, 0:1], u[:, 1:2]
+        along = ox * ux + oy * uy
+        lateral = -ox * uy + oy * ux
+        dist = th.sqrt(ox * ox + oy * oy + _EPS * _EPS)
+        row = th.stack((valid, along, lateral, radius, dist - radius, along / dist, lateral / dist), dim=2)
+        row = row * valid[:, :, None]
+        goal = th.stack((th.clamp(d, max=1.0), th.clamp(d, max=5.0) / 5.0, th.log(d + 0.01)), dim=1)
+        return th.cat((goal, row.reshape(obs.shape[0], -1)), dim=1)
+
+
+class GoalFrameGaussian(DiagGaussianDistribution):
+    """A diagonal Gaussian in the goal frame, seen in the world frame (samples and mode rotated by ``u``)."""
+
+    def __init__(self, action_dim: int) -> None:
+        super().__init__(action_dim)
+        self.axis: th.Tensor | None = None
+
+    def with_axis(self, axis: th.Tensor) -> GoalFrameGaussian:
+        self.axis = axis
+        return self
+
+    def _u(self) -> th.Tensor:
+        if self.axis is None:
+            raise RuntimeError("GoalFrameGaussian: with_axis() was not called")
+        return self.axis
+
+    def log_prob(self, actions: th.Tensor) -> th.Tensor:
+        return super().log_prob(to_goal(self._u(), actions))
+
+    def sample(self) -> th.Tensor:
+        return to_world(self._u(), super().sample())
+
+    def mode(self) -> th.Tensor:
+        return to_world(self._u(), super().mode())
+
+    def actions_from_params(self, mean_actions: th.Tensor, log_std: th.Tensor, deterministic: bool = False) -> Any:
+        raise NotImplementedError("GoalFrameGaussian needs the goal axis: use GoalFramePolicy's methods")
+
+    def log_prob_from_params(self, mean_actions: th.Tensor, log_std: th.Tensor) -> Any:
+        raise NotImplementedError("GoalFrameGaussian needs the goal axis: use GoalFramePolicy's methods")
+
+
+class GoalFramePolicy(ActorCriticPolicy):
+    """``ActorCriticPolicy`` with :class:`GoalFrameFeatures` and a goal-frame Gaussian (rotation-equivariant).
+
+    Accepts the usual ``ActorCriticPolicy`` arguments (``net_arch``, ``activation_fn``, ``log_std_init``,
+    ...); ``features_extractor_class`` is fixed and the action space must be the 2-D velocity Box. gSDE and a
+    non-shared features extractor are not supported.
+    """
+
+    def __init__(self, observation_space: spaces.Space, action_space: spaces.Space, *args: Any, **kwargs: Any):
+        if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
+            raise ValueError(f"action_space={action_space!r}: GoalFramePolicy needs a Box of shape (2,)")
+        _table_size(observation_space)
+        for key in ("features_extractor_class", "use_sde"):
+            if kwargs.get(key) not in (None, False):
+                raise ValueError(f"GoalFramePolicy: {key}={kwargs[key]!r} is not supported")
+        if kwargs.get("share_features_extractor", True) is not True:
+            raise ValueError("GoalFramePolicy: share_features_extractor=False is not supported")
+        kwargs["features_extractor_class"] = GoalFrameFeatures
+        super().__init__(observation_space, action_space, *args, **kwargs)
+        self.action_dist = GoalFrameGaussian(2)
+
+    def _distribution(self, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:
+        _, u = goal_frame(obs.reshape(obs.shape[0], -1).float())
+        dist = self._get_action_dist_from_latent(latent_pi)
+        assert isinstance(dist, GoalFrameGaussian)
+        return dist.with_axis(u)
+
+    def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        features = self.extract_features(obs)
+        assert isinstance(features, th.Tensor)
+        return self.mlp_extractor(features)
+
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        latent_pi, latent_vf = self._latents(obs)
+        distribution = self._distribution(obs, latent_pi)
+        actions = distribution.get_actions(deterministic=deterministic)
+        log_prob = distribution.log_prob(actions)
+        return actions.reshape((-1, *self.action_space.shape)), self.value_net(latent_vf), log_prob  # type: ignore[misc]
+
+    def evaluate_actions(self, obs: Any, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+        latent_pi, latent_vf = self._latents(obs)
+        distribution = self._distribution(obs, latent_pi)
+        return self.value_net(latent_vf), distribution.log_prob(actions), distribution.entropy()
+
+    def get_distribution(self, obs: Any) -> GoalFrameGaussian:
+        latent_pi, _ = self._latents(obs)
+        return self._distribution(obs, latent_pi)

@@ -1,0 +1,127 @@
+"""GoalFramePolicy: rotation equivariance, exact log-probabilities, save/load, and its input checks."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch as th
+from stable_baselines3 import PPO
+
+from rantzer_envs.sb3.goal_frame import GoalFrameFeatures, GoalFramePolicy, goal_frame, to_goal, to_world
+from rantzer_envs.sb3.hyperparams import load_hyperparams, resolve_policy
+
+
+def _rotate(obs: np.ndarray, angle: float) -> np.ndarray:
+    """Rotate the goal offset and every obstacle offset of table observations by ``angle``."""
+    c, s = math.cos(angle), math.sin(angle)
+    out = obs.copy()
+    pairs = [(0, 1)] + [(2 + 4 * k, 3 + 4 * k) for k in range((obs.shape[1] - 2) // 4)]
+    for a, b in pairs:
+        x, y = obs[:, a].astype(np.float64), obs[:, b].astype(np.float64)
+        out[:, a] = c * x - s * y
+        out[:, b] = s * x + c * y
+    return out
+
+
+def _model(seed: int = 0) -> tuple[PPO, np.ndarray]:
+    env = gym.make("RantzerNav-v0")
+    kw = {"net_arch": [32, 32], "log_std_init": -0.3}
+    model = PPO(GoalFramePolicy, env, n_steps=64, batch_size=64, n_epochs=1, device="cpu", seed=seed, policy_kwargs=kw)
+    obs = []
+    for i in range(6):
+        o, _ = env.reset(seed=i)
+        for _ in range(i * 7):  # some observations away from the start, a few with obstacles in range
+            o, _, term, _, _ = env.step(env.action_space.sample())
+            if term:
+                o, _ = env.reset(seed=100 + i)
+        obs.append(o)
+    return model, np.stack(obs)
+
+
+def test_frames_are_inverse_rotations() -> None:
+    rng = np.random.default_rng(0)
+    obs = th.as_tensor(rng.normal(size=(20, 34)), dtype=th.float32)
+    d, u = goal_frame(obs)
+    np.testing.assert_allclose(d.numpy(), th.hypot(obs[:, 0], obs[:, 1]).numpy(), rtol=1e-6)
+    g = to_goal(u, obs[:, 0:2])  # the goal itself lies on the first axis
+    np.testing.assert_allclose(g[:, 0].numpy(), d.numpy(), rtol=1e-5)
+    np.testing.assert_allclose(g[:, 1].numpy(), 0.0, atol=1e-5)
+    a = th.as_tensor(rng.normal(size=(20, 2)), dtype=th.float32)
+    np.testing.assert_allclose(to_world(u, to_goal(u, a)).numpy(), a.numpy(), atol=1e-5)
+    at_goal = th.zeros((1, 34))
+    assert goal_frame(at_goal)[1].tolist() == [[1.0, 0.0]]
+
+
+@pytest.mark.parametrize("angle", [0.3, 2.0, -2.9])
+def test_actions_rotate_with_the_observation(angle: float) -> None:
+    model, obs = _model()
+    a0, _ = model.predict(obs, deterministic=True)
+    a1, _ = model.predict(_rotate(obs, angle), deterministic=True)
+    c, s = math.cos(angle), math.sin(angle)
+    expected = np.stack([c * a0[:, 0] - s * a0[:, 1], s * a0[:, 0] + c * a0[:, 1]], axis=1)
+    # predict() clips to the action Box; compare where neither action was clipped
+    inside = (np.abs(expected) < 1).all(axis=1) & (np.abs(a1) < 1).all(axis=1)
+    assert inside.sum() >= 3
+    np.testing.assert_allclose(a1[inside], expected[inside], atol=1e-5)
+    feats = GoalFrameFeatures(model.observation_space)
+    f0 = feats(th.as_tensor(obs))
+    f1 = feats(th.as_tensor(_rotate(obs, angle)))
+    np.testing.assert_allclose(f1.numpy(), f0.numpy(), atol=1e-5)
+
+
+def test_log_prob_is_the_goal_frame_gaussian_density() -> None:
+    model, obs = _model(seed=1)
+    o = th.as_tensor(obs)
+    with th.no_grad():
+        actions, values, log_prob = model.policy(o)
+        values2, log_prob2, entropy = model.policy.evaluate_actions(o, actions)
+        dist = model.policy.get_distribution(o)
+        # the density of a world action is the diagonal Gaussian's density of its goal-frame coordinates
+        mean = dist.distribution.mean
+        std = dist.distribution.stddev
+        _, u = goal_frame(o)
+        z = (to_goal(u, actions) - mean) / std
+        manual = (-0.5 * z**2 - th.log(std) - 0.5 * math.log(2 * math.pi)).sum(dim=1)
+    np.testing.assert_allclose(log_prob.numpy(), log_prob2.numpy(), rtol=1e-6)
+    np.testing.assert_allclose(values.numpy(), values2.numpy(), rtol=1e-6)
+    np.testing.assert_allclose(log_prob.numpy(), manual.numpy(), rtol=1e-5, atol=1e-5)
+    assert entropy is not None and th.isfinite(entropy).all()
+    # the mode is the rotated mean
+    np.testing.assert_allclose(dist.mode().numpy(), to_world(u, mean).numpy(), atol=1e-6)
+
+
+def test_trains_saves_and_reloads(tmp_path: Path) -> None:
+    model, obs = _model(seed=2)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(128)
+    assert any((p.detach() != b).any() for p, b in zip(model.policy.parameters(), before))
+    model.save(tmp_path / "gf.zip")
+    loaded = PPO.load(tmp_path / "gf.zip", device="cpu")
+    assert isinstance(loaded.policy, GoalFramePolicy)
+    np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
+
+
+def test_rejects_what_it_cannot_serve() -> None:
+    with pytest.raises(ValueError, match=r"table observation"):
+        PPO(GoalFramePolicy, gym.make("RantzerNav-v0", observation_mode="lidar", num_rays=31), device="cpu")
+    with pytest.raises(ValueError, match=r"Box of shape \(2,\)"):
+        PPO(GoalFramePolicy, gym.make("MountainCarContinuous-v0"), device="cpu")
+    with pytest.raises(ValueError, match="use_sde=True is not supported"):
+        PPO(GoalFramePolicy, gym.make("RantzerNav-v0"), use_sde=True, device="cpu")
+
+
+def test_hyperparams_name_the_policy(tmp_path: Path) -> None:
+    assert resolve_policy("GoalFramePolicy") is GoalFramePolicy
+    assert resolve_policy("MlpPolicy") == "MlpPolicy"
+    f = tmp_path / "h.yml"
+    f.write_text("RantzerNav-v0:\n  policy: GoalFramePolicy\n")
+    assert load_hyperparams(f, "RantzerNav-v0", "ppo").policy == "GoalFramePolicy"
+    with pytest.raises(ValueError, match=r"RantzerNav-v0.policy='GoalFramePolicy': .*ppo only"):
+        load_hyperparams(f, "RantzerNav-v0", "sac")
+    f.write_text("RantzerNav-v0:\n  policy: CnnPolicy\n")
+    with pytest.raises(ValueError, match=r"policy='CnnPolicy': must be one of"):
+        load_hyperparams(f, "RantzerNav-v0", "ppo")
