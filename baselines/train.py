@@ -133,7 +133,34 @@ def main(argv: list[str] | None = None) -> int:
             log_path=str(args.out / f"{stem}-evaluations"),
         )
     t0 = time.perf_counter()
-    model.learn(total_timesteps=timesteps, callback=callback, progress_bar=args.progress)
+    pretrain_report = None
+    after_pretrain = None
+    ppo_steps = timesteps
+    if hp.pretrain is not None:
+        from rantzer_envs.sb3.imitation import PretrainConfig, dagger, set_actor_trainable
+
+        cfg = PretrainConfig.coerce(hp.pretrain)
+        # the DAgger env's seeds: above the PPO envs', below the periodic evaluation's (500_000 + seed)
+        pretrain_report = dagger(model, args.env, n_envs, 100_000 + args.seed, cfg, env_kwargs=hp.env_kwargs)
+        after_pretrain = evaluate_episodes(
+            model, args.env, evaluation_seeds(EVAL_SEED_START, args.eval_episodes), env_kwargs=hp.env_kwargs
+        )
+        print(
+            f"DAgger warm start: {pretrain_report['env_steps']} env steps in {pretrain_report['wall_time_s']} s; "
+            f"success {after_pretrain.success_rate:.1%}, collision {after_pretrain.collision_rate:.1%}"
+        )
+        if cfg.critic_steps:
+            set_actor_trainable(model, False)  # fit the value function to the warm-started actor first
+            model.learn(total_timesteps=min(cfg.critic_steps, timesteps), progress_bar=args.progress)
+            set_actor_trainable(model, True)
+            ppo_steps = max(0, timesteps - int(model.num_timesteps))
+    if ppo_steps:
+        model.learn(
+            total_timesteps=ppo_steps,
+            callback=callback,
+            progress_bar=args.progress,
+            reset_num_timesteps=model.num_timesteps == 0,
+        )
     train_wall = time.perf_counter() - t0
 
     model_path = args.out / f"{stem}.zip"
@@ -153,10 +180,13 @@ def main(argv: list[str] | None = None) -> int:
     final = evaluate_episodes(saved, args.env, seeds, env_kwargs=hp.env_kwargs)
     periodic = []
     if callback is not None:
+        successes = [float(np.mean(x)) for x in callback.evaluations_successes]
         periodic = [
-            {"timesteps": int(t), "mean_reward": float(r)}
-            for t, r in zip(
-                callback.evaluations_timesteps, [float(sum(x) / len(x)) for x in callback.evaluations_results]
+            {"timesteps": int(t), "mean_reward": float(np.mean(r)), "success_rate": s}
+            for t, r, s in zip(
+                callback.evaluations_timesteps,
+                callback.evaluations_results,
+                successes or [None] * len(callback.evaluations_timesteps),
             )
         ]
     meta = {
@@ -180,12 +210,15 @@ def main(argv: list[str] | None = None) -> int:
             "vec_env": hp.vec_env,
             "env_kwargs": hp.env_kwargs,
             "policy_kwargs": hp.policy_kwargs,
+            "pretrain": hp.pretrain,
             **hp.algo_kwargs,
         },
         "files": files,
         "obs_normalization_baked_into_zip": baked,
         "versions": package_versions(),
         "evaluation": {"suite": f"random, seeds {seeds[0]}..{seeds[-1]}", **final.as_dict()},
+        "pretrain": pretrain_report,
+        "evaluation_after_pretrain": None if after_pretrain is None else after_pretrain.as_dict(),
         "periodic_evaluation": periodic,
     }
     (args.out / f"{stem}.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")

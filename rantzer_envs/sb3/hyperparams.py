@@ -35,6 +35,7 @@ COMMON_KEYS: dict[str, type | tuple[type, ...]] = {
     "vec_env": str,
     "env_kwargs": dict,
     "policy_kwargs": dict,
+    "pretrain": dict,
 }
 
 _FLOAT = (float, int)
@@ -127,6 +128,9 @@ class Hyperparams:
         One of :data:`VEC_ENV_KINDS`.
     env_kwargs, policy_kwargs, algo_kwargs : dict
         Passed on (``policy_kwargs["activation_fn"]`` is still a name; see :func:`torch_policy_kwargs`).
+    pretrain : dict or None
+        A DAgger warm start from the analytic controller before training
+        (:class:`rantzer_envs.sb3.imitation.PretrainConfig` keys; PPO with raw observations only).
     """
 
     env_id: str
@@ -139,6 +143,7 @@ class Hyperparams:
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
+    pretrain: dict[str, Any] | None = None
 
 
 def _check_type(where: str, key: str, value: object, expected: type | tuple[type, ...]) -> None:
@@ -192,6 +197,15 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
         raise ValueError(f"{where}.policy={policy!r}: must be one of {POLICIES}")
     if policy == "GoalFramePolicy" and algo != "ppo":
         raise ValueError(f"{where}.policy={policy!r}: is an actor-critic policy, for algo ppo only (got {algo!r})")
+    pretrain = block.get("pretrain")
+    if pretrain is not None:
+        if algo != "ppo":
+            raise ValueError(f"{where}.pretrain: the DAgger warm start is for algo ppo only (got {algo!r})")
+        if normalize is not None and normalize.get("norm_obs", True):
+            raise ValueError(f"{where}.pretrain: needs a policy on raw observations; set normalize.norm_obs: false")
+        if env_id.startswith("formation:"):
+            raise ValueError(f"{where}.pretrain: is for RantzerNav only")
+        _check_pretrain(where, pretrain)
     lr = block.get("learning_rate")
     if isinstance(lr, str) and _parse_linear(lr) is None:
         hint = " (YAML reads 3e-4 as a string: write 3.0e-4)" if _is_float_text(lr) else ""
@@ -208,7 +222,20 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
         env_kwargs=dict(block.get("env_kwargs", {})),
         policy_kwargs=policy_kwargs,
         algo_kwargs=algo_kwargs,
+        pretrain=None if pretrain is None else dict(pretrain),
     )
+
+
+def _check_pretrain(where: str, block: Mapping[str, Any]) -> None:
+    """Validate a ``pretrain`` block (the package's imitation module needs torch; it is imported here)."""
+    try:
+        from rantzer_envs.sb3.imitation import PretrainConfig
+    except ImportError as exc:  # pragma: no cover - the train extra is missing
+        raise ValueError(f"{where}.pretrain: needs the 'train' extra ({exc})") from None
+    try:
+        PretrainConfig.coerce(dict(block))
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}.{exc}") from None
 
 
 def load_hyperparams(path: str | Path, env_id: str, algo: str) -> Hyperparams:

@@ -98,3 +98,26 @@ def test_bad_arguments_fail_cleanly(tmp_path: Path) -> None:
         cwd=ROOT,
     )
     assert proc.returncode != 0 and "env='Nope-v0': no block" in proc.stderr
+
+
+@pytest.mark.slow
+def test_shipped_navigation_block_trains_and_reloads(tmp_path: Path) -> None:
+    """The block behind the shipped checkpoint (hyperparams/ppo.yml), shortened: it runs end to end."""
+    from rantzer_envs.sb3.hyperparams import load_hyperparams
+
+    hp = load_hyperparams(ROOT / "baselines" / "hyperparams" / "ppo.yml", "RantzerNav-v0", "ppo")
+    out = tmp_path / "out"
+    cmd = [sys.executable, str(TRAIN), "--env", "RantzerNav-v0", "--algo", "ppo", "--timesteps", "2000"]
+    cmd += ["--n-envs", "4", "--seed", "5", "--out", str(out), "--eval-episodes", "2", "--eval-freq", "0"]
+    cmd += ["--no-progress"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    meta = json.loads((out / "ppo-RantzerNav-v0.json").read_text())
+    assert meta["hyperparams"]["policy"] == hp.policy
+    assert meta["hyperparams"]["env_kwargs"] == hp.env_kwargs
+    assert meta["timesteps"] >= 2000
+    model = PPO.load(out / "ppo-RantzerNav-v0.zip", device="cpu")
+    assert type(model.policy).__name__ == hp.policy.replace("MlpPolicy", "ActorCriticPolicy")
+    again = evaluate_episodes(model, "RantzerNav-v0", [1_000_000, 1_000_001])
+    assert again.as_dict()["success_rate"] == meta["evaluation"]["success_rate"]
