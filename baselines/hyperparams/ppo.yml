@@ -1,20 +1,23 @@
 # PPO hyperparameters, keyed by env id (rl-zoo style). Numbers are YAML numbers: write 3.0e-4, not 3e-4.
 RantzerNav-v0:
-  # the shipped checkpoint models/ppo-RantzerNav-v0.zip (seed 0): 75.5% success / 5.5% collision, see README
-  n_timesteps: 3000000
-  n_envs: 16
-  policy: MlpPolicy
-  normalize: {norm_obs: true, norm_reward: true}
-  vec_env: auto
-  n_steps: 512
-  batch_size: 1024
+  # the shipped checkpoint models/ppo-RantzerNav-v0.zip (seed 0), see README: DAgger warm start from the
+  # analytic controller, a critic warm-up with the actor frozen, then PPO on the env's reward
+  n_timesteps: 4000000
+  n_envs: 32
+  policy: GoalFramePolicy     # rotation-equivariant, acts on raw observations (rantzer_envs.sb3.goal_frame)
+  normalize: {norm_obs: false, norm_reward: true}
+  vec_env: native
+  env_kwargs: {progress_metric: geodesic}
+  pretrain: {teacher: "analytic:paper", iterations: 16, steps: 512, epochs: 6, log_std: -1.5, critic_steps: 500000}
+  n_steps: 256
+  batch_size: 2048
   n_epochs: 10
   gamma: 0.999
   gae_lambda: 0.98
-  learning_rate: 3.0e-4
-  clip_range: 0.2
+  learning_rate: 1.0e-4
+  clip_range: 0.1
   ent_coef: 0.0
-  policy_kwargs: {net_arch: {pi: [256, 256], vf: [256, 256]}, activation_fn: tanh, log_std_init: -0.5}
+  policy_kwargs: {net_arch: {pi: [64, 64], vf: [64, 64]}, activation_fn: tanh, log_std_init: -1.5}
 
 formation:square:
   n_timesteps: 1500000

@@ -1,8 +1,8 @@
 """The shipped checkpoints load, are small, carry metadata, and pass `rantzer bench` above stated floors.
 
 Floors (deliberately below the figures in baselines/README.md, which use 200 episodes; these runs use few):
-navigation success >= 65% on 20 random-suite episodes (seeds 1_000_000..1_000_019), formation ``square``
-success >= 80% on 10 episodes.
+navigation success >= 85% and collisions <= 10% on 20 random-suite episodes (seeds 1_000_000..1_000_019),
+the from-scratch navigation PPO success >= 65% there, formation ``square`` success >= 80% on 10 episodes.
 """
 
 from __future__ import annotations
@@ -17,18 +17,23 @@ import pytest
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "baselines" / "models"
 NAV = MODELS / "ppo-RantzerNav-v0.zip"
+NAV_SCRATCH = MODELS / "ppo-scratch-RantzerNav-v0.zip"
 FORMATION = MODELS / "ppo-formation-square.zip"
-NAV_FLOOR = 0.65
+NAV_FLOOR = 0.85
+NAV_COLLISION_CEILING = 0.10
+NAV_SCRATCH_FLOOR = 0.65
 FORMATION_FLOOR = 0.80
 
 
-@pytest.mark.parametrize("path", [NAV, FORMATION], ids=["nav", "formation"])
+@pytest.mark.parametrize("path", [NAV, NAV_SCRATCH, FORMATION], ids=["nav", "nav-scratch", "formation"])
 def test_checkpoint_files(path: Path) -> None:
     assert path.is_file(), f"{path} is missing"
     assert path.stat().st_size < 5 * 2**20
     meta = json.loads(path.with_suffix(".json").read_text())
     assert meta["algo"] == "ppo" and meta["seed"] < 1_000_000
-    assert meta["obs_normalization_baked_into_zip"] is True
+    # the zip acts on raw observations: normalisation is baked in, or the policy never normalised
+    norm_obs = bool(meta["hyperparams"]["normalize"]) and meta["hyperparams"]["normalize"].get("norm_obs", True)
+    assert meta["obs_normalization_baked_into_zip"] is norm_obs
     assert meta["evaluation"]["seeds"][0] >= 1_000_000
     assert set(meta["versions"]) >= {"stable-baselines3", "torch", "gymnasium"}
 
@@ -42,12 +47,14 @@ def _bench(tmp_path: Path, *args: str) -> dict:
 
 
 @pytest.mark.slow
-def test_nav_checkpoint_bench(tmp_path: Path) -> None:
-    spec = f"sb3:PPO:{NAV}"
-    out = _bench(tmp_path, "--policy", spec, "--suite", "random", "--episodes", "20")
+def test_nav_checkpoints_bench(tmp_path: Path) -> None:
+    spec, scratch = f"sb3:PPO:{NAV}", f"sb3:PPO:{NAV_SCRATCH}"
+    out = _bench(tmp_path, "--policy", spec, "--policy", scratch, "--suite", "random", "--episodes", "20")
     res = out["results"][spec]["random"]
     assert res["episodes"] == 20
     assert res["success_rate"]["value"] >= NAV_FLOOR, res
+    assert res["collision_rate"]["value"] <= NAV_COLLISION_CEILING, res
+    assert out["results"][scratch]["random"]["success_rate"]["value"] >= NAV_SCRATCH_FLOOR
 
 
 @pytest.mark.slow

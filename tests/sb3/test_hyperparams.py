@@ -76,3 +76,11 @@ def test_schedules_and_policy_kwargs() -> None:
     assert kw == {"net_arch": [8], "activation_fn": nn.ReLU}
     assert parse_block("X", "ppo", {"normalize": True}).normalize == {}
     assert parse_block("X", "ppo", {}).normalize is None
+
+
+def test_shipped_scratch_file_parses() -> None:
+    hp = load_hyperparams(FILES / "ppo-scratch.yml", "RantzerNav-v0", "ppo")
+    assert hp.policy == "GoalFramePolicy" and hp.pretrain is None
+    assert hp.env_kwargs == {"progress_metric": "geodesic"}
+    shipped = load_hyperparams(FILES / "ppo.yml", "RantzerNav-v0", "ppo")
+    assert shipped.pretrain is not None and shipped.pretrain["teacher"] == "analytic:paper"
