@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rantzer_envs.core.profile import RepulsiveProfile
-from rantzer_envs.scenes.model import as_real
+from rantzer_envs.scenes.model import as_real, coerce_dataclass
 from rantzer_envs.scenes.presets import FIG1_REPULSION
 
 OBSERVATION_MODES = ("table", "lidar")
@@ -50,15 +50,7 @@ class RewardWeights:
     @classmethod
     def coerce(cls, value: object) -> RewardWeights:
         """A :class:`RewardWeights`, or a mapping of some of its fields."""
-        if isinstance(value, RewardWeights):
-            return value
-        if not isinstance(value, dict):
-            raise ValueError(f"reward_weights={value!r}: must be a mapping or RewardWeights")
-        allowed = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(map(str, value)) - allowed)
-        if unknown:
-            raise ValueError(f"reward_weights: unknown key(s) {unknown}; allowed keys are {sorted(allowed)}")
-        return cls(**value)
+        return coerce_dataclass(cls, value, "reward_weights")
 
 
 @dataclass(frozen=True)
@@ -137,15 +129,8 @@ class RandomScenes:
 
     @classmethod
     def coerce(cls, value: object) -> RandomScenes:
-        if isinstance(value, RandomScenes):
-            return value
-        if not isinstance(value, dict):
-            raise ValueError(f"random_scenes={value!r}: must be a mapping or RandomScenes")
-        allowed = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(map(str, value)) - allowed)
-        if unknown:
-            raise ValueError(f"random_scenes: unknown key(s) {unknown}; allowed keys are {sorted(allowed)}")
-        return cls(**value)
+        """A :class:`RandomScenes`, or a mapping of some of its fields."""
+        return coerce_dataclass(cls, value, "random_scenes")
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
-from rantzer_envs.scenes.model import as_real
+from rantzer_envs.scenes.model import as_real, coerce_dataclass
 
 #: Teachers :func:`dagger` accepts: ``analytic:paper`` or ``analytic:<gain>`` (a number > 0).
 TEACHER_PREFIX = "analytic:"
@@ -86,15 +86,8 @@ class PretrainConfig:
 
     @classmethod
     def coerce(cls, value: object) -> PretrainConfig:
-        if isinstance(value, PretrainConfig):
-            return value
-        if not isinstance(value, dict):
-            raise ValueError(f"pretrain={value!r}: must be a mapping")
-        allowed = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(map(str, value)) - allowed)
-        if unknown:
-            raise ValueError(f"pretrain: unknown key(s) {unknown}; allowed keys are {sorted(allowed)}")
-        return cls(**value)
+        """A :class:`PretrainConfig`, or a mapping of some of its fields."""
+        return coerce_dataclass(cls, value, "pretrain")
 
     @property
     def gain(self) -> str | float:

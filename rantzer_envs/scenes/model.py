@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from dataclasses import dataclass, field
+from typing import TypeVar
 
 import numpy as np
 
 from rantzer_envs.core.formation import NeighbourTable, neighbour_table
 from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
+
+_D = TypeVar("_D")
 
 Point = tuple[float, float]
 
@@ -28,6 +32,22 @@ def as_point(value: object, name: str) -> Point:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}={value!r}: must be finite")
     return (float(arr[0]), float(arr[1]))
+
+
+def coerce_dataclass(cls: type[_D], value: object, name: str) -> _D:
+    """``value`` itself if it is a ``cls``, else ``cls(**value)`` from a mapping of some of its fields.
+
+    Anything else, or a key that is not a field, raises ``ValueError`` naming ``name`` and the allowed keys.
+    """
+    if isinstance(value, cls):
+        return value
+    if not isinstance(value, dict):
+        raise ValueError(f"{name}={value!r}: must be a mapping or {cls.__name__}")
+    allowed = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = sorted(set(map(str, value)) - allowed)
+    if unknown:
+        raise ValueError(f"{name}: unknown key(s) {unknown}; allowed keys are {sorted(allowed)}")
+    return cls(**value)
 
 
 def as_real(value: object, name: str, *, minimum: float | None = None, strict: bool = False) -> float:
