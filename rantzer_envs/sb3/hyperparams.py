@@ -11,7 +11,10 @@ A file maps env ids (``RantzerNav-v0``, ``formation:square``) to one block each:
       env_kwargs: {}             # passed to the env constructor as is
       policy_kwargs: {net_arch: [64, 64], activation_fn: tanh}
       learning_rate: 3.0e-4      # a float, or "lin_3.0e-4" for a linear decay to 0
+      pretrain: {iterations: 16} # optional DAgger warm start (rantzer_envs.sb3.imitation.PretrainConfig)
       ...                        # any algorithm argument listed in ALGO_KEYS
+
+``policy`` is ``MlpPolicy`` or ``GoalFramePolicy`` (:mod:`rantzer_envs.sb3.goal_frame`, PPO only).
 
 Numbers must be YAML numbers: ``3e-4`` is a *string* in YAML 1.1 (write ``3.0e-4``) and is rejected with a
 message saying so. Unknown keys are errors.
