@@ -54,14 +54,25 @@ def goal_frame(obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
     return d, u
 
 
-def to_world(u: th.Tensor, a: th.Tensor) -> th.Tensor:
-    """Goal-frame vectors ``a`` ``(B, 2)`` in the world frame: ``a_0 u + a_1 u_perp``."""
-    return th.stack((a[:, 0] * u[:, 0] - a[:, 1] * u[:, 1], a[:, 0] * u[:, 1] + a[:, 1] * u[:, 0]), dim=1)
+def lateral_sign(obs: th.Tensor, u: th.Tensor) -> th.Tensor:
+    """``-1`` where the nearest sensed obstacle lies right of the goal direction, else ``+1`` ``(B,)``.
+
+    Row 0 of the table is the nearest sensed obstacle (rows are sorted, unused rows are zero).
+    """
+    lateral = -obs[:, 2] * u[:, 1] + obs[:, 3] * u[:, 0]
+    return th.where((obs[:, 5] > 0.5) & (lateral < 0), -1.0, 1.0).to(obs.dtype)
 
 
-def to_goal(u: th.Tensor, a: th.Tensor) -> th.Tensor:
+def to_world(u: th.Tensor, a: th.Tensor, sign: th.Tensor | None = None) -> th.Tensor:
+    """Goal-frame vectors ``a`` ``(B, 2)`` in the world frame: ``a_0 u + sign a_1 u_perp``."""
+    a1 = a[:, 1] if sign is None else sign * a[:, 1]
+    return th.stack((a[:, 0] * u[:, 0] - a1 * u[:, 1], a[:, 0] * u[:, 1] + a1 * u[:, 0]), dim=1)
+
+
+def to_goal(u: th.Tensor, a: th.Tensor, sign: th.Tensor | None = None) -> th.Tensor:
     """World vectors ``a`` ``(B, 2)`` in the goal frame (the inverse of :func:`to_world`)."""
-    return th.stack((a[:, 0] * u[:, 0] + a[:, 1] * u[:, 1], -a[:, 0] * u[:, 1] + a[:, 1] * u[:, 0]), dim=1)
+    a1 = -a[:, 0] * u[:, 1] + a[:, 1] * u[:, 0]
+    return th.stack((a[:, 0] * u[:, 0] + a[:, 1] * u[:, 1], a1 if sign is None else sign * a1), dim=1)
 
 
 class GoalFrameFeatures(BaseFeaturesExtractor):
@@ -70,12 +81,16 @@ class GoalFrameFeatures(BaseFeaturesExtractor):
     Goal: ``min(d, 1)``, ``min(d, 5) / 5``, ``log(d + 0.01)``. Per row (zero for unused rows): ``valid``,
     the goal-frame offset ``(a, b)`` of the obstacle centre, the inflated radius ``R``, the surface distance
     ``|o| - R`` and the direction ``(a, b) / |o|``.
+
+    With ``mirror=True`` the frame is also reflected so that the nearest sensed obstacle lies on the left
+    (``b >= 0``): the features are then invariant to reflections about the goal direction too.
     """
 
-    def __init__(self, observation_space: spaces.Space) -> None:
+    def __init__(self, observation_space: spaces.Space, mirror: bool = False) -> None:
         k = _table_size(observation_space)
         super().__init__(observation_space, GOAL_FEATURES + ROW_FEATURES * k)
         self.max_obstacles = k
+        self.mirror = bool(mirror)
 
     def forward(self, observations: th.Tensor) -> th.Tensor:
         obs = observations.reshape(observations.shape[0], -1)
@@ -85,6 +100,8 @@ class GoalFrameFeatures(BaseFeaturesExtractor):
         ux, uy = u[:, 0:1], u[:, 1:2]
         along = ox * ux + oy * uy
         lateral = -ox * uy + oy * ux
+        if self.mirror:
+            lateral = lateral * lateral_sign(obs, u)[:, None]
         dist = th.sqrt(ox * ox + oy * oy + _EPS * _EPS)
         row = th.stack((valid, along, lateral, radius, dist - radius, along / dist, lateral / dist), dim=2)
         row = row * valid[:, :, None]
@@ -98,9 +115,12 @@ class GoalFrameGaussian(DiagGaussianDistribution):
     def __init__(self, action_dim: int) -> None:
         super().__init__(action_dim)
         self.axis: th.Tensor | None = None
+        self.sign: th.Tensor | None = None
 
-    def with_axis(self, axis: th.Tensor) -> GoalFrameGaussian:
+    def with_axis(self, axis: th.Tensor, sign: th.Tensor | None = None) -> GoalFrameGaussian:
+        """Set the goal axis ``u`` ``(B, 2)`` and, for a mirrored frame, the lateral sign ``(B,)``."""
         self.axis = axis
+        self.sign = sign
         return self
 
     def _u(self) -> th.Tensor:
@@ -109,13 +129,13 @@ class GoalFrameGaussian(DiagGaussianDistribution):
         return self.axis
 
     def log_prob(self, actions: th.Tensor) -> th.Tensor:
-        return super().log_prob(to_goal(self._u(), actions))
+        return super().log_prob(to_goal(self._u(), actions, self.sign))
 
     def sample(self) -> th.Tensor:
-        return to_world(self._u(), super().sample())
+        return to_world(self._u(), super().sample(), self.sign)
 
     def mode(self) -> th.Tensor:
-        return to_world(self._u(), super().mode())
+        return to_world(self._u(), super().mode(), self.sign)
 
     def actions_from_params(self, mean_actions: th.Tensor, log_std: th.Tensor, deterministic: bool = False) -> Any:
         raise NotImplementedError("GoalFrameGaussian needs the goal axis: use GoalFramePolicy's methods")
@@ -129,10 +149,19 @@ class GoalFramePolicy(ActorCriticPolicy):
 
     Accepts the usual ``ActorCriticPolicy`` arguments (``net_arch``, ``activation_fn``, ``log_std_init``,
     ...); ``features_extractor_class`` is fixed and the action space must be the 2-D velocity Box. gSDE and a
-    non-shared features extractor are not supported.
+    non-shared features extractor are not supported. ``mirror=True`` reflects the frame so that the nearest
+    sensed obstacle lies left of the goal direction (equivariance to reflections as well; a memoryless policy
+    then always passes a head-on obstacle on the same side, relative to its neighbours).
     """
 
-    def __init__(self, observation_space: spaces.Space, action_space: spaces.Space, *args: Any, **kwargs: Any):
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        *args: Any,
+        mirror: bool = False,
+        **kwargs: Any,
+    ):
         if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
             raise ValueError(f"action_space={action_space!r}: GoalFramePolicy needs a Box of shape (2,)")
         _table_size(observation_space)
@@ -141,15 +170,27 @@ class GoalFramePolicy(ActorCriticPolicy):
                 raise ValueError(f"GoalFramePolicy: {key}={kwargs[key]!r} is not supported")
         if kwargs.get("share_features_extractor", True) is not True:
             raise ValueError("GoalFramePolicy: share_features_extractor=False is not supported")
+        if not isinstance(mirror, bool):
+            raise ValueError(f"mirror={mirror!r}: must be True or False")
         kwargs["features_extractor_class"] = GoalFrameFeatures
+        kwargs["features_extractor_kwargs"] = {"mirror": mirror}
+        self.mirror = mirror
         super().__init__(observation_space, action_space, *args, **kwargs)
         self.action_dist = GoalFrameGaussian(2)
 
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.pop("features_extractor_class", None)
+        data.pop("features_extractor_kwargs", None)
+        data["mirror"] = self.mirror
+        return data
+
     def _distribution(self, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:
-        _, u = goal_frame(obs.reshape(obs.shape[0], -1).float())
+        flat = obs.reshape(obs.shape[0], -1).float()
+        _, u = goal_frame(flat)
         dist = self._get_action_dist_from_latent(latent_pi)
         assert isinstance(dist, GoalFrameGaussian)
-        return dist.with_axis(u)
+        return dist.with_axis(u, lateral_sign(flat, u) if self.mirror else None)
 
     def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         features = self.extract_features(obs)

@@ -105,6 +105,7 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
     "ortho_init": bool,
     "n_critics": int,
     "squash_output": bool,
+    "mirror": bool,
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).

@@ -27,9 +27,9 @@ def _rotate(obs: np.ndarray, angle: float) -> np.ndarray:
     return out
 
 
-def _model(seed: int = 0) -> tuple[PPO, np.ndarray]:
+def _model(seed: int = 0, mirror: bool = False) -> tuple[PPO, np.ndarray]:
     env = gym.make("RantzerNav-v0")
-    kw = {"net_arch": [32, 32], "log_std_init": -0.3}
+    kw = {"net_arch": [32, 32], "log_std_init": -0.3, "mirror": mirror}
     model = PPO(GoalFramePolicy, env, n_steps=64, batch_size=64, n_epochs=1, device="cpu", seed=seed, policy_kwargs=kw)
     obs = []
     for i in range(6):
@@ -56,9 +56,18 @@ def test_frames_are_inverse_rotations() -> None:
     assert goal_frame(at_goal)[1].tolist() == [[1.0, 0.0]]
 
 
+def _reflect(obs: np.ndarray) -> np.ndarray:
+    """Reflect table observations about the x axis (every offset's y negated)."""
+    out = obs.copy()
+    out[:, 1] = -obs[:, 1]
+    out[:, 3::4] = -obs[:, 3::4]
+    return out
+
+
+@pytest.mark.parametrize("mirror", [False, True])
 @pytest.mark.parametrize("angle", [0.3, 2.0, -2.9])
-def test_actions_rotate_with_the_observation(angle: float) -> None:
-    model, obs = _model()
+def test_actions_rotate_with_the_observation(angle: float, mirror: bool) -> None:
+    model, obs = _model(mirror=mirror)
     a0, _ = model.predict(obs, deterministic=True)
     a1, _ = model.predict(_rotate(obs, angle), deterministic=True)
     c, s = math.cos(angle), math.sin(angle)
@@ -67,10 +76,45 @@ def test_actions_rotate_with_the_observation(angle: float) -> None:
     inside = (np.abs(expected) < 1).all(axis=1) & (np.abs(a1) < 1).all(axis=1)
     assert inside.sum() >= 3
     np.testing.assert_allclose(a1[inside], expected[inside], atol=1e-5)
-    feats = GoalFrameFeatures(model.observation_space)
+    feats = GoalFrameFeatures(model.observation_space, mirror=mirror)
     f0 = feats(th.as_tensor(obs))
     f1 = feats(th.as_tensor(_rotate(obs, angle)))
     np.testing.assert_allclose(f1.numpy(), f0.numpy(), atol=1e-5)
+
+
+def _synthetic(n: int, seed: int = 0) -> np.ndarray:
+    """Table observations with 1-4 sensed obstacles each (nearest first), goal offsets in the arena."""
+    rng = np.random.default_rng(seed)
+    obs = np.zeros((n, 34), dtype=np.float32)
+    for i in range(n):
+        obs[i, 0:2] = rng.uniform(-6, 6, 2)
+        rows = []
+        for _ in range(rng.integers(1, 5)):
+            radius = rng.uniform(0.3, 0.8)
+            angle = rng.uniform(0, 2 * np.pi)
+            dist = radius + rng.uniform(0.05, 0.6)
+            rows.append((dist, dist * np.cos(angle), dist * np.sin(angle), radius))
+        for k, (_, dx, dy, radius) in enumerate(sorted(rows)):
+            obs[i, 2 + 4 * k : 6 + 4 * k] = (dx, dy, radius, 1.0)
+    return obs
+
+
+def test_mirrored_policy_reflects_with_the_observation() -> None:
+    model, _ = _model(seed=3, mirror=True)
+    obs = _synthetic(40)
+    a0, _ = model.predict(obs, deterministic=True)
+    a1, _ = model.predict(_reflect(obs), deterministic=True)
+    np.testing.assert_allclose(a1, a0 * np.array([1.0, -1.0]), atol=1e-5)
+    for angle in (0.4, -2.2):  # still rotation-equivariant
+        r0, _ = model.predict(_rotate(obs, angle), deterministic=True)
+        c, s = math.cos(angle), math.sin(angle)
+        expected = np.stack([c * a0[:, 0] - s * a0[:, 1], s * a0[:, 0] + c * a0[:, 1]], axis=1)
+        inside = (np.abs(expected) < 1).all(axis=1) & (np.abs(r0) < 1).all(axis=1)
+        np.testing.assert_allclose(r0[inside], expected[inside], atol=1e-5)
+    plain, _ = _model(seed=3, mirror=False)
+    b0, _ = plain.predict(obs, deterministic=True)
+    b1, _ = plain.predict(_reflect(obs), deterministic=True)
+    assert np.abs(b1 - b0 * np.array([1.0, -1.0])).max() > 1e-3  # not built into the plain policy
 
 
 def test_log_prob_is_the_goal_frame_gaussian_density() -> None:
@@ -94,14 +138,18 @@ def test_log_prob_is_the_goal_frame_gaussian_density() -> None:
     np.testing.assert_allclose(dist.mode().numpy(), to_world(u, mean).numpy(), atol=1e-6)
 
 
-def test_trains_saves_and_reloads(tmp_path: Path) -> None:
-    model, obs = _model(seed=2)
+@pytest.mark.parametrize("mirror", [False, True])
+def test_trains_saves_and_reloads(tmp_path: Path, mirror: bool) -> None:
+    model, obs = _model(seed=2, mirror=mirror)
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(128)
     assert any((p.detach() != b).any() for p, b in zip(model.policy.parameters(), before))
     model.save(tmp_path / "gf.zip")
     loaded = PPO.load(tmp_path / "gf.zip", device="cpu")
-    assert isinstance(loaded.policy, GoalFramePolicy)
+    assert isinstance(loaded.policy, GoalFramePolicy) and loaded.policy.mirror is mirror
+    model.policy.save(tmp_path / "policy.pt")  # the policy alone, through its constructor parameters
+    alone = GoalFramePolicy.load(tmp_path / "policy.pt", device="cpu")
+    np.testing.assert_array_equal(alone.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
     np.testing.assert_array_equal(loaded.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0])
 
 
