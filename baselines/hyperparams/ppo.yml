@@ -17,7 +17,7 @@ RantzerNav-v0:
   learning_rate: 1.0e-4
   clip_range: 0.1
   ent_coef: 0.0
-  policy_kwargs: {net_arch: {pi: [64, 64], vf: [64, 64]}, activation_fn: tanh, log_std_init: -1.5}
+  policy_kwargs: {net_arch: {pi: [64, 64], vf: [64, 64]}, activation_fn: tanh, log_std_init: -1.5, mirror: true}
 
 formation:square:
   n_timesteps: 1500000

@@ -199,6 +199,8 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     policy = block.get("policy", "MlpPolicy")
     if policy not in POLICIES:
         raise ValueError(f"{where}.policy={policy!r}: must be one of {POLICIES}")
+    if "mirror" in policy_kwargs and policy != "GoalFramePolicy":
+        raise ValueError(f"{where}.policy_kwargs.mirror: is an option of GoalFramePolicy only (policy={policy!r})")
     if policy == "GoalFramePolicy" and algo != "ppo":
         raise ValueError(f"{where}.policy={policy!r}: is an actor-critic policy, for algo ppo only (got {algo!r})")
     pretrain = block.get("pretrain")

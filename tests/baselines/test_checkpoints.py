@@ -64,3 +64,24 @@ def test_formation_checkpoint_bench(tmp_path: Path) -> None:
     out = _bench(tmp_path, *args)
     suite = next(iter(out["results"][spec].values()))
     assert suite["success_rate"]["value"] >= FORMATION_FLOOR, suite
+
+
+def test_nav_checkpoint_passes_gap_trap_where_the_analytic_controller_stops() -> None:
+    """The README's claim: the shipped policy goes through gap-trap's 0.01 gap (analytic:paper is trapped)."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
+
+    env = gym.make("RantzerNav-v0", scene="gap-trap")
+    outcomes = {}
+    for name in ("ppo", "analytic"):
+        obs, info = env.reset(seed=0)
+        policy = PPO.load(NAV, device="cpu") if name == "ppo" else AnalyticNavPolicy.for_env(env, "paper")
+        for _ in range(200):
+            obs, _, terminated, truncated, info = env.step(policy.predict(obs, deterministic=True)[0])
+            if terminated or truncated:
+                break
+        outcomes[name] = (info["is_success"], info["collision"], info["distance"])
+    assert outcomes["ppo"][:2] == (True, False), outcomes
+    assert outcomes["analytic"][0] is False and outcomes["analytic"][2] > 2.0, outcomes
