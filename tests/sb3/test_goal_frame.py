@@ -166,13 +166,7 @@ def test_hyperparams_name_the_policy(tmp_path: Path) -> None:
     assert resolve_policy("GoalFramePolicy") is GoalFramePolicy
     assert resolve_policy("MlpPolicy") == "MlpPolicy"
     f = tmp_path / "h.yml"
-    f.write_text("RantzerNav-v0:\n  policy: GoalFramePolicy\n")
-    assert load_hyperparams(f, "RantzerNav-v0", "ppo").policy == "GoalFramePolicy"
-    with pytest.raises(ValueError, match=r"RantzerNav-v0.policy='GoalFramePolicy': .*ppo only"):
-        load_hyperparams(f, "RantzerNav-v0", "sac")
-    f.write_text("RantzerNav-v0:\n  policy_kwargs: {mirror: true}\n")
-    with pytest.raises(ValueError, match=r"policy_kwargs.mirror: is an option of GoalFramePolicy only"):
-        load_hyperparams(f, "RantzerNav-v0", "ppo")
-    f.write_text("RantzerNav-v0:\n  policy: CnnPolicy\n")
-    with pytest.raises(ValueError, match=r"policy='CnnPolicy': must be one of"):
-        load_hyperparams(f, "RantzerNav-v0", "ppo")
+    f.write_text("RantzerNav-v0:\n  policy: GoalFramePolicy\n  policy_kwargs: {mirror: true}\n")
+    hp = load_hyperparams(f, "RantzerNav-v0", "ppo")
+    assert hp.policy == "GoalFramePolicy" and hp.policy_kwargs == {"mirror": True}
+    # the invalid blocks are in tests/sb3/test_hyperparams.py::test_bad_blocks_name_the_key

@@ -84,3 +84,21 @@ def test_shipped_scratch_file_parses() -> None:
     assert hp.env_kwargs == {"progress_metric": "geodesic"}
     shipped = load_hyperparams(FILES / "ppo.yml", "RantzerNav-v0", "ppo")
     assert shipped.pretrain is not None and shipped.pretrain["teacher"] == "analytic:paper"
+
+
+@pytest.mark.parametrize(
+    ("body", "algo", "match"),
+    [
+        ("policy: GoalFramePolicy", "sac", r"RantzerNav-v0.policy='GoalFramePolicy': .*ppo only"),
+        ("policy_kwargs: {mirror: true}", "ppo", r"policy_kwargs.mirror: is an option of GoalFramePolicy only"),
+        ("policy: CnnPolicy", "ppo", r"policy='CnnPolicy': must be one of"),
+        ("normalize: true\n  pretrain: {iterations: 2}", "ppo", r"pretrain: needs a policy on raw observations"),
+        ("pretrain: {steps: -3}", "ppo", r"RantzerNav-v0.pretrain.steps=-3: must be an integer >= 1"),
+        ("pretrain: {steps: 3}", "sac", r"RantzerNav-v0.pretrain: the DAgger warm start is for algo ppo only"),
+    ],
+)
+def test_bad_blocks_name_the_key(tmp_path: Path, body: str, algo: str, match: str) -> None:
+    f = tmp_path / "h.yml"
+    f.write_text(f"RantzerNav-v0:\n  {body}\n")
+    with pytest.raises(ValueError, match=match):
+        load_hyperparams(f, "RantzerNav-v0", algo)

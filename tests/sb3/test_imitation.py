@@ -89,17 +89,10 @@ def test_bad_pretrain_config_names_the_key(block: dict, match: str) -> None:
         PretrainConfig.coerce(block)
 
 
-def test_hyperparams_check_the_pretrain_block(tmp_path: Path) -> None:
+def test_hyperparams_keep_the_pretrain_block(tmp_path: Path) -> None:
     f = tmp_path / "h.yml"
-    head = "RantzerNav-v0:\n  policy: GoalFramePolicy\n"
-    f.write_text(head + "  normalize: {norm_obs: false}\n  pretrain: {iterations: 2}\n")
+    f.write_text(
+        "RantzerNav-v0:\n  policy: GoalFramePolicy\n  normalize: {norm_obs: false}\n  pretrain: {iterations: 2}\n"
+    )
     assert load_hyperparams(f, "RantzerNav-v0", "ppo").pretrain == {"iterations": 2}
-    f.write_text(head + "  normalize: true\n  pretrain: {iterations: 2}\n")
-    with pytest.raises(ValueError, match=r"RantzerNav-v0.pretrain: needs a policy on raw observations"):
-        load_hyperparams(f, "RantzerNav-v0", "ppo")
-    f.write_text("RantzerNav-v0:\n  pretrain: {steps: -3}\n")
-    with pytest.raises(ValueError, match=r"RantzerNav-v0.pretrain.steps=-3: must be an integer >= 1"):
-        load_hyperparams(f, "RantzerNav-v0", "ppo")
-    f.write_text("RantzerNav-v0:\n  pretrain: {steps: 3}\n")
-    with pytest.raises(ValueError, match=r"for algo ppo only"):
-        load_hyperparams(f, "RantzerNav-v0", "sac")
+    # the invalid blocks are in tests/sb3/test_hyperparams.py::test_bad_blocks_name_the_key
