@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from nav_reference import core_velocity
 
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.navigation import grad_phi
@@ -153,13 +154,5 @@ def test_batched_velocity_equals_the_core_gradient_row_by_row() -> None:
         batched = policy.velocity(obs)
         fields = env.layout.decode(obs)
         for i in range(64):
-            valid = fields["obstacle_valid"][i]
-            core = -grad_phi(
-                np.zeros(2),
-                fields["goal"][i],
-                gains[i],
-                fields["obstacle_offset"][i][valid],
-                fields["obstacle_radius"][i][valid],
-                policy.repulsion,
-            )
+            core = core_velocity(fields, i, gains[i], policy.repulsion)
             np.testing.assert_allclose(batched[i], core, rtol=1e-12, atol=1e-14)

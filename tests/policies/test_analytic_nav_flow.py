@@ -5,8 +5,8 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
+from nav_reference import core_velocity
 
-from rantzer_envs.core.navigation import grad_phi
 from rantzer_envs.envs.nav_config import NavConfig
 from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
 from rantzer_envs.envs.navigation import RantzerNavEnv
@@ -110,15 +110,7 @@ def test_euler_is_the_sampled_gradient() -> None:
         actions, _ = policy.predict(obs)
         fields = env.layout.decode(obs)
         for i in range(32):
-            valid = fields["obstacle_valid"][i]
-            u = -grad_phi(
-                np.zeros(2),
-                fields["goal"][i],
-                gains[i],
-                fields["obstacle_offset"][i][valid],
-                fields["obstacle_radius"][i][valid],
-                policy.repulsion,
-            )
+            u = core_velocity(fields, i, gains[i], policy.repulsion)
             a = u / 0.5
             a = a / max(1.0, float(np.linalg.norm(a)))
             np.testing.assert_allclose(actions[i], a, rtol=1e-6, atol=1e-7)
