@@ -137,11 +137,32 @@ class GoalFrameGaussian(DiagGaussianDistribution):
     def mode(self) -> th.Tensor:
         return to_world(self._u(), super().mode(), self.sign)
 
-    def actions_from_params(self, mean_actions: th.Tensor, log_std: th.Tensor, deterministic: bool = False) -> Any:
-        raise NotImplementedError("GoalFrameGaussian needs the goal axis: use GoalFramePolicy's methods")
+    def actions_from_params(
+        self,
+        mean_actions: th.Tensor,
+        log_std: th.Tensor,
+        deterministic: bool = False,
+        *,
+        axis: th.Tensor | None = None,
+        sign: th.Tensor | None = None,
+    ) -> th.Tensor:
+        """World actions from goal-frame parameters; ``axis`` (the goal axis ``u``) is required."""
+        if axis is None:
+            raise ValueError("axis: GoalFrameGaussian needs the goal axis u (B, 2) to produce world actions")
+        self.proba_distribution(mean_actions, log_std)
+        return self.with_axis(axis, sign).get_actions(deterministic=deterministic)
 
-    def log_prob_from_params(self, mean_actions: th.Tensor, log_std: th.Tensor) -> Any:
-        raise NotImplementedError("GoalFrameGaussian needs the goal axis: use GoalFramePolicy's methods")
+    def log_prob_from_params(
+        self,
+        mean_actions: th.Tensor,
+        log_std: th.Tensor,
+        *,
+        axis: th.Tensor | None = None,
+        sign: th.Tensor | None = None,
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """World actions and their log-probabilities from goal-frame parameters (``axis`` required)."""
+        actions = self.actions_from_params(mean_actions, log_std, axis=axis, sign=sign)
+        return actions, self.log_prob(actions)
 
 
 class GoalFramePolicy(ActorCriticPolicy):

@@ -11,7 +11,14 @@ import pytest
 import torch as th
 from stable_baselines3 import PPO
 
-from rantzer_envs.sb3.goal_frame import GoalFrameFeatures, GoalFramePolicy, goal_frame, to_goal, to_world
+from rantzer_envs.sb3.goal_frame import (
+    GoalFrameFeatures,
+    GoalFrameGaussian,
+    GoalFramePolicy,
+    goal_frame,
+    to_goal,
+    to_world,
+)
 from rantzer_envs.sb3.hyperparams import load_hyperparams, resolve_policy
 
 
@@ -170,3 +177,21 @@ def test_hyperparams_name_the_policy(tmp_path: Path) -> None:
     hp = load_hyperparams(f, "RantzerNav-v0", "ppo")
     assert hp.policy == "GoalFramePolicy" and hp.policy_kwargs == {"mirror": True}
     # the invalid blocks are in tests/sb3/test_hyperparams.py::test_bad_blocks_name_the_key
+
+
+def test_distribution_from_params_needs_and_uses_the_axis() -> None:
+    rng = np.random.default_rng(5)
+    mean = th.as_tensor(rng.normal(size=(8, 2)), dtype=th.float32)
+    log_std = th.full((2,), -0.7)
+    angle = th.as_tensor(rng.uniform(0, 2 * np.pi, 8), dtype=th.float32)
+    u = th.stack((th.cos(angle), th.sin(angle)), dim=1)
+    dist = GoalFrameGaussian(2)
+    np.testing.assert_allclose(
+        dist.actions_from_params(mean, log_std, deterministic=True, axis=u).numpy(), to_world(u, mean).numpy()
+    )
+    actions, log_prob = dist.log_prob_from_params(mean, log_std, axis=u)
+    z = (to_goal(u, actions) - mean) / th.exp(log_std)
+    manual = (-0.5 * z**2 - log_std - 0.5 * math.log(2 * math.pi)).sum(dim=1)
+    np.testing.assert_allclose(log_prob.numpy(), manual.numpy(), rtol=1e-5, atol=1e-5)
+    with pytest.raises(ValueError, match="axis: GoalFrameGaussian needs the goal axis"):
+        dist.actions_from_params(mean, log_std)
