@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from nav_reference import core_velocity
+from nav_reference import core_velocity, run
 
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.navigation import grad_phi
@@ -13,16 +13,6 @@ from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
 from rantzer_envs.envs.navigation import RantzerNavEnv
 from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy, scene_gain
 from rantzer_envs.scenes import gap_trap, paper_fig1
-
-
-def run(env: gym.Env, policy: AnalyticNavPolicy, steps: int) -> tuple[dict, np.ndarray, int]:
-    obs, info = env.reset(seed=0)
-    for t in range(steps):
-        action, _ = policy.predict(obs)
-        obs, _, terminated, truncated, info = env.step(action)
-        if terminated or truncated:
-            return info, obs, t + 1
-    return info, obs, steps
 
 
 def test_velocity_is_minus_grad_phi_of_the_whole_scene() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 import pytest
-from nav_reference import core_velocity
+from nav_reference import core_velocity, run
 
 from rantzer_envs.envs.nav_config import NavConfig
 from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
@@ -15,16 +15,6 @@ from rantzer_envs.scenes import paper_fig1
 
 #: Random scenes of the no-collision test (seeds from 1_000_000; the measured counts are in the class doc).
 RANDOM_EPISODES = 100
-
-
-def run(env: gym.Env, policy: AnalyticNavPolicy, steps: int) -> tuple[dict, np.ndarray, int]:
-    obs, info = env.reset(seed=0)
-    for t in range(steps):
-        action, _ = policy.predict(obs)
-        obs, _, terminated, truncated, info = env.step(action)
-        if terminated or truncated:
-            return info, obs, t + 1
-    return info, obs, steps
 
 
 def first_outcomes(env: RantzerNavVectorEnv, policy: AnalyticNavPolicy, steps: int) -> list[str]:
