@@ -8,8 +8,9 @@ Usage::
 Writes ``OUT/<algo>-<env>.zip``, ``OUT/<algo>-<env>.vecnormalize.pkl`` (if the hyperparameters normalise) and
 ``OUT/<algo>-<env>.json`` (command, seed, steps, wall time, package versions, evaluation results). Observation
 normalisation is baked into the zip (:mod:`rantzer_envs.sb3.obs_normalizer`): the zip alone acts on raw
-observations; the ``.pkl`` is kept for continuing training (reward statistics). Training
-seeds are ``< 1_000_000``; the final evaluation uses the evaluation seeds ``1_000_000 + i``.
+observations; the ``.pkl`` is kept for continuing training (reward statistics). Training reset seeds stay
+below ``rantzer_envs.seeding.EVAL_SEED_BASE`` (1_000_000); the final evaluation resets episode ``i`` with
+``evaluation_seed(0, i) = 1_000_000 + i``, the evaluation stream of ``rantzer bench --seed 0``.
 """
 
 from __future__ import annotations
@@ -68,15 +69,16 @@ def main(argv: list[str] | None = None) -> int:
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from rantzer_envs.sb3.evaluation import evaluate_episodes, evaluation_seeds
+    from rantzer_envs.sb3.evaluation import evaluate_episodes
     from rantzer_envs.sb3.hyperparams import (
         load_hyperparams,
         resolve_learning_rate,
         resolve_policy,
         torch_policy_kwargs,
     )
-    from rantzer_envs.sb3.make import EVAL_SEED_START, env_file_stem, make_vec_env, wrap_normalize
+    from rantzer_envs.sb3.make import env_file_stem, make_vec_env, wrap_normalize
     from rantzer_envs.sb3.obs_normalizer import bake_obs_normalization
+    from rantzer_envs.seeding import EVAL_SEED_BASE, evaluation_seeds
 
     torch.set_num_threads(max(1, args.threads))
     hp_file = args.hyperparams or HERE / "hyperparams" / f"{args.algo}.yml"
@@ -118,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     callback = None
     if args.eval_freq > 0:
-        eval_seed = EVAL_SEED_START // 2 + args.seed  # periodic evaluation: still below the evaluation seeds
+        eval_seed = EVAL_SEED_BASE // 2 + args.seed  # periodic evaluation: still below the evaluation seeds
         eval_env = wrap_normalize(
             make_vec_env(args.env, 1, eval_seed, env_kwargs=hp.env_kwargs, vec_env="dummy"),
             hp.normalize,
@@ -143,7 +145,7 @@ def main(argv: list[str] | None = None) -> int:
         # the DAgger env's seeds: above the PPO envs', below the periodic evaluation's (500_000 + seed)
         pretrain_report = dagger(model, args.env, n_envs, 100_000 + args.seed, cfg, env_kwargs=hp.env_kwargs)
         after_pretrain = evaluate_episodes(
-            model, args.env, evaluation_seeds(EVAL_SEED_START, args.eval_episodes), env_kwargs=hp.env_kwargs
+            model, args.env, evaluation_seeds(0, args.eval_episodes), env_kwargs=hp.env_kwargs
         )
         print(
             f"DAgger warm start: {pretrain_report['env_steps']} env steps in {pretrain_report['wall_time_s']} s; "
@@ -176,7 +178,7 @@ def main(argv: list[str] | None = None) -> int:
     model.save(model_path)
     # Evaluate what was written: the zip alone, on raw observations (normalisation baked in).
     saved = algo_cls.load(model_path, device="cpu")
-    seeds = evaluation_seeds(EVAL_SEED_START, args.eval_episodes)
+    seeds = evaluation_seeds(0, args.eval_episodes)
     final = evaluate_episodes(saved, args.env, seeds, env_kwargs=hp.env_kwargs)
     periodic = []
     if callback is not None:

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Time the auditor (issue 5 speed acceptance): the safe gain of random 8-obstacle scenes and a
+"""Time the auditor (speed target): the safe gain of random 8-obstacle scenes and a
 10,000-start basin estimate. Prints seconds (wall and CPU); everything runs in this one process.
 
     python scripts/bench_audit.py [--scenes 5] [--starts 10000]

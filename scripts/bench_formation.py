@@ -1,10 +1,12 @@
-"""Step-time benchmark of formation_v0 against MPE2's simple_spread_v3, scaling to N = 1000, and a soak run.
+"""Step-time benchmark of formation_v0 against MPE2's simple_spread, scaling to N = 1000, and a soak run.
 
     python scripts/bench_formation.py                       # speed section (ratios printed)
     python scripts/bench_formation.py --soak-steps 100000   # also the soak: N = 100, random + extreme actions
     python scripts/bench_formation.py --no-mpe              # without MPE2 (``pip install mpe2``)
 
-``run_formation_section(args)`` returns the printed lines (``scripts/bench_throughput.py`` imports it).
+The MPE2 peer is ``simple_spread_v4`` (mpe2 >= 1.2) or ``simple_spread_v3`` (mpe2 1.0 and 1.1), whichever
+the installed mpe2 has (:func:`simple_spread`). ``run_formation_section(args)`` returns the printed lines
+(``scripts/bench_throughput.py`` imports it).
 Timings are the best of ``--repeats`` interleaved rounds (robust to other processes on the machine). The
 N = 4 figures: ``square`` with random actions (the acceptance case) and ``paper-fig2-wide`` with all four
 robots sensing each other at every step (the worst case of the sensing path).
@@ -23,7 +25,7 @@ import numpy as np
 
 from rantzer_envs import formation_v0
 
-#: Acceptance limits (issue 4).
+#: Acceptance limits: formation_v0 at most this fraction of MPE2's step time, and the N = 1000 / N = 100 ratio.
 MAX_RATIO_VS_MPE = 0.2
 MAX_SCALING_RATIO = 15.0
 
@@ -54,6 +56,24 @@ def add_formation_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--soak-steps", type=int, default=d["soak_steps"], help="soak steps at N = 100 (0: skip)")
     parser.add_argument("--no-mpe", action="store_true", help="skip the MPE2 comparison")
+
+
+#: MPE2's simple_spread modules, newest first (mpe2 1.2 renamed v3 to v4).
+SIMPLE_SPREAD_VERSIONS = ("simple_spread_v4", "simple_spread_v3")
+
+
+def simple_spread() -> tuple[str, Any]:
+    """``(name, module)`` of the newest ``mpe2.simple_spread_v*`` that imports; ``ImportError`` naming both."""
+    import importlib
+
+    for name in SIMPLE_SPREAD_VERSIONS:
+        try:
+            return name, importlib.import_module(f"mpe2.{name}")
+        except ImportError:
+            continue
+    raise ImportError(
+        f"mpe2 has none of {', '.join(SIMPLE_SPREAD_VERSIONS)} (pip install --no-deps mpe2, or run with --no-mpe)"
+    )
 
 
 def _stepper(env: Any, seed: int, scale: float) -> Callable[[int], None]:
@@ -126,16 +146,16 @@ def run_formation_section(args: argparse.Namespace) -> list[str]:
         ),
     }
     if not opt["no_mpe"]:
-        from mpe2 import simple_spread_v3
-
-        mpe = simple_spread_v3.parallel_env(N=3, continuous_actions=True, max_cycles=25)
-        runners["mpe2 simple_spread_v3 N=3"] = (_stepper(mpe, 0, 1.0), opt["formation_steps"])
+        version, module = simple_spread()
+        mpe = module.parallel_env(N=3, continuous_actions=True, max_cycles=25)
+        peer = f"mpe2 {version} N=3"
+        runners[peer] = (_stepper(mpe, 0, 1.0), opt["formation_steps"])
     times = _best_step_time(runners, opt["formation_repeats"])
     for name, t in times.items():
         lines.append(f"{name:32s} {t * 1e6:10.1f} us/step")
     if not opt["no_mpe"]:
         for name in ("formation_v0 square N=4", "formation_v0 N=4 all sensing"):
-            ratio = times[name] / times["mpe2 simple_spread_v3 N=3"]
+            ratio = times[name] / times[peer]
             verdict = "ok" if ratio <= MAX_RATIO_VS_MPE else "TOO SLOW"
             lines.append(f"ratio {name} / mpe2 simple_spread N=3: {ratio:.3f} (limit {MAX_RATIO_VS_MPE}) {verdict}")
     scaling = times[f"formation_v0 grid N={large}"] / times[f"formation_v0 grid N={small}"]

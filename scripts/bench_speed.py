@@ -1,11 +1,11 @@
-"""Batched vs one-env-at-a-time speed of ``rantzer bench`` (issue 6 acceptance: >= 20x).
+"""Batched vs one-env-at-a-time speed of ``rantzer bench`` (target: >= 20x).
 
 Runs the same ``--episodes`` random-suite episodes of ``analytic:paper`` twice in this process: through the
 batched path (rows of ``RantzerNavVectorEnv``, the vectorised analytic actor) and stepped one single
 ``RantzerNavEnv`` at a time (the policy's own ``predict``). Prints wall times, env steps per second, the
 ratio and whether the per-episode outcomes agree.
 
-Usage: ``python scripts/bench_speed.py [--episodes 1000] [--seed 1000000] [--policy analytic:paper]``.
+Usage: ``python scripts/bench_speed.py [--episodes 1000] [--seed 0] [--policy analytic:paper]``.
 """
 
 from __future__ import annotations
@@ -17,7 +17,8 @@ import time
 from rantzer_envs.bench.actors import nav_gain
 from rantzer_envs.bench.runner import Job, JobResult, RunSettings, run_job
 from rantzer_envs.bench.specs import parse_policy
-from rantzer_envs.bench.suites import EVAL_SEED_BASE, random_suite
+from rantzer_envs.bench.suites import random_suite
+from rantzer_envs.seeding import evaluation_seed
 
 
 def _timed(job: Job) -> tuple[JobResult, float]:
@@ -29,7 +30,7 @@ def _timed(job: Job) -> tuple[JobResult, float]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="scripts/bench_speed.py", description=__doc__)
     parser.add_argument("--episodes", type=int, default=1000)
-    parser.add_argument("--seed", type=int, default=EVAL_SEED_BASE)
+    parser.add_argument("--seed", type=int, default=0, help="evaluation seed (>= 0)")
     parser.add_argument("--policy", default="analytic:paper")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
@@ -48,7 +49,10 @@ def main(argv: list[str] | None = None) -> int:
     outcomes: dict[str, int] = {}
     for r in batched.results:
         outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
-    print(f"{args.episodes} episodes of {spec.text}, random suite (seeds {args.seed}..), {steps} env steps")
+    print(
+        f"{args.episodes} episodes of {spec.text}, random suite (reset seeds {evaluation_seed(args.seed)}..), "
+        f"{steps} env steps"
+    )
     print(f"  suite construction        {t_suite:8.2f} s")
     print(f"  per-scene gains (cached)  {t_gains:8.2f} s")
     print(f"  batched (1 vector env)    {t_batched:8.2f} s   {steps / t_batched:12.0f} episode-steps/s")

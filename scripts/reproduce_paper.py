@@ -65,7 +65,7 @@ def figure1(out: Path, fast: bool) -> list[dict[str, Any]]:
         ax.set_title(f"{panel['label']}\n{panel['outcome']}", fontsize=9)
         ax.set_xlim(-2.5, 2.5)
         ax.set_ylim(-3.4, 3.4)
-    fig.suptitle("Figure 1 reproduced: u = -grad phi, quintic bridge (THEORY 7)", fontsize=10)
+    fig.suptitle("Figure 1 reproduced: u = -grad phi, quintic bridge", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "fig1.png")
     plt.close(fig)
@@ -100,7 +100,7 @@ def figure2(out: Path, fast: bool) -> list[dict[str, Any]]:
                 "final": traj[-1].round(5).tolist(),
             }
         )
-    fig.suptitle("Figure 2 reproduced: controller (8) on the corrected square (THEORY 6)", fontsize=10)
+    fig.suptitle("Figure 2 reproduced: controller (8) on the corrected square", fontsize=10)
     fig.tight_layout()
     fig.savefig(out / "fig2.png")
     plt.close(fig)

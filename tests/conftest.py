@@ -24,5 +24,6 @@ settings.load_profile("rantzer")
 
 @pytest.fixture
 def fig1_profile() -> RepulsiveProfile:
-    """The repulsion of the paper's Figure 1 (THEORY 7): ``k_r = 0.0024665, c = 0.3, d = 1``."""
+    """The repulsion of the paper's Figure 1 (docs/theory.md, "Figure 1 of the paper"): ``k_r = 0.0024665, c = 0.3,
+    d = 1``."""
     return RepulsiveProfile(k_r=0.0024665, c=0.3, d=1.0)

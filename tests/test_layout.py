@@ -1,4 +1,5 @@
-"""Package layout: the math core imports numpy and the standard library only; importing does nothing else.
+"""Package layout: the math core imports numpy and the standard library only (and the numpy-only scalar
+validators of ``rantzer_envs.validation``); importing does nothing else.
 
 Both are checked in a fresh interpreter (``subprocess``), since this test process has imported everything.
 """
@@ -35,6 +36,8 @@ CORE_PROBE = textwrap.dedent(
 )
 
 ALLOWED_THIRD_PARTY = {"numpy"}
+#: package modules the core may use: leaves that import numpy and the standard library only
+LEAF_MODULES = ("rantzer_envs.validation",)
 #: interpreter-internal helper modules numpy's compiled extensions load (not packages anyone installs)
 ALLOWED_INTERNAL = {"cython_runtime", "__mp_main__"}
 
@@ -55,7 +58,7 @@ def test_core_imports_numpy_and_stdlib_only() -> None:
     offenders = []
     for name in report["new"]:
         top = name.split(".")[0]
-        if name == "rantzer_envs" or name.startswith("rantzer_envs.core"):
+        if name in ("rantzer_envs", *LEAF_MODULES) or name.startswith("rantzer_envs.core"):
             continue
         if top in stdlib or top in ALLOWED_THIRD_PARTY or top in ALLOWED_INTERNAL or top.startswith("_cython"):
             continue

@@ -1,65 +1,44 @@
-"""Subprocess smoke tests: the Figure 1 check (``python -m rantzer_envs.fig1_check``, THEORY 7) and
-``scripts/quickstart``."""
+"""Subprocess smoke tests: Figure 1 of the paper through ``rantzer audit`` (docs/theory.md, "Figure 1 of the
+paper") and ``scripts/quickstart``."""
 
 from __future__ import annotations
 
 import json
 import os
-import re
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 
-@pytest.fixture(scope="module")
-def fig1_output() -> str:
+def _audit(gain: str) -> dict[str, Any]:
     proc = subprocess.run(
-        [sys.executable, "-m", "rantzer_envs.fig1_check"],
+        [sys.executable, "-m", "rantzer_envs.cli", "audit", "paper-fig1", "--gain", gain, "--json"],
         capture_output=True,
         text=True,
         timeout=300,
         check=False,
     )
     assert proc.returncode == 0, proc.stderr
-    return proc.stdout
+    return dict(json.loads(proc.stdout))
 
 
-def test_prints_m1_and_bound(fig1_output: str) -> None:
-    match = re.search(r"m1 = ([0-9.]+), M\*m1 = ([0-9.]+)", fig1_output)
-    assert match, fig1_output
-    assert float(match.group(1)) == pytest.approx(0.0170, abs=1e-4)
-    assert float(match.group(2)) == pytest.approx(0.051, abs=3e-4)
+def test_figure1_bound_and_trap_in_the_gaps() -> None:
+    low = _audit("0.02")
+    assert low["m1"] == pytest.approx(0.0170, abs=1e-4)
+    assert low["paper_bound"] == pytest.approx(0.051, abs=3e-4)
+    spurious = [c["q"] for c in low["critical_points"] if c["kind"] == "minimum" and not c["is_goal"]]
+    assert spurious, low["critical_points"]  # k_a = 0.02 < M m1: the robot can be trapped ...
+    for x, y in spurious:  # ... between the middle and an outer obstacle, far from the goal (0, 3)
+        assert 0.5 < abs(x) < 0.6 and y < 0.5
 
 
-def _outcome(output: str, k_a: str) -> tuple[str, float, float]:
-    match = re.search(rf"k_a = {re.escape(k_a)}\s*: (\w+)\s+at \(([-+0-9.]+), ([-+0-9.]+)\)", output)
-    assert match, output
-    return match.group(1), float(match.group(2)), float(match.group(3))
-
-
-def test_low_gain_stalls_in_the_gap(fig1_output: str) -> None:
-    outcome, x, y = _outcome(fig1_output, "0.02")
-    assert outcome == "stalled"
-    assert 0.5 < x < 0.6 and y < 0.5  # between the middle and the right obstacle, far from the goal (0, 3)
-
-
-def test_high_gain_converges(fig1_output: str) -> None:
-    outcome, x, y = _outcome(fig1_output, "0.2")
-    assert outcome == "converged"
-    assert (x**2 + (y - 3.0) ** 2) ** 0.5 < 0.05
-
-
-def test_main_rejects_unknown_arguments() -> None:
-    proc = subprocess.run(
-        [sys.executable, "-m", "rantzer_envs.fig1_check", "--bogus"],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        check=False,
-    )
-    assert proc.returncode == 2 and "--bogus" in proc.stderr
+def test_figure1_high_gain_has_the_goal_as_only_minimum() -> None:
+    high = _audit("0.2")
+    minima = [c for c in high["critical_points"] if c["kind"] == "minimum"]
+    assert len(minima) == 1 and minima[0]["is_goal"]
 
 
 def test_quickstart_script_runs_the_benchmark(tmp_path: Path) -> None:

@@ -16,30 +16,50 @@ import numpy as np
 from rantzer_envs.bench.safe_gains import policy_safe_gain
 from rantzer_envs.bench.specs import PolicySpec, load_sb3, load_user_policy
 from rantzer_envs.bench.suites import Episode
+from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 Actor = Callable[[np.ndarray], FloatArray]
 #: Margin of the ``analytic:safe`` gain above the auditor's safe gain (``AnalyticNavPolicy``'s "safe").
 SAFE_MARGIN = 0.1
-#: Factor of ``analytic:paper`` over ``M m1`` (``AnalyticNavPolicy``'s default).
-PAPER_FACTOR = 1.1
 
 
-@functools.lru_cache(maxsize=8)
-def sb3_model(spec: PolicySpec) -> Any:
-    """The loaded SB3 model of a spec, once per process."""
-    return load_sb3(spec)
+class Loaded:
+    """The loaded objects of one policy for one job: the SB3 model or the user's object, loaded on first use.
+
+    A job makes its own (in whichever process runs it), so nothing loaded outlives the job: a checkpoint
+    or module changed between two runs is always read afresh.
+    """
+
+    def __init__(self, spec: PolicySpec) -> None:
+        self.spec = spec
+        self._obj: Any = None
+
+    def object(self) -> Any:
+        """The SB3 model (``sb3:``) or the user's object (``module:callable``)."""
+        if self._obj is None:
+            self._obj = load_sb3(self.spec) if self.spec.kind == "sb3" else load_user_policy(self.spec)
+        return self._obj
+
+    def batched(self) -> bool:
+        """Whether the policy acts on batches (a user's object declares ``batched = True``)."""
+        if self.spec.kind != "module":
+            return self.spec.batched
+        return bool(getattr(self.object(), "batched", False))
 
 
-@functools.lru_cache(maxsize=8)
-def _user_object(spec: PolicySpec) -> Any:
-    return load_user_policy(spec)
+@functools.lru_cache(maxsize=65536)
+def paper_gain(scene: NavScene, factor: float) -> float:
+    """``AnalyticNavPolicy``'s ``"paper"`` gain ``factor x M m1`` of a scene (without its start).
 
+    Memoised per process (``M m1`` costs ~20 ms for 8 obstacles and a suite repeats its scenes over policies
+    and jobs). The one cache of the bench that outlives a run, and harmlessly so: the value is a pure
+    function of the frozen scene and the factor, so it can never be stale.
+    """
+    from rantzer_envs.policies.analytic_nav import scene_gain
 
-def user_policy_batched(spec: PolicySpec) -> bool:
-    """Whether a user's policy declares ``batched = True`` (it then gets whole batches of observations)."""
-    return bool(getattr(_user_object(spec), "batched", False))
+    return float(scene_gain(scene.with_start(None), "paper", factor))
 
 
 def _predict(obj: Any, obs: np.ndarray, state: Any, episode_start: np.ndarray) -> tuple[np.ndarray, Any]:
@@ -99,15 +119,8 @@ def nav_gain(spec: PolicySpec, episode: Episode) -> float:
     assert spec.gain is not None
     if isinstance(spec.gain, float):
         return spec.gain
-    return _paper_gain(scene.with_start(None), PAPER_FACTOR if spec.factor is None else spec.factor)
-
-
-@functools.lru_cache(maxsize=65536)
-def _paper_gain(scene: NavScene, factor: float) -> float:
-    """``AnalyticNavPolicy``'s ``"paper"`` gain, cached per scene (``M m1`` costs ~20 ms for 8 obstacles)."""
-    from rantzer_envs.policies.analytic_nav import scene_gain
-
-    return float(scene_gain(scene, "paper", factor))
+    factor = PAPER_GAIN_FACTOR if spec.factor is None else spec.factor
+    return paper_gain(scene.with_start(None), factor)
 
 
 class _AnalyticNavActor:
@@ -138,7 +151,7 @@ class _AnalyticNavActor:
 
 
 def _analytic_formation_actor(spec: PolicySpec, env: Any) -> Actor:
-    from rantzer_envs.policies.analytic_formation import PAPER_GAIN_FACTOR, AnalyticFormationPolicy
+    from rantzer_envs.policies.analytic_formation import AnalyticFormationPolicy
 
     factor = PAPER_GAIN_FACTOR if spec.factor is None else spec.factor
     policy = AnalyticFormationPolicy.from_env(env, gain=spec.gain, factor=factor)  # type: ignore[arg-type]
@@ -156,6 +169,7 @@ def make_actor(
     rows: int | None = None,
     env: Any = None,
     batched: bool = True,
+    loaded: Loaded | None = None,
 ) -> Actor:
     """An actor for ``episodes`` stepped together (nav: a row each; formation: one episode, a row per agent).
 
@@ -170,7 +184,10 @@ def make_actor(
         The env the batch runs in (the analytic policies read its observation layout and ``v_max``).
     batched : bool
         False: one navigation episode stepped alone (the analytic policy's own ``predict`` is used).
+    loaded : Loaded, optional
+        The job's loaded policy objects (a fresh one when None).
     """
+    loaded = loaded if loaded is not None else Loaded(spec)
     n = len(episodes) if rows is None else rows
     if spec.kind == "zero":
         return _zero_actor
@@ -178,11 +195,8 @@ def make_actor(
         first = episodes[0].seed * 10_000
         seeds = [e.seed for e in episodes] if rows is None else [first + k for k in range(n)]
         return _RandomActor(seeds)
-    if spec.kind == "sb3":
-        return _PredictActor(sb3_model(spec), n, batched=True)
-    if spec.kind == "module":
-        obj = _user_object(spec)
-        return _PredictActor(obj, n, batched=bool(getattr(obj, "batched", False)))
+    if spec.kind in ("sb3", "module"):
+        return _PredictActor(loaded.object(), n, batched=loaded.batched())
     if isinstance(episodes[0].scene, FormationSpec):
         return _analytic_formation_actor(spec, env)
     base = env.unwrapped if hasattr(env, "unwrapped") else env

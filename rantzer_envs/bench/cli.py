@@ -8,12 +8,21 @@ exists; the table is printed and the outputs go to ``./rantzer-out/``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
-import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-DEFAULT_EPISODES = 200
+from rantzer_envs.bench.config import (
+    DEFAULT_EPISODES,
+    DEFAULT_STALL_SPEED,
+    DEFAULT_STALL_WINDOW,
+    RESERVED_ENV_ARGS,
+    BenchConfig,
+)
+from rantzer_envs.bench.suites import suite_names
+
 DEFAULT_OUT = "rantzer-out"
 
 
@@ -24,6 +33,16 @@ def _positive_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
+    return value
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
     return value
 
 
@@ -60,7 +79,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "sb3:ALGO:PATH.zip | random | zero | module:callable (repeatable; SB3 zips are pickles: "
         "load only files you trust)",
     )
-    p.add_argument("--suite", action="append", choices=("paper", "random", "preset"), help="repeatable")
+    p.add_argument("--suite", action="append", choices=suite_names(), help="repeatable")
     p.add_argument("--scene", action="append", metavar="FILE", help="a scene file (repeatable): suite files")
     p.add_argument(
         "--episodes",
@@ -69,7 +88,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help=f"random episodes (and seeded starts of a scene file without one); default {DEFAULT_EPISODES}",
     )
-    p.add_argument("--seed", type=int, default=None, metavar="S", help="first evaluation seed (>= 1000000)")
+    p.add_argument(
+        "--seed",
+        type=_non_negative_int,
+        default=None,
+        metavar="S",
+        help="evaluation seed, any integer >= 0 (default 0); evaluation episodes never use training seeds",
+    )
     p.add_argument("--env", choices=("nav", "formation"), default="nav")
     p.add_argument("--formation", metavar="PRESET", help="formation preset or file (with --env formation)")
     p.add_argument(
@@ -92,20 +117,91 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--address", default=None, metavar="ADDR", help="Ray cluster address (with --backend ray)")
     p.add_argument("--chunk", type=_positive_int, default=None, metavar="N", help="episodes per job")
     p.add_argument("--sweep-gain", default=None, metavar="LO:HI:N", help="sweep k_a / (M m1) over N gains")
-    p.add_argument("--plot-episodes", type=int, default=3, metavar="K", help="random episodes plotted")
+    p.add_argument("--plot-episodes", type=_non_negative_int, default=3, metavar="K", help="random episodes plotted")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output directory (./{DEFAULT_OUT})")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table; print the output path")
 
 
+def parse_env_args(items: list[str] | None) -> dict[str, Any]:
+    """``KEY=VALUE`` strings to env keyword arguments (values by ``yaml.safe_load``)."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items or []:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key.isidentifier():
+            raise ValueError(f"--env-arg {item!r}: must be KEY=VALUE, e.g. dt=0.05")
+        if key in RESERVED_ENV_ARGS:
+            raise ValueError(f"--env-arg {item!r}: {key} is set by the bench (use the suite options)")
+        try:
+            out[key] = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ValueError(f"--env-arg {item!r}: VALUE is not valid YAML") from None
+    return out
+
+
+def config_from_args(args: argparse.Namespace) -> BenchConfig:
+    """The :class:`BenchConfig` of parsed ``rantzer bench`` options."""
+    return BenchConfig(
+        env=args.env,
+        suites=args.suite,
+        scene_files=tuple(args.scene or ()),
+        formation=args.formation,
+        policies=args.policy,
+        episodes=DEFAULT_EPISODES if args.episodes is None else args.episodes,
+        seed=0 if args.seed is None else args.seed,
+        max_steps=args.max_steps,
+        stall_speed=DEFAULT_STALL_SPEED if args.stall_speed is None else args.stall_speed,
+        stall_window=DEFAULT_STALL_WINDOW if args.stall_window is None else args.stall_window,
+        env_args=parse_env_args(args.env_arg),
+        workers=args.workers,
+        backend=args.backend,
+        address=args.address,
+        chunk=args.chunk,
+        sweep_gain=args.sweep_gain,
+        plot_episodes=args.plot_episodes,
+        plots=not args.no_plots,
+    )
+
+
+@contextlib.contextmanager
+def _progress_bar(enabled: bool) -> Iterator[tuple[Callable[[int], None], Callable[[int], None]]]:
+    """``(on_start, tick)`` of a rich progress bar on stderr (no-ops when disabled or without rich)."""
+    try:
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    except ImportError:
+        enabled = False
+    if not enabled:
+        yield (lambda _n: None), (lambda _n: None)
+        return
+    columns = (TextColumn("episodes"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn())
+    with Progress(*columns, console=Console(stderr=True), transient=True) as bar:
+        task = bar.add_task("episodes", total=None)
+
+        def start(total: int) -> None:
+            bar.update(task, total=total, visible=total >= 50)
+
+        yield start, lambda n: bar.advance(task, n)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the benchmark; ``ValueError`` on bad input (the dispatcher prints it and exits 2)."""
-    from rantzer_envs.bench.plan import build_plan, execute
+    from rantzer_envs.bench.execute import run as run_bench
+    from rantzer_envs.bench.report import print_table
 
-    started = time.perf_counter()
-    plan = build_plan(args)
+    config = config_from_args(args)
     out = Path(args.out)
-    execute(plan, out, quiet=bool(args.quiet), started=started)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {str(out)!r}: exists and is not a directory")
+    with _progress_bar(not args.quiet and sys.stderr.isatty()) as (on_start, tick):
+        results = run_bench(config, out=out, progress=tick, on_start=on_start)
+    for note in results.notes:
+        print(f"rantzer bench: {note}", file=sys.stderr)
+    if not args.quiet:
+        print_table(results.document)
     print(f"rantzer bench: wrote {out.resolve()}")
     return 0
 

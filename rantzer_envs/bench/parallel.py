@@ -13,6 +13,7 @@ from multiprocessing import get_context
 from typing import Any
 
 from rantzer_envs.bench.runner import Job, JobResult, run_job
+from rantzer_envs.validation import is_int
 
 BACKENDS = ("process", "ray")
 Progress = Callable[[int], None]
@@ -39,7 +40,7 @@ def run_jobs(
     progress : callable, optional
         Called with the number of episodes of each finished job.
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if not is_int(workers) or workers < 1:
         raise ValueError(f"workers={workers!r}: must be an integer >= 1")
     if backend not in BACKENDS:
         raise ValueError(f"backend={backend!r}: must be one of {', '.join(BACKENDS)}")

@@ -13,22 +13,17 @@ from typing import Any
 
 import numpy as np
 
-from rantzer_envs.bench.actors import make_actor, user_policy_batched
+from rantzer_envs.bench.actors import Loaded, make_actor
+from rantzer_envs.bench.config import DEFAULT_MAX_STEPS, DEFAULT_STALL_SPEED, DEFAULT_STALL_WINDOW
 from rantzer_envs.bench.metrics import EpisodeResult
-from rantzer_envs.bench.sims import FormationSim, NavBatchSim, NavSingleSim, nav_start_goal
+from rantzer_envs.bench.sims import FormationSim, NavBatchSim, NavSingleSim, Start, Step, nav_start_goal
 from rantzer_envs.bench.specs import PolicySpec
 from rantzer_envs.bench.suites import EnvArgs, Episode
 from rantzer_envs.bench.tracker import SUCCESS, Tracker
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
+from rantzer_envs.validation import as_int, as_real
 
-#: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0).
-DEFAULT_MAX_STEPS = 1000
-#: Default budget of a formation episode (paper-fig2 needs about 1,600 steps of the env's default dt).
-FORMATION_MAX_STEPS = 3000
-#: Default stall detector: speed below 0.005 v_max for 30 consecutive steps (3 s at RantzerNav's dt = 0.1).
-DEFAULT_STALL_SPEED = 0.005
-DEFAULT_STALL_WINDOW = 30
 #: Default oscillation test: 100 steps inside a box of two step lengths.
 DEFAULT_CONFINE_STEPS = 2.0
 DEFAULT_CONFINE_WINDOW = 100
@@ -67,13 +62,9 @@ class RunSettings:
 
     def __post_init__(self) -> None:
         for name in ("max_steps", "stall_window", "confine_window"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name}={v!r}: must be an integer >= 1")
-        if not math.isfinite(self.stall_speed) or self.stall_speed < 0:
-            raise ValueError(f"stall_speed={self.stall_speed!r}: must be a finite number >= 0")
-        if not math.isfinite(self.confine_steps) or self.confine_steps < 0:
-            raise ValueError(f"confine_steps={self.confine_steps!r}: must be a finite number >= 0")
+            as_int(getattr(self, name), name, minimum=1)
+        for name in ("stall_speed", "confine_steps"):
+            object.__setattr__(self, name, as_real(getattr(self, name), name, minimum=0.0))
 
 
 @dataclass(frozen=True)
@@ -118,6 +109,7 @@ def _steps(count: int, sim: Any) -> int:
 
 
 def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, job: Job) -> None:
+    """Step ``sim`` with ``actor`` until every episode has ended or the step budget is spent."""
     for _ in range(_steps(job.settings.max_steps, sim)):
         active = tracker.active
         if not active.any():
@@ -129,8 +121,9 @@ def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, job: Job) 
             actions[~active] = 0.0
         if not np.all(np.isfinite(actions)):
             raise ValueError(f"policy {job.policy.text!r}: returned a non-finite action")
-        obs, pos, success, collision, truncated, clearance, distance = sim.step(actions)
-        tracker.update(pos, success, collision, truncated, clearance, distance)
+        step: Step = sim.step(actions)
+        obs = step.obs
+        tracker.update(step.positions, step.success, step.collision, step.truncated, step.clearance, step.distance)
     tracker.finish()
 
 
@@ -165,22 +158,21 @@ def _result(
     )
 
 
-def _tracker(settings: RunSettings, sim: Any, start: tuple[Any, ...], record: np.ndarray) -> Tracker:
-    _obs, pos, clearance, distance = start
+def _tracker(settings: RunSettings, sim: Any, start: Start, record: np.ndarray) -> Tracker:
     return Tracker(
-        pos,
-        distance=distance,
+        start.positions,
+        distance=start.distance,
         dt=sim.dt,
         stall_speed=settings.stall_speed * sim.v_max,
         window=_steps(settings.stall_window, sim),
         confine_side=settings.confine_steps * sim.v_max * sim.dt,
         confine_window=_steps(settings.confine_window, sim),
-        clearance=clearance,
+        clearance=start.clearance,
         record=record,
     )
 
 
-def _run_nav_batched(job: Job) -> JobResult:
+def _run_nav_batched(job: Job, loaded: Loaded) -> JobResult:
     record = _record_mask(job)
     groups: dict[NavScene | None, list[int]] = {}
     for b, e in enumerate(job.episodes):
@@ -191,31 +183,31 @@ def _run_nav_batched(job: Job) -> JobResult:
         episodes = [job.episodes[b] for b in rows]
         sim = NavBatchSim(episodes, job.settings.env_args)
         start = sim.reset()
-        obs = start[0]
+        obs = start.obs
         tracker = _tracker(job.settings, sim, start, record[rows])
-        _rollout(sim, make_actor(job.policy, episodes, env=sim.env), tracker, obs, job)
+        _rollout(sim, make_actor(job.policy, episodes, env=sim.env, loaded=loaded), tracker, obs, job)
         for k, b in enumerate(rows):
             results[b] = _nav_result(job, job.episodes[b], tracker, k, sim.dt)
             trajectories[b] = tracker.trajectory(k)
     return JobResult(tuple(r for r in results if r is not None), tuple(trajectories))
 
 
-def _run_nav_single(job: Job) -> JobResult:
+def _run_nav_single(job: Job, loaded: Loaded) -> JobResult:
     sim = NavSingleSim(job.settings.env_args)
     record = _record_mask(job)
     results, trajectories = [], []
     for b, episode in enumerate(job.episodes):
         start = sim.reset(episode)
-        obs = start[0]
+        obs = start.obs
         tracker = _tracker(job.settings, sim, start, record[b : b + 1])
-        actor = make_actor(job.policy, [episode], env=sim.env, batched=False)
+        actor = make_actor(job.policy, [episode], env=sim.env, batched=False, loaded=loaded)
         _rollout(sim, actor, tracker, obs, job)
         results.append(_nav_result(job, episode, tracker, 0, sim.dt))
         trajectories.append(tracker.trajectory(0))
     return JobResult(tuple(results), tuple(trajectories))
 
 
-def _run_formation(job: Job) -> JobResult:
+def _run_formation(job: Job, loaded: Loaded) -> JobResult:
     record = _record_mask(job)
     results, trajectories = [], []
     sims: dict[bool, FormationSim] = {}
@@ -228,9 +220,9 @@ def _run_formation(job: Job) -> JobResult:
             sims[random_start] = FormationSim(spec, random_start, budget, job.settings.env_args)
         sim = sims[random_start]
         start = sim.reset(episode)
-        obs = start[0]
+        obs = start.obs
         tracker = _tracker(job.settings, sim, start, record[b : b + 1])
-        actor = make_actor(job.policy, [episode], rows=spec.num_robots, env=sim.env)
+        actor = make_actor(job.policy, [episode], rows=spec.num_robots, env=sim.env, loaded=loaded)
         _rollout(sim, actor, tracker, obs, job)
         results.append(_result(job, episode, tracker, 0, sim.dt, math.nan, sim.edge_error()))
         traj = tracker.trajectory(0)
@@ -238,22 +230,26 @@ def _run_formation(job: Job) -> JobResult:
     return JobResult(tuple(results), tuple(trajectories))
 
 
-def is_batched(job: Job) -> bool:
+def is_batched(job: Job, loaded: Loaded | None = None) -> bool:
     """Whether the job's episodes are stepped together in the batched env."""
     if isinstance(job.episodes[0].scene, FormationSpec):
         return False
     if job.batched is not None:
         return job.batched
-    return job.policy.batched or (job.policy.kind == "module" and user_policy_batched(job.policy))
+    return (loaded if loaded is not None else Loaded(job.policy)).batched()
 
 
 def run_job(job: Job) -> JobResult:
-    """Run one job (in this process); the function every parallel backend calls."""
+    """Run one job (in this process); the function every parallel backend calls.
+
+    The policy's checkpoint or module is loaded here, once per job, and dropped with it.
+    """
     if not job.episodes:
         return JobResult((), ())
+    loaded = Loaded(job.policy)
     if isinstance(job.episodes[0].scene, FormationSpec):
-        return _run_formation(job)
-    return _run_nav_batched(job) if is_batched(job) else _run_nav_single(job)
+        return _run_formation(job, loaded)
+    return _run_nav_batched(job, loaded) if is_batched(job, loaded) else _run_nav_single(job, loaded)
 
 
 def split_jobs(

@@ -68,11 +68,11 @@ def _with_gain(episode: Episode, known: dict[str, float]) -> Episode:
 
 
 def attach_safe_gains(
-    suites: dict[str, tuple[Episode, ...]], cache: Path, *, workers: int = 1
+    suites: dict[str, tuple[Episode, ...]], cache: Path | None, *, workers: int = 1
 ) -> dict[str, tuple[Episode, ...]]:
-    """The suites with ``Episode.safe_gain`` set for every navigation episode."""
-
-    known = _load(cache)
+    """The suites with ``Episode.safe_gain`` set for every navigation episode (``cache``: the JSON file of
+    known gains, read and updated; None: none)."""
+    known = _load(cache) if cache is not None else {}
     todo: dict[str, NavScene] = {}
     for episodes in suites.values():
         for e in episodes:
@@ -90,7 +90,9 @@ def attach_safe_gains(
             values = [_compute(s) for s in scenes]
         known.update(zip(keys, values))
         text = json.dumps({"version": CACHE_VERSION, "gains": known}, indent=1)
-        cache.write_text(text + "\n", encoding="utf-8")
+        if cache is not None:
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            cache.write_text(text + "\n", encoding="utf-8")
     out: dict[str, tuple[Episode, ...]] = {}
     for name, episodes in suites.items():
         out[name] = tuple(_with_gain(e, known) for e in episodes)

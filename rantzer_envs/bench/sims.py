@@ -1,9 +1,7 @@
 """Env adapters of the benchmark: reset a batch of suite episodes, step it, report what the tracker needs.
 
-Every adapter returns, per step, ``(obs (B, D), positions (B, R, 2), success (B,), collision (B,),
-truncated (B,), clearance (B,), distance (B,))``, with ``R`` robots per episode (1 for navigation) and
-``distance`` the goal distance (formation: the largest edge error). ``reset`` returns
-``(obs, positions, clearance, distance)``.
+Every adapter's ``step`` returns a :class:`Step` (observations, positions, flags, clearance, goal distance
+of the ``B`` episodes, with ``R`` robots per episode: 1 for navigation) and ``reset`` a :class:`Start`.
 
 * :class:`NavBatchSim` - ``B`` navigation episodes in one native batched ``RantzerNavVectorEnv``;
 * :class:`NavSingleSim` - one navigation episode at a time in a single ``RantzerNavEnv``;
@@ -13,7 +11,7 @@ truncated (B,), clearance (B,), distance (B,))``, with ``R`` robots per episode 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,8 +22,29 @@ from rantzer_envs.envs.nav_config import NavConfig
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 BoolArray = NDArray[np.bool_]
-StepOut = tuple[np.ndarray, FloatArray, BoolArray, BoolArray, BoolArray, FloatArray, FloatArray]
-ResetOut = tuple[np.ndarray, FloatArray, FloatArray, FloatArray]
+
+
+class Start(NamedTuple):
+    """The first state of ``B`` episodes."""
+
+    obs: np.ndarray  #: observations, shape (B, D)
+    positions: FloatArray  #: robot positions, shape (B, R, 2)
+    clearance: FloatArray  #: surface distance to the nearest obstacle, wall or robot, shape (B,)
+    distance: FloatArray  #: goal distance (formation: the largest edge error), shape (B,)
+
+
+class Step(NamedTuple):
+    """What one env step of ``B`` episodes tells the tracker."""
+
+    obs: np.ndarray  #: observations, shape (B, D)
+    positions: FloatArray  #: robot positions, shape (B, R, 2)
+    success: BoolArray  #: the env reports ``is_success``, shape (B,)
+    collision: BoolArray  #: the env reports a collision, shape (B,)
+    truncated: BoolArray  #: the env truncated the episode, shape (B,)
+    clearance: FloatArray  #: shape (B,)
+    distance: FloatArray  #: shape (B,)
+
+
 #: RantzerNav's default ``dt``: navigation step budgets and windows are counted at it.
 NAV_REFERENCE_DT = float(NavConfig().dt)
 
@@ -45,16 +64,16 @@ class NavSingleSim:
         self.reference_dt = NAV_REFERENCE_DT
         self.v_max = float(self.env.config.v_max)
 
-    def reset(self, episode: Episode) -> ResetOut:
+    def reset(self, episode: Episode) -> Start:
         """``(obs (1, D), positions (1, 1, 2), clearance (1,), distance (1,))`` of a new episode."""
         obs, info = self.env.reset(seed=episode.seed, options={"scene": episode.env_scene})
         pos = self.env.position.reshape(1, 1, 2)
-        return obs[None], pos, np.array([info["clearance"]]), np.array([info["distance"]])
+        return Start(obs[None], pos, np.array([info["clearance"]]), np.array([info["distance"]]))
 
-    def step(self, actions: np.ndarray) -> StepOut:
+    def step(self, actions: np.ndarray) -> Step:
         obs, _reward, terminated, truncated, info = self.env.step(np.asarray(actions[0], dtype=np.float32))
         del terminated
-        return (
+        return Step(
             obs[None],
             self.env.position.reshape(1, 1, 2),
             np.array([bool(info["is_success"])]),
@@ -85,20 +104,20 @@ class NavBatchSim:
         self.reference_dt = NAV_REFERENCE_DT
         self.v_max = float(self.env.config.v_max)
 
-    def reset(self) -> ResetOut:
+    def reset(self) -> Start:
         """``(obs (B, D), positions (B, 1, 2), clearance (B,), distance (B,))``."""
         obs, info = self.env.reset(seed=[e.seed for e in self.episodes])
         pos = self.env.positions.reshape(self.rows, 1, 2)
-        return (
+        return Start(
             obs,
             pos,
             np.asarray(info["clearance"], dtype=np.float64),
             np.asarray(info["distance"], dtype=np.float64),
         )
 
-    def step(self, actions: np.ndarray) -> StepOut:
+    def step(self, actions: np.ndarray) -> Step:
         obs, _reward, _terminated, truncated, info = self.env.step(np.asarray(actions, dtype=np.float32))
-        return (
+        return Step(
             obs,
             self.env.positions.reshape(self.rows, 1, 2),
             _flags(info["is_success"], self.rows),
@@ -140,17 +159,17 @@ class FormationSim:
         """The largest ``|q_i - q_j - c_ij|`` now."""
         return float(np.max(self.env.edge_errors()))
 
-    def reset(self, episode: Episode) -> ResetOut:
+    def reset(self, episode: Episode) -> Start:
         obs, _infos = self.env.reset(seed=episode.seed)
         stacked = np.stack([obs[a] for a in self.agents])
-        return stacked, self.env.q[None].copy(), self._clearance(), np.array([self.edge_error()])
+        return Start(stacked, self.env.q[None].copy(), self._clearance(), np.array([self.edge_error()]))
 
-    def step(self, actions: np.ndarray) -> StepOut:
+    def step(self, actions: np.ndarray) -> Step:
         act = {a: np.asarray(actions[k], dtype=np.float32) for k, a in enumerate(self.agents)}
         obs, _rew, _term, trunc, infos = self.env.step(act)
         first = self.agents[0]
         stacked = np.stack([obs[a] for a in self.agents])
-        return (
+        return Step(
             stacked,
             self.env.q[None].copy(),
             np.array([bool(infos[first]["is_success"])]),

@@ -1,41 +1,43 @@
-"""Scenario suites of ``rantzer bench``: lists of seeded episodes that every policy runs identically.
+"""Scenario suites of ``rantzer bench``: named, seeded episode lists that every policy runs identically.
 
-A suite is a tuple of :class:`Episode`, each carrying its scene (with the start filled in, for
-navigation) and its seed. Every policy is run on exactly these episodes (paired design), so
-per-episode outcomes can be compared between policies.
+A suite is a tuple of :class:`Episode`, each carrying its scene (with the start filled in, for navigation)
+and its reset seed. Every policy runs exactly these episodes (a paired design), so per-episode outcomes can
+be compared between policies.
 
-Seeds. Evaluation seeds are ``>= EVAL_SEED_BASE = 1_000_000``; training code must keep its seeds
-below that, so no evaluation episode is ever a training episode.
+Suites live in the registry :data:`SUITES`, keyed by ``(env, name)``; a new suite is one
+:class:`SuiteDef` entry there (a builder from a :class:`SuiteContext` to episodes). ``--suite`` offers the
+registered names.
 
-* ``paper``: ``paper-fig1``, ``paper-fig1-narrow`` and ``gap-trap`` from their own starts.
-* ``random``: ``--episodes N`` scenes and starts drawn by ``RantzerNav-v0``'s own random-scene
-  generator (the training distribution) from seeds ``S, S + 1, ..., S + N - 1`` (``--seed S``,
-  default ``EVAL_SEED_BASE``).
-* ``files``: one episode per ``--scene FILE`` with a start; ``--episodes`` seeded starts for a file
-  without one.
-* formation ``random``: ``--episodes N`` seeded initial configurations of ``--formation PRESET``;
-  formation ``preset``: the preset's own start.
+* ``paper`` (nav): ``paper-fig1``, ``paper-fig1-narrow`` and ``gap-trap`` from their own starts.
+* ``random`` (nav): ``--episodes N`` scenes and starts drawn by ``RantzerNav-v0``'s own random-scene
+  generator (the training distribution).
+* ``files`` (nav, from ``--scene FILE``): one episode per file with a start; ``--episodes`` seeded starts
+  for a file without one.
+* ``preset`` (formation): the preset's own start; ``random`` (formation): ``--episodes`` seeded starts.
+
+Seeds: episode ``k`` of a suite is reset with ``evaluation_seed(S, k)`` (``--seed S``, any integer
+``>= 0``), the evaluation stream of :mod:`rantzer_envs.seeding`, disjoint from every training seed.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from rantzer_envs.scenes import NAV_PRESETS, load_nav_scene
 from rantzer_envs.scenes.model import FormationSpec, NavScene
+from rantzer_envs.seeding import evaluation_seed
+from rantzer_envs.validation import as_int
 
-#: Lowest evaluation seed; training seeds must stay below it.
-EVAL_SEED_BASE = 1_000_000
-PAPER_SCENES = ("paper-fig1", "paper-fig1-narrow", "gap-trap")
-NAV_SUITES = ("paper", "random")
-FORMATION_SUITES = ("preset", "random")
-
+EnvKind = Literal["nav", "formation"]
 Scene = NavScene | FormationSpec
 EnvArgs = tuple[tuple[str, Any], ...]
+PAPER_SCENES = ("paper-fig1", "paper-fig1-narrow", "gap-trap")
+#: Name of the suite of ``--scene`` files.
+FILES_SUITE = "files"
 
 
 @dataclass(frozen=True)
@@ -45,11 +47,11 @@ class Episode:
     Attributes
     ----------
     suite : str
-        Suite name (``paper``, ``random``, ``files``, ``preset``).
+        Suite name (``paper``, ``random``, ``files``, ``preset``, ...).
     episode : int
         Index within the suite.
     seed : int
-        Seed of the env reset (and of the scene draw for random suites).
+        Seed of the env reset (and of the scene draw for random suites); from the evaluation stream.
     scene : NavScene or FormationSpec
         The scene the episode runs on; a navigation scene always has its ``start`` set (drawn by the
         env's seeded reset when the scene or file gives none).
@@ -73,104 +75,184 @@ class Episode:
         return self.scene.name
 
 
-def _seed_range(episodes: int, seed: int) -> range:
-    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
-        raise ValueError(f"episodes={episodes!r}: must be an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < EVAL_SEED_BASE:
-        msg = f"seed={seed!r}: evaluation seeds must be integers >= {EVAL_SEED_BASE} (never training seeds)"
-        raise ValueError(msg)
-    return range(seed, seed + episodes)
+@dataclass
+class SuiteContext:
+    """What a suite builder gets: the evaluation seed, the episode count, the env and its arguments.
 
-
-def env_draw(seed: int, scene: NavScene | None = None, env_args: EnvArgs = ()) -> NavScene:
-    """The scene (with its start) a single ``RantzerNav-v0`` has after ``reset(seed=seed)``.
-
-    ``scene=None``: the env's own random scene of that seed (the training distribution); a fixed
-    scene without a start gets the start the env draws from the seed. ``env_args`` are the env's
-    keyword arguments (``--env-arg``).
+    ``draw_env`` holds the single env that draws starts and random scenes; it lives as long as the
+    context (one benchmark run), never in a module global.
     """
-    env = draw_env(env_args)
-    env.reset(seed=seed, options={"scene": scene})
-    q = env.position
-    assert env.scene is not None
-    return env.scene.with_start((float(q[0]), float(q[1])))
+
+    seed: int = 0
+    episodes: int = 200
+    env_args: EnvArgs = ()
+    formation: FormationSpec | None = None
+    _draw_env: Any = field(default=None, init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        self.seed = as_int(self.seed, "seed", minimum=0)
+        self.episodes = as_int(self.episodes, "episodes", minimum=1)
+
+    def draw_env(self) -> Any:
+        """The run's single ``RantzerNavEnv`` with ``env_args`` (made on first use)."""
+        if self._draw_env is None:
+            from rantzer_envs.envs.navigation import RantzerNavEnv
+
+            self._draw_env = RantzerNavEnv(**dict(self.env_args))
+        return self._draw_env
+
+    def env_draw(self, seed: int, scene: NavScene | None = None) -> NavScene:
+        """The scene (with its start) a single ``RantzerNav-v0`` has after ``reset(seed=seed)``.
+
+        ``scene=None``: the env's own random scene of that seed (the training distribution); a fixed
+        scene without a start gets the start the env draws from the seed.
+        """
+        env = self.draw_env()
+        env.reset(seed=seed, options={"scene": scene})
+        q = env.position
+        assert env.scene is not None
+        return env.scene.with_start((float(q[0]), float(q[1])))
+
+    def seeds(self) -> list[int]:
+        """The reset seeds of ``episodes`` episodes of the evaluation stream of ``seed``."""
+        return [evaluation_seed(self.seed, k) for k in range(self.episodes)]
 
 
-def draw_env(env_args: EnvArgs = ()) -> Any:
-    """A single ``RantzerNavEnv`` with ``env_args`` (one per distinct ``env_args`` in this process)."""
-    key = repr(env_args)
-    if key not in _DRAW_ENVS:
-        from rantzer_envs.envs.navigation import RantzerNavEnv
-
-        _DRAW_ENVS[key] = RantzerNavEnv(**dict(env_args))
-    return _DRAW_ENVS[key]
+Builder = Callable[[SuiteContext], tuple[Episode, ...]]
 
 
-_DRAW_ENVS: dict[str, Any] = {}
+@dataclass(frozen=True)
+class SuiteDef:
+    """A registered suite.
+
+    Attributes
+    ----------
+    name : str
+        The ``--suite`` name (and the suite's key in every output).
+    env : {"nav", "formation"}
+    build : callable
+        ``build(context) -> tuple of Episode``.
+    sampled : bool
+        Episodes drawn from a distribution (many, alike): only the first ``--plot-episodes`` are
+        plotted, ``results.json`` lists the first 10 scenes, and a gain sweep draws one curve for the
+        whole suite. False: every episode is its own named scene (plotted, listed, one curve each).
+    default : bool
+        Run when no ``--suite`` (nor ``--scene``) is given (formation ``preset`` also needs a start).
+    """
+
+    name: str
+    env: EnvKind
+    build: Builder
+    sampled: bool = False
+    default: bool = False
 
 
-def paper_suite(seed: int = EVAL_SEED_BASE) -> tuple[Episode, ...]:
-    """The three named scenes of THEORY 5 and 7, each from its own start."""
+def _paper(ctx: SuiteContext) -> tuple[Episode, ...]:
     out = []
     for k, name in enumerate(PAPER_SCENES):
         scene = NAV_PRESETS[name]()
-        episode = Episode("paper", k, seed + k, scene, env_scene=scene)
-        out.append(episode)
+        out.append(Episode("paper", k, evaluation_seed(ctx.seed, k), scene, env_scene=scene))
     return tuple(out)
 
 
-def random_suite(episodes: int, seed: int = EVAL_SEED_BASE, env_args: EnvArgs = ()) -> tuple[Episode, ...]:
-    """``episodes`` random scenes and starts of ``RantzerNav-v0``, seeds ``seed .. seed + episodes - 1``."""
-    seeds = _seed_range(episodes, seed)
-    return tuple(Episode("random", k, s, env_draw(s, None, env_args)) for k, s in enumerate(seeds))
+def _random(ctx: SuiteContext) -> tuple[Episode, ...]:
+    return tuple(Episode("random", k, s, ctx.env_draw(s)) for k, s in enumerate(ctx.seeds()))
+
+
+def _formation_spec(ctx: SuiteContext) -> FormationSpec:
+    if ctx.formation is None:
+        from rantzer_envs.scenes.formations import formation_spec
+
+        return formation_spec("square")
+    return ctx.formation
+
+
+def _formation_preset(ctx: SuiteContext) -> tuple[Episode, ...]:
+    spec = _formation_spec(ctx)
+    if spec.start is None:
+        raise ValueError(f"--suite preset: formation {spec.name!r} has no start; use --suite random")
+    return (Episode(suite="preset", episode=0, seed=evaluation_seed(ctx.seed), scene=spec),)
+
+
+def _formation_random(ctx: SuiteContext) -> tuple[Episode, ...]:
+    spec = _formation_spec(ctx)
+    return tuple(Episode(suite="random", episode=k, seed=s, scene=spec) for k, s in enumerate(ctx.seeds()))
+
+
+#: Every suite, keyed by ``(env, name)``, in the order ``--suite`` lists them.
+SUITES: dict[tuple[EnvKind, str], SuiteDef] = {
+    (s.env, s.name): s
+    for s in (
+        SuiteDef("paper", "nav", _paper, default=True),
+        SuiteDef("random", "nav", _random, sampled=True, default=True),
+        SuiteDef("preset", "formation", _formation_preset, default=True),
+        SuiteDef("random", "formation", _formation_random, sampled=True, default=True),
+    )
+}
+
+
+def suite_names(env: EnvKind | None = None) -> tuple[str, ...]:
+    """The registered suite names (of one env, or of all), in registry order."""
+    return tuple(dict.fromkeys(name for e, name in SUITES if env is None or e == env))
+
+
+def suite_def(env: EnvKind, name: str) -> SuiteDef:
+    """The registered suite ``name`` of ``env``; ``ValueError`` naming the suites of that env otherwise."""
+    if (env, name) in SUITES:
+        return SUITES[(env, name)]
+    others = [e for e, n in SUITES if n == name]
+    hint = f"is a {others[0]} suite; use it with --env {others[0]}" if others else "is not a suite"
+    raise ValueError(f"--suite {name}: {hint} (the {env} suites are {', '.join(suite_names(env))})")
+
+
+def is_sampled(env: EnvKind, name: str) -> bool:
+    """Whether suite ``name`` is a sampled one (``files`` is not)."""
+    return (env, name) in SUITES and SUITES[(env, name)].sampled
+
+
+def build_suite(env: EnvKind, name: str, ctx: SuiteContext) -> tuple[Episode, ...]:
+    """The episodes of a registered suite."""
+    return suite_def(env, name).build(ctx)
+
+
+def paper_suite(seed: int = 0) -> tuple[Episode, ...]:
+    """The three named scenes of ``docs/theory.md``, "The gap trap" and "Figure 1 of the paper"."""
+    return _paper(SuiteContext(seed=seed))
+
+
+def random_suite(episodes: int, seed: int = 0, env_args: EnvArgs = ()) -> tuple[Episode, ...]:
+    """``episodes`` random scenes and starts of ``RantzerNav-v0`` from evaluation seed ``seed``."""
+    return _random(SuiteContext(seed=seed, episodes=episodes, env_args=env_args))
 
 
 def file_suite(
-    paths: Sequence[str | Path], episodes: int, seed: int = EVAL_SEED_BASE, env_args: EnvArgs = ()
+    paths: Sequence[str | Path],
+    episodes: int,
+    seed: int = 0,
+    env_args: EnvArgs = (),
+    *,
+    ctx: SuiteContext | None = None,
 ) -> tuple[Episode, ...]:
     """One episode per scene file with a start, ``episodes`` seeded starts (drawn by the env) otherwise."""
+    ctx = ctx if ctx is not None else SuiteContext(seed=seed, episodes=episodes, env_args=env_args)
     out: list[Episode] = []
-    seeds = _seed_range(episodes, seed)
     for path in paths:
         scene = load_nav_scene(path)
         if scene.name == "custom":
             scene = dataclasses.replace(scene, name=Path(path).stem)
-        _check_env_accepts(scene, path, env_args)
+        try:
+            ctx.draw_env().reset(seed=evaluation_seed(ctx.seed), options={"scene": scene})
+        except ValueError as exc:
+            raise ValueError(f"scene file {str(path)!r}: {exc}") from None
         if scene.start is not None:
-            out.append(Episode(suite="files", episode=len(out), seed=seed, scene=scene, env_scene=scene))
+            seed0 = evaluation_seed(ctx.seed)
+            out.append(Episode(FILES_SUITE, len(out), seed0, scene, env_scene=scene))
             continue
-        for s in seeds:
-            out.append(
-                Episode(
-                    suite="files",
-                    episode=len(out),
-                    seed=s,
-                    scene=env_draw(s, scene, env_args),
-                    env_scene=scene,
-                )
-            )
+        for s in ctx.seeds():
+            out.append(Episode(FILES_SUITE, len(out), s, ctx.env_draw(s, scene), env_scene=scene))
     return tuple(out)
 
 
-def _check_env_accepts(scene: NavScene, path: str | Path, env_args: EnvArgs) -> None:
-    try:
-        draw_env(env_args).reset(seed=EVAL_SEED_BASE, options={"scene": scene})
-    except ValueError as exc:
-        raise ValueError(f"scene file {str(path)!r}: {exc}") from None
-
-
-def formation_suite(
-    spec: FormationSpec,
-    suite: str,
-    episodes: int,
-    seed: int = EVAL_SEED_BASE,
-) -> tuple[Episode, ...]:
+def formation_suite(spec: FormationSpec, suite: str, episodes: int, seed: int = 0) -> tuple[Episode, ...]:
     """Formation episodes: ``preset`` (the spec's own start) or ``random`` (seeded starts from the env)."""
-    if suite == "preset":
-        if spec.start is None:
-            raise ValueError(f"--suite preset: formation {spec.name!r} has no start; use --suite random")
-        return (Episode(suite="preset", episode=0, seed=seed, scene=spec),)
-    if suite != "random":
-        raise ValueError(f"suite={suite!r}: the formation env has the suites {', '.join(FORMATION_SUITES)}")
-    seeds = _seed_range(episodes, seed)
-    return tuple(Episode(suite="random", episode=k, seed=s, scene=spec) for k, s in enumerate(seeds))
+    return build_suite("formation", suite, SuiteContext(seed=seed, episodes=episodes, formation=spec))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Sequence
 from typing import Any
 
 import numpy as np
@@ -54,9 +54,12 @@ def _curve(
 
 
 def sweep_block(
-    factors: Sequence[float], results: Sequence[EpisodeResult], suites: dict[str, tuple[Episode, ...]]
+    factors: Sequence[float],
+    results: Sequence[EpisodeResult],
+    suites: dict[str, tuple[Episode, ...]],
+    sampled: Collection[str] = ("random",),
 ) -> dict[str, Any]:
-    """The ``sweep`` entry of ``results.json``: one curve per named scene, one per random suite.
+    """The ``sweep`` entry of ``results.json``: one curve per named scene, one per ``sampled`` suite.
 
     Each curve has ``success_rate`` and its Wilson ``ci`` per factor, and ``safe_ratio``: the
     auditor's safe gain over ``M m1`` (the median over the episodes for a random suite).
@@ -66,11 +69,11 @@ def sweep_block(
     for name, episodes in suites.items():
         groups: dict[str, list[Episode]] = {}
         for e in episodes:
-            groups.setdefault("random" if name == "random" else e.scene_name, []).append(e)
+            groups.setdefault(name if name in sampled else e.scene_name, []).append(e)
         for label, eps in groups.items():
             rows = [[by_key[(sweep_label(f), name, e.episode)] for e in eps] for f in factors]
             ratios = [r for r in (_safe_ratio(e) for e in eps) if r is not None]
             safe = float(np.median(ratios)) if ratios else None
-            title = label if name != "random" else f"random ({len(eps)} scenes)"
+            title = label if name not in sampled else f"{name} ({len(eps)} scenes)"
             curves.append(_curve(title, factors, rows, safe))
     return {"factors": list(factors), "x": "k_a / (M m1)", "paper_bound": 1.0, "curves": curves}

@@ -18,8 +18,6 @@ Outcomes (``docs/bench.md``), decided in this order at every step:
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -110,16 +108,13 @@ class Tracker:
         distance: FloatArray,
     ) -> None:
         """Account one env step of the running episodes; finished ones are left untouched."""
-        if self.batch == 1 and self.last.shape[1] == 1:
-            flags = (bool(success[0]), bool(collision[0]), bool(truncated[0]))
-            self._update_one(positions, *flags, float(clearance[0]), float(distance[0]))
-            return
         act = self.active
         q = np.asarray(positions, dtype=np.float64)
         dist = np.asarray(distance, dtype=np.float64).reshape(self.batch)
-        delta = np.linalg.norm(q - self.last, axis=-1)  # (B, R)
+        step2 = ((q - self.last) ** 2).sum(axis=-1)  # (B, R) squared displacements
+        delta = np.sqrt(step2)
         self.path[act] += delta.sum(axis=-1)[act]
-        self.effort[act] += (delta**2).sum(axis=-1)[act] / self.dt
+        self.effort[act] += step2.sum(axis=-1)[act] / self.dt
         self.steps[act] += 1
         self.min_clearance[act] = np.minimum(self.min_clearance, clearance)[act]
         self.last = np.where(act[:, None, None], q, self.last)
@@ -145,55 +140,6 @@ class Tracker:
         self.status[act & c] = COLLISION
         self.status[act & st] = STALLED
         self.status[act & t] = TIMEOUT
-
-    def _update_one(
-        self,
-        positions: FloatArray,
-        success: bool,
-        collision: bool,
-        truncated: bool,
-        clear: float,
-        dist: float,
-    ) -> None:
-        """:meth:`update` for one single-robot episode, in Python floats (the one-env-at-a-time path)."""
-        if self.status[0] != RUNNING:
-            return
-        x, y = float(positions[0, 0, 0]), float(positions[0, 0, 1])
-        dx, dy = x - float(self.last[0, 0, 0]), y - float(self.last[0, 0, 1])
-        d2 = dx * dx + dy * dy
-        step = math.sqrt(d2)
-        self.path[0] += step
-        self.effort[0] += d2 / self.dt
-        self.steps[0] += 1
-        if clear < self.min_clearance[0]:
-            self.min_clearance[0] = clear
-        self.last = np.array([[[x, y]]])
-        self.t += 1
-        self.ring[self.t % self.ring.shape[0], 0, 0] = (x, y)
-        self.dist_ring[self.t % self.ring.shape[0], 0] = dist
-        if self.record[0]:
-            self.trajectories[0].append(self.last[0].copy())
-        if step < self.stall_step:
-            if self.slow[0] == 0:
-                self.streak_distance[0] = self.distance[0]
-            self.slow[0] += 1
-        else:
-            self.slow[0] = 0
-        self.distance[0] = dist
-        stalled = False
-        if self.slow[0] >= self.window:
-            if self.streak_distance[0] - dist >= self.progress_min:
-                self.slow[0] = 0
-            else:
-                stalled = True
-        if success:
-            self.status[0] = SUCCESS
-        elif collision:
-            self.status[0] = COLLISION
-        elif stalled or self._confined()[0]:
-            self.status[0] = STALLED
-        elif truncated:
-            self.status[0] = TIMEOUT
 
     def _confined(self) -> BoolArray:
         """Rows whose robots all stayed in a box of side ``confine_side`` over the ring, shape ``(B,)``."""

@@ -1,4 +1,4 @@
-"""The math core: one copy of each equation of THEORY.md, numpy only."""
+"""The math core: one copy of each equation of docs/theory.md, numpy only."""
 
 from rantzer_envs.core.bounds import gain_bound_formation, gain_bound_single, m1, m2
 from rantzer_envs.core.flow import FlowOutcome, FlowResult, integrate_flow

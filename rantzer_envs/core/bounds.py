@@ -1,4 +1,4 @@
-"""The paper's gain bounds (6) and (11), exactly as THEORY.md section 4 defines them."""
+"""The paper's gain bounds (6) and (11), exactly as docs/theory.md, "The gain bounds", defines them."""
 
 from __future__ import annotations
 
@@ -6,6 +6,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
+
+#: The paper's controllers run at this factor times their gain bound: ``k_a = 1.1 M m1`` (bound (6)) and
+#: ``k_f = 1.1 x`` bound (11); ``analytic:paper``, the auditor's default gain and Figure 1 all use it.
+PAPER_GAIN_FACTOR = 1.1
 
 
 def _robot_radius(value: float) -> float:
@@ -24,7 +28,7 @@ def _radii(radii: ArrayLike) -> FloatArray:
 def m1(profile: RepulsiveProfile, radii: ArrayLike, robot_radius: float = 0.0) -> float:
     """``m1 = max_o max_{beta in (c, d]} -pi'(beta) - (beta + R_o^2) pi''(beta)``, ``R_o = r_o + robot_radius``.
 
-    Maximised over the (inflated) obstacle radii (THEORY 6). 0 when there are no obstacles.
+    Maximised over the (inflated) obstacle radii (docs/theory.md, "Smaller errata"). 0 when there are no obstacles.
     """
     inflated = _radii(radii) + _robot_radius(robot_radius)
     return max((profile.trace_gap(float(r)) for r in np.unique(inflated)), default=0.0)

@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rantzer_envs.core.navigation import local_betas, local_grad_hess_phi, local_grad_phi
 from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
+from rantzer_envs.validation import is_int
 
 StateFn = Callable[[FloatArray], FloatArray]
 MaskFn = Callable[[FloatArray], NDArray[np.bool_]]
@@ -265,7 +266,7 @@ def sampled_flow_displacement(
     for name, value in (("dt", dt), ("max_speed", max_speed)):
         if not np.isfinite(value) or value <= 0:
             raise ValueError(f"{name}={value!r}: must be a finite number > 0")
-    if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
+    if not is_int(substeps) or substeps < 1:
         raise ValueError(f"substeps={substeps!r}: must be an integer >= 1")
     g = np.asarray(goal_offset, dtype=np.float64)
     if g.ndim != 2:

@@ -1,4 +1,5 @@
-"""Formation potential ``phi = a + r_F`` and the decentralized controller (8) (THEORY.md 1 and 3).
+"""Formation potential ``phi = a + r_F`` and the decentralized controller (8) (docs/theory.md, "Formations" and
+"Derivatives and traces").
 
 Positions have shape ``(..., N, 2)``. The graph is given by directed ``edges`` ``(E, 2)`` (each
 undirected edge once, ``(i, j)``) with offsets ``c_ij`` ``(E, 2)``: the desired ``q_i - q_j``.
@@ -176,7 +177,7 @@ def trace_hess_phi(
 ) -> FloatArray:
     """``trace Hess phi = 4 k_f sum_i |N_i| + sum_i sum_{j in M_i} 8 V' + 8 (beta_ij + 4 r_a^2) V''``.
 
-    THEORY 3 (the paper prints half of each term). Shape ``(...)``.
+    docs/theory.md, "Derivatives and traces" (the paper prints half of each term). Shape ``(...)``.
     """
     beta = pair_betas(q, robot_radius)
     mask = sensed_mask(q, sensing_range)

@@ -1,4 +1,5 @@
-"""Single-robot potential ``phi = a + r_S`` and its derivatives (THEORY.md sections 1 and 3).
+"""Single-robot potential ``phi = a + r_S`` and its derivatives (docs/theory.md, "The model" and "Derivatives and
+traces").
 
 .. math::
 
@@ -39,7 +40,7 @@ def _prepare(
 
 
 def obstacle_betas(q: ArrayLike, centers: ArrayLike, radii: ArrayLike, robot_radius: float = 0.0) -> FloatArray:
-    """``beta_o(q)`` for every obstacle, shape ``(..., M)`` (THEORY 1)."""
+    """``beta_o(q)`` for every obstacle, shape ``(..., M)`` (docs/theory.md, "The model")."""
     return _prepare(q, centers, radii, robot_radius)[1]
 
 
@@ -137,13 +138,14 @@ def trace_hess_phi(
     profile: RepulsiveProfile,
     robot_radius: float = 0.0,
 ) -> FloatArray:
-    """``trace Hess phi = 4 k_a + sum_o 4 r'(beta_o) + 4 (beta_o + R_o^2) r''(beta_o)`` (THEORY 3)."""
+    """``trace Hess phi = 4 k_a + sum_o 4 r'(beta_o) + 4 (beta_o + R_o^2) r''(beta_o)`` (docs/theory.md,
+    "Derivatives and traces")."""
     _, beta, ra = _prepare(q, centers, radii, robot_radius)
     terms = 4.0 * profile.d1(beta) + 4.0 * (beta + ra**2) * profile.d2(beta)
     return 4.0 * k_a + np.sum(terms, axis=-1)
 
 
-# -- robot-centred, per-row evaluation (the controller's view: THEORY 1 from sensed data) -------------------
+# -- robot-centred, per-row evaluation (the controller's view of docs/theory.md, "The model", from sensed data) ---
 #
 # In the frame of a robot at ``q`` every quantity is an offset: the goal offset ``g = q* - q`` and the
 # obstacle offsets ``p_o = q_o - q``. Then ``q - q* = -g``, ``q - q_o = -p_o``, ``beta_o = |p_o|^2 - R_o^2``
@@ -195,7 +197,7 @@ def local_betas(obstacle_offsets: ArrayLike, radii: ArrayLike) -> FloatArray:
     Returns
     -------
     ndarray, shape (..., K)
-        ``> 0`` where the robot is outside obstacle row ``o`` (THEORY 1).
+        ``> 0`` where the robot is outside obstacle row ``o`` (docs/theory.md, "The model").
     """
     p = np.asarray(obstacle_offsets, dtype=np.float64)
     r = np.asarray(radii, dtype=np.float64)
@@ -208,7 +210,7 @@ def _local_profile_terms(
     """``r'(beta_o)`` (and ``r''`` when ``order == 2``) per row ``(..., K)``, zero on padding rows.
 
     The profile is evaluated only where a valid row is inside its zone (``beta < d``); ``r' = r'' = 0``
-    elsewhere (THEORY 2), and ``nan`` inside an obstacle as from the profile itself.
+    elsewhere (docs/theory.md, "The repulsive profile"), and ``nan`` inside an obstacle as from the profile itself.
     """
     beta = local_betas(p, r)
     active = mask & ~(beta >= profile.d)  # keeps nan betas (so nan propagates) and beta <= 0 (inside)
@@ -251,7 +253,7 @@ def local_grad_phi(
     """``grad phi`` at the robot from its sensed data, one robot (row) per leading index.
 
     Equals ``grad_phi(q, q*, k_a, centres, radii, profile)`` with ``q* = q + g`` and centres ``q + p_o``
-    of the valid rows (THEORY 1, 3).
+    of the valid rows (docs/theory.md, "The model" and "Derivatives and traces").
 
     Parameters
     ----------

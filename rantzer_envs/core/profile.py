@@ -1,4 +1,4 @@
-"""The repulsive profile r(beta) with its C^2 quintic bridge (THEORY.md section 2).
+"""The repulsive profile r(beta) with its C^2 quintic bridge (docs/theory.md, "The repulsive profile").
 
 .. math::
 
@@ -6,7 +6,7 @@
     \\quad 0 \\; (\\beta \\ge d)
 
 ``pi`` is the unique quintic meeting the six C^2 conditions at ``c`` and ``d`` (the paper's quartic
-cannot, THEORY 2). It is strictly decreasing on ``(c, d)`` iff ``c/d >= 1/6``.
+cannot: docs/theory.md, "The repulsive profile"). It is strictly decreasing on ``(c, d)`` iff ``c/d >= 1/6``.
 """
 
 from __future__ import annotations
@@ -16,20 +16,22 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rantzer_envs.validation import is_real
+
 FloatArray = NDArray[np.float64]
 
 #: ``beta`` is floored here before ``1/beta**3`` so derivatives stay finite in float64.  The floor is
 #: far below the float64 resolution of ``beta = |q - q_o|^2 - r_o^2`` for any sane scene scale.
 BETA_FLOOR = 1e-90
 
-#: Smallest admissible ``c/d`` (THEORY 2): below it the quintic bridge is not monotone.
+#: Smallest admissible ``c/d`` (docs/theory.md, "The repulsive profile"): below it the quintic bridge is not monotone.
 MIN_C_OVER_D = 1.0 / 6.0
 
 
 def quintic_coefficients(k_r: float, c: float, d: float) -> FloatArray:
     """Coefficients ``a_0..a_5`` of ``pi`` in the shifted variable ``t = (beta - c) / (d - c)``.
 
-    Solves the 6x6 linear system of the C^2 conditions (THEORY 2)::
+    Solves the 6x6 linear system of the C^2 conditions (docs/theory.md, "The repulsive profile")::
 
         pi(c) = k_r/c, pi'(c) = -k_r/c^2, pi''(c) = 2 k_r/c^3, pi(d) = pi'(d) = pi''(d) = 0.
 
@@ -56,7 +58,7 @@ def quintic_coefficients(k_r: float, c: float, d: float) -> FloatArray:
 
 @dataclass(frozen=True)
 class RepulsiveProfile:
-    """The repulsive profile ``r(beta)`` of THEORY 2, validated at construction.
+    """The repulsive profile ``r(beta)`` of docs/theory.md, "The repulsive profile", validated at construction.
 
     Parameters
     ----------
@@ -76,7 +78,7 @@ class RepulsiveProfile:
     def __post_init__(self) -> None:
         for name in ("k_r", "c", "d"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+            if not is_real(value):
                 raise ValueError(f"repulsion.{name}={value!r}: must be a real number")
             if not np.isfinite(value):
                 raise ValueError(f"repulsion.{name}={value!r}: must be finite")
@@ -90,7 +92,7 @@ class RepulsiveProfile:
         if self.c / self.d < MIN_C_OVER_D * (1 - 1e-12):
             raise ValueError(
                 f"repulsion.c={self.c!r}: c/d={self.c / self.d:.6g} must be >= 1/6, "
-                "or the quintic bridge is not decreasing on (c, d) (THEORY 2)"
+                "or the quintic bridge is not decreasing on (c, d) (docs/theory.md, 'The repulsive profile')"
             )
         object.__setattr__(self, "_coeffs", quintic_coefficients(self.k_r, self.c, self.d))
 
@@ -147,7 +149,7 @@ class RepulsiveProfile:
         return np.sqrt(self.d + np.asarray(radius, dtype=np.float64) ** 2)
 
     def trace_gap(self, radius: float) -> float:
-        """``max_{beta in (c, d]} -pi'(beta) - (beta + R^2) pi''(beta)`` (THEORY 4), exactly.
+        """``max_{beta in (c, d]} -pi'(beta) - (beta + R^2) pi''(beta)`` (docs/theory.md, "The gain bounds"), exactly.
 
         The objective is a quartic in ``beta``; its maximum is taken over the interval ends and the
         real roots of its derivative in ``(c, d)``.

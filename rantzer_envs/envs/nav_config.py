@@ -8,8 +8,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rantzer_envs.core.profile import RepulsiveProfile
-from rantzer_envs.scenes.model import as_real, coerce_dataclass
 from rantzer_envs.scenes.presets import FIG1_REPULSION
+from rantzer_envs.validation import as_real, coerce_dataclass
 
 OBSERVATION_MODES = ("table", "lidar")
 PROGRESS_METRICS = ("euclidean", "geodesic")

@@ -7,29 +7,28 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.core.bounds import gain_bound_formation
+from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation
 from rantzer_envs.core.formation import local_controller
 from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
 from rantzer_envs.envs.formation_layout import FormationObsLayout
 from rantzer_envs.scenes.model import FormationSpec
+from rantzer_envs.validation import as_real, is_real
 
-#: Default multiple of bound (11) in the ``"paper"`` gain mode.
-PAPER_GAIN_FACTOR = 1.1
+__all__ = ["PAPER_GAIN_FACTOR", "AnalyticFormationPolicy", "formation_gain"]
 
 
 def formation_gain(spec: FormationSpec, gain: float | str = "paper", factor: float = PAPER_GAIN_FACTOR) -> float:
     """``k_f``: an explicit positive number, or ``"paper"`` = ``factor x`` bound (11) of the spec.
 
-    Bound (11): ``k_f > 2 m2 N (N - 1) / sum_j |N_j|`` (THEORY 4), from
+    Bound (11): ``k_f > 2 m2 N (N - 1) / sum_j |N_j|`` (docs/theory.md, "The gain bounds"), from
     :func:`rantzer_envs.core.bounds.gain_bound_formation`.
     """
     if isinstance(gain, str):
         if gain != "paper":
             raise ValueError(f"gain={gain!r}: must be 'paper' or a number > 0")
-        if isinstance(factor, bool) or not isinstance(factor, (int, float)) or not np.isfinite(factor) or factor <= 0:
-            raise ValueError(f"factor={factor!r}: must be a finite number > 0")
-        return float(factor) * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
-    if isinstance(gain, bool) or not isinstance(gain, (int, float)) or not np.isfinite(gain) or gain <= 0:
+        factor = as_real(factor, "factor", minimum=0.0, strict=True)
+        return factor * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
+    if not is_real(gain) or not np.isfinite(gain) or gain <= 0:
         raise ValueError(f"gain={gain!r}: must be 'paper' or a finite number > 0")
     return float(gain)
 
@@ -64,8 +63,7 @@ class AnalyticFormationPolicy:
         v_max: float,
     ) -> None:
         for name, value in (("k_f", k_f), ("robot_radius", robot_radius), ("v_max", v_max)):
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
-                raise ValueError(f"{name}={value!r}: must be a finite number > 0")
+            as_real(value, name, minimum=0.0, strict=True)
         self.layout = layout
         self.k_f = float(k_f)
         self.profile = profile

@@ -98,7 +98,8 @@ def evaluate_episodes(
     env_id : str
         Gymnasium id or ``formation:PRESET``.
     seeds : sequence of int
-        One reset seed per episode (non-empty). Evaluation suites use seeds ``>= 1_000_000``.
+        One reset seed per episode (non-empty); evaluations use the evaluation stream
+        (:func:`rantzer_envs.seeding.evaluation_seeds`).
     env_kwargs : mapping, optional
         Env constructor keywords (e.g. ``scene="gap-trap"``).
     normalize_obs : callable, optional
@@ -160,10 +161,3 @@ def _formation_episode(
 
 def _flag(info: Mapping[str, Any], key: str) -> bool:
     return bool(info.get(key, False))
-
-
-def evaluation_seeds(first: int, count: int) -> list[int]:
-    """``[first, first + count)``; ``count >= 1``."""
-    if count < 1:
-        raise ValueError(f"count={count!r}: must be >= 1")
-    return list(range(int(first), int(first) + int(count)))

@@ -25,7 +25,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
-from rantzer_envs.scenes.model import as_real, coerce_dataclass
+from rantzer_envs.validation import as_real, coerce_dataclass, is_int
 
 #: Teachers :func:`dagger` accepts: ``analytic:paper`` or ``analytic:<gain>`` (a number > 0).
 TEACHER_PREFIX = "analytic:"
@@ -77,7 +77,7 @@ class PretrainConfig:
                 ) from None
         for name, low in (("iterations", 1), ("steps", 1), ("epochs", 1), ("batch_size", 1), ("critic_steps", 0)):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            if not is_int(value) or value < low:
                 raise ValueError(f"pretrain.{name}={value!r}: must be an integer >= {low}")
         object.__setattr__(
             self, "learning_rate", as_real(self.learning_rate, "pretrain.learning_rate", minimum=0.0, strict=True)

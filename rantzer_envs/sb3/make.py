@@ -28,10 +28,10 @@ from stable_baselines3.common.vec_env import (
 
 from rantzer_envs.sb3.parallel_vec_env import ParallelEnvVecEnv
 from rantzer_envs.sb3.vector_vec_env import GymVectorVecEnv
+from rantzer_envs.seeding import check_training_seed
+from rantzer_envs.validation import is_int
 
 FORMATION_PREFIX = "formation:"
-#: Training seeds must stay below this; the benchmark's random evaluation suites use seeds >= it.
-EVAL_SEED_START = 1_000_000
 
 
 def formation_preset(env_id: str) -> str | None:
@@ -93,19 +93,16 @@ def make_vec_env(
     n_envs : int
         Parallel envs (``>= 1``); for a formation, env copies (each has ``N`` slots).
     seed : int
-        Base seed, ``0 <= seed < EVAL_SEED_START - n_envs`` so that no training reset uses an evaluation seed.
+        Base seed: the reset seeds ``seed .. seed + n_envs - 1`` must stay below the evaluation stream
+        (:func:`rantzer_envs.seeding.check_training_seed`), so no training reset uses an evaluation seed.
     env_kwargs : mapping, optional
         Passed to the env constructor.
     vec_env : {"auto", "native", "dummy", "subproc"}
         Vectorisation of a Gymnasium id (ignored for formations).
     """
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+    if not is_int(n_envs) or n_envs < 1:
         raise ValueError(f"n_envs={n_envs!r}: must be an integer >= 1")
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < EVAL_SEED_START - n_envs:
-        raise ValueError(
-            f"seed={seed!r}: must be an integer in [0, {EVAL_SEED_START} - n_envs) so that training "
-            f"seeds stay below the evaluation seeds (>= {EVAL_SEED_START})"
-        )
+    seed = check_training_seed(seed, n_envs)
     kwargs = dict(env_kwargs or {})
     preset = formation_preset(env_id)
     venv: VecEnv

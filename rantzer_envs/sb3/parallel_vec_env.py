@@ -32,6 +32,8 @@ from stable_baselines3.common.vec_env.base_vec_env import (
 )
 from stable_baselines3.common.vec_env.util import dict_to_obs, obs_space_info
 
+from rantzer_envs.validation import is_int
+
 
 class ParallelEnvVecEnv(VecEnv):
     """Parameter-sharing VecEnv over ``n_copies`` copies of a PettingZoo parallel env.
@@ -55,7 +57,7 @@ class ParallelEnvVecEnv(VecEnv):
     """
 
     def __init__(self, env_fn: Callable[[], ParallelEnv], n_copies: int = 1, seed: int | None = None) -> None:
-        if isinstance(n_copies, bool) or not isinstance(n_copies, (int, np.integer)) or n_copies < 1:
+        if not is_int(n_copies) or n_copies < 1:
             raise ValueError(f"n_copies={n_copies!r}: must be an integer >= 1")
         self.envs: list[ParallelEnv] = [env_fn() for _ in range(int(n_copies))]
         if len({id(e) for e in self.envs}) != len(self.envs):

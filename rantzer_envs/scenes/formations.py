@@ -1,4 +1,5 @@
-"""Named formation presets (THEORY.md 1, 6) and :func:`formation_spec`: a name, a file or a spec to a spec.
+"""Named formation presets (docs/theory.md, "Formations") and :func:`formation_spec`: a name, a file or a spec to a
+spec.
 
 The generic presets share one scale: neighbour spacing ``L = 1``, robot radius ``r_a = 0.1`` and a repulsion
 zone (centre distance) ``sqrt(d + 4 r_a^2) = 0.4 L`` that is also the sensing range, with ``c = d / 3`` and
@@ -25,6 +26,7 @@ from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes.io import load_formation
 from rantzer_envs.scenes.model import FormationSpec
 from rantzer_envs.scenes.presets import paper_fig2, paper_fig2_wide
+from rantzer_envs.validation import is_int
 
 #: Neighbour spacing of the generic presets (length units).
 SPACING = 1.0
@@ -176,9 +178,9 @@ def formation_preset(name: str, num_robots: int | None = None, seed: int | None 
         return spec
     if name in _SCALABLE:
         n = DEFAULT_SIZES[name] if num_robots is None else num_robots
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 2 <= n <= MAX_ROBOTS:
+        if not is_int(n) or not 2 <= n <= MAX_ROBOTS:
             raise ValueError(f"num_robots={n!r}: must be an integer in [2, {MAX_ROBOTS}]")
-        if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
+        if seed is not None and (not is_int(seed) or seed < 0):
             raise ValueError(f"seed={seed!r}: must be None or an integer >= 0")
         return _SCALABLE[name](int(n), seed)
     raise ValueError(f"formation={name!r}: not a preset; presets are {', '.join(FORMATION_PRESETS)}")

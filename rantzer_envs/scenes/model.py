@@ -1,18 +1,16 @@
-"""Frozen, validated scene types: a navigation scene and a formation spec (THEORY.md 1, 6)."""
+"""Frozen, validated scene types: a navigation scene and a formation spec (docs/theory.md, "The model" and "Smaller
+errata")."""
 
 from __future__ import annotations
 
-import dataclasses
 from collections import deque
 from dataclasses import dataclass, field
-from typing import TypeVar
 
 import numpy as np
 
 from rantzer_envs.core.formation import NeighbourTable, neighbour_table
 from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
-
-_D = TypeVar("_D")
+from rantzer_envs.validation import as_real, is_int
 
 Point = tuple[float, float]
 
@@ -32,34 +30,6 @@ def as_point(value: object, name: str) -> Point:
     if not np.all(np.isfinite(arr)):
         raise ValueError(f"{name}={value!r}: must be finite")
     return (float(arr[0]), float(arr[1]))
-
-
-def coerce_dataclass(cls: type[_D], value: object, name: str) -> _D:
-    """``value`` itself if it is a ``cls``, else ``cls(**value)`` from a mapping of some of its fields.
-
-    Anything else, or a key that is not a field, raises ``ValueError`` naming ``name`` and the allowed keys.
-    """
-    if isinstance(value, cls):
-        return value
-    if not isinstance(value, dict):
-        raise ValueError(f"{name}={value!r}: must be a mapping or {cls.__name__}")
-    allowed = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(map(str, value)) - allowed)
-    if unknown:
-        raise ValueError(f"{name}: unknown key(s) {unknown}; allowed keys are {sorted(allowed)}")
-    return cls(**value)
-
-
-def as_real(value: object, name: str, *, minimum: float | None = None, strict: bool = False) -> float:
-    """A finite real number, optionally ``>= minimum`` (``> minimum`` with ``strict``)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name}={value!r}: must be a real number")
-    out = float(value)
-    if not np.isfinite(out):
-        raise ValueError(f"{name}={value!r}: must be finite")
-    if minimum is not None and (out <= minimum if strict else out < minimum):
-        raise ValueError(f"{name}={value!r}: must be {'>' if strict else '>='} {minimum}")
-    return out
 
 
 def as_arena(value: object, name: str = "arena") -> tuple[Point, Point] | None:
@@ -100,7 +70,7 @@ class Obstacle:
 
 @dataclass(frozen=True)
 class NavScene:
-    """A single-robot navigation scene (THEORY 1).
+    """A single-robot navigation scene (docs/theory.md, "The model").
 
     Parameters
     ----------
@@ -230,7 +200,7 @@ def _fundamental_cycle(parent: list[int], i: int, j: int) -> list[int]:
 
 @dataclass(frozen=True)
 class FormationSpec:
-    """A formation task (THEORY 1, 6): N disc robots, a connected graph with offsets ``c_ij``.
+    """A formation task (docs/theory.md, "Formations"): N disc robots, a connected graph with offsets ``c_ij``.
 
     Parameters
     ----------
@@ -272,7 +242,7 @@ class FormationSpec:
         set_ = object.__setattr__
         as_name(self.name)
         n = self.num_robots
-        if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 2:
+        if not is_int(n) or n < 2:
             raise ValueError(f"num_robots={n!r}: must be an integer >= 2")
         set_(self, "num_robots", int(n))
         set_(self, "robot_radius", as_real(self.robot_radius, "robot_radius", minimum=0.0, strict=True))
@@ -300,7 +270,7 @@ class FormationSpec:
                 raise ValueError(f"edges[{k}]={e!r}: must be a pair [i, j]")
             i, j = e
             for v in (i, j):
-                if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not 0 <= v < n:
+                if not is_int(v) or not 0 <= v < n:
                     raise ValueError(f"edges[{k}]={list(e)}: robot index {v!r} must be an integer in [0, {n})")
             if i == j:
                 raise ValueError(f"edges[{k}]={list(e)}: a robot cannot be its own neighbour")
@@ -370,7 +340,7 @@ class FormationSpec:
         if self.sensing_range < zone * (1 - 1e-12):
             raise ValueError(
                 f"sensing_range={self.sensing_range!r}: must be >= sqrt(d + 4 r_a^2)={zone:.6g}, "
-                "or robots would not sense every active repulsion (THEORY 2)"
+                "or robots would not sense every active repulsion (docs/theory.md, 'The repulsive profile')"
             )
 
     def _set_start(self) -> None:

@@ -1,4 +1,4 @@
-"""``rantzer bench`` end to end in a subprocess (issue 6 acceptance): outputs, outcomes, policies, errors."""
+"""``rantzer bench`` end to end in a subprocess: outputs, outcomes, policies, errors."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from rantzer_envs.bench.output import CSV_COLUMNS
+from rantzer_envs.bench.report import CSV_COLUMNS
 
 RATES = ("success_rate", "collision_rate", "stalled_rate", "timeout_rate")
 
@@ -84,7 +84,7 @@ def test_paper_suite_fig1_outcomes(bench: Any, tmp_path: Path) -> None:
     assert fig1["analytic:k=0.2"]["outcome"] == "success"
     assert math.isfinite(float(fig1["analytic:k=0.2"]["time_to_goal"]))
     assert float(fig1["analytic:k=0.2"]["path_ratio"]) >= 1.0
-    # the trap is behind the gaps: far from the goal (3, 0) (THEORY 7)
+    # the trap is behind the gaps: far from the goal (3, 0) (docs/theory.md, "Figure 1 of the paper")
     assert float(fig1["analytic:k=0.02"]["final_distance"]) > 2.5
     assert "rantzer bench (rates" not in proc.stdout  # --quiet: no table
 
@@ -134,13 +134,13 @@ def test_sb3_zip_is_benchmarked(bench: Any, tmp_path: Path) -> None:
         (["--scene", "missing.yaml"], "missing.yaml"),
         (["--scene", "bad.yaml"], "bad.yaml"),
         (["--env", "formation", "--suite", "paper"], "--suite paper"),
-        (["--formation", "square"], "needs --env formation"),
+        (["--formation", "square"], "needs env='formation'"),
         (["--episodes", "0"], "--episodes"),
-        (["--seed", "5"], ">= 1000000"),
-        (["--sweep-gain", "3:1:4"], "--sweep-gain"),
+        (["--seed", "-1"], "--seed"),
+        (["--sweep-gain", "3:1:4"], "sweep_gain"),
         (["--env-arg", "dt=-1"], "dt"),
         (["--policy", "zero", "--policy", "zero"], "given twice"),
-        (["--address", "127.0.0.1:1"], "needs --backend ray"),
+        (["--address", "127.0.0.1:1"], "needs backend='ray'"),
         (
             ["--suite", "paper", "--policy", "zero", "--backend", "ray", "--address", "127.0.0.1:1"],
             "no Ray cluster",
@@ -175,5 +175,5 @@ def test_scene_files_suite(bench: Any, tmp_path: Path) -> None:
     scenes = [s["scene"] for s in doc["suites"]["files"]["scenes"]]
     assert scenes == ["gap-trap", "open-trap", "open-trap"]
     rows = _rows(tmp_path / "rantzer-out" / "episodes.csv")
-    assert rows[0]["outcome"] == "stalled"  # 0.3 = 2.1 M m1 is trapped above the gap (THEORY 5)
+    assert rows[0]["outcome"] == "stalled"  # 0.3 = 2.1 M m1 is trapped above the gap (docs/theory.md, "The gap trap")
     assert (tmp_path / "rantzer-out" / "trajectories-files.png").exists()

@@ -1,4 +1,4 @@
-"""Wilson intervals, McNemar's exact test and the per-suite summaries (issue 6, item 4)."""
+"""Wilson intervals, McNemar's exact test and the per-suite summaries."""
 
 from __future__ import annotations
 

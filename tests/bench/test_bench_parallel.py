@@ -1,4 +1,4 @@
-"""Results do not depend on the backend or the worker count (issue 6 acceptance); sweep and formation runs."""
+"""Results do not depend on the backend or the worker count; sweep and formation runs."""
 
 from __future__ import annotations
 

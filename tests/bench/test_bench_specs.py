@@ -1,4 +1,4 @@
-"""Policy spec grammar, validation and loading errors (issue 6, item 2 and the bad-input acceptance)."""
+"""Policy spec grammar, validation and loading errors."""
 
 from __future__ import annotations
 

@@ -9,24 +9,25 @@ import pytest
 
 from rantzer_envs.bench.runner import Job, RunSettings, run_job, split_jobs
 from rantzer_envs.bench.specs import parse_policy
-from rantzer_envs.bench.suites import EVAL_SEED_BASE, file_suite, paper_suite, random_suite
+from rantzer_envs.bench.suites import file_suite, paper_suite, random_suite
 from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
 from rantzer_envs.scenes.io import dump, nav_scene_to_dict
 from rantzer_envs.scenes.presets import gap_trap
+from rantzer_envs.seeding import EVAL_SEED_BASE
 
 
 def test_random_suite_is_the_envs_own_scenes() -> None:
-    suite = random_suite(5, EVAL_SEED_BASE + 10)
+    suite = random_suite(5, 10)
     assert [e.seed for e in suite] == list(range(EVAL_SEED_BASE + 10, EVAL_SEED_BASE + 15))
-    assert random_suite(5, EVAL_SEED_BASE + 10) == suite  # reproducible
+    assert random_suite(5, 10) == suite  # reproducible
     env = RantzerNavVectorEnv(num_envs=5)
     env.reset(seed=[e.seed for e in suite])
     for i, e in enumerate(suite):
         row = env.scene_at(i)
         assert row.with_start(None) == e.scene.with_start(None)
         np.testing.assert_allclose(env.positions[i], e.scene.start)
-    with pytest.raises(ValueError, match="seed=5"):
-        random_suite(3, 5)
+    with pytest.raises(ValueError, match="seed=-1"):
+        random_suite(3, -1)
     with pytest.raises(ValueError, match="episodes=0"):
         random_suite(0)
 

@@ -1,4 +1,5 @@
-"""Gain bounds m1, (6), m2, (11) (THEORY 4): brute force, paper figures, and the residual they promise."""
+"""Gain bounds m1, (6), m2, (11) (docs/theory.md, "The gain bounds"): brute force, paper figures, and the residual
+they promise."""
 
 from __future__ import annotations
 

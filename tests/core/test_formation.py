@@ -1,4 +1,5 @@
-"""Formation potential phi = a + r_F and controller (8) (THEORY 1, 3), by their defining properties."""
+"""Formation potential phi = a + r_F and controller (8) (docs/theory.md, "Formations" and "Derivatives and
+traces"), by their defining properties."""
 
 from __future__ import annotations
 
@@ -115,7 +116,8 @@ def test_trace_hessian_matches_numeric_hessian(args: tuple[int, int]) -> None:
 
 
 def test_trace_of_attraction_is_4_kf_sum_degrees() -> None:
-    """THEORY 3: 4 k_f sum |N_i| (the paper prints 2 k_f), here with all robots out of range."""
+    """docs/theory.md, "Derivatives and traces": 4 k_f sum |N_i| (the paper prints 2 k_f), here with all robots out
+    of range."""
     cfg = make_config(1, 5)
     q = np.arange(10.0).reshape(5, 2) * 10.0
     degrees = cfg.table().degrees

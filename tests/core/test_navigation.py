@@ -1,4 +1,5 @@
-"""Single-robot potential phi = a + r_S (THEORY 1, 3): derivatives by central differences and sympy."""
+"""Single-robot potential phi = a + r_S (docs/theory.md, "The model" and "Derivatives and traces"): derivatives by
+central differences and sympy."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""The repulsive profile r(beta) with its quintic bridge (THEORY 2), tested by its defining properties."""
+"""The repulsive profile r(beta) with its quintic bridge (docs/theory.md, "The repulsive profile"), tested by its
+defining properties."""
 
 from __future__ import annotations
 
@@ -14,7 +15,7 @@ from rantzer_envs.core.profile import RepulsiveProfile
 
 BETA, C, D, K_R = sp.symbols("beta c d k_r", positive=True)
 
-#: THEORY 2's closed form of the quintic bridge.
+#: The closed form (docs/theory.md, "The repulsive profile") of the quintic bridge.
 PI_CLOSED = (
     -K_R
     * (D - BETA) ** 3
@@ -142,7 +143,8 @@ def test_monotonicity_threshold_is_one_sixth_symbolically() -> None:
 
 
 def test_quartic_bridge_is_infeasible() -> None:
-    """THEORY 2's erratum: a quartic meeting 3 conditions at d and 2 at c misses pi''(c) by a nonzero residual."""
+    """The erratum of docs/theory.md, "The repulsive profile": a quartic meeting 3 conditions at d and 2 at c
+    misses pi''(c) by a nonzero residual."""
     coeffs = sp.symbols("a0:5")
     quartic = sum(a * BETA**i for i, a in enumerate(coeffs))
     conditions = [sp.diff(quartic, BETA, n).subs(BETA, D) for n in range(3)]

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rantzer_envs.sb3.evaluation import evaluate_episodes, evaluation_seeds
-from rantzer_envs.sb3.make import EVAL_SEED_START, env_file_stem, formation_preset, make_vec_env
+from rantzer_envs.sb3.evaluation import evaluate_episodes
+from rantzer_envs.sb3.make import env_file_stem, formation_preset, make_vec_env
+from rantzer_envs.seeding import EVAL_SEED_BASE, evaluation_seeds
 
 
 class GoalSeeker:
@@ -31,8 +32,8 @@ def test_specs_and_names() -> None:
 
 
 def test_training_seeds_stay_below_evaluation_seeds() -> None:
-    with pytest.raises(ValueError, match=r"seed=999999: must be an integer in \[0, 1000000 - n_envs\)"):
-        make_vec_env("RantzerNav-v0", 2, EVAL_SEED_START - 1)
+    with pytest.raises(ValueError, match=r"seed=999999: must be an integer in \[0, 1000000 - 2\]"):
+        make_vec_env("RantzerNav-v0", 2, EVAL_SEED_BASE - 1)
     with pytest.raises(ValueError, match="seed=-1"):
         make_vec_env("RantzerNav-v0", 2, -1)
     with pytest.raises(ValueError, match="n_envs=0"):
@@ -58,10 +59,10 @@ def test_nav_vec_env_steps(vec_env: str) -> None:
 
 
 def test_evaluation_is_seeded_and_rates_add_up() -> None:
-    seeds = evaluation_seeds(EVAL_SEED_START, 6)
+    seeds = evaluation_seeds(0, 6)
     a = evaluate_episodes(GoalSeeker(), "RantzerNav-v0", seeds)
     b = evaluate_episodes(GoalSeeker(), "RantzerNav-v0", seeds)
-    assert a.episodes == 6 and a.seeds == (EVAL_SEED_START, EVAL_SEED_START + 5)
+    assert a.episodes == 6 and a.seeds == (EVAL_SEED_BASE, EVAL_SEED_BASE + 5)
     assert a.success_rate + a.collision_rate + a.timeout_rate == pytest.approx(1.0)
     assert (a.success_rate, a.collision_rate, a.mean_length) == (
         b.success_rate,
@@ -74,7 +75,7 @@ def test_evaluation_is_seeded_and_rates_add_up() -> None:
 
 
 def test_formation_evaluation_counts_timeouts() -> None:
-    res = evaluate_episodes(Still(), "formation:square", [EVAL_SEED_START], env_kwargs={"max_cycles": 20})
+    res = evaluate_episodes(Still(), "formation:square", [EVAL_SEED_BASE], env_kwargs={"max_cycles": 20})
     assert (res.success_rate, res.collision_rate, res.timeout_rate, res.mean_length) == (0.0, 0.0, 1.0, 20.0)
 
 

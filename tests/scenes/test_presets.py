@@ -1,4 +1,5 @@
-"""Named presets match THEORY (5, 6, 7); the random-scene generator is seeded and honours its knobs."""
+"""Named presets match docs/theory.md ("The gap trap", "Smaller errata", "Figure 1 of the paper"); the random-scene
+generator is seeded and honours its knobs."""
 
 from __future__ import annotations
 
@@ -62,7 +63,7 @@ def test_fig2_presets_are_the_corrected_square(make: object, sensing: float) -> 
     s = 0.02
     c = {(i, j): np.array(v) for (i, j), v in zip(spec.edges, spec.offsets)}
     c.update({(j, i): -v for (i, j), v in list(c.items())})
-    # paper numbering 1..4 -> 0..3: c_12 = c_43 = -[0.02, 0], c_14 = c_23 = [0, 0.02] (THEORY 6)
+    # paper numbering 1..4 -> 0..3: c_12 = c_43 = -[0.02, 0], c_14 = c_23 = [0, 0.02] (docs/theory.md, "Smaller errata")
     np.testing.assert_allclose(c[(0, 1)], [-s, 0.0])
     np.testing.assert_allclose(c[(3, 2)], [-s, 0.0])
     np.testing.assert_allclose(c[(0, 3)], [0.0, s])
@@ -142,7 +143,8 @@ def test_narrow_gap_prob_changes_gap_statistics() -> None:
 
 
 def test_disjoint_zones_scene_has_no_trap() -> None:
-    """THEORY 5's theorem: with disjoint zones every start reaches the goal, even at a small gain."""
+    """The theorem of docs/theory.md, "What is true": with disjoint zones every start reaches the goal, even at a
+    small gain."""
     scene = random_scene(np.random.default_rng(4), num_obstacles=5, disjoint_zones=True)
     assert scene.arena is not None
     rng = np.random.default_rng(0)

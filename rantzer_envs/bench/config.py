@@ -1,0 +1,219 @@
+"""The benchmark's configuration: :class:`BenchConfig`, a frozen, validated description of one run.
+
+``rantzer bench`` builds one from its options; a notebook or a training loop builds one directly and passes it
+to :func:`rantzer_envs.bench.run`. Every invalid value raises ``ValueError`` naming the field, the value and
+the rule.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any, cast
+
+import numpy as np
+
+from rantzer_envs.bench.suites import EnvArgs, EnvKind, suite_def
+from rantzer_envs.validation import as_int, as_real
+
+#: Random episodes (and seeded starts of a scene file without a start) of the default run.
+DEFAULT_EPISODES = 200
+#: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0).
+DEFAULT_MAX_STEPS = 1000
+#: Default budget of a formation episode (paper-fig2 needs about 1,600 steps of the env's default dt).
+FORMATION_MAX_STEPS = 3000
+#: Default stall detector: speed below 0.005 v_max for 30 consecutive steps (3 s at RantzerNav's dt = 0.1).
+DEFAULT_STALL_SPEED = 0.005
+DEFAULT_STALL_WINDOW = 30
+#: Default worker count: the CPU count, at most this.
+MAX_DEFAULT_WORKERS = 8
+BACKENDS = ("process", "ray")
+ENVS = ("nav", "formation")
+#: Env keyword arguments the bench sets itself (through the suites).
+RESERVED_ENV_ARGS = ("scene", "formation", "start", "max_cycles", "max_episode_steps", "render_mode", "num_envs")
+
+
+def default_workers() -> int:
+    """The CPU count, at most :data:`MAX_DEFAULT_WORKERS`."""
+    return max(1, min(MAX_DEFAULT_WORKERS, os.cpu_count() or 1))
+
+
+def parse_sweep(text: str) -> tuple[float, ...]:
+    """``LO:HI:N`` to ``N`` factors evenly spaced from ``LO`` to ``HI`` (geometric when ``HI / LO > 20``)."""
+    parts = text.split(":")
+    try:
+        if len(parts) != 3:
+            raise ValueError
+        lo, hi, n = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise ValueError(f"sweep_gain={text!r}: must be LO:HI:N, e.g. 0.5:20:8") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo < hi) or n < 2:
+        raise ValueError(f"sweep_gain={text!r}: needs 0 < LO < HI and N >= 2")
+    grid = np.geomspace(lo, hi, n) if hi / lo > 20 else np.linspace(lo, hi, n)
+    return tuple(float(f) for f in grid)
+
+
+def _strings(value: object, name: str) -> tuple[str, ...] | None:
+    if value is None:
+        return None
+    if isinstance(value, str) or not isinstance(value, Sequence):
+        raise ValueError(f"{name}={value!r}: must be a list of strings")
+    out = tuple(value)
+    if not all(isinstance(v, str) and v for v in out):
+        raise ValueError(f"{name}={value!r}: must be a list of non-empty strings")
+    return out
+
+
+def _env_args(value: object) -> EnvArgs:
+    items: Any = value.items() if isinstance(value, Mapping) else value
+    try:
+        pairs = sorted((str(k), v) for k, v in items)
+    except (TypeError, ValueError):
+        raise ValueError(f"env_args={value!r}: must be a mapping of env keyword arguments") from None
+    for key, _ in pairs:
+        if not key.isidentifier():
+            raise ValueError(f"env_args: {key!r} is not a keyword argument name")
+        if key in RESERVED_ENV_ARGS:
+            raise ValueError(f"env_args: {key} is set by the bench (use the suite options)")
+    return tuple(pairs)
+
+
+@dataclass(frozen=True)
+class BenchConfig:
+    """One benchmark run (every field has the default of ``rantzer bench`` without options).
+
+    Attributes
+    ----------
+    env : {"nav", "formation"}
+        The navigation env ``RantzerNav-v0`` or the formation env ``formation_v0``.
+    suites : sequence of str or None
+        Registered suite names (:data:`rantzer_envs.bench.suites.SUITES`); None: the env's default suites
+        (nav: ``paper`` and ``random``; formation: ``preset`` when the formation has a start, and ``random``),
+        or none when ``scene_files`` are given.
+    scene_files : sequence of str
+        Navigation scene files: the ``files`` suite.
+    formation : str or None
+        Formation preset or file (``env="formation"``; default ``square``).
+    policies : sequence of str or None
+        Policy spec strings (``docs/bench.md``); None: the default policies (the analytic ones and the
+        shipped PPO checkpoint when it exists).
+    episodes : int
+        Episodes of the ``random`` suites (and seeded starts of a scene file without one).
+    seed : int
+        Evaluation seed, any integer ``>= 0``: episode ``k`` of a suite is reset with
+        ``rantzer_envs.seeding.evaluation_seed(seed, k)``, never a training seed.
+    max_steps : int or None
+        Step budget of an episode (None: 1000 for navigation, 3000 for formations).
+    stall_speed, stall_window
+        The stall detector (``docs/bench.md``, "Outcomes").
+    env_args : mapping
+        Env keyword arguments, e.g. ``{"dt": 0.05}``.
+    workers : int or None
+        Processes (or Ray CPUs); None: the CPU count, at most 8. Results never depend on it.
+    backend : {"process", "ray"}
+    address : str or None
+        A running Ray cluster (``backend="ray"``).
+    chunk : int or None
+        Episodes per job (None: 100 for batched policies, 20 for the others).
+    sweep_gain : sequence of float, str or None
+        Gain factors ``k_a / (M m1)`` of the analytic controller to sweep (or ``"LO:HI:N"``).
+    plot_episodes : int
+        Episodes of a sampled suite (``random``) plotted.
+    plots : bool
+        Write the PNG plots (needs matplotlib, the ``render`` extra).
+    """
+
+    env: EnvKind = "nav"
+    suites: Sequence[str] | None = None
+    scene_files: Sequence[str] = ()
+    formation: str | None = None
+    policies: Sequence[str] | None = None
+    episodes: int = DEFAULT_EPISODES
+    seed: int = 0
+    max_steps: int | None = None
+    stall_speed: float = DEFAULT_STALL_SPEED
+    stall_window: int = DEFAULT_STALL_WINDOW
+    env_args: Mapping[str, Any] | EnvArgs = field(default=())
+    workers: int | None = None
+    backend: str = "process"
+    address: str | None = None
+    chunk: int | None = None
+    sweep_gain: Sequence[float] | str | None = None
+    plot_episodes: int = 3
+    plots: bool = True
+
+    def __post_init__(self) -> None:
+        set_ = object.__setattr__
+        if self.env not in ENVS:
+            raise ValueError(f"env={self.env!r}: must be one of {', '.join(ENVS)}")
+        suites = _strings(self.suites, "suites")
+        if suites is not None:
+            suites = tuple(dict.fromkeys(suites))
+            for name in suites:
+                suite_def(self.env, name)
+        set_(self, "suites", suites)
+        set_(self, "scene_files", _strings(self.scene_files, "scene_files") or ())
+        if self.scene_files and self.env != "nav":
+            raise ValueError("scene_files: scene files are navigation scenes; the formation env takes formation")
+        if self.formation is not None:
+            if not isinstance(self.formation, str) or not self.formation:
+                raise ValueError(f"formation={self.formation!r}: must be a preset name or a file")
+            if self.env != "formation":
+                raise ValueError(f"formation={self.formation!r}: needs env='formation'")
+        set_(self, "policies", _strings(self.policies, "policies"))
+        set_(self, "episodes", as_int(self.episodes, "episodes", minimum=1))
+        set_(self, "seed", as_int(self.seed, "seed", minimum=0))
+        if self.max_steps is not None:
+            set_(self, "max_steps", as_int(self.max_steps, "max_steps", minimum=1))
+        set_(self, "stall_speed", as_real(self.stall_speed, "stall_speed", minimum=0.0))
+        set_(self, "stall_window", as_int(self.stall_window, "stall_window", minimum=1))
+        set_(self, "env_args", _env_args(self.env_args))
+        if self.workers is not None:
+            set_(self, "workers", as_int(self.workers, "workers", minimum=1))
+        if self.backend not in BACKENDS:
+            raise ValueError(f"backend={self.backend!r}: must be one of {', '.join(BACKENDS)}")
+        if self.address is not None and self.backend != "ray":
+            raise ValueError(f"address={self.address!r}: needs backend='ray'")
+        if self.chunk is not None:
+            set_(self, "chunk", as_int(self.chunk, "chunk", minimum=1))
+        set_(self, "sweep_gain", self._sweep())
+        set_(self, "plot_episodes", as_int(self.plot_episodes, "plot_episodes", minimum=0))
+        if not isinstance(self.plots, bool):
+            raise ValueError(f"plots={self.plots!r}: must be True or False")
+
+    def _sweep(self) -> tuple[float, ...] | None:
+        value = self.sweep_gain
+        if value is None:
+            return None
+        if self.env != "nav":
+            raise ValueError("sweep_gain: sweeps the navigation gain k_a; not available with env='formation'")
+        if isinstance(value, str):
+            return parse_sweep(value)
+        factors = tuple(as_real(f, "sweep_gain factor", minimum=0.0, strict=True) for f in value)
+        if not factors:
+            raise ValueError("sweep_gain: needs at least one factor")
+        return factors
+
+    @property
+    def env_arg_items(self) -> EnvArgs:
+        """``env_args`` as sorted ``(key, value)`` pairs."""
+        return cast(EnvArgs, self.env_args)
+
+    @property
+    def factors(self) -> tuple[float, ...]:
+        """The ``sweep_gain`` factors (empty without a sweep)."""
+        return cast(tuple[float, ...], self.sweep_gain or ())
+
+    @property
+    def worker_count(self) -> int:
+        """``workers``, or the default worker count."""
+        return default_workers() if self.workers is None else int(self.workers)
+
+    @property
+    def step_budget(self) -> int:
+        """``max_steps``, or the env's default budget."""
+        if self.max_steps is not None:
+            return int(self.max_steps)
+        return DEFAULT_MAX_STEPS if self.env == "nav" else FORMATION_MAX_STEPS

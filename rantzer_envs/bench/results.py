@@ -1,0 +1,154 @@
+""":class:`Results` of a benchmark run: rates with intervals, paired tests, the per-episode table, the outputs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from rantzer_envs.bench import report
+from rantzer_envs.bench.metrics import OUTCOMES, EpisodeResult, PairedComparison, paired_comparisons
+from rantzer_envs.bench.plan import Plan
+from rantzer_envs.bench.report import CSV_COLUMNS
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.scenes.model import NavScene
+
+
+@dataclass(frozen=True)
+class Rate:
+    """An outcome rate ``value = count / n`` with its Wilson 95% interval ``[low, high]``."""
+
+    value: float
+    low: float
+    high: float
+    count: int
+    n: int
+
+
+class Run(NamedTuple):
+    """One recorded episode of one policy: its result and its trajectory ``(T + 1, R, 2)``."""
+
+    result: EpisodeResult
+    trajectory: FloatArray
+
+
+#: Recorded runs per ``(suite, episode)``, then per policy.
+Trajectories = dict[tuple[str, int], dict[str, Run]]
+
+
+@dataclass(frozen=True)
+class Results:
+    """What :func:`rantzer_envs.bench.run` returns.
+
+    Attributes
+    ----------
+    plan : Plan
+        The validated run (``plan.config`` is the :class:`~rantzer_envs.bench.config.BenchConfig`).
+    episodes : tuple of EpisodeResult
+        Every episode of every policy (then of the ``sweep_gain`` points), in the order of
+        ``episodes.csv``.
+    document : dict
+        The ``results.json`` document (``docs/bench.md``).
+    trajectories : dict
+        The recorded trajectories of the plotted episodes.
+    notes : list of str
+        Remarks of the run (e.g. plots skipped without matplotlib).
+    """
+
+    plan: Plan
+    episodes: tuple[EpisodeResult, ...]
+    document: dict[str, Any]
+    trajectories: Trajectories = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def policies(self) -> list[str]:
+        """The policy labels (spec strings) of the comparison, in order."""
+        return list(self.document["policies"])
+
+    @property
+    def suites(self) -> list[str]:
+        """The suite names, in order."""
+        return list(self.document["suites"])
+
+    def rate(self, policy: str, suite: str, outcome: str = "success") -> Rate:
+        """The rate of ``outcome`` of ``policy`` on ``suite`` with its Wilson 95% interval."""
+        if outcome not in OUTCOMES:
+            raise ValueError(f"outcome={outcome!r}: must be one of {', '.join(OUTCOMES)}")
+        try:
+            entry = self.document["results"][policy][suite][f"{outcome}_rate"]
+        except KeyError:
+            raise ValueError(f"policy {policy!r} on suite {suite!r}: not in these results") from None
+        lo, hi = entry["ci"]
+        return Rate(entry["value"], lo, hi, entry["count"], entry["n"])
+
+    def rates(self) -> dict[str, dict[str, dict[str, Rate]]]:
+        """Every rate: ``rates()[policy][suite][outcome]``."""
+        return {
+            p: {s: {o: self.rate(p, s, o) for o in OUTCOMES} for s in per_suite}
+            for p, per_suite in self.document["results"].items()
+        }
+
+    @property
+    def comparisons(self) -> list[PairedComparison]:
+        """Exact McNemar tests of success between every pair of policies, per suite."""
+        main = set(self.policies)
+        return paired_comparisons([r for r in self.episodes if r.policy in main])
+
+    def records(self) -> list[dict[str, Any]]:
+        """The per-episode table as records (the columns of ``episodes.csv``; undefined values are nan)."""
+        return [{k: r.row()[k] for k in CSV_COLUMNS} for r in self.episodes]
+
+    def columns(self) -> dict[str, list[Any]]:
+        """The per-episode table as columns: ``pandas.DataFrame(results.columns())``."""
+        rows = self.records()
+        return {k: [row[k] for row in rows] for k in CSV_COLUMNS}
+
+    def table(self) -> str:
+        """The results and comparison tables as plain text."""
+        return report.format_table(self.document)
+
+    def write(self, out: str | Path, *, plots: bool | None = None) -> list[Path]:
+        """Write ``results.json``, ``episodes.csv`` and (``plots``, default the config's) the PNG plots.
+
+        Returns the written paths. Without matplotlib the plots are skipped and a note is added.
+        """
+        from rantzer_envs.bench.plots import NO_MATPLOTLIB, plots_available
+
+        path = Path(out)
+        if path.exists() and not path.is_dir():
+            raise ValueError(f"out={str(path)!r}: exists and is not a directory")
+        path.mkdir(parents=True, exist_ok=True)
+        report.write_json(self.document, path / "results.json")
+        report.write_csv(self.episodes, path / "episodes.csv")
+        written = [path / "results.json", path / "episodes.csv"]
+        if self.plan.config.plots if plots is None else plots:
+            if plots_available():
+                written += self._plots(path)
+            elif NO_MATPLOTLIB not in self.notes:
+                self.notes.append(NO_MATPLOTLIB)
+        return written
+
+    def _plots(self, out: Path) -> list[Path]:
+        from rantzer_envs.bench import plots
+
+        written = []
+        for name, episodes in self.plan.suites.items():
+            panels: list[tuple[Any, dict[str, tuple[EpisodeResult, np.ndarray]]]] = []
+            for e in episodes:
+                runs = self.trajectories.get((name, e.episode))
+                if runs:
+                    nav = isinstance(e.scene, NavScene)
+                    trajs = {p: (r.result, r.trajectory[:, 0] if nav else r.trajectory) for p, r in runs.items()}
+                    panels.append((e.scene, trajs))
+            if panels:
+                path = out / f"trajectories-{name}.png"
+                plots.plot_trajectories(panels, path, title=f"rantzer bench: {name} suite")
+                written.append(path)
+        sweep = self.document.get("sweep")
+        if sweep is not None:
+            plots.plot_sweep(sweep, out / "sweep-gain.png")
+            written.append(out / "sweep-gain.png")
+        return written

@@ -1,0 +1,123 @@
+"""The library API: ``run(BenchConfig(...))`` is the CLI's run (to the byte), and its ``Results``."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from rantzer_envs.bench import SUITES, BenchConfig, Results, SuiteDef, run
+from rantzer_envs.bench.metrics import OUTCOMES
+from rantzer_envs.bench.report import CSV_COLUMNS
+from rantzer_envs.bench.suites import Episode, SuiteContext
+from rantzer_envs.scenes import gap_trap
+from rantzer_envs.seeding import EVAL_SEED_BASE
+
+POLICIES = ["analytic:k=0.2", "random", "zero"]
+
+
+@pytest.mark.parametrize("seed", [0, 11])
+def test_run_reproduces_the_cli_csv_byte_for_byte(bench: Any, tmp_path: Path, seed: int) -> None:
+    args = ["--suite", "paper", "--suite", "random", "--episodes", "4", "--seed", str(seed), "--workers", "1"]
+    for p in POLICIES:
+        args += ["--policy", p]
+    proc = bench([*args, "--no-plots", "--quiet", "--out", "cli"])
+    assert proc.returncode == 0, proc.stderr
+    config = BenchConfig(suites=["paper", "random"], episodes=4, seed=seed, policies=POLICIES, workers=1, plots=False)
+    results = run(config, out=tmp_path / "lib")
+    cli = (tmp_path / "cli" / "episodes.csv").read_bytes()
+    assert (tmp_path / "lib" / "episodes.csv").read_bytes() == cli
+    assert len(cli.splitlines()) == 1 + len(POLICIES) * (3 + 4)
+    # any seed works: episode k is reset with the evaluation seed EVAL_SEED_BASE + seed + k
+    rows = list(csv.DictReader((tmp_path / "cli" / "episodes.csv").open(encoding="utf-8")))
+    assert {int(r["seed"]) for r in rows if r["suite"] == "random"} == set(
+        range(EVAL_SEED_BASE + seed, EVAL_SEED_BASE + seed + 4)
+    )
+    doc = json.loads((tmp_path / "cli" / "results.json").read_text())
+    assert doc["config"]["seed"] == seed and results.document["results"] == doc["results"]
+    assert results.document["comparisons"] == doc["comparisons"]
+
+
+def test_results_rates_tests_and_tables(tmp_path: Path) -> None:
+    results = run(BenchConfig(suites=["paper"], policies=["analytic:k=0.02", "analytic:k=0.2"], workers=1))
+    assert isinstance(results, Results) and results.policies == ["analytic:k=0.02", "analytic:k=0.2"]
+    assert not (tmp_path / "results.json").exists()  # nothing written unless asked
+    rate = results.rate("analytic:k=0.2", "paper")
+    assert rate.n == 3 and rate.low <= rate.value <= rate.high and rate.value == rate.count / 3
+    all_rates = results.rates()
+    assert sum(all_rates["analytic:k=0.02"]["paper"][o].count for o in OUTCOMES) == 3
+    by_scene = {r.scene: r.outcome for r in results.episodes if r.policy == "analytic:k=0.02"}
+    assert by_scene["paper-fig1"] == "stalled"  # k_a = 0.02 is trapped on Figure 1, 0.2 is not
+    [comparison] = results.comparisons
+    assert comparison.n == 3 and comparison.as_dict() == results.document["comparisons"][0]
+    records = results.records()
+    assert len(records) == 6 and list(records[0]) == list(CSV_COLUMNS)
+    columns = results.columns()
+    assert list(columns) == list(CSV_COLUMNS) and all(len(v) == 6 for v in columns.values())
+    assert "analytic:k=0.2" in results.table() and "McNemar" in results.table()
+    written = results.write(tmp_path / "out", plots=False)
+    assert [p.name for p in written] == ["results.json", "episodes.csv"]
+    with pytest.raises(ValueError, match="outcome='win'"):
+        results.rate("analytic:k=0.2", "paper", "win")
+    with pytest.raises(ValueError, match="'zero' on suite 'paper'"):
+        results.rate("zero", "paper")
+
+
+def test_a_new_suite_is_one_registry_entry(monkeypatch: pytest.MonkeyPatch) -> None:
+    def trap(ctx: SuiteContext) -> tuple[Episode, ...]:
+        scene = gap_trap()
+        return tuple(Episode("trap-copies", k, s, scene, env_scene=scene) for k, s in enumerate(ctx.seeds()))
+
+    entry = SuiteDef("trap-copies", "nav", trap, sampled=True)
+    monkeypatch.setitem(SUITES, ("nav", entry.name), entry)
+    results = run(BenchConfig(suites=["trap-copies"], episodes=2, policies=["zero"], workers=1, plots=False))
+    assert results.suites == ["trap-copies"] and results.rate("zero", "trap-copies", "stalled").n == 2
+    from rantzer_envs.bench.cli import add_arguments
+    from rantzer_envs.cli import OneLineParser
+
+    parser = OneLineParser(prog="rantzer bench")
+    add_arguments(parser)  # --suite offers it too
+    assert parser.parse_args(["--suite", "trap-copies"]).suite == ["trap-copies"]
+
+
+@pytest.mark.parametrize(
+    ("change", "needle"),
+    [
+        ({"env": "car"}, "env='car'"),
+        ({"suites": ["nowhere"]}, "--suite nowhere"),
+        ({"env": "formation", "suites": ["paper"]}, "is a nav suite"),
+        ({"suites": ["preset"]}, "is a formation suite"),
+        ({"episodes": 0}, "episodes=0"),
+        ({"episodes": True}, "episodes=True"),
+        ({"seed": -3}, "seed=-3"),
+        ({"workers": 0}, "workers=0"),
+        ({"backend": "dask"}, "backend='dask'"),
+        ({"address": "1.2.3.4:5"}, "needs backend='ray'"),
+        ({"formation": "square"}, "needs env='formation'"),
+        ({"env_args": {"num_envs": 3}}, "num_envs is set by the bench"),
+        ({"sweep_gain": "1:2"}, "sweep_gain='1:2'"),
+        ({"sweep_gain": [0.5, -1.0]}, "sweep_gain factor=-1.0"),
+        ({"policies": "zero"}, "policies='zero'"),
+        ({"plot_episodes": -1}, "plot_episodes=-1"),
+        ({"plots": "yes"}, "plots='yes'"),
+    ],
+)
+def test_config_rejects_bad_values(change: dict[str, Any], needle: str) -> None:
+    with pytest.raises(ValueError, match=needle.replace("(", r"\(").replace("[", r"\[")):
+        BenchConfig(**change)
+
+
+def test_config_defaults_are_the_cli_defaults() -> None:
+    from rantzer_envs.bench.cli import add_arguments, config_from_args
+    from rantzer_envs.cli import OneLineParser
+
+    parser = OneLineParser(prog="rantzer bench")
+    add_arguments(parser)
+    assert config_from_args(parser.parse_args([])) == BenchConfig()
+    c = BenchConfig(suites=("paper", "paper"), env_args={"dt": 0.05})
+    assert c.suites == ("paper",) and c.env_args == (("dt", 0.05),)
+    assert dataclasses.replace(c, seed=4).seed == 4
