@@ -37,8 +37,8 @@ def test_paper_fig1_stalls_in_the_right_gap_at_0_02() -> None:
     outcome, final = _single(scene, 0.02)
     assert outcome is FlowOutcome.STALLED
     assert np.linalg.norm(final - np.asarray(scene.goal)) > 2.0
-    # trapped at the gap between the middle (0, 0) and the right (1.1, 0) obstacle (docs/theory.md, "Figure 1 of
-    # the paper")
+    # trapped at the gap between the middle (0, 0) and the right (1.1, 0) obstacle
+    # (docs/theory.md, "Figure 1 of the paper")
     assert 0.5 < final[0] < 0.6 and -1.0 < final[1] < 0.5
     assert np.all(scene.betas(final) > 0)
 
