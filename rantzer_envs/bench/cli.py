@@ -2,7 +2,8 @@
 
 With no arguments: the paper suite and 200 random episodes, policies ``analytic:paper``,
 ``analytic:safe`` and the shipped PPO checkpoint when ``baselines/models/ppo-RantzerNav-v0.zip``
-exists; the table is printed and the outputs go to ``./rantzer-out/``.
+exists; the table is printed and the outputs go to ``./rantzer-out/``. A thin layer over the library
+call ``rantzer_envs.bench.run(BenchConfig(...))``.
 """
 
 from __future__ import annotations

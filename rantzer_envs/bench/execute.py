@@ -53,8 +53,8 @@ def run(
     --------
     >>> from rantzer_envs.bench import BenchConfig, run
     >>> results = run(BenchConfig(suites=["paper"], policies=["analytic:k=0.2", "zero"], workers=1))
-    >>> results.rate("analytic:k=0.2", "paper").count
-    2
+    >>> results.rate("analytic:k=0.2", "paper").count  # paper-fig1 reached; the two narrow gaps trap it
+    1
     """
     started = time.perf_counter()
     plan = config if isinstance(config, Plan) else build_plan(config)

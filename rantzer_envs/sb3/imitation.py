@@ -25,6 +25,7 @@ import numpy as np
 import torch as th
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
+from rantzer_envs.seeding import check_training_seed
 from rantzer_envs.validation import as_real, coerce_dataclass, is_int
 
 #: Teachers :func:`dagger` accepts: ``analytic:paper`` or ``analytic:<gain>`` (a number > 0).
@@ -121,10 +122,11 @@ def dagger(
     """Warm-start ``model``'s actor on the teacher by DAgger; returns a JSON-ready report.
 
     The data come from the native batched env ``gymnasium.make_vec(env_id, n_envs, "vector_entry_point")``
-    seeded ``seed`` (row ``i``: ``seed + i``), observations as the env gives them.
+    seeded ``seed`` (row ``i``: ``seed + i``, all below the evaluation stream), observations as the env gives them.
     """
     from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
 
+    seed = check_training_seed(seed, n_envs)  # the warm start trains too: never on evaluation seeds
     t0 = time.perf_counter()
     env = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
     base: Any = env.unwrapped

@@ -51,3 +51,42 @@ def shell_commands(block: Block) -> list[str]:
         if line and not line.startswith("#"):
             out.append(line)
     return out
+
+
+#: The comment that shows what a Python example prints: ``print(x)  # -> 3`` or a line ``# -> 3`` (``...``
+#: stands for any text, e.g. a float that changes from run to run).
+OUTPUT_MARK = "# -> "
+
+
+def expected_output(block: Block) -> list[str]:
+    """The ``# -> TEXT`` comments of a Python block, in order: what it must print."""
+    out = []
+    for line in block.text.splitlines():
+        _, sep, shown = line.partition(OUTPUT_MARK)
+        if sep:
+            out.append(shown.rstrip())
+    return out
+
+
+def output_matches(expected: list[str], printed: str) -> str | None:
+    """None when every expected line matches a printed line, in order (``...`` a wildcard); else the first
+    expected line without a match."""
+    lines = [line.rstrip() for line in printed.splitlines()]
+    k = 0
+    for want in expected:
+        pattern = re.compile(".*".join(re.escape(part) for part in want.split("...")))
+        while k < len(lines) and not pattern.fullmatch(lines[k]):
+            k += 1
+        if k == len(lines):
+            return want
+        k += 1
+    return None
+
+
+def unmarked_print_comments(block: Block) -> list[str]:
+    """``print(...)`` lines with a trailing comment that is not an output mark (an unchecked output)."""
+    return [
+        line.strip()
+        for line in block.text.splitlines()
+        if "print(" in line and "  #" in line and OUTPUT_MARK not in line
+    ]

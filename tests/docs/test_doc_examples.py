@@ -8,7 +8,16 @@ from pathlib import Path
 
 import pytest
 import yaml
-from doc_blocks import NO_RUN, ROOT, Block, blocks, shell_commands
+from doc_blocks import (
+    NO_RUN,
+    ROOT,
+    Block,
+    blocks,
+    expected_output,
+    output_matches,
+    shell_commands,
+    unmarked_print_comments,
+)
 
 PYTHON = blocks("python")
 YAML = blocks("yaml")
@@ -36,7 +45,9 @@ def test_few_blocks_skipped() -> None:
 
 
 @pytest.mark.parametrize("block", [b for b in PYTHON if NO_RUN not in b.flags.split()], ids=lambda b: b.id)
-def test_python_block_runs(block: Block, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_python_block_runs(
+    block: Block, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     (tmp_path / "baselines").symlink_to(ROOT / "baselines")  # examples load the shipped checkpoints
@@ -45,6 +56,22 @@ def test_python_block_runs(block: Block, tmp_path: Path, monkeypatch: pytest.Mon
     t0 = time.perf_counter()
     exec(code, {"__name__": "__main__"})  # as a script would run it
     assert time.perf_counter() - t0 < 60.0, f"{block.id}: examples must stay fast"
+    printed = capsys.readouterr().out
+    missing = output_matches(expected_output(block), printed)
+    assert missing is None, f"{block.id}: prints no line matching '# -> {missing}'; it printed:\n{printed}"
+
+
+def test_shown_outputs_are_marked() -> None:
+    """An output shown in a comment is an ``# -> `` mark (checked above), never an unchecked comment."""
+    unmarked = {b.id: unmarked_print_comments(b) for b in PYTHON if unmarked_print_comments(b)}
+    assert unmarked == {}
+    assert sum(len(expected_output(b)) for b in PYTHON if b.path.name == "README.md") >= 8
+
+
+def test_output_check_can_fail() -> None:
+    assert output_matches(["a ... c", "d"], "x\na b c\nd\n") is None
+    assert output_matches(["d", "a ... c"], "a b c\nd\n") == "a ... c"  # order matters
+    assert output_matches(["(8, 34)"], "(8, 35)") == "(8, 34)"
 
 
 @pytest.mark.parametrize("block", YAML, ids=lambda b: b.id)
