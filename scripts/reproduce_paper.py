@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from rantzer_envs.core.bounds import gain_bound_formation, gain_bound_single, m1, m2
+from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation, gain_bound_single, m1, m2
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.flows import formation_flow, navigation_flow
 from rantzer_envs.scenes import gap_trap, paper_fig1, paper_fig1_narrow, paper_fig2, paper_fig2_wide
@@ -81,7 +81,7 @@ def figure2(out: Path, fast: bool) -> list[dict[str, Any]]:
     fig, axes = plt.subplots(1, 2, figsize=(8.4, 4.2), dpi=80 if fast else 110)
     for ax, spec in zip(axes, (paper_fig2(), paper_fig2_wide())):
         assert spec.start is not None
-        k_f = 1.1 * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
+        k_f = PAPER_GAIN_FACTOR * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
         result = formation_flow(spec, k_f, [spec.start], dt=0.02, max_speed=0.05, max_steps=20000, record_every=1)
         assert result.trajectory is not None
         traj = result.trajectory[:, 0]

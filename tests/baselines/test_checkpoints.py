@@ -1,7 +1,8 @@
 """The shipped checkpoints load, are small, carry metadata, and pass `rantzer bench` above stated floors.
 
 Floors (deliberately below the figures in baselines/README.md, which use 200 episodes; these runs use few):
-navigation success >= 85% and collisions <= 10% on 20 random-suite episodes (seeds 1_000_000..1_000_019),
+navigation success >= 85% and collisions <= 10% on 20 random-suite episodes (``rantzer bench --seed 0``: reset
+seeds 1_000_000..1_000_019 of the evaluation stream, those the README figures were measured on),
 the from-scratch navigation PPO success >= 65% there, formation ``square`` success >= 80% on 10 episodes.
 """
 
@@ -13,6 +14,8 @@ import sys
 from pathlib import Path
 
 import pytest
+
+from rantzer_envs.seeding import EVAL_SEED_BASE, check_training_seed, evaluation_seed
 
 ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "baselines" / "models"
@@ -30,11 +33,12 @@ def test_checkpoint_files(path: Path) -> None:
     assert path.is_file(), f"{path} is missing"
     assert path.stat().st_size < 5 * 2**20
     meta = json.loads(path.with_suffix(".json").read_text())
-    assert meta["algo"] == "ppo" and meta["seed"] < 1_000_000
+    assert meta["algo"] == "ppo" and check_training_seed(meta["seed"]) == meta["seed"]
     # the zip acts on raw observations: normalisation is baked in, or the policy never normalised
     norm_obs = bool(meta["hyperparams"]["normalize"]) and meta["hyperparams"]["normalize"].get("norm_obs", True)
     assert meta["obs_normalization_baked_into_zip"] is norm_obs
-    assert meta["evaluation"]["seeds"][0] >= 1_000_000
+    # evaluated on the evaluation stream of seed 0, as `rantzer bench` (default --seed 0) evaluates them
+    assert meta["evaluation"]["seeds"][0] == evaluation_seed(0) == EVAL_SEED_BASE
     assert set(meta["versions"]) >= {"stable-baselines3", "torch", "gymnasium"}
 
 

@@ -15,6 +15,7 @@ import pytest
 from stable_baselines3 import PPO, SAC, TD3
 
 from rantzer_envs.sb3.evaluation import evaluate_episodes
+from rantzer_envs.seeding import evaluation_seed, evaluation_seeds
 
 ROOT = Path(__file__).resolve().parents[2]
 TRAIN = ROOT / "baselines" / "train.py"
@@ -72,14 +73,17 @@ def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> N
     assert meta["timesteps"] >= steps and meta["train_wall_time_s"] > 0
     assert meta["versions"]["stable-baselines3"].startswith("2.")
     ev = meta["evaluation"]
-    assert ev["episodes"] == 2 and ev["seeds"] == [1_000_000, 1_000_001]
+    assert ev["episodes"] == 2 and ev["seeds"] == [evaluation_seed(0, 0), evaluation_seed(0, 1)] == [
+        1_000_000,
+        1_000_001,
+    ]
     assert ev["success_rate"] + ev["collision_rate"] + ev["timeout_rate"] == pytest.approx(1.0)
     assert len(meta["periodic_evaluation"]) >= 1
 
     model = ALGOS[algo].load(out / f"{stem}.zip", device="cpu")
     assert (out / f"{stem}.vecnormalize.pkl").exists() == (algo == "ppo")
     assert meta["obs_normalization_baked_into_zip"] == (algo == "ppo")
-    seeds = [1_000_000, 1_000_001]
+    seeds = evaluation_seeds(0, 2)
     # raw observations: the zip is self-contained (normalisation baked in)
     again = evaluate_episodes(model, env_id, seeds, env_kwargs=ENVS[env_id])
     assert again.as_dict()["success_rate"] == ev["success_rate"]  # deterministic: reload reproduces the JSON
