@@ -40,9 +40,6 @@ class Plan:
     policies : tuple of PolicySpec
     suites : dict of str to tuple of Episode
     settings : RunSettings
-    record : dict of str to bool
-        Per suite, whether every episode's trajectory is recorded for the plots (else the first
-        ``plot_episodes``).
     """
 
     config: BenchConfig

@@ -121,3 +121,25 @@ def test_config_defaults_are_the_cli_defaults() -> None:
     c = BenchConfig(suites=("paper", "paper"), env_args={"dt": 0.05})
     assert c.suites == ("paper",) and c.env_args == (("dt", 0.05),)
     assert dataclasses.replace(c, seed=4).seed == 4
+
+
+def test_a_rewritten_checkpoint_is_read_afresh(tmp_path: Path) -> None:
+    """Nothing loaded outlives a run: the same path holding another model gives that model's episodes."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    import rantzer_envs.envs  # noqa: F401  (registers RantzerNav-v0)
+
+    path = tmp_path / "model.zip"
+    spec = f"sb3:PPO:{path}"
+    config = BenchConfig(suites=["random"], episodes=3, policies=[spec], workers=1, plots=False, max_steps=60)
+    paths = []
+    for seed in (0, 1):
+        env = gym.make("RantzerNav-v0")
+        model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, seed=seed, device="cpu")
+        model.learn(total_timesteps=64)
+        model.save(str(path))
+        paths.append([r.path_length for r in run(config).episodes])
+        if seed == 0:
+            assert [r.path_length for r in run(config).episodes] == paths[0]  # deterministic on one model
+    assert paths[0] != paths[1]
