@@ -90,7 +90,7 @@ class AnalyticNavPolicy:
     ``"safe"``      125 / 14 / 61     140 / 0 / 60
     ==============  ================  ================
 
-    With ``"flow"`` every episode ends as the continuous flow (``rantzer_envs.flows.navigation_flow``,
+    With ``"flow"`` every episode ends as the continuous flow (``rantzer_envs.audit.flows.navigation_flow``,
     ``dt = 0.02``, 100 s) ends: the ``"paper"`` failure is a stall at a spurious minimum (THEORY 5), and
     the ``"safe"`` gains (often ``< 0.01``) leave 60 robots still crawling towards the goal after 100 s. On
     Figure 1 at ``dt = 0.1``, ``k_a = 0.2`` reaches the goal in 128 steps with ``"flow"`` and collides
