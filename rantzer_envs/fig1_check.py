@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
+from rantzer_envs.audit.flows import navigation_flow
 from rantzer_envs.core.bounds import gain_bound_single, m1
 from rantzer_envs.core.flow import FlowOutcome
-from rantzer_envs.audit.flows import navigation_flow
 from rantzer_envs.scenes import paper_fig1
 
 

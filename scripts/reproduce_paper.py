@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
+from rantzer_envs.audit.flows import formation_flow, navigation_flow
 from rantzer_envs.core.bounds import gain_bound_formation, gain_bound_single, m1, m2
 from rantzer_envs.core.flow import FlowOutcome
-from rantzer_envs.audit.flows import formation_flow, navigation_flow
 from rantzer_envs.scenes import gap_trap, paper_fig1, paper_fig1_narrow, paper_fig2, paper_fig2_wide
 from rantzer_envs.scenes.model import NavScene
 

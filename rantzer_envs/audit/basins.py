@@ -7,9 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import beta as beta_dist
 
+from rantzer_envs.audit.flows import navigation_flow
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.profile import FloatArray
-from rantzer_envs.audit.flows import navigation_flow
 from rantzer_envs.scenes.model import NavScene
 
 #: Flow settings for basin estimates: linearly implicit steps stay accurate at this ``dt`` (checked

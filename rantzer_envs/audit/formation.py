@@ -9,10 +9,10 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.audit.basins import check_seed, clopper_pearson
+from rantzer_envs.audit.flows import formation_flow
 from rantzer_envs.core.bounds import gain_bound_formation, m2
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.profile import FloatArray
-from rantzer_envs.audit.flows import formation_flow
 from rantzer_envs.scenes.model import FormationSpec
 
 #: Default audited gain: bound (11) times this factor.

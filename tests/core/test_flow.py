@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rantzer_envs.audit.flows import formation_flow, navigation_flow
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.flow import FlowOutcome, FlowResult, integrate_flow
-from rantzer_envs.audit.flows import formation_flow, navigation_flow
 from rantzer_envs.scenes import (
     NavScene,
     formation_from_dict,
@@ -37,7 +37,8 @@ def test_paper_fig1_stalls_in_the_right_gap_at_0_02() -> None:
     outcome, final = _single(scene, 0.02)
     assert outcome is FlowOutcome.STALLED
     assert np.linalg.norm(final - np.asarray(scene.goal)) > 2.0
-    # trapped at the gap between the middle (0, 0) and the right (1.1, 0) obstacle (docs/theory.md, "Figure 1 of the paper")
+    # trapped at the gap between the middle (0, 0) and the right (1.1, 0) obstacle
+    # (docs/theory.md, "Figure 1 of the paper")
     assert 0.5 < final[0] < 0.6 and -1.0 < final[1] < 0.5
     assert np.all(scene.betas(final) > 0)
 
@@ -207,7 +208,7 @@ def test_integrate_flow_on_a_quadratic_bowl() -> None:
 
 
 def test_integrate_flow_stalls_at_a_spurious_minimum() -> None:
-    """The subharmonic example of docs/theory.md, "What is true", (x^2-1)^2 + 3y^2 + 0.1(x-1)^2: the left minimum stalls."""
+    """The subharmonic example (x^2-1)^2 + 3y^2 + 0.1(x-1)^2 (docs/theory.md, "What is true"): left minimum stalls."""
 
     def grad(q: np.ndarray) -> np.ndarray:
         x, y = q[:, 0], q[:, 1]

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rantzer_envs.core.bounds import gain_bound_formation, gain_bound_single, m1
 from rantzer_envs.audit.flows import navigation_flow
+from rantzer_envs.core.bounds import gain_bound_formation, gain_bound_single, m1
 from rantzer_envs.scenes import (
     NAV_PRESETS,
     NavScene,
