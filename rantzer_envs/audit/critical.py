@@ -9,10 +9,11 @@ Seeds come from four places, so that no critical point is missed at any scale:
   points of the alignment curve ``Gamma`` whose gain ``k(q)`` is within a factor 2 of the gain, plus
   points on the line through each such gap (perpendicular to the centre line, denser near the gap);
 * for each obstacle, the sign changes of ``k(q) - k_a`` on the ray from ``q*`` through its centre,
-  where the single-obstacle saddles lie (THEORY 5).
+  where the single-obstacle saddles lie (docs/theory.md, "What is true").
 
 Each seed is refined by damped Newton until ``|grad phi| < 1e-8``; converged points closer than
-``1e-7`` are merged and classified by the eigenvalues of ``Hess phi``.
+``1e-7`` are merged and classified by the eigenvalues of ``Hess phi``. Seeds are refined in batches of
+``NEWTON_BATCH`` (each seed's iteration is independent of the others), with the scene's local field.
 """
 
 from __future__ import annotations
@@ -20,16 +21,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from rantzer_envs.audit.field import SceneField
+from rantzer_envs.audit.geometry import AuditGeometry
 from rantzer_envs.audit.newton import newton_roots, polish
-from rantzer_envs.audit.spectrum import _pair_grid, alignment_points, overlapping_pairs
-from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
 
 #: Distance under which two refined critical points are the same point.
 MERGE_DISTANCE = 1e-7
+#: Seeds refined together (bounds the memory of the Newton iterations).
+NEWTON_BATCH = 40_000
+#: Obstacles whose rays are sampled together.
+RAY_BATCH = 500
 
 
 @dataclass(frozen=True)
@@ -85,38 +90,55 @@ def search_box(scene: NavScene, margin: float = 0.0) -> tuple[FloatArray, FloatA
 
 def _grid_minima(field: SceneField, grid: FloatArray, k: float) -> FloatArray:
     """Nodes of ``grid`` ``(ny, nx, 2)`` where ``|grad phi|^2`` is no larger than at its 8 neighbours."""
-    ny, nx = grid.shape[:2]
-    val = np.full((ny + 2, nx + 2), np.inf)
-    free = field.free(grid)
-    inner = np.full((ny, nx), np.inf)
+    return _grid_minima_many(field, [grid], k)[0]
+
+
+def _grid_minima_many(field: SceneField, grids: list[FloatArray], k: float) -> list[FloatArray]:
+    """:func:`_grid_minima` of each grid, the gradients of all grids evaluated in one batch."""
+    flat = np.concatenate([g.reshape(-1, 2) for g in grids])
+    free = field.free(flat)
+    sq = np.full(flat.shape[0], np.inf)
     if free.any():
-        g = field.gradient(grid[free], np.full(int(free.sum()), k))
-        inner[free] = np.einsum("bi,bi->b", g, g)
-    val[1:-1, 1:-1] = inner
-    centre = val[1:-1, 1:-1]
-    is_min = np.isfinite(centre)
-    for dy in (-1, 0, 1):
-        for dx in (-1, 0, 1):
-            if dy or dx:
-                is_min &= centre <= val[1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
-    return grid[is_min]
+        g = field.gradient(flat[free], np.full(int(free.sum()), k))
+        sq[free] = np.einsum("bi,bi->b", g, g)
+    out = []
+    offset = 0
+    for grid in grids:
+        ny, nx = grid.shape[:2]
+        val = np.full((ny + 2, nx + 2), np.inf)
+        val[1:-1, 1:-1] = sq[offset : offset + ny * nx].reshape(ny, nx)
+        offset += ny * nx
+        centre = val[1:-1, 1:-1]
+        is_min = np.isfinite(centre)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dy or dx:
+                    is_min &= centre <= val[1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+        out.append(grid[is_min])
+    return out
 
 
 def _ray_seeds(field: SceneField, k: float, samples: int = 400) -> FloatArray:
     """Sign changes of ``k(q) - k`` on the ray from ``q*`` through each obstacle, behind it, in its zone."""
     scene = field.scene
     goal = field.goal
+    m = len(scene.obstacles)
     out = []
-    for o in range(len(scene.obstacles)):
-        c, big_r, z = scene.centers[o], float(scene.inflated_radii[o]), float(scene.zone_radii()[o])
+    frac = np.geomspace(1e-6, 1.0, samples)
+    for lo in range(0, m, RAY_BATCH):
+        o = np.arange(lo, min(m, lo + RAY_BATCH))
+        c, big_r, z = scene.centers[o], scene.inflated_radii[o], scene.zone_radii()[o]
         u = c - goal
-        u = u / np.linalg.norm(u)
-        t = big_r + (z - big_r) * np.geomspace(1e-6, 1.0, samples)
-        pts = c + t[:, None] * u
-        free = field.free(pts)
-        diff = np.where(free, field.alignment_gain(pts) - k, np.nan)
-        change = np.flatnonzero(diff[:-1] * diff[1:] < 0)
-        out.append(0.5 * (pts[change] + pts[change + 1]))
+        u = u / np.linalg.norm(u, axis=1, keepdims=True)
+        t = big_r[:, None] + (z - big_r)[:, None] * frac
+        pts = c[:, None, :] + t[..., None] * u[:, None, :]
+        flat = pts.reshape(-1, 2)
+        free = field.free(flat)
+        diff = np.full(flat.shape[0], np.nan)
+        diff[free] = field.alignment_gain(flat[free]) - k
+        diff = diff.reshape(o.size, samples)
+        row, col = np.nonzero(diff[:, :-1] * diff[:, 1:] < 0)
+        out.append(0.5 * (pts[row, col] + pts[row, col + 1]))
     return np.concatenate(out).reshape(-1, 2) if out else np.zeros((0, 2))
 
 
@@ -145,39 +167,75 @@ def _classify(eig: FloatArray) -> str:
     return "saddle"
 
 
-def find_critical_points(scene: NavScene, k_a: float, *, grid_points: int = 200) -> list[CriticalPoint]:
+def _pair_seeds(geo: AuditGeometry, k_a: float) -> list[FloatArray]:
+    """Seeds from the graded grid over each lens: grid minima of ``|grad phi|``, points of ``Gamma`` whose
+    gain is within a factor 2 of ``k_a``, and the line through the gap."""
+    scene = geo.scene
+    seeds = []
+    sample, _owner = geo.gamma()
+    ratio = sample.gains / k_a
+    near = (ratio > 0.5) & (ratio < 2.0)
+    for batch in geo.pair_batches():
+        seeds += _grid_minima_many(geo.field, [g for _, g, _r in batch], k_a)
+        for n, _g, _r in batch:
+            i, j = geo.pairs[n]
+            seeds.append(_gap_axis_seeds(scene, i, j))
+    seeds.append(sample.points[near])
+    return seeds
+
+
+def _refine(field: SceneField, q0: FloatArray, k_a: float) -> tuple[FloatArray, FloatArray]:
+    """Newton then polishing from every seed, in batches; the converged points and their ``|grad phi|``."""
+    found, gnorm = [], []
+    for lo in range(0, q0.shape[0], NEWTON_BATCH):
+        res = newton_roots(field, q0[lo : lo + NEWTON_BATCH], k_a)
+        fine = polish(field, res.q[res.converged], k_a)
+        found.append(fine.q[fine.converged])
+        gnorm.append(fine.grad_norm[fine.converged])
+    return np.concatenate(found).reshape(-1, 2), np.concatenate(gnorm)
+
+
+def _merge(found: FloatArray) -> list[int]:
+    """Indices of ``found`` (sorted) kept by the greedy merge: a point is dropped when it lies within
+    ``MERGE_DISTANCE`` of an earlier kept point.
+
+    The earliest point not yet dropped is always kept; it then drops every point within the distance
+    (a ball query), so the work is one query per kept point.
+    """
+    if found.shape[0] == 0:
+        return []
+    tree = cKDTree(found)
+    dropped = np.zeros(found.shape[0], dtype=bool)
+    unique = []
+    for n in range(found.shape[0]):
+        if dropped[n]:
+            continue
+        unique.append(n)
+        near = np.asarray(tree.query_ball_point(found[n], 2 * MERGE_DISTANCE), dtype=np.intp)
+        near = near[near > n]
+        dropped[near[np.linalg.norm(found[near] - found[n], axis=1) < MERGE_DISTANCE]] = True
+    return unique
+
+
+def find_critical_points(
+    scene: NavScene, k_a: float, *, grid_points: int = 200, geometry: AuditGeometry | None = None
+) -> list[CriticalPoint]:
     """All critical points of ``phi`` at gain ``k_a`` found from the seeds above, sorted by ``phi``."""
-    field = SceneField(scene)
+    geo = AuditGeometry.of(scene) if geometry is None else geometry
+    field = geo.field
     lo, hi = search_box(scene, margin=0.02)
     xs = np.linspace(lo[0], hi[0], grid_points)
     ys = np.linspace(lo[1], hi[1], grid_points)
     seeds = [field.goal[None], _grid_minima(field, np.stack(np.meshgrid(xs, ys), axis=-1), k_a)]
     seeds.append(_ray_seeds(field, k_a))
-    z = scene.zone_radii()
-    for i, j in overlapping_pairs(scene):
-        grid, subset = _pair_grid(scene, i, j)
-        sub = SceneField(scene, subset)
-        seeds.append(_grid_minima(sub, grid, k_a))
-        dist = np.linalg.norm(grid[..., None, :] - scene.centers, axis=-1)
-        region = (dist[..., i] < z[i]) & (dist[..., j] < z[j])
-        gamma = alignment_points(sub, grid, region)
-        ratio = sub.alignment_gain(gamma) / k_a
-        seeds.append(gamma[(ratio > 0.5) & (ratio < 2.0)])
-        seeds.append(_gap_axis_seeds(scene, i, j))
-    q0 = np.concatenate(seeds)
-    res = newton_roots(field, q0, k_a)
-    fine = polish(field, res.q[res.converged], k_a)
-    found, gnorm = fine.q[fine.converged], fine.grad_norm[fine.converged]
+    seeds += _pair_seeds(geo, k_a)
+    found, gnorm = _refine(field, np.concatenate(seeds), k_a)
     order = np.lexsort((found[:, 1], found[:, 0]))
     found, gnorm = found[order], gnorm[order]
-    unique: list[int] = []
-    for n in range(found.shape[0]):
-        if not any(np.linalg.norm(found[n] - found[m]) < MERGE_DISTANCE for m in unique):
-            unique.append(n)
+    unique = _merge(found)
     pts, gnorm = found[unique], gnorm[unique]
-    args = (scene.centers, scene.radii, scene.repulsion, scene.robot_radius)
-    eig = np.linalg.eigvalsh(ncore.hess_phi(pts, scene.goal, k_a, *args))
-    values = ncore.phi(pts, scene.goal, k_a, *args)
+    eig = np.linalg.eigvalsh(field.hessian(pts, np.full(pts.shape[0], k_a)))
+    values = field.value(pts, np.full(pts.shape[0], k_a))
     out = [
         CriticalPoint(
             q=(float(p[0]), float(p[1])),

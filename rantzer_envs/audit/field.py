@@ -3,7 +3,12 @@
 The auditor evaluates ``phi_k = k |q - q*|^2 + r_S`` for many points that each carry their own gain
 ``k`` (continuation in the gain, the trap-gain spectrum). The repulsive part and its derivatives
 come from :mod:`rantzer_envs.core.navigation`; only the quadratic attraction is added here, and
-``tests/audit/test_field.py`` checks the sum against the core's ``phi``, ``grad_phi`` and ``hess_phi``.
+``tests/audit/test_audit_field.py`` checks the sum against the core's ``phi``, ``grad_phi`` and ``hess_phi``.
+
+With a :class:`~rantzer_envs.audit.index.ZoneIndex` every evaluation gathers, per point, only the
+obstacles whose zones can contain it and applies the core's robot-centred ``local_*`` functions to
+them: the same terms minus exact zeros (docs/theory.md, "Auditing by clusters"), at a cost that does
+not grow with the number of obstacles of the scene.
 """
 
 from __future__ import annotations
@@ -13,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from rantzer_envs.audit.index import ZoneIndex
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
 from rantzer_envs.scenes.model import NavScene
@@ -29,11 +35,30 @@ class SceneField:
     ----------
     scene : NavScene
     subset : sequence of int, optional
-        Obstacle indices to include (default: all).
+        Obstacle indices to include (default: all); only without ``index``.
+    index : ZoneIndex, optional
+        Evaluate each point with the obstacles the index lists for it (all obstacles of the scene
+        whose zones can reach the point: exactly the full field).
     """
 
     scene: NavScene
     subset: tuple[int, ...] | None = None
+    index: ZoneIndex | None = None
+
+    def __post_init__(self) -> None:
+        if self.index is not None and self.subset is not None:
+            raise ValueError("SceneField: give subset or index, not both")
+
+    def _local(self, q: ArrayLike) -> tuple[tuple[int, ...], FloatArray, FloatArray, np.ndarray]:
+        """Leading shape, offsets ``q_o - q`` ``(B, K, 2)``, radii ``(B, K)`` and mask of the indexed rows."""
+        assert self.index is not None
+        qa = np.asarray(q, dtype=np.float64)
+        lead = qa.shape[:-1]
+        flat = qa.reshape(-1, 2)
+        rows, valid = self.index.neighbours(flat)
+        safe = np.where(valid, rows, 0)
+        offsets = self.index.centers[safe] - flat[:, None, :]
+        return lead, offsets, self.index.inflated[safe], valid
 
     @property
     def centers(self) -> FloatArray:
@@ -57,22 +82,49 @@ class SceneField:
 
     def free(self, q: ArrayLike) -> np.ndarray:
         """True outside every (inflated) obstacle of the scene, shape ``(...)``."""
+        if self.index is not None:
+            lead, offsets, radii, valid = self._local(q)
+            inside = valid & ~(ncore.local_betas(offsets, radii) > 0)
+            return np.asarray(~inside.any(axis=-1)).reshape(lead)
         betas = self.scene.betas(q)
         qa = np.asarray(q)
         return np.all(betas > 0, axis=-1) if betas.shape[-1] else np.ones(qa.shape[:-1], dtype=bool)
 
+    def surface_distance(self, q: FloatArray) -> FloatArray:
+        """Distance from ``q`` ``(B, 2)`` to the nearest inflated obstacle surface, ``(B,)`` (inf if none)."""
+        if self.index is not None:
+            return self.index.surface_distance(q)
+        scene = self.scene
+        if not len(scene.obstacles):
+            return np.full(q.shape[0], np.inf)
+        diff = q[:, None, :] - scene.centers
+        return np.asarray(np.min(np.linalg.norm(diff, axis=-1) - scene.inflated_radii, axis=-1))
+
     def repulsive(self, q: ArrayLike) -> FloatArray:
         """``r_S``, shape ``(...)``."""
+        if self.index is not None:
+            lead, offsets, radii, valid = self._local(q)
+            return ncore.local_repulsive_potential(offsets, radii, valid, self.scene.repulsion).reshape(lead)
         c, r, prof, rr = self._args()
         return ncore.repulsive_potential(q, c, r, prof, rr)
 
     def repulsive_gradient(self, q: ArrayLike) -> FloatArray:
         """``grad r_S``, shape ``(..., 2)``."""
+        if self.index is not None:
+            lead, offsets, radii, valid = self._local(q)
+            zero = np.zeros((offsets.shape[0], 2))
+            g = ncore.local_grad_phi(zero, offsets, radii, valid, 0.0, self.scene.repulsion)
+            return g.reshape(*lead, 2)
         c, r, prof, rr = self._args()
         return ncore.repulsive_gradient(q, c, r, prof, rr)
 
     def repulsive_hessian(self, q: ArrayLike) -> FloatArray:
         """``Hess r_S``, shape ``(..., 2, 2)``."""
+        if self.index is not None:
+            lead, offsets, radii, valid = self._local(q)
+            zero = np.zeros((offsets.shape[0], 2))
+            h = ncore.local_hess_phi(zero, offsets, radii, valid, 0.0, self.scene.repulsion)
+            return h.reshape(*lead, 2, 2)
         c, r, prof, rr = self._args()
         return ncore.repulsive_hessian(q, c, r, prof, rr)
 

@@ -33,11 +33,7 @@ class NewtonResult:
 
 def surface_distance(field: SceneField, q: FloatArray) -> FloatArray:
     """Distance from ``q`` ``(B, 2)`` to the nearest inflated obstacle surface, ``(B,)`` (inf if none)."""
-    scene = field.scene
-    if not len(scene.obstacles):
-        return np.full(q.shape[0], np.inf)
-    diff = q[:, None, :] - scene.centers
-    return np.min(np.linalg.norm(diff, axis=-1) - scene.inflated_radii, axis=-1)
+    return field.surface_distance(q)
 
 
 def _tolerance(field: SceneField, q: FloatArray, k: FloatArray) -> FloatArray:
@@ -69,19 +65,31 @@ def _backtrack(
     points ``(B, 2)``, the accepted ``t`` ``(B,)`` (0 where none) and the mask of accepted points.
     """
     ts = 0.5 ** np.arange(LEVELS, dtype=np.float64)
-    trial = qa[None] + ts[:, None, None] * step[None]
-    flat = trial.reshape(-1, 2)
-    gains = np.broadcast_to(ka, (LEVELS, ka.size)).reshape(-1)
-    free = field.free(flat)
-    values = np.full(flat.shape[0], np.inf)
-    if free.any():
-        values[free] = merit(flat[free], gains[free])
-    good = values.reshape(LEVELS, -1) <= base[None] + ts[:, None] * slope[None]
-    accepted: NDArray[np.bool_] = np.asarray(good.any(axis=0), dtype=bool)
-    first = np.argmax(good, axis=0)
-    cols = np.arange(qa.shape[0])
-    new_q = np.where(accepted[:, None], trial[first, cols], qa)
-    return new_q, np.where(accepted, ts[first], 0.0), accepted
+    n = qa.shape[0]
+    first = np.zeros(n, dtype=np.intp)
+    accepted = np.zeros(n, dtype=bool)
+    # the full step first for every point, then all shorter steps at once for the points it failed:
+    # the same choice as trying every level for every point, at a fraction of the evaluations
+    for levels, todo in ((slice(0, 1), np.arange(n)), (slice(1, LEVELS), None)):
+        if todo is None:
+            todo = np.flatnonzero(~accepted)
+        if todo.size == 0:
+            break
+        tl = ts[levels]
+        trial = qa[todo][None] + tl[:, None, None] * step[todo][None]
+        flat = trial.reshape(-1, 2)
+        gains = np.broadcast_to(ka[todo], (tl.size, todo.size)).reshape(-1)
+        free = field.free(flat)
+        values = np.full(flat.shape[0], np.inf)
+        if free.any():
+            values[free] = merit(flat[free], gains[free])
+        good = values.reshape(tl.size, -1) <= base[todo][None] + tl[:, None] * slope[todo][None]
+        hit = good.any(axis=0)
+        accepted[todo] = hit
+        first[todo] = np.argmax(good, axis=0) + levels.start
+    t = np.where(accepted, ts[first], 0.0)
+    new_q = np.where(accepted[:, None], qa + t[:, None] * step, qa)
+    return new_q, t, accepted
 
 
 def _grad_merit(field: SceneField) -> Callable[[FloatArray, FloatArray], FloatArray]:

@@ -305,3 +305,26 @@ def local_grad_hess_phi(
     g, p, r, mask, k = _local_inputs(goal_offset, obstacle_offsets, radii, valid, k_a)
     d1, d2 = _local_profile_terms(p, r, mask, profile, order=2)
     return _local_grad(g, p, k, d1), _local_hess(p, k, d1, d2)
+
+
+def local_repulsive_potential(
+    obstacle_offsets: ArrayLike,
+    radii: ArrayLike,
+    valid: ArrayLike | None,
+    profile: RepulsiveProfile,
+) -> FloatArray:
+    """``r_S = sum_o r(beta_o)`` at the robot over the valid rows of its obstacle table, shape ``(...)``.
+
+    Arguments as :func:`local_grad_phi` (offsets ``(..., K, 2)``, radii ``(..., K)``, mask ``(..., K)``);
+    ``+inf`` where the robot is inside a valid obstacle. Rows outside their zone (``beta >= d``) add 0.
+    """
+    p = np.asarray(obstacle_offsets, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    if p.shape[-1:] != (2,) or r.shape != p.shape[:-1]:
+        raise ValueError(f"obstacle_offsets {p.shape} and radii {r.shape}: need (..., K, 2) and (..., K)")
+    mask = np.ones(r.shape, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
+    beta = local_betas(p, r)
+    active = mask & ~(beta >= profile.d)
+    terms = np.zeros(beta.shape)
+    terms[active] = profile.value(beta[active])
+    return np.sum(terms, axis=-1)

@@ -1,0 +1,204 @@
+"""The alignment curve ``Gamma`` sampled on grids over overlapping zones, batched over all pairs of a scene.
+
+Every critical point of ``phi_k`` lies on ``Gamma = {q : grad r_S(q) = -lambda (q - q*), lambda > 0}``
+(docs/theory.md, "What is true"). For every pair of overlapping zones a grid graded towards the gap
+between the two discs covers their lens; ``Gamma`` is found as the zero set of
+``sin angle(grad r_S, q - q*)`` by bisecting the grid edges with a sign change. The grids of many pairs
+are evaluated in one batch (at most ``CHUNK_NODES`` nodes at a time), so the work per pair is numpy
+arithmetic rather than Python overhead; every point is computed exactly as it would be alone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import numpy as np
+
+from rantzer_envs.audit.field import SceneField
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.scenes.model import NavScene
+
+#: Geometric growth of the graded grid spacing away from a gap.
+GROWTH = 1.06
+#: Most grid nodes evaluated in one batch (bounds the memory of an audit).
+CHUNK_NODES = 250_000
+#: Bisection steps on a grid edge: ``2^-45`` of its length, about ``1e-13`` relative.
+BISECTIONS = 45
+
+
+@dataclass(frozen=True)
+class AlignmentSample:
+    """Points of ``Gamma`` with their gains and definiteness.
+
+    Attributes
+    ----------
+    points : ndarray, shape (n, 2)
+    gains : ndarray, shape (n,)
+        ``k(q) > 0``.
+    min_eigenvalue : ndarray, shape (n,)
+        Smallest eigenvalue of ``2 k(q) I + Hess r_S(q)``; positive where ``q`` is a strict minimum.
+    """
+
+    points: FloatArray
+    gains: FloatArray
+    min_eigenvalue: FloatArray
+
+    @property
+    def positive_definite(self) -> np.ndarray:
+        """Mask of the points that are strict minima of ``phi_{k(q)}``, shape ``(n,)``."""
+        return self.min_eigenvalue > 0
+
+    @staticmethod
+    def concat(parts: list[AlignmentSample]) -> AlignmentSample:
+        """Stack samples."""
+        if not parts:
+            return AlignmentSample(np.zeros((0, 2)), np.zeros(0), np.zeros(0))
+        return AlignmentSample(
+            np.concatenate([p.points for p in parts]),
+            np.concatenate([p.gains for p in parts]),
+            np.concatenate([p.min_eigenvalue for p in parts]),
+        )
+
+
+def graded_axis(lo: float, hi: float, center: float, h0: float, hmax: float) -> FloatArray:
+    """Sorted nodes covering ``[lo, hi]``: spacing ``h0`` at ``center``, growing by ``GROWTH`` up to ``hmax``."""
+    center = min(max(center, lo), hi)
+    out = [center]
+    for sign, end in ((1.0, hi), (-1.0, lo)):
+        x, h = center, h0
+        while sign * (end - x) > 0:
+            x = x + sign * h
+            out.append(min(x, end) if sign > 0 else max(x, end))
+            h = min(h * GROWTH, hmax)
+    return np.unique(np.array(out))
+
+
+def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
+    """A grid ``(nv, nu, 2)`` over the lens of zones ``i, j``, graded towards their gap, and the mask
+    ``(nv, nu)`` of its nodes inside both zones."""
+    c, big_r, z = scene.centers, scene.inflated_radii, scene.zone_radii()
+    axis = c[j] - c[i]
+    dist = float(np.linalg.norm(axis))
+    u_hat = axis / dist
+    v_hat = np.array([-u_hat[1], u_hat[0]])
+    gap = dist - big_r[i] - big_r[j]
+    u_lo, u_hi = max(-z[i], dist - z[j]), min(z[i], dist + z[j])
+    v_half = float(min(z[i], z[j]))
+    scale = float(min(z[i], z[j]))
+    h0 = float(np.clip(gap / 8.0, 1e-6 * scale, 0.005 * scale))
+    hmax = 0.015 * scale
+    u = graded_axis(float(u_lo), float(u_hi), float(big_r[i] + gap / 2.0), h0, hmax)
+    v = graded_axis(-v_half, v_half, 0.0, h0, hmax)
+    grid = c[i] + u[None, :, None] * u_hat + v[:, None, None] * v_hat
+    region = (np.linalg.norm(grid - c[i], axis=-1) < z[i]) & (np.linalg.norm(grid - c[j], axis=-1) < z[j])
+    return grid, region
+
+
+def zone_grid(scene: NavScene, o: int, points_per_axis: int = 300) -> tuple[FloatArray, np.ndarray]:
+    """A uniform grid over the bounding box of zone ``o`` and the mask of its nodes inside the zone
+    (the full search over every zone, used to cross-check)."""
+    c, z = scene.centers[o], float(scene.zone_radii()[o])
+    x = np.linspace(c[0] - z, c[0] + z, points_per_axis)
+    y = np.linspace(c[1] - z, c[1] + z, points_per_axis)
+    grid = np.stack(np.meshgrid(x, y), axis=-1)
+    return grid, np.linalg.norm(grid - c, axis=-1) < z
+
+
+def sine(field: SceneField, q: FloatArray) -> tuple[FloatArray, np.ndarray]:
+    """``sin angle(grad r_S, q - q*)`` and the mask where ``grad r_S`` points against ``q - q*``."""
+    g = field.repulsive_gradient(q)
+    e = q - field.goal
+    cross = g[..., 0] * e[..., 1] - g[..., 1] * e[..., 0]
+    norm = np.linalg.norm(g, axis=-1) * np.linalg.norm(e, axis=-1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s = np.where(norm > 0, cross / np.where(norm > 0, norm, 1.0), 0.0)
+    opposed = (np.einsum("...i,...i->...", g, e) < 0) & (norm > 0)
+    return s, opposed
+
+
+_EDGES = (
+    ((slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+    ((slice(None, -1), slice(None)), (slice(1, None), slice(None))),
+)
+
+
+def alignment_points_many(field: SceneField, grids: list[tuple[FloatArray, np.ndarray]]) -> list[FloatArray]:
+    """Points of ``Gamma`` on each grid ``(ny, nx, 2)`` restricted to its region ``(ny, nx)``.
+
+    Grid nodes where the sine vanishes exactly are kept; every edge with a strict sign change between
+    two valid nodes, one of them opposed, is bisected to ``1e-13`` of its length (one opposed end
+    suffices: across a narrow gap ``grad r_S`` turns so fast that the far end of an edge crossing
+    ``Gamma`` can already point with ``q - q*``; roots that are not opposed are dropped later). Per grid
+    the points come as: exact zeros, roots on the ``x`` edges, roots on the ``y`` edges.
+    """
+    if not grids:
+        return []
+    flat = np.concatenate([g.reshape(-1, 2) for g, _ in grids])
+    region = np.concatenate([r.ravel() for _, r in grids])
+    valid = region.copy()
+    if region.any():
+        valid[region] = field.free(flat[region])
+    s = np.zeros(flat.shape[0])
+    opposed = np.zeros(flat.shape[0], dtype=bool)
+    if valid.any():
+        s[valid], opposed[valid] = sine(field, flat[valid])
+    pieces: list[list[FloatArray]] = []
+    ends_a, ends_b, signs, owners = [], [], [], []
+    offset = 0
+    for n, (grid, _) in enumerate(grids):
+        size = grid.shape[0] * grid.shape[1]
+        v = valid[offset : offset + size].reshape(grid.shape[:2])
+        sg = s[offset : offset + size].reshape(grid.shape[:2])
+        op = opposed[offset : offset + size].reshape(grid.shape[:2])
+        offset += size
+        pieces.append([grid[v & op & (sg == 0)]])
+        for d, (a_sl, b_sl) in enumerate(_EDGES):
+            edge = v[a_sl] & v[b_sl] & (sg[a_sl] * sg[b_sl] < 0) & (op[a_sl] | op[b_sl])
+            if edge.any():
+                ends_a.append(grid[a_sl][edge])
+                ends_b.append(grid[b_sl][edge])
+                signs.append(sg[a_sl][edge])
+                owners.append(np.full(int(edge.sum()), 2 * n + d))
+    if ends_a:
+        a, b, sa = np.concatenate(ends_a), np.concatenate(ends_b), np.concatenate(signs)
+        for _ in range(BISECTIONS):
+            mid = 0.5 * (a + b)
+            sm, _opp = sine(field, mid)
+            left = np.sign(sm) == np.sign(sa)
+            a = np.where(left[:, None], mid, a)
+            sa = np.where(left, sm, sa)
+            b = np.where(left[:, None], b, mid)
+        roots, owner = 0.5 * (a + b), np.concatenate(owners)
+        order = np.argsort(owner, kind="stable")
+        roots, owner = roots[order], owner[order]
+        bounds = np.searchsorted(owner, np.arange(2 * len(grids) + 1))
+        for n in range(len(grids)):
+            for d in range(2):
+                pieces[n].append(roots[bounds[2 * n + d] : bounds[2 * n + d + 1]])
+    return [np.concatenate(p).reshape(-1, 2) for p in pieces]
+
+
+def evaluate_alignment(field: SceneField, points: FloatArray) -> AlignmentSample:
+    """The opposed free points of ``points`` ``(n, 2)`` with their gains and smallest eigenvalues."""
+    if points.shape[0] == 0:
+        return AlignmentSample.concat([])
+    _s, opposed = sine(field, points)
+    points = points[opposed & field.free(points)]
+    k = field.alignment_gain(points)
+    w = np.asarray(np.linalg.eigvalsh(field.hessian(points, k)), dtype=np.float64)
+    return AlignmentSample(points, k, w[:, 0])
+
+
+def chunked(sizes: list[int], limit: int = CHUNK_NODES) -> Iterator[list[int]]:
+    """Consecutive runs of indices whose ``sizes`` sum to at most ``limit`` (a run holds at least one)."""
+    run: list[int] = []
+    total = 0
+    for n, size in enumerate(sizes):
+        if run and total + size > limit:
+            yield run
+            run, total = [], 0
+        run.append(n)
+        total += size
+    if run:
+        yield run

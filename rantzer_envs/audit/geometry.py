@@ -1,0 +1,113 @@
+"""What one audit of a scene computes once: the field, the overlapping pairs, the clusters and ``Gamma``.
+
+``AuditGeometry.of(scene)`` evaluates with a :class:`~rantzer_envs.audit.index.ZoneIndex` (each point
+sees only the obstacles whose zones can reach it); ``AuditGeometry.of(scene, clustered=False)`` evaluates
+every point with every obstacle of the scene, the un-clustered computation the tests compare against.
+The sample of ``Gamma`` does not depend on the gain, so the safe gain and the critical points at any gain
+share it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from rantzer_envs.audit.field import SceneField
+from rantzer_envs.audit.gamma import (
+    CHUNK_NODES,
+    AlignmentSample,
+    alignment_points_many,
+    evaluate_alignment,
+    pair_grid,
+)
+from rantzer_envs.audit.index import IntArray, ZoneIndex, cluster_labels, overlapping_pairs
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.scenes.model import NavScene
+
+PairGrid = tuple[int, FloatArray, np.ndarray]
+
+
+@dataclass(frozen=True)
+class AuditGeometry:
+    """The shared, gain-independent part of an audit.
+
+    Attributes
+    ----------
+    scene : NavScene
+    field : SceneField
+        Local (indexed) or, with ``clustered=False``, the whole scene at every point.
+    pairs : list of (int, int)
+        Overlapping zones, ``i < j``, lexicographic.
+    labels : ndarray of int, shape (M,)
+        Cluster of each obstacle.
+    """
+
+    scene: NavScene
+    field: SceneField
+    pairs: list[tuple[int, int]]
+    labels: IntArray
+    _cache: dict[str, object] = field(default_factory=dict, repr=False, compare=False)
+
+    @classmethod
+    def of(cls, scene: NavScene, *, clustered: bool = True) -> AuditGeometry:
+        """The geometry of ``scene`` (``clustered``: local evaluation through a zone index)."""
+        pairs = overlapping_pairs(scene)
+        index = ZoneIndex.build(scene) if len(scene.obstacles) else None
+        scene_field = SceneField(scene, index=index) if clustered and index is not None else SceneField(scene)
+        return cls(scene, scene_field, pairs, cluster_labels(scene, pairs))
+
+    @property
+    def num_clusters(self) -> int:
+        """Number of clusters (an obstacle whose zone meets no other is a cluster of its own)."""
+        return int(self.labels.max()) + 1 if self.labels.size else 0
+
+    def pair_batches(self, limit: int = CHUNK_NODES) -> Iterator[list[PairGrid]]:
+        """``(pair index, grid, region)`` of every pair, in runs of at most ``limit`` grid nodes."""
+        run: list[PairGrid] = []
+        total = 0
+        for n, (i, j) in enumerate(self.pairs):
+            grid, region = pair_grid(self.scene, i, j)
+            size = grid.shape[0] * grid.shape[1]
+            if run and total + size > limit:
+                yield run
+                run, total = [], 0
+            run.append((n, grid, region))
+            total += size
+        if run:
+            yield run
+
+    def gamma(self) -> tuple[AlignmentSample, IntArray]:
+        """``Gamma`` over every lens, with the pair each point came from ``(n,)`` (computed once)."""
+        cached = self._cache.get("gamma")
+        if cached is None:
+            parts, owners = [], []
+            for batch in self.pair_batches():
+                found = alignment_points_many(self.field, [(g, r) for _, g, r in batch])
+                for (n, _g, _r), pts in zip(batch, found):
+                    sample = evaluate_alignment(self.field, pts)
+                    parts.append(sample)
+                    owners.append(np.full(sample.points.shape[0], n, dtype=np.intp))
+            owner = np.concatenate(owners) if owners else np.zeros(0, dtype=np.intp)
+            cached = (AlignmentSample.concat(parts), owner)
+            self._cache["gamma"] = cached
+        sample, owner = cached  # type: ignore[misc]
+        return sample, owner
+
+    def cluster_of(self, points: FloatArray) -> IntArray:
+        """Cluster whose zones hold each point ``(n, 2)``; ``-1`` outside every zone."""
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        out = np.full(pts.shape[0], -1, dtype=np.intp)
+        if not len(self.scene.obstacles) or pts.shape[0] == 0:
+            return out
+        index = self.field.index or ZoneIndex.build(self.scene)
+        rows, valid = index.neighbours(pts)
+        safe = np.where(valid, rows, 0)
+        beta = np.sum((pts[:, None, :] - index.centers[safe]) ** 2, axis=-1) - index.inflated[safe] ** 2
+        inside = valid & (beta < self.scene.repulsion.d)
+        # the zones around one point all belong to one cluster (they intersect)
+        first = np.argmax(inside, axis=1)
+        hit = inside.any(axis=1)
+        out[hit] = self.labels[rows[np.flatnonzero(hit), first[hit]]]
+        return out

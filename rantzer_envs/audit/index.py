@@ -1,0 +1,221 @@
+"""Which obstacles matter near a point: a cell table over the scene, overlapping zones and their clusters.
+
+The repulsion of obstacle ``o`` is ``r(beta_o)`` and ``r``, ``r'``, ``r''`` are exactly zero for
+``beta_o >= d`` (docs/theory.md, "The repulsive profile"), that is outside the open disc of radius
+``Z_o = sqrt(d + R_o^2)`` around its centre, its repulsion zone. So at a point ``q`` only the obstacles
+whose zones contain ``q`` contribute to ``phi``, its gradient and its Hessian, and a point inside an
+obstacle is inside that obstacle's zone. :class:`ZoneIndex` lays a uniform grid of square cells over the
+scene and stores, for every cell, the obstacles whose zones meet it (built once with scipy's ``cKDTree``);
+an evaluation at ``B`` points then gathers at most ``K`` obstacles per point, ``K`` the largest number
+of zones meeting one cell, instead of all ``M``. It also stores, per cell, the obstacles that can hold the
+nearest obstacle surface of a point in the cell, so the distance to the nearest surface is exact too.
+
+The connected components of the graph "zones ``i`` and ``j`` intersect" are the scene's *clusters*
+(docs/theory.md, "Auditing by clusters").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.scenes.model import NavScene
+
+IntArray = NDArray[np.intp]
+
+#: Most cells along the longer side of the table (coarser cells beyond, so the table stays small).
+MAX_CELLS_PER_SIDE = 512
+#: Most nearest-surface candidates stored for a cell; points in cells with more are handled brute force.
+MAX_SURFACE_CANDIDATES = 32
+
+
+def overlapping_pairs(scene: NavScene) -> list[tuple[int, int]]:
+    """Obstacle pairs ``i < j`` whose repulsion zones intersect, ``|q_i - q_j| < Z_i + Z_j``, in
+    lexicographic order (a ``cKDTree`` finds the candidates: ``O(M log M)`` for a map)."""
+    m = len(scene.obstacles)
+    if m < 2:
+        return []
+    z = scene.zone_radii()
+    c = scene.centers
+    cand = cKDTree(c).query_pairs(2.0 * float(np.max(z)), output_type="ndarray")
+    if cand.size == 0:
+        return []
+    i, j = np.minimum(cand[:, 0], cand[:, 1]), np.maximum(cand[:, 0], cand[:, 1])
+    keep = np.linalg.norm(c[i] - c[j], axis=1) < z[i] + z[j]
+    i, j = i[keep], j[keep]
+    order = np.lexsort((j, i))
+    return [(int(a), int(b)) for a, b in zip(i[order], j[order])]
+
+
+def cluster_labels(scene: NavScene, pairs: list[tuple[int, int]] | None = None) -> IntArray:
+    """Cluster of each obstacle ``(M,)``: connected components of overlapping zones, numbered in the
+    order of their smallest obstacle index."""
+    m = len(scene.obstacles)
+    if m == 0:
+        return np.zeros(0, dtype=np.intp)
+    pairs = overlapping_pairs(scene) if pairs is None else pairs
+    arr = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
+    graph = coo_matrix((np.ones(arr.shape[0]), (arr[:, 0], arr[:, 1])), shape=(m, m))
+    raw = connected_components(graph, directed=False)[1]
+    _, first = np.unique(raw, return_index=True)
+    rank = np.empty(first.size, dtype=np.intp)
+    rank[np.argsort(first)] = np.arange(first.size)
+    return np.asarray(rank[raw], dtype=np.intp)
+
+
+def _rect_distance(points: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """Distance from ``points`` ``(n, 2)`` to the closed rectangles ``[lo, hi]`` ``(n, 2)``."""
+    gap = np.maximum(np.maximum(lo - points, points - hi), 0.0)
+    return np.asarray(np.hypot(gap[:, 0], gap[:, 1]), dtype=np.float64)
+
+
+def _rect_far(points: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """Largest distance from ``points`` ``(n, 2)`` to a point of the rectangles ``[lo, hi]`` ``(n, 2)``."""
+    far = np.maximum(np.abs(points - lo), np.abs(points - hi))
+    return np.asarray(np.hypot(far[:, 0], far[:, 1]), dtype=np.float64)
+
+
+def _pad(cells: IntArray, obstacles: IntArray, ncells: int) -> IntArray:
+    """Rows ``(ncells + 1, K)`` of obstacle indices per cell, ascending, ``-1`` padded (the last row empty)."""
+    order = np.lexsort((obstacles, cells))
+    cells, obstacles = cells[order], obstacles[order]
+    counts = np.bincount(cells, minlength=ncells)
+    width = max(int(counts.max()) if counts.size else 0, 1)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    table = np.full((ncells + 1, width), -1, dtype=np.intp)
+    table[cells, np.arange(cells.size) - start[cells]] = obstacles
+    return table
+
+
+@dataclass(frozen=True)
+class ZoneIndex:
+    """Cell table of a scene's obstacles (see the module docstring).
+
+    Attributes
+    ----------
+    centers, inflated, zones : ndarray
+        Obstacle centres ``(M, 2)``, inflated radii ``(M,)`` and zone radii ``(M,)``.
+    origin : ndarray, shape (2,)
+        Lower corner of the table; cells are squares of side ``cell``, ``shape`` of them per axis.
+    zone_table : ndarray of int, shape (C + 1, K)
+        Obstacles whose zones meet each cell (row ``C``: outside the table, empty).
+    surface_table : ndarray of int, shape (C + 1, Ks)
+        Obstacles that can hold the nearest surface of a point of each cell; ``overflow`` ``(C + 1,)``
+        marks the cells (and the outside row) where every obstacle must be checked.
+    """
+
+    centers: FloatArray
+    inflated: FloatArray
+    zones: FloatArray
+    origin: FloatArray
+    cell: float
+    shape: tuple[int, int]
+    zone_table: IntArray
+    surface_table: IntArray
+    overflow: NDArray[np.bool_]
+
+    @classmethod
+    def build(cls, scene: NavScene, lo: ArrayLike | None = None, hi: ArrayLike | None = None) -> ZoneIndex:
+        """Index ``scene`` over the box ``[lo, hi]`` (default: every zone, the goal, the start, the arena)."""
+        c = np.asarray(scene.centers, dtype=np.float64).reshape(-1, 2)
+        big_r, z = scene.inflated_radii, scene.zone_radii()
+        m = c.shape[0]
+        pts = [np.asarray(scene.goal, dtype=np.float64)[None]]
+        if m:
+            pts += [c - z[:, None], c + z[:, None]]
+        if scene.arena is not None:
+            pts.append(np.asarray(scene.arena, dtype=np.float64))
+        if scene.start is not None:
+            pts.append(np.asarray(scene.start, dtype=np.float64)[None])
+        allp = np.concatenate(pts)
+        box_lo = allp.min(axis=0) if lo is None else np.minimum(np.asarray(lo, dtype=np.float64), allp.min(axis=0))
+        box_hi = allp.max(axis=0) if hi is None else np.maximum(np.asarray(hi, dtype=np.float64), allp.max(axis=0))
+        extent = float(np.max(box_hi - box_lo))
+        zmax = float(np.max(z)) if m else 1.0
+        cell = max(0.5 * zmax, extent / MAX_CELLS_PER_SIDE, 1e-9)
+        nx, ny = (np.floor((box_hi - box_lo) / cell).astype(int) + 1).tolist()
+        origin = box_lo
+        ncells = nx * ny
+        ix, iy = np.meshgrid(np.arange(nx), np.arange(ny), indexing="ij")
+        cell_lo = origin + cell * np.stack([ix.ravel(), iy.ravel()], axis=1)
+        cell_hi = cell_lo + cell
+        centre = cell_lo + 0.5 * cell
+        half_diag = cell * np.sqrt(0.5)
+        if m == 0:
+            empty = np.full((ncells + 1, 1), -1, dtype=np.intp)
+            overflow = np.zeros(ncells + 1, dtype=bool)
+            return cls(c, big_r, z, origin, cell, (nx, ny), empty, empty.copy(), overflow)
+        tree = cKDTree(c)
+        # zones meeting each cell (a generous candidate radius, then the exact rectangle test)
+        cand = tree.query_ball_point(centre, half_diag + zmax * (1 + 1e-12))
+        cells, obs = _flatten(cand)
+        hit = _rect_distance(c[obs], cell_lo[cells], cell_hi[cells]) <= z[obs] * (1 + 1e-12)
+        zone_table = _pad(cells[hit], obs[hit], ncells)
+        # nearest-surface candidates: an upper bound U of the surface distance over the cell from its
+        # nearest centres, then every obstacle whose surface can come within U of the cell
+        kq = min(4, m)
+        _, near = tree.query(centre, k=kq)
+        near = np.asarray(near, dtype=np.intp).reshape(ncells, kq)
+        upper = np.min(
+            _rect_far(c[near.ravel()], np.repeat(cell_lo, kq, 0), np.repeat(cell_hi, kq, 0)).reshape(ncells, kq)
+            - big_r[near],
+            axis=1,
+        )
+        rmax = float(np.max(big_r))
+        cand = tree.query_ball_point(centre, half_diag + upper + rmax + 1e-12)
+        cells, obs = _flatten(cand)
+        hit = _rect_distance(c[obs], cell_lo[cells], cell_hi[cells]) - big_r[obs] <= upper[cells] + 1e-12
+        cells, obs = cells[hit], obs[hit]
+        counts = np.bincount(cells, minlength=ncells)
+        overflow = np.concatenate([counts > MAX_SURFACE_CANDIDATES, [True]])
+        keep = ~overflow[cells]
+        surface_table = _pad(cells[keep], obs[keep], ncells)
+        return cls(c, big_r, z, origin, cell, (nx, ny), zone_table, surface_table, overflow)
+
+    def cells_of(self, q: FloatArray) -> IntArray:
+        """Cell row of each point ``(B, 2)`` -> ``(B,)`` (``C`` for points outside the table)."""
+        ij = np.floor((q - self.origin) / self.cell)
+        nx, ny = self.shape
+        inside = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
+        inside &= np.all(np.isfinite(q), axis=1)
+        flat = np.where(inside, ij[:, 0] * ny + ij[:, 1], nx * ny)
+        return np.asarray(np.nan_to_num(flat, nan=nx * ny), dtype=np.intp)
+
+    def neighbours(self, q: FloatArray) -> tuple[IntArray, NDArray[np.bool_]]:
+        """Obstacle table ``(B, K)`` (indices, ``-1`` padded) and its valid mask for points ``(B, 2)``:
+        a superset of the obstacles whose zones contain each point."""
+        rows = self.zone_table[self.cells_of(q)]
+        return rows, rows >= 0
+
+    def surface_distance(self, q: FloatArray) -> FloatArray:
+        """Distance from each point ``(B, 2)`` to the nearest inflated obstacle surface ``(B,)``, exactly
+        as the minimum over all obstacles (``inf`` without obstacles)."""
+        q = np.asarray(q, dtype=np.float64).reshape(-1, 2)
+        if self.centers.shape[0] == 0:
+            return np.full(q.shape[0], np.inf)
+        cells = self.cells_of(q)
+        rows = self.surface_table[cells]
+        valid = rows >= 0
+        safe = np.where(valid, rows, 0)
+        dist = np.linalg.norm(q[:, None, :] - self.centers[safe], axis=-1) - self.inflated[safe]
+        out = np.min(np.where(valid, dist, np.inf), axis=1)
+        brute = np.flatnonzero(self.overflow[cells])
+        for chunk in np.array_split(brute, max(1, brute.size // 4096 + 1)):
+            if chunk.size:
+                diff = q[chunk, None, :] - self.centers
+                out[chunk] = np.min(np.linalg.norm(diff, axis=-1) - self.inflated, axis=-1)
+        return np.asarray(out, dtype=np.float64)
+
+
+def _flatten(lists: np.ndarray) -> tuple[IntArray, IntArray]:
+    """``(cell, obstacle)`` pairs from ``query_ball_point``'s array of lists."""
+    lengths = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
+    cells = np.repeat(np.arange(len(lists), dtype=np.intp), lengths)
+    obs = np.fromiter((o for x in lists for o in x), dtype=np.intp, count=int(lengths.sum()))
+    return cells, obs
