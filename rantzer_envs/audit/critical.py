@@ -31,6 +31,9 @@ from rantzer_envs.scenes.model import NavScene
 
 #: Distance under which two refined critical points are the same point.
 MERGE_DISTANCE = 1e-7
+#: Gaps (relative to the smaller zone radius) that get seeds on their axis: in wider ones the graded grid
+#: resolves the gap's saddle (at least 8 nodes across it), so the axis adds only work.
+NARROW_GAP = 0.3
 #: Seeds refined together (bounds the memory of the Newton iterations).
 NEWTON_BATCH = 40_000
 #: Obstacles whose rays are sampled together.
@@ -96,10 +99,10 @@ def _grid_minima(field: SceneField, grid: FloatArray, k: float) -> FloatArray:
 def _grid_minima_many(field: SceneField, grids: list[FloatArray], k: float) -> list[FloatArray]:
     """:func:`_grid_minima` of each grid, the gradients of all grids evaluated in one batch."""
     flat = np.concatenate([g.reshape(-1, 2) for g in grids])
-    free = field.free(flat)
+    free, grad_r = field.free_and_gradient(flat)
     sq = np.full(flat.shape[0], np.inf)
     if free.any():
-        g = field.gradient(flat[free], np.full(int(free.sum()), k))
+        g = 2.0 * k * (flat[free] - field.goal) + grad_r[free]
         sq[free] = np.einsum("bi,bi->b", g, g)
     out = []
     offset = 0
@@ -159,6 +162,13 @@ def _gap_axis_seeds(scene: NavScene, i: int, j: int, samples: int = 161) -> Floa
     return mid + t[:, None] * v_hat
 
 
+def _narrow(scene: NavScene, i: int, j: int) -> bool:
+    """A gap narrower than ``NARROW_GAP`` of the smaller zone radius (where the graded grid is refined)."""
+    c, big_r, z = scene.centers, scene.inflated_radii, scene.zone_radii()
+    gap = float(np.linalg.norm(c[j] - c[i])) - float(big_r[i] + big_r[j])
+    return gap < NARROW_GAP * float(min(z[i], z[j]))
+
+
 def _classify(eig: FloatArray) -> str:
     if eig[0] > 0:
         return "minimum"
@@ -179,7 +189,8 @@ def _pair_seeds(geo: AuditGeometry, k_a: float) -> list[FloatArray]:
         seeds += _grid_minima_many(geo.field, [g for _, g, _r in batch], k_a)
         for n, _g, _r in batch:
             i, j = geo.pairs[n]
-            seeds.append(_gap_axis_seeds(scene, i, j))
+            if _narrow(scene, i, j):
+                seeds.append(_gap_axis_seeds(scene, i, j))
     seeds.append(sample.points[near])
     return seeds
 

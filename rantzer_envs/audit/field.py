@@ -49,16 +49,31 @@ class SceneField:
         if self.index is not None and self.subset is not None:
             raise ValueError("SceneField: give subset or index, not both")
 
-    def _local(self, q: ArrayLike) -> tuple[tuple[int, ...], FloatArray, FloatArray, np.ndarray]:
-        """Leading shape, offsets ``q_o - q`` ``(B, K, 2)``, radii ``(B, K)`` and mask of the indexed rows."""
+    def local_terms(
+        self, q: ArrayLike, order: int, with_value: bool = False
+    ) -> tuple[tuple[int, ...], np.ndarray, FloatArray, FloatArray, FloatArray]:
+        """Leading shape and :func:`~rantzer_envs.core.navigation.gathered_repulsion` of the points
+        ``(..., 2)`` (flattened) with the obstacles the index lists for them."""
         assert self.index is not None
         qa = np.asarray(q, dtype=np.float64)
         lead = qa.shape[:-1]
         flat = qa.reshape(-1, 2)
-        rows, valid = self.index.neighbours(flat)
-        safe = np.where(valid, rows, 0)
-        offsets = self.index.centers[safe] - flat[:, None, :]
-        return lead, offsets, self.index.inflated[safe], valid
+        centers, radii, valid = self.index.gather(flat)
+        free, value, grad, hess = ncore.gathered_repulsion(
+            flat, centers, radii, valid, self.scene.repulsion, order, with_value
+        )
+        return lead, free, value, grad, hess
+
+    def free_and_gradient(self, q: FloatArray) -> tuple[np.ndarray, FloatArray]:
+        """``free(q)`` ``(B,)`` and ``grad r_S(q)`` ``(B, 2)`` in one pass (``nan`` where not free)."""
+        if self.index is not None:
+            _lead, free, _v, grad, _h = self.local_terms(q, 1)
+            return free, grad
+        free = self.free(q)
+        grad = np.full(np.asarray(q).shape, np.nan)
+        if free.any():
+            grad[free] = self.repulsive_gradient(np.asarray(q)[free])
+        return free, grad
 
     @property
     def centers(self) -> FloatArray:
@@ -83,9 +98,8 @@ class SceneField:
     def free(self, q: ArrayLike) -> np.ndarray:
         """True outside every (inflated) obstacle of the scene, shape ``(...)``."""
         if self.index is not None:
-            lead, offsets, radii, valid = self._local(q)
-            inside = valid & ~(ncore.local_betas(offsets, radii) > 0)
-            return np.asarray(~inside.any(axis=-1)).reshape(lead)
+            lead, free, _v, _g, _h = self.local_terms(q, 0)
+            return free.reshape(lead)
         betas = self.scene.betas(q)
         qa = np.asarray(q)
         return np.all(betas > 0, axis=-1) if betas.shape[-1] else np.ones(qa.shape[:-1], dtype=bool)
@@ -103,28 +117,24 @@ class SceneField:
     def repulsive(self, q: ArrayLike) -> FloatArray:
         """``r_S``, shape ``(...)``."""
         if self.index is not None:
-            lead, offsets, radii, valid = self._local(q)
-            return ncore.local_repulsive_potential(offsets, radii, valid, self.scene.repulsion).reshape(lead)
+            lead, _f, value, _g, _h = self.local_terms(q, 0, with_value=True)
+            return value.reshape(lead)
         c, r, prof, rr = self._args()
         return ncore.repulsive_potential(q, c, r, prof, rr)
 
     def repulsive_gradient(self, q: ArrayLike) -> FloatArray:
         """``grad r_S``, shape ``(..., 2)``."""
         if self.index is not None:
-            lead, offsets, radii, valid = self._local(q)
-            zero = np.zeros((offsets.shape[0], 2))
-            g = ncore.local_grad_phi(zero, offsets, radii, valid, 0.0, self.scene.repulsion)
-            return g.reshape(*lead, 2)
+            lead, _f, _v, grad, _h = self.local_terms(q, 1)
+            return grad.reshape(*lead, 2)
         c, r, prof, rr = self._args()
         return ncore.repulsive_gradient(q, c, r, prof, rr)
 
     def repulsive_hessian(self, q: ArrayLike) -> FloatArray:
         """``Hess r_S``, shape ``(..., 2, 2)``."""
         if self.index is not None:
-            lead, offsets, radii, valid = self._local(q)
-            zero = np.zeros((offsets.shape[0], 2))
-            h = ncore.local_hess_phi(zero, offsets, radii, valid, 0.0, self.scene.repulsion)
-            return h.reshape(*lead, 2, 2)
+            lead, _f, _v, _g, hess = self.local_terms(q, 2)
+            return hess.reshape(*lead, 2, 2)
         c, r, prof, rr = self._args()
         return ncore.repulsive_hessian(q, c, r, prof, rr)
 

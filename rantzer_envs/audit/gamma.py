@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
 
@@ -107,8 +108,11 @@ def zone_grid(scene: NavScene, o: int, points_per_axis: int = 300) -> tuple[Floa
 
 def sine(field: SceneField, q: FloatArray) -> tuple[FloatArray, np.ndarray]:
     """``sin angle(grad r_S, q - q*)`` and the mask where ``grad r_S`` points against ``q - q*``."""
-    g = field.repulsive_gradient(q)
-    e = q - field.goal
+    return _sine_of(field.repulsive_gradient(q), q - field.goal)
+
+
+def _sine_of(g: FloatArray, e: FloatArray) -> tuple[FloatArray, np.ndarray]:
+    """:func:`sine` from ``grad r_S`` and ``q - q*``."""
     cross = g[..., 0] * e[..., 1] - g[..., 1] * e[..., 0]
     norm = np.linalg.norm(g, axis=-1) * np.linalg.norm(e, axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -137,12 +141,13 @@ def alignment_points_many(field: SceneField, grids: list[tuple[FloatArray, np.nd
     flat = np.concatenate([g.reshape(-1, 2) for g, _ in grids])
     region = np.concatenate([r.ravel() for _, r in grids])
     valid = region.copy()
-    if region.any():
-        valid[region] = field.free(flat[region])
     s = np.zeros(flat.shape[0])
     opposed = np.zeros(flat.shape[0], dtype=bool)
-    if valid.any():
-        s[valid], opposed[valid] = sine(field, flat[valid])
+    if region.any():
+        free, grad = field.free_and_gradient(flat[region])
+        valid[region] = free
+        inner = np.flatnonzero(region)[free]
+        s[inner], opposed[inner] = _sine_of(grad[free], flat[inner] - field.goal)
     pieces: list[list[FloatArray]] = []
     ends_a, ends_b, signs, owners = [], [], [], []
     offset = 0
@@ -179,15 +184,28 @@ def alignment_points_many(field: SceneField, grids: list[tuple[FloatArray, np.nd
     return [np.concatenate(p).reshape(-1, 2) for p in pieces]
 
 
-def evaluate_alignment(field: SceneField, points: FloatArray) -> AlignmentSample:
-    """The opposed free points of ``points`` ``(n, 2)`` with their gains and smallest eigenvalues."""
+@overload
+def evaluate_alignment(field: SceneField, points: FloatArray) -> AlignmentSample: ...
+@overload
+def evaluate_alignment(
+    field: SceneField, points: FloatArray, *, return_mask: Literal[True]
+) -> tuple[AlignmentSample, np.ndarray]: ...
+def evaluate_alignment(
+    field: SceneField, points: FloatArray, *, return_mask: bool = False
+) -> AlignmentSample | tuple[AlignmentSample, np.ndarray]:
+    """The opposed free points of ``points`` ``(n, 2)`` with their gains and smallest eigenvalues
+    (and, with ``return_mask``, the mask ``(n,)`` of the points kept)."""
     if points.shape[0] == 0:
-        return AlignmentSample.concat([])
-    _s, opposed = sine(field, points)
-    points = points[opposed & field.free(points)]
+        empty = AlignmentSample.concat([])
+        return (empty, np.zeros(0, dtype=bool)) if return_mask else empty
+    free, grad = field.free_and_gradient(points)
+    _s, opposed = _sine_of(grad, points - field.goal)
+    keep = opposed & free
+    points = points[keep]
     k = field.alignment_gain(points)
     w = np.asarray(np.linalg.eigvalsh(field.hessian(points, k)), dtype=np.float64)
-    return AlignmentSample(points, k, w[:, 0])
+    sample = AlignmentSample(points, k, w[:, 0])
+    return (sample, keep) if return_mask else sample
 
 
 def chunked(sizes: list[int], limit: int = CHUNK_NODES) -> Iterator[list[int]]:

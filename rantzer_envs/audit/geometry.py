@@ -85,10 +85,12 @@ class AuditGeometry:
             parts, owners = [], []
             for batch in self.pair_batches():
                 found = alignment_points_many(self.field, [(g, r) for _, g, r in batch])
-                for (n, _g, _r), pts in zip(batch, found):
-                    sample = evaluate_alignment(self.field, pts)
-                    parts.append(sample)
-                    owners.append(np.full(sample.points.shape[0], n, dtype=np.intp))
+                pair_of = np.concatenate(
+                    [np.full(p.shape[0], n, dtype=np.intp) for (n, _g, _r), p in zip(batch, found)]
+                )
+                sample, kept = evaluate_alignment(self.field, np.concatenate(found), return_mask=True)
+                parts.append(sample)
+                owners.append(pair_of[kept])
             owner = np.concatenate(owners) if owners else np.zeros(0, dtype=np.intp)
             cached = (AlignmentSample.concat(parts), owner)
             self._cache["gamma"] = cached

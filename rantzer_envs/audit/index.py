@@ -187,6 +187,22 @@ class ZoneIndex:
         flat = np.where(inside, ij[:, 0] * ny + ij[:, 1], nx * ny)
         return np.asarray(np.nan_to_num(flat, nan=nx * ny), dtype=np.intp)
 
+    def gather(self, q: FloatArray) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        """Centres ``(B, K, 2)``, inflated radii ``(B, K)`` and valid mask ``(B, K)`` of the obstacles
+        listed for each point ``(B, 2)`` (padding rows hold obstacle 0 and are invalid)."""
+        cells = self.cells_of(q)
+        tables = self._tables()
+        return tables[0][cells], tables[1][cells], tables[2][cells]
+
+    def _tables(self) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+        cached = self.__dict__.get("_gathered")
+        if cached is None:
+            valid = self.zone_table >= 0
+            safe = np.where(valid, self.zone_table, 0)
+            cached = (self.centers[safe], self.inflated[safe], valid)
+            object.__setattr__(self, "_gathered", cached)
+        return cached  # type: ignore[no-any-return]
+
     def neighbours(self, q: FloatArray) -> tuple[IntArray, NDArray[np.bool_]]:
         """Obstacle table ``(B, K)`` (indices, ``-1`` padded) and its valid mask for points ``(B, 2)``:
         a superset of the obstacles whose zones contain each point."""

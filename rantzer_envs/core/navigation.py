@@ -307,24 +307,79 @@ def local_grad_hess_phi(
     return _local_grad(g, p, k, d1), _local_hess(p, k, d1, d2)
 
 
-def local_repulsive_potential(
-    obstacle_offsets: ArrayLike,
-    radii: ArrayLike,
-    valid: ArrayLike | None,
-    profile: RepulsiveProfile,
-) -> FloatArray:
-    """``r_S = sum_o r(beta_o)`` at the robot over the valid rows of its obstacle table, shape ``(...)``.
+def _row_sums(rows: NDArray[np.intp], weights: FloatArray, n: int) -> FloatArray:
+    """``out[i] = sum of weights[rows == i]``, shape ``(n,)``, float64."""
+    return np.bincount(rows, weights=weights, minlength=n).astype(np.float64, copy=False)
 
-    Arguments as :func:`local_grad_phi` (offsets ``(..., K, 2)``, radii ``(..., K)``, mask ``(..., K)``);
-    ``+inf`` where the robot is inside a valid obstacle. Rows outside their zone (``beta >= d``) add 0.
+
+def gathered_repulsion(
+    q: ArrayLike,
+    centers: ArrayLike,
+    radii: ArrayLike,
+    valid: ArrayLike,
+    profile: RepulsiveProfile,
+    order: int,
+    with_value: bool = False,
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray]:
+    """``r_S``, ``grad r_S`` and ``Hess r_S`` at points ``(B, 2)`` from a per-point obstacle table.
+
+    The same sums as :func:`repulsive_potential`, :func:`repulsive_gradient` and :func:`repulsive_hessian`
+    taken over the valid rows of ``centers`` ``(B, K, 2)`` / inflated ``radii`` ``(B, K)`` only; the profile
+    is evaluated only where a row is inside its zone (``beta < d``; the other rows add exactly zero).
+
+    Parameters
+    ----------
+    order : int
+        Highest derivative wanted: 0 none, 1 the gradient, 2 and the Hessian (others come back empty).
+    with_value : bool
+        Also sum ``r_S`` (otherwise ``value`` is empty).
+
+    Returns
+    -------
+    free : ndarray of bool, shape (B,)
+        No valid row has ``beta <= 0``.
+    value, gradient, hessian : ndarray, shapes (B,), (B, 2), (B, 2, 2)
+        ``nan`` (derivatives) or ``+inf`` (value) at points that are not free.
     """
-    p = np.asarray(obstacle_offsets, dtype=np.float64)
+    qa = np.asarray(q, dtype=np.float64)
+    c = np.asarray(centers, dtype=np.float64)
     r = np.asarray(radii, dtype=np.float64)
-    if p.shape[-1:] != (2,) or r.shape != p.shape[:-1]:
-        raise ValueError(f"obstacle_offsets {p.shape} and radii {r.shape}: need (..., K, 2) and (..., K)")
-    mask = np.ones(r.shape, dtype=bool) if valid is None else np.asarray(valid, dtype=bool)
-    beta = local_betas(p, r)
-    active = mask & ~(beta >= profile.d)
-    terms = np.zeros(beta.shape)
-    terms[active] = profile.value(beta[active])
-    return np.sum(terms, axis=-1)
+    mask = np.asarray(valid, dtype=bool)
+    n = qa.shape[0]
+    dx = qa[:, 0, None] - c[..., 0]
+    dy = qa[:, 1, None] - c[..., 1]
+    beta = dx * dx + dy * dy - r * r
+    active = mask & (beta < profile.d)
+    rows, cols = np.nonzero(active)
+    b = beta[rows, cols]
+    blocked = ~np.all(np.isfinite(qa), axis=-1)
+    blocked[rows[b <= 0]] = True
+    value = np.zeros(0)
+    if with_value:
+        value = _row_sums(rows, profile.value(np.where(b > 0, b, profile.d)), n)
+        value[blocked] = np.inf
+    grad = np.zeros((0, 2))
+    hess = np.zeros((0, 2, 2))
+    if order >= 1:
+        b_safe = np.where(b > 0, b, profile.d)  # inside an obstacle: blocked, nan below
+        d1 = profile.d1(b_safe)
+        ex, ey = dx[rows, cols], dy[rows, cols]
+        grad = np.stack(
+            [
+                _row_sums(rows, 2.0 * d1 * ex, n),
+                _row_sums(rows, 2.0 * d1 * ey, n),
+            ],
+            axis=-1,
+        )
+        grad[blocked] = np.nan
+        if order >= 2:
+            w = 4.0 * profile.d2(b_safe)
+            s1 = 2.0 * _row_sums(rows, d1, n)
+            hxy = _row_sums(rows, w * ex * ey, n)
+            hess = np.empty((n, 2, 2))
+            hess[:, 0, 0] = s1 + _row_sums(rows, w * ex * ex, n)
+            hess[:, 0, 1] = hxy
+            hess[:, 1, 0] = hxy
+            hess[:, 1, 1] = s1 + _row_sums(rows, w * ey * ey, n)
+            hess[blocked] = np.nan
+    return ~blocked, value, grad, hess
