@@ -1,7 +1,9 @@
-"""The convergence auditor (issue 5): spurious minima, the exact safe gain and trapped fractions.
+"""The convergence auditor: spurious minima, the exact safe gain and trapped fractions.
 
-Builds on the math core (THEORY.md 5): the paper's bound (6) rules out maxima, not minima; this
-package computes what does guarantee convergence for a given scene.
+Builds on the math core (docs/theory.md, "What is true"): the paper's bound (6) rules out maxima, not
+minima; this package computes what does guarantee convergence for a given scene. Scenes are audited
+by clusters of overlapping repulsion zones, each point evaluated with only the obstacles near it
+(docs/theory.md, "Auditing by clusters"), so maps of thousands of obstacles audit in near-linear time.
 """
 
 from rantzer_envs.audit.formation import FormationReport, audit_formation

@@ -7,13 +7,14 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import beta as beta_dist
 
+from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.flows import navigation_flow
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
 
 #: Flow settings for basin estimates: linearly implicit steps stay accurate at this ``dt`` (checked
-#: against scipy's LSODA in ``tests/audit/test_basins.py``) and finish 10,000 starts in seconds.
+#: against scipy's LSODA in ``tests/audit/test_audit_basins.py``) and finish 10,000 starts in seconds.
 BASIN_DT = 0.2
 BASIN_MAX_STEPS = 3000
 #: Patience (steps) of the second pass over stalled starts: a start that slowed down near a saddle
@@ -92,15 +93,19 @@ def start_region(scene: NavScene) -> tuple[FloatArray, FloatArray]:
     return search_box(scene)
 
 
-def sample_free_starts(scene: NavScene, count: int, rng: np.random.Generator) -> FloatArray:
-    """``count`` points uniform in free space inside the arena (rejection sampling), shape ``(count, 2)``."""
+def sample_free_starts(
+    scene: NavScene, count: int, rng: np.random.Generator, *, field: SceneField | None = None
+) -> FloatArray:
+    """``count`` points uniform in free space inside the arena (rejection sampling), shape ``(count, 2)``.
+
+    ``field`` (a field of ``scene``, typically indexed) decides what is free; the draws are the same.
+    """
     lo, hi = start_region(scene)
+    test = SceneField(scene) if field is None else field
     out = np.zeros((0, 2))
     while out.shape[0] < count:
         draw = rng.uniform(lo, hi, size=(max(2 * (count - out.shape[0]), 16), 2))
-        betas = scene.betas(draw)
-        free = np.all(betas > 0, axis=-1) if betas.shape[-1] else np.ones(draw.shape[0], dtype=bool)
-        out = np.concatenate([out, draw[free]])
+        out = np.concatenate([out, draw[test.free(draw)]])
     return out[:count]
 
 
@@ -112,6 +117,7 @@ def estimate_basins(
     *,
     dt: float = BASIN_DT,
     max_steps: int | None = None,
+    field: SceneField | None = None,
 ) -> BasinEstimate:
     """Integrate the flow from ``samples`` seeded uniform free starts in one batch.
 
@@ -119,22 +125,29 @@ def estimate_basins(
     flow's stall test also fires near saddles, whose stable manifolds attract only a null set. The
     step budget defaults to three times the time the attraction needs to bring the farthest start
     within the goal tolerance (``ln(L / 0.05) / (2 k_a)`` plus the travel time), at least
-    ``BASIN_MAX_STEPS``, at most 20,000.
+    ``BASIN_MAX_STEPS``, at most 20,000. ``field`` (a field of ``scene``; default: indexed, each point
+    sees only the obstacles whose zones reach it) evaluates the potential.
     """
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
         raise ValueError(f"basins={samples!r}: must be an integer >= 1")
     check_seed(seed)
-    starts = sample_free_starts(scene, int(samples), np.random.default_rng(seed))
+    if field is None:
+        from rantzer_envs.audit.geometry import AuditGeometry
+
+        field = AuditGeometry.of(scene).field
+    starts = sample_free_starts(scene, int(samples), np.random.default_rng(seed), field=field)
     if max_steps is None:
         lo, hi = start_region(scene)
         span = float(np.linalg.norm(hi - lo))
         horizon = np.log(max(span, 0.1) / 0.05) / (2.0 * k_a) + 2.0 * span
         max_steps = int(np.clip(3.0 * horizon / dt, BASIN_MAX_STEPS, 20_000))
-    result = navigation_flow(scene, k_a, starts, dt=dt, max_steps=max_steps)
+    result = navigation_flow(scene, k_a, starts, dt=dt, max_steps=max_steps, field=field)
     outcome, finals = result.outcome.copy(), result.final.copy()
     stalled = np.flatnonzero(outcome == FlowOutcome.STALLED)
     if stalled.size:
-        again = navigation_flow(scene, k_a, finals[stalled], dt=dt, max_steps=max_steps, patience=RETRY_PATIENCE)
+        again = navigation_flow(
+            scene, k_a, finals[stalled], dt=dt, max_steps=max_steps, patience=RETRY_PATIENCE, field=field
+        )
         outcome[stalled], finals[stalled] = again.outcome, again.final
     trapped = int(np.sum(outcome != FlowOutcome.CONVERGED))
     return BasinEstimate(starts=starts, outcome=outcome, finals=finals, ci=clopper_pearson(trapped, int(samples)))

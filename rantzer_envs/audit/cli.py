@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -118,7 +119,7 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(scene, FormationSpec):
         report = audit_formation(scene, gain=args.gain, basins=args.basins, seed=args.seed)
     else:
-        report = audit_scene(scene, gain=args.gain, basins=args.basins, seed=args.seed)
+        report = audit_scene(scene, gain=args.gain, basins=args.basins, seed=args.seed, progress=sys.stderr.isatty())
     if args.plot is not None:
         from rantzer_envs.audit.plot import plot_report
 

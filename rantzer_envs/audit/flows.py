@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
+from rantzer_envs.audit.field import SceneField
 from rantzer_envs.core import formation as fcore
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.flow import FlowResult, integrate_flow
@@ -23,11 +24,14 @@ def navigation_flow(
     stall_speed: float | None = None,
     patience: int = 20,
     record_every: int = 0,
+    field: SceneField | None = None,
 ) -> FlowResult:
     """Integrate ``q' = -grad phi`` of ``scene`` at gain ``k_a`` from ``starts`` ``(B, 2)``.
 
     ``stall_speed`` defaults to ``0.1 * 2 k_a * goal_tolerance``, well below the attractive speed
     anywhere outside the goal tolerance, so only traps (and saddles it could not leave) stall.
+    With ``field`` (a :class:`~rantzer_envs.audit.field.SceneField` of ``scene``, typically indexed) the
+    potential is evaluated through it: each point sees only the obstacles whose zones reach it.
     """
     if not np.isfinite(k_a) or k_a <= 0:
         raise ValueError(f"k_a={k_a!r}: must be a finite number > 0")
@@ -35,15 +39,21 @@ def navigation_flow(
     args = (scene.centers, scene.radii, scene.repulsion, scene.robot_radius)
 
     def grad(q: np.ndarray) -> np.ndarray:
+        if field is not None:
+            return field.gradient(q, np.full(q.shape[:-1], k_a))
         return ncore.grad_phi(q, goal, k_a, *args)
 
     def hess(q: np.ndarray) -> np.ndarray:
+        if field is not None:
+            return field.hessian(q, np.full(q.shape[:-1], k_a))
         return ncore.hess_phi(q, goal, k_a, *args)
 
     def converged(q: np.ndarray) -> np.ndarray:
         return np.linalg.norm(q - goal, axis=-1) < goal_tolerance
 
     def free(q: np.ndarray) -> np.ndarray:
+        if field is not None:
+            return field.free(q)
         betas = scene.betas(q)
         return np.all(betas > 0, axis=-1) if betas.shape[-1] else np.ones(q.shape[0], dtype=bool)
 
@@ -55,7 +65,7 @@ def navigation_flow(
         bad = int(np.flatnonzero(~np.all(np.isfinite(q0), axis=1))[0])
         raise ValueError(f"starts[{bad}]={q0[bad].tolist()}: must be finite")
     if len(scene.obstacles):
-        blocked = ~np.all(scene.betas(q0) > 0, axis=-1)
+        blocked = ~free(q0)
         if blocked.any():
             bad = int(np.flatnonzero(blocked)[0])
             raise ValueError(

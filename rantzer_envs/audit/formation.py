@@ -1,4 +1,4 @@
-"""Formation audit (issue 5 item 5): bound (11) and the failure fraction of controller (8)."""
+"""Formation audit: bound (11) and the failure fraction of controller (8) (docs/theory.md, "Formations")."""
 
 from __future__ import annotations
 

@@ -10,7 +10,8 @@ share it.
 from __future__ import annotations
 
 from collections.abc import Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 
 import numpy as np
 
@@ -48,7 +49,7 @@ class AuditGeometry:
     field: SceneField
     pairs: list[tuple[int, int]]
     labels: IntArray
-    _cache: dict[str, object] = field(default_factory=dict, repr=False, compare=False)
+    _cache: dict[str, object] = dataclass_field(default_factory=dict, repr=False, compare=False)
 
     @classmethod
     def of(cls, scene: NavScene, *, clustered: bool = True) -> AuditGeometry:

@@ -201,7 +201,7 @@ class ZoneIndex:
             safe = np.where(valid, self.zone_table, 0)
             cached = (self.centers[safe], self.inflated[safe], valid)
             object.__setattr__(self, "_gathered", cached)
-        return cached  # type: ignore[no-any-return]
+        return cached
 
     def neighbours(self, q: FloatArray) -> tuple[IntArray, NDArray[np.bool_]]:
         """Obstacle table ``(B, K)`` (indices, ``-1`` padded) and its valid mask for points ``(B, 2)``:

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from rantzer_envs.audit.field import SceneField
 from rantzer_envs.core.profile import FloatArray
 
-#: Convergence threshold on ``|grad phi|`` (the issue's 1e-8).
+#: Convergence threshold on ``|grad phi|`` (docs/theory.md, "How the auditor computes it").
 GRAD_TOL = 1e-8
 #: Step lengths tried by the line search: ``1, 1/2, ..., 2^-(LEVELS-1)`` of the Newton step.
 LEVELS = 16

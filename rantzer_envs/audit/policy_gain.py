@@ -1,4 +1,4 @@
-"""The baseline gain mode ``"safe"`` (issue 5 item 6): ``safe_gain x (1 + margin)``."""
+"""The baseline gain mode ``"safe"``: ``safe_gain x (1 + margin)``."""
 
 from __future__ import annotations
 

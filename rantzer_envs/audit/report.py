@@ -9,8 +9,11 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.audit.basins import BasinEstimate, check_seed, estimate_basins
+from rantzer_envs.audit.clusters import ClusterResult, cluster_results
 from rantzer_envs.audit.critical import CriticalPoint, find_critical_points
-from rantzer_envs.audit.spectrum import safe_gain, zones_disjoint
+from rantzer_envs.audit.geometry import AuditGeometry
+from rantzer_envs.audit.progress import AuditProgress
+from rantzer_envs.audit.spectrum import trap_spectrum, zones_disjoint
 from rantzer_envs.audit.trace import trace_minimum
 from rantzer_envs.core.bounds import gain_bound_single, m1
 from rantzer_envs.scenes.model import NavScene
@@ -21,25 +24,28 @@ DEFAULT_GAIN_FACTOR = 1.1
 
 @dataclass(frozen=True)
 class AuditReport:
-    """Everything the auditor says about one scene at one gain (JSON keys of issue 5).
+    """Everything the auditor says about one scene at one gain.
 
     Attributes
     ----------
     scene : str
         Scene name.
     m1, paper_bound : float
-        THEORY 4's ``m1`` and bound (6) ``M m1``.
+        ``m1`` and bound (6) ``M m1`` (docs/theory.md, "The gain bounds").
     gain : float
         The audited ``k_a``.
     trace_min : float
         Minimum of ``trace Hess phi`` over free space in the arena at ``gain``.
     zones_disjoint : bool
-        THEORY 5's certificate (then ``safe_gain == 0``).
+        The certificate of docs/theory.md, "What is true" (then ``safe_gain == 0``).
     safe_gain : float
         ``sup T``: for every larger gain ``q*`` is the only local minimum.
     critical_points : tuple of CriticalPoint
     basins : BasinEstimate or None
         Present when starts were integrated.
+    clusters : tuple of ClusterResult
+        The clusters of two or more obstacles with overlapping zones: each one's safe gain, its spurious
+        minima at ``gain`` and (with basins) its trapped starts.
     """
 
     scene: str
@@ -51,6 +57,7 @@ class AuditReport:
     safe_gain: float
     critical_points: tuple[CriticalPoint, ...]
     basins: BasinEstimate | None = None
+    clusters: tuple[ClusterResult, ...] = ()
 
     @property
     def trace_condition_holds(self) -> bool:
@@ -86,7 +93,7 @@ class AuditReport:
         return head
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON mapping (issue 5 keys; basin keys only with basins)."""
+        """The JSON mapping (basin keys only with basins; ``clusters``: the per-cluster results)."""
         out: dict[str, Any] = {
             "scene": self.scene,
             "m1": self.m1,
@@ -107,6 +114,7 @@ class AuditReport:
                 for c in self.critical_points
             ],
             "spurious_minima": self.spurious_minima,
+            "clusters": [c.to_dict() for c in self.clusters],
         }
         if self.basins is not None:
             out.update(
@@ -139,7 +147,15 @@ def default_gain(scene: NavScene) -> float:
     return DEFAULT_GAIN_FACTOR * bound if bound > 0 else 1.0
 
 
-def audit_scene(scene: NavScene, gain: float | None = None, basins: int = 0, seed: int = 0) -> AuditReport:
+def audit_scene(
+    scene: NavScene,
+    gain: float | None = None,
+    basins: int = 0,
+    seed: int = 0,
+    *,
+    progress: bool = False,
+    clustered: bool = True,
+) -> AuditReport:
     """Audit ``scene`` at ``gain`` (default :func:`default_gain`: ``1.1 x M m1``).
 
     Parameters
@@ -151,6 +167,11 @@ def audit_scene(scene: NavScene, gain: float | None = None, basins: int = 0, see
         Number of uniform free starts to integrate (0: none).
     seed : int
         Seed of the starts.
+    progress : bool
+        Show a progress bar on stderr once the audit runs longer than a second (needs tqdm).
+    clustered : bool
+        Evaluate each point with the obstacles whose zones reach it (default); ``False`` evaluates every
+        point with every obstacle (the reference computation, same answers, slower on maps).
     """
     if not isinstance(scene, NavScene):
         raise ValueError(f"scene={scene!r}: must be a NavScene")
@@ -158,15 +179,34 @@ def audit_scene(scene: NavScene, gain: float | None = None, basins: int = 0, see
     if isinstance(basins, bool) or not isinstance(basins, (int, np.integer)) or basins < 0:
         raise ValueError(f"basins={basins!r}: must be an integer >= 0")
     check_seed(seed)
-    trace_min, _where = trace_minimum(scene, k_a)
+    phases = ["index", "trace", "safe gain", "critical points"] + (["basins"] if basins else [])
+    bar = AuditProgress(phases, enabled=progress)
+    try:
+        geo = AuditGeometry.of(scene, clustered=clustered)
+        bar.advance()
+        trace_min, _where = trace_minimum(scene, k_a, field=geo.field if clustered else None)
+        bar.advance()
+        disjoint = zones_disjoint(scene)
+        spectrum = None if disjoint else trap_spectrum(scene, geometry=geo)
+        sup = 0.0 if spectrum is None else spectrum.sup
+        bar.advance()
+        points = tuple(find_critical_points(scene, k_a, geometry=geo))
+        bar.advance()
+        est = estimate_basins(scene, k_a, basins, seed, field=geo.field) if basins else None
+        bar.advance()
+    finally:
+        bar.close()
+    cluster_sup = spectrum.cluster_sup(geo.num_clusters) if spectrum is not None else np.zeros(geo.num_clusters)
+    trapped = est.finals[est.trapped] if est is not None else None
     return AuditReport(
         scene=scene.name,
         m1=m1(scene.repulsion, scene.radii, scene.robot_radius),
         paper_bound=gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius),
         gain=k_a,
         trace_min=trace_min,
-        zones_disjoint=zones_disjoint(scene),
-        safe_gain=safe_gain(scene),
-        critical_points=tuple(find_critical_points(scene, k_a)),
-        basins=estimate_basins(scene, k_a, basins, seed) if basins else None,
+        zones_disjoint=disjoint,
+        safe_gain=sup,
+        critical_points=points,
+        basins=est,
+        clusters=cluster_results(geo, cluster_sup, points, trapped),
     )

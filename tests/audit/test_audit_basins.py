@@ -73,7 +73,7 @@ def test_gap_trap_fraction_agrees_with_lsoda_reference():
     est = estimate_basins(scene, k_a, 4000, seed=0)
     lo, hi = est.ci
     assert lo <= est.fraction <= hi
-    assert 0.10 < est.fraction < 0.25  # THEORY 5: about 16% of the box
+    assert 0.10 < est.fraction < 0.25  # docs/theory.md, "The gap trap": about 16% of the box
     assert est.stalled == est.trapped.sum()  # trapped starts sit at the minimum, none run out of steps
     rng = np.random.default_rng(1)
     sub = rng.choice(est.samples, size=48, replace=False)

@@ -23,7 +23,7 @@ def run(*args: str, console: bool = False) -> subprocess.CompletedProcess[str]:
     return subprocess.run([*cmd, *args], capture_output=True, text=True, env=env, timeout=300)
 
 
-def test_json_output_has_the_issue_keys(tmp_path):
+def test_json_output_has_the_documented_keys(tmp_path):
     out = run("audit", "gap-trap", "--gain", "0.2814", "--basins", "300", "--seed", "3", "--json")
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)

@@ -1,4 +1,4 @@
-"""Critical points at a gain: the acceptance figures of issue 5 and the defining residuals."""
+"""Critical points at a gain: the documented figures and the defining residuals."""
 
 from __future__ import annotations
 
@@ -102,7 +102,7 @@ def test_disjoint_scene_has_one_saddle_per_obstacle_at_the_paper_gain():
     saddles = [p for p in points if p.kind == "saddle"]
     assert len(saddles) >= len(scene.obstacles)
     goal = np.asarray(scene.goal)
-    for s in saddles:  # THEORY 5: on the ray from q* through the active obstacle's centre
+    for s in saddles:  # docs/theory.md, "What is true": on the ray from q* through the active obstacle's centre
         o = int(np.argmin(scene.betas(s.q)))
         u, w = np.asarray(s.q) - goal, scene.centers[o] - goal
         assert abs(u[0] * w[1] - u[1] * w[0]) < 1e-6 * np.linalg.norm(u) * np.linalg.norm(w)

@@ -35,7 +35,7 @@ def test_report_keys_and_values_gap_trap():
     data = json.loads(report.to_json())
     assert KEYS | BASIN_KEYS <= set(data)
     assert data["m1"] == pytest.approx(m1(scene.repulsion, scene.radii))
-    assert data["paper_bound"] == pytest.approx(0.1407, abs=5e-5)  # THEORY 5
+    assert data["paper_bound"] == pytest.approx(0.1407, abs=5e-5)  # docs/theory.md, "The gap trap"
     assert data["gain"] == 0.3
     assert data["spurious_minima"] >= 1 and "TRAPPED" in data["verdict"]
     assert data["safe_gain"] == pytest.approx(safe_gain(scene))

@@ -1,4 +1,7 @@
-"""The trap-gain spectrum: gap-trap against THEORY 5's closed form and an independent bisection."""
+"""The trap-gain spectrum: gap-trap against its closed form and an independent bisection.
+
+The closed form is that of docs/theory.md, "The gap trap".
+"""
 
 from __future__ import annotations
 
@@ -15,7 +18,10 @@ from rantzer_envs.scenes import NavScene, Obstacle, gap_trap, paper_fig1, paper_
 
 
 def closed_form_k_star(scene) -> float:
-    """THEORY 5: ``K* = max_{y>0} -2 y r'(beta_0 + y^2) / (y + D)`` for obstacles at (+-a, 0), goal (0, -D)."""
+    """``K* = max_{y>0} -2 y r'(beta_0 + y^2) / (y + D)`` for obstacles at (+-a, 0), goal (0, -D).
+
+    See docs/theory.md, "The gap trap".
+    """
     a = abs(float(scene.centers[0, 0]))
     beta0 = a**2 - float(scene.inflated_radii[0]) ** 2
     depth = -float(scene.goal[1])
