@@ -62,6 +62,7 @@ def _timed(fn: Callable[[], T]) -> tuple[T, float, float]:
 def full_audit(scene: NavScene, gain: float) -> tuple[float, int, int]:
     """Zone index, safe gain and critical points at ``gain``: ``(safe gain, critical points, spurious minima)``."""
     geo = AuditGeometry.of(scene)
+    geo.prefetch((gain,))  # as rantzer audit does: the lens grids are visited once
     sup = trap_spectrum(scene, geometry=geo).sup
     points = find_critical_points(scene, gain, geometry=geo)
     return sup, len(points), sum(p.spurious_minimum for p in points)
@@ -121,10 +122,24 @@ def _map_figures(sizes: list[int], starts: int, gain: float) -> None:
             f"basins random seed=0 (8 obstacles) at 2 M m1 = {k_small:.4g}: {starts} starts, trapped "
             f"{est_s.fraction:.4f}  wall {wall_s:.3f} s"
         )
+        # the same arena, goal and starts with only the 8 discs nearest the goal: the same travel, 8 obstacles
+        near = np.argsort(np.linalg.norm(scene.centers - np.asarray(scene.goal), axis=1))[:8]
+        few = NavScene(
+            goal=scene.goal,
+            repulsion=scene.repulsion,
+            obstacles=tuple(scene.obstacles[i] for i in sorted(near)),
+            arena=scene.arena,
+            name=f"{scene.name}-8-nearest",
+        )
+        est_f, wall_f, _ = _timed(partial(estimate_basins, few, gain, starts, seed=0))
+        print(
+            f"basins {few.name} (8 obstacles, the map's arena) at k_a={gain:g}: {starts} starts, trapped "
+            f"{est_f.fraction:.4f}  wall {wall_f:.3f} s"
+        )
         print(
             f"basins {scene.name} ({sizes[-1]} obstacles) at k_a={gain:g}: {starts} starts, trapped "
             f"{est_m.fraction:.4f} (stalled {est_m.stalled}, unfinished {est_m.unfinished})  wall {wall_m:.3f} s  "
-            f"ratio {wall_m / wall_s:.2f}x"
+            f"ratio {wall_m / wall_s:.2f}x to random seed=0, {wall_m / wall_f:.2f}x to the map's 8 nearest discs"
         )
     print(f"peak resident memory after the maps: {peak_rss_mb():.0f} MB", flush=True)
 

@@ -96,10 +96,13 @@ def _grid_minima(field: SceneField, grid: FloatArray, k: float) -> FloatArray:
     return _grid_minima_many(field, [grid], k)[0]
 
 
-def _grid_minima_many(field: SceneField, grids: list[FloatArray], k: float) -> list[FloatArray]:
-    """:func:`_grid_minima` of each grid, the gradients of all grids evaluated in one batch."""
+def _grid_minima_many(
+    field: SceneField, grids: list[FloatArray], k: float, node_terms: tuple[np.ndarray, FloatArray] | None = None
+) -> list[FloatArray]:
+    """:func:`_grid_minima` of each grid, the gradients of all grids evaluated in one batch (or taken from
+    ``node_terms``, ``field.free_and_gradient`` of the concatenated nodes)."""
     flat = np.concatenate([g.reshape(-1, 2) for g in grids])
-    free, grad_r = field.free_and_gradient(flat)
+    free, grad_r = field.free_and_gradient(flat) if node_terms is None else node_terms
     sq = np.full(flat.shape[0], np.inf)
     if free.any():
         g = 2.0 * k * (flat[free] - field.goal) + grad_r[free]
@@ -185,12 +188,10 @@ def _pair_seeds(geo: AuditGeometry, k_a: float) -> list[FloatArray]:
     sample, _owner = geo.gamma()
     ratio = sample.gains / k_a
     near = (ratio > 0.5) & (ratio < 2.0)
-    for batch in geo.pair_batches():
-        seeds += _grid_minima_many(geo.field, [g for _, g, _r in batch], k_a)
-        for n, _g, _r in batch:
-            i, j = geo.pairs[n]
-            if _narrow(scene, i, j):
-                seeds.append(_gap_axis_seeds(scene, i, j))
+    seeds += geo.pair_minima(k_a)
+    for i, j in geo.pairs:
+        if _narrow(scene, i, j):
+            seeds.append(_gap_axis_seeds(scene, i, j))
     seeds.append(sample.points[near])
     return seeds
 

@@ -152,6 +152,18 @@ class SceneField:
         """``Hess phi_k = 2 k I + Hess r_S``, shape ``(..., 2, 2)``."""
         return 2.0 * np.asarray(k)[..., None, None] * np.eye(2) + self.repulsive_hessian(q)
 
+    def gradient_and_hessian(self, q: FloatArray, k: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """:meth:`gradient` and :meth:`hessian` at points ``(B, 2)`` in one pass of the local kernel."""
+        if self.index is None:
+            return self.gradient(q, k), self.hessian(q, k)
+        lead, _f, _v, grad, hess = self.local_terms(q, 2)
+        kk = np.asarray(k)
+        e = np.asarray(q, dtype=np.float64) - self.goal
+        return (
+            2.0 * kk[..., None] * e + grad.reshape(*lead, 2),
+            2.0 * kk[..., None, None] * np.eye(2) + hess.reshape(*lead, 2, 2),
+        )
+
     def alignment_gain(self, q: ArrayLike) -> FloatArray:
         """``k(q) = -grad r_S . (q - q*) / (2 |q - q*|^2)``: the gain at which ``q`` would be critical."""
         e = np.asarray(q, dtype=np.float64) - self.goal

@@ -38,13 +38,19 @@ def navigation_flow(
     goal = np.asarray(scene.goal)
     args = (scene.centers, scene.radii, scene.repulsion, scene.robot_radius)
 
+    last: list[np.ndarray] = []  # [q, Hess phi(q)] of the latest gradient call (the flow asks for both at q)
+
     def grad(q: np.ndarray) -> np.ndarray:
         if field is not None:
-            return field.gradient(q, np.full(q.shape[:-1], k_a))
+            g, h = field.gradient_and_hessian(q, np.full(q.shape[:-1], k_a))
+            last[:] = [q, h]
+            return g
         return ncore.grad_phi(q, goal, k_a, *args)
 
     def hess(q: np.ndarray) -> np.ndarray:
         if field is not None:
+            if last and last[0] is q:
+                return last[1]
             return field.hessian(q, np.full(q.shape[:-1], k_a))
         return ncore.hess_phi(q, goal, k_a, *args)
 

@@ -63,16 +63,30 @@ class AlignmentSample:
 
 
 def graded_axis(lo: float, hi: float, center: float, h0: float, hmax: float) -> FloatArray:
-    """Sorted nodes covering ``[lo, hi]``: spacing ``h0`` at ``center``, growing by ``GROWTH`` up to ``hmax``."""
+    """Sorted nodes covering ``[lo, hi]``: spacing ``h0`` at ``center``, growing by ``GROWTH`` up to ``hmax``.
+
+    The nodes are ``center +- (h_0 + ... + h_n)`` with ``h_{i+1} = min(GROWTH h_i, hmax)``, the last one on
+    each side clipped to the end (the running sums are accumulated in order, as a loop would).
+    """
     center = min(max(center, lo), hi)
-    out = [center]
+    out = [np.array([center])]
+    growth_steps = int(np.ceil(np.log(max(hmax / h0, 1.0)) / np.log(GROWTH))) + 1
     for sign, end in ((1.0, hi), (-1.0, lo)):
-        x, h = center, h0
-        while sign * (end - x) > 0:
-            x = x + sign * h
-            out.append(min(x, end) if sign > 0 else max(x, end))
-            h = min(h * GROWTH, hmax)
-    return np.unique(np.array(out))
+        span = sign * (end - center)
+        if span <= 0:
+            continue
+        count = growth_steps + int(np.ceil(span / hmax)) + 2
+        h = np.empty(count)
+        h[0] = h0
+        for n in range(1, min(count, growth_steps + 1)):
+            h[n] = min(h[n - 1] * GROWTH, hmax)
+        h[growth_steps + 1 :] = hmax
+        x = np.cumsum(np.concatenate([[center], sign * h]))[1:]
+        past = np.flatnonzero(sign * (end - x) <= 0)
+        x = x[: past[0] + 1]
+        x[-1] = end
+        out.append(x)
+    return np.unique(np.concatenate(out))
 
 
 def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
@@ -127,14 +141,19 @@ _EDGES = (
 )
 
 
-def alignment_points_many(field: SceneField, grids: list[tuple[FloatArray, np.ndarray]]) -> list[FloatArray]:
+def alignment_points_many(
+    field: SceneField,
+    grids: list[tuple[FloatArray, np.ndarray]],
+    node_terms: tuple[np.ndarray, FloatArray] | None = None,
+) -> list[FloatArray]:
     """Points of ``Gamma`` on each grid ``(ny, nx, 2)`` restricted to its region ``(ny, nx)``.
 
     Grid nodes where the sine vanishes exactly are kept; every edge with a strict sign change between
     two valid nodes, one of them opposed, is bisected to ``1e-13`` of its length (one opposed end
     suffices: across a narrow gap ``grad r_S`` turns so fast that the far end of an edge crossing
     ``Gamma`` can already point with ``q - q*``; roots that are not opposed are dropped later). Per grid
-    the points come as: exact zeros, roots on the ``x`` edges, roots on the ``y`` edges.
+    the points come as: exact zeros, roots on the ``x`` edges, roots on the ``y`` edges. ``node_terms``:
+    ``field.free_and_gradient`` of every node of the grids (concatenated), if already computed.
     """
     if not grids:
         return []
@@ -144,7 +163,10 @@ def alignment_points_many(field: SceneField, grids: list[tuple[FloatArray, np.nd
     s = np.zeros(flat.shape[0])
     opposed = np.zeros(flat.shape[0], dtype=bool)
     if region.any():
-        free, grad = field.free_and_gradient(flat[region])
+        if node_terms is None:
+            free, grad = field.free_and_gradient(flat[region])
+        else:
+            free, grad = node_terms[0][region], node_terms[1][region]
         valid[region] = free
         inner = np.flatnonzero(region)[free]
         s[inner], opposed[inner] = _sine_of(grad[free], flat[inner] - field.goal)

@@ -79,13 +79,39 @@ class AuditGeometry:
         if run:
             yield run
 
+    def prefetch(self, gains: tuple[float, ...]) -> None:
+        """Compute the grid minima of ``|grad phi_k|`` on the lens grids for these gains in the same pass
+        over the grids as ``Gamma`` (the nodes' ``grad r_S`` does not depend on the gain)."""
+        self._cache["prefetch"] = tuple(float(k) for k in gains)
+
+    def pair_minima(self, k: float) -> list[FloatArray]:
+        """Nodes of each lens grid where ``|grad phi_k|^2`` is no larger than at its 8 neighbours."""
+        from rantzer_envs.audit.critical import _grid_minima_many
+
+        cached = self._cache.get(f"minima {float(k)!r}")
+        if cached is not None:
+            return list(cached)  # type: ignore[call-overload]
+        out: list[FloatArray] = []
+        for batch in self.pair_batches():
+            out += _grid_minima_many(self.field, [g for _, g, _r in batch], k)
+        return out
+
     def gamma(self) -> tuple[AlignmentSample, IntArray]:
         """``Gamma`` over every lens, with the pair each point came from ``(n,)`` (computed once)."""
+        from rantzer_envs.audit.critical import _grid_minima_many
+
         cached = self._cache.get("gamma")
         if cached is None:
             parts, owners = [], []
+            gains: tuple[float, ...] = self._cache.get("prefetch", ())  # type: ignore[assignment]
+            minima: dict[float, list[FloatArray]] = {k: [] for k in gains}
             for batch in self.pair_batches():
-                found = alignment_points_many(self.field, [(g, r) for _, g, r in batch])
+                terms = None
+                if gains:
+                    terms = self.field.free_and_gradient(np.concatenate([g.reshape(-1, 2) for _, g, _r in batch]))
+                    for k in gains:
+                        minima[k] += _grid_minima_many(self.field, [g for _, g, _r in batch], k, terms)
+                found = alignment_points_many(self.field, [(g, r) for _, g, r in batch], terms)
                 pair_of = np.concatenate(
                     [np.full(p.shape[0], n, dtype=np.intp) for (n, _g, _r), p in zip(batch, found)]
                 )
@@ -95,6 +121,8 @@ class AuditGeometry:
             owner = np.concatenate(owners) if owners else np.zeros(0, dtype=np.intp)
             cached = (AlignmentSample.concat(parts), owner)
             self._cache["gamma"] = cached
+            for k, found_minima in minima.items():
+                self._cache[f"minima {k!r}"] = found_minima
         sample, owner = cached  # type: ignore[misc]
         return sample, owner
 

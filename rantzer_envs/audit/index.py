@@ -180,28 +180,33 @@ class ZoneIndex:
 
     def cells_of(self, q: FloatArray) -> IntArray:
         """Cell row of each point ``(B, 2)`` -> ``(B,)`` (``C`` for points outside the table)."""
-        ij = np.floor((q - self.origin) / self.cell)
         nx, ny = self.shape
-        inside = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
-        inside &= np.all(np.isfinite(q), axis=1)
-        flat = np.where(inside, ij[:, 0] * ny + ij[:, 1], nx * ny)
-        return np.asarray(np.nan_to_num(flat, nan=nx * ny), dtype=np.intp)
+        ij = (q - self.origin) * (1.0 / self.cell)
+        inside = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)  # False for nan
+        cell = np.zeros(ij.shape, dtype=np.intp)
+        np.floor(ij, out=ij)
+        cell[inside] = ij[inside]
+        flat = cell[:, 0] * ny + cell[:, 1]
+        flat[~inside] = nx * ny
+        return flat
 
     def gather(self, q: FloatArray) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         """Centres ``(B, K, 2)``, inflated radii ``(B, K)`` and valid mask ``(B, K)`` of the obstacles
         listed for each point ``(B, 2)`` (padding rows hold obstacle 0 and are invalid)."""
-        cells = self.cells_of(q)
-        tables = self._tables()
-        return tables[0][cells], tables[1][cells], tables[2][cells]
+        rows = self._table()[self.cells_of(q)]
+        return rows[..., :2], rows[..., 2], rows[..., 3] > 0
 
-    def _tables(self) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    def _table(self) -> FloatArray:
+        """``(C + 1, K, 4)``: centre x, centre y, inflated radius and 1.0 / 0.0 for valid rows."""
         cached = self.__dict__.get("_gathered")
         if cached is None:
             valid = self.zone_table >= 0
             safe = np.where(valid, self.zone_table, 0)
-            cached = (self.centers[safe], self.inflated[safe], valid)
+            cached = np.concatenate(
+                [self.centers[safe], self.inflated[safe][..., None], valid[..., None].astype(np.float64)], axis=-1
+            )
             object.__setattr__(self, "_gathered", cached)
-        return cached
+        return np.asarray(cached)
 
     def neighbours(self, q: FloatArray) -> tuple[IntArray, NDArray[np.bool_]]:
         """Obstacle table ``(B, K)`` (indices, ``-1`` padded) and its valid mask for points ``(B, 2)``:

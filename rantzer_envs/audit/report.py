@@ -183,6 +183,7 @@ def audit_scene(
     bar = AuditProgress(phases, enabled=progress)
     try:
         geo = AuditGeometry.of(scene, clustered=clustered)
+        geo.prefetch((k_a,))
         bar.advance()
         trace_min, _where = trace_minimum(scene, k_a, field=geo.field if clustered else None)
         bar.advance()
