@@ -74,6 +74,8 @@ def peak_rss_mb() -> float:
 
 
 def _single_scene_figures(scenes: int, starts: int) -> None:
+    if not scenes:
+        return
     worst = 0.0
     for seed in range(scenes):
         scene = random_scene(np.random.default_rng(seed), num_obstacles=8)
@@ -82,7 +84,7 @@ def _single_scene_figures(scenes: int, starts: int) -> None:
         print(f"safe_gain random seed={seed}: {value:.6g}  wall {wall:.3f} s  cpu {cpu:.3f} s")
     print(f"safe_gain worst wall time over {scenes} scenes: {worst:.3f} s (target < 5 s)")
     cases = [("gap-trap", gap_trap()), ("random seed=0", random_scene(np.random.default_rng(0), num_obstacles=8))]
-    for name, scene in cases:
+    for name, scene in cases if starts else []:
         k_a = 2 * gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
         est, wall, cpu = _timed(partial(estimate_basins, scene, k_a, starts, seed=0))
         lo, hi = est.ci
@@ -94,34 +96,32 @@ def _single_scene_figures(scenes: int, starts: int) -> None:
 
 
 def _map_figures(sizes: list[int], starts: int, gain: float) -> None:
+    """Full audits of the 8-obstacle scene and the maps, then basins; ratios of wall and of CPU seconds
+    (the CPU ratio is the one that holds on a shared machine)."""
+    if not sizes:
+        return
     small = random_scene(np.random.default_rng(0), num_obstacles=8)
-    (sup, npts, nmin), base, _cpu = _timed(partial(full_audit, small, gain))
+    (sup, npts, nmin), base, base_cpu = _timed(partial(full_audit, small, gain))
     print(
         f"full audit random seed=0 (8 obstacles) at k_a={gain:g}: safe gain {sup:.6g}, {npts} critical points, "
-        f"{nmin} spurious minima  wall {base:.3f} s"
+        f"{nmin} spurious minima  wall {base:.3f} s  cpu {base_cpu:.3f} s"
     )
-    previous: tuple[int, float] | None = None
+    previous: tuple[int, float, float] | None = None
     for size in sizes:
         scene = grid_map(size)
         (sup, npts, nmin), wall, cpu = _timed(partial(full_audit, scene, gain))
         line = (
             f"full audit {scene.name} ({size} obstacles) at k_a={gain:g}: safe gain {sup:.6g}, {npts} critical "
             f"points, {nmin} spurious minima  wall {wall:.3f} s  cpu {cpu:.3f} s  ratio to 8 obstacles "
-            f"{wall / base:.1f}x"
+            f"{wall / base:.1f}x wall, {cpu / base_cpu:.1f}x cpu"
         )
         if previous is not None:
-            line += f"  ratio to {previous[0]} obstacles {wall / previous[1]:.1f}x"
+            line += f"; to {previous[0]} obstacles {wall / previous[1]:.1f}x wall, {cpu / previous[2]:.1f}x cpu"
         print(line, flush=True)
-        previous = (size, wall)
+        previous = (size, wall, cpu)
     if starts and sizes:
         scene = grid_map(sizes[-1])
         k_small = 2 * gain_bound_single(small.repulsion, small.radii, small.robot_radius)
-        est_s, wall_s, _ = _timed(partial(estimate_basins, small, k_small, starts, seed=0))
-        est_m, wall_m, _ = _timed(partial(estimate_basins, scene, gain, starts, seed=0))
-        print(
-            f"basins random seed=0 (8 obstacles) at 2 M m1 = {k_small:.4g}: {starts} starts, trapped "
-            f"{est_s.fraction:.4f}  wall {wall_s:.3f} s"
-        )
         # the same arena, goal and starts with only the 8 discs nearest the goal: the same travel, 8 obstacles
         near = np.argsort(np.linalg.norm(scene.centers - np.asarray(scene.goal), axis=1))[:8]
         few = NavScene(
@@ -131,15 +131,23 @@ def _map_figures(sizes: list[int], starts: int, gain: float) -> None:
             arena=scene.arena,
             name=f"{scene.name}-8-nearest",
         )
-        est_f, wall_f, _ = _timed(partial(estimate_basins, few, gain, starts, seed=0))
+        runs = [
+            (f"random seed=0 (8 obstacles) at 2 M m1 = {k_small:.4g}", small, k_small),
+            (f"{few.name} (8 obstacles, the map's arena) at k_a={gain:g}", few, gain),
+            (f"{scene.name} ({sizes[-1]} obstacles) at k_a={gain:g}", scene, gain),
+        ]
+        times = []
+        for name, sc, k in runs:
+            est, wall, cpu = _timed(partial(estimate_basins, sc, k, starts, seed=0))
+            times.append((wall, cpu))
+            print(
+                f"basins {name}: {starts} starts, trapped {est.fraction:.4f} (stalled {est.stalled}, "
+                f"unfinished {est.unfinished})  wall {wall:.3f} s  cpu {cpu:.3f} s"
+            )
+        (w0, c0), (w1, c1), (w2, c2) = times
         print(
-            f"basins {few.name} (8 obstacles, the map's arena) at k_a={gain:g}: {starts} starts, trapped "
-            f"{est_f.fraction:.4f}  wall {wall_f:.3f} s"
-        )
-        print(
-            f"basins {scene.name} ({sizes[-1]} obstacles) at k_a={gain:g}: {starts} starts, trapped "
-            f"{est_m.fraction:.4f} (stalled {est_m.stalled}, unfinished {est_m.unfinished})  wall {wall_m:.3f} s  "
-            f"ratio {wall_m / wall_s:.2f}x to random seed=0, {wall_m / wall_f:.2f}x to the map's 8 nearest discs"
+            f"basins ratio of the {sizes[-1]}-obstacle map: {w2 / w0:.2f}x wall, {c2 / c0:.2f}x cpu to random seed=0; "
+            f"{w2 / w1:.2f}x wall, {c2 / c1:.2f}x cpu to its 8 nearest discs on the same arena"
         )
     print(f"peak resident memory after the maps: {peak_rss_mb():.0f} MB", flush=True)
 

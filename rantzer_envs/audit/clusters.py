@@ -33,8 +33,6 @@ class ClusterResult:
         ``sup T`` of the cluster: above it the cluster holds no spurious minimum.
     spurious_minima : int
         Spurious minima in its zones at the audited gain.
-    contains_goal : bool
-        ``q*`` lies in one of its zones (the goal's own minimum then feels its repulsion).
     trapped_starts : int or None
         Basin starts that ended in its zones without reaching the goal (None without basins).
     """
@@ -43,7 +41,6 @@ class ClusterResult:
     obstacles: tuple[int, ...]
     safe_gain: float
     spurious_minima: int
-    contains_goal: bool
     trapped_starts: int | None = None
 
     @property
@@ -59,7 +56,6 @@ class ClusterResult:
             "safe_gain": self.safe_gain,
             "spurious_minima": self.spurious_minima,
             "traps": self.traps,
-            "contains_goal": self.contains_goal,
         }
         if self.trapped_starts is not None:
             out["trapped_starts"] = self.trapped_starts
@@ -77,7 +73,6 @@ def cluster_results(
     sizes = np.bincount(geo.labels, minlength=geo.num_clusters)
     minima = np.array([p.q for p in points if p.spurious_minimum]).reshape(-1, 2)
     per_min = np.bincount(geo.cluster_of(minima)[geo.cluster_of(minima) >= 0], minlength=geo.num_clusters)
-    goal_cluster = int(geo.cluster_of(np.asarray(geo.scene.goal)[None])[0])
     trapped = None
     if trapped_finals is not None:
         where = geo.cluster_of(trapped_finals)
@@ -90,7 +85,6 @@ def cluster_results(
                 obstacles=tuple(int(o) for o in np.flatnonzero(geo.labels == c)),
                 safe_gain=float(cluster_sup[c]),
                 spurious_minima=int(per_min[c]),
-                contains_goal=bool(goal_cluster == c),
                 trapped_starts=None if trapped is None else int(trapped[c]),
             )
         )
