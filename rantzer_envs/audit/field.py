@@ -152,6 +152,41 @@ class SceneField:
         """``Hess phi_k = 2 k I + Hess r_S``, shape ``(..., 2, 2)``."""
         return 2.0 * np.asarray(k)[..., None, None] * np.eye(2) + self.repulsive_hessian(q)
 
+    def terms(self, q: FloatArray, k: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``phi_k``, ``grad phi_k``, ``Hess phi_k`` and ``grad r_S`` at points ``(B, 2)`` with gains ``(B,)``
+        (one pass of the local kernel with an index; the same numbers as :meth:`value`, :meth:`gradient`,
+        :meth:`hessian` and :meth:`repulsive_gradient`)."""
+        e = np.asarray(q, dtype=np.float64) - self.goal
+        kk = np.asarray(k)
+        if self.index is None:
+            grad_r = self.repulsive_gradient(q)
+            return self.value(q, k), 2.0 * kk[..., None] * e + grad_r, self.hessian(q, k), grad_r
+        _lead, _f, rep, grad_r, hess_r = self.local_terms(q, 2, with_value=True)
+        value = kk * np.einsum("...i,...i->...", e, e) + rep
+        return value, 2.0 * kk[..., None] * e + grad_r, 2.0 * kk[..., None, None] * np.eye(2) + hess_r, grad_r
+
+    def blocked_value(self, q: FloatArray, k: FloatArray) -> FloatArray:
+        """:meth:`value` where ``q`` is free, ``+inf`` elsewhere, ``(B,)``."""
+        out = np.full(q.shape[0], np.inf)
+        if self.index is None:
+            free = self.free(q)
+            if free.any():
+                out[free] = self.value(q[free], k[free])
+            return out
+        _lead, free, rep, _g, _h = self.local_terms(q, 0, with_value=True)
+        e = q[free] - self.goal
+        out[free] = k[free] * np.einsum("...i,...i->...", e, e) + rep[free]
+        return out
+
+    def blocked_gradient_norm2(self, q: FloatArray, k: FloatArray) -> FloatArray:
+        """``|grad phi_k|^2`` where ``q`` is free, ``+inf`` elsewhere, ``(B,)``."""
+        out = np.full(q.shape[0], np.inf)
+        free, grad_r = self.free_and_gradient(q)
+        if free.any():
+            g = 2.0 * k[free][..., None] * (q[free] - self.goal) + grad_r[free]
+            out[free] = np.einsum("bi,bi->b", g, g)
+        return out
+
     def gradient_and_hessian(self, q: FloatArray, k: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """:meth:`gradient` and :meth:`hessian` at points ``(B, 2)`` in one pass of the local kernel."""
         if self.index is None:

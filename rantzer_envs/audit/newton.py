@@ -36,10 +36,12 @@ def surface_distance(field: SceneField, q: FloatArray) -> FloatArray:
     return field.surface_distance(q)
 
 
-def _tolerance(field: SceneField, q: FloatArray, k: FloatArray) -> FloatArray:
-    """``max(GRAD_TOL, 1e-13 x scale)``: float64 cannot cancel large terms below their rounding."""
+def _tolerance(field: SceneField, q: FloatArray, k: FloatArray, grad_r: FloatArray | None = None) -> FloatArray:
+    """``max(GRAD_TOL, 1e-13 x scale)``: float64 cannot cancel large terms below their rounding
+    (``grad_r``: ``grad r_S(q)`` if already known)."""
     e = q - field.goal
-    scale = 2.0 * k * np.linalg.norm(e, axis=-1) + np.linalg.norm(field.repulsive_gradient(q), axis=-1)
+    g = field.repulsive_gradient(q) if grad_r is None else grad_r
+    scale = 2.0 * k * np.linalg.norm(e, axis=-1) + np.linalg.norm(g, axis=-1)
     return np.maximum(GRAD_TOL, 1e-13 * scale)
 
 
@@ -61,8 +63,9 @@ def _backtrack(
     """Vectorised Armijo backtracking: the longest of ``t = 1, 1/2, ..., 2^-(LEVELS-1)`` whose trial
     point is free and satisfies ``merit(trial) <= base + t slope``.
 
-    ``merit(points (n, 2), gains (n,)) -> (n,)``; ``base`` and ``slope`` ``(B,)``. Returns the new
-    points ``(B, 2)``, the accepted ``t`` ``(B,)`` (0 where none) and the mask of accepted points.
+    ``merit(points (n, 2), gains (n,)) -> (n,)``, ``+inf`` at points that are not free; ``base`` and
+    ``slope`` ``(B,)``. Returns the new points ``(B, 2)``, the accepted ``t`` ``(B,)`` (0 where none) and
+    the mask of accepted points.
     """
     ts = 0.5 ** np.arange(LEVELS, dtype=np.float64)
     n = qa.shape[0]
@@ -79,10 +82,7 @@ def _backtrack(
         trial = qa[todo][None] + tl[:, None, None] * step[todo][None]
         flat = trial.reshape(-1, 2)
         gains = np.broadcast_to(ka[todo], (tl.size, todo.size)).reshape(-1)
-        free = field.free(flat)
-        values = np.full(flat.shape[0], np.inf)
-        if free.any():
-            values[free] = merit(flat[free], gains[free])
+        values = merit(flat, np.ascontiguousarray(gains))
         good = values.reshape(tl.size, -1) <= base[todo][None] + tl[:, None] * slope[todo][None]
         hit = good.any(axis=0)
         accepted[todo] = hit
@@ -93,11 +93,7 @@ def _backtrack(
 
 
 def _grad_merit(field: SceneField) -> Callable[[FloatArray, FloatArray], FloatArray]:
-    def merit(p: FloatArray, kp: FloatArray) -> FloatArray:
-        gp = field.gradient(p, kp)
-        return np.einsum("bi,bi->b", gp, gp)
-
-    return merit
+    return field.blocked_gradient_norm2
 
 
 def newton_roots(field: SceneField, q0: ArrayLike, k: ArrayLike, *, max_iter: int = 80) -> NewtonResult:
@@ -107,16 +103,16 @@ def newton_roots(field: SceneField, q0: ArrayLike, k: ArrayLike, *, max_iter: in
     """
     q = np.array(q0, dtype=np.float64, copy=True).reshape(-1, 2)
     kk = np.broadcast_to(np.asarray(k, dtype=np.float64), (q.shape[0],)).copy()
-    g = field.gradient(q, kk)
+    _v, g, hess, grad_r = field.terms(q, kk)
     gn = np.linalg.norm(g, axis=-1)
-    converged = gn < _tolerance(field, q, kk)
+    converged = gn < _tolerance(field, q, kk, grad_r)
     active = ~converged & np.isfinite(gn)
     for _ in range(max_iter):
         idx = np.flatnonzero(active)
         if idx.size == 0:
             break
         qa, ka, ga = q[idx], kk[idx], g[idx]
-        h = field.hessian(qa, ka)
+        h = hess[idx]
         det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] * h[:, 1, 0]
         scale = np.maximum(np.abs(h).max(axis=(1, 2)), 1e-300)
         singular = np.abs(det) < 1e-14 * scale**2
@@ -126,10 +122,10 @@ def newton_roots(field: SceneField, q0: ArrayLike, k: ArrayLike, *, max_iter: in
         step = _capped(step, 0.5 * surface_distance(field, qa))
         merit = np.einsum("bi,bi->b", ga, ga)
         new_q, _t, accepted = _backtrack(field, qa, ka, step, _grad_merit(field), merit, -1e-4 * merit)
-        new_g = field.gradient(new_q, ka)
+        _v, new_g, hess[idx], new_grad_r = field.terms(new_q, ka)
         q[idx], g[idx] = new_q, new_g
         gn[idx] = np.linalg.norm(new_g, axis=-1)
-        done = gn[idx] < _tolerance(field, new_q, ka)
+        done = gn[idx] < _tolerance(field, new_q, ka, new_grad_r)
         converged[idx] = done
         active[idx] = ~done & accepted
     return NewtonResult(q=q, converged=converged, grad_norm=gn)
@@ -155,7 +151,7 @@ def newton_minimize(
     start = q.copy()
     far = np.full(q.shape[0], np.inf) if radius is None else np.broadcast_to(radius, (q.shape[0],))
     kk = np.broadcast_to(np.asarray(k, dtype=np.float64), (q.shape[0],)).copy()
-    g = field.gradient(q, kk)
+    value, g, hess, grad_r = field.terms(q, kk)
     gn = np.linalg.norm(g, axis=-1)
     converged = np.zeros(q.shape[0], dtype=bool)
     active = np.isfinite(gn)
@@ -164,26 +160,26 @@ def newton_minimize(
         if idx.size == 0:
             break
         qa, ka, ga = q[idx], kk[idx], g[idx]
-        w, v = np.linalg.eigh(field.hessian(qa, ka))
-        at_min = (gn[idx] < _tolerance(field, qa, ka)) & (w[:, 0] > 0)
+        w, v = np.linalg.eigh(hess[idx])
+        at_min = (gn[idx] < _tolerance(field, qa, ka, grad_r[idx])) & (w[:, 0] > 0)
         converged[idx[at_min]] = True
         floor = np.maximum(1e-10 * np.abs(w).max(axis=1), 1e-300)
         aw = np.maximum(np.abs(w), floor[:, None])
         coords = np.einsum("bji,bj->bi", v, ga) / aw
         step = -np.einsum("bij,bj->bi", v, coords)
         step = _capped(step, 0.5 * surface_distance(field, qa))
-        f0 = field.value(qa, ka)
+        f0 = value[idx]
         slope = np.einsum("bi,bi->b", ga, step)
-        new_q, _t, accepted = _backtrack(field, qa, ka, step, field.value, f0, 1e-4 * slope)
+        new_q, _t, accepted = _backtrack(field, qa, ka, step, field.blocked_value, f0, 1e-4 * slope)
         moved = accepted & ~at_min
         q[idx[moved]] = new_q[moved]
-        g[idx] = field.gradient(q[idx], ka)
+        value[idx], g[idx], hess[idx], grad_r[idx] = field.terms(q[idx], ka)
         gn[idx] = np.linalg.norm(g[idx], axis=-1)
         escaped = np.linalg.norm(q[idx] - start[idx], axis=-1) > far[idx]
         active[idx] = moved & ~escaped
     # final check for points that stopped moving (line search exhausted at the minimum)
-    w_all = np.linalg.eigvalsh(field.hessian(q, kk))
-    converged |= (gn < _tolerance(field, q, kk)) & (w_all[:, 0] > 0)
+    w_all = np.linalg.eigvalsh(hess)
+    converged |= (gn < _tolerance(field, q, kk, grad_r)) & (w_all[:, 0] > 0)
     converged &= np.linalg.norm(q - start, axis=-1) <= far
     return NewtonResult(q=q, converged=converged, grad_norm=gn)
 
