@@ -106,6 +106,15 @@ def _map_figures(sizes: list[int], starts: int, gain: float) -> None:
         f"full audit random seed=0 (8 obstacles) at k_a={gain:g}: safe gain {sup:.6g}, {npts} critical points, "
         f"{nmin} spurious minima  wall {base:.3f} s  cpu {base_cpu:.3f} s"
     )
+    seeds = [
+        _timed(partial(full_audit, random_scene(np.random.default_rng(n), num_obstacles=8), gain)) for n in range(5)
+    ]
+    mean_wall = float(np.mean([t[1] for t in seeds]))
+    mean_cpu = float(np.mean([t[2] for t in seeds]))
+    print(
+        f"full audit of random seeds 0..4 (8 obstacles) at k_a={gain:g}: mean wall {mean_wall:.3f} s, "
+        f"mean cpu {mean_cpu:.3f} s (" + ", ".join(f"{t[2]:.2f}" for t in seeds) + " s cpu)"
+    )
     previous: tuple[int, float, float] | None = None
     for size in sizes:
         scene = grid_map(size)
@@ -115,6 +124,7 @@ def _map_figures(sizes: list[int], starts: int, gain: float) -> None:
             f"points, {nmin} spurious minima  wall {wall:.3f} s  cpu {cpu:.3f} s  ratio to 8 obstacles "
             f"{wall / base:.1f}x wall, {cpu / base_cpu:.1f}x cpu"
         )
+        line += f"; to the mean of seeds 0..4 {wall / mean_wall:.1f}x wall, {cpu / mean_cpu:.1f}x cpu"
         if previous is not None:
             line += f"; to {previous[0]} obstacles {wall / previous[1]:.1f}x wall, {cpu / previous[2]:.1f}x cpu"
         print(line, flush=True)

@@ -17,6 +17,7 @@ from typing import Literal, overload
 import numpy as np
 
 from rantzer_envs.audit.field import SceneField
+from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
 
@@ -189,14 +190,7 @@ def alignment_points_many(
                 owners.append(np.full(int(edge.sum()), 2 * n + d))
     if ends_a:
         a, b, sa = np.concatenate(ends_a), np.concatenate(ends_b), np.concatenate(signs)
-        for _ in range(BISECTIONS):
-            mid = 0.5 * (a + b)
-            sm, _opp = sine(field, mid)
-            left = np.sign(sm) == np.sign(sa)
-            a = np.where(left[:, None], mid, a)
-            sa = np.where(left, sm, sa)
-            b = np.where(left[:, None], b, mid)
-        roots, owner = 0.5 * (a + b), np.concatenate(owners)
+        roots, owner = _bisect(field, a, b, sa), np.concatenate(owners)
         order = np.argsort(owner, kind="stable")
         roots, owner = roots[order], owner[order]
         bounds = np.searchsorted(owner, np.arange(2 * len(grids) + 1))
@@ -204,6 +198,34 @@ def alignment_points_many(
             for d in range(2):
                 pieces[n].append(roots[bounds[2 * n + d] : bounds[2 * n + d + 1]])
     return [np.concatenate(p).reshape(-1, 2) for p in pieces]
+
+
+def _bisect(field: SceneField, a: FloatArray, b: FloatArray, sa: FloatArray) -> FloatArray:
+    """Roots of the sine on the segments ``a -> b`` ``(E, 2)`` by ``BISECTIONS`` halvings (``sa``: the sine
+    at ``a``). With an index, each segment keeps one obstacle table for all its midpoints (the same terms
+    in the same order as a per-point lookup, so the same numbers)."""
+    index = field.index
+    fixed = np.zeros(a.shape[0], dtype=bool)
+    if index is not None:
+        c, r, v, fixed = index.segment_tables(a, b)
+        every = bool(fixed.all())
+        if not every:
+            c, r, v = c[fixed], r[fixed], v[fixed]
+    prof = field.scene.repulsion
+    for _ in range(BISECTIONS):
+        mid = 0.5 * (a + b)
+        sm = np.empty(mid.shape[0])
+        if fixed.any():
+            at = mid if every else mid[fixed]
+            _f, _val, grad, _h = ncore.gathered_repulsion(at, c, r, v, prof, 1)
+            sm[fixed] = _sine_of(grad, at - field.goal)[0]
+        if not fixed.all():
+            sm[~fixed] = sine(field, mid[~fixed])[0]
+        left = np.sign(sm) == np.sign(sa)
+        a = np.where(left[:, None], mid, a)
+        sa = np.where(left, sm, sa)
+        b = np.where(left[:, None], b, mid)
+    return 0.5 * (a + b)
 
 
 @overload

@@ -182,13 +182,10 @@ class ZoneIndex:
         """Cell row of each point ``(B, 2)`` -> ``(B,)`` (``C`` for points outside the table)."""
         nx, ny = self.shape
         ij = (q - self.origin) * (1.0 / self.cell)
-        inside = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)  # False for nan
-        cell = np.zeros(ij.shape, dtype=np.intp)
         np.floor(ij, out=ij)
-        cell[inside] = ij[inside]
-        flat = cell[:, 0] * ny + cell[:, 1]
-        flat[~inside] = nx * ny
-        return flat
+        ix, iy = ij[:, 0], ij[:, 1]
+        inside = (ix >= 0) & (ix < nx) & (iy >= 0) & (iy < ny)  # False for nan
+        return np.where(inside, ix * ny + iy, float(nx * ny)).astype(np.intp)
 
     def gather(self, q: FloatArray) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
         """Centres ``(B, K, 2)``, inflated radii ``(B, K)`` and valid mask ``(B, K)`` of the obstacles
@@ -207,6 +204,33 @@ class ZoneIndex:
             )
             object.__setattr__(self, "_gathered", cached)
         return np.asarray(cached)
+
+    def segment_tables(
+        self, a: FloatArray, b: FloatArray
+    ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], NDArray[np.bool_]]:
+        """One obstacle table per segment ``a -> b`` (``(E, 2)`` each) valid at every point of it.
+
+        The union of the tables of the (up to) four cells at the corners of the segment's bounding box,
+        without repeats, in ascending obstacle order: it covers the segment when its ends lie in the same
+        or in neighbouring cells (mask ``ok`` ``(E,)``; other segments need per-point tables). Returns
+        centres ``(E, K', 2)``, radii ``(E, K')``, valid ``(E, K')`` and ``ok``.
+        """
+        nx, ny = self.shape
+        ca, cb = self.cells_of(a), self.cells_of(b)
+        out = nx * ny
+        ia, ja, ib, jb = ca // ny, ca % ny, cb // ny, cb % ny
+        ok = (ca == cb) | ((ca != out) & (cb != out) & (np.abs(ia - ib) <= 1) & (np.abs(ja - jb) <= 1))
+        corners = [ca, cb, np.where(ok & (ca != out), ia * ny + jb, out), np.where(ok & (cb != out), ib * ny + ja, out)]
+        rows = np.sort(np.concatenate([self.zone_table[c] for c in corners], axis=1), axis=1)
+        valid = rows >= 0
+        valid[:, 1:] &= rows[:, 1:] != rows[:, :-1]
+        width = max(int(valid.sum(axis=1).max()) if rows.size else 0, 1)
+        # move the valid entries to the front (a stable sort keeps them ascending) and trim
+        order = np.argsort(~valid, axis=1, kind="stable")[:, :width]
+        rows = np.take_along_axis(rows, order, axis=1)
+        valid = np.take_along_axis(valid, order, axis=1)
+        safe = np.where(valid, rows, 0)
+        return self.centers[safe], self.inflated[safe], valid, ok
 
     def neighbours(self, q: FloatArray) -> tuple[IntArray, NDArray[np.bool_]]:
         """Obstacle table ``(B, K)`` (indices, ``-1`` padded) and its valid mask for points ``(B, 2)``:
