@@ -40,9 +40,9 @@ def test_map_of_1000_obstacles_shows_the_trap(tmp_path):
 
     base = grid_map(1000)
     obstacles = list(base.obstacles)
-    goal = np.asarray(base.goal)
-    a = int(np.argmin(np.linalg.norm(base.centers - (goal + [0.85, 3 * 1.7 + 0.85]), axis=1)))
-    b = int(np.argmin(np.linalg.norm(base.centers - (base.centers[a] + [1.7, 0.0]), axis=1)))
+    above = np.asarray(base.goal) + np.array([0.85, 3 * 1.7 + 0.85])
+    a = int(np.argmin(np.linalg.norm(base.centers - above, axis=1)))
+    b = int(np.argmin(np.linalg.norm(base.centers - (base.centers[a] + np.array([1.7, 0.0])), axis=1)))
     for k in (a, b):  # gap 1.7 - 2 x 0.84 = 0.02
         obstacles[k] = Obstacle(tuple(base.centers[k]), 0.84)
     scene = NavScene(goal=base.goal, repulsion=base.repulsion, obstacles=tuple(obstacles), arena=base.arena)

@@ -39,7 +39,8 @@ def test_same_safe_gain_and_critical_points_as_before_clusters(name):
     for gain, points in ref["critical"].items():
         found = find_critical_points(scene, float(gain), geometry=geo)
         same_points(points, found)
-        assert sum(p.spurious_minimum for p in found) == sum(p["kind"] == "minimum" and not p["is_goal"] for p in points)
+        spurious = sum(p["kind"] == "minimum" and not p["is_goal"] for p in points)
+        assert sum(p.spurious_minimum for p in found) == spurious
 
 
 @pytest.mark.parametrize("name", sorted(REFERENCE["basins"]))
