@@ -91,9 +91,7 @@ def test_local_field_equals_the_full_field(scene):
 def test_pairs_and_clusters_match_brute_force():
     scene = mixed_radii()
     z, c = scene.zone_radii(), scene.centers
-    brute = [
-        (i, j) for i in range(len(z)) for j in range(i + 1, len(z)) if np.linalg.norm(c[i] - c[j]) < z[i] + z[j]
-    ]
+    brute = [(i, j) for i in range(len(z)) for j in range(i + 1, len(z)) if np.linalg.norm(c[i] - c[j]) < z[i] + z[j]]
     assert overlapping_pairs(scene) == brute and len(brute) > 10
     labels = cluster_labels(scene)
     for i, j in brute:
