@@ -7,6 +7,7 @@ import pytest
 
 from rantzer_envs.audit.critical import MERGE_DISTANCE, _merge
 from rantzer_envs.audit.field import SceneField
+from rantzer_envs.audit.gamma import GROWTH, graded_axis
 from rantzer_envs.audit.index import ZoneIndex, cluster_labels, overlapping_pairs
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import RepulsiveProfile
@@ -113,3 +114,42 @@ def test_merge_is_the_greedy_merge():
         if not any(np.linalg.norm(pts[n] - pts[m]) < MERGE_DISTANCE for m in expected):
             expected.append(n)
     assert _merge(pts) == expected
+
+
+def _graded_axis_loop(lo: float, hi: float, center: float, h0: float, hmax: float) -> np.ndarray:
+    """The node-by-node loop the vectorised graded axis replaces."""
+    center = min(max(center, lo), hi)
+    out = [center]
+    for sign, end in ((1.0, hi), (-1.0, lo)):
+        x, h = center, h0
+        while sign * (end - x) > 0:
+            x = x + sign * h
+            out.append(min(x, end) if sign > 0 else max(x, end))
+            h = min(h * GROWTH, hmax)
+    return np.unique(np.array(out))
+
+
+def test_graded_axis_equals_the_loop():
+    rng = np.random.default_rng(2)
+    for _ in range(500):
+        lo, hi = sorted(rng.uniform(-2, 2, 2))
+        hmax = rng.uniform(0.005, 0.05)
+        args = (lo, hi, rng.uniform(lo - 0.5, hi + 0.5), hmax * 10 ** rng.uniform(-6, 0), hmax)
+        np.testing.assert_array_equal(graded_axis(*args), _graded_axis_loop(*args))
+
+
+@pytest.mark.parametrize("scene", SCENES[2:], ids=lambda s: s.name)
+def test_segment_tables_give_the_per_point_numbers(scene):
+    """Bisection keeps one table per grid edge: the same gradient, bit for bit, as a lookup per point."""
+    field = SceneField(scene, index=ZoneIndex.build(scene))
+    rng = np.random.default_rng(4)
+    lo, hi = scene.centers.min(axis=0) - 1, scene.centers.max(axis=0) + 1
+    a = rng.uniform(lo, hi, size=(4000, 2))
+    b = a + rng.normal(scale=0.02, size=a.shape)
+    centers, radii, valid, ok = field.index.segment_tables(a, b)
+    assert ok.mean() > 0.99
+    t = rng.uniform(0, 1, size=(a.shape[0], 1))
+    mid = (a + t * (b - a))[ok]
+    free, _v, grad, _h = ncore.gathered_repulsion(mid, centers[ok], radii[ok], valid[ok], scene.repulsion, 1)
+    np.testing.assert_array_equal(free, field.free(mid))
+    np.testing.assert_array_equal(grad[free], field.repulsive_gradient(mid[free]))
