@@ -108,6 +108,15 @@ def _print_text(report: AuditReport | FormationReport) -> None:
                 q = ", ".join(f"{v:+.6f}" for v in c["q"])
                 eig = ", ".join(f"{v:.4g}" for v in c["eigenvalues"])
                 print(f"  {c['kind']:<8} q=({q}) eig=({eig}) phi={c['phi']:.6g}{goal}")
+        elif key == "clusters":
+            print(f"clusters: {len(value)} (of two or more obstacles with overlapping zones)")
+            for c in value:
+                traps = "TRAPS" if c["traps"] else "safe"
+                starts = f", {c['trapped_starts']} trapped starts" if "trapped_starts" in c else ""
+                print(
+                    f"  cluster {c['cluster']}: {len(c['obstacles'])} obstacles, safe gain {c['safe_gain']:.6g}, "
+                    f"{c['spurious_minima']} spurious minima ({traps}){starts}"
+                )
         else:
             print(f"{key}: {value}")
 
