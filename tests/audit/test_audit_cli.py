@@ -41,6 +41,7 @@ def test_json_output_has_the_documented_keys(tmp_path):
         "samples",
         "gain",
         "verdict",
+        "clusters",
     ):
         assert key in data
     assert data["spurious_minima"] >= 1 and data["samples"] == 300
@@ -53,6 +54,7 @@ def test_plot_writes_a_png(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert png.stat().st_size > 20_000
     assert "spurious_minima: 1" in out.stdout
+    assert "cluster 0: 2 obstacles" in out.stdout and "(TRAPS)" in out.stdout
 
 
 def test_scene_file_and_formation_preset(tmp_path):
