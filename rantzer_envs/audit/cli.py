@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -107,6 +108,15 @@ def _print_text(report: AuditReport | FormationReport) -> None:
                 q = ", ".join(f"{v:+.6f}" for v in c["q"])
                 eig = ", ".join(f"{v:.4g}" for v in c["eigenvalues"])
                 print(f"  {c['kind']:<8} q=({q}) eig=({eig}) phi={c['phi']:.6g}{goal}")
+        elif key == "clusters":
+            print(f"clusters: {len(value)} (of two or more obstacles with overlapping zones)")
+            for c in value:
+                traps = "TRAPS" if c["traps"] else "safe"
+                starts = f", {c['trapped_starts']} trapped starts" if "trapped_starts" in c else ""
+                print(
+                    f"  cluster {c['cluster']}: {len(c['obstacles'])} obstacles, safe gain {c['safe_gain']:.6g}, "
+                    f"{c['spurious_minima']} spurious minima ({traps}){starts}"
+                )
         else:
             print(f"{key}: {value}")
 
@@ -118,7 +128,7 @@ def run(args: argparse.Namespace) -> int:
     if isinstance(scene, FormationSpec):
         report = audit_formation(scene, gain=args.gain, basins=args.basins, seed=args.seed)
     else:
-        report = audit_scene(scene, gain=args.gain, basins=args.basins, seed=args.seed)
+        report = audit_scene(scene, gain=args.gain, basins=args.basins, seed=args.seed, progress=sys.stderr.isatty())
     if args.plot is not None:
         from rantzer_envs.audit.plot import plot_report
 

@@ -307,3 +307,81 @@ def local_grad_hess_phi(
     g, p, r, mask, k = _local_inputs(goal_offset, obstacle_offsets, radii, valid, k_a)
     d1, d2 = _local_profile_terms(p, r, mask, profile, order=2)
     return _local_grad(g, p, k, d1), _local_hess(p, k, d1, d2)
+
+
+def _row_sums(rows: NDArray[np.intp], weights: FloatArray, n: int) -> FloatArray:
+    """``out[i] = sum of weights[rows == i]``, shape ``(n,)``, float64."""
+    return np.bincount(rows, weights=weights, minlength=n).astype(np.float64, copy=False)
+
+
+def gathered_repulsion(
+    q: ArrayLike,
+    centers: ArrayLike,
+    radii: ArrayLike,
+    valid: ArrayLike,
+    profile: RepulsiveProfile,
+    order: int,
+    with_value: bool = False,
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray]:
+    """``r_S``, ``grad r_S`` and ``Hess r_S`` at points ``(B, 2)`` from a per-point obstacle table.
+
+    The same sums as :func:`repulsive_potential`, :func:`repulsive_gradient` and :func:`repulsive_hessian`
+    taken over the valid rows of ``centers`` ``(B, K, 2)`` / inflated ``radii`` ``(B, K)`` only; the profile
+    is evaluated only where a row is inside its zone (``beta < d``; the other rows add exactly zero).
+
+    Parameters
+    ----------
+    order : int
+        Highest derivative wanted: 0 none, 1 the gradient, 2 and the Hessian (others come back empty).
+    with_value : bool
+        Also sum ``r_S`` (otherwise ``value`` is empty).
+
+    Returns
+    -------
+    free : ndarray of bool, shape (B,)
+        No valid row has ``beta <= 0``.
+    value, gradient, hessian : ndarray, shapes (B,), (B, 2), (B, 2, 2)
+        ``nan`` (derivatives) or ``+inf`` (value) at points that are not free.
+    """
+    qa = np.asarray(q, dtype=np.float64)
+    c = np.asarray(centers, dtype=np.float64)
+    r = np.asarray(radii, dtype=np.float64)
+    mask = np.asarray(valid, dtype=bool)
+    n = qa.shape[0]
+    dx = qa[:, 0, None] - c[..., 0]
+    dy = qa[:, 1, None] - c[..., 1]
+    beta = dx * dx + dy * dy - r * r
+    active = mask & (beta < profile.d)
+    rows, cols = np.nonzero(active)
+    b = beta[rows, cols]
+    blocked = ~np.all(np.isfinite(qa), axis=-1)
+    blocked[rows[b <= 0]] = True
+    value = np.zeros(0)
+    if with_value:
+        value = _row_sums(rows, profile.value(np.where(b > 0, b, profile.d)), n)
+        value[blocked] = np.inf
+    grad = np.zeros((0, 2))
+    hess = np.zeros((0, 2, 2))
+    if order >= 1:
+        b_safe = np.where(b > 0, b, profile.d)  # inside an obstacle: blocked, nan below
+        d1 = profile.d1(b_safe)
+        ex, ey = dx[rows, cols], dy[rows, cols]
+        grad = np.stack(
+            [
+                _row_sums(rows, 2.0 * d1 * ex, n),
+                _row_sums(rows, 2.0 * d1 * ey, n),
+            ],
+            axis=-1,
+        )
+        grad[blocked] = np.nan
+        if order >= 2:
+            w = 4.0 * profile.d2(b_safe)
+            s1 = 2.0 * _row_sums(rows, d1, n)
+            hxy = _row_sums(rows, w * ex * ey, n)
+            hess = np.empty((n, 2, 2))
+            hess[:, 0, 0] = s1 + _row_sums(rows, w * ex * ex, n)
+            hess[:, 0, 1] = hxy
+            hess[:, 1, 0] = hxy
+            hess[:, 1, 1] = s1 + _row_sums(rows, w * ey * ey, n)
+            hess[blocked] = np.nan
+    return ~blocked, value, grad, hess

@@ -1,4 +1,4 @@
-"""Critical points at a gain: the figures of docs/theory.md, "The gap trap", and the defining residuals."""
+"""Critical points at a gain: the documented figures and the defining residuals."""
 
 from __future__ import annotations
 

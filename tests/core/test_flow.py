@@ -1,13 +1,13 @@
-"""Batched gradient flow (core.flow) and the scene flows built on it (rantzer_envs.flows)."""
+"""Batched gradient flow (core.flow) and the scene flows built on it (rantzer_envs.audit.flows)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
+from rantzer_envs.audit.flows import formation_flow, navigation_flow
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.flow import FlowOutcome, FlowResult, integrate_flow
-from rantzer_envs.flows import formation_flow, navigation_flow
 from rantzer_envs.scenes import (
     NavScene,
     formation_from_dict,
@@ -208,8 +208,7 @@ def test_integrate_flow_on_a_quadratic_bowl() -> None:
 
 
 def test_integrate_flow_stalls_at_a_spurious_minimum() -> None:
-    """The subharmonic example of docs/theory.md, "What is true", (x^2-1)^2 + 3y^2 + 0.1(x-1)^2: the left minimum
-    stalls."""
+    """The subharmonic example (x^2-1)^2 + 3y^2 + 0.1(x-1)^2 (docs/theory.md, "What is true"): left minimum stalls."""
 
     def grad(q: np.ndarray) -> np.ndarray:
         x, y = q[:, 0], q[:, 1]
