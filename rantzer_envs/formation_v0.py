@@ -4,8 +4,8 @@
 >>> env = formation_v0.parallel_env(formation="square")
 >>> observations, infos = env.reset(seed=0)
 
-Keyword arguments are those of :data:`rantzer_envs.envs.formation_config.DEFAULT_KWARGS` (see
-:class:`rantzer_envs.envs.formation.FormationEnv`); unknown keys raise ``ValueError``.
+Keyword arguments are those of :data:`rantzer_envs.envs.formation.config.DEFAULT_KWARGS` (see
+:class:`rantzer_envs.envs.formation.env.FormationEnv`); unknown keys raise ``ValueError``.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Any
 from pettingzoo.utils.conversions import parallel_to_aec
 from pettingzoo.utils.env import AECEnv
 
-from rantzer_envs.envs.formation import FormationEnv
+from rantzer_envs.envs.formation.env import FormationEnv
 
 metadata = FormationEnv.metadata
 

@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
-NAV_ENTRY_POINT = "rantzer_envs.envs.navigation:RantzerNavEnv"
-NAV_VECTOR_ENTRY_POINT = "rantzer_envs.envs.nav_vector:RantzerNavVectorEnv"
+NAV_ENTRY_POINT = "rantzer_envs.envs.nav.single:RantzerNavEnv"
+NAV_VECTOR_ENTRY_POINT = "rantzer_envs.envs.nav.vector:RantzerNavVectorEnv"
 NAV_MAX_EPISODE_STEPS = 1000
 
 #: id -> kwargs of the registered navigation variants.

@@ -161,11 +161,11 @@ def parse_env_args(items: list[str] | None, env: str) -> tuple[tuple[str, Any], 
     if args:
         try:
             if env == "nav":
-                from rantzer_envs.envs.navigation import RantzerNavEnv
+                from rantzer_envs.envs.nav.single import RantzerNavEnv
 
                 RantzerNavEnv(**out)
             else:
-                from rantzer_envs.envs.formation import FormationEnv
+                from rantzer_envs.envs.formation.env import FormationEnv
 
                 FormationEnv(formation="square", **out)
         except TypeError as exc:
@@ -194,12 +194,12 @@ def _check_sb3_spaces(spec: PolicySpec, args: argparse.Namespace, env_args: EnvA
 
     model = sb3_model(spec)
     if args.env == "nav":
-        from rantzer_envs.envs.navigation import RantzerNavEnv
+        from rantzer_envs.envs.nav.single import RantzerNavEnv
 
         env: Any = RantzerNavEnv(**dict(env_args))
         obs_space, act_space, name = env.observation_space, env.action_space, "RantzerNav"
     else:
-        from rantzer_envs.envs.formation import FormationEnv
+        from rantzer_envs.envs.formation.env import FormationEnv
 
         env = FormationEnv(formation=args.formation or "square", **dict(env_args))
         agent = env.possible_agents[0]

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 
 from rantzer_envs.bench.suites import EnvArgs, Episode
 from rantzer_envs.core.profile import FloatArray
-from rantzer_envs.envs.nav_config import NavConfig
+from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 BoolArray = NDArray[np.bool_]
@@ -35,10 +35,10 @@ def _flags(value: Any, rows: int) -> BoolArray:
 
 
 class NavSingleSim:
-    """One navigation episode at a time, in a single :class:`~rantzer_envs.envs.navigation.RantzerNavEnv`."""
+    """One navigation episode at a time, in a single :class:`~rantzer_envs.envs.nav.single.RantzerNavEnv`."""
 
     def __init__(self, env_args: EnvArgs = ()) -> None:
-        from rantzer_envs.envs.navigation import RantzerNavEnv
+        from rantzer_envs.envs.nav.single import RantzerNavEnv
 
         self.env = RantzerNavEnv(**dict(env_args))
         self.dt = float(self.env.config.dt)
@@ -73,7 +73,7 @@ class NavBatchSim:
     """
 
     def __init__(self, episodes: Sequence[Episode], env_args: EnvArgs = ()) -> None:
-        from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
+        from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 
         scenes = {e.env_scene for e in episodes}
         if len(scenes) != 1:
@@ -110,7 +110,7 @@ class NavBatchSim:
 
 
 class FormationSim:
-    """One formation episode in :class:`~rantzer_envs.envs.formation.FormationEnv`; agents are the rows."""
+    """One formation episode in :class:`~rantzer_envs.envs.formation.env.FormationEnv`; agents are the rows."""
 
     def __init__(
         self,
@@ -119,7 +119,7 @@ class FormationSim:
         max_steps: int,
         env_args: EnvArgs = (),
     ) -> None:
-        from rantzer_envs.envs.formation import FormationEnv
+        from rantzer_envs.envs.formation.env import FormationEnv
 
         start = "random" if random_start else "spec"
         self.env = FormationEnv(formation=spec, start=start, max_cycles=max_steps, **dict(env_args))

@@ -100,7 +100,7 @@ def draw_env(env_args: EnvArgs = ()) -> Any:
     """A single ``RantzerNavEnv`` with ``env_args`` (one per distinct ``env_args`` in this process)."""
     key = repr(env_args)
     if key not in _DRAW_ENVS:
-        from rantzer_envs.envs.navigation import RantzerNavEnv
+        from rantzer_envs.envs.nav.single import RantzerNavEnv
 
         _DRAW_ENVS[key] = RantzerNavEnv(**dict(env_args))
     return _DRAW_ENVS[key]

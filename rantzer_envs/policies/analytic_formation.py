@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from rantzer_envs.core.bounds import gain_bound_formation
 from rantzer_envs.core.formation import local_controller
 from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
-from rantzer_envs.envs.formation_layout import FormationObsLayout
+from rantzer_envs.envs.formation.layout import FormationObsLayout
 from rantzer_envs.scenes.model import FormationSpec
 
 #: Default multiple of bound (11) in the ``"paper"`` gain mode.

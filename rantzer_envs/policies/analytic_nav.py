@@ -26,7 +26,7 @@ from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.flow import sampled_flow_displacement
 from rantzer_envs.core.navigation import local_grad_phi
 from rantzer_envs.core.profile import RepulsiveProfile
-from rantzer_envs.envs.observation import NavObservationLayout
+from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.scenes.model import NavScene, as_real
 
 Gain = float | str

@@ -10,7 +10,7 @@ from rantzer_envs.bench.actors import make_actor, nav_gain
 from rantzer_envs.bench.safe_gains import policy_safe_gain, scene_key
 from rantzer_envs.bench.specs import parse_policy
 from rantzer_envs.bench.suites import paper_suite, random_suite
-from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
+from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy, scene_gain
 from rantzer_envs.scenes import gap_trap, paper_fig1
 

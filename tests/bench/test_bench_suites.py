@@ -10,7 +10,7 @@ import pytest
 from rantzer_envs.bench.runner import Job, RunSettings, run_job, split_jobs
 from rantzer_envs.bench.specs import parse_policy
 from rantzer_envs.bench.suites import EVAL_SEED_BASE, file_suite, paper_suite, random_suite
-from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
+from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.scenes.io import dump, nav_scene_to_dict
 from rantzer_envs.scenes.presets import gap_trap
 

@@ -105,5 +105,5 @@ def test_cli_page_has_every_option() -> None:
 
 
 def test_rst_roles_become_code_spans(gen_docs: ModuleType) -> None:
-    text = "see :class:`~rantzer_envs.envs.observation.NavObservationLayout` and :mod:`rantzer_envs.audit`, ``x``"
+    text = "see :class:`~rantzer_envs.envs.nav.layout.NavObservationLayout` and :mod:`rantzer_envs.audit`, ``x``"
     assert gen_docs.rst_to_md(text) == "see `NavObservationLayout` and `rantzer_envs.audit`, `x`"

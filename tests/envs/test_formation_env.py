@@ -12,8 +12,8 @@ from pettingzoo.test import parallel_api_test
 
 from rantzer_envs import formation_v0
 from rantzer_envs.core.formation import attractive_potential, gamma, local_errors, sensed_mask
-from rantzer_envs.envs.formation_config import max_sensed_bound
-from rantzer_envs.envs.formation_physics import SensingOverflowError
+from rantzer_envs.envs.formation.config import max_sensed_bound
+from rantzer_envs.envs.formation.physics import SensingOverflowError
 from rantzer_envs.scenes.io import dump
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")

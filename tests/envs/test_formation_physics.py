@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rantzer_envs.core.formation import sensed_mask
-from rantzer_envs.envs.formation_physics import (
+from rantzer_envs.envs.formation.physics import (
     SensingOverflowError,
     all_pairs,
     candidate_pairs,
@@ -17,7 +17,7 @@ from rantzer_envs.envs.formation_physics import (
     sensed_slots_dense,
     swept_step,
 )
-from rantzer_envs.world import World
+from rantzer_envs.envs.world import World
 
 R = 0.1
 

@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from rantzer_envs.envs.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 
 ARENA = ((-5.0, -5.0), (5.0, 5.0))
 

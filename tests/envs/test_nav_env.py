@@ -12,7 +12,7 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rantzer_envs
-from rantzer_envs.envs.navigation import RantzerNavEnv
+from rantzer_envs.envs.nav.single import RantzerNavEnv
 from rantzer_envs.registration import NAV_IDS, register_envs
 from rantzer_envs.scenes import NAV_PRESETS, paper_fig1
 
@@ -63,8 +63,8 @@ def test_registration_is_idempotent_and_specs_are_complete() -> None:
     register_envs()
     spec = gym.spec("RantzerNav-v0")
     assert spec.max_episode_steps == 1000
-    assert spec.entry_point == "rantzer_envs.envs.navigation:RantzerNavEnv"
-    assert spec.vector_entry_point == "rantzer_envs.envs.nav_vector:RantzerNavVectorEnv"
+    assert spec.entry_point == "rantzer_envs.envs.nav.single:RantzerNavEnv"
+    assert spec.vector_entry_point == "rantzer_envs.envs.nav.vector:RantzerNavVectorEnv"
     assert isinstance(gym.make("rantzer_envs:RantzerNav-v0").unwrapped, RantzerNavEnv)
     assert rantzer_envs.__version__
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rantzer_envs.envs.nav_render import BORDER, GOAL, OBSTACLE, ROBOT, heatmap_rgb
-from rantzer_envs.envs.navigation import RantzerNavEnv
+from rantzer_envs.envs.nav.render import BORDER, GOAL, OBSTACLE, ROBOT, heatmap_rgb
+from rantzer_envs.envs.nav.single import RantzerNavEnv
 
 
 @pytest.fixture(autouse=True)

@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
-from rantzer_envs.envs.navigation import RantzerNavEnv
+from rantzer_envs.envs.nav.single import RantzerNavEnv
+from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.scenes.model import NavScene
 
 magnitudes = st.sampled_from([1e-12, 1e-6, 0.01, 0.5, 1.0, 3.0, 1e6])

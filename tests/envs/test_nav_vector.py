@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
-from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
-from rantzer_envs.envs.navigation import RantzerNavEnv
+from rantzer_envs.envs.nav.single import RantzerNavEnv
+from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 
 ENV_ID = "rantzer_envs:RantzerNav-v0"
 CASES = [
@@ -154,7 +154,7 @@ def test_bad_actions_and_seeds_raise() -> None:
 
 
 def test_nearest_first_order_is_exact_for_ties_and_near_ties() -> None:
-    from rantzer_envs.envs.nav_kernels import _nearest_first
+    from rantzer_envs.envs.nav.kernels import _nearest_first
 
     rng = np.random.default_rng(0)
     keys = rng.uniform(0.0, 4.0, (8, 300))

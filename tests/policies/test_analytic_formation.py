@@ -8,7 +8,7 @@ import pytest
 from rantzer_envs import formation_v0
 from rantzer_envs.core.bounds import gain_bound_formation
 from rantzer_envs.core.formation import controller_8, grad_phi
-from rantzer_envs.envs.formation_physics import random_positions
+from rantzer_envs.envs.formation.physics import random_positions
 from rantzer_envs.policies.analytic_formation import AnalyticFormationPolicy, formation_gain
 
 

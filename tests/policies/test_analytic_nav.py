@@ -9,8 +9,8 @@ from nav_reference import core_velocity, run
 
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.navigation import grad_phi
-from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
-from rantzer_envs.envs.navigation import RantzerNavEnv
+from rantzer_envs.envs.nav.single import RantzerNavEnv
+from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy, scene_gain
 from rantzer_envs.scenes import gap_trap, paper_fig1
 

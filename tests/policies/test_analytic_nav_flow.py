@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from nav_reference import core_velocity, run
 
-from rantzer_envs.envs.nav_config import NavConfig
-from rantzer_envs.envs.nav_vector import RantzerNavVectorEnv
-from rantzer_envs.envs.navigation import RantzerNavEnv
+from rantzer_envs.envs.nav.config import NavConfig
+from rantzer_envs.envs.nav.single import RantzerNavEnv
+from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.policies.analytic_nav import DEFAULT_DT, AnalyticNavPolicy
 from rantzer_envs.scenes import paper_fig1
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from rantzer_envs.envs.nav_config import NavConfig
+from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.scenes.model import NavScene, Point, as_point
 
 Arena = tuple[Point, Point]

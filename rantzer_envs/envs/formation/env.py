@@ -10,9 +10,9 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
-from rantzer_envs.envs.formation_config import FormationConfig
-from rantzer_envs.envs.formation_layout import FormationObsLayout
-from rantzer_envs.envs.formation_physics import (
+from rantzer_envs.envs.formation.config import FormationConfig
+from rantzer_envs.envs.formation.layout import FormationObsLayout
+from rantzer_envs.envs.formation.physics import (
     BRUTE_FORCE_MAX,
     all_pairs,
     candidate_pairs,
@@ -22,7 +22,7 @@ from rantzer_envs.envs.formation_physics import (
     sensed_slots_dense,
     swept_step,
 )
-from rantzer_envs.world import World
+from rantzer_envs.envs.world import World
 
 FloatArray = NDArray[np.float64]
 ObsType = NDArray[np.float32]
@@ -97,7 +97,7 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
     ``v_max`` defaults to ``L`` per time unit; ``dt`` (``default_dt``) keeps a full-speed step below half the
     gap at which repulsion balances an attraction of ``4 v_max`` (so the controller (8) never touches), and
     ``max_cycles`` (``default_max_cycles``) is twice the steps needed to cross the arena at full speed; both
-    live in :mod:`rantzer_envs.envs.formation_config`. For ``paper-fig2``: ``dt = 0.0024``, ``v_max = 0.02``,
+    live in :mod:`rantzer_envs.envs.formation.config`. For ``paper-fig2``: ``dt = 0.0024``, ``v_max = 0.02``,
     ``max_cycles = 6000``; for the generic presets ``v_max = 1``, ``dt ~ 0.01``.
 
     ## Version History
@@ -338,7 +338,7 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
         if self.render_mode is None:
             return None
         if self._renderer is None:
-            from rantzer_envs.envs.formation_render import FormationRenderer
+            from rantzer_envs.envs.formation.render import FormationRenderer
 
             self._renderer = FormationRenderer(
                 self.config, human=self.render_mode == "human", fps=int(self.metadata["render_fps"])

@@ -14,7 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from rantzer_envs.envs.nav_config import RandomScenes
+from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.scenes.model import NavScene, Obstacle, Point
 
 #: Uniforms drawn from the generator at a time.

@@ -11,20 +11,20 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav_config import NavConfig, RandomScenes
-from rantzer_envs.envs.nav_sampler import Layout, layout_scene, sample_layout, sample_start
-from rantzer_envs.envs.nav_scene_checks import (
+from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
+from rantzer_envs.envs.nav.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
+from rantzer_envs.envs.nav.scene_checks import (
     Arena,
     arena_span,
     check_scene,
     check_start,
     required_sensing_range,
 )
-from rantzer_envs.envs.observation import NavObservationLayout
+from rantzer_envs.envs.world import CONTACT_SKIN, World
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
-from rantzer_envs.world import CONTACT_SKIN, World
 
 ObsType = NDArray[np.float32]
 SceneSpec = str | Path | NavScene | None
@@ -56,7 +56,7 @@ def resolve_sensing(config: NavConfig, scene: NavScene | None) -> tuple[float, f
         bound = 2.0 * config.random_scenes.half_size
         where = "the random scenes"
     else:
-        from rantzer_envs.envs.nav_scene_checks import scene_arena
+        from rantzer_envs.envs.nav.scene_checks import scene_arena
 
         need = required_sensing_range(scene)
         bound = arena_span(scene_arena(scene, config.arena_margin))
@@ -123,7 +123,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     ## Observation Space
 
-    ``Box(float32)``, layout :class:`~rantzer_envs.envs.observation.NavObservationLayout` (use its
+    ``Box(float32)``, layout :class:`~rantzer_envs.envs.nav.layout.NavObservationLayout` (use its
     ``decode``). Table mode (default, ``2 + 4K`` entries, ``K = max_obstacles = 8``):
 
     | Index           | Observation                                         | Min   | Max   |
@@ -144,7 +144,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     ``progress = w_p (d_prev - d)`` (decrease of the goal distance), ``time = -w_t`` per step,
     ``goal = w_g`` on success, ``collision = -w_c`` on collision. Defaults ``w = (1, 0.01, 10, 10)``.
     ``d`` is the straight-line distance by default; ``progress_metric="geodesic"`` makes it the length of the
-    shortest path around the obstacles (computed on a grid at each new scene, :mod:`rantzer_envs.envs.geodesic`),
+    shortest path around the obstacles (computed on a grid at each new scene, :mod:`rantzer_envs.envs.nav.geodesic`),
     so that going around an obstacle is rewarded from its first step.
 
     ## Starting State
@@ -167,7 +167,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     ``gymnasium.make("RantzerNav-v0", scene=None, render_mode=None, **config)``: ``scene`` is a preset name
     (``"paper-fig1"``, ``"paper-fig1-narrow"``, ``"gap-trap"``), a scene file path or a ``NavScene``;
     ``render_mode`` ``"rgb_array"`` or ``"human"``; the remaining keywords are the fields of
-    :class:`~rantzer_envs.envs.nav_config.NavConfig` (``dt=0.1, v_max=1.0, goal_tolerance=0.1,
+    :class:`~rantzer_envs.envs.nav.config.NavConfig` (``dt=0.1, v_max=1.0, goal_tolerance=0.1,
     max_obstacles=8, sensing_range=None, observation_mode="table", reward_weights=..., random_scenes=...,
     heatmap_k_a=None, ...``). Invalid values raise ``ValueError`` naming the field. ``"RantzerNavFig1-v0"``
     is ``scene="paper-fig1", dt=0.05`` (the analytic policy's ``integrator="euler"`` mode, one sample of
@@ -175,7 +175,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     ``integrator="flow"`` reaches the goal at ``dt=0.1`` too).
 
     ``gymnasium.make_vec("RantzerNav-v0", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)``
-    builds the native batched :class:`~rantzer_envs.envs.nav_vector.RantzerNavVectorEnv` (numpy over ``B``
+    builds the native batched :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (numpy over ``B``
     robots, ``AutoresetMode.NEXT_STEP``, table observations): same observations, rewards and flags as a
     ``SyncVectorEnv`` of single envs seeded ``seed + i``, about 30-50x faster at ``B = 1024``.
 
@@ -435,7 +435,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self.scene is None:
             raise RuntimeError("RantzerNav: call reset() before render()")
         if self._renderer is None:
-            from rantzer_envs.envs.nav_render import NavRenderer
+            from rantzer_envs.envs.nav.render import NavRenderer
 
             self._renderer = NavRenderer(self.config, self.sensing_range, self.render_mode, self.metadata["render_fps"])
             self._renderer.set_scene(self.scene, self._arena)

@@ -1,6 +1,6 @@
 """Numpy kernels of the batched navigation env: exact swept-disc contact and the sensed obstacle table.
 
-These are the batched twins of the pymunk world's swept query (:meth:`rantzer_envs.world.World.sweep_static`)
+These are the batched twins of the pymunk world's swept query (:meth:`rantzer_envs.envs.world.World.sweep_static`)
 and of the single env's sensing; ``tests/test_world.py`` and ``tests/envs/test_nav_vector.py`` check that
 they agree. Obstacle arrays are **slot-major**, shape ``(M, B)`` (``M`` slots, ``B`` envs; ``mask`` marks
 the used slots), so that reductions over obstacles are fast elementwise operations.

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.core.navigation import phi
-from rantzer_envs.envs.nav_config import NavConfig
+from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.scenes.model import NavScene, Point
 
 Arena = tuple[Point, Point]

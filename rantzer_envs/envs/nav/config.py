@@ -164,7 +164,7 @@ class NavConfig:
     progress_metric : {"euclidean", "geodesic"}
         The goal distance ``d`` of the ``progress`` reward term: straight-line, or the length of the shortest
         path around the obstacles on a grid of spacing ``geodesic_resolution``
-        (:mod:`rantzer_envs.envs.geodesic`; a shaping term that points around obstacles, as PointNav
+        (:mod:`rantzer_envs.envs.nav.geodesic`; a shaping term that points around obstacles, as PointNav
         rewards do). Success and ``info["distance"]`` always use the straight-line distance. The grid is
         solved once per new scene, about 3-4 ms at the default spacing on a 10 x 10 arena.
     geodesic_resolution : float

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.formation_config import FormationConfig
+from rantzer_envs.envs.formation.config import FormationConfig
 
 SIZE = 640
 BACKGROUND = (250, 250, 250)

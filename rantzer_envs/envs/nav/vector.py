@@ -3,7 +3,7 @@
 Same semantics as ``SyncVectorEnv`` over ``B`` single ``RantzerNav-v0`` envs with the same seeds: env ``i``
 is seeded with ``seed + i``, draws its random scenes from its own generator with the same sampler, and is
 auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). Collisions use the exact circle
-sweep of :mod:`rantzer_envs.envs.nav_kernels` instead of pymunk (tested to agree).
+sweep of :mod:`rantzer_envs.envs.nav.kernels` instead of pymunk (tested to agree).
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav_config import NavConfig
-from rantzer_envs.envs.nav_kernels import (
+from rantzer_envs.envs.nav.config import NavConfig
+from rantzer_envs.envs.nav.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.kernels import (
     Obstacles,
     Relative,
     Sensed,
@@ -28,19 +28,19 @@ from rantzer_envs.envs.nav_kernels import (
     sense,
     sweep_fraction,
 )
-from rantzer_envs.envs.nav_sampler import Layout, layout_scene, sample_layout, sample_start
-from rantzer_envs.envs.nav_scene_checks import check_scene, check_start
-from rantzer_envs.envs.navigation import (
+from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
+from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
+from rantzer_envs.envs.nav.single import (
     SceneSpec,
     build_observation_space,
     check_random_scenes,
     resolve_sensing,
     validate_scene_kwargs,
 )
-from rantzer_envs.envs.observation import NavObservationLayout
+from rantzer_envs.envs.world import CONTACT_SKIN
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
-from rantzer_envs.world import CONTACT_SKIN
 
 REWARD_TERMS = ("progress", "time", "goal", "collision")
 
@@ -59,7 +59,7 @@ class RantzerNavVectorEnv(VectorEnv):
     render_mode : None
         The batched env does not render (use a single env).
     **kwargs
-        :class:`~rantzer_envs.envs.nav_config.NavConfig` fields (table observations only).
+        :class:`~rantzer_envs.envs.nav.config.NavConfig` fields (table observations only).
 
     Notes
     -----
@@ -112,7 +112,7 @@ class RantzerNavVectorEnv(VectorEnv):
         n, k = num_envs, cfg.max_obstacles
         self._q = np.zeros((n, 2))
         self._goal = np.zeros((n, 2))
-        # Slot-major obstacle table (see nav_kernels): row k of every array is obstacle slot k.
+        # Slot-major obstacle table (see kernels.py): row k of every array is obstacle slot k.
         self._ob = Obstacles(
             cx=np.zeros((k, n)),
             cy=np.zeros((k, n)),

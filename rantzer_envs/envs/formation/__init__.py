@@ -1,0 +1,1 @@
+"""The formation ParallelEnv (PettingZoo): config, observation layout, physics, rendering."""
