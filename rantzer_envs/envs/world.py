@@ -57,10 +57,13 @@ class World:
         self.radii = np.array(radii, dtype=np.float64).reshape(-1)
         self.arena = arena
         static_filter = pymunk.ShapeFilter(categories=STATIC_CATEGORY)
-        for c, r in zip(self.centers, self.radii):
+        #: obstacle circle -> obstacle id, in the space that :meth:`static_ids_near` queries
+        self._circle_id: dict[pymunk.Shape, int] = {}
+        for k, (c, r) in enumerate(zip(self.centers, self.radii)):
             shape = pymunk.Circle(self.space.static_body, float(r), (float(c[0]), float(c[1])))
             shape.filter = static_filter
             self.space.add(shape)
+            self._circle_id[shape] = k
         if arena is not None:
             (x0, y0), (x1, y1) = arena
             corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
@@ -95,10 +98,12 @@ class World:
         space = pymunk.Space()
         rho = self.robot_radius
         static_filter = pymunk.ShapeFilter(categories=STATIC_CATEGORY)
-        for c, r in zip(self.centers, self.radii):
+        self._circle_id = {}
+        for k, (c, r) in enumerate(zip(self.centers, self.radii)):
             shape = pymunk.Circle(space.static_body, float(r) + rho, (float(c[0]), float(c[1])))
             shape.filter = static_filter
             space.add(shape)
+            self._circle_id[shape] = k
         if self.arena is not None:
             (x0, y0), (x1, y1) = self.arena
             corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
@@ -138,6 +143,16 @@ class World:
         """:meth:`sweep_static` on plain floats (the single-robot env's per-step fast path)."""
         hit = self._sweep_space.segment_query_first((x, y), (x + dx, y + dy), 0.0, _STATIC_ONLY)
         return 1.0 if hit is None else float(hit.alpha)
+
+    def static_ids_near(self, x: float, y: float, reach: float) -> list[int]:
+        """Ids (ascending) of the obstacles whose surface may lie within ``reach`` of the robot disc at
+        ``(x, y)``: pymunk's spatial index, queried with the box of half-size ``reach`` around the point
+        against the obstacles grown by the robot radius (a superset; the caller filters exactly)."""
+        box = pymunk.BB(x - reach, y - reach, x + reach, y + reach)
+        ids = self._circle_id
+        found = [ids[s] for s in self._sweep_space.bb_query(box, _STATIC_ONLY) if s in ids]
+        found.sort()
+        return found
 
     def place_robot_xy(self, i: int, x: float, y: float) -> None:
         """:meth:`set_robot` on plain floats."""

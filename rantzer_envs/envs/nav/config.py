@@ -12,6 +12,8 @@ from rantzer_envs.scenes.model import as_real, coerce_dataclass
 from rantzer_envs.scenes.presets import FIG1_REPULSION
 
 OBSERVATION_MODES = ("table", "lidar")
+#: Env versions: 0 is the frozen ``RantzerNav-v0``, 1 is ``RantzerNav-v1`` (local sensing, walls observed).
+VERSIONS = (0, 1)
 PROGRESS_METRICS = ("euclidean", "geodesic")
 
 
@@ -68,9 +70,9 @@ class RandomScenes:
     narrow_gap_prob : float
         Probability that an obstacle is placed next to an earlier one with a narrow surface gap.
     narrow_gap_range : (float, float)
-        Surface gaps of those pairs (the gaps that trap the analytic controller, THEORY 5).
+        Surface gaps of those pairs (the gaps that trap the analytic controller, see docs/theory.md, "The gap trap").
     disjoint_zones : bool
-        Keep the repulsion zones pairwise disjoint (no spurious minima for any gain, THEORY 5).
+        Keep the repulsion zones pairwise disjoint (no spurious minima for any gain, see docs/theory.md, "What is true").
     min_start_goal : float
         Minimum start-goal distance.
     robot_radius : float
@@ -139,6 +141,11 @@ class NavConfig:
 
     Parameters
     ----------
+    version : {0, 1}
+        ``1`` (``RantzerNav-v1``): the table holds the ``K`` nearest obstacles whose surface lies within the
+        sensing range (any number of obstacles per scene) and the arena walls within range. ``0``
+        (``RantzerNav-v0``, frozen): every obstacle whose centre is within range, at most ``K`` per scene, no
+        walls. The registered ids set it; a directly built env defaults to ``0`` for now.
     dt : float
         Zero-order-hold step (time units), ``> 0``.
     v_max : float
@@ -146,11 +153,12 @@ class NavConfig:
     goal_tolerance : float
         Success when the distance to the goal is ``<= goal_tolerance`` (length units), ``> 0``.
     max_obstacles : int
-        ``K``, rows of the obstacle table. A scene with more than ``K`` obstacles is rejected.
+        ``K >= 1``, rows of the obstacle table. Version 0 rejects a scene with more than ``K`` obstacles;
+        version 1 keeps the ``K`` nearest in range (and raises if an active repulsion zone would be dropped).
     sensing_range : float or None
         Obstacles whose centre is within this distance are observed. None: the smallest range covering every
         active repulsion zone, ``max_o sqrt(d + R_o^2)``, plus ``sensing_margin``. A given value must be at
-        least ``max_o sqrt(d + R_o^2)`` (THEORY 2).
+        least ``max_o sqrt(d + R_o^2)`` (see docs/theory.md, "The repulsive profile").
     sensing_margin : float
         Added to the automatic sensing range, ``>= 0``.
     observation_mode : {"table", "lidar"}
@@ -180,6 +188,7 @@ class NavConfig:
         Side of the rendered square image in pixels.
     """
 
+    version: int = 0
     dt: float = 0.1
     v_max: float = 1.0
     goal_tolerance: float = 0.1
@@ -199,6 +208,8 @@ class NavConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
+        if isinstance(self.version, bool) or self.version not in VERSIONS:
+            raise ValueError(f"version={self.version!r}: must be one of {VERSIONS}")
         set_(self, "dt", as_real(self.dt, "dt", minimum=0.0, strict=True))
         set_(self, "v_max", as_real(self.v_max, "v_max", minimum=0.0, strict=True))
         set_(self, "goal_tolerance", as_real(self.goal_tolerance, "goal_tolerance", minimum=0.0, strict=True))

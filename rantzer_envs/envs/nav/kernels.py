@@ -117,6 +117,19 @@ def overlaps(q: FloatArray, obstacles: Obstacles, rel: Relative | None = None) -
     return (wall - ob.rho <= 0.0) | np.logical_or.reduce(ob.mask & (rel.d2 <= ob.r2), axis=0)
 
 
+def clearance(q: FloatArray, obstacles: Obstacles) -> FloatArray:
+    """Distance ``(B,)`` from each robot disc at ``q`` ``(B, 2)`` to the nearest wall or used obstacle slot,
+    ``min(wall - rho, |q - c_o| - R_o)`` (``<= 0``: touching or overlapping; the single env's rule)."""
+    ob = obstacles
+    x = q[:, 0]
+    y = q[:, 1]
+    wall = np.minimum(np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y))
+    ox = ob.cx - x
+    oy = ob.cy - y
+    surface = np.where(ob.mask, np.sqrt(ox * ox + oy * oy) - ob.radius, np.inf)
+    return np.minimum(wall - ob.rho, surface.min(axis=0, initial=np.inf))
+
+
 class Sensed(NamedTuple):
     """What the robots sense at their positions."""
 

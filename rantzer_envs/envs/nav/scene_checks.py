@@ -1,10 +1,16 @@
-"""Scene checks shared by the single and the batched navigation env: arena, sensing range, K, start."""
+"""Scene checks and construction steps shared by the single and the batched navigation env.
+
+Arena, sensing range, ``K`` (version 0: every obstacle; version 1: the overlap of active zones), start, layout.
+"""
 
 from __future__ import annotations
 
 import math
 
-from rantzer_envs.envs.nav.config import NavConfig
+import numpy as np
+
+from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
+from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.scenes.model import NavScene, Point, as_point
 
 Arena = tuple[Point, Point]
@@ -31,7 +37,10 @@ def arena_span(arena: Arena) -> float:
 
 
 def required_sensing_range(scene: NavScene) -> float:
-    """``max_o sqrt(d + R_o^2)``: the centre distance covering every active repulsion zone (THEORY 2)."""
+    """``max_o sqrt(d + R_o^2)``: the centre distance covering every active repulsion zone.
+
+    See docs/theory.md, "The repulsive profile".
+    """
     if not scene.obstacles:
         return 0.0
     return float(max(scene.zone_radii()))
@@ -40,7 +49,7 @@ def required_sensing_range(scene: NavScene) -> float:
 def check_scene(scene: NavScene, config: NavConfig, sensing_range: float, position_bound: float) -> Arena:
     """Validate a scene against a built env (its K, sensing range and observation bound); return its arena."""
     m = len(scene.obstacles)
-    if config.observation_mode == "table" and m > config.max_obstacles:
+    if config.version == 0 and config.observation_mode == "table" and m > config.max_obstacles:
         raise ValueError(
             f"max_obstacles={config.max_obstacles}: scene {scene.name!r} has {m} obstacles; the obstacle "
             f"table would be truncated (set max_obstacles >= {m})"
@@ -49,8 +58,11 @@ def check_scene(scene: NavScene, config: NavConfig, sensing_range: float, positi
     if sensing_range < need:
         raise ValueError(
             f"sensing_range={sensing_range!r}: must be >= max_o sqrt(d + R_o^2) = {need:.6g} for scene "
-            f"{scene.name!r}, or an active repulsion zone would not be sensed (THEORY 2)"
+            f"{scene.name!r}, or an active repulsion zone would not be sensed "
+            "(see docs/theory.md, 'The repulsive profile')"
         )
+    if config.version >= 1 and config.observation_mode == "table":
+        check_zone_depth(scene, config.max_obstacles)
     arena = scene_arena(scene, config.arena_margin)
     span = arena_span(arena)
     if span > position_bound:
@@ -80,3 +92,120 @@ def check_start(start: object, scene: NavScene, arena: Arena, name: str = "start
             f"(clearance {clear:.6g}); it must start in free space"
         )
     return p
+
+
+def check_zone_depth(scene: NavScene, k: int) -> None:
+    """Version 1: no point may lie in more than ``K`` active repulsion zones (``beta_o < d``), or the table
+    could not hold every active obstacle there; ``ValueError`` naming ``max_obstacles``, the count and where.
+
+    The deepest point of an arrangement of open discs lies near a centre or a pairwise boundary crossing;
+    only zones with more than ``K - 1`` overlapping neighbours are examined (a zone's depth is at most one
+    plus its neighbour count), through a grid over the zones, so a large scene costs ``O(M)``.
+    """
+    m = len(scene.obstacles)
+    if m <= k:
+        return
+    c = scene.centers
+    z = scene.zone_radii()
+    cell = 2.0 * float(z.max())
+    keys = np.floor(c / cell).astype(np.int64)
+    buckets: dict[tuple[int, int], list[int]] = {}
+    for i, (a, b) in enumerate(keys.tolist()):
+        buckets.setdefault((a, b), []).append(i)
+    for i, (a, b) in enumerate(keys.tolist()):
+        near = [j for da in (-1, 0, 1) for db in (-1, 0, 1) for j in buckets.get((a + da, b + db), ())]
+        nb = np.asarray(near, dtype=np.int64)
+        nb = nb[np.hypot(*(c[nb] - c[i]).T) < z[nb] + z[i]]
+        if nb.size <= k:
+            continue
+        pts = [c[i]]
+        for j in nb.tolist():
+            if j == i:
+                continue
+            pts += _crossings(c[i], float(z[i]), c[j], float(z[j]))
+        p = np.asarray(pts)
+        d2 = ((p[:, None, :] - c[nb][None, :, :]) ** 2).sum(axis=2)
+        depth = (d2 < (z[nb] * z[nb])[None, :]).sum(axis=1)
+        worst = int(np.argmax(depth))
+        if depth[worst] > k:
+            x, y = (float(v) for v in p[worst])
+            raise ValueError(
+                f"max_obstacles={k}: {int(depth[worst])} active repulsion zones of scene {scene.name!r} overlap "
+                f"at ({x:.6g}, {y:.6g}); every active obstacle must fit in the table, so set "
+                f"max_obstacles >= {int(depth[worst])}"
+            )
+
+
+def _crossings(ci: np.ndarray, zi: float, cj: np.ndarray, zj: float) -> list[np.ndarray]:
+    """Points just inside both discs near the crossings of their boundaries (empty if they do not cross)."""
+    v = cj - ci
+    dist = float(np.hypot(*v))
+    if dist <= abs(zi - zj) or dist >= zi + zj or dist == 0.0:
+        return []
+    a = (dist * dist + zi * zi - zj * zj) / (2.0 * dist)
+    h = math.sqrt(max(zi * zi - a * a, 0.0))
+    u = v / dist
+    base = ci + a * u
+    w = np.array([-u[1], u[0]])
+    if h == 0.0:
+        return []
+    # nudged along the chord towards its midpoint, strictly inside both open discs
+    eps = min(1e-9 * (zi + zj), 0.5 * h)
+    return [base + (h - eps) * w, base - (h - eps) * w]
+
+
+# -- env construction shared by the single and the batched env ---------------------------------------------
+def make_layout(config: NavConfig) -> NavObservationLayout:
+    """The observation layout of a config: version 1 table mode has the wall rows."""
+    walls = config.version >= 1 and config.observation_mode == "table"
+    return NavObservationLayout(config.observation_mode, config.max_obstacles, config.num_rays, walls)
+
+
+def resolve_sensing(config: NavConfig, scene: NavScene | None) -> tuple[float, float]:
+    """``(sensing_range, position_bound)`` for a fixed scene or for the random scenes of ``config``."""
+    if scene is None:
+        need = config.random_scenes.max_zone_radius
+        bound = 2.0 * config.random_scenes.half_size
+        where = "the random scenes"
+    else:
+        need = required_sensing_range(scene)
+        bound = arena_span(scene_arena(scene, config.arena_margin))
+        where = f"scene {scene.name!r}"
+    if config.sensing_range is None:
+        return need + config.sensing_margin, bound
+    if config.sensing_range < need:
+        raise ValueError(
+            f"sensing_range={config.sensing_range!r}: must be >= max_o sqrt(d + R_o^2) = {need:.6g} "
+            f"for {where}, or an active repulsion zone would not be sensed "
+            "(see docs/theory.md, 'The repulsive profile')"
+        )
+    return config.sensing_range, bound
+
+
+def validate_scene_kwargs(config: NavConfig, scene: NavScene | None) -> None:
+    """Random-scene parameters with a fixed scene, or (version 0) too small a K for random scenes, are errors."""
+    if scene is not None and config.random_scenes != RandomScenes():
+        raise ValueError("random_scenes: only used with scene=None (random scenes); remove it or the scene")
+    if scene is None and config.observation_mode == "table" and config.version == 0:
+        n = config.random_scenes.num_obstacles
+        if n > config.max_obstacles:
+            raise ValueError(
+                f"max_obstacles={config.max_obstacles}: must be >= random_scenes.num_obstacles={n}, "
+                "or the obstacle table would be truncated"
+            )
+
+
+def check_random_scenes(config: NavConfig, sensing_range: float, position_bound: float) -> None:
+    """Switching a built env to random scenes: its K, sensing range and observation bound must fit them."""
+    validate_scene_kwargs(config, None)
+    spec = config.random_scenes
+    if spec.max_zone_radius > sensing_range:
+        raise ValueError(
+            f"sensing_range={sensing_range!r}: too small for random scenes (must be >= max_o sqrt(d + R_o^2) "
+            f"= {spec.max_zone_radius:.6g})"
+        )
+    if 2.0 * spec.half_size > position_bound:
+        raise ValueError(
+            f"scene=None: random arenas of side {2.0 * spec.half_size:.6g} exceed the observation bound "
+            f"{position_bound:.6g} fixed when the env was built; build the env with scene=None instead"
+        )

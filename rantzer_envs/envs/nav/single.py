@@ -11,18 +11,23 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
+from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.envs.nav.lidar import lidar, ray_angles
+from rantzer_envs.envs.nav.pipeline import SCALAR
 from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
-    arena_span,
+    check_random_scenes,
     check_scene,
     check_start,
-    required_sensing_range,
+    make_layout,
+    resolve_sensing,
+    validate_scene_kwargs,
 )
-from rantzer_envs.envs.world import CONTACT_SKIN, World
+from rantzer_envs.envs.nav.sensing import sense_table_xy, sense_walls_xy
+from rantzer_envs.envs.world import World
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 
@@ -30,74 +35,9 @@ ObsType = NDArray[np.float32]
 SceneSpec = str | Path | NavScene | None
 RESET_OPTIONS = ("scene", "start")
 TRAIL_LIMIT = 10_000
-
-
-def build_observation_space(
-    layout: NavObservationLayout, position_bound: float, sensing_range: float, lidar_range: float
-) -> gym.spaces.Box:
-    """The ``float32`` Box of a layout: goal within ``position_bound``, table within the sensing range."""
-    low = np.zeros(layout.size, dtype=np.float32)
-    high = np.zeros(layout.size, dtype=np.float32)
-    low[0:2], high[0:2] = -position_bound, position_bound
-    if layout.mode == "table":
-        rows_low = np.array([-sensing_range, -sensing_range, 0.0, 0.0], dtype=np.float32)
-        rows_high = np.array([sensing_range, sensing_range, sensing_range, 1.0], dtype=np.float32)
-        low[2:] = np.tile(rows_low, layout.max_obstacles)
-        high[2:] = np.tile(rows_high, layout.max_obstacles)
-    else:
-        high[2:] = lidar_range
-    return gym.spaces.Box(low=low, high=high, dtype=np.float32)
-
-
-def resolve_sensing(config: NavConfig, scene: NavScene | None) -> tuple[float, float]:
-    """``(sensing_range, position_bound)`` for a fixed scene or for the random scenes of ``config``."""
-    if scene is None:
-        need = config.random_scenes.max_zone_radius
-        bound = 2.0 * config.random_scenes.half_size
-        where = "the random scenes"
-    else:
-        from rantzer_envs.envs.nav.scene_checks import scene_arena
-
-        need = required_sensing_range(scene)
-        bound = arena_span(scene_arena(scene, config.arena_margin))
-        where = f"scene {scene.name!r}"
-    if config.sensing_range is None:
-        return need + config.sensing_margin, bound
-    if config.sensing_range < need:
-        raise ValueError(
-            f"sensing_range={config.sensing_range!r}: must be >= max_o sqrt(d + R_o^2) = {need:.6g} "
-            f"for {where}, or an active repulsion zone would not be sensed (THEORY 2)"
-        )
-    return config.sensing_range, bound
-
-
-def validate_scene_kwargs(config: NavConfig, scene: NavScene | None) -> None:
-    """Random-scene parameters with a fixed scene, or too small a K for random scenes, are errors."""
-    if scene is not None and config.random_scenes != RandomScenes():
-        raise ValueError("random_scenes: only used with scene=None (random scenes); remove it or the scene")
-    if scene is None and config.observation_mode == "table":
-        n = config.random_scenes.num_obstacles
-        if n > config.max_obstacles:
-            raise ValueError(
-                f"max_obstacles={config.max_obstacles}: must be >= random_scenes.num_obstacles={n}, "
-                "or the obstacle table would be truncated"
-            )
-
-
-def check_random_scenes(config: NavConfig, sensing_range: float, position_bound: float) -> None:
-    """Switching a built env to random scenes: its K, sensing range and observation bound must fit them."""
-    validate_scene_kwargs(config, None)
-    spec = config.random_scenes
-    if spec.max_zone_radius > sensing_range:
-        raise ValueError(
-            f"sensing_range={sensing_range!r}: too small for random scenes (must be >= max_o sqrt(d + R_o^2) "
-            f"= {spec.max_zone_radius:.6g})"
-        )
-    if 2.0 * spec.half_size > position_bound:
-        raise ValueError(
-            f"scene=None: random arenas of side {2.0 * spec.half_size:.6g} exceed the observation bound "
-            f"{position_bound:.6g} fixed when the env was built; build the env with scene=None instead"
-        )
+#: Version 1: scenes with at most this many obstacles are scanned whole (cheaper than a spatial query);
+#: larger ones are queried through pymunk's spatial index, so the step cost does not grow with ``M``.
+SCAN_LIMIT = 32
 
 
 class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
@@ -197,17 +137,21 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self.sensing_range, self.position_bound = resolve_sensing(self.config, fixed)
         cfg = self.config
         self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
-        self.layout = NavObservationLayout(cfg.observation_mode, cfg.max_obstacles, cfg.num_rays)
-        self.observation_space: gym.spaces.Box = build_observation_space(  # type: ignore[assignment]
-            self.layout, self.position_bound, self.sensing_range, self.lidar_range
+        self.version = cfg.version
+        self.layout = make_layout(cfg)
+        self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
+            self.position_bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
         )
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._fixed_scene = fixed
         self._step_len = cfg.v_max * cfg.dt
         self._s2 = self.sensing_range * self.sensing_range
         self._pad = [0.0] * (4 * cfg.max_obstacles)
-        angles = np.linspace(0.0, 2 * np.pi, cfg.num_rays, endpoint=False)
-        self._rays = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        self._angles = ray_angles(cfg.num_rays)
+        self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
+        self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
+        self._reach = max(self.sensing_range, self.lidar_range if cfg.observation_mode == "lidar" else 0.0)
+        self._count = 0
         self._renderer: Any = None
         self._world: World | None = None
         self._world_spec: tuple[Any, Any, float, Arena] | None = None
@@ -226,7 +170,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:
         arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
-        self._load(scene.centers.tolist(), scene.radii.tolist(), scene.robot_radius, arena, scene.goal)
+        self._load(
+            scene.centers.tolist(), scene.radii.tolist(), scene.robot_radius, arena, scene.goal, scene.repulsion.d
+        )
         self._scene = scene
         self._layout = None
         if self._renderer is not None:
@@ -235,19 +181,26 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     def _set_layout(self, layout: Layout) -> None:
         """A random scene: valid by construction, so its :class:`NavScene` is only built when asked for."""
         spec = self.config.random_scenes
-        self._load(layout.centers, layout.radii, spec.robot_radius, spec.arena, layout.goal)
+        self._load(layout.centers, layout.radii, spec.robot_radius, spec.arena, layout.goal, spec.repulsion.d)
         self._scene = None
         self._layout = layout
         if self._renderer is not None:
             self._renderer.set_scene(self.scene, self._arena)
 
-    def _load(self, centers: list, radii: list, rho: float, arena: Arena, goal: tuple[float, float]) -> None:
+    def _load(
+        self, centers: list, radii: list, rho: float, arena: Arena, goal: tuple[float, float], d: float
+    ) -> None:
         self._arena = arena
         self._world_spec = (centers, radii, rho, arena)
         self._world = World(centers, radii, rho, 1, arena)
         self._obstacles = [(cx, cy, r + rho, (r + rho) * (r + rho)) for (cx, cy), r in zip(centers, radii)]
+        # version 1: candidates (cx, cy, R) in id order; pymunk shape -> (id, candidate) for large scenes
+        self._discs = [(cx, cy, r + rho) for (cx, cy), r in zip(centers, radii)]
+        self._raw = [(cx, cy, r) for (cx, cy), r in zip(centers, radii)]
+        self._scan = len(self._discs) <= SCAN_LIMIT
         self._gx, self._gy = goal
         self._rho = rho
+        self._d = d
         if self.config.progress_metric == "geodesic":
             grid = self._geo_grid
             if grid is None or grid.arena != arena:
@@ -282,6 +235,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     # -- sensing ---------------------------------------------------------------------------------------------
     def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
         """Observation, goal distance, clearance, and whether the disc at ``(x, y)`` overlaps anything."""
+        if self.version >= 1:
+            return self._sense_local(x, y)
         (x0, y0), (x1, y1) = self._arena
         clear = min(x - x0, x1 - x, y - y0, y1 - y) - self._rho
         inside = clear <= 0.0
@@ -312,14 +267,66 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             buf += self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
         return np.array(buf, dtype=np.float32), sqrt(gx * gx + gy * gy), clear, inside
 
+    def _candidates(self, x: float, y: float) -> list[tuple[float, float, float]]:
+        """Version 1: the obstacles that may lie within reach of ``(x, y)``, ``(cx, cy, R)`` in id order
+        (the whole scene when it is small, else pymunk's spatial index)."""
+        if self._scan:
+            return self._discs
+        assert self._world is not None
+        ids = self._world.static_ids_near(x, y, self._reach)
+        discs = self._discs
+        return [discs[i] for i in ids]
+
+    def _sense_local(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
+        """Version 1 sensing: the ``K`` nearest obstacles in range, the walls in range (or the lidar)."""
+        cands = self._candidates(x, y)
+        k = self._table_k if self._table_k is not None else max(1, len(cands))
+        rows, self._count, clear_o = sense_table_xy(x, y, cands, k, self.sensing_range, self._d)
+        arena = self._arena
+        (x0, y0), (x1, y1) = arena
+        clear = min(pipeline.wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR), clear_o, self.sensing_range)
+        gx = self._gx - x
+        gy = self._gy - y
+        if self._table_k is not None:
+            walls, mask = sense_walls_xy(x, y, arena, self.sensing_range, self._rho)
+            obs = self.layout.encode_xy(gx, gy, rows, walls, mask)
+        else:
+            obs = self.layout.encode_xy(gx, gy, lidar=self._lidar(x, y).tolist())
+        return obs, math.sqrt(gx * gx + gy * gy), clear, clear <= 0.0
+
+    def _lidar(self, x: float, y: float) -> NDArray[np.float64]:
+        """Version 1 lidar: the batched env's kernel on this one robot (rays stop at the obstacles' own radii)."""
+        ids = list(range(len(self._raw))) if self._scan else self._world_ids(x, y)
+        raw = np.array([self._raw[i] for i in ids], dtype=np.float64).reshape(1, -1, 3)
+        (x0, y0), (x1, y1) = self._arena
+        return lidar(
+            np.array([[x, y]]),
+            raw[:, :, 0],
+            raw[:, :, 1],
+            raw[:, :, 2],
+            np.ones(raw.shape[:2], dtype=bool),
+            np.array([[x0, y0]]),
+            np.array([[x1, y1]]),
+            np.ones(1, dtype=bool),
+            self._angles,
+            self.lidar_range,
+        )[0]
+
+    def _world_ids(self, x: float, y: float) -> list[int]:
+        assert self._world is not None
+        return self._world.static_ids_near(x, y, self._reach)
+
     def _info(self, terms: dict[str, float], success: bool, collision: bool, dist: float, clear: float) -> dict:
-        return {
+        info = {
             "reward_terms": terms,
             "is_success": success,
             "collision": collision,
             "distance": dist,
             "clearance": clear,
         }
+        if self.version >= 1:
+            info["num_sensed"] = self._count
+        return info
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
     def reset(
@@ -345,7 +352,6 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         start = self._start(options.get("start"))
         self._x, self._y = start
         assert self._world is not None
-        self._world.place_robot_xy(0, self._x, self._y)
         obs, dist, clear, _ = self._sense(self._x, self._y)
         self._dist = dist
         self._pdist = self._progress_distance(self._x, self._y, dist)
@@ -379,29 +385,21 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if not (math.isfinite(ax) and math.isfinite(ay)):
             raise ValueError(f"action={[ax, ay]}: must be finite (no NaN or inf)")
         # out-of-range actions are clipped to the action space, as Gymnasium envs do
-        return min(1.0, max(-1.0, float(ax))), min(1.0, max(-1.0, float(ay)))
+        return ax, ay
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._world is None:
             raise RuntimeError("RantzerNav: call reset() before step()")
-        ax, ay = self._action_xy(action)
-        n2 = ax * ax + ay * ay
-        if n2 > 1.0:
-            n = math.sqrt(n2)
-            ax = ax / n
-            ay = ay / n
-        dx = self._step_len * ax
-        dy = self._step_len * ay
+        ax, ay = pipeline.saturate(*self._action_xy(action), SCALAR)
+        dx, dy = pipeline.displacement(ax, ay, self._step_len)
         x, y = self._x, self._y
-        world = self._world
-        assert world is not None
         collided = False
         frac = 1.0
-        if dx != 0.0 or dy != 0.0:
-            alpha = world.sweep_static_xy(x, y, dx, dy)
+        if dx != 0.0 or dy != 0.0:  # the collision backend: pymunk's swept query
+            alpha = self._world.sweep_static_xy(x, y, dx, dy)
             if alpha < 1.0:
                 collided = True
-                frac = max(0.0, alpha - CONTACT_SKIN / math.sqrt(dx * dx + dy * dy))
+                frac = pipeline.back_off(alpha, dx, dy, SCALAR)
         nx = x + frac * dx
         ny = y + frac * dy
         obs, dist, clear, inside = self._sense(nx, ny)
@@ -409,23 +407,17 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             nx, ny, collided = x, y, True
             obs, dist, clear, _ = self._sense(nx, ny)
         self._x, self._y = nx, ny
-        world.place_robot_xy(0, nx, ny)
-        w = self.config.reward_weights
-        success = dist <= self.config.goal_tolerance and not collided
+        success, terminated = pipeline.outcome(dist, self.config.goal_tolerance, collided)
         pdist = self._progress_distance(nx, ny, dist)
-        progress = w.progress * (self._pdist - pdist)
-        time = -w.time
-        goal = w.goal if success else 0.0
-        collision = -w.collision if collided else 0.0
-        reward = progress + time + goal + collision
+        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
+        reward = pipeline.total_reward(terms)
         self._dist = dist
         self._pdist = pdist
-        terms = {"progress": progress, "time": time, "goal": goal, "collision": collision}
         if self.render_mode is not None:
             self._trail.append((nx, ny))
             if self.render_mode == "human":
                 self.render()
-        return obs, reward, success or collided, False, self._info(terms, success, collided, dist, clear)
+        return obs, reward, terminated, False, self._info(terms, success, collided, dist, clear)
 
     # -- rendering -------------------------------------------------------------------------------------------
     def render(self) -> NDArray[np.uint8] | None:

@@ -17,32 +17,38 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import (
     Obstacles,
     Relative,
     Sensed,
+    clearance,
     overlaps,
     relative,
     sense,
     sweep_fraction,
 )
-from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.envs.nav.lidar import lidar, ray_angles
+from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
-from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
-from rantzer_envs.envs.nav.single import (
-    SceneSpec,
-    build_observation_space,
+from rantzer_envs.envs.nav.scene_checks import (
     check_random_scenes,
+    check_scene,
+    check_start,
+    make_layout,
     resolve_sensing,
     validate_scene_kwargs,
 )
-from rantzer_envs.envs.world import CONTACT_SKIN
+from rantzer_envs.envs.nav.sensing import sense_table, sense_walls
+from rantzer_envs.envs.nav.single import SCAN_LIMIT, SceneSpec
+from rantzer_envs.envs.nav.spatial import ObstacleIndex
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 
-REWARD_TERMS = ("progress", "time", "goal", "collision")
+#: Relative slack added to the reach of the shared-scene index (it only has to be conservative).
+_REACH_SLACK = 1e-9
 
 
 class RantzerNavVectorEnv(VectorEnv):
@@ -87,20 +93,22 @@ class RantzerNavVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: the batched env does not render; use a single env")
         self.config = cfg = NavConfig.from_kwargs(**kwargs)
-        if cfg.observation_mode != "table":
+        if cfg.observation_mode != "table" and cfg.version == 0:
             raise ValueError(
-                f"observation_mode={cfg.observation_mode!r}: the batched env supports 'table' only; "
-                "use SyncVectorEnv for lidar"
+                f"observation_mode={cfg.observation_mode!r}: the batched version 0 env supports 'table' only; "
+                "use version 1 (RantzerNav-v1) or SyncVectorEnv for lidar"
             )
+        self.version = cfg.version
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
         fixed = None if scene is None else nav_scene(scene)
         validate_scene_kwargs(cfg, fixed)
         self.sensing_range, self.position_bound = resolve_sensing(cfg, fixed)
-        self.layout = NavObservationLayout("table", cfg.max_obstacles, cfg.num_rays)
-        self.single_observation_space = build_observation_space(
-            self.layout, self.position_bound, self.sensing_range, self.sensing_range
+        self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
+        self.layout = make_layout(cfg)
+        self.single_observation_space = self.layout.observation_space(
+            self.position_bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
         )
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -109,20 +117,15 @@ class RantzerNavVectorEnv(VectorEnv):
         if fixed is not None:
             check_scene(fixed, cfg, self.sensing_range, self.position_bound)
         self._step_len = cfg.v_max * cfg.dt
-        n, k = num_envs, cfg.max_obstacles
+        n = num_envs
         self._q = np.zeros((n, 2))
         self._goal = np.zeros((n, 2))
-        # Slot-major obstacle table (see kernels.py): row k of every array is obstacle slot k.
-        self._ob = Obstacles(
-            cx=np.zeros((k, n)),
-            cy=np.zeros((k, n)),
-            radius=np.zeros((k, n)),
-            r2=np.zeros((k, n)),
-            mask=np.zeros((k, n), dtype=bool),
-            lo=np.zeros((n, 2)),
-            hi=np.ones((n, 2)),
-            rho=np.zeros(n),
-        )
+        self._angles = ray_angles(cfg.num_rays)
+        self._count = np.zeros(n, dtype=np.int64)
+        self._index: ObstacleIndex | None = None  # version 1, a large fixed scene: shared by every row
+        self._lidar_index: ObstacleIndex | None = None
+        self._d = np.zeros(n)
+        self._use_scene(fixed)
         self._dist = np.zeros(n)
         self._pdist = np.zeros(n)  # the progress term's distance (straight-line or geodesic)
         self._geo_grid: GeodesicGrid | None = None
@@ -136,6 +139,40 @@ class RantzerNavVectorEnv(VectorEnv):
         self._rel = relative(self._q, self._ob)
         self._started = False
 
+    # -- obstacle storage ------------------------------------------------------------------------------------
+    def _slots(self, scene: NavScene | None) -> int:
+        """Obstacle slots per row: ``K`` (version 0), the scene's ``M`` (version 1; 0 for a shared index)."""
+        if self.version == 0:
+            return self.config.max_obstacles
+        m = self.config.random_scenes.num_obstacles if scene is None else len(scene.obstacles)
+        return 0 if scene is not None and m > SCAN_LIMIT else m
+
+    def _alloc(self, k: int) -> None:
+        """Slot-major obstacle table (see kernels.py): row k of every array is obstacle slot k."""
+        n = self.num_envs
+        self._ob = Obstacles(
+            cx=np.zeros((k, n)),
+            cy=np.zeros((k, n)),
+            radius=np.zeros((k, n)),
+            r2=np.zeros((k, n)),
+            mask=np.zeros((k, n), dtype=bool),
+            lo=np.zeros((n, 2)),
+            hi=np.ones((n, 2)),
+            rho=np.zeros(n),
+        )
+        self._raw = np.zeros((k, n))  # version 1 lidar: the obstacles' own radii
+        self._cand = self._ob
+
+    def _use_scene(self, scene: NavScene | None) -> None:
+        """Storage for the scene every row will hold: per-row slots, or (a large fixed scene) a shared index."""
+        self._alloc(self._slots(scene))
+        self._index = self._lidar_index = None
+        if self.version >= 1 and scene is not None and len(scene.obstacles) > SCAN_LIMIT:
+            reach = max(self.sensing_range, self._step_len) * (1.0 + _REACH_SLACK)
+            self._index = ObstacleIndex(scene.centers, scene.inflated_radii, reach)
+            if self.config.observation_mode == "lidar":
+                self._lidar_index = ObstacleIndex(scene.centers, scene.radii, self.lidar_range)
+
     # -- rows ------------------------------------------------------------------------------------------------
     def _rng(self, i: int) -> np.random.Generator:
         rng = self._rngs[i]
@@ -147,10 +184,10 @@ class RantzerNavVectorEnv(VectorEnv):
     def _fill_row(self, i: int, centers: Any, inflated: Any, arena: Any, rho: float) -> None:
         ob = self._ob
         m = len(inflated)
-        for arr in (ob.cx, ob.cy, ob.radius, ob.r2):
+        for arr in (ob.cx, ob.cy, ob.radius, ob.r2, self._raw):
             arr[:, i] = 0.0
         ob.mask[:, i] = False
-        if m:
+        if m and self._index is None:
             c = np.asarray(centers, dtype=np.float64).reshape(m, 2)
             ob.cx[:m, i] = c[:, 0]
             ob.cy[:m, i] = c[:, 1]
@@ -164,6 +201,9 @@ class RantzerNavVectorEnv(VectorEnv):
     def _load_scene_row(self, i: int, scene: NavScene) -> None:
         arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
         self._fill_row(i, scene.centers, scene.inflated_radii, arena, scene.robot_radius)
+        if self._index is None and (m := len(scene.obstacles)):
+            self._raw[:m, i] = scene.radii
+        self._d[i] = scene.repulsion.d
         self._goal[i] = scene.goal
         self._scenes[i] = scene
         self._layouts[i] = None
@@ -186,13 +226,15 @@ class RantzerNavVectorEnv(VectorEnv):
             ob.radius[:m, rows] = radii.T
             ob.r2[:m, rows] = (radii * radii).T
             ob.mask[:m, rows] = True
-        for arr in (ob.cx, ob.cy, ob.radius, ob.r2):
+            self._raw[:m, rows] = np.array([lay.radii for lay in layouts]).reshape(len(rows), m).T
+        for arr in (ob.cx, ob.cy, ob.radius, ob.r2, self._raw):
             arr[m:, rows] = 0.0
         ob.mask[m:, rows] = False
         (x0, y0), (x1, y1) = spec.arena
         ob.lo[rows] = (x0, y0)
         ob.hi[rows] = (x1, y1)
         ob.rho[rows] = spec.robot_radius
+        self._d[rows] = spec.repulsion.d
         self._goal[rows] = [lay.goal for lay in layouts]
         self._q[rows] = [lay.start for lay in layouts]
         for i, lay in zip(rows, layouts):
@@ -290,6 +332,7 @@ class RantzerNavVectorEnv(VectorEnv):
             "_distance": ones.copy(),
             "clearance": clear,
             "_clearance": ones.copy(),
+            **({"num_sensed": self._count.copy(), "_num_sensed": ones.copy()} if self.version >= 1 else {}),
         }
 
     def _sense(self, q: NDArray[np.float64], rel: Relative) -> Sensed:
@@ -339,11 +382,15 @@ class RantzerNavVectorEnv(VectorEnv):
                 check_scene(new, self.config, self.sensing_range, self.position_bound)
             self._fixed_scene = new
             self._scenes = [None] * n
+            self._use_scene(new)
         self._reset_rows(rows)
         self._started = True
         self._autoreset[rows] = False
-        self._rel = relative(self._q, self._ob)
-        s = self._sense(self._q, self._rel)
+        if self.version >= 1:
+            s = self._sense_local(self._q)
+        else:
+            self._rel = relative(self._q, self._ob)
+            s = self._sense(self._q, self._rel)
         self._dist = s.distance
         self._pdist = self._progress_distance(self._q, s.distance)
         zeros = {name: np.zeros(n) for name in REWARD_TERMS}
@@ -362,20 +409,48 @@ class RantzerNavVectorEnv(VectorEnv):
         if not np.all(np.isfinite(a)):
             bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
             raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
-        np.clip(a, -1.0, 1.0, out=a)  # out-of-range actions are clipped to the action space
-        n2 = a[:, 0] * a[:, 0] + a[:, 1] * a[:, 1]
-        a /= np.where(n2 > 1.0, np.sqrt(n2), 1.0)[:, None]  # norm saturation (dividing by 1 is exact)
-        delta = self._step_len * a
+        ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
+        dx, dy = pipeline.displacement(ax, ay, self._step_len)
+        delta = np.stack((dx, dy), axis=1)
         q = self._q
+        if self.version >= 1:
+            new, collided, resetting, s = self._move_local(q, delta)
+        else:
+            new, collided, resetting, s = self._move_v0(q, delta)
+        keep = ~resetting
+        collided &= keep
+        success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)
+        success &= keep
+        terminated &= keep
+        pdist = self._progress_distance(new, s.distance)
+        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
+        terms["progress"] = np.where(keep, terms["progress"], 0.0)
+        terms["time"] = np.where(keep, terms["time"], 0.0)
+        reward = pipeline.total_reward(terms)
+        if self.max_episode_steps is not None:
+            truncated = (self._steps >= self.max_episode_steps) & keep
+        else:
+            truncated = np.zeros(n, dtype=bool)
+        self._dist = s.distance
+        self._pdist = pdist
+        self._autoreset = terminated | truncated
+        infos = self._infos(terms, success, collided, s.distance.copy(), s.clearance)
+        return s.obs, reward, terminated, truncated, infos
+
+    def _collide(self, q: NDArray[np.float64], delta: NDArray[np.float64], ob: Obstacles, rel: Relative | None) -> Any:
+        """The collision backend: exact circle sweep; the new positions and the collided rows."""
+        alpha = sweep_fraction(q, delta, ob, rel)
+        collided = alpha < 1.0
+        frac = np.ones(q.shape[0])
+        if collided.any():
+            frac[collided] = pipeline.back_off(alpha[collided], delta[collided, 0], delta[collided, 1], np)
+        return q + frac[:, None] * delta, collided
+
+    def _move_v0(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
+        """Version 0: collide, stay put where the disc would overlap, auto-reset, sense every slot."""
         ob = self._ob
         rel0 = self._rel
-        alpha = sweep_fraction(q, delta, ob, rel0)
-        collided = alpha < 1.0
-        frac = np.ones(n)
-        if collided.any():
-            length = np.sqrt(delta[collided, 0] ** 2 + delta[collided, 1] ** 2)
-            frac[collided] = np.maximum(0.0, alpha[collided] - CONTACT_SKIN / length)
-        new = q + frac[:, None] * delta
+        new, collided = self._collide(q, delta, ob, rel0)
         rel = relative(new, ob)
         inside = overlaps(new, ob, rel)
         if inside.any():  # never end inside: those rows stay put (as the single env does)
@@ -395,29 +470,63 @@ class RantzerNavVectorEnv(VectorEnv):
             rel.oy[:, rows] = oy
             rel.d2[:, rows] = ox * ox + oy * oy
         self._rel = rel
-        s = self._sense(new, rel)
-        w = self.config.reward_weights
-        keep = ~resetting
-        collided &= keep
-        success = (s.distance <= self.config.goal_tolerance) & ~collided & keep
-        pdist = self._progress_distance(new, s.distance)
-        terms = {
-            "progress": np.where(keep, w.progress * (self._pdist - pdist), 0.0),
-            "time": np.where(keep, -w.time, 0.0),
-            "goal": np.where(success, w.goal, 0.0),
-            "collision": np.where(collided, -w.collision, 0.0),
-        }
-        reward = terms["progress"] + terms["time"] + terms["goal"] + terms["collision"]
-        terminated = success | collided
-        if self.max_episode_steps is not None:
-            truncated = (self._steps >= self.max_episode_steps) & keep
+        return new, collided, resetting, self._sense(new, rel)
+
+    def _move_local(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
+        """Version 1: collide against the candidates at ``q``, stay put where the disc would end inside,
+        auto-reset, then sense at the final positions (whose candidates serve the next step's sweep)."""
+        new, collided = self._collide(q, delta, self._cand, None)
+        inside = clearance(new, self._cand) <= 0.0
+        if inside.any():  # never end inside: those rows stay put (as the single env does)
+            new[inside] = q[inside]
+            collided = collided | inside
+        resetting = self._autoreset
+        self._q = new
+        self._steps += 1
+        if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead
+            self._reset_rows(np.flatnonzero(resetting))
+        return self._q, collided, resetting, self._sense_local(self._q)
+
+    def _sense_local(self, q: NDArray[np.float64]) -> Sensed:
+        """Version 1 sensing at ``q``: the K nearest in range, the walls in range (or the lidar); the
+        candidates found here are kept for the next step's sweep."""
+        ob = self._ob
+        n = q.shape[0]
+        if self._index is None:
+            cand = ob
+            cx, cy, radius, mask = ob.cx.T, ob.cy.T, ob.radius.T, ob.mask.T
         else:
-            truncated = np.zeros(n, dtype=bool)
-        self._dist = s.distance
-        self._pdist = pdist
-        self._autoreset = terminated | truncated
-        infos = self._infos(terms, success, collided, s.distance.copy(), s.clearance)
-        return s.obs, reward, terminated, truncated, infos
+            g = self._index.gather(q)
+            cx, cy, radius, mask = g.cx, g.cy, g.radius, g.mask
+            cand = Obstacles(cx.T, cy.T, radius.T, (radius * radius).T, mask.T, ob.lo, ob.hi, ob.rho)
+        self._cand = cand
+        table = self.layout.mode == "table"
+        k = self.config.max_obstacles if table else max(1, cx.shape[1])
+        d = float(self._d[0]) if bool(np.all(self._d == self._d[0])) else self._d[:, None]
+        t = sense_table(q, cx, cy, radius, mask, k, self.sensing_range, d)  # type: ignore[arg-type]
+        self._count = t.count
+        wall = pipeline.wall_clearance(
+            q[:, 0], q[:, 1], ob.lo[:, 0], ob.lo[:, 1], ob.hi[:, 0], ob.hi[:, 1], ob.rho, np
+        )
+        clear = np.minimum(np.minimum(wall, t.clearance), self.sensing_range)
+        goal = self._goal - q
+        if table:
+            has = np.ones(n, dtype=bool)
+            w_off, w_mask = sense_walls(q, ob.lo, ob.hi, has, self.sensing_range, ob.rho)
+            obs = self.layout.encode(goal, t.offset, t.radius, t.mask, w_off, w_mask)
+        else:
+            obs = self.layout.encode(goal, lidar=self._lidar(q))
+        return Sensed(obs, np.sqrt(goal[:, 0] * goal[:, 0] + goal[:, 1] * goal[:, 1]), clear)
+
+    def _lidar(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        ob = self._ob
+        has = np.ones(q.shape[0], dtype=bool)
+        if self._lidar_index is None:
+            cx, cy, raw, mask = ob.cx.T, ob.cy.T, self._raw.T, ob.mask.T
+        else:
+            g = self._lidar_index.gather(q)
+            cx, cy, raw, mask = g.cx, g.cy, g.radius, g.mask
+        return lidar(q, cx, cy, raw, mask, ob.lo, ob.hi, has, self._angles, self.lidar_range)
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (no worker processes, no window)."""
