@@ -1,17 +1,21 @@
 """The paper's analytic navigation controller ``u = -grad phi`` as an SB3-style policy for RantzerNav.
 
 The gradient is computed from the observation alone (see docs/theory.md, "The model"): the layout decodes
-the goal-relative vector ``q* - q`` and the sensed obstacle table (centres relative to the robot, radii already inflated by the robot
-radius), and the core's robot-centred :func:`rantzer_envs.core.navigation.local_grad_phi` evaluates it at
-the robot. The sensing range of RantzerNav covers every active repulsion zone, so this equals
-``-grad phi`` of the full scene. The env holds each action for ``dt`` (zero-order hold); the
-``integrator`` decides which action represents the continuous-time controller over that period
-(:class:`AnalyticNavPolicy`).
+the goal-relative vector ``q* - q`` and the sensed obstacle table (centres relative to the robot, radii
+already inflated by the robot radius), and the core's robot-centred
+:func:`rantzer_envs.core.navigation.local_grad_phi` evaluates it at the robot. The wall rows of
+``RantzerNav-v1`` are not part of ``phi`` and are ignored. The sensing range of RantzerNav covers every active
+repulsion zone, and ``RantzerNav-v1`` keeps every obstacle with active repulsion in its table of the ``K``
+nearest, so this equals ``-grad phi`` of the full scene on both versions. The env holds each action for
+``dt`` (zero-order hold); the ``integrator`` decides which action represents the continuous-time controller
+over that period (:class:`AnalyticNavPolicy`). A lidar observation has no obstacle table: the policy refuses
+a layout in ``"lidar"`` mode.
 
 Gains: an explicit ``k_a``; ``"paper"`` = ``factor * M m1`` of the scene (bound (6), see docs/theory.md,
-"The gain bounds"); ``"safe"`` = :func:`rantzer_envs.audit.safe_policy_gain` ``(scene, margin=0.1)``. ``M m1`` depends on the scene, so a
-policy is bound to one scene (:meth:`AnalyticNavPolicy.for_scene`, :meth:`AnalyticNavPolicy.for_env`), or to
-one scene per batch row (:meth:`AnalyticNavPolicy.bind_rows`, :meth:`AnalyticNavPolicy.for_vector_env`).
+"The gain bounds"); ``"safe"`` = :func:`rantzer_envs.audit.safe_policy_gain` ``(scene, margin=0.1)``.
+``M m1`` depends on the scene, so a policy is bound to one scene (:meth:`AnalyticNavPolicy.for_scene`,
+:meth:`AnalyticNavPolicy.for_env`), or to one scene per batch row (:meth:`AnalyticNavPolicy.bind_rows`,
+:meth:`AnalyticNavPolicy.for_vector_env`).
 """
 
 from __future__ import annotations
@@ -91,8 +95,9 @@ class AnalyticNavPolicy:
     ==============  ================  ================
 
     With ``"flow"`` every episode ends as the continuous flow (``rantzer_envs.flows.navigation_flow``,
-    ``dt = 0.02``, 100 s) ends: the ``"paper"`` failure is a stall at a spurious minimum (see docs/theory.md,
-    "The gap trap"), and the ``"safe"`` gains (often ``< 0.01``) leave 60 robots still crawling towards the goal after 100 s. On
+    ``dt = 0.02``, 100 s) ends: the ``"paper"`` failure is a stall at a spurious minimum (see
+    docs/theory.md, "The gap trap"), and the ``"safe"`` gains (often ``< 0.01``) leave 60 robots still
+    crawling towards the goal after 100 s. On
     Figure 1 at ``dt = 0.1``, ``k_a = 0.2`` reaches the goal in 128 steps with ``"flow"`` and collides
     after 58 with ``"euler"``; ``k_a = 0.02`` stalls with both.
 
@@ -137,8 +142,9 @@ class AnalyticNavPolicy:
         integrator: Integrator = "flow",
         substeps: int = DEFAULT_SUBSTEPS,
     ) -> None:
-        if not isinstance(layout, NavObservationLayout) or layout.mode != "table":
-            raise ValueError(f"layout={layout!r}: must be a NavObservationLayout in 'table' mode")
+        if not isinstance(layout, NavObservationLayout):
+            raise ValueError(f"layout={layout!r}: must be a NavObservationLayout")
+        layout.require("table", "AnalyticNavPolicy (u = -grad phi needs the obstacle table)")
         if not isinstance(repulsion, RepulsiveProfile):
             raise ValueError(f"repulsion={repulsion!r}: must be a RepulsiveProfile")
         if integrator not in INTEGRATORS:

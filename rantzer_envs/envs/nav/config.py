@@ -70,9 +70,11 @@ class RandomScenes:
     narrow_gap_prob : float
         Probability that an obstacle is placed next to an earlier one with a narrow surface gap.
     narrow_gap_range : (float, float)
-        Surface gaps of those pairs (the gaps that trap the analytic controller, see docs/theory.md, "The gap trap").
+        Surface gaps of those pairs (the gaps that trap the analytic controller, see docs/theory.md,
+        "The gap trap").
     disjoint_zones : bool
-        Keep the repulsion zones pairwise disjoint (no spurious minima for any gain, see docs/theory.md, "What is true").
+        Keep the repulsion zones pairwise disjoint (no spurious minima for any gain, see docs/theory.md,
+        "What is true").
     min_start_goal : float
         Minimum start-goal distance.
     robot_radius : float

@@ -195,4 +195,3 @@ class NavObservationLayout:
             out["wall_offset"] = w[..., 0:2].copy()
             out["wall_valid"] = w[..., 2] > 0.5
         return out
-

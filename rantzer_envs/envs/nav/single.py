@@ -187,9 +187,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self._renderer is not None:
             self._renderer.set_scene(self.scene, self._arena)
 
-    def _load(
-        self, centers: list, radii: list, rho: float, arena: Arena, goal: tuple[float, float], d: float
-    ) -> None:
+    def _load(self, centers: list, radii: list, rho: float, arena: Arena, goal: tuple[float, float], d: float) -> None:
         self._arena = arena
         self._world_spec = (centers, radii, rho, arena)
         self._world = World(centers, radii, rho, 1, arena)

@@ -505,9 +505,7 @@ class RantzerNavVectorEnv(VectorEnv):
         d = float(self._d[0]) if bool(np.all(self._d == self._d[0])) else self._d[:, None]
         t = sense_table(q, cx, cy, radius, mask, k, self.sensing_range, d)  # type: ignore[arg-type]
         self._count = t.count
-        wall = pipeline.wall_clearance(
-            q[:, 0], q[:, 1], ob.lo[:, 0], ob.lo[:, 1], ob.hi[:, 0], ob.hi[:, 1], ob.rho, np
-        )
+        wall = pipeline.wall_clearance(q[:, 0], q[:, 1], ob.lo[:, 0], ob.lo[:, 1], ob.hi[:, 0], ob.hi[:, 1], ob.rho, np)
         clear = np.minimum(np.minimum(wall, t.clearance), self.sensing_range)
         goal = self._goal - q
         if table:
