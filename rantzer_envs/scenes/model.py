@@ -82,6 +82,42 @@ def as_name(value: object, name: str = "name") -> str:
     return value
 
 
+def first_overlap(centers: FloatArray, radii: FloatArray) -> tuple[int, int] | None:
+    """The first pair ``(i, j)``, ``i < j`` (lexicographic), of discs that overlap or touch, or None.
+
+    Pairs are found through a uniform grid of cell ``2 max(radii)`` (a disc meets only discs of its own and
+    the adjacent cells), so a scene of ``M`` discs is checked in about ``O(M)``.
+    """
+    m = radii.shape[0]
+    if m < 2:
+        return None
+    cell = max(2.0 * float(radii.max()), 1e-12)
+    key = np.floor((centers - centers.min(axis=0)) / cell).astype(np.int64)
+    width = int(key[:, 1].max()) + 3
+    cid = (key[:, 0] + 1) * width + key[:, 1] + 1
+    order = np.argsort(cid, kind="stable")
+    sorted_cid = cid[order]
+    found: list[tuple[int, int]] = []
+    for dx, dy in ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1)):
+        target = cid + dx * width + dy
+        lo = np.searchsorted(sorted_cid, target, side="left")
+        hi = np.searchsorted(sorted_cid, target, side="right")
+        n = hi - lo
+        i = np.repeat(np.arange(m), n)
+        j = order[np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + np.repeat(lo, n)]
+        if dx == 0 and dy == 0:
+            sel = i < j
+            i, j = i[sel], j[sel]
+        dxy = centers[i] - centers[j]
+        gap = np.sqrt(np.einsum("ij,ij->i", dxy, dxy)) - radii[i] - radii[j]
+        bad = gap <= 0
+        if bad.any():
+            a, b = np.minimum(i[bad], j[bad]), np.maximum(i[bad], j[bad])
+            k = np.lexsort((b, a))[0]
+            found.append((int(a[k]), int(b[k])))
+    return min(found) if found else None
+
+
 def _inside_arena(p: Point, arena: tuple[Point, Point] | None) -> bool:
     return arena is None or (arena[0][0] <= p[0] <= arena[1][0] and arena[0][1] <= p[1] <= arena[1][1])
 
@@ -154,14 +190,13 @@ class NavScene:
         self._validate_geometry()
 
     def _validate_geometry(self) -> None:
-        for i in range(len(self.obstacles)):
-            for j in range(i + 1, len(self.obstacles)):
-                gap = np.linalg.norm(self.centers[i] - self.centers[j]) - self.radii[i] - self.radii[j]
-                if gap <= 0:
-                    raise ValueError(
-                        f"obstacles[{i}] and obstacles[{j}]: overlap (surface gap {gap:.6g}); "
-                        "obstacles must be disjoint"
-                    )
+        pair = first_overlap(self.centers, self.radii)
+        if pair is not None:
+            i, j = pair
+            gap = np.linalg.norm(self.centers[i] - self.centers[j]) - self.radii[i] - self.radii[j]
+            raise ValueError(
+                f"obstacles[{i}] and obstacles[{j}]: overlap (surface gap {gap:.6g}); obstacles must be disjoint"
+            )
         beta_goal = self.betas(self.goal)
         for k, b in enumerate(beta_goal):
             if b <= 0:
