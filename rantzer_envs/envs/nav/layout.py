@@ -129,8 +129,9 @@ class NavObservationLayout:
                 buf += (dx, dy, r, 1.0)
             buf += [0.0] * (4 * (self.max_obstacles - len(rows)))
             if self.walls:
-                for w, valid in enumerate(wall_mask):
-                    buf += (walls[2 * w], walls[2 * w + 1], 1.0 if valid else 0.0)
+                w = walls
+                m0, m1, m2, m3 = wall_mask
+                buf += (w[0], w[1], float(m0), w[2], w[3], float(m1), w[4], w[5], float(m2), w[6], w[7], float(m3))
         return np.array(buf, dtype=np.float32)
 
     def encode(

@@ -19,8 +19,17 @@ from typing import Any
 from rantzer_envs.envs.nav.config import RewardWeights
 from rantzer_envs.envs.world import CONTACT_SKIN
 
+
+def _minimum(a: float, b: float) -> float:
+    return b if b < a else a  # builtin min(a, b) semantics; a Python function call costs a fifth of min's
+
+
+def _maximum(a: float, b: float) -> float:
+    return b if b > a else a
+
+
 #: ``xp`` for Python floats (the single env): the three functions the pipeline needs.
-SCALAR: Any = SimpleNamespace(sqrt=math.sqrt, minimum=min, maximum=max)
+SCALAR: Any = SimpleNamespace(sqrt=math.sqrt, minimum=_minimum, maximum=_maximum)
 
 #: Names of the reward terms, in the order they are summed.
 REWARD_TERMS = ("progress", "time", "goal", "collision")

@@ -225,13 +225,26 @@ def sense_walls_xy(
     if arena is None:
         return [0.0] * 8, [False] * 4
     (x0, y0), (x1, y1) = arena
-    px = min(max(x, x0), x1) - x
-    py = min(max(y, y0), y1) - y
-    walls = ((x0 - x, py), (x1 - x, py), (px, y0 - y), (px, y1 - y))
-    offsets: list[float] = []
-    mask: list[bool] = []
-    for dx, dy in walls:
-        inside = math.sqrt(dx * dx + dy * dy) - robot_radius <= sensing_range
-        mask.append(inside)
-        offsets += (dx, dy) if inside else (0.0, 0.0)
-    return offsets, mask
+    # clamp without the builtins min/max (each costs about as much as the rest of a wall)
+    px = (x0 if x < x0 else x1 if x > x1 else x) - x
+    py = (y0 if y < y0 else y1 if y > y1 else y) - y
+    a = x0 - x
+    b = x1 - x
+    c = y0 - y
+    e = y1 - y
+    sqrt = math.sqrt
+    m0 = sqrt(a * a + py * py) - robot_radius <= sensing_range
+    m1 = sqrt(b * b + py * py) - robot_radius <= sensing_range
+    m2 = sqrt(px * px + c * c) - robot_radius <= sensing_range
+    m3 = sqrt(px * px + e * e) - robot_radius <= sensing_range
+    offsets = [
+        a if m0 else 0.0,
+        py if m0 else 0.0,
+        b if m1 else 0.0,
+        py if m1 else 0.0,
+        px if m2 else 0.0,
+        c if m2 else 0.0,
+        px if m3 else 0.0,
+        e if m3 else 0.0,
+    ]
+    return offsets, [m0, m1, m2, m3]
