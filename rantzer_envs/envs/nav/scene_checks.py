@@ -77,8 +77,10 @@ def start_clearance(x: float, y: float, scene: NavScene, arena: Arena) -> float:
     """Distance from the robot disc at ``(x, y)`` to the nearest obstacle or wall (``<= 0``: overlapping)."""
     rho = scene.robot_radius
     clear = min(x - arena[0][0], arena[1][0] - x, y - arena[0][1], arena[1][1] - y) - rho
-    for (cx, cy), r in zip(scene.centers.tolist(), scene.inflated_radii.tolist()):
-        clear = min(clear, math.sqrt((cx - x) ** 2 + (cy - y) ** 2) - r)
+    if scene.obstacles:
+        c = scene.centers
+        surface = np.sqrt((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2) - scene.inflated_radii
+        clear = min(clear, float(surface.min()))
     return clear
 
 

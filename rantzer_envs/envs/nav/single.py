@@ -27,6 +27,7 @@ from rantzer_envs.envs.nav.scene_checks import (
     validate_scene_kwargs,
 )
 from rantzer_envs.envs.nav.sensing import sense_table_xy, sense_walls_xy
+from rantzer_envs.envs.nav.spatial import ObstacleIndex
 from rantzer_envs.envs.world import World
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
@@ -150,7 +151,6 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._angles = ray_angles(cfg.num_rays)
         self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
         self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
-        self._reach = max(self.sensing_range, self.lidar_range if cfg.observation_mode == "lidar" else 0.0)
         self._count = 0
         self._renderer: Any = None
         self._world: World | None = None
@@ -196,6 +196,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._discs = [(cx, cy, r + rho) for (cx, cy), r in zip(centers, radii)]
         self._raw = [(cx, cy, r) for (cx, cy), r in zip(centers, radii)]
         self._scan = len(self._discs) <= SCAN_LIMIT
+        self._index = None if self._scan else ObstacleIndex(centers, [r + rho for r in radii], self.sensing_range)
+        self._lidar_index: ObstacleIndex | None = None
         self._gx, self._gy = goal
         self._rho = rho
         self._d = d
@@ -266,14 +268,13 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         return np.array(buf, dtype=np.float32), sqrt(gx * gx + gy * gy), clear, inside
 
     def _candidates(self, x: float, y: float) -> list[tuple[float, float, float]]:
-        """Version 1: the obstacles that may lie within reach of ``(x, y)``, ``(cx, cy, R)`` in id order
-        (the whole scene when it is small, else pymunk's spatial index)."""
-        if self._scan:
+        """Version 1: the obstacles whose surface may lie within the sensing range of ``(x, y)``,
+        ``(cx, cy, R)`` in id order: the whole scene when it is small, else the cell of a uniform grid
+        (:class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`, the batched env's index; about 1 us against
+        3-4 us for a pymunk box query)."""
+        if self._index is None:
             return self._discs
-        assert self._world is not None
-        ids = self._world.static_ids_near(x, y, self._reach)
-        discs = self._discs
-        return [discs[i] for i in ids]
+        return self._index.near_xy(x, y)
 
     def _sense_local(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
         """Version 1 sensing: the ``K`` nearest obstacles in range, the walls in range (or the lidar)."""
@@ -294,25 +295,21 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     def _lidar(self, x: float, y: float) -> NDArray[np.float64]:
         """Version 1 lidar: the batched env's kernel on this one robot (rays stop at the obstacles' own radii)."""
-        ids = list(range(len(self._raw))) if self._scan else self._world_ids(x, y)
-        raw = np.array([self._raw[i] for i in ids], dtype=np.float64).reshape(1, -1, 3)
+        q = np.array([[x, y]])
+        if self._index is None:
+            raw = np.array(self._raw, dtype=np.float64).reshape(1, -1, 3)
+            cx, cy, r = raw[:, :, 0], raw[:, :, 1], raw[:, :, 2]
+            mask = np.ones(cx.shape, dtype=bool)
+        else:
+            if self._lidar_index is None:
+                c = [(a, b) for a, b, _ in self._raw]
+                self._lidar_index = ObstacleIndex(c, [r for _, _, r in self._raw], self.lidar_range)
+            g = self._lidar_index.gather(q)
+            cx, cy, r, mask = g.cx, g.cy, g.radius, g.mask
         (x0, y0), (x1, y1) = self._arena
-        return lidar(
-            np.array([[x, y]]),
-            raw[:, :, 0],
-            raw[:, :, 1],
-            raw[:, :, 2],
-            np.ones(raw.shape[:2], dtype=bool),
-            np.array([[x0, y0]]),
-            np.array([[x1, y1]]),
-            np.ones(1, dtype=bool),
-            self._angles,
-            self.lidar_range,
-        )[0]
-
-    def _world_ids(self, x: float, y: float) -> list[int]:
-        assert self._world is not None
-        return self._world.static_ids_near(x, y, self._reach)
+        lo = np.array([[x0, y0]])
+        hi = np.array([[x1, y1]])
+        return lidar(q, cx, cy, r, mask, lo, hi, np.ones(1, dtype=bool), self._angles, self.lidar_range)[0]
 
     def _info(self, terms: dict[str, float], success: bool, collision: bool, dist: float, clear: float) -> dict:
         info = {
