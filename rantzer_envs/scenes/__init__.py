@@ -11,6 +11,7 @@ from rantzer_envs.scenes.io import (
 from rantzer_envs.scenes.model import FormationSpec, NavScene, Obstacle
 from rantzer_envs.scenes.presets import (
     NAV_PRESETS,
+    forest,
     gap_trap,
     nav_scene,
     paper_fig1,
@@ -25,6 +26,7 @@ __all__ = [
     "FormationSpec",
     "NavScene",
     "Obstacle",
+    "forest",
     "formation_from_dict",
     "formation_to_dict",
     "gap_trap",

@@ -98,6 +98,36 @@ class Obstacle:
         object.__setattr__(self, "radius", as_real(self.radius, "obstacle.radius", minimum=0.0, strict=True))
 
 
+#: Scenes with more obstacles than this find overlapping pairs with a k-d tree instead of all pairs.
+PAIRWISE_MAX = 512
+
+
+def _first_overlap(centers: FloatArray, radii: FloatArray) -> tuple[int, int, float] | None:
+    """The first pair ``i < j`` (in lexicographic order) of touching or overlapping discs and its surface gap.
+
+    All pairs for small scenes; for large ones only the pairs closer than twice the largest radius (k-d
+    tree), so a scene of thousands of discs is checked in milliseconds.
+    """
+    m = radii.shape[0]
+    if m < 2:
+        return None
+    if m <= PAIRWISE_MAX:
+        i, j = np.triu_indices(m, 1)
+    else:
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(centers).query_pairs(2.0 * float(radii.max()), output_type="ndarray")
+        if pairs.size == 0:
+            return None
+        i, j = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
+    gap = np.sqrt(np.sum((centers[i] - centers[j]) ** 2, axis=1)) - radii[i] - radii[j]
+    bad = np.flatnonzero(gap <= 0)
+    if bad.size == 0:
+        return None
+    first = bad[np.lexsort((j[bad], i[bad]))[0]]
+    return int(i[first]), int(j[first]), float(gap[first])
+
+
 @dataclass(frozen=True)
 class NavScene:
     """A single-robot navigation scene (THEORY 1).
@@ -154,14 +184,12 @@ class NavScene:
         self._validate_geometry()
 
     def _validate_geometry(self) -> None:
-        for i in range(len(self.obstacles)):
-            for j in range(i + 1, len(self.obstacles)):
-                gap = np.linalg.norm(self.centers[i] - self.centers[j]) - self.radii[i] - self.radii[j]
-                if gap <= 0:
-                    raise ValueError(
-                        f"obstacles[{i}] and obstacles[{j}]: overlap (surface gap {gap:.6g}); "
-                        "obstacles must be disjoint"
-                    )
+        overlap = _first_overlap(self.centers, self.radii)
+        if overlap is not None:
+            i, j, gap = overlap
+            raise ValueError(
+                f"obstacles[{i}] and obstacles[{j}]: overlap (surface gap {gap:.6g}); obstacles must be disjoint"
+            )
         beta_goal = self.betas(self.goal)
         for k, b in enumerate(beta_goal):
             if b <= 0:

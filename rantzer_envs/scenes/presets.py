@@ -1,8 +1,14 @@
-"""Named scenes (THEORY.md 5, 6, 7) and the seeded random-scene generator."""
+"""Named scenes and the seeded random-scene generator.
+
+The paper's scenes (docs/theory.md, "Figure 1 of the paper", "The gap trap", "Smaller errata") and
+``forest``, a large seeded map of thousands of discs for local sensing at scale.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import functools
+import math
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -10,8 +16,10 @@ import numpy as np
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes.io import load_nav_scene
 from rantzer_envs.scenes.model import FormationSpec, NavScene, Obstacle, Point
+from rantzer_envs.scenes.placement import DiscGrid
 
-#: Repulsion of the paper's Figure 1 (THEORY 7): gives m1 = 0.017, M m1 = 0.051 with radius 0.5.
+#: Repulsion of the paper's Figure 1 (docs/theory.md, "Figure 1 of the paper"): gives m1 = 0.017,
+#: M m1 = 0.051 with radius 0.5.
 FIG1_REPULSION = RepulsiveProfile(k_r=0.0024665, c=0.3, d=1.0)
 
 
@@ -28,17 +36,20 @@ def _fig1(surface_gap: float, name: str) -> NavScene:
 
 
 def paper_fig1() -> NavScene:
-    """THEORY 7: three discs of radius 0.5 with surface gaps 0.1; trapped at k_a = 0.02, not at 0.2."""
+    """Three discs of radius 0.5 with surface gaps 0.1; trapped at k_a = 0.02, not at 0.2.
+
+    See docs/theory.md, "Figure 1 of the paper".
+    """
     return _fig1(0.1, "paper-fig1")
 
 
 def paper_fig1_narrow() -> NavScene:
-    """paper-fig1 with surface gaps 0.02: trapped even at k_a = 10 M m1 (THEORY 7)."""
+    """paper-fig1 with surface gaps 0.02: trapped even at k_a = 10 M m1 (docs/theory.md, "Figure 1 of the paper")."""
     return _fig1(0.02, "paper-fig1-narrow")
 
 
 def gap_trap() -> NavScene:
-    """THEORY 5's counterexample: obstacles at (+-0.6, 0), radius 0.595, goal (0, -2)."""
+    """The counterexample of docs/theory.md, "The gap trap": obstacles at (+-0.6, 0), radius 0.595, goal (0, -2)."""
     return NavScene(
         goal=(0.0, -2.0),
         start=(0.0, 1.0),
@@ -49,10 +60,112 @@ def gap_trap() -> NavScene:
     )
 
 
+#: The ``forest`` preset: seed, disc count, arena half side, radii, narrow pairs, start and goal.
+FOREST_SEED = 12
+FOREST_OBSTACLES = 2500
+FOREST_HALF_SIZE = 40.0
+FOREST_RADII = (0.2, 0.5)
+FOREST_NARROW_PROB = 0.3
+FOREST_NARROW_GAPS = (0.02, 0.15)
+FOREST_START = (-28.0, -28.0)
+FOREST_GOAL = (28.0, 28.0)
+#: No point of the forest lies in more than this many repulsion zones (the default ``K`` of RantzerNav-v1).
+FOREST_MAX_ACTIVE = 8
+#: Minimum surface gap of discs not placed as a narrow pair; start and goal keep ``beta >= d + margin``.
+_FOREST_MIN_GAP = 0.01
+_FOREST_ENDPOINT_MARGIN = 0.25
+
+
+def _uniforms(rng: np.random.Generator, block: int = 4096) -> Callable[[], float]:
+    """A cheap ``u()`` returning the next uniform ``[0, 1)`` of ``rng`` (drawn ``block`` at a time)."""
+
+    def stream() -> Iterator[float]:
+        while True:
+            yield from rng.random(block).tolist()
+
+    return stream().__next__
+
+
+@functools.lru_cache(maxsize=1)
+def forest() -> NavScene:
+    """A large seeded map: 2500 discs (radius 0.2-0.5) in an 80 x 80 arena, start and goal 79 apart.
+
+    Discs are placed uniformly, except that with probability 0.3 a disc is placed next to an earlier one
+    with a narrow surface gap in ``[0.02, 0.15]`` (the gaps that trap the analytic controller,
+    docs/theory.md, "The gap trap"); the others keep a surface gap above 0.01. Start ``(-28, -28)`` and goal
+    ``(28, 28)`` lie outside every repulsion zone (``beta >= d + 0.25``), and no point lies in more than
+    :data:`FOREST_MAX_ACTIVE` zones (each zone overlaps at most 7 others), so the default ``K = 8`` table
+    always holds every active obstacle. The repulsion is Figure 1's, the robot a point. Deterministic
+    (seed :data:`FOREST_SEED`); built once per process (about 0.2 s) and shared, as scenes are immutable.
+    """
+    rng = np.random.default_rng(FOREST_SEED)
+    d = FIG1_REPULSION.d
+    h = FOREST_HALF_SIZE
+    r0, r1 = FOREST_RADII
+    g0, g1 = FOREST_NARROW_GAPS
+    zone_max = math.sqrt(d + r1 * r1)
+    grid = DiscGrid(2.0 * zone_max)  # covers disc pairs, zone overlaps and the endpoints' zone test
+    centers: list[Point] = []
+    radii: list[float] = []
+    zones: list[float] = []
+    degree: list[int] = []
+    limit = FOREST_MAX_ACTIVE - 1
+    u = _uniforms(rng)
+    while len(centers) < FOREST_OBSTACLES:
+        r = r0 + (r1 - r0) * u()
+        if centers and u() < FOREST_NARROW_PROB:
+            base = min(int(u() * len(centers)), len(centers) - 1)
+            angle = 2.0 * math.pi * u()
+            dist = radii[base] + r + g0 + (g1 - g0) * u()
+            cx = centers[base][0] + dist * math.cos(angle)
+            cy = centers[base][1] + dist * math.sin(angle)
+        else:
+            cx = -h + r + (2.0 * (h - r)) * u()
+            cy = -h + r + (2.0 * (h - r)) * u()
+        if not (-h + r <= cx <= h - r and -h + r <= cy <= h - r):
+            continue
+        z = math.sqrt(d + r * r)
+        if any(
+            (px - cx) ** 2 + (py - cy) ** 2 - r * r < d + _FOREST_ENDPOINT_MARGIN
+            for px, py in (FOREST_START, FOREST_GOAL)
+        ):
+            continue
+        near = grid.near(cx, cy)
+        touching = []
+        ok = True
+        for j in near:
+            ox, oy = centers[j]
+            dist2 = (cx - ox) ** 2 + (cy - oy) ** 2
+            gap = r + radii[j] + _FOREST_MIN_GAP
+            if dist2 <= gap * gap:
+                ok = False
+                break
+            if dist2 < (z + zones[j]) ** 2:
+                touching.append(j)
+        if not ok or len(touching) > limit or any(degree[j] >= limit for j in touching):
+            continue
+        grid.add(len(centers), cx, cy)
+        centers.append((cx, cy))
+        radii.append(r)
+        zones.append(z)
+        degree.append(len(touching))
+        for j in touching:
+            degree[j] += 1
+    return NavScene(
+        goal=FOREST_GOAL,
+        start=FOREST_START,
+        repulsion=FIG1_REPULSION,
+        obstacles=tuple(Obstacle(center=c, radius=r) for c, r in zip(centers, radii)),
+        arena=((-h, -h), (h, h)),
+        name="forest",
+    )
+
+
 NAV_PRESETS: dict[str, Callable[[], NavScene]] = {
     "paper-fig1": paper_fig1,
     "paper-fig1-narrow": paper_fig1_narrow,
     "gap-trap": gap_trap,
+    "forest": forest,
 }
 
 
@@ -71,7 +184,7 @@ def nav_scene(spec: str | Path | NavScene) -> NavScene:
 
 
 def _paper_fig2(sensing_range: float, name: str) -> FormationSpec:
-    """The corrected square of Fig. 2 (THEORY 6): side 0.02, ``c_14 = c_23 = [0, 0.02]``.
+    """The corrected square of Fig. 2 (docs/theory.md, "Smaller errata"): side 0.02, ``c_14 = c_23 = [0, 0.02]``.
 
     The paper gives no robot size or repulsion parameters; we take ``r_a = 0.001`` and let the
     repulsion zone coincide with the sensing disc: ``d = s^2 - 4 r_a^2``, ``c = d / 3``, and
@@ -121,8 +234,9 @@ def random_scene(
     """A seeded random scene: ``num_obstacles`` disjoint discs, goal and start clear of every zone.
 
     With probability ``narrow_gap_prob`` an obstacle is placed next to an earlier one with a surface
-    gap drawn from ``narrow_gap_range`` (the gaps that trap the analytic controller, THEORY 5). With
-    ``disjoint_zones`` the repulsion zones are pairwise disjoint (no narrow gaps; THEORY 5's theorem).
+    gap drawn from ``narrow_gap_range`` (the gaps that trap the analytic controller, docs/theory.md, "The gap
+    trap"). With ``disjoint_zones`` the repulsion zones are pairwise disjoint (no narrow gaps; the theorem of
+    docs/theory.md, "What is true").
     ``max_attempts`` whole-scene restarts are tried before a ``ValueError`` (the request is too dense).
     """
     if num_obstacles < 0:

@@ -1,15 +1,17 @@
-"""Named presets match THEORY (5, 6, 7); the random-scene generator is seeded and honours its knobs."""
+"""Named presets match docs/theory.md; the random-scene generator is seeded and honours its knobs; forest."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from rantzer_envs.core.bounds import gain_bound_formation, gain_bound_single, m1
 from rantzer_envs.flows import navigation_flow
 from rantzer_envs.scenes import (
     NAV_PRESETS,
     NavScene,
+    forest,
     gap_trap,
     nav_scene,
     paper_fig1,
@@ -62,7 +64,7 @@ def test_fig2_presets_are_the_corrected_square(make: object, sensing: float) -> 
     s = 0.02
     c = {(i, j): np.array(v) for (i, j), v in zip(spec.edges, spec.offsets)}
     c.update({(j, i): -v for (i, j), v in list(c.items())})
-    # paper numbering 1..4 -> 0..3: c_12 = c_43 = -[0.02, 0], c_14 = c_23 = [0, 0.02] (THEORY 6)
+    # paper numbering 1..4 -> 0..3: c_12 = c_43 = -[0.02, 0], c_14 = c_23 = [0, 0.02] (docs/theory.md, "Smaller errata")
     np.testing.assert_allclose(c[(0, 1)], [-s, 0.0])
     np.testing.assert_allclose(c[(3, 2)], [-s, 0.0])
     np.testing.assert_allclose(c[(0, 3)], [0.0, s])
@@ -142,7 +144,7 @@ def test_narrow_gap_prob_changes_gap_statistics() -> None:
 
 
 def test_disjoint_zones_scene_has_no_trap() -> None:
-    """THEORY 5's theorem: with disjoint zones every start reaches the goal, even at a small gain."""
+    """docs/theory.md, "What is true": with disjoint zones every start reaches the goal, even at a small gain."""
     scene = random_scene(np.random.default_rng(4), num_obstacles=5, disjoint_zones=True)
     assert scene.arena is not None
     rng = np.random.default_rng(0)
@@ -167,3 +169,49 @@ def test_disjoint_zones_scene_has_no_trap() -> None:
 def test_random_scene_validation(kwargs: dict[str, object], field: str) -> None:
     with pytest.raises(ValueError, match=field):
         random_scene(np.random.default_rng(0), **kwargs)  # type: ignore[arg-type]
+
+
+def test_forest_is_a_large_seeded_map_with_narrow_gaps_and_far_endpoints() -> None:
+    scene = forest()
+    assert nav_scene("forest") is scene  # built once, shared (scenes are immutable)
+    m = len(scene.obstacles)
+    assert 2000 <= m <= 5000
+    assert scene.arena == ((-40.0, -40.0), (40.0, 40.0)) and scene.robot_radius == 0.0
+    assert scene.start is not None and np.hypot(*np.subtract(scene.goal, scene.start)) > 70.0
+    d = scene.repulsion.d
+    assert np.all(scene.betas(scene.start) >= d) and np.all(scene.betas(scene.goal) >= d)
+    (x0, y0), (x1, y1) = scene.arena
+    c, r = scene.centers, scene.radii
+    assert np.all(c - r[:, None] >= [x0, y0]) and np.all(c + r[:, None] <= [x1, y1])
+    pairs = cKDTree(c).query_pairs(1.2, output_type="ndarray")
+    gaps = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1) - r[pairs[:, 0]] - r[pairs[:, 1]]
+    assert gaps.min() > 0.01
+    assert np.sum(gaps <= 0.15) >= 0.2 * m  # many narrow gaps
+
+
+def test_forest_needs_at_most_the_default_k_table_rows() -> None:
+    """Each zone overlaps at most 7 others, and no sampled point lies in more than 8 zones."""
+    scene = forest()
+    c, zones = scene.centers, scene.zone_radii()
+    tree = cKDTree(c)
+    pairs = tree.query_pairs(2.0 * float(zones.max()), output_type="ndarray")
+    dist = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1)
+    touching = pairs[dist < zones[pairs[:, 0]] + zones[pairs[:, 1]]]
+    assert np.bincount(touching.ravel(), minlength=len(zones)).max() <= 7
+    q = np.random.default_rng(0).uniform(-40.0, 40.0, (20_000, 2))
+    depth = [
+        int(np.sum(scene.betas(p)[near] < scene.repulsion.d))
+        for p, near in zip(q, tree.query_ball_point(q, float(zones.max())))
+    ]
+    assert 3 <= max(depth) <= 8
+
+
+def test_forest_is_deterministic() -> None:
+    first = forest()
+    forest.cache_clear()
+    try:
+        again = forest()
+    finally:
+        forest.cache_clear()
+    np.testing.assert_array_equal(again.centers, first.centers)
+    np.testing.assert_array_equal(again.radii, first.radii)

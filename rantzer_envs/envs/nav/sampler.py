@@ -3,19 +3,27 @@
 Both envs draw their random scenes here, from their own ``np_random``, so a batched env row and a single
 env seeded alike see the same scenes. Uniforms are drawn from the generator in blocks of
 :data:`BLOCK` and consumed as Python floats (rejection sampling on tiny arrays is dominated by numpy call
-overhead otherwise); a scene costs tens of microseconds.
+overhead otherwise); a scene of 8 obstacles costs tens of microseconds.
+
+Scenes with more than :data:`GRID_MIN` obstacles test each candidate only against the placed discs near
+it (:class:`~rantzer_envs.scenes.placement.DiscGrid`), which decides exactly as the full scan does, so the
+same seed gives the same scene either way; 2000 obstacles take well under a second. With ``max_active``
+(the v1 env passes its ``K``) a disc whose repulsion zone would overlap ``max_active`` others, or push a
+neighbour's zone to that many overlaps, is rejected: then no point lies in more than ``max_active`` active
+zones, so the ``K``-row table always holds every active obstacle.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from typing import NamedTuple
 
 import numpy as np
 
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.scenes.model import NavScene, Obstacle, Point
+from rantzer_envs.scenes.placement import DiscGrid
 
 #: Uniforms drawn from the generator at a time.
 BLOCK = 256
@@ -23,6 +31,8 @@ BLOCK = 256
 WALL_MARGIN = 0.25
 #: Minimum surface gap of obstacles not placed as a narrow pair.
 MIN_GAP = 0.01
+#: Scenes with more obstacles than this are placed with a :class:`DiscGrid` (same result, less work).
+GRID_MIN = 32
 _TWO_PI = 2.0 * math.pi
 
 
@@ -73,14 +83,23 @@ def free_point(
     d: float,
     margin: float = WALL_MARGIN,
     tries: int = 500,
+    grid: DiscGrid | None = None,
 ) -> Point | None:
-    """A uniform point of the arena shrunk by ``margin``, outside every repulsion zone (``beta >= d``)."""
+    """A uniform point of the arena shrunk by ``margin``, outside every repulsion zone (``beta >= d``).
+
+    ``grid`` (of the centres, cell >= the largest zone radius) limits the test to the nearby obstacles.
+    """
     x0, y0 = lo[0] + margin, lo[1] + margin
     wx, wy = hi[0] - lo[0] - 2 * margin, hi[1] - lo[1] - 2 * margin
     for _ in range(tries):
         px = x0 + wx * u()
         py = y0 + wy * u()
-        for (ox, oy), ro in zip(centers, inflated):
+        near: Iterable[tuple[Point, float]]
+        if grid is None:
+            near = zip(centers, inflated)
+        else:
+            near = ((centers[j], inflated[j]) for j in grid.near(px, py))
+        for (ox, oy), ro in near:
             ex = px - ox
             ey = py - oy
             if ex * ex + ey * ey - ro * ro < d:
@@ -90,6 +109,16 @@ def free_point(
     return None
 
 
+def _grid_of(centers: list[Point], reach: float) -> DiscGrid | None:
+    """A grid of ``centers`` for scenes above :data:`GRID_MIN` obstacles, else None (a full scan is cheaper)."""
+    if len(centers) <= GRID_MIN or reach <= 0.0:
+        return None
+    grid = DiscGrid(reach)
+    for j, (x, y) in enumerate(centers):
+        grid.add(j, x, y)
+    return grid
+
+
 def sample_start(
     rng: np.random.Generator, scene: NavScene, arena: tuple[Point, Point], min_start_goal: float = 0.0
 ) -> Point:
@@ -97,16 +126,75 @@ def sample_start(
     u = _uniforms(rng)
     centers = [(float(c[0]), float(c[1])) for c in scene.centers]
     inflated = [float(r) for r in scene.inflated_radii]
+    grid = _grid_of(centers, float(np.max(scene.zone_radii()))) if centers else None
     gx, gy = scene.goal
+    margin = WALL_MARGIN + scene.robot_radius
     for _ in range(200):
-        p = free_point(u, arena[0], arena[1], centers, inflated, scene.repulsion.d, WALL_MARGIN + scene.robot_radius)
+        p = free_point(u, arena[0], arena[1], centers, inflated, scene.repulsion.d, margin, grid=grid)
         if p is not None and math.hypot(p[0] - gx, p[1] - gy) >= min_start_goal:
             return p
     raise ValueError(f"scene {scene.name!r}: no start outside the repulsion zones could be drawn in arena={arena}")
 
 
-def sample_layout(rng: np.random.Generator, spec: RandomScenes) -> Layout:
-    """Draw one random scene (disjoint discs in the arena; goal and start outside every repulsion zone)."""
+class _Placement:
+    """The discs placed so far in one attempt, with the grid and the zone-overlap counts when needed."""
+
+    def __init__(self, spec: RandomScenes, max_active: int | None) -> None:
+        self.spec = spec
+        self.centers: list[Point] = []
+        self.radii: list[float] = []
+        rr = spec.robot_radius
+        self.d = spec.repulsion.d
+        zone = spec.max_zone_radius
+        # the overlap rule can only bind when more than max_active obstacles exist
+        self.limit = None if max_active is None or spec.num_obstacles <= max_active else max_active - 1
+        self.zones: list[float] = []
+        self.degree: list[int] = []
+        pair = 2.0 * zone if spec.disjoint_zones else 2.0 * (spec.radius_range[1] + rr) + MIN_GAP
+        reach = max(pair, zone, 2.0 * zone if self.limit is not None else 0.0)
+        big = spec.num_obstacles > GRID_MIN or self.limit is not None
+        self.grid = DiscGrid(reach) if big else None
+
+    def clear(self, cx: float, cy: float, r: float) -> tuple[bool, list[int]]:
+        """Whether ``(cx, cy, r)`` may be placed, and the discs whose zones its zone overlaps."""
+        if self.grid is None:
+            return _clear(cx, cy, r, self.centers, self.radii, self.spec), []
+        near = self.grid.near(cx, cy)
+        centers, radii = self.centers, self.radii
+        if not _clear(cx, cy, r, [centers[j] for j in near], [radii[j] for j in near], self.spec):
+            return False, []
+        if self.limit is None:
+            return True, []
+        z = math.sqrt(self.d + (r + self.spec.robot_radius) ** 2)
+        zones = self.zones
+        touching = []
+        for j in near:
+            ox, oy = centers[j]
+            reach = z + zones[j]
+            if (cx - ox) ** 2 + (cy - oy) ** 2 < reach * reach:
+                touching.append(j)
+        if len(touching) > self.limit or any(self.degree[j] >= self.limit for j in touching):
+            return False, []
+        return True, touching
+
+    def add(self, cx: float, cy: float, r: float, touching: list[int]) -> None:
+        k = len(self.centers)
+        self.centers.append((cx, cy))
+        self.radii.append(r)
+        if self.grid is not None:
+            self.grid.add(k, cx, cy)
+        if self.limit is not None:
+            self.zones.append(math.sqrt(self.d + (r + self.spec.robot_radius) ** 2))
+            self.degree.append(len(touching))
+            for j in touching:
+                self.degree[j] += 1
+
+
+def sample_layout(rng: np.random.Generator, spec: RandomScenes, max_active: int | None = None) -> Layout:
+    """Draw one random scene (disjoint discs in the arena; goal and start outside every repulsion zone).
+
+    ``max_active``: no point may lie in more than that many repulsion zones (None: no limit, version 0).
+    """
     u = _uniforms(rng)
     (x0, y0), (x1, y1) = spec.arena
     r0, r1 = spec.radius_range
@@ -115,8 +203,8 @@ def sample_layout(rng: np.random.Generator, spec: RandomScenes) -> Layout:
     d = spec.repulsion.d
     narrow = spec.narrow_gap_prob if not spec.disjoint_zones else 0.0
     for _attempt in range(200):
-        centers: list[Point] = []
-        radii: list[float] = []
+        placed = _Placement(spec, max_active)
+        centers, radii = placed.centers, placed.radii
         for _k in range(spec.num_obstacles):
             for _try in range(200):
                 r = r0 + (r1 - r0) * u()
@@ -131,19 +219,20 @@ def sample_layout(rng: np.random.Generator, spec: RandomScenes) -> Layout:
                     cy = y0 + r + (y1 - y0 - 2 * r) * u()
                 if cx - r < x0 or cx + r > x1 or cy - r < y0 or cy + r > y1:
                     continue
-                if _clear(cx, cy, r, centers, radii, spec):
-                    centers.append((cx, cy))
-                    radii.append(r)
+                ok, touching = placed.clear(cx, cy, r)
+                if ok:
+                    placed.add(cx, cy, r, touching)
                     break
         if len(centers) < spec.num_obstacles:
             continue
         inflated = [r + rr for r in radii]
         margin = WALL_MARGIN + rr
-        goal = free_point(u, (x0, y0), (x1, y1), centers, inflated, d, margin)
+        grid = placed.grid
+        goal = free_point(u, (x0, y0), (x1, y1), centers, inflated, d, margin, grid=grid)
         if goal is None:
             continue
         for _try in range(200):
-            start = free_point(u, (x0, y0), (x1, y1), centers, inflated, d, margin)
+            start = free_point(u, (x0, y0), (x1, y1), centers, inflated, d, margin, grid=grid)
             if start is not None and math.hypot(start[0] - goal[0], start[1] - goal[1]) >= spec.min_start_goal:
                 return Layout(centers, radii, goal, start)
     raise ValueError(
