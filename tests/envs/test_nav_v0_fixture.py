@@ -23,6 +23,8 @@ import pytest
 import rantzer_envs  # noqa: F401  (registers the ids)
 from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
 
+pytestmark = pytest.mark.filterwarnings("ignore:.*out of date:DeprecationWarning")
+
 FIXTURE = Path(__file__).with_name("fixtures") / "nav_v0_rollouts.npz"
 NAV = "rantzer_envs:RantzerNav-v0"
 FIG1 = "rantzer_envs:RantzerNavFig1-v0"

@@ -119,14 +119,31 @@ def _grid_of(centers: list[Point], reach: float) -> DiscGrid | None:
     return grid
 
 
+#: Scenes whose float lists and grid :func:`sample_start` keeps (a batched env resets rows of one scene often).
+_SCENE_CACHE: dict[int, tuple[NavScene, list[Point], list[float], DiscGrid | None]] = {}
+_SCENE_CACHE_SIZE = 4
+
+
+def _scene_lists(scene: NavScene) -> tuple[list[Point], list[float], DiscGrid | None]:
+    """The centres and inflated radii of ``scene`` as floats, and its grid (cached for the last few scenes)."""
+    hit = _SCENE_CACHE.get(id(scene))
+    if hit is not None and hit[0] is scene:
+        return hit[1], hit[2], hit[3]
+    centers = [(float(c[0]), float(c[1])) for c in scene.centers]
+    inflated = [float(r) for r in scene.inflated_radii]
+    grid = _grid_of(centers, float(np.max(scene.zone_radii()))) if centers else None
+    if len(_SCENE_CACHE) >= _SCENE_CACHE_SIZE:
+        _SCENE_CACHE.clear()
+    _SCENE_CACHE[id(scene)] = (scene, centers, inflated, grid)
+    return centers, inflated, grid
+
+
 def sample_start(
     rng: np.random.Generator, scene: NavScene, arena: tuple[Point, Point], min_start_goal: float = 0.0
 ) -> Point:
     """A random start for a scene without one: in ``arena``, outside every repulsion zone."""
     u = _uniforms(rng)
-    centers = [(float(c[0]), float(c[1])) for c in scene.centers]
-    inflated = [float(r) for r in scene.inflated_radii]
-    grid = _grid_of(centers, float(np.max(scene.zone_radii()))) if centers else None
+    centers, inflated, grid = _scene_lists(scene)
     gx, gy = scene.goal
     margin = WALL_MARGIN + scene.robot_radius
     for _ in range(200):
