@@ -82,42 +82,6 @@ def as_name(value: object, name: str = "name") -> str:
     return value
 
 
-def first_overlap(centers: FloatArray, radii: FloatArray) -> tuple[int, int] | None:
-    """The first pair ``(i, j)``, ``i < j`` (lexicographic), of discs that overlap or touch, or None.
-
-    Pairs are found through a uniform grid of cell ``2 max(radii)`` (a disc meets only discs of its own and
-    the adjacent cells), so a scene of ``M`` discs is checked in about ``O(M)``.
-    """
-    m = radii.shape[0]
-    if m < 2:
-        return None
-    cell = max(2.0 * float(radii.max()), 1e-12)
-    key = np.floor((centers - centers.min(axis=0)) / cell).astype(np.int64)
-    width = int(key[:, 1].max()) + 3
-    cid = (key[:, 0] + 1) * width + key[:, 1] + 1
-    order = np.argsort(cid, kind="stable")
-    sorted_cid = cid[order]
-    found: list[tuple[int, int]] = []
-    for dx, dy in ((0, 0), (1, -1), (1, 0), (1, 1), (0, 1)):
-        target = cid + dx * width + dy
-        lo = np.searchsorted(sorted_cid, target, side="left")
-        hi = np.searchsorted(sorted_cid, target, side="right")
-        n = hi - lo
-        i = np.repeat(np.arange(m), n)
-        j = order[np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n) + np.repeat(lo, n)]
-        if dx == 0 and dy == 0:
-            sel = i < j
-            i, j = i[sel], j[sel]
-        dxy = centers[i] - centers[j]
-        gap = np.sqrt(np.einsum("ij,ij->i", dxy, dxy)) - radii[i] - radii[j]
-        bad = gap <= 0
-        if bad.any():
-            a, b = np.minimum(i[bad], j[bad]), np.maximum(i[bad], j[bad])
-            k = np.lexsort((b, a))[0]
-            found.append((int(a[k]), int(b[k])))
-    return min(found) if found else None
-
-
 def _inside_arena(p: Point, arena: tuple[Point, Point] | None) -> bool:
     return arena is None or (arena[0][0] <= p[0] <= arena[1][0] and arena[0][1] <= p[1] <= arena[1][1])
 
@@ -132,6 +96,36 @@ class Obstacle:
     def __post_init__(self) -> None:
         object.__setattr__(self, "center", as_point(self.center, "obstacle.center"))
         object.__setattr__(self, "radius", as_real(self.radius, "obstacle.radius", minimum=0.0, strict=True))
+
+
+#: Scenes with more obstacles than this find overlapping pairs with a k-d tree instead of all pairs.
+PAIRWISE_MAX = 512
+
+
+def _first_overlap(centers: FloatArray, radii: FloatArray) -> tuple[int, int, float] | None:
+    """The first pair ``i < j`` (in lexicographic order) of touching or overlapping discs and its surface gap.
+
+    All pairs for small scenes; for large ones only the pairs closer than twice the largest radius (k-d
+    tree), so a scene of thousands of discs is checked in milliseconds.
+    """
+    m = radii.shape[0]
+    if m < 2:
+        return None
+    if m <= PAIRWISE_MAX:
+        i, j = np.triu_indices(m, 1)
+    else:
+        from scipy.spatial import cKDTree
+
+        pairs = cKDTree(centers).query_pairs(2.0 * float(radii.max()), output_type="ndarray")
+        if pairs.size == 0:
+            return None
+        i, j = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
+    gap = np.sqrt(np.sum((centers[i] - centers[j]) ** 2, axis=1)) - radii[i] - radii[j]
+    bad = np.flatnonzero(gap <= 0)
+    if bad.size == 0:
+        return None
+    first = bad[np.lexsort((j[bad], i[bad]))[0]]
+    return int(i[first]), int(j[first]), float(gap[first])
 
 
 @dataclass(frozen=True)
@@ -190,10 +184,9 @@ class NavScene:
         self._validate_geometry()
 
     def _validate_geometry(self) -> None:
-        pair = first_overlap(self.centers, self.radii)
-        if pair is not None:
-            i, j = pair
-            gap = np.linalg.norm(self.centers[i] - self.centers[j]) - self.radii[i] - self.radii[j]
+        overlap = _first_overlap(self.centers, self.radii)
+        if overlap is not None:
+            i, j, gap = overlap
             raise ValueError(
                 f"obstacles[{i}] and obstacles[{j}]: overlap (surface gap {gap:.6g}); obstacles must be disjoint"
             )
