@@ -139,6 +139,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         cfg = self.config
         self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
         self.version = cfg.version
+        # version 1 random scenes: no point in more active zones than the table holds
+        self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
         self.layout = make_layout(cfg)
         self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
             self.position_bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
@@ -343,7 +345,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 self._set_scene(new)
             self._fixed_scene = new
         if self._fixed_scene is None:
-            self._set_layout(sample_layout(self.np_random, self.config.random_scenes))
+            self._set_layout(sample_layout(self.np_random, self.config.random_scenes, self._max_active))
         start = self._start(options.get("start"))
         self._x, self._y = start
         assert self._world is not None

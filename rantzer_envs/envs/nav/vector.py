@@ -99,6 +99,8 @@ class RantzerNavVectorEnv(VectorEnv):
                 "use version 1 (RantzerNav-v1) or SyncVectorEnv for lidar"
             )
         self.version = cfg.version
+        # version 1 random scenes: no point in more active zones than the table holds
+        self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
@@ -246,7 +248,7 @@ class RantzerNavVectorEnv(VectorEnv):
         if fixed is None:
             spec = self.config.random_scenes
             idx = rows.tolist()
-            self._load_layouts(idx, [sample_layout(self._rng(i), spec) for i in idx])
+            self._load_layouts(idx, [sample_layout(self._rng(i), spec, self._max_active) for i in idx])
         else:
             for i in rows.tolist():
                 if self._scenes[i] is not fixed or fixed.start is None:

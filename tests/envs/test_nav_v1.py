@@ -1,0 +1,242 @@
+"""RantzerNav-v1: local sensing (K nearest in range, any M), walls in the observation, one pipeline, bad input."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import rantzer_envs  # noqa: F401  (registers the ids)
+from rantzer_envs.envs.nav.single import SCAN_LIMIT, RantzerNavEnv
+from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
+from rantzer_envs.scenes import NAV_PRESETS
+from rantzer_envs.scenes.model import NavScene, Obstacle
+from rantzer_envs.scenes.presets import FIG1_REPULSION
+
+V1 = "RantzerNav-v1"
+BIG = {"random_scenes": {"num_obstacles": 2000, "half_size": 50}}
+VARIANTS = [(V1, {}), ("RantzerNavFig1-v1", {})] + [(V1, {"scene": name}) for name in sorted(NAV_PRESETS)]
+VARIANTS += [(V1, {"observation_mode": "lidar", "num_rays": 16}), (V1, BIG)]
+
+
+def rollout(env: gym.Env, seed: int, steps: int) -> list[tuple]:
+    out = []
+    obs, info = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    out.append((obs.copy(), info["distance"], info["num_sensed"]))
+    for _ in range(steps):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        out.append((obs.copy(), reward, terminated, truncated, info["clearance"], info["num_sensed"]))
+        if terminated or truncated:
+            obs, info = env.reset()
+            out.append((obs.copy(), info["distance"]))
+    return out
+
+
+def same(a: list[tuple], b: list[tuple]) -> bool:
+    return len(a) == len(b) and all(
+        len(x) == len(y) and all(np.array_equal(u, v) for u, v in zip(x, y)) for x, y in zip(a, b)
+    )
+
+
+def lattice(n_side: int, seed: int = 0, robot_radius: float = 0.0) -> NavScene:
+    """``n_side^2`` jittered discs on a lattice of spacing 2.2 (disjoint), goal clear in the middle."""
+    rng = np.random.default_rng(seed)
+    g = (np.arange(n_side) - (n_side - 1) / 2) * 2.2
+    c = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2) + rng.uniform(-0.3, 0.3, (n_side * n_side, 2))
+    r = rng.uniform(0.3, 0.5, n_side * n_side)
+    half = n_side * 1.1
+    goal = (1.1, 1.1) if n_side % 2 == 0 else (0.0, 0.0)
+    keep = np.hypot(c[:, 0] - goal[0], c[:, 1] - goal[1]) > 2.5
+    obstacles = tuple(Obstacle(center=(float(x), float(y)), radius=float(q)) for (x, y), q in zip(c[keep], r[keep]))
+    arena = ((-half, -half), (half, half))
+    return NavScene(goal=goal, repulsion=FIG1_REPULSION, obstacles=obstacles, robot_radius=robot_radius, arena=arena)
+
+
+# -- API conformance -----------------------------------------------------------------------------------------
+@pytest.mark.parametrize(("env_id", "kwargs"), VARIANTS)
+def test_checkers_pass_without_warnings(env_id: str, kwargs: dict) -> None:
+    env = gym.make(env_id, **kwargs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+        sb3_check_env(env.unwrapped, warn=True)
+    env.close()
+
+
+def test_v1_is_registered_beside_v0_with_a_larger_observation() -> None:
+    for v, size in ((0, 34), (1, 34 + 12)):
+        spec = gym.spec(f"RantzerNav-v{v}")
+        assert spec.kwargs["version"] == v and spec.max_episode_steps == 1000
+        assert gym.spec(f"RantzerNavFig1-v{v}").kwargs == {"version": v, "scene": "paper-fig1", "dt": 0.05}
+        assert gym.make(f"RantzerNav-v{v}").observation_space.shape == (size,)
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"observation_mode": "lidar", "num_rays": 8}, {"scene": "forest"}])
+def test_seeded_rollouts_are_deterministic_and_survive_pickling(kwargs: dict) -> None:
+    a = rollout(gym.make(V1, **kwargs), seed=3, steps=120)
+    b = rollout(gym.make(V1, **kwargs), seed=3, steps=120)
+    assert same(a, b)
+    env = gym.make(V1, **kwargs).unwrapped
+    env.reset(seed=5)
+    for _ in range(10):
+        env.step(np.array([0.4, -0.2], dtype=np.float32))
+    clone = pickle.loads(pickle.dumps(env))
+    for _ in range(30):
+        x = env.step(np.array([0.3, 0.5], dtype=np.float32))
+        y = clone.step(np.array([0.3, 0.5], dtype=np.float32))
+        assert np.array_equal(x[0], y[0]) and x[1:4] == y[1:4] and x[4]["num_sensed"] == y[4]["num_sensed"]
+
+
+# -- local sensing -------------------------------------------------------------------------------------------
+def brute_force_sensing(q: np.ndarray, scene: NavScene, s: float, k: int) -> tuple[np.ndarray, int]:
+    """The K nearest obstacles whose surface is within ``s``, nearest first by surface distance."""
+    surface = np.hypot(*(scene.centers - q).T) - scene.inflated_radii
+    idx = np.flatnonzero(surface <= s)
+    idx = idx[np.argsort(surface[idx], kind="stable")]
+    rows = np.column_stack([scene.centers[idx] - q, scene.inflated_radii[idx]])[:k]
+    return rows, idx.size
+
+
+@pytest.mark.parametrize("scene", [None, "forest", "lattice"])
+def test_table_holds_the_k_nearest_in_range_nearest_first_and_info_counts_them(scene: str | None) -> None:
+    spec = lattice(30, robot_radius=0.1) if scene == "lattice" else scene
+    k = 6 if scene == "forest" else 5  # the forest has points in 6 active zones
+    env = RantzerNavEnv(scene=spec, version=1, max_obstacles=k, sensing_range=3.0)
+    assert env.observation_space.shape == (2 + 4 * k + 12,)
+    rng = np.random.default_rng(1)
+    obs, info = env.reset(seed=2)
+    seen_truncation = False
+    for _ in range(200):
+        assert env.scene is not None
+        fields = env.layout.decode(obs)
+        want, count = brute_force_sensing(env.position, env.scene, env.sensing_range, k)
+        assert info["num_sensed"] == count
+        got = np.column_stack([fields["obstacle_offset"], fields["obstacle_radius"]])[fields["obstacle_valid"]]
+        np.testing.assert_allclose(got, want, atol=1e-5)
+        seen_truncation |= count > k
+        obs, _, terminated, truncated, info = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        if terminated or truncated:
+            obs, info = env.reset()
+    if scene is not None:
+        assert seen_truncation  # dense scenes: more than K in range, the farthest (inactive) dropped
+
+
+def test_walls_in_range_are_observed_as_offsets_and_masked_otherwise() -> None:
+    scene = NavScene(goal=(0.0, 0.0), repulsion=FIG1_REPULSION, arena=((-5.0, -5.0), (5.0, 5.0)), start=(4.5, -2.0))
+    env = RantzerNavEnv(scene=scene, version=1, sensing_range=1.0)
+    obs, _ = env.reset()
+    f = env.layout.decode(obs)
+    np.testing.assert_array_equal(f["wall_valid"], [False, True, False, False])
+    np.testing.assert_allclose(f["wall_offset"], [[0, 0], [0.5, 0], [0, 0], [0, 0]], atol=1e-7)
+
+
+def test_a_scene_with_more_obstacles_than_k_works_and_k_one_is_enough_far_apart() -> None:
+    obstacles = tuple(Obstacle(center=(float(x), 3.0), radius=0.3) for x in range(-8, 9, 4))
+    scene = NavScene(goal=(0.0, -3.0), repulsion=FIG1_REPULSION, obstacles=obstacles, start=(0.0, 0.0))
+    env = RantzerNavEnv(scene=scene, version=1, max_obstacles=1)
+    obs, info = env.reset()
+    assert obs.shape == (2 + 4 + 12,)
+    with pytest.raises(ValueError, match="max_obstacles=8: must be >= random_scenes.num_obstacles"):
+        RantzerNavEnv(version=0, random_scenes={"num_obstacles": 9})
+    RantzerNavEnv(version=1, random_scenes={"num_obstacles": 9}).reset(seed=0)
+
+
+# -- bad input -----------------------------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"max_obstacles": 0}, "max_obstacles=0"),
+        ({"observation_mode": "lidar", "num_rays": 0}, "num_rays=0"),
+        ({"version": 2}, "version=2"),
+        ({"version": True}, "version=True"),
+    ],
+)
+def test_bad_kwargs_name_the_field(kwargs: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        gym.make(V1, **kwargs)
+
+
+def test_active_zones_needing_more_than_k_slots_are_rejected() -> None:
+    # four discs around a point, their zones (radius sqrt(1 + 0.09)) all contain (0, 0)
+    obstacles = tuple(Obstacle(center=c, radius=0.3) for c in [(0.8, 0.0), (-0.8, 0.0), (0.0, 0.8), (0.0, -0.8)])
+    scene = NavScene(goal=(4.0, 4.0), repulsion=FIG1_REPULSION, obstacles=obstacles, arena=((-6, -6), (6, 6)))
+    with pytest.raises(ValueError, match=r"max_obstacles=3: 4 active repulsion zones .* overlap at"):
+        RantzerNavEnv(scene=scene, version=1, max_obstacles=3)
+    RantzerNavEnv(scene=scene, version=1, max_obstacles=4).reset(seed=0)
+
+
+def test_an_arena_that_does_not_contain_the_goal_names_the_field() -> None:
+    with pytest.raises(ValueError, match=r"goal=\[9.0, 0.0\]: outside arena"):
+        NavScene(goal=(9.0, 0.0), repulsion=FIG1_REPULSION, arena=((-5.0, -5.0), (5.0, 5.0)))
+
+
+# -- one pipeline, two collision backends --------------------------------------------------------------------
+def assert_batched_equals_sync(kwargs: dict, num_envs: int, steps: int, seed: int, scale: float = 1.2) -> None:
+    venv = gym.make_vec(V1, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make(V1, **kwargs) for _ in range(num_envs)])
+    o1, i1 = venv.reset(seed=seed)
+    o2, i2 = sync.reset(seed=seed)
+    np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-12)
+    rng = np.random.default_rng(seed)
+    layout = venv.unwrapped.layout
+    collisions = 0
+    for t in range(steps):
+        a = rng.uniform(-scale, scale, (num_envs, 2)).astype(np.float32)
+        if t % 3:  # head for the nearest obstacle (or the shortest lidar ray): contacts happen
+            if layout.mode == "table":
+                a = layout.decode(o1)["obstacle_offset"][:, 0].astype(np.float32) * 10.0
+            else:
+                angle = np.argmin(o1[:, 2:], axis=1) * 2 * np.pi / layout.num_rays
+                a = np.stack([np.cos(angle), np.sin(angle)], axis=1).astype(np.float32) * scale
+        r1, r2 = venv.step(a), sync.step(a)
+        o1 = r1[0]
+        np.testing.assert_allclose(r1[0], r2[0], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r1[1], r2[1], rtol=0, atol=1e-12)
+        for flags in ((r1[2], r2[2]), (r1[3], r2[3])):
+            np.testing.assert_array_equal(*flags)
+        for key in ("is_success", "collision", "num_sensed"):
+            np.testing.assert_array_equal(r1[4][key], r2[4][key])
+        for key in ("distance", "clearance"):
+            np.testing.assert_allclose(r1[4][key], r2[4][key], rtol=0, atol=1e-12)
+        collisions += int(r1[4]["collision"].sum())
+    assert collisions > 0  # the contact rule was exercised
+    venv.close()
+    sync.close()
+
+
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {},
+        {"random_scenes": {"robot_radius": 0.2}, "max_obstacles": 3},
+        {"observation_mode": "lidar", "num_rays": 12},
+        {"random_scenes": {"num_obstacles": 60, "half_size": 8}, "max_obstacles": 4},
+        {"scene": "gap-trap", "max_episode_steps": 40},
+    ],
+)
+def test_batched_equals_sync_vector_env(kwargs: dict) -> None:
+    assert_batched_equals_sync(kwargs, num_envs=4, steps=150, seed=7)
+
+
+@pytest.mark.parametrize("mode", ["table", "lidar"])
+def test_batched_equals_sync_on_a_shared_large_scene(mode: str) -> None:
+    scene = lattice(24, robot_radius=0.05)
+    assert len(scene.obstacles) > SCAN_LIMIT
+    venv = RantzerNavVectorEnv(num_envs=2, scene=scene, version=1)
+    venv.reset(seed=0)
+    assert venv._index is not None  # the shared-scene index, not per-row slots
+    kwargs = {"scene": scene, "observation_mode": mode, "num_rays": 10, "max_episode_steps": 60}
+    assert_batched_equals_sync(kwargs, num_envs=4, steps=120, seed=3, scale=3.0)
+
+
+def test_single_env_cost_does_not_scan_a_large_scene() -> None:
+    env = RantzerNavEnv(scene=lattice(40), version=1)
+    env.reset(seed=0)
+    assert env._index is not None
+    assert len(env._candidates(*env.position.tolist())) < 40  # a cell's list, not the 1600 discs
