@@ -141,8 +141,8 @@ def test_a_scene_with_more_obstacles_than_k_works_and_k_one_is_enough_far_apart(
     scene = NavScene(goal=(0.0, -3.0), repulsion=FIG1_REPULSION, obstacles=obstacles, start=(0.0, 0.0))
     env = RantzerNavEnv(scene=scene, version=1, max_obstacles=1)
     obs, info = env.reset()
-    assert obs.shape == (2 + 4 + 12,)
-    with pytest.raises(ValueError, match="max_obstacles=8: must be >= random_scenes.num_obstacles"):
+    assert obs.shape == (2 + 4 + 12,) and info["num_sensed"] == 0
+    with pytest.raises(ValueError, match=r"max_obstacles=8: must be >= random_scenes\.num_obstacles"):
         RantzerNavEnv(version=0, random_scenes={"num_obstacles": 9})
     RantzerNavEnv(version=1, random_scenes={"num_obstacles": 9}).reset(seed=0)
 
@@ -183,6 +183,7 @@ def assert_batched_equals_sync(kwargs: dict, num_envs: int, steps: int, seed: in
     o1, i1 = venv.reset(seed=seed)
     o2, i2 = sync.reset(seed=seed)
     np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(i1["num_sensed"], i2["num_sensed"])
     rng = np.random.default_rng(seed)
     layout = venv.unwrapped.layout
     collisions = 0
