@@ -256,7 +256,11 @@ class AnalyticNavPolicy:
         """One gain per batch row from one scene per row; with ``rows``, only those rows are updated."""
         for scene in scenes:
             self._check_repulsion(scene)
-        gains = np.array([scene_gain(s, gain, factor) for s in scenes], dtype=np.float64)
+        memo: dict[int, float] = {}  # rows sharing a scene (a fixed scene) share its gain: computed once
+        for s in scenes:
+            if id(s) not in memo:
+                memo[id(s)] = scene_gain(s, gain, factor)
+        gains = np.array([memo[id(s)] for s in scenes], dtype=np.float64)
         if rows is None:
             self.set_gain(gains)
             return

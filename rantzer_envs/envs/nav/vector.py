@@ -116,8 +116,9 @@ class RantzerNavVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._fixed_scene = fixed
+        self._checked: tuple[NavScene, Any] | None = None
         if fixed is not None:
-            check_scene(fixed, cfg, self.sensing_range, self.position_bound)
+            self._scene_arena(fixed)
         self._step_len = cfg.v_max * cfg.dt
         n = num_envs
         self._q = np.zeros((n, 2))
@@ -200,8 +201,14 @@ class RantzerNavVectorEnv(VectorEnv):
         ob.hi[i] = arena[1]
         ob.rho[i] = rho
 
+    def _scene_arena(self, scene: NavScene) -> Any:
+        """:func:`check_scene` once per scene (rows reload a fixed scene at every reset to draw a start)."""
+        if self._checked is None or self._checked[0] is not scene:
+            self._checked = (scene, check_scene(scene, self.config, self.sensing_range, self.position_bound))
+        return self._checked[1]
+
     def _load_scene_row(self, i: int, scene: NavScene) -> None:
-        arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
+        arena = self._scene_arena(scene)
         self._fill_row(i, scene.centers, scene.inflated_radii, arena, scene.robot_radius)
         if self._index is None and (m := len(scene.obstacles)):
             self._raw[:m, i] = scene.radii
@@ -381,7 +388,7 @@ class RantzerNavVectorEnv(VectorEnv):
             if new is None:
                 check_random_scenes(self.config, self.sensing_range, self.position_bound)
             else:
-                check_scene(new, self.config, self.sensing_range, self.position_bound)
+                self._scene_arena(new)
             self._fixed_scene = new
             self._scenes = [None] * n
             self._use_scene(new)
