@@ -219,6 +219,7 @@ def assert_batched_equals_sync(kwargs: dict, num_envs: int, steps: int, seed: in
         {"observation_mode": "lidar", "num_rays": 12},
         {"random_scenes": {"num_obstacles": 60, "half_size": 8}, "max_obstacles": 4},
         {"scene": "gap-trap", "max_episode_steps": 40},
+        {"progress_metric": "geodesic", "max_episode_steps": 50},
     ],
 )
 def test_batched_equals_sync_vector_env(kwargs: dict) -> None:
@@ -233,6 +234,8 @@ def test_batched_equals_sync_on_a_shared_large_scene(mode: str) -> None:
     venv.reset(seed=0)
     assert venv._index is not None  # the shared-scene index, not per-row slots
     kwargs = {"scene": scene, "observation_mode": mode, "num_rays": 10, "max_episode_steps": 60}
+    if mode == "table":
+        kwargs["progress_metric"] = "geodesic"
     assert_batched_equals_sync(kwargs, num_envs=4, steps=120, seed=3, scale=3.0)
 
 
@@ -241,3 +244,18 @@ def test_single_env_cost_does_not_scan_a_large_scene() -> None:
     env.reset(seed=0)
     assert env._index is not None
     assert len(env._candidates(*env.position.tolist())) < 40  # a cell's list, not the 1600 discs
+
+
+def test_make_vec_builds_the_native_v1_env_and_reset_mask_resets_only_those_rows() -> None:
+    env = gym.make_vec("rantzer_envs:RantzerNav-v1", num_envs=3, vectorization_mode="vector_entry_point")
+    assert isinstance(env, RantzerNavVectorEnv) and env.version == 1
+    assert env.single_observation_space == gym.make(V1).observation_space
+    obs, info = env.reset(seed=0)
+    assert env.observation_space.contains(obs) and info["num_sensed"].shape == (3,)
+    env.step(np.full((3, 2), 0.5, dtype=np.float32))
+    before = env.positions
+    obs2, _ = env.reset(options={"reset_mask": np.array([False, True, False])})
+    after = env.positions
+    np.testing.assert_array_equal(after[[0, 2]], before[[0, 2]])
+    assert not np.array_equal(after[1], before[1])
+    np.testing.assert_array_equal(obs2[[0, 2]], env.step(np.zeros((3, 2), np.float32))[0][[0, 2]])

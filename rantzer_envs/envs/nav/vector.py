@@ -285,9 +285,12 @@ class RantzerNavVectorEnv(VectorEnv):
             if fixed is not None and self._geo_fixed is not None and self._geo_fixed[0] is fixed:
                 fields[i] = self._geo_fixed[1]
                 continue
-            m = ob.mask[:, i]
-            centers = np.stack((ob.cx[m, i], ob.cy[m, i]), axis=1)
-            fields[i] = grid.field(centers, ob.radius[m, i], self._goal[i])
+            if fixed is not None and self._index is not None:  # a shared large scene: no per-row slots
+                fields[i] = grid.field(fixed.centers, fixed.inflated_radii, self._goal[i])
+            else:
+                m = ob.mask[:, i]
+                centers = np.stack((ob.cx[m, i], ob.cy[m, i]), axis=1)
+                fields[i] = grid.field(centers, ob.radius[m, i], self._goal[i])
             if fixed is not None:
                 self._geo_fixed = (fixed, fields[i].copy())
 
