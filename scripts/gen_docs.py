@@ -2,7 +2,8 @@
 
 Usage: ``python scripts/gen_docs.py [--check] [--root DIR]``. Writes
 
-* ``docs/envs/rantzer_nav.md`` - the ``RantzerNavEnv`` docstring plus tables read from live envs
+* ``docs/envs/rantzer_nav.md`` (``RantzerNav-v1``) and ``docs/envs/rantzer_nav_v0.md`` (the frozen
+  ``RantzerNav-v0``) - the ``RantzerNavEnv`` docstring plus tables read from live envs of that version
   (observation fields with slices and bounds, action space, reward terms, arguments, registered ids);
 * ``docs/envs/formation_v0.md`` - the same for ``FormationEnv`` and every formation preset;
 * ``docs/cli.md`` - ``rantzer --help``, ``rantzer audit --help``, ``rantzer bench --help`` at 100 columns.
@@ -104,7 +105,7 @@ def _section(title: str, body: str, extra: list[str]) -> list[str]:
 # -- RantzerNav --------------------------------------------------------------------------------------------
 def nav_observation_table(env: Any) -> list[str]:
     """Field, index, shape and bounds of every observation entry of a live RantzerNav env."""
-    from rantzer_envs.envs.nav.layout import OBSTACLE_COLUMNS
+    from rantzer_envs.envs.nav.layout import OBSTACLE_COLUMNS, WALL_COLUMNS
 
     base: Any = env.unwrapped
     layout, space = base.layout, base.observation_space
@@ -116,13 +117,19 @@ def nav_observation_table(env: Any) -> list[str]:
         for j, column in enumerate(OBSTACLE_COLUMNS):
             s = slice(2 + j, 2 + 4 * k, 4)
             rows.append([f"obstacle `{column}`", _slice(s), f"({k},)", *_bounds(space.low[s], space.high[s])])
+        if layout.walls:
+            w = layout.slices["walls"]
+            for j, column in enumerate(WALL_COLUMNS):
+                s = slice(w.start + j, w.stop, 3)
+                rows.append([f"wall `{column}`", _slice(s), "(4,)", *_bounds(space.low[s], space.high[s])])
     else:
         s = layout.slices["lidar"]
         rows.append(["`lidar` ranges", _slice(s), f"({layout.num_rays},)", *_bounds(space.low[s], space.high[s])])
     return _table(["field", "index", "shape", "low", "high"], rows)
 
 
-def nav_page() -> str:
+def nav_page(version: int = 1) -> str:
+    """The page of ``RantzerNav-v{version}``: the shared docstring, the live tables of that version's ids."""
     import gymnasium as gym
 
     from rantzer_envs.envs.nav.config import NavConfig, RandomScenes, RewardWeights
@@ -130,9 +137,11 @@ def nav_page() -> str:
     from rantzer_envs.registration import NAV_IDS
 
     summary, sec = docstring_sections(RantzerNavEnv)
-    envs = {env_id: gym.make(env_id) for env_id in NAV_IDS}
-    lidar = gym.make("RantzerNav-v0", observation_mode="lidar")
-    env = envs["RantzerNav-v0"]
+    ids = {env_id: kw for env_id, kw in NAV_IDS.items() if kw["version"] == version}
+    main = f"RantzerNav-v{version}"
+    envs = {env_id: gym.make(env_id) for env_id in ids}
+    lidar = gym.make(main, observation_mode="lidar")
+    env = envs[main]
     env.reset(seed=0)
     _, _, _, _, info = env.step(np.zeros(2, dtype=np.float32))
     glance = _table(
@@ -140,7 +149,7 @@ def nav_page() -> str:
         [
             [
                 f"`{env_id}`",
-                f"`{NAV_IDS[env_id]}`",
+                f"`{ids[env_id]}`",
                 f"`Box{e.observation_space.shape}` float32",
                 f"`{e.action_space}`",
                 str(e.spec.max_episode_steps if e.spec else None),
@@ -154,7 +163,7 @@ def nav_page() -> str:
         lay: Any = getattr(e.unwrapped, "layout")  # noqa: B009 (not on gym.Env's type)
         obs_extra += [f"`{env_id}` ({lay.mode} mode, size {lay.size}):", ""]
         obs_extra += [*nav_observation_table(e), ""]
-    obs_extra += ['`RantzerNav-v0` with `observation_mode="lidar"`:', "", *nav_observation_table(lidar)]
+    obs_extra += [f'`{main}` with `observation_mode="lidar"`:', "", *nav_observation_table(lidar)]
     weights = RewardWeights()
     reward_extra = [
         "Reward terms of a live step and their default weights:",
@@ -182,7 +191,12 @@ def nav_page() -> str:
     args_extra += ["", "`random_scenes` fields (a mapping of some of them is accepted):", ""]
     args_extra += _table(["field", "default", "meaning"], scene_rows)
     steps = env.spec.max_episode_steps if env.spec else None
-    out = ["# RantzerNav-v0", "", GENERATED, "", summary, "", *glance, ""]
+    other = (
+        "[RantzerNav-v0](rantzer_nav_v0.md), the frozen first version"
+        if version
+        else "[RantzerNav-v1](rantzer_nav.md), the current version"
+    )
+    out = [f"# {main}", "", GENERATED, "", summary, "", f"See also {other}.", "", *glance, ""]
     out += _section("Description", sec["Description"], [])
     out += _section("Action Space", sec["Action Space"], [f"Live: `{env.action_space}`."])
     out += _section("Observation Space", sec["Observation Space"], obs_extra)
@@ -316,6 +330,7 @@ def cli_page() -> str:
 
 PAGES: dict[str, Callable[[], str]] = {
     "docs/envs/rantzer_nav.md": nav_page,
+    "docs/envs/rantzer_nav_v0.md": lambda: nav_page(0),
     "docs/envs/formation_v0.md": formation_page,
     "docs/cli.md": cli_page,
 }

@@ -24,7 +24,9 @@ def gen_docs() -> ModuleType:
     return module
 
 
-@pytest.mark.parametrize("rel", ["docs/envs/rantzer_nav.md", "docs/envs/formation_v0.md", "docs/cli.md"])
+@pytest.mark.parametrize(
+    "rel", ["docs/envs/rantzer_nav.md", "docs/envs/rantzer_nav_v0.md", "docs/envs/formation_v0.md", "docs/cli.md"]
+)
 def test_committed_page_is_current(gen_docs: ModuleType, rel: str) -> None:
     committed = (ROOT / rel).read_text(encoding="utf-8")
     generated = gen_docs.PAGES[rel]()
@@ -52,13 +54,15 @@ def _rows(page: str, first_cell: str) -> list[list[str]]:
     ]
 
 
-def test_nav_table_matches_live_space(gen_docs: ModuleType) -> None:
+@pytest.mark.parametrize(("version", "rel"), [(1, "docs/envs/rantzer_nav.md"), (0, "docs/envs/rantzer_nav_v0.md")])
+def test_nav_table_matches_live_space(gen_docs: ModuleType, version: int, rel: str) -> None:
     """Each row's slice picks entries whose live bounds are the ones printed."""
-    page = (ROOT / "docs/envs/rantzer_nav.md").read_text()
-    env = gym.make("RantzerNav-v0")
+    page = (ROOT / rel).read_text()
+    assert page.startswith(f"# RantzerNav-v{version}\n")
+    env = gym.make(f"RantzerNav-v{version}")
     space = env.observation_space
     assert isinstance(space, gym.spaces.Box)
-    table = page.split("`RantzerNav-v0` (table mode")[1].split("`RantzerNavFig1-v0` (table mode")[0]
+    table = page.split(f"`RantzerNav-v{version}` (table mode")[1].split(f"`RantzerNavFig1-v{version}` (table mode")[0]
     rows = [r for r in _rows(table, "") if r[1].startswith("`[")]
     covered = np.zeros(space.shape[0], dtype=int)
     for field, index, shape, low, high in rows:

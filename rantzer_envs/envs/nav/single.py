@@ -1,4 +1,4 @@
-"""RantzerNav-v0: a single disc robot steering to a goal among circular obstacles on a pymunk world."""
+"""RantzerNav-v1 and -v0: a single disc robot steering to a goal among circular obstacles on a pymunk world."""
 
 from __future__ import annotations
 
@@ -46,12 +46,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     ## Description
 
-    The paper's single-robot task (THEORY 1): a robot at ``q`` in the plane moves with the commanded
-    velocity to the goal ``q*`` while avoiding ``M`` disjoint circular obstacles inside an arena with walls.
-    Motion is resolved on a pymunk world by a swept query per step, so no step tunnels through an
-    obstacle: a motion that would touch an obstacle or wall stops just before contact and ends the episode.
-    The paper's analytic controller ``u = -grad phi`` is
-    :class:`rantzer_envs.policies.analytic_nav.AnalyticNavPolicy`.
+    The paper's single-robot task (see docs/theory.md, "The model"): a robot at ``q`` in the plane moves
+    with the commanded velocity to the goal ``q*`` while avoiding ``M`` disjoint circular obstacles inside an
+    arena with walls. Motion is resolved on a pymunk world by a swept query per step, so no step tunnels
+    through an obstacle: a motion that would touch an obstacle or wall stops just before contact and ends the
+    episode. The paper's analytic controller ``u = -grad phi`` is
+    :class:`rantzer_envs.policies.analytic_nav.AnalyticNavPolicy`. ``RantzerNav-v1`` senses locally, as the
+    paper's robot does: a scene may hold any number of obstacles (thousands, e.g. the ``"forest"`` preset)
+    and the step cost does not grow with it.
 
     ## Action Space
 
@@ -64,29 +66,48 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     ## Observation Space
 
-    ``Box(float32)``, layout :class:`~rantzer_envs.envs.nav.layout.NavObservationLayout` (use its
-    ``decode``). Table mode (default, ``2 + 4K`` entries, ``K = max_obstacles = 8``):
+    ``Box(float32)``, layout :class:`~rantzer_envs.envs.nav.layout.NavObservationLayout` (``env.layout``:
+    its ``decode`` names the fields; it carries the observation mode, so a consumer of the table refuses a
+    lidar vector of the same size). Table mode (default, ``K = max_obstacles = 8``), ``RantzerNav-v1``:
+    ``2 + 4K + 12`` entries:
 
-    | Index           | Observation                                         | Min   | Max   |
-    |-----------------|-----------------------------------------------------|-------|-------|
-    | 0, 1            | goal relative position ``q* - q``                   | -L    | L     |
-    | 2 + 4k, 3 + 4k  | k-th nearest sensed obstacle centre ``q_o - q``     | -s    | s     |
-    | 4 + 4k          | its radius inflated by the robot radius ``R_o``     | 0     | s     |
-    | 5 + 4k          | valid flag (1 sensed, 0 padding row of zeros)       | 0     | 1     |
+    | Index              | Observation                                                    | Min   | Max   |
+    |--------------------|----------------------------------------------------------------|-------|-------|
+    | 0, 1               | goal relative position ``q* - q``                              | -L    | L     |
+    | 2 + 4k, 3 + 4k     | k-th nearest sensed obstacle centre ``q_o - q``                | -L    | L     |
+    | 4 + 4k             | its radius inflated by the robot radius ``R_o``                | 0     | L     |
+    | 5 + 4k             | valid flag (1 sensed, 0 padding row of zeros)                  | 0     | 1     |
+    | 2 + 4K + 3w, +1    | offset ``p_w - q`` to the nearest point of wall ``w``          | -L    | L     |
+    | 2 + 4K + 3w + 2    | its valid flag (1 when the robot disc is within ``s``)         | 0     | 1     |
 
-    ``L`` is the arena side, ``s`` the sensing range: an obstacle is sensed when its centre is within ``s``.
-    ``s`` defaults to ``max_o sqrt(d + R_o^2) + sensing_margin`` (every active repulsion zone, THEORY 2); a
-    smaller value is rejected. A scene with more than ``K`` obstacles is rejected (no silent truncation).
-    Lidar mode: ``[q* - q, num_rays ranges]``, rays cast from the robot centre to obstacle surfaces and walls.
+    ``L`` is the arena side, ``s`` the sensing range. v1 senses an obstacle when its **surface** is within
+    ``s`` (``|q - q_o| - R_o <= s``) and keeps the ``K`` nearest by that distance, nearest first; the scene
+    may have any number of obstacles. Dropping the farthest is allowed only while every obstacle with active
+    repulsion (``beta_o < d``) is kept; otherwise the step raises ``ValueError`` naming ``K``, the count and
+    the position (a fixed scene whose active zones overlap more than ``K`` deep somewhere is rejected when
+    loaded; random scenes are drawn so that they never do). Walls ``w = 0..3`` are ``x = x_min, x = x_max,
+    y = y_min, y = y_max`` of the arena (a scene without an arena gets walls at its bounding box grown by
+    ``arena_margin``, and those are observed). ``info["num_sensed"]`` is the number of obstacles in range
+    before the truncation to ``K``.
+
+    ``s`` defaults to ``max_o sqrt(d + R_o^2) + sensing_margin`` (it covers every active repulsion zone, see
+    docs/theory.md, "The repulsive profile"); a smaller value is rejected.
+
+    ``RantzerNav-v0`` (frozen, for checkpoints trained on it): ``2 + 4K`` entries, no wall rows, an obstacle
+    is sensed when its **centre** is within ``s`` (bounds ``-s .. s``), and a scene with more than ``K``
+    obstacles is rejected.
+
+    Lidar mode: ``[q* - q, num_rays ranges]``, rays cast from the robot centre to obstacle surfaces and walls
+    (v1: the same numpy kernel as the batched env; v0: pymunk ray casts).
 
     ## Rewards
 
     A weighted sum of named terms (weights ``reward_weights``), each reported in ``info["reward_terms"]``:
     ``progress = w_p (d_prev - d)`` (decrease of the goal distance), ``time = -w_t`` per step,
     ``goal = w_g`` on success, ``collision = -w_c`` on collision. Defaults ``w = (1, 0.01, 10, 10)``.
-    ``d`` is the straight-line distance by default; ``progress_metric="geodesic"`` makes it the length of the
-    shortest path around the obstacles (computed on a grid at each new scene, :mod:`rantzer_envs.envs.nav.geodesic`),
-    so that going around an obstacle is rewarded from its first step.
+    ``d`` is the straight-line distance by default; ``progress_metric="geodesic"`` makes it the length of
+    the shortest path around the obstacles (computed on a grid at each new scene,
+    :mod:`rantzer_envs.envs.nav.geodesic`), so that going around an obstacle is rewarded from its first step.
 
     ## Starting State
 
@@ -101,28 +122,37 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     2. Termination: the step's motion touched an obstacle or a wall (``info["collision"]``).
     3. Truncation: the time limit, ``max_episode_steps = 1000`` in the registered spec.
 
-    ``info`` also holds ``distance`` (to the goal) and ``clearance`` (robot disc to the nearest surface).
+    ``info`` also holds ``distance`` (to the goal) and ``clearance`` (robot disc to the nearest surface;
+    v1 caps it at the sensing range, the farthest the robot can tell).
 
     ## Arguments
 
-    ``gymnasium.make("RantzerNav-v0", scene=None, render_mode=None, **config)``: ``scene`` is a preset name
-    (``"paper-fig1"``, ``"paper-fig1-narrow"``, ``"gap-trap"``), a scene file path or a ``NavScene``;
-    ``render_mode`` ``"rgb_array"`` or ``"human"``; the remaining keywords are the fields of
+    ``gymnasium.make("RantzerNav-v1", scene=None, render_mode=None, **config)``: ``scene`` is a preset name
+    (``"paper-fig1"``, ``"paper-fig1-narrow"``, ``"gap-trap"``, ``"forest"``), a scene file path or a
+    ``NavScene``; ``render_mode`` ``"rgb_array"`` or ``"human"``; the remaining keywords are the fields of
     :class:`~rantzer_envs.envs.nav.config.NavConfig` (``dt=0.1, v_max=1.0, goal_tolerance=0.1,
     max_obstacles=8, sensing_range=None, observation_mode="table", reward_weights=..., random_scenes=...,
-    heatmap_k_a=None, ...``). Invalid values raise ``ValueError`` naming the field. ``"RantzerNavFig1-v0"``
+    heatmap_k_a=None, ...``). Invalid values raise ``ValueError`` naming the field. ``"RantzerNavFig1-v1"``
     is ``scene="paper-fig1", dt=0.05`` (the analytic policy's ``integrator="euler"`` mode, one sample of
     ``-grad phi`` per step, needs ``dt <= 0.05`` in the 0.1-wide gaps of Figure 1; its default
-    ``integrator="flow"`` reaches the goal at ``dt=0.1`` too).
+    ``integrator="flow"`` reaches the goal at ``dt=0.1`` too). The ids differ from their ``-v0`` twins only
+    in ``version`` (the registered kwargs); a directly built ``RantzerNavEnv`` is version 0 unless
+    ``version=1`` is passed.
 
-    ``gymnasium.make_vec("RantzerNav-v0", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)``
+    ``gymnasium.make_vec("RantzerNav-v1", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)``
     builds the native batched :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (numpy over ``B``
-    robots, ``AutoresetMode.NEXT_STEP``, table observations): same observations, rewards and flags as a
-    ``SyncVectorEnv`` of single envs seeded ``seed + i``, about 30-50x faster at ``B = 1024``.
+    robots, ``AutoresetMode.NEXT_STEP``; v1: table and lidar observations): same observations, rewards and
+    flags as a ``SyncVectorEnv`` of single envs seeded ``seed + i``. Both envs run one step pipeline
+    (:mod:`rantzer_envs.envs.nav.pipeline`); only the collision backend differs (pymunk here, an exact numpy
+    circle sweep there).
 
     ## Version History
 
-    * v0: initial version.
+    * v1: local sensing (the ``K`` nearest obstacles whose surface is in range, any number of obstacles per
+      scene, cost independent of it), the arena walls in the table observation (12 more entries),
+      ``info["num_sensed"]``, lidar in the batched env, clearance capped at the sensing range, large worlds
+      (``"forest"``, random scenes of thousands of obstacles).
+    * v0: initial version (every obstacle of the scene in the table, ``M <= K``; no walls).
     """
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012

@@ -1,9 +1,17 @@
 """The native batched RantzerNav: ``B`` robots stepped together in numpy (``gymnasium.vector.VectorEnv``).
 
-Same semantics as ``SyncVectorEnv`` over ``B`` single ``RantzerNav-v0`` envs with the same seeds: env ``i``
-is seeded with ``seed + i``, draws its random scenes from its own generator with the same sampler, and is
-auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). Collisions use the exact circle
-sweep of :mod:`rantzer_envs.envs.nav.kernels` instead of pymunk (tested to agree).
+Same semantics as ``SyncVectorEnv`` over ``B`` single ``RantzerNav`` envs of the same version with the same
+seeds: env ``i`` is seeded with ``seed + i``, draws its random scenes from its own generator with the same
+sampler, and is auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). The step is the single
+env's pipeline (:mod:`rantzer_envs.envs.nav.pipeline`) on arrays; only the collision backend differs: the
+exact circle sweep of :mod:`rantzer_envs.envs.nav.kernels` instead of pymunk (tested to agree).
+
+Obstacle storage (version 1): random scenes and small fixed scenes keep per-row slot-major tables (every
+obstacle of the row's scene); a fixed scene with more than
+:data:`~rantzer_envs.envs.nav.single.SCAN_LIMIT` obstacles, shared by every row, goes into one
+:class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`, and each step gathers each row's candidates (the
+discs within ``max(s, v_max dt)`` of it), so the cost does not grow with ``M``. The candidates gathered
+at the end of a step serve the next step's sweep.
 """
 
 from __future__ import annotations
@@ -52,7 +60,7 @@ _REACH_SLACK = 1e-9
 
 
 class RantzerNavVectorEnv(VectorEnv):
-    """``num_envs`` RantzerNav robots in one numpy state; the arguments are those of ``RantzerNav-v0``.
+    """``num_envs`` RantzerNav robots in one numpy state; the arguments are those of the single env.
 
     Parameters
     ----------
@@ -65,7 +73,7 @@ class RantzerNavVectorEnv(VectorEnv):
     render_mode : None
         The batched env does not render (use a single env).
     **kwargs
-        :class:`~rantzer_envs.envs.nav.config.NavConfig` fields (table observations only).
+        :class:`~rantzer_envs.envs.nav.config.NavConfig` fields (version 0: table observations only).
 
     Notes
     -----
