@@ -22,6 +22,7 @@ def load_script() -> ModuleType:
 def test_bench_script_prints_both_ratios(capsys: pytest.CaptureFixture[str]) -> None:
     bench = load_script()
     argv = ["--nav-steps", "300", "--nav-batch", "16", "--nav-batch-steps", "20", "--nav-sync-steps", "5"]
+    argv += ["--nav-big-obstacles", "300", "--nav-stretch-batch", "32", "--nav-stretch-steps", "3"]
     assert bench.main([*argv, "--nav-repeats", "1"]) == 0
     out = capsys.readouterr().out
     assert "CartPole-v1" in out and "ratio" in out and "speed-up" in out and "SyncVectorEnv" in out
