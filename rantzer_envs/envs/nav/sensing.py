@@ -206,15 +206,27 @@ def sense_walls(
     a wall is sensed when the robot disc (radius ``robot_radius``, a float or ``(B,)``) is within
     ``sensing_range`` of it and ``has_arena`` ``(B,)``. Masked offsets are zero.
     """
-    x = q[:, 0:1]
-    y = q[:, 1:2]
-    px = np.clip(x, lo[:, 0:1], hi[:, 0:1]) - x  # offset along a horizontal wall to its nearest point
-    py = np.clip(y, lo[:, 1:2], hi[:, 1:2]) - y
-    wx = np.concatenate((lo[:, 0:1] - x, hi[:, 0:1] - x, px, px), axis=1)
-    wy = np.concatenate((py, py, lo[:, 1:2] - y, hi[:, 1:2] - y), axis=1)
+    n = q.shape[0]
+    x = q[:, 0]
+    y = q[:, 1]
+    px = np.clip(x, lo[:, 0], hi[:, 0]) - x  # offset along a horizontal wall to its nearest point
+    py = np.clip(y, lo[:, 1], hi[:, 1]) - y
+    wx = np.empty((n, 4))
+    wy = np.empty((n, 4))
+    np.subtract(lo[:, 0], x, out=wx[:, 0])
+    np.subtract(hi[:, 0], x, out=wx[:, 1])
+    wx[:, 2] = px
+    wx[:, 3] = px
+    wy[:, 0] = py
+    wy[:, 1] = py
+    np.subtract(lo[:, 1], y, out=wy[:, 2])
+    np.subtract(hi[:, 1], y, out=wy[:, 3])
     rho = np.asarray(robot_radius, dtype=np.float64).reshape(-1, 1)
-    mask = (np.sqrt(wx * wx + wy * wy) - rho <= sensing_range) & has_arena[:, None]
-    offset = np.stack((np.where(mask, wx, 0.0), np.where(mask, wy, 0.0)), axis=-1)
+    mask = np.sqrt(wx * wx + wy * wy) - rho <= sensing_range
+    mask &= has_arena[:, None]
+    offset = np.zeros((n, 4, 2))
+    np.copyto(offset[:, :, 0], wx, where=mask)
+    np.copyto(offset[:, :, 1], wy, where=mask)
     return offset, mask
 
 
