@@ -28,10 +28,13 @@ class DiscGrid:
             raise ValueError(f"reach={reach!r}: must be a finite number > 0")
         self.cell = reach * (1.0 + CELL_SLACK) + 1e-12
         self._cells: dict[tuple[int, int], list[int]] = {}
+        self._blocks: dict[tuple[int, int], list[int]] = {}  # near() per cell, until the next add()
 
     def add(self, i: int, x: float, y: float) -> None:
         """File point ``i`` at ``(x, y)``."""
         key = (math.floor(x / self.cell), math.floor(y / self.cell))
+        if self._blocks:
+            self._blocks.clear()
         cell = self._cells.get(key)
         if cell is None:
             self._cells[key] = [i]
@@ -39,9 +42,15 @@ class DiscGrid:
             cell.append(i)
 
     def near(self, x: float, y: float) -> list[int]:
-        """Ids of the points in the 3 x 3 cells around ``(x, y)``: every point closer than ``reach``."""
+        """Ids of the points in the 3 x 3 cells around ``(x, y)``: every point closer than ``reach``.
+
+        The list is shared (memoised per cell until the next :meth:`add`): do not modify it.
+        """
         ix = math.floor(x / self.cell)
         iy = math.floor(y / self.cell)
+        block = self._blocks.get((ix, iy))
+        if block is not None:
+            return block
         cells = self._cells
         out: list[int] = []
         for jx in (ix - 1, ix, ix + 1):
@@ -49,4 +58,5 @@ class DiscGrid:
                 found = cells.get((jx, jy))
                 if found is not None:
                     out += found
+        self._blocks[(ix, iy)] = out
         return out

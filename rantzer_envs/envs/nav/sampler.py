@@ -16,7 +16,7 @@ zones, so the ``K``-row table always holds every active obstacle.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -94,12 +94,18 @@ def free_point(
     for _ in range(tries):
         px = x0 + wx * u()
         py = y0 + wy * u()
-        near: Iterable[tuple[Point, float]]
         if grid is None:
-            near = zip(centers, inflated)
-        else:
-            near = ((centers[j], inflated[j]) for j in grid.near(px, py))
-        for (ox, oy), ro in near:
+            for (ox, oy), ro in zip(centers, inflated):
+                ex = px - ox
+                ey = py - oy
+                if ex * ex + ey * ey - ro * ro < d:
+                    break
+            else:
+                return (px, py)
+            continue
+        for j in grid.near(px, py):
+            ox, oy = centers[j]
+            ro = inflated[j]
             ex = px - ox
             ey = py - oy
             if ex * ex + ey * ey - ro * ro < d:
@@ -109,29 +115,24 @@ def free_point(
     return None
 
 
-def _grid_of(centers: list[Point], reach: float) -> DiscGrid | None:
-    """A grid of ``centers`` for scenes above :data:`GRID_MIN` obstacles, else None (a full scan is cheaper)."""
-    if len(centers) <= GRID_MIN or reach <= 0.0:
-        return None
-    grid = DiscGrid(reach)
-    for j, (x, y) in enumerate(centers):
-        grid.add(j, x, y)
-    return grid
-
-
 #: Scenes whose float lists and grid :func:`sample_start` keeps (a batched env resets rows of one scene often).
 _SCENE_CACHE: dict[int, tuple[NavScene, list[Point], list[float], DiscGrid | None]] = {}
 _SCENE_CACHE_SIZE = 4
 
 
 def _scene_lists(scene: NavScene) -> tuple[list[Point], list[float], DiscGrid | None]:
-    """The centres and inflated radii of ``scene`` as floats, and its grid (cached for the last few scenes)."""
+    """The centres and inflated radii of ``scene`` as floats, and for scenes above :data:`GRID_MIN` obstacles
+    a grid of the centres with cells of the largest zone radius (cached for the last few scenes)."""
     hit = _SCENE_CACHE.get(id(scene))
     if hit is not None and hit[0] is scene:
         return hit[1], hit[2], hit[3]
     centers = [(float(c[0]), float(c[1])) for c in scene.centers]
     inflated = [float(r) for r in scene.inflated_radii]
-    grid = _grid_of(centers, float(np.max(scene.zone_radii()))) if centers else None
+    grid = None
+    if len(centers) > GRID_MIN:
+        grid = DiscGrid(float(np.max(scene.zone_radii())))
+        for j, (x, y) in enumerate(centers):
+            grid.add(j, x, y)
     if len(_SCENE_CACHE) >= _SCENE_CACHE_SIZE:
         _SCENE_CACHE.clear()
     _SCENE_CACHE[id(scene)] = (scene, centers, inflated, grid)
