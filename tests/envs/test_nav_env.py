@@ -16,7 +16,9 @@ from rantzer_envs.envs.nav.single import RantzerNavEnv
 from rantzer_envs.registration import NAV_IDS, register_envs
 from rantzer_envs.scenes import NAV_PRESETS, paper_fig1
 
-VARIANTS = [("RantzerNav-v0", {})] + [("RantzerNav-v0", {"scene": name}) for name in sorted(NAV_PRESETS)]
+#: v0's table holds every obstacle, so its presets are those with at most K = 8 (not forest: a v1 scene).
+V0_PRESETS = sorted(name for name in NAV_PRESETS if name != "forest")
+VARIANTS = [("RantzerNav-v0", {})] + [("RantzerNav-v0", {"scene": name}) for name in V0_PRESETS]
 VARIANTS += [(env_id, {}) for env_id in NAV_IDS if env_id != "RantzerNav-v0"]
 VARIANTS += [("RantzerNav-v0", {"observation_mode": "lidar", "num_rays": 16})]
 RENDERED = [("RantzerNav-v0", {"render_mode": mode, "render_size": 128}) for mode in ("rgb_array", "human")]
