@@ -138,17 +138,16 @@ def sense_table(
     if c > k and int(count.max()) > k:
         _check_dropped(q, flat[:, k:], valid, d2 - radius * radius < d, k, count)
     top = flat[:, :k]
+    w = top.shape[1]  # < k when there are fewer candidates than table rows: the rest stays zero
     ks = key.ravel()[top]
-    keep = ks < np.inf
-    gx = np.where(keep, ox.ravel()[top], 0.0)
-    gy = np.where(keep, oy.ravel()[top], 0.0)
-    rad = np.where(keep, radius.ravel()[top], 0.0)
-    clearance = ks[:, 0]
-    if top.shape[1] < k:  # fewer candidates than table rows: pad
-        pad = ((0, 0), (0, k - top.shape[1]))
-        gx, gy, rad = np.pad(gx, pad), np.pad(gy, pad), np.pad(rad, pad)
-        keep = np.pad(keep, pad)
-    return Sensed(np.stack((gx, gy), axis=-1), rad, keep, count, clearance)
+    offset = np.zeros((n, k, 2))
+    rad = np.zeros((n, k))
+    sensed = np.zeros((n, k), dtype=bool)
+    keep = np.less(ks, np.inf, out=sensed[:, :w])
+    np.copyto(offset[:, :w, 0], ox.ravel()[top], where=keep)
+    np.copyto(offset[:, :w, 1], oy.ravel()[top], where=keep)
+    np.copyto(rad[:, :w], radius.ravel()[top], where=keep)
+    return Sensed(offset, rad, sensed, count, ks[:, 0])
 
 
 def _check_dropped(
