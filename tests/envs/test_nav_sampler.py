@@ -9,6 +9,7 @@ from scipy.spatial import cKDTree
 from rantzer_envs.envs.nav import sampler
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.scenes import forest
+from rantzer_envs.scenes.placement import ZoneRaster
 
 SPECS = [
     {"num_obstacles": 60, "half_size": 10.0},
@@ -68,3 +69,16 @@ def test_sample_start_on_a_large_scene_equals_the_full_scan(monkeypatch: pytest.
         assert np.all(scene.betas(p) >= scene.repulsion.d)
     monkeypatch.setattr(sampler, "GRID_MIN", 10**9)
     assert [sampler.sample_start(np.random.default_rng(s), scene, arena, 10.0) for s in range(10)] == starts
+
+
+def test_zone_raster_marks_only_points_inside_a_zone() -> None:
+    scene = forest()
+    zones = scene.zone_radii()
+    raster = ZoneRaster(scene.centers, zones, 0.25 * float(zones.min()))
+    q = np.random.default_rng(1).uniform(-41.0, 41.0, (40_000, 2))
+    marked = np.array([raster.inside(float(x), float(y)) for x, y in q])
+    tree = cKDTree(scene.centers)
+    for p in q[marked][:3000]:
+        near = tree.query_ball_point(p, float(zones.max()))
+        assert np.any(scene.betas(p)[near] < scene.repulsion.d)
+    assert marked.mean() > 0.5  # it spares most exact tests in the forest

@@ -23,7 +23,7 @@ import numpy as np
 
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.scenes.model import NavScene, Obstacle, Point
-from rantzer_envs.scenes.placement import DiscGrid
+from rantzer_envs.scenes.placement import DiscGrid, ZoneRaster
 
 #: Uniforms drawn from the generator at a time.
 BLOCK = 256
@@ -84,10 +84,12 @@ def free_point(
     margin: float = WALL_MARGIN,
     tries: int = 500,
     grid: DiscGrid | None = None,
+    raster: ZoneRaster | None = None,
 ) -> Point | None:
     """A uniform point of the arena shrunk by ``margin``, outside every repulsion zone (``beta >= d``).
 
-    ``grid`` (of the centres, cell >= the largest zone radius) limits the test to the nearby obstacles.
+    ``grid`` (of the centres, cell >= the largest zone radius) limits the test to the nearby obstacles;
+    ``raster`` (with ``grid``) rejects points in cells that lie wholly inside a zone without the test.
     """
     x0, y0 = lo[0] + margin, lo[1] + margin
     wx, wy = hi[0] - lo[0] - 2 * margin, hi[1] - lo[1] - 2 * margin
@@ -103,6 +105,8 @@ def free_point(
             else:
                 return (px, py)
             continue
+        if raster is not None and raster.inside(px, py):
+            continue
         for j in grid.near(px, py):
             ox, oy = centers[j]
             ro = inflated[j]
@@ -116,27 +120,34 @@ def free_point(
 
 
 #: Scenes whose float lists and grid :func:`sample_start` keeps (a batched env resets rows of one scene often).
-_SCENE_CACHE: dict[int, tuple[NavScene, list[Point], list[float], DiscGrid | None]] = {}
+_SCENE_CACHE: dict[int, tuple[NavScene, list[Point], list[float], DiscGrid | None, ZoneRaster | None]] = {}
+#: A zone raster has at most this many cells (its cell grows instead).
+RASTER_CELLS = 1 << 22
 _SCENE_CACHE_SIZE = 4
 
 
-def _scene_lists(scene: NavScene) -> tuple[list[Point], list[float], DiscGrid | None]:
+def _scene_lists(scene: NavScene) -> tuple[list[Point], list[float], DiscGrid | None, ZoneRaster | None]:
     """The centres and inflated radii of ``scene`` as floats, and for scenes above :data:`GRID_MIN` obstacles
-    a grid of the centres with cells of the largest zone radius (cached for the last few scenes)."""
+    a grid of the centres (cells of the largest zone radius) and a raster of the cells wholly inside a zone
+    (cells of a quarter of the smallest zone radius); cached for the last few scenes."""
     hit = _SCENE_CACHE.get(id(scene))
     if hit is not None and hit[0] is scene:
-        return hit[1], hit[2], hit[3]
+        return hit[1:]
     centers = [(float(c[0]), float(c[1])) for c in scene.centers]
     inflated = [float(r) for r in scene.inflated_radii]
-    grid = None
+    grid = raster = None
     if len(centers) > GRID_MIN:
-        grid = DiscGrid(float(np.max(scene.zone_radii())))
+        zones = scene.zone_radii()
+        grid = DiscGrid(float(np.max(zones)))
         for j, (x, y) in enumerate(centers):
             grid.add(j, x, y)
+        span = np.ptp(scene.centers, axis=0) + 2.0 * float(np.max(zones))
+        cell = max(0.25 * float(np.min(zones)), math.sqrt(float(span[0] * span[1]) / RASTER_CELLS))
+        raster = ZoneRaster(scene.centers, zones, cell)
     if len(_SCENE_CACHE) >= _SCENE_CACHE_SIZE:
         _SCENE_CACHE.clear()
-    _SCENE_CACHE[id(scene)] = (scene, centers, inflated, grid)
-    return centers, inflated, grid
+    _SCENE_CACHE[id(scene)] = (scene, centers, inflated, grid, raster)
+    return centers, inflated, grid, raster
 
 
 def sample_start(
@@ -144,11 +155,12 @@ def sample_start(
 ) -> Point:
     """A random start for a scene without one: in ``arena``, outside every repulsion zone."""
     u = _uniforms(rng)
-    centers, inflated, grid = _scene_lists(scene)
+    centers, inflated, grid, raster = _scene_lists(scene)
     gx, gy = scene.goal
     margin = WALL_MARGIN + scene.robot_radius
+    d = scene.repulsion.d
     for _ in range(200):
-        p = free_point(u, arena[0], arena[1], centers, inflated, scene.repulsion.d, margin, grid=grid)
+        p = free_point(u, arena[0], arena[1], centers, inflated, d, margin, grid=grid, raster=raster)
         if p is not None and math.hypot(p[0] - gx, p[1] - gy) >= min_start_goal:
             return p
     raise ValueError(f"scene {scene.name!r}: no start outside the repulsion zones could be drawn in arena={arena}")
