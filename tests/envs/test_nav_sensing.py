@@ -208,3 +208,17 @@ def test_no_arena_masks_every_wall() -> None:
     assert not mask[0].any() and mask[1].all()
     assert np.all(off[0] == 0.0)
     assert sense_walls_xy(0.0, 0.0, None, 5.0) == ([0.0] * 8, [False] * 4)
+
+
+def test_slot_major_views_give_the_same_table() -> None:
+    """Transposed ``(C, B)`` tables (the batched env's slot-major layout) are read as ``(B, C)``."""
+    rng = np.random.default_rng(7)
+    c, r = _scene(rng, 30, 3.0)
+    q = rng.uniform(-3.5, 3.5, (50, 2))
+    cand = _all_candidates(q, c, r)
+    slot_major = [np.ascontiguousarray(a.T).T for a in cand]
+    assert not slot_major[0].flags.c_contiguous
+    want = sense_table(q, *cand, 8, 0.5, 0.0)
+    got = sense_table(q, *slot_major, 8, 0.5, 0.0)
+    for value, ref in zip(_fields(got), _fields(want)):
+        np.testing.assert_array_equal(value, ref)

@@ -113,7 +113,8 @@ def sense_table(
     sensing_range : float
         ``s``: an obstacle is in range when ``|q - c_o| - R_o <= s``.
     d : float
-        The repulsion zone parameter: ``beta_o < d`` is active and must be kept.
+        The repulsion zone parameter: ``beta_o < d`` is active and must be kept (an array ``(B, 1)`` of one
+        value per row broadcasts too).
 
     Raises
     ------
@@ -122,6 +123,10 @@ def sense_table(
     """
     k = check_k(k)
     n, c = cx.shape
+    if not (cx.flags.c_contiguous and cy.flags.c_contiguous and radius.flags.c_contiguous and mask.flags.c_contiguous):
+        # e.g. transposed slot-major tables: row-major copies keep every later gather a flat index
+        cx, cy, radius = np.ascontiguousarray(cx), np.ascontiguousarray(cy), np.ascontiguousarray(radius)
+        mask = np.ascontiguousarray(mask)
     if c == 0:
         return Sensed(
             np.zeros((n, k, 2)), np.zeros((n, k)), np.zeros((n, k), bool), np.zeros(n, np.int64), np.full(n, np.inf)
