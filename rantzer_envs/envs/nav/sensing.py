@@ -175,25 +175,29 @@ def sense_table_xy(
     sensed rows ``(dx, dy, R)`` nearest first (at most ``K``), the count in range before truncation, and the
     clearance (smallest ``|q - c| - R`` of the obstacles in range, inf if none).
     """
-    rows: list[tuple[float, int, float, float, float, float]] = []
+    rows: list[tuple[float, int, float, float, float]] = []
     sqrt = math.sqrt
-    for j, (cx, cy, r) in enumerate(obstacles):
+    j = 0
+    for cx, cy, r in obstacles:
         ox = cx - x
         oy = cy - y
-        d2 = ox * ox + oy * oy
-        surface = sqrt(d2) - r
+        surface = sqrt(ox * ox + oy * oy) - r
         if surface <= sensing_range:
-            rows.append((surface, j, ox, oy, r, d2 - r * r))
+            rows.append((surface, j, ox, oy, r))
+        j += 1
     count = len(rows)
-    if count > 1:
-        rows.sort()
-    clear = rows[0][0] if rows else math.inf
+    if count == 0:
+        return [], 0, math.inf
+    if count == 1:
+        row = rows[0]
+        return [(row[2], row[3], row[4])], 1, row[0]
+    rows.sort()
     if count > k:
-        n_active = sum(1 for row in rows if row[5] < d)
-        if any(row[5] < d for row in rows[k:]):
-            raise too_many_active(k, count, n_active, x, y)
+        active = [row[2] * row[2] + row[3] * row[3] - row[4] * row[4] < d for row in rows]
+        if any(active[k:]):
+            raise too_many_active(k, count, sum(active), x, y)
         del rows[k:]
-    return [(row[2], row[3], row[4]) for row in rows], count, clear
+    return [(row[2], row[3], row[4]) for row in rows], count, rows[0][0]
 
 
 def sense_walls(
