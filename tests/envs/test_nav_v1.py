@@ -259,3 +259,14 @@ def test_make_vec_builds_the_native_v1_env_and_reset_mask_resets_only_those_rows
     np.testing.assert_array_equal(after[[0, 2]], before[[0, 2]])
     assert not np.array_equal(after[1], before[1])
     np.testing.assert_array_equal(obs2[[0, 2]], env.step(np.zeros((3, 2), np.float32))[0][[0, 2]])
+
+
+def test_batched_v1_on_a_shared_large_scene_pickles_and_continues_identically() -> None:
+    env = RantzerNavVectorEnv(num_envs=3, scene=lattice(20), version=1, max_episode_steps=30)
+    env.reset(seed=1)
+    clone = pickle.loads(pickle.dumps(env))
+    rng = np.random.default_rng(2)
+    for _ in range(60):
+        a = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
+        x, y = env.step(a), clone.step(a)
+        assert np.array_equal(x[0], y[0]) and np.array_equal(x[1], y[1]) and np.array_equal(x[2], y[2])
