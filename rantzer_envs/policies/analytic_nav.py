@@ -144,7 +144,7 @@ class AnalyticNavPolicy:
     ) -> None:
         if not isinstance(layout, NavObservationLayout):
             raise ValueError(f"layout={layout!r}: must be a NavObservationLayout")
-        layout.require("table", "AnalyticNavPolicy (u = -grad phi needs the obstacle table)")
+        layout.require("table", "layout (AnalyticNavPolicy: u = -grad phi needs the obstacle table)")
         if not isinstance(repulsion, RepulsiveProfile):
             raise ValueError(f"repulsion={repulsion!r}: must be a RepulsiveProfile")
         if integrator not in INTEGRATORS:

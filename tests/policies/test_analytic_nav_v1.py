@@ -50,7 +50,7 @@ def test_a_table_policy_refuses_a_lidar_observation_of_the_same_size() -> None:
     table = gym.make("RantzerNav-v1")
     assert lidar.observation_space.shape == table.observation_space.shape  # 2 + 44 == 2 + 4 * 8 + 12
     lidar.reset(seed=0)
-    with pytest.raises(ValueError, match=r"AnalyticNavPolicy .*needs observation_mode='table'.*'lidar' mode"):
+    with pytest.raises(ValueError, match=r"layout \(AnalyticNavPolicy.*needs observation_mode='table'.*'lidar' mode"):
         AnalyticNavPolicy.for_env(lidar, "paper")
 
 
