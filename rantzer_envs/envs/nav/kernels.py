@@ -13,6 +13,8 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav.layout import NavObservationLayout
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -163,13 +165,13 @@ def sense(
     goal: FloatArray,
     obstacles: Obstacles,
     sensing_range: float,
-    max_obstacles: int,
+    layout: NavObservationLayout,
     rel: Relative | None = None,
 ) -> Sensed:
-    """Observation table, goal distance and clearance at ``q`` ``(B, 2)``, goal ``(B, 2)``.
+    """Version 0 sensing: observations (encoded by ``layout``), goal distance and clearance at ``q`` ``(B, 2)``.
 
     Rows are the obstacles with centre distance ``<= sensing_range``, nearest first (ties by slot index),
-    ``[dx, dy, R, 1]``, then zero rows up to ``max_obstacles`` (requires ``M <= max_obstacles``).
+    ``[dx, dy, R, 1]``, then zero rows up to ``K = layout.max_obstacles`` (requires ``M <= K``).
     """
     ob = obstacles
     x = q[:, 0]
@@ -183,13 +185,11 @@ def sense(
     clearance = np.minimum(wall, surface.min(axis=0, initial=np.inf))
     gx = goal[:, 0] - x
     gy = goal[:, 1] - y
-    obs = np.zeros((n, 2 + 4 * max_obstacles), dtype=np.float32)
-    obs[:, 0] = gx
-    obs[:, 1] = gy
+    k = layout.max_obstacles
+    table = np.zeros((n, k, 4))
     if m:
         sensed = ob.mask & (d2 <= sensing_range * sensing_range)
         count = np.add.reduce(sensed, axis=0, dtype=np.int64)
-        table = np.zeros((n, m, 4), dtype=np.float32)
         fields = (ox, oy, ob.radius)
         one = np.flatnonzero(count == 1)
         if one.size:  # a single sensed obstacle: it is row 0, no sorting needed
@@ -203,7 +203,7 @@ def sense(
             order = _nearest_first(np.where(sub, np.ascontiguousarray(d2[:, many].T), np.inf))
             valid = sub.ravel()[order]
             for col, field in enumerate(fields):
-                table[many, :, col] = np.where(valid, np.ascontiguousarray(field[:, many].T).ravel()[order], 0.0)
-            table[many, :, 3] = valid
-        obs[:, 2 : 2 + 4 * m] = table.reshape(n, 4 * m)
+                table[many, :m, col] = np.where(valid, np.ascontiguousarray(field[:, many].T).ravel()[order], 0.0)
+            table[many, :m, 3] = valid
+    obs = layout.encode(np.stack((gx, gy), axis=1), table[:, :, 0:2], table[:, :, 2], table[:, :, 3] > 0.5)
     return Sensed(obs, np.sqrt(gx * gx + gy * gy), clearance)

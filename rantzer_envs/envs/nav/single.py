@@ -179,7 +179,6 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._fixed_scene = fixed
         self._step_len = cfg.v_max * cfg.dt
         self._s2 = self.sensing_range * self.sensing_range
-        self._pad = [0.0] * (4 * cfg.max_obstacles)
         self._angles = ray_angles(cfg.num_rays)
         self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
         self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
@@ -288,16 +287,15 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 clear = c
             if d2 <= s2:
                 rows.append((d2, k, ox, oy, r))
-        buf = [gx, gy]
         if self.layout.mode == "table":
             rows.sort()
-            for _, _, ox, oy, r in rows:
-                buf += (ox, oy, r, 1.0)
-            buf += self._pad[: 4 * (self.config.max_obstacles - len(rows))]
+            obs = self.layout.encode_xy(gx, gy, [(ox, oy, r) for _, _, ox, oy, r in rows])
         else:
             assert self._world is not None
-            buf += self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
-        return np.array(buf, dtype=np.float32), sqrt(gx * gx + gy * gy), clear, inside
+            obs = self.layout.encode_xy(
+                gx, gy, lidar=self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
+            )
+        return obs, sqrt(gx * gx + gy * gy), clear, inside
 
     def _candidates(self, x: float, y: float) -> list[tuple[float, float, float]]:
         """Version 1: the obstacles whose surface may lie within the sensing range of ``(x, y)``,

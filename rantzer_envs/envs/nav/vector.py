@@ -357,7 +357,7 @@ class RantzerNavVectorEnv(VectorEnv):
 
     def _sense(self, q: NDArray[np.float64], rel: Relative) -> Sensed:
         """What every robot senses at positions ``q`` ``(B, 2)`` (``rel``: the relative geometry there)."""
-        return sense(q, self._goal, self._ob, self.sensing_range, self.config.max_obstacles, rel)
+        return sense(q, self._goal, self._ob, self.sensing_range, self.layout, rel)
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
     def reset(
