@@ -126,11 +126,11 @@ def check_env_args(config: BenchConfig) -> None:
     kwargs = dict(config.env_args)
     try:
         if config.env == "nav":
-            from rantzer_envs.envs.navigation import RantzerNavEnv
+            from rantzer_envs.envs.nav.single import RantzerNavEnv
 
             RantzerNavEnv(**kwargs)
         else:
-            from rantzer_envs.envs.formation import FormationEnv
+            from rantzer_envs.envs.formation.env import FormationEnv
 
             FormationEnv(formation="square", **kwargs)
     except TypeError as exc:
@@ -159,12 +159,12 @@ def _check_sb3_spaces(spec: PolicySpec, config: BenchConfig) -> None:
     model = load_sb3(spec)
     env_args = dict(config.env_args)
     if config.env == "nav":
-        from rantzer_envs.envs.navigation import RantzerNavEnv
+        from rantzer_envs.envs.nav.single import RantzerNavEnv
 
         env: Any = RantzerNavEnv(**env_args)
         obs_space, act_space, name = env.observation_space, env.action_space, "RantzerNav"
     else:
-        from rantzer_envs.envs.formation import FormationEnv
+        from rantzer_envs.envs.formation.env import FormationEnv
 
         env = FormationEnv(formation=config.formation or "square", **env_args)
         agent = env.possible_agents[0]

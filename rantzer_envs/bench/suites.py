@@ -96,7 +96,7 @@ class SuiteContext:
     def draw_env(self) -> Any:
         """The run's single ``RantzerNavEnv`` with ``env_args`` (made on first use)."""
         if self._draw_env is None:
-            from rantzer_envs.envs.navigation import RantzerNavEnv
+            from rantzer_envs.envs.nav.single import RantzerNavEnv
 
             self._draw_env = RantzerNavEnv(**dict(self.env_args))
         return self._draw_env

@@ -12,11 +12,13 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rantzer_envs
-from rantzer_envs.envs.navigation import RantzerNavEnv
+from rantzer_envs.envs.nav.single import RantzerNavEnv
 from rantzer_envs.registration import NAV_IDS, register_envs
 from rantzer_envs.scenes import NAV_PRESETS, paper_fig1
 
-VARIANTS = [("RantzerNav-v0", {})] + [("RantzerNav-v0", {"scene": name}) for name in sorted(NAV_PRESETS)]
+#: v0's table holds every obstacle, so its presets are those with at most K = 8 (not forest: a v1 scene).
+V0_PRESETS = sorted(name for name in NAV_PRESETS if name != "forest")
+VARIANTS = [("RantzerNav-v0", {})] + [("RantzerNav-v0", {"scene": name}) for name in V0_PRESETS]
 VARIANTS += [(env_id, {}) for env_id in NAV_IDS if env_id != "RantzerNav-v0"]
 VARIANTS += [("RantzerNav-v0", {"observation_mode": "lidar", "num_rays": 16})]
 RENDERED = [("RantzerNav-v0", {"render_mode": mode, "render_size": 128}) for mode in ("rgb_array", "human")]
@@ -63,8 +65,8 @@ def test_registration_is_idempotent_and_specs_are_complete() -> None:
     register_envs()
     spec = gym.spec("RantzerNav-v0")
     assert spec.max_episode_steps == 1000
-    assert spec.entry_point == "rantzer_envs.envs.navigation:RantzerNavEnv"
-    assert spec.vector_entry_point == "rantzer_envs.envs.nav_vector:RantzerNavVectorEnv"
+    assert spec.entry_point == "rantzer_envs.envs.nav.single:RantzerNavEnv"
+    assert spec.vector_entry_point == "rantzer_envs.envs.nav.vector:RantzerNavVectorEnv"
     assert isinstance(gym.make("rantzer_envs:RantzerNav-v0").unwrapped, RantzerNavEnv)
     assert rantzer_envs.__version__
 

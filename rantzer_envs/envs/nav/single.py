@@ -1,4 +1,4 @@
-"""RantzerNav-v0: a single disc robot steering to a goal among circular obstacles on a pymunk world."""
+"""RantzerNav-v1 and -v0: a single disc robot steering to a goal among circular obstacles on a pymunk world."""
 
 from __future__ import annotations
 
@@ -11,93 +11,34 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav_config import NavConfig, RandomScenes
-from rantzer_envs.envs.nav_sampler import Layout, layout_scene, sample_layout, sample_start
-from rantzer_envs.envs.nav_scene_checks import (
+from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.config import NavConfig
+from rantzer_envs.envs.nav.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.lidar import lidar, ray_angles
+from rantzer_envs.envs.nav.pipeline import SCALAR
+from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
+from rantzer_envs.envs.nav.scene_checks import (
     Arena,
-    arena_span,
+    check_random_scenes,
     check_scene,
     check_start,
-    required_sensing_range,
+    make_layout,
+    resolve_sensing,
+    validate_scene_kwargs,
 )
-from rantzer_envs.envs.observation import NavObservationLayout
+from rantzer_envs.envs.nav.sensing import sense_table_xy, sense_walls_xy
+from rantzer_envs.envs.nav.spatial import ObstacleIndex
+from rantzer_envs.envs.world import World
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
-from rantzer_envs.world import CONTACT_SKIN, World
 
 ObsType = NDArray[np.float32]
 SceneSpec = str | Path | NavScene | None
 RESET_OPTIONS = ("scene", "start")
 TRAIL_LIMIT = 10_000
-
-
-def build_observation_space(
-    layout: NavObservationLayout, position_bound: float, sensing_range: float, lidar_range: float
-) -> gym.spaces.Box:
-    """The ``float32`` Box of a layout: goal within ``position_bound``, table within the sensing range."""
-    low = np.zeros(layout.size, dtype=np.float32)
-    high = np.zeros(layout.size, dtype=np.float32)
-    low[0:2], high[0:2] = -position_bound, position_bound
-    if layout.mode == "table":
-        rows_low = np.array([-sensing_range, -sensing_range, 0.0, 0.0], dtype=np.float32)
-        rows_high = np.array([sensing_range, sensing_range, sensing_range, 1.0], dtype=np.float32)
-        low[2:] = np.tile(rows_low, layout.max_obstacles)
-        high[2:] = np.tile(rows_high, layout.max_obstacles)
-    else:
-        high[2:] = lidar_range
-    return gym.spaces.Box(low=low, high=high, dtype=np.float32)
-
-
-def resolve_sensing(config: NavConfig, scene: NavScene | None) -> tuple[float, float]:
-    """``(sensing_range, position_bound)`` for a fixed scene or for the random scenes of ``config``."""
-    if scene is None:
-        need = config.random_scenes.max_zone_radius
-        bound = 2.0 * config.random_scenes.half_size
-        where = "the random scenes"
-    else:
-        from rantzer_envs.envs.nav_scene_checks import scene_arena
-
-        need = required_sensing_range(scene)
-        bound = arena_span(scene_arena(scene, config.arena_margin))
-        where = f"scene {scene.name!r}"
-    if config.sensing_range is None:
-        return need + config.sensing_margin, bound
-    if config.sensing_range < need:
-        raise ValueError(
-            f"sensing_range={config.sensing_range!r}: must be >= max_o sqrt(d + R_o^2) = {need:.6g} "
-            f"for {where}, or an active repulsion zone would not be sensed (THEORY 2)"
-        )
-    return config.sensing_range, bound
-
-
-def validate_scene_kwargs(config: NavConfig, scene: NavScene | None) -> None:
-    """Random-scene parameters with a fixed scene, or too small a K for random scenes, are errors."""
-    if scene is not None and config.random_scenes != RandomScenes():
-        raise ValueError("random_scenes: only used with scene=None (random scenes); remove it or the scene")
-    if scene is None and config.observation_mode == "table":
-        n = config.random_scenes.num_obstacles
-        if n > config.max_obstacles:
-            raise ValueError(
-                f"max_obstacles={config.max_obstacles}: must be >= random_scenes.num_obstacles={n}, "
-                "or the obstacle table would be truncated"
-            )
-
-
-def check_random_scenes(config: NavConfig, sensing_range: float, position_bound: float) -> None:
-    """Switching a built env to random scenes: its K, sensing range and observation bound must fit them."""
-    validate_scene_kwargs(config, None)
-    spec = config.random_scenes
-    if spec.max_zone_radius > sensing_range:
-        raise ValueError(
-            f"sensing_range={sensing_range!r}: too small for random scenes (must be >= max_o sqrt(d + R_o^2) "
-            f"= {spec.max_zone_radius:.6g})"
-        )
-    if 2.0 * spec.half_size > position_bound:
-        raise ValueError(
-            f"scene=None: random arenas of side {2.0 * spec.half_size:.6g} exceed the observation bound "
-            f"{position_bound:.6g} fixed when the env was built; build the env with scene=None instead"
-        )
+#: Version 1: scenes with at most this many obstacles are scanned whole (cheaper than a spatial query);
+#: larger ones are queried through pymunk's spatial index, so the step cost does not grow with ``M``.
+SCAN_LIMIT = 32
 
 
 class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
@@ -105,12 +46,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     ## Description
 
-    The paper's single-robot task (THEORY 1): a robot at ``q`` in the plane moves with the commanded
-    velocity to the goal ``q*`` while avoiding ``M`` disjoint circular obstacles inside an arena with walls.
-    Motion is resolved on a pymunk world by a swept query per step, so no step tunnels through an
-    obstacle: a motion that would touch an obstacle or wall stops just before contact and ends the episode.
-    The paper's analytic controller ``u = -grad phi`` is
-    :class:`rantzer_envs.policies.analytic_nav.AnalyticNavPolicy`.
+    The paper's single-robot task (see docs/theory.md, "The model"): a robot at ``q`` in the plane moves
+    with the commanded velocity to the goal ``q*`` while avoiding ``M`` disjoint circular obstacles inside an
+    arena with walls. Motion is resolved on a pymunk world by a swept query per step, so no step tunnels
+    through an obstacle: a motion that would touch an obstacle or wall stops just before contact and ends the
+    episode. The paper's analytic controller ``u = -grad phi`` is
+    :class:`rantzer_envs.policies.analytic_nav.AnalyticNavPolicy`. ``RantzerNav-v1`` senses locally, as the
+    paper's robot does: a scene may hold any number of obstacles (thousands, e.g. the ``"forest"`` preset)
+    and the step cost does not grow with it.
 
     ## Action Space
 
@@ -123,29 +66,48 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     ## Observation Space
 
-    ``Box(float32)``, layout :class:`~rantzer_envs.envs.observation.NavObservationLayout` (use its
-    ``decode``). Table mode (default, ``2 + 4K`` entries, ``K = max_obstacles = 8``):
+    ``Box(float32)``, layout :class:`~rantzer_envs.envs.nav.layout.NavObservationLayout` (``env.layout``:
+    its ``decode`` names the fields; it carries the observation mode, so a consumer of the table refuses a
+    lidar vector of the same size). Table mode (default, ``K = max_obstacles = 8``), ``RantzerNav-v1``:
+    ``2 + 4K + 12`` entries:
 
-    | Index           | Observation                                         | Min   | Max   |
-    |-----------------|-----------------------------------------------------|-------|-------|
-    | 0, 1            | goal relative position ``q* - q``                   | -L    | L     |
-    | 2 + 4k, 3 + 4k  | k-th nearest sensed obstacle centre ``q_o - q``     | -s    | s     |
-    | 4 + 4k          | its radius inflated by the robot radius ``R_o``     | 0     | s     |
-    | 5 + 4k          | valid flag (1 sensed, 0 padding row of zeros)       | 0     | 1     |
+    | Index              | Observation                                                    | Min   | Max   |
+    |--------------------|----------------------------------------------------------------|-------|-------|
+    | 0, 1               | goal relative position ``q* - q``                              | -L    | L     |
+    | 2 + 4k, 3 + 4k     | k-th nearest sensed obstacle centre ``q_o - q``                | -L    | L     |
+    | 4 + 4k             | its radius inflated by the robot radius ``R_o``                | 0     | L     |
+    | 5 + 4k             | valid flag (1 sensed, 0 padding row of zeros)                  | 0     | 1     |
+    | 2 + 4K + 3w, +1    | offset ``p_w - q`` to the nearest point of wall ``w``          | -L    | L     |
+    | 2 + 4K + 3w + 2    | its valid flag (1 when the robot disc is within ``s``)         | 0     | 1     |
 
-    ``L`` is the arena side, ``s`` the sensing range: an obstacle is sensed when its centre is within ``s``.
-    ``s`` defaults to ``max_o sqrt(d + R_o^2) + sensing_margin`` (every active repulsion zone, THEORY 2); a
-    smaller value is rejected. A scene with more than ``K`` obstacles is rejected (no silent truncation).
-    Lidar mode: ``[q* - q, num_rays ranges]``, rays cast from the robot centre to obstacle surfaces and walls.
+    ``L`` is the arena side, ``s`` the sensing range. v1 senses an obstacle when its **surface** is within
+    ``s`` (``|q - q_o| - R_o <= s``) and keeps the ``K`` nearest by that distance, nearest first; the scene
+    may have any number of obstacles. Dropping the farthest is allowed only while every obstacle with active
+    repulsion (``beta_o < d``) is kept; otherwise the step raises ``ValueError`` naming ``K``, the count and
+    the position (a fixed scene whose active zones overlap more than ``K`` deep somewhere is rejected when
+    loaded; random scenes are drawn so that they never do). Walls ``w = 0..3`` are ``x = x_min, x = x_max,
+    y = y_min, y = y_max`` of the arena (a scene without an arena gets walls at its bounding box grown by
+    ``arena_margin``, and those are observed). ``info["num_sensed"]`` is the number of obstacles in range
+    before the truncation to ``K``.
+
+    ``s`` defaults to ``max_o sqrt(d + R_o^2) + sensing_margin`` (it covers every active repulsion zone, see
+    docs/theory.md, "The repulsive profile"); a smaller value is rejected.
+
+    ``RantzerNav-v0`` (frozen, for checkpoints trained on it): ``2 + 4K`` entries, no wall rows, an obstacle
+    is sensed when its **centre** is within ``s`` (bounds ``-s .. s``), and a scene with more than ``K``
+    obstacles is rejected.
+
+    Lidar mode: ``[q* - q, num_rays ranges]``, rays cast from the robot centre to obstacle surfaces and walls
+    (v1: the same numpy kernel as the batched env; v0: pymunk ray casts).
 
     ## Rewards
 
     A weighted sum of named terms (weights ``reward_weights``), each reported in ``info["reward_terms"]``:
     ``progress = w_p (d_prev - d)`` (decrease of the goal distance), ``time = -w_t`` per step,
     ``goal = w_g`` on success, ``collision = -w_c`` on collision. Defaults ``w = (1, 0.01, 10, 10)``.
-    ``d`` is the straight-line distance by default; ``progress_metric="geodesic"`` makes it the length of the
-    shortest path around the obstacles (computed on a grid at each new scene, :mod:`rantzer_envs.envs.geodesic`),
-    so that going around an obstacle is rewarded from its first step.
+    ``d`` is the straight-line distance by default; ``progress_metric="geodesic"`` makes it the length of
+    the shortest path around the obstacles (computed on a grid at each new scene,
+    :mod:`rantzer_envs.envs.nav.geodesic`), so that going around an obstacle is rewarded from its first step.
 
     ## Starting State
 
@@ -160,28 +122,37 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     2. Termination: the step's motion touched an obstacle or a wall (``info["collision"]``).
     3. Truncation: the time limit, ``max_episode_steps = 1000`` in the registered spec.
 
-    ``info`` also holds ``distance`` (to the goal) and ``clearance`` (robot disc to the nearest surface).
+    ``info`` also holds ``distance`` (to the goal) and ``clearance`` (robot disc to the nearest surface;
+    v1 caps it at the sensing range, the farthest the robot can tell).
 
     ## Arguments
 
-    ``gymnasium.make("RantzerNav-v0", scene=None, render_mode=None, **config)``: ``scene`` is a preset name
-    (``"paper-fig1"``, ``"paper-fig1-narrow"``, ``"gap-trap"``), a scene file path or a ``NavScene``;
-    ``render_mode`` ``"rgb_array"`` or ``"human"``; the remaining keywords are the fields of
-    :class:`~rantzer_envs.envs.nav_config.NavConfig` (``dt=0.1, v_max=1.0, goal_tolerance=0.1,
+    ``gymnasium.make("RantzerNav-v1", scene=None, render_mode=None, **config)``: ``scene`` is a preset name
+    (``"paper-fig1"``, ``"paper-fig1-narrow"``, ``"gap-trap"``, ``"forest"``), a scene file path or a
+    ``NavScene``; ``render_mode`` ``"rgb_array"`` or ``"human"``; the remaining keywords are the fields of
+    :class:`~rantzer_envs.envs.nav.config.NavConfig` (``dt=0.1, v_max=1.0, goal_tolerance=0.1,
     max_obstacles=8, sensing_range=None, observation_mode="table", reward_weights=..., random_scenes=...,
-    heatmap_k_a=None, ...``). Invalid values raise ``ValueError`` naming the field. ``"RantzerNavFig1-v0"``
+    heatmap_k_a=None, ...``). Invalid values raise ``ValueError`` naming the field. ``"RantzerNavFig1-v1"``
     is ``scene="paper-fig1", dt=0.05`` (the analytic policy's ``integrator="euler"`` mode, one sample of
     ``-grad phi`` per step, needs ``dt <= 0.05`` in the 0.1-wide gaps of Figure 1; its default
-    ``integrator="flow"`` reaches the goal at ``dt=0.1`` too).
+    ``integrator="flow"`` reaches the goal at ``dt=0.1`` too). The ids differ from their ``-v0`` twins only
+    in ``version`` (the registered kwargs); a directly built ``RantzerNavEnv`` is version 0 unless
+    ``version=1`` is passed.
 
-    ``gymnasium.make_vec("RantzerNav-v0", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)``
-    builds the native batched :class:`~rantzer_envs.envs.nav_vector.RantzerNavVectorEnv` (numpy over ``B``
-    robots, ``AutoresetMode.NEXT_STEP``, table observations): same observations, rewards and flags as a
-    ``SyncVectorEnv`` of single envs seeded ``seed + i``, about 30-50x faster at ``B = 1024``.
+    ``gymnasium.make_vec("RantzerNav-v1", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)``
+    builds the native batched :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (numpy over ``B``
+    robots, ``AutoresetMode.NEXT_STEP``; v1: table and lidar observations): same observations, rewards and
+    flags as a ``SyncVectorEnv`` of single envs seeded ``seed + i``. Both envs run one step pipeline
+    (:mod:`rantzer_envs.envs.nav.pipeline`); only the collision backend differs (pymunk here, an exact numpy
+    circle sweep there).
 
     ## Version History
 
-    * v0: initial version.
+    * v1: local sensing (the ``K`` nearest obstacles whose surface is in range, any number of obstacles per
+      scene, cost independent of it), the arena walls in the table observation (12 more entries),
+      ``info["num_sensed"]``, lidar in the batched env, clearance capped at the sensing range, large worlds
+      (``"forest"``, random scenes of thousands of obstacles).
+    * v0: initial version (every obstacle of the scene in the table, ``M <= K``; no walls).
     """
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
@@ -197,17 +168,21 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self.sensing_range, self.position_bound = resolve_sensing(self.config, fixed)
         cfg = self.config
         self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
-        self.layout = NavObservationLayout(cfg.observation_mode, cfg.max_obstacles, cfg.num_rays)
-        self.observation_space: gym.spaces.Box = build_observation_space(  # type: ignore[assignment]
-            self.layout, self.position_bound, self.sensing_range, self.lidar_range
+        self.version = cfg.version
+        # version 1 random scenes: no point in more active zones than the table holds
+        self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
+        self.layout = make_layout(cfg)
+        self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
+            self.position_bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
         )
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._fixed_scene = fixed
         self._step_len = cfg.v_max * cfg.dt
         self._s2 = self.sensing_range * self.sensing_range
-        self._pad = [0.0] * (4 * cfg.max_obstacles)
-        angles = np.linspace(0.0, 2 * np.pi, cfg.num_rays, endpoint=False)
-        self._rays = np.stack([np.cos(angles), np.sin(angles)], axis=1)
+        self._angles = ray_angles(cfg.num_rays)
+        self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
+        self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
+        self._count = 0
         self._renderer: Any = None
         self._world: World | None = None
         self._world_spec: tuple[Any, Any, float, Arena] | None = None
@@ -226,7 +201,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:
         arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
-        self._load(scene.centers.tolist(), scene.radii.tolist(), scene.robot_radius, arena, scene.goal)
+        self._load(
+            scene.centers.tolist(), scene.radii.tolist(), scene.robot_radius, arena, scene.goal, scene.repulsion.d
+        )
         self._scene = scene
         self._layout = None
         if self._renderer is not None:
@@ -235,19 +212,26 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     def _set_layout(self, layout: Layout) -> None:
         """A random scene: valid by construction, so its :class:`NavScene` is only built when asked for."""
         spec = self.config.random_scenes
-        self._load(layout.centers, layout.radii, spec.robot_radius, spec.arena, layout.goal)
+        self._load(layout.centers, layout.radii, spec.robot_radius, spec.arena, layout.goal, spec.repulsion.d)
         self._scene = None
         self._layout = layout
         if self._renderer is not None:
             self._renderer.set_scene(self.scene, self._arena)
 
-    def _load(self, centers: list, radii: list, rho: float, arena: Arena, goal: tuple[float, float]) -> None:
+    def _load(self, centers: list, radii: list, rho: float, arena: Arena, goal: tuple[float, float], d: float) -> None:
         self._arena = arena
         self._world_spec = (centers, radii, rho, arena)
         self._world = World(centers, radii, rho, 1, arena)
         self._obstacles = [(cx, cy, r + rho, (r + rho) * (r + rho)) for (cx, cy), r in zip(centers, radii)]
+        # version 1: candidates (cx, cy, R) in id order; pymunk shape -> (id, candidate) for large scenes
+        self._discs = [(cx, cy, r + rho) for (cx, cy), r in zip(centers, radii)]
+        self._raw = [(cx, cy, r) for (cx, cy), r in zip(centers, radii)]
+        self._scan = len(self._discs) <= SCAN_LIMIT
+        self._index = None if self._scan else ObstacleIndex(centers, [r + rho for r in radii], self.sensing_range)
+        self._lidar_index: ObstacleIndex | None = None
         self._gx, self._gy = goal
         self._rho = rho
+        self._d = d
         if self.config.progress_metric == "geodesic":
             grid = self._geo_grid
             if grid is None or grid.arena != arena:
@@ -282,6 +266,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     # -- sensing ---------------------------------------------------------------------------------------------
     def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
         """Observation, goal distance, clearance, and whether the disc at ``(x, y)`` overlaps anything."""
+        if self.version >= 1:
+            return self._sense_local(x, y)
         (x0, y0), (x1, y1) = self._arena
         clear = min(x - x0, x1 - x, y - y0, y1 - y) - self._rho
         inside = clear <= 0.0
@@ -301,25 +287,71 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 clear = c
             if d2 <= s2:
                 rows.append((d2, k, ox, oy, r))
-        buf = [gx, gy]
         if self.layout.mode == "table":
             rows.sort()
-            for _, _, ox, oy, r in rows:
-                buf += (ox, oy, r, 1.0)
-            buf += self._pad[: 4 * (self.config.max_obstacles - len(rows))]
+            obs = self.layout.encode_xy(gx, gy, [(ox, oy, r) for _, _, ox, oy, r in rows])
         else:
             assert self._world is not None
-            buf += self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
-        return np.array(buf, dtype=np.float32), sqrt(gx * gx + gy * gy), clear, inside
+            obs = self.layout.encode_xy(
+                gx, gy, lidar=self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
+            )
+        return obs, sqrt(gx * gx + gy * gy), clear, inside
+
+    def _candidates(self, x: float, y: float) -> list[tuple[float, float, float]]:
+        """Version 1: the obstacles whose surface may lie within the sensing range of ``(x, y)``,
+        ``(cx, cy, R)`` in id order: the whole scene when it is small, else the cell of a uniform grid
+        (:class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`, the batched env's index; about 1 us against
+        3-4 us for a pymunk box query)."""
+        if self._index is None:
+            return self._discs
+        return self._index.near_xy(x, y)
+
+    def _sense_local(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
+        """Version 1 sensing: the ``K`` nearest obstacles in range, the walls in range (or the lidar)."""
+        cands = self._candidates(x, y)
+        k = self._table_k if self._table_k is not None else max(1, len(cands))
+        rows, self._count, clear_o = sense_table_xy(x, y, cands, k, self.sensing_range, self._d)
+        arena = self._arena
+        (x0, y0), (x1, y1) = arena
+        clear = min(pipeline.wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR), clear_o, self.sensing_range)
+        gx = self._gx - x
+        gy = self._gy - y
+        if self._table_k is not None:
+            walls, mask = sense_walls_xy(x, y, arena, self.sensing_range, self._rho)
+            obs = self.layout.encode_xy(gx, gy, rows, walls, mask)
+        else:
+            obs = self.layout.encode_xy(gx, gy, lidar=self._lidar(x, y).tolist())
+        return obs, math.sqrt(gx * gx + gy * gy), clear, clear <= 0.0
+
+    def _lidar(self, x: float, y: float) -> NDArray[np.float64]:
+        """Version 1 lidar: the batched env's kernel on this one robot (rays stop at the obstacles' own radii)."""
+        q = np.array([[x, y]])
+        if self._index is None:
+            raw = np.array(self._raw, dtype=np.float64).reshape(1, -1, 3)
+            cx, cy, r = raw[:, :, 0], raw[:, :, 1], raw[:, :, 2]
+            mask = np.ones(cx.shape, dtype=bool)
+        else:
+            if self._lidar_index is None:
+                c = [(a, b) for a, b, _ in self._raw]
+                self._lidar_index = ObstacleIndex(c, [r for _, _, r in self._raw], self.lidar_range)
+            g = self._lidar_index.gather(q)
+            cx, cy, r, mask = g.cx, g.cy, g.radius, g.mask
+        (x0, y0), (x1, y1) = self._arena
+        lo = np.array([[x0, y0]])
+        hi = np.array([[x1, y1]])
+        return lidar(q, cx, cy, r, mask, lo, hi, np.ones(1, dtype=bool), self._angles, self.lidar_range)[0]
 
     def _info(self, terms: dict[str, float], success: bool, collision: bool, dist: float, clear: float) -> dict:
-        return {
+        info = {
             "reward_terms": terms,
             "is_success": success,
             "collision": collision,
             "distance": dist,
             "clearance": clear,
         }
+        if self.version >= 1:
+            info["num_sensed"] = self._count
+        return info
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
     def reset(
@@ -341,11 +373,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 self._set_scene(new)
             self._fixed_scene = new
         if self._fixed_scene is None:
-            self._set_layout(sample_layout(self.np_random, self.config.random_scenes))
+            self._set_layout(sample_layout(self.np_random, self.config.random_scenes, self._max_active))
         start = self._start(options.get("start"))
         self._x, self._y = start
         assert self._world is not None
-        self._world.place_robot_xy(0, self._x, self._y)
         obs, dist, clear, _ = self._sense(self._x, self._y)
         self._dist = dist
         self._pdist = self._progress_distance(self._x, self._y, dist)
@@ -379,29 +410,21 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if not (math.isfinite(ax) and math.isfinite(ay)):
             raise ValueError(f"action={[ax, ay]}: must be finite (no NaN or inf)")
         # out-of-range actions are clipped to the action space, as Gymnasium envs do
-        return min(1.0, max(-1.0, float(ax))), min(1.0, max(-1.0, float(ay)))
+        return ax, ay
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._world is None:
             raise RuntimeError("RantzerNav: call reset() before step()")
-        ax, ay = self._action_xy(action)
-        n2 = ax * ax + ay * ay
-        if n2 > 1.0:
-            n = math.sqrt(n2)
-            ax = ax / n
-            ay = ay / n
-        dx = self._step_len * ax
-        dy = self._step_len * ay
+        ax, ay = pipeline.saturate(*self._action_xy(action), SCALAR)
+        dx, dy = pipeline.displacement(ax, ay, self._step_len)
         x, y = self._x, self._y
-        world = self._world
-        assert world is not None
         collided = False
         frac = 1.0
-        if dx != 0.0 or dy != 0.0:
-            alpha = world.sweep_static_xy(x, y, dx, dy)
+        if dx != 0.0 or dy != 0.0:  # the collision backend: pymunk's swept query
+            alpha = self._world.sweep_static_xy(x, y, dx, dy)
             if alpha < 1.0:
                 collided = True
-                frac = max(0.0, alpha - CONTACT_SKIN / math.sqrt(dx * dx + dy * dy))
+                frac = pipeline.back_off(alpha, dx, dy, SCALAR)
         nx = x + frac * dx
         ny = y + frac * dy
         obs, dist, clear, inside = self._sense(nx, ny)
@@ -409,23 +432,17 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             nx, ny, collided = x, y, True
             obs, dist, clear, _ = self._sense(nx, ny)
         self._x, self._y = nx, ny
-        world.place_robot_xy(0, nx, ny)
-        w = self.config.reward_weights
-        success = dist <= self.config.goal_tolerance and not collided
+        success, terminated = pipeline.outcome(dist, self.config.goal_tolerance, collided)
         pdist = self._progress_distance(nx, ny, dist)
-        progress = w.progress * (self._pdist - pdist)
-        time = -w.time
-        goal = w.goal if success else 0.0
-        collision = -w.collision if collided else 0.0
-        reward = progress + time + goal + collision
+        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
+        reward = pipeline.total_reward(terms)
         self._dist = dist
         self._pdist = pdist
-        terms = {"progress": progress, "time": time, "goal": goal, "collision": collision}
         if self.render_mode is not None:
             self._trail.append((nx, ny))
             if self.render_mode == "human":
                 self.render()
-        return obs, reward, success or collided, False, self._info(terms, success, collided, dist, clear)
+        return obs, reward, terminated, False, self._info(terms, success, collided, dist, clear)
 
     # -- rendering -------------------------------------------------------------------------------------------
     def render(self) -> NDArray[np.uint8] | None:
@@ -435,7 +452,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self.scene is None:
             raise RuntimeError("RantzerNav: call reset() before render()")
         if self._renderer is None:
-            from rantzer_envs.envs.nav_render import NavRenderer
+            from rantzer_envs.envs.nav.render import NavRenderer
 
             self._renderer = NavRenderer(self.config, self.sensing_range, self.render_mode, self.metadata["render_fps"])
             self._renderer.set_scene(self.scene, self._arena)

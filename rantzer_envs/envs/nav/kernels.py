@@ -1,6 +1,6 @@
 """Numpy kernels of the batched navigation env: exact swept-disc contact and the sensed obstacle table.
 
-These are the batched twins of the pymunk world's swept query (:meth:`rantzer_envs.world.World.sweep_static`)
+These are the batched twins of the pymunk world's swept query (:meth:`rantzer_envs.envs.world.World.sweep_static`)
 and of the single env's sensing; ``tests/test_world.py`` and ``tests/envs/test_nav_vector.py`` check that
 they agree. Obstacle arrays are **slot-major**, shape ``(M, B)`` (``M`` slots, ``B`` envs; ``mask`` marks
 the used slots), so that reductions over obstacles are fast elementwise operations.
@@ -12,6 +12,8 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+
+from rantzer_envs.envs.nav.layout import NavObservationLayout
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -117,6 +119,19 @@ def overlaps(q: FloatArray, obstacles: Obstacles, rel: Relative | None = None) -
     return (wall - ob.rho <= 0.0) | np.logical_or.reduce(ob.mask & (rel.d2 <= ob.r2), axis=0)
 
 
+def clearance(q: FloatArray, obstacles: Obstacles) -> FloatArray:
+    """Distance ``(B,)`` from each robot disc at ``q`` ``(B, 2)`` to the nearest wall or used obstacle slot,
+    ``min(wall - rho, |q - c_o| - R_o)`` (``<= 0``: touching or overlapping; the single env's rule)."""
+    ob = obstacles
+    x = q[:, 0]
+    y = q[:, 1]
+    wall = np.minimum(np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y))
+    ox = ob.cx - x
+    oy = ob.cy - y
+    surface = np.where(ob.mask, np.sqrt(ox * ox + oy * oy) - ob.radius, np.inf)
+    return np.minimum(wall - ob.rho, surface.min(axis=0, initial=np.inf))
+
+
 class Sensed(NamedTuple):
     """What the robots sense at their positions."""
 
@@ -150,13 +165,13 @@ def sense(
     goal: FloatArray,
     obstacles: Obstacles,
     sensing_range: float,
-    max_obstacles: int,
+    layout: NavObservationLayout,
     rel: Relative | None = None,
 ) -> Sensed:
-    """Observation table, goal distance and clearance at ``q`` ``(B, 2)``, goal ``(B, 2)``.
+    """Version 0 sensing: observations (encoded by ``layout``), goal distance and clearance at ``q`` ``(B, 2)``.
 
     Rows are the obstacles with centre distance ``<= sensing_range``, nearest first (ties by slot index),
-    ``[dx, dy, R, 1]``, then zero rows up to ``max_obstacles`` (requires ``M <= max_obstacles``).
+    ``[dx, dy, R, 1]``, then zero rows up to ``K = layout.max_obstacles`` (requires ``M <= K``).
     """
     ob = obstacles
     x = q[:, 0]
@@ -170,13 +185,11 @@ def sense(
     clearance = np.minimum(wall, surface.min(axis=0, initial=np.inf))
     gx = goal[:, 0] - x
     gy = goal[:, 1] - y
-    obs = np.zeros((n, 2 + 4 * max_obstacles), dtype=np.float32)
-    obs[:, 0] = gx
-    obs[:, 1] = gy
+    k = layout.max_obstacles
+    table = np.zeros((n, k, 4))
     if m:
         sensed = ob.mask & (d2 <= sensing_range * sensing_range)
         count = np.add.reduce(sensed, axis=0, dtype=np.int64)
-        table = np.zeros((n, m, 4), dtype=np.float32)
         fields = (ox, oy, ob.radius)
         one = np.flatnonzero(count == 1)
         if one.size:  # a single sensed obstacle: it is row 0, no sorting needed
@@ -190,7 +203,7 @@ def sense(
             order = _nearest_first(np.where(sub, np.ascontiguousarray(d2[:, many].T), np.inf))
             valid = sub.ravel()[order]
             for col, field in enumerate(fields):
-                table[many, :, col] = np.where(valid, np.ascontiguousarray(field[:, many].T).ravel()[order], 0.0)
-            table[many, :, 3] = valid
-        obs[:, 2 : 2 + 4 * m] = table.reshape(n, 4 * m)
+                table[many, :m, col] = np.where(valid, np.ascontiguousarray(field[:, many].T).ravel()[order], 0.0)
+            table[many, :m, 3] = valid
+    obs = layout.encode(np.stack((gx, gy), axis=1), table[:, :, 0:2], table[:, :, 2], table[:, :, 3] > 0.5)
     return Sensed(obs, np.sqrt(gx * gx + gy * gy), clearance)
