@@ -26,12 +26,13 @@ from typing import Any, Literal, get_args
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rantzer_envs.core.bounds import gain_bound_single
+from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_single
 from rantzer_envs.core.flow import sampled_flow_displacement
 from rantzer_envs.core.navigation import local_grad_phi
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.envs.nav.layout import NavObservationLayout
-from rantzer_envs.scenes.model import NavScene, as_real
+from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.validation import as_int, as_real
 
 Gain = float | str
 GAIN_MODES = ("paper", "safe")
@@ -43,7 +44,7 @@ DEFAULT_DT = 0.1
 DEFAULT_SUBSTEPS = 8
 
 
-def scene_gain(scene: NavScene, gain: Gain, factor: float = 1.1) -> float:
+def scene_gain(scene: NavScene, gain: Gain, factor: float = PAPER_GAIN_FACTOR) -> float:
     """``k_a`` for ``scene``: ``gain`` itself (a number > 0), ``factor * M m1`` (``"paper"``) or the auditor's
     safe gain (``"safe"``)."""
     if isinstance(gain, str):
@@ -149,8 +150,7 @@ class AnalyticNavPolicy:
             raise ValueError(f"repulsion={repulsion!r}: must be a RepulsiveProfile")
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator={integrator!r}: must be one of {INTEGRATORS}")
-        if isinstance(substeps, bool) or not isinstance(substeps, (int, np.integer)) or substeps < 1:
-            raise ValueError(f"substeps={substeps!r}: must be an integer >= 1")
+        as_int(substeps, "substeps", minimum=1)
         self.layout = layout
         self.repulsion = repulsion
         self.v_max = as_real(v_max, "v_max", minimum=0.0, strict=True)
@@ -175,7 +175,7 @@ class AnalyticNavPolicy:
         layout: NavObservationLayout,
         gain: Gain = "paper",
         *,
-        factor: float = 1.1,
+        factor: float = PAPER_GAIN_FACTOR,
         v_max: float = 1.0,
         dt: float = DEFAULT_DT,
         integrator: Integrator = "flow",
@@ -191,7 +191,7 @@ class AnalyticNavPolicy:
         env: Any,
         gain: Gain = "paper",
         *,
-        factor: float = 1.1,
+        factor: float = PAPER_GAIN_FACTOR,
         integrator: Integrator = "flow",
         substeps: int = DEFAULT_SUBSTEPS,
     ) -> AnalyticNavPolicy:
@@ -221,7 +221,7 @@ class AnalyticNavPolicy:
         env: Any,
         gain: Gain = "paper",
         *,
-        factor: float = 1.1,
+        factor: float = PAPER_GAIN_FACTOR,
         integrator: Integrator = "flow",
         substeps: int = DEFAULT_SUBSTEPS,
     ) -> AnalyticNavPolicy:
@@ -245,13 +245,18 @@ class AnalyticNavPolicy:
         policy.bind_rows(scenes, gain, factor=factor)
         return policy
 
-    def bind_scene(self, scene: NavScene, gain: Gain, *, factor: float = 1.1) -> None:
+    def bind_scene(self, scene: NavScene, gain: Gain, *, factor: float = PAPER_GAIN_FACTOR) -> None:
         """Bind a single scene's gain (its repulsion must be the policy's)."""
         self._check_repulsion(scene)
         self.set_gain(scene_gain(scene, gain, factor))
 
     def bind_rows(
-        self, scenes: Sequence[NavScene], gain: Gain, *, factor: float = 1.1, rows: ArrayLike | None = None
+        self,
+        scenes: Sequence[NavScene],
+        gain: Gain,
+        *,
+        factor: float = PAPER_GAIN_FACTOR,
+        rows: ArrayLike | None = None,
     ) -> None:
         """One gain per batch row from one scene per row; with ``rows``, only those rows are updated."""
         for scene in scenes:

@@ -10,6 +10,7 @@ import numpy as np
 
 from rantzer_envs.scenes.formations import formation_spec
 from rantzer_envs.scenes.model import FormationSpec
+from rantzer_envs.validation import as_int, is_int, is_real
 
 REWARD_MODES = ("agent", "team")
 START_MODES = ("auto", "spec", "random")
@@ -74,27 +75,27 @@ def default_max_cycles(spec: FormationSpec, step_length: float) -> int:
 
 
 def _positive(value: object, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_real(value):
         raise ValueError(f"{name}={value!r}: must be a real number > 0")
-    out = float(value)
+    out = float(value)  # type: ignore[arg-type]
     if not np.isfinite(out) or out <= 0:
         raise ValueError(f"{name}={value!r}: must be a finite number > 0")
     return out
 
 
 def _non_negative(value: object, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+    if not is_real(value):
         raise ValueError(f"{name}={value!r}: must be a real number >= 0")
-    out = float(value)
+    out = float(value)  # type: ignore[arg-type]
     if not np.isfinite(out) or out < 0:
         raise ValueError(f"{name}={value!r}: must be a finite number >= 0")
     return out
 
 
 def _count(value: object, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+    if not is_int(value):
         raise ValueError(f"{name}={value!r}: must be an integer >= {minimum}")
-    return int(value)
+    return as_int(value, name, minimum=minimum)
 
 
 @dataclass(frozen=True)

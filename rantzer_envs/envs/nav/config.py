@@ -9,7 +9,7 @@ from typing import Any
 
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes.presets import FIG1_REPULSION
-from rantzer_envs.validation import as_real, coerce_dataclass
+from rantzer_envs.validation import as_int, as_real, coerce_dataclass, is_int
 
 OBSERVATION_MODES = ("table", "lidar")
 #: Env versions: 0 is the frozen ``RantzerNav-v0``, 1 is ``RantzerNav-v1`` (local sensing, walls observed).
@@ -18,11 +18,9 @@ PROGRESS_METRICS = ("euclidean", "geodesic")
 
 
 def _positive_int(value: object, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
+    if not is_int(value):
         raise ValueError(f"{name}={value!r}: must be an integer >= {minimum}")
-    if value < minimum:
-        raise ValueError(f"{name}={value!r}: must be an integer >= {minimum}")
-    return int(value)
+    return as_int(value, name, minimum=minimum)
 
 
 def _flag(value: object, name: str) -> bool:
@@ -210,7 +208,7 @@ class NavConfig:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        if isinstance(self.version, bool) or self.version not in VERSIONS:
+        if not is_int(self.version) or self.version not in VERSIONS:
             raise ValueError(f"version={self.version!r}: must be one of {VERSIONS}")
         set_(self, "dt", as_real(self.dt, "dt", minimum=0.0, strict=True))
         set_(self, "v_max", as_real(self.v_max, "v_max", minimum=0.0, strict=True))

@@ -15,6 +15,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.validation import as_int
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -24,8 +26,7 @@ CHUNK = 1 << 18
 
 def ray_angles(num_rays: int) -> FloatArray:
     """``num_rays`` angles evenly spaced from 0 (radians), ``(R,)``; at least one ray."""
-    if isinstance(num_rays, bool) or not isinstance(num_rays, (int, np.integer)) or num_rays < 1:
-        raise ValueError(f"num_rays={num_rays!r}: must be an integer >= 1")
+    num_rays = as_int(num_rays, "num_rays", minimum=1)
     return np.linspace(0.0, 2.0 * math.pi, int(num_rays), endpoint=False)
 
 

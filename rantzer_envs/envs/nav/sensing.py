@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.validation import as_int
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
@@ -47,9 +49,7 @@ class Sensed:
 
 def check_k(k: object) -> int:
     """``K`` as an int, or ``ValueError`` (the table needs at least one row)."""
-    if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
-        raise ValueError(f"max_obstacles={k!r}: must be an integer >= 1")
-    return int(k)
+    return as_int(k, "max_obstacles", minimum=1)
 
 
 def too_many_active(k: int, count: int, active: int, x: float, y: float) -> ValueError:

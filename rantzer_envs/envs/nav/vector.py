@@ -54,6 +54,7 @@ from rantzer_envs.envs.nav.single import SCAN_LIMIT, SceneSpec
 from rantzer_envs.envs.nav.spatial import ObstacleIndex
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.validation import as_int, is_int
 
 #: Relative slack added to the reach of the shared-scene index (it only has to be conservative).
 _REACH_SLACK = 1e-9
@@ -92,11 +93,8 @@ class RantzerNavVectorEnv(VectorEnv):
         render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
-        if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
-        if max_episode_steps is not None and (
-            isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
-        ):
+        as_int(num_envs, "num_envs", minimum=1)
+        if max_episode_steps is not None and (not is_int(max_episode_steps) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps={max_episode_steps!r}: must be None or an integer >= 1")
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: the batched env does not render; use a single env")
