@@ -234,8 +234,8 @@ def random_scene(
     """A seeded random scene: ``num_obstacles`` disjoint discs, goal and start clear of every zone.
 
     With probability ``narrow_gap_prob`` an obstacle is placed next to an earlier one with a surface
-    gap drawn from ``narrow_gap_range`` (the gaps that trap the analytic controller, docs/theory.md, "The gap
-    trap"). With ``disjoint_zones`` the repulsion zones are pairwise disjoint (no narrow gaps; the theorem of
+    gap drawn from ``narrow_gap_range`` (the gaps that trap the analytic controller: docs/theory.md,
+    "The gap trap"). With ``disjoint_zones`` the repulsion zones are pairwise disjoint (no narrow gaps; the theorem of
     docs/theory.md, "What is true").
     ``max_attempts`` whole-scene restarts are tried before a ``ValueError`` (the request is too dense).
     """
