@@ -1,0 +1,276 @@
+"""Record a policy spec on a suite into a Minari dataset with ``minari.DataCollector``.
+
+The dataset holds, per step, the env's observation (the obstacle table, or lidar ranges with
+``observation="lidar"``), the action the policy sent, the reward, ``terminated`` / ``truncated`` exactly as the
+env returned them, and the infos ``is_success``, ``collision`` and ``distance``. Its env spec (the id and every
+keyword the env was made with) lets ``dataset.recover_environment()`` rebuild the env, and
+``recover_environment(eval_env=True)`` the evaluation env. The metadata key ``"rantzer"`` carries the policy
+spec, the suite, the seeds, the analytic gain ``k_a`` of every episode (None for learned and random policies)
+and every episode's outcome.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import re
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from rantzer_envs.datasets.bench_adapter import BenchPlan, resolve_bench
+from rantzer_envs.datasets.extra import require_minari
+
+#: The env datasets are recorded on by default.
+DEFAULT_ENV_ID = "RantzerNav-v1"
+#: Observation modes a dataset can hold.
+OBSERVATIONS = ("table", "lidar")
+#: Infos recorded at every step.
+RECORDED_INFOS = ("is_success", "collision", "distance")
+#: Namespace of the default dataset ids.
+NAMESPACE = "rantzer"
+#: Author field of the datasets this package writes.
+AUTHOR = "rantzer_envs"
+
+
+def policy_slug(policy: str) -> str:
+    """The policy's part of a dataset id: ``analytic:safe`` -> ``analytic-safe``, ``sb3:PPO:m/bc.zip`` -> ``sb3-ppo-bc``."""
+    head, _, rest = policy.partition(":")
+    if head == "sb3":
+        algo, _, path = rest.partition(":")
+        policy = f"sb3-{algo}-{Path(path).stem}"
+    slug = re.sub(r"[^a-z0-9]+", "-", policy.lower()).strip("-")
+    return slug or "policy"
+
+
+def default_dataset_id(suite: str, policy: str, version: int = 0) -> str:
+    """``rantzer/nav-<suite>/<policy>-v<version>``, the Minari form ``namespace/name-vN``."""
+    return f"{NAMESPACE}/nav-{suite}/{policy_slug(policy)}-v{version}"
+
+
+@contextlib.contextmanager
+def datasets_root(out: str | os.PathLike[str] | None) -> Iterator[Path]:
+    """Point ``MINARI_DATASETS_PATH`` at ``out`` for the duration (unchanged when ``out`` is None)."""
+    old = os.environ.get("MINARI_DATASETS_PATH")
+    if out is not None:
+        os.environ["MINARI_DATASETS_PATH"] = str(Path(out).resolve())
+    try:
+        root = os.environ.get("MINARI_DATASETS_PATH") or str(Path("~/.minari/datasets").expanduser())
+        yield Path(root)
+    finally:
+        if out is not None:
+            if old is None:
+                os.environ.pop("MINARI_DATASETS_PATH", None)
+            else:
+                os.environ["MINARI_DATASETS_PATH"] = old
+
+
+class RecordedInfos:
+    """Minari step-data callback: the step as the env returned it, with only :data:`RECORDED_INFOS` kept."""
+
+    def __call__(
+        self,
+        env: gym.Env,
+        obs: Any,
+        info: dict[str, Any],
+        action: Any = None,
+        rew: Any = None,
+        terminated: Any = None,
+        truncated: Any = None,
+    ) -> dict[str, Any]:
+        kept = {
+            "is_success": bool(info["is_success"]),
+            "collision": bool(info["collision"]),
+            "distance": float(info["distance"]),
+        }
+        return {
+            "action": action,
+            "observation": obs,
+            "reward": rew,
+            "terminated": terminated,
+            "truncated": truncated,
+            "info": kept,
+        }
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """What one recorded episode did: its seed, analytic gain (or None), steps and outcome."""
+
+    seed: int
+    gain: float | None
+    steps: int
+    outcome: str
+
+
+def _check_inputs(observation: str, max_episode_steps: int | None) -> None:
+    if observation not in OBSERVATIONS:
+        raise ValueError(f"observation={observation!r}: must be one of {', '.join(OBSERVATIONS)}")
+    if max_episode_steps is not None and (
+        isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1
+    ):
+        raise ValueError(f"max_episode_steps={max_episode_steps!r}: must be an integer >= 1 or None")
+
+
+def _check_dataset_id(minari: Any, dataset_id: str) -> None:
+    from minari.dataset.minari_dataset import parse_dataset_id
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    try:
+        parse_dataset_id(dataset_id)
+    except (ValueError, TypeError):  # TypeError: minari's parser on an id without -vN
+        raise ValueError(
+            f"dataset_id={dataset_id!r}: must have the Minari form namespace/name-vN (e.g. rantzer/nav-random/x-v0)"
+        ) from None
+    path = get_dataset_path(dataset_id)
+    if path.exists():
+        raise ValueError(f"dataset_id={dataset_id!r}: a dataset already exists at {str(path)!r}; choose another id")
+
+
+def _make_envs(env_id: str, observation: str, max_episode_steps: int | None, env_kwargs: Mapping[str, Any]) -> Any:
+    kwargs = dict(env_kwargs)
+    if "observation_mode" in kwargs:
+        raise ValueError("env_kwargs: set the observation with observation='table' or 'lidar', not observation_mode")
+    limit = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
+    try:
+        spec = gym.spec(env_id)
+    except gym.error.Error:
+        raise ValueError(f"env_id={env_id!r}: not a registered Gymnasium env (import rantzer_envs first)") from None
+    mode = {} if observation == "table" else {"observation_mode": observation}
+    recorded = gym.make(spec.id, **limit, **kwargs, **mode)
+    # the policy always acts on the table observation: a lidar dataset steps a table twin in lockstep
+    acting = recorded if observation == "table" else gym.make(spec.id, **limit, **kwargs)
+    return recorded, acting
+
+
+def _run_episode(collector: Any, acting: Any, plan: BenchPlan, k: int) -> EpisodeRecord:
+    planned = plan.episodes[k]
+    obs, _ = collector.reset(seed=planned.seed, options=planned.options)
+    twin = acting is not collector.env
+    if twin:
+        obs, _ = acting.reset(seed=planned.seed, options=planned.options)
+    act, gain = plan.actor(planned, acting)
+    steps = 0
+    while True:
+        action = np.asarray(act(obs), dtype=np.float32)
+        if not np.all(np.isfinite(action)):
+            raise ValueError(f"policy {plan.policy!r}: returned a non-finite action on seed {planned.seed}")
+        obs, _, terminated, truncated, info = collector.step(action)
+        if twin:
+            obs, _, t2, tr2, _ = acting.step(action)
+            if (t2, tr2) != (terminated, truncated) or not np.array_equal(
+                acting.unwrapped.position, collector.env.unwrapped.position
+            ):
+                raise RuntimeError(f"seed {planned.seed}: the table twin left the recorded env at step {steps}")
+        steps += 1
+        if terminated or truncated:
+            outcome = "success" if info["is_success"] else "collision" if info["collision"] else "timeout"
+            return EpisodeRecord(planned.seed, gain, steps, outcome if terminated else "timeout")
+
+
+def record_dataset(
+    policy: str,
+    suite: str = "random",
+    episodes: int = 10,
+    *,
+    seed: int = 0,
+    dataset_id: str | None = None,
+    out: str | os.PathLike[str] | None = None,
+    env_id: str = DEFAULT_ENV_ID,
+    observation: str = "table",
+    max_episode_steps: int | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+    description: str | None = None,
+) -> Any:
+    """Record ``policy`` on ``suite`` into a Minari dataset and return it (a ``minari.MinariDataset``).
+
+    Parameters
+    ----------
+    policy : str
+        A ``rantzer bench`` policy spec (``analytic:safe``, ``analytic:paper``, ``random``, ``sb3:PPO:model.zip``).
+    suite : {"random", "paper"}
+        ``random``: ``episodes`` random scenes of the env, seeds ``seed, seed + 1, ...``; ``paper``: the named
+        scenes from their own starts.
+    episodes : int
+        Episodes of the ``random`` suite.
+    seed : int
+        First seed (default 0; keep training data below the benchmark's evaluation seeds, ``1_000_000``).
+    dataset_id : str, optional
+        Minari id ``namespace/name-vN``; default :func:`default_dataset_id` ``(suite, policy)``.
+    out : path, optional
+        Minari datasets root (``MINARI_DATASETS_PATH``, default ``~/.minari/datasets``); the dataset is written
+        to ``out/<dataset_id>/`` and read back with ``minari.load_dataset(dataset_id)`` under that root.
+    env_id : str
+        A registered RantzerNav id (default :data:`DEFAULT_ENV_ID`).
+    observation : {"table", "lidar"}
+        What the dataset stores; the policy acts on the table observation either way.
+    max_episode_steps : int, optional
+        Time limit (default: the registered one); it is part of the recorded env spec.
+    env_kwargs : mapping, optional
+        Further env keyword arguments (recorded in the env spec).
+    """
+    minari = require_minari()
+    _check_inputs(observation, max_episode_steps)
+    plan = resolve_bench(policy, suite, episodes, seed)
+    dataset_id = default_dataset_id(suite, plan.policy) if dataset_id is None else dataset_id
+    with datasets_root(out):
+        _check_dataset_id(minari, dataset_id)
+        recorded, acting = _make_envs(env_id, observation, max_episode_steps, env_kwargs or {})
+        collector = minari.DataCollector(recorded, step_data_callback=RecordedInfos, record_infos=True)
+        try:
+            records = [_run_episode(collector, acting, plan, k) for k in range(len(plan.episodes))]
+            dataset = collector.create_dataset(
+                dataset_id=dataset_id,
+                eval_env=recorded.spec,
+                algorithm_name=plan.policy,
+                author=AUTHOR,
+                author_email="https://pypi.org/project/rantzer-envs/",
+                code_permalink="rantzer_envs.datasets.record_dataset",
+                description=description or _description(plan, env_id, observation),
+                requirements=[f"rantzer-envs=={_version()}"],
+            )
+        finally:
+            collector.close()
+            if acting is not recorded:
+                acting.close()
+        dataset.storage.update_metadata({"rantzer": _metadata(plan, env_id, observation, records)})
+        dataset.storage.update_episode_metadata([_episode_metadata(r) for r in records])
+    return dataset
+
+
+def _version() -> str:
+    from rantzer_envs import __version__
+
+    return __version__
+
+
+def _description(plan: BenchPlan, env_id: str, observation: str) -> str:
+    return (
+        f"{plan.policy} on the {plan.suite} suite of {env_id} ({len(plan.episodes)} episodes, {observation} "
+        "observations), recorded by rantzer_envs"
+    )
+
+
+def _metadata(plan: BenchPlan, env_id: str, observation: str, records: list[EpisodeRecord]) -> dict[str, Any]:
+    return {
+        "policy": plan.policy,
+        "suite": plan.suite,
+        "env_id": env_id,
+        "observation": observation,
+        "seeds": [r.seed for r in records],
+        "options": [e.options for e in plan.episodes],
+        "gains": [r.gain for r in records],
+        "outcomes": [r.outcome for r in records],
+        "steps": [r.steps for r in records],
+        "success_rate": sum(r.outcome == "success" for r in records) / len(records),
+        "rantzer_envs_version": _version(),
+    }
+
+
+def _episode_metadata(record: EpisodeRecord) -> dict[str, Any]:
+    return {"gain": math.nan if record.gain is None else record.gain, "outcome": record.outcome}
