@@ -13,7 +13,7 @@ import sys
 from typing import NoReturn
 
 #: Modules providing a subcommand.
-SUBCOMMANDS: tuple[str, ...] = ("rantzer_envs.audit.cli", "rantzer_envs.bench.cli")
+SUBCOMMANDS: tuple[str, ...] = ("rantzer_envs.audit.cli", "rantzer_envs.bench.cli", "rantzer_envs.datasets.cli")
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -87,7 +87,9 @@ def resolve_bench(policy: str, suite: str, episodes: int, seed: int) -> BenchPla
         if not isinstance(scene, NavScene):
             raise ValueError("env: reset the env before asking for its actor")
         q = base.position
-        episode = Episode(suite, planned_episode.index, planned_episode.seed, scene.with_start((float(q[0]), float(q[1]))))
+        episode = Episode(
+            suite, planned_episode.index, planned_episode.seed, scene.with_start((float(q[0]), float(q[1])))
+        )
         if spec.kind == "analytic" and spec.gain == "safe":  # the auditor once, not once per call below
             from rantzer_envs.audit import safe_gain
 

@@ -15,8 +15,8 @@ class MissingExtraError(ImportError):
 def require_minari() -> ModuleType:
     """The ``minari`` module, or :class:`MissingExtraError` with a one-line message naming the extra."""
     try:
-        import minari
         import jax.tree_util  # noqa: F401  (minari's DataCollector imports it at each step)
+        import minari
     except ImportError as exc:
         raise MissingExtraError(
             f"offline datasets need Minari ({exc.name or exc} is not installed): {EXTRA_HINT}"

@@ -39,7 +39,10 @@ AUTHOR = "rantzer_envs"
 
 
 def policy_slug(policy: str) -> str:
-    """The policy's part of a dataset id: ``analytic:safe`` -> ``analytic-safe``, ``sb3:PPO:m/bc.zip`` -> ``sb3-ppo-bc``."""
+    """The policy's part of a dataset id: ``analytic:safe`` -> ``analytic-safe``, ``sb3:PPO:m/bc.zip`` -> ``sb3-ppo-bc``
+
+    Characters other than ``a-z0-9`` become ``-`` (Minari ids allow ``[-_\\w]``).
+    """
     head, _, rest = policy.partition(":")
     if head == "sb3":
         algo, _, path = rest.partition(":")
@@ -136,12 +139,13 @@ def _make_envs(env_id: str, observation: str, max_episode_steps: int | None, env
     kwargs = dict(env_kwargs)
     if "observation_mode" in kwargs:
         raise ValueError("env_kwargs: set the observation with observation='table' or 'lidar', not observation_mode")
-    limit = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
+    limit: dict[str, Any] = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
     try:
         spec = gym.spec(env_id)
     except gym.error.Error:
-        raise ValueError(f"env_id={env_id!r}: not a registered Gymnasium env (import rantzer_envs first)") from None
-    mode = {} if observation == "table" else {"observation_mode": observation}
+        known = ", ".join(sorted(k for k in gym.registry if k.startswith("RantzerNav")))
+        raise ValueError(f"env_id={env_id!r}: not a registered env; RantzerNav ids: {known}") from None
+    mode: dict[str, Any] = {} if observation == "table" else {"observation_mode": observation}
     recorded = gym.make(spec.id, **limit, **kwargs, **mode)
     # the policy always acts on the table observation: a lidar dataset steps a table twin in lockstep
     acting = recorded if observation == "table" else gym.make(spec.id, **limit, **kwargs)
