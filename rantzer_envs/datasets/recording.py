@@ -135,8 +135,14 @@ def _check_dataset_id(minari: Any, dataset_id: str) -> None:
         raise ValueError(f"dataset_id={dataset_id!r}: a dataset already exists at {str(path)!r}; choose another id")
 
 
-def _make_envs(env_id: str, observation: str, max_episode_steps: int | None, env_kwargs: Mapping[str, Any]) -> Any:
-    kwargs = dict(env_kwargs)
+def make_envs(
+    env_id: str,
+    observation: str = "table",
+    max_episode_steps: int | None = None,
+    env_kwargs: Mapping[str, Any] | None = None,
+) -> tuple[gym.Env, gym.Env | None]:
+    """``(recorded, twin)``: the env whose observations are stored and, for lidar, the table env the policy acts on."""
+    kwargs = dict(env_kwargs or {})
     if "observation_mode" in kwargs:
         raise ValueError("env_kwargs: set the observation with observation='table' or 'lidar', not observation_mode")
     limit: dict[str, Any] = {} if max_episode_steps is None else {"max_episode_steps": max_episode_steps}
@@ -148,27 +154,32 @@ def _make_envs(env_id: str, observation: str, max_episode_steps: int | None, env
     mode: dict[str, Any] = {} if observation == "table" else {"observation_mode": observation}
     recorded = gym.make(spec.id, **limit, **kwargs, **mode)
     # the policy always acts on the table observation: a lidar dataset steps a table twin in lockstep
-    acting = recorded if observation == "table" else gym.make(spec.id, **limit, **kwargs)
-    return recorded, acting
+    twin = None if observation == "table" else gym.make(spec.id, **limit, **kwargs)
+    return recorded, twin
 
 
-def _run_episode(collector: Any, acting: Any, plan: BenchPlan, k: int) -> EpisodeRecord:
+def run_episode(env: Any, twin: Any, plan: BenchPlan, k: int) -> EpisodeRecord:
+    """Step episode ``k`` of ``plan`` in ``env`` (a ``DataCollector`` or a bare env) to its end.
+
+    ``twin``: None, or a table-observation env stepped in lockstep that the policy acts on (lidar datasets).
+    """
     planned = plan.episodes[k]
-    obs, _ = collector.reset(seed=planned.seed, options=planned.options)
-    twin = acting is not collector.env
-    if twin:
-        obs, _ = acting.reset(seed=planned.seed, options=planned.options)
+    obs, _ = env.reset(seed=planned.seed, options=planned.options)
+    acting = env
+    if twin is not None:
+        obs, _ = twin.reset(seed=planned.seed, options=planned.options)
+        acting = twin
     act, gain = plan.actor(planned, acting)
     steps = 0
     while True:
         action = np.asarray(act(obs), dtype=np.float32)
         if not np.all(np.isfinite(action)):
             raise ValueError(f"policy {plan.policy!r}: returned a non-finite action on seed {planned.seed}")
-        obs, _, terminated, truncated, info = collector.step(action)
-        if twin:
-            obs, _, t2, tr2, _ = acting.step(action)
+        obs, _, terminated, truncated, info = env.step(action)
+        if twin is not None:
+            obs, _, t2, tr2, _ = twin.step(action)
             if (t2, tr2) != (terminated, truncated) or not np.array_equal(
-                acting.unwrapped.position, collector.env.unwrapped.position
+                twin.unwrapped.position, env.unwrapped.position
             ):
                 raise RuntimeError(f"seed {planned.seed}: the table twin left the recorded env at step {steps}")
         steps += 1
@@ -224,10 +235,10 @@ def record_dataset(
     dataset_id = default_dataset_id(suite, plan.policy) if dataset_id is None else dataset_id
     with datasets_root(out):
         _check_dataset_id(minari, dataset_id)
-        recorded, acting = _make_envs(env_id, observation, max_episode_steps, env_kwargs or {})
+        recorded, twin = make_envs(env_id, observation, max_episode_steps, env_kwargs or {})
         collector = minari.DataCollector(recorded, step_data_callback=RecordedInfos, record_infos=True)
         try:
-            records = [_run_episode(collector, acting, plan, k) for k in range(len(plan.episodes))]
+            records = [run_episode(collector, twin, plan, k) for k in range(len(plan.episodes))]
             dataset = collector.create_dataset(
                 dataset_id=dataset_id,
                 eval_env=recorded.spec,
@@ -240,8 +251,8 @@ def record_dataset(
             )
         finally:
             collector.close()
-            if acting is not recorded:
-                acting.close()
+            if twin is not None:
+                twin.close()
         dataset.storage.update_metadata({"rantzer": _metadata(plan, env_id, observation, records)})
         dataset.storage.update_episode_metadata([_episode_metadata(r) for r in records])
     return dataset
