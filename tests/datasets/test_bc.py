@@ -1,0 +1,59 @@
+"""``baselines/bc.py``: a clone fitted from a recorded dataset, saved as a zip that ``rantzer bench`` loads."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+from dataset_helpers import TEST_ENV_ID
+
+from rantzer_envs.cli import main as rantzer_main
+from rantzer_envs.datasets import record_dataset
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def load_bc() -> ModuleType:
+    spec = importlib.util.spec_from_file_location("baselines_bc", ROOT / "baselines" / "bc.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["baselines_bc"] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_bc_fits_the_expert_and_bench_loads_the_zip(
+    tmp_path: Path, minari_root: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    record_dataset("analytic:paper", "random", 3, seed=0, env_id=TEST_ENV_ID, max_episode_steps=100)
+    bc = load_bc()
+    out = tmp_path / "bc.zip"
+    argv = ["--dataset", "rantzer/nav-random/analytic-paper-v0", "--out", str(out), "--epochs", "15"]
+    assert bc.main([*argv, "--datasets-root", str(minari_root), "--batch-size", "64"]) == 0
+    report = json.loads(out.with_suffix(".json").read_text())
+    assert report["samples"] == 300 and report["dataset_policy"] == "analytic:paper"
+    first, last = report["history"][0], report["history"][-1]
+    assert last["train_mse"] < 0.25 * first["train_mse"]  # the fit learned the expert's actions
+    bench_out = tmp_path / "bench"
+    args = ["bench", "--policy", f"sb3:PPO:{out}", "--suite", "random", "--episodes", "2", "--no-plots"]
+    assert rantzer_main([*args, "--out", str(bench_out)]) == 0
+    assert "sb3:PPO" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--dataset", "rantzer/nav-random/none-v0", "--out", "m.zip"], "cannot load it"),
+        (["--dataset", "rantzer/nav-random/none-v0", "--out", "m.pt"], "--out='m.pt'"),
+        (["--dataset", "x/y-v0", "--out", "m.zip", "--epochs", "0"], "--epochs=0"),
+        (["--dataset", "x/y-v0", "--out", "m.zip", "--learning-rate", "-1"], "--learning-rate=-1"),
+    ],
+)
+def test_bc_bad_input_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str], extra: list[str], needle: str) -> None:
+    assert load_bc().main(extra) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and needle in err[0], err
