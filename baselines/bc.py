@@ -77,7 +77,7 @@ def fit(
 
     rng = np.random.default_rng(seed)
     order = rng.permutation(obs.shape[0])
-    n_hold = int(round(holdout * obs.shape[0]))
+    n_hold = round(holdout * obs.shape[0])
     hold, train = order[:n_hold], order[n_hold:]
     x, y = th.as_tensor(obs), th.as_tensor(act)
     optimizer = th.optim.Adam(_actor_parameters(model), lr=learning_rate)
