@@ -15,6 +15,7 @@ import contextlib
 import math
 import os
 import re
+import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -188,6 +189,38 @@ def run_episode(env: Any, twin: Any, plan: BenchPlan, k: int) -> EpisodeRecord:
             return EpisodeRecord(planned.seed, gain, steps, outcome if terminated else "timeout")
 
 
+def open_collector(minari: Any, recorded: gym.Env) -> Any:
+    """``minari.DataCollector`` over ``recorded``, keeping the infos of :data:`RECORDED_INFOS`."""
+    return minari.DataCollector(recorded, step_data_callback=RecordedInfos, record_infos=True)
+
+
+def save_dataset(
+    collector: Any,
+    plan: BenchPlan,
+    dataset_id: str,
+    env_id: str,
+    observation: str,
+    records: list[EpisodeRecord],
+    description: str | None = None,
+) -> Any:
+    """Write the collected episodes as ``dataset_id`` with the env spec, an eval env and the ``"rantzer"`` metadata."""
+    recorded = collector.env
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="`author_email` is set to None")  # the package has none
+        dataset = collector.create_dataset(
+            dataset_id=dataset_id,
+            eval_env=recorded.spec,
+            algorithm_name=plan.policy,
+            author=AUTHOR,
+            code_permalink="rantzer_envs.datasets.record_dataset",
+            description=description or _description(plan, env_id, observation),
+            requirements=[f"rantzer-envs=={_version()}"],
+        )
+    dataset.storage.update_metadata({"rantzer": _metadata(plan, env_id, observation, records)})
+    dataset.storage.update_episode_metadata([_episode_metadata(r) for r in records])
+    return dataset
+
+
 def record_dataset(
     policy: str,
     suite: str = "random",
@@ -236,25 +269,14 @@ def record_dataset(
     with datasets_root(out):
         _check_dataset_id(minari, dataset_id)
         recorded, twin = make_envs(env_id, observation, max_episode_steps, env_kwargs or {})
-        collector = minari.DataCollector(recorded, step_data_callback=RecordedInfos, record_infos=True)
+        collector = open_collector(minari, recorded)
         try:
             records = [run_episode(collector, twin, plan, k) for k in range(len(plan.episodes))]
-            dataset = collector.create_dataset(
-                dataset_id=dataset_id,
-                eval_env=recorded.spec,
-                algorithm_name=plan.policy,
-                author=AUTHOR,
-                author_email="https://pypi.org/project/rantzer-envs/",
-                code_permalink="rantzer_envs.datasets.record_dataset",
-                description=description or _description(plan, env_id, observation),
-                requirements=[f"rantzer-envs=={_version()}"],
-            )
+            dataset = save_dataset(collector, plan, dataset_id, env_id, observation, records, description)
         finally:
             collector.close()
             if twin is not None:
                 twin.close()
-        dataset.storage.update_metadata({"rantzer": _metadata(plan, env_id, observation, records)})
-        dataset.storage.update_episode_metadata([_episode_metadata(r) for r in records])
     return dataset
 
 
