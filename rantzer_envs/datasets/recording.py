@@ -121,7 +121,7 @@ def _check_inputs(observation: str, max_episode_steps: int | None) -> None:
         raise ValueError(f"max_episode_steps={max_episode_steps!r}: must be an integer >= 1 or None")
 
 
-def _check_dataset_id(minari: Any, dataset_id: str) -> None:
+def _check_dataset_id(dataset_id: str) -> None:
     from minari.dataset.minari_dataset import parse_dataset_id
     from minari.storage.datasets_root_dir import get_dataset_path
 
@@ -267,7 +267,7 @@ def record_dataset(
     plan = resolve_bench(policy, suite, episodes, seed)
     dataset_id = default_dataset_id(suite, plan.policy) if dataset_id is None else dataset_id
     with datasets_root(out):
-        _check_dataset_id(minari, dataset_id)
+        _check_dataset_id(dataset_id)
         recorded, twin = make_envs(env_id, observation, max_episode_steps, env_kwargs or {})
         collector = open_collector(minari, recorded)
         try:

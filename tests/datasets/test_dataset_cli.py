@@ -94,3 +94,9 @@ def test_default_ids() -> None:
     assert default_dataset_id("paper", "analytic:paper=1.5") == "rantzer/nav-paper/analytic-paper-1-5-v0"
     assert policy_slug("sb3:PPO:baselines/models/bc-safe.zip") == "sb3-ppo-bc-safe"
     assert policy_slug("random") == "random"
+
+
+def test_only_the_adapter_imports_the_benchmark() -> None:
+    package = Path(__file__).resolve().parents[2] / "rantzer_envs" / "datasets"
+    importers = sorted(p.name for p in package.glob("*.py") if "rantzer_envs.bench" in p.read_text())
+    assert importers == ["bench_adapter.py"]
