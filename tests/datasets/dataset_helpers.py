@@ -11,7 +11,7 @@ import rantzer_envs  # noqa: F401  (registers the envs)
 from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy, scene_gain
 
 #: The env the dataset tests record on.
-TEST_ENV_ID = "RantzerNav-v0"
+TEST_ENV_ID = "RantzerNav-v1"
 #: Short enough that one of the three analytic:paper episodes below is truncated (157, 153 and 187 steps).
 LIMIT = 160
 

@@ -9,12 +9,13 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
-from dataset_helpers import TEST_ENV_ID
 
 from rantzer_envs.cli import main as rantzer_main
 from rantzer_envs.datasets import record_dataset
 
 ROOT = Path(__file__).resolve().parents[2]
+#: The env ``rantzer bench`` steps (its observations must be the clone's).
+BENCH_ENV_ID = "RantzerNav-v0"
 
 
 def load_bc() -> ModuleType:
@@ -29,7 +30,7 @@ def load_bc() -> ModuleType:
 def test_bc_fits_the_expert_and_bench_loads_the_zip(
     tmp_path: Path, minari_root: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    record_dataset("analytic:paper", "random", 3, seed=0, env_id=TEST_ENV_ID, max_episode_steps=100)
+    record_dataset("analytic:paper", "random", 3, seed=0, env_id=BENCH_ENV_ID, max_episode_steps=100)
     bc = load_bc()
     out = tmp_path / "bc.zip"
     argv = ["--dataset", "rantzer/nav-random/analytic-paper-v0", "--out", str(out), "--epochs", "15"]
