@@ -113,7 +113,8 @@ def sense_table(
     sensing_range : float
         ``s``: an obstacle is in range when ``|q - c_o| - R_o <= s``.
     d : float
-        The repulsion zone parameter: ``beta_o < d`` is active and must be kept.
+        The repulsion zone parameter: ``beta_o < d`` is active and must be kept (an array ``(B, 1)`` of one
+        value per row broadcasts too).
 
     Raises
     ------
@@ -122,6 +123,10 @@ def sense_table(
     """
     k = check_k(k)
     n, c = cx.shape
+    if not (cx.flags.c_contiguous and cy.flags.c_contiguous and radius.flags.c_contiguous and mask.flags.c_contiguous):
+        # e.g. transposed slot-major tables: row-major copies keep every later gather a flat index
+        cx, cy, radius = np.ascontiguousarray(cx), np.ascontiguousarray(cy), np.ascontiguousarray(radius)
+        mask = np.ascontiguousarray(mask)
     if c == 0:
         return Sensed(
             np.zeros((n, k, 2)), np.zeros((n, k)), np.zeros((n, k), bool), np.zeros(n, np.int64), np.full(n, np.inf)
@@ -138,17 +143,16 @@ def sense_table(
     if c > k and int(count.max()) > k:
         _check_dropped(q, flat[:, k:], valid, d2 - radius * radius < d, k, count)
     top = flat[:, :k]
+    w = top.shape[1]  # < k when there are fewer candidates than table rows: the rest stays zero
     ks = key.ravel()[top]
-    keep = ks < np.inf
-    gx = np.where(keep, ox.ravel()[top], 0.0)
-    gy = np.where(keep, oy.ravel()[top], 0.0)
-    rad = np.where(keep, radius.ravel()[top], 0.0)
-    clearance = ks[:, 0]
-    if top.shape[1] < k:  # fewer candidates than table rows: pad
-        pad = ((0, 0), (0, k - top.shape[1]))
-        gx, gy, rad = np.pad(gx, pad), np.pad(gy, pad), np.pad(rad, pad)
-        keep = np.pad(keep, pad)
-    return Sensed(np.stack((gx, gy), axis=-1), rad, keep, count, clearance)
+    offset = np.zeros((n, k, 2))
+    rad = np.zeros((n, k))
+    sensed = np.zeros((n, k), dtype=bool)
+    keep = np.less(ks, np.inf, out=sensed[:, :w])
+    np.copyto(offset[:, :w, 0], ox.ravel()[top], where=keep)
+    np.copyto(offset[:, :w, 1], oy.ravel()[top], where=keep)
+    np.copyto(rad[:, :w], radius.ravel()[top], where=keep)
+    return Sensed(offset, rad, sensed, count, ks[:, 0])
 
 
 def _check_dropped(
@@ -171,25 +175,29 @@ def sense_table_xy(
     sensed rows ``(dx, dy, R)`` nearest first (at most ``K``), the count in range before truncation, and the
     clearance (smallest ``|q - c| - R`` of the obstacles in range, inf if none).
     """
-    rows: list[tuple[float, int, float, float, float, float]] = []
+    rows: list[tuple[float, int, float, float, float]] = []
     sqrt = math.sqrt
-    for j, (cx, cy, r) in enumerate(obstacles):
+    j = 0
+    for cx, cy, r in obstacles:
         ox = cx - x
         oy = cy - y
-        d2 = ox * ox + oy * oy
-        surface = sqrt(d2) - r
+        surface = sqrt(ox * ox + oy * oy) - r
         if surface <= sensing_range:
-            rows.append((surface, j, ox, oy, r, d2 - r * r))
+            rows.append((surface, j, ox, oy, r))
+        j += 1
     count = len(rows)
-    if count > 1:
-        rows.sort()
-    clear = rows[0][0] if rows else math.inf
+    if count == 0:
+        return [], 0, math.inf
+    if count == 1:
+        row = rows[0]
+        return [(row[2], row[3], row[4])], 1, row[0]
+    rows.sort()
     if count > k:
-        n_active = sum(1 for row in rows if row[5] < d)
-        if any(row[5] < d for row in rows[k:]):
-            raise too_many_active(k, count, n_active, x, y)
+        active = [row[2] * row[2] + row[3] * row[3] - row[4] * row[4] < d for row in rows]
+        if any(active[k:]):
+            raise too_many_active(k, count, sum(active), x, y)
         del rows[k:]
-    return [(row[2], row[3], row[4]) for row in rows], count, clear
+    return [(row[2], row[3], row[4]) for row in rows], count, rows[0][0]
 
 
 def sense_walls(
@@ -206,15 +214,27 @@ def sense_walls(
     a wall is sensed when the robot disc (radius ``robot_radius``, a float or ``(B,)``) is within
     ``sensing_range`` of it and ``has_arena`` ``(B,)``. Masked offsets are zero.
     """
-    x = q[:, 0:1]
-    y = q[:, 1:2]
-    px = np.clip(x, lo[:, 0:1], hi[:, 0:1]) - x  # offset along a horizontal wall to its nearest point
-    py = np.clip(y, lo[:, 1:2], hi[:, 1:2]) - y
-    wx = np.concatenate((lo[:, 0:1] - x, hi[:, 0:1] - x, px, px), axis=1)
-    wy = np.concatenate((py, py, lo[:, 1:2] - y, hi[:, 1:2] - y), axis=1)
+    n = q.shape[0]
+    x = q[:, 0]
+    y = q[:, 1]
+    px = np.clip(x, lo[:, 0], hi[:, 0]) - x  # offset along a horizontal wall to its nearest point
+    py = np.clip(y, lo[:, 1], hi[:, 1]) - y
+    wx = np.empty((n, 4))
+    wy = np.empty((n, 4))
+    np.subtract(lo[:, 0], x, out=wx[:, 0])
+    np.subtract(hi[:, 0], x, out=wx[:, 1])
+    wx[:, 2] = px
+    wx[:, 3] = px
+    wy[:, 0] = py
+    wy[:, 1] = py
+    np.subtract(lo[:, 1], y, out=wy[:, 2])
+    np.subtract(hi[:, 1], y, out=wy[:, 3])
     rho = np.asarray(robot_radius, dtype=np.float64).reshape(-1, 1)
-    mask = (np.sqrt(wx * wx + wy * wy) - rho <= sensing_range) & has_arena[:, None]
-    offset = np.stack((np.where(mask, wx, 0.0), np.where(mask, wy, 0.0)), axis=-1)
+    mask = np.sqrt(wx * wx + wy * wy) - rho <= sensing_range
+    mask &= has_arena[:, None]
+    offset = np.zeros((n, 4, 2))
+    np.copyto(offset[:, :, 0], wx, where=mask)
+    np.copyto(offset[:, :, 1], wy, where=mask)
     return offset, mask
 
 
