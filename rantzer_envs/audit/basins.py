@@ -12,6 +12,7 @@ from rantzer_envs.audit.flows import navigation_flow
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.validation import as_int
 
 #: Flow settings for basin estimates: linearly implicit steps stay accurate at this ``dt`` (checked
 #: against scipy's LSODA in ``tests/audit/test_audit_basins.py``) and finish 10,000 starts in seconds.
@@ -69,9 +70,7 @@ class BasinEstimate:
 
 def check_seed(seed: object) -> int:
     """``seed`` as an int, or ``ValueError`` unless it is an integer ``>= 0``."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed={seed!r}: must be an integer >= 0")
-    return int(seed)
+    return as_int(seed, "seed", minimum=0)
 
 
 def clopper_pearson(successes: int, trials: int, level: float = 0.95) -> tuple[float, float]:
@@ -128,8 +127,7 @@ def estimate_basins(
     ``BASIN_MAX_STEPS``, at most 20,000. ``field`` (a field of ``scene``; default: indexed, each point
     sees only the obstacles whose zones reach it) evaluates the potential.
     """
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
-        raise ValueError(f"basins={samples!r}: must be an integer >= 1")
+    samples = as_int(samples, "basins", minimum=1)
     check_seed(seed)
     if field is None:
         from rantzer_envs.audit.geometry import AuditGeometry

@@ -9,6 +9,7 @@ from typing import Any
 
 from rantzer_envs.audit.formation import FormationReport, audit_formation
 from rantzer_envs.audit.report import AuditReport, audit_scene
+from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.scenes.io import load_formation
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 from rantzer_envs.scenes.presets import NAV_PRESETS, nav_scene
@@ -90,7 +91,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         description="Audit a navigation scene (or a formation) for convergence of the analytic controller.",
     )
     parser.add_argument("scene", metavar="SCENE", help="preset name or scene/formation file (.yaml/.yml/.json)")
-    parser.add_argument("--gain", type=_gain, default=None, help="k_a (k_f for formations); default 1.1 x paper bound")
+    parser.add_argument(
+        "--gain",
+        type=_gain,
+        default=None,
+        help=f"k_a (k_f for formations); default {PAPER_GAIN_FACTOR:g} x paper bound (PAPER_GAIN_FACTOR)",
+    )
     parser.add_argument("--basins", type=_basins, default=0, metavar="N", help="integrate N uniform random starts")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     parser.add_argument("--json", action="store_true", help="print the report as JSON")

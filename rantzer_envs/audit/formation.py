@@ -10,13 +10,11 @@ import numpy as np
 
 from rantzer_envs.audit.basins import check_seed, clopper_pearson
 from rantzer_envs.audit.flows import formation_flow
-from rantzer_envs.core.bounds import gain_bound_formation, m2
+from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation, m2
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec
-
-#: Default audited gain: bound (11) times this factor.
-DEFAULT_GAIN_FACTOR = 1.1
+from rantzer_envs.validation import as_int, as_real
 
 
 @dataclass(frozen=True)
@@ -116,22 +114,15 @@ def sample_configurations(spec: FormationSpec, count: int, rng: np.random.Genera
 def audit_formation(spec: FormationSpec, gain: float | None = None, basins: int = 0, seed: int = 0) -> FormationReport:
     """Bound (11) for ``spec`` and, with ``basins > 0``, the failure fraction of controller (8).
 
-    The default gain is ``1.1 x`` bound (11). Steps of the flow are ``dt = 0.05`` with a speed cap of
-    one tenth of the start box per unit time (the box sets the formation's length scale).
+    The default gain is ``PAPER_GAIN_FACTOR`` (1.1) x bound (11). Steps of the flow are ``dt = 0.05`` with a
+    speed cap of one tenth of the start box per unit time (the box sets the formation's length scale).
     """
     bound = gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
     if gain is None:
-        k_f = DEFAULT_GAIN_FACTOR * bound
+        k_f = PAPER_GAIN_FACTOR * bound
     else:
-        if (
-            isinstance(gain, bool)
-            or not isinstance(gain, (int, float, np.integer, np.floating))
-            or not 0 < gain < float("inf")
-        ):
-            raise ValueError(f"gain={gain!r}: must be a finite number > 0")
-        k_f = float(gain)
-    if isinstance(basins, bool) or not isinstance(basins, (int, np.integer)) or basins < 0:
-        raise ValueError(f"basins={basins!r}: must be an integer >= 0")
+        k_f = as_real(gain, "gain", minimum=0.0, strict=True)
+    basins = as_int(basins, "basins", minimum=0)
     check_seed(seed)
     estimate = None
     if basins:

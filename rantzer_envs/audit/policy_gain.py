@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import numpy as np
-
 from rantzer_envs.audit.spectrum import safe_gain
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.validation import as_real
 
 
 def safe_policy_gain(scene: NavScene, margin: float = 0.1, at_least_paper: bool = False) -> float:
@@ -22,12 +21,7 @@ def safe_policy_gain(scene: NavScene, margin: float = 0.1, at_least_paper: bool 
     ValueError
         If ``margin`` is negative or not finite.
     """
-    if (
-        isinstance(margin, bool)
-        or not isinstance(margin, (int, float, np.integer, np.floating))
-        or not 0 <= margin < float("inf")
-    ):
-        raise ValueError(f"margin={margin!r}: must be a finite number >= 0")
+    margin = as_real(margin, "margin", minimum=0.0)
     base = safe_gain(scene)  # validates the scene
     bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
     gain = (1.0 + margin) * (base if base > 0 else 1e-3 * (bound if bound > 0 else 1.0))

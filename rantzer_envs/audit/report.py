@@ -15,11 +15,9 @@ from rantzer_envs.audit.geometry import AuditGeometry
 from rantzer_envs.audit.progress import AuditProgress
 from rantzer_envs.audit.spectrum import trap_spectrum, zones_disjoint
 from rantzer_envs.audit.trace import trace_minimum
-from rantzer_envs.core.bounds import gain_bound_single, m1
+from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_single, m1
 from rantzer_envs.scenes.model import NavScene
-
-#: Default audited gain: the paper's bound (6) with this factor (1.0 when the scene has no obstacle).
-DEFAULT_GAIN_FACTOR = 1.1
+from rantzer_envs.validation import as_int, as_real
 
 
 @dataclass(frozen=True)
@@ -133,18 +131,13 @@ class AuditReport:
 
 
 def _check_gain(gain: object) -> float:
-    if isinstance(gain, bool) or not isinstance(gain, (int, float, np.integer, np.floating)):
-        raise ValueError(f"gain={gain!r}: must be a real number")
-    value = float(gain)
-    if not value > 0 or value == float("inf"):
-        raise ValueError(f"gain={gain!r}: must be a finite number > 0")
-    return value
+    return as_real(gain, "gain", minimum=0.0, strict=True)
 
 
 def default_gain(scene: NavScene) -> float:
-    """``1.1 x M m1`` (the gain-bounded controller just above bound (6)); 1.0 without obstacles."""
+    """``PAPER_GAIN_FACTOR x M m1`` (the gain-bounded controller just above bound (6)); 1.0 without obstacles."""
     bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
-    return DEFAULT_GAIN_FACTOR * bound if bound > 0 else 1.0
+    return PAPER_GAIN_FACTOR * bound if bound > 0 else 1.0
 
 
 def audit_scene(
@@ -156,7 +149,7 @@ def audit_scene(
     progress: bool = False,
     clustered: bool = True,
 ) -> AuditReport:
-    """Audit ``scene`` at ``gain`` (default :func:`default_gain`: ``1.1 x M m1``).
+    """Audit ``scene`` at ``gain`` (default :func:`default_gain`: ``PAPER_GAIN_FACTOR x M m1``).
 
     Parameters
     ----------
@@ -176,8 +169,7 @@ def audit_scene(
     if not isinstance(scene, NavScene):
         raise ValueError(f"scene={scene!r}: must be a NavScene")
     k_a = default_gain(scene) if gain is None else _check_gain(gain)
-    if isinstance(basins, bool) or not isinstance(basins, (int, np.integer)) or basins < 0:
-        raise ValueError(f"basins={basins!r}: must be an integer >= 0")
+    basins = as_int(basins, "basins", minimum=0)
     check_seed(seed)
     phases = ["index", "trace", "safe gain", "critical points"] + (["basins"] if basins else [])
     bar = AuditProgress(phases, enabled=progress)
