@@ -24,6 +24,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from rantzer_envs.audit.field import SceneField
+from rantzer_envs.audit.gamma import shape_groups
 from rantzer_envs.audit.geometry import AuditGeometry
 from rantzer_envs.audit.newton import newton_roots, polish
 from rantzer_envs.core.profile import FloatArray
@@ -107,20 +108,22 @@ def _grid_minima_many(
     if free.any():
         g = 2.0 * k * (flat[free] - field.goal) + grad_r[free]
         sq[free] = np.einsum("bi,bi->b", g, g)
-    out = []
-    offset = 0
-    for grid in grids:
-        ny, nx = grid.shape[:2]
-        val = np.full((ny + 2, nx + 2), np.inf)
-        val[1:-1, 1:-1] = sq[offset : offset + ny * nx].reshape(ny, nx)
-        offset += ny * nx
-        centre = val[1:-1, 1:-1]
+    offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g in grids])
+    out: list[FloatArray] = [np.zeros((0, 2))] * len(grids)
+    # grids of one shape (a map's congruent pairs) are compared as one stack: the same node tests
+    for shape, members in shape_groups(grids).items():
+        ny, nx = shape
+        val = np.full((len(members), ny + 2, nx + 2), np.inf)
+        for row, n in enumerate(members):
+            val[row, 1:-1, 1:-1] = sq[offsets[n] : offsets[n + 1]].reshape(ny, nx)
+        centre = val[:, 1:-1, 1:-1]
         is_min = np.isfinite(centre)
         for dy in (-1, 0, 1):
             for dx in (-1, 0, 1):
                 if dy or dx:
-                    is_min &= centre <= val[1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
-        out.append(grid[is_min])
+                    is_min &= centre <= val[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+        for row, n in enumerate(members):
+            out[n] = grids[n][is_min[row]]
     return out
 
 

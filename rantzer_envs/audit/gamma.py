@@ -10,6 +10,7 @@ arithmetic rather than Python overhead; every point is computed exactly as it wo
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal, overload
@@ -64,6 +65,12 @@ class AlignmentSample:
 
 
 def graded_axis(lo: float, hi: float, center: float, h0: float, hmax: float) -> FloatArray:
+    """:func:`_graded_axis` (read-only; congruent pairs of a map share their axes)."""
+    return _graded_axis(float(lo), float(hi), float(center), float(h0), float(hmax))
+
+
+@functools.lru_cache(maxsize=4096)
+def _graded_axis(lo: float, hi: float, center: float, h0: float, hmax: float) -> FloatArray:
     """Sorted nodes covering ``[lo, hi]``: spacing ``h0`` at ``center``, growing by ``GROWTH`` up to ``hmax``.
 
     The nodes are ``center +- (h_0 + ... + h_n)`` with ``h_{i+1} = min(GROWTH h_i, hmax)``, the last one on
@@ -87,7 +94,9 @@ def graded_axis(lo: float, hi: float, center: float, h0: float, hmax: float) -> 
         x = x[: past[0] + 1]
         x[-1] = end
         out.append(x)
-    return np.unique(np.concatenate(out))
+    nodes = np.unique(np.concatenate(out))
+    nodes.flags.writeable = False
+    return nodes
 
 
 def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
@@ -142,6 +151,14 @@ _EDGES = (
 )
 
 
+def shape_groups(grids: list[FloatArray]) -> dict[tuple[int, int], list[int]]:
+    """Indices of ``grids`` ``(ny, nx, 2)`` grouped by ``(ny, nx)``, ascending within a group."""
+    groups: dict[tuple[int, int], list[int]] = {}
+    for n, grid in enumerate(grids):
+        groups.setdefault((grid.shape[0], grid.shape[1]), []).append(n)
+    return groups
+
+
 def alignment_points_many(
     field: SceneField,
     grids: list[tuple[FloatArray, np.ndarray]],
@@ -171,23 +188,29 @@ def alignment_points_many(
         valid[region] = free
         inner = np.flatnonzero(region)[free]
         s[inner], opposed[inner] = _sine_of(grad[free], flat[inner] - field.goal)
-    pieces: list[list[FloatArray]] = []
+    pieces: list[list[FloatArray]] = [[] for _ in grids]
     ends_a, ends_b, signs, owners = [], [], [], []
-    offset = 0
-    for n, (grid, _) in enumerate(grids):
-        size = grid.shape[0] * grid.shape[1]
-        v = valid[offset : offset + size].reshape(grid.shape[:2])
-        sg = s[offset : offset + size].reshape(grid.shape[:2])
-        op = opposed[offset : offset + size].reshape(grid.shape[:2])
-        offset += size
-        pieces.append([grid[v & op & (sg == 0)]])
+    offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g, _ in grids])
+    # grids of one shape (a map's congruent pairs) are scanned as one stack; per grid the points come
+    # in the same (row-major) order as a scan of that grid alone
+    for (ny, nx), members in shape_groups([g for g, _ in grids]).items():
+        first = np.asarray(members, dtype=np.intp)
+        take = offsets[first][:, None] + np.arange(ny * nx)[None, :]
+        v = valid[take].reshape(-1, ny, nx)
+        sg = s[take].reshape(-1, ny, nx)
+        op = opposed[take].reshape(-1, ny, nx)
+        nodes = flat[take].reshape(-1, ny, nx, 2)
+        zero = v & op & (sg == 0)
+        for n, pts in zip(members, np.split(nodes[zero], np.cumsum(zero.reshape(len(members), -1).sum(1))[:-1])):
+            pieces[n].append(pts)
         for d, (a_sl, b_sl) in enumerate(_EDGES):
-            edge = v[a_sl] & v[b_sl] & (sg[a_sl] * sg[b_sl] < 0) & (op[a_sl] | op[b_sl])
+            a_st, b_st = (slice(None), *a_sl), (slice(None), *b_sl)
+            edge = v[a_st] & v[b_st] & (sg[a_st] * sg[b_st] < 0) & (op[a_st] | op[b_st])
             if edge.any():
-                ends_a.append(grid[a_sl][edge])
-                ends_b.append(grid[b_sl][edge])
-                signs.append(sg[a_sl][edge])
-                owners.append(np.full(int(edge.sum()), 2 * n + d))
+                ends_a.append(nodes[a_st][edge])
+                ends_b.append(nodes[b_st][edge])
+                signs.append(sg[a_st][edge])
+                owners.append(np.repeat(2 * first + d, edge.reshape(len(members), -1).sum(1)))
     if ends_a:
         a, b, sa = np.concatenate(ends_a), np.concatenate(ends_b), np.concatenate(signs)
         roots, owner = _bisect(field, a, b, sa), np.concatenate(owners)
