@@ -101,7 +101,8 @@ def _graded_axis(lo: float, hi: float, center: float, h0: float, hmax: float) ->
 
 def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
     """A grid ``(nv, nu, 2)`` over the lens of zones ``i, j``, graded towards their gap, and the mask
-    ``(nv, nu)`` of its nodes inside both zones."""
+    ``(nv, nu)`` of its nodes inside both zones. The grid spans the lens's extent along the centre line
+    and, across it, the lens's height plus one node on each side."""
     c, big_r, z = scene.centers, scene.inflated_radii, scene.zone_radii()
     axis = c[j] - c[i]
     dist = float(np.linalg.norm(axis))
@@ -115,6 +116,14 @@ def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
     hmax = 0.015 * scale
     u = graded_axis(float(u_lo), float(u_hi), float(big_r[i] + gap / 2.0), h0, hmax)
     v = graded_axis(-v_half, v_half, 0.0, h0, hmax)
+    # keep the rows that can meet the lens, |v| < half its height, and one more on each side: every node
+    # inside both zones and every edge between two of them stay as they were
+    mid = (dist * dist + z[i] ** 2 - z[j] ** 2) / (2.0 * dist)
+    if 0.0 <= mid <= dist and mid * mid < z[i] ** 2:
+        height = float(np.sqrt(z[i] ** 2 - mid * mid))
+        lo_row = max(int(np.searchsorted(v, -height, side="left")) - 1, 0)
+        hi_row = min(int(np.searchsorted(v, height, side="right")) + 1, v.size)
+        v = v[lo_row:hi_row]
     grid = c[i] + u[None, :, None] * u_hat + v[:, None, None] * v_hat
     region = (np.linalg.norm(grid - c[i], axis=-1) < z[i]) & (np.linalg.norm(grid - c[j], axis=-1) < z[j])
     return grid, region
