@@ -58,9 +58,9 @@ class SceneField:
         qa = np.asarray(q, dtype=np.float64)
         lead = qa.shape[:-1]
         flat = qa.reshape(-1, 2)
-        centers, radii, valid = self.index.gather(flat)
-        free, value, grad, hess = ncore.gathered_repulsion(
-            flat, centers, radii, valid, self.scene.repulsion, order, with_value
+        cx, cy, radii, valid = self.index.gather_xy(flat)
+        free, value, grad, hess = ncore.gathered_repulsion_xy(
+            flat, cx, cy, radii, valid, self.scene.repulsion, order, with_value
         )
         return lead, free, value, grad, hess
 
@@ -98,8 +98,8 @@ class SceneField:
     def free(self, q: ArrayLike) -> np.ndarray:
         """True outside every (inflated) obstacle of the scene, shape ``(...)``."""
         if self.index is not None:
-            lead, free, _v, _g, _h = self.local_terms(q, 0)
-            return free.reshape(lead)
+            qa = np.asarray(q, dtype=np.float64)
+            return self.index.free(qa.reshape(-1, 2)).reshape(qa.shape[:-1])
         betas = self.scene.betas(q)
         qa = np.asarray(q)
         return np.all(betas > 0, axis=-1) if betas.shape[-1] else np.ones(qa.shape[:-1], dtype=bool)

@@ -57,9 +57,20 @@ def navigation_flow(
     def converged(q: np.ndarray) -> np.ndarray:
         return np.linalg.norm(q - goal, axis=-1) < goal_tolerance
 
+    seen: list[np.ndarray] = []  # [q, free(q)] of the latest free-space test
+
     def free(q: np.ndarray) -> np.ndarray:
         if field is not None:
-            return field.free(q)
+            # a step that leaves free space is halved and tested again: test only the rows that moved
+            if seen and seen[0].shape == q.shape:
+                moved = np.any(q != seen[0], axis=1)
+                out = seen[1].copy()
+                if moved.any():
+                    out[moved] = field.free(q[moved])
+            else:
+                out = field.free(q)
+            seen[:] = [q.copy(), out]
+            return out
         betas = scene.betas(q)
         return np.all(betas > 0, axis=-1) if betas.shape[-1] else np.ones(q.shape[0], dtype=bool)
 

@@ -243,13 +243,14 @@ def _bisect(field: SceneField, a: FloatArray, b: FloatArray, sa: FloatArray) -> 
         every = bool(fixed.all())
         if not every:
             c, r, v = c[fixed], r[fixed], v[fixed]
+        cx, cy = np.ascontiguousarray(c[..., 0]), np.ascontiguousarray(c[..., 1])
     prof = field.scene.repulsion
     for _ in range(BISECTIONS):
         mid = 0.5 * (a + b)
         sm = np.empty(mid.shape[0])
         if fixed.any():
             at = mid if every else mid[fixed]
-            _f, _val, grad, _h = ncore.gathered_repulsion(at, c, r, v, prof, 1)
+            _f, _val, grad, _h = ncore.gathered_repulsion_xy(at, cx, cy, r, v, prof, 1)
             sm[fixed] = _sine_of(grad, at - field.goal)[0]
         if not fixed.all():
             sm[~fixed] = sine(field, mid[~fixed])[0]

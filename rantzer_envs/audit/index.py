@@ -193,6 +193,38 @@ class ZoneIndex:
         rows = self._table()[self.cells_of(q)]
         return rows[..., :2], rows[..., 2], rows[..., 3] > 0
 
+    def gather_xy(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+        """:meth:`gather` as contiguous ``(B, K)`` tables: centre x, centre y, inflated radius, valid."""
+        cells = self.cells_of(q)
+        safe, x, y, r = self._columns()
+        rows = safe[cells]
+        return x[rows], y[rows], r[rows], self.zone_table[cells] >= 0
+
+    def free(self, q: FloatArray) -> NDArray[np.bool_]:
+        """True where a point ``(B, 2)`` is finite and outside every inflated obstacle (``beta > 0`` for
+        every obstacle; the obstacles a point is inside are among those listed for its cell)."""
+        cells = self.cells_of(q)
+        safe, x, y, r = self._columns()
+        rows = safe[cells]
+        dx = q[:, 0, None] - x[rows]
+        dy = q[:, 1, None] - y[rows]
+        rr = r[rows]
+        inside = (self.zone_table[cells] >= 0) & (dx * dx + dy * dy - rr * rr <= 0)
+        return np.asarray(np.all(np.isfinite(q), axis=-1) & ~inside.any(axis=1))
+
+    def _columns(self) -> tuple[IntArray, FloatArray, FloatArray, FloatArray]:
+        """The zone table with padding pointing at obstacle 0, and the obstacles' x, y and inflated radius."""
+        cached = self.__dict__.get("_columns_cache")
+        if cached is None:
+            cached = (
+                np.where(self.zone_table >= 0, self.zone_table, 0),
+                np.ascontiguousarray(self.centers[:, 0]),
+                np.ascontiguousarray(self.centers[:, 1]),
+                np.ascontiguousarray(self.inflated),
+            )
+            object.__setattr__(self, "_columns_cache", cached)
+        return cached
+
     def _table(self) -> FloatArray:
         """``(C + 1, K, 4)``: centre x, centre y, inflated radius and 1.0 / 0.0 for valid rows."""
         cached = self.__dict__.get("_gathered")

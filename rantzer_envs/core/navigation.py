@@ -343,13 +343,28 @@ def gathered_repulsion(
     value, gradient, hessian : ndarray, shapes (B,), (B, 2), (B, 2, 2)
         ``nan`` (derivatives) or ``+inf`` (value) at points that are not free.
     """
-    qa = np.asarray(q, dtype=np.float64)
     c = np.asarray(centers, dtype=np.float64)
+    return gathered_repulsion_xy(q, c[..., 0], c[..., 1], radii, valid, profile, order, with_value)
+
+
+def gathered_repulsion_xy(
+    q: ArrayLike,
+    center_x: ArrayLike,
+    center_y: ArrayLike,
+    radii: ArrayLike,
+    valid: ArrayLike,
+    profile: RepulsiveProfile,
+    order: int,
+    with_value: bool = False,
+) -> tuple[NDArray[np.bool_], FloatArray, FloatArray, FloatArray]:
+    """:func:`gathered_repulsion` with the centre coordinates of the table given apart, ``(B, K)`` each
+    (contiguous tables make the per-point arithmetic cheaper; the same operations, the same numbers)."""
+    qa = np.asarray(q, dtype=np.float64)
     r = np.asarray(radii, dtype=np.float64)
     mask = np.asarray(valid, dtype=bool)
     n = qa.shape[0]
-    dx = qa[:, 0, None] - c[..., 0]
-    dy = qa[:, 1, None] - c[..., 1]
+    dx = qa[:, 0, None] - np.asarray(center_x, dtype=np.float64)
+    dy = qa[:, 1, None] - np.asarray(center_y, dtype=np.float64)
     beta = dx * dx + dy * dy - r * r
     active = mask & (beta < profile.d)
     rows, cols = np.nonzero(active)
