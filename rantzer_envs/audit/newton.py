@@ -71,11 +71,11 @@ def _backtrack(
     n = qa.shape[0]
     first = np.zeros(n, dtype=np.intp)
     accepted = np.zeros(n, dtype=bool)
-    # the full step first for every point, then all shorter steps at once for the points it failed:
-    # the same choice as trying every level for every point, at a fraction of the evaluations
-    for levels, todo in ((slice(0, 1), np.arange(n)), (slice(1, LEVELS), None)):
-        if todo is None:
-            todo = np.flatnonzero(~accepted)
+    # the full step first for every point, then the next three levels at once for the points it failed,
+    # then all the others for the rest: the same choice as trying every level for every point, at a
+    # fraction of the evaluations
+    for levels in (slice(0, 1), slice(1, 4), slice(4, LEVELS)):
+        todo = np.arange(n) if levels.start == 0 else np.flatnonzero(~accepted)
         if todo.size == 0:
             break
         tl = ts[levels]
