@@ -1,0 +1,117 @@
+"""The auditor's faster paths give the numbers of the plain ones, bit for bit: contiguous kernel tables, the
+direct free-space test, lens grids scanned as stacks, grids trimmed to the lens and staged line searches."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rantzer_envs.audit.critical import _grid_minima_many
+from rantzer_envs.audit.field import SceneField
+from rantzer_envs.audit.gamma import alignment_points_many, graded_axis, pair_grid
+from rantzer_envs.audit.geometry import AuditGeometry
+from rantzer_envs.audit.index import ZoneIndex
+from rantzer_envs.audit.newton import LEVELS, _backtrack
+from rantzer_envs.core import navigation as ncore
+from rantzer_envs.scenes import NavScene, gap_trap, random_scene
+from tests.audit.test_audit_index import grid_map, mixed_radii
+
+SCENES = [gap_trap(), random_scene(np.random.default_rng(3)), grid_map(6, 5), mixed_radii()]
+
+
+def _probe_points(scene: NavScene, n: int = 3000) -> np.ndarray:
+    rng = np.random.default_rng(11)
+    lo, hi = scene.centers.min(axis=0) - 2, scene.centers.max(axis=0) + 2
+    q = rng.uniform(lo, hi, size=(n, 2))
+    o = rng.integers(len(scene.obstacles), size=n // 3)
+    ang = rng.uniform(0, 2 * np.pi, size=o.size)
+    rad = scene.inflated_radii[o] * rng.uniform(0.9, 1.05, size=o.size)
+    near = scene.centers[o] + rad[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    return np.concatenate([q, near, [[np.nan, 0.0], [0.0, np.inf]]])
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
+def test_contiguous_tables_and_free_test_give_the_same_numbers(scene):
+    index = ZoneIndex.build(scene)
+    q = _probe_points(scene)
+    centers, radii, valid = index.gather(q)
+    cx, cy, r2, v2 = index.gather_xy(q)
+    np.testing.assert_array_equal(np.stack([cx, cy], axis=-1)[valid], centers[valid])
+    np.testing.assert_array_equal(r2[valid], radii[valid])
+    np.testing.assert_array_equal(v2, valid)
+    for order in (0, 1, 2):
+        plain = ncore.gathered_repulsion(q, centers, radii, valid, scene.repulsion, order, True)
+        split = ncore.gathered_repulsion_xy(q, cx, cy, r2, v2, scene.repulsion, order, True)
+        for a, b in zip(plain, split):
+            np.testing.assert_array_equal(a, b)
+    free = ncore.gathered_repulsion(q, centers, radii, valid, scene.repulsion, 0)[0]
+    assert (~free).sum() > 50
+    np.testing.assert_array_equal(index.free(q), free)
+    np.testing.assert_array_equal(SceneField(scene, index=index).free(q.reshape(-1, 1, 2)), free.reshape(-1, 1))
+
+
+def _untrimmed_grid(scene: NavScene, i: int, j: int) -> tuple[np.ndarray, np.ndarray]:
+    """The lens grid spanning the smaller zone's diameter across the centre line (before trimming)."""
+    c, big_r, z = scene.centers, scene.inflated_radii, scene.zone_radii()
+    axis = c[j] - c[i]
+    dist = float(np.linalg.norm(axis))
+    u_hat = axis / dist
+    v_hat = np.array([-u_hat[1], u_hat[0]])
+    gap = dist - big_r[i] - big_r[j]
+    scale = float(min(z[i], z[j]))
+    h0 = float(np.clip(gap / 8.0, 1e-6 * scale, 0.005 * scale))
+    hmax = 0.015 * scale
+    u = graded_axis(max(-z[i], dist - z[j]), min(z[i], dist + z[j]), float(big_r[i] + gap / 2.0), h0, hmax)
+    v = graded_axis(-scale, scale, 0.0, h0, hmax)
+    grid = c[i] + u[None, :, None] * u_hat + v[:, None, None] * v_hat
+    region = (np.linalg.norm(grid - c[i], axis=-1) < z[i]) & (np.linalg.norm(grid - c[j], axis=-1) < z[j])
+    return grid, region
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
+def test_lens_grids_keep_every_node_in_the_lens_and_stacks_scan_like_single_grids(scene):
+    geo = AuditGeometry.of(scene)
+    assert geo.pairs
+    trimmed = [pair_grid(scene, i, j) for i, j in geo.pairs]
+    full = [_untrimmed_grid(scene, i, j) for i, j in geo.pairs]
+    assert sum(g.size for g, _ in trimmed) < sum(g.size for g, _ in full)
+    for (g, r), (gf, rf) in zip(trimmed, full):
+        np.testing.assert_array_equal(g[r], gf[rf])  # the same lens nodes, in the same order
+    field = geo.field
+    together = alignment_points_many(field, trimmed)
+    for (g, r), pts, pts_full in zip(trimmed, together, alignment_points_many(field, full)):
+        np.testing.assert_array_equal(pts, alignment_points_many(field, [(g, r)])[0])
+        np.testing.assert_array_equal(pts, pts_full)
+    grids = [g for g, _ in trimmed]
+    for k in (0.05, 0.2):
+        for g, found in zip(grids, _grid_minima_many(field, grids, k)):
+            np.testing.assert_array_equal(found, _grid_minima_many(field, [g], k)[0])
+
+
+def test_graded_axes_are_shared_and_read_only():
+    a = graded_axis(-1.0, 1.0, 0.1, 1e-3, 0.02)
+    assert graded_axis(-1.0, 1.0, 0.1, 1e-3, 0.02) is a
+    with pytest.raises(ValueError):
+        a[0] = 0.0
+
+
+def test_staged_line_search_takes_the_first_acceptable_level():
+    """``_backtrack`` tries the levels in stages: the accepted step is the longest acceptable one."""
+    rng = np.random.default_rng(8)
+    n = 400
+    qa = np.stack([np.arange(n, dtype=np.float64), np.zeros(n)], axis=1)  # trial points (b, t): b names the point
+    step = np.tile([0.0, 1.0], (n, 1))
+    ka = np.full(n, 0.1)
+    table = rng.normal(size=(n, LEVELS)) + 1.5  # merit of point b at level l (acceptable about 7% of the time)
+
+    def merit(points: np.ndarray, gains: np.ndarray) -> np.ndarray:
+        level = np.rint(-np.log2(points[:, 1])).astype(int)
+        return table[points[:, 0].astype(int), level]
+
+    base, slope = np.zeros(n), np.full(n, -1e-3)
+    _q, t, accepted = _backtrack(None, qa, ka, step, merit, base, slope)  # type: ignore[arg-type]
+    ts = 0.5 ** np.arange(LEVELS)
+    good = table <= base[:, None] + ts[None, :] * slope[:, None]
+    np.testing.assert_array_equal(accepted, good.any(axis=1))
+    np.testing.assert_array_equal(t[accepted], ts[np.argmax(good, axis=1)][accepted])
+    assert 0 < accepted.sum() < n and np.any(np.argmax(good, axis=1)[accepted] >= 4)
