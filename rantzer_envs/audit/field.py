@@ -52,7 +52,7 @@ class SceneField:
     def local_terms(
         self, q: ArrayLike, order: int, with_value: bool = False
     ) -> tuple[tuple[int, ...], np.ndarray, FloatArray, FloatArray, FloatArray]:
-        """Leading shape and :func:`~rantzer_envs.core.navigation.gathered_repulsion` of the points
+        """Leading shape and :func:`~rantzer_envs.core.navigation.gathered_repulsion_xy` of the points
         ``(..., 2)`` (flattened) with the obstacles the index lists for them."""
         assert self.index is not None
         qa = np.asarray(q, dtype=np.float64)
