@@ -95,7 +95,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
         "--gain",
         type=_gain,
         default=None,
-        help=f"k_a (k_f for formations); default {PAPER_GAIN_FACTOR:g} x paper bound (PAPER_GAIN_FACTOR)",
+        help=f"k_a (k_f for formations); default {PAPER_GAIN_FACTOR:g} x paper bound",
     )
     parser.add_argument("--basins", type=_basins, default=0, metavar="N", help="integrate N uniform random starts")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random starts")

@@ -168,6 +168,37 @@ def shape_groups(grids: list[FloatArray]) -> dict[tuple[int, int], list[int]]:
     return groups
 
 
+def grid_minima_many(
+    field: SceneField, grids: list[FloatArray], k: float, node_terms: tuple[np.ndarray, FloatArray] | None = None
+) -> list[FloatArray]:
+    """Nodes of each grid ``(ny, nx, 2)`` where ``|grad phi_k|^2`` is no larger than at its 8 neighbours
+    (non-free nodes count as ``+inf``), the gradients of all grids evaluated in one batch (or taken from
+    ``node_terms``, ``field.free_and_gradient`` of the concatenated nodes)."""
+    flat = np.concatenate([g.reshape(-1, 2) for g in grids])
+    free, grad_r = field.free_and_gradient(flat) if node_terms is None else node_terms
+    sq = np.full(flat.shape[0], np.inf)
+    if free.any():
+        g = 2.0 * k * (flat[free] - field.goal) + grad_r[free]
+        sq[free] = np.einsum("bi,bi->b", g, g)
+    offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g in grids])
+    out: list[FloatArray] = [np.zeros((0, 2))] * len(grids)
+    # grids of one shape (a map's congruent pairs) are compared as one stack: the same node tests
+    for shape, members in shape_groups(grids).items():
+        ny, nx = shape
+        val = np.full((len(members), ny + 2, nx + 2), np.inf)
+        for row, n in enumerate(members):
+            val[row, 1:-1, 1:-1] = sq[offsets[n] : offsets[n + 1]].reshape(ny, nx)
+        centre = val[:, 1:-1, 1:-1]
+        is_min = np.isfinite(centre)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dy or dx:
+                    is_min &= centre <= val[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+        for row, n in enumerate(members):
+            out[n] = grids[n][is_min[row]]
+    return out
+
+
 def alignment_points_many(
     field: SceneField,
     grids: list[tuple[FloatArray, np.ndarray]],

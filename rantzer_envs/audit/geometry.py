@@ -21,6 +21,7 @@ from rantzer_envs.audit.gamma import (
     AlignmentSample,
     alignment_points_many,
     evaluate_alignment,
+    grid_minima_many,
     pair_grid,
 )
 from rantzer_envs.audit.index import IntArray, ZoneIndex, cluster_labels, overlapping_pairs
@@ -86,20 +87,16 @@ class AuditGeometry:
 
     def pair_minima(self, k: float) -> list[FloatArray]:
         """Nodes of each lens grid where ``|grad phi_k|^2`` is no larger than at its 8 neighbours."""
-        from rantzer_envs.audit.critical import _grid_minima_many
-
         cached = self._cache.get(f"minima {float(k)!r}")
         if cached is not None:
             return list(cached)  # type: ignore[call-overload]
         out: list[FloatArray] = []
         for batch in self.pair_batches():
-            out += _grid_minima_many(self.field, [g for _, g, _r in batch], k)
+            out += grid_minima_many(self.field, [g for _, g, _r in batch], k)
         return out
 
     def gamma(self) -> tuple[AlignmentSample, IntArray]:
         """``Gamma`` over every lens, with the pair each point came from ``(n,)`` (computed once)."""
-        from rantzer_envs.audit.critical import _grid_minima_many
-
         cached = self._cache.get("gamma")
         if cached is None:
             parts, owners = [], []
@@ -110,7 +107,7 @@ class AuditGeometry:
                 if gains:
                     terms = self.field.free_and_gradient(np.concatenate([g.reshape(-1, 2) for _, g, _r in batch]))
                     for k in gains:
-                        minima[k] += _grid_minima_many(self.field, [g for _, g, _r in batch], k, terms)
+                        minima[k] += grid_minima_many(self.field, [g for _, g, _r in batch], k, terms)
                 found = alignment_points_many(self.field, [(g, r) for _, g, r in batch], terms)
                 pair_of = np.concatenate(
                     [np.full(p.shape[0], n, dtype=np.intp) for (n, _g, _r), p in zip(batch, found)]

@@ -6,9 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rantzer_envs.audit.critical import _grid_minima_many
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.gamma import alignment_points_many, graded_axis, pair_grid
+from rantzer_envs.audit.gamma import alignment_points_many, graded_axis, grid_minima_many, pair_grid
 from rantzer_envs.audit.geometry import AuditGeometry
 from rantzer_envs.audit.index import ZoneIndex
 from rantzer_envs.audit.newton import LEVELS, _backtrack
@@ -84,8 +83,8 @@ def test_lens_grids_keep_every_node_in_the_lens_and_stacks_scan_like_single_grid
         np.testing.assert_array_equal(pts, pts_full)
     grids = [g for g, _ in trimmed]
     for k in (0.05, 0.2):
-        for g, found in zip(grids, _grid_minima_many(field, grids, k)):
-            np.testing.assert_array_equal(found, _grid_minima_many(field, [g], k)[0])
+        for g, found in zip(grids, grid_minima_many(field, grids, k)):
+            np.testing.assert_array_equal(found, grid_minima_many(field, [g], k)[0])
 
 
 def test_graded_axes_are_shared_and_read_only():
