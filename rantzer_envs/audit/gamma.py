@@ -10,6 +10,7 @@ arithmetic rather than Python overhead; every point is computed exactly as it wo
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Literal, overload
@@ -64,6 +65,12 @@ class AlignmentSample:
 
 
 def graded_axis(lo: float, hi: float, center: float, h0: float, hmax: float) -> FloatArray:
+    """:func:`_graded_axis` (read-only; congruent pairs of a map share their axes)."""
+    return _graded_axis(float(lo), float(hi), float(center), float(h0), float(hmax))
+
+
+@functools.lru_cache(maxsize=4096)
+def _graded_axis(lo: float, hi: float, center: float, h0: float, hmax: float) -> FloatArray:
     """Sorted nodes covering ``[lo, hi]``: spacing ``h0`` at ``center``, growing by ``GROWTH`` up to ``hmax``.
 
     The nodes are ``center +- (h_0 + ... + h_n)`` with ``h_{i+1} = min(GROWTH h_i, hmax)``, the last one on
@@ -87,12 +94,15 @@ def graded_axis(lo: float, hi: float, center: float, h0: float, hmax: float) -> 
         x = x[: past[0] + 1]
         x[-1] = end
         out.append(x)
-    return np.unique(np.concatenate(out))
+    nodes = np.unique(np.concatenate(out))
+    nodes.flags.writeable = False
+    return nodes
 
 
 def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
     """A grid ``(nv, nu, 2)`` over the lens of zones ``i, j``, graded towards their gap, and the mask
-    ``(nv, nu)`` of its nodes inside both zones."""
+    ``(nv, nu)`` of its nodes inside both zones. The grid spans the lens's extent along the centre line
+    and, across it, the lens's height plus one node on each side."""
     c, big_r, z = scene.centers, scene.inflated_radii, scene.zone_radii()
     axis = c[j] - c[i]
     dist = float(np.linalg.norm(axis))
@@ -106,6 +116,14 @@ def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
     hmax = 0.015 * scale
     u = graded_axis(float(u_lo), float(u_hi), float(big_r[i] + gap / 2.0), h0, hmax)
     v = graded_axis(-v_half, v_half, 0.0, h0, hmax)
+    # keep the rows that can meet the lens, |v| < half its height, and one more on each side: every node
+    # inside both zones and every edge between two of them stay as they were
+    mid = (dist * dist + z[i] ** 2 - z[j] ** 2) / (2.0 * dist)
+    if 0.0 <= mid <= dist and mid * mid < z[i] ** 2:
+        height = float(np.sqrt(z[i] ** 2 - mid * mid))
+        lo_row = max(int(np.searchsorted(v, -height, side="left")) - 1, 0)
+        hi_row = min(int(np.searchsorted(v, height, side="right")) + 1, v.size)
+        v = v[lo_row:hi_row]
     grid = c[i] + u[None, :, None] * u_hat + v[:, None, None] * v_hat
     region = (np.linalg.norm(grid - c[i], axis=-1) < z[i]) & (np.linalg.norm(grid - c[j], axis=-1) < z[j])
     return grid, region
@@ -142,6 +160,45 @@ _EDGES = (
 )
 
 
+def shape_groups(grids: list[FloatArray]) -> dict[tuple[int, int], list[int]]:
+    """Indices of ``grids`` ``(ny, nx, 2)`` grouped by ``(ny, nx)``, ascending within a group."""
+    groups: dict[tuple[int, int], list[int]] = {}
+    for n, grid in enumerate(grids):
+        groups.setdefault((grid.shape[0], grid.shape[1]), []).append(n)
+    return groups
+
+
+def grid_minima_many(
+    field: SceneField, grids: list[FloatArray], k: float, node_terms: tuple[np.ndarray, FloatArray] | None = None
+) -> list[FloatArray]:
+    """Nodes of each grid ``(ny, nx, 2)`` where ``|grad phi_k|^2`` is no larger than at its 8 neighbours
+    (non-free nodes count as ``+inf``), the gradients of all grids evaluated in one batch (or taken from
+    ``node_terms``, ``field.free_and_gradient`` of the concatenated nodes)."""
+    flat = np.concatenate([g.reshape(-1, 2) for g in grids])
+    free, grad_r = field.free_and_gradient(flat) if node_terms is None else node_terms
+    sq = np.full(flat.shape[0], np.inf)
+    if free.any():
+        g = 2.0 * k * (flat[free] - field.goal) + grad_r[free]
+        sq[free] = np.einsum("bi,bi->b", g, g)
+    offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g in grids])
+    out: list[FloatArray] = [np.zeros((0, 2))] * len(grids)
+    # grids of one shape (a map's congruent pairs) are compared as one stack: the same node tests
+    for shape, members in shape_groups(grids).items():
+        ny, nx = shape
+        val = np.full((len(members), ny + 2, nx + 2), np.inf)
+        for row, n in enumerate(members):
+            val[row, 1:-1, 1:-1] = sq[offsets[n] : offsets[n + 1]].reshape(ny, nx)
+        centre = val[:, 1:-1, 1:-1]
+        is_min = np.isfinite(centre)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if dy or dx:
+                    is_min &= centre <= val[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+        for row, n in enumerate(members):
+            out[n] = grids[n][is_min[row]]
+    return out
+
+
 def alignment_points_many(
     field: SceneField,
     grids: list[tuple[FloatArray, np.ndarray]],
@@ -171,23 +228,29 @@ def alignment_points_many(
         valid[region] = free
         inner = np.flatnonzero(region)[free]
         s[inner], opposed[inner] = _sine_of(grad[free], flat[inner] - field.goal)
-    pieces: list[list[FloatArray]] = []
+    pieces: list[list[FloatArray]] = [[] for _ in grids]
     ends_a, ends_b, signs, owners = [], [], [], []
-    offset = 0
-    for n, (grid, _) in enumerate(grids):
-        size = grid.shape[0] * grid.shape[1]
-        v = valid[offset : offset + size].reshape(grid.shape[:2])
-        sg = s[offset : offset + size].reshape(grid.shape[:2])
-        op = opposed[offset : offset + size].reshape(grid.shape[:2])
-        offset += size
-        pieces.append([grid[v & op & (sg == 0)]])
+    offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g, _ in grids])
+    # grids of one shape (a map's congruent pairs) are scanned as one stack; per grid the points come
+    # in the same (row-major) order as a scan of that grid alone
+    for (ny, nx), members in shape_groups([g for g, _ in grids]).items():
+        first = np.asarray(members, dtype=np.intp)
+        take = offsets[first][:, None] + np.arange(ny * nx)[None, :]
+        v = valid[take].reshape(-1, ny, nx)
+        sg = s[take].reshape(-1, ny, nx)
+        op = opposed[take].reshape(-1, ny, nx)
+        nodes = flat[take].reshape(-1, ny, nx, 2)
+        zero = v & op & (sg == 0)
+        for n, pts in zip(members, np.split(nodes[zero], np.cumsum(zero.reshape(len(members), -1).sum(1))[:-1])):
+            pieces[n].append(pts)
         for d, (a_sl, b_sl) in enumerate(_EDGES):
-            edge = v[a_sl] & v[b_sl] & (sg[a_sl] * sg[b_sl] < 0) & (op[a_sl] | op[b_sl])
+            a_st, b_st = (slice(None), *a_sl), (slice(None), *b_sl)
+            edge = v[a_st] & v[b_st] & (sg[a_st] * sg[b_st] < 0) & (op[a_st] | op[b_st])
             if edge.any():
-                ends_a.append(grid[a_sl][edge])
-                ends_b.append(grid[b_sl][edge])
-                signs.append(sg[a_sl][edge])
-                owners.append(np.full(int(edge.sum()), 2 * n + d))
+                ends_a.append(nodes[a_st][edge])
+                ends_b.append(nodes[b_st][edge])
+                signs.append(sg[a_st][edge])
+                owners.append(np.repeat(2 * first + d, edge.reshape(len(members), -1).sum(1)))
     if ends_a:
         a, b, sa = np.concatenate(ends_a), np.concatenate(ends_b), np.concatenate(signs)
         roots, owner = _bisect(field, a, b, sa), np.concatenate(owners)
@@ -211,13 +274,14 @@ def _bisect(field: SceneField, a: FloatArray, b: FloatArray, sa: FloatArray) -> 
         every = bool(fixed.all())
         if not every:
             c, r, v = c[fixed], r[fixed], v[fixed]
+        cx, cy = np.ascontiguousarray(c[..., 0]), np.ascontiguousarray(c[..., 1])
     prof = field.scene.repulsion
     for _ in range(BISECTIONS):
         mid = 0.5 * (a + b)
         sm = np.empty(mid.shape[0])
         if fixed.any():
             at = mid if every else mid[fixed]
-            _f, _val, grad, _h = ncore.gathered_repulsion(at, c, r, v, prof, 1)
+            _f, _val, grad, _h = ncore.gathered_repulsion_xy(at, cx, cy, r, v, prof, 1)
             sm[fixed] = _sine_of(grad, at - field.goal)[0]
         if not fixed.all():
             sm[~fixed] = sine(field, mid[~fixed])[0]
