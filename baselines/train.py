@@ -1,12 +1,14 @@
-"""Train a Stable-Baselines3 agent on RantzerNav-v0 or a formation (shared policy); save model + metadata.
+"""Train a Stable-Baselines3 agent on RantzerNav (default RantzerNav-v1) or a formation; save model + metadata.
 
 Usage::
 
+    python baselines/train.py --algo ppo --seed 0 --out baselines/models   # RantzerNav-v1
     python baselines/train.py --env RantzerNav-v0 --algo ppo --seed 0 --out baselines/models
     python baselines/train.py --env formation:square --algo ppo --seed 0 --out baselines/models
 
 Writes ``OUT/<algo>-<env>.zip``, ``OUT/<algo>-<env>.vecnormalize.pkl`` (if the hyperparameters normalise) and
-``OUT/<algo>-<env>.json`` (command, seed, steps, wall time, package versions, evaluation results). Observation
+``OUT/<algo>-<env>.json`` (command, env id and ``env_version``, seed, steps, wall time, package versions,
+evaluation results; ``rantzer bench`` runs the zip on the ``env_version`` recorded there). Observation
 normalisation is baked into the zip (:mod:`rantzer_envs.sb3.obs_normalizer`): the zip alone acts on raw
 observations; the ``.pkl`` is kept for continuing training (reward statistics). Training reset seeds stay
 below ``rantzer_envs.seeding.EVAL_SEED_BASE`` (1_000_000); the final evaluation resets episode ``i`` with
@@ -26,12 +28,18 @@ from typing import Any
 
 HERE = Path(__file__).resolve().parent
 ALGOS = ("ppo", "sac", "td3")
+#: The env trained on without ``--env``.
+DEFAULT_ENV = "RantzerNav-v1"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--env", required=True, help="Gymnasium id (RantzerNav-v0) or formation:PRESET")
+    p.add_argument(
+        "--env",
+        default=DEFAULT_ENV,
+        help=f"Gymnasium id (default {DEFAULT_ENV}; RantzerNav-v0 for the first version) or formation:PRESET",
+    )
     p.add_argument("--algo", choices=ALGOS, required=True)
     p.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the file)")
     p.add_argument("--seed", type=int, default=0, help="training seed, 0 <= seed < 1_000_000 - n_envs")
@@ -57,6 +65,14 @@ def package_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+def env_version(env_id: str) -> int | None:
+    """The ``RantzerNav`` version of a registered navigation id (``NavConfig.version``); None otherwise."""
+    from rantzer_envs.registration import NAV_IDS
+
+    version = NAV_IDS.get(env_id, {}).get("version")
+    return version if isinstance(version, int) else None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -198,6 +214,7 @@ def main(argv: list[str] | None = None) -> int:
             *(argv if argv is not None else sys.argv[1:]),
         ],
         "env": args.env,
+        "env_version": hp.env_kwargs.get("version", env_version(args.env)),
         "algo": args.algo,
         "seed": args.seed,
         "n_envs": n_envs,

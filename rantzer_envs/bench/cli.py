@@ -1,9 +1,10 @@
 """``rantzer bench``: compare policies on seeded, paired scenario suites (see ``docs/bench.md``).
 
-With no arguments: the paper suite and 200 random episodes, policies ``analytic:paper``,
+With no arguments: the paper suite and 200 random episodes on RantzerNav-v1, policies ``analytic:paper``,
 ``analytic:safe`` and the shipped PPO checkpoint when ``baselines/models/ppo-RantzerNav-v0.zip``
-exists; the table is printed and the outputs go to ``./rantzer-out/``. A thin layer over the library
-call ``rantzer_envs.bench.run(BenchConfig(...))``.
+exists (it runs on RantzerNav-v0, the version it was trained on, on the same scenes and starts); the
+table is printed and the outputs go to ``./rantzer-out/``. A thin layer over the library call
+``rantzer_envs.bench.run(BenchConfig(...))``.
 """
 
 from __future__ import annotations
@@ -21,8 +22,10 @@ from rantzer_envs.bench.config import (
     DEFAULT_STALL_WINDOW,
     RESERVED_ENV_ARGS,
     BenchConfig,
+    reserved_reason,
 )
 from rantzer_envs.bench.suites import suite_names
+from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, ENV_VERSIONS
 
 DEFAULT_OUT = "rantzer-out"
 
@@ -45,6 +48,13 @@ def _non_negative_int(text: str) -> int:
     if value < 0:
         raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
     return value
+
+
+def _env_version(text: str) -> int:
+    value = text[1:] if text[:1] in ("v", "V") else text
+    if value not in tuple(str(v) for v in ENV_VERSIONS):
+        raise argparse.ArgumentTypeError(f"{text!r} must be one of {', '.join(map(str, ENV_VERSIONS))}")
+    return int(value)
 
 
 def _non_negative_float(text: str) -> float:
@@ -97,6 +107,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="evaluation seed, any integer >= 0 (default 0); evaluation episodes never use training seeds",
     )
     p.add_argument("--env", choices=("nav", "formation"), default="nav")
+    p.add_argument(
+        "--env-version",
+        type=_env_version,
+        default=None,
+        metavar="0|1",
+        help=f"RantzerNav version of the analytic, random, zero and module policies (default {DEFAULT_ENV_VERSION}); "
+        "an sb3 checkpoint runs on the version in its metadata JSON (else the one its observation shape fits, "
+        "else this one); all policies see the same scenes and starts",
+    )
     p.add_argument("--formation", metavar="PRESET", help="formation preset or file (with --env formation)")
     p.add_argument(
         "--env-arg",
@@ -135,7 +154,7 @@ def parse_env_args(items: list[str] | None) -> dict[str, Any]:
         if not sep or not key.isidentifier():
             raise ValueError(f"--env-arg {item!r}: must be KEY=VALUE, e.g. dt=0.05")
         if key in RESERVED_ENV_ARGS:
-            raise ValueError(f"--env-arg {item!r}: {key} is set by the bench (use the suite options)")
+            raise ValueError(f"--env-arg {item!r}: {reserved_reason(key)}")
         try:
             out[key] = yaml.safe_load(text)
         except yaml.YAMLError:
@@ -147,6 +166,7 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
     """The :class:`BenchConfig` of parsed ``rantzer bench`` options."""
     return BenchConfig(
         env=args.env,
+        env_version=args.env_version,
         suites=args.suite,
         scene_files=tuple(args.scene or ()),
         formation=args.formation,

@@ -16,11 +16,12 @@ from typing import Any, cast
 import numpy as np
 
 from rantzer_envs.bench.suites import EnvArgs, EnvKind, suite_def
+from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, check_env_version
 from rantzer_envs.validation import as_int, as_real
 
 #: Random episodes (and seeded starts of a scene file without a start) of the default run.
 DEFAULT_EPISODES = 200
-#: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0).
+#: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0 and -v1).
 DEFAULT_MAX_STEPS = 1000
 #: Default budget of a formation episode (paper-fig2 needs about 1,600 steps of the env's default dt).
 FORMATION_MAX_STEPS = 3000
@@ -32,7 +33,23 @@ MAX_DEFAULT_WORKERS = 8
 BACKENDS = ("process", "ray")
 ENVS = ("nav", "formation")
 #: Env keyword arguments the bench sets itself (through the suites).
-RESERVED_ENV_ARGS = ("scene", "formation", "start", "max_cycles", "max_episode_steps", "render_mode", "num_envs")
+RESERVED_ENV_ARGS = (
+    "scene",
+    "formation",
+    "start",
+    "max_cycles",
+    "max_episode_steps",
+    "render_mode",
+    "num_envs",
+    "version",
+)
+
+
+def reserved_reason(key: str) -> str:
+    """Why an env keyword argument cannot be given (one of :data:`RESERVED_ENV_ARGS`)."""
+    if key == "version":
+        return "the env version is set by env_version (rantzer bench --env-version 0|1)"
+    return f"{key} is set by the bench (use the suite options)"
 
 
 def default_workers() -> int:
@@ -76,7 +93,7 @@ def _env_args(value: object) -> EnvArgs:
         if not key.isidentifier():
             raise ValueError(f"env_args: {key!r} is not a keyword argument name")
         if key in RESERVED_ENV_ARGS:
-            raise ValueError(f"env_args: {key} is set by the bench (use the suite options)")
+            raise ValueError(f"env_args: {reserved_reason(key)}")
     return tuple(pairs)
 
 
@@ -87,7 +104,12 @@ class BenchConfig:
     Attributes
     ----------
     env : {"nav", "formation"}
-        The navigation env ``RantzerNav-v0`` or the formation env ``formation_v0``.
+        The navigation env ``RantzerNav`` or the formation env ``formation_v0``.
+    env_version : {0, 1} or None
+        Navigation only: the ``RantzerNav`` version of the analytic, ``random``, ``zero`` and ``module:``
+        policies (None: 1, ``RantzerNav-v1``), and of an ``sb3:`` checkpoint whose version is neither in its
+        metadata JSON nor told by its observation shape. A checkpoint with metadata runs on the version it
+        was trained on; every policy sees the same scenes and starts (``docs/bench.md``, "Env versions").
     suites : sequence of str or None
         Registered suite names (:data:`rantzer_envs.bench.suites.SUITES`); None: the env's default suites
         (nav: ``paper`` and ``random``; formation: ``preset`` when the formation has a start, and ``random``),
@@ -126,6 +148,7 @@ class BenchConfig:
     """
 
     env: EnvKind = "nav"
+    env_version: int | None = None
     suites: Sequence[str] | None = None
     scene_files: Sequence[str] = ()
     formation: str | None = None
@@ -148,6 +171,10 @@ class BenchConfig:
         set_ = object.__setattr__
         if self.env not in ENVS:
             raise ValueError(f"env={self.env!r}: must be one of {', '.join(ENVS)}")
+        if self.env_version is not None:
+            set_(self, "env_version", check_env_version(self.env_version))
+            if self.env != "nav":
+                raise ValueError(f"env_version={self.env_version!r}: selects the RantzerNav version; needs env='nav'")
         suites = _strings(self.suites, "suites")
         if suites is not None:
             suites = tuple(dict.fromkeys(suites))
@@ -200,6 +227,11 @@ class BenchConfig:
     def env_arg_items(self) -> EnvArgs:
         """``env_args`` as sorted ``(key, value)`` pairs."""
         return cast(EnvArgs, self.env_args)
+
+    @property
+    def default_env_version(self) -> int:
+        """``env_version``, or the default version 1."""
+        return DEFAULT_ENV_VERSION if self.env_version is None else int(self.env_version)
 
     @property
     def factors(self) -> tuple[float, ...]:

@@ -82,7 +82,13 @@ def run(
         sweep=sweep,
         wall_seconds=time.perf_counter() - started,
     )
-    results = Results(plan=plan, episodes=tuple(main + swept), document=doc, trajectories=trajectories)
+    results = Results(
+        plan=plan,
+        episodes=tuple(main + swept),
+        document=doc,
+        trajectories=trajectories,
+        notes=list(plan.notes),
+    )
     if folder is not None:
         results.write(folder)
     return results

@@ -3,7 +3,7 @@ the suites' episodes drawn, the jobs cut; and the ``suites`` block of ``results.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +21,7 @@ from rantzer_envs.bench.suites import (
     file_suite,
     is_sampled,
 )
+from rantzer_envs.bench.versions import checkpoint_version
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.scenes.model import NavScene
 
@@ -40,12 +41,23 @@ class Plan:
     policies : tuple of PolicySpec
     suites : dict of str to tuple of Episode
     settings : RunSettings
+    versions : dict of str to int
+        The ``RantzerNav`` version of each ``sb3:`` policy (by spec text); the others run on
+        ``config.default_env_version``.
+    notes : tuple of str
+        What the plan decided that the user should know (the version of each checkpoint and why).
     """
 
     config: BenchConfig
     policies: tuple[PolicySpec, ...]
     suites: dict[str, tuple[Episode, ...]]
     settings: RunSettings
+    versions: dict[str, int] = field(default_factory=dict)
+    notes: tuple[str, ...] = ()
+
+    def env_version(self, policy: PolicySpec) -> int:
+        """The ``RantzerNav`` version ``policy`` runs on (navigation runs)."""
+        return self.versions.get(policy.text, self.config.default_env_version)
 
     def sampled(self, suite: str) -> bool:
         """Whether ``suite`` is a sampled suite (``random``): plotted and listed only in part."""
@@ -58,7 +70,8 @@ class Plan:
             for name, episodes in self.suites.items():
                 chunk = self.config.chunk or (DEFAULT_CHUNK if policy.batched else SINGLE_CHUNK)
                 keep = 0 if not record else (self.config.plot_episodes if self.sampled(name) else len(episodes))
-                out += split_jobs(policy, episodes, self.settings, chunk=chunk, record=keep)
+                version = self.env_version(policy) if self.config.env == "nav" else None
+                out += split_jobs(policy, episodes, self.settings, chunk=chunk, record=keep, env_version=version)
         return out
 
     def config_block(self) -> dict[str, Any]:
@@ -66,6 +79,8 @@ class Plan:
         c = self.config
         return {
             "env": c.env,
+            "env_version": c.default_env_version if c.env == "nav" else None,
+            "policy_env_versions": {p.text: self.env_version(p) for p in self.policies} if c.env == "nav" else None,
             "formation": c.formation,
             "episodes": c.episodes,
             "seed": c.seed,
@@ -111,7 +126,8 @@ def default_policies(env: str, formation: str | None = None) -> list[str]:
     """The default policies: the analytic ones and the shipped PPO checkpoint when it exists (and the
     ``train`` extra that loads it is installed).
 
-    Navigation: ``baselines/models/ppo-RantzerNav-v0.zip``; formation ``PRESET``:
+    Navigation: ``baselines/models/ppo-RantzerNav-v0.zip`` (it runs on RantzerNav-v0, from its metadata);
+    formation ``PRESET``:
     ``baselines/models/ppo-formation-PRESET.zip``.
     """
     if env == "formation":
@@ -128,7 +144,7 @@ def check_env_args(config: BenchConfig) -> None:
         if config.env == "nav":
             from rantzer_envs.envs.nav.single import RantzerNavEnv
 
-            RantzerNavEnv(**kwargs)
+            RantzerNavEnv(**kwargs, version=config.default_env_version)
         else:
             from rantzer_envs.envs.formation.env import FormationEnv
 
@@ -137,32 +153,44 @@ def check_env_args(config: BenchConfig) -> None:
         raise ValueError(f"env_args: {exc}") from None
 
 
-def _policies(config: BenchConfig) -> tuple[PolicySpec, ...]:
+def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, int], tuple[str, ...]]:
+    """The parsed and checked policies, the version of each ``sb3:`` one and the notes on them."""
     texts = config.policies or default_policies(config.env, config.formation)
     specs = [parse_policy(t, config.env) for t in texts]
     seen: set[str] = set()
+    versions: dict[str, int] = {}
+    notes: list[str] = []
     for s in specs:
         if s.text in seen:
             raise ValueError(f"policy {s.text!r}: given twice")
         seen.add(s.text)
         if s.kind == "sb3":
-            _check_sb3_spaces(s, config)
+            found = _check_sb3_spaces(s, config)
+            if found is not None:
+                versions[s.text], how = found
+                if versions[s.text] != config.default_env_version:
+                    notes.append(f"{s.text} runs on RantzerNav-v{versions[s.text]} ({how}); same scenes and starts")
         else:
             check_policy(s)
-    return tuple(specs)
+    return tuple(specs), versions, tuple(notes)
 
 
-def _check_sb3_spaces(spec: PolicySpec, config: BenchConfig) -> None:
-    """The checkpoint must take the env's (per-agent) observations and give its 2-d actions."""
+def _check_sb3_spaces(spec: PolicySpec, config: BenchConfig) -> tuple[int, str] | None:
+    """The checkpoint must take the env's (per-agent) observations and give its 2-d actions.
+
+    Navigation: returns ``(version, how it was found)`` of the checkpoint (:mod:`rantzer_envs.bench.versions`).
+    """
     from rantzer_envs.bench.specs import load_sb3
 
     model = load_sb3(spec)
     env_args = dict(config.env_args)
+    found = None
     if config.env == "nav":
         from rantzer_envs.envs.nav.single import RantzerNavEnv
 
-        env: Any = RantzerNavEnv(**env_args)
-        obs_space, act_space, name = env.observation_space, env.action_space, "RantzerNav"
+        found = checkpoint_version(spec, model, env_args, config.env_version)
+        env: Any = RantzerNavEnv(**env_args, version=found[0])
+        obs_space, act_space, name = env.observation_space, env.action_space, f"RantzerNav-v{found[0]}"
     else:
         from rantzer_envs.envs.formation.env import FormationEnv
 
@@ -176,10 +204,16 @@ def _check_sb3_spaces(spec: PolicySpec, config: BenchConfig) -> None:
             f"policy {spec.text!r}: checkpoint {spec.path!r} takes observations {got_obs} and gives actions "
             f"{got_act}; {name} has observations {want_obs} and actions {want_act}"
         )
+    return found
 
 
 def _suites(config: BenchConfig) -> dict[str, tuple[Episode, ...]]:
-    ctx = SuiteContext(seed=config.seed, episodes=config.episodes, env_args=config.env_arg_items)
+    ctx = SuiteContext(
+        seed=config.seed,
+        episodes=config.episodes,
+        env_args=config.env_arg_items,
+        env_version=config.default_env_version,
+    )
     if config.env == "formation":
         from rantzer_envs.scenes.formations import formation_spec
 
@@ -206,8 +240,15 @@ def build_plan(config: BenchConfig) -> Plan:
         stall_window=config.stall_window,
         env_args=config.env_arg_items,
     )
-    policies = _policies(config)
-    return Plan(config=config, policies=policies, suites=_suites(config), settings=settings)
+    policies, versions, notes = _policies(config)
+    return Plan(
+        config=config,
+        policies=policies,
+        suites=_suites(config),
+        settings=settings,
+        versions=versions,
+        notes=notes,
+    )
 
 
 def _scene_info(episode: Episode) -> dict[str, Any]:

@@ -2,7 +2,9 @@
 
 Batched-capable policies (analytic, SB3, random, zero, user objects with ``batched = True``) run their
 episodes as rows of the native batched navigation env; the others step one env at a time. Every
-episode is seeded by its own seed, so results do not depend on the batching (``tests/bench``).
+episode is seeded by its own seed, so results do not depend on the batching (``tests/bench``). A navigation
+job runs on its ``env_version``; every episode is checked to start where its suite says (the pairing of
+policies that run on different versions).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from rantzer_envs.bench.sims import FormationSim, NavBatchSim, NavSingleSim, Sta
 from rantzer_envs.bench.specs import PolicySpec
 from rantzer_envs.bench.suites import EnvArgs, Episode
 from rantzer_envs.bench.tracker import SUCCESS, Tracker
+from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, check_env_version
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 from rantzer_envs.validation import as_int, as_real
@@ -80,6 +83,8 @@ class Job:
         Step the episodes together in the batched env (None: when the policy can act on batches).
     record : tuple of bool
         Per episode, whether its trajectory is returned (for the plots).
+    env_version : int or None
+        The ``RantzerNav`` version of a navigation job (None: the bench's default, 1); unused by formations.
     """
 
     policy: PolicySpec
@@ -87,6 +92,13 @@ class Job:
     settings: RunSettings
     batched: bool | None = None
     record: tuple[bool, ...] = ()
+    env_version: int | None = None
+
+    @property
+    def nav_env_args(self) -> EnvArgs:
+        """``settings.env_args`` with the job's ``version``: the keyword arguments of its navigation env."""
+        version = DEFAULT_ENV_VERSION if self.env_version is None else check_env_version(self.env_version)
+        return (*self.settings.env_args, ("version", version))
 
 
 @dataclass(frozen=True)
@@ -125,6 +137,18 @@ def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, job: Job) 
         obs = step.obs
         tracker.update(step.positions, step.success, step.collision, step.truncated, step.clearance, step.distance)
     tracker.finish()
+
+
+def _check_starts(job: Job, episodes: list[Episode], start: Start) -> None:
+    """Every episode starts where its suite says (so policies on different versions stay paired)."""
+    for k, episode in enumerate(episodes):
+        scene = episode.scene
+        assert isinstance(scene, NavScene)
+        if not np.allclose(start.positions[k, 0], nav_start_goal(scene)[0], rtol=0.0, atol=1e-9):
+            raise RuntimeError(
+                f"policy {job.policy.text!r}: episode {episode.episode} of suite {episode.suite!r} (seed "
+                f"{episode.seed}) starts at {start.positions[k, 0].tolist()}, not at the suite's {scene.start}"
+            )
 
 
 def _nav_result(job: Job, episode: Episode, tracker: Tracker, b: int, dt: float) -> EpisodeResult:
@@ -181,8 +205,9 @@ def _run_nav_batched(job: Job, loaded: Loaded) -> JobResult:
     trajectories: list[FloatArray | None] = [None] * len(job.episodes)
     for rows in groups.values():
         episodes = [job.episodes[b] for b in rows]
-        sim = NavBatchSim(episodes, job.settings.env_args)
+        sim = NavBatchSim(episodes, job.nav_env_args)
         start = sim.reset()
+        _check_starts(job, episodes, start)
         obs = start.obs
         tracker = _tracker(job.settings, sim, start, record[rows])
         _rollout(sim, make_actor(job.policy, episodes, env=sim.env, loaded=loaded), tracker, obs, job)
@@ -193,11 +218,12 @@ def _run_nav_batched(job: Job, loaded: Loaded) -> JobResult:
 
 
 def _run_nav_single(job: Job, loaded: Loaded) -> JobResult:
-    sim = NavSingleSim(job.settings.env_args)
+    sim = NavSingleSim(job.nav_env_args)
     record = _record_mask(job)
     results, trajectories = [], []
     for b, episode in enumerate(job.episodes):
         start = sim.reset(episode)
+        _check_starts(job, [episode], start)
         obs = start.obs
         tracker = _tracker(job.settings, sim, start, record[b : b + 1])
         actor = make_actor(job.policy, [episode], env=sim.env, batched=False, loaded=loaded)
@@ -260,16 +286,21 @@ def split_jobs(
     chunk: int,
     record: int = 0,
     batched: bool | None = None,
+    env_version: int | None = None,
 ) -> list[Job]:
     """Cut a policy's episodes into jobs of ``chunk`` episodes (fixed, whatever the worker count).
 
-    The first ``record`` episodes of every suite have their trajectories recorded.
+    The first ``record`` episodes of every suite have their trajectories recorded; navigation jobs run on
+    ``env_version`` (None: the default, 1).
     """
     if chunk < 1:
         raise ValueError(f"chunk={chunk!r}: must be >= 1")
+    version = None if env_version is None else check_env_version(env_version)
     jobs = []
     for lo in range(0, len(episodes), chunk):
         part = episodes[lo : lo + chunk]
         rec = tuple(e.episode < record for e in part)
-        jobs.append(Job(policy=policy, episodes=part, settings=settings, batched=batched, record=rec))
+        jobs.append(
+            Job(policy=policy, episodes=part, settings=settings, batched=batched, record=rec, env_version=version)
+        )
     return jobs

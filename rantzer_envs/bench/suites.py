@@ -87,6 +87,7 @@ class SuiteContext:
     episodes: int = 200
     env_args: EnvArgs = ()
     formation: FormationSpec | None = None
+    env_version: int = 1
     _draw_env: Any = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
@@ -94,15 +95,19 @@ class SuiteContext:
         self.episodes = as_int(self.episodes, "episodes", minimum=1)
 
     def draw_env(self) -> Any:
-        """The run's single ``RantzerNavEnv`` with ``env_args`` (made on first use)."""
+        """The run's single ``RantzerNavEnv`` with ``env_args`` at ``env_version`` (made on first use).
+
+        Both versions draw the same scene and start from a seed (``tests/bench/test_bench_versions.py``), so
+        the episodes it draws are those of every policy, whatever version it runs on.
+        """
         if self._draw_env is None:
             from rantzer_envs.envs.nav.single import RantzerNavEnv
 
-            self._draw_env = RantzerNavEnv(**dict(self.env_args))
+            self._draw_env = RantzerNavEnv(**dict(self.env_args), version=self.env_version)
         return self._draw_env
 
     def env_draw(self, seed: int, scene: NavScene | None = None) -> NavScene:
-        """The scene (with its start) a single ``RantzerNav-v0`` has after ``reset(seed=seed)``.
+        """The scene (with its start) a single ``RantzerNav`` env has after ``reset(seed=seed)``.
 
         ``scene=None``: the env's own random scene of that seed (the training distribution); a fixed
         scene without a start gets the start the env draws from the seed.

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.distributions import DiagGaussianDistribution
@@ -35,12 +36,24 @@ _EPS = 1e-6
 
 
 def _table_size(observation_space: spaces.Space) -> int:
-    """``K`` of a RantzerNav table observation space ``(2 + 4 K,)``; anything else is a ``ValueError``."""
+    """``K`` of a RantzerNav-v0 table observation space ``(2 + 4 K,)``; anything else is a ``ValueError``.
+
+    The ``valid`` column of every row must be bounded by ``[0, 1]``: a RantzerNav-v1 table (``2 + 4 K + 12``
+    floats, wall rows of 3 after the obstacle rows) may have a length ``2 + 4 K'`` too, and is refused
+    rather than decoded as ``K'`` obstacle rows.
+    """
     shape = getattr(observation_space, "shape", None)
     if not isinstance(observation_space, spaces.Box) or shape is None or len(shape) != 1 or (shape[0] - 2) % 4:
         raise ValueError(
-            f"observation_space={observation_space!r}: GoalFramePolicy needs a RantzerNav table observation, "
+            f"observation_space={observation_space!r}: GoalFramePolicy needs a RantzerNav-v0 table observation, "
             "a Box of shape (2 + 4 K,) (observation_mode='table')"
+        )
+    valid_low, valid_high = observation_space.low[5::4], observation_space.high[5::4]
+    if not (np.all(valid_low == 0.0) and np.all(valid_high == 1.0)):
+        raise ValueError(
+            f"observation_space of shape {tuple(shape)}: GoalFramePolicy decodes the RantzerNav-v0 table "
+            "(rows dx, dy, radius, valid); these bounds are not of that table (RantzerNav-v1 adds wall rows: "
+            "use MlpPolicy there)"
         )
     return (shape[0] - 2) // 4
 
