@@ -1,4 +1,24 @@
 # PPO hyperparameters, keyed by env id (rl-zoo style). Numbers are YAML numbers: write 3.0e-4, not 3e-4.
+# The default env of train.py. No checkpoint trained on it yet: the RantzerNav-v0 block with MlpPolicy
+# (GoalFramePolicy decodes the v0 table only; v1 adds the wall rows).
+RantzerNav-v1:
+  n_timesteps: 4000000
+  n_envs: 32
+  policy: MlpPolicy           # raw observations (the DAgger student must not normalise them)
+  normalize: {norm_obs: false, norm_reward: true}
+  vec_env: native
+  env_kwargs: {progress_metric: geodesic}
+  pretrain: {teacher: "analytic:paper", iterations: 16, steps: 512, epochs: 6, log_std: -1.5, critic_steps: 500000}
+  n_steps: 256
+  batch_size: 2048
+  n_epochs: 10
+  gamma: 0.999
+  gae_lambda: 0.98
+  learning_rate: 1.0e-4
+  clip_range: 0.1
+  ent_coef: 0.0
+  policy_kwargs: {net_arch: {pi: [64, 64], vf: [64, 64]}, activation_fn: tanh, log_std_init: -1.5}
+
 RantzerNav-v0:
   # the shipped checkpoint models/ppo-RantzerNav-v0.zip (seed 0), see README: DAgger warm start from the
   # analytic controller, a critic warm-up with the actor frozen, then PPO on the env's reward

@@ -1,4 +1,22 @@
 # TD3 hyperparameters, keyed by env id (rl-zoo style). Numbers are YAML numbers: write 3.0e-4, not 3e-4.
+# The default env of train.py: the RantzerNav-v0 block (no checkpoint trained on it yet).
+RantzerNav-v1:
+  n_timesteps: 600000
+  n_envs: 4
+  policy: MlpPolicy
+  normalize: false
+  vec_env: auto
+  learning_rate: 1.0e-3
+  buffer_size: 300000
+  learning_starts: 5000
+  batch_size: 256
+  gamma: 0.99
+  tau: 0.005
+  train_freq: 1
+  gradient_steps: 1
+  action_noise_std: 0.1
+  policy_kwargs: {net_arch: [256, 256]}
+
 RantzerNav-v0:
   n_timesteps: 600000
   n_envs: 4

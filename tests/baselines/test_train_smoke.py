@@ -1,5 +1,7 @@
 """Subprocess smoke tests of baselines/train.py: every algorithm x env trains, saves, reloads, evaluates.
 
+RantzerNav-v1 is the default env (run without ``--env``); RantzerNav-v0 stays covered for its checkpoints.
+
 Small networks and short warm-ups (a hyperparameter file written per test) keep each run to seconds.
 """
 
@@ -29,6 +31,7 @@ SMALL = {
     "  action_noise_std: 0.1\n  policy_kwargs: {net_arch: [32, 32]}",
 }
 ENVS: dict[str, dict[str, int]] = {
+    "RantzerNav-v1": {"max_episode_steps": 200},
     "RantzerNav-v0": {"max_episode_steps": 200},
     "formation:square": {"max_cycles": 100},
 }
@@ -49,19 +52,10 @@ def _write_hyperparams(tmp: Path, algo: str) -> Path:
 def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> None:
     hp = _write_hyperparams(tmp_path, algo)
     out = tmp_path / "out"
-    steps = 1500 if env_id == "RantzerNav-v0" else 2400
-    cmd = [
-        sys.executable,
-        str(TRAIN),
-        "--env",
-        env_id,
-        "--algo",
-        algo,
-        "--timesteps",
-        str(steps),
-        "--seed",
-        "3",
-    ]
+    steps = 2400 if env_id.startswith("formation") else 3000 if env_id == "RantzerNav-v1" else 1500
+    cmd = [sys.executable, str(TRAIN), "--algo", algo, "--timesteps", str(steps), "--seed", "3"]
+    if env_id != "RantzerNav-v1":  # the default env
+        cmd += ["--env", env_id]
     cmd += ["--hyperparams", str(hp), "--out", str(out), "--eval-episodes", "2", "--eval-freq", "1000"]
     cmd += ["--eval-cb-episodes", "1", "--no-progress"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
@@ -70,6 +64,7 @@ def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> N
     stem = f"{algo}-{env_id.replace(':', '-')}"
     meta = json.loads((out / f"{stem}.json").read_text())
     assert meta["algo"] == algo and meta["env"] == env_id and meta["seed"] == 3
+    assert meta["env_version"] == {"RantzerNav-v0": 0, "RantzerNav-v1": 1}.get(env_id)
     assert meta["timesteps"] >= steps and meta["train_wall_time_s"] > 0
     assert meta["versions"]["stable-baselines3"].startswith("2.")
     ev = meta["evaluation"]
@@ -105,23 +100,25 @@ def test_bad_arguments_fail_cleanly(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_shipped_navigation_block_trains_and_reloads(tmp_path: Path) -> None:
-    """The block behind the shipped checkpoint (hyperparams/ppo.yml), shortened: it runs end to end."""
+@pytest.mark.parametrize("env_id", ["RantzerNav-v0", "RantzerNav-v1"])
+def test_shipped_navigation_block_trains_and_reloads(tmp_path: Path, env_id: str) -> None:
+    """The blocks of hyperparams/ppo.yml (v0: behind the shipped checkpoint), shortened: they run end to end."""
     from rantzer_envs.sb3.hyperparams import load_hyperparams
 
-    hp = load_hyperparams(ROOT / "baselines" / "hyperparams" / "ppo.yml", "RantzerNav-v0", "ppo")
+    hp = load_hyperparams(ROOT / "baselines" / "hyperparams" / "ppo.yml", env_id, "ppo")
     out = tmp_path / "out"
-    cmd = [sys.executable, str(TRAIN), "--env", "RantzerNav-v0", "--algo", "ppo", "--timesteps", "2000"]
+    cmd = [sys.executable, str(TRAIN), "--env", env_id, "--algo", "ppo", "--timesteps", "2000"]
     cmd += ["--n-envs", "4", "--seed", "5", "--out", str(out), "--eval-episodes", "2", "--eval-freq", "0"]
     cmd += ["--no-progress"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=env, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
-    meta = json.loads((out / "ppo-RantzerNav-v0.json").read_text())
+    meta = json.loads((out / f"ppo-{env_id}.json").read_text())
+    assert meta["env"] == env_id and meta["env_version"] == int(env_id[-1])
     assert meta["hyperparams"]["policy"] == hp.policy
     assert meta["hyperparams"]["env_kwargs"] == hp.env_kwargs
     assert meta["timesteps"] >= 2000
-    model = PPO.load(out / "ppo-RantzerNav-v0.zip", device="cpu")
+    model = PPO.load(out / f"ppo-{env_id}.zip", device="cpu")
     assert type(model.policy).__name__ == hp.policy.replace("MlpPolicy", "ActorCriticPolicy")
-    again = evaluate_episodes(model, "RantzerNav-v0", [1_000_000, 1_000_001])
+    again = evaluate_episodes(model, env_id, [1_000_000, 1_000_001])
     assert again.as_dict()["success_rate"] == meta["evaluation"]["success_rate"]

@@ -140,6 +140,10 @@ def test_sb3_zip_is_benchmarked(bench: Any, tmp_path: Path) -> None:
         (["--sweep-gain", "3:1:4"], "sweep_gain"),
         (["--env-arg", "dt=-1"], "dt"),
         (["--policy", "zero", "--policy", "zero"], "given twice"),
+        (["--env-version", "2"], "--env-version"),
+        (["--env-version", "latest"], "--env-version"),
+        (["--env", "formation", "--env-version", "1"], "needs env='nav'"),
+        (["--env-arg", "version=0"], "--env-version 0|1"),
         (["--address", "127.0.0.1:1"], "needs backend='ray'"),
         (
             ["--suite", "paper", "--policy", "zero", "--backend", "ray", "--address", "127.0.0.1:1"],

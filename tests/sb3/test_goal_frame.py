@@ -163,6 +163,9 @@ def test_trains_saves_and_reloads(tmp_path: Path, mirror: bool) -> None:
 def test_rejects_what_it_cannot_serve() -> None:
     with pytest.raises(ValueError, match=r"table observation"):
         PPO(GoalFramePolicy, gym.make("RantzerNav-v0", observation_mode="lidar", num_rays=31), device="cpu")
+    # v1's 46 floats are 2 + 4 x 11 as well: refused by the bounds of the wall rows, not decoded as 11 obstacles
+    with pytest.raises(ValueError, match=r"shape \(46,\): GoalFramePolicy decodes the RantzerNav-v0 table"):
+        PPO(GoalFramePolicy, gym.make("RantzerNav-v1"), device="cpu")
     with pytest.raises(ValueError, match=r"Box of shape \(2,\)"):
         PPO(GoalFramePolicy, gym.make("MountainCarContinuous-v0"), device="cpu")
     with pytest.raises(ValueError, match="use_sde=True is not supported"):

@@ -18,7 +18,7 @@ FILES = Path(__file__).resolve().parents[2] / "baselines" / "hyperparams"
 
 
 @pytest.mark.parametrize("algo", ["ppo", "sac", "td3"])
-@pytest.mark.parametrize("env_id", ["RantzerNav-v0", "formation:square"])
+@pytest.mark.parametrize("env_id", ["RantzerNav-v1", "RantzerNav-v0", "formation:square"])
 def test_shipped_files_parse(algo: str, env_id: str) -> None:
     hp = load_hyperparams(FILES / f"{algo}.yml", env_id, algo)
     assert hp.env_id == env_id and hp.algo == algo

@@ -1,0 +1,148 @@
+"""Env versions in the bench: v1 by default, checkpoints on the version they were trained on, paired episodes."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rantzer_envs.bench import BenchConfig, run
+from rantzer_envs.bench.plan import build_plan
+from rantzer_envs.bench.runner import Job, RunSettings, run_job
+from rantzer_envs.bench.sims import NavBatchSim
+from rantzer_envs.bench.specs import parse_policy
+from rantzer_envs.envs.nav.single import RantzerNavEnv
+
+ROOT = Path(__file__).resolve().parents[2]
+SHIPPED = ROOT / "baselines" / "models" / "ppo-RantzerNav-v0.zip"
+PPO_SPEC = f"sb3:PPO:{SHIPPED}"
+
+
+def _tiny_model(tmp_path: Path, name: str, **env_kwargs: object) -> Path:
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    import rantzer_envs  # noqa: F401  (registers the envs)
+
+    model = PPO("MlpPolicy", gym.make("RantzerNav-v1", **env_kwargs), n_steps=32, batch_size=32, seed=0, device="cpu")
+    path = tmp_path / name
+    model.save(str(path))
+    return path
+
+
+def test_defaults_are_v1() -> None:
+    config = BenchConfig(suites=["paper"], policies=["analytic:paper", "zero", "random"], workers=1, plots=False)
+    assert config.env_version is None and config.default_env_version == 1
+    plan = build_plan(config)
+    jobs = plan.jobs(plan.policies, record=False)
+    assert {job.env_version for job in jobs} == {1}
+    sim = NavBatchSim(list(jobs[0].episodes[:1]), jobs[0].nav_env_args)
+    assert sim.env.config.version == 1 and sim.reset().obs.shape == (1, 46)
+    assert plan.config_block()["env_version"] == 1
+    # a job built by hand (no version) runs on v1 too
+    assert dict(Job(plan.policies[0], jobs[0].episodes, RunSettings()).nav_env_args)["version"] == 1
+
+
+def test_explicit_env_version_sets_the_other_policies() -> None:
+    from rantzer_envs.bench.cli import add_arguments, config_from_args
+    from rantzer_envs.cli import OneLineParser
+
+    parser = OneLineParser(prog="rantzer bench")
+    add_arguments(parser)
+    assert config_from_args(parser.parse_args(["--env-version", "0"])).env_version == 0
+    assert config_from_args(parser.parse_args(["--env-version", "v1"])).env_version == 1
+    plan = build_plan(BenchConfig(env_version=0, suites=["paper"], policies=["analytic:paper", PPO_SPEC]))
+    assert {job.env_version for job in plan.jobs(plan.policies, record=False)} == {0}
+    assert plan.config_block()["policy_env_versions"] == {"analytic:paper": 0, PPO_SPEC: 0}
+    assert plan.notes == ()  # the checkpoint runs on the run's version: nothing to say
+
+
+def test_shipped_v0_checkpoint_benches_on_v0_as_before() -> None:
+    """Beside v1 analytic policies, the v0 checkpoint gives the episodes of an all-v0 run (the former bench)."""
+    policies = [PPO_SPEC, "analytic:paper"]
+    config = BenchConfig(suites=["paper", "random"], episodes=6, policies=policies, workers=1, plots=False)
+    mixed = run(config)
+    assert mixed.plan.env_version(mixed.plan.policies[0]) == 0
+    assert mixed.plan.env_version(mixed.plan.policies[1]) == 1
+    assert mixed.notes == [f"{PPO_SPEC} runs on RantzerNav-v0 (from ppo-RantzerNav-v0.json); same scenes and starts"]
+    all_v0 = run(dataclasses.replace(config, env_version=0))
+    assert mixed.records() == all_v0.records()  # the checkpoint's rows, and analytic:paper's too
+    ppo = [r for r in mixed.episodes if r.policy == PPO_SPEC]
+    # the figures of README's and baselines/README.md's bench tables (seed 0)
+    paper = {r.scene: r for r in ppo if r.suite == "paper"}
+    assert [(s, paper[s].outcome, paper[s].steps) for s in ("paper-fig1", "paper-fig1-narrow", "gap-trap")] == [
+        ("paper-fig1", "stalled", 130),
+        ("paper-fig1-narrow", "stalled", 130),
+        ("gap-trap", "success", 35),
+    ]
+    assert paper["gap-trap"].min_clearance == pytest.approx(0.00133534, rel=1e-5)
+    assert [r.steps for r in ppo if r.suite == "random"][:3] == [83, 63, 47]
+    # paired: every policy ran the same seeds on the same scenes
+    keys = {p: [(r.suite, r.episode, r.seed, r.scene) for r in mixed.episodes if r.policy == p] for p in policies}
+    assert keys[PPO_SPEC] == keys["analytic:paper"]
+
+
+def test_checkpoint_without_metadata_runs_on_the_version_its_shape_fits(tmp_path: Path) -> None:
+    bare = tmp_path / "bare-v0.zip"
+    shutil.copy(SHIPPED, bare)  # the zip without its JSON
+    v1 = _tiny_model(tmp_path, "tiny-v1.zip")
+    specs = [f"sb3:PPO:{bare}", f"sb3:PPO:{v1}"]
+    plan = build_plan(BenchConfig(env_version=1, suites=["paper"], policies=specs))
+    assert [plan.env_version(p) for p in plan.policies] == [0, 1]
+    assert plan.notes == (
+        f"sb3:PPO:{bare} runs on RantzerNav-v0 (from its observation shape (34,)); same scenes and starts",
+    )
+
+
+def test_ambiguous_checkpoint_needs_env_version(tmp_path: Path) -> None:
+    lidar = {"observation_mode": "lidar", "num_rays": 16}  # the same 18 floats in both versions
+    spec = f"sb3:PPO:{_tiny_model(tmp_path, 'lidar.zip', **lidar)}"
+    config = BenchConfig(suites=["paper"], policies=[spec], env_args=lidar)
+    with pytest.raises(ValueError, match=r"fits both versions; give the version with env_version"):
+        build_plan(config)
+    plan = build_plan(dataclasses.replace(config, env_version=0))
+    assert plan.env_version(plan.policies[0]) == 0
+
+
+@pytest.mark.parametrize(
+    ("meta", "needle"),
+    [
+        ("{not json", "is not valid JSON"),
+        ('["RantzerNav-v0"]', "must hold a JSON object"),
+        ('{"env_version": 3}', "env_version=3: must be one of 0, 1"),
+        ('{"env": "RantzerNav-v1"}', r"takes observations \(34,\) .* RantzerNav-v1 has observations \(46,\)"),
+    ],
+)
+def test_bad_or_contradicting_metadata_is_an_error(tmp_path: Path, meta: str, needle: str) -> None:
+    zip_path = tmp_path / "m.zip"
+    shutil.copy(SHIPPED, zip_path)
+    (tmp_path / "m.json").write_text(meta)
+    with pytest.raises(ValueError, match=needle):
+        build_plan(BenchConfig(suites=["paper"], policies=[f"sb3:PPO:{zip_path}"]))
+
+
+def test_both_versions_draw_the_same_scenes_and_starts() -> None:
+    """The pairing of policies on different versions: the suite's episodes do not depend on the version."""
+    config = BenchConfig(suites=["paper", "random"], episodes=20, policies=["zero"])
+    assert build_plan(config).suites == build_plan(dataclasses.replace(config, env_version=0)).suites
+    envs = [RantzerNavEnv(version=0), RantzerNavEnv(version=1)]
+    for seed in range(1_000_000, 1_000_020):
+        for env in envs:
+            env.reset(seed=seed)
+        assert envs[0].scene == envs[1].scene and np.array_equal(envs[0].position, envs[1].position)
+
+
+def test_an_episode_that_does_not_start_at_its_suite_start_is_refused() -> None:
+    plan = build_plan(BenchConfig(suites=["paper"], policies=["zero"]))
+    episode = plan.suites["paper"][0]
+    x, y = episode.scene.start  # type: ignore[union-attr, misc]
+    # the suite says one start, the env is given another (env_scene keeps the original start)
+    moved = dataclasses.replace(episode, scene=episode.scene.with_start((x + 1e-3, y)))  # type: ignore[union-attr]
+    for batched in (True, False):
+        job = Job(parse_policy("zero"), (moved,), plan.settings, batched=batched, env_version=1)
+        with pytest.raises(RuntimeError, match="not at the suite's"):
+            run_job(job)
