@@ -1,4 +1,4 @@
-"""Env-steps per second of the ways to vectorise RantzerNav-v0 for SB3 (random actions, seeded).
+"""Env-steps per second of the ways to vectorise RantzerNav (default RantzerNav-v1) for SB3 (random actions, seeded).
 
     python baselines/bench_vec_env.py --n-envs 16 --steps 2000
 
@@ -18,7 +18,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-ENV_ID = "RantzerNav-v0"
+ENV_ID = "RantzerNav-v1"
 
 
 def _rate(step: Callable[[Any], Any], reset: Callable[[], Any], actions: Any, steps: int, n: int) -> float:
@@ -32,6 +32,7 @@ def _rate(step: Callable[[Any], Any], reset: Callable[[], Any], actions: Any, st
 def main(argv: list[str] | None = None) -> int:
     """Print one JSON object of env-steps/s per vectorisation."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--env", default=ENV_ID, choices=("RantzerNav-v1", "RantzerNav-v0"), help=f"default {ENV_ID}")
     p.add_argument("--n-envs", type=int, default=16)
     p.add_argument("--steps", type=int, default=2000, help="VecEnv steps per measurement")
     p.add_argument("--seed", type=int, default=0)
@@ -48,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     n = args.n_envs
     rng = np.random.default_rng(args.seed)
     actions = rng.uniform(-1.0, 1.0, size=(64, n, 2)).astype(np.float32)
-    fns = [single_env_fn(ENV_ID, {}) for _ in range(n)]
+    fns = [single_env_fn(args.env, {}) for _ in range(n)]
     results: dict[str, float | str] = {}
     for name, make in (
         ("sb3_dummy", lambda: DummyVecEnv(fns)),  # type: ignore[arg-type]
@@ -59,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         venv.seed(args.seed)
         results[name] = round(_rate(venv.step, venv.reset, actions, args.steps, n))
         venv.close()
-    native = gym.make_vec(ENV_ID, num_envs=n, vectorization_mode="vector_entry_point")
+    native = gym.make_vec(args.env, num_envs=n, vectorization_mode="vector_entry_point")
     reset_native = lambda: native.reset(seed=args.seed)  # noqa: E731
     results["native_raw"] = round(_rate(native.step, reset_native, actions, args.steps, n))
     if sb3_compatible(native):
@@ -69,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         results["adapter_over_native"] = "unsupported: native env has NEXT_STEP autoreset without reset_mask"
     native.close()
-    print(json.dumps({"n_envs": n, "steps": args.steps, "env_steps_per_s": results}, indent=2))
+    print(json.dumps({"env": args.env, "n_envs": n, "steps": args.steps, "env_steps_per_s": results}, indent=2))
     return 0
 
 
