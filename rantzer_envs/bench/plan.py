@@ -127,8 +127,7 @@ def default_policies(env: str, formation: str | None = None) -> list[str]:
     ``train`` extra that loads it is installed).
 
     Navigation: ``baselines/models/ppo-RantzerNav-v0.zip`` (it runs on RantzerNav-v0, from its metadata);
-    formation ``PRESET``:
-    ``baselines/models/ppo-formation-PRESET.zip``.
+    formation ``PRESET``: ``baselines/models/ppo-formation-PRESET.zip``.
     """
     if env == "formation":
         return ["analytic:paper", "zero", *_sb3_default(f"ppo-formation-{formation or 'square'}.zip")]
