@@ -141,6 +141,7 @@ class _AnalyticNavActor:
             float(config.v_max),
             dt=float(config.dt),
             integrator=spec.integrator,  # type: ignore[arg-type]
+            speed=spec.speed,  # type: ignore[arg-type]
         )
         self.single = len(episodes) == 1
 

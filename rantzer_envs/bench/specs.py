@@ -9,6 +9,10 @@ Grammar (``ENV`` is ``nav`` or ``formation``)::
     analytic:k_f=0.5        formation: an explicit formation gain k_f
     analytic:MODE:euler     navigation: the same gain with the explicit Euler sampling of u = -grad phi
                             (default ``flow``: the sampled flow, see ``AnalyticNavPolicy``)
+    analytic:MODE:rescaled  navigation: the same curves travelled at speed v_max whatever the gain
+    analytic:MODE:gradient  (``AnalyticNavPolicy``'s ``speed``; default ``rescaled`` for ``safe``, else
+                            ``gradient``, the paper's u = -grad phi); suffixes combine, in any order,
+                            e.g. analytic:k=0.2:euler:rescaled
     sb3:ALGO:PATH.zip       any Stable-Baselines3 algorithm (PPO, SAC, TD3, A2C, DQN, DDPG, ...) from PATH
     random                  uniform actions in the action space, seeded per episode
     zero                    the zero action (the robot stays where it is)
@@ -29,7 +33,10 @@ from typing import Any, Literal
 PolicyKind = Literal["analytic", "sb3", "random", "zero", "module"]
 EnvKind = Literal["nav", "formation"]
 
-ANALYTIC_HELP = "analytic:paper, analytic:paper=<factor>, analytic:safe, analytic:k=<k_a>, analytic:k_f=<k_f>"
+ANALYTIC_HELP = (
+    "analytic:paper, analytic:paper=<factor>, analytic:safe, analytic:k=<k_a>, analytic:k_f=<k_f> "
+    "(navigation: optional suffixes :flow|:euler and :gradient|:rescaled)"
+)
 SPEC_HELP = f"{ANALYTIC_HELP}, sb3:ALGO:PATH.zip, random, zero or module:callable"
 
 
@@ -48,6 +55,8 @@ class PolicySpec:
         Factor of the ``"paper"`` gain (None: the policy's default, 1.1).
     integrator : {"flow", "euler"}
         How the navigation controller is sampled (``AnalyticNavPolicy``'s ``integrator``).
+    speed : {"gradient", "rescaled"}
+        How fast the navigation controller travels its curves (``AnalyticNavPolicy``'s ``speed``).
     algo : str or None
         SB3 algorithm class name, for ``sb3``.
     path : str or None
@@ -61,6 +70,7 @@ class PolicySpec:
     gain: str | float | None = None
     factor: float | None = None
     integrator: str = "flow"
+    speed: str = "gradient"
     algo: str | None = None
     path: str | None = None
     target: str | None = None
@@ -82,22 +92,31 @@ def _positive(text: str, value: str, name: str) -> float:
 
 
 INTEGRATORS = ("flow", "euler")
+SPEEDS = ("gradient", "rescaled")
 
 
 def _parse_analytic(text: str, rest: str, env: EnvKind) -> PolicySpec:
-    mode, sep, integrator = rest.partition(":")
-    if sep:
-        if integrator not in INTEGRATORS:
-            choices = ", ".join(INTEGRATORS)
-            raise ValueError(f"policy {text!r}: integrator {integrator!r} must be one of {choices}")
+    mode, *suffixes = rest.split(":")
+    if suffixes:
         if env == "formation":
-            raise ValueError(f"policy {text!r}: the integrator suffix is for navigation only")
+            raise ValueError(f"policy {text!r}: the integrator and speed suffixes are for navigation only")
         base = _parse_analytic(text, mode, env)
-        return dataclasses.replace(base, integrator=integrator)
+        chosen: dict[str, str] = {}
+        for suffix in suffixes:
+            field = "integrator" if suffix in INTEGRATORS else "speed" if suffix in SPEEDS else None
+            if field is None:
+                choices = ", ".join((*INTEGRATORS, *SPEEDS))
+                raise ValueError(f"policy {text!r}: suffix {suffix!r} must be one of {choices}")
+            if field in chosen:
+                raise ValueError(f"policy {text!r}: two {field} suffixes ({chosen[field]!r}, {suffix!r})")
+            chosen[field] = suffix
+        integrator = chosen.get("integrator", base.integrator)
+        return dataclasses.replace(base, integrator=integrator, speed=chosen.get("speed", base.speed))
     if rest in ("paper", "safe"):
         if rest == "safe" and env == "formation":
             raise ValueError(f"policy {text!r}: the safe gain is for navigation only; use analytic:paper")
-        return PolicySpec(text=text, kind="analytic", gain=rest)
+        speed = "rescaled" if rest == "safe" else "gradient"
+        return PolicySpec(text=text, kind="analytic", gain=rest, speed=speed)
     key, sep, value = rest.partition("=")
     if sep and key == "paper":
         return PolicySpec(text=text, kind="analytic", gain="paper", factor=_positive(text, value, "factor"))

@@ -222,6 +222,30 @@ def _segment_clear(s: FloatArray, p: FloatArray, r: FloatArray, mask: NDArray[np
     return np.all((gap > 0) | ~mask, axis=-1)
 
 
+def speed_rescaling(goal_offset: ArrayLike, grad: ArrayLike, *, speed: float, slow_radius: float) -> FloatArray:
+    """The positive scalar ``s(q)`` of the rescaled flow ``q' = -s(q) grad phi``, per row ``(B,)``.
+
+    ``s(q) = v min(1, |q* - q| / r_slow) / |grad phi(q)|``, so that the rescaled flow moves at speed ``v``
+    (``speed``) farther than ``slow_radius`` from the goal and at ``v |q* - q| / slow_radius`` nearer,
+    whatever the gain. A positive rescaling of a field keeps its
+    integral curves (see docs/theory.md, "What is true"). ``s = 0`` where ``grad phi = 0`` (the goal and the
+    critical points: the flow rests there, as the unscaled one does).
+
+    Parameters
+    ----------
+    goal_offset : array, shape (B, 2)
+        ``q* - q``.
+    grad : array, shape (B, 2)
+        ``grad phi(q)``.
+    speed, slow_radius : float
+        ``v`` and ``r_slow``, both ``> 0``.
+    """
+    g = np.asarray(goal_offset, dtype=np.float64)
+    norm = np.linalg.norm(np.asarray(grad, dtype=np.float64), axis=-1)
+    ramp = np.minimum(1.0, np.linalg.norm(g, axis=-1) / slow_radius)
+    return np.where(norm > 0.0, speed * ramp / np.where(norm > 0.0, norm, 1.0), 0.0)
+
+
 def sampled_flow_displacement(
     goal_offset: ArrayLike,
     obstacle_offsets: ArrayLike,
@@ -233,6 +257,7 @@ def sampled_flow_displacement(
     dt: float,
     max_speed: float,
     substeps: int,
+    slow_radius: float | None = None,
 ) -> FloatArray:
     """Displacement over ``dt`` of the saturated navigation flow ``q' = sat(-grad phi)``, per robot (row).
 
@@ -244,6 +269,12 @@ def sampled_flow_displacement(
     ``|s| <= max_speed * dt``. A zero-order hold of ``s / dt`` travels the straight segment ``0 -> s``; where
     that chord would cut an obstacle (the flow sliding along a surface), ``s`` is the furthest substep
     point whose chord is clear (else the first substep, halved up to 30 times, else zero).
+
+    With ``slow_radius`` the flow is the rescaled one, ``q' = -s(q) grad phi`` (:func:`speed_rescaling` with
+    ``speed = max_speed``): each substep scales the gradient and the Hessian by ``s`` at its start, i.e. it
+    is the linearly implicit step of the flow of ``-s grad phi`` with ``s`` frozen over the substep, whose
+    integral curves are those of ``-grad phi``. Near a minimum ``s H`` is large and the step tends to the
+    Newton step, so the rescaled flow settles at a spurious minimum as the unscaled one does.
 
     Parameters
     ----------
@@ -257,6 +288,8 @@ def sampled_flow_displacement(
         Horizon (the env's control period) and speed limit, both ``> 0``.
     substeps : int
         Flow steps per ``dt``, ``>= 1``.
+    slow_radius : float or None
+        None: the saturated flow; a number ``> 0``: the rescaled flow slowing down within it of the goal.
 
     Returns
     -------
@@ -268,6 +301,8 @@ def sampled_flow_displacement(
             raise ValueError(f"{name}={value!r}: must be a finite number > 0")
     if not is_int(substeps) or substeps < 1:
         raise ValueError(f"substeps={substeps!r}: must be an integer >= 1")
+    if slow_radius is not None and not (np.isfinite(slow_radius) and slow_radius > 0):
+        raise ValueError(f"slow_radius={slow_radius!r}: must be None or a finite number > 0")
     g = np.asarray(goal_offset, dtype=np.float64)
     if g.ndim != 2:
         raise ValueError(f"goal_offset has shape {g.shape}: must be (B, 2)")
@@ -285,6 +320,10 @@ def sampled_flow_displacement(
     path = []
     for _ in range(int(substeps)):
         grad, hess = local_grad_hess_phi(g - s, p - s[:, None, :], r, mask, k_a, profile)
+        if slow_radius is not None:
+            scale = speed_rescaling(g - s, grad, speed=max_speed, slow_radius=slow_radius)
+            grad = grad * scale[:, None]
+            hess = hess * scale[:, None, None]
         s, _ = flow_step(s, grad, hess, dt=h, max_speed=max_speed, free_fn=free)
         path.append(s)
     # The held action travels the chord 0 -> s. Where the flow hugs a surface the chord of its whole path

@@ -15,21 +15,24 @@ Gains: an explicit ``k_a``; ``"paper"`` = ``factor * M m1`` of the scene (bound 
 "The gain bounds"); ``"safe"`` = :func:`rantzer_envs.audit.safe_policy_gain` ``(scene, margin=0.1)``.
 ``M m1`` depends on the scene, so a policy is bound to one scene (:meth:`AnalyticNavPolicy.for_scene`,
 :meth:`AnalyticNavPolicy.for_env`), or to one scene per batch row (:meth:`AnalyticNavPolicy.bind_rows`,
-:meth:`AnalyticNavPolicy.for_vector_env`).
+:meth:`AnalyticNavPolicy.for_vector_env`). An env made with ``report_gains=("paper", "safe")`` reports them
+in the infos of each (auto-)reset, and :meth:`AnalyticNavPolicy.update_gains` takes them from there: no
+rebinding from the env's scenes.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_single
-from rantzer_envs.core.flow import sampled_flow_displacement
+from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
+from rantzer_envs.core.flow import sampled_flow_displacement, speed_rescaling
 from rantzer_envs.core.navigation import local_grad_phi
 from rantzer_envs.core.profile import RepulsiveProfile
+from rantzer_envs.envs.nav import gains as env_gains
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.validation import as_int, as_real
@@ -38,6 +41,8 @@ Gain = float | str
 GAIN_MODES = ("paper", "safe")
 Integrator = Literal["flow", "euler"]
 INTEGRATORS: tuple[str, ...] = get_args(Integrator)
+Speed = Literal["gradient", "rescaled"]
+SPEEDS: tuple[str, ...] = get_args(Speed)
 #: The env's default control period (``NavConfig.dt``), used when a policy is not built from an env.
 DEFAULT_DT = 0.1
 #: Flow substeps per control period of the ``"flow"`` integrator.
@@ -50,19 +55,12 @@ def scene_gain(scene: NavScene, gain: Gain, factor: float = PAPER_GAIN_FACTOR) -
     if isinstance(gain, str):
         if gain == "paper":
             factor = as_real(factor, "factor", minimum=0.0, strict=True)
-            bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
-            if bound <= 0.0:
+            k_a = env_gains.paper_gain(scene, factor)
+            if k_a <= 0.0:
                 raise ValueError(f"gain='paper': scene {scene.name!r} has no obstacles, so M m1 = 0; give k_a")
-            return factor * bound
+            return k_a
         if gain == "safe":
-            try:
-                from rantzer_envs.audit import safe_policy_gain  # type: ignore[attr-defined,unused-ignore]
-            except ImportError as exc:
-                raise ValueError(
-                    "gain='safe': needs rantzer_envs.audit.safe_policy_gain (the auditor), which is not "
-                    f"available ({exc}); use gain='paper' or a number"
-                ) from None
-            return float(safe_policy_gain(scene, margin=0.1))
+            return env_gains.safe_gain(scene)
         raise ValueError(f"gain={gain!r}: must be a number > 0 or one of {GAIN_MODES}")
     return as_real(gain, "gain", minimum=0.0, strict=True)
 
@@ -102,6 +100,20 @@ class AnalyticNavPolicy:
     Figure 1 at ``dt = 0.1``, ``k_a = 0.2`` reaches the goal in 128 steps with ``"flow"`` and collides
     after 58 with ``"euler"``; ``k_a = 0.02`` stalls with both.
 
+    ``speed`` selects how fast the curves are travelled:
+
+    * ``"gradient"`` (default): the paper's ``u = -grad phi``, whose speed scales with the gain (with the
+      auditor's safe gains, often ``< 0.01``, the robot crawls; see the table above).
+    * ``"rescaled"``: ``u = -s(q) grad phi`` with the positive scalar
+      ``s = v_max min(1, |q* - q| / slow_radius) / |grad phi|``
+      (:func:`rantzer_envs.core.flow.speed_rescaling`, from the observation alone): speed ``v_max`` farther
+      than ``slow_radius`` from the goal, slowing down linearly nearer, whatever the gain, and ``u = 0``
+      where ``grad phi = 0``. A positive rescaling of the field has the same integral curves, hence the
+      same reached and trapped sets (docs/theory.md, "What is true"): only the time along them changes.
+      ``"flow"`` integrates the rescaled field (each substep the linearly implicit step of
+      ``-s grad phi``, ``s`` frozen over it), so a trapped robot settles at the spurious minimum as with
+      ``"gradient"``; ``"euler"`` holds ``u`` and chatters around it.
+
     Cost of one batched ``predict`` (``substeps = 8``, 8 obstacle rows): about 1.1 ms at ``B = 1`` and 7 ms at
     ``B = 1024`` for ``"flow"`` (roughly linear in ``substeps``), 0.06 ms and 0.3 ms for ``"euler"``. A row's
     action does not depend on the other rows of the batch, to the bit.
@@ -123,6 +135,12 @@ class AnalyticNavPolicy:
         See above.
     substeps : int
         Flow steps per period (``"flow"``), ``>= 1``.
+    speed : {"gradient", "rescaled"}
+        See above.
+    slow_radius : float or None
+        ``"rescaled"``: the distance to the goal below which the robot slows down, ``> 0``; None:
+        ``v_max * dt`` (one period's travel: an ``"euler"`` step from within it lands on the goal when no
+        obstacle repels).
 
     Examples
     --------
@@ -130,6 +148,13 @@ class AnalyticNavPolicy:
 
         policy = AnalyticNavPolicy(layout, repulsion, k_a=gains, v_max=cfg.v_max, dt=cfg.dt)
         actions, _ = policy.predict(obs)  # obs (B, obs_dim) -> actions (B, 2) float32
+
+    The gains from the env's infos (an env made with ``report_gains=("paper",)``)::
+
+        obs, infos = env.reset(seed=0)
+        policy.update_gains(infos, "paper")
+        obs, reward, terminated, truncated, infos = env.step(policy.predict(obs)[0])
+        policy.update_gains(infos, "paper")  # the rows auto-reset by this step
     """
 
     def __init__(
@@ -142,6 +167,8 @@ class AnalyticNavPolicy:
         dt: float = DEFAULT_DT,
         integrator: Integrator = "flow",
         substeps: int = DEFAULT_SUBSTEPS,
+        speed: Speed = "gradient",
+        slow_radius: float | None = None,
     ) -> None:
         if not isinstance(layout, NavObservationLayout):
             raise ValueError(f"layout={layout!r}: must be a NavObservationLayout")
@@ -151,13 +178,22 @@ class AnalyticNavPolicy:
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator={integrator!r}: must be one of {INTEGRATORS}")
         as_int(substeps, "substeps", minimum=1)
+        if speed not in SPEEDS:
+            raise ValueError(f"speed={speed!r}: must be one of {SPEEDS}")
         self.layout = layout
         self.repulsion = repulsion
         self.v_max = as_real(v_max, "v_max", minimum=0.0, strict=True)
         self.dt = as_real(dt, "dt", minimum=0.0, strict=True)
         self.integrator: Integrator = integrator
         self.substeps = int(substeps)
+        self.speed: Speed = speed
+        self.slow_radius = (
+            self.v_max * self.dt
+            if slow_radius is None
+            else as_real(slow_radius, "slow_radius", minimum=0.0, strict=True)
+        )
         self.k_a: float | NDArray[np.float64] = 0.0
+        self._gains_seen = False
         self.set_gain(k_a)
 
     def set_gain(self, k_a: float | ArrayLike) -> None:
@@ -180,10 +216,22 @@ class AnalyticNavPolicy:
         dt: float = DEFAULT_DT,
         integrator: Integrator = "flow",
         substeps: int = DEFAULT_SUBSTEPS,
+        speed: Speed = "gradient",
+        slow_radius: float | None = None,
     ) -> AnalyticNavPolicy:
         """A policy for ``scene`` with gain mode ``gain`` (see :func:`scene_gain`)."""
         k_a = scene_gain(scene, gain, factor)
-        return cls(layout, scene.repulsion, k_a, v_max, dt=dt, integrator=integrator, substeps=substeps)
+        return cls(
+            layout,
+            scene.repulsion,
+            k_a,
+            v_max,
+            dt=dt,
+            integrator=integrator,
+            substeps=substeps,
+            speed=speed,
+            slow_radius=slow_radius,
+        )
 
     @classmethod
     def for_env(
@@ -194,6 +242,8 @@ class AnalyticNavPolicy:
         factor: float = PAPER_GAIN_FACTOR,
         integrator: Integrator = "flow",
         substeps: int = DEFAULT_SUBSTEPS,
+        speed: Speed = "gradient",
+        slow_radius: float | None = None,
     ) -> AnalyticNavPolicy:
         """A policy for a single RantzerNav env's current scene (after ``reset``), its layout, ``v_max``
         and ``dt``.
@@ -213,6 +263,8 @@ class AnalyticNavPolicy:
             dt=cfg.dt,
             integrator=integrator,
             substeps=substeps,
+            speed=speed,
+            slow_radius=slow_radius,
         )
 
     @classmethod
@@ -224,11 +276,13 @@ class AnalyticNavPolicy:
         factor: float = PAPER_GAIN_FACTOR,
         integrator: Integrator = "flow",
         substeps: int = DEFAULT_SUBSTEPS,
+        speed: Speed = "gradient",
+        slow_radius: float | None = None,
     ) -> AnalyticNavPolicy:
         """A policy with one gain per row of a batched RantzerNav env (call after ``reset``).
 
-        With random scenes and a scene-dependent gain, call :meth:`bind_rows` again for the rows that were
-        auto-reset (``env.scene_at(i)``).
+        With random scenes and a scene-dependent gain, take the gains of the rows that were auto-reset from
+        the step's infos (:meth:`update_gains`, the env made with ``report_gains``).
         """
         base = env.unwrapped
         cfg = base.config
@@ -241,6 +295,8 @@ class AnalyticNavPolicy:
             dt=cfg.dt,
             integrator=integrator,
             substeps=substeps,
+            speed=speed,
+            slow_radius=slow_radius,
         )
         policy.bind_rows(scenes, gain, factor=factor)
         return policy
@@ -278,6 +334,46 @@ class AnalyticNavPolicy:
         k_a[idx] = gains
         self.set_gain(k_a)
 
+    def update_gains(self, infos: Mapping[str, Any], gain: str = "paper") -> None:
+        """Take gain ``gain`` (``"paper"`` or ``"safe"``) from an env's ``infos["gains"]``.
+
+        A single env's reset info binds the one gain; a batched env's infos (of a reset or of a step that
+        auto-reset rows, ``infos["gains"]["_" + gain]`` their mask) update the rows that started an episode,
+        so each row acts with the gain of the scene it holds. The first call needs ``infos["gains"]`` (the
+        env made with ``report_gains`` including ``gain``); later infos without it (no row restarted) change
+        nothing.
+        """
+        if gain not in GAIN_MODES:
+            raise ValueError(f"gain={gain!r}: must be one of {GAIN_MODES}")
+        reported = infos.get("gains")
+        if reported is None:
+            if not self._gains_seen:
+                raise ValueError(
+                    "infos: no 'gains' entry; make the env with report_gains=(" + repr(gain) + ",) and pass "
+                    "the infos of its reset first"
+                )
+            return
+        if gain not in reported:
+            raise ValueError(f"infos['gains']: no {gain!r} gain; make the env with report_gains including {gain!r}")
+        value = np.asarray(reported[gain], dtype=np.float64)
+        mask = reported.get(f"_{gain}")
+        if value.ndim == 0:
+            self.set_gain(float(value))
+        else:
+            rows = np.flatnonzero(np.ones(value.shape, dtype=bool) if mask is None else np.asarray(mask))
+            if np.any(value[rows] <= 0):
+                bad = rows[value[rows] <= 0][:10].tolist()
+                raise ValueError(f"infos['gains'][{gain!r}]: rows {bad} have no positive gain (no obstacles?)")
+            if rows.size == value.size:
+                self.set_gain(value)
+            elif not isinstance(self.k_a, np.ndarray) or self.k_a.shape != value.shape:
+                raise ValueError(f"infos['gains']: only rows {rows[:10].tolist()} given; pass the reset infos first")
+            else:
+                k_a = self.k_a.copy()
+                k_a[rows] = value[rows]
+                self.set_gain(k_a)
+        self._gains_seen = True
+
     def _check_repulsion(self, scene: NavScene) -> None:
         if scene.repulsion != self.repulsion:
             raise ValueError(
@@ -304,12 +400,13 @@ class AnalyticNavPolicy:
         return fields, gains, single
 
     def velocity(self, obs: ArrayLike) -> NDArray[np.float64]:
-        """``u = -grad phi`` at the robot, from observations ``(obs_dim,)`` or ``(B, obs_dim)``.
+        """``u = -grad phi`` (``speed="rescaled"``: ``-s grad phi``) at the robot, from observations
+        ``(obs_dim,)`` or ``(B, obs_dim)``.
 
         The controller's field at the sampling instant (what ``"euler"`` holds), for either integrator.
         """
         fields, gains, single = self._decode(obs)
-        u = -local_grad_phi(
+        grad = local_grad_phi(
             fields["goal"],
             fields["obstacle_offset"],
             fields["obstacle_radius"],
@@ -317,6 +414,10 @@ class AnalyticNavPolicy:
             gains,
             self.repulsion,
         )
+        if self.speed == "rescaled":
+            scale = speed_rescaling(fields["goal"], grad, speed=self.v_max, slow_radius=self.slow_radius)
+            grad = grad * scale[:, None]
+        u = -grad
         return u[0] if single else u
 
     def displacement(self, obs: ArrayLike) -> NDArray[np.float64]:
@@ -341,6 +442,7 @@ class AnalyticNavPolicy:
                 dt=self.dt,
                 max_speed=self.v_max,
                 substeps=self.substeps,
+                slow_radius=self.slow_radius if self.speed == "rescaled" else None,
             )
             a = s[0] / (self.v_max * self.dt) if single else s / (self.v_max * self.dt)
         # A robot touching an obstacle (e.g. a collided row's final observation, rounded to float32) has no

@@ -123,15 +123,26 @@ def dagger(
 
     The data come from the native batched env ``gymnasium.make_vec(env_id, n_envs, "vector_entry_point")``
     seeded ``seed`` (row ``i``: ``seed + i``, all below the evaluation stream), observations as the env gives them.
+    With the ``"paper"`` teacher the env reports each row's paper gain at every (auto-)reset
+    (``report_gains``) and the teacher takes it from the infos (``AnalyticNavPolicy.update_gains``): the step
+    that auto-resets a row returns the new scene's first observation together with its gain.
     """
     from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
 
     seed = check_training_seed(seed, n_envs)  # the warm start trains too: never on evaluation seeds
     t0 = time.perf_counter()
-    env = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {}))
+    kwargs = dict(env_kwargs or {})
+    per_scene = isinstance(config.gain, str)
+    if per_scene:
+        kwargs["report_gains"] = tuple(dict.fromkeys([*kwargs.get("report_gains", ()), config.gain]))
+    env = gym.make_vec(env_id, num_envs=n_envs, vectorization_mode="vector_entry_point", **kwargs)
     base: Any = env.unwrapped
-    obs, _ = env.reset(seed=seed)
-    teacher = AnalyticNavPolicy.for_vector_env(env, config.gain)
+    obs, info = env.reset(seed=seed)
+    cfg = base.config
+    k_a = 1.0 if per_scene else float(config.gain)
+    teacher = AnalyticNavPolicy(base.layout, base.scene_at(0).repulsion, k_a, cfg.v_max, dt=cfg.dt)
+    if per_scene:
+        teacher.update_gains(info, str(config.gain))
     rng = np.random.default_rng(seed)
     params = _actor_parameters(model)
     optimizer = th.optim.Adam(params, lr=config.learning_rate)
@@ -139,15 +150,11 @@ def dagger(
     data_obs: list[np.ndarray] = []
     data_act: list[np.ndarray] = []
     report: list[dict[str, Any]] = []
-    ended = np.zeros(n_envs, dtype=bool)
     model.policy.set_training_mode(False)
     for it in range(config.iterations):
         beta = 1.0 if it == 0 else (0.5 if it == 1 else 0.0)
         successes = episodes = 0
         for _ in range(config.steps):
-            if ended.any():  # NEXT_STEP autoreset: these rows now hold a new scene
-                rows = np.flatnonzero(ended)
-                teacher.bind_rows([base.scene_at(int(i)) for i in rows], config.gain, rows=rows)
             label = teacher.predict(obs)[0]
             with th.no_grad():
                 student = _mean_actions(model, th.as_tensor(obs)).numpy()
@@ -156,6 +163,8 @@ def dagger(
             data_obs.append(obs.copy())
             data_act.append(label.astype(np.float32))
             obs, _, term, trunc, info = env.step(drive.astype(np.float32))
+            if per_scene:  # the rows this step auto-reset now hold a new scene: its gain is in the infos
+                teacher.update_gains(info, str(config.gain))
             ended = term | trunc
             episodes += int(ended.sum())
             successes += int(np.sum(info["is_success"] & ended))

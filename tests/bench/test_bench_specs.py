@@ -29,6 +29,36 @@ def test_nav_specs(text: str, kind: str, gain: object, factor: object) -> None:
     assert (spec.kind, spec.gain, spec.factor, spec.text) == (kind, gain, factor, text)
 
 
+@pytest.mark.parametrize(
+    ("text", "integrator", "speed"),
+    [
+        ("analytic:paper", "flow", "gradient"),
+        ("analytic:safe", "flow", "rescaled"),
+        ("analytic:safe:gradient", "flow", "gradient"),
+        ("analytic:paper:rescaled", "flow", "rescaled"),
+        ("analytic:paper=2:euler", "euler", "gradient"),
+        ("analytic:k=0.2:rescaled:euler", "euler", "rescaled"),
+        ("analytic:safe:euler", "euler", "rescaled"),
+    ],
+)
+def test_integrator_and_speed_suffixes(text: str, integrator: str, speed: str) -> None:
+    spec = parse_policy(text)
+    assert (spec.integrator, spec.speed) == (integrator, speed)
+
+
+@pytest.mark.parametrize(("text", "speed"), [("analytic:k=0.2", "gradient"), ("analytic:k=0.2:rescaled", "rescaled")])
+def test_the_speed_reaches_the_policy(text: str, speed: str) -> None:
+    import gymnasium as gym
+
+    from rantzer_envs.bench.actors import make_actor
+    from rantzer_envs.bench.suites import paper_suite
+
+    episodes = paper_suite()[:2]
+    env = gym.make_vec("RantzerNav-v1", num_envs=2, vectorization_mode="vector_entry_point")
+    actor = make_actor(parse_policy(text), episodes, env=env)
+    assert actor.policy.speed == speed  # type: ignore[attr-defined]
+
+
 def test_formation_and_sb3_and_module_specs() -> None:
     assert parse_policy("analytic:k_f=0.5", "formation").gain == 0.5
     sb3 = parse_policy("sb3:SAC:dir/model:v1.zip")
@@ -51,7 +81,10 @@ def test_formation_and_sb3_and_module_specs() -> None:
         ("ppo", "nav", "unknown policy spec"),
         ("", "nav", "non-empty"),
         ("1mod:thing", "nav", "unknown policy spec"),
-        ("analytic:paper:rk4", "nav", "integrator 'rk4'"),
+        ("analytic:paper:rk4", "nav", "suffix 'rk4' must be one of flow, euler, gradient, rescaled"),
+        ("analytic:paper:euler:flow", "nav", "two integrator suffixes"),
+        ("analytic:safe:rescaled:gradient", "nav", "two speed suffixes"),
+        ("analytic:paper:rescaled", "formation", "navigation only"),
         ("analytic:paper:euler", "formation", "navigation only"),
     ],
 )

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 import rantzer_envs  # noqa: F401  (registers the ids)
+from rantzer_envs.audit.flows import navigation_flow
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.navigation import grad_phi
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
-from rantzer_envs.flows import navigation_flow
 from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
 from rantzer_envs.scenes.presets import nav_scene
 

@@ -24,20 +24,17 @@ def _model() -> PPO:
 
 def _held_out(n: int = 256) -> tuple[np.ndarray, np.ndarray]:
     """Observations of teacher rollouts on seeds the DAgger run never sees, with the teacher's actions."""
-    env = gym.make_vec("RantzerNav-v0", num_envs=8, vectorization_mode="vector_entry_point")
-    obs, _ = env.reset(seed=900_000)
+    env = gym.make_vec("RantzerNav-v0", num_envs=8, vectorization_mode="vector_entry_point", report_gains=("paper",))
+    obs, info = env.reset(seed=900_000)
     teacher = AnalyticNavPolicy.for_vector_env(env, "paper")
+    teacher.update_gains(info, "paper")  # the same gains as bound from the scenes
     xs, ys = [], []
-    ended = np.zeros(8, dtype=bool)
     while sum(len(x) for x in xs) < n:
-        if ended.any():
-            rows = np.flatnonzero(ended)
-            teacher.bind_rows([env.unwrapped.scene_at(int(i)) for i in rows], "paper", rows=rows)
         a = teacher.predict(obs)[0]
         xs.append(obs.copy())
         ys.append(a)
-        obs, _, term, trunc, _ = env.step(a)
-        ended = term | trunc
+        obs, _, _, _, info = env.step(a)
+        teacher.update_gains(info, "paper")  # the rows this step auto-reset
     return np.concatenate(xs)[:n], np.concatenate(ys)[:n]
 
 
@@ -60,6 +57,45 @@ def test_dagger_fits_the_teacher_and_sets_the_noise() -> None:
     assert [it["teacher_fraction"] for it in its] == [1.0, 0.5, 0.0]
     assert [it["samples"] for it in its] == [256, 512, 768]
     np.testing.assert_allclose(model.policy.log_std.detach().numpy(), -1.2)
+
+
+def test_the_teacher_acts_with_the_gain_of_each_rows_current_scene(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every teacher label of a row is computed with the paper gain of the scene that row holds.
+
+    Rows end every 15 steps (truncation) and the batched env resets them on the next step (NEXT_STEP
+    autoreset): a gain rebound from ``scene_at`` on that step is the old scene's, and stays wrong after it.
+    """
+    from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
+    from rantzer_envs.policies.analytic_nav import scene_gain
+
+    teachers: list[AnalyticNavPolicy] = []
+    original_predict = AnalyticNavPolicy.predict
+    original_step = RantzerNavVectorEnv.step
+    memo: dict[int, tuple[object, float]] = {}
+    checked: list[int] = []
+
+    def predict(self: AnalyticNavPolicy, obs: np.ndarray, *args: object, **kwargs: object) -> tuple:
+        if not teachers or teachers[-1] is not self:
+            teachers.append(self)
+        return original_predict(self, obs, *args, **kwargs)
+
+    def step(self: RantzerNavVectorEnv, actions: object) -> tuple:
+        # the observations the teacher labelled are those of the scenes the rows hold now
+        k_a = np.broadcast_to(np.asarray(teachers[-1].k_a), (self.num_envs,))
+        for i in range(self.num_envs):
+            scene = self.scene_at(i)
+            if id(scene) not in memo or memo[id(scene)][0] is not scene:  # ids of collected scenes recur
+                memo[id(scene)] = (scene, scene_gain(scene, "paper"))
+            want = memo[id(scene)][1]
+            assert k_a[i] == pytest.approx(want, rel=1e-12), f"row {i}, step {len(checked)}: stale gain"
+        checked.append(1)
+        return original_step(self, actions)
+
+    monkeypatch.setattr(AnalyticNavPolicy, "predict", predict)
+    monkeypatch.setattr(RantzerNavVectorEnv, "step", step)
+    cfg = PretrainConfig(iterations=1, steps=50, epochs=1, batch_size=256)
+    dagger(_model(), "RantzerNav-v0", 3, 11, cfg, env_kwargs={"max_episode_steps": 15})
+    assert len(checked) == 50 and len(teachers) == 1
 
 
 def test_frozen_actor_does_not_move_while_the_critic_trains() -> None:

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from rantzer_envs.core.profile import RepulsiveProfile
+from rantzer_envs.envs.nav.gains import GAIN_NAMES
 from rantzer_envs.scenes.presets import FIG1_REPULSION
 from rantzer_envs.validation import as_int, as_real, coerce_dataclass, is_int
 
@@ -27,6 +28,13 @@ def _flag(value: object, name: str) -> bool:
     if not isinstance(value, bool):
         raise ValueError(f"{name}={value!r}: must be True or False")
     return value
+
+
+def _gain_names(value: object) -> tuple[str, ...]:
+    names = (value,) if isinstance(value, str) else value
+    if not isinstance(names, (tuple, list)) or any(n not in GAIN_NAMES for n in names) or len(set(names)) < len(names):
+        raise ValueError(f"report_gains={value!r}: must be a tuple of distinct names from {GAIN_NAMES}")
+    return tuple(names)
 
 
 @dataclass(frozen=True)
@@ -186,6 +194,11 @@ class NavConfig:
         Gain of the potential heat map drawn by the renderer (None: no heat map).
     render_size : int
         Side of the rendered square image in pixels.
+    report_gains : tuple of {"paper", "safe"}
+        Gains of the analytic controller reported in ``info["gains"]`` at each reset
+        (:mod:`rantzer_envs.envs.nav.gains`): ``"paper"`` is ``1.1 M m1`` of the scene, ``"safe"`` the
+        auditor's safe gain ``x 1.1``. Empty (default): none, as each costs time at every new scene (about
+        5 ms for the paper gain of a random scene, up to seconds for the safe gain).
     """
 
     version: int = 0
@@ -205,6 +218,7 @@ class NavConfig:
     arena_margin: float = 1.0
     heatmap_k_a: float | None = None
     render_size: int = 512
+    report_gains: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -232,6 +246,7 @@ class NavConfig:
         if self.heatmap_k_a is not None:
             set_(self, "heatmap_k_a", as_real(self.heatmap_k_a, "heatmap_k_a", minimum=0.0, strict=True))
         set_(self, "render_size", _positive_int(self.render_size, "render_size", minimum=64))
+        set_(self, "report_gains", _gain_names(self.report_gains))
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> NavConfig:

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
+from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.lidar import lidar, ray_angles
 from rantzer_envs.envs.nav.pipeline import SCALAR
@@ -123,7 +124,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     3. Truncation: the time limit, ``max_episode_steps = 1000`` in the registered spec.
 
     ``info`` also holds ``distance`` (to the goal) and ``clearance`` (robot disc to the nearest surface;
-    v1 caps it at the sensing range, the farthest the robot can tell).
+    v1 caps it at the sensing range, the farthest the robot can tell). With ``report_gains`` (e.g.
+    ``("paper", "safe")``) the reset's ``info["gains"]`` maps each name to that gain of the analytic
+    controller on the episode's scene (:mod:`rantzer_envs.envs.nav.gains`;
+    ``AnalyticNavPolicy.update_gains`` takes them), so a policy never has to ask which scene the env holds.
 
     ## Arguments
 
@@ -152,6 +156,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
       scene, cost independent of it), the arena walls in the table observation (12 more entries),
       ``info["num_sensed"]``, lidar in the batched env, clearance capped at the sensing range, large worlds
       (``"forest"``, random scenes of thousands of obstacles).
+    * ``report_gains`` (both versions, observations, rewards and flags unchanged): ``info["gains"]`` at reset.
     * v0: initial version (every obstacle of the scene in the table, ``M <= K``; no walls).
     """
 
@@ -183,6 +188,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
         self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self._count = 0
+        self._gains = GainReporter(cfg.report_gains)
         self._renderer: Any = None
         self._world: World | None = None
         self._world_spec: tuple[Any, Any, float, Arena] | None = None
@@ -385,7 +391,12 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         zero = {"progress": 0.0, "time": 0.0, "goal": 0.0, "collision": 0.0}
         if self.render_mode == "human":
             self.render()
-        return obs, self._info(zero, False, False, dist, clear)
+        info = self._info(zero, False, False, dist, clear)
+        if self._gains:
+            scene = self.scene
+            assert scene is not None
+            info["gains"] = self._gains.gains(scene, fixed=self._layout is None)
+        return obs, info
 
     def _start(self, requested: object) -> tuple[float, float]:
         """``options["start"]``, else the scene's start, else a random free start (all checked)."""

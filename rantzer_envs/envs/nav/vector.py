@@ -27,6 +27,7 @@ from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
+from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import (
     Obstacles,
@@ -80,7 +81,11 @@ class RantzerNavVectorEnv(VectorEnv):
     -----
     ``reset(options={"scene": ...})`` switches every row; ``reset(options={"reset_mask": mask})`` resets only
     the rows where ``mask`` is True (as Gymnasium's ``SyncVectorEnv``), returning the whole batch.
-    :meth:`scene_at` returns row ``i``'s current scene (e.g. to bind the analytic policy's per-row gains).
+    :meth:`scene_at` returns row ``i``'s current scene. With ``report_gains``, the infos of a reset and of
+    every step that auto-resets rows carry ``info["gains"][name]`` ``(B,)`` with the mask
+    ``info["gains"]["_" + name]`` of the rows that started a new episode (as ``SyncVectorEnv`` batches the
+    single env's reset info), so a policy takes each row's gains from the infos
+    (``AnalyticNavPolicy.update_gains``) and never asks which scene a row holds.
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
@@ -131,6 +136,7 @@ class RantzerNavVectorEnv(VectorEnv):
         self._goal = np.zeros((n, 2))
         self._angles = ray_angles(cfg.num_rays)
         self._count = np.zeros(n, dtype=np.int64)
+        self._gains = GainReporter(cfg.report_gains)
         self._index: ObstacleIndex | None = None  # version 1, a large fixed scene: shared by every row
         self._lidar_index: ObstacleIndex | None = None
         self._d = np.zeros(n)
@@ -353,6 +359,25 @@ class RantzerNavVectorEnv(VectorEnv):
             **({"num_sensed": self._count.copy(), "_num_sensed": ones.copy()} if self.version >= 1 else {}),
         }
 
+    def _add_gains(self, infos: dict[str, Any], rows: NDArray[np.intp]) -> dict[str, Any]:
+        """``infos["gains"]`` for the rows that started an episode (nothing when none did or none is asked)."""
+        if not self._gains or rows.size == 0:
+            return infos
+        n = self.num_envs
+        mask = np.zeros(n, dtype=bool)
+        mask[rows] = True
+        gains: dict[str, Any] = {}
+        for name in self._gains.names:
+            gains[name] = np.zeros(n)
+            gains[f"_{name}"] = mask.copy()
+        fixed = self._fixed_scene is not None
+        for i in rows.tolist():
+            for name, value in self._gains.gains(self.scene_at(i), fixed).items():
+                gains[name][i] = value
+        infos["gains"] = gains
+        infos["_gains"] = mask
+        return infos
+
     def _sense(self, q: NDArray[np.float64], rel: Relative) -> Sensed:
         """What every robot senses at positions ``q`` ``(B, 2)`` (``rel``: the relative geometry there)."""
         return sense(q, self._goal, self._ob, self.sensing_range, self.layout, rel)
@@ -413,7 +438,7 @@ class RantzerNavVectorEnv(VectorEnv):
         self._pdist = self._progress_distance(self._q, s.distance)
         zeros = {name: np.zeros(n) for name in REWARD_TERMS}
         no = np.zeros(n, dtype=bool)
-        return s.obs, self._infos(zeros, no, no.copy(), s.distance.copy(), s.clearance)
+        return s.obs, self._add_gains(self._infos(zeros, no, no.copy(), s.distance.copy(), s.clearance), rows)
 
     def step(
         self, actions: Any
@@ -453,7 +478,7 @@ class RantzerNavVectorEnv(VectorEnv):
         self._pdist = pdist
         self._autoreset = terminated | truncated
         infos = self._infos(terms, success, collided, s.distance.copy(), s.clearance)
-        return s.obs, reward, terminated, truncated, infos
+        return s.obs, reward, terminated, truncated, self._add_gains(infos, np.flatnonzero(resetting))
 
     def _collide(self, q: NDArray[np.float64], delta: NDArray[np.float64], ob: Obstacles, rel: Relative | None) -> Any:
         """The collision backend: exact circle sweep; the new positions and the collided rows."""
