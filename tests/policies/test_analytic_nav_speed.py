@@ -147,3 +147,17 @@ def test_same_outcome_on_100_random_scenes() -> None:
     assert counts["reached"] >= 95, counts  # the paper gain reaches almost every random scene
     trapped = [i for i, c in enumerate(plain) if c == "trapped"]
     np.testing.assert_allclose(q_fast[trapped], q_plain[trapped], atol=1e-3)  # at the same minima
+
+
+@pytest.mark.slow
+def test_safe_gain_has_no_timeouts_on_the_default_random_suite() -> None:
+    """``analytic:safe`` is rescaled by default: the crawl of tiny safe gains (24% timeouts unscaled) is gone."""
+    from rantzer_envs.bench import BenchConfig, run
+
+    results = run(BenchConfig(suites=["random"], episodes=200, policies=["analytic:safe"], workers=1, plots=False))
+    records = results.records()
+    outcomes = [r["outcome"] for r in records]
+    assert len(outcomes) == 200
+    assert outcomes.count("timeout") == 0
+    assert outcomes.count("stalled") == 0  # a safe gain leaves no spurious minimum
+    assert outcomes.count("success") >= 198  # measured 199; one curve of -grad phi runs into a wall
