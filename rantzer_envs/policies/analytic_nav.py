@@ -248,7 +248,8 @@ class AnalyticNavPolicy:
         """A policy for a single RantzerNav env's current scene (after ``reset``), its layout, ``v_max``
         and ``dt``.
 
-        With random scenes and a scene-dependent gain, rebind after each reset (:meth:`bind_scene`).
+        With random scenes and a scene-dependent gain, take the gain from each reset info (:meth:`update_gains`,
+        the env made with ``report_gains``) or rebind (:meth:`bind_scene`).
         """
         base = env.unwrapped
         if base.scene is None:
