@@ -86,9 +86,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--policy",
         action="append",
         metavar="SPEC",
-        help="analytic:paper | analytic:paper=F | analytic:safe | analytic:k=K | analytic:k_f=K | "
-        "sb3:ALGO:PATH.zip | random | zero | module:callable (repeatable; SB3 zips are pickles: "
-        "load only files you trust)",
+        help="analytic:paper | analytic:paper=F | analytic:safe | analytic:k=K | analytic:k_f=K "
+        "(navigation suffixes :flow|:euler and :gradient|:rescaled) | sb3:ALGO:PATH.zip | random | zero | "
+        "module:callable (repeatable; SB3 zips are pickles: load only files you trust)",
     )
     p.add_argument("--suite", action="append", choices=suite_names(), help="repeatable")
     p.add_argument("--scene", action="append", metavar="FILE", help="a scene file (repeatable): suite files")
