@@ -26,28 +26,9 @@ from rantzer_envs.bench.config import (
 )
 from rantzer_envs.bench.suites import suite_names
 from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, ENV_VERSIONS
+from rantzer_envs.cli_args import non_negative_int, positive_int
 
 DEFAULT_OUT = "rantzer-out"
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
 
 
 def _env_version(text: str) -> int:
@@ -94,14 +75,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scene", action="append", metavar="FILE", help="a scene file (repeatable): suite files")
     p.add_argument(
         "--episodes",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         metavar="N",
         help=f"random episodes (and seeded starts of a scene file without one); default {DEFAULT_EPISODES}",
     )
     p.add_argument(
         "--seed",
-        type=_non_negative_int,
+        type=non_negative_int,
         default=None,
         metavar="S",
         help="evaluation seed, any integer >= 0 (default 0); evaluation episodes never use training seeds",
@@ -123,21 +104,21 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="KEY=VALUE",
         help="an env keyword argument (repeatable), e.g. dt=0.05; VALUE is read as a YAML scalar or mapping",
     )
-    p.add_argument("--max-steps", type=_positive_int, default=None, metavar="N", help="episode step budget")
+    p.add_argument("--max-steps", type=positive_int, default=None, metavar="N", help="episode step budget")
     p.add_argument("--stall-speed", type=_non_negative_float, default=None, metavar="V")
-    p.add_argument("--stall-window", type=_positive_int, default=None, metavar="STEPS")
+    p.add_argument("--stall-window", type=positive_int, default=None, metavar="STEPS")
     p.add_argument(
         "--workers",
-        type=_positive_int,
+        type=positive_int,
         default=None,
         metavar="N",
         help="processes (or Ray CPUs); default: the CPU count, at most 8 (results do not depend on it)",
     )
     p.add_argument("--backend", choices=("process", "ray"), default="process")
     p.add_argument("--address", default=None, metavar="ADDR", help="Ray cluster address (with --backend ray)")
-    p.add_argument("--chunk", type=_positive_int, default=None, metavar="N", help="episodes per job")
+    p.add_argument("--chunk", type=positive_int, default=None, metavar="N", help="episodes per job")
     p.add_argument("--sweep-gain", default=None, metavar="LO:HI:N", help="sweep k_a / (M m1) over N gains")
-    p.add_argument("--plot-episodes", type=_non_negative_int, default=3, metavar="K", help="random episodes plotted")
+    p.add_argument("--plot-episodes", type=non_negative_int, default=3, metavar="K", help="random episodes plotted")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output directory (./{DEFAULT_OUT})")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table; print the output path")

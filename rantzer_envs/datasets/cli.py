@@ -11,6 +11,7 @@ import argparse
 import sys
 from typing import Any
 
+from rantzer_envs.cli_args import non_negative_int, positive_int
 from rantzer_envs.datasets.bench_adapter import DATASET_SUITES
 from rantzer_envs.datasets.extra import MissingExtraError
 from rantzer_envs.datasets.recording import DEFAULT_ENV_ID, OBSERVATIONS
@@ -18,41 +19,21 @@ from rantzer_envs.datasets.recording import DEFAULT_ENV_ID, OBSERVATIONS
 DEFAULT_EPISODES = 100
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 1")
-    return value
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{text!r} must be >= 0")
-    return value
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The options of ``rantzer dataset``."""
     p.add_argument("--policy", required=True, metavar="SPEC", help="a rantzer bench policy spec, e.g. analytic:safe")
     p.add_argument("--suite", choices=DATASET_SUITES, default="random", help="default random")
     p.add_argument(
-        "--episodes", type=_positive_int, default=DEFAULT_EPISODES, metavar="N", help="random episodes (default 100)"
+        "--episodes", type=positive_int, default=DEFAULT_EPISODES, metavar="N", help="random episodes (default 100)"
     )
     p.add_argument("--out", required=True, metavar="DIR", help="Minari datasets root the dataset is written under")
     p.add_argument("--dataset-id", default=None, metavar="ID", help="default rantzer/nav-<suite>/<policy>-v0")
     p.add_argument(
-        "--seed", type=_non_negative_int, default=0, metavar="S", help="first seed (default 0; training seeds < 1e6)"
+        "--seed", type=non_negative_int, default=0, metavar="S", help="first seed (default 0; training seeds < 1e6)"
     )
     p.add_argument("--env-id", default=DEFAULT_ENV_ID, metavar="ID", help=f"default {DEFAULT_ENV_ID}")
     p.add_argument("--observation", choices=OBSERVATIONS, default="table", help="default table")
-    p.add_argument("--max-episode-steps", type=_positive_int, default=None, metavar="T", help="default: the env's")
+    p.add_argument("--max-episode-steps", type=positive_int, default=None, metavar="T", help="default: the env's")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
