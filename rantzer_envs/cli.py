@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+from collections.abc import Callable
 from typing import NoReturn
 
 #: Modules providing a subcommand.
@@ -22,6 +23,29 @@ class OneLineParser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         print(f"{self.prog}: error: {' '.join(message.split())}", file=sys.stderr)
         sys.exit(2)
+
+
+def report_error(prog: str, exc: ValueError) -> int:
+    """Print ``exc`` as one stderr line prefixed by ``prog``; returns the exit code 2."""
+    print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
+    return 2
+
+
+def run_standalone(
+    prog: str,
+    description: str | None,
+    add_arguments: Callable[[argparse.ArgumentParser], None],
+    run: Callable[[argparse.Namespace], int],
+    argv: list[str] | None = None,
+) -> int:
+    """One subcommand without the dispatcher (``python -m ...``), with the same one-line errors and exit 2."""
+    parser = OneLineParser(prog=prog, description=description)
+    add_arguments(parser)
+    args = parser.parse_args(argv)
+    try:
+        return int(run(args))
+    except ValueError as exc:
+        return report_error(prog, exc)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -43,8 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except ValueError as exc:
-        print(f"rantzer {args.command}: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+        return report_error(f"rantzer {args.command}", exc)
 
 
 if __name__ == "__main__":

@@ -210,13 +210,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m rantzer_envs.bench``: the same command without the dispatcher."""
-    from rantzer_envs.cli import OneLineParser
+    from rantzer_envs.cli import run_standalone
 
-    parser = OneLineParser(prog="rantzer bench", description=__doc__)
-    add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        return run(args)
-    except ValueError as exc:
-        print(f"rantzer bench: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    return run_standalone("rantzer bench", __doc__, add_arguments, run, argv)

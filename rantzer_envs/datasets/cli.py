@@ -79,16 +79,9 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``rantzer dataset`` alone (``python -m rantzer_envs.datasets.cli``): errors are one line, exit 2."""
-    from rantzer_envs.cli import OneLineParser
+    from rantzer_envs.cli import run_standalone
 
-    parser = OneLineParser(prog="rantzer dataset", description=__doc__)
-    add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        return run(args)
-    except ValueError as exc:
-        print(f"rantzer dataset: error: {' '.join(str(exc).split())}", file=sys.stderr)
-        return 2
+    return run_standalone("rantzer dataset", __doc__, add_arguments, run, argv)
 
 
 if __name__ == "__main__":
