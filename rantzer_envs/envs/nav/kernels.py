@@ -83,8 +83,6 @@ def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles, rel: 
     """
     ob = obstacles
     rel = relative(q, ob) if rel is None else rel
-    x = q[:, 0]
-    y = q[:, 1]
     dx = delta[:, 0]
     dy = delta[:, 1]
     a = dx * dx + dy * dy
@@ -94,19 +92,107 @@ def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles, rel: 
     slots, envs = np.nonzero(ob.mask & (c <= reach * (1.0 + _CANDIDATE_SLACK) + _CANDIDATE_FLOOR))
     alpha = np.ones(q.shape[0])
     if slots.size:
-        cc = c[slots, envs]
-        bp = rel.ox[slots, envs] * dx[envs] + rel.oy[slots, envs] * dy[envs]  # = -b
-        disc = bp * bp - a[envs] * cc
-        hit = (bp > 0.0) & (disc >= 0.0)
-        if hit.any():
-            t = cc[hit] / (np.sqrt(disc[hit]) + bp[hit])
-            np.minimum.at(alpha, envs[hit], t)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        for pos, d, k in ((x, dx, 0), (y, dy, 1)):
-            t_hi = np.where(d > 0.0, (ob.hi[:, k] - ob.rho - pos) / d, np.inf)
-            t_lo = np.where(d < 0.0, (ob.lo[:, k] + ob.rho - pos) / d, np.inf)
-            alpha = np.minimum(alpha, np.minimum(t_hi, t_lo))
-    return alpha
+        disc_contacts(alpha, envs, c[slots, envs], rel.ox[slots, envs], rel.oy[slots, envs], dx, dy, a)
+    return wall_contacts(alpha, q, delta, ob.lo + ob.rho[:, None], ob.hi - ob.rho[:, None])
+
+
+def disc_contacts(
+    alpha: FloatArray,
+    envs: NDArray[np.intp],
+    c: FloatArray,
+    ox: FloatArray,
+    oy: FloatArray,
+    dx: FloatArray,
+    dy: FloatArray,
+    a: FloatArray,
+) -> None:
+    """Lower ``alpha`` ``(B,)`` in place to the first contact of candidate pairs (robot ``envs[j]``, a disc).
+
+    Per pair: ``c = |m|^2 - R^2`` and the disc centre relative to the robot ``(ox, oy) = -m``; per robot:
+    the motion ``(dx, dy)`` and ``a = |delta|^2`` (see :func:`sweep_fraction`).
+    """
+    bp = ox * dx[envs] + oy * dy[envs]  # = -b
+    disc = bp * bp - a[envs] * c
+    hit = (bp > 0.0) & (disc >= 0.0)
+    if hit.any():
+        t = c[hit] / (np.sqrt(disc[hit]) + bp[hit])
+        np.minimum.at(alpha, envs[hit], t)
+
+
+def wall_contacts(alpha: FloatArray, q: FloatArray, delta: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """``alpha`` ``(B,)`` lowered to where the robot centre, moving ``q -> q + delta``, meets the box
+    ``[lo, hi]`` ``(B, 2)`` (the arena shrunk by the robot radius): ``t = (hi_x - x) / delta_x`` for
+    ``delta_x > 0``, ``(lo_x - x) / delta_x`` for ``delta_x < 0``, and likewise in ``y``."""
+    wall = np.where(delta > 0.0, hi, lo)
+    wall -= q
+    with np.errstate(over="ignore"):
+        t = np.divide(wall, delta, out=np.full(q.shape, np.inf), where=delta != 0.0)
+    return np.minimum(np.minimum(alpha, t[:, 0]), t[:, 1])
+
+
+class Discs(NamedTuple):
+    """Version 1: the candidate discs of ``B`` robots, slot-major ``(C, B)``: centres, inflated radii and
+    their squares. Unused slots hold a far-away disc of radius 0 (:data:`~rantzer_envs.envs.nav.spatial.
+    SENTINEL`), so no mask is needed: its surface is never within any range."""
+
+    cx: FloatArray
+    cy: FloatArray
+    radius: FloatArray
+    r2: FloatArray
+
+
+class Geometry(NamedTuple):
+    """Version 1: :class:`Discs` relative to the robots at ``q``, all ``(C, B)``: ``ox, oy = c_o - q``,
+    ``d2 = |c_o - q|^2`` and the surface distance ``surface = |c_o - q| - R_o``.
+
+    Computed once per position; the overlap test, the sensing and the next step's sweep all read it.
+    """
+
+    ox: FloatArray
+    oy: FloatArray
+    d2: FloatArray
+    surface: FloatArray
+
+
+def geometry(q: FloatArray, discs: Discs) -> Geometry:
+    """:class:`Geometry` of robots at ``q`` ``(B, 2)``."""
+    ox = discs.cx - q[:, 0]
+    oy = discs.cy - q[:, 1]
+    d2 = ox * ox
+    d2 += oy * oy
+    surface = np.sqrt(d2)
+    surface -= discs.radius
+    return Geometry(ox, oy, d2, surface)
+
+
+def update_geometry(geo: Geometry, q: FloatArray, discs: Discs, rows: NDArray[np.intp]) -> None:
+    """Recompute ``geo`` in place for the robots ``rows`` (moved or reset), at ``q[rows]``."""
+    part = geometry(q[rows], Discs(*(a[:, rows] for a in discs)))
+    for whole, new in zip(geo, part):
+        whole[:, rows] = new
+
+
+def sweep_geometry(
+    q: FloatArray, delta: FloatArray, geo: Geometry, discs: Discs, lo: FloatArray, hi: FloatArray, floor: float
+) -> FloatArray:
+    """:func:`sweep_fraction` from the :class:`Geometry` at ``q``: the same first-contact fractions ``(B,)``.
+
+    Only pairs whose surface lies within the motion's length (``|m| - R <= L``, necessary for a contact;
+    with a relative slack and the absolute ``floor`` above the rounding of ``surface``) are solved. ``lo``,
+    ``hi`` ``(B, 2)``: the arena shrunk by the robot radius.
+    """
+    dx = delta[:, 0]
+    dy = delta[:, 1]
+    a = dx * dx + dy * dy
+    reach = np.sqrt(a)
+    reach *= 1.0 + _CANDIDATE_SLACK
+    reach += floor
+    slots, envs = np.nonzero(geo.surface <= reach)
+    alpha = np.ones(q.shape[0])
+    if slots.size:
+        c = geo.d2[slots, envs] - discs.r2[slots, envs]
+        disc_contacts(alpha, envs, c, geo.ox[slots, envs], geo.oy[slots, envs], dx, dy, a)
+    return wall_contacts(alpha, q, delta, lo, hi)
 
 
 def overlaps(q: FloatArray, obstacles: Obstacles, rel: Relative | None = None) -> BoolArray:

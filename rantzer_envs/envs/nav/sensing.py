@@ -61,8 +61,8 @@ def too_many_active(k: int, count: int, active: int, x: float, y: float) -> Valu
     )
 
 
-def nearest_first(key: FloatArray) -> NDArray[np.intp]:
-    """Flat indices into ``key.ravel()`` sorting each row of ``key`` ``(B, C)`` ascending, ties by column.
+def nearest_columns(key: FloatArray) -> IntArray:
+    """Column indices ``(B, C)`` sorting each row of ``key`` ``(B, C)`` ascending, ties by column.
 
     The same order as a stable ``argsort`` along the rows, which is slow in numpy for short rows; instead
     the column index is packed into the lowest mantissa bits of the (non-negative) float keys, whose bit
@@ -70,21 +70,29 @@ def nearest_first(key: FloatArray) -> NDArray[np.intp]:
     distinct keys, and inputs with negative keys, are sorted by ``argsort`` exactly.
     """
     n, c = key.shape
-    base = (np.arange(n) * c)[:, None]
     if c <= 1:
-        return np.broadcast_to(base, (n, c)).astype(np.intp)
+        return np.zeros((n, c), dtype=np.int64)
     if key.min() < 0.0:
-        return np.argsort(key, axis=1, kind="stable") + base
+        return np.argsort(key, axis=1, kind="stable").astype(np.int64)
     bits = (c - 1).bit_length()
     low = np.uint64((1 << bits) - 1)
-    packed = (np.ascontiguousarray(key, dtype=np.float64).view(np.uint64) & ~low) | np.arange(c, dtype=np.uint64)
-    flat = ((np.sort(packed, axis=1) & low) + base.astype(np.uint64)).view(np.int64)
-    ks = key.ravel()[flat]
+    packed = np.ascontiguousarray(key, dtype=np.float64).view(np.uint64) & ~low
+    packed |= np.arange(c, dtype=np.uint64)
+    packed.sort(axis=1)
+    cols = (packed & low).view(np.int64)
+    ks = np.take_along_axis(key, cols, axis=1) if n * c < 64 else key.ravel()[cols + (np.arange(n) * c)[:, None]]
     bad = ks[:, 1:] < ks[:, :-1]
     if bad.any():
         rows = np.flatnonzero(bad.any(axis=1))
-        flat[rows] = np.argsort(key[rows], axis=1, kind="stable") + base[rows]
-    return flat
+        cols[rows] = np.argsort(key[rows], axis=1, kind="stable")
+    return cols
+
+
+def nearest_first(key: FloatArray) -> NDArray[np.intp]:
+    """Flat indices into ``key.ravel()`` sorting each row of ``key`` ``(B, C)`` ascending, ties by column
+    (:func:`nearest_columns` plus the row offsets)."""
+    n, c = key.shape
+    return nearest_columns(key) + (np.arange(n) * c)[:, None]
 
 
 def sense_table(
@@ -120,46 +128,91 @@ def sense_table(
     ------
     ValueError
         More than ``K`` in range at some robot and an active one among those beyond the ``K`` nearest.
+
+    Notes
+    -----
+    The batched env calls :func:`sense_geometry` on the slot-major geometry it already holds; this is the
+    same computation from candidate tables.
     """
     k = check_k(k)
-    n, c = cx.shape
-    if not (cx.flags.c_contiguous and cy.flags.c_contiguous and radius.flags.c_contiguous and mask.flags.c_contiguous):
-        # e.g. transposed slot-major tables: row-major copies keep every later gather a flat index
-        cx, cy, radius = np.ascontiguousarray(cx), np.ascontiguousarray(cy), np.ascontiguousarray(radius)
-        mask = np.ascontiguousarray(mask)
-    if c == 0:
-        return Sensed(
-            np.zeros((n, k, 2)), np.zeros((n, k)), np.zeros((n, k), bool), np.zeros(n, np.int64), np.full(n, np.inf)
-        )
-    ox = cx - q[:, 0:1]
-    oy = cy - q[:, 1:2]
+    # slot-major (C, B) copies: the layout of the batched env, whose rows are fast to reduce over
+    ox = np.ascontiguousarray((cx - q[:, 0:1]).T)
+    oy = np.ascontiguousarray((cy - q[:, 1:2]).T)
     d2 = ox * ox + oy * oy
-    surface = np.sqrt(d2) - radius
-    valid = mask & (surface <= sensing_range)
-    # row sums as a matrix product: numpy's reductions along short rows cost ~10x more
-    count = (valid.astype(np.float64) @ np.ones(c)).astype(np.int64)
-    key = np.where(valid, surface, np.inf)
-    flat = nearest_first(key)
-    if c > k and int(count.max()) > k:
-        _check_dropped(q, flat[:, k:], valid, d2 - radius * radius < d, k, count)
-    top = flat[:, :k]
-    w = top.shape[1]  # < k when there are fewer candidates than table rows: the rest stays zero
-    ks = key.ravel()[top]
+    rad = np.ascontiguousarray(radius.T, dtype=np.float64)
+    surface = np.sqrt(d2) - rad
+    surface[~np.ascontiguousarray(mask.T)] = np.inf
+    d_slot = np.asarray(d, dtype=np.float64).reshape(1, -1) if np.ndim(d) else d  # (B, 1) -> (1, B)
+    return sense_geometry(q, ox, oy, d2, surface, rad, k, sensing_range, d_slot)
+
+
+def sense_geometry(
+    q: FloatArray,
+    ox: FloatArray,
+    oy: FloatArray,
+    d2: FloatArray,
+    surface: FloatArray,
+    radius: FloatArray,
+    k: int,
+    sensing_range: float,
+    d: float | FloatArray,
+    table: bool = True,
+) -> Sensed:
+    """:func:`sense_table` from the slot-major relative geometry of ``C`` candidates of ``B`` robots.
+
+    Parameters
+    ----------
+    q : array, shape (B, 2)
+        Robot positions (named in the error of too many active zones).
+    ox, oy, d2, surface, radius : arrays, shape (C, B), C-contiguous
+        ``c_o - q``, ``|c_o - q|^2``, the surface distance ``|c_o - q| - R_o`` (``inf`` or any value above
+        the range for padding candidates) and ``R_o``.
+    k, sensing_range
+        As :func:`sense_table`.
+    d : float or array, shape (B,) or (1, B)
+        The repulsion zone parameter (one value per robot broadcasts along the candidates).
+    table : bool
+        False: only ``count`` and ``clearance`` (the table fields stay zero; lidar observations).
+    """
+    c, n = surface.shape
     offset = np.zeros((n, k, 2))
     rad = np.zeros((n, k))
     sensed = np.zeros((n, k), dtype=bool)
-    keep = np.less(ks, np.inf, out=sensed[:, :w])
-    np.copyto(offset[:, :w, 0], ox.ravel()[top], where=keep)
-    np.copyto(offset[:, :w, 1], oy.ravel()[top], where=keep)
-    np.copyto(rad[:, :w], radius.ravel()[top], where=keep)
-    return Sensed(offset, rad, sensed, count, ks[:, 0])
+    if c == 0:
+        return Sensed(offset, rad, sensed, np.zeros(n, np.int64), np.full(n, np.inf))
+    valid = surface <= sensing_range
+    count = np.add.reduce(valid, axis=0, dtype=np.int64)
+    nearest = np.minimum.reduce(surface, axis=0)
+    clearance = np.where(nearest <= sensing_range, nearest, np.inf)
+    if not table:
+        return Sensed(offset, rad, sensed, count, clearance)
+    rows = np.flatnonzero(count)
+    if rows.size == 0:
+        return Sensed(offset, rad, sensed, count, clearance)
+    # env-major (rows, C) copies of the robots that sense something: the sort runs along those rows
+    key = surface.T[rows]
+    key[~valid.T[rows]] = np.inf
+    cols = nearest_columns(key)
+    if c > k and int(count[rows].max()) > k:
+        active = (d2 - radius * radius < d).T[rows]
+        _check_dropped(q[rows], cols[:, k:], key <= sensing_range, active, k, count[rows])
+    top = cols[:, :k]
+    w = top.shape[1]  # < k when there are fewer candidates than table rows: the rest stays zero
+    flat = top * n + rows[:, None]  # into the slot-major arrays
+    keep = np.take_along_axis(key, top, axis=1) <= sensing_range
+    sensed[rows, :w] = keep
+    offset[rows, :w, 0] = np.where(keep, ox.ravel()[flat], 0.0)
+    offset[rows, :w, 1] = np.where(keep, oy.ravel()[flat], 0.0)
+    rad[rows, :w] = np.where(keep, radius.ravel()[flat], 0.0)
+    return Sensed(offset, rad, sensed, count, clearance)
 
 
 def _check_dropped(
-    q: FloatArray, dropped: NDArray[np.intp], valid: BoolArray, active: BoolArray, k: int, count: IntArray
+    q: FloatArray, dropped: IntArray, valid: BoolArray, active: BoolArray, k: int, count: IntArray
 ) -> None:
-    """Raise :func:`too_many_active` for the first robot whose dropped columns hold an active obstacle."""
-    lost = (valid & active).ravel()[dropped].any(axis=1)
+    """Raise :func:`too_many_active` for the first robot whose dropped columns hold an active obstacle
+    (all arrays env-major, one row per robot)."""
+    lost = np.take_along_axis(valid & active, dropped, axis=1).any(axis=1)
     if lost.any():
         b = int(np.flatnonzero(lost)[0])
         n_active = int(np.sum(valid[b] & active[b]))

@@ -30,14 +30,18 @@ from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import (
+    Discs,
+    Geometry,
     Obstacles,
     Relative,
     Sensed,
-    clearance,
+    geometry,
     overlaps,
     relative,
     sense,
     sweep_fraction,
+    sweep_geometry,
+    update_geometry,
 )
 from rantzer_envs.envs.nav.lidar import lidar, ray_angles
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
@@ -50,15 +54,18 @@ from rantzer_envs.envs.nav.scene_checks import (
     resolve_sensing,
     validate_scene_kwargs,
 )
-from rantzer_envs.envs.nav.sensing import sense_table, sense_walls
+from rantzer_envs.envs.nav.sensing import sense_geometry, sense_walls
 from rantzer_envs.envs.nav.single import SCAN_LIMIT, SceneSpec
-from rantzer_envs.envs.nav.spatial import ObstacleIndex
+from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.validation import as_int, is_int
 
 #: Relative slack added to the reach of the shared-scene index (it only has to be conservative).
 _REACH_SLACK = 1e-9
+#: Absolute slack of the version 1 sweep's candidate filter, relative to the largest coordinate or radius
+#: (above the rounding of the surface distances it reads).
+_SWEEP_FLOOR = 1e-9
 
 
 class RantzerNavVectorEnv(VectorEnv):
@@ -176,12 +183,21 @@ class RantzerNavVectorEnv(VectorEnv):
             rho=np.zeros(n),
         )
         self._raw = np.zeros((k, n))  # version 1 lidar: the obstacles' own radii
-        self._cand = self._ob
+        # version 1: the candidate discs (the per-row slots, or gathered from the index) and their geometry
+        self._discs = Discs(self._ob.cx, self._ob.cy, self._ob.radius, self._ob.r2)
+        self._geo = geometry(self._q, self._discs)
 
     def _use_scene(self, scene: NavScene | None) -> None:
         """Storage for the scene every row will hold: per-row slots, or (a large fixed scene) a shared index."""
         self._alloc(self._slots(scene))
         self._index = self._lidar_index = None
+        self._pad = SENTINEL if self.version >= 1 else 0.0  # the centre of unused slots
+        if scene is None:
+            spec = self.config.random_scenes
+            extent = max(map(abs, (*spec.arena[0], *spec.arena[1]))) + spec.radius_range[1] + spec.robot_radius
+        else:
+            extent = float(np.max(np.abs(scene.centers), initial=0.0) + np.max(scene.inflated_radii, initial=0.0))
+        self._sweep_floor = _SWEEP_FLOOR * (1.0 + extent)
         if self.version >= 1 and scene is not None and len(scene.obstacles) > SCAN_LIMIT:
             reach = max(self.sensing_range, self._step_len) * (1.0 + _REACH_SLACK)
             self._index = ObstacleIndex(scene.centers, scene.inflated_radii, reach)
@@ -201,6 +217,7 @@ class RantzerNavVectorEnv(VectorEnv):
         m = len(inflated)
         for arr in (ob.cx, ob.cy, ob.radius, ob.r2, self._raw):
             arr[:, i] = 0.0
+        ob.cx[:, i] = ob.cy[:, i] = self._pad
         ob.mask[:, i] = False
         if m and self._index is None:
             c = np.asarray(centers, dtype=np.float64).reshape(m, 2)
@@ -250,6 +267,8 @@ class RantzerNavVectorEnv(VectorEnv):
             self._raw[:m, rows] = np.array([lay.radii for lay in layouts]).reshape(len(rows), m).T
         for arr in (ob.cx, ob.cy, ob.radius, ob.r2, self._raw):
             arr[m:, rows] = 0.0
+        if m < ob.cx.shape[0]:
+            ob.cx[m:, rows] = ob.cy[m:, rows] = self._pad
         ob.mask[m:, rows] = False
         (x0, y0), (x1, y1) = spec.arena
         ob.lo[rows] = (x0, y0)
@@ -430,6 +449,9 @@ class RantzerNavVectorEnv(VectorEnv):
         self._started = True
         self._autoreset[rows] = False
         if self.version >= 1:
+            if self._index is not None:
+                self._discs = self._gather(self._q)
+            self._geo = geometry(self._q, self._discs)
             s = self._sense_local(self._q)
         else:
             self._rel = relative(self._q, self._ob)
@@ -517,38 +539,86 @@ class RantzerNavVectorEnv(VectorEnv):
 
     def _move_local(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
         """Version 1: collide against the candidates at ``q``, stay put where the disc would end inside,
-        auto-reset, then sense at the final positions (whose candidates serve the next step's sweep)."""
-        new, collided = self._collide(q, delta, self._cand, None)
-        inside = clearance(new, self._cand) <= 0.0
+        auto-reset, then sense at the final positions (whose geometry serves the next step's sweep)."""
+        ob = self._ob
+        rho = ob.rho[:, None]
+        alpha = sweep_geometry(q, delta, self._geo, self._discs, ob.lo + rho, ob.hi - rho, self._sweep_floor)
+        new, collided = self._back_off(q, delta, alpha)
+        discs = self._discs if self._index is None else self._gather(new)
+        geo = geometry(new, discs)
+        wall = self._wall_clearance(new)
+        inside = np.minimum(wall, np.minimum.reduce(geo.surface, axis=0, initial=np.inf)) <= 0.0
         if inside.any():  # never end inside: those rows stay put (as the single env does)
             new[inside] = q[inside]
-            collided = collided | inside
+            collided |= inside
         resetting = self._autoreset
         self._q = new
         self._steps += 1
         if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead
             self._reset_rows(np.flatnonzero(resetting))
-        return self._q, collided, resetting, self._sense_local(self._q)
+        moved = np.flatnonzero(inside | resetting)
+        if moved.size:  # the geometry of the rows that stayed put or restarted
+            wall[moved] = self._wall_clearance(self._q[moved], moved)
+            if self._index is not None:
+                discs, widened = self._regather(discs, moved)
+                if widened:
+                    geo = geometry(self._q, discs)
+            update_geometry(geo, self._q, discs, moved)
+        self._discs, self._geo = discs, geo
+        return self._q, collided, resetting, self._sense_local(self._q, wall)
 
-    def _sense_local(self, q: NDArray[np.float64]) -> Sensed:
-        """Version 1 sensing at ``q``: the K nearest in range, the walls in range (or the lidar); the
-        candidates found here are kept for the next step's sweep."""
+    def _wall_clearance(self, q: NDArray[np.float64], rows: Any = slice(None)) -> NDArray[np.float64]:
+        ob = self._ob
+        lo, hi = ob.lo[rows], ob.hi[rows]
+        return pipeline.wall_clearance(q[:, 0], q[:, 1], lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1], ob.rho[rows], np)
+
+    def _gather(self, q: NDArray[np.float64]) -> Discs:
+        """Version 1, a shared index: the candidate discs of robots at ``q``, slot-major."""
+        assert self._index is not None
+        ids = self._index.candidates(q)[0].T
+        radius = self._index.radius[ids]
+        return Discs(self._index.cx[ids], self._index.cy[ids], radius, radius * radius)
+
+    def _regather(self, discs: Discs, rows: NDArray[np.intp]) -> tuple[Discs, bool]:
+        """``discs`` with the candidates of ``rows`` at their current positions (widened when they need more
+        slots than the others; then True)."""
+        part = self._gather(self._q[rows])
+        width, have = part.cx.shape[0], discs.cx.shape[0]
+        widened = width > have
+        if widened:
+            n = self.num_envs
+            pads = (SENTINEL, SENTINEL, 0.0, 0.0)
+            discs = Discs(*(np.concatenate((a, np.full((width - have, n), p))) for a, p in zip(discs, pads)))
+        for whole, new, p in zip(discs, part, (SENTINEL, SENTINEL, 0.0, 0.0)):
+            whole[:width, rows] = new
+            whole[width:, rows] = p
+        return discs, widened
+
+    def _back_off(
+        self, q: NDArray[np.float64], delta: NDArray[np.float64], alpha: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """The positions after the motions stopped at ``alpha`` (backed off from the contact), and the
+        collided rows."""
+        collided = alpha < 1.0
+        if not collided.any():
+            return q + delta, collided
+        frac = np.ones(q.shape[0])
+        frac[collided] = pipeline.back_off(alpha[collided], delta[collided, 0], delta[collided, 1], np)
+        return q + frac[:, None] * delta, collided
+
+    def _sense_local(self, q: NDArray[np.float64], wall: NDArray[np.float64] | None = None) -> Sensed:
+        """Version 1 sensing at ``q`` from the geometry there (``wall``: the wall clearance at ``q``): the K
+        nearest in range, the walls in range (or the lidar)."""
         ob = self._ob
         n = q.shape[0]
-        if self._index is None:
-            cand = ob
-            cx, cy, radius, mask = ob.cx.T, ob.cy.T, ob.radius.T, ob.mask.T
-        else:
-            g = self._index.gather(q)
-            cx, cy, radius, mask = g.cx, g.cy, g.radius, g.mask
-            cand = Obstacles(cx.T, cy.T, radius.T, (radius * radius).T, mask.T, ob.lo, ob.hi, ob.rho)
-        self._cand = cand
+        geo = self._geo
         table = self.layout.mode == "table"
-        k = self.config.max_obstacles if table else max(1, cx.shape[1])
-        d = float(self._d[0]) if bool(np.all(self._d == self._d[0])) else self._d[:, None]
-        t = sense_table(q, cx, cy, radius, mask, k, self.sensing_range, d)  # type: ignore[arg-type]
+        k = self.config.max_obstacles if table else 1
+        d = float(self._d[0]) if bool(np.all(self._d == self._d[0])) else self._d
+        t = sense_geometry(q, geo.ox, geo.oy, geo.d2, geo.surface, self._discs.radius, k, self.sensing_range, d, table)
         self._count = t.count
-        wall = pipeline.wall_clearance(q[:, 0], q[:, 1], ob.lo[:, 0], ob.lo[:, 1], ob.hi[:, 0], ob.hi[:, 1], ob.rho, np)
+        if wall is None:
+            wall = self._wall_clearance(q)
         clear = np.minimum(np.minimum(wall, t.clearance), self.sensing_range)
         goal = self._goal - q
         if table:
