@@ -166,6 +166,19 @@ class NavObservationLayout:
             w[:, :, 2] = wall_mask
         return out
 
+    def table_views(self, buf: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+        """Views of a ``(B, size)`` table-mode buffer: goal ``(B, 2)``, obstacle rows ``(B, K, 4)`` (columns
+        :data:`OBSTACLE_COLUMNS`) and, with walls, wall rows ``(B, 4, 3)`` (columns :data:`WALL_COLUMNS`).
+
+        The batched env senses straight into these views of one float64 buffer and casts it once.
+        """
+        self.require("table", "NavObservationLayout.table_views")
+        n = buf.shape[0]
+        views = [buf[:, 0:2], buf[:, self.slices["obstacles"]].reshape(n, self.max_obstacles, len(OBSTACLE_COLUMNS))]
+        if self.walls:
+            views.append(buf[:, self.slices["walls"]].reshape(n, len(WALL_NAMES), len(WALL_COLUMNS)))
+        return tuple(views)
+
     # -- decoding --------------------------------------------------------------------------------------------
     def decode(self, obs: ArrayLike) -> dict[str, NDArray[Any]]:
         """Split observations ``(..., size)`` into named arrays (float64 copies).

@@ -157,6 +157,7 @@ def sense_geometry(
     sensing_range: float,
     d: float | FloatArray,
     table: bool = True,
+    out: FloatArray | None = None,
 ) -> Sensed:
     """:func:`sense_table` from the slot-major relative geometry of ``C`` candidates of ``B`` robots.
 
@@ -173,38 +174,54 @@ def sense_geometry(
         The repulsion zone parameter (one value per robot broadcasts along the candidates).
     table : bool
         False: only ``count`` and ``clearance`` (the table fields stay zero; lidar observations).
+    out : array, shape (B, K, 4), optional
+        Zeros to write the table rows ``(dx, dy, R, valid)`` into (e.g. a view of an observation buffer);
+        the returned offsets and radii are views of it.
     """
     c, n = surface.shape
-    offset = np.zeros((n, k, 2))
-    rad = np.zeros((n, k))
-    sensed = np.zeros((n, k), dtype=bool)
+    rows_out = np.zeros((n, k, 4)) if out is None else out
     if c == 0:
-        return Sensed(offset, rad, sensed, np.zeros(n, np.int64), np.full(n, np.inf))
+        return _table(rows_out, np.zeros(n, np.int64), np.full(n, np.inf))
     valid = surface <= sensing_range
     count = np.add.reduce(valid, axis=0, dtype=np.int64)
     nearest = np.minimum.reduce(surface, axis=0)
     clearance = np.where(nearest <= sensing_range, nearest, np.inf)
     if not table:
-        return Sensed(offset, rad, sensed, count, clearance)
-    rows = np.flatnonzero(count)
+        return _table(rows_out, count, clearance)
+    fx, fy, fr = ox.ravel(), oy.ravel(), radius.ravel()  # slot-major flat: candidate j of robot b is j * B + b
+    one = np.flatnonzero(count == 1)
+    if one.size:  # one obstacle in range: it is row 0, found without sorting (the first valid slot)
+        slot = np.minimum.reduce(np.where(valid[:, one], np.arange(c)[:, None], c), axis=0)
+        flat = slot * n + one
+        rows_out[one, 0, 0] = fx[flat]
+        rows_out[one, 0, 1] = fy[flat]
+        rows_out[one, 0, 2] = fr[flat]
+        rows_out[one, 0, 3] = 1.0
+    rows = np.flatnonzero(count > 1)
     if rows.size == 0:
-        return Sensed(offset, rad, sensed, count, clearance)
-    # env-major (rows, C) copies of the robots that sense something: the sort runs along those rows
+        return _table(rows_out, count, clearance)
+    # env-major (rows, C) copies of the robots that sense several: the sort runs along those rows
     key = surface.T[rows]
-    key[~valid.T[rows]] = np.inf
+    key[key > sensing_range] = np.inf
     cols = nearest_columns(key)
     if c > k and int(count[rows].max()) > k:
         active = (d2 - radius * radius < d).T[rows]
         _check_dropped(q[rows], cols[:, k:], key <= sensing_range, active, k, count[rows])
     top = cols[:, :k]
     w = top.shape[1]  # < k when there are fewer candidates than table rows: the rest stays zero
-    flat = top * n + rows[:, None]  # into the slot-major arrays
-    keep = np.take_along_axis(key, top, axis=1) <= sensing_range
-    sensed[rows, :w] = keep
-    offset[rows, :w, 0] = np.where(keep, ox.ravel()[flat], 0.0)
-    offset[rows, :w, 1] = np.where(keep, oy.ravel()[flat], 0.0)
-    rad[rows, :w] = np.where(keep, radius.ravel()[flat], 0.0)
-    return Sensed(offset, rad, sensed, count, clearance)
+    keep = key.ravel()[top + (np.arange(rows.size) * c)[:, None]] <= sensing_range
+    flat = top * n + rows[:, None]
+    vals = np.empty((rows.size, w, 4))
+    np.copyto(vals[:, :, 0], np.where(keep, fx[flat], 0.0))
+    np.copyto(vals[:, :, 1], np.where(keep, fy[flat], 0.0))
+    np.copyto(vals[:, :, 2], np.where(keep, fr[flat], 0.0))
+    vals[:, :, 3] = keep
+    rows_out[rows, :w] = vals
+    return _table(rows_out, count, clearance)
+
+
+def _table(rows: FloatArray, count: IntArray, clearance: FloatArray) -> Sensed:
+    return Sensed(rows[:, :, 0:2], rows[:, :, 2], rows[:, :, 3] > 0.5, count, clearance)
 
 
 def _check_dropped(
@@ -267,28 +284,54 @@ def sense_walls(
     a wall is sensed when the robot disc (radius ``robot_radius``, a float or ``(B,)``) is within
     ``sensing_range`` of it and ``has_arena`` ``(B,)``. Masked offsets are zero.
     """
+    rows = wall_rows(q, lo, hi, sensing_range, robot_radius)
+    rows[~has_arena] = 0.0
+    return rows[:, :, 0:2], rows[:, :, 2] > 0.5
+
+
+def wall_rows(
+    q: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    sensing_range: float,
+    robot_radius: float | FloatArray = 0.0,
+    out: FloatArray | None = None,
+) -> FloatArray:
+    """:func:`sense_walls` of robots that all have an arena, as rows ``(dx, dy, valid)`` ``(B, 4, 3)``
+    (written into ``out`` when given: zeros, e.g. a view of a zeroed observation buffer)."""
     n = q.shape[0]
-    x = q[:, 0]
-    y = q[:, 1]
-    px = np.clip(x, lo[:, 0], hi[:, 0]) - x  # offset along a horizontal wall to its nearest point
-    py = np.clip(y, lo[:, 1], hi[:, 1]) - y
-    wx = np.empty((n, 4))
-    wy = np.empty((n, 4))
-    np.subtract(lo[:, 0], x, out=wx[:, 0])
-    np.subtract(hi[:, 0], x, out=wx[:, 1])
-    wx[:, 2] = px
-    wx[:, 3] = px
-    wy[:, 0] = py
-    wy[:, 1] = py
-    np.subtract(lo[:, 1], y, out=wy[:, 2])
-    np.subtract(hi[:, 1], y, out=wy[:, 3])
+    rows = np.zeros((n, 4, 3)) if out is None else out
+    flat = rows.reshape(n, 12)  # columns: (dx, dy, valid) of x = lo_x, x = hi_x, y = lo_y, y = hi_y
     rho = np.asarray(robot_radius, dtype=np.float64).reshape(-1, 1)
-    mask = np.sqrt(wx * wx + wy * wy) - rho <= sensing_range
-    mask &= has_arena[:, None]
-    offset = np.zeros((n, 4, 2))
-    np.copyto(offset[:, :, 0], wx, where=mask)
-    np.copyto(offset[:, :, 1], wy, where=mask)
-    return offset, mask
+    a = lo - q  # normal offsets to the walls x = lo_x (column 0) and y = lo_y (column 1)
+    b = hi - q
+    # a robot inside the arena meets each wall straight across: the tangential offset is exactly 0, and
+    # sqrt(a * a) is the general sqrt(a * a + 0 * 0) of sense_walls_xy
+    ma = np.sqrt(a * a)
+    ma -= rho
+    ma = ma <= sensing_range
+    mb = np.sqrt(b * b)
+    mb -= rho
+    mb = mb <= sensing_range
+    flat[:, 0:8:7] = np.where(ma, a, 0.0)
+    flat[:, 3:11:7] = np.where(mb, b, 0.0)
+    flat[:, 2:9:6] = ma
+    flat[:, 5:12:6] = mb
+    off = (a > 0.0) | (b < 0.0)
+    outside = np.flatnonzero(off[:, 0] | off[:, 1])
+    if outside.size:  # outside the arena (not reached by the envs' robots): the nearest points of the segments
+        qo = q[outside]
+        near = np.clip(qo, lo[outside], hi[outside]) - qo  # (px, py)
+        w = np.stack((a[outside, 0], near[:, 1], b[outside, 0], near[:, 1]), axis=1)
+        w = np.concatenate((w, np.stack((near[:, 0], a[outside, 1], near[:, 0], b[outside, 1]), axis=1)), axis=1)
+        sq = w * w
+        dist = np.sqrt(sq[:, 0::2] + sq[:, 1::2]) - rho[outside if rho.shape[0] == n else slice(None)]
+        mask = dist <= sensing_range
+        part = np.zeros((outside.size, 4, 3))
+        part[:, :, 0:2] = np.where(mask[:, :, None], w.reshape(-1, 4, 2), 0.0)
+        part[:, :, 2] = mask
+        rows[outside] = part
+    return rows
 
 
 def sense_walls_xy(

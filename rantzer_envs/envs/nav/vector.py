@@ -54,7 +54,7 @@ from rantzer_envs.envs.nav.scene_checks import (
     resolve_sensing,
     validate_scene_kwargs,
 )
-from rantzer_envs.envs.nav.sensing import sense_geometry, sense_walls
+from rantzer_envs.envs.nav.sensing import sense_geometry, wall_rows
 from rantzer_envs.envs.nav.single import SCAN_LIMIT, SceneSpec
 from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.scenes.model import NavScene
@@ -615,16 +615,23 @@ class RantzerNavVectorEnv(VectorEnv):
         table = self.layout.mode == "table"
         k = self.config.max_obstacles if table else 1
         d = float(self._d[0]) if bool(np.all(self._d == self._d[0])) else self._d
-        t = sense_geometry(q, geo.ox, geo.oy, geo.d2, geo.surface, self._discs.radius, k, self.sensing_range, d, table)
+        if table:
+            buf = np.zeros((n, self.layout.size))
+            goal, rows, walls = self.layout.table_views(buf)
+            np.subtract(self._goal, q, out=goal)
+        else:
+            goal = self._goal - q
+            rows = None
+        t = sense_geometry(
+            q, geo.ox, geo.oy, geo.d2, geo.surface, self._discs.radius, k, self.sensing_range, d, table, rows
+        )
         self._count = t.count
         if wall is None:
             wall = self._wall_clearance(q)
         clear = np.minimum(np.minimum(wall, t.clearance), self.sensing_range)
-        goal = self._goal - q
         if table:
-            has = np.ones(n, dtype=bool)
-            w_off, w_mask = sense_walls(q, ob.lo, ob.hi, has, self.sensing_range, ob.rho)
-            obs = self.layout.encode(goal, t.offset, t.radius, t.mask, w_off, w_mask)
+            wall_rows(q, ob.lo, ob.hi, self.sensing_range, ob.rho, walls)
+            obs = buf.astype(np.float32)
         else:
             obs = self.layout.encode(goal, lidar=self._lidar(q))
         return Sensed(obs, np.sqrt(goal[:, 0] * goal[:, 0] + goal[:, 1] * goal[:, 1]), clear)
