@@ -288,9 +288,12 @@ class RantzerNavVectorEnv(VectorEnv):
             idx = rows.tolist()
             self._load_layouts(idx, [sample_layout(self._rng(i), spec, self._max_active) for i in idx])
         else:
+            arena = self._scene_arena(fixed)
             for i in rows.tolist():
-                if self._scenes[i] is not fixed or fixed.start is None:
+                if self._scenes[i] is not fixed:
                     self._load_scene_row(i, fixed)
+                elif fixed.start is None:  # the row holds the scene already: only a new start
+                    self._q[i] = sample_start(self._rng(i), fixed, arena)  # drawn clear of every zone and wall
                 else:
                     self._q[i] = fixed.start
         self._steps[rows] = 0
@@ -575,7 +578,7 @@ class RantzerNavVectorEnv(VectorEnv):
     def _gather(self, q: NDArray[np.float64]) -> Discs:
         """Version 1, a shared index: the candidate discs of robots at ``q``, slot-major."""
         assert self._index is not None
-        ids = self._index.candidates(q)[0].T
+        ids = np.ascontiguousarray(self._index.candidates(q)[0].T)  # C-ordered gathers below
         radius = self._index.radius[ids]
         return Discs(self._index.cx[ids], self._index.cy[ids], radius, radius * radius)
 
