@@ -9,13 +9,17 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.envs.nav.pipeline import SCALAR, wall_clearance
 from rantzer_envs.envs.nav.sensing import (
     Sensed,
     nearest_first,
+    sense_local_xy,
     sense_table,
     sense_table_xy,
     sense_walls,
     sense_walls_xy,
+    wall_rows,
 )
 from rantzer_envs.envs.nav.spatial import ObstacleIndex
 
@@ -222,3 +226,41 @@ def test_slot_major_views_give_the_same_table() -> None:
     got = sense_table(q, *slot_major, 8, 0.5, 0.0)
     for value, ref in zip(_fields(got), _fields(want)):
         np.testing.assert_array_equal(value, ref)
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.3])
+def test_wall_rows_equal_the_scalar_walls_inside_and_outside_the_arena(rho: float) -> None:
+    """The batched wall rows (straight across inside the arena, the segments' nearest points outside)."""
+    rng = np.random.default_rng(3)
+    arena = ((-3.0, -2.0), (4.0, 1.0))
+    q = rng.uniform(-6.0, 6.0, (500, 2))
+    n = q.shape[0]
+    got = wall_rows(q, np.tile(arena[0], (n, 1)), np.tile(arena[1], (n, 1)), 1.5, np.full(n, rho))
+    for b in range(n):
+        flat, mask = sense_walls_xy(float(q[b, 0]), float(q[b, 1]), arena, 1.5, rho)
+        np.testing.assert_array_equal(got[b], np.column_stack((np.array(flat).reshape(4, 2), mask)))
+
+
+@pytest.mark.parametrize(("m", "k"), [(0, 8), (8, 8), (30, 3), (60, 8)])
+def test_sense_local_xy_is_the_table_the_walls_and_the_clearance(m: int, k: int) -> None:
+    """The single env's fused sensing equals sense_table_xy + sense_walls_xy + wall_clearance, encoded."""
+    rng = np.random.default_rng(m + k)
+    c, r = _scene(rng, m, 2.5)
+    arena = ((-3.0, -3.0), (3.0, 3.0))
+    layout = NavObservationLayout("table", max_obstacles=k, walls=True)
+    for x, y in rng.uniform(-2.9, 2.9, (100, 2)).tolist():
+        obstacles = list(zip(c[:, 0].tolist(), c[:, 1].tolist(), r.tolist()))
+        try:
+            rows, count, clear_o = sense_table_xy(x, y, obstacles, k, 0.6, D)
+        except ValueError as err:
+            with pytest.raises(ValueError, match="max_obstacles"):
+                sense_local_xy([], x, y, obstacles, k, 0.6, D, arena, 0.1)
+            assert "max_obstacles" in str(err)
+            continue
+        walls, mask = sense_walls_xy(x, y, arena, 0.6, 0.1)
+        want = layout.encode_xy(0.5, -0.5, rows, walls, mask)
+        buf = [0.5, -0.5]
+        got_count, got_clear = sense_local_xy(buf, x, y, obstacles, k, 0.6, D, arena, 0.1)
+        np.testing.assert_array_equal(np.array(buf, dtype=np.float32), want)
+        wall = wall_clearance(x, y, -3.0, -3.0, 3.0, 3.0, 0.1, SCALAR)
+        assert got_count == count and got_clear == min(wall, clear_o, 0.6)

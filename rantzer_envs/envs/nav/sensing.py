@@ -270,6 +270,97 @@ def sense_table_xy(
     return [(row[2], row[3], row[4]) for row in rows], count, rows[0][0]
 
 
+def sense_local_xy(
+    buf: list[float],
+    x: float,
+    y: float,
+    obstacles: Iterable[tuple[float, float, float]],
+    k: int,
+    sensing_range: float,
+    d: float,
+    arena: Arena,
+    robot_radius: float,
+) -> tuple[int, float]:
+    """One robot's table-mode sensing on plain floats, appended to ``buf`` in the observation's order.
+
+    Appends the ``K`` obstacle rows ``(dx, dy, R, valid)`` of :func:`sense_table_xy` (zero rows after the
+    sensed ones) and the four wall rows ``(dx, dy, valid)`` of :func:`sense_walls_xy` (the column orders of
+    :data:`~rantzer_envs.envs.nav.layout.OBSTACLE_COLUMNS` and ``WALL_COLUMNS``). Returns the count in
+    range before truncation and the clearance ``min(wall clearance, nearest surface, sensing_range)``
+    (:func:`~rantzer_envs.envs.nav.pipeline.wall_clearance` of the robot disc). The single env's step: one
+    call instead of three, which is most of what it costs.
+    """
+    sqrt = math.sqrt
+    rows: list[tuple[float, int, float, float, float]] = []
+    j = 0
+    for cx, cy, r in obstacles:
+        ox = cx - x
+        oy = cy - y
+        surface = sqrt(ox * ox + oy * oy) - r
+        if surface <= sensing_range:
+            rows.append((surface, j, ox, oy, r))
+        j += 1
+    count = len(rows)
+    clear = sensing_range
+    if count:
+        if count > 1:
+            rows.sort()
+            if count > k:
+                active = [row[2] * row[2] + row[3] * row[3] - row[4] * row[4] < d for row in rows]
+                if any(active[k:]):
+                    raise too_many_active(k, count, sum(active), x, y)
+                del rows[k:]
+        if rows[0][0] < clear:
+            clear = rows[0][0]
+        for _, _, ox, oy, r in rows:
+            buf += (ox, oy, r, 1.0)
+    buf += _ZERO_ROWS[k - len(rows)] if k - len(rows) < len(_ZERO_ROWS) else [0.0] * (4 * (k - len(rows)))
+    (x0, y0), (x1, y1) = arena
+    a = x0 - x
+    b = x1 - x
+    c = y0 - y
+    e = y1 - y
+    # the wall clearance min(x - x0, x1 - x, y - y0, y1 - y) - rho (negation is exact)
+    wall = -a
+    if b < wall:
+        wall = b
+    if -c < wall:
+        wall = -c
+    if e < wall:
+        wall = e
+    wall -= robot_radius
+    if wall < clear:
+        clear = wall
+    if a <= 0.0 <= b and c <= 0.0 <= e:  # inside the arena: each wall straight across (sqrt(a * a + 0 * 0))
+        m0 = sqrt(a * a) - robot_radius <= sensing_range
+        m1 = sqrt(b * b) - robot_radius <= sensing_range
+        m2 = sqrt(c * c) - robot_radius <= sensing_range
+        m3 = sqrt(e * e) - robot_radius <= sensing_range
+        buf += (
+            a if m0 else 0.0,
+            0.0,
+            1.0 if m0 else 0.0,
+            b if m1 else 0.0,
+            0.0,
+            1.0 if m1 else 0.0,
+            0.0,
+            c if m2 else 0.0,
+            1.0 if m2 else 0.0,
+            0.0,
+            e if m3 else 0.0,
+            1.0 if m3 else 0.0,
+        )
+    else:
+        w, m = sense_walls_xy(x, y, arena, sensing_range, robot_radius)
+        for i in range(4):
+            buf += (w[2 * i], w[2 * i + 1], 1.0 if m[i] else 0.0)
+    return count, clear
+
+
+#: Zero rows of the table, by the number of rows.
+_ZERO_ROWS = [[0.0] * (4 * i) for i in range(65)]
+
+
 def sense_walls(
     q: FloatArray,
     lo: FloatArray,

@@ -27,7 +27,7 @@ from rantzer_envs.envs.nav.scene_checks import (
     resolve_sensing,
     validate_scene_kwargs,
 )
-from rantzer_envs.envs.nav.sensing import sense_table_xy, sense_walls_xy
+from rantzer_envs.envs.nav.sensing import sense_local_xy, sense_table_xy
 from rantzer_envs.envs.nav.spatial import ObstacleIndex
 from rantzer_envs.envs.world import World
 from rantzer_envs.scenes.model import NavScene
@@ -201,6 +201,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if fixed is not None:
             self._set_scene(fixed)
         self._x = self._y = 0.0
+        self._clear = -math.inf  # version 1: the clearance at the robot (-inf: unknown, always sweep)
+        # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
+        self._free_clearance = self._step_len + 1e-6 if cfg.version >= 1 else math.inf
         self._dist = 0.0
         self._pdist = 0.0  # the progress term's distance (straight-line or geodesic)
 
@@ -315,18 +318,21 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     def _sense_local(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
         """Version 1 sensing: the ``K`` nearest obstacles in range, the walls in range (or the lidar)."""
         cands = self._candidates(x, y)
-        k = self._table_k if self._table_k is not None else max(1, len(cands))
-        rows, self._count, clear_o = sense_table_xy(x, y, cands, k, self.sensing_range, self._d)
-        arena = self._arena
-        (x0, y0), (x1, y1) = arena
-        clear = min(pipeline.wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR), clear_o, self.sensing_range)
         gx = self._gx - x
         gy = self._gy - y
         if self._table_k is not None:
-            walls, mask = sense_walls_xy(x, y, arena, self.sensing_range, self._rho)
-            obs = self.layout.encode_xy(gx, gy, rows, walls, mask)
+            buf = [gx, gy]
+            self._count, clear = sense_local_xy(
+                buf, x, y, cands, self._table_k, self.sensing_range, self._d, self._arena, self._rho
+            )
+            obs = np.array(buf, dtype=np.float32)
         else:
+            _, self._count, clear_o = sense_table_xy(x, y, cands, max(1, len(cands)), self.sensing_range, self._d)
+            (x0, y0), (x1, y1) = self._arena
+            wall = pipeline.wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR)
+            clear = min(wall, clear_o, self.sensing_range)
             obs = self.layout.encode_xy(gx, gy, lidar=self._lidar(x, y).tolist())
+        self._clear = clear
         return obs, math.sqrt(gx * gx + gy * gy), clear, clear <= 0.0
 
     def _lidar(self, x: float, y: float) -> NDArray[np.float64]:
@@ -431,7 +437,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         x, y = self._x, self._y
         collided = False
         frac = 1.0
-        if dx != 0.0 or dy != 0.0:  # the collision backend: pymunk's swept query
+        # the collision backend: pymunk's swept query, unless (version 1) the clearance sensed at the last
+        # position already shows the motion free (no surface within the step length)
+        if (dx != 0.0 or dy != 0.0) and self._clear <= self._free_clearance:
             alpha = self._world.sweep_static_xy(x, y, dx, dy)
             if alpha < 1.0:
                 collided = True

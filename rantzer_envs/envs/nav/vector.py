@@ -31,7 +31,6 @@ from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import (
     Discs,
-    Geometry,
     Obstacles,
     Relative,
     Sensed,
