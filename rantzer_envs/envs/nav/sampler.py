@@ -15,6 +15,7 @@ zones, so the ``K``-row table always holds every active obstacle.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Iterator
 from typing import NamedTuple
@@ -46,13 +47,12 @@ class Layout(NamedTuple):
 
 
 def _uniform_stream(rng: np.random.Generator) -> Iterator[float]:
-    """Uniform ``[0, 1)`` floats from ``rng``, fetched :data:`BLOCK` at a time."""
-    while True:
-        yield from rng.random(BLOCK).tolist()
+    """Uniform ``[0, 1)`` floats from ``rng``, fetched :data:`BLOCK` at a time (a block only when needed)."""
+    return itertools.chain.from_iterable(map(lambda _: rng.random(BLOCK).tolist(), itertools.repeat(None)))
 
 
 def _uniforms(rng: np.random.Generator) -> Callable[[], float]:
-    """A cheap ``u()`` drawing the next uniform (a generator's ``__next__``: no per-call numpy)."""
+    """A cheap ``u()`` drawing the next uniform (a C iterator's ``__next__``: no per-call numpy or frame)."""
     return _uniform_stream(rng).__next__
 
 
@@ -235,6 +235,8 @@ def sample_layout(rng: np.random.Generator, spec: RandomScenes, max_active: int 
     for _attempt in range(200):
         placed = _Placement(spec, max_active)
         centers, radii = placed.centers, placed.radii
+        # no grid, no zone-overlap rule, no zone-disjointness: the plain gap test
+        simple = placed.grid is None and placed.limit is None and not spec.disjoint_zones
         for _k in range(spec.num_obstacles):
             for _try in range(200):
                 r = r0 + (r1 - r0) * u()
@@ -248,6 +250,18 @@ def sample_layout(rng: np.random.Generator, spec: RandomScenes, max_active: int 
                     cx = x0 + r + (x1 - x0 - 2 * r) * u()
                     cy = y0 + r + (y1 - y0 - 2 * r) * u()
                 if cx - r < x0 or cx + r > x1 or cy - r < y0 or cy + r > y1:
+                    continue
+                if simple:  # _clear inlined (the per-try cost of small scenes)
+                    for (ox, oy), ro in zip(centers, radii):
+                        reach = r + ro + MIN_GAP
+                        ex = cx - ox
+                        ey = cy - oy
+                        if ex * ex + ey * ey <= reach * reach:
+                            break
+                    else:
+                        centers.append((cx, cy))
+                        radii.append(r)
+                        break
                     continue
                 ok, touching = placed.clear(cx, cy, r)
                 if ok:

@@ -361,23 +361,25 @@ class RantzerNavVectorEnv(VectorEnv):
         clear: NDArray[np.float64],
     ) -> dict[str, Any]:
         n = self.num_envs
-        ones = np.ones(n, dtype=bool)
+        local = self.version >= 1
+        # every "_name" mask is all True: rows of one array (distinct objects, one allocation)
+        ones = iter(np.ones((len(REWARD_TERMS) + 5 + local, n), dtype=bool))
         rt: dict[str, Any] = {}
         for name in REWARD_TERMS:
             rt[name] = terms[name]
-            rt[f"_{name}"] = ones.copy()
+            rt[f"_{name}"] = next(ones)
         return {
             "reward_terms": rt,
-            "_reward_terms": ones.copy(),
+            "_reward_terms": next(ones),
             "is_success": success,
-            "_is_success": ones.copy(),
+            "_is_success": next(ones),
             "collision": collision,
-            "_collision": ones.copy(),
+            "_collision": next(ones),
             "distance": dist,
-            "_distance": ones.copy(),
+            "_distance": next(ones),
             "clearance": clear,
-            "_clearance": ones.copy(),
-            **({"num_sensed": self._count.copy(), "_num_sensed": ones.copy()} if self.version >= 1 else {}),
+            "_clearance": next(ones),
+            **({"num_sensed": self._count.copy(), "_num_sensed": next(ones)} if local else {}),
         }
 
     def _add_gains(self, infos: dict[str, Any], rows: NDArray[np.intp]) -> dict[str, Any]:
