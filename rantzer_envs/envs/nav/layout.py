@@ -166,11 +166,11 @@ class NavObservationLayout:
             w[:, :, 2] = wall_mask
         return out
 
-    def table_views(self, buf: NDArray[np.float64]) -> tuple[NDArray[np.float64], ...]:
+    def table_views(self, buf: NDArray[Any]) -> tuple[NDArray[Any], ...]:
         """Views of a ``(B, size)`` table-mode buffer: goal ``(B, 2)``, obstacle rows ``(B, K, 4)`` (columns
         :data:`OBSTACLE_COLUMNS`) and, with walls, wall rows ``(B, 4, 3)`` (columns :data:`WALL_COLUMNS`).
 
-        The batched env senses straight into these views of one float64 buffer and casts it once.
+        The batched env senses straight into these views of its (float32) observation buffer.
         """
         self.require("table", "NavObservationLayout.table_views")
         n = buf.shape[0]

@@ -175,8 +175,8 @@ def sense_geometry(
     table : bool
         False: only ``count`` and ``clearance`` (the table fields stay zero; lidar observations).
     out : array, shape (B, K, 4), optional
-        Zeros to write the table rows ``(dx, dy, R, valid)`` into (e.g. a view of an observation buffer);
-        the returned offsets and radii are views of it.
+        Zeros to write the table rows ``(dx, dy, R, valid)`` into (e.g. a view of a float32 observation
+        buffer: the values are rounded once, when written); the returned offsets and radii are views of it.
     """
     c, n = surface.shape
     rows_out = np.zeros((n, k, 4)) if out is None else out
@@ -191,8 +191,7 @@ def sense_geometry(
     fx, fy, fr = ox.ravel(), oy.ravel(), radius.ravel()  # slot-major flat: candidate j of robot b is j * B + b
     one = np.flatnonzero(count == 1)
     if one.size:  # one obstacle in range: it is row 0, found without sorting (the first valid slot)
-        slot = np.minimum.reduce(np.where(valid[:, one], np.arange(c)[:, None], c), axis=0)
-        flat = slot * n + one
+        flat = np.argmax(valid.T[one], axis=1) * n + one  # argmax: the first True
         rows_out[one, 0, 0] = fx[flat]
         rows_out[one, 0, 1] = fy[flat]
         rows_out[one, 0, 2] = fr[flat]

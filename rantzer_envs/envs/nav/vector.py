@@ -619,13 +619,12 @@ class RantzerNavVectorEnv(VectorEnv):
         table = self.layout.mode == "table"
         k = self.config.max_obstacles if table else 1
         d = float(self._d[0]) if bool(np.all(self._d == self._d[0])) else self._d
-        if table:
-            buf = np.zeros((n, self.layout.size))
-            goal, rows, walls = self.layout.table_views(buf)
-            np.subtract(self._goal, q, out=goal)
-        else:
-            goal = self._goal - q
-            rows = None
+        goal = self._goal - q
+        rows = None
+        if table:  # sensed straight into the float32 observations (each value rounded once, as the single env)
+            buf = np.zeros((n, self.layout.size), dtype=np.float32)
+            goal_view, rows, walls = self.layout.table_views(buf)
+            goal_view[:] = goal
         t = sense_geometry(
             q, geo.ox, geo.oy, geo.d2, geo.surface, self._discs.radius, k, self.sensing_range, d, table, rows
         )
@@ -635,7 +634,7 @@ class RantzerNavVectorEnv(VectorEnv):
         clear = np.minimum(np.minimum(wall, t.clearance), self.sensing_range)
         if table:
             wall_rows(q, ob.lo, ob.hi, self.sensing_range, ob.rho, walls)
-            obs = buf.astype(np.float32)
+            obs = buf
         else:
             obs = self.layout.encode(goal, lidar=self._lidar(q))
         return Sensed(obs, np.sqrt(goal[:, 0] * goal[:, 0] + goal[:, 1] * goal[:, 1]), clear)
