@@ -256,26 +256,28 @@ class RantzerNavVectorEnv(VectorEnv):
         ob = self._ob
         m = spec.num_obstacles
         if m:
-            centers = np.array([lay.centers for lay in layouts]).reshape(len(rows), m, 2)
-            radii = np.array([lay.radii for lay in layouts]).reshape(len(rows), m) + spec.robot_radius
-            ob.cx[:m, rows] = centers[:, :, 0].T
-            ob.cy[:m, rows] = centers[:, :, 1].T
-            ob.radius[:m, rows] = radii.T
-            ob.r2[:m, rows] = (radii * radii).T
+            centers = np.array([lay.centers for lay in layouts]).reshape(len(rows), m, 2).T  # (2, m, rows)
+            raw = np.array([lay.radii for lay in layouts]).reshape(len(rows), m).T
+            inflated = raw + spec.robot_radius
+            ob.cx[:m, rows] = centers[0]
+            ob.cy[:m, rows] = centers[1]
+            ob.radius[:m, rows] = inflated
+            ob.r2[:m, rows] = inflated * inflated
             ob.mask[:m, rows] = True
-            self._raw[:m, rows] = np.array([lay.radii for lay in layouts]).reshape(len(rows), m).T
-        for arr in (ob.cx, ob.cy, ob.radius, ob.r2, self._raw):
-            arr[m:, rows] = 0.0
+            self._raw[:m, rows] = raw
         if m < ob.cx.shape[0]:
+            for arr in (ob.cx, ob.cy, ob.radius, ob.r2, self._raw):
+                arr[m:, rows] = 0.0
             ob.cx[m:, rows] = ob.cy[m:, rows] = self._pad
-        ob.mask[m:, rows] = False
+            ob.mask[m:, rows] = False
         (x0, y0), (x1, y1) = spec.arena
         ob.lo[rows] = (x0, y0)
         ob.hi[rows] = (x1, y1)
         ob.rho[rows] = spec.robot_radius
         self._d[rows] = spec.repulsion.d
-        self._goal[rows] = [lay.goal for lay in layouts]
-        self._q[rows] = [lay.start for lay in layouts]
+        ends = np.array([(lay.goal, lay.start) for lay in layouts])  # (rows, 2, 2)
+        self._goal[rows] = ends[:, 0]
+        self._q[rows] = ends[:, 1]
         for i, lay in zip(rows, layouts):
             self._layouts[i] = lay
             self._scenes[i] = None
