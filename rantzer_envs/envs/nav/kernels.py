@@ -187,11 +187,12 @@ def sweep_geometry(
     reach = np.sqrt(a)
     reach *= 1.0 + _CANDIDATE_SLACK
     reach += floor
-    slots, envs = np.nonzero(geo.surface <= reach)
-    alpha = np.ones(q.shape[0])
-    if slots.size:
-        c = geo.d2[slots, envs] - discs.r2[slots, envs]
-        disc_contacts(alpha, envs, c, geo.ox[slots, envs], geo.oy[slots, envs], dx, dy, a)
+    n = q.shape[0]
+    pairs = np.flatnonzero(geo.surface <= reach)  # slot-major flat indices: slot * B + env
+    alpha = np.ones(n)
+    if pairs.size:
+        c = geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs]
+        disc_contacts(alpha, pairs % n, c, geo.ox.ravel()[pairs], geo.oy.ravel()[pairs], dx, dy, a)
     return wall_contacts(alpha, q, delta, lo, hi)
 
 
