@@ -69,23 +69,32 @@ def nearest_columns(key: FloatArray) -> IntArray:
     patterns sort like the floats, and the integers are sorted. Rows where dropping those bits reordered
     distinct keys, and inputs with negative keys, are sorted by ``argsort`` exactly.
     """
+    return _nearest(key)[0]
+
+
+def _nearest(key: FloatArray) -> tuple[IntArray, FloatArray]:
+    """:func:`nearest_columns` and the sorted keys."""
     n, c = key.shape
+    key = np.ascontiguousarray(key, dtype=np.float64)
     if c <= 1:
-        return np.zeros((n, c), dtype=np.int64)
+        return np.zeros((n, c), dtype=np.int64), key.copy()
+    base = (np.arange(n) * c)[:, None]
     if key.min() < 0.0:
-        return np.argsort(key, axis=1, kind="stable").astype(np.int64)
+        cols = np.argsort(key, axis=1, kind="stable").astype(np.int64)
+        return cols, key.ravel()[cols + base]
     bits = (c - 1).bit_length()
     low = np.uint64((1 << bits) - 1)
-    packed = np.ascontiguousarray(key, dtype=np.float64).view(np.uint64) & ~low
+    packed = key.view(np.uint64) & ~low
     packed |= np.arange(c, dtype=np.uint64)
     packed.sort(axis=1)
     cols = (packed & low).view(np.int64)
-    ks = np.take_along_axis(key, cols, axis=1) if n * c < 64 else key.ravel()[cols + (np.arange(n) * c)[:, None]]
+    ks = key.ravel()[cols + base]
     bad = ks[:, 1:] < ks[:, :-1]
     if bad.any():
         rows = np.flatnonzero(bad.any(axis=1))
         cols[rows] = np.argsort(key[rows], axis=1, kind="stable")
-    return cols
+        ks[rows] = key.ravel()[cols[rows] + base[rows]]
+    return cols, ks
 
 
 def nearest_first(key: FloatArray) -> NDArray[np.intp]:
@@ -199,16 +208,20 @@ def sense_geometry(
     rows = np.flatnonzero(count > 1)
     if rows.size == 0:
         return _table(rows_out, count, clearance)
-    # env-major (rows, C) copies of the robots that sense several: the sort runs along those rows
+    # env-major (rows, C) copies of the robots that sense several: the sort runs along those rows (those
+    # out of range sort after those in range, so they need no masking)
     key = surface.T[rows]
-    key[key > sensing_range] = np.inf
-    cols = nearest_columns(key)
-    if c > k and int(count[rows].max()) > k:
-        active = (d2 - radius * radius < d).T[rows]
-        _check_dropped(q[rows], cols[:, k:], key <= sensing_range, active, k, count[rows])
+    cols, ks = _nearest(key)
+    if c > k:
+        over = np.flatnonzero(count[rows] > k)
+        if over.size:
+            r = rows[over]
+            d_r = np.asarray(d)[..., r] if np.ndim(d) else d
+            active = (d2[:, r] - radius[:, r] * radius[:, r] < d_r).T
+            _check_dropped(q[r], cols[over, k:], key[over] <= sensing_range, active, k, count[r])
     top = cols[:, :k]
     w = top.shape[1]  # < k when there are fewer candidates than table rows: the rest stays zero
-    keep = key.ravel()[top + (np.arange(rows.size) * c)[:, None]] <= sensing_range
+    keep = ks[:, :k] <= sensing_range
     flat = top * n + rows[:, None]
     vals = np.empty((rows.size, w, 4))
     np.copyto(vals[:, :, 0], np.where(keep, fx[flat], 0.0))
