@@ -147,3 +147,14 @@ def test_near_xy_equals_the_batched_gather() -> None:
             near = index.near_xy(float(q[b, 0]), float(q[b, 1]))
             m = cand.mask[b]
             assert near == list(zip(cand.cx[b, m].tolist(), cand.cy[b, m].tolist(), cand.radius[b, m].tolist()))
+
+
+def test_gather_slots_is_the_transposed_gather() -> None:
+    rng = np.random.default_rng(4)
+    index = ObstacleIndex(rng.uniform(-5.0, 5.0, (300, 2)), rng.uniform(0.1, 0.3, 300), 0.8)
+    q = rng.uniform(-6.0, 6.0, (64, 2))
+    g = index.gather(q)
+    got = index.gather_slots(q)
+    assert all(a.shape == (g.cx.shape[1], 64) and a.flags.c_contiguous for a in got)
+    for value, want in zip(got, (g.cx, g.cy, g.radius)):
+        np.testing.assert_array_equal(value, want.T)

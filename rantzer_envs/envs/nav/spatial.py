@@ -95,6 +95,7 @@ class ObstacleIndex:
         self.shape = (math.floor(span[0] / cell) + 1, math.floor(span[1] / cell) + 1)
         self.table = self._build(c, grow)
         self._xy_cache: dict[int, list[tuple[float, float, float]]] = {}
+        self._slot_table: IntArray | None = None
 
     def _build(self, c: FloatArray, grow: FloatArray) -> IntArray:
         """The ``(cells + 1, C_max)`` table: in each cell's row the discs within ``reach`` of it, ascending."""
@@ -161,6 +162,16 @@ class ObstacleIndex:
         """:meth:`candidates` with their centres and radii (padding: a far-away disc of radius 0)."""
         ids, mask = self.candidates(q)
         return Candidates(ids, self.cx[ids], self.cy[ids], self.radius[ids], mask)
+
+    def gather_slots(self, q: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Centres and radii ``cx, cy, radius`` of the candidates of robots at ``q`` ``(B, 2)``, slot-major
+        ``(C, B)`` and C-contiguous (padding: the far-away disc of radius 0); the lists of :meth:`candidates`."""
+        if self._slot_table is None:
+            self._slot_table = np.ascontiguousarray(self.table.T)  # (C_max, cells + 1)
+        cell = self.cells(q)
+        width = int(self.counts[cell].max()) if cell.size else 0
+        ids = self._slot_table[:width].take(cell, axis=1)
+        return self.cx[ids], self.cy[ids], self.radius[ids]
 
     def near_xy(self, x: float, y: float) -> list[tuple[float, float, float]]:
         """The candidates of one robot at ``(x, y)`` as ``(cx, cy, R)`` floats, ascending by id.

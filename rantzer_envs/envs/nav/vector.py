@@ -581,9 +581,8 @@ class RantzerNavVectorEnv(VectorEnv):
     def _gather(self, q: NDArray[np.float64]) -> Discs:
         """Version 1, a shared index: the candidate discs of robots at ``q``, slot-major."""
         assert self._index is not None
-        ids = np.ascontiguousarray(self._index.candidates(q)[0].T)  # C-ordered gathers below
-        radius = self._index.radius[ids]
-        return Discs(self._index.cx[ids], self._index.cy[ids], radius, radius * radius)
+        cx, cy, radius = self._index.gather_slots(q)
+        return Discs(cx, cy, radius, radius * radius)
 
     def _regather(self, discs: Discs, rows: NDArray[np.intp]) -> tuple[Discs, bool]:
         """``discs`` with the candidates of ``rows`` at their current positions (widened when they need more
