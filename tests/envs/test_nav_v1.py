@@ -270,3 +270,43 @@ def test_batched_v1_on_a_shared_large_scene_pickles_and_continues_identically() 
         a = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
         x, y = env.step(a), clone.step(a)
         assert np.array_equal(x[0], y[0]) and np.array_equal(x[1], y[1]) and np.array_equal(x[2], y[2])
+
+
+@pytest.mark.parametrize("shared", [False, True])
+def test_batched_rows_that_would_end_inside_stay_put_with_a_consistent_geometry(
+    monkeypatch: pytest.MonkeyPatch, shared: bool
+) -> None:
+    """With the sweep switched off, motions end inside obstacles: those rows stay put (a collision) and the
+    geometry kept for sensing and the next sweep is that of the final positions (per-row slots and the
+    shared index, whose candidate lists are regathered for those rows)."""
+    from rantzer_envs.envs.nav import vector
+    from rantzer_envs.envs.nav.kernels import geometry
+
+    scene = lattice(7) if shared else lattice(4)
+    assert (len(scene.obstacles) > SCAN_LIMIT) == shared
+    env = RantzerNavVectorEnv(16, scene=scene, version=1)
+    env.reset(seed=0)
+    assert (env._index is not None) == shared
+    monkeypatch.setattr(vector, "sweep_geometry", lambda q, *args: np.ones(q.shape[0]))
+    rng = np.random.default_rng(0)
+    stayed = 0
+    for _ in range(60):
+        before = env.positions
+        obs, _, _, _, info = env.step(rng.uniform(-1.0, 1.0, (16, 2)) * 10.0)
+        after = env.positions
+        hit = info["collision"]
+        stayed += int(hit.sum())
+        np.testing.assert_array_equal(after[hit], before[hit])
+        assert np.all(info["clearance"] > 0.0)
+        fresh = geometry(env._q, env._discs)
+        for kept, want in zip(env._geo, fresh):
+            np.testing.assert_array_equal(kept, want)
+        if shared:  # the kept candidates of every row hold the discs within reach of it
+            assert env._index is not None
+            cx, cy, r = env._index.gather_slots(env._q)
+            near = np.sqrt((cx - env._q[:, 0]) ** 2 + (cy - env._q[:, 1]) ** 2) - r <= env.sensing_range
+            for b in range(16):
+                kept_b = set(zip(env._discs.cx[:, b].tolist(), env._discs.cy[:, b].tolist()))
+                assert set(zip(cx[near[:, b], b].tolist(), cy[near[:, b], b].tolist())) <= kept_b
+        np.testing.assert_array_equal(env._sense_local(env._q).obs, obs)  # sensed at the final positions
+    assert stayed > 0

@@ -544,34 +544,35 @@ class RantzerNavVectorEnv(VectorEnv):
         return new, collided, resetting, self._sense(new, rel)
 
     def _move_local(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
-        """Version 1: collide against the candidates at ``q``, stay put where the disc would end inside,
-        auto-reset, then sense at the final positions (whose geometry serves the next step's sweep)."""
+        """Version 1: collide against the candidates at ``q``, auto-reset, then find the geometry at the final
+        positions once (rows whose disc would end inside stay put), which the sensing and the next step's
+        sweep share."""
         ob = self._ob
         rho = ob.rho[:, None]
         alpha = sweep_geometry(q, delta, self._geo, self._discs, ob.lo + rho, ob.hi - rho, self._sweep_floor)
         new, collided = self._back_off(q, delta, alpha)
+        resetting = self._autoreset
+        self._q = new
+        self._steps += 1
+        if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead (at a free start)
+            self._reset_rows(np.flatnonzero(resetting))
         discs = self._discs if self._index is None else self._gather(new)
         geo = geometry(new, discs)
         wall = self._wall_clearance(new)
         inside = np.minimum(wall, np.minimum.reduce(geo.surface, axis=0, initial=np.inf)) <= 0.0
+        inside &= ~resetting
         if inside.any():  # never end inside: those rows stay put (as the single env does)
-            new[inside] = q[inside]
+            rows = np.flatnonzero(inside)
+            new[rows] = q[rows]
             collided |= inside
-        resetting = self._autoreset
-        self._q = new
-        self._steps += 1
-        if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead
-            self._reset_rows(np.flatnonzero(resetting))
-        moved = np.flatnonzero(inside | resetting)
-        if moved.size:  # the geometry of the rows that stayed put or restarted
-            wall[moved] = self._wall_clearance(self._q[moved], moved)
+            wall[rows] = self._wall_clearance(new[rows], rows)
             if self._index is not None:
-                discs, widened = self._regather(discs, moved)
+                discs, widened = self._regather(discs, rows)
                 if widened:
-                    geo = geometry(self._q, discs)
-            update_geometry(geo, self._q, discs, moved)
+                    geo = geometry(new, discs)
+            update_geometry(geo, new, discs, rows)
         self._discs, self._geo = discs, geo
-        return self._q, collided, resetting, self._sense_local(self._q, wall)
+        return new, collided, resetting, self._sense_local(new, wall)
 
     def _wall_clearance(self, q: NDArray[np.float64], rows: Any = slice(None)) -> NDArray[np.float64]:
         ob = self._ob
