@@ -28,6 +28,8 @@ import numpy as np
 #: Policy network of the clone (the shipped PPO's: 64 x 64 tanh; ``log_std`` as its warm start).
 NET_ARCH = {"pi": [64, 64], "vf": [64, 64]}
 LOG_STD = -1.5
+#: Variance floor of the input normalisation (observations are in metres; 1e-4 is a 1 cm spread).
+VAR_FLOOR = 1e-4
 
 
 def load_pairs(dataset: Any, max_samples: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -42,20 +44,62 @@ def load_pairs(dataset: Any, max_samples: int | None = None) -> tuple[np.ndarray
     return o, a
 
 
-def build_model(env: Any, mirror: bool, seed: int) -> Any:
-    """A PPO model for ``env``: ``GoalFramePolicy`` on table observations, else ``MlpPolicy``."""
+def parse_net_arch(text: str) -> list[int]:
+    """``"256,256"`` -> ``[256, 256]``: hidden layer widths of the actor (and critic), each >= 1."""
+    try:
+        widths = [int(w) for w in str(text).split(",")]
+    except ValueError:
+        widths = []
+    if not widths or any(w < 1 for w in widths):
+        raise ValueError(f"--net-arch={text!r}: must be comma-separated integers >= 1, e.g. 64,64")
+    return widths
+
+
+def normalizer_kwargs(obs: np.ndarray) -> dict[str, Any]:
+    """``NormalizedFlatten`` statistics of the dataset's observations (clip 10; variance floor ``VAR_FLOOR``).
+
+    A column that never varies in the data (e.g. the ``valid`` flag of a row that is never filled) gets the
+    floor as its variance, so an unseen value there is clipped at +-10 rather than blown up by 1 / sqrt(eps).
+    """
+    mean = obs.mean(axis=0, dtype=np.float64)
+    var = np.maximum(obs.var(axis=0, dtype=np.float64), VAR_FLOOR)
+    return {"mean": mean.tolist(), "var": var.tolist(), "clip_obs": 10.0, "epsilon": 0.0}
+
+
+def build_model(
+    env: Any,
+    mirror: bool,
+    seed: int,
+    net_arch: list[int] | None = None,
+    normalizer: dict[str, Any] | None = None,
+) -> Any:
+    """A PPO model for ``env``: ``GoalFramePolicy`` on RantzerNav-v0 table observations, else ``MlpPolicy``.
+
+    ``normalizer``: :func:`normalizer_kwargs` of the data; the ``MlpPolicy`` then normalises its raw input with
+    them inside the network (``NormalizedFlatten``, stored in the zip), so the saved model acts on raw
+    observations. ``GoalFramePolicy`` ignores it (its features are on unit scales already).
+    """
     import torch as th
     from stable_baselines3 import PPO
 
     from rantzer_envs.sb3.goal_frame import GoalFramePolicy, _table_size
+    from rantzer_envs.sb3.obs_normalizer import NormalizedFlatten
 
-    kwargs: dict[str, Any] = {"net_arch": NET_ARCH, "activation_fn": th.nn.Tanh, "log_std_init": LOG_STD}
+    widths = list(NET_ARCH["pi"]) if net_arch is None else list(net_arch)
+    kwargs: dict[str, Any] = {
+        "net_arch": {"pi": widths, "vf": widths},
+        "activation_fn": th.nn.Tanh,
+        "log_std_init": LOG_STD,
+    }
     try:
         _table_size(env.observation_space)
         policy: Any = GoalFramePolicy
         kwargs["mirror"] = mirror
     except ValueError:
         policy = "MlpPolicy"
+        if normalizer is not None:
+            kwargs["features_extractor_class"] = NormalizedFlatten
+            kwargs["features_extractor_kwargs"] = normalizer
     return PPO(policy, env, policy_kwargs=kwargs, seed=seed, device="cpu", verbose=0)
 
 
@@ -116,6 +160,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-samples", type=int, default=None, help="use only the first N steps")
     p.add_argument("--mirror", action=argparse.BooleanOptionalAction, default=True, help="GoalFramePolicy mirror")
+    p.add_argument("--net-arch", default="64,64", metavar="W,W", help="hidden widths (default 64,64)")
+    p.add_argument(
+        "--normalize",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="MlpPolicy: normalise inputs by the dataset's statistics inside the network (default on)",
+    )
     p.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     return p
 
@@ -127,6 +178,7 @@ def _check(args: argparse.Namespace) -> None:
             raise ValueError(f"--{name.replace('_', '-')}={value}: must be >= {low}")
     if not np.isfinite(args.learning_rate) or args.learning_rate <= 0:
         raise ValueError(f"--learning-rate={args.learning_rate}: must be a finite number > 0")
+    parse_net_arch(args.net_arch)
     if not str(args.out).endswith(".zip"):
         raise ValueError(f"--out={args.out!r}: must end in .zip (the file rantzer bench loads)")
 
@@ -154,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     env = dataset.recover_environment()
     obs, act = load_pairs(dataset, args.max_samples)
-    model = build_model(env, args.mirror, args.seed)
+    net_arch = parse_net_arch(args.net_arch)
+    model = build_model(env, args.mirror, args.seed, net_arch, normalizer_kwargs(obs) if args.normalize else None)
     report = fit(
         model,
         obs,
@@ -172,12 +225,17 @@ def main(argv: list[str] | None = None) -> int:
         {
             "dataset": args.dataset,
             "dataset_policy": meta.get("rantzer", {}).get("policy"),
+            "env": env.spec.id if env.spec is not None else None,
+            "env_version": getattr(getattr(env.unwrapped, "config", None), "version", None),
             "env_spec": env.spec.to_json() if env.spec is not None else None,
             "epochs": args.epochs,
             "batch_size": args.batch_size,
             "learning_rate": args.learning_rate,
             "seed": args.seed,
             "mirror": args.mirror,
+            "net_arch": net_arch,
+            "normalize": args.normalize,
+            "policy_class": type(model.policy).__name__,
             "wall_time_s": round(time.perf_counter() - t0, 1),
         }
     )

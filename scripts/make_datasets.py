@@ -4,8 +4,8 @@
     python scripts/make_datasets.py --episodes 500 --policy analytic:paper --env-id RantzerNav-v0
 
 Each dataset is ``rantzer/nav-random/<policy>-v0`` under ``--out``; read one back with
-``MINARI_DATASETS_PATH=OUT`` and ``minari.load_dataset(id)``. Seeds start at ``--seed`` (default 0, training
-seeds: the benchmark evaluates on seeds >= 1_000_000). The datasets are generated, not committed.
+``MINARI_DATASETS_PATH=OUT`` and ``minari.load_dataset(id)``. Seeds start at ``--seed`` (default 0) and must be
+training seeds (the benchmark evaluates on seeds >= 1_000_000; others are refused). The datasets are generated, not committed.
 """
 
 from __future__ import annotations

@@ -59,14 +59,18 @@ class BenchPlan:
 def resolve_bench(policy: str, suite: str, episodes: int, seed: int) -> BenchPlan:
     """Resolve ``policy`` and ``suite`` with ``rantzer_envs.bench`` (``ValueError`` naming a bad input).
 
-    ``random``: ``episodes`` episodes of the env's own random scenes, seeds ``seed .. seed + episodes - 1``
-    (any seed ``>= 0``: training data should stay below the benchmark's evaluation seeds, ``1_000_000``).
-    ``paper``: the benchmark's named scenes from their own starts (``episodes`` is ignored), passed to the env
-    by preset name in ``reset(options={"scene": name})``.
+    ``random``: ``episodes`` episodes of the env's own random scenes, seeds ``seed .. seed + episodes - 1``,
+    all of the *training stream* (below ``rantzer_envs.seeding.EVAL_SEED_BASE``; ``ValueError`` naming
+    ``seed`` otherwise), so a dataset never holds an episode of the benchmark's random suite, which resets
+    with evaluation seeds. ``paper``: the benchmark's named scenes from their own starts (``episodes`` is
+    ignored), passed to the env by preset name in ``reset(options={"scene": name})``, on the benchmark's own
+    evaluation seeds: a paper dataset *is* the benchmark's paper suite (fit on it, and you evaluate there on
+    the training scenes).
     """
     from rantzer_envs.bench.actors import make_actor, nav_gain
     from rantzer_envs.bench.specs import check_policy, parse_policy
     from rantzer_envs.bench.suites import Episode, paper_suite
+    from rantzer_envs.seeding import check_training_seed
 
     spec = parse_policy(policy, "nav")
     check_policy(spec)
@@ -75,6 +79,7 @@ def resolve_bench(policy: str, suite: str, episodes: int, seed: int) -> BenchPla
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ValueError(f"seed={seed!r}: must be an integer >= 0")
     if suite == "random":
+        check_training_seed(seed, episodes, "seed")
         planned = tuple(PlannedEpisode(k, seed + k, None) for k in range(episodes))
     elif suite == "paper":
         planned = tuple(PlannedEpisode(e.episode, e.seed, {"scene": e.scene_name}) for e in paper_suite(seed))

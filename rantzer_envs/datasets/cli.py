@@ -29,7 +29,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="DIR", help="Minari datasets root the dataset is written under")
     p.add_argument("--dataset-id", default=None, metavar="ID", help="default rantzer/nav-<suite>/<policy>-v0")
     p.add_argument(
-        "--seed", type=non_negative_int, default=0, metavar="S", help="first seed (default 0; training seeds < 1e6)"
+        "--seed",
+        type=non_negative_int,
+        default=0,
+        metavar="S",
+        help="first seed (default 0; random-suite seeds stay below 1000000, the evaluation seeds)",
     )
     p.add_argument("--env-id", default=DEFAULT_ENV_ID, metavar="ID", help=f"default {DEFAULT_ENV_ID}")
     p.add_argument("--observation", choices=OBSERVATIONS, default="table", help="default table")

@@ -247,7 +247,9 @@ def record_dataset(
     episodes : int
         Episodes of the ``random`` suite.
     seed : int
-        First seed (default 0; keep training data below the benchmark's evaluation seeds, ``1_000_000``).
+        First seed of the ``random`` suite (default 0). Its seeds ``seed .. seed + episodes - 1`` must be
+        training seeds (below ``rantzer_envs.seeding.EVAL_SEED_BASE = 1_000_000``, ``ValueError`` otherwise):
+        the benchmark evaluates on the seeds above, so no recorded episode is an evaluation episode.
     dataset_id : str, optional
         Minari id ``namespace/name-vN``; default :func:`default_dataset_id` ``(suite, policy)``.
     out : path, optional

@@ -37,6 +37,8 @@ def test_cli_records_a_dataset_loadable_from_out(
         (["--policy", "sb3:PPO:missing.zip"], "missing.zip"),
         (["--policy", "random", "--episodes", "0"], "--episodes"),
         (["--policy", "random", "--seed", "-3"], "--seed"),
+        # random-suite seeds are training seeds: the last of 999_999, 1_000_000 is the first evaluation seed
+        (["--policy", "random", "--seed", "999999", "--episodes", "2"], "seed=999999"),
         (["--policy", "random", "--suite", "forest"], "--suite"),
         (["--policy", "random", "--observation", "rgb"], "--observation"),
         (["--policy", "random", "--dataset-id", "no-version"], "dataset_id='no-version'"),
