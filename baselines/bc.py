@@ -33,11 +33,20 @@ VAR_FLOOR = 1e-4
 
 
 def load_pairs(dataset: Any, max_samples: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """``(observations (N, D), actions (N, 2))`` float32: every step's observation before its action."""
+    """``(observations (N, D), labels (N, 2))`` float32: every step's observation before its action.
+
+    The label is the step's action, or, in a dataset recorded with action noise, the policy's own action
+    ``infos["expert_action"][1:]`` (the env was stepped with a perturbed one; see
+    ``rantzer_envs.datasets.noise``).
+    """
+    from rantzer_envs.datasets.noise import EXPERT_ACTION
+
     obs, act = [], []
     for episode in dataset.iterate_episodes():
         obs.append(np.asarray(episode.observations[:-1], dtype=np.float32))
-        act.append(np.asarray(episode.actions, dtype=np.float32))
+        infos = episode.infos or {}
+        labels = infos[EXPERT_ACTION][1:] if EXPERT_ACTION in infos else episode.actions
+        act.append(np.asarray(labels, dtype=np.float32))
     o, a = np.concatenate(obs), np.concatenate(act)
     if max_samples is not None:
         o, a = o[:max_samples], a[:max_samples]
@@ -225,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
         {
             "dataset": args.dataset,
             "dataset_policy": meta.get("rantzer", {}).get("policy"),
+            "dataset_action_noise": meta.get("rantzer", {}).get("action_noise", 0.0),
             "env": env.spec.id if env.spec is not None else None,
             "env_version": getattr(getattr(env.unwrapped, "config", None), "version", None),
             "env_spec": env.spec.to_json() if env.spec is not None else None,

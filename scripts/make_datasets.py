@@ -5,7 +5,9 @@
 
 Each dataset is ``rantzer/nav-random/<policy>-v0`` under ``--out``; read one back with
 ``MINARI_DATASETS_PATH=OUT`` and ``minari.load_dataset(id)``. Seeds start at ``--seed`` (default 0) and must be
-training seeds (the benchmark evaluates on seeds >= 1_000_000; others are refused). The datasets are generated, not committed.
+training seeds (the benchmark evaluates on seeds >= 1_000_000; others are refused). The datasets are
+generated, not committed. ``--action-noise SIGMA`` records with perturbed actions and the policy's own as
+labels (``rantzer_envs.datasets.noise``).
 """
 
 from __future__ import annotations
@@ -24,7 +26,7 @@ def _megabytes(path: Path) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     import rantzer_envs  # noqa: F401  (registers the envs)
-    from rantzer_envs.datasets import DEFAULT_ENV_ID, record_dataset
+    from rantzer_envs.datasets import DEFAULT_ENV_ID, default_dataset_id, record_dataset
 
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--out", default="rantzer-out/datasets", help="Minari datasets root")
@@ -33,6 +35,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
     parser.add_argument("--env-id", default=DEFAULT_ENV_ID, help=f"default {DEFAULT_ENV_ID}")
     parser.add_argument("--observation", choices=("table", "lidar"), default="table")
+    parser.add_argument("--action-noise", type=float, default=0.0, help="noise injection std (default 0)")
+    parser.add_argument("--dataset-version", type=int, default=0, help="the N of the ids' -vN (default 0)")
     args = parser.parse_args(argv)
     for policy in args.policy or DEFAULT_POLICIES:
         t0 = time.perf_counter()
@@ -45,6 +49,8 @@ def main(argv: list[str] | None = None) -> int:
                 out=args.out,
                 env_id=args.env_id,
                 observation=args.observation,
+                action_noise=args.action_noise,
+                dataset_id=default_dataset_id("random", policy, args.dataset_version),
             )
         except (ValueError, ImportError) as exc:
             print(f"make_datasets: error: {exc}", file=sys.stderr)

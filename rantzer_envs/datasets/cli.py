@@ -38,6 +38,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--env-id", default=DEFAULT_ENV_ID, metavar="ID", help=f"default {DEFAULT_ENV_ID}")
     p.add_argument("--observation", choices=OBSERVATIONS, default="table", help="default table")
     p.add_argument("--max-episode-steps", type=positive_int, default=None, metavar="T", help="default: the env's")
+    p.add_argument(
+        "--action-noise",
+        type=float,
+        default=0.0,
+        metavar="SIGMA",
+        help="step with actions + N(0, SIGMA^2) noise, the policy's own kept in infos expert_action (default 0)",
+    )
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -68,6 +75,7 @@ def run(args: argparse.Namespace) -> int:
             env_id=args.env_id,
             observation=args.observation,
             max_episode_steps=args.max_episode_steps,
+            action_noise=args.action_noise,
         )
     except MissingExtraError as exc:
         print(f"rantzer dataset: error: {exc}", file=sys.stderr)

@@ -6,7 +6,8 @@ env returned them, and the infos ``is_success``, ``collision`` and ``distance``.
 keyword the env was made with) lets ``dataset.recover_environment()`` rebuild the env, and
 ``recover_environment(eval_env=True)`` the evaluation env. The metadata key ``"rantzer"`` carries the policy
 spec, the suite, the seeds, the analytic gain ``k_a`` of every episode (None for learned and random policies)
-and every episode's outcome.
+and every episode's outcome. With ``action_noise > 0`` the env is stepped with perturbed actions and the
+policy's own are kept as labels (``infos["expert_action"]``, :mod:`rantzer_envs.datasets.noise`).
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ import numpy as np
 
 from rantzer_envs.datasets.bench_adapter import BenchPlan, resolve_bench
 from rantzer_envs.datasets.extra import require_minari
+from rantzer_envs.datasets.noise import EXPERT_ACTION, ActionNoise, ExpertActionLabel, check_action_noise
 
 #: The env datasets are recorded on by default.
 DEFAULT_ENV_ID = "RantzerNav-v1"
@@ -87,11 +89,13 @@ class RecordedInfos:
         terminated: Any = None,
         truncated: Any = None,
     ) -> dict[str, Any]:
-        kept = {
+        kept: dict[str, Any] = {
             "is_success": bool(info["is_success"]),
             "collision": bool(info["collision"]),
             "distance": float(info["distance"]),
         }
+        if EXPERT_ACTION in info:  # recording with action noise (rantzer_envs.datasets.noise)
+            kept[EXPERT_ACTION] = info[EXPERT_ACTION]
         return {
             "action": action,
             "observation": obs,
@@ -159,12 +163,15 @@ def make_envs(
     return recorded, twin
 
 
-def run_episode(env: Any, twin: Any, plan: BenchPlan, k: int) -> EpisodeRecord:
+def run_episode(env: Any, twin: Any, plan: BenchPlan, k: int, noise: ActionNoise | None = None) -> EpisodeRecord:
     """Step episode ``k`` of ``plan`` in ``env`` (a ``DataCollector`` or a bare env) to its end.
 
     ``twin``: None, or a table-observation env stepped in lockstep that the policy acts on (lidar datasets).
+    ``noise``: step with the perturbed action, the policy's own becoming the step's ``expert_action`` label.
     """
     planned = plan.episodes[k]
+    if noise is not None:
+        noise.start(planned.seed)
     obs, _ = env.reset(seed=planned.seed, options=planned.options)
     acting = env
     if twin is not None:
@@ -176,6 +183,8 @@ def run_episode(env: Any, twin: Any, plan: BenchPlan, k: int) -> EpisodeRecord:
         action = np.asarray(act(obs), dtype=np.float32)
         if not np.all(np.isfinite(action)):
             raise ValueError(f"policy {plan.policy!r}: returned a non-finite action on seed {planned.seed}")
+        if noise is not None:
+            action = noise.perturb(action)
         obs, _, terminated, truncated, info = env.step(action)
         if twin is not None:
             obs, _, t2, tr2, _ = twin.step(action)
@@ -202,6 +211,7 @@ def save_dataset(
     observation: str,
     records: list[EpisodeRecord],
     description: str | None = None,
+    action_noise: float = 0.0,
 ) -> Any:
     """Write the collected episodes as ``dataset_id`` with the env spec, an eval env and the ``"rantzer"`` metadata."""
     recorded = collector.env
@@ -213,10 +223,10 @@ def save_dataset(
             algorithm_name=plan.policy,
             author=AUTHOR,
             code_permalink="rantzer_envs.datasets.record_dataset",
-            description=description or _description(plan, env_id, observation),
+            description=description or _description(plan, env_id, observation, action_noise),
             requirements=[f"rantzer-envs=={_version()}"],
         )
-    dataset.storage.update_metadata({"rantzer": _metadata(plan, env_id, observation, records)})
+    dataset.storage.update_metadata({"rantzer": _metadata(plan, env_id, observation, records, action_noise)})
     dataset.storage.update_episode_metadata([_episode_metadata(r) for r in records])
     return dataset
 
@@ -234,6 +244,7 @@ def record_dataset(
     max_episode_steps: int | None = None,
     env_kwargs: Mapping[str, Any] | None = None,
     description: str | None = None,
+    action_noise: float = 0.0,
 ) -> Any:
     """Record ``policy`` on ``suite`` into a Minari dataset and return it (a ``minari.MinariDataset``).
 
@@ -263,18 +274,27 @@ def record_dataset(
         Time limit (default: the registered one); it is part of the recorded env spec.
     env_kwargs : mapping, optional
         Further env keyword arguments (recorded in the env spec).
+    action_noise : float
+        Std (action units, in ``[0, 1]``) of the Gaussian noise added to the actions the env is stepped with;
+        the policy's own actions are kept in ``infos["expert_action"]`` (see :mod:`rantzer_envs.datasets.noise`).
+        Default 0: the dataset is the policy's own rollouts.
     """
     minari = require_minari()
     _check_inputs(observation, max_episode_steps)
+    sigma = check_action_noise(action_noise)
     plan = resolve_bench(policy, suite, episodes, seed)
     dataset_id = default_dataset_id(suite, plan.policy) if dataset_id is None else dataset_id
     with datasets_root(out):
         _check_dataset_id(dataset_id)
         recorded, twin = make_envs(env_id, observation, max_episode_steps, env_kwargs or {})
+        noise = None
+        if sigma > 0:
+            recorded = ExpertActionLabel(recorded)
+            noise = ActionNoise(sigma, recorded)
         collector = open_collector(minari, recorded)
         try:
-            records = [run_episode(collector, twin, plan, k) for k in range(len(plan.episodes))]
-            dataset = save_dataset(collector, plan, dataset_id, env_id, observation, records, description)
+            records = [run_episode(collector, twin, plan, k, noise) for k in range(len(plan.episodes))]
+            dataset = save_dataset(collector, plan, dataset_id, env_id, observation, records, description, sigma)
         finally:
             collector.close()
             if twin is not None:
@@ -288,16 +308,20 @@ def _version() -> str:
     return __version__
 
 
-def _description(plan: BenchPlan, env_id: str, observation: str) -> str:
+def _description(plan: BenchPlan, env_id: str, observation: str, action_noise: float) -> str:
+    noise = f", actions perturbed by N(0, {action_noise:g}^2), labels in infos expert_action" if action_noise else ""
     return (
         f"{plan.policy} on the {plan.suite} suite of {env_id} ({len(plan.episodes)} episodes, {observation} "
-        "observations), recorded by rantzer_envs"
+        f"observations{noise}), recorded by rantzer_envs"
     )
 
 
-def _metadata(plan: BenchPlan, env_id: str, observation: str, records: list[EpisodeRecord]) -> dict[str, Any]:
+def _metadata(
+    plan: BenchPlan, env_id: str, observation: str, records: list[EpisodeRecord], action_noise: float
+) -> dict[str, Any]:
     return {
         "policy": plan.policy,
+        "action_noise": action_noise,
         "suite": plan.suite,
         "env_id": env_id,
         "observation": observation,

@@ -93,3 +93,18 @@ def test_bc_bad_input_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str],
     assert load_bc().main(extra) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0], err
+
+
+def test_clone_of_a_noisy_dataset_fits_the_labels_not_the_perturbed_actions() -> None:
+    import minari
+    import numpy as np
+
+    from rantzer_envs.datasets.noise import EXPERT_ACTION
+
+    record_dataset("analytic:paper", "random", 2, seed=0, env_id=BENCH_ENV_ID, max_episode_steps=30, action_noise=0.3)
+    dataset = minari.load_dataset("rantzer/nav-random/analytic-paper-v0")
+    obs, labels = load_bc().load_pairs(dataset)
+    episodes = list(dataset.iterate_episodes())
+    np.testing.assert_array_equal(obs, np.concatenate([e.observations[:-1] for e in episodes]))
+    np.testing.assert_array_equal(labels, np.concatenate([e.infos[EXPERT_ACTION][1:] for e in episodes]))
+    assert not np.allclose(labels, np.concatenate([e.actions for e in episodes]))

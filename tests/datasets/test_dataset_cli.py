@@ -39,6 +39,7 @@ def test_cli_records_a_dataset_loadable_from_out(
         (["--policy", "random", "--seed", "-3"], "--seed"),
         # random-suite seeds are training seeds: the last of 999_999, 1_000_000 is the first evaluation seed
         (["--policy", "random", "--seed", "999999", "--episodes", "2"], "seed=999999"),
+        (["--policy", "random", "--action-noise", "2"], "action_noise=2.0"),
         (["--policy", "random", "--suite", "forest"], "--suite"),
         (["--policy", "random", "--observation", "rgb"], "--observation"),
         (["--policy", "random", "--dataset-id", "no-version"], "dataset_id='no-version'"),
