@@ -16,6 +16,7 @@ from rantzer_envs.sb3.goal_frame import (
     GoalFrameGaussian,
     GoalFramePolicy,
     goal_frame,
+    table_layout,
     to_goal,
     to_world,
 )
@@ -163,9 +164,12 @@ def test_trains_saves_and_reloads(tmp_path: Path, mirror: bool) -> None:
 def test_rejects_what_it_cannot_serve() -> None:
     with pytest.raises(ValueError, match=r"table observation"):
         PPO(GoalFramePolicy, gym.make("RantzerNav-v0", observation_mode="lidar", num_rays=31), device="cpu")
-    # v1's 46 floats are 2 + 4 x 11 as well: refused by the bounds of the wall rows, not decoded as 11 obstacles
-    with pytest.raises(ValueError, match=r"shape \(46,\): GoalFramePolicy decodes the RantzerNav-v0 table"):
-        PPO(GoalFramePolicy, gym.make("RantzerNav-v1"), device="cpu")
+    # v1's 46 floats are 2 + 4 x 11 as well: decoded as 8 obstacle rows and the wall rows (the bounds), not as
+    # 11 obstacles (tests/sb3/test_goal_frame_v1.py); a v0 table of 11 rows is never read as v1
+    v0_11 = table_layout(gym.make("RantzerNav-v0", max_obstacles=11).observation_space)
+    assert (v0_11.max_obstacles, v0_11.walls) == (11, False)
+    v1_8 = table_layout(gym.make("RantzerNav-v1").observation_space)
+    assert (v1_8.max_obstacles, v1_8.walls) == (8, True)
     with pytest.raises(ValueError, match=r"Box of shape \(2,\)"):
         PPO(GoalFramePolicy, gym.make("MountainCarContinuous-v0"), device="cpu")
     with pytest.raises(ValueError, match="use_sde=True is not supported"):
