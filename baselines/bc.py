@@ -30,6 +30,8 @@ NET_ARCH = {"pi": [64, 64], "vf": [64, 64]}
 LOG_STD = -1.5
 #: Variance floor of the input normalisation (observations are in metres; 1e-4 is a 1 cm spread).
 VAR_FLOOR = 1e-4
+#: ``--network`` choices.
+NETWORKS = ("auto", "mlp")
 
 
 def load_pairs(dataset: Any, max_samples: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -81,17 +83,19 @@ def build_model(
     seed: int,
     net_arch: list[int] | None = None,
     normalizer: dict[str, Any] | None = None,
+    network: str = "auto",
 ) -> Any:
-    """A PPO model for ``env``: ``GoalFramePolicy`` on RantzerNav-v0 table observations, else ``MlpPolicy``.
+    """A PPO model for ``env``: ``GoalFramePolicy`` on RantzerNav table observations, else ``MlpPolicy``.
 
     ``normalizer``: :func:`normalizer_kwargs` of the data; the ``MlpPolicy`` then normalises its raw input with
     them inside the network (``NormalizedFlatten``, stored in the zip), so the saved model acts on raw
     observations. ``GoalFramePolicy`` ignores it (its features are on unit scales already).
+    ``network="mlp"``: ``MlpPolicy`` on table observations too.
     """
     import torch as th
     from stable_baselines3 import PPO
 
-    from rantzer_envs.sb3.goal_frame import GoalFramePolicy, _table_size
+    from rantzer_envs.sb3.goal_frame import GoalFramePolicy, table_layout
     from rantzer_envs.sb3.obs_normalizer import NormalizedFlatten
 
     widths = list(NET_ARCH["pi"]) if net_arch is None else list(net_arch)
@@ -101,7 +105,9 @@ def build_model(
         "log_std_init": LOG_STD,
     }
     try:
-        _table_size(env.observation_space)
+        if network == "mlp":
+            raise ValueError("network='mlp'")
+        table_layout(env.observation_space)  # either version's table (v1: with the wall rows)
         policy: Any = GoalFramePolicy
         kwargs["mirror"] = mirror
     except ValueError:
@@ -169,6 +175,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-samples", type=int, default=None, help="use only the first N steps")
     p.add_argument("--mirror", action=argparse.BooleanOptionalAction, default=True, help="GoalFramePolicy mirror")
+    p.add_argument(
+        "--network",
+        default="auto",
+        help="auto: GoalFramePolicy on table observations, else MlpPolicy; mlp: MlpPolicy always",
+    )
     p.add_argument("--net-arch", default="64,64", metavar="W,W", help="hidden widths (default 64,64)")
     p.add_argument(
         "--normalize",
@@ -188,6 +199,8 @@ def _check(args: argparse.Namespace) -> None:
     if not np.isfinite(args.learning_rate) or args.learning_rate <= 0:
         raise ValueError(f"--learning-rate={args.learning_rate}: must be a finite number > 0")
     parse_net_arch(args.net_arch)
+    if args.network not in NETWORKS:
+        raise ValueError(f"--network={args.network!r}: must be one of {', '.join(NETWORKS)}")
     if not str(args.out).endswith(".zip"):
         raise ValueError(f"--out={args.out!r}: must end in .zip (the file rantzer bench loads)")
 
@@ -216,7 +229,8 @@ def main(argv: list[str] | None = None) -> int:
     env = dataset.recover_environment()
     obs, act = load_pairs(dataset, args.max_samples)
     net_arch = parse_net_arch(args.net_arch)
-    model = build_model(env, args.mirror, args.seed, net_arch, normalizer_kwargs(obs) if args.normalize else None)
+    normalizer = normalizer_kwargs(obs) if args.normalize else None
+    model = build_model(env, args.mirror, args.seed, net_arch, normalizer, args.network)
     report = fit(
         model,
         obs,
@@ -243,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
             "learning_rate": args.learning_rate,
             "seed": args.seed,
             "mirror": args.mirror,
+            "network": args.network,
             "net_arch": net_arch,
             "normalize": args.normalize,
             "policy_class": type(model.policy).__name__,

@@ -38,7 +38,7 @@ def test_bc_fits_the_expert_and_bench_loads_the_zip(
     report = json.loads(out.with_suffix(".json").read_text())
     assert report["samples"] == 300 and report["dataset_policy"] == "analytic:paper"
     assert (report["env"], report["env_version"]) == (BENCH_ENV_ID, 1)  # what rantzer bench steps it on
-    assert report["policy_class"] == "ActorCriticPolicy" and report["normalize"] is True
+    assert report["policy_class"] == "GoalFramePolicy"  # the v1 table in the goal frame
     first, last = report["history"][0], report["history"][-1]
     assert last["train_mse"] < 0.25 * first["train_mse"]  # the fit learned the expert's actions
     bench_out = tmp_path / "bench"
@@ -58,7 +58,7 @@ def test_saved_clone_normalises_raw_observations_inside_the_zip(tmp_path: Path, 
     bc = load_bc()
     out = tmp_path / "bc.zip"
     argv = ["--dataset", "rantzer/nav-random/analytic-paper-v0", "--out", str(out), "--epochs", "2"]
-    assert bc.main([*argv, "--datasets-root", str(minari_root), "--net-arch", "32,16"]) == 0
+    assert bc.main([*argv, "--datasets-root", str(minari_root), "--net-arch", "32,16", "--network", "mlp"]) == 0
     obs, act = bc.load_pairs(minari.load_dataset("rantzer/nav-random/analytic-paper-v0"))
     stats = bc.normalizer_kwargs(obs)
     assert min(stats["var"]) == bc.VAR_FLOOR  # unused obstacle rows are constant zero in 80 steps
@@ -87,6 +87,7 @@ def test_saved_clone_normalises_raw_observations_inside_the_zip(tmp_path: Path, 
         (["--dataset", "x/y-v0", "--out", "m.zip", "--learning-rate", "-1"], "--learning-rate=-1"),
         (["--dataset", "x/y-v0", "--out", "m.zip", "--net-arch", "64,0"], "--net-arch='64,0'"),
         (["--dataset", "x/y-v0", "--out", "m.zip", "--net-arch", "wide"], "--net-arch='wide'"),
+        (["--dataset", "x/y-v0", "--out", "m.zip", "--network", "cnn"], "--network"),
     ],
 )
 def test_bc_bad_input_is_one_line_and_exit_2(capsys: pytest.CaptureFixture[str], extra: list[str], needle: str) -> None:
