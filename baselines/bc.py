@@ -25,8 +25,10 @@ from typing import Any
 
 import numpy as np
 
-#: Policy network of the clone (the shipped PPO's: 64 x 64 tanh; ``log_std`` as its warm start).
-NET_ARCH = {"pi": [64, 64], "vf": [64, 64]}
+#: Hidden widths of the clone's actor (and critic), tanh. Wider than the shipped PPO's 64 x 64: the
+#: ``analytic:safe`` expert's per-scene gain is not in the observation, and 64 x 64 underfits it
+#: (baselines/README.md, "Behaviour cloning from the offline datasets").
+NET_ARCH = (256, 256)
 LOG_STD = -1.5
 #: Variance floor of the input normalisation (observations are in metres; 1e-4 is a 1 cm spread).
 VAR_FLOOR = 1e-4
@@ -98,7 +100,7 @@ def build_model(
     from rantzer_envs.sb3.goal_frame import GoalFramePolicy, table_layout
     from rantzer_envs.sb3.obs_normalizer import NormalizedFlatten
 
-    widths = list(NET_ARCH["pi"]) if net_arch is None else list(net_arch)
+    widths = list(NET_ARCH) if net_arch is None else list(net_arch)
     kwargs: dict[str, Any] = {
         "net_arch": {"pi": widths, "vf": widths},
         "activation_fn": th.nn.Tanh,
@@ -169,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dataset", required=True, metavar="ID", help="Minari dataset id")
     p.add_argument("--datasets-root", metavar="DIR", help="Minari datasets root (default MINARI_DATASETS_PATH)")
     p.add_argument("--out", required=True, metavar="ZIP", help="where the SB3 model is saved")
-    p.add_argument("--epochs", type=int, default=30)
+    p.add_argument("--epochs", type=int, default=60)
     p.add_argument("--batch-size", type=int, default=512)
     p.add_argument("--learning-rate", type=float, default=1e-3)
     p.add_argument("--seed", type=int, default=0)
@@ -180,7 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
         default="auto",
         help="auto: GoalFramePolicy on table observations, else MlpPolicy; mlp: MlpPolicy always",
     )
-    p.add_argument("--net-arch", default="64,64", metavar="W,W", help="hidden widths (default 64,64)")
+    default_arch = ",".join(str(w) for w in NET_ARCH)
+    p.add_argument("--net-arch", default=default_arch, metavar="W,W", help=f"hidden widths (default {default_arch})")
     p.add_argument(
         "--normalize",
         action=argparse.BooleanOptionalAction,
