@@ -7,13 +7,12 @@ generators seeded by the episode's seed, so actions never depend on how episodes
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from rantzer_envs.bench.safe_gains import policy_safe_gain
+from rantzer_envs.bench.safe_gains import paper_bound, policy_safe_gain
 from rantzer_envs.bench.specs import PolicySpec, load_sb3, load_user_policy
 from rantzer_envs.bench.suites import Episode
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
@@ -36,6 +35,15 @@ class Loaded:
         self.spec = spec
         self._obj: Any = None
 
+    @classmethod
+    def of(cls, spec: PolicySpec, obj: Any) -> Loaded:
+        """An object already in memory (e.g. a model being trained) as the ``sb3`` or ``module`` policy ``spec``."""
+        if spec.kind not in ("sb3", "module"):
+            raise ValueError(f"policy {spec.text!r}: only sb3 and module policies are objects")
+        loaded = cls(spec)
+        loaded._obj = obj
+        return loaded
+
     def object(self) -> Any:
         """The SB3 model (``sb3:``) or the user's object (``module:callable``)."""
         if self._obj is None:
@@ -49,17 +57,19 @@ class Loaded:
         return bool(getattr(self.object(), "batched", False))
 
 
-@functools.lru_cache(maxsize=65536)
 def paper_gain(scene: NavScene, factor: float) -> float:
-    """``AnalyticNavPolicy``'s ``"paper"`` gain ``factor x M m1`` of a scene (without its start).
+    """``AnalyticNavPolicy``'s ``"paper"`` gain ``factor x M m1`` of a scene.
 
-    Memoised per process (``M m1`` costs ~20 ms for 8 obstacles and a suite repeats its scenes over policies
-    and jobs). The one cache of the bench that outlives a run, and harmlessly so: the value is a pure
-    function of the frozen scene and the factor, so it can never be stale.
+    ``M m1`` is memoised per process by the scene's obstacles (:func:`~rantzer_envs.bench.safe_gains.paper_bound`:
+    it costs ~20 ms for 8 obstacles, seconds for the forest, and a suite repeats its scenes over policies and
+    jobs); a scene without obstacles raises the policy's own error.
     """
-    from rantzer_envs.policies.analytic_nav import scene_gain
+    bound = paper_bound(scene)
+    if bound <= 0:
+        from rantzer_envs.policies.analytic_nav import scene_gain
 
-    return float(scene_gain(scene.with_start(None), "paper", factor))
+        return float(scene_gain(scene.with_start(None), "paper", factor))
+    return float(factor * bound)
 
 
 def _predict(obj: Any, obs: np.ndarray, state: Any, episode_start: np.ndarray) -> tuple[np.ndarray, Any]:

@@ -1,10 +1,10 @@
 """``rantzer bench``: compare policies on seeded, paired scenario suites (see ``docs/bench.md``).
 
-With no arguments: the paper suite and 200 random episodes on RantzerNav-v1, policies ``analytic:paper``,
-``analytic:safe`` and the shipped PPO checkpoint when ``baselines/models/ppo-RantzerNav-v0.zip``
-exists (it runs on RantzerNav-v0, the version it was trained on, on the same scenes and starts); the
-table is printed and the outputs go to ``./rantzer-out/``. A thin layer over the library call
-``rantzer_envs.bench.run(BenchConfig(...))``.
+With no arguments: the paper suite, 200 random episodes and 50 trap episodes (random scenes with a gap trap
+certified by the auditor) on RantzerNav-v1, policies ``analytic:paper``, ``analytic:safe`` and the shipped PPO
+checkpoint when ``baselines/models/ppo-RantzerNav-v0.zip`` exists (it runs on RantzerNav-v0, the version it
+was trained on, on the same scenes and starts); the table is printed and the outputs go to ``./rantzer-out/``.
+A thin layer over the library call ``rantzer_envs.bench.run(BenchConfig(...))``.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Any
 
 from rantzer_envs.bench.config import (
-    DEFAULT_EPISODES,
     DEFAULT_STALL_SPEED,
     DEFAULT_STALL_WINDOW,
     RESERVED_ENV_ARGS,
@@ -78,7 +77,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=positive_int,
         default=None,
         metavar="N",
-        help=f"random episodes (and seeded starts of a scene file without one); default {DEFAULT_EPISODES}",
+        help="episodes of every counted suite (random, trap, dense, forest; seeded starts of a scene file "
+        "without one); default: each suite's own (random 200, trap 50, dense 100, forest 20)",
     )
     p.add_argument(
         "--seed",
@@ -152,7 +152,7 @@ def config_from_args(args: argparse.Namespace) -> BenchConfig:
         scene_files=tuple(args.scene or ()),
         formation=args.formation,
         policies=args.policy,
-        episodes=DEFAULT_EPISODES if args.episodes is None else args.episodes,
+        episodes=args.episodes,
         seed=0 if args.seed is None else args.seed,
         max_steps=args.max_steps,
         stall_speed=DEFAULT_STALL_SPEED if args.stall_speed is None else args.stall_speed,

@@ -15,12 +15,13 @@ from typing import Any, cast
 
 import numpy as np
 
-from rantzer_envs.bench.suites import EnvArgs, EnvKind, suite_def
+from rantzer_envs.bench.suites import DEFAULT_RANDOM_EPISODES, EnvArgs, EnvKind, suite_def
 from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, check_env_version
 from rantzer_envs.validation import as_int, as_real
 
-#: Random episodes (and seeded starts of a scene file without a start) of the default run.
-DEFAULT_EPISODES = 200
+#: Random episodes (and seeded starts of a scene file without a start) of the default run; the other
+#: counted suites have their own defaults (``SuiteDef.episodes``: dense 100, trap 50, forest 20).
+DEFAULT_EPISODES = DEFAULT_RANDOM_EPISODES
 #: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0 and -v1).
 DEFAULT_MAX_STEPS = 1000
 #: Default budget of a formation episode (paper-fig2 needs about 1,600 steps of the env's default dt).
@@ -112,8 +113,8 @@ class BenchConfig:
         was trained on; every policy sees the same scenes and starts (``docs/bench.md``, "Env versions").
     suites : sequence of str or None
         Registered suite names (:data:`rantzer_envs.bench.suites.SUITES`); None: the env's default suites
-        (nav: ``paper`` and ``random``; formation: ``preset`` when the formation has a start, and ``random``),
-        or none when ``scene_files`` are given.
+        (nav: ``paper``, ``random`` and ``trap``; formation: ``preset`` when the formation has a start, and
+        ``random``), or none when ``scene_files`` are given.
     scene_files : sequence of str
         Navigation scene files: the ``files`` suite.
     formation : str or None
@@ -121,13 +122,14 @@ class BenchConfig:
     policies : sequence of str or None
         Policy spec strings (``docs/bench.md``); None: the default policies (the analytic ones and the
         shipped PPO checkpoint when it exists).
-    episodes : int
-        Episodes of the ``random`` suites (and seeded starts of a scene file without one).
+    episodes : int or None
+        Episodes of every counted suite (``random``, ``dense``, ``trap``, ``forest``, and the seeded starts of
+        a scene file without one); None: each suite's own default (random 200, dense 100, trap 50, forest 20).
     seed : int
         Evaluation seed, any integer ``>= 0``: episode ``k`` of a suite is reset with
         ``rantzer_envs.seeding.evaluation_seed(seed, k)``, never a training seed.
     max_steps : int or None
-        Step budget of an episode (None: 1000 for navigation, 3000 for formations).
+        Step budget of an episode (None: 1000 for navigation, 3000 for the ``forest`` suite and formations).
     stall_speed, stall_window
         The stall detector (``docs/bench.md``, "Outcomes").
     env_args : mapping
@@ -153,7 +155,7 @@ class BenchConfig:
     scene_files: Sequence[str] = ()
     formation: str | None = None
     policies: Sequence[str] | None = None
-    episodes: int = DEFAULT_EPISODES
+    episodes: int | None = None
     seed: int = 0
     max_steps: int | None = None
     stall_speed: float = DEFAULT_STALL_SPEED
@@ -190,7 +192,8 @@ class BenchConfig:
             if self.env != "formation":
                 raise ValueError(f"formation={self.formation!r}: needs env='formation'")
         set_(self, "policies", _strings(self.policies, "policies"))
-        set_(self, "episodes", as_int(self.episodes, "episodes", minimum=1))
+        if self.episodes is not None:
+            set_(self, "episodes", as_int(self.episodes, "episodes", minimum=1))
         set_(self, "seed", as_int(self.seed, "seed", minimum=0))
         if self.max_steps is not None:
             set_(self, "max_steps", as_int(self.max_steps, "max_steps", minimum=1))

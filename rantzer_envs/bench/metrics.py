@@ -40,6 +40,9 @@ class EpisodeResult:
         ``sum_t |u_t|^2 dt`` of the applied velocity (summed over robots).
     final_distance : float
         Distance to the goal at the end (nav); largest edge error (formation).
+    episode_return : float
+        Undiscounted sum of the env's rewards over the episode's steps (formation: the mean over agents);
+        not a column of ``episodes.csv`` (the rewards depend on the env's reward weights).
     """
 
     policy: str
@@ -55,6 +58,7 @@ class EpisodeResult:
     min_clearance: float
     control_effort: float
     final_distance: float
+    episode_return: float = math.nan
 
     @property
     def path_ratio(self) -> float:

@@ -3,6 +3,7 @@ the suites' episodes drawn, the jobs cut; and the ``suites`` block of ``results.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -11,6 +12,7 @@ import numpy as np
 
 from rantzer_envs.bench.config import BenchConfig
 from rantzer_envs.bench.runner import Job, RunSettings, split_jobs
+from rantzer_envs.bench.safe_gains import paper_bound
 from rantzer_envs.bench.specs import PolicySpec, check_policy, parse_policy
 from rantzer_envs.bench.suites import (
     FILES_SUITE,
@@ -20,9 +22,10 @@ from rantzer_envs.bench.suites import (
     build_suite,
     file_suite,
     is_sampled,
+    suite_max_steps,
+    suite_versions,
 )
 from rantzer_envs.bench.versions import checkpoint_version
-from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.scenes.model import NavScene
 
 SHIPPED_PPO = Path("baselines") / "models" / "ppo-RantzerNav-v0.zip"
@@ -63,15 +66,29 @@ class Plan:
         """Whether ``suite`` is a sampled suite (``random``): plotted and listed only in part."""
         return is_sampled(self.config.env, suite)
 
+    def suite_settings(self, suite: str) -> RunSettings:
+        """:attr:`settings` with the suite's own step budget (``forest``) unless ``max_steps`` was given."""
+        own = suite_max_steps(self.config.env, suite)
+        if own is None or self.config.max_steps is not None:
+            return self.settings
+        return dataclasses.replace(self.settings, max_steps=own)
+
+    def runs(self, policy: PolicySpec, suite: str) -> bool:
+        """Whether ``policy`` runs ``suite``: a navigation policy only on the suites its version takes."""
+        return self.config.env != "nav" or self.env_version(policy) in suite_versions(self.config.env, suite)
+
     def jobs(self, policies: tuple[PolicySpec, ...], *, record: bool) -> list[Job]:
-        """Every policy on every suite, cut into jobs of ``chunk`` episodes."""
+        """Every policy on every suite it runs, cut into jobs of ``chunk`` episodes."""
         out: list[Job] = []
         for policy in policies:
             for name, episodes in self.suites.items():
+                if not self.runs(policy, name):
+                    continue
                 chunk = self.config.chunk or (DEFAULT_CHUNK if policy.batched else SINGLE_CHUNK)
                 keep = 0 if not record else (self.config.plot_episodes if self.sampled(name) else len(episodes))
                 version = self.env_version(policy) if self.config.env == "nav" else None
-                out += split_jobs(policy, episodes, self.settings, chunk=chunk, record=keep, env_version=version)
+                settings = self.suite_settings(name)
+                out += split_jobs(policy, episodes, settings, chunk=chunk, record=keep, env_version=version)
         return out
 
     def config_block(self) -> dict[str, Any]:
@@ -212,6 +229,7 @@ def _suites(config: BenchConfig) -> dict[str, tuple[Episode, ...]]:
         episodes=config.episodes,
         env_args=config.env_arg_items,
         env_version=config.default_env_version,
+        workers=config.worker_count,
     )
     if config.env == "formation":
         from rantzer_envs.scenes.formations import formation_spec
@@ -240,7 +258,7 @@ def build_plan(config: BenchConfig) -> Plan:
         env_args=config.env_arg_items,
     )
     policies, versions, notes = _policies(config)
-    return Plan(
+    plan = Plan(
         config=config,
         policies=policies,
         suites=_suites(config),
@@ -248,13 +266,21 @@ def build_plan(config: BenchConfig) -> Plan:
         versions=versions,
         notes=notes,
     )
+    skipped = [
+        f"{p.text} runs on RantzerNav-v{plan.env_version(p)}, which does not take the scenes of suite {name!r} "
+        f"(more obstacles than its table of max_obstacles rows); it skips that suite"
+        for p in policies
+        for name in plan.suites
+        if not plan.runs(p, name)
+    ]
+    return dataclasses.replace(plan, notes=(*notes, *skipped)) if skipped else plan
 
 
 def _scene_info(episode: Episode) -> dict[str, Any]:
     info: dict[str, Any] = {"scene": episode.scene_name, "episode": episode.episode, "seed": episode.seed}
     scene = episode.scene
     if isinstance(scene, NavScene):
-        info["paper_bound"] = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
+        info["paper_bound"] = paper_bound(scene)
         info["safe_gain"] = episode.safe_gain
         info["start"] = list(scene.start) if scene.start is not None else None
         info["goal"] = list(scene.goal)
@@ -269,7 +295,7 @@ def suite_block(episodes: tuple[Episode, ...], sampled: bool) -> dict[str, Any]:
             e.safe_gain / b
             for e in episodes
             if e.safe_gain is not None and isinstance(e.scene, NavScene)
-            for b in [gain_bound_single(e.scene.repulsion, e.scene.radii, e.scene.robot_radius)]
+            for b in [paper_bound(e.scene)]
             if b > 0
         ]
         block["safe_over_paper_bound_median"] = float(np.median(ratios)) if ratios else None

@@ -100,6 +100,12 @@ class Job:
         version = DEFAULT_ENV_VERSION if self.env_version is None else check_env_version(self.env_version)
         return (*self.settings.env_args, ("version", version))
 
+    def episode_env_args(self, episode: Episode) -> EnvArgs:
+        """:attr:`nav_env_args` with the episode's own (its suite's) arguments over them."""
+        if not episode.env_args:
+            return self.nav_env_args
+        return tuple({**dict(self.nav_env_args), **dict(episode.env_args)}.items())
+
 
 @dataclass(frozen=True)
 class JobResult:
@@ -135,7 +141,9 @@ def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, job: Job) 
             raise ValueError(f"policy {job.policy.text!r}: returned a non-finite action")
         step: Step = sim.step(actions)
         obs = step.obs
-        tracker.update(step.positions, step.success, step.collision, step.truncated, step.clearance, step.distance)
+        tracker.update(
+            step.positions, step.success, step.collision, step.truncated, step.clearance, step.distance, step.reward
+        )
     tracker.finish()
 
 
@@ -179,6 +187,7 @@ def _result(
         min_clearance=float(tracker.min_clearance[b]),
         control_effort=float(tracker.effort[b]),
         final_distance=final,
+        episode_return=float(tracker.returns[b]),
     )
 
 
@@ -198,14 +207,14 @@ def _tracker(settings: RunSettings, sim: Any, start: Start, record: np.ndarray) 
 
 def _run_nav_batched(job: Job, loaded: Loaded) -> JobResult:
     record = _record_mask(job)
-    groups: dict[NavScene | None, list[int]] = {}
+    groups: dict[tuple[NavScene | None, EnvArgs], list[int]] = {}
     for b, e in enumerate(job.episodes):
-        groups.setdefault(e.env_scene, []).append(b)
+        groups.setdefault((e.env_scene, e.env_args), []).append(b)
     results: list[EpisodeResult | None] = [None] * len(job.episodes)
     trajectories: list[FloatArray | None] = [None] * len(job.episodes)
     for rows in groups.values():
         episodes = [job.episodes[b] for b in rows]
-        sim = NavBatchSim(episodes, job.nav_env_args)
+        sim = NavBatchSim(episodes, job.episode_env_args(episodes[0]))
         start = sim.reset()
         _check_starts(job, episodes, start)
         obs = start.obs
@@ -218,10 +227,13 @@ def _run_nav_batched(job: Job, loaded: Loaded) -> JobResult:
 
 
 def _run_nav_single(job: Job, loaded: Loaded) -> JobResult:
-    sim = NavSingleSim(job.nav_env_args)
+    sims: dict[EnvArgs, NavSingleSim] = {}
     record = _record_mask(job)
     results, trajectories = [], []
     for b, episode in enumerate(job.episodes):
+        if episode.env_args not in sims:
+            sims[episode.env_args] = NavSingleSim(job.episode_env_args(episode))
+        sim = sims[episode.env_args]
         start = sim.reset(episode)
         _check_starts(job, [episode], start)
         obs = start.obs
@@ -265,14 +277,15 @@ def is_batched(job: Job, loaded: Loaded | None = None) -> bool:
     return (loaded if loaded is not None else Loaded(job.policy)).batched()
 
 
-def run_job(job: Job) -> JobResult:
+def run_job(job: Job, loaded: Loaded | None = None) -> JobResult:
     """Run one job (in this process); the function every parallel backend calls.
 
-    The policy's checkpoint or module is loaded here, once per job, and dropped with it.
+    The policy's checkpoint or module is loaded here, once per job, and dropped with it; ``loaded`` (made with
+    :meth:`Loaded.of`) runs an object already in memory instead (a model being trained).
     """
     if not job.episodes:
         return JobResult((), ())
-    loaded = Loaded(job.policy)
+    loaded = loaded if loaded is not None else Loaded(job.policy)
     if isinstance(job.episodes[0].scene, FormationSpec):
         return _run_formation(job, loaded)
     return _run_nav_batched(job, loaded) if is_batched(job, loaded) else _run_nav_single(job, loaded)

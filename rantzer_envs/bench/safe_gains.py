@@ -8,6 +8,7 @@ fingerprint of the scene's geometry (start and name excluded), and reused by lat
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from concurrent.futures import ProcessPoolExecutor
@@ -16,8 +17,9 @@ from pathlib import Path
 
 from rantzer_envs.bench.suites import Episode
 from rantzer_envs.core.bounds import gain_bound_single
+from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes.io import nav_scene_to_dict
-from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.model import NavScene, Obstacle
 
 CACHE_VERSION = 1
 
@@ -36,6 +38,21 @@ def _compute(scene: NavScene) -> float:
     return float(safe_gain(scene))
 
 
+@functools.lru_cache(maxsize=256)
+def _bound(repulsion: RepulsiveProfile, obstacles: tuple[Obstacle, ...], robot_radius: float) -> float:
+    return gain_bound_single(repulsion, [o.radius for o in obstacles], robot_radius)
+
+
+def paper_bound(scene: NavScene) -> float:
+    """Bound (6) ``M m1`` of a scene, memoised per process by its obstacles (not its goal or start).
+
+    A suite repeats one map over goals and starts (``forest``), and ``m1`` costs about 0.6 ms per distinct
+    radius: seconds for the forest's 2500 discs. The value is a pure function of the frozen obstacles, so
+    the memo can never be stale.
+    """
+    return _bound(scene.repulsion, scene.obstacles, scene.robot_radius)
+
+
 def policy_safe_gain(scene: NavScene, safe: float, margin: float) -> float:
     """``analytic:safe``'s gain from a precomputed safe gain: the rule of ``audit.safe_policy_gain``.
 
@@ -43,8 +60,10 @@ def policy_safe_gain(scene: NavScene, safe: float, margin: float) -> float:
     (``1e-3`` without obstacles). ``tests/bench/test_safe_gains.py`` checks it equals
     :func:`rantzer_envs.audit.safe_policy_gain`.
     """
-    bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
-    return float((1.0 + margin) * (safe if safe > 0 else 1e-3 * (bound if bound > 0 else 1.0)))
+    if safe > 0:
+        return float((1.0 + margin) * safe)
+    bound = paper_bound(scene)
+    return float((1.0 + margin) * 1e-3 * (bound if bound > 0 else 1.0))
 
 
 def _load(path: Path) -> dict[str, float]:
@@ -62,7 +81,7 @@ def _load(path: Path) -> dict[str, float]:
 def _with_gain(episode: Episode, known: dict[str, float]) -> Episode:
     import dataclasses
 
-    if not isinstance(episode.scene, NavScene):
+    if not isinstance(episode.scene, NavScene) or episode.safe_gain is not None:
         return episode
     return dataclasses.replace(episode, safe_gain=known[scene_key(episode.scene)])
 
@@ -73,12 +92,15 @@ def attach_safe_gains(
     """The suites with ``Episode.safe_gain`` set for every navigation episode (``cache``: the JSON file of
     known gains, read and updated; None: none)."""
     known = _load(cache) if cache is not None else {}
+    start = dict(known)
     todo: dict[str, NavScene] = {}
     for episodes in suites.values():
         for e in episodes:
             if isinstance(e.scene, NavScene):
                 key = scene_key(e.scene)
-                if key not in known:
+                if e.safe_gain is not None:  # computed by the suite itself (``trap`` certifies it)
+                    known.setdefault(key, e.safe_gain)
+                elif key not in known:
                     todo.setdefault(key, e.scene.with_start(None))
     if todo:
         keys = list(todo)
@@ -89,10 +111,10 @@ def attach_safe_gains(
         else:
             values = [_compute(s) for s in scenes]
         known.update(zip(keys, values))
+    if cache is not None and known != start:
         text = json.dumps({"version": CACHE_VERSION, "gains": known}, indent=1)
-        if cache is not None:
-            cache.parent.mkdir(parents=True, exist_ok=True)
-            cache.write_text(text + "\n", encoding="utf-8")
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        cache.write_text(text + "\n", encoding="utf-8")
     out: dict[str, tuple[Episode, ...]] = {}
     for name, episodes in suites.items():
         out[name] = tuple(_with_gain(e, known) for e in episodes)

@@ -43,6 +43,7 @@ class Step(NamedTuple):
     truncated: BoolArray  #: the env truncated the episode, shape (B,)
     clearance: FloatArray  #: shape (B,)
     distance: FloatArray  #: shape (B,)
+    reward: FloatArray  #: the env's reward (formation: the mean over agents), shape (B,)
 
 
 #: RantzerNav's default ``dt``: navigation step budgets and windows are counted at it.
@@ -71,7 +72,7 @@ class NavSingleSim:
         return Start(obs[None], pos, np.array([info["clearance"]]), np.array([info["distance"]]))
 
     def step(self, actions: np.ndarray) -> Step:
-        obs, _reward, terminated, truncated, info = self.env.step(np.asarray(actions[0], dtype=np.float32))
+        obs, reward, terminated, truncated, info = self.env.step(np.asarray(actions[0], dtype=np.float32))
         del terminated
         return Step(
             obs[None],
@@ -81,6 +82,7 @@ class NavSingleSim:
             np.array([bool(truncated)]),
             np.array([float(info["clearance"])]),
             np.array([float(info["distance"])]),
+            np.array([float(reward)]),
         )
 
 
@@ -116,7 +118,7 @@ class NavBatchSim:
         )
 
     def step(self, actions: np.ndarray) -> Step:
-        obs, _reward, _terminated, truncated, info = self.env.step(np.asarray(actions, dtype=np.float32))
+        obs, reward, _terminated, truncated, info = self.env.step(np.asarray(actions, dtype=np.float32))
         return Step(
             obs,
             self.env.positions.reshape(self.rows, 1, 2),
@@ -125,6 +127,7 @@ class NavBatchSim:
             _flags(truncated, self.rows),
             np.asarray(info["clearance"], dtype=np.float64).reshape(self.rows),
             np.asarray(info["distance"], dtype=np.float64).reshape(self.rows),
+            np.asarray(reward, dtype=np.float64).reshape(self.rows),
         )
 
 
@@ -166,7 +169,7 @@ class FormationSim:
 
     def step(self, actions: np.ndarray) -> Step:
         act = {a: np.asarray(actions[k], dtype=np.float32) for k, a in enumerate(self.agents)}
-        obs, _rew, _term, trunc, infos = self.env.step(act)
+        obs, rewards, _term, trunc, infos = self.env.step(act)
         first = self.agents[0]
         stacked = np.stack([obs[a] for a in self.agents])
         return Step(
@@ -177,6 +180,7 @@ class FormationSim:
             np.array([bool(trunc[first])]),
             self._clearance(),
             np.array([self.edge_error()]),
+            np.array([float(np.mean([rewards[a] for a in self.agents]))]),
         )
 
 

@@ -9,11 +9,23 @@ Suites live in the registry :data:`SUITES`, keyed by ``(env, name)``; a new suit
 registered names.
 
 * ``paper`` (nav): ``paper-fig1``, ``paper-fig1-narrow`` and ``gap-trap`` from their own starts.
-* ``random`` (nav): ``--episodes N`` scenes and starts drawn by ``RantzerNav-v0``'s own random-scene
-  generator (the training distribution).
+* ``random`` (nav, 200 episodes): scenes and starts drawn by ``RantzerNav``'s own random-scene generator
+  (the training distribution: 8 obstacles, a quarter of them in narrow pairs).
+* ``dense`` (nav, 100 episodes, ``RantzerNav-v1`` only): the env's own random scenes with the sizes of
+  ``random`` (radii, arena) but :data:`DENSE_OBSTACLES` obstacles, each placed in a narrow pair with
+  probability :data:`DENSE_NARROW_GAP_PROB` (``random_scenes`` of the env; the v1 sampler keeps every point
+  in at most ``K`` zones).
+* ``trap`` (nav, 50 episodes): random scenes with a planted gap trap, certified by the auditor: at the
+  paper gain a spurious minimum exists and the start lies in its basin (:mod:`rantzer_envs.bench.trap`).
+* ``forest`` (nav, 20 episodes, ``RantzerNav-v1`` only): the ``forest`` preset with seeded goals and starts
+  at least :data:`FOREST_MIN_DISTANCE` apart (:mod:`rantzer_envs.bench.forest`).
 * ``files`` (nav, from ``--scene FILE``): one episode per file with a start; ``--episodes`` seeded starts
   for a file without one.
 * ``preset`` (formation): the preset's own start; ``random`` (formation): ``--episodes`` seeded starts.
+
+``--episodes N`` sets the count of every counted suite of the run (``random``, ``dense``, ``trap``,
+``forest``, formation ``random``, the seeded starts of a file without one); without it each suite has its
+own default (:attr:`SuiteDef.episodes`). ``paper`` and ``preset`` are fixed.
 
 Seeds: episode ``k`` of a suite is reset with ``evaluation_seed(S, k)`` (``--seed S``, any integer
 ``>= 0``), the evaluation stream of :mod:`rantzer_envs.seeding`, disjoint from every training seed.
@@ -36,6 +48,17 @@ EnvKind = Literal["nav", "formation"]
 Scene = NavScene | FormationSpec
 EnvArgs = tuple[tuple[str, Any], ...]
 PAPER_SCENES = ("paper-fig1", "paper-fig1-narrow", "gap-trap")
+#: Default episode counts of the counted suites (``--episodes`` sets them all).
+DEFAULT_RANDOM_EPISODES = 200
+DENSE_EPISODES = 100
+TRAP_EPISODES = 50
+FOREST_EPISODES = 20
+#: ``dense``: obstacles per scene and the probability that one is placed in a narrow pair.
+DENSE_OBSTACLES = 16
+DENSE_NARROW_GAP_PROB = 0.6
+#: ``forest``: goal and start at least this far apart, and the step budget of its episodes.
+FOREST_MIN_DISTANCE = 40.0
+FOREST_MAX_STEPS = 3000
 #: Name of the suite of ``--scene`` files.
 FILES_SUITE = "files"
 
@@ -60,6 +83,8 @@ class Episode:
         seed), or None for the env's own random scene of the seed. Formations: None.
     safe_gain : float or None
         The auditor's safe gain of the scene, once computed (``analytic:safe``, ``--sweep-gain``).
+    env_args : tuple of (str, value)
+        Env keyword arguments of this episode's suite, over the run's (``dense``: its ``random_scenes``).
     """
 
     suite: str
@@ -68,6 +93,7 @@ class Episode:
     scene: Scene
     env_scene: NavScene | None = None
     safe_gain: float | None = None
+    env_args: EnvArgs = ()
 
     @property
     def scene_name(self) -> str:
@@ -79,48 +105,68 @@ class Episode:
 class SuiteContext:
     """What a suite builder gets: the evaluation seed, the episode count, the env and its arguments.
 
-    ``draw_env`` holds the single env that draws starts and random scenes; it lives as long as the
-    context (one benchmark run), never in a module global.
+    ``episodes`` is the run's ``--episodes`` (None: each suite's own default, :attr:`SuiteDef.episodes`);
+    a builder reads its count with :meth:`count`. ``workers`` is how many processes a costly builder
+    (``trap``) may use; its episodes never depend on it. The single envs that draw starts and random scenes
+    live as long as the context (one benchmark run), never in a module global.
     """
 
     seed: int = 0
-    episodes: int = 200
+    episodes: int | None = None
     env_args: EnvArgs = ()
     formation: FormationSpec | None = None
     env_version: int = 1
-    _draw_env: Any = field(default=None, init=False, repr=False)
+    workers: int = 1
+    _draw_envs: dict[tuple[EnvArgs, int], Any] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.seed = as_int(self.seed, "seed", minimum=0)
-        self.episodes = as_int(self.episodes, "episodes", minimum=1)
+        if self.episodes is not None:
+            self.episodes = as_int(self.episodes, "episodes", minimum=1)
+        self.workers = as_int(self.workers, "workers", minimum=1)
 
-    def draw_env(self) -> Any:
-        """The run's single ``RantzerNavEnv`` with ``env_args`` at ``env_version`` (made on first use).
+    def count(self, default: int) -> int:
+        """The episode count of a counted suite: ``episodes``, or the suite's ``default``."""
+        return default if self.episodes is None else self.episodes
+
+    def merged_args(self, extra: EnvArgs = ()) -> EnvArgs:
+        """The run's ``env_args`` with ``extra`` (a suite's own arguments) over them, sorted by key."""
+        return tuple(sorted({**dict(self.env_args), **dict(extra)}.items()))
+
+    def draw_env(self, extra: EnvArgs = (), version: int | None = None) -> Any:
+        """The run's single ``RantzerNavEnv`` with ``env_args`` (and a suite's ``extra`` arguments over them) at
+        ``version`` (None: ``env_version``), made on first use.
 
         Both versions draw the same scene and start from a seed (``tests/bench/test_bench_versions.py``), so
-        the episodes it draws are those of every policy, whatever version it runs on.
+        the episodes it draws are those of every policy, whatever version it runs on. A suite whose scenes
+        only ``RantzerNav-v1`` takes (``dense``) draws on version 1.
         """
-        if self._draw_env is None:
+        key = (tuple(extra), self.env_version if version is None else version)
+        if key not in self._draw_envs:
             from rantzer_envs.envs.nav.single import RantzerNavEnv
 
-            self._draw_env = RantzerNavEnv(**dict(self.env_args), version=self.env_version)
-        return self._draw_env
+            self._draw_envs[key] = RantzerNavEnv(**dict(self.merged_args(extra)), version=key[1])
+        return self._draw_envs[key]
 
-    def env_draw(self, seed: int, scene: NavScene | None = None) -> NavScene:
+    def env_draw(
+        self, seed: int, scene: NavScene | None = None, extra: EnvArgs = (), version: int | None = None
+    ) -> NavScene:
         """The scene (with its start) a single ``RantzerNav`` env has after ``reset(seed=seed)``.
 
-        ``scene=None``: the env's own random scene of that seed (the training distribution); a fixed
-        scene without a start gets the start the env draws from the seed.
+        ``scene=None``: the env's own random scene of that seed (the training distribution, or with
+        ``extra`` env arguments a suite's own); a fixed scene without a start gets the start the env
+        draws from the seed.
         """
-        env = self.draw_env()
+        env = self.draw_env(extra, version)
         env.reset(seed=seed, options={"scene": scene})
         q = env.position
         assert env.scene is not None
         return env.scene.with_start((float(q[0]), float(q[1])))
 
-    def seeds(self) -> list[int]:
-        """The reset seeds of ``episodes`` episodes of the evaluation stream of ``seed``."""
-        return [evaluation_seed(self.seed, k) for k in range(self.episodes)]
+    def seeds(self, count: int | None = None) -> list[int]:
+        """The reset seeds of ``count`` episodes (default: ``episodes``, or 200) of the evaluation stream."""
+        n = count if count is not None else self.count(DEFAULT_RANDOM_EPISODES)
+        return [evaluation_seed(self.seed, k) for k in range(n)]
 
 
 Builder = Callable[[SuiteContext], tuple[Episode, ...]]
@@ -143,6 +189,15 @@ class SuiteDef:
         whole suite. False: every episode is its own named scene (plotted, listed, one curve each).
     default : bool
         Run when no ``--suite`` (nor ``--scene``) is given (formation ``preset`` also needs a start).
+    episodes : int or None
+        The suite's episode count without ``--episodes`` (None: a fixed suite, ``--episodes`` does not
+        apply).
+    max_steps : int or None
+        The suite's step budget without ``--max-steps`` (None: the env's, 1000 for navigation).
+    env_versions : tuple of int
+        The ``RantzerNav`` versions that take its scenes (``dense`` and ``forest`` have more obstacles than
+        the ``K = 8`` rows ``RantzerNav-v0`` observes); a policy on another version skips the suite, with a
+        note.
     """
 
     name: str
@@ -150,6 +205,9 @@ class SuiteDef:
     build: Builder
     sampled: bool = False
     default: bool = False
+    episodes: int | None = None
+    max_steps: int | None = None
+    env_versions: tuple[int, ...] = (0, 1)
 
 
 def _paper(ctx: SuiteContext) -> tuple[Episode, ...]:
@@ -162,6 +220,36 @@ def _paper(ctx: SuiteContext) -> tuple[Episode, ...]:
 
 def _random(ctx: SuiteContext) -> tuple[Episode, ...]:
     return tuple(Episode("random", k, s, ctx.env_draw(s)) for k, s in enumerate(ctx.seeds()))
+
+
+def dense_env_args(env_args: EnvArgs = ()) -> EnvArgs:
+    """The ``dense`` suite's env arguments: the run's ``random_scenes`` (default: the ``random`` suite's
+    sizes) with :data:`DENSE_OBSTACLES` obstacles and narrow-pair probability :data:`DENSE_NARROW_GAP_PROB`."""
+    from rantzer_envs.envs.nav.config import RandomScenes
+
+    base = RandomScenes.coerce(dict(env_args).get("random_scenes", RandomScenes()))
+    spec = dataclasses.replace(base, num_obstacles=DENSE_OBSTACLES, narrow_gap_prob=DENSE_NARROW_GAP_PROB)
+    return (("random_scenes", spec),)
+
+
+def _dense(ctx: SuiteContext) -> tuple[Episode, ...]:
+    extra = dense_env_args(ctx.env_args)
+    seeds = ctx.seeds(ctx.count(DENSE_EPISODES))
+    return tuple(
+        Episode("dense", k, s, ctx.env_draw(s, extra=extra, version=1), env_args=extra) for k, s in enumerate(seeds)
+    )
+
+
+def _trap(ctx: SuiteContext) -> tuple[Episode, ...]:
+    from rantzer_envs.bench.trap import trap_suite
+
+    return trap_suite(ctx)
+
+
+def _forest(ctx: SuiteContext) -> tuple[Episode, ...]:
+    from rantzer_envs.bench.forest import forest_suite
+
+    return forest_suite(ctx)
 
 
 def _formation_spec(ctx: SuiteContext) -> FormationSpec:
@@ -189,9 +277,22 @@ SUITES: dict[tuple[EnvKind, str], SuiteDef] = {
     (s.env, s.name): s
     for s in (
         SuiteDef("paper", "nav", _paper, default=True),
-        SuiteDef("random", "nav", _random, sampled=True, default=True),
+        SuiteDef("random", "nav", _random, sampled=True, default=True, episodes=DEFAULT_RANDOM_EPISODES),
+        SuiteDef("trap", "nav", _trap, sampled=True, default=True, episodes=TRAP_EPISODES),
+        SuiteDef("dense", "nav", _dense, sampled=True, episodes=DENSE_EPISODES, env_versions=(1,)),
+        SuiteDef(
+            "forest",
+            "nav",
+            _forest,
+            sampled=True,
+            episodes=FOREST_EPISODES,
+            max_steps=FOREST_MAX_STEPS,
+            env_versions=(1,),
+        ),
         SuiteDef("preset", "formation", _formation_preset, default=True),
-        SuiteDef("random", "formation", _formation_random, sampled=True, default=True),
+        SuiteDef(
+            "random", "formation", _formation_random, sampled=True, default=True, episodes=DEFAULT_RANDOM_EPISODES
+        ),
     )
 }
 
@@ -215,6 +316,16 @@ def is_sampled(env: EnvKind, name: str) -> bool:
     return (env, name) in SUITES and SUITES[(env, name)].sampled
 
 
+def suite_max_steps(env: EnvKind, name: str) -> int | None:
+    """The suite's own step budget (``forest``), or None (the run's; ``files``: always None)."""
+    return SUITES[(env, name)].max_steps if (env, name) in SUITES else None
+
+
+def suite_versions(env: EnvKind, name: str) -> tuple[int, ...]:
+    """The ``RantzerNav`` versions that take the suite's scenes (``files``: both)."""
+    return SUITES[(env, name)].env_versions if (env, name) in SUITES else (0, 1)
+
+
 def build_suite(env: EnvKind, name: str, ctx: SuiteContext) -> tuple[Episode, ...]:
     """The episodes of a registered suite."""
     return suite_def(env, name).build(ctx)
@@ -226,13 +337,13 @@ def paper_suite(seed: int = 0) -> tuple[Episode, ...]:
 
 
 def random_suite(episodes: int, seed: int = 0, env_args: EnvArgs = ()) -> tuple[Episode, ...]:
-    """``episodes`` random scenes and starts of ``RantzerNav-v0`` from evaluation seed ``seed``."""
+    """``episodes`` random scenes and starts of ``RantzerNav`` from evaluation seed ``seed``."""
     return _random(SuiteContext(seed=seed, episodes=episodes, env_args=env_args))
 
 
 def file_suite(
     paths: Sequence[str | Path],
-    episodes: int,
+    episodes: int | None,
     seed: int = 0,
     env_args: EnvArgs = (),
     *,

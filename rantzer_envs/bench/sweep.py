@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.bench.metrics import EpisodeResult, wilson_interval
+from rantzer_envs.bench.safe_gains import paper_bound
 from rantzer_envs.bench.specs import PolicySpec
 from rantzer_envs.bench.suites import Episode
-from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.scenes.model import NavScene
 
 
@@ -28,7 +28,7 @@ def _safe_ratio(episode: Episode) -> float | None:
     scene = episode.scene
     if not isinstance(scene, NavScene) or episode.safe_gain is None:
         return None
-    bound = gain_bound_single(scene.repulsion, scene.radii, scene.robot_radius)
+    bound = paper_bound(scene)
     return episode.safe_gain / bound if bound > 0 else None
 
 

@@ -81,6 +81,7 @@ class Tracker:
         self.steps = np.zeros(self.batch, dtype=np.int64)
         self.path = np.zeros(self.batch)
         self.effort = np.zeros(self.batch)
+        self.returns = np.zeros(self.batch)
         self.min_clearance = np.array(clearance, dtype=np.float64)
         self.last = q
         self.t = 0
@@ -106,9 +107,13 @@ class Tracker:
         truncated: BoolArray,
         clearance: FloatArray,
         distance: FloatArray,
+        reward: FloatArray | None = None,
     ) -> None:
-        """Account one env step of the running episodes; finished ones are left untouched."""
+        """Account one env step of the running episodes (and its ``reward``, summed into ``returns``); finished
+        ones are left untouched."""
         act = self.active
+        if reward is not None:
+            self.returns[act] += np.asarray(reward, dtype=np.float64).reshape(self.batch)[act]
         q = np.asarray(positions, dtype=np.float64)
         dist = np.asarray(distance, dtype=np.float64).reshape(self.batch)
         step2 = ((q - self.last) ** 2).sum(axis=-1)  # (B, R) squared displacements

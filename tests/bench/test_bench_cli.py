@@ -48,8 +48,8 @@ def test_default_run_reduced(bench: Any, tmp_path: Path) -> None:
     rows = _rows(out / "episodes.csv")
     assert list(rows[0]) == list(CSV_COLUMNS)
     assert {"analytic:paper", "analytic:safe"} <= set(doc["policies"])
-    assert set(doc["suites"]) == {"paper", "random"}
-    assert len(rows) == len(doc["policies"]) * (3 + 4)
+    assert set(doc["suites"]) == {"paper", "random", "trap"}
+    assert len(rows) == len(doc["policies"]) * (3 + 4 + 4)
     assert {r["outcome"] for r in rows} <= {"success", "collision", "stalled", "timeout"}
     assert all(int(r["seed"]) >= 1_000_000 for r in rows)
     _check_results(doc, rows)
