@@ -1,16 +1,19 @@
 """Behaviour cloning from a Minari dataset into an SB3 PPO policy that ``rantzer bench`` loads as ``sb3:PPO:ZIP``.
 
 The actor's mean action is fitted to the dataset's actions by mean-squared error (as the DAgger warm start of
-``rantzer_envs.sb3.imitation`` does, but from a fixed dataset, without querying the expert). Table datasets
-get the rotation-equivariant ``GoalFramePolicy`` (``rantzer_envs.sb3.goal_frame``, acts on raw observations);
-other observations an ``MlpPolicy``. The value network is left untrained (continue with PPO if wanted).
+``rantzer_envs.sb3.imitation`` does, but from a fixed dataset, without querying the expert); a dataset recorded
+with action noise is fitted to its ``expert_action`` labels instead. Table datasets (RantzerNav-v0 or -v1) get
+the rotation-equivariant ``GoalFramePolicy`` (``rantzer_envs.sb3.goal_frame``, acts on raw observations); other
+observations (or ``--network mlp``) an ``MlpPolicy`` that normalises its input by the dataset's statistics inside
+the network. The value network is left untrained (continue with PPO if wanted).
 
     python scripts/make_datasets.py --policy analytic:paper --episodes 400 --out rantzer-out/datasets
     python baselines/bc.py --dataset rantzer/nav-random/analytic-paper-v0 --datasets-root rantzer-out/datasets \
         --out rantzer-out/bc-paper.zip
     rantzer bench --policy sb3:PPO:rantzer-out/bc-paper.zip --suite random --episodes 200
 
-A JSON report (dataset, samples, losses, wall time) is written beside the zip.
+A JSON report (dataset, env and env version, samples, losses, wall time) is written beside the zip; ``rantzer
+bench`` reads the env version from it.
 """
 
 from __future__ import annotations
