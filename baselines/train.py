@@ -81,10 +81,10 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
     import torch
     from stable_baselines3 import PPO, SAC, TD3
-    from stable_baselines3.common.callbacks import EvalCallback
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecNormalize
 
+    from rantzer_envs.sb3.eval_callback import BenchEvalCallback
     from rantzer_envs.sb3.evaluation import evaluate_episodes
     from rantzer_envs.sb3.hyperparams import (
         load_hyperparams,
@@ -136,19 +136,15 @@ def main(argv: list[str] | None = None) -> int:
     )
     callback = None
     if args.eval_freq > 0:
-        eval_seed = EVAL_SEED_BASE // 2 + args.seed  # periodic evaluation: still below the evaluation seeds
-        eval_env = wrap_normalize(
-            make_vec_env(args.env, 1, eval_seed, env_kwargs=hp.env_kwargs, vec_env="dummy"),
-            hp.normalize,
-            training=False,
-        )
-        callback = EvalCallback(
-            eval_env,
-            n_eval_episodes=args.eval_cb_episodes,
-            eval_freq=max(1, args.eval_freq // train_env.num_envs),
-            deterministic=True,
+        # periodic evaluation by the bench's runner, on seeds still below the evaluation seeds
+        eval_seeds = [EVAL_SEED_BASE // 2 + args.seed + k for k in range(args.eval_cb_episodes)]
+        callback = BenchEvalCallback(
+            args.env,
+            eval_seeds,
+            max(1, args.eval_freq // train_env.num_envs),
+            env_kwargs=hp.env_kwargs,
+            normalize_obs=lambda: train_env.normalize_obs if isinstance(train_env, VecNormalize) else None,
             verbose=args.verbose,
-            log_path=str(args.out / f"{stem}-evaluations"),
         )
     t0 = time.perf_counter()
     pretrain_report = None
@@ -196,17 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     saved = algo_cls.load(model_path, device="cpu")
     seeds = evaluation_seeds(0, args.eval_episodes)
     final = evaluate_episodes(saved, args.env, seeds, env_kwargs=hp.env_kwargs)
-    periodic = []
-    if callback is not None:
-        successes = [float(np.mean(x)) for x in callback.evaluations_successes]
-        periodic = [
-            {"timesteps": int(t), "mean_reward": float(np.mean(r)), "success_rate": s}
-            for t, r, s in zip(
-                callback.evaluations_timesteps,
-                callback.evaluations_results,
-                successes or [None] * len(callback.evaluations_timesteps),
-            )
-        ]
+    periodic = callback.history if callback is not None else []
     meta = {
         "command": [
             Path(sys.executable).name,

@@ -42,6 +42,7 @@ from multiprocessing import get_context
 import numpy as np
 
 from rantzer_envs.bench.suites import TRAP_EPISODES, EnvArgs, Episode, SuiteContext
+from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
 from rantzer_envs.scenes.model import NavScene, Obstacle, Point
 
 #: Surface gaps of the planted pair (the narrow end of the random scenes' ``narrow_gap_range``).
@@ -81,9 +82,8 @@ class TrapCertificate:
     safe_gain: float
 
 
-def _random_spec(env_args: EnvArgs):  # type: ignore[no-untyped-def]
-    from rantzer_envs.envs.nav.config import NavConfig
-
+def _random_spec(env_args: EnvArgs) -> tuple[NavConfig, RandomScenes]:
+    """The run's env config and its ``random_scenes`` with :data:`PLANTED` obstacles fewer."""
     config = NavConfig.from_kwargs(**dict(env_args))
     spec = config.random_scenes
     return config, replace(spec, num_obstacles=max(0, spec.num_obstacles - PLANTED))

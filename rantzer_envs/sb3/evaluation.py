@@ -1,8 +1,13 @@
-"""Seeded episode-level evaluation of an SB3 model on RantzerNav (Gymnasium) or a formation (PettingZoo).
+"""Seeded episode-level evaluation of an SB3 model, run by the benchmark's own code (``rantzer bench``).
 
-Episode ``e`` is reset with ``seeds[e]``, the model acts deterministically, and the outcome is read from the
-last step's info: ``is_success`` and ``collision`` (for a formation, the team outcome; every agent reports the
-same flags). A formation episode counts as a success only when it reached Phi without a collision.
+Episode ``e`` is reset with ``seeds[e]``: on RantzerNav the env's own random scene and start of that seed
+(the ``random`` suite of ``rantzer bench``), on a formation the seeded random initial positions (formation
+``random`` suite). The model acts deterministically on raw observations (``normalize_obs`` first, when
+given), in the bench's batched env, cut into the bench's jobs of 100 episodes, and every episode ends with
+the bench's outcome (``docs/bench.md``, "Outcomes"): ``success``, ``collision``, ``stalled`` (the stall
+detector) or ``timeout`` (1000 steps, or the ``max_episode_steps`` / ``max_cycles`` of ``env_kwargs``). So
+the figures a training run reports are those of ``rantzer bench`` on the same seeds, episode by episode
+(``tests/sb3/test_one_evaluator.py``).
 """
 
 from __future__ import annotations
@@ -12,10 +17,12 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any, Protocol
 
-import gymnasium as gym
 import numpy as np
 
-from rantzer_envs.sb3.make import formation_env_fn, formation_preset
+from rantzer_envs.sb3.make import formation_preset
+
+#: Env keyword arguments that set the step budget rather than the env.
+BUDGET_KEYS = ("max_episode_steps", "max_cycles")
 
 
 class Predictor(Protocol):
@@ -33,52 +40,79 @@ class Predictor(Protocol):
 
 @dataclass(frozen=True)
 class EvalResult:
-    """Outcome rates over ``episodes`` seeded episodes.
+    """Outcome rates over ``episodes`` seeded episodes (the bench's outcome classes).
 
     Attributes
     ----------
     episodes : int
-    success_rate, collision_rate, timeout_rate : float
-        Fractions of episodes that ended in success (without collision), in a collision, or by truncation.
+    success_rate, collision_rate, stalled_rate, timeout_rate : float
+        Fractions of episodes that ended in each of the bench's outcomes (they add up to 1).
     mean_return : float
-        Mean undiscounted episode return (for a formation: summed over agents, divided by N).
+        Mean undiscounted episode return over the bench's episode (for a formation: the mean over agents).
     mean_length : float
         Mean episode length in steps.
     seeds : (int, int)
         First and last seed used.
     wall_time_s : float
+    outcomes : tuple of str
+        The outcome of every episode, in seed order.
     """
 
     episodes: int
     success_rate: float
     collision_rate: float
+    stalled_rate: float
     timeout_rate: float
     mean_return: float
     mean_length: float
     seeds: tuple[int, int]
     wall_time_s: float
+    outcomes: tuple[str, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dict."""
         out = asdict(self)
         out["seeds"] = list(self.seeds)
+        out["outcomes"] = list(self.outcomes)
         return out
 
 
-def _summarise(outcomes: list[tuple[bool, bool, float, int]], seeds: Sequence[int], t0: float) -> EvalResult:
-    n = len(outcomes)
-    success = sum(1 for s, c, _, _ in outcomes if s and not c)
-    collision = sum(1 for _, c, _, _ in outcomes if c)
-    return EvalResult(
-        episodes=n,
-        success_rate=success / n,
-        collision_rate=collision / n,
-        timeout_rate=(n - success - collision) / n,
-        mean_return=float(np.mean([r for _, _, r, _ in outcomes])),
-        mean_length=float(np.mean([length for _, _, _, length in outcomes])),
-        seeds=(int(seeds[0]), int(seeds[-1])),
-        wall_time_s=time.perf_counter() - t0,
-    )
+class _Normalized:
+    """A model acting on observations passed through ``normalize_obs`` first; batched, like SB3's ``predict``."""
+
+    batched = True
+
+    def __init__(self, model: Predictor, normalize_obs: Callable[[np.ndarray], np.ndarray] | None) -> None:
+        self.model = model
+        self.normalize_obs = normalize_obs
+
+    def predict(
+        self, observation: Any, state: Any = None, episode_start: Any = None, deterministic: bool = True
+    ) -> Any:
+        obs = observation if self.normalize_obs is None else self.normalize_obs(np.asarray(observation))
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+
+def _episodes(env_id: str, seeds: Sequence[int], env_args: tuple[tuple[str, Any], ...], version: int | None) -> Any:
+    from rantzer_envs.bench.suites import Episode, SuiteContext
+
+    preset = formation_preset(env_id)
+    if preset is not None:
+        from rantzer_envs.scenes.formations import formation_spec
+
+        spec = formation_spec(preset)
+        return tuple(Episode("random", k, int(s), spec) for k, s in enumerate(seeds))
+    ctx = SuiteContext(env_args=env_args, env_version=1 if version is None else version)
+    return tuple(Episode("random", k, int(s), ctx.env_draw(int(s))) for k, s in enumerate(seeds))
+
+
+def _nav_version(env_id: str, kwargs: dict[str, Any]) -> int:
+    from rantzer_envs.bench.versions import check_env_version, env_id_version
+
+    version = env_id_version(env_id)
+    if version is None:
+        raise ValueError(f"env_id={env_id!r}: must be a registered RantzerNav id or formation:PRESET")
+    return check_env_version(kwargs.pop("version", version), "env_kwargs version")
 
 
 def evaluate_episodes(
@@ -89,75 +123,55 @@ def evaluate_episodes(
     env_kwargs: Mapping[str, Any] | None = None,
     normalize_obs: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> EvalResult:
-    """Run one deterministic episode per seed and summarise the outcomes.
+    """Run one deterministic episode per seed with the bench's runner and summarise the outcomes.
 
     Parameters
     ----------
     model : Predictor
         An SB3 model (``predict(obs (B, obs_dim)) -> (actions (B, act_dim), state)``).
     env_id : str
-        Gymnasium id or ``formation:PRESET``.
+        A registered RantzerNav id (its version) or ``formation:PRESET``.
     seeds : sequence of int
         One reset seed per episode (non-empty); evaluations use the evaluation stream
         (:func:`rantzer_envs.seeding.evaluation_seeds`).
     env_kwargs : mapping, optional
-        Env constructor keywords (e.g. ``scene="gap-trap"``).
+        Env constructor keywords (the training env's); ``version`` overrides the id's, ``max_episode_steps``
+        or ``max_cycles`` set the step budget.
     normalize_obs : callable, optional
         ``VecNormalize.normalize_obs`` of the training run, applied to observations ``(B, obs_dim)``.
     """
+    from rantzer_envs.bench.actors import Loaded
+    from rantzer_envs.bench.config import DEFAULT_MAX_STEPS, FORMATION_MAX_STEPS
+    from rantzer_envs.bench.plan import DEFAULT_CHUNK
+    from rantzer_envs.bench.runner import RunSettings, run_job, split_jobs
+    from rantzer_envs.bench.specs import PolicySpec
+
     if len(seeds) == 0:
         raise ValueError("seeds: must hold at least one seed")
-    norm = normalize_obs if normalize_obs is not None else (lambda x: x)
     t0 = time.perf_counter()
-    preset = formation_preset(env_id)
     kwargs = dict(env_kwargs or {})
-    outcomes: list[tuple[bool, bool, float, int]] = []
-    if preset is not None:
-        penv = formation_env_fn(preset, kwargs)()
-        try:
-            for seed in seeds:
-                outcomes.append(_formation_episode(model, penv, int(seed), norm))
-        finally:
-            penv.close()
-        return _summarise(outcomes, seeds, t0)
-    env = gym.make(env_id, **kwargs)
-    try:
-        for seed in seeds:
-            obs, _ = env.reset(seed=int(seed))
-            total, steps = 0.0, 0
-            while True:
-                action, _ = model.predict(norm(obs[None, :]), deterministic=True)
-                obs, reward, terminated, truncated, info = env.step(np.asarray(action)[0])
-                total += float(reward)
-                steps += 1
-                if terminated or truncated:
-                    break
-            outcomes.append((_flag(info, "is_success"), _flag(info, "collision"), total, steps))
-    finally:
-        env.close()
-    return _summarise(outcomes, seeds, t0)
-
-
-def _formation_episode(
-    model: Predictor, penv: Any, seed: int, norm: Callable[[np.ndarray], np.ndarray]
-) -> tuple[bool, bool, float, int]:
-    obs, _ = penv.reset(seed=seed)
-    agents = list(penv.possible_agents)
-    total, steps = 0.0, 0
-    while True:
-        batch = np.stack([obs[a] for a in agents])
-        actions, _ = model.predict(norm(batch), deterministic=True)
-        action_dict = {a: np.asarray(actions)[j] for j, a in enumerate(agents)}
-        obs, rewards, terms, truncs, infos = penv.step(action_dict)
-        total += float(np.mean([rewards[a] for a in agents]))
-        steps += 1
-        if all(terms[a] or truncs[a] for a in agents):
-            break
-        if any(terms[a] or truncs[a] for a in agents):
-            raise RuntimeError("formation env: agents ended their episode at different steps")
-    info = infos[agents[0]]
-    return _flag(info, "is_success"), _flag(info, "collision"), total, steps
-
-
-def _flag(info: Mapping[str, Any], key: str) -> bool:
-    return bool(info.get(key, False))
+    formation = formation_preset(env_id) is not None
+    budgets = [int(kwargs.pop(k)) for k in BUDGET_KEYS if k in kwargs]
+    max_steps = budgets[0] if budgets else (FORMATION_MAX_STEPS if formation else DEFAULT_MAX_STEPS)
+    version = None if formation else _nav_version(env_id, kwargs)
+    env_args = tuple(sorted(kwargs.items()))
+    spec = PolicySpec(text="model", kind="module", target="model")
+    loaded = Loaded.of(spec, _Normalized(model, normalize_obs))
+    settings = RunSettings(max_steps=max_steps, env_args=env_args)
+    episodes = _episodes(env_id, seeds, env_args, version)
+    jobs = split_jobs(spec, episodes, settings, chunk=DEFAULT_CHUNK, env_version=version)
+    results = [r for job in jobs for r in run_job(job, loaded).results]
+    outcomes = tuple(r.outcome for r in results)
+    n = len(results)
+    return EvalResult(
+        episodes=n,
+        success_rate=outcomes.count("success") / n,
+        collision_rate=outcomes.count("collision") / n,
+        stalled_rate=outcomes.count("stalled") / n,
+        timeout_rate=outcomes.count("timeout") / n,
+        mean_return=float(np.mean([r.episode_return for r in results])),
+        mean_length=float(np.mean([r.steps for r in results])),
+        seeds=(int(seeds[0]), int(seeds[-1])),
+        wall_time_s=time.perf_counter() - t0,
+        outcomes=outcomes,
+    )

@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 from stable_baselines3 import PPO, SAC, TD3
 
+from rantzer_envs.bench import BenchConfig, run
 from rantzer_envs.sb3.evaluation import evaluate_episodes
 from rantzer_envs.seeding import evaluation_seed, evaluation_seeds
 
@@ -72,8 +73,15 @@ def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> N
         1_000_000,
         1_000_001,
     ]
-    assert ev["success_rate"] + ev["collision_rate"] + ev["timeout_rate"] == pytest.approx(1.0)
+    assert ev["success_rate"] + ev["collision_rate"] + ev["stalled_rate"] + ev["timeout_rate"] == pytest.approx(1.0)
     assert len(meta["periodic_evaluation"]) >= 1
+    assert set(meta["periodic_evaluation"][0]) >= {"timesteps", "mean_reward", "success_rate", "stalled_rate"}
+    # one evaluator: rantzer bench gives the JSON's outcomes, episode by episode, on the same seeds
+    budget = next(iter(ENVS[env_id].values()))
+    env = {"env": "formation", "formation": "square"} if env_id.startswith("formation") else {}
+    spec = f"sb3:{algo.upper()}:{out / f'{stem}.zip'}"
+    bench = run(BenchConfig(**env, suites=["random"], episodes=2, max_steps=budget, policies=[spec], workers=1))
+    assert [r.outcome for r in bench.episodes] == ev["outcomes"]
 
     model = ALGOS[algo].load(out / f"{stem}.zip", device="cpu")
     assert (out / f"{stem}.vecnormalize.pkl").exists() == (algo == "ppo")

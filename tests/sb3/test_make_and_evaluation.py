@@ -63,7 +63,8 @@ def test_evaluation_is_seeded_and_rates_add_up() -> None:
     a = evaluate_episodes(GoalSeeker(), "RantzerNav-v0", seeds)
     b = evaluate_episodes(GoalSeeker(), "RantzerNav-v0", seeds)
     assert a.episodes == 6 and a.seeds == (EVAL_SEED_BASE, EVAL_SEED_BASE + 5)
-    assert a.success_rate + a.collision_rate + a.timeout_rate == pytest.approx(1.0)
+    assert a.success_rate + a.collision_rate + a.stalled_rate + a.timeout_rate == pytest.approx(1.0)
+    assert len(a.outcomes) == 6 and a.as_dict()["outcomes"] == list(a.outcomes)
     assert (a.success_rate, a.collision_rate, a.mean_length) == (
         b.success_rate,
         b.collision_rate,
