@@ -77,7 +77,10 @@ def run(
     doc = report.build_results(
         main,
         policies=[p.text for p in plan.policies],
-        suites={name: suite_block(eps, plan.sampled(name)) for name, eps in plan.suites.items()},
+        suites={
+            name: suite_block(eps, plan.sampled(name), plan.suite_settings(name).max_steps)
+            for name, eps in plan.suites.items()
+        },
         config=plan.config_block(),
         sweep=sweep,
         wall_seconds=time.perf_counter() - started,

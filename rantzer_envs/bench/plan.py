@@ -287,9 +287,12 @@ def _scene_info(episode: Episode) -> dict[str, Any]:
     return info
 
 
-def suite_block(episodes: tuple[Episode, ...], sampled: bool) -> dict[str, Any]:
-    """The ``suites`` entry of ``results.json`` of one suite (a sampled one lists its first 10 scenes)."""
+def suite_block(episodes: tuple[Episode, ...], sampled: bool, max_steps: int | None = None) -> dict[str, Any]:
+    """The ``suites`` entry of ``results.json`` of one suite (a sampled one lists its first 10 scenes), with the
+    suite's step budget ``max_steps``."""
     block: dict[str, Any] = {"episodes": len(episodes), "seeds": [episodes[0].seed, episodes[-1].seed]}
+    if max_steps is not None:
+        block["max_steps"] = max_steps
     if sampled and len(episodes) > 10:
         ratios = [
             e.safe_gain / b
