@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
+from rantzer_envs.bench.episodes import Episode
 from rantzer_envs.bench.safe_gains import paper_bound, policy_safe_gain
 from rantzer_envs.bench.specs import PolicySpec, load_sb3, load_user_policy
-from rantzer_envs.bench.suites import Episode
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene

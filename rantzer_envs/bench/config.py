@@ -15,20 +15,14 @@ from typing import Any, cast
 
 import numpy as np
 
-from rantzer_envs.bench.suites import DEFAULT_RANDOM_EPISODES, EnvArgs, EnvKind, suite_def
+from rantzer_envs.bench.episodes import EnvArgs, EnvKind
+from rantzer_envs.bench.runner import DEFAULT_MAX_STEPS, DEFAULT_STALL_SPEED, DEFAULT_STALL_WINDOW, FORMATION_MAX_STEPS
+from rantzer_envs.bench.suites import suite_def
 from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, check_env_version
 from rantzer_envs.validation import as_int, as_real
 
-#: Random episodes (and seeded starts of a scene file without a start) of the default run; the other
-#: counted suites have their own defaults (``SuiteDef.episodes``: dense 100, trap 50, forest 20).
-DEFAULT_EPISODES = DEFAULT_RANDOM_EPISODES
-#: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0 and -v1).
-DEFAULT_MAX_STEPS = 1000
-#: Default budget of a formation episode (paper-fig2 needs about 1,600 steps of the env's default dt).
-FORMATION_MAX_STEPS = 3000
-#: Default stall detector: speed below 0.005 v_max for 30 consecutive steps (3 s at RantzerNav's dt = 0.1).
-DEFAULT_STALL_SPEED = 0.005
-DEFAULT_STALL_WINDOW = 30
+__all__ = ["DEFAULT_MAX_STEPS", "DEFAULT_STALL_SPEED", "DEFAULT_STALL_WINDOW", "FORMATION_MAX_STEPS", "BenchConfig"]
+
 #: Default worker count: the CPU count, at most this.
 MAX_DEFAULT_WORKERS = 8
 BACKENDS = ("process", "ray")

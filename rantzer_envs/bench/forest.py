@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from rantzer_envs.bench.suites import FOREST_EPISODES, FOREST_MIN_DISTANCE, Episode, SuiteContext
+from rantzer_envs.bench.episodes import FOREST_EPISODES, FOREST_MIN_DISTANCE, Episode, SuiteContext
 from rantzer_envs.scenes.model import NavScene, Point
 
 #: Episodes that share a goal.

@@ -16,17 +16,23 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.bench.actors import Loaded, make_actor
-from rantzer_envs.bench.config import DEFAULT_MAX_STEPS, DEFAULT_STALL_SPEED, DEFAULT_STALL_WINDOW
+from rantzer_envs.bench.episodes import EnvArgs, Episode
 from rantzer_envs.bench.metrics import EpisodeResult
 from rantzer_envs.bench.sims import FormationSim, NavBatchSim, NavSingleSim, Start, Step, nav_start_goal
 from rantzer_envs.bench.specs import PolicySpec
-from rantzer_envs.bench.suites import EnvArgs, Episode
 from rantzer_envs.bench.tracker import SUCCESS, Tracker
 from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, check_env_version
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 from rantzer_envs.validation import as_int, as_real
 
+#: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0 and -v1).
+DEFAULT_MAX_STEPS = 1000
+#: Default budget of a formation episode (paper-fig2 needs about 1,600 steps of the env's default dt).
+FORMATION_MAX_STEPS = 3000
+#: Default stall detector: speed below 0.005 v_max for 30 consecutive steps (3 s at RantzerNav's dt = 0.1).
+DEFAULT_STALL_SPEED = 0.005
+DEFAULT_STALL_WINDOW = 30
 #: Default oscillation test: 100 steps inside a box of two step lengths.
 DEFAULT_CONFINE_STEPS = 2.0
 DEFAULT_CONFINE_WINDOW = 100

@@ -15,7 +15,7 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from rantzer_envs.bench.suites import Episode
+from rantzer_envs.bench.episodes import Episode
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes.io import nav_scene_to_dict

@@ -16,7 +16,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.bench.suites import EnvArgs, Episode
+from rantzer_envs.bench.episodes import EnvArgs, Episode
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.scenes.model import FormationSpec, NavScene

@@ -35,138 +35,59 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
 
+from rantzer_envs.bench.episodes import (
+    DEFAULT_RANDOM_EPISODES,
+    DENSE_EPISODES,
+    DENSE_NARROW_GAP_PROB,
+    DENSE_OBSTACLES,
+    FILES_SUITE,
+    FOREST_EPISODES,
+    FOREST_MAX_STEPS,
+    FOREST_MIN_DISTANCE,
+    PAPER_SCENES,
+    TRAP_EPISODES,
+    EnvArgs,
+    EnvKind,
+    Episode,
+    Scene,
+    SuiteContext,
+)
+from rantzer_envs.bench.forest import forest_suite
+from rantzer_envs.bench.trap import trap_suite
 from rantzer_envs.scenes import NAV_PRESETS, load_nav_scene
-from rantzer_envs.scenes.model import FormationSpec, NavScene
+from rantzer_envs.scenes.model import FormationSpec
 from rantzer_envs.seeding import evaluation_seed
-from rantzer_envs.validation import as_int
 
-EnvKind = Literal["nav", "formation"]
-Scene = NavScene | FormationSpec
-EnvArgs = tuple[tuple[str, Any], ...]
-PAPER_SCENES = ("paper-fig1", "paper-fig1-narrow", "gap-trap")
-#: Default episode counts of the counted suites (``--episodes`` sets them all).
-DEFAULT_RANDOM_EPISODES = 200
-DENSE_EPISODES = 100
-TRAP_EPISODES = 50
-FOREST_EPISODES = 20
-#: ``dense``: obstacles per scene and the probability that one is placed in a narrow pair.
-DENSE_OBSTACLES = 16
-DENSE_NARROW_GAP_PROB = 0.6
-#: ``forest``: goal and start at least this far apart, and the step budget of its episodes.
-FOREST_MIN_DISTANCE = 40.0
-FOREST_MAX_STEPS = 3000
-#: Name of the suite of ``--scene`` files.
-FILES_SUITE = "files"
-
-
-@dataclass(frozen=True)
-class Episode:
-    """One seeded episode of a suite.
-
-    Attributes
-    ----------
-    suite : str
-        Suite name (``paper``, ``random``, ``files``, ``preset``, ...).
-    episode : int
-        Index within the suite.
-    seed : int
-        Seed of the env reset (and of the scene draw for random suites); from the evaluation stream.
-    scene : NavScene or FormationSpec
-        The scene the episode runs on; a navigation scene always has its ``start`` set (drawn by the
-        env's seeded reset when the scene or file gives none).
-    env_scene : NavScene or None
-        What the env is given: the fixed scene (its start may be None: the env draws it from the
-        seed), or None for the env's own random scene of the seed. Formations: None.
-    safe_gain : float or None
-        The auditor's safe gain of the scene, once computed (``analytic:safe``, ``--sweep-gain``).
-    env_args : tuple of (str, value)
-        Env keyword arguments of this episode's suite, over the run's (``dense``: its ``random_scenes``).
-    """
-
-    suite: str
-    episode: int
-    seed: int
-    scene: Scene
-    env_scene: NavScene | None = None
-    safe_gain: float | None = None
-    env_args: EnvArgs = ()
-
-    @property
-    def scene_name(self) -> str:
-        """The scene's label (its preset name, file name or ``random``)."""
-        return self.scene.name
-
-
-@dataclass
-class SuiteContext:
-    """What a suite builder gets: the evaluation seed, the episode count, the env and its arguments.
-
-    ``episodes`` is the run's ``--episodes`` (None: each suite's own default, :attr:`SuiteDef.episodes`);
-    a builder reads its count with :meth:`count`. ``workers`` is how many processes a costly builder
-    (``trap``) may use; its episodes never depend on it. The single envs that draw starts and random scenes
-    live as long as the context (one benchmark run), never in a module global.
-    """
-
-    seed: int = 0
-    episodes: int | None = None
-    env_args: EnvArgs = ()
-    formation: FormationSpec | None = None
-    env_version: int = 1
-    workers: int = 1
-    _draw_envs: dict[tuple[EnvArgs, int], Any] = field(default_factory=dict, init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        self.seed = as_int(self.seed, "seed", minimum=0)
-        if self.episodes is not None:
-            self.episodes = as_int(self.episodes, "episodes", minimum=1)
-        self.workers = as_int(self.workers, "workers", minimum=1)
-
-    def count(self, default: int) -> int:
-        """The episode count of a counted suite: ``episodes``, or the suite's ``default``."""
-        return default if self.episodes is None else self.episodes
-
-    def merged_args(self, extra: EnvArgs = ()) -> EnvArgs:
-        """The run's ``env_args`` with ``extra`` (a suite's own arguments) over them, sorted by key."""
-        return tuple(sorted({**dict(self.env_args), **dict(extra)}.items()))
-
-    def draw_env(self, extra: EnvArgs = (), version: int | None = None) -> Any:
-        """The run's single ``RantzerNavEnv`` with ``env_args`` (and a suite's ``extra`` arguments over them) at
-        ``version`` (None: ``env_version``), made on first use.
-
-        Both versions draw the same scene and start from a seed (``tests/bench/test_bench_versions.py``), so
-        the episodes it draws are those of every policy, whatever version it runs on. A suite whose scenes
-        only ``RantzerNav-v1`` takes (``dense``) draws on version 1.
-        """
-        key = (tuple(extra), self.env_version if version is None else version)
-        if key not in self._draw_envs:
-            from rantzer_envs.envs.nav.single import RantzerNavEnv
-
-            self._draw_envs[key] = RantzerNavEnv(**dict(self.merged_args(extra)), version=key[1])
-        return self._draw_envs[key]
-
-    def env_draw(
-        self, seed: int, scene: NavScene | None = None, extra: EnvArgs = (), version: int | None = None
-    ) -> NavScene:
-        """The scene (with its start) a single ``RantzerNav`` env has after ``reset(seed=seed)``.
-
-        ``scene=None``: the env's own random scene of that seed (the training distribution, or with
-        ``extra`` env arguments a suite's own); a fixed scene without a start gets the start the env
-        draws from the seed.
-        """
-        env = self.draw_env(extra, version)
-        env.reset(seed=seed, options={"scene": scene})
-        q = env.position
-        assert env.scene is not None
-        return env.scene.with_start((float(q[0]), float(q[1])))
-
-    def seeds(self, count: int | None = None) -> list[int]:
-        """The reset seeds of ``count`` episodes (default: ``episodes``, or 200) of the evaluation stream."""
-        n = count if count is not None else self.count(DEFAULT_RANDOM_EPISODES)
-        return [evaluation_seed(self.seed, k) for k in range(n)]
+__all__ = [
+    "DEFAULT_RANDOM_EPISODES",
+    "DENSE_EPISODES",
+    "DENSE_NARROW_GAP_PROB",
+    "DENSE_OBSTACLES",
+    "FILES_SUITE",
+    "FOREST_EPISODES",
+    "FOREST_MAX_STEPS",
+    "FOREST_MIN_DISTANCE",
+    "PAPER_SCENES",
+    "SUITES",
+    "TRAP_EPISODES",
+    "EnvArgs",
+    "EnvKind",
+    "Episode",
+    "Scene",
+    "SuiteContext",
+    "SuiteDef",
+    "build_suite",
+    "dense_env_args",
+    "file_suite",
+    "formation_suite",
+    "paper_suite",
+    "random_suite",
+    "suite_def",
+    "suite_names",
+]
 
 
 Builder = Callable[[SuiteContext], tuple[Episode, ...]]
@@ -240,18 +161,6 @@ def _dense(ctx: SuiteContext) -> tuple[Episode, ...]:
     )
 
 
-def _trap(ctx: SuiteContext) -> tuple[Episode, ...]:
-    from rantzer_envs.bench.trap import trap_suite
-
-    return trap_suite(ctx)
-
-
-def _forest(ctx: SuiteContext) -> tuple[Episode, ...]:
-    from rantzer_envs.bench.forest import forest_suite
-
-    return forest_suite(ctx)
-
-
 def _formation_spec(ctx: SuiteContext) -> FormationSpec:
     if ctx.formation is None:
         from rantzer_envs.scenes.formations import formation_spec
@@ -278,12 +187,12 @@ SUITES: dict[tuple[EnvKind, str], SuiteDef] = {
     for s in (
         SuiteDef("paper", "nav", _paper, default=True),
         SuiteDef("random", "nav", _random, sampled=True, default=True, episodes=DEFAULT_RANDOM_EPISODES),
-        SuiteDef("trap", "nav", _trap, sampled=True, default=True, episodes=TRAP_EPISODES),
+        SuiteDef("trap", "nav", trap_suite, sampled=True, default=True, episodes=TRAP_EPISODES),
         SuiteDef("dense", "nav", _dense, sampled=True, episodes=DENSE_EPISODES, env_versions=(1,)),
         SuiteDef(
             "forest",
             "nav",
-            _forest,
+            forest_suite,
             sampled=True,
             episodes=FOREST_EPISODES,
             max_steps=FOREST_MAX_STEPS,

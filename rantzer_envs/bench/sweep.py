@@ -7,10 +7,10 @@ from typing import Any
 
 import numpy as np
 
+from rantzer_envs.bench.episodes import Episode
 from rantzer_envs.bench.metrics import EpisodeResult, wilson_interval
 from rantzer_envs.bench.safe_gains import paper_bound
 from rantzer_envs.bench.specs import PolicySpec
-from rantzer_envs.bench.suites import Episode
 from rantzer_envs.scenes.model import NavScene
 
 

@@ -41,7 +41,7 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from rantzer_envs.bench.suites import TRAP_EPISODES, EnvArgs, Episode, SuiteContext
+from rantzer_envs.bench.episodes import TRAP_EPISODES, EnvArgs, Episode, SuiteContext
 from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
 from rantzer_envs.scenes.model import NavScene, Obstacle, Point
 
