@@ -16,17 +16,23 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.bench.actors import Loaded, make_actor
-from rantzer_envs.bench.config import DEFAULT_MAX_STEPS, DEFAULT_STALL_SPEED, DEFAULT_STALL_WINDOW
+from rantzer_envs.bench.episodes import EnvArgs, Episode
 from rantzer_envs.bench.metrics import EpisodeResult
 from rantzer_envs.bench.sims import FormationSim, NavBatchSim, NavSingleSim, Start, Step, nav_start_goal
 from rantzer_envs.bench.specs import PolicySpec
-from rantzer_envs.bench.suites import EnvArgs, Episode
 from rantzer_envs.bench.tracker import SUCCESS, Tracker
 from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, check_env_version
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 from rantzer_envs.validation import as_int, as_real
 
+#: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0 and -v1).
+DEFAULT_MAX_STEPS = 1000
+#: Default budget of a formation episode (paper-fig2 needs about 1,600 steps of the env's default dt).
+FORMATION_MAX_STEPS = 3000
+#: Default stall detector: speed below 0.005 v_max for 30 consecutive steps (3 s at RantzerNav's dt = 0.1).
+DEFAULT_STALL_SPEED = 0.005
+DEFAULT_STALL_WINDOW = 30
 #: Default oscillation test: 100 steps inside a box of two step lengths.
 DEFAULT_CONFINE_STEPS = 2.0
 DEFAULT_CONFINE_WINDOW = 100
@@ -100,6 +106,12 @@ class Job:
         version = DEFAULT_ENV_VERSION if self.env_version is None else check_env_version(self.env_version)
         return (*self.settings.env_args, ("version", version))
 
+    def episode_env_args(self, episode: Episode) -> EnvArgs:
+        """:attr:`nav_env_args` with the episode's own (its suite's) arguments over them."""
+        if not episode.env_args:
+            return self.nav_env_args
+        return tuple({**dict(self.nav_env_args), **dict(episode.env_args)}.items())
+
 
 @dataclass(frozen=True)
 class JobResult:
@@ -135,7 +147,9 @@ def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, job: Job) 
             raise ValueError(f"policy {job.policy.text!r}: returned a non-finite action")
         step: Step = sim.step(actions)
         obs = step.obs
-        tracker.update(step.positions, step.success, step.collision, step.truncated, step.clearance, step.distance)
+        tracker.update(
+            step.positions, step.success, step.collision, step.truncated, step.clearance, step.distance, step.reward
+        )
     tracker.finish()
 
 
@@ -179,6 +193,7 @@ def _result(
         min_clearance=float(tracker.min_clearance[b]),
         control_effort=float(tracker.effort[b]),
         final_distance=final,
+        episode_return=float(tracker.returns[b]),
     )
 
 
@@ -198,14 +213,14 @@ def _tracker(settings: RunSettings, sim: Any, start: Start, record: np.ndarray) 
 
 def _run_nav_batched(job: Job, loaded: Loaded) -> JobResult:
     record = _record_mask(job)
-    groups: dict[NavScene | None, list[int]] = {}
+    groups: dict[tuple[NavScene | None, EnvArgs], list[int]] = {}
     for b, e in enumerate(job.episodes):
-        groups.setdefault(e.env_scene, []).append(b)
+        groups.setdefault((e.env_scene, e.env_args), []).append(b)
     results: list[EpisodeResult | None] = [None] * len(job.episodes)
     trajectories: list[FloatArray | None] = [None] * len(job.episodes)
     for rows in groups.values():
         episodes = [job.episodes[b] for b in rows]
-        sim = NavBatchSim(episodes, job.nav_env_args)
+        sim = NavBatchSim(episodes, job.episode_env_args(episodes[0]))
         start = sim.reset()
         _check_starts(job, episodes, start)
         obs = start.obs
@@ -218,10 +233,13 @@ def _run_nav_batched(job: Job, loaded: Loaded) -> JobResult:
 
 
 def _run_nav_single(job: Job, loaded: Loaded) -> JobResult:
-    sim = NavSingleSim(job.nav_env_args)
+    sims: dict[EnvArgs, NavSingleSim] = {}
     record = _record_mask(job)
     results, trajectories = [], []
     for b, episode in enumerate(job.episodes):
+        if episode.env_args not in sims:
+            sims[episode.env_args] = NavSingleSim(job.episode_env_args(episode))
+        sim = sims[episode.env_args]
         start = sim.reset(episode)
         _check_starts(job, [episode], start)
         obs = start.obs
@@ -265,14 +283,15 @@ def is_batched(job: Job, loaded: Loaded | None = None) -> bool:
     return (loaded if loaded is not None else Loaded(job.policy)).batched()
 
 
-def run_job(job: Job) -> JobResult:
+def run_job(job: Job, loaded: Loaded | None = None) -> JobResult:
     """Run one job (in this process); the function every parallel backend calls.
 
-    The policy's checkpoint or module is loaded here, once per job, and dropped with it.
+    The policy's checkpoint or module is loaded here, once per job, and dropped with it; ``loaded`` (made with
+    :meth:`Loaded.of`) runs an object already in memory instead (a model being trained).
     """
     if not job.episodes:
         return JobResult((), ())
-    loaded = Loaded(job.policy)
+    loaded = loaded if loaded is not None else Loaded(job.policy)
     if isinstance(job.episodes[0].scene, FormationSpec):
         return _run_formation(job, loaded)
     return _run_nav_batched(job, loaded) if is_batched(job, loaded) else _run_nav_single(job, loaded)

@@ -9,11 +9,23 @@ Suites live in the registry :data:`SUITES`, keyed by ``(env, name)``; a new suit
 registered names.
 
 * ``paper`` (nav): ``paper-fig1``, ``paper-fig1-narrow`` and ``gap-trap`` from their own starts.
-* ``random`` (nav): ``--episodes N`` scenes and starts drawn by ``RantzerNav-v0``'s own random-scene
-  generator (the training distribution).
+* ``random`` (nav, 200 episodes): scenes and starts drawn by ``RantzerNav``'s own random-scene generator
+  (the training distribution: 8 obstacles, a quarter of them in narrow pairs).
+* ``dense`` (nav, 100 episodes, ``RantzerNav-v1`` only): the env's own random scenes with the sizes of
+  ``random`` (radii, arena) but :data:`DENSE_OBSTACLES` obstacles, each placed in a narrow pair with
+  probability :data:`DENSE_NARROW_GAP_PROB` (``random_scenes`` of the env; the v1 sampler keeps every point
+  in at most ``K`` zones).
+* ``trap`` (nav, 50 episodes): random scenes with a planted gap trap, certified by the auditor: at the
+  paper gain a spurious minimum exists and the start lies in its basin (:mod:`rantzer_envs.bench.trap`).
+* ``forest`` (nav, 20 episodes, ``RantzerNav-v1`` only): the ``forest`` preset with seeded goals and starts
+  at least :data:`FOREST_MIN_DISTANCE` apart (:mod:`rantzer_envs.bench.forest`).
 * ``files`` (nav, from ``--scene FILE``): one episode per file with a start; ``--episodes`` seeded starts
   for a file without one.
 * ``preset`` (formation): the preset's own start; ``random`` (formation): ``--episodes`` seeded starts.
+
+``--episodes N`` sets the count of every counted suite of the run (``random``, ``dense``, ``trap``,
+``forest``, formation ``random``, the seeded starts of a file without one); without it each suite has its
+own default (:attr:`SuiteDef.episodes`). ``paper`` and ``preset`` are fixed.
 
 Seeds: episode ``k`` of a suite is reset with ``evaluation_seed(S, k)`` (``--seed S``, any integer
 ``>= 0``), the evaluation stream of :mod:`rantzer_envs.seeding`, disjoint from every training seed.
@@ -23,104 +35,59 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
 
+from rantzer_envs.bench.episodes import (
+    DEFAULT_RANDOM_EPISODES,
+    DENSE_EPISODES,
+    DENSE_NARROW_GAP_PROB,
+    DENSE_OBSTACLES,
+    FILES_SUITE,
+    FOREST_EPISODES,
+    FOREST_MAX_STEPS,
+    FOREST_MIN_DISTANCE,
+    PAPER_SCENES,
+    TRAP_EPISODES,
+    EnvArgs,
+    EnvKind,
+    Episode,
+    Scene,
+    SuiteContext,
+)
+from rantzer_envs.bench.forest import forest_suite
+from rantzer_envs.bench.trap import trap_suite
 from rantzer_envs.scenes import NAV_PRESETS, load_nav_scene
-from rantzer_envs.scenes.model import FormationSpec, NavScene
+from rantzer_envs.scenes.model import FormationSpec
 from rantzer_envs.seeding import evaluation_seed
-from rantzer_envs.validation import as_int
 
-EnvKind = Literal["nav", "formation"]
-Scene = NavScene | FormationSpec
-EnvArgs = tuple[tuple[str, Any], ...]
-PAPER_SCENES = ("paper-fig1", "paper-fig1-narrow", "gap-trap")
-#: Name of the suite of ``--scene`` files.
-FILES_SUITE = "files"
-
-
-@dataclass(frozen=True)
-class Episode:
-    """One seeded episode of a suite.
-
-    Attributes
-    ----------
-    suite : str
-        Suite name (``paper``, ``random``, ``files``, ``preset``, ...).
-    episode : int
-        Index within the suite.
-    seed : int
-        Seed of the env reset (and of the scene draw for random suites); from the evaluation stream.
-    scene : NavScene or FormationSpec
-        The scene the episode runs on; a navigation scene always has its ``start`` set (drawn by the
-        env's seeded reset when the scene or file gives none).
-    env_scene : NavScene or None
-        What the env is given: the fixed scene (its start may be None: the env draws it from the
-        seed), or None for the env's own random scene of the seed. Formations: None.
-    safe_gain : float or None
-        The auditor's safe gain of the scene, once computed (``analytic:safe``, ``--sweep-gain``).
-    """
-
-    suite: str
-    episode: int
-    seed: int
-    scene: Scene
-    env_scene: NavScene | None = None
-    safe_gain: float | None = None
-
-    @property
-    def scene_name(self) -> str:
-        """The scene's label (its preset name, file name or ``random``)."""
-        return self.scene.name
-
-
-@dataclass
-class SuiteContext:
-    """What a suite builder gets: the evaluation seed, the episode count, the env and its arguments.
-
-    ``draw_env`` holds the single env that draws starts and random scenes; it lives as long as the
-    context (one benchmark run), never in a module global.
-    """
-
-    seed: int = 0
-    episodes: int = 200
-    env_args: EnvArgs = ()
-    formation: FormationSpec | None = None
-    env_version: int = 1
-    _draw_env: Any = field(default=None, init=False, repr=False)
-
-    def __post_init__(self) -> None:
-        self.seed = as_int(self.seed, "seed", minimum=0)
-        self.episodes = as_int(self.episodes, "episodes", minimum=1)
-
-    def draw_env(self) -> Any:
-        """The run's single ``RantzerNavEnv`` with ``env_args`` at ``env_version`` (made on first use).
-
-        Both versions draw the same scene and start from a seed (``tests/bench/test_bench_versions.py``), so
-        the episodes it draws are those of every policy, whatever version it runs on.
-        """
-        if self._draw_env is None:
-            from rantzer_envs.envs.nav.single import RantzerNavEnv
-
-            self._draw_env = RantzerNavEnv(**dict(self.env_args), version=self.env_version)
-        return self._draw_env
-
-    def env_draw(self, seed: int, scene: NavScene | None = None) -> NavScene:
-        """The scene (with its start) a single ``RantzerNav`` env has after ``reset(seed=seed)``.
-
-        ``scene=None``: the env's own random scene of that seed (the training distribution); a fixed
-        scene without a start gets the start the env draws from the seed.
-        """
-        env = self.draw_env()
-        env.reset(seed=seed, options={"scene": scene})
-        q = env.position
-        assert env.scene is not None
-        return env.scene.with_start((float(q[0]), float(q[1])))
-
-    def seeds(self) -> list[int]:
-        """The reset seeds of ``episodes`` episodes of the evaluation stream of ``seed``."""
-        return [evaluation_seed(self.seed, k) for k in range(self.episodes)]
+__all__ = [
+    "DEFAULT_RANDOM_EPISODES",
+    "DENSE_EPISODES",
+    "DENSE_NARROW_GAP_PROB",
+    "DENSE_OBSTACLES",
+    "FILES_SUITE",
+    "FOREST_EPISODES",
+    "FOREST_MAX_STEPS",
+    "FOREST_MIN_DISTANCE",
+    "PAPER_SCENES",
+    "SUITES",
+    "TRAP_EPISODES",
+    "EnvArgs",
+    "EnvKind",
+    "Episode",
+    "Scene",
+    "SuiteContext",
+    "SuiteDef",
+    "build_suite",
+    "dense_env_args",
+    "file_suite",
+    "formation_suite",
+    "paper_suite",
+    "random_suite",
+    "suite_def",
+    "suite_names",
+]
 
 
 Builder = Callable[[SuiteContext], tuple[Episode, ...]]
@@ -143,6 +110,15 @@ class SuiteDef:
         whole suite. False: every episode is its own named scene (plotted, listed, one curve each).
     default : bool
         Run when no ``--suite`` (nor ``--scene``) is given (formation ``preset`` also needs a start).
+    episodes : int or None
+        The suite's episode count without ``--episodes`` (None: a fixed suite, ``--episodes`` does not
+        apply).
+    max_steps : int or None
+        The suite's step budget without ``--max-steps`` (None: the env's, 1000 for navigation).
+    env_versions : tuple of int
+        The ``RantzerNav`` versions that take its scenes (``dense`` and ``forest`` have more obstacles than
+        the ``K = 8`` rows ``RantzerNav-v0`` observes); a policy on another version skips the suite, with a
+        note.
     """
 
     name: str
@@ -150,6 +126,9 @@ class SuiteDef:
     build: Builder
     sampled: bool = False
     default: bool = False
+    episodes: int | None = None
+    max_steps: int | None = None
+    env_versions: tuple[int, ...] = (0, 1)
 
 
 def _paper(ctx: SuiteContext) -> tuple[Episode, ...]:
@@ -162,6 +141,24 @@ def _paper(ctx: SuiteContext) -> tuple[Episode, ...]:
 
 def _random(ctx: SuiteContext) -> tuple[Episode, ...]:
     return tuple(Episode("random", k, s, ctx.env_draw(s)) for k, s in enumerate(ctx.seeds()))
+
+
+def dense_env_args(env_args: EnvArgs = ()) -> EnvArgs:
+    """The ``dense`` suite's env arguments: the run's ``random_scenes`` (default: the ``random`` suite's
+    sizes) with :data:`DENSE_OBSTACLES` obstacles and narrow-pair probability :data:`DENSE_NARROW_GAP_PROB`."""
+    from rantzer_envs.envs.nav.config import RandomScenes
+
+    base = RandomScenes.coerce(dict(env_args).get("random_scenes", RandomScenes()))
+    spec = dataclasses.replace(base, num_obstacles=DENSE_OBSTACLES, narrow_gap_prob=DENSE_NARROW_GAP_PROB)
+    return (("random_scenes", spec),)
+
+
+def _dense(ctx: SuiteContext) -> tuple[Episode, ...]:
+    extra = dense_env_args(ctx.env_args)
+    seeds = ctx.seeds(ctx.count(DENSE_EPISODES))
+    return tuple(
+        Episode("dense", k, s, ctx.env_draw(s, extra=extra, version=1), env_args=extra) for k, s in enumerate(seeds)
+    )
 
 
 def _formation_spec(ctx: SuiteContext) -> FormationSpec:
@@ -189,9 +186,22 @@ SUITES: dict[tuple[EnvKind, str], SuiteDef] = {
     (s.env, s.name): s
     for s in (
         SuiteDef("paper", "nav", _paper, default=True),
-        SuiteDef("random", "nav", _random, sampled=True, default=True),
+        SuiteDef("random", "nav", _random, sampled=True, default=True, episodes=DEFAULT_RANDOM_EPISODES),
+        SuiteDef("trap", "nav", trap_suite, sampled=True, default=True, episodes=TRAP_EPISODES),
+        SuiteDef("dense", "nav", _dense, sampled=True, episodes=DENSE_EPISODES, env_versions=(1,)),
+        SuiteDef(
+            "forest",
+            "nav",
+            forest_suite,
+            sampled=True,
+            episodes=FOREST_EPISODES,
+            max_steps=FOREST_MAX_STEPS,
+            env_versions=(1,),
+        ),
         SuiteDef("preset", "formation", _formation_preset, default=True),
-        SuiteDef("random", "formation", _formation_random, sampled=True, default=True),
+        SuiteDef(
+            "random", "formation", _formation_random, sampled=True, default=True, episodes=DEFAULT_RANDOM_EPISODES
+        ),
     )
 }
 
@@ -215,6 +225,16 @@ def is_sampled(env: EnvKind, name: str) -> bool:
     return (env, name) in SUITES and SUITES[(env, name)].sampled
 
 
+def suite_max_steps(env: EnvKind, name: str) -> int | None:
+    """The suite's own step budget (``forest``), or None (the run's; ``files``: always None)."""
+    return SUITES[(env, name)].max_steps if (env, name) in SUITES else None
+
+
+def suite_versions(env: EnvKind, name: str) -> tuple[int, ...]:
+    """The ``RantzerNav`` versions that take the suite's scenes (``files``: both)."""
+    return SUITES[(env, name)].env_versions if (env, name) in SUITES else (0, 1)
+
+
 def build_suite(env: EnvKind, name: str, ctx: SuiteContext) -> tuple[Episode, ...]:
     """The episodes of a registered suite."""
     return suite_def(env, name).build(ctx)
@@ -226,13 +246,13 @@ def paper_suite(seed: int = 0) -> tuple[Episode, ...]:
 
 
 def random_suite(episodes: int, seed: int = 0, env_args: EnvArgs = ()) -> tuple[Episode, ...]:
-    """``episodes`` random scenes and starts of ``RantzerNav-v0`` from evaluation seed ``seed``."""
+    """``episodes`` random scenes and starts of ``RantzerNav`` from evaluation seed ``seed``."""
     return _random(SuiteContext(seed=seed, episodes=episodes, env_args=env_args))
 
 
 def file_suite(
     paths: Sequence[str | Path],
-    episodes: int,
+    episodes: int | None,
     seed: int = 0,
     env_args: EnvArgs = (),
     *,
