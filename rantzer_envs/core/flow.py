@@ -74,6 +74,47 @@ def _implicit_direction(grad: FloatArray, hess: FloatArray, dt: float) -> FloatA
     return -np.einsum("bij,bj->bi", v, coords)
 
 
+def _eigen_2x2(hess: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Eigenvalues ``lo <= hi`` ``(B,)`` of symmetric ``hess (B, 2, 2)`` and the unit eigenvector ``(x, y)`` of
+    ``hi`` (that of ``lo`` is ``(-y, x)``), in closed form.
+
+    With ``m = (a + c) / 2``, ``h = (a - c) / 2`` and ``r = hypot(h, b)`` the eigenvalues are ``m -+ r``; the
+    eigenvector of ``m + r`` is ``(r + h, b)`` for ``h >= 0`` and ``(b, r - h)`` otherwise (the larger
+    component is ``r + |h|``, so neither cancels). ``r = 0`` (a multiple of ``I``): ``(1, 0)``.
+    """
+    a, b, c = hess[:, 0, 0], hess[:, 0, 1], hess[:, 1, 1]
+    half = 0.5 * (a - c)
+    r = np.hypot(half, b)
+    m = 0.5 * (a + c)
+    big = r + np.abs(half)
+    up = half >= 0
+    x = np.where(up, big, b)
+    y = np.where(up, b, big)
+    n = np.hypot(x, y)
+    flat = n == 0
+    inv = 1.0 / np.where(flat, 1.0, n)
+    return m - r, m + r, np.where(flat, 1.0, x * inv), y * inv
+
+
+def eigh_2x2(hess: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """:func:`numpy.linalg.eigh` of symmetric ``(B, 2, 2)`` matrices in closed form: eigenvalues ``(B, 2)``
+    ascending and unit eigenvectors as columns ``(B, 2, 2)`` (each up to its sign)."""
+    h = np.asarray(hess, dtype=np.float64).reshape(-1, 2, 2)
+    lo, hi, x, y = _eigen_2x2(h)
+    v = np.stack([np.stack([-y, x], axis=-1), np.stack([x, y], axis=-1)], axis=-1)
+    return np.stack([lo, hi], axis=-1), v
+
+
+def _implicit_direction_2x2(grad: FloatArray, hess: FloatArray, dt: float) -> FloatArray:
+    """:func:`_implicit_direction` for planar states with the closed-form eigen-solve of :func:`eigh_2x2`
+    (a few array operations instead of one LAPACK call per matrix; the same direction to rounding)."""
+    lo, hi, x, y = _eigen_2x2(hess)
+    g0, g1 = grad[:, 0], grad[:, 1]
+    c_hi = (x * g0 + y * g1) / (1.0 + dt * np.maximum(hi, 0.0))
+    c_lo = (x * g1 - y * g0) / (1.0 + dt * np.maximum(lo, 0.0))
+    return -np.stack([c_hi * x - c_lo * y, c_hi * y + c_lo * x], axis=1)
+
+
 def flow_step(
     q: FloatArray,
     grad: FloatArray,
@@ -82,6 +123,7 @@ def flow_step(
     dt: float,
     max_speed: float,
     free_fn: MaskFn | None = None,
+    closed_form: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """One step of :func:`integrate_flow` for ``B`` states (inputs are not modified).
 
@@ -100,6 +142,9 @@ def flow_step(
         Step length in time and the speed cap.
     free_fn : callable, optional
         ``(B, *S) -> (B,)`` True in free space.
+    closed_form : bool
+        With ``n = 2``, solve with the closed-form :func:`eigh_2x2` instead of :func:`numpy.linalg.eigh`
+        (cheaper from a few dozen states on, dearer for one; the same step to rounding).
 
     Returns
     -------
@@ -107,7 +152,12 @@ def flow_step(
         ``q + dq`` and ``dq``.
     """
     g = np.asarray(grad, dtype=np.float64).reshape(q.shape[0], -1)
-    direction = _implicit_direction(g, hess, dt) if hess is not None else -g
+    if hess is None:
+        direction = -g
+    elif closed_form and g.shape[1] == 2:
+        direction = _implicit_direction_2x2(g, np.asarray(hess, dtype=np.float64), dt)
+    else:
+        direction = _implicit_direction(g, hess, dt)
     cap = max_speed * dt
     speed = np.linalg.norm(direction, axis=1)
     scale = np.where(speed * dt > cap, cap / np.maximum(speed * dt, 1e-300), 1.0)
@@ -159,7 +209,8 @@ def integrate_flow(
         A start whose speed stays below this for ``patience`` consecutive steps away from the goal
         set is :attr:`FlowOutcome.STALLED` (a trap, or a saddle it could not leave).
     hess_fn : callable, optional
-        ``(B, *S) -> (B, n, n)`` Hessian (``n = prod(S)``); enables linearly implicit steps.
+        ``(B, *S) -> (B, n, n)`` Hessian (``n = prod(S)``); enables linearly implicit steps (planar states
+        solved in closed form, :func:`eigh_2x2`).
     free_fn : callable, optional
         ``(B, *S) -> (B,)`` True in free space; steps leaving it are halved (up to 30 times).
     record_every : int
@@ -196,7 +247,13 @@ def integrate_flow(
             break
         qa = q[idx]
         new, delta = flow_step(
-            qa, grad_fn(qa), None if hess_fn is None else hess_fn(qa), dt=dt, max_speed=max_speed, free_fn=free_fn
+            qa,
+            grad_fn(qa),
+            None if hess_fn is None else hess_fn(qa),
+            dt=dt,
+            max_speed=max_speed,
+            free_fn=free_fn,
+            closed_form=True,
         )
         moved = np.linalg.norm(delta.reshape(idx.size, -1), axis=1)
         q[idx] = new

@@ -145,7 +145,8 @@ def test_flow_step_is_one_step_of_integrate_flow() -> None:
     def free(x: np.ndarray) -> np.ndarray:
         return np.all(scene.betas(x) > 0, axis=-1)
 
-    new, delta = flow_step(q, nav.grad_phi(q, *args), nav.hess_phi(q, *args), dt=0.05, max_speed=1.0, free_fn=free)
+    grad, hess = nav.grad_phi(q, *args), nav.hess_phi(q, *args)
+    new, delta = flow_step(q, grad, hess, dt=0.05, max_speed=1.0, free_fn=free, closed_form=True)
     ref = integrate_flow(
         lambda x: nav.grad_phi(x, *args),
         q,
