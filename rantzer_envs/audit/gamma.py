@@ -18,6 +18,7 @@ from typing import Literal, overload
 import numpy as np
 
 from rantzer_envs.audit.field import SceneField
+from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
@@ -125,7 +126,7 @@ def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
         hi_row = min(int(np.searchsorted(v, height, side="right")) + 1, v.size)
         v = v[lo_row:hi_row]
     grid = c[i] + u[None, :, None] * u_hat + v[:, None, None] * v_hat
-    region = (np.linalg.norm(grid - c[i], axis=-1) < z[i]) & (np.linalg.norm(grid - c[j], axis=-1) < z[j])
+    region = (planar_norm(grid - c[i]) < z[i]) & (planar_norm(grid - c[j]) < z[j])
     return grid, region
 
 
@@ -136,7 +137,7 @@ def zone_grid(scene: NavScene, o: int, points_per_axis: int = 300) -> tuple[Floa
     x = np.linspace(c[0] - z, c[0] + z, points_per_axis)
     y = np.linspace(c[1] - z, c[1] + z, points_per_axis)
     grid = np.stack(np.meshgrid(x, y), axis=-1)
-    return grid, np.linalg.norm(grid - c, axis=-1) < z
+    return grid, planar_norm(grid - c) < z
 
 
 def sine(field: SceneField, q: FloatArray) -> tuple[FloatArray, np.ndarray]:
@@ -147,7 +148,7 @@ def sine(field: SceneField, q: FloatArray) -> tuple[FloatArray, np.ndarray]:
 def _sine_of(g: FloatArray, e: FloatArray) -> tuple[FloatArray, np.ndarray]:
     """:func:`sine` from ``grad r_S`` and ``q - q*``."""
     cross = g[..., 0] * e[..., 1] - g[..., 1] * e[..., 0]
-    norm = np.linalg.norm(g, axis=-1) * np.linalg.norm(e, axis=-1)
+    norm = planar_norm(g) * planar_norm(e)
     with np.errstate(invalid="ignore", divide="ignore"):
         s = np.where(norm > 0, cross / np.where(norm > 0, norm, 1.0), 0.0)
     opposed = (np.einsum("...i,...i->...", g, e) < 0) & (norm > 0)
@@ -199,10 +200,36 @@ def grid_minima_many(
     return out
 
 
+GridTables = tuple[FloatArray, FloatArray, FloatArray, np.ndarray]
+
+
+def grid_tables(field: SceneField, grids: list[FloatArray]) -> GridTables | None:
+    """One obstacle table per grid ``(ny, nx, 2)`` valid at all its nodes and on every edge between them
+    (:meth:`~rantzer_envs.audit.index.ZoneIndex.box_tables` of each grid's bounding box), or None without
+    an index."""
+    if field.index is None:
+        return None
+    lo = np.stack([g.reshape(-1, 2).min(axis=0) for g in grids])
+    hi = np.stack([g.reshape(-1, 2).max(axis=0) for g in grids])
+    return field.index.box_tables(lo, hi)
+
+
+def grid_terms(field: SceneField, grids: list[FloatArray], tables: GridTables) -> tuple[np.ndarray, FloatArray]:
+    """``field.free_and_gradient`` of the concatenated nodes of ``grids``, each grid evaluated with its own
+    table from :func:`grid_tables` (the same terms in the same order as the per-point lookup of the index,
+    so the same numbers, without looking every node up)."""
+    flat = np.concatenate([g.reshape(-1, 2) for g in grids])
+    counts = np.array([g.shape[0] * g.shape[1] for g in grids], dtype=np.intp)
+    cx, cy, r, valid = (np.repeat(t, counts, axis=0) for t in tables)
+    free, _value, grad, _hess = ncore.gathered_repulsion_xy(flat, cx, cy, r, valid, field.scene.repulsion, 1)
+    return free, grad
+
+
 def alignment_points_many(
     field: SceneField,
     grids: list[tuple[FloatArray, np.ndarray]],
     node_terms: tuple[np.ndarray, FloatArray] | None = None,
+    tables: GridTables | None = None,
 ) -> list[FloatArray]:
     """Points of ``Gamma`` on each grid ``(ny, nx, 2)`` restricted to its region ``(ny, nx)``.
 
@@ -211,7 +238,8 @@ def alignment_points_many(
     suffices: across a narrow gap ``grad r_S`` turns so fast that the far end of an edge crossing
     ``Gamma`` can already point with ``q - q*``; roots that are not opposed are dropped later). Per grid
     the points come as: exact zeros, roots on the ``x`` edges, roots on the ``y`` edges. ``node_terms``:
-    ``field.free_and_gradient`` of every node of the grids (concatenated), if already computed.
+    ``field.free_and_gradient`` of every node of the grids (concatenated), if already computed; ``tables``:
+    :func:`grid_tables` of the grids, for the bisection (else each segment gets its own table).
     """
     if not grids:
         return []
@@ -253,7 +281,12 @@ def alignment_points_many(
                 owners.append(np.repeat(2 * first + d, edge.reshape(len(members), -1).sum(1)))
     if ends_a:
         a, b, sa = np.concatenate(ends_a), np.concatenate(ends_b), np.concatenate(signs)
-        roots, owner = _bisect(field, a, b, sa), np.concatenate(owners)
+        owner = np.concatenate(owners)
+        segment: GridTables | None = None
+        if tables is not None:
+            grid = owner // 2
+            segment = (tables[0][grid], tables[1][grid], tables[2][grid], tables[3][grid])
+        roots = _bisect(field, a, b, sa, segment)
         order = np.argsort(owner, kind="stable")
         roots, owner = roots[order], owner[order]
         bounds = np.searchsorted(owner, np.arange(2 * len(grids) + 1))
@@ -263,13 +296,21 @@ def alignment_points_many(
     return [np.concatenate(p).reshape(-1, 2) for p in pieces]
 
 
-def _bisect(field: SceneField, a: FloatArray, b: FloatArray, sa: FloatArray) -> FloatArray:
+def _bisect(
+    field: SceneField, a: FloatArray, b: FloatArray, sa: FloatArray, tables: GridTables | None = None
+) -> FloatArray:
     """Roots of the sine on the segments ``a -> b`` ``(E, 2)`` by ``BISECTIONS`` halvings (``sa``: the sine
     at ``a``). With an index, each segment keeps one obstacle table for all its midpoints (the same terms
-    in the same order as a per-point lookup, so the same numbers)."""
+    in the same order as a per-point lookup, so the same numbers): ``tables`` (per segment, ``(E, K)`` each,
+    valid on the whole segment) or the index's segment tables."""
     index = field.index
     fixed = np.zeros(a.shape[0], dtype=bool)
-    if index is not None:
+    every = False
+    if tables is not None:
+        cx, cy, r, v = tables
+        fixed = np.ones(a.shape[0], dtype=bool)
+        every = True
+    elif index is not None:
         c, r, v, fixed = index.segment_tables(a, b)
         every = bool(fixed.all())
         if not every:

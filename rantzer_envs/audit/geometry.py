@@ -22,6 +22,8 @@ from rantzer_envs.audit.gamma import (
     alignment_points_many,
     evaluate_alignment,
     grid_minima_many,
+    grid_tables,
+    grid_terms,
     pair_grid,
 )
 from rantzer_envs.audit.index import IntArray, ZoneIndex, cluster_labels, overlapping_pairs
@@ -92,7 +94,10 @@ class AuditGeometry:
             return list(cached)  # type: ignore[call-overload]
         out: list[FloatArray] = []
         for batch in self.pair_batches():
-            out += grid_minima_many(self.field, [g for _, g, _r in batch], k)
+            grids = [g for _, g, _r in batch]
+            tables = grid_tables(self.field, grids)
+            terms = None if tables is None else grid_terms(self.field, grids, tables)
+            out += grid_minima_many(self.field, grids, k, terms)
         return out
 
     def gamma(self) -> tuple[AlignmentSample, IntArray]:
@@ -103,12 +108,17 @@ class AuditGeometry:
             gains: tuple[float, ...] = self._cache.get("prefetch", ())  # type: ignore[assignment]
             minima: dict[float, list[FloatArray]] = {k: [] for k in gains}
             for batch in self.pair_batches():
+                grids = [g for _, g, _r in batch]
+                tables = grid_tables(self.field, grids)
                 terms = None
                 if gains:
-                    terms = self.field.free_and_gradient(np.concatenate([g.reshape(-1, 2) for _, g, _r in batch]))
+                    if tables is None:
+                        terms = self.field.free_and_gradient(np.concatenate([g.reshape(-1, 2) for g in grids]))
+                    else:
+                        terms = grid_terms(self.field, grids, tables)
                     for k in gains:
-                        minima[k] += grid_minima_many(self.field, [g for _, g, _r in batch], k, terms)
-                found = alignment_points_many(self.field, [(g, r) for _, g, r in batch], terms)
+                        minima[k] += grid_minima_many(self.field, grids, k, terms)
+                found = alignment_points_many(self.field, [(g, r) for _, g, r in batch], terms, tables)
                 pair_of = np.concatenate(
                     [np.full(p.shape[0], n, dtype=np.intp) for (n, _g, _r), p in zip(batch, found)]
                 )

@@ -35,6 +35,13 @@ MAX_CELLS_PER_SIDE = 512
 MAX_SURFACE_CANDIDATES = 32
 
 
+def planar_norm(v: FloatArray) -> FloatArray:
+    """``np.linalg.norm(v, axis=-1)`` of 2-vectors ``(..., 2)``: the same arithmetic, ``sqrt(x x + y y)``, bit for
+    bit, without numpy's reduction over a length-2 axis (several times slower on long arrays)."""
+    x, y = v[..., 0], v[..., 1]
+    return np.asarray(np.sqrt(x * x + y * y), dtype=np.float64)
+
+
 def overlapping_pairs(scene: NavScene) -> list[tuple[int, int]]:
     """Obstacle pairs ``i < j`` whose repulsion zones intersect, ``|q_i - q_j| < Z_i + Z_j``, in
     lexicographic order (a ``cKDTree`` finds the candidates: ``O(M log M)`` for a map)."""
@@ -264,6 +271,36 @@ class ZoneIndex:
         safe = np.where(valid, rows, 0)
         return self.centers[safe], self.inflated[safe], valid, ok
 
+    def box_tables(
+        self, lo: FloatArray, hi: FloatArray
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_]]:
+        """One obstacle table per axis-aligned box ``[lo, hi]`` (``(P, 2)`` each), valid at every point of it:
+        the obstacles whose zones meet the box, ascending, as contiguous ``(P, K')`` tables of centre x,
+        centre y, inflated radius and valid (padding rows hold obstacle 0 and are invalid).
+
+        Every obstacle whose zone contains a point of the box is listed, in ascending order as in the
+        cell tables, so the kernel sums the same terms in the same order as with a per-point lookup.
+        """
+        lo = np.asarray(lo, dtype=np.float64).reshape(-1, 2)
+        hi = np.asarray(hi, dtype=np.float64).reshape(-1, 2)
+        boxes = lo.shape[0]
+        if self.centers.shape[0] == 0 or boxes == 0:
+            empty = np.zeros((boxes, 1))
+            return empty, empty.copy(), empty.copy(), np.zeros((boxes, 1), dtype=bool)
+        tree = self.__dict__.get("_tree")
+        if tree is None:
+            tree = cKDTree(self.centers)
+            object.__setattr__(self, "_tree", tree)
+        centre, half = 0.5 * (lo + hi), 0.5 * np.hypot(hi[:, 0] - lo[:, 0], hi[:, 1] - lo[:, 1])
+        cand = tree.query_ball_point(centre, half + float(np.max(self.zones)) * (1 + 1e-12) + 1e-12)
+        box, obs = _flatten(cand)
+        hit = _rect_distance(self.centers[obs], lo[box], hi[box]) <= self.zones[obs] * (1 + 1e-12)
+        table = _pad(box[hit], obs[hit], boxes)[:boxes]
+        valid = table >= 0
+        safe = np.where(valid, table, 0)
+        _safe, x, y, r = self._columns()
+        return x[safe], y[safe], r[safe], valid
+
     def neighbours(self, q: FloatArray) -> tuple[IntArray, NDArray[np.bool_]]:
         """Obstacle table ``(B, K)`` (indices, ``-1`` padded) and its valid mask for points ``(B, 2)``:
         a superset of the obstacles whose zones contain each point."""
@@ -280,13 +317,13 @@ class ZoneIndex:
         rows = self.surface_table[cells]
         valid = rows >= 0
         safe = np.where(valid, rows, 0)
-        dist = np.linalg.norm(q[:, None, :] - self.centers[safe], axis=-1) - self.inflated[safe]
+        dist = planar_norm(q[:, None, :] - self.centers[safe]) - self.inflated[safe]
         out = np.min(np.where(valid, dist, np.inf), axis=1)
         brute = np.flatnonzero(self.overflow[cells])
         for chunk in np.array_split(brute, max(1, brute.size // 4096 + 1)):
             if chunk.size:
                 diff = q[chunk, None, :] - self.centers
-                out[chunk] = np.min(np.linalg.norm(diff, axis=-1) - self.inflated, axis=-1)
+                out[chunk] = np.min(planar_norm(diff) - self.inflated, axis=-1)
         return np.asarray(out, dtype=np.float64)
 
 

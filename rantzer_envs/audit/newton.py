@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rantzer_envs.audit.field import SceneField
+from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.core.profile import FloatArray
 
 #: Convergence threshold on ``|grad phi|`` (docs/theory.md, "How the auditor computes it").
@@ -41,12 +42,12 @@ def _tolerance(field: SceneField, q: FloatArray, k: FloatArray, grad_r: FloatArr
     (``grad_r``: ``grad r_S(q)`` if already known)."""
     e = q - field.goal
     g = field.repulsive_gradient(q) if grad_r is None else grad_r
-    scale = 2.0 * k * np.linalg.norm(e, axis=-1) + np.linalg.norm(g, axis=-1)
+    scale = 2.0 * k * planar_norm(e) + planar_norm(g)
     return np.maximum(GRAD_TOL, 1e-13 * scale)
 
 
 def _capped(step: FloatArray, cap: FloatArray) -> FloatArray:
-    length = np.linalg.norm(step, axis=-1)
+    length = planar_norm(step)
     factor = np.where(length > cap, cap / np.maximum(length, 1e-300), 1.0)
     return step * factor[:, None]
 
@@ -104,7 +105,7 @@ def newton_roots(field: SceneField, q0: ArrayLike, k: ArrayLike, *, max_iter: in
     q = np.array(q0, dtype=np.float64, copy=True).reshape(-1, 2)
     kk = np.broadcast_to(np.asarray(k, dtype=np.float64), (q.shape[0],)).copy()
     _v, g, hess, grad_r = field.terms(q, kk)
-    gn = np.linalg.norm(g, axis=-1)
+    gn = planar_norm(g)
     converged = gn < _tolerance(field, q, kk, grad_r)
     active = ~converged & np.isfinite(gn)
     for _ in range(max_iter):
@@ -124,7 +125,7 @@ def newton_roots(field: SceneField, q0: ArrayLike, k: ArrayLike, *, max_iter: in
         new_q, _t, accepted = _backtrack(field, qa, ka, step, _grad_merit(field), merit, -1e-4 * merit)
         _v, new_g, hess[idx], new_grad_r = field.terms(new_q, ka)
         q[idx], g[idx] = new_q, new_g
-        gn[idx] = np.linalg.norm(new_g, axis=-1)
+        gn[idx] = planar_norm(new_g)
         done = gn[idx] < _tolerance(field, new_q, ka, new_grad_r)
         converged[idx] = done
         active[idx] = ~done & accepted
@@ -152,7 +153,7 @@ def newton_minimize(
     far = np.full(q.shape[0], np.inf) if radius is None else np.broadcast_to(radius, (q.shape[0],))
     kk = np.broadcast_to(np.asarray(k, dtype=np.float64), (q.shape[0],)).copy()
     value, g, hess, grad_r = field.terms(q, kk)
-    gn = np.linalg.norm(g, axis=-1)
+    gn = planar_norm(g)
     converged = np.zeros(q.shape[0], dtype=bool)
     active = np.isfinite(gn)
     for _ in range(max_iter):
@@ -174,13 +175,13 @@ def newton_minimize(
         moved = accepted & ~at_min
         q[idx[moved]] = new_q[moved]
         value[idx], g[idx], hess[idx], grad_r[idx] = field.terms(q[idx], ka)
-        gn[idx] = np.linalg.norm(g[idx], axis=-1)
-        escaped = np.linalg.norm(q[idx] - start[idx], axis=-1) > far[idx]
+        gn[idx] = planar_norm(g[idx])
+        escaped = planar_norm(q[idx] - start[idx]) > far[idx]
         active[idx] = moved & ~escaped
     # final check for points that stopped moving (line search exhausted at the minimum)
     w_all = np.linalg.eigvalsh(hess)
     converged |= (gn < _tolerance(field, q, kk, grad_r)) & (w_all[:, 0] > 0)
-    converged &= np.linalg.norm(q - start, axis=-1) <= far
+    converged &= planar_norm(q - start) <= far
     return NewtonResult(q=q, converged=converged, grad_norm=gn)
 
 
@@ -193,7 +194,7 @@ def polish(field: SceneField, q0: ArrayLike, k: ArrayLike, *, iterations: int = 
     q = np.array(q0, dtype=np.float64, copy=True).reshape(-1, 2)
     kk = np.broadcast_to(np.asarray(k, dtype=np.float64), (q.shape[0],)).copy()
     g = field.gradient(q, kk)
-    gn = np.linalg.norm(g, axis=-1)
+    gn = planar_norm(g)
     for _ in range(iterations):
         h = field.hessian(q, kk)
         det = h[:, 0, 0] * h[:, 1, 1] - h[:, 0, 1] * h[:, 1, 0]
@@ -206,7 +207,7 @@ def polish(field: SceneField, q0: ArrayLike, k: ArrayLike, *, iterations: int = 
         free = field.free(trial)
         gt = np.full_like(trial, np.inf)
         gt[free] = field.gradient(trial[free], kk[free])
-        gtn = np.linalg.norm(gt, axis=-1)
+        gtn = planar_norm(gt)
         better = ok & free & (gtn <= gn)
         q[better], g[better], gn[better] = trial[better], gt[better], gtn[better]
     return NewtonResult(q=q, converged=gn < _tolerance(field, q, kk), grad_norm=gn)

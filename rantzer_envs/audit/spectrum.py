@@ -35,7 +35,7 @@ from rantzer_envs.audit.gamma import (
     zone_grid,
 )
 from rantzer_envs.audit.geometry import AuditGeometry
-from rantzer_envs.audit.index import overlapping_pairs
+from rantzer_envs.audit.index import overlapping_pairs, planar_norm
 from rantzer_envs.audit.newton import newton_minimize, surface_distance
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
@@ -142,8 +142,8 @@ def follow_to_fold(
     the minima there ``(B', 2)``; starts that are not strict minima are dropped.
     """
     res = newton_minimize(field, q0, k0)
-    far = np.linalg.norm(res.q - field.goal, axis=-1) > 1e-6
-    keep = res.converged & far & (np.linalg.norm(res.q - q0, axis=-1) <= 0.25 * surface_distance(field, q0))
+    far = planar_norm(res.q - field.goal) > 1e-6
+    keep = res.converged & far & (planar_norm(res.q - q0) <= 0.25 * surface_distance(field, q0))
     q, k = res.q[keep], np.asarray(k0, dtype=np.float64)[keep]
     step = 0.05 * k
     active = np.ones(k.size, dtype=bool)
@@ -153,7 +153,7 @@ def follow_to_fold(
             break
         kt = k[idx] + step[idx]
         r = newton_minimize(field, q[idx], kt, max_iter=60, radius=0.25 * surface_distance(field, q[idx]))
-        ok = r.converged & (np.linalg.norm(r.q - field.goal, axis=-1) > 1e-6)
+        ok = r.converged & (planar_norm(r.q - field.goal) > 1e-6)
         k[idx[ok]], q[idx[ok]] = kt[ok], r.q[ok]
         step[idx[ok]] = np.minimum(2.0 * step[idx[ok]], k[idx[ok]])
         step[idx[~ok]] *= 0.5

@@ -367,9 +367,11 @@ def gathered_repulsion_xy(
     dy = qa[:, 1, None] - np.asarray(center_y, dtype=np.float64)
     beta = dx * dx + dy * dy - r * r
     active = mask & (beta < profile.d)
-    rows, cols = np.nonzero(active)
-    b = beta[rows, cols]
-    blocked = ~np.all(np.isfinite(qa), axis=-1)
+    # the active entries in row-major order (np.nonzero's), taken from the flattened tables
+    at = np.flatnonzero(active)
+    rows = at // max(active.shape[1], 1)
+    b = beta.ravel()[at]
+    blocked = ~(np.isfinite(qa[:, 0]) & np.isfinite(qa[:, 1]))
     blocked[rows[b <= 0]] = True
     value = np.zeros(0)
     if with_value:
@@ -380,7 +382,7 @@ def gathered_repulsion_xy(
     if order >= 1:
         b_safe = np.where(b > 0, b, profile.d)  # inside an obstacle: blocked, nan below
         d1 = profile.d1(b_safe)
-        ex, ey = dx[rows, cols], dy[rows, cols]
+        ex, ey = dx.ravel()[at], dy.ravel()[at]
         grad = np.stack(
             [
                 _row_sums(rows, 2.0 * d1 * ex, n),

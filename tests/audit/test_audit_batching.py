@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.gamma import alignment_points_many, graded_axis, grid_minima_many, pair_grid
+from rantzer_envs.audit.gamma import (
+    alignment_points_many,
+    graded_axis,
+    grid_minima_many,
+    grid_tables,
+    grid_terms,
+    pair_grid,
+)
 from rantzer_envs.audit.geometry import AuditGeometry
 from rantzer_envs.audit.index import ZoneIndex
 from rantzer_envs.audit.newton import LEVELS, _backtrack
@@ -114,3 +121,35 @@ def test_staged_line_search_takes_the_first_acceptable_level():
     np.testing.assert_array_equal(accepted, good.any(axis=1))
     np.testing.assert_array_equal(t[accepted], ts[np.argmax(good, axis=1)][accepted])
     assert 0 < accepted.sum() < n and np.any(np.argmax(good, axis=1)[accepted] >= 4)
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
+def test_per_grid_tables_give_the_numbers_of_the_per_point_lookup(scene):
+    """Lens grids evaluated with one obstacle table per grid (nodes and bisections) against the index's
+    per-point and per-segment lookups: the same free masks, gradients, grid minima and points of ``Gamma``."""
+    geo = AuditGeometry.of(scene)
+    field = geo.field
+    lens = [pair_grid(scene, i, j) for i, j in geo.pairs]
+    grids = [g for g, _ in lens]
+    tables = grid_tables(field, grids)
+    assert tables is not None
+    flat = np.concatenate([g.reshape(-1, 2) for g in grids])
+    free, grad = grid_terms(field, grids, tables)
+    free_ref, grad_ref = field.free_and_gradient(flat)
+    np.testing.assert_array_equal(free, free_ref)
+    np.testing.assert_array_equal(grad, grad_ref)
+    for k in (0.05, 0.2):
+        for a, b in zip(grid_minima_many(field, grids, k, (free, grad)), grid_minima_many(field, grids, k)):
+            np.testing.assert_array_equal(a, b)
+    fast = alignment_points_many(field, lens, (free, grad), tables)
+    plain = alignment_points_many(field, lens)
+    assert sum(p.shape[0] for p in plain) > 0
+    for a, b in zip(fast, plain):
+        np.testing.assert_array_equal(a, b)
+    # a grid's table lists every obstacle whose zone holds one of its nodes
+    for n, g in enumerate(grids):
+        valid = tables[3][n]
+        listed = set(zip(tables[0][n][valid].tolist(), tables[1][n][valid].tolist()))
+        beta = scene.betas(g.reshape(-1, 2))
+        inside = np.flatnonzero(np.any(beta < scene.repulsion.d, axis=0))
+        assert {tuple(c) for c in scene.centers[inside].tolist()} <= listed
