@@ -169,32 +169,59 @@ def shape_groups(grids: list[FloatArray]) -> dict[tuple[int, int], list[int]]:
     return groups
 
 
+def _stack_index(offsets: np.ndarray, members: np.ndarray, size: int) -> slice | np.ndarray:
+    """Index of the nodes of the grids ``members`` (each ``size`` nodes, starting at ``offsets``) in the
+    concatenated nodes, grid after grid: a slice when they are consecutive (a map's congruent pairs),
+    else an index array ``(len(members), size)``."""
+    start = offsets[members]
+    if np.all(start == start[0] + size * np.arange(members.size)):
+        return slice(int(start[0]), int(start[0]) + size * members.size)
+    return np.asarray(start[:, None] + np.arange(size)[None, :])
+
+
+def local_minima(values: FloatArray) -> np.ndarray:
+    """Mask of the finite entries of ``values`` ``(P, ny, nx)`` no larger than any of their (up to) 8
+    neighbours in the same ``(ny, nx)`` grid.
+
+    No larger than its 8 neighbours is no larger than the least of its 3 x 3 block (itself included),
+    which is taken along ``x``, then along ``y``: comparisons only, the same tests as one per neighbour.
+    """
+    p, ny, nx = values.shape
+    val = np.full((p, ny + 2, nx + 2), np.inf)
+    val[:, 1:-1, 1:-1] = values
+    rows = np.minimum(np.minimum(val[:, :, :-2], val[:, :, 1:-1]), val[:, :, 2:])
+    block = np.minimum(np.minimum(rows[:, :-2], rows[:, 1:-1]), rows[:, 2:])
+    return np.asarray(np.isfinite(values) & (values <= block))
+
+
+def _concat(grids: list[FloatArray]) -> FloatArray:
+    """The nodes of ``grids`` ``(ny, nx, 2)``, grid after grid, row-major: ``(N, 2)``."""
+    return np.concatenate([g.reshape(-1, 2) for g in grids])
+
+
 def grid_minima_many(
-    field: SceneField, grids: list[FloatArray], k: float, node_terms: tuple[np.ndarray, FloatArray] | None = None
+    field: SceneField,
+    grids: list[FloatArray],
+    k: float,
+    node_terms: tuple[np.ndarray, FloatArray] | None = None,
+    nodes: FloatArray | None = None,
 ) -> list[FloatArray]:
     """Nodes of each grid ``(ny, nx, 2)`` where ``|grad phi_k|^2`` is no larger than at its 8 neighbours
     (non-free nodes count as ``+inf``), the gradients of all grids evaluated in one batch (or taken from
-    ``node_terms``, ``field.free_and_gradient`` of the concatenated nodes)."""
-    flat = np.concatenate([g.reshape(-1, 2) for g in grids])
+    ``node_terms``, ``field.free_and_gradient`` of the concatenated nodes ``nodes``)."""
+    flat = _concat(grids) if nodes is None else nodes
     free, grad_r = field.free_and_gradient(flat) if node_terms is None else node_terms
-    sq = np.full(flat.shape[0], np.inf)
-    if free.any():
-        g = 2.0 * k * (flat[free] - field.goal) + grad_r[free]
-        sq[free] = np.einsum("bi,bi->b", g, g)
+    # every node at once (nan where not free, then +inf): the same arithmetic per node as on the free ones
+    g = 2.0 * k * (flat - field.goal) + grad_r
+    sq = np.where(free, g[:, 0] * g[:, 0] + g[:, 1] * g[:, 1], np.inf)
     offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g in grids])
     out: list[FloatArray] = [np.zeros((0, 2))] * len(grids)
     # grids of one shape (a map's congruent pairs) are compared as one stack: the same node tests
     for shape, members in shape_groups(grids).items():
         ny, nx = shape
-        val = np.full((len(members), ny + 2, nx + 2), np.inf)
-        for row, n in enumerate(members):
-            val[row, 1:-1, 1:-1] = sq[offsets[n] : offsets[n + 1]].reshape(ny, nx)
-        centre = val[:, 1:-1, 1:-1]
-        is_min = np.isfinite(centre)
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                if dy or dx:
-                    is_min &= centre <= val[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+        is_min = local_minima(
+            sq[_stack_index(offsets, np.asarray(members, dtype=np.intp), ny * nx)].reshape(-1, ny, nx)
+        )
         for row, n in enumerate(members):
             out[n] = grids[n][is_min[row]]
     return out
@@ -209,16 +236,19 @@ def grid_tables(field: SceneField, grids: list[FloatArray]) -> GridTables | None
     an index."""
     if field.index is None:
         return None
-    lo = np.stack([g.reshape(-1, 2).min(axis=0) for g in grids])
-    hi = np.stack([g.reshape(-1, 2).max(axis=0) for g in grids])
-    return field.index.box_tables(lo, hi)
+    # a grid is a (rotated) lattice c + u u_hat + v v_hat: its extreme coordinates are at its corners (to
+    # rounding, which the tables' margin covers)
+    corners = np.stack([g[[0, 0, -1, -1], [0, -1, 0, -1]] for g in grids])
+    return field.index.box_tables(corners.min(axis=1), corners.max(axis=1))
 
 
-def grid_terms(field: SceneField, grids: list[FloatArray], tables: GridTables) -> tuple[np.ndarray, FloatArray]:
-    """``field.free_and_gradient`` of the concatenated nodes of ``grids``, each grid evaluated with its own
-    table from :func:`grid_tables` (the same terms in the same order as the per-point lookup of the index,
-    so the same numbers, without looking every node up)."""
-    flat = np.concatenate([g.reshape(-1, 2) for g in grids])
+def grid_terms(
+    field: SceneField, grids: list[FloatArray], tables: GridTables, nodes: FloatArray | None = None
+) -> tuple[np.ndarray, FloatArray]:
+    """``field.free_and_gradient`` of the concatenated nodes of ``grids`` (``nodes``, if at hand), each grid
+    evaluated with its own table from :func:`grid_tables` (the same terms in the same order as the
+    per-point lookup of the index, so the same numbers, without looking every node up)."""
+    flat = _concat(grids) if nodes is None else nodes
     counts = np.array([g.shape[0] * g.shape[1] for g in grids], dtype=np.intp)
     cx, cy, r, valid = (np.repeat(t, counts, axis=0) for t in tables)
     free, _value, grad, _hess = ncore.gathered_repulsion_xy(flat, cx, cy, r, valid, field.scene.repulsion, 1)
@@ -230,6 +260,7 @@ def alignment_points_many(
     grids: list[tuple[FloatArray, np.ndarray]],
     node_terms: tuple[np.ndarray, FloatArray] | None = None,
     tables: GridTables | None = None,
+    nodes: FloatArray | None = None,
 ) -> list[FloatArray]:
     """Points of ``Gamma`` on each grid ``(ny, nx, 2)`` restricted to its region ``(ny, nx)``.
 
@@ -239,20 +270,24 @@ def alignment_points_many(
     ``Gamma`` can already point with ``q - q*``; roots that are not opposed are dropped later). Per grid
     the points come as: exact zeros, roots on the ``x`` edges, roots on the ``y`` edges. ``node_terms``:
     ``field.free_and_gradient`` of every node of the grids (concatenated), if already computed; ``tables``:
-    :func:`grid_tables` of the grids, for the bisection (else each segment gets its own table).
+    :func:`grid_tables` of the grids, for the bisection (else each segment gets its own table); ``nodes``:
+    the concatenated nodes, if at hand.
     """
     if not grids:
         return []
-    flat = np.concatenate([g.reshape(-1, 2) for g, _ in grids])
+    flat = _concat([g for g, _ in grids]) if nodes is None else nodes
     region = np.concatenate([r.ravel() for _, r in grids])
     valid = region.copy()
     s = np.zeros(flat.shape[0])
     opposed = np.zeros(flat.shape[0], dtype=bool)
-    if region.any():
-        if node_terms is None:
-            free, grad = field.free_and_gradient(flat[region])
-        else:
-            free, grad = node_terms[0][region], node_terms[1][region]
+    if node_terms is not None:
+        # every node at once, then kept where valid: per node the same arithmetic as on the valid ones alone
+        valid &= node_terms[0]
+        s_all, op_all = _sine_of(node_terms[1], flat - field.goal)
+        s = np.where(valid, s_all, 0.0)
+        opposed = op_all & valid
+    elif region.any():
+        free, grad = field.free_and_gradient(flat[region])
         valid[region] = free
         inner = np.flatnonzero(region)[free]
         s[inner], opposed[inner] = _sine_of(grad[free], flat[inner] - field.goal)
@@ -263,7 +298,7 @@ def alignment_points_many(
     # in the same (row-major) order as a scan of that grid alone
     for (ny, nx), members in shape_groups([g for g, _ in grids]).items():
         first = np.asarray(members, dtype=np.intp)
-        take = offsets[first][:, None] + np.arange(ny * nx)[None, :]
+        take: slice | np.ndarray = _stack_index(offsets, first, ny * nx)
         v = valid[take].reshape(-1, ny, nx)
         sg = s[take].reshape(-1, ny, nx)
         op = opposed[take].reshape(-1, ny, nx)

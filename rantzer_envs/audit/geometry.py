@@ -109,16 +109,17 @@ class AuditGeometry:
             minima: dict[float, list[FloatArray]] = {k: [] for k in gains}
             for batch in self.pair_batches():
                 grids = [g for _, g, _r in batch]
+                nodes = np.concatenate([g.reshape(-1, 2) for g in grids])
                 tables = grid_tables(self.field, grids)
                 terms = None
                 if gains:
                     if tables is None:
-                        terms = self.field.free_and_gradient(np.concatenate([g.reshape(-1, 2) for g in grids]))
+                        terms = self.field.free_and_gradient(nodes)
                     else:
-                        terms = grid_terms(self.field, grids, tables)
+                        terms = grid_terms(self.field, grids, tables, nodes)
                     for k in gains:
-                        minima[k] += grid_minima_many(self.field, grids, k, terms)
-                found = alignment_points_many(self.field, [(g, r) for _, g, r in batch], terms, tables)
+                        minima[k] += grid_minima_many(self.field, grids, k, terms, nodes)
+                found = alignment_points_many(self.field, [(g, r) for _, g, r in batch], terms, tables, nodes)
                 pair_of = np.concatenate(
                     [np.full(p.shape[0], n, dtype=np.intp) for (n, _g, _r), p in zip(batch, found)]
                 )

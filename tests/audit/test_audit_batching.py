@@ -13,6 +13,7 @@ from rantzer_envs.audit.gamma import (
     grid_minima_many,
     grid_tables,
     grid_terms,
+    local_minima,
     pair_grid,
 )
 from rantzer_envs.audit.geometry import AuditGeometry
@@ -153,3 +154,28 @@ def test_per_grid_tables_give_the_numbers_of_the_per_point_lookup(scene):
         beta = scene.betas(g.reshape(-1, 2))
         inside = np.flatnonzero(np.any(beta < scene.repulsion.d, axis=0))
         assert {tuple(c) for c in scene.centers[inside].tolist()} <= listed
+
+
+def _minima_by_neighbour(values: np.ndarray) -> np.ndarray:
+    """One comparison per neighbour (the plain form of ``local_minima``)."""
+    p, ny, nx = values.shape
+    val = np.full((p, ny + 2, nx + 2), np.inf)
+    val[:, 1:-1, 1:-1] = values
+    is_min = np.isfinite(values)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                is_min &= values <= val[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+    return is_min
+
+
+def test_block_minima_are_the_neighbour_minima():
+    rng = np.random.default_rng(4)
+    for shape in [(3, 40, 57), (1, 1, 1), (2, 1, 9), (4, 7, 2)]:
+        values = rng.integers(0, 4, size=shape).astype(np.float64)  # many ties
+        values[rng.random(shape) < 0.1] = np.inf
+        values[rng.random(shape) < 0.02] = np.nan
+        np.testing.assert_array_equal(local_minima(values), _minima_by_neighbour(values))
+        smooth = rng.normal(size=shape).cumsum(axis=1).cumsum(axis=2)
+        assert local_minima(smooth).any()
+        np.testing.assert_array_equal(local_minima(smooth), _minima_by_neighbour(smooth))
