@@ -15,6 +15,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.index import planar_norm
+from rantzer_envs.core.flow import eigh_2x2
 from rantzer_envs.core.profile import FloatArray
 
 #: Convergence threshold on ``|grad phi|`` (docs/theory.md, "How the auditor computes it").
@@ -161,7 +162,7 @@ def newton_minimize(
         if idx.size == 0:
             break
         qa, ka, ga = q[idx], kk[idx], g[idx]
-        w, v = np.linalg.eigh(hess[idx])
+        w, v = eigh_2x2(hess[idx])
         at_min = (gn[idx] < _tolerance(field, qa, ka, grad_r[idx])) & (w[:, 0] > 0)
         converged[idx[at_min]] = True
         floor = np.maximum(1e-10 * np.abs(w).max(axis=1), 1e-300)

@@ -78,22 +78,34 @@ def _eigen_2x2(hess: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, Fl
     """Eigenvalues ``lo <= hi`` ``(B,)`` of symmetric ``hess (B, 2, 2)`` and the unit eigenvector ``(x, y)`` of
     ``hi`` (that of ``lo`` is ``(-y, x)``), in closed form.
 
-    With ``m = (a + c) / 2``, ``h = (a - c) / 2`` and ``r = hypot(h, b)`` the eigenvalues are ``m -+ r``; the
-    eigenvector of ``m + r`` is ``(r + h, b)`` for ``h >= 0`` and ``(b, r - h)`` otherwise (the larger
-    component is ``r + |h|``, so neither cancels). ``r = 0`` (a multiple of ``I``): ``(1, 0)``.
+    As LAPACK's ``dlaev2``: the eigenvalue of larger magnitude is ``(a + c -+ hypot(a - c, 2 b)) / 2`` (the
+    sign of ``a + c``, no cancellation) and the other one ``det / that``, written
+    ``(a_max / w) a_min - (b / w) b``, accurate even when the two differ by many orders of magnitude. With
+    ``h = (a - c) / 2`` and ``r = hypot(h, b)``, the eigenvector of ``hi`` is ``(r + h, b)`` for ``h >= 0`` and
+    ``(b, r - h)`` otherwise (the larger component is ``r + |h|``, so neither cancels); ``(1, 0)`` for a
+    multiple of ``I``.
     """
     a, b, c = hess[:, 0, 0], hess[:, 0, 1], hess[:, 1, 1]
+    total = a + c
+    rt = np.hypot(a - c, 2.0 * b)
+    big = 0.5 * np.where(total < 0, total - rt, total + rt)
+    a_max = np.where(np.abs(a) > np.abs(c), a, c)
+    a_min = np.where(np.abs(a) > np.abs(c), c, a)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        other = np.where(big != 0, (a_max / big) * a_min - (b / big) * b, 0.0)
+    other = np.where(total == 0, -0.5 * rt, other)
+    big = np.where(total == 0, 0.5 * rt, big)
+    lo, hi = np.minimum(big, other), np.maximum(big, other)
     half = 0.5 * (a - c)
     r = np.hypot(half, b)
-    m = 0.5 * (a + c)
-    big = r + np.abs(half)
+    lead = r + np.abs(half)
     up = half >= 0
-    x = np.where(up, big, b)
-    y = np.where(up, b, big)
+    x = np.where(up, lead, b)
+    y = np.where(up, b, lead)
     n = np.hypot(x, y)
     flat = n == 0
     inv = 1.0 / np.where(flat, 1.0, n)
-    return m - r, m + r, np.where(flat, 1.0, x * inv), y * inv
+    return lo, hi, np.where(flat, 1.0, x * inv), y * inv
 
 
 def eigh_2x2(hess: ArrayLike) -> tuple[FloatArray, FloatArray]:

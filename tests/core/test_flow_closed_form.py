@@ -7,7 +7,8 @@ import pytest
 
 from rantzer_envs.core import navigation as nav
 from rantzer_envs.core.flow import _implicit_direction, _implicit_direction_2x2, eigh_2x2, flow_step
-from rantzer_envs.scenes import gap_trap, paper_fig1_narrow
+from rantzer_envs.core.profile import RepulsiveProfile
+from rantzer_envs.scenes import NavScene, Obstacle, gap_trap, paper_fig1_narrow
 
 
 def _matrices() -> np.ndarray:
@@ -77,3 +78,23 @@ def test_flow_step_closed_form_on_a_scene(scene) -> None:
     fast, _ = flow_step(q, grad, hess, dt=0.2, max_speed=1.0, closed_form=True)
     plain, _ = flow_step(q, grad, hess, dt=0.2, max_speed=1.0)
     np.testing.assert_allclose(fast, plain, rtol=0, atol=1e-13)
+
+
+def test_small_eigenvalue_of_stiff_hessians_is_accurate() -> None:
+    """Across a gap of width 2e-4 the Hessian's eigenvalues differ by up to ten orders of magnitude: the
+    smaller one is still numpy's to a relative 1e-9 (it is taken as ``det / w``, not ``m - r``)."""
+    scene = NavScene(
+        goal=(0.0, -2.0),
+        repulsion=RepulsiveProfile(k_r=0.01, c=0.3, d=1.0),
+        obstacles=(Obstacle((-0.6, 0.0), 0.5999), Obstacle((0.6, 0.0), 0.5999)),
+    )
+    x = np.linspace(-1e-4, 1e-4, 41)
+    y = np.concatenate([-np.geomspace(1e-6, 0.5, 40), [0.0], np.geomspace(1e-6, 0.5, 40)])
+    q = np.stack(np.meshgrid(x, y), axis=-1).reshape(-1, 2)
+    q = q[np.all(scene.betas(q) > 0, axis=-1)]
+    hess = nav.hess_phi(q, scene.goal, 0.01, scene.centers, scene.radii, scene.repulsion)
+    w, _v = eigh_2x2(hess)
+    w_ref = np.linalg.eigvalsh(hess)
+    spread = np.abs(w_ref).max(axis=1) / np.abs(w_ref).min(axis=1)
+    assert spread.max() > 1e8
+    np.testing.assert_allclose(w, w_ref, rtol=1e-9, atol=0)
