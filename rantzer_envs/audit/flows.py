@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rantzer_envs.audit.field import SceneField
+from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.core import formation as fcore
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.flow import FlowResult, integrate_flow
@@ -55,7 +56,7 @@ def navigation_flow(
         return ncore.hess_phi(q, goal, k_a, *args)
 
     def converged(q: np.ndarray) -> np.ndarray:
-        return np.linalg.norm(q - goal, axis=-1) < goal_tolerance
+        return planar_norm(q - goal) < goal_tolerance
 
     seen: list[np.ndarray] = []  # [q, free(q)] of the latest free-space test
 
@@ -63,7 +64,7 @@ def navigation_flow(
         if field is not None:
             # a step that leaves free space is halved and tested again: test only the rows that moved
             if seen and seen[0].shape == q.shape:
-                moved = np.any(q != seen[0], axis=1)
+                moved = (q[:, 0] != seen[0][:, 0]) | (q[:, 1] != seen[0][:, 1])
                 out = seen[1].copy()
                 if moved.any():
                     out[moved] = field.free(q[moved])

@@ -66,6 +66,15 @@ class FlowResult:
         return self.outcome == FlowOutcome.CONVERGED
 
 
+def _row_norms(v: FloatArray) -> FloatArray:
+    """``np.linalg.norm(v, axis=1)`` of ``(B, n)``; for ``n = 2`` the same arithmetic, ``sqrt(x x + y y)``, without
+    numpy's reduction over a length-2 axis (the same numbers, cheaper)."""
+    if v.shape[1] == 2:
+        x, y = v[:, 0], v[:, 1]
+        return np.asarray(np.sqrt(x * x + y * y), dtype=np.float64)
+    return np.asarray(np.linalg.norm(v, axis=1), dtype=np.float64)
+
+
 def _implicit_direction(grad: FloatArray, hess: FloatArray, dt: float) -> FloatArray:
     """``-(I + dt H_+)^{-1} grad`` for ``grad (B, n)``, ``hess (B, n, n)``."""
     w, v = np.linalg.eigh(hess)
@@ -171,7 +180,7 @@ def flow_step(
     else:
         direction = _implicit_direction(g, hess, dt)
     cap = max_speed * dt
-    speed = np.linalg.norm(direction, axis=1)
+    speed = _row_norms(direction)
     scale = np.where(speed * dt > cap, cap / np.maximum(speed * dt, 1e-300), 1.0)
     delta = (direction * (dt * scale)[:, None]).reshape(q.shape)
     new = q + delta
@@ -267,7 +276,7 @@ def integrate_flow(
             free_fn=free_fn,
             closed_form=True,
         )
-        moved = np.linalg.norm(delta.reshape(idx.size, -1), axis=1)
+        moved = _row_norms(delta.reshape(idx.size, -1))
         q[idx] = new
         path[idx] += moved
         steps[idx] += 1
