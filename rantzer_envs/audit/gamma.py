@@ -29,6 +29,8 @@ GROWTH = 1.06
 CHUNK_NODES = 250_000
 #: Bisection steps on a grid edge: ``2^-45`` of its length, about ``1e-13`` relative.
 BISECTIONS = 45
+#: Most grid edges bisected together (bounds the memory of the bisection).
+BISECT_BATCH = 20_000
 
 
 @dataclass(frozen=True)
@@ -255,6 +257,139 @@ def grid_terms(
     return free, grad
 
 
+@dataclass(frozen=True)
+class EdgeScan:
+    """What :func:`scan_edges` found on a run of grids, before the bisection.
+
+    Attributes
+    ----------
+    zeros : list of ndarray
+        Per grid, the nodes where the sine vanishes exactly.
+    a, b : ndarray, shape (E, 2)
+        Ends of the grid edges to bisect; ``sa`` ``(E,)`` the sine at ``a``.
+    owner : ndarray of int, shape (E,)
+        ``2 n + d``: the grid ``n`` and direction ``d`` (0: ``x`` edges, 1: ``y`` edges) of each edge.
+    tables : tuple of ndarray, optional
+        Per edge, an obstacle table valid on the whole edge (``(E, K)`` each), or None.
+    """
+
+    zeros: list[FloatArray]
+    a: FloatArray
+    b: FloatArray
+    sa: FloatArray
+    owner: np.ndarray
+    tables: GridTables | None
+
+    def points(self, roots: FloatArray) -> list[FloatArray]:
+        """Per grid the points of ``Gamma``: exact zeros, roots on the ``x`` edges, roots on the ``y`` edges
+        (``roots`` ``(E, 2)``: the bisected edges, in order)."""
+        pieces = [[z] for z in self.zeros]
+        if self.owner.size:
+            order = np.argsort(self.owner, kind="stable")
+            roots, owner = roots[order], self.owner[order]
+            bounds = np.searchsorted(owner, np.arange(2 * len(pieces) + 1))
+            for n, piece in enumerate(pieces):
+                for d in range(2):
+                    piece.append(roots[bounds[2 * n + d] : bounds[2 * n + d + 1]])
+        return [np.concatenate(p).reshape(-1, 2) for p in pieces]
+
+
+def scan_edges(
+    field: SceneField,
+    grids: list[tuple[FloatArray, np.ndarray]],
+    node_terms: tuple[np.ndarray, FloatArray] | None = None,
+    tables: GridTables | None = None,
+    nodes: FloatArray | None = None,
+) -> EdgeScan:
+    """The exact zeros and the edges to bisect of :func:`alignment_points_many` (same arguments)."""
+    flat = _concat([g for g, _ in grids]) if nodes is None else nodes
+    region = np.concatenate([r.ravel() for _, r in grids])
+    valid = region.copy()
+    s = np.zeros(flat.shape[0])
+    opposed = np.zeros(flat.shape[0], dtype=bool)
+    if node_terms is not None:
+        # every node at once, then kept where valid: per node the same arithmetic as on the valid ones alone
+        valid &= node_terms[0]
+        s_all, op_all = _sine_of(node_terms[1], flat - field.goal)
+        s = np.where(valid, s_all, 0.0)
+        opposed = op_all & valid
+    elif region.any():
+        free, grad = field.free_and_gradient(flat[region])
+        valid[region] = free
+        inner = np.flatnonzero(region)[free]
+        s[inner], opposed[inner] = _sine_of(grad[free], flat[inner] - field.goal)
+    zeros: list[FloatArray] = [np.zeros((0, 2))] * len(grids)
+    ends_a, ends_b, signs, owners = [], [], [], []
+    offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g, _ in grids])
+    # grids of one shape (a map's congruent pairs) are scanned as one stack; per grid the points come
+    # in the same (row-major) order as a scan of that grid alone
+    for (ny, nx), members in shape_groups([g for g, _ in grids]).items():
+        first = np.asarray(members, dtype=np.intp)
+        take: slice | np.ndarray = _stack_index(offsets, first, ny * nx)
+        v = valid[take].reshape(-1, ny, nx)
+        sg = s[take].reshape(-1, ny, nx)
+        op = opposed[take].reshape(-1, ny, nx)
+        stack = flat[take].reshape(-1, ny, nx, 2)
+        zero = v & op & (sg == 0)
+        for n, pts in zip(members, np.split(stack[zero], np.cumsum(zero.reshape(len(members), -1).sum(1))[:-1])):
+            zeros[n] = pts
+        for d, (a_sl, b_sl) in enumerate(_EDGES):
+            a_st, b_st = (slice(None), *a_sl), (slice(None), *b_sl)
+            edge = v[a_st] & v[b_st] & (sg[a_st] * sg[b_st] < 0) & (op[a_st] | op[b_st])
+            if edge.any():
+                ends_a.append(stack[a_st][edge])
+                ends_b.append(stack[b_st][edge])
+                signs.append(sg[a_st][edge])
+                owners.append(np.repeat(2 * first + d, edge.reshape(len(members), -1).sum(1)))
+    if not ends_a:
+        empty = np.zeros((0, 2))
+        return EdgeScan(zeros, empty, empty, np.zeros(0), np.zeros(0, dtype=np.intp), None)
+    owner = np.concatenate(owners)
+    segment: GridTables | None = None
+    if tables is not None:
+        grid = owner // 2
+        segment = (tables[0][grid], tables[1][grid], tables[2][grid], tables[3][grid])
+    return EdgeScan(zeros, np.concatenate(ends_a), np.concatenate(ends_b), np.concatenate(signs), owner, segment)
+
+
+def bisect_scans(field: SceneField, scans: list[EdgeScan], limit: int = BISECT_BATCH) -> list[FloatArray]:
+    """The roots ``(E_i, 2)`` of the edges of every scan, bisected together in runs of at most ``limit``
+    edges (each edge's halvings are independent of the others: the same roots as scan by scan, with the
+    per-call overhead of the 45 halvings paid once per run instead of once per scan)."""
+    sizes = [sc.a.shape[0] for sc in scans]
+    out: list[FloatArray] = []
+    for run in chunked(sizes, limit):
+        parts = [scans[n] for n in run if sizes[n]]
+        if not parts:
+            out += [np.zeros((0, 2)) for _ in run]
+            continue
+        tables: GridTables | None = None
+        if all(sc.tables is not None for sc in parts):
+            tabs = [sc.tables for sc in parts]
+            width = max(t[0].shape[1] for t in tabs if t is not None)
+            tables = tuple(  # type: ignore[assignment]
+                np.concatenate([_widen(t[col], width) for t in tabs if t is not None]) for col in range(4)
+            )
+        roots = _bisect(
+            field,
+            np.concatenate([sc.a for sc in parts]),
+            np.concatenate([sc.b for sc in parts]),
+            np.concatenate([sc.sa for sc in parts]),
+            tables,
+        )
+        pieces = iter(np.split(roots, np.cumsum([sc.a.shape[0] for sc in parts])[:-1]))
+        out += [next(pieces) if sizes[n] else np.zeros((0, 2)) for n in run]
+    return out
+
+
+def _widen(table: np.ndarray, width: int) -> np.ndarray:
+    """``table`` ``(E, K)`` padded to ``(E, width)`` with invalid entries (False, or 0.0)."""
+    if table.shape[1] == width:
+        return table
+    pad = np.zeros((table.shape[0], width - table.shape[1]), dtype=table.dtype)
+    return np.concatenate([table, pad], axis=1)
+
+
 def alignment_points_many(
     field: SceneField,
     grids: list[tuple[FloatArray, np.ndarray]],
@@ -275,60 +410,9 @@ def alignment_points_many(
     """
     if not grids:
         return []
-    flat = _concat([g for g, _ in grids]) if nodes is None else nodes
-    region = np.concatenate([r.ravel() for _, r in grids])
-    valid = region.copy()
-    s = np.zeros(flat.shape[0])
-    opposed = np.zeros(flat.shape[0], dtype=bool)
-    if node_terms is not None:
-        # every node at once, then kept where valid: per node the same arithmetic as on the valid ones alone
-        valid &= node_terms[0]
-        s_all, op_all = _sine_of(node_terms[1], flat - field.goal)
-        s = np.where(valid, s_all, 0.0)
-        opposed = op_all & valid
-    elif region.any():
-        free, grad = field.free_and_gradient(flat[region])
-        valid[region] = free
-        inner = np.flatnonzero(region)[free]
-        s[inner], opposed[inner] = _sine_of(grad[free], flat[inner] - field.goal)
-    pieces: list[list[FloatArray]] = [[] for _ in grids]
-    ends_a, ends_b, signs, owners = [], [], [], []
-    offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g, _ in grids])
-    # grids of one shape (a map's congruent pairs) are scanned as one stack; per grid the points come
-    # in the same (row-major) order as a scan of that grid alone
-    for (ny, nx), members in shape_groups([g for g, _ in grids]).items():
-        first = np.asarray(members, dtype=np.intp)
-        take: slice | np.ndarray = _stack_index(offsets, first, ny * nx)
-        v = valid[take].reshape(-1, ny, nx)
-        sg = s[take].reshape(-1, ny, nx)
-        op = opposed[take].reshape(-1, ny, nx)
-        nodes = flat[take].reshape(-1, ny, nx, 2)
-        zero = v & op & (sg == 0)
-        for n, pts in zip(members, np.split(nodes[zero], np.cumsum(zero.reshape(len(members), -1).sum(1))[:-1])):
-            pieces[n].append(pts)
-        for d, (a_sl, b_sl) in enumerate(_EDGES):
-            a_st, b_st = (slice(None), *a_sl), (slice(None), *b_sl)
-            edge = v[a_st] & v[b_st] & (sg[a_st] * sg[b_st] < 0) & (op[a_st] | op[b_st])
-            if edge.any():
-                ends_a.append(nodes[a_st][edge])
-                ends_b.append(nodes[b_st][edge])
-                signs.append(sg[a_st][edge])
-                owners.append(np.repeat(2 * first + d, edge.reshape(len(members), -1).sum(1)))
-    if ends_a:
-        a, b, sa = np.concatenate(ends_a), np.concatenate(ends_b), np.concatenate(signs)
-        owner = np.concatenate(owners)
-        segment: GridTables | None = None
-        if tables is not None:
-            grid = owner // 2
-            segment = (tables[0][grid], tables[1][grid], tables[2][grid], tables[3][grid])
-        roots = _bisect(field, a, b, sa, segment)
-        order = np.argsort(owner, kind="stable")
-        roots, owner = roots[order], owner[order]
-        bounds = np.searchsorted(owner, np.arange(2 * len(grids) + 1))
-        for n in range(len(grids)):
-            for d in range(2):
-                pieces[n].append(roots[bounds[2 * n + d] : bounds[2 * n + d + 1]])
-    return [np.concatenate(p).reshape(-1, 2) for p in pieces]
+    scan = scan_edges(field, grids, node_terms, tables, nodes)
+    roots = _bisect(field, scan.a, scan.b, scan.sa, scan.tables) if scan.owner.size else np.zeros((0, 2))
+    return scan.points(roots)
 
 
 def _bisect(

@@ -19,12 +19,13 @@ from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.gamma import (
     CHUNK_NODES,
     AlignmentSample,
-    alignment_points_many,
+    bisect_scans,
     evaluate_alignment,
     grid_minima_many,
     grid_tables,
     grid_terms,
     pair_grid,
+    scan_edges,
 )
 from rantzer_envs.audit.index import IntArray, ZoneIndex, cluster_labels, overlapping_pairs
 from rantzer_envs.core.profile import FloatArray
@@ -107,6 +108,7 @@ class AuditGeometry:
             parts, owners = [], []
             gains: tuple[float, ...] = self._cache.get("prefetch", ())  # type: ignore[assignment]
             minima: dict[float, list[FloatArray]] = {k: [] for k in gains}
+            runs, scans = [], []
             for batch in self.pair_batches():
                 grids = [g for _, g, _r in batch]
                 nodes = np.concatenate([g.reshape(-1, 2) for g in grids])
@@ -119,10 +121,12 @@ class AuditGeometry:
                         terms = grid_terms(self.field, grids, tables, nodes)
                     for k in gains:
                         minima[k] += grid_minima_many(self.field, grids, k, terms, nodes)
-                found = alignment_points_many(self.field, [(g, r) for _, g, r in batch], terms, tables, nodes)
-                pair_of = np.concatenate(
-                    [np.full(p.shape[0], n, dtype=np.intp) for (n, _g, _r), p in zip(batch, found)]
-                )
+                scans.append(scan_edges(self.field, [(g, r) for _, g, r in batch], terms, tables, nodes))
+                runs.append([n for n, _g, _r in batch])
+            # the edges of every lens bisected together: the same roots, the halvings' overhead paid once
+            for pairs, scan, roots in zip(runs, scans, bisect_scans(self.field, scans)):
+                found = scan.points(roots)
+                pair_of = np.concatenate([np.full(p.shape[0], n, dtype=np.intp) for n, p in zip(pairs, found)])
                 sample, kept = evaluate_alignment(self.field, np.concatenate(found), return_mask=True)
                 parts.append(sample)
                 owners.append(pair_of[kept])

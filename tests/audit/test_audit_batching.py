@@ -8,13 +8,17 @@ import pytest
 
 from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.gamma import (
+    AlignmentSample,
     alignment_points_many,
+    bisect_scans,
+    evaluate_alignment,
     graded_axis,
     grid_minima_many,
     grid_tables,
     grid_terms,
     local_minima,
     pair_grid,
+    scan_edges,
 )
 from rantzer_envs.audit.geometry import AuditGeometry
 from rantzer_envs.audit.index import ZoneIndex
@@ -179,3 +183,31 @@ def test_block_minima_are_the_neighbour_minima():
         smooth = rng.normal(size=shape).cumsum(axis=1).cumsum(axis=2)
         assert local_minima(smooth).any()
         np.testing.assert_array_equal(local_minima(smooth), _minima_by_neighbour(smooth))
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
+def test_bisecting_every_lens_together_gives_gamma_batch_by_batch(scene):
+    """``AuditGeometry.gamma`` bisects the edges of all lens grids in shared runs: the same sample of
+    ``Gamma`` (points, gains, eigenvalues, owners) as bisecting each batch of grids on its own."""
+    geo = AuditGeometry.of(scene)
+    sample, owner = geo.gamma()
+    parts, owners = [], []
+    for batch in geo.pair_batches(limit=20_000):  # small batches: many runs of the old kind
+        found = alignment_points_many(geo.field, [(g, r) for _, g, r in batch])
+        pair_of = np.concatenate([np.full(p.shape[0], n, dtype=np.intp) for (n, _g, _r), p in zip(batch, found)])
+        part, kept = evaluate_alignment(geo.field, np.concatenate(found), return_mask=True)
+        parts.append(part)
+        owners.append(pair_of[kept])
+    ref = AlignmentSample.concat(parts)
+    assert sample.points.shape[0] > 0
+    np.testing.assert_array_equal(sample.points, ref.points)
+    np.testing.assert_array_equal(sample.gains, ref.gains)
+    np.testing.assert_array_equal(sample.min_eigenvalue, ref.min_eigenvalue)
+    np.testing.assert_array_equal(owner, np.concatenate(owners))
+    # and in runs smaller than one batch
+    grids = [(g, r) for _, g, r in next(iter(geo.pair_batches()))]
+    scan = scan_edges(geo.field, grids)
+    small = bisect_scans(geo.field, [scan, scan_edges(geo.field, grids[:1])], limit=max(1, scan.a.shape[0] // 3))
+    assert scan.a.shape[0] >= 3
+    for a, b in zip(scan.points(small[0]), alignment_points_many(geo.field, grids)):
+        np.testing.assert_array_equal(a, b)
