@@ -199,9 +199,10 @@ class SceneField:
             2.0 * kk[..., None, None] * np.eye(2) + hess.reshape(*lead, 2, 2),
         )
 
-    def alignment_gain(self, q: ArrayLike) -> FloatArray:
-        """``k(q) = -grad r_S . (q - q*) / (2 |q - q*|^2)``: the gain at which ``q`` would be critical."""
+    def alignment_gain(self, q: ArrayLike, grad_r: FloatArray | None = None) -> FloatArray:
+        """``k(q) = -grad r_S . (q - q*) / (2 |q - q*|^2)``: the gain at which ``q`` would be critical
+        (``grad_r``: ``grad r_S(q)`` if already known)."""
         e = np.asarray(q, dtype=np.float64) - self.goal
-        g = self.repulsive_gradient(q)
+        g = self.repulsive_gradient(q) if grad_r is None else grad_r
         e2 = np.maximum(np.einsum("...i,...i->...", e, e), 1e-300)
         return -np.einsum("...i,...i->...", g, e) / (2.0 * e2)

@@ -466,12 +466,21 @@ def evaluate_alignment(
     if points.shape[0] == 0:
         empty = AlignmentSample.concat([])
         return (empty, np.zeros(0, dtype=bool)) if return_mask else empty
-    free, grad = field.free_and_gradient(points)
+    if field.index is None:
+        free, grad = field.free_and_gradient(points)
+    else:
+        # one pass of the local kernel for the gradient and the Hessian (per point the same numbers)
+        _lead, free, _v, grad, hess_r = field.local_terms(points, 2)
     _s, opposed = _sine_of(grad, points - field.goal)
     keep = opposed & free
     points = points[keep]
-    k = field.alignment_gain(points)
-    w = np.asarray(np.linalg.eigvalsh(field.hessian(points, k)), dtype=np.float64)
+    if field.index is None:
+        k = field.alignment_gain(points)
+        hess = field.hessian(points, k)
+    else:
+        k = field.alignment_gain(points, grad[keep])
+        hess = 2.0 * k[..., None, None] * np.eye(2) + hess_r[keep]
+    w = np.asarray(np.linalg.eigvalsh(hess), dtype=np.float64)
     sample = AlignmentSample(points, k, w[:, 0])
     return (sample, keep) if return_mask else sample
 

@@ -211,3 +211,18 @@ def test_bisecting_every_lens_together_gives_gamma_batch_by_batch(scene):
     assert scan.a.shape[0] >= 3
     for a, b in zip(scan.points(small[0]), alignment_points_many(geo.field, grids)):
         np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
+def test_one_kernel_pass_for_the_alignment_sample(scene):
+    """``evaluate_alignment`` takes the gradient and the Hessian from one pass of the local kernel: the same
+    gains and eigenvalues as the field's own ``alignment_gain`` and ``hessian``."""
+    geo = AuditGeometry.of(scene)
+    lens = [pair_grid(scene, i, j) for i, j in geo.pairs]
+    points = np.concatenate(alignment_points_many(geo.field, lens))
+    sample, keep = evaluate_alignment(geo.field, points, return_mask=True)
+    assert keep.sum() > 0
+    k = geo.field.alignment_gain(points[keep])
+    np.testing.assert_array_equal(sample.gains, k)
+    w = np.linalg.eigvalsh(geo.field.hessian(points[keep], k))[:, 0]
+    np.testing.assert_array_equal(sample.min_eigenvalue, w)
