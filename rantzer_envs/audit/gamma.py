@@ -18,6 +18,7 @@ from typing import Literal, overload
 import numpy as np
 
 from rantzer_envs.audit.field import SceneField
+from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
@@ -28,6 +29,8 @@ GROWTH = 1.06
 CHUNK_NODES = 250_000
 #: Bisection steps on a grid edge: ``2^-45`` of its length, about ``1e-13`` relative.
 BISECTIONS = 45
+#: Most grid edges bisected together (bounds the memory of the bisection).
+BISECT_BATCH = 20_000
 
 
 @dataclass(frozen=True)
@@ -125,7 +128,7 @@ def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
         hi_row = min(int(np.searchsorted(v, height, side="right")) + 1, v.size)
         v = v[lo_row:hi_row]
     grid = c[i] + u[None, :, None] * u_hat + v[:, None, None] * v_hat
-    region = (np.linalg.norm(grid - c[i], axis=-1) < z[i]) & (np.linalg.norm(grid - c[j], axis=-1) < z[j])
+    region = (planar_norm(grid - c[i]) < z[i]) & (planar_norm(grid - c[j]) < z[j])
     return grid, region
 
 
@@ -136,7 +139,7 @@ def zone_grid(scene: NavScene, o: int, points_per_axis: int = 300) -> tuple[Floa
     x = np.linspace(c[0] - z, c[0] + z, points_per_axis)
     y = np.linspace(c[1] - z, c[1] + z, points_per_axis)
     grid = np.stack(np.meshgrid(x, y), axis=-1)
-    return grid, np.linalg.norm(grid - c, axis=-1) < z
+    return grid, planar_norm(grid - c) < z
 
 
 def sine(field: SceneField, q: FloatArray) -> tuple[FloatArray, np.ndarray]:
@@ -147,7 +150,7 @@ def sine(field: SceneField, q: FloatArray) -> tuple[FloatArray, np.ndarray]:
 def _sine_of(g: FloatArray, e: FloatArray) -> tuple[FloatArray, np.ndarray]:
     """:func:`sine` from ``grad r_S`` and ``q - q*``."""
     cross = g[..., 0] * e[..., 1] - g[..., 1] * e[..., 0]
-    norm = np.linalg.norm(g, axis=-1) * np.linalg.norm(e, axis=-1)
+    norm = planar_norm(g) * planar_norm(e)
     with np.errstate(invalid="ignore", divide="ignore"):
         s = np.where(norm > 0, cross / np.where(norm > 0, norm, 1.0), 0.0)
     opposed = (np.einsum("...i,...i->...", g, e) < 0) & (norm > 0)
@@ -168,41 +171,231 @@ def shape_groups(grids: list[FloatArray]) -> dict[tuple[int, int], list[int]]:
     return groups
 
 
+def _stack_index(offsets: np.ndarray, members: np.ndarray, size: int) -> slice | np.ndarray:
+    """Index of the nodes of the grids ``members`` (each ``size`` nodes, starting at ``offsets``) in the
+    concatenated nodes, grid after grid: a slice when they are consecutive (a map's congruent pairs),
+    else an index array ``(len(members), size)``."""
+    start = offsets[members]
+    if np.all(start == start[0] + size * np.arange(members.size)):
+        return slice(int(start[0]), int(start[0]) + size * members.size)
+    return np.asarray(start[:, None] + np.arange(size)[None, :])
+
+
+def local_minima(values: FloatArray) -> np.ndarray:
+    """Mask of the finite entries of ``values`` ``(P, ny, nx)`` no larger than any of their (up to) 8
+    neighbours in the same ``(ny, nx)`` grid.
+
+    No larger than its 8 neighbours is no larger than the least of its 3 x 3 block (itself included),
+    which is taken along ``x``, then along ``y``: comparisons only, the same tests as one per neighbour.
+    """
+    p, ny, nx = values.shape
+    val = np.full((p, ny + 2, nx + 2), np.inf)
+    val[:, 1:-1, 1:-1] = values
+    rows = np.minimum(np.minimum(val[:, :, :-2], val[:, :, 1:-1]), val[:, :, 2:])
+    block = np.minimum(np.minimum(rows[:, :-2], rows[:, 1:-1]), rows[:, 2:])
+    return np.asarray(np.isfinite(values) & (values <= block))
+
+
+def _concat(grids: list[FloatArray]) -> FloatArray:
+    """The nodes of ``grids`` ``(ny, nx, 2)``, grid after grid, row-major: ``(N, 2)``."""
+    return np.concatenate([g.reshape(-1, 2) for g in grids])
+
+
 def grid_minima_many(
-    field: SceneField, grids: list[FloatArray], k: float, node_terms: tuple[np.ndarray, FloatArray] | None = None
+    field: SceneField,
+    grids: list[FloatArray],
+    k: float,
+    node_terms: tuple[np.ndarray, FloatArray] | None = None,
+    nodes: FloatArray | None = None,
 ) -> list[FloatArray]:
     """Nodes of each grid ``(ny, nx, 2)`` where ``|grad phi_k|^2`` is no larger than at its 8 neighbours
     (non-free nodes count as ``+inf``), the gradients of all grids evaluated in one batch (or taken from
-    ``node_terms``, ``field.free_and_gradient`` of the concatenated nodes)."""
-    flat = np.concatenate([g.reshape(-1, 2) for g in grids])
+    ``node_terms``, ``field.free_and_gradient`` of the concatenated nodes ``nodes``)."""
+    flat = _concat(grids) if nodes is None else nodes
     free, grad_r = field.free_and_gradient(flat) if node_terms is None else node_terms
-    sq = np.full(flat.shape[0], np.inf)
-    if free.any():
-        g = 2.0 * k * (flat[free] - field.goal) + grad_r[free]
-        sq[free] = np.einsum("bi,bi->b", g, g)
+    # every node at once (nan where not free, then +inf): the same arithmetic per node as on the free ones
+    g = 2.0 * k * (flat - field.goal) + grad_r
+    sq = np.where(free, g[:, 0] * g[:, 0] + g[:, 1] * g[:, 1], np.inf)
     offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g in grids])
     out: list[FloatArray] = [np.zeros((0, 2))] * len(grids)
     # grids of one shape (a map's congruent pairs) are compared as one stack: the same node tests
     for shape, members in shape_groups(grids).items():
         ny, nx = shape
-        val = np.full((len(members), ny + 2, nx + 2), np.inf)
-        for row, n in enumerate(members):
-            val[row, 1:-1, 1:-1] = sq[offsets[n] : offsets[n + 1]].reshape(ny, nx)
-        centre = val[:, 1:-1, 1:-1]
-        is_min = np.isfinite(centre)
-        for dy in (-1, 0, 1):
-            for dx in (-1, 0, 1):
-                if dy or dx:
-                    is_min &= centre <= val[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+        is_min = local_minima(
+            sq[_stack_index(offsets, np.asarray(members, dtype=np.intp), ny * nx)].reshape(-1, ny, nx)
+        )
         for row, n in enumerate(members):
             out[n] = grids[n][is_min[row]]
     return out
+
+
+GridTables = tuple[FloatArray, FloatArray, FloatArray, np.ndarray]
+
+
+def grid_tables(field: SceneField, grids: list[FloatArray]) -> GridTables | None:
+    """One obstacle table per grid ``(ny, nx, 2)`` valid at all its nodes and on every edge between them
+    (:meth:`~rantzer_envs.audit.index.ZoneIndex.box_tables` of each grid's bounding box), or None without
+    an index."""
+    if field.index is None:
+        return None
+    # a grid is a (rotated) lattice c + u u_hat + v v_hat: its extreme coordinates are at its corners (to
+    # rounding, which the tables' margin covers)
+    corners = np.stack([g[[0, 0, -1, -1], [0, -1, 0, -1]] for g in grids])
+    return field.index.box_tables(corners.min(axis=1), corners.max(axis=1))
+
+
+def grid_terms(
+    field: SceneField, grids: list[FloatArray], tables: GridTables, nodes: FloatArray | None = None
+) -> tuple[np.ndarray, FloatArray]:
+    """``field.free_and_gradient`` of the concatenated nodes of ``grids`` (``nodes``, if at hand), each grid
+    evaluated with its own table from :func:`grid_tables` (the same terms in the same order as the
+    per-point lookup of the index, so the same numbers, without looking every node up)."""
+    flat = _concat(grids) if nodes is None else nodes
+    counts = np.array([g.shape[0] * g.shape[1] for g in grids], dtype=np.intp)
+    cx, cy, r, valid = (np.repeat(t, counts, axis=0) for t in tables)
+    free, _value, grad, _hess = ncore.gathered_repulsion_xy(flat, cx, cy, r, valid, field.scene.repulsion, 1)
+    return free, grad
+
+
+@dataclass(frozen=True)
+class EdgeScan:
+    """What :func:`scan_edges` found on a run of grids, before the bisection.
+
+    Attributes
+    ----------
+    zeros : list of ndarray
+        Per grid, the nodes where the sine vanishes exactly.
+    a, b : ndarray, shape (E, 2)
+        Ends of the grid edges to bisect; ``sa`` ``(E,)`` the sine at ``a``.
+    owner : ndarray of int, shape (E,)
+        ``2 n + d``: the grid ``n`` and direction ``d`` (0: ``x`` edges, 1: ``y`` edges) of each edge.
+    tables : tuple of ndarray, optional
+        Per edge, an obstacle table valid on the whole edge (``(E, K)`` each), or None.
+    """
+
+    zeros: list[FloatArray]
+    a: FloatArray
+    b: FloatArray
+    sa: FloatArray
+    owner: np.ndarray
+    tables: GridTables | None
+
+    def points(self, roots: FloatArray) -> list[FloatArray]:
+        """Per grid the points of ``Gamma``: exact zeros, roots on the ``x`` edges, roots on the ``y`` edges
+        (``roots`` ``(E, 2)``: the bisected edges, in order)."""
+        pieces = [[z] for z in self.zeros]
+        if self.owner.size:
+            order = np.argsort(self.owner, kind="stable")
+            roots, owner = roots[order], self.owner[order]
+            bounds = np.searchsorted(owner, np.arange(2 * len(pieces) + 1))
+            for n, piece in enumerate(pieces):
+                for d in range(2):
+                    piece.append(roots[bounds[2 * n + d] : bounds[2 * n + d + 1]])
+        return [np.concatenate(p).reshape(-1, 2) for p in pieces]
+
+
+def scan_edges(
+    field: SceneField,
+    grids: list[tuple[FloatArray, np.ndarray]],
+    node_terms: tuple[np.ndarray, FloatArray] | None = None,
+    tables: GridTables | None = None,
+    nodes: FloatArray | None = None,
+) -> EdgeScan:
+    """The exact zeros and the edges to bisect of :func:`alignment_points_many` (same arguments)."""
+    flat = _concat([g for g, _ in grids]) if nodes is None else nodes
+    region = np.concatenate([r.ravel() for _, r in grids])
+    valid = region.copy()
+    s = np.zeros(flat.shape[0])
+    opposed = np.zeros(flat.shape[0], dtype=bool)
+    if node_terms is not None:
+        # every node at once, then kept where valid: per node the same arithmetic as on the valid ones alone
+        valid &= node_terms[0]
+        s_all, op_all = _sine_of(node_terms[1], flat - field.goal)
+        s = np.where(valid, s_all, 0.0)
+        opposed = op_all & valid
+    elif region.any():
+        free, grad = field.free_and_gradient(flat[region])
+        valid[region] = free
+        inner = np.flatnonzero(region)[free]
+        s[inner], opposed[inner] = _sine_of(grad[free], flat[inner] - field.goal)
+    zeros: list[FloatArray] = [np.zeros((0, 2))] * len(grids)
+    ends_a, ends_b, signs, owners = [], [], [], []
+    offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g, _ in grids])
+    # grids of one shape (a map's congruent pairs) are scanned as one stack; per grid the points come
+    # in the same (row-major) order as a scan of that grid alone
+    for (ny, nx), members in shape_groups([g for g, _ in grids]).items():
+        first = np.asarray(members, dtype=np.intp)
+        take: slice | np.ndarray = _stack_index(offsets, first, ny * nx)
+        v = valid[take].reshape(-1, ny, nx)
+        sg = s[take].reshape(-1, ny, nx)
+        op = opposed[take].reshape(-1, ny, nx)
+        stack = flat[take].reshape(-1, ny, nx, 2)
+        zero = v & op & (sg == 0)
+        for n, pts in zip(members, np.split(stack[zero], np.cumsum(zero.reshape(len(members), -1).sum(1))[:-1])):
+            zeros[n] = pts
+        for d, (a_sl, b_sl) in enumerate(_EDGES):
+            a_st, b_st = (slice(None), *a_sl), (slice(None), *b_sl)
+            edge = v[a_st] & v[b_st] & (sg[a_st] * sg[b_st] < 0) & (op[a_st] | op[b_st])
+            if edge.any():
+                ends_a.append(stack[a_st][edge])
+                ends_b.append(stack[b_st][edge])
+                signs.append(sg[a_st][edge])
+                owners.append(np.repeat(2 * first + d, edge.reshape(len(members), -1).sum(1)))
+    if not ends_a:
+        empty = np.zeros((0, 2))
+        return EdgeScan(zeros, empty, empty, np.zeros(0), np.zeros(0, dtype=np.intp), None)
+    owner = np.concatenate(owners)
+    segment: GridTables | None = None
+    if tables is not None:
+        grid = owner // 2
+        segment = (tables[0][grid], tables[1][grid], tables[2][grid], tables[3][grid])
+    return EdgeScan(zeros, np.concatenate(ends_a), np.concatenate(ends_b), np.concatenate(signs), owner, segment)
+
+
+def bisect_scans(field: SceneField, scans: list[EdgeScan], limit: int = BISECT_BATCH) -> list[FloatArray]:
+    """The roots ``(E_i, 2)`` of the edges of every scan, bisected together in runs of at most ``limit``
+    edges (each edge's halvings are independent of the others: the same roots as scan by scan, with the
+    per-call overhead of the 45 halvings paid once per run instead of once per scan)."""
+    sizes = [sc.a.shape[0] for sc in scans]
+    out: list[FloatArray] = []
+    for run in chunked(sizes, limit):
+        parts = [scans[n] for n in run if sizes[n]]
+        if not parts:
+            out += [np.zeros((0, 2)) for _ in run]
+            continue
+        tables: GridTables | None = None
+        if all(sc.tables is not None for sc in parts):
+            tabs = [sc.tables for sc in parts]
+            width = max(t[0].shape[1] for t in tabs if t is not None)
+            tables = tuple(  # type: ignore[assignment]
+                np.concatenate([_widen(t[col], width) for t in tabs if t is not None]) for col in range(4)
+            )
+        roots = _bisect(
+            field,
+            np.concatenate([sc.a for sc in parts]),
+            np.concatenate([sc.b for sc in parts]),
+            np.concatenate([sc.sa for sc in parts]),
+            tables,
+        )
+        pieces = iter(np.split(roots, np.cumsum([sc.a.shape[0] for sc in parts])[:-1]))
+        out += [next(pieces) if sizes[n] else np.zeros((0, 2)) for n in run]
+    return out
+
+
+def _widen(table: np.ndarray, width: int) -> np.ndarray:
+    """``table`` ``(E, K)`` padded to ``(E, width)`` with invalid entries (False, or 0.0)."""
+    if table.shape[1] == width:
+        return table
+    pad = np.zeros((table.shape[0], width - table.shape[1]), dtype=table.dtype)
+    return np.concatenate([table, pad], axis=1)
 
 
 def alignment_points_many(
     field: SceneField,
     grids: list[tuple[FloatArray, np.ndarray]],
     node_terms: tuple[np.ndarray, FloatArray] | None = None,
+    tables: GridTables | None = None,
+    nodes: FloatArray | None = None,
 ) -> list[FloatArray]:
     """Points of ``Gamma`` on each grid ``(ny, nx, 2)`` restricted to its region ``(ny, nx)``.
 
@@ -211,65 +404,32 @@ def alignment_points_many(
     suffices: across a narrow gap ``grad r_S`` turns so fast that the far end of an edge crossing
     ``Gamma`` can already point with ``q - q*``; roots that are not opposed are dropped later). Per grid
     the points come as: exact zeros, roots on the ``x`` edges, roots on the ``y`` edges. ``node_terms``:
-    ``field.free_and_gradient`` of every node of the grids (concatenated), if already computed.
+    ``field.free_and_gradient`` of every node of the grids (concatenated), if already computed; ``tables``:
+    :func:`grid_tables` of the grids, for the bisection (else each segment gets its own table); ``nodes``:
+    the concatenated nodes, if at hand.
     """
     if not grids:
         return []
-    flat = np.concatenate([g.reshape(-1, 2) for g, _ in grids])
-    region = np.concatenate([r.ravel() for _, r in grids])
-    valid = region.copy()
-    s = np.zeros(flat.shape[0])
-    opposed = np.zeros(flat.shape[0], dtype=bool)
-    if region.any():
-        if node_terms is None:
-            free, grad = field.free_and_gradient(flat[region])
-        else:
-            free, grad = node_terms[0][region], node_terms[1][region]
-        valid[region] = free
-        inner = np.flatnonzero(region)[free]
-        s[inner], opposed[inner] = _sine_of(grad[free], flat[inner] - field.goal)
-    pieces: list[list[FloatArray]] = [[] for _ in grids]
-    ends_a, ends_b, signs, owners = [], [], [], []
-    offsets = np.cumsum([0] + [g.shape[0] * g.shape[1] for g, _ in grids])
-    # grids of one shape (a map's congruent pairs) are scanned as one stack; per grid the points come
-    # in the same (row-major) order as a scan of that grid alone
-    for (ny, nx), members in shape_groups([g for g, _ in grids]).items():
-        first = np.asarray(members, dtype=np.intp)
-        take = offsets[first][:, None] + np.arange(ny * nx)[None, :]
-        v = valid[take].reshape(-1, ny, nx)
-        sg = s[take].reshape(-1, ny, nx)
-        op = opposed[take].reshape(-1, ny, nx)
-        nodes = flat[take].reshape(-1, ny, nx, 2)
-        zero = v & op & (sg == 0)
-        for n, pts in zip(members, np.split(nodes[zero], np.cumsum(zero.reshape(len(members), -1).sum(1))[:-1])):
-            pieces[n].append(pts)
-        for d, (a_sl, b_sl) in enumerate(_EDGES):
-            a_st, b_st = (slice(None), *a_sl), (slice(None), *b_sl)
-            edge = v[a_st] & v[b_st] & (sg[a_st] * sg[b_st] < 0) & (op[a_st] | op[b_st])
-            if edge.any():
-                ends_a.append(nodes[a_st][edge])
-                ends_b.append(nodes[b_st][edge])
-                signs.append(sg[a_st][edge])
-                owners.append(np.repeat(2 * first + d, edge.reshape(len(members), -1).sum(1)))
-    if ends_a:
-        a, b, sa = np.concatenate(ends_a), np.concatenate(ends_b), np.concatenate(signs)
-        roots, owner = _bisect(field, a, b, sa), np.concatenate(owners)
-        order = np.argsort(owner, kind="stable")
-        roots, owner = roots[order], owner[order]
-        bounds = np.searchsorted(owner, np.arange(2 * len(grids) + 1))
-        for n in range(len(grids)):
-            for d in range(2):
-                pieces[n].append(roots[bounds[2 * n + d] : bounds[2 * n + d + 1]])
-    return [np.concatenate(p).reshape(-1, 2) for p in pieces]
+    scan = scan_edges(field, grids, node_terms, tables, nodes)
+    roots = _bisect(field, scan.a, scan.b, scan.sa, scan.tables) if scan.owner.size else np.zeros((0, 2))
+    return scan.points(roots)
 
 
-def _bisect(field: SceneField, a: FloatArray, b: FloatArray, sa: FloatArray) -> FloatArray:
+def _bisect(
+    field: SceneField, a: FloatArray, b: FloatArray, sa: FloatArray, tables: GridTables | None = None
+) -> FloatArray:
     """Roots of the sine on the segments ``a -> b`` ``(E, 2)`` by ``BISECTIONS`` halvings (``sa``: the sine
     at ``a``). With an index, each segment keeps one obstacle table for all its midpoints (the same terms
-    in the same order as a per-point lookup, so the same numbers)."""
+    in the same order as a per-point lookup, so the same numbers): ``tables`` (per segment, ``(E, K)`` each,
+    valid on the whole segment) or the index's segment tables."""
     index = field.index
     fixed = np.zeros(a.shape[0], dtype=bool)
-    if index is not None:
+    every = False
+    if tables is not None:
+        cx, cy, r, v = tables
+        fixed = np.ones(a.shape[0], dtype=bool)
+        every = True
+    elif index is not None:
         c, r, v, fixed = index.segment_tables(a, b)
         every = bool(fixed.all())
         if not every:
@@ -306,12 +466,21 @@ def evaluate_alignment(
     if points.shape[0] == 0:
         empty = AlignmentSample.concat([])
         return (empty, np.zeros(0, dtype=bool)) if return_mask else empty
-    free, grad = field.free_and_gradient(points)
+    if field.index is None:
+        free, grad = field.free_and_gradient(points)
+    else:
+        # one pass of the local kernel for the gradient and the Hessian (per point the same numbers)
+        _lead, free, _v, grad, hess_r = field.local_terms(points, 2)
     _s, opposed = _sine_of(grad, points - field.goal)
     keep = opposed & free
     points = points[keep]
-    k = field.alignment_gain(points)
-    w = np.asarray(np.linalg.eigvalsh(field.hessian(points, k)), dtype=np.float64)
+    if field.index is None:
+        k = field.alignment_gain(points)
+        hess = field.hessian(points, k)
+    else:
+        k = field.alignment_gain(points, grad[keep])
+        hess = 2.0 * k[..., None, None] * np.eye(2) + hess_r[keep]
+    w = np.asarray(np.linalg.eigvalsh(hess), dtype=np.float64)
     sample = AlignmentSample(points, k, w[:, 0])
     return (sample, keep) if return_mask else sample
 

@@ -19,10 +19,13 @@ from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.gamma import (
     CHUNK_NODES,
     AlignmentSample,
-    alignment_points_many,
+    bisect_scans,
     evaluate_alignment,
     grid_minima_many,
+    grid_tables,
+    grid_terms,
     pair_grid,
+    scan_edges,
 )
 from rantzer_envs.audit.index import IntArray, ZoneIndex, cluster_labels, overlapping_pairs
 from rantzer_envs.core.profile import FloatArray
@@ -92,7 +95,10 @@ class AuditGeometry:
             return list(cached)  # type: ignore[call-overload]
         out: list[FloatArray] = []
         for batch in self.pair_batches():
-            out += grid_minima_many(self.field, [g for _, g, _r in batch], k)
+            grids = [g for _, g, _r in batch]
+            tables = grid_tables(self.field, grids)
+            terms = None if tables is None else grid_terms(self.field, grids, tables)
+            out += grid_minima_many(self.field, grids, k, terms)
         return out
 
     def gamma(self) -> tuple[AlignmentSample, IntArray]:
@@ -102,16 +108,25 @@ class AuditGeometry:
             parts, owners = [], []
             gains: tuple[float, ...] = self._cache.get("prefetch", ())  # type: ignore[assignment]
             minima: dict[float, list[FloatArray]] = {k: [] for k in gains}
+            runs, scans = [], []
             for batch in self.pair_batches():
+                grids = [g for _, g, _r in batch]
+                nodes = np.concatenate([g.reshape(-1, 2) for g in grids])
+                tables = grid_tables(self.field, grids)
                 terms = None
                 if gains:
-                    terms = self.field.free_and_gradient(np.concatenate([g.reshape(-1, 2) for _, g, _r in batch]))
+                    if tables is None:
+                        terms = self.field.free_and_gradient(nodes)
+                    else:
+                        terms = grid_terms(self.field, grids, tables, nodes)
                     for k in gains:
-                        minima[k] += grid_minima_many(self.field, [g for _, g, _r in batch], k, terms)
-                found = alignment_points_many(self.field, [(g, r) for _, g, r in batch], terms)
-                pair_of = np.concatenate(
-                    [np.full(p.shape[0], n, dtype=np.intp) for (n, _g, _r), p in zip(batch, found)]
-                )
+                        minima[k] += grid_minima_many(self.field, grids, k, terms, nodes)
+                scans.append(scan_edges(self.field, [(g, r) for _, g, r in batch], terms, tables, nodes))
+                runs.append([n for n, _g, _r in batch])
+            # the edges of every lens bisected together: the same roots, the halvings' overhead paid once
+            for pairs, scan, roots in zip(runs, scans, bisect_scans(self.field, scans)):
+                found = scan.points(roots)
+                pair_of = np.concatenate([np.full(p.shape[0], n, dtype=np.intp) for n, p in zip(pairs, found)])
                 sample, kept = evaluate_alignment(self.field, np.concatenate(found), return_mask=True)
                 parts.append(sample)
                 owners.append(pair_of[kept])

@@ -66,12 +66,74 @@ class FlowResult:
         return self.outcome == FlowOutcome.CONVERGED
 
 
+def _row_norms(v: FloatArray) -> FloatArray:
+    """``np.linalg.norm(v, axis=1)`` of ``(B, n)``; for ``n = 2`` the same arithmetic, ``sqrt(x x + y y)``, without
+    numpy's reduction over a length-2 axis (the same numbers, cheaper)."""
+    if v.shape[1] == 2:
+        x, y = v[:, 0], v[:, 1]
+        return np.asarray(np.sqrt(x * x + y * y), dtype=np.float64)
+    return np.asarray(np.linalg.norm(v, axis=1), dtype=np.float64)
+
+
 def _implicit_direction(grad: FloatArray, hess: FloatArray, dt: float) -> FloatArray:
     """``-(I + dt H_+)^{-1} grad`` for ``grad (B, n)``, ``hess (B, n, n)``."""
     w, v = np.linalg.eigh(hess)
     w = np.maximum(w, 0.0)
     coords = np.einsum("bji,bj->bi", v, grad) / (1.0 + dt * w)
     return -np.einsum("bij,bj->bi", v, coords)
+
+
+def _eigen_2x2(hess: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Eigenvalues ``lo <= hi`` ``(B,)`` of symmetric ``hess (B, 2, 2)`` and the unit eigenvector ``(x, y)`` of
+    ``hi`` (that of ``lo`` is ``(-y, x)``), in closed form.
+
+    As LAPACK's ``dlaev2``: the eigenvalue of larger magnitude is ``(a + c -+ hypot(a - c, 2 b)) / 2`` (the
+    sign of ``a + c``, no cancellation) and the other one ``det / that``, written
+    ``(a_max / w) a_min - (b / w) b``, accurate even when the two differ by many orders of magnitude. With
+    ``h = (a - c) / 2`` and ``r = hypot(h, b)``, the eigenvector of ``hi`` is ``(r + h, b)`` for ``h >= 0`` and
+    ``(b, r - h)`` otherwise (the larger component is ``r + |h|``, so neither cancels); ``(1, 0)`` for a
+    multiple of ``I``.
+    """
+    a, b, c = hess[:, 0, 0], hess[:, 0, 1], hess[:, 1, 1]
+    total = a + c
+    rt = np.hypot(a - c, 2.0 * b)
+    big = 0.5 * np.where(total < 0, total - rt, total + rt)
+    a_max = np.where(np.abs(a) > np.abs(c), a, c)
+    a_min = np.where(np.abs(a) > np.abs(c), c, a)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        other = np.where(big != 0, (a_max / big) * a_min - (b / big) * b, 0.0)
+    other = np.where(total == 0, -0.5 * rt, other)
+    big = np.where(total == 0, 0.5 * rt, big)
+    lo, hi = np.minimum(big, other), np.maximum(big, other)
+    half = 0.5 * (a - c)
+    r = np.hypot(half, b)
+    lead = r + np.abs(half)
+    up = half >= 0
+    x = np.where(up, lead, b)
+    y = np.where(up, b, lead)
+    n = np.hypot(x, y)
+    flat = n == 0
+    inv = 1.0 / np.where(flat, 1.0, n)
+    return lo, hi, np.where(flat, 1.0, x * inv), y * inv
+
+
+def eigh_2x2(hess: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """:func:`numpy.linalg.eigh` of symmetric ``(B, 2, 2)`` matrices in closed form: eigenvalues ``(B, 2)``
+    ascending and unit eigenvectors as columns ``(B, 2, 2)`` (each up to its sign)."""
+    h = np.asarray(hess, dtype=np.float64).reshape(-1, 2, 2)
+    lo, hi, x, y = _eigen_2x2(h)
+    v = np.stack([np.stack([-y, x], axis=-1), np.stack([x, y], axis=-1)], axis=-1)
+    return np.stack([lo, hi], axis=-1), v
+
+
+def _implicit_direction_2x2(grad: FloatArray, hess: FloatArray, dt: float) -> FloatArray:
+    """:func:`_implicit_direction` for planar states with the closed-form eigen-solve of :func:`eigh_2x2`
+    (a few array operations instead of one LAPACK call per matrix; the same direction to rounding)."""
+    lo, hi, x, y = _eigen_2x2(hess)
+    g0, g1 = grad[:, 0], grad[:, 1]
+    c_hi = (x * g0 + y * g1) / (1.0 + dt * np.maximum(hi, 0.0))
+    c_lo = (x * g1 - y * g0) / (1.0 + dt * np.maximum(lo, 0.0))
+    return -np.stack([c_hi * x - c_lo * y, c_hi * y + c_lo * x], axis=1)
 
 
 def flow_step(
@@ -82,6 +144,7 @@ def flow_step(
     dt: float,
     max_speed: float,
     free_fn: MaskFn | None = None,
+    closed_form: bool = False,
 ) -> tuple[FloatArray, FloatArray]:
     """One step of :func:`integrate_flow` for ``B`` states (inputs are not modified).
 
@@ -100,6 +163,9 @@ def flow_step(
         Step length in time and the speed cap.
     free_fn : callable, optional
         ``(B, *S) -> (B,)`` True in free space.
+    closed_form : bool
+        With ``n = 2``, solve with the closed-form :func:`eigh_2x2` instead of :func:`numpy.linalg.eigh`
+        (cheaper from a few dozen states on, dearer for one; the same step to rounding).
 
     Returns
     -------
@@ -107,9 +173,14 @@ def flow_step(
         ``q + dq`` and ``dq``.
     """
     g = np.asarray(grad, dtype=np.float64).reshape(q.shape[0], -1)
-    direction = _implicit_direction(g, hess, dt) if hess is not None else -g
+    if hess is None:
+        direction = -g
+    elif closed_form and g.shape[1] == 2:
+        direction = _implicit_direction_2x2(g, np.asarray(hess, dtype=np.float64), dt)
+    else:
+        direction = _implicit_direction(g, hess, dt)
     cap = max_speed * dt
-    speed = np.linalg.norm(direction, axis=1)
+    speed = _row_norms(direction)
     scale = np.where(speed * dt > cap, cap / np.maximum(speed * dt, 1e-300), 1.0)
     delta = (direction * (dt * scale)[:, None]).reshape(q.shape)
     new = q + delta
@@ -159,7 +230,8 @@ def integrate_flow(
         A start whose speed stays below this for ``patience`` consecutive steps away from the goal
         set is :attr:`FlowOutcome.STALLED` (a trap, or a saddle it could not leave).
     hess_fn : callable, optional
-        ``(B, *S) -> (B, n, n)`` Hessian (``n = prod(S)``); enables linearly implicit steps.
+        ``(B, *S) -> (B, n, n)`` Hessian (``n = prod(S)``); enables linearly implicit steps (planar states
+        solved in closed form, :func:`eigh_2x2`).
     free_fn : callable, optional
         ``(B, *S) -> (B,)`` True in free space; steps leaving it are halved (up to 30 times).
     record_every : int
@@ -196,9 +268,15 @@ def integrate_flow(
             break
         qa = q[idx]
         new, delta = flow_step(
-            qa, grad_fn(qa), None if hess_fn is None else hess_fn(qa), dt=dt, max_speed=max_speed, free_fn=free_fn
+            qa,
+            grad_fn(qa),
+            None if hess_fn is None else hess_fn(qa),
+            dt=dt,
+            max_speed=max_speed,
+            free_fn=free_fn,
+            closed_form=True,
         )
-        moved = np.linalg.norm(delta.reshape(idx.size, -1), axis=1)
+        moved = _row_norms(delta.reshape(idx.size, -1))
         q[idx] = new
         path[idx] += moved
         steps[idx] += 1

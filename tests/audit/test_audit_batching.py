@@ -7,7 +7,19 @@ import numpy as np
 import pytest
 
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.gamma import alignment_points_many, graded_axis, grid_minima_many, pair_grid
+from rantzer_envs.audit.gamma import (
+    AlignmentSample,
+    alignment_points_many,
+    bisect_scans,
+    evaluate_alignment,
+    graded_axis,
+    grid_minima_many,
+    grid_tables,
+    grid_terms,
+    local_minima,
+    pair_grid,
+    scan_edges,
+)
 from rantzer_envs.audit.geometry import AuditGeometry
 from rantzer_envs.audit.index import ZoneIndex
 from rantzer_envs.audit.newton import LEVELS, _backtrack
@@ -114,3 +126,103 @@ def test_staged_line_search_takes_the_first_acceptable_level():
     np.testing.assert_array_equal(accepted, good.any(axis=1))
     np.testing.assert_array_equal(t[accepted], ts[np.argmax(good, axis=1)][accepted])
     assert 0 < accepted.sum() < n and np.any(np.argmax(good, axis=1)[accepted] >= 4)
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
+def test_per_grid_tables_give_the_numbers_of_the_per_point_lookup(scene):
+    """Lens grids evaluated with one obstacle table per grid (nodes and bisections) against the index's
+    per-point and per-segment lookups: the same free masks, gradients, grid minima and points of ``Gamma``."""
+    geo = AuditGeometry.of(scene)
+    field = geo.field
+    lens = [pair_grid(scene, i, j) for i, j in geo.pairs]
+    grids = [g for g, _ in lens]
+    tables = grid_tables(field, grids)
+    assert tables is not None
+    flat = np.concatenate([g.reshape(-1, 2) for g in grids])
+    free, grad = grid_terms(field, grids, tables)
+    free_ref, grad_ref = field.free_and_gradient(flat)
+    np.testing.assert_array_equal(free, free_ref)
+    np.testing.assert_array_equal(grad, grad_ref)
+    for k in (0.05, 0.2):
+        for a, b in zip(grid_minima_many(field, grids, k, (free, grad)), grid_minima_many(field, grids, k)):
+            np.testing.assert_array_equal(a, b)
+    fast = alignment_points_many(field, lens, (free, grad), tables)
+    plain = alignment_points_many(field, lens)
+    assert sum(p.shape[0] for p in plain) > 0
+    for a, b in zip(fast, plain):
+        np.testing.assert_array_equal(a, b)
+    # a grid's table lists every obstacle whose zone holds one of its nodes
+    for n, g in enumerate(grids):
+        valid = tables[3][n]
+        listed = set(zip(tables[0][n][valid].tolist(), tables[1][n][valid].tolist()))
+        beta = scene.betas(g.reshape(-1, 2))
+        inside = np.flatnonzero(np.any(beta < scene.repulsion.d, axis=0))
+        assert {tuple(c) for c in scene.centers[inside].tolist()} <= listed
+
+
+def _minima_by_neighbour(values: np.ndarray) -> np.ndarray:
+    """One comparison per neighbour (the plain form of ``local_minima``)."""
+    p, ny, nx = values.shape
+    val = np.full((p, ny + 2, nx + 2), np.inf)
+    val[:, 1:-1, 1:-1] = values
+    is_min = np.isfinite(values)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy or dx:
+                is_min &= values <= val[:, 1 + dy : ny + 1 + dy, 1 + dx : nx + 1 + dx]
+    return is_min
+
+
+def test_block_minima_are_the_neighbour_minima():
+    rng = np.random.default_rng(4)
+    for shape in [(3, 40, 57), (1, 1, 1), (2, 1, 9), (4, 7, 2)]:
+        values = rng.integers(0, 4, size=shape).astype(np.float64)  # many ties
+        values[rng.random(shape) < 0.1] = np.inf
+        values[rng.random(shape) < 0.02] = np.nan
+        np.testing.assert_array_equal(local_minima(values), _minima_by_neighbour(values))
+        smooth = rng.normal(size=shape).cumsum(axis=1).cumsum(axis=2)
+        assert local_minima(smooth).any()
+        np.testing.assert_array_equal(local_minima(smooth), _minima_by_neighbour(smooth))
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
+def test_bisecting_every_lens_together_gives_gamma_batch_by_batch(scene):
+    """``AuditGeometry.gamma`` bisects the edges of all lens grids in shared runs: the same sample of
+    ``Gamma`` (points, gains, eigenvalues, owners) as bisecting each batch of grids on its own."""
+    geo = AuditGeometry.of(scene)
+    sample, owner = geo.gamma()
+    parts, owners = [], []
+    for batch in geo.pair_batches(limit=20_000):  # small batches: many runs of the old kind
+        found = alignment_points_many(geo.field, [(g, r) for _, g, r in batch])
+        pair_of = np.concatenate([np.full(p.shape[0], n, dtype=np.intp) for (n, _g, _r), p in zip(batch, found)])
+        part, kept = evaluate_alignment(geo.field, np.concatenate(found), return_mask=True)
+        parts.append(part)
+        owners.append(pair_of[kept])
+    ref = AlignmentSample.concat(parts)
+    assert sample.points.shape[0] > 0
+    np.testing.assert_array_equal(sample.points, ref.points)
+    np.testing.assert_array_equal(sample.gains, ref.gains)
+    np.testing.assert_array_equal(sample.min_eigenvalue, ref.min_eigenvalue)
+    np.testing.assert_array_equal(owner, np.concatenate(owners))
+    # and in runs smaller than one batch
+    grids = [(g, r) for _, g, r in next(iter(geo.pair_batches()))]
+    scan = scan_edges(geo.field, grids)
+    small = bisect_scans(geo.field, [scan, scan_edges(geo.field, grids[:1])], limit=max(1, scan.a.shape[0] // 3))
+    assert scan.a.shape[0] >= 3
+    for a, b in zip(scan.points(small[0]), alignment_points_many(geo.field, grids)):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
+def test_one_kernel_pass_for_the_alignment_sample(scene):
+    """``evaluate_alignment`` takes the gradient and the Hessian from one pass of the local kernel: the same
+    gains and eigenvalues as the field's own ``alignment_gain`` and ``hessian``."""
+    geo = AuditGeometry.of(scene)
+    lens = [pair_grid(scene, i, j) for i, j in geo.pairs]
+    points = np.concatenate(alignment_points_many(geo.field, lens))
+    sample, keep = evaluate_alignment(geo.field, points, return_mask=True)
+    assert keep.sum() > 0
+    k = geo.field.alignment_gain(points[keep])
+    np.testing.assert_array_equal(sample.gains, k)
+    w = np.linalg.eigvalsh(geo.field.hessian(points[keep], k))[:, 0]
+    np.testing.assert_array_equal(sample.min_eigenvalue, w)
