@@ -1,6 +1,6 @@
 # PPO hyperparameters, keyed by env id (rl-zoo style). Numbers are YAML numbers: write 3.0e-4, not 3e-4.
-# The default env of train.py. No checkpoint trained on it yet: the RantzerNav-v0 block with MlpPolicy
-# (GoalFramePolicy decodes the v0 table only; v1 adds the wall rows).
+# The default env of train.py: the RantzerNav-v0 block with MlpPolicy (no checkpoint trained from it; the
+# shipped v1 checkpoints are PPO from scratch with GoalFramePolicy: ppo-scratch.yml and ppo-trap.yml).
 RantzerNav-v1:
   n_timesteps: 4000000
   n_envs: 32

@@ -14,7 +14,8 @@ A file maps env ids (``RantzerNav-v0``, ``formation:square``) to one block each:
       pretrain: {iterations: 16} # optional DAgger warm start (rantzer_envs.sb3.imitation.PretrainConfig)
       ...                        # any algorithm argument listed in ALGO_KEYS
 
-``policy`` is ``MlpPolicy`` or ``GoalFramePolicy`` (:mod:`rantzer_envs.sb3.goal_frame`, PPO only).
+``policy`` is ``MlpPolicy`` or ``GoalFramePolicy`` (:mod:`rantzer_envs.sb3.goal_frame`, PPO only; it reads the
+``RantzerNav-v0`` table and the ``RantzerNav-v1`` table with its wall rows).
 
 Numbers must be YAML numbers: ``3e-4`` is a *string* in YAML 1.1 (write ``3.0e-4``) and is rejected with a
 message saying so. Unknown keys are errors.
