@@ -1,9 +1,11 @@
 """The shipped checkpoints load, are small, carry metadata, and pass `rantzer bench` above stated floors.
 
-Floors (deliberately below the figures in baselines/README.md, which use 200 episodes; these runs use few):
-navigation success >= 85% and collisions <= 10% on 20 random-suite episodes (``rantzer bench --seed 0``: reset
-seeds 1_000_000..1_000_019 of the evaluation stream, those the README figures were measured on),
-the from-scratch navigation PPO success >= 65% there, formation ``square`` success >= 80% on 10 episodes.
+The floors follow the figures in baselines/README.md: on the first 20 episodes of a suite (``rantzer bench
+--seed 0``: reset seeds 1_000_000..1_000_019 of the evaluation stream, the first of those the README figures
+were measured on) each floor is the measured count of those 20 episodes, so a checkpoint that got worse
+fails. RantzerNav-v0: the DAgger-warm-started PPO and the from-scratch PPO on the random suite; RantzerNav-v1
+(PPO from scratch, no imitation): ``ppo-RantzerNav-v1`` on the random suite, ``ppo-trap-RantzerNav-v1`` on
+the random and trap suites; formation ``square`` success on 10 episodes.
 """
 
 from __future__ import annotations
@@ -21,14 +23,24 @@ ROOT = Path(__file__).resolve().parents[2]
 MODELS = ROOT / "baselines" / "models"
 NAV = MODELS / "ppo-RantzerNav-v0.zip"
 NAV_SCRATCH = MODELS / "ppo-scratch-RantzerNav-v0.zip"
+NAV_V1 = MODELS / "ppo-RantzerNav-v1.zip"
+NAV_TRAP = MODELS / "ppo-trap-RantzerNav-v1.zip"
 FORMATION = MODELS / "ppo-formation-square.zip"
-NAV_FLOOR = 0.85
-NAV_COLLISION_CEILING = 0.10
-NAV_SCRATCH_FLOOR = 0.65
+NAV_FLOOR = 0.95
+NAV_COLLISION_CEILING = 0.05
+NAV_SCRATCH_FLOOR = 0.75
+#: RantzerNav-v1 from scratch, first 20 random-suite episodes: success floor, collision ceiling.
+V1_FLOOR, V1_COLLISION_CEILING = 0.75, 0.05
+#: The trap policy: success floor on the first 20 trap-suite episodes; random-suite success floor, collisions.
+TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.0, 0.55, 0.05
 FORMATION_FLOOR = 0.80
 
 
-@pytest.mark.parametrize("path", [NAV, NAV_SCRATCH, FORMATION], ids=["nav", "nav-scratch", "formation"])
+@pytest.mark.parametrize(
+    "path",
+    [NAV, NAV_SCRATCH, NAV_V1, NAV_TRAP, FORMATION],
+    ids=["nav", "nav-scratch", "nav-v1", "nav-trap-v1", "formation"],
+)
 def test_checkpoint_files(path: Path) -> None:
     assert path.is_file(), f"{path} is missing"
     assert path.stat().st_size < 5 * 2**20
@@ -40,6 +52,11 @@ def test_checkpoint_files(path: Path) -> None:
     # evaluated on the evaluation stream of seed 0, as `rantzer bench` (default --seed 0) evaluates them
     assert meta["evaluation"]["seeds"][0] == evaluation_seed(0) == EVAL_SEED_BASE
     assert set(meta["versions"]) >= {"stable-baselines3", "torch", "gymnasium"}
+    if path in (NAV_V1, NAV_TRAP):  # trained on RantzerNav-v1 from scratch: no imitation warm start
+        assert meta["env"] == "RantzerNav-v1" and meta["env_version"] == 1
+        assert meta["hyperparams"]["pretrain"] is None and meta["pretrain"] is None
+        assert meta["hyperparams"]["policy"] == "GoalFramePolicy"
+        assert 0 < meta["train_wall_time_s"] <= 30 * 60
 
 
 def _bench(tmp_path: Path, *args: str) -> dict:
@@ -59,6 +76,23 @@ def test_nav_checkpoints_bench(tmp_path: Path) -> None:
     assert res["success_rate"]["value"] >= NAV_FLOOR, res
     assert res["collision_rate"]["value"] <= NAV_COLLISION_CEILING, res
     assert out["results"][scratch]["random"]["success_rate"]["value"] >= NAV_SCRATCH_FLOOR
+
+
+@pytest.mark.slow
+def test_nav_v1_checkpoints_bench(tmp_path: Path) -> None:
+    spec, trap = f"sb3:PPO:{NAV_V1}", f"sb3:PPO:{NAV_TRAP}"
+    out = _bench(
+        tmp_path, "--policy", spec, "--policy", trap, "--suite", "random", "--suite", "trap", "--episodes", "20"
+    )
+    res = out["results"][spec]["random"]
+    assert res["episodes"] == 20
+    assert res["success_rate"]["value"] >= V1_FLOOR, res
+    assert res["collision_rate"]["value"] <= V1_COLLISION_CEILING, res
+    trap_random, trap_trap = out["results"][trap]["random"], out["results"][trap]["trap"]
+    assert trap_trap["episodes"] == 20
+    assert trap_trap["success_rate"]["value"] >= TRAP_FLOOR, trap_trap
+    assert trap_random["success_rate"]["value"] >= TRAP_RANDOM_FLOOR, trap_random
+    assert trap_random["collision_rate"]["value"] <= TRAP_COLLISION_CEILING, trap_random
 
 
 @pytest.mark.slow
