@@ -2,8 +2,9 @@
 
 The floors follow the figures in baselines/README.md: on the first 20 episodes of a suite (``rantzer bench
 --seed 0``: reset seeds 1_000_000..1_000_019 of the evaluation stream, the first of those the README figures
-were measured on) each floor is the measured count of those 20 episodes, so a checkpoint that got worse
-fails. RantzerNav-v0: the DAgger-warm-started PPO and the from-scratch PPO on the random suite; RantzerNav-v1
+were measured on) each floor is one episode below the count measured on those 20 episodes (the trap policy's
+trap-suite floor is the measured count itself, 1 of 20), so a checkpoint that got worse fails. RantzerNav-v0:
+the DAgger-warm-started PPO and the from-scratch PPO on the random suite; RantzerNav-v1
 (PPO from scratch, no imitation): ``ppo-RantzerNav-v1`` on the random suite, ``ppo-trap-RantzerNav-v1`` on
 the random and trap suites; formation ``square`` success on 10 episodes.
 """
@@ -28,11 +29,11 @@ NAV_TRAP = MODELS / "ppo-trap-RantzerNav-v1.zip"
 FORMATION = MODELS / "ppo-formation-square.zip"
 NAV_FLOOR = 0.95
 NAV_COLLISION_CEILING = 0.05
-NAV_SCRATCH_FLOOR = 0.75
+NAV_SCRATCH_FLOOR = 0.85
 #: RantzerNav-v1 from scratch, first 20 random-suite episodes: success floor, collision ceiling.
-V1_FLOOR, V1_COLLISION_CEILING = 0.75, 0.05
+V1_FLOOR, V1_COLLISION_CEILING = 0.85, 0.05
 #: The trap policy: success floor on the first 20 trap-suite episodes; random-suite success floor, collisions.
-TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.0, 0.55, 0.05
+TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.05, 0.85, 0.05
 FORMATION_FLOOR = 0.80
 
 
