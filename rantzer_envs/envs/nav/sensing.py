@@ -257,6 +257,20 @@ def sense_table_xy(
     sensed rows ``(dx, dy, R)`` nearest first (at most ``K``), the count in range before truncation, and the
     clearance (smallest ``|q - c| - R`` of the obstacles in range, inf if none).
     """
+    rows, count = _nearest_rows(x, y, obstacles, k, sensing_range, d)
+    if count == 0:
+        return [], 0, math.inf
+    return [(row[2], row[3], row[4]) for row in rows], count, rows[0][0]
+
+
+def _nearest_rows(
+    x: float, y: float, obstacles: Iterable[tuple[float, float, float]], k: int, sensing_range: float, d: float
+) -> tuple[list[tuple[float, int, float, float, float]], int]:
+    """The rows ``(surface, index, dx, dy, R)`` of the obstacles in range, nearest first, at most ``K``.
+
+    Returns them with the count in range before truncation; raises :func:`too_many_active` when a dropped
+    row has active repulsion (``beta < d``).
+    """
     rows: list[tuple[float, int, float, float, float]] = []
     sqrt = math.sqrt
     j = 0
@@ -268,18 +282,14 @@ def sense_table_xy(
             rows.append((surface, j, ox, oy, r))
         j += 1
     count = len(rows)
-    if count == 0:
-        return [], 0, math.inf
-    if count == 1:
-        row = rows[0]
-        return [(row[2], row[3], row[4])], 1, row[0]
-    rows.sort()
-    if count > k:
-        active = [row[2] * row[2] + row[3] * row[3] - row[4] * row[4] < d for row in rows]
-        if any(active[k:]):
-            raise too_many_active(k, count, sum(active), x, y)
-        del rows[k:]
-    return [(row[2], row[3], row[4]) for row in rows], count, rows[0][0]
+    if count > 1:
+        rows.sort()
+        if count > k:
+            active = [row[2] * row[2] + row[3] * row[3] - row[4] * row[4] < d for row in rows]
+            if any(active[k:]):
+                raise too_many_active(k, count, sum(active), x, y)
+            del rows[k:]
+    return rows, count
 
 
 def sense_local_xy(
@@ -303,25 +313,9 @@ def sense_local_xy(
     call instead of three, which is most of what it costs.
     """
     sqrt = math.sqrt
-    rows: list[tuple[float, int, float, float, float]] = []
-    j = 0
-    for cx, cy, r in obstacles:
-        ox = cx - x
-        oy = cy - y
-        surface = sqrt(ox * ox + oy * oy) - r
-        if surface <= sensing_range:
-            rows.append((surface, j, ox, oy, r))
-        j += 1
-    count = len(rows)
+    rows, count = _nearest_rows(x, y, obstacles, k, sensing_range, d)
     clear = sensing_range
     if count:
-        if count > 1:
-            rows.sort()
-            if count > k:
-                active = [row[2] * row[2] + row[3] * row[3] - row[4] * row[4] < d for row in rows]
-                if any(active[k:]):
-                    raise too_many_active(k, count, sum(active), x, y)
-                del rows[k:]
         if rows[0][0] < clear:
             clear = rows[0][0]
         for _, _, ox, oy, r in rows:
