@@ -510,12 +510,7 @@ class RantzerNavVectorEnv(VectorEnv):
 
     def _collide(self, q: NDArray[np.float64], delta: NDArray[np.float64], ob: Obstacles, rel: Relative | None) -> Any:
         """The collision backend: exact circle sweep; the new positions and the collided rows."""
-        alpha = sweep_fraction(q, delta, ob, rel)
-        collided = alpha < 1.0
-        frac = np.ones(q.shape[0])
-        if collided.any():
-            frac[collided] = pipeline.back_off(alpha[collided], delta[collided, 0], delta[collided, 1], np)
-        return q + frac[:, None] * delta, collided
+        return self._back_off(q, delta, sweep_fraction(q, delta, ob, rel))
 
     def _move_v0(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
         """Version 0: collide, stay put where the disc would overlap, auto-reset, sense every slot."""
