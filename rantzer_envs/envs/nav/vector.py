@@ -211,13 +211,18 @@ class RantzerNavVectorEnv(VectorEnv):
             self._rngs[i] = rng
         return rng
 
+    def _clear_slots(self, first: int, rows: Any) -> None:
+        """Empty the slots ``first:`` of ``rows``: radius 0, centre at the pad, masked out."""
+        ob = self._ob
+        for arr in (ob.radius, ob.r2, self._raw):
+            arr[first:, rows] = 0.0
+        ob.cx[first:, rows] = ob.cy[first:, rows] = self._pad
+        ob.mask[first:, rows] = False
+
     def _fill_row(self, i: int, centers: Any, inflated: Any, arena: Any, rho: float) -> None:
         ob = self._ob
         m = len(inflated)
-        for arr in (ob.cx, ob.cy, ob.radius, ob.r2, self._raw):
-            arr[:, i] = 0.0
-        ob.cx[:, i] = ob.cy[:, i] = self._pad
-        ob.mask[:, i] = False
+        self._clear_slots(0, i)
         if m and self._index is None:
             c = np.asarray(centers, dtype=np.float64).reshape(m, 2)
             ob.cx[:m, i] = c[:, 0]
@@ -266,10 +271,7 @@ class RantzerNavVectorEnv(VectorEnv):
             ob.mask[:m, rows] = True
             self._raw[:m, rows] = raw
         if m < ob.cx.shape[0]:
-            for arr in (ob.cx, ob.cy, ob.radius, ob.r2, self._raw):
-                arr[m:, rows] = 0.0
-            ob.cx[m:, rows] = ob.cy[m:, rows] = self._pad
-            ob.mask[m:, rows] = False
+            self._clear_slots(m, rows)
         (x0, y0), (x1, y1) = spec.arena
         ob.lo[rows] = (x0, y0)
         ob.hi[rows] = (x1, y1)
