@@ -27,11 +27,22 @@ from typing import Any
 import numpy as np
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.distributions import DiagGaussianDistribution
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from rantzer_envs.envs.nav.layout import WALL_NAMES, NavObservationLayout
+from rantzer_envs.sb3.frame_dist import GoalFrameGaussian, RadialTanhGaussian, to_goal, to_world
+
+__all__ = [
+    "GoalFrameFeatures",
+    "GoalFrameGaussian",
+    "GoalFramePolicy",
+    "RadialTanhGaussian",
+    "goal_frame",
+    "table_layout",
+    "to_goal",
+    "to_world",
+]
 
 #: Features per obstacle row: valid, along, lateral, radius, surface distance, along / |o|, lateral / |o|.
 ROW_FEATURES = 7
@@ -166,25 +177,24 @@ def lateral_sign(obs: th.Tensor, u: th.Tensor) -> th.Tensor:
     return th.where((obs[:, 5] > 0.5) & (lateral < 0), -1.0, 1.0).to(obs.dtype)
 
 
-def to_world(u: th.Tensor, a: th.Tensor, sign: th.Tensor | None = None) -> th.Tensor:
-    """Goal-frame vectors ``a`` ``(B, 2)`` in the world frame: ``a_0 u + sign a_1 u_perp``."""
-    a1 = a[:, 1] if sign is None else sign * a[:, 1]
-    return th.stack((a[:, 0] * u[:, 0] - a1 * u[:, 1], a[:, 0] * u[:, 1] + a1 * u[:, 0]), dim=1)
-
-
-def to_goal(u: th.Tensor, a: th.Tensor, sign: th.Tensor | None = None) -> th.Tensor:
-    """World vectors ``a`` ``(B, 2)`` in the goal frame (the inverse of :func:`to_world`)."""
-    a1 = -a[:, 0] * u[:, 1] + a[:, 1] * u[:, 0]
-    return th.stack((a[:, 0] * u[:, 0] + a[:, 1] * u[:, 1], a1 if sign is None else sign * a1), dim=1)
+def _goal_range(value: object) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not (value >= 5.0 and value < float("inf")):
+        raise ValueError(f"goal_range={value!r}: must be None or a finite number >= 5 (length units)")
+    return float(value)
 
 
 class GoalFrameFeatures(BaseFeaturesExtractor):
     """Rotation-invariant features of a RantzerNav table observation, ``3 + 7 K`` of them (``+ 6 x 4`` with walls).
 
-    Goal: ``min(d, 1)``, ``min(d, 5) / 5``, ``log(d + 0.01)``. Per row (zero for unused rows): ``valid``,
-    the goal-frame offset ``(a, b)`` of the obstacle centre, the inflated radius ``R``, the surface distance
-    ``|o| - R`` and the direction ``(a, b) / |o|``. Per wall row (version 1, zero when the wall is not
-    sensed): ``valid``, the goal-frame offset of the nearest wall point, its distance and direction.
+    Goal: ``min(d, 1)``, ``min(d, 5) / 5``, ``log(d + 0.01)``; with ``goal_range`` the last one is
+    ``log(min(d, goal_range) + 0.01)``, so that goals farther than ``goal_range`` all look alike (a policy
+    trained in small arenas then meets no goal distance it has not seen, e.g. in the 80 x 80 ``forest``).
+    Per row (zero for unused rows): ``valid``, the goal-frame offset ``(a, b)`` of the obstacle centre, the
+    inflated radius ``R``, the surface distance ``|o| - R`` and the direction ``(a, b) / |o|``. Per wall row
+    (version 1, zero when the wall is not sensed): ``valid``, the goal-frame offset of the nearest wall point,
+    its distance and direction.
 
     With ``mirror=True`` the frame is also reflected so that the nearest sensed obstacle lies on the left
     (``b >= 0``): the features are then invariant to reflections about the goal direction too. With wall rows
@@ -196,6 +206,7 @@ class GoalFrameFeatures(BaseFeaturesExtractor):
         observation_space: spaces.Space,
         mirror: bool = False,
         layout: NavObservationLayout | dict[str, Any] | None = None,
+        goal_range: float | None = None,
     ) -> None:
         table = table_layout(observation_space, layout)
         k = table.max_obstacles
@@ -205,6 +216,7 @@ class GoalFrameFeatures(BaseFeaturesExtractor):
         self.layout = table
         self.max_obstacles = k
         self.mirror = bool(mirror)
+        self.goal_range = _goal_range(goal_range)
 
     def frame_sign(self, obs: th.Tensor, u: th.Tensor) -> th.Tensor:
         """The reflection of the mirrored frame ``(B,)`` (``+1``: none)."""
@@ -227,7 +239,8 @@ class GoalFrameFeatures(BaseFeaturesExtractor):
         dist = th.sqrt(ox * ox + oy * oy + _EPS * _EPS)
         row = th.stack((valid, along, lateral, radius, dist - radius, along / dist, lateral / dist), dim=2)
         row = row * valid[:, :, None]
-        goal = th.stack((th.clamp(d, max=1.0), th.clamp(d, max=5.0) / 5.0, th.log(d + 0.01)), dim=1)
+        far = d if self.goal_range is None else th.clamp(d, max=self.goal_range)
+        goal = th.stack((th.clamp(d, max=1.0), th.clamp(d, max=5.0) / 5.0, th.log(far + 0.01)), dim=1)
         parts = [goal, row.reshape(n, -1)]
         if self.layout.walls:
             wx, wy, wvalid = obs[:, 2 + 4 * k :].reshape(n, _WALLS, 3).unbind(dim=2)
@@ -241,62 +254,6 @@ class GoalFrameFeatures(BaseFeaturesExtractor):
         return th.cat(parts, dim=1)
 
 
-class GoalFrameGaussian(DiagGaussianDistribution):
-    """A diagonal Gaussian in the goal frame, seen in the world frame (samples and mode rotated by ``u``)."""
-
-    def __init__(self, action_dim: int) -> None:
-        super().__init__(action_dim)
-        self.axis: th.Tensor | None = None
-        self.sign: th.Tensor | None = None
-
-    def with_axis(self, axis: th.Tensor, sign: th.Tensor | None = None) -> GoalFrameGaussian:
-        """Set the goal axis ``u`` ``(B, 2)`` and, for a mirrored frame, the lateral sign ``(B,)``."""
-        self.axis = axis
-        self.sign = sign
-        return self
-
-    def _u(self) -> th.Tensor:
-        if self.axis is None:
-            raise RuntimeError("GoalFrameGaussian: with_axis() was not called")
-        return self.axis
-
-    def log_prob(self, actions: th.Tensor) -> th.Tensor:
-        return super().log_prob(to_goal(self._u(), actions, self.sign))
-
-    def sample(self) -> th.Tensor:
-        return to_world(self._u(), super().sample(), self.sign)
-
-    def mode(self) -> th.Tensor:
-        return to_world(self._u(), super().mode(), self.sign)
-
-    def actions_from_params(
-        self,
-        mean_actions: th.Tensor,
-        log_std: th.Tensor,
-        deterministic: bool = False,
-        *,
-        axis: th.Tensor | None = None,
-        sign: th.Tensor | None = None,
-    ) -> th.Tensor:
-        """World actions from goal-frame parameters; ``axis`` (the goal axis ``u``) is required."""
-        if axis is None:
-            raise ValueError("axis: GoalFrameGaussian needs the goal axis u (B, 2) to produce world actions")
-        self.proba_distribution(mean_actions, log_std)
-        return self.with_axis(axis, sign).get_actions(deterministic=deterministic)
-
-    def log_prob_from_params(
-        self,
-        mean_actions: th.Tensor,
-        log_std: th.Tensor,
-        *,
-        axis: th.Tensor | None = None,
-        sign: th.Tensor | None = None,
-    ) -> tuple[th.Tensor, th.Tensor]:
-        """World actions and their log-probabilities from goal-frame parameters (``axis`` required)."""
-        actions = self.actions_from_params(mean_actions, log_std, axis=axis, sign=sign)
-        return actions, self.log_prob(actions)
-
-
 class GoalFramePolicy(ActorCriticPolicy):
     """``ActorCriticPolicy`` with :class:`GoalFrameFeatures` and a goal-frame Gaussian (rotation-equivariant).
 
@@ -306,7 +263,10 @@ class GoalFramePolicy(ActorCriticPolicy):
     sensed obstacle lies left of the goal direction (equivariance to reflections as well; a memoryless policy
     then always passes a head-on obstacle on the same side, relative to its neighbours). ``layout`` (a
     :class:`~rantzer_envs.envs.nav.layout.NavObservationLayout` or a mapping of its fields) overrides the layout
-    read off the observation space; a lidar layout is refused.
+    read off the observation space; a lidar layout is refused. ``squash=True`` uses :class:`RadialTanhGaussian`:
+    actions inside the unit disk, never clipped by the env, so the policy is rotation-equivariant at every speed
+    (with the default unbounded Gaussian, the env's per-component clipping of a large action is not). ``goal_range``
+    caps the goal distance seen by the features (:class:`GoalFrameFeatures`).
     """
 
     def __init__(
@@ -316,6 +276,8 @@ class GoalFramePolicy(ActorCriticPolicy):
         *args: Any,
         mirror: bool = False,
         layout: NavObservationLayout | dict[str, Any] | None = None,
+        squash: bool = False,
+        goal_range: float | None = None,
         **kwargs: Any,
     ):
         if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
@@ -328,18 +290,24 @@ class GoalFramePolicy(ActorCriticPolicy):
             raise ValueError("GoalFramePolicy: share_features_extractor=False is not supported")
         if not isinstance(mirror, bool):
             raise ValueError(f"mirror={mirror!r}: must be True or False")
+        if not isinstance(squash, bool):
+            raise ValueError(f"squash={squash!r}: must be True or False")
         kwargs["features_extractor_class"] = GoalFrameFeatures
-        kwargs["features_extractor_kwargs"] = {"mirror": mirror, "layout": table}
+        kwargs["features_extractor_kwargs"] = {"mirror": mirror, "layout": table, "goal_range": goal_range}
         self.mirror = mirror
         self.layout = table
+        self.squash = squash
+        self.goal_range = _goal_range(goal_range)
         super().__init__(observation_space, action_space, *args, **kwargs)
-        self.action_dist = GoalFrameGaussian(2)
+        self.action_dist = RadialTanhGaussian(2) if squash else GoalFrameGaussian(2)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.pop("features_extractor_class", None)
         data.pop("features_extractor_kwargs", None)
         data["mirror"] = self.mirror
+        data["squash"] = self.squash
+        data["goal_range"] = self.goal_range
         data["layout"] = {"mode": "table", "max_obstacles": self.layout.max_obstacles, "walls": self.layout.walls}
         return data
 

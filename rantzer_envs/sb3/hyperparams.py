@@ -107,6 +107,8 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
     "n_critics": int,
     "squash_output": bool,
     "mirror": bool,
+    "squash": bool,
+    "goal_range": _FLOAT,
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).
@@ -200,8 +202,9 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     policy = block.get("policy", "MlpPolicy")
     if policy not in POLICIES:
         raise ValueError(f"{where}.policy={policy!r}: must be one of {POLICIES}")
-    if "mirror" in policy_kwargs and policy != "GoalFramePolicy":
-        raise ValueError(f"{where}.policy_kwargs.mirror: is an option of GoalFramePolicy only (policy={policy!r})")
+    for key in ("mirror", "squash", "goal_range"):
+        if key in policy_kwargs and policy != "GoalFramePolicy":
+            raise ValueError(f"{where}.policy_kwargs.{key}: is an option of GoalFramePolicy only (policy={policy!r})")
     if policy == "GoalFramePolicy" and algo != "ppo":
         raise ValueError(f"{where}.policy={policy!r}: is an actor-critic policy, for algo ppo only (got {algo!r})")
     pretrain = block.get("pretrain")
