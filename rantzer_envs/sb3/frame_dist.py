@@ -121,7 +121,7 @@ class RadialTanhGaussian(GoalFrameGaussian):
         z, log_det = self.unsquash(to_goal(self._u(), actions, self.sign))
         return DiagGaussianDistribution.log_prob(self, z) - log_det
 
-    def entropy(self) -> th.Tensor | None:  # type: ignore[override]
+    def entropy(self) -> th.Tensor | None:
         return None
 
     def sample(self) -> th.Tensor:
