@@ -185,6 +185,10 @@ class NavConfig:
         solved once per new scene, about 3-4 ms at the default spacing on a 10 x 10 arena.
     geodesic_resolution : float
         Grid spacing of the geodesic distance (length units), ``> 0``.
+    geodesic_clearance : float
+        The distance the geodesic path keeps from every surface (length units), ``>= 0``: surface gaps
+        narrower than about twice this are closed, so the progress term points around narrow pairs instead
+        of into them.
     random_scenes : RandomScenes or mapping
         Random-scene parameters (only with ``scene=None``).
     arena_margin : float
@@ -214,6 +218,7 @@ class NavConfig:
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
     progress_metric: str = "euclidean"
     geodesic_resolution: float = 0.1
+    geodesic_clearance: float = 0.0
     random_scenes: RandomScenes = field(default_factory=RandomScenes)
     arena_margin: float = 1.0
     heatmap_k_a: float | None = None
@@ -241,6 +246,7 @@ class NavConfig:
             raise ValueError(f"progress_metric={self.progress_metric!r}: must be one of {PROGRESS_METRICS}")
         h = as_real(self.geodesic_resolution, "geodesic_resolution", minimum=0.0, strict=True)
         set_(self, "geodesic_resolution", h)
+        set_(self, "geodesic_clearance", as_real(self.geodesic_clearance, "geodesic_clearance", minimum=0.0))
         set_(self, "random_scenes", RandomScenes.coerce(self.random_scenes))
         set_(self, "arena_margin", as_real(self.arena_margin, "arena_margin", minimum=0.0, strict=True))
         if self.heatmap_k_a is not None:

@@ -12,8 +12,12 @@ goal node linked to the free nodes within ``1.5 h`` of the goal. The distance at
 ``min_c (D[c] + |q - c|)`` over the four grid nodes around ``q``, and ``|q - q*|`` itself within ``1.5 h``
 of the goal (where the virtual goal node's links reach). Grid paths are octile, so in open space
 the distance is within ``sqrt(4 - 2 sqrt 2) - 1 < 8.3%`` above the Euclidean one; gaps narrower than about
-``h`` are closed. Nodes the goal cannot reach (inside obstacles, or cut off) get ``D_max + |c - q*|``, above
-every reachable value, so the distance is finite everywhere.
+``h`` are closed. With a ``clearance`` ``c > 0`` a path must also keep ``c`` from every surface, so surface gaps
+narrower than about ``2 c`` are closed too (the narrow pairs of random scenes, which a policy trained with
+noisy actions cannot thread): the nodes within ``c`` of a surface but outside the disc take the distance of the
+nearest node that keeps the clearance plus the straight line to it (scipy's Euclidean distance transform), so
+the field stays continuous up to the obstacles. Nodes the goal cannot reach (inside obstacles, or cut off) get
+``D_max + |c - q*|``, above every reachable value, so the distance is finite everywhere.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from collections.abc import Sequence
 import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
+from scipy.ndimage import distance_transform_edt
 from scipy.sparse.csgraph import dijkstra
 
 Arena = tuple[tuple[float, float], tuple[float, float]]
@@ -38,18 +43,23 @@ class GeodesicGrid:
         The walls.
     h : float
         Grid spacing (length units), ``> 0``; the arena must span at least two cells per axis.
+    clearance : float
+        The distance a path keeps from every surface (length units), ``>= 0``.
     """
 
-    def __init__(self, arena: Arena, h: float) -> None:
+    def __init__(self, arena: Arena, h: float, clearance: float = 0.0) -> None:
         (x0, y0), (x1, y1) = arena
         if not (h > 0 and math.isfinite(h)):
             raise ValueError(f"geodesic_resolution={h!r}: must be a finite number > 0")
+        if not (clearance >= 0 and math.isfinite(clearance)):
+            raise ValueError(f"geodesic_clearance={clearance!r}: must be a finite number >= 0")
         nx = math.floor((x1 - x0) / h)
         ny = math.floor((y1 - y0) / h)
         if nx < 2 or ny < 2:
             raise ValueError(f"geodesic_resolution={h!r}: the arena {arena} must span at least 2 grid cells per axis")
         self.arena = arena
         self.h = float(h)
+        self.clearance = float(clearance)
         self.shape = (ny, nx)
         # node centres, the cell grid centred in the arena
         ox = x0 + 0.5 * ((x1 - x0) - (nx - 1) * h)
@@ -82,18 +92,31 @@ class GeodesicGrid:
         c = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
         r = np.asarray(inflated, dtype=np.float64).reshape(-1)
         g = np.asarray(goal, dtype=np.float64).reshape(2)
-        free = np.ones(n, dtype=bool)
         px, py = self.nodes[:, 0], self.nodes[:, 1]
+        free = np.ones(n, dtype=bool)
+        clear = free if self.clearance == 0 else np.ones(n, dtype=bool)
         for (cx, cy), rk in zip(c.tolist(), r.tolist()):
-            free &= (px - cx) ** 2 + (py - cy) ** 2 > rk * rk
-        keep = free[self._a] & free[self._b]
+            d2 = (px - cx) ** 2 + (py - cy) ** 2
+            free &= d2 > rk * rk
+            if clear is not free:
+                clear &= d2 > (rk + self.clearance) ** 2
+        keep = clear[self._a] & clear[self._b]
         to_goal = np.hypot(px - g[0], py - g[1])
-        near = np.flatnonzero(free & (to_goal <= 1.5 * self.h))
+        near = np.flatnonzero(clear & (to_goal <= 1.5 * self.h))
+        if near.size == 0 and clear is not free:  # the goal itself lies within the clearance of a surface
+            near = np.flatnonzero(clear & (to_goal <= 1.5 * self.h + self.clearance + self.h))
         rows = np.concatenate((self._a[keep], np.full(near.size, n)))
         cols = np.concatenate((self._b[keep], near))
         weights = np.concatenate((self._w[keep], to_goal[near]))
         graph = sp.csr_matrix((weights, (rows, cols)), shape=(n + 1, n + 1))
         dist = np.asarray(dijkstra(graph, directed=False, indices=[n]))[0, :n]
+        if clear is not free:
+            band = free & ~clear
+            if band.any() and clear.any():
+                ny, nx = self.shape
+                _, (iy, ix) = distance_transform_edt(~clear.reshape(ny, nx), return_indices=True)
+                nearest = (iy * nx + ix).ravel()[band]
+                dist[band] = dist[nearest] + np.hypot(px[band] - px[nearest], py[band] - py[nearest])
         reached = np.isfinite(dist)
         top = float(dist[reached].max()) if reached.any() else 0.0
         dist[~reached] = top + to_goal[~reached]

@@ -244,7 +244,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self.config.progress_metric == "geodesic":
             grid = self._geo_grid
             if grid is None or grid.arena != arena:
-                grid = self._geo_grid = GeodesicGrid(arena, self.config.geodesic_resolution)
+                grid = self._geo_grid = GeodesicGrid(
+                    arena, self.config.geodesic_resolution, self.config.geodesic_clearance
+                )
             inflated = [r + rho for r in radii]
             self._geo_field = grid.field(np.asarray(centers, dtype=np.float64).reshape(-1, 2), inflated, goal)
 

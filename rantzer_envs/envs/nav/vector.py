@@ -313,7 +313,7 @@ class RantzerNavVectorEnv(VectorEnv):
         arena = ((float(ob.lo[i0, 0]), float(ob.lo[i0, 1])), (float(ob.hi[i0, 0]), float(ob.hi[i0, 1])))
         grid = self._geo_grid
         if grid is None or grid.arena != arena or self._geo_fields is None:
-            grid = self._geo_grid = GeodesicGrid(arena, self.config.geodesic_resolution)
+            grid = self._geo_grid = GeodesicGrid(arena, self.config.geodesic_resolution, self.config.geodesic_clearance)
             self._geo_fields = np.zeros((self.num_envs, grid.size))
             self._geo_fixed = None
         fields = self._geo_fields
