@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import platform
 import sys
 import time
@@ -52,6 +53,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--eval-cb-episodes", type=int, default=10, help="episodes of each periodic evaluation")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bar")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument(
+        "--time-limit",
+        type=float,
+        default=None,
+        help="stop training after this many seconds of wall time (checked after each rollout; default: none)",
+    )
     p.add_argument("--verbose", type=int, default=0)
     return p
 
@@ -108,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
     ):
         if value < 1:
             raise SystemExit(f"{name}={value}: must be >= 1")
+    if args.time_limit is not None and not (args.time_limit > 0 and math.isfinite(args.time_limit)):
+        raise SystemExit(f"--time-limit={args.time_limit}: must be a finite number of seconds > 0")
     stem = args.name or f"{args.algo}-{env_file_stem(args.env)}"
     args.out.mkdir(parents=True, exist_ok=True)
 
@@ -134,11 +143,12 @@ def main(argv: list[str] | None = None) -> int:
         policy_kwargs=torch_policy_kwargs(hp.policy_kwargs),
         **algo_kwargs,
     )
-    callback = None
+    callback: Any = None
+    evaluator = None
     if args.eval_freq > 0:
         # periodic evaluation by the bench's runner, on seeds still below the evaluation seeds
         eval_seeds = [EVAL_SEED_BASE // 2 + args.seed + k for k in range(args.eval_cb_episodes)]
-        callback = BenchEvalCallback(
+        callback = evaluator = BenchEvalCallback(
             args.env,
             eval_seeds,
             max(1, args.eval_freq // train_env.num_envs),
@@ -147,6 +157,13 @@ def main(argv: list[str] | None = None) -> int:
             verbose=args.verbose,
         )
     t0 = time.perf_counter()
+    if args.time_limit is not None:
+        from stable_baselines3.common.callbacks import CallbackList
+
+        from rantzer_envs.sb3.eval_callback import WallTimeLimit
+
+        limit = WallTimeLimit(t0, args.time_limit)
+        callback = limit if callback is None else CallbackList([callback, limit])
     pretrain_report = None
     after_pretrain = None
     ppo_steps = timesteps
@@ -192,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     saved = algo_cls.load(model_path, device="cpu")
     seeds = evaluation_seeds(0, args.eval_episodes)
     final = evaluate_episodes(saved, args.env, seeds, env_kwargs=hp.env_kwargs)
-    periodic = callback.history if callback is not None else []
+    periodic = evaluator.history if evaluator is not None else []
     meta = {
         "command": [
             Path(sys.executable).name,
@@ -206,6 +223,8 @@ def main(argv: list[str] | None = None) -> int:
         "n_envs": n_envs,
         "timesteps": int(model.num_timesteps),
         "train_wall_time_s": round(train_wall, 1),
+        "time_limit_s": args.time_limit,
+        "stopped_by_time_limit": bool(args.time_limit is not None and int(model.num_timesteps) < timesteps),
         "torch_threads": torch.get_num_threads(),
         "hyperparams_file": str(hp_file),
         "hyperparams": {

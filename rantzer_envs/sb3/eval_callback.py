@@ -81,3 +81,27 @@ class BenchEvalCallback(BaseCallback):
         if self.verbose:
             print(f"eval at {record['timesteps']} steps: success {res.success_rate:.1%} over {res.episodes} episodes")
         return record
+
+
+class WallTimeLimit(BaseCallback):
+    """Stop training once ``limit_s`` seconds of wall time have passed since ``start`` (a ``time.perf_counter``).
+
+    Checked after each rollout (``_on_rollout_end``) and at each step, so a run stops within one env step
+    of the limit; the run's metadata then records fewer steps than asked for.
+    """
+
+    def __init__(self, start: float, limit_s: float) -> None:
+        super().__init__(verbose=0)
+        if not (limit_s > 0 and np.isfinite(limit_s)):
+            raise ValueError(f"limit_s={limit_s!r}: must be a finite number of seconds > 0")
+        self.start = float(start)
+        self.limit_s = float(limit_s)
+        self.stopped = False
+
+    def _on_step(self) -> bool:
+        import time
+
+        if time.perf_counter() - self.start >= self.limit_s:
+            self.stopped = True
+            return False
+        return True
