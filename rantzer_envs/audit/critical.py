@@ -24,8 +24,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.gamma import grid_minima_many
 from rantzer_envs.audit.geometry import AuditGeometry
+from rantzer_envs.audit.lens import grid_minima_many
 from rantzer_envs.audit.newton import newton_roots, polish
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene

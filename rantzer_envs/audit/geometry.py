@@ -16,18 +16,9 @@ from dataclasses import field as dataclass_field
 import numpy as np
 
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.gamma import (
-    CHUNK_NODES,
-    AlignmentSample,
-    bisect_scans,
-    evaluate_alignment,
-    grid_minima_many,
-    grid_tables,
-    grid_terms,
-    pair_grid,
-    scan_edges,
-)
+from rantzer_envs.audit.gamma import AlignmentSample, bisect_scans, evaluate_alignment, scan_edges
 from rantzer_envs.audit.index import IntArray, ZoneIndex, cluster_labels, overlapping_pairs
+from rantzer_envs.audit.lens import CHUNK_NODES, grid_minima_many, grid_tables, grid_terms, pair_grid
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
 

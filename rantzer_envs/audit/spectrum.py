@@ -26,16 +26,10 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.gamma import (
-    AlignmentSample,
-    alignment_points_many,
-    chunked,
-    evaluate_alignment,
-    graded_axis,
-    zone_grid,
-)
+from rantzer_envs.audit.gamma import AlignmentSample, alignment_points_many, evaluate_alignment
 from rantzer_envs.audit.geometry import AuditGeometry
 from rantzer_envs.audit.index import overlapping_pairs, planar_norm
+from rantzer_envs.audit.lens import chunked, graded_axis, zone_grid
 from rantzer_envs.audit.newton import newton_minimize, surface_distance
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene

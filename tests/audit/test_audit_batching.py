@@ -12,16 +12,11 @@ from rantzer_envs.audit.gamma import (
     alignment_points_many,
     bisect_scans,
     evaluate_alignment,
-    graded_axis,
-    grid_minima_many,
-    grid_tables,
-    grid_terms,
-    local_minima,
-    pair_grid,
     scan_edges,
 )
 from rantzer_envs.audit.geometry import AuditGeometry
 from rantzer_envs.audit.index import ZoneIndex
+from rantzer_envs.audit.lens import graded_axis, grid_minima_many, grid_tables, grid_terms, local_minima, pair_grid
 from rantzer_envs.audit.newton import LEVELS, _backtrack
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.scenes import NavScene, gap_trap, random_scene
@@ -139,7 +134,7 @@ def test_per_grid_tables_give_the_numbers_of_the_per_point_lookup(scene):
     tables = grid_tables(field, grids)
     assert tables is not None
     flat = np.concatenate([g.reshape(-1, 2) for g in grids])
-    free, grad = grid_terms(field, grids, tables)
+    free, grad = grid_terms(field, grids, tables, share=False)
     free_ref, grad_ref = field.free_and_gradient(flat)
     np.testing.assert_array_equal(free, free_ref)
     np.testing.assert_array_equal(grad, grad_ref)

@@ -7,8 +7,8 @@ import pytest
 
 from rantzer_envs.audit.critical import MERGE_DISTANCE, _merge
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.gamma import GROWTH, graded_axis
 from rantzer_envs.audit.index import ZoneIndex, cluster_labels, overlapping_pairs
+from rantzer_envs.audit.lens import GROWTH, graded_axis
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes import NavScene, Obstacle, gap_trap, paper_fig1, random_scene
