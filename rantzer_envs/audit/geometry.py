@@ -18,7 +18,7 @@ import numpy as np
 from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.gamma import AlignmentSample, bisect_scans, evaluate_alignment, scan_edges
 from rantzer_envs.audit.index import IntArray, ZoneIndex, cluster_labels, overlapping_pairs
-from rantzer_envs.audit.lens import CHUNK_NODES, grid_minima_many, grid_tables, grid_terms, pair_grid
+from rantzer_envs.audit.lens import CHUNK_NODES, grid_minima_many, grid_tables, grid_terms, pair_grids
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
 
@@ -63,8 +63,7 @@ class AuditGeometry:
         """``(pair index, grid, region)`` of every pair, in runs of at most ``limit`` grid nodes."""
         run: list[PairGrid] = []
         total = 0
-        for n, (i, j) in enumerate(self.pairs):
-            grid, region = pair_grid(self.scene, i, j)
+        for n, (grid, region) in enumerate(pair_grids(self.scene, self.pairs)):
             size = grid.shape[0] * grid.shape[1]
             if run and total + size > limit:
                 yield run

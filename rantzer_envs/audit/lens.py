@@ -93,6 +93,25 @@ def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
     return grid, region
 
 
+def pair_grids(scene: NavScene, pairs: list[tuple[int, int]]) -> Iterator[tuple[FloatArray, np.ndarray]]:
+    """:func:`pair_grid` of each pair in turn; a pair that is a translate of an earlier one (the same centre
+    offset, radii and zones to :data:`CONGRUENCE_UNIT`: a map's congruent pairs) gets that pair's grid
+    moved by the offset between their first discs (equal to rounding), its region tested anew."""
+    c, big_r, z = scene.centers, scene.inflated_radii, scene.zone_radii()
+    seen: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+    for i, j in pairs:
+        shape = np.array([c[j, 0] - c[i, 0], c[j, 1] - c[i, 1], big_r[i], big_r[j], z[i], z[j]])
+        key = np.round(shape / CONGRUENCE_UNIT).tobytes()
+        known = seen.get(key)
+        if known is None:
+            grid, region = pair_grid(scene, i, j)
+            seen[key] = (grid, c[i])
+            yield grid, region
+        else:
+            grid = known[0] + (c[i] - known[1])
+            yield grid, (planar_norm(grid - c[i]) < z[i]) & (planar_norm(grid - c[j]) < z[j])
+
+
 def zone_grid(scene: NavScene, o: int, points_per_axis: int = 300) -> tuple[FloatArray, np.ndarray]:
     """A uniform grid over the bounding box of zone ``o`` and the mask of its nodes inside the zone
     (the full search over every zone, used to cross-check)."""
