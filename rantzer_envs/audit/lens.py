@@ -96,20 +96,31 @@ def pair_grid(scene: NavScene, i: int, j: int) -> tuple[FloatArray, np.ndarray]:
 def pair_grids(scene: NavScene, pairs: list[tuple[int, int]]) -> Iterator[tuple[FloatArray, np.ndarray]]:
     """:func:`pair_grid` of each pair in turn; a pair that is a translate of an earlier one (the same centre
     offset, radii and zones to :data:`CONGRUENCE_UNIT`: a map's congruent pairs) gets that pair's grid
-    moved by the offset between their first discs (equal to rounding), its region tested anew."""
+    moved by the offset between their first discs (equal to rounding) and the region of the moved nodes.
+
+    The region is tested anew only at the nodes within ``10 CONGRUENCE_UNIT`` of a zone's edge: every other
+    node is farther from both edges than the moved copy and the pair's offset can differ, so it keeps the
+    first pair's answer, which is then the answer of the full test."""
     c, big_r, z = scene.centers, scene.inflated_radii, scene.zone_radii()
-    seen: dict[bytes, tuple[FloatArray, FloatArray]] = {}
+    seen: dict[bytes, tuple[FloatArray, FloatArray, np.ndarray, np.ndarray]] = {}
     for i, j in pairs:
         shape = np.array([c[j, 0] - c[i, 0], c[j, 1] - c[i, 1], big_r[i], big_r[j], z[i], z[j]])
         key = np.round(shape / CONGRUENCE_UNIT).tobytes()
         known = seen.get(key)
         if known is None:
             grid, region = pair_grid(scene, i, j)
-            seen[key] = (grid, c[i])
+            margin = 10.0 * CONGRUENCE_UNIT
+            to_i, to_j = planar_norm(grid - c[i]) - z[i], planar_norm(grid - c[j]) - z[j]
+            edge = np.flatnonzero((np.abs(to_i) < margin) | (np.abs(to_j) < margin))
+            seen[key] = (grid, c[i], region, edge)
             yield grid, region
         else:
-            grid = known[0] + (c[i] - known[1])
-            yield grid, (planar_norm(grid - c[i]) < z[i]) & (planar_norm(grid - c[j]) < z[j])
+            first, origin, first_region, edge = known
+            grid = first + (c[i] - origin)
+            region = first_region.copy()
+            near = grid.reshape(-1, 2)[edge]
+            region.flat[edge] = (planar_norm(near - c[i]) < z[i]) & (planar_norm(near - c[j]) < z[j])
+            yield grid, region
 
 
 def zone_grid(scene: NavScene, o: int, points_per_axis: int = 300) -> tuple[FloatArray, np.ndarray]:

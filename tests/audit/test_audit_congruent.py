@@ -11,6 +11,7 @@ import pytest
 from rantzer_envs.audit import lens
 from rantzer_envs.audit.critical import find_critical_points
 from rantzer_envs.audit.geometry import AuditGeometry
+from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.audit.lens import congruent_classes, grid_tables, grid_terms, pair_grid, pair_grids
 from rantzer_envs.audit.spectrum import trap_spectrum
 from rantzer_envs.scenes import NavScene, Obstacle, random_scene
@@ -48,19 +49,16 @@ def test_translated_grids_share_their_terms_to_rounding(scene):
 @pytest.mark.parametrize("scene", [*MAPS, random_scene(np.random.default_rng(3))], ids=["6x5", "7x6", "12x9", "random"])
 def test_translated_pairs_get_moved_copies_of_one_grid(scene):
     pairs = AuditGeometry.of(scene).pairs
-    built = [pair_grid(scene, i, j) for i, j in pairs]
-    moved = list(pair_grids(scene, pairs))
+    c, z = scene.centers, scene.zone_radii()
     exact = scene.name.startswith("random")
-    for (grid, region), (grid_m, region_m) in zip(built, moved):
+    for (i, j), (grid_m, region_m) in zip(pairs, pair_grids(scene, pairs)):
+        grid, _region = pair_grid(scene, i, j)
         if exact:  # no pair is a translate of another: every grid built as alone
             np.testing.assert_array_equal(grid_m, grid)
         np.testing.assert_allclose(grid_m, grid, rtol=0, atol=1e-12)
-        # the region is that of the moved nodes: it differs only at nodes on a zone's edge (to rounding)
-        differ = region_m != region
-        if differ.any():
-            z = scene.zone_radii()
-            d = np.abs(np.linalg.norm(grid[differ][:, None, :] - scene.centers[None], axis=-1) - z[None])
-            assert np.all(d.min(axis=1) < 1e-12)
+        # the region is exactly that of the moved nodes
+        inside = (planar_norm(grid_m - c[i]) < z[i]) & (planar_norm(grid_m - c[j]) < z[j])
+        np.testing.assert_array_equal(region_m, inside)
 
 
 def test_grids_that_are_not_translates_stay_apart():
