@@ -198,38 +198,72 @@ def sense_geometry(
     if not table:
         return _table(rows_out, count, clearance)
     fx, fy, fr = ox.ravel(), oy.ravel(), radius.ravel()  # slot-major flat: candidate j of robot b is j * B + b
-    one = np.flatnonzero(count == 1)
-    if one.size:  # one obstacle in range: it is row 0, found without sorting (the first valid slot)
-        flat = np.argmax(valid.T[one], axis=1) * n + one  # argmax: the first True
-        rows_out[one, 0, 0] = fx[flat]
-        rows_out[one, 0, 1] = fy[flat]
-        rows_out[one, 0, 2] = fr[flat]
-        rows_out[one, 0, 3] = 1.0
     rows = np.flatnonzero(count > 1)
-    if rows.size == 0:
-        return _table(rows_out, count, clearance)
-    # env-major (rows, C) copies of the robots that sense several: the sort runs along those rows (those
-    # out of range sort after those in range, so they need no masking)
-    key = surface.T[rows]
-    cols, ks = _nearest(key)
+    dense = 2 * rows.size > n  # most robots sense several: sort every row, write the table rows in place
+    if dense:
+        rows = np.arange(n)
+    else:
+        one = np.flatnonzero(count == 1)
+        if one.size:  # one obstacle in range: it is row 0, found without sorting (the first valid slot)
+            flat = np.argmax(valid.T[one], axis=1) * n + one  # argmax: the first True
+            rows_out[one, 0, 0] = fx[flat]
+            rows_out[one, 0, 1] = fy[flat]
+            rows_out[one, 0, 2] = fr[flat]
+            rows_out[one, 0, 3] = 1.0
+        if rows.size == 0:
+            return _table(rows_out, count, clearance)
+    # env-major (rows, C) keys of the robots that sense several: the sort runs along those rows (those out of
+    # range sort after those in range, so the first count[b] sorted columns of robot b are the ones in range)
+    key = np.ascontiguousarray(surface.T) if dense else surface.T[rows]
+    n_rows = count[rows]
+    cols = _sorted_columns(key, n_rows)
     if c > k:
-        over = np.flatnonzero(count[rows] > k)
+        over = np.flatnonzero(n_rows > k)
         if over.size:
             r = rows[over]
             d_r = np.asarray(d)[..., r] if np.ndim(d) else d
             active = (d2[:, r] - radius[:, r] * radius[:, r] < d_r).T
             _check_dropped(q[r], cols[over, k:], key[over] <= sensing_range, active, k, count[r])
-    top = cols[:, :k]
-    w = top.shape[1]  # < k when there are fewer candidates than table rows: the rest stays zero
-    keep = ks[:, :k] <= sensing_range
-    flat = top * n + rows[:, None]
-    vals = np.empty((rows.size, w, 4))
-    np.copyto(vals[:, :, 0], np.where(keep, fx[flat], 0.0))
-    np.copyto(vals[:, :, 1], np.where(keep, fy[flat], 0.0))
-    np.copyto(vals[:, :, 2], np.where(keep, fr[flat], 0.0))
-    vals[:, :, 3] = keep
-    rows_out[rows, :w] = vals
+    w = min(c, k)  # < k when there are fewer candidates than table rows: the rest stays zero
+    keep = np.arange(w) < n_rows[:, None]
+    flat = cols[:, :w] * n
+    flat += rows[:, None]
+    dest = rows_out[:, :w] if dense else np.empty((rows.size, w, 4))
+    for col, field in enumerate((fx, fy, fr)):
+        np.copyto(dest[:, :, col], np.where(keep, field.take(flat), 0.0))
+    dest[:, :, 3] = keep
+    if not dense:
+        rows_out[rows, :w] = dest
     return _table(rows_out, count, clearance)
+
+
+def _sorted_columns(key: FloatArray, count: IntArray) -> IntArray:
+    """Column indices ``(B, C)`` whose first ``count[b]`` entries in row ``b`` are those of a stable
+    ``argsort`` of ``key`` ``(B, C)`` (the ``count[b]`` smallest keys, ascending, ties by column).
+
+    The packed sort of :func:`nearest_columns` without the sorted keys. Truncating the keys to the bits
+    above the packed column keeps their order (``a < b`` gives ``trunc(a) <= trunc(b)``), so where the first
+    ``count[b] + 1`` sorted truncations are distinct, the first ``count[b]`` columns are exact; rows where
+    two adjacent ones among them agree (close or equal keys) are re-sorted by ``argsort``. The columns after
+    the first ``count[b]`` come in some order (the consumers only ask which of them are in range).
+    """
+    n, c = key.shape
+    if c <= 1:
+        return np.zeros((n, c), dtype=np.int64)
+    if key.min() < 0.0:
+        return np.argsort(key, axis=1, kind="stable").astype(np.int64)
+    bits = (c - 1).bit_length()
+    low = np.uint64((1 << bits) - 1)
+    packed = key.view(np.uint64) & ~low
+    packed |= np.arange(c, dtype=np.uint64)
+    packed.sort(axis=1)
+    cols = (packed & low).view(np.int64)
+    tied = (packed[:, 1:] ^ packed[:, :-1]) <= low  # equal above the packed bits
+    tied &= np.arange(c - 1) < count[:, None]  # pairs (j, j + 1), j < count: those in range and the edge
+    if tied.any():
+        rows = np.flatnonzero(tied.any(axis=1))
+        cols[rows] = np.argsort(key[rows], axis=1, kind="stable")
+    return cols
 
 
 def _table(rows: FloatArray, count: IntArray, clearance: FloatArray) -> Sensed:

@@ -44,7 +44,7 @@ from rantzer_envs.envs.nav.kernels import (
 )
 from rantzer_envs.envs.nav.lidar import lidar, ray_angles
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
-from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
+from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout
 from rantzer_envs.envs.nav.scene_checks import (
     check_random_scenes,
     check_scene,
@@ -56,6 +56,7 @@ from rantzer_envs.envs.nav.scene_checks import (
 from rantzer_envs.envs.nav.sensing import sense_geometry, wall_rows
 from rantzer_envs.envs.nav.single import SCAN_LIMIT, SceneSpec
 from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex
+from rantzer_envs.envs.nav.starts import StartSampler
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.validation import as_int, is_int
@@ -134,6 +135,7 @@ class RantzerNavVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._fixed_scene = fixed
         self._checked: tuple[NavScene, Any] | None = None
+        self._start_sampler: StartSampler | None = None
         if fixed is not None:
             self._scene_arena(fixed)
         self._step_len = cfg.v_max * cfg.dt
@@ -240,6 +242,12 @@ class RantzerNavVectorEnv(VectorEnv):
             self._checked = (scene, check_scene(scene, self.config, self.sensing_range, self.position_bound))
         return self._checked[1]
 
+    def _starts(self, scene: NavScene) -> StartSampler:
+        """The start sampler of ``scene`` (drawn clear of every zone and wall, the draws of ``sample_start``)."""
+        if self._start_sampler is None or self._start_sampler.scene is not scene:
+            self._start_sampler = StartSampler(scene, self._scene_arena(scene))
+        return self._start_sampler
+
     def _load_scene_row(self, i: int, scene: NavScene) -> None:
         arena = self._scene_arena(scene)
         self._fill_row(i, scene.centers, scene.inflated_radii, arena, scene.robot_radius)
@@ -252,8 +260,8 @@ class RantzerNavVectorEnv(VectorEnv):
         if scene.start is not None:
             self._q[i] = check_start(scene.start, scene, arena, "scene.start")
         else:
-            start = sample_start(self._rng(i), scene, arena)
-            self._q[i] = check_start(start, scene, arena)
+            start = self._starts(scene).draw([self._rng(i)])[0]
+            self._q[i] = check_start((float(start[0]), float(start[1])), scene, arena)
 
     def _load_layouts(self, rows: list[int], layouts: list[Layout]) -> None:
         """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path)."""
@@ -291,14 +299,16 @@ class RantzerNavVectorEnv(VectorEnv):
             idx = rows.tolist()
             self._load_layouts(idx, [sample_layout(self._rng(i), spec, self._max_active) for i in idx])
         else:
-            arena = self._scene_arena(fixed)
+            holding = []
             for i in rows.tolist():
                 if self._scenes[i] is not fixed:
                     self._load_scene_row(i, fixed)
-                elif fixed.start is None:  # the row holds the scene already: only a new start
-                    self._q[i] = sample_start(self._rng(i), fixed, arena)  # drawn clear of every zone and wall
                 else:
-                    self._q[i] = fixed.start
+                    holding.append(i)
+            if holding and fixed.start is None:  # the rows hold the scene already: only new starts
+                self._q[holding] = self._starts(fixed).draw([self._rng(i) for i in holding])
+            elif holding:
+                self._q[holding] = fixed.start
         self._steps[rows] = 0
         if self.config.progress_metric == "geodesic":
             self._solve_geodesic(rows)

@@ -1,0 +1,72 @@
+"""The batched start sampler draws exactly what ``sample_start`` draws, row by row, and leaves the same state."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from rantzer_envs.envs.nav import starts
+from rantzer_envs.envs.nav.config import RandomScenes
+from rantzer_envs.envs.nav.sampler import layout_scene, sample_layout, sample_start
+from rantzer_envs.envs.nav.starts import StartSampler
+from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.presets import nav_scene
+
+
+def _no_start(scene: NavScene) -> NavScene:
+    return dataclasses.replace(scene, start=None)
+
+
+def _big(num_obstacles: int, half_size: float) -> NavScene:
+    spec = RandomScenes(num_obstacles=num_obstacles, half_size=half_size)
+    return _no_start(layout_scene(sample_layout(np.random.default_rng(3), spec, max_active=8), spec))
+
+
+SCENES = {
+    "paper-fig1": lambda: _no_start(nav_scene("paper-fig1")),
+    "gap-trap": lambda: _no_start(nav_scene("gap-trap")),
+    "forest": lambda: _no_start(nav_scene("forest")),
+    "dense-600": lambda: _big(600, 20.0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_batched_starts_equal_the_per_row_draws(name: str) -> None:
+    scene = SCENES[name]()
+    arena = scene.arena
+    assert arena is not None
+    seeds = range(40)
+    want = [sample_start(np.random.default_rng(s), scene, arena) for s in seeds]
+    rngs = [np.random.default_rng(s) for s in seeds]
+    got = StartSampler(scene, arena).draw(rngs)
+    np.testing.assert_array_equal(got, np.array(want))
+    # the generators are left where sample_start leaves them: the next draws agree too
+    after = [np.random.default_rng(s) for s in seeds]
+    for rng in after:
+        sample_start(rng, scene, arena)
+    assert [r.random() for r in rngs] == [r.random() for r in after]
+
+
+def test_rows_that_need_several_blocks_agree(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With one point tested per chunk and a tight arena, rows go through chunks and blocks one by one."""
+    monkeypatch.setattr(starts, "FIRST_POINTS", 1)
+    scene = SCENES["dense-600"]()
+    arena = scene.arena
+    assert arena is not None
+    seeds = range(100, 130)
+    want = [sample_start(np.random.default_rng(s), scene, arena) for s in seeds]
+    got = StartSampler(scene, arena).draw([np.random.default_rng(s) for s in seeds])
+    np.testing.assert_array_equal(got, np.array(want))
+
+
+def test_no_free_start_names_the_scene(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(starts, "MAX_POINTS", 3)
+    scene = SCENES["forest"]()
+    arena = scene.arena
+    assert arena is not None
+    sampler = StartSampler(scene, arena)
+    # a tiny budget: most seeds find nothing in their first three points
+    with pytest.raises(ValueError, match="no start outside the repulsion zones"):
+        sampler.draw([np.random.default_rng(s) for s in range(200)])
