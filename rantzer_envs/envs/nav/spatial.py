@@ -192,3 +192,45 @@ class ObstacleIndex:
                 self._xy_cache.clear()
             self._xy_cache[cell] = near
         return near
+
+
+class SlotCandidates:
+    """The candidate discs of ``B`` robots in an :class:`ObstacleIndex`, slot-major ``(C_max, B)``, kept
+    from step to step and re-gathered only for the robots that moved to another cell.
+
+    A robot's candidates are those of its cell (:meth:`ObstacleIndex.candidates`, padded to ``C_max`` with
+    the far-away disc of radius 0), so a robot that stays in its cell keeps them; at a step length well
+    below the cell side most robots do. ``cx, cy, radius, r2`` (centres, radii, squared radii) are updated in
+    place by :meth:`update`.
+    """
+
+    def __init__(self, index: ObstacleIndex, num_robots: int) -> None:
+        self.index = index
+        width = index.max_candidates
+        self._table = np.ascontiguousarray(index.table.T)  # (C_max, cells + 1)
+        self.cx = np.full((width, num_robots), SENTINEL)
+        self.cy = np.full((width, num_robots), SENTINEL)
+        self.radius = np.zeros((width, num_robots))
+        self.r2 = np.zeros((width, num_robots))
+        self.cells = np.full(num_robots, -1, dtype=np.int64)  # -1: nothing gathered yet
+
+    def update(self, q: FloatArray, rows: IntArray | None = None) -> None:
+        """Re-gather the robots (all, or ``rows``) at ``q`` (``(B, 2)``, or ``(len(rows), 2)``) whose cell
+        changed."""
+        cells = self.index.cells(q)
+        if rows is None:
+            moved = np.flatnonzero(cells != self.cells)
+            cols, new = moved, cells[moved]
+        else:
+            moved = np.flatnonzero(cells != self.cells[rows])
+            cols, new = rows[moved], cells[moved]
+        if cols.size == 0:
+            return
+        ids = self._table.take(new, axis=1)  # (C_max, moved)
+        index = self.index
+        radius = index.radius[ids]
+        self.cx[:, cols] = index.cx[ids]
+        self.cy[:, cols] = index.cy[ids]
+        self.radius[:, cols] = radius
+        self.r2[:, cols] = radius * radius
+        self.cells[cols] = new

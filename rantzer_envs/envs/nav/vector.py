@@ -55,7 +55,7 @@ from rantzer_envs.envs.nav.scene_checks import (
 )
 from rantzer_envs.envs.nav.sensing import sense_geometry, wall_rows
 from rantzer_envs.envs.nav.single import SCAN_LIMIT, SceneSpec
-from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex
+from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex, SlotCandidates
 from rantzer_envs.envs.nav.starts import StartSampler
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
@@ -147,6 +147,7 @@ class RantzerNavVectorEnv(VectorEnv):
         self._gains = GainReporter(cfg.report_gains)
         self._index: ObstacleIndex | None = None  # version 1, a large fixed scene: shared by every row
         self._lidar_index: ObstacleIndex | None = None
+        self._slots_of: SlotCandidates | None = None  # the candidates of every row in the shared index
         self._d = np.zeros(n)
         self._use_scene(fixed)
         self._dist = np.zeros(n)
@@ -192,6 +193,7 @@ class RantzerNavVectorEnv(VectorEnv):
         """Storage for the scene every row will hold: per-row slots, or (a large fixed scene) a shared index."""
         self._alloc(self._slots(scene))
         self._index = self._lidar_index = None
+        self._slots_of = None
         self._pad = SENTINEL if self.version >= 1 else 0.0  # the centre of unused slots
         if scene is None:
             spec = self.config.random_scenes
@@ -202,6 +204,9 @@ class RantzerNavVectorEnv(VectorEnv):
         if self.version >= 1 and scene is not None and len(scene.obstacles) > SCAN_LIMIT:
             reach = max(self.sensing_range, self._step_len) * (1.0 + _REACH_SLACK)
             self._index = ObstacleIndex(scene.centers, scene.inflated_radii, reach)
+            self._slots_of = SlotCandidates(self._index, self.num_envs)
+            c = self._slots_of
+            self._discs = Discs(c.cx, c.cy, c.radius, c.r2)
             if self.config.observation_mode == "lidar":
                 self._lidar_index = ObstacleIndex(scene.centers, scene.radii, self.lidar_range)
 
@@ -467,8 +472,8 @@ class RantzerNavVectorEnv(VectorEnv):
         self._started = True
         self._autoreset[rows] = False
         if self.version >= 1:
-            if self._index is not None:
-                self._discs = self._gather(self._q)
+            if self._slots_of is not None:
+                self._slots_of.update(self._q)
             self._geo = geometry(self._q, self._discs)
             s = self._sense_local(self._q)
         else:
@@ -563,7 +568,9 @@ class RantzerNavVectorEnv(VectorEnv):
         self._steps += 1
         if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead (at a free start)
             self._reset_rows(np.flatnonzero(resetting))
-        discs = self._discs if self._index is None else self._gather(new)
+        discs = self._discs
+        if self._slots_of is not None:
+            self._slots_of.update(new)  # in place: the sweep above was the last reader of the old candidates
         geo = geometry(new, discs)
         wall = self._wall_clearance(new)
         inside = np.minimum(wall, np.minimum.reduce(geo.surface, axis=0, initial=np.inf)) <= 0.0
@@ -573,10 +580,8 @@ class RantzerNavVectorEnv(VectorEnv):
             new[rows] = q[rows]
             collided |= inside
             wall[rows] = self._wall_clearance(new[rows], rows)
-            if self._index is not None:
-                discs, widened = self._regather(discs, rows)
-                if widened:
-                    geo = geometry(new, discs)
+            if self._slots_of is not None:
+                self._slots_of.update(new[rows], rows)
             update_geometry(geo, new, discs, rows)
         self._discs, self._geo = discs, geo
         return new, collided, resetting, self._sense_local(new, wall)
@@ -585,27 +590,6 @@ class RantzerNavVectorEnv(VectorEnv):
         ob = self._ob
         lo, hi = ob.lo[rows], ob.hi[rows]
         return pipeline.wall_clearance(q[:, 0], q[:, 1], lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1], ob.rho[rows], np)
-
-    def _gather(self, q: NDArray[np.float64]) -> Discs:
-        """Version 1, a shared index: the candidate discs of robots at ``q``, slot-major."""
-        assert self._index is not None
-        cx, cy, radius = self._index.gather_slots(q)
-        return Discs(cx, cy, radius, radius * radius)
-
-    def _regather(self, discs: Discs, rows: NDArray[np.intp]) -> tuple[Discs, bool]:
-        """``discs`` with the candidates of ``rows`` at their current positions (widened when they need more
-        slots than the others; then True)."""
-        part = self._gather(self._q[rows])
-        width, have = part.cx.shape[0], discs.cx.shape[0]
-        widened = width > have
-        if widened:
-            n = self.num_envs
-            pads = (SENTINEL, SENTINEL, 0.0, 0.0)
-            discs = Discs(*(np.concatenate((a, np.full((width - have, n), p))) for a, p in zip(discs, pads)))
-        for whole, new, p in zip(discs, part, (SENTINEL, SENTINEL, 0.0, 0.0)):
-            whole[:width, rows] = new
-            whole[width:, rows] = p
-        return discs, widened
 
     def _back_off(
         self, q: NDArray[np.float64], delta: NDArray[np.float64], alpha: NDArray[np.float64]
