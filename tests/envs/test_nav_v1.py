@@ -279,7 +279,7 @@ def test_batched_rows_that_would_end_inside_stay_put_with_a_consistent_geometry(
     """With the sweep switched off, motions end inside obstacles: those rows stay put (a collision) and the
     geometry kept for sensing and the next sweep is that of the final positions (per-row slots and the
     shared index, whose candidate lists are regathered for those rows)."""
-    from rantzer_envs.envs.nav import vector
+    from rantzer_envs.envs.nav import vector_motion
     from rantzer_envs.envs.nav.kernels import geometry
 
     scene = lattice(7) if shared else lattice(4)
@@ -287,7 +287,7 @@ def test_batched_rows_that_would_end_inside_stay_put_with_a_consistent_geometry(
     env = RantzerNavVectorEnv(16, scene=scene, version=1)
     env.reset(seed=0)
     assert (env._index is not None) == shared
-    monkeypatch.setattr(vector, "sweep_geometry", lambda q, *args: np.ones(q.shape[0]))
+    monkeypatch.setattr(vector_motion, "sweep_geometry", lambda q, *args: np.ones(q.shape[0]))
     rng = np.random.default_rng(0)
     stayed = 0
     for _ in range(60):

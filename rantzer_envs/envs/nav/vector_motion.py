@@ -1,0 +1,158 @@
+"""The step of the batched RantzerNav after the action: collision backend, auto-reset, sensing.
+
+Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class of it). Version 1 sweeps
+each robot against its candidate discs with :func:`~rantzer_envs.envs.nav.kernels.sweep_geometry` (the
+exact circle sweep, the batched twin of the single env's pymunk query), backs off from the contact, resets
+the rows that ended at the last step, then computes the geometry at the final positions once: the overlap
+test, the sensing (:func:`~rantzer_envs.envs.nav.sensing.sense_geometry`) and the next step's sweep read it.
+Version 0 keeps its own path (every slot sensed, centre-distance range).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.kernels import (
+    Obstacles,
+    Relative,
+    Sensed,
+    geometry,
+    overlaps,
+    relative,
+    sense,
+    sweep_fraction,
+    sweep_geometry,
+    update_geometry,
+)
+from rantzer_envs.envs.nav.lidar import lidar
+from rantzer_envs.envs.nav.sensing import sense_geometry, wall_rows
+from rantzer_envs.envs.nav.vector_rows import NavRows
+
+
+class NavMotion(NavRows):
+    """Collision, auto-reset and sensing of the batched env (see the module docstring)."""
+
+    def _sense(self, q: NDArray[np.float64], rel: Relative) -> Sensed:
+        """What every robot senses at positions ``q`` ``(B, 2)`` (``rel``: the relative geometry there)."""
+        return sense(q, self._goal, self._ob, self.sensing_range, self.layout, rel)
+
+    def _collide(self, q: NDArray[np.float64], delta: NDArray[np.float64], ob: Obstacles, rel: Relative | None) -> Any:
+        """The collision backend: exact circle sweep; the new positions and the collided rows."""
+        return self._back_off(q, delta, sweep_fraction(q, delta, ob, rel))
+
+    def _move_v0(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
+        """Version 0: collide, stay put where the disc would overlap, auto-reset, sense every slot."""
+        ob = self._ob
+        rel0 = self._rel
+        new, collided = self._collide(q, delta, ob, rel0)
+        rel = relative(new, ob)
+        inside = overlaps(new, ob, rel)
+        if inside.any():  # never end inside: those rows stay put (as the single env does)
+            new[inside] = q[inside]
+            collided = collided | inside
+            for now, before in zip(rel, rel0):
+                now[:, inside] = before[:, inside]
+        resetting = self._autoreset
+        self._q = new
+        self._steps += 1
+        if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead
+            rows = np.flatnonzero(resetting)
+            self._reset_rows(rows)
+            ox = ob.cx[:, rows] - new[rows, 0]
+            oy = ob.cy[:, rows] - new[rows, 1]
+            rel.ox[:, rows] = ox
+            rel.oy[:, rows] = oy
+            rel.d2[:, rows] = ox * ox + oy * oy
+        self._rel = rel
+        return new, collided, resetting, self._sense(new, rel)
+
+    def _move_local(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
+        """Version 1: collide against the candidates at ``q``, auto-reset, then find the geometry at the final
+        positions once (rows whose disc would end inside stay put), which the sensing and the next step's
+        sweep share."""
+        ob = self._ob
+        rho = ob.rho[:, None]
+        alpha = sweep_geometry(q, delta, self._geo, self._discs, ob.lo + rho, ob.hi - rho, self._sweep_floor)
+        new, collided = self._back_off(q, delta, alpha)
+        resetting = self._autoreset
+        self._q = new
+        self._steps += 1
+        if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead (at a free start)
+            self._reset_rows(np.flatnonzero(resetting))
+        discs = self._discs
+        if self._slots_of is not None:
+            self._slots_of.update(new)  # in place: the sweep above was the last reader of the old candidates
+        geo = geometry(new, discs)
+        wall = self._wall_clearance(new)
+        inside = np.minimum(wall, np.minimum.reduce(geo.surface, axis=0, initial=np.inf)) <= 0.0
+        inside &= ~resetting
+        if inside.any():  # never end inside: those rows stay put (as the single env does)
+            rows = np.flatnonzero(inside)
+            new[rows] = q[rows]
+            collided |= inside
+            wall[rows] = self._wall_clearance(new[rows], rows)
+            if self._slots_of is not None:
+                self._slots_of.update(new[rows], rows)
+            update_geometry(geo, new, discs, rows)
+        self._discs, self._geo = discs, geo
+        return new, collided, resetting, self._sense_local(new, wall)
+
+    def _wall_clearance(self, q: NDArray[np.float64], rows: Any = slice(None)) -> NDArray[np.float64]:
+        ob = self._ob
+        lo, hi = ob.lo[rows], ob.hi[rows]
+        return pipeline.wall_clearance(q[:, 0], q[:, 1], lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1], ob.rho[rows], np)
+
+    def _back_off(
+        self, q: NDArray[np.float64], delta: NDArray[np.float64], alpha: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """The positions after the motions stopped at ``alpha`` (backed off from the contact), and the
+        collided rows."""
+        collided = alpha < 1.0
+        if not collided.any():
+            return q + delta, collided
+        frac = np.ones(q.shape[0])
+        frac[collided] = pipeline.back_off(alpha[collided], delta[collided, 0], delta[collided, 1], np)
+        return q + frac[:, None] * delta, collided
+
+    def _sense_local(self, q: NDArray[np.float64], wall: NDArray[np.float64] | None = None) -> Sensed:
+        """Version 1 sensing at ``q`` from the geometry there (``wall``: the wall clearance at ``q``): the K
+        nearest in range, the walls in range (or the lidar)."""
+        ob = self._ob
+        n = q.shape[0]
+        geo = self._geo
+        table = self.layout.mode == "table"
+        k = self.config.max_obstacles if table else 1
+        d = float(self._d[0]) if bool(np.all(self._d == self._d[0])) else self._d
+        goal = self._goal - q
+        rows = None
+        if table:  # sensed straight into the float32 observations (each value rounded once, as the single env)
+            buf = np.zeros((n, self.layout.size), dtype=np.float32)
+            goal_view, rows, walls = self.layout.table_views(buf)
+            goal_view[:] = goal
+        t = sense_geometry(
+            q, geo.ox, geo.oy, geo.d2, geo.surface, self._discs.radius, k, self.sensing_range, d, table, rows
+        )
+        self._count = t.count
+        if wall is None:
+            wall = self._wall_clearance(q)
+        clear = np.minimum(np.minimum(wall, t.clearance), self.sensing_range)
+        if table:
+            wall_rows(q, ob.lo, ob.hi, self.sensing_range, ob.rho, walls)
+            obs = buf
+        else:
+            obs = self.layout.encode(goal, lidar=self._lidar(q))
+        return Sensed(obs, np.sqrt(goal[:, 0] * goal[:, 0] + goal[:, 1] * goal[:, 1]), clear)
+
+    def _lidar(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        ob = self._ob
+        has = np.ones(q.shape[0], dtype=bool)
+        if self._lidar_index is None:
+            cx, cy, raw, mask = ob.cx.T, ob.cy.T, self._raw.T, ob.mask.T
+        else:
+            g = self._lidar_index.gather(q)
+            cx, cy, raw, mask = g.cx, g.cy, g.radius, g.mask
+        return lidar(q, cx, cy, raw, mask, ob.lo, ob.hi, has, self._angles, self.lidar_range)

@@ -1,0 +1,287 @@
+"""Rows of the batched RantzerNav: obstacle storage, scenes and starts loaded into rows, and resets.
+
+Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (its storage and reset half, a base class
+of it). Random scenes and small fixed scenes keep per-row slot-major tables (every obstacle of the row's
+scene); a fixed scene with more than :data:`~rantzer_envs.envs.nav.single.SCAN_LIMIT` obstacles, shared by
+every row, goes into one :class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`, whose per-row candidates
+(:class:`~rantzer_envs.envs.nav.spatial.SlotCandidates`) the step reads. Each row draws from its own
+generator, with the single env's samplers, so row ``i`` seeded ``seed + i`` sees what a single env sees.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+from numpy.typing import NDArray
+
+from rantzer_envs.envs.nav.config import NavConfig
+from rantzer_envs.envs.nav.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.kernels import Discs, Geometry, Obstacles, Relative, geometry
+from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout
+from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
+from rantzer_envs.envs.nav.single import SCAN_LIMIT
+from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex, SlotCandidates
+from rantzer_envs.envs.nav.starts import StartSampler
+from rantzer_envs.scenes.model import NavScene
+
+#: Relative slack added to the reach of the shared-scene index (it only has to be conservative).
+_REACH_SLACK = 1e-9
+#: Absolute slack of the version 1 sweep's candidate filter, relative to the largest coordinate or radius
+#: (above the rounding of the surface distances it reads).
+_SWEEP_FLOOR = 1e-9
+
+
+class NavState:
+    """The attributes of the batched env's state (set by ``RantzerNavVectorEnv.__init__``), declared for
+    the parts of the class that live in other modules."""
+
+    config: NavConfig
+    version: int
+    num_envs: int
+    sensing_range: float
+    position_bound: float
+    lidar_range: float
+    layout: NavObservationLayout
+    _max_active: int | None
+    _fixed_scene: NavScene | None
+    _checked: tuple[NavScene, Any] | None
+    _start_sampler: StartSampler | None
+    _step_len: float
+    _q: NDArray[np.float64]
+    _goal: NDArray[np.float64]
+    _angles: NDArray[np.float64]
+    _count: NDArray[np.int64]
+    _index: ObstacleIndex | None
+    _lidar_index: ObstacleIndex | None
+    _slots_of: SlotCandidates | None
+    _d: NDArray[np.float64]
+    _geo_grid: GeodesicGrid | None
+    _geo_fields: NDArray[np.float64] | None
+    _geo_fixed: tuple[NavScene, NDArray[np.float64]] | None
+    _steps: NDArray[np.int64]
+    _autoreset: NDArray[np.bool_]
+    _rngs: list[np.random.Generator | None]
+    _layouts: list[Layout | None]
+    _scenes: list[NavScene | None]
+    _rel: Relative
+    _started: bool
+    _ob: Obstacles
+    _raw: NDArray[np.float64]
+    _discs: Discs
+    _geo: Geometry
+    _pad: float
+    _sweep_floor: float
+
+
+class NavRows(NavState):
+    """Obstacle storage and row resets of the batched env (see the module docstring)."""
+
+    # -- obstacle storage ------------------------------------------------------------------------------------
+    def _slots(self, scene: NavScene | None) -> int:
+        """Obstacle slots per row: ``K`` (version 0), the scene's ``M`` (version 1; 0 for a shared index)."""
+        if self.version == 0:
+            return self.config.max_obstacles
+        m = self.config.random_scenes.num_obstacles if scene is None else len(scene.obstacles)
+        return 0 if scene is not None and m > SCAN_LIMIT else m
+
+    def _alloc(self, k: int) -> None:
+        """Slot-major obstacle table (see kernels.py): row k of every array is obstacle slot k."""
+        n = self.num_envs
+        self._ob = Obstacles(
+            cx=np.zeros((k, n)),
+            cy=np.zeros((k, n)),
+            radius=np.zeros((k, n)),
+            r2=np.zeros((k, n)),
+            mask=np.zeros((k, n), dtype=bool),
+            lo=np.zeros((n, 2)),
+            hi=np.ones((n, 2)),
+            rho=np.zeros(n),
+        )
+        self._raw = np.zeros((k, n))  # version 1 lidar: the obstacles' own radii
+        # version 1: the candidate discs (the per-row slots, or gathered from the index) and their geometry
+        self._discs = Discs(self._ob.cx, self._ob.cy, self._ob.radius, self._ob.r2)
+        self._geo = geometry(self._q, self._discs)
+
+    def _use_scene(self, scene: NavScene | None) -> None:
+        """Storage for the scene every row will hold: per-row slots, or (a large fixed scene) a shared index."""
+        self._alloc(self._slots(scene))
+        self._index = self._lidar_index = None
+        self._slots_of = None
+        self._pad = SENTINEL if self.version >= 1 else 0.0  # the centre of unused slots
+        if scene is None:
+            spec = self.config.random_scenes
+            extent = max(map(abs, (*spec.arena[0], *spec.arena[1]))) + spec.radius_range[1] + spec.robot_radius
+        else:
+            extent = float(np.max(np.abs(scene.centers), initial=0.0) + np.max(scene.inflated_radii, initial=0.0))
+        self._sweep_floor = _SWEEP_FLOOR * (1.0 + extent)
+        if self.version >= 1 and scene is not None and len(scene.obstacles) > SCAN_LIMIT:
+            reach = max(self.sensing_range, self._step_len) * (1.0 + _REACH_SLACK)
+            self._index = ObstacleIndex(scene.centers, scene.inflated_radii, reach)
+            self._slots_of = SlotCandidates(self._index, self.num_envs)
+            c = self._slots_of
+            self._discs = Discs(c.cx, c.cy, c.radius, c.r2)
+            if self.config.observation_mode == "lidar":
+                self._lidar_index = ObstacleIndex(scene.centers, scene.radii, self.lidar_range)
+
+    # -- rows ------------------------------------------------------------------------------------------------
+    def _rng(self, i: int) -> np.random.Generator:
+        rng = self._rngs[i]
+        if rng is None:
+            rng, _ = seeding.np_random()
+            self._rngs[i] = rng
+        return rng
+
+    def _clear_slots(self, first: int, rows: Any) -> None:
+        """Empty the slots ``first:`` of ``rows``: radius 0, centre at the pad, masked out."""
+        ob = self._ob
+        for arr in (ob.radius, ob.r2, self._raw):
+            arr[first:, rows] = 0.0
+        ob.cx[first:, rows] = ob.cy[first:, rows] = self._pad
+        ob.mask[first:, rows] = False
+
+    def _fill_row(self, i: int, centers: Any, inflated: Any, arena: Any, rho: float) -> None:
+        ob = self._ob
+        m = len(inflated)
+        self._clear_slots(0, i)
+        if m and self._index is None:
+            c = np.asarray(centers, dtype=np.float64).reshape(m, 2)
+            ob.cx[:m, i] = c[:, 0]
+            ob.cy[:m, i] = c[:, 1]
+            ob.radius[:m, i] = inflated
+            ob.r2[:m, i] = ob.radius[:m, i] * ob.radius[:m, i]
+            ob.mask[:m, i] = True
+        ob.lo[i] = arena[0]
+        ob.hi[i] = arena[1]
+        ob.rho[i] = rho
+
+    def _scene_arena(self, scene: NavScene) -> Any:
+        """:func:`check_scene` once per scene (rows reload a fixed scene at every reset to draw a start)."""
+        if self._checked is None or self._checked[0] is not scene:
+            self._checked = (scene, check_scene(scene, self.config, self.sensing_range, self.position_bound))
+        return self._checked[1]
+
+    def _starts(self, scene: NavScene) -> StartSampler:
+        """The start sampler of ``scene`` (drawn clear of every zone and wall, the draws of ``sample_start``)."""
+        if self._start_sampler is None or self._start_sampler.scene is not scene:
+            self._start_sampler = StartSampler(scene, self._scene_arena(scene))
+        return self._start_sampler
+
+    def _load_scene_row(self, i: int, scene: NavScene) -> None:
+        arena = self._scene_arena(scene)
+        self._fill_row(i, scene.centers, scene.inflated_radii, arena, scene.robot_radius)
+        if self._index is None and (m := len(scene.obstacles)):
+            self._raw[:m, i] = scene.radii
+        self._d[i] = scene.repulsion.d
+        self._goal[i] = scene.goal
+        self._scenes[i] = scene
+        self._layouts[i] = None
+        if scene.start is not None:
+            self._q[i] = check_start(scene.start, scene, arena, "scene.start")
+        else:
+            start = self._starts(scene).draw([self._rng(i)])[0]
+            self._q[i] = check_start((float(start[0]), float(start[1])), scene, arena)
+
+    def _load_layouts(self, rows: list[int], layouts: list[Layout]) -> None:
+        """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path)."""
+        spec = self.config.random_scenes
+        ob = self._ob
+        m = spec.num_obstacles
+        if m:
+            centers = np.array([lay.centers for lay in layouts]).reshape(len(rows), m, 2).T  # (2, m, rows)
+            raw = np.array([lay.radii for lay in layouts]).reshape(len(rows), m).T
+            inflated = raw + spec.robot_radius
+            ob.cx[:m, rows] = centers[0]
+            ob.cy[:m, rows] = centers[1]
+            ob.radius[:m, rows] = inflated
+            ob.r2[:m, rows] = inflated * inflated
+            ob.mask[:m, rows] = True
+            self._raw[:m, rows] = raw
+        if m < ob.cx.shape[0]:
+            self._clear_slots(m, rows)
+        (x0, y0), (x1, y1) = spec.arena
+        ob.lo[rows] = (x0, y0)
+        ob.hi[rows] = (x1, y1)
+        ob.rho[rows] = spec.robot_radius
+        self._d[rows] = spec.repulsion.d
+        ends = np.array([(lay.goal, lay.start) for lay in layouts])  # (rows, 2, 2)
+        self._goal[rows] = ends[:, 0]
+        self._q[rows] = ends[:, 1]
+        for i, lay in zip(rows, layouts):
+            self._layouts[i] = lay
+            self._scenes[i] = None
+
+    def _reset_rows(self, rows: NDArray[np.intp]) -> None:
+        fixed = self._fixed_scene
+        if fixed is None:
+            spec = self.config.random_scenes
+            idx = rows.tolist()
+            self._load_layouts(idx, [sample_layout(self._rng(i), spec, self._max_active) for i in idx])
+        else:
+            holding = []
+            for i in rows.tolist():
+                if self._scenes[i] is not fixed:
+                    self._load_scene_row(i, fixed)
+                else:
+                    holding.append(i)
+            if holding and fixed.start is None:  # the rows hold the scene already: only new starts
+                self._q[holding] = self._starts(fixed).draw([self._rng(i) for i in holding])
+            elif holding:
+                self._q[holding] = fixed.start
+        self._steps[rows] = 0
+        if self.config.progress_metric == "geodesic":
+            self._solve_geodesic(rows)
+
+    def _solve_geodesic(self, rows: NDArray[np.intp]) -> None:
+        """Geodesic distance fields of the scenes now in ``rows`` (a fixed scene is solved once).
+
+        Every row has the same arena (switching the scene resets every row), so one grid serves them all.
+        """
+        ob = self._ob
+        i0 = int(rows[0]) if rows.size else 0
+        arena = ((float(ob.lo[i0, 0]), float(ob.lo[i0, 1])), (float(ob.hi[i0, 0]), float(ob.hi[i0, 1])))
+        grid = self._geo_grid
+        if grid is None or grid.arena != arena or self._geo_fields is None:
+            grid = self._geo_grid = GeodesicGrid(arena, self.config.geodesic_resolution)
+            self._geo_fields = np.zeros((self.num_envs, grid.size))
+            self._geo_fixed = None
+        fields = self._geo_fields
+        fixed = self._fixed_scene
+        for i in rows.tolist():
+            if fixed is not None and self._geo_fixed is not None and self._geo_fixed[0] is fixed:
+                fields[i] = self._geo_fixed[1]
+                continue
+            if fixed is not None and self._index is not None:  # a shared large scene: no per-row slots
+                fields[i] = grid.field(fixed.centers, fixed.inflated_radii, self._goal[i])
+            else:
+                m = ob.mask[:, i]
+                centers = np.stack((ob.cx[m, i], ob.cy[m, i]), axis=1)
+                fields[i] = grid.field(centers, ob.radius[m, i], self._goal[i])
+            if fixed is not None:
+                self._geo_fixed = (fixed, fields[i].copy())
+
+    def _progress_distance(self, q: NDArray[np.float64], dist: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The distances of the progress term at ``q`` ``(B, 2)``; ``dist`` are the straight-line ones."""
+        if self.config.progress_metric != "geodesic":
+            return dist
+        assert self._geo_grid is not None and self._geo_fields is not None
+        return self._geo_grid.lookup(self._geo_fields, q, self._goal)
+
+    def scene_at(self, i: int) -> NavScene:
+        """The current scene of row ``i`` (built on demand for random scenes)."""
+        if not self._started:
+            raise RuntimeError("RantzerNavVectorEnv: call reset() first")
+        scene = self._scenes[i]
+        if scene is None:
+            layout = self._layouts[i]
+            assert layout is not None
+            scene = layout_scene(layout, self.config.random_scenes)
+            self._scenes[i] = scene
+        return scene
+
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """Robot positions, shape ``(B, 2)`` (a copy)."""
+        return self._q.copy()
