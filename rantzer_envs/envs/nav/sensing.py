@@ -433,7 +433,9 @@ def wall_rows(
     n = q.shape[0]
     rows = np.zeros((n, 4, 3)) if out is None else out
     flat = rows.reshape(n, 12)  # columns: (dx, dy, valid) of x = lo_x, x = hi_x, y = lo_y, y = hi_y
-    rho = np.asarray(robot_radius, dtype=np.float64).reshape(-1, 1)
+    radii = np.asarray(robot_radius, dtype=np.float64).reshape(-1, 1)
+    # one radius for every robot (the envs' case): a scalar broadcasts much faster than a column
+    rho: float | FloatArray = float(radii[0, 0]) if radii.size and bool(np.all(radii == radii[0, 0])) else radii
     a = lo - q  # normal offsets to the walls x = lo_x (column 0) and y = lo_y (column 1)
     b = hi - q
     # a robot inside the arena meets each wall straight across: the tangential offset is exactly 0, and
@@ -456,7 +458,8 @@ def wall_rows(
         w = np.stack((a[outside, 0], near[:, 1], b[outside, 0], near[:, 1]), axis=1)
         w = np.concatenate((w, np.stack((near[:, 0], a[outside, 1], near[:, 0], b[outside, 1]), axis=1)), axis=1)
         sq = w * w
-        dist = np.sqrt(sq[:, 0::2] + sq[:, 1::2]) - rho[outside if rho.shape[0] == n else slice(None)]
+        rho_o = rho if isinstance(rho, float) else radii[outside if radii.shape[0] == n else slice(None)]
+        dist = np.sqrt(sq[:, 0::2] + sq[:, 1::2]) - rho_o
         mask = dist <= sensing_range
         part = np.zeros((outside.size, 4, 3))
         part[:, :, 0:2] = np.where(mask[:, :, None], w.reshape(-1, 4, 2), 0.0)

@@ -139,9 +139,16 @@ class ObstacleIndex:
     def cells(self, q: FloatArray) -> IntArray:
         """The cell of each point ``q`` ``(B, 2)`` (the empty last row for points off the grid), ``(B,)``."""
         nx, ny = self.shape
-        f = (q - self.origin) / self.cell
-        ix = np.floor(f[:, 0])
-        iy = np.floor(f[:, 1])
+        f = q - self.origin
+        f /= self.cell
+        np.floor(f, out=f)
+        ix = f[:, 0]
+        iy = f[:, 1]
+        # every point on the grid (the common case; NaN fails the test): no masks
+        if f.size and f.min() >= 0.0 and ix.max() < nx and iy.max() < ny:
+            ix *= ny
+            ix += iy
+            return ix.astype(np.int64)
         off = (ix < 0) | (ix >= nx) | (iy < 0) | (iy >= ny) | ~np.isfinite(ix + iy)
         ids = np.where(off, 0, ix * ny + iy).astype(np.int64)
         ids[off] = nx * ny

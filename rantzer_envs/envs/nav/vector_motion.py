@@ -74,9 +74,7 @@ class NavMotion(NavRows):
         """Version 1: collide against the candidates at ``q``, auto-reset, then find the geometry at the final
         positions once (rows whose disc would end inside stay put), which the sensing and the next step's
         sweep share."""
-        ob = self._ob
-        rho = ob.rho[:, None]
-        alpha = sweep_geometry(q, delta, self._geo, self._discs, ob.lo + rho, ob.hi - rho, self._sweep_floor)
+        alpha = sweep_geometry(q, delta, self._geo, self._discs, self._inner_lo, self._inner_hi, self._sweep_floor)
         new, collided = self._back_off(q, delta, alpha)
         resetting = self._autoreset
         self._q = new
@@ -112,11 +110,13 @@ class NavMotion(NavRows):
         """The positions after the motions stopped at ``alpha`` (backed off from the contact), and the
         collided rows."""
         collided = alpha < 1.0
-        if not collided.any():
-            return q + delta, collided
-        frac = np.ones(q.shape[0])
-        frac[collided] = pipeline.back_off(alpha[collided], delta[collided, 0], delta[collided, 1], np)
-        return q + frac[:, None] * delta, collided
+        new = q + delta
+        if collided.any():  # those rows move the backed-off fraction (frac = 1 elsewhere: q + delta exactly)
+            rows = np.flatnonzero(collided)
+            d = delta[rows]
+            frac = pipeline.back_off(alpha[rows], d[:, 0], d[:, 1], np)
+            new[rows] = q[rows] + frac[:, None] * d
+        return new, collided
 
     def _sense_local(self, q: NDArray[np.float64], wall: NDArray[np.float64] | None = None) -> Sensed:
         """Version 1 sensing at ``q`` from the geometry there (``wall``: the wall clearance at ``q``): the K

@@ -70,6 +70,8 @@ class NavState:
     _started: bool
     _ob: Obstacles
     _raw: NDArray[np.float64]
+    _inner_lo: NDArray[np.float64]
+    _inner_hi: NDArray[np.float64]
     _discs: Discs
     _geo: Geometry
     _pad: float
@@ -100,10 +102,21 @@ class NavRows(NavState):
             hi=np.ones((n, 2)),
             rho=np.zeros(n),
         )
+        self._inner_lo = np.zeros((n, 2))
+        self._inner_hi = np.ones((n, 2))
         self._raw = np.zeros((k, n))  # version 1 lidar: the obstacles' own radii
         # version 1: the candidate discs (the per-row slots, or gathered from the index) and their geometry
         self._discs = Discs(self._ob.cx, self._ob.cy, self._ob.radius, self._ob.r2)
         self._geo = geometry(self._q, self._discs)
+
+    def _set_arena(self, rows: Any, lo: Any, hi: Any, rho: float) -> None:
+        """The arena ``[lo, hi]`` and robot radius of ``rows``, and the box the robot centre stays in."""
+        ob = self._ob
+        ob.lo[rows] = lo
+        ob.hi[rows] = hi
+        ob.rho[rows] = rho
+        self._inner_lo[rows] = ob.lo[rows] + rho  # the sweep's walls: the arena shrunk by the robot radius
+        self._inner_hi[rows] = ob.hi[rows] - rho
 
     def _use_scene(self, scene: NavScene | None) -> None:
         """Storage for the scene every row will hold: per-row slots, or (a large fixed scene) a shared index."""
@@ -153,9 +166,7 @@ class NavRows(NavState):
             ob.radius[:m, i] = inflated
             ob.r2[:m, i] = ob.radius[:m, i] * ob.radius[:m, i]
             ob.mask[:m, i] = True
-        ob.lo[i] = arena[0]
-        ob.hi[i] = arena[1]
-        ob.rho[i] = rho
+        self._set_arena([i], arena[0], arena[1], rho)
 
     def _scene_arena(self, scene: NavScene) -> Any:
         """:func:`check_scene` once per scene (rows reload a fixed scene at every reset to draw a start)."""
@@ -202,9 +213,7 @@ class NavRows(NavState):
         if m < ob.cx.shape[0]:
             self._clear_slots(m, rows)
         (x0, y0), (x1, y1) = spec.arena
-        ob.lo[rows] = (x0, y0)
-        ob.hi[rows] = (x1, y1)
-        ob.rho[rows] = spec.robot_radius
+        self._set_arena(rows, (x0, y0), (x1, y1), spec.robot_radius)
         self._d[rows] = spec.repulsion.d
         ends = np.array([(lay.goal, lay.start) for lay in layouts])  # (rows, 2, 2)
         self._goal[rows] = ends[:, 0]
