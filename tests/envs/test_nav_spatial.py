@@ -158,3 +158,41 @@ def test_gather_slots_is_the_transposed_gather() -> None:
     assert all(a.shape == (g.cx.shape[1], 64) and a.flags.c_contiguous for a in got)
     for value, want in zip(got, (g.cx, g.cy, g.radius)):
         np.testing.assert_array_equal(value, want.T)
+
+
+@pytest.mark.parametrize("tabulated", [True, False])
+def test_slot_candidates_follow_the_robots_as_gather_slots(monkeypatch: pytest.MonkeyPatch, tabulated: bool) -> None:
+    """Kept per robot and re-gathered when it changes cell (all rows or some): always the discs of its cell,
+    padded to C_max with the far-away disc (the per-cell field table and the id path alike)."""
+    from rantzer_envs.envs.nav import spatial
+
+    if not tabulated:
+        monkeypatch.setattr(spatial, "FIELD_TABLE_BYTES", 0)
+    rng = np.random.default_rng(5)
+    c, r = _discs(rng, 400, 12.0)
+    index = ObstacleIndex(c, r, 1.0)
+    slots = spatial.SlotCandidates(index, 64)
+    q = rng.uniform(-12.0, 12.0, (64, 2))
+    width = index.max_candidates
+
+    def check() -> None:
+        cx, cy, radius = index.gather_slots(q)
+        pad = width - cx.shape[0]
+        np.testing.assert_array_equal(slots.cx, np.pad(cx, ((0, pad), (0, 0)), constant_values=SENTINEL))
+        np.testing.assert_array_equal(slots.cy, np.pad(cy, ((0, pad), (0, 0)), constant_values=SENTINEL))
+        np.testing.assert_array_equal(slots.radius, np.pad(radius, ((0, pad), (0, 0))))
+        np.testing.assert_array_equal(slots.r2, slots.radius * slots.radius)
+
+    slots.update(q)
+    check()
+    for step in range(30):
+        q = q + rng.uniform(-0.4, 0.4, q.shape)
+        if step % 3 == 0:  # only some rows moved (e.g. those put back where they were)
+            rows = np.flatnonzero(rng.random(64) < 0.5)
+            slots.update(q[rows], rows)
+            q_all = q.copy()
+            stale = np.setdiff1d(np.arange(64), rows)
+            slots.update(q_all[stale], stale)
+        else:
+            slots.update(q)
+        check()

@@ -27,6 +27,8 @@ MAX_CELLS = 1 << 20
 XY_CACHE = 4096
 #: Position of the padding disc: far from everything, radius 0 (gathered where an id is -1).
 SENTINEL = 1e18
+#: :class:`SlotCandidates` tabulates the candidate discs of every cell when that takes at most this many bytes.
+FIELD_TABLE_BYTES = 64 << 20
 
 
 class Candidates(NamedTuple):
@@ -207,19 +209,34 @@ class SlotCandidates:
 
     A robot's candidates are those of its cell (:meth:`ObstacleIndex.candidates`, padded to ``C_max`` with
     the far-away disc of radius 0), so a robot that stays in its cell keeps them; at a step length well
-    below the cell side most robots do. ``cx, cy, radius, r2`` (centres, radii, squared radii) are updated in
-    place by :meth:`update`.
+    below the cell side most robots do. ``cx, cy, radius, r2`` (centres, radii, squared radii; views of one
+    ``(4, C_max, B)`` array) are updated in place by :meth:`update`. Unless the grid is huge, the four fields
+    of every cell are tabulated once (at most :data:`FIELD_TABLE_BYTES`), so an update is one gather.
     """
 
     def __init__(self, index: ObstacleIndex, num_robots: int) -> None:
         self.index = index
         width = index.max_candidates
-        self._table = np.ascontiguousarray(index.table.T)  # (C_max, cells + 1)
-        self.cx = np.full((width, num_robots), SENTINEL)
-        self.cy = np.full((width, num_robots), SENTINEL)
-        self.radius = np.zeros((width, num_robots))
-        self.r2 = np.zeros((width, num_robots))
+        ids = np.ascontiguousarray(index.table.T)  # (C_max, cells + 1)
+        self._ids = ids
+        self._fields: FloatArray | None = None
+        if 32 * ids.size <= FIELD_TABLE_BYTES:
+            radius = index.radius[ids]
+            self._fields = np.stack((index.cx[ids], index.cy[ids], radius, radius * radius))
+        self.data = np.zeros((4, width, num_robots))
+        self.data[0:2] = SENTINEL
+        self.cx, self.cy, self.radius, self.r2 = self.data
         self.cells = np.full(num_robots, -1, dtype=np.int64)  # -1: nothing gathered yet
+
+    def __getstate__(self) -> dict[str, object]:
+        state = self.__dict__.copy()
+        for name in ("cx", "cy", "radius", "r2"):  # views of data (pickle would copy them apart)
+            del state[name]
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self.cx, self.cy, self.radius, self.r2 = self.data
 
     def update(self, q: FloatArray, rows: IntArray | None = None) -> None:
         """Re-gather the robots (all, or ``rows``) at ``q`` (``(B, 2)``, or ``(len(rows), 2)``) whose cell
@@ -233,11 +250,14 @@ class SlotCandidates:
             cols, new = rows[moved], cells[moved]
         if cols.size == 0:
             return
-        ids = self._table.take(new, axis=1)  # (C_max, moved)
-        index = self.index
-        radius = index.radius[ids]
-        self.cx[:, cols] = index.cx[ids]
-        self.cy[:, cols] = index.cy[ids]
-        self.radius[:, cols] = radius
-        self.r2[:, cols] = radius * radius
+        if self._fields is not None:
+            self.data[:, :, cols] = self._fields.take(new, axis=2)
+        else:
+            ids = self._ids.take(new, axis=1)  # (C_max, moved)
+            index = self.index
+            radius = index.radius[ids]
+            self.cx[:, cols] = index.cx[ids]
+            self.cy[:, cols] = index.cy[ids]
+            self.radius[:, cols] = radius
+            self.r2[:, cols] = radius * radius
         self.cells[cols] = new

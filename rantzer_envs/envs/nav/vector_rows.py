@@ -109,6 +109,12 @@ class NavRows(NavState):
         self._discs = Discs(self._ob.cx, self._ob.cy, self._ob.radius, self._ob.r2)
         self._geo = geometry(self._q, self._discs)
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if self._slots_of is not None:  # the candidate discs are views of the shared index's per-row table
+            c = self._slots_of
+            self._discs = Discs(c.cx, c.cy, c.radius, c.r2)
+
     def _set_arena(self, rows: Any, lo: Any, hi: Any, rho: float) -> None:
         """The arena ``[lo, hi]`` and robot radius of ``rows``, and the box the robot centre stays in."""
         ob = self._ob
