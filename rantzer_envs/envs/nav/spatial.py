@@ -222,7 +222,10 @@ class SlotCandidates:
         self._fields: FloatArray | None = None
         if 32 * ids.size <= FIELD_TABLE_BYTES:
             radius = index.radius[ids]
-            self._fields = np.stack((index.cx[ids], index.cy[ids], radius, radius * radius))
+            # cell-major (cells + 1, 4, C_max): a gather of whole cells (take along the last axis is slow)
+            self._fields = np.ascontiguousarray(
+                np.stack((index.cx[ids], index.cy[ids], radius, radius * radius)).transpose(2, 0, 1)
+            )
         self.data = np.zeros((4, width, num_robots))
         self.data[0:2] = SENTINEL
         self.cx, self.cy, self.radius, self.r2 = self.data
@@ -251,7 +254,7 @@ class SlotCandidates:
         if cols.size == 0:
             return
         if self._fields is not None:
-            self.data[:, :, cols] = self._fields.take(new, axis=2)
+            self.data[:, :, cols] = self._fields.take(new, axis=0).transpose(1, 2, 0)
         else:
             ids = self._ids.take(new, axis=1)  # (C_max, moved)
             index = self.index

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.sampler import BLOCK, GRID_MIN, WALL_MARGIN
-from rantzer_envs.envs.nav.spatial import ObstacleIndex
+from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.scenes.model import NavScene, Point
 
 #: Points tested per row before the rest of its block (most rows find a free start among the first few).
@@ -49,14 +49,17 @@ class StartSampler:
         centers = np.asarray(scene.centers, dtype=np.float64).reshape(-1, 2)
         inflated = np.asarray(scene.inflated_radii, dtype=np.float64).reshape(-1)
         self._index: ObstacleIndex | None = None
+        self._cx, self._cy, self._r2 = centers[:, 0], centers[:, 1], inflated * inflated
         if len(inflated) > GRID_MIN:
             zones = np.asarray(scene.zone_radii(), dtype=np.float64)
             self._index = ObstacleIndex(centers, zones * (1.0 + _ZONE_SLACK) + _ZONE_SLACK, 0.0)
-            # the index pads with id -1, which picks the last entry: a far-away disc of radius 0
-            self._cx, self._cy = self._index.cx, self._index.cy
-            self._r2 = np.append(inflated * inflated, 0.0)
-        else:
-            self._cx, self._cy, self._r2 = centers[:, 0], centers[:, 1], inflated * inflated
+            # per cell (cells + 1, 3, C_max): the centres and squared inflated radii of the discs whose zone
+            # may hold a point of it; padding (id -1) is a far-away disc of radius 0
+            ids = self._index.table
+            cx = np.append(self._cx, SENTINEL)[ids]
+            cy = np.append(self._cy, SENTINEL)[ids]
+            r2 = np.append(self._r2, 0.0)[ids]
+            self._cells = np.ascontiguousarray(np.stack((cx, cy, r2), axis=1))
 
     def _free(self, px: NDArray[np.float64], py: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether each point ``(px, py)`` ``(N,)`` lies outside every repulsion zone."""
@@ -67,15 +70,13 @@ class StartSampler:
             ey = py[:, None] - self._cy
             r2 = self._r2
         else:
-            ids, _ = self._index.candidates(np.stack((px, py), axis=1))
-            if ids.shape[1] == 0:
-                return np.ones(px.shape, dtype=bool)
-            ex = px[:, None] - self._cx[ids]
-            ey = py[:, None] - self._cy[ids]
-            r2 = self._r2[ids]
+            near = self._cells.take(self._index.cells(np.stack((px, py), axis=1)), axis=0)  # (N, 3, C_max)
+            ex = px[:, None] - near[:, 0]
+            ey = py[:, None] - near[:, 1]
+            r2 = np.asarray(near[:, 2])
         # free_point's test, operation for operation: ex * ex + ey * ey - ro * ro < d blocks the point
         blocked = ex * ex + ey * ey - r2 < self.d
-        return ~blocked.any(axis=1)
+        return np.logical_not(np.logical_or.reduce(blocked, axis=1))
 
     def draw(self, rngs: Sequence[np.random.Generator]) -> NDArray[np.float64]:
         """One start per generator, ``(len(rngs), 2)``: ``sample_start(rng, scene, arena)`` of each in turn."""
