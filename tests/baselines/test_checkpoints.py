@@ -2,11 +2,11 @@
 
 The floors follow the figures in baselines/README.md: on the first 20 episodes of a suite (``rantzer bench
 --seed 0``: reset seeds 1_000_000..1_000_019 of the evaluation stream, the first of those the README figures
-were measured on) each floor is one episode below the count measured on those 20 episodes (the trap policy's
-trap-suite floor is the measured count itself, 1 of 20), so a checkpoint that got worse fails. RantzerNav-v0:
-the DAgger-warm-started PPO and the from-scratch PPO on the random suite; RantzerNav-v1
-(PPO from scratch, no imitation): ``ppo-RantzerNav-v1`` on the random suite, ``ppo-trap-RantzerNav-v1`` on
-the random and trap suites; formation ``square`` success on 10 episodes.
+were measured on) each floor is one episode below the count measured on those 20 episodes, so a checkpoint
+that got worse fails. RantzerNav-v0: the DAgger-warm-started PPO and the from-scratch PPO on the random suite;
+RantzerNav-v1 (PPO from scratch, no imitation): ``ppo-RantzerNav-v1`` and ``ppo-trap-RantzerNav-v1`` on the
+random and trap suites (measured 20/20 random for both; trap 18/20 and 19/20, no collision on the random
+episodes); formation ``square`` success on 10 episodes.
 """
 
 from __future__ import annotations
@@ -30,10 +30,10 @@ FORMATION = MODELS / "ppo-formation-square.zip"
 NAV_FLOOR = 0.95
 NAV_COLLISION_CEILING = 0.05
 NAV_SCRATCH_FLOOR = 0.85
-#: RantzerNav-v1 from scratch, first 20 random-suite episodes: success floor, collision ceiling.
-V1_FLOOR, V1_COLLISION_CEILING = 0.85, 0.05
-#: The trap policy: success floor on the first 20 trap-suite episodes; random-suite success floor, collisions.
-TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.05, 0.85, 0.05
+#: RantzerNav-v1 from scratch, first 20 episodes: random-suite success floor and collision ceiling, trap floor.
+V1_FLOOR, V1_COLLISION_CEILING, V1_TRAP_FLOOR = 0.95, 0.05, 0.85
+#: The denser-scenes policy: success floor on the first 20 trap-suite episodes; random-suite floor, collisions.
+TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.90, 0.95, 0.05
 FORMATION_FLOOR = 0.80
 
 
@@ -89,6 +89,7 @@ def test_nav_v1_checkpoints_bench(tmp_path: Path) -> None:
     assert res["episodes"] == 20
     assert res["success_rate"]["value"] >= V1_FLOOR, res
     assert res["collision_rate"]["value"] <= V1_COLLISION_CEILING, res
+    assert out["results"][spec]["trap"]["success_rate"]["value"] >= V1_TRAP_FLOOR, out["results"][spec]["trap"]
     trap_random, trap_trap = out["results"][trap]["random"], out["results"][trap]["trap"]
     assert trap_trap["episodes"] == 20
     assert trap_trap["success_rate"]["value"] >= TRAP_FLOOR, trap_trap
