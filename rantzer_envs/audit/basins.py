@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy.stats import beta as beta_dist
 
+from rantzer_envs.audit.critical import CriticalPoint
 from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.flows import navigation_flow
+from rantzer_envs.audit.geometry import AuditGeometry
+from rantzer_envs.audit.merging import exact_outcomes, merged_outcomes
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
@@ -18,9 +23,6 @@ from rantzer_envs.validation import as_int
 #: against scipy's LSODA in ``tests/audit/test_audit_basins.py``) and finish 10,000 starts in seconds.
 BASIN_DT = 0.2
 BASIN_MAX_STEPS = 3000
-#: Patience (steps) of the second pass over stalled starts: a start that slowed down near a saddle
-#: (close to its stable manifold) gets this long to leave on its own side before it counts as trapped.
-RETRY_PATIENCE = 400
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,8 @@ def estimate_basins(
     dt: float = BASIN_DT,
     max_steps: int | None = None,
     field: SceneField | None = None,
+    merge: bool = True,
+    critical: Sequence[CriticalPoint] | None = None,
 ) -> BasinEstimate:
     """Integrate the flow from ``samples`` seeded uniform free starts in one batch.
 
@@ -126,26 +130,37 @@ def estimate_basins(
     within the goal tolerance (``ln(L / 0.05) / (2 k_a)`` plus the travel time), at least
     ``BASIN_MAX_STEPS``, at most 20,000. ``field`` (a field of ``scene``; default: indexed, each point
     sees only the obstacles whose zones reach it) evaluates the potential.
+
+    With ``merge`` (the default) a start stops where its step enters a cell (side ``MERGE_CELL``) that
+    the track of another start passed through, and takes that start's outcome and final state
+    (:mod:`rantzer_envs.audit.merging`); a merged start that joined within two cells of the track of a
+    start with another outcome (the goal, a stall at another place, unfinished) is integrated exactly from
+    where it stopped. Nothing merges within ``AVOID_RADIUS`` of the points ``avoid`` ``(K, 2)`` (pass the
+    saddles, whose stable manifolds separate the basins). ``merge=False``: every start is integrated on
+    its own (see docs/theory.md, "Auditing by clusters").
     """
     samples = as_int(samples, "basins", minimum=1)
     check_seed(seed)
     if field is None:
-        from rantzer_envs.audit.geometry import AuditGeometry
-
         field = AuditGeometry.of(scene).field
     starts = sample_free_starts(scene, int(samples), np.random.default_rng(seed), field=field)
+    lo, hi = start_region(scene)
     if max_steps is None:
-        lo, hi = start_region(scene)
         span = float(np.linalg.norm(hi - lo))
         horizon = np.log(max(span, 0.1) / 0.05) / (2.0 * k_a) + 2.0 * span
         max_steps = int(np.clip(3.0 * horizon / dt, BASIN_MAX_STEPS, 20_000))
-    result = navigation_flow(scene, k_a, starts, dt=dt, max_steps=max_steps, field=field)
-    outcome, finals = result.outcome.copy(), result.final.copy()
-    stalled = np.flatnonzero(outcome == FlowOutcome.STALLED)
-    if stalled.size:
-        again = navigation_flow(
-            scene, k_a, finals[stalled], dt=dt, max_steps=max_steps, patience=RETRY_PATIENCE, field=field
-        )
-        outcome[stalled], finals[stalled] = again.outcome, again.final
+    flow = partial(navigation_flow, scene, k_a, dt=dt, max_steps=max_steps, field=field)
+    if merge:
+        if critical is None:
+            from rantzer_envs.audit.critical import find_critical_points
+
+            critical = find_critical_points(scene, k_a, geometry=AuditGeometry.of(scene))
+        # a saddle can separate basins only when one of its sides can descend to a spurious minimum
+        lowest = min((p.phi for p in critical if p.spurious_minimum), default=np.inf)
+        saddles = np.array([p.q for p in critical if p.kind == "saddle" and p.phi > lowest]).reshape(-1, 2)
+        points = np.array([p.q for p in critical]).reshape(-1, 2)
+        outcome, finals = merged_outcomes(flow, field, k_a, starts, (lo, hi), dt=dt, saddles=saddles, critical=points)
+    else:
+        outcome, finals = exact_outcomes(flow, starts)
     trapped = int(np.sum(outcome != FlowOutcome.CONVERGED))
     return BasinEstimate(starts=starts, outcome=outcome, finals=finals, ci=clopper_pearson(trapped, int(samples)))

@@ -9,7 +9,7 @@ from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.core import formation as fcore
 from rantzer_envs.core import navigation as ncore
-from rantzer_envs.core.flow import FlowResult, integrate_flow
+from rantzer_envs.core.flow import AbsorbFn, FlowResult, integrate_flow
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 
@@ -26,6 +26,7 @@ def navigation_flow(
     patience: int = 20,
     record_every: int = 0,
     field: SceneField | None = None,
+    absorb_fn: AbsorbFn | None = None,
 ) -> FlowResult:
     """Integrate ``q' = -grad phi`` of ``scene`` at gain ``k_a`` from ``starts`` ``(B, 2)``.
 
@@ -33,6 +34,8 @@ def navigation_flow(
     anywhere outside the goal tolerance, so only traps (and saddles it could not leave) stall.
     With ``field`` (a :class:`~rantzer_envs.audit.field.SceneField` of ``scene``, typically indexed) the
     potential is evaluated through it: each point sees only the obstacles whose zones reach it.
+    ``absorb_fn`` (e.g. a :class:`~rantzer_envs.audit.merging.TrackCache`) stops starts that join the
+    track of another as :attr:`~rantzer_envs.core.flow.FlowOutcome.MERGED`.
     """
     if not np.isfinite(k_a) or k_a <= 0:
         raise ValueError(f"k_a={k_a!r}: must be a finite number > 0")
@@ -102,6 +105,7 @@ def navigation_flow(
         record_every=record_every,
         hess_fn=hess,
         free_fn=free,
+        absorb_fn=absorb_fn,
     )
 
 

@@ -185,7 +185,7 @@ def audit_scene(
         bar.advance()
         points = tuple(find_critical_points(scene, k_a, geometry=geo))
         bar.advance()
-        est = estimate_basins(scene, k_a, basins, seed, field=geo.field) if basins else None
+        est = estimate_basins(scene, k_a, basins, seed, field=geo.field, critical=points) if basins else None
         bar.advance()
     finally:
         bar.close()

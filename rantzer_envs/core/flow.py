@@ -25,6 +25,9 @@ from rantzer_envs.validation import is_int
 
 StateFn = Callable[[FloatArray], FloatArray]
 MaskFn = Callable[[FloatArray], NDArray[np.bool_]]
+#: ``(rows, old, new, hess) -> (len(rows),)`` True where a start's step ``old -> new`` joined another start's
+#: track (``hess``: the Hessian at ``old``, None without one)
+AbsorbFn = Callable[[NDArray[np.intp], FloatArray, FloatArray, "FloatArray | None"], NDArray[np.bool_]]
 
 
 class FlowOutcome(IntEnum):
@@ -33,6 +36,8 @@ class FlowOutcome(IntEnum):
     CONVERGED = 0
     STALLED = 1
     UNFINISHED = 2
+    #: stopped on the track of another start (``absorb_fn`` of :func:`integrate_flow`): shares its fate
+    MERGED = 3
 
 
 @dataclass(frozen=True)
@@ -211,6 +216,7 @@ def integrate_flow(
     hess_fn: StateFn | None = None,
     free_fn: MaskFn | None = None,
     record_every: int = 0,
+    absorb_fn: AbsorbFn | None = None,
 ) -> FlowResult:
     """Integrate ``q' = -grad phi(q)`` from ``B`` starts.
 
@@ -236,6 +242,10 @@ def integrate_flow(
         ``(B, *S) -> (B,)`` True in free space; steps leaving it are halved (up to 30 times).
     record_every : int
         When > 0, record all states every that many steps (and the initial and final states).
+    absorb_fn : callable, optional
+        ``(rows, old, new, hess) -> (len(rows),)``, called after each step with the start indices still moving,
+        their states before and after it and the Hessians before it (None without ``hess_fn``): True stops a
+        start as :attr:`FlowOutcome.MERGED` (it joined the track of another start; the flow is autonomous, so from there on it shares that start's fate).
     """
     for name, value in (("dt", dt), ("max_speed", max_speed)):
         if not np.isfinite(value) or value <= 0:
@@ -267,10 +277,12 @@ def integrate_flow(
         if idx.size == 0:
             break
         qa = q[idx]
+        ga = grad_fn(qa)
+        ha = None if hess_fn is None else hess_fn(qa)
         new, delta = flow_step(
             qa,
-            grad_fn(qa),
-            None if hess_fn is None else hess_fn(qa),
+            ga,
+            ha,
             dt=dt,
             max_speed=max_speed,
             free_fn=free_fn,
@@ -285,7 +297,14 @@ def integrate_flow(
         outcome[idx[reached]] = FlowOutcome.CONVERGED
         stalled = ~reached & (slow[idx] >= patience)
         outcome[idx[stalled]] = FlowOutcome.STALLED
-        active[idx[reached | stalled]] = False
+        stop = reached | stalled
+        if absorb_fn is not None:
+            going = np.flatnonzero(~stop)
+            if going.size:
+                joined = going[absorb_fn(idx[going], qa[going], new[going], None if ha is None else ha[going])]
+                outcome[idx[joined]] = FlowOutcome.MERGED
+                stop[joined] = True
+        active[idx[stop]] = False
     trajectory = np.stack([*frames, q.copy()]) if record_every > 0 else None
     return FlowResult(
         final=q.reshape((batch, *shape)), outcome=outcome, steps=steps, path_length=path, trajectory=trajectory
