@@ -7,7 +7,9 @@
   and of grid maps of discs (radius 0.5, spacing 1.7, ``k_r = 0.001, c = 0.3, d = 1``: every neighbour's
   zone overlaps) of ``--map-sizes`` obstacles, with the ratios to the 8-obstacle scene and between
   consecutive maps;
-* ``--starts`` basin starts on the largest map against the same number on the 8-obstacle scene;
+* ``--starts`` basin starts on the largest map against the same number on the 8-obstacle scene, each
+  integrated on its own (``merge=False``) and with trajectory merging (given the critical points, as the
+  audit gives them);
 * the peak resident memory of the process after the maps (``--big N`` then audits an ``N``-obstacle map).
 
     python scripts/bench_audit.py [--scenes 5] [--starts 10000] [--map-sizes 100 1000] [--big 10000]
@@ -146,19 +148,27 @@ def _map_figures(sizes: list[int], starts: int, gain: float) -> None:
             (f"{few.name} (8 obstacles, the map's arena) at k_a={gain:g}", few, gain),
             (f"{scene.name} ({sizes[-1]} obstacles) at k_a={gain:g}", scene, gain),
         ]
-        times = []
-        for name, sc, k in runs:
-            est, wall, cpu = _timed(partial(estimate_basins, sc, k, starts, seed=0))
-            times.append((wall, cpu))
+        for merge in (False, True):
+            times = []
+            for name, sc, k in runs:
+                geo = AuditGeometry.of(sc)
+                # the audit hands its critical points to the basins (found before, not timed here)
+                points = find_critical_points(sc, k, geometry=geo) if merge else None
+                est, wall, cpu = _timed(
+                    partial(estimate_basins, sc, k, starts, seed=0, field=geo.field, merge=merge, critical=points)
+                )
+                times.append((wall, cpu))
+                print(
+                    f"basins merge={merge} {name}: {starts} starts, trapped {est.fraction:.4f} (stalled "
+                    f"{est.stalled}, unfinished {est.unfinished})  wall {wall:.3f} s  cpu {cpu:.3f} s"
+                )
+            (w0, c0), (w1, c1), (w2, c2) = times
             print(
-                f"basins {name}: {starts} starts, trapped {est.fraction:.4f} (stalled {est.stalled}, "
-                f"unfinished {est.unfinished})  wall {wall:.3f} s  cpu {cpu:.3f} s"
+                f"basins merge={merge} ratio of the {sizes[-1]}-obstacle map: {w2 / w0:.2f}x wall, {c2 / c0:.2f}x "
+                f"cpu to random seed=0; {w2 / w1:.2f}x wall, {c2 / c1:.2f}x cpu to its 8 nearest discs on the same "
+                "arena (target 3x)",
+                flush=True,
             )
-        (w0, c0), (w1, c1), (w2, c2) = times
-        print(
-            f"basins ratio of the {sizes[-1]}-obstacle map: {w2 / w0:.2f}x wall, {c2 / c0:.2f}x cpu to random seed=0; "
-            f"{w2 / w1:.2f}x wall, {c2 / c1:.2f}x cpu to its 8 nearest discs on the same arena"
-        )
     print(f"peak resident memory after the maps: {peak_rss_mb():.0f} MB", flush=True)
 
 

@@ -245,7 +245,8 @@ def integrate_flow(
     absorb_fn : callable, optional
         ``(rows, old, new, hess) -> (len(rows),)``, called after each step with the start indices still moving,
         their states before and after it and the Hessians before it (None without ``hess_fn``): True stops a
-        start as :attr:`FlowOutcome.MERGED` (it joined the track of another start; the flow is autonomous, so from there on it shares that start's fate).
+        start as :attr:`FlowOutcome.MERGED` (it joined the track of another start; the flow is autonomous, so
+        from there on it shares that start's fate).
     """
     for name, value in (("dt", dt), ("max_speed", max_speed)):
         if not np.isfinite(value) or value <= 0:

@@ -16,7 +16,8 @@ def test_bench_audit_runs(capsys):
     assert module.main(["--scenes", "1", "--starts", "300", "--map-sizes", "12", "24"]) == 0
     out = capsys.readouterr().out
     assert "safe_gain random seed=0" in out
-    assert out.count("300 starts") == 5  # gap-trap, random seed 0, then the three basin runs of the maps
+    # gap-trap, random seed 0, then the three basin runs of the maps without and with merging
+    assert out.count("300 starts") == 8
     assert "full audit grid-3x4 (12 obstacles)" in out and "to 12 obstacles" in out
     assert "basins ratio of the 24-obstacle map" in out and "peak resident memory" in out
     assert "wall" in out and "cpu" in out
