@@ -30,6 +30,8 @@ SADDLE_RADIUS = 0.5
 #: Patience (steps) of the second pass over stalled starts: a start that slowed down near a saddle
 #: (close to its stable manifold) gets this long to leave on its own side before it counts as trapped.
 RETRY_PATIENCE = 400
+#: Rounds of redoing unsettled merged starts; after that every merged start still unsettled is redone.
+MAX_ROUNDS = 4
 _FREE, _BLOCKED = -1, -2
 
 
@@ -229,7 +231,8 @@ def merged_outcomes(
     saddles that separate basins (the two sides end differently). A merged start whose joined track
     passed within ``SADDLE_RADIUS`` of a separating saddle at or after the joining cell is integrated exactly
     from where it stopped, and so is one that joined within two cells of a track of another outcome; repeated
-    until nothing changes (a redone start changes the outcomes next to its track).
+    until nothing changes (a redone start changes the outcomes next to its track), at most ``MAX_ROUNDS``
+    times, then every merged start not yet redone is.
     """
     pts = np.asarray(saddles, dtype=np.float64).reshape(-1, 2)
     count = pts.shape[0]
@@ -261,12 +264,16 @@ def merged_outcomes(
     merged = outcome == FlowOutcome.MERGED
     settled = ~merged
     last = cache.last_near(separating, SADDLE_RADIUS)
-    while True:
+    for rounds in range(MAX_ROUNDS + 1):
         owner = cache.resolve(settled)
         out, fin = outcome[owner], finals[owner]
         redo = cache.unsafe(last, settled)
         redo[ambiguous_joins(cache, outcome_labels(out, fin), merged & ~settled)] = True
         if not redo.any():
-            return out, fin
+            break
+        if rounds == MAX_ROUNDS:  # still changing: every merged start on its own
+            redo = merged & ~settled
         outcome[redo], finals[redo] = exact_outcomes(flow, stops[redo])
         settled |= redo
+    owner = cache.resolve(settled)
+    return outcome[owner], finals[owner]

@@ -19,7 +19,8 @@ def test_bench_audit_runs(capsys):
     # gap-trap, random seed 0, then the three basin runs of the maps without and with merging
     assert out.count("300 starts") == 8
     assert "full audit grid-3x4 (12 obstacles)" in out and "to 12 obstacles" in out
-    assert "basins ratio of the 24-obstacle map" in out and "peak resident memory" in out
+    assert "basins merge=False ratio of the 24-obstacle map" in out and "peak resident memory" in out
+    assert "basins merge=True ratio of the 24-obstacle map" in out
     assert "wall" in out and "cpu" in out
     scene = module.grid_map(1000)
     assert len(scene.obstacles) == 1000 and scene.name == "grid-25x40"
