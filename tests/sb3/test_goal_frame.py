@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from goal_frame_models import tiny_model
 from stable_baselines3 import PPO
 
 from rantzer_envs.sb3.goal_frame import (
@@ -36,18 +37,7 @@ def _rotate(obs: np.ndarray, angle: float) -> np.ndarray:
 
 
 def _model(seed: int = 0, mirror: bool = False) -> tuple[PPO, np.ndarray]:
-    env = gym.make("RantzerNav-v0")
-    kw = {"net_arch": [32, 32], "log_std_init": -0.3, "mirror": mirror}
-    model = PPO(GoalFramePolicy, env, n_steps=64, batch_size=64, n_epochs=1, device="cpu", seed=seed, policy_kwargs=kw)
-    obs = []
-    for i in range(6):
-        o, _ = env.reset(seed=i)
-        for _ in range(i * 7):  # some observations away from the start, a few with obstacles in range
-            o, _, term, _, _ = env.step(env.action_space.sample())
-            if term:
-                o, _ = env.reset(seed=100 + i)
-        obs.append(o)
-    return model, np.stack(obs)
+    return tiny_model("RantzerNav-v0", seed, 6, 7, log_std_init=-0.3, mirror=mirror)
 
 
 def test_frames_are_inverse_rotations() -> None:

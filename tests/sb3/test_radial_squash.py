@@ -9,6 +9,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
+from goal_frame_models import tiny_model
 from stable_baselines3 import PPO
 
 from rantzer_envs.sb3.goal_frame import GoalFrameFeatures, GoalFramePolicy, RadialTanhGaussian, goal_frame, to_goal
@@ -16,19 +17,7 @@ from rantzer_envs.sb3.hyperparams import load_hyperparams
 
 
 def _model(seed: int = 0, **kw: object) -> tuple[PPO, np.ndarray]:
-    env = gym.make("RantzerNav-v1")
-    policy_kwargs = {"net_arch": [32, 32], "log_std_init": 0.5, "squash": True, **kw}
-    model = PPO(GoalFramePolicy, env, n_steps=64, batch_size=64, n_epochs=1, device="cpu", seed=seed,
-                policy_kwargs=policy_kwargs)  # fmt: skip
-    obs = []
-    for i in range(8):
-        o, _ = env.reset(seed=i)
-        for _ in range(i * 5):
-            o, _, term, _, _ = env.step(env.action_space.sample())
-            if term:
-                o, _ = env.reset(seed=100 + i)
-        obs.append(o)
-    return model, np.stack(obs)
+    return tiny_model("RantzerNav-v1", seed, 8, 5, log_std_init=0.5, squash=True, **kw)
 
 
 def test_squash_is_inverted_exactly() -> None:

@@ -72,6 +72,17 @@ def nearest_columns(key: FloatArray) -> IntArray:
     return _nearest(key)[0]
 
 
+def _packed_sort(key: FloatArray) -> tuple[NDArray[np.uint64], np.uint64, IntArray]:
+    """Sort the rows of non-negative float64 keys ``(B, C)`` with the column index packed into the lowest
+    mantissa bits: the sorted packed integers, the mask ``low`` of those bits and the sorted columns."""
+    bits = (key.shape[1] - 1).bit_length()
+    low = np.uint64((1 << bits) - 1)
+    packed = key.view(np.uint64) & ~low
+    packed |= np.arange(key.shape[1], dtype=np.uint64)
+    packed.sort(axis=1)
+    return packed, low, (packed & low).view(np.int64)
+
+
 def _nearest(key: FloatArray) -> tuple[IntArray, FloatArray]:
     """:func:`nearest_columns` and the sorted keys."""
     n, c = key.shape
@@ -82,12 +93,7 @@ def _nearest(key: FloatArray) -> tuple[IntArray, FloatArray]:
     if key.min() < 0.0:
         cols = np.argsort(key, axis=1, kind="stable").astype(np.int64)
         return cols, key.ravel()[cols + base]
-    bits = (c - 1).bit_length()
-    low = np.uint64((1 << bits) - 1)
-    packed = key.view(np.uint64) & ~low
-    packed |= np.arange(c, dtype=np.uint64)
-    packed.sort(axis=1)
-    cols = (packed & low).view(np.int64)
+    cols = _packed_sort(key)[2]
     ks = key.ravel()[cols + base]
     bad = ks[:, 1:] < ks[:, :-1]
     if bad.any():
@@ -252,12 +258,7 @@ def _sorted_columns(key: FloatArray, count: IntArray) -> IntArray:
         return np.zeros((n, c), dtype=np.int64)
     if key.min() < 0.0:
         return np.argsort(key, axis=1, kind="stable").astype(np.int64)
-    bits = (c - 1).bit_length()
-    low = np.uint64((1 << bits) - 1)
-    packed = key.view(np.uint64) & ~low
-    packed |= np.arange(c, dtype=np.uint64)
-    packed.sort(axis=1)
-    cols = (packed & low).view(np.int64)
+    packed, low, cols = _packed_sort(key)
     tied = (packed[:, 1:] ^ packed[:, :-1]) <= low  # equal above the packed bits
     tied &= np.arange(c - 1) < count[:, None]  # pairs (j, j + 1), j < count: those in range and the edge
     if tied.any():
