@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.pipeline import SCALAR, wall_clearance
+from rantzer_envs.envs.nav.row_sort import nearest_first
 from rantzer_envs.envs.nav.sensing import (
     Sensed,
-    nearest_first,
     sense_local_xy,
     sense_table,
     sense_table_xy,

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.envs.nav.row_sort import nearest_first
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -227,26 +228,6 @@ class Sensed(NamedTuple):
     clearance: FloatArray  #: (B,) distance of each disc to the nearest surface
 
 
-def _nearest_first(key: FloatArray) -> NDArray[np.intp]:
-    """Per env, the slots sorted by ``key`` ``(B, M)`` (ties by slot index), as flat indices into ``(B, M)``.
-
-    A stable argsort of ``(B, 8)`` rows is slow in numpy; instead the slot index is packed into the lowest
-    mantissa bits of the (non-negative) float key, whose bit pattern sorts like the float, and the packed
-    integers are sorted. Envs where truncating those bits reordered distinct keys are re-sorted exactly.
-    """
-    n, m = key.shape
-    bits = max(1, (m - 1).bit_length())
-    low = np.uint64((1 << bits) - 1)
-    packed = (key.view(np.uint64) & ~low) | np.arange(m, dtype=np.uint64)
-    order = (np.sort(packed, axis=1) & low).astype(np.intp)
-    flat = order + (np.arange(n) * m)[:, None]
-    ks = key.ravel()[flat]
-    if m > 1 and (ks[:, 1:] < ks[:, :-1]).any():
-        bad = np.flatnonzero(np.any(ks[:, 1:] < ks[:, :-1], axis=1))
-        flat[bad] = np.argsort(key[bad], axis=1, kind="stable") + (bad * m)[:, None]
-    return flat
-
-
 def sense(
     q: FloatArray,
     goal: FloatArray,
@@ -287,7 +268,7 @@ def sense(
         many = np.flatnonzero(count > 1)
         if many.size:  # env-major copies (envs, M) of those envs: gathers within a row are local
             sub = np.ascontiguousarray(sensed[:, many].T)
-            order = _nearest_first(np.where(sub, np.ascontiguousarray(d2[:, many].T), np.inf))
+            order = nearest_first(np.where(sub, np.ascontiguousarray(d2[:, many].T), np.inf))
             valid = sub.ravel()[order]
             for col, field in enumerate(fields):
                 table[many, :m, col] = np.where(valid, np.ascontiguousarray(field[:, many].T).ravel()[order], 0.0)

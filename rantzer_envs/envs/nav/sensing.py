@@ -26,14 +26,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav.row_sort import first_columns
 from rantzer_envs.validation import as_int
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
 Arena = tuple[tuple[float, float], tuple[float, float]]
-
-_SIGN = np.uint64(1 << 63)
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,55 +58,6 @@ def too_many_active(k: int, count: int, active: int, x: float, y: float) -> Valu
         f"{active} of them have active repulsion (beta < d); every active one must be sensed, so "
         f"max_obstacles must be >= {active} there"
     )
-
-
-def nearest_columns(key: FloatArray) -> IntArray:
-    """Column indices ``(B, C)`` sorting each row of ``key`` ``(B, C)`` ascending, ties by column.
-
-    The same order as a stable ``argsort`` along the rows, which is slow in numpy for short rows; instead
-    the column index is packed into the lowest mantissa bits of the (non-negative) float keys, whose bit
-    patterns sort like the floats, and the integers are sorted. Rows where dropping those bits reordered
-    distinct keys, and inputs with negative keys, are sorted by ``argsort`` exactly.
-    """
-    return _nearest(key)[0]
-
-
-def _packed_sort(key: FloatArray) -> tuple[NDArray[np.uint64], np.uint64, IntArray]:
-    """Sort the rows of non-negative float64 keys ``(B, C)`` with the column index packed into the lowest
-    mantissa bits: the sorted packed integers, the mask ``low`` of those bits and the sorted columns."""
-    bits = (key.shape[1] - 1).bit_length()
-    low = np.uint64((1 << bits) - 1)
-    packed = key.view(np.uint64) & ~low
-    packed |= np.arange(key.shape[1], dtype=np.uint64)
-    packed.sort(axis=1)
-    return packed, low, (packed & low).view(np.int64)
-
-
-def _nearest(key: FloatArray) -> tuple[IntArray, FloatArray]:
-    """:func:`nearest_columns` and the sorted keys."""
-    n, c = key.shape
-    key = np.ascontiguousarray(key, dtype=np.float64)
-    if c <= 1:
-        return np.zeros((n, c), dtype=np.int64), key.copy()
-    base = (np.arange(n) * c)[:, None]
-    if key.min() < 0.0:
-        cols = np.argsort(key, axis=1, kind="stable").astype(np.int64)
-        return cols, key.ravel()[cols + base]
-    cols = _packed_sort(key)[2]
-    ks = key.ravel()[cols + base]
-    bad = ks[:, 1:] < ks[:, :-1]
-    if bad.any():
-        rows = np.flatnonzero(bad.any(axis=1))
-        cols[rows] = np.argsort(key[rows], axis=1, kind="stable")
-        ks[rows] = key.ravel()[cols[rows] + base[rows]]
-    return cols, ks
-
-
-def nearest_first(key: FloatArray) -> NDArray[np.intp]:
-    """Flat indices into ``key.ravel()`` sorting each row of ``key`` ``(B, C)`` ascending, ties by column
-    (:func:`nearest_columns` plus the row offsets)."""
-    n, c = key.shape
-    return nearest_columns(key) + (np.arange(n) * c)[:, None]
 
 
 def sense_table(
@@ -222,7 +172,7 @@ def sense_geometry(
     # range sort after those in range, so the first count[b] sorted columns of robot b are the ones in range)
     key = np.ascontiguousarray(surface.T) if dense else surface.T[rows]
     n_rows = count[rows]
-    cols = _sorted_columns(key, n_rows)
+    cols = first_columns(key, n_rows)
     if c > k:
         over = np.flatnonzero(n_rows > k)
         if over.size:
@@ -241,30 +191,6 @@ def sense_geometry(
     if not dense:
         rows_out[rows, :w] = dest
     return _table(rows_out, count, clearance)
-
-
-def _sorted_columns(key: FloatArray, count: IntArray) -> IntArray:
-    """Column indices ``(B, C)`` whose first ``count[b]`` entries in row ``b`` are those of a stable
-    ``argsort`` of ``key`` ``(B, C)`` (the ``count[b]`` smallest keys, ascending, ties by column).
-
-    The packed sort of :func:`nearest_columns` without the sorted keys. Truncating the keys to the bits
-    above the packed column keeps their order (``a < b`` gives ``trunc(a) <= trunc(b)``), so where the first
-    ``count[b] + 1`` sorted truncations are distinct, the first ``count[b]`` columns are exact; rows where
-    two adjacent ones among them agree (close or equal keys) are re-sorted by ``argsort``. The columns after
-    the first ``count[b]`` come in some order (the consumers only ask which of them are in range).
-    """
-    n, c = key.shape
-    if c <= 1:
-        return np.zeros((n, c), dtype=np.int64)
-    if key.min() < 0.0:
-        return np.argsort(key, axis=1, kind="stable").astype(np.int64)
-    packed, low, cols = _packed_sort(key)
-    tied = (packed[:, 1:] ^ packed[:, :-1]) <= low  # equal above the packed bits
-    tied &= np.arange(c - 1) < count[:, None]  # pairs (j, j + 1), j < count: those in range and the edge
-    if tied.any():
-        rows = np.flatnonzero(tied.any(axis=1))
-        cols[rows] = np.argsort(key[rows], axis=1, kind="stable")
-    return cols
 
 
 def _table(rows: FloatArray, count: IntArray, clearance: FloatArray) -> Sensed:
