@@ -57,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--time-limit",
         type=float,
         default=None,
-        help="stop training after this many seconds of wall time (checked after each rollout; default: none)",
+        help="stop training after this many seconds of wall time (checked at each env step; default: none)",
     )
     p.add_argument("--verbose", type=int, default=0)
     return p

@@ -3,6 +3,7 @@ benchmark's runner, outcomes and stall rule) on a fixed list of seeds, recorded 
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -86,8 +87,8 @@ class BenchEvalCallback(BaseCallback):
 class WallTimeLimit(BaseCallback):
     """Stop training once ``limit_s`` seconds of wall time have passed since ``start`` (a ``time.perf_counter``).
 
-    Checked after each rollout (``_on_rollout_end``) and at each step, so a run stops within one env step
-    of the limit; the run's metadata then records fewer steps than asked for.
+    Checked at each (vectorised) env step, so a run stops within one step of the limit; the run's metadata
+    then records fewer steps than asked for.
     """
 
     def __init__(self, start: float, limit_s: float) -> None:
@@ -96,12 +97,6 @@ class WallTimeLimit(BaseCallback):
             raise ValueError(f"limit_s={limit_s!r}: must be a finite number of seconds > 0")
         self.start = float(start)
         self.limit_s = float(limit_s)
-        self.stopped = False
 
     def _on_step(self) -> bool:
-        import time
-
-        if time.perf_counter() - self.start >= self.limit_s:
-            self.stopped = True
-            return False
-        return True
+        return time.perf_counter() - self.start < self.limit_s
