@@ -220,12 +220,19 @@ class _Placement:
                 self.degree[j] += 1
 
 
-def sample_layout(rng: np.random.Generator, spec: RandomScenes, max_active: int | None = None) -> Layout:
+def sample_layout(
+    rng: np.random.Generator,
+    spec: RandomScenes,
+    max_active: int | None = None,
+    uniforms: Callable[[], float] | None = None,
+) -> Layout:
     """Draw one random scene (disjoint discs in the arena; goal and start outside every repulsion zone).
 
     ``max_active``: no point may lie in more than that many repulsion zones (None: no limit, version 0).
+    ``uniforms``: the uniforms to use instead of fresh blocks of ``rng`` (a stream that starts with a block
+    already drawn from ``rng`` and continues with ``rng``'s next blocks gives the same scene).
     """
-    u = _uniforms(rng)
+    u = _uniforms(rng) if uniforms is None else uniforms
     (x0, y0), (x1, y1) = spec.arena
     r0, r1 = spec.radius_range
     g0, g1 = spec.narrow_gap_range

@@ -32,7 +32,7 @@ from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import geometry, relative
 from rantzer_envs.envs.nav.lidar import ray_angles
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
-from rantzer_envs.envs.nav.sampler import Layout
+from rantzer_envs.envs.nav.layout_stock import LayoutStock
 from rantzer_envs.envs.nav.scene_checks import (
     check_random_scenes,
     make_layout,
@@ -129,6 +129,10 @@ class RantzerNavVectorEnv(NavMotion, VectorEnv):
         self._lidar_index: ObstacleIndex | None = None
         self._slots_of: SlotCandidates | None = None  # the candidates of every row in the shared index
         self._d = np.zeros(n)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        # version 1 random scenes: each row's next scene, drawn for many rows at once
+        self._stock = LayoutStock(cfg.random_scenes, self._max_active, n)
+        self._start0 = np.zeros((n, 2))  # the start of each row's random scene
         self._use_scene(fixed)
         self._dist = np.zeros(n)
         self._pdist = np.zeros(n)  # the progress term's distance (straight-line or geodesic)
@@ -137,8 +141,6 @@ class RantzerNavVectorEnv(NavMotion, VectorEnv):
         self._geo_fixed: tuple[NavScene, NDArray[np.float64]] | None = None
         self._steps = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=bool)
-        self._rngs: list[np.random.Generator | None] = [None] * n
-        self._layouts: list[Layout | None] = [None] * n
         self._scenes: list[NavScene | None] = [None] * n
         self._rel = relative(self._q, self._ob)
         self._started = False
@@ -210,6 +212,7 @@ class RantzerNavVectorEnv(NavMotion, VectorEnv):
         for i, row_seed in enumerate(seeds):
             if row_seed is not None:
                 self._rngs[i], _ = seeding.np_random(row_seed)
+        self._stock.forget([i for i, row_seed in enumerate(seeds) if row_seed is not None])
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"options={options!r}: must be a dict or None")

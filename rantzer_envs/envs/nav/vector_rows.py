@@ -20,7 +20,8 @@ from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import Discs, Geometry, Obstacles, Relative, geometry
 from rantzer_envs.envs.nav.layout import NavObservationLayout
-from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout
+from rantzer_envs.envs.nav.layout_stock import Layouts, LayoutStock
+from rantzer_envs.envs.nav.sampler import Layout, layout_scene
 from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
 from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex, SlotCandidates
@@ -64,7 +65,8 @@ class NavState:
     _steps: NDArray[np.int64]
     _autoreset: NDArray[np.bool_]
     _rngs: list[np.random.Generator | None]
-    _layouts: list[Layout | None]
+    _stock: LayoutStock
+    _start0: NDArray[np.float64]
     _scenes: list[NavScene | None]
     _rel: Relative
     _started: bool
@@ -129,6 +131,8 @@ class NavRows(NavState):
         self._alloc(self._slots(scene))
         self._index = self._lidar_index = None
         self._slots_of = None
+        if scene is not None:  # the rows leave random scenes: their generators draw the starts from here on
+            self._stock.give_back(self._rngs)
         self._pad = SENTINEL if self.version >= 1 else 0.0  # the centre of unused slots
         if scene is None:
             spec = self.config.random_scenes
@@ -194,46 +198,48 @@ class NavRows(NavState):
         self._d[i] = scene.repulsion.d
         self._goal[i] = scene.goal
         self._scenes[i] = scene
-        self._layouts[i] = None
         if scene.start is not None:
             self._q[i] = check_start(scene.start, scene, arena, "scene.start")
         else:
             start = self._starts(scene).draw([self._rng(i)])[0]
             self._q[i] = check_start((float(start[0]), float(start[1])), scene, arena)
 
-    def _load_layouts(self, rows: list[int], layouts: list[Layout]) -> None:
+    def _load_layouts(self, rows: NDArray[np.intp], lay: Layouts) -> None:
         """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path)."""
         spec = self.config.random_scenes
         ob = self._ob
         m = spec.num_obstacles
         if m:
-            centers = np.array([lay.centers for lay in layouts]).reshape(len(rows), m, 2).T  # (2, m, rows)
-            raw = np.array([lay.radii for lay in layouts]).reshape(len(rows), m).T
-            inflated = raw + spec.robot_radius
-            ob.cx[:m, rows] = centers[0]
-            ob.cy[:m, rows] = centers[1]
+            inflated = lay.radius.T + spec.robot_radius
+            ob.cx[:m, rows] = lay.cx.T
+            ob.cy[:m, rows] = lay.cy.T
             ob.radius[:m, rows] = inflated
             ob.r2[:m, rows] = inflated * inflated
             ob.mask[:m, rows] = True
-            self._raw[:m, rows] = raw
+            self._raw[:m, rows] = lay.radius.T
         if m < ob.cx.shape[0]:
             self._clear_slots(m, rows)
         (x0, y0), (x1, y1) = spec.arena
         self._set_arena(rows, (x0, y0), (x1, y1), spec.robot_radius)
         self._d[rows] = spec.repulsion.d
-        ends = np.array([(lay.goal, lay.start) for lay in layouts])  # (rows, 2, 2)
-        self._goal[rows] = ends[:, 0]
-        self._q[rows] = ends[:, 1]
-        for i, lay in zip(rows, layouts):
-            self._layouts[i] = lay
+        self._goal[rows] = lay.goal
+        self._q[rows] = lay.start
+        self._start0[rows] = lay.start
+        for i in rows.tolist():
             self._scenes[i] = None
+
+    def _row_layout(self, i: int) -> Layout:
+        """The random scene row ``i`` holds, read back from its tables."""
+        m = self.config.random_scenes.num_obstacles
+        ob = self._ob
+        centers = list(zip(ob.cx[:m, i].tolist(), ob.cy[:m, i].tolist()))
+        goal, start = self._goal[i].tolist(), self._start0[i].tolist()
+        return Layout(centers, self._raw[:m, i].tolist(), (goal[0], goal[1]), (start[0], start[1]))
 
     def _reset_rows(self, rows: NDArray[np.intp]) -> None:
         fixed = self._fixed_scene
         if fixed is None:
-            spec = self.config.random_scenes
-            idx = rows.tolist()
-            self._load_layouts(idx, [sample_layout(self._rng(i), spec, self._max_active) for i in idx])
+            self._load_layouts(rows, self._stock.take(rows, self._rng))
         else:
             holding = []
             for i in rows.tolist():
@@ -290,9 +296,7 @@ class NavRows(NavState):
             raise RuntimeError("RantzerNavVectorEnv: call reset() first")
         scene = self._scenes[i]
         if scene is None:
-            layout = self._layouts[i]
-            assert layout is not None
-            scene = layout_scene(layout, self.config.random_scenes)
+            scene = layout_scene(self._row_layout(i), self.config.random_scenes)
             self._scenes[i] = scene
         return scene
 
