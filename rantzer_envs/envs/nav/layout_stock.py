@@ -10,8 +10,8 @@ very block and the generator. The scenes are therefore those of successive ``sam
 (``tests/envs/test_nav_layout_stock.py``).
 
 A batched env resets a few rows per step, too few to pay for a numpy pass. :class:`LayoutStock` keeps, per
-row, the scene of its next episode: a row that starts an episode takes its stocked scene, and once
-:data:`BATCH` rows have none, the next scene of each of them is drawn in one pass. So the draws made in any
+row, the scene of its next episode: a row that starts an episode takes its stocked scene (a row without one
+draws it then), and once :data:`BATCH` rows have none, the next scene of each of them is drawn in one pass. So the draws made in any
 stretch of steps match the scenes used in it (within ``BATCH``); nothing is drawn far ahead.
 """
 
@@ -31,6 +31,9 @@ from rantzer_envs.envs.nav.sampler import BLOCK, GRID_MIN, MIN_GAP, WALL_MARGIN,
 FloatArray = NDArray[np.float64]
 #: Rows without a stocked scene that trigger a pass drawing the next scene of each of them.
 BATCH = 512
+#: Fewer rows than this that need a scene now (and have none stocked) are drawn by ``sample_layout`` itself
+#: (cheaper than a pass for a few rows).
+FEW = 16
 #: Points of a block tested for the goal and start in each round (most scenes find both in the first).
 POINT_ROUNDS = (0, 8, 32, BLOCK // 2)
 _TWO_PI = 2.0 * math.pi
@@ -235,10 +238,17 @@ class LayoutStock:
         """The scenes of the episodes ``rows`` start now (the stocked one, else drawn now), in order."""
         if not self.vectorized:
             return _stack([sample_layout(rng_of(i), self.spec, self.max_active) for i in rows.tolist()])
-        missing = rows[~self._has[rows]]
-        if missing.size:
+        has = self._has[rows]
+        missing = rows[~has]
+        if FEW <= missing.size:
             self._draw(missing, rng_of)
+            has[:] = True
         out = Layouts(self._cx[rows], self._cy[rows], self._radius[rows], self._goal[rows], self._start[rows])
+        if not has.all():  # a few rows whose stocked scene was taken less than a batch ago
+            now = np.flatnonzero(~has)
+            drawn = _stack([sample_layout(rng_of(i), self.spec, self.max_active) for i in rows[now].tolist()])
+            for whole, part in zip(out, drawn):
+                whole[now] = part
         self._has[rows] = False
         if self._has.size - np.count_nonzero(self._has) >= self.batch:
             self._draw(np.flatnonzero(~self._has), rng_of)
