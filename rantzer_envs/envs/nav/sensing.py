@@ -26,7 +26,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.nav.row_sort import first_columns
 from rantzer_envs.validation import as_int
 
 FloatArray = NDArray[np.float64]
@@ -39,11 +38,24 @@ Arena = tuple[tuple[float, float], tuple[float, float]]
 class Sensed:
     """The sensed obstacle table of ``B`` robots, nearest first."""
 
-    offset: FloatArray  #: (B, K, 2) ``q_o - q``, zero where masked
-    radius: FloatArray  #: (B, K) ``R_o``, zero where masked
-    mask: BoolArray  #: (B, K) sensed
+    rows: FloatArray  #: (B, K, 4) table rows ``(dx, dy, R, valid)``, zero where masked
     count: IntArray  #: (B,) obstacles in range before truncation to ``K``
     clearance: FloatArray  #: (B,) smallest ``|q - c_o| - R_o`` of the obstacles in range (inf if none)
+
+    @property
+    def offset(self) -> FloatArray:
+        """(B, K, 2) ``q_o - q``, zero where masked."""
+        return self.rows[:, :, 0:2]
+
+    @property
+    def radius(self) -> FloatArray:
+        """(B, K) ``R_o``, zero where masked."""
+        return self.rows[:, :, 2]
+
+    @property
+    def mask(self) -> BoolArray:
+        """(B, K) sensed."""
+        return self.rows[:, :, 3] > 0.5
 
 
 def check_k(k: object) -> int:
@@ -146,66 +158,60 @@ def sense_geometry(
     c, n = surface.shape
     rows_out = np.zeros((n, k, 4)) if out is None else out
     if c == 0:
-        return _table(rows_out, np.zeros(n, np.int64), np.full(n, np.inf))
+        return Sensed(rows_out, np.zeros(n, np.int64), np.full(n, np.inf))
     valid = surface <= sensing_range
-    count = np.add.reduce(valid, axis=0, dtype=np.int64)
+    count8 = np.add.reduce(valid.view(np.uint8), axis=0, dtype=np.uint8) if c < 256 else None
+    count = count8.astype(np.int64) if count8 is not None else np.add.reduce(valid, axis=0, dtype=np.int64)
     nearest = np.minimum.reduce(surface, axis=0)
     clearance = np.where(nearest <= sensing_range, nearest, np.inf)
     if not table:
-        return _table(rows_out, count, clearance)
-    fx, fy, fr = ox.ravel(), oy.ravel(), radius.ravel()  # slot-major flat: candidate j of robot b is j * B + b
-    rows = np.flatnonzero(count > 1)
-    dense = 2 * rows.size > n  # most robots sense several: sort every row, write the table rows in place
-    if dense:
-        rows = np.arange(n)
-    else:
-        one = np.flatnonzero(count == 1)
-        if one.size:  # one obstacle in range: it is row 0, found without sorting (the first valid slot)
-            flat = np.argmax(valid.T[one], axis=1) * n + one  # argmax: the first True
-            rows_out[one, 0, 0] = fx[flat]
-            rows_out[one, 0, 1] = fy[flat]
-            rows_out[one, 0, 2] = fr[flat]
-            rows_out[one, 0, 3] = 1.0
-        if rows.size == 0:
-            return _table(rows_out, count, clearance)
-    # env-major (rows, C) keys of the robots that sense several: the sort runs along those rows (those out of
-    # range sort after those in range, so the first count[b] sorted columns of robot b are the ones in range)
-    key = np.ascontiguousarray(surface.T) if dense else surface.T[rows]
-    n_rows = count[rows]
-    cols = first_columns(key, n_rows)
+        return Sensed(rows_out, count, clearance)
+    # the robots that sense something, their keys env-major (R, C): out-of-range candidates never get picked,
+    # as each robot takes only its count[b] nearest
+    sensing = np.flatnonzero(count)
+    if sensing.size == 0:
+        return Sensed(rows_out, count, clearance)
+    key = surface.T[sensing]
+    n_in = count[sensing]
+    picked_rows, picked_slots, picked_flat = [], [], []
+    sub = np.arange(sensing.size)  # rows of `key` still taking
+    for j in range(min(k, c)):
+        if j:
+            sub = sub[n_in[sub] > j]
+            if sub.size == 0:
+                break
+        part = key[sub] if j else key
+        col = np.argmin(part, axis=1)  # the nearest left, ties to the lowest column (a stable sort's order)
+        key[sub, col] = np.inf
+        robots = sensing[sub]
+        picked_rows.append(robots)
+        picked_slots.append(np.full(sub.size, j))
+        picked_flat.append(col * n + robots)  # slot-major flat: candidate col of robot b is col * B + b
     if c > k:
-        over = np.flatnonzero(n_rows > k)
-        if over.size:
-            r = rows[over]
+        over = np.flatnonzero(n_in > k)
+        if over.size:  # the candidates still in range are the dropped ones: none may have active repulsion
+            r = sensing[over]
             d_r = np.asarray(d)[..., r] if np.ndim(d) else d
             active = (d2[:, r] - radius[:, r] * radius[:, r] < d_r).T
-            _check_dropped(q[r], cols[over, k:], key[over] <= sensing_range, active, k, count[r])
-    w = min(c, k)  # < k when there are fewer candidates than table rows: the rest stays zero
-    keep = np.arange(w) < n_rows[:, None]
-    flat = cols[:, :w] * n
-    flat += rows[:, None]
-    dest = rows_out[:, :w] if dense else np.empty((rows.size, w, 4))
-    for col, field in enumerate((fx, fy, fr)):
-        np.copyto(dest[:, :, col], np.where(keep, field.take(flat), 0.0))
-    dest[:, :, 3] = keep
-    if not dense:
-        rows_out[rows, :w] = dest
-    return _table(rows_out, count, clearance)
-
-
-def _table(rows: FloatArray, count: IntArray, clearance: FloatArray) -> Sensed:
-    return Sensed(rows[:, :, 0:2], rows[:, :, 2], rows[:, :, 3] > 0.5, count, clearance)
+            _check_dropped(q[r], key[over] <= sensing_range, valid[:, r].T, active, k, count[r])
+    who = np.concatenate(picked_rows)
+    slot = np.concatenate(picked_slots)
+    flat = np.concatenate(picked_flat)
+    for col, field in enumerate((ox, oy, radius)):
+        rows_out[who, slot, col] = field.ravel().take(flat)
+    rows_out[who, slot, 3] = 1.0
+    return Sensed(rows_out, count, clearance)
 
 
 def _check_dropped(
-    q: FloatArray, dropped: IntArray, valid: BoolArray, active: BoolArray, k: int, count: IntArray
+    q: FloatArray, dropped: BoolArray, in_range: BoolArray, active: BoolArray, k: int, count: IntArray
 ) -> None:
-    """Raise :func:`too_many_active` for the first robot whose dropped columns hold an active obstacle
-    (all arrays env-major, one row per robot)."""
-    lost = np.take_along_axis(valid & active, dropped, axis=1).any(axis=1)
+    """Raise :func:`too_many_active` for the first robot with a ``dropped`` candidate of ``active`` repulsion
+    (all arrays env-major, one row per robot; ``in_range``: every candidate in range, kept or dropped)."""
+    lost = (dropped & active).any(axis=1)
     if lost.any():
         b = int(np.flatnonzero(lost)[0])
-        n_active = int(np.sum(valid[b] & active[b]))
+        n_active = int(np.sum(in_range[b] & active[b]))
         raise too_many_active(k, int(count[b]), n_active, float(q[b, 0]), float(q[b, 1]))
 
 
