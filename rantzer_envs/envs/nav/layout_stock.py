@@ -30,7 +30,7 @@ from rantzer_envs.envs.nav.sampler import BLOCK, GRID_MIN, MIN_GAP, WALL_MARGIN,
 
 FloatArray = NDArray[np.float64]
 #: Rows without a stocked scene that trigger a pass drawing the next scene of each of them.
-BATCH = 512
+BATCH = 1024
 #: Fewer rows than this that need a scene now (and have none stocked) are drawn by ``sample_layout`` itself
 #: (cheaper than a pass for a few rows).
 FEW = 16
@@ -38,7 +38,7 @@ FEW = 16
 POINT_ROUNDS = (0, 8, 32, BLOCK // 2)
 _TWO_PI = 2.0 * math.pi
 #: Padding after each block, so a try may read past its block before it is flagged.
-_PAD = 8
+PAD = 8
 
 
 class Layouts(NamedTuple):
@@ -52,6 +52,11 @@ class Layouts(NamedTuple):
     start: FloatArray
 
 
+def padded_blocks(n: int) -> FloatArray:
+    """``(n, BLOCK + PAD)`` for ``n`` blocks of uniforms (to be drawn into ``[:, :BLOCK]``), padded."""
+    return np.full((n, BLOCK + PAD), 0.5)
+
+
 def vectorizable(spec: RandomScenes, max_active: int | None) -> bool:
     """Whether :func:`sample_layouts` follows ``sample_layout`` for ``spec``: the plain gap test of small
     scenes (no disc grid, no zone-overlap rule, no disjoint zones)."""
@@ -63,13 +68,17 @@ def sample_layouts(u: FloatArray, spec: RandomScenes) -> tuple[Layouts, NDArray[
     """The scenes ``sample_layout`` draws from the blocks ``u`` ``(n, BLOCK)`` (one block each), and ``ok``
     ``(n,)``: False where the scene needs more than its block (its arrays are then meaningless).
 
+    ``u`` may also be ``(n, BLOCK + PAD)``, each block followed by padding (what :func:`padded_blocks` gives).
     ``spec`` must be :func:`vectorizable`.
     """
     n = u.shape[0]
     m = spec.num_obstacles
-    width = BLOCK + _PAD
-    blocks = np.full((n, width), 0.5)
-    blocks[:, :BLOCK] = u
+    width = BLOCK + PAD
+    if u.shape[1] == width and u.flags.c_contiguous:
+        blocks = u
+    else:
+        blocks = padded_blocks(n)
+        blocks[:, :BLOCK] = u
     flat = blocks.ravel()
     cx, cy, rad = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
     ptr = np.zeros(n, dtype=np.int64)  # next unread uniform of each block
@@ -270,14 +279,14 @@ class LayoutStock:
     def _draw(self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]) -> None:
         """The next scene of each of ``rows`` into the stock."""
         rngs = [rng_of(i) for i in rows.tolist()]
-        u = np.empty((len(rngs), BLOCK))
+        u = padded_blocks(len(rngs))
         for j, rng in enumerate(rngs):
-            rng.random(out=u[j])
+            rng.random(out=u[j, :BLOCK])
         lay, ok = sample_layouts(u, self.spec)
         drawn = np.full(len(rngs), BLOCK, dtype=np.int64)
         for j in np.flatnonzero(~ok).tolist():  # past its block: sample_layout finishes it from that block on
             count = [BLOCK]
-            stream = _counting_stream(u[j].tolist(), rngs[j], count)
+            stream = _counting_stream(u[j, :BLOCK].tolist(), rngs[j], count)
             one = _stack([sample_layout(rngs[j], self.spec, self.max_active, stream.__next__)])
             for whole, part in zip(lay, one):
                 whole[j] = part[0]

@@ -366,25 +366,31 @@ def wall_rows(
     n = q.shape[0]
     rows = np.zeros((n, 4, 3)) if out is None else out
     flat = rows.reshape(n, 12)  # columns: (dx, dy, valid) of x = lo_x, x = hi_x, y = lo_y, y = hi_y
-    radii = np.asarray(robot_radius, dtype=np.float64).reshape(-1, 1)
-    # one radius for every robot (the envs' case): a scalar broadcasts much faster than a column
-    rho: float | FloatArray = float(radii[0, 0]) if radii.size and bool(np.all(radii == radii[0, 0])) else radii
+    if isinstance(robot_radius, float):  # one radius for every robot (the envs' case): a scalar broadcasts fast
+        rho: float | FloatArray = robot_radius
+        radii = np.full((1, 1), robot_radius)
+    else:
+        radii = np.asarray(robot_radius, dtype=np.float64).reshape(-1, 1)
+        rho = float(radii[0, 0]) if radii.size and bool(np.all(radii == radii[0, 0])) else radii
     a = lo - q  # normal offsets to the walls x = lo_x (column 0) and y = lo_y (column 1)
     b = hi - q
     # a robot inside the arena meets each wall straight across: the tangential offset is exactly 0, and
-    # sqrt(a * a) is the general sqrt(a * a + 0 * 0) of sense_walls_xy
-    ma = np.sqrt(a * a)
+    # |a| is the general sqrt(a * a + 0 * 0) of sense_walls_xy (sqrt of a rounded square is exact in binary64
+    # away from underflow, and there both are far inside any range)
+    ma = np.abs(a)
     ma -= rho
     ma = ma <= sensing_range
-    mb = np.sqrt(b * b)
+    mb = np.abs(b)
     mb -= rho
     mb = mb <= sensing_range
     flat[:, 0:8:7] = np.where(ma, a, 0.0)
     flat[:, 3:11:7] = np.where(mb, b, 0.0)
     flat[:, 2:9:6] = ma
     flat[:, 5:12:6] = mb
-    off = (a > 0.0) | (b < 0.0)
-    outside = np.flatnonzero(off[:, 0] | off[:, 1])
+    outside = np.zeros(0, dtype=np.intp)
+    if a.size and (a.max() > 0.0 or b.min() < 0.0):
+        off = (a > 0.0) | (b < 0.0)
+        outside = np.flatnonzero(off[:, 0] | off[:, 1])
     if outside.size:  # outside the arena (not reached by the envs' robots): the nearest points of the segments
         qo = q[outside]
         near = np.clip(qo, lo[outside], hi[outside]) - qo  # (px, py)

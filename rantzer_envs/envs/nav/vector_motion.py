@@ -126,7 +126,8 @@ class NavMotion(NavRows):
         geo = self._geo
         table = self.layout.mode == "table"
         k = self.config.max_obstacles if table else 1
-        d = float(self._d[0]) if bool(np.all(self._d == self._d[0])) else self._d
+        # every row holds the same kind of scene (a switch resets them all): one zone parameter, one radius
+        d = float(self._d[0])
         goal = self._goal - q
         rows = None
         if table:  # sensed straight into the float32 observations (each value rounded once, as the single env)
@@ -141,7 +142,7 @@ class NavMotion(NavRows):
             wall = self._wall_clearance(q)
         clear = np.minimum(np.minimum(wall, t.clearance), self.sensing_range)
         if table:
-            wall_rows(q, ob.lo, ob.hi, self.sensing_range, ob.rho, walls)
+            wall_rows(q, ob.lo, ob.hi, self.sensing_range, float(ob.rho[0]), walls)
             obs = buf
         else:
             obs = self.layout.encode(goal, lidar=self._lidar(q))
