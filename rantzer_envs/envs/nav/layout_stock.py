@@ -10,9 +10,10 @@ very block and the generator. The scenes are therefore those of successive ``sam
 (``tests/envs/test_nav_layout_stock.py``).
 
 A batched env resets a few rows per step, too few to pay for a numpy pass. :class:`LayoutStock` keeps, per
-row, the scene of its next episode: a row that starts an episode takes its stocked scene (a row without one
-draws it then), and once :data:`BATCH` rows have none, the next scene of each of them is drawn in one pass. So the draws made in any
-stretch of steps match the scenes used in it (within ``BATCH``); nothing is drawn far ahead.
+row, the scenes of its next :data:`DEPTH` episodes: a row that starts an episode takes its next stocked
+scene (a row without one draws it then), and once :data:`BATCH` rows are short of a full stock, one more
+scene of each of them is drawn in one pass. So the draws made in any stretch of steps match the scenes used
+in it (within ``DEPTH`` per row); nothing is drawn far ahead.
 """
 
 from __future__ import annotations
@@ -29,7 +30,9 @@ from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.envs.nav.sampler import BLOCK, GRID_MIN, MIN_GAP, WALL_MARGIN, Layout, sample_layout
 
 FloatArray = NDArray[np.float64]
-#: Rows without a stocked scene that trigger a pass drawing the next scene of each of them.
+#: Scenes stocked per row (a row that ends episodes quickly rarely runs out).
+DEPTH = 2
+#: Rows short of a full stock that trigger a pass drawing one more scene for each of them.
 BATCH = 1024
 #: Fewer rows than this that need a scene now (and have none stocked) are drawn by ``sample_layout`` itself
 #: (cheaper than a pass for a few rows).
@@ -223,13 +226,15 @@ def _counting_stream(first: list[float], rng: np.random.Generator, drawn: list[i
 
 
 class LayoutStock:
-    """The next random scene of each of ``num_rows`` rows (see the module docstring).
+    """The next random scenes of each of ``num_rows`` rows, up to :data:`DEPTH` (see the module docstring).
 
     Parameters
     ----------
     spec, max_active
         As :func:`~rantzer_envs.envs.nav.sampler.sample_layout`. Specs that are not :func:`vectorizable` are
         drawn row by row when needed (nothing is stocked).
+    batch
+        Rows short of a full stock that trigger a pass drawing one more scene for each of them.
     """
 
     def __init__(self, spec: RandomScenes, max_active: int | None, num_rows: int, batch: int = BATCH) -> None:
@@ -238,46 +243,53 @@ class LayoutStock:
         self.batch = batch
         self.vectorized = vectorizable(spec, max_active)
         m = spec.num_obstacles
-        self._cx, self._cy, self._radius = np.zeros((num_rows, m)), np.zeros((num_rows, m)), np.zeros((num_rows, m))
-        self._goal, self._start = np.zeros((num_rows, 2)), np.zeros((num_rows, 2))
-        self._has = np.zeros(num_rows, dtype=bool)
-        self._drawn = np.zeros(num_rows, dtype=np.int64)  # uniforms the stocked scene took from the generator
+        shape = (num_rows, DEPTH)
+        # a ring of DEPTH scenes per row: the next one at `head`, `count` of them stocked
+        self._cx, self._cy, self._radius = np.zeros((*shape, m)), np.zeros((*shape, m)), np.zeros((*shape, m))
+        self._goal, self._start = np.zeros((*shape, 2)), np.zeros((*shape, 2))
+        self._drawn = np.zeros(shape, dtype=np.int64)  # uniforms each stocked scene took from the generator
+        self._head = np.zeros(num_rows, dtype=np.int64)
+        self._count = np.zeros(num_rows, dtype=np.int64)
 
     def take(self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]) -> Layouts:
-        """The scenes of the episodes ``rows`` start now (the stocked one, else drawn now), in order."""
+        """The scenes of the episodes ``rows`` (distinct) start now (the stocked ones, else drawn now)."""
         if not self.vectorized:
             return _stack([sample_layout(rng_of(i), self.spec, self.max_active) for i in rows.tolist()])
-        has = self._has[rows]
-        missing = rows[~has]
+        missing = rows[self._count[rows] == 0]
         if FEW <= missing.size:
             self._draw(missing, rng_of)
-            has[:] = True
-        out = Layouts(self._cx[rows], self._cy[rows], self._radius[rows], self._goal[rows], self._start[rows])
-        if not has.all():  # a few rows whose stocked scene was taken less than a batch ago
-            now = np.flatnonzero(~has)
+        have = self._count[rows] > 0
+        head = self._head[rows]
+        out = Layouts(*(a[rows, head] for a in (self._cx, self._cy, self._radius, self._goal, self._start)))
+        if not have.all():  # a few rows that used up their stock since the last pass
+            now = np.flatnonzero(~have)
             drawn = _stack([sample_layout(rng_of(i), self.spec, self.max_active) for i in rows[now].tolist()])
             for whole, part in zip(out, drawn):
                 whole[now] = part
-        self._has[rows] = False
-        if self._has.size - np.count_nonzero(self._has) >= self.batch:
-            self._draw(np.flatnonzero(~self._has), rng_of)
+        took = rows[have]
+        self._head[took] = (head[have] + 1) % DEPTH
+        self._count[took] -= 1
+        short = np.flatnonzero(self._count < DEPTH)
+        if short.size >= self.batch:
+            self._draw(short, rng_of)
         return out
 
     def forget(self, rows: list[int]) -> None:
         """Drop the stocked scenes of ``rows`` (their generators were replaced)."""
-        self._has[rows] = False
+        self._count[rows] = 0
 
     def give_back(self, rngs: list[np.random.Generator | None]) -> None:
-        """Rewind each generator to before its stocked scene and drop the stock (the rows leave random
+        """Rewind each generator to before its stocked scenes and drop the stock (the rows leave random
         scenes; their generators then continue as if nothing had been drawn ahead)."""
-        for i in np.flatnonzero(self._has).tolist():
+        for i in np.flatnonzero(self._count).tolist():
             rng = rngs[i]
             assert rng is not None
-            rng.bit_generator.advance(-int(self._drawn[i]))
-        self._has[:] = False
+            slots = (int(self._head[i]) + np.arange(int(self._count[i]))) % DEPTH
+            rng.bit_generator.advance(-int(self._drawn[i, slots].sum()))
+        self._count[:] = 0
 
     def _draw(self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]) -> None:
-        """The next scene of each of ``rows`` into the stock."""
+        """One more scene for each of ``rows`` (each short of a full stock) into the stock."""
         rngs = [rng_of(i) for i in rows.tolist()]
         u = padded_blocks(len(rngs))
         for j, rng in enumerate(rngs):
@@ -291,10 +303,11 @@ class LayoutStock:
             for whole, part in zip(lay, one):
                 whole[j] = part[0]
             drawn[j] = count[0]
-        self._cx[rows], self._cy[rows], self._radius[rows] = lay.cx, lay.cy, lay.radius
-        self._goal[rows], self._start[rows] = lay.goal, lay.start
-        self._drawn[rows] = drawn
-        self._has[rows] = True
+        slot = (self._head[rows] + self._count[rows]) % DEPTH
+        for whole, part in zip((self._cx, self._cy, self._radius, self._goal, self._start), lay):
+            whole[rows, slot] = part
+        self._drawn[rows, slot] = drawn
+        self._count[rows] += 1
 
 
 def _stack(layouts: list[Layout]) -> Layouts:
