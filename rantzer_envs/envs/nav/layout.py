@@ -174,9 +174,10 @@ class NavObservationLayout:
         """
         self.require("table", "NavObservationLayout.table_views")
         n = buf.shape[0]
-        views = [buf[:, 0:2], buf[:, self.slices["obstacles"]].reshape(n, self.max_obstacles, len(OBSTACLE_COLUMNS))]
+        end = 2 + len(OBSTACLE_COLUMNS) * self.max_obstacles  # the bounds of `slices`, without building it
+        views = [buf[:, 0:2], buf[:, 2:end].reshape(n, self.max_obstacles, len(OBSTACLE_COLUMNS))]
         if self.walls:
-            views.append(buf[:, self.slices["walls"]].reshape(n, len(WALL_NAMES), len(WALL_COLUMNS)))
+            views.append(buf[:, end : end + len(WALL_NAMES) * len(WALL_COLUMNS)].reshape(n, len(WALL_NAMES), 3))
         return tuple(views)
 
     # -- decoding --------------------------------------------------------------------------------------------

@@ -128,13 +128,16 @@ def _place_obstacles(
             base = np.minimum((flat[un] * kn).astype(np.int64), kn - 1)
             angles = (_TWO_PI * flat[un + 1]).tolist()
             dist = rad[rows, base] + r[near] + g0 + (g1 - g0) * flat[un + 2]
-            px[near] = cx[rows, base] + dist * np.array([math.cos(a) for a in angles])
-            py[near] = cy[rows, base] + dist * np.array([math.sin(a) for a in angles])
+            cos = np.fromiter(map(math.cos, angles), np.float64, len(angles))
+            sin = np.fromiter(map(math.sin, angles), np.float64, len(angles))
+            px[near] = cx[rows, base] + dist * cos
+            py[near] = cy[rows, base] + dist * sin
         out = (px - r < x0) | (px + r > x1) | (py - r < y0) | (py + r > y1)
-        ex = px[:, None] - cx[act]
-        ey = py[:, None] - cy[act]
-        reach = r[:, None] + rad[act] + MIN_GAP
-        hit = (ex * ex + ey * ey <= reach * reach) & (slots < k[:, None])
+        w = int(k.max())  # the discs placed so far (in slots below w)
+        ex = px[:, None] - cx[act, :w]
+        ey = py[:, None] - cy[act, :w]
+        reach = r[:, None] + rad[act, :w] + MIN_GAP
+        hit = (ex * ex + ey * ey <= reach * reach) & (slots[:w] < k[:, None])
         good = ~(out | hit.any(axis=1))
         ptr[act] += used
         g = np.flatnonzero(good)

@@ -137,6 +137,9 @@ class NavRows(NavState):
         if scene is None:
             spec = self.config.random_scenes
             extent = max(map(abs, (*spec.arena[0], *spec.arena[1]))) + spec.radius_range[1] + spec.robot_radius
+            # every random scene has the spec's arena, robot and zones: set once, not at each row's reset
+            self._set_arena(slice(None), spec.arena[0], spec.arena[1], spec.robot_radius)
+            self._d[:] = spec.repulsion.d
         else:
             extent = float(np.max(np.abs(scene.centers), initial=0.0) + np.max(scene.inflated_radii, initial=0.0))
         self._sweep_floor = _SWEEP_FLOOR * (1.0 + extent)
@@ -205,7 +208,8 @@ class NavRows(NavState):
             self._q[i] = check_start((float(start[0]), float(start[1])), scene, arena)
 
     def _load_layouts(self, rows: NDArray[np.intp], lay: Layouts) -> None:
-        """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path)."""
+        """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path; the
+        arena and zones, the same for every random scene, are set by :meth:`_use_scene`)."""
         spec = self.config.random_scenes
         ob = self._ob
         m = spec.num_obstacles
@@ -219,9 +223,6 @@ class NavRows(NavState):
             self._raw[:m, rows] = lay.radius.T
         if m < ob.cx.shape[0]:
             self._clear_slots(m, rows)
-        (x0, y0), (x1, y1) = spec.arena
-        self._set_arena(rows, (x0, y0), (x1, y1), spec.robot_radius)
-        self._d[rows] = spec.repulsion.d
         self._goal[rows] = lay.goal
         self._q[rows] = lay.start
         self._start0[rows] = lay.start
