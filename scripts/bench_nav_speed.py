@@ -65,7 +65,12 @@ def add_nav_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--nav-sync-steps", type=int, default=10, help="timed SyncVectorEnv steps per round")
     parser.add_argument("--nav-big-obstacles", type=int, default=10_000, help="obstacles of the large map")
     parser.add_argument("--nav-stretch-batch", type=int, default=4096, help="B of the stretch comparison (0: off)")
-    parser.add_argument("--nav-stretch-steps", type=int, default=50, help="timed stretch steps per round")
+    parser.add_argument(
+        "--nav-stretch-steps",
+        type=int,
+        default=200,
+        help="timed stretch steps per round (long enough to hold the batched env's periodic scene passes)",
+    )
     parser.add_argument("--nav-repeats", type=int, default=5, help="interleaved rounds; the best is reported")
 
 

@@ -7,7 +7,7 @@ import pytest
 
 from rantzer_envs.envs.nav import layout_stock
 from rantzer_envs.envs.nav.config import RandomScenes
-from rantzer_envs.envs.nav.layout_stock import LayoutStock, Layouts, sample_layouts, vectorizable
+from rantzer_envs.envs.nav.layout_stock import Layouts, LayoutStock, sample_layouts, vectorizable
 from rantzer_envs.envs.nav.sampler import BLOCK, Layout, sample_layout
 
 SPECS = {

@@ -246,13 +246,13 @@ class LayoutStock:
         self.batch = batch
         self.vectorized = vectorizable(spec, max_active)
         m = spec.num_obstacles
-        shape = (num_rows, DEPTH)
+        shape = (num_rows if self.vectorized else 0, DEPTH)  # nothing is stocked for the other specs
         # a ring of DEPTH scenes per row: the next one at `head`, `count` of them stocked
         self._cx, self._cy, self._radius = np.zeros((*shape, m)), np.zeros((*shape, m)), np.zeros((*shape, m))
         self._goal, self._start = np.zeros((*shape, 2)), np.zeros((*shape, 2))
         self._drawn = np.zeros(shape, dtype=np.int64)  # uniforms each stocked scene took from the generator
-        self._head = np.zeros(num_rows, dtype=np.int64)
-        self._count = np.zeros(num_rows, dtype=np.int64)
+        self._head = np.zeros(shape[0], dtype=np.int64)
+        self._count = np.zeros(shape[0], dtype=np.int64)
 
     def take(self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]) -> Layouts:
         """The scenes of the episodes ``rows`` (distinct) start now (the stocked ones, else drawn now)."""
@@ -279,7 +279,8 @@ class LayoutStock:
 
     def forget(self, rows: list[int]) -> None:
         """Drop the stocked scenes of ``rows`` (their generators were replaced)."""
-        self._count[rows] = 0
+        if self.vectorized:
+            self._count[rows] = 0
 
     def give_back(self, rngs: list[np.random.Generator | None]) -> None:
         """Rewind each generator to before its stocked scenes and drop the stock (the rows leave random
@@ -288,7 +289,9 @@ class LayoutStock:
             rng = rngs[i]
             assert rng is not None
             slots = (int(self._head[i]) + np.arange(int(self._count[i]))) % DEPTH
-            rng.bit_generator.advance(-int(self._drawn[i, slots].sum()))
+            bits = rng.bit_generator
+            assert isinstance(bits, np.random.PCG64), "the rows' generators are gymnasium's (PCG64)"
+            bits.advance(-int(self._drawn[i, slots].sum()))  # PCG64 steps back as well as forward
         self._count[:] = 0
 
     def _draw(self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]) -> None:

@@ -168,25 +168,31 @@ def sense_geometry(
         return Sensed(rows_out, count, clearance)
     # the robots that sense something, their keys env-major (R, C): out-of-range candidates never get picked,
     # as each robot takes only its count[b] nearest
-    sensing = np.flatnonzero(count)
+    sensing = np.flatnonzero(count if count8 is None else count8)
     if sensing.size == 0:
         return Sensed(rows_out, count, clearance)
     key = surface.T[sensing]
     n_in = count[sensing]
-    picked_rows, picked_slots, picked_flat = [], [], []
-    sub = np.arange(sensing.size)  # rows of `key` still taking
-    for j in range(min(k, c)):
+    w = min(k, c)
+    picked: list[tuple[IntArray, IntArray, IntArray]] = []  # (row of key, table row, candidate column)
+    sub = np.arange(sensing.size)
+    for j in range(min(w, 2)):  # the nearest and the second nearest (most robots sense one or two)
         if j:
-            sub = sub[n_in[sub] > j]
+            sub = sub[n_in[sub] > 1]
             if sub.size == 0:
                 break
-        part = key[sub] if j else key
-        col = np.argmin(part, axis=1)  # the nearest left, ties to the lowest column (a stable sort's order)
+        col = np.argmin(key[sub] if j else key, axis=1)  # the nearest left, ties to the lowest column
         key[sub, col] = np.inf
-        robots = sensing[sub]
-        picked_rows.append(robots)
-        picked_slots.append(np.full(sub.size, j))
-        picked_flat.append(col * n + robots)  # slot-major flat: candidate col of robot b is col * B + b
+        picked.append((sub, np.full(sub.size, j), col))
+    if w > 2 and sub.size:
+        sub = sub[n_in[sub] > 2]
+        if sub.size:  # the robots that sense more: the rest of their rows by a stable sort (ties by column)
+            order = np.argsort(key[sub], axis=1, kind="stable")[:, : w - 2]
+            take = np.arange(w - 2) < (n_in[sub] - 2)[:, None]
+            who = np.broadcast_to(sub[:, None], order.shape)[take]
+            col = order[take]
+            key[who, col] = np.inf
+            picked.append((who, np.broadcast_to(np.arange(2, w), order.shape)[take], col))
     if c > k:
         over = np.flatnonzero(n_in > k)
         if over.size:  # the candidates still in range are the dropped ones: none may have active repulsion
@@ -194,12 +200,14 @@ def sense_geometry(
             d_r = np.asarray(d)[..., r] if np.ndim(d) else d
             active = (d2[:, r] - radius[:, r] * radius[:, r] < d_r).T
             _check_dropped(q[r], key[over] <= sensing_range, valid[:, r].T, active, k, count[r])
-    who = np.concatenate(picked_rows)
-    slot = np.concatenate(picked_slots)
-    flat = np.concatenate(picked_flat)
+    who = np.concatenate([p[0] for p in picked])
+    robots = sensing[who]
+    flat = np.concatenate([p[2] for p in picked]) * n + robots  # slot-major flat: column j of robot b is j * B + b
+    values = np.empty((flat.size, 4))
     for col, field in enumerate((ox, oy, radius)):
-        rows_out[who, slot, col] = field.ravel().take(flat)
-    rows_out[who, slot, 3] = 1.0
+        values[:, col] = field.ravel().take(flat)
+    values[:, 3] = 1.0
+    rows_out[robots, np.concatenate([p[1] for p in picked])] = values
     return Sensed(rows_out, count, clearance)
 
 

@@ -30,9 +30,9 @@ from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import geometry, relative
+from rantzer_envs.envs.nav.layout_stock import LayoutStock
 from rantzer_envs.envs.nav.lidar import ray_angles
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
-from rantzer_envs.envs.nav.layout_stock import LayoutStock
 from rantzer_envs.envs.nav.scene_checks import (
     check_random_scenes,
     make_layout,
