@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav.row_sort import first_columns
 from rantzer_envs.validation import as_int
 
 FloatArray = NDArray[np.float64]
@@ -158,68 +159,69 @@ def sense_geometry(
     c, n = surface.shape
     rows_out = np.zeros((n, k, 4)) if out is None else out
     if c == 0:
-        return Sensed(rows_out, np.zeros(n, np.int64), np.full(n, np.inf))
+        return _table(rows_out, np.zeros(n, np.int64), np.full(n, np.inf))
     valid = surface <= sensing_range
-    count8 = np.add.reduce(valid.view(np.uint8), axis=0, dtype=np.uint8) if c < 256 else None
-    count = count8.astype(np.int64) if count8 is not None else np.add.reduce(valid, axis=0, dtype=np.int64)
+    if c < 256:  # a byte per robot: summing bytes is several times faster than the int64 reduction
+        count = np.add.reduce(valid.view(np.uint8), axis=0, dtype=np.uint8).astype(np.int64)
+    else:
+        count = np.add.reduce(valid, axis=0, dtype=np.int64)
     nearest = np.minimum.reduce(surface, axis=0)
     clearance = np.where(nearest <= sensing_range, nearest, np.inf)
     if not table:
-        return Sensed(rows_out, count, clearance)
-    # the robots that sense something, their keys env-major (R, C): out-of-range candidates never get picked,
-    # as each robot takes only its count[b] nearest
-    sensing = np.flatnonzero(count if count8 is None else count8)
-    if sensing.size == 0:
-        return Sensed(rows_out, count, clearance)
-    key = surface.T[sensing]
-    n_in = count[sensing]
-    w = min(k, c)
-    picked: list[tuple[IntArray, IntArray, IntArray]] = []  # (row of key, table row, candidate column)
-    sub = np.arange(sensing.size)
-    for j in range(min(w, 2)):  # the nearest and the second nearest (most robots sense one or two)
-        if j:
-            sub = sub[n_in[sub] > 1]
-            if sub.size == 0:
-                break
-        col = np.argmin(key[sub] if j else key, axis=1)  # the nearest left, ties to the lowest column
-        key[sub, col] = np.inf
-        picked.append((sub, np.full(sub.size, j), col))
-    if w > 2 and sub.size:
-        sub = sub[n_in[sub] > 2]
-        if sub.size:  # the robots that sense more: the rest of their rows by a stable sort (ties by column)
-            order = np.argsort(key[sub], axis=1, kind="stable")[:, : w - 2]
-            take = np.arange(w - 2) < (n_in[sub] - 2)[:, None]
-            who = np.broadcast_to(sub[:, None], order.shape)[take]
-            col = order[take]
-            key[who, col] = np.inf
-            picked.append((who, np.broadcast_to(np.arange(2, w), order.shape)[take], col))
+        return _table(rows_out, count, clearance)
+    fx, fy, fr = ox.ravel(), oy.ravel(), radius.ravel()  # slot-major flat: candidate j of robot b is j * B + b
+    rows = np.flatnonzero(count > 1)
+    dense = 2 * rows.size > n  # most robots sense several: sort every row, write the table rows in place
+    if dense:
+        rows = np.arange(n)
+    else:
+        one = np.flatnonzero(count == 1)
+        if one.size:  # one obstacle in range: it is row 0, found without sorting (the first valid slot)
+            flat = np.argmax(valid.T[one], axis=1) * n + one  # argmax: the first True
+            rows_out[one, 0, 0] = fx[flat]
+            rows_out[one, 0, 1] = fy[flat]
+            rows_out[one, 0, 2] = fr[flat]
+            rows_out[one, 0, 3] = 1.0
+        if rows.size == 0:
+            return _table(rows_out, count, clearance)
+    # env-major (rows, C) keys of the robots that sense several: the sort runs along those rows (those out of
+    # range sort after those in range, so the first count[b] sorted columns of robot b are the ones in range)
+    key = np.ascontiguousarray(surface.T) if dense else surface.T[rows]
+    n_rows = count[rows]
+    cols = first_columns(key, n_rows)
     if c > k:
-        over = np.flatnonzero(n_in > k)
-        if over.size:  # the candidates still in range are the dropped ones: none may have active repulsion
-            r = sensing[over]
+        over = np.flatnonzero(n_rows > k)
+        if over.size:
+            r = rows[over]
             d_r = np.asarray(d)[..., r] if np.ndim(d) else d
             active = (d2[:, r] - radius[:, r] * radius[:, r] < d_r).T
-            _check_dropped(q[r], key[over] <= sensing_range, valid[:, r].T, active, k, count[r])
-    who = np.concatenate([p[0] for p in picked])
-    robots = sensing[who]
-    flat = np.concatenate([p[2] for p in picked]) * n + robots  # slot-major flat: column j of robot b is j * B + b
-    values = np.empty((flat.size, 4))
-    for col, field in enumerate((ox, oy, radius)):
-        values[:, col] = field.ravel().take(flat)
-    values[:, 3] = 1.0
-    rows_out[robots, np.concatenate([p[1] for p in picked])] = values
-    return Sensed(rows_out, count, clearance)
+            _check_dropped(q[r], cols[over, k:], key[over] <= sensing_range, active, k, count[r])
+    w = min(c, k)  # < k when there are fewer candidates than table rows: the rest stays zero
+    keep = np.arange(w) < n_rows[:, None]
+    flat = cols[:, :w] * n
+    flat += rows[:, None]
+    dest = rows_out[:, :w] if dense else np.empty((rows.size, w, 4))
+    for col, field in enumerate((fx, fy, fr)):
+        np.copyto(dest[:, :, col], np.where(keep, field.take(flat), 0.0))
+    dest[:, :, 3] = keep
+    if not dense:
+        rows_out[rows, :w] = dest
+    return _table(rows_out, count, clearance)
+
+
+def _table(rows: FloatArray, count: IntArray, clearance: FloatArray) -> Sensed:
+    return Sensed(rows, count, clearance)
 
 
 def _check_dropped(
-    q: FloatArray, dropped: BoolArray, in_range: BoolArray, active: BoolArray, k: int, count: IntArray
+    q: FloatArray, dropped: IntArray, valid: BoolArray, active: BoolArray, k: int, count: IntArray
 ) -> None:
-    """Raise :func:`too_many_active` for the first robot with a ``dropped`` candidate of ``active`` repulsion
-    (all arrays env-major, one row per robot; ``in_range``: every candidate in range, kept or dropped)."""
-    lost = (dropped & active).any(axis=1)
+    """Raise :func:`too_many_active` for the first robot whose dropped columns hold an active obstacle
+    (all arrays env-major, one row per robot)."""
+    lost = np.take_along_axis(valid & active, dropped, axis=1).any(axis=1)
     if lost.any():
         b = int(np.flatnonzero(lost)[0])
-        n_active = int(np.sum(in_range[b] & active[b]))
+        n_active = int(np.sum(valid[b] & active[b]))
         raise too_many_active(k, int(count[b]), n_active, float(q[b, 0]), float(q[b, 1]))
 
 
