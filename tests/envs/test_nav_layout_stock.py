@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rantzer_envs.envs.nav import layout_stock
+from rantzer_envs.envs.nav import row_stock
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.envs.nav.layout_stock import Layouts, LayoutStock, sample_layouts, vectorizable
 from rantzer_envs.envs.nav.sampler import BLOCK, Layout, sample_layout
@@ -66,7 +66,7 @@ def _after_one_block(seed: int) -> dict:
 def test_stock_gives_each_row_its_successive_scenes(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Rows reset in random order take what successive ``sample_layout`` calls of their generator give, and
     after ``give_back`` the generators are where those calls leave them."""
-    monkeypatch.setattr(layout_stock, "FEW", 3)
+    monkeypatch.setattr(row_stock, "FEW", 3)
     spec, max_active = SPECS[name]
     n = 40
     rngs: list[np.random.Generator | None] = [np.random.default_rng(100 + i) for i in range(n)]

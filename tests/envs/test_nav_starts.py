@@ -7,8 +7,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rantzer_envs.envs.nav import starts
+from rantzer_envs.envs.nav import row_stock, starts
 from rantzer_envs.envs.nav.config import RandomScenes
+from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.sampler import layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.starts import StartSampler
 from rantzer_envs.scenes.model import NavScene
@@ -70,3 +71,33 @@ def test_no_free_start_names_the_scene(monkeypatch: pytest.MonkeyPatch) -> None:
     # a tiny budget: most seeds find nothing in their first three points
     with pytest.raises(ValueError, match="no start outside the repulsion zones"):
         sampler.draw([np.random.default_rng(s) for s in range(200)])
+
+
+@pytest.mark.parametrize("name", ["paper-fig1", "dense-600"])
+def test_stocked_starts_are_the_successive_per_row_draws(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Starts drawn ahead for many rows (a small batch and few-row threshold, so both paths run) are what
+    successive ``sample_start`` calls give, and after ``give_back`` the generators are where those leave them."""
+    monkeypatch.setattr(row_stock, "FEW", 3)
+    scene = SCENES[name]()
+    arena = scene.arena
+    assert arena is not None
+    n = 24
+    rngs: list[np.random.Generator | None] = [np.random.default_rng(50 + i) for i in range(n)]
+    ref = [np.random.default_rng(50 + i) for i in range(n)]
+    stock = RowStock(n, [(2,)], StartSampler(scene, arena).draw_counted, batch=5)
+    pick = np.random.default_rng(0)
+
+    def rng_of(i: int) -> np.random.Generator:
+        rng = rngs[i]
+        assert rng is not None
+        return rng
+
+    for step in range(25):
+        rows = np.arange(n) if step == 0 else np.flatnonzero(pick.random(n) < 0.3)
+        (got,) = stock.take(rows, rng_of)
+        want = [sample_start(ref[i], scene, arena) for i in rows.tolist()]
+        np.testing.assert_array_equal(got, np.array(want).reshape(-1, 2))
+    stock.give_back(rngs)
+    for rng, after in zip(rngs, ref):
+        assert rng is not None
+        assert rng.bit_generator.state == after.bit_generator.state

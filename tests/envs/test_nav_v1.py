@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 import warnings
 
@@ -12,11 +13,12 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rantzer_envs  # noqa: F401  (registers the ids)
+from rantzer_envs.envs.nav import row_stock
 from rantzer_envs.envs.nav.single import SCAN_LIMIT, RantzerNavEnv
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.scenes import NAV_PRESETS
 from rantzer_envs.scenes.model import NavScene, Obstacle
-from rantzer_envs.scenes.presets import FIG1_REPULSION
+from rantzer_envs.scenes.presets import FIG1_REPULSION, nav_scene
 
 V1 = "RantzerNav-v1"
 BIG = {"random_scenes": {"num_obstacles": 2000, "half_size": 50}}
@@ -310,3 +312,26 @@ def test_batched_rows_that_would_end_inside_stay_put_with_a_consistent_geometry(
                 assert set(zip(cx[near[:, b], b].tolist(), cy[near[:, b], b].tolist())) <= kept_b
         np.testing.assert_array_equal(env._sense_local(env._q).obs, obs)  # sensed at the final positions
     assert stayed > 0
+
+
+def test_switching_between_random_and_fixed_scenes_draws_as_single_envs(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Scenes and starts drawn ahead (small batches, so the passes run often) are given back at a switch:
+    every row keeps drawing what a single env seeded alike draws (random scenes, then random starts in a
+    fixed scene without a start, then random scenes again)."""
+    monkeypatch.setattr(row_stock, "BATCH", 4)
+    scene = dataclasses.replace(nav_scene("gap-trap"), start=None)
+    n = 20
+    kwargs = {"max_episode_steps": 12}
+    venv = gym.make_vec(V1, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make(V1, **kwargs) for _ in range(n)])
+    rng = np.random.default_rng(0)
+    for t, options in enumerate((None, {"scene": scene}, {"scene": None})):
+        o1, _ = venv.reset(seed=5 if t == 0 else None, options=options)
+        o2, _ = sync.reset(seed=5 if t == 0 else None, options=options)
+        np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-12)
+        for _ in range(40):
+            a = rng.uniform(-1, 1, (n, 2)).astype(np.float32)
+            r1, r2 = venv.step(a), sync.step(a)
+            np.testing.assert_allclose(r1[0], r2[0], rtol=0, atol=1e-12)
+            np.testing.assert_array_equal(r1[2], r2[2])
+            np.testing.assert_array_equal(r1[3], r2[3])

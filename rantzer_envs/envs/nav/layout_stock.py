@@ -1,4 +1,4 @@
-"""Random scenes for many batch rows in one numpy pass, drawn one episode ahead, with the draws of ``sample_layout``.
+"""Random scenes for many batch rows in one numpy pass, drawn ahead, with exactly the draws of ``sample_layout``.
 
 :func:`~rantzer_envs.envs.nav.sampler.sample_layout` draws uniforms from a row's generator in blocks of
 :data:`~rantzer_envs.envs.nav.sampler.BLOCK` (a fresh block per scene), and a scene of the small default
@@ -9,11 +9,9 @@ need more than their block (or a rarer branch of the sampler), which ``sample_la
 very block and the generator. The scenes are therefore those of successive ``sample_layout`` calls
 (``tests/envs/test_nav_layout_stock.py``).
 
-A batched env resets a few rows per step, too few to pay for a numpy pass. :class:`LayoutStock` keeps, per
-row, the scenes of its next :data:`DEPTH` episodes: a row that starts an episode takes its next stocked
-scene (a row without one draws it then), and once :data:`BATCH` rows are short of a full stock, one more
-scene of each of them is drawn in one pass. So the draws made in any stretch of steps match the scenes used
-in it (within ``DEPTH`` per row); nothing is drawn far ahead.
+A batched env resets a few rows per step, too few to pay for a numpy pass: :class:`LayoutStock` draws each
+row's next scenes ahead, many rows at a time (:class:`~rantzer_envs.envs.nav.row_stock.RowStock`); a few rows
+without a stocked scene draw theirs by ``sample_layout`` itself.
 """
 
 from __future__ import annotations
@@ -27,16 +25,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.config import RandomScenes
+from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.sampler import BLOCK, GRID_MIN, MIN_GAP, WALL_MARGIN, Layout, sample_layout
 
 FloatArray = NDArray[np.float64]
-#: Scenes stocked per row (a row that ends episodes quickly rarely runs out).
-DEPTH = 2
-#: Rows short of a full stock that trigger a pass drawing one more scene for each of them.
-BATCH = 1024
-#: Fewer rows than this that need a scene now (and have none stocked) are drawn by ``sample_layout`` itself
-#: (cheaper than a pass for a few rows).
-FEW = 16
 #: Points of a block tested for the goal and start in each round (most scenes find both in the first).
 POINT_ROUNDS = (0, 8, 32, BLOCK // 2)
 _TWO_PI = 2.0 * math.pi
@@ -229,7 +221,8 @@ def _counting_stream(first: list[float], rng: np.random.Generator, drawn: list[i
 
 
 class LayoutStock:
-    """The next random scenes of each of ``num_rows`` rows, up to :data:`DEPTH` (see the module docstring).
+    """The next random scenes of each of ``num_rows`` rows (a :class:`~rantzer_envs.envs.nav.row_stock.RowStock`
+    of :func:`sample_layouts` passes).
 
     Parameters
     ----------
@@ -237,66 +230,40 @@ class LayoutStock:
         As :func:`~rantzer_envs.envs.nav.sampler.sample_layout`. Specs that are not :func:`vectorizable` are
         drawn row by row when needed (nothing is stocked).
     batch
-        Rows short of a full stock that trigger a pass drawing one more scene for each of them.
+        As :class:`~rantzer_envs.envs.nav.row_stock.RowStock`.
     """
 
-    def __init__(self, spec: RandomScenes, max_active: int | None, num_rows: int, batch: int = BATCH) -> None:
+    def __init__(self, spec: RandomScenes, max_active: int | None, num_rows: int, batch: int | None = None) -> None:
         self.spec = spec
         self.max_active = max_active
-        self.batch = batch
-        self.vectorized = vectorizable(spec, max_active)
         m = spec.num_obstacles
-        shape = (num_rows if self.vectorized else 0, DEPTH)  # nothing is stocked for the other specs
-        # a ring of DEPTH scenes per row: the next one at `head`, `count` of them stocked
-        self._cx, self._cy, self._radius = np.zeros((*shape, m)), np.zeros((*shape, m)), np.zeros((*shape, m))
-        self._goal, self._start = np.zeros((*shape, 2)), np.zeros((*shape, 2))
-        self._drawn = np.zeros(shape, dtype=np.int64)  # uniforms each stocked scene took from the generator
-        self._head = np.zeros(shape[0], dtype=np.int64)
-        self._count = np.zeros(shape[0], dtype=np.int64)
+        self._stock = (
+            RowStock(num_rows, [(m,), (m,), (m,), (2,), (2,)], self._draw, self._one_by_one, batch)
+            if vectorizable(spec, max_active)
+            else None
+        )
 
     def take(self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]) -> Layouts:
-        """The scenes of the episodes ``rows`` (distinct) start now (the stocked ones, else drawn now)."""
-        if not self.vectorized:
-            return _stack([sample_layout(rng_of(i), self.spec, self.max_active) for i in rows.tolist()])
-        missing = rows[self._count[rows] == 0]
-        if FEW <= missing.size:
-            self._draw(missing, rng_of)
-        have = self._count[rows] > 0
-        head = self._head[rows]
-        out = Layouts(*(a[rows, head] for a in (self._cx, self._cy, self._radius, self._goal, self._start)))
-        if not have.all():  # a few rows that used up their stock since the last pass
-            now = np.flatnonzero(~have)
-            drawn = _stack([sample_layout(rng_of(i), self.spec, self.max_active) for i in rows[now].tolist()])
-            for whole, part in zip(out, drawn):
-                whole[now] = part
-        took = rows[have]
-        self._head[took] = (head[have] + 1) % DEPTH
-        self._count[took] -= 1
-        short = np.flatnonzero(self._count < DEPTH)
-        if short.size >= self.batch:
-            self._draw(short, rng_of)
-        return out
+        """The scenes of the episodes ``rows`` (distinct) start now, in order."""
+        if self._stock is None:
+            return Layouts(*self._one_by_one([rng_of(i) for i in rows.tolist()]))
+        return Layouts(*self._stock.take(rows, rng_of))
 
     def forget(self, rows: list[int]) -> None:
         """Drop the stocked scenes of ``rows`` (their generators were replaced)."""
-        if self.vectorized:
-            self._count[rows] = 0
+        if self._stock is not None:
+            self._stock.forget(rows)
 
     def give_back(self, rngs: list[np.random.Generator | None]) -> None:
-        """Rewind each generator to before its stocked scenes and drop the stock (the rows leave random
-        scenes; their generators then continue as if nothing had been drawn ahead)."""
-        for i in np.flatnonzero(self._count).tolist():
-            rng = rngs[i]
-            assert rng is not None
-            slots = (int(self._head[i]) + np.arange(int(self._count[i]))) % DEPTH
-            bits = rng.bit_generator
-            assert isinstance(bits, np.random.PCG64), "the rows' generators are gymnasium's (PCG64)"
-            bits.advance(-int(self._drawn[i, slots].sum()))  # PCG64 steps back as well as forward
-        self._count[:] = 0
+        """Rewind each generator to before its stocked scenes and drop them (the rows leave random scenes)."""
+        if self._stock is not None:
+            self._stock.give_back(rngs)
 
-    def _draw(self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]) -> None:
-        """One more scene for each of ``rows`` (each short of a full stock) into the stock."""
-        rngs = [rng_of(i) for i in rows.tolist()]
+    def _one_by_one(self, rngs: list[np.random.Generator]) -> tuple[FloatArray, ...]:
+        return _stack([sample_layout(rng, self.spec, self.max_active) for rng in rngs])
+
+    def _draw(self, rngs: list[np.random.Generator]) -> tuple[tuple[FloatArray, ...], NDArray[np.int64]]:
+        """The next scene of each generator in one pass, and the uniforms each took."""
         u = padded_blocks(len(rngs))
         for j, rng in enumerate(rngs):
             rng.random(out=u[j, :BLOCK])
@@ -309,11 +276,7 @@ class LayoutStock:
             for whole, part in zip(lay, one):
                 whole[j] = part[0]
             drawn[j] = count[0]
-        slot = (self._head[rows] + self._count[rows]) % DEPTH
-        for whole, part in zip((self._cx, self._cy, self._radius, self._goal, self._start), lay):
-            whole[rows, slot] = part
-        self._drawn[rows, slot] = drawn
-        self._count[rows] += 1
+        return tuple(lay), drawn
 
 
 def _stack(layouts: list[Layout]) -> Layouts:

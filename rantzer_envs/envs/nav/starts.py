@@ -78,8 +78,11 @@ class StartSampler:
         blocked = ex * ex + ey * ey - r2 < self.d
         return np.logical_not(np.logical_or.reduce(blocked, axis=1))
 
-    def draw(self, rngs: Sequence[np.random.Generator]) -> NDArray[np.float64]:
-        """One start per generator, ``(len(rngs), 2)``: ``sample_start(rng, scene, arena)`` of each in turn."""
+    def draw(self, rngs: Sequence[np.random.Generator], drawn: NDArray[np.int64] | None = None) -> NDArray[np.float64]:
+        """One start per generator, ``(len(rngs), 2)``: ``sample_start(rng, scene, arena)`` of each in turn.
+
+        ``drawn`` ``(len(rngs),)``: the uniforms drawn from each generator are added to it.
+        """
         n = len(rngs)
         out = np.empty((n, 2))
         todo = np.arange(n)
@@ -91,6 +94,8 @@ class StartSampler:
                     f"arena={((self.x0, self.y0), (self.x0 + self.wx, self.y0 + self.wy))} (shrunk by the margin)"
                 )
             u = np.stack([rngs[i].random(BLOCK) for i in todo.tolist()])  # (rows, BLOCK): the next block each
+            if drawn is not None:
+                drawn[todo] += BLOCK
             px = self.x0 + self.wx * u[:, 0::2]
             py = self.y0 + self.wy * u[:, 1::2]
             per = min(BLOCK // 2, MAX_POINTS - tried)
@@ -109,3 +114,8 @@ class StartSampler:
             tried += per
             todo = todo[~found]
         return out
+
+    def draw_counted(self, rngs: list[np.random.Generator]) -> tuple[tuple[NDArray[np.float64]], NDArray[np.int64]]:
+        """:meth:`draw` as a :data:`~rantzer_envs.envs.nav.row_stock.Drawer`: ``((starts,), uniforms drawn)``."""
+        drawn = np.zeros(len(rngs), dtype=np.int64)
+        return (self.draw(rngs, drawn),), drawn

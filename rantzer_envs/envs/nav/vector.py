@@ -33,6 +33,7 @@ from rantzer_envs.envs.nav.kernels import geometry, relative
 from rantzer_envs.envs.nav.layout_stock import LayoutStock
 from rantzer_envs.envs.nav.lidar import ray_angles
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
+from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.scene_checks import (
     check_random_scenes,
     make_layout,
@@ -116,6 +117,7 @@ class RantzerNavVectorEnv(NavMotion, VectorEnv):
         self._fixed_scene = fixed
         self._checked: tuple[NavScene, Any] | None = None
         self._start_sampler: StartSampler | None = None
+        self._start_stock: RowStock | None = None  # the rows' next random starts in a fixed scene
         if fixed is not None:
             self._scene_arena(fixed)
         self._step_len = cfg.v_max * cfg.dt
@@ -212,7 +214,10 @@ class RantzerNavVectorEnv(NavMotion, VectorEnv):
         for i, row_seed in enumerate(seeds):
             if row_seed is not None:
                 self._rngs[i], _ = seeding.np_random(row_seed)
-        self._stock.forget([i for i, row_seed in enumerate(seeds) if row_seed is not None])
+        reseeded = [i for i, row_seed in enumerate(seeds) if row_seed is not None]
+        self._stock.forget(reseeded)
+        if self._start_stock is not None:
+            self._start_stock.forget(reseeded)
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"options={options!r}: must be a dict or None")

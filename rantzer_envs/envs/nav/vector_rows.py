@@ -21,6 +21,7 @@ from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import Discs, Geometry, Obstacles, Relative, geometry
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.layout_stock import Layouts, LayoutStock
+from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.sampler import Layout, layout_scene
 from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
@@ -50,6 +51,7 @@ class NavState:
     _fixed_scene: NavScene | None
     _checked: tuple[NavScene, Any] | None
     _start_sampler: StartSampler | None
+    _start_stock: RowStock | None
     _step_len: float
     _q: NDArray[np.float64]
     _goal: NDArray[np.float64]
@@ -131,8 +133,12 @@ class NavRows(NavState):
         self._alloc(self._slots(scene))
         self._index = self._lidar_index = None
         self._slots_of = None
-        if scene is not None:  # the rows leave random scenes: their generators draw the starts from here on
-            self._stock.give_back(self._rngs)
+        # the rows leave the scenes they held: their generators continue from the last draw they used
+        self._stock.give_back(self._rngs)
+        if self._start_stock is not None:
+            self._start_stock.give_back(self._rngs)
+        self._start_stock = None
+        self._start_sampler = None
         self._pad = SENTINEL if self.version >= 1 else 0.0  # the centre of unused slots
         if scene is None:
             spec = self.config.random_scenes
@@ -187,11 +193,15 @@ class NavRows(NavState):
             self._checked = (scene, check_scene(scene, self.config, self.sensing_range, self.position_bound))
         return self._checked[1]
 
-    def _starts(self, scene: NavScene) -> StartSampler:
-        """The start sampler of ``scene`` (drawn clear of every zone and wall, the draws of ``sample_start``)."""
+    def _starts(self, scene: NavScene) -> RowStock:
+        """The stocked starts of ``scene`` (drawn clear of every zone and wall, the draws of ``sample_start``)."""
         if self._start_sampler is None or self._start_sampler.scene is not scene:
+            if self._start_stock is not None:
+                self._start_stock.give_back(self._rngs)
             self._start_sampler = StartSampler(scene, self._scene_arena(scene))
-        return self._start_sampler
+            self._start_stock = RowStock(self.num_envs, [(2,)], self._start_sampler.draw_counted)
+        assert self._start_stock is not None
+        return self._start_stock
 
     def _load_scene_row(self, i: int, scene: NavScene) -> None:
         arena = self._scene_arena(scene)
@@ -203,9 +213,6 @@ class NavRows(NavState):
         self._scenes[i] = scene
         if scene.start is not None:
             self._q[i] = check_start(scene.start, scene, arena, "scene.start")
-        else:
-            start = self._starts(scene).draw([self._rng(i)])[0]
-            self._q[i] = check_start((float(start[0]), float(start[1])), scene, arena)
 
     def _load_layouts(self, rows: NDArray[np.intp], lay: Layouts) -> None:
         """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path; the
@@ -243,13 +250,19 @@ class NavRows(NavState):
             self._load_layouts(rows, self._stock.take(rows, self._rng))
         else:
             holding = []
+            loaded = []
             for i in rows.tolist():
                 if self._scenes[i] is not fixed:
                     self._load_scene_row(i, fixed)
+                    loaded.append(i)
                 else:
                     holding.append(i)
-            if holding and fixed.start is None:  # the rows hold the scene already: only new starts
-                self._q[holding] = self._starts(fixed).draw([self._rng(i) for i in holding])
+            if fixed.start is None and rows.size:  # a new random start for every row
+                (starts,) = self._starts(fixed).take(rows, self._rng)
+                self._q[rows] = starts
+                arena = self._scene_arena(fixed)
+                for i in loaded:  # a row new to the scene: its start is checked as a given one would be
+                    check_start((float(self._q[i, 0]), float(self._q[i, 1])), fixed, arena)
             elif holding:
                 self._q[holding] = fixed.start
         self._steps[rows] = 0
