@@ -20,7 +20,7 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 #: Results stocked per row (a row that ends episodes quickly rarely runs out).
 DEPTH = 2
-#: Rows short of a full stock that trigger a pass drawing one more result for each of them.
+#: Rows short of a full stock that trigger a pass drawing one more result for each of them (at most).
 BATCH = 1024
 #: Fewer rows than this that need a result now (and have none stocked) are drawn by the ``few`` function.
 FEW = 16
@@ -43,7 +43,8 @@ class RowStock:
     few : callable, optional
         ``few(rngs) -> fields`` for a few rows without a stocked result (default: ``draw``).
     batch : int, optional
-        Rows short of a full stock that trigger a pass (default :data:`BATCH`).
+        Rows short of a full stock that trigger a pass (default :data:`BATCH`, at most a quarter of the rows,
+        at least :data:`FEW`).
     """
 
     def __init__(
@@ -56,7 +57,8 @@ class RowStock:
     ) -> None:
         self._draw_fn = draw
         self._few_fn = few
-        self.batch = BATCH if batch is None else batch
+        # a quarter of the rows at most: rows that end episodes quickly must not wait for all the others
+        self.batch = max(FEW, min(BATCH, num_rows // 4)) if batch is None else batch
         # a ring of DEPTH results per row: the next one at `head`, `count` of them stocked
         self._fields = [np.zeros((num_rows, DEPTH, *shape)) for shape in shapes]
         self._drawn = np.zeros((num_rows, DEPTH), dtype=np.int64)  # uniforms each stocked result took
