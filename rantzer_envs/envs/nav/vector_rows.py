@@ -5,7 +5,9 @@ of it). Random scenes and small fixed scenes keep per-row slot-major tables (eve
 scene); a fixed scene with more than :data:`~rantzer_envs.envs.nav.single.SCAN_LIMIT` obstacles, shared by
 every row, goes into one :class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`, whose per-row candidates
 (:class:`~rantzer_envs.envs.nav.spatial.SlotCandidates`) the step reads. Each row draws from its own
-generator, with the single env's samplers, so row ``i`` seeded ``seed + i`` sees what a single env sees.
+generator, with the single env's samplers, so row ``i`` seeded ``seed + i`` sees what a single env sees; the
+random scenes and random starts are drawn an episode or two ahead for many rows at once
+(:mod:`~rantzer_envs.envs.nav.row_stock`), with exactly those samplers' draws.
 """
 
 from __future__ import annotations
