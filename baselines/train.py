@@ -25,7 +25,7 @@ import sys
 import time
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 HERE = Path(__file__).resolve().parent
 ALGOS = ("ppo", "sac", "td3")
@@ -59,6 +59,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="stop training after this many seconds of wall time (checked at each env step; default: none)",
     )
+    p.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        help="start from the weights of this checkpoint (same algo and policy; a curriculum stage), not from scratch",
+    )
     p.add_argument("--verbose", type=int, default=0)
     return p
 
@@ -80,6 +86,31 @@ def env_version(env_id: str) -> int | None:
 
     version = NAV_IDS.get(env_id, {}).get("version")
     return version if isinstance(version, int) else None
+
+
+def fail(message: str) -> NoReturn:
+    """Exit 2 with one line on stderr (a bad argument)."""
+    print(f"train.py: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def load_initial_weights(model: Any, path: Path) -> dict[str, Any]:
+    """Load the policy weights of checkpoint ``path`` into ``model`` (``--init-from``); returns what the metadata
+    records of it: the file, and the steps and wall time of its own training (from its ``.json``, if present)."""
+    if not path.is_file():
+        fail(f"--init-from={path}: no such checkpoint file")
+    try:
+        model.set_parameters(str(path), exact_match=True, device="cpu")
+    except (RuntimeError, ValueError, KeyError) as err:
+        first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        fail(f"--init-from={path}: its weights do not fit this algo and policy ({first})")
+    out: dict[str, Any] = {"file": str(path)}
+    meta_path = path.with_suffix(".json")
+    if meta_path.is_file():
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+        for key in ("command", "timesteps", "train_wall_time_s", "init_from"):
+            out[key] = meta.get(key)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -117,6 +148,8 @@ def main(argv: list[str] | None = None) -> int:
             raise SystemExit(f"{name}={value}: must be >= 1")
     if args.time_limit is not None and not (args.time_limit > 0 and math.isfinite(args.time_limit)):
         raise SystemExit(f"--time-limit={args.time_limit}: must be a finite number of seconds > 0")
+    if args.init_from is not None and not args.init_from.is_file():
+        fail(f"--init-from={args.init_from}: no such checkpoint file")
     stem = args.name or f"{args.algo}-{env_file_stem(args.env)}"
     args.out.mkdir(parents=True, exist_ok=True)
 
@@ -143,6 +176,9 @@ def main(argv: list[str] | None = None) -> int:
         policy_kwargs=torch_policy_kwargs(hp.policy_kwargs),
         **algo_kwargs,
     )
+    init_from = None
+    if args.init_from is not None:
+        init_from = load_initial_weights(model, args.init_from)
     callback: Any = None
     evaluator = None
     if args.eval_freq > 0:
@@ -240,8 +276,12 @@ def main(argv: list[str] | None = None) -> int:
         "files": files,
         "obs_normalization_baked_into_zip": baked,
         "versions": package_versions(),
-        "evaluation": {"suite": f"random, seeds {seeds[0]}..{seeds[-1]}", **final.as_dict()},
+        "evaluation": {
+            "suite": f"random scenes of the training env_kwargs, seeds {seeds[0]}..{seeds[-1]}",
+            **final.as_dict(),
+        },
         "pretrain": pretrain_report,
+        "init_from": init_from,
         "evaluation_after_pretrain": None if after_pretrain is None else after_pretrain.as_dict(),
         "periodic_evaluation": periodic,
     }

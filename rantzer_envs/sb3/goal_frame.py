@@ -22,6 +22,7 @@ version 1 wall rows become features of their own (masked like the obstacle rows)
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -266,7 +267,9 @@ class GoalFramePolicy(ActorCriticPolicy):
     read off the observation space; a lidar layout is refused. ``squash=True`` uses :class:`RadialTanhGaussian`:
     actions inside the unit disk, never clipped by the env, so the policy is rotation-equivariant at every speed
     (with the default unbounded Gaussian, the env's per-component clipping of a large action is not). ``goal_range``
-    caps the goal distance seen by the features (:class:`GoalFrameFeatures`).
+    caps the goal distance seen by the features (:class:`GoalFrameFeatures`). ``log_std_min`` puts a floor under
+    the exploration noise: the distribution uses ``max(log_std, log_std_min)`` (PPO's learned ``log_std`` otherwise
+    tends to shrink until exploration stops); the deterministic action (the mode) does not depend on it.
     """
 
     def __init__(
@@ -278,6 +281,7 @@ class GoalFramePolicy(ActorCriticPolicy):
         layout: NavObservationLayout | dict[str, Any] | None = None,
         squash: bool = False,
         goal_range: float | None = None,
+        log_std_min: float | None = None,
         **kwargs: Any,
     ):
         if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
@@ -292,12 +296,15 @@ class GoalFramePolicy(ActorCriticPolicy):
             raise ValueError(f"mirror={mirror!r}: must be True or False")
         if not isinstance(squash, bool):
             raise ValueError(f"squash={squash!r}: must be True or False")
+        if log_std_min is not None and not (isinstance(log_std_min, (int, float)) and math.isfinite(log_std_min)):
+            raise ValueError(f"log_std_min={log_std_min!r}: must be a finite number or None")
         kwargs["features_extractor_class"] = GoalFrameFeatures
         kwargs["features_extractor_kwargs"] = {"mirror": mirror, "layout": table, "goal_range": goal_range}
         self.mirror = mirror
         self.layout = table
         self.squash = squash
         self.goal_range = _goal_range(goal_range)
+        self.log_std_min = None if log_std_min is None else float(log_std_min)
         super().__init__(observation_space, action_space, *args, **kwargs)
         self.action_dist = RadialTanhGaussian(2) if squash else GoalFrameGaussian(2)
 
@@ -308,8 +315,15 @@ class GoalFramePolicy(ActorCriticPolicy):
         data["mirror"] = self.mirror
         data["squash"] = self.squash
         data["goal_range"] = self.goal_range
+        data["log_std_min"] = self.log_std_min
         data["layout"] = {"mode": "table", "max_obstacles": self.layout.max_obstacles, "walls": self.layout.walls}
         return data
+
+    def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> GoalFrameGaussian:
+        log_std = self.log_std if self.log_std_min is None else th.clamp(self.log_std, min=self.log_std_min)
+        dist = self.action_dist
+        assert isinstance(dist, GoalFrameGaussian)
+        return dist.proba_distribution(self.action_net(latent_pi), log_std)
 
     def _distribution(self, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:
         flat = obs.reshape(obs.shape[0], -1).float()

@@ -109,6 +109,7 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
     "mirror": bool,
     "squash": bool,
     "goal_range": _FLOAT,
+    "log_std_min": _FLOAT,
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).
@@ -202,7 +203,7 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     policy = block.get("policy", "MlpPolicy")
     if policy not in POLICIES:
         raise ValueError(f"{where}.policy={policy!r}: must be one of {POLICIES}")
-    for key in ("mirror", "squash", "goal_range"):
+    for key in ("mirror", "squash", "goal_range", "log_std_min"):
         if key in policy_kwargs and policy != "GoalFramePolicy":
             raise ValueError(f"{where}.policy_kwargs.{key}: is an option of GoalFramePolicy only (policy={policy!r})")
     if policy == "GoalFramePolicy" and algo != "ppo":

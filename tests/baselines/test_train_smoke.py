@@ -12,6 +12,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 from stable_baselines3 import PPO, SAC, TD3
@@ -130,3 +131,46 @@ def test_shipped_navigation_block_trains_and_reloads(tmp_path: Path, env_id: str
     assert type(model.policy).__name__ == hp.policy.replace("MlpPolicy", "ActorCriticPolicy")
     again = evaluate_episodes(model, env_id, [1_000_000, 1_000_001])
     assert again.as_dict()["success_rate"] == meta["evaluation"]["success_rate"]
+
+
+def _load_train_module() -> Any:
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("rantzer_train_script", TRAIN)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_init_from_loads_the_weights_and_records_the_parent(tmp_path: Path) -> None:
+    """``--init-from``: a curriculum stage starts from another checkpoint's weights, and says so in its JSON."""
+    import gymnasium as gym
+    import torch as th
+
+    train = _load_train_module()
+    env = gym.make("RantzerNav-v1")
+    parent = PPO("MlpPolicy", env, seed=1, device="cpu", policy_kwargs={"net_arch": [16]})
+    parent.save(tmp_path / "parent.zip")
+    (tmp_path / "parent.json").write_text(json.dumps({"timesteps": 1234, "train_wall_time_s": 5.5, "command": ["x"]}))
+    child = PPO("MlpPolicy", env, seed=2, device="cpu", policy_kwargs={"net_arch": [16]})
+    assert not all(th.equal(a, b) for a, b in zip(parent.policy.parameters(), child.policy.parameters()))
+    record = train.load_initial_weights(child, tmp_path / "parent.zip")
+    assert all(th.equal(a, b) for a, b in zip(parent.policy.parameters(), child.policy.parameters()))
+    assert record["file"] == str(tmp_path / "parent.zip")
+    assert (record["timesteps"], record["train_wall_time_s"], record["init_from"]) == (1234, 5.5, None)
+    other = PPO("MlpPolicy", env, seed=2, device="cpu", policy_kwargs={"net_arch": [8]})
+    with pytest.raises(SystemExit) as err:
+        train.load_initial_weights(other, tmp_path / "parent.zip")
+    assert err.value.code == 2
+    with pytest.raises(SystemExit) as err:
+        train.load_initial_weights(other, tmp_path / "missing.zip")
+    assert err.value.code == 2
+
+
+def test_init_from_a_bad_checkpoint_exits_2_with_one_line(tmp_path: Path) -> None:
+    cmd = [sys.executable, str(TRAIN), "--algo", "ppo", "--init-from", str(tmp_path / "nope.zip")]
+    cmd += ["--out", str(tmp_path), "--timesteps", "64", "--n-envs", "1", "--eval-freq", "0", "--no-progress"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [f"train.py: --init-from={tmp_path / 'nope.zip'}: no such checkpoint file"]

@@ -121,3 +121,25 @@ def test_hyperparams_accept_the_options_for_goal_frame_only(tmp_path: Path) -> N
     f.write_text("RantzerNav-v1:\n  policy: MlpPolicy\n  policy_kwargs: {squash: true}\n")
     with pytest.raises(ValueError, match=r"policy_kwargs\.squash: is an option of GoalFramePolicy only"):
         load_hyperparams(f, "RantzerNav-v1", "ppo")
+
+
+@pytest.mark.parametrize("squash", [False, True])
+def test_log_std_min_floors_the_noise_but_not_the_mode(squash: bool, tmp_path: Path) -> None:
+    floored, o = tiny_model("RantzerNav-v1", 0, 8, 5, log_std_init=-4.0, squash=squash, log_std_min=-1.0)
+    plain, _ = tiny_model("RantzerNav-v1", 0, 8, 5, log_std_init=-4.0, squash=squash)
+    obs = th.as_tensor(o)
+    d_floor, d_plain = floored.policy.get_distribution(obs), plain.policy.get_distribution(obs)
+    np.testing.assert_allclose(d_floor.distribution.stddev.detach().numpy(), math.exp(-1.0), rtol=1e-6)
+    np.testing.assert_allclose(d_plain.distribution.stddev.detach().numpy(), math.exp(-4.0), rtol=1e-6)
+    # same weights (same seed): the floor changes the noise only, not the deterministic action
+    np.testing.assert_allclose(
+        floored.predict(o, deterministic=True)[0], plain.predict(o, deterministic=True)[0], rtol=1e-6, atol=1e-7
+    )
+    floored.save(tmp_path / "m.zip")
+    assert PPO.load(tmp_path / "m.zip", device="cpu").policy.log_std_min == -1.0
+
+
+@pytest.mark.parametrize("bad", [float("nan"), float("inf"), "-1"])
+def test_bad_log_std_min_names_the_field(bad: object) -> None:
+    with pytest.raises(ValueError, match="log_std_min="):
+        PPO(GoalFramePolicy, gym.make("RantzerNav-v1"), device="cpu", policy_kwargs={"log_std_min": bad})
