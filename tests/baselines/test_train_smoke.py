@@ -173,4 +173,5 @@ def test_init_from_a_bad_checkpoint_exits_2_with_one_line(tmp_path: Path) -> Non
     cmd += ["--out", str(tmp_path), "--timesteps", "64", "--n-envs", "1", "--eval-freq", "0", "--no-progress"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert proc.returncode == 2
-    assert proc.stderr.strip().splitlines() == [f"train.py: --init-from={tmp_path / 'nope.zip'}: no such checkpoint file"]
+    want = f"train.py: --init-from={tmp_path / 'nope.zip'}: no such checkpoint file"
+    assert proc.stderr.strip().splitlines() == [want]
