@@ -108,9 +108,19 @@ def load_initial_weights(model: Any, path: Path) -> dict[str, Any]:
     meta_path = path.with_suffix(".json")
     if meta_path.is_file():
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
-        for key in ("command", "timesteps", "train_wall_time_s", "init_from"):
+        for key in ("command", "timesteps", "train_wall_time_s", "total_train_wall_time_s", "init_from"):
             out[key] = meta.get(key)
     return out
+
+
+def total_wall_time(own: float, init_from: dict[str, Any] | None) -> float | None:
+    """Training wall time of this run plus that of every earlier stage it started from (None: unknown)."""
+    if init_from is None:
+        return own
+    parent = init_from.get("total_train_wall_time_s")
+    if parent is None:
+        parent = init_from.get("train_wall_time_s")
+    return None if parent is None else own + float(parent)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -230,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     train_wall = time.perf_counter() - t0
 
+    total = total_wall_time(train_wall, init_from)
     model_path = args.out / f"{stem}.zip"
     files = {"model": model_path.name}
     baked = False
@@ -259,6 +270,7 @@ def main(argv: list[str] | None = None) -> int:
         "n_envs": n_envs,
         "timesteps": int(model.num_timesteps),
         "train_wall_time_s": round(train_wall, 1),
+        "total_train_wall_time_s": None if total is None else round(total, 1),
         "time_limit_s": args.time_limit,
         "stopped_by_time_limit": bool(args.time_limit is not None and int(model.num_timesteps) < timesteps),
         "torch_threads": torch.get_num_threads(),

@@ -175,3 +175,28 @@ def test_init_from_a_bad_checkpoint_exits_2_with_one_line(tmp_path: Path) -> Non
     assert proc.returncode == 2
     want = f"train.py: --init-from={tmp_path / 'nope.zip'}: no such checkpoint file"
     assert proc.stderr.strip().splitlines() == [want]
+
+
+@pytest.mark.slow
+def test_curriculum_chains_the_stages(tmp_path: Path) -> None:
+    """baselines/curriculum.py: stage 2 starts from stage 1's zip; the last JSON holds the chain and the total."""
+    stage = tmp_path / "stage.yml"
+    block = f"RantzerNav-v1:\n  n_timesteps: 512\n  {SMALL['ppo']}\n  env_kwargs: {{max_episode_steps: 100}}\n"
+    stage.write_text(block)
+    cmd = [sys.executable, str(ROOT / "baselines" / "curriculum.py"), "--stages", str(stage), str(stage)]
+    cmd += ["--name", "cur", "--out", str(tmp_path / "out"), "--seed", "4", "--eval-episodes", "1"]
+    cmd += ["--eval-freq", "0", "--no-progress"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    first = json.loads((tmp_path / "out" / "stages" / "cur.stage1.json").read_text())
+    last = json.loads((tmp_path / "out" / "cur.json").read_text())
+    assert first["init_from"] is None and first["total_train_wall_time_s"] == first["train_wall_time_s"]
+    chain = last["init_from"]
+    assert chain["file"] == str(tmp_path / "out" / "stages" / "cur.stage1.zip")
+    assert chain["command"] == first["command"] and chain["timesteps"] == first["timesteps"]
+    total = last["train_wall_time_s"] + first["train_wall_time_s"]
+    assert last["total_train_wall_time_s"] == pytest.approx(total, abs=0.11)
+    bad = [sys.executable, str(ROOT / "baselines" / "curriculum.py"), "--stages", str(stage), "--name", "x"]
+    proc = subprocess.run([*bad, "--init-from", "y.zip"], capture_output=True, text=True, timeout=60, cwd=ROOT)
+    assert proc.returncode == 2 and "--init-from: set by the curriculum" in proc.stderr
