@@ -1,12 +1,13 @@
 # PPO from scratch (no imitation): one block per env version.
 RantzerNav-v1:
-  # the shipped models/ppo-RantzerNav-v1.zip (seed 0), see baselines/README.md: PPO from scratch, no imitation, on
+  # a single-stage variant (shipped as models/ppo-RantzerNav-v1.zip before the curriculum of
+  # hyperparams/curriculum/, which now makes that file; see baselines/README.md): PPO from scratch, no imitation, on
   # small random scenes (10 x 10, 12 obstacles, narrow-pair probability 0.6). Memoryless goal-frame policy on the
   # obstacle and wall rows (mirrored frame, radially squashed Gaussian, goal distance capped at 10), low
   # exploration noise (log_std_init -1.5); the geodesic progress term keeps 0.25 from every surface
   # (geodesic_clearance: gaps narrower than about 0.5 are closed in the reward, so it points around narrow pairs).
-  # No curriculum, no recurrence, no other reward shaping. It is also the trap-escaping policy.
-  # Train with --hyperparams baselines/hyperparams/ppo-scratch.yml --name ppo-RantzerNav-v1.
+  # No curriculum, no recurrence, no other reward shaping.
+  # Train with --hyperparams baselines/hyperparams/ppo-scratch.yml --name ppo-scratch-RantzerNav-v1.
   n_timesteps: 1500000
   n_envs: 32
   policy: GoalFramePolicy     # rotation- and reflection-equivariant, acts on raw observations

@@ -1,0 +1,29 @@
+# Curriculum of the shipped models/ppo-RantzerNav-v1.zip (PPO from scratch, no imitation; seed 0), stage 1 of 3.
+# Run all stages with baselines/curriculum.py (see baselines/README.md); each later stage starts from the weights of
+# the one before (train.py --init-from). The scenes are small (10 x 10) in every stage.
+# Stage 1: random scenes of 20 obstacles, radii 0.2-0.8, narrow pairs with probability 0.45.
+RantzerNav-v1:
+  n_timesteps: 1500000
+  n_envs: 32
+  policy: GoalFramePolicy     # rotation- and reflection-equivariant, acts on raw observations
+  normalize: {norm_obs: false, norm_reward: true}
+  vec_env: native
+  env_kwargs:
+    progress_metric: geodesic
+    geodesic_clearance: 0.25
+    random_scenes: {num_obstacles: 20, radius_range: [0.2, 0.8], narrow_gap_prob: 0.45}
+  n_steps: 256
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.999
+  gae_lambda: 0.98
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: {pi: [128, 128], vf: [128, 128]}
+    activation_fn: tanh
+    log_std_init: -1.5
+    mirror: true
+    squash: true
+    goal_range: 10.0
