@@ -118,8 +118,9 @@ def total_wall_time(own: float, init_from: dict[str, Any] | None) -> float | Non
     if init_from is None:
         return own
     parent = init_from.get("total_train_wall_time_s")
-    if parent is None:
-        parent = init_from.get("train_wall_time_s")
+    if parent is None:  # a stage trained before totals were recorded: add up its own chain
+        stage = init_from.get("train_wall_time_s")
+        parent = None if stage is None else total_wall_time(float(stage), init_from.get("init_from"))
     return None if parent is None else own + float(parent)
 
 

@@ -200,3 +200,12 @@ def test_curriculum_chains_the_stages(tmp_path: Path) -> None:
     bad = [sys.executable, str(ROOT / "baselines" / "curriculum.py"), "--stages", str(stage), "--name", "x"]
     proc = subprocess.run([*bad, "--init-from", "y.zip"], capture_output=True, text=True, timeout=60, cwd=ROOT)
     assert proc.returncode == 2 and "--init-from: set by the curriculum" in proc.stderr
+
+
+def test_total_wall_time_adds_up_the_whole_chain() -> None:
+    train = _load_train_module()
+    assert train.total_wall_time(5.0, None) == 5.0
+    assert train.total_wall_time(5.0, {"train_wall_time_s": 2.0, "total_train_wall_time_s": 7.0}) == 12.0
+    old = {"train_wall_time_s": 2.0, "init_from": {"train_wall_time_s": 3.0, "init_from": None}}  # no totals
+    assert train.total_wall_time(5.0, old) == 10.0
+    assert train.total_wall_time(5.0, {"file": "x.zip"}) is None  # a parent without a JSON: unknown
