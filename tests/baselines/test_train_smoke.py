@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from script_loader import load_script
 from stable_baselines3 import PPO, SAC, TD3
 
 from rantzer_envs.bench import BenchConfig, run
@@ -134,13 +135,7 @@ def test_shipped_navigation_block_trains_and_reloads(tmp_path: Path, env_id: str
 
 
 def _load_train_module() -> Any:
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("rantzer_train_script", TRAIN)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script(TRAIN, "rantzer_train_script")
 
 
 def test_init_from_loads_the_weights_and_records_the_parent(tmp_path: Path) -> None:

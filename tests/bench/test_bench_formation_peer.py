@@ -2,23 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import sys
 import types
 from pathlib import Path
 from typing import Any
 
 import pytest
+from script_loader import load_script as _load_script
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "bench_formation.py"
 
 
 def _script() -> Any:
-    spec = importlib.util.spec_from_file_location("bench_formation_peer", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _load_script(SCRIPT, "bench_formation_peer")
 
 
 def _fake_mpe2(monkeypatch: pytest.MonkeyPatch, versions: tuple[str, ...]) -> None:

@@ -2,23 +2,19 @@
 
 from __future__ import annotations
 
-import importlib.util
 import subprocess
 import sys
 from pathlib import Path
 from types import ModuleType
 
 import pytest
+from script_loader import load_script as _load_script
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "bench_formation.py"
 
 
 def _load() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("bench_formation", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _load_script(SCRIPT, "bench_formation")
 
 
 def test_formation_section_returns_its_lines() -> None:

@@ -2,21 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 from types import ModuleType
 
 import pytest
+from script_loader import load_script as _load_script
 
 SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "bench_throughput.py"
 
 
 def load_script() -> ModuleType:
-    spec = importlib.util.spec_from_file_location("bench_throughput", SCRIPT)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return _load_script(SCRIPT, "bench_throughput")
 
 
 def test_bench_script_prints_both_ratios(capsys: pytest.CaptureFixture[str]) -> None:
