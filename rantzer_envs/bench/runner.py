@@ -233,13 +233,14 @@ def _run_nav_batched(job: Job, loaded: Loaded) -> JobResult:
 
 
 def _run_nav_single(job: Job, loaded: Loaded) -> JobResult:
-    sims: dict[EnvArgs, NavSingleSim] = {}
+    sims: dict[tuple[EnvArgs, NavScene | None], NavSingleSim] = {}  # one env per env_scene, as the batched run
     record = _record_mask(job)
     results, trajectories = [], []
     for b, episode in enumerate(job.episodes):
-        if episode.env_args not in sims:
-            sims[episode.env_args] = NavSingleSim(job.episode_env_args(episode))
-        sim = sims[episode.env_args]
+        key = (episode.env_args, episode.env_scene)
+        if key not in sims:
+            sims[key] = NavSingleSim(job.episode_env_args(episode), episode.env_scene)
+        sim = sims[key]
         start = sim.reset(episode)
         _check_starts(job, [episode], start)
         obs = start.obs

@@ -55,12 +55,17 @@ def _flags(value: Any, rows: int) -> BoolArray:
 
 
 class NavSingleSim:
-    """One navigation episode at a time, in a single :class:`~rantzer_envs.envs.nav.single.RantzerNavEnv`."""
+    """One navigation episode at a time, in a single :class:`~rantzer_envs.envs.nav.single.RantzerNavEnv`.
 
-    def __init__(self, env_args: EnvArgs = ()) -> None:
+    The env is built with the episodes' ``env_scene`` (as :class:`NavBatchSim`'s), so a policy stepped one env
+    at a time senses what a batched one does: the sensing range and the observation bound of a fixed scene are
+    that scene's, and a large scene (``forest``) fits.
+    """
+
+    def __init__(self, env_args: EnvArgs = (), scene: NavScene | None = None) -> None:
         from rantzer_envs.envs.nav.single import RantzerNavEnv
 
-        self.env = RantzerNavEnv(**dict(env_args))
+        self.env = RantzerNavEnv(scene=scene, **dict(env_args))
         self.dt = float(self.env.config.dt)
         self.reference_dt = NAV_REFERENCE_DT
         self.v_max = float(self.env.config.v_max)

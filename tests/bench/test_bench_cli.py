@@ -91,13 +91,18 @@ def test_paper_suite_fig1_outcomes(bench: Any, tmp_path: Path) -> None:
 
 def test_user_module_policies_single_and_batched(bench: Any, tmp_path: Path) -> None:
     single, batched = "bench_user_policy:make_policy", "bench_user_policy:BatchedStraightToGoal"
-    proc = bench(["--suite", "random", "--episodes", "6", "--policy", single, "--policy", batched, "--quiet"])
+    suites = ["--suite", "random", "--suite", "paper", "--suite", "forest", "--max-steps", "300"]
+    proc = bench([*suites, "--episodes", "6", "--policy", single, "--policy", batched, "--quiet"])
     assert proc.returncode == 0, proc.stderr
     rows = _rows(tmp_path / "rantzer-out" / "episodes.csv")
-    a = [(r["episode"], r["outcome"], r["steps"], r["path_length"]) for r in rows if r["policy"] == single]
-    b = [(r["episode"], r["outcome"], r["steps"], r["path_length"]) for r in rows if r["policy"] == batched]
-    assert len(a) == 6 and a == b  # stepped one env at a time and batched: the same episodes
-    assert {o for _, o, _, _ in a} <= {"success", "collision"}  # straight to the goal never stalls
+    fields = ("suite", "scene", "episode", "outcome", "steps", "path_length", "min_clearance")
+    a = [tuple(r[f] for f in fields) for r in rows if r["policy"] == single]
+    b = [tuple(r[f] for f in fields) for r in rows if r["policy"] == batched]
+    # stepped one env at a time and batched: the same episodes (the single env is built with the episode's
+    # scene, as the batched one, so the 80 x 80 forest fits its observation bound)
+    assert len(a) == 6 + 3 + 6 and a == b
+    assert {o for *_, o, _, _, _ in a} <= {"success", "collision", "timeout"}  # straight to the goal never stalls
+    assert {s for s, *_ in a} == {"random", "paper", "forest"}
 
 
 def test_sb3_zip_is_benchmarked(bench: Any, tmp_path: Path) -> None:
