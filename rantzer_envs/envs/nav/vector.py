@@ -43,13 +43,13 @@ from rantzer_envs.envs.nav.scene_checks import (
 from rantzer_envs.envs.nav.single import SceneSpec
 from rantzer_envs.envs.nav.spatial import ObstacleIndex, SlotCandidates
 from rantzer_envs.envs.nav.starts import StartSampler
-from rantzer_envs.envs.nav.vector_motion import NavMotion
+from rantzer_envs.envs.nav.vector_fast import NavFastStep, _compiled, resolve_kernels
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.validation import as_int, is_int
 
 
-class RantzerNavVectorEnv(NavMotion, VectorEnv):
+class RantzerNavVectorEnv(NavFastStep, VectorEnv):
     """``num_envs`` RantzerNav robots in one numpy state; the arguments are those of the single env.
 
     Parameters
@@ -62,6 +62,12 @@ class RantzerNavVectorEnv(NavMotion, VectorEnv):
         Truncation after that many steps (``gymnasium.make_vec`` passes the spec's 1000).
     render_mode : None
         The batched env does not render (use a single env).
+    kernels : {"auto", "numba", "numpy"}
+        What version 1 in table mode steps on: ``"numba"`` compiles the step into one loop over the robots
+        (the optional extra ``pip install rantzer_envs[fast]``; the same results as numpy, several times
+        faster at large ``B``), ``"numpy"`` the numpy kernels, ``"auto"`` (default) numba when it can be
+        imported. A large fixed scene (a shared obstacle index) always steps on numpy; version 0 and the
+        lidar mode accept only ``"auto"`` or ``"numpy"``. The attribute ``kernels`` says which was chosen.
     **kwargs
         :class:`~rantzer_envs.envs.nav.config.NavConfig` fields (version 0: table observations only).
 
@@ -84,6 +90,7 @@ class RantzerNavVectorEnv(NavMotion, VectorEnv):
         scene: SceneSpec = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        kernels: str = "auto",
         **kwargs: Any,
     ) -> None:
         as_int(num_envs, "num_envs", minimum=1)
@@ -98,6 +105,16 @@ class RantzerNavVectorEnv(NavMotion, VectorEnv):
                 "use version 1 (RantzerNav-v1) or SyncVectorEnv for lidar"
             )
         self.version = cfg.version
+        chosen = resolve_kernels(kernels)
+        if cfg.version == 0 or cfg.observation_mode != "table":
+            if kernels == "numba":
+                raise ValueError(
+                    f"kernels='numba': the compiled step covers version 1 in table mode only (this env: version "
+                    f"{cfg.version}, observation_mode={cfg.observation_mode!r}); pass kernels='auto' or 'numpy'"
+                )
+            chosen = "numpy"
+        self.kernels = chosen
+        self._fast = _compiled() if chosen == "numba" else None
         # version 1 random scenes: no point in more active zones than the table holds
         self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
         self.num_envs = num_envs
@@ -267,6 +284,8 @@ class RantzerNavVectorEnv(NavMotion, VectorEnv):
     ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if not self._started:
             raise RuntimeError("RantzerNavVectorEnv: call reset() before step()")
+        if self._compiled_step_applies():
+            return self._step_compiled(actions)
         a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
         n = self.num_envs
         if a.shape != (n, 2):

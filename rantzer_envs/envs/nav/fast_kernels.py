@@ -1,0 +1,377 @@
+"""Compiled (numba) twins of the batched version 1 step: one pass per robot instead of one numpy pass per rule.
+
+The batched env's numpy kernels (:mod:`~rantzer_envs.envs.nav.kernels`, :mod:`~rantzer_envs.envs.nav.sensing`,
+:mod:`~rantzer_envs.envs.nav.pipeline`) are the reference; these loops apply the same formulas in the same
+operation order to one robot at a time, so the results agree bit for bit (``tests/envs/test_nav_fast.py``
+checks it on seeded rollouts). They are compiled with ``numba.njit(cache=True)``: single-threaded, without
+``fastmath`` (no reassociation, no fused multiply-add), so every float is rounded as numpy rounds it.
+
+This module imports numba: import it only when numba is installed (``pip install rantzer_envs[fast]``; see
+:func:`~rantzer_envs.envs.nav.vector.resolve_kernels`).
+
+Three kernels, called in this order by a step:
+
+* :func:`sweep_rows`: saturate the action, the displacement, the exact swept contact against the row's
+  discs and the walls, the back-off (the rows' new positions and collided flags; nothing else is written, so
+  a bad action leaves the env as it was);
+* :func:`sense_rows` (after the auto-resets): the overlap stay-put at the final positions, then the sensing
+  straight into the float32 observations (goal, the ``K`` nearest in range, the wall rows), the goal distance,
+  the clearance and the count in range;
+* :func:`reward_rows`: the outcome, the reward terms, the reward and the truncation.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+#: No ``fastmath``, no ``parallel``; numpy's error model (a float division by zero gives inf, as in numpy: no
+#: check per division; the kernels divide only by non-zero values).
+_jit = numba.njit(cache=True, error_model="numpy")
+#: The helpers: inlined into their callers (a call passing arrays would count references at every call).
+_inline = numba.njit(cache=True, error_model="numpy", inline="always")
+
+
+@_jit
+def sweep_rows(  # type: ignore[misc]
+    q: np.ndarray,
+    actions: np.ndarray,
+    step_len: float,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: np.ndarray,
+    r2: np.ndarray,
+    inner_lo: np.ndarray,
+    inner_hi: np.ndarray,
+    reach_factor: float,
+    floor: float,
+    skin: float,
+    new: np.ndarray,
+    collided: np.ndarray,
+    scratch: np.ndarray,
+) -> int:
+    """The motion of every robot: ``new`` ``(B, 2)`` and ``collided`` ``(B,)`` (outputs).
+
+    ``actions`` ``(B, 2)`` float64; ``cx, cy, radius, r2`` the slot-major discs ``(C, B)``; ``inner_lo``,
+    ``inner_hi`` ``(B, 2)`` the arena shrunk by the robot radius; ``reach_factor = 1 + slack`` and ``floor``
+    the candidate filter of :func:`~rantzer_envs.envs.nav.kernels.sweep_geometry`; ``skin`` the back-off
+    distance; ``scratch`` ``(7, B)`` float64. Returns the number of rows whose action is not finite (then
+    nothing is written).
+    """
+    n = q.shape[0]
+    c = cx.shape[0]
+    bad = 0
+    for i in range(n):
+        if not (math.isfinite(actions[i, 0]) and math.isfinite(actions[i, 1])):
+            bad += 1
+    if bad:
+        return bad
+    xs, ys, dxs, dys, aas, reaches, alphas = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
+                                              scratch[6])
+    for i in range(n):
+        # pipeline.saturate: clip to the Box, then into the unit disc; pipeline.displacement
+        ax = min(1.0, max(-1.0, actions[i, 0]))
+        ay = min(1.0, max(-1.0, actions[i, 1]))
+        n2 = ax * ax + ay * ay
+        nrm = math.sqrt(max(n2, 1.0))
+        dx = step_len * (ax / nrm)
+        dy = step_len * (ay / nrm)
+        a = dx * dx + dy * dy
+        reach = math.sqrt(a)
+        reach *= reach_factor
+        reach += floor
+        xs[i] = q[i, 0]
+        ys[i] = q[i, 1]
+        dxs[i] = dx
+        dys[i] = dy
+        aas[i] = a
+        reaches[i] = reach
+        alphas[i] = 1.0
+    # kernels.sweep_geometry / disc_contacts from the geometry at q: slot by slot, branch-free along the rows
+    for j in range(c):
+        for i in range(n):
+            ox = cx[j, i] - xs[i]
+            oy = cy[j, i] - ys[i]
+            d2 = ox * ox
+            d2 += oy * oy
+            surface = math.sqrt(d2)
+            surface -= radius[j, i]
+            cc = d2 - r2[j, i]
+            bp = ox * dxs[i] + oy * dys[i]
+            disc = bp * bp - aas[i] * cc
+            t = cc / (math.sqrt(disc) + bp)
+            al = alphas[i]
+            take = (surface <= reaches[i]) & (bp > 0.0) & (disc >= 0.0) & (t < al)
+            alphas[i] = t if take else al
+    for i in range(n):
+        x = xs[i]
+        y = ys[i]
+        dx = dxs[i]
+        dy = dys[i]
+        alpha = alphas[i]
+        # kernels.wall_contacts
+        if dx > 0.0:
+            alpha = min(alpha, (inner_hi[i, 0] - x) / dx)
+        elif dx < 0.0:
+            alpha = min(alpha, (inner_lo[i, 0] - x) / dx)
+        if dy > 0.0:
+            alpha = min(alpha, (inner_hi[i, 1] - y) / dy)
+        elif dy < 0.0:
+            alpha = min(alpha, (inner_lo[i, 1] - y) / dy)
+        # vector_motion._back_off with pipeline.back_off
+        hit = alpha < 1.0
+        if hit:
+            frac = max(0.0, alpha - skin / math.sqrt(dx * dx + dy * dy))
+            new[i, 0] = x + frac * dx
+            new[i, 1] = y + frac * dy
+        else:
+            new[i, 0] = x + dx
+            new[i, 1] = y + dy
+        collided[i] = hit
+    return bad
+
+
+@_inline
+def _surfaces(
+    i: int, x: float, y: float, cx: np.ndarray, cy: np.ndarray, radius: np.ndarray, surf: np.ndarray, rng: float
+) -> tuple[float, int]:
+    """Robot ``i``'s surface distances at ``(x, y)`` into ``surf[:, i]``; their minimum and the count <= ``rng``."""
+    best = np.inf
+    cnt = 0
+    for j in range(cx.shape[0]):
+        ox = cx[j, i] - x
+        oy = cy[j, i] - y
+        d2 = ox * ox
+        d2 += oy * oy
+        s = math.sqrt(d2)
+        s -= radius[j, i]
+        surf[j, i] = s
+        best = s if s < best else best
+        cnt += s <= rng
+    return best, cnt
+
+
+@_jit
+def sense_rows(  # type: ignore[misc]
+    q: np.ndarray,
+    before: np.ndarray,
+    resetting: np.ndarray,
+    collided: np.ndarray,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    rho: np.ndarray,
+    wall_rho: float,
+    goal: np.ndarray,
+    k: int,
+    sensing_range: float,
+    d: float,
+    walls: bool,
+    stay: bool,
+    obs: np.ndarray,
+    count: np.ndarray,
+    dist: np.ndarray,
+    clear: np.ndarray,
+    surf: np.ndarray,
+    scratch: np.ndarray,
+) -> int:
+    """The final positions and what the robots sense there.
+
+    With ``stay``, a row not in ``resetting`` whose disc at ``q`` touches or overlaps a disc or a wall stays
+    at ``before`` (``q`` and ``collided`` updated in place, as ``vector_motion._move_local``). Then, as
+    ``vector_motion._sense_local`` in table mode, every value of ``obs`` ``(B, size)`` float32 is written:
+    the goal offset, the ``K`` nearest discs in range ``(dx, dy, R, 1)`` (nearest first, ties by slot; zero
+    rows after them) and, with ``walls``, the wall rows of :func:`~rantzer_envs.envs.nav.sensing.wall_rows`
+    (radius ``wall_rho``); ``count`` (in range), ``dist`` (goal distance) and ``clear`` per row. ``surf``
+    ``(C, B)`` and ``scratch`` ``(3, B)`` float64 are scratch.
+
+    Returns the first row where an obstacle with active repulsion (``beta < d``) would be dropped from the
+    table (:func:`~rantzer_envs.envs.nav.sensing.too_many_active`), else -1.
+    """
+    n = q.shape[0]
+    c = cx.shape[0]
+    w = min(c, k)
+    first_bad = -1
+    base = 2 + 4 * k
+    xs, ys, nearest = scratch[0], scratch[1], scratch[2]
+    for i in range(n):
+        xs[i] = q[i, 0]
+        ys[i] = q[i, 1]
+        nearest[i] = np.inf
+        count[i] = 0
+    # kernels.geometry: the surface distances, slot by slot, branch-free along the rows
+    for j in range(c):
+        for i in range(n):
+            ox = cx[j, i] - xs[i]
+            oy = cy[j, i] - ys[i]
+            d2 = ox * ox
+            d2 += oy * oy
+            s = math.sqrt(d2)
+            s -= radius[j, i]
+            surf[j, i] = s
+            nb = nearest[i]
+            nearest[i] = s if s < nb else nb
+            count[i] += s <= sensing_range
+    order = np.empty(max(w, 1), dtype=np.int64)
+    keys = np.empty(max(w, 1))
+    for i in range(n):
+        x = xs[i]
+        y = ys[i]
+        wall = min(min(x - lo[i, 0], hi[i, 0] - x), min(y - lo[i, 1], hi[i, 1] - y)) - rho[i]
+        if stay and not resetting[i] and min(wall, nearest[i]) <= 0.0:  # never end inside: stay put
+            x = before[i, 0]
+            y = before[i, 1]
+            q[i, 0] = x
+            q[i, 1] = y
+            collided[i] = True
+            wall = min(min(x - lo[i, 0], hi[i, 0] - x), min(y - lo[i, 1], hi[i, 1] - y)) - rho[i]
+            nearest[i], count[i] = _surfaces(i, x, y, cx, cy, radius, surf, sensing_range)
+        gx = goal[i, 0] - x
+        gy = goal[i, 1] - y
+        obs[i, 0] = gx
+        obs[i, 1] = gy
+        m = 0  # sensing.sense_geometry: the K nearest in range, kept in a sorted insertion list
+        if count[i]:
+            dropped_active = False
+            for j in range(c):
+                s = surf[j, i]
+                if not s <= sensing_range:
+                    continue
+                p = m  # after every kept key <= s (stable: ties keep the slot order)
+                while p > 0 and keys[p - 1] > s:
+                    p -= 1
+                if p >= w:  # beyond the table: dropped
+                    dropped_active |= _active(cx[j, i] - x, cy[j, i] - y, radius[j, i], d)
+                    continue
+                if m == w:  # the last kept row falls out
+                    last = order[w - 1]
+                    dropped_active |= _active(cx[last, i] - x, cy[last, i] - y, radius[last, i], d)
+                    m -= 1
+                for r in range(m, p, -1):
+                    keys[r] = keys[r - 1]
+                    order[r] = order[r - 1]
+                keys[p] = s
+                order[p] = j
+                m += 1
+            if dropped_active and first_bad < 0:
+                first_bad = i
+            for r in range(m):
+                j = order[r]
+                col = 2 + 4 * r
+                obs[i, col] = cx[j, i] - x
+                obs[i, col + 1] = cy[j, i] - y
+                obs[i, col + 2] = radius[j, i]
+                obs[i, col + 3] = 1.0
+        obs[i, 2 + 4 * m : base] = 0.0  # a slice: filled like memset (a loop of scalar stores is 6x slower)
+        near = nearest[i]
+        clear[i] = min(min(wall, near if near <= sensing_range else np.inf), sensing_range)
+        dist[i] = math.sqrt(gx * gx + gy * gy)
+        if walls:
+            vals = _wall_rows(x, y, lo[i, 0], lo[i, 1], hi[i, 0], hi[i, 1], sensing_range, wall_rho)
+            for col in range(12):
+                obs[i, base + col] = vals[col]
+    return first_bad
+
+
+@_inline
+def _active(ox: float, oy: float, r: float, d: float) -> bool:
+    """Whether the zone of a disc at offset ``(ox, oy)`` is active, ``beta = |c - q|^2 - R^2 < d``."""
+    d2 = ox * ox
+    d2 += oy * oy
+    return d2 - r * r < d
+
+
+@_inline
+def _segment(u: float, v: float, sensing_range: float, rho: float) -> tuple[float, float, float]:
+    """One wall row ``(u, v, 1)`` if the robot disc is within range of the wall's nearest point ``(u, v)``
+    away, else zeros (sensing.wall_rows outside the arena)."""
+    if math.sqrt(u * u + v * v) - rho <= sensing_range:
+        return u, v, 1.0
+    return 0.0, 0.0, 0.0
+
+
+@_inline
+def _wall_rows(
+    x: float, y: float, x0: float, y0: float, x1: float, y1: float, sensing_range: float, rho: float
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
+    """sensing.wall_rows of a robot at ``(x, y)`` in the arena ``[x0, x1] x [y0, y1]``: ``(dx, dy, valid)`` of
+    ``x = x0, x = x1, y = y0, y = y1`` (scalars only: helpers that take arrays cost a reference count)."""
+    ax = x0 - x
+    ay = y0 - y
+    bx = x1 - x
+    by = y1 - y
+    if ax > 0.0 or ay > 0.0 or bx < 0.0 or by < 0.0:  # outside the arena: the nearest points of the segments
+        px = min(max(x, x0), x1) - x
+        py = min(max(y, y0), y1) - y
+        u0, v0, m0 = _segment(ax, py, sensing_range, rho)
+        u1, v1, m1 = _segment(bx, py, sensing_range, rho)
+        u2, v2, m2 = _segment(px, ay, sensing_range, rho)
+        u3, v3, m3 = _segment(px, by, sensing_range, rho)
+        return u0, v0, m0, u1, v1, m1, u2, v2, m2, u3, v3, m3
+    # inside: each wall straight across (sensing.wall_rows)
+    k0 = abs(ax) - rho <= sensing_range
+    k1 = abs(bx) - rho <= sensing_range
+    k2 = abs(ay) - rho <= sensing_range
+    k3 = abs(by) - rho <= sensing_range
+    return (
+        ax if k0 else 0.0,
+        0.0,
+        1.0 if k0 else 0.0,
+        bx if k1 else 0.0,
+        0.0,
+        1.0 if k1 else 0.0,
+        0.0,
+        ay if k2 else 0.0,
+        1.0 if k2 else 0.0,
+        0.0,
+        by if k3 else 0.0,
+        1.0 if k3 else 0.0,
+    )
+
+
+@_jit
+def reward_rows(  # type: ignore[misc]
+    dist: np.ndarray,
+    prev: np.ndarray,
+    now: np.ndarray,
+    collided: np.ndarray,
+    resetting: np.ndarray,
+    steps: np.ndarray,
+    max_steps: int,
+    tolerance: float,
+    w_progress: float,
+    w_time: float,
+    w_goal: float,
+    w_collision: float,
+    terms: np.ndarray,
+    reward: np.ndarray,
+    success: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+) -> None:
+    """The step's outcome and reward (``vector.step`` with :mod:`~rantzer_envs.envs.nav.pipeline`): rows in
+    ``resetting`` started an episode (no collision, no success, zero terms); ``collided`` is masked in place;
+    ``terms`` ``(4, B)`` in :data:`~rantzer_envs.envs.nav.pipeline.REWARD_TERMS` order; ``max_steps < 0``:
+    no truncation."""
+    time = -w_time
+    for i in range(dist.shape[0]):
+        keep = not resetting[i]
+        hit = collided[i] and keep
+        collided[i] = hit
+        ok = dist[i] <= tolerance and not hit and keep
+        success[i] = ok
+        terminated[i] = (ok or hit) and keep
+        p = w_progress * (prev[i] - now[i]) if keep else 0.0
+        t = time if keep else 0.0
+        g = w_goal * (1.0 if ok else 0.0)
+        col = 0.0 - w_collision * (1.0 if hit else 0.0)
+        terms[0, i] = p
+        terms[1, i] = t
+        terms[2, i] = g
+        terms[3, i] = col
+        reward[i] = p + t + g + col
+        truncated[i] = max_steps >= 0 and steps[i] >= max_steps and keep

@@ -1,0 +1,215 @@
+"""The compiled step of the batched RantzerNav (``kernels="numba"``), and the choice of kernels.
+
+Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class of it). Version 1 in table
+mode with per-row slot tables (random scenes, small fixed scenes) can run its step through the numba loops of
+:mod:`~rantzer_envs.envs.nav.fast_kernels` instead of the numpy kernels: the same rules in the same order
+(saturate, sweep, back-off, auto-reset, stay put, sensing, reward), the same results. The shared index of a
+large fixed scene, the lidar mode and version 0 keep the numpy path. numba is optional
+(``pip install rantzer_envs[fast]``); without it ``"auto"`` picks numpy.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.envs.nav.kernels import _CANDIDATE_SLACK
+from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
+from rantzer_envs.envs.nav.sensing import too_many_active
+from rantzer_envs.envs.nav.vector_motion import NavMotion
+from rantzer_envs.envs.world import CONTACT_SKIN
+
+#: The values of the batched env's ``kernels`` argument.
+KERNELS = ("auto", "numba", "numpy")
+
+
+def _compiled() -> ModuleType | None:
+    """:mod:`~rantzer_envs.envs.nav.fast_kernels`, or None when numba cannot be imported."""
+    try:
+        from rantzer_envs.envs.nav import fast_kernels
+    except ImportError:
+        return None
+    return fast_kernels
+
+
+def resolve_kernels(kernels: object) -> str:
+    """``"numba"`` or ``"numpy"`` for the ``kernels`` argument: ``"auto"`` is numba when it is importable.
+
+    Raises ``ValueError`` for any other value, and for ``"numba"`` without numba.
+    """
+    if not isinstance(kernels, str) or kernels not in KERNELS:
+        raise ValueError(f"kernels={kernels!r}: must be one of {KERNELS}")
+    if kernels == "numpy":
+        return "numpy"
+    if _compiled() is None:
+        if kernels == "numba":
+            raise ValueError(
+                "kernels='numba': numba is not installed (or cannot be imported); "
+                "install it with `pip install rantzer_envs[fast]`, or pass kernels='auto' or 'numpy'"
+            )
+        return "numpy"
+    return "numba"
+
+
+class NavFastStep(NavMotion):
+    """The compiled version 1 step (see the module docstring)."""
+
+    kernels: str  #: "numba" or "numpy": what the table-mode version 1 step runs on
+    _fast: ModuleType | None
+
+    def _compiled_step_applies(self) -> bool:
+        """Whether this step runs on the compiled kernels (numba chosen, version 1 table mode, per-row slots)."""
+        return (
+            self._fast is not None
+            and self.version >= 1
+            and self.layout.mode == "table"
+            and self._slots_of is None
+            and self._index is None
+        )
+
+    def _step_compiled(
+        self, actions: Any
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
+        """``step`` on the compiled kernels: the numpy path's results (``vector.step``, ``_move_local``)."""
+        fast = self._fast
+        assert fast is not None
+        n = self.num_envs
+        a = np.ascontiguousarray(actions, dtype=np.float64)
+        if a.shape != (n, 2):
+            raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
+        q = self._q
+        discs = self._discs
+        new = np.empty((n, 2))
+        collided = np.empty(n, dtype=bool)
+        bad = fast.sweep_rows(
+            q,
+            a,
+            self._step_len,
+            discs.cx,
+            discs.cy,
+            discs.radius,
+            discs.r2,
+            self._inner_lo,
+            self._inner_hi,
+            1.0 + _CANDIDATE_SLACK,
+            self._sweep_floor,
+            CONTACT_SKIN,
+            new,
+            collided,
+            self._scratch(0, 7),
+        )
+        if bad:
+            rows = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+            raise ValueError(f"actions: rows {rows[:10].tolist()} are not finite (NaN or inf)")
+        resetting = self._autoreset
+        self._q = new
+        self._steps += 1
+        reset_rows = np.flatnonzero(resetting)
+        if reset_rows.size:  # NEXT_STEP autoreset: these rows start a new episode instead (at a free start)
+            self._reset_rows(reset_rows)
+        discs = self._discs
+        ob = self._ob
+        k = self.config.max_obstacles
+        obs = np.empty((n, self.layout.size), dtype=np.float32)  # every value is written
+        count = np.empty(n, dtype=np.int64)
+        dist = np.empty(n)
+        clear = np.empty(n)
+        first_bad = fast.sense_rows(
+            new,
+            q,
+            resetting,
+            collided,
+            discs.cx,
+            discs.cy,
+            discs.radius,
+            ob.lo,
+            ob.hi,
+            ob.rho,
+            float(ob.rho[0]),
+            self._goal,
+            k,
+            self.sensing_range,
+            float(self._d[0]),
+            self.layout.walls,
+            True,
+            obs,
+            count,
+            dist,
+            clear,
+            self._scratch(1, discs.cx.shape[0]),
+            self._scratch(2, 3),
+        )
+        self._count = count
+        if first_bad >= 0:
+            self._raise_too_many_active(int(first_bad))
+        pdist = self._progress_distance(new, dist)
+        terms = np.empty((len(REWARD_TERMS), n))
+        reward = np.empty(n)
+        success = np.empty(n, dtype=bool)
+        terminated = np.empty(n, dtype=bool)
+        truncated = np.empty(n, dtype=bool)
+        w = self.config.reward_weights
+        fast.reward_rows(
+            dist,
+            self._pdist,
+            pdist,
+            collided,
+            resetting,
+            self._steps,
+            -1 if self.max_episode_steps is None else self.max_episode_steps,
+            self.config.goal_tolerance,
+            w.progress,
+            w.time,
+            w.goal,
+            w.collision,
+            terms,
+            reward,
+            success,
+            terminated,
+            truncated,
+        )
+        self._dist = dist
+        self._pdist = pdist
+        self._autoreset = terminated | truncated
+        infos = self._infos(dict(zip(REWARD_TERMS, terms)), success, collided, dist.copy(), clear)
+        return obs, reward, terminated, truncated, self._add_gains(infos, reset_rows)
+
+    def _scratch(self, which: int, rows: int) -> NDArray[np.float64]:
+        """Scratch buffer ``which`` of the kernels, ``(rows, B)`` float64 (kept between steps)."""
+        bufs = self.__dict__.setdefault("_fast_scratch", {})
+        buf = bufs.get(which)
+        if buf is None or buf.shape[0] != rows:
+            buf = bufs[which] = np.empty((rows, self.num_envs))
+        return buf
+
+    def _raise_too_many_active(self, i: int) -> None:
+        """:func:`~rantzer_envs.envs.nav.sensing.too_many_active` for row ``i`` (its active zones counted)."""
+        discs = self._discs
+        x, y = float(self._q[i, 0]), float(self._q[i, 1])
+        ox = discs.cx[:, i] - x
+        oy = discs.cy[:, i] - y
+        d2 = ox * ox
+        d2 += oy * oy
+        surface = np.sqrt(d2) - discs.radius[:, i]
+        valid = surface <= self.sensing_range
+        active = d2 - discs.radius[:, i] * discs.radius[:, i] < float(self._d[0])
+        raise too_many_active(
+            self.config.max_obstacles, int(self._count[i]), int(np.sum(valid & active)), x, y
+        )
+
+    # the infos of a step (RantzerNavVectorEnv)
+    def _infos(
+        self,
+        terms: dict[str, NDArray[np.float64]],
+        success: NDArray[np.bool_],
+        collision: NDArray[np.bool_],
+        dist: NDArray[np.float64],
+        clear: NDArray[np.float64],
+    ) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def _add_gains(self, infos: dict[str, Any], rows: NDArray[np.intp]) -> dict[str, Any]:
+        raise NotImplementedError
