@@ -375,3 +375,121 @@ def reward_rows(  # type: ignore[misc]
         terms[3, i] = col
         reward[i] = p + t + g + col
         truncated[i] = max_steps >= 0 and steps[i] >= max_steps and keep
+
+
+@_jit
+def sample_blocks(  # type: ignore[misc]
+    flat: np.ndarray,
+    width: int,
+    block: int,
+    m: int,
+    arena: np.ndarray,
+    radius_range: np.ndarray,
+    gap_range: np.ndarray,
+    narrow: float,
+    min_gap: float,
+    margin: float,
+    robot_radius: float,
+    d: float,
+    far: float,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    rad: np.ndarray,
+    goal: np.ndarray,
+    start: np.ndarray,
+    ok: np.ndarray,
+) -> None:
+    """:func:`~rantzer_envs.envs.nav.layout_stock.sample_layouts` one block at a time (the same draws and
+    floats as ``sample_layout``): block ``b`` is ``flat[b * width : b * width + block]``; ``arena`` is
+    ``(x0, y0, x1, y1)``, ``margin = WALL_MARGIN + robot_radius``. ``ok[b]`` is False where the scene needs
+    more than its block, or where the start-goal distance is within rounding of ``far`` (``math.hypot``
+    decides those: ``sample_layout`` finishes such blocks); the outputs of those blocks are meaningless."""
+    x0 = arena[0]
+    y0 = arena[1]
+    x1 = arena[2]
+    y1 = arena[3]
+    r0 = radius_range[0]
+    r1 = radius_range[1]
+    g0 = gap_range[0]
+    g1 = gap_range[1]
+    two_pi = 2.0 * math.pi
+    bx = x0 + margin
+    by = y0 + margin
+    wx = x1 - x0 - 2 * margin
+    wy = y1 - y0 - 2 * margin
+    for b in range(flat.shape[0] // width):
+        u = flat[b * width : b * width + block]
+        p = 0
+        k = 0
+        good = True
+        while k < m:  # sample_layout's obstacle loop (a try never reaches its 200 inside one block)
+            has = k > 0
+            if p + 3 + has > block:
+                good = False
+                break
+            r = r0 + (r1 - r0) * u[p]
+            pair = has and u[p + 1] < narrow
+            nxt = p + 1 + has
+            if pair:
+                if p + 5 > block:
+                    good = False
+                    break
+                base = min(int(u[nxt] * k), k - 1)
+                angle = two_pi * u[nxt + 1]
+                dist = rad[b, base] + r + g0 + (g1 - g0) * u[nxt + 2]
+                px = cx[b, base] + dist * math.cos(angle)
+                py = cy[b, base] + dist * math.sin(angle)
+                p += 5
+            else:
+                px = x0 + r + (x1 - x0 - 2 * r) * u[nxt]
+                py = y0 + r + (y1 - y0 - 2 * r) * u[nxt + 1]
+                p = nxt + 2
+            if px - r < x0 or px + r > x1 or py - r < y0 or py + r > y1:
+                continue
+            free = True
+            for j in range(k):
+                reach = r + rad[b, j] + min_gap
+                ex = px - cx[b, j]
+                ey = py - cy[b, j]
+                if ex * ex + ey * ey <= reach * reach:
+                    free = False
+                    break
+            if free:
+                cx[b, k] = px
+                cy[b, k] = py
+                rad[b, k] = r
+                k += 1
+        # free_point for the goal, then for starts until one is at least `far` from the goal
+        have_goal = False
+        found = False
+        while good and p + 2 <= block:
+            px = bx + wx * u[p]
+            py = by + wy * u[p + 1]
+            p += 2
+            free = True
+            for j in range(m):
+                ro = rad[b, j] + robot_radius
+                ex = px - cx[b, j]
+                ey = py - cy[b, j]
+                if ex * ex + ey * ey - ro * ro < d:
+                    free = False
+                    break
+            if not free:
+                continue
+            if not have_goal:
+                goal[b, 0] = px
+                goal[b, 1] = py
+                have_goal = True
+                continue
+            dx = px - goal[b, 0]
+            dy = py - goal[b, 1]
+            h = math.sqrt(dx * dx + dy * dy)
+            if abs(h - far) <= 1e-12 * (1.0 + far):  # hypot and this sqrt may differ in the last bit
+                good = False
+                break
+            if h >= far:
+                start[b, 0] = px
+                start[b, 1] = py
+                found = True
+                break
+        ok[b] = good and found

@@ -19,6 +19,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable, Iterator
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
@@ -59,12 +60,13 @@ def vectorizable(spec: RandomScenes, max_active: int | None) -> bool:
     return small and not spec.disjoint_zones
 
 
-def sample_layouts(u: FloatArray, spec: RandomScenes) -> tuple[Layouts, NDArray[np.bool_]]:
+def sample_layouts(u: FloatArray, spec: RandomScenes, fast: ModuleType | None = None) -> tuple[Layouts, NDArray[np.bool_]]:
     """The scenes ``sample_layout`` draws from the blocks ``u`` ``(n, BLOCK)`` (one block each), and ``ok``
     ``(n,)``: False where the scene needs more than its block (its arrays are then meaningless).
 
     ``u`` may also be ``(n, BLOCK + PAD)``, each block followed by padding (what :func:`padded_blocks` gives).
-    ``spec`` must be :func:`vectorizable`.
+    ``spec`` must be :func:`vectorizable`. ``fast``: :mod:`~rantzer_envs.envs.nav.fast_kernels` to sample
+    block by block in compiled code (the same scenes; a few more blocks may be left to ``sample_layout``).
     """
     n = u.shape[0]
     m = spec.num_obstacles
@@ -79,8 +81,32 @@ def sample_layouts(u: FloatArray, spec: RandomScenes) -> tuple[Layouts, NDArray[
     ptr = np.zeros(n, dtype=np.int64)  # next unread uniform of each block
     placed = np.zeros(n, dtype=np.int64)
     ok = np.ones(n, dtype=bool)
-    _place_obstacles(flat, width, spec, cx, cy, rad, ptr, placed, ok)
     goal, start = np.zeros((n, 2)), np.zeros((n, 2))
+    if fast is not None:
+        (x0, y0), (x1, y1) = spec.arena
+        fast.sample_blocks(
+            flat,
+            width,
+            BLOCK,
+            m,
+            np.array([x0, y0, x1, y1], dtype=np.float64),
+            np.array(spec.radius_range, dtype=np.float64),
+            np.array(spec.narrow_gap_range, dtype=np.float64),
+            float(spec.narrow_gap_prob),
+            MIN_GAP,
+            WALL_MARGIN + spec.robot_radius,
+            float(spec.robot_radius),
+            float(spec.repulsion.d),
+            float(spec.min_start_goal),
+            cx,
+            cy,
+            rad,
+            goal,
+            start,
+            ok,
+        )
+        return Layouts(cx, cy, rad, goal, start), ok
+    _place_obstacles(flat, width, spec, cx, cy, rad, ptr, placed, ok)
     _place_ends(flat, width, spec, cx, cy, rad, ptr, ok, goal, start)
     return Layouts(cx, cy, rad, goal, start), ok
 
@@ -231,10 +257,20 @@ class LayoutStock:
         drawn row by row when needed (nothing is stocked).
     batch
         As :class:`~rantzer_envs.envs.nav.row_stock.RowStock`.
+    fast
+        As :func:`sample_layouts`.
     """
 
-    def __init__(self, spec: RandomScenes, max_active: int | None, num_rows: int, batch: int | None = None) -> None:
+    def __init__(
+        self,
+        spec: RandomScenes,
+        max_active: int | None,
+        num_rows: int,
+        batch: int | None = None,
+        fast: ModuleType | None = None,
+    ) -> None:
         self.spec = spec
+        self.fast = fast
         self.max_active = max_active
         m = spec.num_obstacles
         self._stock = (
@@ -267,7 +303,7 @@ class LayoutStock:
         u = padded_blocks(len(rngs))
         for j, rng in enumerate(rngs):
             rng.random(out=u[j, :BLOCK])
-        lay, ok = sample_layouts(u, self.spec)
+        lay, ok = sample_layouts(u, self.spec, self.fast)
         drawn = np.full(len(rngs), BLOCK, dtype=np.int64)
         for j in np.flatnonzero(~ok).tolist():  # past its block: sample_layout finishes it from that block on
             count = [BLOCK]

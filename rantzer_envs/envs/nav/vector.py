@@ -150,7 +150,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self._d = np.zeros(n)
         self._rngs: list[np.random.Generator | None] = [None] * n
         # version 1 random scenes: each row's next scene, drawn for many rows at once
-        self._stock = LayoutStock(cfg.random_scenes, self._max_active, n)
+        self._stock = LayoutStock(cfg.random_scenes, self._max_active, n, fast=self._fast)
         self._start0 = np.zeros((n, 2))  # the start of each row's random scene
         self._use_scene(fixed)
         self._dist = np.zeros(n)
