@@ -178,6 +178,7 @@ def sense_rows(  # type: ignore[misc]
     clear: np.ndarray,
     surf: np.ndarray,
     scratch: np.ndarray,
+    stayed: np.ndarray,
 ) -> int:
     """The final positions and what the robots sense there.
 
@@ -187,7 +188,9 @@ def sense_rows(  # type: ignore[misc]
     the goal offset, the ``K`` nearest discs in range ``(dx, dy, R, 1)`` (nearest first, ties by slot; zero
     rows after them) and, with ``walls``, the wall rows of :func:`~rantzer_envs.envs.nav.sensing.wall_rows`
     (radius ``wall_rho``); ``count`` (in range), ``dist`` (goal distance) and ``clear`` per row. ``surf``
-    ``(C, B)`` and ``scratch`` ``(3, B)`` float64 are scratch.
+    ``(C, B)`` and ``scratch`` ``(3, B)`` float64 are scratch; ``stayed`` ``(B,)`` (output) marks the rows that
+    stayed put (their discs are those gathered at ``q``: a caller whose discs depend on the position
+    re-gathers them there and senses again without ``stay``).
 
     Returns the first row where an obstacle with active repulsion (``beta < d``) would be dropped from the
     table (:func:`~rantzer_envs.envs.nav.sensing.too_many_active`), else -1.
@@ -203,6 +206,7 @@ def sense_rows(  # type: ignore[misc]
         ys[i] = q[i, 1]
         nearest[i] = np.inf
         count[i] = 0
+        stayed[i] = False
     # kernels.geometry: the surface distances, slot by slot, branch-free along the rows
     for j in range(c):
         for i in range(n):
@@ -216,8 +220,8 @@ def sense_rows(  # type: ignore[misc]
             nb = nearest[i]
             nearest[i] = s if s < nb else nb
             count[i] += s <= sensing_range
-    order = np.empty(max(w, 1), dtype=np.int64)
-    keys = np.empty(max(w, 1))
+    order = np.empty(max(c, 1), dtype=np.int64)
+    keys = np.empty(max(c, 1))
     for i in range(n):
         x = xs[i]
         y = ys[i]
@@ -228,44 +232,40 @@ def sense_rows(  # type: ignore[misc]
             q[i, 0] = x
             q[i, 1] = y
             collided[i] = True
+            stayed[i] = True
             wall = min(min(x - lo[i, 0], hi[i, 0] - x), min(y - lo[i, 1], hi[i, 1] - y)) - rho[i]
             nearest[i], count[i] = _surfaces(i, x, y, cx, cy, radius, surf, sensing_range)
         gx = goal[i, 0] - x
         gy = goal[i, 1] - y
         obs[i, 0] = gx
         obs[i, 1] = gy
-        m = 0  # sensing.sense_geometry: the K nearest in range, kept in a sorted insertion list
+        m = 0  # sensing.sense_geometry: the K nearest in range, nearest first (ties by slot)
         if count[i]:
-            dropped_active = False
-            for j in range(c):
+            for j in range(c):  # the candidates in range, in slot order
                 s = surf[j, i]
-                if not s <= sensing_range:
-                    continue
-                p = m  # after every kept key <= s (stable: ties keep the slot order)
-                while p > 0 and keys[p - 1] > s:
-                    p -= 1
-                if p >= w:  # beyond the table: dropped
+                if s <= sensing_range:
+                    keys[m] = s
+                    order[m] = j
+                    m += 1
+            dropped_active = False
+            for p in range(m):  # the rank of each: a stable sort, branch-free (m is small)
+                kp = keys[p]
+                rank = 0
+                for r in range(m):
+                    kr = keys[r]
+                    rank += (kr < kp) | ((kr == kp) & (r < p))
+                j = order[p]
+                if rank < w:
+                    col = 2 + 4 * rank
+                    obs[i, col] = cx[j, i] - x
+                    obs[i, col + 1] = cy[j, i] - y
+                    obs[i, col + 2] = radius[j, i]
+                    obs[i, col + 3] = 1.0
+                else:  # beyond the table: dropped
                     dropped_active |= _active(cx[j, i] - x, cy[j, i] - y, radius[j, i], d)
-                    continue
-                if m == w:  # the last kept row falls out
-                    last = order[w - 1]
-                    dropped_active |= _active(cx[last, i] - x, cy[last, i] - y, radius[last, i], d)
-                    m -= 1
-                for r in range(m, p, -1):
-                    keys[r] = keys[r - 1]
-                    order[r] = order[r - 1]
-                keys[p] = s
-                order[p] = j
-                m += 1
             if dropped_active and first_bad < 0:
                 first_bad = i
-            for r in range(m):
-                j = order[r]
-                col = 2 + 4 * r
-                obs[i, col] = cx[j, i] - x
-                obs[i, col + 1] = cy[j, i] - y
-                obs[i, col + 2] = radius[j, i]
-                obs[i, col + 3] = 1.0
+            m = min(m, w)
         obs[i, 2 + 4 * m : base] = 0.0  # a slice: filled like memset (a loop of scalar stores is 6x slower)
         near = nearest[i]
         clear[i] = min(min(wall, near if near <= sensing_range else np.inf), sensing_range)
@@ -493,3 +493,32 @@ def sample_blocks(  # type: ignore[misc]
                 found = True
                 break
         ok[b] = good and found
+
+
+@_jit
+def update_slots(  # type: ignore[misc]
+    q: np.ndarray,
+    origin: np.ndarray,
+    cell: float,
+    nx: int,
+    ny: int,
+    cells: np.ndarray,
+    fields: np.ndarray,
+    data: np.ndarray,
+) -> None:
+    """:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update` of every robot at ``q`` ``(B, 2)`` from its
+    tabulated fields: a robot whose cell (:meth:`~rantzer_envs.envs.nav.spatial.ObstacleIndex.cells`, the
+    empty last cell off the grid) differs from ``cells[b]`` gets that cell's ``fields[cell]`` ``(4, C)``
+    copied into ``data[:, :, b]``."""
+    off = nx * ny
+    width = fields.shape[2]
+    for b in range(q.shape[0]):
+        fx = math.floor((q[b, 0] - origin[0]) / cell)
+        fy = math.floor((q[b, 1] - origin[1]) / cell)
+        c = int(fx * ny + fy) if (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny) else off
+        if c == cells[b]:
+            continue
+        cells[b] = c
+        for f in range(4):
+            for j in range(width):
+                data[f, j, b] = fields[c, f, j]

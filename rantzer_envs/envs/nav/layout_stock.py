@@ -279,6 +279,20 @@ class LayoutStock:
             else None
         )
 
+    def __getstate__(self) -> dict[str, object]:
+        state = self.__dict__.copy()
+        state["fast"] = self.fast is not None  # a module: imported again on unpickling
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        if self.fast:
+            from rantzer_envs.envs.nav import fast_kernels
+
+            self.fast = fast_kernels
+        else:
+            self.fast = None
+
     def take(self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]) -> Layouts:
         """The scenes of the episodes ``rows`` (distinct) start now, in order."""
         if self._stock is None:

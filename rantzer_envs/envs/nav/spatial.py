@@ -12,6 +12,7 @@ it) and may hold a few more (up to about one cell diagonal farther); the consume
 from __future__ import annotations
 
 import math
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
@@ -241,9 +242,14 @@ class SlotCandidates:
         self.__dict__.update(state)
         self.cx, self.cy, self.radius, self.r2 = self.data
 
-    def update(self, q: FloatArray, rows: IntArray | None = None) -> None:
+    def update(self, q: FloatArray, rows: IntArray | None = None, fast: ModuleType | None = None) -> None:
         """Re-gather the robots (all, or ``rows``) at ``q`` (``(B, 2)``, or ``(len(rows), 2)``) whose cell
-        changed."""
+        changed (``fast``: :mod:`~rantzer_envs.envs.nav.fast_kernels`, for a compiled update of all robots)."""
+        if fast is not None and rows is None and self._fields is not None:
+            index = self.index
+            nx, ny = index.shape
+            fast.update_slots(q, index.origin, index.cell, nx, ny, self.cells, self._fields, self.data)
+            return
         cells = self.index.cells(q)
         if rows is None:
             moved = np.flatnonzero(cells != self.cells)

@@ -62,13 +62,7 @@ class NavFastStep(NavMotion):
 
     def _compiled_step_applies(self) -> bool:
         """Whether this step runs on the compiled kernels (numba chosen, version 1 table mode, per-row slots)."""
-        return (
-            self._fast is not None
-            and self.version >= 1
-            and self.layout.mode == "table"
-            and self._slots_of is None
-            and self._index is None
-        )
+        return self._fast is not None and self.version >= 1 and self.layout.mode == "table"
 
     def _step_compiled(
         self, actions: Any
@@ -110,38 +104,19 @@ class NavFastStep(NavMotion):
         reset_rows = np.flatnonzero(resetting)
         if reset_rows.size:  # NEXT_STEP autoreset: these rows start a new episode instead (at a free start)
             self._reset_rows(reset_rows)
-        discs = self._discs
-        ob = self._ob
-        k = self.config.max_obstacles
+        slots = self._slots_of
+        if slots is not None:
+            slots.update(new, fast=fast)  # in place: the sweep above was the last reader of the old candidates
         obs = np.empty((n, self.layout.size), dtype=np.float32)  # every value is written
         count = np.empty(n, dtype=np.int64)
         dist = np.empty(n)
         clear = np.empty(n)
-        first_bad = fast.sense_rows(
-            new,
-            q,
-            resetting,
-            collided,
-            discs.cx,
-            discs.cy,
-            discs.radius,
-            ob.lo,
-            ob.hi,
-            ob.rho,
-            float(ob.rho[0]),
-            self._goal,
-            k,
-            self.sensing_range,
-            float(self._d[0]),
-            self.layout.walls,
-            True,
-            obs,
-            count,
-            dist,
-            clear,
-            self._scratch(1, discs.cx.shape[0]),
-            self._scratch(2, 3),
-        )
+        stayed = np.empty(n, dtype=bool)
+        first_bad = self._sense_compiled(new, q, resetting, collided, obs, count, dist, clear, stayed, True)
+        if slots is not None and stayed.any():  # the rows that stayed put: their candidates at the old position
+            rows = np.flatnonzero(stayed)
+            slots.update(new[rows], rows)
+            first_bad = self._sense_compiled(new, q, resetting, collided, obs, count, dist, clear, stayed, False)
         self._count = count
         if first_bad >= 0:
             self._raise_too_many_active(int(first_bad))
@@ -177,6 +152,52 @@ class NavFastStep(NavMotion):
         infos = self._infos(dict(zip(REWARD_TERMS, terms)), success, collided, dist.copy(), clear)
         return obs, reward, terminated, truncated, self._add_gains(infos, reset_rows)
 
+    def _sense_compiled(
+        self,
+        q: NDArray[np.float64],
+        before: NDArray[np.float64],
+        resetting: NDArray[np.bool_],
+        collided: NDArray[np.bool_],
+        obs: NDArray[np.float32],
+        count: NDArray[np.int64],
+        dist: NDArray[np.float64],
+        clear: NDArray[np.float64],
+        stayed: NDArray[np.bool_],
+        stay: bool,
+    ) -> int:
+        """:func:`~rantzer_envs.envs.nav.fast_kernels.sense_rows` on this env's discs and arenas."""
+        assert self._fast is not None
+        discs = self._discs
+        ob = self._ob
+        return int(
+            self._fast.sense_rows(
+                q,
+                before,
+                resetting,
+                collided,
+                discs.cx,
+                discs.cy,
+                discs.radius,
+                ob.lo,
+                ob.hi,
+                ob.rho,
+                float(ob.rho[0]),
+                self._goal,
+                self.config.max_obstacles,
+                self.sensing_range,
+                float(self._d[0]),
+                self.layout.walls,
+                stay,
+                obs,
+                count,
+                dist,
+                clear,
+                self._scratch(1, discs.cx.shape[0]),
+                self._scratch(2, 3),
+                stayed,
+            )
+        )
+
     def _scratch(self, which: int, rows: int) -> NDArray[np.float64]:
         """Scratch buffer ``which`` of the kernels, ``(rows, B)`` float64 (kept between steps)."""
         bufs = self.__dict__.setdefault("_fast_scratch", {})
@@ -199,6 +220,22 @@ class NavFastStep(NavMotion):
         raise too_many_active(
             self.config.max_obstacles, int(self._count[i]), int(np.sum(valid & active)), x, y
         )
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_fast"] = None  # a module: found again on unpickling
+        state.pop("_fast_scratch", None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        super().__setstate__(state)
+        if self.kernels == "numba":
+            self._fast = _compiled()
+            if self._fast is None:
+                raise ValueError(
+                    "kernels='numba': this env was pickled with numba, which cannot be imported here; "
+                    "install it with `pip install rantzer_envs[fast]`"
+                )
 
     # the infos of a step (RantzerNavVectorEnv)
     def _infos(
