@@ -179,8 +179,10 @@ def test_an_arena_that_does_not_contain_the_goal_names_the_field() -> None:
 
 
 # -- one pipeline, two collision backends --------------------------------------------------------------------
-def assert_batched_equals_sync(kwargs: dict, num_envs: int, steps: int, seed: int, scale: float = 1.2) -> None:
-    venv = gym.make_vec(V1, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+def assert_batched_equals_sync(
+    kwargs: dict, num_envs: int, steps: int, seed: int, scale: float = 1.2, kernels: str = "auto"
+) -> None:
+    venv = gym.make_vec(V1, num_envs=num_envs, vectorization_mode="vector_entry_point", kernels=kernels, **kwargs)
     sync = gym.vector.SyncVectorEnv([lambda: gym.make(V1, **kwargs) for _ in range(num_envs)])
     o1, i1 = venv.reset(seed=seed)
     o2, i2 = sync.reset(seed=seed)
@@ -224,8 +226,11 @@ def assert_batched_equals_sync(kwargs: dict, num_envs: int, steps: int, seed: in
         {"progress_metric": "geodesic", "max_episode_steps": 50},
     ],
 )
-def test_batched_equals_sync_vector_env(kwargs: dict) -> None:
-    assert_batched_equals_sync(kwargs, num_envs=4, steps=150, seed=7)
+@pytest.mark.parametrize("kernels", ["numpy", "numba"])
+def test_batched_equals_sync_vector_env(kwargs: dict, kernels: str) -> None:
+    if kernels == "numba" and kwargs.get("observation_mode") == "lidar":
+        kernels = "auto"  # the lidar mode steps on numpy
+    assert_batched_equals_sync(kwargs, num_envs=4, steps=150, seed=7, kernels=kernels)
 
 
 @pytest.mark.parametrize("mode", ["table", "lidar"])
@@ -238,7 +243,8 @@ def test_batched_equals_sync_on_a_shared_large_scene(mode: str) -> None:
     kwargs = {"scene": scene, "observation_mode": mode, "num_rays": 10, "max_episode_steps": 60}
     if mode == "table":
         kwargs["progress_metric"] = "geodesic"
-    assert_batched_equals_sync(kwargs, num_envs=4, steps=120, seed=3, scale=3.0)
+    for kernels in ("numpy", "auto"):
+        assert_batched_equals_sync(kwargs, num_envs=4, steps=120, seed=3, scale=3.0, kernels=kernels)
 
 
 def test_single_env_cost_does_not_scan_a_large_scene() -> None:
@@ -286,8 +292,8 @@ def test_batched_rows_that_would_end_inside_stay_put_with_a_consistent_geometry(
 
     scene = lattice(7) if shared else lattice(4)
     assert (len(scene.obstacles) > SCAN_LIMIT) == shared
-    env = RantzerNavVectorEnv(16, scene=scene, version=1)
-    env.reset(seed=0)
+    env = RantzerNavVectorEnv(16, scene=scene, version=1, kernels="numpy")  # the numpy internals (test_nav_fast
+    env.reset(seed=0)  # checks the compiled step against them)
     assert (env._index is not None) == shared
     monkeypatch.setattr(vector_motion, "sweep_geometry", lambda q, *args: np.ones(q.shape[0]))
     rng = np.random.default_rng(0)

@@ -35,7 +35,7 @@ _inline = numba.njit(cache=True, error_model="numpy", inline="always")
 
 
 @_jit
-def sweep_rows(  # type: ignore[misc]
+def sweep_rows(
     q: np.ndarray,
     actions: np.ndarray,
     step_len: float,
@@ -68,8 +68,8 @@ def sweep_rows(  # type: ignore[misc]
             bad += 1
     if bad:
         return bad
-    xs, ys, dxs, dys, aas, reaches, alphas = (scratch[0], scratch[1], scratch[2], scratch[3], scratch[4], scratch[5],
-                                              scratch[6])
+    xs, ys, dxs, dys = scratch[0], scratch[1], scratch[2], scratch[3]
+    aas, reaches, alphas = scratch[4], scratch[5], scratch[6]
     for i in range(n):
         # pipeline.saturate: clip to the Box, then into the unit disc; pipeline.displacement
         ax = min(1.0, max(-1.0, actions[i, 0]))
@@ -154,7 +154,7 @@ def _surfaces(
 
 
 @_jit
-def sense_rows(  # type: ignore[misc]
+def sense_rows(
     q: np.ndarray,
     before: np.ndarray,
     resetting: np.ndarray,
@@ -334,7 +334,7 @@ def _wall_rows(
 
 
 @_jit
-def reward_rows(  # type: ignore[misc]
+def reward_rows(
     dist: np.ndarray,
     prev: np.ndarray,
     now: np.ndarray,
@@ -378,7 +378,7 @@ def reward_rows(  # type: ignore[misc]
 
 
 @_jit
-def sample_blocks(  # type: ignore[misc]
+def sample_blocks(
     flat: np.ndarray,
     width: int,
     block: int,
@@ -496,7 +496,7 @@ def sample_blocks(  # type: ignore[misc]
 
 
 @_jit
-def update_slots(  # type: ignore[misc]
+def update_slots(
     q: np.ndarray,
     origin: np.ndarray,
     cell: float,

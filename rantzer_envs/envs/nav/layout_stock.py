@@ -60,7 +60,9 @@ def vectorizable(spec: RandomScenes, max_active: int | None) -> bool:
     return small and not spec.disjoint_zones
 
 
-def sample_layouts(u: FloatArray, spec: RandomScenes, fast: ModuleType | None = None) -> tuple[Layouts, NDArray[np.bool_]]:
+def sample_layouts(
+    u: FloatArray, spec: RandomScenes, fast: ModuleType | None = None
+) -> tuple[Layouts, NDArray[np.bool_]]:
     """The scenes ``sample_layout`` draws from the blocks ``u`` ``(n, BLOCK)`` (one block each), and ``ok``
     ``(n,)``: False where the scene needs more than its block (its arrays are then meaningless).
 

@@ -43,7 +43,7 @@ from rantzer_envs.envs.nav.scene_checks import (
 from rantzer_envs.envs.nav.single import SceneSpec
 from rantzer_envs.envs.nav.spatial import ObstacleIndex, SlotCandidates
 from rantzer_envs.envs.nav.starts import StartSampler
-from rantzer_envs.envs.nav.vector_fast import NavFastStep, _compiled, resolve_kernels
+from rantzer_envs.envs.nav.vector_fast import NavFastStep, compiled_kernels, resolve_kernels
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.validation import as_int, is_int
@@ -114,7 +114,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
                 )
             chosen = "numpy"
         self.kernels = chosen
-        self._fast = _compiled() if chosen == "numba" else None
+        self._fast = compiled_kernels() if chosen == "numba" else None
         # version 1 random scenes: no point in more active zones than the table holds
         self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
         self.num_envs = num_envs

@@ -26,7 +26,7 @@ from rantzer_envs.envs.world import CONTACT_SKIN
 KERNELS = ("auto", "numba", "numpy")
 
 
-def _compiled() -> ModuleType | None:
+def compiled_kernels() -> ModuleType | None:
     """:mod:`~rantzer_envs.envs.nav.fast_kernels`, or None when numba cannot be imported."""
     try:
         from rantzer_envs.envs.nav import fast_kernels
@@ -44,7 +44,7 @@ def resolve_kernels(kernels: object) -> str:
         raise ValueError(f"kernels={kernels!r}: must be one of {KERNELS}")
     if kernels == "numpy":
         return "numpy"
-    if _compiled() is None:
+    if compiled_kernels() is None:
         if kernels == "numba":
             raise ValueError(
                 "kernels='numba': numba is not installed (or cannot be imported); "
@@ -217,9 +217,7 @@ class NavFastStep(NavMotion):
         surface = np.sqrt(d2) - discs.radius[:, i]
         valid = surface <= self.sensing_range
         active = d2 - discs.radius[:, i] * discs.radius[:, i] < float(self._d[0])
-        raise too_many_active(
-            self.config.max_obstacles, int(self._count[i]), int(np.sum(valid & active)), x, y
-        )
+        raise too_many_active(self.config.max_obstacles, int(self._count[i]), int(np.sum(valid & active)), x, y)
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
@@ -230,14 +228,14 @@ class NavFastStep(NavMotion):
     def __setstate__(self, state: dict[str, Any]) -> None:
         super().__setstate__(state)
         if self.kernels == "numba":
-            self._fast = _compiled()
+            self._fast = compiled_kernels()
             if self._fast is None:
                 raise ValueError(
                     "kernels='numba': this env was pickled with numba, which cannot be imported here; "
                     "install it with `pip install rantzer_envs[fast]`"
                 )
 
-    # the infos of a step (RantzerNavVectorEnv)
+    # defined by RantzerNavVectorEnv (the infos of a step, the gains of the rows that started an episode)
     def _infos(
         self,
         terms: dict[str, NDArray[np.float64]],

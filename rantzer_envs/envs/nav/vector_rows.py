@@ -45,6 +45,7 @@ class NavState:
     config: NavConfig
     version: int
     num_envs: int
+    max_episode_steps: int | None
     sensing_range: float
     position_bound: float
     lidar_range: float
@@ -66,6 +67,8 @@ class NavState:
     _geo_grid: GeodesicGrid | None
     _geo_fields: NDArray[np.float64] | None
     _geo_fixed: tuple[NavScene, NDArray[np.float64]] | None
+    _dist: NDArray[np.float64]
+    _pdist: NDArray[np.float64]
     _steps: NDArray[np.int64]
     _autoreset: NDArray[np.bool_]
     _rngs: list[np.random.Generator | None]
