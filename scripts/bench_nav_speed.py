@@ -14,6 +14,9 @@ rounds (other processes on the machine bias both sides alike), random actions, e
 | memory of that 10^4-obstacle batched env                   |                                  | < 1 GB  |
 | stretch: v1 batched B = 4096, 8 obstacles, env-steps/s     | v0 batched B = 4096              | >= 2.5x |
 
+The batched v1 envs step on the compiled kernels when numba is installed (the ``fast`` extra; the printed
+``kernels``), on numpy otherwise; v0 always steps on numpy.
+
 The large map is a seeded random scene (:func:`big_scene`) at the density of the ``forest`` preset, without
 a start, so every episode (and every batch row) starts at its own random free point.
 """
@@ -154,6 +157,11 @@ def verdict(name: str, value: float) -> str:
     return f"(target {'<=' if kind == 'max' else '>='} {target:g}{unit}: {'met' if ok else 'MISSED'})"
 
 
+def kernels_of(env: gym.vector.VectorEnv) -> str:
+    """What a native batched env's step runs on: ``"numba"`` or ``"numpy"``."""
+    return str(getattr(env.unwrapped, "kernels", "numpy"))
+
+
 def measure_memory(scene: NavScene, num_envs: int, steps: int = 20) -> tuple[float, float, float]:
     """``(RSS growth, process RSS, traced peak)`` in bytes of building, resetting and stepping a batched v1
     env of ``num_envs`` rows on ``scene`` (traced: numpy and Python allocations, :mod:`tracemalloc`)."""
@@ -210,9 +218,10 @@ def run_nav_section(args: argparse.Namespace) -> list[str]:
         f"(process {total / 1e6:.1f} MB), traced peak {peak / 1e6:.1f} MB {verdict('memory_gb', max(grew, peak) / 1e9)}"
     )
     batch_actions = rng.uniform(-1, 1, (64, b, 2)).astype(np.float32)
+    v1_batched = make_vec(V1_ID, b, "vector_entry_point")
     batched = best_times(
         {
-            "v1": (vector_runner(make_vec(V1_ID, b, "vector_entry_point"), batch_actions), args.nav_batch_steps),
+            "v1": (vector_runner(v1_batched, batch_actions), args.nav_batch_steps),
             "sync": (vector_runner(make_vec(V1_ID, b, "sync"), batch_actions), args.nav_sync_steps),
             "v1_big": (
                 vector_runner(make_vec(V1_ID, b, "vector_entry_point", scene=big), batch_actions),
@@ -225,6 +234,7 @@ def run_nav_section(args: argparse.Namespace) -> list[str]:
     rate = {name: b / t for name, t in batched.items()}
     r_sync, r_bigb = rate["v1"] / rate["sync"], rate["v1_big"] / rate["v1"]
     lines += [
+        f"v1 batched kernels: {kernels_of(v1_batched)} (numba: the `fast` extra; numpy without it)",
         f"batched B={b}, env-steps/s: v1 native 8 obstacles {rate['v1']:,.0f}; "
         f"SyncVectorEnv of v1 {rate['sync']:,.0f}; v1 native {m:,}-obstacle map {rate['v1_big']:,.0f}; "
         f"v0 native 8 obstacles {rate['v0']:,.0f}",
@@ -234,20 +244,16 @@ def run_nav_section(args: argparse.Namespace) -> list[str]:
     n = args.nav_stretch_batch
     if n > 0:
         stretch_actions = rng.uniform(-1, 1, (16, n, 2)).astype(np.float32)
+        envs = {name: make_vec(env_id, n, "vector_entry_point") for name, env_id in (("v1", V1_ID), ("v0", V0_ID))}
         stretch = best_times(
-            {
-                name: (
-                    vector_runner(make_vec(env_id, n, "vector_entry_point"), stretch_actions),
-                    args.nav_stretch_steps,
-                )
-                for name, env_id in (("v1", V1_ID), ("v0", V0_ID))
-            },
+            {name: (vector_runner(env, stretch_actions), args.nav_stretch_steps) for name, env in envs.items()},
             args.nav_repeats,
         )
         srate = {name: n / t for name, t in stretch.items()}
         r_st = srate["v1"] / srate["v0"]
         lines.append(
-            f"stretch B={n}, 8 obstacles, env-steps/s: v1 {srate['v1']:,.0f}; v0 {srate['v0']:,.0f}; "
+            f"stretch B={n}, 8 obstacles, env-steps/s: v1 ({kernels_of(envs['v1'])}) {srate['v1']:,.0f}; "
+            f"v0 ({kernels_of(envs['v0'])}) {srate['v0']:,.0f}; "
             f"ratio v1 / v0 {r_st:.2f}x {verdict('stretch_vs_v0', r_st)}"
         )
     return lines

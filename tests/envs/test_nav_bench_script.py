@@ -42,6 +42,9 @@ def test_every_figure_is_printed_with_its_target(capsys: pytest.CaptureFixture[s
         "memory of v1 batched B=8 on the 200-obstacle map",
         "v1 native / SyncVectorEnv: speed-up",
         "stretch B=16",
+        "v1 batched kernels: numba",
+        "v1 (numba)",
+        "v0 (numpy)",
     ):
         assert needle in out, needle
     verdicts = re.findall(r"\(target (<=|>=) [0-9.]+(x| GB): (met|MISSED)\)", out)

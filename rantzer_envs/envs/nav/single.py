@@ -148,7 +148,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     robots, ``AutoresetMode.NEXT_STEP``; v1: table and lidar observations): same observations, rewards and
     flags as a ``SyncVectorEnv`` of single envs seeded ``seed + i``. Both envs run one step pipeline
     (:mod:`rantzer_envs.envs.nav.pipeline`); only the collision backend differs (pymunk here, an exact numpy
-    circle sweep there).
+    circle sweep there). With the optional extra ``pip install rantzer_envs[fast]`` (numba), v1 in table
+    mode compiles that step into one loop over the robots (the batched env's ``kernels="auto"``, the default;
+    ``kernels="numpy"`` keeps numpy): the same observations, rewards and flags, bit for bit, about 3x faster
+    at ``B = 4096``; the first compiled step of a fresh install compiles the loops (a few seconds, cached).
 
     ## Version History
 
