@@ -212,8 +212,10 @@ def test_bad_actions_raise_before_anything_moves() -> None:
     np.testing.assert_array_equal(env.positions, q)
 
 
-def test_pickled_compiled_env_continues_identically() -> None:
-    env = RantzerNavVectorEnv(6, version=1, max_episode_steps=20, kernels="numba")
+@pytest.mark.parametrize("scene", [None, "no-start"])
+def test_pickled_compiled_env_continues_identically(scene: str | None) -> None:
+    fixed = None if scene is None else dataclasses.replace(nav_scene("gap-trap"), start=None)  # random starts
+    env = RantzerNavVectorEnv(6, scene=fixed, version=1, max_episode_steps=20, kernels="numba")
     env.reset(seed=1)
     clone = pickle.loads(pickle.dumps(env))
     assert clone.kernels == "numba" and clone._fast is fast_kernels

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from rantzer_envs.envs.nav import row_stock, starts
+from rantzer_envs.envs.nav import fast_kernels, row_stock, starts
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.sampler import layout_scene, sample_layout, sample_start
@@ -33,15 +33,19 @@ SCENES = {
 }
 
 
+FAST = pytest.mark.parametrize("fast", [None, fast_kernels], ids=["numpy", "numba"])
+
+
+@FAST
 @pytest.mark.parametrize("name", sorted(SCENES))
-def test_batched_starts_equal_the_per_row_draws(name: str) -> None:
+def test_batched_starts_equal_the_per_row_draws(name: str, fast: object) -> None:
     scene = SCENES[name]()
     arena = scene.arena
     assert arena is not None
     seeds = range(40)
     want = [sample_start(np.random.default_rng(s), scene, arena) for s in seeds]
     rngs = [np.random.default_rng(s) for s in seeds]
-    got = StartSampler(scene, arena).draw(rngs)
+    got = StartSampler(scene, arena, fast).draw(rngs)  # type: ignore[arg-type]
     np.testing.assert_array_equal(got, np.array(want))
     # the generators are left where sample_start leaves them: the next draws agree too
     after = [np.random.default_rng(s) for s in seeds]
@@ -62,12 +66,13 @@ def test_rows_that_need_several_blocks_agree(monkeypatch: pytest.MonkeyPatch) ->
     np.testing.assert_array_equal(got, np.array(want))
 
 
-def test_no_free_start_names_the_scene(monkeypatch: pytest.MonkeyPatch) -> None:
+@FAST
+def test_no_free_start_names_the_scene(monkeypatch: pytest.MonkeyPatch, fast: object) -> None:
     monkeypatch.setattr(starts, "MAX_POINTS", 3)
     scene = SCENES["forest"]()
     arena = scene.arena
     assert arena is not None
-    sampler = StartSampler(scene, arena)
+    sampler = StartSampler(scene, arena, fast)  # type: ignore[arg-type]
     # a tiny budget: most seeds find nothing in their first three points
     with pytest.raises(ValueError, match="no start outside the repulsion zones"):
         sampler.draw([np.random.default_rng(s) for s in range(200)])

@@ -503,15 +503,19 @@ def update_slots(
     nx: int,
     ny: int,
     cells: np.ndarray,
-    fields: np.ndarray,
+    table: np.ndarray,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: np.ndarray,
     data: np.ndarray,
 ) -> None:
-    """:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update` of every robot at ``q`` ``(B, 2)`` from its
-    tabulated fields: a robot whose cell (:meth:`~rantzer_envs.envs.nav.spatial.ObstacleIndex.cells`, the
-    empty last cell off the grid) differs from ``cells[b]`` gets that cell's ``fields[cell]`` ``(4, C)``
-    copied into ``data[:, :, b]``."""
+    """:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update` of every robot at ``q`` ``(B, 2)``: a robot
+    whose cell (:meth:`~rantzer_envs.envs.nav.spatial.ObstacleIndex.cells`, the empty last cell off the grid)
+    differs from ``cells[b]`` gets the discs of that cell's row of ``table`` ``(cells + 1, C)`` (ids, -1: the
+    padding disc at the end of ``cx, cy, radius``) in ``data[:, :, b]`` (centres, radius, squared radius).
+    A row of ids is one cache line; the disc arrays stay in cache."""
     off = nx * ny
-    width = fields.shape[2]
+    width = table.shape[1]
     for b in range(q.shape[0]):
         fx = math.floor((q[b, 0] - origin[0]) / cell)
         fy = math.floor((q[b, 1] - origin[1]) / cell)
@@ -519,6 +523,71 @@ def update_slots(
         if c == cells[b]:
             continue
         cells[b] = c
-        for f in range(4):
-            for j in range(width):
-                data[f, j, b] = fields[c, f, j]
+        for j in range(width):
+            o = table[c, j]
+            if o < 0:
+                o = cx.shape[0] - 1
+            r = radius[o]
+            data[0, j, b] = cx[o]
+            data[1, j, b] = cy[o]
+            data[2, j, b] = r
+            data[3, j, b] = r * r
+
+
+@_jit
+def first_free_points(
+    u: np.ndarray,
+    points: int,
+    x0: float,
+    y0: float,
+    wx: float,
+    wy: float,
+    d: float,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    r2: np.ndarray,
+    origin: np.ndarray,
+    cell: float,
+    nx: int,
+    ny: int,
+    zones: np.ndarray,
+    out: np.ndarray,
+    found: np.ndarray,
+) -> None:
+    """:meth:`~rantzer_envs.envs.nav.starts.StartSampler.draw` on one block per row: row ``r``'s points are
+    ``(x0 + wx u[r, 2t], y0 + wy u[r, 2t + 1])``, ``t < points``; the first outside every repulsion zone
+    (``ex * ex + ey * ey - R^2 < d`` blocks it) goes to ``out[r]`` and sets ``found[r]``.
+
+    ``zones`` ``(cells + 1, 3, C)``: per cell of the zone index (``origin, cell, nx, ny``) the centres and
+    squared radii that may block its points; an empty ``zones`` (no index) tests every disc ``cx, cy, r2``.
+    """
+    indexed = zones.shape[0] > 0
+    off = nx * ny
+    for r in range(u.shape[0]):
+        found[r] = False
+        for t in range(points):
+            px = x0 + wx * u[r, 2 * t]
+            py = y0 + wy * u[r, 2 * t + 1]
+            free = True
+            if indexed:
+                fx = math.floor((px - origin[0]) / cell)
+                fy = math.floor((py - origin[1]) / cell)
+                c = int(fx * ny + fy) if (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny) else off
+                for j in range(zones.shape[2]):
+                    ex = px - zones[c, 0, j]
+                    ey = py - zones[c, 1, j]
+                    if ex * ex + ey * ey - zones[c, 2, j] < d:
+                        free = False
+                        break
+            else:
+                for j in range(cx.shape[0]):
+                    ex = px - cx[j]
+                    ey = py - cy[j]
+                    if ex * ex + ey * ey - r2[j] < d:
+                        free = False
+                        break
+            if free:
+                out[r, 0] = px
+                out[r, 1] = py
+                found[r] = True
+                break

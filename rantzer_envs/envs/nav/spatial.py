@@ -221,6 +221,7 @@ class SlotCandidates:
         ids = np.ascontiguousarray(index.table.T)  # (C_max, cells + 1)
         self._ids = ids
         self._fields: FloatArray | None = None
+        self._ids32: NDArray[np.int32] | None = None  # the compiled update's table (built on its first use)
         if 32 * ids.size <= FIELD_TABLE_BYTES:
             radius = index.radius[ids]
             # cell-major (cells + 1, 4, C_max): a gather of whole cells (take along the last axis is slow)
@@ -245,10 +246,24 @@ class SlotCandidates:
     def update(self, q: FloatArray, rows: IntArray | None = None, fast: ModuleType | None = None) -> None:
         """Re-gather the robots (all, or ``rows``) at ``q`` (``(B, 2)``, or ``(len(rows), 2)``) whose cell
         changed (``fast``: :mod:`~rantzer_envs.envs.nav.fast_kernels`, for a compiled update of all robots)."""
-        if fast is not None and rows is None and self._fields is not None:
+        if fast is not None and rows is None:
             index = self.index
+            if self._ids32 is None:  # cell-major candidate ids: one cache line per regathered robot
+                self._ids32 = np.ascontiguousarray(index.table, dtype=np.int32)
             nx, ny = index.shape
-            fast.update_slots(q, index.origin, index.cell, nx, ny, self.cells, self._fields, self.data)
+            fast.update_slots(
+                q,
+                index.origin,
+                index.cell,
+                nx,
+                ny,
+                self.cells,
+                self._ids32,
+                index.cx,
+                index.cy,
+                index.radius,
+                self.data,
+            )
             return
         cells = self.index.cells(q)
         if rows is None:

@@ -13,6 +13,7 @@ none. The starts and the generators' states afterwards are those of the per-row 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,8 +39,9 @@ class StartSampler:
     of :func:`~rantzer_envs.envs.nav.sampler.free_point`.
     """
 
-    def __init__(self, scene: NavScene, arena: tuple[Point, Point]) -> None:
+    def __init__(self, scene: NavScene, arena: tuple[Point, Point], fast: ModuleType | None = None) -> None:
         self.scene = scene
+        self.fast = fast  # fast_kernels: the points of each block tested in compiled code (the same starts)
         self.d = float(scene.repulsion.d)
         margin = WALL_MARGIN + scene.robot_radius
         lo, hi = arena
@@ -49,7 +51,8 @@ class StartSampler:
         centers = np.asarray(scene.centers, dtype=np.float64).reshape(-1, 2)
         inflated = np.asarray(scene.inflated_radii, dtype=np.float64).reshape(-1)
         self._index: ObstacleIndex | None = None
-        self._cx, self._cy, self._r2 = centers[:, 0], centers[:, 1], inflated * inflated
+        self._cx, self._cy = np.ascontiguousarray(centers[:, 0]), np.ascontiguousarray(centers[:, 1])
+        self._r2 = inflated * inflated
         if len(inflated) > GRID_MIN:
             zones = np.asarray(scene.zone_radii(), dtype=np.float64)
             self._index = ObstacleIndex(centers, zones * (1.0 + _ZONE_SLACK) + _ZONE_SLACK, 0.0)
@@ -60,6 +63,20 @@ class StartSampler:
             cy = np.append(self._cy, SENTINEL)[ids]
             r2 = np.append(self._r2, 0.0)[ids]
             self._cells = np.ascontiguousarray(np.stack((cx, cy, r2), axis=1))
+
+    def __getstate__(self) -> dict[str, object]:
+        state = self.__dict__.copy()
+        state["fast"] = self.fast is not None  # a module: imported again on unpickling
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        if self.fast:
+            from rantzer_envs.envs.nav import fast_kernels
+
+            self.fast = fast_kernels
+        else:
+            self.fast = None
 
     def _free(self, px: NDArray[np.float64], py: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether each point ``(px, py)`` ``(N,)`` lies outside every repulsion zone."""
@@ -96,10 +113,17 @@ class StartSampler:
             u = np.stack([rngs[i].random(BLOCK) for i in todo.tolist()])  # (rows, BLOCK): the next block each
             if drawn is not None:
                 drawn[todo] += BLOCK
-            px = self.x0 + self.wx * u[:, 0::2]
-            py = self.y0 + self.wy * u[:, 1::2]
             per = min(BLOCK // 2, MAX_POINTS - tried)
             found = np.zeros(todo.size, dtype=bool)
+            if self.fast is not None:
+                part = np.empty((todo.size, 2))
+                self._first_free(u, per, part, found)
+                out[todo[found]] = part[found]
+                tried += per
+                todo = todo[~found]
+                continue
+            px = self.x0 + self.wx * u[:, 0::2]
+            py = self.y0 + self.wy * u[:, 1::2]
             for a, b in ((0, min(FIRST_POINTS, per)), (min(FIRST_POINTS, per), per)):
                 rows = np.flatnonzero(~found)
                 if a >= b or rows.size == 0:
@@ -114,6 +138,20 @@ class StartSampler:
             tried += per
             todo = todo[~found]
         return out
+
+    def _first_free(self, u: NDArray[np.float64], per: int, out: NDArray[np.float64], found: NDArray[np.bool_]) -> None:
+        """The first free point among the first ``per`` of each block (compiled; see :meth:`draw`)."""
+        assert self.fast is not None
+        if self._index is None:
+            zones = np.zeros((0, 3, 0))
+            origin, cell, nx, ny = np.zeros(2), 1.0, 0, 0
+        else:
+            zones = self._cells
+            origin, cell, (nx, ny) = self._index.origin, self._index.cell, self._index.shape
+        self.fast.first_free_points(
+            u, per, self.x0, self.y0, self.wx, self.wy, self.d, self._cx, self._cy, self._r2, origin, cell, nx, ny,
+            zones, out, found,
+        )  # fmt: skip
 
     def draw_counted(self, rngs: list[np.random.Generator]) -> tuple[tuple[NDArray[np.float64]], NDArray[np.int64]]:
         """:meth:`draw` as a :data:`~rantzer_envs.envs.nav.row_stock.Drawer`: ``((starts,), uniforms drawn)``."""

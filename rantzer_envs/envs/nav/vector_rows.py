@@ -12,6 +12,7 @@ random scenes and random starts are drawn an episode or two ahead for many rows 
 
 from __future__ import annotations
 
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -85,6 +86,7 @@ class NavState:
     _geo: Geometry
     _pad: float
     _sweep_floor: float
+    _fast: ModuleType | None  # fast_kernels when the env steps on the compiled kernels
 
 
 class NavRows(NavState):
@@ -203,7 +205,7 @@ class NavRows(NavState):
         if self._start_sampler is None or self._start_sampler.scene is not scene:
             if self._start_stock is not None:
                 self._start_stock.give_back(self._rngs)
-            self._start_sampler = StartSampler(scene, self._scene_arena(scene))
+            self._start_sampler = StartSampler(scene, self._scene_arena(scene), self._fast)
             self._start_stock = RowStock(self.num_envs, [(2,)], self._start_sampler.draw_counted)
         assert self._start_stock is not None
         return self._start_stock
