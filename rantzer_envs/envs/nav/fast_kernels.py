@@ -508,30 +508,43 @@ def update_slots(
     cy: np.ndarray,
     radius: np.ndarray,
     data: np.ndarray,
-) -> None:
+    moved: np.ndarray,
+) -> int:
     """:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update` of every robot at ``q`` ``(B, 2)``: a robot
     whose cell (:meth:`~rantzer_envs.envs.nav.spatial.ObstacleIndex.cells`, the empty last cell off the grid)
     differs from ``cells[b]`` gets the discs of that cell's row of ``table`` ``(cells + 1, C)`` (ids, -1: the
     padding disc at the end of ``cx, cy, radius``) in ``data[:, :, b]`` (centres, radius, squared radius).
-    A row of ids is one cache line; the disc arrays stay in cache."""
+    ``moved`` ``(B,)`` int64 is scratch. Returns the number of robots regathered.
+
+    A first pass finds the robots that changed cell and loads the first id of each new cell (independent
+    loads: the table rows, one cache line each, arrive together instead of one miss after another).
+    """
     off = nx * ny
     width = table.shape[1]
+    count = 0
+    touch = 0
     for b in range(q.shape[0]):
         fx = math.floor((q[b, 0] - origin[0]) / cell)
         fy = math.floor((q[b, 1] - origin[1]) / cell)
         c = int(fx * ny + fy) if (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny) else off
-        if c == cells[b]:
-            continue
-        cells[b] = c
-        for j in range(width):
-            o = table[c, j]
+        if c != cells[b]:
+            cells[b] = c
+            moved[count] = b
+            count += 1
+            touch += table[c, 0]
+    last = cx.shape[0] - 1
+    for j in range(width):  # slot by slot: the slots of one robot are B apart, on few cache sets (a robot at a
+        for k in range(count):  # time would evict its lines before the next robot reuses them)
+            b = moved[k]
+            o = table[cells[b], j]
             if o < 0:
-                o = cx.shape[0] - 1
+                o = last
             r = radius[o]
             data[0, j, b] = cx[o]
             data[1, j, b] = cy[o]
             data[2, j, b] = r
             data[3, j, b] = r * r
+    return count if touch != -(1 << 62) else count  # uses `touch`, so the first pass's loads are kept
 
 
 @_jit

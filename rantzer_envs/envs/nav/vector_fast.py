@@ -199,11 +199,13 @@ class NavFastStep(NavMotion):
         )
 
     def _scratch(self, which: int, rows: int) -> NDArray[np.float64]:
-        """Scratch buffer ``which`` of the kernels, ``(rows, B)`` float64 (kept between steps)."""
+        """Scratch buffer ``which`` of the kernels, ``(rows, B + 8)`` float64 (kept between steps; the kernels
+        use the first ``B`` columns). The padding puts the rows on different cache sets: rows ``B`` doubles
+        apart, ``B`` a multiple of 512, would all share one set and evict each other."""
         bufs = self.__dict__.setdefault("_fast_scratch", {})
         buf = bufs.get(which)
         if buf is None or buf.shape[0] != rows:
-            buf = bufs[which] = np.empty((rows, self.num_envs))
+            buf = bufs[which] = np.empty((rows, self.num_envs + 8))
         return buf
 
     def _raise_too_many_active(self, i: int) -> None:
