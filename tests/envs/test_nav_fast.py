@@ -117,6 +117,8 @@ CASES = [
 def test_compiled_step_equals_numpy_step(kwargs: dict) -> None:
     fast, slow = pair(12, **kwargs)
     ended, collisions = rollout_equal(fast, slow, steps=160, seed=3)
+    d = fast._discs  # the compiled sweep squares the radii itself: the tables' r2 must be exactly that
+    np.testing.assert_array_equal(d.r2, d.radius * d.radius)
     assert collisions > 0  # the contact rule and the collision terms were exercised
     if kwargs.get("max_episode_steps", 60) is not None:
         assert ended > 0  # and the auto-reset
@@ -153,9 +155,9 @@ def test_rows_that_would_end_inside_stay_put_alike(monkeypatch: pytest.MonkeyPat
     results agree (per-row slots, and the shared index whose candidates are regathered for those rows)."""
     real = fast_kernels.sweep_rows
 
-    def no_sweep(q, actions, step_len, cx, cy, radius, r2, lo, hi, *rest):  # type: ignore[no-untyped-def]
+    def no_sweep(q, actions, step_len, cx, cy, radius, lo, hi, *rest):  # type: ignore[no-untyped-def]
         far = np.full_like(cx, 1e18)
-        return real(q, actions, step_len, far, far, radius * 0, r2 * 0, lo - 1e9, hi + 1e9, *rest)
+        return real(q, actions, step_len, far, far, radius * 0, lo - 1e9, hi + 1e9, *rest)
 
     monkeypatch.setattr(fast_kernels, "sweep_rows", no_sweep)
     monkeypatch.setattr(vector_motion, "sweep_geometry", lambda q, *args: np.ones(q.shape[0]))

@@ -42,7 +42,6 @@ def sweep_rows(
     cx: np.ndarray,
     cy: np.ndarray,
     radius: np.ndarray,
-    r2: np.ndarray,
     inner_lo: np.ndarray,
     inner_hi: np.ndarray,
     reach_factor: float,
@@ -54,8 +53,9 @@ def sweep_rows(
 ) -> int:
     """The motion of every robot: ``new`` ``(B, 2)`` and ``collided`` ``(B,)`` (outputs).
 
-    ``actions`` ``(B, 2)`` float64; ``cx, cy, radius, r2`` the slot-major discs ``(C, B)``; ``inner_lo``,
-    ``inner_hi`` ``(B, 2)`` the arena shrunk by the robot radius; ``reach_factor = 1 + slack`` and ``floor``
+    ``actions`` ``(B, 2)`` float64; ``cx, cy, radius`` the slot-major discs ``(C, B)`` (the squared radii are
+    ``radius * radius``, as the env's ``r2`` tables hold them: not read, a quarter less memory traffic);
+    ``inner_lo``, ``inner_hi`` ``(B, 2)`` the arena shrunk by the robot radius; ``reach_factor = 1 + slack`` and ``floor``
     the candidate filter of :func:`~rantzer_envs.envs.nav.kernels.sweep_geometry`; ``skin`` the back-off
     distance; ``scratch`` ``(7, B)`` float64. Returns the number of rows whose action is not finite (then
     nothing is written).
@@ -96,9 +96,10 @@ def sweep_rows(
             oy = cy[j, i] - ys[i]
             d2 = ox * ox
             d2 += oy * oy
+            rad = radius[j, i]
             surface = math.sqrt(d2)
-            surface -= radius[j, i]
-            cc = d2 - r2[j, i]
+            surface -= rad
+            cc = d2 - rad * rad
             bp = ox * dxs[i] + oy * dys[i]
             disc = bp * bp - aas[i] * cc
             t = cc / (math.sqrt(disc) + bp)
@@ -604,3 +605,32 @@ def first_free_points(
                 out[r, 1] = py
                 found[r] = True
                 break
+
+
+@_jit
+def load_layouts(
+    rows: np.ndarray,
+    lay_cx: np.ndarray,
+    lay_cy: np.ndarray,
+    lay_radius: np.ndarray,
+    robot_radius: float,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: np.ndarray,
+    r2: np.ndarray,
+    mask: np.ndarray,
+    raw: np.ndarray,
+) -> None:
+    """``vector_rows._load_layouts``'s obstacle slots: row ``rows[k]`` gets scene ``k``'s discs ``(k, M)``
+    (centres, radii inflated by ``robot_radius``, their squares, the mask, the own radii) in slots ``:M``."""
+    m = lay_cx.shape[1]
+    for k in range(rows.shape[0]):
+        b = rows[k]
+        for j in range(m):
+            inflated = lay_radius[k, j] + robot_radius
+            cx[j, b] = lay_cx[k, j]
+            cy[j, b] = lay_cy[k, j]
+            radius[j, b] = inflated
+            r2[j, b] = inflated * inflated
+            mask[j, b] = True
+            raw[j, b] = lay_radius[k, j]

@@ -85,7 +85,6 @@ class NavFastStep(NavMotion):
             discs.cx,
             discs.cy,
             discs.radius,
-            discs.r2,
             self._inner_lo,
             self._inner_hi,
             1.0 + _CANDIDATE_SLACK,

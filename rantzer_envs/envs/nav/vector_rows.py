@@ -227,7 +227,9 @@ class NavRows(NavState):
         spec = self.config.random_scenes
         ob = self._ob
         m = spec.num_obstacles
-        if m:
+        if m and self._fast is not None:
+            self._fast.load_layouts(rows, lay.cx, lay.cy, lay.radius, spec.robot_radius, *ob[:5], self._raw)
+        elif m:
             inflated = lay.radius.T + spec.robot_radius
             ob.cx[:m, rows] = lay.cx.T
             ob.cy[:m, rows] = lay.cy.T
