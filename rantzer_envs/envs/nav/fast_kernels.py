@@ -9,7 +9,7 @@ checks it on seeded rollouts). They are compiled with ``numba.njit(cache=True)``
 This module imports numba: import it only when numba is installed (``pip install rantzer_envs[fast]``; see
 :func:`~rantzer_envs.envs.nav.vector.resolve_kernels`).
 
-Three kernels, called in this order by a step:
+The step calls three kernels, in this order:
 
 * :func:`sweep_rows`: saturate the action, the displacement, the exact swept contact against the row's
   discs and the walls, the back-off (the rows' new positions and collided flags; nothing else is written, so
@@ -18,6 +18,17 @@ Three kernels, called in this order by a step:
   straight into the float32 observations (goal, the ``K`` nearest in range, the wall rows), the goal distance,
   the clearance and the count in range;
 * :func:`reward_rows`: the outcome, the reward terms, the reward and the truncation.
+
+The resets and the shared index have theirs: :func:`sample_blocks` (the random scenes drawn ahead,
+:func:`~rantzer_envs.envs.nav.layout_stock.sample_layouts`), :func:`load_layouts` (those scenes into the
+rows' slots), :func:`first_free_points` (random starts, :class:`~rantzer_envs.envs.nav.starts.StartSampler`)
+and :func:`update_slots` (the candidates of a shared index,
+:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update`). Each is tested against its numpy twin.
+
+A kernel's loops over the ``B`` robots of slot-major ``(C, B)`` arrays run slot by slot (branch-free, so they
+vectorize); a loop that visits the slots of one robot after another (the table, a candidate update) touches
+lines ``8 B`` bytes apart, which share few cache sets, so its scratch rows are padded (``vector_fast``) or it
+writes slot by slot.
 """
 
 from __future__ import annotations
@@ -55,9 +66,9 @@ def sweep_rows(
 
     ``actions`` ``(B, 2)`` float64; ``cx, cy, radius`` the slot-major discs ``(C, B)`` (the squared radii are
     ``radius * radius``, as the env's ``r2`` tables hold them: not read, a quarter less memory traffic);
-    ``inner_lo``, ``inner_hi`` ``(B, 2)`` the arena shrunk by the robot radius; ``reach_factor = 1 + slack`` and ``floor``
-    the candidate filter of :func:`~rantzer_envs.envs.nav.kernels.sweep_geometry`; ``skin`` the back-off
-    distance; ``scratch`` ``(7, B)`` float64. Returns the number of rows whose action is not finite (then
+    ``inner_lo``, ``inner_hi`` ``(B, 2)`` the arena shrunk by the robot radius; ``reach_factor = 1 + slack``
+    and ``floor`` the candidate filter of :func:`~rantzer_envs.envs.nav.kernels.sweep_geometry`; ``skin`` the
+    back-off distance; ``scratch`` ``(7, B)`` float64. Returns the number of rows whose action is not finite (then
     nothing is written).
     """
     n = q.shape[0]
@@ -510,12 +521,13 @@ def update_slots(
     radius: np.ndarray,
     data: np.ndarray,
     moved: np.ndarray,
-) -> int:
+) -> tuple[int, int]:
     """:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update` of every robot at ``q`` ``(B, 2)``: a robot
     whose cell (:meth:`~rantzer_envs.envs.nav.spatial.ObstacleIndex.cells`, the empty last cell off the grid)
     differs from ``cells[b]`` gets the discs of that cell's row of ``table`` ``(cells + 1, C)`` (ids, -1: the
     padding disc at the end of ``cx, cy, radius``) in ``data[:, :, b]`` (centres, radius, squared radius).
-    ``moved`` ``(B,)`` int64 is scratch. Returns the number of robots regathered.
+    ``moved`` ``(B,)`` int64 is scratch. Returns the number of robots regathered and the sum of the first ids
+    of their cells.
 
     A first pass finds the robots that changed cell and loads the first id of each new cell (independent
     loads: the table rows, one cache line each, arrive together instead of one miss after another).
@@ -545,7 +557,7 @@ def update_slots(
             data[1, j, b] = cy[o]
             data[2, j, b] = r
             data[3, j, b] = r * r
-    return count if touch != -(1 << 62) else count  # uses `touch`, so the first pass's loads are kept
+    return count, touch  # `touch` is returned so that the first pass's loads are kept
 
 
 @_jit

@@ -251,10 +251,10 @@ class SlotCandidates:
             if self._ids32 is None:  # cell-major candidate ids: one cache line per regathered robot
                 self._ids32 = np.ascontiguousarray(index.table, dtype=np.int32)
             nx, ny = index.shape
-            moved = np.empty(q.shape[0], dtype=np.int64)
-            ids, data = self._ids32, self.data
+            scratch = np.empty(q.shape[0], dtype=np.int64)
+            table, data = self._ids32, self.data
             fast.update_slots(
-                q, index.origin, index.cell, nx, ny, self.cells, ids, index.cx, index.cy, index.radius, data, moved
+                q, index.origin, index.cell, nx, ny, self.cells, table, index.cx, index.cy, index.radius, data, scratch
             )
             return
         cells = self.index.cells(q)

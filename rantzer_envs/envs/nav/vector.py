@@ -66,8 +66,8 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         What version 1 in table mode steps on: ``"numba"`` compiles the step into one loop over the robots
         (the optional extra ``pip install rantzer_envs[fast]``; the same results as numpy, several times
         faster at large ``B``), ``"numpy"`` the numpy kernels, ``"auto"`` (default) numba when it can be
-        imported. A large fixed scene (a shared obstacle index) always steps on numpy; version 0 and the
-        lidar mode accept only ``"auto"`` or ``"numpy"``. The attribute ``kernels`` says which was chosen.
+        imported. Version 0 and the lidar mode step on numpy and accept only ``"auto"`` or ``"numpy"``. The
+        attribute ``kernels`` says which was chosen.
     **kwargs
         :class:`~rantzer_envs.envs.nav.config.NavConfig` fields (version 0: table observations only).
 

@@ -1,11 +1,12 @@
 """The compiled step of the batched RantzerNav (``kernels="numba"``), and the choice of kernels.
 
 Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class of it). Version 1 in table
-mode with per-row slot tables (random scenes, small fixed scenes) can run its step through the numba loops of
-:mod:`~rantzer_envs.envs.nav.fast_kernels` instead of the numpy kernels: the same rules in the same order
-(saturate, sweep, back-off, auto-reset, stay put, sensing, reward), the same results. The shared index of a
-large fixed scene, the lidar mode and version 0 keep the numpy path. numba is optional
-(``pip install rantzer_envs[fast]``); without it ``"auto"`` picks numpy.
+mode can run its step through the numba loops of :mod:`~rantzer_envs.envs.nav.fast_kernels` instead of the
+numpy kernels: the same rules in the same order (saturate, sweep, back-off, auto-reset, stay put, sensing,
+reward), the same results, on per-row slot tables (random scenes, small fixed scenes) and on the candidates of
+a shared index (a large fixed scene; regathered in compiled code too). The rows' random scenes and starts are
+then drawn ahead in compiled code as well (the same draws). The lidar mode and version 0 keep the numpy path.
+numba is optional (``pip install rantzer_envs[fast]``); without it ``"auto"`` picks numpy.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ class NavFastStep(NavMotion):
     _fast: ModuleType | None
 
     def _compiled_step_applies(self) -> bool:
-        """Whether this step runs on the compiled kernels (numba chosen, version 1 table mode, per-row slots)."""
+        """Whether this step runs on the compiled kernels (numba chosen, version 1 in table mode)."""
         return self._fast is not None and self.version >= 1 and self.layout.mode == "table"
 
     def _step_compiled(
