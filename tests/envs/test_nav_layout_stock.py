@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rantzer_envs.envs.nav import row_stock
+from rantzer_envs.envs.nav import fast_kernels, row_stock
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.envs.nav.layout_stock import Layouts, LayoutStock, sample_layouts, vectorizable
 from rantzer_envs.envs.nav.sampler import BLOCK, Layout, sample_layout
@@ -62,8 +62,9 @@ def _after_one_block(seed: int) -> dict:
     return rng.bit_generator.state
 
 
+@pytest.mark.parametrize("fast", [None, fast_kernels], ids=["numpy", "numba"])
 @pytest.mark.parametrize("name", sorted(SPECS))
-def test_stock_gives_each_row_its_successive_scenes(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_stock_gives_each_row_its_successive_scenes(name: str, monkeypatch: pytest.MonkeyPatch, fast: object) -> None:
     """Rows reset in random order take what successive ``sample_layout`` calls of their generator give, and
     after ``give_back`` the generators are where those calls leave them."""
     monkeypatch.setattr(row_stock, "FEW", 3)
@@ -71,7 +72,7 @@ def test_stock_gives_each_row_its_successive_scenes(name: str, monkeypatch: pyte
     n = 40
     rngs: list[np.random.Generator | None] = [np.random.default_rng(100 + i) for i in range(n)]
     ref = [np.random.default_rng(100 + i) for i in range(n)]
-    stock = LayoutStock(spec, max_active, n, batch=6)
+    stock = LayoutStock(spec, max_active, n, batch=6, fast=fast)  # type: ignore[arg-type]
     pick = np.random.default_rng(0)
 
     def rng_of(i: int) -> np.random.Generator:
@@ -90,11 +91,12 @@ def test_stock_gives_each_row_its_successive_scenes(name: str, monkeypatch: pyte
         assert rng.bit_generator.state == want.bit_generator.state
 
 
-def test_forgotten_rows_draw_from_their_new_generator() -> None:
+@pytest.mark.parametrize("fast", [None, fast_kernels], ids=["numpy", "numba"])
+def test_forgotten_rows_draw_from_their_new_generator(fast: object) -> None:
     spec = RandomScenes()
     n = 20
     rngs = [np.random.default_rng(i) for i in range(n)]
-    stock = LayoutStock(spec, None, n, batch=4)
+    stock = LayoutStock(spec, None, n, batch=4, fast=fast)  # type: ignore[arg-type]
     stock.take(np.arange(n), lambda i: rngs[i])
     rngs[3] = np.random.default_rng(999)
     stock.forget([3])

@@ -79,7 +79,10 @@ def test_no_free_start_names_the_scene(monkeypatch: pytest.MonkeyPatch, fast: ob
 
 
 @pytest.mark.parametrize("name", ["paper-fig1", "dense-600"])
-def test_stocked_starts_are_the_successive_per_row_draws(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+@FAST
+def test_stocked_starts_are_the_successive_per_row_draws(
+    name: str, monkeypatch: pytest.MonkeyPatch, fast: object
+) -> None:
     """Starts drawn ahead for many rows (a small batch and few-row threshold, so both paths run) are what
     successive ``sample_start`` calls give, and after ``give_back`` the generators are where those leave them."""
     monkeypatch.setattr(row_stock, "FEW", 3)
@@ -89,7 +92,8 @@ def test_stocked_starts_are_the_successive_per_row_draws(name: str, monkeypatch:
     n = 24
     rngs: list[np.random.Generator | None] = [np.random.default_rng(50 + i) for i in range(n)]
     ref = [np.random.default_rng(50 + i) for i in range(n)]
-    stock = RowStock(n, [(2,)], StartSampler(scene, arena).draw_counted, batch=5)
+    sampler = StartSampler(scene, arena, fast)  # type: ignore[arg-type]
+    stock = RowStock(n, [(2,)], sampler.draw_counted, batch=5, fast=fast)  # type: ignore[arg-type]
     pick = np.random.default_rng(0)
 
     def rng_of(i: int) -> np.random.Generator:

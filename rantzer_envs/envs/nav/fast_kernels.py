@@ -646,3 +646,35 @@ def load_layouts(
             r2[j, b] = inflated * inflated
             mask[j, b] = True
             raw[j, b] = lay_radius[k, j]
+
+
+@_jit
+def take_stocked(
+    rows: np.ndarray,
+    count: np.ndarray,
+    head: np.ndarray,
+    depth: int,
+    fields: tuple[np.ndarray, ...],
+    outs: tuple[np.ndarray, ...],
+    have: np.ndarray,
+) -> int:
+    """:meth:`~rantzer_envs.envs.nav.row_stock.RowStock.take` of the stocked results: for each of ``rows``
+    with a stocked result, its next one (``fields[f][b, head[b]]``) into ``outs[f][k]``, its ring advanced;
+    ``have[k]`` says which rows had one. Returns the number of rows without."""
+    missing = 0
+    for k in range(rows.shape[0]):
+        b = rows[k]
+        if count[b] == 0:
+            have[k] = False
+            missing += 1
+            continue
+        h = head[b]
+        for f in range(len(fields)):
+            src = fields[f]
+            dst = outs[f]
+            for w in range(src.shape[2]):
+                dst[k, w] = src[b, h, w]
+        head[b] = (h + 1) % depth
+        count[b] -= 1
+        have[k] = True
+    return missing

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.config import RandomScenes
-from rantzer_envs.envs.nav.row_stock import RowStock
+from rantzer_envs.envs.nav.row_stock import PicklesFast, RowStock
 from rantzer_envs.envs.nav.sampler import BLOCK, GRID_MIN, MIN_GAP, WALL_MARGIN, Layout, sample_layout
 
 FloatArray = NDArray[np.float64]
@@ -248,7 +248,7 @@ def _counting_stream(first: list[float], rng: np.random.Generator, drawn: list[i
     return itertools.chain(first, itertools.chain.from_iterable(map(block, itertools.repeat(None))))
 
 
-class LayoutStock:
+class LayoutStock(PicklesFast):
     """The next random scenes of each of ``num_rows`` rows (a :class:`~rantzer_envs.envs.nav.row_stock.RowStock`
     of :func:`sample_layouts` passes).
 
@@ -276,24 +276,10 @@ class LayoutStock:
         self.max_active = max_active
         m = spec.num_obstacles
         self._stock = (
-            RowStock(num_rows, [(m,), (m,), (m,), (2,), (2,)], self._draw, self._one_by_one, batch)
+            RowStock(num_rows, [(m,), (m,), (m,), (2,), (2,)], self._draw, self._one_by_one, batch, fast)
             if vectorizable(spec, max_active)
             else None
         )
-
-    def __getstate__(self) -> dict[str, object]:
-        state = self.__dict__.copy()
-        state["fast"] = self.fast is not None  # a module: imported again on unpickling
-        return state
-
-    def __setstate__(self, state: dict[str, object]) -> None:
-        self.__dict__.update(state)
-        if self.fast:
-            from rantzer_envs.envs.nav import fast_kernels
-
-            self.fast = fast_kernels
-        else:
-            self.fast = None
 
     def take(self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]) -> Layouts:
         """The scenes of the episodes ``rows`` (distinct) start now, in order."""

@@ -11,7 +11,9 @@ drawing each result when needed. So the draws made in any stretch of steps match
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,7 +32,28 @@ FEW = 16
 Drawer = Callable[[list[np.random.Generator]], tuple[tuple[FloatArray, ...], IntArray]]
 
 
-class RowStock:
+class PicklesFast:
+    """Pickling for the holders of an optional ``fast`` (:mod:`~rantzer_envs.envs.nav.fast_kernels`, a module):
+    pickled as a flag, imported again on unpickling."""
+
+    fast: ModuleType | None
+
+    def __getstate__(self) -> dict[str, object]:
+        state = self.__dict__.copy()
+        state["fast"] = self.fast is not None
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        if self.fast:
+            from rantzer_envs.envs.nav import fast_kernels
+
+            self.fast = fast_kernels
+        else:
+            self.fast = None
+
+
+class RowStock(PicklesFast):
     """The next results of each of ``num_rows`` rows' generators, up to :data:`DEPTH` (module docstring).
 
     Parameters
@@ -45,6 +68,9 @@ class RowStock:
     batch : int, optional
         Rows short of a full stock that trigger a pass (default :data:`BATCH`, at most a quarter of the rows,
         at least :data:`FEW`).
+    fast : module, optional
+        :mod:`~rantzer_envs.envs.nav.fast_kernels`: the stocked results are handed out in compiled code (the
+        same results).
     """
 
     def __init__(
@@ -54,12 +80,15 @@ class RowStock:
         draw: Drawer,
         few: Callable[[list[np.random.Generator]], tuple[FloatArray, ...]] | None = None,
         batch: int | None = None,
+        fast: ModuleType | None = None,
     ) -> None:
+        self.fast = fast
         self._draw_fn = draw
         self._few_fn = few
         # a quarter of the rows at most: rows that end episodes quickly must not wait for all the others
         self.batch = max(FEW, min(BATCH, num_rows // 4)) if batch is None else batch
         # a ring of DEPTH results per row: the next one at `head`, `count` of them stocked
+        self._shapes = [tuple(shape) for shape in shapes]
         self._fields = [np.zeros((num_rows, DEPTH, *shape)) for shape in shapes]
         self._drawn = np.zeros((num_rows, DEPTH), dtype=np.int64)  # uniforms each stocked result took
         self._head = np.zeros(num_rows, dtype=np.int64)
@@ -70,6 +99,8 @@ class RowStock:
         missing = rows[self._count[rows] == 0]
         if FEW <= missing.size:
             self._draw(missing, rng_of)
+        if self.fast is not None:
+            return self._take_compiled(rows, rng_of)
         have = self._count[rows] > 0
         head = self._head[rows]
         out = tuple(f[rows, head] for f in self._fields)
@@ -86,6 +117,28 @@ class RowStock:
         if short.size >= self.batch:
             self._draw(short, rng_of)
         return out
+
+    def _take_compiled(
+        self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]
+    ) -> tuple[FloatArray, ...]:
+        """:meth:`take` after its pass for the missing rows, with :func:`~rantzer_envs.envs.nav.fast_kernels.
+        take_stocked` handing out the stocked results."""
+        assert self.fast is not None
+        n = rows.shape[0]
+        widths = [math.prod(shape) for shape in self._shapes]
+        flat = tuple(f.reshape(f.shape[0], DEPTH, w) for f, w in zip(self._fields, widths))
+        outs = tuple(np.empty((n, w)) for w in widths)
+        have = np.empty(n, dtype=bool)
+        if self.fast.take_stocked(rows, self._count, self._head, DEPTH, flat, outs, have):
+            now = np.flatnonzero(~have)  # a few rows that used up their stock since the last pass
+            rngs = [rng_of(i) for i in rows[now].tolist()]
+            drawn = self._draw_fn(rngs)[0] if self._few_fn is None else self._few_fn(rngs)
+            for whole, part, w in zip(outs, drawn, widths):
+                whole[now] = part.reshape(now.size, w)
+        short = np.flatnonzero(self._count < DEPTH)
+        if short.size >= self.batch:
+            self._draw(short, rng_of)
+        return tuple(o.reshape(n, *shape) for o, shape in zip(outs, self._shapes))
 
     def forget(self, rows: Sequence[int]) -> None:
         """Drop the stocked results of ``rows`` (their generators were replaced)."""

@@ -18,6 +18,7 @@ from types import ModuleType
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav.row_stock import PicklesFast
 from rantzer_envs.envs.nav.sampler import BLOCK, GRID_MIN, WALL_MARGIN
 from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.scenes.model import NavScene, Point
@@ -30,7 +31,7 @@ MAX_POINTS = 200 * 500
 _ZONE_SLACK = 1e-9
 
 
-class StartSampler:
+class StartSampler(PicklesFast):
     """Draws starts for rows of one ``scene`` (which has no start of its own) inside ``arena``.
 
     Scenes of more than :data:`~rantzer_envs.envs.nav.sampler.GRID_MIN` obstacles test each point against
@@ -63,20 +64,6 @@ class StartSampler:
             cy = np.append(self._cy, SENTINEL)[ids]
             r2 = np.append(self._r2, 0.0)[ids]
             self._cells = np.ascontiguousarray(np.stack((cx, cy, r2), axis=1))
-
-    def __getstate__(self) -> dict[str, object]:
-        state = self.__dict__.copy()
-        state["fast"] = self.fast is not None  # a module: imported again on unpickling
-        return state
-
-    def __setstate__(self, state: dict[str, object]) -> None:
-        self.__dict__.update(state)
-        if self.fast:
-            from rantzer_envs.envs.nav import fast_kernels
-
-            self.fast = fast_kernels
-        else:
-            self.fast = None
 
     def _free(self, px: NDArray[np.float64], py: NDArray[np.float64]) -> NDArray[np.bool_]:
         """Whether each point ``(px, py)`` ``(N,)`` lies outside every repulsion zone."""

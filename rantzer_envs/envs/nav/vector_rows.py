@@ -206,7 +206,7 @@ class NavRows(NavState):
             if self._start_stock is not None:
                 self._start_stock.give_back(self._rngs)
             self._start_sampler = StartSampler(scene, self._scene_arena(scene), self._fast)
-            self._start_stock = RowStock(self.num_envs, [(2,)], self._start_sampler.draw_counted)
+            self._start_stock = RowStock(self.num_envs, [(2,)], self._start_sampler.draw_counted, fast=self._fast)
         assert self._start_stock is not None
         return self._start_stock
 
