@@ -40,6 +40,7 @@ import numpy as np
 import rantzer_envs  # noqa: F401  (registers the ids)
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.envs.nav.sampler import layout_scene, sample_layout
+from rantzer_envs.envs.nav.vector_fast import compiled_kernels
 from rantzer_envs.scenes.model import NavScene
 
 V0_ID = "rantzer_envs:RantzerNav-v0"
@@ -162,10 +163,13 @@ def kernels_of(env: gym.vector.VectorEnv) -> str:
     return str(getattr(env.unwrapped, "kernels", "numpy"))
 
 
-def measure_memory(scene: NavScene, num_envs: int, steps: int = 20) -> tuple[float, float, float]:
-    """``(RSS growth, process RSS, traced peak)`` in bytes of building, resetting and stepping a batched v1
-    env of ``num_envs`` rows on ``scene`` (traced: numpy and Python allocations, :mod:`tracemalloc`)."""
+def measure_memory(scene: NavScene, num_envs: int, steps: int = 20) -> tuple[float, float, float, float]:
+    """``(RSS growth, process RSS, traced peak, library RSS)`` in bytes of building, resetting and stepping a
+    batched v1 env of ``num_envs`` rows on ``scene`` (traced: numpy and Python allocations, :mod:`tracemalloc`);
+    the library RSS is what importing the compiled kernels (numba, if installed) added just before."""
     gc.collect()
+    start = rss_bytes()
+    compiled_kernels()
     before = rss_bytes()
     tracemalloc.start()
     env = make_vec(V1_ID, num_envs, "vector_entry_point", scene=scene)
@@ -177,7 +181,7 @@ def measure_memory(scene: NavScene, num_envs: int, steps: int = 20) -> tuple[flo
     tracemalloc.stop()
     after = rss_bytes()
     env.close()
-    return float(after - before), float(after), float(peak)
+    return float(after - before), float(after), float(peak), float(before - start)
 
 
 def run_nav_section(args: argparse.Namespace) -> list[str]:
@@ -212,10 +216,12 @@ def run_nav_section(args: argparse.Namespace) -> list[str]:
         f"  v1 {m:,}-obstacle map / v1 8 obstacles: ratio {r_big:.2f}x {verdict('single_big_vs_small', r_big)}",
     ]
     b = args.nav_batch
-    grew, total, peak = measure_memory(big, b)
+    grew, total, peak, library = measure_memory(big, b)
+    used = max(grew + library, peak) / 1e9
     lines.append(
         f"memory of v1 batched B={b} on the {m:,}-obstacle map (build, reset, 20 steps): RSS +{grew / 1e6:.1f} MB "
-        f"(process {total / 1e6:.1f} MB), traced peak {peak / 1e6:.1f} MB {verdict('memory_gb', max(grew, peak) / 1e9)}"
+        f"(process {total / 1e6:.1f} MB; importing the compiled kernels before: +{library / 1e6:.1f} MB), "
+        f"traced peak {peak / 1e6:.1f} MB {verdict('memory_gb', used)}"
     )
     batch_actions = rng.uniform(-1, 1, (64, b, 2)).astype(np.float32)
     v1_batched = make_vec(V1_ID, b, "vector_entry_point")
