@@ -150,8 +150,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     (:mod:`rantzer_envs.envs.nav.pipeline`); only the collision backend differs (pymunk here, an exact numpy
     circle sweep there). With the optional extra ``pip install rantzer_envs[fast]`` (numba), v1 in table
     mode compiles that step into one loop over the robots (the batched env's ``kernels="auto"``, the default;
-    ``kernels="numpy"`` keeps numpy): the same observations, rewards and flags, bit for bit, about 3x faster
-    at ``B = 4096``; the first compiled step of a fresh install compiles the loops (a few seconds, cached).
+    ``kernels="numpy"`` keeps numpy): the same observations, rewards and flags, bit for bit, about 2.6x faster
+    at ``B = 4096``; the first batched env of a fresh install compiles the loops (about 3 s, then cached).
 
     ## Version History
 

@@ -64,8 +64,8 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         The batched env does not render (use a single env).
     kernels : {"auto", "numba", "numpy"}
         What version 1 in table mode steps on: ``"numba"`` compiles the step into one loop over the robots
-        (the optional extra ``pip install rantzer_envs[fast]``; the same results as numpy, several times
-        faster at large ``B``), ``"numpy"`` the numpy kernels, ``"auto"`` (default) numba when it can be
+        (the optional extra ``pip install rantzer_envs[fast]``; the same results as numpy, about 2.6x
+        faster at ``B = 4096``), ``"numpy"`` the numpy kernels, ``"auto"`` (default) numba when it can be
         imported. Version 0 and the lidar mode step on numpy and accept only ``"auto"`` or ``"numpy"``. The
         attribute ``kernels`` says which was chosen.
     **kwargs
