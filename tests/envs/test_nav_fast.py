@@ -104,6 +104,7 @@ CASES = [
     {},
     {"random_scenes": {"robot_radius": 0.2, "narrow_gap_prob": 0.8}, "max_obstacles": 3},
     {"random_scenes": {"num_obstacles": 14, "half_size": 4.0}, "max_obstacles": 4},
+    {"random_scenes": {"num_obstacles": 0}},  # no disc slots at all: walls only
     {"scene": "gap-trap"},
     {"scene": "paper-fig1-narrow", "dt": 0.3, "v_max": 2.0},
     {"scene": dataclasses.replace(nav_scene("gap-trap"), start=None), "max_episode_steps": None},
