@@ -228,6 +228,25 @@ def test_pickled_compiled_env_continues_identically(scene: str | None) -> None:
         assert_same(env.step(a), clone.step(a), f"step {t}")
 
 
+def test_unpickled_where_numba_is_missing_the_env_continues_on_numpy(monkeypatch: pytest.MonkeyPatch) -> None:
+    import sys
+
+    from rantzer_envs.envs import nav
+
+    env = RantzerNavVectorEnv(6, version=1, max_episode_steps=20, kernels="numba")
+    env.reset(seed=4)
+    data = pickle.dumps(env)
+    monkeypatch.setattr(vector_fast, "compiled_kernels", lambda: None)
+    monkeypatch.delattr(nav, "fast_kernels")
+    monkeypatch.setitem(sys.modules, "rantzer_envs.envs.nav.fast_kernels", None)  # its import fails
+    clone = pickle.loads(data)
+    assert clone.kernels == "numpy" and clone._fast is None and clone._stock.fast is None
+    rng = np.random.default_rng(5)
+    for t in range(50):
+        a = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
+        assert_same(env.step(a), clone.step(a), f"step {t}")
+
+
 # -- the kernels argument ----------------------------------------------------------------------------------------
 @pytest.mark.parametrize("bad", ["cuda", "", None, 1, "NUMBA"])
 def test_bad_kernels_name_the_field(bad: object) -> None:

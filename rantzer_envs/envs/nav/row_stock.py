@@ -34,7 +34,8 @@ Drawer = Callable[[list[np.random.Generator]], tuple[tuple[FloatArray, ...], Int
 
 class PicklesFast:
     """Pickling for the holders of an optional ``fast`` (:mod:`~rantzer_envs.envs.nav.fast_kernels`, a module):
-    pickled as a flag, imported again on unpickling."""
+    pickled as a flag, imported again on unpickling (None where numba cannot be imported: the numpy path, the
+    same results)."""
 
     fast: ModuleType | None
 
@@ -45,12 +46,13 @@ class PicklesFast:
 
     def __setstate__(self, state: dict[str, object]) -> None:
         self.__dict__.update(state)
-        if self.fast:
-            from rantzer_envs.envs.nav import fast_kernels
-
+        self.fast = None
+        if state.get("fast"):
+            try:
+                from rantzer_envs.envs.nav import fast_kernels
+            except ImportError:
+                return
             self.fast = fast_kernels
-        else:
-            self.fast = None
 
 
 class RowStock(PicklesFast):

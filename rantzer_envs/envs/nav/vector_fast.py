@@ -228,14 +228,12 @@ class NavFastStep(NavMotion):
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
+        state.setdefault("kernels", "numpy")  # pickled before the kernels choice existed
         super().__setstate__(state)
-        if self.kernels == "numba":
-            self._fast = compiled_kernels()
-            if self._fast is None:
-                raise ValueError(
-                    "kernels='numba': this env was pickled with numba, which cannot be imported here; "
-                    "install it with `pip install rantzer_envs[fast]`"
-                )
+        # where numba cannot be imported the env continues on numpy (the same results)
+        self._fast = compiled_kernels() if self.kernels == "numba" else None
+        if self._fast is None:
+            self.kernels = "numpy"
 
     # defined by RantzerNavVectorEnv (the infos of a step, the gains of the rows that started an episode)
     def _infos(
