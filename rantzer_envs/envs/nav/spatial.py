@@ -12,6 +12,7 @@ it) and may hold a few more (up to about one cell diagonal farther); the consume
 from __future__ import annotations
 
 import math
+from types import ModuleType
 from typing import NamedTuple
 
 import numpy as np
@@ -220,6 +221,7 @@ class SlotCandidates:
         ids = np.ascontiguousarray(index.table.T)  # (C_max, cells + 1)
         self._ids = ids
         self._fields: FloatArray | None = None
+        self._ids32: NDArray[np.int32] | None = None  # the compiled update's table (built on its first use)
         if 32 * ids.size <= FIELD_TABLE_BYTES:
             radius = index.radius[ids]
             # cell-major (cells + 1, 4, C_max): a gather of whole cells (take along the last axis is slow)
@@ -241,9 +243,20 @@ class SlotCandidates:
         self.__dict__.update(state)
         self.cx, self.cy, self.radius, self.r2 = self.data
 
-    def update(self, q: FloatArray, rows: IntArray | None = None) -> None:
+    def update(self, q: FloatArray, rows: IntArray | None = None, fast: ModuleType | None = None) -> None:
         """Re-gather the robots (all, or ``rows``) at ``q`` (``(B, 2)``, or ``(len(rows), 2)``) whose cell
-        changed."""
+        changed (``fast``: :mod:`~rantzer_envs.envs.nav.fast_kernels`, for a compiled update of all robots)."""
+        if fast is not None and rows is None:
+            index = self.index
+            if self._ids32 is None:  # cell-major candidate ids: one cache line per regathered robot
+                self._ids32 = np.ascontiguousarray(index.table, dtype=np.int32)
+            nx, ny = index.shape
+            scratch = np.empty(q.shape[0], dtype=np.int64)
+            table, data = self._ids32, self.data
+            fast.update_slots(
+                q, index.origin, index.cell, nx, ny, self.cells, table, index.cx, index.cy, index.radius, data, scratch
+            )
+            return
         cells = self.index.cells(q)
         if rows is None:
             moved = np.flatnonzero(cells != self.cells)

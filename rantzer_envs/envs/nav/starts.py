@@ -13,10 +13,12 @@ none. The starts and the generators' states afterwards are those of the per-row 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from types import ModuleType
 
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav.row_stock import PicklesFast
 from rantzer_envs.envs.nav.sampler import BLOCK, GRID_MIN, WALL_MARGIN
 from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.scenes.model import NavScene, Point
@@ -29,7 +31,7 @@ MAX_POINTS = 200 * 500
 _ZONE_SLACK = 1e-9
 
 
-class StartSampler:
+class StartSampler(PicklesFast):
     """Draws starts for rows of one ``scene`` (which has no start of its own) inside ``arena``.
 
     Scenes of more than :data:`~rantzer_envs.envs.nav.sampler.GRID_MIN` obstacles test each point against
@@ -38,8 +40,9 @@ class StartSampler:
     of :func:`~rantzer_envs.envs.nav.sampler.free_point`.
     """
 
-    def __init__(self, scene: NavScene, arena: tuple[Point, Point]) -> None:
+    def __init__(self, scene: NavScene, arena: tuple[Point, Point], fast: ModuleType | None = None) -> None:
         self.scene = scene
+        self.fast = fast  # fast_kernels: the points of each block tested in compiled code (the same starts)
         self.d = float(scene.repulsion.d)
         margin = WALL_MARGIN + scene.robot_radius
         lo, hi = arena
@@ -49,7 +52,8 @@ class StartSampler:
         centers = np.asarray(scene.centers, dtype=np.float64).reshape(-1, 2)
         inflated = np.asarray(scene.inflated_radii, dtype=np.float64).reshape(-1)
         self._index: ObstacleIndex | None = None
-        self._cx, self._cy, self._r2 = centers[:, 0], centers[:, 1], inflated * inflated
+        self._cx, self._cy = np.ascontiguousarray(centers[:, 0]), np.ascontiguousarray(centers[:, 1])
+        self._r2 = inflated * inflated
         if len(inflated) > GRID_MIN:
             zones = np.asarray(scene.zone_radii(), dtype=np.float64)
             self._index = ObstacleIndex(centers, zones * (1.0 + _ZONE_SLACK) + _ZONE_SLACK, 0.0)
@@ -96,10 +100,17 @@ class StartSampler:
             u = np.stack([rngs[i].random(BLOCK) for i in todo.tolist()])  # (rows, BLOCK): the next block each
             if drawn is not None:
                 drawn[todo] += BLOCK
-            px = self.x0 + self.wx * u[:, 0::2]
-            py = self.y0 + self.wy * u[:, 1::2]
             per = min(BLOCK // 2, MAX_POINTS - tried)
             found = np.zeros(todo.size, dtype=bool)
+            if self.fast is not None:
+                part = np.empty((todo.size, 2))
+                self._first_free(u, per, part, found)
+                out[todo[found]] = part[found]
+                tried += per
+                todo = todo[~found]
+                continue
+            px = self.x0 + self.wx * u[:, 0::2]
+            py = self.y0 + self.wy * u[:, 1::2]
             for a, b in ((0, min(FIRST_POINTS, per)), (min(FIRST_POINTS, per), per)):
                 rows = np.flatnonzero(~found)
                 if a >= b or rows.size == 0:
@@ -114,6 +125,20 @@ class StartSampler:
             tried += per
             todo = todo[~found]
         return out
+
+    def _first_free(self, u: NDArray[np.float64], per: int, out: NDArray[np.float64], found: NDArray[np.bool_]) -> None:
+        """The first free point among the first ``per`` of each block (compiled; see :meth:`draw`)."""
+        assert self.fast is not None
+        if self._index is None:
+            zones = np.zeros((0, 3, 0))
+            origin, cell, nx, ny = np.zeros(2), 1.0, 0, 0
+        else:
+            zones = self._cells
+            origin, cell, (nx, ny) = self._index.origin, self._index.cell, self._index.shape
+        self.fast.first_free_points(
+            u, per, self.x0, self.y0, self.wx, self.wy, self.d, self._cx, self._cy, self._r2, origin, cell, nx, ny,
+            zones, out, found,
+        )  # fmt: skip
 
     def draw_counted(self, rngs: list[np.random.Generator]) -> tuple[tuple[NDArray[np.float64]], NDArray[np.int64]]:
         """:meth:`draw` as a :data:`~rantzer_envs.envs.nav.row_stock.Drawer`: ``((starts,), uniforms drawn)``."""

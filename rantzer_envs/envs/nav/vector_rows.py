@@ -12,6 +12,7 @@ random scenes and random starts are drawn an episode or two ahead for many rows 
 
 from __future__ import annotations
 
+from types import ModuleType
 from typing import Any
 
 import numpy as np
@@ -45,6 +46,7 @@ class NavState:
     config: NavConfig
     version: int
     num_envs: int
+    max_episode_steps: int | None
     sensing_range: float
     position_bound: float
     lidar_range: float
@@ -66,6 +68,8 @@ class NavState:
     _geo_grid: GeodesicGrid | None
     _geo_fields: NDArray[np.float64] | None
     _geo_fixed: tuple[NavScene, NDArray[np.float64]] | None
+    _dist: NDArray[np.float64]
+    _pdist: NDArray[np.float64]
     _steps: NDArray[np.int64]
     _autoreset: NDArray[np.bool_]
     _rngs: list[np.random.Generator | None]
@@ -82,6 +86,7 @@ class NavState:
     _geo: Geometry
     _pad: float
     _sweep_floor: float
+    _fast: ModuleType | None  # fast_kernels when the env steps on the compiled kernels
 
 
 class NavRows(NavState):
@@ -200,8 +205,8 @@ class NavRows(NavState):
         if self._start_sampler is None or self._start_sampler.scene is not scene:
             if self._start_stock is not None:
                 self._start_stock.give_back(self._rngs)
-            self._start_sampler = StartSampler(scene, self._scene_arena(scene))
-            self._start_stock = RowStock(self.num_envs, [(2,)], self._start_sampler.draw_counted)
+            self._start_sampler = StartSampler(scene, self._scene_arena(scene), self._fast)
+            self._start_stock = RowStock(self.num_envs, [(2,)], self._start_sampler.draw_counted, fast=self._fast)
         assert self._start_stock is not None
         return self._start_stock
 
@@ -222,7 +227,9 @@ class NavRows(NavState):
         spec = self.config.random_scenes
         ob = self._ob
         m = spec.num_obstacles
-        if m:
+        if m and self._fast is not None:
+            self._fast.load_layouts(rows, lay.cx, lay.cy, lay.radius, spec.robot_radius, *ob[:5], self._raw)
+        elif m:
             inflated = lay.radius.T + spec.robot_radius
             ob.cx[:m, rows] = lay.cx.T
             ob.cy[:m, rows] = lay.cy.T

@@ -1,0 +1,680 @@
+"""Compiled (numba) twins of the batched version 1 step: one pass per robot instead of one numpy pass per rule.
+
+The batched env's numpy kernels (:mod:`~rantzer_envs.envs.nav.kernels`, :mod:`~rantzer_envs.envs.nav.sensing`,
+:mod:`~rantzer_envs.envs.nav.pipeline`) are the reference; these loops apply the same formulas in the same
+operation order to one robot at a time, so the results agree bit for bit (``tests/envs/test_nav_fast.py``
+checks it on seeded rollouts). They are compiled with ``numba.njit(cache=True)``: single-threaded, without
+``fastmath`` (no reassociation, no fused multiply-add), so every float is rounded as numpy rounds it.
+
+This module imports numba: import it only when numba is installed (``pip install rantzer_envs[fast]``; see
+:func:`~rantzer_envs.envs.nav.vector.resolve_kernels`).
+
+The step calls three kernels, in this order:
+
+* :func:`sweep_rows`: saturate the action, the displacement, the exact swept contact against the row's
+  discs and the walls, the back-off (the rows' new positions and collided flags; nothing else is written, so
+  a bad action leaves the env as it was);
+* :func:`sense_rows` (after the auto-resets): the overlap stay-put at the final positions, then the sensing
+  straight into the float32 observations (goal, the ``K`` nearest in range, the wall rows), the goal distance,
+  the clearance and the count in range;
+* :func:`reward_rows`: the outcome, the reward terms, the reward and the truncation.
+
+The resets and the shared index have theirs: :func:`sample_blocks` (the random scenes drawn ahead,
+:func:`~rantzer_envs.envs.nav.layout_stock.sample_layouts`), :func:`load_layouts` (those scenes into the
+rows' slots), :func:`first_free_points` (random starts, :class:`~rantzer_envs.envs.nav.starts.StartSampler`)
+and :func:`update_slots` (the candidates of a shared index,
+:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update`). Each is tested against its numpy twin.
+
+A kernel's loops over the ``B`` robots of slot-major ``(C, B)`` arrays run slot by slot (branch-free, so they
+vectorize); a loop that visits the slots of one robot after another (the table, a candidate update) touches
+lines ``8 B`` bytes apart, which share few cache sets, so its scratch rows are padded (``vector_fast``) or it
+writes slot by slot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+#: No ``fastmath``, no ``parallel``; numpy's error model (a float division by zero gives inf, as in numpy: no
+#: check per division; the kernels divide only by non-zero values).
+_jit = numba.njit(cache=True, error_model="numpy")
+#: The helpers: inlined into their callers (a call passing arrays would count references at every call).
+_inline = numba.njit(cache=True, error_model="numpy", inline="always")
+
+
+@_jit
+def sweep_rows(
+    q: np.ndarray,
+    actions: np.ndarray,
+    step_len: float,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: np.ndarray,
+    inner_lo: np.ndarray,
+    inner_hi: np.ndarray,
+    reach_factor: float,
+    floor: float,
+    skin: float,
+    new: np.ndarray,
+    collided: np.ndarray,
+    scratch: np.ndarray,
+) -> int:
+    """The motion of every robot: ``new`` ``(B, 2)`` and ``collided`` ``(B,)`` (outputs).
+
+    ``actions`` ``(B, 2)`` float64; ``cx, cy, radius`` the slot-major discs ``(C, B)`` (the squared radii are
+    ``radius * radius``, as the env's ``r2`` tables hold them: not read, a quarter less memory traffic);
+    ``inner_lo``, ``inner_hi`` ``(B, 2)`` the arena shrunk by the robot radius; ``reach_factor = 1 + slack``
+    and ``floor`` the candidate filter of :func:`~rantzer_envs.envs.nav.kernels.sweep_geometry`; ``skin`` the
+    back-off distance; ``scratch`` ``(7, B)`` float64. Returns the number of rows whose action is not finite (then
+    nothing is written).
+    """
+    n = q.shape[0]
+    c = cx.shape[0]
+    bad = 0
+    for i in range(n):
+        if not (math.isfinite(actions[i, 0]) and math.isfinite(actions[i, 1])):
+            bad += 1
+    if bad:
+        return bad
+    xs, ys, dxs, dys = scratch[0], scratch[1], scratch[2], scratch[3]
+    aas, reaches, alphas = scratch[4], scratch[5], scratch[6]
+    for i in range(n):
+        # pipeline.saturate: clip to the Box, then into the unit disc; pipeline.displacement
+        ax = min(1.0, max(-1.0, actions[i, 0]))
+        ay = min(1.0, max(-1.0, actions[i, 1]))
+        n2 = ax * ax + ay * ay
+        nrm = math.sqrt(max(n2, 1.0))
+        dx = step_len * (ax / nrm)
+        dy = step_len * (ay / nrm)
+        a = dx * dx + dy * dy
+        reach = math.sqrt(a)
+        reach *= reach_factor
+        reach += floor
+        xs[i] = q[i, 0]
+        ys[i] = q[i, 1]
+        dxs[i] = dx
+        dys[i] = dy
+        aas[i] = a
+        reaches[i] = reach
+        alphas[i] = 1.0
+    # kernels.sweep_geometry / disc_contacts from the geometry at q: slot by slot, branch-free along the rows
+    for j in range(c):
+        for i in range(n):
+            ox = cx[j, i] - xs[i]
+            oy = cy[j, i] - ys[i]
+            d2 = ox * ox
+            d2 += oy * oy
+            rad = radius[j, i]
+            surface = math.sqrt(d2)
+            surface -= rad
+            cc = d2 - rad * rad
+            bp = ox * dxs[i] + oy * dys[i]
+            disc = bp * bp - aas[i] * cc
+            t = cc / (math.sqrt(disc) + bp)
+            al = alphas[i]
+            take = (surface <= reaches[i]) & (bp > 0.0) & (disc >= 0.0) & (t < al)
+            alphas[i] = t if take else al
+    for i in range(n):
+        x = xs[i]
+        y = ys[i]
+        dx = dxs[i]
+        dy = dys[i]
+        alpha = alphas[i]
+        # kernels.wall_contacts
+        if dx > 0.0:
+            alpha = min(alpha, (inner_hi[i, 0] - x) / dx)
+        elif dx < 0.0:
+            alpha = min(alpha, (inner_lo[i, 0] - x) / dx)
+        if dy > 0.0:
+            alpha = min(alpha, (inner_hi[i, 1] - y) / dy)
+        elif dy < 0.0:
+            alpha = min(alpha, (inner_lo[i, 1] - y) / dy)
+        # vector_motion._back_off with pipeline.back_off
+        hit = alpha < 1.0
+        if hit:
+            frac = max(0.0, alpha - skin / math.sqrt(dx * dx + dy * dy))
+            new[i, 0] = x + frac * dx
+            new[i, 1] = y + frac * dy
+        else:
+            new[i, 0] = x + dx
+            new[i, 1] = y + dy
+        collided[i] = hit
+    return bad
+
+
+@_inline
+def _surfaces(
+    i: int, x: float, y: float, cx: np.ndarray, cy: np.ndarray, radius: np.ndarray, surf: np.ndarray, rng: float
+) -> tuple[float, int]:
+    """Robot ``i``'s surface distances at ``(x, y)`` into ``surf[:, i]``; their minimum and the count <= ``rng``."""
+    best = np.inf
+    cnt = 0
+    for j in range(cx.shape[0]):
+        ox = cx[j, i] - x
+        oy = cy[j, i] - y
+        d2 = ox * ox
+        d2 += oy * oy
+        s = math.sqrt(d2)
+        s -= radius[j, i]
+        surf[j, i] = s
+        best = s if s < best else best
+        cnt += s <= rng
+    return best, cnt
+
+
+@_jit
+def sense_rows(
+    q: np.ndarray,
+    before: np.ndarray,
+    resetting: np.ndarray,
+    collided: np.ndarray,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    rho: np.ndarray,
+    wall_rho: float,
+    goal: np.ndarray,
+    k: int,
+    sensing_range: float,
+    d: float,
+    walls: bool,
+    stay: bool,
+    obs: np.ndarray,
+    count: np.ndarray,
+    dist: np.ndarray,
+    clear: np.ndarray,
+    surf: np.ndarray,
+    scratch: np.ndarray,
+    stayed: np.ndarray,
+) -> int:
+    """The final positions and what the robots sense there.
+
+    With ``stay``, a row not in ``resetting`` whose disc at ``q`` touches or overlaps a disc or a wall stays
+    at ``before`` (``q`` and ``collided`` updated in place, as ``vector_motion._move_local``). Then, as
+    ``vector_motion._sense_local`` in table mode, every value of ``obs`` ``(B, size)`` float32 is written:
+    the goal offset, the ``K`` nearest discs in range ``(dx, dy, R, 1)`` (nearest first, ties by slot; zero
+    rows after them) and, with ``walls``, the wall rows of :func:`~rantzer_envs.envs.nav.sensing.wall_rows`
+    (radius ``wall_rho``); ``count`` (in range), ``dist`` (goal distance) and ``clear`` per row. ``surf``
+    ``(C, B)`` and ``scratch`` ``(3, B)`` float64 are scratch; ``stayed`` ``(B,)`` (output) marks the rows that
+    stayed put (their discs are those gathered at ``q``: a caller whose discs depend on the position
+    re-gathers them there and senses again without ``stay``).
+
+    Returns the first row where an obstacle with active repulsion (``beta < d``) would be dropped from the
+    table (:func:`~rantzer_envs.envs.nav.sensing.too_many_active`), else -1.
+    """
+    n = q.shape[0]
+    c = cx.shape[0]
+    w = min(c, k)
+    first_bad = -1
+    base = 2 + 4 * k
+    xs, ys, nearest = scratch[0], scratch[1], scratch[2]
+    for i in range(n):
+        xs[i] = q[i, 0]
+        ys[i] = q[i, 1]
+        nearest[i] = np.inf
+        count[i] = 0
+        stayed[i] = False
+    # kernels.geometry: the surface distances, slot by slot, branch-free along the rows
+    for j in range(c):
+        for i in range(n):
+            ox = cx[j, i] - xs[i]
+            oy = cy[j, i] - ys[i]
+            d2 = ox * ox
+            d2 += oy * oy
+            s = math.sqrt(d2)
+            s -= radius[j, i]
+            surf[j, i] = s
+            nb = nearest[i]
+            nearest[i] = s if s < nb else nb
+            count[i] += s <= sensing_range
+    order = np.empty(max(c, 1), dtype=np.int64)
+    keys = np.empty(max(c, 1))
+    for i in range(n):
+        x = xs[i]
+        y = ys[i]
+        wall = min(min(x - lo[i, 0], hi[i, 0] - x), min(y - lo[i, 1], hi[i, 1] - y)) - rho[i]
+        if stay and not resetting[i] and min(wall, nearest[i]) <= 0.0:  # never end inside: stay put
+            x = before[i, 0]
+            y = before[i, 1]
+            q[i, 0] = x
+            q[i, 1] = y
+            collided[i] = True
+            stayed[i] = True
+            wall = min(min(x - lo[i, 0], hi[i, 0] - x), min(y - lo[i, 1], hi[i, 1] - y)) - rho[i]
+            nearest[i], count[i] = _surfaces(i, x, y, cx, cy, radius, surf, sensing_range)
+        gx = goal[i, 0] - x
+        gy = goal[i, 1] - y
+        obs[i, 0] = gx
+        obs[i, 1] = gy
+        m = 0  # sensing.sense_geometry: the K nearest in range, nearest first (ties by slot)
+        if count[i]:
+            for j in range(c):  # the candidates in range, in slot order
+                s = surf[j, i]
+                if s <= sensing_range:
+                    keys[m] = s
+                    order[m] = j
+                    m += 1
+            dropped_active = False
+            for p in range(m):  # the rank of each: a stable sort, branch-free (m is small)
+                kp = keys[p]
+                rank = 0
+                for r in range(m):
+                    kr = keys[r]
+                    rank += (kr < kp) | ((kr == kp) & (r < p))
+                j = order[p]
+                if rank < w:
+                    col = 2 + 4 * rank
+                    obs[i, col] = cx[j, i] - x
+                    obs[i, col + 1] = cy[j, i] - y
+                    obs[i, col + 2] = radius[j, i]
+                    obs[i, col + 3] = 1.0
+                else:  # beyond the table: dropped
+                    dropped_active |= _active(cx[j, i] - x, cy[j, i] - y, radius[j, i], d)
+            if dropped_active and first_bad < 0:
+                first_bad = i
+            m = min(m, w)
+        obs[i, 2 + 4 * m : base] = 0.0  # a slice: filled like memset (a loop of scalar stores is 6x slower)
+        near = nearest[i]
+        clear[i] = min(min(wall, near if near <= sensing_range else np.inf), sensing_range)
+        dist[i] = math.sqrt(gx * gx + gy * gy)
+        if walls:
+            vals = _wall_rows(x, y, lo[i, 0], lo[i, 1], hi[i, 0], hi[i, 1], sensing_range, wall_rho)
+            for col in range(12):
+                obs[i, base + col] = vals[col]
+    return first_bad
+
+
+@_inline
+def _active(ox: float, oy: float, r: float, d: float) -> bool:
+    """Whether the zone of a disc at offset ``(ox, oy)`` is active, ``beta = |c - q|^2 - R^2 < d``."""
+    d2 = ox * ox
+    d2 += oy * oy
+    return d2 - r * r < d
+
+
+@_inline
+def _segment(u: float, v: float, sensing_range: float, rho: float) -> tuple[float, float, float]:
+    """One wall row ``(u, v, 1)`` if the robot disc is within range of the wall's nearest point ``(u, v)``
+    away, else zeros (sensing.wall_rows outside the arena)."""
+    if math.sqrt(u * u + v * v) - rho <= sensing_range:
+        return u, v, 1.0
+    return 0.0, 0.0, 0.0
+
+
+@_inline
+def _wall_rows(
+    x: float, y: float, x0: float, y0: float, x1: float, y1: float, sensing_range: float, rho: float
+) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
+    """sensing.wall_rows of a robot at ``(x, y)`` in the arena ``[x0, x1] x [y0, y1]``: ``(dx, dy, valid)`` of
+    ``x = x0, x = x1, y = y0, y = y1`` (scalars only: helpers that take arrays cost a reference count)."""
+    ax = x0 - x
+    ay = y0 - y
+    bx = x1 - x
+    by = y1 - y
+    if ax > 0.0 or ay > 0.0 or bx < 0.0 or by < 0.0:  # outside the arena: the nearest points of the segments
+        px = min(max(x, x0), x1) - x
+        py = min(max(y, y0), y1) - y
+        u0, v0, m0 = _segment(ax, py, sensing_range, rho)
+        u1, v1, m1 = _segment(bx, py, sensing_range, rho)
+        u2, v2, m2 = _segment(px, ay, sensing_range, rho)
+        u3, v3, m3 = _segment(px, by, sensing_range, rho)
+        return u0, v0, m0, u1, v1, m1, u2, v2, m2, u3, v3, m3
+    # inside: each wall straight across (sensing.wall_rows)
+    k0 = abs(ax) - rho <= sensing_range
+    k1 = abs(bx) - rho <= sensing_range
+    k2 = abs(ay) - rho <= sensing_range
+    k3 = abs(by) - rho <= sensing_range
+    return (
+        ax if k0 else 0.0,
+        0.0,
+        1.0 if k0 else 0.0,
+        bx if k1 else 0.0,
+        0.0,
+        1.0 if k1 else 0.0,
+        0.0,
+        ay if k2 else 0.0,
+        1.0 if k2 else 0.0,
+        0.0,
+        by if k3 else 0.0,
+        1.0 if k3 else 0.0,
+    )
+
+
+@_jit
+def reward_rows(
+    dist: np.ndarray,
+    prev: np.ndarray,
+    now: np.ndarray,
+    collided: np.ndarray,
+    resetting: np.ndarray,
+    steps: np.ndarray,
+    max_steps: int,
+    tolerance: float,
+    w_progress: float,
+    w_time: float,
+    w_goal: float,
+    w_collision: float,
+    terms: np.ndarray,
+    reward: np.ndarray,
+    success: np.ndarray,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+) -> None:
+    """The step's outcome and reward (``vector.step`` with :mod:`~rantzer_envs.envs.nav.pipeline`): rows in
+    ``resetting`` started an episode (no collision, no success, zero terms); ``collided`` is masked in place;
+    ``terms`` ``(4, B)`` in :data:`~rantzer_envs.envs.nav.pipeline.REWARD_TERMS` order; ``max_steps < 0``:
+    no truncation."""
+    time = -w_time
+    for i in range(dist.shape[0]):
+        keep = not resetting[i]
+        hit = collided[i] and keep
+        collided[i] = hit
+        ok = dist[i] <= tolerance and not hit and keep
+        success[i] = ok
+        terminated[i] = (ok or hit) and keep
+        p = w_progress * (prev[i] - now[i]) if keep else 0.0
+        t = time if keep else 0.0
+        g = w_goal * (1.0 if ok else 0.0)
+        col = 0.0 - w_collision * (1.0 if hit else 0.0)
+        terms[0, i] = p
+        terms[1, i] = t
+        terms[2, i] = g
+        terms[3, i] = col
+        reward[i] = p + t + g + col
+        truncated[i] = max_steps >= 0 and steps[i] >= max_steps and keep
+
+
+@_jit
+def sample_blocks(
+    flat: np.ndarray,
+    width: int,
+    block: int,
+    m: int,
+    arena: np.ndarray,
+    radius_range: np.ndarray,
+    gap_range: np.ndarray,
+    narrow: float,
+    min_gap: float,
+    margin: float,
+    robot_radius: float,
+    d: float,
+    far: float,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    rad: np.ndarray,
+    goal: np.ndarray,
+    start: np.ndarray,
+    ok: np.ndarray,
+) -> None:
+    """:func:`~rantzer_envs.envs.nav.layout_stock.sample_layouts` one block at a time (the same draws and
+    floats as ``sample_layout``): block ``b`` is ``flat[b * width : b * width + block]``; ``arena`` is
+    ``(x0, y0, x1, y1)``, ``margin = WALL_MARGIN + robot_radius``. ``ok[b]`` is False where the scene needs
+    more than its block, or where the start-goal distance is within rounding of ``far`` (``math.hypot``
+    decides those: ``sample_layout`` finishes such blocks); the outputs of those blocks are meaningless."""
+    x0 = arena[0]
+    y0 = arena[1]
+    x1 = arena[2]
+    y1 = arena[3]
+    r0 = radius_range[0]
+    r1 = radius_range[1]
+    g0 = gap_range[0]
+    g1 = gap_range[1]
+    two_pi = 2.0 * math.pi
+    bx = x0 + margin
+    by = y0 + margin
+    wx = x1 - x0 - 2 * margin
+    wy = y1 - y0 - 2 * margin
+    for b in range(flat.shape[0] // width):
+        u = flat[b * width : b * width + block]
+        p = 0
+        k = 0
+        good = True
+        while k < m:  # sample_layout's obstacle loop (a try never reaches its 200 inside one block)
+            has = k > 0
+            if p + 3 + has > block:
+                good = False
+                break
+            r = r0 + (r1 - r0) * u[p]
+            pair = has and u[p + 1] < narrow
+            nxt = p + 1 + has
+            if pair:
+                if p + 5 > block:
+                    good = False
+                    break
+                base = min(int(u[nxt] * k), k - 1)
+                angle = two_pi * u[nxt + 1]
+                dist = rad[b, base] + r + g0 + (g1 - g0) * u[nxt + 2]
+                px = cx[b, base] + dist * math.cos(angle)
+                py = cy[b, base] + dist * math.sin(angle)
+                p += 5
+            else:
+                px = x0 + r + (x1 - x0 - 2 * r) * u[nxt]
+                py = y0 + r + (y1 - y0 - 2 * r) * u[nxt + 1]
+                p = nxt + 2
+            if px - r < x0 or px + r > x1 or py - r < y0 or py + r > y1:
+                continue
+            free = True
+            for j in range(k):
+                reach = r + rad[b, j] + min_gap
+                ex = px - cx[b, j]
+                ey = py - cy[b, j]
+                if ex * ex + ey * ey <= reach * reach:
+                    free = False
+                    break
+            if free:
+                cx[b, k] = px
+                cy[b, k] = py
+                rad[b, k] = r
+                k += 1
+        # free_point for the goal, then for starts until one is at least `far` from the goal
+        have_goal = False
+        found = False
+        while good and p + 2 <= block:
+            px = bx + wx * u[p]
+            py = by + wy * u[p + 1]
+            p += 2
+            free = True
+            for j in range(m):
+                ro = rad[b, j] + robot_radius
+                ex = px - cx[b, j]
+                ey = py - cy[b, j]
+                if ex * ex + ey * ey - ro * ro < d:
+                    free = False
+                    break
+            if not free:
+                continue
+            if not have_goal:
+                goal[b, 0] = px
+                goal[b, 1] = py
+                have_goal = True
+                continue
+            dx = px - goal[b, 0]
+            dy = py - goal[b, 1]
+            h = math.sqrt(dx * dx + dy * dy)
+            if abs(h - far) <= 1e-12 * (1.0 + far):  # hypot and this sqrt may differ in the last bit
+                good = False
+                break
+            if h >= far:
+                start[b, 0] = px
+                start[b, 1] = py
+                found = True
+                break
+        ok[b] = good and found
+
+
+@_jit
+def update_slots(
+    q: np.ndarray,
+    origin: np.ndarray,
+    cell: float,
+    nx: int,
+    ny: int,
+    cells: np.ndarray,
+    table: np.ndarray,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: np.ndarray,
+    data: np.ndarray,
+    moved: np.ndarray,
+) -> tuple[int, int]:
+    """:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update` of every robot at ``q`` ``(B, 2)``: a robot
+    whose cell (:meth:`~rantzer_envs.envs.nav.spatial.ObstacleIndex.cells`, the empty last cell off the grid)
+    differs from ``cells[b]`` gets the discs of that cell's row of ``table`` ``(cells + 1, C)`` (ids, -1: the
+    padding disc at the end of ``cx, cy, radius``) in ``data[:, :, b]`` (centres, radius, squared radius).
+    ``moved`` ``(B,)`` int64 is scratch. Returns the number of robots regathered and the sum of the first ids
+    of their cells.
+
+    A first pass finds the robots that changed cell and loads the first id of each new cell (independent
+    loads: the table rows, one cache line each, arrive together instead of one miss after another).
+    """
+    off = nx * ny
+    width = table.shape[1]
+    count = 0
+    touch = 0
+    for b in range(q.shape[0]):
+        fx = math.floor((q[b, 0] - origin[0]) / cell)
+        fy = math.floor((q[b, 1] - origin[1]) / cell)
+        c = int(fx * ny + fy) if (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny) else off
+        if c != cells[b]:
+            cells[b] = c
+            moved[count] = b
+            count += 1
+            touch += table[c, 0]
+    last = cx.shape[0] - 1
+    for j in range(width):  # slot by slot: the slots of one robot are B apart, on few cache sets (a robot at a
+        for k in range(count):  # time would evict its lines before the next robot reuses them)
+            b = moved[k]
+            o = table[cells[b], j]
+            if o < 0:
+                o = last
+            r = radius[o]
+            data[0, j, b] = cx[o]
+            data[1, j, b] = cy[o]
+            data[2, j, b] = r
+            data[3, j, b] = r * r
+    return count, touch  # `touch` is returned so that the first pass's loads are kept
+
+
+@_jit
+def first_free_points(
+    u: np.ndarray,
+    points: int,
+    x0: float,
+    y0: float,
+    wx: float,
+    wy: float,
+    d: float,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    r2: np.ndarray,
+    origin: np.ndarray,
+    cell: float,
+    nx: int,
+    ny: int,
+    zones: np.ndarray,
+    out: np.ndarray,
+    found: np.ndarray,
+) -> None:
+    """:meth:`~rantzer_envs.envs.nav.starts.StartSampler.draw` on one block per row: row ``r``'s points are
+    ``(x0 + wx u[r, 2t], y0 + wy u[r, 2t + 1])``, ``t < points``; the first outside every repulsion zone
+    (``ex * ex + ey * ey - R^2 < d`` blocks it) goes to ``out[r]`` and sets ``found[r]``.
+
+    ``zones`` ``(cells + 1, 3, C)``: per cell of the zone index (``origin, cell, nx, ny``) the centres and
+    squared radii that may block its points; an empty ``zones`` (no index) tests every disc ``cx, cy, r2``.
+    """
+    indexed = zones.shape[0] > 0
+    off = nx * ny
+    for r in range(u.shape[0]):
+        found[r] = False
+        for t in range(points):
+            px = x0 + wx * u[r, 2 * t]
+            py = y0 + wy * u[r, 2 * t + 1]
+            free = True
+            if indexed:
+                fx = math.floor((px - origin[0]) / cell)
+                fy = math.floor((py - origin[1]) / cell)
+                c = int(fx * ny + fy) if (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny) else off
+                for j in range(zones.shape[2]):
+                    ex = px - zones[c, 0, j]
+                    ey = py - zones[c, 1, j]
+                    if ex * ex + ey * ey - zones[c, 2, j] < d:
+                        free = False
+                        break
+            else:
+                for j in range(cx.shape[0]):
+                    ex = px - cx[j]
+                    ey = py - cy[j]
+                    if ex * ex + ey * ey - r2[j] < d:
+                        free = False
+                        break
+            if free:
+                out[r, 0] = px
+                out[r, 1] = py
+                found[r] = True
+                break
+
+
+@_jit
+def load_layouts(
+    rows: np.ndarray,
+    lay_cx: np.ndarray,
+    lay_cy: np.ndarray,
+    lay_radius: np.ndarray,
+    robot_radius: float,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: np.ndarray,
+    r2: np.ndarray,
+    mask: np.ndarray,
+    raw: np.ndarray,
+) -> None:
+    """``vector_rows._load_layouts``'s obstacle slots: row ``rows[k]`` gets scene ``k``'s discs ``(k, M)``
+    (centres, radii inflated by ``robot_radius``, their squares, the mask, the own radii) in slots ``:M``."""
+    m = lay_cx.shape[1]
+    for k in range(rows.shape[0]):
+        b = rows[k]
+        for j in range(m):
+            inflated = lay_radius[k, j] + robot_radius
+            cx[j, b] = lay_cx[k, j]
+            cy[j, b] = lay_cy[k, j]
+            radius[j, b] = inflated
+            r2[j, b] = inflated * inflated
+            mask[j, b] = True
+            raw[j, b] = lay_radius[k, j]
+
+
+@_jit
+def take_stocked(
+    rows: np.ndarray,
+    count: np.ndarray,
+    head: np.ndarray,
+    depth: int,
+    fields: tuple[np.ndarray, ...],
+    outs: tuple[np.ndarray, ...],
+    have: np.ndarray,
+) -> int:
+    """:meth:`~rantzer_envs.envs.nav.row_stock.RowStock.take` of the stocked results: for each of ``rows``
+    with a stocked result, its next one (``fields[f][b, head[b]]``) into ``outs[f][k]``, its ring advanced;
+    ``have[k]`` says which rows had one. Returns the number of rows without."""
+    missing = 0
+    for k in range(rows.shape[0]):
+        b = rows[k]
+        if count[b] == 0:
+            have[k] = False
+            missing += 1
+            continue
+        h = head[b]
+        for f in range(len(fields)):
+            src = fields[f]
+            dst = outs[f]
+            for w in range(src.shape[2]):
+                dst[k, w] = src[b, h, w]
+        head[b] = (h + 1) % depth
+        count[b] -= 1
+        have[k] = True
+    return missing
