@@ -147,7 +147,10 @@ def main(argv: list[str] | None = None) -> int:
 
     torch.set_num_threads(max(1, args.threads))
     hp_file = args.hyperparams or HERE / "hyperparams" / f"{args.algo}.yml"
-    hp = load_hyperparams(hp_file, args.env, args.algo)
+    try:
+        hp = load_hyperparams(hp_file, args.env, args.algo)
+    except (OSError, ValueError) as exc:  # a missing or invalid file, an unknown env block: bad input
+        fail(f"--hyperparams={hp_file}: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}")
     n_envs = args.n_envs if args.n_envs is not None else hp.n_envs
     timesteps = args.timesteps if args.timesteps is not None else hp.n_timesteps
     for name, value in (
@@ -156,9 +159,9 @@ def main(argv: list[str] | None = None) -> int:
         ("--eval-episodes", args.eval_episodes),
     ):
         if value < 1:
-            raise SystemExit(f"{name}={value}: must be >= 1")
+            fail(f"{name}={value}: must be >= 1")
     if args.time_limit is not None and not (args.time_limit > 0 and math.isfinite(args.time_limit)):
-        raise SystemExit(f"--time-limit={args.time_limit}: must be a finite number of seconds > 0")
+        fail(f"--time-limit={args.time_limit}: must be a finite number of seconds > 0")
     if args.init_from is not None and not args.init_from.is_file():
         fail(f"--init-from={args.init_from}: no such checkpoint file")
     stem = args.name or f"{args.algo}-{env_file_stem(args.env)}"

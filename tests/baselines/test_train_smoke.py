@@ -106,7 +106,25 @@ def test_bad_arguments_fail_cleanly(tmp_path: Path) -> None:
         timeout=60,
         cwd=ROOT,
     )
-    assert proc.returncode != 0 and "env='Nope-v0': no block" in proc.stderr
+    assert proc.returncode == 2 and "env='Nope-v0': no block" in proc.stderr
+    assert len(proc.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["--timesteps", "0"], "--timesteps=0: must be >= 1"),
+        (["--n-envs", "0"], "--n-envs=0: must be >= 1"),
+        (["--time-limit", "nan"], "--time-limit=nan: must be a finite number of seconds > 0"),
+        (["--hyperparams", "missing.yml"], "--hyperparams=missing.yml: "),
+    ],
+)
+def test_bad_values_exit_2_with_one_line(tmp_path: Path, args: list[str], needle: str) -> None:
+    cmd = [sys.executable, str(TRAIN), "--algo", "ppo", "--out", str(tmp_path), "--no-progress", *args]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"train.py: {needle}"), proc.stderr
 
 
 @pytest.mark.slow
