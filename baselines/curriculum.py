@@ -2,7 +2,7 @@
 
 Usage::
 
-    python baselines/curriculum.py --stages baselines/hyperparams/curriculum/ppo-v1-stage{1,2,3,4,5}.yml \\
+    python baselines/curriculum.py --stages baselines/hyperparams/curriculum/ppo-v1-stage{1,2,3,4,5,6}.yml \\
         --name ppo-RantzerNav-v1 --out baselines/models --seed 0
 
 Stage ``k`` of ``n`` writes ``OUT/stages/<name>.stage<k>.{zip,json}``; the last stage writes ``OUT/<name>.*``.

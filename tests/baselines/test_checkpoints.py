@@ -33,6 +33,8 @@ NAV_SCRATCH_FLOOR = 0.85
 #: RantzerNav-v1 from scratch (the curriculum), first 20 episodes (19 of 20 on both suites): random-suite success
 #: floor and collision ceiling, trap floor.
 V1_FLOOR, V1_COLLISION_CEILING, V1_TRAP_FLOOR = 0.90, 0.05, 0.90
+#: Its first 10 forest crossings (8 of 10 reached; the floor allows one episode that rounds differently on another CPU).
+V1_FOREST_FLOOR = 0.70
 #: The denser-scenes policy: success floor on the first 20 trap-suite episodes; random-suite floor, collisions.
 TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.90, 0.95, 0.05
 FORMATION_FLOOR = 0.80
@@ -59,6 +61,29 @@ def test_checkpoint_files(path: Path) -> None:
         assert meta["hyperparams"]["pretrain"] is None and meta["pretrain"] is None
         assert meta["hyperparams"]["policy"] == "GoalFramePolicy"
         assert 0 < meta["train_wall_time_s"] <= 30 * 60
+        assert 0 < meta.get("total_train_wall_time_s", meta["train_wall_time_s"]) <= 30 * 60  # a whole curriculum
+
+
+def test_v1_checkpoint_is_the_last_curriculum_stage() -> None:
+    """``ppo-RantzerNav-v1`` was trained by the stage files of hyperparams/curriculum/, in order, in <= 30 minutes."""
+    from rantzer_envs.sb3.hyperparams import load_hyperparams
+
+    meta = json.loads(NAV_V1.with_suffix(".json").read_text())
+    stages = sorted((ROOT / "baselines" / "hyperparams" / "curriculum").glob("ppo-v1-stage*.yml"))
+    assert [f.name for f in stages] == [f"ppo-v1-stage{k}.yml" for k in range(1, 7)]
+    assert meta["hyperparams_file"] == "baselines/hyperparams/curriculum/ppo-v1-stage6.yml"
+    last = load_hyperparams(stages[-1], "RantzerNav-v1", "ppo")
+    assert meta["hyperparams"]["env_kwargs"] == last.env_kwargs
+    assert meta["hyperparams"]["policy_kwargs"] == last.policy_kwargs
+    chain, own = [], []
+    node = meta["init_from"]
+    while node is not None:  # the earlier stages, latest first
+        chain.append(node["timesteps"])
+        own.append(node["train_wall_time_s"])
+        node = node["init_from"]
+    assert chain == [1_507_328] * 5 and meta["timesteps"] == 507_904
+    assert meta["total_train_wall_time_s"] == pytest.approx(meta["train_wall_time_s"] + sum(own))
+    assert meta["total_train_wall_time_s"] <= 30 * 60
 
 
 def _bench(tmp_path: Path, *args: str) -> dict:
@@ -91,6 +116,8 @@ def test_nav_v1_checkpoints_bench(tmp_path: Path) -> None:
     assert res["success_rate"]["value"] >= V1_FLOOR, res
     assert res["collision_rate"]["value"] <= V1_COLLISION_CEILING, res
     assert out["results"][spec]["trap"]["success_rate"]["value"] >= V1_TRAP_FLOOR, out["results"][spec]["trap"]
+    forest = _bench(tmp_path / "forest", "--policy", spec, "--suite", "forest", "--episodes", "10")
+    assert forest["results"][spec]["forest"]["success_rate"]["value"] >= V1_FOREST_FLOOR, forest["results"][spec]
     trap_random, trap_trap = out["results"][trap]["random"], out["results"][trap]["trap"]
     assert trap_trap["episodes"] == 20
     assert trap_trap["success_rate"]["value"] >= TRAP_FLOOR, trap_trap

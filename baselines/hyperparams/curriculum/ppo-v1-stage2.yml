@@ -1,4 +1,4 @@
-# Curriculum of the shipped models/ppo-RantzerNav-v1.zip (PPO from scratch, no imitation; seed 0), stage 2 of 5.
+# Curriculum of the shipped models/ppo-RantzerNav-v1.zip (PPO from scratch, no imitation; seed 0), stage 2 of 6.
 # Run all stages with baselines/curriculum.py (see baselines/README.md); each later stage starts from the weights of
 # the one before (train.py --init-from). The scenes are small (10 x 10) in every stage.
 # Stage 2: forest-like clutter (40 obstacles, radii 0.2-0.5, narrow pairs with probability 0.3: the density

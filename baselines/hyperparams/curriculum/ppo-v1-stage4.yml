@@ -1,4 +1,4 @@
-# Curriculum of the shipped models/ppo-RantzerNav-v1.zip (PPO from scratch, no imitation; seed 0), stage 4 of 5.
+# Curriculum of the shipped models/ppo-RantzerNav-v1.zip (PPO from scratch, no imitation; seed 0), stage 4 of 6.
 # Run all stages with baselines/curriculum.py (see baselines/README.md); each later stage starts from the weights of
 # the one before (train.py --init-from). The scenes are small (10 x 10) in every stage.
 # Stage 4: the scenes of stages 2 and 3 with a collision penalty of 100 and learning rate 1e-4.
