@@ -2,8 +2,9 @@
 
 With no arguments: the paper suite, 200 random episodes and 50 trap episodes (random scenes with a gap trap
 certified by the auditor) on RantzerNav-v1, policies ``analytic:paper``, ``analytic:safe`` and the shipped PPO
-checkpoint when ``baselines/models/ppo-RantzerNav-v0.zip`` exists (it runs on RantzerNav-v0, the version it
-was trained on, on the same scenes and starts); the table is printed and the outputs go to ``./rantzer-out/``.
+checkpoints that exist: ``baselines/models/ppo-RantzerNav-v1.zip`` (from scratch) and
+``baselines/models/ppo-RantzerNav-v0.zip`` (it runs on RantzerNav-v0, the version it was trained on, on the
+same scenes and starts); the table is printed and the outputs go to ``./rantzer-out/``.
 A thin layer over the library call ``rantzer_envs.bench.run(BenchConfig(...))``.
 """
 

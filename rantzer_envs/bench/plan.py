@@ -29,6 +29,8 @@ from rantzer_envs.bench.versions import checkpoint_version
 from rantzer_envs.scenes.model import NavScene
 
 SHIPPED_PPO = Path("baselines") / "models" / "ppo-RantzerNav-v0.zip"
+#: The shipped RantzerNav-v1 checkpoint (PPO from scratch), a default policy beside the v0 one.
+SHIPPED_PPO_V1 = Path("baselines") / "models" / "ppo-RantzerNav-v1.zip"
 #: Episodes per job: batched policies, and policies stepped one env at a time.
 DEFAULT_CHUNK = 100
 SINGLE_CHUNK = 20
@@ -140,15 +142,16 @@ def _sb3_default(name: str) -> list[str]:
 
 
 def default_policies(env: str, formation: str | None = None) -> list[str]:
-    """The default policies: the analytic ones and the shipped PPO checkpoint when it exists (and the
-    ``train`` extra that loads it is installed).
+    """The default policies: the analytic ones and the shipped PPO checkpoints that exist (when the ``train``
+    extra that loads them is installed).
 
-    Navigation: ``baselines/models/ppo-RantzerNav-v0.zip`` (it runs on RantzerNav-v0, from its metadata);
-    formation ``PRESET``: ``baselines/models/ppo-formation-PRESET.zip``.
+    Navigation: ``baselines/models/ppo-RantzerNav-v1.zip`` (PPO from scratch on RantzerNav-v1) and
+    ``baselines/models/ppo-RantzerNav-v0.zip`` (the imitation warm start; it runs on RantzerNav-v0, from its
+    metadata); formation ``PRESET``: ``baselines/models/ppo-formation-PRESET.zip``.
     """
     if env == "formation":
         return ["analytic:paper", "zero", *_sb3_default(f"ppo-formation-{formation or 'square'}.zip")]
-    return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_PPO.name)]
+    return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_PPO_V1.name), *_sb3_default(SHIPPED_PPO.name)]
 
 
 def check_env_args(config: BenchConfig) -> None:

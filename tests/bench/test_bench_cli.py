@@ -48,6 +48,10 @@ def test_default_run_reduced(bench: Any, tmp_path: Path) -> None:
     rows = _rows(out / "episodes.csv")
     assert list(rows[0]) == list(CSV_COLUMNS)
     assert {"analytic:paper", "analytic:safe"} <= set(doc["policies"])
+    # the shipped checkpoints of both versions, each on the version it was trained on
+    shipped = [p for p in doc["policies"] if p.startswith("sb3:")]
+    assert [Path(p.split(":", 2)[2]).name for p in shipped] == ["ppo-RantzerNav-v1.zip", "ppo-RantzerNav-v0.zip"]
+    assert doc["config"]["policy_env_versions"] == {**{p: 1 for p in doc["policies"]}, shipped[1]: 0}
     assert set(doc["suites"]) == {"paper", "random", "trap"}
     assert len(rows) == len(doc["policies"]) * (3 + 4 + 4)
     assert {r["outcome"] for r in rows} <= {"success", "collision", "stalled", "timeout"}
