@@ -44,6 +44,7 @@ from rantzer_envs.envs.nav.single import SceneSpec
 from rantzer_envs.envs.nav.spatial import ObstacleIndex, SlotCandidates
 from rantzer_envs.envs.nav.starts import StartSampler
 from rantzer_envs.envs.nav.vector_fast import NavFastStep, compiled_kernels, resolve_kernels
+from rantzer_envs.envs.nav.vector_motion import StepParts
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.validation import as_int, is_int
@@ -285,7 +286,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         if not self._started:
             raise RuntimeError("RantzerNavVectorEnv: call reset() before step()")
         if self._compiled_step_applies():
-            return self._step_compiled(actions)
+            return self._finish_step(self._step_compiled(actions))
         a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
         n = self.num_envs
         if a.shape != (n, 2):
@@ -315,11 +316,21 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
             truncated = (self._steps >= self.max_episode_steps) & keep
         else:
             truncated = np.zeros(n, dtype=bool)
-        self._dist = s.distance
-        self._pdist = pdist
-        self._autoreset = terminated | truncated
-        infos = self._infos(terms, success, collided, s.distance.copy(), s.clearance)
-        return s.obs, reward, terminated, truncated, self._add_gains(infos, np.flatnonzero(resetting))
+        started = np.flatnonzero(resetting)
+        parts = StepParts(
+            s.obs, reward, terminated, truncated, terms, success, collided, s.distance, pdist, s.clearance, started
+        )
+        return self._finish_step(parts)
+
+    def _finish_step(
+        self, p: StepParts
+    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
+        """The end of every step (numpy or compiled): keep the distances and the rows to auto-reset, the infos."""
+        self._dist = p.distance
+        self._pdist = p.progress_distance
+        self._autoreset = p.terminated | p.truncated
+        infos = self._infos(p.terms, p.success, p.collided, p.distance.copy(), p.clearance)
+        return p.obs, p.reward, p.terminated, p.truncated, self._add_gains(infos, p.started)
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (no worker processes, no window)."""

@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from rantzer_envs.envs.nav.kernels import _CANDIDATE_SLACK
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.sensing import too_many_active
-from rantzer_envs.envs.nav.vector_motion import NavMotion
+from rantzer_envs.envs.nav.vector_motion import NavMotion, StepParts
 from rantzer_envs.envs.world import CONTACT_SKIN
 
 #: The values of the batched env's ``kernels`` argument.
@@ -65,9 +65,7 @@ class NavFastStep(NavMotion):
         """Whether this step runs on the compiled kernels (numba chosen, version 1 in table mode)."""
         return self._fast is not None and self.version >= 1 and self.layout.mode == "table"
 
-    def _step_compiled(
-        self, actions: Any
-    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
+    def _step_compiled(self, actions: Any) -> StepParts:
         """``step`` on the compiled kernels: the numpy path's results (``vector.step``, ``_move_local``)."""
         fast = self._fast
         assert fast is not None
@@ -146,11 +144,10 @@ class NavFastStep(NavMotion):
             terminated,
             truncated,
         )
-        self._dist = dist
-        self._pdist = pdist
-        self._autoreset = terminated | truncated
-        infos = self._infos(dict(zip(REWARD_TERMS, terms)), success, collided, dist.copy(), clear)
-        return obs, reward, terminated, truncated, self._add_gains(infos, reset_rows)
+        terms_of = dict(zip(REWARD_TERMS, terms))
+        return StepParts(
+            obs, reward, terminated, truncated, terms_of, success, collided, dist, pdist, clear, reset_rows
+        )
 
     def _sense_compiled(
         self,
@@ -234,17 +231,3 @@ class NavFastStep(NavMotion):
         self._fast = compiled_kernels() if self.kernels == "numba" else None
         if self._fast is None:
             self.kernels = "numpy"
-
-    # defined by RantzerNavVectorEnv (the infos of a step, the gains of the rows that started an episode)
-    def _infos(
-        self,
-        terms: dict[str, NDArray[np.float64]],
-        success: NDArray[np.bool_],
-        collision: NDArray[np.bool_],
-        dist: NDArray[np.float64],
-        clear: NDArray[np.float64],
-    ) -> dict[str, Any]:
-        raise NotImplementedError
-
-    def _add_gains(self, infos: dict[str, Any], rows: NDArray[np.intp]) -> dict[str, Any]:
-        raise NotImplementedError

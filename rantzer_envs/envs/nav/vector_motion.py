@@ -10,7 +10,7 @@ Version 0 keeps its own path (every slot sensed, centre-distance range).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,6 +31,23 @@ from rantzer_envs.envs.nav.kernels import (
 from rantzer_envs.envs.nav.lidar import lidar
 from rantzer_envs.envs.nav.sensing import sense_geometry, wall_rows
 from rantzer_envs.envs.nav.vector_rows import NavRows
+
+
+class StepParts(NamedTuple):
+    """What a batched step computed, numpy or compiled; ``RantzerNavVectorEnv.step`` keeps the state and builds
+    the infos from it."""
+
+    obs: NDArray[np.float32]
+    reward: NDArray[np.float64]
+    terminated: NDArray[np.bool_]
+    truncated: NDArray[np.bool_]
+    terms: dict[str, NDArray[np.float64]]
+    success: NDArray[np.bool_]
+    collided: NDArray[np.bool_]
+    distance: NDArray[np.float64]  #: goal distance at the new positions
+    progress_distance: NDArray[np.float64]  #: the progress term's distance there
+    clearance: NDArray[np.float64]
+    started: NDArray[np.intp]  #: the rows auto-reset by this step
 
 
 class NavMotion(NavRows):
