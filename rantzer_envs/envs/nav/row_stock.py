@@ -32,6 +32,15 @@ FEW = 16
 Drawer = Callable[[list[np.random.Generator]], tuple[tuple[FloatArray, ...], IntArray]]
 
 
+def compiled_kernels() -> ModuleType | None:
+    """:mod:`~rantzer_envs.envs.nav.fast_kernels`, or None when numba cannot be imported (the numpy path)."""
+    try:
+        from rantzer_envs.envs.nav import fast_kernels
+    except ImportError:
+        return None
+    return fast_kernels
+
+
 class PicklesFast:
     """Pickling for the holders of an optional ``fast`` (:mod:`~rantzer_envs.envs.nav.fast_kernels`, a module):
     pickled as a flag, imported again on unpickling (None where numba cannot be imported: the numpy path, the
@@ -46,13 +55,7 @@ class PicklesFast:
 
     def __setstate__(self, state: dict[str, object]) -> None:
         self.__dict__.update(state)
-        self.fast = None
-        if state.get("fast"):
-            try:
-                from rantzer_envs.envs.nav import fast_kernels
-            except ImportError:
-                return
-            self.fast = fast_kernels
+        self.fast = compiled_kernels() if state.get("fast") else None
 
 
 class RowStock(PicklesFast):

@@ -19,21 +19,13 @@ from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.kernels import _CANDIDATE_SLACK
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
+from rantzer_envs.envs.nav.row_stock import compiled_kernels
 from rantzer_envs.envs.nav.sensing import too_many_active
 from rantzer_envs.envs.nav.vector_motion import NavMotion, StepParts
 from rantzer_envs.envs.world import CONTACT_SKIN
 
 #: The values of the batched env's ``kernels`` argument.
 KERNELS = ("auto", "numba", "numpy")
-
-
-def compiled_kernels() -> ModuleType | None:
-    """:mod:`~rantzer_envs.envs.nav.fast_kernels`, or None when numba cannot be imported."""
-    try:
-        from rantzer_envs.envs.nav import fast_kernels
-    except ImportError:
-        return None
-    return fast_kernels
 
 
 def resolve_kernels(kernels: object) -> str:
