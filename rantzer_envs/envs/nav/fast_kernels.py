@@ -45,6 +45,22 @@ _jit = numba.njit(cache=True, error_model="numpy")
 _inline = numba.njit(cache=True, error_model="numpy", inline="always")
 
 
+@_inline
+def _offset(cx: float, cy: float, x: float, y: float) -> tuple[float, float, float]:
+    """The offset ``(ox, oy)`` of a disc centre from ``(x, y)`` and its square length, summed in numpy's order."""
+    ox = cx - x
+    oy = cy - y
+    d2 = ox * ox
+    d2 += oy * oy
+    return ox, oy, d2
+
+
+@_inline
+def _wall_clearance(x: float, y: float, x0: float, y0: float, x1: float, y1: float, rho: float) -> float:
+    """The robot disc's clearance to the nearest wall of the arena ``[x0, x1] x [y0, y1]`` (negative outside)."""
+    return min(min(x - x0, x1 - x), min(y - y0, y1 - y)) - rho
+
+
 @_jit
 def sweep_rows(
     q: np.ndarray,
@@ -103,10 +119,7 @@ def sweep_rows(
     # kernels.sweep_geometry / disc_contacts from the geometry at q: slot by slot, branch-free along the rows
     for j in range(c):
         for i in range(n):
-            ox = cx[j, i] - xs[i]
-            oy = cy[j, i] - ys[i]
-            d2 = ox * ox
-            d2 += oy * oy
+            ox, oy, d2 = _offset(cx[j, i], cy[j, i], xs[i], ys[i])
             rad = radius[j, i]
             surface = math.sqrt(d2)
             surface -= rad
@@ -153,10 +166,7 @@ def _surfaces(
     best = np.inf
     cnt = 0
     for j in range(cx.shape[0]):
-        ox = cx[j, i] - x
-        oy = cy[j, i] - y
-        d2 = ox * ox
-        d2 += oy * oy
+        d2 = _offset(cx[j, i], cy[j, i], x, y)[2]
         s = math.sqrt(d2)
         s -= radius[j, i]
         surf[j, i] = s
@@ -222,10 +232,7 @@ def sense_rows(
     # kernels.geometry: the surface distances, slot by slot, branch-free along the rows
     for j in range(c):
         for i in range(n):
-            ox = cx[j, i] - xs[i]
-            oy = cy[j, i] - ys[i]
-            d2 = ox * ox
-            d2 += oy * oy
+            d2 = _offset(cx[j, i], cy[j, i], xs[i], ys[i])[2]
             s = math.sqrt(d2)
             s -= radius[j, i]
             surf[j, i] = s
@@ -237,7 +244,7 @@ def sense_rows(
     for i in range(n):
         x = xs[i]
         y = ys[i]
-        wall = min(min(x - lo[i, 0], hi[i, 0] - x), min(y - lo[i, 1], hi[i, 1] - y)) - rho[i]
+        wall = _wall_clearance(x, y, lo[i, 0], lo[i, 1], hi[i, 0], hi[i, 1], rho[i])
         if stay and not resetting[i] and min(wall, nearest[i]) <= 0.0:  # never end inside: stay put
             x = before[i, 0]
             y = before[i, 1]
@@ -245,7 +252,7 @@ def sense_rows(
             q[i, 1] = y
             collided[i] = True
             stayed[i] = True
-            wall = min(min(x - lo[i, 0], hi[i, 0] - x), min(y - lo[i, 1], hi[i, 1] - y)) - rho[i]
+            wall = _wall_clearance(x, y, lo[i, 0], lo[i, 1], hi[i, 0], hi[i, 1], rho[i])
             nearest[i], count[i] = _surfaces(i, x, y, cx, cy, radius, surf, sensing_range)
         gx = goal[i, 0] - x
         gy = goal[i, 1] - y
