@@ -39,8 +39,8 @@ import numpy as np
 
 import rantzer_envs  # noqa: F401  (registers the ids)
 from rantzer_envs.envs.nav.config import RandomScenes
+from rantzer_envs.envs.nav.row_stock import compiled_kernels
 from rantzer_envs.envs.nav.sampler import layout_scene, sample_layout
-from rantzer_envs.envs.nav.vector_fast import compiled_kernels
 from rantzer_envs.scenes.model import NavScene
 
 V0_ID = "rantzer_envs:RantzerNav-v0"

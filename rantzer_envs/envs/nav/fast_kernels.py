@@ -664,16 +664,14 @@ def take_stocked(
     fields: tuple[np.ndarray, ...],
     outs: tuple[np.ndarray, ...],
     have: np.ndarray,
-) -> int:
+) -> None:
     """:meth:`~rantzer_envs.envs.nav.row_stock.RowStock.take` of the stocked results: for each of ``rows``
     with a stocked result, its next one (``fields[f][b, head[b]]``) into ``outs[f][k]``, its ring advanced;
-    ``have[k]`` says which rows had one. Returns the number of rows without."""
-    missing = 0
+    ``have[k]`` says which rows had one."""
     for k in range(rows.shape[0]):
         b = rows[k]
         if count[b] == 0:
             have[k] = False
-            missing += 1
             continue
         h = head[b]
         for f in range(len(fields)):
@@ -684,4 +682,3 @@ def take_stocked(
         head[b] = (h + 1) % depth
         count[b] -= 1
         have[k] = True
-    return missing

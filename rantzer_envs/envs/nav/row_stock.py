@@ -104,46 +104,37 @@ class RowStock(PicklesFast):
         missing = rows[self._count[rows] == 0]
         if FEW <= missing.size:
             self._draw(missing, rng_of)
-        if self.fast is not None:
-            return self._take_compiled(rows, rng_of)
-        have = self._count[rows] > 0
-        head = self._head[rows]
-        out = tuple(f[rows, head] for f in self._fields)
+        out, have = self._hand_out(rows)
         if not have.all():  # a few rows that used up their stock since the last pass
             now = np.flatnonzero(~have)
             rngs = [rng_of(i) for i in rows[now].tolist()]
             drawn = self._draw_fn(rngs)[0] if self._few_fn is None else self._few_fn(rngs)
             for whole, part in zip(out, drawn):
                 whole[now] = part
-        took = rows[have]
-        self._head[took] = (head[have] + 1) % DEPTH
-        self._count[took] -= 1
         short = np.flatnonzero(self._count < DEPTH)
         if short.size >= self.batch:
             self._draw(short, rng_of)
         return out
 
-    def _take_compiled(
-        self, rows: NDArray[np.intp], rng_of: Callable[[int], np.random.Generator]
-    ) -> tuple[FloatArray, ...]:
-        """:meth:`take` after its pass for the missing rows, with :func:`~rantzer_envs.envs.nav.fast_kernels.
-        take_stocked` handing out the stocked results."""
-        assert self.fast is not None
-        n = rows.shape[0]
-        widths = [math.prod(shape) for shape in self._shapes]
-        flat = tuple(f.reshape(f.shape[0], DEPTH, w) for f, w in zip(self._fields, widths))
-        outs = tuple(np.empty((n, w)) for w in widths)
-        have = np.empty(n, dtype=bool)
-        if self.fast.take_stocked(rows, self._count, self._head, DEPTH, flat, outs, have):
-            now = np.flatnonzero(~have)  # a few rows that used up their stock since the last pass
-            rngs = [rng_of(i) for i in rows[now].tolist()]
-            drawn = self._draw_fn(rngs)[0] if self._few_fn is None else self._few_fn(rngs)
-            for whole, part, w in zip(outs, drawn, widths):
-                whole[now] = part.reshape(now.size, w)
-        short = np.flatnonzero(self._count < DEPTH)
-        if short.size >= self.batch:
-            self._draw(short, rng_of)
-        return tuple(o.reshape(n, *shape) for o, shape in zip(outs, self._shapes))
+    def _hand_out(self, rows: NDArray[np.intp]) -> tuple[tuple[FloatArray, ...], NDArray[np.bool_]]:
+        """The next stocked result of each of ``rows`` (their rings advanced) and which rows had one (the others'
+        entries are to be drawn); in compiled code with ``fast``
+        (:func:`~rantzer_envs.envs.nav.fast_kernels.take_stocked`)."""
+        if self.fast is not None:
+            n = rows.shape[0]
+            widths = [math.prod(shape) for shape in self._shapes]
+            flat = tuple(f.reshape(f.shape[0], DEPTH, w) for f, w in zip(self._fields, widths))
+            outs = tuple(np.empty((n, w)) for w in widths)
+            have = np.empty(n, dtype=bool)
+            self.fast.take_stocked(rows, self._count, self._head, DEPTH, flat, outs, have)
+            return tuple(o.reshape(n, *shape) for o, shape in zip(outs, self._shapes)), have
+        have = self._count[rows] > 0
+        head = self._head[rows]
+        out = tuple(f[rows, head] for f in self._fields)
+        took = rows[have]
+        self._head[took] = (head[have] + 1) % DEPTH
+        self._count[took] -= 1
+        return out, have
 
     def forget(self, rows: Sequence[int]) -> None:
         """Drop the stocked results of ``rows`` (their generators were replaced)."""

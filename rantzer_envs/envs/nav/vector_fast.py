@@ -20,7 +20,7 @@ from numpy.typing import NDArray
 from rantzer_envs.envs.nav.kernels import _CANDIDATE_SLACK
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.row_stock import compiled_kernels
-from rantzer_envs.envs.nav.sensing import too_many_active
+from rantzer_envs.envs.nav.sensing import sense_table_xy
 from rantzer_envs.envs.nav.vector_motion import NavMotion, StepParts
 from rantzer_envs.envs.world import CONTACT_SKIN
 
@@ -198,17 +198,13 @@ class NavFastStep(NavMotion):
         return buf
 
     def _raise_too_many_active(self, i: int) -> None:
-        """:func:`~rantzer_envs.envs.nav.sensing.too_many_active` for row ``i`` (its active zones counted)."""
+        """Raise :func:`~rantzer_envs.envs.nav.sensing.too_many_active` for row ``i``, as the numpy sensing of
+        that row does (:func:`~rantzer_envs.envs.nav.sensing.sense_table_xy` on its slots)."""
         discs = self._discs
         x, y = float(self._q[i, 0]), float(self._q[i, 1])
-        ox = discs.cx[:, i] - x
-        oy = discs.cy[:, i] - y
-        d2 = ox * ox
-        d2 += oy * oy
-        surface = np.sqrt(d2) - discs.radius[:, i]
-        valid = surface <= self.sensing_range
-        active = d2 - discs.radius[:, i] * discs.radius[:, i] < float(self._d[0])
-        raise too_many_active(self.config.max_obstacles, int(self._count[i]), int(np.sum(valid & active)), x, y)
+        slots = zip(discs.cx[:, i].tolist(), discs.cy[:, i].tolist(), discs.radius[:, i].tolist())
+        sense_table_xy(x, y, slots, self.config.max_obstacles, self.sensing_range, float(self._d[0]))
+        raise AssertionError(f"row {i}: the compiled sensing dropped an active zone that the numpy one keeps")
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
