@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rantzer_envs.envs.nav.kernels import Obstacles, sweep_fraction
-from rantzer_envs.envs.world import CONTACT_SKIN, World
+from rantzer_envs.envs.nav.v0_kernels import Obstacles, sweep_fraction
+from rantzer_envs.world.pymunk_world import CONTACT_SKIN, World
 
 ARENA = ((-5.0, -5.0), (5.0, 5.0))
 mpmath.mp.dps = 40

@@ -17,7 +17,7 @@ from rantzer_envs.envs.formation.physics import (
     sensed_slots_dense,
     swept_step,
 )
-from rantzer_envs.envs.world import World
+from rantzer_envs.world.pymunk_world import World
 
 R = 0.1
 

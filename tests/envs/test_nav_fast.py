@@ -19,10 +19,11 @@ from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.envs.nav.layout_stock import LayoutStock, padded_blocks, sample_layouts
 from rantzer_envs.envs.nav.sampler import BLOCK, sample_layout
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
-from rantzer_envs.envs.nav.spatial import ObstacleIndex, SlotCandidates
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.scenes.model import NavScene, Obstacle
 from rantzer_envs.scenes.presets import FIG1_REPULSION, nav_scene
+from rantzer_envs.scenes.spatial import ObstacleIndex
+from rantzer_envs.world.candidates import SlotCandidates
 
 
 def lattice(n_side: int, seed: int = 0) -> NavScene:

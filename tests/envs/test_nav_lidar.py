@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from rantzer_envs.envs.nav import lidar as lidar_module
-from rantzer_envs.envs.nav.lidar import lidar, ray_angles
-from rantzer_envs.envs.nav.spatial import ObstacleIndex
-from rantzer_envs.envs.world import World
+from rantzer_envs.world import lidar as lidar_module
+from rantzer_envs.scenes.spatial import ObstacleIndex
+from rantzer_envs.world.lidar import lidar, ray_angles
+from rantzer_envs.world.pymunk_world import World
 
 
 def _scene(rng: np.random.Generator, m: int, half: float) -> tuple[np.ndarray, np.ndarray]:

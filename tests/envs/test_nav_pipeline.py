@@ -8,7 +8,8 @@ import pytest
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import RewardWeights
 from rantzer_envs.envs.nav.layout import NavObservationLayout
-from rantzer_envs.envs.nav.pipeline import SCALAR
+from rantzer_envs.world.scalar import SCALAR
+from rantzer_envs.world.walls import wall_clearance
 
 
 def test_saturate_back_off_and_clearance_agree_on_floats_and_arrays() -> None:
@@ -27,8 +28,8 @@ def test_saturate_back_off_and_clearance_agree_on_floats_and_arrays() -> None:
     assert [pipeline.back_off(float(u), float(v), float(w), SCALAR) for u, v, w in zip(alpha, dx, dy)] == frac.tolist()
     assert np.all(frac >= 0.0) and np.all(frac < alpha)
     q = rng.uniform(-4, 4, (50, 2))
-    clear = pipeline.wall_clearance(q[:, 0], q[:, 1], -5.0, -5.0, 5.0, 5.0, 0.2, np)
-    assert [pipeline.wall_clearance(x, y, -5.0, -5.0, 5.0, 5.0, 0.2, SCALAR) for x, y in q.tolist()] == clear.tolist()
+    clear = wall_clearance(q[:, 0], q[:, 1], -5.0, -5.0, 5.0, 5.0, 0.2, np)
+    assert [wall_clearance(x, y, -5.0, -5.0, 5.0, 5.0, 0.2, SCALAR) for x, y in q.tolist()] == clear.tolist()
 
 
 def test_outcome_and_reward_terms_on_bools_and_bool_arrays() -> None:

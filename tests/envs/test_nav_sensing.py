@@ -10,18 +10,16 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from rantzer_envs.envs.nav.layout import NavObservationLayout
-from rantzer_envs.envs.nav.pipeline import SCALAR, wall_clearance
-from rantzer_envs.envs.nav.row_sort import nearest_first
-from rantzer_envs.envs.nav.sensing import (
+from rantzer_envs.scenes.spatial import ObstacleIndex
+from rantzer_envs.world.row_sort import nearest_first
+from rantzer_envs.world.scalar import SCALAR
+from rantzer_envs.world.sensing import (
     Sensed,
     sense_local_xy,
     sense_table,
     sense_table_xy,
-    sense_walls,
-    sense_walls_xy,
-    wall_rows,
 )
-from rantzer_envs.envs.nav.spatial import ObstacleIndex
+from rantzer_envs.world.walls import sense_walls, sense_walls_xy, wall_clearance, wall_rows
 
 D = 1.0  # the repulsion zone parameter of Figure 1
 

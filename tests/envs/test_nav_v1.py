@@ -288,7 +288,7 @@ def test_batched_rows_that_would_end_inside_stay_put_with_a_consistent_geometry(
     geometry kept for sensing and the next sweep is that of the final positions (per-row slots and the
     shared index, whose candidate lists are regathered for those rows)."""
     from rantzer_envs.envs.nav import vector_motion
-    from rantzer_envs.envs.nav.kernels import geometry
+    from rantzer_envs.world.contact import geometry
 
     scene = lattice(7) if shared else lattice(4)
     assert (len(scene.obstacles) > SCAN_LIMIT) == shared

@@ -154,7 +154,7 @@ def test_bad_actions_and_seeds_raise() -> None:
 
 
 def test_nearest_first_order_is_exact_for_ties_and_near_ties() -> None:
-    from rantzer_envs.envs.nav.row_sort import nearest_first as _nearest_first
+    from rantzer_envs.world.row_sort import nearest_first as _nearest_first
 
     rng = np.random.default_rng(0)
     keys = rng.uniform(0.0, 4.0, (8, 300))

@@ -2,7 +2,7 @@
 
 The fast path of the env. Broad phase: all pairs for small ``N``, a ``scipy.spatial.cKDTree`` otherwise, so
 the cost stays near ``O(N)`` at fixed density. Narrow phase: the exact closed-form contact time of the
-relative motion of two discs. :class:`rantzer_envs.envs.world.World` (pymunk) is the reference implementation;
+relative motion of two discs. :class:`rantzer_envs.world.pymunk_world.World` (pymunk) is the reference implementation;
 ``tests/envs/test_formation_physics.py`` checks that the two agree.
 """
 
@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from rantzer_envs.envs.world import CONTACT_SKIN
+from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]

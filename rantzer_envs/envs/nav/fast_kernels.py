@@ -1,6 +1,6 @@
 """Compiled (numba) twins of the batched version 1 step: one pass per robot instead of one numpy pass per rule.
 
-The batched env's numpy kernels (:mod:`~rantzer_envs.envs.nav.kernels`, :mod:`~rantzer_envs.envs.nav.sensing`,
+The batched env's numpy kernels (:mod:`~rantzer_envs.world.contact`, :mod:`~rantzer_envs.world.sensing`,
 :mod:`~rantzer_envs.envs.nav.pipeline`) are the reference; these loops apply the same formulas in the same
 operation order to one robot at a time, so the results agree bit for bit (``tests/envs/test_nav_fast.py``
 checks it on seeded rollouts). They are compiled with ``numba.njit(cache=True)``: single-threaded, without
@@ -23,7 +23,7 @@ The resets and the shared index have theirs: :func:`sample_blocks` (the random s
 :func:`~rantzer_envs.envs.nav.layout_stock.sample_layouts`), :func:`load_layouts` (those scenes into the
 rows' slots), :func:`first_free_points` (random starts, :class:`~rantzer_envs.envs.nav.starts.StartSampler`)
 and :func:`update_slots` (the candidates of a shared index,
-:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update`). Each is tested against its numpy twin.
+:meth:`~rantzer_envs.world.candidates.SlotCandidates.update`). Each is tested against its numpy twin.
 
 A kernel's loops over the ``B`` robots of slot-major ``(C, B)`` arrays run slot by slot (branch-free, so they
 vectorize); a loop that visits the slots of one robot after another (the table, a candidate update) touches
@@ -83,7 +83,7 @@ def sweep_rows(
     ``actions`` ``(B, 2)`` float64; ``cx, cy, radius`` the slot-major discs ``(C, B)`` (the squared radii are
     ``radius * radius``, as the env's ``r2`` tables hold them: not read, a quarter less memory traffic);
     ``inner_lo``, ``inner_hi`` ``(B, 2)`` the arena shrunk by the robot radius; ``reach_factor = 1 + slack``
-    and ``floor`` the candidate filter of :func:`~rantzer_envs.envs.nav.kernels.sweep_geometry`; ``skin`` the
+    and ``floor`` the candidate filter of :func:`~rantzer_envs.world.contact.sweep_geometry`; ``skin`` the
     back-off distance; ``scratch`` ``(7, B)`` float64. Returns the number of rows whose action is not finite (then
     nothing is written).
     """
@@ -208,14 +208,14 @@ def sense_rows(
     at ``before`` (``q`` and ``collided`` updated in place, as ``vector_motion._move_local``). Then, as
     ``vector_motion._sense_local`` in table mode, every value of ``obs`` ``(B, size)`` float32 is written:
     the goal offset, the ``K`` nearest discs in range ``(dx, dy, R, 1)`` (nearest first, ties by slot; zero
-    rows after them) and, with ``walls``, the wall rows of :func:`~rantzer_envs.envs.nav.sensing.wall_rows`
+    rows after them) and, with ``walls``, the wall rows of :func:`~rantzer_envs.world.walls.wall_rows`
     (radius ``wall_rho``); ``count`` (in range), ``dist`` (goal distance) and ``clear`` per row. ``surf``
     ``(C, B)`` and ``scratch`` ``(3, B)`` float64 are scratch; ``stayed`` ``(B,)`` (output) marks the rows that
     stayed put (their discs are those gathered at ``q``: a caller whose discs depend on the position
     re-gathers them there and senses again without ``stay``).
 
     Returns the first row where an obstacle with active repulsion (``beta < d``) would be dropped from the
-    table (:func:`~rantzer_envs.envs.nav.sensing.too_many_active`), else -1.
+    table (:func:`~rantzer_envs.world.sensing.too_many_active`), else -1.
     """
     n = q.shape[0]
     c = cx.shape[0]
@@ -529,8 +529,8 @@ def update_slots(
     data: np.ndarray,
     moved: np.ndarray,
 ) -> tuple[int, int]:
-    """:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update` of every robot at ``q`` ``(B, 2)``: a robot
-    whose cell (:meth:`~rantzer_envs.envs.nav.spatial.ObstacleIndex.cells`, the empty last cell off the grid)
+    """:meth:`~rantzer_envs.world.candidates.SlotCandidates.update` of every robot at ``q`` ``(B, 2)``: a robot
+    whose cell (:meth:`~rantzer_envs.scenes.spatial.ObstacleIndex.cells`, the empty last cell off the grid)
     differs from ``cells[b]`` gets the discs of that cell's row of ``table`` ``(cells + 1, C)`` (ids, -1: the
     padding disc at the end of ``cx, cy, radius``) in ``data[:, :, b]`` (centres, radius, squared radius).
     ``moved`` ``(B,)`` int64 is scratch. Returns the number of robots regathered and the sum of the first ids

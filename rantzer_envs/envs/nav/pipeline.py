@@ -2,34 +2,21 @@
 
     action -> clip to the Box -> saturate to the unit disc -> displacement (kinematics)
            -> collide (backend: pymunk sweep | exact numpy circle sweep) -> back off from the contact
-           -> sense and encode (:mod:`~rantzer_envs.envs.nav.sensing`, the layout) -> reward terms -> outcome
+           -> sense and encode (:mod:`~rantzer_envs.world.sensing`, the layout) -> reward terms -> outcome
 
 Every function here is plain arithmetic that works on Python floats and on numpy arrays alike; where a
-function needs ``sqrt``/``minimum``/``maximum`` it takes the namespace ``xp`` (:data:`SCALAR` for floats,
-``numpy`` for arrays), so the single env pays no numpy call overhead and the batched env no Python loop. A new
-reward term, kinematics model or contact rule is one edit here.
+function needs ``sqrt``/``minimum``/``maximum`` it takes the namespace ``xp``
+(:data:`~rantzer_envs.world.scalar.SCALAR` for floats, ``numpy`` for arrays), so the single env pays no numpy
+call overhead and the batched env no Python loop. A new reward term, kinematics model or contact rule is one
+edit here.
 """
 
 from __future__ import annotations
 
-import math
-from types import SimpleNamespace
 from typing import Any
 
 from rantzer_envs.envs.nav.config import RewardWeights
-from rantzer_envs.envs.world import CONTACT_SKIN
-
-
-def _minimum(a: float, b: float) -> float:
-    return b if b < a else a  # builtin min(a, b) semantics; a Python function call costs a fifth of min's
-
-
-def _maximum(a: float, b: float) -> float:
-    return b if b > a else a
-
-
-#: ``xp`` for Python floats (the single env): the three functions the pipeline needs.
-SCALAR: Any = SimpleNamespace(sqrt=math.sqrt, minimum=_minimum, maximum=_maximum)
+from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 
 #: Names of the reward terms, in the order they are summed.
 REWARD_TERMS = ("progress", "time", "goal", "collision")
@@ -54,11 +41,6 @@ def back_off(alpha: Any, dx: Any, dy: Any, xp: Any) -> Any:
     """The fraction of a motion ``(dx, dy)`` that stops :data:`CONTACT_SKIN` before its first contact at
     ``alpha < 1`` (never negative). Only called for motions that collide (their length is > 0)."""
     return xp.maximum(0.0, alpha - CONTACT_SKIN / xp.sqrt(dx * dx + dy * dy))
-
-
-def wall_clearance(x: Any, y: Any, x0: Any, y0: Any, x1: Any, y1: Any, rho: Any, xp: Any) -> Any:
-    """Distance from the robot disc at ``(x, y)`` (radius ``rho``) to the arena walls (``<= 0``: touching)."""
-    return xp.minimum(xp.minimum(x - x0, x1 - x), xp.minimum(y - y0, y1 - y)) - rho
 
 
 def outcome(dist: Any, goal_tolerance: float, collided: Any) -> tuple[Any, Any]:

@@ -15,8 +15,6 @@ from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.lidar import lidar, ray_angles
-from rantzer_envs.envs.nav.pipeline import SCALAR
 from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
@@ -27,11 +25,14 @@ from rantzer_envs.envs.nav.scene_checks import (
     resolve_sensing,
     validate_scene_kwargs,
 )
-from rantzer_envs.envs.nav.sensing import sense_local_xy, sense_table_xy
-from rantzer_envs.envs.nav.spatial import ObstacleIndex
-from rantzer_envs.envs.world import World
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.scenes.spatial import ObstacleIndex
+from rantzer_envs.world.lidar import lidar, ray_angles
+from rantzer_envs.world.pymunk_world import World
+from rantzer_envs.world.scalar import SCALAR
+from rantzer_envs.world.sensing import sense_local_xy, sense_table_xy
+from rantzer_envs.world.walls import wall_clearance
 
 ObsType = NDArray[np.float32]
 SceneSpec = str | Path | NavScene | None
@@ -283,7 +284,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self.version >= 1:
             return self._sense_local(x, y)
         (x0, y0), (x1, y1) = self._arena
-        clear = min(x - x0, x1 - x, y - y0, y1 - y) - self._rho
+        clear = wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR)
         inside = clear <= 0.0
         gx = self._gx - x
         gy = self._gy - y
@@ -314,7 +315,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     def _candidates(self, x: float, y: float) -> list[tuple[float, float, float]]:
         """Version 1: the obstacles whose surface may lie within the sensing range of ``(x, y)``,
         ``(cx, cy, R)`` in id order: the whole scene when it is small, else the cell of a uniform grid
-        (:class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`, the batched env's index; about 1 us against
+        (:class:`~rantzer_envs.scenes.spatial.ObstacleIndex`, the batched env's index; about 1 us against
         3-4 us for a pymunk box query)."""
         if self._index is None:
             return self._discs
@@ -334,7 +335,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         else:
             _, self._count, clear_o = sense_table_xy(x, y, cands, max(1, len(cands)), self.sensing_range, self._d)
             (x0, y0), (x1, y1) = self._arena
-            wall = pipeline.wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR)
+            wall = wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR)
             clear = min(wall, clear_o, self.sensing_range)
             obs = self.layout.encode_xy(gx, gy, lidar=self._lidar(x, y).tolist())
         self._clear = clear

@@ -20,8 +20,8 @@ from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.row_stock import PicklesFast
 from rantzer_envs.envs.nav.sampler import BLOCK, GRID_MIN, WALL_MARGIN
-from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.scenes.model import NavScene, Point
+from rantzer_envs.scenes.spatial import SENTINEL, ObstacleIndex
 
 #: Points tested per row before the rest of its block (most rows find a free start among the first few).
 FIRST_POINTS = 32
@@ -35,7 +35,7 @@ class StartSampler(PicklesFast):
     """Draws starts for rows of one ``scene`` (which has no start of its own) inside ``arena``.
 
     Scenes of more than :data:`~rantzer_envs.envs.nav.sampler.GRID_MIN` obstacles test each point against
-    the discs of an :class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex` of the repulsion zones (every zone
+    the discs of an :class:`~rantzer_envs.scenes.spatial.ObstacleIndex` of the repulsion zones (every zone
     that may hold the point), smaller ones against every obstacle; either way the decision is the exact test
     of :func:`~rantzer_envs.envs.nav.sampler.free_point`.
     """

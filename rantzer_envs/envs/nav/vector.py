@@ -4,12 +4,12 @@ Same semantics as ``SyncVectorEnv`` over ``B`` single ``RantzerNav`` envs of the
 seeds: env ``i`` is seeded with ``seed + i``, draws its random scenes from its own generator with the same
 sampler, and is auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). The step is the single
 env's pipeline (:mod:`rantzer_envs.envs.nav.pipeline`) on arrays; only the collision backend differs: the
-exact circle sweep of :mod:`rantzer_envs.envs.nav.kernels` instead of pymunk (tested to agree).
+exact circle sweep of :mod:`rantzer_envs.world.contact` instead of pymunk (tested to agree).
 
 The class is split by responsibility: this module holds the Gymnasium API (construction, ``reset``,
 ``step``, the infos); :mod:`~rantzer_envs.envs.nav.vector_rows` the obstacle storage and the row resets
 (version 1: per-row slot tables for random and small scenes, a shared
-:class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex` for a large fixed scene, so the cost does not grow
+:class:`~rantzer_envs.scenes.spatial.ObstacleIndex` for a large fixed scene, so the cost does not grow
 with ``M``); :mod:`~rantzer_envs.envs.nav.vector_motion` the collision backend, the auto-reset inside the
 step and the sensing. The candidates gathered at the end of a step serve the next step's sweep.
 """
@@ -29,9 +29,7 @@ from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.kernels import geometry, relative
 from rantzer_envs.envs.nav.layout_stock import LayoutStock
-from rantzer_envs.envs.nav.lidar import ray_angles
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.scene_checks import (
@@ -41,13 +39,17 @@ from rantzer_envs.envs.nav.scene_checks import (
     validate_scene_kwargs,
 )
 from rantzer_envs.envs.nav.single import SceneSpec
-from rantzer_envs.envs.nav.spatial import ObstacleIndex, SlotCandidates
 from rantzer_envs.envs.nav.starts import StartSampler
+from rantzer_envs.envs.nav.v0_kernels import relative
 from rantzer_envs.envs.nav.vector_fast import NavFastStep, compiled_kernels, resolve_kernels
 from rantzer_envs.envs.nav.vector_motion import StepParts
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.scenes.spatial import ObstacleIndex
 from rantzer_envs.validation import as_int, is_int
+from rantzer_envs.world.candidates import SlotCandidates
+from rantzer_envs.world.contact import geometry
+from rantzer_envs.world.lidar import ray_angles
 
 
 class RantzerNavVectorEnv(NavFastStep, VectorEnv):

@@ -17,12 +17,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.nav.kernels import _CANDIDATE_SLACK
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.row_stock import compiled_kernels
-from rantzer_envs.envs.nav.sensing import sense_table_xy
 from rantzer_envs.envs.nav.vector_motion import NavMotion, StepParts
-from rantzer_envs.envs.world import CONTACT_SKIN
+from rantzer_envs.world.contact import _CANDIDATE_SLACK
+from rantzer_envs.world.pymunk_world import CONTACT_SKIN
+from rantzer_envs.world.sensing import sense_table_xy
 
 #: The values of the batched env's ``kernels`` argument.
 KERNELS = ("auto", "numba", "numpy")
@@ -198,8 +198,8 @@ class NavFastStep(NavMotion):
         return buf
 
     def _raise_too_many_active(self, i: int) -> None:
-        """Raise :func:`~rantzer_envs.envs.nav.sensing.too_many_active` for row ``i``, as the numpy sensing of
-        that row does (:func:`~rantzer_envs.envs.nav.sensing.sense_table_xy` on its slots)."""
+        """Raise :func:`~rantzer_envs.world.sensing.too_many_active` for row ``i``, as the numpy sensing of
+        that row does (:func:`~rantzer_envs.world.sensing.sense_table_xy` on its slots)."""
         discs = self._discs
         x, y = float(self._q[i, 0]), float(self._q[i, 1])
         slots = zip(discs.cx[:, i].tolist(), discs.cy[:, i].tolist(), discs.radius[:, i].tolist())

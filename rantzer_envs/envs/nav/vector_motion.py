@@ -1,10 +1,10 @@
 """The step of the batched RantzerNav after the action: collision backend, auto-reset, sensing.
 
 Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class of it). Version 1 sweeps
-each robot against its candidate discs with :func:`~rantzer_envs.envs.nav.kernels.sweep_geometry` (the
+each robot against its candidate discs with :func:`~rantzer_envs.world.contact.sweep_geometry` (the
 exact circle sweep, the batched twin of the single env's pymunk query), backs off from the contact, resets
 the rows that ended at the last step, then computes the geometry at the final positions once: the overlap
-test, the sensing (:func:`~rantzer_envs.envs.nav.sensing.sense_geometry`) and the next step's sweep read it.
+test, the sensing (:func:`~rantzer_envs.world.sensing.sense_geometry`) and the next step's sweep read it.
 Version 0 keeps its own path (every slot sensed, centre-distance range).
 """
 
@@ -16,21 +16,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.kernels import (
-    Obstacles,
-    Relative,
-    Sensed,
-    geometry,
-    overlaps,
-    relative,
-    sense,
-    sweep_fraction,
-    sweep_geometry,
-    update_geometry,
-)
-from rantzer_envs.envs.nav.lidar import lidar
-from rantzer_envs.envs.nav.sensing import sense_geometry, wall_rows
+from rantzer_envs.envs.nav.v0_kernels import Obstacles, Relative, Sensed, overlaps, relative, sense, sweep_fraction
 from rantzer_envs.envs.nav.vector_rows import NavRows
+from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
+from rantzer_envs.world.lidar import lidar
+from rantzer_envs.world.sensing import sense_geometry
+from rantzer_envs.world.walls import wall_clearance, wall_rows
 
 
 class StepParts(NamedTuple):
@@ -119,7 +110,7 @@ class NavMotion(NavRows):
     def _wall_clearance(self, q: NDArray[np.float64], rows: Any = slice(None)) -> NDArray[np.float64]:
         ob = self._ob
         lo, hi = ob.lo[rows], ob.hi[rows]
-        return pipeline.wall_clearance(q[:, 0], q[:, 1], lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1], ob.rho[rows], np)
+        return wall_clearance(q[:, 0], q[:, 1], lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1], ob.rho[rows], np)
 
     def _back_off(
         self, q: NDArray[np.float64], delta: NDArray[np.float64], alpha: NDArray[np.float64]

@@ -3,8 +3,8 @@
 Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (its storage and reset half, a base class
 of it). Random scenes and small fixed scenes keep per-row slot-major tables (every obstacle of the row's
 scene); a fixed scene with more than :data:`~rantzer_envs.envs.nav.single.SCAN_LIMIT` obstacles, shared by
-every row, goes into one :class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`, whose per-row candidates
-(:class:`~rantzer_envs.envs.nav.spatial.SlotCandidates`) the step reads. Each row draws from its own
+every row, goes into one :class:`~rantzer_envs.scenes.spatial.ObstacleIndex`, whose per-row candidates
+(:class:`~rantzer_envs.world.candidates.SlotCandidates`) the step reads. Each row draws from its own
 generator, with the single env's samplers, so row ``i`` seeded ``seed + i`` sees what a single env sees; the
 random scenes and random starts are drawn an episode or two ahead for many rows at once
 (:mod:`~rantzer_envs.envs.nav.row_stock`), with exactly those samplers' draws.
@@ -21,16 +21,18 @@ from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.kernels import Discs, Geometry, Obstacles, Relative, geometry
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.layout_stock import Layouts, LayoutStock
 from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.sampler import Layout, layout_scene
 from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
-from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex, SlotCandidates
 from rantzer_envs.envs.nav.starts import StartSampler
+from rantzer_envs.envs.nav.v0_kernels import Obstacles, Relative
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.spatial import SENTINEL, ObstacleIndex
+from rantzer_envs.world.candidates import SlotCandidates
+from rantzer_envs.world.contact import Discs, Geometry, geometry
 
 #: Relative slack added to the reach of the shared-scene index (it only has to be conservative).
 _REACH_SLACK = 1e-9
@@ -101,7 +103,7 @@ class NavRows(NavState):
         return 0 if scene is not None and m > SCAN_LIMIT else m
 
     def _alloc(self, k: int) -> None:
-        """Slot-major obstacle table (see kernels.py): row k of every array is obstacle slot k."""
+        """Slot-major obstacle table (see v0_kernels.py): row k of every array is obstacle slot k."""
         n = self.num_envs
         self._ob = Obstacles(
             cx=np.zeros((k, n)),

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rantzer_envs.envs.nav.spatial import MAX_CELLS, SENTINEL, ObstacleIndex
+from rantzer_envs.scenes.spatial import MAX_CELLS, SENTINEL, ObstacleIndex
 
 
 def _discs(rng: np.random.Generator, m: int, half: float) -> tuple[np.ndarray, np.ndarray]:
@@ -164,14 +164,14 @@ def test_gather_slots_is_the_transposed_gather() -> None:
 def test_slot_candidates_follow_the_robots_as_gather_slots(monkeypatch: pytest.MonkeyPatch, tabulated: bool) -> None:
     """Kept per robot and re-gathered when it changes cell (all rows or some): always the discs of its cell,
     padded to C_max with the far-away disc (the per-cell field table and the id path alike)."""
-    from rantzer_envs.envs.nav import spatial
+    from rantzer_envs.world import candidates
 
     if not tabulated:
-        monkeypatch.setattr(spatial, "FIELD_TABLE_BYTES", 0)
+        monkeypatch.setattr(candidates, "FIELD_TABLE_BYTES", 0)
     rng = np.random.default_rng(5)
     c, r = _discs(rng, 400, 12.0)
     index = ObstacleIndex(c, r, 1.0)
-    slots = spatial.SlotCandidates(index, 64)
+    slots = candidates.SlotCandidates(index, 64)
     q = rng.uniform(-12.0, 12.0, (64, 2))
     width = index.max_candidates
 

@@ -1,9 +1,9 @@
-"""Numpy kernels of the batched navigation env: exact swept-disc contact and the sensed obstacle table.
+"""Version 0 batched kernels (frozen): the dense obstacle table of ``RantzerNav-v0`` and its swept contact.
 
-These are the batched twins of the pymunk world's swept query (:meth:`rantzer_envs.envs.world.World.sweep_static`)
-and of the single env's sensing; ``tests/test_world.py`` and ``tests/envs/test_nav_vector.py`` check that
-they agree. Obstacle arrays are **slot-major**, shape ``(M, B)`` (``M`` slots, ``B`` envs; ``mask`` marks
-the used slots), so that reductions over obstacles are fast elementwise operations.
+Every obstacle of the scene is in the table (``M <= K``), sensed when its **centre** is within the sensing
+range. Obstacle arrays are **slot-major**, shape ``(M, B)`` (``M`` slots, ``B`` envs; ``mask`` marks the used
+slots). The swept contact and the wall clearance are the shared ones (:mod:`~rantzer_envs.world.contact`,
+:mod:`~rantzer_envs.world.walls`); ``tests/envs/test_nav_v0_fixture.py`` pins the rollouts.
 """
 
 from __future__ import annotations
@@ -14,7 +14,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.layout import NavObservationLayout
-from rantzer_envs.envs.nav.row_sort import nearest_first
+from rantzer_envs.world.contact import _CANDIDATE_FLOOR, _CANDIDATE_SLACK, disc_contacts, wall_contacts
+from rantzer_envs.world.row_sort import nearest_first
+from rantzer_envs.world.walls import wall_clearance
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -56,12 +58,6 @@ def relative(q: FloatArray, obstacles: Obstacles) -> Relative:
     return Relative(ox, oy, ox * ox + oy * oy)
 
 
-#: Relative slack of the candidate filter of :func:`sweep_fraction` (it only has to be conservative).
-_CANDIDATE_SLACK = 1e-6
-#: Absolute slack (squared length) of that filter, above the rounding of ``|m|^2 - R^2``.
-_CANDIDATE_FLOOR = 1e-12
-
-
 def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles, rel: Relative | None = None) -> FloatArray:
     """First-contact fraction in ``[0, 1]`` of the motions ``q -> q + delta`` ``(B, 2)`` of the robot discs.
 
@@ -97,114 +93,14 @@ def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles, rel: 
     return wall_contacts(alpha, q, delta, ob.lo + ob.rho[:, None], ob.hi - ob.rho[:, None])
 
 
-def disc_contacts(
-    alpha: FloatArray,
-    envs: NDArray[np.intp],
-    c: FloatArray,
-    ox: FloatArray,
-    oy: FloatArray,
-    dx: FloatArray,
-    dy: FloatArray,
-    a: FloatArray,
-) -> None:
-    """Lower ``alpha`` ``(B,)`` in place to the first contact of candidate pairs (robot ``envs[j]``, a disc).
-
-    Per pair: ``c = |m|^2 - R^2`` and the disc centre relative to the robot ``(ox, oy) = -m``; per robot:
-    the motion ``(dx, dy)`` and ``a = |delta|^2`` (see :func:`sweep_fraction`).
-    """
-    bp = ox * dx[envs] + oy * dy[envs]  # = -b
-    disc = bp * bp - a[envs] * c
-    hit = (bp > 0.0) & (disc >= 0.0)
-    if hit.any():
-        t = c[hit] / (np.sqrt(disc[hit]) + bp[hit])
-        np.minimum.at(alpha, envs[hit], t)
-
-
-def wall_contacts(alpha: FloatArray, q: FloatArray, delta: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
-    """``alpha`` ``(B,)`` lowered to where the robot centre, moving ``q -> q + delta``, meets the box
-    ``[lo, hi]`` ``(B, 2)`` (the arena shrunk by the robot radius): ``t = (hi_x - x) / delta_x`` for
-    ``delta_x > 0``, ``(lo_x - x) / delta_x`` for ``delta_x < 0``, and likewise in ``y``."""
-    wall = np.where(delta > 0.0, hi, lo)
-    wall -= q
-    with np.errstate(over="ignore"):
-        t = np.divide(wall, delta, out=np.full(q.shape, np.inf), where=delta != 0.0)
-    return np.minimum(np.minimum(alpha, t[:, 0]), t[:, 1])
-
-
-class Discs(NamedTuple):
-    """Version 1: the candidate discs of ``B`` robots, slot-major ``(C, B)``: centres, inflated radii and
-    their squares. Unused slots hold a far-away disc of radius 0 (:data:`~rantzer_envs.envs.nav.spatial.
-    SENTINEL`), so no mask is needed: its surface is never within any range."""
-
-    cx: FloatArray
-    cy: FloatArray
-    radius: FloatArray
-    r2: FloatArray
-
-
-class Geometry(NamedTuple):
-    """Version 1: :class:`Discs` relative to the robots at ``q``, all ``(C, B)``: ``ox, oy = c_o - q``,
-    ``d2 = |c_o - q|^2`` and the surface distance ``surface = |c_o - q| - R_o``.
-
-    Computed once per position; the overlap test, the sensing and the next step's sweep all read it.
-    """
-
-    ox: FloatArray
-    oy: FloatArray
-    d2: FloatArray
-    surface: FloatArray
-
-
-def geometry(q: FloatArray, discs: Discs) -> Geometry:
-    """:class:`Geometry` of robots at ``q`` ``(B, 2)``."""
-    ox = discs.cx - q[:, 0]
-    oy = discs.cy - q[:, 1]
-    d2 = ox * ox
-    d2 += oy * oy
-    surface = np.sqrt(d2)
-    surface -= discs.radius
-    return Geometry(ox, oy, d2, surface)
-
-
-def update_geometry(geo: Geometry, q: FloatArray, discs: Discs, rows: NDArray[np.intp]) -> None:
-    """Recompute ``geo`` in place for the robots ``rows`` (moved or reset), at ``q[rows]``."""
-    part = geometry(q[rows], Discs(*(a[:, rows] for a in discs)))
-    for whole, new in zip(geo, part):
-        whole[:, rows] = new
-
-
-def sweep_geometry(
-    q: FloatArray, delta: FloatArray, geo: Geometry, discs: Discs, lo: FloatArray, hi: FloatArray, floor: float
-) -> FloatArray:
-    """:func:`sweep_fraction` from the :class:`Geometry` at ``q``: the same first-contact fractions ``(B,)``.
-
-    Only pairs whose surface lies within the motion's length (``|m| - R <= L``, necessary for a contact;
-    with a relative slack and the absolute ``floor`` above the rounding of ``surface``) are solved. ``lo``,
-    ``hi`` ``(B, 2)``: the arena shrunk by the robot radius.
-    """
-    dx = delta[:, 0]
-    dy = delta[:, 1]
-    a = dx * dx + dy * dy
-    reach = np.sqrt(a)
-    reach *= 1.0 + _CANDIDATE_SLACK
-    reach += floor
-    n = q.shape[0]
-    pairs = np.flatnonzero(geo.surface <= reach)  # slot-major flat indices: slot * B + env
-    alpha = np.ones(n)
-    if pairs.size:
-        c = geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs]
-        disc_contacts(alpha, pairs % n, c, geo.ox.ravel()[pairs], geo.oy.ravel()[pairs], dx, dy, a)
-    return wall_contacts(alpha, q, delta, lo, hi)
-
-
 def overlaps(q: FloatArray, obstacles: Obstacles, rel: Relative | None = None) -> BoolArray:
     """Whether each robot disc at ``q`` ``(B, 2)`` overlaps (or touches) an obstacle or a wall, ``(B,)``."""
     ob = obstacles
     rel = relative(q, ob) if rel is None else rel
     x = q[:, 0]
     y = q[:, 1]
-    wall = np.minimum(np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y))
-    return (wall - ob.rho <= 0.0) | np.logical_or.reduce(ob.mask & (rel.d2 <= ob.r2), axis=0)
+    wall = wall_clearance(x, y, ob.lo[:, 0], ob.lo[:, 1], ob.hi[:, 0], ob.hi[:, 1], ob.rho, np)
+    return (wall <= 0.0) | np.logical_or.reduce(ob.mask & (rel.d2 <= ob.r2), axis=0)
 
 
 def clearance(q: FloatArray, obstacles: Obstacles) -> FloatArray:
@@ -213,11 +109,11 @@ def clearance(q: FloatArray, obstacles: Obstacles) -> FloatArray:
     ob = obstacles
     x = q[:, 0]
     y = q[:, 1]
-    wall = np.minimum(np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y))
+    wall = wall_clearance(x, y, ob.lo[:, 0], ob.lo[:, 1], ob.hi[:, 0], ob.hi[:, 1], ob.rho, np)
     ox = ob.cx - x
     oy = ob.cy - y
     surface = np.where(ob.mask, np.sqrt(ox * ox + oy * oy) - ob.radius, np.inf)
-    return np.minimum(wall - ob.rho, surface.min(axis=0, initial=np.inf))
+    return np.minimum(wall, surface.min(axis=0, initial=np.inf))
 
 
 class Sensed(NamedTuple):
@@ -246,8 +142,7 @@ def sense(
     y = q[:, 1]
     n = q.shape[0]
     m = ob.cx.shape[0]
-    wall = np.minimum(np.minimum(x - ob.lo[:, 0], ob.hi[:, 0] - x), np.minimum(y - ob.lo[:, 1], ob.hi[:, 1] - y))
-    wall = wall - ob.rho
+    wall = wall_clearance(x, y, ob.lo[:, 0], ob.lo[:, 1], ob.hi[:, 0], ob.hi[:, 1], ob.rho, np)
     ox, oy, d2 = relative(q, ob) if rel is None else rel
     surface = np.where(ob.mask, np.sqrt(d2) - ob.radius, np.inf)
     clearance = np.minimum(wall, surface.min(axis=0, initial=np.inf))

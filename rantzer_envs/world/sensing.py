@@ -1,16 +1,14 @@
-"""Local sensing of RantzerNav: the ``K`` nearest obstacles within the sensing range, and the arena walls.
+"""Obstacle-table sensing: the ``K`` nearest obstacles within the sensing range of a robot, nearest first.
 
 A robot at ``q`` senses obstacle ``o`` (centre ``c_o``, radius ``R_o`` inflated by the robot radius) when its
 surface lies within the sensing range ``s``: ``|q - c_o| - R_o <= s``. The table holds the ``K`` nearest of
 them by that surface distance, nearest first (ties by candidate column, i.e. by obstacle id for the sorted
-lists of :class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`). Dropping the farthest ones when more than
+lists of :class:`~rantzer_envs.scenes.spatial.ObstacleIndex`). Dropping the farthest ones when more than
 ``K`` are in range is allowed only while every obstacle with active repulsion, ``beta_o = |q - c_o|^2 - R_o^2
 < d``, is kept (the controller needs every active zone, docs/theory.md, "The repulsive profile"); otherwise
 the functions raise a ``ValueError`` naming ``K``, the count and the position.
 
-The walls of an arena ``[lo, hi]`` are sensed as the offset from ``q`` to the nearest point of each of the
-four walls (order: ``x = lo_x``, ``x = hi_x``, ``y = lo_y``, ``y = hi_y``), masked when the robot disc is
-farther than ``s`` from it or the scene has no arena.
+The walls are sensed by :mod:`~rantzer_envs.world.walls`.
 
 Each kernel has a batched form (arrays ``(B, ...)``) and a scalar ``*_xy`` form on Python floats for the
 single env's step, where a numpy call costs as much as the whole sensing; ``tests/envs/test_nav_sensing.py``
@@ -26,13 +24,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.nav.row_sort import first_columns
 from rantzer_envs.validation import as_int
+from rantzer_envs.world.row_sort import first_columns
+from rantzer_envs.world.scalar import SCALAR
+from rantzer_envs.world.walls import wall_clearance, wall_rows_xy
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.int64]
-Arena = tuple[tuple[float, float], tuple[float, float]]
 
 
 @dataclass(frozen=True, slots=True)
@@ -91,7 +90,7 @@ def sense_table(
         Robot positions.
     cx, cy, radius : arrays, shape (B, C)
         Candidate obstacles of each robot (centres, radii inflated by the robot radius), e.g. gathered by
-        :meth:`~rantzer_envs.envs.nav.spatial.ObstacleIndex.gather`, or every obstacle of a small scene.
+        :meth:`~rantzer_envs.scenes.spatial.ObstacleIndex.gather`, or every obstacle of a small scene.
     mask : array, shape (B, C)
         Valid candidates.
     k : int
@@ -277,7 +276,7 @@ def sense_local_xy(
     k: int,
     sensing_range: float,
     d: float,
-    arena: Arena,
+    arena: tuple[tuple[float, float], tuple[float, float]],
     robot_radius: float,
 ) -> tuple[int, float]:
     """One robot's table-mode sensing on plain floats, appended to ``buf`` in the observation's order.
@@ -286,10 +285,9 @@ def sense_local_xy(
     sensed ones) and the four wall rows ``(dx, dy, valid)`` of :func:`sense_walls_xy` (the column orders of
     :data:`~rantzer_envs.envs.nav.layout.OBSTACLE_COLUMNS` and ``WALL_COLUMNS``). Returns the count in
     range before truncation and the clearance ``min(wall clearance, nearest surface, sensing_range)``
-    (:func:`~rantzer_envs.envs.nav.pipeline.wall_clearance` of the robot disc). The single env's step: one
+    (:func:`~rantzer_envs.world.walls.wall_clearance` of the robot disc). The single env's step: one
     call instead of three, which is most of what it costs.
     """
-    sqrt = math.sqrt
     rows, count = _nearest_rows(x, y, obstacles, k, sensing_range, d)
     clear = sensing_range
     if count:
@@ -299,151 +297,12 @@ def sense_local_xy(
             buf += (ox, oy, r, 1.0)
     buf += _ZERO_ROWS[k - len(rows)] if k - len(rows) < len(_ZERO_ROWS) else [0.0] * (4 * (k - len(rows)))
     (x0, y0), (x1, y1) = arena
-    a = x0 - x
-    b = x1 - x
-    c = y0 - y
-    e = y1 - y
-    # the wall clearance min(x - x0, x1 - x, y - y0, y1 - y) - rho (negation is exact)
-    wall = -a
-    if b < wall:
-        wall = b
-    if -c < wall:
-        wall = -c
-    if e < wall:
-        wall = e
-    wall -= robot_radius
+    wall = wall_clearance(x, y, x0, y0, x1, y1, robot_radius, SCALAR)
     if wall < clear:
         clear = wall
-    if a <= 0.0 <= b and c <= 0.0 <= e:  # inside the arena: each wall straight across (sqrt(a * a + 0 * 0))
-        m0 = sqrt(a * a) - robot_radius <= sensing_range
-        m1 = sqrt(b * b) - robot_radius <= sensing_range
-        m2 = sqrt(c * c) - robot_radius <= sensing_range
-        m3 = sqrt(e * e) - robot_radius <= sensing_range
-        buf += (
-            a if m0 else 0.0,
-            0.0,
-            1.0 if m0 else 0.0,
-            b if m1 else 0.0,
-            0.0,
-            1.0 if m1 else 0.0,
-            0.0,
-            c if m2 else 0.0,
-            1.0 if m2 else 0.0,
-            0.0,
-            e if m3 else 0.0,
-            1.0 if m3 else 0.0,
-        )
-    else:
-        w, m = sense_walls_xy(x, y, arena, sensing_range, robot_radius)
-        for i in range(4):
-            buf += (w[2 * i], w[2 * i + 1], 1.0 if m[i] else 0.0)
+    buf += wall_rows_xy(x, y, arena, sensing_range, robot_radius)
     return count, clear
 
 
 #: Zero rows of the table, by the number of rows.
 _ZERO_ROWS = [[0.0] * (4 * i) for i in range(65)]
-
-
-def sense_walls(
-    q: FloatArray,
-    lo: FloatArray,
-    hi: FloatArray,
-    has_arena: BoolArray,
-    sensing_range: float,
-    robot_radius: float | FloatArray = 0.0,
-) -> tuple[FloatArray, BoolArray]:
-    """Offsets ``(B, 4, 2)`` from ``q`` ``(B, 2)`` to the nearest point of each wall, and their mask ``(B, 4)``.
-
-    Walls of the arena ``[lo, hi]`` (``(B, 2)`` each) in the order ``x = lo_x, x = hi_x, y = lo_y, y = hi_y``;
-    a wall is sensed when the robot disc (radius ``robot_radius``, a float or ``(B,)``) is within
-    ``sensing_range`` of it and ``has_arena`` ``(B,)``. Masked offsets are zero.
-    """
-    rows = wall_rows(q, lo, hi, sensing_range, robot_radius)
-    rows[~has_arena] = 0.0
-    return rows[:, :, 0:2], rows[:, :, 2] > 0.5
-
-
-def wall_rows(
-    q: FloatArray,
-    lo: FloatArray,
-    hi: FloatArray,
-    sensing_range: float,
-    robot_radius: float | FloatArray = 0.0,
-    out: FloatArray | None = None,
-) -> FloatArray:
-    """:func:`sense_walls` of robots that all have an arena, as rows ``(dx, dy, valid)`` ``(B, 4, 3)``
-    (written into ``out`` when given: zeros, e.g. a view of a zeroed observation buffer)."""
-    n = q.shape[0]
-    rows = np.zeros((n, 4, 3)) if out is None else out
-    flat = rows.reshape(n, 12)  # columns: (dx, dy, valid) of x = lo_x, x = hi_x, y = lo_y, y = hi_y
-    if isinstance(robot_radius, float):  # one radius for every robot (the envs' case): a scalar broadcasts fast
-        rho: float | FloatArray = robot_radius
-        radii = np.full((1, 1), robot_radius)
-    else:
-        radii = np.asarray(robot_radius, dtype=np.float64).reshape(-1, 1)
-        rho = float(radii[0, 0]) if radii.size and bool(np.all(radii == radii[0, 0])) else radii
-    a = lo - q  # normal offsets to the walls x = lo_x (column 0) and y = lo_y (column 1)
-    b = hi - q
-    # a robot inside the arena meets each wall straight across: the tangential offset is exactly 0, and
-    # |a| is the general sqrt(a * a + 0 * 0) of sense_walls_xy (sqrt of a rounded square is exact in binary64
-    # away from underflow, and there both are far inside any range)
-    ma = np.abs(a)
-    ma -= rho
-    ma = ma <= sensing_range
-    mb = np.abs(b)
-    mb -= rho
-    mb = mb <= sensing_range
-    flat[:, 0:8:7] = np.where(ma, a, 0.0)
-    flat[:, 3:11:7] = np.where(mb, b, 0.0)
-    flat[:, 2:9:6] = ma
-    flat[:, 5:12:6] = mb
-    outside = np.zeros(0, dtype=np.intp)
-    if a.size and (a.max() > 0.0 or b.min() < 0.0):
-        off = (a > 0.0) | (b < 0.0)
-        outside = np.flatnonzero(off[:, 0] | off[:, 1])
-    if outside.size:  # outside the arena (not reached by the envs' robots): the nearest points of the segments
-        qo = q[outside]
-        near = np.clip(qo, lo[outside], hi[outside]) - qo  # (px, py)
-        w = np.stack((a[outside, 0], near[:, 1], b[outside, 0], near[:, 1]), axis=1)
-        w = np.concatenate((w, np.stack((near[:, 0], a[outside, 1], near[:, 0], b[outside, 1]), axis=1)), axis=1)
-        sq = w * w
-        rho_o = rho if isinstance(rho, float) else radii[outside if radii.shape[0] == n else slice(None)]
-        dist = np.sqrt(sq[:, 0::2] + sq[:, 1::2]) - rho_o
-        mask = dist <= sensing_range
-        part = np.zeros((outside.size, 4, 3))
-        part[:, :, 0:2] = np.where(mask[:, :, None], w.reshape(-1, 4, 2), 0.0)
-        part[:, :, 2] = mask
-        rows[outside] = part
-    return rows
-
-
-def sense_walls_xy(
-    x: float, y: float, arena: Arena | None, sensing_range: float, robot_radius: float = 0.0
-) -> tuple[list[float], list[bool]]:
-    """:func:`sense_walls` of one robot on plain floats: ``([dx0, dy0, ..., dx3, dy3], [mask0, ..., mask3])``."""
-    if arena is None:
-        return [0.0] * 8, [False] * 4
-    (x0, y0), (x1, y1) = arena
-    # clamp without the builtins min/max (each costs about as much as the rest of a wall)
-    px = (x0 if x < x0 else x1 if x > x1 else x) - x
-    py = (y0 if y < y0 else y1 if y > y1 else y) - y
-    a = x0 - x
-    b = x1 - x
-    c = y0 - y
-    e = y1 - y
-    sqrt = math.sqrt
-    m0 = sqrt(a * a + py * py) - robot_radius <= sensing_range
-    m1 = sqrt(b * b + py * py) - robot_radius <= sensing_range
-    m2 = sqrt(px * px + c * c) - robot_radius <= sensing_range
-    m3 = sqrt(px * px + e * e) - robot_radius <= sensing_range
-    offsets = [
-        a if m0 else 0.0,
-        py if m0 else 0.0,
-        b if m1 else 0.0,
-        py if m1 else 0.0,
-        px if m2 else 0.0,
-        c if m2 else 0.0,
-        px if m3 else 0.0,
-        e if m3 else 0.0,
-    ]
-    return offsets, [m0, m1, m2, m3]

@@ -1,0 +1,145 @@
+"""Exact swept contact of moving robot discs with discs and walls, and the relative geometry it reads (numpy).
+
+The batched twin of the pymunk world's swept query (:meth:`rantzer_envs.world.pymunk_world.World.sweep_static`);
+``tests/test_world.py`` and ``tests/envs/test_nav_vector.py`` check that they agree. A disc pair's first
+contact is :func:`first_contact` (the robot-robot contact of the formation env solves the same root).
+Candidate arrays are **slot-major**, shape ``(C, B)`` (``C`` slots, ``B`` robots), so that reductions over
+the discs are fast elementwise operations.
+"""
+
+from __future__ import annotations
+
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+
+#: Relative slack of the candidate filter of :func:`sweep_fraction` (it only has to be conservative).
+_CANDIDATE_SLACK = 1e-6
+#: Absolute slack (squared length) of that filter, above the rounding of ``|m|^2 - R^2``.
+_CANDIDATE_FLOOR = 1e-12
+
+
+def first_contact(bp: FloatArray, a: FloatArray, c: FloatArray) -> tuple[Any, FloatArray]:
+    """The first contact of disc pairs moving relative to each other: the pairs that meet and when.
+
+    A pair at relative position ``m`` moving by ``v`` touches at the contact distance ``rho`` at the smallest
+    root ``t`` of ``|m + t v|^2 = rho^2``: with ``a = |v|^2``, ``bp = -(m . v)`` (the approach) and
+    ``c = |m|^2 - rho^2 > 0``, it is ``t = c / (sqrt(bp^2 - a c) + bp)`` (the cancellation-free root), a
+    contact iff ``bp > 0`` (approaching) and ``bp^2 >= a c`` (grazing included).
+
+    Parameters
+    ----------
+    bp, a, c : arrays, shape (P,)
+
+    Returns
+    -------
+    hit : int array, shape (H,)
+        The pairs that meet at some ``t >= 0``.
+    t : array, shape (H,)
+        Their contact times (not capped at 1).
+    """
+    disc = bp * bp - a * c
+    hit = np.flatnonzero((bp > 0.0) & (disc >= 0.0))
+    return hit, c[hit] / (np.sqrt(disc[hit]) + bp[hit])
+
+
+def disc_contacts(
+    alpha: FloatArray,
+    envs: NDArray[np.intp],
+    c: FloatArray,
+    ox: FloatArray,
+    oy: FloatArray,
+    dx: FloatArray,
+    dy: FloatArray,
+    a: FloatArray,
+) -> None:
+    """Lower ``alpha`` ``(B,)`` in place to the first contact of candidate pairs (robot ``envs[j]``, a disc).
+
+    Per pair: ``c = |m|^2 - R^2`` and the disc centre relative to the robot ``(ox, oy) = -m``; per robot:
+    the motion ``(dx, dy)`` and ``a = |delta|^2`` (see :func:`sweep_fraction`).
+    """
+    hit, t = first_contact(ox * dx[envs] + oy * dy[envs], a[envs], c)
+    if hit.size:
+        np.minimum.at(alpha, envs[hit], t)
+
+
+def wall_contacts(alpha: FloatArray, q: FloatArray, delta: FloatArray, lo: FloatArray, hi: FloatArray) -> FloatArray:
+    """``alpha`` ``(B,)`` lowered to where the robot centre, moving ``q -> q + delta``, meets the box
+    ``[lo, hi]`` ``(B, 2)`` (the arena shrunk by the robot radius): ``t = (hi_x - x) / delta_x`` for
+    ``delta_x > 0``, ``(lo_x - x) / delta_x`` for ``delta_x < 0``, and likewise in ``y``."""
+    wall = np.where(delta > 0.0, hi, lo)
+    wall -= q
+    with np.errstate(over="ignore"):
+        t = np.divide(wall, delta, out=np.full(q.shape, np.inf), where=delta != 0.0)
+    return np.minimum(np.minimum(alpha, t[:, 0]), t[:, 1])
+
+
+class Discs(NamedTuple):
+    """Version 1: the candidate discs of ``B`` robots, slot-major ``(C, B)``: centres, inflated radii and
+    their squares. Unused slots hold a far-away disc of radius 0 (:data:`~rantzer_envs.scenes.spatial.
+    SENTINEL`), so no mask is needed: its surface is never within any range."""
+
+    cx: FloatArray
+    cy: FloatArray
+    radius: FloatArray
+    r2: FloatArray
+
+
+class Geometry(NamedTuple):
+    """Version 1: :class:`Discs` relative to the robots at ``q``, all ``(C, B)``: ``ox, oy = c_o - q``,
+    ``d2 = |c_o - q|^2`` and the surface distance ``surface = |c_o - q| - R_o``.
+
+    Computed once per position; the overlap test, the sensing and the next step's sweep all read it.
+    """
+
+    ox: FloatArray
+    oy: FloatArray
+    d2: FloatArray
+    surface: FloatArray
+
+
+def geometry(q: FloatArray, discs: Discs) -> Geometry:
+    """:class:`Geometry` of robots at ``q`` ``(B, 2)``."""
+    ox = discs.cx - q[:, 0]
+    oy = discs.cy - q[:, 1]
+    d2 = ox * ox
+    d2 += oy * oy
+    surface = np.sqrt(d2)
+    surface -= discs.radius
+    return Geometry(ox, oy, d2, surface)
+
+
+def update_geometry(geo: Geometry, q: FloatArray, discs: Discs, rows: NDArray[np.intp]) -> None:
+    """Recompute ``geo`` in place for the robots ``rows`` (moved or reset), at ``q[rows]``."""
+    part = geometry(q[rows], Discs(*(a[:, rows] for a in discs)))
+    for whole, new in zip(geo, part):
+        whole[:, rows] = new
+
+
+def sweep_geometry(
+    q: FloatArray, delta: FloatArray, geo: Geometry, discs: Discs, lo: FloatArray, hi: FloatArray, floor: float
+) -> FloatArray:
+    """:func:`sweep_fraction` from the :class:`Geometry` at ``q``: the same first-contact fractions ``(B,)``.
+
+    Only pairs whose surface lies within the motion's length (``|m| - R <= L``, necessary for a contact;
+    with a relative slack and the absolute ``floor`` above the rounding of ``surface``) are solved. ``lo``,
+    ``hi`` ``(B, 2)``: the arena shrunk by the robot radius.
+    """
+    dx = delta[:, 0]
+    dy = delta[:, 1]
+    a = dx * dx + dy * dy
+    reach = np.sqrt(a)
+    reach *= 1.0 + _CANDIDATE_SLACK
+    reach += floor
+    n = q.shape[0]
+    pairs = np.flatnonzero(geo.surface <= reach)  # slot-major flat indices: slot * B + env
+    alpha = np.ones(n)
+    if pairs.size:
+        c = geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs]
+        disc_contacts(alpha, pairs % n, c, geo.ox.ravel()[pairs], geo.oy.ravel()[pairs], dx, dy, a)
+    return wall_contacts(alpha, q, delta, lo, hi)
