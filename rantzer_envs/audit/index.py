@@ -5,7 +5,8 @@ The repulsion of obstacle ``o`` is ``r(beta_o)`` and ``r``, ``r'``, ``r''`` are 
 ``Z_o = sqrt(d + R_o^2)`` around its centre, its repulsion zone. So at a point ``q`` only the obstacles
 whose zones contain ``q`` contribute to ``phi``, its gradient and its Hessian, and a point inside an
 obstacle is inside that obstacle's zone. :class:`ZoneIndex` lays a uniform grid of square cells over the
-scene and stores, for every cell, the obstacles whose zones meet it (built once with scipy's ``cKDTree``);
+scene and stores, for every cell, the obstacles whose zones meet it (the world's grid,
+:func:`~rantzer_envs.scenes.spatial.disc_cell_table`);
 an evaluation at ``B`` points then gathers at most ``K`` obstacles per point, ``K`` the largest number
 of zones meeting one cell, instead of all ``M``. It also stores, per cell, the obstacles that can hold the
 nearest obstacle surface of a point in the cell, so the distance to the nearest surface is exact too.
@@ -26,6 +27,7 @@ from scipy.spatial import cKDTree
 
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.spatial import disc_cell_table
 
 IntArray = NDArray[np.intp]
 
@@ -158,12 +160,12 @@ class ZoneIndex:
             empty = np.full((ncells + 1, 1), -1, dtype=np.intp)
             overflow = np.zeros(ncells + 1, dtype=bool)
             return cls(c, big_r, z, origin, cell, (nx, ny), empty, empty.copy(), overflow)
+        # zones meeting each cell: the world's grid construction (the cells within Z_o of each centre)
+        reach = z * (1 + 1e-12)
+        zone_table = disc_cell_table(c, reach, reach, origin, cell, (nx, ny))[0]
+        if zone_table.shape[1] == 0:
+            zone_table = np.full((ncells + 1, 1), -1, dtype=np.int64)
         tree = cKDTree(c)
-        # zones meeting each cell (a generous candidate radius, then the exact rectangle test)
-        cand = tree.query_ball_point(centre, half_diag + zmax * (1 + 1e-12))
-        cells, obs = _flatten(cand)
-        hit = _rect_distance(c[obs], cell_lo[cells], cell_hi[cells]) <= z[obs] * (1 + 1e-12)
-        zone_table = _pad(cells[hit], obs[hit], ncells)
         # nearest-surface candidates: an upper bound U of the surface distance over the cell from its
         # nearest centres, then every obstacle whose surface can come within U of the cell
         kq = min(4, m)

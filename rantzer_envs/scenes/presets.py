@@ -16,7 +16,7 @@ import numpy as np
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes.io import load_nav_scene
 from rantzer_envs.scenes.model import FormationSpec, NavScene, Obstacle, Point
-from rantzer_envs.scenes.placement import DiscGrid
+from rantzer_envs.scenes.spatial import DiscGrid
 
 #: Repulsion of the paper's Figure 1 (docs/theory.md, "Figure 1 of the paper"): gives m1 = 0.017,
 #: M m1 = 0.051 with radius 0.5.

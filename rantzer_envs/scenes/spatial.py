@@ -1,4 +1,9 @@
-"""A uniform-grid index over the discs of a shared scene: per-robot candidate lists in one gather.
+"""The spatial index of the world: discs in the cells of a uniform grid, for queries near a point.
+
+One construction (:func:`disc_cell_table`) serves every consumer: the robots' candidate discs for sensing,
+lidar and the swept contact (:class:`ObstacleIndex`), the robot-robot pairs of the formation env
+(:func:`close_pairs`), the auditor's zone table (:class:`~rantzer_envs.audit.index.ZoneIndex`); the
+rejection samplers place discs one by one in its incremental form (:class:`DiscGrid`).
 
 Sensing, lidar and the swept collision of a robot only involve the discs whose surface lies within some
 ``reach`` of it (the sensing range, the lidar range, or the step length). :class:`ObstacleIndex` divides the
@@ -27,6 +32,91 @@ MAX_CELLS = 1 << 20
 XY_CACHE = 4096
 #: Position of the padding disc: far from everything, radius 0 (gathered where an id is -1).
 SENTINEL = 1e18
+
+
+def disc_cell_table(
+    centers: FloatArray,
+    grow: FloatArray,
+    limit: FloatArray,
+    origin: FloatArray,
+    cell: float,
+    shape: tuple[int, int],
+) -> tuple[IntArray, IntArray]:
+    """The discs that meet each cell of a uniform grid, as a padded table: the grid's one construction.
+
+    Cell ``(ix, iy)`` is the square ``origin + cell * [ix, ix + 1] x [iy, iy + 1]``, row ``ix * ny + iy`` of
+    the table (``shape = (nx, ny)``); disc ``o`` is listed in every cell of the grid whose square comes within
+    ``limit[o]`` of its centre (Euclidean distance from the centre to the closed square, compared squared),
+    searched over the cells of its bounding box of half-side ``grow[o]`` (``grow >= limit`` up to rounding).
+
+    Parameters
+    ----------
+    centers : array, shape (M, 2)
+    grow, limit : arrays, shape (M,)
+    origin : array, shape (2,)
+    cell : float
+    shape : (int, int)
+
+    Returns
+    -------
+    table : int64 array, shape (nx * ny + 1, W)
+        Per cell its discs ascending, ``-1`` padded; ``W`` the largest count (0 without any); the last row is
+        the empty cell (for points off the grid).
+    counts : int64 array, shape (nx * ny + 1,)
+        Discs per row.
+    """
+    c = centers
+    nx, ny = shape
+    m = grow.shape[0]
+    h = cell
+    ix0 = np.clip(np.floor((c[:, 0] - grow - origin[0]) / h).astype(np.int64), 0, nx - 1)
+    ix1 = np.clip(np.floor((c[:, 0] + grow - origin[0]) / h).astype(np.int64), 0, nx - 1)
+    iy0 = np.clip(np.floor((c[:, 1] - grow - origin[1]) / h).astype(np.int64), 0, ny - 1)
+    iy1 = np.clip(np.floor((c[:, 1] + grow - origin[1]) / h).astype(np.int64), 0, ny - 1)
+    wy = iy1 - iy0 + 1
+    n = (ix1 - ix0 + 1) * wy
+    disc = np.repeat(np.arange(m), n)
+    local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
+    ix = ix0[disc] + local // wy[disc]
+    iy = iy0[disc] + local % wy[disc]
+    # keep the cells whose square comes within the limit of the centre (not just the box's corners)
+    x0 = origin[0] + ix * h
+    y0 = origin[1] + iy * h
+    ex = np.maximum(0.0, np.maximum(x0 - c[disc, 0], c[disc, 0] - x0 - h))
+    ey = np.maximum(0.0, np.maximum(y0 - c[disc, 1], c[disc, 1] - y0 - h))
+    lim = limit[disc]
+    near = ex * ex + ey * ey <= lim * lim
+    disc, cell_id = disc[near], (ix * ny + iy)[near]
+    order = np.argsort(cell_id, kind="stable")  # discs stay ascending within a cell
+    disc, cell_id = disc[order], cell_id[order]
+    counts = np.bincount(cell_id, minlength=nx * ny)
+    width = int(counts.max()) if counts.size and disc.size else 0
+    table = np.full((nx * ny + 1, width), -1, dtype=np.int64)
+    col = np.arange(disc.size) - (np.cumsum(counts) - counts)[cell_id]
+    table[cell_id, col] = disc
+    return table, np.append(counts, 0)
+
+
+def close_pairs(points: ArrayLike, reach: float) -> IntArray:
+    """Pairs ``(i, j)``, ``i < j``, of points with ``|p_i - p_j|^2 <= reach^2``, lexicographic, ``(P, 2)``.
+
+    The broad phase of robot-robot contacts and sensing: every point is queried in an :class:`ObstacleIndex`
+    of the points (radius 0, cells of side ``reach``), then the candidates are filtered exactly; the cost is
+    about ``O(N)`` at a fixed density.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    n = p.shape[0]
+    if n < 2:
+        return np.zeros((0, 2), dtype=np.int64)
+    index = ObstacleIndex(p, np.zeros(n), reach, cell=max(float(reach), 1e-9))
+    ids, mask = index.candidates(p)
+    first = np.broadcast_to(np.arange(n)[:, None], ids.shape)
+    keep = mask & (ids > first)
+    i, j = first[keep], ids[keep]
+    dx = p[i, 0] - p[j, 0]
+    dy = p[i, 1] - p[j, 1]
+    close = dx * dx + dy * dy <= reach * reach
+    return np.stack([i[close], j[close]], axis=1)
 
 
 class Candidates(NamedTuple):
@@ -99,36 +189,9 @@ class ObstacleIndex:
 
     def _build(self, c: FloatArray, grow: FloatArray) -> IntArray:
         """The ``(cells + 1, C_max)`` table: in each cell's row the discs within ``reach`` of it, ascending."""
-        nx, ny = self.shape
-        m = grow.shape[0]
-        h = self.cell
-        ix0 = np.clip(np.floor((c[:, 0] - grow - self.origin[0]) / h).astype(np.int64), 0, nx - 1)
-        ix1 = np.clip(np.floor((c[:, 0] + grow - self.origin[0]) / h).astype(np.int64), 0, nx - 1)
-        iy0 = np.clip(np.floor((c[:, 1] - grow - self.origin[1]) / h).astype(np.int64), 0, ny - 1)
-        iy1 = np.clip(np.floor((c[:, 1] + grow - self.origin[1]) / h).astype(np.int64), 0, ny - 1)
-        wy = iy1 - iy0 + 1
-        n = (ix1 - ix0 + 1) * wy
-        disc = np.repeat(np.arange(m), n)
-        local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-        ix = ix0[disc] + local // wy[disc]
-        iy = iy0[disc] + local % wy[disc]
-        # keep the cells whose rectangle comes within R + reach of the centre (not just the box's corners)
-        # (with slack for the rounding of the cell bounds, which only adds candidates)
-        x0 = self.origin[0] + ix * h
-        y0 = self.origin[1] + iy * h
-        ex = np.maximum(0.0, np.maximum(x0 - c[disc, 0], c[disc, 0] - x0 - h))
-        ey = np.maximum(0.0, np.maximum(y0 - c[disc, 1], c[disc, 1] - y0 - h))
-        limit = grow[disc] + 1e-9 * (h + grow[disc])
-        near = ex * ex + ey * ey <= limit * limit
-        disc, cell_id = disc[near], (ix * ny + iy)[near]
-        order = np.argsort(cell_id, kind="stable")  # discs stay ascending within a cell
-        disc, cell_id = disc[order], cell_id[order]
-        counts = np.bincount(cell_id, minlength=nx * ny)
-        width = int(counts.max()) if counts.size and disc.size else 0
-        self.counts = np.append(counts, 0)
-        table = np.full((nx * ny + 1, width), -1, dtype=np.int64)
-        col = np.arange(disc.size) - (np.cumsum(counts) - counts)[cell_id]
-        table[cell_id, col] = disc
+        limit = grow + 1e-9 * (self.cell + grow)  # slack for the rounding of the cell bounds: only adds candidates
+        table, counts = disc_cell_table(c, grow, limit, self.origin, self.cell, self.shape)
+        self.counts = counts
         return table
 
     @property
@@ -199,3 +262,61 @@ class ObstacleIndex:
                 self._xy_cache.clear()
             self._xy_cache[cell] = near
         return near
+
+
+#: Relative growth of the cell over the interaction distance (absorbs the rounding of ``floor(x / cell)``).
+CELL_SLACK = 1e-9
+
+
+class DiscGrid:
+    """The incremental form of the index, for rejection sampling of large scenes (pure Python, per-candidate
+    cheap): placing ``M`` discs one by one against every placed disc costs ``O(M^2)``; with the grid a
+    candidate is only tested against the discs in the 3 x 3 cells around it, which holds every disc within
+    one cell of it. The samplers choose the cell at least as large as the largest interaction distance, so
+    that the grid decides exactly as the full scan would.
+
+    Ids of points in square cells of side ``cell``; :meth:`near` lists those within ``cell`` of a point.
+
+    Parameters
+    ----------
+    reach : float
+        The largest distance at which two placed discs interact (``> 0``); the cell is slightly larger.
+    """
+
+    def __init__(self, reach: float) -> None:
+        if not (math.isfinite(reach) and reach > 0.0):
+            raise ValueError(f"reach={reach!r}: must be a finite number > 0")
+        self.cell = reach * (1.0 + CELL_SLACK) + 1e-12
+        self._cells: dict[tuple[int, int], list[int]] = {}
+        self._blocks: dict[tuple[int, int], list[int]] = {}  # near() per cell, until the next add()
+
+    def add(self, i: int, x: float, y: float) -> None:
+        """File point ``i`` at ``(x, y)``."""
+        key = (math.floor(x / self.cell), math.floor(y / self.cell))
+        if self._blocks:
+            self._blocks.clear()
+        cell = self._cells.get(key)
+        if cell is None:
+            self._cells[key] = [i]
+        else:
+            cell.append(i)
+
+    def near(self, x: float, y: float) -> list[int]:
+        """Ids of the points in the 3 x 3 cells around ``(x, y)``: every point closer than ``reach``.
+
+        The list is shared (memoised per cell until the next :meth:`add`): do not modify it.
+        """
+        ix = math.floor(x / self.cell)
+        iy = math.floor(y / self.cell)
+        block = self._blocks.get((ix, iy))
+        if block is not None:
+            return block
+        cells = self._cells
+        out: list[int] = []
+        for jx in (ix - 1, ix, ix + 1):
+            for jy in (iy - 1, iy, iy + 1):
+                found = cells.get((jx, jy))
+                if found is not None:
+                    out += found
+        self._blocks[(ix, iy)] = out
+        return out

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from rantzer_envs.world import lidar as lidar_module
 from rantzer_envs.scenes.spatial import ObstacleIndex
+from rantzer_envs.world import lidar as lidar_module
 from rantzer_envs.world.lidar import lidar, ray_angles
 from rantzer_envs.world.pymunk_world import World
 

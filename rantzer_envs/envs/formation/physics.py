@@ -1,8 +1,9 @@
 """Vectorised robot-robot physics of the formation env: neighbour search, swept contacts, sensing, starts.
 
-The fast path of the env. Broad phase: all pairs for small ``N``, a ``scipy.spatial.cKDTree`` otherwise, so
-the cost stays near ``O(N)`` at fixed density. Narrow phase: the exact closed-form contact time of the
-relative motion of two discs. :class:`rantzer_envs.world.pymunk_world.World` (pymunk) is the reference implementation;
+The fast path of the env. Broad phase: all pairs for small ``N``, the world's uniform grid otherwise
+(:func:`~rantzer_envs.scenes.spatial.close_pairs`), so the cost stays near ``O(N)`` at fixed density. Narrow
+phase: the exact closed-form contact time of the relative motion of two discs.
+:class:`rantzer_envs.world.pymunk_world.World` (pymunk) is the reference implementation;
 ``tests/envs/test_formation_physics.py`` checks that the two agree.
 """
 
@@ -12,8 +13,9 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
+from rantzer_envs.scenes.spatial import close_pairs
+from rantzer_envs.world.contact import first_contact
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 
 FloatArray = NDArray[np.float64]
@@ -41,12 +43,12 @@ def candidate_pairs(q: FloatArray, reach: float, brute: IntArray | None = None) 
     q : ndarray, shape (N, 2)
     reach : float
     brute : ndarray, shape (N (N - 1) / 2, 2), optional
-        All pairs; when given they are filtered directly instead of building a KD-tree.
+        All pairs; when given they are filtered directly instead of indexing the points.
     """
     if brute is not None:
         diff = q[brute[:, 0]] - q[brute[:, 1]]
         return brute[diff[:, 0] * diff[:, 0] + diff[:, 1] * diff[:, 1] <= reach * reach]
-    return cKDTree(q).query_pairs(reach, output_type="ndarray").astype(np.int64, copy=False)
+    return close_pairs(q, reach)
 
 
 def contact_times(rel_start: FloatArray, rel_motion: FloatArray, contact: float) -> FloatArray:
@@ -55,15 +57,13 @@ def contact_times(rel_start: FloatArray, rel_motion: FloatArray, contact: float)
     ``p = q_i - q_j`` ``(P, 2)`` must satisfy ``|p| > contact``; ``v = delta_i - delta_j`` ``(P, 2)``. With
     ``a = |v|^2``, ``b = p . v``, ``c = |p|^2 - contact^2 > 0`` the first root of ``a t^2 + 2 b t + c`` is
     ``c / (-b + sqrt(b^2 - a c))`` (stable form, positive denominator); it exists iff the pair approaches
-    (``b < 0``) and ``b^2 >= a c`` (grazing included).
+    (``b < 0``) and ``b^2 >= a c`` (grazing included): :func:`~rantzer_envs.world.contact.first_contact`.
     """
     b = np.einsum("pi,pi->p", rel_start, rel_motion)
     c = np.einsum("pi,pi->p", rel_start, rel_start) - contact * contact
-    disc = b * b - np.einsum("pi,pi->p", rel_motion, rel_motion) * c
-    hit = (b < 0.0) & (disc >= 0.0)
+    hit, th = first_contact(-b, np.einsum("pi,pi->p", rel_motion, rel_motion), c)
     t = np.full(len(b), np.inf)
-    if hit.any():
-        th = c[hit] / (np.sqrt(disc[hit]) - b[hit])
+    if hit.size:
         t[hit] = np.where(th <= 1.0, np.maximum(th, 0.0), np.inf)
     return t
 

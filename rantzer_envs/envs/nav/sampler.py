@@ -6,7 +6,7 @@ env seeded alike see the same scenes. Uniforms are drawn from the generator in b
 overhead otherwise); a scene of 8 obstacles costs tens of microseconds.
 
 Scenes with more than :data:`GRID_MIN` obstacles test each candidate only against the placed discs near
-it (:class:`~rantzer_envs.scenes.placement.DiscGrid`), which decides exactly as the full scan does, so the
+it (:class:`~rantzer_envs.scenes.spatial.DiscGrid`), which decides exactly as the full scan does, so the
 same seed gives the same scene either way; 2000 obstacles take well under a second. With ``max_active``
 (the v1 env passes its ``K``) a disc whose repulsion zone would overlap ``max_active`` others, or push a
 neighbour's zone to that many overlaps, is rejected: then no point lies in more than ``max_active`` active
@@ -24,7 +24,8 @@ import numpy as np
 
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.scenes.model import NavScene, Obstacle, Point
-from rantzer_envs.scenes.placement import DiscGrid, ZoneRaster
+from rantzer_envs.scenes.placement import ZoneRaster
+from rantzer_envs.scenes.spatial import DiscGrid
 
 #: Uniforms drawn from the generator at a time.
 BLOCK = 256
