@@ -103,12 +103,19 @@ class Geometry(NamedTuple):
     surface: FloatArray
 
 
-def geometry(q: FloatArray, discs: Discs) -> Geometry:
-    """:class:`Geometry` of robots at ``q`` ``(B, 2)``."""
-    ox = discs.cx - q[:, 0]
-    oy = discs.cy - q[:, 1]
+def offsets(q: FloatArray, cx: FloatArray, cy: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Slot-major disc centres ``cx, cy`` ``(C, B)`` relative to robots at ``q`` ``(B, 2)``: ``ox, oy = c_o - q``
+    and ``d2 = |c_o - q|^2``, all ``(C, B)``."""
+    ox = cx - q[:, 0]
+    oy = cy - q[:, 1]
     d2 = ox * ox
     d2 += oy * oy
+    return ox, oy, d2
+
+
+def geometry(q: FloatArray, discs: Discs) -> Geometry:
+    """:class:`Geometry` of robots at ``q`` ``(B, 2)``."""
+    ox, oy, d2 = offsets(q, discs.cx, discs.cy)
     surface = np.sqrt(d2)
     surface -= discs.radius
     return Geometry(ox, oy, d2, surface)

@@ -16,6 +16,8 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rantzer_envs.envs.nav.config import NavConfig
+
 #: Columns of one obstacle-table row.
 OBSTACLE_COLUMNS = ("dx", "dy", "radius", "valid")
 #: Columns of one wall row (version 1 table mode).
@@ -23,6 +25,17 @@ WALL_COLUMNS = ("dx", "dy", "valid")
 #: The four walls, in the order of the wall rows.
 WALL_NAMES = ("x_min", "x_max", "y_min", "y_max")
 OBSERVATION_MODES = ("table", "lidar")
+#: Entries of the goal offset ``(dx, dy)`` at the start of every observation.
+GOAL_SIZE = 2
+#: Entries of one obstacle row and of one wall row.
+ROW = len(OBSTACLE_COLUMNS)
+WALL_ROW = len(WALL_COLUMNS)
+
+
+def make_layout(config: NavConfig) -> NavObservationLayout:
+    """The observation layout of a config: version 1 table mode has the wall rows."""
+    walls = config.version >= 1 and config.observation_mode == "table"
+    return NavObservationLayout(config.observation_mode, config.max_obstacles, config.num_rays, walls)
 
 
 @dataclass(frozen=True)
@@ -63,16 +76,17 @@ class NavObservationLayout:
     def size(self) -> int:
         """Length of the flat observation."""
         if self.mode == "lidar":
-            return 2 + self.num_rays
-        return 2 + 4 * self.max_obstacles + (3 * len(WALL_NAMES) if self.walls else 0)
+            return GOAL_SIZE + self.num_rays
+        return GOAL_SIZE + ROW * self.max_obstacles + (WALL_ROW * len(WALL_NAMES) if self.walls else 0)
 
     @property
     def slices(self) -> dict[str, slice]:
         """Field name -> slice of the flat observation."""
+        goal = slice(0, GOAL_SIZE)
         if self.mode == "lidar":
-            return {"goal": slice(0, 2), "lidar": slice(2, self.size)}
-        end = 2 + 4 * self.max_obstacles
-        out = {"goal": slice(0, 2), "obstacles": slice(2, end)}
+            return {"goal": goal, "lidar": slice(GOAL_SIZE, self.size)}
+        end = GOAL_SIZE + ROW * self.max_obstacles
+        out = {"goal": goal, "obstacles": slice(GOAL_SIZE, end)}
         if self.walls:
             out["walls"] = slice(end, self.size)
         return out
@@ -155,13 +169,13 @@ class NavObservationLayout:
             out[:, 2:] = lidar
             return out
         assert offset is not None and radius is not None and mask is not None
-        rows = out[:, self.slices["obstacles"]].reshape(n, self.max_obstacles, 4)
+        rows = out[:, self.slices["obstacles"]].reshape(n, self.max_obstacles, ROW)
         rows[:, :, 0:2] = offset
         rows[:, :, 2] = radius
         rows[:, :, 3] = mask
         if self.walls:
             assert wall_offset is not None and wall_mask is not None
-            w = out[:, self.slices["walls"]].reshape(n, len(WALL_NAMES), 3)
+            w = out[:, self.slices["walls"]].reshape(n, len(WALL_NAMES), WALL_ROW)
             w[:, :, 0:2] = wall_offset
             w[:, :, 2] = wall_mask
         return out
@@ -174,10 +188,10 @@ class NavObservationLayout:
         """
         self.require("table", "NavObservationLayout.table_views")
         n = buf.shape[0]
-        end = 2 + len(OBSTACLE_COLUMNS) * self.max_obstacles  # the bounds of `slices`, without building it
-        views = [buf[:, 0:2], buf[:, 2:end].reshape(n, self.max_obstacles, len(OBSTACLE_COLUMNS))]
+        end = GOAL_SIZE + ROW * self.max_obstacles  # the bounds of `slices`, without building it
+        views = [buf[:, 0:GOAL_SIZE], buf[:, GOAL_SIZE:end].reshape(n, self.max_obstacles, ROW)]
         if self.walls:
-            views.append(buf[:, end : end + len(WALL_NAMES) * len(WALL_COLUMNS)].reshape(n, len(WALL_NAMES), 3))
+            views.append(buf[:, end : end + len(WALL_NAMES) * WALL_ROW].reshape(n, len(WALL_NAMES), WALL_ROW))
         return tuple(views)
 
     # -- decoding --------------------------------------------------------------------------------------------
@@ -201,12 +215,12 @@ class NavObservationLayout:
         if self.mode == "lidar":
             out["lidar"] = a[..., 2:].copy()
             return out
-        rows = a[..., self.slices["obstacles"]].reshape(*a.shape[:-1], self.max_obstacles, 4)
+        rows = a[..., self.slices["obstacles"]].reshape(*a.shape[:-1], self.max_obstacles, ROW)
         out["obstacle_offset"] = rows[..., 0:2].copy()
         out["obstacle_radius"] = rows[..., 2].copy()
         out["obstacle_valid"] = rows[..., 3] > 0.5
         if self.walls:
-            w = a[..., self.slices["walls"]].reshape(*a.shape[:-1], len(WALL_NAMES), 3)
+            w = a[..., self.slices["walls"]].reshape(*a.shape[:-1], len(WALL_NAMES), WALL_ROW)
             out["wall_offset"] = w[..., 0:2].copy()
             out["wall_valid"] = w[..., 2] > 0.5
         return out

@@ -10,7 +10,6 @@ import math
 import numpy as np
 
 from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
-from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.scenes.model import NavScene, Point, as_point
 
 Arena = tuple[Point, Point]
@@ -157,12 +156,6 @@ def _crossings(ci: np.ndarray, zi: float, cj: np.ndarray, zj: float) -> list[np.
 
 
 # -- env construction shared by the single and the batched env ---------------------------------------------
-def make_layout(config: NavConfig) -> NavObservationLayout:
-    """The observation layout of a config: version 1 table mode has the wall rows."""
-    walls = config.version >= 1 and config.observation_mode == "table"
-    return NavObservationLayout(config.observation_mode, config.max_obstacles, config.num_rays, walls)
-
-
 def resolve_sensing(config: NavConfig, scene: NavScene | None) -> tuple[float, float]:
     """``(sensing_range, position_bound)`` for a fixed scene or for the random scenes of ``config``."""
     if scene is None:

@@ -15,13 +15,13 @@ from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
     check_random_scenes,
     check_scene,
     check_start,
-    make_layout,
     resolve_sensing,
     validate_scene_kwargs,
 )

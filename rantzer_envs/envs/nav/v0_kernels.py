@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.layout import NavObservationLayout
-from rantzer_envs.world.contact import _CANDIDATE_FLOOR, _CANDIDATE_SLACK, disc_contacts, wall_contacts
+from rantzer_envs.world.contact import _CANDIDATE_FLOOR, _CANDIDATE_SLACK, disc_contacts, offsets, wall_contacts
 from rantzer_envs.world.row_sort import nearest_first
 from rantzer_envs.world.walls import wall_clearance
 
@@ -53,9 +53,7 @@ class Relative(NamedTuple):
 
 def relative(q: FloatArray, obstacles: Obstacles) -> Relative:
     """:class:`Relative` geometry of robots at ``q`` ``(B, 2)``."""
-    ox = obstacles.cx - q[:, 0]
-    oy = obstacles.cy - q[:, 1]
-    return Relative(ox, oy, ox * ox + oy * oy)
+    return Relative(*offsets(q, obstacles.cx, obstacles.cy))
 
 
 def sweep_fraction(q: FloatArray, delta: FloatArray, obstacles: Obstacles, rel: Relative | None = None) -> FloatArray:
@@ -110,9 +108,7 @@ def clearance(q: FloatArray, obstacles: Obstacles) -> FloatArray:
     x = q[:, 0]
     y = q[:, 1]
     wall = wall_clearance(x, y, ob.lo[:, 0], ob.lo[:, 1], ob.hi[:, 0], ob.hi[:, 1], ob.rho, np)
-    ox = ob.cx - x
-    oy = ob.cy - y
-    surface = np.where(ob.mask, np.sqrt(ox * ox + oy * oy) - ob.radius, np.inf)
+    surface = np.where(ob.mask, np.sqrt(offsets(q, ob.cx, ob.cy)[2]) - ob.radius, np.inf)
     return np.minimum(wall, surface.min(axis=0, initial=np.inf))
 
 

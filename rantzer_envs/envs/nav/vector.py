@@ -29,12 +29,12 @@ from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.layout_stock import LayoutStock
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.scene_checks import (
     check_random_scenes,
-    make_layout,
     resolve_sensing,
     validate_scene_kwargs,
 )

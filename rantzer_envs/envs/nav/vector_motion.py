@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.v0_kernels import Obstacles, Relative, Sensed, overlaps, relative, sense, sweep_fraction
 from rantzer_envs.envs.nav.vector_rows import NavRows
-from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
+from rantzer_envs.world.contact import geometry, offsets, sweep_geometry, update_geometry
 from rantzer_envs.world.lidar import lidar
 from rantzer_envs.world.sensing import sense_geometry
 from rantzer_envs.world.walls import wall_clearance, wall_rows
@@ -70,11 +70,8 @@ class NavMotion(NavRows):
         if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead
             rows = np.flatnonzero(resetting)
             self._reset_rows(rows)
-            ox = ob.cx[:, rows] - new[rows, 0]
-            oy = ob.cy[:, rows] - new[rows, 1]
-            rel.ox[:, rows] = ox
-            rel.oy[:, rows] = oy
-            rel.d2[:, rows] = ox * ox + oy * oy
+            for whole, part in zip(rel, offsets(new[rows], ob.cx[:, rows], ob.cy[:, rows])):
+                whole[:, rows] = part
         self._rel = rel
         return new, collided, resetting, self._sense(new, rel)
 
