@@ -196,3 +196,50 @@ def test_slot_candidates_follow_the_robots_as_gather_slots(monkeypatch: pytest.M
         else:
             slots.update(q)
         check()
+
+
+@given(
+    n=st.integers(0, 120),
+    half=st.floats(0.5, 20.0),
+    reach=st.floats(0.05, 3.0),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_close_pairs_are_the_brute_force_pairs_in_lexicographic_order(
+    n: int, half: float, reach: float, seed: int
+) -> None:
+    """The formation's broad phase: exactly the pairs i < j with |p_i - p_j|^2 <= reach^2 (duplicates of a
+    point included), sorted, from the grid."""
+    from rantzer_envs.scenes.spatial import close_pairs
+
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-half, half, (n, 2))
+    if n > 3:
+        p[1] = p[0]  # coincident points are a pair at any reach
+    got = close_pairs(p, reach)
+    i, j = np.triu_indices(n, 1)
+    d = p[i] - p[j]
+    keep = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= reach * reach
+    want = np.stack([i[keep], j[keep]], axis=1).astype(np.int64)
+    assert got.dtype == np.int64 and got.shape == (want.shape[0], 2)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_disc_cell_table_lists_exactly_the_discs_within_the_limit_of_each_cell() -> None:
+    """The one grid construction: per cell the discs whose distance to the closed square is within the limit,
+    ascending, -1 padded, the last row empty; counts per row."""
+    from rantzer_envs.scenes.spatial import disc_cell_table
+
+    rng = np.random.default_rng(11)
+    c = rng.uniform(0.0, 10.0, (60, 2))
+    limit = rng.uniform(0.1, 1.5, 60)
+    origin, cell, shape = np.array([0.0, 0.0]), 0.7, (15, 15)
+    table, counts = disc_cell_table(c, limit, limit, origin, cell, shape)
+    assert table.shape[0] == 15 * 15 + 1 and counts.shape == (15 * 15 + 1,) and counts[-1] == 0
+    for ix in range(15):
+        for iy in range(15):
+            lo = origin + cell * np.array([ix, iy])
+            gap = np.maximum(np.maximum(lo - c, c - lo - cell), 0.0)
+            want = np.flatnonzero((gap * gap).sum(axis=1) <= limit * limit)
+            row = table[ix * 15 + iy]
+            np.testing.assert_array_equal(row[row >= 0], want)
+            assert counts[ix * 15 + iy] == want.size and np.all(row[want.size :] == -1)
