@@ -11,6 +11,8 @@ import numpy as np
 
 from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
 from rantzer_envs.scenes.model import NavScene, Point, as_point
+from rantzer_envs.world.scalar import SCALAR
+from rantzer_envs.world.walls import wall_clearance
 
 Arena = tuple[Point, Point]
 
@@ -75,7 +77,8 @@ def check_scene(scene: NavScene, config: NavConfig, sensing_range: float, positi
 def start_clearance(x: float, y: float, scene: NavScene, arena: Arena) -> float:
     """Distance from the robot disc at ``(x, y)`` to the nearest obstacle or wall (``<= 0``: overlapping)."""
     rho = scene.robot_radius
-    clear = min(x - arena[0][0], arena[1][0] - x, y - arena[0][1], arena[1][1] - y) - rho
+    (x0, y0), (x1, y1) = arena
+    clear = wall_clearance(x, y, x0, y0, x1, y1, rho, SCALAR)
     if scene.obstacles:
         c = scene.centers
         surface = np.sqrt((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2) - scene.inflated_radii
