@@ -116,7 +116,7 @@ def sweep_rows(
         aas[i] = a
         reaches[i] = reach
         alphas[i] = 1.0
-    # kernels.sweep_geometry / disc_contacts from the geometry at q: slot by slot, branch-free along the rows
+    # contact.sweep_geometry / disc_contacts from the geometry at q: slot by slot, branch-free along the rows
     for j in range(c):
         for i in range(n):
             ox, oy, d2 = _offset(cx[j, i], cy[j, i], xs[i], ys[i])
@@ -136,7 +136,7 @@ def sweep_rows(
         dx = dxs[i]
         dy = dys[i]
         alpha = alphas[i]
-        # kernels.wall_contacts
+        # contact.wall_contacts
         if dx > 0.0:
             alpha = min(alpha, (inner_hi[i, 0] - x) / dx)
         elif dx < 0.0:
@@ -229,7 +229,7 @@ def sense_rows(
         nearest[i] = np.inf
         count[i] = 0
         stayed[i] = False
-    # kernels.geometry: the surface distances, slot by slot, branch-free along the rows
+    # contact.geometry: the surface distances, slot by slot, branch-free along the rows
     for j in range(c):
         for i in range(n):
             d2 = _offset(cx[j, i], cy[j, i], xs[i], ys[i])[2]
@@ -307,7 +307,7 @@ def _active(ox: float, oy: float, r: float, d: float) -> bool:
 @_inline
 def _segment(u: float, v: float, sensing_range: float, rho: float) -> tuple[float, float, float]:
     """One wall row ``(u, v, 1)`` if the robot disc is within range of the wall's nearest point ``(u, v)``
-    away, else zeros (sensing.wall_rows outside the arena)."""
+    away, else zeros (walls.wall_rows outside the arena)."""
     if math.sqrt(u * u + v * v) - rho <= sensing_range:
         return u, v, 1.0
     return 0.0, 0.0, 0.0
@@ -317,7 +317,7 @@ def _segment(u: float, v: float, sensing_range: float, rho: float) -> tuple[floa
 def _wall_rows(
     x: float, y: float, x0: float, y0: float, x1: float, y1: float, sensing_range: float, rho: float
 ) -> tuple[float, float, float, float, float, float, float, float, float, float, float, float]:
-    """sensing.wall_rows of a robot at ``(x, y)`` in the arena ``[x0, x1] x [y0, y1]``: ``(dx, dy, valid)`` of
+    """walls.wall_rows of a robot at ``(x, y)`` in the arena ``[x0, x1] x [y0, y1]``: ``(dx, dy, valid)`` of
     ``x = x0, x = x1, y = y0, y = y1`` (scalars only: helpers that take arrays cost a reference count)."""
     ax = x0 - x
     ay = y0 - y
@@ -331,7 +331,7 @@ def _wall_rows(
         u2, v2, m2 = _segment(px, ay, sensing_range, rho)
         u3, v3, m3 = _segment(px, by, sensing_range, rho)
         return u0, v0, m0, u1, v1, m1, u2, v2, m2, u3, v3, m3
-    # inside: each wall straight across (sensing.wall_rows)
+    # inside: each wall straight across (walls.wall_rows)
     k0 = abs(ax) - rho <= sensing_range
     k1 = abs(bx) - rho <= sensing_range
     k2 = abs(ay) - rho <= sensing_range
