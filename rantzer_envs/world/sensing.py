@@ -26,8 +26,7 @@ from numpy.typing import NDArray
 
 from rantzer_envs.validation import as_int
 from rantzer_envs.world.row_sort import first_columns
-from rantzer_envs.world.scalar import SCALAR
-from rantzer_envs.world.walls import wall_clearance, wall_rows_xy
+from rantzer_envs.world.walls import sense_walls_xy
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -286,8 +285,11 @@ def sense_local_xy(
     :data:`~rantzer_envs.envs.nav.layout.OBSTACLE_COLUMNS` and ``WALL_COLUMNS``). Returns the count in
     range before truncation and the clearance ``min(wall clearance, nearest surface, sensing_range)``
     (:func:`~rantzer_envs.world.walls.wall_clearance` of the robot disc). The single env's step: one
-    call instead of three, which is most of what it costs.
+    call instead of three, which is most of what it costs; so the wall clearance and the wall rows of a robot
+    inside the arena are inlined here (a call costs as much as either: the scalar twins of
+    :mod:`~rantzer_envs.world.walls`, kept equal to them by ``tests/envs/test_nav_sensing.py``).
     """
+    sqrt = math.sqrt
     rows, count = _nearest_rows(x, y, obstacles, k, sensing_range, d)
     clear = sensing_range
     if count:
@@ -297,10 +299,44 @@ def sense_local_xy(
             buf += (ox, oy, r, 1.0)
     buf += _ZERO_ROWS[k - len(rows)] if k - len(rows) < len(_ZERO_ROWS) else [0.0] * (4 * (k - len(rows)))
     (x0, y0), (x1, y1) = arena
-    wall = wall_clearance(x, y, x0, y0, x1, y1, robot_radius, SCALAR)
+    a = x0 - x
+    b = x1 - x
+    c = y0 - y
+    e = y1 - y
+    # the wall clearance min(x - x0, x1 - x, y - y0, y1 - y) - rho (negation is exact)
+    wall = -a
+    if b < wall:
+        wall = b
+    if -c < wall:
+        wall = -c
+    if e < wall:
+        wall = e
+    wall -= robot_radius
     if wall < clear:
         clear = wall
-    buf += wall_rows_xy(x, y, arena, sensing_range, robot_radius)
+    if a <= 0.0 <= b and c <= 0.0 <= e:  # inside the arena: each wall straight across (sqrt(a * a + 0 * 0))
+        m0 = sqrt(a * a) - robot_radius <= sensing_range
+        m1 = sqrt(b * b) - robot_radius <= sensing_range
+        m2 = sqrt(c * c) - robot_radius <= sensing_range
+        m3 = sqrt(e * e) - robot_radius <= sensing_range
+        buf += (
+            a if m0 else 0.0,
+            0.0,
+            1.0 if m0 else 0.0,
+            b if m1 else 0.0,
+            0.0,
+            1.0 if m1 else 0.0,
+            0.0,
+            c if m2 else 0.0,
+            1.0 if m2 else 0.0,
+            0.0,
+            e if m3 else 0.0,
+            1.0 if m3 else 0.0,
+        )
+    else:
+        w, m = sense_walls_xy(x, y, arena, sensing_range, robot_radius)
+        for i in range(4):
+            buf += (w[2 * i], w[2 * i + 1], 1.0 if m[i] else 0.0)
     return count, clear
 
 

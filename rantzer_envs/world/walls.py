@@ -103,37 +103,6 @@ def wall_rows(
     return rows
 
 
-def wall_rows_xy(x: float, y: float, arena: Arena, sensing_range: float, robot_radius: float) -> list[float]:
-    """:func:`wall_rows` of one robot on plain floats: ``[dx0, dy0, valid0, ..., dx3, dy3, valid3]``."""
-    (x0, y0), (x1, y1) = arena
-    a = x0 - x
-    b = x1 - x
-    c = y0 - y
-    e = y1 - y
-    if a <= 0.0 <= b and c <= 0.0 <= e:  # inside the arena: each wall straight across (sqrt(a * a + 0 * 0))
-        sqrt = math.sqrt
-        m0 = sqrt(a * a) - robot_radius <= sensing_range
-        m1 = sqrt(b * b) - robot_radius <= sensing_range
-        m2 = sqrt(c * c) - robot_radius <= sensing_range
-        m3 = sqrt(e * e) - robot_radius <= sensing_range
-        return [
-            a if m0 else 0.0,
-            0.0,
-            1.0 if m0 else 0.0,
-            b if m1 else 0.0,
-            0.0,
-            1.0 if m1 else 0.0,
-            0.0,
-            c if m2 else 0.0,
-            1.0 if m2 else 0.0,
-            0.0,
-            e if m3 else 0.0,
-            1.0 if m3 else 0.0,
-        ]
-    w, m = sense_walls_xy(x, y, arena, sensing_range, robot_radius)
-    return [w[0], w[1], float(m[0]), w[2], w[3], float(m[1]), w[4], w[5], float(m[2]), w[6], w[7], float(m[3])]
-
-
 def sense_walls_xy(
     x: float, y: float, arena: Arena | None, sensing_range: float, robot_radius: float = 0.0
 ) -> tuple[list[float], list[bool]]:
