@@ -10,8 +10,9 @@ import math
 import numpy as np
 
 from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
-from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.scenes.model import NavScene, Point, as_point
+from rantzer_envs.world.scalar import SCALAR
+from rantzer_envs.world.walls import wall_clearance
 
 Arena = tuple[Point, Point]
 
@@ -76,7 +77,8 @@ def check_scene(scene: NavScene, config: NavConfig, sensing_range: float, positi
 def start_clearance(x: float, y: float, scene: NavScene, arena: Arena) -> float:
     """Distance from the robot disc at ``(x, y)`` to the nearest obstacle or wall (``<= 0``: overlapping)."""
     rho = scene.robot_radius
-    clear = min(x - arena[0][0], arena[1][0] - x, y - arena[0][1], arena[1][1] - y) - rho
+    (x0, y0), (x1, y1) = arena
+    clear = wall_clearance(x, y, x0, y0, x1, y1, rho, SCALAR)
     if scene.obstacles:
         c = scene.centers
         surface = np.sqrt((c[:, 0] - x) ** 2 + (c[:, 1] - y) ** 2) - scene.inflated_radii
@@ -157,12 +159,6 @@ def _crossings(ci: np.ndarray, zi: float, cj: np.ndarray, zj: float) -> list[np.
 
 
 # -- env construction shared by the single and the batched env ---------------------------------------------
-def make_layout(config: NavConfig) -> NavObservationLayout:
-    """The observation layout of a config: version 1 table mode has the wall rows."""
-    walls = config.version >= 1 and config.observation_mode == "table"
-    return NavObservationLayout(config.observation_mode, config.max_obstacles, config.num_rays, walls)
-
-
 def resolve_sensing(config: NavConfig, scene: NavScene | None) -> tuple[float, float]:
     """``(sensing_range, position_bound)`` for a fixed scene or for the random scenes of ``config``."""
     if scene is None:
