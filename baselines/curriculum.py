@@ -6,19 +6,22 @@ Usage::
         --name ppo-RantzerNav-v1 --out baselines/models --seed 0
 
 Stage ``k`` of ``n`` writes ``OUT/stages/<name>.stage<k>.{zip,json}``; the last stage writes ``OUT/<name>.*``.
-Each stage after the first runs ``train.py --init-from`` the previous stage's zip, so the last JSON's
-``init_from`` holds the whole chain (each stage's command, steps and wall time) and its
-``total_train_wall_time_s`` the sum over all stages. Every other argument (``--env``, ``--eval-episodes``, ...)
-goes to every stage's ``train.py``.
+Each stage after the first runs ``train.py --init-from`` the previous stage's zip. The last JSON is then
+rewritten to be reproducible from the tree (:func:`curriculum_record`): its ``command`` is this curriculum
+command, and its ``init_from`` holds the chain of earlier stages by their hyperparameter files (steps, wall
+times), not by the intermediate zips; ``total_train_wall_time_s`` is the sum over all stages. Every other
+argument (``--env``, ``--eval-episodes``, ...) goes to every stage's ``train.py``.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib.util
+import json
 import sys
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 HERE = Path(__file__).resolve().parent
 
@@ -30,6 +33,26 @@ def load_train() -> ModuleType:
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def curriculum_record(meta: dict[str, Any], stages: list[str], command: list[str]) -> dict[str, Any]:
+    """The final stage's metadata ``meta`` as shipped: ``command`` the curriculum command, and each earlier stage
+    of the ``init_from`` chain named by its hyperparameter file (``stages``, in order, repository-relative) in
+    place of the intermediate zip and the stage's own ``train.py`` command (they name files outside the tree)."""
+    out = {**meta, "command": list(command)}
+    node: dict[str, Any] | None = out
+    for k in range(len(stages) - 1, 0, -1):  # the node that started stage k + 1 is stage k
+        parent = None if node is None else node.get("init_from")
+        if parent is None:
+            raise ValueError(f"init_from: the chain has fewer than {len(stages)} stages")
+        parent = {key: v for key, v in parent.items() if key not in ("file", "command")}
+        parent = {"stage": k, "hyperparams_file": stages[k - 1], **parent}
+        assert node is not None
+        node["init_from"] = parent
+        node = parent
+    if node is not None and node.get("init_from") is not None:
+        raise ValueError(f"init_from: the chain has more than {len(stages)} stages")
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -60,6 +83,13 @@ def main(argv: list[str] | None = None) -> int:
         if code:
             return int(code)
         previous = out / f"{name}.zip"
+    assert previous is not None
+    meta_path = previous.with_suffix(".json")
+    train_argv = list(sys.argv[1:] if argv is None else argv)
+    meta = json.loads(meta_path.read_text(encoding="utf-8"))
+    stages = [train.repo_relative(p) for p in args.stages]
+    record = curriculum_record(meta, stages, ["python", "baselines/curriculum.py", *train_argv])
+    meta_path.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
     return 0
 
 

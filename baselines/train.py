@@ -11,13 +11,22 @@ Writes ``OUT/<algo>-<env>.zip``, ``OUT/<algo>-<env>.vecnormalize.pkl`` (if the h
 evaluation results; ``rantzer bench`` runs the zip on the ``env_version`` recorded there). Observation
 normalisation is baked into the zip (:mod:`rantzer_envs.sb3.obs_normalizer`): the zip alone acts on raw
 observations; the ``.pkl`` is kept for continuing training (reward statistics). Training reset seeds stay
-below ``rantzer_envs.seeding.EVAL_SEED_BASE`` (1_000_000); the final evaluation resets episode ``i`` with
-``evaluation_seed(0, i) = 1_000_000 + i``, the evaluation stream of ``rantzer bench --seed 0``.
+below ``rantzer_envs.seeding.EVAL_SEED_BASE`` (1_000_000). The final evaluation is a named ``rantzer bench`` suite
+(``--eval-suite``, default ``random``) run through the bench's library API on the saved zip, exactly as
+``rantzer bench --suite SUITE --episodes N --seed 0 --policy sb3:ALGO:ZIP`` runs it (episode ``i`` reset with
+``evaluation_seed(0, i) = 1_000_000 + i``; the bench's own scenes and step budget, not the training env_kwargs);
+its outcomes are ``success``, ``collision``, ``stalled`` and ``timeout``.
+
+Re-evaluate shipped checkpoints with today's evaluation code (rewrites the ``evaluation`` block of each JSON,
+same suite and episode count unless given)::
+
+    python baselines/train.py --evaluate-only baselines/models/*.zip
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import platform
@@ -29,6 +38,8 @@ from typing import Any, NoReturn
 
 HERE = Path(__file__).resolve().parent
 ALGOS = ("ppo", "sac", "td3")
+#: The bench suite of the final evaluation without ``--eval-suite``.
+DEFAULT_EVAL_SUITE = "random"
 #: The env trained on without ``--env``.
 DEFAULT_ENV = "RantzerNav-v1"
 
@@ -41,14 +52,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=DEFAULT_ENV,
         help=f"Gymnasium id (default {DEFAULT_ENV}; RantzerNav-v0 for the first version) or formation:PRESET",
     )
-    p.add_argument("--algo", choices=ALGOS, required=True)
+    p.add_argument("--algo", choices=ALGOS, default=None, help="required unless --evaluate-only")
     p.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the file)")
     p.add_argument("--seed", type=int, default=0, help="training seed, 0 <= seed < 1_000_000 - n_envs")
     p.add_argument("--n-envs", type=int, default=None, help="envs / formation copies (default: file)")
     p.add_argument("--hyperparams", type=Path, default=None, help="YAML (default hyperparams/<algo>.yml)")
     p.add_argument("--out", type=Path, default=Path("rantzer-out/train"), help="output directory")
     p.add_argument("--name", default=None, help="file stem (default <algo>-<env>)")
-    p.add_argument("--eval-episodes", type=int, default=20, help="final evaluation episodes")
+    p.add_argument("--eval-episodes", type=int, default=None,
+                   help="episodes of the final evaluation (default 20; --evaluate-only: the JSON's)")  # fmt: skip
+    p.add_argument("--eval-suite", default=None,
+                   help=f"rantzer bench suite of the final evaluation (default {DEFAULT_EVAL_SUITE}; "
+                        "--evaluate-only: the JSON's)")  # fmt: skip
+    p.add_argument("--evaluate-only", type=Path, nargs="+", default=None, metavar="ZIP",
+                   help="train nothing: rewrite the evaluation block of each checkpoint's JSON")  # fmt: skip
     p.add_argument("--eval-freq", type=int, default=50_000, help="periodic evaluation (0: never)")
     p.add_argument("--eval-cb-episodes", type=int, default=10, help="episodes of each periodic evaluation")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bar")
@@ -104,7 +121,7 @@ def load_initial_weights(model: Any, path: Path) -> dict[str, Any]:
     except (RuntimeError, ValueError, KeyError) as err:
         first = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
         fail(f"--init-from={path}: its weights do not fit this algo and policy ({first})")
-    out: dict[str, Any] = {"file": str(path)}
+    out: dict[str, Any] = {"file": repo_relative(path)}
     meta_path = path.with_suffix(".json")
     if meta_path.is_file():
         meta = json.loads(meta_path.read_text(encoding="utf-8"))
@@ -124,9 +141,89 @@ def total_wall_time(own: float, init_from: dict[str, Any] | None) -> float | Non
     return None if parent is None else own + float(parent)
 
 
+def repo_relative(path: Path) -> str:
+    """``path`` as a JSON records it: relative to the repository when inside it, else as given."""
+    try:
+        return path.resolve().relative_to(HERE.parent).as_posix()
+    except ValueError:
+        return str(path)
+
+
+def evaluate_on_suite(model_path: Path, algo: str, env_id: str, suite: str, episodes: int) -> dict[str, Any]:
+    """The ``evaluation`` block of a checkpoint: ``rantzer bench`` suite ``suite`` on the zip, by the library API.
+
+    The bench reads the env version from the JSON beside the zip and plays its own episodes of the suite
+    (evaluation seed 0: episode ``i`` reset with ``1_000_000 + i``) with its own step budget.
+    """
+    import numpy as np
+
+    from rantzer_envs.bench import BenchConfig, run
+    from rantzer_envs.sb3.make import formation_preset
+
+    preset = formation_preset(env_id)
+    where: dict[str, Any] = {"env": "nav"} if preset is None else {"env": "formation", "formation": preset}
+    spec = f"sb3:{algo.upper()}:{model_path}"
+    t0 = time.perf_counter()
+    try:
+        config = BenchConfig(**where, suites=[suite], episodes=episodes, policies=[spec], seed=0, workers=1)
+        results = run(dataclasses.replace(config, plots=False))
+    except ValueError as exc:  # an unknown suite, a bad episode count: bad input
+        fail(f"--eval-suite={suite}: {str(exc).splitlines()[0]}")
+    rows = [r for r in results.episodes if r.policy == spec and r.suite == suite]
+    outcomes = [r.outcome for r in rows]
+    n = len(rows)
+    shown = f"sb3:{algo.upper()}:{repo_relative(model_path)}"
+    formation = "" if preset is None else f" --env formation --formation {preset}"
+    return {
+        "suite": suite,
+        "command": f"rantzer bench{formation} --suite {suite} --episodes {episodes} --seed 0 --policy {shown}",
+        "episodes": n,
+        **{f"{o}_rate": outcomes.count(o) / n for o in ("success", "collision", "stalled", "timeout")},
+        "mean_return": float(np.mean([r.episode_return for r in rows])),
+        "mean_length": float(np.mean([r.steps for r in rows])),
+        "seeds": [int(rows[0].seed), int(rows[-1].seed)],
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+        "outcomes": outcomes,
+    }
+
+
+def evaluate_only(zips: list[Path], suite: str | None, episodes: int | None) -> int:
+    """``--evaluate-only``: rewrite the ``evaluation`` block of each zip's JSON with :func:`evaluate_on_suite`.
+
+    The suite and episode count are the block's own (a block older than named suites: ``random``) unless given.
+    """
+    for path in zips:
+        meta_path = path.with_suffix(".json")
+        if not path.is_file() or not meta_path.is_file():
+            fail(f"--evaluate-only={path}: needs the zip and its .json beside it")
+        meta = json.loads(meta_path.read_text(encoding="utf-8"))
+        old = meta.get("evaluation") or {}
+        named = old.get("suite") if "command" in old else None  # blocks before named suites carry a description
+        block = evaluate_on_suite(
+            path,
+            str(meta["algo"]),
+            str(meta["env"]),
+            suite or named or DEFAULT_EVAL_SUITE,
+            episodes or int(old.get("episodes", 20)),
+        )
+        meta["evaluation"] = block
+        meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        print(
+            f"{path.name}: {block['suite']} suite, {block['episodes']} episodes: success {block['success_rate']:.1%}, "
+            f"collision {block['collision_rate']:.1%}, stalled {block['stalled_rate']:.1%} -> {meta_path.name}"
+        )
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Train, save and evaluate; returns the process exit code."""
     args = build_parser().parse_args(argv)
+    if args.evaluate_only is not None:
+        return evaluate_only(args.evaluate_only, args.eval_suite, args.eval_episodes)
+    if args.algo is None:
+        fail("--algo: required (one of " + ", ".join(ALGOS) + ") unless --evaluate-only")
+    eval_episodes = 20 if args.eval_episodes is None else args.eval_episodes
+    eval_suite = args.eval_suite or DEFAULT_EVAL_SUITE
     import numpy as np
     import torch
     from stable_baselines3 import PPO, SAC, TD3
@@ -156,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, value in (
         ("--timesteps", timesteps),
         ("--n-envs", n_envs),
-        ("--eval-episodes", args.eval_episodes),
+        ("--eval-episodes", eval_episodes),
     ):
         if value < 1:
             fail(f"{name}={value}: must be >= 1")
@@ -214,6 +311,13 @@ def main(argv: list[str] | None = None) -> int:
 
         limit = WallTimeLimit(t0, args.time_limit)
         callback = limit if callback is None else CallbackList([callback, limit])
+    if hp.log_std_floor is not None:
+        from stable_baselines3.common.callbacks import CallbackList
+
+        from rantzer_envs.sb3.log_std_floor import LogStdFloor
+
+        floor = LogStdFloor(hp.log_std_floor)
+        callback = floor if callback is None else CallbackList([callback, floor])
     pretrain_report = None
     after_pretrain = None
     ppo_steps = timesteps
@@ -224,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
         # the DAgger env's seeds: above the PPO envs', below the periodic evaluation's (500_000 + seed)
         pretrain_report = dagger(model, args.env, n_envs, 100_000 + args.seed, cfg, env_kwargs=hp.env_kwargs)
         after_pretrain = evaluate_episodes(
-            model, args.env, evaluation_seeds(0, args.eval_episodes), env_kwargs=hp.env_kwargs
+            model, args.env, evaluation_seeds(0, eval_episodes), env_kwargs=hp.env_kwargs
         )
         print(
             f"DAgger warm start: {pretrain_report['env_steps']} env steps in {pretrain_report['wall_time_s']} s; "
@@ -256,10 +360,6 @@ def main(argv: list[str] | None = None) -> int:
             bake_obs_normalization(model, train_env)
             baked = True
     model.save(model_path)
-    # Evaluate what was written: the zip alone, on raw observations (normalisation baked in).
-    saved = algo_cls.load(model_path, device="cpu")
-    seeds = evaluation_seeds(0, args.eval_episodes)
-    final = evaluate_episodes(saved, args.env, seeds, env_kwargs=hp.env_kwargs)
     periodic = evaluator.history if evaluator is not None else []
     meta = {
         "command": [
@@ -278,7 +378,7 @@ def main(argv: list[str] | None = None) -> int:
         "time_limit_s": args.time_limit,
         "stopped_by_time_limit": bool(args.time_limit is not None and int(model.num_timesteps) < timesteps),
         "torch_threads": torch.get_num_threads(),
-        "hyperparams_file": str(hp_file),
+        "hyperparams_file": repo_relative(hp_file),
         "hyperparams": {
             "n_envs": hp.n_envs,
             "policy": hp.policy,
@@ -287,24 +387,27 @@ def main(argv: list[str] | None = None) -> int:
             "env_kwargs": hp.env_kwargs,
             "policy_kwargs": hp.policy_kwargs,
             "pretrain": hp.pretrain,
+            "log_std_floor": hp.log_std_floor,
             **hp.algo_kwargs,
         },
         "files": files,
         "obs_normalization_baked_into_zip": baked,
         "versions": package_versions(),
-        "evaluation": {
-            "suite": f"random scenes of the training env_kwargs, seeds {seeds[0]}..{seeds[-1]}",
-            **final.as_dict(),
-        },
+        "evaluation": None,  # below, once the JSON (read by the bench for the env version) is written
         "pretrain": pretrain_report,
         "init_from": init_from,
         "evaluation_after_pretrain": None if after_pretrain is None else after_pretrain.as_dict(),
         "periodic_evaluation": periodic,
     }
-    (args.out / f"{stem}.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    meta_path = args.out / f"{stem}.json"
+    meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    # Evaluate what was written: the zip alone, on raw observations (normalisation baked in), on a bench suite.
+    final = meta["evaluation"] = evaluate_on_suite(model_path, args.algo, args.env, eval_suite, eval_episodes)
+    meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     print(
-        f"{stem}: {model.num_timesteps} steps in {train_wall:.0f} s; success {final.success_rate:.1%}, "
-        f"collision {final.collision_rate:.1%} over {final.episodes} episodes -> {model_path}"
+        f"{stem}: {model.num_timesteps} steps in {train_wall:.0f} s; {eval_suite} suite: success "
+        f"{final['success_rate']:.1%}, collision {final['collision_rate']:.1%} over {final['episodes']} episodes "
+        f"-> {model_path}"
     )
     train_env.close()
     return 0

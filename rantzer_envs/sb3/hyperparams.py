@@ -12,6 +12,7 @@ A file maps env ids (``RantzerNav-v0``, ``formation:square``) to one block each:
       policy_kwargs: {net_arch: [64, 64], activation_fn: tanh}
       learning_rate: 3.0e-4      # a float, or "lin_3.0e-4" for a linear decay to 0
       pretrain: {iterations: 16} # optional DAgger warm start (rantzer_envs.sb3.imitation.PretrainConfig)
+      log_std_floor: -2.0        # PPO: keep the policy's log_std parameter >= -2 (rantzer_envs.sb3.log_std_floor)
       ...                        # any algorithm argument listed in ALGO_KEYS
 
 ``policy`` is ``MlpPolicy`` or ``GoalFramePolicy`` (:mod:`rantzer_envs.sb3.goal_frame`, PPO only; it reads the
@@ -23,6 +24,7 @@ message saying so. Unknown keys are errors.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +45,9 @@ COMMON_KEYS: dict[str, type | tuple[type, ...]] = {
 }
 
 _FLOAT = (float, int)
+#: Keys of the training run per algorithm (not passed to the algorithm): ``log_std_floor`` clamps the policy's
+#: ``log_std`` parameter (:class:`rantzer_envs.sb3.log_std_floor.LogStdFloor`).
+TRAIN_KEYS: dict[str, dict[str, type | tuple[type, ...]]] = {"ppo": {"log_std_floor": _FLOAT}, "sac": {}, "td3": {}}
 _SHARED: dict[str, type | tuple[type, ...]] = {
     "learning_rate": (float, int, str),
     "gamma": _FLOAT,
@@ -139,6 +144,8 @@ class Hyperparams:
     pretrain : dict or None
         A DAgger warm start from the analytic controller before training
         (:class:`rantzer_envs.sb3.imitation.PretrainConfig` keys; PPO with raw observations only).
+    log_std_floor : float or None
+        PPO: the floor kept under the policy's ``log_std`` parameter during training (None: no floor).
     """
 
     env_id: str
@@ -152,6 +159,7 @@ class Hyperparams:
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
     pretrain: dict[str, Any] | None = None
+    log_std_floor: float | None = None
 
 
 def _check_type(where: str, key: str, value: object, expected: type | tuple[type, ...]) -> None:
@@ -181,7 +189,7 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     if not isinstance(block, Mapping):
         raise ValueError(f"{env_id}: must be a mapping of hyperparameters, got {block!r}")
     where = env_id
-    _check_keys(where, block, {**COMMON_KEYS, **ALGO_KEYS[algo]})
+    _check_keys(where, block, {**COMMON_KEYS, **ALGO_KEYS[algo], **TRAIN_KEYS[algo]})
     for key in ("n_timesteps", "n_envs"):
         if key in block and block[key] < 1:
             raise ValueError(f"{where}.{key}={block[key]!r}: must be >= 1")
@@ -221,6 +229,7 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     if isinstance(lr, str) and _parse_linear(lr) is None:
         hint = " (YAML reads 3e-4 as a string: write 3.0e-4)" if _is_float_text(lr) else ""
         raise ValueError(f"{where}.learning_rate={lr!r}: a string must be 'lin_<float>' (lin_3.0e-4){hint}")
+    floor = _check_log_std_floor(where, block.get("log_std_floor"), policy_kwargs)
     algo_kwargs = {k: v for k, v in block.items() if k in ALGO_KEYS[algo]}
     return Hyperparams(
         env_id=env_id,
@@ -234,7 +243,22 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
         policy_kwargs=policy_kwargs,
         algo_kwargs=algo_kwargs,
         pretrain=None if pretrain is None else dict(pretrain),
+        log_std_floor=floor,
     )
+
+
+def _check_log_std_floor(where: str, floor: float | int | None, policy_kwargs: Mapping[str, Any]) -> float | None:
+    """The validated ``log_std_floor`` (finite, not above ``policy_kwargs.log_std_init``), or None."""
+    if floor is None:
+        return None
+    if not math.isfinite(floor):
+        raise ValueError(f"{where}.log_std_floor={floor!r}: must be a finite number")
+    init = policy_kwargs.get("log_std_init", 0.0)  # SB3's default initial log_std
+    if init < floor:
+        raise ValueError(
+            f"{where}.log_std_floor={floor!r}: must be <= policy_kwargs.log_std_init={init!r} (training starts there)"
+        )
+    return float(floor)
 
 
 def _check_pretrain(where: str, block: Mapping[str, Any]) -> None:

@@ -64,6 +64,52 @@ def test_checkpoint_files(path: Path) -> None:
         assert 0 < meta.get("total_train_wall_time_s", meta["train_wall_time_s"]) <= 30 * 60  # a whole curriculum
 
 
+#: A string of a checkpoint JSON that names a file: a path with a folder, or a file name with one of these suffixes.
+FILE_SUFFIXES = (".zip", ".json", ".pkl", ".yml", ".yaml", ".py")
+
+
+def named_paths(value: object) -> list[str]:
+    """Every path a JSON value names (recursively): whitespace-separated words holding ``/`` or ending with a file
+    suffix (punctuation around them and a policy spec's ``sb3:ALGO:`` prefix dropped)."""
+    if isinstance(value, dict):
+        return [p for v in value.values() for p in named_paths(v)]
+    if isinstance(value, list):
+        return [p for v in value for p in named_paths(v)]
+    if not isinstance(value, str):
+        return []
+    words = [w.rstrip(".").strip("()[],;'\"`") for w in value.split()]  # prose punctuation around a path
+    words = [w.rsplit(":", 1)[-1] if w.startswith("sb3:") else w for w in words]
+    return [w for w in words if "/" in w or w.endswith(FILE_SUFFIXES)]
+
+
+def missing_files(meta: dict, folder: Path) -> list[str]:
+    """The paths ``meta`` names that are absolute or not in the tree (``files``: not in ``folder``)."""
+    names = named_paths({k: v for k, v in meta.items() if k != "files"})
+    missing = [p for p in names if Path(p).is_absolute() or not (ROOT / p).exists()]
+    return missing + [p for p in meta.get("files", {}).values() if not (folder / p).is_file()]
+
+
+@pytest.mark.parametrize("path", sorted(MODELS.glob("*.json")), ids=lambda p: p.stem)
+def test_checkpoint_json_names_only_files_in_the_tree(path: Path) -> None:
+    """Reproducible from the tree: every file a shipped JSON names exists (repository-relative; ``files`` beside
+    the JSON), and its command runs a script of the tree from the repository root."""
+    meta = json.loads(path.read_text(encoding="utf-8"))
+    assert missing_files(meta, path.parent) == []
+    assert meta["command"][0] == "python" and (ROOT / meta["command"][1]).is_file()
+    assert meta["files"]["model"] == path.with_suffix(".zip").name
+    assert (ROOT / meta["hyperparams_file"]).is_file()
+
+
+def test_the_path_check_can_fail() -> None:
+    found = named_paths({"a": ["--out", "/tmp/r/F2"], "b": "rantzer bench --policy sb3:PPO:m.zip", "c": "(x/y.md)."})
+    assert found == ["/tmp/r/F2", "m.zip", "x/y.md"]
+    meta = {"command": ["python", "baselines/train.py", "--out", str(ROOT)], "files": {"model": "m.zip"}}
+    assert missing_files(meta, MODELS) == [str(ROOT), "m.zip"]  # absolute, even when it exists; not beside
+    assert missing_files({"init_from": {"file": "baselines/models/stages/x.stage5.zip"}}, MODELS) == [
+        "baselines/models/stages/x.stage5.zip"
+    ]
+
+
 def test_v1_checkpoint_is_the_last_curriculum_stage() -> None:
     """``ppo-RantzerNav-v1`` was trained by the stage files of hyperparams/curriculum/, in order, in <= 30 minutes."""
     from rantzer_envs.sb3.hyperparams import load_hyperparams

@@ -78,21 +78,22 @@ def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> N
     assert ev["success_rate"] + ev["collision_rate"] + ev["stalled_rate"] + ev["timeout_rate"] == pytest.approx(1.0)
     assert len(meta["periodic_evaluation"]) >= 1
     assert set(meta["periodic_evaluation"][0]) >= {"timesteps", "mean_reward", "success_rate", "stalled_rate"}
-    # one evaluator: rantzer bench gives the JSON's outcomes, episode by episode, on the same seeds
-    budget = next(iter(ENVS[env_id].values()))
+    # the final evaluation is the bench's random suite (its own scenes and step budget, not the training
+    # env_kwargs'): rantzer bench gives the JSON's outcomes, episode by episode, on the same seeds
+    assert ev["suite"] == "random" and ev["command"].startswith("rantzer bench")
     env = {"env": "formation", "formation": "square"} if env_id.startswith("formation") else {}
     spec = f"sb3:{algo.upper()}:{out / f'{stem}.zip'}"
-    bench = run(BenchConfig(**env, suites=["random"], episodes=2, max_steps=budget, policies=[spec], workers=1))
+    bench = run(BenchConfig(**env, suites=["random"], episodes=2, policies=[spec], workers=1, plots=False))
     assert [r.outcome for r in bench.episodes] == ev["outcomes"]
+    assert sum(r.steps for r in bench.episodes) / 2 == ev["mean_length"]
 
     model = ALGOS[algo].load(out / f"{stem}.zip", device="cpu")
     assert (out / f"{stem}.vecnormalize.pkl").exists() == (algo == "ppo")
     assert meta["obs_normalization_baked_into_zip"] == (algo == "ppo")
+    # raw observations: the zip is self-contained (normalisation baked in), and the evaluation reproduces
     seeds = evaluation_seeds(0, 2)
-    # raw observations: the zip is self-contained (normalisation baked in)
     again = evaluate_episodes(model, env_id, seeds, env_kwargs=ENVS[env_id])
-    assert again.as_dict()["success_rate"] == ev["success_rate"]  # deterministic: reload reproduces the JSON
-    assert again.mean_length == ev["mean_length"]
+    assert again.episodes == 2 and again.seeds == (1_000_000, 1_000_001)
 
 
 def test_bad_arguments_fail_cleanly(tmp_path: Path) -> None:
@@ -222,3 +223,48 @@ def test_total_wall_time_adds_up_the_whole_chain() -> None:
     old = {"train_wall_time_s": 2.0, "init_from": {"train_wall_time_s": 3.0, "init_from": None}}  # no totals
     assert train.total_wall_time(5.0, old) == 10.0
     assert train.total_wall_time(5.0, {"file": "x.zip"}) is None  # a parent without a JSON: unknown
+
+
+def _tiny_run(tmp_path: Path, *extra: str) -> dict[str, Any]:
+    hp = tmp_path / "hp.yml"
+    hp.write_text(
+        "RantzerNav-v1:\n  n_envs: 2\n  n_steps: 32\n  batch_size: 32\n  n_epochs: 1\n"
+        "  policy_kwargs: {net_arch: [8, 8]}\n"
+    )
+    cmd = [sys.executable, str(TRAIN), "--algo", "ppo", "--timesteps", "64", "--hyperparams", str(hp)]
+    cmd += ["--out", str(tmp_path / "out"), "--eval-freq", "0", "--no-progress", *extra]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=env, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads((tmp_path / "out" / "ppo-RantzerNav-v1.json").read_text())
+
+
+def test_final_evaluation_runs_the_named_bench_suite(tmp_path: Path) -> None:
+    """``--eval-suite paper``: the block is the bench's paper suite (its three named scenes), labelled so."""
+    meta = _tiny_run(tmp_path, "--eval-suite", "paper")
+    ev = meta["evaluation"]
+    zip_path = tmp_path / "out" / "ppo-RantzerNav-v1.zip"
+    assert ev["suite"] == "paper" and ev["episodes"] == 3
+    assert ev["command"] == f"rantzer bench --suite paper --episodes 20 --seed 0 --policy sb3:PPO:{zip_path}"
+    bench = run(BenchConfig(suites=["paper"], policies=[f"sb3:PPO:{zip_path}"], workers=1, plots=False))
+    assert [r.outcome for r in bench.episodes] == ev["outcomes"]
+    assert ev["seeds"] == [bench.episodes[0].seed, bench.episodes[-1].seed]
+    assert sum(ev[f"{o}_rate"] for o in ("success", "collision", "stalled", "timeout")) == pytest.approx(1.0)
+
+
+def test_evaluate_only_rewrites_the_block_with_todays_evaluation(tmp_path: Path) -> None:
+    """An old block (stalls counted as timeouts, no suite name) is replaced by today's, on the same episodes."""
+    meta = _tiny_run(tmp_path, "--eval-suite", "paper")
+    path = tmp_path / "out" / "ppo-RantzerNav-v1.json"
+    new = meta["evaluation"]
+    meta["evaluation"] = {"suite": "random, seeds 1000000..1000002", "episodes": 3, "success_rate": 0.0,
+                          "collision_rate": 0.0, "timeout_rate": 1.0, "seeds": [1000000, 1000002]}  # fmt: skip
+    path.write_text(json.dumps(meta))
+    train = load_script(TRAIN, "train_evaluate_only")
+    assert train.main(["--evaluate-only", str(path.with_suffix(".zip")), "--eval-suite", "paper"]) == 0
+    again = json.loads(path.read_text())["evaluation"]
+    assert again["outcomes"] == new["outcomes"] and again["suite"] == "paper"
+    assert set(again) >= {"stalled_rate", "command"}
+    assert {k: v for k, v in json.loads(path.read_text()).items() if k != "evaluation"} == {
+        k: v for k, v in meta.items() if k != "evaluation"
+    }  # nothing else changes

@@ -95,6 +95,14 @@ def test_shipped_scratch_file_parses() -> None:
         ("normalize: true\n  pretrain: {iterations: 2}", "ppo", r"pretrain: needs a policy on raw observations"),
         ("pretrain: {steps: -3}", "ppo", r"RantzerNav-v0.pretrain.steps=-3: must be an integer >= 1"),
         ("pretrain: {steps: 3}", "sac", r"RantzerNav-v0.pretrain: the DAgger warm start is for algo ppo only"),
+        ("log_std_floor: -2.0", "sac", r"RantzerNav-v0: unknown key\(s\) \['log_std_floor'\]"),
+        ("log_std_floor: '-2'", "ppo", r"RantzerNav-v0.log_std_floor='-2': must be of type float/int"),
+        ("log_std_floor: .nan", "ppo", r"RantzerNav-v0.log_std_floor=nan: must be a finite number"),
+        (
+            "log_std_floor: -1.0\n  policy_kwargs: {log_std_init: -1.5}",
+            "ppo",
+            r"RantzerNav-v0.log_std_floor=-1.0: must be <= policy_kwargs.log_std_init=-1.5",
+        ),
     ],
 )
 def test_bad_blocks_name_the_key(tmp_path: Path, body: str, algo: str, match: str) -> None:
@@ -102,3 +110,13 @@ def test_bad_blocks_name_the_key(tmp_path: Path, body: str, algo: str, match: st
     f.write_text(f"RantzerNav-v0:\n  {body}\n")
     with pytest.raises(ValueError, match=match):
         load_hyperparams(f, "RantzerNav-v0", algo)
+
+
+def test_log_std_floor_is_read_and_typed(tmp_path: Path) -> None:
+    f = tmp_path / "h.yml"
+    f.write_text("RantzerNav-v1:\n  log_std_floor: -2\n  policy_kwargs: {log_std_init: -1.5}\n")
+    hp = load_hyperparams(f, "RantzerNav-v1", "ppo")
+    assert hp.log_std_floor == -2.0 and isinstance(hp.log_std_floor, float)
+    assert "log_std_floor" not in hp.algo_kwargs  # a training option, not an argument of PPO()
+    f.write_text("RantzerNav-v1:\n  n_envs: 2\n")
+    assert load_hyperparams(f, "RantzerNav-v1", "ppo").log_std_floor is None
