@@ -185,7 +185,7 @@ def run_section(doc: dict[str, Any]) -> list[str]:
             for c in comparisons
         ]  # fmt: skip
         lines += [*_table(["suite", "A", "B", "n", "A only", "B only", "p-value"], crow), ""]
-    notes = [policy for policy, v in cfg.get("policy_env_versions", {}).items() if v == 0]
+    notes = [policy for policy, v in (cfg.get("policy_env_versions") or {}).items() if v == 0]
     if notes:
         names = ", ".join(short_label(p) for p in notes)
         lines += [f"{names} run on `RantzerNav-v0` (the version in the checkpoint's JSON), on the same episodes.", ""]
@@ -239,6 +239,12 @@ def render(docs: Sequence[dict[str, Any]], *, commit: str | None) -> str:
         *summary_table(docs),
         "",
     ]
+    present = {s for d in docs for s in d["suites"]}
+    present |= {"formation" for d in docs if d["config"].get("env") == "formation"}
+    missing = [name for name, _ in RUNS if name not in present]
+    if missing:
+        names = ", ".join(missing)
+        lines += [f"Not in this page (no run given): {names}; `python scripts/gen_results.py` runs them.", ""]
     for doc in docs:
         lines += run_section(doc)
     text = "\n".join(lines).rstrip() + "\n"
