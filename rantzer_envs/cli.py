@@ -10,42 +10,13 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
-from collections.abc import Callable
-from typing import NoReturn
+
+from rantzer_envs.cli_args import OneLineParser, report_error, run_standalone
+
+__all__ = ["SUBCOMMANDS", "OneLineParser", "build_parser", "main", "report_error", "run_standalone"]
 
 #: Modules providing a subcommand.
 SUBCOMMANDS: tuple[str, ...] = ("rantzer_envs.audit.cli", "rantzer_envs.bench.cli", "rantzer_envs.datasets.cli")
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose errors are one stderr line and exit code 2 (no usage block)."""
-
-    def error(self, message: str) -> NoReturn:
-        print(f"{self.prog}: error: {' '.join(message.split())}", file=sys.stderr)
-        sys.exit(2)
-
-
-def report_error(prog: str, exc: ValueError) -> int:
-    """Print ``exc`` as one stderr line prefixed by ``prog``; returns the exit code 2."""
-    print(f"{prog}: error: {' '.join(str(exc).split())}", file=sys.stderr)
-    return 2
-
-
-def run_standalone(
-    prog: str,
-    description: str | None,
-    add_arguments: Callable[[argparse.ArgumentParser], None],
-    run: Callable[[argparse.Namespace], int],
-    argv: list[str] | None = None,
-) -> int:
-    """One subcommand without the dispatcher (``python -m ...``), with the same one-line errors and exit 2."""
-    parser = OneLineParser(prog=prog, description=description)
-    add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        return int(run(args))
-    except ValueError as exc:
-        return report_error(prog, exc)
 
 
 def build_parser() -> argparse.ArgumentParser:

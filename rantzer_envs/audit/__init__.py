@@ -7,7 +7,6 @@ by clusters of overlapping repulsion zones, each point evaluated with only the o
 """
 
 from rantzer_envs.audit.formation import FormationReport, audit_formation
-from rantzer_envs.audit.policy_gain import safe_policy_gain
 from rantzer_envs.audit.report import AuditReport, audit_scene, default_gain
 from rantzer_envs.audit.spectrum import safe_gain, zones_disjoint
 
@@ -18,6 +17,5 @@ __all__ = [
     "audit_scene",
     "default_gain",
     "safe_gain",
-    "safe_policy_gain",
     "zones_disjoint",
 ]

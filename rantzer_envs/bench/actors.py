@@ -13,15 +13,13 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.bench.episodes import Episode
-from rantzer_envs.bench.safe_gains import paper_bound, policy_safe_gain
+from rantzer_envs.bench.safe_gains import paper_bound
 from rantzer_envs.bench.specs import PolicySpec, load_sb3, load_user_policy
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 Actor = Callable[[np.ndarray], FloatArray]
-#: Margin of the ``analytic:safe`` gain above the auditor's safe gain (``AnalyticNavPolicy``'s "safe").
-SAFE_MARGIN = 0.1
 
 
 class Loaded:
@@ -55,21 +53,6 @@ class Loaded:
         if self.spec.kind != "module":
             return self.spec.batched
         return bool(getattr(self.object(), "batched", False))
-
-
-def paper_gain(scene: NavScene, factor: float) -> float:
-    """``AnalyticNavPolicy``'s ``"paper"`` gain ``factor x M m1`` of a scene.
-
-    ``M m1`` is memoised per process by the scene's obstacles (:func:`~rantzer_envs.bench.safe_gains.paper_bound`:
-    it costs ~20 ms for 8 obstacles, seconds for the forest, and a suite repeats its scenes over policies and
-    jobs); a scene without obstacles raises the policy's own error.
-    """
-    bound = paper_bound(scene)
-    if bound <= 0:
-        from rantzer_envs.policies.analytic_nav import scene_gain
-
-        return float(scene_gain(scene.with_start(None), "paper", factor))
-    return float(factor * bound)
 
 
 def _predict(obj: Any, obs: np.ndarray, state: Any, episode_start: np.ndarray) -> tuple[np.ndarray, Any]:
@@ -117,20 +100,16 @@ def _zero_actor(obs: np.ndarray) -> FloatArray:
 
 
 def nav_gain(spec: PolicySpec, episode: Episode) -> float:
-    """``k_a`` of an analytic spec on an episode's scene (the safe gain from ``episode.safe_gain`` if set)."""
-    from rantzer_envs.policies.analytic_nav import scene_gain
+    """``k_a`` of an analytic spec on an episode's scene: :func:`rantzer_envs.policies.gains.scene_gain` with the
+    safe gain the bench has cached (``episode.safe_gain``) and ``M m1`` memoised per process
+    (:func:`~rantzer_envs.bench.safe_gains.paper_bound`: ~20 ms for 8 obstacles, seconds for the forest)."""
+    from rantzer_envs.policies.gains import scene_gain
 
     scene = episode.scene
-    assert isinstance(scene, NavScene)
-    if spec.gain == "safe":
-        if episode.safe_gain is None:
-            return float(scene_gain(scene, "safe"))
-        return policy_safe_gain(scene, episode.safe_gain, SAFE_MARGIN)
-    assert spec.gain is not None
-    if isinstance(spec.gain, float):
-        return spec.gain
+    assert isinstance(scene, NavScene) and spec.gain is not None
     factor = PAPER_GAIN_FACTOR if spec.factor is None else spec.factor
-    return paper_gain(scene.with_start(None), factor)
+    bound = paper_bound(scene) if isinstance(spec.gain, str) else None
+    return scene_gain(scene.with_start(None), spec.gain, factor, safe=episode.safe_gain, bound=bound)
 
 
 class _AnalyticNavActor:
@@ -143,6 +122,8 @@ class _AnalyticNavActor:
         profile = scenes[0].repulsion
         if any(s.repulsion != profile for s in scenes):
             raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
+        if any(s.robot_radius != scenes[0].robot_radius for s in scenes):
+            raise ValueError("analytic batch: every scene of a batch must share its robot radius")
         k_a = np.array([nav_gain(spec, e) for e in episodes], dtype=np.float64)
         self.policy = AnalyticNavPolicy(
             layout,
@@ -152,6 +133,7 @@ class _AnalyticNavActor:
             dt=float(config.dt),
             integrator=spec.integrator,  # type: ignore[arg-type]
             speed=spec.speed,  # type: ignore[arg-type]
+            robot_radius=scenes[0].robot_radius,
         )
         self.single = len(episodes) == 1
 

@@ -211,6 +211,6 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m rantzer_envs.bench``: the same command without the dispatcher."""
-    from rantzer_envs.cli import run_standalone
+    from rantzer_envs.cli_args import run_standalone
 
     return run_standalone("rantzer bench", __doc__, add_arguments, run, argv)

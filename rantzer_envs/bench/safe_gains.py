@@ -53,19 +53,6 @@ def paper_bound(scene: NavScene) -> float:
     return _bound(scene.repulsion, scene.obstacles, scene.robot_radius)
 
 
-def policy_safe_gain(scene: NavScene, safe: float, margin: float) -> float:
-    """``analytic:safe``'s gain from a precomputed safe gain: the rule of ``audit.safe_policy_gain``.
-
-    ``safe x (1 + margin)``; when the safe gain is 0 (every gain is safe), ``(1 + margin) x 1e-3 x M m1``
-    (``1e-3`` without obstacles). ``tests/bench/test_safe_gains.py`` checks it equals
-    :func:`rantzer_envs.audit.safe_policy_gain`.
-    """
-    if safe > 0:
-        return float((1.0 + margin) * safe)
-    bound = paper_bound(scene)
-    return float((1.0 + margin) * 1e-3 * (bound if bound > 0 else 1.0))
-
-
 def _load(path: Path) -> dict[str, float]:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))

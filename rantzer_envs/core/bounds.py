@@ -52,3 +52,10 @@ def gain_bound_formation(profile: RepulsiveProfile, robot_radius: float, degrees
     if n < 2 or not np.all(np.isfinite(deg) & (deg >= 0)) or float(np.sum(deg)) <= 0:
         raise ValueError(f"degrees={deg.tolist()!r}: need N >= 2 robots with degrees |N_j| >= 0 and at least one edge")
     return 2.0 * m2(profile, robot_radius) * n * (n - 1) / float(np.sum(deg))
+
+
+def paper_gain(
+    profile: RepulsiveProfile, radii: ArrayLike, robot_radius: float = 0.0, factor: float = PAPER_GAIN_FACTOR
+) -> float:
+    """The paper's gain ``k_a = factor x M m1`` (bound (6) times ``factor``; 0 without obstacles)."""
+    return factor * gain_bound_single(profile, radii, robot_radius)

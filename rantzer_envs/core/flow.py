@@ -4,7 +4,8 @@ Each step is *linearly implicit* when a Hessian is given (``(I + h H_+) dq = -h 
 negative eigenvalues of ``H`` clipped to zero, so minima are approached like Newton's method and stiff
 obstacle boundaries do not make the step chatter) and explicit otherwise; either way the step length
 is capped at ``max_speed * dt`` (norm saturation keeps the direction). A step that would leave free
-space is halved until it does not. Starts stop independently on convergence or stall.
+space is halved until it does not. Starts stop independently on convergence or stall. A convex constraint
+set (a box: the arena walls) can be imposed by projecting each step onto it (the projected flow).
 
 :func:`sampled_flow_displacement` applies the same step to the navigation flow in a robot's own frame:
 the displacement over one control period that a sampled-data controller commands.
@@ -150,11 +151,13 @@ def flow_step(
     max_speed: float,
     free_fn: MaskFn | None = None,
     closed_form: bool = False,
+    project_fn: StateFn | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """One step of :func:`integrate_flow` for ``B`` states (inputs are not modified).
 
     The step is ``dq = -(I + dt H_+)^{-1} grad dt`` (``dq = -grad dt`` without a Hessian), its length capped
-    at ``max_speed * dt``, and halved (up to 30 times, then zero) while ``q + dq`` is not free.
+    at ``max_speed * dt``, projected (``project_fn``), and halved (up to 30 times, then zero) while ``q + dq``
+    is not free.
 
     Parameters
     ----------
@@ -171,6 +174,10 @@ def flow_step(
     closed_form : bool
         With ``n = 2``, solve with the closed-form :func:`eigh_2x2` instead of :func:`numpy.linalg.eigh`
         (cheaper from a few dozen states on, dearer for one; the same step to rounding).
+    project_fn : callable, optional
+        ``(B, *S) -> (B, *S)`` the projection onto a convex set that holds ``q`` (e.g. a box: componentwise
+        clipping): ``q + dq`` is replaced by its projection before the free-space test, so that the halved
+        steps stay in the set too.
 
     Returns
     -------
@@ -189,6 +196,9 @@ def flow_step(
     scale = np.where(speed * dt > cap, cap / np.maximum(speed * dt, 1e-300), 1.0)
     delta = (direction * (dt * scale)[:, None]).reshape(q.shape)
     new = q + delta
+    if project_fn is not None:
+        new = project_fn(new)
+        delta = new - q
     if free_fn is not None:
         for _halving in range(30):
             bad = ~free_fn(new)
@@ -320,6 +330,25 @@ def _segment_clear(s: FloatArray, p: FloatArray, r: FloatArray, mask: NDArray[np
     return np.all((gap > 0) | ~mask, axis=-1)
 
 
+def _box_projection(box: tuple[ArrayLike, ArrayLike], margin: float, shape: tuple[int, ...]) -> StateFn:
+    """The projection ``s -> clip(s, min(lo + m, 0), max(hi - m, 0))`` onto the box of
+    :func:`sampled_flow_displacement` (``lo, hi`` of ``shape``; the box always holds ``s = 0``)."""
+    if not (np.isfinite(margin) and margin >= 0):
+        raise ValueError(f"box_margin={margin!r}: must be a finite number >= 0")
+    lo = np.asarray(box[0], dtype=np.float64)
+    hi = np.asarray(box[1], dtype=np.float64)
+    for name, value in (("lo", lo), ("hi", hi)):
+        if value.shape != shape or np.isnan(value).any():
+            raise ValueError(f"box {name} has shape {value.shape}: must be {shape} = goal_offset's, without nan")
+    low = np.minimum(lo + margin, 0.0)
+    high = np.maximum(hi - margin, 0.0)
+
+    def project(s: FloatArray) -> FloatArray:
+        return np.asarray(np.clip(s, low, high), dtype=np.float64)
+
+    return project
+
+
 def speed_rescaling(goal_offset: ArrayLike, grad: ArrayLike, *, speed: float, slow_radius: float) -> FloatArray:
     """The positive scalar ``s(q)`` of the rescaled flow ``q' = -s(q) grad phi``, per row ``(B,)``.
 
@@ -356,6 +385,8 @@ def sampled_flow_displacement(
     max_speed: float,
     substeps: int,
     slow_radius: float | None = None,
+    box: tuple[ArrayLike, ArrayLike] | None = None,
+    box_margin: float = 0.0,
 ) -> FloatArray:
     """Displacement over ``dt`` of the saturated navigation flow ``q' = sat(-grad phi)``, per robot (row).
 
@@ -374,6 +405,12 @@ def sampled_flow_displacement(
     integral curves are those of ``-grad phi``. Near a minimum ``s H`` is large and the step tends to the
     Newton step, so the rescaled flow settles at a spurious minimum as the unscaled one does.
 
+    With ``box`` the flow is confined to a box (the arena walls, which ``phi`` does not contain: its flow
+    can leave the arena where an obstacle near a wall deflects it outwards): every substep is projected
+    onto the box ``lo + m <= s <= hi - m`` (``m = box_margin``; componentwise clipping, the projected flow,
+    which slides along a wall), so the robot never reaches a wall. A robot already nearer than ``m`` to a
+    wall does not move towards it. The box is convex and holds ``0``, so the chord ``0 -> s`` stays in it.
+
     Parameters
     ----------
     goal_offset : array, shape (B, 2)
@@ -388,6 +425,12 @@ def sampled_flow_displacement(
         Flow steps per ``dt``, ``>= 1``.
     slow_radius : float or None
         None: the saturated flow; a number ``> 0``: the rescaled flow slowing down within it of the goal.
+    box : (lo, hi) of arrays of shape (B, 2), optional
+        The allowed displacements of the robot centre: its offsets to the walls ``x = x_min, y = y_min``
+        (``lo``) and ``x = x_max, y = y_max`` (``hi``), already moved inwards by the robot radius;
+        ``-inf`` / ``inf`` where no wall is known.
+    box_margin : float
+        ``m >= 0``: the distance kept from the box.
 
     Returns
     -------
@@ -412,6 +455,8 @@ def sampled_flow_displacement(
     def free(s: FloatArray) -> NDArray[np.bool_]:
         return np.all((local_betas(p - s[:, None, :], r) > 0) | ~mask, axis=-1)
 
+    project = None if box is None else _box_projection(box, box_margin, g.shape)
+
     h = dt / int(substeps)
     s = np.zeros_like(g)
     start_free = free(s)
@@ -422,7 +467,7 @@ def sampled_flow_displacement(
             scale = speed_rescaling(g - s, grad, speed=max_speed, slow_radius=slow_radius)
             grad = grad * scale[:, None]
             hess = hess * scale[:, None, None]
-        s, _ = flow_step(s, grad, hess, dt=h, max_speed=max_speed, free_fn=free)
+        s, _ = flow_step(s, grad, hess, dt=h, max_speed=max_speed, free_fn=free, project_fn=project)
         path.append(s)
     # The held action travels the chord 0 -> s. Where the flow hugs a surface the chord of its whole path
     # can cut the obstacle: take the furthest point of the path whose chord is clear, else halve the first.

@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``rantzer dataset`` alone (``python -m rantzer_envs.datasets.cli``): errors are one line, exit 2."""
-    from rantzer_envs.cli import run_standalone
+    from rantzer_envs.cli_args import run_standalone
 
     return run_standalone("rantzer dataset", __doc__, add_arguments, run, argv)
 

@@ -11,13 +11,15 @@ nearest, so this equals ``-grad phi`` of the full scene on both versions. The en
 over that period (:class:`AnalyticNavPolicy`). A lidar observation has no obstacle table: the policy refuses
 a layout in ``"lidar"`` mode.
 
-Gains: an explicit ``k_a``; ``"paper"`` = ``factor * M m1`` of the scene (bound (6), see docs/theory.md,
-"The gain bounds"); ``"safe"`` = :func:`rantzer_envs.audit.safe_policy_gain` ``(scene, margin=0.1)``.
+Gains (chosen by :func:`rantzer_envs.policies.gains.scene_gain`): an explicit ``k_a``; ``"paper"`` =
+``factor * M m1`` of the scene (bound (6), see docs/theory.md, "The gain bounds"); ``"safe"`` =
+:func:`rantzer_envs.policies.gains.safe_policy_gain` ``(scene, margin=0.1)``.
 ``M m1`` depends on the scene, so a policy is bound to one scene (:meth:`AnalyticNavPolicy.for_scene`,
 :meth:`AnalyticNavPolicy.for_env`), or to one scene per batch row (:meth:`AnalyticNavPolicy.bind_rows`,
-:meth:`AnalyticNavPolicy.for_vector_env`). An env made with ``report_gains=("paper", "safe")`` reports them
-in the infos of each (auto-)reset, and :meth:`AnalyticNavPolicy.update_gains` takes them from there: no
-rebinding from the env's scenes.
+:meth:`AnalyticNavPolicy.for_vector_env`). An env made with ``report_gains=("paper",)`` reports the paper
+gain (``1.1 M m1``) in the infos of each (auto-)reset, and :meth:`AnalyticNavPolicy.update_gains` takes it
+from there: no rebinding from the env's scenes. The env does not compute the auditor's safe gain: bind it
+from the scenes (:meth:`AnalyticNavPolicy.bind_rows` with ``rows``, the env's ``scene_at``).
 """
 
 from __future__ import annotations
@@ -32,13 +34,12 @@ from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.core.flow import sampled_flow_displacement, speed_rescaling
 from rantzer_envs.core.navigation import local_grad_phi
 from rantzer_envs.core.profile import RepulsiveProfile
-from rantzer_envs.envs.nav import gains as env_gains
 from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.policies.gains import Gain, scene_gain
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.validation import as_int, as_real
 
-Gain = float | str
-GAIN_MODES = ("paper", "safe")
+__all__ = ["AnalyticNavPolicy", "Gain", "scene_gain"]
 Integrator = Literal["flow", "euler"]
 INTEGRATORS: tuple[str, ...] = get_args(Integrator)
 Speed = Literal["gradient", "rescaled"]
@@ -47,22 +48,10 @@ SPEEDS: tuple[str, ...] = get_args(Speed)
 DEFAULT_DT = 0.1
 #: Flow substeps per control period of the ``"flow"`` integrator.
 DEFAULT_SUBSTEPS = 8
-
-
-def scene_gain(scene: NavScene, gain: Gain, factor: float = PAPER_GAIN_FACTOR) -> float:
-    """``k_a`` for ``scene``: ``gain`` itself (a number > 0), ``factor * M m1`` (``"paper"``) or the auditor's
-    safe gain (``"safe"``)."""
-    if isinstance(gain, str):
-        if gain == "paper":
-            factor = as_real(factor, "factor", minimum=0.0, strict=True)
-            k_a = env_gains.paper_gain(scene, factor)
-            if k_a <= 0.0:
-                raise ValueError(f"gain='paper': scene {scene.name!r} has no obstacles, so M m1 = 0; give k_a")
-            return k_a
-        if gain == "safe":
-            return env_gains.safe_gain(scene)
-        raise ValueError(f"gain={gain!r}: must be a number > 0 or one of {GAIN_MODES}")
-    return as_real(gain, "gain", minimum=0.0, strict=True)
+#: Distance the ``"flow"`` integrator keeps from the arena walls, in units of one period's travel
+#: ``v_max dt``: far above the float32 rounding of the observation and of the action (``2^-24`` of a
+#: step), so a robot that slides along a wall never touches it.
+WALL_MARGIN_STEPS = 1e-5
 
 
 class AnalyticNavPolicy:
@@ -77,7 +66,11 @@ class AnalyticNavPolicy:
       alone (:func:`rantzer_envs.core.flow.sampled_flow_displacement`: ``substeps`` linearly implicit steps
       in the robot-centred frame, each capped at ``v_max h`` and kept out of the obstacles). This is the
       faithful sampled-data implementation of the paper's controller: it fails only where the flow fails
-      (it stalls in traps) and never crosses a narrow gap that the flow does not cross.
+      (it stalls in traps) and never crosses a narrow gap that the flow does not cross. ``phi`` has no
+      walls, and its flow leaves the arena where an obstacle near a wall deflects it outwards (e.g. a goal
+      and start near one wall): with wall rows in the observation (``RantzerNav-v1``), the flow is projected
+      onto the arena shrunk by ``robot_radius`` (it slides along a wall, :data:`WALL_MARGIN_STEPS` off it),
+      so the robot never touches a wall either. ``RantzerNav-v0`` observations have no walls.
     * ``"euler"``: ``u = -grad phi`` sampled at the start of the period, ``a = sat(u / v_max)`` (one explicit
       Euler step of length up to ``v_max dt``; the behaviour before ``integrator`` existed). In gaps
       narrower than the step it overshoots into obstacles or chatters across the gap. Kept available for
@@ -141,6 +134,9 @@ class AnalyticNavPolicy:
         ``"rescaled"``: the distance to the goal below which the robot slows down, ``> 0``; None:
         ``v_max * dt`` (one period's travel: an ``"euler"`` step from within it lands on the goal when no
         obstacle repels).
+    robot_radius : float
+        The robot's radius (the wall rows are offsets of the robot centre; obstacle radii are already
+        inflated). :meth:`for_scene`, :meth:`for_env` and :meth:`for_vector_env` take it from the scene.
 
     Examples
     --------
@@ -169,6 +165,7 @@ class AnalyticNavPolicy:
         substeps: int = DEFAULT_SUBSTEPS,
         speed: Speed = "gradient",
         slow_radius: float | None = None,
+        robot_radius: float = 0.0,
     ) -> None:
         if not isinstance(layout, NavObservationLayout):
             raise ValueError(f"layout={layout!r}: must be a NavObservationLayout")
@@ -192,6 +189,7 @@ class AnalyticNavPolicy:
             if slow_radius is None
             else as_real(slow_radius, "slow_radius", minimum=0.0, strict=True)
         )
+        self.robot_radius = as_real(robot_radius, "robot_radius", minimum=0.0)
         self.k_a: float | NDArray[np.float64] = 0.0
         self._gains_seen = False
         self.set_gain(k_a)
@@ -231,6 +229,7 @@ class AnalyticNavPolicy:
             substeps=substeps,
             speed=speed,
             slow_radius=slow_radius,
+            robot_radius=scene.robot_radius,
         )
 
     @classmethod
@@ -298,6 +297,7 @@ class AnalyticNavPolicy:
             substeps=substeps,
             speed=speed,
             slow_radius=slow_radius,
+            robot_radius=scenes[0].robot_radius,
         )
         policy.bind_rows(scenes, gain, factor=factor)
         return policy
@@ -336,16 +336,19 @@ class AnalyticNavPolicy:
         self.set_gain(k_a)
 
     def update_gains(self, infos: Mapping[str, Any], gain: str = "paper") -> None:
-        """Take gain ``gain`` (``"paper"`` or ``"safe"``) from an env's ``infos["gains"]``.
+        """Take the ``"paper"`` gain from an env's ``infos["gains"]``.
 
         A single env's reset info binds the one gain; a batched env's infos (of a reset or of a step that
-        auto-reset rows, ``infos["gains"]["_" + gain]`` their mask) update the rows that started an episode,
+        auto-reset rows, ``infos["gains"]["_paper"]`` their mask) update the rows that started an episode,
         so each row acts with the gain of the scene it holds. The first call needs ``infos["gains"]`` (the
-        env made with ``report_gains`` including ``gain``); later infos without it (no row restarted) change
-        nothing.
+        env made with ``report_gains=("paper",)``); later infos without it (no row restarted) change
+        nothing. The env reports no other gain: bind ``"safe"`` from the scenes (:meth:`bind_rows`).
         """
-        if gain not in GAIN_MODES:
-            raise ValueError(f"gain={gain!r}: must be one of {GAIN_MODES}")
+        if gain != "paper":
+            raise ValueError(
+                f"gain={gain!r}: the env reports only the 'paper' gain; bind {gain!r} from the scenes with "
+                "bind_rows(scenes, gain, rows=...) (scene_at(i) of the rows that were reset)"
+            )
         reported = infos.get("gains")
         if reported is None:
             if not self._gains_seen:
@@ -379,6 +382,10 @@ class AnalyticNavPolicy:
         if scene.repulsion != self.repulsion:
             raise ValueError(
                 f"scene {scene.name!r}: repulsion {scene.repulsion} differs from the policy's {self.repulsion}"
+            )
+        if scene.robot_radius != self.robot_radius:
+            raise ValueError(
+                f"scene {scene.name!r}: robot_radius {scene.robot_radius} differs from the policy's {self.robot_radius}"
             )
 
     # -- the controller --------------------------------------------------------------------------------------
@@ -428,6 +435,21 @@ class AnalyticNavPolicy:
         """
         return self._unit_action(obs) * (self.v_max * self.dt)
 
+    def _wall_box(self, fields: dict[str, NDArray[Any]]) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """The displacements ``(lo, hi)`` ``(B, 2)`` that keep the robot disc inside the sensed walls (the
+        arena: the offsets to ``x_min, y_min`` and to ``x_max, y_max``, moved in by the robot radius;
+        ``-inf`` / ``inf`` for an unsensed wall), or None without wall rows."""
+        if "wall_offset" not in fields:
+            return None
+        w = fields["wall_offset"]
+        valid = fields["wall_valid"]
+        rho = self.robot_radius
+        lo = np.stack([w[:, 0, 0], w[:, 2, 1]], axis=1) + rho
+        hi = np.stack([w[:, 1, 0], w[:, 3, 1]], axis=1) - rho
+        lo = np.where(np.stack([valid[:, 0], valid[:, 2]], axis=1), lo, -np.inf)
+        hi = np.where(np.stack([valid[:, 1], valid[:, 3]], axis=1), hi, np.inf)
+        return lo, hi
+
     def _unit_action(self, obs: ArrayLike) -> NDArray[np.float64]:
         if self.integrator == "euler":
             a = self.velocity(obs) / self.v_max
@@ -444,6 +466,8 @@ class AnalyticNavPolicy:
                 max_speed=self.v_max,
                 substeps=self.substeps,
                 slow_radius=self.slow_radius if self.speed == "rescaled" else None,
+                box=self._wall_box(fields),
+                box_margin=WALL_MARGIN_STEPS * self.v_max * self.dt,
             )
             a = s[0] / (self.v_max * self.dt) if single else s / (self.v_max * self.dt)
         # A robot touching an obstacle (e.g. a collided row's final observation, rounded to float32) has no

@@ -140,7 +140,10 @@ def dagger(
     obs, info = env.reset(seed=seed)
     cfg = base.config
     k_a = 1.0 if per_scene else float(config.gain)
-    teacher = AnalyticNavPolicy(base.layout, base.scene_at(0).repulsion, k_a, cfg.v_max, dt=cfg.dt)
+    scene = base.scene_at(0)
+    teacher = AnalyticNavPolicy(
+        base.layout, scene.repulsion, k_a, cfg.v_max, dt=cfg.dt, robot_radius=scene.robot_radius
+    )
     if per_scene:
         teacher.update_gains(info, str(config.gain))
     rng = np.random.default_rng(seed)

@@ -1,4 +1,4 @@
-"""audit_scene, the report's JSON keys and verdict, input errors, and the "safe" policy gain."""
+"""audit_scene, the report's JSON keys and verdict, and input errors."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from rantzer_envs.audit import audit_scene, default_gain, safe_gain, safe_policy_gain
+from rantzer_envs.audit import audit_scene, default_gain, safe_gain
 from rantzer_envs.audit.formation import audit_formation
 from rantzer_envs.audit.trace import trace_minimum
 from rantzer_envs.core import navigation as ncore
@@ -94,24 +94,9 @@ def test_bad_basins(basins):
 
 
 def test_scene_type_is_checked():
-    for fn in (safe_gain, safe_policy_gain, audit_scene):
+    for fn in (safe_gain, audit_scene):
         with pytest.raises(ValueError, match="NavScene"):
             fn("gap-trap")  # type: ignore[arg-type]
-
-
-def test_safe_policy_gain():
-    scene = gap_trap()
-    sg = safe_gain(scene)
-    assert safe_policy_gain(scene) == pytest.approx(1.1 * sg)
-    assert safe_policy_gain(scene, margin=0.0) == pytest.approx(sg)
-    assert safe_policy_gain(scene, at_least_paper=True) == pytest.approx(1.1 * sg)  # sg >> M m1 here
-    disjoint = random_scene(np.random.default_rng(4), disjoint_zones=True)
-    bound = gain_bound_single(disjoint.repulsion, disjoint.radii)
-    assert safe_policy_gain(disjoint, at_least_paper=True) == pytest.approx(bound)
-    assert 0 < safe_policy_gain(disjoint) < bound
-    for margin in (-0.1, float("nan"), "0.1"):
-        with pytest.raises(ValueError, match="margin"):
-            safe_policy_gain(scene, margin=margin)  # type: ignore[arg-type]
 
 
 def test_formation_report():

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
-from rantzer_envs.audit import safe_policy_gain
 from rantzer_envs.bench.actors import make_actor, nav_gain
-from rantzer_envs.bench.safe_gains import policy_safe_gain, scene_key
+from rantzer_envs.bench.safe_gains import scene_key
 from rantzer_envs.bench.specs import parse_policy
 from rantzer_envs.bench.suites import paper_suite, random_suite
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
@@ -43,8 +44,9 @@ def test_gains_follow_the_policy_and_the_auditor() -> None:
     assert nav_gain(parse_policy("analytic:k=0.3"), gap) == 0.3
     from rantzer_envs.audit import safe_gain
 
-    for scene in (paper_fig1(), gap_trap()):
-        assert policy_safe_gain(scene, safe_gain(scene), 0.1) == pytest.approx(safe_policy_gain(scene, 0.1))
+    for episode in (fig1, gap):  # the cached safe gain gives the gain the policy computes
+        cached = dataclasses.replace(episode, safe_gain=safe_gain(episode.scene))
+        assert nav_gain(parse_policy("analytic:safe"), cached) == pytest.approx(scene_gain(episode.scene, "safe"))
 
 
 def test_scene_key_ignores_start_and_name_only() -> None:

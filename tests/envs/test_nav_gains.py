@@ -1,4 +1,4 @@
-"""``info["gains"]``: the analytic controller's gains of each row's current scene, at every (auto-)reset."""
+"""``info["gains"]``: the paper gain of each row's current scene, at every (auto-)reset; the env computes no other."""
 
 from __future__ import annotations
 
@@ -15,12 +15,11 @@ pytestmark = pytest.mark.filterwarnings("ignore:.*out of date:DeprecationWarning
 
 @pytest.mark.parametrize("env_id", ["RantzerNav-v1", "RantzerNav-v0"])
 def test_single_env_reports_the_scene_gains_at_reset(env_id: str) -> None:
-    small = {"num_obstacles": 4}  # the safe gain of a smaller scene costs less
-    env = gym.make(env_id, report_gains=("paper", "safe"), max_episode_steps=5, random_scenes=small)
+    env = gym.make(env_id, report_gains=("paper",), max_episode_steps=5)
     for seed in (0, 1):
         _, info = env.reset(seed=seed)
         scene = env.unwrapped.scene
-        assert info["gains"] == {"paper": scene_gain(scene, "paper"), "safe": scene_gain(scene, "safe")}
+        assert info["gains"] == {"paper": scene_gain(scene, "paper")}
         _, _, _, _, step_info = env.step(np.zeros(2, dtype=np.float32))
         assert "gains" not in step_info  # the gains change only with the scene
     plain = gym.make(env_id)
@@ -71,8 +70,15 @@ def test_reset_mask_reports_only_the_reset_rows() -> None:
 
 @pytest.mark.parametrize("value", [("fast",), ("paper", "paper"), 3])
 def test_bad_report_gains_is_named(value: object) -> None:
-    with pytest.raises(ValueError, match=r"report_gains=.*must be a tuple of distinct names from \('paper', 'safe'\)"):
+    with pytest.raises(ValueError, match=r"report_gains=.*must be a tuple of distinct names from \('paper',\)"):
         gym.make("RantzerNav-v1", report_gains=value)
+
+
+def test_the_env_does_not_report_the_auditors_gain() -> None:
+    with pytest.raises(
+        ValueError, match=r"report_gains=\('paper', 'safe'\): .*'safe' gain is chosen on the policy side"
+    ):
+        gym.make("RantzerNav-v1", report_gains=("paper", "safe"))
 
 
 def test_policy_takes_the_row_gains_from_the_infos() -> None:
@@ -86,7 +92,7 @@ def test_policy_takes_the_row_gains_from_the_infos() -> None:
     obs, info = env.reset(seed=2)
     base = env.unwrapped
     policy = AnalyticNavPolicy(base.layout, base.scene_at(0).repulsion, 1.0, 1.0)
-    with pytest.raises(ValueError, match="no 'safe' gain"):
+    with pytest.raises(ValueError, match="reports only the 'paper' gain; bind 'safe' from the scenes"):
         policy.update_gains(info, "safe")
     policy.update_gains(info, "paper")
     for _ in range(8):

@@ -76,10 +76,9 @@ def test_bad_speed_and_slow_radius_are_named() -> None:
 
 def _run_single(scene: str, gain: str, speed: str, max_steps: int) -> tuple[str, np.ndarray]:
     """Outcome class (reached / trapped / collision) of one episode, and the final position."""
-    env = gym.make("RantzerNav-v1", scene=scene, max_episode_steps=max_steps, report_gains=(gain,))
+    env = gym.make("RantzerNav-v1", scene=scene, max_episode_steps=max_steps)
     obs, info = env.reset(seed=0)
-    policy = AnalyticNavPolicy.for_env(env, 1.0, speed=speed)  # type: ignore[arg-type]
-    policy.update_gains(info, gain)
+    policy = AnalyticNavPolicy.for_env(env, gain, speed=speed)  # type: ignore[arg-type]
     still = 0
     for _ in range(max_steps):
         before = env.unwrapped.position

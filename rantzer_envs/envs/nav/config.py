@@ -32,6 +32,11 @@ def _flag(value: object, name: str) -> bool:
 
 def _gain_names(value: object) -> tuple[str, ...]:
     names = (value,) if isinstance(value, str) else value
+    if isinstance(names, (tuple, list)) and "safe" in names:
+        raise ValueError(
+            f"report_gains={value!r}: the env reports only {GAIN_NAMES}; the auditor's 'safe' gain is chosen on the "
+            "policy side (rantzer_envs.policies.gains.scene_gain(env.scene_at(i), 'safe'), AnalyticNavPolicy.bind_rows)"
+        )
     if not isinstance(names, (tuple, list)) or any(n not in GAIN_NAMES for n in names) or len(set(names)) < len(names):
         raise ValueError(f"report_gains={value!r}: must be a tuple of distinct names from {GAIN_NAMES}")
     return tuple(names)
@@ -153,7 +158,7 @@ class NavConfig:
         ``1`` (``RantzerNav-v1``): the table holds the ``K`` nearest obstacles whose surface lies within the
         sensing range (any number of obstacles per scene) and the arena walls within range. ``0``
         (``RantzerNav-v0``, frozen): every obstacle whose centre is within range, at most ``K`` per scene, no
-        walls. The registered ids set it; a directly built env defaults to ``0`` for now.
+        walls. The registered ids set it; a directly built env is version ``1``: ask for ``0`` explicitly.
     dt : float
         Zero-order-hold step (time units), ``> 0``.
     v_max : float
@@ -198,14 +203,14 @@ class NavConfig:
         Gain of the potential heat map drawn by the renderer (None: no heat map).
     render_size : int
         Side of the rendered square image in pixels.
-    report_gains : tuple of {"paper", "safe"}
-        Gains of the analytic controller reported in ``info["gains"]`` at each reset
-        (:mod:`rantzer_envs.envs.nav.gains`): ``"paper"`` is ``1.1 M m1`` of the scene, ``"safe"`` the
-        auditor's safe gain ``x 1.1``. Empty (default): none, as each costs time at every new scene (about
-        5 ms for the paper gain of a random scene, up to seconds for the safe gain).
+    report_gains : tuple of {"paper"}
+        Gains reported in ``info["gains"]`` at each reset (:mod:`rantzer_envs.envs.nav.gains`): ``"paper"``
+        is ``1.1 M m1`` of the scene (bound (6)). Empty (default): none, as it costs time at every new scene
+        (about 5 ms for a random scene). The auditor's safe gain is not the env's: policies bind it from the
+        scene (:mod:`rantzer_envs.policies.gains`).
     """
 
-    version: int = 0
+    version: int = 1
     dt: float = 0.1
     v_max: float = 1.0
     goal_tolerance: float = 0.1

@@ -125,10 +125,11 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     3. Truncation: the time limit, ``max_episode_steps = 1000`` in the registered spec.
 
     ``info`` also holds ``distance`` (to the goal) and ``clearance`` (robot disc to the nearest surface;
-    v1 caps it at the sensing range, the farthest the robot can tell). With ``report_gains`` (e.g.
-    ``("paper", "safe")``) the reset's ``info["gains"]`` maps each name to that gain of the analytic
-    controller on the episode's scene (:mod:`rantzer_envs.envs.nav.gains`;
-    ``AnalyticNavPolicy.update_gains`` takes them), so a policy never has to ask which scene the env holds.
+    v1 caps it at the sensing range, the farthest the robot can tell). With ``report_gains=("paper",)``
+    the reset's ``info["gains"]["paper"]`` is the paper gain ``1.1 M m1`` of the episode's scene
+    (:mod:`rantzer_envs.envs.nav.gains`; ``AnalyticNavPolicy.update_gains`` takes it), so a policy never has
+    to ask which scene the env holds. Other gain modes (the auditor's safe gain) are the policy's
+    (:mod:`rantzer_envs.policies.gains`).
 
     ## Arguments
 
@@ -141,8 +142,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     is ``scene="paper-fig1", dt=0.05`` (the analytic policy's ``integrator="euler"`` mode, one sample of
     ``-grad phi`` per step, needs ``dt <= 0.05`` in the 0.1-wide gaps of Figure 1; its default
     ``integrator="flow"`` reaches the goal at ``dt=0.1`` too). The ids differ from their ``-v0`` twins only
-    in ``version`` (the registered kwargs); a directly built ``RantzerNavEnv`` is version 0 unless
-    ``version=1`` is passed.
+    in ``version`` (the registered kwargs); a directly built ``RantzerNavEnv`` is version 1 unless
+    ``version=0`` is passed.
 
     ``gymnasium.make_vec("RantzerNav-v1", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)``
     builds the native batched :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (numpy over ``B``
@@ -160,7 +161,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
       scene, cost independent of it), the arena walls in the table observation (12 more entries),
       ``info["num_sensed"]``, lidar in the batched env, clearance capped at the sensing range, large worlds
       (``"forest"``, random scenes of thousands of obstacles).
-    * ``report_gains`` (both versions, observations, rewards and flags unchanged): ``info["gains"]`` at reset.
+    * ``report_gains`` (both versions, observations, rewards and flags unchanged): ``info["gains"]`` at reset
+      (only ``"paper"`` since the gain choice moved to ``rantzer_envs.policies.gains``).
     * v0: initial version (every obstacle of the scene in the table, ``M <= K``; no walls).
     """
 
