@@ -123,7 +123,7 @@ def test_reset_option_switches_every_row() -> None:
     [
         ({"num_envs": 0}, "num_envs"),
         ({"num_envs": 2, "max_episode_steps": 0}, "max_episode_steps"),
-        ({"num_envs": 2, "observation_mode": "lidar"}, "observation_mode"),
+        ({"num_envs": 2, "observation_mode": "lidar", "version": 0}, "observation_mode"),  # v0: table only
         ({"num_envs": 2, "render_mode": "rgb_array"}, "render_mode"),
         ({"num_envs": 2, "dt": -1.0}, "dt"),
         ({"num_envs": 2, "scene": "nowhere"}, "scene"),

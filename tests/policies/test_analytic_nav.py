@@ -100,7 +100,7 @@ def test_safe_gain_mode_escapes_the_gap_trap() -> None:
 
 
 def test_per_row_binding_follows_autoreset_scenes() -> None:
-    env = RantzerNavVectorEnv(num_envs=4)
+    env = RantzerNavVectorEnv(num_envs=4, version=0)  # v0: 34 floats per observation
     env.reset(seed=0)
     policy = AnalyticNavPolicy.for_vector_env(env, "paper")
     expected = [scene_gain(env.scene_at(i), "paper") for i in range(4)]

@@ -29,7 +29,7 @@ from rantzer_envs.seeding import evaluation_seed
 #: The auditor's safe gain of the forest with the goal of ``rantzer bench --suite forest --seed 7000000``
 #: episodes 15-19 (``rantzer_envs.audit.safe_gain``, about a minute of CPU; the bench caches it in
 #: ``OUT/safe_gains.json``), times the ``"safe"`` margin 1.1. An input of the regression case, not a result.
-FOREST_7000000_SAFE_GAIN = 0.0
+FOREST_7000000_SAFE_GAIN = 1.1 * 1.3267188919106057
 
 
 def _episode(env: Any, policy: AnalyticNavPolicy, max_steps: int, obs: np.ndarray) -> tuple[str, float, int]:
@@ -66,7 +66,7 @@ def test_forest_seed_7000000_episode_18_passes_between_an_obstacle_and_the_wall(
     """Both analytic policies hit the wall ``x = 40`` at step 131: the flow rounds the disc at ``(39.52, -20.34)``
     (radius 0.47, 0.004 from the wall) on the wall's side."""
     scene = _forest_episode_18()
-    env = RantzerNavEnv(scene=scene, version=1, max_episode_steps=3000)
+    env = RantzerNavEnv(scene=scene, version=1)
     obs, _ = env.reset(seed=evaluation_seed(7_000_000, 18))
     if gain == "paper":
         policy = AnalyticNavPolicy.for_env(env, "paper")
