@@ -14,17 +14,14 @@ import argparse
 import sys
 import time
 
-from rantzer_envs.bench.actors import nav_gain
-from rantzer_envs.bench.runner import Job, JobResult, RunSettings, run_job
-from rantzer_envs.bench.specs import parse_policy
-from rantzer_envs.bench.suites import random_suite
+from rantzer_envs.bench import Episode, EpisodeResult, PolicySpec, nav_gain, parse_policy, play, random_suite
 from rantzer_envs.seeding import evaluation_seed
 
 
-def _timed(job: Job) -> tuple[JobResult, float]:
+def _timed(spec: PolicySpec, episodes: tuple[Episode, ...], batched: bool) -> tuple[tuple[EpisodeResult, ...], float]:
     t0 = time.perf_counter()
-    result = run_job(job)
-    return result, time.perf_counter() - t0
+    results = play(spec, episodes, batched=batched, chunk=len(episodes))
+    return results, time.perf_counter() - t0
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -37,17 +34,16 @@ def main(argv: list[str] | None = None) -> int:
     episodes = random_suite(args.episodes, args.seed)
     t_suite = time.perf_counter() - t0
     spec = parse_policy(args.policy)
-    settings = RunSettings()
     t0 = time.perf_counter()
     for e in episodes:  # the per-scene gains (M m1) are cached per process: compute them before timing
         nav_gain(spec, e)
     t_gains = time.perf_counter() - t0
-    batched, t_batched = _timed(Job(spec, episodes, settings, batched=True))
-    single, t_single = _timed(Job(spec, episodes, settings, batched=False))
-    steps = sum(r.steps for r in single.results)
-    agree = sum(a.outcome == b.outcome for a, b in zip(batched.results, single.results))
+    batched, t_batched = _timed(spec, episodes, True)
+    single, t_single = _timed(spec, episodes, False)
+    steps = sum(r.steps for r in single)
+    agree = sum(a.outcome == b.outcome for a, b in zip(batched, single))
     outcomes: dict[str, int] = {}
-    for r in batched.results:
+    for r in batched:
         outcomes[r.outcome] = outcomes.get(r.outcome, 0) + 1
     print(
         f"{args.episodes} episodes of {spec.text}, random suite (reset seeds {evaluation_seed(args.seed)}..), "

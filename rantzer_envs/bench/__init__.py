@@ -3,19 +3,32 @@
 >>> from rantzer_envs.bench import BenchConfig, run
 >>> results = run(BenchConfig(suites=["paper"], policies=["analytic:k=0.2", "zero"], workers=1))  # doctest: +SKIP
 
-The flow: :class:`BenchConfig` (:mod:`~rantzer_envs.bench.config`) -> a :class:`~rantzer_envs.bench.plan.Plan`
-of suite episodes (:mod:`~rantzer_envs.bench.suites`, policy specs :mod:`~rantzer_envs.bench.specs`) -> jobs
-run in processes or on Ray (:mod:`~rantzer_envs.bench.parallel`, :mod:`~rantzer_envs.bench.runner`) ->
+One path from a config to the report: :class:`BenchConfig` (:mod:`~rantzer_envs.bench.config`) ->
+:func:`build_plan`: a :class:`Plan` of policy specs (:mod:`~rantzer_envs.bench.specs`) and suite episodes
+(:mod:`~rantzer_envs.bench.suites`, drawn through :meth:`SuiteContext.env_draw`) cut into jobs -> jobs rolled
+out (:mod:`~rantzer_envs.bench.rollout`, actors :mod:`~rantzer_envs.bench.actors`, outcomes
+:mod:`~rantzer_envs.bench.tracker`) in processes or on Ray (:mod:`~rantzer_envs.bench.execute`) ->
 :class:`Results` (rates with Wilson intervals and paired tests, :mod:`~rantzer_envs.bench.metrics`) -> the
 table, JSON, CSV (:mod:`~rantzer_envs.bench.report`) and plots (:mod:`~rantzer_envs.bench.plots`).
-:mod:`~rantzer_envs.bench.cli` is the command line over :func:`run`. Importing this package imports neither
-torch nor Stable-Baselines3.
+:mod:`~rantzer_envs.bench.cli` is the command line over :func:`run`. Outside the bench, :func:`play` runs one
+policy (or a model in memory) on given episodes, e.g. :func:`random_episodes` of a list of seeds. Importing
+this package imports neither torch nor Stable-Baselines3.
 """
 
-from rantzer_envs.bench.config import BenchConfig
+from rantzer_envs.bench.actors import make_actor, nav_gain
+from rantzer_envs.bench.config import DEFAULT_MAX_STEPS, FORMATION_MAX_STEPS, BenchConfig
+from rantzer_envs.bench.episodes import Episode, SuiteContext
 from rantzer_envs.bench.execute import run
 from rantzer_envs.bench.metrics import EpisodeResult, PairedComparison
+from rantzer_envs.bench.plan import Plan, build_plan
 from rantzer_envs.bench.results import Rate, Results
-from rantzer_envs.bench.suites import SUITES, SuiteDef
+from rantzer_envs.bench.rollout import RunSettings, play
+from rantzer_envs.bench.specs import PolicySpec, check_env_version, check_policy, env_id_version, parse_policy
+from rantzer_envs.bench.suites import SUITES, SuiteDef, file_suite, paper_suite, random_episodes, random_suite
 
-__all__ = ["SUITES", "BenchConfig", "EpisodeResult", "PairedComparison", "Rate", "Results", "SuiteDef", "run"]
+__all__ = [
+    "DEFAULT_MAX_STEPS", "FORMATION_MAX_STEPS", "SUITES", "BenchConfig", "Episode", "EpisodeResult",
+    "PairedComparison", "Plan", "PolicySpec", "Rate", "Results", "RunSettings", "SuiteContext", "SuiteDef",
+    "build_plan", "check_env_version", "check_policy", "env_id_version", "file_suite", "make_actor", "nav_gain",
+    "paper_suite", "parse_policy", "play", "random_episodes", "random_suite", "run"
+]  # fmt: skip

@@ -17,15 +17,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
-from rantzer_envs.bench.config import (
-    DEFAULT_STALL_SPEED,
-    DEFAULT_STALL_WINDOW,
-    RESERVED_ENV_ARGS,
-    BenchConfig,
-    reserved_reason,
-)
+from rantzer_envs.bench.config import DEFAULT_STALL_SPEED, DEFAULT_STALL_WINDOW, BenchConfig, check_env_arg
+from rantzer_envs.bench.specs import DEFAULT_ENV_VERSION, ENV_VERSIONS
 from rantzer_envs.bench.suites import suite_names
-from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, ENV_VERSIONS
 from rantzer_envs.cli_args import non_negative_int, positive_int
 
 DEFAULT_OUT = "rantzer-out"
@@ -135,8 +129,7 @@ def parse_env_args(items: list[str] | None) -> dict[str, Any]:
         key = key.strip()
         if not sep or not key.isidentifier():
             raise ValueError(f"--env-arg {item!r}: must be KEY=VALUE, e.g. dt=0.05")
-        if key in RESERVED_ENV_ARGS:
-            raise ValueError(f"--env-arg {item!r}: {reserved_reason(key)}")
+        check_env_arg(key, f"--env-arg {item!r}")
         try:
             out[key] = yaml.safe_load(text)
         except yaml.YAMLError:

@@ -16,9 +16,9 @@ from typing import Any, cast
 import numpy as np
 
 from rantzer_envs.bench.episodes import EnvArgs, EnvKind
-from rantzer_envs.bench.runner import DEFAULT_MAX_STEPS, DEFAULT_STALL_SPEED, DEFAULT_STALL_WINDOW, FORMATION_MAX_STEPS
+from rantzer_envs.bench.rollout import DEFAULT_MAX_STEPS, DEFAULT_STALL_SPEED, DEFAULT_STALL_WINDOW, FORMATION_MAX_STEPS
+from rantzer_envs.bench.specs import DEFAULT_ENV_VERSION, check_env_version
 from rantzer_envs.bench.suites import suite_def
-from rantzer_envs.bench.versions import DEFAULT_ENV_VERSION, check_env_version
 from rantzer_envs.validation import as_int, as_real
 
 __all__ = ["DEFAULT_MAX_STEPS", "DEFAULT_STALL_SPEED", "DEFAULT_STALL_WINDOW", "FORMATION_MAX_STEPS", "BenchConfig"]
@@ -28,28 +28,17 @@ MAX_DEFAULT_WORKERS = 8
 BACKENDS = ("process", "ray")
 ENVS = ("nav", "formation")
 #: Env keyword arguments the bench sets itself (through the suites).
-RESERVED_ENV_ARGS = (
-    "scene",
-    "formation",
-    "start",
-    "max_cycles",
-    "max_episode_steps",
-    "render_mode",
-    "num_envs",
-    "version",
-)
+RESERVED_ENV_ARGS = ("scene", "formation", "start", "max_cycles", "max_episode_steps", "render_mode", "num_envs")
 
 
-def reserved_reason(key: str) -> str:
-    """Why an env keyword argument cannot be given (one of :data:`RESERVED_ENV_ARGS`)."""
+def check_env_arg(key: str, where: str = "env_args") -> None:
+    """``ValueError`` (prefixed ``where``) when the env keyword argument ``key`` is not a name or is the bench's."""
+    if not key.isidentifier():
+        raise ValueError(f"{where}: {key!r} is not a keyword argument name")
     if key == "version":
-        return "the env version is set by env_version (rantzer bench --env-version 0|1)"
-    return f"{key} is set by the bench (use the suite options)"
-
-
-def default_workers() -> int:
-    """The CPU count, at most :data:`MAX_DEFAULT_WORKERS`."""
-    return max(1, min(MAX_DEFAULT_WORKERS, os.cpu_count() or 1))
+        raise ValueError(f"{where}: the env version is set by env_version (rantzer bench --env-version 0|1)")
+    if key in RESERVED_ENV_ARGS:
+        raise ValueError(f"{where}: {key} is set by the bench (use the suite options)")
 
 
 def parse_sweep(text: str) -> tuple[float, ...]:
@@ -85,10 +74,7 @@ def _env_args(value: object) -> EnvArgs:
     except (TypeError, ValueError):
         raise ValueError(f"env_args={value!r}: must be a mapping of env keyword arguments") from None
     for key, _ in pairs:
-        if not key.isidentifier():
-            raise ValueError(f"env_args: {key!r} is not a keyword argument name")
-        if key in RESERVED_ENV_ARGS:
-            raise ValueError(f"env_args: {reserved_reason(key)}")
+        check_env_arg(key)
     return tuple(pairs)
 
 
@@ -106,7 +92,7 @@ class BenchConfig:
         metadata JSON nor told by its observation shape. A checkpoint with metadata runs on the version it
         was trained on; every policy sees the same scenes and starts (``docs/bench.md``, "Env versions").
     suites : sequence of str or None
-        Registered suite names (:data:`rantzer_envs.bench.suites.SUITES`); None: the env's default suites
+        Registered suite names (:data:`rantzer_envs.bench.SUITES`); None: the env's default suites
         (nav: ``paper``, ``random`` and ``trap``; formation: ``preset`` when the formation has a start, and
         ``random``), or none when ``scene_files`` are given.
     scene_files : sequence of str
@@ -127,7 +113,7 @@ class BenchConfig:
     stall_speed, stall_window
         The stall detector (``docs/bench.md``, "Outcomes").
     env_args : mapping
-        Env keyword arguments, e.g. ``{"dt": 0.05}``.
+        Env keyword arguments, e.g. ``{"dt": 0.05}``; stored as sorted ``(key, value)`` pairs.
     workers : int or None
         Processes (or Ray CPUs); None: the CPU count, at most 8. Results never depend on it.
     backend : {"process", "ray"}
@@ -186,22 +172,17 @@ class BenchConfig:
             if self.env != "formation":
                 raise ValueError(f"formation={self.formation!r}: needs env='formation'")
         set_(self, "policies", _strings(self.policies, "policies"))
-        if self.episodes is not None:
-            set_(self, "episodes", as_int(self.episodes, "episodes", minimum=1))
+        for name in ("episodes", "max_steps", "workers", "chunk"):
+            if getattr(self, name) is not None:
+                set_(self, name, as_int(getattr(self, name), name, minimum=1))
         set_(self, "seed", as_int(self.seed, "seed", minimum=0))
-        if self.max_steps is not None:
-            set_(self, "max_steps", as_int(self.max_steps, "max_steps", minimum=1))
         set_(self, "stall_speed", as_real(self.stall_speed, "stall_speed", minimum=0.0))
         set_(self, "stall_window", as_int(self.stall_window, "stall_window", minimum=1))
         set_(self, "env_args", _env_args(self.env_args))
-        if self.workers is not None:
-            set_(self, "workers", as_int(self.workers, "workers", minimum=1))
         if self.backend not in BACKENDS:
             raise ValueError(f"backend={self.backend!r}: must be one of {', '.join(BACKENDS)}")
         if self.address is not None and self.backend != "ray":
             raise ValueError(f"address={self.address!r}: needs backend='ray'")
-        if self.chunk is not None:
-            set_(self, "chunk", as_int(self.chunk, "chunk", minimum=1))
         set_(self, "sweep_gain", self._sweep())
         set_(self, "plot_episodes", as_int(self.plot_episodes, "plot_episodes", minimum=0))
         if not isinstance(self.plots, bool):
@@ -237,12 +218,5 @@ class BenchConfig:
 
     @property
     def worker_count(self) -> int:
-        """``workers``, or the default worker count."""
-        return default_workers() if self.workers is None else int(self.workers)
-
-    @property
-    def step_budget(self) -> int:
-        """``max_steps``, or the env's default budget."""
-        if self.max_steps is not None:
-            return int(self.max_steps)
-        return DEFAULT_MAX_STEPS if self.env == "nav" else FORMATION_MAX_STEPS
+        """``workers``, or the CPU count, at most :data:`MAX_DEFAULT_WORKERS`."""
+        return max(1, min(MAX_DEFAULT_WORKERS, os.cpu_count() or 1)) if self.workers is None else int(self.workers)

@@ -1,5 +1,6 @@
 """The episode of a bench suite and what a suite builder is given: :class:`Episode` and :class:`SuiteContext`,
-with the suites' sizes (the registry of suites is :mod:`rantzer_envs.bench.suites`)."""
+whose :meth:`~SuiteContext.env_draw` is the one place a suite's scenes and starts are drawn (the env's seeded
+reset). The registry of suites is :mod:`rantzer_envs.bench.suites`."""
 
 from __future__ import annotations
 
@@ -13,20 +14,8 @@ from rantzer_envs.validation import as_int
 EnvKind = Literal["nav", "formation"]
 Scene = NavScene | FormationSpec
 EnvArgs = tuple[tuple[str, Any], ...]
-PAPER_SCENES = ("paper-fig1", "paper-fig1-narrow", "gap-trap")
-#: Default episode counts of the counted suites (``--episodes`` sets them all).
+#: Episodes of ``random`` without ``--episodes`` (and of :meth:`SuiteContext.seeds` without a count).
 DEFAULT_RANDOM_EPISODES = 200
-DENSE_EPISODES = 100
-TRAP_EPISODES = 50
-FOREST_EPISODES = 20
-#: ``dense``: obstacles per scene and the probability that one is placed in a narrow pair.
-DENSE_OBSTACLES = 16
-DENSE_NARROW_GAP_PROB = 0.6
-#: ``forest``: goal and start at least this far apart, and the step budget of its episodes.
-FOREST_MIN_DISTANCE = 40.0
-FOREST_MAX_STEPS = 3000
-#: Name of the suite of ``--scene`` files.
-FILES_SUITE = "files"
 
 
 @dataclass(frozen=True)

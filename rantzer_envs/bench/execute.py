@@ -1,22 +1,29 @@
 """:func:`run`: a :class:`~rantzer_envs.bench.config.BenchConfig` in, :class:`~rantzer_envs.bench.results.Results`
-out - the whole benchmark as a library call (``rantzer bench`` is a thin layer over it)."""
+out - the whole benchmark as a library call (``rantzer bench`` is a thin layer over it) - and the backends that
+spread its jobs over processes (spawn-safe) or Ray tasks.
+
+Work is cut into jobs of a fixed number of episodes before any backend sees it, and every episode is seeded by
+its own seed, so the per-episode results are the same for ``--workers 1``, ``--workers N`` and
+``--backend ray``. Results come back in job order.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import socket
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from multiprocessing import get_context
 from pathlib import Path
+from typing import Any
 
-from rantzer_envs.bench import report
-from rantzer_envs.bench.config import BenchConfig
-from rantzer_envs.bench.metrics import EpisodeResult
-from rantzer_envs.bench.parallel import run_jobs
-from rantzer_envs.bench.plan import Plan, build_plan, suite_block
-from rantzer_envs.bench.results import Results, Run, Trajectories
-from rantzer_envs.bench.runner import JobResult
+from rantzer_envs.bench.config import BACKENDS, BenchConfig
+from rantzer_envs.bench.plan import Plan, build_plan
+from rantzer_envs.bench.results import Results, collect, sweep_policies
+from rantzer_envs.bench.rollout import Job, JobResult, run_job
 from rantzer_envs.bench.safe_gains import attach_safe_gains
-from rantzer_envs.bench.sweep import sweep_block, sweep_policies
+from rantzer_envs.validation import is_int
 
 #: ``progress(n)`` is called with the number of episodes of every finished job.
 Progress = Callable[[int], None]
@@ -65,45 +72,106 @@ def run(
     if cfg.env == "nav" and (any(p.gain == "safe" for p in plan.policies) or cfg.sweep_gain is not None):
         cache = folder / "safe_gains.json" if folder is not None else None
         plan = dataclasses.replace(plan, suites=attach_safe_gains(plan.suites, cache, workers=cfg.worker_count))
-    jobs = plan.jobs(plan.policies, record=cfg.plots)
-    n_main = len(jobs)
-    jobs += plan.jobs(sweep_policies(cfg.factors), record=False)
+    main = plan.jobs(plan.policies, record=cfg.plots)
+    swept = plan.jobs(sweep_policies(cfg.factors), record=False)
     if on_start is not None:
-        on_start(sum(len(j.episodes) for j in jobs))
-    job_results = run_jobs(jobs, workers=cfg.worker_count, backend=cfg.backend, address=cfg.address, progress=progress)
-    main, swept, trajectories = _collect(job_results, n_main)
-    sampled = [name for name in plan.suites if plan.sampled(name)]
-    sweep = sweep_block(cfg.factors, swept, plan.suites, sampled) if cfg.factors else None
-    doc = report.build_results(
-        main,
-        policies=[p.text for p in plan.policies],
-        suites={
-            name: suite_block(eps, plan.sampled(name), plan.suite_settings(name).max_steps)
-            for name, eps in plan.suites.items()
-        },
-        config=plan.config_block(),
-        sweep=sweep,
-        wall_seconds=time.perf_counter() - started,
+        on_start(sum(len(j.episodes) for j in main + swept))
+    job_results = run_jobs(
+        main + swept, workers=cfg.worker_count, backend=cfg.backend, address=cfg.address, progress=progress
     )
-    results = Results(
-        plan=plan,
-        episodes=tuple(main + swept),
-        document=doc,
-        trajectories=trajectories,
-        notes=list(plan.notes),
-    )
+    results = collect(plan, job_results[: len(main)], job_results[len(main) :], time.perf_counter() - started)
     if folder is not None:
         results.write(folder)
     return results
 
 
-def _collect(results: list[JobResult], n_main: int) -> tuple[list[EpisodeResult], list[EpisodeResult], Trajectories]:
-    main: list[EpisodeResult] = []
-    sweep: list[EpisodeResult] = []
-    trajectories: Trajectories = {}
-    for k, res in enumerate(results):
-        (main if k < n_main else sweep).extend(res.results)
-        for r, traj in zip(res.results, res.trajectories):
-            if traj is not None:
-                trajectories.setdefault((r.suite, r.episode), {})[r.policy] = Run(r, traj)
-    return main, sweep, trajectories
+def run_jobs(
+    jobs: Sequence[Job],
+    *,
+    workers: int = 1,
+    backend: str = "process",
+    address: str | None = None,
+    progress: Progress | None = None,
+) -> list[JobResult]:
+    """Run ``jobs`` and return their results in job order.
+
+    Parameters
+    ----------
+    jobs : sequence of Job
+    workers : int
+        Processes (``process`` backend; 1 runs in this process) or the CPUs of a local Ray cluster.
+    backend : {"process", "ray"}
+    address : str, optional
+        Address of a running Ray cluster (``ray`` backend); None starts a local one.
+    progress : callable, optional
+        Called with the number of episodes of each finished job.
+    """
+    if not is_int(workers) or workers < 1:
+        raise ValueError(f"workers={workers!r}: must be an integer >= 1")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend={backend!r}: must be one of {', '.join(BACKENDS)}")
+    if address is not None and backend != "ray":
+        raise ValueError(f"address={address!r}: only the ray backend takes a cluster address")
+    tick = progress if progress is not None else (lambda _n: None)
+    if backend == "ray":
+        return _run_ray(jobs, workers, address, tick)
+    if workers == 1 or len(jobs) <= 1:
+        out = []
+        for job in jobs:
+            out.append(run_job(job))
+            tick(len(job.episodes))
+        return out
+    results: list[Any] = [None] * len(jobs)
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=get_context("spawn")) as pool:
+        pending: dict[Future[JobResult], int] = {pool.submit(run_job, job): k for k, job in enumerate(jobs)}
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                k = pending.pop(fut)
+                results[k] = fut.result()
+                tick(len(jobs[k].episodes))
+    return results
+
+
+def _check_reachable(address: str) -> None:
+    """Fail fast (Ray retries for minutes) when ``HOST:PORT`` or ``ray://HOST:PORT`` takes no connection."""
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    if not sep or not port.isdigit():
+        return  # "auto" and other forms are Ray's to resolve
+    try:
+        with socket.create_connection((host, int(port)), timeout=5.0):
+            pass
+    except OSError as exc:
+        raise ValueError(f"--address {address!r}: no Ray cluster reachable there ({exc})") from None
+
+
+def _run_ray(jobs: Sequence[Job], workers: int, address: str | None, tick: Progress) -> list[JobResult]:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ValueError(f"--backend ray needs ray (pip install rantzer-envs[ray]): {exc}") from None
+    if address is not None:
+        _check_reachable(address)
+    started_here = not ray.is_initialized()
+    if started_here:
+        init: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+        init.update({"num_cpus": workers} if address is None else {"address": address})
+        try:
+            ray.init(**init)
+        except Exception as exc:  # a bad address or a cluster that refuses us is bad input
+            raise ValueError(f"--backend ray: cannot connect to Ray ({type(exc).__name__}: {exc})") from None
+    try:
+        remote = ray.remote(num_cpus=1)(run_job)
+        refs = [remote.remote(job) for job in jobs]
+        index = {ref: k for k, ref in enumerate(refs)}
+        results: list[Any] = [None] * len(jobs)
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                results[index[ref]] = ray.get(ref)
+                tick(len(jobs[index[ref]].episodes))
+        return results
+    finally:
+        if started_here:
+            ray.shutdown()

@@ -107,9 +107,7 @@ def _fmt(value: Any) -> Any:
 
 def _pct(entry: dict[str, Any]) -> str:
     v, (lo, hi) = entry["value"], entry["ci"]
-    if v is None:
-        return "-"
-    return f"{100 * v:.0f}% [{100 * lo:.0f}-{100 * hi:.0f}]"
+    return "-" if v is None else f"{100 * v:.0f}% [{100 * lo:.0f}-{100 * hi:.0f}]"
 
 
 def _num(entry: dict[str, Any], key: str, fmt: str = ".3g") -> str:
@@ -117,98 +115,65 @@ def _num(entry: dict[str, Any], key: str, fmt: str = ".3g") -> str:
     return "-" if v is None else format(v, fmt)
 
 
-COLUMNS = (
-    ("policy", "left"),
-    ("suite", "left"),
-    ("n", "right"),
-    ("success", "right"),
-    ("collision", "right"),
-    ("stalled", "right"),
-    ("timeout", "right"),
-    ("t goal (med)", "right"),
-    ("path/line (med)", "right"),
-    ("min clear", "right"),
-    ("effort (mean)", "right"),
-)
+#: The results table: a column's header and whether it is right-justified.
+COLUMNS = (("policy", False), ("suite", False), ("n", True), ("success", True), ("collision", True),
+           ("stalled", True), ("timeout", True), ("t goal (med)", True), ("path/line (med)", True),
+           ("min clear", True), ("effort (mean)", True))  # fmt: skip
 COMPARISON_COLUMNS = ("suite", "A", "B", "n", "A only", "B only", "p-value")
 TITLE = "rantzer bench (rates with Wilson 95% intervals)"
 COMPARISON_TITLE = "paired success, exact McNemar test"
+Table = tuple[str, list[str], list[bool], list[list[str]]]
 
 
-def table_rows(doc: dict[str, Any]) -> list[list[str]]:
-    """The rows of the results table: one per policy and suite, cells as printed."""
-    rows = []
-    for policy, per_suite in doc["results"].items():
-        for suite, s in per_suite.items():
-            rows.append(
-                [
-                    policy,
-                    suite,
-                    str(s["episodes"]),
-                    _pct(s["success_rate"]),
-                    _pct(s["collision_rate"]),
-                    _pct(s["stalled_rate"]),
-                    _pct(s["timeout_rate"]),
-                    _num(s["time_to_goal"], "median"),
-                    _num(s["path_ratio"], "median"),
-                    _num(s["min_clearance"], "min"),
-                    _num(s["control_effort"], "mean"),
-                ]
-            )
-    return rows
-
-
-def comparison_rows(doc: dict[str, Any]) -> list[list[str]]:
-    """The rows of the paired-comparison table."""
-    return [
-        [c["suite"], c["policy_a"], c["policy_b"], str(c["n"]), str(c["a_only"]), str(c["b_only"]),
-         f"{c['p_value']:.3g}"]
-        for c in doc["comparisons"]
+def tables(doc: dict[str, Any]) -> list[Table]:
+    """``(title, header, right-justified, rows of cells as printed)`` of the results table (one row per policy
+    and suite) and, when there are paired tests, of the comparison table."""
+    rows = [
+        [policy, suite, str(s["episodes"]), *(_pct(s[f"{o}_rate"]) for o in OUTCOMES),
+         _num(s["time_to_goal"], "median"), _num(s["path_ratio"], "median"), _num(s["min_clearance"], "min"),
+         _num(s["control_effort"], "mean")]
+        for policy, per_suite in doc["results"].items()
+        for suite, s in per_suite.items()
     ]  # fmt: skip
+    out: list[Table] = [(TITLE, [c for c, _ in COLUMNS], [r for _, r in COLUMNS], rows)]
+    if doc["comparisons"]:
+        comp = [
+            [c["suite"], c["policy_a"], c["policy_b"], str(c["n"]), str(c["a_only"]), str(c["b_only"]),
+             f"{c['p_value']:.3g}"]
+            for c in doc["comparisons"]
+        ]  # fmt: skip
+        out.append((COMPARISON_TITLE, list(COMPARISON_COLUMNS), [False] * len(COMPARISON_COLUMNS), comp))
+    return out
 
 
-def plain_table(title: str, header: Sequence[str], rows: list[list[str]], right: Sequence[bool]) -> str:
+def plain_table(title: str, header: Sequence[str], right: Sequence[bool], rows: list[list[str]]) -> str:
     """A fixed-width text table (the table without the ``rich`` package)."""
     widths = [max([len(h)] + [len(r[k]) for r in rows]) for k, h in enumerate(header)]
 
     def line(cells: Sequence[str]) -> str:
-        out = [c.rjust(w) if r else c.ljust(w) for c, w, r in zip(cells, widths, right)]
-        return "  ".join(out).rstrip()
+        return "  ".join(c.rjust(w) if r else c.ljust(w) for c, w, r in zip(cells, widths, right)).rstrip()
 
-    rule = "  ".join("-" * w for w in widths)
-    return "\n".join([title, line(header), rule, *(line(r) for r in rows)])
+    return "\n".join([title, line(header), "  ".join("-" * w for w in widths), *(line(r) for r in rows)])
 
 
 def format_table(doc: dict[str, Any]) -> str:
     """The results and comparison tables as plain text."""
-    header = [name for name, _ in COLUMNS]
-    right = [justify == "right" for _, justify in COLUMNS]
-    text = plain_table(TITLE, header, table_rows(doc), right)
-    if doc["comparisons"]:
-        comp = plain_table(COMPARISON_TITLE, COMPARISON_COLUMNS, comparison_rows(doc), [False] * 7)
-        text += "\n\n" + comp
-    return text
+    return "\n\n".join(plain_table(*t) for t in tables(doc))
 
 
 def print_table(doc: dict[str, Any], *, console: Any = None) -> None:
     """Print the tables: a ``rich`` table when rich is installed (the ``train`` extra), plain text otherwise."""
     try:
         from rich.console import Console
-        from rich.table import Table
+        from rich.table import Table as RichTable
     except ImportError:
         print(format_table(doc))
         return
     con = console if console is not None else Console(width=None if sys.stdout.isatty() else 160)
-    table = Table(title=TITLE, show_lines=False)
-    for name, justify in COLUMNS:
-        table.add_column(name, justify=justify, overflow="fold")  # type: ignore[arg-type]
-    for row in table_rows(doc):
-        table.add_row(*row)
-    con.print(table)
-    if doc["comparisons"]:
-        comp = Table(title=COMPARISON_TITLE)
-        for name in COMPARISON_COLUMNS:
-            comp.add_column(name, overflow="fold")
-        for row in comparison_rows(doc):
-            comp.add_row(*row)
-        con.print(comp)
+    for title, header, right, rows in tables(doc):
+        table = RichTable(title=title)
+        for name, r in zip(header, right):
+            table.add_column(name, justify="right" if r else "left", overflow="fold")
+        for row in rows:
+            table.add_row(*row)
+        con.print(table)

@@ -1,7 +1,9 @@
-""":class:`Results` of a benchmark run: rates with intervals, paired tests, the per-episode table, the outputs."""
+""":class:`Results` of a benchmark run: rates with intervals, paired tests, the per-episode table, the outputs;
+collected from the finished jobs, with the ``--sweep-gain`` curves (success against ``k_a / (M m1)``)."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -9,9 +11,11 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from rantzer_envs.bench import report
-from rantzer_envs.bench.metrics import OUTCOMES, EpisodeResult, PairedComparison, paired_comparisons
-from rantzer_envs.bench.plan import Plan
+from rantzer_envs.bench.metrics import OUTCOMES, EpisodeResult, PairedComparison, paired_comparisons, wilson_interval
+from rantzer_envs.bench.plan import Plan, safe_ratio
 from rantzer_envs.bench.report import CSV_COLUMNS
+from rantzer_envs.bench.rollout import JobResult
+from rantzer_envs.bench.specs import PolicySpec
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
 
@@ -152,3 +156,66 @@ class Results:
             plots.plot_sweep(sweep, out / "sweep-gain.png")
             written.append(out / "sweep-gain.png")
         return written
+
+
+def sweep_label(factor: float) -> str:
+    """The policy label of one sweep point (the ``analytic:paper=F`` spec)."""
+    return f"analytic:paper={factor:.6g}"
+
+
+def sweep_policies(factors: Sequence[float]) -> tuple[PolicySpec, ...]:
+    """``analytic:paper=F`` for every factor: ``k_a = F x M m1`` on every scene."""
+    return tuple(PolicySpec(text=sweep_label(f), kind="analytic", gain="paper", factor=f) for f in factors)
+
+
+def sweep_block(plan: Plan, results: Sequence[EpisodeResult]) -> dict[str, Any]:
+    """The ``sweep`` entry of ``results.json``: one curve per named scene, one per sampled suite.
+
+    Each curve has ``success_rate`` and its Wilson ``ci`` per factor, and ``safe_ratio``: the
+    auditor's safe gain over ``M m1`` (the median over the episodes for a sampled suite).
+    """
+    factors = plan.config.factors
+    by_key = {(r.policy, r.suite, r.episode): r for r in results}
+    curves = []
+    for name, episodes in plan.suites.items():
+        sampled = plan.suite(name).sampled
+        groups: dict[str, list[Any]] = {}
+        for e in episodes:
+            groups.setdefault(name if sampled else e.scene_name, []).append(e)
+        for label, eps in groups.items():
+            rates, cis = [], []
+            for f in factors:
+                k = sum(by_key[(sweep_label(f), name, e.episode)].outcome == "success" for e in eps)
+                rates.append(k / len(eps))
+                cis.append(list(wilson_interval(k, len(eps))))
+            ratios = [r for r in map(safe_ratio, eps) if r is not None]
+            curves.append(
+                {
+                    "label": f"{name} ({len(eps)} scenes)" if sampled else label,
+                    "episodes": len(eps),
+                    "success_rate": rates,
+                    "ci": cis,
+                    "safe_ratio": float(np.median(ratios)) if ratios else None,
+                }
+            )
+    return {"factors": list(factors), "x": "k_a / (M m1)", "paper_bound": 1.0, "curves": curves}
+
+
+def collect(plan: Plan, main: Sequence[JobResult], swept: Sequence[JobResult], wall_seconds: float) -> Results:
+    """The :class:`Results` of a plan's finished jobs: the policies' (``main``) and the sweep points' (``swept``)."""
+    rows = [r for res in main for r in res.results]
+    sweep_rows = [r for res in swept for r in res.results]
+    trajectories: Trajectories = {}
+    for res in main:
+        for r, traj in zip(res.results, res.trajectories):
+            if traj is not None:
+                trajectories.setdefault((r.suite, r.episode), {})[r.policy] = Run(r, traj)
+    doc = report.build_results(
+        rows,
+        policies=[p.text for p in plan.policies],
+        suites={name: plan.suite_block(name) for name in plan.suites},
+        config=plan.config_block(),
+        sweep=sweep_block(plan, sweep_rows) if plan.config.factors else None,
+        wall_seconds=wall_seconds,
+    )
+    return Results(plan, tuple(rows + sweep_rows), doc, trajectories, list(plan.notes))

@@ -1,37 +1,32 @@
-"""Policy spec strings of ``rantzer bench``: parse them, validate them, and load user and SB3 policies.
+"""Policy spec strings of ``rantzer bench`` (the table of ``docs/bench.md``, "Policies"): parse and validate
+them, load user and SB3 policies, and find the ``RantzerNav`` version a checkpoint runs on.
 
-Grammar (``ENV`` is ``nav`` or ``formation``)::
+``analytic:paper[=F]``, ``analytic:safe``, ``analytic:k=K`` / ``analytic:k_f=K`` (formation), with the
+navigation suffixes ``:flow|:euler`` and ``:gradient|:rescaled`` (``AnalyticNavPolicy``'s ``integrator`` and
+``speed``); ``sb3:ALGO:PATH.zip``; ``random``; ``zero``; ``module:callable``. SB3 ``.zip`` files are pickles:
+loading one runs code from it. Load only files you trust.
 
-    analytic:paper          the paper's gain-bounded controller, 1.1 x M*m1 (nav) or x bound (11) (formation)
-    analytic:paper=F        the same with the factor F: k_a = F x M*m1 (or k_f = F x bound (11))
-    analytic:safe           nav only: the auditor's safe gain x (1 + margin)
-    analytic:k=0.2          nav: an explicit attractive gain k_a
-    analytic:k_f=0.5        formation: an explicit formation gain k_f
-    analytic:MODE:euler     navigation: the same gain with the explicit Euler sampling of u = -grad phi
-                            (default ``flow``: the sampled flow, see ``AnalyticNavPolicy``)
-    analytic:MODE:rescaled  navigation: the same curves travelled at speed v_max whatever the gain
-    analytic:MODE:gradient  (``AnalyticNavPolicy``'s ``speed``; default ``rescaled`` for ``safe``, else
-                            ``gradient``, the paper's u = -grad phi); suffixes combine, in any order,
-                            e.g. analytic:k=0.2:euler:rescaled
-    sb3:ALGO:PATH.zip       any Stable-Baselines3 algorithm (PPO, SAC, TD3, A2C, DQN, DDPG, ...) from PATH
-    random                  uniform actions in the action space, seeded per episode
-    zero                    the zero action (the robot stays where it is)
-    module:callable         a user object with an SB3-style ``predict``, or a callable returning one
-
-SB3 ``.zip`` files are pickles: loading one runs code from it. Load only files you trust.
+Analytic, ``random``, ``zero`` and ``module:`` policies run on the run's ``env_version`` (default 1). An
+``sb3:`` checkpoint runs on the version it was trained on (:func:`checkpoint_version`): (1) from its metadata
+JSON beside the zip (``model.zip`` -> ``model.json``): ``"env_version"``, else the version of its ``"env"``
+id; (2) else the one version whose observation shape (with the run's ``env_args``) it takes; (3) else the
+run's explicit ``env_version``; (4) else a ``ValueError`` asking for it. Episodes come from the suite whatever
+the version, so policies on different versions stay paired: only the observation differs.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import importlib
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from rantzer_envs.bench.episodes import EnvKind
+
 PolicyKind = Literal["analytic", "sb3", "random", "zero", "module"]
-EnvKind = Literal["nav", "formation"]
 
 ANALYTIC_HELP = (
     "analytic:paper, analytic:paper=<factor>, analytic:safe, analytic:k=<k_a>, analytic:k_f=<k_f> "
@@ -239,3 +234,110 @@ def check_policy(spec: PolicySpec) -> None:
         load_sb3(spec)
     elif spec.kind == "module":
         load_user_policy(spec)
+
+
+#: ``RantzerNav`` versions (``NavConfig.version``) and the bench's default.
+ENV_VERSIONS = (0, 1)
+DEFAULT_ENV_VERSION = 1
+
+
+def check_env_version(value: object, name: str = "env_version") -> int:
+    """``value`` as a version in :data:`ENV_VERSIONS`; ``ValueError`` naming ``name`` otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int) or value not in ENV_VERSIONS:
+        choices = ", ".join(str(v) for v in ENV_VERSIONS)
+        raise ValueError(f"{name}={value!r}: must be one of {choices} (RantzerNav-v0 or RantzerNav-v1)")
+    return int(value)
+
+
+def env_id_version(env_id: object) -> int | None:
+    """The ``version`` a registered navigation id sets (``"RantzerNav-v0"`` -> 0); None for other ids."""
+    from rantzer_envs.registration import NAV_IDS
+
+    kwargs = NAV_IDS.get(env_id) if isinstance(env_id, str) else None
+    version = None if kwargs is None else kwargs.get("version")
+    return version if isinstance(version, int) else None
+
+
+def metadata_path(checkpoint: str | Path) -> Path:
+    """The metadata JSON of a checkpoint: ``model.zip`` -> ``model.json``."""
+    return Path(checkpoint).with_suffix(".json")
+
+
+def metadata_version(spec: PolicySpec) -> int | None:
+    """The version recorded in the checkpoint's metadata JSON, or None (no file, no navigation env in it).
+
+    Raises ``ValueError`` when the file exists but is not JSON or records an unknown version.
+    """
+    path = metadata_path(str(spec.path))
+    if not path.is_file():
+        return None
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"policy {spec.text!r}: metadata {str(path)!r} is not valid JSON ({exc})") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"policy {spec.text!r}: metadata {str(path)!r} must hold a JSON object")
+    if meta.get("env_version") is not None:
+        return check_env_version(meta["env_version"], f"{path.name}: env_version")
+    return env_id_version(meta.get("env"))
+
+
+def _observation_shape(version: int, env_args: dict[str, Any]) -> tuple[int, ...] | None:
+    from rantzer_envs.envs.nav.single import RantzerNavEnv
+
+    try:
+        env = RantzerNavEnv(**{**env_args, "version": version})
+    except ValueError:  # env_args that this version does not take: the checkpoint cannot be on it
+        return None
+    return tuple(env.observation_space.shape or ())
+
+
+def checkpoint_version(spec: PolicySpec, model: Any, env_args: dict[str, Any], explicit: int | None) -> tuple[int, str]:
+    """``(version, how it was found)`` of an ``sb3:`` checkpoint (see the module docstring for the order)."""
+    recorded = metadata_version(spec)
+    if recorded is not None:
+        return recorded, f"from {metadata_path(str(spec.path)).name}"
+    got = getattr(model.observation_space, "shape", None)
+    fits = [v for v in ENV_VERSIONS if got is not None and _observation_shape(v, env_args) == tuple(got)]
+    if len(fits) == 1:
+        return fits[0], f"from its observation shape {tuple(got)}"  # type: ignore[arg-type]
+    if explicit is not None:
+        return explicit, "from env_version"
+    why = "fits both versions" if fits else "fits neither version"
+    raise ValueError(
+        f"policy {spec.text!r}: no metadata {metadata_path(str(spec.path)).name!r} and its observation shape "
+        f"{got} {why}; give the version with env_version (rantzer bench --env-version 0|1)"
+    )
+
+
+def check_sb3_fits(
+    spec: PolicySpec, env: EnvKind, formation: str | None, env_args: dict[str, Any], explicit: int | None
+) -> tuple[int, str] | None:
+    """Load an ``sb3:`` checkpoint: it must take the env's (per-agent) observations and give its 2-d actions.
+
+    Navigation: returns ``(version, how it was found)`` of the checkpoint (:func:`checkpoint_version`).
+    """
+    model = load_sb3(spec)
+    found = None
+    if env == "nav":
+        from rantzer_envs.envs.nav.single import RantzerNavEnv
+
+        found = checkpoint_version(spec, model, env_args, explicit)
+        nav = RantzerNavEnv(**env_args, version=found[0])
+        obs_space: Any = nav.observation_space
+        act_space: Any = nav.action_space
+        name = f"RantzerNav-v{found[0]}"
+    else:
+        from rantzer_envs.envs.formation.env import FormationEnv
+
+        team = FormationEnv(formation=formation or "square", **env_args)
+        agent = team.possible_agents[0]
+        obs_space, act_space, name = team.observation_space(agent), team.action_space(agent), "the formation env"
+    want_obs, got_obs = getattr(obs_space, "shape", None), getattr(model.observation_space, "shape", None)
+    want_act, got_act = getattr(act_space, "shape", None), getattr(model.action_space, "shape", None)
+    if got_obs != want_obs or got_act != want_act:
+        raise ValueError(
+            f"policy {spec.text!r}: checkpoint {spec.path!r} takes observations {got_obs} and gives actions "
+            f"{got_act}; {name} has observations {want_obs} and actions {want_act}"
+        )
+    return found

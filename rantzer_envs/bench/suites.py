@@ -1,94 +1,50 @@
-"""Scenario suites of ``rantzer bench``: named, seeded episode lists that every policy runs identically.
+"""Scenario suites of ``rantzer bench`` (``docs/bench.md``, "Suites"): named, seeded episode lists that every
+policy runs identically (a paired design), in the registry :data:`SUITES` keyed by ``(env, name)``; a new suite
+is one :class:`SuiteDef` entry there (a builder from a :class:`SuiteContext` to episodes).
 
-A suite is a tuple of :class:`Episode`, each carrying its scene (with the start filled in, for navigation)
-and its reset seed. Every policy runs exactly these episodes (a paired design), so per-episode outcomes can
-be compared between policies.
-
-Suites live in the registry :data:`SUITES`, keyed by ``(env, name)``; a new suite is one
-:class:`SuiteDef` entry there (a builder from a :class:`SuiteContext` to episodes). ``--suite`` offers the
-registered names.
-
-* ``paper`` (nav): ``paper-fig1``, ``paper-fig1-narrow`` and ``gap-trap`` from their own starts.
-* ``random`` (nav, 200 episodes): scenes and starts drawn by ``RantzerNav``'s own random-scene generator
-  (the training distribution: 8 obstacles, a quarter of them in narrow pairs).
-* ``dense`` (nav, 100 episodes, ``RantzerNav-v1`` only): the env's own random scenes with the sizes of
-  ``random`` (radii, arena) but :data:`DENSE_OBSTACLES` obstacles, each placed in a narrow pair with
-  probability :data:`DENSE_NARROW_GAP_PROB` (``random_scenes`` of the env; the v1 sampler keeps every point
-  in at most ``K`` zones).
-* ``trap`` (nav, 50 episodes): random scenes with a planted gap trap, certified by the auditor: at the
-  paper gain a spurious minimum exists and the start lies in its basin (:mod:`rantzer_envs.bench.trap`).
-* ``forest`` (nav, 20 episodes, ``RantzerNav-v1`` only): the ``forest`` preset with seeded goals and starts
-  at least :data:`FOREST_MIN_DISTANCE` apart (:mod:`rantzer_envs.bench.forest`).
-* ``files`` (nav, from ``--scene FILE``): one episode per file with a start; ``--episodes`` seeded starts
-  for a file without one.
-* ``preset`` (formation): the preset's own start; ``random`` (formation): ``--episodes`` seeded starts.
-
-``--episodes N`` sets the count of every counted suite of the run (``random``, ``dense``, ``trap``,
-``forest``, formation ``random``, the seeded starts of a file without one); without it each suite has its
-own default (:attr:`SuiteDef.episodes`). ``paper`` and ``preset`` are fixed.
-
-Seeds: episode ``k`` of a suite is reset with ``evaluation_seed(S, k)`` (``--seed S``, any integer
-``>= 0``), the evaluation stream of :mod:`rantzer_envs.seeding`, disjoint from every training seed.
+Navigation: ``paper`` (three named scenes from their starts), ``random`` (the env's own random scenes),
+``dense`` (the env's random scenes with :data:`DENSE_OBSTACLES` obstacles, v1 only), ``trap`` (certified gap
+traps, :mod:`rantzer_envs.bench.trap`), ``forest`` (the 2500-disc preset, v1 only: groups of
+:data:`STARTS_PER_GOAL` episodes share a goal drawn from ``default_rng([s, GOAL_STREAM])`` with ``s`` the
+group's first reset seed, a start from ``default_rng([s_k, START_STREAM])``, both by the env's rule for random
+starts, the start redrawn until :data:`FOREST_MIN_DISTANCE` from the goal) and ``files`` (``--scene FILE``).
+Formation: ``preset`` (the preset's start) and ``random`` (seeded starts). Episode ``k`` of a suite is reset
+with ``evaluation_seed(S, k)`` (``--seed S``), never a training seed; random scenes and starts are drawn
+through :meth:`SuiteContext.env_draw`.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from rantzer_envs.bench.episodes import (
-    DEFAULT_RANDOM_EPISODES,
-    DENSE_EPISODES,
-    DENSE_NARROW_GAP_PROB,
-    DENSE_OBSTACLES,
-    FILES_SUITE,
-    FOREST_EPISODES,
-    FOREST_MAX_STEPS,
-    FOREST_MIN_DISTANCE,
-    PAPER_SCENES,
-    TRAP_EPISODES,
-    EnvArgs,
-    EnvKind,
-    Episode,
-    Scene,
-    SuiteContext,
-)
-from rantzer_envs.bench.forest import forest_suite
-from rantzer_envs.bench.trap import trap_suite
+import numpy as np
+
+from rantzer_envs.bench.episodes import DEFAULT_RANDOM_EPISODES, EnvArgs, EnvKind, Episode, SuiteContext
+from rantzer_envs.bench.trap import TRAP_EPISODES, trap_suite
 from rantzer_envs.scenes import NAV_PRESETS, load_nav_scene
-from rantzer_envs.scenes.model import FormationSpec
+from rantzer_envs.scenes.model import FormationSpec, NavScene, Point
 from rantzer_envs.seeding import evaluation_seed
 
-__all__ = [
-    "DEFAULT_RANDOM_EPISODES",
-    "DENSE_EPISODES",
-    "DENSE_NARROW_GAP_PROB",
-    "DENSE_OBSTACLES",
-    "FILES_SUITE",
-    "FOREST_EPISODES",
-    "FOREST_MAX_STEPS",
-    "FOREST_MIN_DISTANCE",
-    "PAPER_SCENES",
-    "SUITES",
-    "TRAP_EPISODES",
-    "EnvArgs",
-    "EnvKind",
-    "Episode",
-    "Scene",
-    "SuiteContext",
-    "SuiteDef",
-    "build_suite",
-    "dense_env_args",
-    "file_suite",
-    "formation_suite",
-    "paper_suite",
-    "random_suite",
-    "suite_def",
-    "suite_names",
-]
-
+PAPER_SCENES = ("paper-fig1", "paper-fig1-narrow", "gap-trap")
+DENSE_EPISODES = 100
+#: ``dense``: obstacles per scene and the probability that one is placed in a narrow pair.
+DENSE_OBSTACLES = 16
+DENSE_NARROW_GAP_PROB = 0.6
+FOREST_EPISODES = 20
+#: ``forest``: goal and start at least this far apart, and the step budget of its episodes (a path of 300).
+FOREST_MIN_DISTANCE = 40.0
+FOREST_MAX_STEPS = 3000
+#: ``forest``: episodes that share a goal; second words of the goal and start seeds; draws of a start.
+STARTS_PER_GOAL = 5
+GOAL_STREAM = 0x474F414C
+START_STREAM = 0x53545254
+MAX_DRAWS = 1000
+#: Name of the suite of ``--scene`` files.
+FILES_SUITE = "files"
 
 Builder = Callable[[SuiteContext], tuple[Episode, ...]]
 
@@ -111,8 +67,7 @@ class SuiteDef:
     default : bool
         Run when no ``--suite`` (nor ``--scene``) is given (formation ``preset`` also needs a start).
     episodes : int or None
-        The suite's episode count without ``--episodes`` (None: a fixed suite, ``--episodes`` does not
-        apply).
+        The suite's episode count without ``--episodes`` (None: a fixed suite).
     max_steps : int or None
         The suite's step budget without ``--max-steps`` (None: the env's, 1000 for navigation).
     env_versions : tuple of int
@@ -132,11 +87,8 @@ class SuiteDef:
 
 
 def _paper(ctx: SuiteContext) -> tuple[Episode, ...]:
-    out = []
-    for k, name in enumerate(PAPER_SCENES):
-        scene = NAV_PRESETS[name]()
-        out.append(Episode("paper", k, evaluation_seed(ctx.seed, k), scene, env_scene=scene))
-    return tuple(out)
+    scenes = [NAV_PRESETS[name]() for name in PAPER_SCENES]
+    return tuple(Episode("paper", k, evaluation_seed(ctx.seed, k), s, env_scene=s) for k, s in enumerate(scenes))
 
 
 def _random(ctx: SuiteContext) -> tuple[Episode, ...]:
@@ -159,6 +111,47 @@ def _dense(ctx: SuiteContext) -> tuple[Episode, ...]:
     return tuple(
         Episode("dense", k, s, ctx.env_draw(s, extra=extra, version=1), env_args=extra) for k, s in enumerate(seeds)
     )
+
+
+def _forest_point(rng: np.random.Generator, base: NavScene) -> Point:
+    from rantzer_envs.envs.nav.sampler import sample_start
+
+    assert base.arena is not None
+    return sample_start(rng, base, base.arena)
+
+
+def forest_goal(seed: int) -> Point:
+    """The ``forest`` goal of the group whose first episode has reset seed ``seed``."""
+    from rantzer_envs.scenes.presets import forest
+
+    return _forest_point(np.random.default_rng([seed, GOAL_STREAM]), forest())
+
+
+def forest_start(seed: int, goal: Point) -> Point:
+    """The ``forest`` start of reset seed ``seed``: at least :data:`FOREST_MIN_DISTANCE` from ``goal``."""
+    from rantzer_envs.scenes.presets import forest
+
+    rng = np.random.default_rng([seed, START_STREAM])
+    base = forest()
+    for _ in range(MAX_DRAWS):
+        p = _forest_point(rng, base)
+        if math.hypot(p[0] - goal[0], p[1] - goal[1]) >= FOREST_MIN_DISTANCE:
+            return p
+    raise RuntimeError(f"forest suite: no start {FOREST_MIN_DISTANCE} from goal {goal} in {MAX_DRAWS} draws")
+
+
+def _forest(ctx: SuiteContext) -> tuple[Episode, ...]:
+    from rantzer_envs.scenes.presets import forest
+
+    base = forest()
+    out = []
+    scene = base
+    for k, s in enumerate(ctx.seeds(ctx.count(FOREST_EPISODES))):
+        if k % STARTS_PER_GOAL == 0:
+            scene = dataclasses.replace(base, goal=forest_goal(s), start=None, name="forest")
+        episode_scene = scene.with_start(forest_start(s, scene.goal))
+        out.append(Episode("forest", k, s, episode_scene, env_scene=episode_scene))
+    return tuple(out)
 
 
 def _formation_spec(ctx: SuiteContext) -> FormationSpec:
@@ -192,7 +185,7 @@ SUITES: dict[tuple[EnvKind, str], SuiteDef] = {
         SuiteDef(
             "forest",
             "nav",
-            forest_suite,
+            _forest,
             sampled=True,
             episodes=FOREST_EPISODES,
             max_steps=FOREST_MAX_STEPS,
@@ -211,6 +204,10 @@ def suite_names(env: EnvKind | None = None) -> tuple[str, ...]:
     return tuple(dict.fromkeys(name for e, name in SUITES if env is None or e == env))
 
 
+#: The suite of ``--scene`` files (not registered: built from the files, see :func:`file_suite`).
+FILES_DEF = SuiteDef(FILES_SUITE, "nav", lambda ctx: ())
+
+
 def suite_def(env: EnvKind, name: str) -> SuiteDef:
     """The registered suite ``name`` of ``env``; ``ValueError`` naming the suites of that env otherwise."""
     if (env, name) in SUITES:
@@ -218,21 +215,6 @@ def suite_def(env: EnvKind, name: str) -> SuiteDef:
     others = [e for e, n in SUITES if n == name]
     hint = f"is a {others[0]} suite; use it with --env {others[0]}" if others else "is not a suite"
     raise ValueError(f"--suite {name}: {hint} (the {env} suites are {', '.join(suite_names(env))})")
-
-
-def is_sampled(env: EnvKind, name: str) -> bool:
-    """Whether suite ``name`` is a sampled one (``files`` is not)."""
-    return (env, name) in SUITES and SUITES[(env, name)].sampled
-
-
-def suite_max_steps(env: EnvKind, name: str) -> int | None:
-    """The suite's own step budget (``forest``), or None (the run's; ``files``: always None)."""
-    return SUITES[(env, name)].max_steps if (env, name) in SUITES else None
-
-
-def suite_versions(env: EnvKind, name: str) -> tuple[int, ...]:
-    """The ``RantzerNav`` versions that take the suite's scenes (``files``: both)."""
-    return SUITES[(env, name)].env_versions if (env, name) in SUITES else (0, 1)
 
 
 def build_suite(env: EnvKind, name: str, ctx: SuiteContext) -> tuple[Episode, ...]:
@@ -248,6 +230,17 @@ def paper_suite(seed: int = 0) -> tuple[Episode, ...]:
 def random_suite(episodes: int, seed: int = 0, env_args: EnvArgs = ()) -> tuple[Episode, ...]:
     """``episodes`` random scenes and starts of ``RantzerNav`` from evaluation seed ``seed``."""
     return _random(SuiteContext(seed=seed, episodes=episodes, env_args=env_args))
+
+
+def random_episodes(
+    seeds: Sequence[int], env_args: EnvArgs = (), env_version: int = 1, formation: FormationSpec | None = None
+) -> tuple[Episode, ...]:
+    """The ``random`` suite's episode of every reset seed in ``seeds`` (any seeds, e.g. a training run's own
+    evaluation list): the env's random scene and start of the seed, or ``formation``'s seeded random start."""
+    if formation is not None:
+        return tuple(Episode("random", k, int(s), formation) for k, s in enumerate(seeds))
+    ctx = SuiteContext(env_args=env_args, env_version=env_version)
+    return tuple(Episode("random", k, int(s), ctx.env_draw(int(s))) for k, s in enumerate(seeds))
 
 
 def file_suite(
@@ -270,14 +263,8 @@ def file_suite(
         except ValueError as exc:
             raise ValueError(f"scene file {str(path)!r}: {exc}") from None
         if scene.start is not None:
-            seed0 = evaluation_seed(ctx.seed)
-            out.append(Episode(FILES_SUITE, len(out), seed0, scene, env_scene=scene))
+            out.append(Episode(FILES_SUITE, len(out), evaluation_seed(ctx.seed), scene, env_scene=scene))
             continue
         for s in ctx.seeds():
             out.append(Episode(FILES_SUITE, len(out), s, ctx.env_draw(s, scene), env_scene=scene))
     return tuple(out)
-
-
-def formation_suite(spec: FormationSpec, suite: str, episodes: int, seed: int = 0) -> tuple[Episode, ...]:
-    """Formation episodes: ``preset`` (the spec's own start) or ``random`` (seeded starts from the env)."""
-    return build_suite("formation", suite, SuiteContext(seed=seed, episodes=episodes, formation=spec))

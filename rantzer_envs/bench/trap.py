@@ -41,10 +41,12 @@ from multiprocessing import get_context
 
 import numpy as np
 
-from rantzer_envs.bench.episodes import TRAP_EPISODES, EnvArgs, Episode, SuiteContext
+from rantzer_envs.bench.episodes import EnvArgs, Episode, SuiteContext
 from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
 from rantzer_envs.scenes.model import NavScene, Obstacle, Point
 
+#: Episodes of the suite without ``--episodes``.
+TRAP_EPISODES = 50
 #: Surface gaps of the planted pair (the narrow end of the random scenes' ``narrow_gap_range``).
 TRAP_GAPS = (0.02, 0.04)
 #: Distance from the goal to the pair's centre.
@@ -144,7 +146,7 @@ def plant_trap(rng: np.random.Generator, env_args: EnvArgs = ()) -> NavScene | N
 
 def _reaches_in_env(scene: NavScene, seed: int, env_args: EnvArgs) -> bool:
     """Whether ``analytic:paper`` on ``RantzerNav-v1`` reaches the goal of ``scene`` from its start."""
-    from rantzer_envs.bench.runner import Job, RunSettings, run_job
+    from rantzer_envs.bench.rollout import Job, RunSettings, run_job
     from rantzer_envs.bench.specs import parse_policy
 
     episode = Episode("trap", 0, seed, scene, env_scene=scene)

@@ -67,9 +67,7 @@ def resolve_bench(policy: str, suite: str, episodes: int, seed: int) -> BenchPla
     evaluation seeds: a paper dataset *is* the benchmark's paper suite (fit on it, and you evaluate there on
     the training scenes).
     """
-    from rantzer_envs.bench.actors import make_actor, nav_gain
-    from rantzer_envs.bench.specs import check_policy, parse_policy
-    from rantzer_envs.bench.suites import Episode, paper_suite
+    from rantzer_envs.bench import Episode, check_policy, make_actor, nav_gain, paper_suite, parse_policy
     from rantzer_envs.seeding import check_training_seed
 
     spec = parse_policy(policy, "nav")

@@ -93,21 +93,8 @@ class _Normalized:
         return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
 
 
-def _episodes(env_id: str, seeds: Sequence[int], env_args: tuple[tuple[str, Any], ...], version: int | None) -> Any:
-    from rantzer_envs.bench.suites import Episode, SuiteContext
-
-    preset = formation_preset(env_id)
-    if preset is not None:
-        from rantzer_envs.scenes.formations import formation_spec
-
-        spec = formation_spec(preset)
-        return tuple(Episode("random", k, int(s), spec) for k, s in enumerate(seeds))
-    ctx = SuiteContext(env_args=env_args, env_version=1 if version is None else version)
-    return tuple(Episode("random", k, int(s), ctx.env_draw(int(s))) for k, s in enumerate(seeds))
-
-
 def _nav_version(env_id: str, kwargs: dict[str, Any]) -> int:
-    from rantzer_envs.bench.versions import check_env_version, env_id_version
+    from rantzer_envs.bench import check_env_version, env_id_version
 
     version = env_id_version(env_id)
     if version is None:
@@ -140,27 +127,33 @@ def evaluate_episodes(
     normalize_obs : callable, optional
         ``VecNormalize.normalize_obs`` of the training run, applied to observations ``(B, obs_dim)``.
     """
-    from rantzer_envs.bench.actors import Loaded
-    from rantzer_envs.bench.config import DEFAULT_MAX_STEPS, FORMATION_MAX_STEPS
-    from rantzer_envs.bench.plan import DEFAULT_CHUNK
-    from rantzer_envs.bench.runner import RunSettings, run_job, split_jobs
-    from rantzer_envs.bench.specs import PolicySpec
+    from rantzer_envs.bench import (
+        DEFAULT_MAX_STEPS,
+        FORMATION_MAX_STEPS,
+        PolicySpec,
+        RunSettings,
+        play,
+        random_episodes,
+    )
 
     if len(seeds) == 0:
         raise ValueError("seeds: must hold at least one seed")
     t0 = time.perf_counter()
     kwargs = dict(env_kwargs or {})
-    formation = formation_preset(env_id) is not None
+    preset = formation_preset(env_id)
     budgets = [int(kwargs.pop(k)) for k in BUDGET_KEYS if k in kwargs]
-    max_steps = budgets[0] if budgets else (FORMATION_MAX_STEPS if formation else DEFAULT_MAX_STEPS)
-    version = None if formation else _nav_version(env_id, kwargs)
+    max_steps = budgets[0] if budgets else (FORMATION_MAX_STEPS if preset is not None else DEFAULT_MAX_STEPS)
+    version = None if preset is not None else _nav_version(env_id, kwargs)
     env_args = tuple(sorted(kwargs.items()))
+    formation = None
+    if preset is not None:
+        from rantzer_envs.scenes.formations import formation_spec
+
+        formation = formation_spec(preset)
+    episodes = random_episodes(seeds, env_args, 1 if version is None else version, formation)
     spec = PolicySpec(text="model", kind="module", target="model")
-    loaded = Loaded.of(spec, _Normalized(model, normalize_obs))
     settings = RunSettings(max_steps=max_steps, env_args=env_args)
-    episodes = _episodes(env_id, seeds, env_args, version)
-    jobs = split_jobs(spec, episodes, settings, chunk=DEFAULT_CHUNK, env_version=version)
-    results = [r for job in jobs for r in run_job(job, loaded).results]
+    results = play(spec, episodes, settings, env_version=version, model=_Normalized(model, normalize_obs))
     outcomes = tuple(r.outcome for r in results)
     n = len(results)
     return EvalResult(

@@ -148,3 +148,26 @@ def test_a_rewritten_checkpoint_is_read_afresh(tmp_path: Path) -> None:
         if seed == 0:
             assert [r.path_length for r in run(config).episodes] == paths[0]  # deterministic on one model
     assert paths[0] != paths[1]
+
+
+def test_outside_the_bench_only_the_public_api_is_imported() -> None:
+    """The package outside ``rantzer_envs.bench`` and the scripts import only names of ``rantzer_envs.bench``'s
+    ``__all__``, never a bench module or an underscore name."""
+    import ast
+
+    import rantzer_envs.bench as bench
+
+    root = Path(__file__).resolve().parents[2]
+    files = [p for p in (root / "rantzer_envs").rglob("*.py") if "bench" not in p.relative_to(root).parts[1:2]]
+    files += sorted((root / "scripts").glob("*.py"))
+    seen = set()
+    for path in files:
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("rantzer_envs.bench"):
+                assert node.module == "rantzer_envs.bench", f"{path.name} imports {node.module}"
+                names = {a.name for a in node.names}
+                assert names <= set(bench.__all__), f"{path.name}: {sorted(names - set(bench.__all__))}"
+                seen.add(path.name)
+            elif isinstance(node, ast.Import):
+                assert not any(a.name.startswith("rantzer_envs.bench.") for a in node.names), path.name
+    assert {"evaluation.py", "bench_adapter.py", "bench_speed.py"} <= seen

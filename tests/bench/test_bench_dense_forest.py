@@ -11,7 +11,7 @@ import pytest
 
 from rantzer_envs.bench import BenchConfig
 from rantzer_envs.bench.plan import build_plan
-from rantzer_envs.bench.runner import Job, RunSettings, run_job
+from rantzer_envs.bench.rollout import Job, RunSettings, run_job
 from rantzer_envs.bench.specs import parse_policy
 from rantzer_envs.bench.suites import (
     DENSE_NARROW_GAP_PROB,

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rantzer_envs.bench.runner import Job, RunSettings, run_job, split_jobs
+from rantzer_envs.bench.rollout import Job, RunSettings, run_job, split_jobs
 from rantzer_envs.bench.specs import parse_policy
 from rantzer_envs.bench.suites import file_suite, paper_suite, random_suite
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv

@@ -10,7 +10,7 @@ import pytest
 from rantzer_envs.audit import audit_scene, default_gain
 from rantzer_envs.audit.critical import find_critical_points
 from rantzer_envs.audit.flows import navigation_flow
-from rantzer_envs.bench.runner import Job, RunSettings, run_job
+from rantzer_envs.bench.rollout import Job, RunSettings, run_job
 from rantzer_envs.bench.specs import parse_policy
 from rantzer_envs.bench.suites import SUITES, Episode, SuiteContext, build_suite
 from rantzer_envs.bench.trap import MINIMUM_TOLERANCE, trap_episode

@@ -11,8 +11,7 @@ import pytest
 
 from rantzer_envs.bench import BenchConfig, run
 from rantzer_envs.bench.plan import build_plan
-from rantzer_envs.bench.runner import Job, RunSettings, run_job
-from rantzer_envs.bench.sims import NavBatchSim
+from rantzer_envs.bench.rollout import Job, NavSim, RunSettings, run_job
 from rantzer_envs.bench.specs import parse_policy
 from rantzer_envs.envs.nav.single import RantzerNavEnv
 
@@ -39,11 +38,12 @@ def test_defaults_are_v1() -> None:
     plan = build_plan(config)
     jobs = plan.jobs(plan.policies, record=False)
     assert {job.env_version for job in jobs} == {1}
-    sim = NavBatchSim(list(jobs[0].episodes[:1]), jobs[0].nav_env_args)
-    assert sim.env.config.version == 1 and sim.reset().obs.shape == (1, 46)
+    first = list(jobs[0].episodes[:1])
+    sim = NavSim(first, jobs[0].episode_env_args(first[0]), batched=True)
+    assert sim.env.config.version == 1 and sim.reset(first).obs.shape == (1, 46)
     assert plan.config_block()["env_version"] == 1
     # a job built by hand (no version) runs on v1 too
-    assert dict(Job(plan.policies[0], jobs[0].episodes, RunSettings()).nav_env_args)["version"] == 1
+    assert dict(Job(plan.policies[0], jobs[0].episodes, RunSettings()).episode_env_args(first[0]))["version"] == 1
 
 
 def test_explicit_env_version_sets_the_other_policies() -> None:

@@ -1,0 +1,444 @@
+"""Roll out a job - one policy on a list of suite episodes - and return one :class:`EpisodeResult` per episode.
+
+Batched-capable policies (analytic, SB3, random, zero, user objects with ``batched = True``) run their
+episodes as rows of the native batched navigation env (``RantzerNavVectorEnv``, one per shared
+``env_scene``); the others step one ``RantzerNavEnv`` at a time; a formation episode runs in the PettingZoo
+parallel env with a row per agent. Every episode is seeded by its own seed, so results do not depend on the
+batching or the chunking (``tests/bench``). A navigation job runs on its ``env_version``; every episode is
+checked to start where its suite says (the pairing of policies that run on different versions).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from rantzer_envs.bench.actors import Loaded, make_actor
+from rantzer_envs.bench.episodes import EnvArgs, Episode
+from rantzer_envs.bench.metrics import EpisodeResult
+from rantzer_envs.bench.specs import DEFAULT_ENV_VERSION, PolicySpec, check_env_version
+from rantzer_envs.bench.tracker import SUCCESS, Tracker
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.envs.nav.config import NavConfig
+from rantzer_envs.scenes.model import FormationSpec, NavScene
+from rantzer_envs.validation import as_int, as_real
+
+#: Default episode budget (the registered ``max_episode_steps`` of RantzerNav-v0 and -v1).
+DEFAULT_MAX_STEPS = 1000
+#: Default budget of a formation episode (paper-fig2 needs about 1,600 steps of the env's default dt).
+FORMATION_MAX_STEPS = 3000
+#: Default stall detector: speed below 0.005 v_max for 30 consecutive steps (3 s at RantzerNav's dt = 0.1).
+DEFAULT_STALL_SPEED = 0.005
+DEFAULT_STALL_WINDOW = 30
+#: Default oscillation test: 100 steps inside a box of two step lengths.
+DEFAULT_CONFINE_STEPS = 2.0
+DEFAULT_CONFINE_WINDOW = 100
+#: Episodes per job: batched policies, and policies stepped one env at a time.
+DEFAULT_CHUNK = 100
+SINGLE_CHUNK = 20
+#: RantzerNav's default ``dt``: navigation step budgets and windows are counted at it.
+NAV_REFERENCE_DT = float(NavConfig().dt)
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How episodes are stepped.
+
+    Attributes
+    ----------
+    max_steps : int
+        Step budget of an episode (``timeout`` after it). Navigation step counts (this and the windows) are at
+        RantzerNav's default ``dt = 0.1``; at another ``dt`` they are scaled to the same simulated time.
+    stall_speed, stall_window : float, int
+        An episode slower than ``stall_speed x v_max`` for ``stall_window`` steps away from the goal is stalled.
+    confine_steps, confine_window : float, int
+        One whose robots stay ``confine_window`` steps in a box of ``confine_steps`` step lengths
+        (``v_max dt``) is stalled too (oscillation in a trap); ``confine_steps = 0`` disables the test.
+    env_args : tuple of (str, value)
+        Keyword arguments of the env (``--env-arg``), e.g. ``(("dt", 0.05),)``.
+    """
+
+    max_steps: int = DEFAULT_MAX_STEPS
+    stall_speed: float = DEFAULT_STALL_SPEED
+    stall_window: int = DEFAULT_STALL_WINDOW
+    confine_steps: float = DEFAULT_CONFINE_STEPS
+    confine_window: int = DEFAULT_CONFINE_WINDOW
+    env_args: EnvArgs = ()
+
+    def __post_init__(self) -> None:
+        for name in ("max_steps", "stall_window", "confine_window"):
+            as_int(getattr(self, name), name, minimum=1)
+        for name in ("stall_speed", "confine_steps"):
+            object.__setattr__(self, name, as_real(getattr(self, name), name, minimum=0.0))
+
+
+@dataclass(frozen=True)
+class Job:
+    """One policy on some episodes: ``batched`` (None: as the policy can) steps them together in the batched
+    env, ``record`` says per episode whether its trajectory is kept (the plots), ``env_version`` is the
+    ``RantzerNav`` version of a navigation job (None: 1)."""
+
+    policy: PolicySpec
+    episodes: tuple[Episode, ...]
+    settings: RunSettings
+    batched: bool | None = None
+    record: tuple[bool, ...] = ()
+    env_version: int | None = None
+
+    def episode_env_args(self, episode: Episode) -> EnvArgs:
+        """The keyword arguments of an episode's navigation env: the run's, the job's ``version``, and the
+        episode's own (its suite's) over them."""
+        version = DEFAULT_ENV_VERSION if self.env_version is None else check_env_version(self.env_version)
+        base = (*self.settings.env_args, ("version", version))
+        return tuple({**dict(base), **dict(episode.env_args)}.items()) if episode.env_args else base
+
+
+@dataclass(frozen=True)
+class JobResult:
+    """Results of a :class:`Job`, in episode order, with the recorded trajectories ``(T + 1, R, 2)``."""
+
+    results: tuple[EpisodeResult, ...]
+    trajectories: tuple[FloatArray | None, ...]
+
+
+class Start(NamedTuple):
+    """The first state of ``B`` episodes of ``R`` robots (1 for navigation)."""
+
+    obs: np.ndarray  #: observations, shape (B, D)
+    positions: FloatArray  #: robot positions, shape (B, R, 2)
+    clearance: FloatArray  #: surface distance to the nearest obstacle, wall or robot, shape (B,)
+    distance: FloatArray  #: goal distance (formation: the largest edge error), shape (B,)
+
+
+class Step(NamedTuple):
+    """What one env step of ``B`` episodes tells the tracker: as :class:`Start`, with the env's flags
+    ``is_success``, collision and truncation ``(B,)`` and its reward (formation: the agents' mean) ``(B,)``."""
+
+    obs: np.ndarray
+    positions: FloatArray
+    success: np.ndarray
+    collision: np.ndarray
+    truncated: np.ndarray
+    clearance: FloatArray
+    distance: FloatArray
+    reward: FloatArray
+
+
+def _column(value: Any, rows: int, dtype: Any = np.float64) -> np.ndarray:
+    return np.asarray(value, dtype=dtype).reshape(rows)
+
+
+class NavSim:
+    """Navigation episodes that share an ``env_scene``: the rows of one batched env (``batched``), or one
+    episode at a time in a single env built with that scene (so it senses what a batched row does: the sensing
+    range and observation bound of a fixed scene are that scene's). Row ``b`` is reset with its episode's
+    seed, so it holds the scene and start a single env has after ``reset(seed=...)``."""
+
+    def __init__(self, episodes: Sequence[Episode], env_args: EnvArgs, batched: bool) -> None:
+        from rantzer_envs.envs.nav.single import RantzerNavEnv
+        from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
+
+        scene = episodes[0].env_scene
+        self.batched = batched
+        self.rows = len(episodes) if batched else 1
+        if batched:
+            self.env: Any = RantzerNavVectorEnv(num_envs=self.rows, scene=scene, **dict(env_args))
+        else:
+            self.env = RantzerNavEnv(scene=scene, **dict(env_args))
+        self.dt = float(self.env.config.dt)
+        self.reference_dt = NAV_REFERENCE_DT
+        self.v_max = float(self.env.config.v_max)
+
+    def _positions(self) -> FloatArray:
+        return np.asarray(self.env.positions if self.batched else self.env.position).reshape(self.rows, 1, 2)
+
+    def reset(self, episodes: Sequence[Episode]) -> Start:
+        """``(obs (B, D), positions (B, 1, 2), clearance (B,), distance (B,))`` of the episodes' starts."""
+        if self.batched:
+            obs, info = self.env.reset(seed=[e.seed for e in episodes])
+        else:
+            obs, info = self.env.reset(seed=episodes[0].seed, options={"scene": episodes[0].env_scene})
+        n = self.rows
+        return Start(obs.reshape(n, -1), self._positions(), _column(info["clearance"], n), _column(info["distance"], n))
+
+    def step(self, actions: np.ndarray) -> Step:
+        """One env step of every row with ``actions (B, 2)``."""
+        act = np.asarray(actions if self.batched else actions[0], dtype=np.float32)
+        obs, reward, _terminated, truncated, info = self.env.step(act)
+        n = self.rows
+        return Step(
+            obs.reshape(n, -1),
+            self._positions(),
+            _column(info["is_success"], n, bool),
+            _column(info["collision"], n, bool),
+            _column(truncated, n, bool),
+            _column(info["clearance"], n),
+            _column(info["distance"], n),
+            _column(reward, n),
+        )
+
+    def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
+        """``(straight start-goal distance, final goal distance)`` of an episode ended at ``final (R, 2)``."""
+        scene = episode.scene
+        assert isinstance(scene, NavScene) and scene.start is not None
+        goal = np.asarray(scene.goal, dtype=np.float64)
+        straight = float(np.linalg.norm(goal - np.asarray(scene.start, dtype=np.float64)))
+        return straight, float(np.linalg.norm(goal - final[0]))
+
+
+class FormationSim:
+    """One formation episode in :class:`~rantzer_envs.envs.formation.env.FormationEnv`; agents are the rows."""
+
+    def __init__(self, spec: FormationSpec, random_start: bool, max_steps: int, env_args: EnvArgs = ()) -> None:
+        from rantzer_envs.envs.formation.env import FormationEnv
+
+        start = "random" if random_start else "spec"
+        self.env = FormationEnv(formation=spec, start=start, max_cycles=max_steps, **dict(env_args))
+        self.spec = spec
+        self.dt = float(self.env.config.dt)
+        self.reference_dt = self.dt  # formation budgets are in the env's own steps
+        self.v_max = float(self.env.config.v_max)
+        self.agents = list(self.env.possible_agents)
+        self.rows = len(self.agents)
+
+    def _clearance(self) -> FloatArray:
+        from scipy.spatial import cKDTree
+
+        q = self.env.q
+        dist = np.asarray(cKDTree(q).query(q, k=2)[0], dtype=np.float64)
+        return np.array([float(np.min(dist[:, 1])) - 2.0 * self.spec.robot_radius])
+
+    def _edge_error(self) -> float:
+        return float(np.max(self.env.edge_errors()))
+
+    def reset(self, episodes: Sequence[Episode]) -> Start:
+        obs, _infos = self.env.reset(seed=episodes[0].seed)
+        stacked = np.stack([obs[a] for a in self.agents])
+        return Start(stacked, self.env.q[None].copy(), self._clearance(), np.array([self._edge_error()]))
+
+    def step(self, actions: np.ndarray) -> Step:
+        act = {a: np.asarray(actions[k], dtype=np.float32) for k, a in enumerate(self.agents)}
+        obs, rewards, _term, trunc, infos = self.env.step(act)
+        first = self.agents[0]
+        return Step(
+            np.stack([obs[a] for a in self.agents]),
+            self.env.q[None].copy(),
+            np.array([bool(infos[first]["is_success"])]),
+            np.array([bool(infos[first]["collision"])]),
+            np.array([bool(trunc[first])]),
+            self._clearance(),
+            np.array([self._edge_error()]),
+            np.array([float(np.mean([rewards[a] for a in self.agents]))]),
+        )
+
+    def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
+        """``(nan, the largest edge error |q_i - q_j - c_ij| now)``."""
+        return math.nan, self._edge_error()
+
+
+def _steps(count: int, sim: Any) -> int:
+    """``count`` steps at the reference ``dt`` of the sim, in its own steps (the same simulated time)."""
+    return max(1, round(count * sim.reference_dt / sim.dt))
+
+
+def _batches(job: Job, batched: bool) -> list[tuple[Any, list[int]]]:
+    """``(sim key, episode rows)`` of every batch stepped together, in episode order of their first row."""
+    if isinstance(job.episodes[0].scene, FormationSpec):
+        return [(e.suite != "preset", [b]) for b, e in enumerate(job.episodes)]
+    if not batched:  # one env per (env_args, env_scene), as the batched run
+        return [((e.env_args, e.env_scene), [b]) for b, e in enumerate(job.episodes)]
+    groups: dict[Any, list[int]] = {}
+    for b, e in enumerate(job.episodes):
+        groups.setdefault((e.env_scene, e.env_args), []).append(b)
+    return list(groups.items())
+
+
+def _make_sim(job: Job, episodes: list[Episode], batched: bool) -> NavSim | FormationSim:
+    spec = episodes[0].scene
+    if isinstance(spec, FormationSpec):
+        return FormationSim(spec, episodes[0].suite != "preset", job.settings.max_steps + 1, job.settings.env_args)
+    return NavSim(episodes, job.episode_env_args(episodes[0]), batched)
+
+
+def _check_starts(job: Job, episodes: list[Episode], start: Start) -> None:
+    """Every episode starts where its suite says (so policies on different versions stay paired)."""
+    for k, episode in enumerate(episodes):
+        scene = episode.scene
+        assert isinstance(scene, NavScene) and scene.start is not None
+        if not np.allclose(start.positions[k, 0], scene.start, rtol=0.0, atol=1e-9):
+            raise RuntimeError(
+                f"policy {job.policy.text!r}: episode {episode.episode} of suite {episode.suite!r} (seed "
+                f"{episode.seed}) starts at {start.positions[k, 0].tolist()}, not at the suite's {scene.start}"
+            )
+
+
+def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, job: Job) -> None:
+    """Step ``sim`` with ``actor`` until every episode has ended or the step budget is spent."""
+    for _ in range(_steps(job.settings.max_steps, sim)):
+        active = tracker.active
+        if not active.any():
+            break
+        actions = np.array(actor(obs), dtype=np.float64)
+        if actions.shape[0] == active.shape[0]:
+            # rows whose episode ended hold still: no new episodes after the env's auto-reset, and the
+            # terminal observation (e.g. at contact) may not give a finite action
+            actions[~active] = 0.0
+        if not np.all(np.isfinite(actions)):
+            raise ValueError(f"policy {job.policy.text!r}: returned a non-finite action")
+        step: Step = sim.step(actions)
+        obs = step.obs
+        tracker.update(
+            step.positions, step.success, step.collision, step.truncated, step.clearance, step.distance, step.reward
+        )
+    tracker.finish()
+
+
+def _result(job: Job, episode: Episode, tracker: Tracker, b: int, sim: Any) -> EpisodeResult:
+    steps = int(tracker.steps[b])
+    straight, final = sim.lengths(episode, tracker.last[b])
+    return EpisodeResult(
+        policy=job.policy.text,
+        suite=episode.suite,
+        scene=episode.scene_name,
+        episode=episode.episode,
+        seed=episode.seed,
+        outcome=tracker.outcome(b),
+        steps=steps,
+        time_to_goal=steps * sim.dt if int(tracker.status[b]) == SUCCESS else math.nan,
+        path_length=float(tracker.path[b]),
+        straight_line=straight,
+        min_clearance=float(tracker.min_clearance[b]),
+        control_effort=float(tracker.effort[b]),
+        final_distance=final,
+        episode_return=float(tracker.returns[b]),
+    )
+
+
+def is_batched(job: Job, loaded: Loaded | None = None) -> bool:
+    """Whether the job's navigation episodes are stepped together in the batched env."""
+    if isinstance(job.episodes[0].scene, FormationSpec):
+        return False
+    if job.batched is not None:
+        return job.batched
+    return (loaded if loaded is not None else Loaded(job.policy)).batched()
+
+
+def run_job(job: Job, loaded: Loaded | None = None) -> JobResult:
+    """Run one job (in this process); the function every parallel backend calls.
+
+    The policy's checkpoint or module is loaded here, once per job, and dropped with it; ``loaded`` (made with
+    :meth:`Loaded.of`) runs an object already in memory instead (a model being trained).
+    """
+    if not job.episodes:
+        return JobResult((), ())
+    loaded = loaded if loaded is not None else Loaded(job.policy)
+    formation = isinstance(job.episodes[0].scene, FormationSpec)
+    batched = is_batched(job, loaded)
+    record = np.zeros(len(job.episodes), dtype=bool)
+    record[: len(job.record)] = job.record[: len(job.episodes)]
+    results: list[EpisodeResult | None] = [None] * len(job.episodes)
+    trajectories: list[FloatArray | None] = [None] * len(job.episodes)
+    sims: dict[Any, NavSim | FormationSim] = {}
+    for key, rows in _batches(job, batched):
+        episodes = [job.episodes[b] for b in rows]
+        sim = sims[key] if key in sims else sims.setdefault(key, _make_sim(job, episodes, batched))
+        start = sim.reset(episodes)
+        if not formation:
+            _check_starts(job, episodes, start)
+        s = job.settings
+        tracker = Tracker(
+            start.positions,
+            distance=start.distance,
+            dt=sim.dt,
+            stall_speed=s.stall_speed * sim.v_max,
+            window=_steps(s.stall_window, sim),
+            confine_side=s.confine_steps * sim.v_max * sim.dt,
+            confine_window=_steps(s.confine_window, sim),
+            clearance=start.clearance,
+            record=record[rows],
+        )
+        rows_arg = sim.rows if formation else None
+        actor = make_actor(
+            job.policy, episodes, rows=rows_arg, env=sim.env, batched=batched or formation, loaded=loaded
+        )
+        _rollout(sim, actor, tracker, start.obs, job)
+        for k, b in enumerate(rows):
+            results[b] = _result(job, job.episodes[b], tracker, k, sim)
+            trajectories[b] = tracker.trajectory(k)
+    return JobResult(tuple(r for r in results if r is not None), tuple(trajectories))
+
+
+def split_jobs(
+    policy: PolicySpec,
+    episodes: tuple[Episode, ...],
+    settings: RunSettings,
+    *,
+    chunk: int,
+    record: int = 0,
+    batched: bool | None = None,
+    env_version: int | None = None,
+) -> list[Job]:
+    """Cut a policy's episodes into jobs of ``chunk`` episodes (fixed, whatever the worker count).
+
+    The first ``record`` episodes of every suite have their trajectories recorded; navigation jobs run on
+    ``env_version`` (None: the default, 1).
+    """
+    if chunk < 1:
+        raise ValueError(f"chunk={chunk!r}: must be >= 1")
+    version = None if env_version is None else check_env_version(env_version)
+    return [
+        Job(
+            policy, part, settings, batched=batched, record=tuple(e.episode < record for e in part), env_version=version
+        )
+        for part in (episodes[lo : lo + chunk] for lo in range(0, len(episodes), chunk))
+    ]
+
+
+def play(
+    policy: PolicySpec | str,
+    episodes: Sequence[Episode],
+    settings: RunSettings | None = None,
+    *,
+    env_version: int | None = None,
+    model: Any = None,
+    batched: bool | None = None,
+    chunk: int = DEFAULT_CHUNK,
+) -> tuple[EpisodeResult, ...]:
+    """Play ``policy`` on ``episodes`` in this process, in the jobs of ``chunk`` episodes a bench run cuts.
+
+    Parameters
+    ----------
+    policy : PolicySpec or str
+        A policy spec (a string is parsed for the env of the episodes).
+    episodes : sequence of Episode
+        E.g. :func:`~rantzer_envs.bench.suites.random_episodes` or a registered suite's.
+    settings : RunSettings, optional
+        Step budget, stall detector and env arguments (default: the bench's).
+    env_version : int, optional
+        The ``RantzerNav`` version (None: 1).
+    model : object, optional
+        An object with an SB3-style ``predict`` in memory (a model being trained), played as the ``sb3`` or
+        ``module`` spec ``policy``; a ``module`` object says with ``batched = True`` that it takes batches.
+    batched : bool, optional
+        Force the batched env (True) or one env at a time (False); None: as the policy can.
+    chunk : int
+        Episodes per job.
+
+    Returns
+    -------
+    tuple of EpisodeResult
+        One per episode, in order.
+    """
+    from rantzer_envs.bench.specs import parse_policy
+
+    formation = bool(episodes) and isinstance(episodes[0].scene, FormationSpec)
+    spec = parse_policy(policy, "formation" if formation else "nav") if isinstance(policy, str) else policy
+    loaded = Loaded.of(spec, model) if model is not None else None
+    jobs = split_jobs(
+        spec, tuple(episodes), settings or RunSettings(), chunk=chunk, batched=batched, env_version=env_version
+    )
+    return tuple(r for job in jobs for r in run_job(job, loaded).results)
