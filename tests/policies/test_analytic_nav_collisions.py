@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rantzer_envs  # noqa: F401  (registers the ids)
-from rantzer_envs.bench.forest import forest_goal, forest_start
+from rantzer_envs.bench.suites import forest_goal, forest_start
 from rantzer_envs.envs.nav.single import RantzerNavEnv
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
