@@ -207,8 +207,10 @@ def test_curriculum_chains_the_stages(tmp_path: Path) -> None:
     last = json.loads((tmp_path / "out" / "cur.json").read_text())
     assert first["init_from"] is None and first["total_train_wall_time_s"] == first["train_wall_time_s"]
     chain = last["init_from"]
-    assert chain["file"] == str(tmp_path / "out" / "stages" / "cur.stage1.zip")
-    assert chain["command"] == first["command"] and chain["timesteps"] == first["timesteps"]
+    # the shipped record names stage 1 by its hyperparameter file, not by an intermediate zip outside the tree
+    assert chain["stage"] == 1 and chain["hyperparams_file"] == str(stage)
+    assert "file" not in chain and "command" not in chain and chain["timesteps"] == first["timesteps"]
+    assert last["command"][:2] == ["python", "baselines/curriculum.py"]
     total = last["train_wall_time_s"] + first["train_wall_time_s"]
     assert last["total_train_wall_time_s"] == pytest.approx(total, abs=0.11)
     bad = [sys.executable, str(ROOT / "baselines" / "curriculum.py"), "--stages", str(stage), "--name", "x"]

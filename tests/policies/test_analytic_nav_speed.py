@@ -158,5 +158,8 @@ def test_safe_gain_has_no_timeouts_on_the_default_random_suite() -> None:
     outcomes = [r["outcome"] for r in records]
     assert len(outcomes) == 200
     assert outcomes.count("timeout") == 0
-    assert outcomes.count("stalled") == 0  # a safe gain leaves no spurious minimum
-    assert outcomes.count("success") >= 198  # measured 199; one curve of -grad phi runs into a wall
+    assert outcomes.count("collision") == 0  # the flow is kept inside the arena
+    # a safe gain leaves no spurious minimum of phi; the arena walls are not in phi, so a curve of -grad phi that
+    # runs into a wall is held there (measured: one episode of 200)
+    assert outcomes.count("stalled") <= 1
+    assert outcomes.count("success") >= 198
