@@ -14,45 +14,12 @@ import numpy as np
 
 from rantzer_envs.bench.episodes import Episode
 from rantzer_envs.bench.safe_gains import paper_bound
-from rantzer_envs.bench.specs import PolicySpec, load_sb3, load_user_policy
+from rantzer_envs.bench.specs import PolicySpec, load_policy
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 
 Actor = Callable[[np.ndarray], FloatArray]
-
-
-class Loaded:
-    """The loaded objects of one policy for one job: the SB3 model or the user's object, loaded on first use.
-
-    A job makes its own (in whichever process runs it), so nothing loaded outlives the job: a checkpoint
-    or module changed between two runs is always read afresh.
-    """
-
-    def __init__(self, spec: PolicySpec) -> None:
-        self.spec = spec
-        self._obj: Any = None
-
-    @classmethod
-    def of(cls, spec: PolicySpec, obj: Any) -> Loaded:
-        """An object already in memory (e.g. a model being trained) as the ``sb3`` or ``module`` policy ``spec``."""
-        if spec.kind not in ("sb3", "module"):
-            raise ValueError(f"policy {spec.text!r}: only sb3 and module policies are objects")
-        loaded = cls(spec)
-        loaded._obj = obj
-        return loaded
-
-    def object(self) -> Any:
-        """The SB3 model (``sb3:``) or the user's object (``module:callable``)."""
-        if self._obj is None:
-            self._obj = load_sb3(self.spec) if self.spec.kind == "sb3" else load_user_policy(self.spec)
-        return self._obj
-
-    def batched(self) -> bool:
-        """Whether the policy acts on batches (a user's object declares ``batched = True``)."""
-        if self.spec.kind != "module":
-            return self.spec.batched
-        return bool(getattr(self.object(), "batched", False))
 
 
 def _predict(obj: Any, obs: np.ndarray, state: Any, episode_start: np.ndarray) -> tuple[np.ndarray, Any]:
@@ -162,7 +129,7 @@ def make_actor(
     rows: int | None = None,
     env: Any = None,
     batched: bool = True,
-    loaded: Loaded | None = None,
+    model: Any = None,
 ) -> Actor:
     """An actor for ``episodes`` stepped together (nav: a row each; formation: one episode, a row per agent).
 
@@ -177,10 +144,9 @@ def make_actor(
         The env the batch runs in (the analytic policies read its observation layout and ``v_max``).
     batched : bool
         False: one navigation episode stepped alone (the analytic policy's own ``predict`` is used).
-    loaded : Loaded, optional
-        The job's loaded policy objects (a fresh one when None).
+    model : object, optional
+        The ``sb3`` or ``module`` policy's object, already loaded (loaded from the spec when None).
     """
-    loaded = loaded if loaded is not None else Loaded(spec)
     n = len(episodes) if rows is None else rows
     if spec.kind == "zero":
         return _zero_actor
@@ -189,7 +155,8 @@ def make_actor(
         seeds = [e.seed for e in episodes] if rows is None else [first + k for k in range(n)]
         return _RandomActor(seeds)
     if spec.kind in ("sb3", "module"):
-        return _PredictActor(loaded.object(), n, batched=loaded.batched())
+        obj = model if model is not None else load_policy(spec)
+        return _PredictActor(obj, n, batched=spec.takes_batches(obj))
     if isinstance(episodes[0].scene, FormationSpec):
         return _analytic_formation_actor(spec, env)
     base = env.unwrapped if hasattr(env, "unwrapped") else env

@@ -4,13 +4,16 @@ reset). The registry of suites is :mod:`rantzer_envs.bench.suites`."""
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 from rantzer_envs.scenes.model import FormationSpec, NavScene
 from rantzer_envs.seeding import evaluation_seed
 from rantzer_envs.validation import as_int
 
+T = TypeVar("T")
+R = TypeVar("R")
 EnvKind = Literal["nav", "formation"]
 Scene = NavScene | FormationSpec
 EnvArgs = tuple[tuple[str, Any], ...]
@@ -122,3 +125,15 @@ class SuiteContext:
         """The reset seeds of ``count`` episodes (default: ``episodes``, or 200) of the evaluation stream."""
         n = count if count is not None else self.count(DEFAULT_RANDOM_EPISODES)
         return [evaluation_seed(self.seed, k) for k in range(n)]
+
+
+def parallel_map(fn: Callable[[T], R], items: Sequence[T], workers: int) -> list[R]:
+    """``[fn(x) for x in items]``, over ``workers`` spawned processes when it pays (more than two items); the
+    suites' costly builders and the auditor's safe gains, pure functions of their items, use it."""
+    if workers <= 1 or len(items) <= 2:
+        return [fn(x) for x in items]
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    with ProcessPoolExecutor(max_workers=min(workers, len(items)), mp_context=get_context("spawn")) as pool:
+        return list(pool.map(fn, items, chunksize=max(1, len(items) // (4 * workers))))

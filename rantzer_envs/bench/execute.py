@@ -12,18 +12,17 @@ from __future__ import annotations
 import dataclasses
 import socket
 import time
-from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
-from rantzer_envs.bench.config import BACKENDS, BenchConfig
+from rantzer_envs.bench.config import BenchConfig
 from rantzer_envs.bench.plan import Plan, build_plan
 from rantzer_envs.bench.results import Results, collect, sweep_policies
 from rantzer_envs.bench.rollout import Job, JobResult, run_job
 from rantzer_envs.bench.safe_gains import attach_safe_gains
-from rantzer_envs.validation import is_int
 
 #: ``progress(n)`` is called with the number of episodes of every finished job.
 Progress = Callable[[int], None]
@@ -93,44 +92,27 @@ def run_jobs(
     address: str | None = None,
     progress: Progress | None = None,
 ) -> list[JobResult]:
-    """Run ``jobs`` and return their results in job order.
-
-    Parameters
-    ----------
-    jobs : sequence of Job
-    workers : int
-        Processes (``process`` backend; 1 runs in this process) or the CPUs of a local Ray cluster.
-    backend : {"process", "ray"}
-    address : str, optional
-        Address of a running Ray cluster (``ray`` backend); None starts a local one.
-    progress : callable, optional
-        Called with the number of episodes of each finished job.
-    """
-    if not is_int(workers) or workers < 1:
-        raise ValueError(f"workers={workers!r}: must be an integer >= 1")
-    if backend not in BACKENDS:
-        raise ValueError(f"backend={backend!r}: must be one of {', '.join(BACKENDS)}")
-    if address is not None and backend != "ray":
-        raise ValueError(f"address={address!r}: only the ray backend takes a cluster address")
-    tick = progress if progress is not None else (lambda _n: None)
-    if backend == "ray":
-        return _run_ray(jobs, workers, address, tick)
-    if workers == 1 or len(jobs) <= 1:
-        out = []
-        for job in jobs:
-            out.append(run_job(job))
-            tick(len(job.episodes))
-        return out
+    """Run ``jobs`` (in this process when ``workers == 1``, else over ``workers`` spawned processes or, with
+    ``backend="ray"``, the Ray cluster at ``address`` or a local one of ``workers`` CPUs) and return their
+    results in job order; ``progress`` is called with the episode count of each finished job."""
     results: list[Any] = [None] * len(jobs)
-    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=get_context("spawn")) as pool:
-        pending: dict[Future[JobResult], int] = {pool.submit(run_job, job): k for k, job in enumerate(jobs)}
-        while pending:
-            done, _ = wait(pending, return_when=FIRST_COMPLETED)
-            for fut in done:
-                k = pending.pop(fut)
-                results[k] = fut.result()
-                tick(len(jobs[k].episodes))
+    for k, result in _finished(jobs, workers, backend, address):
+        results[k] = result
+        if progress is not None:
+            progress(len(jobs[k].episodes))
     return results
+
+
+def _finished(jobs: Sequence[Job], workers: int, backend: str, address: str | None) -> Iterator[tuple[int, JobResult]]:
+    """``(job index, result)`` of every job, in the order they finish."""
+    if backend == "ray":
+        yield from _ray_finished(jobs, workers, address)
+    elif workers == 1 or len(jobs) <= 1:
+        yield from ((k, run_job(job)) for k, job in enumerate(jobs))
+    else:
+        with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=get_context("spawn")) as pool:
+            futures = {pool.submit(run_job, job): k for k, job in enumerate(jobs)}
+            yield from ((futures[f], f.result()) for f in as_completed(futures))
 
 
 def _check_reachable(address: str) -> None:
@@ -145,7 +127,7 @@ def _check_reachable(address: str) -> None:
         raise ValueError(f"--address {address!r}: no Ray cluster reachable there ({exc})") from None
 
 
-def _run_ray(jobs: Sequence[Job], workers: int, address: str | None, tick: Progress) -> list[JobResult]:
+def _ray_finished(jobs: Sequence[Job], workers: int, address: str | None) -> Iterator[tuple[int, JobResult]]:
     try:
         import ray
     except ImportError as exc:
@@ -162,16 +144,11 @@ def _run_ray(jobs: Sequence[Job], workers: int, address: str | None, tick: Progr
             raise ValueError(f"--backend ray: cannot connect to Ray ({type(exc).__name__}: {exc})") from None
     try:
         remote = ray.remote(num_cpus=1)(run_job)
-        refs = [remote.remote(job) for job in jobs]
-        index = {ref: k for k, ref in enumerate(refs)}
-        results: list[Any] = [None] * len(jobs)
+        refs = {remote.remote(job): k for k, job in enumerate(jobs)}
         pending = list(refs)
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
-            for ref in done:
-                results[index[ref]] = ray.get(ref)
-                tick(len(jobs[index[ref]].episodes))
-        return results
+            yield from ((refs[ref], ray.get(ref)) for ref in done)
     finally:
         if started_here:
             ray.shutdown()

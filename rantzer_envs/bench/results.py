@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
@@ -17,7 +17,6 @@ from rantzer_envs.bench.report import CSV_COLUMNS
 from rantzer_envs.bench.rollout import JobResult
 from rantzer_envs.bench.specs import PolicySpec
 from rantzer_envs.core.profile import FloatArray
-from rantzer_envs.scenes.model import NavScene
 
 
 @dataclass(frozen=True)
@@ -31,15 +30,9 @@ class Rate:
     n: int
 
 
-class Run(NamedTuple):
-    """One recorded episode of one policy: its result and its trajectory ``(T + 1, R, 2)``."""
-
-    result: EpisodeResult
-    trajectory: FloatArray
-
-
-#: Recorded runs per ``(suite, episode)``, then per policy.
-Trajectories = dict[tuple[str, int], dict[str, Run]]
+#: Recorded episodes per ``(suite, episode)``, then per policy: the result and the trajectory (navigation
+#: ``(T + 1, 2)``, formation ``(T + 1, N, 2)``).
+Trajectories = dict[tuple[str, int], dict[str, tuple[EpisodeResult, FloatArray]]]
 
 
 @dataclass(frozen=True)
@@ -103,7 +96,7 @@ class Results:
 
     def records(self) -> list[dict[str, Any]]:
         """The per-episode table as records (the columns of ``episodes.csv``; undefined values are nan)."""
-        return [{k: r.row()[k] for k in CSV_COLUMNS} for r in self.episodes]
+        return [{k: row[k] for k in CSV_COLUMNS} for row in (r.row() for r in self.episodes)]
 
     def columns(self) -> dict[str, list[Any]]:
         """The per-episode table as columns: ``pandas.DataFrame(results.columns())``."""
@@ -140,13 +133,7 @@ class Results:
 
         written = []
         for name, episodes in self.plan.suites.items():
-            panels: list[tuple[Any, dict[str, tuple[EpisodeResult, np.ndarray]]]] = []
-            for e in episodes:
-                runs = self.trajectories.get((name, e.episode))
-                if runs:
-                    nav = isinstance(e.scene, NavScene)
-                    trajs = {p: (r.result, r.trajectory[:, 0] if nav else r.trajectory) for p, r in runs.items()}
-                    panels.append((e.scene, trajs))
+            panels = [(e.scene, runs) for e in episodes if (runs := self.trajectories.get((name, e.episode)))]
             if panels:
                 path = out / f"trajectories-{name}.png"
                 plots.plot_trajectories(panels, path, title=f"rantzer bench: {name} suite")
@@ -206,10 +193,11 @@ def collect(plan: Plan, main: Sequence[JobResult], swept: Sequence[JobResult], w
     rows = [r for res in main for r in res.results]
     sweep_rows = [r for res in swept for r in res.results]
     trajectories: Trajectories = {}
+    nav = plan.config.env == "nav"
     for res in main:
         for r, traj in zip(res.results, res.trajectories):
             if traj is not None:
-                trajectories.setdefault((r.suite, r.episode), {})[r.policy] = Run(r, traj)
+                trajectories.setdefault((r.suite, r.episode), {})[r.policy] = (r, traj[:, 0] if nav else traj)
     doc = report.build_results(
         rows,
         policies=[p.text for p in plan.policies],

@@ -17,10 +17,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from rantzer_envs.bench.actors import Loaded, make_actor
+from rantzer_envs.bench.actors import make_actor
 from rantzer_envs.bench.episodes import EnvArgs, Episode
 from rantzer_envs.bench.metrics import EpisodeResult
-from rantzer_envs.bench.specs import DEFAULT_ENV_VERSION, PolicySpec, check_env_version
+from rantzer_envs.bench.specs import DEFAULT_ENV_VERSION, PolicySpec, check_env_version, load_policy
 from rantzer_envs.bench.tracker import SUCCESS, Tracker
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.envs.nav.config import NavConfig
@@ -105,27 +105,17 @@ class JobResult:
     trajectories: tuple[FloatArray | None, ...]
 
 
-class Start(NamedTuple):
-    """The first state of ``B`` episodes of ``R`` robots (1 for navigation)."""
+class Frame(NamedTuple):
+    """What ``B`` episodes of ``R`` robots (1 for navigation) tell the tracker after a reset or a step."""
 
     obs: np.ndarray  #: observations, shape (B, D)
     positions: FloatArray  #: robot positions, shape (B, R, 2)
+    success: np.ndarray  #: the env's ``is_success``, shape (B,)
+    collision: np.ndarray  #: shape (B,)
+    truncated: np.ndarray  #: shape (B,)
     clearance: FloatArray  #: surface distance to the nearest obstacle, wall or robot, shape (B,)
     distance: FloatArray  #: goal distance (formation: the largest edge error), shape (B,)
-
-
-class Step(NamedTuple):
-    """What one env step of ``B`` episodes tells the tracker: as :class:`Start`, with the env's flags
-    ``is_success``, collision and truncation ``(B,)`` and its reward (formation: the agents' mean) ``(B,)``."""
-
-    obs: np.ndarray
-    positions: FloatArray
-    success: np.ndarray
-    collision: np.ndarray
-    truncated: np.ndarray
-    clearance: FloatArray
-    distance: FloatArray
-    reward: FloatArray
+    reward: FloatArray  #: the env's reward (formation: the agents' mean), shape (B,) (0 at a reset)
 
 
 def _column(value: Any, rows: int, dtype: Any = np.float64) -> np.ndarray:
@@ -149,37 +139,35 @@ class NavSim:
             self.env: Any = RantzerNavVectorEnv(num_envs=self.rows, scene=scene, **dict(env_args))
         else:
             self.env = RantzerNavEnv(scene=scene, **dict(env_args))
-        self.dt = float(self.env.config.dt)
-        self.reference_dt = NAV_REFERENCE_DT
+        self.dt, self.reference_dt = float(self.env.config.dt), NAV_REFERENCE_DT
         self.v_max = float(self.env.config.v_max)
 
-    def _positions(self) -> FloatArray:
-        return np.asarray(self.env.positions if self.batched else self.env.position).reshape(self.rows, 1, 2)
-
-    def reset(self, episodes: Sequence[Episode]) -> Start:
-        """``(obs (B, D), positions (B, 1, 2), clearance (B,), distance (B,))`` of the episodes' starts."""
-        if self.batched:
-            obs, info = self.env.reset(seed=[e.seed for e in episodes])
-        else:
-            obs, info = self.env.reset(seed=episodes[0].seed, options={"scene": episodes[0].env_scene})
-        n = self.rows
-        return Start(obs.reshape(n, -1), self._positions(), _column(info["clearance"], n), _column(info["distance"], n))
-
-    def step(self, actions: np.ndarray) -> Step:
-        """One env step of every row with ``actions (B, 2)``."""
-        act = np.asarray(actions if self.batched else actions[0], dtype=np.float32)
-        obs, reward, _terminated, truncated, info = self.env.step(act)
-        n = self.rows
-        return Step(
+    def _frame(self, obs: Any, info: dict[str, Any], truncated: Any = False, reward: Any = 0.0) -> Frame:
+        n, no = self.rows, np.zeros(self.rows, dtype=bool)
+        return Frame(
             obs.reshape(n, -1),
-            self._positions(),
-            _column(info["is_success"], n, bool),
-            _column(info["collision"], n, bool),
+            np.asarray(self.env.positions if self.batched else self.env.position).reshape(n, 1, 2),
+            _column(info["is_success"], n, bool) if "is_success" in info else no,
+            _column(info["collision"], n, bool) if "collision" in info else no,
             _column(truncated, n, bool),
             _column(info["clearance"], n),
             _column(info["distance"], n),
             _column(reward, n),
         )
+
+    def reset(self, episodes: Sequence[Episode]) -> Frame:
+        """The frame of the episodes' starts."""
+        if self.batched:
+            obs, info = self.env.reset(seed=[e.seed for e in episodes])
+        else:
+            obs, info = self.env.reset(seed=episodes[0].seed, options={"scene": episodes[0].env_scene})
+        return self._frame(obs, {k: info[k] for k in ("clearance", "distance")})
+
+    def step(self, actions: np.ndarray) -> Frame:
+        """One env step of every row with ``actions (B, 2)``."""
+        act = np.asarray(actions if self.batched else actions[0], dtype=np.float32)
+        obs, reward, _terminated, truncated, info = self.env.step(act)
+        return self._frame(obs, info, truncated, reward)
 
     def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
         """``(straight start-goal distance, final goal distance)`` of an episode ended at ``final (R, 2)``."""
@@ -199,45 +187,38 @@ class FormationSim:
         start = "random" if random_start else "spec"
         self.env = FormationEnv(formation=spec, start=start, max_cycles=max_steps, **dict(env_args))
         self.spec = spec
-        self.dt = float(self.env.config.dt)
-        self.reference_dt = self.dt  # formation budgets are in the env's own steps
+        self.dt = self.reference_dt = float(self.env.config.dt)  # formation budgets are in the env's own steps
         self.v_max = float(self.env.config.v_max)
         self.agents = list(self.env.possible_agents)
         self.rows = len(self.agents)
 
-    def _clearance(self) -> FloatArray:
+    def _frame(self, obs: dict[str, Any], infos: dict[str, Any], trunc: bool = False, reward: float = 0.0) -> Frame:
         from scipy.spatial import cKDTree
 
-        q = self.env.q
+        q, info = self.env.q, infos[self.agents[0]]
         dist = np.asarray(cKDTree(q).query(q, k=2)[0], dtype=np.float64)
-        return np.array([float(np.min(dist[:, 1])) - 2.0 * self.spec.robot_radius])
+        return Frame(
+            np.stack([obs[a] for a in self.agents]),
+            q[None].copy(),
+            np.array([bool(info["is_success"])]),
+            np.array([bool(info["collision"])]),
+            np.array([bool(trunc)]),
+            np.array([float(np.min(dist[:, 1])) - 2.0 * self.spec.robot_radius]),
+            np.array([float(np.max(self.env.edge_errors()))]),
+            np.array([reward]),
+        )
 
-    def _edge_error(self) -> float:
-        return float(np.max(self.env.edge_errors()))
+    def reset(self, episodes: Sequence[Episode]) -> Frame:
+        return self._frame(*self.env.reset(seed=episodes[0].seed))
 
-    def reset(self, episodes: Sequence[Episode]) -> Start:
-        obs, _infos = self.env.reset(seed=episodes[0].seed)
-        stacked = np.stack([obs[a] for a in self.agents])
-        return Start(stacked, self.env.q[None].copy(), self._clearance(), np.array([self._edge_error()]))
-
-    def step(self, actions: np.ndarray) -> Step:
+    def step(self, actions: np.ndarray) -> Frame:
         act = {a: np.asarray(actions[k], dtype=np.float32) for k, a in enumerate(self.agents)}
         obs, rewards, _term, trunc, infos = self.env.step(act)
-        first = self.agents[0]
-        return Step(
-            np.stack([obs[a] for a in self.agents]),
-            self.env.q[None].copy(),
-            np.array([bool(infos[first]["is_success"])]),
-            np.array([bool(infos[first]["collision"])]),
-            np.array([bool(trunc[first])]),
-            self._clearance(),
-            np.array([self._edge_error()]),
-            np.array([float(np.mean([rewards[a] for a in self.agents]))]),
-        )
+        return self._frame(obs, infos, trunc[self.agents[0]], float(np.mean([rewards[a] for a in self.agents])))
 
     def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
         """``(nan, the largest edge error |q_i - q_j - c_ij| now)``."""
-        return math.nan, self._edge_error()
+        return math.nan, float(np.max(self.env.edge_errors()))
 
 
 def _steps(count: int, sim: Any) -> int:
@@ -264,7 +245,7 @@ def _make_sim(job: Job, episodes: list[Episode], batched: bool) -> NavSim | Form
     return NavSim(episodes, job.episode_env_args(episodes[0]), batched)
 
 
-def _check_starts(job: Job, episodes: list[Episode], start: Start) -> None:
+def _check_starts(job: Job, episodes: list[Episode], start: Frame) -> None:
     """Every episode starts where its suite says (so policies on different versions stay paired)."""
     for k, episode in enumerate(episodes):
         scene = episode.scene
@@ -289,11 +270,9 @@ def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, job: Job) 
             actions[~active] = 0.0
         if not np.all(np.isfinite(actions)):
             raise ValueError(f"policy {job.policy.text!r}: returned a non-finite action")
-        step: Step = sim.step(actions)
-        obs = step.obs
-        tracker.update(
-            step.positions, step.success, step.collision, step.truncated, step.clearance, step.distance, step.reward
-        )
+        frame: Frame = sim.step(actions)
+        obs = frame.obs
+        tracker.update(*frame[1:])
     tracker.finish()
 
 
@@ -318,38 +297,30 @@ def _result(job: Job, episode: Episode, tracker: Tracker, b: int, sim: Any) -> E
     )
 
 
-def is_batched(job: Job, loaded: Loaded | None = None) -> bool:
-    """Whether the job's navigation episodes are stepped together in the batched env."""
-    if isinstance(job.episodes[0].scene, FormationSpec):
-        return False
-    if job.batched is not None:
-        return job.batched
-    return (loaded if loaded is not None else Loaded(job.policy)).batched()
-
-
-def run_job(job: Job, loaded: Loaded | None = None) -> JobResult:
+def run_job(job: Job, model: Any = None) -> JobResult:
     """Run one job (in this process); the function every parallel backend calls.
 
-    The policy's checkpoint or module is loaded here, once per job, and dropped with it; ``loaded`` (made with
-    :meth:`Loaded.of`) runs an object already in memory instead (a model being trained).
+    The policy's checkpoint or module is loaded here, once per job, and dropped with it; ``model`` runs an
+    object already in memory instead (a model being trained). Navigation episodes are stepped together in the
+    batched env when ``job.batched`` (None: when the policy can).
     """
     if not job.episodes:
         return JobResult((), ())
-    loaded = loaded if loaded is not None else Loaded(job.policy)
+    model = model if model is not None else load_policy(job.policy)
     formation = isinstance(job.episodes[0].scene, FormationSpec)
-    batched = is_batched(job, loaded)
+    batched = not formation and (job.policy.takes_batches(model) if job.batched is None else job.batched)
     record = np.zeros(len(job.episodes), dtype=bool)
     record[: len(job.record)] = job.record[: len(job.episodes)]
-    results: list[EpisodeResult | None] = [None] * len(job.episodes)
+    results: list[Any] = [None] * len(job.episodes)
     trajectories: list[FloatArray | None] = [None] * len(job.episodes)
     sims: dict[Any, NavSim | FormationSim] = {}
+    s = job.settings
     for key, rows in _batches(job, batched):
         episodes = [job.episodes[b] for b in rows]
         sim = sims[key] if key in sims else sims.setdefault(key, _make_sim(job, episodes, batched))
         start = sim.reset(episodes)
         if not formation:
             _check_starts(job, episodes, start)
-        s = job.settings
         tracker = Tracker(
             start.positions,
             distance=start.distance,
@@ -362,14 +333,12 @@ def run_job(job: Job, loaded: Loaded | None = None) -> JobResult:
             record=record[rows],
         )
         rows_arg = sim.rows if formation else None
-        actor = make_actor(
-            job.policy, episodes, rows=rows_arg, env=sim.env, batched=batched or formation, loaded=loaded
-        )
+        actor = make_actor(job.policy, episodes, rows=rows_arg, env=sim.env, batched=batched or formation, model=model)
         _rollout(sim, actor, tracker, start.obs, job)
         for k, b in enumerate(rows):
             results[b] = _result(job, job.episodes[b], tracker, k, sim)
             trajectories[b] = tracker.trajectory(k)
-    return JobResult(tuple(r for r in results if r is not None), tuple(trajectories))
+    return JobResult(tuple(results), tuple(trajectories))
 
 
 def split_jobs(
@@ -437,8 +406,9 @@ def play(
 
     formation = bool(episodes) and isinstance(episodes[0].scene, FormationSpec)
     spec = parse_policy(policy, "formation" if formation else "nav") if isinstance(policy, str) else policy
-    loaded = Loaded.of(spec, model) if model is not None else None
+    if model is not None and spec.kind not in ("sb3", "module"):
+        raise ValueError(f"policy {spec.text!r}: only sb3 and module policies are objects")
     jobs = split_jobs(
         spec, tuple(episodes), settings or RunSettings(), chunk=chunk, batched=batched, env_version=env_version
     )
-    return tuple(r for job in jobs for r in run_job(job, loaded).results)
+    return tuple(r for job in jobs for r in run_job(job, model).results)

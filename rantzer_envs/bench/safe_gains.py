@@ -11,11 +11,10 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
+from dataclasses import replace
 from pathlib import Path
 
-from rantzer_envs.bench.episodes import Episode
+from rantzer_envs.bench.episodes import Episode, parallel_map
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes.io import nav_scene_to_dict
@@ -58,19 +57,16 @@ def _load(path: Path) -> dict[str, float]:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
-    if not isinstance(data, dict) or data.get("version") != CACHE_VERSION:
-        return {}
-    if not isinstance(data.get("gains"), dict):
-        return {}
-    return {str(k): float(v) for k, v in data["gains"].items() if isinstance(v, (int, float))}
+    gains = data.get("gains") if isinstance(data, dict) and data.get("version") == CACHE_VERSION else None
+    return (
+        {str(k): float(v) for k, v in gains.items() if isinstance(v, (int, float))} if isinstance(gains, dict) else {}
+    )
 
 
 def _with_gain(episode: Episode, known: dict[str, float]) -> Episode:
-    import dataclasses
-
     if not isinstance(episode.scene, NavScene) or episode.safe_gain is not None:
         return episode
-    return dataclasses.replace(episode, safe_gain=known[scene_key(episode.scene)])
+    return replace(episode, safe_gain=known[scene_key(episode.scene)])
 
 
 def attach_safe_gains(
@@ -89,20 +85,9 @@ def attach_safe_gains(
                     known.setdefault(key, e.safe_gain)
                 elif key not in known:
                     todo.setdefault(key, e.scene.with_start(None))
-    if todo:
-        keys = list(todo)
-        scenes = [todo[k] for k in keys]
-        if workers > 1 and len(scenes) > 4:
-            with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as pool:
-                values = list(pool.map(_compute, scenes, chunksize=max(1, len(scenes) // (4 * workers))))
-        else:
-            values = [_compute(s) for s in scenes]
-        known.update(zip(keys, values))
+    known.update(zip(todo, parallel_map(_compute, list(todo.values()), workers)))
     if cache is not None and known != start:
         text = json.dumps({"version": CACHE_VERSION, "gains": known}, indent=1)
         cache.parent.mkdir(parents=True, exist_ok=True)
         cache.write_text(text + "\n", encoding="utf-8")
-    out: dict[str, tuple[Episode, ...]] = {}
-    for name, episodes in suites.items():
-        out[name] = tuple(_with_gain(e, known) for e in episodes)
-    return out
+    return {name: tuple(_with_gain(e, known) for e in episodes) for name, episodes in suites.items()}

@@ -75,6 +75,10 @@ class PolicySpec:
         """Whether the policy is known to act on a batch of observations (user objects decide at load)."""
         return self.kind != "module"
 
+    def takes_batches(self, obj: Any = None) -> bool:
+        """Whether the policy acts on batches: :attr:`batched`, or the loaded user object's ``batched = True``."""
+        return self.batched or bool(getattr(obj, "batched", False))
+
 
 def _positive(text: str, value: str, name: str) -> float:
     try:
@@ -228,12 +232,18 @@ def load_user_policy(spec: PolicySpec) -> Any:
     return obj
 
 
+def load_policy(spec: PolicySpec) -> Any:
+    """The SB3 model of an ``sb3:`` spec or the user's object of a ``module:`` spec (None for the others).
+
+    A job loads its own (in whichever process runs it), so nothing loaded outlives the job: a checkpoint or
+    module changed between two runs is always read afresh.
+    """
+    return load_sb3(spec) if spec.kind == "sb3" else load_user_policy(spec) if spec.kind == "module" else None
+
+
 def check_policy(spec: PolicySpec) -> None:
     """Fail early (in the parent process) on a missing or unloadable checkpoint or module."""
-    if spec.kind == "sb3":
-        load_sb3(spec)
-    elif spec.kind == "module":
-        load_user_policy(spec)
+    load_policy(spec)
 
 
 #: ``RantzerNav`` versions (``NavConfig.version``) and the bench's default.

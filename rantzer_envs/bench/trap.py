@@ -35,13 +35,11 @@ over ``--workers`` processes). A certification costs about a second of CPU (most
 from __future__ import annotations
 
 import math
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
-from multiprocessing import get_context
 
 import numpy as np
 
-from rantzer_envs.bench.episodes import EnvArgs, Episode, SuiteContext
+from rantzer_envs.bench.episodes import EnvArgs, Episode, SuiteContext, parallel_map
 from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
 from rantzer_envs.scenes.model import NavScene, Obstacle, Point
 
@@ -202,8 +200,4 @@ def _episode_job(args: tuple[int, int, EnvArgs]) -> Episode:
 def trap_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
     """The ``trap`` suite of a context (``ctx.count(50)`` episodes, over ``ctx.workers`` processes)."""
     seeds = ctx.seeds(ctx.count(TRAP_EPISODES))
-    todo = [(k, s, ctx.env_args) for k, s in enumerate(seeds)]
-    if ctx.workers > 1 and len(todo) > 2:
-        with ProcessPoolExecutor(max_workers=min(ctx.workers, len(todo)), mp_context=get_context("spawn")) as pool:
-            return tuple(pool.map(_episode_job, todo))
-    return tuple(_episode_job(t) for t in todo)
+    return tuple(parallel_map(_episode_job, [(k, s, ctx.env_args) for k, s in enumerate(seeds)], ctx.workers))
