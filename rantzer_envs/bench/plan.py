@@ -21,7 +21,7 @@ from rantzer_envs.bench.rollout import (
     split_jobs,
 )
 from rantzer_envs.bench.safe_gains import paper_bound
-from rantzer_envs.bench.specs import PolicySpec, check_policy, check_sb3_fits, parse_policy
+from rantzer_envs.bench.specs import PolicySpec, check_policy, check_sb3_fits, make_env, parse_policy
 from rantzer_envs.bench.suites import FILES_DEF, FILES_SUITE, SUITES, Episode, SuiteContext, SuiteDef, file_suite
 from rantzer_envs.scenes.model import NavScene
 
@@ -194,16 +194,8 @@ def check_env_args(config: BenchConfig) -> None:
     """The env must take ``env_args`` (``ValueError`` naming the bad argument otherwise)."""
     if not config.env_args:
         return
-    kwargs = dict(config.env_args)
     try:
-        if config.env == "nav":
-            from rantzer_envs.envs.nav.single import RantzerNavEnv
-
-            RantzerNavEnv(**kwargs, version=config.default_env_version)
-        else:
-            from rantzer_envs.envs.formation.env import FormationEnv
-
-            FormationEnv(formation="square", **kwargs)
+        make_env(config.env, dict(config.env_args), config.default_env_version)
     except TypeError as exc:
         raise ValueError(f"env_args: {exc}") from None
 

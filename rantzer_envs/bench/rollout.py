@@ -142,17 +142,17 @@ class NavSim:
         self.dt, self.reference_dt = float(self.env.config.dt), NAV_REFERENCE_DT
         self.v_max = float(self.env.config.v_max)
 
-    def _frame(self, obs: Any, info: dict[str, Any], truncated: Any = False, reward: Any = 0.0) -> Frame:
+    def _frame(self, obs: Any, info: dict[str, Any], truncated: Any = None, reward: Any = None) -> Frame:
         n, no = self.rows, np.zeros(self.rows, dtype=bool)
         return Frame(
             obs.reshape(n, -1),
             np.asarray(self.env.positions if self.batched else self.env.position).reshape(n, 1, 2),
-            _column(info["is_success"], n, bool) if "is_success" in info else no,
-            _column(info["collision"], n, bool) if "collision" in info else no,
-            _column(truncated, n, bool),
+            no if truncated is None else _column(info["is_success"], n, bool),
+            no if truncated is None else _column(info["collision"], n, bool),
+            no if truncated is None else _column(truncated, n, bool),
             _column(info["clearance"], n),
             _column(info["distance"], n),
-            _column(reward, n),
+            np.zeros(n) if reward is None else _column(reward, n),
         )
 
     def reset(self, episodes: Sequence[Episode]) -> Frame:
@@ -161,7 +161,7 @@ class NavSim:
             obs, info = self.env.reset(seed=[e.seed for e in episodes])
         else:
             obs, info = self.env.reset(seed=episodes[0].seed, options={"scene": episodes[0].env_scene})
-        return self._frame(obs, {k: info[k] for k in ("clearance", "distance")})
+        return self._frame(obs, info)
 
     def step(self, actions: np.ndarray) -> Frame:
         """One env step of every row with ``actions (B, 2)``."""

@@ -292,11 +292,21 @@ def metadata_version(spec: PolicySpec) -> int | None:
     return env_id_version(meta.get("env"))
 
 
-def _observation_shape(version: int, env_args: dict[str, Any]) -> tuple[int, ...] | None:
-    from rantzer_envs.envs.nav.single import RantzerNavEnv
+def make_env(env: EnvKind, env_args: dict[str, Any], version: int = 1, formation: str | None = None) -> Any:
+    """A single env of the run: ``RantzerNavEnv`` at ``version``, or the ``FormationEnv`` of ``formation``
+    (default ``square``), with the run's ``env_args``."""
+    if env == "nav":
+        from rantzer_envs.envs.nav.single import RantzerNavEnv
 
+        return RantzerNavEnv(**env_args, version=version)
+    from rantzer_envs.envs.formation.env import FormationEnv
+
+    return FormationEnv(formation=formation or "square", **env_args)
+
+
+def _observation_shape(version: int, env_args: dict[str, Any]) -> tuple[int, ...] | None:
     try:
-        env = RantzerNavEnv(**{**env_args, "version": version})
+        env = make_env("nav", env_args, version)
     except ValueError:  # env_args that this version does not take: the checkpoint cannot be on it
         return None
     return tuple(env.observation_space.shape or ())
@@ -328,21 +338,13 @@ def check_sb3_fits(
     Navigation: returns ``(version, how it was found)`` of the checkpoint (:func:`checkpoint_version`).
     """
     model = load_sb3(spec)
-    found = None
-    if env == "nav":
-        from rantzer_envs.envs.nav.single import RantzerNavEnv
-
-        found = checkpoint_version(spec, model, env_args, explicit)
-        nav = RantzerNavEnv(**env_args, version=found[0])
-        obs_space: Any = nav.observation_space
-        act_space: Any = nav.action_space
-        name = f"RantzerNav-v{found[0]}"
+    found = checkpoint_version(spec, model, env_args, explicit) if env == "nav" else None
+    probe = make_env(env, env_args, found[0] if found else 1, formation)
+    if found:
+        obs_space, act_space, name = probe.observation_space, probe.action_space, f"RantzerNav-v{found[0]}"
     else:
-        from rantzer_envs.envs.formation.env import FormationEnv
-
-        team = FormationEnv(formation=formation or "square", **env_args)
-        agent = team.possible_agents[0]
-        obs_space, act_space, name = team.observation_space(agent), team.action_space(agent), "the formation env"
+        agent = probe.possible_agents[0]
+        obs_space, act_space, name = probe.observation_space(agent), probe.action_space(agent), "the formation env"
     want_obs, got_obs = getattr(obs_space, "shape", None), getattr(model.observation_space, "shape", None)
     want_act, got_act = getattr(act_space, "shape", None), getattr(model.action_space, "shape", None)
     if got_obs != want_obs or got_act != want_act:
