@@ -5,7 +5,7 @@ The auditor evaluates ``phi_k = k |q - q*|^2 + r_S`` for many points that each c
 come from :mod:`rantzer_envs.core.navigation`; only the quadratic attraction is added here, and
 ``tests/audit/test_audit_field.py`` checks the sum against the core's ``phi``, ``grad_phi`` and ``hess_phi``.
 
-With a :class:`~rantzer_envs.audit.index.ZoneIndex` every evaluation gathers, per point, only the
+With a :class:`~rantzer_envs.scenes.spatial.ZoneIndex` every evaluation gathers, per point, only the
 obstacles whose zones can contain it and applies the core's robot-centred ``local_*`` functions to
 them: the same terms minus exact zeros (docs/theory.md, "Auditing by clusters"), at a cost that does
 not grow with the number of obstacles of the scene.
@@ -18,10 +18,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rantzer_envs.audit.index import ZoneIndex
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import FloatArray, RepulsiveProfile
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.spatial import ZoneIndex
 
 
 @dataclass(frozen=True)

@@ -6,11 +6,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.core import formation as fcore
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.flow import AbsorbFn, FlowResult, integrate_flow
 from rantzer_envs.scenes.model import FormationSpec, NavScene
+from rantzer_envs.scenes.spatial import planar_norm
 
 
 def navigation_flow(

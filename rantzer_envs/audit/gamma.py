@@ -16,10 +16,10 @@ from typing import Literal, overload
 import numpy as np
 
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.audit.lens import GridTables, chunked, concat_nodes, shape_groups, stack_index
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.scenes.spatial import planar_norm
 
 #: Bisection steps on a grid edge: ``2^-45`` of its length, about ``1e-13`` relative.
 BISECTIONS = 45

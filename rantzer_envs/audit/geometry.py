@@ -1,10 +1,11 @@
 """What one audit of a scene computes once: the field, the overlapping pairs, the clusters and ``Gamma``.
 
-``AuditGeometry.of(scene)`` evaluates with a :class:`~rantzer_envs.audit.index.ZoneIndex` (each point
-sees only the obstacles whose zones can reach it); ``AuditGeometry.of(scene, clustered=False)`` evaluates
-every point with every obstacle of the scene, the un-clustered computation the tests compare against.
-The sample of ``Gamma`` does not depend on the gain, so the safe gain and the critical points at any gain
-share it.
+``AuditGeometry.of(scene)`` evaluates with the scene's :func:`zone_index` (a
+:class:`~rantzer_envs.scenes.spatial.ZoneIndex`: each point sees only the obstacles whose zones can reach
+it); ``AuditGeometry.of(scene, clustered=False)`` evaluates every point with every obstacle of the scene, the
+un-clustered computation the tests compare against. The sample of ``Gamma`` does not depend on the gain, so
+the safe gain and the critical points at any gain share it. The connected components of the graph "zones
+``i`` and ``j`` intersect" are the scene's *clusters* (docs/theory.md, "Auditing by clusters").
 """
 
 from __future__ import annotations
@@ -14,15 +15,64 @@ from dataclasses import dataclass
 from dataclasses import field as dataclass_field
 
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.gamma import AlignmentSample, bisect_scans, evaluate_alignment, scan_edges
-from rantzer_envs.audit.index import IntArray, ZoneIndex, cluster_labels, overlapping_pairs
 from rantzer_envs.audit.lens import CHUNK_NODES, grid_minima_many, grid_tables, grid_terms, pair_grids
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.spatial import ZoneIds as IntArray
+from rantzer_envs.scenes.spatial import ZoneIndex, close_pairs
 
 PairGrid = tuple[int, FloatArray, np.ndarray]
+
+
+def zone_index(scene: NavScene) -> ZoneIndex:
+    """The scene's :class:`~rantzer_envs.scenes.spatial.ZoneIndex`, over the box of every zone, the goal, the
+    arena and the start."""
+    c = np.asarray(scene.centers, dtype=np.float64).reshape(-1, 2)
+    z = scene.zone_radii()
+    pts = [np.asarray(scene.goal, dtype=np.float64)[None]]
+    if c.shape[0]:
+        pts += [c - z[:, None], c + z[:, None]]
+    if scene.arena is not None:
+        pts.append(np.asarray(scene.arena, dtype=np.float64))
+    if scene.start is not None:
+        pts.append(np.asarray(scene.start, dtype=np.float64)[None])
+    allp = np.concatenate(pts)
+    return ZoneIndex.build(c, scene.inflated_radii, z, allp.min(axis=0), allp.max(axis=0))
+
+
+def overlapping_pairs(scene: NavScene) -> list[tuple[int, int]]:
+    """Obstacle pairs ``i < j`` whose repulsion zones intersect, ``|q_i - q_j| < Z_i + Z_j``, in
+    lexicographic order (the world's grid finds the candidates, :func:`~rantzer_envs.scenes.spatial.close_pairs`:
+    about ``O(M)`` for a map)."""
+    if len(scene.obstacles) < 2:
+        return []
+    z = scene.zone_radii()
+    c = scene.centers
+    cand = close_pairs(c, 2.0 * float(np.max(z)))
+    i, j = cand[:, 0], cand[:, 1]
+    keep = np.linalg.norm(c[i] - c[j], axis=1) < z[i] + z[j]
+    return [(int(a), int(b)) for a, b in zip(i[keep], j[keep])]
+
+
+def cluster_labels(scene: NavScene, pairs: list[tuple[int, int]] | None = None) -> IntArray:
+    """Cluster of each obstacle ``(M,)``: connected components of overlapping zones, numbered in the
+    order of their smallest obstacle index."""
+    m = len(scene.obstacles)
+    if m == 0:
+        return np.zeros(0, dtype=np.intp)
+    pairs = overlapping_pairs(scene) if pairs is None else pairs
+    arr = np.asarray(pairs, dtype=np.intp).reshape(-1, 2)
+    graph = coo_matrix((np.ones(arr.shape[0]), (arr[:, 0], arr[:, 1])), shape=(m, m))
+    raw = connected_components(graph, directed=False)[1]
+    _, first = np.unique(raw, return_index=True)
+    rank = np.empty(first.size, dtype=np.intp)
+    rank[np.argsort(first)] = np.arange(first.size)
+    return np.asarray(rank[raw], dtype=np.intp)
 
 
 @dataclass(frozen=True)
@@ -50,7 +100,7 @@ class AuditGeometry:
     def of(cls, scene: NavScene, *, clustered: bool = True) -> AuditGeometry:
         """The geometry of ``scene`` (``clustered``: local evaluation through a zone index)."""
         pairs = overlapping_pairs(scene)
-        index = ZoneIndex.build(scene) if len(scene.obstacles) else None
+        index = zone_index(scene) if len(scene.obstacles) else None
         scene_field = SceneField(scene, index=index) if clustered and index is not None else SceneField(scene)
         return cls(scene, scene_field, pairs, cluster_labels(scene, pairs))
 
@@ -134,7 +184,7 @@ class AuditGeometry:
         out = np.full(pts.shape[0], -1, dtype=np.intp)
         if not len(self.scene.obstacles) or pts.shape[0] == 0:
             return out
-        index = self.field.index or ZoneIndex.build(self.scene)
+        index = self.field.index or zone_index(self.scene)
         rows, valid = index.neighbours(pts)
         safe = np.where(valid, rows, 0)
         beta = np.sum((pts[:, None, :] - index.centers[safe]) ** 2, axis=-1) - index.inflated[safe] ** 2

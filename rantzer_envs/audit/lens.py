@@ -15,10 +15,10 @@ from collections.abc import Iterator
 import numpy as np
 
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.spatial import planar_norm
 
 #: Geometric growth of the graded grid spacing away from a gap.
 GROWTH = 1.06
@@ -202,7 +202,7 @@ GridTables = tuple[FloatArray, FloatArray, FloatArray, np.ndarray]
 
 def grid_tables(field: SceneField, grids: list[FloatArray]) -> GridTables | None:
     """One obstacle table per grid ``(ny, nx, 2)`` valid at all its nodes and on every edge between them
-    (:meth:`~rantzer_envs.audit.index.ZoneIndex.box_tables` of each grid's bounding box), or None without
+    (:meth:`~rantzer_envs.scenes.spatial.ZoneIndex.box_tables` of each grid's bounding box), or None without
     an index."""
     if field.index is None:
         return None

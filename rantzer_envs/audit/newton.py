@@ -14,9 +14,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.core.flow import eigh_2x2
 from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.scenes.spatial import planar_norm
 
 #: Convergence threshold on ``|grad phi|`` (docs/theory.md, "How the auditor computes it").
 GRAD_TOL = 1e-8

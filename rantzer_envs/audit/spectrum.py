@@ -27,12 +27,12 @@ from scipy.spatial import cKDTree
 
 from rantzer_envs.audit.field import SceneField
 from rantzer_envs.audit.gamma import AlignmentSample, alignment_points_many, evaluate_alignment
-from rantzer_envs.audit.geometry import AuditGeometry
-from rantzer_envs.audit.index import overlapping_pairs, planar_norm
+from rantzer_envs.audit.geometry import AuditGeometry, overlapping_pairs
 from rantzer_envs.audit.lens import chunked, graded_axis, zone_grid
 from rantzer_envs.audit.newton import newton_minimize, surface_distance
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.spatial import planar_norm
 
 __all__ = [
     "AlignmentSample",

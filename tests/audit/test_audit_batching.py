@@ -14,8 +14,7 @@ from rantzer_envs.audit.gamma import (
     evaluate_alignment,
     scan_edges,
 )
-from rantzer_envs.audit.geometry import AuditGeometry
-from rantzer_envs.audit.index import ZoneIndex
+from rantzer_envs.audit.geometry import AuditGeometry, zone_index
 from rantzer_envs.audit.lens import graded_axis, grid_minima_many, grid_tables, grid_terms, local_minima, pair_grid
 from rantzer_envs.audit.newton import LEVELS, _backtrack
 from rantzer_envs.core import navigation as ncore
@@ -38,7 +37,7 @@ def _probe_points(scene: NavScene, n: int = 3000) -> np.ndarray:
 
 @pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
 def test_contiguous_tables_and_free_test_give_the_same_numbers(scene):
-    index = ZoneIndex.build(scene)
+    index = zone_index(scene)
     q = _probe_points(scene)
     centers, radii, valid = index.gather(q)
     cx, cy, r2, v2 = index.gather_xy(q)

@@ -11,10 +11,10 @@ import pytest
 from rantzer_envs.audit import lens
 from rantzer_envs.audit.critical import find_critical_points
 from rantzer_envs.audit.geometry import AuditGeometry
-from rantzer_envs.audit.index import planar_norm
 from rantzer_envs.audit.lens import congruent_classes, grid_tables, grid_terms, pair_grid, pair_grids
 from rantzer_envs.audit.spectrum import trap_spectrum
 from rantzer_envs.scenes import NavScene, Obstacle, random_scene
+from rantzer_envs.scenes.spatial import planar_norm
 from tests.audit.test_audit_index import grid_map
 
 # every neighbour's zone overlapping; with the smaller discs the lens boxes of a pair also meet the zones

@@ -7,7 +7,7 @@ import pytest
 
 from rantzer_envs.audit.critical import MERGE_DISTANCE, _merge
 from rantzer_envs.audit.field import SceneField
-from rantzer_envs.audit.index import ZoneIndex, cluster_labels, overlapping_pairs
+from rantzer_envs.audit.geometry import cluster_labels, overlapping_pairs, zone_index
 from rantzer_envs.audit.lens import GROWTH, graded_axis
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.profile import RepulsiveProfile
@@ -49,7 +49,7 @@ def test_repulsion_is_exactly_zero_outside_the_zone(beta_over_d):
 
 @pytest.mark.parametrize("scene", SCENES, ids=lambda s: s.name)
 def test_index_lists_every_zone_that_contains_a_point(scene):
-    index = ZoneIndex.build(scene)
+    index = zone_index(scene)
     lo, hi = index.origin - 1.0, index.origin + index.cell * np.array(index.shape) + 1.0
     q = np.random.default_rng(0).uniform(lo, hi, size=(20000, 2))
     rows, valid = index.neighbours(q)
@@ -72,7 +72,7 @@ def test_local_field_equals_the_full_field(scene):
     rad = scene.inflated_radii[o] * rng.uniform(0.9, 1.02, size=2000)
     q = np.concatenate([q, scene.centers[o] + rad[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)])
     k = rng.uniform(0.001, 2.0, size=q.shape[0])
-    full, local = SceneField(scene), SceneField(scene, index=ZoneIndex.build(scene))
+    full, local = SceneField(scene), SceneField(scene, index=zone_index(scene))
     free = full.free(q)
     assert (~free).sum() > 100
     np.testing.assert_array_equal(local.free(q), free)
@@ -141,7 +141,7 @@ def test_graded_axis_equals_the_loop():
 @pytest.mark.parametrize("scene", SCENES[2:], ids=lambda s: s.name)
 def test_segment_tables_give_the_per_point_numbers(scene):
     """Bisection keeps one table per grid edge: the same gradient, bit for bit, as a lookup per point."""
-    field = SceneField(scene, index=ZoneIndex.build(scene))
+    field = SceneField(scene, index=zone_index(scene))
     rng = np.random.default_rng(4)
     lo, hi = scene.centers.min(axis=0) - 1, scene.centers.max(axis=0) + 1
     a = rng.uniform(lo, hi, size=(4000, 2))
