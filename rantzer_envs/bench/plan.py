@@ -4,6 +4,7 @@ the suites' episodes drawn, the jobs cut; and the ``config`` and ``suites`` bloc
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -124,8 +125,7 @@ class Plan:
         block: dict[str, Any] = {"episodes": len(episodes), "seeds": [episodes[0].seed, episodes[-1].seed]}
         block["max_steps"] = self.suite_settings(name).max_steps
         if self.suite(name).sampled and len(episodes) > 10:
-            ratios = [r for r in map(safe_ratio, episodes) if r is not None]
-            block["safe_over_paper_bound_median"] = float(np.median(ratios)) if ratios else None
+            block["safe_over_paper_bound_median"] = median_safe_ratio(episodes)
             episodes = episodes[:10]
         block["scenes"] = [_scene_info(e) for e in episodes]
         return block
@@ -138,6 +138,12 @@ def safe_ratio(episode: Episode) -> float | None:
         return None
     bound = paper_bound(scene)
     return episode.safe_gain / bound if bound > 0 else None
+
+
+def median_safe_ratio(episodes: Sequence[Episode]) -> float | None:
+    """The median of :func:`safe_ratio` over the episodes that have one (None: none has)."""
+    ratios = [r for r in map(safe_ratio, episodes) if r is not None]
+    return float(np.median(ratios)) if ratios else None
 
 
 def _scene_info(episode: Episode) -> dict[str, Any]:

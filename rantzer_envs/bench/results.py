@@ -8,11 +8,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from rantzer_envs.bench import report
-from rantzer_envs.bench.metrics import OUTCOMES, EpisodeResult, PairedComparison, paired_comparisons, wilson_interval
-from rantzer_envs.bench.plan import Plan, safe_ratio
+from rantzer_envs.bench.metrics import OUTCOMES, EpisodeResult, PairedComparison, paired_comparisons, rate
+from rantzer_envs.bench.plan import Plan, median_safe_ratio
 from rantzer_envs.bench.report import CSV_COLUMNS
 from rantzer_envs.bench.rollout import JobResult
 from rantzer_envs.bench.specs import PolicySpec
@@ -170,19 +168,14 @@ def sweep_block(plan: Plan, results: Sequence[EpisodeResult]) -> dict[str, Any]:
         for e in episodes:
             groups.setdefault(name if sampled else e.scene_name, []).append(e)
         for label, eps in groups.items():
-            rates, cis = [], []
-            for f in factors:
-                k = sum(by_key[(sweep_label(f), name, e.episode)].outcome == "success" for e in eps)
-                rates.append(k / len(eps))
-                cis.append(list(wilson_interval(k, len(eps))))
-            ratios = [r for r in map(safe_ratio, eps) if r is not None]
+            rates = [rate([by_key[(sweep_label(f), name, e.episode)].outcome for e in eps], "success") for f in factors]
             curves.append(
                 {
                     "label": f"{name} ({len(eps)} scenes)" if sampled else label,
                     "episodes": len(eps),
-                    "success_rate": rates,
-                    "ci": cis,
-                    "safe_ratio": float(np.median(ratios)) if ratios else None,
+                    "success_rate": [r["value"] for r in rates],
+                    "ci": [r["ci"] for r in rates],
+                    "safe_ratio": median_safe_ratio(eps),
                 }
             )
     return {"factors": list(factors), "x": "k_a / (M m1)", "paper_bound": 1.0, "curves": curves}

@@ -1,19 +1,8 @@
 """Per-episode bookkeeping of a batch of rollouts: outcome, path, effort, clearance and the stall detector.
 
-Outcomes (``docs/bench.md``), decided in this order at every step:
-
-* ``success`` - the env reports ``is_success`` (goal reached / formation reached);
-* ``collision`` - the env reports a collision;
-* ``stalled`` - the goal is not reached and either, for ``window`` consecutive steps, the speed of every
-  robot stayed below ``stall_speed`` and the goal distance shrank by less than half of
-  ``stall_speed * window * dt`` (the robot came to rest, or creeps at under half the stall speed: a
-  spurious minimum, a saddle it cannot leave, or a policy that stopped; a slow but steady approach is
-  not a stall), or every robot stayed inside a box of side ``confine_side`` for the last
-  ``confine_window`` steps while the smallest goal distance of its second half is less than
-  ``stall_speed * confine_window * dt / 4`` below that of its first half (it oscillates in place, e.g.
-  a controller chattering in a trap at a large time step); confinement is checked every
-  :data:`CONFINE_EVERY` steps;
-* ``timeout`` - ``max_steps`` steps (or the env's truncation) without any of the above.
+The outcomes and their order (``success``, ``collision``, ``stalled`` - at rest, creeping, or oscillating in
+a box -, ``timeout``) are those of ``docs/bench.md``, "Outcomes"; confinement is checked every
+:data:`CONFINE_EVERY` steps.
 """
 
 from __future__ import annotations
