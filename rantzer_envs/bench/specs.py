@@ -1,17 +1,13 @@
-"""Policy spec strings of ``rantzer bench`` (the table of ``docs/bench.md``, "Policies"): parse and validate
-them, load user and SB3 policies, and find the ``RantzerNav`` version a checkpoint runs on.
-
-``analytic:paper[=F]``, ``analytic:safe``, ``analytic:k=K`` / ``analytic:k_f=K`` (formation), with the
-navigation suffixes ``:flow|:euler`` and ``:gradient|:rescaled`` (``AnalyticNavPolicy``'s ``integrator`` and
-``speed``); ``sb3:ALGO:PATH.zip``; ``random``; ``zero``; ``module:callable``. SB3 ``.zip`` files are pickles:
-loading one runs code from it. Load only files you trust.
+"""Policy spec strings of ``rantzer bench`` (``docs/bench.md``, "Policies"): parse and validate them, load user
+and SB3 policies (SB3 ``.zip`` files are pickles: loading one runs code from it; load only files you trust),
+and find the ``RantzerNav`` version a checkpoint runs on.
 
 Analytic, ``random``, ``zero`` and ``module:`` policies run on the run's ``env_version`` (default 1). An
 ``sb3:`` checkpoint runs on the version it was trained on (:func:`checkpoint_version`): (1) from its metadata
 JSON beside the zip (``model.zip`` -> ``model.json``): ``"env_version"``, else the version of its ``"env"``
 id; (2) else the one version whose observation shape (with the run's ``env_args``) it takes; (3) else the
 run's explicit ``env_version``; (4) else a ``ValueError`` asking for it. Episodes come from the suite whatever
-the version, so policies on different versions stay paired: only the observation differs.
+the version, so policies on different versions stay paired.
 """
 
 from __future__ import annotations

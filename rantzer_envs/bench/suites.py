@@ -1,16 +1,8 @@
-"""Scenario suites of ``rantzer bench`` (``docs/bench.md``, "Suites"): named, seeded episode lists that every
-policy runs identically (a paired design), in the registry :data:`SUITES` keyed by ``(env, name)``; a new suite
-is one :class:`SuiteDef` entry there (a builder from a :class:`SuiteContext` to episodes).
-
-Navigation: ``paper`` (three named scenes from their starts), ``random`` (the env's own random scenes),
-``dense`` (the env's random scenes with :data:`DENSE_OBSTACLES` obstacles, v1 only), ``trap`` (certified gap
-traps, :mod:`rantzer_envs.bench.trap`), ``forest`` (the 2500-disc preset, v1 only: groups of
-:data:`STARTS_PER_GOAL` episodes share a goal drawn from ``default_rng([s, GOAL_STREAM])`` with ``s`` the
-group's first reset seed, a start from ``default_rng([s_k, START_STREAM])``, both by the env's rule for random
-starts, the start redrawn until :data:`FOREST_MIN_DISTANCE` from the goal) and ``files`` (``--scene FILE``).
-Formation: ``preset`` (the preset's start) and ``random`` (seeded starts). Episode ``k`` of a suite is reset
-with ``evaluation_seed(S, k)`` (``--seed S``), never a training seed; random scenes and starts are drawn
-through :meth:`SuiteContext.env_draw`.
+"""Scenario suites of ``rantzer bench``: named, seeded episode lists that every policy runs identically (a paired
+design), in the registry :data:`SUITES` keyed by ``(env, name)``; a new suite is one :class:`SuiteDef` entry
+there (a builder from a :class:`SuiteContext` to episodes). What each suite holds and how it is drawn is
+``docs/bench.md``, "Suites" and "How the suites are generated"; episode ``k`` is reset with
+``evaluation_seed(S, k)`` (``--seed S``), and random scenes and starts come from :meth:`SuiteContext.env_draw`.
 """
 
 from __future__ import annotations
@@ -92,7 +84,7 @@ def _paper(ctx: SuiteContext) -> tuple[Episode, ...]:
 
 
 def _random(ctx: SuiteContext) -> tuple[Episode, ...]:
-    return tuple(Episode("random", k, s, ctx.env_draw(s)) for k, s in enumerate(ctx.seeds()))
+    return random_episodes(ctx.seeds(), ctx=ctx)
 
 
 def dense_env_args(env_args: EnvArgs = ()) -> EnvArgs:
@@ -155,11 +147,9 @@ def _forest(ctx: SuiteContext) -> tuple[Episode, ...]:
 
 
 def _formation_spec(ctx: SuiteContext) -> FormationSpec:
-    if ctx.formation is None:
-        from rantzer_envs.scenes.formations import formation_spec
+    from rantzer_envs.scenes.formations import formation_spec
 
-        return formation_spec("square")
-    return ctx.formation
+    return formation_spec("square") if ctx.formation is None else ctx.formation
 
 
 def _formation_preset(ctx: SuiteContext) -> tuple[Episode, ...]:
@@ -170,8 +160,7 @@ def _formation_preset(ctx: SuiteContext) -> tuple[Episode, ...]:
 
 
 def _formation_random(ctx: SuiteContext) -> tuple[Episode, ...]:
-    spec = _formation_spec(ctx)
-    return tuple(Episode(suite="random", episode=k, seed=s, scene=spec) for k, s in enumerate(ctx.seeds()))
+    return random_episodes(ctx.seeds(), formation=_formation_spec(ctx))
 
 
 #: Every suite, keyed by ``(env, name)``, in the order ``--suite`` lists them.
@@ -233,13 +222,19 @@ def random_suite(episodes: int, seed: int = 0, env_args: EnvArgs = ()) -> tuple[
 
 
 def random_episodes(
-    seeds: Sequence[int], env_args: EnvArgs = (), env_version: int = 1, formation: FormationSpec | None = None
+    seeds: Sequence[int],
+    env_args: EnvArgs = (),
+    env_version: int = 1,
+    formation: FormationSpec | None = None,
+    *,
+    ctx: SuiteContext | None = None,
 ) -> tuple[Episode, ...]:
     """The ``random`` suite's episode of every reset seed in ``seeds`` (any seeds, e.g. a training run's own
-    evaluation list): the env's random scene and start of the seed, or ``formation``'s seeded random start."""
+    evaluation list): the env's random scene and start of the seed (drawn in ``ctx``, default one of
+    ``env_args`` and ``env_version``), or ``formation``'s seeded random start."""
     if formation is not None:
         return tuple(Episode("random", k, int(s), formation) for k, s in enumerate(seeds))
-    ctx = SuiteContext(env_args=env_args, env_version=env_version)
+    ctx = ctx if ctx is not None else SuiteContext(env_args=env_args, env_version=env_version)
     return tuple(Episode("random", k, int(s), ctx.env_draw(int(s))) for k, s in enumerate(seeds))
 
 
