@@ -21,6 +21,9 @@ import numpy as np
 import pytest
 
 from rantzer_envs import formation_v0
+from rantzer_envs.envs.formation import env as formation_env
+from rantzer_envs.envs.formation import physics as formation_physics
+from rantzer_envs.envs.formation.physics import BRUTE_FORCE_MAX
 from rantzer_envs.policies.analytic_formation import AnalyticFormationPolicy
 
 FIXTURE = Path(__file__).with_name("fixtures") / "formation_v0_rollouts.npz"
@@ -180,6 +183,25 @@ def test_formation_v0_replays_the_fixture(stored: dict[str, np.ndarray], name: s
     want = _scenario(stored, name)
     got = rollout(formation_v0.parallel_env(**kwargs), seed, steps, _replayer(want["action"]), extra)
     assert_same_rollout(got, want)
+
+
+@pytest.mark.parametrize(
+    "name", [n for n, spec in SCENARIOS.items() if spec[0].get("num_robots", 0) <= BRUTE_FORCE_MAX]
+)
+def test_the_grid_broad_phase_replays_the_small_teams(
+    stored: dict[str, np.ndarray], name: str, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Small teams test all pairs (faster); the world's grid (``close_pairs``) gives the same rollout bit for bit."""
+    monkeypatch.setattr(formation_env, "BRUTE_FORCE_MAX", 0)
+    monkeypatch.setattr(formation_physics, "BRUTE_FORCE_MAX", 0)
+    kwargs, seed, steps, _, extra = SCENARIOS[name]
+    want = _scenario(stored, name)
+    env = formation_v0.parallel_env(**kwargs)
+    assert env._brute is None
+    got = rollout(env, seed, steps, _replayer(want["action"]), extra)
+    assert got.keys() == want.keys()
+    for key, ref in want.items():
+        np.testing.assert_array_equal(got[key], ref, err_msg=key)
 
 
 @pytest.mark.parametrize("name", [n for n, spec in SCENARIOS.items() if spec[3] == "analytic"])
