@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import dataclasses
 import sys
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -61,16 +60,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--policy",
         action="append",
-        dest="policies",
         metavar="SPEC",
         help="analytic:paper | analytic:paper=F | analytic:safe | analytic:k=K | analytic:k_f=K "
         "(navigation suffixes :flow|:euler and :gradient|:rescaled) | sb3:ALGO:PATH.zip | random | zero | "
         "module:callable (repeatable; SB3 zips are pickles: load only files you trust)",
     )
-    p.add_argument("--suite", action="append", dest="suites", choices=suite_names(), help="repeatable")
-    p.add_argument(
-        "--scene", action="append", dest="scene_files", metavar="FILE", help="a scene file (repeatable): suite files"
-    )
+    p.add_argument("--suite", action="append", choices=suite_names(), help="repeatable")
+    p.add_argument("--scene", action="append", metavar="FILE", help="a scene file (repeatable): suite files")
     p.add_argument(
         "--episodes",
         type=positive_int,
@@ -82,7 +78,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seed",
         type=non_negative_int,
-        default=0,
+        default=None,
         metavar="S",
         help="evaluation seed, any integer >= 0 (default 0); evaluation episodes never use training seeds",
     )
@@ -100,13 +96,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--env-arg",
         action="append",
-        dest="env_args",
         metavar="KEY=VALUE",
         help="an env keyword argument (repeatable), e.g. dt=0.05; VALUE is read as a YAML scalar or mapping",
     )
     p.add_argument("--max-steps", type=positive_int, default=None, metavar="N", help="episode step budget")
-    p.add_argument("--stall-speed", type=_non_negative_float, default=DEFAULT_STALL_SPEED, metavar="V")
-    p.add_argument("--stall-window", type=positive_int, default=DEFAULT_STALL_WINDOW, metavar="STEPS")
+    p.add_argument("--stall-speed", type=_non_negative_float, default=None, metavar="V")
+    p.add_argument("--stall-window", type=positive_int, default=None, metavar="STEPS")
     p.add_argument(
         "--workers",
         type=positive_int,
@@ -119,7 +114,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--chunk", type=positive_int, default=None, metavar="N", help="episodes per job")
     p.add_argument("--sweep-gain", default=None, metavar="LO:HI:N", help="sweep k_a / (M m1) over N gains")
     p.add_argument("--plot-episodes", type=non_negative_int, default=3, metavar="K", help="random episodes plotted")
-    p.add_argument("--no-plots", action="store_false", dest="plots", help="skip the PNG plots")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--out", default=DEFAULT_OUT, metavar="DIR", help=f"output directory (./{DEFAULT_OUT})")
     p.add_argument("--quiet", action="store_true", help="no progress bar and no table; print the output path")
 
@@ -143,10 +138,28 @@ def parse_env_args(items: list[str] | None) -> dict[str, Any]:
 
 
 def config_from_args(args: argparse.Namespace) -> BenchConfig:
-    """The :class:`BenchConfig` of parsed ``rantzer bench`` options (every option but ``--out`` and ``--quiet``
-    is the config field of its ``dest``)."""
-    names = [f.name for f in dataclasses.fields(BenchConfig) if f.name != "env_args"]
-    return BenchConfig(**{name: getattr(args, name) for name in names}, env_args=parse_env_args(args.env_args))
+    """The :class:`BenchConfig` of parsed ``rantzer bench`` options."""
+    return BenchConfig(
+        env=args.env,
+        env_version=args.env_version,
+        suites=args.suite,
+        scene_files=tuple(args.scene or ()),
+        formation=args.formation,
+        policies=args.policy,
+        episodes=args.episodes,
+        seed=0 if args.seed is None else args.seed,
+        max_steps=args.max_steps,
+        stall_speed=DEFAULT_STALL_SPEED if args.stall_speed is None else args.stall_speed,
+        stall_window=DEFAULT_STALL_WINDOW if args.stall_window is None else args.stall_window,
+        env_args=parse_env_args(args.env_arg),
+        workers=args.workers,
+        backend=args.backend,
+        address=args.address,
+        chunk=args.chunk,
+        sweep_gain=args.sweep_gain,
+        plot_episodes=args.plot_episodes,
+        plots=not args.no_plots,
+    )
 
 
 @contextlib.contextmanager

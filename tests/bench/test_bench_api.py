@@ -81,7 +81,7 @@ def test_a_new_suite_is_one_registry_entry(monkeypatch: pytest.MonkeyPatch) -> N
 
     parser = OneLineParser(prog="rantzer bench")
     add_arguments(parser)  # --suite offers it too
-    assert parser.parse_args(["--suite", "trap-copies"]).suites == ["trap-copies"]  # dest: the config field
+    assert parser.parse_args(["--suite", "trap-copies"]).suite == ["trap-copies"]
 
 
 @pytest.mark.parametrize(
