@@ -1,17 +1,13 @@
-"""Policy spec strings of ``rantzer bench`` (the table of ``docs/bench.md``, "Policies"): parse and validate
-them, load user and SB3 policies, and find the ``RantzerNav`` version a checkpoint runs on.
-
-``analytic:paper[=F]``, ``analytic:safe``, ``analytic:k=K`` / ``analytic:k_f=K`` (formation), with the
-navigation suffixes ``:flow|:euler`` and ``:gradient|:rescaled`` (``AnalyticNavPolicy``'s ``integrator`` and
-``speed``); ``sb3:ALGO:PATH.zip``; ``random``; ``zero``; ``module:callable``. SB3 ``.zip`` files are pickles:
-loading one runs code from it. Load only files you trust.
+"""Policy spec strings of ``rantzer bench`` (``docs/bench.md``, "Policies"): parse and validate them, load user
+and SB3 policies (SB3 ``.zip`` files are pickles: loading one runs code from it; load only files you trust),
+and find the ``RantzerNav`` version a checkpoint runs on.
 
 Analytic, ``random``, ``zero`` and ``module:`` policies run on the run's ``env_version`` (default 1). An
 ``sb3:`` checkpoint runs on the version it was trained on (:func:`checkpoint_version`): (1) from its metadata
 JSON beside the zip (``model.zip`` -> ``model.json``): ``"env_version"``, else the version of its ``"env"``
 id; (2) else the one version whose observation shape (with the run's ``env_args``) it takes; (3) else the
 run's explicit ``env_version``; (4) else a ``ValueError`` asking for it. Episodes come from the suite whatever
-the version, so policies on different versions stay paired: only the observation differs.
+the version, so policies on different versions stay paired.
 """
 
 from __future__ import annotations
@@ -74,6 +70,10 @@ class PolicySpec:
     def batched(self) -> bool:
         """Whether the policy is known to act on a batch of observations (user objects decide at load)."""
         return self.kind != "module"
+
+    def takes_batches(self, obj: Any = None) -> bool:
+        """Whether the policy acts on batches: :attr:`batched`, or the loaded user object's ``batched = True``."""
+        return self.batched or bool(getattr(obj, "batched", False))
 
 
 def _positive(text: str, value: str, name: str) -> float:
@@ -228,12 +228,18 @@ def load_user_policy(spec: PolicySpec) -> Any:
     return obj
 
 
+def load_policy(spec: PolicySpec) -> Any:
+    """The SB3 model of an ``sb3:`` spec or the user's object of a ``module:`` spec (None for the others).
+
+    A job loads its own (in whichever process runs it), so nothing loaded outlives the job: a checkpoint or
+    module changed between two runs is always read afresh.
+    """
+    return load_sb3(spec) if spec.kind == "sb3" else load_user_policy(spec) if spec.kind == "module" else None
+
+
 def check_policy(spec: PolicySpec) -> None:
     """Fail early (in the parent process) on a missing or unloadable checkpoint or module."""
-    if spec.kind == "sb3":
-        load_sb3(spec)
-    elif spec.kind == "module":
-        load_user_policy(spec)
+    load_policy(spec)
 
 
 #: ``RantzerNav`` versions (``NavConfig.version``) and the bench's default.
@@ -282,11 +288,21 @@ def metadata_version(spec: PolicySpec) -> int | None:
     return env_id_version(meta.get("env"))
 
 
-def _observation_shape(version: int, env_args: dict[str, Any]) -> tuple[int, ...] | None:
-    from rantzer_envs.envs.nav.single import RantzerNavEnv
+def make_env(env: EnvKind, env_args: dict[str, Any], version: int = 1, formation: str | None = None) -> Any:
+    """A single env of the run: ``RantzerNavEnv`` at ``version``, or the ``FormationEnv`` of ``formation``
+    (default ``square``), with the run's ``env_args``."""
+    if env == "nav":
+        from rantzer_envs.envs.nav.single import RantzerNavEnv
 
+        return RantzerNavEnv(**env_args, version=version)
+    from rantzer_envs.envs.formation.env import FormationEnv
+
+    return FormationEnv(formation=formation or "square", **env_args)
+
+
+def _observation_shape(version: int, env_args: dict[str, Any]) -> tuple[int, ...] | None:
     try:
-        env = RantzerNavEnv(**{**env_args, "version": version})
+        env = make_env("nav", env_args, version)
     except ValueError:  # env_args that this version does not take: the checkpoint cannot be on it
         return None
     return tuple(env.observation_space.shape or ())
@@ -318,21 +334,13 @@ def check_sb3_fits(
     Navigation: returns ``(version, how it was found)`` of the checkpoint (:func:`checkpoint_version`).
     """
     model = load_sb3(spec)
-    found = None
-    if env == "nav":
-        from rantzer_envs.envs.nav.single import RantzerNavEnv
-
-        found = checkpoint_version(spec, model, env_args, explicit)
-        nav = RantzerNavEnv(**env_args, version=found[0])
-        obs_space: Any = nav.observation_space
-        act_space: Any = nav.action_space
-        name = f"RantzerNav-v{found[0]}"
+    found = checkpoint_version(spec, model, env_args, explicit) if env == "nav" else None
+    probe = make_env(env, env_args, found[0] if found else 1, formation)
+    if found:
+        obs_space, act_space, name = probe.observation_space, probe.action_space, f"RantzerNav-v{found[0]}"
     else:
-        from rantzer_envs.envs.formation.env import FormationEnv
-
-        team = FormationEnv(formation=formation or "square", **env_args)
-        agent = team.possible_agents[0]
-        obs_space, act_space, name = team.observation_space(agent), team.action_space(agent), "the formation env"
+        agent = probe.possible_agents[0]
+        obs_space, act_space, name = probe.observation_space(agent), probe.action_space(agent), "the formation env"
     want_obs, got_obs = getattr(obs_space, "shape", None), getattr(model.observation_space, "shape", None)
     want_act, got_act = getattr(act_space, "shape", None), getattr(model.action_space, "shape", None)
     if got_obs != want_obs or got_act != want_act:
