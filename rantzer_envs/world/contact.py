@@ -14,6 +14,8 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.core.kinematics import atanc, unicycle_motion
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 
@@ -150,3 +152,112 @@ def sweep_geometry(
         c = geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs]
         disc_contacts(alpha, pairs % n, c, geo.ox.ravel()[pairs], geo.oy.ravel()[pairs], dx, dy, a)
     return wall_contacts(alpha, q, delta, lo, hi)
+
+
+# -- the arc counterpart: a robot moving along the exact unicycle motion ----------------------------------------
+#: The largest turn ``|omega| t`` of one piece of an arc sweep: the half-angle substitution below is one-to-one
+#: on turns below ``pi``; a longer step is swept in pieces of at most this turn.
+_ARC_PIECE_TURN = 0.5 * np.pi
+
+
+def smallest_root(a: FloatArray, bp: FloatArray, c: FloatArray) -> FloatArray:
+    """The smallest root ``s >= 0`` of ``a s^2 - 2 bp s + c = 0`` with ``c >= 0`` (``inf`` where none).
+
+    The cancellation-free form of :func:`first_contact`: ``c / (sqrt(bp^2 - a c) + bp)`` where ``bp > 0``,
+    else (``a < 0``: the roots have opposite signs) ``(bp - sqrt(bp^2 - a c)) / a``. Shapes broadcast.
+    """
+    disc = bp * bp - a * c
+    root = np.sqrt(np.maximum(disc, 0.0))
+    near = (bp > 0.0) & (disc >= 0.0)
+    far = ~near & (a < 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        out = np.where(near, c / (root + bp), np.where(far, (bp - root) / a, np.inf))
+    return np.where(near | far, out, np.inf)
+
+
+def _arc_time(s: FloatArray, omega: FloatArray) -> FloatArray:
+    """The time ``t = (2 / omega) arctan(omega s / 2)`` of the half-angle parameter ``s = 2 tan(omega t / 2) /
+    omega`` (``s = t`` on a straight line); ``inf`` stays ``inf``."""
+    finite = np.isfinite(s)
+    sf = np.where(finite, s, 0.0)
+    return np.where(finite, sf * atanc(0.5 * omega * sf), np.inf)
+
+
+def arc_contact_time(
+    state: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    duration: float,
+    centers: FloatArray,
+    rho: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+) -> FloatArray:
+    """The first time a robot holding ``(v, omega)`` from ``state`` touches a disc or the box, within
+    ``duration`` (docs/theory.md, "Robots that cannot move sideways").
+
+    Along the arc ``q(t)`` (:func:`rantzer_envs.core.kinematics.unicycle_motion`) the squared distance to a
+    centre, with ``m = q - c_o``, ``e = e(theta)``, ``n = e_perp(theta)`` and the half-angle parameter
+    ``s = 2 tan(omega t / 2) / omega``, is zero at the contact distance ``rho`` iff
+
+    .. math:: (v^2 + \\omega v\\, m \\cdot n + \\omega^2 c / 4)\\, s^2 + 2 v\\, (m \\cdot e)\\, s + c = 0,
+              \\quad c = |m|^2 - \\rho^2,
+
+    a quadratic with no ``1 / omega`` (the straight line's ``|m + s v e|^2 = rho^2`` at ``omega = 0``); a
+    wall at the signed distance ``h >= 0`` along the outward normal ``w`` is met at the root of
+    ``(h omega^2 / 4 - v omega w.n / 2) s^2 - v (w.e) s + h = 0``. The smallest root ``s >= 0``
+    (:func:`smallest_root`) is the exact first contact; steps turning more than ``pi / 2`` are swept in pieces.
+
+    Parameters
+    ----------
+    state : array, shape (B, 3)
+        ``(x, y, theta)`` at the start, outside every disc of radius ``rho``.
+    v, omega : arrays, shape (B,)
+        The held command.
+    duration : float
+        The step's length in time, ``> 0``.
+    centers : array, shape (M, 2) or (B, M, 2)
+        Disc centres.
+    rho : array, shape (M,) or (B, M)
+        Contact distances (disc radius plus robot radius); a far-away disc of radius 0 pads a row.
+    lo, hi : arrays, shape (2,) or (B, 2)
+        The box the robot centre stays in (the arena shrunk by the robot radius).
+
+    Returns
+    -------
+    array, shape (B,)
+        The first contact time in ``[0, duration]``; ``duration`` where there is none.
+    """
+    s0 = np.asarray(state, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    omega = np.asarray(omega, dtype=np.float64)
+    n_rows = s0.shape[0]
+    cen = np.broadcast_to(np.asarray(centers, dtype=np.float64), (n_rows, *np.shape(centers)[-2:]))
+    rho2 = np.broadcast_to(np.asarray(rho, dtype=np.float64) ** 2, cen.shape[:2])
+    lo_b = np.broadcast_to(np.asarray(lo, dtype=np.float64), (n_rows, 2))
+    hi_b = np.broadcast_to(np.asarray(hi, dtype=np.float64), (n_rows, 2))
+    turn = float(np.max(np.abs(omega), initial=0.0)) * duration
+    pieces = max(1, int(np.ceil(turn / _ARC_PIECE_TURN)))
+    piece = duration / pieces
+    best = np.full(n_rows, np.inf)
+    for k in range(pieces):
+        s = unicycle_motion(s0, v, omega, k * piece) if k else s0
+        ct, st = np.cos(s[:, 2]), np.sin(s[:, 2])
+        mx = s[:, None, 0] - cen[..., 0]
+        my = s[:, None, 1] - cen[..., 1]
+        me = mx * ct[:, None] + my * st[:, None]
+        mn = my * ct[:, None] - mx * st[:, None]
+        c = np.maximum(mx * mx + my * my - rho2, 0.0)
+        vb, wb = v[:, None], omega[:, None]
+        root = smallest_root(vb * vb + wb * vb * mn + 0.25 * wb * wb * c, -vb * me, c)
+        # the four walls: outward normals +x, -x, +y, -y and the centre's distance to each
+        h = np.maximum(
+            np.stack([hi_b[:, 0] - s[:, 0], s[:, 0] - lo_b[:, 0], hi_b[:, 1] - s[:, 1], s[:, 1] - lo_b[:, 1]], 1), 0.0
+        )
+        we = np.stack([ct, -ct, st, -st], axis=1)
+        wn = np.stack([-st, st, ct, -ct], axis=1)
+        wall = smallest_root(0.25 * h * wb * wb - 0.5 * vb * wb * wn, 0.5 * vb * we, h)
+        t = _arc_time(np.minimum(root.min(axis=1, initial=np.inf), wall.min(axis=1)), omega)
+        hit = np.isfinite(best) | (t > piece)
+        best = np.where(hit, best, k * piece + t)
+    return np.minimum(best, duration)

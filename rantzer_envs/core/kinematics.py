@@ -1,0 +1,183 @@
+"""Robots that cannot move sideways: the unicycle and the differential drive, and their exact motion (numpy).
+
+docs/theory.md, "Robots that cannot move sideways". The state is ``(x, y, theta)``; the command is the forward
+speed ``v`` and the turn rate ``omega``, an action being ``(v, omega)`` in units of ``(v_max, omega_max)``
+(:class:`Kinematics`). A differential drive commands its two wheel speeds ``(v_l, v_r)`` in units of
+``v_max``; with the wheel base ``b`` it is the unicycle ``v = (v_r + v_l) / 2``, ``omega = (v_r - v_l) / b``
+(:func:`diff_drive_to_unicycle`). A command held for ``t`` moves the robot along an arc, exactly
+(:func:`unicycle_motion`): the chord of the arc has the direction ``theta + omega t / 2`` and the length
+``v t sinc(omega t / 2)``, which has no ``1 / omega`` and is exact in the straight-line limit ``omega -> 0``.
+All functions are vectorised over leading axes and never mutate their inputs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rantzer_envs.validation import as_real
+
+FloatArray = NDArray[np.float64]
+
+#: The kinematics models of a robot: ``q' = u`` (the paper's), the unicycle, and the differential drive.
+KINEMATICS: tuple[str, ...] = ("holonomic", "unicycle", "diff_drive")
+
+
+def sinc(z: ArrayLike) -> FloatArray:
+    """``sin(z) / z`` (1 at ``z = 0``), elementwise, to full relative precision for small ``z``."""
+    za = np.asarray(z, dtype=np.float64)
+    safe = np.where(za == 0.0, 1.0, za)
+    return np.where(za == 0.0, 1.0, np.sin(safe) / safe)
+
+
+def atanc(z: ArrayLike) -> FloatArray:
+    """``arctan(z) / z`` (1 at ``z = 0``), elementwise, to full relative precision for small ``z``."""
+    za = np.asarray(z, dtype=np.float64)
+    safe = np.where(za == 0.0, 1.0, za)
+    return np.where(za == 0.0, 1.0, np.arctan(safe) / safe)
+
+
+def wrap_angle(theta: ArrayLike) -> FloatArray:
+    """``theta`` wrapped into ``[-pi, pi)``."""
+    return (np.asarray(theta, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def heading(theta: ArrayLike) -> FloatArray:
+    """The heading ``e(theta) = (cos theta, sin theta)``, shape ``(..., 2)``; ``e_perp = (-sin, cos)`` is
+    ``heading(theta + pi / 2)``."""
+    th = np.asarray(theta, dtype=np.float64)
+    return np.stack([np.cos(th), np.sin(th)], axis=-1)
+
+
+def unicycle_motion(state: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLike) -> FloatArray:
+    """The exact state after holding ``(v, omega)`` for the time ``t``.
+
+    .. math:: \\theta(t) = \\theta + \\omega t, \\quad
+              q(t) = q + v t \\, \\mathrm{sinc}(\\omega t / 2) \\, e(\\theta + \\omega t / 2)
+
+    (the arc of radius ``v / omega``; the straight segment ``q + v t e(theta)`` at ``omega = 0``, continuously).
+
+    Parameters
+    ----------
+    state : array, shape (..., 3)
+        ``(x, y, theta)``.
+    v, omega, t : arrays broadcasting to shape (...)
+        Forward speed, turn rate and duration.
+
+    Returns
+    -------
+    array, shape (..., 3)
+        ``(x(t), y(t), theta + omega t)``; the angle is not wrapped (:func:`wrap_angle`).
+    """
+    s = np.asarray(state, dtype=np.float64)
+    turn = np.asarray(omega, dtype=np.float64) * np.asarray(t, dtype=np.float64)
+    chord = np.asarray(v, dtype=np.float64) * np.asarray(t, dtype=np.float64) * sinc(0.5 * turn)
+    mid = s[..., 2] + 0.5 * turn
+    return np.stack([s[..., 0] + chord * np.cos(mid), s[..., 1] + chord * np.sin(mid), s[..., 2] + turn], axis=-1)
+
+
+def diff_drive_to_unicycle(left: ArrayLike, right: ArrayLike, wheel_base: float) -> tuple[FloatArray, FloatArray]:
+    """Wheel speeds ``(v_l, v_r)`` (length / time) of a differential drive -> the unicycle's ``(v, omega)``:
+    ``v = (v_r + v_l) / 2``, ``omega = (v_r - v_l) / b`` (``b = wheel_base > 0``)."""
+    b = as_real(wheel_base, "wheel_base", minimum=0.0, strict=True)
+    vl = np.asarray(left, dtype=np.float64)
+    vr = np.asarray(right, dtype=np.float64)
+    return 0.5 * (vr + vl), (vr - vl) / b
+
+
+def offset_point(state: ArrayLike, offset: float) -> FloatArray:
+    """The point ``p = q + l e(theta)`` at the distance ``l = offset`` ahead of the robot, shape ``(..., 2)``."""
+    s = np.asarray(state, dtype=np.float64)
+    return s[..., :2] + offset * heading(s[..., 2])
+
+
+def offset_point_command(theta: ArrayLike, u: ArrayLike, offset: float) -> tuple[FloatArray, FloatArray]:
+    """Feedback linearisation: the ``(v, omega)`` that move the offset point with ``p' = u`` exactly,
+    ``v = e(theta) . u``, ``omega = e_perp(theta) . u / l`` (``theta`` shape ``(...)``, ``u`` ``(..., 2)``)."""
+    lo = as_real(offset, "offset", minimum=0.0, strict=True)
+    e = heading(theta)
+    ua = np.asarray(u, dtype=np.float64)
+    v = e[..., 0] * ua[..., 0] + e[..., 1] * ua[..., 1]
+    omega = (e[..., 0] * ua[..., 1] - e[..., 1] * ua[..., 0]) / lo
+    return v, omega
+
+
+@dataclass(frozen=True)
+class Kinematics:
+    """Version 1: a robot's kinematics model and its command limits.
+
+    Parameters
+    ----------
+    kind : {"holonomic", "unicycle", "diff_drive"}
+        ``"holonomic"``: ``q' = u``, the action a velocity in units of ``v_max``. ``"unicycle"``: the action
+        ``(v, omega)`` in units of ``(v_max, omega_max)``. ``"diff_drive"``: the action the wheel speeds
+        ``(v_l, v_r)`` in units of ``v_max`` (so ``|omega| <= 2 v_max / wheel_base``; ``omega_max`` unused).
+    v_max : float
+        Speed limit (length / time), ``> 0``.
+    omega_max : float
+        Turn-rate limit (rad / time), ``> 0``.
+    forward_only : bool
+        Restrict the forward speed to ``v >= 0`` (the action's ``v`` clipped to ``[0, 1]``).
+    accel_max, alpha_max : float or None
+        Limits of ``|dv/dt|`` and ``|d omega / dt|`` (``> 0``); None: unlimited.
+    wheel_base : float
+        Distance between the wheels of a differential drive, ``> 0``.
+    """
+
+    kind: str = "unicycle"
+    v_max: float = 1.0
+    omega_max: float = 1.0
+    forward_only: bool = False
+    accel_max: float | None = None
+    alpha_max: float | None = None
+    wheel_base: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINEMATICS:
+            raise ValueError(f"kinematics={self.kind!r}: must be one of {KINEMATICS}")
+        set_ = object.__setattr__
+        set_(self, "v_max", as_real(self.v_max, "v_max", minimum=0.0, strict=True))
+        set_(self, "omega_max", as_real(self.omega_max, "omega_max", minimum=0.0, strict=True))
+        set_(self, "wheel_base", as_real(self.wheel_base, "wheel_base", minimum=0.0, strict=True))
+        if not isinstance(self.forward_only, (bool, np.bool_)):
+            raise ValueError(f"forward_only={self.forward_only!r}: must be a bool")
+        for name in ("accel_max", "alpha_max"):
+            value = getattr(self, name)
+            if value is not None:
+                set_(self, name, as_real(value, name, minimum=0.0, strict=True))
+
+    def command(
+        self, action: ArrayLike, previous: tuple[ArrayLike, ArrayLike] | None = None, dt: float = 1.0
+    ) -> tuple[FloatArray, FloatArray]:
+        """The ``(v, omega)`` of actions ``(..., 2)`` (a unicycle or a differential drive), each ``(...)``.
+
+        The action is clipped to its box (``[-1, 1]^2``; ``v`` to ``[0, 1]`` with ``forward_only``) and
+        scaled; NaN raises. With acceleration limits and the ``previous`` command ``(v, omega)``, the change
+        over the period ``dt`` is clipped to ``accel_max dt`` and ``alpha_max dt``.
+        """
+        if self.kind == "holonomic":
+            raise ValueError("kinematics='holonomic': the action is a velocity, not a (v, omega) command")
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape[-1:] != (2,):
+            raise ValueError(f"action: must have shape (..., 2), got {a.shape}")
+        if np.isnan(a).any():
+            raise ValueError("action: must not contain NaN")
+        a = np.clip(a, -1.0, 1.0)
+        if self.kind == "diff_drive":
+            v, omega = diff_drive_to_unicycle(a[..., 0] * self.v_max, a[..., 1] * self.v_max, self.wheel_base)
+            if self.forward_only:
+                v = np.maximum(v, 0.0)
+        else:
+            v = (np.maximum(a[..., 0], 0.0) if self.forward_only else a[..., 0]) * self.v_max
+            omega = a[..., 1] * self.omega_max
+        if previous is not None:
+            step = as_real(dt, "dt", minimum=0.0, strict=True)
+            if self.accel_max is not None:
+                pv = np.asarray(previous[0], dtype=np.float64)
+                v = np.clip(v, pv - self.accel_max * step, pv + self.accel_max * step)
+            if self.alpha_max is not None:
+                pw = np.asarray(previous[1], dtype=np.float64)
+                omega = np.clip(omega, pw - self.alpha_max * step, pw + self.alpha_max * step)
+        return v, omega

@@ -1,0 +1,127 @@
+"""The unicycle and differential-drive kinematics (docs/theory.md, "Robots that cannot move sideways")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rantzer_envs.core.kinematics import (
+    Kinematics,
+    diff_drive_to_unicycle,
+    offset_point,
+    offset_point_command,
+    unicycle_motion,
+    wrap_angle,
+)
+
+
+def test_straight_line_equals_the_closed_form() -> None:
+    state = np.array([0.3, -0.2, 0.7])
+    t = np.linspace(0.0, 5.0, 51)
+    out = unicycle_motion(state, 0.8, 0.0, t)
+    expect = state[:2] + 0.8 * t[:, None] * np.array([np.cos(0.7), np.sin(0.7)])
+    np.testing.assert_allclose(out[:, :2], expect, rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(out[:, 2], 0.7)
+
+
+def test_circle_equals_the_closed_form() -> None:
+    # (v, omega) held: a circle of radius v / omega about q + (v / omega) e_perp(theta)
+    v, omega, theta = 0.6, 1.3, -0.4
+    state = np.array([1.0, 2.0, theta])
+    radius = v / omega
+    centre = state[:2] + radius * np.array([-np.sin(theta), np.cos(theta)])
+    t = np.linspace(0.0, 20.0, 401)
+    out = unicycle_motion(state, v, omega, t)
+    ang = theta + omega * t
+    expect = centre + radius * np.stack([np.sin(ang), -np.cos(ang)], axis=1)
+    np.testing.assert_allclose(out[:, :2], expect, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(out[:, 2], ang, rtol=0, atol=1e-15)
+
+
+def test_composition_of_steps_is_the_whole_arc() -> None:
+    state = np.array([0.0, 0.0, 0.2])
+    one = state
+    for _ in range(10):
+        one = unicycle_motion(one, -0.9, 2.1, 0.1)
+    np.testing.assert_allclose(one, unicycle_motion(state, -0.9, 2.1, 1.0), rtol=0, atol=1e-13)
+
+
+@pytest.mark.parametrize("omega", [1e-6, 1e-9, 1e-12, -1e-15])
+def test_the_straight_line_limit_loses_no_precision(omega: float) -> None:
+    # the naive arc (v / omega)(sin(theta + omega t) - sin theta, ...) loses all digits here
+    state = np.array([0.0, 0.0, 0.3])
+    out = unicycle_motion(state, 1.0, omega, 1.0)
+    # second-order expansion: q(t) = q + v t e + (v omega t^2 / 2) e_perp + O(omega^2)
+    e, n = np.array([np.cos(0.3), np.sin(0.3)]), np.array([-np.sin(0.3), np.cos(0.3)])
+    np.testing.assert_allclose(out[:2], e + 0.5 * omega * n, rtol=0, atol=1e-15 + omega**2)
+
+
+def test_batched_motion_equals_rows() -> None:
+    rng = np.random.default_rng(3)
+    states = rng.normal(size=(64, 3))
+    v, omega = rng.normal(size=64), rng.normal(size=64) * np.where(rng.random(64) < 0.3, 0.0, 1.0)
+    out = unicycle_motion(states, v, omega, 0.1)
+    for i in range(64):
+        np.testing.assert_array_equal(out[i], unicycle_motion(states[i], v[i], omega[i], 0.1))
+
+
+def test_diff_drive_maps_to_the_unicycle() -> None:
+    v, omega = diff_drive_to_unicycle(np.array([0.4, -1.0, 1.0]), np.array([0.4, 1.0, 0.5]), 0.5)
+    np.testing.assert_allclose(v, [0.4, 0.0, 0.75])
+    np.testing.assert_allclose(omega, [0.0, 4.0, -1.0])
+    # each wheel moves on its own circle: its track is the unicycle's offset by +-b/2 along e_perp
+    kin = Kinematics("diff_drive", v_max=1.0, wheel_base=0.5)
+    cv, cw = kin.command(np.array([0.2, 0.9]))
+    state = np.array([0.0, 0.0, 0.0])
+    for t in (0.3, 1.0):
+        q = unicycle_motion(state, cv, cw, t)
+        right = q[:2] - 0.25 * np.array([-np.sin(q[2]), np.cos(q[2])])
+        right_path = unicycle_motion(np.array([0.0, -0.25, 0.0]), 0.9, cw, t)[:2]
+        np.testing.assert_allclose(right, right_path, atol=1e-14)
+
+
+def test_unicycle_command_clips_scales_and_limits() -> None:
+    kin = Kinematics("unicycle", v_max=2.0, omega_max=0.6, forward_only=True, accel_max=1.0, alpha_max=3.0)
+    v, omega = kin.command(np.array([[0.5, -2.0], [-0.5, 0.5]]))
+    np.testing.assert_allclose(v, [1.0, 0.0])
+    np.testing.assert_allclose(omega, [-0.6, 0.3])
+    v, omega = kin.command(np.array([1.0, 1.0]), previous=(0.0, 0.5), dt=0.1)
+    assert (float(v), float(omega)) == pytest.approx((0.1, 0.6))
+    with pytest.raises(ValueError, match="action"):
+        kin.command(np.array([np.nan, 0.0]))
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "field"),
+    [
+        ({"omega_max": 0.0}, "omega_max"),
+        ({"omega_max": -1.0}, "omega_max"),
+        ({"kind": "bicycle"}, "kinematics"),
+        ({"kind": "diff_drive", "wheel_base": 0.0}, "wheel_base"),
+        ({"v_max": 0.0}, "v_max"),
+        ({"accel_max": -1.0}, "accel_max"),
+    ],
+)
+def test_bad_kinematics_name_the_field(kwargs: dict[str, object], field: str) -> None:
+    with pytest.raises(ValueError, match=field):
+        Kinematics(**kwargs)  # type: ignore[arg-type]
+
+
+def test_bad_offset_and_wheel_base_name_the_field() -> None:
+    with pytest.raises(ValueError, match="offset"):
+        offset_point_command(0.0, np.array([1.0, 0.0]), 0.0)
+    with pytest.raises(ValueError, match="wheel_base"):
+        diff_drive_to_unicycle(0.0, 1.0, -0.1)
+
+
+def test_offset_point_moves_with_u_exactly() -> None:
+    # p' = v e + l omega e_perp = u for any theta: checked on the exact motion, by its derivative at t = 0
+    rng = np.random.default_rng(5)
+    states = rng.normal(size=(32, 3))
+    u = rng.normal(size=(32, 2))
+    v, omega = offset_point_command(states[:, 2], u, 0.2)
+    h = 1e-6
+    ahead = offset_point(unicycle_motion(states, v, omega, h), 0.2)
+    behind = offset_point(unicycle_motion(states, v, omega, -h), 0.2)
+    np.testing.assert_allclose((ahead - behind) / (2 * h), u, rtol=0, atol=1e-8)
+    assert np.all(np.abs(wrap_angle(np.array([np.pi, -np.pi, 7.0]))) <= np.pi)

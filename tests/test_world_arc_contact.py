@@ -1,0 +1,76 @@
+"""The swept contact along the unicycle's arc (:func:`rantzer_envs.world.contact.arc_contact_time`): exact
+and never inside, against a fine sampling of the arc; the straight-line sweep at ``omega = 0``."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from rantzer_envs.core.kinematics import unicycle_motion
+from rantzer_envs.world.contact import arc_contact_time, first_contact, smallest_root
+
+LO, HI = np.array([-1.5, -1.5]), np.array([1.5, 1.5])
+
+
+def _gap(q: np.ndarray, centers: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """Smallest clearance of the points ``q`` ``(T, 2)`` to the discs and the box."""
+    disc = (np.linalg.norm(q[:, None, :] - centers, axis=2) - rho).min(axis=1)
+    return np.minimum(disc, np.minimum(HI - q, q - LO).min(axis=1))
+
+
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    v=st.floats(-2.0, 2.0),
+    omega=st.one_of(st.just(0.0), st.floats(-1e-9, 1e-9), st.floats(-12.0, 12.0)),
+    theta=st.floats(-np.pi, np.pi),
+)
+def test_first_contact_on_the_arc_is_exact_and_never_inside(seed: int, v: float, omega: float, theta: float) -> None:
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(-1.6, 1.6, (4, 2))
+    rho = rng.uniform(0.05, 0.6, 4)
+    start = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), theta])
+    keep = np.linalg.norm(centers - start[:2], axis=1) > rho + 1e-3
+    centers, rho = centers[keep], rho[keep]
+    t = arc_contact_time(start[None], np.array([v]), np.array([omega]), 1.0, centers, rho, LO, HI)[0]
+    assert 0.0 <= t <= 1.0
+    path = unicycle_motion(start, v, omega, np.linspace(0.0, t, 4001))[:, :2]
+    assert _gap(path, centers, rho).min() >= -1e-9  # never inside before the contact
+    if t < 1.0:  # the contact is a touch, not a conservative stop
+        assert abs(_gap(path[-1:], centers, rho)[0]) <= 1e-9
+
+
+def test_straight_line_equals_first_contact() -> None:
+    rng = np.random.default_rng(11)
+    states = np.column_stack([rng.uniform(-0.3, 0.3, (200, 2)), rng.uniform(-np.pi, np.pi, 200)])
+    v = rng.uniform(0.0, 3.0, 200)
+    centers = np.array([[1.0, 0.2], [-0.4, 1.1], [0.2, -1.0]])
+    rho = np.array([0.3, 0.4, 0.35])
+    t = arc_contact_time(states, v, np.zeros(200), 1.0, centers, rho, LO - 10, HI + 10)
+    delta = v[:, None] * np.column_stack([np.cos(states[:, 2]), np.sin(states[:, 2])])
+    expect = np.ones(200)
+    for k in range(3):
+        m = states[:, :2] - centers[k]
+        hit, tk = first_contact(-(m * delta).sum(1), (delta * delta).sum(1), (m * m).sum(1) - rho[k] ** 2)
+        np.minimum.at(expect, hit, tk)
+    np.testing.assert_allclose(t, np.minimum(expect, 1.0), rtol=1e-12, atol=0)
+    assert np.any(t < 1.0) and np.any(t == 1.0)
+
+
+def test_a_full_circle_inside_the_box_touches_nothing() -> None:
+    t = arc_contact_time(
+        np.zeros((1, 3)), np.array([0.5]), np.array([2 * np.pi]), 3.0, np.array([[1.0, 1.0]]), np.array([0.1]), LO, HI
+    )
+    assert t[0] == 3.0
+    # and a circle through a disc behind the start is met late in the turn (swept in pieces)
+    t = arc_contact_time(
+        np.zeros((1, 3)), np.array([0.5]), np.array([2.0]), 4.0, np.array([[-0.3, 0.2]]), np.array([0.1]), LO, HI
+    )
+    assert 1.5 < t[0] < np.pi
+
+
+def test_smallest_root() -> None:
+    s = smallest_root(
+        np.array([1.0, 1.0, -1.0, 1.0, 0.0]), np.array([3.0, -1.0, -1.0, 1.0, 1.0]), np.array([8.0, 1.0, 3.0, 2.0, 4.0])
+    )
+    np.testing.assert_allclose(s, [2.0, np.inf, 3.0, np.inf, 2.0])
