@@ -1,4 +1,4 @@
-"""``rantzer audit SCENE [--gain K] [--basins N] [--seed S] [--json] [--plot FILE]``."""
+"""``rantzer audit SCENE [--gain K] [--basins N] [--seed S] [--offset L] [--json] [--plot FILE]``."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from rantzer_envs.audit.report import AuditReport, audit_scene
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.scenes.io import load_formation
 from rantzer_envs.scenes.model import FormationSpec, NavScene
+from rantzer_envs.scenes.offset import offset_scene
 from rantzer_envs.scenes.presets import NAV_PRESETS, nav_scene
 
 
@@ -83,6 +84,16 @@ def _gain(text: str) -> float:
     return value
 
 
+def _offset(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--offset={text!r}: must be a number > 0") from None
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"--offset={text!r}: must be a finite number > 0")
+    return value
+
+
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     """Register ``audit``."""
     parser: argparse.ArgumentParser = subparsers.add_parser(
@@ -99,6 +110,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     parser.add_argument("--basins", type=_basins, default=0, metavar="N", help="integrate N uniform random starts")
     parser.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    parser.add_argument(
+        "--offset",
+        type=_offset,
+        default=None,
+        metavar="L",
+        help="audit the offset point p = q + L e(theta) of a unicycle: obstacle radii inflated by L",
+    )
     parser.add_argument("--json", action="store_true", help="print the report as JSON")
     parser.add_argument("--plot", type=Path, default=None, metavar="FILE", help="write a PNG figure")
     return parser
@@ -130,6 +148,10 @@ def _print_text(report: AuditReport | FormationReport) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run the audit and print it; 0 on success."""
     scene = resolve_scene(args.scene)
+    if getattr(args, "offset", None) is not None:
+        if isinstance(scene, FormationSpec):
+            raise ValueError(f"--offset={args.offset}: applies to a navigation scene, not to a formation")
+        scene = offset_scene(scene, args.offset)
     report: AuditReport | FormationReport
     if isinstance(scene, FormationSpec):
         report = audit_formation(scene, gain=args.gain, basins=args.basins, seed=args.seed)

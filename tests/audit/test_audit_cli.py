@@ -140,3 +140,23 @@ def test_missing_file_exits_2(tmp_path):
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
     out = run("audit", str(tmp_path / "absent.yaml"))
     assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1
+
+
+def test_offset_audits_the_inflated_scene(capsys):
+    from rantzer_envs.audit.report import audit_scene
+    from rantzer_envs.scenes.offset import offset_scene
+
+    assert main(["audit", "gap-trap", "--gain", "0.3", "--offset", "0.002", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    expect = audit_scene(offset_scene(gap_trap(), 0.002), gain=0.3).to_dict()
+    plain = audit_scene(gap_trap(), gain=0.3).to_dict()
+    assert data["paper_bound"] == pytest.approx(expect["paper_bound"], rel=1e-12)
+    assert data["safe_gain"] == pytest.approx(expect["safe_gain"], rel=1e-9)
+    assert data["paper_bound"] > plain["paper_bound"]  # the radii grew by the offset
+
+
+@pytest.mark.parametrize(("offset", "says"), [("0", "--offset='0'"), ("5", "offset=5.0: too large")])
+def test_bad_offset_exits_2_with_one_line(offset, says):
+    out = run("audit", "gap-trap", "--offset", offset)
+    assert out.returncode == 2
+    assert says in out.stderr and len(out.stderr.strip().splitlines()) == 1
