@@ -1,0 +1,86 @@
+"""The heading of a RantzerNav robot that cannot move sideways: its step along the exact arc and its
+observations in the robot's frame (docs/theory.md, "Robots that cannot move sideways").
+
+One step of a unicycle (or a differential drive, mapped to it by :class:`rantzer_envs.core.kinematics.
+Kinematics`): the held command ``(v, omega)`` moves the robot along the exact arc
+(:func:`rantzer_envs.core.kinematics.unicycle_motion`) up to its first contact with a disc or a wall
+(:func:`rantzer_envs.world.contact.arc_contact_time`), backed off by the contact skin along the arc, as the
+holonomic step backs off along its segment. The observation of such a robot has the goal, the obstacle and
+the wall offsets rotated into its frame (``x`` ahead, ``y`` to its left): what a real robot senses. Both
+functions are vectorised over rows, so the single env (one row) and the batched env share them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.core.kinematics import unicycle_motion, wrap_angle
+from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
+from rantzer_envs.world.contact import arc_contact_time
+from rantzer_envs.world.pymunk_world import CONTACT_SKIN
+
+FloatArray = NDArray[np.float64]
+
+
+def unicycle_advance(
+    state: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    dt: float,
+    centers: FloatArray,
+    rho: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """The states after one step of rows holding ``(v, omega)`` for ``dt``, and which rows collided.
+
+    Parameters
+    ----------
+    state : array, shape (B, 3)
+        ``(x, y, theta)``, clear of every disc and wall.
+    v, omega : arrays, shape (B,)
+        Forward speed and turn rate (already clipped and scaled).
+    dt : float
+        The step.
+    centers, rho : arrays, shapes (M, 2) or (B, M, 2), and (M,) or (B, M)
+        Candidate disc centres and contact distances (radius plus robot radius).
+    lo, hi : arrays, shape (2,) or (B, 2)
+        The box of the robot centre (the arena shrunk by the robot radius).
+
+    Returns
+    -------
+    new_state : array, shape (B, 3)
+        ``theta`` wrapped to ``[-pi, pi)``; a colliding row stops :data:`CONTACT_SKIN` (arc length) before
+        its contact (never before its start).
+    collided : bool array, shape (B,)
+    """
+    v = np.asarray(v, dtype=np.float64)
+    omega = np.asarray(omega, dtype=np.float64)
+    t = arc_contact_time(state, v, omega, dt, centers, rho, lo, hi)
+    collided = t < dt
+    speed = np.abs(v)
+    with np.errstate(divide="ignore"):
+        back = np.where(speed > 0.0, CONTACT_SKIN / np.where(speed > 0.0, speed, 1.0), 0.0)
+    held = np.where(collided, np.maximum(0.0, t - back), dt)
+    new = unicycle_motion(state, v, omega, held)
+    new[:, 2] = wrap_angle(new[:, 2])
+    return new, collided
+
+
+def to_robot_frame(obs: NDArray[np.float32], layout: NavObservationLayout, theta: FloatArray) -> None:
+    """Rotate the offsets of table observations ``(B, size)`` in place by ``-theta`` ``(B,)``: the goal,
+    every obstacle row's ``(dx, dy)`` and every wall row's ``(dx, dy)`` (radii and flags unchanged)."""
+    layout.require("table", "to_robot_frame")
+    c = np.cos(theta)[:, None]
+    s = np.sin(theta)[:, None]
+    n = obs.shape[0]
+    end = GOAL_SIZE + ROW * layout.max_obstacles
+    blocks = [obs[:, 0:GOAL_SIZE].reshape(n, 1, GOAL_SIZE), obs[:, GOAL_SIZE:end].reshape(n, -1, ROW)]
+    if layout.walls:
+        blocks.append(obs[:, end : end + WALL_ROW * len(WALL_NAMES)].reshape(n, len(WALL_NAMES), WALL_ROW))
+    for rows in blocks:
+        dx = rows[:, :, 0].astype(np.float64)
+        dy = rows[:, :, 1].astype(np.float64)
+        rows[:, :, 0] = c * dx + s * dy
+        rows[:, :, 1] = c * dy - s * dx
