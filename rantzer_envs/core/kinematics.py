@@ -104,6 +104,26 @@ def offset_point_command(theta: ArrayLike, u: ArrayLike, offset: float) -> tuple
     return v, omega
 
 
+def offset_point_hold(displacement: ArrayLike, offset: float, dt: float) -> tuple[FloatArray, FloatArray]:
+    """The held ``(v, omega)`` that move the offset point by exactly ``displacement`` over ``dt``.
+
+    In the robot's frame (``p = (l, 0)``, ``displacement = s`` ``(..., 2)``), the arc that turns by
+    ``phi = 2 atan2(s_y, s_x + 2 l)`` carries ``p`` to ``p + s``: ``omega = phi / dt`` and ``v dt`` is the
+    arc length of the centre's chord ``s + l (1 - cos phi, -sin phi)``, of direction ``phi / 2``
+    (docs/theory.md, "Robots that cannot move sideways"). For small ``s`` it is the feedback linearisation
+    ``v = s_x / dt``, ``omega = s_y / (l dt)``. Needs ``s != (-2 l, 0)``.
+    """
+    lo = as_real(offset, "offset", minimum=0.0, strict=True)
+    step = as_real(dt, "dt", minimum=0.0, strict=True)
+    sa = np.asarray(displacement, dtype=np.float64)
+    turn = 2.0 * np.arctan2(sa[..., 1], sa[..., 0] + 2.0 * lo)
+    cx = sa[..., 0] + lo * (1.0 - np.cos(turn))
+    cy = sa[..., 1] - lo * np.sin(turn)
+    half = 0.5 * turn
+    chord = cx * np.cos(half) + cy * np.sin(half)
+    return chord / (step * sinc(half)), turn / step
+
+
 @dataclass(frozen=True)
 class Kinematics:
     """Version 1: a robot's kinematics model and its command limits.

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.core.flow import speed_rescaling
+from rantzer_envs.core.kinematics import offset_point_hold
 from rantzer_envs.core.navigation import local_grad_phi
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.envs.nav.layout import NavObservationLayout
@@ -36,6 +37,8 @@ from rantzer_envs.validation import as_real
 
 __all__ = ["GradientTrackingPolicy", "OffsetPointPolicy"]
 Speed = Literal["gradient", "rescaled"]
+#: Relative margin below the command limits of a shrunk exact hold (:meth:`OffsetPointPolicy.command`).
+HOLD_SHRINK = 1e-3
 
 
 class _RobotFramePolicy:
@@ -117,6 +120,10 @@ class OffsetPointPolicy(_RobotFramePolicy):
         gain; the same paths of ``p``).
     slow_radius : float
         ``"rescaled"``: the distance of ``p`` to the goal below which it slows down, ``> 0``.
+    dt : float or None
+        The env's period: the command held for ``dt`` moves ``p`` by exactly ``dt u``
+        (:func:`rantzer_envs.core.kinematics.offset_point_hold`; ``p`` samples the holonomic robot's
+        sampled controller). None: the instantaneous linearisation, ``p' = u`` at the sampling instant.
     """
 
     def __init__(
@@ -130,8 +137,10 @@ class OffsetPointPolicy(_RobotFramePolicy):
         *,
         speed: Speed = "gradient",
         slow_radius: float = 0.1,
+        dt: float | None = None,
     ) -> None:
         super().__init__(layout, repulsion, k_a, v_max, omega_max)
+        self.dt = None if dt is None else as_real(dt, "dt", minimum=0.0, strict=True)
         self.offset = as_real(offset, "offset", minimum=0.0, strict=True)
         if speed not in ("gradient", "rescaled"):
             raise ValueError(f"speed={speed!r}: must be 'gradient' or 'rescaled'")
@@ -151,6 +160,7 @@ class OffsetPointPolicy(_RobotFramePolicy):
         omega_max: float = 1.0,
         speed: Speed = "gradient",
         slow_radius: float = 0.1,
+        dt: float | None = None,
     ) -> OffsetPointPolicy:
         """A policy for ``scene``, its gain chosen on the scene inflated by ``offset``
         (:func:`~rantzer_envs.scenes.offset.offset_scene`, which rejects an offset the scene does not allow)."""
@@ -176,13 +186,27 @@ class OffsetPointPolicy(_RobotFramePolicy):
         return -grad
 
     def command(self, obs: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """``v = u_x``, ``omega = u_y / l`` (robot frame), scaled as a whole into the limits."""
+        """``v = u_x``, ``omega = u_y / l`` (robot frame), scaled as a whole into the limits; with ``dt``, the
+        exact hold of the displacement ``dt u`` (shrunk until the command is within the limits)."""
         u = self.velocity(obs)
-        v, omega = u[:, 0], u[:, 1] / self.offset
-        with np.errstate(divide="ignore", invalid="ignore"):
-            ratio = np.maximum(np.abs(v) / self.v_max, np.abs(omega) / self.omega_max)
-            scale = np.where(ratio > 1.0, 1.0 / ratio, 1.0)
-        return v * scale, omega * scale
+        u = np.where(np.isfinite(u), u, 0.0)
+        if self.dt is None:
+            v, omega = u[:, 0], u[:, 1] / self.offset
+            return v * self._scale(v, omega), omega * self._scale(v, omega)
+        s = u * self.dt
+        # The hold is nearly linear in s, and |omega| shrinks a little less than s (arctan is concave): each
+        # shrink aims HOLD_SHRINK below the limit, so two or three reach it.
+        for _ in range(8):
+            v, omega = offset_point_hold(s, self.offset, self.dt)
+            scale = self._scale(v, omega)
+            if np.all(scale == 1.0):
+                break
+            s = s * np.where(scale < 1.0, scale * (1.0 - HOLD_SHRINK), 1.0)[:, None]
+        return v, omega
+
+    def _scale(self, v: NDArray[np.float64], omega: NDArray[np.float64]) -> NDArray[np.float64]:
+        ratio = np.maximum(np.abs(v) / self.v_max, np.abs(omega) / self.omega_max)
+        return np.where(ratio > 1.0, 1.0 / np.maximum(ratio, 1.0), 1.0)
 
 
 class GradientTrackingPolicy(_RobotFramePolicy):

@@ -125,3 +125,19 @@ def test_offset_point_moves_with_u_exactly() -> None:
     behind = offset_point(unicycle_motion(states, v, omega, -h), 0.2)
     np.testing.assert_allclose((ahead - behind) / (2 * h), u, rtol=0, atol=1e-8)
     assert np.all(np.abs(wrap_angle(np.array([np.pi, -np.pi, 7.0]))) <= np.pi)
+
+
+def test_offset_point_hold_moves_p_by_the_displacement_exactly() -> None:
+    from rantzer_envs.core.kinematics import offset_point_hold
+
+    rng = np.random.default_rng(8)
+    states = rng.normal(size=(200, 3))
+    s_robot = rng.uniform(-0.15, 0.15, (200, 2))
+    v, omega = offset_point_hold(s_robot, 0.1, 0.1)
+    c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
+    s_world = np.column_stack([c * s_robot[:, 0] - s * s_robot[:, 1], s * s_robot[:, 0] + c * s_robot[:, 1]])
+    moved = offset_point(unicycle_motion(states, v, omega, 0.1), 0.1) - offset_point(states, 0.1)
+    np.testing.assert_allclose(moved, s_world, rtol=0, atol=1e-14)
+    # small displacements: the feedback linearisation
+    v, omega = offset_point_hold(np.array([1e-9, 2e-9]), 0.1, 0.1)
+    assert v == pytest.approx(1e-8, rel=1e-6) and omega == pytest.approx(2e-7, rel=1e-6)

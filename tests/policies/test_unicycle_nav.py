@@ -107,3 +107,24 @@ def test_for_scene_takes_the_gain_of_the_inflated_scene() -> None:
 
     assert policy.k_a == scene_gain(offset_scene(SCENE, 0.05), "paper")
     assert policy.k_a > scene_gain(SCENE, "paper")  # larger radii: a larger M m1
+
+
+def test_offset_point_hold_samples_the_holonomic_euler_steps() -> None:
+    offset, dt = 0.05, 0.05
+    policy = OffsetPointPolicy(LAYOUT, SCENE.repulsion, 0.2, offset, v_max=1.0, omega_max=4.0, dt=dt)
+    state = np.array([0.1, -3.0, 0.3])
+    inflated = offset_scene(SCENE, offset)
+    for _ in range(1500):
+        obs = robot_frame_obs(state, SCENE)
+        v, omega = policy.command(obs)
+        assert abs(v[0]) <= 1.0 + 1e-12 and abs(omega[0]) <= 4.0 + 1e-12
+        u = _world(state, policy.velocity(obs)[0])
+        p = offset_point(state, offset)
+        state = unicycle_motion(state, v[0], omega[0], dt)
+        step = offset_point(state, offset) - p
+        # p moves by a positive multiple (<= 1) of dt u, exactly: the holonomic Euler step, rescaled
+        scale = min(1.0, step @ u / (u @ u) / dt) if u @ u > 1e-12 else 1.0
+        assert scale > 0.0
+        np.testing.assert_allclose(step, scale * dt * u, rtol=0, atol=1e-12)
+        assert np.all(inflated.betas(offset_point(state, offset)) > 0) and np.all(SCENE.betas(state[:2]) > 0)
+    assert np.linalg.norm(offset_point(state, offset) - SCENE.goal) < 0.02
