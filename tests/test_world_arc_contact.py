@@ -74,3 +74,23 @@ def test_smallest_root() -> None:
         np.array([1.0, 1.0, -1.0, 1.0, 0.0]), np.array([3.0, -1.0, -1.0, 1.0, 1.0]), np.array([8.0, 1.0, 3.0, 2.0, 4.0])
     )
     np.testing.assert_allclose(s, [2.0, np.inf, 3.0, np.inf, 2.0])
+
+
+def test_the_geometry_sweep_equals_the_dense_arc_sweep() -> None:
+    from rantzer_envs.world.contact import Discs, geometry, sweep_arc_geometry
+
+    rng = np.random.default_rng(21)
+    n, m = 300, 6
+    centers = rng.uniform(-1.5, 1.5, (n, m, 2))
+    rho = rng.uniform(0.05, 0.4, (n, m))
+    state = np.column_stack([rng.uniform(-0.3, 0.3, (n, 2)), rng.uniform(-np.pi, np.pi, n)])
+    far = np.linalg.norm(centers - state[:, None, :2], axis=2) <= rho  # a start inside: move the disc away
+    centers[far] = 50.0
+    v = rng.uniform(-3.0, 3.0, n)
+    omega = np.where(rng.random(n) < 0.2, 0.0, rng.uniform(-25.0, 25.0, n))  # some turn more than pi / 2
+    slot = Discs(centers[..., 0].T.copy(), centers[..., 1].T.copy(), rho.T.copy(), (rho**2).T.copy())
+    lo, hi = np.broadcast_to(LO, (n, 2)), np.broadcast_to(HI, (n, 2))
+    alpha = sweep_arc_geometry(state, v, omega, 0.5, geometry(state[:, :2], slot), slot, lo, hi, 1e-12)
+    dense = arc_contact_time(state, v, omega, 0.5, centers, rho, LO, HI) / 0.5
+    np.testing.assert_allclose(alpha, dense, rtol=1e-12, atol=1e-15)
+    assert 0 < np.count_nonzero(alpha < 1.0) < n

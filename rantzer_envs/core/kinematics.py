@@ -28,8 +28,11 @@ KINEMATICS: tuple[str, ...] = ("holonomic", "unicycle", "diff_drive")
 def sinc(z: ArrayLike) -> FloatArray:
     """``sin(z) / z`` (1 at ``z = 0``), elementwise, to full relative precision for small ``z``."""
     za = np.asarray(z, dtype=np.float64)
-    safe = np.where(za == 0.0, 1.0, za)
-    return np.where(za == 0.0, 1.0, np.sin(safe) / safe)
+    zero = za == 0.0
+    if not zero.any():
+        return np.sin(za) / za
+    safe = np.where(zero, 1.0, za)
+    return np.where(zero, 1.0, np.sin(safe) / safe)
 
 
 def atanc(z: ArrayLike) -> FloatArray:
@@ -72,10 +75,17 @@ def unicycle_motion(state: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLi
         ``(x(t), y(t), theta + omega t)``; the angle is not wrapped (:func:`wrap_angle`).
     """
     s = np.asarray(state, dtype=np.float64)
-    turn = np.asarray(omega, dtype=np.float64) * np.asarray(t, dtype=np.float64)
-    chord = np.asarray(v, dtype=np.float64) * np.asarray(t, dtype=np.float64) * sinc(0.5 * turn)
-    mid = s[..., 2] + 0.5 * turn
-    return np.stack([s[..., 0] + chord * np.cos(mid), s[..., 1] + chord * np.sin(mid), s[..., 2] + turn], axis=-1)
+    tt = np.asarray(t, dtype=np.float64)
+    turn = np.asarray(omega, dtype=np.float64) * tt
+    half = 0.5 * turn
+    chord = np.asarray(v, dtype=np.float64) * tt
+    chord = chord * sinc(half)
+    mid = s[..., 2] + half
+    out = np.empty(np.broadcast_shapes(s.shape, (*mid.shape, 3)))
+    out[..., 0] = s[..., 0] + chord * np.cos(mid)
+    out[..., 1] = s[..., 1] + chord * np.sin(mid)
+    out[..., 2] = s[..., 2] + turn
+    return out
 
 
 def diff_drive_to_unicycle(left: ArrayLike, right: ArrayLike, wheel_base: float) -> tuple[FloatArray, FloatArray]:

@@ -261,3 +261,71 @@ def arc_contact_time(
         hit = np.isfinite(best) | (t > piece)
         best = np.where(hit, best, k * piece + t)
     return np.minimum(best, duration)
+
+
+def sweep_arc_geometry(
+    state: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    duration: float,
+    geo: Geometry,
+    discs: Discs,
+    lo: FloatArray,
+    hi: FloatArray,
+    floor: float,
+) -> FloatArray:
+    """:func:`arc_contact_time` from the :class:`Geometry` at the rows' positions, as a fraction of
+    ``duration`` ``(B,)`` (1: no contact): the batched env's arc counterpart of :func:`sweep_geometry`.
+
+    Only pairs whose surface lies within the arc's length ``|v| duration`` are solved (necessary for a
+    contact; the relative slack and the absolute ``floor`` as in :func:`sweep_geometry`). Rows turning by
+    more than ``pi / 2`` in the step are swept by :func:`arc_contact_time` in pieces.
+    """
+    n = state.shape[0]
+    ct, st = np.cos(state[:, 2]), np.sin(state[:, 2])
+    reach = np.abs(v) * duration
+    reach *= 1.0 + _CANDIDATE_SLACK
+    reach += floor
+    pairs = np.flatnonzero(geo.surface <= reach)  # slot-major flat indices: slot * B + env
+    best = np.full(n, np.inf)
+    if pairs.size:
+        envs = pairs % n
+        ox, oy = geo.ox.ravel()[pairs], geo.oy.ravel()[pairs]  # c_o - q = -m
+        ce, se, ve, we = ct[envs], st[envs], v[envs], omega[envs]
+        me = -(ox * ce + oy * se)
+        mn = ox * se - oy * ce
+        c = np.maximum(geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs], 0.0)
+        root = smallest_root(ve * ve + we * ve * mn + 0.25 * we * we * c, -ve * me, c)
+        np.minimum.at(best, envs, root)
+    # the four walls (outward normals +x, -x, +y, -y), only for the rows within reach of one
+    h = np.stack([hi[:, 0] - state[:, 0], state[:, 0] - lo[:, 0], hi[:, 1] - state[:, 1], state[:, 1] - lo[:, 1]], 1)
+    near = np.flatnonzero(h.min(axis=1) <= reach)
+    if near.size:
+        hn = np.maximum(h[near], 0.0)
+        cn, sn = ct[near, None], st[near, None]
+        we = np.concatenate([cn, -cn, sn, -sn], axis=1)
+        wn = np.concatenate([-sn, sn, cn, -cn], axis=1)
+        vb, wb = v[near, None], omega[near, None]
+        wall = smallest_root(0.25 * hn * wb * wb - 0.5 * vb * wb * wn, 0.5 * vb * we, hn).min(axis=1)
+        best[near] = np.minimum(best[near], wall)
+    alpha = np.ones(n)
+    hit = np.flatnonzero(np.isfinite(best))
+    if hit.size:
+        alpha[hit] = np.minimum(_arc_time(best[hit], omega[hit]) / duration, 1.0)
+    turning = np.flatnonzero(np.abs(omega) * duration > _ARC_PIECE_TURN)
+    if turning.size:
+        cen = np.stack([discs.cx[:, turning].T, discs.cy[:, turning].T], axis=-1)
+        alpha[turning] = (
+            arc_contact_time(
+                state[turning],
+                v[turning],
+                omega[turning],
+                duration,
+                cen,
+                discs.radius[:, turning].T,
+                lo[turning],
+                hi[turning],
+            )
+            / duration
+        )
+    return alpha

@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 
 from rantzer_envs.core.kinematics import unicycle_motion, wrap_angle
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
-from rantzer_envs.world.contact import arc_contact_time
+from rantzer_envs.world.contact import Discs, Geometry, arc_contact_time, sweep_arc_geometry
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 
 FloatArray = NDArray[np.float64]
@@ -57,7 +57,31 @@ def unicycle_advance(
     """
     v = np.asarray(v, dtype=np.float64)
     omega = np.asarray(omega, dtype=np.float64)
-    t = arc_contact_time(state, v, omega, dt, centers, rho, lo, hi)
+    return _advance(state, v, omega, dt, arc_contact_time(state, v, omega, dt, centers, rho, lo, hi))
+
+
+def unicycle_advance_geometry(
+    state: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    dt: float,
+    geo: Geometry,
+    discs: Discs,
+    lo: FloatArray,
+    hi: FloatArray,
+    floor: float,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """:func:`unicycle_advance` from the batched env's slot-major :class:`~rantzer_envs.world.contact.Discs`
+    and their :class:`~rantzer_envs.world.contact.Geometry` at the rows' positions (only the discs within
+    the arc's length are solved: :func:`rantzer_envs.world.contact.sweep_arc_geometry`)."""
+    alpha = sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor)
+    return _advance(state, v, omega, dt, alpha * dt)
+
+
+def _advance(
+    state: FloatArray, v: FloatArray, omega: FloatArray, dt: float, t: FloatArray
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """Hold ``(v, omega)`` up to the contact time ``t`` ``(B,)`` (``dt``: none), backed off by the skin."""
     collided = t < dt
     speed = np.abs(v)
     with np.errstate(divide="ignore"):

@@ -1,0 +1,81 @@
+"""The cost of a unicycle step against a holonomic step, side by side in one process (ratios).
+
+Each figure is the best of ``--repeats`` interleaved rounds of ``--steps`` steps, ``B`` rows with ``M``
+candidate discs and the arena walls: the holonomic step is the batched env's exact straight sweep
+(:func:`rantzer_envs.world.contact.sweep_geometry` on slot-major discs, then ``q + alpha delta``), the
+unicycle step is :func:`rantzer_envs.envs.nav.heading.unicycle_advance_geometry` (the exact arc sweep, the arc up to
+the contact). The target of the env's step is ``<= 1.2x`` (docs/theory.md, "Robots that cannot move
+sideways").
+
+    python scripts/bench_kinematics.py [--rows 1 1024] [--discs 8] [--steps 200] [--repeats 5]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from rantzer_envs.envs.nav.heading import unicycle_advance_geometry
+from rantzer_envs.world.contact import Discs, geometry, sweep_geometry
+
+
+def _best(fn: Callable[[], object], steps: int) -> float:
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        fn()
+    return (time.perf_counter() - t0) / steps
+
+
+def measure(rows: int, discs: int, steps: int, repeats: int, seed: int = 0) -> dict[str, float]:
+    """Seconds per step of both kinematics (best of ``repeats``) and their ratio."""
+    rng = np.random.default_rng(seed)
+    centers = rng.uniform(-4.0, 4.0, (rows, discs, 2))
+    rho = rng.uniform(0.2, 0.5, (rows, discs))
+    q = rng.uniform(-0.2, 0.2, (rows, 2))
+    theta = rng.uniform(-np.pi, np.pi, rows)
+    v = rng.uniform(-1.0, 1.0, rows)
+    omega = rng.uniform(-1.0, 1.0, rows)
+    dt = 0.1
+    lo, hi = np.full((rows, 2), -5.0), np.full((rows, 2), 5.0)
+    slot = Discs(centers[..., 0].T.copy(), centers[..., 1].T.copy(), rho.T.copy(), (rho**2).T.copy())
+    delta = (v * dt)[:, None] * np.column_stack([np.cos(theta), np.sin(theta)])
+    state = np.column_stack([q, theta])
+
+    geo = geometry(q, slot)  # both steps read the geometry the sensing of the last position computed
+
+    def holonomic() -> object:
+        alpha = sweep_geometry(q, delta, geo, slot, lo, hi, 1e-9)
+        return q + np.minimum(alpha, 1.0)[:, None] * delta
+
+    def unicycle() -> object:
+        return unicycle_advance_geometry(state, v, omega, dt, geo, slot, lo, hi, 1e-9)
+
+    best = {"holonomic": np.inf, "unicycle": np.inf}
+    for _ in range(repeats):
+        best["holonomic"] = min(best["holonomic"], _best(holonomic, steps))
+        best["unicycle"] = min(best["unicycle"], _best(unicycle, steps))
+    best["ratio"] = best["unicycle"] / best["holonomic"]
+    return best
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--rows", type=int, nargs="+", default=[1, 1024], help="batch sizes B")
+    parser.add_argument("--discs", type=int, default=8, help="candidate discs per row")
+    parser.add_argument("--steps", type=int, default=200, help="steps per round")
+    parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds (best kept)")
+    args = parser.parse_args(argv)
+    for rows in args.rows:
+        r = measure(rows, args.discs, args.steps, args.repeats)
+        print(
+            f"B={rows:5d} M={args.discs}: holonomic {r['holonomic'] * 1e6:9.1f} us/step, "
+            f"unicycle {r['unicycle'] * 1e6:9.1f} us/step, ratio {r['ratio']:.2f}x"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
