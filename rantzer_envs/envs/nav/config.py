@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+from rantzer_envs.core.kinematics import KINEMATICS, Kinematics
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.envs.nav.gains import GAIN_NAMES
 from rantzer_envs.scenes.presets import FIG1_REPULSION
@@ -208,6 +209,20 @@ class NavConfig:
         is ``1.1 M m1`` of the scene (bound (6)). Empty (default): none, as it costs time at every new scene
         (about 5 ms for a random scene). The auditor's safe gain is not the env's: policies bind it from the
         scene (:mod:`rantzer_envs.policies.gains`).
+    kinematics : {"holonomic", "unicycle", "diff_drive"}
+        ``"holonomic"`` (default, the paper's ``q' = u``): the action is a velocity in units of ``v_max``.
+        ``"unicycle"``: the action is ``(v, omega)`` in units of ``(v_max, omega_max)``; ``"diff_drive"``: the
+        wheel speeds ``(v_l, v_r)`` in units of ``v_max`` with ``wheel_base``. Both move along the exact arc
+        and observe the goal, the obstacles and the walls in the robot's frame (version 1, table mode; see
+        docs/theory.md, "Robots that cannot move sideways").
+    omega_max : float
+        Turn-rate limit (rad / time) of the unicycle, ``> 0``.
+    forward_only : bool
+        Restrict the forward speed to ``v >= 0``.
+    accel_max, alpha_max : float or None
+        Limits of ``|dv/dt|`` and ``|d omega/dt|`` (``> 0``; None: none).
+    wheel_base : float
+        Distance between the wheels of ``"diff_drive"`` (length units), ``> 0``.
     """
 
     version: int = 1
@@ -229,6 +244,12 @@ class NavConfig:
     heatmap_k_a: float | None = None
     render_size: int = 512
     report_gains: tuple[str, ...] = ()
+    kinematics: str = "holonomic"
+    omega_max: float = 1.0
+    forward_only: bool = False
+    accel_max: float | None = None
+    alpha_max: float | None = None
+    wheel_base: float = 0.5
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -258,6 +279,34 @@ class NavConfig:
             set_(self, "heatmap_k_a", as_real(self.heatmap_k_a, "heatmap_k_a", minimum=0.0, strict=True))
         set_(self, "render_size", _positive_int(self.render_size, "render_size", minimum=64))
         set_(self, "report_gains", _gain_names(self.report_gains))
+        if self.kinematics not in KINEMATICS:
+            raise ValueError(f"kinematics={self.kinematics!r}: must be one of {KINEMATICS}")
+        kin = self.robot_kinematics_of(self.kinematics)  # validates omega_max, wheel_base, the limits
+        for name in ("omega_max", "wheel_base", "accel_max", "alpha_max"):
+            set_(self, name, getattr(kin, name))
+        set_(self, "forward_only", kin.forward_only)
+        if self.kinematics != "holonomic" and (self.version < 1 or self.observation_mode != "table"):
+            raise ValueError(
+                f"kinematics={self.kinematics!r}: needs version=1 and observation_mode='table' "
+                f"(got version={self.version}, observation_mode={self.observation_mode!r})"
+            )
+
+    def robot_kinematics_of(self, kind: str) -> Kinematics:
+        """The :class:`~rantzer_envs.core.kinematics.Kinematics` of this config's limits for ``kind``."""
+        return Kinematics(
+            kind=kind,
+            v_max=self.v_max,
+            omega_max=self.omega_max,
+            forward_only=self.forward_only,
+            accel_max=self.accel_max,
+            alpha_max=self.alpha_max,
+            wheel_base=self.wheel_base,
+        )
+
+    @property
+    def robot_kinematics(self) -> Kinematics | None:
+        """The robot's kinematics model, None for the holonomic robot."""
+        return None if self.kinematics == "holonomic" else self.robot_kinematics_of(self.kinematics)
 
     @classmethod
     def from_kwargs(cls, **kwargs: Any) -> NavConfig:

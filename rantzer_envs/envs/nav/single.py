@@ -11,10 +11,12 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.core.kinematics import unicycle_motion
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.heading import to_robot_frame, unicycle_advance
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
@@ -66,6 +68,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     The velocity is held for ``dt`` (zero-order hold). NaN/inf or a shape other than ``(2,)`` raise
     ``ValueError``.
 
+    ``kinematics="unicycle"`` (single env, version 1, table mode): the action is ``(v, omega)`` in units of
+    ``(v_max, omega_max)``, each clipped to ``[-1, 1]`` (``v`` to ``[0, 1]`` with ``forward_only``; the
+    change per step clipped by ``accel_max dt``, ``alpha_max dt``). ``kinematics="diff_drive"``: the wheel
+    speeds ``(v_l, v_r)`` in units of ``v_max``, i.e. ``v = (v_r + v_l) / 2``, ``omega = (v_r - v_l) /
+    wheel_base``. The command is held along the exact arc up to the first contact (see
+    docs/theory.md, "Robots that cannot move sideways"); the heading is drawn uniformly at each reset
+    (``env.heading``, ``info["heading"]``).
+
     ## Observation Space
 
     ``Box(float32)``, layout :class:`~rantzer_envs.envs.nav.layout.NavObservationLayout` (``env.layout``:
@@ -98,6 +108,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     ``RantzerNav-v0`` (frozen, for checkpoints trained on it): ``2 + 4K`` entries, no wall rows, an obstacle
     is sensed when its **centre** is within ``s`` (bounds ``-s .. s``), and a scene with more than ``K``
     obstacles is rejected.
+
+    With ``kinematics="unicycle"`` or ``"diff_drive"`` the layout is the same, but the goal, obstacle and wall
+    offsets are in the robot's frame (rotated by ``-theta``: ``x`` ahead, ``y`` to the left), as the robot
+    senses them, and their bounds are ``sqrt(2) L``.
 
     Lidar mode: ``[q* - q, num_rays ranges]``, rays cast from the robot centre to obstacle surfaces and walls
     (v1: the same numpy kernel as the batched env; v0: pymunk ray casts).
@@ -183,8 +197,11 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         # version 1 random scenes: no point in more active zones than the table holds
         self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
         self.layout = make_layout(cfg)
+        self._kin = cfg.robot_kinematics  # None: holonomic
+        # the robot's frame rotates the offsets: a component may reach sqrt(2) times the world box's bound
+        bound = self.position_bound if self._kin is None else math.sqrt(2.0) * self.position_bound
         self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
-            self.position_bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
+            bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
         )
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._fixed_scene = fixed
@@ -207,6 +224,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if fixed is not None:
             self._set_scene(fixed)
         self._x = self._y = 0.0
+        self._theta = 0.0  # the heading of a unicycle or diff-drive robot
+        self._command = (0.0, 0.0)  # its last (v, omega), for the acceleration limits
         self._clear = -math.inf  # version 1: the clearance at the robot (-inf: unknown, always sweep)
         # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
         self._free_clearance = self._step_len + 1e-6 if cfg.version >= 1 else math.inf
@@ -371,6 +390,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         }
         if self.version >= 1:
             info["num_sensed"] = self._count
+        if self._kin is not None:
+            info["heading"] = self._theta
         return info
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
@@ -396,8 +417,12 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             self._set_layout(sample_layout(self.np_random, self.config.random_scenes, self._max_active))
         start = self._start(options.get("start"))
         self._x, self._y = start
+        if self._kin is not None:
+            self._theta = float(self.np_random.uniform(-math.pi, math.pi))
+            self._command = (0.0, 0.0)
         assert self._world is not None
         obs, dist, clear, _ = self._sense(self._x, self._y)
+        self._to_frame(obs)
         self._dist = dist
         self._pdist = self._progress_distance(self._x, self._y, dist)
         self._trail.clear()
@@ -437,9 +462,43 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         # out-of-range actions are clipped to the action space, as Gymnasium envs do
         return ax, ay
 
+    @property
+    def heading(self) -> float:
+        """The robot's heading ``theta`` (rad; 0 for a holonomic robot)."""
+        return self._theta
+
+    def _to_frame(self, obs: ObsType) -> None:
+        """A unicycle's observation in its own frame (in place); a holonomic robot's stays as it is."""
+        if self._kin is not None:
+            to_robot_frame(obs.reshape(1, -1), self.layout, np.array([self._theta]))
+
+    def _arc_step(self, ax: float, ay: float) -> tuple[float, float, bool]:
+        """A unicycle's (or diff drive's) step: the command held along the exact arc up to a contact."""
+        kin = self._kin
+        assert kin is not None
+        limited = kin.accel_max is not None or kin.alpha_max is not None
+        v, omega = kin.command(np.array([ax, ay]), self._command if limited else None, self.config.dt)
+        self._command = (float(v), float(omega))
+        state = np.array([[self._x, self._y, self._theta]])
+        vv, ww = np.array([float(v)]), np.array([float(omega)])
+        if v != 0.0 and self._clear <= self._free_clearance:
+            cands = self._candidates(self._x, self._y)
+            disc = np.array(cands, dtype=np.float64).reshape(-1, 3)
+            (x0, y0), (x1, y1) = self._arena
+            rho = self._rho
+            lo, hi = np.array([x0 + rho, y0 + rho]), np.array([x1 - rho, y1 - rho])
+            new, hit = unicycle_advance(state, vv, ww, self.config.dt, disc[:, :2], disc[:, 2], lo, hi)
+            collided = bool(hit[0])
+        else:  # the clearance exceeds the arc's length: no contact
+            new, collided = unicycle_motion(state, vv, ww, self.config.dt), False
+        self._theta = float(np.remainder(new[0, 2] + math.pi, 2.0 * math.pi) - math.pi)
+        return float(new[0, 0]), float(new[0, 1]), collided
+
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._world is None:
             raise RuntimeError("RantzerNav: call reset() before step()")
+        if self._kin is not None:
+            return self._finish(*self._arc_step(*self._action_xy(action)))
         ax, ay = pipeline.saturate(*self._action_xy(action), SCALAR)
         dx, dy = pipeline.displacement(ax, ay, self._step_len)
         x, y = self._x, self._y
@@ -452,12 +511,18 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             if alpha < 1.0:
                 collided = True
                 frac = pipeline.back_off(alpha, dx, dy, SCALAR)
-        nx = x + frac * dx
-        ny = y + frac * dy
+        return self._finish(x + frac * dx, y + frac * dy, collided)
+
+    def _finish(
+        self, nx: float, ny: float, collided: bool
+    ) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Sense at the new position, then the reward terms and the outcome of the step."""
+        x, y = self._x, self._y
         obs, dist, clear, inside = self._sense(nx, ny)
         if inside:  # pymunk's query is not exact for grazing or tiny motions: never end inside, stay put
             nx, ny, collided = x, y, True
             obs, dist, clear, _ = self._sense(nx, ny)
+        self._to_frame(obs)
         self._x, self._y = nx, ny
         success, terminated = pipeline.outcome(dist, self.config.goal_tolerance, collided)
         pdist = self._progress_distance(nx, ny, dist)

@@ -102,6 +102,11 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: the batched env does not render; use a single env")
         self.config = cfg = NavConfig.from_kwargs(**kwargs)
+        if cfg.kinematics != "holonomic":
+            raise ValueError(
+                f"kinematics={cfg.kinematics!r}: the batched env steps holonomic robots only so far; "
+                "use the single env (or SyncVectorEnv of it)"
+            )
         if cfg.observation_mode != "table" and cfg.version == 0:
             raise ValueError(
                 f"observation_mode={cfg.observation_mode!r}: the batched version 0 env supports 'table' only; "
