@@ -4,10 +4,11 @@ Each figure is the best of ``--repeats`` interleaved rounds of ``--steps`` steps
 candidate discs and the arena walls: the holonomic step is the batched env's exact straight sweep
 (:func:`rantzer_envs.world.contact.sweep_geometry` on slot-major discs, then ``q + alpha delta``), the
 unicycle step is :func:`rantzer_envs.envs.nav.heading.unicycle_advance_geometry` (the exact arc sweep, the arc up to
-the contact). The target of the env's step is ``<= 1.2x`` (docs/theory.md, "Robots that cannot move
-sideways").
+the contact). ``--env``: the single ``RantzerNav-v1`` env's step with random actions (episodes reset as
+they end), ``kinematics="unicycle"`` against the default holonomic robot, on the same seeded episodes; the
+target is ``<= 1.2x`` (docs/theory.md, "Robots that cannot move sideways").
 
-    python scripts/bench_kinematics.py [--rows 1 1024] [--discs 8] [--steps 200] [--repeats 5]
+    python scripts/bench_kinematics.py [--rows 1 1024] [--discs 8] [--steps 200] [--repeats 5] [--env]
 """
 
 from __future__ import annotations
@@ -61,18 +62,44 @@ def measure(rows: int, discs: int, steps: int, repeats: int, seed: int = 0) -> d
     return best
 
 
+def measure_env(steps: int, repeats: int, seed: int = 0) -> dict[str, float]:
+    """Seconds per step of the single env, holonomic and unicycle (best of ``repeats``), and their ratio."""
+    from rantzer_envs.envs.nav.single import RantzerNavEnv
+
+    envs = {kind: RantzerNavEnv(kinematics=kind) for kind in ("holonomic", "unicycle")}
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, 2)).astype(np.float32)
+    best = {kind: np.inf for kind in envs}
+    for r in range(repeats):
+        for kind, env in envs.items():
+            env.reset(seed=seed + r)
+            t0 = time.perf_counter()
+            for a in actions:
+                _, _, terminated, truncated, _ = env.step(a)
+                if terminated or truncated:
+                    env.reset()
+            best[kind] = min(best[kind], (time.perf_counter() - t0) / steps)
+    return {"holonomic": best["holonomic"], "unicycle": best["unicycle"], "ratio": best["unicycle"] / best["holonomic"]}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, nargs="+", default=[1, 1024], help="batch sizes B")
     parser.add_argument("--discs", type=int, default=8, help="candidate discs per row")
     parser.add_argument("--steps", type=int, default=200, help="steps per round")
     parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds (best kept)")
+    parser.add_argument("--env", action="store_true", help="also the single env's step (target <= 1.2x)")
     args = parser.parse_args(argv)
     for rows in args.rows:
         r = measure(rows, args.discs, args.steps, args.repeats)
         print(
             f"B={rows:5d} M={args.discs}: holonomic {r['holonomic'] * 1e6:9.1f} us/step, "
             f"unicycle {r['unicycle'] * 1e6:9.1f} us/step, ratio {r['ratio']:.2f}x"
+        )
+    if args.env:
+        r = measure_env(10 * args.steps, args.repeats)
+        print(
+            f"single env: holonomic {r['holonomic'] * 1e6:9.1f} us/step, "
+            f"unicycle {r['unicycle'] * 1e6:9.1f} us/step, ratio {r['ratio']:.2f}x (target <= 1.2x)"
         )
     return 0
 

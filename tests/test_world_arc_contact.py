@@ -4,6 +4,7 @@ and never inside, against a fine sampling of the arc; the straight-line sweep at
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -94,3 +95,21 @@ def test_the_geometry_sweep_equals_the_dense_arc_sweep() -> None:
     dense = arc_contact_time(state, v, omega, 0.5, centers, rho, LO, HI) / 0.5
     np.testing.assert_allclose(alpha, dense, rtol=1e-12, atol=1e-15)
     assert 0 < np.count_nonzero(alpha < 1.0) < n
+
+
+def test_the_scalar_twin_equals_the_arc_sweep() -> None:
+    from rantzer_envs.world.contact import arc_contact_time_xy
+
+    rng = np.random.default_rng(17)
+    for _ in range(400):
+        centers = rng.uniform(-1.6, 1.6, (5, 2))
+        rho = rng.uniform(0.05, 0.5, 5)
+        start = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-np.pi, np.pi)])
+        keep = np.linalg.norm(centers - start[:2], axis=1) > rho
+        centers, rho = centers[keep], rho[keep]
+        v = float(rng.uniform(-2, 2))
+        omega = float(rng.choice([0.0, rng.uniform(-1, 1), rng.uniform(-20, 20)]))
+        t = arc_contact_time(start[None], np.array([v]), np.array([omega]), 0.5, centers, rho, LO, HI)[0]
+        discs = [(float(a), float(b), float(r)) for (a, b), r in zip(centers, rho)]
+        got = arc_contact_time_xy(*start.tolist(), v, omega, 0.5, discs, tuple(LO), tuple(HI))
+        assert got == pytest.approx(t, rel=1e-12, abs=1e-15)

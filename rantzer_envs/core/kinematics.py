@@ -12,6 +12,7 @@ All functions are vectorised over leading axes and never mutate their inputs.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -86,6 +87,16 @@ def unicycle_motion(state: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLi
     out[..., 1] = s[..., 1] + chord * np.sin(mid)
     out[..., 2] = s[..., 2] + turn
     return out
+
+
+def unicycle_motion_xy(
+    x: float, y: float, theta: float, v: float, omega: float, t: float
+) -> tuple[float, float, float]:
+    """:func:`unicycle_motion` of one robot on Python floats (the single env's twin, equal to rounding)."""
+    half = 0.5 * (omega * t)
+    chord = v * t * (math.sin(half) / half if half != 0.0 else 1.0)
+    mid = theta + half
+    return x + chord * math.cos(mid), y + chord * math.sin(mid), theta + omega * t
 
 
 def diff_drive_to_unicycle(left: ArrayLike, right: ArrayLike, wheel_base: float) -> tuple[FloatArray, FloatArray]:
@@ -177,6 +188,31 @@ class Kinematics:
             value = getattr(self, name)
             if value is not None:
                 set_(self, name, as_real(value, name, minimum=0.0, strict=True))
+
+    def command_xy(
+        self, a0: float, a1: float, previous: tuple[float, float] | None = None, dt: float = 1.0
+    ) -> tuple[float, float]:
+        """:meth:`command` of one finite action on Python floats (the single env's twin, equal to it)."""
+        a0 = min(1.0, max(-1.0, a0))
+        a1 = min(1.0, max(-1.0, a1))
+        if self.kind == "diff_drive":
+            left, right = a0 * self.v_max, a1 * self.v_max
+            v, omega = 0.5 * (right + left), (right - left) / self.wheel_base
+            if self.forward_only:
+                v = max(v, 0.0)
+        elif self.kind == "unicycle":
+            v = (max(a0, 0.0) if self.forward_only else a0) * self.v_max
+            omega = a1 * self.omega_max
+        else:
+            raise ValueError("kinematics='holonomic': the action is a velocity, not a (v, omega) command")
+        if previous is not None:
+            if self.accel_max is not None:
+                dv = self.accel_max * dt
+                v = min(previous[0] + dv, max(previous[0] - dv, v))
+            if self.alpha_max is not None:
+                dw = self.alpha_max * dt
+                omega = min(previous[1] + dw, max(previous[1] - dw, omega))
+        return v, omega
 
     def command(
         self, action: ArrayLike, previous: tuple[ArrayLike, ArrayLike] | None = None, dt: float = 1.0

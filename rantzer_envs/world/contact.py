@@ -9,6 +9,7 @@ the discs are fast elementwise operations.
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -329,3 +330,58 @@ def sweep_arc_geometry(
             / duration
         )
     return alpha
+
+
+def _smallest_root_xy(a: float, bp: float, c: float) -> float:
+    """:func:`smallest_root` of one quadratic on Python floats."""
+    disc = bp * bp - a * c
+    root = math.sqrt(disc) if disc > 0.0 else 0.0
+    if bp > 0.0 and disc >= 0.0:
+        return c / (root + bp)
+    if a < 0.0:
+        return (bp - root) / a
+    return math.inf
+
+
+def arc_contact_time_xy(
+    x: float,
+    y: float,
+    theta: float,
+    v: float,
+    omega: float,
+    duration: float,
+    discs: list[tuple[float, float, float]],
+    lo: tuple[float, float],
+    hi: tuple[float, float],
+) -> float:
+    """:func:`arc_contact_time` of one robot on Python floats (the single env's twin, equal to rounding):
+    ``discs`` ``(cx, cy, rho)``, the box ``lo, hi``. A step turning more than ``pi / 2`` is handed to
+    :func:`arc_contact_time`."""
+    if abs(omega) * duration > _ARC_PIECE_TURN:
+        cen = np.array([(cx, cy) for cx, cy, _ in discs], dtype=np.float64).reshape(-1, 2)
+        rho = np.array([r for _, _, r in discs], dtype=np.float64)
+        state = np.array([[x, y, theta]])
+        return float(
+            arc_contact_time(state, np.array([v]), np.array([omega]), duration, cen, rho, np.array(lo), np.array(hi))[0]
+        )
+    ct, st = math.cos(theta), math.sin(theta)
+    vv, ww, wq = v * v, omega * v, 0.25 * omega * omega
+    best = math.inf
+    for cx, cy, r in discs:
+        mx, my = x - cx, y - cy
+        c = max(mx * mx + my * my - r * r, 0.0)
+        s = _smallest_root_xy(vv + ww * (my * ct - mx * st) + wq * c, -v * (mx * ct + my * st), c)
+        best = min(best, s)
+    for h, we, wn in (
+        (hi[0] - x, ct, -st),
+        (x - lo[0], -ct, st),
+        (hi[1] - y, st, ct),
+        (y - lo[1], -st, -ct),
+    ):
+        h = max(h, 0.0)
+        best = min(best, _smallest_root_xy(wq * h - 0.5 * ww * wn, 0.5 * v * we, h))
+    if best == math.inf:
+        return duration
+    z = 0.5 * omega * best
+    t = best * (math.atan(z) / z if z != 0.0 else 1.0)
+    return min(t, duration)

@@ -141,3 +141,22 @@ def test_offset_point_hold_moves_p_by_the_displacement_exactly() -> None:
     # small displacements: the feedback linearisation
     v, omega = offset_point_hold(np.array([1e-9, 2e-9]), 0.1, 0.1)
     assert v == pytest.approx(1e-8, rel=1e-6) and omega == pytest.approx(2e-7, rel=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["unicycle", "diff_drive"])
+def test_the_scalar_twins_equal_the_arrays(kind: str) -> None:
+    from rantzer_envs.core.kinematics import unicycle_motion_xy
+
+    rng = np.random.default_rng(13)
+    kin = Kinematics(kind, v_max=1.5, omega_max=0.7, forward_only=kind == "unicycle", accel_max=2.0, alpha_max=1.0)
+    for _ in range(300):
+        a = rng.uniform(-1.5, 1.5, 2)
+        prev = (float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)))
+        v, w = kin.command(a, prev, 0.1)
+        assert kin.command_xy(float(a[0]), float(a[1]), prev, 0.1) == (float(v), float(w))
+        state = rng.normal(size=3)
+        omega = 0.0 if rng.random() < 0.2 else float(rng.normal())
+        expect = unicycle_motion(state, float(v), omega, 0.1)
+        np.testing.assert_allclose(
+            unicycle_motion_xy(*state.tolist(), float(v), omega, 0.1), expect, rtol=0, atol=1e-15
+        )

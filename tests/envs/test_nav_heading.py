@@ -40,3 +40,20 @@ def test_robot_frame_rotates_offsets_only() -> None:
     np.testing.assert_allclose(f["obstacle_offset"][0, 0], [2.0, 0.0], atol=1e-7)  # the obstacle ahead
     assert f["obstacle_radius"][0, 0] == np.float32(0.3) and f["obstacle_valid"].tolist() == [[True, False]]
     np.testing.assert_allclose(f["wall_offset"][0, 3], [1.0, 0.0], atol=1e-7)  # the y_max wall ahead
+
+
+def test_the_row_rotation_equals_the_batched_one() -> None:
+    from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame_xy
+
+    layout = NavObservationLayout("table", max_obstacles=3, walls=True)
+    rng = np.random.default_rng(4)
+    obs = rng.normal(size=(20, layout.size)).astype(np.float32)
+    theta = rng.uniform(-np.pi, np.pi, 20)
+    rows = obs.copy()
+    to_robot_frame(obs, layout, theta)
+    pairs = frame_pairs(layout)
+    for i in range(20):
+        buf = rows[i].astype(np.float64).tolist()
+        to_robot_frame_xy(buf, pairs[:, 0].tolist(), float(theta[i]))
+        rows[i] = buf
+    np.testing.assert_allclose(rows, obs, rtol=0, atol=2e-7)

@@ -12,6 +12,8 @@ functions are vectorised over rows, so the single env (one row) and the batched 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -108,3 +110,25 @@ def to_robot_frame(obs: NDArray[np.float32], layout: NavObservationLayout, theta
         dy = rows[:, :, 1].astype(np.float64)
         rows[:, :, 0] = c * dx + s * dy
         rows[:, :, 1] = c * dy - s * dx
+
+
+def frame_pairs(layout: NavObservationLayout) -> NDArray[np.intp]:
+    """The flat indices ``(P, 2)`` of the ``(dx, dy)`` pairs :func:`to_robot_frame` rotates (goal, obstacle
+    rows, wall rows), for :func:`to_robot_frame_row`."""
+    layout.require("table", "frame_pairs")
+    starts = [0] + [GOAL_SIZE + ROW * k for k in range(layout.max_obstacles)]
+    if layout.walls:
+        end = GOAL_SIZE + ROW * layout.max_obstacles
+        starts += [end + WALL_ROW * w for w in range(len(WALL_NAMES))]
+    first = np.array(starts, dtype=np.intp)
+    return np.stack([first, first + 1], axis=1)
+
+
+def to_robot_frame_xy(buf: list[float], firsts: list[int], theta: float) -> None:
+    """:func:`to_robot_frame` of one observation held as a list of floats, in place; ``firsts``: the first
+    index of each pair (``frame_pairs(layout)[:, 0].tolist()``). The single env's twin."""
+    c, s = math.cos(theta), math.sin(theta)
+    for i in firsts:
+        dx, dy = buf[i], buf[i + 1]
+        buf[i] = c * dx + s * dy
+        buf[i + 1] = c * dy - s * dx

@@ -11,12 +11,12 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.core.kinematics import unicycle_motion
+from rantzer_envs.core.kinematics import unicycle_motion_xy
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.heading import to_robot_frame, unicycle_advance
+from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame_xy
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
@@ -30,8 +30,9 @@ from rantzer_envs.envs.nav.scene_checks import (
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.scenes.spatial import ObstacleIndex
+from rantzer_envs.world.contact import arc_contact_time_xy
 from rantzer_envs.world.lidar import lidar, ray_angles
-from rantzer_envs.world.pymunk_world import World
+from rantzer_envs.world.pymunk_world import CONTACT_SKIN, World
 from rantzer_envs.world.scalar import SCALAR
 from rantzer_envs.world.sensing import sense_local_xy, sense_table_xy
 from rantzer_envs.world.walls import wall_clearance
@@ -198,6 +199,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
         self.layout = make_layout(cfg)
         self._kin = cfg.robot_kinematics  # None: holonomic
+        # the first index of each (dx, dy) pair the robot's frame rotates (None: holonomic, world frame)
+        self._pairs = frame_pairs(self.layout)[:, 0].tolist() if self._kin is not None else None
+        self._limited = self._kin is not None and (self._kin.accel_max is not None or self._kin.alpha_max is not None)
         # the robot's frame rotates the offsets: a component may reach sqrt(2) times the world box's bound
         bound = self.position_bound if self._kin is None else math.sqrt(2.0) * self.position_bound
         self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
@@ -352,6 +356,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             self._count, clear = sense_local_xy(
                 buf, x, y, cands, self._table_k, self.sensing_range, self._d, self._arena, self._rho
             )
+            if self._pairs is not None:  # a unicycle senses in its own frame
+                to_robot_frame_xy(buf, self._pairs, self._theta)
             obs = np.array(buf, dtype=np.float32)
         else:
             _, self._count, clear_o = sense_table_xy(x, y, cands, max(1, len(cands)), self.sensing_range, self._d)
@@ -422,7 +428,6 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             self._command = (0.0, 0.0)
         assert self._world is not None
         obs, dist, clear, _ = self._sense(self._x, self._y)
-        self._to_frame(obs)
         self._dist = dist
         self._pdist = self._progress_distance(self._x, self._y, dist)
         self._trail.clear()
@@ -467,32 +472,26 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         """The robot's heading ``theta`` (rad; 0 for a holonomic robot)."""
         return self._theta
 
-    def _to_frame(self, obs: ObsType) -> None:
-        """A unicycle's observation in its own frame (in place); a holonomic robot's stays as it is."""
-        if self._kin is not None:
-            to_robot_frame(obs.reshape(1, -1), self.layout, np.array([self._theta]))
-
     def _arc_step(self, ax: float, ay: float) -> tuple[float, float, bool]:
         """A unicycle's (or diff drive's) step: the command held along the exact arc up to a contact."""
         kin = self._kin
         assert kin is not None
-        limited = kin.accel_max is not None or kin.alpha_max is not None
-        v, omega = kin.command(np.array([ax, ay]), self._command if limited else None, self.config.dt)
-        self._command = (float(v), float(omega))
-        state = np.array([[self._x, self._y, self._theta]])
-        vv, ww = np.array([float(v)]), np.array([float(omega)])
-        if v != 0.0 and self._clear <= self._free_clearance:
-            cands = self._candidates(self._x, self._y)
-            disc = np.array(cands, dtype=np.float64).reshape(-1, 3)
+        dt = self.config.dt
+        v, omega = kin.command_xy(ax, ay, self._command if self._limited else None, dt)
+        self._command = (v, omega)
+        t, collided = dt, False
+        if v != 0.0 and self._clear <= self._free_clearance:  # else the clearance exceeds the arc's length
             (x0, y0), (x1, y1) = self._arena
             rho = self._rho
-            lo, hi = np.array([x0 + rho, y0 + rho]), np.array([x1 - rho, y1 - rho])
-            new, hit = unicycle_advance(state, vv, ww, self.config.dt, disc[:, :2], disc[:, 2], lo, hi)
-            collided = bool(hit[0])
-        else:  # the clearance exceeds the arc's length: no contact
-            new, collided = unicycle_motion(state, vv, ww, self.config.dt), False
-        self._theta = float(np.remainder(new[0, 2] + math.pi, 2.0 * math.pi) - math.pi)
-        return float(new[0, 0]), float(new[0, 1]), collided
+            box = ((x0 + rho, y0 + rho), (x1 - rho, y1 - rho))
+            t = arc_contact_time_xy(
+                self._x, self._y, self._theta, v, omega, dt, self._candidates(self._x, self._y), *box
+            )
+            if t < dt:  # stop the contact skin (arc length) before the contact, as the holonomic step does
+                t, collided = max(0.0, t - CONTACT_SKIN / abs(v)), True
+        nx, ny, th = unicycle_motion_xy(self._x, self._y, self._theta, v, omega, t)
+        self._theta = (th + math.pi) % (2.0 * math.pi) - math.pi
+        return nx, ny, collided
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._world is None:
@@ -522,7 +521,6 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if inside:  # pymunk's query is not exact for grazing or tiny motions: never end inside, stay put
             nx, ny, collided = x, y, True
             obs, dist, clear, _ = self._sense(nx, ny)
-        self._to_frame(obs)
         self._x, self._y = nx, ny
         success, terminated = pipeline.outcome(dist, self.config.goal_tolerance, collided)
         pdist = self._progress_distance(nx, ny, dist)
