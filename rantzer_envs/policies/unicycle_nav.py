@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
-from rantzer_envs.core.flow import speed_rescaling
+from rantzer_envs.core.flow import sampled_flow_displacement, speed_rescaling
 from rantzer_envs.core.kinematics import offset_point_hold
 from rantzer_envs.core.navigation import local_grad_phi
 from rantzer_envs.core.profile import RepulsiveProfile
@@ -33,10 +33,11 @@ from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.policies.gains import Gain, scene_gain
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.offset import offset_scene
-from rantzer_envs.validation import as_real
+from rantzer_envs.validation import as_int, as_real
 
 __all__ = ["GradientTrackingPolicy", "OffsetPointPolicy"]
 Speed = Literal["gradient", "rescaled"]
+Integrator = Literal["flow", "euler"]
 #: Relative margin below the command limits of a shrunk exact hold (:meth:`OffsetPointPolicy.command`).
 HOLD_SHRINK = 1e-3
 
@@ -121,9 +122,17 @@ class OffsetPointPolicy(_RobotFramePolicy):
     slow_radius : float
         ``"rescaled"``: the distance of ``p`` to the goal below which it slows down, ``> 0``.
     dt : float or None
-        The env's period: the command held for ``dt`` moves ``p`` by exactly ``dt u``
-        (:func:`rantzer_envs.core.kinematics.offset_point_hold`; ``p`` samples the holonomic robot's
-        sampled controller). None: the instantaneous linearisation, ``p' = u`` at the sampling instant.
+        The env's period: the command held for ``dt`` moves ``p`` by exactly the displacement the
+        ``integrator`` gives (:func:`rantzer_envs.core.kinematics.offset_point_hold`), so that ``p`` samples
+        the holonomic robot's sampled controller. None: the instantaneous linearisation, ``p' = u`` at the
+        sampling instant.
+    integrator : {"flow", "euler"}
+        With ``dt``: ``"flow"`` (default), the displacement over ``dt`` of the saturated flow at ``p``
+        (:func:`rantzer_envs.core.flow.sampled_flow_displacement`, ``substeps`` steps kept out of the
+        inflated obstacles, as :class:`~rantzer_envs.policies.analytic_nav.AnalyticNavPolicy` does);
+        ``"euler"``: ``dt u``, which can step ``p`` into an inflated obstacle near its surface.
+    substeps : int
+        Flow steps per period (``"flow"``).
     """
 
     def __init__(
@@ -138,8 +147,14 @@ class OffsetPointPolicy(_RobotFramePolicy):
         speed: Speed = "gradient",
         slow_radius: float = 0.1,
         dt: float | None = None,
+        integrator: Integrator = "flow",
+        substeps: int = 8,
     ) -> None:
         super().__init__(layout, repulsion, k_a, v_max, omega_max)
+        if integrator not in ("flow", "euler"):
+            raise ValueError(f"integrator={integrator!r}: must be 'flow' or 'euler'")
+        self.integrator: Integrator = integrator
+        self.substeps = as_int(substeps, "substeps", minimum=1)
         self.dt = None if dt is None else as_real(dt, "dt", minimum=0.0, strict=True)
         self.offset = as_real(offset, "offset", minimum=0.0, strict=True)
         if speed not in ("gradient", "rescaled"):
@@ -161,11 +176,23 @@ class OffsetPointPolicy(_RobotFramePolicy):
         speed: Speed = "gradient",
         slow_radius: float = 0.1,
         dt: float | None = None,
+        integrator: Integrator = "flow",
     ) -> OffsetPointPolicy:
         """A policy for ``scene``, its gain chosen on the scene inflated by ``offset``
         (:func:`~rantzer_envs.scenes.offset.offset_scene`, which rejects an offset the scene does not allow)."""
         k_a = scene_gain(offset_scene(scene, offset), gain, factor)
-        return cls(layout, scene.repulsion, k_a, offset, v_max, omega_max, speed=speed, slow_radius=slow_radius)
+        return cls(
+            layout,
+            scene.repulsion,
+            k_a,
+            offset,
+            v_max,
+            omega_max,
+            speed=speed,
+            slow_radius=slow_radius,
+            dt=dt,
+            integrator=integrator,
+        )
 
     def velocity(self, obs: ArrayLike) -> NDArray[np.float64]:
         """``u = -grad phi_l(p)`` in the robot's frame, ``(B, 2)``: the goal and the obstacles seen from
@@ -188,12 +215,15 @@ class OffsetPointPolicy(_RobotFramePolicy):
     def command(self, obs: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``v = u_x``, ``omega = u_y / l`` (robot frame), scaled as a whole into the limits; with ``dt``, the
         exact hold of the displacement ``dt u`` (shrunk until the command is within the limits)."""
-        u = self.velocity(obs)
-        u = np.where(np.isfinite(u), u, 0.0)
-        if self.dt is None:
-            v, omega = u[:, 0], u[:, 1] / self.offset
-            return v * self._scale(v, omega), omega * self._scale(v, omega)
-        s = u * self.dt
+        if self.dt is not None and self.integrator == "flow":
+            s = self._flow_displacement(obs, self.dt)
+        else:
+            u = self.velocity(obs)
+            u = np.where(np.isfinite(u), u, 0.0)
+            if self.dt is None:
+                v, omega = u[:, 0], u[:, 1] / self.offset
+                return v * self._scale(v, omega), omega * self._scale(v, omega)
+            s = u * self.dt
         # The hold is nearly linear in s, and |omega| shrinks a little less than s (arctan is concave): each
         # shrink aims HOLD_SHRINK below the limit, so two or three reach it.
         for _ in range(8):
@@ -203,6 +233,24 @@ class OffsetPointPolicy(_RobotFramePolicy):
                 break
             s = s * np.where(scale < 1.0, scale * (1.0 - HOLD_SHRINK), 1.0)[:, None]
         return v, omega
+
+    def _flow_displacement(self, obs: ArrayLike, dt: float) -> NDArray[np.float64]:
+        """The saturated flow's displacement of ``p`` over ``dt`` in the inflated scene, ``(B, 2)``."""
+        fields, gains, _ = self._decode(obs)
+        shift = np.array([self.offset, 0.0])
+        s = sampled_flow_displacement(
+            fields["goal"] - shift,
+            fields["obstacle_offset"] - shift,
+            fields["obstacle_radius"] + self.offset,
+            fields["obstacle_valid"],
+            gains,
+            self.repulsion,
+            dt=dt,
+            max_speed=self.v_max,
+            substeps=self.substeps,
+            slow_radius=self.slow_radius if self.speed == "rescaled" else None,
+        )
+        return np.where(np.isfinite(s), s, 0.0)
 
     def _scale(self, v: NDArray[np.float64], omega: NDArray[np.float64]) -> NDArray[np.float64]:
         ratio = np.maximum(np.abs(v) / self.v_max, np.abs(omega) / self.omega_max)

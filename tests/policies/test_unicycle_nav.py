@@ -111,7 +111,9 @@ def test_for_scene_takes_the_gain_of_the_inflated_scene() -> None:
 
 def test_offset_point_hold_samples_the_holonomic_euler_steps() -> None:
     offset, dt = 0.05, 0.05
-    policy = OffsetPointPolicy(LAYOUT, SCENE.repulsion, 0.2, offset, v_max=1.0, omega_max=4.0, dt=dt)
+    policy = OffsetPointPolicy(
+        LAYOUT, SCENE.repulsion, 0.2, offset, v_max=1.0, omega_max=4.0, dt=dt, integrator="euler"
+    )
     state = np.array([0.1, -3.0, 0.3])
     inflated = offset_scene(SCENE, offset)
     for _ in range(1500):
