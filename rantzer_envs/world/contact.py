@@ -171,7 +171,7 @@ def smallest_root(a: FloatArray, bp: FloatArray, c: FloatArray) -> FloatArray:
     root = np.sqrt(np.maximum(disc, 0.0))
     near = (bp > 0.0) & (disc >= 0.0)
     far = ~near & (a < 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a far root may overflow to inf
         out = np.where(near, c / (root + bp), np.where(far, (bp - root) / a, np.inf))
     return np.where(near | far, out, np.inf)
 
@@ -337,7 +337,8 @@ def _smallest_root_xy(a: float, bp: float, c: float) -> float:
     disc = bp * bp - a * c
     root = math.sqrt(disc) if disc > 0.0 else 0.0
     if bp > 0.0 and disc >= 0.0:
-        return c / (root + bp)
+        den = root + bp
+        return c / den if c < den * 1e300 else math.inf  # a far root (subnormal approach) is none
     if a < 0.0:
         return (bp - root) / a
     return math.inf
