@@ -17,7 +17,6 @@ from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.lidar import lidar, ray_angles
 from rantzer_envs.envs.nav.pipeline import SCALAR
-from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
     check_random_scenes,
@@ -32,6 +31,7 @@ from rantzer_envs.envs.nav.spatial import ObstacleIndex
 from rantzer_envs.envs.world import World
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.scenes.sampling import SceneDraws, compiled_placer, draw_free_points, draw_scenes, scene_free_space
 
 ObsType = NDArray[np.float32]
 SceneSpec = str | Path | NavScene | None
@@ -40,6 +40,14 @@ TRAIL_LIMIT = 10_000
 #: Version 1: scenes with at most this many obstacles are scanned whole (cheaper than a spatial query);
 #: larger ones are queried through pymunk's spatial index, so the step cost does not grow with ``M``.
 SCAN_LIMIT = 32
+#: Version 1 scenes above :data:`SCAN_LIMIT` obstacles: the pymunk world holds only the obstacles within this
+#: many step lengths (and at least :data:`WINDOW_MIN`) of where it was built, and is rebuilt when the robot
+#: has moved half of that away; so a reset does not build thousands of shapes.
+WINDOW_STEPS = 4.0
+WINDOW_MIN = 1.0
+#: Likewise the sensing index of those scenes: the obstacles within reach of a window of at least twice the
+#: sensing range (and this many step lengths), rebuilt when the robot has moved half of it away.
+INDEX_STEPS = 32.0
 
 
 class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
@@ -194,9 +202,12 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._gains = GainReporter(cfg.report_gains)
         self._renderer: Any = None
         self._world: World | None = None
-        self._world_spec: tuple[Any, Any, float, Arena] | None = None
+        self._world_at: tuple[float, float] | None = None  # where a windowed world was built (None: whole)
+        self._window = max(WINDOW_MIN, WINDOW_STEPS * cfg.v_max * cfg.dt)
+        self._window_index = max(2.0 * self.sensing_range, INDEX_STEPS * cfg.v_max * cfg.dt)
+        self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
         self._scene: NavScene | None = None
-        self._layout: Layout | None = None
+        self._draw: SceneDraws | None = None
         self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
         self._geo_grid: GeodesicGrid | None = None
@@ -213,36 +224,47 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:
         arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
-        self._load(
-            scene.centers.tolist(), scene.radii.tolist(), scene.robot_radius, arena, scene.goal, scene.repulsion.d
-        )
+        self._load(scene.centers, scene.radii, scene.robot_radius, arena, scene.goal, scene.repulsion.d)
         self._scene = scene
-        self._layout = None
+        self._draw = None
         if self._renderer is not None:
             self._renderer.set_scene(scene, self._arena)
 
-    def _set_layout(self, layout: Layout) -> None:
+    def _set_draw(self, draw: SceneDraws) -> None:
         """A random scene: valid by construction, so its :class:`NavScene` is only built when asked for."""
         spec = self.config.random_scenes
-        self._load(layout.centers, layout.radii, spec.robot_radius, spec.arena, layout.goal, spec.repulsion.d)
+        centers = np.stack((draw.cx[0], draw.cy[0]), axis=1)
+        g = draw.goal[0].tolist()
+        self._load(centers, draw.radius[0], spec.robot_radius, spec.arena, (g[0], g[1]), spec.repulsion.d)
         self._scene = None
-        self._layout = layout
+        self._draw = draw
         if self._renderer is not None:
             self._renderer.set_scene(self.scene, self._arena)
 
-    def _load(self, centers: list, radii: list, rho: float, arena: Arena, goal: tuple[float, float], d: float) -> None:
+    def _load(
+        self, centers: NDArray[np.float64], radii: NDArray[np.float64], rho: float, arena: Arena, goal: Any, d: float
+    ) -> None:
         self._arena = arena
-        self._world_spec = (centers, radii, rho, arena)
-        self._world = World(centers, radii, rho, 1, arena)
-        self._obstacles = [(cx, cy, r + rho, (r + rho) * (r + rho)) for (cx, cy), r in zip(centers, radii)]
-        # version 1: candidates (cx, cy, R) in id order; pymunk shape -> (id, candidate) for large scenes
-        self._discs = [(cx, cy, r + rho) for (cx, cy), r in zip(centers, radii)]
-        self._raw = [(cx, cy, r) for (cx, cy), r in zip(centers, radii)]
-        self._scan = len(self._discs) <= SCAN_LIMIT
-        self._index = None if self._scan else ObstacleIndex(centers, [r + rho for r in radii], self.sensing_range)
+        self._centers = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
+        self._radii = np.asarray(radii, dtype=np.float64).reshape(-1)
+        inflated = self._radii + rho
+        m = self._radii.size
+        self._scan = m <= SCAN_LIMIT
+        if self.version == 0:
+            c, r = self._centers.tolist(), inflated.tolist()
+            self._obstacles = [(cx, cy, ri, ri * ri) for (cx, cy), ri in zip(c, r)]
+        # version 1: candidates (cx, cy, R) in id order (small scenes), else a uniform grid of them
+        self._discs = [(cx, cy, ri) for (cx, cy), ri in zip(self._centers.tolist(), inflated.tolist())] if self._scan else []
+        self._inflated = inflated
+        self._index: ObstacleIndex | None = None  # large scenes: the obstacles near `_index_at`, built on demand
+        self._index_at = (math.inf, math.inf)
         self._lidar_index: ObstacleIndex | None = None
-        self._gx, self._gy = goal
         self._rho = rho
+        # the pymunk world: the whole scene (version 0: built now; version 1: when a step first needs it), or
+        # (version 1, large scenes) the obstacles near the robot, built when a step needs them
+        self._world_at = None
+        self._world = World(self._centers, self._radii, rho, 1, arena) if self.version == 0 else None
+        self._gx, self._gy = goal
         self._d = d
         if self.config.progress_metric == "geodesic":
             grid = self._geo_grid
@@ -250,8 +272,27 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 grid = self._geo_grid = GeodesicGrid(
                     arena, self.config.geodesic_resolution, self.config.geodesic_clearance
                 )
-            inflated = [r + rho for r in radii]
-            self._geo_field = grid.field(np.asarray(centers, dtype=np.float64).reshape(-1, 2), inflated, goal)
+            self._geo_field = grid.field(self._centers, inflated, goal)
+
+    def _sweep_world(self, x: float, y: float) -> World:
+        """The pymunk world for a motion from ``(x, y)``: the whole scene, or the obstacles near ``(x, y)``
+        (within :data:`WINDOW_STEPS` step lengths, per axis, of where the world was built; a motion of at most
+        one step length from a point within half of that of it meets no other)."""
+        if self._world is not None and self._world_at is None:
+            return self._world
+        if self._scan:
+            self._world = World(self._centers, self._radii, self._rho, 1, self._arena)
+            return self._world
+        w = self._window
+        at = self._world_at
+        if self._world is None or at is None or abs(x - at[0]) > 0.5 * w or abs(y - at[1]) > 0.5 * w:
+            reach = w + self._radii + self._rho
+            near = np.flatnonzero(
+                (np.abs(self._centers[:, 0] - x) <= reach) & (np.abs(self._centers[:, 1] - y) <= reach)
+            )
+            self._world = World(self._centers[near], self._radii[near], self._rho, 1, self._arena)
+            self._world_at = (x, y)
+        return self._world
 
     def _progress_distance(self, x: float, y: float, dist: float) -> float:
         """The distance of the progress term at ``(x, y)``; ``dist`` is the straight-line one."""
@@ -263,8 +304,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     @property
     def scene(self) -> NavScene | None:
         """The current scene (None before the first reset of an env with random scenes)."""
-        if self._scene is None and self._layout is not None:
-            self._scene = layout_scene(self._layout, self.config.random_scenes)
+        if self._scene is None and self._draw is not None:
+            self._scene = self._draw.scene(0, self.config.random_scenes)
         return self._scene
 
     @property
@@ -316,8 +357,16 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         ``(cx, cy, R)`` in id order: the whole scene when it is small, else the cell of a uniform grid
         (:class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`, the batched env's index; about 1 us against
         3-4 us for a pymunk box query)."""
-        if self._index is None:
+        if self._scan:
             return self._discs
+        w = self._window_index
+        at = self._index_at
+        if self._index is None or abs(x - at[0]) > 0.5 * w or abs(y - at[1]) > 0.5 * w:
+            # the obstacles whose surface may come within the sensing range of a point within w/2 of (x, y)
+            reach = w + self.sensing_range + self._inflated
+            near = (np.abs(self._centers[:, 0] - x) <= reach) & (np.abs(self._centers[:, 1] - y) <= reach)
+            self._index = ObstacleIndex(self._centers[near], self._inflated[near], self.sensing_range)
+            self._index_at = (x, y)
         return self._index.near_xy(x, y)
 
     def _sense_local(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
@@ -343,14 +392,12 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     def _lidar(self, x: float, y: float) -> NDArray[np.float64]:
         """Version 1 lidar: the batched env's kernel on this one robot (rays stop at the obstacles' own radii)."""
         q = np.array([[x, y]])
-        if self._index is None:
-            raw = np.array(self._raw, dtype=np.float64).reshape(1, -1, 3)
-            cx, cy, r = raw[:, :, 0], raw[:, :, 1], raw[:, :, 2]
+        if self._scan:
+            cx, cy, r = self._centers[None, :, 0], self._centers[None, :, 1], self._radii[None, :]
             mask = np.ones(cx.shape, dtype=bool)
         else:
             if self._lidar_index is None:
-                c = [(a, b) for a, b, _ in self._raw]
-                self._lidar_index = ObstacleIndex(c, [r for _, _, r in self._raw], self.lidar_range)
+                self._lidar_index = ObstacleIndex(self._centers, self._radii, self.lidar_range)
             g = self._lidar_index.gather(q)
             cx, cy, r, mask = g.cx, g.cy, g.radius, g.mask
         (x0, y0), (x1, y1) = self._arena
@@ -390,10 +437,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 self._set_scene(new)
             self._fixed_scene = new
         if self._fixed_scene is None:
-            self._set_layout(sample_layout(self.np_random, self.config.random_scenes, self._max_active))
+            self._set_draw(draw_scenes([self.np_random], self.config.random_scenes, self._max_active, self._place))
         start = self._start(options.get("start"))
         self._x, self._y = start
-        assert self._world is not None
         obs, dist, clear, _ = self._sense(self._x, self._y)
         self._dist = dist
         self._pdist = self._progress_distance(self._x, self._y, dist)
@@ -406,20 +452,23 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self._gains:
             scene = self.scene
             assert scene is not None
-            info["gains"] = self._gains.gains(scene, fixed=self._layout is None)
+            info["gains"] = self._gains.gains(scene, fixed=self._draw is None)
         return obs, info
 
     def _start(self, requested: object) -> tuple[float, float]:
         """``options["start"]``, else the scene's start, else a random free start (all checked)."""
-        if requested is None and self._layout is not None:
-            return self._layout.start  # drawn clear of every zone and wall by the sampler
+        if requested is None and self._draw is not None:
+            s = self._draw.start[0].tolist()
+            return (s[0], s[1])  # drawn clear of every zone and wall by the sampler
         scene = self.scene
         assert scene is not None
         if requested is not None:
             return check_start(requested, scene, self._arena, "options['start']")
         if scene.start is not None:
             return check_start(scene.start, scene, self._arena, "scene.start")
-        return check_start(sample_start(self.np_random, scene, self._arena), scene, self._arena)
+        space = scene_free_space(scene, self._arena)
+        p = draw_free_points([self.np_random], space, f"scene {scene.name!r}")[0].tolist()
+        return check_start((p[0], p[1]), scene, self._arena)
 
     def _action_xy(self, action: object) -> tuple[float, float]:
         if type(action) is np.ndarray and action.shape == (2,):
@@ -435,7 +484,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         return ax, ay
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
-        if self._world is None:
+        if self._scene is None and self._draw is None:
             raise RuntimeError("RantzerNav: call reset() before step()")
         ax, ay = pipeline.saturate(*self._action_xy(action), SCALAR)
         dx, dy = pipeline.displacement(ax, ay, self._step_len)
@@ -445,7 +494,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         # the collision backend: pymunk's swept query, unless (version 1) the clearance sensed at the last
         # position already shows the motion free (no surface within the step length)
         if (dx != 0.0 or dy != 0.0) and self._clear <= self._free_clearance:
-            alpha = self._world.sweep_static_xy(x, y, dx, dy)
+            alpha = self._sweep_world(x, y).sweep_static_xy(x, y, dx, dy)
             if alpha < 1.0:
                 collided = True
                 frac = pipeline.back_off(alpha, dx, dy, SCALAR)
@@ -496,6 +545,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        if self._world_spec is not None:
-            self._world = World(*self._world_spec[:3], 1, self._world_spec[3])
+        self._world_at = None  # rebuilt at the next step that sweeps
+        if self.version == 0 and (self._scene is not None or self._draw is not None):
+            self._world = World(self._centers, self._radii, self._rho, 1, self._arena)
             self._world.place_robot_xy(0, self._x, self._y)

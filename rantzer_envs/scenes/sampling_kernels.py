@@ -1,0 +1,171 @@
+"""The compiled (numba) twin of :func:`~rantzer_envs.scenes.sampling.place_discs`: the same rounds, one try at
+a time, each tested only against the kept discs of the 3 x 3 grid cells around it (the cell exceeds every
+interaction distance, so the decisions are those of the full scan, and the floats the same: no ``fastmath``).
+
+This module imports numba: import it only when numba is installed
+(:func:`~rantzer_envs.scenes.sampling.compiled_placer`).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.scenes.sampling import MIN_GAP, ROUND_DIVISOR, PlacementRule, Tries
+
+_jit = numba.njit(cache=True, error_model="numpy")
+
+
+def place_discs_compiled(
+    tries: Tries, m: int, rule: PlacementRule
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """:func:`~rantzer_envs.scenes.sampling.place_discs`, compiled (the same outputs, bit for bit)."""
+    n = tries.r.shape[0]
+    cx, cy, rad = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
+    kept = np.zeros(n, dtype=np.int64)
+    x0, y0, x1, y1 = rule.arena
+    nx = int((x1 - x0) / rule.cell) + 1
+    ny = int((y1 - y0) / rule.cell) + 1
+    fields = [np.ascontiguousarray(f, dtype=np.float64) for f in tries._replace(narrow=tries.narrow.astype(np.float64))]
+    _place(*fields, m, x0, y0, x1, y1, rule.disjoint, rule.limit, rule.cell, nx, ny, MIN_GAP, ROUND_DIVISOR, cx, cy, rad, kept)
+    return cx, cy, rad, kept
+
+
+@_jit
+def _place(
+    tr: np.ndarray,
+    narrow: np.ndarray,
+    fx: np.ndarray,
+    fy: np.ndarray,
+    bu: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    gap: np.ndarray,
+    tz: np.ndarray,
+    m: int,
+    x0: float,
+    y0: float,
+    x1: float,
+    y1: float,
+    disjoint: bool,
+    limit: int,
+    cell: float,
+    nx: int,
+    ny: int,
+    min_gap: float,
+    divisor: int,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    rad: np.ndarray,
+    kept: np.ndarray,
+) -> None:
+    n, t_max = tr.shape
+    head = np.empty(nx * ny, dtype=np.int64)
+    nxt = np.empty(max(m, 1), dtype=np.int64)
+    zone = np.empty(max(m, 1))
+    degree = np.zeros(max(m, 1), dtype=np.int64)
+    count = np.zeros(max(m, 1), dtype=np.int64)  # tries of this round that may be kept touching each disc
+    lim = max(limit, 0) + 1
+    touched = np.empty((t_max, lim), dtype=np.int64)
+    ntouch = np.zeros(t_max, dtype=np.int64)
+    px_ = np.empty(t_max)
+    py_ = np.empty(t_max)
+    valid = np.zeros(t_max, dtype=np.bool_)
+    for b in range(n):
+        head[:] = -1
+        degree[:] = 0
+        k = 0
+        t = 0
+        while k < m and t < t_max:
+            k0 = k
+            size = min(max(1, k0 // divisor), t_max - t)
+            for ell in range(size):  # pass 1: each try against the discs kept before the round
+                c = t + ell
+                r = tr[b, c]
+                if narrow[b, c] != 0.0 and k0 > 0:
+                    base = min(int(bu[b, c] * k0), k0 - 1)
+                    dist = (rad[b, base] + r) + gap[b, c]
+                    px = cx[b, base] + dist * cos[b, c]
+                    py = cy[b, base] + dist * sin[b, c]
+                else:
+                    px = fx[b, c]
+                    py = fy[b, c]
+                px_[c] = px
+                py_[c] = py
+                ntouch[c] = 0
+                valid[c] = False
+                if px - r < x0 or px + r > x1 or py - r < y0 or py + r > y1:
+                    continue
+                ix = int((px - x0) / cell)
+                iy = int((py - y0) / cell)
+                ok = True
+                nt = 0
+                for gx in range(max(ix - 1, 0), min(ix + 2, nx)):
+                    for gy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                        j = head[gx * ny + gy]
+                        while j >= 0 and ok:
+                            ex = px - cx[b, j]
+                            ey = py - cy[b, j]
+                            d2 = ex * ex + ey * ey
+                            zr = tz[b, c] + zone[j]
+                            reach = zr if disjoint else (r + rad[b, j]) + min_gap
+                            if d2 <= reach * reach:
+                                ok = False
+                            elif limit >= 0 and d2 < zr * zr:
+                                if nt < lim:
+                                    touched[c, nt] = j
+                                nt += 1
+                            j = nxt[j]
+                if not ok or (limit >= 0 and nt > limit):
+                    continue
+                ntouch[c] = nt
+                fine = True
+                for q in range(nt):
+                    j = touched[c, q]
+                    if degree[j] + count[j] >= limit:
+                        fine = False
+                for q in range(nt):
+                    count[touched[c, q]] += 1
+                valid[c] = fine
+            for ell in range(size):  # the counts were for this round only
+                c = t + ell
+                for q in range(ntouch[c]):
+                    count[touched[c, q]] = 0
+            for ell in range(size):  # pass 2: greedy against the discs kept earlier in the round
+                c = t + ell
+                if not valid[c] or k == m:
+                    continue
+                px = px_[c]
+                py = py_[c]
+                r = tr[b, c]
+                ix = int((px - x0) / cell)
+                iy = int((py - y0) / cell)
+                ok = True
+                for gx in range(max(ix - 1, 0), min(ix + 2, nx)):
+                    for gy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                        j = head[gx * ny + gy]
+                        while j >= k0 and ok:  # the lists run newest first: stop at the older discs
+                            ex = px - cx[b, j]
+                            ey = py - cy[b, j]
+                            d2 = ex * ex + ey * ey
+                            zr = tz[b, c] + zone[j]
+                            reach = zr if disjoint else (r + rad[b, j]) + min_gap
+                            if d2 <= reach * reach or (limit >= 0 and d2 < zr * zr):
+                                ok = False
+                            j = nxt[j]
+                if not ok:
+                    continue
+                cx[b, k] = px
+                cy[b, k] = py
+                rad[b, k] = r
+                zone[k] = tz[b, c]
+                degree[k] = ntouch[c]
+                for q in range(ntouch[c]):
+                    degree[touched[c, q]] += 1
+                h = ix * ny + iy
+                nxt[k] = head[h]
+                head[h] = k
+                k += 1
+            t += size
+        kept[b] = k
