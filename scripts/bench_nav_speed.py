@@ -39,9 +39,9 @@ import numpy as np
 
 import rantzer_envs  # noqa: F401  (registers the ids)
 from rantzer_envs.envs.nav.config import RandomScenes
-from rantzer_envs.envs.nav.row_stock import compiled_kernels
-from rantzer_envs.envs.nav.sampler import layout_scene, sample_layout
+from rantzer_envs.envs.nav.vector_fast import compiled_kernels
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.sampling import draw_scenes
 
 V0_ID = "rantzer_envs:RantzerNav-v0"
 V1_ID = "rantzer_envs:RantzerNav-v1"
@@ -96,8 +96,8 @@ def big_scene(num_obstacles: int, seed: int = 0) -> NavScene:
     """
     half = 0.5 * math.sqrt(num_obstacles / BIG_DENSITY)
     spec = RandomScenes(num_obstacles=num_obstacles, half_size=half)
-    layout = sample_layout(np.random.default_rng(seed), spec, max_active=8)
-    return dataclasses.replace(layout_scene(layout, spec), start=None, name=f"random-{num_obstacles}")
+    drawn = draw_scenes([np.random.default_rng(seed)], spec, max_active=8)
+    return dataclasses.replace(drawn.scene(0, spec), start=None, name=f"random-{num_obstacles}")
 
 
 def make(env_id: str, **kwargs: Any) -> gym.Env:

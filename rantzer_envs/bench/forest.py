@@ -6,7 +6,7 @@ Every episode runs on the 2500 discs of the preset ``forest`` (an 80 x 80 arena,
 ``numpy.random.default_rng([s, GOAL_STREAM])`` with ``s`` the reset seed of the group's first episode, the
 start of episode ``k`` from ``default_rng([s_k, START_STREAM])`` with its own reset seed ``s_k``. Both are
 uniform points of the arena outside every repulsion zone, drawn by the env's own rule for random starts
-(:func:`~rantzer_envs.envs.nav.sampler.sample_start`: ``beta >= d`` for every obstacle, 0.25 from the
+(:func:`~rantzer_envs.scenes.sampling.draw_free_points`: ``beta >= d`` for every obstacle, 0.25 from the
 walls); a start is redrawn until it lies at least :data:`~rantzer_envs.bench.suites.FOREST_MIN_DISTANCE`
 (40) from its goal, and the env checks it as any fixed scene's start. The step budget is
 :data:`~rantzer_envs.bench.suites.FOREST_MAX_STEPS` (3000 steps of 0.1: a path of up to 300 at ``v_max``).
@@ -18,6 +18,7 @@ and costs about a minute for the forest: a group's episodes need one audit.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -33,18 +34,25 @@ START_STREAM = 0x53545254
 MAX_DRAWS = 1000
 
 
-def _free_point(rng: np.random.Generator, base: NavScene) -> Point:
-    from rantzer_envs.envs.nav.sampler import sample_start
+def _free_points(base: NavScene) -> Callable[[np.random.Generator], Point]:
+    """``draw(rng)``: the env's next random start of ``base`` from ``rng``."""
+    from rantzer_envs.scenes.sampling import draw_free_points, scene_free_space
 
     assert base.arena is not None
-    return sample_start(rng, base, base.arena)
+    space = scene_free_space(base, base.arena)
+
+    def draw(rng: np.random.Generator) -> Point:
+        p = draw_free_points([rng], space, f"scene {base.name!r}")[0].tolist()
+        return (p[0], p[1])
+
+    return draw
 
 
 def forest_goal(seed: int) -> Point:
     """The goal of the group whose first episode has reset seed ``seed``."""
     from rantzer_envs.scenes.presets import forest
 
-    return _free_point(np.random.default_rng([seed, GOAL_STREAM]), forest())
+    return _free_points(forest())(np.random.default_rng([seed, GOAL_STREAM]))
 
 
 def forest_start(seed: int, goal: Point) -> Point:
@@ -52,9 +60,9 @@ def forest_start(seed: int, goal: Point) -> Point:
     from rantzer_envs.scenes.presets import forest
 
     rng = np.random.default_rng([seed, START_STREAM])
-    base = forest()
+    draw = _free_points(forest())
     for _ in range(MAX_DRAWS):
-        p = _free_point(rng, base)
+        p = draw(rng)
         if math.hypot(p[0] - goal[0], p[1] - goal[1]) >= FOREST_MIN_DISTANCE:
             return p
     raise RuntimeError(f"forest suite: no start {FOREST_MIN_DISTANCE} from goal {goal} in {MAX_DRAWS} draws")

@@ -3,7 +3,7 @@
 Episode ``k`` of ``--seed S`` (reset seed ``s = evaluation_seed(S, k)``) draws candidates from
 ``numpy.random.default_rng([s, TRAP_STREAM])`` until one is certified:
 
-1. **A random scene** of RantzerNav's own sampler (:func:`~rantzer_envs.envs.nav.sampler.sample_layout`,
+1. **A random scene** of RantzerNav's own sampler (:func:`~rantzer_envs.scenes.sampling.draw_scenes`,
    with the run's ``random_scenes``: by default radii 0.3-0.8 in ``[-5, 5]^2``) of two obstacles fewer than
    the ``random`` suite's 8, and its goal.
 2. **A gap trap** (docs/theory.md, "The gap trap") planted near the goal: two discs of one radius (uniform
@@ -91,10 +91,12 @@ def _random_spec(env_args: EnvArgs) -> tuple[NavConfig, RandomScenes]:
 
 def plant_trap(rng: np.random.Generator, env_args: EnvArgs = ()) -> NavScene | None:
     """One candidate scene (steps 1 to 3 of the module docstring), or None when the draw does not fit."""
-    from rantzer_envs.envs.nav.sampler import WALL_MARGIN, sample_layout
+    from rantzer_envs.scenes.sampling import WALL_MARGIN, draw_scenes
 
     config, spec = _random_spec(env_args)
-    layout = sample_layout(rng, spec, max_active=config.max_obstacles)
+    drawn = draw_scenes([rng], spec, max_active=config.max_obstacles)
+    g = drawn.goal[0].tolist()
+    goal = (g[0], g[1])
     d, rr = spec.repulsion.d, spec.robot_radius
     r0, r1 = spec.radius_range
     r = r0 + (r1 - r0) * float(rng.random())
@@ -105,7 +107,7 @@ def plant_trap(rng: np.random.Generator, env_args: EnvArgs = ()) -> NavScene | N
     offset = START_OFFSET * (2.0 * float(rng.random()) - 1.0)
     axis = np.array([math.cos(angle), math.sin(angle)])
     across = np.array([-axis[1], axis[0]])
-    centre = np.asarray(layout.goal) + dist * axis
+    centre = np.asarray(goal) + dist * axis
     half = r + 0.5 * gap  # half the centre distance
     pair = [centre + half * across, centre - half * across]
     inflated = r + rr
@@ -119,7 +121,7 @@ def plant_trap(rng: np.random.Generator, env_args: EnvArgs = ()) -> NavScene | N
         return None
     zone = math.sqrt(d + inflated**2)
     kept = []
-    for (cx, cy), ro in zip(layout.centers, layout.radii):
+    for cx, cy, ro in zip(drawn.cx[0].tolist(), drawn.cy[0].tolist(), drawn.radius[0].tolist()):
         z = math.sqrt(d + (ro + rr) ** 2)
         c = np.array([cx, cy])
         if min(float(np.linalg.norm(c - p)) for p in pair) < z + zone:
@@ -130,7 +132,7 @@ def plant_trap(rng: np.random.Generator, env_args: EnvArgs = ()) -> NavScene | N
     planted = tuple(Obstacle(center=(float(p[0]), float(p[1])), radius=r) for p in pair)
     try:
         return NavScene(
-            goal=layout.goal,
+            goal=goal,
             start=(float(start[0]), float(start[1])),
             repulsion=spec.repulsion,
             obstacles=(*kept, *planted),

@@ -2,7 +2,7 @@
 
 Placing ``M`` discs one by one against every placed disc costs ``O(M^2)``; with the grid a candidate is only
 tested against the discs in the 3 x 3 cells around it, which holds every disc within one cell of it. The
-samplers (:mod:`rantzer_envs.envs.nav.sampler`, the ``forest`` preset) choose the cell at least as large as
+``forest`` preset choose the cell at least as large as
 the largest interaction distance, so that the grid decides exactly as the full scan would.
 """
 

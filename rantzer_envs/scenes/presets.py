@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import math
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes.io import load_nav_scene
 from rantzer_envs.scenes.model import FormationSpec, NavScene, Obstacle, Point
 from rantzer_envs.scenes.placement import DiscGrid
+from rantzer_envs.scenes.sampling import draw_scenes
 
 #: Repulsion of the paper's Figure 1 (docs/theory.md, "Figure 1 of the paper"): gives m1 = 0.017,
 #: M m1 = 0.051 with radius 0.5.
@@ -237,7 +239,9 @@ def random_scene(
     gap drawn from ``narrow_gap_range`` (the gaps that trap the analytic controller: docs/theory.md,
     "The gap trap"). With ``disjoint_zones`` the repulsion zones are pairwise disjoint (no narrow gaps; the theorem of
     docs/theory.md, "What is true").
-    ``max_attempts`` whole-scene restarts are tried before a ``ValueError`` (the request is too dense).
+    ``max_attempts`` whole-scene draws are tried before a ``ValueError`` (the request is too dense).
+    Drawn by the envs' own episode sampler (:func:`rantzer_envs.scenes.sampling.draw_scenes`, its module
+    docstring states the distribution): goal and start keep 0.25 plus ``robot_radius`` from the walls.
     """
     if num_obstacles < 0:
         raise ValueError(f"num_obstacles={num_obstacles!r}: must be >= 0")
@@ -256,87 +260,30 @@ def random_scene(
         raise ValueError(
             f"num_obstacles={num_obstacles}: discs of radius >= {radius_range[0]} cannot fit in arena={arena}"
         )
-    for _attempt in range(max_attempts):
-        centers: list[np.ndarray] = []
-        radii: list[float] = []
-        for _k in range(num_obstacles):
-            for _try in range(200):
-                r = float(rng.uniform(*radius_range))
-                if centers and not disjoint_zones and rng.uniform() < narrow_gap_prob:
-                    base = int(rng.integers(len(centers)))
-                    angle = rng.uniform(0, 2 * np.pi)
-                    gap = float(rng.uniform(*narrow_gap_range))
-                    dist = radii[base] + r + gap
-                    c = centers[base] + dist * np.array([np.cos(angle), np.sin(angle)])
-                else:
-                    c = rng.uniform(lo + r, hi - r)
-                if np.any(c - r < lo) or np.any(c + r > hi):
-                    continue
-                if _clear(c, r, centers, radii, repulsion, robot_radius, disjoint_zones):
-                    centers.append(c)
-                    radii.append(r)
-                    break
-            else:
-                break  # this obstacle found no room: restart the scene
-        if len(centers) < num_obstacles:
-            continue
-        obstacles = tuple(Obstacle(center=(float(c[0]), float(c[1])), radius=r) for c, r in zip(centers, radii))
-        goal = _free_point(rng, lo, hi, centers, radii, repulsion, robot_radius)
-        if goal is None:
-            continue
-        for _try in range(200):
-            start = _free_point(rng, lo, hi, centers, radii, repulsion, robot_radius)
-            if start is not None and np.hypot(start[0] - goal[0], start[1] - goal[1]) >= min_start_goal:
-                return NavScene(
-                    goal=goal,
-                    start=start,
-                    repulsion=repulsion,
-                    obstacles=obstacles,
-                    robot_radius=robot_radius,
-                    arena=arena,
-                    name=name,
-                )
-    raise ValueError(
-        f"num_obstacles={num_obstacles}: could not place that many obstacles (with goal and start clear of "
-        f"every zone) in arena={arena} in {max_attempts} attempts"
-    )
+    spec = _PresetScenes(
+        num_obstacles, arena, radius_range, narrow_gap_prob, narrow_gap_range, disjoint_zones,
+        min_start_goal, robot_radius, repulsion,
+    )  # fmt: skip
+    try:
+        drawn = draw_scenes([rng], spec, attempts=max_attempts)
+    except ValueError:
+        raise ValueError(
+            f"num_obstacles={num_obstacles}: could not place that many obstacles (with goal and start clear of "
+            f"every zone) in arena={arena} in {max_attempts} attempts"
+        ) from None
+    return drawn.scene(0, spec, name)
 
 
-def _clear(
-    c: np.ndarray,
-    r: float,
-    centers: list[np.ndarray],
-    radii: list[float],
-    repulsion: RepulsiveProfile,
-    robot_radius: float,
-    disjoint_zones: bool,
-) -> bool:
-    """True when a disc ``(c, r)`` keeps clear of the placed ones (their zones, with ``disjoint_zones``)."""
-    if not centers:
-        return True
-    dist = np.linalg.norm(np.asarray(centers) - c, axis=1)
-    other = np.asarray(radii)
-    if disjoint_zones:
-        need = repulsion.zone_radius(r + robot_radius) + repulsion.zone_radius(other + robot_radius)
-    else:
-        need = r + other + 0.01
-    return bool(np.all(dist > need))
+@dataclass(frozen=True)
+class _PresetScenes:
+    """The arguments of :func:`random_scene` as a :class:`~rantzer_envs.scenes.sampling.SceneSpec`."""
 
-
-def _free_point(
-    rng: np.random.Generator,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    centers: list[np.ndarray],
-    radii: list[float],
-    repulsion: RepulsiveProfile,
-    robot_radius: float,
-) -> Point | None:
-    """A point inside the arena (0.25 margin) with ``beta_o >= d`` for every obstacle."""
-    cs = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
-    inflated2 = (np.asarray(radii, dtype=np.float64) + robot_radius) ** 2
-    for _try in range(500):
-        p = rng.uniform(lo + 0.25, hi - 0.25)
-        if np.all(np.sum((p - cs) ** 2, axis=1) - inflated2 >= repulsion.d):
-            return (float(p[0]), float(p[1]))
-    return None
+    num_obstacles: int
+    arena: tuple[Point, Point]
+    radius_range: tuple[float, float]
+    narrow_gap_prob: float
+    narrow_gap_range: tuple[float, float]
+    disjoint_zones: bool
+    min_start_goal: float
+    robot_radius: float
+    repulsion: RepulsiveProfile

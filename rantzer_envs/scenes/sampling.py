@@ -51,8 +51,8 @@ MIN_GAP = 0.01
 UNIFORMS_PER_TRY = 5
 #: A round holds ``max(1, k // ROUND_DIVISOR)`` tries when ``k`` discs are kept.
 ROUND_DIVISOR = 4
-#: Points drawn per round of the goal and start search (most scenes find both in the first round).
-POINTS = 64
+#: Points drawn per round of a goal or start search (2 uniforms each; most find one in the first round).
+POINTS = 128
 #: Rounds of :data:`POINTS` points before a scene is drawn again (or a start search fails).
 POINT_ROUNDS = 200
 #: Whole-scene draws before a ``ValueError`` (the request is too dense).
@@ -184,7 +184,7 @@ def placement_rule(spec: SceneSpec, max_active: int | None) -> PlacementRule:
 
 
 def _round_tries(tries: Tries, rows: IntArray, at: IntArray) -> Tries:
-    return Tries(*(f[rows[:, None], at] for f in tries))
+    return Tries._make(f[rows[:, None], at] for f in tries)
 
 
 def place_discs(tries: Tries, m: int, rule: PlacementRule) -> tuple[FloatArray, FloatArray, FloatArray, IntArray]:
@@ -313,9 +313,7 @@ def draw_scenes(
     rule = placement_rule(spec, max_active)
     out = SceneDraws(np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, 2)), np.zeros((n, 2)))
     todo = np.arange(n)
-    (x0, y0), (x1, y1) = spec.arena
-    margin = WALL_MARGIN + spec.robot_radius
-    box = ((x0 + margin, y0 + margin), (x1 - margin, y1 - margin))
+    box = shrunk_box(spec.arena, WALL_MARGIN + spec.robot_radius)
     for attempt in range(attempts):
         if todo.size == 0:
             return out
@@ -327,11 +325,11 @@ def draw_scenes(
         full = np.flatnonzero(kept == m)
         r2 = rad[full] + spec.robot_radius
         r2 *= r2
-        ends, found = _goal_and_start([rngs[i] for i in todo[full].tolist()], cx[full], cy[full], r2, spec, box)
+        ends, found = _goal_and_start([rngs[j] for j in todo[full].tolist()], cx[full], cy[full], r2, spec, box)
         done = full[found]
-        i = todo[done]
-        out.cx[i], out.cy[i], out.radius[i] = cx[done], cy[done], rad[done]
-        out.goal[i], out.start[i] = ends[found, 0], ends[found, 1]
+        rows = todo[done]
+        out.cx[rows], out.cy[rows], out.radius[rows] = cx[done], cy[done], rad[done]
+        out.goal[rows], out.start[rows] = ends[found, 0], ends[found, 1]
         left = np.ones(todo.size, dtype=bool)
         left[done] = False
         todo = todo[left]
@@ -349,14 +347,14 @@ def _goal_and_start(
     cy: FloatArray,
     r2: FloatArray,
     spec: SceneSpec,
-    box: tuple[Point, Point],
+    box: tuple[float, float, float, float],
 ) -> tuple[FloatArray, BoolArray]:
     """Goal and start of each scene ``(n, M)`` (squared inflated radii ``r2``) from its own generator: rounds of
     :data:`POINTS` uniform points of ``box``; the goal is the first outside every zone, the start the next at
     least ``min_start_goal`` from it. Returns ``(n, 2, 2)`` and which scenes found both in
     :data:`POINT_ROUNDS` rounds."""
     n = len(rngs)
-    (x0, y0), (x1, y1) = box
+    x0, y0, wx, wy = box
     d, far = spec.repulsion.d, spec.min_start_goal
     ends = np.zeros((n, 2, 2))
     has_goal = np.zeros(n, dtype=bool)
@@ -369,8 +367,8 @@ def _goal_and_start(
             break
         for j in todo.tolist():
             rngs[j].random(out=u[j])
-        px = x0 + (x1 - x0) * u[todo, 0::2]  # (a, P)
-        py = y0 + (y1 - y0) * u[todo, 1::2]
+        px = x0 + wx * u[todo, 0::2]  # (a, P)
+        py = y0 + wy * u[todo, 1::2]
         free = np.zeros(px.shape, dtype=bool)
         goal_at = np.full(todo.size, -1)
         hit = np.zeros(todo.size, dtype=bool)
@@ -402,17 +400,18 @@ def _goal_and_start(
 
 
 class FreeSpace:
-    """The points of ``box`` outside every repulsion zone of the discs ``centers`` ``(M, 2)``, ``inflated``
-    ``(M,)`` (``beta = |p - c|^2 - R^2 >= d``), drawn uniformly :data:`POINTS` at a time.
+    """The points of ``box`` (:func:`shrunk_box`) outside every repulsion zone of the discs ``centers``
+    ``(M, 2)``, ``inflated`` ``(M,)`` (``beta = |p - c|^2 - R^2 >= d``), drawn uniformly :data:`POINTS` at a time.
 
     Above :data:`GRID_MIN` discs a point is tested against the discs of a grid of the zones (those whose zone
     may hold it), else against every disc: the same decision either way.
     """
 
-    def __init__(self, centers: FloatArray, inflated: FloatArray, d: float, box: tuple[Point, Point]) -> None:
+    def __init__(
+        self, centers: FloatArray, inflated: FloatArray, d: float, box: tuple[float, float, float, float]
+    ) -> None:
         self.d = float(d)
-        (self.x0, self.y0), (x1, y1) = box
-        self.wx, self.wy = x1 - self.x0, y1 - self.y0
+        self.x0, self.y0, self.wx, self.wy = box
         c = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
         r2 = np.asarray(inflated, dtype=np.float64).reshape(-1) ** 2
         self._table: FloatArray | None = None
@@ -453,7 +452,8 @@ class FreeSpace:
             ex = px[:, None] - near[:, 0]
             ey = py[:, None] - near[:, 1]
             r2 = near[:, 2]
-        return ~(ex * ex + ey * ey - r2 < self.d).any(axis=1)
+        blocked = np.asarray((ex * ex + ey * ey - r2 < self.d).any(axis=1), dtype=bool)
+        return ~blocked
 
     def points(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
         """The next :data:`POINTS` uniform points of ``rng`` in the box."""
@@ -487,7 +487,12 @@ def draw_free_points(rngs: Sequence[np.random.Generator], space: FreeSpace, what
 
 def scene_free_space(scene: NavScene, arena: tuple[Point, Point]) -> FreeSpace:
     """The :class:`FreeSpace` of ``scene`` in ``arena`` shrunk by :data:`WALL_MARGIN` plus the robot radius."""
-    margin = WALL_MARGIN + scene.robot_radius
-    (x0, y0), (x1, y1) = arena
-    box = ((x0 + margin, y0 + margin), (x1 - margin, y1 - margin))
+    box = shrunk_box(arena, WALL_MARGIN + scene.robot_radius)
     return FreeSpace(scene.centers, scene.inflated_radii, scene.repulsion.d, box)
+
+
+def shrunk_box(arena: tuple[Point, Point], margin: float) -> tuple[float, float, float, float]:
+    """``(x0, y0, wx, wy)``: the corner and the widths of ``arena`` shrunk by ``margin`` (points are
+    ``x0 + wx u``)."""
+    (x0, y0), (x1, y1) = arena
+    return (x0 + margin, y0 + margin, x1 - x0 - 2 * margin, y1 - y0 - 2 * margin)

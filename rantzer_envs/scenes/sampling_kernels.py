@@ -8,6 +8,8 @@ This module imports numba: import it only when numba is installed
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
@@ -28,7 +30,26 @@ def place_discs_compiled(
     nx = int((x1 - x0) / rule.cell) + 1
     ny = int((y1 - y0) / rule.cell) + 1
     fields = [np.ascontiguousarray(f, dtype=np.float64) for f in tries._replace(narrow=tries.narrow.astype(np.float64))]
-    _place(*fields, m, x0, y0, x1, y1, rule.disjoint, rule.limit, rule.cell, nx, ny, MIN_GAP, ROUND_DIVISOR, cx, cy, rad, kept)
+    place: Any = _place  # a numba dispatcher (untyped for mypy)
+    place(
+        *fields,
+        m,
+        x0,
+        y0,
+        x1,
+        y1,
+        rule.disjoint,
+        rule.limit,
+        rule.cell,
+        nx,
+        ny,
+        MIN_GAP,
+        ROUND_DIVISOR,
+        cx,
+        cy,
+        rad,
+        kept,
+    )
     return cx, cy, rad, kept
 
 

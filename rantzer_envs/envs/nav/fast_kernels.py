@@ -19,11 +19,10 @@ The step calls three kernels, in this order:
   the clearance and the count in range;
 * :func:`reward_rows`: the outcome, the reward terms, the reward and the truncation.
 
-The resets and the shared index have theirs: :func:`sample_blocks` (the random scenes drawn ahead,
-:func:`~rantzer_envs.envs.nav.layout_stock.sample_layouts`), :func:`load_layouts` (those scenes into the
-rows' slots), :func:`first_free_points` (random starts, :class:`~rantzer_envs.envs.nav.starts.StartSampler`)
-and :func:`update_slots` (the candidates of a shared index,
-:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update`). Each is tested against its numpy twin.
+The resets and the shared index have theirs: :func:`load_scenes` (drawn scenes into the rows' slots) and
+:func:`update_slots` (the candidates of a shared index,
+:meth:`~rantzer_envs.envs.nav.spatial.SlotCandidates.update`). Each is tested against its numpy twin. The
+episode sampler's twin is :mod:`rantzer_envs.scenes.sampling_kernels`.
 
 A kernel's loops over the ``B`` robots of slot-major ``(C, B)`` arrays run slot by slot (branch-free, so they
 vectorize); a loop that visits the slots of one robot after another (the table, a candidate update) touches
@@ -397,124 +396,6 @@ def reward_rows(
 
 
 @_jit
-def sample_blocks(
-    flat: np.ndarray,
-    width: int,
-    block: int,
-    m: int,
-    arena: np.ndarray,
-    radius_range: np.ndarray,
-    gap_range: np.ndarray,
-    narrow: float,
-    min_gap: float,
-    margin: float,
-    robot_radius: float,
-    d: float,
-    far: float,
-    cx: np.ndarray,
-    cy: np.ndarray,
-    rad: np.ndarray,
-    goal: np.ndarray,
-    start: np.ndarray,
-    ok: np.ndarray,
-) -> None:
-    """:func:`~rantzer_envs.envs.nav.layout_stock.sample_layouts` one block at a time (the same draws and
-    floats as ``sample_layout``): block ``b`` is ``flat[b * width : b * width + block]``; ``arena`` is
-    ``(x0, y0, x1, y1)``, ``margin = WALL_MARGIN + robot_radius``. ``ok[b]`` is False where the scene needs
-    more than its block, or where the start-goal distance is within rounding of ``far`` (``math.hypot``
-    decides those: ``sample_layout`` finishes such blocks); the outputs of those blocks are meaningless."""
-    x0 = arena[0]
-    y0 = arena[1]
-    x1 = arena[2]
-    y1 = arena[3]
-    r0 = radius_range[0]
-    r1 = radius_range[1]
-    g0 = gap_range[0]
-    g1 = gap_range[1]
-    two_pi = 2.0 * math.pi
-    bx = x0 + margin
-    by = y0 + margin
-    wx = x1 - x0 - 2 * margin
-    wy = y1 - y0 - 2 * margin
-    for b in range(flat.shape[0] // width):
-        u = flat[b * width : b * width + block]
-        p = 0
-        k = 0
-        good = True
-        while k < m:  # sample_layout's obstacle loop (a try never reaches its 200 inside one block)
-            has = k > 0
-            if p + 3 + has > block:
-                good = False
-                break
-            r = r0 + (r1 - r0) * u[p]
-            pair = has and u[p + 1] < narrow
-            nxt = p + 1 + has
-            if pair:
-                if p + 5 > block:
-                    good = False
-                    break
-                base = min(int(u[nxt] * k), k - 1)
-                angle = two_pi * u[nxt + 1]
-                dist = rad[b, base] + r + g0 + (g1 - g0) * u[nxt + 2]
-                px = cx[b, base] + dist * math.cos(angle)
-                py = cy[b, base] + dist * math.sin(angle)
-                p += 5
-            else:
-                px = x0 + r + (x1 - x0 - 2 * r) * u[nxt]
-                py = y0 + r + (y1 - y0 - 2 * r) * u[nxt + 1]
-                p = nxt + 2
-            if px - r < x0 or px + r > x1 or py - r < y0 or py + r > y1:
-                continue
-            free = True
-            for j in range(k):
-                reach = r + rad[b, j] + min_gap
-                ex = px - cx[b, j]
-                ey = py - cy[b, j]
-                if ex * ex + ey * ey <= reach * reach:
-                    free = False
-                    break
-            if free:
-                cx[b, k] = px
-                cy[b, k] = py
-                rad[b, k] = r
-                k += 1
-        # free_point for the goal, then for starts until one is at least `far` from the goal
-        have_goal = False
-        found = False
-        while good and p + 2 <= block:
-            px = bx + wx * u[p]
-            py = by + wy * u[p + 1]
-            p += 2
-            free = True
-            for j in range(m):
-                ro = rad[b, j] + robot_radius
-                ex = px - cx[b, j]
-                ey = py - cy[b, j]
-                if ex * ex + ey * ey - ro * ro < d:
-                    free = False
-                    break
-            if not free:
-                continue
-            if not have_goal:
-                goal[b, 0] = px
-                goal[b, 1] = py
-                have_goal = True
-                continue
-            dx = px - goal[b, 0]
-            dy = py - goal[b, 1]
-            h = math.sqrt(dx * dx + dy * dy)
-            if abs(h - far) <= 1e-12 * (1.0 + far):  # hypot and this sqrt may differ in the last bit
-                good = False
-                break
-            if h >= far:
-                start[b, 0] = px
-                start[b, 1] = py
-                found = True
-                break
-        ok[b] = good and found
-
-
-@_jit
 def update_slots(
     q: np.ndarray,
     origin: np.ndarray,
@@ -568,66 +449,7 @@ def update_slots(
 
 
 @_jit
-def first_free_points(
-    u: np.ndarray,
-    points: int,
-    x0: float,
-    y0: float,
-    wx: float,
-    wy: float,
-    d: float,
-    cx: np.ndarray,
-    cy: np.ndarray,
-    r2: np.ndarray,
-    origin: np.ndarray,
-    cell: float,
-    nx: int,
-    ny: int,
-    zones: np.ndarray,
-    out: np.ndarray,
-    found: np.ndarray,
-) -> None:
-    """:meth:`~rantzer_envs.envs.nav.starts.StartSampler.draw` on one block per row: row ``r``'s points are
-    ``(x0 + wx u[r, 2t], y0 + wy u[r, 2t + 1])``, ``t < points``; the first outside every repulsion zone
-    (``ex * ex + ey * ey - R^2 < d`` blocks it) goes to ``out[r]`` and sets ``found[r]``.
-
-    ``zones`` ``(cells + 1, 3, C)``: per cell of the zone index (``origin, cell, nx, ny``) the centres and
-    squared radii that may block its points; an empty ``zones`` (no index) tests every disc ``cx, cy, r2``.
-    """
-    indexed = zones.shape[0] > 0
-    off = nx * ny
-    for r in range(u.shape[0]):
-        found[r] = False
-        for t in range(points):
-            px = x0 + wx * u[r, 2 * t]
-            py = y0 + wy * u[r, 2 * t + 1]
-            free = True
-            if indexed:
-                fx = math.floor((px - origin[0]) / cell)
-                fy = math.floor((py - origin[1]) / cell)
-                c = int(fx * ny + fy) if (fx >= 0.0 and fx < nx and fy >= 0.0 and fy < ny) else off
-                for j in range(zones.shape[2]):
-                    ex = px - zones[c, 0, j]
-                    ey = py - zones[c, 1, j]
-                    if ex * ex + ey * ey - zones[c, 2, j] < d:
-                        free = False
-                        break
-            else:
-                for j in range(cx.shape[0]):
-                    ex = px - cx[j]
-                    ey = py - cy[j]
-                    if ex * ex + ey * ey - r2[j] < d:
-                        free = False
-                        break
-            if free:
-                out[r, 0] = px
-                out[r, 1] = py
-                found[r] = True
-                break
-
-
-@_jit
-def load_layouts(
+def load_scenes(
     rows: np.ndarray,
     lay_cx: np.ndarray,
     lay_cy: np.ndarray,
@@ -640,7 +462,7 @@ def load_layouts(
     mask: np.ndarray,
     raw: np.ndarray,
 ) -> None:
-    """``vector_rows._load_layouts``'s obstacle slots: row ``rows[k]`` gets scene ``k``'s discs ``(k, M)``
+    """``vector_rows._load_draws``'s obstacle slots: row ``rows[k]`` gets scene ``k``'s discs ``(k, M)``
     (centres, radii inflated by ``robot_radius``, their squares, the mask, the own radii) in slots ``:M``."""
     m = lay_cx.shape[1]
     for k in range(rows.shape[0]):
@@ -653,32 +475,3 @@ def load_layouts(
             r2[j, b] = inflated * inflated
             mask[j, b] = True
             raw[j, b] = lay_radius[k, j]
-
-
-@_jit
-def take_stocked(
-    rows: np.ndarray,
-    count: np.ndarray,
-    head: np.ndarray,
-    depth: int,
-    fields: tuple[np.ndarray, ...],
-    outs: tuple[np.ndarray, ...],
-    have: np.ndarray,
-) -> None:
-    """:meth:`~rantzer_envs.envs.nav.row_stock.RowStock.take` of the stocked results: for each of ``rows``
-    with a stocked result, its next one (``fields[f][b, head[b]]``) into ``outs[f][k]``, its ring advanced;
-    ``have[k]`` says which rows had one."""
-    for k in range(rows.shape[0]):
-        b = rows[k]
-        if count[b] == 0:
-            have[k] = False
-            continue
-        h = head[b]
-        for f in range(len(fields)):
-            src = fields[f]
-            dst = outs[f]
-            for w in range(src.shape[2]):
-                dst[k, w] = src[b, h, w]
-        head[b] = (h + 1) % depth
-        count[b] -= 1
-        have[k] = True

@@ -254,7 +254,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             c, r = self._centers.tolist(), inflated.tolist()
             self._obstacles = [(cx, cy, ri, ri * ri) for (cx, cy), ri in zip(c, r)]
         # version 1: candidates (cx, cy, R) in id order (small scenes), else a uniform grid of them
-        self._discs = [(cx, cy, ri) for (cx, cy), ri in zip(self._centers.tolist(), inflated.tolist())] if self._scan else []
+        self._discs = (
+            [(cx, cy, ri) for (cx, cy), ri in zip(self._centers.tolist(), inflated.tolist())] if self._scan else []
+        )
         self._inflated = inflated
         self._index: ObstacleIndex | None = None  # large scenes: the obstacles near `_index_at`, built on demand
         self._index_at = (math.inf, math.inf)
@@ -541,10 +543,12 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         state = self.__dict__.copy()
         state["_world"] = None
         state["_renderer"] = None
+        state["_place"] = None  # compiled code: found again on unpickling
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        self._place = compiled_placer()
         self._world_at = None  # rebuilt at the next step that sweeps
         if self.version == 0 and (self._scene is not None or self._draw is not None):
             self._world = World(self._centers, self._radii, self._rho, 1, self._arena)

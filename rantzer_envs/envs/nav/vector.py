@@ -30,10 +30,8 @@ from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import geometry, relative
-from rantzer_envs.envs.nav.layout_stock import LayoutStock
 from rantzer_envs.envs.nav.lidar import ray_angles
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
-from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.scene_checks import (
     check_random_scenes,
     make_layout,
@@ -42,11 +40,11 @@ from rantzer_envs.envs.nav.scene_checks import (
 )
 from rantzer_envs.envs.nav.single import SceneSpec
 from rantzer_envs.envs.nav.spatial import ObstacleIndex, SlotCandidates
-from rantzer_envs.envs.nav.starts import StartSampler
 from rantzer_envs.envs.nav.vector_fast import NavFastStep, compiled_kernels, resolve_kernels
 from rantzer_envs.envs.nav.vector_motion import StepParts
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.scenes.sampling import FreeSpace, compiled_placer
 from rantzer_envs.validation import as_int, is_int
 
 
@@ -134,8 +132,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._fixed_scene = fixed
         self._checked: tuple[NavScene, Any] | None = None
-        self._start_sampler: StartSampler | None = None
-        self._start_stock: RowStock | None = None  # the rows' next random starts in a fixed scene
+        self._start_space: tuple[NavScene, FreeSpace] | None = None  # where a fixed scene's random starts lie
         if fixed is not None:
             self._scene_arena(fixed)
         self._step_len = cfg.v_max * cfg.dt
@@ -150,8 +147,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self._slots_of: SlotCandidates | None = None  # the candidates of every row in the shared index
         self._d = np.zeros(n)
         self._rngs: list[np.random.Generator | None] = [None] * n
-        # version 1 random scenes: each row's next scene, drawn for many rows at once
-        self._stock = LayoutStock(cfg.random_scenes, self._max_active, n, fast=self._fast)
+        self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
         self._start0 = np.zeros((n, 2))  # the start of each row's random scene
         self._use_scene(fixed)
         self._dist = np.zeros(n)
@@ -232,10 +228,6 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         for i, row_seed in enumerate(seeds):
             if row_seed is not None:
                 self._rngs[i], _ = seeding.np_random(row_seed)
-        reseeded = [i for i, row_seed in enumerate(seeds) if row_seed is not None]
-        self._stock.forget(reseeded)
-        if self._start_stock is not None:
-            self._start_stock.forget(reseeded)
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"options={options!r}: must be a dict or None")

@@ -19,13 +19,26 @@ from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.kernels import _CANDIDATE_SLACK
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
-from rantzer_envs.envs.nav.row_stock import compiled_kernels
 from rantzer_envs.envs.nav.sensing import sense_table_xy
 from rantzer_envs.envs.nav.vector_motion import NavMotion, StepParts
 from rantzer_envs.envs.world import CONTACT_SKIN
+from rantzer_envs.scenes.sampling import Placer, compiled_placer
 
 #: The values of the batched env's ``kernels`` argument.
 KERNELS = ("auto", "numba", "numpy")
+
+
+def compiled_kernels() -> ModuleType | None:
+    """:mod:`~rantzer_envs.envs.nav.fast_kernels`, or None when numba cannot be imported (the numpy path).
+
+    The one place the step's kernels are chosen; the episode sampler's compiled twin is
+    :func:`~rantzer_envs.scenes.sampling.compiled_placer` (the same scenes either way).
+    """
+    try:
+        from rantzer_envs.envs.nav import fast_kernels
+    except ImportError:
+        return None
+    return fast_kernels
 
 
 def resolve_kernels(kernels: object) -> str:
@@ -52,6 +65,7 @@ class NavFastStep(NavMotion):
 
     kernels: str  #: "numba" or "numpy": what the table-mode version 1 step runs on
     _fast: ModuleType | None
+    _place: Placer | None
 
     def _compiled_step_applies(self) -> bool:
         """Whether this step runs on the compiled kernels (numba chosen, version 1 in table mode)."""
@@ -208,7 +222,7 @@ class NavFastStep(NavMotion):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_fast"] = None  # a module: found again on unpickling
+        state["_fast"] = state["_place"] = None  # compiled code: found again on unpickling
         state.pop("_fast_scratch", None)
         return state
 
@@ -217,5 +231,6 @@ class NavFastStep(NavMotion):
         super().__setstate__(state)
         # where numba cannot be imported the env continues on numpy (the same results)
         self._fast = compiled_kernels() if self.kernels == "numba" else None
+        self._place = compiled_placer()  # the sampler's twin: the same scenes with or without it
         if self._fast is None:
             self.kernels = "numpy"

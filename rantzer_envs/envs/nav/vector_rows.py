@@ -5,9 +5,8 @@ of it). Random scenes and small fixed scenes keep per-row slot-major tables (eve
 scene); a fixed scene with more than :data:`~rantzer_envs.envs.nav.single.SCAN_LIMIT` obstacles, shared by
 every row, goes into one :class:`~rantzer_envs.envs.nav.spatial.ObstacleIndex`, whose per-row candidates
 (:class:`~rantzer_envs.envs.nav.spatial.SlotCandidates`) the step reads. Each row draws from its own
-generator, with the single env's samplers, so row ``i`` seeded ``seed + i`` sees what a single env sees; the
-random scenes and random starts are drawn an episode or two ahead for many rows at once
-(:mod:`~rantzer_envs.envs.nav.row_stock`), with exactly those samplers' draws.
+generator, by the one episode sampler (:mod:`~rantzer_envs.scenes.sampling`, all resetting rows in one pass):
+row ``i`` plays the episodes drawn from its own generator, which a single env given them plays alike.
 """
 
 from __future__ import annotations
@@ -23,14 +22,11 @@ from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.kernels import Discs, Geometry, Obstacles, Relative, geometry
 from rantzer_envs.envs.nav.layout import NavObservationLayout
-from rantzer_envs.envs.nav.layout_stock import Layouts, LayoutStock
-from rantzer_envs.envs.nav.row_stock import RowStock
-from rantzer_envs.envs.nav.sampler import Layout, layout_scene
 from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
 from rantzer_envs.envs.nav.spatial import SENTINEL, ObstacleIndex, SlotCandidates
-from rantzer_envs.envs.nav.starts import StartSampler
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.sampling import FreeSpace, Placer, SceneDraws, draw_free_points, draw_scenes, scene_free_space
 
 #: Relative slack added to the reach of the shared-scene index (it only has to be conservative).
 _REACH_SLACK = 1e-9
@@ -54,8 +50,7 @@ class NavState:
     _max_active: int | None
     _fixed_scene: NavScene | None
     _checked: tuple[NavScene, Any] | None
-    _start_sampler: StartSampler | None
-    _start_stock: RowStock | None
+    _start_space: tuple[NavScene, FreeSpace] | None
     _step_len: float
     _q: NDArray[np.float64]
     _goal: NDArray[np.float64]
@@ -73,7 +68,7 @@ class NavState:
     _steps: NDArray[np.int64]
     _autoreset: NDArray[np.bool_]
     _rngs: list[np.random.Generator | None]
-    _stock: LayoutStock
+    _place: Placer | None
     _start0: NDArray[np.float64]
     _scenes: list[NavScene | None]
     _rel: Relative
@@ -140,12 +135,7 @@ class NavRows(NavState):
         self._alloc(self._slots(scene))
         self._index = self._lidar_index = None
         self._slots_of = None
-        # the rows leave the scenes they held: their generators continue from the last draw they used
-        self._stock.give_back(self._rngs)
-        if self._start_stock is not None:
-            self._start_stock.give_back(self._rngs)
-        self._start_stock = None
-        self._start_sampler = None
+        self._start_space = None
         self._pad = SENTINEL if self.version >= 1 else 0.0  # the centre of unused slots
         if scene is None:
             spec = self.config.random_scenes
@@ -200,15 +190,11 @@ class NavRows(NavState):
             self._checked = (scene, check_scene(scene, self.config, self.sensing_range, self.position_bound))
         return self._checked[1]
 
-    def _starts(self, scene: NavScene) -> RowStock:
-        """The stocked starts of ``scene`` (drawn clear of every zone and wall, the draws of ``sample_start``)."""
-        if self._start_sampler is None or self._start_sampler.scene is not scene:
-            if self._start_stock is not None:
-                self._start_stock.give_back(self._rngs)
-            self._start_sampler = StartSampler(scene, self._scene_arena(scene), self._fast)
-            self._start_stock = RowStock(self.num_envs, [(2,)], self._start_sampler.draw_counted, fast=self._fast)
-        assert self._start_stock is not None
-        return self._start_stock
+    def _free_space(self, scene: NavScene) -> FreeSpace:
+        """Where random starts of ``scene`` are drawn (clear of every zone and wall), built once per scene."""
+        if self._start_space is None or self._start_space[0] is not scene:
+            self._start_space = (scene, scene_free_space(scene, self._scene_arena(scene)))
+        return self._start_space[1]
 
     def _load_scene_row(self, i: int, scene: NavScene) -> None:
         arena = self._scene_arena(scene)
@@ -221,14 +207,14 @@ class NavRows(NavState):
         if scene.start is not None:
             self._q[i] = check_start(scene.start, scene, arena, "scene.start")
 
-    def _load_layouts(self, rows: NDArray[np.intp], lay: Layouts) -> None:
+    def _load_draws(self, rows: NDArray[np.intp], lay: SceneDraws) -> None:
         """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path; the
         arena and zones, the same for every random scene, are set by :meth:`_use_scene`)."""
         spec = self.config.random_scenes
         ob = self._ob
         m = spec.num_obstacles
         if m and self._fast is not None:
-            self._fast.load_layouts(rows, lay.cx, lay.cy, lay.radius, spec.robot_radius, *ob[:5], self._raw)
+            self._fast.load_scenes(rows, lay.cx, lay.cy, lay.radius, spec.robot_radius, *ob[:5], self._raw)
         elif m:
             inflated = lay.radius.T + spec.robot_radius
             ob.cx[:m, rows] = lay.cx.T
@@ -245,18 +231,18 @@ class NavRows(NavState):
         for i in rows.tolist():
             self._scenes[i] = None
 
-    def _row_layout(self, i: int) -> Layout:
+    def _row_draw(self, i: int) -> SceneDraws:
         """The random scene row ``i`` holds, read back from its tables."""
         m = self.config.random_scenes.num_obstacles
         ob = self._ob
-        centers = list(zip(ob.cx[:m, i].tolist(), ob.cy[:m, i].tolist()))
-        goal, start = self._goal[i].tolist(), self._start0[i].tolist()
-        return Layout(centers, self._raw[:m, i].tolist(), (goal[0], goal[1]), (start[0], start[1]))
+        one = slice(i, i + 1)
+        return SceneDraws(ob.cx[:m, one].T, ob.cy[:m, one].T, self._raw[:m, one].T, self._goal[one], self._start0[one])
 
     def _reset_rows(self, rows: NDArray[np.intp]) -> None:
         fixed = self._fixed_scene
         if fixed is None:
-            self._load_layouts(rows, self._stock.take(rows, self._rng))
+            rngs = [self._rng(i) for i in rows.tolist()]
+            self._load_draws(rows, draw_scenes(rngs, self.config.random_scenes, self._max_active, self._place))
         else:
             holding = []
             loaded = []
@@ -267,8 +253,8 @@ class NavRows(NavState):
                 else:
                     holding.append(i)
             if fixed.start is None and rows.size:  # a new random start for every row
-                (starts,) = self._starts(fixed).take(rows, self._rng)
-                self._q[rows] = starts
+                rngs = [self._rng(i) for i in rows.tolist()]
+                self._q[rows] = draw_free_points(rngs, self._free_space(fixed), f"scene {fixed.name!r}")
                 arena = self._scene_arena(fixed)
                 for i in loaded:  # a row new to the scene: its start is checked as a given one would be
                     check_start((float(self._q[i, 0]), float(self._q[i, 1])), fixed, arena)
@@ -319,7 +305,7 @@ class NavRows(NavState):
             raise RuntimeError("RantzerNavVectorEnv: call reset() first")
         scene = self._scenes[i]
         if scene is None:
-            scene = layout_scene(self._row_layout(i), self.config.random_scenes)
+            scene = self._row_draw(i).scene(0, self.config.random_scenes)
             self._scenes[i] = scene
         return scene
 
