@@ -372,7 +372,7 @@ def _goal_and_start(
         free = np.zeros(px.shape, dtype=bool)
         goal_at = np.full(todo.size, -1)
         hit = np.zeros(todo.size, dtype=bool)
-        for lo, hi in ((0, FIRST), (FIRST, POINTS)):  # the first few points usually hold both
+        for lo, hi in ((0, FIRST), (FIRST, 4 * FIRST), (4 * FIRST, POINTS)):  # the first few usually hold both
             p = np.flatnonzero(~hit)
             if p.size == 0:
                 break

@@ -15,9 +15,6 @@ import numpy as np
 import pytest
 
 from rantzer_envs.envs.nav import fast_kernels, vector_fast, vector_motion
-from rantzer_envs.envs.nav.config import RandomScenes
-from rantzer_envs.envs.nav.layout_stock import LayoutStock, padded_blocks, sample_layouts
-from rantzer_envs.envs.nav.sampler import BLOCK, sample_layout
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
 from rantzer_envs.envs.nav.spatial import ObstacleIndex, SlotCandidates
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
@@ -240,7 +237,7 @@ def test_unpickled_where_numba_is_missing_the_env_continues_on_numpy(monkeypatch
     monkeypatch.delattr(nav, "fast_kernels")
     monkeypatch.setitem(sys.modules, "rantzer_envs.envs.nav.fast_kernels", None)  # its import fails
     clone = pickle.loads(data)
-    assert clone.kernels == "numpy" and clone._fast is None and clone._stock.fast is None
+    assert clone.kernels == "numpy" and clone._fast is None
     rng = np.random.default_rng(5)
     for t in range(50):
         a = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
@@ -269,46 +266,12 @@ def test_without_numba_auto_is_numpy_and_numba_says_how_to_install(monkeypatch: 
     with pytest.raises(ValueError, match=r"kernels='numba': numba is not installed.*pip install rantzer_envs\[fast\]"):
         RantzerNavVectorEnv(2, version=1, kernels="numba")
     env = RantzerNavVectorEnv(2, version=1)
-    assert env.kernels == "numpy" and env._fast is None and env._stock.fast is None
+    assert env.kernels == "numpy" and env._fast is None
     env.reset(seed=0)
     env.step(np.zeros((2, 2), np.float32))
 
 
 # -- the compiled helpers against their numpy twins ----------------------------------------------------------------
-SPECS = [
-    RandomScenes(),
-    RandomScenes(num_obstacles=12, half_size=3.0, radius_range=(0.2, 0.9), narrow_gap_prob=0.6),
-    RandomScenes(robot_radius=0.2, min_start_goal=6.0),
-    RandomScenes(num_obstacles=0),
-]
-
-
-@pytest.mark.parametrize("spec", SPECS, ids=range(len(SPECS)))
-def test_compiled_scene_sampler_equals_the_numpy_one_and_sample_layout(spec: RandomScenes) -> None:
-    n = 300
-    u = padded_blocks(n)
-    for s in range(n):
-        u[s, :BLOCK] = np.random.default_rng(s).random(BLOCK)
-    a, ok_a = sample_layouts(u, spec)
-    b, ok_b = sample_layouts(u, spec, fast_kernels)
-    np.testing.assert_array_equal(ok_a, ok_b)
-    for x, y in zip(a, b):
-        np.testing.assert_array_equal(x[ok_a], y[ok_a])
-    assert ok_b.mean() > 0.5
-    stock = LayoutStock(spec, None, 8, batch=4, fast=fast_kernels)
-    rngs = [np.random.default_rng(100 + i) for i in range(8)]
-    twins = [np.random.default_rng(100 + i) for i in range(8)]
-    for _ in range(5):  # the stocked scenes are each row's successive sample_layout scenes
-        lay = stock.take(np.arange(8), rngs.__getitem__)
-        for i in range(8):
-            want = sample_layout(twins[i], spec)
-            np.testing.assert_array_equal(lay.cx[i], [c[0] for c in want.centers])
-            np.testing.assert_array_equal(lay.cy[i], [c[1] for c in want.centers])
-            np.testing.assert_array_equal(lay.radius[i], want.radii)
-            np.testing.assert_array_equal(lay.start[i], want.start)
-            np.testing.assert_array_equal(lay.goal[i], want.goal)
-
-
 def test_compiled_slot_update_equals_the_numpy_one() -> None:
     scene = lattice(9)
     index = ObstacleIndex(scene.centers, scene.inflated_radii, 1.0)

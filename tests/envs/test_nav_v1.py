@@ -13,7 +13,6 @@ from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rantzer_envs  # noqa: F401  (registers the ids)
-from rantzer_envs.envs.nav import row_stock
 from rantzer_envs.envs.nav.single import SCAN_LIMIT, RantzerNavEnv
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.scenes import NAV_PRESETS
@@ -320,11 +319,10 @@ def test_batched_rows_that_would_end_inside_stay_put_with_a_consistent_geometry(
     assert stayed > 0
 
 
-def test_switching_between_random_and_fixed_scenes_draws_as_single_envs(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Scenes and starts drawn ahead (small batches, so the passes run often) are given back at a switch:
-    every row keeps drawing what a single env seeded alike draws (random scenes, then random starts in a
-    fixed scene without a start, then random scenes again)."""
-    monkeypatch.setattr(row_stock, "BATCH", 4)
+def test_switching_between_random_and_fixed_scenes_draws_as_single_envs() -> None:
+    """Every row draws its episodes from its own generator with the one sampler, as a single env does:
+    across switches (random scenes, then random starts in a fixed scene without a start, then random scenes
+    again) the rows play what single envs seeded alike play."""
     scene = dataclasses.replace(nav_scene("gap-trap"), start=None)
     n = 20
     kwargs = {"max_episode_steps": 12}
