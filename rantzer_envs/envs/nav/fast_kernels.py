@@ -451,9 +451,9 @@ def update_slots(
 @_jit
 def load_scenes(
     rows: np.ndarray,
-    lay_cx: np.ndarray,
-    lay_cy: np.ndarray,
-    lay_radius: np.ndarray,
+    drawn_cx: np.ndarray,
+    drawn_cy: np.ndarray,
+    drawn_radius: np.ndarray,
     robot_radius: float,
     cx: np.ndarray,
     cy: np.ndarray,
@@ -464,14 +464,14 @@ def load_scenes(
 ) -> None:
     """``vector_rows._load_draws``'s obstacle slots: row ``rows[k]`` gets scene ``k``'s discs ``(k, M)``
     (centres, radii inflated by ``robot_radius``, their squares, the mask, the own radii) in slots ``:M``."""
-    m = lay_cx.shape[1]
+    m = drawn_cx.shape[1]
     for k in range(rows.shape[0]):
         b = rows[k]
         for j in range(m):
-            inflated = lay_radius[k, j] + robot_radius
-            cx[j, b] = lay_cx[k, j]
-            cy[j, b] = lay_cy[k, j]
+            inflated = drawn_radius[k, j] + robot_radius
+            cx[j, b] = drawn_cx[k, j]
+            cy[j, b] = drawn_cy[k, j]
             radius[j, b] = inflated
             r2[j, b] = inflated * inflated
             mask[j, b] = True
-            raw[j, b] = lay_radius[k, j]
+            raw[j, b] = drawn_radius[k, j]

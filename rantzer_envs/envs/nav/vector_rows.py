@@ -207,27 +207,27 @@ class NavRows(NavState):
         if scene.start is not None:
             self._q[i] = check_start(scene.start, scene, arena, "scene.start")
 
-    def _load_draws(self, rows: NDArray[np.intp], lay: SceneDraws) -> None:
+    def _load_draws(self, rows: NDArray[np.intp], drawn: SceneDraws) -> None:
         """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path; the
         arena and zones, the same for every random scene, are set by :meth:`_use_scene`)."""
         spec = self.config.random_scenes
         ob = self._ob
         m = spec.num_obstacles
         if m and self._fast is not None:
-            self._fast.load_scenes(rows, lay.cx, lay.cy, lay.radius, spec.robot_radius, *ob[:5], self._raw)
+            self._fast.load_scenes(rows, drawn.cx, drawn.cy, drawn.radius, spec.robot_radius, *ob[:5], self._raw)
         elif m:
-            inflated = lay.radius.T + spec.robot_radius
-            ob.cx[:m, rows] = lay.cx.T
-            ob.cy[:m, rows] = lay.cy.T
+            inflated = drawn.radius.T + spec.robot_radius
+            ob.cx[:m, rows] = drawn.cx.T
+            ob.cy[:m, rows] = drawn.cy.T
             ob.radius[:m, rows] = inflated
             ob.r2[:m, rows] = inflated * inflated
             ob.mask[:m, rows] = True
-            self._raw[:m, rows] = lay.radius.T
+            self._raw[:m, rows] = drawn.radius.T
         if m < ob.cx.shape[0]:
             self._clear_slots(m, rows)
-        self._goal[rows] = lay.goal
-        self._q[rows] = lay.start
-        self._start0[rows] = lay.start
+        self._goal[rows] = drawn.goal
+        self._q[rows] = drawn.start
+        self._start0[rows] = drawn.start
         for i in rows.tolist():
             self._scenes[i] = None
 
