@@ -1,8 +1,9 @@
 """The native batched RantzerNav: ``B`` robots stepped together in numpy (``gymnasium.vector.VectorEnv``).
 
 Same semantics as ``SyncVectorEnv`` over ``B`` single ``RantzerNav`` envs of the same version with the same
-seeds: env ``i`` is seeded with ``seed + i``, draws its random scenes from its own generator with the same
-sampler, and is auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). The step is the single
+seeds: env ``i`` is seeded with ``seed + i``, draws its episodes (random scenes, random starts) from its own
+generator with the one episode sampler (:mod:`rantzer_envs.scenes.sampling`, every resetting row in one
+pass), and is auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). The step is the single
 env's pipeline (:mod:`rantzer_envs.envs.nav.pipeline`) on arrays; only the collision backend differs: the
 exact circle sweep of :mod:`rantzer_envs.envs.nav.kernels` instead of pymunk (tested to agree).
 

@@ -4,8 +4,9 @@ Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class
 mode can run its step through the numba loops of :mod:`~rantzer_envs.envs.nav.fast_kernels` instead of the
 numpy kernels: the same rules in the same order (saturate, sweep, back-off, auto-reset, stay put, sensing,
 reward), the same results, on per-row slot tables (random scenes, small fixed scenes) and on the candidates of
-a shared index (a large fixed scene; regathered in compiled code too). The rows' random scenes and starts are
-then drawn ahead in compiled code as well (the same draws). The lidar mode and version 0 keep the numpy path.
+a shared index (a large fixed scene; regathered in compiled code too). The lidar mode and version 0 keep the
+numpy path. The episode sampler has its own compiled twin (:func:`~rantzer_envs.scenes.sampling.compiled_placer`,
+the same scenes), whatever the kernels.
 numba is optional (``pip install rantzer_envs[fast]``); without it ``"auto"`` picks numpy.
 """
 
