@@ -38,8 +38,8 @@ import gymnasium as gym
 import numpy as np
 
 import rantzer_envs  # noqa: F401  (registers the ids)
+from rantzer_envs.envs.nav.compiled import compiled_kernels
 from rantzer_envs.envs.nav.config import RandomScenes
-from rantzer_envs.envs.nav.vector_fast import compiled_kernels
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.sampling import draw_scenes
 

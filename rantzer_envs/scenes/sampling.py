@@ -284,16 +284,6 @@ def _greedy(px: FloatArray, py: FloatArray, c: Tries, ok: BoolArray, rule: Place
     return keep
 
 
-def compiled_placer() -> Placer | None:
-    """The compiled twin of :func:`place_discs` (:mod:`rantzer_envs.scenes.sampling_kernels`), or None when
-    numba cannot be imported."""
-    try:
-        from rantzer_envs.scenes.sampling_kernels import place_discs_compiled
-    except ImportError:
-        return None
-    return place_discs_compiled
-
-
 def draw_scenes(
     rngs: Sequence[np.random.Generator],
     spec: SceneSpec,
@@ -305,7 +295,7 @@ def draw_scenes(
 
     Scene ``i`` reads ``rngs[i]`` only: first a block of :func:`try_budget` tries, then blocks of
     :data:`POINTS` points for the goal and start (a scene that does not fit draws a new, larger block).
-    ``place``: :func:`place_discs` (default) or its compiled twin (:func:`compiled_placer`), the same scenes.
+    ``place``: :func:`place_discs` (default) or its compiled twin (``place_discs_compiled``), the same scenes.
     ``attempts``: draws of a scene before a ``ValueError``.
     """
     place = place_discs if place is None else place

@@ -81,7 +81,8 @@ def test_shipped_v0_checkpoint_benches_on_v0_as_before() -> None:
     # 0.00134 in the tables; torch's CPU kernels round the policy's outputs differently on other processors
     # (0.00133534 on one, 0.00133543 on another), so the figure holds to the tables' three digits
     assert paper["gap-trap"].min_clearance == pytest.approx(0.001335, rel=1e-3)
-    assert [r.steps for r in ppo if r.suite == "random"][:3] == [83, 63, 47]
+    # the random suite's seeded scenes are those of the episode sampler (rantzer_envs.scenes.sampling)
+    assert [r.steps for r in ppo if r.suite == "random"][:3] == [65, 98, 107]
     # paired: every policy ran the same seeds on the same scenes
     keys = {p: [(r.suite, r.episode, r.seed, r.scene) for r in mixed.episodes if r.policy == p] for p in policies}
     assert keys[PPO_SPEC] == keys["analytic:paper"]

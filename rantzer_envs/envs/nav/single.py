@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.compiled import compiled_placer
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
@@ -31,7 +32,7 @@ from rantzer_envs.envs.nav.spatial import ObstacleIndex
 from rantzer_envs.envs.world import World
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
-from rantzer_envs.scenes.sampling import SceneDraws, compiled_placer, draw_free_points, draw_scenes, scene_free_space
+from rantzer_envs.scenes.sampling import SceneDraws, draw_free_points, draw_scenes, scene_free_space
 
 ObsType = NDArray[np.float32]
 SceneSpec = str | Path | NavScene | None

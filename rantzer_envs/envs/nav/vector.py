@@ -27,6 +27,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.compiled import compiled_placer
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
@@ -45,7 +46,7 @@ from rantzer_envs.envs.nav.vector_fast import NavFastStep, compiled_kernels, res
 from rantzer_envs.envs.nav.vector_motion import StepParts
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
-from rantzer_envs.scenes.sampling import FreeSpace, compiled_placer
+from rantzer_envs.scenes.sampling import FreeSpace
 from rantzer_envs.validation import as_int, is_int
 
 

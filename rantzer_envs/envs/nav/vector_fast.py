@@ -5,7 +5,7 @@ mode can run its step through the numba loops of :mod:`~rantzer_envs.envs.nav.fa
 numpy kernels: the same rules in the same order (saturate, sweep, back-off, auto-reset, stay put, sensing,
 reward), the same results, on per-row slot tables (random scenes, small fixed scenes) and on the candidates of
 a shared index (a large fixed scene; regathered in compiled code too). The lidar mode and version 0 keep the
-numpy path. The episode sampler has its own compiled twin (:func:`~rantzer_envs.scenes.sampling.compiled_placer`,
+numpy path. The episode sampler has its own compiled twin (:func:`~rantzer_envs.envs.nav.compiled.compiled_placer`,
 the same scenes), whatever the kernels.
 numba is optional (``pip install rantzer_envs[fast]``); without it ``"auto"`` picks numpy.
 """
@@ -18,28 +18,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav.compiled import compiled_kernels, compiled_placer
 from rantzer_envs.envs.nav.kernels import _CANDIDATE_SLACK
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.sensing import sense_table_xy
 from rantzer_envs.envs.nav.vector_motion import NavMotion, StepParts
 from rantzer_envs.envs.world import CONTACT_SKIN
-from rantzer_envs.scenes.sampling import Placer, compiled_placer
+from rantzer_envs.scenes.sampling import Placer
 
 #: The values of the batched env's ``kernels`` argument.
 KERNELS = ("auto", "numba", "numpy")
-
-
-def compiled_kernels() -> ModuleType | None:
-    """:mod:`~rantzer_envs.envs.nav.fast_kernels`, or None when numba cannot be imported (the numpy path).
-
-    The one place the step's kernels are chosen; the episode sampler's compiled twin is
-    :func:`~rantzer_envs.scenes.sampling.compiled_placer` (the same scenes either way).
-    """
-    try:
-        from rantzer_envs.envs.nav import fast_kernels
-    except ImportError:
-        return None
-    return fast_kernels
 
 
 def resolve_kernels(kernels: object) -> str:
