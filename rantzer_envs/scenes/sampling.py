@@ -293,8 +293,9 @@ def draw_scenes(
 ) -> SceneDraws:
     """One random scene per generator (module docstring), ``(len(rngs), M)``.
 
-    Scene ``i`` reads ``rngs[i]`` only: first a block of :func:`try_budget` tries, then blocks of
-    :data:`POINTS` points for the goal and start (a scene that does not fit draws a new, larger block).
+    Scene ``i`` reads ``rngs[i]`` only: one block of :func:`try_budget` tries followed by the first
+    :data:`POINTS` points for the goal and start, then more points if needed (a scene that does not fit its
+    tries draws a new, larger block).
     ``place``: :func:`place_discs` (default) or its compiled twin (``place_discs_compiled``), the same scenes.
     ``attempts``: draws of a scene before a ``ValueError``.
     """
@@ -308,14 +309,16 @@ def draw_scenes(
         if todo.size == 0:
             return out
         t = try_budget(m, attempt) if m else 0
-        u = np.empty((todo.size, t, UNIFORMS_PER_TRY))
+        width = t * UNIFORMS_PER_TRY
+        u = np.empty((todo.size, width + 2 * POINTS))
         for j, i in enumerate(todo.tolist()):
-            rngs[i].random(out=u[j])
-        cx, cy, rad, kept = place(make_tries(u, spec), m, rule)
+            rngs[i].random(out=u[j])  # one call per row: its tries and its first points
+        cx, cy, rad, kept = place(make_tries(u[:, :width].reshape(-1, t, UNIFORMS_PER_TRY), spec), m, rule)
         full = np.flatnonzero(kept == m)
         r2 = rad[full] + spec.robot_radius
         r2 *= r2
-        ends, found = _goal_and_start([rngs[j] for j in todo[full].tolist()], cx[full], cy[full], r2, spec, box)
+        rows_rngs = [rngs[j] for j in todo[full].tolist()]
+        ends, found = _goal_and_start(rows_rngs, u[full, width:], cx[full], cy[full], r2, spec, box)
         done = full[found]
         rows = todo[done]
         out.cx[rows], out.cy[rows], out.radius[rows] = cx[done], cy[done], rad[done]
@@ -333,14 +336,16 @@ def draw_scenes(
 
 def _goal_and_start(
     rngs: list[np.random.Generator],
+    first: FloatArray,
     cx: FloatArray,
     cy: FloatArray,
     r2: FloatArray,
     spec: SceneSpec,
     box: tuple[float, float, float, float],
 ) -> tuple[FloatArray, BoolArray]:
-    """Goal and start of each scene ``(n, M)`` (squared inflated radii ``r2``) from its own generator: rounds of
-    :data:`POINTS` uniform points of ``box``; the goal is the first outside every zone, the start the next at
+    """Goal and start of each scene ``(n, M)`` (squared inflated radii ``r2``): rounds of :data:`POINTS` uniform
+    points of ``box``, the first round from ``first`` ``(n, 2 POINTS)``, the next ones from the scene's own
+    generator; the goal is the first outside every zone, the start the next at
     least ``min_start_goal`` from it. Returns ``(n, 2, 2)`` and which scenes found both in
     :data:`POINT_ROUNDS` rounds."""
     n = len(rngs)
@@ -350,19 +355,22 @@ def _goal_and_start(
     has_goal = np.zeros(n, dtype=bool)
     found = np.zeros(n, dtype=bool)
     todo = np.arange(n)
-    u = np.empty((n, 2 * POINTS))
+    u = np.array(first)
     lane = np.arange(POINTS)
-    for _ in range(POINT_ROUNDS):
+    m = cx.shape[1]
+    # small scenes test every point at once; large ones the first few points first (they usually hold both)
+    chunks = ((0, POINTS),) if m * POINTS <= 8192 else ((0, FIRST), (FIRST, 4 * FIRST), (4 * FIRST, POINTS))
+    for k in range(POINT_ROUNDS):
         if todo.size == 0:
             break
-        for j in todo.tolist():
+        for j in todo.tolist() if k else ():
             rngs[j].random(out=u[j])
         px = x0 + wx * u[todo, 0::2]  # (a, P)
         py = y0 + wy * u[todo, 1::2]
         free = np.zeros(px.shape, dtype=bool)
         goal_at = np.full(todo.size, -1)
         hit = np.zeros(todo.size, dtype=bool)
-        for lo, hi in ((0, FIRST), (FIRST, 4 * FIRST), (4 * FIRST, POINTS)):  # the first few usually hold both
+        for lo, hi in chunks:
             p = np.flatnonzero(~hit)
             if p.size == 0:
                 break

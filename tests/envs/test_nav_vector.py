@@ -100,7 +100,7 @@ def test_rows_play_the_episodes_the_sampler_draws_for_their_seeds() -> None:
         drawn = draw_scenes([np.random.default_rng(seed)], spec, native.config.max_obstacles)
         assert native.scene_at(i) == drawn.scene(0, spec)
     assert native.scene_at(0) == native.scene_at(2) != native.scene_at(1)
-    singles = [RantzerNavEnv(version=1, max_episode_steps=30) for _ in range(3)]
+    singles = [RantzerNavEnv(version=1) for _ in range(3)]
     for i, env in enumerate(singles):
         o, _ = env.reset(seed=0, options={"scene": native.scene_at(i)})  # the episode, given
         np.testing.assert_allclose(o, obs[i], rtol=0, atol=1e-12)

@@ -32,7 +32,7 @@ from rantzer_envs.envs.nav.spatial import ObstacleIndex
 from rantzer_envs.envs.world import World
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
-from rantzer_envs.scenes.sampling import SceneDraws, draw_free_points, draw_scenes, scene_free_space
+from rantzer_envs.scenes.sampling import FreeSpace, SceneDraws, draw_free_points, draw_scenes, scene_free_space
 
 ObsType = NDArray[np.float32]
 SceneSpec = str | Path | NavScene | None
@@ -41,7 +41,7 @@ TRAIL_LIMIT = 10_000
 #: Version 1: scenes with at most this many obstacles are scanned whole (cheaper than a spatial query);
 #: larger ones are queried through pymunk's spatial index, so the step cost does not grow with ``M``.
 SCAN_LIMIT = 32
-#: Version 1 scenes above :data:`SCAN_LIMIT` obstacles: the pymunk world holds only the obstacles within this
+#: Version 1 random scenes above :data:`SCAN_LIMIT` obstacles: the pymunk world holds only the obstacles within this
 #: many step lengths (and at least :data:`WINDOW_MIN`) of where it was built, and is rebuilt when the robot
 #: has moved half of that away; so a reset does not build thousands of shapes.
 WINDOW_STEPS = 4.0
@@ -236,15 +236,24 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         spec = self.config.random_scenes
         centers = np.stack((draw.cx[0], draw.cy[0]), axis=1)
         g = draw.goal[0].tolist()
-        self._load(centers, draw.radius[0], spec.robot_radius, spec.arena, (g[0], g[1]), spec.repulsion.d)
+        self._load(centers, draw.radius[0], spec.robot_radius, spec.arena, (g[0], g[1]), spec.repulsion.d, True)
         self._scene = None
         self._draw = draw
         if self._renderer is not None:
             self._renderer.set_scene(self.scene, self._arena)
 
     def _load(
-        self, centers: NDArray[np.float64], radii: NDArray[np.float64], rho: float, arena: Arena, goal: Any, d: float
+        self,
+        centers: NDArray[np.float64],
+        radii: NDArray[np.float64],
+        rho: float,
+        arena: Arena,
+        goal: Any,
+        d: float,
+        drawn: bool = False,
     ) -> None:
+        """Load a scene; ``drawn``: a random scene of this reset only (a large one is then indexed and built into
+        pymunk only near the robot; a fixed scene once, whole)."""
         self._arena = arena
         self._centers = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
         self._radii = np.asarray(radii, dtype=np.float64).reshape(-1)
@@ -259,8 +268,11 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             [(cx, cy, ri) for (cx, cy), ri in zip(self._centers.tolist(), inflated.tolist())] if self._scan else []
         )
         self._inflated = inflated
-        self._index: ObstacleIndex | None = None  # large scenes: the obstacles near `_index_at`, built on demand
+        # large drawn scenes: the obstacles near `_index_at`, indexed on demand; large fixed scenes: all, once
+        self._windowed = drawn and not self._scan
+        self._index = None if self._scan or drawn else ObstacleIndex(self._centers, inflated, self.sensing_range)
         self._index_at = (math.inf, math.inf)
+        self._free_space: FreeSpace | None = None  # where a fixed scene's random starts lie, built on demand
         self._lidar_index: ObstacleIndex | None = None
         self._rho = rho
         # the pymunk world: the whole scene (version 0: built now; version 1: when a step first needs it), or
@@ -283,7 +295,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         one step length from a point within half of that of it meets no other)."""
         if self._world is not None and self._world_at is None:
             return self._world
-        if self._scan:
+        if not self._windowed:
             self._world = World(self._centers, self._radii, self._rho, 1, self._arena)
             return self._world
         w = self._window
@@ -362,6 +374,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         3-4 us for a pymunk box query)."""
         if self._scan:
             return self._discs
+        if not self._windowed:
+            assert self._index is not None
+            return self._index.near_xy(x, y)
         w = self._window_index
         at = self._index_at
         if self._index is None or abs(x - at[0]) > 0.5 * w or abs(y - at[1]) > 0.5 * w:
@@ -469,8 +484,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             return check_start(requested, scene, self._arena, "options['start']")
         if scene.start is not None:
             return check_start(scene.start, scene, self._arena, "scene.start")
-        space = scene_free_space(scene, self._arena)
-        p = draw_free_points([self.np_random], space, f"scene {scene.name!r}")[0].tolist()
+        if self._free_space is None:
+            self._free_space = scene_free_space(scene, self._arena)
+        p = draw_free_points([self.np_random], self._free_space, f"scene {scene.name!r}")[0].tolist()
         return check_start((p[0], p[1]), scene, self._arena)
 
     def _action_xy(self, action: object) -> tuple[float, float]:
