@@ -11,13 +11,16 @@ from __future__ import annotations
 
 import json
 import sys
-
-import numpy as np
+from pathlib import Path
 
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.core.profile import RepulsiveProfile
-from rantzer_envs.scenes import NavScene, Obstacle, gap_trap, paper_fig1, paper_fig1_narrow, random_scene
+from rantzer_envs.scenes import NavScene, Obstacle, gap_trap, paper_fig1, paper_fig1_narrow
+from rantzer_envs.scenes.io import nav_scene_from_dict
 
+#: The random scenes of the reference (``random_scene`` of seeds 0-12, disjoint zones of seeds 11 and 4) as the
+#: preset drew them when the reference was captured.
+RANDOM_SCENES = Path(__file__).with_name("data") / "random_reference_scenes.json"
 TWO_DISCS = [(0.6, 0.5999, 2.0, 0.0), (0.6, 0.55, 2.0, 0.0), (0.6, 0.45, 2.0, 0.0), (1.0, 0.98, 2.5, 0.1)]
 
 
@@ -53,10 +56,9 @@ def scenes() -> dict[str, NavScene]:
     out["asym"] = asymmetric()
     for p in TWO_DISCS:
         out["two_discs" + repr(p)] = two_discs(*p)
-    for seed in range(13):
-        out[f"random{seed}"] = random_scene(np.random.default_rng(seed))
-    for seed in (11, 4):
-        out[f"disjoint{seed}"] = random_scene(np.random.default_rng(seed), disjoint_zones=True)
+    # the random scenes of the reference, as drawn when it was captured (the preset's sampler has changed since)
+    stored = json.loads(RANDOM_SCENES.read_text(encoding="utf-8"))
+    out.update({name: nav_scene_from_dict(data) for name, data in stored.items()})
     return out
 
 
