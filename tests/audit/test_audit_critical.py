@@ -10,6 +10,9 @@ from rantzer_envs.audit.spectrum import trap_spectrum
 from rantzer_envs.core import navigation as ncore
 from rantzer_envs.core.bounds import gain_bound_single
 from rantzer_envs.scenes import gap_trap, paper_fig1, paper_fig1_narrow, random_scene
+from tests.audit.reference_scenes import scenes
+
+REFERENCE_SCENES = scenes()
 
 
 def spurious(points) -> int:
@@ -83,8 +86,9 @@ def test_safe_gain_separates_trapped_from_safe(seed):
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", range(3, 13))
 def test_no_spurious_minimum_anywhere_above_the_safe_gain(seed):
-    """The critical-point search (complete by the Morse count) confirms sup T from above."""
-    scene = random_scene(np.random.default_rng(seed))
+    """The critical-point search (complete by the Morse count) confirms sup T from above (on the reference's
+    random scenes, each with a trap)."""
+    scene = REFERENCE_SCENES[f"random{seed}"]
     sup = trap_spectrum(scene).sup
     assert spurious(find_critical_points(scene, 0.999 * sup)) >= 1
     for factor in (1.01, 1.5, 4.0):
