@@ -1,8 +1,9 @@
 """The native batched RantzerNav: ``B`` robots stepped together in numpy (``gymnasium.vector.VectorEnv``).
 
 Same semantics as ``SyncVectorEnv`` over ``B`` single ``RantzerNav`` envs of the same version with the same
-seeds: env ``i`` is seeded with ``seed + i``, draws its random scenes from its own generator with the same
-sampler, and is auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). The step is the single
+seeds: env ``i`` is seeded with ``seed + i``, draws its episodes (random scenes, random starts) from its own
+generator with the one episode sampler (:mod:`rantzer_envs.scenes.sampling`, every resetting row in one
+pass), and is auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). The step is the single
 env's pipeline (:mod:`rantzer_envs.envs.nav.pipeline`) on arrays; only the collision backend differs: the
 exact circle sweep of :mod:`rantzer_envs.world.contact` instead of pymunk (tested to agree).
 
@@ -26,25 +27,24 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.compiled import compiled_placer
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.layout import make_layout
-from rantzer_envs.envs.nav.layout_stock import LayoutStock
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
-from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.scene_checks import (
     check_random_scenes,
     resolve_sensing,
     validate_scene_kwargs,
 )
 from rantzer_envs.envs.nav.single import SceneSpec
-from rantzer_envs.envs.nav.starts import StartSampler
 from rantzer_envs.envs.nav.v0_kernels import relative
 from rantzer_envs.envs.nav.vector_fast import NavFastStep, compiled_kernels, resolve_kernels
 from rantzer_envs.envs.nav.vector_motion import StepParts
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.scenes.sampling import FreeSpace
 from rantzer_envs.scenes.spatial import ObstacleIndex
 from rantzer_envs.validation import as_int, is_int
 from rantzer_envs.world.candidates import SlotCandidates
@@ -136,8 +136,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self.action_space = batch_space(self.single_action_space, num_envs)
         self._fixed_scene = fixed
         self._checked: tuple[NavScene, Any] | None = None
-        self._start_sampler: StartSampler | None = None
-        self._start_stock: RowStock | None = None  # the rows' next random starts in a fixed scene
+        self._start_space: tuple[NavScene, FreeSpace] | None = None  # where a fixed scene's random starts lie
         if fixed is not None:
             self._scene_arena(fixed)
         self._step_len = cfg.v_max * cfg.dt
@@ -152,8 +151,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self._slots_of: SlotCandidates | None = None  # the candidates of every row in the shared index
         self._d = np.zeros(n)
         self._rngs: list[np.random.Generator | None] = [None] * n
-        # version 1 random scenes: each row's next scene, drawn for many rows at once
-        self._stock = LayoutStock(cfg.random_scenes, self._max_active, n, fast=self._fast)
+        self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
         self._start0 = np.zeros((n, 2))  # the start of each row's random scene
         self._use_scene(fixed)
         self._dist = np.zeros(n)
@@ -234,10 +232,6 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         for i, row_seed in enumerate(seeds):
             if row_seed is not None:
                 self._rngs[i], _ = seeding.np_random(row_seed)
-        reseeded = [i for i, row_seed in enumerate(seeds) if row_seed is not None]
-        self._stock.forget(reseeded)
-        if self._start_stock is not None:
-            self._start_stock.forget(reseeded)
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"options={options!r}: must be a dict or None")

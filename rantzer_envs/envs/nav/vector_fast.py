@@ -4,8 +4,9 @@ Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class
 mode can run its step through the numba loops of :mod:`~rantzer_envs.envs.nav.fast_kernels` instead of the
 numpy kernels: the same rules in the same order (saturate, sweep, back-off, auto-reset, stay put, sensing,
 reward), the same results, on per-row slot tables (random scenes, small fixed scenes) and on the candidates of
-a shared index (a large fixed scene; regathered in compiled code too). The rows' random scenes and starts are
-then drawn ahead in compiled code as well (the same draws). The lidar mode and version 0 keep the numpy path.
+a shared index (a large fixed scene; regathered in compiled code too). The lidar mode and version 0 keep the
+numpy path. The episode sampler has its own compiled twin (:func:`~rantzer_envs.envs.nav.compiled.compiled_placer`,
+the same scenes), whatever the kernels.
 numba is optional (``pip install rantzer_envs[fast]``); without it ``"auto"`` picks numpy.
 """
 
@@ -17,9 +18,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav.compiled import compiled_kernels, compiled_placer
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
-from rantzer_envs.envs.nav.row_stock import compiled_kernels
 from rantzer_envs.envs.nav.vector_motion import NavMotion, StepParts
+from rantzer_envs.scenes.sampling import Placer
 from rantzer_envs.world.contact import _CANDIDATE_SLACK
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 from rantzer_envs.world.sensing import sense_table_xy
@@ -52,6 +54,7 @@ class NavFastStep(NavMotion):
 
     kernels: str  #: "numba" or "numpy": what the table-mode version 1 step runs on
     _fast: ModuleType | None
+    _place: Placer | None
 
     def _compiled_step_applies(self) -> bool:
         """Whether this step runs on the compiled kernels (numba chosen, version 1 in table mode)."""
@@ -208,7 +211,7 @@ class NavFastStep(NavMotion):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_fast"] = None  # a module: found again on unpickling
+        state["_fast"] = state["_place"] = None  # compiled code: found again on unpickling
         state.pop("_fast_scratch", None)
         return state
 
@@ -217,5 +220,6 @@ class NavFastStep(NavMotion):
         super().__setstate__(state)
         # where numba cannot be imported the env continues on numpy (the same results)
         self._fast = compiled_kernels() if self.kernels == "numba" else None
+        self._place = compiled_placer()  # the sampler's twin: the same scenes with or without it
         if self._fast is None:
             self.kernels = "numpy"
