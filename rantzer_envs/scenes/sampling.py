@@ -118,6 +118,12 @@ class SceneDraws(NamedTuple):
 
 #: ``place(tries, m, rule) -> (cx, cy, radius, kept)``: :func:`place_discs` or its compiled twin.
 Placer = Callable[["Tries", int, "PlacementRule"], tuple[FloatArray, FloatArray, FloatArray, IntArray]]
+#: ``search(first, cx, cy, r2, d, far, box) -> (ends, has_goal, found)``: the first round of the goal and start
+#: search, compiled (:mod:`rantzer_envs.scenes.sampling_kernels`); None: the numpy round.
+EndSearch = Callable[
+    [FloatArray, FloatArray, FloatArray, FloatArray, float, float, tuple[float, float, float, float]],
+    tuple[FloatArray, BoolArray, BoolArray],
+]
 
 
 class Tries(NamedTuple):
@@ -290,6 +296,7 @@ def draw_scenes(
     max_active: int | None = None,
     place: Placer | None = None,
     attempts: int = ATTEMPTS,
+    search: EndSearch | None = None,
 ) -> SceneDraws:
     """One random scene per generator (module docstring), ``(len(rngs), M)``.
 
@@ -297,7 +304,8 @@ def draw_scenes(
     :data:`POINTS` points for the goal and start, then more points if needed (a scene that does not fit its
     tries draws a new, larger block).
     ``place``: :func:`place_discs` (default) or its compiled twin (``place_discs_compiled``), the same scenes.
-    ``attempts``: draws of a scene before a ``ValueError``.
+    ``attempts``: draws of a scene before a ``ValueError``. ``search``: the compiled first round of the goal
+    and start search (``first_ends_compiled``), the same points.
     """
     place = place_discs if place is None else place
     n, m = len(rngs), spec.num_obstacles
@@ -318,7 +326,7 @@ def draw_scenes(
         r2 = rad[full] + spec.robot_radius
         r2 *= r2
         rows_rngs = [rngs[j] for j in todo[full].tolist()]
-        ends, found = _goal_and_start(rows_rngs, u[full, width:], cx[full], cy[full], r2, spec, box)
+        ends, found = _goal_and_start(rows_rngs, u[full, width:], cx[full], cy[full], r2, spec, box, search)
         done = full[found]
         rows = todo[done]
         out.cx[rows], out.cy[rows], out.radius[rows] = cx[done], cy[done], rad[done]
@@ -342,25 +350,32 @@ def _goal_and_start(
     r2: FloatArray,
     spec: SceneSpec,
     box: tuple[float, float, float, float],
+    search: EndSearch | None = None,
 ) -> tuple[FloatArray, BoolArray]:
     """Goal and start of each scene ``(n, M)`` (squared inflated radii ``r2``): rounds of :data:`POINTS` uniform
     points of ``box``, the first round from ``first`` ``(n, 2 POINTS)``, the next ones from the scene's own
     generator; the goal is the first outside every zone, the start the next at
     least ``min_start_goal`` from it. Returns ``(n, 2, 2)`` and which scenes found both in
-    :data:`POINT_ROUNDS` rounds."""
+    :data:`POINT_ROUNDS` rounds. ``search``: the first round compiled (the same points)."""
     n = len(rngs)
     x0, y0, wx, wy = box
     d, far = spec.repulsion.d, spec.min_start_goal
-    ends = np.zeros((n, 2, 2))
-    has_goal = np.zeros(n, dtype=bool)
-    found = np.zeros(n, dtype=bool)
-    todo = np.arange(n)
     u = np.array(first)
+    if search is None:
+        ends = np.zeros((n, 2, 2))
+        has_goal = np.zeros(n, dtype=bool)
+        found = np.zeros(n, dtype=bool)
+        todo = np.arange(n)
+        k0 = 0
+    else:
+        ends, has_goal, found = search(u, cx, cy, r2, d, far, box)
+        todo = np.flatnonzero(~found)
+        k0 = 1
     lane = np.arange(POINTS)
     m = cx.shape[1]
     # small scenes test every point at once; large ones the first few points first (they usually hold both)
     chunks = ((0, POINTS),) if m * POINTS <= 8192 else ((0, FIRST), (FIRST, 4 * FIRST), (4 * FIRST, POINTS))
-    for k in range(POINT_ROUNDS):
+    for k in range(k0, POINT_ROUNDS):
         if todo.size == 0:
             break
         for j in todo.tolist() if k else ():
@@ -453,33 +468,38 @@ class FreeSpace:
         blocked = np.asarray((ex * ex + ey * ey - r2 < self.d).any(axis=1), dtype=bool)
         return ~blocked
 
-    def points(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray]:
-        """The next :data:`POINTS` uniform points of ``rng`` in the box."""
-        u = rng.random(2 * POINTS)
-        return self.x0 + self.wx * u[0::2], self.y0 + self.wy * u[1::2]
-
-    def first(self, rng: np.random.Generator, rounds: int = POINT_ROUNDS) -> Point | None:
-        """The first free point of ``rng``'s points, tested :data:`FIRST` at a time (None after ``rounds``
-        rounds of :data:`POINTS` without one)."""
-        for _ in range(rounds):
-            px, py = self.points(rng)
-            for lo in range(0, POINTS, FIRST):
-                hit = np.flatnonzero(self.free(px[lo : lo + FIRST], py[lo : lo + FIRST]))
-                if hit.size:
-                    return (float(px[lo + hit[0]]), float(py[lo + hit[0]]))
-        return None
-
 
 def draw_free_points(rngs: Sequence[np.random.Generator], space: FreeSpace, what: str) -> FloatArray:
-    """One free point of ``space`` per generator, ``(len(rngs), 2)`` (a ``ValueError`` naming ``what`` when
-    :data:`POINT_ROUNDS` rounds find none)."""
+    """One free point of ``space`` per generator, ``(len(rngs), 2)``: the first free one of rounds of
+    :data:`POINTS` uniform points of the box read from that generator (one call per round), every row's round
+    tested at once, the first :data:`FIRST` points first. A ``ValueError`` naming ``what`` when
+    :data:`POINT_ROUNDS` rounds find none."""
     out = np.empty((len(rngs), 2))
-    for i, rng in enumerate(rngs):
-        p = space.first(rng)
-        if p is None:
-            box = ((space.x0, space.y0), (space.x0 + space.wx, space.y0 + space.wy))
-            raise ValueError(f"{what}: no start outside the repulsion zones could be drawn in the box {box}")
-        out[i] = p
+    todo = np.arange(len(rngs))
+    chunks = ((0, FIRST), (FIRST, 4 * FIRST), (4 * FIRST, POINTS))
+    for _ in range(POINT_ROUNDS):
+        if todo.size == 0:
+            return out
+        u = np.empty((todo.size, 2 * POINTS))
+        for j, i in enumerate(todo.tolist()):
+            rngs[i].random(out=u[j])
+        px = space.x0 + space.wx * u[:, 0::2]
+        py = space.y0 + space.wy * u[:, 1::2]
+        hit = np.zeros(todo.size, dtype=bool)
+        for lo, hi in chunks:
+            p = np.flatnonzero(~hit)
+            if p.size == 0:
+                break
+            free = space.free(px[p, lo:hi].ravel(), py[p, lo:hi].ravel()).reshape(p.size, hi - lo)
+            got = free.any(axis=1)
+            at = lo + np.argmax(free, axis=1)[got]
+            s = p[got]
+            out[todo[s], 0], out[todo[s], 1] = px[s, at], py[s, at]
+            hit[s] = True
+        todo = todo[~hit]
+    if todo.size:
+        box = ((space.x0, space.y0), (space.x0 + space.wx, space.y0 + space.wy))
+        raise ValueError(f"{what}: no start outside the repulsion zones could be drawn in the box {box}")
     return out
 
 

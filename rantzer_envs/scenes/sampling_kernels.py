@@ -190,3 +190,85 @@ def _place(
                 k += 1
             t += size
         kept[b] = k
+
+
+def first_ends_compiled(
+    first: NDArray[np.float64],
+    cx: NDArray[np.float64],
+    cy: NDArray[np.float64],
+    r2: NDArray[np.float64],
+    d: float,
+    far: float,
+    box: tuple[float, float, float, float],
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """The first round of the goal and start search of :func:`~rantzer_envs.scenes.sampling.draw_scenes`
+    (its points ``first`` ``(n, 2 POINTS)``), compiled: ``ends`` ``(n, 2, 2)``, which scenes found a goal and
+    which found both (the same floats as the numpy round: no ``fastmath``)."""
+    n = first.shape[0]
+    ends = np.zeros((n, 2, 2))
+    has_goal = np.zeros(n, dtype=np.bool_)
+    found = np.zeros(n, dtype=np.bool_)
+    x0, y0, wx, wy = box
+    search: Any = _first_ends  # a numba dispatcher (untyped for mypy)
+    search(
+        np.ascontiguousarray(first),
+        np.ascontiguousarray(cx),
+        np.ascontiguousarray(cy),
+        np.ascontiguousarray(r2),
+        d,
+        far,
+        x0,
+        y0,
+        wx,
+        wy,
+        ends,
+        has_goal,
+        found,
+    )
+    return ends, has_goal, found
+
+
+@_jit
+def _first_ends(
+    first: np.ndarray,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    r2: np.ndarray,
+    d: float,
+    far: float,
+    x0: float,
+    y0: float,
+    wx: float,
+    wy: float,
+    ends: np.ndarray,
+    has_goal: np.ndarray,
+    found: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    n, width = first.shape
+    m = cx.shape[1]
+    far2 = far * far
+    for i in range(n):
+        for j in range(width // 2):
+            px = x0 + wx * first[i, 2 * j]
+            py = y0 + wy * first[i, 2 * j + 1]
+            free = True
+            for o in range(m):
+                ex = px - cx[i, o]
+                ey = py - cy[i, o]
+                if ex * ex + ey * ey - r2[i, o] < d:
+                    free = False
+                    break
+            if not free:
+                continue
+            if not has_goal[i]:
+                ends[i, 0, 0] = px
+                ends[i, 0, 1] = py
+                has_goal[i] = True
+                continue
+            dx = px - ends[i, 0, 0]
+            dy = py - ends[i, 0, 1]
+            if dx * dx + dy * dy >= far2:
+                ends[i, 1, 0] = px
+                ends[i, 1, 1] = py
+                found[i] = True
+                break

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 
 import gymnasium as gym
@@ -11,7 +12,8 @@ from gymnasium.vector import AutoresetMode
 
 from rantzer_envs.envs.nav.single import RantzerNavEnv
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
-from rantzer_envs.scenes.sampling import draw_scenes
+from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.scenes.sampling import draw_free_points, draw_scenes, scene_free_space
 
 ENV_ID = "rantzer_envs:RantzerNav-v0"
 CASES = [
@@ -115,6 +117,40 @@ def test_rows_play_the_episodes_the_sampler_draws_for_their_seeds() -> None:
             np.testing.assert_allclose(ri, r[i], rtol=0, atol=1e-12)
         if term.any() or trunc.any():
             break
+
+
+@pytest.mark.parametrize(("version", "fixed"), [(0, False), (1, False), (1, True)])
+def test_a_rows_episodes_do_not_depend_on_when_or_with_whom_it_resets(version: int, fixed: bool) -> None:
+    """Row ``i``'s ``k``-th episode is the ``k``-th draw of :func:`draw_scenes` (or, in a fixed scene without a
+    start, of :func:`draw_free_points`) from its seed, whatever rows reset with it (the batched env draws
+    episodes ahead, for many rows at once)."""
+    seeds = [11, 12, 13, 14]
+    scene = dataclasses.replace(nav_scene("paper-fig1"), start=None) if fixed else None
+    env = RantzerNavVectorEnv(num_envs=4, version=version, scene=scene)
+    spec = env.config.random_scenes
+    expected = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        if scene is None:
+            expected.append([draw_scenes([rng], spec, env.config.max_obstacles).scene(0, spec) for _ in range(6)])
+        else:
+            space = scene_free_space(scene, scene.arena or env._scene_arena(scene))
+            expected.append([tuple(draw_free_points([rng], space, "x")[0]) for _ in range(6)])
+
+    def episode(i: int) -> object:
+        return env.scene_at(i) if scene is None else tuple(env.positions[i])
+
+    env.reset(seed=seeds)
+    played: list[list[object]] = [[episode(i)] for i in range(4)]
+    masks = [[1, 0, 0, 0], [1, 1, 0, 0], [0, 0, 1, 1], [1, 0, 0, 1], [0, 1, 1, 1], [0, 0, 0, 1], [1, 1, 1, 0]]
+    masks += [[0, 1, 0, 0], [0, 0, 1, 0], [1, 0, 1, 0]]
+    for mask in masks:
+        env.reset(options={"reset_mask": np.array(mask, dtype=bool)})
+        for i in np.flatnonzero(mask):
+            played[i].append(episode(int(i)))
+    for i in range(4):
+        assert played[i] == expected[i][: len(played[i])]
+        assert len(played[i]) >= 5
 
 
 def test_seeded_rollouts_are_deterministic_and_pickle() -> None:

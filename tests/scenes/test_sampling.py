@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.scenes import forest, sampling
 from rantzer_envs.scenes.sampling import MIN_GAP, WALL_MARGIN, draw_free_points, draw_scenes, scene_free_space
-from rantzer_envs.scenes.sampling_kernels import place_discs_compiled
+from rantzer_envs.scenes.sampling_kernels import first_ends_compiled, place_discs_compiled
 
 SPECS = [
     (RandomScenes(), 8),
@@ -23,6 +23,39 @@ SPECS = [
     (RandomScenes(num_obstacles=300, half_size=20.0), 8),
     (RandomScenes(num_obstacles=0), 8),
 ]
+
+
+@pytest.mark.parametrize(("spec", "max_active"), SPECS, ids=range(len(SPECS)))
+def test_the_compiled_goal_and_start_search_finds_the_numpy_points(spec: RandomScenes, max_active: int | None) -> None:
+    """``search=first_ends_compiled`` (the first round of the goal and start search compiled) draws the same
+    episodes, bit for bit, alone or among other rows, and so does a search whose first round finds nothing."""
+    seeds = list(range(30))
+    a = draw_scenes([np.random.default_rng(s) for s in seeds], spec, max_active, place_discs_compiled)
+    b = draw_scenes([np.random.default_rng(s) for s in seeds], spec, max_active, search=first_ends_compiled)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    one = draw_scenes([np.random.default_rng(seeds[5])], spec, max_active, search=first_ends_compiled)
+    for x, y in zip(a, one):
+        np.testing.assert_array_equal(x[5], y[0])
+    # every first point on a disc centre (inside its zone), half of them: later rounds read the generators
+    n = 6
+    cx, cy = np.tile(a.cx[:n, :1], (1, 1)), np.tile(a.cy[:n, :1], (1, 1))
+    r2 = (a.radius[:n, :1] + spec.robot_radius) ** 2
+    box = sampling.shrunk_box(spec.arena, WALL_MARGIN + spec.robot_radius)
+    first = np.random.default_rng(1).random((n, 2 * sampling.POINTS))
+    if spec.num_obstacles:
+        first[::2, 0::2] = (cx[::2] - box[0]) / box[2]
+        first[::2, 1::2] = (cy[::2] - box[1]) / box[3]
+        cx, cy = cx.copy(), cy.copy()
+    else:
+        cx, cy, r2 = np.zeros((n, 0)), np.zeros((n, 0)), np.zeros((n, 0))
+    runs = []
+    for search in (None, first_ends_compiled):
+        rngs = [np.random.default_rng(40 + i) for i in range(n)]
+        runs.append(sampling._goal_and_start(rngs, first, cx, cy, r2, spec, box, search))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert runs[0][1].all()
 
 
 def zone_degrees(centers: np.ndarray, zones: np.ndarray) -> np.ndarray:
@@ -168,3 +201,25 @@ def test_an_impossible_request_names_the_field() -> None:
     spec = RandomScenes(num_obstacles=400, half_size=5.0)
     with pytest.raises(ValueError, match=r"num_obstacles=400: could not place"):
         draw_scenes([np.random.default_rng(0)], spec, None, place_discs_compiled, attempts=2)
+
+
+def test_free_points_are_each_generators_first_free_point_whatever_rows_draw_with_it() -> None:
+    """Rows drawn together get what each draws alone: the first point of its own stream of uniform points of
+    the box (two uniforms each, :data:`POINTS` per round) outside every zone, checked one by one here."""
+    scene = forest()
+    assert scene.arena is not None
+    space = scene_free_space(scene, scene.arena)
+    seeds = list(range(25))
+    together = draw_free_points([np.random.default_rng(s) for s in seeds], space, "forest")
+    for i, seed in enumerate(seeds):
+        alone = draw_free_points([np.random.default_rng(seed)], space, "forest")
+        np.testing.assert_array_equal(alone[0], together[i])
+        rng = np.random.default_rng(seed)
+        first = None
+        while first is None:
+            u = rng.random(2 * sampling.POINTS)
+            for x, y in zip(space.x0 + space.wx * u[0::2], space.y0 + space.wy * u[1::2]):
+                if np.all(scene.betas(np.array([x, y])) >= scene.repulsion.d):
+                    first = (x, y)
+                    break
+        assert tuple(together[i]) == first

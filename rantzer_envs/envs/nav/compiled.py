@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from rantzer_envs.scenes.sampling import Placer
+from rantzer_envs.scenes.sampling import EndSearch, Placer
 
 
 def compiled_kernels() -> ModuleType | None:
@@ -25,3 +25,13 @@ def compiled_placer() -> Placer | None:
     except ImportError:
         return None
     return place_discs_compiled
+
+
+def compiled_search() -> EndSearch | None:
+    """The compiled first round of the episode sampler's goal and start search
+    (:func:`rantzer_envs.scenes.sampling_kernels.first_ends_compiled`), or None when numba cannot be imported."""
+    try:
+        from rantzer_envs.scenes.sampling_kernels import first_ends_compiled
+    except ImportError:
+        return None
+    return first_ends_compiled

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.compiled import compiled_placer
+from rantzer_envs.envs.nav.compiled import compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
@@ -208,6 +208,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._window = max(WINDOW_MIN, WINDOW_STEPS * cfg.v_max * cfg.dt)
         self._window_index = max(2.0 * self.sensing_range, INDEX_STEPS * cfg.v_max * cfg.dt)
         self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
+        self._search = compiled_search()
         self._scene: NavScene | None = None
         self._draw: SceneDraws | None = None
         self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
@@ -456,7 +457,11 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 self._set_scene(new)
             self._fixed_scene = new
         if self._fixed_scene is None:
-            self._set_draw(draw_scenes([self.np_random], self.config.random_scenes, self._max_active, self._place))
+            self._set_draw(
+                draw_scenes(
+                    [self.np_random], self.config.random_scenes, self._max_active, self._place, search=self._search
+                )
+            )
         start = self._start(options.get("start"))
         self._x, self._y = start
         obs, dist, clear, _ = self._sense(self._x, self._y)
@@ -561,12 +566,13 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         state = self.__dict__.copy()
         state["_world"] = None
         state["_renderer"] = None
-        state["_place"] = None  # compiled code: found again on unpickling
+        state["_place"] = state["_search"] = None  # compiled code: found again on unpickling
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._place = compiled_placer()
+        self._search = compiled_search()
         self._world_at = None  # rebuilt at the next step that sweeps
         if self.version == 0 and (self._scene is not None or self._draw is not None):
             self._world = World(self._centers, self._radii, self._rho, 1, self._arena)

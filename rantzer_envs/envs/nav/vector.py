@@ -27,7 +27,7 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.compiled import compiled_placer
+from rantzer_envs.envs.nav.compiled import compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
@@ -152,6 +152,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self._d = np.zeros(n)
         self._rngs: list[np.random.Generator | None] = [None] * n
         self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
+        self._search = compiled_search()
         self._start0 = np.zeros((n, 2))  # the start of each row's random scene
         self._use_scene(fixed)
         self._dist = np.zeros(n)
@@ -232,6 +233,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         for i, row_seed in enumerate(seeds):
             if row_seed is not None:
                 self._rngs[i], _ = seeding.np_random(row_seed)
+                self._stocked[i] = False  # its next episode is drawn from the new generator
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"options={options!r}: must be a dict or None")

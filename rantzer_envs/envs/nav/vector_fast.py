@@ -18,10 +18,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.nav.compiled import compiled_kernels, compiled_placer
+from rantzer_envs.envs.nav.compiled import compiled_kernels, compiled_placer, compiled_search
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.vector_motion import NavMotion, StepParts
-from rantzer_envs.scenes.sampling import Placer
+from rantzer_envs.scenes.sampling import EndSearch, Placer
 from rantzer_envs.world.contact import _CANDIDATE_SLACK
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 from rantzer_envs.world.sensing import sense_table_xy
@@ -55,6 +55,7 @@ class NavFastStep(NavMotion):
     kernels: str  #: "numba" or "numpy": what the table-mode version 1 step runs on
     _fast: ModuleType | None
     _place: Placer | None
+    _search: EndSearch | None
 
     def _compiled_step_applies(self) -> bool:
         """Whether this step runs on the compiled kernels (numba chosen, version 1 in table mode)."""
@@ -211,7 +212,7 @@ class NavFastStep(NavMotion):
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_fast"] = state["_place"] = None  # compiled code: found again on unpickling
+        state["_fast"] = state["_place"] = state["_search"] = None  # compiled code: found again on unpickling
         state.pop("_fast_scratch", None)
         return state
 
@@ -221,5 +222,6 @@ class NavFastStep(NavMotion):
         # where numba cannot be imported the env continues on numpy (the same results)
         self._fast = compiled_kernels() if self.kernels == "numba" else None
         self._place = compiled_placer()  # the sampler's twin: the same scenes with or without it
+        self._search = compiled_search()
         if self._fast is None:
             self.kernels = "numpy"

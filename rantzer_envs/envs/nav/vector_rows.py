@@ -5,12 +5,17 @@ of it). Random scenes and small fixed scenes keep per-row slot-major tables (eve
 scene); a fixed scene with more than :data:`~rantzer_envs.envs.nav.single.SCAN_LIMIT` obstacles, shared by
 every row, goes into one :class:`~rantzer_envs.scenes.spatial.ObstacleIndex`, whose per-row candidates
 (:class:`~rantzer_envs.world.candidates.SlotCandidates`) the step reads. Each row draws from its own
-generator, by the one episode sampler (:mod:`~rantzer_envs.scenes.sampling`, all resetting rows in one pass):
-row ``i`` plays the episodes drawn from its own generator, which a single env given them plays alike.
+generator, by the one episode sampler (:mod:`~rantzer_envs.scenes.sampling`): row ``i`` plays the episodes
+drawn from its own generator, which a single env given them plays alike. Each row holds its next random
+episode (or random start in a fixed scene) drawn ahead; when a resetting row has none, every row without one
+draws its next in one call (the sampler's fixed cost is paid once for many rows, not at every step). A row's
+``k``-th episode is still the ``k``-th draw of its own generator: it does not depend on when, or with how many
+others, the row resets.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from types import ModuleType
 from typing import Any
 
@@ -25,7 +30,15 @@ from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
 from rantzer_envs.envs.nav.v0_kernels import Obstacles, Relative
 from rantzer_envs.scenes.model import NavScene
-from rantzer_envs.scenes.sampling import FreeSpace, Placer, SceneDraws, draw_free_points, draw_scenes, scene_free_space
+from rantzer_envs.scenes.sampling import (
+    EndSearch,
+    FreeSpace,
+    Placer,
+    SceneDraws,
+    draw_free_points,
+    draw_scenes,
+    scene_free_space,
+)
 from rantzer_envs.scenes.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.world.candidates import SlotCandidates
 from rantzer_envs.world.contact import Discs, Geometry, geometry
@@ -71,6 +84,9 @@ class NavState:
     _autoreset: NDArray[np.bool_]
     _rngs: list[np.random.Generator | None]
     _place: Placer | None
+    _search: EndSearch | None
+    _stock: tuple[NDArray[np.float64], ...] | None
+    _stocked: NDArray[np.bool_]
     _start0: NDArray[np.float64]
     _scenes: list[NavScene | None]
     _rel: Relative
@@ -138,6 +154,8 @@ class NavRows(NavState):
         self._index = self._lidar_index = None
         self._slots_of = None
         self._start_space = None
+        self._stock = None
+        self._stocked = np.zeros(self.num_envs, dtype=bool)
         self._pad = SENTINEL if self.version >= 1 else 0.0  # the centre of unused slots
         if scene is None:
             spec = self.config.random_scenes
@@ -240,11 +258,41 @@ class NavRows(NavState):
         one = slice(i, i + 1)
         return SceneDraws(ob.cx[:m, one].T, ob.cy[:m, one].T, self._raw[:m, one].T, self._goal[one], self._start0[one])
 
+    def _take(
+        self, rows: NDArray[np.intp], draw: Callable[[list[np.random.Generator]], Sequence[NDArray[np.float64]]]
+    ) -> tuple[NDArray[np.float64], ...]:
+        """The next draw of each of ``rows`` (module docstring), from the rows' stock: when one of them has none,
+        every row without one draws its next first, in one call of ``draw`` (generators -> arrays ``(n, ...)``).
+        """
+        stocked = self._stocked
+        if not stocked[rows].all():
+            fill = np.flatnonzero(~stocked)
+            drawn = draw([self._rng(i) for i in fill.tolist()])
+            if self._stock is None:
+                self._stock = tuple(np.zeros((self.num_envs, *field.shape[1:])) for field in drawn)
+            for have, new in zip(self._stock, drawn):
+                have[fill] = new
+            stocked[fill] = True
+        assert self._stock is not None
+        stocked[rows] = False
+        return tuple(field[rows] for field in self._stock)
+
+    def _take_draws(self, rows: NDArray[np.intp]) -> SceneDraws:
+        """The next random episode of each of ``rows`` (:meth:`_take`)."""
+        spec = self.config.random_scenes
+        return SceneDraws._make(
+            self._take(rows, lambda rngs: draw_scenes(rngs, spec, self._max_active, self._place, search=self._search))
+        )
+
+    def _take_starts(self, rows: NDArray[np.intp], scene: NavScene) -> NDArray[np.float64]:
+        """The next random start in ``scene`` of each of ``rows`` (:meth:`_take`)."""
+        space = self._free_space(scene)
+        return self._take(rows, lambda rngs: (draw_free_points(rngs, space, f"scene {scene.name!r}"),))[0]
+
     def _reset_rows(self, rows: NDArray[np.intp]) -> None:
         fixed = self._fixed_scene
         if fixed is None:
-            rngs = [self._rng(i) for i in rows.tolist()]
-            self._load_draws(rows, draw_scenes(rngs, self.config.random_scenes, self._max_active, self._place))
+            self._load_draws(rows, self._take_draws(rows))
         else:
             holding = []
             loaded = []
@@ -255,8 +303,7 @@ class NavRows(NavState):
                 else:
                     holding.append(i)
             if fixed.start is None and rows.size:  # a new random start for every row
-                rngs = [self._rng(i) for i in rows.tolist()]
-                self._q[rows] = draw_free_points(rngs, self._free_space(fixed), f"scene {fixed.name!r}")
+                self._q[rows] = self._take_starts(rows, fixed)
                 arena = self._scene_arena(fixed)
                 for i in loaded:  # a row new to the scene: its start is checked as a given one would be
                     check_start((float(self._q[i, 0]), float(self._q[i, 1])), fixed, arena)
