@@ -469,11 +469,18 @@ class FreeSpace:
         return ~blocked
 
 
-def draw_free_points(rngs: Sequence[np.random.Generator], space: FreeSpace, what: str) -> FloatArray:
+#: ``first(space, px, py) -> index``: the first free point of each row ``(n, P)`` (-1: none), compiled.
+FreeSearch = Callable[["FreeSpace", FloatArray, FloatArray], IntArray]
+
+
+def draw_free_points(
+    rngs: Sequence[np.random.Generator], space: FreeSpace, what: str, search: FreeSearch | None = None
+) -> FloatArray:
     """One free point of ``space`` per generator, ``(len(rngs), 2)``: the first free one of rounds of
     :data:`POINTS` uniform points of the box read from that generator (one call per round), every row's round
     tested at once, the first :data:`FIRST` points first. A ``ValueError`` naming ``what`` when
-    :data:`POINT_ROUNDS` rounds find none."""
+    :data:`POINT_ROUNDS` rounds find none. ``search``: the test compiled (``first_free_compiled``), the same
+    points."""
     out = np.empty((len(rngs), 2))
     todo = np.arange(len(rngs))
     chunks = ((0, FIRST), (FIRST, 4 * FIRST), (4 * FIRST, POINTS))
@@ -486,7 +493,13 @@ def draw_free_points(rngs: Sequence[np.random.Generator], space: FreeSpace, what
         px = space.x0 + space.wx * u[:, 0::2]
         py = space.y0 + space.wy * u[:, 1::2]
         hit = np.zeros(todo.size, dtype=bool)
-        for lo, hi in chunks:
+        if search is not None:
+            first = search(space, px, py)
+            s = np.flatnonzero(first >= 0)
+            at = first[s]
+            out[todo[s], 0], out[todo[s], 1] = px[s, at], py[s, at]
+            hit[s] = True
+        for lo, hi in chunks if search is None else ():
             p = np.flatnonzero(~hit)
             if p.size == 0:
                 break

@@ -272,3 +272,59 @@ def _first_ends(
                 ends[i, 1, 1] = py
                 found[i] = True
                 break
+
+
+def first_free_compiled(space: Any, px: NDArray[np.float64], py: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The index of the first free point of each row of ``px, py`` ``(n, P)`` in the
+    :class:`~rantzer_envs.scenes.sampling.FreeSpace` ``space`` (-1: none), compiled: the decisions of
+    :meth:`~rantzer_envs.scenes.sampling.FreeSpace.free` (the same floats: no ``fastmath``)."""
+    out = np.full(px.shape[0], -1, dtype=np.int64)
+    search: Any = _first_free  # a numba dispatcher (untyped for mypy)
+    if space._table is None:
+        table = np.stack((space._cx, space._cy, space._r2))[None, :, :]  # one cell holding every disc
+        grid = (0.0, 0.0, 1.0, 0, 0, False)
+    else:
+        table = space._table
+        grid = (float(space.origin[0]), float(space.origin[1]), float(space.cell), int(space.nx), int(space.ny), True)
+    search(np.ascontiguousarray(px), np.ascontiguousarray(py), np.ascontiguousarray(table), *grid, space.d, out)
+    return out
+
+
+@_jit
+def _first_free(
+    px: np.ndarray,
+    py: np.ndarray,
+    table: np.ndarray,
+    ox: float,
+    oy: float,
+    cell: float,
+    nx: int,
+    ny: int,
+    gridded: bool,
+    d: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    n, points = px.shape
+    width = table.shape[2]
+    for i in range(n):
+        for j in range(points):
+            x = px[i, j]
+            y = py[i, j]
+            c = 0
+            if gridded:
+                fx = np.floor((x - ox) / cell) + 1
+                fy = np.floor((y - oy) / cell) + 1
+                if fx >= 0 and fx < nx and fy >= 0 and fy < ny:
+                    c = int(fx * ny + fy)
+                else:
+                    c = nx * ny
+            free = True
+            for k in range(width):
+                ex = x - table[c, 0, k]
+                ey = y - table[c, 1, k]
+                if ex * ex + ey * ey - table[c, 2, k] < d:
+                    free = False
+                    break
+            if free:
+                out[i] = j
+                break

@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.scenes import forest, sampling
 from rantzer_envs.scenes.sampling import MIN_GAP, WALL_MARGIN, draw_free_points, draw_scenes, scene_free_space
-from rantzer_envs.scenes.sampling_kernels import first_ends_compiled, place_discs_compiled
+from rantzer_envs.scenes.sampling_kernels import first_ends_compiled, first_free_compiled, place_discs_compiled
 
 SPECS = [
     (RandomScenes(), 8),
@@ -223,3 +223,18 @@ def test_free_points_are_each_generators_first_free_point_whatever_rows_draw_wit
                     first = (x, y)
                     break
         assert tuple(together[i]) == first
+
+
+@pytest.mark.parametrize("scene_name", ["forest", "paper-fig1"])
+def test_the_compiled_free_point_test_draws_the_numpy_points(scene_name: str) -> None:
+    """``search=first_free_compiled`` (gridded for the forest, every disc for a small scene): the same points."""
+    from rantzer_envs.scenes.presets import nav_scene
+
+    scene = nav_scene(scene_name)
+    assert scene.arena is not None
+    space = scene_free_space(scene, scene.arena)
+    assert (space._table is None) == (scene_name != "forest")
+    seeds = list(range(40))
+    a = draw_free_points([np.random.default_rng(s) for s in seeds], space, "x")
+    b = draw_free_points([np.random.default_rng(s) for s in seeds], space, "x", first_free_compiled)
+    np.testing.assert_array_equal(a, b)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from rantzer_envs.scenes.sampling import EndSearch, Placer
+from rantzer_envs.scenes.sampling import EndSearch, FreeSearch, Placer
 
 
 def compiled_kernels() -> ModuleType | None:
@@ -35,3 +35,13 @@ def compiled_search() -> EndSearch | None:
     except ImportError:
         return None
     return first_ends_compiled
+
+
+def compiled_free_search() -> FreeSearch | None:
+    """The compiled free-point test of :func:`~rantzer_envs.scenes.sampling.draw_free_points`
+    (:func:`rantzer_envs.scenes.sampling_kernels.first_free_compiled`), or None when numba cannot be imported."""
+    try:
+        from rantzer_envs.scenes.sampling_kernels import first_free_compiled
+    except ImportError:
+        return None
+    return first_free_compiled

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.compiled import compiled_placer, compiled_search
+from rantzer_envs.envs.nav.compiled import compiled_free_search, compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
@@ -494,7 +494,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             return check_start(scene.start, scene, self._arena, "scene.start")
         if self._free_space is None:
             self._free_space = scene_free_space(scene, self._arena)
-        p = draw_free_points([self.np_random], self._free_space, f"scene {scene.name!r}")[0].tolist()
+        p = draw_free_points([self.np_random], self._free_space, f"scene {scene.name!r}", compiled_free_search())[
+            0
+        ].tolist()
         return check_start((p[0], p[1]), scene, self._arena)
 
     def _action_xy(self, action: object) -> tuple[float, float]:

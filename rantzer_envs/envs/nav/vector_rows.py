@@ -23,6 +23,7 @@ import numpy as np
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav.compiled import compiled_free_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.layout import NavObservationLayout
@@ -287,7 +288,8 @@ class NavRows(NavState):
     def _take_starts(self, rows: NDArray[np.intp], scene: NavScene) -> NDArray[np.float64]:
         """The next random start in ``scene`` of each of ``rows`` (:meth:`_take`)."""
         space = self._free_space(scene)
-        return self._take(rows, lambda rngs: (draw_free_points(rngs, space, f"scene {scene.name!r}"),))[0]
+        name = f"scene {scene.name!r}"
+        return self._take(rows, lambda rngs: (draw_free_points(rngs, space, name, compiled_free_search()),))[0]
 
     def _reset_rows(self, rows: NDArray[np.intp]) -> None:
         fixed = self._fixed_scene
