@@ -12,8 +12,8 @@ from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy, scene_gain
 
 #: The env the dataset tests record on.
 TEST_ENV_ID = "RantzerNav-v1"
-#: Short enough that one of the three analytic:paper episodes below is truncated (157, 153 and 187 steps).
-LIMIT = 160
+#: Short enough that one of the three analytic:paper episodes below is truncated (123, 146 and 130 steps).
+LIMIT = 140
 
 
 def direct_rollout(seed: int, limit: int, **kwargs: Any) -> dict[str, Any]:

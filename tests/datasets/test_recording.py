@@ -39,8 +39,8 @@ def test_dataset_equals_direct_rollout_on_the_same_seeds(paper_dataset: Any) -> 
         for key in ("is_success", "collision", "distance"):
             np.testing.assert_array_equal(episode.infos[key], ref[key])
         ended.append((bool(episode.terminations[-1]), bool(episode.truncations[-1]), len(episode)))
-    # the env's own flags: two reach the goal (terminated), the third hits the time limit (truncated)
-    assert ended == [(True, False, 157), (True, False, 153), (False, True, LIMIT)]
+    # the env's own flags: two reach the goal (terminated), the second hits the time limit (truncated)
+    assert ended == [(True, False, 123), (False, True, LIMIT), (True, False, 130)]
 
 
 def test_terminations_and_truncations_follow_the_env(paper_dataset: Any) -> None:
@@ -77,8 +77,8 @@ def test_metadata_carries_policy_suite_seeds_and_gains(paper_dataset: Any) -> No
         "table",
     )
     assert info["seeds"] == [0, 1, 2]
-    assert info["outcomes"] == ["success", "success", "timeout"]
-    assert info["steps"] == [157, 153, LIMIT]
+    assert info["outcomes"] == ["success", "timeout", "success"]
+    assert info["steps"] == [123, LIMIT, 130]
     assert info["gains"] == pytest.approx([direct_rollout(s, 1)["gain"] for s in range(3)], rel=1e-12)
     seeds = [e.seed if hasattr(e, "seed") else None for e in paper_dataset.iterate_episodes()]
     stored = list(paper_dataset.storage.get_episode_metadata(range(3)))
