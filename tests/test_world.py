@@ -10,7 +10,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from rantzer_envs.envs.nav.v0_kernels import Obstacles, sweep_fraction
+from rantzer_envs.envs.nav.legacy_v0.kernels import sweep_fraction
+from rantzer_envs.envs.nav.vector_rows import Obstacles
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN, World
 
 ARENA = ((-5.0, -5.0), (5.0, 5.0))

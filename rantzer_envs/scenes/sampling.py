@@ -116,6 +116,17 @@ class SceneDraws(NamedTuple):
         )
 
 
+def scene_draws(scenes: Sequence[NavScene]) -> SceneDraws:
+    """The :class:`SceneDraws` of given scenes (each with a start and the same number of discs): what
+    :meth:`SceneDraws.scene` turns back into them."""
+    n = len(scenes)
+    m = len(scenes[0].obstacles) if n else 0
+    centers = np.array([s.centers for s in scenes], dtype=np.float64).reshape(n, m, 2)
+    radii = np.array([s.radii for s in scenes], dtype=np.float64).reshape(n, m)
+    ends = np.array([(s.goal, s.start) for s in scenes], dtype=np.float64).reshape(n, 2, 2)
+    return SceneDraws(centers[:, :, 0], centers[:, :, 1], radii, ends[:, 0], ends[:, 1])
+
+
 #: ``place(tries, m, rule) -> (cx, cy, radius, kept)``: :func:`place_discs` or its compiled twin.
 Placer = Callable[["Tries", int, "PlacementRule"], tuple[FloatArray, FloatArray, FloatArray, IntArray]]
 #: ``search(first, cx, cy, r2, d, far, box) -> (ends, has_goal, found)``: the first round of the goal and start

@@ -6,11 +6,7 @@ stores its actions (random ones, or the analytic policy's); the replay feeds the
 observation, reward, flag, numeric info term and robot position. Observations are ``float32`` roundings of
 ``float64`` quantities, so they are compared to 1e-12 or one ``float32`` spacing, whichever is larger.
 
-The random-scene cases were re-recorded when the episode sampler (:mod:`rantzer_envs.scenes.sampling`)
-replaced the earlier ones, so the seeds draw other scenes: before that, each single-env case replayed the old
-fixture exactly with the episodes the old sampler had drawn given to the env at each reset (the v0 dynamics
-did not change). Re-record (only when v0 is meant to change, or the sampler's draws do):
-``python tests/envs/test_nav_v0_fixture.py``.
+Re-record (only when v0 is meant to change, which it is not): ``python tests/envs/test_nav_v0_fixture.py``.
 """
 
 from __future__ import annotations

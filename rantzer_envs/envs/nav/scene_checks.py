@@ -6,6 +6,8 @@ Arena, sensing range, ``K`` (version 0: every obstacle; version 1: the overlap o
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -207,3 +209,40 @@ def check_random_scenes(config: NavConfig, sensing_range: float, position_bound:
             f"scene=None: random arenas of side {2.0 * spec.half_size:.6g} exceed the observation bound "
             f"{position_bound:.6g} fixed when the env was built; build the env with scene=None instead"
         )
+
+
+def check_episodes(
+    value: object,
+    rows: Any,
+    fixed: NavScene | None,
+    config: NavConfig,
+    arena_of: Callable[[NavScene], Arena],
+) -> list[NavScene]:
+    """``reset(options={"episodes": ...})`` of a batched env: one :class:`NavScene` with a start per reset row
+    (``rows``), each a scene of ``config.random_scenes`` (random scenes; checked by ``arena_of``, the env's
+    :func:`check_scene`) or the env's ``fixed`` scene with a start; returned as a list."""
+    if not isinstance(value, (list, tuple)) or len(value) != len(rows):
+        raise ValueError(
+            f"options['episodes']: must be a list of {len(rows)} scenes (one per reset row), got {value!r}"
+        )
+    spec = config.random_scenes
+    out: list[NavScene] = []
+    for k, scene in enumerate(value):
+        where = f"options['episodes'][{k}]"
+        if not isinstance(scene, NavScene) or scene.start is None:
+            raise ValueError(f"{where}: must be a NavScene with a start, got {scene!r}")
+        if fixed is not None:
+            if scene.with_start(fixed.start) != fixed:
+                raise ValueError(
+                    f"{where}: must be the env's scene {fixed.name!r} with a start (or reset with 'scene')"
+                )
+        else:
+            same = (len(scene.obstacles), scene.robot_radius, scene.arena, scene.repulsion)
+            if same != (spec.num_obstacles, spec.robot_radius, spec.arena, spec.repulsion):
+                raise ValueError(
+                    f"{where}: must be a scene of random_scenes ({spec.num_obstacles} obstacles, robot_radius="
+                    f"{spec.robot_radius}, arena={spec.arena}, its repulsion), got {scene.name!r}"
+                )
+            check_start(scene.start, scene, arena_of(scene), f"{where}.start")
+        out.append(scene)
+    return out

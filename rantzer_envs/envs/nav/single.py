@@ -29,6 +29,7 @@ from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.scenes.sampling import FreeSpace, SceneDraws, draw_free_points, draw_scenes, scene_free_space
 from rantzer_envs.scenes.spatial import ObstacleIndex
+from rantzer_envs.validation import is_int
 from rantzer_envs.world.lidar import lidar, ray_angles
 from rantzer_envs.world.pymunk_world import World
 from rantzer_envs.world.scalar import SCALAR
@@ -177,8 +178,18 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
 
+    def __new__(cls, *args: Any, **kwargs: Any) -> RantzerNavEnv:
+        """``version=0`` builds the frozen :class:`~rantzer_envs.envs.nav.legacy_v0.single.RantzerNavV0Env`."""
+        if cls is RantzerNavEnv and is_int(kwargs.get("version")) and kwargs["version"] == 0:
+            from rantzer_envs.envs.nav.legacy_v0.single import RantzerNavV0Env
+
+            return super().__new__(RantzerNavV0Env)
+        return super().__new__(cls)
+
     def __init__(self, scene: SceneSpec = None, render_mode: str | None = None, **kwargs: Any) -> None:
         self.config = NavConfig.from_kwargs(**kwargs)
+        if self.config.version != 1:
+            raise ValueError(f"version={self.config.version!r}: RantzerNavEnv builds version 1 (0 is the legacy env)")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}: must be None or one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
@@ -189,18 +200,16 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         cfg = self.config
         self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
         self.version = cfg.version
-        # version 1 random scenes: no point in more active zones than the table holds
-        self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
+        # random scenes: no point in more active zones than the table holds
+        self._max_active = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self.layout = make_layout(cfg)
         self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
-            self.position_bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
+            self.position_bound, self.sensing_range, self.lidar_range, local=True
         )
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._fixed_scene = fixed
         self._step_len = cfg.v_max * cfg.dt
-        self._s2 = self.sensing_range * self.sensing_range
         self._angles = ray_angles(cfg.num_rays)
-        self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
         self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self._count = 0
         self._gains = GainReporter(cfg.report_gains)
@@ -220,9 +229,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if fixed is not None:
             self._set_scene(fixed)
         self._x = self._y = 0.0
-        self._clear = -math.inf  # version 1: the clearance at the robot (-inf: unknown, always sweep)
+        self._clear = -math.inf  # the clearance at the robot (-inf: unknown, always sweep)
         # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
-        self._free_clearance = self._step_len + 1e-6 if cfg.version >= 1 else math.inf
+        self._free_clearance = self._step_len + 1e-6
         self._dist = 0.0
         self._pdist = 0.0  # the progress term's distance (straight-line or geodesic)
 
@@ -264,10 +273,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         inflated = self._radii + rho
         m = self._radii.size
         self._scan = m <= SCAN_LIMIT
-        if self.version == 0:
-            c, r = self._centers.tolist(), inflated.tolist()
-            self._obstacles = [(cx, cy, ri, ri * ri) for (cx, cy), ri in zip(c, r)]
-        # version 1: candidates (cx, cy, R) in id order (small scenes), else a uniform grid of them
+        # candidates (cx, cy, R) in id order (small scenes), else a uniform grid of them
         self._discs = (
             [(cx, cy, ri) for (cx, cy), ri in zip(self._centers.tolist(), inflated.tolist())] if self._scan else []
         )
@@ -279,10 +285,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._free_space: FreeSpace | None = None  # where a fixed scene's random starts lie, built on demand
         self._lidar_index: ObstacleIndex | None = None
         self._rho = rho
-        # the pymunk world: the whole scene (version 0: built now; version 1: when a step first needs it), or
-        # (version 1, large scenes) the obstacles near the robot, built when a step needs them
+        # the pymunk world: the whole scene, or (large drawn scenes) the obstacles near the robot, built when a
+        # step first needs it
         self._world_at = None
-        self._world = World(self._centers, self._radii, rho, 1, arena) if self.version == 0 else None
+        self._world = None
         self._gx, self._gy = goal
         self._d = d
         if self.config.progress_metric == "geodesic":
@@ -338,41 +344,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         return np.array([self._x, self._y])
 
     # -- sensing ---------------------------------------------------------------------------------------------
-    def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
-        """Observation, goal distance, clearance, and whether the disc at ``(x, y)`` overlaps anything."""
-        if self.version >= 1:
-            return self._sense_local(x, y)
-        (x0, y0), (x1, y1) = self._arena
-        clear = wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR)
-        inside = clear <= 0.0
-        gx = self._gx - x
-        gy = self._gy - y
-        s2 = self._s2
-        rows = []
-        sqrt = math.sqrt
-        for k, (cx, cy, r, r2) in enumerate(self._obstacles):
-            ox = cx - x
-            oy = cy - y
-            d2 = ox * ox + oy * oy
-            if d2 <= r2:
-                inside = True
-            c = sqrt(d2) - r
-            if c < clear:
-                clear = c
-            if d2 <= s2:
-                rows.append((d2, k, ox, oy, r))
-        if self.layout.mode == "table":
-            rows.sort()
-            obs = self.layout.encode_xy(gx, gy, [(ox, oy, r) for _, _, ox, oy, r in rows])
-        else:
-            assert self._world is not None
-            obs = self.layout.encode_xy(
-                gx, gy, lidar=self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
-            )
-        return obs, sqrt(gx * gx + gy * gy), clear, inside
-
     def _candidates(self, x: float, y: float) -> list[tuple[float, float, float]]:
-        """Version 1: the obstacles whose surface may lie within the sensing range of ``(x, y)``,
+        """The obstacles whose surface may lie within the sensing range of ``(x, y)``,
         ``(cx, cy, R)`` in id order: the whole scene when it is small, else the cell of a uniform grid
         (:class:`~rantzer_envs.scenes.spatial.ObstacleIndex`, the batched env's index; about 1 us against
         3-4 us for a pymunk box query)."""
@@ -391,8 +364,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             self._index_at = (x, y)
         return self._index.near_xy(x, y)
 
-    def _sense_local(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
-        """Version 1 sensing: the ``K`` nearest obstacles in range, the walls in range (or the lidar)."""
+    def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
+        """Observation, goal distance, clearance, and whether the disc at ``(x, y)`` overlaps anything: the ``K``
+        nearest obstacles in range, the walls in range (or the lidar)."""
         cands = self._candidates(x, y)
         gx = self._gx - x
         gy = self._gy - y
@@ -412,7 +386,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         return obs, math.sqrt(gx * gx + gy * gy), clear, clear <= 0.0
 
     def _lidar(self, x: float, y: float) -> NDArray[np.float64]:
-        """Version 1 lidar: the batched env's kernel on this one robot (rays stop at the obstacles' own radii)."""
+        """The lidar: the batched env's kernel on this one robot (rays stop at the obstacles' own radii)."""
         q = np.array([[x, y]])
         if self._scan:
             cx, cy, r = self._centers[None, :, 0], self._centers[None, :, 1], self._radii[None, :]
@@ -434,9 +408,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             "collision": collision,
             "distance": dist,
             "clearance": clear,
+            "num_sensed": self._count,
         }
-        if self.version >= 1:
-            info["num_sensed"] = self._count
         return info
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
@@ -520,7 +493,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         x, y = self._x, self._y
         collided = False
         frac = 1.0
-        # the collision backend: pymunk's swept query, unless (version 1) the clearance sensed at the last
+        # the collision backend: pymunk's swept query, unless the clearance sensed at the last
         # position already shows the motion free (no surface within the step length)
         if (dx != 0.0 or dy != 0.0) and self._clear <= self._free_clearance:
             alpha = self._sweep_world(x, y).sweep_static_xy(x, y, dx, dy)
@@ -578,6 +551,3 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._place = compiled_placer()
         self._search = compiled_search()
         self._world_at = None  # rebuilt at the next step that sweeps
-        if self.version == 0 and (self._scene is not None or self._draw is not None):
-            self._world = World(self._centers, self._radii, self._rho, 1, self._arena)
-            self._world.place_robot_xy(0, self._x, self._y)

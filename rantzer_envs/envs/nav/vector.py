@@ -34,12 +34,12 @@ from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.scene_checks import (
+    check_episodes,
     check_random_scenes,
     resolve_sensing,
     validate_scene_kwargs,
 )
 from rantzer_envs.envs.nav.single import SceneSpec
-from rantzer_envs.envs.nav.v0_kernels import relative
 from rantzer_envs.envs.nav.vector_fast import NavFastStep, compiled_kernels, resolve_kernels
 from rantzer_envs.envs.nav.vector_motion import StepParts
 from rantzer_envs.scenes.model import NavScene
@@ -50,6 +50,9 @@ from rantzer_envs.validation import as_int, is_int
 from rantzer_envs.world.candidates import SlotCandidates
 from rantzer_envs.world.contact import geometry
 from rantzer_envs.world.lidar import ray_angles
+
+#: The keys of the batched env's ``reset(options=...)``.
+RESET_KEYS = ("scene", "reset_mask", "episodes")
 
 
 class RantzerNavVectorEnv(NavFastStep, VectorEnv):
@@ -87,6 +90,14 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
 
     metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
 
+    def __new__(cls, *args: Any, **kwargs: Any) -> RantzerNavVectorEnv:
+        """``version=0`` builds the frozen :class:`~rantzer_envs.envs.nav.legacy_v0.vector.RantzerNavV0VectorEnv`."""
+        if cls is RantzerNavVectorEnv and is_int(kwargs.get("version")) and kwargs["version"] == 0:
+            from rantzer_envs.envs.nav.legacy_v0.vector import RantzerNavV0VectorEnv
+
+            return super().__new__(RantzerNavV0VectorEnv)
+        return super().__new__(cls)
+
     def __init__(
         self,
         num_envs: int,
@@ -102,24 +113,21 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: the batched env does not render; use a single env")
         self.config = cfg = NavConfig.from_kwargs(**kwargs)
-        if cfg.observation_mode != "table" and cfg.version == 0:
-            raise ValueError(
-                f"observation_mode={cfg.observation_mode!r}: the batched version 0 env supports 'table' only; "
-                "use version 1 (RantzerNav-v1) or SyncVectorEnv for lidar"
-            )
+        if cfg.version != 1:
+            raise ValueError(f"version={cfg.version!r}: RantzerNavVectorEnv builds version 1 (0 is the legacy env)")
         self.version = cfg.version
         chosen = resolve_kernels(kernels)
-        if cfg.version == 0 or cfg.observation_mode != "table":
+        if cfg.observation_mode != "table":
             if kernels == "numba":
                 raise ValueError(
-                    f"kernels='numba': the compiled step covers version 1 in table mode only (this env: version "
-                    f"{cfg.version}, observation_mode={cfg.observation_mode!r}); pass kernels='auto' or 'numpy'"
+                    "kernels='numba': the compiled step covers table observations only (this env: "
+                    f"observation_mode={cfg.observation_mode!r}); pass kernels='auto' or 'numpy'"
                 )
             chosen = "numpy"
         self.kernels = chosen
         self._fast = compiled_kernels() if chosen == "numba" else None
-        # version 1 random scenes: no point in more active zones than the table holds
-        self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
+        # random scenes: no point in more active zones than the table holds
+        self._max_active = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
@@ -129,7 +137,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
         self.layout = make_layout(cfg)
         self.single_observation_space = self.layout.observation_space(
-            self.position_bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
+            self.position_bound, self.sensing_range, self.lidar_range, local=True
         )
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -146,7 +154,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self._angles = ray_angles(cfg.num_rays)
         self._count = np.zeros(n, dtype=np.int64)
         self._gains = GainReporter(cfg.report_gains)
-        self._index: ObstacleIndex | None = None  # version 1, a large fixed scene: shared by every row
+        self._index: ObstacleIndex | None = None  # a large fixed scene: shared by every row
         self._lidar_index: ObstacleIndex | None = None
         self._slots_of: SlotCandidates | None = None  # the candidates of every row in the shared index
         self._d = np.zeros(n)
@@ -163,7 +171,6 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self._steps = np.zeros(n, dtype=np.int64)
         self._autoreset = np.zeros(n, dtype=bool)
         self._scenes: list[NavScene | None] = [None] * n
-        self._rel = relative(self._q, self._ob)
         self._started = False
 
     # -- infos -----------------------------------------------------------------------------------------------
@@ -176,9 +183,8 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         clear: NDArray[np.float64],
     ) -> dict[str, Any]:
         n = self.num_envs
-        local = self.version >= 1
         # every "_name" mask is all True: rows of one array (distinct objects, one allocation)
-        ones = iter(np.ones((len(REWARD_TERMS) + 5 + local, n), dtype=bool))
+        ones = iter(np.ones((len(REWARD_TERMS) + 6, n), dtype=bool))
         rt: dict[str, Any] = {}
         for name in REWARD_TERMS:
             rt[name] = terms[name]
@@ -194,7 +200,8 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
             "_distance": next(ones),
             "clearance": clear,
             "_clearance": next(ones),
-            **({"num_sensed": self._count.copy(), "_num_sensed": next(ones)} if local else {}),
+            "num_sensed": self._count.copy(),
+            "_num_sensed": next(ones),
         }
 
     def _add_gains(self, infos: dict[str, Any], rows: NDArray[np.intp]) -> dict[str, Any]:
@@ -237,11 +244,9 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"options={options!r}: must be a dict or None")
-        unknown = sorted(set(map(str, options)) - {"scene", "reset_mask"})
+        unknown = sorted(set(map(str, options)) - set(RESET_KEYS))
         if unknown:
-            raise ValueError(
-                f"options: unknown key(s) {unknown}; the batched env accepts only 'scene' and 'reset_mask'"
-            )
+            raise ValueError(f"options: unknown key(s) {unknown}; the batched env accepts only {list(RESET_KEYS)}")
         rows = np.arange(n)
         if "reset_mask" in options:
             mask = np.asarray(options["reset_mask"])
@@ -261,17 +266,16 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
             self._fixed_scene = new
             self._scenes = [None] * n
             self._use_scene(new)
-        self._reset_rows(rows)
+        given = None
+        if "episodes" in options:
+            given = check_episodes(options["episodes"], rows, self._fixed_scene, self.config, self._scene_arena)
+        self._reset_rows(rows, given)
         self._started = True
         self._autoreset[rows] = False
-        if self.version >= 1:
-            if self._slots_of is not None:
-                self._slots_of.update(self._q)
-            self._geo = geometry(self._q, self._discs)
-            s = self._sense_local(self._q)
-        else:
-            self._rel = relative(self._q, self._ob)
-            s = self._sense(self._q, self._rel)
+        if self._slots_of is not None:
+            self._slots_of.update(self._q)
+        self._geo = geometry(self._q, self._discs)
+        s = self._sense_local(self._q)
         self._dist = s.distance
         self._pdist = self._progress_distance(self._q, s.distance)
         zeros = {name: np.zeros(n) for name in REWARD_TERMS}
@@ -295,11 +299,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
         dx, dy = pipeline.displacement(ax, ay, self._step_len)
         delta = np.stack((dx, dy), axis=1)
-        q = self._q
-        if self.version >= 1:
-            new, collided, resetting, s = self._move_local(q, delta)
-        else:
-            new, collided, resetting, s = self._move_v0(q, delta)
+        new, collided, resetting, s = self._move_local(self._q, delta)
         keep = ~resetting
         collided &= keep
         success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)

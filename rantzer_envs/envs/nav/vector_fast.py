@@ -4,7 +4,7 @@ Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class
 mode can run its step through the numba loops of :mod:`~rantzer_envs.envs.nav.fast_kernels` instead of the
 numpy kernels: the same rules in the same order (saturate, sweep, back-off, auto-reset, stay put, sensing,
 reward), the same results, on per-row slot tables (random scenes, small fixed scenes) and on the candidates of
-a shared index (a large fixed scene; regathered in compiled code too). The lidar mode and version 0 keep the
+a shared index (a large fixed scene; regathered in compiled code too). The lidar mode keeps the
 numpy path. The episode sampler has its own compiled twin (:func:`~rantzer_envs.envs.nav.compiled.compiled_placer`,
 the same scenes), whatever the kernels.
 numba is optional (``pip install rantzer_envs[fast]``); without it ``"auto"`` picks numpy.
@@ -59,7 +59,7 @@ class NavFastStep(NavMotion):
 
     def _compiled_step_applies(self) -> bool:
         """Whether this step runs on the compiled kernels (numba chosen, version 1 in table mode)."""
-        return self._fast is not None and self.version >= 1 and self.layout.mode == "table"
+        return self._fast is not None and self.layout.mode == "table"
 
     def _step_compiled(self, actions: Any) -> StepParts:
         """``step`` on the compiled kernels: the numpy path's results (``vector.step``, ``_move_local``)."""

@@ -1,11 +1,11 @@
 """The step of the batched RantzerNav after the action: collision backend, auto-reset, sensing.
 
-Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class of it). Version 1 sweeps
+Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class of it). It sweeps
 each robot against its candidate discs with :func:`~rantzer_envs.world.contact.sweep_geometry` (the
 exact circle sweep, the batched twin of the single env's pymunk query), backs off from the contact, resets
 the rows that ended at the last step, then computes the geometry at the final positions once: the overlap
 test, the sensing (:func:`~rantzer_envs.world.sensing.sense_geometry`) and the next step's sweep read it.
-Version 0 keeps its own path (every slot sensed, centre-distance range).
+(``RantzerNav-v0`` has its own step: :mod:`rantzer_envs.envs.nav.legacy_v0.vector`.)
 """
 
 from __future__ import annotations
@@ -16,12 +16,19 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.v0_kernels import Obstacles, Relative, Sensed, overlaps, relative, sense, sweep_fraction
 from rantzer_envs.envs.nav.vector_rows import NavRows
-from rantzer_envs.world.contact import geometry, offsets, sweep_geometry, update_geometry
+from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
 from rantzer_envs.world.lidar import lidar
 from rantzer_envs.world.sensing import sense_geometry
 from rantzer_envs.world.walls import wall_clearance, wall_rows
+
+
+class Sensed(NamedTuple):
+    """What the robots sense at their positions."""
+
+    obs: NDArray[np.float32]  #: (B, D) observations
+    distance: NDArray[np.float64]  #: (B,) goal distance
+    clearance: NDArray[np.float64]  #: (B,) distance of each disc to the nearest surface
 
 
 class StepParts(NamedTuple):
@@ -44,39 +51,8 @@ class StepParts(NamedTuple):
 class NavMotion(NavRows):
     """Collision, auto-reset and sensing of the batched env (see the module docstring)."""
 
-    def _sense(self, q: NDArray[np.float64], rel: Relative) -> Sensed:
-        """What every robot senses at positions ``q`` ``(B, 2)`` (``rel``: the relative geometry there)."""
-        return sense(q, self._goal, self._ob, self.sensing_range, self.layout, rel)
-
-    def _collide(self, q: NDArray[np.float64], delta: NDArray[np.float64], ob: Obstacles, rel: Relative | None) -> Any:
-        """The collision backend: exact circle sweep; the new positions and the collided rows."""
-        return self._back_off(q, delta, sweep_fraction(q, delta, ob, rel))
-
-    def _move_v0(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
-        """Version 0: collide, stay put where the disc would overlap, auto-reset, sense every slot."""
-        ob = self._ob
-        rel0 = self._rel
-        new, collided = self._collide(q, delta, ob, rel0)
-        rel = relative(new, ob)
-        inside = overlaps(new, ob, rel)
-        if inside.any():  # never end inside: those rows stay put (as the single env does)
-            new[inside] = q[inside]
-            collided = collided | inside
-            for now, before in zip(rel, rel0):
-                now[:, inside] = before[:, inside]
-        resetting = self._autoreset
-        self._q = new
-        self._steps += 1
-        if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead
-            rows = np.flatnonzero(resetting)
-            self._reset_rows(rows)
-            for whole, part in zip(rel, offsets(new[rows], ob.cx[:, rows], ob.cy[:, rows])):
-                whole[:, rows] = part
-        self._rel = rel
-        return new, collided, resetting, self._sense(new, rel)
-
     def _move_local(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
-        """Version 1: collide against the candidates at ``q``, auto-reset, then find the geometry at the final
+        """Collide against the candidates at ``q``, auto-reset, then find the geometry at the final
         positions once (rows whose disc would end inside stay put), which the sensing and the next step's
         sweep share."""
         alpha = sweep_geometry(q, delta, self._geo, self._discs, self._inner_lo, self._inner_hi, self._sweep_floor)
@@ -124,7 +100,7 @@ class NavMotion(NavRows):
         return new, collided
 
     def _sense_local(self, q: NDArray[np.float64], wall: NDArray[np.float64] | None = None) -> Sensed:
-        """Version 1 sensing at ``q`` from the geometry there (``wall``: the wall clearance at ``q``): the K
+        """The sensing at ``q`` from the geometry there (``wall``: the wall clearance at ``q``): the K
         nearest in range, the walls in range (or the lidar)."""
         ob = self._ob
         n = q.shape[0]

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from types import ModuleType
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -29,7 +29,6 @@ from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
-from rantzer_envs.envs.nav.v0_kernels import Obstacles, Relative
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.sampling import (
     EndSearch,
@@ -38,6 +37,7 @@ from rantzer_envs.scenes.sampling import (
     SceneDraws,
     draw_free_points,
     draw_scenes,
+    scene_draws,
     scene_free_space,
 )
 from rantzer_envs.scenes.spatial import SENTINEL, ObstacleIndex
@@ -46,9 +46,26 @@ from rantzer_envs.world.contact import Discs, Geometry, geometry
 
 #: Relative slack added to the reach of the shared-scene index (it only has to be conservative).
 _REACH_SLACK = 1e-9
-#: Absolute slack of the version 1 sweep's candidate filter, relative to the largest coordinate or radius
+#: Absolute slack of the sweep's candidate filter, relative to the largest coordinate or radius
 #: (above the rounding of the surface distances it reads).
 _SWEEP_FLOOR = 1e-9
+
+
+class Obstacles(NamedTuple):
+    """Slot-major obstacle table of ``B`` envs.
+
+    Centres ``cx, cy``, inflated radii ``radius`` and their squares ``r2``, used ``mask``, all ``(M, B)``;
+    arena corners ``lo, hi`` ``(B, 2)``; robot radius ``rho`` ``(B,)``.
+    """
+
+    cx: NDArray[np.float64]
+    cy: NDArray[np.float64]
+    radius: NDArray[np.float64]
+    r2: NDArray[np.float64]
+    mask: NDArray[np.bool_]
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+    rho: NDArray[np.float64]
 
 
 class NavState:
@@ -90,7 +107,6 @@ class NavState:
     _stocked: NDArray[np.bool_]
     _start0: NDArray[np.float64]
     _scenes: list[NavScene | None]
-    _rel: Relative
     _started: bool
     _ob: Obstacles
     _raw: NDArray[np.float64]
@@ -108,14 +124,12 @@ class NavRows(NavState):
 
     # -- obstacle storage ------------------------------------------------------------------------------------
     def _slots(self, scene: NavScene | None) -> int:
-        """Obstacle slots per row: ``K`` (version 0), the scene's ``M`` (version 1; 0 for a shared index)."""
-        if self.version == 0:
-            return self.config.max_obstacles
+        """Obstacle slots per row: the scene's ``M`` (0 for a shared index)."""
         m = self.config.random_scenes.num_obstacles if scene is None else len(scene.obstacles)
         return 0 if scene is not None and m > SCAN_LIMIT else m
 
     def _alloc(self, k: int) -> None:
-        """Slot-major obstacle table (see v0_kernels.py): row k of every array is obstacle slot k."""
+        """Slot-major obstacle table (:class:`Obstacles`): row k of every array is obstacle slot k."""
         n = self.num_envs
         self._ob = Obstacles(
             cx=np.zeros((k, n)),
@@ -129,8 +143,8 @@ class NavRows(NavState):
         )
         self._inner_lo = np.zeros((n, 2))
         self._inner_hi = np.ones((n, 2))
-        self._raw = np.zeros((k, n))  # version 1 lidar: the obstacles' own radii
-        # version 1: the candidate discs (the per-row slots, or gathered from the index) and their geometry
+        self._raw = np.zeros((k, n))  # the lidar's obstacles: their own radii
+        # the candidate discs (the per-row slots, or gathered from the index) and their geometry
         self._discs = Discs(self._ob.cx, self._ob.cy, self._ob.radius, self._ob.r2)
         self._geo = geometry(self._q, self._discs)
 
@@ -157,7 +171,7 @@ class NavRows(NavState):
         self._start_space = None
         self._stock = None
         self._stocked = np.zeros(self.num_envs, dtype=bool)
-        self._pad = SENTINEL if self.version >= 1 else 0.0  # the centre of unused slots
+        self._pad = SENTINEL  # the centre of unused slots
         if scene is None:
             spec = self.config.random_scenes
             extent = max(map(abs, (*spec.arena[0], *spec.arena[1]))) + spec.radius_range[1] + spec.robot_radius
@@ -167,7 +181,7 @@ class NavRows(NavState):
         else:
             extent = float(np.max(np.abs(scene.centers), initial=0.0) + np.max(scene.inflated_radii, initial=0.0))
         self._sweep_floor = _SWEEP_FLOOR * (1.0 + extent)
-        if self.version >= 1 and scene is not None and len(scene.obstacles) > SCAN_LIMIT:
+        if scene is not None and len(scene.obstacles) > SCAN_LIMIT:
             reach = max(self.sensing_range, self._step_len) * (1.0 + _REACH_SLACK)
             self._index = ObstacleIndex(scene.centers, scene.inflated_radii, reach)
             self._slots_of = SlotCandidates(self._index, self.num_envs)
@@ -291,10 +305,23 @@ class NavRows(NavState):
         name = f"scene {scene.name!r}"
         return self._take(rows, lambda rngs: (draw_free_points(rngs, space, name, compiled_free_search()),))[0]
 
-    def _reset_rows(self, rows: NDArray[np.intp]) -> None:
+    def _reset_rows(self, rows: NDArray[np.intp], given: list[NavScene] | None = None) -> None:
+        """Start the next episode of ``rows``: drawn from each row's generator, or (``given``, one scene with a
+        start per row of ``rows``, checked by :func:`~rantzer_envs.envs.nav.scene_checks.check_episodes`) the
+        episodes given; the rows' stocked draws are kept for their next episodes."""
         fixed = self._fixed_scene
-        if fixed is None:
+        if fixed is None and given is not None:
+            self._load_draws(rows, scene_draws(given))
+            for i, scene in zip(rows.tolist(), given):
+                self._scenes[i] = scene
+        elif fixed is None:
             self._load_draws(rows, self._take_draws(rows))
+        elif given is not None:
+            for i in rows.tolist():
+                if self._scenes[i] is not fixed:
+                    self._load_scene_row(i, fixed)
+            arena = self._scene_arena(fixed)
+            self._q[rows] = [check_start(s.start, fixed, arena, "options['episodes']") for s in given]
         else:
             holding = []
             loaded = []

@@ -1,4 +1,4 @@
-"""Version 0 batched kernels (frozen): the dense obstacle table of ``RantzerNav-v0`` and its swept contact.
+"""RantzerNav-v0's batched kernels (frozen): the dense obstacle table of ``RantzerNav-v0`` and its swept contact.
 
 Every obstacle of the scene is in the table (``M <= K``), sensed when its **centre** is within the sensing
 range. Obstacle arrays are **slot-major**, shape ``(M, B)`` (``M`` slots, ``B`` envs; ``mask`` marks the used
@@ -14,29 +14,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.envs.nav.vector_motion import Sensed
+from rantzer_envs.envs.nav.vector_rows import Obstacles
 from rantzer_envs.world.contact import _CANDIDATE_FLOOR, _CANDIDATE_SLACK, disc_contacts, offsets, wall_contacts
 from rantzer_envs.world.row_sort import nearest_first
 from rantzer_envs.world.walls import wall_clearance
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
-
-
-class Obstacles(NamedTuple):
-    """Slot-major obstacle table of ``B`` envs.
-
-    Centres ``cx, cy``, inflated radii ``radius`` and their squares ``r2``, used ``mask``, all ``(M, B)``;
-    arena corners ``lo, hi`` ``(B, 2)``; robot radius ``rho`` ``(B,)``.
-    """
-
-    cx: FloatArray
-    cy: FloatArray
-    radius: FloatArray
-    r2: FloatArray
-    mask: BoolArray
-    lo: FloatArray
-    hi: FloatArray
-    rho: FloatArray
 
 
 class Relative(NamedTuple):
@@ -110,14 +95,6 @@ def clearance(q: FloatArray, obstacles: Obstacles) -> FloatArray:
     wall = wall_clearance(x, y, ob.lo[:, 0], ob.lo[:, 1], ob.hi[:, 0], ob.hi[:, 1], ob.rho, np)
     surface = np.where(ob.mask, np.sqrt(offsets(q, ob.cx, ob.cy)[2]) - ob.radius, np.inf)
     return np.minimum(wall, surface.min(axis=0, initial=np.inf))
-
-
-class Sensed(NamedTuple):
-    """What the robots sense at their positions."""
-
-    obs: NDArray[np.float32]  #: (B, 2 + 4K) observations
-    distance: FloatArray  #: (B,) goal distance
-    clearance: FloatArray  #: (B,) distance of each disc to the nearest surface
 
 
 def sense(

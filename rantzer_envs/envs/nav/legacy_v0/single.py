@@ -1,0 +1,267 @@
+"""RantzerNav-v0, the single env (frozen): every obstacle in the table, sensed by centre distance, no walls.
+
+``RantzerNavEnv(version=0)`` and ``gymnasium.make("RantzerNav-v0")`` build :class:`RantzerNavV0Env`. It keeps the
+first release's observations, rewards, flags and its own random draws (:mod:`.sampler`), pinned by
+``tests/envs/fixtures/nav_v0_rollouts.npz``; the step pipeline (:mod:`rantzer_envs.envs.nav.pipeline`), the
+pymunk sweep, the layout and the scene checks are the shared ones. Its documentation is
+:class:`~rantzer_envs.envs.nav.single.RantzerNavEnv`'s (the ``RantzerNav-v0`` paragraphs).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any, SupportsFloat
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.config import NavConfig
+from rantzer_envs.envs.nav.gains import GainReporter
+from rantzer_envs.envs.nav.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.layout import make_layout
+from rantzer_envs.envs.nav.legacy_v0.sampler import Layout, layout_scene, sample_layout, sample_start
+from rantzer_envs.envs.nav.scene_checks import (
+    Arena,
+    check_random_scenes,
+    check_scene,
+    check_start,
+    resolve_sensing,
+    validate_scene_kwargs,
+)
+from rantzer_envs.envs.nav.single import RESET_OPTIONS, TRAIL_LIMIT, ObsType, RantzerNavEnv, SceneSpec
+from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.world.lidar import ray_angles
+from rantzer_envs.world.pymunk_world import World
+from rantzer_envs.world.scalar import SCALAR
+from rantzer_envs.world.walls import wall_clearance
+
+
+def v0_config(kwargs: dict[str, Any]) -> NavConfig:
+    """The config of a version 0 env (``version`` must be absent or 0)."""
+    if kwargs.get("version", 0) != 0:
+        raise ValueError(f"version={kwargs['version']!r}: the legacy env is version 0; use RantzerNavEnv for 1")
+    return NavConfig.from_kwargs(**{**kwargs, "version": 0})
+
+
+class RantzerNavV0Env(RantzerNavEnv):
+    """``RantzerNav-v0`` (see the module docstring and :class:`~rantzer_envs.envs.nav.single.RantzerNavEnv`)."""
+
+    def __init__(self, scene: SceneSpec = None, render_mode: str | None = None, **kwargs: Any) -> None:
+        self.config = cfg = v0_config(kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r}: must be None or one of {self.metadata['render_modes']}")
+        self.render_mode = render_mode
+        self.metadata = {**type(self).metadata, "render_fps": max(1, round(1.0 / cfg.dt))}
+        fixed = None if scene is None else nav_scene(scene)
+        validate_scene_kwargs(cfg, fixed)
+        self.sensing_range, self.position_bound = resolve_sensing(cfg, fixed)
+        self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
+        self.version = 0
+        self.layout = make_layout(cfg)
+        self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
+            self.position_bound, self.sensing_range, self.lidar_range, local=False
+        )
+        self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
+        self._fixed_scene = fixed
+        self._step_len = cfg.v_max * cfg.dt
+        self._s2 = self.sensing_range * self.sensing_range
+        self._angles = ray_angles(cfg.num_rays)
+        self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
+        self._gains = GainReporter(cfg.report_gains)
+        self._renderer: Any = None
+        self._world: World | None = None
+        self._world_spec: tuple[Any, Any, float, Arena] | None = None
+        self._scene: NavScene | None = None
+        self._layout: Layout | None = None
+        self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
+        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
+        self._geo_grid: GeodesicGrid | None = None
+        self._geo_field: NDArray[np.float64] | None = None
+        if fixed is not None:
+            self._set_scene(fixed)
+        self._x = self._y = 0.0
+        self._dist = 0.0
+        self._pdist = 0.0
+
+    # -- scene -----------------------------------------------------------------------------------------------
+    def _set_scene(self, scene: NavScene) -> None:
+        arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
+        self._load_v0(
+            scene.centers.tolist(), scene.radii.tolist(), scene.robot_radius, arena, scene.goal, scene.repulsion.d
+        )
+        self._scene = scene
+        self._layout = None
+        if self._renderer is not None:
+            self._renderer.set_scene(scene, self._arena)
+
+    def _set_layout(self, layout: Layout) -> None:
+        spec = self.config.random_scenes
+        self._load_v0(layout.centers, layout.radii, spec.robot_radius, spec.arena, layout.goal, spec.repulsion.d)
+        self._scene = None
+        self._layout = layout
+        if self._renderer is not None:
+            self._renderer.set_scene(self.scene, self._arena)
+
+    def _load_v0(self, centers: list, radii: list, rho: float, arena: Arena, goal: Any, d: float) -> None:
+        self._arena = arena
+        self._world_spec = (centers, radii, rho, arena)
+        self._world = World(centers, radii, rho, 1, arena)
+        self._obstacles = [(cx, cy, r + rho, (r + rho) * (r + rho)) for (cx, cy), r in zip(centers, radii)]
+        self._gx, self._gy = goal
+        self._rho = rho
+        self._d = d
+        if self.config.progress_metric == "geodesic":
+            grid = self._geo_grid
+            if grid is None or grid.arena != arena:
+                grid = self._geo_grid = GeodesicGrid(
+                    arena, self.config.geodesic_resolution, self.config.geodesic_clearance
+                )
+            inflated = [r + rho for r in radii]
+            self._geo_field = grid.field(np.asarray(centers, dtype=np.float64).reshape(-1, 2), inflated, goal)
+
+    @property
+    def scene(self) -> NavScene | None:
+        """The current scene (None before the first reset of an env with random scenes)."""
+        if self._scene is None and self._layout is not None:
+            self._scene = layout_scene(self._layout, self.config.random_scenes)
+        return self._scene
+
+    # -- sensing ---------------------------------------------------------------------------------------------
+    def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
+        """Observation, goal distance, clearance, and whether the disc at ``(x, y)`` overlaps anything."""
+        (x0, y0), (x1, y1) = self._arena
+        clear = wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR)
+        inside = clear <= 0.0
+        gx = self._gx - x
+        gy = self._gy - y
+        s2 = self._s2
+        rows = []
+        sqrt = math.sqrt
+        for k, (cx, cy, r, r2) in enumerate(self._obstacles):
+            ox = cx - x
+            oy = cy - y
+            d2 = ox * ox + oy * oy
+            if d2 <= r2:
+                inside = True
+            c = sqrt(d2) - r
+            if c < clear:
+                clear = c
+            if d2 <= s2:
+                rows.append((d2, k, ox, oy, r))
+        if self.layout.mode == "table":
+            rows.sort()
+            obs = self.layout.encode_xy(gx, gy, [(ox, oy, r) for _, _, ox, oy, r in rows])
+        else:
+            assert self._world is not None
+            obs = self.layout.encode_xy(
+                gx, gy, lidar=self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
+            )
+        return obs, sqrt(gx * gx + gy * gy), clear, inside
+
+    def _info(self, terms: dict[str, float], success: bool, collision: bool, dist: float, clear: float) -> dict:
+        return {
+            "reward_terms": terms,
+            "is_success": success,
+            "collision": collision,
+            "distance": dist,
+            "clearance": clear,
+        }
+
+    # -- gymnasium API ---------------------------------------------------------------------------------------
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[ObsType, dict[str, Any]]:
+        gym.Env.reset(self, seed=seed)
+        options = {} if options is None else options
+        if not isinstance(options, dict):
+            raise ValueError(f"options={options!r}: must be a dict or None")
+        unknown = sorted(set(map(str, options)) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"options: unknown key(s) {unknown}; allowed keys are {list(RESET_OPTIONS)}")
+        if "scene" in options:
+            spec = options["scene"]
+            new = None if spec is None else nav_scene(spec)
+            if new is None:
+                check_random_scenes(self.config, self.sensing_range, self.position_bound)
+            else:
+                self._set_scene(new)
+            self._fixed_scene = new
+        if self._fixed_scene is None:
+            self._set_layout(sample_layout(self.np_random, self.config.random_scenes))
+        start = self._start(options.get("start"))
+        self._x, self._y = start
+        obs, dist, clear, _ = self._sense(self._x, self._y)
+        self._dist = dist
+        self._pdist = self._progress_distance(self._x, self._y, dist)
+        self._trail.clear()
+        self._trail.append(start)
+        zero = {"progress": 0.0, "time": 0.0, "goal": 0.0, "collision": 0.0}
+        if self.render_mode == "human":
+            self.render()
+        info = self._info(zero, False, False, dist, clear)
+        if self._gains:
+            scene = self.scene
+            assert scene is not None
+            info["gains"] = self._gains.gains(scene, fixed=self._layout is None)
+        return obs, info
+
+    def _start(self, requested: object) -> tuple[float, float]:
+        """``options["start"]``, else the scene's start, else a random free start (all checked)."""
+        if requested is None and self._layout is not None:
+            return self._layout.start
+        scene = self.scene
+        assert scene is not None
+        if requested is not None:
+            return check_start(requested, scene, self._arena, "options['start']")
+        if scene.start is not None:
+            return check_start(scene.start, scene, self._arena, "scene.start")
+        return check_start(sample_start(self.np_random, scene, self._arena), scene, self._arena)
+
+    def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
+        if self._world is None:
+            raise RuntimeError("RantzerNav: call reset() before step()")
+        ax, ay = pipeline.saturate(*self._action_xy(action), SCALAR)
+        dx, dy = pipeline.displacement(ax, ay, self._step_len)
+        x, y = self._x, self._y
+        collided = False
+        frac = 1.0
+        if dx != 0.0 or dy != 0.0:  # pymunk's swept query at every step
+            alpha = self._world.sweep_static_xy(x, y, dx, dy)
+            if alpha < 1.0:
+                collided = True
+                frac = pipeline.back_off(alpha, dx, dy, SCALAR)
+        nx = x + frac * dx
+        ny = y + frac * dy
+        obs, dist, clear, inside = self._sense(nx, ny)
+        if inside:  # pymunk's query is not exact for grazing or tiny motions: never end inside, stay put
+            nx, ny, collided = x, y, True
+            obs, dist, clear, _ = self._sense(nx, ny)
+        self._x, self._y = nx, ny
+        success, terminated = pipeline.outcome(dist, self.config.goal_tolerance, collided)
+        pdist = self._progress_distance(nx, ny, dist)
+        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
+        reward = pipeline.total_reward(terms)
+        self._dist = dist
+        self._pdist = pdist
+        if self.render_mode is not None:
+            self._trail.append((nx, ny))
+            if self.render_mode == "human":
+                self.render()
+        return obs, reward, terminated, False, self._info(terms, success, collided, dist, clear)
+
+    # -- pickling: the pymunk world and the renderer are rebuilt ---------------------------------------------
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_world"] = None
+        state["_renderer"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        if self._world_spec is not None:
+            self._world = World(*self._world_spec[:3], 1, self._world_spec[3])
+            self._world.place_robot_xy(0, self._x, self._y)
