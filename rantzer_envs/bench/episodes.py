@@ -89,14 +89,14 @@ class SuiteContext:
         return tuple(sorted({**dict(self.env_args), **dict(extra)}.items()))
 
     def draw_env(self, extra: EnvArgs = (), version: int | None = None) -> Any:
-        """The run's single ``RantzerNavEnv`` with ``env_args`` (and a suite's ``extra`` arguments over them) at
-        ``version`` (None: ``env_version``), made on first use.
+        """The run's single ``RantzerNavEnv`` with ``env_args`` (and a suite's ``extra`` arguments over them),
+        made on first use: version 1, whose seeded reset draws with the one episode sampler
+        (:mod:`rantzer_envs.scenes.sampling`), whatever ``version`` (kept for the callers) or ``env_version``.
 
-        Both versions draw the same scene and start from a seed (``tests/bench/test_bench_versions.py``), so
-        the episodes it draws are those of every policy, whatever version it runs on. A suite whose scenes
-        only ``RantzerNav-v1`` takes (``dense``) draws on version 1.
+        The episodes it draws are those of every policy, whatever version it runs on: each engine is given
+        them (:class:`~rantzer_envs.bench.rollout.NavSim`; ``tests/bench/test_bench_versions.py``).
         """
-        key = (tuple(extra), self.env_version if version is None else version)
+        key = (tuple(extra), 1)
         if key not in self._draw_envs:
             from rantzer_envs.envs.nav.single import RantzerNavEnv
 

@@ -135,8 +135,9 @@ def _column(value: Any, rows: int, dtype: Any = np.float64) -> np.ndarray:
 class NavSim:
     """Navigation episodes that share an ``env_scene``: the rows of one batched env (``batched``), or one
     episode at a time in a single env built with that scene (so it senses what a batched row does: the sensing
-    range and observation bound of a fixed scene are that scene's). Row ``b`` is reset with its episode's
-    seed, so it holds the scene and start a single env has after ``reset(seed=...)``."""
+    range and observation bound of a fixed scene are that scene's). Every engine plays the episode it is
+    given: row ``b`` is reset with its episode's seed and its scene and start (``options={"episodes": ...}``,
+    a single env ``options={"scene": ...}``), so a policy on either version plays the suite's episodes."""
 
     def __init__(self, episodes: Sequence[Episode], env_args: EnvArgs, batched: bool) -> None:
         from rantzer_envs.envs.nav.single import RantzerNavEnv
@@ -159,9 +160,10 @@ class NavSim:
     def reset(self, episodes: Sequence[Episode]) -> Start:
         """``(obs (B, D), positions (B, 1, 2), clearance (B,), distance (B,))`` of the episodes' starts."""
         if self.batched:
-            obs, info = self.env.reset(seed=[e.seed for e in episodes])
+            given = {"episodes": [e.scene for e in episodes]}
+            obs, info = self.env.reset(seed=[e.seed for e in episodes], options=given)
         else:
-            obs, info = self.env.reset(seed=episodes[0].seed, options={"scene": episodes[0].env_scene})
+            obs, info = self.env.reset(seed=episodes[0].seed, options={"scene": episodes[0].scene})
         n = self.rows
         return Start(obs.reshape(n, -1), self._positions(), _column(info["clearance"], n), _column(info["distance"], n))
 

@@ -11,7 +11,7 @@ import pytest
 
 from rantzer_envs.bench import BenchConfig, run
 from rantzer_envs.bench.plan import build_plan
-from rantzer_envs.bench.rollout import Job, NavSim, RunSettings, run_job
+from rantzer_envs.bench.rollout import Job, NavSim, RunSettings, _check_starts
 from rantzer_envs.bench.specs import parse_policy
 from rantzer_envs.envs.nav.single import RantzerNavEnv
 
@@ -127,24 +127,36 @@ def test_bad_or_contradicting_metadata_is_an_error(tmp_path: Path, meta: str, ne
         build_plan(BenchConfig(suites=["paper"], policies=[f"sb3:PPO:{zip_path}"]))
 
 
-def test_both_versions_draw_the_same_scenes_and_starts() -> None:
-    """The pairing of policies on different versions: the suite's episodes do not depend on the version."""
+def test_both_versions_play_the_episodes_of_the_one_sampler() -> None:
+    """The pairing of policies on different versions: the suite's episodes do not depend on the version (drawn by
+    the one episode sampler), and every engine plays the episode it is given, though RantzerNav-v0's own seeded
+    resets keep their first draws."""
     config = BenchConfig(suites=["paper", "random"], episodes=20, policies=["zero"])
-    assert build_plan(config).suites == build_plan(dataclasses.replace(config, env_version=0)).suites
-    envs = [RantzerNavEnv(version=0), RantzerNavEnv(version=1)]
-    for seed in range(1_000_000, 1_000_020):
-        for env in envs:
-            env.reset(seed=seed)
-        assert envs[0].scene == envs[1].scene and np.array_equal(envs[0].position, envs[1].position)
+    plan = build_plan(config)
+    assert plan.suites == build_plan(dataclasses.replace(config, env_version=0)).suites
+    v0, v1 = RantzerNavEnv(version=0), RantzerNavEnv(version=1)
+    differ = 0
+    for episode in plan.suites["random"]:
+        v1.reset(seed=episode.seed)
+        assert v1.scene == episode.scene  # the suite's episode is v1's seeded draw
+        v0.reset(seed=episode.seed)
+        differ += v0.scene != episode.scene
+        v0.reset(seed=episode.seed, options={"scene": episode.scene})  # given: played as drawn
+        assert v0.scene == episode.scene and np.array_equal(v0.position, episode.scene.start)
+    assert differ == 20  # v0's own draws are its first sampler's
 
 
-def test_an_episode_that_does_not_start_at_its_suite_start_is_refused() -> None:
+def test_an_episode_is_played_from_its_start_and_a_row_elsewhere_is_refused() -> None:
     plan = build_plan(BenchConfig(suites=["paper"], policies=["zero"]))
     episode = plan.suites["paper"][0]
     x, y = episode.scene.start  # type: ignore[union-attr, misc]
-    # the suite says one start, the env is given another (env_scene keeps the original start)
+    # the suite says another start than the env's scene (env_scene keeps the original start): it is played
     moved = dataclasses.replace(episode, scene=episode.scene.with_start((x + 1e-3, y)))  # type: ignore[union-attr]
     for batched in (True, False):
         job = Job(parse_policy("zero"), (moved,), plan.settings, batched=batched, env_version=1)
-        with pytest.raises(RuntimeError, match="not at the suite's"):
-            run_job(job)
+        sim = NavSim([moved], job.episode_env_args(moved), batched)
+        start = sim.reset([moved])
+        np.testing.assert_array_equal(start.positions[0, 0], (x + 1e-3, y))
+        _check_starts(job, [moved], start)
+        with pytest.raises(RuntimeError, match="not at the suite's"):  # a row that did not play it
+            _check_starts(job, [episode], start)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
+from rantzer_envs.envs.nav.legacy_v0.sampler import layout_scene, sample_layout
 from rantzer_envs.envs.nav.single import RantzerNavEnv
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.scenes.presets import nav_scene
@@ -50,10 +51,8 @@ def test_make_vec_builds_the_native_env_with_declared_autoreset() -> None:
 @pytest.mark.parametrize("kwargs", CASES)
 def test_same_trajectories_as_sync_vector_env(kwargs: dict) -> None:
     sync, native = pair(8, **kwargs)
-    # seed 12 for the dense small-robot case: at 11 its drawn scenes end too few episodes in 600 steps
-    seed = 12 if kwargs == CASES[4] else 11
-    o1, i1 = sync.reset(seed=seed)
-    o2, i2 = native.reset(seed=seed)
+    o1, i1 = sync.reset(seed=11)
+    o2, i2 = native.reset(seed=11)
     np.testing.assert_array_equal(o1, o2)
     assert i1.keys() == i2.keys()
     rng = np.random.default_rng(1)
@@ -119,11 +118,22 @@ def test_rows_play_the_episodes_the_sampler_draws_for_their_seeds() -> None:
             break
 
 
+def test_v0_rows_see_the_scenes_of_v0_single_envs_seeded_alike() -> None:
+    """RantzerNav-v0 keeps its rule: row ``i`` seeded ``seed + i`` holds the scene of a v0 single env seeded so."""
+    native = RantzerNavVectorEnv(num_envs=3, version=0)
+    native.reset(seed=[5, 9, 5])
+    for i, seed in enumerate([5, 9, 5]):
+        single = RantzerNavEnv(version=0)
+        single.reset(seed=seed)
+        assert native.scene_at(i) == single.scene
+    assert native.scene_at(0) == native.scene_at(2) != native.scene_at(1)
+
+
 @pytest.mark.parametrize(("version", "fixed"), [(0, False), (1, False), (1, True)])
 def test_a_rows_episodes_do_not_depend_on_when_or_with_whom_it_resets(version: int, fixed: bool) -> None:
     """Row ``i``'s ``k``-th episode is the ``k``-th draw of :func:`draw_scenes` (or, in a fixed scene without a
-    start, of :func:`draw_free_points`) from its seed, whatever rows reset with it (the batched env draws
-    episodes ahead, for many rows at once)."""
+    start, of :func:`draw_free_points`; version 0: of its own ``sample_layout``) from its seed, whatever rows
+    reset with it (the batched env draws episodes ahead, for many rows at once)."""
     seeds = [11, 12, 13, 14]
     scene = dataclasses.replace(nav_scene("paper-fig1"), start=None) if fixed else None
     env = RantzerNavVectorEnv(num_envs=4, version=version, scene=scene)
@@ -131,7 +141,9 @@ def test_a_rows_episodes_do_not_depend_on_when_or_with_whom_it_resets(version: i
     expected = []
     for seed in seeds:
         rng = np.random.default_rng(seed)
-        if scene is None:
+        if version == 0:
+            expected.append([layout_scene(sample_layout(rng, spec), spec) for _ in range(6)])
+        elif scene is None:
             expected.append([draw_scenes([rng], spec, env.config.max_obstacles).scene(0, spec) for _ in range(6)])
         else:
             space = scene_free_space(scene, scene.arena or env._scene_arena(scene))
