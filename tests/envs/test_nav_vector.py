@@ -268,3 +268,43 @@ def test_reset_mask_resets_only_the_masked_rows() -> None:
     with pytest.raises(ValueError, match="reset_mask"):
         env.reset(options={"reset_mask": mask, "scene": "paper-fig1"})
     env.close()
+
+
+@pytest.mark.parametrize("version", [0, 1])
+def test_rows_play_the_episodes_they_are_given(version: int) -> None:
+    """``reset(options={"episodes": ...})``: each reset row plays the scene and start given (as a row that drew
+    them does), and keeps its own draws for its next episodes."""
+    drawn = RantzerNavVectorEnv(num_envs=3, version=version)
+    obs, _ = drawn.reset(seed=[7, 8, 9])
+    episodes = [drawn.scene_at(i) for i in range(3)]
+    given = RantzerNavVectorEnv(num_envs=3, version=version)
+    got, _ = given.reset(seed=[1, 2, 3], options={"episodes": episodes[::-1]})
+    np.testing.assert_array_equal(got, obs[::-1])
+    assert [given.scene_at(i) for i in range(3)] == episodes[::-1]
+    own = RantzerNavVectorEnv(num_envs=3, version=version)
+    own.reset(seed=[1, 2, 3])
+    # the rows' next episodes are their own first draws (for v0: its sampler's, drawn when needed)
+    mask = np.array([True, False, True])
+    given.reset(options={"reset_mask": mask, "episodes": [episodes[0], episodes[1]]})
+    assert [given.scene_at(0), given.scene_at(2)] == episodes[:2]
+    given.reset(options={"reset_mask": np.array([False, True, False])})
+    if version == 1:
+        assert given.scene_at(1) == own.scene_at(1)
+    fig1 = RantzerNavVectorEnv(num_envs=2, version=version, scene=nav_scene("paper-fig1").with_start(None))
+    fig1.reset(seed=0, options={"episodes": [nav_scene("paper-fig1"), nav_scene("paper-fig1").with_start((0.0, 1.0))]})
+    np.testing.assert_array_equal(fig1.positions, [nav_scene("paper-fig1").start, (0.0, 1.0)])
+
+
+@pytest.mark.parametrize(
+    ("episodes", "match"),
+    [
+        ([None, None], "must be a list of 3 scenes"),
+        ([nav_scene("gap-trap")] * 3, r"options\['episodes'\]\[0\]: must be a scene of random_scenes"),
+        (["paper-fig1"] * 3, r"must be a NavScene with a start"),
+    ],
+)
+def test_given_episodes_are_checked(episodes: list, match: str) -> None:
+    for version in (0, 1):
+        env = RantzerNavVectorEnv(num_envs=3, version=version)
+        with pytest.raises(ValueError, match=match):
+            env.reset(seed=0, options={"episodes": episodes})

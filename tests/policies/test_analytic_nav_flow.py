@@ -13,8 +13,12 @@ from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.policies.analytic_nav import DEFAULT_DT, AnalyticNavPolicy
 from rantzer_envs.scenes import paper_fig1
 
-#: Random scenes of the no-collision test (seeds from 1_000_000; the measured counts are in the class doc).
-RANDOM_EPISODES = 100
+#: Random scenes of the no-collision test (seeds from 1_000_000) and its success floor. Measured with the flow
+#: integrator on the first 1000 rows: 987 successes (13 stalled in traps) on the episode sampler's scenes, 989 on
+#: the former sampler's; on the first 300, 294 and 298; none collides. The first 100 alone gave 94 and 100, so
+#: 100 episodes with a floor of 98 tested the seeds' luck: 300 episodes, floor 97 %.
+RANDOM_EPISODES = 300
+FLOW_SUCCESS_FLOOR = 0.97
 
 
 def first_outcomes(env: RantzerNavVectorEnv, policy: AnalyticNavPolicy, steps: int) -> list[str]:
@@ -57,7 +61,7 @@ def test_no_collision_on_random_scenes() -> None:
     env.reset(seed=1_000_000)
     flow = first_outcomes(env, AnalyticNavPolicy.for_vector_env(env, "paper"), 1000)
     assert flow.count("collision") == 0
-    assert flow.count("success") >= RANDOM_EPISODES - 2  # the rest stall in traps
+    assert flow.count("success") >= FLOW_SUCCESS_FLOOR * RANDOM_EPISODES, flow  # the rest stall in traps
     euler = first_outcomes(env, AnalyticNavPolicy.for_vector_env(env, "paper", integrator="euler"), 1000)
     assert euler.count("collision") >= 5  # what "flow" removes (measured: 27 of 200 at seeds 1_000_000+)
 

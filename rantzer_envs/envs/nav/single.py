@@ -157,8 +157,11 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     ``gymnasium.make_vec("RantzerNav-v1", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)``
     builds the native batched :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (numpy over ``B``
-    robots, ``AutoresetMode.NEXT_STEP``; v1: table and lidar observations): same observations, rewards and
-    flags as a ``SyncVectorEnv`` of single envs seeded ``seed + i``. Both envs run one step pipeline
+    robots, ``AutoresetMode.NEXT_STEP``; v1: table and lidar observations). Episodes are drawn by one sampler
+    (:mod:`rantzer_envs.scenes.sampling`) and every engine plays the episode it is given: row ``i`` plays the
+    episodes drawn from its own generator (seeded ``seed + i``), as a single env seeded alike does, and
+    ``reset(options={"scene": episode})`` here, ``{"episodes": [...]}`` there, plays a given one (scene and start)
+    with the same observations, rewards and flags. Both envs run one step pipeline
     (:mod:`rantzer_envs.envs.nav.pipeline`); only the collision backend differs (pymunk here, an exact numpy
     circle sweep there). With the optional extra ``pip install rantzer_envs[fast]`` (numba), v1 in table
     mode compiles that step into one loop over the robots (the batched env's ``kernels="auto"``, the default;
@@ -173,7 +176,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
       (``"forest"``, random scenes of thousands of obstacles).
     * ``report_gains`` (both versions, observations, rewards and flags unchanged): ``info["gains"]`` at reset
       (only ``"paper"`` since the gain choice moved to ``rantzer_envs.policies.gains``).
-    * v0: initial version (every obstacle of the scene in the table, ``M <= K``; no walls).
+    * v0: initial version (every obstacle of the scene in the table, ``M <= K``; no walls), frozen with its own
+      random draws in :mod:`rantzer_envs.envs.nav.legacy_v0` (``version=0`` builds it).
     """
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012

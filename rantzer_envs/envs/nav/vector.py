@@ -1,15 +1,18 @@
 """The native batched RantzerNav: ``B`` robots stepped together in numpy (``gymnasium.vector.VectorEnv``).
 
-Same semantics as ``SyncVectorEnv`` over ``B`` single ``RantzerNav`` envs of the same version with the same
-seeds: env ``i`` is seeded with ``seed + i``, draws its episodes (random scenes, random starts) from its own
-generator with the one episode sampler (:mod:`rantzer_envs.scenes.sampling`, every resetting row in one
-pass), and is auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). The step is the single
-env's pipeline (:mod:`rantzer_envs.envs.nav.pipeline`) on arrays; only the collision backend differs: the
-exact circle sweep of :mod:`rantzer_envs.world.contact` instead of pymunk (tested to agree).
+Episodes are drawn by one sampler (:mod:`rantzer_envs.scenes.sampling`) and every engine plays the episode it
+is given. Row ``i`` is seeded with ``seed + i`` and plays the episodes (random scenes, random starts) drawn from
+its own generator (drawn ahead, many rows in one pass; its ``k``-th episode is the ``k``-th draw, whoever resets
+with it), as a single env seeded alike does; ``reset(options={"episodes": [...]})`` gives each reset row an
+episode (a scene with its start) to play instead. Rows are auto-reset on the step after they end
+(``AutoresetMode.NEXT_STEP``). The step is the single env's pipeline (:mod:`rantzer_envs.envs.nav.pipeline`) on
+arrays; only the collision backend differs: the exact circle sweep of :mod:`rantzer_envs.world.contact`
+instead of pymunk (tested to agree). ``version=0`` builds the frozen
+:class:`~rantzer_envs.envs.nav.legacy_v0.vector.RantzerNavV0VectorEnv`.
 
 The class is split by responsibility: this module holds the Gymnasium API (construction, ``reset``,
 ``step``, the infos); :mod:`~rantzer_envs.envs.nav.vector_rows` the obstacle storage and the row resets
-(version 1: per-row slot tables for random and small scenes, a shared
+(per-row slot tables for random and small scenes, a shared
 :class:`~rantzer_envs.scenes.spatial.ObstacleIndex` for a large fixed scene, so the cost does not grow
 with ``M``); :mod:`~rantzer_envs.envs.nav.vector_motion` the collision backend, the auto-reset inside the
 step and the sensing. The candidates gathered at the end of a step serve the next step's sweep.
@@ -80,9 +83,12 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
     Notes
     -----
     ``reset(options={"scene": ...})`` switches every row; ``reset(options={"reset_mask": mask})`` resets only
-    the rows where ``mask`` is True (as Gymnasium's ``SyncVectorEnv``), returning the whole batch.
-    :meth:`scene_at` returns row ``i``'s current scene. With ``report_gains``, the infos of a reset and of
-    every step that auto-resets rows carry ``info["gains"][name]`` ``(B,)`` with the mask
+    the rows where ``mask`` is True (as Gymnasium's ``SyncVectorEnv``), returning the whole batch;
+    ``reset(options={"episodes": scenes})`` plays the given episodes, one ``NavScene`` with a start per reset
+    row (a scene of ``random_scenes``, or the env's fixed scene with a start), the rows' own draws kept for
+    their next episodes (the bench gives every engine its suite's episodes this way). :meth:`scene_at`
+    returns row ``i``'s current scene. With ``report_gains``, the infos of a reset and of every step that
+    auto-resets rows carry ``info["gains"][name]`` ``(B,)`` with the mask
     ``info["gains"]["_" + name]`` of the rows that started a new episode (as ``SyncVectorEnv`` batches the
     single env's reset info), so a policy takes each row's gains from the infos
     (``AnalyticNavPolicy.update_gains``) and never asks which scene a row holds.

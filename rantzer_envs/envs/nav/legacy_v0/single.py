@@ -62,7 +62,7 @@ class RantzerNavV0Env(RantzerNavEnv):
         self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
         self.version = 0
         self.layout = make_layout(cfg)
-        self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
+        self.observation_space: gym.spaces.Box = self.layout.observation_space(
             self.position_bound, self.sensing_range, self.lidar_range, local=False
         )
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
