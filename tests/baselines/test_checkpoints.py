@@ -5,8 +5,24 @@ The floors follow the figures in baselines/README.md: on the first 20 episodes o
 were measured on) each floor is one episode below the count measured on those 20 episodes, so a checkpoint
 that got worse fails. RantzerNav-v0: the DAgger-warm-started PPO and the from-scratch PPO on the random suite;
 RantzerNav-v1 (PPO from scratch, no imitation): ``ppo-RantzerNav-v1`` and ``ppo-trap-RantzerNav-v1`` on the
-random and trap suites (measured 20/20 random for both; trap 18/20 and 19/20, no collision on the random
-episodes); formation ``square`` success on 10 episodes.
+random and trap suites; formation ``square`` success on 10 episodes.
+
+The random and trap suites' scenes are the one episode sampler's (``rantzer_envs.scenes.sampling``), so the
+first 20 episodes changed with it; the floors follow their new counts, and 200 episodes of each suite (``--seed
+0``, on the former sampler's scenes and on the new ones, one run each on 2026-12-24) show the checkpoints
+unchanged, the differences within the binomial spread of 200 episodes (about +-2.5 % at 90 %, +-3 % at 80 %):
+
+=======================  ======  ==============  ==============  ====================
+checkpoint               suite   200, former     200, new        first 20, former/new
+=======================  ======  ==============  ==============  ====================
+ppo-RantzerNav-v0        random  0.99            0.97            20 / 19
+ppo-scratch-RantzerNav-  random  0.855           0.85            18 / 16
+v0
+ppo-RantzerNav-v1        random  0.98            0.995           19 / 20
+ppo-RantzerNav-v1        trap    0.905           0.935           19 / 18
+ppo-trap-RantzerNav-v1   random  0.97            0.97            20 / 19
+ppo-trap-RantzerNav-v1   trap    0.83            0.795           19 / 16
+=======================  ======  ==============  ==============  ====================
 """
 
 from __future__ import annotations
@@ -27,16 +43,18 @@ NAV_SCRATCH = MODELS / "ppo-scratch-RantzerNav-v0.zip"
 NAV_V1 = MODELS / "ppo-RantzerNav-v1.zip"
 NAV_TRAP = MODELS / "ppo-trap-RantzerNav-v1.zip"
 FORMATION = MODELS / "ppo-formation-square.zip"
-NAV_FLOOR = 0.95
+#: RantzerNav-v0, first 20 random episodes (19 and 16 of 20): success floors, collision ceiling of the first.
+NAV_FLOOR = 0.90
 NAV_COLLISION_CEILING = 0.05
-NAV_SCRATCH_FLOOR = 0.85
-#: RantzerNav-v1 from scratch (the curriculum), first 20 episodes (19 of 20 on both suites): random-suite success
+NAV_SCRATCH_FLOOR = 0.75
+#: RantzerNav-v1 from scratch (the curriculum), first 20 episodes (20 random, 18 trap): random-suite success
 #: floor and collision ceiling, trap floor.
-V1_FLOOR, V1_COLLISION_CEILING, V1_TRAP_FLOOR = 0.90, 0.05, 0.90
+V1_FLOOR, V1_COLLISION_CEILING, V1_TRAP_FLOOR = 0.90, 0.05, 0.85
 #: Its first 10 forest crossings (8 of 10 reached; the floor allows one episode that rounds differently on another CPU).
 V1_FOREST_FLOOR = 0.70
-#: The denser-scenes policy: success floor on the first 20 trap-suite episodes; random-suite floor, collisions.
-TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.90, 0.95, 0.05
+#: The denser-scenes policy: success floor on the first 20 trap-suite episodes (16; its rate on 200 is about
+#: 0.8, so the former first 20's 19 were luck); random-suite floor (19 of 20), collisions.
+TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.75, 0.90, 0.05
 FORMATION_FLOOR = 0.80
 
 
