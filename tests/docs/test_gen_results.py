@@ -43,7 +43,8 @@ def test_page_has_the_tables_of_the_runs(bench_outputs: tuple[Path, Path, str], 
     assert "| paper | `ppo-RantzerNav-v1` | `analytic:paper` | 3 |" in text  # a paired test
     summary = text.split("Success per policy and suite")[1].split("## ")[0]
     assert "| policy | paper (3) | random (2) |" in summary
-    assert "| `analytic:paper` | 1/3 | 2/2 |" in summary
+    # the random suite's first two episodes (the episode sampler's scenes): reached, then stalled in a trap
+    assert "| `analytic:paper` | 1/3 | 1/2 |" in summary
     assert "| `zero` | - | 0/2 |" in summary
 
 

@@ -88,11 +88,15 @@ def test_forest_seed_7000000_episode_18_passes_between_an_obstacle_and_the_wall(
     ],
 )
 def test_safe_gain_near_a_wall_does_not_collide(seed: int, speed: str, want: str) -> None:
-    """``analytic:safe`` on random scenes whose goal and start lie near one wall: the flow bends out of the
-    arena round an obstacle. Confined to the arena it reaches the goal along the wall, or (episode 151)
-    stops at the wall where ``-grad phi`` points out of it (a stall, not a collision)."""
+    """``analytic:safe`` on random scenes whose goal and start lie near one wall (the episodes of those seeds
+    as first drawn, given to the env): the flow bends out of the arena round an obstacle. Confined to the
+    arena it reaches the goal along the wall, or (episode 151) stops at the wall where ``-grad phi`` points out
+    of it (a stall, not a collision)."""
+    # the episode of the reported runs: the former sampler's draw for the seed, which RantzerNav-v0 keeps
+    drawn = RantzerNavEnv(version=0)
+    drawn.reset(seed=seed)
     env = gym.make("RantzerNav-v1", max_episode_steps=400)
-    obs, _ = env.reset(seed=seed)
+    obs, _ = env.reset(seed=seed, options={"scene": drawn.scene})
     policy = AnalyticNavPolicy.for_env(env, "safe", speed=speed)  # type: ignore[arg-type]
     outcome, smallest, steps = _episode(env, policy, 400, obs)
     assert outcome != "collision" and smallest > 0.0, (outcome, steps)

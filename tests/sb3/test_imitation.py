@@ -65,12 +65,12 @@ def test_the_teacher_acts_with_the_gain_of_each_rows_current_scene(monkeypatch: 
     Rows end every 15 steps (truncation) and the batched env resets them on the next step (NEXT_STEP
     autoreset): a gain rebound from ``scene_at`` on that step is the old scene's, and stays wrong after it.
     """
-    from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
+    from rantzer_envs.envs.nav.legacy_v0.vector import RantzerNavV0VectorEnv
     from rantzer_envs.policies.analytic_nav import scene_gain
 
     teachers: list[AnalyticNavPolicy] = []
     original_predict = AnalyticNavPolicy.predict
-    original_step = RantzerNavVectorEnv.step
+    original_step = RantzerNavV0VectorEnv.step  # the batched env of RantzerNav-v0, which dagger runs below
     memo: dict[int, tuple[object, float]] = {}
     checked: list[int] = []
 
@@ -79,7 +79,7 @@ def test_the_teacher_acts_with_the_gain_of_each_rows_current_scene(monkeypatch: 
             teachers.append(self)
         return original_predict(self, obs, *args, **kwargs)
 
-    def step(self: RantzerNavVectorEnv, actions: object) -> tuple:
+    def step(self: RantzerNavV0VectorEnv, actions: object) -> tuple:
         # the observations the teacher labelled are those of the scenes the rows hold now
         k_a = np.broadcast_to(np.asarray(teachers[-1].k_a), (self.num_envs,))
         for i in range(self.num_envs):
@@ -92,7 +92,7 @@ def test_the_teacher_acts_with_the_gain_of_each_rows_current_scene(monkeypatch: 
         return original_step(self, actions)
 
     monkeypatch.setattr(AnalyticNavPolicy, "predict", predict)
-    monkeypatch.setattr(RantzerNavVectorEnv, "step", step)
+    monkeypatch.setattr(RantzerNavV0VectorEnv, "step", step)
     cfg = PretrainConfig(iterations=1, steps=50, epochs=1, batch_size=256)
     dagger(_model(), "RantzerNav-v0", 3, 11, cfg, env_kwargs={"max_episode_steps": 15})
     assert len(checked) == 50 and len(teachers) == 1

@@ -9,6 +9,7 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import load_env_creator
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
@@ -51,6 +52,10 @@ WINDOW_MIN = 1.0
 #: Likewise the sensing index of those scenes: the obstacles within reach of a window of at least twice the
 #: sensing range (and this many step lengths), rebuilt when the robot has moved half of it away.
 INDEX_STEPS = 32.0
+
+#: The frozen version 0 env, loaded by its entry point when ``version=0`` is asked for (as Gymnasium loads a
+#: registered id), so that no version 1 module imports the legacy package.
+LEGACY_ENTRY_POINT = "rantzer_envs.envs.nav.legacy_v0.single:RantzerNavV0Env"
 
 
 class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
@@ -185,9 +190,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     def __new__(cls, *args: Any, **kwargs: Any) -> RantzerNavEnv:
         """``version=0`` builds the frozen :class:`~rantzer_envs.envs.nav.legacy_v0.single.RantzerNavV0Env`."""
         if cls is RantzerNavEnv and is_int(kwargs.get("version")) and kwargs["version"] == 0:
-            from rantzer_envs.envs.nav.legacy_v0.single import RantzerNavV0Env
-
-            return super().__new__(RantzerNavV0Env)
+            legacy: type = load_env_creator(LEGACY_ENTRY_POINT)  # type: ignore[assignment]
+            return super().__new__(legacy)
         return super().__new__(cls)
 
     def __init__(self, scene: SceneSpec = None, render_mode: str | None = None, **kwargs: Any) -> None:

@@ -24,6 +24,7 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import load_env_creator
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -56,6 +57,10 @@ from rantzer_envs.world.lidar import ray_angles
 
 #: The keys of the batched env's ``reset(options=...)``.
 RESET_KEYS = ("scene", "reset_mask", "episodes")
+
+#: The frozen version 0 env, loaded by its entry point when ``version=0`` is asked for (as Gymnasium loads a
+#: registered id), so that no version 1 module imports the legacy package.
+LEGACY_ENTRY_POINT = "rantzer_envs.envs.nav.legacy_v0.vector:RantzerNavV0VectorEnv"
 
 
 class RantzerNavVectorEnv(NavFastStep, VectorEnv):
@@ -99,9 +104,8 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
     def __new__(cls, *args: Any, **kwargs: Any) -> RantzerNavVectorEnv:
         """``version=0`` builds the frozen :class:`~rantzer_envs.envs.nav.legacy_v0.vector.RantzerNavV0VectorEnv`."""
         if cls is RantzerNavVectorEnv and is_int(kwargs.get("version")) and kwargs["version"] == 0:
-            from rantzer_envs.envs.nav.legacy_v0.vector import RantzerNavV0VectorEnv
-
-            return super().__new__(RantzerNavV0VectorEnv)
+            legacy: type = load_env_creator(LEGACY_ENTRY_POINT)  # type: ignore[assignment]
+            return super().__new__(legacy)
         return super().__new__(cls)
 
     def __init__(
