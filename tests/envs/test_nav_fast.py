@@ -116,7 +116,7 @@ CASES = [
 def test_compiled_step_equals_numpy_step(kwargs: dict) -> None:
     fast, slow = pair(12, **kwargs)
     ended, collisions = rollout_equal(fast, slow, steps=160, seed=3)
-    d = fast._discs  # the compiled sweep squares the radii itself: the tables' r2 must be exactly that
+    d = fast.rows._discs  # the compiled sweep squares the radii itself: the tables' r2 must be exactly that
     np.testing.assert_array_equal(d.r2, d.radius * d.radius)
     assert collisions > 0  # the contact rule and the collision terms were exercised
     if kwargs.get("max_episode_steps", 60) is not None:
@@ -128,7 +128,7 @@ def test_the_shared_index_case_uses_the_index() -> None:
     assert len(scene.obstacles) > SCAN_LIMIT
     fast, _ = pair(2, scene=scene)
     fast.reset(seed=0)
-    assert fast._slots_of is not None and fast._compiled_step_applies()
+    assert fast.rows._slots_of is not None and isinstance(fast.stepper, vector_fast.CompiledStep)
 
 
 def test_scene_switches_and_extreme_actions_agree() -> None:
@@ -163,7 +163,7 @@ def test_rows_that_would_end_inside_stay_put_alike(monkeypatch: pytest.MonkeyPat
     scene = lattice(7) if shared else lattice(4)
     fast, slow = pair(16, scene=scene)
     assert_same(fast.reset(seed=0), slow.reset(seed=0))
-    assert (fast._slots_of is not None) == shared
+    assert (fast.rows._slots_of is not None) == shared
     rng = np.random.default_rng(0)
     stayed = 0
     for t in range(60):
@@ -184,16 +184,16 @@ def test_too_many_active_zones_raise_the_same_error() -> None:
     for kernels in ("numba", "numpy"):
         env = RantzerNavVectorEnv(3, version=1, max_obstacles=3, kernels=kernels)
         env.reset(seed=0)
-        d = float(env._d[0])
-        x, y = (float(v) for v in env._q[1])
-        ob = env._ob
+        d = float(env.rows._d[0])
+        x, y = (float(v) for v in env.rows._q[1])
+        ob = env.rows._ob
         # four discs just clear of robot 1, each zone (beta = |q - c|^2 - R^2 < d) holding it
         for j, (ux, uy) in enumerate([(1, 0), (-1, 0), (0, 1), (0, -1)]):
             radius = float(ob.radius[j, 1])
             gap = 0.5 * (np.sqrt(radius * radius + d) - radius)
             ob.cx[j, 1] = x + ux * (radius + gap)
             ob.cy[j, 1] = y + uy * (radius + gap)
-        env._geo = vector_motion.geometry(env._q, env._discs)
+        env.rows._geo = vector_motion.geometry(env.rows._q, env.rows._discs)
         with pytest.raises(ValueError, match=r"max_obstacles=3: \d+ obstacles are within the sensing range") as err:
             env.step(np.zeros((3, 2), np.float32))
         messages.append(str(err.value))
@@ -219,7 +219,7 @@ def test_pickled_compiled_env_continues_identically(scene: str | None) -> None:
     env = RantzerNavVectorEnv(6, scene=fixed, version=1, max_episode_steps=20, kernels="numba")
     env.reset(seed=1)
     clone = pickle.loads(pickle.dumps(env))
-    assert clone.kernels == "numba" and clone._fast is fast_kernels
+    assert clone.kernels == "numba" and clone.rows._fast is fast_kernels and clone.stepper._fast is fast_kernels
     rng = np.random.default_rng(2)
     for t in range(50):
         a = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
@@ -238,7 +238,7 @@ def test_unpickled_where_numba_is_missing_the_env_continues_on_numpy(monkeypatch
     monkeypatch.delattr(nav, "fast_kernels")
     monkeypatch.setitem(sys.modules, "rantzer_envs.envs.nav.fast_kernels", None)  # its import fails
     clone = pickle.loads(data)
-    assert clone.kernels == "numpy" and clone._fast is None
+    assert clone.kernels == "numpy" and clone.rows._fast is None and type(clone.stepper) is vector_motion.NumpyStep
     rng = np.random.default_rng(5)
     for t in range(50):
         a = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
@@ -267,7 +267,7 @@ def test_without_numba_auto_is_numpy_and_numba_says_how_to_install(monkeypatch: 
     with pytest.raises(ValueError, match=r"kernels='numba': numba is not installed.*pip install rantzer_envs\[fast\]"):
         RantzerNavVectorEnv(2, version=1, kernels="numba")
     env = RantzerNavVectorEnv(2, version=1)
-    assert env.kernels == "numpy" and env._fast is None
+    assert env.kernels == "numpy" and env.rows._fast is None
     env.reset(seed=0)
     env.step(np.zeros((2, 2), np.float32))
 

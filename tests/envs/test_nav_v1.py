@@ -238,7 +238,7 @@ def test_batched_equals_sync_on_a_shared_large_scene(mode: str) -> None:
     assert len(scene.obstacles) > SCAN_LIMIT
     venv = RantzerNavVectorEnv(num_envs=2, scene=scene, version=1)
     venv.reset(seed=0)
-    assert venv._index is not None  # the shared-scene index, not per-row slots
+    assert venv.rows._index is not None  # the shared-scene index, not per-row slots
     kwargs = {"scene": scene, "observation_mode": mode, "num_rays": 10, "max_episode_steps": 60}
     if mode == "table":
         kwargs["progress_metric"] = "geodesic"
@@ -293,7 +293,7 @@ def test_batched_rows_that_would_end_inside_stay_put_with_a_consistent_geometry(
     assert (len(scene.obstacles) > SCAN_LIMIT) == shared
     env = RantzerNavVectorEnv(16, scene=scene, version=1, kernels="numpy")  # the numpy internals (test_nav_fast
     env.reset(seed=0)  # checks the compiled step against them)
-    assert (env._index is not None) == shared
+    assert (env.rows._index is not None) == shared
     monkeypatch.setattr(vector_motion, "sweep_geometry", lambda q, *args: np.ones(q.shape[0]))
     rng = np.random.default_rng(0)
     stayed = 0
@@ -305,17 +305,17 @@ def test_batched_rows_that_would_end_inside_stay_put_with_a_consistent_geometry(
         stayed += int(hit.sum())
         np.testing.assert_array_equal(after[hit], before[hit])
         assert np.all(info["clearance"] > 0.0)
-        fresh = geometry(env._q, env._discs)
-        for kept, want in zip(env._geo, fresh):
+        fresh = geometry(env.rows._q, env.rows._discs)
+        for kept, want in zip(env.rows._geo, fresh):
             np.testing.assert_array_equal(kept, want)
         if shared:  # the kept candidates of every row hold the discs within reach of it
-            assert env._index is not None
-            cx, cy, r = env._index.gather_slots(env._q)
-            near = np.sqrt((cx - env._q[:, 0]) ** 2 + (cy - env._q[:, 1]) ** 2) - r <= env.sensing_range
+            assert env.rows._index is not None
+            cx, cy, r = env.rows._index.gather_slots(env.rows._q)
+            near = np.sqrt((cx - env.rows._q[:, 0]) ** 2 + (cy - env.rows._q[:, 1]) ** 2) - r <= env.sensing_range
             for b in range(16):
-                kept_b = set(zip(env._discs.cx[:, b].tolist(), env._discs.cy[:, b].tolist()))
+                kept_b = set(zip(env.rows._discs.cx[:, b].tolist(), env.rows._discs.cy[:, b].tolist()))
                 assert set(zip(cx[near[:, b], b].tolist(), cy[near[:, b], b].tolist())) <= kept_b
-        np.testing.assert_array_equal(env._sense_local(env._q).obs, obs)  # sensed at the final positions
+        np.testing.assert_array_equal(env.stepper.sense(env.rows._q).obs, obs)  # sensed at the final positions
     assert stayed > 0
 
 

@@ -146,7 +146,7 @@ def test_a_rows_episodes_do_not_depend_on_when_or_with_whom_it_resets(version: i
         elif scene is None:
             expected.append([draw_scenes([rng], spec, env.config.max_obstacles).scene(0, spec) for _ in range(6)])
         else:
-            space = scene_free_space(scene, scene.arena or env._scene_arena(scene))
+            space = scene_free_space(scene, scene.arena or env.rows._scene_arena(scene))
             expected.append([tuple(draw_free_points([rng], space, "x")[0]) for _ in range(6)])
 
     def episode(i: int) -> object:

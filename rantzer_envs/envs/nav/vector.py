@@ -10,16 +10,19 @@ arrays; only the collision backend differs: the exact circle sweep of :mod:`rant
 instead of pymunk (tested to agree). ``version=0`` builds the frozen
 :class:`~rantzer_envs.envs.nav.legacy_v0.vector.RantzerNavV0VectorEnv`.
 
-The class is split by responsibility: this module holds the Gymnasium API (construction, ``reset``,
-``step``, the infos); :mod:`~rantzer_envs.envs.nav.vector_rows` the obstacle storage and the row resets
-(per-row slot tables for random and small scenes, a shared
-:class:`~rantzer_envs.scenes.spatial.ObstacleIndex` for a large fixed scene, so the cost does not grow
-with ``M``); :mod:`~rantzer_envs.envs.nav.vector_motion` the collision backend, the auto-reset inside the
-step and the sensing. The candidates gathered at the end of a step serve the next step's sweep.
+The env is one class that owns its parts: :attr:`RantzerNavVectorEnv.rows`, the rows' state
+(:class:`~rantzer_envs.envs.nav.vector_rows.NavRows`: positions, goals, obstacle storage, scenes, resets; per-row
+slot tables for random and small scenes, a shared :class:`~rantzer_envs.scenes.spatial.ObstacleIndex` for a large
+fixed scene, so the cost does not grow with ``M``), and :attr:`RantzerNavVectorEnv.stepper`, the step that
+moves them (:class:`~rantzer_envs.envs.nav.vector_motion.NumpyStep`, or its compiled twin
+:class:`~rantzer_envs.envs.nav.vector_fast.CompiledStep`: the collision backend, the auto-reset inside the step
+and the sensing). This module holds the Gymnasium API (construction, ``reset``, ``step``, the infos). The
+candidates gathered at the end of a step serve the next step's sweep.
 """
 
 from __future__ import annotations
 
+from types import ModuleType
 from typing import Any
 
 import gymnasium as gym
@@ -30,11 +33,8 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.compiled import compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
-from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.scene_checks import (
@@ -44,16 +44,13 @@ from rantzer_envs.envs.nav.scene_checks import (
     validate_scene_kwargs,
 )
 from rantzer_envs.envs.nav.single import SceneSpec
-from rantzer_envs.envs.nav.vector_fast import NavFastStep, compiled_kernels, resolve_kernels
-from rantzer_envs.envs.nav.vector_motion import StepParts
+from rantzer_envs.envs.nav.vector_fast import CompiledStep, compiled_kernels, resolve_kernels
+from rantzer_envs.envs.nav.vector_motion import NumpyStep
+from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
-from rantzer_envs.scenes.sampling import FreeSpace
-from rantzer_envs.scenes.spatial import ObstacleIndex
 from rantzer_envs.validation import as_int, is_int
-from rantzer_envs.world.candidates import SlotCandidates
 from rantzer_envs.world.contact import geometry
-from rantzer_envs.world.lidar import ray_angles
 
 #: The keys of the batched env's ``reset(options=...)``.
 RESET_KEYS = ("scene", "reset_mask", "episodes")
@@ -63,7 +60,7 @@ RESET_KEYS = ("scene", "reset_mask", "episodes")
 LEGACY_ENTRY_POINT = "rantzer_envs.envs.nav.legacy_v0.vector:RantzerNavV0VectorEnv"
 
 
-class RantzerNavVectorEnv(NavFastStep, VectorEnv):
+class RantzerNavVectorEnv(VectorEnv):
     """``num_envs`` RantzerNav robots in one numpy state; the arguments are those of the single env.
 
     Parameters
@@ -135,9 +132,6 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
                 )
             chosen = "numpy"
         self.kernels = chosen
-        self._fast = compiled_kernels() if chosen == "numba" else None
-        # random scenes: no point in more active zones than the table holds
-        self._max_active = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
@@ -152,36 +146,16 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self._fixed_scene = fixed
-        self._checked: tuple[NavScene, Any] | None = None
-        self._start_space: tuple[NavScene, FreeSpace] | None = None  # where a fixed scene's random starts lie
-        if fixed is not None:
-            self._scene_arena(fixed)
-        self._step_len = cfg.v_max * cfg.dt
-        n = num_envs
-        self._q = np.zeros((n, 2))
-        self._goal = np.zeros((n, 2))
-        self._angles = ray_angles(cfg.num_rays)
-        self._count = np.zeros(n, dtype=np.int64)
         self._gains = GainReporter(cfg.report_gains)
-        self._index: ObstacleIndex | None = None  # a large fixed scene: shared by every row
-        self._lidar_index: ObstacleIndex | None = None
-        self._slots_of: SlotCandidates | None = None  # the candidates of every row in the shared index
-        self._d = np.zeros(n)
-        self._rngs: list[np.random.Generator | None] = [None] * n
-        self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
-        self._search = compiled_search()
-        self._start0 = np.zeros((n, 2))  # the start of each row's random scene
-        self._use_scene(fixed)
-        self._dist = np.zeros(n)
-        self._pdist = np.zeros(n)  # the progress term's distance (straight-line or geodesic)
-        self._geo_grid: GeodesicGrid | None = None
-        self._geo_fields: NDArray[np.float64] | None = None
-        self._geo_fixed: tuple[NavScene, NDArray[np.float64]] | None = None
-        self._steps = np.zeros(n, dtype=np.int64)
-        self._autoreset = np.zeros(n, dtype=bool)
-        self._scenes: list[NavScene | None] = [None] * n
-        self._started = False
+        fast = compiled_kernels() if chosen == "numba" else None
+        #: the rows' state (positions, obstacle storage, scenes, resets) and the step that moves them
+        self.rows = NavRows(cfg, num_envs, fixed, self.sensing_range, self.position_bound, self.lidar_range, fast)
+        self.stepper = self._make_stepper(fast)
+
+    def _make_stepper(self, fast: ModuleType | None) -> NumpyStep:
+        if fast is None:
+            return NumpyStep(self.rows, self.layout, self.max_episode_steps)
+        return CompiledStep(self.rows, self.layout, self.max_episode_steps, fast)
 
     # -- infos -----------------------------------------------------------------------------------------------
     def _infos(
@@ -210,7 +184,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
             "_distance": next(ones),
             "clearance": clear,
             "_clearance": next(ones),
-            "num_sensed": self._count.copy(),
+            "num_sensed": self.rows._count.copy(),
             "_num_sensed": next(ones),
         }
 
@@ -225,7 +199,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         for name in self._gains.names:
             gains[name] = np.zeros(n)
             gains[f"_{name}"] = mask.copy()
-        fixed = self._fixed_scene is not None
+        fixed = self.rows._fixed_scene is not None
         for i in rows.tolist():
             for name, value in self._gains.gains(self.scene_at(i), fixed).items():
                 gains[name][i] = value
@@ -247,10 +221,11 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
             seeds = list(seed)
         else:
             raise ValueError(f"seed={seed!r}: must be None, an int or a list of {n} seeds")
+        r = self.rows
         for i, row_seed in enumerate(seeds):
             if row_seed is not None:
-                self._rngs[i], _ = seeding.np_random(row_seed)
-                self._stocked[i] = False  # its next episode is drawn from the new generator
+                r._rngs[i], _ = seeding.np_random(row_seed)
+                r._stocked[i] = False  # its next episode is drawn from the new generator
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"options={options!r}: must be a dict or None")
@@ -264,7 +239,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
                 raise ValueError(f"options['reset_mask']: must be a bool array of shape ({n},), got {mask!r}")
             if "scene" in options:
                 raise ValueError("options: 'scene' switches every row and cannot be combined with 'reset_mask'")
-            if not self._started and not mask.all():
+            if not r._started and not mask.all():
                 raise ValueError("options['reset_mask']: the first reset must reset every row")
             rows = np.flatnonzero(mask)
         if "scene" in options:
@@ -272,22 +247,22 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
             if new is None:
                 check_random_scenes(self.config, self.sensing_range, self.position_bound)
             else:
-                self._scene_arena(new)
-            self._fixed_scene = new
-            self._scenes = [None] * n
-            self._use_scene(new)
+                r._scene_arena(new)
+            r._fixed_scene = new
+            r._scenes = [None] * n
+            r._use_scene(new)
         given = None
         if "episodes" in options:
-            given = check_episodes(options["episodes"], rows, self._fixed_scene, self.config, self._scene_arena)
-        self._reset_rows(rows, given)
-        self._started = True
-        self._autoreset[rows] = False
-        if self._slots_of is not None:
-            self._slots_of.update(self._q)
-        self._geo = geometry(self._q, self._discs)
-        s = self._sense_local(self._q)
-        self._dist = s.distance
-        self._pdist = self._progress_distance(self._q, s.distance)
+            given = check_episodes(options["episodes"], rows, r._fixed_scene, self.config, r._scene_arena)
+        r._reset_rows(rows, given)
+        r._started = True
+        r._autoreset[rows] = False
+        if r._slots_of is not None:
+            r._slots_of.update(r._q)
+        r._geo = geometry(r._q, r._discs)
+        s = self.stepper.sense(r._q)
+        r._dist = s.distance
+        r._pdist = r._progress_distance(r._q, s.distance)
         zeros = {name: np.zeros(n) for name in REWARD_TERMS}
         no = np.zeros(n, dtype=bool)
         return s.obs, self._add_gains(self._infos(zeros, no, no.copy(), s.distance.copy(), s.clearance), rows)
@@ -295,50 +270,33 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
     def step(
         self, actions: Any
     ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
-        if not self._started:
+        if not self.rows._started:
             raise RuntimeError("RantzerNavVectorEnv: call reset() before step()")
-        if self._compiled_step_applies():
-            return self._finish_step(self._step_compiled(actions))
-        a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
-        n = self.num_envs
-        if a.shape != (n, 2):
-            raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
-            raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
-        ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
-        dx, dy = pipeline.displacement(ax, ay, self._step_len)
-        delta = np.stack((dx, dy), axis=1)
-        new, collided, resetting, s = self._move_local(self._q, delta)
-        keep = ~resetting
-        collided &= keep
-        success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)
-        success &= keep
-        terminated &= keep
-        pdist = self._progress_distance(new, s.distance)
-        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
-        terms["progress"] = np.where(keep, terms["progress"], 0.0)
-        terms["time"] = np.where(keep, terms["time"], 0.0)
-        reward = pipeline.total_reward(terms)
-        if self.max_episode_steps is not None:
-            truncated = (self._steps >= self.max_episode_steps) & keep
-        else:
-            truncated = np.zeros(n, dtype=bool)
-        started = np.flatnonzero(resetting)
-        parts = StepParts(
-            s.obs, reward, terminated, truncated, terms, success, collided, s.distance, pdist, s.clearance, started
-        )
-        return self._finish_step(parts)
-
-    def _finish_step(
-        self, p: StepParts
-    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
-        """The end of every step (numpy or compiled): keep the distances and the rows to auto-reset, the infos."""
-        self._dist = p.distance
-        self._pdist = p.progress_distance
-        self._autoreset = p.terminated | p.truncated
+        p = self.stepper.step(actions)
+        r = self.rows
+        r._dist = p.distance
+        r._pdist = p.progress_distance
+        r._autoreset = p.terminated | p.truncated
         infos = self._infos(p.terms, p.success, p.collided, p.distance.copy(), p.clearance)
         return p.obs, p.reward, p.terminated, p.truncated, self._add_gains(infos, p.started)
 
+    def scene_at(self, i: int) -> NavScene:
+        """The current scene of row ``i`` (built on demand for random scenes)."""
+        return self.rows.scene_at(i)
+
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """Robot positions, shape ``(B, 2)`` (a copy)."""
+        return self.rows._q.copy()
+
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (no worker processes, no window)."""
+
+    # -- pickling: the compiled kernels are found again (or the env continues on numpy, the same results) ----
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        fast = compiled_kernels() if self.kernels == "numba" else None
+        if fast is None:
+            self.kernels = "numpy"
+        self.rows._fast = fast
+        self.stepper = self._make_stepper(fast)

@@ -1,14 +1,13 @@
 """The compiled step of the batched RantzerNav (``kernels="numba"``), and the choice of kernels.
 
-Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class of it). Version 1 in table
-mode can run its step through the numba loops of :mod:`~rantzer_envs.envs.nav.fast_kernels` instead of the
-numpy kernels: the same rules in the same order (saturate, sweep, back-off, auto-reset, stay put, sensing,
-reward), the same results, on per-row slot tables (random scenes, small fixed scenes) and on the candidates of
-a shared index (a large fixed scene; regathered in compiled code too). The lidar mode keeps the
-numpy path. The episode sampler has its own compiled twin (:func:`~rantzer_envs.envs.nav.compiled.compiled_placer`,
-the same scenes), whatever the kernels.
-numba is optional (``pip install rantzer_envs[fast]``); without it ``"auto"`` picks numpy.
-"""
+:class:`CompiledStep` is the stepper :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` owns in table
+mode when numba is chosen: it runs the step through the numba loops of :mod:`~rantzer_envs.envs.nav.fast_kernels`
+instead of the numpy kernels of :class:`~rantzer_envs.envs.nav.vector_motion.NumpyStep`: the same rules in the
+same order (saturate, sweep, back-off, auto-reset, stay put, sensing, reward), the same results, on per-row slot
+tables (random scenes, small fixed scenes) and on the candidates of a shared index (a large fixed scene;
+regathered in compiled code too). The lidar mode keeps the numpy step. The episode sampler has its own
+compiled twin (:func:`~rantzer_envs.envs.nav.compiled.compiled_placer`, the same scenes), whatever the kernels.
+numba is optional (``pip install rantzer_envs[fast]``); without it ``"auto"`` picks numpy."""
 
 from __future__ import annotations
 
@@ -18,10 +17,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.nav.compiled import compiled_kernels, compiled_placer, compiled_search
+from rantzer_envs.envs.nav.compiled import compiled_kernels
+from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
-from rantzer_envs.envs.nav.vector_motion import NavMotion, StepParts
-from rantzer_envs.scenes.sampling import EndSearch, Placer
+from rantzer_envs.envs.nav.vector_motion import NumpyStep, StepParts
+from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.world.contact import _CANDIDATE_SLACK
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 from rantzer_envs.world.sensing import sense_table_xy
@@ -49,41 +49,47 @@ def resolve_kernels(kernels: object) -> str:
     return "numba"
 
 
-class NavFastStep(NavMotion):
-    """The compiled version 1 step (see the module docstring)."""
+class CompiledStep(NumpyStep):
+    """The batched step on the compiled kernels (see the module docstring): :class:`NumpyStep`'s results.
 
-    kernels: str  #: "numba" or "numpy": what the table-mode version 1 step runs on
-    _fast: ModuleType | None
-    _place: Placer | None
-    _search: EndSearch | None
+    Parameters
+    ----------
+    rows, layout, max_episode_steps
+        As :class:`~rantzer_envs.envs.nav.vector_motion.NumpyStep` (table observations only).
+    fast : module
+        :mod:`~rantzer_envs.envs.nav.fast_kernels`.
+    """
 
-    def _compiled_step_applies(self) -> bool:
-        """Whether this step runs on the compiled kernels (numba chosen, version 1 in table mode)."""
-        return self._fast is not None and self.layout.mode == "table"
+    def __init__(
+        self, rows: NavRows, layout: NavObservationLayout, max_episode_steps: int | None, fast: ModuleType
+    ) -> None:
+        super().__init__(rows, layout, max_episode_steps)
+        self._fast = fast
+        self._buffers: dict[int, NDArray[np.float64]] = {}
 
-    def _step_compiled(self, actions: Any) -> StepParts:
-        """``step`` on the compiled kernels: the numpy path's results (``vector.step``, ``_move_local``)."""
+    def step(self, actions: Any) -> StepParts:
+        """:meth:`NumpyStep.step` on the compiled kernels: the same results."""
         fast = self._fast
-        assert fast is not None
-        n = self.num_envs
+        r = self.rows
+        n = r.num_envs
         a = np.ascontiguousarray(actions, dtype=np.float64)
         if a.shape != (n, 2):
             raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
-        q = self._q
-        discs = self._discs
+        q = r._q
+        discs = r._discs
         new = np.empty((n, 2))
         collided = np.empty(n, dtype=bool)
         bad = fast.sweep_rows(
             q,
             a,
-            self._step_len,
+            r._step_len,
             discs.cx,
             discs.cy,
             discs.radius,
-            self._inner_lo,
-            self._inner_hi,
+            r._inner_lo,
+            r._inner_hi,
             1.0 + _CANDIDATE_SLACK,
-            self._sweep_floor,
+            r._sweep_floor,
             CONTACT_SKIN,
             new,
             collided,
@@ -92,13 +98,13 @@ class NavFastStep(NavMotion):
         if bad:
             rows = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
             raise ValueError(f"actions: rows {rows[:10].tolist()} are not finite (NaN or inf)")
-        resetting = self._autoreset
-        self._q = new
-        self._steps += 1
+        resetting = r._autoreset
+        r._q = new
+        r._steps += 1
         reset_rows = np.flatnonzero(resetting)
         if reset_rows.size:  # NEXT_STEP autoreset: these rows start a new episode instead (at a free start)
-            self._reset_rows(reset_rows)
-        slots = self._slots_of
+            r._reset_rows(reset_rows)
+        slots = r._slots_of
         if slots is not None:
             slots.update(new, fast=fast)  # in place: the sweep above was the last reader of the old candidates
         obs = np.empty((n, self.layout.size), dtype=np.float32)  # every value is written
@@ -111,10 +117,10 @@ class NavFastStep(NavMotion):
             rows = np.flatnonzero(stayed)
             slots.update(new[rows], rows)
             first_bad = self._sense_compiled(new, q, resetting, collided, obs, count, dist, clear, stayed, False)
-        self._count = count
+        r._count = count
         if first_bad >= 0:
             self._raise_too_many_active(int(first_bad))
-        pdist = self._progress_distance(new, dist)
+        pdist = r._progress_distance(new, dist)
         terms = np.empty((len(REWARD_TERMS), n))
         reward = np.empty(n)
         success = np.empty(n, dtype=bool)
@@ -123,11 +129,11 @@ class NavFastStep(NavMotion):
         w = self.config.reward_weights
         fast.reward_rows(
             dist,
-            self._pdist,
+            r._pdist,
             pdist,
             collided,
             resetting,
-            self._steps,
+            r._steps,
             -1 if self.max_episode_steps is None else self.max_episode_steps,
             self.config.goal_tolerance,
             w.progress,
@@ -159,9 +165,9 @@ class NavFastStep(NavMotion):
         stay: bool,
     ) -> int:
         """:func:`~rantzer_envs.envs.nav.fast_kernels.sense_rows` on this env's discs and arenas."""
-        assert self._fast is not None
-        discs = self._discs
-        ob = self._ob
+        r = self.rows
+        discs = r._discs
+        ob = r._ob
         return int(
             self._fast.sense_rows(
                 q,
@@ -175,10 +181,10 @@ class NavFastStep(NavMotion):
                 ob.hi,
                 ob.rho,
                 float(ob.rho[0]),
-                self._goal,
+                r._goal,
                 self.config.max_obstacles,
-                self.sensing_range,
-                float(self._d[0]),
+                r.sensing_range,
+                float(r._d[0]),
                 self.layout.walls,
                 stay,
                 obs,
@@ -195,33 +201,24 @@ class NavFastStep(NavMotion):
         """Scratch buffer ``which`` of the kernels, ``(rows, B + 8)`` float64 (kept between steps; the kernels
         use the first ``B`` columns). The padding puts the rows on different cache sets: rows ``B`` doubles
         apart, ``B`` a multiple of 512, would all share one set and evict each other."""
-        bufs = self.__dict__.setdefault("_fast_scratch", {})
+        bufs = self._buffers
         buf = bufs.get(which)
         if buf is None or buf.shape[0] != rows:
-            buf = bufs[which] = np.empty((rows, self.num_envs + 8))
+            buf = bufs[which] = np.empty((rows, self.rows.num_envs + 8))
         return buf
 
     def _raise_too_many_active(self, i: int) -> None:
         """Raise :func:`~rantzer_envs.world.sensing.too_many_active` for row ``i``, as the numpy sensing of
         that row does (:func:`~rantzer_envs.world.sensing.sense_table_xy` on its slots)."""
-        discs = self._discs
-        x, y = float(self._q[i, 0]), float(self._q[i, 1])
+        r = self.rows
+        discs = r._discs
+        x, y = float(r._q[i, 0]), float(r._q[i, 1])
         slots = zip(discs.cx[:, i].tolist(), discs.cy[:, i].tolist(), discs.radius[:, i].tolist())
-        sense_table_xy(x, y, slots, self.config.max_obstacles, self.sensing_range, float(self._d[0]))
+        sense_table_xy(x, y, slots, self.config.max_obstacles, r.sensing_range, float(r._d[0]))
         raise AssertionError(f"row {i}: the compiled sensing dropped an active zone that the numpy one keeps")
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_fast"] = state["_place"] = state["_search"] = None  # compiled code: found again on unpickling
-        state.pop("_fast_scratch", None)
+        state["_fast"] = None  # compiled code: found again on unpickling (the env keeps it or steps on numpy)
+        state["_buffers"] = {}
         return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        state.setdefault("kernels", "numpy")  # pickled before the kernels choice existed
-        super().__setstate__(state)
-        # where numba cannot be imported the env continues on numpy (the same results)
-        self._fast = compiled_kernels() if self.kernels == "numba" else None
-        self._place = compiled_placer()  # the sampler's twin: the same scenes with or without it
-        self._search = compiled_search()
-        if self._fast is None:
-            self.kernels = "numpy"

@@ -1,12 +1,13 @@
 """The step of the batched RantzerNav after the action: collision backend, auto-reset, sensing.
 
-Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (a base class of it). It sweeps
-each robot against its candidate discs with :func:`~rantzer_envs.world.contact.sweep_geometry` (the
-exact circle sweep, the batched twin of the single env's pymunk query), backs off from the contact, resets
-the rows that ended at the last step, then computes the geometry at the final positions once: the overlap
-test, the sensing (:func:`~rantzer_envs.world.sensing.sense_geometry`) and the next step's sweep read it.
-(``RantzerNav-v0`` has its own step: :mod:`rantzer_envs.envs.nav.legacy_v0.vector`.)
-"""
+:class:`NumpyStep` is the stepper :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` owns on numpy (or
+its compiled twin :class:`~rantzer_envs.envs.nav.vector_fast.CompiledStep`), acting on the env's rows
+(:class:`~rantzer_envs.envs.nav.vector_rows.NavRows`). It sweeps each robot against its candidate discs with
+:func:`~rantzer_envs.world.contact.sweep_geometry` (the exact circle sweep, the batched twin of the single env's
+pymunk query), backs off from the contact, resets the rows that ended at the last step, then computes the
+geometry at the final positions once: the overlap test, the sensing
+(:func:`~rantzer_envs.world.sensing.sense_geometry`) and the next step's sweep read it.
+(``RantzerNav-v0`` has its own step: :mod:`rantzer_envs.envs.nav.legacy_v0.vector`.)"""
 
 from __future__ import annotations
 
@@ -16,9 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
-from rantzer_envs.world.lidar import lidar
+from rantzer_envs.world.lidar import lidar, ray_angles
 from rantzer_envs.world.sensing import sense_geometry
 from rantzer_envs.world.walls import wall_clearance, wall_rows
 
@@ -48,23 +50,74 @@ class StepParts(NamedTuple):
     started: NDArray[np.intp]  #: the rows auto-reset by this step
 
 
-class NavMotion(NavRows):
-    """Collision, auto-reset and sensing of the batched env (see the module docstring)."""
+class NumpyStep:
+    """The batched step on the numpy kernels (see the module docstring): what the env's ``step`` runs after it
+    checked the actions, on the rows' state ``rows``.
 
-    def _move_local(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
+    Parameters
+    ----------
+    rows : NavRows
+        The env's rows (positions, obstacle storage, scenes, resets), read and written.
+    layout : NavObservationLayout
+        The observation layout.
+    max_episode_steps : int or None
+        Truncation after that many steps.
+    """
+
+    def __init__(self, rows: NavRows, layout: NavObservationLayout, max_episode_steps: int | None) -> None:
+        self.rows = rows
+        self.layout = layout
+        self.config = rows.config
+        self.max_episode_steps = max_episode_steps
+        self._angles = ray_angles(rows.config.num_rays)
+
+    def step(self, actions: Any) -> StepParts:
+        """One step of every row with ``actions`` ``(B, 2)`` (checked: finite, shape)."""
+        r = self.rows
+        a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
+        n = r.num_envs
+        if a.shape != (n, 2):
+            raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
+        if not np.all(np.isfinite(a)):
+            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+            raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
+        ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
+        dx, dy = pipeline.displacement(ax, ay, r._step_len)
+        new, collided, resetting, s = self.move(r._q, np.stack((dx, dy), axis=1))
+        keep = ~resetting
+        collided &= keep
+        success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)
+        success &= keep
+        terminated &= keep
+        pdist = r._progress_distance(new, s.distance)
+        terms = pipeline.reward_terms(self.config.reward_weights, r._pdist, pdist, success, collided)
+        terms["progress"] = np.where(keep, terms["progress"], 0.0)
+        terms["time"] = np.where(keep, terms["time"], 0.0)
+        reward = pipeline.total_reward(terms)
+        if self.max_episode_steps is not None:
+            truncated = (r._steps >= self.max_episode_steps) & keep
+        else:
+            truncated = np.zeros(n, dtype=bool)
+        started = np.flatnonzero(resetting)
+        return StepParts(
+            s.obs, reward, terminated, truncated, terms, success, collided, s.distance, pdist, s.clearance, started
+        )
+
+    def move(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
         """Collide against the candidates at ``q``, auto-reset, then find the geometry at the final
         positions once (rows whose disc would end inside stay put), which the sensing and the next step's
         sweep share."""
-        alpha = sweep_geometry(q, delta, self._geo, self._discs, self._inner_lo, self._inner_hi, self._sweep_floor)
+        r = self.rows
+        alpha = sweep_geometry(q, delta, r._geo, r._discs, r._inner_lo, r._inner_hi, r._sweep_floor)
         new, collided = self._back_off(q, delta, alpha)
-        resetting = self._autoreset
-        self._q = new
-        self._steps += 1
+        resetting = r._autoreset
+        r._q = new
+        r._steps += 1
         if resetting.any():  # NEXT_STEP autoreset: these rows start a new episode instead (at a free start)
-            self._reset_rows(np.flatnonzero(resetting))
-        discs = self._discs
-        if self._slots_of is not None:
-            self._slots_of.update(new)  # in place: the sweep above was the last reader of the old candidates
+            r._reset_rows(np.flatnonzero(resetting))
+        discs = r._discs
+        if r._slots_of is not None:
+            r._slots_of.update(new)  # in place: the sweep above was the last reader of the old candidates
         geo = geometry(new, discs)
         wall = self._wall_clearance(new)
         inside = np.minimum(wall, np.minimum.reduce(geo.surface, axis=0, initial=np.inf)) <= 0.0
@@ -74,14 +127,14 @@ class NavMotion(NavRows):
             new[rows] = q[rows]
             collided |= inside
             wall[rows] = self._wall_clearance(new[rows], rows)
-            if self._slots_of is not None:
-                self._slots_of.update(new[rows], rows)
+            if r._slots_of is not None:
+                r._slots_of.update(new[rows], rows)
             update_geometry(geo, new, discs, rows)
-        self._discs, self._geo = discs, geo
-        return new, collided, resetting, self._sense_local(new, wall)
+        r._discs, r._geo = discs, geo
+        return new, collided, resetting, self.sense(new, wall)
 
     def _wall_clearance(self, q: NDArray[np.float64], rows: Any = slice(None)) -> NDArray[np.float64]:
-        ob = self._ob
+        ob = self.rows._ob
         lo, hi = ob.lo[rows], ob.hi[rows]
         return wall_clearance(q[:, 0], q[:, 1], lo[:, 0], lo[:, 1], hi[:, 0], hi[:, 1], ob.rho[rows], np)
 
@@ -99,42 +152,42 @@ class NavMotion(NavRows):
             new[rows] = q[rows] + frac[:, None] * d
         return new, collided
 
-    def _sense_local(self, q: NDArray[np.float64], wall: NDArray[np.float64] | None = None) -> Sensed:
-        """The sensing at ``q`` from the geometry there (``wall``: the wall clearance at ``q``): the K
+    def sense(self, q: NDArray[np.float64], wall: NDArray[np.float64] | None = None) -> Sensed:
+        """The sensing at ``q`` from the rows' geometry there (``wall``: the wall clearance at ``q``): the K
         nearest in range, the walls in range (or the lidar)."""
-        ob = self._ob
+        r = self.rows
+        ob = r._ob
         n = q.shape[0]
-        geo = self._geo
+        geo = r._geo
         table = self.layout.mode == "table"
         k = self.config.max_obstacles if table else 1
         # every row holds the same kind of scene (a switch resets them all): one zone parameter, one radius
-        d = float(self._d[0])
-        goal = self._goal - q
+        d = float(r._d[0])
+        goal = r._goal - q
         rows = None
         if table:  # sensed straight into the float32 observations (each value rounded once, as the single env)
             buf = np.zeros((n, self.layout.size), dtype=np.float32)
             goal_view, rows, walls = self.layout.table_views(buf)
             goal_view[:] = goal
-        t = sense_geometry(
-            q, geo.ox, geo.oy, geo.d2, geo.surface, self._discs.radius, k, self.sensing_range, d, table, rows
-        )
-        self._count = t.count
+        t = sense_geometry(q, geo.ox, geo.oy, geo.d2, geo.surface, r._discs.radius, k, r.sensing_range, d, table, rows)
+        r._count = t.count
         if wall is None:
             wall = self._wall_clearance(q)
-        clear = np.minimum(np.minimum(wall, t.clearance), self.sensing_range)
+        clear = np.minimum(np.minimum(wall, t.clearance), r.sensing_range)
         if table:
-            wall_rows(q, ob.lo, ob.hi, self.sensing_range, float(ob.rho[0]), walls)
+            wall_rows(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]), walls)
             obs = buf
         else:
             obs = self.layout.encode(goal, lidar=self._lidar(q))
         return Sensed(obs, np.sqrt(goal[:, 0] * goal[:, 0] + goal[:, 1] * goal[:, 1]), clear)
 
     def _lidar(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        ob = self._ob
+        r = self.rows
+        ob = r._ob
         has = np.ones(q.shape[0], dtype=bool)
-        if self._lidar_index is None:
-            cx, cy, raw, mask = ob.cx.T, ob.cy.T, self._raw.T, ob.mask.T
+        if r._lidar_index is None:
+            cx, cy, raw, mask = ob.cx.T, ob.cy.T, r._raw.T, ob.mask.T
         else:
-            g = self._lidar_index.gather(q)
+            g = r._lidar_index.gather(q)
             cx, cy, raw, mask = g.cx, g.cy, g.radius, g.mask
-        return lidar(q, cx, cy, raw, mask, ob.lo, ob.hi, has, self._angles, self.lidar_range)
+        return lidar(q, cx, cy, raw, mask, ob.lo, ob.hi, has, self._angles, r.lidar_range)

@@ -1,7 +1,7 @@
 """Rows of the batched RantzerNav: obstacle storage, scenes and starts loaded into rows, and resets.
 
-Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (its storage and reset half, a base class
-of it). Random scenes and small fixed scenes keep per-row slot-major tables (every obstacle of the row's
+:class:`NavRows` is the state of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv`'s rows (the env
+owns one). Random scenes and small fixed scenes keep per-row slot-major tables (every obstacle of the row's
 scene); a fixed scene with more than :data:`~rantzer_envs.envs.nav.single.SCAN_LIMIT` obstacles, shared by
 every row, goes into one :class:`~rantzer_envs.scenes.spatial.ObstacleIndex`, whose per-row candidates
 (:class:`~rantzer_envs.world.candidates.SlotCandidates`) the step reads. Each row draws from its own
@@ -23,17 +23,14 @@ import numpy as np
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.nav.compiled import compiled_free_search
+from rantzer_envs.envs.nav.compiled import compiled_free_search, compiled_kernels, compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.sampling import (
-    EndSearch,
     FreeSpace,
-    Placer,
     SceneDraws,
     draw_free_points,
     draw_scenes,
@@ -42,7 +39,7 @@ from rantzer_envs.scenes.sampling import (
 )
 from rantzer_envs.scenes.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.world.candidates import SlotCandidates
-from rantzer_envs.world.contact import Discs, Geometry, geometry
+from rantzer_envs.world.contact import Discs, geometry
 
 #: Relative slack added to the reach of the shared-scene index (it only has to be conservative).
 _REACH_SLACK = 1e-9
@@ -68,59 +65,69 @@ class Obstacles(NamedTuple):
     rho: NDArray[np.float64]
 
 
-class NavState:
-    """The attributes of the batched env's state (set by ``RantzerNavVectorEnv.__init__``), declared for
-    the parts of the class that live in other modules."""
+class NavRows:
+    """The rows' state of the batched env: positions, goals, obstacle storage, scenes, step counts, and the
+    row resets (see the module docstring). The env (:class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv`)
+    owns one, and its stepper reads and writes it.
 
-    config: NavConfig
-    version: int
-    num_envs: int
-    max_episode_steps: int | None
-    sensing_range: float
-    position_bound: float
-    lidar_range: float
-    layout: NavObservationLayout
-    _max_active: int | None
-    _fixed_scene: NavScene | None
-    _checked: tuple[NavScene, Any] | None
-    _start_space: tuple[NavScene, FreeSpace] | None
-    _step_len: float
-    _q: NDArray[np.float64]
-    _goal: NDArray[np.float64]
-    _angles: NDArray[np.float64]
-    _count: NDArray[np.int64]
-    _index: ObstacleIndex | None
-    _lidar_index: ObstacleIndex | None
-    _slots_of: SlotCandidates | None
-    _d: NDArray[np.float64]
-    _geo_grid: GeodesicGrid | None
-    _geo_fields: NDArray[np.float64] | None
-    _geo_fixed: tuple[NavScene, NDArray[np.float64]] | None
-    _dist: NDArray[np.float64]
-    _pdist: NDArray[np.float64]
-    _steps: NDArray[np.int64]
-    _autoreset: NDArray[np.bool_]
-    _rngs: list[np.random.Generator | None]
-    _place: Placer | None
-    _search: EndSearch | None
-    _stock: tuple[NDArray[np.float64], ...] | None
-    _stocked: NDArray[np.bool_]
-    _start0: NDArray[np.float64]
-    _scenes: list[NavScene | None]
-    _started: bool
-    _ob: Obstacles
-    _raw: NDArray[np.float64]
-    _inner_lo: NDArray[np.float64]
-    _inner_hi: NDArray[np.float64]
-    _discs: Discs
-    _geo: Geometry
-    _pad: float
-    _sweep_floor: float
-    _fast: ModuleType | None  # fast_kernels when the env steps on the compiled kernels
+    Parameters
+    ----------
+    config : NavConfig
+    num_envs : int
+    fixed : NavScene or None
+        The scene of every row (None: random scenes).
+    sensing_range, position_bound, lidar_range : float
+        The env's, resolved from ``config`` and ``fixed``.
+    fast : module or None
+        :mod:`~rantzer_envs.envs.nav.fast_kernels` when the env steps on the compiled kernels (the rows' random
+        scenes are then loaded in compiled code too).
+    """
 
-
-class NavRows(NavState):
-    """Obstacle storage and row resets of the batched env (see the module docstring)."""
+    def __init__(
+        self,
+        config: NavConfig,
+        num_envs: int,
+        fixed: NavScene | None,
+        sensing_range: float,
+        position_bound: float,
+        lidar_range: float,
+        fast: ModuleType | None,
+    ) -> None:
+        self.config = config
+        self.num_envs = n = num_envs
+        self.sensing_range = sensing_range
+        self.position_bound = position_bound
+        self.lidar_range = lidar_range
+        self._fast = fast
+        # random scenes: no point in more active zones than the table holds
+        self._max_active = config.max_obstacles if config.observation_mode == "table" else None
+        self._fixed_scene = fixed
+        self._checked: tuple[NavScene, Any] | None = None
+        self._start_space: tuple[NavScene, FreeSpace] | None = None  # where a fixed scene's random starts lie
+        if fixed is not None:
+            self._scene_arena(fixed)
+        self._step_len = config.v_max * config.dt
+        self._q = np.zeros((n, 2))
+        self._goal = np.zeros((n, 2))
+        self._count = np.zeros(n, dtype=np.int64)  # the obstacles sensed in range at the last sensing
+        self._index: ObstacleIndex | None = None  # a large fixed scene: shared by every row
+        self._lidar_index: ObstacleIndex | None = None
+        self._slots_of: SlotCandidates | None = None  # the candidates of every row in the shared index
+        self._d = np.zeros(n)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
+        self._search = compiled_search()
+        self._start0 = np.zeros((n, 2))  # the start of each row's random scene
+        self._use_scene(fixed)
+        self._dist = np.zeros(n)
+        self._pdist = np.zeros(n)  # the progress term's distance (straight-line or geodesic)
+        self._geo_grid: GeodesicGrid | None = None
+        self._geo_fields: NDArray[np.float64] | None = None
+        self._geo_fixed: tuple[NavScene, NDArray[np.float64]] | None = None
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._scenes: list[NavScene | None] = [None] * n
+        self._started = False
 
     # -- obstacle storage ------------------------------------------------------------------------------------
     def _slots(self, scene: NavScene | None) -> int:
@@ -148,8 +155,18 @@ class NavRows(NavState):
         self._discs = Discs(self._ob.cx, self._ob.cy, self._ob.radius, self._ob.r2)
         self._geo = geometry(self._q, self._discs)
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_fast"] = self._fast is not None  # compiled code: found again on unpickling
+        state["_place"] = state["_search"] = None
+        return state
+
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        # where numba cannot be imported the rows continue on numpy (the same results)
+        self._fast = compiled_kernels() if state["_fast"] else None
+        self._place = compiled_placer()
+        self._search = compiled_search()
         if self._slots_of is not None:  # the candidate discs are views of the shared index's per-row table
             c = self._slots_of
             self._discs = Discs(c.cx, c.cy, c.radius, c.r2)
@@ -169,7 +186,7 @@ class NavRows(NavState):
         self._index = self._lidar_index = None
         self._slots_of = None
         self._start_space = None
-        self._stock = None
+        self._stock: tuple[NDArray[np.float64], ...] | None = None  # each row's next draw (where stocked)
         self._stocked = np.zeros(self.num_envs, dtype=bool)
         self._pad = SENTINEL  # the centre of unused slots
         if scene is None:
