@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import pickle
 
 import gymnasium as gym
@@ -9,8 +10,11 @@ import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode
 
+from rantzer_envs.envs.nav.legacy_v0.sampler import layout_scene, sample_layout
 from rantzer_envs.envs.nav.single import RantzerNavEnv
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
+from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.scenes.sampling import draw_free_points, draw_scenes, scene_free_space
 
 ENV_ID = "rantzer_envs:RantzerNav-v0"
 CASES = [
@@ -87,14 +91,78 @@ def test_truncation_matches_time_limit() -> None:
         assert bool(s2[3].all()) == (t in (6, 14))
 
 
-def test_rows_see_the_same_scenes_as_single_envs() -> None:
-    native = RantzerNavVectorEnv(num_envs=3)
+def test_rows_play_the_episodes_the_sampler_draws_for_their_seeds() -> None:
+    """Row ``i`` plays the episode :func:`draw_scenes` draws from its seed, and a single env given that
+    episode plays it alike (flags exact, values to 1e-12)."""
+    native = RantzerNavVectorEnv(num_envs=3, version=1, max_episode_steps=30)
+    obs, _ = native.reset(seed=[5, 9, 5])
+    spec = native.config.random_scenes
+    for i, seed in enumerate([5, 9, 5]):
+        drawn = draw_scenes([np.random.default_rng(seed)], spec, native.config.max_obstacles)
+        assert native.scene_at(i) == drawn.scene(0, spec)
+    assert native.scene_at(0) == native.scene_at(2) != native.scene_at(1)
+    singles = [RantzerNavEnv(version=1) for _ in range(3)]
+    for i, env in enumerate(singles):
+        o, _ = env.reset(seed=0, options={"scene": native.scene_at(i)})  # the episode, given
+        np.testing.assert_allclose(o, obs[i], rtol=0, atol=1e-12)
+    rng = np.random.default_rng(1)
+    for _ in range(25):
+        a = rng.uniform(-1, 1, (3, 2)).astype(np.float32)
+        o, r, term, trunc, _ = native.step(a)
+        for i, env in enumerate(singles):
+            oi, ri, ti, _, _ = env.step(a[i])
+            assert ti == term[i]
+            np.testing.assert_allclose(oi, o[i], rtol=0, atol=1e-12)
+            np.testing.assert_allclose(ri, r[i], rtol=0, atol=1e-12)
+        if term.any() or trunc.any():
+            break
+
+
+def test_v0_rows_see_the_scenes_of_v0_single_envs_seeded_alike() -> None:
+    """RantzerNav-v0 keeps its rule: row ``i`` seeded ``seed + i`` holds the scene of a v0 single env seeded so."""
+    native = RantzerNavVectorEnv(num_envs=3, version=0)
     native.reset(seed=[5, 9, 5])
     for i, seed in enumerate([5, 9, 5]):
-        single = RantzerNavEnv()
+        single = RantzerNavEnv(version=0)
         single.reset(seed=seed)
         assert native.scene_at(i) == single.scene
     assert native.scene_at(0) == native.scene_at(2) != native.scene_at(1)
+
+
+@pytest.mark.parametrize(("version", "fixed"), [(0, False), (1, False), (1, True)])
+def test_a_rows_episodes_do_not_depend_on_when_or_with_whom_it_resets(version: int, fixed: bool) -> None:
+    """Row ``i``'s ``k``-th episode is the ``k``-th draw of :func:`draw_scenes` (or, in a fixed scene without a
+    start, of :func:`draw_free_points`; version 0: of its own ``sample_layout``) from its seed, whatever rows
+    reset with it (the batched env draws episodes ahead, for many rows at once)."""
+    seeds = [11, 12, 13, 14]
+    scene = dataclasses.replace(nav_scene("paper-fig1"), start=None) if fixed else None
+    env = RantzerNavVectorEnv(num_envs=4, version=version, scene=scene)
+    spec = env.config.random_scenes
+    expected = []
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        if version == 0:
+            expected.append([layout_scene(sample_layout(rng, spec), spec) for _ in range(6)])
+        elif scene is None:
+            expected.append([draw_scenes([rng], spec, env.config.max_obstacles).scene(0, spec) for _ in range(6)])
+        else:
+            space = scene_free_space(scene, scene.arena or env.rows._scene_arena(scene))
+            expected.append([tuple(draw_free_points([rng], space, "x")[0]) for _ in range(6)])
+
+    def episode(i: int) -> object:
+        return env.scene_at(i) if scene is None else tuple(env.positions[i])
+
+    env.reset(seed=seeds)
+    played: list[list[object]] = [[episode(i)] for i in range(4)]
+    masks = [[1, 0, 0, 0], [1, 1, 0, 0], [0, 0, 1, 1], [1, 0, 0, 1], [0, 1, 1, 1], [0, 0, 0, 1], [1, 1, 1, 0]]
+    masks += [[0, 1, 0, 0], [0, 0, 1, 0], [1, 0, 1, 0]]
+    for mask in masks:
+        env.reset(options={"reset_mask": np.array(mask, dtype=bool)})
+        for i in np.flatnonzero(mask):
+            played[i].append(episode(int(i)))
+    for i in range(4):
+        assert played[i] == expected[i][: len(played[i])]
+        assert len(played[i]) >= 5
 
 
 def test_seeded_rollouts_are_deterministic_and_pickle() -> None:
@@ -200,3 +268,43 @@ def test_reset_mask_resets_only_the_masked_rows() -> None:
     with pytest.raises(ValueError, match="reset_mask"):
         env.reset(options={"reset_mask": mask, "scene": "paper-fig1"})
     env.close()
+
+
+@pytest.mark.parametrize("version", [0, 1])
+def test_rows_play_the_episodes_they_are_given(version: int) -> None:
+    """``reset(options={"episodes": ...})``: each reset row plays the scene and start given (as a row that drew
+    them does), and keeps its own draws for its next episodes."""
+    drawn = RantzerNavVectorEnv(num_envs=3, version=version)
+    obs, _ = drawn.reset(seed=[7, 8, 9])
+    episodes = [drawn.scene_at(i) for i in range(3)]
+    given = RantzerNavVectorEnv(num_envs=3, version=version)
+    got, _ = given.reset(seed=[1, 2, 3], options={"episodes": episodes[::-1]})
+    np.testing.assert_array_equal(got, obs[::-1])
+    assert [given.scene_at(i) for i in range(3)] == episodes[::-1]
+    own = RantzerNavVectorEnv(num_envs=3, version=version)
+    own.reset(seed=[1, 2, 3])
+    # the rows' next episodes are their own first draws (for v0: its sampler's, drawn when needed)
+    mask = np.array([True, False, True])
+    given.reset(options={"reset_mask": mask, "episodes": [episodes[0], episodes[1]]})
+    assert [given.scene_at(0), given.scene_at(2)] == episodes[:2]
+    given.reset(options={"reset_mask": np.array([False, True, False])})
+    if version == 1:
+        assert given.scene_at(1) == own.scene_at(1)
+    fig1 = RantzerNavVectorEnv(num_envs=2, version=version, scene=nav_scene("paper-fig1").with_start(None))
+    fig1.reset(seed=0, options={"episodes": [nav_scene("paper-fig1"), nav_scene("paper-fig1").with_start((0.0, 1.0))]})
+    np.testing.assert_array_equal(fig1.positions, [nav_scene("paper-fig1").start, (0.0, 1.0)])
+
+
+@pytest.mark.parametrize(
+    ("episodes", "match"),
+    [
+        ([None, None], "must be a list of 3 scenes"),
+        ([nav_scene("gap-trap")] * 3, r"options\['episodes'\]\[0\]: must be a scene of random_scenes"),
+        (["paper-fig1"] * 3, r"must be a NavScene with a start"),
+    ],
+)
+def test_given_episodes_are_checked(episodes: list, match: str) -> None:
+    for version in (0, 1):
+        env = RantzerNavVectorEnv(num_envs=3, version=version)
+        with pytest.raises(ValueError, match=match):
+            env.reset(seed=0, options={"episodes": episodes})

@@ -1,109 +1,142 @@
 """Rows of the batched RantzerNav: obstacle storage, scenes and starts loaded into rows, and resets.
 
-Part of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (its storage and reset half, a base class
-of it). Random scenes and small fixed scenes keep per-row slot-major tables (every obstacle of the row's
+:class:`NavRows` is the state of :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv`'s rows (the env
+owns one). Random scenes and small fixed scenes keep per-row slot-major tables (every obstacle of the row's
 scene); a fixed scene with more than :data:`~rantzer_envs.envs.nav.single.SCAN_LIMIT` obstacles, shared by
 every row, goes into one :class:`~rantzer_envs.scenes.spatial.ObstacleIndex`, whose per-row candidates
 (:class:`~rantzer_envs.world.candidates.SlotCandidates`) the step reads. Each row draws from its own
-generator, with the single env's samplers, so row ``i`` seeded ``seed + i`` sees what a single env sees; the
-random scenes and random starts are drawn an episode or two ahead for many rows at once
-(:mod:`~rantzer_envs.envs.nav.row_stock`), with exactly those samplers' draws.
+generator, by the one episode sampler (:mod:`~rantzer_envs.scenes.sampling`): row ``i`` plays the episodes
+drawn from its own generator, which a single env given them plays alike. Each row holds its next random
+episode (or random start in a fixed scene) drawn ahead; when a resetting row has none, every row without one
+draws its next in one call (the sampler's fixed cost is paid once for many rows, not at every step). A row's
+``k``-th episode is still the ``k``-th draw of its own generator: it does not depend on when, or with how many
+others, the row resets.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from types import ModuleType
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.nav.compiled import compiled_free_search, compiled_kernels, compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.layout import NavObservationLayout
-from rantzer_envs.envs.nav.layout_stock import Layouts, LayoutStock
-from rantzer_envs.envs.nav.row_stock import RowStock
-from rantzer_envs.envs.nav.sampler import Layout, layout_scene
 from rantzer_envs.envs.nav.scene_checks import check_scene, check_start
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
-from rantzer_envs.envs.nav.starts import StartSampler
-from rantzer_envs.envs.nav.v0_kernels import Obstacles, Relative
 from rantzer_envs.scenes.model import NavScene
+from rantzer_envs.scenes.sampling import (
+    FreeSpace,
+    SceneDraws,
+    draw_free_points,
+    draw_scenes,
+    scene_draws,
+    scene_free_space,
+)
 from rantzer_envs.scenes.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.world.candidates import SlotCandidates
-from rantzer_envs.world.contact import Discs, Geometry, geometry
+from rantzer_envs.world.contact import Discs, geometry
 
 #: Relative slack added to the reach of the shared-scene index (it only has to be conservative).
 _REACH_SLACK = 1e-9
-#: Absolute slack of the version 1 sweep's candidate filter, relative to the largest coordinate or radius
+#: Absolute slack of the sweep's candidate filter, relative to the largest coordinate or radius
 #: (above the rounding of the surface distances it reads).
 _SWEEP_FLOOR = 1e-9
 
 
-class NavState:
-    """The attributes of the batched env's state (set by ``RantzerNavVectorEnv.__init__``), declared for
-    the parts of the class that live in other modules."""
+class Obstacles(NamedTuple):
+    """Slot-major obstacle table of ``B`` envs.
 
-    config: NavConfig
-    version: int
-    num_envs: int
-    max_episode_steps: int | None
-    sensing_range: float
-    position_bound: float
-    lidar_range: float
-    layout: NavObservationLayout
-    _max_active: int | None
-    _fixed_scene: NavScene | None
-    _checked: tuple[NavScene, Any] | None
-    _start_sampler: StartSampler | None
-    _start_stock: RowStock | None
-    _step_len: float
-    _q: NDArray[np.float64]
-    _goal: NDArray[np.float64]
-    _angles: NDArray[np.float64]
-    _count: NDArray[np.int64]
-    _index: ObstacleIndex | None
-    _lidar_index: ObstacleIndex | None
-    _slots_of: SlotCandidates | None
-    _d: NDArray[np.float64]
-    _geo_grid: GeodesicGrid | None
-    _geo_fields: NDArray[np.float64] | None
-    _geo_fixed: tuple[NavScene, NDArray[np.float64]] | None
-    _dist: NDArray[np.float64]
-    _pdist: NDArray[np.float64]
-    _steps: NDArray[np.int64]
-    _autoreset: NDArray[np.bool_]
-    _rngs: list[np.random.Generator | None]
-    _stock: LayoutStock
-    _start0: NDArray[np.float64]
-    _scenes: list[NavScene | None]
-    _rel: Relative
-    _started: bool
-    _ob: Obstacles
-    _raw: NDArray[np.float64]
-    _inner_lo: NDArray[np.float64]
-    _inner_hi: NDArray[np.float64]
-    _discs: Discs
-    _geo: Geometry
-    _pad: float
-    _sweep_floor: float
-    _fast: ModuleType | None  # fast_kernels when the env steps on the compiled kernels
+    Centres ``cx, cy``, inflated radii ``radius`` and their squares ``r2``, used ``mask``, all ``(M, B)``;
+    arena corners ``lo, hi`` ``(B, 2)``; robot radius ``rho`` ``(B,)``.
+    """
+
+    cx: NDArray[np.float64]
+    cy: NDArray[np.float64]
+    radius: NDArray[np.float64]
+    r2: NDArray[np.float64]
+    mask: NDArray[np.bool_]
+    lo: NDArray[np.float64]
+    hi: NDArray[np.float64]
+    rho: NDArray[np.float64]
 
 
-class NavRows(NavState):
-    """Obstacle storage and row resets of the batched env (see the module docstring)."""
+class NavRows:
+    """The rows' state of the batched env: positions, goals, obstacle storage, scenes, step counts, and the
+    row resets (see the module docstring). The env (:class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv`)
+    owns one, and its stepper reads and writes it.
+
+    Parameters
+    ----------
+    config : NavConfig
+    num_envs : int
+    fixed : NavScene or None
+        The scene of every row (None: random scenes).
+    sensing_range, position_bound, lidar_range : float
+        The env's, resolved from ``config`` and ``fixed``.
+    fast : module or None
+        :mod:`~rantzer_envs.envs.nav.fast_kernels` when the env steps on the compiled kernels (the rows' random
+        scenes are then loaded in compiled code too).
+    """
+
+    def __init__(
+        self,
+        config: NavConfig,
+        num_envs: int,
+        fixed: NavScene | None,
+        sensing_range: float,
+        position_bound: float,
+        lidar_range: float,
+        fast: ModuleType | None,
+    ) -> None:
+        self.config = config
+        self.num_envs = n = num_envs
+        self.sensing_range = sensing_range
+        self.position_bound = position_bound
+        self.lidar_range = lidar_range
+        self._fast = fast
+        # random scenes: no point in more active zones than the table holds
+        self._max_active = config.max_obstacles if config.observation_mode == "table" else None
+        self._fixed_scene = fixed
+        self._checked: tuple[NavScene, Any] | None = None
+        self._start_space: tuple[NavScene, FreeSpace] | None = None  # where a fixed scene's random starts lie
+        if fixed is not None:
+            self._scene_arena(fixed)
+        self._step_len = config.v_max * config.dt
+        self._q = np.zeros((n, 2))
+        self._goal = np.zeros((n, 2))
+        self._count = np.zeros(n, dtype=np.int64)  # the obstacles sensed in range at the last sensing
+        self._index: ObstacleIndex | None = None  # a large fixed scene: shared by every row
+        self._lidar_index: ObstacleIndex | None = None
+        self._slots_of: SlotCandidates | None = None  # the candidates of every row in the shared index
+        self._d = np.zeros(n)
+        self._rngs: list[np.random.Generator | None] = [None] * n
+        self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
+        self._search = compiled_search()
+        self._start0 = np.zeros((n, 2))  # the start of each row's random scene
+        self._use_scene(fixed)
+        self._dist = np.zeros(n)
+        self._pdist = np.zeros(n)  # the progress term's distance (straight-line or geodesic)
+        self._geo_grid: GeodesicGrid | None = None
+        self._geo_fields: NDArray[np.float64] | None = None
+        self._geo_fixed: tuple[NavScene, NDArray[np.float64]] | None = None
+        self._steps = np.zeros(n, dtype=np.int64)
+        self._autoreset = np.zeros(n, dtype=bool)
+        self._scenes: list[NavScene | None] = [None] * n
+        self._started = False
 
     # -- obstacle storage ------------------------------------------------------------------------------------
     def _slots(self, scene: NavScene | None) -> int:
-        """Obstacle slots per row: ``K`` (version 0), the scene's ``M`` (version 1; 0 for a shared index)."""
-        if self.version == 0:
-            return self.config.max_obstacles
+        """Obstacle slots per row: the scene's ``M`` (0 for a shared index)."""
         m = self.config.random_scenes.num_obstacles if scene is None else len(scene.obstacles)
         return 0 if scene is not None and m > SCAN_LIMIT else m
 
     def _alloc(self, k: int) -> None:
-        """Slot-major obstacle table (see v0_kernels.py): row k of every array is obstacle slot k."""
+        """Slot-major obstacle table (:class:`Obstacles`): row k of every array is obstacle slot k."""
         n = self.num_envs
         self._ob = Obstacles(
             cx=np.zeros((k, n)),
@@ -117,13 +150,23 @@ class NavRows(NavState):
         )
         self._inner_lo = np.zeros((n, 2))
         self._inner_hi = np.ones((n, 2))
-        self._raw = np.zeros((k, n))  # version 1 lidar: the obstacles' own radii
-        # version 1: the candidate discs (the per-row slots, or gathered from the index) and their geometry
+        self._raw = np.zeros((k, n))  # the lidar's obstacles: their own radii
+        # the candidate discs (the per-row slots, or gathered from the index) and their geometry
         self._discs = Discs(self._ob.cx, self._ob.cy, self._ob.radius, self._ob.r2)
         self._geo = geometry(self._q, self._discs)
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_fast"] = self._fast is not None  # compiled code: found again on unpickling
+        state["_place"] = state["_search"] = None
+        return state
+
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
+        # where numba cannot be imported the rows continue on numpy (the same results)
+        self._fast = compiled_kernels() if state["_fast"] else None
+        self._place = compiled_placer()
+        self._search = compiled_search()
         if self._slots_of is not None:  # the candidate discs are views of the shared index's per-row table
             c = self._slots_of
             self._discs = Discs(c.cx, c.cy, c.radius, c.r2)
@@ -142,13 +185,10 @@ class NavRows(NavState):
         self._alloc(self._slots(scene))
         self._index = self._lidar_index = None
         self._slots_of = None
-        # the rows leave the scenes they held: their generators continue from the last draw they used
-        self._stock.give_back(self._rngs)
-        if self._start_stock is not None:
-            self._start_stock.give_back(self._rngs)
-        self._start_stock = None
-        self._start_sampler = None
-        self._pad = SENTINEL if self.version >= 1 else 0.0  # the centre of unused slots
+        self._start_space = None
+        self._stock: tuple[NDArray[np.float64], ...] | None = None  # each row's next draw (where stocked)
+        self._stocked = np.zeros(self.num_envs, dtype=bool)
+        self._pad = SENTINEL  # the centre of unused slots
         if scene is None:
             spec = self.config.random_scenes
             extent = max(map(abs, (*spec.arena[0], *spec.arena[1]))) + spec.radius_range[1] + spec.robot_radius
@@ -158,7 +198,7 @@ class NavRows(NavState):
         else:
             extent = float(np.max(np.abs(scene.centers), initial=0.0) + np.max(scene.inflated_radii, initial=0.0))
         self._sweep_floor = _SWEEP_FLOOR * (1.0 + extent)
-        if self.version >= 1 and scene is not None and len(scene.obstacles) > SCAN_LIMIT:
+        if scene is not None and len(scene.obstacles) > SCAN_LIMIT:
             reach = max(self.sensing_range, self._step_len) * (1.0 + _REACH_SLACK)
             self._index = ObstacleIndex(scene.centers, scene.inflated_radii, reach)
             self._slots_of = SlotCandidates(self._index, self.num_envs)
@@ -202,15 +242,11 @@ class NavRows(NavState):
             self._checked = (scene, check_scene(scene, self.config, self.sensing_range, self.position_bound))
         return self._checked[1]
 
-    def _starts(self, scene: NavScene) -> RowStock:
-        """The stocked starts of ``scene`` (drawn clear of every zone and wall, the draws of ``sample_start``)."""
-        if self._start_sampler is None or self._start_sampler.scene is not scene:
-            if self._start_stock is not None:
-                self._start_stock.give_back(self._rngs)
-            self._start_sampler = StartSampler(scene, self._scene_arena(scene), self._fast)
-            self._start_stock = RowStock(self.num_envs, [(2,)], self._start_sampler.draw_counted, fast=self._fast)
-        assert self._start_stock is not None
-        return self._start_stock
+    def _free_space(self, scene: NavScene) -> FreeSpace:
+        """Where random starts of ``scene`` are drawn (clear of every zone and wall), built once per scene."""
+        if self._start_space is None or self._start_space[0] is not scene:
+            self._start_space = (scene, scene_free_space(scene, self._scene_arena(scene)))
+        return self._start_space[1]
 
     def _load_scene_row(self, i: int, scene: NavScene) -> None:
         arena = self._scene_arena(scene)
@@ -223,42 +259,86 @@ class NavRows(NavState):
         if scene.start is not None:
             self._q[i] = check_start(scene.start, scene, arena, "scene.start")
 
-    def _load_layouts(self, rows: NDArray[np.intp], lay: Layouts) -> None:
+    def _load_draws(self, rows: NDArray[np.intp], drawn: SceneDraws) -> None:
         """Random scenes into ``rows`` with one array assignment per field (resets are per step hot path; the
         arena and zones, the same for every random scene, are set by :meth:`_use_scene`)."""
         spec = self.config.random_scenes
         ob = self._ob
         m = spec.num_obstacles
         if m and self._fast is not None:
-            self._fast.load_layouts(rows, lay.cx, lay.cy, lay.radius, spec.robot_radius, *ob[:5], self._raw)
+            self._fast.load_scenes(rows, drawn.cx, drawn.cy, drawn.radius, spec.robot_radius, *ob[:5], self._raw)
         elif m:
-            inflated = lay.radius.T + spec.robot_radius
-            ob.cx[:m, rows] = lay.cx.T
-            ob.cy[:m, rows] = lay.cy.T
+            inflated = drawn.radius.T + spec.robot_radius
+            ob.cx[:m, rows] = drawn.cx.T
+            ob.cy[:m, rows] = drawn.cy.T
             ob.radius[:m, rows] = inflated
             ob.r2[:m, rows] = inflated * inflated
             ob.mask[:m, rows] = True
-            self._raw[:m, rows] = lay.radius.T
+            self._raw[:m, rows] = drawn.radius.T
         if m < ob.cx.shape[0]:
             self._clear_slots(m, rows)
-        self._goal[rows] = lay.goal
-        self._q[rows] = lay.start
-        self._start0[rows] = lay.start
+        self._goal[rows] = drawn.goal
+        self._q[rows] = drawn.start
+        self._start0[rows] = drawn.start
         for i in rows.tolist():
             self._scenes[i] = None
 
-    def _row_layout(self, i: int) -> Layout:
+    def _row_draw(self, i: int) -> SceneDraws:
         """The random scene row ``i`` holds, read back from its tables."""
         m = self.config.random_scenes.num_obstacles
         ob = self._ob
-        centers = list(zip(ob.cx[:m, i].tolist(), ob.cy[:m, i].tolist()))
-        goal, start = self._goal[i].tolist(), self._start0[i].tolist()
-        return Layout(centers, self._raw[:m, i].tolist(), (goal[0], goal[1]), (start[0], start[1]))
+        one = slice(i, i + 1)
+        return SceneDraws(ob.cx[:m, one].T, ob.cy[:m, one].T, self._raw[:m, one].T, self._goal[one], self._start0[one])
 
-    def _reset_rows(self, rows: NDArray[np.intp]) -> None:
+    def _take(
+        self, rows: NDArray[np.intp], draw: Callable[[list[np.random.Generator]], Sequence[NDArray[np.float64]]]
+    ) -> tuple[NDArray[np.float64], ...]:
+        """The next draw of each of ``rows`` (module docstring), from the rows' stock: when one of them has none,
+        every row without one draws its next first, in one call of ``draw`` (generators -> arrays ``(n, ...)``).
+        """
+        stocked = self._stocked
+        if not stocked[rows].all():
+            fill = np.flatnonzero(~stocked)
+            drawn = draw([self._rng(i) for i in fill.tolist()])
+            if self._stock is None:
+                self._stock = tuple(np.zeros((self.num_envs, *field.shape[1:])) for field in drawn)
+            for have, new in zip(self._stock, drawn):
+                have[fill] = new
+            stocked[fill] = True
+        assert self._stock is not None
+        stocked[rows] = False
+        return tuple(field[rows] for field in self._stock)
+
+    def _take_draws(self, rows: NDArray[np.intp]) -> SceneDraws:
+        """The next random episode of each of ``rows`` (:meth:`_take`)."""
+        spec = self.config.random_scenes
+        return SceneDraws._make(
+            self._take(rows, lambda rngs: draw_scenes(rngs, spec, self._max_active, self._place, search=self._search))
+        )
+
+    def _take_starts(self, rows: NDArray[np.intp], scene: NavScene) -> NDArray[np.float64]:
+        """The next random start in ``scene`` of each of ``rows`` (:meth:`_take`)."""
+        space = self._free_space(scene)
+        name = f"scene {scene.name!r}"
+        return self._take(rows, lambda rngs: (draw_free_points(rngs, space, name, compiled_free_search()),))[0]
+
+    def _reset_rows(self, rows: NDArray[np.intp], given: list[NavScene] | None = None) -> None:
+        """Start the next episode of ``rows``: drawn from each row's generator, or (``given``, one scene with a
+        start per row of ``rows``, checked by :func:`~rantzer_envs.envs.nav.scene_checks.check_episodes`) the
+        episodes given; the rows' stocked draws are kept for their next episodes."""
         fixed = self._fixed_scene
-        if fixed is None:
-            self._load_layouts(rows, self._stock.take(rows, self._rng))
+        if fixed is None and given is not None:
+            self._load_draws(rows, scene_draws(given))
+            for i, scene in zip(rows.tolist(), given):
+                self._scenes[i] = scene
+        elif fixed is None:
+            self._load_draws(rows, self._take_draws(rows))
+        elif given is not None:
+            for i in rows.tolist():
+                if self._scenes[i] is not fixed:
+                    self._load_scene_row(i, fixed)
+            arena = self._scene_arena(fixed)
+            self._q[rows] = [check_start(s.start, fixed, arena, "options['episodes']") for s in given]
         else:
             holding = []
             loaded = []
@@ -269,8 +349,7 @@ class NavRows(NavState):
                 else:
                     holding.append(i)
             if fixed.start is None and rows.size:  # a new random start for every row
-                (starts,) = self._starts(fixed).take(rows, self._rng)
-                self._q[rows] = starts
+                self._q[rows] = self._take_starts(rows, fixed)
                 arena = self._scene_arena(fixed)
                 for i in loaded:  # a row new to the scene: its start is checked as a given one would be
                     check_start((float(self._q[i, 0]), float(self._q[i, 1])), fixed, arena)
@@ -321,7 +400,7 @@ class NavRows(NavState):
             raise RuntimeError("RantzerNavVectorEnv: call reset() first")
         scene = self._scenes[i]
         if scene is None:
-            scene = layout_scene(self._row_layout(i), self.config.random_scenes)
+            scene = self._row_draw(i).scene(0, self.config.random_scenes)
             self._scenes[i] = scene
         return scene
 
