@@ -1,0 +1,78 @@
+"""pygame drawing of ``formation_v1``: arena, obstacles, graph edges, the goal slots or the shape's ghost, robots."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.envs.formation.render import BACKGROUND, COLLIDED, EDGE, GHOST, ROBOT, SIZE
+from rantzer_envs.envs.formation.v1.config import FormationV1Config
+
+OBSTACLE = (110, 110, 110)
+WALL = (30, 30, 30)
+
+
+class FormationV1Renderer:
+    """Frames of ``SIZE x SIZE`` pixels of one row of the engine; a window for ``human``, offscreen otherwise."""
+
+    def __init__(self, config: FormationV1Config, human: bool, fps: int) -> None:
+        import pygame
+
+        self.pygame = pygame
+        self.config = config
+        self.human = human
+        self.fps = fps
+        if human:
+            pygame.display.init()
+            pygame.display.set_caption(f"formation_v1: {config.spec.name}")
+            self.surface = pygame.display.set_mode((SIZE, SIZE))
+        else:
+            self.surface = pygame.Surface((SIZE, SIZE))
+        self.clock = pygame.time.Clock() if human else None
+
+    def draw(self, engine: Any, row: int) -> NDArray[np.uint8] | None:
+        """Draw row ``row`` of ``engine`` (a ``FormationBatch``); ``(SIZE, SIZE, 3)`` uint8 unless ``human``."""
+        pg = self.pygame
+        cfg = self.config
+        q = engine.positions[row]
+        desired = engine.desired[row]
+        ghost = desired + (engine.goals[row] if cfg.task == "goal" else q.mean(axis=0))
+        (x0, y0), (x1, y1) = cfg.arena
+        lo, hi = np.array([x0, y0]), np.array([x1, y1])
+        span = float(np.max(hi - lo)) * 1.04
+        scale = SIZE / span
+        centre = 0.5 * (lo + hi)
+
+        def px(p: NDArray[np.float64]) -> NDArray[np.int64]:
+            out = (np.asarray(p, dtype=np.float64) - centre) * scale + SIZE / 2
+            out[..., 1] = SIZE - out[..., 1]
+            return np.round(out).astype(np.int64)
+
+        s = self.surface
+        s.fill(BACKGROUND)
+        a, b = px(lo), px(hi)
+        pg.draw.rect(s, WALL, pg.Rect(int(a[0]), int(b[1]), int(b[0] - a[0]), int(a[1] - b[1])), width=2)
+        for cx, cy, r in engine.obstacles[row]:
+            pg.draw.circle(s, OBSTACLE, px(np.array([cx, cy])).tolist(), max(1, round(r * scale)))
+        qp, gp = px(q), px(ghost)
+        r_robot = max(2, round(cfg.spec.robot_radius * scale))
+        for i, j in engine.edges_of(row):
+            pg.draw.line(s, GHOST, gp[i].tolist(), gp[j].tolist(), 1)
+            pg.draw.line(s, EDGE, qp[i].tolist(), qp[j].tolist(), 1)
+        for p in gp:
+            pg.draw.circle(s, GHOST, p.tolist(), r_robot, width=1)
+        for p, hit in zip(qp, engine._collided[row]):
+            pg.draw.circle(s, COLLIDED if hit else ROBOT, p.tolist(), r_robot)
+        if self.human:
+            pg.event.pump()
+            pg.display.flip()
+            assert self.clock is not None
+            self.clock.tick(self.fps)
+            return None
+        return np.transpose(pg.surfarray.array3d(s), (1, 0, 2)).astype(np.uint8)
+
+    def close(self) -> None:
+        if self.human:
+            self.pygame.display.quit()
