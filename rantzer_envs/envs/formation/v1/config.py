@@ -159,19 +159,25 @@ def _scene(value: object) -> NavScene | None:
 
 
 def _scene_without_goal(obs: list[Any], arena: tuple[Point, Point]) -> NavScene:
-    """A NavScene of ``obs`` and ``arena`` whose (unused) goal is a point of the arena clear of every zone."""
-    from rantzer_envs.scenes.presets import FIG1_REPULSION
+    """A NavScene of ``obs`` and ``arena``. Its goal and repulsion are unused (the env has its own goals and the
+    formation's profile): the goal is a grid point of the arena outside every obstacle, the profile negligible."""
+    from rantzer_envs.core.profile import RepulsiveProfile
 
     (x0, y0), (x1, y1) = arena
-    for u in np.linspace(0.0, 1.0, 41):
-        for v in np.linspace(0.0, 1.0, 41):
-            p = (x0 + u * (x1 - x0), y0 + v * (y1 - y0))
-            try:
-                return NavScene(goal=p, repulsion=FIG1_REPULSION, obstacles=tuple(obs), arena=arena, name="custom")
-            except ValueError as err:
-                if "goal=" not in str(err):
-                    raise ValueError(f"scene: {err}") from None
-    raise ValueError(f"scene: the obstacles leave no free point in arena={arena}")
+    d = (1e-6 * max(x1 - x0, y1 - y0)) ** 2
+    tiny = RepulsiveProfile(k_r=d * d, c=d / 3, d=d)
+    centers = np.array([o.center for o in obs], dtype=np.float64).reshape(-1, 2)
+    radii = np.array([o.radius for o in obs], dtype=np.float64)
+    u = np.linspace(0.0, 1.0, 41)
+    px, py = np.meshgrid(x0 + u * (x1 - x0), y0 + u * (y1 - y0))
+    pts = np.stack([px.ravel(), py.ravel()], axis=1)
+    diff = pts[:, None, :] - centers[None, :, :]
+    free = np.all(np.einsum("pmi,pmi->pm", diff, diff) - radii**2 > 2 * d, axis=1)
+    goal = (float(pts[np.argmax(free), 0]), float(pts[np.argmax(free), 1])) if free.any() else arena[0]
+    try:
+        return NavScene(goal=goal, repulsion=tiny, obstacles=tuple(obs), arena=arena, name="custom")
+    except ValueError as err:
+        raise ValueError(f"scene: {err}") from None
 
 
 def _count(value: object, name: str, minimum: int) -> int:
