@@ -194,6 +194,7 @@ def local_controller(
     k_f: float,
     profile: RepulsiveProfile,
     robot_radius: float,
+    beta_floor: float | None = None,
 ) -> FloatArray:
     """Controller (8) for robots from their local information only.
 
@@ -205,6 +206,9 @@ def local_controller(
     sensed_relative : array, shape (..., K, 2)
         ``q_j - q_i`` for ``j in M_i``.
     sensed_valid : array, shape (..., K)
+    beta_floor : float, optional
+        ``beta_ij`` below it is raised to it (> 0): observations rounded to float32 may put two touching robots
+        at ``beta <= 0``, where ``r'`` is undefined; the floor keeps the repulsion finite and pointing apart.
 
     Returns
     -------
@@ -218,6 +222,8 @@ def local_controller(
     rel = np.where(svalid[..., None], np.asarray(sensed_relative, dtype=np.float64), 0.0)
     attract = k_f * np.sum(np.where(nvalid[..., None], err, 0.0), axis=-2)
     beta = np.einsum("...i,...i->...", rel, rel) - 4.0 * robot_radius**2
+    if beta_floor is not None:
+        beta = np.maximum(beta, beta_floor)
     d1 = np.where(svalid, profile.d1(np.where(svalid, beta, profile.d)), 0.0)
     # dV_ij/dq_i = 2 r'(beta_ij) (q_i - q_j) = -2 r'(beta_ij) * rel
     repulse = -2.0 * np.einsum("...k,...ki->...i", d1, rel)
@@ -238,3 +244,170 @@ def controller_8(
     rel = -pair_offsets(qa)  # rel[..., i, j] = q_j - q_i
     mask = sensed_mask(qa, sensing_range)
     return local_controller(errors, table.valid, rel, mask, k_f, profile, robot_radius)
+
+
+#: The local goal controller's floor of ``beta``, relative to the squared contact distance (``4 r_a^2``, ``R_o^2``).
+BETA_FLOOR_RELATIVE = 1e-6
+
+
+# -- the goal task: formation (8) + obstacle repulsion (section V) + the goal slots q* + c_i --------------------
+# docs/theory.md, "A formation sent to a goal". phi_G = a + r_F + r_O + g with r_O = 2 sum_i sum_o r(beta_io),
+# g = k_g sum_i |q_i - q* - c_i|^2 (every robot term counted twice, as in a and r_F), so that the controller
+# u_i = -(1/2) d phi_G / d q_i is controller (8) plus the obstacle repulsion and the goal term.
+
+
+def goal_errors(q: ArrayLike, desired: ArrayLike, goal: ArrayLike) -> FloatArray:
+    """``q_i - q* - c_i``, shape ``(..., N, 2)`` (``desired`` ``c_i`` ``(N, 2)``, ``goal`` ``q*`` ``(..., 2)``)."""
+    qa = np.asarray(q, dtype=np.float64)
+    g = np.asarray(goal, dtype=np.float64)[..., None, :]
+    return qa - g - np.asarray(desired, dtype=np.float64)
+
+
+def obstacle_betas(q: ArrayLike, centers: ArrayLike, inflated: ArrayLike) -> FloatArray:
+    """``beta_io = |q_i - q_o|^2 - R_o^2`` (``R_o`` inflated by ``r_a``), shape ``(..., N, M)``."""
+    qa = np.asarray(q, dtype=np.float64)
+    diff = qa[..., :, None, :] - np.asarray(centers, dtype=np.float64).reshape(-1, 2)
+    return np.einsum("...i,...i->...", diff, diff) - np.asarray(inflated, dtype=np.float64) ** 2
+
+
+def phi_goal(
+    q: ArrayLike,
+    edges: ArrayLike,
+    offsets: ArrayLike,
+    k_f: float,
+    profile: RepulsiveProfile,
+    robot_radius: float,
+    sensing_range: float,
+    desired: ArrayLike,
+    goal: ArrayLike,
+    k_g: float,
+    centers: ArrayLike,
+    inflated: ArrayLike,
+) -> FloatArray:
+    """``phi_G = a + r_F + 2 sum_i sum_o r(beta_io) + k_g sum_i |q_i - q* - c_i|^2``, shape ``(...)``."""
+    base = phi(q, edges, offsets, k_f, profile, robot_radius, sensing_range)
+    e = goal_errors(q, desired, goal)
+    beta = obstacle_betas(q, centers, inflated)
+    with np.errstate(invalid="ignore"):
+        obstacles = 2.0 * np.sum(profile.value(beta), axis=(-2, -1))
+    return base + obstacles + k_g * np.einsum("...ni,...ni->...", e, e)
+
+
+def grad_phi_goal(
+    q: ArrayLike,
+    edges: ArrayLike,
+    offsets: ArrayLike,
+    k_f: float,
+    profile: RepulsiveProfile,
+    robot_radius: float,
+    sensing_range: float,
+    desired: ArrayLike,
+    goal: ArrayLike,
+    k_g: float,
+    centers: ArrayLike,
+    inflated: ArrayLike,
+) -> FloatArray:
+    """``grad phi_G``, shape ``(..., N, 2)``: :func:`grad_phi` plus ``4 sum_o r'(beta_io) (q_i - q_o)`` plus
+    ``2 k_g (q_i - q* - c_i)``."""
+    qa = np.asarray(q, dtype=np.float64)
+    grad = grad_phi(qa, edges, offsets, k_f, profile, robot_radius, sensing_range)
+    diff = qa[..., :, None, :] - np.asarray(centers, dtype=np.float64).reshape(-1, 2)
+    d1 = profile.d1(obstacle_betas(qa, centers, inflated))
+    return grad + 4.0 * np.einsum("...nm,...nmi->...ni", d1, diff) + 2.0 * k_g * goal_errors(qa, desired, goal)
+
+
+def trace_hess_phi_goal(
+    q: ArrayLike,
+    degrees: ArrayLike,
+    k_f: float,
+    profile: RepulsiveProfile,
+    robot_radius: float,
+    sensing_range: float,
+    k_g: float,
+    centers: ArrayLike,
+    inflated: ArrayLike,
+) -> FloatArray:
+    """``trace Hess phi_G`` in ``R^{2N}``, shape ``(...)``: :func:`trace_hess_phi` plus
+    ``8 sum_i sum_o [r'(beta_io) + (beta_io + R_o^2) r''(beta_io)]`` plus ``4 k_g N``."""
+    qa = np.asarray(q, dtype=np.float64)
+    base = trace_hess_phi(qa, degrees, k_f, profile, robot_radius, sensing_range)
+    beta = obstacle_betas(qa, centers, inflated)
+    r2 = np.asarray(inflated, dtype=np.float64) ** 2
+    obstacles = 8.0 * np.sum(profile.d1(beta) + (beta + r2) * profile.d2(beta), axis=(-2, -1))
+    return base + obstacles + 4.0 * k_g * qa.shape[-2]
+
+
+def gain_bound_goal(
+    profile: RepulsiveProfile,
+    robot_radius: float,
+    degrees: ArrayLike,
+    k_f: float,
+    inflated: ArrayLike,
+    max_active: int | None = None,
+) -> float:
+    """The goal gain that makes ``trace Hess phi_G > 0`` everywhere in free space (docs/theory.md, "A formation
+    sent to a goal"): ``k_g > 2 m2 (N - 1) + 2 m1 A - k_f sum_j |N_j| / N`` (clipped at 0), with ``m2`` of the
+    robots, ``m1`` maximised over the obstacles' inflated radii ``inflated`` ``(M,)`` and ``A`` the most
+    obstacle zones that overlap at a point (``max_active``; default ``M``).
+
+    With ``k_f`` at bound (11) and ``A = M`` it reads ``k_g > 2 M m1``: bound (6) for ``k_a = k_g / 2``, the
+    single robot's gain in the same convention.
+    """
+    deg = np.asarray(degrees, dtype=np.float64).reshape(-1)
+    n = deg.size
+    radii = np.asarray(inflated, dtype=np.float64).reshape(-1)
+    if n < 2 or float(np.sum(deg)) <= 0:
+        raise ValueError(f"degrees={deg.tolist()!r}: need N >= 2 robots and at least one edge")
+    active = radii.size if max_active is None else min(int(max_active), radii.size)
+    if active < 0:
+        raise ValueError(f"max_active={max_active!r}: must be >= 0")
+    pair = profile.trace_gap(2.0 * robot_radius)
+    obstacle = max((profile.trace_gap(float(r)) for r in np.unique(radii)), default=0.0)
+    return max(0.0, 2.0 * pair * (n - 1) + 2.0 * obstacle * active - k_f * float(np.sum(deg)) / n)
+
+
+def local_goal_controller(
+    errors: ArrayLike,
+    neighbour_valid: ArrayLike,
+    sensed_relative: ArrayLike,
+    sensed_valid: ArrayLike,
+    obstacle_offset: ArrayLike,
+    obstacle_radius: ArrayLike,
+    obstacle_valid: ArrayLike,
+    goal_offset: ArrayLike | None,
+    k_f: float,
+    k_g: float,
+    profile: RepulsiveProfile,
+    robot_radius: float,
+    attraction_cap: float | None = None,
+) -> FloatArray:
+    """``u_i = -(1/2) d phi_G / d q_i`` from robot ``i``'s local information, shape ``(..., 2)``.
+
+    :func:`local_controller` (controller (8)) plus ``-2 sum_o r'(beta_io) (q_i - q_o)`` over the sensed
+    obstacles (``obstacle_offset`` ``q_o - q_i`` ``(..., K_o, 2)``, inflated radii ``(..., K_o)``, mask) plus
+    ``k_g (q* + c_i - q_i)`` (``goal_offset`` ``(..., 2)``; None: no goal term). Observations rounded to
+    float32 may put a robot touching a disc at ``beta <= 0``: every ``beta`` is raised to
+    :data:`BETA_FLOOR_RELATIVE` times the squared contact distance, so the repulsion stays finite and points away.
+    ``attraction_cap``: the attractive part (formation and goal terms) is scaled down to at most this speed
+    before the repulsion is added (None: not capped), so that near a contact the repulsion, which grows
+    without bound, outweighs it at a gap a time step can resolve.
+    """
+    floor = BETA_FLOOR_RELATIVE * 4.0 * robot_radius**2
+    nvalid = np.asarray(neighbour_valid, dtype=bool)
+    svalid = np.asarray(sensed_valid, dtype=bool)
+    # controller (8) split into its repulsive and its attractive part (each from the one local_controller)
+    u = local_controller(errors, np.zeros_like(nvalid), sensed_relative, svalid, k_f, profile, robot_radius, floor)
+    attract = local_controller(errors, nvalid, sensed_relative, np.zeros_like(svalid), k_f, profile, robot_radius)
+    if goal_offset is not None:
+        attract = attract + k_g * np.asarray(goal_offset, dtype=np.float64)
+    if attraction_cap is not None:
+        norm = np.sqrt(np.einsum("...i,...i->...", attract, attract))[..., None]
+        attract = attract * (attraction_cap / np.maximum(norm, attraction_cap))
+    u = u + attract
+    ovalid = np.asarray(obstacle_valid, dtype=bool)
+    off = np.where(ovalid[..., None], np.asarray(obstacle_offset, dtype=np.float64), 0.0)
+    radius = np.asarray(obstacle_radius, dtype=np.float64)
+    beta = np.maximum(np.einsum("...i,...i->...", off, off) - radius * radius, BETA_FLOOR_RELATIVE * radius * radius)
+    d1 = np.where(ovalid, profile.d1(np.where(ovalid, beta, profile.d)), 0.0)
+    # -2 r'(beta) (q_i - q_o) = 2 r'(beta) (q_o - q_i)
+    return u + 2.0 * np.einsum("...k,...ki->...i", d1, off)
