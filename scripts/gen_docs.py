@@ -6,6 +6,7 @@ Usage: ``python scripts/gen_docs.py [--check] [--root DIR]``. Writes
   ``RantzerNav-v0``) - the ``RantzerNavEnv`` docstring plus tables read from live envs of that version
   (observation fields with slices and bounds, action space, reward terms, arguments, registered ids);
 * ``docs/envs/formation_v0.md`` - the same for ``FormationEnv`` and every formation preset;
+* ``docs/envs/formation_v1.md`` - the same for ``FormationV1Env`` (two live layouts, the obstacle field, presets);
 * ``docs/cli.md`` - ``rantzer --help``, ``rantzer audit --help``, ``rantzer bench --help`` at 100 columns.
 
 With ``--check`` nothing is written; the exit code is 1 when a committed file differs from what would be
@@ -288,6 +289,95 @@ def formation_page() -> str:
     return "\n".join(out).rstrip() + "\n"
 
 
+# -- formation_v1 ------------------------------------------------------------------------------------------
+def _formation_v1_layout(env: Any, title: str) -> list[str]:
+    """The live layout of a formation_v1 env: each field's slice, shape and bounds."""
+    lay = env.layout
+    space = env.observation_space(env.possible_agents[0])
+    widths = {"robots": 3, "obstacles": 4, "walls": 3}
+    rows = []
+    for name, s in lay.slices.items():
+        size = s.stop - s.start
+        if name in widths:
+            shape = f"({size // widths[name]}, {widths[name]})"
+        else:
+            shape = f"({size // 2}, 2)" if name == "errors" else f"({size},)"
+        rows.append([f"`{name}`", _slice(s), shape, *_bounds(space.low[s], space.high[s])])
+    head = f"### Live layout of {title} (size {lay.size}, `length_scale` {_num(lay.length_scale)})"
+    return [
+        head,
+        "",
+        *_table(["field", "slice", "shape", "low", "high"], rows),
+        "",
+        f"`state_space`: `{env.state_space}`.",
+    ]
+
+
+def formation_v1_page() -> str:
+    from rantzer_envs import formation_v1
+    from rantzer_envs.envs.formation.v1.config import DEFAULT_KWARGS, ObstacleField
+    from rantzer_envs.envs.formation.v1.parallel import FormationV1Env
+    from rantzer_envs.scenes.formations import FORMATION_PRESETS
+
+    summary, sec = docstring_sections(FormationV1Env)
+    table = formation_v1.parallel_env(formation="square", task="goal", obstacles=8)
+    lidar = formation_v1.parallel_env(formation="square", obstacles=8, observation="lidar")
+    table.reset(seed=0)
+    agent = table.possible_agents[0]
+    _, _, _, _, infos = table.step({a: np.zeros(2, dtype=np.float32) for a in table.agents})
+    obs_extra = _formation_v1_layout(table, '`formation="square", task="goal", obstacles=8`')
+    obs_extra += ["", *_formation_v1_layout(lidar, '`formation="square", obstacles=8, observation="lidar"`')]
+    preset_rows = []
+    for name in FORMATION_PRESETS:
+        e = formation_v1.parallel_env(formation=name)
+        cfg = e.config
+        (x0, y0), (x1, y1) = cfg.arena
+        preset_rows.append(
+            [
+                f"`{name}`",
+                str(cfg.spec.num_robots),
+                str(cfg.max_degree),
+                str(cfg.max_sensed),
+                str(e.observation_space(e.possible_agents[0]).shape[0]),
+                f"[{_num(x0)}, {_num(x1)}] x [{_num(y0)}, {_num(y1)}]",
+                _num(cfg.dt),
+                _num(cfg.v_max),
+                str(cfg.max_cycles),
+            ]
+        )
+    header = ["formation", "N", "D", "K", "obs size", "arena", "`dt`", "`v_max`", "`max_cycles`"]
+    weights = ['Reward terms of a live step (`reward="agent"`):', ""]
+    weights += [", ".join(f"`{t}`" for t in infos[agent]["reward_terms"]) + "."]
+    arg_rows = [[f"`{k}`", f"`{v!r}`"] for k, v in DEFAULT_KWARGS.items()]
+    field_rows = [[f"`{f.name}`", f"`{f.default!r}`"] for f in dataclasses.fields(ObstacleField)]
+    args_extra = [*_table(["argument", "default"], arg_rows), "", "Random obstacle field (`obstacles=`):", ""]
+    args_extra += [*_table(["field", "default"], field_rows), "", "Formation presets (defaults resolved live):", ""]
+    args_extra += _table(header, preset_rows)
+    out = ["# formation_v1 (PettingZoo ParallelEnv and batched engine)", "", GENERATED, "", summary, ""]
+    out += [
+        "```python",
+        "from rantzer_envs import formation_v1",
+        "",
+        'env = formation_v1.parallel_env(formation="square", task="goal", obstacles=8)  # formation_v1.env(...): AEC',
+        "observations, infos = env.reset(seed=0)",
+        'batch = formation_v1.batched_env(num_envs=1024, formation="square", obstacles=8)',
+        "obs, infos = batch.reset(seed=0)  # (1024, 4, D); row b plays env.reset(seed=0 + b)",
+        "```",
+        "",
+        f"Agents `robot_0 ... robot_{{N-1}}`; metadata `{FormationV1Env.metadata}`.",
+        "",
+    ]
+    out += _section("Description", sec["Description"], [])
+    out += _section("Action Space", sec["Action Space"], [f"Live: `{table.action_space(agent)}`."])
+    out += _section("Observation Space", sec["Observation Space"], obs_extra)
+    out += _section("Rewards", sec["Rewards"], weights)
+    out += _section("Starting State", sec["Starting State"], [])
+    out += _section("Episode End", sec["Episode End"], [])
+    out += _section("Arguments", sec["Arguments"], args_extra)
+    out += _section("Version History", sec["Version History"], [])
+    return "\n".join(out).rstrip() + "\n"
+
+
 # -- CLI ---------------------------------------------------------------------------------------------------
 @contextmanager
 def _columns(n: int) -> Iterator[None]:
@@ -332,6 +422,7 @@ PAGES: dict[str, Callable[[], str]] = {
     "docs/envs/rantzer_nav.md": nav_page,
     "docs/envs/rantzer_nav_v0.md": lambda: nav_page(0),
     "docs/envs/formation_v0.md": formation_page,
+    "docs/envs/formation_v1.md": formation_v1_page,
     "docs/cli.md": cli_page,
 }
 

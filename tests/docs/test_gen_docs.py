@@ -25,7 +25,14 @@ def gen_docs() -> ModuleType:
 
 
 @pytest.mark.parametrize(
-    "rel", ["docs/envs/rantzer_nav.md", "docs/envs/rantzer_nav_v0.md", "docs/envs/formation_v0.md", "docs/cli.md"]
+    "rel",
+    [
+        "docs/envs/rantzer_nav.md",
+        "docs/envs/rantzer_nav_v0.md",
+        "docs/envs/formation_v0.md",
+        "docs/envs/formation_v1.md",
+        "docs/cli.md",
+    ],
 )
 def test_committed_page_is_current(gen_docs: ModuleType, rel: str) -> None:
     committed = (ROOT / rel).read_text(encoding="utf-8")
