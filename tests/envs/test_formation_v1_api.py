@@ -187,3 +187,21 @@ def test_out_of_range_actions_are_clipped_to_the_box() -> None:
     moved = env.q - q0
     step = env.config.v_max * env.config.dt
     assert np.allclose(moved[:, 0], step) and np.allclose(moved[:, 1], 0.0)
+
+
+def test_every_active_zone_is_kept_or_the_error_names_the_field() -> None:
+    # nine robots 0.25 apart (inside each other's zones, 0.4) with one robot slot: the reset's sensing raises
+    grid = np.stack(np.meshgrid(np.arange(3), np.arange(3)), axis=-1).reshape(-1, 2) * 0.25
+    env = formation_v1.parallel_env(formation="grid", num_robots=9, max_sensed=1)
+    with pytest.raises(ValueError, match="max_sensed=1"):
+        env.reset(seed=0, options={"start": grid})
+    env = formation_v1.parallel_env(formation="grid", num_robots=9, max_sensed=8)
+    env.reset(seed=0, options={"start": grid})  # eight slots hold them all
+    # two obstacles whose zones overlap: a table of one row is refused at construction, as RantzerNav-v1 does
+    scene = {
+        "arena": [[-3, -3], [3, 3]],
+        "obstacles": [{"center": [0, 0], "radius": 0.3}, {"center": [0.75, 0], "radius": 0.3}],
+    }
+    with pytest.raises(ValueError, match="max_obstacles=1"):
+        formation_v1.parallel_env(formation="square", scene=scene, max_obstacles=1)
+    formation_v1.parallel_env(formation="square", scene=scene, max_obstacles=2).reset(seed=0)

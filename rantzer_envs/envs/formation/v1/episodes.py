@@ -17,14 +17,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.formation.v1.config import FormationV1Config
+from rantzer_envs.envs.nav.scene_checks import check_zone_depth
 from rantzer_envs.scenes.formations import GENERIC_REPULSION, ROBOT_RADIUS, ZONE_RADIUS, random_formation
-from rantzer_envs.scenes.model import FormationSpec
+from rantzer_envs.scenes.model import FormationSpec, NavScene
 from rantzer_envs.scenes.sampling import POINT_ROUNDS, POINTS, WALL_MARGIN, FreeSpace, draw_scenes, shrunk_box
 from rantzer_envs.scenes.spatial import close_pairs
 
@@ -108,6 +109,11 @@ class EpisodeSampler:
         self.arena = config.arena
         self._d = float(spec.repulsion.d)
         self._fixed_space = FreeSpace(self._centers, self._radii + r_a, self._d, self._box(r_a))
+        if scene is not None:  # as RantzerNav-v1: no point may lie in more active zones than the table has rows
+            check_zone_depth(
+                cast(NavScene, _Zones(self._centers, self._radii + r_a, spec.repulsion.d, scene.name)),
+                config.max_obstacles,
+            )
         if config.random_field is not None and config.goal is not None:
             raise ValueError("goal: a fixed goal needs a fixed scene (scene=...) or no obstacles, not a random field")
         if config.goal is not None:
@@ -310,6 +316,20 @@ class EpisodeSampler:
                 return q
             q[redo] = lo + width * rng.random((redo.size, 2))
         return None
+
+
+class _Zones:
+    """The obstacles of a fixed scene with the robots' zones (inflated radii, the formation's ``d``), in the
+    form :func:`~rantzer_envs.envs.nav.scene_checks.check_zone_depth` reads."""
+
+    def __init__(self, centers: FloatArray, inflated: FloatArray, d: float, name: str) -> None:
+        self.centers = centers
+        self.obstacles = tuple(range(len(inflated)))
+        self._zones = np.sqrt(d + inflated * inflated)
+        self.name = name
+
+    def zone_radii(self) -> FloatArray:
+        return self._zones
 
 
 def _point(value: object, name: str) -> FloatArray:
