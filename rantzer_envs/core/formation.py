@@ -347,8 +347,8 @@ def gain_bound_goal(
 ) -> float:
     """The goal gain that makes ``trace Hess phi_G > 0`` everywhere in free space
     (docs/theory.md, "A formation sent to a goal"): ``k_g > 2 m2 (N - 1) + 2 m1 A - k_f sum_j |N_j| / N``
-    (clipped at 0), with ``m2`` of the robots, ``m1`` maximised over the obstacles' inflated radii ``inflated`` ``(M,)`` and ``A`` the most
-    obstacle zones that overlap at a point (``max_active``; default ``M``).
+    (clipped at 0), with ``m2`` of the robots, ``m1`` maximised over the obstacles' inflated radii
+    ``inflated`` ``(M,)`` and ``A`` the most obstacle zones that overlap at a point (``max_active``; default ``M``).
 
     With ``k_f`` at bound (11) and ``A = M`` it reads ``k_g > 2 M m1``: bound (6) for ``k_a = k_g / 2``, the
     single robot's gain in the same convention.
