@@ -205,3 +205,15 @@ def test_every_active_zone_is_kept_or_the_error_names_the_field() -> None:
     with pytest.raises(ValueError, match="max_obstacles=1"):
         formation_v1.parallel_env(formation="square", scene=scene, max_obstacles=1)
     formation_v1.parallel_env(formation="square", scene=scene, max_obstacles=2).reset(seed=0)
+
+
+def test_render_rgb_array() -> None:
+    from pettingzoo.test import render_test
+
+    render_test(functools.partial(formation_v1.env, formation="hexagon", obstacles=8, task="goal"))
+    env = formation_v1.parallel_env(formation="square", obstacles=8, render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame is not None and frame.shape == (640, 640, 3) and frame.dtype == np.uint8
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 3  # walls, obstacles, robots drawn
+    env.close()

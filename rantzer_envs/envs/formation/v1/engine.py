@@ -110,6 +110,7 @@ class FormationBatch:
         self._inv_area = 1.0 / scale**2
         self._scale_vec = self._obs_scale()
         self._indexed = m > SCAN_LIMIT
+        self._every = K.every_pair(b, n) if n <= K.BRUTE_FORCE_MAX else None
         # state of every row
         self._q = np.zeros((rows, 2))
         self._desired = np.zeros((b, n, 2))
@@ -374,7 +375,7 @@ class FormationBatch:
         rows = self.num_rows
         b, n = self.num_envs, self.num_agents
         self._discs, self._geo = self._world_at(q) if world is None else world
-        self._pairs, self._sep = K.robot_pairs(q, b, n, self._pair_reach)
+        self._pairs, self._sep = K.robot_pairs(q, b, n, self._pair_reach, self._every)
         buf = np.zeros((rows, self.layout.size))
         v = self.layout.views(buf)
         err = K.formation_errors(q, self._neighbours, self._offset)

@@ -42,14 +42,22 @@ def displacement(actions: FloatArray, step_length: float) -> FloatArray:
     return out
 
 
-def robot_pairs(q: FloatArray, num_envs: int, num_robots: int, reach: float) -> tuple[IntArray, FloatArray]:
+def every_pair(num_envs: int, num_robots: int) -> IntArray:
+    """All row pairs ``(i, j)``, ``i < j``, of robots of one copy, copy after copy, ``(B N (N - 1) / 2, 2)``."""
+    base = all_pairs(num_robots)
+    return (base[None, :, :] + (np.arange(num_envs, dtype=np.int64) * num_robots)[:, None, None]).reshape(-1, 2)
+
+
+def robot_pairs(
+    q: FloatArray, num_envs: int, num_robots: int, reach: float, every: IntArray | None = None
+) -> tuple[IntArray, FloatArray]:
     """The row pairs ``(i, j)``, ``i < j``, of robots of one copy at most ``reach`` apart, ``(P, 2)``, and
-    ``q_i - q_j`` ``(P, 2)``. All pairs of each copy up to :data:`BRUTE_FORCE_MAX` robots, else a uniform
-    grid per copy (:func:`~rantzer_envs.scenes.spatial.close_pairs`, about ``O(N)``)."""
+    ``q_i - q_j`` ``(P, 2)``. All pairs of each copy up to :data:`BRUTE_FORCE_MAX` robots (``every``: those
+    of :func:`every_pair`, if already built), else a uniform grid per copy
+    (:func:`~rantzer_envs.scenes.spatial.close_pairs`, about ``O(N)``)."""
     n = num_robots
     if n <= BRUTE_FORCE_MAX:
-        base = all_pairs(n)
-        pairs = (base[None, :, :] + (np.arange(num_envs, dtype=np.int64) * n)[:, None, None]).reshape(-1, 2)
+        pairs = every_pair(num_envs, n) if every is None else every
     else:
         parts = [close_pairs(q[b * n : (b + 1) * n], reach) + b * n for b in range(num_envs)]
         pairs = np.concatenate(parts) if parts else np.zeros((0, 2), dtype=np.int64)
