@@ -22,6 +22,7 @@ from typing import Any, NamedTuple, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.formation.physics import BRUTE_FORCE_MAX, all_pairs, candidate_pairs
 from rantzer_envs.envs.formation.v1.config import FormationV1Config
 from rantzer_envs.envs.nav.scene_checks import check_zone_depth
 from rantzer_envs.scenes.formations import GENERIC_REPULSION, ROBOT_RADIUS, ZONE_RADIUS, random_formation
@@ -100,6 +101,7 @@ class EpisodeSampler:
                 f"shape='random': draws shapes at the generic presets' scale (robot radius {ROBOT_RADIUS}, zone "
                 f"{ZONE_RADIUS}); the formation {spec.name!r} has another scale: use a generic preset"
             )
+        self._brute = all_pairs(spec.num_robots) if spec.num_robots <= BRUTE_FORCE_MAX else None
         self._fixed_table = None if config.shape == "random" else padded_table(spec, config.max_degree)
         self.scenes = None if config.random_field is None else config.random_field.scenes(spec)
         scene = config.scene
@@ -307,9 +309,10 @@ class EpisodeSampler:
         width = np.array([wx, wy])
         q = lo + width * rng.random((n, 2))
         zone = self.config.zone_radius
+        brute = self._brute
         for _ in range(START_ROUNDS):
             bad = ~space.free(q[:, 0], q[:, 1])
-            close = close_pairs(q, zone)
+            close = candidate_pairs(q, zone, brute)
             bad[close[:, 1]] = True
             redo = np.flatnonzero(bad)
             if redo.size == 0:
