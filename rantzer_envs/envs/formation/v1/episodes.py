@@ -6,7 +6,7 @@ same generator play the same episode: (1) with ``shape="random"`` the seed of a 
 navigation env's sampler (:func:`~rantzer_envs.scenes.sampling.draw_scenes`, with ``max_active = K_o`` so that
 no point lies in more repulsion zones than the observation has obstacle rows; its goal and start points are
 not used); (3) for ``task="goal"`` the goal ``q*``: the first of rounds of uniform points of the arena
-(shrunk by the shape's radius, the robot radius and :data:`~rantzer_envs.scenes.sampling.WALL_MARGIN`) whose
+(shrunk by the shape's radius, the robot radius and :data:`~rantzer_envs.scenes.sampling.WALL_MARGIN` ``L``) whose
 slots ``q* + c_i`` all lie outside every repulsion zone; (4) the start: uniform positions clear of every
 obstacle's zone and at least the robots' zone radius ``sqrt(d + 4 r_a^2)`` apart (redrawing the robots of
 each violation, as ``formation_v0``), in the whole arena (``task="shape"``) or in a box around a start centroid
@@ -255,7 +255,7 @@ class EpisodeSampler:
         self, rng: np.random.Generator, desired: FloatArray, centers: FloatArray, radii: FloatArray
     ) -> FloatArray:
         r_a = self.spec.robot_radius
-        reach = float(np.max(np.abs(desired))) + r_a + WALL_MARGIN
+        reach = float(np.max(np.abs(desired))) + r_a + WALL_MARGIN * self.config.length_scale
         x0, y0, wx, wy = self._box(reach)
         n = desired.shape[0]
         space = FreeSpace(centers, radii + r_a, self._d, (x0, y0, wx, wy))
