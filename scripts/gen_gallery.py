@@ -7,6 +7,8 @@ Usage: ``python scripts/gen_gallery.py [--out docs/img]``. Writes
   the analytic policy at ``k_a = 0.2``, with its trail;
 * ``formation.png`` - an ``rgb_array`` frame of ``formation_v0`` (``hexagon``) after the analytic
   controller (8) formed the shape;
+* ``formation_v1.png`` - an ``rgb_array`` frame of ``formation_v1`` (``task="goal"``, six robots, a random shape
+  and a 20-obstacle field) after the analytic policy brought the team to its goal, with the trails;
 * ``audit_gap_trap.png`` - ``rantzer audit gap-trap --plot``.
 
 Every image is checked to stay below :data:`MAX_BYTES`.
@@ -85,6 +87,31 @@ def formation_frame(path: Path) -> str:
     return outcome
 
 
+def formation_v1_frame(path: Path) -> str:
+    """Run formation_v1's analytic policy on a goal episode through an obstacle field and save the last frame
+    with the robots' trails; returns how the episode ended."""
+    from rantzer_envs import formation_v1
+    from rantzer_envs.policies.analytic_formation import AnalyticFormationV1Policy
+
+    env = formation_v1.parallel_env(
+        formation="random", num_robots=6, shape="random", task="goal", obstacles=20, render_mode="rgb_array"
+    )
+    observations, infos = env.reset(seed=0)
+    policy = AnalyticFormationV1Policy.from_env(env)
+    trail = [env.q]
+    while env.agents:
+        actions = {a: policy.predict(observations[a])[0] for a in env.agents}
+        observations, _, _, _, infos = env.step(actions)
+        trail.append(env.q)
+    frame = env.render(trail=np.array(trail[::5]))
+    env.close()
+    assert frame is not None
+    first = next(iter(infos.values()))
+    outcome = f"at the goal after {len(trail) - 1} steps" if first["is_success"] else "not at the goal"
+    _save_rgb(frame, path, f"formation_v1, goal task: {outcome}")
+    return outcome
+
+
 def reproduce(out: Path) -> None:
     """Figures 1 and 2 through ``scripts/reproduce_paper.py``."""
     spec = importlib.util.spec_from_file_location("reproduce_paper", ROOT / "scripts" / "reproduce_paper.py")
@@ -128,8 +155,9 @@ def main(argv: list[str] | None = None) -> int:
     reproduce(args.out)
     print("rantzer_nav.png:", nav_frame(args.out / "rantzer_nav.png"))
     print("formation.png:", formation_frame(args.out / "formation.png"))
+    print("formation_v1.png:", formation_v1_frame(args.out / "formation_v1.png"))
     audit_plot(args.out / "audit_gap_trap.png")
-    for name in ("fig1.png", "fig2.png", "rantzer_nav.png", "formation.png", "audit_gap_trap.png"):
+    for name in ("fig1.png", "fig2.png", "rantzer_nav.png", "formation.png", "formation_v1.png", "audit_gap_trap.png"):
         size = (args.out / name).stat().st_size
         print(f"{name}: {size / 1000:.0f} kB")
         if size > MAX_BYTES:

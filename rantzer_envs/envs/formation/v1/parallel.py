@@ -202,7 +202,8 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
         """The global state ``(S,)`` (Observation Space above)."""
         return self.engine.state()[0]
 
-    def render(self) -> NDArray[np.uint8] | None:
+    def render(self, trail: NDArray[np.float64] | None = None) -> NDArray[np.uint8] | None:
+        """A frame (``rgb_array``: ``(640, 640, 3)`` uint8), with the robots' ``trail`` ``(T, N, 2)`` if given."""
         if self.render_mode is None:
             return None
         if self._renderer is None:
@@ -212,7 +213,7 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
                 self.config, human=self.render_mode == "human", fps=int(self.metadata["render_fps"])
             )
         eng = self.engine
-        return self._renderer.draw(eng, 0)
+        return self._renderer.draw(eng, 0, trail)
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -12,6 +12,7 @@ from rantzer_envs.envs.formation.v1.config import FormationV1Config
 
 OBSTACLE = (110, 110, 110)
 WALL = (30, 30, 30)
+TRAIL = (150, 170, 220)
 
 
 class FormationV1Renderer:
@@ -32,8 +33,9 @@ class FormationV1Renderer:
             self.surface = pygame.Surface((SIZE, SIZE))
         self.clock = pygame.time.Clock() if human else None
 
-    def draw(self, engine: Any, row: int) -> NDArray[np.uint8] | None:
-        """Draw row ``row`` of ``engine`` (a ``FormationBatch``); ``(SIZE, SIZE, 3)`` uint8 unless ``human``."""
+    def draw(self, engine: Any, row: int, trail: NDArray[np.float64] | None = None) -> NDArray[np.uint8] | None:
+        """Draw row ``row`` of ``engine`` (a ``FormationBatch``), with the robots' ``trail`` ``(T, N, 2)`` if
+        given; ``(SIZE, SIZE, 3)`` uint8 unless ``human``."""
         pg = self.pygame
         cfg = self.config
         q = engine.positions[row]
@@ -57,6 +59,10 @@ class FormationV1Renderer:
         for cx, cy, r in engine.obstacles[row]:
             pg.draw.circle(s, OBSTACLE, px(np.array([cx, cy])).tolist(), max(1, round(r * scale)))
         qp, gp = px(q), px(ghost)
+        if trail is not None and len(trail) > 1:
+            tp = px(np.asarray(trail, dtype=np.float64))
+            for i in range(tp.shape[1]):
+                pg.draw.lines(s, TRAIL, False, tp[:, i].tolist(), 1)
         r_robot = max(2, round(cfg.spec.robot_radius * scale))
         for i, j in engine.edges_of(row):
             pg.draw.line(s, GHOST, gp[i].tolist(), gp[j].tolist(), 1)
