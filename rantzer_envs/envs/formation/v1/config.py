@@ -18,10 +18,11 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation
+from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.envs.formation.config import default_dt
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.scenes.formations import SPACING, formation_spec
-from rantzer_envs.scenes.model import FormationSpec, NavScene, Point, as_arena, as_point
+from rantzer_envs.scenes.model import FormationSpec, NavScene, Obstacle, Point, as_arena, as_point
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.validation import as_int, as_real, coerce_dataclass, is_int
 
@@ -143,8 +144,6 @@ def _scene(value: object) -> NavScene | None:
                 f"scene={value!r}: a mapping needs 'arena' and may hold 'obstacles' (a list of "
                 "{center: [x, y], radius: r}); unknown keys " + str(unknown)
             )
-        from rantzer_envs.scenes.model import Obstacle
-
         obs = []
         for k, o in enumerate(value.get("obstacles", ())):
             if not isinstance(o, dict) or set(o) != {"center", "radius"}:
@@ -161,8 +160,6 @@ def _scene(value: object) -> NavScene | None:
 def _scene_without_goal(obs: list[Any], arena: tuple[Point, Point]) -> NavScene:
     """A NavScene of ``obs`` and ``arena``. Its goal and repulsion are unused (the env has its own goals and the
     formation's profile): the goal is a grid point of the arena outside every obstacle, the profile negligible."""
-    from rantzer_envs.core.profile import RepulsiveProfile
-
     (x0, y0), (x1, y1) = arena
     d = (1e-6 * max(x1 - x0, y1 - y0)) ** 2
     tiny = RepulsiveProfile(k_r=d * d, c=d / 3, d=d)
