@@ -217,3 +217,17 @@ def test_render_rgb_array() -> None:
     assert frame is not None and frame.shape == (640, 640, 3) and frame.dtype == np.uint8
     assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 3  # walls, obstacles, robots drawn
     env.close()
+
+
+def test_random_shape_is_new_each_episode_and_fits_the_slots() -> None:
+    env = formation_v1.parallel_env(formation="random", num_robots=7, shape="random", task="goal", obstacles=10)
+    env.reset(seed=0)
+    first = (env.engine.desired[0].copy(), env.engine.edges_of(0), env.engine.goals[0].copy())
+    env.reset()
+    second = (env.engine.desired[0], env.engine.edges_of(0), env.engine.goals[0])
+    assert not np.allclose(first[0], second[0]) and not np.allclose(first[2], second[2])
+    env.reset(seed=0)
+    assert np.array_equal(env.engine.desired[0], first[0]) and env.engine.edges_of(0) == first[1]
+    narrow = formation_v1.parallel_env(formation="random", num_robots=7, shape="random", max_degree=1)
+    with pytest.raises(ValueError, match="max_degree=1"):
+        narrow.reset(seed=0)
