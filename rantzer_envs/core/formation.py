@@ -167,6 +167,46 @@ def grad_phi(
     return grad + 4.0 * np.einsum("...ij,...ijk->...ik", d1, diff)
 
 
+def hess_phi(
+    q: ArrayLike,
+    edges: ArrayLike,
+    offsets: ArrayLike,
+    k_f: float,
+    profile: RepulsiveProfile,
+    robot_radius: float,
+    sensing_range: float,
+) -> FloatArray:
+    """``Hess phi`` in ``R^{2N}`` (coordinates ``(x_1, y_1, ..., x_N, y_N)``), shape ``(..., 2N, 2N)``.
+
+    The attraction gives ``2 k_f L (x) I_2`` (``L`` the graph Laplacian); each sensed pair, with
+    ``d = q_i - q_j``, gives ``B = 4 r'(beta_ij) I_2 + 8 r''(beta_ij) d d^T`` on the blocks ``ii`` and ``jj``
+    and ``-B`` on ``ij`` and ``ji`` (the mask is symmetric and each ordered pair holds ``r(beta_ij)`` once).
+    Its trace is :func:`trace_hess_phi`. docs/theory.md, "Derivatives and traces".
+    """
+    qa = np.asarray(q, dtype=np.float64)
+    n = qa.shape[-2]
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    lap = np.zeros((n, n))
+    np.add.at(lap, (e[:, 0], e[:, 0]), 1.0)
+    np.add.at(lap, (e[:, 1], e[:, 1]), 1.0)
+    np.add.at(lap, (e[:, 0], e[:, 1]), -1.0)
+    np.add.at(lap, (e[:, 1], e[:, 0]), -1.0)
+    diff = pair_offsets(qa)
+    mask = sensed_mask(qa, sensing_range)
+    beta = np.where(mask, pair_betas(qa, robot_radius), profile.d)
+    d1 = np.where(mask, profile.d1(beta), 0.0)
+    d2 = np.where(mask, profile.d2(beta), 0.0)
+    # off-diagonal blocks (i != j): -B per ordered pair; the diagonal block ii is minus their sum
+    blocks = -(
+        4.0 * d1[..., None, None] * np.eye(2) + 8.0 * d2[..., None, None] * diff[..., :, None] * diff[..., None, :]
+    )
+    idx = np.arange(n)
+    blocks[..., idx, idx, :, :] = 0.0
+    blocks[..., idx, idx, :, :] = -np.sum(blocks, axis=-3)
+    blocks = blocks + 2.0 * k_f * lap[:, :, None, None] * np.eye(2)
+    return np.swapaxes(blocks, -3, -2).reshape(*qa.shape[:-2], 2 * n, 2 * n)
+
+
 def trace_hess_phi(
     q: ArrayLike,
     degrees: ArrayLike,

@@ -1,0 +1,214 @@
+"""Where a formation's critical points are looked for, the safe ``k_f`` and a spurious minimum's basin
+(docs/theory.md, "Formations" and "Using the auditor").
+
+Seeds of the Newton search (:mod:`rantzer_envs.audit.formation_critical`) are the structured starts of
+:func:`structured_starts` (robots that must pass each other or pass between neighbours) and the stalled ends of
+controller (8)'s flow from them and from random configurations. The safe gain is a bisection on certified
+spurious minima, each gain's minima continued by Newton from the previous gain's as the navigation auditor follows
+a minimum to its fold.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from rantzer_envs.audit.basins import clopper_pearson
+from rantzer_envs.audit.flows import formation_flow
+from rantzer_envs.audit.formation_critical import FormationCriticalPoint, merge_points, solve_critical_points
+from rantzer_envs.core.flow import FlowOutcome
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.scenes.model import FormationSpec
+
+#: Relative jitter (of the shortest edge) added to structured starts to break their symmetry.
+JITTER = 1e-3
+#: Structured starts of each kind kept at most (large teams have many edges).
+MAX_PER_KIND = 24
+#: Relative precision of the safe-gain bisection.
+GAIN_RTOL = 1e-2
+
+
+def _shortest(spec: FormationSpec) -> float:
+    return float(np.min(np.linalg.norm(spec.offset_array, axis=1)))
+
+
+def _free(spec: FormationSpec, q: FloatArray) -> bool:
+    d = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=-1) + np.where(np.eye(len(q), dtype=bool), np.inf, 0.0)
+    return bool(np.min(d) > 2.0 * spec.robot_radius * (1.0 + 1e-6))
+
+
+def structured_starts(spec: FormationSpec, seed: int = 0) -> tuple[FloatArray, list[str]]:
+    """Starts where decentralised potential fields are known to deadlock, ``(S, N, 2)``, with a label each.
+
+    ``swap i-j``: the desired shape with robots ``i`` and ``j`` of an edge exchanged; ``rotated`` (the shape
+    turned by pi: antipodal robots of a circle must all pass each other), ``mirror-x``, ``mirror-y``;
+    ``permutation``: random relabellings; ``between i``: robot ``i`` on the midpoint of two of its neighbours and
+    ``wrong-side i``: robot ``i`` reflected across the line through two of its neighbours. Each is jittered by
+    :data:`JITTER` of the shortest edge; starts that overlap are dropped.
+    """
+    rng = np.random.default_rng(seed)
+    p = np.asarray(spec.desired, dtype=np.float64)
+    p = p - p.mean(axis=0)
+    n = spec.num_robots
+    found: list[tuple[str, FloatArray]] = []
+    for i, j in spec.edges[:MAX_PER_KIND]:
+        q = p.copy()
+        q[[i, j]] = q[[j, i]]
+        found.append((f"swap {i}-{j}", q))
+    found += [("rotated", -p), ("mirror-x", p * np.array([-1.0, 1.0])), ("mirror-y", p * np.array([1.0, -1.0]))]
+    for k in range(min(MAX_PER_KIND, max(2, n))):
+        found.append((f"permutation {k}", p[rng.permutation(n)]))
+    table = spec.table
+    for i in range(n):
+        nb = table.index[i, table.valid[i]]
+        if nb.size < 2:
+            continue
+        j, k = int(nb[0]), int(nb[1])
+        q = p.copy()
+        q[i] = 0.5 * (p[j] + p[k])
+        found.append((f"between {i}", q))
+        axis = p[k] - p[j]
+        axis = axis / max(float(np.linalg.norm(axis)), 1e-300)
+        rel = p[i] - p[j]
+        q = p.copy()
+        q[i] = p[j] + 2.0 * float(rel @ axis) * axis - rel
+        found.append((f"wrong-side {i}", q))
+        if sum(lbl.startswith("wrong-side") for lbl, _ in found) >= MAX_PER_KIND:
+            break
+    scale = JITTER * _shortest(spec)
+    starts, labels = [], []
+    for label, q in found:
+        q = q + rng.normal(0.0, scale, size=q.shape)
+        if _free(spec, q):
+            starts.append(q)
+            labels.append(label)
+    return np.asarray(starts, dtype=np.float64).reshape(-1, n, 2), labels
+
+
+def flow_ends(spec: FormationSpec, k_f: float, starts: FloatArray, max_steps: int = 4000) -> FloatArray:
+    """The ends of controller (8)'s flow from ``starts`` that did not reach ``Phi`` (stalled or unfinished)."""
+    if len(starts) == 0:
+        return starts
+    span = float(np.max(np.ptp(starts.reshape(-1, 2), axis=0))) + _shortest(spec)
+    result = formation_flow(spec, k_f, starts, dt=0.05, max_speed=0.1 * span, max_steps=max_steps)
+    return result.final[result.outcome != FlowOutcome.CONVERGED]
+
+
+def search_critical_points(
+    spec: FormationSpec,
+    k_f: float,
+    starts: FloatArray,
+    *,
+    extra_seeds: FloatArray | None = None,
+    max_steps: int = 4000,
+) -> list[FormationCriticalPoint]:
+    """Critical points from Newton seeded at ``starts`` ``(S, N, 2)``, at the stalled ends of the flow from them
+    and at ``extra_seeds`` (e.g. minima of a nearby gain)."""
+    seeds = [starts, flow_ends(spec, k_f, starts, max_steps)]
+    if extra_seeds is not None and len(extra_seeds):
+        seeds.append(np.asarray(extra_seeds, dtype=np.float64))
+    return solve_critical_points(spec, k_f, np.concatenate(seeds))
+
+
+@dataclass(frozen=True)
+class SafeGain:
+    """The safe ``k_f``: no certified spurious minimum found at or above ``gain``.
+
+    ``bracket`` ``(lo, hi)``: the highest gain tried with a certified spurious minimum (0 if none) and ``gain``
+    (``inf`` when every gain tried up to ``max_factor`` x bound (11) had one); ``tried`` maps each gain tried to
+    its number of certified spurious minima.
+    """
+
+    gain: float
+    bracket: tuple[float, float]
+    tried: dict[float, int]
+
+
+def safe_formation_gain(
+    spec: FormationSpec,
+    bound: float,
+    starts: FloatArray,
+    *,
+    factors: tuple[float, ...] = (1e-2, 1e-1, 1.1, 10.0, 100.0, 1e3),
+    max_steps: int = 4000,
+) -> SafeGain:
+    """Bisection on certified spurious minima between the gains ``factors`` x ``bound``.
+
+    At each gain of the scan the flows from ``starts`` and Newton look for minima; the largest scanned gain with
+    one (``lo``) and the next (``hi``) are bisected to :data:`GAIN_RTOL`, each midpoint's minima continued by Newton
+    from ``lo``'s (a minimum that vanishes in a fold turns into a saddle or stops converging) and searched again
+    from the flows. Like the navigation safe gain, it is the smallest gain above which none is *found*.
+    """
+    tried: dict[float, int] = {}
+    minima: dict[float, FloatArray] = {}
+
+    def count(k: float, continued: FloatArray | None) -> int:
+        points = search_critical_points(spec, k, starts, extra_seeds=continued, max_steps=max_steps)
+        spurious = [p.q for p in points if p.spurious_minimum]
+        tried[k] = len(spurious)
+        minima[k] = np.asarray(spurious).reshape(-1, spec.num_robots, 2)
+        return len(spurious)
+
+    gains = [f * bound for f in factors]
+    previous: FloatArray | None = None
+    for k in gains:
+        count(k, previous)
+        previous = minima[k] if len(minima[k]) else previous
+    trapped = [k for k in gains if tried[k] > 0]
+    if not trapped:
+        return SafeGain(gain=gains[0], bracket=(0.0, gains[0]), tried=tried)
+    lo = max(trapped)
+    if lo == gains[-1]:
+        return SafeGain(gain=float("inf"), bracket=(lo, float("inf")), tried=tried)
+    hi = gains[gains.index(lo) + 1]
+    while hi - lo > GAIN_RTOL * hi:
+        mid = float(np.sqrt(lo * hi)) if hi / lo > 4 else 0.5 * (lo + hi)
+        if count(mid, minima[lo]):
+            lo = mid
+        else:
+            hi = mid
+    return SafeGain(gain=hi, bracket=(lo, hi), tried=tried)
+
+
+@dataclass(frozen=True)
+class MinimumBasin:
+    """Flows from ``samples`` starts within ``radius`` of a spurious minimum: ``trapped`` of them stayed."""
+
+    radius: float
+    samples: int
+    trapped: int
+    ci: tuple[float, float]
+
+
+def minimum_basin(
+    spec: FormationSpec, k_f: float, point: FormationCriticalPoint, *, samples: int = 64, radius: float = 0.05,
+    seed: int = 0,
+) -> MinimumBasin:
+    """A basin of positive measure: each robot displaced uniformly in a disc of ``radius`` x shortest edge
+    around the minimum; the starts whose flow does not reach ``Phi`` are trapped (Clopper-Pearson interval)."""
+    rng = np.random.default_rng(seed)
+    r = radius * _shortest(spec)
+    n = spec.num_robots
+    ang = rng.uniform(0.0, 2.0 * np.pi, size=(samples, n))
+    rad = r * np.sqrt(rng.uniform(0.0, 1.0, size=(samples, n)))
+    starts = point.q[None] + np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=-1)
+    keep = np.array([_free(spec, q) for q in starts], dtype=bool)
+    starts = starts[keep]
+    span = float(np.max(np.ptp(point.q, axis=0))) + _shortest(spec)
+    result = formation_flow(spec, k_f, starts, dt=0.05, max_speed=0.1 * span)
+    trapped = int(np.sum(result.outcome != FlowOutcome.CONVERGED))
+    return MinimumBasin(radius=r, samples=len(starts), trapped=trapped, ci=clopper_pearson(trapped, len(starts)))
+
+
+__all__ = [
+    "FormationCriticalPoint",
+    "MinimumBasin",
+    "SafeGain",
+    "flow_ends",
+    "merge_points",
+    "minimum_basin",
+    "safe_formation_gain",
+    "search_critical_points",
+    "structured_starts",
+]
