@@ -68,6 +68,14 @@ def _from_positions(
     )
 
 
+def from_positions(
+    name: str, positions: np.ndarray, edges: list[tuple[int, int]], margin: tuple[float, float] | None = None
+) -> FormationSpec:
+    """A generic-scale spec (``r_a``, repulsion and sensing range of the presets) with ``c_ij = p_i - p_j`` of
+    ``positions`` ``(N, 2)``; the arena is their bounding box grown by ``margin`` (default ``(L, L)``)."""
+    return _from_positions(name, positions, edges, (SPACING, SPACING) if margin is None else margin)
+
+
 def _ring(name: str, n: int) -> FormationSpec:
     """``n`` robots on a regular polygon of side ``L``, the cycle graph."""
     radius = SPACING / (2 * np.sin(np.pi / n))
