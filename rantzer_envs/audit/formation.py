@@ -1,4 +1,5 @@
-"""Formation audit: bound (11) and the failure fraction of controller (8) (docs/theory.md, "Formations")."""
+"""Formation audit: bound (11), the critical points of ``phi`` modulo translation, the safe ``k_f`` and the failure
+fraction of controller (8) (docs/theory.md, "Formations" and "Using the auditor")."""
 
 from __future__ import annotations
 
@@ -10,6 +11,9 @@ import numpy as np
 
 from rantzer_envs.audit.basins import check_seed, clopper_pearson
 from rantzer_envs.audit.flows import formation_flow
+from rantzer_envs.audit.formation_critical import FormationCriticalPoint, solve_critical_points
+from rantzer_envs.audit.formation_search import SafeGain, flow_ends, safe_formation_gain, structured_starts
+from rantzer_envs.audit.progress import AuditProgress
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation, m2
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.profile import FloatArray
@@ -46,13 +50,27 @@ class FormationReport:
     paper_bound: float
     gain: float
     basins: FormationBasins | None = None
+    critical_points: tuple[FormationCriticalPoint, ...] | None = None
+    safe: SafeGain | None = None
+    seeds: int = 0
+
+    @property
+    def spurious_minima(self) -> int:
+        """Certified spurious minima found at ``gain``."""
+        return sum(p.spurious_minimum for p in self.critical_points or ())
 
     @property
     def verdict(self) -> str:
         """One line."""
         side = "above" if self.gain > self.paper_bound else "below"
         head = f"formation {self.scene}: k_f={self.gain:.6g} is {side} bound (11) {self.paper_bound:.6g}"
+        if self.critical_points is not None:
+            head += f"; {self.spurious_minima} certified spurious minima"
+        if self.safe is not None:
+            head += f"; safe k_f {self.safe.gain:.6g} ({self.safe.gain / self.paper_bound:.4g} x bound (11))"
         if self.basins is None:
+            if self.critical_points is not None:
+                return head
             return head + " (run with basins to measure failures; the bound rules out maxima, not minima)"
         lo, hi = self.basins.ci
         return head + (
@@ -69,7 +87,20 @@ class FormationReport:
             "m2": self.m2,
             "paper_bound": self.paper_bound,
             "gain": self.gain,
+            "paper_gain": PAPER_GAIN_FACTOR * self.paper_bound,
         }
+        if self.critical_points is not None:
+            out.update(
+                critical_points=[p.to_dict() for p in self.critical_points],
+                spurious_minima=self.spurious_minima,
+                seeds=self.seeds,
+            )
+        if self.safe is not None:
+            out.update(
+                safe_gain=self.safe.gain,
+                safe_gain_bracket=list(self.safe.bracket),
+                gains_tried={f"{k:.6g}": v for k, v in sorted(self.safe.tried.items())},
+            )
         if self.basins is not None:
             out.update(
                 trapped_fraction=self.basins.fraction,
@@ -111,11 +142,34 @@ def sample_configurations(spec: FormationSpec, count: int, rng: np.random.Genera
     return out[:count]
 
 
-def audit_formation(spec: FormationSpec, gain: float | None = None, basins: int = 0, seed: int = 0) -> FormationReport:
-    """Bound (11) for ``spec`` and, with ``basins > 0``, the failure fraction of controller (8).
+#: Structured starts and random configurations seeding the critical-point search, by team size (N <= 16, larger).
+SEED_BUDGET = ((16, 64, 32), (10_000, 16, 8))
+#: Flow steps of the seeding flows, by team size as :data:`SEED_BUDGET`.
+FLOW_STEPS = ((16, 4000), (10_000, 1500))
+
+
+def _budget(table: tuple[tuple[int, ...], ...], n: int) -> tuple[int, ...]:
+    return next(row[1:] for row in table if n <= row[0])
+
+
+def audit_formation(
+    spec: FormationSpec,
+    gain: float | None = None,
+    basins: int = 0,
+    seed: int = 0,
+    *,
+    critical: bool = True,
+    safe_gain: bool = True,
+    progress: bool = False,
+) -> FormationReport:
+    """Bound (11) for ``spec``, the critical points of ``phi`` at the gain, the safe ``k_f`` and, with
+    ``basins > 0``, the failure fraction of controller (8) from random configurations.
 
     The default gain is ``PAPER_GAIN_FACTOR`` (1.1) x bound (11). Steps of the flow are ``dt = 0.05`` with a
     speed cap of one tenth of the start box per unit time (the box sets the formation's length scale).
+    Critical points: Newton from the structured starts, random configurations and the stalled ends of the flow
+    from both (at most :data:`SEED_BUDGET`); the safe gain is a bisection on certified spurious minima whose
+    gains reuse these seeds and continue the minima of the previous gain (no new flows).
     """
     bound = gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
     if gain is None:
@@ -124,6 +178,29 @@ def audit_formation(spec: FormationSpec, gain: float | None = None, basins: int 
         k_f = as_real(gain, "gain", minimum=0.0, strict=True)
     basins = as_int(basins, "basins", minimum=0)
     check_seed(seed)
+    bar = AuditProgress(
+        (["seeding flows", "critical points"] if critical else [])
+        + (["safe gain"] if critical and safe_gain else [])
+        + (["basins"] if basins else []),
+        enabled=progress,
+    )
+    points: tuple[FormationCriticalPoint, ...] | None = None
+    safe: SafeGain | None = None
+    num_seeds = 0
+    if critical:
+        n_struct, n_random = _budget(SEED_BUDGET, spec.num_robots)
+        (steps,) = _budget(FLOW_STEPS, spec.num_robots)
+        structured, _ = structured_starts(spec, seed, limit=n_struct)
+        randoms = sample_configurations(spec, n_random, np.random.default_rng(seed))
+        starts = np.concatenate([structured, randoms])
+        seeds = np.concatenate([starts, flow_ends(spec, k_f, starts, max_steps=steps)])
+        num_seeds = len(seeds)
+        bar.advance()
+        points = tuple(solve_critical_points(spec, k_f, seeds))
+        bar.advance()
+        if safe_gain:
+            safe = safe_formation_gain(spec, bound, seeds, known={k_f: points})
+            bar.advance()
     estimate = None
     if basins:
         starts = sample_configurations(spec, basins, np.random.default_rng(seed))
@@ -131,6 +208,8 @@ def audit_formation(spec: FormationSpec, gain: float | None = None, basins: int 
         result = formation_flow(spec, k_f, starts, dt=0.05, max_speed=0.1 * float(np.max(hi - lo)))
         failed = int(np.sum(result.outcome != FlowOutcome.CONVERGED))
         estimate = FormationBasins(starts=starts, outcome=result.outcome, ci=clopper_pearson(failed, basins))
+        bar.advance()
+    bar.close()
     return FormationReport(
         scene=spec.name,
         num_robots=spec.num_robots,
@@ -138,4 +217,7 @@ def audit_formation(spec: FormationSpec, gain: float | None = None, basins: int 
         paper_bound=bound,
         gain=k_f,
         basins=estimate,
+        critical_points=points,
+        safe=safe,
+        seeds=num_seeds,
     )

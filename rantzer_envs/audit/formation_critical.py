@@ -192,7 +192,7 @@ def newton_formation(
 def classify(spec: FormationSpec, k_f: float, q: FloatArray, grad_norm: float) -> FormationCriticalPoint:
     """Classify the converged critical point ``q`` ``(N, 2)`` by ``Q^T Hess phi Q``."""
     basis = translation_complement(spec.num_robots)
-    eig = np.linalg.eigvalsh(basis.T @ formation_hessian(spec, k_f, q) @ basis)
+    eig = np.asarray(np.linalg.eigvalsh(basis.T @ formation_hessian(spec, k_f, q) @ basis), dtype=np.float64)
     zero = EIG_TOL * max(float(np.max(np.abs(eig))), 1e-300)
     if np.any(np.abs(eig) <= zero):
         kind = "degenerate"
@@ -231,7 +231,5 @@ def solve_critical_points(spec: FormationSpec, k_f: float, seeds: FloatArray) ->
     if len(seeds) == 0:
         return []
     result = newton_formation(spec, k_f, seeds)
-    points = [
-        classify(spec, k_f, result.q[i], float(result.grad_norm[i])) for i in np.flatnonzero(result.converged)
-    ]
+    points = [classify(spec, k_f, result.q[i], float(result.grad_norm[i])) for i in np.flatnonzero(result.converged)]
     return merge_points(spec, points)

@@ -38,14 +38,15 @@ def _free(spec: FormationSpec, q: FloatArray) -> bool:
     return bool(np.min(d) > 2.0 * spec.robot_radius * (1.0 + 1e-6))
 
 
-def structured_starts(spec: FormationSpec, seed: int = 0) -> tuple[FloatArray, list[str]]:
+def structured_starts(spec: FormationSpec, seed: int = 0, limit: int | None = None) -> tuple[FloatArray, list[str]]:
     """Starts where decentralised potential fields are known to deadlock, ``(S, N, 2)``, with a label each.
 
     ``swap i-j``: the desired shape with robots ``i`` and ``j`` of an edge exchanged; ``rotated`` (the shape
     turned by pi: antipodal robots of a circle must all pass each other), ``mirror-x``, ``mirror-y``;
     ``permutation``: random relabellings; ``between i``: robot ``i`` on the midpoint of two of its neighbours and
     ``wrong-side i``: robot ``i`` reflected across the line through two of its neighbours. Each is jittered by
-    :data:`JITTER` of the shortest edge; starts that overlap are dropped.
+    :data:`JITTER` of the shortest edge; starts that overlap are dropped. ``limit``: at most that many, taken
+    from the kinds in turn.
     """
     rng = np.random.default_rng(seed)
     p = np.asarray(spec.desired, dtype=np.float64)
@@ -76,6 +77,14 @@ def structured_starts(spec: FormationSpec, seed: int = 0) -> tuple[FloatArray, l
         found.append((f"wrong-side {i}", q))
         if sum(lbl.startswith("wrong-side") for lbl, _ in found) >= MAX_PER_KIND:
             break
+    if limit is not None and len(found) > limit:
+        kinds: dict[str, list[tuple[str, FloatArray]]] = {}
+        for item in found:
+            kinds.setdefault(item[0].split(" ")[0], []).append(item)
+        rounds = [
+            item for group in zip(*(g + [None] * (len(found) - len(g)) for g in kinds.values())) for item in group
+        ]
+        found = [item for item in rounds if item is not None][:limit]
     scale = JITTER * _shortest(spec)
     starts, labels = [], []
     for label, q in found:
@@ -128,33 +137,40 @@ class SafeGain:
 def safe_formation_gain(
     spec: FormationSpec,
     bound: float,
-    starts: FloatArray,
+    seeds: FloatArray,
     *,
     factors: tuple[float, ...] = (1e-2, 1e-1, 1.1, 10.0, 100.0, 1e3),
-    max_steps: int = 4000,
+    known: dict[float, tuple[FormationCriticalPoint, ...]] | None = None,
 ) -> SafeGain:
     """Bisection on certified spurious minima between the gains ``factors`` x ``bound``.
 
-    At each gain of the scan the flows from ``starts`` and Newton look for minima; the largest scanned gain with
-    one (``lo``) and the next (``hi``) are bisected to :data:`GAIN_RTOL`, each midpoint's minima continued by Newton
-    from ``lo``'s (a minimum that vanishes in a fold turns into a saddle or stops converging) and searched again
-    from the flows. Like the navigation safe gain, it is the smallest gain above which none is *found*.
+    At each gain Newton starts from ``seeds`` ``(S, N, 2)`` (structured starts and stalled flow ends) and from the
+    minima of the previous gain tried (continuation: a minimum that vanishes in a fold turns into a saddle or stops
+    converging). ``known`` maps gains already searched to their critical points (used, not searched again). The
+    largest scanned gain with a minimum (``lo``) and the next (``hi``) are bisected to :data:`GAIN_RTOL`. Like the
+    navigation safe gain, it is the smallest gain above which no minimum is *found*.
     """
+    n = spec.num_robots
     tried: dict[float, int] = {}
     minima: dict[float, FloatArray] = {}
+    for k, pts in (known or {}).items():
+        spurious = [p.q for p in pts if p.spurious_minimum]
+        tried[k], minima[k] = len(spurious), np.asarray(spurious).reshape(-1, n, 2)
 
     def count(k: float, continued: FloatArray | None) -> int:
-        points = search_critical_points(spec, k, starts, extra_seeds=continued, max_steps=max_steps)
-        spurious = [p.q for p in points if p.spurious_minimum]
-        tried[k] = len(spurious)
-        minima[k] = np.asarray(spurious).reshape(-1, spec.num_robots, 2)
-        return len(spurious)
+        if k not in tried:
+            extra = [seeds] if continued is None else [seeds, continued]
+            points = solve_critical_points(spec, k, np.concatenate(extra))
+            spurious = [p.q for p in points if p.spurious_minimum]
+            tried[k], minima[k] = len(spurious), np.asarray(spurious).reshape(-1, n, 2)
+        return tried[k]
 
-    gains = [f * bound for f in factors]
+    gains = sorted({f * bound for f in factors} | set(known or {}))
     previous: FloatArray | None = None
     for k in gains:
         count(k, previous)
-        previous = minima[k] if len(minima[k]) else previous
+        if len(minima[k]):
+            previous = minima[k]
     trapped = [k for k in gains if tried[k] > 0]
     if not trapped:
         return SafeGain(gain=gains[0], bracket=(0.0, gains[0]), tried=tried)
@@ -182,7 +198,12 @@ class MinimumBasin:
 
 
 def minimum_basin(
-    spec: FormationSpec, k_f: float, point: FormationCriticalPoint, *, samples: int = 64, radius: float = 0.05,
+    spec: FormationSpec,
+    k_f: float,
+    point: FormationCriticalPoint,
+    *,
+    samples: int = 64,
+    radius: float = 0.05,
     seed: int = 0,
 ) -> MinimumBasin:
     """A basin of positive measure: each robot displaced uniformly in a disc of ``radius`` x shortest edge

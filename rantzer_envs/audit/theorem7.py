@@ -47,7 +47,9 @@ def _scaled(spec: FormationSpec, spacing: float, name: str) -> FormationSpec:
 def _ring(n: int) -> FormationSpec:
     ang = 2 * np.pi * np.arange(n) / n + np.pi / 2
     radius = fp.SPACING / (2 * np.sin(np.pi / n))
-    return fp.from_positions(f"ring-{n}", radius * np.stack([np.cos(ang), np.sin(ang)], 1), [(k, (k + 1) % n) for k in range(n)])
+    return fp.from_positions(
+        f"ring-{n}", radius * np.stack([np.cos(ang), np.sin(ang)], 1), [(k, (k + 1) % n) for k in range(n)]
+    )
 
 
 def trial_families(quick: bool = False) -> Iterator[tuple[str, FormationSpec]]:
@@ -61,7 +63,7 @@ def trial_families(quick: bool = False) -> Iterator[tuple[str, FormationSpec]]:
     for n in range(3, top + 1):
         yield "antipodal-ring", _ring(n)
     base = {"line-3": fp.line(3), "triangle": fp.triangle(), "square": fp.square()}
-    for name, spec in base.items():
+    for spec in base.values():
         yield "wrong-side", spec
     shapes = dict(base)
     shapes.update({f"ring-{n}": _ring(n) for n in range(5, top + 1)})
@@ -152,5 +154,10 @@ def run_trial(quick: bool = False, random_starts: int = 16, seed: int = 0) -> Tr
                     basin = minimum_basin(spec, k_f, p, seed=seed)
                     findings.append(TrialFinding(family, spec, factor, k_f, p, basin))
     return TrialSummary(
-        specs=specs, gains=GAIN_FACTORS, families=families, starts=total_starts, critical_points=kinds, findings=findings
+        specs=specs,
+        gains=GAIN_FACTORS,
+        families=families,
+        starts=total_starts,
+        critical_points=kinds,
+        findings=findings,
     )
