@@ -12,7 +12,7 @@ import numpy as np
 from rantzer_envs.audit.basins import check_seed, clopper_pearson
 from rantzer_envs.audit.flows import formation_flow
 from rantzer_envs.audit.formation_critical import FormationCriticalPoint, solve_critical_points
-from rantzer_envs.audit.formation_search import SafeGain, flow_ends, safe_formation_gain, structured_starts
+from rantzer_envs.audit.formation_search import SafeGain, flow_dt, flow_ends, safe_formation_gain, structured_starts
 from rantzer_envs.audit.progress import AuditProgress
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation, m2
 from rantzer_envs.core.flow import FlowOutcome
@@ -165,8 +165,9 @@ def audit_formation(
     """Bound (11) for ``spec``, the critical points of ``phi`` at the gain, the safe ``k_f`` and, with
     ``basins > 0``, the failure fraction of controller (8) from random configurations.
 
-    The default gain is ``PAPER_GAIN_FACTOR`` (1.1) x bound (11). Steps of the flow are ``dt = 0.05`` with a
-    speed cap of one tenth of the start box per unit time (the box sets the formation's length scale).
+    The default gain is ``PAPER_GAIN_FACTOR`` (1.1) x bound (11). Steps of the flow are ``dt = 0.05`` (smaller at
+    large gains, :func:`rantzer_envs.audit.formation_search.flow_dt`) with a speed cap of one tenth of the start
+    box per unit time (per ``0.05`` of time at a smaller step) (the box sets the formation's length scale).
     Critical points: Newton from the structured starts, random configurations and the stalled ends of the flow
     from both (at most :data:`SEED_BUDGET`); the safe gain is a bisection on certified spurious minima whose
     gains reuse these seeds and continue the minima of the previous gain (no new flows).
@@ -205,7 +206,8 @@ def audit_formation(
     if basins:
         starts = sample_configurations(spec, basins, np.random.default_rng(seed))
         lo, hi = start_box(spec)
-        result = formation_flow(spec, k_f, starts, dt=0.05, max_speed=0.1 * float(np.max(hi - lo)))
+        dt = flow_dt(spec, k_f)
+        result = formation_flow(spec, k_f, starts, dt=dt, max_speed=0.1 * float(np.max(hi - lo)) * 0.05 / dt)
         failed = int(np.sum(result.outcome != FlowOutcome.CONVERGED))
         estimate = FormationBasins(starts=starts, outcome=result.outcome, ci=clopper_pearson(failed, basins))
         bar.advance()

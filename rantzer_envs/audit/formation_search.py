@@ -95,12 +95,20 @@ def structured_starts(spec: FormationSpec, seed: int = 0, limit: int | None = No
     return np.asarray(starts, dtype=np.float64).reshape(-1, n, 2), labels
 
 
+def flow_dt(spec: FormationSpec, k_f: float) -> float:
+    """Step of the audit's flows: ``min(0.05, 1 / (2 k_f max |N_i|))``, so that an explicit step of the attraction
+    (rate at most ``2 k_f max |N_i|`` in ``q' = -(1/2) grad phi``) stays stable at large gains. The flows scale
+    their speed cap by ``0.05 / dt``: a step moves a robot at most as far as at ``dt = 0.05``."""
+    return float(min(0.05, 1.0 / (2.0 * k_f * float(np.max(spec.degrees)))))
+
+
 def flow_ends(spec: FormationSpec, k_f: float, starts: FloatArray, max_steps: int = 4000) -> FloatArray:
     """The ends of controller (8)'s flow from ``starts`` that did not reach ``Phi`` (stalled or unfinished)."""
     if len(starts) == 0:
         return starts
     span = float(np.max(np.ptp(starts.reshape(-1, 2), axis=0))) + _shortest(spec)
-    result = formation_flow(spec, k_f, starts, dt=0.05, max_speed=0.1 * span, max_steps=max_steps)
+    dt = flow_dt(spec, k_f)
+    result = formation_flow(spec, k_f, starts, dt=dt, max_speed=0.1 * span * 0.05 / dt, max_steps=max_steps)
     return result.final[result.outcome != FlowOutcome.CONVERGED]
 
 
@@ -157,11 +165,13 @@ def safe_formation_gain(
         spurious = [p.q for p in pts if p.spurious_minimum]
         tried[k], minima[k] = len(spurious), np.asarray(spurious).reshape(-1, n, 2)
 
-    def count(k: float, continued: FloatArray | None) -> int:
-        if k not in tried:
+    def count(k: float, continued: FloatArray | None, fresh: bool = False) -> int:
+        if fresh or k not in tried:
             extra = [seeds] if continued is None else [seeds, continued]
             points = solve_critical_points(spec, k, np.concatenate(extra))
             spurious = [p.q for p in points if p.spurious_minimum]
+            if fresh and k in tried and not spurious:
+                return 0
             tried[k], minima[k] = len(spurious), np.asarray(spurious).reshape(-1, n, 2)
         return tried[k]
 
@@ -175,16 +185,20 @@ def safe_formation_gain(
     if not trapped:
         return SafeGain(gain=gains[0], bracket=(0.0, gains[0]), tried=tried)
     lo = max(trapped)
-    if lo == gains[-1]:
-        return SafeGain(gain=float("inf"), bracket=(lo, float("inf")), tried=tried)
-    hi = gains[gains.index(lo) + 1]
-    while hi - lo > GAIN_RTOL * hi:
-        mid = float(np.sqrt(lo * hi)) if hi / lo > 4 else 0.5 * (lo + hi)
-        if count(mid, minima[lo]):
-            lo = mid
-        else:
-            hi = mid
-    return SafeGain(gain=hi, bracket=(lo, hi), tried=tried)
+    while True:
+        if lo == gains[-1]:
+            return SafeGain(gain=float("inf"), bracket=(lo, float("inf")), tried=tried)
+        hi = min(k for k in gains if k > lo)
+        while hi - lo > GAIN_RTOL * hi:
+            mid = float(np.sqrt(lo * hi)) if hi / lo > 4 else 0.5 * (lo + hi)
+            if count(mid, minima[lo]):
+                lo = mid
+            else:
+                hi = mid
+        # hi was searched with minima continued from farther away: continue lo's from close by before accepting it
+        if not count(hi, minima[lo], fresh=True):
+            return SafeGain(gain=hi, bracket=(lo, hi), tried=tried)
+        lo = hi
 
 
 @dataclass(frozen=True)
@@ -207,7 +221,10 @@ def minimum_basin(
     seed: int = 0,
 ) -> MinimumBasin:
     """A basin of positive measure: each robot displaced uniformly in a disc of ``radius`` x shortest edge
-    around the minimum; the starts whose flow does not reach ``Phi`` are trapped (Clopper-Pearson interval)."""
+    around the minimum; the starts whose flow does not reach ``Phi`` are trapped (Clopper-Pearson interval).
+
+    (A minimum with a positive definite Hessian on ``T^perp`` is asymptotically stable modulo translation, so its
+    basin contains a neighbourhood; this measures it. The step resolves the stiffest eigenvalue.)"""
     rng = np.random.default_rng(seed)
     r = radius * _shortest(spec)
     n = spec.num_robots
@@ -217,7 +234,8 @@ def minimum_basin(
     keep = np.array([_free(spec, q) for q in starts], dtype=bool)
     starts = starts[keep]
     span = float(np.max(np.ptp(point.q, axis=0))) + _shortest(spec)
-    result = formation_flow(spec, k_f, starts, dt=0.05, max_speed=0.1 * span)
+    dt = min(flow_dt(spec, k_f), 1.0 / float(point.eigenvalues[-1]))  # stable in the stiffest direction
+    result = formation_flow(spec, k_f, starts, dt=dt, max_speed=0.1 * span * 0.05 / dt)
     trapped = int(np.sum(result.outcome != FlowOutcome.CONVERGED))
     return MinimumBasin(radius=r, samples=len(starts), trapped=trapped, ci=clopper_pearson(trapped, len(starts)))
 

@@ -23,6 +23,7 @@ from rantzer_envs.audit.formation_critical import FormationCriticalPoint
 from rantzer_envs.audit.formation_search import (
     MinimumBasin,
     minimum_basin,
+    safe_formation_gain,
     search_critical_points,
     structured_starts,
 )
@@ -88,6 +89,7 @@ class TrialFinding:
     gain: float
     point: FormationCriticalPoint
     basin: MinimumBasin
+    safe_gain: float
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON mapping."""
@@ -104,6 +106,8 @@ class TrialFinding:
             "basin_samples": self.basin.samples,
             "basin_trapped": self.basin.trapped,
             "basin_ci": list(self.basin.ci),
+            "safe_gain": self.safe_gain,
+            "safe_gain_factor": self.safe_gain * self.factor / self.gain,
         }
 
 
@@ -145,14 +149,17 @@ def run_trial(quick: bool = False, random_starts: int = 16, seed: int = 0) -> Tr
         starts = np.concatenate([starts, rand])
         total_starts += len(starts) * len(GAIN_FACTORS)
         bound = gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
+        safe: float | None = None
         for factor in GAIN_FACTORS:
             k_f = factor * bound
             for p in search_critical_points(spec, k_f, starts):
                 key = "spurious minimum" if p.spurious_minimum else ("formation" if p.at_formation else p.kind)
                 kinds[key] = kinds.get(key, 0) + 1
                 if p.spurious_minimum:
+                    if safe is None:  # how far up the gain the minima survive (continued by Newton)
+                        safe = safe_formation_gain(spec, bound, np.concatenate([starts, p.q[None]])).gain
                     basin = minimum_basin(spec, k_f, p, seed=seed)
-                    findings.append(TrialFinding(family, spec, factor, k_f, p, basin))
+                    findings.append(TrialFinding(family, spec, factor, k_f, p, basin, safe))
     return TrialSummary(
         specs=specs,
         gains=GAIN_FACTORS,
