@@ -104,10 +104,24 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     return parser
 
 
+def _print_formation_points(points: list[dict[str, Any]]) -> None:
+    print(f"critical_points: {len(points)} (modulo translation)")
+    for c in points:
+        tag = (
+            " (spurious minimum, certified)" if c["spurious_minimum"] else (" (formation)" if c["at_formation"] else "")
+        )
+        eig = ", ".join(f"{v:.4g}" for v in c["eigenvalues"][:6]) + (", ..." if len(c["eigenvalues"]) > 6 else "")
+        print(f"  {c['kind']:<10} phi={c['phi']:.6g} edge_error={c['formation_error']:.4g} eig=({eig}){tag}")
+        if c["spurious_minimum"]:
+            print("    q=" + " ".join(f"({x:+.4f},{y:+.4f})" for x, y in c["q"]))
+
+
 def _print_text(report: AuditReport | FormationReport) -> None:
     data = report.to_dict()
     for key, value in data.items():
-        if key == "critical_points":
+        if key == "critical_points" and isinstance(report, FormationReport):
+            _print_formation_points(value)
+        elif key == "critical_points":
             print(f"critical_points: {len(value)}")
             for c in value:
                 goal = " (goal)" if c["is_goal"] else ""
@@ -132,7 +146,9 @@ def run(args: argparse.Namespace) -> int:
     scene = resolve_scene(args.scene)
     report: AuditReport | FormationReport
     if isinstance(scene, FormationSpec):
-        report = audit_formation(scene, gain=args.gain, basins=args.basins, seed=args.seed)
+        report = audit_formation(
+            scene, gain=args.gain, basins=args.basins, seed=args.seed, progress=sys.stderr.isatty()
+        )
     else:
         report = audit_scene(scene, gain=args.gain, basins=args.basins, seed=args.seed, progress=sys.stderr.isatty())
     if args.plot is not None:

@@ -10,6 +10,10 @@ The arena (region of random starts) is the bounding box of the desired formation
 side for the rings (``square``, ``triangle``, ``hexagon``), by ``L / 2`` for ``grid`` and ``random`` (about
 one robot per ``L^2``) and by ``L / 2`` along ``line`` (one robot per ``L`` of length, height ``2 L``): the
 scalable presets keep their density as ``num_robots`` grows.
+
+``trap-square`` and ``trap-random7`` are dense (nearest pair ``1.05 sqrt(d + 4 r_a^2)`` apart, repulsion still
+inactive at ``Phi``): the formation auditor's counterexamples to Theorem 7 (docs/theory.md, "Formations"); their
+arena is the bounding box grown by ``L``.
 """
 
 from __future__ import annotations
@@ -147,12 +151,45 @@ def random_formation(num_robots: int, seed: int | None) -> FormationSpec:
     return _from_positions("random", pos, sorted(keep), (SPACING / 2, SPACING / 2))
 
 
+#: Desired positions of ``trap-random7``: the ``random`` preset's shape for N = 7, seed 5, scaled so its nearest
+#: pair is 1.05 repulsion zones apart (docs/theory.md, "Formations": a counterexample to Theorem 7 up to about
+#: 12 x bound (11)).
+_TRAP_RANDOM7 = (
+    (-0.5311, -0.603),
+    (0.6762, -0.4806),
+    (-0.4927, -0.0178),
+    (0.1642, 0.076),
+    (0.6448, -0.0264),
+    (-0.4403, 0.5382),
+    (-0.021, 0.5136),
+)
+_TRAP_RANDOM7_EDGES = [(0, 2), (1, 3), (1, 4), (2, 3), (2, 5), (2, 6), (3, 4), (3, 6), (5, 6)]
+
+
+def trap_square() -> FormationSpec:
+    """The square of side ``1.05 sqrt(d + 4 r_a^2)`` (= 0.42 L), the 4-cycle: repulsion inactive at ``Phi``, yet
+    controller (8) at 1.1 x bound (11) has a certified spurious minimum (two opposite robots swapped, held apart
+    by their repulsion); docs/theory.md, "Formations"."""
+    half = 0.5 * 1.05 * ZONE_RADIUS * np.sqrt(2.0)
+    pos = np.array([[0.0, half], [-half, 0.0], [0.0, -half], [half, 0.0]])
+    spec = _from_positions("trap-square", pos, [(0, 1), (1, 2), (2, 3), (3, 0)], (SPACING, SPACING))
+    return spec
+
+
+def trap_random7() -> FormationSpec:
+    """Seven robots, nine edges, nearest pair 1.05 repulsion zones apart: a certified spurious minimum of
+    controller (8) from 1.1 x to about 12 x bound (11); docs/theory.md, "Formations"."""
+    return _from_positions("trap-random7", np.array(_TRAP_RANDOM7), _TRAP_RANDOM7_EDGES, (SPACING, SPACING))
+
+
 _FIXED: dict[str, Callable[[], FormationSpec]] = {
     "paper-fig2": paper_fig2,
     "paper-fig2-wide": paper_fig2_wide,
     "square": square,
     "triangle": triangle,
     "hexagon": hexagon,
+    "trap-square": trap_square,
+    "trap-random7": trap_random7,
 }
 _SCALABLE: dict[str, Callable[[int, int | None], FormationSpec]] = {
     "line": lambda n, seed: line(n),
