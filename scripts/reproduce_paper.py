@@ -3,6 +3,11 @@
 Usage: ``python scripts/reproduce_paper.py --out DIR [--fast]``. Writes ``fig1.png``, ``fig2.png``,
 ``bounds.md`` and ``outcomes.json`` (what each panel shows: trapped / reached / formed, with the
 final positions), so a test can check the outcomes and not just the files.
+
+``python scripts/reproduce_paper.py --out DIR --theorem7 [--fast]`` instead puts Theorem 7 on trial
+(docs/theory.md, "Formations"): the formation auditor's search over the families of
+:mod:`rantzer_envs.audit.theorem7` at 1.1, 10 and 100 x bound (11) (``--fast``: the quick families) and the audit of
+the counterexample presets ``trap-square`` and ``trap-random7``; writes ``theorem7.json``.
 """
 
 from __future__ import annotations
@@ -132,13 +137,78 @@ def bounds_table() -> tuple[str, list[dict[str, Any]]]:
     return "\n".join(lines) + "\n", rows
 
 
+def theorem7(out: Path, fast: bool) -> dict[str, Any]:
+    """Theorem 7 on trial: the family search and the counterexample presets' audits (docs/theory.md, "Formations")."""
+    from rantzer_envs.audit.formation import audit_formation
+    from rantzer_envs.audit.formation_search import minimum_basin
+    from rantzer_envs.audit.theorem7 import GAIN_FACTORS, run_trial
+    from rantzer_envs.scenes.formations import formation_preset
+
+    trial = run_trial(quick=fast).to_dict()
+    presets = []
+    for name in ("trap-square", "trap-random7"):
+        spec = formation_preset(name)
+        bound = gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
+        paper = audit_formation(spec, basins=200 if fast else 2000, seed=0)
+        assert paper.safe is not None and paper.critical_points is not None and paper.basins is not None
+        minima = [p for p in paper.critical_points if p.spurious_minimum]
+        basin = minimum_basin(spec, paper.gain, minima[0], samples=32 if fast else 256) if minima else None
+        presets.append(
+            {
+                "scene": name,
+                "num_robots": spec.num_robots,
+                "edges": [list(e) for e in spec.edges],
+                "offsets": [list(c) for c in spec.offsets],
+                "bound_11": bound,
+                "spurious_minima_at": {
+                    f"{f:g}": audit_formation(spec, gain=f * bound, safe_gain=False).spurious_minima
+                    for f in GAIN_FACTORS
+                },
+                "safe_gain": paper.safe.gain,
+                "safe_gain_factor": paper.safe.gain / bound,
+                "minimum": minima[0].to_dict() if minima else None,
+                "basin": None
+                if basin is None
+                else {"samples": basin.samples, "trapped": basin.trapped, "ci": list(basin.ci), "radius": basin.radius},
+                "random_trapped_fraction": paper.basins.fraction,
+                "random_trapped_ci": list(paper.basins.ci),
+                "random_samples": paper.basins.samples,
+            }
+        )
+    result = {"trial": trial, "presets": presets}
+    (out / "theorem7.json").write_text(json.dumps(result, indent=2), encoding="utf-8")
+    print(
+        f"Theorem 7 | searched {trial['specs']} formations x gains {trial['gain_factors']} x bound (11), "
+        f"{trial['starts']} starts: {trial['critical_points']}"
+    )
+    for c in trial["counterexamples"]:
+        eig = c["minimum"]["eigenvalues"]
+        print(
+            f"  counterexample {c['scene']} (N={c['num_robots']}, {c['family']}) at {c['factor']:g} x bound (11): "
+            f"lambda_min {eig[0]:.4g}, basin {c['basin_trapped']}/{c['basin_samples']}, "
+            f"safe k_f {c['safe_gain_factor']:.4g} x bound (11)"
+        )
+    for p in presets:
+        print(
+            f"  preset {p['scene']}: minima at {p['spurious_minima_at']}, safe k_f {p['safe_gain_factor']:.4g} x "
+            f"bound (11); trapped {p['random_trapped_fraction']:.4f} {p['random_trapped_ci']} of "
+            f"{p['random_samples']} random starts"
+        )
+    return result
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, required=True, help="output directory (created)")
     parser.add_argument("--fast", action="store_true", help="lower resolution and step budget (for tests)")
+    parser.add_argument("--theorem7", action="store_true", help="put Theorem 7 on trial instead (theorem7.json)")
     args = parser.parse_args(argv)
     t0 = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.theorem7:
+        theorem7(args.out, args.fast)
+        print(f"wrote {args.out}/theorem7.json in {time.perf_counter() - t0:.1f} s")
+        return 0
     fig1 = figure1(args.out, args.fast)
     fig2 = figure2(args.out, args.fast)
     table, rows = bounds_table()

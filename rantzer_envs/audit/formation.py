@@ -66,7 +66,9 @@ class FormationReport:
         head = f"formation {self.scene}: k_f={self.gain:.6g} is {side} bound (11) {self.paper_bound:.6g}"
         if self.critical_points is not None:
             head += f"; {self.spurious_minima} certified spurious minima"
-        if self.safe is not None:
+        if self.safe is not None and self.safe.bracket[0] == 0.0:
+            head += f"; no spurious minimum at any gain tried (from {self.safe.gain:.6g})"
+        elif self.safe is not None:
             head += f"; safe k_f {self.safe.gain:.6g} ({self.safe.gain / self.paper_bound:.4g} x bound (11))"
         if self.basins is None:
             if self.critical_points is not None:

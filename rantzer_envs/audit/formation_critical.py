@@ -4,7 +4,7 @@ auditor").
 ``phi`` (its gradient and Hessian from :mod:`rantzer_envs.core.formation`) is invariant under translating every
 robot, so its critical points come in planes of translates and its Hessian has the two translation directions
 ``t_x = (1, 0, 1, 0, ...) / sqrt N``, ``t_y`` in its kernel. The search works on ``R^{2N}`` and reads everything
-on the complement ``T^perp`` (``2N - 2`` dimensions): Newton steps solve ``(H + T T^T) s = -g`` (``g`` is always
+on the complement ``T^perp`` (``2N - 2`` dimensions): Newton steps solve ``H s = -g`` with robot 0 held (``g`` is always
 orthogonal to ``T``), points are compared after centring, and a critical point is classified by the eigenvalues
 of ``Q^T H Q`` with ``Q`` an orthonormal basis of ``T^perp``.
 
@@ -15,11 +15,14 @@ away from ``Phi`` (some edge error above :data:`FORMATION_TOL` of the shortest e
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
+from scipy.sparse.linalg import MatrixRankWarning, spsolve
 
 from rantzer_envs.audit.newton import GRAD_TOL, LEVELS
 from rantzer_envs.core import formation as fcore
@@ -117,6 +120,28 @@ def _tolerance(spec: FormationSpec, k_f: float, q: FloatArray, grad: FloatArray)
     return np.maximum(GRAD_TOL, 1e-13 * scale)
 
 
+def _newton_steps(hess: FloatArray, grad: FloatArray) -> FloatArray:
+    """Newton steps ``s`` ``(B, 2N)`` with ``H s = -g`` for ``hess`` ``(B, 2N, 2N)``, ``grad`` ``(B, 2N)``, centred.
+
+    ``g`` is orthogonal to the translations ``T`` and ``H T = 0``, so the system is solved with robot 0's two
+    coordinates deleted (``H`` with those rows and columns removed is nonsingular exactly when ``H`` is on
+    ``T^perp``) and the step centred. The ``B`` reduced systems go to one sparse LU (SuperLU) as a block diagonal:
+    ``H`` is sparse (graph edges and sensed pairs), and a batched dense solve is slower and, with a threaded BLAS on
+    a loaded machine, much slower. Singular systems fall back to least squares.
+    """
+    b, m = grad.shape
+    red = hess[:, 2:, 2:]
+    mat = sparse.block_diag([sparse.csc_matrix(h) for h in red], format="csc")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MatrixRankWarning)
+        sol = np.asarray(spsolve(mat, -grad[:, 2:].ravel())).reshape(b, m - 2)
+    bad = ~np.all(np.isfinite(sol), axis=1)
+    for k in np.flatnonzero(bad):
+        sol[k] = np.linalg.lstsq(red[k], -grad[k, 2:], rcond=None)[0]
+    step = np.concatenate([np.zeros((b, 2)), sol], axis=1).reshape(b, -1, 2)
+    return (step - step.mean(axis=1, keepdims=True)).reshape(b, m)
+
+
 @dataclass(frozen=True)
 class FormationNewton:
     """Final configurations ``q`` ``(B, N, 2)``, ``converged`` ``(B,)``, final ``|grad phi|`` ``(B,)``."""
@@ -131,16 +156,13 @@ def newton_formation(
 ) -> FormationNewton:
     """Batched damped Newton on ``grad phi = 0`` modulo translation from ``starts`` ``(B, N, 2)``.
 
-    Step ``s = -(H + T T^T)^{-1} g`` (a least-squares step where singular), each robot's move capped at half
+    Step: ``H s = -g`` solved with robot 0 held (:func:`_newton_steps`), then centred, each robot's move capped at half
     the smallest free gap so no iterate crosses a contact, Armijo backtracking on ``|g|^2`` over
     ``1, 1/2, ..., 2^-(LEVELS-1)``. Converged points get ``polish`` more full steps (kept only if
     ``|g|`` does not grow) to reach the float64 floor.
     """
     q = np.array(starts, dtype=np.float64, copy=True)
     b, n = q.shape[0], spec.num_robots
-    tt = np.zeros((2 * n, 2))
-    tt[0::2, 0] = tt[1::2, 1] = 1.0 / np.sqrt(n)
-    proj = tt @ tt.T
     ts = 0.5 ** np.arange(LEVELS)
     active = np.ones(b, dtype=bool)
     converged = np.zeros(b, dtype=bool)
@@ -152,12 +174,7 @@ def newton_formation(
         if idx.size == 0:
             break
         qa, ga = q[idx], grad[idx]
-        h = formation_hessian(spec, k_f, qa) + proj
-        rhs = -ga.reshape(idx.size, -1)
-        try:
-            step = np.linalg.solve(h, rhs[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = np.stack([np.linalg.lstsq(hk, rk, rcond=None)[0] for hk, rk in zip(h, rhs)])
+        step = _newton_steps(formation_hessian(spec, k_f, qa), ga.reshape(idx.size, -1))
         step = step.reshape(idx.size, n, 2)
         move = np.max(np.linalg.norm(step, axis=-1), axis=-1)
         cap = 0.5 * np.maximum(_free_gap(spec, qa), 0.0)
