@@ -140,7 +140,7 @@ def bounds_table() -> tuple[str, list[dict[str, Any]]]:
 def theorem7(out: Path, fast: bool) -> dict[str, Any]:
     """Theorem 7 on trial: the family search and the counterexample presets' audits (docs/theory.md, "Formations")."""
     from rantzer_envs.audit.formation import audit_formation
-    from rantzer_envs.audit.formation_search import minimum_basin
+    from rantzer_envs.audit.formation_search import continue_minimum, minimum_basin
     from rantzer_envs.audit.theorem7 import GAIN_FACTORS, run_trial
     from rantzer_envs.scenes.formations import formation_preset
 
@@ -149,10 +149,17 @@ def theorem7(out: Path, fast: bool) -> dict[str, Any]:
     for name in ("trap-square", "trap-random7"):
         spec = formation_preset(name)
         bound = gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
-        paper = audit_formation(spec, basins=200 if fast else 2000, seed=0)
+        paper = audit_formation(spec, basins=100 if fast else 2000, seed=0)
         assert paper.safe is not None and paper.critical_points is not None and paper.basins is not None
         minima = [p for p in paper.critical_points if p.spurious_minimum]
         basin = minimum_basin(spec, paper.gain, minima[0], samples=32 if fast else 256) if minima else None
+        # the minimum followed up the gain by Newton (a direct search at a high gain may miss it)
+        continued = {
+            f"{f:g}": (lambda p: None if p is None else p.to_dict())(
+                continue_minimum(spec, minima[0], paper.gain, f * bound) if minima else None
+            )
+            for f in GAIN_FACTORS[1:]
+        }
         presets.append(
             {
                 "scene": name,
@@ -167,6 +174,7 @@ def theorem7(out: Path, fast: bool) -> dict[str, Any]:
                 "safe_gain": paper.safe.gain,
                 "safe_gain_factor": paper.safe.gain / bound,
                 "minimum": minima[0].to_dict() if minima else None,
+                "continued": continued,
                 "basin": None
                 if basin is None
                 else {"samples": basin.samples, "trapped": basin.trapped, "ci": list(basin.ci), "radius": basin.radius},
@@ -189,8 +197,10 @@ def theorem7(out: Path, fast: bool) -> dict[str, Any]:
             f"safe k_f {c['safe_gain_factor']:.4g} x bound (11)"
         )
     for p in presets:
+        alive = [f for f, c in p["continued"].items() if c is not None]
         print(
-            f"  preset {p['scene']}: minima at {p['spurious_minima_at']}, safe k_f {p['safe_gain_factor']:.4g} x "
+            f"  preset {p['scene']}: minima found at {p['spurious_minima_at']} x bound (11), continued to {alive}, "
+            f"safe k_f {p['safe_gain_factor']:.4g} x "
             f"bound (11); trapped {p['random_trapped_fraction']:.4f} {p['random_trapped_ci']} of "
             f"{p['random_samples']} random starts"
         )

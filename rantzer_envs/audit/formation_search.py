@@ -201,6 +201,22 @@ def safe_formation_gain(
         lo = hi
 
 
+def continue_minimum(
+    spec: FormationSpec, point: FormationCriticalPoint, k_from: float, k_to: float, steps: int = 16
+) -> FormationCriticalPoint | None:
+    """The spurious minimum ``point`` of gain ``k_from`` followed by Newton over ``steps`` geometric gains to
+    ``k_to``; None when it stops converging or stops being a spurious minimum on the way (a fold)."""
+    q = point.q[None]
+    current: FormationCriticalPoint | None = point
+    for k in np.geomspace(k_from, k_to, steps + 1)[1:]:
+        found = [p for p in solve_critical_points(spec, float(k), q) if p.spurious_minimum]
+        if not found:
+            return None
+        current = found[0]
+        q = current.q[None]
+    return current
+
+
 @dataclass(frozen=True)
 class MinimumBasin:
     """Flows from ``samples`` starts within ``radius`` of a spurious minimum: ``trapped`` of them stayed."""
@@ -244,6 +260,7 @@ __all__ = [
     "FormationCriticalPoint",
     "MinimumBasin",
     "SafeGain",
+    "continue_minimum",
     "flow_ends",
     "merge_points",
     "minimum_basin",

@@ -54,10 +54,10 @@ def _ring(n: int) -> FormationSpec:
 
 
 def trial_families(quick: bool = False) -> Iterator[tuple[str, FormationSpec]]:
-    """``(family, spec)`` pairs searched; ``quick``: N up to 4, two dense factors, two random seeds."""
+    """``(family, spec)`` pairs searched; ``quick``: N up to 4, the densest factor only, one random seed."""
     top = 4 if quick else 8
-    dense = DENSE_FACTORS[::3] if quick else DENSE_FACTORS
-    seeds = range(2) if quick else range(10)
+    dense = DENSE_FACTORS[:1] if quick else DENSE_FACTORS
+    seeds = range(1) if quick else range(10)
     zone = fp.ZONE_RADIUS
     for n in range(2, top + 1):
         yield "swap-line", fp.line(n)

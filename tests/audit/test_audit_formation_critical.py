@@ -137,7 +137,29 @@ def test_newton_converges_from_a_flow_end_to_the_float_floor():
     spec = formation_preset("trap-square")
     k_f = 1.1 * _bound(spec)
     report = audit_formation(spec, safe_gain=False)
-    m = [p for p in report.critical_points if p.spurious_minimum][0]
+    m = next(p for p in report.critical_points if p.spurious_minimum)
     res = newton_formation(spec, k_f, (m.q + 0.01)[None])
     assert res.converged[0] and res.grad_norm[0] < 1e-10
     np.testing.assert_allclose(res.q[0] - res.q[0].mean(axis=0), m.q, atol=1e-9)
+
+
+def _formation_file(tmp_path, name, edges, offsets):
+    path = tmp_path / f"{name}.yaml"
+    lines = ["num_robots: 3", "robot_radius: 0.1", "sensing_range: 0.4", f"edges: {edges}", f"offsets: {offsets}"]
+    lines += ["repulsion: {k_r: 0.0002, c: 0.04, d: 0.12}"]
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def test_bad_formation_input_is_one_line_and_exit_2(tmp_path, capsys):
+    from rantzer_envs.cli import main
+
+    cases = {
+        "disconnected": ("[[0, 1]]", "[[1.0, 0.0]]", "disconnected"),
+        "infeasible": ("[[0, 1], [1, 2], [2, 0]]", "[[1.0, 0.0], [1.0, 0.0], [1.0, 0.0]]", "inconsistent"),
+    }
+    for name, (edges, offsets, word) in cases.items():
+        path = _formation_file(tmp_path, name, edges, offsets)
+        assert main(["audit", str(path)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and word in err, err
