@@ -6,18 +6,15 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
-
-import numpy as np
+from typing import Any
 
 from rantzer_envs.bench import report
-from rantzer_envs.bench.metrics import OUTCOMES, EpisodeResult, PairedComparison, paired_comparisons, wilson_interval
-from rantzer_envs.bench.plan import Plan, safe_ratio
+from rantzer_envs.bench.metrics import OUTCOMES, EpisodeResult, PairedComparison, paired_comparisons, rate
+from rantzer_envs.bench.plan import Plan, median_safe_ratio
 from rantzer_envs.bench.report import CSV_COLUMNS
 from rantzer_envs.bench.rollout import JobResult
 from rantzer_envs.bench.specs import PolicySpec
 from rantzer_envs.core.profile import FloatArray
-from rantzer_envs.scenes.model import NavScene
 
 
 @dataclass(frozen=True)
@@ -31,15 +28,9 @@ class Rate:
     n: int
 
 
-class Run(NamedTuple):
-    """One recorded episode of one policy: its result and its trajectory ``(T + 1, R, 2)``."""
-
-    result: EpisodeResult
-    trajectory: FloatArray
-
-
-#: Recorded runs per ``(suite, episode)``, then per policy.
-Trajectories = dict[tuple[str, int], dict[str, Run]]
+#: Recorded episodes per ``(suite, episode)``, then per policy: the result and the trajectory (navigation
+#: ``(T + 1, 2)``, formation ``(T + 1, N, 2)``).
+Trajectories = dict[tuple[str, int], dict[str, tuple[EpisodeResult, FloatArray]]]
 
 
 @dataclass(frozen=True)
@@ -103,7 +94,7 @@ class Results:
 
     def records(self) -> list[dict[str, Any]]:
         """The per-episode table as records (the columns of ``episodes.csv``; undefined values are nan)."""
-        return [{k: r.row()[k] for k in CSV_COLUMNS} for r in self.episodes]
+        return [{k: row[k] for k in CSV_COLUMNS} for row in (r.row() for r in self.episodes)]
 
     def columns(self) -> dict[str, list[Any]]:
         """The per-episode table as columns: ``pandas.DataFrame(results.columns())``."""
@@ -140,13 +131,7 @@ class Results:
 
         written = []
         for name, episodes in self.plan.suites.items():
-            panels: list[tuple[Any, dict[str, tuple[EpisodeResult, np.ndarray]]]] = []
-            for e in episodes:
-                runs = self.trajectories.get((name, e.episode))
-                if runs:
-                    nav = isinstance(e.scene, NavScene)
-                    trajs = {p: (r.result, r.trajectory[:, 0] if nav else r.trajectory) for p, r in runs.items()}
-                    panels.append((e.scene, trajs))
+            panels = [(e.scene, runs) for e in episodes if (runs := self.trajectories.get((name, e.episode)))]
             if panels:
                 path = out / f"trajectories-{name}.png"
                 plots.plot_trajectories(panels, path, title=f"rantzer bench: {name} suite")
@@ -183,19 +168,14 @@ def sweep_block(plan: Plan, results: Sequence[EpisodeResult]) -> dict[str, Any]:
         for e in episodes:
             groups.setdefault(name if sampled else e.scene_name, []).append(e)
         for label, eps in groups.items():
-            rates, cis = [], []
-            for f in factors:
-                k = sum(by_key[(sweep_label(f), name, e.episode)].outcome == "success" for e in eps)
-                rates.append(k / len(eps))
-                cis.append(list(wilson_interval(k, len(eps))))
-            ratios = [r for r in map(safe_ratio, eps) if r is not None]
+            rates = [rate([by_key[(sweep_label(f), name, e.episode)].outcome for e in eps], "success") for f in factors]
             curves.append(
                 {
                     "label": f"{name} ({len(eps)} scenes)" if sampled else label,
                     "episodes": len(eps),
-                    "success_rate": rates,
-                    "ci": cis,
-                    "safe_ratio": float(np.median(ratios)) if ratios else None,
+                    "success_rate": [r["value"] for r in rates],
+                    "ci": [r["ci"] for r in rates],
+                    "safe_ratio": median_safe_ratio(eps),
                 }
             )
     return {"factors": list(factors), "x": "k_a / (M m1)", "paper_bound": 1.0, "curves": curves}
@@ -206,10 +186,11 @@ def collect(plan: Plan, main: Sequence[JobResult], swept: Sequence[JobResult], w
     rows = [r for res in main for r in res.results]
     sweep_rows = [r for res in swept for r in res.results]
     trajectories: Trajectories = {}
+    nav = plan.config.env == "nav"
     for res in main:
         for r, traj in zip(res.results, res.trajectories):
             if traj is not None:
-                trajectories.setdefault((r.suite, r.episode), {})[r.policy] = Run(r, traj)
+                trajectories.setdefault((r.suite, r.episode), {})[r.policy] = (r, traj[:, 0] if nav else traj)
     doc = report.build_results(
         rows,
         policies=[p.text for p in plan.policies],
