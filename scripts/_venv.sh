@@ -34,6 +34,21 @@ ensure_venv() {
     "$VENV/bin/python" -m pip install -q "$torch_req"
     recorded="$extras,torch"
   fi
-  "$VENV/bin/python" -m pip install -q -e "$ROOT[$extras]"
+  # Hold the installed torch (the CPU build above) while the extras resolve: benchmarl (the marl extra)
+  # requires torchvision, and pip would otherwise take its newest release and the newer (CUDA) torch it pins.
+  local constraints="$VENV/.rantzer-constraints.txt" torch_version
+  if torch_version="$("$VENV/bin/python" -c 'import importlib.metadata as m; print(m.version("torch"))' 2>/dev/null)"; then
+    printf 'torch==%s\n' "$torch_version" > "$constraints"
+  else
+    : > "$constraints"
+  fi
+  "$VENV/bin/python" -m pip install -q -c "$constraints" -e "$ROOT[$extras]"
+  # torchvision from PyPI is built against the CUDA torch and fails to import beside the CPU build (nothing
+  # of ours, benchmarl's or torchrl's imports it: torchrl writes mp4 videos with it only). Remove a broken one
+  # so that code probing for it finds it absent instead of raising.
+  if "$VENV/bin/python" -m pip show -q torchvision > /dev/null 2>&1 \
+    && ! "$VENV/bin/python" -c 'import torchvision' > /dev/null 2>&1; then
+    "$VENV/bin/python" -m pip uninstall -q -y torchvision
+  fi
   printf '%s\n%s' "$recorded" "$fingerprint" > "$VENV/.rantzer-install-$(echo "$recorded" | tr ',' '-')"
 }
