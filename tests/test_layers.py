@@ -1,9 +1,9 @@
 """The package's layers, checked on its import graph (every ``import`` statement, function-level ones included).
 
 Layers, lowest first; a module imports only from its own layer or lower ones, and siblings of one rank
-(``audit`` and ``world``; ``sb3`` and ``datasets``) do not import each other:
+(``audit`` and ``world``; ``sb3``, ``marl`` and ``datasets``) do not import each other:
 
-    base -> core -> scenes -> {audit, world} -> envs -> policies -> bench -> {sb3, datasets} -> cli
+    base -> core -> scenes -> {audit, world} -> envs -> policies -> bench -> {sb3, marl, datasets} -> cli
 
 and the envs do not import the auditor (:data:`APART`): the gains that need it are chosen by the policies.
 
@@ -30,6 +30,7 @@ LAYERS: tuple[tuple[int, str, tuple[str, ...]], ...] = (
     (5, "policies", ("rantzer_envs.policies",)),
     (6, "bench", ("rantzer_envs.bench",)),
     (7, "sb3", ("rantzer_envs.sb3",)),
+    (7, "marl", ("rantzer_envs.marl",)),
     (7, "datasets", ("rantzer_envs.datasets",)),
     (8, "cli", ("rantzer_envs.cli",)),
 )
@@ -68,6 +69,7 @@ def test_the_rule_sees_each_kind_of_violation() -> None:
     assert layer_of("rantzer_envs.world.sensing") == (3, "world")  # ranked before the package exists
     assert layer_of("rantzer_envs.cli_args") == (0, "base")  # not the cli's layer: longest prefix wins
     assert layer_of("rantzer_envs") == (4, "envs")
+    assert layer_of("rantzer_envs.marl.torchrl_env") == (7, "marl")
     assert layer_of("numpy") is None
     graph = {
         "rantzer_envs.core.flow": {"rantzer_envs.validation"},
@@ -81,9 +83,13 @@ def test_the_rule_sees_each_kind_of_violation() -> None:
     graph["rantzer_envs.audit.index"] = set()
     graph["rantzer_envs.core.flow"] = {"rantzer_envs.envs.nav.single"}  # up
     graph["rantzer_envs.envs.nav.gains"] = {"rantzer_envs.audit.index"}  # down, but kept apart
+    graph["rantzer_envs.marl.torchrl_env"] = {"rantzer_envs.sb3.make", "rantzer_envs.bench.api"}  # across, down
+    graph["rantzer_envs.sb3.make"] = set()
+    graph["rantzer_envs.bench.api"] = set()
     assert violations(graph) == [
         "rantzer_envs.core.flow (core) -> rantzer_envs.envs.nav.single (envs)",
         "rantzer_envs.envs.nav.gains (envs) -> rantzer_envs.audit.index (audit)",
+        "rantzer_envs.marl.torchrl_env (marl) -> rantzer_envs.sb3.make (sb3)",
         "rantzer_envs.world.contacts (world) -> rantzer_envs.audit.index (audit)",
     ]
 
