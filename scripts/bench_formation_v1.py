@@ -6,14 +6,14 @@
 Every figure is a ratio of two rates measured in this run: each rate is the best of ``--repeats`` interleaved
 rounds (other processes on the machine slow both sides alike), random actions, copies reset as they end.
 
-| figure                                                         | peer                                      | target  |
-|----------------------------------------------------------------|-------------------------------------------|---------|
-| batched, N = 4, B = 1024, 8 obstacles, agent-steps/s            | formation_v1 ``parallel_env`` copies in a loop | >= 30x |
-| the same                                                       | formation_v0 ``parallel_env`` copies in a loop | (shown) |
-| the same                                                       | VMAS ``navigation``, 4 agents, same B      | >= 20x  |
-| batched, N = 16, B = 256, 8 obstacles, agent-steps/s            | formation_v1 copies in a loop, N = 16      | >= 20x  |
-| one copy, N = 1000 robots, 1000 obstacles: step time            | the same at N = 100                        | <= 12x  |
+| figure                                               | peer                                       | target |
+|------------------------------------------------------|--------------------------------------------|--------|
+| batched, N = 4, B = 1024, 8 obstacles, agent-steps/s | ``parallel_env`` copies in a loop, N = 4   | >= 30x |
+| the same                                             | VMAS ``navigation``, 4 agents, same B      | >= 20x |
+| batched, N = 16, B = 256, 8 obstacles, agent-steps/s | ``parallel_env`` copies in a loop, N = 16  | >= 20x |
+| one copy, N = 1000 robots, 1000 obstacles: step time | the same at N = 100                        | <= 12x |
 
+The loop is the faster of formation_v0's and formation_v1's (both are printed; v0 has no obstacles).
 A loop's rate does not depend on how many copies it steps (one Python ``step`` after another), so the loops
 step ``--loop-copies`` copies. VMAS (``pip install vmas``, not a dependency: give the directory it is installed
 in with ``--peer-path``) steps ``navigation`` (no obstacles, its lidar and agent collisions on) with torch on
@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import gc
+import math
 import os
 import sys
 import time
@@ -37,11 +38,13 @@ from rantzer_envs import formation_v0, formation_v1
 
 #: name -> (target, "min" if the ratio must be at or above it, "max" if at or below).
 TARGETS: dict[str, tuple[float, str]] = {
-    "batched N=4 / v1 loop": (30.0, "min"),
-    "batched N=4 / VMAS navigation": (20.0, "min"),
-    "batched N=16 / v1 loop": (20.0, "min"),
-    "t(N=1000) / t(N=100)": (12.0, "max"),
+    "batched N=4 / loop N=4": (30.0, "min"),
+    "batched N=4 / VMAS navigation N=4": (20.0, "min"),
+    "batched N=16 / loop N=16": (20.0, "min"),
+    "t(N=large) / t(N=small)": (12.0, "max"),
 }
+#: Obstacles per unit area of the scaling figure's field: the default field's (8 obstacles in 12 x 12).
+SCALING_DENSITY = 8 / 144.0
 
 #: A runner: ``run(k)`` steps ``k`` times; ``agents`` agent-steps per step.
 Runner = tuple[Callable[[int], None], int]
@@ -148,26 +151,64 @@ def verdict(name: str, value: float) -> str:
     return f"(target {'>=' if kind == 'min' else '<='} {target:g}) {'ok' if good else 'MISSED'}"
 
 
+def scaling_field(num_obstacles: int) -> dict[str, Any]:
+    """The random obstacle field of the scaling figure: ``num_obstacles`` discs at :data:`SCALING_DENSITY`."""
+    return {"num_obstacles": num_obstacles, "half_size": 0.5 * math.sqrt(num_obstacles / SCALING_DENSITY)}
+
+
+def ratio_line(name: str, value: float) -> str:
+    """One printed ratio with its target and verdict."""
+    return f"ratio {name}: {value:.2f} {verdict(name, value)}"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Measure and print every figure; 0 (the verdicts are printed, not enforced)."""
+    """Measure and print every figure (the verdicts are printed, not enforced); 0."""
     args = build_parser().parse_args(argv)
-    seed = args.seed
-    field = {"obstacles": args.obstacles}
-    b4 = formation_v1.batched_env(num_envs=args.batch, kernels=args.kernels, formation="square", **field)
-    b16 = formation_v1.batched_env(num_envs=args.batch_16, kernels=args.kernels, formation="grid", num_robots=16, **field)
+    seed, kernels = args.seed, args.kernels
+    world = {"obstacles": args.obstacles}
+    n4 = {"formation": "square", **world}
+    n16 = {"formation": "grid", "num_robots": 16, **world}
+    v0_16 = {"formation": "grid", "num_robots": 16}
+    b4 = formation_v1.batched_env(num_envs=args.batch, kernels=kernels, **n4)
+    b16 = formation_v1.batched_env(num_envs=args.batch_16, kernels=kernels, **n16)
+    copies, loop_steps = args.loop_copies, args.loop_steps
     runners: dict[str, tuple[Runner, int]] = {
-        "v0 loop N=4": (loop_runner(lambda: formation_v0.parallel_env(formation="square"), args.loop_copies, seed), args.loop_steps),
-        "v1 loop N=4": (loop_runner(lambda: formation_v1.parallel_env(formation="square", **field), args.loop_copies, seed), args.loop_steps),
-        "v1 loop N=16": (loop_runner(lambda: formation_v1.parallel_env(formation="grid", num_robots=16, **field), args.loop_copies, seed), args.loop_steps),
-        f"batched N=4 B={args.batch}": (batched_runner(b4, seed), args.steps),
-        f"batched N=16 B={args.batch_16}": (batched_runner(b16, seed), args.steps),
+        "v0 loop N=4": (loop_runner(lambda: formation_v0.parallel_env(formation="square"), copies, seed), loop_steps),
+        "v1 loop N=4": (loop_runner(lambda: formation_v1.parallel_env(**n4), copies, seed), loop_steps),
+        "v0 loop N=16": (loop_runner(lambda: formation_v0.parallel_env(**v0_16), copies, seed), loop_steps),
+        "v1 loop N=16": (loop_runner(lambda: formation_v1.parallel_env(**n16), copies, seed), loop_steps),
+        "batched N=4": (batched_runner(b4, seed), args.steps),
+        "batched N=16": (batched_runner(b16, seed), args.steps),
     }
     if args.peer_path is not None:
-        runners[f"VMAS navigation N=4 B={args.batch}"] = (vmas_runner(args.peer_path, 4, args.batch, seed), args.steps)
+        runners["VMAS navigation N=4"] = (vmas_runner(args.peer_path, 4, args.batch, seed), args.steps)
+    small, large = args.sizes
+    field = scaling_field(args.large_obstacles)
+    for size in (small, large):
+        env = formation_v1.batched_env(num_envs=1, kernels=kernels, formation="grid", num_robots=size, obstacles=field)
+        runners[f"one copy N={size}"] = (batched_runner(env, seed), args.large_steps)
     rates = best_rates(runners, args.repeats)
-    print(f"## formation_v1 speed (kernels {b4.kernels}; load average {os.getloadavg()[0]:.2f})")
+    load = os.getloadavg()[0]
+    print(f"## formation_v1 speed (kernels {b4.kernels}; load average {load:.2f} on {os.cpu_count()} CPUs)")
+    shapes = {"batched N=4": f"B={args.batch}, {args.obstacles} obstacles", "batched N=16": f"B={args.batch_16}"}
+    shapes["VMAS navigation N=4"] = f"B={args.batch}, torch threads 1"
     for name, rate in rates.items():
-        print(f"{name:32s} {rate / 1e3:12.1f} k agent-steps/s")
+        print(f"{name:24s} {rate / 1e3:12.1f} k agent-steps/s  {shapes.get(name, '')}".rstrip())
+    for n in (4, 16):
+        loop = max(rates[f"v0 loop N={n}"], rates[f"v1 loop N={n}"])  # the faster loop is the peer
+        for version in ("v0", "v1"):
+            print(
+                f"batched N={n} / {version} loop N={n}: {rates[f'batched N={n}'] / rates[f'{version} loop N={n}']:.1f}"
+            )
+        print(ratio_line(f"batched N={n} / loop N={n}", rates[f"batched N={n}"] / loop))
+    if "VMAS navigation N=4" in rates:
+        print(ratio_line("batched N=4 / VMAS navigation N=4", rates["batched N=4"] / rates["VMAS navigation N=4"]))
+    # step times of one copy: agents / rate
+    t_small = small / rates[f"one copy N={small}"]
+    t_large = large / rates[f"one copy N={large}"]
+    times = f"t(N={small}) {t_small * 1e3:.3f} ms, t(N={large}) {t_large * 1e3:.3f} ms"
+    print(f"one copy, {args.large_obstacles} obstacles: {times}")
+    print(ratio_line("t(N=large) / t(N=small)", t_large / t_small))
     return 0
 
 

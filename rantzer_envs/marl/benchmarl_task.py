@@ -57,6 +57,16 @@ def load_task_config(path: str | Path) -> dict[str, Any]:
     return dict(data)
 
 
+def formation_env(env: EnvBase) -> FormationTorchRLEnv:
+    """The :class:`FormationTorchRLEnv` under BenchMARL's ``TransformedEnv`` wrappers (``base_env`` chain)."""
+    current: Any = env
+    while not isinstance(current, FormationTorchRLEnv):
+        if not hasattr(current, "base_env") or current.base_env is current:
+            raise TypeError(f"env: {type(env).__name__} does not wrap a FormationTorchRLEnv")
+        current = current.base_env
+    return current
+
+
 class FormationV1Class(TaskClass):
     """The BenchMARL ``TaskClass`` of formation_v1 (its ``config``: ``formation_v1.parallel_env`` arguments)."""
 
@@ -84,12 +94,10 @@ class FormationV1Class(TaskClass):
 
     def max_steps(self, env: EnvBase) -> int:
         """The evaluation horizon: the env's ``max_cycles``."""
-        assert isinstance(env, FormationTorchRLEnv)
-        return int(env.engine.config.max_cycles)
+        return int(formation_env(env).engine.config.max_cycles)
 
     def group_map(self, env: EnvBase) -> dict[str, list[str]]:
-        assert isinstance(env, FormationTorchRLEnv)
-        return dict(env.group_map)
+        return dict(formation_env(env).group_map)
 
     def observation_spec(self, env: EnvBase) -> Composite:
         """The per-robot observations, ``(N, D)`` under ``("agents", "observation")``."""

@@ -156,18 +156,25 @@ class FormationTorchRLEnv(EnvBase):
         ``collision`` ``(B, N)``, ``terminated``/``truncated`` ``(B, 1)``."""
         dev = self.device
         group: dict[str, Any] = {
-            "observation": torch.as_tensor(np.asarray(obs, dtype=np.float32), device=dev),
-            "info": {"collision": torch.as_tensor(np.asarray(collision, dtype=bool), device=dev)},
+            "observation": _tensor(obs, np.float32, dev),
+            "info": TensorDict(
+                {"collision": _tensor(collision, np.bool_, dev)}, batch_size=(*self.batch_size, self.engine.num_agents)
+            ),
         }
         if rewards is not None:
-            group["reward"] = torch.as_tensor(np.asarray(rewards, dtype=np.float32)[..., None], device=dev)
-        term = torch.as_tensor(np.asarray(terminated, dtype=bool), device=dev)
-        trunc = torch.as_tensor(np.asarray(truncated, dtype=bool), device=dev)
+            group["reward"] = _tensor(np.asarray(rewards)[..., None], np.float32, dev)
+        term = _tensor(terminated, np.bool_, dev)
+        trunc = _tensor(truncated, np.bool_, dev)
         source = {
             GROUP: TensorDict(group, batch_size=(*self.batch_size, self.engine.num_agents), device=dev),
-            "state": torch.as_tensor(np.asarray(self.engine.state(), dtype=np.float32), device=dev),
+            "state": _tensor(self.engine.state(), np.float32, dev),
             "done": term | trunc,
             "terminated": term,
             "truncated": trunc,
         }
         return TensorDict(source, batch_size=self.batch_size, device=dev)
+
+
+def _tensor(array: Any, dtype: type[np.generic], device: torch.device | str | None) -> torch.Tensor:
+    """A new tensor holding a copy of ``array`` as ``dtype`` (the engine may reuse its output arrays)."""
+    return torch.from_numpy(np.array(array, dtype=dtype, copy=True)).to(device)

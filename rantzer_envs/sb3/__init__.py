@@ -10,7 +10,8 @@ Importing this package imports Stable-Baselines3; nothing else in :mod:`rantzer_
 
 from __future__ import annotations
 
+from rantzer_envs.sb3.batched_vec_env import BatchedFormationVecEnv
 from rantzer_envs.sb3.parallel_vec_env import ParallelEnvVecEnv
 from rantzer_envs.sb3.vector_vec_env import GymVectorVecEnv
 
-__all__ = ["GymVectorVecEnv", "ParallelEnvVecEnv"]
+__all__ = ["BatchedFormationVecEnv", "GymVectorVecEnv", "ParallelEnvVecEnv"]
