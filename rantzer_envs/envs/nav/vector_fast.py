@@ -12,6 +12,7 @@ numba is optional (``pip install rantzer_envs[fast]``); without it ``"auto"`` pi
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from types import ModuleType
 from typing import Any
 
@@ -30,8 +31,9 @@ from rantzer_envs.world.sensing import sense_table_xy
 KERNELS = ("auto", "numba", "numpy")
 
 
-def resolve_kernels(kernels: object) -> str:
-    """``"numba"`` or ``"numpy"`` for the ``kernels`` argument: ``"auto"`` is numba when it is importable.
+def resolve_kernels(kernels: object, compiled: Callable[[], ModuleType | None] = compiled_kernels) -> str:
+    """``"numba"`` or ``"numpy"`` for the ``kernels`` argument: ``"auto"`` is numba when ``compiled()`` (the
+    compiled kernels' module, None when numba cannot be imported) gives one; the default: the navigation step's.
 
     Raises ``ValueError`` for any other value, and for ``"numba"`` without numba.
     """
@@ -39,7 +41,7 @@ def resolve_kernels(kernels: object) -> str:
         raise ValueError(f"kernels={kernels!r}: must be one of {KERNELS}")
     if kernels == "numpy":
         return "numpy"
-    if compiled_kernels() is None:
+    if compiled() is None:
         if kernels == "numba":
             raise ValueError(
                 "kernels='numba': numba is not installed (or cannot be imported); "

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from rantzer_envs.envs.formation.v1 import kernels as K
 from rantzer_envs.envs.formation.v1.config import FormationV1Config
 from rantzer_envs.envs.formation.v1.episodes import Episode, EpisodeSampler
+from rantzer_envs.envs.formation.v1.fast_step import FormationFastStep
 from rantzer_envs.envs.formation.v1.layout import FormationV1Layout
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
 from rantzer_envs.scenes.spatial import SENTINEL, ObstacleIndex
@@ -41,7 +42,7 @@ REWARD_TERMS = ("formation", "goal", "collision", "success")
 _SLACK = 1e-9
 
 
-class FormationBatch:
+class FormationBatch(FormationFastStep):
     """``B`` copies of ``formation_v1`` (module docstring); keyword arguments are ``parallel_env``'s.
 
     Parameters
@@ -49,7 +50,9 @@ class FormationBatch:
     num_envs : int
         ``B``.
     kernels : {"auto", "numpy", "numba"}
-        The step kernels: the numpy reference (``"auto"`` picks it until a compiled twin exists).
+        The step kernels: ``"numba"`` the compiled twin (:mod:`~rantzer_envs.envs.formation.v1.fast_kernels`, the
+        same results; table observations of at most ``SCAN_LIMIT`` obstacles and 24 robots), ``"numpy"`` the
+        reference, ``"auto"`` numba when it imports.
     autoreset : bool
         Reset rows that ended at the next step (True) or leave them to :meth:`reset_rows` (False).
     """
@@ -59,14 +62,10 @@ class FormationBatch:
     def __init__(self, num_envs: int = 1, kernels: str = "auto", autoreset: bool = True, **kwargs: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r}: must be an integer >= 1")
-        if kernels not in KERNELS:
-            raise ValueError(f"kernels={kernels!r}: must be one of {KERNELS}")
-        if kernels == "numba":
-            raise ValueError("kernels='numba': no compiled twin of the formation_v1 kernels is installed; use 'numpy'")
+        self._init_kernels(kernels)  # FormationFastStep: "numba" where it imports ("auto"), else "numpy"
         if not isinstance(autoreset, bool):
             raise ValueError(f"autoreset={autoreset!r}: must be True or False")
         self.config = cfg = FormationV1Config.from_kwargs(**kwargs)
-        self.kernels = "numpy"
         self.autoreset = autoreset
         self.sampler = EpisodeSampler(cfg)
         spec = cfg.spec
@@ -177,24 +176,7 @@ class FormationBatch:
         a = self._check_actions(actions)
         cfg = self.config
         resetting = self._pending.copy() if self.autoreset else np.zeros(b, dtype=bool)
-        delta = K.displacement(a, cfg.step_length)
-        if resetting.any():
-            delta.reshape(b, n, 2)[resetting] = 0.0
-        q = self._q
-        discs, geo = self._discs, self._geo  # the world at q, from the last observation
-        alpha = sweep_geometry(q, delta, geo, discs, self._inner_lo, self._inner_hi, self._floor)
-        frac = K.static_fraction(alpha, delta)
-        hit_static = alpha < 1.0
-        pairs, sep = self._pairs, self._sep
-        frac, hit_robot = K.hold_back(frac, delta, pairs, sep, self._contact)
-        new = q + delta
-        moved = frac < 1.0
-        if moved.any():
-            rows = np.flatnonzero(moved)
-            new[rows] = q[rows] + frac[rows, None] * delta[rows]
-        collided = hit_static | hit_robot
-        new, stuck = self._settle(q, new, pairs)
-        collided |= stuck
+        new, collided = self._move(a, resetting)
         self._q = new
         self._steps += 1
         world = self._world
@@ -351,6 +333,34 @@ class FormationBatch:
         discs = Discs(cx, cy, rad, rad * rad)
         return discs, geometry(q, discs)
 
+    def _move(self, a: FloatArray, resetting: BoolArray) -> tuple[FloatArray, BoolArray]:
+        """The motion of every robot for finite actions ``a`` ``(R, 2)`` (the rows of the ``resetting`` copies
+        ``(B,)`` stay put): new positions ``(R, 2)`` and the robots held back ``(R,)``. Compiled where
+        :meth:`~rantzer_envs.envs.formation.v1.fast_step.FormationFastStep._compiled_step_applies`."""
+        if self._compiled_step_applies():
+            return self._move_compiled(a, resetting)
+        cfg = self.config
+        b, n = self.num_envs, self.num_agents
+        delta = K.displacement(a, cfg.step_length)
+        if resetting.any():
+            delta.reshape(b, n, 2)[resetting] = 0.0
+        q = self._q
+        discs, geo = self._discs, self._geo  # the world at q, from the last observation
+        alpha = sweep_geometry(q, delta, geo, discs, self._inner_lo, self._inner_hi, self._floor)
+        frac = K.static_fraction(alpha, delta)
+        hit_static = alpha < 1.0
+        pairs, sep = self._pairs, self._sep
+        frac, hit_robot = K.hold_back(frac, delta, pairs, sep, self._contact)
+        new = q + delta
+        moved = frac < 1.0
+        if moved.any():
+            rows = np.flatnonzero(moved)
+            new[rows] = q[rows] + frac[rows, None] * delta[rows]
+        collided = hit_static | hit_robot
+        new, stuck = self._settle(q, new, pairs)
+        collided |= stuck
+        return new, collided
+
     def _settle(self, q: FloatArray, new: FloatArray, pairs: NDArray[np.int64]) -> tuple[FloatArray, BoolArray]:
         """Exact check of the final positions: robots that would overlap a disc, a wall or a robot stay at ``q``
         (again, until none does). Returns the positions and those robots."""
@@ -368,6 +378,11 @@ class FormationBatch:
         """Sense every robot at the current positions (``world``: the candidate discs and geometry there, if
         known); caches the observations, ``gamma`` and the goal potential; returns observations ``(B, N, D)``
         and the success of each row ``(B,)``."""
+        if self._compiled_step_applies():
+            compiled = self._observe_compiled()
+            if compiled is not None:
+                return compiled
+            world = None  # the numpy path raises the error (or writes the rows) from the world at q
         cfg = self.config
         spec = cfg.spec
         q = self._q
