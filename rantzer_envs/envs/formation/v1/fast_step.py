@@ -13,7 +13,7 @@ resets, the reward terms and the endings stay in the engine. numba is optional (
 from __future__ import annotations
 
 from types import ModuleType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,11 +60,30 @@ class FormationFastStep:
     _gamma: FloatArray
     _goal_pot: FloatArray
     _obs: NDArray[np.float32]
+    _started: bool
+
+    if TYPE_CHECKING:
+
+        def _observe_all(self, world: Any = None) -> tuple[NDArray[np.float32], BoolArray]: ...
 
     def _init_kernels(self, kernels: object) -> None:
         """Resolve ``kernels`` (``ValueError`` for a bad value, or ``"numba"`` without numba)."""
         self.kernels = resolve_kernels(kernels)
         self._fast = compiled_kernels() if self.kernels == "numba" else None
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_fast"] = None  # compiled code (a module): found again on unpickling
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        # where numba cannot be imported the engine continues on numpy (the same results)
+        self._fast = compiled_kernels() if self.kernels == "numba" else None
+        if self._fast is None and self.kernels == "numba":
+            self.kernels = "numpy"
+            if self._started:  # the numpy step reads the world it cached at the last observation
+                self._observe_all()
 
     def _compiled_step_applies(self) -> bool:
         """Whether the motion and the observation run on the compiled kernels."""
