@@ -107,10 +107,7 @@ def move_rows(
     step_length: float,
     resetting: np.ndarray,
     n: int,
-    cx: np.ndarray,
-    cy: np.ndarray,
-    rad: np.ndarray,
-    r2: np.ndarray,
+    obstacles: np.ndarray,
     inner_lo: np.ndarray,
     inner_hi: np.ndarray,
     lo: np.ndarray,
@@ -128,15 +125,16 @@ def move_rows(
     """The motion of every robot: ``new`` ``(R, 2)`` and ``collided`` ``(R,)`` (outputs; nothing else is written).
 
     ``q`` ``(R, 2)`` the positions (rows ``b N .. b N + N - 1`` are copy ``b``), ``actions`` ``(R, 2)`` float64
-    (finite), ``resetting`` ``(B,)`` the copies that stay put (auto-reset at this step); the candidate discs of
-    each robot slot-major ``(C, R)`` (centres, inflated radii and their squares); ``inner_lo``, ``inner_hi``
+    (finite), ``resetting`` ``(B,)`` the copies that stay put (auto-reset at this step); ``obstacles``
+    ``(B, M, 3)`` each copy's discs (centre, radius; inflated by ``robot_radius`` here, as the engine inflates
+    its slots: the same floats); ``inner_lo``, ``inner_hi``
     ``(R, 2)`` the arena shrunk by the robot radius, ``lo``, ``hi`` the arena; ``floor``, ``slack``: the sweep's
     candidate filter (:func:`~rantzer_envs.world.contact.sweep_geometry`); ``skin`` the back-off distance;
     ``pair_reach`` the robot pairs' reach; ``contact = 2 r_a``; ``rounds``: the hold-back rounds.
     """
     rows = q.shape[0]
     num_envs = rows // n
-    c_count = cx.shape[0]
+    c_count = obstacles.shape[1]
     dx = np.empty(rows)
     dy = np.empty(rows)
     frac = np.empty(rows)
@@ -170,13 +168,14 @@ def move_rows(
             reach += floor
             alpha = 1.0
             for c in range(c_count):
-                ox = cx[c, r] - x
-                oy = cy[c, r] - y
+                ox = obstacles[b, c, 0] - x
+                oy = obstacles[b, c, 1] - y
                 d2 = ox * ox
                 d2 += oy * oy
-                surface = math.sqrt(d2) - rad[c, r]
+                inflated = obstacles[b, c, 2] + robot_radius
+                surface = math.sqrt(d2) - inflated
                 if surface <= reach:
-                    cq = d2 - r2[c, r]
+                    cq = d2 - inflated * inflated
                     bp = ox * ddx + oy * ddy
                     disc = bp * bp - a * cq
                     if bp > 0.0 and disc >= 0.0:
@@ -241,11 +240,11 @@ def move_rows(
                 y = new[r, 1]
                 over = False
                 for c in range(c_count):
-                    ox = cx[c, r] - x
-                    oy = cy[c, r] - y
+                    ox = obstacles[b, c, 0] - x
+                    oy = obstacles[b, c, 1] - y
                     d2 = ox * ox
                     d2 += oy * oy
-                    if math.sqrt(d2) - rad[c, r] <= 0.0:
+                    if math.sqrt(d2) - (obstacles[b, c, 2] + robot_radius) <= 0.0:
                         over = True
                 gap = min(min(x - lo[r, 0], hi[r, 0] - x), min(y - lo[r, 1], hi[r, 1] - y)) - robot_radius
                 bad[r] = over or gap <= 0.0
@@ -277,9 +276,7 @@ def observe_rows(
     offset: np.ndarray,
     nvalid: np.ndarray,
     slot: np.ndarray,
-    cx: np.ndarray,
-    cy: np.ndarray,
-    rad: np.ndarray,
+    obstacles: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
     pair_reach: float,
@@ -303,14 +300,15 @@ def observe_rows(
     the first failure, which leaves the outputs partly written).
 
     ``neighbours`` ``(R, D)`` global rows, ``offset`` ``(R, D, 2)``, ``nvalid`` ``(R, D)``; ``slot`` ``(R, 2)`` the
-    goal slots; the candidate discs slot-major ``(C, R)`` (inflated radii); ``lo``, ``hi`` ``(R, 2)`` the arena;
+    goal slots; ``obstacles`` ``(B, M, 3)`` each copy's discs (inflated by ``robot_radius`` here, as in
+    :func:`move_rows`); ``lo``, ``hi`` ``(R, 2)`` the arena;
     ``starts``: the first column of the fields ``errors, neighbour_valid, robots, obstacles, walls, goal``
     (``goal``: -1 without one); ``scale`` ``(size,)`` the per-entry factor applied before the float32 rounding.
     """
     rows = q.shape[0]
     num_envs = rows // n
     deg = neighbours.shape[1]
-    c_count = cx.shape[0]
+    c_count = obstacles.shape[1]
     e_start, v_start, r_start, o_start, w_start, g_start = (
         starts[0],
         starts[1],
@@ -358,11 +356,11 @@ def observe_rows(
             # the K_o nearest obstacles whose surface is in range, nearest first (ties by slot)
             count = 0
             for c in range(c_count):
-                ox = cx[c, r] - x
-                oy = cy[c, r] - y
+                ox = obstacles[b, c, 0] - x
+                oy = obstacles[b, c, 1] - y
                 d2 = ox * ox
                 d2 += oy * oy
-                surface = math.sqrt(d2) - rad[c, r]
+                surface = math.sqrt(d2) - (obstacles[b, c, 2] + robot_radius)
                 if surface <= sensing_range:
                     pos = count
                     while pos > 0 and okey[pos - 1] > surface:
@@ -374,18 +372,19 @@ def observe_rows(
                     count += 1
             for rank in range(count):
                 c = ocol[rank]
-                ox = cx[c, r] - x
-                oy = cy[c, r] - y
+                ox = obstacles[b, c, 0] - x
+                oy = obstacles[b, c, 1] - y
+                inflated = obstacles[b, c, 2] + robot_radius
                 if rank < k_obstacles:
                     col = o_start + 4 * rank
                     obs[r, col] = ox * scale[col]
                     obs[r, col + 1] = oy * scale[col + 1]
-                    obs[r, col + 2] = rad[c, r] * scale[col + 2]
+                    obs[r, col + 2] = inflated * scale[col + 2]
                     obs[r, col + 3] = scale[col + 3]
                 else:
                     d2 = ox * ox
                     d2 += oy * oy
-                    if d2 - rad[c, r] * rad[c, r] < d:
+                    if d2 - inflated * inflated < d:
                         return OBSTACLE_OVERFLOW
             # the walls, straight across (a robot outside the arena is left to the numpy path)
             a0 = lo[r, 0] - x

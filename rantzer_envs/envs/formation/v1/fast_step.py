@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from rantzer_envs.envs.formation.v1 import kernels as K
 from rantzer_envs.envs.formation.v1.compiled import compiled_kernels, resolve_kernels
 from rantzer_envs.envs.formation.v1.layout import FormationV1Layout
-from rantzer_envs.world.contact import _CANDIDATE_SLACK, Discs
+from rantzer_envs.world.contact import _CANDIDATE_SLACK
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 
 FloatArray = NDArray[np.float64]
@@ -40,7 +40,7 @@ class FormationFastStep:
     num_agents: int
     _indexed: bool
     _q: FloatArray
-    _slots: Discs
+    _obstacles: FloatArray
     _lo: FloatArray
     _hi: FloatArray
     _inner_lo: FloatArray
@@ -108,10 +108,9 @@ class FormationFastStep:
         rows = self._q.shape[0]
         new = np.empty((rows, 2))
         collided = np.zeros(rows, dtype=bool)
-        slots = self._slots
         fast.move_rows(
             self._q, np.ascontiguousarray(actions, dtype=np.float64), float(self.config.step_length), resetting,
-            self.num_agents, slots.cx, slots.cy, slots.radius, slots.r2, self._inner_lo, self._inner_hi, self._lo,
+            self.num_agents, self._obstacles, self._inner_lo, self._inner_hi, self._lo,
             self._hi, float(self._floor), _CANDIDATE_SLACK, CONTACT_SKIN, float(self._pair_reach),
             float(self._contact), K.HOLD_ROUNDS, float(self._r_a), new, collided,
         )  # fmt: skip
@@ -129,10 +128,9 @@ class FormationFastStep:
         gamma = np.empty(rows)
         goal_pot = np.empty(rows)
         success = np.empty(self.num_envs, dtype=bool)
-        slots = self._slots
         status = fast.observe_rows(
-            self._q, self.num_agents, self._neighbours, self._offset, self._nvalid, self._slot, slots.cx, slots.cy,
-            slots.radius, self._lo, self._hi, float(self._pair_reach), int(cfg.max_sensed), int(cfg.max_obstacles),
+            self._q, self.num_agents, self._neighbours, self._offset, self._nvalid, self._slot, self._obstacles,
+            self._lo, self._hi, float(self._pair_reach), int(cfg.max_sensed), int(cfg.max_obstacles),
             float(cfg.spec.sensing_range), float(self._active), float(self._d), float(self._r_a),
             cfg.task == "goal", float(self._tol2), self._starts(), self._scale_vec, obs, gamma, goal_pot, success,
         )  # fmt: skip
