@@ -30,6 +30,7 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -110,6 +111,8 @@ def batched_runner(env: Any, seed: int) -> Runner:
 
 def vmas_runner(peer_path: str, n_agents: int, num_envs: int, seed: int) -> Runner:
     """VMAS ``navigation`` with ``n_agents`` agents, ``num_envs`` copies, torch on one thread, never reset."""
+    if not (Path(peer_path) / "vmas" / "__init__.py").is_file():
+        raise ImportError(f"no vmas package in {peer_path}")
     if peer_path not in sys.path:
         sys.path.insert(0, peer_path)
     import torch
@@ -162,7 +165,8 @@ def ratio_line(name: str, value: float) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Measure and print every figure (the verdicts are printed, not enforced); 0."""
+    """Measure and print every figure (the verdicts are printed, not enforced); 0, or 2 when ``--peer-path``
+    holds no importable vmas."""
     args = build_parser().parse_args(argv)
     seed, kernels = args.seed, args.kernels
     world = {"obstacles": args.obstacles}
@@ -181,7 +185,11 @@ def main(argv: list[str] | None = None) -> int:
         "batched N=16": (batched_runner(b16, seed), args.steps),
     }
     if args.peer_path is not None:
-        runners["VMAS navigation N=4"] = (vmas_runner(args.peer_path, 4, args.batch, seed), args.steps)
+        try:
+            runners["VMAS navigation N=4"] = (vmas_runner(args.peer_path, 4, args.batch, seed), args.steps)
+        except ImportError as exc:
+            print(f"--peer-path={args.peer_path}: cannot import vmas from it ({exc})", file=sys.stderr)
+            return 2
     small, large = args.sizes
     field = scaling_field(args.large_obstacles)
     for size in (small, large):
