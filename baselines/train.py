@@ -5,6 +5,7 @@ Usage::
     python baselines/train.py --algo ppo --seed 0 --out baselines/models   # RantzerNav-v1
     python baselines/train.py --env RantzerNav-v0 --algo ppo --seed 0 --out baselines/models
     python baselines/train.py --env formation:square --algo ppo --seed 0 --out baselines/models
+    python baselines/train.py --env formation_v1:square --algo ppo --seed 0 --out baselines/models
 
 Writes ``OUT/<algo>-<env>.zip``, ``OUT/<algo>-<env>.vecnormalize.pkl`` (if the hyperparameters normalise) and
 ``OUT/<algo>-<env>.json`` (command, env id and ``env_version``, seed, steps, wall time, package versions,
@@ -16,6 +17,11 @@ below ``rantzer_envs.seeding.EVAL_SEED_BASE`` (1_000_000). The final evaluation 
 ``rantzer bench --suite SUITE --episodes N --seed 0 --policy sb3:ALGO:ZIP`` runs it (episode ``i`` reset with
 ``evaluation_seed(0, i) = 1_000_000 + i``; the bench's own scenes and step budget, not the training env_kwargs);
 its outcomes are ``success``, ``collision``, ``stalled`` and ``timeout``.
+
+``formation_v1:PRESET`` trains on the batched formation_v1 (one engine for all copies,
+:class:`~rantzer_envs.sb3.BatchedFormationVecEnv`); the bench plays formation_v0 only, so its final and periodic
+evaluations are :func:`~rantzer_envs.sb3.formation_v1_eval.evaluate_formation_v1` (the ``random`` suite: the
+env's own episodes of the evaluation seeds, with the training env_kwargs).
 
 Re-evaluate shipped checkpoints with today's evaluation code (rewrites the ``evaluation`` block of each JSON,
 same suite and episode count unless given)::
@@ -50,7 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--env",
         default=DEFAULT_ENV,
-        help=f"Gymnasium id (default {DEFAULT_ENV}; RantzerNav-v0 for the first version) or formation:PRESET",
+        help=f"Gymnasium id (default {DEFAULT_ENV}; RantzerNav-v0 for the first version), formation:PRESET "
+        "(formation_v0) or formation_v1:PRESET",
     )
     p.add_argument("--algo", choices=ALGOS, default=None, help="required unless --evaluate-only")
     p.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the file)")
@@ -149,16 +156,22 @@ def repo_relative(path: Path) -> str:
         return str(path)
 
 
-def evaluate_on_suite(model_path: Path, algo: str, env_id: str, suite: str, episodes: int) -> dict[str, Any]:
+def evaluate_on_suite(
+    model_path: Path, algo: str, env_id: str, suite: str, episodes: int, env_kwargs: dict[str, Any] | None = None
+) -> dict[str, Any]:
     """The ``evaluation`` block of a checkpoint: ``rantzer bench`` suite ``suite`` on the zip, by the library API.
 
     The bench reads the env version from the JSON beside the zip and plays its own episodes of the suite
-    (evaluation seed 0: episode ``i`` reset with ``1_000_000 + i``) with its own step budget.
+    (evaluation seed 0: episode ``i`` reset with ``1_000_000 + i``) with its own step budget. A
+    ``formation_v1:PRESET`` checkpoint: :func:`evaluate_formation_v1_block` (``env_kwargs``: the training env's).
     """
     import numpy as np
 
     from rantzer_envs.bench import BenchConfig, run
-    from rantzer_envs.sb3.make import formation_preset
+    from rantzer_envs.sb3.make import formation_preset, formation_v1_preset
+
+    if formation_v1_preset(env_id) is not None:
+        return evaluate_formation_v1_block(model_path, algo, env_id, suite, episodes, env_kwargs or {})
 
     preset = formation_preset(env_id)
     where: dict[str, Any] = {"env": "nav"} if preset is None else {"env": "formation", "formation": preset}
@@ -187,6 +200,32 @@ def evaluate_on_suite(model_path: Path, algo: str, env_id: str, suite: str, epis
     }
 
 
+def evaluate_formation_v1_block(
+    model_path: Path, algo: str, env_id: str, suite: str, episodes: int, env_kwargs: dict[str, Any]
+) -> dict[str, Any]:
+    """The ``evaluation`` block of a ``formation_v1:PRESET`` checkpoint: the zip on the env's own episodes of the
+    evaluation seeds ``1_000_000 + i`` (suite ``random``, the only one), by
+    :func:`~rantzer_envs.sb3.formation_v1_eval.evaluate_formation_v1`."""
+    from stable_baselines3 import PPO, SAC, TD3
+
+    from rantzer_envs.sb3.evaluation import evaluate_episodes
+    from rantzer_envs.seeding import evaluation_seeds
+
+    if suite != DEFAULT_EVAL_SUITE:
+        fail(f"--eval-suite={suite}: {env_id} is evaluated on its own seeded episodes only (suite 'random')")
+    model = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo].load(str(model_path), device="cpu")
+    t0 = time.perf_counter()
+    result = evaluate_episodes(model, env_id, evaluation_seeds(0, episodes), env_kwargs=env_kwargs)
+    block = result.as_dict()
+    del block["wall_time_s"]
+    return {
+        "suite": suite,
+        "command": f"rantzer_envs.sb3.evaluate_episodes(model, {env_id!r}, evaluation_seeds(0, {episodes}))",
+        **block,
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+    }
+
+
 def evaluate_only(zips: list[Path], suite: str | None, episodes: int | None) -> int:
     """``--evaluate-only``: rewrite the ``evaluation`` block of each zip's JSON with :func:`evaluate_on_suite`.
 
@@ -205,6 +244,7 @@ def evaluate_only(zips: list[Path], suite: str | None, episodes: int | None) -> 
             str(meta["env"]),
             suite or named or DEFAULT_EVAL_SUITE,
             episodes or int(old.get("episodes", 20)),
+            dict((meta.get("hyperparams") or {}).get("env_kwargs") or {}),
         )
         meta["evaluation"] = block
         meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
@@ -402,7 +442,9 @@ def main(argv: list[str] | None = None) -> int:
     meta_path = args.out / f"{stem}.json"
     meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     # Evaluate what was written: the zip alone, on raw observations (normalisation baked in), on a bench suite.
-    final = meta["evaluation"] = evaluate_on_suite(model_path, args.algo, args.env, eval_suite, eval_episodes)
+    final = meta["evaluation"] = evaluate_on_suite(
+        model_path, args.algo, args.env, eval_suite, eval_episodes, dict(hp.env_kwargs)
+    )
     meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
     print(
         f"{stem}: {model.num_timesteps} steps in {train_wall:.0f} s; {eval_suite} suite: success "

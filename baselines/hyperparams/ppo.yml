@@ -53,3 +53,21 @@ formation:square:
   clip_range: 0.2
   ent_coef: 0.0
   policy_kwargs: {net_arch: {pi: [64, 64], vf: [64, 64]}, activation_fn: tanh, log_std_init: -0.5}
+
+# formation_v1 (obstacles, walls), trained on one batched engine (BatchedFormationVecEnv): not yet behind a
+# shipped checkpoint; evaluated by evaluate_formation_v1 (the bench plays formation_v0).
+formation_v1:square:
+  n_timesteps: 5000000
+  n_envs: 64            # copies in one batched engine; 4 robots each -> 256 VecEnv slots of the shared policy
+  policy: MlpPolicy
+  normalize: {norm_obs: true, norm_reward: true}
+  n_steps: 64
+  batch_size: 2048
+  n_epochs: 10
+  gamma: 0.99
+  gae_lambda: 0.95
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs: {net_arch: {pi: [64, 64], vf: [64, 64]}, activation_fn: tanh, log_std_init: -0.5}
+  env_kwargs: {obstacles: 8, max_cycles: 500}

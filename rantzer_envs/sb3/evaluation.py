@@ -19,7 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from rantzer_envs.sb3.make import formation_preset
+from rantzer_envs.sb3.make import formation_preset, formation_v1_preset
 
 #: Env keyword arguments that set the step budget rather than the env.
 BUDGET_KEYS = ("max_episode_steps", "max_cycles")
@@ -117,7 +117,8 @@ def evaluate_episodes(
     model : Predictor
         An SB3 model (``predict(obs (B, obs_dim)) -> (actions (B, act_dim), state)``).
     env_id : str
-        A registered RantzerNav id (its version) or ``formation:PRESET``.
+        A registered RantzerNav id (its version), ``formation:PRESET``, or ``formation_v1:PRESET`` (evaluated by
+        :func:`~rantzer_envs.sb3.formation_v1_eval.evaluate_formation_v1` instead of the bench).
     seeds : sequence of int
         One reset seed per episode (non-empty); evaluations use the evaluation stream
         (:func:`rantzer_envs.seeding.evaluation_seeds`).
@@ -138,6 +139,11 @@ def evaluate_episodes(
 
     if len(seeds) == 0:
         raise ValueError("seeds: must hold at least one seed")
+    preset_v1 = formation_v1_preset(env_id)
+    if preset_v1 is not None:  # the bench plays formation_v0: formation_v1 has its own evaluator
+        from rantzer_envs.sb3.formation_v1_eval import evaluate_formation_v1
+
+        return evaluate_formation_v1(model, preset_v1, seeds, env_kwargs=env_kwargs, normalize_obs=normalize_obs)
     t0 = time.perf_counter()
     kwargs = dict(env_kwargs or {})
     preset = formation_preset(env_id)

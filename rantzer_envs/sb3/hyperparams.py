@@ -222,7 +222,7 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
             raise ValueError(f"{where}.pretrain: the DAgger warm start is for algo ppo only (got {algo!r})")
         if normalize is not None and normalize.get("norm_obs", True):
             raise ValueError(f"{where}.pretrain: needs a policy on raw observations; set normalize.norm_obs: false")
-        if env_id.startswith("formation:"):
+        if env_id.startswith(("formation:", "formation_v1:")):
             raise ValueError(f"{where}.pretrain: is for RantzerNav only")
         _check_pretrain(where, pretrain)
     lr = block.get("learning_rate")

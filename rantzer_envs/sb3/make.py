@@ -2,6 +2,8 @@
 
 * ``formation:PRESET`` -> :class:`~rantzer_envs.sb3.ParallelEnvVecEnv` over ``n_envs`` copies of
   ``formation_v0.parallel_env(formation=PRESET, **env_kwargs)`` (shared policy; ``n_envs * N`` slots).
+* ``formation_v1:PRESET`` -> :class:`~rantzer_envs.sb3.BatchedFormationVecEnv`: one batched
+  ``formation_v1.batched_env(num_envs=n_envs, formation=PRESET, **env_kwargs)`` (the same slots, stepped at once).
 * a Gymnasium id -> ``vec_env="native"`` (or ``"auto"`` when the id registers a ``vector_entry_point`` that
   :func:`sb3_compatible` accepts): :class:`~rantzer_envs.sb3.GymVectorVecEnv` over ``gymnasium.make_vec(id,
   n_envs, vectorization_mode="vector_entry_point")``; ``"dummy"``/``"subproc"`` (and ``"auto"`` otherwise):
@@ -26,12 +28,14 @@ from stable_baselines3.common.vec_env import (
     VecNormalize,
 )
 
+from rantzer_envs.sb3.batched_vec_env import BatchedFormationVecEnv
 from rantzer_envs.sb3.parallel_vec_env import ParallelEnvVecEnv
 from rantzer_envs.sb3.vector_vec_env import GymVectorVecEnv
 from rantzer_envs.seeding import check_training_seed
 from rantzer_envs.validation import is_int
 
 FORMATION_PREFIX = "formation:"
+FORMATION_V1_PREFIX = "formation_v1:"
 
 
 def formation_preset(env_id: str) -> str | None:
@@ -40,6 +44,16 @@ def formation_preset(env_id: str) -> str | None:
         preset = env_id[len(FORMATION_PREFIX) :]
         if not preset:
             raise ValueError(f"env={env_id!r}: formation spec needs a preset, e.g. 'formation:square'")
+        return preset
+    return None
+
+
+def formation_v1_preset(env_id: str) -> str | None:
+    """``"square"`` for ``"formation_v1:square"``; None for any other spec."""
+    if env_id.startswith(FORMATION_V1_PREFIX):
+        preset = env_id[len(FORMATION_V1_PREFIX) :]
+        if not preset:
+            raise ValueError(f"env={env_id!r}: formation_v1 spec needs a preset, e.g. 'formation_v1:square'")
         return preset
     return None
 
@@ -89,7 +103,7 @@ def make_vec_env(
     Parameters
     ----------
     env_id : str
-        Gymnasium id or ``formation:PRESET``.
+        Gymnasium id, ``formation:PRESET`` or ``formation_v1:PRESET``.
     n_envs : int
         Parallel envs (``>= 1``); for a formation, env copies (each has ``N`` slots).
     seed : int
@@ -108,6 +122,11 @@ def make_vec_env(
     venv: VecEnv
     if preset is not None:
         venv = ParallelEnvVecEnv(formation_env_fn(preset, kwargs), n_copies=n_envs)
+        venv.seed(seed)
+        return VecMonitor(venv)
+    preset_v1 = formation_v1_preset(env_id)
+    if preset_v1 is not None:
+        venv = BatchedFormationVecEnv(n_copies=n_envs, formation=preset_v1, **kwargs)
         venv.seed(seed)
         return VecMonitor(venv)
     kind = vec_env

@@ -37,6 +37,7 @@ ENVS: dict[str, dict[str, int]] = {
     "RantzerNav-v1": {"max_episode_steps": 200},
     "RantzerNav-v0": {"max_episode_steps": 200},
     "formation:square": {"max_cycles": 100},
+    "formation_v1:square": {"max_cycles": 100, "obstacles": 4},
 }
 
 
@@ -78,6 +79,15 @@ def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> N
     assert ev["success_rate"] + ev["collision_rate"] + ev["stalled_rate"] + ev["timeout_rate"] == pytest.approx(1.0)
     assert len(meta["periodic_evaluation"]) >= 1
     assert set(meta["periodic_evaluation"][0]) >= {"timesteps", "mean_reward", "success_rate", "stalled_rate"}
+    model = ALGOS[algo].load(out / f"{stem}.zip", device="cpu")
+    if env_id.startswith("formation_v1:"):
+        # the bench plays formation_v0: formation_v1's own evaluator (the training env_kwargs) gives the JSON's
+        # outcomes, episode by episode, on the same seeds
+        assert ev["suite"] == "random" and ev["command"].startswith("rantzer_envs.sb3.evaluate_episodes")
+        again = evaluate_episodes(model, env_id, evaluation_seeds(0, 2), env_kwargs=ENVS[env_id])
+        assert list(again.outcomes) == ev["outcomes"] and again.mean_length == ev["mean_length"]
+        assert again.mean_return == pytest.approx(ev["mean_return"], abs=1e-9)
+        return
     # the final evaluation is the bench's random suite (its own scenes and step budget, not the training
     # env_kwargs'): rantzer bench gives the JSON's outcomes, episode by episode, on the same seeds
     assert ev["suite"] == "random" and ev["command"].startswith("rantzer bench")
@@ -87,7 +97,6 @@ def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> N
     assert [r.outcome for r in bench.episodes] == ev["outcomes"]
     assert sum(r.steps for r in bench.episodes) / 2 == ev["mean_length"]
 
-    model = ALGOS[algo].load(out / f"{stem}.zip", device="cpu")
     assert (out / f"{stem}.vecnormalize.pkl").exists() == (algo == "ppo")
     assert meta["obs_normalization_baked_into_zip"] == (algo == "ppo")
     # raw observations: the zip is self-contained (normalisation baked in), and the evaluation reproduces

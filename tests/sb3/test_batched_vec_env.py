@@ -63,3 +63,33 @@ def test_attribute_access_and_bad_input() -> None:
         venv.step(np.zeros((3, 2), dtype=np.float32))
     with pytest.raises(ValueError, match="actions"):
         venv.step(np.full((8, 2), np.nan, dtype=np.float32))
+
+
+def test_make_vec_env_and_the_v1_evaluation() -> None:
+    from rantzer_envs.sb3.evaluation import evaluate_episodes
+    from rantzer_envs.sb3.formation_v1_eval import seed_rows
+    from rantzer_envs.sb3.make import env_file_stem, formation_v1_preset, make_vec_env
+
+    assert formation_v1_preset("formation_v1:square") == "square" and formation_v1_preset("formation:square") is None
+    assert env_file_stem("formation_v1:square") == "formation_v1-square"
+    with pytest.raises(ValueError, match="needs a preset"):
+        formation_v1_preset("formation_v1:")
+    venv = make_vec_env("formation_v1:square", 3, 10, env_kwargs={"obstacles": 4, "max_cycles": 30})
+    assert isinstance(venv, VecMonitor) and isinstance(venv.venv, BatchedFormationVecEnv) and venv.num_envs == 12
+    ref = ParallelEnvVecEnv(lambda: formation_v1.parallel_env(formation="square", obstacles=4, max_cycles=30), 3, 10)
+    np.testing.assert_array_equal(venv.reset(), ref.reset())
+
+    class Still:
+        """Zero actions: no robot moves, so no contact; every episode times out at max_cycles."""
+
+        def predict(self, obs: np.ndarray, **kwargs: object) -> tuple[np.ndarray, None]:
+            return np.zeros((len(obs), 2), dtype=np.float32), None
+
+    seeds = [1_000_000, 1_000_001, 1_000_005]
+    result = evaluate_episodes(Still(), "formation_v1:square", seeds, env_kwargs={"obstacles": 4, "max_cycles": 30})
+    assert result.outcomes == ("timeout",) * 3 and result.mean_length == 30.0 and result.seeds == (1_000_000, 1_000_005)
+    engine = formation_v1.batched_env(3, formation="square", obstacles=4)
+    obs = seed_rows(engine, seeds)
+    env = formation_v1.parallel_env(formation="square", obstacles=4)
+    first, _ = env.reset(seed=1_000_005)
+    np.testing.assert_array_equal(obs[2], np.stack([first[a] for a in env.possible_agents]))
