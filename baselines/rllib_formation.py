@@ -7,9 +7,10 @@ Needs the ``rllib`` extra in its own virtual environment (ray[rllib] pins gymnas
     .venv-rllib/bin/pip install -e ".[rllib]"
     .venv-rllib/bin/python baselines/rllib_formation.py --formation square --iterations 50
 
-Every robot of ``formation_v0.parallel_env(formation=...)`` (wrapped in RLlib's ``ParallelPettingZooEnv``) is
-mapped to the policy ``shared``. On a cluster, start Ray first (``ray start --head`` / ``--address``) and pass
-``--address auto --env-runners K``. Prints one JSON line per iteration and a final summary line;
+Every robot of ``formation_v1.parallel_env(formation=...)`` (``--env-version 0``: ``formation_v0``'s; wrapped in
+RLlib's ``ParallelPettingZooEnv``) is mapped to the policy ``shared``. ``--obstacles M`` gives formation_v1 a
+random field of ``M`` obstacles per episode. On a cluster, start Ray first (``ray start --head`` /
+``--address``) and pass ``--address auto --env-runners K``. Prints one JSON line per iteration and a final summary line;
 ``--out`` saves an RLlib checkpoint.
 """
 
@@ -30,6 +31,8 @@ def build_parser() -> argparse.ArgumentParser:
     """The command-line interface."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--formation", default="square", help="formation preset or file")
+    p.add_argument("--env-version", type=int, choices=(0, 1), default=1, help="formation_v1 (default) or formation_v0")
+    p.add_argument("--obstacles", type=int, default=None, help="formation_v1: random obstacles per episode")
     p.add_argument("--iterations", type=int, default=20, help="training iterations")
     p.add_argument("--seed", type=int, default=0, help="training seed, < 1_000_000")
     p.add_argument("--max-cycles", type=int, default=None, help="episode length limit (default: the env's)")
@@ -46,12 +49,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def env_creator(config: dict[str, Any]) -> Any:
-    """RLlib env factory: ``ParallelPettingZooEnv(formation_v0.parallel_env(**config))``."""
+    """RLlib env factory: ``ParallelPettingZooEnv(formation_vK.parallel_env(**config))``, ``K`` the config's
+    ``"version"`` (1 if absent; not passed to the env)."""
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
-    from rantzer_envs import formation_v0
+    from rantzer_envs import formation_v0, formation_v1
 
-    return ParallelPettingZooEnv(formation_v0.parallel_env(**dict(config)))
+    kwargs = dict(config)
+    module = formation_v0 if kwargs.pop("version", 1) == 0 else formation_v1
+    return ParallelPettingZooEnv(module.parallel_env(**kwargs))
 
 
 def shared_policy_mapping(agent_id: Any, episode: Any, **kwargs: Any) -> str:
@@ -81,7 +87,11 @@ def main(argv: list[str] | None = None) -> int:
 
     ray.init(address=args.address, num_cpus=args.num_cpus, include_dashboard=False, log_to_driver=False)
     register_env("rantzer_formation", env_creator)
-    env_config: dict[str, Any] = {"formation": args.formation}
+    env_config: dict[str, Any] = {"formation": args.formation, "version": args.env_version}
+    if args.obstacles is not None:
+        if args.env_version == 0:
+            raise SystemExit("--obstacles: formation_v0 has no obstacles (use --env-version 1)")
+        env_config["obstacles"] = args.obstacles
     if args.max_cycles is not None:
         env_config["max_cycles"] = args.max_cycles
     config = (

@@ -1,4 +1,5 @@
-"""One RLlib training iteration of baselines/rllib_formation.py, in its own cached virtual environment.
+"""One RLlib training iteration of baselines/rllib_formation.py (formation_v0, and formation_v1 with obstacles),
+in its own cached virtual environment.
 
 ray[rllib] pins gymnasium 1.2.2, so it cannot share the project venv. The venv lives at
 ``$RANTZER_RLLIB_VENV`` (default ``/tmp/rantzer-rllib-venv``) and is (re)built only when this checkout, its
@@ -44,7 +45,8 @@ def ensure_rllib_venv() -> Path:
 
 
 @pytest.mark.slow
-def test_one_rllib_iteration_with_a_shared_policy() -> None:
+@pytest.mark.parametrize("version", [0, 1])
+def test_one_rllib_iteration_with_a_shared_policy(version: int) -> None:
     python = ensure_rllib_venv()
     probe = subprocess.run(
         [str(python), "-c", "import gymnasium, ray; print(gymnasium.__version__, ray.__version__)"],
@@ -61,7 +63,11 @@ def test_one_rllib_iteration_with_a_shared_policy() -> None:
         "1",
         "--formation",
         "square",
+        "--env-version",
+        str(version),
     ]
+    if version == 1:
+        cmd += ["--obstacles", "4"]
     cmd += [
         "--max-cycles",
         "40",
