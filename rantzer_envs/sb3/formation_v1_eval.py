@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs import formation_v1
-from rantzer_envs.sb3.evaluation import EvalResult, Predictor
+from rantzer_envs.sb3.eval_result import EvalResult, Predictor
 
 
 def seed_rows(env: Any, seeds: Sequence[int]) -> Any:
