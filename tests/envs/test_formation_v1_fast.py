@@ -165,3 +165,14 @@ def test_an_engine_pickled_on_numba_continues_on_numpy_where_numba_is_missing(mo
     for _ in range(10):
         actions = crowding(ref.positions, rng)
         assert_same_step(moved.step(actions), ref.step(actions))
+
+
+def test_without_numba_auto_is_numpy_and_numba_says_how_to_install(monkeypatch: pytest.MonkeyPatch) -> None:
+    from rantzer_envs.envs.formation.v1 import compiled, fast_step
+
+    monkeypatch.setattr(compiled, "compiled_kernels", lambda: None)
+    monkeypatch.setattr(fast_step, "compiled_kernels", lambda: None)
+    env = formation_v1.batched_env(2, formation="square", obstacles=4)
+    assert env.kernels == "numpy" and not env._compiled_step_applies()
+    with pytest.raises(ValueError, match=r"kernels='numba': numba is not installed.*pip install rantzer_envs\[fast\]"):
+        formation_v1.batched_env(2, kernels="numba", formation="square")

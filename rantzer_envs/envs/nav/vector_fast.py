@@ -31,9 +31,10 @@ from rantzer_envs.world.sensing import sense_table_xy
 KERNELS = ("auto", "numba", "numpy")
 
 
-def resolve_kernels(kernels: object, compiled: Callable[[], ModuleType | None] = compiled_kernels) -> str:
+def resolve_kernels(kernels: object, compiled: Callable[[], ModuleType | None] | None = None) -> str:
     """``"numba"`` or ``"numpy"`` for the ``kernels`` argument: ``"auto"`` is numba when ``compiled()`` (the
-    compiled kernels' module, None when numba cannot be imported) gives one; the default: the navigation step's.
+    compiled kernels' module, None when numba cannot be imported) gives one; by default the navigation step's
+    (:func:`~rantzer_envs.envs.nav.compiled.compiled_kernels`, looked up at the call).
 
     Raises ``ValueError`` for any other value, and for ``"numba"`` without numba.
     """
@@ -41,7 +42,7 @@ def resolve_kernels(kernels: object, compiled: Callable[[], ModuleType | None] =
         raise ValueError(f"kernels={kernels!r}: must be one of {KERNELS}")
     if kernels == "numpy":
         return "numpy"
-    if compiled() is None:
+    if (compiled_kernels if compiled is None else compiled)() is None:
         if kernels == "numba":
             raise ValueError(
                 "kernels='numba': numba is not installed (or cannot be imported); "
