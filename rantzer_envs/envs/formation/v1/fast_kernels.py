@@ -67,6 +67,19 @@ def _pairwise_sum(a: np.ndarray, n: int) -> float:
     return res
 
 
+#: Relative margin of :func:`_far`: far above the rounding of ``sqrt(d2) - R`` (a few 1e-16 relative).
+_FAR_MARGIN = 1.0 + 1e-9
+
+
+@_inline
+def _far(d2: float, radius: float, limit: float) -> bool:
+    """Whether ``sqrt(d2) - radius > limit`` certainly (``radius > 0``, ``limit >= 0``), without the square root:
+    ``d2`` beyond ``((radius + limit) (1 + 1e-9))^2``. Skipping the discs it finds changes no result (each test
+    it stands in for is false for them); the others are tested exactly."""
+    bound = (radius + limit) * _FAR_MARGIN
+    return d2 > bound * bound
+
+
 @_inline
 def _pair_time(s0: float, s1: float, v0: float, v1: float, contact: float) -> float:
     """:func:`~rantzer_envs.envs.formation.physics.contact_times` of one pair: the first ``t`` in ``[0, 1]`` with
@@ -173,6 +186,8 @@ def move_rows(
                 d2 = ox * ox
                 d2 += oy * oy
                 inflated = obstacles[b, c, 2] + robot_radius
+                if _far(d2, inflated, reach):
+                    continue
                 surface = math.sqrt(d2) - inflated
                 if surface <= reach:
                     cq = d2 - inflated * inflated
@@ -244,7 +259,8 @@ def move_rows(
                     oy = obstacles[b, c, 1] - y
                     d2 = ox * ox
                     d2 += oy * oy
-                    if math.sqrt(d2) - (obstacles[b, c, 2] + robot_radius) <= 0.0:
+                    inflated = obstacles[b, c, 2] + robot_radius
+                    if not _far(d2, inflated, 0.0) and math.sqrt(d2) - inflated <= 0.0:
                         over = True
                 gap = min(min(x - lo[r, 0], hi[r, 0] - x), min(y - lo[r, 1], hi[r, 1] - y)) - robot_radius
                 bad[r] = over or gap <= 0.0
@@ -360,7 +376,10 @@ def observe_rows(
                 oy = obstacles[b, c, 1] - y
                 d2 = ox * ox
                 d2 += oy * oy
-                surface = math.sqrt(d2) - (obstacles[b, c, 2] + robot_radius)
+                inflated = obstacles[b, c, 2] + robot_radius
+                if _far(d2, inflated, sensing_range):
+                    continue
+                surface = math.sqrt(d2) - inflated
                 if surface <= sensing_range:
                     pos = count
                     while pos > 0 and okey[pos - 1] > surface:
