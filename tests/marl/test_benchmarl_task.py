@@ -85,6 +85,27 @@ def test_benchmarl_runs_iterations_with_finite_losses(tmp_path: Path, algorithm:
     assert bool(record.rewards[0].abs().sum() > 0)
 
 
+def test_mappo_runs_on_the_goal_task(tmp_path: Path) -> None:
+    record = Record()
+    task = FormationV1Task.GOAL.get_from_yaml()
+    task.config.update({"max_cycles": 12})
+    model = MlpConfig.get_from_yaml()
+    model.num_cells = [16, 16]
+    experiment = Experiment(
+        task=task,
+        algorithm_config=MappoConfig.get_from_yaml(),
+        model_config=model,
+        critic_model_config=model,
+        seed=1,
+        config=tiny_config(tmp_path, 1),
+        callbacks=[record],
+    )
+    experiment.run()
+    assert experiment.n_iters_performed == 1
+    assert record.rewards[0].shape == (8, 20, 6, 1)  # six robots of a new random shape per episode
+    assert all(math.isfinite(v) for v in record.losses[0].values())
+
+
 def test_task_specs_follow_the_env() -> None:
     task = small_task()
     env = task.get_env_fun(num_envs=3, continuous_actions=True, seed=1, device="cpu")()
