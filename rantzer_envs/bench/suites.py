@@ -105,18 +105,25 @@ def _dense(ctx: SuiteContext) -> tuple[Episode, ...]:
     )
 
 
-def _forest_point(rng: np.random.Generator, base: NavScene) -> Point:
-    from rantzer_envs.envs.nav.sampler import sample_start
+def _forest_points(base: NavScene) -> Callable[[np.random.Generator], Point]:
+    """``draw(rng)``: the env's next random start of ``base`` from ``rng``."""
+    from rantzer_envs.scenes.sampling import draw_free_points, scene_free_space
 
     assert base.arena is not None
-    return sample_start(rng, base, base.arena)
+    space = scene_free_space(base, base.arena)
+
+    def draw(rng: np.random.Generator) -> Point:
+        p = draw_free_points([rng], space, f"scene {base.name!r}")[0].tolist()
+        return (p[0], p[1])
+
+    return draw
 
 
 def forest_goal(seed: int) -> Point:
     """The ``forest`` goal of the group whose first episode has reset seed ``seed``."""
     from rantzer_envs.scenes.presets import forest
 
-    return _forest_point(np.random.default_rng([seed, GOAL_STREAM]), forest())
+    return _forest_points(forest())(np.random.default_rng([seed, GOAL_STREAM]))
 
 
 def forest_start(seed: int, goal: Point) -> Point:
@@ -124,9 +131,9 @@ def forest_start(seed: int, goal: Point) -> Point:
     from rantzer_envs.scenes.presets import forest
 
     rng = np.random.default_rng([seed, START_STREAM])
-    base = forest()
+    draw = _forest_points(forest())
     for _ in range(MAX_DRAWS):
-        p = _forest_point(rng, base)
+        p = draw(rng)
         if math.hypot(p[0] - goal[0], p[1] - goal[1]) >= FOREST_MIN_DISTANCE:
             return p
     raise RuntimeError(f"forest suite: no start {FOREST_MIN_DISTANCE} from goal {goal} in {MAX_DRAWS} draws")

@@ -15,9 +15,6 @@ import numpy as np
 import pytest
 
 from rantzer_envs.envs.nav import fast_kernels, vector_fast, vector_motion
-from rantzer_envs.envs.nav.config import RandomScenes
-from rantzer_envs.envs.nav.layout_stock import LayoutStock, padded_blocks, sample_layouts
-from rantzer_envs.envs.nav.sampler import BLOCK, sample_layout
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
 from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
 from rantzer_envs.scenes.model import NavScene, Obstacle
@@ -119,7 +116,7 @@ CASES = [
 def test_compiled_step_equals_numpy_step(kwargs: dict) -> None:
     fast, slow = pair(12, **kwargs)
     ended, collisions = rollout_equal(fast, slow, steps=160, seed=3)
-    d = fast._discs  # the compiled sweep squares the radii itself: the tables' r2 must be exactly that
+    d = fast.rows._discs  # the compiled sweep squares the radii itself: the tables' r2 must be exactly that
     np.testing.assert_array_equal(d.r2, d.radius * d.radius)
     assert collisions > 0  # the contact rule and the collision terms were exercised
     if kwargs.get("max_episode_steps", 60) is not None:
@@ -131,7 +128,7 @@ def test_the_shared_index_case_uses_the_index() -> None:
     assert len(scene.obstacles) > SCAN_LIMIT
     fast, _ = pair(2, scene=scene)
     fast.reset(seed=0)
-    assert fast._slots_of is not None and fast._compiled_step_applies()
+    assert fast.rows._slots_of is not None and isinstance(fast.stepper, vector_fast.CompiledStep)
 
 
 def test_scene_switches_and_extreme_actions_agree() -> None:
@@ -166,7 +163,7 @@ def test_rows_that_would_end_inside_stay_put_alike(monkeypatch: pytest.MonkeyPat
     scene = lattice(7) if shared else lattice(4)
     fast, slow = pair(16, scene=scene)
     assert_same(fast.reset(seed=0), slow.reset(seed=0))
-    assert (fast._slots_of is not None) == shared
+    assert (fast.rows._slots_of is not None) == shared
     rng = np.random.default_rng(0)
     stayed = 0
     for t in range(60):
@@ -187,16 +184,16 @@ def test_too_many_active_zones_raise_the_same_error() -> None:
     for kernels in ("numba", "numpy"):
         env = RantzerNavVectorEnv(3, version=1, max_obstacles=3, kernels=kernels)
         env.reset(seed=0)
-        d = float(env._d[0])
-        x, y = (float(v) for v in env._q[1])
-        ob = env._ob
+        d = float(env.rows._d[0])
+        x, y = (float(v) for v in env.rows._q[1])
+        ob = env.rows._ob
         # four discs just clear of robot 1, each zone (beta = |q - c|^2 - R^2 < d) holding it
         for j, (ux, uy) in enumerate([(1, 0), (-1, 0), (0, 1), (0, -1)]):
             radius = float(ob.radius[j, 1])
             gap = 0.5 * (np.sqrt(radius * radius + d) - radius)
             ob.cx[j, 1] = x + ux * (radius + gap)
             ob.cy[j, 1] = y + uy * (radius + gap)
-        env._geo = vector_motion.geometry(env._q, env._discs)
+        env.rows._geo = vector_motion.geometry(env.rows._q, env.rows._discs)
         with pytest.raises(ValueError, match=r"max_obstacles=3: \d+ obstacles are within the sensing range") as err:
             env.step(np.zeros((3, 2), np.float32))
         messages.append(str(err.value))
@@ -222,7 +219,7 @@ def test_pickled_compiled_env_continues_identically(scene: str | None) -> None:
     env = RantzerNavVectorEnv(6, scene=fixed, version=1, max_episode_steps=20, kernels="numba")
     env.reset(seed=1)
     clone = pickle.loads(pickle.dumps(env))
-    assert clone.kernels == "numba" and clone._fast is fast_kernels
+    assert clone.kernels == "numba" and clone.rows._fast is fast_kernels and clone.stepper._fast is fast_kernels
     rng = np.random.default_rng(2)
     for t in range(50):
         a = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
@@ -241,7 +238,7 @@ def test_unpickled_where_numba_is_missing_the_env_continues_on_numpy(monkeypatch
     monkeypatch.delattr(nav, "fast_kernels")
     monkeypatch.setitem(sys.modules, "rantzer_envs.envs.nav.fast_kernels", None)  # its import fails
     clone = pickle.loads(data)
-    assert clone.kernels == "numpy" and clone._fast is None and clone._stock.fast is None
+    assert clone.kernels == "numpy" and clone.rows._fast is None and type(clone.stepper) is vector_motion.NumpyStep
     rng = np.random.default_rng(5)
     for t in range(50):
         a = rng.uniform(-1, 1, (6, 2)).astype(np.float32)
@@ -270,46 +267,12 @@ def test_without_numba_auto_is_numpy_and_numba_says_how_to_install(monkeypatch: 
     with pytest.raises(ValueError, match=r"kernels='numba': numba is not installed.*pip install rantzer_envs\[fast\]"):
         RantzerNavVectorEnv(2, version=1, kernels="numba")
     env = RantzerNavVectorEnv(2, version=1)
-    assert env.kernels == "numpy" and env._fast is None and env._stock.fast is None
+    assert env.kernels == "numpy" and env.rows._fast is None
     env.reset(seed=0)
     env.step(np.zeros((2, 2), np.float32))
 
 
 # -- the compiled helpers against their numpy twins ----------------------------------------------------------------
-SPECS = [
-    RandomScenes(),
-    RandomScenes(num_obstacles=12, half_size=3.0, radius_range=(0.2, 0.9), narrow_gap_prob=0.6),
-    RandomScenes(robot_radius=0.2, min_start_goal=6.0),
-    RandomScenes(num_obstacles=0),
-]
-
-
-@pytest.mark.parametrize("spec", SPECS, ids=range(len(SPECS)))
-def test_compiled_scene_sampler_equals_the_numpy_one_and_sample_layout(spec: RandomScenes) -> None:
-    n = 300
-    u = padded_blocks(n)
-    for s in range(n):
-        u[s, :BLOCK] = np.random.default_rng(s).random(BLOCK)
-    a, ok_a = sample_layouts(u, spec)
-    b, ok_b = sample_layouts(u, spec, fast_kernels)
-    np.testing.assert_array_equal(ok_a, ok_b)
-    for x, y in zip(a, b):
-        np.testing.assert_array_equal(x[ok_a], y[ok_a])
-    assert ok_b.mean() > 0.5
-    stock = LayoutStock(spec, None, 8, batch=4, fast=fast_kernels)
-    rngs = [np.random.default_rng(100 + i) for i in range(8)]
-    twins = [np.random.default_rng(100 + i) for i in range(8)]
-    for _ in range(5):  # the stocked scenes are each row's successive sample_layout scenes
-        lay = stock.take(np.arange(8), rngs.__getitem__)
-        for i in range(8):
-            want = sample_layout(twins[i], spec)
-            np.testing.assert_array_equal(lay.cx[i], [c[0] for c in want.centers])
-            np.testing.assert_array_equal(lay.cy[i], [c[1] for c in want.centers])
-            np.testing.assert_array_equal(lay.radius[i], want.radii)
-            np.testing.assert_array_equal(lay.start[i], want.start)
-            np.testing.assert_array_equal(lay.goal[i], want.goal)
-
-
 def test_compiled_slot_update_equals_the_numpy_one() -> None:
     scene = lattice(9)
     index = ObstacleIndex(scene.centers, scene.inflated_radii, 1.0)

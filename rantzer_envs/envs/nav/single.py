@@ -9,16 +9,17 @@ from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import load_env_creator
 from numpy.typing import NDArray
 
 from rantzer_envs.core.kinematics import unicycle_motion_xy
 from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.compiled import compiled_free_search, compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame_xy
 from rantzer_envs.envs.nav.layout import make_layout
-from rantzer_envs.envs.nav.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
     check_random_scenes,
@@ -29,7 +30,9 @@ from rantzer_envs.envs.nav.scene_checks import (
 )
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
+from rantzer_envs.scenes.sampling import FreeSpace, SceneDraws, draw_free_points, draw_scenes, scene_free_space
 from rantzer_envs.scenes.spatial import ObstacleIndex
+from rantzer_envs.validation import is_int
 from rantzer_envs.world.contact import arc_contact_time_xy
 from rantzer_envs.world.lidar import lidar, ray_angles
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN, World
@@ -44,6 +47,18 @@ TRAIL_LIMIT = 10_000
 #: Version 1: scenes with at most this many obstacles are scanned whole (cheaper than a spatial query);
 #: larger ones are queried through pymunk's spatial index, so the step cost does not grow with ``M``.
 SCAN_LIMIT = 32
+#: Version 1 random scenes above :data:`SCAN_LIMIT` obstacles: the pymunk world holds only the obstacles within this
+#: many step lengths (and at least :data:`WINDOW_MIN`) of where it was built, and is rebuilt when the robot
+#: has moved half of that away; so a reset does not build thousands of shapes.
+WINDOW_STEPS = 4.0
+WINDOW_MIN = 1.0
+#: Likewise the sensing index of those scenes: the obstacles within reach of a window of at least twice the
+#: sensing range (and this many step lengths), rebuilt when the robot has moved half of it away.
+INDEX_STEPS = 32.0
+
+#: The frozen version 0 env, loaded by its entry point when ``version=0`` is asked for (as Gymnasium loads a
+#: registered id), so that no version 1 module imports the legacy package.
+LEGACY_ENTRY_POINT = "rantzer_envs.envs.nav.legacy_v0.single:RantzerNavV0Env"
 
 
 class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
@@ -162,8 +177,11 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
 
     ``gymnasium.make_vec("RantzerNav-v1", num_envs=B, vectorization_mode="vector_entry_point", **kwargs)``
     builds the native batched :class:`~rantzer_envs.envs.nav.vector.RantzerNavVectorEnv` (numpy over ``B``
-    robots, ``AutoresetMode.NEXT_STEP``; v1: table and lidar observations): same observations, rewards and
-    flags as a ``SyncVectorEnv`` of single envs seeded ``seed + i``. Both envs run one step pipeline
+    robots, ``AutoresetMode.NEXT_STEP``; v1: table and lidar observations). Episodes are drawn by one sampler
+    (:mod:`rantzer_envs.scenes.sampling`) and every engine plays the episode it is given: row ``i`` plays the
+    episodes drawn from its own generator (seeded ``seed + i``), as a single env seeded alike does, and
+    ``reset(options={"scene": episode})`` here, ``{"episodes": [...]}`` there, plays a given one (scene and start)
+    with the same observations, rewards and flags. Both envs run one step pipeline
     (:mod:`rantzer_envs.envs.nav.pipeline`); only the collision backend differs (pymunk here, an exact numpy
     circle sweep there). With the optional extra ``pip install rantzer_envs[fast]`` (numba), v1 in table
     mode compiles that step into one loop over the robots (the batched env's ``kernels="auto"``, the default;
@@ -178,13 +196,23 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
       (``"forest"``, random scenes of thousands of obstacles).
     * ``report_gains`` (both versions, observations, rewards and flags unchanged): ``info["gains"]`` at reset
       (only ``"paper"`` since the gain choice moved to ``rantzer_envs.policies.gains``).
-    * v0: initial version (every obstacle of the scene in the table, ``M <= K``; no walls).
+    * v0: initial version (every obstacle of the scene in the table, ``M <= K``; no walls), frozen with its own
+      random draws in :mod:`rantzer_envs.envs.nav.legacy_v0` (``version=0`` builds it).
     """
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 10}  # noqa: RUF012
 
+    def __new__(cls, *args: Any, **kwargs: Any) -> RantzerNavEnv:
+        """``version=0`` builds the frozen :class:`~rantzer_envs.envs.nav.legacy_v0.single.RantzerNavV0Env`."""
+        if cls is RantzerNavEnv and is_int(kwargs.get("version")) and kwargs["version"] == 0:
+            legacy: type = load_env_creator(LEGACY_ENTRY_POINT)  # type: ignore[assignment]
+            return super().__new__(legacy)
+        return super().__new__(cls)
+
     def __init__(self, scene: SceneSpec = None, render_mode: str | None = None, **kwargs: Any) -> None:
         self.config = NavConfig.from_kwargs(**kwargs)
+        if self.config.version != 1:
+            raise ValueError(f"version={self.config.version!r}: RantzerNavEnv builds version 1 (0 is the legacy env)")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode={render_mode!r}: must be None or one of {self.metadata['render_modes']}")
         self.render_mode = render_mode
@@ -195,8 +223,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         cfg = self.config
         self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
         self.version = cfg.version
-        # version 1 random scenes: no point in more active zones than the table holds
-        self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
+        # random scenes: no point in more active zones than the table holds
+        self._max_active = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self.layout = make_layout(cfg)
         self._kin = cfg.robot_kinematics  # None: holonomic
         # the first index of each (dx, dy) pair the robot's frame rotates (None: holonomic, world frame)
@@ -205,22 +233,24 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         # the robot's frame rotates the offsets: a component may reach sqrt(2) times the world box's bound
         bound = self.position_bound if self._kin is None else math.sqrt(2.0) * self.position_bound
         self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
-            bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
+            bound, self.sensing_range, self.lidar_range, local=True
         )
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._fixed_scene = fixed
         self._step_len = cfg.v_max * cfg.dt
-        self._s2 = self.sensing_range * self.sensing_range
         self._angles = ray_angles(cfg.num_rays)
-        self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
         self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self._count = 0
         self._gains = GainReporter(cfg.report_gains)
         self._renderer: Any = None
         self._world: World | None = None
-        self._world_spec: tuple[Any, Any, float, Arena] | None = None
+        self._world_at: tuple[float, float] | None = None  # where a windowed world was built (None: whole)
+        self._window = max(WINDOW_MIN, WINDOW_STEPS * cfg.v_max * cfg.dt)
+        self._window_index = max(2.0 * self.sensing_range, INDEX_STEPS * cfg.v_max * cfg.dt)
+        self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
+        self._search = compiled_search()
         self._scene: NavScene | None = None
-        self._layout: Layout | None = None
+        self._draw: SceneDraws | None = None
         self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
         self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
         self._geo_grid: GeodesicGrid | None = None
@@ -230,45 +260,67 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._x = self._y = 0.0
         self._theta = 0.0  # the heading of a unicycle or diff-drive robot
         self._command = (0.0, 0.0)  # its last (v, omega), for the acceleration limits
-        self._clear = -math.inf  # version 1: the clearance at the robot (-inf: unknown, always sweep)
+        self._clear = -math.inf  # the clearance at the robot (-inf: unknown, always sweep)
         # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
-        self._free_clearance = self._step_len + 1e-6 if cfg.version >= 1 else math.inf
+        self._free_clearance = self._step_len + 1e-6
         self._dist = 0.0
         self._pdist = 0.0  # the progress term's distance (straight-line or geodesic)
 
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:
         arena = check_scene(scene, self.config, self.sensing_range, self.position_bound)
-        self._load(
-            scene.centers.tolist(), scene.radii.tolist(), scene.robot_radius, arena, scene.goal, scene.repulsion.d
-        )
+        self._load(scene.centers, scene.radii, scene.robot_radius, arena, scene.goal, scene.repulsion.d)
         self._scene = scene
-        self._layout = None
+        self._draw = None
         if self._renderer is not None:
             self._renderer.set_scene(scene, self._arena)
 
-    def _set_layout(self, layout: Layout) -> None:
+    def _set_draw(self, draw: SceneDraws) -> None:
         """A random scene: valid by construction, so its :class:`NavScene` is only built when asked for."""
         spec = self.config.random_scenes
-        self._load(layout.centers, layout.radii, spec.robot_radius, spec.arena, layout.goal, spec.repulsion.d)
+        centers = np.stack((draw.cx[0], draw.cy[0]), axis=1)
+        g = draw.goal[0].tolist()
+        self._load(centers, draw.radius[0], spec.robot_radius, spec.arena, (g[0], g[1]), spec.repulsion.d, True)
         self._scene = None
-        self._layout = layout
+        self._draw = draw
         if self._renderer is not None:
             self._renderer.set_scene(self.scene, self._arena)
 
-    def _load(self, centers: list, radii: list, rho: float, arena: Arena, goal: tuple[float, float], d: float) -> None:
+    def _load(
+        self,
+        centers: NDArray[np.float64],
+        radii: NDArray[np.float64],
+        rho: float,
+        arena: Arena,
+        goal: Any,
+        d: float,
+        drawn: bool = False,
+    ) -> None:
+        """Load a scene; ``drawn``: a random scene of this reset only (a large one is then indexed and built into
+        pymunk only near the robot; a fixed scene once, whole)."""
         self._arena = arena
-        self._world_spec = (centers, radii, rho, arena)
-        self._world = World(centers, radii, rho, 1, arena)
-        self._obstacles = [(cx, cy, r + rho, (r + rho) * (r + rho)) for (cx, cy), r in zip(centers, radii)]
-        # version 1: candidates (cx, cy, R) in id order; pymunk shape -> (id, candidate) for large scenes
-        self._discs = [(cx, cy, r + rho) for (cx, cy), r in zip(centers, radii)]
-        self._raw = [(cx, cy, r) for (cx, cy), r in zip(centers, radii)]
-        self._scan = len(self._discs) <= SCAN_LIMIT
-        self._index = None if self._scan else ObstacleIndex(centers, [r + rho for r in radii], self.sensing_range)
+        self._centers = np.asarray(centers, dtype=np.float64).reshape(-1, 2)
+        self._radii = np.asarray(radii, dtype=np.float64).reshape(-1)
+        inflated = self._radii + rho
+        m = self._radii.size
+        self._scan = m <= SCAN_LIMIT
+        # candidates (cx, cy, R) in id order (small scenes), else a uniform grid of them
+        self._discs = (
+            [(cx, cy, ri) for (cx, cy), ri in zip(self._centers.tolist(), inflated.tolist())] if self._scan else []
+        )
+        self._inflated = inflated
+        # large drawn scenes: the obstacles near `_index_at`, indexed on demand; large fixed scenes: all, once
+        self._windowed = drawn and not self._scan
+        self._index = None if self._scan or drawn else ObstacleIndex(self._centers, inflated, self.sensing_range)
+        self._index_at = (math.inf, math.inf)
+        self._free_space: FreeSpace | None = None  # where a fixed scene's random starts lie, built on demand
         self._lidar_index: ObstacleIndex | None = None
-        self._gx, self._gy = goal
         self._rho = rho
+        # the pymunk world: the whole scene, or (large drawn scenes) the obstacles near the robot, built when a
+        # step first needs it
+        self._world_at = None
+        self._world = None
+        self._gx, self._gy = goal
         self._d = d
         if self.config.progress_metric == "geodesic":
             grid = self._geo_grid
@@ -276,8 +328,27 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 grid = self._geo_grid = GeodesicGrid(
                     arena, self.config.geodesic_resolution, self.config.geodesic_clearance
                 )
-            inflated = [r + rho for r in radii]
-            self._geo_field = grid.field(np.asarray(centers, dtype=np.float64).reshape(-1, 2), inflated, goal)
+            self._geo_field = grid.field(self._centers, inflated, goal)
+
+    def _sweep_world(self, x: float, y: float) -> World:
+        """The pymunk world for a motion from ``(x, y)``: the whole scene, or the obstacles near ``(x, y)``
+        (within :data:`WINDOW_STEPS` step lengths, per axis, of where the world was built; a motion of at most
+        one step length from a point within half of that of it meets no other)."""
+        if self._world is not None and self._world_at is None:
+            return self._world
+        if not self._windowed:
+            self._world = World(self._centers, self._radii, self._rho, 1, self._arena)
+            return self._world
+        w = self._window
+        at = self._world_at
+        if self._world is None or at is None or abs(x - at[0]) > 0.5 * w or abs(y - at[1]) > 0.5 * w:
+            reach = w + self._radii + self._rho
+            near = np.flatnonzero(
+                (np.abs(self._centers[:, 0] - x) <= reach) & (np.abs(self._centers[:, 1] - y) <= reach)
+            )
+            self._world = World(self._centers[near], self._radii[near], self._rho, 1, self._arena)
+            self._world_at = (x, y)
+        return self._world
 
     def _progress_distance(self, x: float, y: float, dist: float) -> float:
         """The distance of the progress term at ``(x, y)``; ``dist`` is the straight-line one."""
@@ -289,8 +360,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     @property
     def scene(self) -> NavScene | None:
         """The current scene (None before the first reset of an env with random scenes)."""
-        if self._scene is None and self._layout is not None:
-            self._scene = layout_scene(self._layout, self.config.random_scenes)
+        if self._scene is None and self._draw is not None:
+            self._scene = self._draw.scene(0, self.config.random_scenes)
         return self._scene
 
     @property
@@ -304,50 +375,29 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         return np.array([self._x, self._y])
 
     # -- sensing ---------------------------------------------------------------------------------------------
-    def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
-        """Observation, goal distance, clearance, and whether the disc at ``(x, y)`` overlaps anything."""
-        if self.version >= 1:
-            return self._sense_local(x, y)
-        (x0, y0), (x1, y1) = self._arena
-        clear = wall_clearance(x, y, x0, y0, x1, y1, self._rho, SCALAR)
-        inside = clear <= 0.0
-        gx = self._gx - x
-        gy = self._gy - y
-        s2 = self._s2
-        rows = []
-        sqrt = math.sqrt
-        for k, (cx, cy, r, r2) in enumerate(self._obstacles):
-            ox = cx - x
-            oy = cy - y
-            d2 = ox * ox + oy * oy
-            if d2 <= r2:
-                inside = True
-            c = sqrt(d2) - r
-            if c < clear:
-                clear = c
-            if d2 <= s2:
-                rows.append((d2, k, ox, oy, r))
-        if self.layout.mode == "table":
-            rows.sort()
-            obs = self.layout.encode_xy(gx, gy, [(ox, oy, r) for _, _, ox, oy, r in rows])
-        else:
-            assert self._world is not None
-            obs = self.layout.encode_xy(
-                gx, gy, lidar=self._world.ray_cast((x, y), self._rays, self.lidar_range).tolist()
-            )
-        return obs, sqrt(gx * gx + gy * gy), clear, inside
-
     def _candidates(self, x: float, y: float) -> list[tuple[float, float, float]]:
-        """Version 1: the obstacles whose surface may lie within the sensing range of ``(x, y)``,
+        """The obstacles whose surface may lie within the sensing range of ``(x, y)``,
         ``(cx, cy, R)`` in id order: the whole scene when it is small, else the cell of a uniform grid
         (:class:`~rantzer_envs.scenes.spatial.ObstacleIndex`, the batched env's index; about 1 us against
         3-4 us for a pymunk box query)."""
-        if self._index is None:
+        if self._scan:
             return self._discs
+        if not self._windowed:
+            assert self._index is not None
+            return self._index.near_xy(x, y)
+        w = self._window_index
+        at = self._index_at
+        if self._index is None or abs(x - at[0]) > 0.5 * w or abs(y - at[1]) > 0.5 * w:
+            # the obstacles whose surface may come within the sensing range of a point within w/2 of (x, y)
+            reach = w + self.sensing_range + self._inflated
+            near = (np.abs(self._centers[:, 0] - x) <= reach) & (np.abs(self._centers[:, 1] - y) <= reach)
+            self._index = ObstacleIndex(self._centers[near], self._inflated[near], self.sensing_range)
+            self._index_at = (x, y)
         return self._index.near_xy(x, y)
 
-    def _sense_local(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
-        """Version 1 sensing: the ``K`` nearest obstacles in range, the walls in range (or the lidar)."""
+    def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
+        """Observation, goal distance, clearance, and whether the disc at ``(x, y)`` overlaps anything: the ``K``
+        nearest obstacles in range, the walls in range (or the lidar)."""
         cands = self._candidates(x, y)
         gx = self._gx - x
         gy = self._gy - y
@@ -369,16 +419,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         return obs, math.sqrt(gx * gx + gy * gy), clear, clear <= 0.0
 
     def _lidar(self, x: float, y: float) -> NDArray[np.float64]:
-        """Version 1 lidar: the batched env's kernel on this one robot (rays stop at the obstacles' own radii)."""
+        """The lidar: the batched env's kernel on this one robot (rays stop at the obstacles' own radii)."""
         q = np.array([[x, y]])
-        if self._index is None:
-            raw = np.array(self._raw, dtype=np.float64).reshape(1, -1, 3)
-            cx, cy, r = raw[:, :, 0], raw[:, :, 1], raw[:, :, 2]
+        if self._scan:
+            cx, cy, r = self._centers[None, :, 0], self._centers[None, :, 1], self._radii[None, :]
             mask = np.ones(cx.shape, dtype=bool)
         else:
             if self._lidar_index is None:
-                c = [(a, b) for a, b, _ in self._raw]
-                self._lidar_index = ObstacleIndex(c, [r for _, _, r in self._raw], self.lidar_range)
+                self._lidar_index = ObstacleIndex(self._centers, self._radii, self.lidar_range)
             g = self._lidar_index.gather(q)
             cx, cy, r, mask = g.cx, g.cy, g.radius, g.mask
         (x0, y0), (x1, y1) = self._arena
@@ -393,9 +441,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             "collision": collision,
             "distance": dist,
             "clearance": clear,
+            "num_sensed": self._count,
         }
-        if self.version >= 1:
-            info["num_sensed"] = self._count
         if self._kin is not None:
             info["heading"] = self._theta
         return info
@@ -420,13 +467,16 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 self._set_scene(new)
             self._fixed_scene = new
         if self._fixed_scene is None:
-            self._set_layout(sample_layout(self.np_random, self.config.random_scenes, self._max_active))
+            self._set_draw(
+                draw_scenes(
+                    [self.np_random], self.config.random_scenes, self._max_active, self._place, search=self._search
+                )
+            )
         start = self._start(options.get("start"))
         self._x, self._y = start
         if self._kin is not None:
             self._theta = float(self.np_random.uniform(-math.pi, math.pi))
             self._command = (0.0, 0.0)
-        assert self._world is not None
         obs, dist, clear, _ = self._sense(self._x, self._y)
         self._dist = dist
         self._pdist = self._progress_distance(self._x, self._y, dist)
@@ -439,20 +489,26 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self._gains:
             scene = self.scene
             assert scene is not None
-            info["gains"] = self._gains.gains(scene, fixed=self._layout is None)
+            info["gains"] = self._gains.gains(scene, fixed=self._draw is None)
         return obs, info
 
     def _start(self, requested: object) -> tuple[float, float]:
         """``options["start"]``, else the scene's start, else a random free start (all checked)."""
-        if requested is None and self._layout is not None:
-            return self._layout.start  # drawn clear of every zone and wall by the sampler
+        if requested is None and self._draw is not None:
+            s = self._draw.start[0].tolist()
+            return (s[0], s[1])  # drawn clear of every zone and wall by the sampler
         scene = self.scene
         assert scene is not None
         if requested is not None:
             return check_start(requested, scene, self._arena, "options['start']")
         if scene.start is not None:
             return check_start(scene.start, scene, self._arena, "scene.start")
-        return check_start(sample_start(self.np_random, scene, self._arena), scene, self._arena)
+        if self._free_space is None:
+            self._free_space = scene_free_space(scene, self._arena)
+        p = draw_free_points([self.np_random], self._free_space, f"scene {scene.name!r}", compiled_free_search())[
+            0
+        ].tolist()
+        return check_start((p[0], p[1]), scene, self._arena)
 
     def _action_xy(self, action: object) -> tuple[float, float]:
         if type(action) is np.ndarray and action.shape == (2,):
@@ -494,7 +550,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         return nx, ny, collided
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
-        if self._world is None:
+        if self._scene is None and self._draw is None:
             raise RuntimeError("RantzerNav: call reset() before step()")
         if self._kin is not None:
             return self._finish(*self._arc_step(*self._action_xy(action)))
@@ -503,10 +559,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         x, y = self._x, self._y
         collided = False
         frac = 1.0
-        # the collision backend: pymunk's swept query, unless (version 1) the clearance sensed at the last
+        # the collision backend: pymunk's swept query, unless the clearance sensed at the last
         # position already shows the motion free (no surface within the step length)
         if (dx != 0.0 or dy != 0.0) and self._clear <= self._free_clearance:
-            alpha = self._world.sweep_static_xy(x, y, dx, dy)
+            alpha = self._sweep_world(x, y).sweep_static_xy(x, y, dx, dy)
             if alpha < 1.0:
                 collided = True
                 frac = pipeline.back_off(alpha, dx, dy, SCALAR)
@@ -558,10 +614,11 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         state = self.__dict__.copy()
         state["_world"] = None
         state["_renderer"] = None
+        state["_place"] = state["_search"] = None  # compiled code: found again on unpickling
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
-        if self._world_spec is not None:
-            self._world = World(*self._world_spec[:3], 1, self._world_spec[3])
-            self._world.place_robot_xy(0, self._x, self._y)
+        self._place = compiled_placer()
+        self._search = compiled_search()
+        self._world_at = None  # rebuilt at the next step that sweeps

@@ -1,58 +1,66 @@
 """The native batched RantzerNav: ``B`` robots stepped together in numpy (``gymnasium.vector.VectorEnv``).
 
-Same semantics as ``SyncVectorEnv`` over ``B`` single ``RantzerNav`` envs of the same version with the same
-seeds: env ``i`` is seeded with ``seed + i``, draws its random scenes from its own generator with the same
-sampler, and is auto-reset on the step after it ends (``AutoresetMode.NEXT_STEP``). The step is the single
-env's pipeline (:mod:`rantzer_envs.envs.nav.pipeline`) on arrays; only the collision backend differs: the
-exact circle sweep of :mod:`rantzer_envs.world.contact` instead of pymunk (tested to agree).
+Episodes are drawn by one sampler (:mod:`rantzer_envs.scenes.sampling`) and every engine plays the episode it
+is given. Row ``i`` is seeded with ``seed + i`` and plays the episodes (random scenes, random starts) drawn from
+its own generator (drawn ahead, many rows in one pass; its ``k``-th episode is the ``k``-th draw, whoever resets
+with it), as a single env seeded alike does; ``reset(options={"episodes": [...]})`` gives each reset row an
+episode (a scene with its start) to play instead. Rows are auto-reset on the step after they end
+(``AutoresetMode.NEXT_STEP``). The step is the single env's pipeline (:mod:`rantzer_envs.envs.nav.pipeline`) on
+arrays; only the collision backend differs: the exact circle sweep of :mod:`rantzer_envs.world.contact`
+instead of pymunk (tested to agree). ``version=0`` builds the frozen
+:class:`~rantzer_envs.envs.nav.legacy_v0.vector.RantzerNavV0VectorEnv`.
 
-The class is split by responsibility: this module holds the Gymnasium API (construction, ``reset``,
-``step``, the infos); :mod:`~rantzer_envs.envs.nav.vector_rows` the obstacle storage and the row resets
-(version 1: per-row slot tables for random and small scenes, a shared
-:class:`~rantzer_envs.scenes.spatial.ObstacleIndex` for a large fixed scene, so the cost does not grow
-with ``M``); :mod:`~rantzer_envs.envs.nav.vector_motion` the collision backend, the auto-reset inside the
-step and the sensing. The candidates gathered at the end of a step serve the next step's sweep.
+The env is one class that owns its parts: :attr:`RantzerNavVectorEnv.rows`, the rows' state
+(:class:`~rantzer_envs.envs.nav.vector_rows.NavRows`: positions, goals, obstacle storage, scenes, resets; per-row
+slot tables for random and small scenes, a shared :class:`~rantzer_envs.scenes.spatial.ObstacleIndex` for a large
+fixed scene, so the cost does not grow with ``M``), and :attr:`RantzerNavVectorEnv.stepper`, the step that
+moves them (:class:`~rantzer_envs.envs.nav.vector_motion.NumpyStep`, or its compiled twin
+:class:`~rantzer_envs.envs.nav.vector_fast.CompiledStep`: the collision backend, the auto-reset inside the step
+and the sensing). This module holds the Gymnasium API (construction, ``reset``, ``step``, the infos). The
+candidates gathered at the end of a step serve the next step's sweep.
 """
 
 from __future__ import annotations
 
+from types import ModuleType
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.envs.registration import load_env_creator
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
-from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.layout import make_layout
-from rantzer_envs.envs.nav.layout_stock import LayoutStock
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
-from rantzer_envs.envs.nav.row_stock import RowStock
 from rantzer_envs.envs.nav.scene_checks import (
+    check_episodes,
     check_random_scenes,
     resolve_sensing,
     validate_scene_kwargs,
 )
 from rantzer_envs.envs.nav.single import SceneSpec
-from rantzer_envs.envs.nav.starts import StartSampler
-from rantzer_envs.envs.nav.v0_kernels import relative
-from rantzer_envs.envs.nav.vector_fast import NavFastStep, compiled_kernels, resolve_kernels
-from rantzer_envs.envs.nav.vector_motion import StepParts
+from rantzer_envs.envs.nav.vector_fast import CompiledStep, compiled_kernels, resolve_kernels
+from rantzer_envs.envs.nav.vector_motion import NumpyStep
+from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
-from rantzer_envs.scenes.spatial import ObstacleIndex
 from rantzer_envs.validation import as_int, is_int
-from rantzer_envs.world.candidates import SlotCandidates
 from rantzer_envs.world.contact import geometry
-from rantzer_envs.world.lidar import ray_angles
+
+#: The keys of the batched env's ``reset(options=...)``.
+RESET_KEYS = ("scene", "reset_mask", "episodes")
+
+#: The frozen version 0 env, loaded by its entry point when ``version=0`` is asked for (as Gymnasium loads a
+#: registered id), so that no version 1 module imports the legacy package.
+LEGACY_ENTRY_POINT = "rantzer_envs.envs.nav.legacy_v0.vector:RantzerNavV0VectorEnv"
 
 
-class RantzerNavVectorEnv(NavFastStep, VectorEnv):
+class RantzerNavVectorEnv(VectorEnv):
     """``num_envs`` RantzerNav robots in one numpy state; the arguments are those of the single env.
 
     Parameters
@@ -77,15 +85,25 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
     Notes
     -----
     ``reset(options={"scene": ...})`` switches every row; ``reset(options={"reset_mask": mask})`` resets only
-    the rows where ``mask`` is True (as Gymnasium's ``SyncVectorEnv``), returning the whole batch.
-    :meth:`scene_at` returns row ``i``'s current scene. With ``report_gains``, the infos of a reset and of
-    every step that auto-resets rows carry ``info["gains"][name]`` ``(B,)`` with the mask
+    the rows where ``mask`` is True (as Gymnasium's ``SyncVectorEnv``), returning the whole batch;
+    ``reset(options={"episodes": scenes})`` plays the given episodes, one ``NavScene`` with a start per reset
+    row (a scene of ``random_scenes``, or the env's fixed scene with a start), the rows' own draws kept for
+    their next episodes (the bench gives every engine its suite's episodes this way). :meth:`scene_at`
+    returns row ``i``'s current scene. With ``report_gains``, the infos of a reset and of every step that
+    auto-resets rows carry ``info["gains"][name]`` ``(B,)`` with the mask
     ``info["gains"]["_" + name]`` of the rows that started a new episode (as ``SyncVectorEnv`` batches the
     single env's reset info), so a policy takes each row's gains from the infos
     (``AnalyticNavPolicy.update_gains``) and never asks which scene a row holds.
     """
 
     metadata: dict[str, Any] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}  # noqa: RUF012
+
+    def __new__(cls, *args: Any, **kwargs: Any) -> RantzerNavVectorEnv:
+        """``version=0`` builds the frozen :class:`~rantzer_envs.envs.nav.legacy_v0.vector.RantzerNavV0VectorEnv`."""
+        if cls is RantzerNavVectorEnv and is_int(kwargs.get("version")) and kwargs["version"] == 0:
+            legacy: type = load_env_creator(LEGACY_ENTRY_POINT)  # type: ignore[assignment]
+            return super().__new__(legacy)
+        return super().__new__(cls)
 
     def __init__(
         self,
@@ -107,24 +125,18 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
                 f"kinematics={cfg.kinematics!r}: the batched env steps holonomic robots only so far; "
                 "use the single env (or SyncVectorEnv of it)"
             )
-        if cfg.observation_mode != "table" and cfg.version == 0:
-            raise ValueError(
-                f"observation_mode={cfg.observation_mode!r}: the batched version 0 env supports 'table' only; "
-                "use version 1 (RantzerNav-v1) or SyncVectorEnv for lidar"
-            )
+        if cfg.version != 1:
+            raise ValueError(f"version={cfg.version!r}: RantzerNavVectorEnv builds version 1 (0 is the legacy env)")
         self.version = cfg.version
         chosen = resolve_kernels(kernels)
-        if cfg.version == 0 or cfg.observation_mode != "table":
+        if cfg.observation_mode != "table":
             if kernels == "numba":
                 raise ValueError(
-                    f"kernels='numba': the compiled step covers version 1 in table mode only (this env: version "
-                    f"{cfg.version}, observation_mode={cfg.observation_mode!r}); pass kernels='auto' or 'numpy'"
+                    "kernels='numba': the compiled step covers table observations only (this env: "
+                    f"observation_mode={cfg.observation_mode!r}); pass kernels='auto' or 'numpy'"
                 )
             chosen = "numpy"
         self.kernels = chosen
-        self._fast = compiled_kernels() if chosen == "numba" else None
-        # version 1 random scenes: no point in more active zones than the table holds
-        self._max_active = cfg.max_obstacles if cfg.version >= 1 and cfg.observation_mode == "table" else None
         self.num_envs = num_envs
         self.max_episode_steps = max_episode_steps
         self.render_mode = None
@@ -134,43 +146,21 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
         self.layout = make_layout(cfg)
         self.single_observation_space = self.layout.observation_space(
-            self.position_bound, self.sensing_range, self.lidar_range, local=cfg.version >= 1
+            self.position_bound, self.sensing_range, self.lidar_range, local=True
         )
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
-        self._fixed_scene = fixed
-        self._checked: tuple[NavScene, Any] | None = None
-        self._start_sampler: StartSampler | None = None
-        self._start_stock: RowStock | None = None  # the rows' next random starts in a fixed scene
-        if fixed is not None:
-            self._scene_arena(fixed)
-        self._step_len = cfg.v_max * cfg.dt
-        n = num_envs
-        self._q = np.zeros((n, 2))
-        self._goal = np.zeros((n, 2))
-        self._angles = ray_angles(cfg.num_rays)
-        self._count = np.zeros(n, dtype=np.int64)
         self._gains = GainReporter(cfg.report_gains)
-        self._index: ObstacleIndex | None = None  # version 1, a large fixed scene: shared by every row
-        self._lidar_index: ObstacleIndex | None = None
-        self._slots_of: SlotCandidates | None = None  # the candidates of every row in the shared index
-        self._d = np.zeros(n)
-        self._rngs: list[np.random.Generator | None] = [None] * n
-        # version 1 random scenes: each row's next scene, drawn for many rows at once
-        self._stock = LayoutStock(cfg.random_scenes, self._max_active, n, fast=self._fast)
-        self._start0 = np.zeros((n, 2))  # the start of each row's random scene
-        self._use_scene(fixed)
-        self._dist = np.zeros(n)
-        self._pdist = np.zeros(n)  # the progress term's distance (straight-line or geodesic)
-        self._geo_grid: GeodesicGrid | None = None
-        self._geo_fields: NDArray[np.float64] | None = None
-        self._geo_fixed: tuple[NavScene, NDArray[np.float64]] | None = None
-        self._steps = np.zeros(n, dtype=np.int64)
-        self._autoreset = np.zeros(n, dtype=bool)
-        self._scenes: list[NavScene | None] = [None] * n
-        self._rel = relative(self._q, self._ob)
-        self._started = False
+        fast = compiled_kernels() if chosen == "numba" else None
+        #: the rows' state (positions, obstacle storage, scenes, resets) and the step that moves them
+        self.rows = NavRows(cfg, num_envs, fixed, self.sensing_range, self.position_bound, self.lidar_range, fast)
+        self.stepper = self._make_stepper(fast)
+
+    def _make_stepper(self, fast: ModuleType | None) -> NumpyStep:
+        if fast is None:
+            return NumpyStep(self.rows, self.layout, self.max_episode_steps)
+        return CompiledStep(self.rows, self.layout, self.max_episode_steps, fast)
 
     # -- infos -----------------------------------------------------------------------------------------------
     def _infos(
@@ -182,9 +172,8 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         clear: NDArray[np.float64],
     ) -> dict[str, Any]:
         n = self.num_envs
-        local = self.version >= 1
         # every "_name" mask is all True: rows of one array (distinct objects, one allocation)
-        ones = iter(np.ones((len(REWARD_TERMS) + 5 + local, n), dtype=bool))
+        ones = iter(np.ones((len(REWARD_TERMS) + 6, n), dtype=bool))
         rt: dict[str, Any] = {}
         for name in REWARD_TERMS:
             rt[name] = terms[name]
@@ -200,7 +189,8 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
             "_distance": next(ones),
             "clearance": clear,
             "_clearance": next(ones),
-            **({"num_sensed": self._count.copy(), "_num_sensed": next(ones)} if local else {}),
+            "num_sensed": self.rows._count.copy(),
+            "_num_sensed": next(ones),
         }
 
     def _add_gains(self, infos: dict[str, Any], rows: NDArray[np.intp]) -> dict[str, Any]:
@@ -214,7 +204,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
         for name in self._gains.names:
             gains[name] = np.zeros(n)
             gains[f"_{name}"] = mask.copy()
-        fixed = self._fixed_scene is not None
+        fixed = self.rows._fixed_scene is not None
         for i in rows.tolist():
             for name, value in self._gains.gains(self.scene_at(i), fixed).items():
                 gains[name][i] = value
@@ -236,21 +226,17 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
             seeds = list(seed)
         else:
             raise ValueError(f"seed={seed!r}: must be None, an int or a list of {n} seeds")
+        r = self.rows
         for i, row_seed in enumerate(seeds):
             if row_seed is not None:
-                self._rngs[i], _ = seeding.np_random(row_seed)
-        reseeded = [i for i, row_seed in enumerate(seeds) if row_seed is not None]
-        self._stock.forget(reseeded)
-        if self._start_stock is not None:
-            self._start_stock.forget(reseeded)
+                r._rngs[i], _ = seeding.np_random(row_seed)
+                r._stocked[i] = False  # its next episode is drawn from the new generator
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"options={options!r}: must be a dict or None")
-        unknown = sorted(set(map(str, options)) - {"scene", "reset_mask"})
+        unknown = sorted(set(map(str, options)) - set(RESET_KEYS))
         if unknown:
-            raise ValueError(
-                f"options: unknown key(s) {unknown}; the batched env accepts only 'scene' and 'reset_mask'"
-            )
+            raise ValueError(f"options: unknown key(s) {unknown}; the batched env accepts only {list(RESET_KEYS)}")
         rows = np.arange(n)
         if "reset_mask" in options:
             mask = np.asarray(options["reset_mask"])
@@ -258,7 +244,7 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
                 raise ValueError(f"options['reset_mask']: must be a bool array of shape ({n},), got {mask!r}")
             if "scene" in options:
                 raise ValueError("options: 'scene' switches every row and cannot be combined with 'reset_mask'")
-            if not self._started and not mask.all():
+            if not r._started and not mask.all():
                 raise ValueError("options['reset_mask']: the first reset must reset every row")
             rows = np.flatnonzero(mask)
         if "scene" in options:
@@ -266,23 +252,22 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
             if new is None:
                 check_random_scenes(self.config, self.sensing_range, self.position_bound)
             else:
-                self._scene_arena(new)
-            self._fixed_scene = new
-            self._scenes = [None] * n
-            self._use_scene(new)
-        self._reset_rows(rows)
-        self._started = True
-        self._autoreset[rows] = False
-        if self.version >= 1:
-            if self._slots_of is not None:
-                self._slots_of.update(self._q)
-            self._geo = geometry(self._q, self._discs)
-            s = self._sense_local(self._q)
-        else:
-            self._rel = relative(self._q, self._ob)
-            s = self._sense(self._q, self._rel)
-        self._dist = s.distance
-        self._pdist = self._progress_distance(self._q, s.distance)
+                r._scene_arena(new)
+            r._fixed_scene = new
+            r._scenes = [None] * n
+            r._use_scene(new)
+        given = None
+        if "episodes" in options:
+            given = check_episodes(options["episodes"], rows, r._fixed_scene, self.config, r._scene_arena)
+        r._reset_rows(rows, given)
+        r._started = True
+        r._autoreset[rows] = False
+        if r._slots_of is not None:
+            r._slots_of.update(r._q)
+        r._geo = geometry(r._q, r._discs)
+        s = self.stepper.sense(r._q)
+        r._dist = s.distance
+        r._pdist = r._progress_distance(r._q, s.distance)
         zeros = {name: np.zeros(n) for name in REWARD_TERMS}
         no = np.zeros(n, dtype=bool)
         return s.obs, self._add_gains(self._infos(zeros, no, no.copy(), s.distance.copy(), s.clearance), rows)
@@ -290,54 +275,33 @@ class RantzerNavVectorEnv(NavFastStep, VectorEnv):
     def step(
         self, actions: Any
     ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
-        if not self._started:
+        if not self.rows._started:
             raise RuntimeError("RantzerNavVectorEnv: call reset() before step()")
-        if self._compiled_step_applies():
-            return self._finish_step(self._step_compiled(actions))
-        a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
-        n = self.num_envs
-        if a.shape != (n, 2):
-            raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
-            raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
-        ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
-        dx, dy = pipeline.displacement(ax, ay, self._step_len)
-        delta = np.stack((dx, dy), axis=1)
-        q = self._q
-        if self.version >= 1:
-            new, collided, resetting, s = self._move_local(q, delta)
-        else:
-            new, collided, resetting, s = self._move_v0(q, delta)
-        keep = ~resetting
-        collided &= keep
-        success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)
-        success &= keep
-        terminated &= keep
-        pdist = self._progress_distance(new, s.distance)
-        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
-        terms["progress"] = np.where(keep, terms["progress"], 0.0)
-        terms["time"] = np.where(keep, terms["time"], 0.0)
-        reward = pipeline.total_reward(terms)
-        if self.max_episode_steps is not None:
-            truncated = (self._steps >= self.max_episode_steps) & keep
-        else:
-            truncated = np.zeros(n, dtype=bool)
-        started = np.flatnonzero(resetting)
-        parts = StepParts(
-            s.obs, reward, terminated, truncated, terms, success, collided, s.distance, pdist, s.clearance, started
-        )
-        return self._finish_step(parts)
-
-    def _finish_step(
-        self, p: StepParts
-    ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
-        """The end of every step (numpy or compiled): keep the distances and the rows to auto-reset, the infos."""
-        self._dist = p.distance
-        self._pdist = p.progress_distance
-        self._autoreset = p.terminated | p.truncated
+        p = self.stepper.step(actions)
+        r = self.rows
+        r._dist = p.distance
+        r._pdist = p.progress_distance
+        r._autoreset = p.terminated | p.truncated
         infos = self._infos(p.terms, p.success, p.collided, p.distance.copy(), p.clearance)
         return p.obs, p.reward, p.terminated, p.truncated, self._add_gains(infos, p.started)
 
+    def scene_at(self, i: int) -> NavScene:
+        """The current scene of row ``i`` (built on demand for random scenes)."""
+        return self.rows.scene_at(i)
+
+    @property
+    def positions(self) -> NDArray[np.float64]:
+        """Robot positions, shape ``(B, 2)`` (a copy)."""
+        return self.rows._q.copy()
+
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (no worker processes, no window)."""
+
+    # -- pickling: the compiled kernels are found again (or the env continues on numpy, the same results) ----
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        fast = compiled_kernels() if self.kernels == "numba" else None
+        if fast is None:
+            self.kernels = "numpy"
+        self.rows._fast = fast
+        self.stepper = self._make_stepper(fast)

@@ -1,0 +1,330 @@
+"""The compiled (numba) twin of :func:`~rantzer_envs.scenes.sampling.place_discs`: the same rounds, one try at
+a time, each tested only against the kept discs of the 3 x 3 grid cells around it (the cell exceeds every
+interaction distance, so the decisions are those of the full scan, and the floats the same: no ``fastmath``).
+
+This module imports numba: import it only when numba is installed
+(:func:`~rantzer_envs.scenes.sampling.compiled_placer`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.scenes.sampling import MIN_GAP, ROUND_DIVISOR, PlacementRule, Tries
+
+_jit = numba.njit(cache=True, error_model="numpy")
+
+
+def place_discs_compiled(
+    tries: Tries, m: int, rule: PlacementRule
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
+    """:func:`~rantzer_envs.scenes.sampling.place_discs`, compiled (the same outputs, bit for bit)."""
+    n = tries.r.shape[0]
+    cx, cy, rad = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
+    kept = np.zeros(n, dtype=np.int64)
+    x0, y0, x1, y1 = rule.arena
+    nx = int((x1 - x0) / rule.cell) + 1
+    ny = int((y1 - y0) / rule.cell) + 1
+    fields = [np.ascontiguousarray(f, dtype=np.float64) for f in tries._replace(narrow=tries.narrow.astype(np.float64))]
+    place: Any = _place  # a numba dispatcher (untyped for mypy)
+    place(
+        *fields,
+        m,
+        x0,
+        y0,
+        x1,
+        y1,
+        rule.disjoint,
+        rule.limit,
+        rule.cell,
+        nx,
+        ny,
+        MIN_GAP,
+        ROUND_DIVISOR,
+        cx,
+        cy,
+        rad,
+        kept,
+    )
+    return cx, cy, rad, kept
+
+
+@_jit
+def _place(
+    tr: np.ndarray,
+    narrow: np.ndarray,
+    fx: np.ndarray,
+    fy: np.ndarray,
+    bu: np.ndarray,
+    cos: np.ndarray,
+    sin: np.ndarray,
+    gap: np.ndarray,
+    tz: np.ndarray,
+    m: int,
+    x0: float,
+    y0: float,
+    x1: float,
+    y1: float,
+    disjoint: bool,
+    limit: int,
+    cell: float,
+    nx: int,
+    ny: int,
+    min_gap: float,
+    divisor: int,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    rad: np.ndarray,
+    kept: np.ndarray,
+) -> None:
+    n, t_max = tr.shape
+    head = np.empty(nx * ny, dtype=np.int64)
+    nxt = np.empty(max(m, 1), dtype=np.int64)
+    zone = np.empty(max(m, 1))
+    degree = np.zeros(max(m, 1), dtype=np.int64)
+    count = np.zeros(max(m, 1), dtype=np.int64)  # tries of this round that may be kept touching each disc
+    lim = max(limit, 0) + 1
+    touched = np.empty((t_max, lim), dtype=np.int64)
+    ntouch = np.zeros(t_max, dtype=np.int64)
+    px_ = np.empty(t_max)
+    py_ = np.empty(t_max)
+    valid = np.zeros(t_max, dtype=np.bool_)
+    for b in range(n):
+        head[:] = -1
+        degree[:] = 0
+        k = 0
+        t = 0
+        while k < m and t < t_max:
+            k0 = k
+            size = min(max(1, k0 // divisor), t_max - t)
+            for ell in range(size):  # pass 1: each try against the discs kept before the round
+                c = t + ell
+                r = tr[b, c]
+                if narrow[b, c] != 0.0 and k0 > 0:
+                    base = min(int(bu[b, c] * k0), k0 - 1)
+                    dist = (rad[b, base] + r) + gap[b, c]
+                    px = cx[b, base] + dist * cos[b, c]
+                    py = cy[b, base] + dist * sin[b, c]
+                else:
+                    px = fx[b, c]
+                    py = fy[b, c]
+                px_[c] = px
+                py_[c] = py
+                ntouch[c] = 0
+                valid[c] = False
+                if px - r < x0 or px + r > x1 or py - r < y0 or py + r > y1:
+                    continue
+                ix = int((px - x0) / cell)
+                iy = int((py - y0) / cell)
+                ok = True
+                nt = 0
+                for gx in range(max(ix - 1, 0), min(ix + 2, nx)):
+                    for gy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                        j = head[gx * ny + gy]
+                        while j >= 0 and ok:
+                            ex = px - cx[b, j]
+                            ey = py - cy[b, j]
+                            d2 = ex * ex + ey * ey
+                            zr = tz[b, c] + zone[j]
+                            reach = zr if disjoint else (r + rad[b, j]) + min_gap
+                            if d2 <= reach * reach:
+                                ok = False
+                            elif limit >= 0 and d2 < zr * zr:
+                                if nt < lim:
+                                    touched[c, nt] = j
+                                nt += 1
+                            j = nxt[j]
+                if not ok or (limit >= 0 and nt > limit):
+                    continue
+                ntouch[c] = nt
+                fine = True
+                for q in range(nt):
+                    j = touched[c, q]
+                    if degree[j] + count[j] >= limit:
+                        fine = False
+                for q in range(nt):
+                    count[touched[c, q]] += 1
+                valid[c] = fine
+            for ell in range(size):  # the counts were for this round only
+                c = t + ell
+                for q in range(ntouch[c]):
+                    count[touched[c, q]] = 0
+            for ell in range(size):  # pass 2: greedy against the discs kept earlier in the round
+                c = t + ell
+                if not valid[c] or k == m:
+                    continue
+                px = px_[c]
+                py = py_[c]
+                r = tr[b, c]
+                ix = int((px - x0) / cell)
+                iy = int((py - y0) / cell)
+                ok = True
+                for gx in range(max(ix - 1, 0), min(ix + 2, nx)):
+                    for gy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                        j = head[gx * ny + gy]
+                        while j >= k0 and ok:  # the lists run newest first: stop at the older discs
+                            ex = px - cx[b, j]
+                            ey = py - cy[b, j]
+                            d2 = ex * ex + ey * ey
+                            zr = tz[b, c] + zone[j]
+                            reach = zr if disjoint else (r + rad[b, j]) + min_gap
+                            if d2 <= reach * reach or (limit >= 0 and d2 < zr * zr):
+                                ok = False
+                            j = nxt[j]
+                if not ok:
+                    continue
+                cx[b, k] = px
+                cy[b, k] = py
+                rad[b, k] = r
+                zone[k] = tz[b, c]
+                degree[k] = ntouch[c]
+                for q in range(ntouch[c]):
+                    degree[touched[c, q]] += 1
+                h = ix * ny + iy
+                nxt[k] = head[h]
+                head[h] = k
+                k += 1
+            t += size
+        kept[b] = k
+
+
+def first_ends_compiled(
+    first: NDArray[np.float64],
+    cx: NDArray[np.float64],
+    cy: NDArray[np.float64],
+    r2: NDArray[np.float64],
+    d: float,
+    far: float,
+    box: tuple[float, float, float, float],
+) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
+    """The first round of the goal and start search of :func:`~rantzer_envs.scenes.sampling.draw_scenes`
+    (its points ``first`` ``(n, 2 POINTS)``), compiled: ``ends`` ``(n, 2, 2)``, which scenes found a goal and
+    which found both (the same floats as the numpy round: no ``fastmath``)."""
+    n = first.shape[0]
+    ends = np.zeros((n, 2, 2))
+    has_goal = np.zeros(n, dtype=np.bool_)
+    found = np.zeros(n, dtype=np.bool_)
+    x0, y0, wx, wy = box
+    search: Any = _first_ends  # a numba dispatcher (untyped for mypy)
+    search(
+        np.ascontiguousarray(first),
+        np.ascontiguousarray(cx),
+        np.ascontiguousarray(cy),
+        np.ascontiguousarray(r2),
+        d,
+        far,
+        x0,
+        y0,
+        wx,
+        wy,
+        ends,
+        has_goal,
+        found,
+    )
+    return ends, has_goal, found
+
+
+@_jit
+def _first_ends(
+    first: np.ndarray,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    r2: np.ndarray,
+    d: float,
+    far: float,
+    x0: float,
+    y0: float,
+    wx: float,
+    wy: float,
+    ends: np.ndarray,
+    has_goal: np.ndarray,
+    found: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    n, width = first.shape
+    m = cx.shape[1]
+    far2 = far * far
+    for i in range(n):
+        for j in range(width // 2):
+            px = x0 + wx * first[i, 2 * j]
+            py = y0 + wy * first[i, 2 * j + 1]
+            free = True
+            for o in range(m):
+                ex = px - cx[i, o]
+                ey = py - cy[i, o]
+                if ex * ex + ey * ey - r2[i, o] < d:
+                    free = False
+                    break
+            if not free:
+                continue
+            if not has_goal[i]:
+                ends[i, 0, 0] = px
+                ends[i, 0, 1] = py
+                has_goal[i] = True
+                continue
+            dx = px - ends[i, 0, 0]
+            dy = py - ends[i, 0, 1]
+            if dx * dx + dy * dy >= far2:
+                ends[i, 1, 0] = px
+                ends[i, 1, 1] = py
+                found[i] = True
+                break
+
+
+def first_free_compiled(space: Any, px: NDArray[np.float64], py: NDArray[np.float64]) -> NDArray[np.int64]:
+    """The index of the first free point of each row of ``px, py`` ``(n, P)`` in the
+    :class:`~rantzer_envs.scenes.sampling.FreeSpace` ``space`` (-1: none), compiled: the decisions of
+    :meth:`~rantzer_envs.scenes.sampling.FreeSpace.free` (the same floats: no ``fastmath``)."""
+    out = np.full(px.shape[0], -1, dtype=np.int64)
+    search: Any = _first_free  # a numba dispatcher (untyped for mypy)
+    if space._table is None:
+        table = np.stack((space._cx, space._cy, space._r2))[None, :, :]  # one cell holding every disc
+        grid = (0.0, 0.0, 1.0, 0, 0, False)
+    else:
+        table = space._table
+        grid = (float(space.origin[0]), float(space.origin[1]), float(space.cell), int(space.nx), int(space.ny), True)
+    search(np.ascontiguousarray(px), np.ascontiguousarray(py), np.ascontiguousarray(table), *grid, space.d, out)
+    return out
+
+
+@_jit
+def _first_free(
+    px: np.ndarray,
+    py: np.ndarray,
+    table: np.ndarray,
+    ox: float,
+    oy: float,
+    cell: float,
+    nx: int,
+    ny: int,
+    gridded: bool,
+    d: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    n, points = px.shape
+    width = table.shape[2]
+    for i in range(n):
+        for j in range(points):
+            x = px[i, j]
+            y = py[i, j]
+            c = 0
+            if gridded:
+                fx = np.floor((x - ox) / cell) + 1
+                fy = np.floor((y - oy) / cell) + 1
+                if fx >= 0 and fx < nx and fy >= 0 and fy < ny:
+                    c = int(fx * ny + fy)
+                else:
+                    c = nx * ny
+            free = True
+            for k in range(width):
+                ex = x - table[c, 0, k]
+                ey = y - table[c, 1, k]
+                if ex * ex + ey * ey - table[c, 2, k] < d:
+                    free = False
+                    break
+            if free:
+                out[i] = j
+                break
