@@ -9,10 +9,13 @@ the discs are fast elementwise operations.
 
 from __future__ import annotations
 
+import math
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
+
+from rantzer_envs.core.kinematics import atanc, unicycle_motion
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
@@ -150,3 +153,236 @@ def sweep_geometry(
         c = geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs]
         disc_contacts(alpha, pairs % n, c, geo.ox.ravel()[pairs], geo.oy.ravel()[pairs], dx, dy, a)
     return wall_contacts(alpha, q, delta, lo, hi)
+
+
+# -- the arc counterpart: a robot moving along the exact unicycle motion ----------------------------------------
+#: The largest turn ``|omega| t`` of one piece of an arc sweep: the half-angle substitution below is one-to-one
+#: on turns below ``pi``; a longer step is swept in pieces of at most this turn.
+_ARC_PIECE_TURN = 0.5 * np.pi
+
+
+def smallest_root(a: FloatArray, bp: FloatArray, c: FloatArray) -> FloatArray:
+    """The smallest root ``s >= 0`` of ``a s^2 - 2 bp s + c = 0`` with ``c >= 0`` (``inf`` where none).
+
+    The cancellation-free form of :func:`first_contact`: ``c / (sqrt(bp^2 - a c) + bp)`` where ``bp > 0``,
+    else (``a < 0``: the roots have opposite signs) ``(bp - sqrt(bp^2 - a c)) / a``. Shapes broadcast.
+    """
+    disc = bp * bp - a * c
+    root = np.sqrt(np.maximum(disc, 0.0))
+    near = (bp > 0.0) & (disc >= 0.0)
+    far = ~near & (a < 0.0)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a far root may overflow to inf
+        out = np.where(near, c / (root + bp), np.where(far, (bp - root) / a, np.inf))
+    return np.where(near | far, out, np.inf)
+
+
+def _arc_time(s: FloatArray, omega: FloatArray) -> FloatArray:
+    """The time ``t = (2 / omega) arctan(omega s / 2)`` of the half-angle parameter ``s = 2 tan(omega t / 2) /
+    omega`` (``s = t`` on a straight line); ``inf`` stays ``inf``."""
+    finite = np.isfinite(s)
+    sf = np.where(finite, s, 0.0)
+    return np.where(finite, sf * atanc(0.5 * omega * sf), np.inf)
+
+
+def arc_contact_time(
+    state: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    duration: float,
+    centers: FloatArray,
+    rho: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+) -> FloatArray:
+    """The first time a robot holding ``(v, omega)`` from ``state`` touches a disc or the box, within
+    ``duration`` (docs/theory.md, "Robots that cannot move sideways").
+
+    Along the arc ``q(t)`` (:func:`rantzer_envs.core.kinematics.unicycle_motion`) the squared distance to a
+    centre, with ``m = q - c_o``, ``e = e(theta)``, ``n = e_perp(theta)`` and the half-angle parameter
+    ``s = 2 tan(omega t / 2) / omega``, is zero at the contact distance ``rho`` iff
+
+    .. math:: (v^2 + \\omega v\\, m \\cdot n + \\omega^2 c / 4)\\, s^2 + 2 v\\, (m \\cdot e)\\, s + c = 0,
+              \\quad c = |m|^2 - \\rho^2,
+
+    a quadratic with no ``1 / omega`` (the straight line's ``|m + s v e|^2 = rho^2`` at ``omega = 0``); a
+    wall at the signed distance ``h >= 0`` along the outward normal ``w`` is met at the root of
+    ``(h omega^2 / 4 - v omega w.n / 2) s^2 - v (w.e) s + h = 0``. The smallest root ``s >= 0``
+    (:func:`smallest_root`) is the exact first contact; steps turning more than ``pi / 2`` are swept in pieces.
+
+    Parameters
+    ----------
+    state : array, shape (B, 3)
+        ``(x, y, theta)`` at the start, outside every disc of radius ``rho``.
+    v, omega : arrays, shape (B,)
+        The held command.
+    duration : float
+        The step's length in time, ``> 0``.
+    centers : array, shape (M, 2) or (B, M, 2)
+        Disc centres.
+    rho : array, shape (M,) or (B, M)
+        Contact distances (disc radius plus robot radius); a far-away disc of radius 0 pads a row.
+    lo, hi : arrays, shape (2,) or (B, 2)
+        The box the robot centre stays in (the arena shrunk by the robot radius).
+
+    Returns
+    -------
+    array, shape (B,)
+        The first contact time in ``[0, duration]``; ``duration`` where there is none.
+    """
+    s0 = np.asarray(state, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    omega = np.asarray(omega, dtype=np.float64)
+    n_rows = s0.shape[0]
+    cen = np.broadcast_to(np.asarray(centers, dtype=np.float64), (n_rows, *np.shape(centers)[-2:]))
+    rho2 = np.broadcast_to(np.asarray(rho, dtype=np.float64) ** 2, cen.shape[:2])
+    lo_b = np.broadcast_to(np.asarray(lo, dtype=np.float64), (n_rows, 2))
+    hi_b = np.broadcast_to(np.asarray(hi, dtype=np.float64), (n_rows, 2))
+    turn = float(np.max(np.abs(omega), initial=0.0)) * duration
+    pieces = max(1, int(np.ceil(turn / _ARC_PIECE_TURN)))
+    piece = duration / pieces
+    best = np.full(n_rows, np.inf)
+    for k in range(pieces):
+        s = unicycle_motion(s0, v, omega, k * piece) if k else s0
+        ct, st = np.cos(s[:, 2]), np.sin(s[:, 2])
+        mx = s[:, None, 0] - cen[..., 0]
+        my = s[:, None, 1] - cen[..., 1]
+        me = mx * ct[:, None] + my * st[:, None]
+        mn = my * ct[:, None] - mx * st[:, None]
+        c = np.maximum(mx * mx + my * my - rho2, 0.0)
+        vb, wb = v[:, None], omega[:, None]
+        root = smallest_root(vb * vb + wb * vb * mn + 0.25 * wb * wb * c, -vb * me, c)
+        # the four walls: outward normals +x, -x, +y, -y and the centre's distance to each
+        h = np.maximum(
+            np.stack([hi_b[:, 0] - s[:, 0], s[:, 0] - lo_b[:, 0], hi_b[:, 1] - s[:, 1], s[:, 1] - lo_b[:, 1]], 1), 0.0
+        )
+        we = np.stack([ct, -ct, st, -st], axis=1)
+        wn = np.stack([-st, st, ct, -ct], axis=1)
+        wall = smallest_root(0.25 * h * wb * wb - 0.5 * vb * wb * wn, 0.5 * vb * we, h)
+        t = _arc_time(np.minimum(root.min(axis=1, initial=np.inf), wall.min(axis=1)), omega)
+        hit = np.isfinite(best) | (t > piece)
+        best = np.where(hit, best, k * piece + t)
+    return np.minimum(best, duration)
+
+
+def sweep_arc_geometry(
+    state: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    duration: float,
+    geo: Geometry,
+    discs: Discs,
+    lo: FloatArray,
+    hi: FloatArray,
+    floor: float,
+) -> FloatArray:
+    """:func:`arc_contact_time` from the :class:`Geometry` at the rows' positions, as a fraction of
+    ``duration`` ``(B,)`` (1: no contact): the batched env's arc counterpart of :func:`sweep_geometry`.
+
+    Only pairs whose surface lies within the arc's length ``|v| duration`` are solved (necessary for a
+    contact; the relative slack and the absolute ``floor`` as in :func:`sweep_geometry`). Rows turning by
+    more than ``pi / 2`` in the step are swept by :func:`arc_contact_time` in pieces.
+    """
+    n = state.shape[0]
+    ct, st = np.cos(state[:, 2]), np.sin(state[:, 2])
+    reach = np.abs(v) * duration
+    reach *= 1.0 + _CANDIDATE_SLACK
+    reach += floor
+    pairs = np.flatnonzero(geo.surface <= reach)  # slot-major flat indices: slot * B + env
+    best = np.full(n, np.inf)
+    if pairs.size:
+        envs = pairs % n
+        ox, oy = geo.ox.ravel()[pairs], geo.oy.ravel()[pairs]  # c_o - q = -m
+        ce, se, ve, we = ct[envs], st[envs], v[envs], omega[envs]
+        me = -(ox * ce + oy * se)
+        mn = ox * se - oy * ce
+        c = np.maximum(geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs], 0.0)
+        root = smallest_root(ve * ve + we * ve * mn + 0.25 * we * we * c, -ve * me, c)
+        np.minimum.at(best, envs, root)
+    # the four walls (outward normals +x, -x, +y, -y), only for the rows within reach of one
+    h = np.stack([hi[:, 0] - state[:, 0], state[:, 0] - lo[:, 0], hi[:, 1] - state[:, 1], state[:, 1] - lo[:, 1]], 1)
+    near = np.flatnonzero(h.min(axis=1) <= reach)
+    if near.size:
+        hn = np.maximum(h[near], 0.0)
+        cn, sn = ct[near, None], st[near, None]
+        we = np.concatenate([cn, -cn, sn, -sn], axis=1)
+        wn = np.concatenate([-sn, sn, cn, -cn], axis=1)
+        vb, wb = v[near, None], omega[near, None]
+        wall = smallest_root(0.25 * hn * wb * wb - 0.5 * vb * wb * wn, 0.5 * vb * we, hn).min(axis=1)
+        best[near] = np.minimum(best[near], wall)
+    alpha = np.ones(n)
+    hit = np.flatnonzero(np.isfinite(best))
+    if hit.size:
+        alpha[hit] = np.minimum(_arc_time(best[hit], omega[hit]) / duration, 1.0)
+    turning = np.flatnonzero(np.abs(omega) * duration > _ARC_PIECE_TURN)
+    if turning.size:
+        cen = np.stack([discs.cx[:, turning].T, discs.cy[:, turning].T], axis=-1)
+        alpha[turning] = (
+            arc_contact_time(
+                state[turning],
+                v[turning],
+                omega[turning],
+                duration,
+                cen,
+                discs.radius[:, turning].T,
+                lo[turning],
+                hi[turning],
+            )
+            / duration
+        )
+    return alpha
+
+
+def _smallest_root_xy(a: float, bp: float, c: float) -> float:
+    """:func:`smallest_root` of one quadratic on Python floats."""
+    disc = bp * bp - a * c
+    root = math.sqrt(disc) if disc > 0.0 else 0.0
+    if bp > 0.0 and disc >= 0.0:
+        den = root + bp
+        return c / den if c < den * 1e300 else math.inf  # a far root (subnormal approach) is none
+    if a < 0.0:
+        return (bp - root) / a
+    return math.inf
+
+
+def arc_contact_time_xy(
+    x: float,
+    y: float,
+    theta: float,
+    v: float,
+    omega: float,
+    duration: float,
+    discs: list[tuple[float, float, float]],
+    lo: tuple[float, float],
+    hi: tuple[float, float],
+) -> float:
+    """:func:`arc_contact_time` of one robot on Python floats (the single env's twin, equal to rounding):
+    ``discs`` ``(cx, cy, rho)``, the box ``lo, hi``. A step turning more than ``pi / 2`` is handed to
+    :func:`arc_contact_time`."""
+    if abs(omega) * duration > _ARC_PIECE_TURN:
+        cen = np.array([(cx, cy) for cx, cy, _ in discs], dtype=np.float64).reshape(-1, 2)
+        rho = np.array([r for _, _, r in discs], dtype=np.float64)
+        state = np.array([[x, y, theta]])
+        return float(
+            arc_contact_time(state, np.array([v]), np.array([omega]), duration, cen, rho, np.array(lo), np.array(hi))[0]
+        )
+    ct, st = math.cos(theta), math.sin(theta)
+    vv, ww, wq = v * v, omega * v, 0.25 * omega * omega
+    best = math.inf
+    for cx, cy, r in discs:
+        mx, my = x - cx, y - cy
+        c = max(mx * mx + my * my - r * r, 0.0)
+        s = _smallest_root_xy(vv + ww * (my * ct - mx * st) + wq * c, -v * (mx * ct + my * st), c)
+        best = min(best, s)
+    for h, we, wn in (
+        (hi[0] - x, ct, -st),
+        (x - lo[0], -ct, st),
+        (hi[1] - y, st, ct),
+        (y - lo[1], -st, -ct),
+    ):
+        h = max(h, 0.0)
+        best = min(best, _smallest_root_xy(wq * h - 0.5 * ww * wn, 0.5 * v * we, h))
+    if best == math.inf:
+        return duration
+    z = 0.5 * omega * best
+    t = best * (math.atan(z) / z if z != 0.0 else 1.0)
+    return min(t, duration)

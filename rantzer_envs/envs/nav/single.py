@@ -12,11 +12,13 @@ import numpy as np
 from gymnasium.envs.registration import load_env_creator
 from numpy.typing import NDArray
 
+from rantzer_envs.core.kinematics import unicycle_motion_xy
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.compiled import compiled_free_search, compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
+from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame_xy
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
@@ -31,8 +33,9 @@ from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.scenes.sampling import FreeSpace, SceneDraws, draw_free_points, draw_scenes, scene_free_space
 from rantzer_envs.scenes.spatial import ObstacleIndex
 from rantzer_envs.validation import is_int
+from rantzer_envs.world.contact import arc_contact_time_xy
 from rantzer_envs.world.lidar import lidar, ray_angles
-from rantzer_envs.world.pymunk_world import World
+from rantzer_envs.world.pymunk_world import CONTACT_SKIN, World
 from rantzer_envs.world.scalar import SCALAR
 from rantzer_envs.world.sensing import sense_local_xy, sense_table_xy
 from rantzer_envs.world.walls import wall_clearance
@@ -81,6 +84,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     The velocity is held for ``dt`` (zero-order hold). NaN/inf or a shape other than ``(2,)`` raise
     ``ValueError``.
 
+    ``kinematics="unicycle"`` (single env, version 1, table mode): the action is ``(v, omega)`` in units of
+    ``(v_max, omega_max)``, each clipped to ``[-1, 1]`` (``v`` to ``[0, 1]`` with ``forward_only``; the
+    change per step clipped by ``accel_max dt``, ``alpha_max dt``). ``kinematics="diff_drive"``: the wheel
+    speeds ``(v_l, v_r)`` in units of ``v_max``, i.e. ``v = (v_r + v_l) / 2``, ``omega = (v_r - v_l) /
+    wheel_base``. The command is held along the exact arc up to the first contact (see
+    docs/theory.md, "Robots that cannot move sideways"); the heading is drawn uniformly at each reset
+    (``env.heading``, ``info["heading"]``).
+
     ## Observation Space
 
     ``Box(float32)``, layout :class:`~rantzer_envs.envs.nav.layout.NavObservationLayout` (``env.layout``:
@@ -113,6 +124,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     ``RantzerNav-v0`` (frozen, for checkpoints trained on it): ``2 + 4K`` entries, no wall rows, an obstacle
     is sensed when its **centre** is within ``s`` (bounds ``-s .. s``), and a scene with more than ``K``
     obstacles is rejected.
+
+    With ``kinematics="unicycle"`` or ``"diff_drive"`` the layout is the same, but the goal, obstacle and wall
+    offsets are in the robot's frame (rotated by ``-theta``: ``x`` ahead, ``y`` to the left), as the robot
+    senses them, and their bounds are ``sqrt(2) L``.
 
     Lidar mode: ``[q* - q, num_rays ranges]``, rays cast from the robot centre to obstacle surfaces and walls
     (v1: the same numpy kernel as the batched env; v0: pymunk ray casts).
@@ -211,8 +226,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         # random scenes: no point in more active zones than the table holds
         self._max_active = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self.layout = make_layout(cfg)
+        self._kin = cfg.robot_kinematics  # None: holonomic
+        # the first index of each (dx, dy) pair the robot's frame rotates (None: holonomic, world frame)
+        self._pairs = frame_pairs(self.layout)[:, 0].tolist() if self._kin is not None else None
+        self._limited = self._kin is not None and (self._kin.accel_max is not None or self._kin.alpha_max is not None)
+        # the robot's frame rotates the offsets: a component may reach sqrt(2) times the world box's bound
+        bound = self.position_bound if self._kin is None else math.sqrt(2.0) * self.position_bound
         self.observation_space: gym.spaces.Box = self.layout.observation_space(  # type: ignore[assignment]
-            self.position_bound, self.sensing_range, self.lidar_range, local=True
+            bound, self.sensing_range, self.lidar_range, local=True
         )
         self.action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self._fixed_scene = fixed
@@ -237,6 +258,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if fixed is not None:
             self._set_scene(fixed)
         self._x = self._y = 0.0
+        self._theta = 0.0  # the heading of a unicycle or diff-drive robot
+        self._command = (0.0, 0.0)  # its last (v, omega), for the acceleration limits
         self._clear = -math.inf  # the clearance at the robot (-inf: unknown, always sweep)
         # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
         self._free_clearance = self._step_len + 1e-6
@@ -383,6 +406,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             self._count, clear = sense_local_xy(
                 buf, x, y, cands, self._table_k, self.sensing_range, self._d, self._arena, self._rho
             )
+            if self._pairs is not None:  # a unicycle senses in its own frame
+                to_robot_frame_xy(buf, self._pairs, self._theta)
             obs = np.array(buf, dtype=np.float32)
         else:
             _, self._count, clear_o = sense_table_xy(x, y, cands, max(1, len(cands)), self.sensing_range, self._d)
@@ -418,6 +443,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             "clearance": clear,
             "num_sensed": self._count,
         }
+        if self._kin is not None:
+            info["heading"] = self._theta
         return info
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
@@ -447,6 +474,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             )
         start = self._start(options.get("start"))
         self._x, self._y = start
+        if self._kin is not None:
+            self._theta = float(self.np_random.uniform(-math.pi, math.pi))
+            self._command = (0.0, 0.0)
         obs, dist, clear, _ = self._sense(self._x, self._y)
         self._dist = dist
         self._pdist = self._progress_distance(self._x, self._y, dist)
@@ -493,9 +523,37 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         # out-of-range actions are clipped to the action space, as Gymnasium envs do
         return ax, ay
 
+    @property
+    def heading(self) -> float:
+        """The robot's heading ``theta`` (rad; 0 for a holonomic robot)."""
+        return self._theta
+
+    def _arc_step(self, ax: float, ay: float) -> tuple[float, float, bool]:
+        """A unicycle's (or diff drive's) step: the command held along the exact arc up to a contact."""
+        kin = self._kin
+        assert kin is not None
+        dt = self.config.dt
+        v, omega = kin.command_xy(ax, ay, self._command if self._limited else None, dt)
+        self._command = (v, omega)
+        t, collided = dt, False
+        if v != 0.0 and self._clear <= self._free_clearance:  # else the clearance exceeds the arc's length
+            (x0, y0), (x1, y1) = self._arena
+            rho = self._rho
+            box = ((x0 + rho, y0 + rho), (x1 - rho, y1 - rho))
+            t = arc_contact_time_xy(
+                self._x, self._y, self._theta, v, omega, dt, self._candidates(self._x, self._y), *box
+            )
+            if t < dt:  # stop the contact skin (arc length) before the contact, as the holonomic step does
+                t, collided = max(0.0, t - CONTACT_SKIN / abs(v)), True
+        nx, ny, th = unicycle_motion_xy(self._x, self._y, self._theta, v, omega, t)
+        self._theta = (th + math.pi) % (2.0 * math.pi) - math.pi
+        return nx, ny, collided
+
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._scene is None and self._draw is None:
             raise RuntimeError("RantzerNav: call reset() before step()")
+        if self._kin is not None:
+            return self._finish(*self._arc_step(*self._action_xy(action)))
         ax, ay = pipeline.saturate(*self._action_xy(action), SCALAR)
         dx, dy = pipeline.displacement(ax, ay, self._step_len)
         x, y = self._x, self._y
@@ -508,8 +566,13 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             if alpha < 1.0:
                 collided = True
                 frac = pipeline.back_off(alpha, dx, dy, SCALAR)
-        nx = x + frac * dx
-        ny = y + frac * dy
+        return self._finish(x + frac * dx, y + frac * dy, collided)
+
+    def _finish(
+        self, nx: float, ny: float, collided: bool
+    ) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Sense at the new position, then the reward terms and the outcome of the step."""
+        x, y = self._x, self._y
         obs, dist, clear, inside = self._sense(nx, ny)
         if inside:  # pymunk's query is not exact for grazing or tiny motions: never end inside, stay put
             nx, ny, collided = x, y, True

@@ -120,6 +120,11 @@ class RantzerNavVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: the batched env does not render; use a single env")
         self.config = cfg = NavConfig.from_kwargs(**kwargs)
+        if cfg.kinematics != "holonomic":
+            raise ValueError(
+                f"kinematics={cfg.kinematics!r}: the batched env steps holonomic robots only so far; "
+                "use the single env (or SyncVectorEnv of it)"
+            )
         if cfg.version != 1:
             raise ValueError(f"version={cfg.version!r}: RantzerNavVectorEnv builds version 1 (0 is the legacy env)")
         self.version = cfg.version
