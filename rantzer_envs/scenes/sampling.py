@@ -127,8 +127,8 @@ def scene_draws(scenes: Sequence[NavScene]) -> SceneDraws:
     return SceneDraws(centers[:, :, 0], centers[:, :, 1], radii, ends[:, 0], ends[:, 1])
 
 
-#: ``place(tries, m, rule) -> (cx, cy, radius, kept)``: :func:`place_discs` or its compiled twin.
-Placer = Callable[["Tries", int, "PlacementRule"], tuple[FloatArray, FloatArray, FloatArray, IntArray]]
+#: ``place(u, spec, m, rule) -> (cx, cy, radius, kept)``: :func:`place_discs` or its compiled twin.
+Placer = Callable[[FloatArray, SceneSpec, int, "PlacementRule"], tuple[FloatArray, FloatArray, FloatArray, IntArray]]
 #: ``search(first, cx, cy, r2, d, far, box) -> (ends, has_goal, found)``: the first round of the goal and start
 #: search, compiled (:mod:`rantzer_envs.scenes.sampling_kernels`); None: the numpy round.
 EndSearch = Callable[
@@ -204,12 +204,16 @@ def _round_tries(tries: Tries, rows: IntArray, at: IntArray) -> Tries:
     return Tries._make(f[rows[:, None], at] for f in tries)
 
 
-def place_discs(tries: Tries, m: int, rule: PlacementRule) -> tuple[FloatArray, FloatArray, FloatArray, IntArray]:
-    """The discs the rounds of the module docstring keep from ``tries`` ``(n, T)``: ``cx, cy, radius``
-    ``(n, m)`` and the count kept ``(n,)`` (``< m``: the budget ran out; those rows are meaningless).
+def place_discs(
+    u: FloatArray, spec: SceneSpec, m: int, rule: PlacementRule
+) -> tuple[FloatArray, FloatArray, FloatArray, IntArray]:
+    """The discs the rounds of the module docstring keep from the tries of the uniforms ``u``
+    ``(n, T, UNIFORMS_PER_TRY)`` (:func:`make_tries`): ``cx, cy, radius`` ``(n, m)`` and the count kept
+    ``(n,)`` (``< m``: the budget ran out; those rows are meaningless).
 
     The numpy reference: each round tests its tries of every unfinished row against all kept discs.
     """
+    tries = make_tries(u, spec)
     n, t_max = tries.r.shape
     cx, cy, rad, zone = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
     degree = np.zeros((n, m), dtype=np.int64)
@@ -332,7 +336,7 @@ def draw_scenes(
         u = np.empty((todo.size, width + 2 * POINTS))
         for j, i in enumerate(todo.tolist()):
             rngs[i].random(out=u[j])  # one call per row: its tries and its first points
-        cx, cy, rad, kept = place(make_tries(u[:, :width].reshape(todo.size, t, UNIFORMS_PER_TRY), spec), m, rule)
+        cx, cy, rad, kept = place(u[:, :width].reshape(todo.size, t, UNIFORMS_PER_TRY), spec, m, rule)
         full = np.flatnonzero(kept == m)
         r2 = rad[full] + spec.robot_radius
         r2 *= r2

@@ -1,38 +1,53 @@
 """The compiled (numba) twin of :func:`~rantzer_envs.scenes.sampling.place_discs`: the same rounds, one try at
 a time, each tested only against the kept discs of the 3 x 3 grid cells around it (the cell exceeds every
 interaction distance, so the decisions are those of the full scan, and the floats the same: no ``fastmath``).
+A try is made from its uniforms when the rounds reach it, by the arithmetic of
+:func:`~rantzer_envs.scenes.sampling.make_tries` (the direction's cosine and sine by the C library's ``cos`` and
+``sin``, as Python's ``math`` computes them), so the tries the rounds never read cost nothing.
 
 This module imports numba: import it only when numba is installed
-(:func:`~rantzer_envs.scenes.sampling.compiled_placer`).
+(:func:`~rantzer_envs.envs.nav.compiled.compiled_placer`).
 """
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.scenes.sampling import MIN_GAP, ROUND_DIVISOR, PlacementRule, Tries
+from rantzer_envs.scenes.sampling import MIN_GAP, ROUND_DIVISOR, UNIFORMS_PER_TRY, PlacementRule, SceneSpec
 
 _jit = numba.njit(cache=True, error_model="numpy")
 
 
 def place_discs_compiled(
-    tries: Tries, m: int, rule: PlacementRule
+    u: NDArray[np.float64], spec: SceneSpec, m: int, rule: PlacementRule
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
     """:func:`~rantzer_envs.scenes.sampling.place_discs`, compiled (the same outputs, bit for bit)."""
-    n = tries.r.shape[0]
+    n = u.shape[0]
+    if u.ndim != 3 or u.shape[2] != UNIFORMS_PER_TRY:
+        raise ValueError(f"u: must have shape (n, T, {UNIFORMS_PER_TRY}), got {u.shape}")
     cx, cy, rad = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
     kept = np.zeros(n, dtype=np.int64)
     x0, y0, x1, y1 = rule.arena
     nx = int((x1 - x0) / rule.cell) + 1
     ny = int((y1 - y0) / rule.cell) + 1
-    fields = [np.ascontiguousarray(f, dtype=np.float64) for f in tries._replace(narrow=tries.narrow.astype(np.float64))]
+    r0, r1 = spec.radius_range
+    g0, g1 = spec.narrow_gap_range
+    narrow_prob = -1.0 if spec.disjoint_zones else float(spec.narrow_gap_prob)  # -1: no narrow pairs
     place: Any = _place  # a numba dispatcher (untyped for mypy)
     place(
-        *fields,
+        np.ascontiguousarray(u, dtype=np.float64),
+        float(r0),
+        float(r1),
+        narrow_prob,
+        float(g0),
+        float(g1),
+        float(spec.robot_radius),
+        float(spec.repulsion.d),
         m,
         x0,
         y0,
@@ -55,15 +70,14 @@ def place_discs_compiled(
 
 @_jit
 def _place(
-    tr: np.ndarray,
-    narrow: np.ndarray,
-    fx: np.ndarray,
-    fy: np.ndarray,
-    bu: np.ndarray,
-    cos: np.ndarray,
-    sin: np.ndarray,
-    gap: np.ndarray,
-    tz: np.ndarray,
+    u: np.ndarray,
+    r0: float,
+    r1: float,
+    narrow_prob: float,
+    g0: float,
+    g1: float,
+    rho: float,
+    d: float,
     m: int,
     x0: float,
     y0: float,
@@ -80,8 +94,9 @@ def _place(
     cy: np.ndarray,
     rad: np.ndarray,
     kept: np.ndarray,
-) -> None:
-    n, t_max = tr.shape
+) -> None:  # pragma: no cover - compiled
+    n, t_max = u.shape[0], u.shape[1]
+    two_pi = 2.0 * math.pi
     head = np.empty(nx * ny, dtype=np.int64)
     nxt = np.empty(max(m, 1), dtype=np.int64)
     zone = np.empty(max(m, 1))
@@ -92,6 +107,8 @@ def _place(
     ntouch = np.zeros(t_max, dtype=np.int64)
     px_ = np.empty(t_max)
     py_ = np.empty(t_max)
+    r_ = np.empty(t_max)
+    tz_ = np.empty(t_max)
     valid = np.zeros(t_max, dtype=np.bool_)
     for b in range(n):
         head[:] = -1
@@ -103,17 +120,23 @@ def _place(
             size = min(max(1, k0 // divisor), t_max - t)
             for ell in range(size):  # pass 1: each try against the discs kept before the round
                 c = t + ell
-                r = tr[b, c]
-                if narrow[b, c] != 0.0 and k0 > 0:
-                    base = min(int(bu[b, c] * k0), k0 - 1)
-                    dist = (rad[b, base] + r) + gap[b, c]
-                    px = cx[b, base] + dist * cos[b, c]
-                    py = cy[b, base] + dist * sin[b, c]
+                # the try of make_tries: radius, narrow-pair test, then free position or narrow pair
+                r = r0 + (r1 - r0) * u[b, c, 0]
+                inflated = r + rho
+                tz = math.sqrt(d + inflated * inflated)
+                if u[b, c, 1] < narrow_prob and k0 > 0:
+                    base = min(int(u[b, c, 2] * k0), k0 - 1)
+                    angle = two_pi * u[b, c, 3]
+                    dist = (rad[b, base] + r) + (g0 + (g1 - g0) * u[b, c, 4])
+                    px = cx[b, base] + dist * math.cos(angle)
+                    py = cy[b, base] + dist * math.sin(angle)
                 else:
-                    px = fx[b, c]
-                    py = fy[b, c]
+                    px = x0 + r + (x1 - x0 - 2.0 * r) * u[b, c, 2]
+                    py = y0 + r + (y1 - y0 - 2.0 * r) * u[b, c, 3]
                 px_[c] = px
                 py_[c] = py
+                r_[c] = r
+                tz_[c] = tz
                 ntouch[c] = 0
                 valid[c] = False
                 if px - r < x0 or px + r > x1 or py - r < y0 or py + r > y1:
@@ -129,7 +152,7 @@ def _place(
                             ex = px - cx[b, j]
                             ey = py - cy[b, j]
                             d2 = ex * ex + ey * ey
-                            zr = tz[b, c] + zone[j]
+                            zr = tz + zone[j]
                             reach = zr if disjoint else (r + rad[b, j]) + min_gap
                             if d2 <= reach * reach:
                                 ok = False
@@ -159,7 +182,8 @@ def _place(
                     continue
                 px = px_[c]
                 py = py_[c]
-                r = tr[b, c]
+                r = r_[c]
+                tz = tz_[c]
                 ix = int((px - x0) / cell)
                 iy = int((py - y0) / cell)
                 ok = True
@@ -170,7 +194,7 @@ def _place(
                             ex = px - cx[b, j]
                             ey = py - cy[b, j]
                             d2 = ex * ex + ey * ey
-                            zr = tz[b, c] + zone[j]
+                            zr = tz + zone[j]
                             reach = zr if disjoint else (r + rad[b, j]) + min_gap
                             if d2 <= reach * reach or (limit >= 0 and d2 < zr * zr):
                                 ok = False
@@ -180,7 +204,7 @@ def _place(
                 cx[b, k] = px
                 cy[b, k] = py
                 rad[b, k] = r
-                zone[k] = tz[b, c]
+                zone[k] = tz
                 degree[k] = ntouch[c]
                 for q in range(ntouch[c]):
                     degree[touched[c, q]] += 1

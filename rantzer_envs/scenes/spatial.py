@@ -71,32 +71,41 @@ def disc_cell_table(
     nx, ny = shape
     m = grow.shape[0]
     h = cell
-    ix0 = np.clip(np.floor((c[:, 0] - grow - origin[0]) / h).astype(np.int64), 0, nx - 1)
-    ix1 = np.clip(np.floor((c[:, 0] + grow - origin[0]) / h).astype(np.int64), 0, nx - 1)
-    iy0 = np.clip(np.floor((c[:, 1] - grow - origin[1]) / h).astype(np.int64), 0, ny - 1)
-    iy1 = np.clip(np.floor((c[:, 1] + grow - origin[1]) / h).astype(np.int64), 0, ny - 1)
+    cx, cy = c[:, 0], c[:, 1]
+    # the cells of each disc's box, clipped to the grid: one array op for the four bounds (small M pays per op)
+    bounds = np.stack((cx - grow, cx + grow, cy - grow, cy + grow))
+    bounds -= np.array([[origin[0]], [origin[0]], [origin[1]], [origin[1]]])
+    bounds /= h
+    span = np.floor(bounds, out=bounds).astype(np.int64)
+    np.maximum(span, 0, out=span)
+    np.minimum(span, np.array([[nx - 1], [nx - 1], [ny - 1], [ny - 1]]), out=span)
+    ix0, ix1, iy0, iy1 = span
     wy = iy1 - iy0 + 1
     n = (ix1 - ix0 + 1) * wy
     disc = np.repeat(np.arange(m), n)
-    local = np.arange(int(n.sum())) - np.repeat(np.cumsum(n) - n, n)
-    ix = ix0[disc] + local // wy[disc]
-    iy = iy0[disc] + local % wy[disc]
+    ends = np.cumsum(n)
+    local = np.arange(int(ends[-1]) if m else 0) - np.repeat(ends - n, n)
+    wd = wy[disc]
+    ix = ix0[disc] + local // wd
+    iy = iy0[disc] + local % wd
     # keep the cells whose square comes within the limit of the centre (not just the box's corners)
     x0 = origin[0] + ix * h
     y0 = origin[1] + iy * h
-    ex = np.maximum(0.0, np.maximum(x0 - c[disc, 0], c[disc, 0] - x0 - h))
-    ey = np.maximum(0.0, np.maximum(y0 - c[disc, 1], c[disc, 1] - y0 - h))
+    px, py = cx[disc], cy[disc]
+    ex = np.maximum(0.0, np.maximum(x0 - px, px - x0 - h))
+    ey = np.maximum(0.0, np.maximum(y0 - py, py - y0 - h))
     lim = limit[disc]
     near = ex * ex + ey * ey <= lim * lim
     disc, cell_id = disc[near], (ix * ny + iy)[near]
     order = np.argsort(cell_id, kind="stable")  # discs stay ascending within a cell
     disc, cell_id = disc[order], cell_id[order]
-    counts = np.bincount(cell_id, minlength=nx * ny)
-    width = int(counts.max()) if counts.size and disc.size else 0
+    counts = np.zeros(nx * ny + 1, dtype=np.int64)  # the last row: the empty cell
+    counts[: nx * ny] = np.bincount(cell_id, minlength=nx * ny)
+    width = int(counts.max()) if disc.size else 0
     table = np.full((nx * ny + 1, width), -1, dtype=np.int64)
     col = np.arange(disc.size) - (np.cumsum(counts) - counts)[cell_id]
     table[cell_id, col] = disc
-    return table, np.append(counts, 0)
+    return table, counts
 
 
 def close_pairs(points: ArrayLike, reach: float) -> IntArray:
@@ -157,9 +166,9 @@ class ObstacleIndex:
         r = np.array(radii, dtype=np.float64).reshape(-1)
         if c.shape[0] != r.shape[0]:
             raise ValueError(f"radii: {r.shape[0]} radii for {c.shape[0]} centers")
-        if not (np.all(np.isfinite(c)) and np.all(np.isfinite(r))):
+        if not (np.isfinite(c).all() and np.isfinite(r).all()):
             raise ValueError("centers, radii: must be finite")
-        if np.any(r < 0.0):
+        if (r < 0.0).any():
             raise ValueError(f"radii: must be >= 0, got min {float(r.min())!r}")
         if not (math.isfinite(reach) and reach >= 0.0):
             raise ValueError(f"reach={reach!r}: must be a finite number >= 0")
@@ -171,13 +180,13 @@ class ObstacleIndex:
         self.reach = float(reach)
         self.num_obstacles = m
         # the disc arrays carry one padding disc at the end: an id of -1 gathers it
-        self.cx = np.append(c[:, 0], SENTINEL)
-        self.cy = np.append(c[:, 1], SENTINEL)
-        self.radius = np.append(r, 0.0)
+        self.cx = np.concatenate((c[:, 0], [SENTINEL]))
+        self.cy = np.concatenate((c[:, 1], [SENTINEL]))
+        self.radius = np.concatenate((r, [0.0]))
         grow = r + self.reach
         if m:
-            lo = np.array([float(np.min(c[:, 0] - grow)), float(np.min(c[:, 1] - grow))])
-            hi = np.array([float(np.max(c[:, 0] + grow)), float(np.max(c[:, 1] + grow))])
+            lo = np.array([(c[:, 0] - grow).min(), (c[:, 1] - grow).min()])
+            hi = np.array([(c[:, 0] + grow).max(), (c[:, 1] + grow).max()])
         else:
             lo, hi = np.zeros(2), np.zeros(2)
         span = np.maximum(hi - lo, 1e-12)
@@ -187,6 +196,8 @@ class ObstacleIndex:
         self.shape = (math.floor(span[0] / cell) + 1, math.floor(span[1] / cell) + 1)
         self.table = self._build(c, grow)
         self._xy_cache: dict[int, list[tuple[float, float, float]]] = {}
+        # the grid on plain floats, for near_xy (numpy scalars cost more than the arithmetic)
+        self._xy_grid = (float(lo[0]), float(lo[1]), float(cell), self.shape[0], self.shape[1])
         self._slot_table: IntArray | None = None
 
     def _build(self, c: FloatArray, grow: FloatArray) -> IntArray:
@@ -250,9 +261,9 @@ class ObstacleIndex:
 
         The single env's per-step path: pure Python after the first visit of a cell (cached per cell).
         """
-        fx = (x - self.origin[0]) / self.cell
-        fy = (y - self.origin[1]) / self.cell
-        nx, ny = self.shape
+        ox, oy, h, nx, ny = self._xy_grid
+        fx = (x - ox) / h
+        fy = (y - oy) / h
         if not (0.0 <= fx < nx and 0.0 <= fy < ny):
             return []
         cell = math.floor(fx) * ny + math.floor(fy)

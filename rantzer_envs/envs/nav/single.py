@@ -54,7 +54,7 @@ WINDOW_STEPS = 4.0
 WINDOW_MIN = 1.0
 #: Likewise the sensing index of those scenes: the obstacles within reach of a window of at least twice the
 #: sensing range (and this many step lengths), rebuilt when the robot has moved half of it away.
-INDEX_STEPS = 32.0
+INDEX_STEPS = 64.0
 
 #: The frozen version 0 env, loaded by its entry point when ``version=0`` is asked for (as Gymnasium loads a
 #: registered id), so that no version 1 module imports the legacy package.
@@ -309,10 +309,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             [(cx, cy, ri) for (cx, cy), ri in zip(self._centers.tolist(), inflated.tolist())] if self._scan else []
         )
         self._inflated = inflated
-        # large drawn scenes: the obstacles near `_index_at`, indexed on demand; large fixed scenes: all, once
+        # large drawn scenes: the obstacles near `_index_box`, indexed on demand; large fixed scenes: all, once
         self._windowed = drawn and not self._scan
         self._index = None if self._scan or drawn else ObstacleIndex(self._centers, inflated, self.sensing_range)
-        self._index_at = (math.inf, math.inf)
+        self._index_box = (math.inf, math.inf, -math.inf, -math.inf)  # where the windowed index serves (none yet)
         self._free_space: FreeSpace | None = None  # where a fixed scene's random starts lie, built on demand
         self._lidar_index: ObstacleIndex | None = None
         self._rho = rho
@@ -385,14 +385,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if not self._windowed:
             assert self._index is not None
             return self._index.near_xy(x, y)
-        w = self._window_index
-        at = self._index_at
-        if self._index is None or abs(x - at[0]) > 0.5 * w or abs(y - at[1]) > 0.5 * w:
+        x0, y0, x1, y1 = self._index_box
+        if not (x0 <= x <= x1 and y0 <= y <= y1) or self._index is None:
             # the obstacles whose surface may come within the sensing range of a point within w/2 of (x, y)
+            w = self._window_index
             reach = w + self.sensing_range + self._inflated
             near = (np.abs(self._centers[:, 0] - x) <= reach) & (np.abs(self._centers[:, 1] - y) <= reach)
             self._index = ObstacleIndex(self._centers[near], self._inflated[near], self.sensing_range)
-            self._index_at = (x, y)
+            self._index_box = (x - 0.5 * w, y - 0.5 * w, x + 0.5 * w, y + 0.5 * w)
         return self._index.near_xy(x, y)
 
     def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
