@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.scenes.model import FormationSpec, NavScene, Obstacle, as_point
+
+T = TypeVar("T")
 
 NAV_KEYS = {"goal", "start", "robot_radius", "arena", "repulsion", "obstacles", "name"}
 NAV_REQUIRED = {"goal", "repulsion"}
@@ -170,24 +173,24 @@ def _read(path: str | Path) -> object:
         raise ValueError(f"scene file {str(p)!r}: not valid YAML/JSON ({first})") from None
 
 
-def load_nav_scene(path: str | Path) -> NavScene:
-    """Load a navigation scene file (``.yaml``, ``.yml`` or ``.json``)."""
+def _load(path: str | Path, parse: Callable[[Any], T], what: str) -> T:
+    """``parse`` of the file's data; its errors name the ``what`` file (those of reading it, the scene file)."""
     try:
-        return nav_scene_from_dict(_read(path))
+        return parse(_read(path))
     except ValueError as exc:
         if str(exc).startswith("scene file"):
             raise
-        raise ValueError(f"scene file {str(path)!r}: {exc}") from None
+        raise ValueError(f"{what} file {str(path)!r}: {exc}") from None
+
+
+def load_nav_scene(path: str | Path) -> NavScene:
+    """Load a navigation scene file (``.yaml``, ``.yml`` or ``.json``)."""
+    return _load(path, nav_scene_from_dict, "scene")
 
 
 def load_formation(path: str | Path) -> FormationSpec:
     """Load a formation file (``.yaml``, ``.yml`` or ``.json``)."""
-    try:
-        return formation_from_dict(_read(path))
-    except ValueError as exc:
-        if str(exc).startswith("scene file"):
-            raise
-        raise ValueError(f"formation file {str(path)!r}: {exc}") from None
+    return _load(path, formation_from_dict, "formation")
 
 
 def dump(data: dict[str, Any], path: str | Path) -> None:

@@ -1,6 +1,7 @@
 """Scene checks and construction steps shared by the single and the batched navigation env.
 
-Arena, sensing range, ``K`` (version 0: every obstacle; version 1: the overlap of active zones), start, layout.
+Arena, sensing range, ``K`` (version 0: every obstacle; version 1: the overlap of active zones), start, layout,
+and the arguments of a reset.
 """
 
 from __future__ import annotations
@@ -10,9 +11,11 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
 from rantzer_envs.scenes.model import NavScene, Point, as_point
+from rantzer_envs.validation import is_int
 from rantzer_envs.world.scalar import SCALAR
 from rantzer_envs.world.walls import wall_clearance
 
@@ -246,3 +249,42 @@ def check_episodes(
             check_start(scene.start, scene, arena_of(scene), f"{where}.start")
         out.append(scene)
     return out
+
+
+def check_reset_options(options: object, allowed: tuple[str, ...]) -> dict[str, Any]:
+    """The ``options`` of a reset as a dict (None: empty); a ``ValueError`` for a non-dict or an unknown key."""
+    options = {} if options is None else options
+    if not isinstance(options, dict):
+        raise ValueError(f"options={options!r}: must be a dict or None")
+    unknown = sorted(set(map(str, options)) - set(allowed))
+    if unknown:
+        raise ValueError(f"options: unknown key(s) {unknown}; allowed keys are {list(allowed)}")
+    return options
+
+
+def batched_reset_request(
+    seed: object, options: object, allowed: tuple[str, ...], n: int, started: bool
+) -> tuple[list[int | None], dict[str, Any], NDArray[np.intp]]:
+    """A batched env's ``reset(seed, options)`` checked: the seed of each of the ``n`` rows (an int ``s`` seeds
+    row ``i`` with ``s + i``; None keeps a row's generator), the options, and the rows to reset
+    (``options["reset_mask"]``: a bool array of shape ``(n,)``, every row at the first reset; else all)."""
+    if seed is None:
+        seeds: list[int | None] = [None] * n
+    elif is_int(seed):
+        seeds = [int(seed) + i for i in range(n)]  # type: ignore[call-overload]
+    elif isinstance(seed, (list, tuple)) and len(seed) == n:
+        seeds = list(seed)
+    else:
+        raise ValueError(f"seed={seed!r}: must be None, an int or a list of {n} seeds")
+    opts = check_reset_options(options, allowed)
+    rows = np.arange(n)
+    if "reset_mask" in opts:
+        mask = np.asarray(opts["reset_mask"])
+        if mask.dtype != np.bool_ or mask.shape != (n,):
+            raise ValueError(f"options['reset_mask']: must be a bool array of shape ({n},), got {mask!r}")
+        if "scene" in opts:
+            raise ValueError("options: 'scene' switches every row and cannot be combined with 'reset_mask'")
+        if not started and not mask.all():
+            raise ValueError("options['reset_mask']: the first reset must reset every row")
+        rows = np.flatnonzero(mask)
+    return seeds, opts, rows

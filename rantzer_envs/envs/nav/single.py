@@ -23,6 +23,7 @@ from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
     check_random_scenes,
+    check_reset_options,
     check_scene,
     check_start,
     resolve_sensing,
@@ -452,20 +453,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[ObsType, dict[str, Any]]:
         super().reset(seed=seed)
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options={options!r}: must be a dict or None")
-        unknown = sorted(set(map(str, options)) - set(RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"options: unknown key(s) {unknown}; allowed keys are {list(RESET_OPTIONS)}")
-        if "scene" in options:
-            spec = options["scene"]
-            new = None if spec is None else nav_scene(spec)
-            if new is None:
-                check_random_scenes(self.config, self.sensing_range, self.position_bound)
-            else:
-                self._set_scene(new)
-            self._fixed_scene = new
+        options = self._switch_scene(options)
         if self._fixed_scene is None:
             self._set_draw(
                 draw_scenes(
@@ -491,6 +479,20 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             assert scene is not None
             info["gains"] = self._gains.gains(scene, fixed=self._draw is None)
         return obs, info
+
+    def _switch_scene(self, options: object) -> dict[str, Any]:
+        """The checked ``options`` of a reset, after switching to ``options["scene"]`` if given (None: back to
+        random scenes)."""
+        options = check_reset_options(options, RESET_OPTIONS)
+        if "scene" in options:
+            spec = options["scene"]
+            new = None if spec is None else nav_scene(spec)
+            if new is None:
+                check_random_scenes(self.config, self.sensing_range, self.position_bound)
+            else:
+                self._set_scene(new)
+            self._fixed_scene = new
+        return options
 
     def _start(self, requested: object) -> tuple[float, float]:
         """``options["start"]``, else the scene's start, else a random free start (all checked)."""

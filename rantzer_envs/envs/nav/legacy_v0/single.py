@@ -25,13 +25,12 @@ from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.legacy_v0.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
-    check_random_scenes,
     check_scene,
     check_start,
     resolve_sensing,
     validate_scene_kwargs,
 )
-from rantzer_envs.envs.nav.single import RESET_OPTIONS, TRAIL_LIMIT, ObsType, RantzerNavEnv, SceneSpec
+from rantzer_envs.envs.nav.single import TRAIL_LIMIT, ObsType, RantzerNavEnv, SceneSpec
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.world.lidar import ray_angles
@@ -176,20 +175,7 @@ class RantzerNavV0Env(RantzerNavEnv):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[ObsType, dict[str, Any]]:
         gym.Env.reset(self, seed=seed)
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options={options!r}: must be a dict or None")
-        unknown = sorted(set(map(str, options)) - set(RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"options: unknown key(s) {unknown}; allowed keys are {list(RESET_OPTIONS)}")
-        if "scene" in options:
-            spec = options["scene"]
-            new = None if spec is None else nav_scene(spec)
-            if new is None:
-                check_random_scenes(self.config, self.sensing_range, self.position_bound)
-            else:
-                self._set_scene(new)
-            self._fixed_scene = new
+        options = self._switch_scene(options)
         if self._fixed_scene is None:
             self._set_layout(sample_layout(self.np_random, self.config.random_scenes))
         start = self._start(options.get("start"))
@@ -234,24 +220,7 @@ class RantzerNavV0Env(RantzerNavEnv):
             if alpha < 1.0:
                 collided = True
                 frac = pipeline.back_off(alpha, dx, dy, SCALAR)
-        nx = x + frac * dx
-        ny = y + frac * dy
-        obs, dist, clear, inside = self._sense(nx, ny)
-        if inside:  # pymunk's query is not exact for grazing or tiny motions: never end inside, stay put
-            nx, ny, collided = x, y, True
-            obs, dist, clear, _ = self._sense(nx, ny)
-        self._x, self._y = nx, ny
-        success, terminated = pipeline.outcome(dist, self.config.goal_tolerance, collided)
-        pdist = self._progress_distance(nx, ny, dist)
-        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
-        reward = pipeline.total_reward(terms)
-        self._dist = dist
-        self._pdist = pdist
-        if self.render_mode is not None:
-            self._trail.append((nx, ny))
-            if self.render_mode == "human":
-                self.render()
-        return obs, reward, terminated, False, self._info(terms, success, collided, dist, clear)
+        return self._finish(x + frac * dx, y + frac * dy, collided)  # the v1 env's: sense, outcome, rewards
 
     # -- pickling: the pymunk world and the renderer are rebuilt ---------------------------------------------
     def __getstate__(self) -> dict[str, Any]:

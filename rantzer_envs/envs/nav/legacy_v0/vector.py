@@ -35,6 +35,7 @@ from rantzer_envs.envs.nav.legacy_v0.sampler import Layout, layout_scene, sample
 from rantzer_envs.envs.nav.legacy_v0.single import v0_config
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.scene_checks import (
+    batched_reset_request,
     check_episodes,
     check_random_scenes,
     check_scene,
@@ -374,34 +375,12 @@ class RantzerNavV0VectorEnv(RantzerNavVectorEnv):
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
-        elif isinstance(seed, (list, tuple)) and len(seed) == n:
-            seeds = list(seed)
-        else:
-            raise ValueError(f"seed={seed!r}: must be None, an int or a list of {n} seeds")
+        seeds, options, rows = batched_reset_request(seed, options, RESET_KEYS, n, self._started)
+        if is_int(seed):
+            self._np_random, self._np_random_seed = seeding.np_random(seeds[0])  # the first row's seed, int(seed)
         for i, row_seed in enumerate(seeds):
             if row_seed is not None:
                 self._rngs[i], _ = seeding.np_random(row_seed)
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options={options!r}: must be a dict or None")
-        unknown = sorted(set(map(str, options)) - set(RESET_KEYS))
-        if unknown:
-            raise ValueError(f"options: unknown key(s) {unknown}; the batched env accepts only {list(RESET_KEYS)}")
-        rows = np.arange(n)
-        if "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.dtype != np.bool_ or mask.shape != (n,):
-                raise ValueError(f"options['reset_mask']: must be a bool array of shape ({n},), got {mask!r}")
-            if "scene" in options:
-                raise ValueError("options: 'scene' switches every row and cannot be combined with 'reset_mask'")
-            if not self._started and not mask.all():
-                raise ValueError("options['reset_mask']: the first reset must reset every row")
-            rows = np.flatnonzero(mask)
         if "scene" in options:
             new = None if options["scene"] is None else nav_scene(options["scene"])
             if new is None:
