@@ -323,13 +323,18 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._world = None
         self._gx, self._gy = goal
         self._d = d
+        self._geodesic_field(arena, self._centers, inflated, goal)
+
+    def _geodesic_field(self, arena: Arena, centers: NDArray[np.float64], inflated: Any, goal: Any) -> None:
+        """With ``progress_metric="geodesic"``: the goal distance field of a new scene (the grid kept while the
+        arena is)."""
         if self.config.progress_metric == "geodesic":
             grid = self._geo_grid
             if grid is None or grid.arena != arena:
                 grid = self._geo_grid = GeodesicGrid(
                     arena, self.config.geodesic_resolution, self.config.geodesic_clearance
                 )
-            self._geo_field = grid.field(self._centers, inflated, goal)
+            self._geo_field = grid.field(centers, inflated, goal)
 
     def _sweep_world(self, x: float, y: float) -> World:
         """The pymunk world for a motion from ``(x, y)``: the whole scene, or the obstacles near ``(x, y)``
@@ -455,11 +460,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         super().reset(seed=seed)
         options = self._switch_scene(options)
         if self._fixed_scene is None:
-            self._set_draw(
-                draw_scenes(
-                    [self.np_random], self.config.random_scenes, self._max_active, self._place, search=self._search
-                )
-            )
+            self._draw_scene()
         start = self._start(options.get("start"))
         self._x, self._y = start
         if self._kin is not None:
@@ -477,8 +478,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self._gains:
             scene = self.scene
             assert scene is not None
-            info["gains"] = self._gains.gains(scene, fixed=self._draw is None)
+            info["gains"] = self._gains.gains(scene, fixed=self._fixed_scene is not None)
         return obs, info
+
+    def _draw_scene(self) -> None:
+        """This reset's random scene (and its start), from ``np_random``."""
+        self._set_draw(
+            draw_scenes([self.np_random], self.config.random_scenes, self._max_active, self._place, search=self._search)
+        )
 
     def _switch_scene(self, options: object) -> dict[str, Any]:
         """The checked ``options`` of a reset, after switching to ``options["scene"]`` if given (None: back to
@@ -495,22 +502,32 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         return options
 
     def _start(self, requested: object) -> tuple[float, float]:
-        """``options["start"]``, else the scene's start, else a random free start (all checked)."""
-        if requested is None and self._draw is not None:
-            s = self._draw.start[0].tolist()
-            return (s[0], s[1])  # drawn clear of every zone and wall by the sampler
+        """``options["start"]``, else the random scene's or the scene's start, else a random free start (all
+        checked)."""
+        drawn = self._drawn_start() if requested is None else None
+        if drawn is not None:
+            return drawn  # drawn clear of every zone and wall by the sampler
         scene = self.scene
         assert scene is not None
         if requested is not None:
             return check_start(requested, scene, self._arena, "options['start']")
         if scene.start is not None:
             return check_start(scene.start, scene, self._arena, "scene.start")
+        return check_start(self._free_start(scene), scene, self._arena)
+
+    def _drawn_start(self) -> tuple[float, float] | None:
+        """The start drawn with this reset's random scene (None: a fixed scene)."""
+        if self._draw is None:
+            return None
+        s = self._draw.start[0].tolist()
+        return (s[0], s[1])
+
+    def _free_start(self, scene: NavScene) -> tuple[float, float]:
+        """A uniform start of the fixed ``scene`` outside every repulsion zone, from ``np_random``."""
         if self._free_space is None:
             self._free_space = scene_free_space(scene, self._arena)
-        p = draw_free_points([self.np_random], self._free_space, f"scene {scene.name!r}", compiled_free_search())[
-            0
-        ].tolist()
-        return check_start((p[0], p[1]), scene, self._arena)
+        p = draw_free_points([self.np_random], self._free_space, f"scene {scene.name!r}", compiled_free_search())
+        return (float(p[0, 0]), float(p[0, 1]))
 
     def _action_xy(self, action: object) -> tuple[float, float]:
         if type(action) is np.ndarray and action.shape == (2,):

@@ -26,7 +26,6 @@ from rantzer_envs.envs.nav.legacy_v0.sampler import Layout, layout_scene, sample
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
     check_scene,
-    check_start,
     resolve_sensing,
     validate_scene_kwargs,
 )
@@ -83,6 +82,7 @@ class RantzerNavV0Env(RantzerNavEnv):
         if fixed is not None:
             self._set_scene(fixed)
         self._x = self._y = 0.0
+        self._kin = None  # holonomic only
         self._dist = 0.0
         self._pdist = 0.0
 
@@ -114,13 +114,8 @@ class RantzerNavV0Env(RantzerNavEnv):
         self._rho = rho
         self._d = d
         if self.config.progress_metric == "geodesic":
-            grid = self._geo_grid
-            if grid is None or grid.arena != arena:
-                grid = self._geo_grid = GeodesicGrid(
-                    arena, self.config.geodesic_resolution, self.config.geodesic_clearance
-                )
             inflated = [r + rho for r in radii]
-            self._geo_field = grid.field(np.asarray(centers, dtype=np.float64).reshape(-1, 2), inflated, goal)
+            self._geodesic_field(arena, np.asarray(centers, dtype=np.float64).reshape(-1, 2), inflated, goal)
 
     @property
     def scene(self) -> NavScene | None:
@@ -170,42 +165,15 @@ class RantzerNavV0Env(RantzerNavEnv):
             "clearance": clear,
         }
 
-    # -- gymnasium API ---------------------------------------------------------------------------------------
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[ObsType, dict[str, Any]]:
-        gym.Env.reset(self, seed=seed)
-        options = self._switch_scene(options)
-        if self._fixed_scene is None:
-            self._set_layout(sample_layout(self.np_random, self.config.random_scenes))
-        start = self._start(options.get("start"))
-        self._x, self._y = start
-        obs, dist, clear, _ = self._sense(self._x, self._y)
-        self._dist = dist
-        self._pdist = self._progress_distance(self._x, self._y, dist)
-        self._trail.clear()
-        self._trail.append(start)
-        zero = {"progress": 0.0, "time": 0.0, "goal": 0.0, "collision": 0.0}
-        if self.render_mode == "human":
-            self.render()
-        info = self._info(zero, False, False, dist, clear)
-        if self._gains:
-            scene = self.scene
-            assert scene is not None
-            info["gains"] = self._gains.gains(scene, fixed=self._layout is None)
-        return obs, info
+    # -- the v1 env's reset, with the first release's draws --------------------------------------------------
+    def _draw_scene(self) -> None:
+        self._set_layout(sample_layout(self.np_random, self.config.random_scenes))
 
-    def _start(self, requested: object) -> tuple[float, float]:
-        """``options["start"]``, else the scene's start, else a random free start (all checked)."""
-        if requested is None and self._layout is not None:
-            return self._layout.start
-        scene = self.scene
-        assert scene is not None
-        if requested is not None:
-            return check_start(requested, scene, self._arena, "options['start']")
-        if scene.start is not None:
-            return check_start(scene.start, scene, self._arena, "scene.start")
-        return check_start(sample_start(self.np_random, scene, self._arena), scene, self._arena)
+    def _drawn_start(self) -> tuple[float, float] | None:
+        return None if self._layout is None else self._layout.start
+
+    def _free_start(self, scene: NavScene) -> tuple[float, float]:
+        return sample_start(self.np_random, scene, self._arena)
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._world is None:
