@@ -11,7 +11,11 @@ and the env never calls the auditor.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from rantzer_envs.core.bounds import paper_gain
 from rantzer_envs.scenes.model import NavScene
@@ -55,3 +59,23 @@ class GainReporter:
         if fixed:
             self._memo = (scene, out)
         return dict(out)
+
+    def batched(
+        self, infos: dict[str, Any], rows: NDArray[np.intp], n: int, scene_at: Callable[[int], NavScene], fixed: bool
+    ) -> dict[str, Any]:
+        """A batched env's ``infos`` of ``n`` rows with ``infos["gains"]`` (and its masks) for the ``rows`` that
+        started an episode (``scene_at(i)``: row ``i``'s scene); unchanged when none did or none is asked."""
+        if not self.names or rows.size == 0:
+            return infos
+        mask = np.zeros(n, dtype=bool)
+        mask[rows] = True
+        gains: dict[str, Any] = {}
+        for name in self.names:
+            gains[name] = np.zeros(n)
+            gains[f"_{name}"] = mask.copy()
+        for i in rows.tolist():
+            for name, value in self.gains(scene_at(i), fixed).items():
+                gains[name][i] = value
+        infos["gains"] = gains
+        infos["_gains"] = mask
+        return infos

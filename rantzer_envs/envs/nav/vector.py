@@ -196,22 +196,7 @@ class RantzerNavVectorEnv(VectorEnv):
 
     def _add_gains(self, infos: dict[str, Any], rows: NDArray[np.intp]) -> dict[str, Any]:
         """``infos["gains"]`` for the rows that started an episode (nothing when none did or none is asked)."""
-        if not self._gains or rows.size == 0:
-            return infos
-        n = self.num_envs
-        mask = np.zeros(n, dtype=bool)
-        mask[rows] = True
-        gains: dict[str, Any] = {}
-        for name in self._gains.names:
-            gains[name] = np.zeros(n)
-            gains[f"_{name}"] = mask.copy()
-        fixed = self.rows._fixed_scene is not None
-        for i in rows.tolist():
-            for name, value in self._gains.gains(self.scene_at(i), fixed).items():
-                gains[name][i] = value
-        infos["gains"] = gains
-        infos["_gains"] = mask
-        return infos
+        return self._gains.batched(infos, rows, self.num_envs, self.scene_at, self.rows._fixed_scene is not None)
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
     def reset(
