@@ -242,30 +242,35 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._angles = ray_angles(cfg.num_rays)
         self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self._count = 0
-        self._gains = GainReporter(cfg.report_gains)
-        self._renderer: Any = None
-        self._world: World | None = None
         self._world_at: tuple[float, float] | None = None  # where a windowed world was built (None: whole)
         self._window = max(WINDOW_MIN, WINDOW_STEPS * cfg.v_max * cfg.dt)
         self._window_index = max(2.0 * self.sensing_range, INDEX_STEPS * cfg.v_max * cfg.dt)
         self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
         self._search = compiled_search()
-        self._scene: NavScene | None = None
         self._draw: SceneDraws | None = None
-        self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
-        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
-        self._geo_grid: GeodesicGrid | None = None
-        self._geo_field: NDArray[np.float64] | None = None
-        if fixed is not None:
-            self._set_scene(fixed)
-        self._x = self._y = 0.0
         self._theta = 0.0  # the heading of a unicycle or diff-drive robot
         self._command = (0.0, 0.0)  # its last (v, omega), for the acceleration limits
         self._clear = -math.inf  # the clearance at the robot (-inf: unknown, always sweep)
         # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
         self._free_clearance = self._step_len + 1e-6
+        self._start_state(fixed)
+
+    def _start_state(self, fixed: NavScene | None) -> None:
+        """The state of both versions before the first reset: no scene (then ``fixed`` loaded), the robot at the
+        origin, no world built."""
+        self._gains = GainReporter(self.config.report_gains)
+        self._renderer: Any = None
+        self._world: World | None = None
+        self._scene: NavScene | None = None
+        self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
+        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
+        self._geo_grid: GeodesicGrid | None = None
+        self._geo_field: NDArray[np.float64] | None = None
+        self._x = self._y = 0.0
         self._dist = 0.0
         self._pdist = 0.0  # the progress term's distance (straight-line or geodesic)
+        if fixed is not None:
+            self._set_scene(fixed)
 
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:

@@ -10,17 +10,13 @@ pymunk sweep, the layout and the scene checks are the shared ones. Its documenta
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
-from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
-from rantzer_envs.envs.nav.gains import GainReporter
-from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.legacy_v0.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
@@ -29,7 +25,7 @@ from rantzer_envs.envs.nav.scene_checks import (
     resolve_sensing,
     validate_scene_kwargs,
 )
-from rantzer_envs.envs.nav.single import TRAIL_LIMIT, ObsType, RantzerNavEnv, SceneSpec
+from rantzer_envs.envs.nav.single import ObsType, RantzerNavEnv, SceneSpec
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.world.lidar import ray_angles
@@ -69,22 +65,11 @@ class RantzerNavV0Env(RantzerNavEnv):
         self._s2 = self.sensing_range * self.sensing_range
         self._angles = ray_angles(cfg.num_rays)
         self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
-        self._gains = GainReporter(cfg.report_gains)
-        self._renderer: Any = None
-        self._world: World | None = None
         self._world_spec: tuple[Any, Any, float, Arena] | None = None
-        self._scene: NavScene | None = None
         self._layout: Layout | None = None
-        self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
-        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
-        self._geo_grid: GeodesicGrid | None = None
-        self._geo_field: NDArray[np.float64] | None = None
-        if fixed is not None:
-            self._set_scene(fixed)
-        self._x = self._y = 0.0
         self._kin = None  # holonomic only
-        self._dist = 0.0
-        self._pdist = 0.0
+        self._count = 0
+        self._start_state(fixed)
 
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:
@@ -157,13 +142,9 @@ class RantzerNavV0Env(RantzerNavEnv):
         return obs, sqrt(gx * gx + gy * gy), clear, inside
 
     def _info(self, terms: dict[str, float], success: bool, collision: bool, dist: float, clear: float) -> dict:
-        return {
-            "reward_terms": terms,
-            "is_success": success,
-            "collision": collision,
-            "distance": dist,
-            "clearance": clear,
-        }
+        info = super()._info(terms, success, collision, dist, clear)
+        del info["num_sensed"]  # version 0 does not report it
+        return info
 
     # -- the v1 env's reset, with the first release's draws --------------------------------------------------
     def _draw_scene(self) -> None:
