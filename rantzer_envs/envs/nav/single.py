@@ -56,6 +56,8 @@ WINDOW_MIN = 1.0
 #: Likewise the sensing index of those scenes: the obstacles within reach of a window of at least twice the
 #: sensing range (and this many step lengths), rebuilt when the robot has moved half of it away.
 INDEX_STEPS = 64.0
+#: Relative growth of the sensing window's reach over half its side (absorbs the rounding of its box).
+WINDOW_SLACK = 1e-6
 
 #: The frozen version 0 env, loaded by its entry point when ``version=0`` is asked for (as Gymnasium loads a
 #: registered id), so that no version 1 module imports the legacy package.
@@ -398,9 +400,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             return self._index.near_xy(x, y)
         x0, y0, x1, y1 = self._index_box
         if not (x0 <= x <= x1 and y0 <= y <= y1) or self._index is None:
-            # the obstacles whose surface may come within the sensing range of a point within w/2 of (x, y)
+            # the obstacles whose surface may come within the sensing range of a point within w/2 of (x, y) (per
+            # axis; a little more, for the rounding of the box)
             w = self._window_index
-            reach = w + self.sensing_range + self._inflated
+            reach = (0.5 + WINDOW_SLACK) * w + self.sensing_range + self._inflated
             near = (np.abs(self._centers[:, 0] - x) <= reach) & (np.abs(self._centers[:, 1] - y) <= reach)
             self._index = ObstacleIndex(self._centers[near], self._inflated[near], self.sensing_range)
             self._index_box = (x - 0.5 * w, y - 0.5 * w, x + 0.5 * w, y + 0.5 * w)
