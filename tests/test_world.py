@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from rantzer_envs.envs.nav.legacy_v0.kernels import sweep_fraction
 from rantzer_envs.envs.nav.vector_rows import Obstacles
-from rantzer_envs.world.pymunk_world import CONTACT_SKIN, World
+from rantzer_envs.world.pymunk_world import CONTACT_SKIN, HASH_LIMIT, World
 
 ARENA = ((-5.0, -5.0), (5.0, 5.0))
 mpmath.mp.dps = 40
@@ -173,3 +173,24 @@ def test_ray_cast_and_clearance_match_exact_distances() -> None:
     np.testing.assert_allclose(ranges, [2.0, 2.0, 5.0], atol=1e-12)
     assert world.static_clearance([0.0, 3.0]) == pytest.approx(2.0)
     assert world.static_clearance([4.5, 4.0]) == pytest.approx(0.5)
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.15])
+def test_a_world_whose_obstacles_are_replaced_answers_as_a_new_world(rho: float) -> None:
+    """``set_obstacles`` (the single env's moving windows): every swept query as a world built anew, including
+    after a swap through more than :data:`HASH_LIMIT` obstacles and back."""
+    rng = np.random.default_rng(4)
+    arena = ((-6.0, -6.0), (6.0, 6.0))
+    kept = World(np.zeros((0, 2)), np.zeros(0), rho, 1, arena)
+    for m in (3, 0, HASH_LIMIT + 20, 5):
+        centers = rng.uniform(-5.0, 5.0, (m, 2))
+        radii = rng.uniform(0.1, 0.4, m)
+        kept.set_obstacles(centers, radii)
+        fresh = World(centers, radii, rho, 1, arena)
+        starts = rng.uniform(-6.0, 6.0, (300, 2))
+        moves = rng.uniform(-2.0, 2.0, (300, 2))
+        got = [kept.sweep_static_xy(x, y, dx, dy) for (x, y), (dx, dy) in zip(starts.tolist(), moves.tolist())]
+        want = [fresh.sweep_static_xy(x, y, dx, dy) for (x, y), (dx, dy) in zip(starts.tolist(), moves.tolist())]
+        assert got == want
+        assert min(want) < 1.0  # some motions hit something
+        np.testing.assert_array_equal(kept.centers, fresh.centers)

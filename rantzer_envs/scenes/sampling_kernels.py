@@ -21,6 +21,10 @@ from numpy.typing import NDArray
 from rantzer_envs.scenes.sampling import MIN_GAP, ROUND_DIVISOR, UNIFORMS_PER_TRY, PlacementRule, SceneSpec
 
 _jit = numba.njit(cache=True, error_model="numpy")
+#: The 3 x 3 cells around a try's own, its own first (the order of the tests decides nothing, only how soon a
+#: rejected try stops).
+_AROUND_X = np.array([0, -1, 1, 0, 0, -1, -1, 1, 1])
+_AROUND_Y = np.array([0, 0, 0, -1, 1, -1, 1, -1, 1])
 
 
 def place_discs_compiled(
@@ -145,8 +149,10 @@ def _place(
                 iy = int((py - y0) / cell)
                 ok = True
                 nt = 0
-                for gx in range(max(ix - 1, 0), min(ix + 2, nx)):
-                    for gy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                for q9 in range(9):  # the try's own cell first: a rejected try meets its rival sooner
+                    gx = ix + _AROUND_X[q9]
+                    gy = iy + _AROUND_Y[q9]
+                    if ok and 0 <= gx < nx and 0 <= gy < ny:
                         j = head[gx * ny + gy]
                         while j >= 0 and ok:
                             ex = px - cx[b, j]
@@ -187,8 +193,10 @@ def _place(
                 ix = int((px - x0) / cell)
                 iy = int((py - y0) / cell)
                 ok = True
-                for gx in range(max(ix - 1, 0), min(ix + 2, nx)):
-                    for gy in range(max(iy - 1, 0), min(iy + 2, ny)):
+                for q9 in range(9):
+                    gx = ix + _AROUND_X[q9]
+                    gy = iy + _AROUND_Y[q9]
+                    if ok and 0 <= gx < nx and 0 <= gy < ny:
                         j = head[gx * ny + gy]
                         while j >= k0 and ok:  # the lists run newest first: stop at the older discs
                             ex = px - cx[b, j]

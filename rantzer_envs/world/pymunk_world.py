@@ -61,10 +61,8 @@ class World:
         self.radii = np.array(radii, dtype=np.float64).reshape(-1)
         self.arena = arena
         static_filter = pymunk.ShapeFilter(categories=STATIC_CATEGORY)
-        for c, r in zip(self.centers, self.radii):
-            shape = pymunk.Circle(self.space.static_body, float(r), (float(c[0]), float(c[1])))
-            shape.filter = static_filter
-            self.space.add(shape)
+        self._circles = self._add_circles(self.space, 0.0)
+        self._inflated_circles: list[pymunk.Circle] = []  # those of the swept-query space, if it is another
         if arena is not None:
             (x0, y0), (x1, y1) = arena
             corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
@@ -85,9 +83,45 @@ class World:
             self.robot_shapes.append(shape)
         self._robot_index: dict[pymunk.Shape, int] = {shape: k for k, shape in enumerate(self.robot_shapes)}
         self._sweep_space = self._inflated_statics() if self.robot_radius > 0.0 else self.space
-        if len(self.radii) > HASH_LIMIT:  # a spatial hash keeps the swept query's cost independent of M
+        self._sweep_circles = self._circles if self._sweep_space is self.space else self._inflated_circles
+        self._hashed = False
+        self._hash_if_large()
+
+    def _hash_if_large(self) -> None:
+        """Above :data:`HASH_LIMIT` obstacles the swept queries use a spatial hash (the cost then does not
+        depend on ``M``)."""
+        if len(self.radii) > HASH_LIMIT and not self._hashed:
             dim = 2.0 * float(np.mean(self.radii)) + 2.0 * self.robot_radius
             self._sweep_space.use_spatial_hash(max(dim, 1e-3), 10 * len(self.radii))
+            self._hashed = True
+
+    def _add_circles(self, space: pymunk.Space, grow: float) -> list[pymunk.Circle]:
+        """The obstacles as static circles of ``space``, their radii grown by ``grow``."""
+        static_filter = pymunk.ShapeFilter(categories=STATIC_CATEGORY)
+        shapes = []
+        for (cx, cy), r in zip(self.centers.tolist(), self.radii.tolist()):
+            shape = pymunk.Circle(space.static_body, r + grow, (cx, cy))
+            shape.filter = static_filter
+            shapes.append(shape)
+        if shapes:
+            space.add(*shapes)
+        return shapes
+
+    def set_obstacles(self, centers: ArrayLike, radii: ArrayLike) -> None:
+        """Replace the obstacles (the walls and robots stay): the world then answers every query as a new
+        ``World`` of these obstacles would, without building the spaces again."""
+        self.centers = np.array(centers, dtype=np.float64).reshape(-1, 2)
+        self.radii = np.array(radii, dtype=np.float64).reshape(-1)
+        if self._circles:
+            self.space.remove(*self._circles)
+        if self._sweep_space is not self.space and self._sweep_circles:
+            self._sweep_space.remove(*self._sweep_circles)
+        self._circles = self._add_circles(self.space, 0.0)
+        if self._sweep_space is self.space:
+            self._sweep_circles = self._circles
+        else:
+            self._sweep_circles = self._inflated_circles = self._add_circles(self._sweep_space, self.robot_radius)
+        self._hash_if_large()
 
     def _inflated_statics(self) -> pymunk.Space:
         """Static geometry grown by the robot radius, for swept queries with a point.
@@ -102,10 +136,7 @@ class World:
         space = pymunk.Space()
         rho = self.robot_radius
         static_filter = pymunk.ShapeFilter(categories=STATIC_CATEGORY)
-        for c, r in zip(self.centers, self.radii):
-            shape = pymunk.Circle(space.static_body, float(r) + rho, (float(c[0]), float(c[1])))
-            shape.filter = static_filter
-            space.add(shape)
+        self._inflated_circles = self._add_circles(space, rho)
         if self.arena is not None:
             (x0, y0), (x1, y1) = self.arena
             corners = [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]

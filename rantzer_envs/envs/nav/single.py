@@ -245,6 +245,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self._count = 0
         self._world_at: tuple[float, float] | None = None  # where a windowed world was built (None: whole)
+        self._window_world: World | None = None  # the world of the windows, its obstacles replaced as they move
         self._window = max(WINDOW_MIN, WINDOW_STEPS * cfg.v_max * cfg.dt)
         self._window_index = max(2.0 * self.sensing_range, INDEX_STEPS * cfg.v_max * cfg.dt)
         self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
@@ -359,8 +360,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             near = np.flatnonzero(
                 (np.abs(self._centers[:, 0] - x) <= reach) & (np.abs(self._centers[:, 1] - y) <= reach)
             )
-            self._world = World(self._centers[near], self._radii[near], self._rho, 1, self._arena)
+            world = self._window_world
+            if world is None or world.robot_radius != self._rho or world.arena != self._arena:
+                world = self._window_world = World(self._centers[near], self._radii[near], self._rho, 1, self._arena)
+            else:  # the windows of every random scene share one world (its arena and robot radius)
+                world.set_obstacles(self._centers[near], self._radii[near])
+            self._world = world
             self._world_at = (x, y)
+            return world
         return self._world
 
     def _progress_distance(self, x: float, y: float, dist: float) -> float:
@@ -639,7 +646,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     # -- pickling: the pymunk world and the renderer are rebuilt ---------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_world"] = None
+        state["_world"] = state["_window_world"] = None
         state["_renderer"] = None
         state["_place"] = state["_search"] = None  # compiled code: found again on unpickling
         return state
