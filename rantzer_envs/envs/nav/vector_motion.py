@@ -24,6 +24,39 @@ from rantzer_envs.world.lidar import lidar, ray_angles
 from rantzer_envs.world.sensing import sense_geometry
 from rantzer_envs.world.walls import wall_clearance, wall_rows
 
+BoolArray = NDArray[np.bool_]
+
+
+def rows_outcome(
+    config: Any,
+    pdist_prev: NDArray[np.float64],
+    pdist: NDArray[np.float64],
+    distance: NDArray[np.float64],
+    collided: NDArray[np.bool_],
+    resetting: NDArray[np.bool_],
+    steps: NDArray[np.int64],
+    max_episode_steps: int | None,
+) -> tuple[
+    dict[str, NDArray[np.float64]], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]
+]:
+    """The step rules of :mod:`~rantzer_envs.envs.nav.pipeline` for ``B`` rows (both batched envs, v0 and v1):
+    the reward terms, reward, success, termination and truncation; the rows that auto-reset this step
+    (``resetting``) score nothing and end nothing, and ``collided`` is cleared for them (in place)."""
+    keep = ~resetting
+    collided &= keep
+    success, terminated = pipeline.outcome(distance, config.goal_tolerance, collided)
+    success &= keep
+    terminated &= keep
+    terms = pipeline.reward_terms(config.reward_weights, pdist_prev, pdist, success, collided)
+    terms["progress"] = np.where(keep, terms["progress"], 0.0)
+    terms["time"] = np.where(keep, terms["time"], 0.0)
+    reward = pipeline.total_reward(terms)
+    if max_episode_steps is not None:
+        truncated = (steps >= max_episode_steps) & keep
+    else:
+        truncated = np.zeros(keep.shape[0], dtype=bool)
+    return terms, reward, success, terminated, truncated
+
 
 class Sensed(NamedTuple):
     """What the robots sense at their positions."""
@@ -84,20 +117,10 @@ class NumpyStep:
         ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
         dx, dy = pipeline.displacement(ax, ay, r._step_len)
         new, collided, resetting, s = self.move(r._q, np.stack((dx, dy), axis=1))
-        keep = ~resetting
-        collided &= keep
-        success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)
-        success &= keep
-        terminated &= keep
         pdist = r._progress_distance(new, s.distance)
-        terms = pipeline.reward_terms(self.config.reward_weights, r._pdist, pdist, success, collided)
-        terms["progress"] = np.where(keep, terms["progress"], 0.0)
-        terms["time"] = np.where(keep, terms["time"], 0.0)
-        reward = pipeline.total_reward(terms)
-        if self.max_episode_steps is not None:
-            truncated = (r._steps >= self.max_episode_steps) & keep
-        else:
-            truncated = np.zeros(n, dtype=bool)
+        terms, reward, success, terminated, truncated = rows_outcome(
+            self.config, r._pdist, pdist, s.distance, collided, resetting, r._steps, self.max_episode_steps
+        )
         started = np.flatnonzero(resetting)
         return StepParts(
             s.obs, reward, terminated, truncated, terms, success, collided, s.distance, pdist, s.clearance, started

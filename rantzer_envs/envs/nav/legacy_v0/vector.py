@@ -46,6 +46,7 @@ from rantzer_envs.envs.nav.scene_checks import (
 from rantzer_envs.envs.nav.single import SceneSpec
 from rantzer_envs.envs.nav.vector import RESET_KEYS, RantzerNavVectorEnv
 from rantzer_envs.envs.nav.vector_fast import resolve_kernels
+from rantzer_envs.envs.nav.vector_motion import rows_outcome
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.validation import as_int, is_int
@@ -404,20 +405,10 @@ class RantzerNavV0VectorEnv(RantzerNavVectorEnv):
         ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
         dx, dy = pipeline.displacement(ax, ay, self._step_len)
         new, collided, resetting, s = self._move_v0(self._q, np.stack((dx, dy), axis=1))
-        keep = ~resetting
-        collided &= keep
-        success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)
-        success &= keep
-        terminated &= keep
         pdist = self._progress_distance(new, s.distance)
-        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
-        terms["progress"] = np.where(keep, terms["progress"], 0.0)
-        terms["time"] = np.where(keep, terms["time"], 0.0)
-        reward = pipeline.total_reward(terms)
-        if self.max_episode_steps is not None:
-            truncated = (self._steps >= self.max_episode_steps) & keep
-        else:
-            truncated = np.zeros(n, dtype=bool)
+        terms, reward, success, terminated, truncated = rows_outcome(
+            self.config, self._pdist, pdist, s.distance, collided, resetting, self._steps, self.max_episode_steps
+        )
         self._dist = s.distance
         self._pdist = pdist
         self._autoreset = terminated | truncated
