@@ -27,6 +27,18 @@ from rantzer_envs.world.walls import wall_clearance, wall_rows
 BoolArray = NDArray[np.bool_]
 
 
+def checked_actions(actions: Any, n: int) -> NDArray[np.float64]:
+    """The actions of ``n`` rows as a new float64 ``(n, 2)`` array; a ``ValueError`` for another shape or a row
+    that is not finite."""
+    a = np.array(actions, dtype=np.float64)
+    if a.shape != (n, 2):
+        raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+        raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
+    return a
+
+
 def rows_outcome(
     config: Any,
     pdist_prev: NDArray[np.float64],
@@ -107,13 +119,7 @@ class NumpyStep:
     def step(self, actions: Any) -> StepParts:
         """One step of every row with ``actions`` ``(B, 2)`` (checked: finite, shape)."""
         r = self.rows
-        a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
-        n = r.num_envs
-        if a.shape != (n, 2):
-            raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
-            raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
+        a = checked_actions(actions, r.num_envs)
         ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
         dx, dy = pipeline.displacement(ax, ay, r._step_len)
         new, collided, resetting, s = self.move(r._q, np.stack((dx, dy), axis=1))

@@ -46,7 +46,7 @@ from rantzer_envs.envs.nav.scene_checks import (
 from rantzer_envs.envs.nav.single import SceneSpec
 from rantzer_envs.envs.nav.vector import RESET_KEYS, RantzerNavVectorEnv
 from rantzer_envs.envs.nav.vector_fast import resolve_kernels
-from rantzer_envs.envs.nav.vector_motion import rows_outcome
+from rantzer_envs.envs.nav.vector_motion import checked_actions, rows_outcome
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.validation import as_int, is_int
@@ -395,13 +395,7 @@ class RantzerNavV0VectorEnv(RantzerNavVectorEnv):
     ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if not self._started:
             raise RuntimeError("RantzerNavVectorEnv: call reset() before step()")
-        a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
-        n = self.num_envs
-        if a.shape != (n, 2):
-            raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
-            raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
+        a = checked_actions(actions, self.num_envs)
         ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
         dx, dy = pipeline.displacement(ax, ay, self._step_len)
         new, collided, resetting, s = self._move_v0(self._q, np.stack((dx, dy), axis=1))
