@@ -10,7 +10,9 @@ a minimum to its fold.
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -20,6 +22,17 @@ from rantzer_envs.audit.formation_critical import FormationCriticalPoint, merge_
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec
+
+
+class CertifiedPoint(Protocol):
+    """What the safe-gain bisection reads of a critical point."""
+
+    @property
+    def q(self) -> FloatArray: ...
+
+    @property
+    def spurious_minimum(self) -> bool: ...
+
 
 #: Relative jitter (of the shortest edge) added to structured starts to break their symmetry.
 JITTER = 1e-3
@@ -148,7 +161,8 @@ def safe_formation_gain(
     seeds: FloatArray,
     *,
     factors: tuple[float, ...] = (1e-2, 1e-1, 1.1, 10.0, 100.0, 1e3),
-    known: dict[float, tuple[FormationCriticalPoint, ...]] | None = None,
+    known: Mapping[float, Sequence[CertifiedPoint]] | None = None,
+    solve: Callable[[float, FloatArray], Sequence[CertifiedPoint]] | None = None,
 ) -> SafeGain:
     """Bisection on certified spurious minima between the gains ``factors`` x ``bound``.
 
@@ -156,9 +170,17 @@ def safe_formation_gain(
     minima of the previous gain tried (continuation: a minimum that vanishes in a fold turns into a saddle or stops
     converging). ``known`` maps gains already searched to their critical points (used, not searched again). The
     largest scanned gain with a minimum (``lo``) and the next (``hi``) are bisected to :data:`GAIN_RTOL`. Like the
-    navigation safe gain, it is the smallest gain above which no minimum is *found*.
+    navigation safe gain, it is the smallest gain above which no minimum is *found*. ``solve(k, seeds)``: the
+    critical points at gain ``k`` (default :func:`solve_critical_points` of ``spec``; the world auditor passes its
+    own, :mod:`rantzer_envs.audit.formation_world`).
     """
     n = spec.num_robots
+
+    def default(k: float, s: FloatArray) -> Sequence[CertifiedPoint]:
+        return solve_critical_points(spec, k, s)
+
+    solver = default if solve is None else solve
+
     tried: dict[float, int] = {}
     minima: dict[float, FloatArray] = {}
     for k, pts in (known or {}).items():
@@ -168,7 +190,7 @@ def safe_formation_gain(
     def count(k: float, continued: FloatArray | None, fresh: bool = False) -> int:
         if fresh or k not in tried:
             extra = [seeds] if continued is None else [seeds, continued]
-            points = solve_critical_points(spec, k, np.concatenate(extra))
+            points = solver(k, np.concatenate(extra))
             spurious = [p.q for p in points if p.spurious_minimum]
             if fresh and k in tried and not spurious:
                 return 0

@@ -356,6 +356,37 @@ def grad_phi_goal(
     return grad + 4.0 * np.einsum("...nm,...nmi->...ni", d1, diff) + 2.0 * k_g * goal_errors(qa, desired, goal)
 
 
+def hess_phi_goal(
+    q: ArrayLike,
+    edges: ArrayLike,
+    offsets: ArrayLike,
+    k_f: float,
+    profile: RepulsiveProfile,
+    robot_radius: float,
+    sensing_range: float,
+    k_g: float,
+    centers: ArrayLike,
+    inflated: ArrayLike,
+) -> FloatArray:
+    """``Hess phi_G`` in ``R^{2N}``, shape ``(..., 2N, 2N)``: :func:`hess_phi` plus, on each robot's diagonal block,
+    ``sum_o 4 r'(beta_io) I_2 + 8 r''(beta_io) (q_i - q_o)(q_i - q_o)^T`` plus ``2 k_g I_2``. Its trace is
+    :func:`trace_hess_phi_goal`. docs/theory.md, "A formation sent to a goal"."""
+    qa = np.asarray(q, dtype=np.float64)
+    n = qa.shape[-2]
+    hess = hess_phi(qa, edges, offsets, k_f, profile, robot_radius, sensing_range)
+    diff = qa[..., :, None, :] - np.asarray(centers, dtype=np.float64).reshape(-1, 2)
+    beta = obstacle_betas(qa, centers, inflated)
+    d1, d2 = profile.d1(beta), profile.d2(beta)
+    blocks = 4.0 * np.sum(d1, axis=-1)[..., None, None] * np.eye(2) + 8.0 * np.einsum(
+        "...nm,...nmi,...nmj->...nij", d2, diff, diff
+    )
+    blocks = blocks + 2.0 * k_g * np.eye(2)
+    idx = np.arange(n)
+    view = hess.reshape(*qa.shape[:-2], n, 2, n, 2)
+    view[..., idx, :, idx, :] += np.moveaxis(blocks, -3, 0) if blocks.ndim > 3 else blocks
+    return hess
+
+
 def trace_hess_phi_goal(
     q: ArrayLike,
     degrees: ArrayLike,
