@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy.optimize import root
 
+from rantzer_envs.audit.flows import formation_flow
 from rantzer_envs.audit.formation_episodes import (
     formation_passage_episodes,
     gap_trap_episodes,
@@ -18,9 +19,8 @@ from rantzer_envs.audit.formation_episodes import (
     verify_world_start,
 )
 from rantzer_envs.audit.formation_goal import audit_world, world_bounds, world_flow
-from rantzer_envs.audit.formation_world import FormationWorld, newton_world, solve_world_points
-from rantzer_envs.audit.flows import formation_flow
 from rantzer_envs.audit.formation_search import flow_dt
+from rantzer_envs.audit.formation_world import FormationWorld, newton_world, solve_world_points
 from rantzer_envs.core import formation as fcore
 from rantzer_envs.core.flow import FlowOutcome
 from rantzer_envs.scenes import formations as fp
@@ -107,7 +107,7 @@ def test_shape_task_among_obstacles_reads_free_points_modulo_translation():
 
 def test_world_input_errors_name_the_field():
     spec = fp.line(4)
-    with pytest.raises(ValueError, match="goal slot .* inside obstacle 0"):
+    with pytest.raises(ValueError, match=r"goal slot .* inside obstacle 0"):
         FormationWorld(spec=spec, centers=[[0.0, 0.0]], radii=[0.3], goal=(1.5, 0.0))
     with pytest.raises(ValueError, match="outside arena"):
         FormationWorld(spec=spec, centers=[[0.0, 0.0]], radii=[0.3], arena=((-2, -2), (2, 2)), goal=(1.5, 1.0))
