@@ -9,7 +9,13 @@ Usage: ``python scripts/gen_gallery.py [--out docs/img]``. Writes
   controller (8) formed the shape;
 * ``formation_v1.png`` - an ``rgb_array`` frame of ``formation_v1`` (``task="goal"``, six robots, a random shape
   and a 20-obstacle field) after the analytic policy brought the team to its goal, with the trails;
-* ``audit_gap_trap.png`` - ``rantzer audit gap-trap --plot``.
+* ``audit_gap_trap.png`` - ``rantzer audit gap-trap --plot``;
+* ``formation_gap.png`` - the formation auditor on ``formation_v1`` goal tasks: a random team of six through a
+  gap and an obstacle field (``formation_passage_episodes``), and a line team in front of a row of gaps narrower
+  than its safe passage (``gap_trap_episodes``): stalled at a certified spurious minimum at the paper gain,
+  through at the safe gain.
+
+``--only NAME`` regenerates one image.
 
 Every image is checked to stay below :data:`MAX_BYTES`.
 """
@@ -144,20 +150,62 @@ def audit_plot(path: Path) -> None:
     shrink(path)
 
 
+def formation_gap(path: Path) -> str:
+    """The formation auditor's gap figure (module docstring); returns what the flows did."""
+    from rantzer_envs.audit.formation_episodes import FormationEpisode, formation_passage_episodes, gap_trap_episodes
+    from rantzer_envs.audit.formation_world import FormationWorld
+    from rantzer_envs.audit.plot_world import plot_world_panels
+
+    def world(ep: FormationEpisode) -> FormationWorld:
+        return FormationWorld(
+            spec=ep.spec,
+            centers=np.array([c for c, _ in ep.obstacles]),
+            radii=np.array([r for _, r in ep.obstacles]),
+            arena=ep.arena,
+            goal=ep.goal,
+            goal_ratio=ep.goal_ratio,
+        )
+
+    passage = formation_passage_episodes(1, seed=0, sizes=(6,))[0]
+    trap = gap_trap_episodes(1, seed=0, sizes=(5,))[0]
+    wp, wt = world(passage), world(trap)
+    qp, qt = np.asarray(passage.start)[None], np.asarray(trap.start)[None]
+    paper = trap.paper_gain / 1.1  # bound (11)
+    marks = plot_world_panels(
+        [
+            (wp, qp, passage.paper_gain, f"passage, N = {wp.num_robots}, k_f = 1.1 x bound (11)"),
+            (wt, qt, trap.paper_gain, f"row of gaps, N = {wt.num_robots}, k_f = 1.1 x bound (11)"),
+            (wt, qt, trap.safe_gain, f"row of gaps, safe k_f = {trap.safe_gain / paper:.3g} x bound (11)"),
+        ],
+        path,
+        dpi=110,
+    )
+    shrink(path)
+    return ", ".join(f"{r} reached, {m} certified minima marked" for r, m in marks)
+
+
+IMAGES = ("fig1.png", "fig2.png", "rantzer_nav.png", "formation.png", "formation_v1.png", "audit_gap_trap.png")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "img", help="output directory")
+    parser.add_argument("--only", choices=("formation_gap.png",), default=None, help="regenerate this image only")
     args = parser.parse_args(argv)
     os.environ.setdefault("MPLBACKEND", "Agg")
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     t0 = time.perf_counter()
     args.out.mkdir(parents=True, exist_ok=True)
-    reproduce(args.out)
-    print("rantzer_nav.png:", nav_frame(args.out / "rantzer_nav.png"))
-    print("formation.png:", formation_frame(args.out / "formation.png"))
-    print("formation_v1.png:", formation_v1_frame(args.out / "formation_v1.png"))
-    audit_plot(args.out / "audit_gap_trap.png")
-    for name in ("fig1.png", "fig2.png", "rantzer_nav.png", "formation.png", "formation_v1.png", "audit_gap_trap.png"):
+    names: tuple[str, ...] = ("formation_gap.png",)
+    if args.only is None:
+        reproduce(args.out)
+        print("rantzer_nav.png:", nav_frame(args.out / "rantzer_nav.png"))
+        print("formation.png:", formation_frame(args.out / "formation.png"))
+        print("formation_v1.png:", formation_v1_frame(args.out / "formation_v1.png"))
+        audit_plot(args.out / "audit_gap_trap.png")
+        names = (*IMAGES, "formation_gap.png")
+    print("formation_gap.png:", formation_gap(args.out / "formation_gap.png"))
+    for name in names:
         size = (args.out / name).stat().st_size
         print(f"{name}: {size / 1000:.0f} kB")
         if size > MAX_BYTES:

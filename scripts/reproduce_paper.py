@@ -7,7 +7,8 @@ final positions), so a test can check the outcomes and not just the files.
 ``python scripts/reproduce_paper.py --out DIR --theorem7 [--fast]`` instead puts Theorem 7 on trial
 (docs/theory.md, "Formations"): the formation auditor's search over the families of
 :mod:`rantzer_envs.audit.theorem7` at 1.1, 10 and 100 x bound (11) (``--fast``: the quick families) and the audit of
-the counterexample presets ``trap-square`` and ``trap-random7``; writes ``theorem7.json``.
+the counterexample presets ``trap-square`` and ``trap-random7``, and the goal task among obstacles (a narrow gap's
+certified minimum and safe gain, the audit of that world, the gap-trap episodes); writes ``theorem7.json``.
 """
 
 from __future__ import annotations
@@ -183,7 +184,8 @@ def theorem7(out: Path, fast: bool) -> dict[str, Any]:
                 "random_samples": paper.basins.samples,
             }
         )
-    result = {"trial": trial, "presets": presets}
+    worlds = goal_worlds(fast)
+    result = {"trial": trial, "presets": presets, "goal_worlds": worlds}
     (out / "theorem7.json").write_text(json.dumps(result, indent=2), encoding="utf-8")
     print(
         f"Theorem 7 | searched {trial['specs']} formations x gains {trial['gain_factors']} x bound (11), "
@@ -204,7 +206,80 @@ def theorem7(out: Path, fast: bool) -> dict[str, Any]:
             f"bound (11); trapped {p['random_trapped_fraction']:.4f} {p['random_trapped_ci']} of "
             f"{p['random_samples']} random starts"
         )
+    gap, audit = worlds["narrow_gap"], worlds["audit"]
+    eig = gap["minimum"]["eigenvalues"] if gap["minimum"] else []
+    print(
+        f"  goal task, line of {gap['num_robots']} at a narrow gap: flow {gap['flow_outcome']} at the paper gain, "
+        f"certified minimum lambda_min {eig[0] if eig else float('nan'):.4g}, safe k_f of the start "
+        f"{gap['start_safe_gain_factor']:.4g} x bound (11); wide gap: {gap['wide_gap_flow_outcome']}"
+    )
+    print(
+        f"  goal task audit: {audit['critical_points']} critical points, {audit['spurious_minima']} certified minima, "
+        f"safe k_f {audit['safe_gain']:.4g}, trapped {audit['trapped_fraction']:.4f} {audit['trapped_ci']} of "
+        f"{audit['samples']} formed starts ({audit['seconds']:.1f} s)"
+    )
+    print(
+        f"  gap-trap episodes: {worlds['gap_trap_episodes']['count']}, safe k_f "
+        f"{[round(f, 3) for f in worlds['gap_trap_episodes']['safe_gain_factors']]} x bound (11)"
+    )
     return result
+
+
+def goal_worlds(fast: bool) -> dict[str, Any]:
+    """The formation auditor among obstacles (docs/theory.md, "A formation sent to a goal"): a line of four robots
+    in front of a narrow gap (a certified spurious minimum at the paper gain, the safe gain of its start, the same
+    team through a wide gap), the audit of that world, and the trap generator's episodes."""
+    from rantzer_envs.audit.formation_episodes import gap_trap_episodes, row_gap_world, verify_world_start
+    from rantzer_envs.audit.formation_goal import audit_world, world_bounds, world_flow
+    from rantzer_envs.audit.formation_world import solve_world_points
+    from rantzer_envs.scenes import formations as fp
+
+    world, start = row_gap_world(fp.line(4), 0.1, goal_ratio=0.1, obstacle_radius=0.2)
+    bound = world_bounds(world)[0]
+    paper = PAPER_GAIN_FACTOR * bound
+    flow = world_flow(world, paper, start[None])
+    minima = [p for p in solve_world_points(world, paper, flow.final) if p.spurious_minimum]
+    _, safe = verify_world_start(world, start, paper)
+    wide, wide_start = row_gap_world(fp.line(4), 1.5, goal_ratio=0.1, obstacle_radius=0.2)
+    wide_flow = world_flow(wide, paper, wide_start[None])
+    t0 = time.perf_counter()
+    report = audit_world(world, basins=50 if fast else 400, seed=0)
+    seconds = time.perf_counter() - t0
+    data = report.to_dict()
+    t0 = time.perf_counter()
+    episodes = gap_trap_episodes(2 if fast else 8, seed=0)
+    gen_seconds = time.perf_counter() - t0
+    return {
+        "narrow_gap": {
+            "num_robots": world.num_robots,
+            "num_obstacles": int(world.centers.shape[0]),
+            "bound_11": bound,
+            "paper_gain": paper,
+            "goal_gain": world.goal_gain(paper),
+            "flow_outcome": FlowOutcome(int(flow.outcome[0])).name.lower(),
+            "minimum": minima[0].to_dict() if minima else None,
+            "start_safe_gain": safe,
+            "start_safe_gain_factor": None if safe is None else safe / bound,
+            "wide_gap_flow_outcome": FlowOutcome(int(wide_flow.outcome[0])).name.lower(),
+        },
+        "audit": {
+            "seconds": seconds,
+            "critical_points": len(data["critical_points"]),
+            "spurious_minima": data["spurious_minima"],
+            "kinds": {k: sum(c["kind"] == k for c in data["critical_points"]) for k in ("minimum", "saddle")},
+            "safe_gain": data["safe_gain"],
+            "safe_gain_bracket": data["safe_gain_bracket"],
+            "trapped_fraction": data["trapped_fraction"],
+            "trapped_ci": data["trapped_ci"],
+            "samples": data["samples"],
+        },
+        "gap_trap_episodes": {
+            "count": len(episodes),
+            "seconds": gen_seconds,
+            "names": [e.name for e in episodes],
+            "safe_gain_factors": [e.safe_gain * PAPER_GAIN_FACTOR / e.paper_gain for e in episodes],
+        },
+    }
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -64,24 +64,26 @@ def _panel(ax: Any, w: FormationWorld, k_f: float, starts: FloatArray, title: st
     return reached, len(minima)
 
 
-def plot_world_flows(
-    world: FormationWorld, starts: FloatArray, panels: list[tuple[float, str]], path: Path, *, dpi: int = 90
+def plot_world_panels(
+    panels: list[tuple[FormationWorld, FloatArray, float, str]], path: Path, *, dpi: int = 90, width: float = 4.2
 ) -> list[tuple[int, int]]:
-    """One panel per ``(k_f, title)``: the flows from ``starts`` ``(B, N, 2)`` (blue: reached the target, red: did
-    not), the certified spurious minima where they stall (x), the obstacles with their zones (dotted), the walls
-    and the goal slots (green). Returns ``(reached, minima marked)`` per panel."""
+    """One panel (stacked) per ``(world, starts, k_f, title)``: the flows from ``starts`` ``(B, N, 2)`` at ``k_f``
+    (blue: reached the target, red: did not), the certified spurious minima where they stall (x), the obstacles
+    with their zones (dotted), the walls and the goal slots (green). Returns ``(reached, minima marked)`` per
+    panel."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    (x0, y0), (x1, y1) = world.arena if world.arena is not None else ((0.0, 0.0), (4.0, 3.0))
-    aspect = (y1 - y0) / max(x1 - x0, 1e-9)
-    width = 4.2
+    heights = []
+    for world, *_ in panels:
+        (x0, y0), (x1, y1) = world.arena if world.arena is not None else ((0.0, 0.0), (4.0, 3.0))
+        heights.append(width * (y1 - y0) / max(x1 - x0, 1e-9) + 0.35)
     fig, axes = plt.subplots(
-        len(panels), 1, figsize=(width, len(panels) * (width * aspect + 0.4)), dpi=dpi, squeeze=False
+        len(panels), 1, figsize=(width, sum(heights)), dpi=dpi, squeeze=False, gridspec_kw={"height_ratios": heights}
     )
-    out = [_panel(axes[k, 0], world, g, starts, t) for k, (g, t) in enumerate(panels)]
+    out = [_panel(axes[k, 0], w, g, q, t) for k, (w, q, g, t) in enumerate(panels)]
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
@@ -89,7 +91,7 @@ def plot_world_flows(
 
 
 def plot_world_report(report: WorldReport, path: Path, *, starts: FloatArray | None = None, dpi: int = 90) -> None:
-    """:func:`plot_world_flows` at the audited gain and, when finite, the safe gain, from ``starts`` (default: the
+    """:func:`plot_world_panels` at the audited gain and, when finite, the safe gain, from ``starts`` (default: the
     first six basin starts, else four formed starts)."""
     if starts is None:
         if report.basins is not None:
@@ -100,4 +102,4 @@ def plot_world_report(report: WorldReport, path: Path, *, starts: FloatArray | N
     panels = [(report.gain, f"k_f = {report.gain / bound:.3g} x bound (11)")]
     if report.safe is not None and np.isfinite(report.safe.gain):
         panels.append((report.safe.gain, f"safe k_f = {report.safe.gain / bound:.3g} x bound (11)"))
-    plot_world_flows(report.world, starts, panels, path, dpi=dpi)
+    plot_world_panels([(report.world, starts, g, t) for g, t in panels], path, dpi=dpi)
