@@ -1,5 +1,5 @@
 """``scripts/reproduce_paper.py --theorem7 --fast``: the quick Theorem 7 trial finds the dense square's certified
-spurious minimum at 1.1 x bound (11), and the counterexample presets keep theirs."""
+spurious minimum at 1.1 x bound (11), the counterexample presets keep theirs, and a narrow gap traps a goal task."""
 
 from __future__ import annotations
 
@@ -38,3 +38,13 @@ def test_theorem7_quick_mode(tmp_path):
     assert presets["trap-random7"]["continued"]["10"] is not None  # still a certified minimum at 10 x bound (11)
     assert presets["trap-random7"]["safe_gain_factor"] > 10
     assert "counterexample square-dense1 (N=4" in proc.stdout
+    worlds = data["goal_worlds"]
+    gap = worlds["narrow_gap"]
+    assert gap["flow_outcome"] == "stalled" and gap["minimum"]["spurious_minimum"]
+    assert gap["minimum"]["eigenvalues"][0] > 0 and len(gap["minimum"]["eigenvalues"]) == 2 * gap["num_robots"]
+    assert 1.1 < gap["start_safe_gain_factor"] < 10 and gap["wide_gap_flow_outcome"] == "converged"
+    audit = worlds["audit"]
+    assert audit["spurious_minima"] >= 1 and audit["safe_gain"] == float("inf")
+    assert 0 < audit["trapped_fraction"] < 1
+    assert worlds["gap_trap_episodes"]["count"] == 2
+    assert all(f > 1.1 for f in worlds["gap_trap_episodes"]["safe_gain_factors"])
