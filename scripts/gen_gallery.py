@@ -152,30 +152,19 @@ def audit_plot(path: Path) -> None:
 
 def formation_gap(path: Path) -> str:
     """The formation auditor's gap figure (module docstring); returns what the flows did."""
-    from rantzer_envs.audit.formation_episodes import FormationEpisode, formation_passage_episodes, gap_trap_episodes
-    from rantzer_envs.audit.formation_world import FormationWorld
+    from rantzer_envs.audit.formation_episodes import formation_passage_episodes, gap_trap_episodes
     from rantzer_envs.audit.plot_world import plot_world_panels
-
-    def world(ep: FormationEpisode) -> FormationWorld:
-        return FormationWorld(
-            spec=ep.spec,
-            centers=np.array([c for c, _ in ep.obstacles]),
-            radii=np.array([r for _, r in ep.obstacles]),
-            arena=ep.arena,
-            goal=ep.goal,
-            goal_ratio=ep.goal_ratio,
-        )
 
     passage = formation_passage_episodes(1, seed=0, sizes=(6,))[0]
     trap = gap_trap_episodes(1, seed=0, sizes=(5,))[0]
-    wp, wt = world(passage), world(trap)
+    wp, wt = passage.world(), trap.world()
     qp, qt = np.asarray(passage.start)[None], np.asarray(trap.start)[None]
     paper = trap.paper_gain / 1.1  # bound (11)
     marks = plot_world_panels(
         [
             (wp, qp, passage.paper_gain, f"passage, N = {wp.num_robots}, k_f = 1.1 x bound (11)"),
             (wt, qt, trap.paper_gain, f"row of gaps, N = {wt.num_robots}, k_f = 1.1 x bound (11)"),
-            (wt, qt, trap.safe_gain, f"row of gaps, safe k_f = {trap.safe_gain / paper:.3g} x bound (11)"),
+            (wt, qt, 1.1 * trap.safe_gain, f"row of gaps, k_f = {1.1 * trap.safe_gain / paper:.3g} x bound (11)"),
         ],
         path,
         dpi=110,

@@ -38,8 +38,9 @@ from rantzer_envs.scenes import formations as fp
 from rantzer_envs.scenes.model import FormationSpec, Point
 from rantzer_envs.validation import as_int
 
-#: Relative margin of the stored safe gain above the auditor's (a flow just above a fold creeps past its ghost).
-SAFE_MARGIN = 1.05
+#: The gain a start is verified at, in units of its stored safe gain: ``rantzer bench``'s ``analytic:safe`` plays
+#: ``(1 + 0.1) x`` the auditor's safe gain (a flow just above a fold creeps past its ghost).
+SAFE_MARGIN = 1.1
 #: The presets' neighbour spacing ``L``.
 SPACING_L = fp.SPACING
 #: Flow steps when a start is verified.
@@ -62,15 +63,16 @@ class FormationEpisode:
         ``shape`` or ``goal``.
     start : tuple of (x, y)
         ``N`` start positions.
-    obstacles : tuple of ((x, y), r)
-        Circular obstacles (empty for the shape task).
+    obstacles : tuple of (x, y, r)
+        Circular obstacles, centre and radius (empty for the shape task).
     arena : ((xmin, ymin), (xmax, ymax))
         The walls.
     goal : (x, y) or None
         ``q*`` of the goal task.
     paper_gain, safe_gain : float
-        ``k_f`` = 1.1 x bound (11), and the auditor's safe gain (times :data:`SAFE_MARGIN`); the goal gain is
-        ``goal_ratio`` times ``k_f`` (1: the env's default at the paper gain).
+        ``k_f`` = 1.1 x bound (11), and the auditor's safe gain; the start is verified at :data:`SAFE_MARGIN` x
+        ``safe_gain`` (``analytic:safe``'s gain). The goal gain is ``goal_ratio`` times ``k_f`` at every gain
+        (:meth:`goal_gain`; 1: the env's default at the paper gain).
     goal_ratio : float
     trapped : bool
         The paper gain's flow stalls at a certified spurious minimum from ``start``.
@@ -83,7 +85,7 @@ class FormationEpisode:
     spec: FormationSpec
     task: str
     start: tuple[Point, ...]
-    obstacles: tuple[tuple[Point, float], ...]
+    obstacles: tuple[tuple[float, float, float], ...]
     arena: tuple[Point, Point]
     goal: Point | None
     paper_gain: float
@@ -101,7 +103,7 @@ class FormationEpisode:
             "task": self.task,
             "scene": {
                 "arena": [list(self.arena[0]), list(self.arena[1])],
-                "obstacles": [{"center": list(c), "radius": r} for c, r in self.obstacles],
+                "obstacles": [{"center": [x, y], "radius": r} for x, y, r in self.obstacles],
             },
         }
         if self.task == "goal":
@@ -116,8 +118,22 @@ class FormationEpisode:
         return opts
 
     def goal_gain(self, k_f: float) -> float:
-        """``k_g`` that goes with ``k_f``."""
-        return self.goal_ratio * k_f
+        """``k_g`` that goes with ``k_f`` (0 for the shape task)."""
+        return self.goal_ratio * k_f if self.task == "goal" else 0.0
+
+    def world(self) -> FormationWorld:
+        """The auditor's :class:`~rantzer_envs.audit.formation_world.FormationWorld` of a goal-task episode."""
+        if self.goal is None:
+            raise ValueError(f"episode {self.name!r}: a shape-task episode has no obstacles; audit its spec")
+        return FormationWorld(
+            spec=self.spec,
+            centers=np.array([(x, y) for x, y, _ in self.obstacles]).reshape(-1, 2),
+            radii=np.array([r for _, _, r in self.obstacles]),
+            arena=self.arena,
+            goal=self.goal,
+            goal_ratio=self.goal_ratio,
+            name=self.name,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON data (the spec as its name, edges and offsets)."""
@@ -129,7 +145,7 @@ class FormationEpisode:
             "offsets": [list(c) for c in self.spec.offsets],
             "task": self.task,
             "start": [list(p) for p in self.start],
-            "obstacles": [{"center": list(c), "radius": r} for c, r in self.obstacles],
+            "obstacles": [{"center": [x, y], "radius": r} for x, y, r in self.obstacles],
             "arena": [list(self.arena[0]), list(self.arena[1])],
             "goal": None if self.goal is None else list(self.goal),
             "paper_gain": self.paper_gain,
@@ -174,7 +190,7 @@ def shape_trap_episodes(
         raise ValueError(f"preset={preset!r}: the auditor finds no certified spurious minimum at the paper gain")
     if not math.isfinite(report.safe.gain):
         raise ValueError(f"preset={preset!r}: no safe gain up to 1000 x bound (11)")
-    paper, safe = report.gain, SAFE_MARGIN * report.safe.gain
+    paper, safe = report.gain, report.safe.gain
     centre = 0.5 * (np.asarray(spec.arena[0]) + np.asarray(spec.arena[1]))
     rng = np.random.default_rng(seed)
     shortest = float(np.min(np.linalg.norm(spec.offset_array, axis=1)))
@@ -191,7 +207,7 @@ def shape_trap_episodes(
         d = np.linalg.norm(starts[:, :, None] - starts[:, None], axis=-1) + np.eye(spec.num_robots) * 1e9
         starts = starts[np.min(d, axis=(1, 2)) > 2 * spec.robot_radius * (1 + 1e-6)]
         ok_paper, ends = _shape_converged(spec, paper, starts)
-        ok_safe, _ = _shape_converged(spec, safe, starts)
+        ok_safe, _ = _shape_converged(spec, SAFE_MARGIN * safe, starts)
         for k in np.flatnonzero(~ok_paper & ok_safe):
             found = [p for p in solve_critical_points(spec, paper, ends[k][None]) if p.spurious_minimum]
             if not found or len(out) >= count:
@@ -388,7 +404,7 @@ def _world_episode(
         spec=world.spec,
         task=world.task,
         start=_points(start),
-        obstacles=tuple(((float(c[0]), float(c[1])), float(r)) for c, r in zip(world.centers, world.radii)),
+        obstacles=tuple((float(c[0]), float(c[1]), float(r)) for c, r in zip(world.centers, world.radii)),
         arena=world.arena,
         goal=world.goal,
         paper_gain=paper,
@@ -404,7 +420,7 @@ def verify_world_start(
 ) -> tuple[WorldCriticalPoint | None, float | None]:
     """``(minimum, safe_gain)`` of one start: the certified spurious minimum where the paper gain's flow stalls
     (None if it reaches the goal or stalls elsewhere), and the safe gain of the bisection seeded by the start,
-    that minimum and the flow ends (times :data:`SAFE_MARGIN`), kept only when the flow at it reaches the goal."""
+    that minimum and the flow ends, kept only when the flow at :data:`SAFE_MARGIN` x it reaches the goal."""
     q0 = np.asarray(start, dtype=np.float64)[None]
     result = world_flow(world, paper, q0, max_steps=VERIFY_STEPS)
     if result.outcome[0] == FlowOutcome.CONVERGED:
@@ -417,9 +433,8 @@ def verify_world_start(
     )
     if not math.isfinite(safe.gain):
         return found[0], None
-    gain = SAFE_MARGIN * safe.gain
-    check = world_flow(world, gain, q0, max_steps=VERIFY_STEPS)
-    return found[0], (gain if check.outcome[0] == FlowOutcome.CONVERGED else None)
+    check = world_flow(world, SAFE_MARGIN * safe.gain, q0, max_steps=VERIFY_STEPS)
+    return found[0], (safe.gain if check.outcome[0] == FlowOutcome.CONVERGED else None)
 
 
 #: Team shapes of the goal-task traps: rows of robots that pass a row of gaps in formation.

@@ -12,6 +12,7 @@ from scipy.optimize import root
 
 from rantzer_envs.audit.flows import formation_flow
 from rantzer_envs.audit.formation_episodes import (
+    SAFE_MARGIN,
     formation_passage_episodes,
     gap_trap_episodes,
     row_gap_world,
@@ -91,7 +92,7 @@ def test_a_narrow_gap_holds_a_certified_minimum_that_a_safe_gain_removes():
     np.testing.assert_allclose(res.q[0], m.q, atol=1e-9)
     found, safe = verify_world_start(world, start, paper)
     assert found is not None and safe is not None and safe > paper
-    assert world_flow(world, safe, start[None]).outcome[0] == FlowOutcome.CONVERGED
+    assert world_flow(world, SAFE_MARGIN * safe, start[None]).outcome[0] == FlowOutcome.CONVERGED
     # the same team, its safe passage open: the paper gain passes
     wide, wide_start = _gap(1.5)
     assert world_flow(wide, paper, wide_start[None]).outcome[0] == FlowOutcome.CONVERGED
@@ -132,7 +133,7 @@ def test_shape_trap_episodes_are_trapped_at_the_paper_gain_and_free_at_the_safe_
         q = np.asarray(ep.start)
         assert ep.trapped and ep.task == "shape" and ep.safe_gain > ep.paper_gain
         assert not _flow_converges(ep.spec, ep.paper_gain, q)
-        assert _flow_converges(ep.spec, ep.safe_gain, q)
+        assert _flow_converges(ep.spec, SAFE_MARGIN * ep.safe_gain, q)
         json.dumps(ep.to_dict())
 
 
@@ -144,17 +145,10 @@ def test_gap_trap_and_passage_episodes_play_in_formation_v1():
     passages = formation_passage_episodes(2, seed=0)
     assert len(traps) == 1 and len(passages) == 2
     trap = traps[0]
-    world = FormationWorld(
-        spec=trap.spec,
-        centers=[c for c, _ in trap.obstacles],
-        radii=[r for _, r in trap.obstacles],
-        arena=trap.arena,
-        goal=trap.goal,
-        goal_ratio=trap.goal_ratio,
-    )
+    world = trap.world()
     q0 = np.asarray(trap.start)[None]
     assert world_flow(world, trap.paper_gain, q0).outcome[0] != FlowOutcome.CONVERGED
-    assert world_flow(world, trap.safe_gain, q0).outcome[0] == FlowOutcome.CONVERGED
+    assert world_flow(world, SAFE_MARGIN * trap.safe_gain, q0).outcome[0] == FlowOutcome.CONVERGED
     for ep in [trap, *passages]:
         env = formation_v1.parallel_env(**ep.env_kwargs())
         env.reset(seed=0, options=ep.reset_options())
