@@ -23,6 +23,7 @@ from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
     check_random_scenes,
+    check_reset_options,
     check_scene,
     check_start,
     resolve_sensing,
@@ -54,7 +55,9 @@ WINDOW_STEPS = 4.0
 WINDOW_MIN = 1.0
 #: Likewise the sensing index of those scenes: the obstacles within reach of a window of at least twice the
 #: sensing range (and this many step lengths), rebuilt when the robot has moved half of it away.
-INDEX_STEPS = 32.0
+INDEX_STEPS = 64.0
+#: Relative growth of the sensing window's reach over half its side (absorbs the rounding of its box).
+WINDOW_SLACK = 1e-6
 
 #: The frozen version 0 env, loaded by its entry point when ``version=0`` is asked for (as Gymnasium loads a
 #: registered id), so that no version 1 module imports the legacy package.
@@ -241,30 +244,36 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._angles = ray_angles(cfg.num_rays)
         self._table_k = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self._count = 0
-        self._gains = GainReporter(cfg.report_gains)
-        self._renderer: Any = None
-        self._world: World | None = None
         self._world_at: tuple[float, float] | None = None  # where a windowed world was built (None: whole)
+        self._window_world: World | None = None  # the world of the windows, its obstacles replaced as they move
         self._window = max(WINDOW_MIN, WINDOW_STEPS * cfg.v_max * cfg.dt)
         self._window_index = max(2.0 * self.sensing_range, INDEX_STEPS * cfg.v_max * cfg.dt)
         self._place = compiled_placer()  # the sampler's compiled twin (None: numpy), the same scenes
         self._search = compiled_search()
-        self._scene: NavScene | None = None
         self._draw: SceneDraws | None = None
-        self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
-        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
-        self._geo_grid: GeodesicGrid | None = None
-        self._geo_field: NDArray[np.float64] | None = None
-        if fixed is not None:
-            self._set_scene(fixed)
-        self._x = self._y = 0.0
         self._theta = 0.0  # the heading of a unicycle or diff-drive robot
         self._command = (0.0, 0.0)  # its last (v, omega), for the acceleration limits
         self._clear = -math.inf  # the clearance at the robot (-inf: unknown, always sweep)
         # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
         self._free_clearance = self._step_len + 1e-6
+        self._start_state(fixed)
+
+    def _start_state(self, fixed: NavScene | None) -> None:
+        """The state of both versions before the first reset: no scene (then ``fixed`` loaded), the robot at the
+        origin, no world built."""
+        self._gains = GainReporter(self.config.report_gains)
+        self._renderer: Any = None
+        self._world: World | None = None
+        self._scene: NavScene | None = None
+        self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
+        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
+        self._geo_grid: GeodesicGrid | None = None
+        self._geo_field: NDArray[np.float64] | None = None
+        self._x = self._y = 0.0
         self._dist = 0.0
         self._pdist = 0.0  # the progress term's distance (straight-line or geodesic)
+        if fixed is not None:
+            self._set_scene(fixed)
 
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:
@@ -309,10 +318,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             [(cx, cy, ri) for (cx, cy), ri in zip(self._centers.tolist(), inflated.tolist())] if self._scan else []
         )
         self._inflated = inflated
-        # large drawn scenes: the obstacles near `_index_at`, indexed on demand; large fixed scenes: all, once
+        # large drawn scenes: the obstacles near `_index_box`, indexed on demand; large fixed scenes: all, once
         self._windowed = drawn and not self._scan
         self._index = None if self._scan or drawn else ObstacleIndex(self._centers, inflated, self.sensing_range)
-        self._index_at = (math.inf, math.inf)
+        self._index_box = (math.inf, math.inf, -math.inf, -math.inf)  # where the windowed index serves (none yet)
         self._free_space: FreeSpace | None = None  # where a fixed scene's random starts lie, built on demand
         self._lidar_index: ObstacleIndex | None = None
         self._rho = rho
@@ -322,13 +331,18 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._world = None
         self._gx, self._gy = goal
         self._d = d
+        self._geodesic_field(arena, self._centers, inflated, goal)
+
+    def _geodesic_field(self, arena: Arena, centers: NDArray[np.float64], inflated: Any, goal: Any) -> None:
+        """With ``progress_metric="geodesic"``: the goal distance field of a new scene (the grid kept while the
+        arena is)."""
         if self.config.progress_metric == "geodesic":
             grid = self._geo_grid
             if grid is None or grid.arena != arena:
                 grid = self._geo_grid = GeodesicGrid(
                     arena, self.config.geodesic_resolution, self.config.geodesic_clearance
                 )
-            self._geo_field = grid.field(self._centers, inflated, goal)
+            self._geo_field = grid.field(centers, inflated, goal)
 
     def _sweep_world(self, x: float, y: float) -> World:
         """The pymunk world for a motion from ``(x, y)``: the whole scene, or the obstacles near ``(x, y)``
@@ -346,8 +360,14 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             near = np.flatnonzero(
                 (np.abs(self._centers[:, 0] - x) <= reach) & (np.abs(self._centers[:, 1] - y) <= reach)
             )
-            self._world = World(self._centers[near], self._radii[near], self._rho, 1, self._arena)
+            world = self._window_world
+            if world is None or world.robot_radius != self._rho or world.arena != self._arena:
+                world = self._window_world = World(self._centers[near], self._radii[near], self._rho, 1, self._arena)
+            else:  # the windows of every random scene share one world (its arena and robot radius)
+                world.set_obstacles(self._centers[near], self._radii[near])
+            self._world = world
             self._world_at = (x, y)
+            return world
         return self._world
 
     def _progress_distance(self, x: float, y: float, dist: float) -> float:
@@ -385,14 +405,15 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if not self._windowed:
             assert self._index is not None
             return self._index.near_xy(x, y)
-        w = self._window_index
-        at = self._index_at
-        if self._index is None or abs(x - at[0]) > 0.5 * w or abs(y - at[1]) > 0.5 * w:
-            # the obstacles whose surface may come within the sensing range of a point within w/2 of (x, y)
-            reach = w + self.sensing_range + self._inflated
+        x0, y0, x1, y1 = self._index_box
+        if not (x0 <= x <= x1 and y0 <= y <= y1) or self._index is None:
+            # the obstacles whose surface may come within the sensing range of a point within w/2 of (x, y) (per
+            # axis; a little more, for the rounding of the box)
+            w = self._window_index
+            reach = (0.5 + WINDOW_SLACK) * w + self.sensing_range + self._inflated
             near = (np.abs(self._centers[:, 0] - x) <= reach) & (np.abs(self._centers[:, 1] - y) <= reach)
             self._index = ObstacleIndex(self._centers[near], self._inflated[near], self.sensing_range)
-            self._index_at = (x, y)
+            self._index_box = (x - 0.5 * w, y - 0.5 * w, x + 0.5 * w, y + 0.5 * w)
         return self._index.near_xy(x, y)
 
     def _sense(self, x: float, y: float) -> tuple[ObsType, float, float, bool]:
@@ -452,26 +473,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[ObsType, dict[str, Any]]:
         super().reset(seed=seed)
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options={options!r}: must be a dict or None")
-        unknown = sorted(set(map(str, options)) - set(RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"options: unknown key(s) {unknown}; allowed keys are {list(RESET_OPTIONS)}")
-        if "scene" in options:
-            spec = options["scene"]
-            new = None if spec is None else nav_scene(spec)
-            if new is None:
-                check_random_scenes(self.config, self.sensing_range, self.position_bound)
-            else:
-                self._set_scene(new)
-            self._fixed_scene = new
+        options = self._switch_scene(options)
         if self._fixed_scene is None:
-            self._set_draw(
-                draw_scenes(
-                    [self.np_random], self.config.random_scenes, self._max_active, self._place, search=self._search
-                )
-            )
+            self._draw_scene()
         start = self._start(options.get("start"))
         self._x, self._y = start
         if self._kin is not None:
@@ -489,26 +493,56 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         if self._gains:
             scene = self.scene
             assert scene is not None
-            info["gains"] = self._gains.gains(scene, fixed=self._draw is None)
+            info["gains"] = self._gains.gains(scene, fixed=self._fixed_scene is not None)
         return obs, info
 
+    def _draw_scene(self) -> None:
+        """This reset's random scene (and its start), from ``np_random``."""
+        self._set_draw(
+            draw_scenes([self.np_random], self.config.random_scenes, self._max_active, self._place, search=self._search)
+        )
+
+    def _switch_scene(self, options: object) -> dict[str, Any]:
+        """The checked ``options`` of a reset, after switching to ``options["scene"]`` if given (None: back to
+        random scenes)."""
+        options = check_reset_options(options, RESET_OPTIONS)
+        if "scene" in options:
+            spec = options["scene"]
+            new = None if spec is None else nav_scene(spec)
+            if new is None:
+                check_random_scenes(self.config, self.sensing_range, self.position_bound)
+            else:
+                self._set_scene(new)
+            self._fixed_scene = new
+        return options
+
     def _start(self, requested: object) -> tuple[float, float]:
-        """``options["start"]``, else the scene's start, else a random free start (all checked)."""
-        if requested is None and self._draw is not None:
-            s = self._draw.start[0].tolist()
-            return (s[0], s[1])  # drawn clear of every zone and wall by the sampler
+        """``options["start"]``, else the random scene's or the scene's start, else a random free start (all
+        checked)."""
+        drawn = self._drawn_start() if requested is None else None
+        if drawn is not None:
+            return drawn  # drawn clear of every zone and wall by the sampler
         scene = self.scene
         assert scene is not None
         if requested is not None:
             return check_start(requested, scene, self._arena, "options['start']")
         if scene.start is not None:
             return check_start(scene.start, scene, self._arena, "scene.start")
+        return check_start(self._free_start(scene), scene, self._arena)
+
+    def _drawn_start(self) -> tuple[float, float] | None:
+        """The start drawn with this reset's random scene (None: a fixed scene)."""
+        if self._draw is None:
+            return None
+        s = self._draw.start[0].tolist()
+        return (s[0], s[1])
+
+    def _free_start(self, scene: NavScene) -> tuple[float, float]:
+        """A uniform start of the fixed ``scene`` outside every repulsion zone, from ``np_random``."""
         if self._free_space is None:
             self._free_space = scene_free_space(scene, self._arena)
-        p = draw_free_points([self.np_random], self._free_space, f"scene {scene.name!r}", compiled_free_search())[
-            0
-        ].tolist()
-        return check_start((p[0], p[1]), scene, self._arena)
+        p = draw_free_points([self.np_random], self._free_space, f"scene {scene.name!r}", compiled_free_search())
+        return (float(p[0, 0]), float(p[0, 1]))
 
     def _action_xy(self, action: object) -> tuple[float, float]:
         if type(action) is np.ndarray and action.shape == (2,):
@@ -612,7 +646,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     # -- pickling: the pymunk world and the renderer are rebuilt ---------------------------------------------
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
-        state["_world"] = None
+        state["_world"] = state["_window_world"] = None
         state["_renderer"] = None
         state["_place"] = state["_search"] = None  # compiled code: found again on unpickling
         return state

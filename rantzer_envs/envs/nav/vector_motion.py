@@ -24,6 +24,51 @@ from rantzer_envs.world.lidar import lidar, ray_angles
 from rantzer_envs.world.sensing import sense_geometry
 from rantzer_envs.world.walls import wall_clearance, wall_rows
 
+BoolArray = NDArray[np.bool_]
+
+
+def checked_actions(actions: Any, n: int) -> NDArray[np.float64]:
+    """The actions of ``n`` rows as a new float64 ``(n, 2)`` array; a ``ValueError`` for another shape or a row
+    that is not finite."""
+    a = np.array(actions, dtype=np.float64)
+    if a.shape != (n, 2):
+        raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+        raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
+    return a
+
+
+def rows_outcome(
+    config: Any,
+    pdist_prev: NDArray[np.float64],
+    pdist: NDArray[np.float64],
+    distance: NDArray[np.float64],
+    collided: NDArray[np.bool_],
+    resetting: NDArray[np.bool_],
+    steps: NDArray[np.int64],
+    max_episode_steps: int | None,
+) -> tuple[
+    dict[str, NDArray[np.float64]], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], NDArray[np.bool_]
+]:
+    """The step rules of :mod:`~rantzer_envs.envs.nav.pipeline` for ``B`` rows (both batched envs, v0 and v1):
+    the reward terms, reward, success, termination and truncation; the rows that auto-reset this step
+    (``resetting``) score nothing and end nothing, and ``collided`` is cleared for them (in place)."""
+    keep = ~resetting
+    collided &= keep
+    success, terminated = pipeline.outcome(distance, config.goal_tolerance, collided)
+    success &= keep
+    terminated &= keep
+    terms = pipeline.reward_terms(config.reward_weights, pdist_prev, pdist, success, collided)
+    terms["progress"] = np.where(keep, terms["progress"], 0.0)
+    terms["time"] = np.where(keep, terms["time"], 0.0)
+    reward = pipeline.total_reward(terms)
+    if max_episode_steps is not None:
+        truncated = (steps >= max_episode_steps) & keep
+    else:
+        truncated = np.zeros(keep.shape[0], dtype=bool)
+    return terms, reward, success, terminated, truncated
+
 
 class Sensed(NamedTuple):
     """What the robots sense at their positions."""
@@ -74,30 +119,14 @@ class NumpyStep:
     def step(self, actions: Any) -> StepParts:
         """One step of every row with ``actions`` ``(B, 2)`` (checked: finite, shape)."""
         r = self.rows
-        a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
-        n = r.num_envs
-        if a.shape != (n, 2):
-            raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
-            raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
+        a = checked_actions(actions, r.num_envs)
         ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
         dx, dy = pipeline.displacement(ax, ay, r._step_len)
         new, collided, resetting, s = self.move(r._q, np.stack((dx, dy), axis=1))
-        keep = ~resetting
-        collided &= keep
-        success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)
-        success &= keep
-        terminated &= keep
         pdist = r._progress_distance(new, s.distance)
-        terms = pipeline.reward_terms(self.config.reward_weights, r._pdist, pdist, success, collided)
-        terms["progress"] = np.where(keep, terms["progress"], 0.0)
-        terms["time"] = np.where(keep, terms["time"], 0.0)
-        reward = pipeline.total_reward(terms)
-        if self.max_episode_steps is not None:
-            truncated = (r._steps >= self.max_episode_steps) & keep
-        else:
-            truncated = np.zeros(n, dtype=bool)
+        terms, reward, success, terminated, truncated = rows_outcome(
+            self.config, r._pdist, pdist, s.distance, collided, resetting, r._steps, self.max_episode_steps
+        )
         started = np.flatnonzero(resetting)
         return StepParts(
             s.obs, reward, terminated, truncated, terms, success, collided, s.distance, pdist, s.clearance, started

@@ -10,28 +10,22 @@ pymunk sweep, the layout and the scene checks are the shared ones. Its documenta
 from __future__ import annotations
 
 import math
-from collections import deque
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
 import numpy as np
-from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.config import NavConfig
-from rantzer_envs.envs.nav.gains import GainReporter
-from rantzer_envs.envs.nav.geodesic import GeodesicGrid
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.legacy_v0.sampler import Layout, layout_scene, sample_layout, sample_start
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
-    check_random_scenes,
     check_scene,
-    check_start,
     resolve_sensing,
     validate_scene_kwargs,
 )
-from rantzer_envs.envs.nav.single import RESET_OPTIONS, TRAIL_LIMIT, ObsType, RantzerNavEnv, SceneSpec
+from rantzer_envs.envs.nav.single import ObsType, RantzerNavEnv, SceneSpec
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.world.lidar import ray_angles
@@ -71,21 +65,11 @@ class RantzerNavV0Env(RantzerNavEnv):
         self._s2 = self.sensing_range * self.sensing_range
         self._angles = ray_angles(cfg.num_rays)
         self._rays = np.stack([np.cos(self._angles), np.sin(self._angles)], axis=1)
-        self._gains = GainReporter(cfg.report_gains)
-        self._renderer: Any = None
-        self._world: World | None = None
         self._world_spec: tuple[Any, Any, float, Arena] | None = None
-        self._scene: NavScene | None = None
         self._layout: Layout | None = None
-        self._arena: Arena = ((0.0, 0.0), (0.0, 0.0))
-        self._trail: deque[tuple[float, float]] = deque(maxlen=TRAIL_LIMIT)
-        self._geo_grid: GeodesicGrid | None = None
-        self._geo_field: NDArray[np.float64] | None = None
-        if fixed is not None:
-            self._set_scene(fixed)
-        self._x = self._y = 0.0
-        self._dist = 0.0
-        self._pdist = 0.0
+        self._kin = None  # holonomic only
+        self._count = 0
+        self._start_state(fixed)
 
     # -- scene -----------------------------------------------------------------------------------------------
     def _set_scene(self, scene: NavScene) -> None:
@@ -115,13 +99,8 @@ class RantzerNavV0Env(RantzerNavEnv):
         self._rho = rho
         self._d = d
         if self.config.progress_metric == "geodesic":
-            grid = self._geo_grid
-            if grid is None or grid.arena != arena:
-                grid = self._geo_grid = GeodesicGrid(
-                    arena, self.config.geodesic_resolution, self.config.geodesic_clearance
-                )
             inflated = [r + rho for r in radii]
-            self._geo_field = grid.field(np.asarray(centers, dtype=np.float64).reshape(-1, 2), inflated, goal)
+            self._geodesic_field(arena, np.asarray(centers, dtype=np.float64).reshape(-1, 2), inflated, goal)
 
     @property
     def scene(self) -> NavScene | None:
@@ -163,63 +142,19 @@ class RantzerNavV0Env(RantzerNavEnv):
         return obs, sqrt(gx * gx + gy * gy), clear, inside
 
     def _info(self, terms: dict[str, float], success: bool, collision: bool, dist: float, clear: float) -> dict:
-        return {
-            "reward_terms": terms,
-            "is_success": success,
-            "collision": collision,
-            "distance": dist,
-            "clearance": clear,
-        }
+        info = super()._info(terms, success, collision, dist, clear)
+        del info["num_sensed"]  # version 0 does not report it
+        return info
 
-    # -- gymnasium API ---------------------------------------------------------------------------------------
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[ObsType, dict[str, Any]]:
-        gym.Env.reset(self, seed=seed)
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options={options!r}: must be a dict or None")
-        unknown = sorted(set(map(str, options)) - set(RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"options: unknown key(s) {unknown}; allowed keys are {list(RESET_OPTIONS)}")
-        if "scene" in options:
-            spec = options["scene"]
-            new = None if spec is None else nav_scene(spec)
-            if new is None:
-                check_random_scenes(self.config, self.sensing_range, self.position_bound)
-            else:
-                self._set_scene(new)
-            self._fixed_scene = new
-        if self._fixed_scene is None:
-            self._set_layout(sample_layout(self.np_random, self.config.random_scenes))
-        start = self._start(options.get("start"))
-        self._x, self._y = start
-        obs, dist, clear, _ = self._sense(self._x, self._y)
-        self._dist = dist
-        self._pdist = self._progress_distance(self._x, self._y, dist)
-        self._trail.clear()
-        self._trail.append(start)
-        zero = {"progress": 0.0, "time": 0.0, "goal": 0.0, "collision": 0.0}
-        if self.render_mode == "human":
-            self.render()
-        info = self._info(zero, False, False, dist, clear)
-        if self._gains:
-            scene = self.scene
-            assert scene is not None
-            info["gains"] = self._gains.gains(scene, fixed=self._layout is None)
-        return obs, info
+    # -- the v1 env's reset, with the first release's draws --------------------------------------------------
+    def _draw_scene(self) -> None:
+        self._set_layout(sample_layout(self.np_random, self.config.random_scenes))
 
-    def _start(self, requested: object) -> tuple[float, float]:
-        """``options["start"]``, else the scene's start, else a random free start (all checked)."""
-        if requested is None and self._layout is not None:
-            return self._layout.start
-        scene = self.scene
-        assert scene is not None
-        if requested is not None:
-            return check_start(requested, scene, self._arena, "options['start']")
-        if scene.start is not None:
-            return check_start(scene.start, scene, self._arena, "scene.start")
-        return check_start(sample_start(self.np_random, scene, self._arena), scene, self._arena)
+    def _drawn_start(self) -> tuple[float, float] | None:
+        return None if self._layout is None else self._layout.start
+
+    def _free_start(self, scene: NavScene) -> tuple[float, float]:
+        return sample_start(self.np_random, scene, self._arena)
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._world is None:
@@ -234,24 +169,7 @@ class RantzerNavV0Env(RantzerNavEnv):
             if alpha < 1.0:
                 collided = True
                 frac = pipeline.back_off(alpha, dx, dy, SCALAR)
-        nx = x + frac * dx
-        ny = y + frac * dy
-        obs, dist, clear, inside = self._sense(nx, ny)
-        if inside:  # pymunk's query is not exact for grazing or tiny motions: never end inside, stay put
-            nx, ny, collided = x, y, True
-            obs, dist, clear, _ = self._sense(nx, ny)
-        self._x, self._y = nx, ny
-        success, terminated = pipeline.outcome(dist, self.config.goal_tolerance, collided)
-        pdist = self._progress_distance(nx, ny, dist)
-        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
-        reward = pipeline.total_reward(terms)
-        self._dist = dist
-        self._pdist = pdist
-        if self.render_mode is not None:
-            self._trail.append((nx, ny))
-            if self.render_mode == "human":
-                self.render()
-        return obs, reward, terminated, False, self._info(terms, success, collided, dist, clear)
+        return self._finish(x + frac * dx, y + frac * dy, collided)  # the v1 env's: sense, outcome, rewards
 
     # -- pickling: the pymunk world and the renderer are rebuilt ---------------------------------------------
     def __getstate__(self) -> dict[str, Any]:

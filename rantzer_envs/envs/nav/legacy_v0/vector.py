@@ -35,6 +35,7 @@ from rantzer_envs.envs.nav.legacy_v0.sampler import Layout, layout_scene, sample
 from rantzer_envs.envs.nav.legacy_v0.single import v0_config
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.scene_checks import (
+    batched_reset_request,
     check_episodes,
     check_random_scenes,
     check_scene,
@@ -45,6 +46,7 @@ from rantzer_envs.envs.nav.scene_checks import (
 from rantzer_envs.envs.nav.single import SceneSpec
 from rantzer_envs.envs.nav.vector import RESET_KEYS, RantzerNavVectorEnv
 from rantzer_envs.envs.nav.vector_fast import resolve_kernels
+from rantzer_envs.envs.nav.vector_motion import checked_actions, rows_outcome
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.presets import nav_scene
 from rantzer_envs.validation import as_int, is_int
@@ -352,56 +354,19 @@ class RantzerNavV0VectorEnv(RantzerNavVectorEnv):
 
     def _add_gains(self, infos: dict[str, Any], rows: NDArray[np.intp]) -> dict[str, Any]:
         """``infos["gains"]`` for the rows that started an episode (nothing when none did or none is asked)."""
-        if not self._gains or rows.size == 0:
-            return infos
-        n = self.num_envs
-        mask = np.zeros(n, dtype=bool)
-        mask[rows] = True
-        gains: dict[str, Any] = {}
-        for name in self._gains.names:
-            gains[name] = np.zeros(n)
-            gains[f"_{name}"] = mask.copy()
-        fixed = self._fixed_scene is not None
-        for i in rows.tolist():
-            for name, value in self._gains.gains(self.scene_at(i), fixed).items():
-                gains[name][i] = value
-        infos["gains"] = gains
-        infos["_gains"] = mask
-        return infos
+        return self._gains.batched(infos, rows, self.num_envs, self.scene_at, self._fixed_scene is not None)
 
     # -- gymnasium API ---------------------------------------------------------------------------------------
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         n = self.num_envs
-        if seed is None:
-            seeds: list[int | None] = [None] * n
-        elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            seeds = [int(seed) + i for i in range(n)]
-            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
-        elif isinstance(seed, (list, tuple)) and len(seed) == n:
-            seeds = list(seed)
-        else:
-            raise ValueError(f"seed={seed!r}: must be None, an int or a list of {n} seeds")
+        seeds, options, rows = batched_reset_request(seed, options, RESET_KEYS, n, self._started)
+        if is_int(seed):
+            self._np_random, self._np_random_seed = seeding.np_random(seeds[0])  # the first row's seed, int(seed)
         for i, row_seed in enumerate(seeds):
             if row_seed is not None:
                 self._rngs[i], _ = seeding.np_random(row_seed)
-        options = {} if options is None else options
-        if not isinstance(options, dict):
-            raise ValueError(f"options={options!r}: must be a dict or None")
-        unknown = sorted(set(map(str, options)) - set(RESET_KEYS))
-        if unknown:
-            raise ValueError(f"options: unknown key(s) {unknown}; the batched env accepts only {list(RESET_KEYS)}")
-        rows = np.arange(n)
-        if "reset_mask" in options:
-            mask = np.asarray(options["reset_mask"])
-            if mask.dtype != np.bool_ or mask.shape != (n,):
-                raise ValueError(f"options['reset_mask']: must be a bool array of shape ({n},), got {mask!r}")
-            if "scene" in options:
-                raise ValueError("options: 'scene' switches every row and cannot be combined with 'reset_mask'")
-            if not self._started and not mask.all():
-                raise ValueError("options['reset_mask']: the first reset must reset every row")
-            rows = np.flatnonzero(mask)
         if "scene" in options:
             new = None if options["scene"] is None else nav_scene(options["scene"])
             if new is None:
@@ -430,30 +395,14 @@ class RantzerNavV0VectorEnv(RantzerNavVectorEnv):
     ) -> tuple[NDArray[np.float32], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_], dict[str, Any]]:
         if not self._started:
             raise RuntimeError("RantzerNavVectorEnv: call reset() before step()")
-        a = np.array(actions, dtype=np.float64)  # a copy: saturated in place below
-        n = self.num_envs
-        if a.shape != (n, 2):
-            raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
-        if not np.all(np.isfinite(a)):
-            bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
-            raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
+        a = checked_actions(actions, self.num_envs)
         ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
         dx, dy = pipeline.displacement(ax, ay, self._step_len)
         new, collided, resetting, s = self._move_v0(self._q, np.stack((dx, dy), axis=1))
-        keep = ~resetting
-        collided &= keep
-        success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)
-        success &= keep
-        terminated &= keep
         pdist = self._progress_distance(new, s.distance)
-        terms = pipeline.reward_terms(self.config.reward_weights, self._pdist, pdist, success, collided)
-        terms["progress"] = np.where(keep, terms["progress"], 0.0)
-        terms["time"] = np.where(keep, terms["time"], 0.0)
-        reward = pipeline.total_reward(terms)
-        if self.max_episode_steps is not None:
-            truncated = (self._steps >= self.max_episode_steps) & keep
-        else:
-            truncated = np.zeros(n, dtype=bool)
+        terms, reward, success, terminated, truncated = rows_outcome(
+            self.config, self._pdist, pdist, s.distance, collided, resetting, self._steps, self.max_episode_steps
+        )
         self._dist = s.distance
         self._pdist = pdist
         self._autoreset = terminated | truncated
