@@ -110,11 +110,21 @@ class _AnalyticNavActor:
         return np.asarray(self.policy.predict(obs)[0], dtype=np.float64)
 
 
-def _analytic_formation_actor(spec: PolicySpec, env: Any) -> Actor:
+def _analytic_formation_actor(spec: PolicySpec, episode: Episode, env: Any) -> Actor:
+    """Controller (8) on ``formation_v0`` at the ``k_f`` of :func:`~rantzer_envs.bench.formation.formation_k_f`;
+    ``formation_v1``'s analytic policy on its engine (:func:`~rantzer_envs.bench.formation.analytic_v1_policy`)."""
+    from rantzer_envs.bench.formation import analytic_v1_policy, formation_k_f
+    from rantzer_envs.envs.formation.v1.engine import FormationBatch
     from rantzer_envs.policies.analytic_formation import AnalyticFormationPolicy
 
-    factor = PAPER_GAIN_FACTOR if spec.factor is None else spec.factor
-    policy = AnalyticFormationPolicy.from_env(env, gain=spec.gain, factor=factor)  # type: ignore[arg-type]
+    base = getattr(env, "unwrapped", env)
+    if isinstance(base, FormationBatch):
+        v1 = analytic_v1_policy(spec, episode, base)
+        return lambda obs: np.asarray(v1(obs), dtype=np.float64)
+    assert spec.gain is not None
+    policy = AnalyticFormationPolicy.from_env(
+        base, gain=formation_k_f(base.config.spec, spec.gain, spec.factor, episode.safe_gain)
+    )
 
     def act(obs: np.ndarray) -> FloatArray:
         return np.asarray(policy.predict(obs, deterministic=True)[0], dtype=np.float64)
@@ -158,6 +168,6 @@ def make_actor(
         obj = model if model is not None else load_policy(spec)
         return _PredictActor(obj, n, batched=spec.takes_batches(obj))
     if isinstance(episodes[0].scene, FormationSpec):
-        return _analytic_formation_actor(spec, env)
+        return _analytic_formation_actor(spec, episodes[0], env)
     base = env.unwrapped if hasattr(env, "unwrapped") else env
     return _AnalyticNavActor(spec, episodes if batched else episodes[:1], base.layout, base.config)

@@ -85,26 +85,29 @@ class BenchConfig:
     Attributes
     ----------
     env : {"nav", "formation"}
-        The navigation env ``RantzerNav`` or the formation env ``formation_v0``.
+        The navigation env ``RantzerNav`` or the formation env ``formation_v1`` (``formation_v0``).
     env_version : {0, 1} or None
-        Navigation only: the ``RantzerNav`` version of the analytic, ``random``, ``zero`` and ``module:``
-        policies (None: 1, ``RantzerNav-v1``), and of an ``sb3:`` checkpoint whose version is neither in its
-        metadata JSON nor told by its observation shape. A checkpoint with metadata runs on the version it
-        was trained on; every policy sees the same scenes and starts (``docs/bench.md``, "Env versions").
+        The env version (None: 1, ``RantzerNav-v1`` / ``formation_v1``) of the analytic, ``random``, ``zero``
+        and ``module:`` policies, and of an ``sb3:`` checkpoint whose version is neither in its metadata JSON
+        nor (navigation) told by its observation shape. A checkpoint with metadata runs on the version it was
+        trained on; a policy skips the suites of the other version (``docs/bench.md``, "Env versions").
     suites : sequence of str or None
-        Registered suite names (:data:`rantzer_envs.bench.SUITES`); None: the env's default suites
-        (nav: ``paper``, ``random`` and ``trap``; formation: ``preset`` when the formation has a start, and
-        ``random``), or none when ``scene_files`` are given.
+        Registered suite names (:data:`rantzer_envs.bench.SUITES`); None: the env's default suites (nav:
+        ``paper``, ``random`` and ``trap``; formation_v1: ``formation-random``, ``-swap``, ``-dense``, ``-trap``,
+        ``-passage``; formation_v0: ``preset`` when the formation has a start, and ``random``), or none when
+        ``scene_files`` are given.
     scene_files : sequence of str
         Navigation scene files: the ``files`` suite.
     formation : str or None
-        Formation preset or file (``env="formation"``; default ``square``).
+        Formation preset or file of the ``formation_v0`` suites (``env="formation"``, ``env_version=0``;
+        default ``square``).
     policies : sequence of str or None
         Policy spec strings (``docs/bench.md``); None: the default policies (the analytic ones and the
         shipped PPO checkpoint when it exists).
     episodes : int or None
-        Episodes of every counted suite (``random``, ``dense``, ``trap``, ``forest``, and the seeded starts of
-        a scene file without one); None: each suite's own default (random 200, dense 100, trap 50, forest 20).
+        Episodes of every counted suite (``random``, ``dense``, ``trap``, ``forest``, the ``formation-*`` suites,
+        and the seeded starts of a scene file without one); None: each suite's own default (random 200, dense
+        100, trap 50, forest 20; formation-random 50, -swap 40, -dense 40, -trap 20, -passage 20).
     seed : int
         Evaluation seed, any integer ``>= 0``: episode ``k`` of a suite is reset with
         ``rantzer_envs.seeding.evaluation_seed(seed, k)``, never a training seed.
@@ -155,8 +158,6 @@ class BenchConfig:
             raise ValueError(f"env={self.env!r}: must be one of {', '.join(ENVS)}")
         if self.env_version is not None:
             set_(self, "env_version", check_env_version(self.env_version))
-            if self.env != "nav":
-                raise ValueError(f"env_version={self.env_version!r}: selects the RantzerNav version; needs env='nav'")
         suites = _strings(self.suites, "suites")
         if suites is not None:
             suites = tuple(dict.fromkeys(suites))
@@ -171,6 +172,11 @@ class BenchConfig:
                 raise ValueError(f"formation={self.formation!r}: must be a preset name or a file")
             if self.env != "formation":
                 raise ValueError(f"formation={self.formation!r}: needs env='formation'")
+            if self.env_version != 0:
+                raise ValueError(
+                    f"formation={self.formation!r}: picks the formation of the formation_v0 suites (preset, random); "
+                    "add env_version=0 (--env-version 0); the formation_v1 suites draw their own shapes"
+                )
         set_(self, "policies", _strings(self.policies, "policies"))
         for name in ("episodes", "max_steps", "workers", "chunk"):
             if getattr(self, name) is not None:

@@ -15,7 +15,6 @@ from rantzer_envs.bench.config import BenchConfig
 from rantzer_envs.bench.rollout import (
     DEFAULT_CHUNK,
     DEFAULT_MAX_STEPS,
-    FORMATION_MAX_STEPS,
     SINGLE_CHUNK,
     Job,
     RunSettings,
@@ -29,6 +28,8 @@ from rantzer_envs.scenes.model import NavScene
 SHIPPED_PPO = Path("baselines") / "models" / "ppo-RantzerNav-v0.zip"
 #: The shipped RantzerNav-v1 checkpoint (PPO from scratch), a default policy beside the v0 one.
 SHIPPED_PPO_V1 = Path("baselines") / "models" / "ppo-RantzerNav-v1.zip"
+#: The shipped formation_v1 team policy (one policy shared by the agents, any N).
+SHIPPED_TEAM = Path("baselines") / "models" / "ppo-formation-v1.zip"
 
 
 @dataclass(frozen=True)
@@ -58,7 +59,7 @@ class Plan:
         """How the config's episodes are stepped (the run's step budget, stall detector and env arguments)."""
         c = self.config
         return RunSettings(
-            max_steps=c.max_steps or (DEFAULT_MAX_STEPS if c.env == "nav" else FORMATION_MAX_STEPS),
+            max_steps=c.max_steps or DEFAULT_MAX_STEPS,
             stall_speed=c.stall_speed,
             stall_window=c.stall_window,
             env_args=c.env_arg_items,
@@ -80,8 +81,8 @@ class Plan:
         return dataclasses.replace(self.settings, max_steps=own)
 
     def runs(self, policy: PolicySpec, suite: str) -> bool:
-        """Whether ``policy`` runs ``suite``: a navigation policy only on the suites its version takes."""
-        return self.config.env != "nav" or self.env_version(policy) in self.suite(suite).env_versions
+        """Whether ``policy`` runs ``suite``: only the suites its env version takes."""
+        return self.env_version(policy) in self.suite(suite).env_versions
 
     def jobs(self, policies: tuple[PolicySpec, ...], *, record: bool) -> list[Job]:
         """Every policy on every suite it runs, cut into jobs of ``chunk`` episodes."""
@@ -92,18 +93,18 @@ class Plan:
                     continue
                 chunk = self.config.chunk or (DEFAULT_CHUNK if policy.batched else SINGLE_CHUNK)
                 keep = 0 if not record else (self.config.plot_episodes if self.suite(name).sampled else len(episodes))
-                version = self.env_version(policy) if self.config.env == "nav" else None
+                version = self.env_version(policy)
                 settings = self.suite_settings(name)
                 out += split_jobs(policy, episodes, settings, chunk=chunk, record=keep, env_version=version)
         return out
 
     def config_block(self) -> dict[str, Any]:
         """The ``config`` entry of ``results.json``."""
-        c, s, nav = self.config, self.settings, self.config.env == "nav"
+        c, s = self.config, self.settings
         return {
             "env": c.env,
-            "env_version": c.default_env_version if nav else None,
-            "policy_env_versions": {p.text: self.env_version(p) for p in self.policies} if nav else None,
+            "env_version": c.default_env_version,
+            "policy_env_versions": {p.text: self.env_version(p) for p in self.policies},
             "formation": c.formation,
             "episodes": c.episodes,
             "seed": c.seed,
@@ -183,14 +184,18 @@ def _sb3_default(name: str) -> list[str]:
     return [f"sb3:PPO:{ckpt}"]
 
 
-def default_policies(env: str, formation: str | None = None) -> list[str]:
+def default_policies(env: str, formation: str | None = None, version: int = 1) -> list[str]:
     """The default policies: the analytic ones and the shipped PPO checkpoints that exist (when the ``train``
     extra that loads them is installed).
 
     Navigation: ``baselines/models/ppo-RantzerNav-v1.zip`` (PPO from scratch on RantzerNav-v1) and
     ``baselines/models/ppo-RantzerNav-v0.zip`` (the imitation warm start; it runs on RantzerNav-v0, from its
-    metadata); formation ``PRESET``: ``baselines/models/ppo-formation-PRESET.zip``.
+    metadata); formation_v1: ``analytic:paper``, ``analytic:safe`` and the team policy
+    ``baselines/models/ppo-formation-v1.zip``; formation_v0 ``PRESET``: ``analytic:paper``, ``zero`` and
+    ``baselines/models/ppo-formation-PRESET.zip``.
     """
+    if env == "formation" and version == 1:
+        return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_TEAM.name)]
     if env == "formation":
         return ["analytic:paper", "zero", *_sb3_default(f"ppo-formation-{formation or 'square'}.zip")]
     return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_PPO_V1.name), *_sb3_default(SHIPPED_PPO.name)]
@@ -208,20 +213,24 @@ def check_env_args(config: BenchConfig) -> None:
 
 def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, int], list[str]]:
     """The parsed and checked policies, the version of each ``sb3:`` one and the notes on them."""
-    specs = [parse_policy(t, config.env) for t in config.policies or default_policies(config.env, config.formation)]
+    version = config.default_env_version
+    texts = config.policies or default_policies(config.env, config.formation, version)
+    specs = [parse_policy(t, config.env) for t in texts]
     versions: dict[str, int] = {}
     notes: list[str] = []
+    if config.env == "formation" and version == 1 and not config.policies and not _sb3_default(SHIPPED_TEAM.name):
+        notes.append(f"no team policy {SHIPPED_TEAM} (or no stable-baselines3): running the analytic policies only")
     for k, s in enumerate(specs):
         if s.text in (p.text for p in specs[:k]):
             raise ValueError(f"policy {s.text!r}: given twice")
         if s.kind != "sb3":
             check_policy(s)
             continue
-        found = check_sb3_fits(s, config.env, config.formation, dict(config.env_args), config.env_version)
-        if found is not None:
-            versions[s.text], how = found
-            if versions[s.text] != config.default_env_version:
-                notes.append(f"{s.text} runs on RantzerNav-v{versions[s.text]} ({how}); same scenes and starts")
+        versions[s.text], how = check_sb3_fits(
+            s, config.env, config.formation, dict(config.env_args), config.env_version
+        )
+        if versions[s.text] != config.default_env_version:
+            notes.append(f"{s.text} runs on {env_name(config.env, versions[s.text])} ({how})")
     return tuple(specs), versions, notes
 
 
@@ -233,13 +242,15 @@ def _suites(config: BenchConfig) -> dict[str, tuple[Episode, ...]]:
         env_version=config.default_env_version,
         workers=config.worker_count,
     )
-    if config.env == "formation":
+    version = config.default_env_version
+    if config.env == "formation" and version == 0:
         from rantzer_envs.scenes.formations import formation_spec
 
         ctx.formation = formation_spec(config.formation or "square")
     names = config.suites
     if names is None:
-        names = [] if config.scene_files else [n for (e, n), s in SUITES.items() if e == config.env and s.default]
+        defaults = [n for (e, n), s in SUITES.items() if e == config.env and s.default and version in s.env_versions]
+        names = [] if config.scene_files else defaults
         if config.env == "formation" and ctx.formation is not None and ctx.formation.start is None:
             names = [n for n in names if n != "preset"]
     suites = {name: SUITES[(config.env, name)].build(ctx) for name in names}
@@ -255,11 +266,37 @@ def build_plan(config: BenchConfig) -> Plan:
     check_env_args(config)
     policies, versions, notes = _policies(config)
     plan = Plan(config=config, policies=policies, suites=_suites(config), versions=versions)
+    why = " (more obstacles than its table of max_obstacles rows)" if config.env == "nav" else ""
     notes += [
-        f"{p.text} runs on RantzerNav-v{plan.env_version(p)}, which does not take the scenes of suite {name!r} "
-        f"(more obstacles than its table of max_obstacles rows); it skips that suite"
+        f"{p.text} runs on {env_name(config.env, plan.env_version(p))}, which does not take the scenes of suite "
+        f"{name!r}{why}; it skips that suite"
         for p in policies
         for name in plan.suites
         if not plan.runs(p, name)
     ]
+    if config.env == "formation":
+        check_team_policies(plan)
     return dataclasses.replace(plan, notes=tuple(notes))
+
+
+def env_name(env: str, version: int) -> str:
+    """``RantzerNav-v1``, ``formation_v0``, ..."""
+    return f"RantzerNav-v{version}" if env == "nav" else f"formation_v{version}"
+
+
+def check_team_policies(plan: Plan) -> None:
+    """Every ``sb3:`` policy on ``formation_v1`` takes the observations of the first episode of each suite it runs
+    (its engine built with the checkpoint's ``obs_kwargs``); ``ValueError`` in one line otherwise."""
+    from rantzer_envs.bench.formation import make_sim
+    from rantzer_envs.bench.specs import check_spaces, load_sb3
+
+    for p in plan.policies:
+        if p.kind != "sb3" or plan.env_version(p) != 1:
+            continue
+        model = load_sb3(p)
+        for name, episodes in plan.suites.items():
+            if plan.runs(p, name) and episodes:
+                sim = make_sim(episodes[0], plan.settings.env_args, p)
+                eng = sim.engine
+                where = f"formation_v1 on suite {name!r}"
+                check_spaces(p, model, eng.single_observation_space, eng.single_action_space, where)

@@ -2,14 +2,15 @@
 
 Batched-capable policies (analytic, SB3, random, zero, user objects with ``batched = True``) run their
 episodes as rows of the native batched navigation env (``RantzerNavVectorEnv``, one per shared
-``env_scene``); the others step one ``RantzerNavEnv`` at a time; a formation episode runs in the PettingZoo
-parallel env with a row per agent. Every episode is seeded by its own seed, so results do not depend on the
-batching or the chunking (``tests/bench``). A navigation job runs on its ``env_version``; every episode is
+``env_scene``); the others step one ``RantzerNavEnv`` at a time; a formation episode runs with a row per agent,
+in the ``formation_v0`` parallel env or in ``formation_v1``'s engine (:mod:`rantzer_envs.bench.formation`).
+Every episode is seeded by its own seed, so results do not depend on the batching or the chunking (``tests/bench``). A navigation job runs on its ``env_version``; every episode is
 checked to start where its suite says (the pairing of policies that run on different versions).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -230,8 +231,8 @@ def _steps(count: int, sim: Any) -> int:
 
 def _batches(job: Job, batched: bool) -> list[tuple[Any, list[int]]]:
     """``(sim key, episode rows)`` of every batch stepped together, in episode order of their first row."""
-    if isinstance(job.episodes[0].scene, FormationSpec):
-        return [(e.suite != "preset", [b]) for b, e in enumerate(job.episodes)]
+    if isinstance(job.episodes[0].scene, FormationSpec):  # formation_v1: an engine per episode (its own shape)
+        return [(e.suite != "preset" if job.env_version == 0 else b, [b]) for b, e in enumerate(job.episodes)]
     if not batched:  # one env per (env_args, env_scene), as the batched run
         return [((e.env_args, e.env_scene), [b]) for b, e in enumerate(job.episodes)]
     groups: dict[Any, list[int]] = {}
@@ -240,19 +241,24 @@ def _batches(job: Job, batched: bool) -> list[tuple[Any, list[int]]]:
     return list(groups.items())
 
 
-def _make_sim(job: Job, episodes: list[Episode], batched: bool) -> NavSim | FormationSim:
+def _make_sim(job: Job, episodes: list[Episode], batched: bool) -> Any:
     spec = episodes[0].scene
-    if isinstance(spec, FormationSpec):
+    if isinstance(spec, FormationSpec) and job.env_version == 0:
         return FormationSim(spec, episodes[0].suite != "preset", job.settings.max_steps + 1, job.settings.env_args)
+    if isinstance(spec, FormationSpec):
+        from rantzer_envs.bench.formation import make_sim
+
+        return make_sim(episodes[0], job.settings.env_args, job.policy)
     return NavSim(episodes, job.episode_env_args(episodes[0]), batched)
 
 
 def _check_starts(job: Job, episodes: list[Episode], start: Frame) -> None:
-    """Every episode starts where its suite says (so policies on different versions stay paired)."""
+    """Every episode starts where its suite says (so policies on different versions or engines stay paired)."""
     for k, episode in enumerate(episodes):
         scene = episode.scene
-        assert isinstance(scene, NavScene) and scene.start is not None
-        if not np.allclose(start.positions[k, 0], scene.start, rtol=0.0, atol=1e-9):
+        assert scene.start is not None
+        got, want = start.positions[k].reshape(-1, 2), np.asarray(scene.start, dtype=np.float64).reshape(-1, 2)
+        if not np.allclose(got, want, rtol=0.0, atol=1e-9):
             raise RuntimeError(
                 f"policy {job.policy.text!r}: episode {episode.episode} of suite {episode.suite!r} (seed "
                 f"{episode.seed}) starts at {start.positions[k, 0].tolist()}, not at the suite's {scene.start}"
@@ -310,18 +316,20 @@ def run_job(job: Job, model: Any = None) -> JobResult:
         return JobResult((), ())
     model = model if model is not None else load_policy(job.policy)
     formation = isinstance(job.episodes[0].scene, FormationSpec)
+    if formation and job.env_version is None:  # a formation episode with a world is a formation_v1 episode
+        job = dataclasses.replace(job, env_version=0 if job.episodes[0].env_scene is None else 1)
     batched = not formation and (job.policy.takes_batches(model) if job.batched is None else job.batched)
     record = np.zeros(len(job.episodes), dtype=bool)
     record[: len(job.record)] = job.record[: len(job.episodes)]
     results: list[Any] = [None] * len(job.episodes)
     trajectories: list[FloatArray | None] = [None] * len(job.episodes)
-    sims: dict[Any, NavSim | FormationSim] = {}
+    sims: dict[Any, Any] = {}
     s = job.settings
     for key, rows in _batches(job, batched):
         episodes = [job.episodes[b] for b in rows]
         sim = sims[key] if key in sims else sims.setdefault(key, _make_sim(job, episodes, batched))
         start = sim.reset(episodes)
-        if not formation:
+        if not formation or job.env_version == 1:
             _check_starts(job, episodes, start)
         tracker = Tracker(
             start.positions,

@@ -25,7 +25,7 @@ from rantzer_envs.bench.episodes import EnvKind
 PolicyKind = Literal["analytic", "sb3", "random", "zero", "module"]
 
 ANALYTIC_HELP = (
-    "analytic:paper, analytic:paper=<factor>, analytic:safe, analytic:k=<k_a>, analytic:k_f=<k_f> "
+    "analytic:paper, analytic:paper=<factor>, analytic:safe, analytic:k=<k_a>, analytic:k_f=<k_f>|safe "
     "(navigation: optional suffixes :flow|:euler and :gradient|:rescaled)"
 )
 SPEC_HELP = f"{ANALYTIC_HELP}, sb3:ALGO:PATH.zip, random, zero or module:callable"
@@ -107,12 +107,12 @@ def _parse_analytic(text: str, rest: str, env: EnvKind) -> PolicySpec:
             chosen[field] = suffix
         integrator = chosen.get("integrator", base.integrator)
         return dataclasses.replace(base, integrator=integrator, speed=chosen.get("speed", base.speed))
-    if rest in ("paper", "safe"):
-        if rest == "safe" and env == "formation":
-            raise ValueError(f"policy {text!r}: the safe gain is for navigation only; use analytic:paper")
-        speed = "rescaled" if rest == "safe" else "gradient"
-        return PolicySpec(text=text, kind="analytic", gain=rest, speed=speed)
     key, sep, value = rest.partition("=")
+    if env == "formation" and key == "k_f" and value == "safe":
+        rest = "safe"
+    if rest in ("paper", "safe"):
+        speed = "rescaled" if rest == "safe" and env == "nav" else "gradient"
+        return PolicySpec(text=text, kind="analytic", gain=rest, speed=speed)
     if sep and key == "paper":
         return PolicySpec(text=text, kind="analytic", gain="paper", factor=_positive(text, value, "factor"))
     expected = "k" if env == "nav" else "k_f"
@@ -251,7 +251,7 @@ def check_env_version(value: object, name: str = "env_version") -> int:
     """``value`` as a version in :data:`ENV_VERSIONS`; ``ValueError`` naming ``name`` otherwise."""
     if isinstance(value, bool) or not isinstance(value, int) or value not in ENV_VERSIONS:
         choices = ", ".join(str(v) for v in ENV_VERSIONS)
-        raise ValueError(f"{name}={value!r}: must be one of {choices} (RantzerNav-v0 or RantzerNav-v1)")
+        raise ValueError(f"{name}={value!r}: must be one of {choices} (RantzerNav-v0|v1, formation_v0|v1)")
     return int(value)
 
 
@@ -269,11 +269,8 @@ def metadata_path(checkpoint: str | Path) -> Path:
     return Path(checkpoint).with_suffix(".json")
 
 
-def metadata_version(spec: PolicySpec) -> int | None:
-    """The version recorded in the checkpoint's metadata JSON, or None (no file, no navigation env in it).
-
-    Raises ``ValueError`` when the file exists but is not JSON or records an unknown version.
-    """
+def _metadata(spec: PolicySpec) -> dict[str, Any] | None:
+    """The checkpoint's metadata JSON object, or None (no file); ``ValueError`` when it is not a JSON object."""
     path = metadata_path(str(spec.path))
     if not path.is_file():
         return None
@@ -283,9 +280,45 @@ def metadata_version(spec: PolicySpec) -> int | None:
         raise ValueError(f"policy {spec.text!r}: metadata {str(path)!r} is not valid JSON ({exc})") from None
     if not isinstance(meta, dict):
         raise ValueError(f"policy {spec.text!r}: metadata {str(path)!r} must hold a JSON object")
+    return meta
+
+
+def metadata_version(spec: PolicySpec, env: EnvKind = "nav") -> int | None:
+    """The version recorded in the checkpoint's metadata JSON, or None (no file, no env of ``env`` in it).
+
+    Navigation: ``"env_version"`` or the version of a ``RantzerNav`` id; formation: 1 for ``"env":
+    "formation_v1"``, 0 for ``"formation_v0"`` or a ``"formation:PRESET"`` training id. Raises ``ValueError``
+    when the file exists but is not JSON or records an unknown version.
+    """
+    meta = _metadata(spec)
+    if meta is None:
+        return None
+    env_id = meta.get("env")
+    if env == "formation":
+        if not isinstance(env_id, str):
+            return None
+        return (
+            1
+            if env_id == "formation_v1"
+            else 0
+            if env_id == "formation_v0" or env_id.startswith("formation:")
+            else None
+        )
     if meta.get("env_version") is not None:
-        return check_env_version(meta["env_version"], f"{path.name}: env_version")
-    return env_id_version(meta.get("env"))
+        return check_env_version(meta["env_version"], f"{metadata_path(str(spec.path)).name}: env_version")
+    return env_id_version(env_id)
+
+
+def obs_kwargs(spec: PolicySpec) -> dict[str, Any]:
+    """The ``formation_v1`` keyword arguments that fix an ``sb3:`` checkpoint's observation: ``"obs_kwargs"`` of its
+    metadata JSON (``{}`` without one); ``ValueError`` when it is not a mapping of names."""
+    meta = _metadata(spec) or {}
+    value = meta.get("obs_kwargs", {})
+    if not isinstance(value, dict) or not all(isinstance(k, str) and k.isidentifier() for k in value):
+        raise ValueError(
+            f"policy {spec.text!r}: obs_kwargs={value!r} of its metadata must map argument names to values"
+        )
+    return dict(value)
 
 
 def make_env(env: EnvKind, env_args: dict[str, Any], version: int = 1, formation: str | None = None) -> Any:
@@ -328,19 +361,35 @@ def checkpoint_version(spec: PolicySpec, model: Any, env_args: dict[str, Any], e
 
 def check_sb3_fits(
     spec: PolicySpec, env: EnvKind, formation: str | None, env_args: dict[str, Any], explicit: int | None
-) -> tuple[int, str] | None:
+) -> tuple[int, str]:
     """Load an ``sb3:`` checkpoint: it must take the env's (per-agent) observations and give its 2-d actions.
 
-    Navigation: returns ``(version, how it was found)`` of the checkpoint (:func:`checkpoint_version`).
+    Returns ``(version, how it was found)``: navigation :func:`checkpoint_version`; formation the version of its
+    metadata, else ``explicit``, else 1. A ``formation_v1`` checkpoint is checked against each suite's episodes
+    later (:func:`rantzer_envs.bench.plan.build_plan`: its ``obs_kwargs`` decide its observation there).
     """
     model = load_sb3(spec)
-    found = checkpoint_version(spec, model, env_args, explicit) if env == "nav" else None
-    probe = make_env(env, env_args, found[0] if found else 1, formation)
-    if found:
+    if env == "nav":
+        found = checkpoint_version(spec, model, env_args, explicit)
+        probe = make_env(env, env_args, found[0], formation)
         obs_space, act_space, name = probe.observation_space, probe.action_space, f"RantzerNav-v{found[0]}"
     else:
+        recorded = metadata_version(spec, "formation")
+        if recorded is not None:
+            found = (recorded, f"from {metadata_path(str(spec.path)).name}")
+        else:
+            found = (1 if explicit is None else explicit, "by default" if explicit is None else "from env_version")
+        if found[0] == 1:
+            return found
+        probe = make_env(env, env_args, 0, formation)
         agent = probe.possible_agents[0]
-        obs_space, act_space, name = probe.observation_space(agent), probe.action_space(agent), "the formation env"
+        obs_space, act_space, name = probe.observation_space(agent), probe.action_space(agent), "formation_v0"
+    check_spaces(spec, model, obs_space, act_space, name)
+    return found
+
+
+def check_spaces(spec: PolicySpec, model: Any, obs_space: Any, act_space: Any, name: str) -> None:
+    """``ValueError`` in one line when the model's observation or action shape is not the env's."""
     want_obs, got_obs = getattr(obs_space, "shape", None), getattr(model.observation_space, "shape", None)
     want_act, got_act = getattr(act_space, "shape", None), getattr(model.action_space, "shape", None)
     if got_obs != want_obs or got_act != want_act:
@@ -348,4 +397,3 @@ def check_sb3_fits(
             f"policy {spec.text!r}: checkpoint {spec.path!r} takes observations {got_obs} and gives actions "
             f"{got_act}; {name} has observations {want_obs} and actions {want_act}"
         )
-    return found

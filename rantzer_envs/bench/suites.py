@@ -15,7 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from rantzer_envs.bench import formation as fb
 from rantzer_envs.bench.episodes import DEFAULT_RANDOM_EPISODES, EnvArgs, EnvKind, Episode, SuiteContext
+from rantzer_envs.bench.rollout import FORMATION_MAX_STEPS
 from rantzer_envs.bench.trap import TRAP_EPISODES, trap_suite
 from rantzer_envs.scenes import NAV_PRESETS, load_nav_scene
 from rantzer_envs.scenes.model import FormationSpec, NavScene, Point
@@ -63,9 +65,9 @@ class SuiteDef:
     max_steps : int or None
         The suite's step budget without ``--max-steps`` (None: the env's, 1000 for navigation).
     env_versions : tuple of int
-        The ``RantzerNav`` versions that take its scenes (``dense`` and ``forest`` have more obstacles than
-        the ``K = 8`` rows ``RantzerNav-v0`` observes); a policy on another version skips the suite, with a
-        note.
+        The env versions that take its scenes (``dense`` and ``forest`` have more obstacles than the ``K = 8``
+        rows ``RantzerNav-v0`` observes; formation ``preset`` and ``random`` are ``formation_v0``'s, the
+        ``formation-*`` suites ``formation_v1``'s); a policy on another version skips the suite, with a note.
     """
 
     name: str
@@ -187,9 +189,26 @@ SUITES: dict[tuple[EnvKind, str], SuiteDef] = {
             max_steps=FOREST_MAX_STEPS,
             env_versions=(1,),
         ),
-        SuiteDef("preset", "formation", _formation_preset, default=True),
         SuiteDef(
-            "random", "formation", _formation_random, sampled=True, default=True, episodes=DEFAULT_RANDOM_EPISODES
+            "preset", "formation", _formation_preset, default=True, max_steps=FORMATION_MAX_STEPS, env_versions=(0,)
+        ),
+        SuiteDef(
+            "random",
+            "formation",
+            _formation_random,
+            sampled=True,
+            default=True,
+            episodes=DEFAULT_RANDOM_EPISODES,
+            max_steps=FORMATION_MAX_STEPS,
+            env_versions=(0,),
+        ),
+        *(
+            SuiteDef(
+                f"formation-{name}", "formation", build, sampled=True, default=True, episodes=count, env_versions=(1,)
+            )
+            for name, build, count in (
+                (name, getattr(fb, f"{name}_suite"), count) for name, count in fb.EPISODES.items()
+            )
         ),
     )
 }

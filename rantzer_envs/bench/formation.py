@@ -1,0 +1,501 @@
+"""The ``formation_v1`` side of ``rantzer bench``: the suites ``formation-random``, ``-swap``, ``-dense``, ``-trap``
+and ``-passage`` (``docs/bench.md``, "Formation suites"), the engine that plays one of their episodes, and the
+``k_f`` of an analytic spec on an episode's formation (paper, safe, or a number).
+
+An episode is drawn once, from its reset seed: a shape (a :class:`FormationSpec` whose ``start`` is the
+episode's start and whose ``arena`` is its walls), a world (``Episode.env_scene``: the obstacles and the arena,
+as ``formation_v1`` reads a fixed scene) and, for ``task="goal"``, the goal (``Episode.env_args``). Random
+starts, goals and obstacle fields are those of ``formation_v1``'s own episode sampler (a reset of the env with
+the suite's arguments); every policy's engine is then built with that shape, world and goal and reset with the
+start (plus, for an ``sb3:`` policy, the observation settings of its checkpoint), so every policy plays the same
+episodes. Shapes are shared by :data:`STARTS_PER_SHAPE` consecutive episodes (so the auditor's safe ``k_f``
+is computed once per shape).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rantzer_envs.bench.episodes import EnvArgs, Episode, SuiteContext, parallel_map
+from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation
+from rantzer_envs.core.profile import FloatArray
+from rantzer_envs.envs.formation.v1.config import random_shape_arena
+from rantzer_envs.scenes import formations as fp
+from rantzer_envs.scenes.model import FormationSpec, NavScene
+
+#: Second word of every suite's draws (``default_rng([seed, STREAM])``): not the env's own stream.
+STREAM = 0x464F524D
+#: Consecutive episodes that share one shape (each with its own start, world and goal).
+STARTS_PER_SHAPE = 5
+#: Team sizes, inclusive: ``formation-random``, ``-swap``, ``-dense``, ``-passage``.
+RANDOM_SIZES, SWAP_SIZES, DENSE_SIZES, PASSAGE_SIZES = (4, 16), (4, 8), (4, 12), (4, 8)
+#: ``formation-dense``: nearest pair of the shape, in repulsion zones ``sqrt(d + 4 r_a^2)``.
+DENSE_SPACING = (1.05, 1.5)
+#: ``formation-swap``: each robot's start is jittered uniformly in a disc of this radius, in units of ``L``.
+SWAP_JITTER = 0.02
+#: ``formation-trap``: the presets, and the disc (in shortest edges) around a minimum a start is drawn in.
+TRAP_PRESETS = ("trap-square", "trap-random7")
+TRAP_RADIUS = 0.05
+MAX_DRAWS = 200
+#: Candidate starts of a trap episode flowed together.
+CANDIDATES = 8
+#: ``formation-passage``: a wall of discs of this radius and centre spacing across the arena, with one gap.
+WALL_RADIUS, WALL_SPACING = 0.3, 0.7
+#: Surface gap of the wall: the team's width plus a margin uniform in this range (in ``L``).
+GAP_MARGIN = (0.5, 1.5)
+#: ``formation-passage``: obstacles of a random field, and the half-side of the arena (in ``L``).
+FIELD_OBSTACLES, PASSAGE_HALF = 20, 6.0
+#: Default episode counts.
+EPISODES = {"random": 50, "swap": 40, "dense": 40, "trap": 20, "passage": 20}
+#: ``analytic:safe``: the auditor's safe gain times ``1 + SAFE_MARGIN`` (never below the paper gain).
+SAFE_MARGIN = 0.1
+#: Structured starts seeding the auditor's search for a suite's shape (the trap presets use all of them).
+SAFE_SEEDS = 24
+#: Budgets and windows of ``formation_v1`` episodes count steps at this ``dt`` (as navigation's).
+REFERENCE_DT = 0.1
+
+
+# -- drawing -----------------------------------------------------------------------------------------------------
+def _engine(kernels: str = "numpy", **kwargs: Any) -> Any:
+    """``formation_v1``'s engine at ``B = 1`` (numpy kernels: the draws; ``"auto"``: playing)."""
+    from rantzer_envs.envs.formation.v1.engine import FormationBatch
+
+    return FormationBatch(1, kernels=kernels, autoreset=False, **kwargs)
+
+
+def _world(spec: FormationSpec, arena: Any, obstacles: Sequence[tuple[float, float, float]]) -> NavScene:
+    """The fixed ``formation_v1`` scene (walls ``arena``, discs ``(cx, cy, r)``) as the env reads it."""
+    from rantzer_envs.envs.formation.v1.config import FormationV1Config
+
+    arena = [list(arena[0]), list(arena[1])]
+    mapping = {"arena": arena, "obstacles": [{"center": [cx, cy], "radius": r} for cx, cy, r in obstacles]}
+    scene = FormationV1Config.from_kwargs(formation=spec, scene=mapping).scene
+    assert scene is not None
+    return scene
+
+
+def _episode(
+    suite: str, k: int, seed: int, spec: FormationSpec, start: FloatArray, world: Any, goal: Any, name: str = ""
+) -> Episode:
+    arena = world.arena if isinstance(world, NavScene) else world
+    shape = dataclasses.replace(spec, start=tuple(map(tuple, start.tolist())), arena=arena, name=name or suite)
+    scene = world if isinstance(world, NavScene) else _world(spec, arena, ())
+    extra: EnvArgs = () if goal is None else (("goal", (float(goal[0]), float(goal[1]))), ("task", "goal"))
+    return Episode(suite, k, seed, shape, env_scene=scene, env_args=extra)
+
+
+def env_episode(suite: str, k: int, seed: int, spec: FormationSpec | None, **kwargs: Any) -> Episode:
+    """Episode ``k`` as ``formation_v1`` draws it at ``reset(seed=seed)`` with ``kwargs`` (``spec``: the fixed
+    shape; None: the shape the env drew, ``shape="random"``)."""
+    eng = _engine(formation=spec if spec is not None else "random", **kwargs)
+    eng.reset(seed=seed)
+    desired = eng.desired[0]
+    if spec is None:
+        edges = eng.edges_of(0)
+        spec = fp.from_positions("random", desired, edges)
+    obstacles = [tuple(o) for o in eng.obstacles[0].tolist()]
+    world = _world(spec, eng.config.arena, obstacles) if obstacles else eng.config.arena
+    goal = eng.goals[0] if eng.config.task == "goal" else None
+    return _episode(suite, k, seed, spec, eng.positions[0], world, goal)
+
+
+def _groups(ctx: SuiteContext, name: str) -> list[tuple[int, int, np.random.Generator]]:
+    """``(k, reset seed, generator of the episode's shape group)`` of every episode of suite ``name``."""
+    seeds = ctx.seeds(ctx.count(EPISODES[name]))
+    first = [seeds[k - k % STARTS_PER_SHAPE] for k in range(len(seeds))]
+    return [(k, s, np.random.default_rng([first[k], STREAM])) for k, s in enumerate(seeds)]
+
+
+def _size(rng: np.random.Generator, sizes: tuple[int, int]) -> int:
+    return int(rng.integers(sizes[0], sizes[1] + 1))
+
+
+def _random_shape(rng: np.random.Generator, sizes: tuple[int, int]) -> FormationSpec:
+    """A random shape and graph of ``formation_v1``'s ``shape="random"`` (:func:`random_formation`)."""
+    n = _size(rng, sizes)
+    return fp.random_formation(n, int(rng.integers(0, 2**31 - 1)))
+
+
+def _centred(spec: FormationSpec) -> FloatArray:
+    p = np.asarray(spec.desired, dtype=np.float64)
+    return p - p.mean(axis=0)
+
+
+def random_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
+    """``formation-random``: random shapes and graphs (N from 4 to 16), the env's random starts."""
+    out = []
+    for k, s, rng in _groups(ctx, "random"):
+        spec = _random_shape(rng, RANDOM_SIZES)
+        spec = dataclasses.replace(spec, arena=random_shape_arena(spec.num_robots))  # the walls of shape="random"
+        out.append(env_episode("formation-random", k, s, spec, start="random"))
+    return tuple(out)
+
+
+def _ring(n: int) -> FormationSpec:
+    ang = 2 * np.pi * np.arange(n) / n + np.pi / 2
+    radius = fp.SPACING / (2 * np.sin(np.pi / n))
+    edges = [(k, (k + 1) % n) for k in range(n)]
+    return fp.from_positions("ring", radius * np.stack([np.cos(ang), np.sin(ang)], 1), edges)
+
+
+def _jitter(rng: np.random.Generator, n: int, radius: float) -> FloatArray:
+    ang = rng.uniform(0.0, 2 * np.pi, n)
+    rad = radius * np.sqrt(rng.uniform(0.0, 1.0, n))
+    return np.stack([rad * np.cos(ang), rad * np.sin(ang)], axis=1)
+
+
+def swap_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
+    """``formation-swap``: starts a permutation of the shape, jittered by :data:`SWAP_JITTER` ``L``. Odd shape groups:
+    an antipodal circle (a ring of N in {4, 6, 8}, each robot on the opposite slot); even: a random shape with a
+    random matching of its edges swapped (every pair must pass each other)."""
+    out = []
+    spec = fp.square()
+    for k, s, rng in _groups(ctx, "swap"):
+        group = k // STARTS_PER_SHAPE
+        if k % STARTS_PER_SHAPE == 0:
+            spec = _ring(int(rng.choice([4, 6, 8]))) if group % 2 else _random_shape(rng, SWAP_SIZES)
+        own = np.random.default_rng([s, STREAM])
+        p = _centred(spec)
+        perm = np.arange(spec.num_robots)
+        if group % 2:
+            perm = (perm + spec.num_robots // 2) % spec.num_robots
+        else:
+            used: set[int] = set()
+            for e in own.permutation(len(spec.edges)):
+                i, j = spec.edges[int(e)]
+                if i not in used and j not in used:
+                    perm[[i, j]] = [j, i]
+                    used |= {i, j}
+        start = p[perm] + _jitter(own, spec.num_robots, SWAP_JITTER * fp.SPACING)
+        assert spec.arena is not None
+        out.append(_episode("formation-swap", k, s, spec, start, spec.arena, None))
+    return tuple(out)
+
+
+def dense_shape(spec: FormationSpec, spacing: float) -> FormationSpec:
+    """``spec``'s shape and graph scaled so that its nearest pair is ``spacing`` repulsion zones apart."""
+    p = np.asarray(spec.desired, dtype=np.float64)
+    d = np.linalg.norm(p[:, None] - p[None], axis=-1) + np.where(np.eye(len(p), dtype=bool), np.inf, 0.0)
+    return fp.from_positions("dense", p * (spacing * fp.ZONE_RADIUS / float(np.min(d))), list(spec.edges))
+
+
+def dense_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
+    """``formation-dense``: random shapes (N from 4 to 12) whose nearest pair is 1.05 to 1.5 repulsion zones apart,
+    the env's random starts."""
+    out = []
+    spec = fp.square()
+    for k, s, rng in _groups(ctx, "dense"):
+        if k % STARTS_PER_SHAPE == 0:
+            spec = dense_shape(_random_shape(rng, DENSE_SIZES), float(rng.uniform(*DENSE_SPACING)))
+        out.append(env_episode("formation-dense", k, s, spec, start="random"))
+    return tuple(out)
+
+
+def _wall(rng: np.random.Generator, spec: FormationSpec) -> tuple[list[tuple[float, float, float]], float]:
+    """A wall of discs across the arena at ``x = 0`` with one gap (the team's width plus a margin); its centre."""
+    width = float(np.ptp(_centred(spec)[:, 1])) + 2 * spec.robot_radius
+    gap = width + float(rng.uniform(*GAP_MARGIN))
+    y_gap = float(rng.uniform(-2.0, 2.0))
+    h = PASSAGE_HALF
+    ys = np.arange(-h + WALL_RADIUS, h, WALL_SPACING)
+    keep = np.abs(ys - y_gap) >= 0.5 * gap + WALL_RADIUS
+    return [(0.0, float(y), WALL_RADIUS) for y in ys[keep]], y_gap
+
+
+def passage_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
+    """``formation-passage`` (``task="goal"``): a team of 4 to 8 robots to a goal, even episodes through a gap in a
+    wall of discs (start in formation on one side, goal on the other), odd ones across ``formation_v1``'s random
+    field of :data:`FIELD_OBSTACLES` obstacles (its random goal and start)."""
+    out = []
+    spec = fp.square()
+    h = PASSAGE_HALF
+    for k, s, rng in _groups(ctx, "passage"):
+        if k % STARTS_PER_SHAPE == 0:
+            spec = _random_shape(rng, PASSAGE_SIZES)
+        own = np.random.default_rng([s, STREAM])
+        if k % 2:
+            field = {"num_obstacles": FIELD_OBSTACLES, "half_size": h}
+            out.append(env_episode("formation-passage", k, s, spec, task="goal", obstacles=field))
+            continue
+        for _ in range(MAX_DRAWS):
+            discs, y_gap = _wall(own, spec)
+            goal = np.array([0.6 * h, y_gap + own.uniform(-2.0, 2.0)])
+            centre = np.array([-0.6 * h, y_gap + own.uniform(-2.0, 2.0)])
+            start = _centred(spec) + centre
+            try:
+                world = _world(spec, ((-h, -h), (h, h)), discs)
+                eng = _engine(formation=spec, scene=world, task="goal", goal=tuple(goal))
+                eng.reset(seed=s, options={"start": start})
+            except ValueError:  # a slot or a start robot in a disc's zone, or outside the walls: draw again
+                continue
+            out.append(_episode("formation-passage", k, s, spec, start, world, goal))
+            break
+        else:
+            raise RuntimeError(f"formation-passage, episode {k} (seed {s}): no valid gap in {MAX_DRAWS} draws")
+    return tuple(out)
+
+
+# -- the trap suite and the auditor's safe gain ---------------------------------------------------------------------
+def paper_gain(spec: FormationSpec, factor: float = PAPER_GAIN_FACTOR) -> float:
+    """``factor x`` bound (11) of ``spec``."""
+    return factor * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
+
+
+def _shape_key(spec: FormationSpec) -> FormationSpec:
+    return dataclasses.replace(spec, start=None, arena=None, name="custom")
+
+
+@functools.lru_cache(maxsize=64)
+def certified_minima(shape: FormationSpec, seeds_limit: int | None = None) -> tuple[tuple[FloatArray, ...], float]:
+    """The formation auditor at the paper gain: ``(certified spurious minima, safe gain)``. Newton is seeded at the
+    structured starts (:func:`~rantzer_envs.audit.formation_search.structured_starts`, at most ``seeds_limit``) and
+    the stalled ends of controller (8)'s flow from them; the safe gain is the auditor's bisection on certified minima
+    (:func:`~rantzer_envs.audit.formation_search.safe_formation_gain`), 0 when none is found at the paper gain."""
+    from rantzer_envs.audit.formation_critical import solve_critical_points
+    from rantzer_envs.audit.formation_search import flow_ends, safe_formation_gain, structured_starts
+
+    k_p = paper_gain(shape)
+    starts, _ = structured_starts(shape, 0, limit=seeds_limit)
+    seeds = np.concatenate([starts, flow_ends(shape, k_p, starts)])
+    points = solve_critical_points(shape, k_p, seeds)
+    minima = tuple(p.q for p in points if p.spurious_minimum)
+    if not minima:
+        return (), 0.0
+    bound = gain_bound_formation(shape.repulsion, shape.robot_radius, shape.degrees)
+    return minima, float(safe_formation_gain(shape, bound, seeds, known={k_p: tuple(points)}).gain)
+
+
+def auditor_safe_gain(spec: FormationSpec) -> float:
+    """The auditor's safe ``k_f`` of an episode's shape (0: no spurious minimum found at the paper gain), with
+    :data:`SAFE_SEEDS` structured starts (all of them for the trap presets); memoised per distinct shape."""
+    limit = None if spec.name in TRAP_PRESETS else SAFE_SEEDS
+    return certified_minima(_shape_key(spec), limit)[1]
+
+
+def trapped(spec: FormationSpec, k_f: float, starts: FloatArray, max_steps: int = 2000) -> NDArray[np.bool_]:
+    """Which of ``starts`` ``(C, N, 2)`` lie in a spurious basin: controller (8)'s flow from it (the auditor's) does not
+    reach the formation in ``max_steps`` and Newton from its end converges to a certified spurious minimum."""
+    from rantzer_envs.audit.flows import formation_flow
+    from rantzer_envs.audit.formation_critical import solve_critical_points
+    from rantzer_envs.audit.formation_search import flow_dt
+    from rantzer_envs.core.flow import FlowOutcome
+
+    dt = flow_dt(spec, k_f)
+    span = float(np.max(np.ptp(starts.reshape(-1, 2), axis=0))) + float(
+        np.min(np.linalg.norm(spec.offset_array, axis=1))
+    )
+    flow = formation_flow(spec, k_f, starts, dt=dt, max_speed=0.1 * span * 0.05 / dt, max_steps=max_steps)
+    out = np.zeros(len(starts), dtype=bool)
+    for c in np.flatnonzero(flow.outcome != FlowOutcome.CONVERGED):
+        out[c] = any(p.spurious_minimum for p in solve_critical_points(spec, k_f, flow.final[c : c + 1]))
+    return out
+
+
+def _escapes(episode: Episode, env_args: EnvArgs) -> bool:
+    """Whether ``analytic:safe`` on ``formation_v1`` (the bench's default settings) reaches the formation."""
+    from rantzer_envs.bench.rollout import Job, RunSettings, run_job
+    from rantzer_envs.bench.specs import parse_policy
+
+    job = Job(parse_policy("analytic:safe", "formation"), (episode,), RunSettings(env_args=env_args), env_version=1)
+    return run_job(job).results[0].outcome == "success"
+
+
+def _trap_episode(args: tuple[int, int, tuple[tuple[FloatArray, ...], float], EnvArgs]) -> Episode:
+    k, seed, (minima, safe), env_args = args
+    spec = fp.formation_spec(TRAP_PRESETS[k % len(TRAP_PRESETS)])
+    rng = np.random.default_rng([seed, STREAM])
+    radius = TRAP_RADIUS * float(np.min(np.linalg.norm(spec.offset_array, axis=1)))
+    k_p = paper_gain(spec)
+    assert spec.arena is not None
+    for _ in range(MAX_DRAWS // CANDIDATES):
+        pick = rng.integers(len(minima), size=CANDIDATES)
+        starts = np.stack([minima[int(i)] + _jitter(rng, spec.num_robots, radius) for i in pick])
+        diff = starts[:, :, None] - starts[:, None]
+        d2 = np.einsum("cijk,cijk->cij", diff, diff) + np.where(np.eye(spec.num_robots, dtype=bool), np.inf, 0.0)
+        free = d2.min(axis=(1, 2)) > (2 * spec.robot_radius) ** 2
+        for c in np.flatnonzero(free)[trapped(spec, k_p, starts[free])]:
+            episode = _episode("formation-trap", k, seed, spec, starts[c], spec.arena, None, spec.name)
+            episode = dataclasses.replace(episode, safe_gain=safe)
+            if _escapes(episode, env_args):
+                return episode
+    raise RuntimeError(f"formation-trap, episode {k} (seed {seed}): no certified trap in {MAX_DRAWS} draws")
+
+
+def _preset_minima(name: str) -> tuple[tuple[FloatArray, ...], float]:
+    minima = certified_minima(_shape_key(fp.formation_spec(name)))
+    if not minima[0]:
+        raise RuntimeError(f"formation-trap: the auditor finds no spurious minimum of {name!r} at the paper gain")
+    return minima
+
+
+def trap_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
+    """``formation-trap``: starts within :data:`TRAP_RADIUS` shortest edges of the certified spurious minima of
+    ``trap-square`` and ``trap-random7`` at the paper gain (episodes alternate between them), each kept when
+    (a) the auditor's flow from it at the paper gain stalls at a certified spurious minimum (the start lies in a
+    spurious basin) and (b) ``analytic:safe`` on ``formation_v1`` reaches the formation from it. The auditor's
+    search runs once per preset; the episodes are certified over ``ctx.workers`` processes."""
+    seeds = ctx.seeds(ctx.count(EPISODES["trap"]))
+    found = parallel_map(_preset_minima, list(TRAP_PRESETS), min(ctx.workers, len(TRAP_PRESETS)))
+    args = [(k, s, found[k % len(found)], ctx.env_args) for k, s in enumerate(seeds)]
+    return tuple(parallel_map(_trap_episode, args, ctx.workers))
+
+
+def attach_formation_safe_gains(
+    suites: dict[str, tuple[Episode, ...]], workers: int = 1
+) -> dict[str, tuple[Episode, ...]]:
+    """Every ``formation_v1`` episode with ``safe_gain`` set (computed once per distinct shape, over ``workers``)."""
+    todo: dict[FormationSpec, FormationSpec] = {}
+    for episodes in suites.values():
+        for e in episodes:
+            if isinstance(e.scene, FormationSpec) and e.safe_gain is None:
+                todo.setdefault(_shape_key(e.scene), e.scene)
+    known = dict(zip(todo, parallel_map(auditor_safe_gain, list(todo.values()), workers)))
+
+    def attach(e: Episode) -> Episode:
+        if not isinstance(e.scene, FormationSpec) or e.safe_gain is not None:
+            return e
+        return dataclasses.replace(e, safe_gain=known[_shape_key(e.scene)])
+
+    return {name: tuple(map(attach, episodes)) for name, episodes in suites.items()}
+
+
+def formation_k_f(spec: FormationSpec, gain: str | float, factor: float | None, safe: float | None) -> float:
+    """``k_f`` of an analytic spec: a number; ``"paper"`` = ``factor`` (1.1) x bound (11); ``"safe"`` = the paper gain
+    when the auditor finds no spurious minimum at it (``safe == 0``), else ``(1 + SAFE_MARGIN) x`` its safe gain."""
+    k_p = paper_gain(spec, PAPER_GAIN_FACTOR if factor is None else factor)
+    if gain == "paper":
+        return k_p
+    if gain == "safe":
+        safe = auditor_safe_gain(spec) if safe is None else safe
+        return k_p if safe <= 0 else max(k_p, (1.0 + SAFE_MARGIN) * safe)
+    return float(gain)
+
+
+# -- playing an episode ----------------------------------------------------------------------------------------------
+def stiffness(spec: FormationSpec, k_f: float) -> float:
+    """``max(1, k_f / k_p)``: how much stiffer the analytic policy at ``k_f`` is than at the paper gain ``k_p``."""
+    return max(1.0, k_f / paper_gain(spec))
+
+
+def analytic_v1_policy(spec: Any, episode: Episode, engine: Any) -> Any:
+    """``formation_v1``'s analytic policy of an ``analytic:`` spec on an episode: ``k_f`` of :func:`formation_k_f`,
+    and its attraction cap (4 ``v_max`` at the paper gain, the attraction the env's default ``dt`` is designed for)
+    raised with :func:`stiffness` (the engine's ``dt`` is lowered with it, :class:`FormationV1Sim`)."""
+    from rantzer_envs.policies.analytic_formation import ATTRACTION_CAP, AnalyticFormationV1Policy
+
+    shape = engine.config.spec
+    k_f = formation_k_f(shape, spec.gain, spec.factor, episode.safe_gain)
+    cap = ATTRACTION_CAP * stiffness(shape, k_f)
+    return AnalyticFormationV1Policy.from_env(engine, gain=k_f, attraction_cap=cap)
+
+
+class FormationV1Sim:
+    """One ``formation_v1`` episode in the batched engine at ``B = 1`` (the agents are the rows): the episode's
+    shape, world and goal, the run's env arguments and ``obs_kwargs`` (an ``sb3:`` policy's), reset with its start.
+
+    Budgets and windows count steps at ``dt = 0.1`` (as navigation: the same simulated time at any ``dt``). An
+    analytic policy at ``k_f`` above the paper gain runs at the env's default ``dt`` divided by
+    ``sqrt(stiffness)``: the default ``dt`` keeps a full step below half the gap where repulsion balances an
+    attraction of ``4 v_max``, and that gap shrinks as the square root of the attraction
+    (``docs/bench.md``, "Formation suites").
+    """
+
+    def __init__(self, episode: Episode, env_args: EnvArgs, obs_kwargs: dict[str, Any], stiff: float = 1.0) -> None:
+        spec = episode.scene
+        assert isinstance(spec, FormationSpec) and spec.start is not None
+        kwargs = {**dict(env_args), **obs_kwargs, **dict(episode.env_args)}
+        kwargs.update(formation=spec, scene=episode.env_scene, max_cycles=2**31 - 1)
+        if stiff > 1.0 and "dt" not in kwargs:
+            from rantzer_envs.envs.formation.v1.config import FormationV1Config
+
+            kwargs["dt"] = FormationV1Config.from_kwargs(**kwargs).dt / math.sqrt(stiff)
+        self.engine = _engine("auto", **kwargs)
+        self.env = self.engine
+        self.spec = spec
+        cfg = self.engine.config
+        self.dt, self.reference_dt = float(cfg.dt), REFERENCE_DT
+        self.v_max = float(cfg.v_max)
+        self.rows = spec.num_robots
+        self.goal_task = cfg.task == "goal"
+        obs = self.engine.obstacles[0]
+        self._centers, self._radii = obs[:, :2], obs[:, 2]
+        self._arena = np.asarray(cfg.arena, dtype=np.float64)
+        self._edges, self._offsets = spec.edge_array, spec.offset_array
+        self._slots: FloatArray | None = None
+
+    def _frame(self, obs: Any, info: dict[str, Any], trunc: Any = None, reward: Any = None) -> Any:
+        from rantzer_envs.bench.rollout import Frame
+
+        q = self.engine.positions[0]
+        r_a = self.spec.robot_radius
+        diff = q[:, None] - q[None]
+        d2 = np.einsum("ijk,ijk->ij", diff, diff)
+        np.fill_diagonal(d2, np.inf)
+        gaps = [
+            math.sqrt(float(d2.min())) - 2 * r_a,
+            float(min((q - self._arena[0]).min(), (self._arena[1] - q).min())) - r_a,
+        ]
+        if len(self._radii):
+            to = q[:, None] - self._centers[None]
+            gaps.append(float(np.min(np.sqrt(np.einsum("ijk,ijk->ij", to, to)) - self._radii)) - r_a)
+        return Frame(
+            np.asarray(obs[0]),
+            q[None],
+            np.asarray(info["is_success"], dtype=bool).reshape(1),
+            np.array([bool(np.any(info["collision"]))]),
+            np.zeros(1, dtype=bool) if trunc is None else np.asarray(trunc, dtype=bool).reshape(1),
+            np.array([min(gaps)]),
+            np.array([self.error(q)]),
+            np.zeros(1) if reward is None else np.array([float(np.mean(reward))]),
+        )
+
+    def error(self, q: FloatArray) -> float:
+        """The largest edge error ``|q_i - q_j - c_ij|`` (and goal-slot error ``|q_i - q* - c_i|``, goal task)."""
+        err = q[self._edges[:, 0]] - q[self._edges[:, 1]] - self._offsets
+        out = float(np.einsum("ij,ij->i", err, err).max())
+        if self._slots is not None:
+            gap = q - self._slots
+            out = max(out, float(np.einsum("ij,ij->i", gap, gap).max()))
+        return math.sqrt(out)
+
+    def reset(self, episodes: Sequence[Episode]) -> Any:
+        assert self.spec.start is not None
+        obs, info = self.engine.reset(seed=episodes[0].seed, options={"start": np.array(self.spec.start)})
+        self._slots = self.engine.goals[0] + self.engine.desired[0] if self.goal_task else None
+        return self._frame(obs, info)
+
+    def step(self, actions: np.ndarray) -> Any:
+        obs, reward, _term, trunc, info = self.engine.step(np.asarray(actions, dtype=np.float64)[None])
+        return self._frame(obs, info, trunc, reward)
+
+    def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
+        """``(nan, the final formation error of :meth:`error`)``."""
+        return math.nan, self.error(final)
+
+
+def make_sim(episode: Episode, env_args: EnvArgs, policy: Any) -> FormationV1Sim:
+    """The engine of ``episode`` for ``policy`` (a ``PolicySpec``); ``ValueError`` in one line when an ``sb3:``
+    checkpoint's ``obs_kwargs`` do not fit the episode."""
+    from rantzer_envs.bench.specs import obs_kwargs
+
+    extra = obs_kwargs(policy) if policy.kind == "sb3" else {}
+    stiff = 1.0
+    if policy.kind == "analytic":
+        assert isinstance(episode.scene, FormationSpec)
+        stiff = stiffness(episode.scene, formation_k_f(episode.scene, policy.gain, policy.factor, episode.safe_gain))
+    try:
+        return FormationV1Sim(episode, env_args, extra, stiff)
+    except ValueError as exc:
+        if not extra:
+            raise
+        raise ValueError(
+            f"policy {policy.text!r}: its obs_kwargs {extra} do not fit episode {episode.episode} of suite "
+            f"{episode.suite!r} ({str(exc).splitlines()[0]})"
+        ) from None
