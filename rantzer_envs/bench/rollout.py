@@ -4,8 +4,9 @@ Batched-capable policies (analytic, SB3, random, zero, user objects with ``batch
 episodes as rows of the native batched navigation env (``RantzerNavVectorEnv``, one per shared
 ``env_scene``); the others step one ``RantzerNavEnv`` at a time; a formation episode runs with a row per agent,
 in the ``formation_v0`` parallel env or in ``formation_v1``'s engine (:mod:`rantzer_envs.bench.formation`).
-Every episode is seeded by its own seed, so results do not depend on the batching or the chunking (``tests/bench``). A navigation job runs on its ``env_version``; every episode is
-checked to start where its suite says (the pairing of policies that run on different versions).
+Every episode is seeded by its own seed, so results do not depend on the batching or the chunking
+(``tests/bench``). A navigation job runs on its ``env_version``; every episode is checked to start where its
+suite says (the pairing of policies that run on different versions or engines).
 """
 
 from __future__ import annotations
