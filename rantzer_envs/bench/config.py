@@ -99,8 +99,8 @@ class BenchConfig:
     scene_files : sequence of str
         Navigation scene files: the ``files`` suite.
     formation : str or None
-        Formation preset or file of the ``formation_v0`` suites (``env="formation"``, ``env_version=0``;
-        default ``square``).
+        Formation preset or file of the ``formation_v0`` suites (``env="formation"``; it sets ``env_version``
+        to 0; default ``square``).
     policies : sequence of str or None
         Policy spec strings (``docs/bench.md``); None: the default policies (the analytic ones and the
         shipped PPO checkpoint when it exists).
@@ -172,11 +172,12 @@ class BenchConfig:
                 raise ValueError(f"formation={self.formation!r}: must be a preset name or a file")
             if self.env != "formation":
                 raise ValueError(f"formation={self.formation!r}: needs env='formation'")
-            if self.env_version != 0:
+            if self.env_version == 1:
                 raise ValueError(
                     f"formation={self.formation!r}: picks the formation of the formation_v0 suites (preset, random); "
-                    "add env_version=0 (--env-version 0); the formation_v1 suites draw their own shapes"
+                    "it needs env_version=0 (the formation_v1 suites draw their own shapes)"
                 )
+            set_(self, "env_version", 0)
         set_(self, "policies", _strings(self.policies, "policies"))
         for name in ("episodes", "max_steps", "workers", "chunk"):
             if getattr(self, name) is not None:

@@ -103,7 +103,7 @@ def test_a_new_suite_is_one_registry_entry(monkeypatch: pytest.MonkeyPatch) -> N
         ({"env_version": 2}, "env_version=2: must be one of 0, 1"),
         ({"env_version": True}, "env_version=True"),
         ({"env_version": "1"}, "env_version='1'"),
-        ({"env": "formation", "env_version": 0}, "needs env='nav'"),
+        ({"env": "formation", "formation": "square", "env_version": 1}, "needs env_version=0"),
         ({"sweep_gain": "1:2"}, "sweep_gain='1:2'"),
         ({"sweep_gain": [0.5, -1.0]}, "sweep_gain factor=-1.0"),
         ({"policies": "zero"}, "policies='zero'"),

@@ -151,7 +151,7 @@ def test_sb3_zip_is_benchmarked(bench: Any, tmp_path: Path) -> None:
         (["--policy", "zero", "--policy", "zero"], "given twice"),
         (["--env-version", "2"], "--env-version"),
         (["--env-version", "latest"], "--env-version"),
-        (["--env", "formation", "--env-version", "1"], "needs env='nav'"),
+        (["--env", "formation", "--formation", "square", "--env-version", "1"], "needs env_version=0"),
         (["--env-arg", "version=0"], "--env-version 0|1"),
         (["--address", "127.0.0.1:1"], "needs backend='ray'"),
         (

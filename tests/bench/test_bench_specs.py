@@ -75,7 +75,7 @@ def test_formation_and_sb3_and_module_specs() -> None:
         ("analytic:k=abc", "nav", "must be a number"),
         ("analytic:k_f=1", "nav", "takes analytic:k="),
         ("analytic:k=1", "formation", "takes analytic:k_f="),
-        ("analytic:safe", "formation", "navigation only"),
+        ("analytic:k_f=unsafe", "formation", "must be a number"),
         ("sb3:PPO", "nav", "sb3:ALGO:PATH.zip"),
         ("sb3:P-PO:x.zip", "nav", "not a class name"),
         ("ppo", "nav", "unknown policy spec"),

@@ -52,7 +52,14 @@ def test_formation_budget_and_outcomes_match_the_bench() -> None:
     ev = evaluate_episodes(Still(), "formation:square", evaluation_seeds(0, 2), env_kwargs={"max_cycles": 200})
     results = run(
         BenchConfig(
-            env="formation", suites=["random"], episodes=2, max_steps=200, policies=["zero"], workers=1, plots=False
+            env="formation",
+            env_version=0,
+            suites=["random"],
+            episodes=2,
+            max_steps=200,
+            policies=["zero"],
+            workers=1,
+            plots=False,
         )
     )
     assert [r.outcome for r in results.episodes] == list(ev.outcomes)
