@@ -107,7 +107,7 @@ class BenchConfig:
     episodes : int or None
         Episodes of every counted suite (``random``, ``dense``, ``trap``, ``forest``, the ``formation-*`` suites,
         and the seeded starts of a scene file without one); None: each suite's own default (random 200, dense
-        100, trap 50, forest 20; formation-random 50, -swap 40, -dense 40, -trap 20, -passage 20).
+        100, trap 50, forest 20; formation-random 50, -swap 40, -dense 40, -trap 12, -passage 20).
     seed : int
         Evaluation seed, any integer ``>= 0``: episode ``k`` of a suite is reset with
         ``rantzer_envs.seeding.evaluation_seed(seed, k)``, never a training seed.

@@ -53,7 +53,7 @@ GAP_MARGIN = (0.5, 1.5)
 #: ``formation-passage``: obstacles of a random field, and the half-side of the arena (in ``L``).
 FIELD_OBSTACLES, PASSAGE_HALF = 20, 6.0
 #: Default episode counts.
-EPISODES = {"random": 50, "swap": 40, "dense": 40, "trap": 20, "passage": 20}
+EPISODES = {"random": 50, "swap": 40, "dense": 40, "trap": 12, "passage": 20}
 #: ``analytic:safe``: the auditor's safe gain times ``1 + SAFE_MARGIN`` (never below the paper gain).
 SAFE_MARGIN = 0.1
 #: Structured starts seeding the auditor's search for a suite's shape (the trap presets use all of them).

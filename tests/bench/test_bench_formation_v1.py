@@ -190,7 +190,7 @@ def test_team_checkpoint_obs_kwargs(tmp_path: Path) -> None:
     results = run(BenchConfig(**cfg, plots=False))  # type: ignore[arg-type]
     assert len(results.episodes) == 1
     path.with_suffix(".json").write_text(json.dumps({"env": "formation_v1", "obs_kwargs": {**ok, "max_degree": 1}}))
-    with pytest.raises(ValueError, match="its obs_kwargs .* do not fit episode 0 of suite 'formation-random'"):
+    with pytest.raises(ValueError, match=r"its obs_kwargs .* do not fit episode 0 of suite 'formation-random'"):
         build_plan(BenchConfig(**cfg))  # type: ignore[arg-type]
     path.with_suffix(".json").write_text(json.dumps({"env": "formation_v1", "obs_kwargs": {**ok, "max_sensed": 2}}))
     with pytest.raises(ValueError, match="takes observations"):
