@@ -424,11 +424,10 @@ class FormationV1Sim:
         self.v_max = float(cfg.v_max)
         self.rows = spec.num_robots
         self.goal_task = cfg.task == "goal"
-        obs = self.engine.obstacles[0]
-        self._centers, self._radii = obs[:, :2], obs[:, 2]
         self._arena = np.asarray(cfg.arena, dtype=np.float64)
         self._edges, self._offsets = spec.edge_array, spec.offset_array
         self._slots: FloatArray | None = None
+        self._centers, self._radii = np.zeros((0, 2)), np.zeros(0)
 
     def _frame(self, obs: Any, info: dict[str, Any], trunc: Any = None, reward: Any = None) -> Any:
         from rantzer_envs.bench.rollout import Frame
@@ -469,6 +468,8 @@ class FormationV1Sim:
         assert self.spec.start is not None
         obs, info = self.engine.reset(seed=episodes[0].seed, options={"start": np.array(self.spec.start)})
         self._slots = self.engine.goals[0] + self.engine.desired[0] if self.goal_task else None
+        world = self.engine.obstacles[0]  # the episode's, once reset
+        self._centers, self._radii = world[:, :2], world[:, 2]
         return self._frame(obs, info)
 
     def step(self, actions: np.ndarray) -> Any:

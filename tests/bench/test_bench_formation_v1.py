@@ -65,6 +65,16 @@ def test_every_policy_plays_the_same_episodes() -> None:
     assert [r.outcome for r in zero] == ["stalled"] * 3  # nobody moves: a deadlock, never a success
 
 
+def test_clearance_is_the_worlds() -> None:
+    episodes = build_suite("formation", "formation-passage", SuiteContext(episodes=2))
+    for e, r in zip(episodes, play("analytic:paper", episodes)):
+        assert e.env_scene is not None and len(e.env_scene.obstacles) > 0
+        centers = np.asarray(e.env_scene.centers)
+        start = np.asarray(e.scene.start)
+        first = np.linalg.norm(start[:, None] - centers[None], axis=-1) - np.asarray(e.env_scene.radii) - 0.1
+        assert -1e-9 <= r.min_clearance <= first.min() + 1e-9  # never inside a disc, and no more than at the start
+
+
 def test_runs_are_reproducible_and_paired() -> None:
     cfg = BenchConfig(
         env="formation",
