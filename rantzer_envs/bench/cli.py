@@ -4,7 +4,9 @@ With no arguments: the paper suite, 200 random episodes and 50 trap episodes (ra
 certified by the auditor) on RantzerNav-v1, policies ``analytic:paper``, ``analytic:safe`` and the shipped PPO
 checkpoints that exist: ``baselines/models/ppo-RantzerNav-v1.zip`` (from scratch) and
 ``baselines/models/ppo-RantzerNav-v0.zip`` (it runs on RantzerNav-v0, the version it was trained on, on the
-same scenes and starts); the table is printed and the outputs go to ``./rantzer-out/``.
+same scenes and starts); the table is printed and the outputs go to ``./rantzer-out/``. With ``--env formation``:
+the formation_v1 suites formation-random, -swap, -dense, -trap and -passage with analytic:paper, analytic:safe
+and the shipped team policy ``baselines/models/ppo-formation-v1.zip`` when it exists.
 A thin layer over the library call ``rantzer_envs.bench.run(BenchConfig(...))``.
 """
 
@@ -88,11 +90,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=_env_version,
         default=None,
         metavar="0|1",
-        help=f"RantzerNav version of the analytic, random, zero and module policies (default {DEFAULT_ENV_VERSION}); "
-        "an sb3 checkpoint runs on the version in its metadata JSON (else the one its observation shape fits, "
-        "else this one); all policies see the same scenes and starts",
+        help=f"env version (RantzerNav-v0|v1, formation_v0|v1) of the analytic, random, zero and module policies "
+        f"(default {DEFAULT_ENV_VERSION}); an sb3 checkpoint runs on the version in its metadata JSON (navigation: "
+        "else the one its observation shape fits), else this one; a policy skips the suites of the other version",
     )
-    p.add_argument("--formation", metavar="PRESET", help="formation preset or file (with --env formation)")
+    p.add_argument(
+        "--formation",
+        metavar="PRESET",
+        help="formation preset or file of the formation_v0 suites preset and random (with --env formation; "
+        "implies --env-version 0)",
+    )
     p.add_argument(
         "--env-arg",
         action="append",
