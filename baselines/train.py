@@ -48,6 +48,8 @@ ALGOS = ("ppo", "sac", "td3")
 DEFAULT_EVAL_SUITE = "random"
 #: The env trained on without ``--env``.
 DEFAULT_ENV = "RantzerNav-v1"
+#: The env kwargs of the robot's kinematics, passed to the final evaluation's bench run as its env arguments.
+ROBOT_KEYS = ("kinematics", "omega_max", "forward_only", "accel_max", "alpha_max", "wheel_base")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -176,9 +178,13 @@ def evaluate_on_suite(
     preset = formation_preset(env_id)
     where: dict[str, Any] = {"env": "nav"} if preset is None else {"env": "formation", "formation": preset}
     spec = f"sb3:{algo.upper()}:{model_path}"
+    # a robot that cannot move sideways is part of the env of the run (rantzer bench --env-arg kinematics=...)
+    robot = {k: v for k, v in (env_kwargs or {}).items() if k in ROBOT_KEYS and preset is None}
     t0 = time.perf_counter()
     try:
-        config = BenchConfig(**where, suites=[suite], episodes=episodes, policies=[spec], seed=0, workers=1)
+        config = BenchConfig(
+            **where, suites=[suite], episodes=episodes, policies=[spec], seed=0, workers=1, env_args=robot
+        )
         results = run(dataclasses.replace(config, plots=False))
     except ValueError as exc:  # an unknown suite, a bad episode count: bad input
         fail(f"--eval-suite={suite}: {str(exc).splitlines()[0]}")
@@ -187,6 +193,7 @@ def evaluate_on_suite(
     n = len(rows)
     shown = f"sb3:{algo.upper()}:{repo_relative(model_path)}"
     formation = "" if preset is None else f" --env formation --formation {preset}"
+    formation += "".join(f" --env-arg {k}={v}" for k, v in robot.items())
     return {
         "suite": suite,
         "command": f"rantzer bench{formation} --suite {suite} --episodes {episodes} --seed 0 --policy {shown}",

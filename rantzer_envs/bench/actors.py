@@ -7,10 +7,12 @@ generators seeded by the episode's seed, so actions never depend on how episodes
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from rantzer_envs.bench.episodes import Episode
 from rantzer_envs.bench.safe_gains import paper_bound
@@ -110,6 +112,97 @@ class _AnalyticNavActor:
         return np.asarray(self.policy.predict(obs)[0], dtype=np.float64)
 
 
+@functools.lru_cache(maxsize=1024)
+def _inflated_safe_gain(key: str, scene: NavScene) -> float:
+    """The auditor's safe gain of an inflated scene (``key``: its fingerprint), once per process."""
+    from rantzer_envs.bench.safe_gains import _compute
+
+    return _compute(scene)
+
+
+#: The share of the largest offset a scene allows (:func:`~rantzer_envs.scenes.offset.max_offset`) that caps the
+#: offset-point policy's offset in that scene.
+OFFSET_CAP = 0.5
+
+
+def episode_offset(spec: PolicySpec, episode: Episode) -> float:
+    """The offset ``l`` of an ``offset-point`` spec in an episode's scene: the spec's, capped at
+    :data:`OFFSET_CAP` of the largest the scene allows (a goal near an obstacle's zone allows only a small one)."""
+    from rantzer_envs.scenes.offset import max_offset
+
+    scene = episode.scene
+    assert isinstance(scene, NavScene)
+    return min(spec.offset, OFFSET_CAP * max_offset(scene))
+
+
+def unicycle_gain(spec: PolicySpec, episode: Episode, offset: float | None = None) -> float:
+    """``k_a`` of an ``offset-point`` spec (on the episode's scene inflated by the offset ``l``, where the
+    navigation guarantee holds for the offset point) or of ``gradient-tracking`` (on the scene itself)."""
+    if spec.kind != "offset-point":
+        return nav_gain(spec, episode)
+    from rantzer_envs.bench.safe_gains import scene_key
+    from rantzer_envs.policies.gains import scene_gain
+    from rantzer_envs.scenes.offset import offset_scene
+
+    scene = episode.scene
+    assert isinstance(scene, NavScene) and spec.gain is not None
+    inflated = offset_scene(scene.with_start(None), episode_offset(spec, episode) if offset is None else offset)
+    factor = PAPER_GAIN_FACTOR if spec.factor is None else spec.factor
+    safe = _inflated_safe_gain(scene_key(inflated), inflated) if spec.gain == "safe" else None
+    bound = paper_bound(inflated) if isinstance(spec.gain, str) else None
+    return scene_gain(inflated, spec.gain, factor, safe=safe, bound=bound)
+
+
+class _UnicycleNavActor:
+    """``OffsetPointPolicy`` or ``GradientTrackingPolicy`` for a batch of episodes of a unicycle (or a
+    differential drive, whose wheel speeds are mapped from the ``(v, omega)`` they command), one gain per row
+    (the offset-point policy: one policy per distinct offset of the rows' scenes, :func:`episode_offset`)."""
+
+    def __init__(self, spec: PolicySpec, episodes: Sequence[Episode], layout: Any, config: Any) -> None:
+        from rantzer_envs.policies.unicycle_nav import GradientTrackingPolicy, OffsetPointPolicy
+
+        scenes = [e.scene for e in episodes]
+        profile = scenes[0].repulsion
+        if any(s.repulsion != profile for s in scenes):
+            raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
+        kin = config.robot_kinematics
+        self.kin = kin
+        self.rows = len(episodes)
+        offsets = [episode_offset(spec, e) if spec.kind == "offset-point" else 0.0 for e in episodes]
+        self.groups: list[tuple[NDArray[np.intp], Any]] = []
+        for offset in sorted(set(offsets)):
+            rows = np.flatnonzero(np.array(offsets) == offset)
+            k_a = np.array([unicycle_gain(spec, episodes[i], offset) for i in rows.tolist()], dtype=np.float64)
+            policy: Any
+            if spec.kind == "offset-point":
+                policy = OffsetPointPolicy(
+                    layout,
+                    profile,
+                    k_a,
+                    offset,
+                    kin.v_max,
+                    kin.omega_max,
+                    speed=spec.speed,  # type: ignore[arg-type]
+                    dt=float(config.dt),
+                    integrator=spec.integrator,  # type: ignore[arg-type]
+                )
+            else:
+                policy = GradientTrackingPolicy(
+                    layout, profile, k_a, kin.v_max, kin.omega_max, k=spec.track, forward_only=kin.forward_only
+                )
+            self.groups.append((rows, policy))
+
+    def __call__(self, obs: np.ndarray) -> FloatArray:
+        act = np.zeros((self.rows, 2))
+        for rows, policy in self.groups:
+            act[rows] = np.asarray(policy.predict(obs[rows])[0], dtype=np.float64).reshape(-1, 2)
+        if self.kin.kind == "diff_drive":  # the wheel speeds of (v, omega): v_r, l = v +- omega b / 2
+            v = act[:, 0] * self.kin.v_max
+            half = 0.5 * act[:, 1] * self.kin.omega_max * self.kin.wheel_base
+            act = np.clip(np.stack([v - half, v + half], axis=1) / self.kin.v_max, -1.0, 1.0)
+        return act
+
+
 def _analytic_formation_actor(spec: PolicySpec, env: Any) -> Actor:
     from rantzer_envs.policies.analytic_formation import AnalyticFormationPolicy
 
@@ -160,4 +253,6 @@ def make_actor(
     if isinstance(episodes[0].scene, FormationSpec):
         return _analytic_formation_actor(spec, env)
     base = env.unwrapped if hasattr(env, "unwrapped") else env
+    if spec.kind in ("offset-point", "gradient-tracking"):
+        return _UnicycleNavActor(spec, episodes if batched else episodes[:1], base.layout, base.config)
     return _AnalyticNavActor(spec, episodes if batched else episodes[:1], base.layout, base.config)

@@ -68,7 +68,8 @@ def run(
     folder = Path(out) if out is not None else None
     if folder is not None and folder.exists() and not folder.is_dir():
         raise ValueError(f"out={str(folder)!r}: exists and is not a directory")
-    if cfg.env == "nav" and (any(p.gain == "safe" for p in plan.policies) or cfg.sweep_gain is not None):
+    safe = any(p.gain == "safe" and p.kind == "analytic" for p in plan.policies)
+    if cfg.env == "nav" and (safe or cfg.sweep_gain is not None):
         cache = folder / "safe_gains.json" if folder is not None else None
         plan = dataclasses.replace(plan, suites=attach_safe_gains(plan.suites, cache, workers=cfg.worker_count))
     main = plan.jobs(plan.policies, record=cfg.plots)

@@ -22,13 +22,23 @@ from rantzer_envs.bench.rollout import (
     split_jobs,
 )
 from rantzer_envs.bench.safe_gains import paper_bound
-from rantzer_envs.bench.specs import PolicySpec, check_policy, check_sb3_fits, make_env, parse_policy
+from rantzer_envs.bench.specs import (
+    PolicySpec,
+    check_policy,
+    check_policy_kinematics,
+    check_sb3_fits,
+    make_env,
+    parse_policy,
+    robot_kinematics,
+)
 from rantzer_envs.bench.suites import FILES_DEF, FILES_SUITE, SUITES, Episode, SuiteContext, SuiteDef, file_suite
 from rantzer_envs.scenes.model import NavScene
 
 SHIPPED_PPO = Path("baselines") / "models" / "ppo-RantzerNav-v0.zip"
 #: The shipped RantzerNav-v1 checkpoint (PPO from scratch), a default policy beside the v0 one.
 SHIPPED_PPO_V1 = Path("baselines") / "models" / "ppo-RantzerNav-v1.zip"
+#: PPO from scratch for the unicycle (``--env-arg kinematics=unicycle``).
+SHIPPED_PPO_UNICYCLE = Path("baselines") / "models" / "ppo-unicycle-RantzerNav-v1.zip"
 
 
 @dataclass(frozen=True)
@@ -183,14 +193,19 @@ def _sb3_default(name: str) -> list[str]:
     return [f"sb3:PPO:{ckpt}"]
 
 
-def default_policies(env: str, formation: str | None = None) -> list[str]:
+def default_policies(env: str, formation: str | None = None, kinematics: str = "holonomic") -> list[str]:
     """The default policies: the analytic ones and the shipped PPO checkpoints that exist (when the ``train``
     extra that loads them is installed).
 
     Navigation: ``baselines/models/ppo-RantzerNav-v1.zip`` (PPO from scratch on RantzerNav-v1) and
     ``baselines/models/ppo-RantzerNav-v0.zip`` (the imitation warm start; it runs on RantzerNav-v0, from its
-    metadata); formation ``PRESET``: ``baselines/models/ppo-formation-PRESET.zip``.
+    metadata); formation ``PRESET``: ``baselines/models/ppo-formation-PRESET.zip``. A unicycle or differential
+    drive (``kinematics``): ``offset-point:safe``, ``gradient-tracking:paper`` and, for the unicycle,
+    ``baselines/models/ppo-unicycle-RantzerNav-v1.zip``.
     """
+    if env == "nav" and kinematics != "holonomic":
+        ppo = _sb3_default(SHIPPED_PPO_UNICYCLE.name) if kinematics == "unicycle" else []
+        return ["offset-point:safe", "gradient-tracking:paper", *ppo]
     if env == "formation":
         return ["analytic:paper", "zero", *_sb3_default(f"ppo-formation-{formation or 'square'}.zip")]
     return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_PPO_V1.name), *_sb3_default(SHIPPED_PPO.name)]
@@ -208,13 +223,17 @@ def check_env_args(config: BenchConfig) -> None:
 
 def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, int], list[str]]:
     """The parsed and checked policies, the version of each ``sb3:`` one and the notes on them."""
-    specs = [parse_policy(t, config.env) for t in config.policies or default_policies(config.env, config.formation)]
+    kinematics = robot_kinematics(dict(config.env_args)) if config.env == "nav" else "holonomic"
+    texts = config.policies or default_policies(config.env, config.formation, kinematics)
+    specs = [parse_policy(t, config.env) for t in texts]
     versions: dict[str, int] = {}
     notes: list[str] = []
     for k, s in enumerate(specs):
         if s.text in (p.text for p in specs[:k]):
             raise ValueError(f"policy {s.text!r}: given twice")
         if s.kind != "sb3":
+            if config.env == "nav":
+                check_policy_kinematics(s, dict(config.env_args))
             check_policy(s)
             continue
         found = check_sb3_fits(s, config.env, config.formation, dict(config.env_args), config.env_version)

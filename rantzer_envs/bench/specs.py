@@ -22,13 +22,25 @@ from typing import Any, Literal
 
 from rantzer_envs.bench.episodes import EnvKind
 
-PolicyKind = Literal["analytic", "sb3", "random", "zero", "module"]
+PolicyKind = Literal["analytic", "offset-point", "gradient-tracking", "sb3", "random", "zero", "module"]
 
 ANALYTIC_HELP = (
     "analytic:paper, analytic:paper=<factor>, analytic:safe, analytic:k=<k_a>, analytic:k_f=<k_f> "
     "(navigation: optional suffixes :flow|:euler and :gradient|:rescaled)"
 )
-SPEC_HELP = f"{ANALYTIC_HELP}, sb3:ALGO:PATH.zip, random, zero or module:callable"
+#: The analytic baselines of a robot that cannot move sideways (``--env-arg kinematics=unicycle|diff_drive``).
+UNICYCLE_HELP = (
+    "offset-point:GAIN (suffixes :l=<offset>, :flow|:euler, :gradient|:rescaled), gradient-tracking:GAIN "
+    "(suffix :track=<k>), GAIN one of paper, paper=<factor>, safe, k=<k_a>"
+)
+SPEC_HELP = f"{ANALYTIC_HELP}, {UNICYCLE_HELP}, sb3:ALGO:PATH.zip, random, zero or module:callable"
+#: The policy kinds that command a unicycle's ``(v, omega)``, and those that command a holonomic velocity.
+UNICYCLE_KINDS = ("offset-point", "gradient-tracking")
+HOLONOMIC_KINDS = ("analytic",)
+#: The offset-point policy's default offset ``l`` (below the goal tolerance 0.1: docs/theory.md, "Robots that
+#: cannot move sideways") and gradient tracking's default gain ``k``.
+DEFAULT_OFFSET = 0.05
+DEFAULT_TRACK = 1.0
 
 
 @dataclass(frozen=True)
@@ -54,6 +66,10 @@ class PolicySpec:
         Checkpoint path, for ``sb3``.
     target : str or None
         ``module:callable``, for ``module``.
+    offset : float
+        The offset ``l`` of ``offset-point`` (``OffsetPointPolicy``'s ``offset``).
+    track : float
+        The tracking gain ``k`` of ``gradient-tracking`` (``GradientTrackingPolicy``'s ``k``).
     """
 
     text: str
@@ -65,6 +81,8 @@ class PolicySpec:
     algo: str | None = None
     path: str | None = None
     target: str | None = None
+    offset: float = DEFAULT_OFFSET
+    track: float = DEFAULT_TRACK
 
     @property
     def batched(self) -> bool:
@@ -123,6 +141,34 @@ def _parse_analytic(text: str, rest: str, env: EnvKind) -> PolicySpec:
     raise ValueError(f"policy {text!r}: unknown analytic mode {rest!r}; use {ANALYTIC_HELP}")
 
 
+def _parse_unicycle(text: str, kind: PolicyKind, rest: str) -> PolicySpec:
+    """``offset-point:GAIN[:l=L][:flow|:euler][:gradient|:rescaled]`` or ``gradient-tracking:GAIN[:track=K]``:
+    the gain as ``analytic:GAIN`` (paper, paper=<factor>, safe, k=<k_a>); the offset-point policy is rescaled
+    (speed ``v_max`` away from the goal) unless ``:gradient``."""
+    gain_text, *suffixes = rest.split(":")
+    if not gain_text:
+        raise ValueError(f"policy {text!r}: must be {kind}:GAIN; use {UNICYCLE_HELP}")
+    base = _parse_analytic(text, gain_text, "nav")
+    spec = dataclasses.replace(base, kind=kind, speed="rescaled")
+    seen: set[str] = set()
+    for suffix in suffixes:
+        key, sep, value = suffix.partition("=")
+        name = key if sep else "integrator" if suffix in INTEGRATORS else "speed" if suffix in SPEEDS else None
+        allowed = ("l", "integrator", "speed") if kind == "offset-point" else ("track",)
+        if name not in allowed:
+            raise ValueError(f"policy {text!r}: suffix {suffix!r} is not one of {kind}'s; use {UNICYCLE_HELP}")
+        if name in seen:
+            raise ValueError(f"policy {text!r}: two {name} suffixes")
+        seen.add(name)
+        if name == "l":
+            spec = dataclasses.replace(spec, offset=_positive(text, value, "l"))
+        elif name == "track":
+            spec = dataclasses.replace(spec, track=_positive(text, value, "track"))
+        else:
+            spec = dataclasses.replace(spec, **{name: suffix})
+    return spec
+
+
 def _parse_sb3(text: str, rest: str) -> PolicySpec:
     algo, sep, path = rest.partition(":")
     if not sep or not algo or not path:
@@ -145,6 +191,10 @@ def parse_policy(text: str, env: EnvKind = "nav") -> PolicySpec:
     head, sep, rest = text.partition(":")
     if head == "analytic" and sep:
         return _parse_analytic(text, rest, env)
+    if head in UNICYCLE_KINDS and sep:
+        if env != "nav":
+            raise ValueError(f"policy {text!r}: {head} is a navigation policy (rantzer bench --env nav)")
+        return _parse_unicycle(text, head, rest)  # type: ignore[arg-type]
     if head == "sb3" and sep:
         return _parse_sb3(text, rest)
     if sep and head and rest and all(part.isidentifier() for part in head.split(".")):
@@ -288,6 +338,41 @@ def metadata_version(spec: PolicySpec) -> int | None:
     return env_id_version(meta.get("env"))
 
 
+def robot_kinematics(env_args: dict[str, Any]) -> str:
+    """The robot's kinematics of a run's env arguments (``"holonomic"`` unless ``kinematics`` is given)."""
+    return str(env_args.get("kinematics", "holonomic"))
+
+
+def check_policy_kinematics(spec: PolicySpec, env_args: dict[str, Any]) -> None:
+    """An analytic policy must command the run's robot: ``analytic:`` a holonomic one, ``offset-point:`` and
+    ``gradient-tracking:`` a unicycle or differential drive (``ValueError`` naming both otherwise)."""
+    kin = robot_kinematics(env_args)
+    if spec.kind in HOLONOMIC_KINDS and kin != "holonomic":
+        raise ValueError(
+            f"policy {spec.text!r}: commands a holonomic robot's velocity, but the run's robot has "
+            f"kinematics={kin!r}; use offset-point:GAIN or gradient-tracking:GAIN"
+        )
+    if spec.kind in UNICYCLE_KINDS and kin == "holonomic":
+        raise ValueError(
+            f"policy {spec.text!r}: commands a unicycle's (v, omega); give the robot with "
+            "--env-arg kinematics=unicycle (or diff_drive); the holonomic robot takes analytic:GAIN"
+        )
+
+
+def metadata_kinematics(spec: PolicySpec) -> str | None:
+    """The kinematics a checkpoint was trained with (its metadata's ``hyperparams.env_kwargs.kinematics``,
+    ``"holonomic"`` when absent), or None without a metadata file."""
+    path = metadata_path(str(spec.path))
+    if not path.is_file():
+        return None
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return None  # metadata_version reports it
+    kwargs = ((meta.get("hyperparams") or {}).get("env_kwargs") or {}) if isinstance(meta, dict) else {}
+    return str(kwargs.get("kinematics", "holonomic")) if isinstance(kwargs, dict) else "holonomic"
+
+
 def make_env(env: EnvKind, env_args: dict[str, Any], version: int = 1, formation: str | None = None) -> Any:
     """A single env of the run: ``RantzerNavEnv`` at ``version``, or the ``FormationEnv`` of ``formation``
     (default ``square``), with the run's ``env_args``."""
@@ -335,6 +420,12 @@ def check_sb3_fits(
     """
     model = load_sb3(spec)
     found = checkpoint_version(spec, model, env_args, explicit) if env == "nav" else None
+    trained = metadata_kinematics(spec) if env == "nav" else None
+    if trained is not None and trained != robot_kinematics(env_args):
+        raise ValueError(
+            f"policy {spec.text!r}: was trained with kinematics={trained!r} ({metadata_path(str(spec.path)).name}), "
+            f"the run's robot has kinematics={robot_kinematics(env_args)!r} (rantzer bench --env-arg kinematics=...)"
+        )
     probe = make_env(env, env_args, found[0] if found else 1, formation)
     if found:
         obs_space, act_space, name = probe.observation_space, probe.action_space, f"RantzerNav-v{found[0]}"

@@ -118,7 +118,7 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).
-POLICIES = ("MlpPolicy", "GoalFramePolicy")
+POLICIES = ("MlpPolicy", "GoalFramePolicy", "RobotFramePolicy")
 
 
 @dataclass(frozen=True)
@@ -212,9 +212,12 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     if policy not in POLICIES:
         raise ValueError(f"{where}.policy={policy!r}: must be one of {POLICIES}")
     for key in ("mirror", "squash", "goal_range", "log_std_min"):
-        if key in policy_kwargs and policy != "GoalFramePolicy":
-            raise ValueError(f"{where}.policy_kwargs.{key}: is an option of GoalFramePolicy only (policy={policy!r})")
-    if policy == "GoalFramePolicy" and algo != "ppo":
+        owners = ("GoalFramePolicy", "RobotFramePolicy") if key in ("mirror", "goal_range") else ("GoalFramePolicy",)
+        if key in policy_kwargs and policy not in owners:
+            raise ValueError(
+                f"{where}.policy_kwargs.{key}: is an option of {' and '.join(owners)} only (policy={policy!r})"
+            )
+    if policy in ("GoalFramePolicy", "RobotFramePolicy") and algo != "ppo":
         raise ValueError(f"{where}.policy={policy!r}: is an actor-critic policy, for algo ppo only (got {algo!r})")
     pretrain = block.get("pretrain")
     if pretrain is not None:
@@ -327,6 +330,10 @@ def resolve_policy(name: str) -> Any:
         from rantzer_envs.sb3.goal_frame import GoalFramePolicy
 
         return GoalFramePolicy
+    if name == "RobotFramePolicy":
+        from rantzer_envs.sb3.robot_frame import RobotFramePolicy
+
+        return RobotFramePolicy
     if name not in POLICIES:
         raise ValueError(f"policy={name!r}: must be one of {POLICIES}")
     return name

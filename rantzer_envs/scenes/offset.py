@@ -9,6 +9,10 @@ scene.
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
+
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.validation import as_real
 
@@ -38,3 +42,16 @@ def offset_scene(scene: NavScene, offset: float) -> NavScene:
             f"offset={offset!r}: too large for scene {scene.name!r}: with the robot radius "
             f"{scene.robot_radius:g} + {lo:g} {err}"
         ) from None
+
+
+def max_offset(scene: NavScene) -> float:
+    """The supremum of the offsets :func:`offset_scene` accepts for ``scene``: the goal stays clear of every
+    obstacle's repulsion zone inflated by ``l``, ``|q* - c_o|^2 - (R_o + l)^2 >= d``, so ``l < min_o
+    sqrt(|q* - c_o|^2 - d) - R_o`` (``R_o`` the inflated radius; ``inf`` without obstacles)."""
+    if not isinstance(scene, NavScene):
+        raise ValueError(f"scene={scene!r}: must be a NavScene")
+    if not scene.obstacles:
+        return math.inf
+    gap = np.asarray(scene.goal, dtype=np.float64) - scene.centers
+    far = np.einsum("ij,ij->i", gap, gap) - scene.repulsion.d
+    return float(np.min(np.sqrt(np.maximum(far, 0.0)) - scene.inflated_radii))

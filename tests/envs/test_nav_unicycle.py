@@ -127,10 +127,3 @@ def test_the_default_robot_is_holonomic_and_unchanged() -> None:
     assert env.heading == 0.0 and "heading" not in info
     env.step(np.array([1.0, 0.0], dtype=np.float32))
     np.testing.assert_allclose(env.position, [0.1, 0.0], atol=1e-15)
-
-
-def test_the_batched_env_refuses_a_unicycle_for_now() -> None:
-    from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
-
-    with pytest.raises(ValueError, match="kinematics='unicycle'"):
-        RantzerNavVectorEnv(num_envs=2, kinematics="unicycle")

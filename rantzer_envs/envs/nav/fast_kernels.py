@@ -475,3 +475,191 @@ def load_scenes(
             r2[j, b] = inflated * inflated
             mask[j, b] = True
             raw[j, b] = drawn_radius[k, j]
+
+
+# -- a robot that cannot move sideways: the command, the exact arc, its swept contact ---------------------------
+@_inline
+def _smallest_root(a: float, bp: float, c: float) -> float:
+    """contact.smallest_root of one quadratic ``a s^2 - 2 bp s + c`` (``inf``: none)."""
+    disc = bp * bp - a * c
+    root = math.sqrt(max(disc, 0.0))
+    if bp > 0.0 and disc >= 0.0:
+        return c / (root + bp)
+    if a < 0.0:
+        return (bp - root) / a
+    return np.inf
+
+
+@_jit
+def arc_rows(
+    q: np.ndarray,
+    theta: np.ndarray,
+    actions: np.ndarray,
+    command: np.ndarray,
+    diff_drive: bool,
+    v_max: float,
+    omega_max: float,
+    wheel_base: float,
+    forward_only: bool,
+    accel: float,
+    alpha: float,
+    dt: float,
+    cx: np.ndarray,
+    cy: np.ndarray,
+    radius: np.ndarray,
+    inner_lo: np.ndarray,
+    inner_hi: np.ndarray,
+    reach_factor: float,
+    floor: float,
+    skin: float,
+    piece_turn: float,
+    new: np.ndarray,
+    new_theta: np.ndarray,
+    collided: np.ndarray,
+    scratch: np.ndarray,
+) -> int:
+    """The motion of every unicycle (or differential drive): ``new`` ``(B, 2)``, ``new_theta`` and ``collided``
+    ``(B,)`` (outputs), and the commands ``command`` ``(B, 2)`` (read as the last ones, written).
+
+    The twin of ``vector_motion.NumpyStep.command`` (:meth:`rantzer_envs.core.kinematics.Kinematics.command`:
+    the clipped, scaled command, within ``accel dt`` and ``alpha dt`` of the last one; ``accel`` or ``alpha <
+    0``: no limit) and of :func:`~rantzer_envs.envs.nav.heading.unicycle_advance_geometry` (the exact contact
+    along the arc, :func:`~rantzer_envs.world.contact.sweep_arc_geometry`, and the motion held up to it, backed
+    off by ``skin`` of arc length). A row turning by more than ``piece_turn`` in the step is not swept here:
+    ``collided`` is left False and ``new`` unwritten for it, and the return value counts those rows (the caller
+    sweeps them in pieces). Returns ``-(rows whose action is not finite)`` when there is one (then nothing is
+    written). ``scratch`` ``(8, B)`` float64.
+    """
+    n = q.shape[0]
+    c = cx.shape[0]
+    bad = 0
+    for i in range(n):
+        if not (math.isfinite(actions[i, 0]) and math.isfinite(actions[i, 1])):
+            bad += 1
+    if bad:
+        return -bad
+    xs, ys, cts, sts = scratch[0], scratch[1], scratch[2], scratch[3]
+    vs, ws, reaches, best = scratch[4], scratch[5], scratch[6], scratch[7]
+    turning = 0
+    for i in range(n):
+        a0 = min(1.0, max(-1.0, actions[i, 0]))
+        a1 = min(1.0, max(-1.0, actions[i, 1]))
+        if diff_drive:
+            left = a0 * v_max
+            right = a1 * v_max
+            v = 0.5 * (right + left)
+            w = (right - left) / wheel_base
+            if forward_only:
+                v = max(v, 0.0)
+        else:
+            v = (max(a0, 0.0) if forward_only else a0) * v_max
+            w = a1 * omega_max
+        if accel >= 0.0:
+            dv = accel * dt
+            v = min(max(v, command[i, 0] - dv), command[i, 0] + dv)
+        if alpha >= 0.0:
+            dw = alpha * dt
+            w = min(max(w, command[i, 1] - dw), command[i, 1] + dw)
+        command[i, 0] = v
+        command[i, 1] = w
+        xs[i] = q[i, 0]
+        ys[i] = q[i, 1]
+        cts[i] = math.cos(theta[i])
+        sts[i] = math.sin(theta[i])
+        vs[i] = v
+        ws[i] = w
+        reach = abs(v) * dt
+        reach *= reach_factor
+        reach += floor
+        reaches[i] = reach
+        best[i] = np.inf
+    # the discs within reach, slot by slot (contact.sweep_arc_geometry)
+    for j in range(c):
+        for i in range(n):
+            ox, oy, d2 = _offset(cx[j, i], cy[j, i], xs[i], ys[i])
+            rad = radius[j, i]
+            surface = math.sqrt(d2)
+            surface -= rad
+            if surface <= reaches[i]:
+                ce = cts[i]
+                se = sts[i]
+                v = vs[i]
+                w = ws[i]
+                me = -(ox * ce + oy * se)
+                mn = ox * se - oy * ce
+                cc = max(d2 - rad * rad, 0.0)
+                root = _smallest_root(v * v + w * v * mn + 0.25 * w * w * cc, -v * me, cc)
+                if root < best[i]:
+                    best[i] = root
+    for i in range(n):
+        x = xs[i]
+        y = ys[i]
+        v = vs[i]
+        w = ws[i]
+        th = theta[i]
+        if abs(w) * dt > piece_turn:
+            turning += 1
+            collided[i] = False
+            new_theta[i] = th
+            continue
+        ct = cts[i]
+        st = sts[i]
+        reach = reaches[i]
+        b = best[i]
+        h0 = inner_hi[i, 0] - x
+        h1 = x - inner_lo[i, 0]
+        h2 = inner_hi[i, 1] - y
+        h3 = y - inner_lo[i, 1]
+        if min(min(h0, h1), min(h2, h3)) <= reach:  # the four walls (outward normals +x, -x, +y, -y)
+            h0 = max(h0, 0.0)
+            h1 = max(h1, 0.0)
+            h2 = max(h2, 0.0)
+            h3 = max(h3, 0.0)
+            r0 = _smallest_root(0.25 * h0 * w * w - 0.5 * v * w * -st, 0.5 * v * ct, h0)
+            r1 = _smallest_root(0.25 * h1 * w * w - 0.5 * v * w * st, 0.5 * v * -ct, h1)
+            r2 = _smallest_root(0.25 * h2 * w * w - 0.5 * v * w * ct, 0.5 * v * st, h2)
+            r3 = _smallest_root(0.25 * h3 * w * w - 0.5 * v * w * -ct, 0.5 * v * -st, h3)
+            b = min(b, min(min(r0, r1), min(r2, r3)))
+        al = 1.0
+        if math.isfinite(b):  # contact._arc_time with kinematics.atanc
+            z = 0.5 * w * b
+            t_arc = b * (math.atan(z) / z if z != 0.0 else 1.0)
+            al = min(t_arc / dt, 1.0)
+        t = al * dt
+        hit = t < dt
+        # heading._advance: held up to the contact, backed off by the skin (arc length)
+        held = dt
+        if hit:
+            speed = abs(v)
+            back = skin / speed if speed > 0.0 else 0.0
+            held = max(0.0, t - back)
+        turn = w * held
+        half = 0.5 * turn
+        chord = v * held
+        chord = chord * (math.sin(half) / half if half != 0.0 else 1.0)
+        mid = th + half
+        new[i, 0] = x + chord * math.cos(mid)
+        new[i, 1] = y + chord * math.sin(mid)
+        new_theta[i] = (th + turn + math.pi) % (2.0 * math.pi) - math.pi
+        collided[i] = hit
+    return turning
+
+
+@_jit
+def rotate_rows(obs: np.ndarray, theta: np.ndarray, k: int, walls: bool) -> None:
+    """heading.to_robot_frame on float64 observations ``(B, size)`` in place (goal, obstacle rows, wall rows)."""
+    for i in range(obs.shape[0]):
+        c = math.cos(theta[i])
+        s = math.sin(theta[i])
+        npairs = 1 + k + (4 if walls else 0)
+        for p in range(npairs):
+            if p == 0:
+                col = 0
+            elif p <= k:
+                col = 2 + 4 * (p - 1)
+            else:
+                col = 2 + 4 * k + 3 * (p - 1 - k)
+            dx = obs[i, col]
+            dy = obs[i, col + 1]
+            obs[i, col] = c * dx + s * dy
+            obs[i, col + 1] = c * dy - s * dx

@@ -22,6 +22,7 @@ candidates gathered at the end of a step serve the next step's sweep.
 
 from __future__ import annotations
 
+import math
 from types import ModuleType
 from typing import Any
 
@@ -120,11 +121,6 @@ class RantzerNavVectorEnv(VectorEnv):
         if render_mode is not None:
             raise ValueError(f"render_mode={render_mode!r}: the batched env does not render; use a single env")
         self.config = cfg = NavConfig.from_kwargs(**kwargs)
-        if cfg.kinematics != "holonomic":
-            raise ValueError(
-                f"kinematics={cfg.kinematics!r}: the batched env steps holonomic robots only so far; "
-                "use the single env (or SyncVectorEnv of it)"
-            )
         if cfg.version != 1:
             raise ValueError(f"version={cfg.version!r}: RantzerNavVectorEnv builds version 1 (0 is the legacy env)")
         self.version = cfg.version
@@ -145,8 +141,10 @@ class RantzerNavVectorEnv(VectorEnv):
         self.sensing_range, self.position_bound = resolve_sensing(cfg, fixed)
         self.lidar_range = cfg.lidar_range if cfg.lidar_range is not None else self.sensing_range
         self.layout = make_layout(cfg)
+        # a unicycle's frame rotates the offsets: a component may reach sqrt(2) times the world box's bound
+        bound = self.position_bound if cfg.kinematics == "holonomic" else math.sqrt(2.0) * self.position_bound
         self.single_observation_space = self.layout.observation_space(
-            self.position_bound, self.sensing_range, self.lidar_range, local=True
+            bound, self.sensing_range, self.lidar_range, local=True
         )
         self.single_action_space = gym.spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, num_envs)
@@ -178,7 +176,7 @@ class RantzerNavVectorEnv(VectorEnv):
         for name in REWARD_TERMS:
             rt[name] = terms[name]
             rt[f"_{name}"] = next(ones)
-        return {
+        out = {
             "reward_terms": rt,
             "_reward_terms": next(ones),
             "is_success": success,
@@ -192,6 +190,10 @@ class RantzerNavVectorEnv(VectorEnv):
             "num_sensed": self.rows._count.copy(),
             "_num_sensed": next(ones),
         }
+        if self.rows._kin is not None:
+            out["heading"] = self.rows._theta.copy()
+            out["_heading"] = np.ones(n, dtype=bool)
+        return out
 
     def _add_gains(self, infos: dict[str, Any], rows: NDArray[np.intp]) -> dict[str, Any]:
         """``infos["gains"]`` for the rows that started an episode (nothing when none did or none is asked)."""
@@ -293,6 +295,11 @@ class RantzerNavVectorEnv(VectorEnv):
     def positions(self) -> NDArray[np.float64]:
         """Robot positions, shape ``(B, 2)`` (a copy)."""
         return self.rows._q.copy()
+
+    @property
+    def headings(self) -> NDArray[np.float64]:
+        """Robot headings ``theta`` (rad), shape ``(B,)`` (a copy; zeros for holonomic robots)."""
+        return self.rows._theta.copy()
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release (no worker processes, no window)."""

@@ -23,7 +23,8 @@ from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.vector_motion import NumpyStep, StepParts
 from rantzer_envs.envs.nav.vector_rows import NavRows
-from rantzer_envs.world.contact import _CANDIDATE_SLACK
+from rantzer_envs.envs.nav.heading import unicycle_advance
+from rantzer_envs.world.contact import _ARC_PIECE_TURN, _CANDIDATE_SLACK
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 from rantzer_envs.world.sensing import sense_table_xy
 
@@ -79,25 +80,9 @@ class CompiledStep(NumpyStep):
         if a.shape != (n, 2):
             raise ValueError(f"actions: must have shape ({n}, 2), got shape {a.shape}")
         q = r._q
-        discs = r._discs
         new = np.empty((n, 2))
         collided = np.empty(n, dtype=bool)
-        bad = fast.sweep_rows(
-            q,
-            a,
-            r._step_len,
-            discs.cx,
-            discs.cy,
-            discs.radius,
-            r._inner_lo,
-            r._inner_hi,
-            1.0 + _CANDIDATE_SLACK,
-            r._sweep_floor,
-            CONTACT_SKIN,
-            new,
-            collided,
-            self._scratch(0, 7),
-        )
+        bad = self._arc(a, new, collided) if r._kin is not None else self._sweep(a, new, collided)
         if bad:
             rows = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
             raise ValueError(f"actions: rows {rows[:10].tolist()} are not finite (NaN or inf)")
@@ -110,7 +95,8 @@ class CompiledStep(NumpyStep):
         slots = r._slots_of
         if slots is not None:
             slots.update(new, fast=fast)  # in place: the sweep above was the last reader of the old candidates
-        obs = np.empty((n, self.layout.size), dtype=np.float32)  # every value is written
+        # every value is written; a unicycle's in float64, rotated into its frame, then rounded once
+        obs = np.empty((n, self.layout.size), dtype=np.float32 if r._kin is None else np.float64)
         count = np.empty(n, dtype=np.int64)
         dist = np.empty(n)
         clear = np.empty(n)
@@ -123,6 +109,9 @@ class CompiledStep(NumpyStep):
         r._count = count
         if first_bad >= 0:
             self._raise_too_many_active(int(first_bad))
+        if r._kin is not None:
+            fast.rotate_rows(obs, r._theta, self.config.max_obstacles, self.layout.walls)
+            obs = obs.astype(np.float32)
         pdist = r._progress_distance(new, dist)
         terms = np.empty((len(REWARD_TERMS), n))
         reward = np.empty(n)
@@ -153,6 +142,85 @@ class CompiledStep(NumpyStep):
         return StepParts(
             obs, reward, terminated, truncated, terms_of, success, collided, dist, pdist, clear, reset_rows
         )
+
+    def _sweep(self, a: NDArray[np.float64], new: NDArray[np.float64], collided: NDArray[np.bool_]) -> int:
+        """The holonomic motion (:func:`~rantzer_envs.envs.nav.fast_kernels.sweep_rows`); returns the number of
+        rows whose action is not finite (nothing is then written)."""
+        r = self.rows
+        discs = r._discs
+        return int(
+            self._fast.sweep_rows(
+                r._q,
+                a,
+                r._step_len,
+                discs.cx,
+                discs.cy,
+                discs.radius,
+                r._inner_lo,
+                r._inner_hi,
+                1.0 + _CANDIDATE_SLACK,
+                r._sweep_floor,
+                CONTACT_SKIN,
+                new,
+                collided,
+                self._scratch(0, 7),
+            )
+        )
+
+    def _arc(self, a: NDArray[np.float64], new: NDArray[np.float64], collided: NDArray[np.bool_]) -> int:
+        """The motion of a unicycle's (or diff drive's) rows along the exact arc (:func:`~rantzer_envs.envs.nav.
+        fast_kernels.arc_rows`, the twin of ``NumpyStep.move_arc``); the rows' headings and commands move with
+        it. Returns the number of rows whose action is not finite (nothing is then changed)."""
+        r = self.rows
+        kin = r._kin
+        assert kin is not None
+        discs = r._discs
+        dt = self.config.dt
+        theta = np.empty(r.num_envs)
+        command = r._command.copy()
+        out = self._fast.arc_rows(
+            r._q,
+            r._theta,
+            a,
+            command,
+            kin.kind == "diff_drive",
+            kin.v_max,
+            kin.omega_max,
+            kin.wheel_base,
+            kin.forward_only,
+            -1.0 if kin.accel_max is None else kin.accel_max,
+            -1.0 if kin.alpha_max is None else kin.alpha_max,
+            dt,
+            discs.cx,
+            discs.cy,
+            discs.radius,
+            r._inner_lo,
+            r._inner_hi,
+            1.0 + _CANDIDATE_SLACK,
+            r._sweep_floor,
+            CONTACT_SKIN,
+            _ARC_PIECE_TURN,
+            new,
+            theta,
+            collided,
+            self._scratch(0, 8),
+        )
+        if out < 0:
+            return -int(out)
+        if out:  # rows turning by more than a piece in the step: swept in pieces on numpy, as NumpyStep does
+            rows = np.flatnonzero(np.abs(command[:, 1]) * dt > _ARC_PIECE_TURN)
+            state = np.concatenate([r._q[rows], r._theta[rows, None]], axis=1)
+            cen = np.stack([discs.cx[:, rows].T, discs.cy[:, rows].T], axis=-1)
+            lo, hi = r._inner_lo[rows], r._inner_hi[rows]
+            moved, hit = unicycle_advance(
+                state, command[rows, 0], command[rows, 1], dt, cen, discs.radius[:, rows].T, lo, hi
+            )
+            new[rows] = moved[:, 0:2]
+            theta[rows] = moved[:, 2]
+            collided[rows] = hit
+        r._command = command
+        r._theta = theta
+        return 0
 
     def _sense_compiled(
         self,

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
+from rantzer_envs.envs.nav.heading import to_robot_frame, unicycle_advance_geometry
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
@@ -81,9 +82,12 @@ class NumpyStep:
         if not np.all(np.isfinite(a)):
             bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
             raise ValueError(f"actions: rows {bad[:10].tolist()} are not finite (NaN or inf)")
-        ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
-        dx, dy = pipeline.displacement(ax, ay, r._step_len)
-        new, collided, resetting, s = self.move(r._q, np.stack((dx, dy), axis=1))
+        if r._kin is not None:
+            new, collided, resetting, s = self.move_arc(r._q, self.command(a))
+        else:
+            ax, ay = pipeline.saturate(a[:, 0], a[:, 1], np)
+            dx, dy = pipeline.displacement(ax, ay, r._step_len)
+            new, collided, resetting, s = self.move(r._q, np.stack((dx, dy), axis=1))
         keep = ~resetting
         collided &= keep
         success, terminated = pipeline.outcome(s.distance, self.config.goal_tolerance, collided)
@@ -103,6 +107,33 @@ class NumpyStep:
             s.obs, reward, terminated, truncated, terms, success, collided, s.distance, pdist, s.clearance, started
         )
 
+    def command(self, a: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """A unicycle's (or diff drive's) commands ``(v, omega)`` ``(B,)`` of the actions ``(B, 2)`` (checked
+        finite), within the acceleration limits of the rows' last commands, which are updated."""
+        r = self.rows
+        kin = r._kin
+        assert kin is not None
+        limited = kin.accel_max is not None or kin.alpha_max is not None
+        previous = (r._command[:, 0], r._command[:, 1]) if limited else None
+        v, omega = kin.command(a, previous, self.config.dt)
+        r._command[:, 0] = v
+        r._command[:, 1] = omega
+        return v, omega
+
+    def move_arc(self, q: NDArray[np.float64], command: tuple[NDArray[np.float64], NDArray[np.float64]]) -> Any:
+        """:meth:`move` of a unicycle holding ``command`` ``(v, omega)`` along the exact arc from ``(q,
+        theta)`` (:func:`~rantzer_envs.envs.nav.heading.unicycle_advance_geometry`): the headings move with it
+        (a row that would end inside keeps its new heading and its old position, as the single env)."""
+        r = self.rows
+        state = np.empty((q.shape[0], 3))
+        state[:, 0:2] = q
+        state[:, 2] = r._theta
+        moved, collided = unicycle_advance_geometry(
+            state, command[0], command[1], self.config.dt, r._geo, r._discs, r._inner_lo, r._inner_hi, r._sweep_floor
+        )
+        r._theta = moved[:, 2].copy()
+        return self._settle(q, np.ascontiguousarray(moved[:, 0:2]), collided)
+
     def move(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
         """Collide against the candidates at ``q``, auto-reset, then find the geometry at the final
         positions once (rows whose disc would end inside stay put), which the sensing and the next step's
@@ -110,6 +141,11 @@ class NumpyStep:
         r = self.rows
         alpha = sweep_geometry(q, delta, r._geo, r._discs, r._inner_lo, r._inner_hi, r._sweep_floor)
         new, collided = self._back_off(q, delta, alpha)
+        return self._settle(q, new, collided)
+
+    def _settle(self, q: NDArray[np.float64], new: NDArray[np.float64], collided: NDArray[np.bool_]) -> Any:
+        """The rest of :meth:`move` after the motion to ``new`` (``collided``): auto-reset, stay put, sense."""
+        r = self.rows
         resetting = r._autoreset
         r._q = new
         r._steps += 1
@@ -166,7 +202,8 @@ class NumpyStep:
         goal = r._goal - q
         rows = None
         if table:  # sensed straight into the float32 observations (each value rounded once, as the single env)
-            buf = np.zeros((n, self.layout.size), dtype=np.float32)
+            # a unicycle's are rotated into its frame first, in float64 (rounded once after the rotation)
+            buf = np.zeros((n, self.layout.size), dtype=np.float32 if r._kin is None else np.float64)
             goal_view, rows, walls = self.layout.table_views(buf)
             goal_view[:] = goal
         t = sense_geometry(q, geo.ox, geo.oy, geo.d2, geo.surface, r._discs.radius, k, r.sensing_range, d, table, rows)
@@ -176,6 +213,9 @@ class NumpyStep:
         clear = np.minimum(np.minimum(wall, t.clearance), r.sensing_range)
         if table:
             wall_rows(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]), walls)
+            if r._kin is not None:
+                to_robot_frame(buf, self.layout, r._theta)
+                buf = buf.astype(np.float32)
             obs = buf
         else:
             obs = self.layout.encode(goal, lidar=self._lidar(q))

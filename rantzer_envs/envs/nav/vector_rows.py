@@ -108,6 +108,11 @@ class NavRows:
             self._scene_arena(fixed)
         self._step_len = config.v_max * config.dt
         self._q = np.zeros((n, 2))
+        #: a unicycle's (or diff drive's) kinematics, None for the holonomic robot; the rows' headings and last
+        #: commands ``(v, omega)`` (for the acceleration limits)
+        self._kin = config.robot_kinematics
+        self._theta = np.zeros(n)
+        self._command = np.zeros((n, 2))
         self._goal = np.zeros((n, 2))
         self._count = np.zeros(n, dtype=np.int64)  # the obstacles sensed in range at the last sensing
         self._index: ObstacleIndex | None = None  # a large fixed scene: shared by every row
@@ -309,18 +314,50 @@ class NavRows:
         stocked[rows] = False
         return tuple(field[rows] for field in self._stock)
 
+    def _with_headings(
+        self, draw: Callable[[list[np.random.Generator]], Sequence[NDArray[np.float64]]]
+    ) -> Callable[[list[np.random.Generator]], Sequence[NDArray[np.float64]]]:
+        """``draw`` followed, for a robot with a heading, by each generator's heading (uniform in ``[-pi, pi)``,
+        drawn after its episode as the single env draws it), as the last field."""
+        if self._kin is None:
+            return draw
+
+        def with_headings(rngs: list[np.random.Generator]) -> Sequence[NDArray[np.float64]]:
+            fields = draw(rngs)
+            return (*fields, np.array([rng.uniform(-np.pi, np.pi) for rng in rngs], dtype=np.float64))
+
+        return with_headings
+
     def _take_draws(self, rows: NDArray[np.intp]) -> SceneDraws:
-        """The next random episode of each of ``rows`` (:meth:`_take`)."""
+        """The next random episode of each of ``rows`` (:meth:`_take`); the headings of a unicycle's rows."""
         spec = self.config.random_scenes
-        return SceneDraws._make(
-            self._take(rows, lambda rngs: draw_scenes(rngs, spec, self._max_active, self._place, search=self._search))
+        fields = self._take(
+            rows,
+            self._with_headings(
+                lambda rngs: draw_scenes(rngs, spec, self._max_active, self._place, search=self._search)
+            ),
         )
+        if self._kin is not None:
+            self._theta[rows] = fields[-1]
+            fields = fields[:-1]
+        return SceneDraws._make(fields)
 
     def _take_starts(self, rows: NDArray[np.intp], scene: NavScene) -> NDArray[np.float64]:
-        """The next random start in ``scene`` of each of ``rows`` (:meth:`_take`)."""
+        """The next random start in ``scene`` of each of ``rows`` (:meth:`_take`); the headings of a unicycle's
+        rows."""
         space = self._free_space(scene)
         name = f"scene {scene.name!r}"
-        return self._take(rows, lambda rngs: (draw_free_points(rngs, space, name, compiled_free_search()),))[0]
+        fields = self._take(
+            rows, self._with_headings(lambda rngs: (draw_free_points(rngs, space, name, compiled_free_search()),))
+        )
+        if self._kin is not None:
+            self._theta[rows] = fields[-1]
+        return fields[0]
+
+    def _draw_headings(self, rows: Any) -> None:
+        """Each row's heading from its own generator now (an episode whose start is given or fixed)."""
+        for i in np.asarray(rows, dtype=np.intp).tolist():
+            self._theta[i] = self._rng(i).uniform(-np.pi, np.pi)
 
     def _reset_rows(self, rows: NDArray[np.intp], given: list[NavScene] | None = None) -> None:
         """Start the next episode of ``rows``: drawn from each row's generator, or (``given``, one scene with a
@@ -331,6 +368,8 @@ class NavRows:
             self._load_draws(rows, scene_draws(given))
             for i, scene in zip(rows.tolist(), given):
                 self._scenes[i] = scene
+            if self._kin is not None:
+                self._draw_headings(rows)
         elif fixed is None:
             self._load_draws(rows, self._take_draws(rows))
         elif given is not None:
@@ -339,6 +378,8 @@ class NavRows:
                     self._load_scene_row(i, fixed)
             arena = self._scene_arena(fixed)
             self._q[rows] = [check_start(s.start, fixed, arena, "options['episodes']") for s in given]
+            if self._kin is not None:
+                self._draw_headings(rows)
         else:
             holding = []
             loaded = []
@@ -355,6 +396,10 @@ class NavRows:
                     check_start((float(self._q[i, 0]), float(self._q[i, 1])), fixed, arena)
             elif holding:
                 self._q[holding] = fixed.start
+            if self._kin is not None and fixed.start is not None:
+                self._draw_headings(rows)
+        if self._kin is not None:
+            self._command[rows] = 0.0
         self._steps[rows] = 0
         if self.config.progress_metric == "geodesic":
             self._solve_geodesic(rows)

@@ -1,0 +1,35 @@
+# PPO from scratch (no imitation, no curriculum) for a unicycle on RantzerNav-v1 (kinematics: unicycle, the action
+# (v, omega) in units of (v_max, omega_max) = (1, 1 rad per unit time), observations in the robot's frame): the
+# shipped models/ppo-unicycle-RantzerNav-v1.zip (seed 0). Train with
+#   python baselines/train.py --algo ppo --seed 0 --hyperparams baselines/hyperparams/ppo-unicycle.yml \
+#       --name ppo-unicycle-RantzerNav-v1 --time-limit 2700
+# RobotFramePolicy (rantzer_envs.sb3.robot_frame): features of the robot-frame table, the frame reflected so the
+# nearest sensed thing lies on the left (the action's omega reflected with it). Small random scenes with many
+# narrow pairs (12 obstacles, probability 0.6), the geodesic progress term kept 0.25 from every surface, a larger
+# collision penalty (50) and time cost (0.02) than the defaults. On the batched env (vec_env native).
+RantzerNav-v1:
+  n_timesteps: 20000000
+  n_envs: 32
+  policy: RobotFramePolicy
+  normalize: {norm_obs: false, norm_reward: true}
+  vec_env: native
+  env_kwargs:
+    kinematics: unicycle
+    progress_metric: geodesic
+    geodesic_clearance: 0.25
+    reward_weights: {collision: 50.0, time: 0.02}
+    random_scenes: {num_obstacles: 12, narrow_gap_prob: 0.6}
+  n_steps: 256
+  batch_size: 1024
+  n_epochs: 10
+  gamma: 0.999
+  gae_lambda: 0.98
+  learning_rate: 3.0e-4
+  clip_range: 0.2
+  ent_coef: 0.0
+  policy_kwargs:
+    net_arch: {pi: [128, 128], vf: [128, 128]}
+    activation_fn: tanh
+    log_std_init: -1.0
+    mirror: true
+    goal_range: 10.0
