@@ -5,10 +5,12 @@ candidate discs and the arena walls: the holonomic step is the batched env's exa
 (:func:`rantzer_envs.world.contact.sweep_geometry` on slot-major discs, then ``q + alpha delta``), the
 unicycle step is :func:`rantzer_envs.envs.nav.heading.unicycle_advance_geometry` (the exact arc sweep, the arc up to
 the contact). ``--env``: the single ``RantzerNav-v1`` env's step with random actions (episodes reset as
-they end), ``kinematics="unicycle"`` against the default holonomic robot, on the same seeded episodes; the
-target is ``<= 1.2x`` (docs/theory.md, "Robots that cannot move sideways").
+they end), ``kinematics="unicycle"`` against the default holonomic robot, on the same seeded episodes;
+``--batched [B ...]``: the batched env's whole step (sweep, auto-resets, sensing, reward) at ``B = 1024`` (or the
+sizes given) on the numpy kernels and, with numba, the compiled ones, the same seeded random scenes and actions
+for both robots. The target is ``<= 1.2x`` (docs/theory.md, "Robots that cannot move sideways").
 
-    python scripts/bench_kinematics.py [--rows 1 1024] [--discs 8] [--steps 200] [--repeats 5] [--env]
+    python scripts/bench_kinematics.py [--rows 1 1024] [--discs 8] [--steps 200] [--repeats 5] [--env] [--batched]
 """
 
 from __future__ import annotations
@@ -81,6 +83,27 @@ def measure_env(steps: int, repeats: int, seed: int = 0) -> dict[str, float]:
     return {"holonomic": best["holonomic"], "unicycle": best["unicycle"], "ratio": best["unicycle"] / best["holonomic"]}
 
 
+def measure_batched(rows: int, kernels: str, steps: int, repeats: int, seed: int = 0) -> dict[str, float]:
+    """Seconds per step of the batched env (``kernels``), holonomic and unicycle, on the same seeded random
+    scenes and actions (best of ``repeats`` interleaved rounds), and their ratio."""
+    from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
+
+    envs = {kind: RantzerNavVectorEnv(rows, kinematics=kind, kernels=kernels) for kind in ("holonomic", "unicycle")}
+    actions = np.random.default_rng(seed).uniform(-1.0, 1.0, (steps, rows, 2)).astype(np.float32)
+    best = {kind: np.inf for kind in envs}
+    for env in envs.values():  # warm up (the compiled kernels' first call)
+        env.reset(seed=seed)
+        env.step(actions[0])
+    for r in range(repeats):
+        for kind, env in envs.items():
+            env.reset(seed=seed + r)
+            t0 = time.perf_counter()
+            for a in actions:
+                env.step(a)
+            best[kind] = min(best[kind], (time.perf_counter() - t0) / steps)
+    return {"holonomic": best["holonomic"], "unicycle": best["unicycle"], "ratio": best["unicycle"] / best["holonomic"]}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, nargs="+", default=[1, 1024], help="batch sizes B")
@@ -88,6 +111,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--steps", type=int, default=200, help="steps per round")
     parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds (best kept)")
     parser.add_argument("--env", action="store_true", help="also the single env's step (target <= 1.2x)")
+    parser.add_argument(
+        "--batched",
+        type=int,
+        nargs="*",
+        default=None,
+        metavar="B",
+        help="also the batched env's whole step at these batch sizes (default 1024), numpy and numba kernels "
+        "(target <= 1.2x)",
+    )
     args = parser.parse_args(argv)
     for rows in args.rows:
         r = measure(rows, args.discs, args.steps, args.repeats)
@@ -101,6 +133,17 @@ def main(argv: list[str] | None = None) -> int:
             f"single env: holonomic {r['holonomic'] * 1e6:9.1f} us/step, "
             f"unicycle {r['unicycle'] * 1e6:9.1f} us/step, ratio {r['ratio']:.2f}x (target <= 1.2x)"
         )
+    if args.batched is not None:
+        from rantzer_envs.envs.nav.compiled import compiled_kernels
+
+        kernels = ["numpy"] + (["numba"] if compiled_kernels() is not None else [])
+        for rows in args.batched or [1024]:
+            for kind in kernels:
+                r = measure_batched(rows, kind, args.steps, args.repeats)
+                print(
+                    f"batched env ({kind}) B={rows}: holonomic {r['holonomic'] * 1e6:9.1f} us/step, "
+                    f"unicycle {r['unicycle'] * 1e6:9.1f} us/step, ratio {r['ratio']:.2f}x (target <= 1.2x)"
+                )
     return 0
 
 

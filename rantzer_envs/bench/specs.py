@@ -155,7 +155,7 @@ def _parse_unicycle(text: str, kind: PolicyKind, rest: str) -> PolicySpec:
         key, sep, value = suffix.partition("=")
         name = key if sep else "integrator" if suffix in INTEGRATORS else "speed" if suffix in SPEEDS else None
         allowed = ("l", "integrator", "speed") if kind == "offset-point" else ("track",)
-        if name not in allowed:
+        if name is None or name not in allowed:
             raise ValueError(f"policy {text!r}: suffix {suffix!r} is not one of {kind}'s; use {UNICYCLE_HELP}")
         if name in seen:
             raise ValueError(f"policy {text!r}: two {name} suffixes")
@@ -164,8 +164,10 @@ def _parse_unicycle(text: str, kind: PolicyKind, rest: str) -> PolicySpec:
             spec = dataclasses.replace(spec, offset=_positive(text, value, "l"))
         elif name == "track":
             spec = dataclasses.replace(spec, track=_positive(text, value, "track"))
+        elif name == "integrator":
+            spec = dataclasses.replace(spec, integrator=suffix)
         else:
-            spec = dataclasses.replace(spec, **{name: suffix})
+            spec = dataclasses.replace(spec, speed=suffix)
     return spec
 
 

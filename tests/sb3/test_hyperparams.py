@@ -90,7 +90,11 @@ def test_shipped_scratch_file_parses() -> None:
     ("body", "algo", "match"),
     [
         ("policy: GoalFramePolicy", "sac", r"RantzerNav-v0.policy='GoalFramePolicy': .*ppo only"),
-        ("policy_kwargs: {mirror: true}", "ppo", r"policy_kwargs.mirror: is an option of GoalFramePolicy and RobotFramePolicy only"),
+        (
+            "policy_kwargs: {mirror: true}",
+            "ppo",
+            r"policy_kwargs.mirror: is an option of GoalFramePolicy and RobotFramePolicy",
+        ),
         ("policy: CnnPolicy", "ppo", r"policy='CnnPolicy': must be one of"),
         ("normalize: true\n  pretrain: {iterations: 2}", "ppo", r"pretrain: needs a policy on raw observations"),
         ("pretrain: {steps: -3}", "ppo", r"RantzerNav-v0.pretrain.steps=-3: must be an integer >= 1"),

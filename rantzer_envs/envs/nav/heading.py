@@ -94,22 +94,20 @@ def _advance(
     return new, collided
 
 
-def to_robot_frame(obs: NDArray[np.float32], layout: NavObservationLayout, theta: FloatArray) -> None:
+def to_robot_frame(
+    obs: NDArray[np.floating], layout: NavObservationLayout, theta: FloatArray, pairs: NDArray[np.intp] | None = None
+) -> None:
     """Rotate the offsets of table observations ``(B, size)`` in place by ``-theta`` ``(B,)``: the goal,
-    every obstacle row's ``(dx, dy)`` and every wall row's ``(dx, dy)`` (radii and flags unchanged)."""
+    every obstacle row's ``(dx, dy)`` and every wall row's ``(dx, dy)`` (radii and flags unchanged).
+    ``pairs``: :func:`frame_pairs` of ``layout`` (computed when not given)."""
     layout.require("table", "to_robot_frame")
+    idx = frame_pairs(layout) if pairs is None else pairs
     c = np.cos(theta)[:, None]
     s = np.sin(theta)[:, None]
-    n = obs.shape[0]
-    end = GOAL_SIZE + ROW * layout.max_obstacles
-    blocks = [obs[:, 0:GOAL_SIZE].reshape(n, 1, GOAL_SIZE), obs[:, GOAL_SIZE:end].reshape(n, -1, ROW)]
-    if layout.walls:
-        blocks.append(obs[:, end : end + WALL_ROW * len(WALL_NAMES)].reshape(n, len(WALL_NAMES), WALL_ROW))
-    for rows in blocks:
-        dx = rows[:, :, 0].astype(np.float64)
-        dy = rows[:, :, 1].astype(np.float64)
-        rows[:, :, 0] = c * dx + s * dy
-        rows[:, :, 1] = c * dy - s * dx
+    dx = obs[:, idx[:, 0]].astype(np.float64)
+    dy = obs[:, idx[:, 1]].astype(np.float64)
+    obs[:, idx[:, 0]] = c * dx + s * dy
+    obs[:, idx[:, 1]] = c * dy - s * dx
 
 
 def frame_pairs(layout: NavObservationLayout) -> NDArray[np.intp]:

@@ -84,13 +84,15 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
     The velocity is held for ``dt`` (zero-order hold). NaN/inf or a shape other than ``(2,)`` raise
     ``ValueError``.
 
-    ``kinematics="unicycle"`` (single env, version 1, table mode): the action is ``(v, omega)`` in units of
+    ``kinematics="unicycle"`` (version 1, table mode; single and batched env, numpy and numba kernels, the
+    same results): the action is ``(v, omega)`` in units of
     ``(v_max, omega_max)``, each clipped to ``[-1, 1]`` (``v`` to ``[0, 1]`` with ``forward_only``; the
     change per step clipped by ``accel_max dt``, ``alpha_max dt``). ``kinematics="diff_drive"``: the wheel
     speeds ``(v_l, v_r)`` in units of ``v_max``, i.e. ``v = (v_r + v_l) / 2``, ``omega = (v_r - v_l) /
     wheel_base``. The command is held along the exact arc up to the first contact (see
-    docs/theory.md, "Robots that cannot move sideways"); the heading is drawn uniformly at each reset
-    (``env.heading``, ``info["heading"]``).
+    docs/theory.md, "Robots that cannot move sideways"); the heading is drawn uniformly at each reset, after
+    the episode's scene and start, from the env's generator (``env.heading``, ``info["heading"]``; the batched
+    env's ``headings`` and ``info["heading"]``).
 
     ## Observation Space
 

@@ -19,11 +19,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav.compiled import compiled_kernels
+from rantzer_envs.envs.nav.heading import unicycle_advance
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.pipeline import REWARD_TERMS
 from rantzer_envs.envs.nav.vector_motion import NumpyStep, StepParts
 from rantzer_envs.envs.nav.vector_rows import NavRows
-from rantzer_envs.envs.nav.heading import unicycle_advance
 from rantzer_envs.world.contact import _ARC_PIECE_TURN, _CANDIDATE_SLACK
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 from rantzer_envs.world.sensing import sense_table_xy

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.heading import to_robot_frame, unicycle_advance_geometry
+from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame, unicycle_advance_geometry
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
@@ -71,6 +71,8 @@ class NumpyStep:
         self.config = rows.config
         self.max_episode_steps = max_episode_steps
         self._angles = ray_angles(rows.config.num_rays)
+        # the (dx, dy) columns a unicycle's observation rotates into its frame
+        self._pairs = frame_pairs(layout) if rows._kin is not None and layout.mode == "table" else None
 
     def step(self, actions: Any) -> StepParts:
         """One step of every row with ``actions`` ``(B, 2)`` (checked: finite, shape)."""
@@ -214,7 +216,7 @@ class NumpyStep:
         if table:
             wall_rows(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]), walls)
             if r._kin is not None:
-                to_robot_frame(buf, self.layout, r._theta)
+                to_robot_frame(buf, self.layout, r._theta, self._pairs)
                 buf = buf.astype(np.float32)
             obs = buf
         else:
