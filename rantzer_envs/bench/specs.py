@@ -39,7 +39,7 @@ UNICYCLE_KINDS = ("offset-point", "gradient-tracking")
 HOLONOMIC_KINDS = ("analytic",)
 #: The offset-point policy's default offset ``l`` (below the goal tolerance 0.1: docs/theory.md, "Robots that
 #: cannot move sideways") and gradient tracking's default gain ``k``.
-DEFAULT_OFFSET = 0.05
+DEFAULT_OFFSET = 0.01
 DEFAULT_TRACK = 1.0
 
 
