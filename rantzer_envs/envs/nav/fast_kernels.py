@@ -646,20 +646,19 @@ def arc_rows(
 
 
 @_jit
-def rotate_rows(obs: np.ndarray, theta: np.ndarray, k: int, walls: bool) -> None:
-    """heading.to_robot_frame on float64 observations ``(B, size)`` in place (goal, obstacle rows, wall rows)."""
-    for i in range(obs.shape[0]):
-        c = math.cos(theta[i])
-        s = math.sin(theta[i])
-        npairs = 1 + k + (4 if walls else 0)
-        for p in range(npairs):
-            if p == 0:
-                col = 0
-            elif p <= k:
-                col = 2 + 4 * (p - 1)
-            else:
-                col = 2 + 4 * k + 3 * (p - 1 - k)
+def rotate_rows(obs: np.ndarray, theta: np.ndarray, k: int, walls: bool, scratch: np.ndarray) -> None:
+    """heading.to_robot_frame on float64 observations ``(B, size)`` in place (goal, obstacle rows, wall rows):
+    the cosines and sines first (``scratch`` ``(2, B)``), then pair by pair, branch-free along the rows."""
+    n = obs.shape[0]
+    cs, sn = scratch[0], scratch[1]
+    for i in range(n):
+        cs[i] = math.cos(theta[i])
+        sn[i] = math.sin(theta[i])
+    npairs = 1 + k + (4 if walls else 0)
+    for p in range(npairs):
+        col = 0 if p == 0 else (2 + 4 * (p - 1) if p <= k else 2 + 4 * k + 3 * (p - 1 - k))
+        for i in range(n):
             dx = obs[i, col]
             dy = obs[i, col + 1]
-            obs[i, col] = c * dx + s * dy
-            obs[i, col + 1] = c * dy - s * dx
+            obs[i, col] = cs[i] * dx + sn[i] * dy
+            obs[i, col + 1] = cs[i] * dy - sn[i] * dx

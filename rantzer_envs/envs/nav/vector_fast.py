@@ -110,7 +110,7 @@ class CompiledStep(NumpyStep):
         if first_bad >= 0:
             self._raise_too_many_active(int(first_bad))
         if r._kin is not None:
-            fast.rotate_rows(obs, r._theta, self.config.max_obstacles, self.layout.walls)
+            fast.rotate_rows(obs, r._theta, self.config.max_obstacles, self.layout.walls, self._scratch(3, 2))
             obs = obs.astype(np.float32)
         pdist = r._progress_distance(new, dist)
         terms = np.empty((len(REWARD_TERMS), n))
