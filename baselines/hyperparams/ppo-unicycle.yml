@@ -7,6 +7,9 @@
 # nearest sensed thing lies on the left (the action's omega reflected with it). Small random scenes with many
 # narrow pairs (12 obstacles, probability 0.6), the geodesic progress term kept 0.25 from every surface, a larger
 # collision penalty (50) and time cost (0.02) than the defaults. On the batched env (vec_env native).
+# Measured (seed 0, one torch thread, load average 8 to 14 on 2 cores from other jobs): 2,179,104 steps in the
+# 2700 s limit; rantzer bench --env-arg kinematics=unicycle, seed 0: random 58% [51-65] success, 6% collisions,
+# 35% stalled (200 episodes); dense 37% [28-47], 4% collisions (100). Below the targets (95% / 85%).
 RantzerNav-v1:
   n_timesteps: 20000000
   n_envs: 32

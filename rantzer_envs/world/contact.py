@@ -298,11 +298,13 @@ def sweep_arc_geometry(
         c = np.maximum(geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs], 0.0)
         root = smallest_root(ve * ve + we * ve * mn + 0.25 * we * we * c, -ve * me, c)
         np.minimum.at(best, envs, root)
-    # the four walls (outward normals +x, -x, +y, -y), only for the rows within reach of one
-    h = np.stack([hi[:, 0] - state[:, 0], state[:, 0] - lo[:, 0], hi[:, 1] - state[:, 1], state[:, 1] - lo[:, 1]], 1)
-    near = np.flatnonzero(h.min(axis=1) <= reach)
+    # the four walls (outward normals +x, -x, +y, -y), only for the rows within reach of one (column by
+    # column: a reduction along a short axis, or a stack of columns, costs more than the arithmetic)
+    x, y = state[:, 0], state[:, 1]
+    h0, h1, h2, h3 = hi[:, 0] - x, x - lo[:, 0], hi[:, 1] - y, y - lo[:, 1]
+    near = np.flatnonzero(np.minimum(np.minimum(h0, h1), np.minimum(h2, h3)) <= reach)
     if near.size:
-        hn = np.maximum(h[near], 0.0)
+        hn = np.maximum(np.stack([h0[near], h1[near], h2[near], h3[near]], 1), 0.0)
         cn, sn = ct[near, None], st[near, None]
         we = np.concatenate([cn, -cn, sn, -sn], axis=1)
         wn = np.concatenate([-sn, sn, cn, -cn], axis=1)
