@@ -21,7 +21,15 @@ from rantzer_envs.bench.rollout import (
     split_jobs,
 )
 from rantzer_envs.bench.safe_gains import paper_bound
-from rantzer_envs.bench.specs import PolicySpec, check_policy, check_sb3_fits, make_env, parse_policy
+from rantzer_envs.bench.specs import (
+    PolicySpec,
+    check_policy,
+    check_policy_kinematics,
+    check_sb3_fits,
+    make_env,
+    parse_policy,
+    robot_kinematics,
+)
 from rantzer_envs.bench.suites import FILES_DEF, FILES_SUITE, SUITES, Episode, SuiteContext, SuiteDef, file_suite
 from rantzer_envs.scenes.model import NavScene
 
@@ -30,6 +38,8 @@ SHIPPED_PPO = Path("baselines") / "models" / "ppo-RantzerNav-v0.zip"
 SHIPPED_PPO_V1 = Path("baselines") / "models" / "ppo-RantzerNav-v1.zip"
 #: The shipped formation_v1 team policy (one policy shared by the agents, any N).
 SHIPPED_TEAM = Path("baselines") / "models" / "ppo-formation-v1.zip"
+#: PPO from scratch for the unicycle (``--env-arg kinematics=unicycle``).
+SHIPPED_PPO_UNICYCLE = Path("baselines") / "models" / "ppo-unicycle-RantzerNav-v1.zip"
 
 
 @dataclass(frozen=True)
@@ -184,7 +194,9 @@ def _sb3_default(name: str) -> list[str]:
     return [f"sb3:PPO:{ckpt}"]
 
 
-def default_policies(env: str, formation: str | None = None, version: int = 1) -> list[str]:
+def default_policies(
+    env: str, formation: str | None = None, version: int = 1, kinematics: str = "holonomic"
+) -> list[str]:
     """The default policies: the analytic ones and the shipped PPO checkpoints that exist (when the ``train``
     extra that loads them is installed).
 
@@ -192,8 +204,13 @@ def default_policies(env: str, formation: str | None = None, version: int = 1) -
     ``baselines/models/ppo-RantzerNav-v0.zip`` (the imitation warm start; it runs on RantzerNav-v0, from its
     metadata); formation_v1: ``analytic:paper``, ``analytic:safe`` and the team policy
     ``baselines/models/ppo-formation-v1.zip``; formation_v0 ``PRESET``: ``analytic:paper``, ``zero`` and
-    ``baselines/models/ppo-formation-PRESET.zip``.
+    ``baselines/models/ppo-formation-PRESET.zip``. A unicycle or differential drive (``kinematics``):
+    ``offset-point:safe``, ``gradient-tracking:paper`` and, for the unicycle,
+    ``baselines/models/ppo-unicycle-RantzerNav-v1.zip``.
     """
+    if env == "nav" and kinematics != "holonomic":
+        ppo = _sb3_default(SHIPPED_PPO_UNICYCLE.name) if kinematics == "unicycle" else []
+        return ["offset-point:safe", "gradient-tracking:paper", *ppo]
     if env == "formation" and version == 1:
         return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_TEAM.name)]
     if env == "formation":
@@ -214,7 +231,8 @@ def check_env_args(config: BenchConfig) -> None:
 def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, int], list[str]]:
     """The parsed and checked policies, the version of each ``sb3:`` one and the notes on them."""
     version = config.default_env_version
-    texts = config.policies or default_policies(config.env, config.formation, version)
+    kinematics = robot_kinematics(dict(config.env_args)) if config.env == "nav" else "holonomic"
+    texts = config.policies or default_policies(config.env, config.formation, version, kinematics)
     specs = [parse_policy(t, config.env) for t in texts]
     versions: dict[str, int] = {}
     notes: list[str] = []
@@ -224,6 +242,8 @@ def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, in
         if s.text in (p.text for p in specs[:k]):
             raise ValueError(f"policy {s.text!r}: given twice")
         if s.kind != "sb3":
+            if config.env == "nav":
+                check_policy_kinematics(s, dict(config.env_args))
             check_policy(s)
             continue
         versions[s.text], how = check_sb3_fits(
