@@ -65,10 +65,10 @@ def test_a_policy_must_command_the_runs_robot(policy: str, env_args: dict[str, s
 
 
 def test_default_policies_follow_the_robot() -> None:
-    assert default_policies("nav", None, "holonomic")[:2] == ["analytic:paper", "analytic:safe"]
-    unicycle = default_policies("nav", None, "unicycle")
+    assert default_policies("nav", kinematics="holonomic")[:2] == ["analytic:paper", "analytic:safe"]
+    unicycle = default_policies("nav", kinematics="unicycle")
     assert unicycle[:2] == ["offset-point:safe", "gradient-tracking:paper"]
-    assert default_policies("nav", None, "diff_drive") == ["offset-point:safe", "gradient-tracking:paper"]
+    assert default_policies("nav", kinematics="diff_drive") == ["offset-point:safe", "gradient-tracking:paper"]
 
 
 def test_the_offset_is_capped_where_the_scene_allows_less() -> None:
