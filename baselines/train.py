@@ -23,6 +23,16 @@ its outcomes are ``success``, ``collision``, ``stalled`` and ``timeout``.
 evaluations are :func:`~rantzer_envs.sb3.formation_v1_eval.evaluate_formation_v1` (the ``random`` suite: the
 env's own episodes of the evaluation seeds, with the training env_kwargs).
 
+A ``formation_v1`` run whose ``env_kwargs`` hold a ``mix`` (one batched engine per group: several team sizes and
+tasks behind one VecEnv, :class:`~rantzer_envs.sb3.mixed_vec_env.MixedFormationVecEnv`) records ``"env":
+"formation_v1"``, the spec in ``"env_spec"`` and the observation arguments in ``"obs_kwargs"`` (what the bench adds
+to a suite's episode arguments); its final evaluation is :func:`evaluate_mix_block` (each group's own episodes).
+The team policy (``baselines/models/ppo-formation-v1.zip``, docs/training.md)::
+
+    nice -n 5 python baselines/train.py --env formation_v1:random --algo ppo \
+        --hyperparams baselines/hyperparams/ppo-team.yml --seed 0 --name ppo-formation-v1 --out baselines/models \
+        --eval-freq 0 --threads 1 --time-limit 3300
+
 Re-evaluate shipped checkpoints with today's evaluation code (rewrites the ``evaluation`` block of each JSON,
 same suite and episode count unless given)::
 
@@ -112,6 +122,24 @@ def env_version(env_id: str) -> int | None:
     return version if isinstance(version, int) else None
 
 
+def _load_now() -> tuple[float, float, float]:
+    """The 1, 5 and 15 minute load averages of the machine (zeros where the OS gives none)."""
+    import os
+
+    try:
+        return os.getloadavg()
+    except OSError:
+        return (0.0, 0.0, 0.0)
+
+
+def load_average(start: tuple[float, float, float], *end: float) -> dict[str, Any]:
+    """The machine's load average at the start and the end of training (other processes share the cores)."""
+    import os
+
+    return {"cpus": os.cpu_count(), "start_1_5_15min": [round(x, 2) for x in start],
+            "end_1_5_15min": [round(x, 2) for x in end]}  # fmt: skip
+
+
 def fail(message: str) -> NoReturn:
     """Exit 2 with one line on stderr (a bad argument)."""
     print(f"train.py: {message}", file=sys.stderr)
@@ -170,6 +198,8 @@ def evaluate_on_suite(
     from rantzer_envs.bench import BenchConfig, run
     from rantzer_envs.sb3.make import formation_preset, formation_v1_preset
 
+    if formation_v1_preset(env_id) is not None and "mix" in (env_kwargs or {}):
+        return evaluate_mix_block(model_path, algo, env_id, episodes, dict(env_kwargs or {}))
     if formation_v1_preset(env_id) is not None:
         return evaluate_formation_v1_block(model_path, algo, env_id, suite, episodes, env_kwargs or {})
 
@@ -226,6 +256,47 @@ def evaluate_formation_v1_block(
     }
 
 
+def evaluate_mix_block(
+    model_path: Path, algo: str, env_id: str, episodes: int, env_kwargs: dict[str, Any]
+) -> dict[str, Any]:
+    """The ``evaluation`` block of a mixed ``formation_v1`` run: per group of the mix, the zip on that group's own
+    episodes of the evaluation seeds ``1_000_000 + i``
+    (:func:`~rantzer_envs.sb3.formation_v1_eval.evaluate_formation_v1` with the common ``env_kwargs`` and the
+    group's)."""
+    from stable_baselines3 import PPO, SAC, TD3
+
+    from rantzer_envs.sb3.formation_v1_eval import evaluate_formation_v1
+    from rantzer_envs.sb3.make import formation_v1_preset
+    from rantzer_envs.sb3.mixed_vec_env import parse_mix
+    from rantzer_envs.seeding import evaluation_seeds
+
+    preset = formation_v1_preset(env_id)
+    assert preset is not None
+    model = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo].load(str(model_path), device="cpu")
+    common = {k: v for k, v in env_kwargs.items() if k != "mix"}
+    t0 = time.perf_counter()
+    groups = []
+    for _, kwargs in parse_mix(env_kwargs["mix"], common):
+        formation = kwargs.pop("formation", preset)
+        result = evaluate_formation_v1(model, formation, evaluation_seeds(0, episodes), env_kwargs=kwargs)
+        block = result.as_dict()
+        del block["wall_time_s"], block["outcomes"]
+        shown = {k: v for k, v in kwargs.items() if common.get(k, object()) != v or k in ("num_robots", "task")}
+        groups.append({"env_kwargs": shown, **block})
+    return {
+        "suite": "mix",
+        "command": f"rantzer_envs.sb3.evaluate_formation_v1(model, {preset!r}, evaluation_seeds(0, {episodes}), "
+        "env_kwargs=common | group) per group of the mix",
+        "episodes_per_group": episodes,
+        "groups": groups,
+        "wall_time_s": round(time.perf_counter() - t0, 1),
+    }
+
+
+#: ``formation_v1`` arguments that fix the observation (recorded as ``obs_kwargs`` for the bench).
+OBS_KEYS = ("max_degree", "max_sensed", "max_obstacles", "goal_flag", "observation", "num_rays", "lidar_range")
+
+
 def evaluate_only(zips: list[Path], suite: str | None, episodes: int | None) -> int:
     """``--evaluate-only``: rewrite the ``evaluation`` block of each zip's JSON with :func:`evaluate_on_suite`.
 
@@ -241,7 +312,7 @@ def evaluate_only(zips: list[Path], suite: str | None, episodes: int | None) -> 
         block = evaluate_on_suite(
             path,
             str(meta["algo"]),
-            str(meta["env"]),
+            str(meta.get("env_spec", meta["env"])),
             suite or named or DEFAULT_EVAL_SUITE,
             episodes or int(old.get("episodes", 20)),
             dict((meta.get("hyperparams") or {}).get("env_kwargs") or {}),
@@ -344,6 +415,7 @@ def main(argv: list[str] | None = None) -> int:
             verbose=args.verbose,
         )
     t0 = time.perf_counter()
+    t0_load = _load_now()
     if args.time_limit is not None:
         from stable_baselines3.common.callbacks import CallbackList
 
@@ -401,13 +473,20 @@ def main(argv: list[str] | None = None) -> int:
             baked = True
     model.save(model_path)
     periodic = evaluator.history if evaluator is not None else []
+    mixed = args.env.startswith("formation_v1:") and "mix" in hp.env_kwargs
     meta = {
         "command": [
             Path(sys.executable).name,
             "baselines/train.py",
             *(argv if argv is not None else sys.argv[1:]),
         ],
-        "env": args.env,
+        "env": "formation_v1" if mixed else args.env,
+        **({"env_spec": args.env} if mixed else {}),
+        **(
+            {"obs_kwargs": {k: hp.env_kwargs[k] for k in OBS_KEYS if k in hp.env_kwargs}}
+            if args.env.startswith("formation_v1:")
+            else {}
+        ),
         "env_version": hp.env_kwargs.get("version", env_version(args.env)),
         "algo": args.algo,
         "seed": args.seed,
@@ -416,6 +495,7 @@ def main(argv: list[str] | None = None) -> int:
         "train_wall_time_s": round(train_wall, 1),
         "total_train_wall_time_s": None if total is None else round(total, 1),
         "time_limit_s": args.time_limit,
+        "load_average": load_average(t0_load, *_load_now()),
         "stopped_by_time_limit": bool(args.time_limit is not None and int(model.num_timesteps) < timesteps),
         "torch_threads": torch.get_num_threads(),
         "hyperparams_file": repo_relative(hp_file),
@@ -446,11 +526,14 @@ def main(argv: list[str] | None = None) -> int:
         model_path, args.algo, args.env, eval_suite, eval_episodes, dict(hp.env_kwargs)
     )
     meta_path.write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-    print(
-        f"{stem}: {model.num_timesteps} steps in {train_wall:.0f} s; {eval_suite} suite: success "
-        f"{final['success_rate']:.1%}, collision {final['collision_rate']:.1%} over {final['episodes']} episodes "
-        f"-> {model_path}"
-    )
+    blocks = final["groups"] if "groups" in final else [final]
+    for block in blocks:
+        where = f" {block['env_kwargs']}" if "env_kwargs" in block else ""
+        print(
+            f"{stem}: {model.num_timesteps} steps in {train_wall:.0f} s; {final['suite']} suite{where}: success "
+            f"{block['success_rate']:.1%}, collision {block['collision_rate']:.1%} over {block['episodes']} episodes "
+            f"-> {model_path}"
+        )
     train_env.close()
     return 0
 

@@ -15,8 +15,10 @@ A file maps env ids (``RantzerNav-v0``, ``formation:square``) to one block each:
       log_std_floor: -2.0        # PPO: keep the policy's log_std parameter >= -2 (rantzer_envs.sb3.log_std_floor)
       ...                        # any algorithm argument listed in ALGO_KEYS
 
-``policy`` is ``MlpPolicy`` or ``GoalFramePolicy`` (:mod:`rantzer_envs.sb3.goal_frame`, PPO only; it reads the
-``RantzerNav-v0`` table and the ``RantzerNav-v1`` table with its wall rows).
+``policy`` is ``MlpPolicy``, ``GoalFramePolicy`` (:mod:`rantzer_envs.sb3.goal_frame`, PPO only; it reads the
+``RantzerNav-v0`` table and the ``RantzerNav-v1`` table with its wall rows) or ``TeamSetPolicy``
+(:mod:`rantzer_envs.sb3.team_policy`, PPO only: the permutation-invariant formation_v1 team policy; its
+``policy_kwargs.layout`` names the observation's ``max_degree``, ``max_sensed``, ``max_obstacles``, ``goal_flag``).
 
 Numbers must be YAML numbers: ``3e-4`` is a *string* in YAML 1.1 (write ``3.0e-4``) and is rejected with a
 message saying so. Unknown keys are errors.
@@ -115,10 +117,13 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
     "squash": bool,
     "goal_range": _FLOAT,
     "log_std_min": _FLOAT,
+    "layout": dict,
+    "set_hidden": int,
+    "set_width": int,
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).
-POLICIES = ("MlpPolicy", "GoalFramePolicy")
+POLICIES = ("MlpPolicy", "GoalFramePolicy", "TeamSetPolicy")
 
 
 @dataclass(frozen=True)
@@ -214,7 +219,10 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     for key in ("mirror", "squash", "goal_range", "log_std_min"):
         if key in policy_kwargs and policy != "GoalFramePolicy":
             raise ValueError(f"{where}.policy_kwargs.{key}: is an option of GoalFramePolicy only (policy={policy!r})")
-    if policy == "GoalFramePolicy" and algo != "ppo":
+    for key in ("layout", "set_hidden", "set_width"):
+        if key in policy_kwargs and policy != "TeamSetPolicy":
+            raise ValueError(f"{where}.policy_kwargs.{key}: is an option of TeamSetPolicy only (policy={policy!r})")
+    if policy in ("GoalFramePolicy", "TeamSetPolicy") and algo != "ppo":
         raise ValueError(f"{where}.policy={policy!r}: is an actor-critic policy, for algo ppo only (got {algo!r})")
     pretrain = block.get("pretrain")
     if pretrain is not None:
@@ -327,6 +335,10 @@ def resolve_policy(name: str) -> Any:
         from rantzer_envs.sb3.goal_frame import GoalFramePolicy
 
         return GoalFramePolicy
+    if name == "TeamSetPolicy":
+        from rantzer_envs.sb3.team_policy import TeamSetPolicy
+
+        return TeamSetPolicy
     if name not in POLICIES:
         raise ValueError(f"policy={name!r}: must be one of {POLICIES}")
     return name

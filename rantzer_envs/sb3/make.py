@@ -3,7 +3,10 @@
 * ``formation:PRESET`` -> :class:`~rantzer_envs.sb3.ParallelEnvVecEnv` over ``n_envs`` copies of
   ``formation_v0.parallel_env(formation=PRESET, **env_kwargs)`` (shared policy; ``n_envs * N`` slots).
 * ``formation_v1:PRESET`` -> :class:`~rantzer_envs.sb3.BatchedFormationVecEnv`: one batched
-  ``formation_v1.batched_env(num_envs=n_envs, formation=PRESET, **env_kwargs)`` (the same slots, stepped at once).
+  ``formation_v1.batched_env(num_envs=n_envs, formation=PRESET, **env_kwargs)`` (the same slots, stepped at once);
+  with ``env_kwargs["mix"]`` (a list of groups ``{n_copies, ...formation_v1 arguments}`` whose ``n_copies`` add
+  up to ``n_envs``) a :class:`~rantzer_envs.sb3.mixed_vec_env.MixedFormationVecEnv` of one batched engine per
+  group (the other ``env_kwargs`` are common to every group), e.g. one team size per group.
 * a Gymnasium id -> ``vec_env="native"`` (or ``"auto"`` when the id registers a ``vector_entry_point`` that
   :func:`sb3_compatible` accepts): :class:`~rantzer_envs.sb3.GymVectorVecEnv` over ``gymnasium.make_vec(id,
   n_envs, vectorization_mode="vector_entry_point")``; ``"dummy"``/``"subproc"`` (and ``"auto"`` otherwise):
@@ -29,6 +32,7 @@ from stable_baselines3.common.vec_env import (
 )
 
 from rantzer_envs.sb3.batched_vec_env import BatchedFormationVecEnv
+from rantzer_envs.sb3.mixed_vec_env import MixedFormationVecEnv, parse_mix
 from rantzer_envs.sb3.parallel_vec_env import ParallelEnvVecEnv
 from rantzer_envs.sb3.vector_vec_env import GymVectorVecEnv
 from rantzer_envs.seeding import check_training_seed
@@ -125,6 +129,15 @@ def make_vec_env(
         venv.seed(seed)
         return VecMonitor(venv)
     preset_v1 = formation_v1_preset(env_id)
+    if preset_v1 is not None and "mix" in kwargs:
+        common = {k: v for k, v in kwargs.items() if k != "mix"}
+        groups = parse_mix(kwargs["mix"], {"formation": preset_v1, **common})
+        total = sum(n for n, _ in groups)
+        if total != n_envs:
+            raise ValueError(f"mix: the groups' n_copies add up to {total}, but n_envs={n_envs}; they must agree")
+        venv = MixedFormationVecEnv(groups)
+        venv.seed(seed)
+        return VecMonitor(venv)
     if preset_v1 is not None:
         venv = BatchedFormationVecEnv(n_copies=n_envs, formation=preset_v1, **kwargs)
         venv.seed(seed)

@@ -52,6 +52,7 @@ DEFAULT_KWARGS: dict[str, Any] = {
     "start": "auto",
     "max_sensed": None,
     "max_obstacles": 4,
+    "goal_flag": False,
     "observation": "table",
     "num_rays": 16,
     "lidar_range": None,
@@ -211,6 +212,7 @@ class FormationV1Config:
     start: str
     max_sensed: int
     max_obstacles: int
+    goal_flag: bool
     observation: str
     num_rays: int
     lidar_range: float
@@ -243,6 +245,7 @@ class FormationV1Config:
         if self.scene is not None and self.random_field is not None:
             raise ValueError("scene, obstacles: give a fixed scene or a random obstacle field, not both")
         set_(self, "terminate_on_collision", _flag(self.terminate_on_collision, "terminate_on_collision"))
+        set_(self, "goal_flag", _flag(self.goal_flag, "goal_flag"))
         set_(self, "max_cycles", _count(self.max_cycles, "max_cycles", 1))
         for name in ("dt", "v_max", "success_tolerance", "lidar_range"):
             set_(self, name, as_real(getattr(self, name), name, minimum=0.0, strict=True))
@@ -362,6 +365,7 @@ class FormationV1Config:
             start=args["start"],
             max_sensed=k,
             max_obstacles=args["max_obstacles"],
+            goal_flag=args["goal_flag"],
             observation=args["observation"],
             num_rays=args["num_rays"],
             lidar_range=lidar_range,

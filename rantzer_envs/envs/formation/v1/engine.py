@@ -75,8 +75,9 @@ class FormationBatch(FormationFastStep):
         self.possible_agents = [f"robot_{k}" for k in range(n)]
         scale = cfg.length_scale
         self.layout = FormationV1Layout(
-            cfg.observation, cfg.max_degree, cfg.max_sensed, cfg.max_obstacles, cfg.num_rays, cfg.task == "goal", scale
-        )
+            cfg.observation, cfg.max_degree, cfg.max_sensed, cfg.max_obstacles, cfg.num_rays, cfg.task == "goal", scale,
+            goal_flag=cfg.goal_flag,
+        )  # fmt: skip
         (x0, y0), (x1, y1) = cfg.arena
         span = math.hypot(x1 - x0, y1 - y0)
         low, high = self.layout.bounds(cfg.lidar_range, span)
@@ -249,6 +250,8 @@ class FormationBatch(FormationFastStep):
         vec = np.full(lay.size, 1.0 / self.config.length_scale)
         s = lay.slices
         vec[s["neighbour_valid"]] = 1.0
+        if "goal_flag" in s:
+            vec[s["goal_flag"]] = 1.0
         if lay.mode == "table":
             vec[s["robots"].start + 2 : s["robots"].stop : 3] = 1.0
             vec[s["obstacles"].start + 3 : s["obstacles"].stop : 4] = 1.0
@@ -382,6 +385,8 @@ class FormationBatch(FormationFastStep):
         if self._compiled_step_applies():
             compiled = self._observe_compiled()
             if compiled is not None:
+                if "goal_flag" in self.layout.slices:
+                    compiled[0][..., self.layout.slices["goal_flag"]] = float(self.config.task == "goal")
                 return compiled
             world = None  # the numpy path raises the error (or writes the rows) from the world at q
         cfg = self.config
@@ -413,6 +418,8 @@ class FormationBatch(FormationFastStep):
             v["lidar"][:] = self._lidar(q)
         if cfg.task == "goal":
             v["goal"][:] = to_goal
+        if "goal_flag" in v:
+            v["goal_flag"][:] = float(cfg.task == "goal")
         buf *= self._scale_vec
         self._obs = buf.astype(np.float32).reshape(b, n, -1)
         success = err2.reshape(b, -1).max(axis=1, initial=0.0) < self._tol2

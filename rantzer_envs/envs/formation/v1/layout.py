@@ -8,7 +8,9 @@ One observation per robot, its size independent of ``N`` and ``M``. ``table`` mo
 
     errors (D, 2) | neighbour_valid (D) | lidar (R) | goal (2)
 
-(``goal`` only for ``task="goal"``). Lengths are stored divided by the length scale ``L``; :meth:`decode`
+(``goal`` only for ``task="goal"``; with ``goal_flag`` the goal columns are there in both tasks and a flag
+column ``goal_flag (1)`` follows them: 1 for the goal task, 0 for the shape task, whose goal columns stay 0, so
+that one policy reads both tasks). Lengths are stored divided by the length scale ``L``; :meth:`decode`
 multiplies them back.
 """
 
@@ -48,6 +50,8 @@ class FormationV1Layout:
         The offset ``q* + c_i - q_i`` to the robot's goal slot ends the observation.
     length_scale : float
         ``L``.
+    goal_flag : bool
+        The goal columns in both tasks (zeros without a goal), followed by the flag ``goal_flag`` (1 with a goal).
     """
 
     mode: str
@@ -57,6 +61,7 @@ class FormationV1Layout:
     num_rays: int
     goal: bool
     length_scale: float
+    goal_flag: bool = False
     slices: dict[str, slice] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -68,8 +73,10 @@ class FormationV1Layout:
             sizes |= {"robots": 3 * self.max_sensed, "obstacles": 4 * self.max_obstacles, "walls": 12}
         else:
             sizes["lidar"] = self.num_rays
-        if self.goal:
+        if self.goal or self.goal_flag:
             sizes["goal"] = 2
+        if self.goal_flag:
+            sizes["goal_flag"] = 1
         out: dict[str, slice] = {}
         start = 0
         for name, size in sizes.items():
@@ -100,6 +107,7 @@ class FormationV1Layout:
             "walls": (4, 3),
             "lidar": (self.num_rays,),
             "goal": (2,),
+            "goal_flag": (1,),
         }
         return {name: buf[:, s].reshape(n, *shapes[name]) for name, s in self.slices.items()}
 
@@ -109,7 +117,8 @@ class FormationV1Layout:
         Keys: ``errors (..., D, 2)``, ``neighbour_valid (..., D)``; table mode ``robots (..., K, 2)``,
         ``robots_valid (..., K)``, ``obstacles (..., K_o, 2)``, ``obstacle_radius (..., K_o)``,
         ``obstacles_valid (..., K_o)``, ``walls (..., 4, 2)``, ``walls_valid (..., 4)``; lidar mode
-        ``lidar (..., R)``; with a goal ``goal (..., 2)``.
+        ``lidar (..., R)``; with a goal ``goal (..., 2)``; with ``goal_flag`` also ``goal (..., 2)`` (zeros in the
+        shape task) and ``goal_flag (...)`` (bool).
         """
         o = np.asarray(obs, dtype=np.float64)
         if o.shape[-1:] != (self.size,):
@@ -136,8 +145,10 @@ class FormationV1Layout:
             }
         else:
             out["lidar"] = o[..., s["lidar"]] * scale
-        if self.goal:
+        if "goal" in s:
             out["goal"] = o[..., s["goal"]] * scale
+        if "goal_flag" in s:
+            out["goal_flag"] = o[..., s["goal_flag"].start] > 0.5
         return out
 
     def bounds(self, lidar_range: float, arena_span: float) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
@@ -153,6 +164,8 @@ class FormationV1Layout:
         s = self.slices
         low[s["errors"]], high[s["errors"]] = -2 * span, 2 * span
         low[s["neighbour_valid"]], high[s["neighbour_valid"]] = 0.0, 1.0
+        if "goal_flag" in s:
+            low[s["goal_flag"]], high[s["goal_flag"]] = 0.0, 1.0
         if self.mode == "table":
             for name, flag_cols in (("robots", (2,)), ("obstacles", (2, 3)), ("walls", (2,))):
                 width = {"robots": 3, "obstacles": 4, "walls": 3}[name]

@@ -47,7 +47,8 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
     | ``obstacles``       | (K_o, 4) | table mode: ``(q_o - q_i, R_o, valid)``, nearest first, ``R_o`` inflated        |
     | ``walls``           | (4, 3)   | table mode: offset to each wall within range, and its flag                    |
     | ``lidar``           | (R,)     | lidar mode (replaces the tables): ranges seeing robots, obstacles, walls      |
-    | ``goal``            | (2,)     | ``task="goal"``: ``q* + c_i - q_i``                                           |
+    | ``goal``            | (2,)     | ``task="goal"``: ``q* + c_i - q_i`` (``goal_flag=True``: also 0s for "shape") |
+    | ``goal_flag``       | (1,)     | ``goal_flag=True`` only: 1 for ``task="goal"``, 0 for ``task="shape"``        |
 
     ``D = max_degree``, ``K = max_sensed`` (default ``min(N - 1, 8)``), ``K_o = max_obstacles``. Dropping
     robots or obstacles beyond the ``K`` (``K_o``) nearest is allowed only while none of them has active
@@ -86,15 +87,16 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
 
     ``formation_v1.parallel_env(formation="square", num_robots=None, formation_seed=0, shape="fixed",
     max_degree=None, task="shape", goal=None, goal_gain=None, scene=None, obstacles=None, start="auto",
-    max_sensed=None, max_obstacles=4, observation="table", num_rays=16, lidar_range=None, reward="agent",
-    collision_penalty=1.0, success_bonus=10.0, terminate_on_collision=False, success_tolerance=0.02,
+    max_sensed=None, max_obstacles=4, goal_flag=False, observation="table", num_rays=16, lidar_range=None,
+    reward="agent", collision_penalty=1.0, success_bonus=10.0, terminate_on_collision=False, success_tolerance=0.02,
     max_cycles=None, dt=None, v_max=None, render_mode=None)``. ``formation``: a formation preset, file or
     ``FormationSpec`` (robots and the fixed shape); ``shape="random"``: a new random shape of ``num_robots``
     robots each episode; ``scene``: a fixed world (a navigation preset or scene file with an arena, a
     ``NavScene``, or ``{"arena": [[x0, y0], [x1, y1]], "obstacles": [{"center": [x, y], "radius": r}]}``);
     ``obstacles``: a random field per episode (an obstacle count or a mapping of
     :class:`~rantzer_envs.envs.formation.v1.config.ObstacleField`); ``goal``: a fixed ``q*``;
-    ``goal_gain``: ``k_g`` of the analytic policy's goal term (reported, not used by the env).
+    ``goal_gain``: ``k_g`` of the analytic policy's goal term (reported, not used by the env);
+    ``goal_flag=True``: the shape and goal tasks share one observation size (the goal columns and a flag).
     ``formation_v1.batched_env(num_envs=B, ...)`` steps ``B`` copies at once.
 
     ## Version History

@@ -1,0 +1,156 @@
+"""The permutation-invariant team policy (rantzer_envs.sb3.team_policy), the mixed VecEnv and the shipped
+checkpoint baselines/models/ppo-formation-v1.zip."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from rantzer_envs import formation_v1
+from rantzer_envs.sb3.mixed_vec_env import MixedFormationVecEnv, parse_mix
+from rantzer_envs.sb3.team_policy import FormationSetExtractor, TeamSetPolicy, layout_of, masked_pool
+
+ROOT = Path(__file__).resolve().parents[2]
+MODEL = ROOT / "baselines" / "models" / "ppo-formation-v1.zip"
+LAYOUT = {"max_degree": 8, "max_sensed": 16, "max_obstacles": 4, "goal_flag": True}
+
+
+def _policy(seed: int = 0) -> TeamSetPolicy:
+    torch.manual_seed(seed)
+    env = formation_v1.batched_env(1, autoreset=False, shape="random", num_robots=4, **LAYOUT)
+    return TeamSetPolicy(
+        env.single_observation_space, env.single_action_space, lambda _: 3e-4, layout=LAYOUT, log_std_init=-0.5
+    )
+
+
+def _observations(n: int, **kw: object) -> np.ndarray:
+    env = formation_v1.batched_env(2, autoreset=False, shape="random", num_robots=n, **LAYOUT, **kw)
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        obs, *_ = env.step(rng.uniform(-1, 1, (2, n, 2)))
+    return obs.reshape(2 * n, -1)
+
+
+def _act(policy: TeamSetPolicy, obs: np.ndarray) -> np.ndarray:
+    with torch.no_grad():
+        return policy._predict(torch.as_tensor(obs), deterministic=True).numpy()
+
+
+def _shuffle_rows(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Permute, per observation, the neighbour slots (errors with their flags), the sensed robots and the
+    sensed obstacles (rows with their flags)."""
+    lay = layout_of(LAYOUT)
+    s = lay.slices
+    out = obs.copy()
+    for r in range(obs.shape[0]):
+        v = lay.views(out[r : r + 1])
+        p = rng.permutation(lay.max_degree)
+        v["errors"][0] = v["errors"][0][p]
+        v["neighbour_valid"][0] = v["neighbour_valid"][0][p]
+        v["robots"][0] = v["robots"][0][rng.permutation(lay.max_sensed)]
+        v["obstacles"][0] = v["obstacles"][0][rng.permutation(lay.max_obstacles)]
+    assert s["errors"].stop <= obs.shape[1]
+    return out
+
+
+@pytest.mark.parametrize("n", [3, 32])
+def test_actions_do_not_depend_on_the_order_of_rows(n: int) -> None:
+    policy = _policy()
+    kw = {"task": "goal", "obstacles": 12} if n == 3 else {}
+    obs = _observations(n, **kw)
+    shuffled = _shuffle_rows(obs, np.random.default_rng(1))
+    assert not np.array_equal(obs, shuffled)  # the rows did move
+    a, b = _act(policy, obs), _act(policy, shuffled)
+    assert a.shape == (obs.shape[0], 2) and np.all(np.isfinite(a))
+    np.testing.assert_allclose(a, b, atol=1e-6, rtol=0)
+    # and the features are not constant: another observation gives another action
+    assert np.abs(a[0] - a[1]).max() > 1e-4
+
+
+def test_padding_rows_are_ignored() -> None:
+    policy = _policy()
+    obs = _observations(3)
+    lay = layout_of(LAYOUT)
+    noisy = obs.copy()
+    for r in range(obs.shape[0]):
+        v = lay.views(noisy[r : r + 1])
+        invalid = v["neighbour_valid"][0] < 0.5
+        v["errors"][0][invalid] = 5.0  # garbage in slots the flags mark empty
+        rows = v["robots"][0]
+        rows[rows[:, 2] < 0.5, 0:2] = -3.0
+    np.testing.assert_allclose(_act(policy, obs), _act(policy, noisy), atol=1e-6, rtol=0)
+
+
+def test_masked_pool_of_no_valid_row_is_zero() -> None:
+    h = torch.randn(2, 5, 3)
+    mask = torch.zeros(2, 5, dtype=torch.bool)
+    mask[1, 2] = True
+    out = masked_pool(h, mask, 1.0)
+    assert torch.all(out[0] == 0)
+    torch.testing.assert_close(out[1], torch.cat([h[1, 2], h[1, 2]]))
+
+
+def test_extractor_rejects_an_observation_of_another_layout() -> None:
+    env = formation_v1.batched_env(1, autoreset=False, shape="random", num_robots=4, max_degree=8)
+    with pytest.raises(ValueError, match="observation_space: size"):
+        FormationSetExtractor(env.single_observation_space, layout=LAYOUT)
+    with pytest.raises(ValueError, match=r"layout\.max_sensed=0"):
+        layout_of({"max_sensed": 0})
+
+
+def test_mixed_vec_env_slots_and_seeds() -> None:
+    groups = parse_mix(
+        [{"n_copies": 2, "num_robots": 3}, {"n_copies": 1, "num_robots": 5, "task": "goal", "obstacles": 4}],
+        {"formation": "random", "shape": "random", **LAYOUT},
+    )
+    venv = MixedFormationVecEnv(groups, seed=10)
+    assert venv.num_envs == 2 * 3 + 5 and venv.n_copies == 3
+    obs = venv.reset()
+    assert obs.shape == (11, layout_of(LAYOUT).size)
+    # group 1's copy 0 is seeded 10 + 2 (after group 0's two copies): its own engine reset with 12 gives it
+    alone = formation_v1.batched_env(1, autoreset=False, **groups[1][1])
+    ref, _ = alone.reset(seed=12)
+    np.testing.assert_array_equal(obs[6:], ref[0])
+    obs, rewards, dones, infos = venv.step(np.zeros((11, 2), dtype=np.float32))
+    assert rewards.shape == dones.shape == (11,) and len(infos) == 11
+    assert venv.get_attr("num_agents", [0, 6]) == [3, 5]
+    with pytest.raises(ValueError, match="observation sizes differ"):
+        MixedFormationVecEnv([(1, {"shape": "random", "num_robots": 3}), (1, {"shape": "random", "num_robots": 6})])
+    with pytest.raises(ValueError, match=r"mix\[0\].n_copies=0"):
+        parse_mix([{"n_copies": 0}], {})
+
+
+@pytest.mark.skipif(not MODEL.exists(), reason="the checkpoint is trained by baselines/train.py (docs/training.md)")
+def test_checkpoint_loads_and_acts_on_sixteen_robots() -> None:
+    from stable_baselines3 import PPO
+
+    meta = json.loads(MODEL.with_suffix(".json").read_text(encoding="utf-8"))
+    model = PPO.load(str(MODEL), device="cpu")
+    env = formation_v1.batched_env(2, autoreset=False, shape="random", num_robots=16, **meta["obs_kwargs"])
+    obs, _ = env.reset(seed=1_000_000)
+    for _ in range(5):
+        actions, _ = model.predict(obs.reshape(32, -1), deterministic=True)
+        assert actions.shape == (32, 2) and np.all(np.abs(actions) <= 1.0)
+        obs, *_ = env.step(actions.reshape(2, 16, 2))
+    assert isinstance(model.policy, TeamSetPolicy)
+
+
+@pytest.mark.skipif(not MODEL.exists(), reason="the checkpoint is trained by baselines/train.py (docs/training.md)")
+def test_checkpoint_json_fields() -> None:
+    meta = json.loads(MODEL.with_suffix(".json").read_text(encoding="utf-8"))
+    assert meta["env"] == "formation_v1"
+    assert meta["obs_kwargs"] == LAYOUT
+    assert meta["command"][1] == "baselines/train.py"
+    assert (ROOT / meta["hyperparams_file"]).is_file()
+    assert meta["hyperparams"]["policy"] == "TeamSetPolicy"
+    assert 0 < meta["train_wall_time_s"] <= 3600.0
+    assert meta["torch_threads"] == 1
+    assert {"stable-baselines3", "torch", "numpy", "rantzer-envs"} <= set(meta["versions"])
+    assert meta["load_average"]["cpus"] >= 1
+    sizes = {g["env_kwargs"].get("num_robots") for g in meta["evaluation"]["groups"]}
+    assert {3, 8} <= sizes
