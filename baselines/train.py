@@ -99,6 +99,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="start from the weights of this checkpoint (same algo and policy; a curriculum stage), not from scratch",
     )
+    p.add_argument(
+        "--checkpoint-freq",
+        type=int,
+        default=0,
+        help="also save the model every this many env steps to OUT/checkpoints/ (0: never)",
+    )
     p.add_argument("--verbose", type=int, default=0)
     return p
 
@@ -273,7 +279,7 @@ def evaluate_mix_block(
     preset = formation_v1_preset(env_id)
     assert preset is not None
     model = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo].load(str(model_path), device="cpu")
-    common = {k: v for k, v in env_kwargs.items() if k != "mix"}
+    common = {k: v for k, v in env_kwargs.items() if k not in ("mix", "time_penalty")}
     t0 = time.perf_counter()
     groups = []
     for _, kwargs in parse_mix(env_kwargs["mix"], common):
@@ -423,6 +429,12 @@ def main(argv: list[str] | None = None) -> int:
 
         limit = WallTimeLimit(t0, args.time_limit)
         callback = limit if callback is None else CallbackList([callback, limit])
+    if args.checkpoint_freq > 0:
+        from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+
+        every = max(1, args.checkpoint_freq // train_env.num_envs)
+        saver = CheckpointCallback(every, str(args.out / "checkpoints"), name_prefix=stem)
+        callback = saver if callback is None else CallbackList([callback, saver])
     if hp.log_std_floor is not None:
         from stable_baselines3.common.callbacks import CallbackList
 

@@ -19,6 +19,8 @@ formation_v1:random:
     max_obstacles: 4
     goal_flag: true
     collision_penalty: 1.0
+    success_tolerance: 0.04  # training: twice the default (0.02, the evaluation's), so that noisy rollouts succeed too
+    time_penalty: 0.01       # training only (MixedFormationVecEnv): the formation/goal terms are potential differences
     mix:
       - {n_copies: 12, num_robots: 3}
       - {n_copies: 10, num_robots: 4}
@@ -42,7 +44,7 @@ formation_v1:random:
       - {n_copies: 2, formation: baselines/formations/dense-08.yaml, shape: fixed}
       - {n_copies: 2, formation: baselines/formations/dense-09.yaml, shape: fixed}
   n_steps: 64
-  batch_size: 4736
+  batch_size: 2368
   n_epochs: 3
   gamma: 0.99
   gae_lambda: 0.95
@@ -54,6 +56,7 @@ formation_v1:random:
     layout: {max_degree: 8, max_sensed: 16, max_obstacles: 4, goal_flag: true}
     set_hidden: 48
     set_width: 32
+    mean_scale: 10.0
     net_arch: {pi: [64, 64], vf: [64, 64]}
     activation_fn: tanh
-    log_std_init: -1.0
+    log_std_init: -1.6

@@ -6,7 +6,8 @@
   ``formation_v1.batched_env(num_envs=n_envs, formation=PRESET, **env_kwargs)`` (the same slots, stepped at once);
   with ``env_kwargs["mix"]`` (a list of groups ``{n_copies, ...formation_v1 arguments}`` whose ``n_copies`` add
   up to ``n_envs``) a :class:`~rantzer_envs.sb3.mixed_vec_env.MixedFormationVecEnv` of one batched engine per
-  group (the other ``env_kwargs`` are common to every group), e.g. one team size per group.
+  group (the other ``env_kwargs`` are common to every group, but ``time_penalty``, the mixed VecEnv's), e.g. one
+  team size per group.
 * a Gymnasium id -> ``vec_env="native"`` (or ``"auto"`` when the id registers a ``vector_entry_point`` that
   :func:`sb3_compatible` accepts): :class:`~rantzer_envs.sb3.GymVectorVecEnv` over ``gymnasium.make_vec(id,
   n_envs, vectorization_mode="vector_entry_point")``; ``"dummy"``/``"subproc"`` (and ``"auto"`` otherwise):
@@ -130,12 +131,12 @@ def make_vec_env(
         return VecMonitor(venv)
     preset_v1 = formation_v1_preset(env_id)
     if preset_v1 is not None and "mix" in kwargs:
-        common = {k: v for k, v in kwargs.items() if k != "mix"}
+        common = {k: v for k, v in kwargs.items() if k not in ("mix", "time_penalty")}
         groups = parse_mix(kwargs["mix"], {"formation": preset_v1, **common})
         total = sum(n for n, _ in groups)
         if total != n_envs:
             raise ValueError(f"mix: the groups' n_copies add up to {total}, but n_envs={n_envs}; they must agree")
-        venv = MixedFormationVecEnv(groups)
+        venv = MixedFormationVecEnv(groups, time_penalty=kwargs.get("time_penalty", 0.0))
         venv.seed(seed)
         return VecMonitor(venv)
     if preset_v1 is not None:

@@ -6,6 +6,11 @@ slots of group 0 first (copy-major, as in each group), then those of group 1, an
 observations of one size (fix ``max_degree``, ``max_sensed``, ``max_obstacles`` and, to mix the shape and goal
 tasks, ``goal_flag=True``); the observation space is the union of the groups' boxes. Group ``g``'s copy ``b`` is
 seeded ``seed + offset_g + b`` (``offset_g`` the copies of the groups before it), so no two copies share a seed.
+
+``time_penalty`` (training only) is subtracted from every slot's reward at every step. The env's formation and goal
+terms are potential differences, whose sum over an episode does not depend on how fast the team moves (and the
+success bonus, hundreds of steps ahead, is discounted away): without a cost of time a learner is as well off
+creeping as moving, and creeping touches nothing.
 """
 
 from __future__ import annotations
@@ -49,11 +54,20 @@ class MixedFormationVecEnv(VecEnv):
     seed : int or None
         Base seed of the first reset.
     kernels : {"auto", "numpy", "numba"}
+    time_penalty : float
+        Subtracted from every reward (``>= 0``; module docstring).
     """
 
     def __init__(
-        self, groups: Sequence[tuple[int, Mapping[str, Any]]], seed: int | None = None, kernels: str = "auto"
+        self,
+        groups: Sequence[tuple[int, Mapping[str, Any]]],
+        seed: int | None = None,
+        kernels: str = "auto",
+        time_penalty: float = 0.0,
     ) -> None:
+        if isinstance(time_penalty, bool) or not isinstance(time_penalty, (int, float)) or not time_penalty >= 0:
+            raise ValueError(f"time_penalty={time_penalty!r}: must be a number >= 0")
+        self.time_penalty = float(time_penalty)
         if not groups:
             raise ValueError("groups: must hold at least one (n_copies, env_kwargs) group")
         self.groups = [BatchedFormationVecEnv(n_copies=n, kernels=kernels, **dict(kw)) for n, kw in groups]
@@ -118,7 +132,8 @@ class MixedFormationVecEnv(VecEnv):
             rewards.append(r)
             dones.append(d)
             infos.extend(i)
-        return np.concatenate(obs), np.concatenate(rewards), np.concatenate(dones), infos
+        reward = np.concatenate(rewards) - np.float32(self.time_penalty)
+        return np.concatenate(obs), reward, np.concatenate(dones), infos
 
     def close(self) -> None:
         for g in self.groups:

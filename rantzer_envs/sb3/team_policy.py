@@ -175,6 +175,10 @@ class TeamSetPolicy(ActorCriticPolicy):
         The ``formation_v1`` observation arguments (:data:`LAYOUT_KEYS`).
     set_hidden, set_width : int
         Hidden and output width of the row MLPs.
+    mean_scale : float
+        The actor's mean action is ``mean_scale`` times the output of its last layer (SB3 initialises that layer
+        with gain 0.01, and Adam moves a weight by about the learning rate per update: without a scale the mean
+        speed grows by about ``1e-3 v_max`` per update, far too slowly for the updates of one hour of training).
     **kwargs
         ``ActorCriticPolicy``'s (``net_arch``, ``activation_fn``, ``log_std_init``, ...).
     """
@@ -187,8 +191,12 @@ class TeamSetPolicy(ActorCriticPolicy):
         layout: Mapping[str, Any] | None = None,
         set_hidden: int = 64,
         set_width: int = 32,
+        mean_scale: float = 1.0,
         **kwargs: Any,
     ) -> None:
+        if not (isinstance(mean_scale, (int, float)) and not isinstance(mean_scale, bool) and mean_scale > 0):
+            raise ValueError(f"mean_scale={mean_scale!r}: must be a number > 0")
+        self.mean_scale = float(mean_scale)
         self.team_layout = dict(layout or {})
         self.set_hidden, self.set_width = int(set_hidden), int(set_width)
         kwargs.setdefault("features_extractor_class", FormationSetExtractor)
@@ -200,5 +208,12 @@ class TeamSetPolicy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(layout=self.team_layout, set_hidden=self.set_hidden, set_width=self.set_width)
+        data.update(
+            layout=self.team_layout, set_hidden=self.set_hidden, set_width=self.set_width, mean_scale=self.mean_scale
+        )
         return data
+
+    def _get_action_dist_from_latent(self, latent_pi: torch.Tensor) -> Any:
+        """SB3's Gaussian with the mean scaled by ``mean_scale``."""
+        mean_actions = self.action_net(latent_pi) * self.mean_scale
+        return self.action_dist.proba_distribution(mean_actions, self.log_std)

@@ -125,7 +125,31 @@ def test_mixed_vec_env_slots_and_seeds() -> None:
         parse_mix([{"n_copies": 0}], {})
 
 
-@pytest.mark.skipif(not MODEL.exists(), reason="the checkpoint is trained by baselines/train.py (docs/training.md)")
+def test_time_penalty_is_subtracted_from_every_reward() -> None:
+    groups = [(2, {"shape": "random", "num_robots": 3, **LAYOUT})]
+    plain, taxed = MixedFormationVecEnv(groups, seed=4), MixedFormationVecEnv(groups, seed=4, time_penalty=0.25)
+    plain.reset()
+    taxed.reset()
+    actions = np.full((6, 2), 0.5, dtype=np.float32)
+    r0, r1 = plain.step(actions)[1], taxed.step(actions)[1]
+    np.testing.assert_allclose(r1, r0 - 0.25, atol=1e-6)
+    with pytest.raises(ValueError, match="time_penalty=-1"):
+        MixedFormationVecEnv(groups, time_penalty=-1)
+
+
+def test_mean_scale_scales_the_mean_action() -> None:
+    obs = torch.as_tensor(_observations(3))
+    policy = _policy()
+    scaled = _policy()
+    scaled.mean_scale = 4.0
+    with torch.no_grad():
+        m1 = policy.get_distribution(obs).distribution.mean
+        m4 = scaled.get_distribution(obs).distribution.mean
+    torch.testing.assert_close(m4, 4.0 * m1)
+    with pytest.raises(ValueError, match="mean_scale=0"):
+        TeamSetPolicy(policy.observation_space, policy.action_space, lambda _: 1e-3, layout=LAYOUT, mean_scale=0)
+
+
 def test_checkpoint_loads_and_acts_on_sixteen_robots() -> None:
     from stable_baselines3 import PPO
 
@@ -140,7 +164,6 @@ def test_checkpoint_loads_and_acts_on_sixteen_robots() -> None:
     assert isinstance(model.policy, TeamSetPolicy)
 
 
-@pytest.mark.skipif(not MODEL.exists(), reason="the checkpoint is trained by baselines/train.py (docs/training.md)")
 def test_checkpoint_json_fields() -> None:
     meta = json.loads(MODEL.with_suffix(".json").read_text(encoding="utf-8"))
     assert meta["env"] == "formation_v1"
