@@ -57,6 +57,7 @@ formation_v1:random:
     set_hidden: 48
     set_width: 32
     mean_scale: 10.0
+    skip: true
     net_arch: {pi: [64, 64], vf: [64, 64]}
     activation_fn: tanh
     log_std_init: -1.6

@@ -121,6 +121,7 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
     "set_hidden": int,
     "set_width": int,
     "mean_scale": _FLOAT,
+    "skip": bool,
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).
@@ -220,7 +221,7 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     for key in ("mirror", "squash", "goal_range", "log_std_min"):
         if key in policy_kwargs and policy != "GoalFramePolicy":
             raise ValueError(f"{where}.policy_kwargs.{key}: is an option of GoalFramePolicy only (policy={policy!r})")
-    for key in ("layout", "set_hidden", "set_width", "mean_scale"):
+    for key in ("layout", "set_hidden", "set_width", "mean_scale", "skip"):
         if key in policy_kwargs and policy != "TeamSetPolicy":
             raise ValueError(f"{where}.policy_kwargs.{key}: is an option of TeamSetPolicy only (policy={policy!r})")
     if policy in ("GoalFramePolicy", "TeamSetPolicy") and algo != "ppo":

@@ -40,6 +40,8 @@ from rantzer_envs.envs.formation.v1.layout import FormationV1Layout
 LAYOUT_KEYS: dict[str, Any] = {"max_degree": 8, "max_sensed": 8, "max_obstacles": 4, "goal_flag": True}
 #: Width of :func:`vector_features` for one 2-vector.
 VECTOR_FEATURES = 7
+#: The last features: the sum of the edge errors and the goal offset, each clipped to norm 1 (zeros without a goal).
+SKIP_FEATURES = 4
 #: Scale of a sensed robot's offset (in ``L``): the sensing range is about ``0.4 L``.
 ROBOT_SCALE = 3.0
 
@@ -118,7 +120,7 @@ class FormationSetExtractor(BaseFeaturesExtractor):
                 f"size {lay.size}; pass the formation_v1 max_degree, max_sensed, max_obstacles and goal_flag"
             )
         n_goal = VECTOR_FEATURES + 1 if lay.goal_flag else 0
-        features = 8 * width + (width if n_goal else 0) + 2 + VECTOR_FEATURES
+        features = 8 * width + (width if n_goal else 0) + 2 + VECTOR_FEATURES + SKIP_FEATURES
         super().__init__(observation_space, features)
         self.layout = lay
         self.layout_kwargs = {**LAYOUT_KEYS, **dict(layout or {})}
@@ -159,11 +161,19 @@ class FormationSetExtractor(BaseFeaturesExtractor):
             rvalid.float().sum(dim=1, keepdim=True) / lay.max_sensed,
             vector_features(edge_sum),
         ]
+        goal = torch.zeros_like(edge_sum)
         if self.phi_goal is not None:
             a, b = self._slices["goal"]
             f = self._slices["goal_flag"][0]
-            parts.append(self.phi_goal(torch.cat([vector_features(obs[:, a:b]), obs[:, f : f + 1]], dim=-1)))
+            goal = obs[:, a:b]
+            parts.append(self.phi_goal(torch.cat([vector_features(goal), obs[:, f : f + 1]], dim=-1)))
+        parts += [clip_norm(edge_sum), clip_norm(goal)]
         return torch.cat(parts, dim=-1)
+
+
+def clip_norm(v: torch.Tensor) -> torch.Tensor:
+    """``v / max(1, |v|)`` of 2-vectors ``(..., 2)``."""
+    return v / torch.clamp(torch.linalg.vector_norm(v, dim=-1, keepdim=True), min=1.0)
 
 
 class TeamSetPolicy(ActorCriticPolicy):
@@ -175,6 +185,10 @@ class TeamSetPolicy(ActorCriticPolicy):
         The ``formation_v1`` observation arguments (:data:`LAYOUT_KEYS`).
     set_hidden, set_width : int
         Hidden and output width of the row MLPs.
+    skip : bool
+        Add to the actor's mean two learned scalar gains (initialised to 0) times the last features: the sum of
+        the edge errors and the goal offset, clipped to norm 1 (a linear path beside the MLP, the form of
+        controller (8)'s attraction; its gains are learned from scratch like every other weight).
     mean_scale : float
         The actor's mean action is ``mean_scale`` times the output of its last layer (SB3 initialises that layer
         with gain 0.01, and Adam moves a weight by about the learning rate per update: without a scale the mean
@@ -192,11 +206,14 @@ class TeamSetPolicy(ActorCriticPolicy):
         set_hidden: int = 64,
         set_width: int = 32,
         mean_scale: float = 1.0,
+        skip: bool = False,
         **kwargs: Any,
     ) -> None:
         if not (isinstance(mean_scale, (int, float)) and not isinstance(mean_scale, bool) and mean_scale > 0):
             raise ValueError(f"mean_scale={mean_scale!r}: must be a number > 0")
         self.mean_scale = float(mean_scale)
+        self.skip = bool(skip)
+        self._skip_features: torch.Tensor | None = None
         self.team_layout = dict(layout or {})
         self.set_hidden, self.set_width = int(set_hidden), int(set_width)
         kwargs.setdefault("features_extractor_class", FormationSetExtractor)
@@ -205,15 +222,34 @@ class TeamSetPolicy(ActorCriticPolicy):
             {"layout": self.team_layout, "hidden": self.set_hidden, "width": self.set_width},
         )
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
+        if self.skip:
+            self.skip_gains = nn.Parameter(torch.zeros(2))
+            self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+
+    def extract_features(self, obs: Any, features_extractor: Any = None) -> Any:
+        """SB3's, keeping the last features (the skip path's inputs) for the action distribution."""
+        features = super().extract_features(obs, features_extractor)
+        feats = features[0] if isinstance(features, tuple) else features
+        self._skip_features = feats[..., -SKIP_FEATURES:]
+        return features
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
-            layout=self.team_layout, set_hidden=self.set_hidden, set_width=self.set_width, mean_scale=self.mean_scale
+            layout=self.team_layout,
+            set_hidden=self.set_hidden,
+            set_width=self.set_width,
+            mean_scale=self.mean_scale,
+            skip=self.skip,
         )
         return data
 
     def _get_action_dist_from_latent(self, latent_pi: torch.Tensor) -> Any:
         """SB3's Gaussian with the mean scaled by ``mean_scale``."""
-        mean_actions = self.action_net(latent_pi) * self.mean_scale
+        mean_actions = self.action_net(latent_pi)
+        if self.skip:
+            f = self._skip_features
+            assert f is not None and f.shape[0] == latent_pi.shape[0]
+            mean_actions = mean_actions + self.skip_gains[0] * f[..., 0:2] + self.skip_gains[1] * f[..., 2:4]
+        mean_actions = mean_actions * self.mean_scale
         return self.action_dist.proba_distribution(mean_actions, self.log_std)
