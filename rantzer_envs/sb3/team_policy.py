@@ -233,6 +233,12 @@ class TeamSetPolicy(ActorCriticPolicy):
         self._skip_features = feats[..., -SKIP_FEATURES:]
         return features
 
+    def get_distribution(self, obs: Any) -> Any:
+        """SB3's (``predict`` takes this path), through :meth:`extract_features` so that the skip path sees the
+        features of these observations (SB3's calls the base class's extractor directly)."""
+        features = self.extract_features(obs, self.pi_features_extractor)
+        return self._get_action_dist_from_latent(self.mlp_extractor.forward_actor(features))
+
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
         data.update(
