@@ -224,7 +224,9 @@ class TeamSetPolicy(ActorCriticPolicy):
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
         if self.skip:
             self.skip_gains = nn.Parameter(torch.zeros(2))
-            self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)
+            self.optimizer = self.optimizer_class(  # type: ignore[call-arg]
+                self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs
+            )
 
     def extract_features(self, obs: Any, features_extractor: Any = None) -> Any:
         """SB3's, keeping the last features (the skip path's inputs) for the action distribution."""

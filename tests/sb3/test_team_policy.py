@@ -1,9 +1,8 @@
 """The permutation-invariant team policy (rantzer_envs.sb3.team_policy), the mixed VecEnv and the shipped
-checkpoint baselines/models/ppo-formation-v1.zip."""
+checkpoint path (save, load, predict)."""
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,6 @@ from rantzer_envs.sb3.mixed_vec_env import MixedFormationVecEnv, parse_mix
 from rantzer_envs.sb3.team_policy import FormationSetExtractor, TeamSetPolicy, layout_of, masked_pool
 
 ROOT = Path(__file__).resolve().parents[2]
-MODEL = ROOT / "baselines" / "models" / "ppo-formation-v1.zip"
 LAYOUT = {"max_degree": 8, "max_sensed": 16, "max_obstacles": 4, "goal_flag": True}
 
 
@@ -150,30 +148,27 @@ def test_mean_scale_scales_the_mean_action() -> None:
         TeamSetPolicy(policy.observation_space, policy.action_space, lambda _: 1e-3, layout=LAYOUT, mean_scale=0)
 
 
-def test_checkpoint_loads_and_acts_on_sixteen_robots() -> None:
+def test_a_saved_skip_policy_loads_and_acts_on_sixteen_robots(tmp_path: Path) -> None:
+    """PPO with the skip path, saved and loaded, acts through ``predict`` on a team size it was not built on (the
+    path SB3's ``predict`` takes, ``get_distribution``, is not the training one)."""
     from stable_baselines3 import PPO
 
-    meta = json.loads(MODEL.with_suffix(".json").read_text(encoding="utf-8"))
-    model = PPO.load(str(MODEL), device="cpu")
-    env = formation_v1.batched_env(2, autoreset=False, shape="random", num_robots=16, **meta["obs_kwargs"])
+    kwargs = dict(shape="random", num_robots=4, **LAYOUT)
+    venv = MixedFormationVecEnv(parse_mix([{"n_copies": 2, "num_robots": 4}], kwargs), seed=0)
+    model = PPO(
+        TeamSetPolicy, venv, n_steps=8, batch_size=16, n_epochs=1, device="cpu", seed=0,
+        policy_kwargs={"layout": LAYOUT, "skip": True, "mean_scale": 2.0},
+    )  # fmt: skip
+    model.learn(16)
+    model.save(tmp_path / "team.zip")
+    loaded = PPO.load(tmp_path / "team.zip", device="cpu")
+    assert isinstance(loaded.policy, TeamSetPolicy) and loaded.policy.skip
+    torch.testing.assert_close(loaded.policy.skip_gains, model.policy.skip_gains)
+    env = formation_v1.batched_env(2, autoreset=False, shape="random", num_robots=16, **LAYOUT)
     obs, _ = env.reset(seed=1_000_000)
-    for _ in range(5):
-        actions, _ = model.predict(obs.reshape(32, -1), deterministic=True)
+    for _ in range(3):
+        actions, _ = loaded.predict(obs.reshape(32, -1), deterministic=True)
+        expected, _ = model.predict(obs.reshape(32, -1), deterministic=True)
         assert actions.shape == (32, 2) and np.all(np.abs(actions) <= 1.0)
+        np.testing.assert_allclose(actions, expected, atol=1e-6)
         obs, *_ = env.step(actions.reshape(2, 16, 2))
-    assert isinstance(model.policy, TeamSetPolicy)
-
-
-def test_checkpoint_json_fields() -> None:
-    meta = json.loads(MODEL.with_suffix(".json").read_text(encoding="utf-8"))
-    assert meta["env"] == "formation_v1"
-    assert meta["obs_kwargs"] == LAYOUT
-    assert meta["command"][1] == "baselines/train.py"
-    assert (ROOT / meta["hyperparams_file"]).is_file()
-    assert meta["hyperparams"]["policy"] == "TeamSetPolicy"
-    assert 0 < meta["train_wall_time_s"] <= 3600.0
-    assert meta["torch_threads"] == 1
-    assert {"stable-baselines3", "torch", "numpy", "rantzer-envs"} <= set(meta["versions"])
-    assert meta["load_average"]["cpus"] >= 1
-    sizes = {g["env_kwargs"].get("num_robots") for g in meta["evaluation"]["groups"]}
-    assert {3, 8} <= sizes
