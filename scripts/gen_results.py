@@ -1,7 +1,7 @@
 """Write ``docs/results.md`` (and the README's summary table) from the ``results.json`` of ``rantzer bench`` runs.
 
-Regenerate everything in one command (runs the six benches of :data:`RUNS` one after the other with one
-worker each: CPU minutes, about half an hour on a 2-core machine)::
+Regenerate everything in one command (runs the benches of :data:`RUNS` one after the other with one worker
+each: CPU minutes, about an hour on a 2-core machine)::
 
     python scripts/gen_results.py
 
@@ -44,13 +44,17 @@ _NAV_POLICIES = [
     "analytic:safe",
     "analytic:safe:gradient",
 ]
-#: The runs of the page: a name and the ``rantzer bench`` arguments (``--out`` and ``--quiet`` are added).
+NAV_SUITES = ("paper", "random", "dense", "trap", "forest")
+#: The runs of the page: a name and the ``rantzer bench`` arguments (``--out`` and ``--quiet`` are added): the
+#: holonomic robot suite by suite, the unicycle on the sampled suites (its default policies: the offset-point
+#: and gradient-tracking baselines and the unicycle PPO), the formation suites (the formation default run).
 RUNS: tuple[tuple[str, list[str]], ...] = (
     *(
         (suite, [arg for p in _NAV_POLICIES for arg in ("--policy", p)] + ["--suite", suite])
-        for suite in ("paper", "random", "dense", "trap", "forest")
+        for suite in NAV_SUITES
     ),
-    ("formation", ["--env", "formation", "--formation", "square", "--episodes", "20"]),
+    ("unicycle", ["--env-arg", "kinematics=unicycle", *(a for s in NAV_SUITES[1:] for a in ("--suite", s))]),
+    ("formation", ["--env", "formation"]),
 )
 #: Arguments of every run: seeded, one worker (the results do not depend on it), no plots.
 COMMON = ["--seed", "0", "--workers", "1", "--no-plots"]
@@ -144,7 +148,11 @@ def run_command(doc: dict[str, Any]) -> str:
     cfg = doc["config"]
     args: list[str] = []
     if cfg.get("env") == "formation":
-        args += ["--env", "formation", "--formation", str(cfg.get("formation"))]
+        args += ["--env", "formation"]
+        if cfg.get("formation") is not None:
+            args += ["--formation", str(cfg["formation"])]
+    for key, value in (cfg.get("env_args") or {}).items():
+        args += ["--env-arg", f"{key}={value}"]
     for spec in doc["policies"]:
         args += ["--policy", policy_label(spec)]
     for suite in cfg.get("suites", []):
@@ -159,7 +167,12 @@ def run_command(doc: dict[str, Any]) -> str:
 def run_section(doc: dict[str, Any]) -> list[str]:
     """The page's section of one run: heading, command, results table, paired tests."""
     cfg = doc["config"]
-    name = f"formation `{cfg.get('formation')}`" if cfg.get("env") == "formation" else ", ".join(doc["suites"])
+    name = ", ".join(doc["suites"])
+    if cfg.get("formation") is not None:
+        name = f"formation `{cfg['formation']}`"
+    kinematics = (cfg.get("env_args") or {}).get("kinematics")
+    if kinematics is not None:
+        name += f" ({kinematics})"
     wall = doc.get("wall_seconds")
     lines = [f"## {name}", "", "```bash", run_command(doc), "```", ""]
     if wall is not None:
@@ -192,9 +205,17 @@ def run_section(doc: dict[str, Any]) -> list[str]:
     return lines
 
 
-def summary_table(docs: Sequence[dict[str, Any]]) -> list[str]:
-    """Success rate per navigation policy and suite with its interval (``k/n`` for the 3 paper scenes)."""
-    nav = [d for d in docs if d["config"].get("env") != "formation"]
+def robot_label(doc: dict[str, Any], spec: str) -> str:
+    """A policy's row label: :func:`short_label`, with the robot of a run that is not the holonomic one."""
+    kinematics = (doc["config"].get("env_args") or {}).get("kinematics")
+    label = short_label(spec)
+    return label if kinematics in (None, "holonomic") or spec.startswith("sb3:") else f"{label} ({kinematics})"
+
+
+def summary_table(docs: Sequence[dict[str, Any]], env: str = "nav") -> list[str]:
+    """Success rate per policy and suite of the ``env`` runs (``nav`` or ``formation``) with its interval
+    (``k/n`` for suites of at most 5 episodes: the 3 paper scenes)."""
+    nav = [d for d in docs if (d["config"].get("env") or "nav") == env]
     suites: list[tuple[str, int]] = []
     policies: list[str] = []
     cell: dict[tuple[str, str], str] = {}
@@ -204,14 +225,23 @@ def summary_table(docs: Sequence[dict[str, Any]]) -> list[str]:
             if suite not in [s for s, _ in suites]:
                 suites.append((suite, int(n) if n is not None else 0))
         for spec, per_suite in doc["results"].items():
-            if spec not in policies:
-                policies.append(spec)
+            label = robot_label(doc, spec)
+            if label not in policies:
+                policies.append(label)
             for suite, s in per_suite.items():
                 rate = s["success_rate"]
-                cell[(spec, suite)] = f"{rate['count']}/{rate['n']}" if rate["n"] <= 5 else _pct(rate)
+                cell[(label, suite)] = f"{rate['count']}/{rate['n']}" if rate["n"] <= 5 else _pct(rate)
+    if not policies:
+        return []
     header = ["policy", *(f"{s} ({n})" for s, n in suites)]
-    rows = [[short_label(p), *(cell.get((p, s), "-") for s, _ in suites)] for p in policies]
+    rows = [[p, *(cell.get((p, s), "-") for s, _ in suites)] for p in policies]
     return _table(header, rows)
+
+
+def summary_tables(docs: Sequence[dict[str, Any]]) -> list[str]:
+    """The README's summary: the navigation table, then the formation one (when a formation run is given)."""
+    formation = summary_table(docs, "formation")
+    return summary_table(docs) + (["", *formation] if formation else [])
 
 
 def render(docs: Sequence[dict[str, Any]], *, commit: str | None) -> str:
@@ -236,11 +266,12 @@ def render(docs: Sequence[dict[str, Any]], *, commit: str | None) -> str:
         "",
         "Success per policy and suite (the README's summary):",
         "",
-        *summary_table(docs),
+        *summary_tables(docs),
         "",
     ]
     present = {s for d in docs for s in d["suites"]}
     present |= {"formation" for d in docs if d["config"].get("env") == "formation"}
+    present |= {"unicycle" for d in docs if (d["config"].get("env_args") or {}).get("kinematics") == "unicycle"}
     missing = [name for name, _ in RUNS if name not in present]
     if missing:
         names = ", ".join(missing)
@@ -287,7 +318,7 @@ def main(argv: list[str] | None = None) -> int:
             docs = [load(p) for p in args.inputs]
         page = render(docs, commit=commit)
         if args.readme:
-            updated = replace_summary(README.read_text(encoding="utf-8"), summary_table(docs))
+            updated = replace_summary(README.read_text(encoding="utf-8"), summary_tables(docs))
     except ValueError as exc:
         print(f"gen_results.py: {exc}", file=sys.stderr)
         return 2
