@@ -16,6 +16,7 @@ away from ``Phi`` (some edge error above :data:`FORMATION_TOL` of the shortest e
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -120,26 +121,109 @@ def _tolerance(spec: FormationSpec, k_f: float, q: FloatArray, grad: FloatArray)
     return np.maximum(GRAD_TOL, 1e-13 * scale)
 
 
+def block_newton_solve(hess: FloatArray, rhs: FloatArray, max_norm: float | None = None) -> FloatArray:
+    """``s`` ``(B, m)`` with ``H s = rhs`` for ``hess`` ``(B, m, m)``: the ``B`` systems go to one sparse LU (SuperLU)
+    as a block diagonal (``H`` is sparse: graph edges and sensed pairs; a batched dense solve is slower and, with a
+    threaded BLAS on a loaded machine, much slower). Rows whose solution is not finite (or longer than
+    ``max_norm``) fall back to least squares."""
+    b, m = rhs.shape
+    mat = sparse.block_diag([sparse.csc_matrix(h) for h in hess], format="csc")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", MatrixRankWarning)
+        sol = np.asarray(spsolve(mat, rhs.ravel())).reshape(b, m)
+    bad = ~np.all(np.isfinite(sol), axis=1)
+    if max_norm is not None:
+        bad |= np.linalg.norm(sol, axis=1) > max_norm
+    for k in np.flatnonzero(bad):
+        sol[k] = np.linalg.lstsq(hess[k], rhs[k], rcond=None)[0]
+    return sol
+
+
 def _newton_steps(hess: FloatArray, grad: FloatArray) -> FloatArray:
     """Newton steps ``s`` ``(B, 2N)`` with ``H s = -g`` for ``hess`` ``(B, 2N, 2N)``, ``grad`` ``(B, 2N)``, centred.
 
     ``g`` is orthogonal to the translations ``T`` and ``H T = 0``, so the system is solved with robot 0's two
     coordinates deleted (``H`` with those rows and columns removed is nonsingular exactly when ``H`` is on
-    ``T^perp``) and the step centred. The ``B`` reduced systems go to one sparse LU (SuperLU) as a block diagonal:
-    ``H`` is sparse (graph edges and sensed pairs), and a batched dense solve is slower and, with a threaded BLAS on
-    a loaded machine, much slower. Singular systems fall back to least squares.
+    ``T^perp``) and the step centred (:func:`block_newton_solve`).
     """
     b, m = grad.shape
-    red = hess[:, 2:, 2:]
-    mat = sparse.block_diag([sparse.csc_matrix(h) for h in red], format="csc")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", MatrixRankWarning)
-        sol = np.asarray(spsolve(mat, -grad[:, 2:].ravel())).reshape(b, m - 2)
-    bad = ~np.all(np.isfinite(sol), axis=1)
-    for k in np.flatnonzero(bad):
-        sol[k] = np.linalg.lstsq(red[k], -grad[k, 2:], rcond=None)[0]
+    sol = block_newton_solve(hess[:, 2:, 2:], -grad[:, 2:])
     step = np.concatenate([np.zeros((b, 2)), sol], axis=1).reshape(b, -1, 2)
     return (step - step.mean(axis=1, keepdims=True)).reshape(b, m)
+
+
+def damped_newton(
+    q0: FloatArray,
+    active: NDArray[np.bool_],
+    gradient: Callable[[FloatArray], FloatArray],
+    step: Callable[[FloatArray, FloatArray], FloatArray],
+    free_gap: Callable[[FloatArray], FloatArray],
+    tolerance: Callable[[FloatArray, FloatArray], FloatArray],
+    *,
+    max_iter: int,
+    polish: int,
+) -> tuple[FloatArray, NDArray[np.bool_], FloatArray]:
+    """The formation auditors' batched damped Newton from ``q0`` ``(B, N, 2)`` (the rows ``active`` only).
+
+    ``step(q, grad)`` is the Newton step (same shapes); each robot's move is capped at half ``free_gap(q)``
+    ``(B,)`` so no iterate crosses a contact, Armijo backtracking on ``|g|^2`` over ``1, 1/2, ..., 2^-(LEVELS-1)``.
+    Rows with ``|g| <= tolerance(q, g)`` are converged and get ``polish`` more full steps (kept only if ``|g|``
+    does not grow) to reach the float64 floor. Returns ``q``, ``converged`` ``(B,)`` and ``|g|`` ``(B,)``.
+    """
+    q = np.array(q0, dtype=np.float64, copy=True)
+    b = q.shape[0]
+    ts = 0.5 ** np.arange(LEVELS)
+    converged = np.zeros(b, dtype=bool)
+    grad = gradient(q)
+    gnorm = np.linalg.norm(grad.reshape(b, -1), axis=1)
+    extra = np.zeros(b, dtype=np.int64)
+    for _ in range(max_iter + polish):
+        idx = np.flatnonzero(active)
+        if idx.size == 0:
+            break
+        qa, ga = q[idx], grad[idx]
+        s = step(qa, ga)
+        move = np.max(np.linalg.norm(s, axis=-1), axis=-1)
+        cap = 0.5 * np.maximum(free_gap(qa), 0.0)
+        s *= np.where(move > cap, cap / np.maximum(move, 1e-300), 1.0)[:, None, None]
+        base = gnorm[idx] ** 2
+        done = np.zeros(idx.size, dtype=bool)
+        polishing = converged[idx]
+        for t in ts:
+            todo = np.flatnonzero(~done)
+            if todo.size == 0:
+                break
+            trial = qa[todo] + t * s[todo]
+            gt = gradient(trial)
+            mt = np.sum(gt.reshape(todo.size, -1) ** 2, axis=1)
+            ok = (free_gap(trial) > 0) & np.isfinite(mt)
+            ok &= np.where(polishing[todo], mt <= base[todo], mt <= (1.0 - 1e-4 * t) * base[todo])
+            sel = todo[ok]
+            q[idx[sel]], grad[idx[sel]] = trial[ok], gt[ok]
+            gnorm[idx[sel]] = np.sqrt(mt[ok])
+            done[sel] = True
+            if np.all(polishing[todo]):
+                break  # polishing tries the full step only
+        tol = tolerance(q[idx], grad[idx])
+        newly = ~converged[idx] & (gnorm[idx] <= tol)
+        converged[idx[newly]] = True
+        extra[idx[converged[idx]]] += 1
+        stop = ~done | (extra[idx] > polish)
+        active[idx[stop]] = False
+    return q, converged, gnorm
+
+
+def eigen_kind(eig: FloatArray) -> str:
+    """``minimum``, ``saddle``, ``maximum`` or ``degenerate`` (an eigenvalue within :data:`EIG_TOL` of the largest
+    in modulus) from ascending eigenvalues."""
+    zero = EIG_TOL * max(float(np.max(np.abs(eig))), 1e-300)
+    if np.any(np.abs(eig) <= zero):
+        return "degenerate"
+    if eig[0] > 0:
+        return "minimum"
+    if eig[-1] < 0:
+        return "maximum"
+    return "saddle"
 
 
 @dataclass(frozen=True)
@@ -161,48 +245,21 @@ def newton_formation(
     ``1, 1/2, ..., 2^-(LEVELS-1)``. Converged points get ``polish`` more full steps (kept only if
     ``|g|`` does not grow) to reach the float64 floor.
     """
-    q = np.array(starts, dtype=np.float64, copy=True)
-    b, n = q.shape[0], spec.num_robots
-    ts = 0.5 ** np.arange(LEVELS)
-    active = np.ones(b, dtype=bool)
-    converged = np.zeros(b, dtype=bool)
-    grad = formation_gradient(spec, k_f, q)
-    gnorm = np.linalg.norm(grad.reshape(b, -1), axis=1)
-    extra = np.zeros(b, dtype=np.int64)
-    for _ in range(max_iter + polish):
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
-            break
-        qa, ga = q[idx], grad[idx]
-        step = _newton_steps(formation_hessian(spec, k_f, qa), ga.reshape(idx.size, -1))
-        step = step.reshape(idx.size, n, 2)
-        move = np.max(np.linalg.norm(step, axis=-1), axis=-1)
-        cap = 0.5 * np.maximum(_free_gap(spec, qa), 0.0)
-        step *= np.where(move > cap, cap / np.maximum(move, 1e-300), 1.0)[:, None, None]
-        base = gnorm[idx] ** 2
-        done = np.zeros(idx.size, dtype=bool)
-        polishing = converged[idx]
-        for t in ts:
-            todo = np.flatnonzero(~done)
-            if todo.size == 0:
-                break
-            trial = qa[todo] + t * step[todo]
-            gt = formation_gradient(spec, k_f, trial)
-            mt = np.sum(gt.reshape(todo.size, -1) ** 2, axis=1)
-            ok = (_free_gap(spec, trial) > 0) & np.isfinite(mt)
-            ok &= np.where(polishing[todo], mt <= base[todo], mt <= (1.0 - 1e-4 * t) * base[todo])
-            sel = todo[ok]
-            q[idx[sel]], grad[idx[sel]] = trial[ok], gt[ok]
-            gnorm[idx[sel]] = np.sqrt(mt[ok])
-            done[sel] = True
-            if np.all(polishing[todo]):
-                break  # polishing tries the full step only
-        tol = _tolerance(spec, k_f, q[idx], grad[idx])
-        newly = ~converged[idx] & (gnorm[idx] <= tol)
-        converged[idx[newly]] = True
-        extra[idx[converged[idx]]] += 1
-        stop = ~done | (extra[idx] > polish)
-        active[idx[stop]] = False
+    n = spec.num_robots
+
+    def step(qa: FloatArray, ga: FloatArray) -> FloatArray:
+        return _newton_steps(formation_hessian(spec, k_f, qa), ga.reshape(len(qa), -1)).reshape(len(qa), n, 2)
+
+    q, converged, gnorm = damped_newton(
+        starts,
+        np.ones(len(starts), dtype=bool),
+        lambda x: formation_gradient(spec, k_f, x),
+        step,
+        lambda x: _free_gap(spec, x),
+        lambda x, g: _tolerance(spec, k_f, x, g),
+        max_iter=max_iter,
+        polish=polish,
+    )
     return FormationNewton(q=q, converged=converged, grad_norm=gnorm)
 
 
@@ -210,15 +267,7 @@ def classify(spec: FormationSpec, k_f: float, q: FloatArray, grad_norm: float) -
     """Classify the converged critical point ``q`` ``(N, 2)`` by ``Q^T Hess phi Q``."""
     basis = translation_complement(spec.num_robots)
     eig = np.asarray(np.linalg.eigvalsh(basis.T @ formation_hessian(spec, k_f, q) @ basis), dtype=np.float64)
-    zero = EIG_TOL * max(float(np.max(np.abs(eig))), 1e-300)
-    if np.any(np.abs(eig) <= zero):
-        kind = "degenerate"
-    elif eig[0] > 0:
-        kind = "minimum"
-    elif eig[-1] < 0:
-        kind = "maximum"
-    else:
-        kind = "saddle"
+    kind = eigen_kind(eig)
     err = np.linalg.norm(fcore.edge_errors(q, spec.edge_array, spec.offset_array), axis=-1)
     shortest = float(np.min(np.linalg.norm(spec.offset_array, axis=1)))
     value = float(fcore.phi(q, *_args(spec, k_f)))

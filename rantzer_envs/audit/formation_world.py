@@ -17,17 +17,21 @@ the goal configuration ``q* + c`` (goal task) or a point of ``Phi`` (shape task)
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import sparse
-from scipy.sparse.linalg import MatrixRankWarning, spsolve
 
-from rantzer_envs.audit.formation_critical import EIG_TOL, FORMATION_TOL, MERGE_TOL, translation_complement
-from rantzer_envs.audit.newton import GRAD_TOL, LEVELS
+from rantzer_envs.audit.formation_critical import (
+    FORMATION_TOL,
+    MERGE_TOL,
+    block_newton_solve,
+    damped_newton,
+    eigen_kind,
+    translation_complement,
+)
+from rantzer_envs.audit.newton import GRAD_TOL
 from rantzer_envs.core import formation as fcore
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.scenes.model import FormationSpec, NavScene, Point, as_arena, as_point
@@ -317,16 +321,8 @@ def _tolerance(world: FormationWorld, k_f: float, q: FloatArray, grad: FloatArra
 
 
 def _newton_steps(hess: FloatArray, grad: FloatArray) -> FloatArray:
-    """``s`` ``(B, 2N)`` with ``H s = -g`` (one sparse LU of the block diagonal; singular rows by least squares)."""
-    b, m = grad.shape
-    mat = sparse.block_diag([sparse.csc_matrix(h) for h in hess], format="csc")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", MatrixRankWarning)
-        sol = np.asarray(spsolve(mat, -grad.ravel())).reshape(b, m)
-    bad = ~np.all(np.isfinite(sol), axis=1) | (np.linalg.norm(sol, axis=1) > 1e12)
-    for k in np.flatnonzero(bad):
-        sol[k] = np.linalg.lstsq(hess[k], -grad[k], rcond=None)[0]
-    return sol
+    """``s`` ``(B, 2N)`` with ``H s = -g`` (:func:`~rantzer_envs.audit.formation_critical.block_newton_solve`)."""
+    return block_newton_solve(hess, -grad, max_norm=1e12)
 
 
 @dataclass(frozen=True)
@@ -344,47 +340,22 @@ def newton_world(
     """Batched damped Newton on ``grad phi_G = 0`` in ``R^{2N}`` from ``starts`` ``(B, N, 2)``: each robot's move
     capped at half the smallest free gap (robots and obstacles), Armijo backtracking on ``|g|^2``, ``polish``
     full steps after convergence (kept only if ``|g|`` does not grow)."""
-    q = np.array(starts, dtype=np.float64, copy=True)
-    b, n = q.shape[0], world.num_robots
-    ts = 0.5 ** np.arange(LEVELS)
-    active = world.free_gap(q) > 0
-    converged = np.zeros(b, dtype=bool)
-    grad = world.gradient(k_f, q)
-    gnorm = np.linalg.norm(grad.reshape(b, -1), axis=1)
-    extra = np.zeros(b, dtype=np.int64)
-    for _ in range(max_iter + polish):
-        idx = np.flatnonzero(active)
-        if idx.size == 0:
-            break
-        qa, ga = q[idx], grad[idx]
-        step = _newton_steps(world.hessian(k_f, qa), ga.reshape(idx.size, -1)).reshape(idx.size, n, 2)
-        move = np.max(np.linalg.norm(step, axis=-1), axis=-1)
-        cap = 0.5 * np.maximum(world.free_gap(qa), 0.0)
-        step *= np.where(move > cap, cap / np.maximum(move, 1e-300), 1.0)[:, None, None]
-        base = gnorm[idx] ** 2
-        done = np.zeros(idx.size, dtype=bool)
-        polishing = converged[idx]
-        for t in ts:
-            todo = np.flatnonzero(~done)
-            if todo.size == 0:
-                break
-            trial = qa[todo] + t * step[todo]
-            gt = world.gradient(k_f, trial)
-            mt = np.sum(gt.reshape(todo.size, -1) ** 2, axis=1)
-            ok = (world.free_gap(trial) > 0) & np.isfinite(mt)
-            ok &= np.where(polishing[todo], mt <= base[todo], mt <= (1.0 - 1e-4 * t) * base[todo])
-            sel = todo[ok]
-            q[idx[sel]], grad[idx[sel]] = trial[ok], gt[ok]
-            gnorm[idx[sel]] = np.sqrt(mt[ok])
-            done[sel] = True
-            if np.all(polishing[todo]):
-                break  # polishing tries the full step only
-        tol = _tolerance(world, k_f, q[idx], grad[idx])
-        newly = ~converged[idx] & (gnorm[idx] <= tol)
-        converged[idx[newly]] = True
-        extra[idx[converged[idx]]] += 1
-        stop = ~done | (extra[idx] > polish)
-        active[idx[stop]] = False
+    q0 = np.asarray(starts, dtype=np.float64)
+    n = world.num_robots
+
+    def step(qa: FloatArray, ga: FloatArray) -> FloatArray:
+        return _newton_steps(world.hessian(k_f, qa), ga.reshape(len(qa), -1)).reshape(len(qa), n, 2)
+
+    q, converged, gnorm = damped_newton(
+        q0,
+        world.free_gap(q0) > 0,
+        lambda x: world.gradient(k_f, x),
+        step,
+        world.free_gap,
+        lambda x, g: _tolerance(world, k_f, x, g),
+        max_iter=max_iter,
+        polish=polish,
+    )
     return WorldNewton(q=q, converged=converged, grad_norm=gnorm)
 
 
@@ -397,15 +368,7 @@ def classify_world(world: FormationWorld, k_f: float, q: FloatArray, grad_norm: 
         basis = translation_complement(world.num_robots)
         hess = basis.T @ hess @ basis
     eig = np.asarray(np.linalg.eigvalsh(hess), dtype=np.float64)
-    zero = EIG_TOL * max(float(np.max(np.abs(eig))), 1e-300)
-    if np.any(np.abs(eig) <= zero):
-        kind = "degenerate"
-    elif eig[0] > 0:
-        kind = "minimum"
-    elif eig[-1] < 0:
-        kind = "maximum"
-    else:
-        kind = "saddle"
+    kind = eigen_kind(eig)
     err = float(world.target_error(q))
     return WorldCriticalPoint(
         q=np.array(q, dtype=np.float64),
