@@ -39,6 +39,16 @@ class FormationBasins:
         """Fraction that did not reach the formation ``Phi``."""
         return float(np.mean(self.outcome != FlowOutcome.CONVERGED)) if self.samples else 0.0
 
+    def to_dict(self) -> dict[str, Any]:
+        """The report's JSON fields ``trapped_fraction``, ``trapped_ci``, ``samples``, ``stalled``, ``unfinished``."""
+        return {
+            "trapped_fraction": self.fraction,
+            "trapped_ci": list(self.ci),
+            "samples": self.samples,
+            "stalled": int(np.sum(self.outcome == FlowOutcome.STALLED)),
+            "unfinished": int(np.sum(self.outcome == FlowOutcome.UNFINISHED)),
+        }
+
 
 @dataclass(frozen=True)
 class FormationReport:
@@ -98,19 +108,9 @@ class FormationReport:
                 seeds=self.seeds,
             )
         if self.safe is not None:
-            out.update(
-                safe_gain=self.safe.gain,
-                safe_gain_bracket=list(self.safe.bracket),
-                gains_tried={f"{k:.6g}": v for k, v in sorted(self.safe.tried.items())},
-            )
+            out.update(self.safe.to_dict())
         if self.basins is not None:
-            out.update(
-                trapped_fraction=self.basins.fraction,
-                trapped_ci=list(self.basins.ci),
-                samples=self.basins.samples,
-                stalled=int(np.sum(self.basins.outcome == FlowOutcome.STALLED)),
-                unfinished=int(np.sum(self.basins.outcome == FlowOutcome.UNFINISHED)),
-            )
+            out.update(self.basins.to_dict())
         out["verdict"] = self.verdict
         return out
 

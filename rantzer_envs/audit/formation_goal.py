@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.audit.basins import check_seed, clopper_pearson
+from rantzer_envs.audit.formation import FormationBasins
 from rantzer_envs.audit.formation_search import SafeGain, safe_formation_gain
 from rantzer_envs.audit.formation_world import FormationWorld, WorldCriticalPoint, solve_world_points
 from rantzer_envs.audit.geometry import cluster_labels
@@ -170,22 +171,11 @@ def world_clusters(world: FormationWorld) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class WorldBasins:
+class WorldBasins(FormationBasins):
     """Outcome of the flow from ``starts`` ``(n, N, 2)``: ``outcome`` per start, Clopper-Pearson ``ci`` of the
-    trapped fraction (not reaching the target)."""
+    trapped fraction (not reaching the target), the ``final`` configurations."""
 
-    starts: FloatArray
-    outcome: np.ndarray
     final: FloatArray
-    ci: tuple[float, float]
-
-    @property
-    def samples(self) -> int:
-        return int(self.outcome.size)
-
-    @property
-    def fraction(self) -> float:
-        return float(np.mean(self.outcome != FlowOutcome.CONVERGED)) if self.samples else 0.0
 
 
 @dataclass(frozen=True)
@@ -255,19 +245,9 @@ class WorldReport:
             "spurious_minima": self.spurious_minima,
         }
         if self.safe is not None:
-            out.update(
-                safe_gain=self.safe.gain,
-                safe_gain_bracket=list(self.safe.bracket),
-                gains_tried={f"{k:.6g}": v for k, v in sorted(self.safe.tried.items())},
-            )
+            out.update(self.safe.to_dict())
         if self.basins is not None:
-            out.update(
-                trapped_fraction=self.basins.fraction,
-                trapped_ci=list(self.basins.ci),
-                samples=self.basins.samples,
-                stalled=int(np.sum(self.basins.outcome == FlowOutcome.STALLED)),
-                unfinished=int(np.sum(self.basins.outcome == FlowOutcome.UNFINISHED)),
-            )
+            out.update(self.basins.to_dict())
         out["verdict"] = self.verdict
         return out
 
@@ -379,7 +359,9 @@ def audit_world(
         b0 = world_starts(world, basins, rng)
         result = world_flow(world, k_f, b0)
         failed = int(np.sum(result.outcome != FlowOutcome.CONVERGED))
-        estimate = WorldBasins(b0, result.outcome, result.final, clopper_pearson(failed, basins))
+        estimate = WorldBasins(
+            starts=b0, outcome=result.outcome, ci=clopper_pearson(failed, basins), final=result.final
+        )
         bar.advance()
     bar.close()
     return WorldReport(

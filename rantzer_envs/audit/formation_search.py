@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -153,6 +153,14 @@ class SafeGain:
     gain: float
     bracket: tuple[float, float]
     tried: dict[float, int]
+
+    def to_dict(self) -> dict[str, Any]:
+        """The report's JSON fields ``safe_gain``, ``safe_gain_bracket`` and ``gains_tried``."""
+        return {
+            "safe_gain": self.gain,
+            "safe_gain_bracket": list(self.bracket),
+            "gains_tried": {f"{k:.6g}": v for k, v in sorted(self.tried.items())},
+        }
 
 
 def safe_formation_gain(
