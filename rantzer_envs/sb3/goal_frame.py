@@ -255,7 +255,37 @@ class GoalFrameFeatures(BaseFeaturesExtractor):
         return th.cat(parts, dim=1)
 
 
-class GoalFramePolicy(ActorCriticPolicy):
+class FramedActorCriticPolicy(ActorCriticPolicy):
+    """An actor-critic whose action distribution is built from the observation as well as the latent (a frame
+    read from the observation): ``forward``, ``evaluate_actions`` and ``get_distribution`` all go through the
+    subclass's ``_distribution(obs, latent_pi)``."""
+
+    def _distribution(self, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:
+        raise NotImplementedError
+
+    def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        features = self.extract_features(obs)
+        assert isinstance(features, th.Tensor)
+        return self.mlp_extractor(features)
+
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+        latent_pi, latent_vf = self._latents(obs)
+        distribution = self._distribution(obs, latent_pi)
+        actions = distribution.get_actions(deterministic=deterministic)
+        log_prob = distribution.log_prob(actions)
+        return actions.reshape((-1, *self.action_space.shape)), self.value_net(latent_vf), log_prob  # type: ignore[misc]
+
+    def evaluate_actions(self, obs: Any, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
+        latent_pi, latent_vf = self._latents(obs)
+        distribution = self._distribution(obs, latent_pi)
+        return self.value_net(latent_vf), distribution.log_prob(actions), distribution.entropy()
+
+    def get_distribution(self, obs: Any) -> GoalFrameGaussian:
+        latent_pi, _ = self._latents(obs)
+        return self._distribution(obs, latent_pi)
+
+
+class GoalFramePolicy(FramedActorCriticPolicy):
     """``ActorCriticPolicy`` with :class:`GoalFrameFeatures` and a goal-frame Gaussian (rotation-equivariant).
 
     Accepts the usual ``ActorCriticPolicy`` arguments (``net_arch``, ``activation_fn``, ``log_std_init``,
@@ -333,24 +363,3 @@ class GoalFramePolicy(ActorCriticPolicy):
         features = self.features_extractor
         assert isinstance(features, GoalFrameFeatures)
         return dist.with_axis(u, features.frame_sign(flat, u) if self.mirror else None)
-
-    def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        features = self.extract_features(obs)
-        assert isinstance(features, th.Tensor)
-        return self.mlp_extractor(features)
-
-    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        latent_pi, latent_vf = self._latents(obs)
-        distribution = self._distribution(obs, latent_pi)
-        actions = distribution.get_actions(deterministic=deterministic)
-        log_prob = distribution.log_prob(actions)
-        return actions.reshape((-1, *self.action_space.shape)), self.value_net(latent_vf), log_prob  # type: ignore[misc]
-
-    def evaluate_actions(self, obs: Any, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
-        latent_pi, latent_vf = self._latents(obs)
-        distribution = self._distribution(obs, latent_pi)
-        return self.value_net(latent_vf), distribution.log_prob(actions), distribution.entropy()
-
-    def get_distribution(self, obs: Any) -> GoalFrameGaussian:
-        latent_pi, _ = self._latents(obs)
-        return self._distribution(obs, latent_pi)

@@ -27,12 +27,11 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
 from rantzer_envs.sb3.frame_dist import GoalFrameGaussian
-from rantzer_envs.sb3.goal_frame import _goal_range, wall_sign
+from rantzer_envs.sb3.goal_frame import FramedActorCriticPolicy, _goal_range, wall_sign
 
 __all__ = ["RobotFrameFeatures", "RobotFramePolicy", "robot_frame_layout"]
 
@@ -109,7 +108,7 @@ class RobotFrameFeatures(BaseFeaturesExtractor):
         return th.cat((goal, row.reshape(n, -1), wall.reshape(n, -1)), dim=1)
 
 
-class RobotFramePolicy(ActorCriticPolicy):
+class RobotFramePolicy(FramedActorCriticPolicy):
     """``ActorCriticPolicy`` with :class:`RobotFrameFeatures` and a Gaussian in the mirrored robot frame (the env's
     action is ``(v, s omega)``), for ``kinematics="unicycle"``.
 
@@ -161,24 +160,3 @@ class RobotFramePolicy(ActorCriticPolicy):
         axis = th.zeros(flat.shape[0], 2, dtype=flat.dtype)
         axis[:, 0] = 1.0
         return dist.with_axis(axis, features.sign(flat))
-
-    def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        features = self.extract_features(obs)
-        assert isinstance(features, th.Tensor)
-        return self.mlp_extractor(features)
-
-    def forward(self, obs: th.Tensor, deterministic: bool = False) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        latent_pi, latent_vf = self._latents(obs)
-        distribution = self._distribution(obs, latent_pi)
-        actions = distribution.get_actions(deterministic=deterministic)
-        log_prob = distribution.log_prob(actions)
-        return actions.reshape((-1, *self.action_space.shape)), self.value_net(latent_vf), log_prob  # type: ignore[misc]
-
-    def evaluate_actions(self, obs: Any, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor, th.Tensor | None]:
-        latent_pi, latent_vf = self._latents(obs)
-        distribution = self._distribution(obs, latent_pi)
-        return self.value_net(latent_vf), distribution.log_prob(actions), distribution.entropy()
-
-    def get_distribution(self, obs: Any) -> GoalFrameGaussian:
-        latent_pi, _ = self._latents(obs)
-        return self._distribution(obs, latent_pi)
