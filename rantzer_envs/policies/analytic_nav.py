@@ -54,6 +54,55 @@ DEFAULT_SUBSTEPS = 8
 WALL_MARGIN_STEPS = 1e-5
 
 
+def check_policy_inputs(layout: object, repulsion: object, need: str) -> None:
+    """The analytic policies' ``layout`` (a :class:`NavObservationLayout` in table mode; ``need`` names who needs
+    the table in the error) and ``repulsion`` (a :class:`RepulsiveProfile`)."""
+    if not isinstance(layout, NavObservationLayout):
+        raise ValueError(f"layout={layout!r}: must be a NavObservationLayout")
+    layout.require("table", need)
+    if not isinstance(repulsion, RepulsiveProfile):
+        raise ValueError(f"repulsion={repulsion!r}: must be a RepulsiveProfile")
+
+
+def checked_gain(k_a: float | ArrayLike) -> float | NDArray[np.float64]:
+    """``k_a`` as one gain or one per batch row ``(B,)`` (a copy); every gain must be finite and > 0."""
+    arr = np.asarray(k_a, dtype=np.float64)
+    if arr.ndim > 1 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"k_a={k_a!r}: must be a finite number > 0 or a 1-d array of them")
+    return float(arr) if arr.ndim == 0 else arr.copy()
+
+
+def decode_rows(layout: NavObservationLayout, obs: ArrayLike) -> tuple[dict[str, NDArray[Any]], int, bool]:
+    """Decoded fields of observations ``(obs_dim,)`` or ``(B, obs_dim)``, the number of rows and whether ``obs``
+    was 1-d."""
+    o = np.asarray(obs, dtype=np.float64)
+    if not np.all(np.isfinite(o)):
+        raise ValueError("obs: must be finite (no NaN or inf)")
+    single = o.ndim == 1
+    rows = o.reshape(1, -1) if single else o
+    if rows.ndim != 2:
+        raise ValueError(f"obs: must have shape (obs_dim,) or (B, obs_dim), got {o.shape}")
+    return layout.decode(rows), rows.shape[0], single
+
+
+def table_args(
+    fields: dict[str, NDArray[Any]], offset: float | None = None
+) -> tuple[NDArray[Any], NDArray[Any], NDArray[Any], NDArray[Any]]:
+    """``(goal offset, obstacle offsets, inflated radii, valid)`` of decoded fields, the first arguments of
+    :func:`~rantzer_envs.core.navigation.local_grad_phi` and
+    :func:`~rantzer_envs.core.flow.sampled_flow_displacement`; with ``offset`` ``l``, seen from the point
+    ``p = (l, 0)`` of the robot frame with the radii inflated by ``l``."""
+    if offset is None:
+        return fields["goal"], fields["obstacle_offset"], fields["obstacle_radius"], fields["obstacle_valid"]
+    shift = np.array([offset, 0.0])
+    return (
+        fields["goal"] - shift,
+        fields["obstacle_offset"] - shift,
+        fields["obstacle_radius"] + offset,
+        fields["obstacle_valid"],
+    )
+
+
 class AnalyticNavPolicy:
     """``u = -grad phi`` from RantzerNav observations, with the SB3 ``predict`` interface.
 
@@ -167,11 +216,7 @@ class AnalyticNavPolicy:
         slow_radius: float | None = None,
         robot_radius: float = 0.0,
     ) -> None:
-        if not isinstance(layout, NavObservationLayout):
-            raise ValueError(f"layout={layout!r}: must be a NavObservationLayout")
-        layout.require("table", "layout (AnalyticNavPolicy: u = -grad phi needs the obstacle table)")
-        if not isinstance(repulsion, RepulsiveProfile):
-            raise ValueError(f"repulsion={repulsion!r}: must be a RepulsiveProfile")
+        check_policy_inputs(layout, repulsion, "layout (AnalyticNavPolicy: u = -grad phi needs the obstacle table)")
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator={integrator!r}: must be one of {INTEGRATORS}")
         as_int(substeps, "substeps", minimum=1)
@@ -196,10 +241,7 @@ class AnalyticNavPolicy:
 
     def set_gain(self, k_a: float | ArrayLike) -> None:
         """Set one gain, or one per batch row ``(B,)``; every gain must be finite and > 0."""
-        arr = np.asarray(k_a, dtype=np.float64)
-        if arr.ndim > 1 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-            raise ValueError(f"k_a={k_a!r}: must be a finite number > 0 or a 1-d array of them")
-        self.k_a = float(arr) if arr.ndim == 0 else arr.copy()
+        self.k_a = checked_gain(k_a)
 
     # -- construction from scenes and envs -------------------------------------------------------------------
     @classmethod
@@ -391,15 +433,7 @@ class AnalyticNavPolicy:
     # -- the controller --------------------------------------------------------------------------------------
     def _decode(self, obs: ArrayLike) -> tuple[dict[str, NDArray[Any]], NDArray[np.float64], bool]:
         """Decoded fields of ``(B, obs_dim)`` rows, the gain of each row ``(B,)``, and whether ``obs`` was 1-d."""
-        o = np.asarray(obs, dtype=np.float64)
-        if not np.all(np.isfinite(o)):
-            raise ValueError("obs: must be finite (no NaN or inf)")
-        single = o.ndim == 1
-        rows = o.reshape(1, -1) if single else o
-        if rows.ndim != 2:
-            raise ValueError(f"obs: must have shape (obs_dim,) or (B, obs_dim), got {o.shape}")
-        fields = self.layout.decode(rows)
-        n = rows.shape[0]
+        fields, n, single = decode_rows(self.layout, obs)
         gains = np.asarray(self.k_a, dtype=np.float64)
         if gains.ndim == 0:
             gains = np.full(n, float(gains))
@@ -415,10 +449,7 @@ class AnalyticNavPolicy:
         """
         fields, gains, single = self._decode(obs)
         grad = local_grad_phi(
-            fields["goal"],
-            fields["obstacle_offset"],
-            fields["obstacle_radius"],
-            fields["obstacle_valid"],
+            *table_args(fields),
             gains,
             self.repulsion,
         )
@@ -456,10 +487,7 @@ class AnalyticNavPolicy:
         else:
             fields, gains, single = self._decode(obs)
             s = sampled_flow_displacement(
-                fields["goal"],
-                fields["obstacle_offset"],
-                fields["obstacle_radius"],
-                fields["obstacle_valid"],
+                *table_args(fields),
                 gains,
                 self.repulsion,
                 dt=self.dt,

@@ -30,6 +30,7 @@ from rantzer_envs.core.kinematics import offset_point_hold
 from rantzer_envs.core.navigation import local_grad_phi
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.envs.nav.layout import NavObservationLayout
+from rantzer_envs.policies.analytic_nav import check_policy_inputs, checked_gain, decode_rows, table_args
 from rantzer_envs.policies.gains import Gain, scene_gain
 from rantzer_envs.scenes.model import NavScene
 from rantzer_envs.scenes.offset import offset_scene
@@ -53,30 +54,16 @@ class _RobotFramePolicy:
         v_max: float,
         omega_max: float,
     ) -> None:
-        if not isinstance(layout, NavObservationLayout):
-            raise ValueError(f"layout={layout!r}: must be a NavObservationLayout")
-        layout.require("table", f"layout ({type(self).__name__} needs the obstacle table)")
-        if not isinstance(repulsion, RepulsiveProfile):
-            raise ValueError(f"repulsion={repulsion!r}: must be a RepulsiveProfile")
+        check_policy_inputs(layout, repulsion, f"layout ({type(self).__name__} needs the obstacle table)")
         self.layout = layout
         self.repulsion = repulsion
         self.v_max = as_real(v_max, "v_max", minimum=0.0, strict=True)
         self.omega_max = as_real(omega_max, "omega_max", minimum=0.0, strict=True)
-        arr = np.asarray(k_a, dtype=np.float64)
-        if arr.ndim > 1 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-            raise ValueError(f"k_a={k_a!r}: must be a finite number > 0 or a 1-d array of them")
-        self.k_a: float | NDArray[np.float64] = float(arr) if arr.ndim == 0 else arr.copy()
+        self.k_a: float | NDArray[np.float64] = checked_gain(k_a)
 
     def _decode(self, obs: ArrayLike) -> tuple[dict[str, NDArray[Any]], NDArray[np.float64], bool]:
-        o = np.asarray(obs, dtype=np.float64)
-        if not np.all(np.isfinite(o)):
-            raise ValueError("obs: must be finite (no NaN or inf)")
-        single = o.ndim == 1
-        rows = o.reshape(1, -1) if single else o
-        if rows.ndim != 2:
-            raise ValueError(f"obs: must have shape (obs_dim,) or (B, obs_dim), got {o.shape}")
-        fields = self.layout.decode(rows)
-        gains = np.broadcast_to(np.asarray(self.k_a, dtype=np.float64), (rows.shape[0],))
+        fields, n, single = decode_rows(self.layout, obs)
+        gains = np.broadcast_to(np.asarray(self.k_a, dtype=np.float64), (n,))
         return fields, gains, single
 
     def command(self, obs: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -198,16 +185,9 @@ class OffsetPointPolicy(_RobotFramePolicy):
         """``u = -grad phi_l(p)`` in the robot's frame, ``(B, 2)``: the goal and the obstacles seen from
         ``p = (l, 0)``, the radii inflated by ``l``."""
         fields, gains, _ = self._decode(obs)
-        shift = np.array([self.offset, 0.0])
-        goal = fields["goal"] - shift
-        grad = local_grad_phi(
-            goal,
-            fields["obstacle_offset"] - shift,
-            fields["obstacle_radius"] + self.offset,
-            fields["obstacle_valid"],
-            gains,
-            self.repulsion,
-        )
+        table = table_args(fields, self.offset)
+        grad = local_grad_phi(*table, gains, self.repulsion)
+        goal = table[0]
         if self.speed == "rescaled":
             grad = grad * speed_rescaling(goal, grad, speed=self.v_max, slow_radius=self.slow_radius)[:, None]
         return -grad
@@ -237,12 +217,8 @@ class OffsetPointPolicy(_RobotFramePolicy):
     def _flow_displacement(self, obs: ArrayLike, dt: float) -> NDArray[np.float64]:
         """The saturated flow's displacement of ``p`` over ``dt`` in the inflated scene, ``(B, 2)``."""
         fields, gains, _ = self._decode(obs)
-        shift = np.array([self.offset, 0.0])
         s = sampled_flow_displacement(
-            fields["goal"] - shift,
-            fields["obstacle_offset"] - shift,
-            fields["obstacle_radius"] + self.offset,
-            fields["obstacle_valid"],
+            *table_args(fields, self.offset),
             gains,
             self.repulsion,
             dt=dt,
@@ -305,14 +281,7 @@ class GradientTrackingPolicy(_RobotFramePolicy):
     def command(self, obs: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """``(v, omega)``, each ``(B,)``: ``v = clip(k g_x)``, ``omega = clip(k atan2(g_y, g_x))``."""
         fields, gains, _ = self._decode(obs)
-        g = -local_grad_phi(
-            fields["goal"],
-            fields["obstacle_offset"],
-            fields["obstacle_radius"],
-            fields["obstacle_valid"],
-            gains,
-            self.repulsion,
-        )
+        g = -local_grad_phi(*table_args(fields), gains, self.repulsion)
         v = np.clip(self.k * g[:, 0], 0.0 if self.forward_only else -self.v_max, self.v_max)
         omega = np.clip(self.k * np.arctan2(g[:, 1], g[:, 0]), -self.omega_max, self.omega_max)
         return v, omega
