@@ -45,13 +45,23 @@ _inline = numba.njit(cache=True, error_model="numpy", inline="always")
 
 
 @_inline
-def _offset(cx: float, cy: float, x: float, y: float) -> tuple[float, float, float]:
+def disc_offset(cx: float, cy: float, x: float, y: float) -> tuple[float, float, float]:
     """The offset ``(ox, oy)`` of a disc centre from ``(x, y)`` and its square length, summed in numpy's order."""
     ox = cx - x
     oy = cy - y
     d2 = ox * ox
     d2 += oy * oy
     return ox, oy, d2
+
+
+@_inline
+def _not_finite_rows(actions: np.ndarray) -> int:
+    """How many rows of ``actions`` ``(B, 2)`` hold a value that is not finite."""
+    bad = 0
+    for i in range(actions.shape[0]):
+        if not (math.isfinite(actions[i, 0]) and math.isfinite(actions[i, 1])):
+            bad += 1
+    return bad
 
 
 @_inline
@@ -88,10 +98,7 @@ def sweep_rows(
     """
     n = q.shape[0]
     c = cx.shape[0]
-    bad = 0
-    for i in range(n):
-        if not (math.isfinite(actions[i, 0]) and math.isfinite(actions[i, 1])):
-            bad += 1
+    bad = _not_finite_rows(actions)
     if bad:
         return bad
     xs, ys, dxs, dys = scratch[0], scratch[1], scratch[2], scratch[3]
@@ -118,7 +125,7 @@ def sweep_rows(
     # contact.sweep_geometry / disc_contacts from the geometry at q: slot by slot, branch-free along the rows
     for j in range(c):
         for i in range(n):
-            ox, oy, d2 = _offset(cx[j, i], cy[j, i], xs[i], ys[i])
+            ox, oy, d2 = disc_offset(cx[j, i], cy[j, i], xs[i], ys[i])
             rad = radius[j, i]
             surface = math.sqrt(d2)
             surface -= rad
@@ -165,7 +172,7 @@ def _surfaces(
     best = np.inf
     cnt = 0
     for j in range(cx.shape[0]):
-        d2 = _offset(cx[j, i], cy[j, i], x, y)[2]
+        d2 = disc_offset(cx[j, i], cy[j, i], x, y)[2]
         s = math.sqrt(d2)
         s -= radius[j, i]
         surf[j, i] = s
@@ -231,7 +238,7 @@ def sense_rows(
     # contact.geometry: the surface distances, slot by slot, branch-free along the rows
     for j in range(c):
         for i in range(n):
-            d2 = _offset(cx[j, i], cy[j, i], xs[i], ys[i])[2]
+            d2 = disc_offset(cx[j, i], cy[j, i], xs[i], ys[i])[2]
             s = math.sqrt(d2)
             s -= radius[j, i]
             surf[j, i] = s
@@ -532,10 +539,7 @@ def arc_rows(
     """
     n = q.shape[0]
     c = cx.shape[0]
-    bad = 0
-    for i in range(n):
-        if not (math.isfinite(actions[i, 0]) and math.isfinite(actions[i, 1])):
-            bad += 1
+    bad = _not_finite_rows(actions)
     if bad:
         return -bad
     xs, ys, cts, sts = scratch[0], scratch[1], scratch[2], scratch[3]
@@ -576,7 +580,7 @@ def arc_rows(
     # the discs within reach, slot by slot (contact.sweep_arc_geometry)
     for j in range(c):
         for i in range(n):
-            ox, oy, d2 = _offset(cx[j, i], cy[j, i], xs[i], ys[i])
+            ox, oy, d2 = disc_offset(cx[j, i], cy[j, i], xs[i], ys[i])
             rad = radius[j, i]
             surface = math.sqrt(d2)
             surface -= rad

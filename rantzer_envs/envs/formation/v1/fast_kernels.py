@@ -31,6 +31,8 @@ import math
 import numba
 import numpy as np
 
+from rantzer_envs.envs.nav.fast_kernels import disc_offset
+
 _jit = numba.njit(cache=True, error_model="numpy")
 _inline = numba.njit(cache=True, error_model="numpy", inline="always")
 
@@ -113,6 +115,14 @@ def copy_pairs(q: np.ndarray, r0: int, n: int, reach: float, pi: np.ndarray, pj:
     return count
 
 
+@_inline
+def _disc(obstacles: np.ndarray, b: int, c: int, x: float, y: float, robot_radius: float) -> tuple[float, ...]:
+    """Disc ``c`` of copy ``b`` seen from ``(x, y)``: :func:`~rantzer_envs.envs.nav.fast_kernels.disc_offset` and
+    its radius inflated by ``robot_radius`` (the engine's slot arithmetic, in its order)."""
+    ox, oy, d2 = disc_offset(obstacles[b, c, 0], obstacles[b, c, 1], x, y)
+    return ox, oy, d2, obstacles[b, c, 2] + robot_radius
+
+
 @_jit
 def move_rows(
     q: np.ndarray,
@@ -181,11 +191,7 @@ def move_rows(
             reach += floor
             alpha = 1.0
             for c in range(c_count):
-                ox = obstacles[b, c, 0] - x
-                oy = obstacles[b, c, 1] - y
-                d2 = ox * ox
-                d2 += oy * oy
-                inflated = obstacles[b, c, 2] + robot_radius
+                ox, oy, d2, inflated = _disc(obstacles, b, c, x, y, robot_radius)
                 if _far(d2, inflated, reach):
                     continue
                 surface = math.sqrt(d2) - inflated
@@ -255,11 +261,7 @@ def move_rows(
                 y = new[r, 1]
                 over = False
                 for c in range(c_count):
-                    ox = obstacles[b, c, 0] - x
-                    oy = obstacles[b, c, 1] - y
-                    d2 = ox * ox
-                    d2 += oy * oy
-                    inflated = obstacles[b, c, 2] + robot_radius
+                    ox, oy, d2, inflated = _disc(obstacles, b, c, x, y, robot_radius)
                     if not _far(d2, inflated, 0.0) and math.sqrt(d2) - inflated <= 0.0:
                         over = True
                 gap = min(min(x - lo[r, 0], hi[r, 0] - x), min(y - lo[r, 1], hi[r, 1] - y)) - robot_radius
@@ -372,11 +374,7 @@ def observe_rows(
             # the K_o nearest obstacles whose surface is in range, nearest first (ties by slot)
             count = 0
             for c in range(c_count):
-                ox = obstacles[b, c, 0] - x
-                oy = obstacles[b, c, 1] - y
-                d2 = ox * ox
-                d2 += oy * oy
-                inflated = obstacles[b, c, 2] + robot_radius
+                ox, oy, d2, inflated = _disc(obstacles, b, c, x, y, robot_radius)
                 if _far(d2, inflated, sensing_range):
                     continue
                 surface = math.sqrt(d2) - inflated
@@ -390,21 +388,15 @@ def observe_rows(
                     ocol[pos] = c
                     count += 1
             for rank in range(count):
-                c = ocol[rank]
-                ox = obstacles[b, c, 0] - x
-                oy = obstacles[b, c, 1] - y
-                inflated = obstacles[b, c, 2] + robot_radius
+                ox, oy, d2, inflated = _disc(obstacles, b, ocol[rank], x, y, robot_radius)
                 if rank < k_obstacles:
                     col = o_start + 4 * rank
                     obs[r, col] = ox * scale[col]
                     obs[r, col + 1] = oy * scale[col + 1]
                     obs[r, col + 2] = inflated * scale[col + 2]
                     obs[r, col + 3] = scale[col + 3]
-                else:
-                    d2 = ox * ox
-                    d2 += oy * oy
-                    if d2 - inflated * inflated < d:
-                        return OBSTACLE_OVERFLOW
+                elif d2 - inflated * inflated < d:
+                    return OBSTACLE_OVERFLOW
             # the walls, straight across (a robot outside the arena is left to the numpy path)
             a0 = lo[r, 0] - x
             a1 = lo[r, 1] - y
