@@ -10,6 +10,7 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
+from rantzer_envs.envs.formation.agents import agent_info, end_step
 from rantzer_envs.envs.formation.config import FormationConfig
 from rantzer_envs.envs.formation.layout import FormationObsLayout
 from rantzer_envs.envs.formation.physics import (
@@ -288,12 +289,7 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
             total = progress + hit_term + bonus
             rewards = dict.fromkeys(agents, total)
             infos = {
-                ag: {
-                    "reward_terms": {"formation": progress, "collision": hit_term, "success": bonus},
-                    "is_success": success,
-                    "collision": any_hit,
-                    "agent_collided": f,
-                }
+                ag: agent_info({"formation": progress, "collision": hit_term, "success": bonus}, success, any_hit, f)
                 for ag, f in zip(agents, flags)
             }
         else:
@@ -304,23 +300,11 @@ class FormationEnv(ParallelEnv[str, ObsType, ActionType]):
             for ag, p, f in zip(agents, progress_i, flags):
                 c = penalty if f else 0.0
                 rewards[ag] = p + c + bonus
-                infos[ag] = {
-                    "reward_terms": {"formation": p, "collision": c, "success": bonus},
-                    "is_success": success,
-                    "collision": any_hit,
-                    "agent_collided": f,
-                }
+                infos[ag] = agent_info({"formation": p, "collision": c, "success": bonus}, success, any_hit, f)
         self._gamma = gamma
         done = success or any_hit
         truncated = not done and self.num_cycles >= cfg.max_cycles
-        observations = dict(zip(agents, obs))
-        terminations = dict.fromkeys(agents, done)
-        truncations = dict.fromkeys(agents, truncated)
-        if done or truncated:
-            self.agents = []
-            self._live = frozenset()
-        if self.render_mode == "human":
-            self.render()
+        observations, terminations, truncations = end_step(self, obs, done, truncated)
         return observations, rewards, terminations, truncations, infos
 
     def state(self) -> NDArray[np.float32]:

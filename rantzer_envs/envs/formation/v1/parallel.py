@@ -8,6 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
+from rantzer_envs.envs.formation.agents import agent_info, end_step
 from rantzer_envs.envs.formation.v1.engine import FormationBatch
 
 ObsType = NDArray[np.float32]
@@ -181,23 +182,9 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
         terms = {k: v[0].tolist() for k, v in info["reward_terms"].items()}
         rewards = dict(zip(agents, reward[0].tolist()))
         infos = {
-            a: {
-                "reward_terms": {k: t[i] for k, t in terms.items()},
-                "is_success": success,
-                "collision": any_hit,
-                "agent_collided": flags[i],
-            }
-            for i, a in enumerate(agents)
+            a: agent_info({k: t[i] for k, t in terms.items()}, success, any_hit, flags[i]) for i, a in enumerate(agents)
         }
-        done, cut = bool(term[0]), bool(trunc[0])
-        observations = dict(zip(agents, obs[0]))
-        terminations = dict.fromkeys(agents, done)
-        truncations = dict.fromkeys(agents, cut)
-        if done or cut:
-            self.agents = []
-            self._live = frozenset()
-        if self.render_mode == "human":
-            self.render()
+        observations, terminations, truncations = end_step(self, obs[0], bool(term[0]), bool(trunc[0]))
         return observations, rewards, terminations, truncations, infos
 
     def state(self) -> NDArray[np.float32]:

@@ -7,7 +7,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.envs.formation.render import BACKGROUND, COLLIDED, EDGE, GHOST, ROBOT, SIZE
+from rantzer_envs.envs.formation.render import BACKGROUND, SIZE, FormationCanvas, to_pixels
 from rantzer_envs.envs.formation.v1.config import FormationV1Config
 
 OBSTACLE = (110, 110, 110)
@@ -15,23 +15,12 @@ WALL = (30, 30, 30)
 TRAIL = (150, 170, 220)
 
 
-class FormationV1Renderer:
+class FormationV1Renderer(FormationCanvas):
     """Frames of ``SIZE x SIZE`` pixels of one row of the engine; a window for ``human``, offscreen otherwise."""
 
     def __init__(self, config: FormationV1Config, human: bool, fps: int) -> None:
-        import pygame
-
-        self.pygame = pygame
         self.config = config
-        self.human = human
-        self.fps = fps
-        if human:
-            pygame.display.init()
-            pygame.display.set_caption(f"formation_v1: {config.spec.name}")
-            self.surface = pygame.display.set_mode((SIZE, SIZE))
-        else:
-            self.surface = pygame.Surface((SIZE, SIZE))
-        self.clock = pygame.time.Clock() if human else None
+        super().__init__(f"formation_v1: {config.spec.name}", human, fps)
 
     def draw(self, engine: Any, row: int, trail: NDArray[np.float64] | None = None) -> NDArray[np.uint8] | None:
         """Draw row ``row`` of ``engine`` (a ``FormationBatch``), with the robots' ``trail`` ``(T, N, 2)`` if
@@ -48,9 +37,7 @@ class FormationV1Renderer:
         centre = 0.5 * (lo + hi)
 
         def px(p: NDArray[np.float64]) -> NDArray[np.int64]:
-            out = (np.asarray(p, dtype=np.float64) - centre) * scale + SIZE / 2
-            out[..., 1] = SIZE - out[..., 1]
-            return np.round(out).astype(np.int64)
+            return to_pixels(p, centre, scale)
 
         s = self.surface
         s.fill(BACKGROUND)
@@ -64,21 +51,5 @@ class FormationV1Renderer:
             for i in range(tp.shape[1]):
                 pg.draw.lines(s, TRAIL, False, tp[:, i].tolist(), 1)
         r_robot = max(2, round(cfg.spec.robot_radius * scale))
-        for i, j in engine.edges_of(row):
-            pg.draw.line(s, GHOST, gp[i].tolist(), gp[j].tolist(), 1)
-            pg.draw.line(s, EDGE, qp[i].tolist(), qp[j].tolist(), 1)
-        for p in gp:
-            pg.draw.circle(s, GHOST, p.tolist(), r_robot, width=1)
-        for p, hit in zip(qp, engine._collided[row]):
-            pg.draw.circle(s, COLLIDED if hit else ROBOT, p.tolist(), r_robot)
-        if self.human:
-            pg.event.pump()
-            pg.display.flip()
-            assert self.clock is not None
-            self.clock.tick(self.fps)
-            return None
-        return np.transpose(pg.surfarray.array3d(s), (1, 0, 2)).astype(np.uint8)
-
-    def close(self) -> None:
-        if self.human:
-            self.pygame.display.quit()
+        self._formation(qp, gp, engine.edges_of(row), engine._collided[row], r_robot)
+        return self._present()
