@@ -98,6 +98,19 @@ def _count(value: object, name: str, minimum: int) -> int:
     return as_int(value, name, minimum=minimum)
 
 
+def formation_kwargs(kwargs: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
+    """``defaults`` updated by ``kwargs`` (a formation env's keyword arguments): unknown keys and a ``formation``
+    that is not a preset name, a file path or a :class:`FormationSpec` raise ``ValueError``."""
+    unknown = sorted(set(kwargs) - set(defaults))
+    if unknown:
+        raise ValueError(f"unknown keyword argument(s) {unknown}; allowed are {sorted(defaults)}")
+    args = {**defaults, **kwargs}
+    formation = args["formation"]
+    if not isinstance(formation, (str, Path, FormationSpec)):
+        raise ValueError(f"formation={formation!r}: must be a preset name, a file path or a FormationSpec")
+    return args
+
+
 @dataclass(frozen=True)
 class FormationConfig:
     """Everything the formation env needs, validated; build it with :meth:`from_kwargs`.
@@ -184,13 +197,8 @@ class FormationConfig:
         unit; ``dt`` from :func:`default_dt`; ``max_cycles`` from :func:`default_max_cycles`;
         ``max_sensed`` from :func:`max_sensed_bound`.
         """
-        unknown = sorted(set(kwargs) - set(DEFAULT_KWARGS))
-        if unknown:
-            raise ValueError(f"unknown keyword argument(s) {unknown}; allowed are {sorted(DEFAULT_KWARGS)}")
-        args = {**DEFAULT_KWARGS, **kwargs}
+        args = formation_kwargs(kwargs, DEFAULT_KWARGS)
         formation = args["formation"]
-        if not isinstance(formation, (str, Path, FormationSpec)):
-            raise ValueError(f"formation={formation!r}: must be a preset name, a file path or a FormationSpec")
         seed = args["formation_seed"]
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0):
             raise ValueError(f"formation_seed={seed!r}: must be None or an integer >= 0")

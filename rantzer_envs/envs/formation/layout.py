@@ -31,6 +31,16 @@ class LocalObservation(NamedTuple):
     sensed_valid: BoolArray
 
 
+def field_slices(sizes: dict[str, int]) -> dict[str, slice]:
+    """Consecutive slices of an observation vector, one per field of ``sizes`` (name -> length), in order."""
+    out: dict[str, slice] = {}
+    start = 0
+    for name, size in sizes.items():
+        out[name] = slice(start, start + size)
+        start += size
+    return out
+
+
 @dataclass(frozen=True)
 class FormationObsLayout:
     """Observation vector layout: ``[errors (2D), neighbour_valid (D), sensed (2K), sensed_valid (K)]``.
@@ -58,12 +68,7 @@ class FormationObsLayout:
     def __post_init__(self) -> None:
         d, k = self.max_degree, self.max_sensed
         sizes = {"errors": 2 * d, "neighbour_valid": d, "sensed": 2 * k, "sensed_valid": k}
-        out: dict[str, slice] = {}
-        start = 0
-        for name, size in sizes.items():
-            out[name] = slice(start, start + size)
-            start += size
-        object.__setattr__(self, "slices", out)
+        object.__setattr__(self, "slices", field_slices(sizes))
 
     @property
     def size(self) -> int:

@@ -19,7 +19,7 @@ import numpy as np
 
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation
 from rantzer_envs.core.profile import RepulsiveProfile
-from rantzer_envs.envs.formation.config import default_dt
+from rantzer_envs.envs.formation.config import default_dt, formation_kwargs
 from rantzer_envs.envs.nav.config import RandomScenes
 from rantzer_envs.scenes.formations import SPACING, formation_spec
 from rantzer_envs.scenes.model import FormationSpec, NavScene, Obstacle, Point, as_arena, as_point
@@ -323,13 +323,8 @@ class FormationV1Config:
         500); ``max_sensed = min(N - 1, 8)``; ``max_degree`` the formation's (8 for ``shape="random"``);
         ``lidar_range = 2 L``; ``goal_gain`` the formation gain (bound (11) times 1.1).
         """
-        unknown = sorted(set(kwargs) - set(DEFAULT_KWARGS))
-        if unknown:
-            raise ValueError(f"unknown keyword argument(s) {unknown}; allowed are {sorted(DEFAULT_KWARGS)}")
-        args = {**DEFAULT_KWARGS, **kwargs}
+        args = formation_kwargs(kwargs, DEFAULT_KWARGS)
         formation = args["formation"]
-        if not isinstance(formation, (str, Path, FormationSpec)):
-            raise ValueError(f"formation={formation!r}: must be a preset name, a file path or a FormationSpec")
         seed = args["formation_seed"]
         if seed is not None and (not is_int(seed) or seed < 0):
             raise ValueError(f"formation_seed={seed!r}: must be None or an integer >= 0")

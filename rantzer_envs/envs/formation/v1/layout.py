@@ -22,6 +22,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.envs.formation.layout import field_slices
+
 #: Columns of a sensed-robot row, an obstacle row and a wall row.
 ROBOT_COLUMNS = ("dx", "dy", "valid")
 OBSTACLE_COLUMNS = ("dx", "dy", "radius", "valid")
@@ -77,12 +79,7 @@ class FormationV1Layout:
             sizes["goal"] = 2
         if self.goal_flag:
             sizes["goal_flag"] = 1
-        out: dict[str, slice] = {}
-        start = 0
-        for name, size in sizes.items():
-            out[name] = slice(start, start + size)
-            start += size
-        object.__setattr__(self, "slices", out)
+        object.__setattr__(self, "slices", field_slices(sizes))
 
     @property
     def size(self) -> int:
