@@ -17,13 +17,14 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from rantzer_envs import formation_v1
+from rantzer_envs.sb3.slot_vec_env import SlotVecEnv
 from rantzer_envs.validation import is_int
 
 
-class BatchedFormationVecEnv(VecEnv):
+class BatchedFormationVecEnv(SlotVecEnv):
     """Parameter-sharing VecEnv over the batched formation_v1 (``num_envs = n_copies * N`` slots).
 
     Parameters
@@ -73,19 +74,10 @@ class BatchedFormationVecEnv(VecEnv):
         self._reset_options()
         return self._flat(obs)
 
-    def step_async(self, actions: np.ndarray) -> None:
-        """Store actions ``(num_envs, 2)`` for :meth:`step_wait`."""
-        actions = np.asarray(actions)
-        if actions.shape[:1] != (self.num_envs,):
-            raise ValueError(f"actions: shape {actions.shape}, must start with num_envs={self.num_envs}")
-        self._actions = actions
-
     def step_wait(self) -> VecEnvStepReturn:
         """One step of every copy; the copies that ended are reset at once (SB3's convention)."""
-        if self._actions is None:
-            raise RuntimeError("step_wait called before step_async")
-        actions = self._actions.reshape(self.n_copies, self.n_agents, *self._actions.shape[1:])
-        self._actions = None
+        taken = self._take_actions()
+        actions = taken.reshape(self.n_copies, self.n_agents, *taken.shape[1:])
         obs, rewards, terminated, truncated, infos = self.engine.step(actions)
         ended = np.asarray(terminated | truncated, dtype=bool)
         dones = np.repeat(ended, self.n_agents)

@@ -21,9 +21,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from rantzer_envs.sb3.batched_vec_env import BatchedFormationVecEnv
+from rantzer_envs.sb3.slot_vec_env import SlotVecEnv
 from rantzer_envs.validation import is_int
 
 
@@ -44,7 +45,7 @@ def parse_mix(mix: object, common: Mapping[str, Any]) -> list[tuple[int, dict[st
     return out
 
 
-class MixedFormationVecEnv(VecEnv):
+class MixedFormationVecEnv(SlotVecEnv):
     """Parameter-sharing VecEnv over several batched formation_v1 engines (module docstring).
 
     Parameters
@@ -111,18 +112,9 @@ class MixedFormationVecEnv(VecEnv):
         self._reset_options()
         return obs
 
-    def step_async(self, actions: np.ndarray) -> None:
-        """Store actions ``(num_envs, 2)``."""
-        actions = np.asarray(actions)
-        if actions.shape[:1] != (self.num_envs,):
-            raise ValueError(f"actions: shape {actions.shape}, must start with num_envs={self.num_envs}")
-        self._actions = actions
-
     def step_wait(self) -> VecEnvStepReturn:
         """One step of every group (each resets its ended copies at once, SB3's convention)."""
-        if self._actions is None:
-            raise RuntimeError("step_wait called before step_async")
-        acts, self._actions = self._actions, None
+        acts = self._take_actions()
         obs: list[np.ndarray] = []
         rewards, dones, infos = [], [], []
         for g, group in enumerate(self.groups):

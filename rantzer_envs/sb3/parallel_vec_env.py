@@ -25,17 +25,17 @@ import gymnasium as gym
 import numpy as np
 from pettingzoo.utils.env import ParallelEnv
 from stable_baselines3.common.vec_env.base_vec_env import (
-    VecEnv,
     VecEnvIndices,
     VecEnvObs,
     VecEnvStepReturn,
 )
 from stable_baselines3.common.vec_env.util import dict_to_obs, obs_space_info
 
+from rantzer_envs.sb3.slot_vec_env import SlotVecEnv
 from rantzer_envs.validation import is_int
 
 
-class ParallelEnvVecEnv(VecEnv):
+class ParallelEnvVecEnv(SlotVecEnv):
     """Parameter-sharing VecEnv over ``n_copies`` copies of a PettingZoo parallel env.
 
     Parameters
@@ -122,23 +122,15 @@ class ParallelEnvVecEnv(VecEnv):
         self._reset_options()
         return self._obs_from_buf()
 
-    def step_async(self, actions: np.ndarray) -> None:
-        """Store actions of shape ``(num_envs, *action_shape)`` for :meth:`step_wait`."""
-        actions = np.asarray(actions)
-        if actions.shape[:1] != (self.num_envs,):
-            raise ValueError(f"actions: shape {actions.shape}, must start with num_envs={self.num_envs}")
-        self._actions = actions
-
     def step_wait(self) -> VecEnvStepReturn:
         """Step every copy; done copies are reset at once (their final obs is in ``terminal_observation``)."""
-        if self._actions is None:
-            raise RuntimeError("step_wait called before step_async")
+        actions = self._stored_actions()
         rewards = np.zeros(self.num_envs, dtype=np.float32)
         dones = np.zeros(self.num_envs, dtype=bool)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for k, env in enumerate(self.envs):
             base = k * self.n_agents
-            action_dict = {a: self._actions[base + j] for j, a in enumerate(self.agents)}
+            action_dict = {a: actions[base + j] for j, a in enumerate(self.agents)}
             obs, rew, term, trunc, info = env.step(action_dict)
             ended = [bool(term.get(a, False) or trunc.get(a, False)) for a in self.agents]
             if any(ended) and not all(ended):
