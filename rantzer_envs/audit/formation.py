@@ -50,6 +50,19 @@ class FormationBasins:
         }
 
 
+def with_gains_and_basins(
+    out: dict[str, Any], safe: SafeGain | None, basins: FormationBasins | None, verdict: str
+) -> dict[str, Any]:
+    """A formation report's JSON mapping ``out`` completed by the safe gain's and the basins' fields (those
+    measured) and the ``verdict``, last."""
+    if safe is not None:
+        out.update(safe.to_dict())
+    if basins is not None:
+        out.update(basins.to_dict())
+    out["verdict"] = verdict
+    return out
+
+
 @dataclass(frozen=True)
 class FormationReport:
     """Bound (11) of a formation and, optionally, how often controller (8) fails at the gain."""
@@ -107,12 +120,7 @@ class FormationReport:
                 spurious_minima=self.spurious_minima,
                 seeds=self.seeds,
             )
-        if self.safe is not None:
-            out.update(self.safe.to_dict())
-        if self.basins is not None:
-            out.update(self.basins.to_dict())
-        out["verdict"] = self.verdict
-        return out
+        return with_gains_and_basins(out, self.safe, self.basins, self.verdict)
 
     def to_json(self, indent: int | None = 2) -> str:
         """``to_dict`` as JSON text."""

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.audit.basins import check_seed, clopper_pearson
-from rantzer_envs.audit.formation import FormationBasins
+from rantzer_envs.audit.formation import FormationBasins, with_gains_and_basins
 from rantzer_envs.audit.formation_search import SafeGain, safe_formation_gain
 from rantzer_envs.audit.formation_world import FormationWorld, WorldCriticalPoint, solve_world_points
 from rantzer_envs.audit.geometry import cluster_labels
@@ -244,12 +244,7 @@ class WorldReport:
             ],
             "spurious_minima": self.spurious_minima,
         }
-        if self.safe is not None:
-            out.update(self.safe.to_dict())
-        if self.basins is not None:
-            out.update(self.basins.to_dict())
-        out["verdict"] = self.verdict
-        return out
+        return with_gains_and_basins(out, self.safe, self.basins, self.verdict)
 
     def to_json(self, indent: int | None = 2) -> str:
         return json.dumps(self.to_dict(), indent=indent)

@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from rantzer_envs.audit.formation_critical import (
     FORMATION_TOL,
     MERGE_TOL,
+    FormationNewton,
     block_newton_solve,
     damped_newton,
     eigen_kind,
@@ -326,12 +327,8 @@ def _newton_steps(hess: FloatArray, grad: FloatArray) -> FloatArray:
 
 
 @dataclass(frozen=True)
-class WorldNewton:
+class WorldNewton(FormationNewton):
     """Final configurations ``q`` ``(B, N, 2)``, ``converged`` ``(B,)``, final ``|grad phi_G|`` ``(B,)``."""
-
-    q: FloatArray
-    converged: NDArray[np.bool_]
-    grad_norm: FloatArray
 
 
 def newton_world(
