@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -79,24 +80,23 @@ def _basins(text: str) -> int:
     return value
 
 
-def _gain(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--gain={text!r}: must be a number > 0") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"--gain={text!r}: must be a finite number > 0")
-    return value
+def _positive_number(option: str) -> Callable[[str], float]:
+    """An argparse ``type`` for ``option``: a finite number > 0 (the error names the option)."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{option}={text!r}: must be a number > 0") from None
+        if not 0 < value < float("inf"):
+            raise argparse.ArgumentTypeError(f"{option}={text!r}: must be a finite number > 0")
+        return value
+
+    return parse
 
 
-def _offset(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--offset={text!r}: must be a number > 0") from None
-    if not 0 < value < float("inf"):
-        raise argparse.ArgumentTypeError(f"--offset={text!r}: must be a finite number > 0")
-    return value
+_gain = _positive_number("--gain")
+_offset = _positive_number("--offset")
 
 
 def _goal(text: str) -> tuple[float, float]:
