@@ -22,6 +22,7 @@ from typing import Any, NamedTuple, cast
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.core.formation import obstacle_betas
 from rantzer_envs.envs.formation.physics import BRUTE_FORCE_MAX, all_pairs, candidate_pairs
 from rantzer_envs.envs.formation.v1.config import FormationV1Config
 from rantzer_envs.envs.nav.scene_checks import check_zone_depth
@@ -162,8 +163,7 @@ class EpisodeSampler:
     def _check_clear(self, pts: FloatArray, name: str, what: str, d: float) -> None:
         if not self._centers.size:
             return
-        diff = pts[:, None, :] - self._centers[None, :, :]
-        beta = np.einsum("nmi,nmi->nm", diff, diff) - (self._radii + self.spec.robot_radius) ** 2
+        beta = obstacle_betas(pts, self._centers, self._radii + self.spec.robot_radius)
         bad = np.argwhere(beta < d)
         if bad.size:
             i, o = (int(v) for v in bad[0])
