@@ -143,24 +143,32 @@ class CompiledStep(NumpyStep):
             obs, reward, terminated, truncated, terms_of, success, collided, dist, pdist, clear, reset_rows
         )
 
+    def _sweep_args(self) -> tuple[Any, ...]:
+        """The contact arguments of ``sweep_rows`` and ``arc_rows``: the slot-major discs, the shrunk arena, the
+        candidate filter (``1 + slack``, floor) and the back-off skin."""
+        r = self.rows
+        discs = r._discs
+        return (
+            discs.cx,
+            discs.cy,
+            discs.radius,
+            r._inner_lo,
+            r._inner_hi,
+            1.0 + _CANDIDATE_SLACK,
+            r._sweep_floor,
+            CONTACT_SKIN,
+        )
+
     def _sweep(self, a: NDArray[np.float64], new: NDArray[np.float64], collided: NDArray[np.bool_]) -> int:
         """The holonomic motion (:func:`~rantzer_envs.envs.nav.fast_kernels.sweep_rows`); returns the number of
         rows whose action is not finite (nothing is then written)."""
         r = self.rows
-        discs = r._discs
         return int(
             self._fast.sweep_rows(
                 r._q,
                 a,
                 r._step_len,
-                discs.cx,
-                discs.cy,
-                discs.radius,
-                r._inner_lo,
-                r._inner_hi,
-                1.0 + _CANDIDATE_SLACK,
-                r._sweep_floor,
-                CONTACT_SKIN,
+                *self._sweep_args(),
                 new,
                 collided,
                 self._scratch(0, 7),
@@ -191,14 +199,7 @@ class CompiledStep(NumpyStep):
             -1.0 if kin.accel_max is None else kin.accel_max,
             -1.0 if kin.alpha_max is None else kin.alpha_max,
             dt,
-            discs.cx,
-            discs.cy,
-            discs.radius,
-            r._inner_lo,
-            r._inner_hi,
-            1.0 + _CANDIDATE_SLACK,
-            r._sweep_floor,
-            CONTACT_SKIN,
+            *self._sweep_args(),
             _ARC_PIECE_TURN,
             new,
             theta,
