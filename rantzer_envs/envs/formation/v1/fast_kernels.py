@@ -123,6 +123,29 @@ def _disc(obstacles: np.ndarray, b: int, c: int, x: float, y: float, robot_radiu
     return ox, oy, d2, obstacles[b, c, 2] + robot_radius
 
 
+@_inline
+def _surface_within(d2: float, inflated: float, limit: float) -> float:
+    """The surface distance ``sqrt(d2) - inflated`` of a disc that :func:`_far` does not rule out within ``limit``
+    (finite), ``inf`` for one it does."""
+    if _far(d2, inflated, limit):
+        return math.inf
+    return math.sqrt(d2) - inflated
+
+
+@_inline
+def _insert_sorted(keys: np.ndarray, ids: np.ndarray, count: int, key: float, ident: int) -> int:
+    """Insert ``(key, ident)`` into the first ``count`` entries of ``keys``, ``ids``, kept sorted by key, then id
+    (insertion sort); returns the new count."""
+    pos = count
+    while pos > 0 and (keys[pos - 1] > key or (keys[pos - 1] == key and ids[pos - 1] > ident)):
+        keys[pos] = keys[pos - 1]
+        ids[pos] = ids[pos - 1]
+        pos -= 1
+    keys[pos] = key
+    ids[pos] = ident
+    return count + 1
+
+
 @_jit
 def move_rows(
     q: np.ndarray,
@@ -192,9 +215,7 @@ def move_rows(
             alpha = 1.0
             for c in range(c_count):
                 ox, oy, d2, inflated = _disc(obstacles, b, c, x, y, robot_radius)
-                if _far(d2, inflated, reach):
-                    continue
-                surface = math.sqrt(d2) - inflated
+                surface = _surface_within(d2, inflated, reach)
                 if surface <= reach:
                     cq = d2 - inflated * inflated
                     bp = ox * ddx + oy * ddy
@@ -375,18 +396,9 @@ def observe_rows(
             count = 0
             for c in range(c_count):
                 ox, oy, d2, inflated = _disc(obstacles, b, c, x, y, robot_radius)
-                if _far(d2, inflated, sensing_range):
-                    continue
-                surface = math.sqrt(d2) - inflated
-                if surface <= sensing_range:
-                    pos = count
-                    while pos > 0 and okey[pos - 1] > surface:
-                        okey[pos] = okey[pos - 1]
-                        ocol[pos] = ocol[pos - 1]
-                        pos -= 1
-                    okey[pos] = surface
-                    ocol[pos] = c
-                    count += 1
+                surface = _surface_within(d2, inflated, sensing_range)
+                if surface <= sensing_range:  # slots come in order: ties stay by slot
+                    count = _insert_sorted(okey, ocol, count, surface, c)
             for rank in range(count):
                 ox, oy, d2, inflated = _disc(obstacles, b, ocol[rank], x, y, robot_radius)
                 if rank < k_obstacles:
@@ -430,14 +442,7 @@ def observe_rows(
                 s1 = q[i, 1] - q[j, 1]
                 d2 = s0 * s0 + s1 * s1
                 if d2 <= sr2:
-                    pos = count
-                    while pos > 0 and (key[pos - 1] > d2 or (key[pos - 1] == d2 and who[pos - 1] > other)):
-                        key[pos] = key[pos - 1]
-                        who[pos] = who[pos - 1]
-                        pos -= 1
-                    key[pos] = d2
-                    who[pos] = other
-                    count += 1
+                    count = _insert_sorted(key, who, count, d2, other)
             for rank in range(count):
                 if rank >= k_robots:
                     if key[rank] < active:
