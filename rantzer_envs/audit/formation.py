@@ -39,6 +39,29 @@ class FormationBasins:
         """Fraction that did not reach the formation ``Phi``."""
         return float(np.mean(self.outcome != FlowOutcome.CONVERGED)) if self.samples else 0.0
 
+    def to_dict(self) -> dict[str, Any]:
+        """The report's JSON fields ``trapped_fraction``, ``trapped_ci``, ``samples``, ``stalled``, ``unfinished``."""
+        return {
+            "trapped_fraction": self.fraction,
+            "trapped_ci": list(self.ci),
+            "samples": self.samples,
+            "stalled": int(np.sum(self.outcome == FlowOutcome.STALLED)),
+            "unfinished": int(np.sum(self.outcome == FlowOutcome.UNFINISHED)),
+        }
+
+
+def with_gains_and_basins(
+    out: dict[str, Any], safe: SafeGain | None, basins: FormationBasins | None, verdict: str
+) -> dict[str, Any]:
+    """A formation report's JSON mapping ``out`` completed by the safe gain's and the basins' fields (those
+    measured) and the ``verdict``, last."""
+    if safe is not None:
+        out.update(safe.to_dict())
+    if basins is not None:
+        out.update(basins.to_dict())
+    out["verdict"] = verdict
+    return out
+
 
 @dataclass(frozen=True)
 class FormationReport:
@@ -97,22 +120,7 @@ class FormationReport:
                 spurious_minima=self.spurious_minima,
                 seeds=self.seeds,
             )
-        if self.safe is not None:
-            out.update(
-                safe_gain=self.safe.gain,
-                safe_gain_bracket=list(self.safe.bracket),
-                gains_tried={f"{k:.6g}": v for k, v in sorted(self.safe.tried.items())},
-            )
-        if self.basins is not None:
-            out.update(
-                trapped_fraction=self.basins.fraction,
-                trapped_ci=list(self.basins.ci),
-                samples=self.basins.samples,
-                stalled=int(np.sum(self.basins.outcome == FlowOutcome.STALLED)),
-                unfinished=int(np.sum(self.basins.outcome == FlowOutcome.UNFINISHED)),
-            )
-        out["verdict"] = self.verdict
-        return out
+        return with_gains_and_basins(out, self.safe, self.basins, self.verdict)
 
     def to_json(self, indent: int | None = 2) -> str:
         """``to_dict`` as JSON text."""

@@ -31,6 +31,8 @@ import math
 import numba
 import numpy as np
 
+from rantzer_envs.envs.nav.fast_kernels import disc_offset
+
 _jit = numba.njit(cache=True, error_model="numpy")
 _inline = numba.njit(cache=True, error_model="numpy", inline="always")
 
@@ -113,6 +115,37 @@ def copy_pairs(q: np.ndarray, r0: int, n: int, reach: float, pi: np.ndarray, pj:
     return count
 
 
+@_inline
+def _disc(obstacles: np.ndarray, b: int, c: int, x: float, y: float, robot_radius: float) -> tuple[float, ...]:
+    """Disc ``c`` of copy ``b`` seen from ``(x, y)``: :func:`~rantzer_envs.envs.nav.fast_kernels.disc_offset` and
+    its radius inflated by ``robot_radius`` (the engine's slot arithmetic, in its order)."""
+    ox, oy, d2 = disc_offset(obstacles[b, c, 0], obstacles[b, c, 1], x, y)
+    return ox, oy, d2, obstacles[b, c, 2] + robot_radius
+
+
+@_inline
+def _surface_within(d2: float, inflated: float, limit: float) -> float:
+    """The surface distance ``sqrt(d2) - inflated`` of a disc that :func:`_far` does not rule out within ``limit``
+    (finite), ``inf`` for one it does."""
+    if _far(d2, inflated, limit):
+        return math.inf
+    return math.sqrt(d2) - inflated
+
+
+@_inline
+def _insert_sorted(keys: np.ndarray, ids: np.ndarray, count: int, key: float, ident: int) -> int:
+    """Insert ``(key, ident)`` into the first ``count`` entries of ``keys``, ``ids``, kept sorted by key, then id
+    (insertion sort); returns the new count."""
+    pos = count
+    while pos > 0 and (keys[pos - 1] > key or (keys[pos - 1] == key and ids[pos - 1] > ident)):
+        keys[pos] = keys[pos - 1]
+        ids[pos] = ids[pos - 1]
+        pos -= 1
+    keys[pos] = key
+    ids[pos] = ident
+    return count + 1
+
+
 @_jit
 def move_rows(
     q: np.ndarray,
@@ -181,14 +214,8 @@ def move_rows(
             reach += floor
             alpha = 1.0
             for c in range(c_count):
-                ox = obstacles[b, c, 0] - x
-                oy = obstacles[b, c, 1] - y
-                d2 = ox * ox
-                d2 += oy * oy
-                inflated = obstacles[b, c, 2] + robot_radius
-                if _far(d2, inflated, reach):
-                    continue
-                surface = math.sqrt(d2) - inflated
+                ox, oy, d2, inflated = _disc(obstacles, b, c, x, y, robot_radius)
+                surface = _surface_within(d2, inflated, reach)
                 if surface <= reach:
                     cq = d2 - inflated * inflated
                     bp = ox * ddx + oy * ddy
@@ -255,11 +282,7 @@ def move_rows(
                 y = new[r, 1]
                 over = False
                 for c in range(c_count):
-                    ox = obstacles[b, c, 0] - x
-                    oy = obstacles[b, c, 1] - y
-                    d2 = ox * ox
-                    d2 += oy * oy
-                    inflated = obstacles[b, c, 2] + robot_radius
+                    ox, oy, d2, inflated = _disc(obstacles, b, c, x, y, robot_radius)
                     if not _far(d2, inflated, 0.0) and math.sqrt(d2) - inflated <= 0.0:
                         over = True
                 gap = min(min(x - lo[r, 0], hi[r, 0] - x), min(y - lo[r, 1], hi[r, 1] - y)) - robot_radius
@@ -372,39 +395,20 @@ def observe_rows(
             # the K_o nearest obstacles whose surface is in range, nearest first (ties by slot)
             count = 0
             for c in range(c_count):
-                ox = obstacles[b, c, 0] - x
-                oy = obstacles[b, c, 1] - y
-                d2 = ox * ox
-                d2 += oy * oy
-                inflated = obstacles[b, c, 2] + robot_radius
-                if _far(d2, inflated, sensing_range):
-                    continue
-                surface = math.sqrt(d2) - inflated
-                if surface <= sensing_range:
-                    pos = count
-                    while pos > 0 and okey[pos - 1] > surface:
-                        okey[pos] = okey[pos - 1]
-                        ocol[pos] = ocol[pos - 1]
-                        pos -= 1
-                    okey[pos] = surface
-                    ocol[pos] = c
-                    count += 1
+                ox, oy, d2, inflated = _disc(obstacles, b, c, x, y, robot_radius)
+                surface = _surface_within(d2, inflated, sensing_range)
+                if surface <= sensing_range:  # slots come in order: ties stay by slot
+                    count = _insert_sorted(okey, ocol, count, surface, c)
             for rank in range(count):
-                c = ocol[rank]
-                ox = obstacles[b, c, 0] - x
-                oy = obstacles[b, c, 1] - y
-                inflated = obstacles[b, c, 2] + robot_radius
+                ox, oy, d2, inflated = _disc(obstacles, b, ocol[rank], x, y, robot_radius)
                 if rank < k_obstacles:
                     col = o_start + 4 * rank
                     obs[r, col] = ox * scale[col]
                     obs[r, col + 1] = oy * scale[col + 1]
                     obs[r, col + 2] = inflated * scale[col + 2]
                     obs[r, col + 3] = scale[col + 3]
-                else:
-                    d2 = ox * ox
-                    d2 += oy * oy
-                    if d2 - inflated * inflated < d:
-                        return OBSTACLE_OVERFLOW
+                elif d2 - inflated * inflated < d:
+                    return OBSTACLE_OVERFLOW
             # the walls, straight across (a robot outside the arena is left to the numpy path)
             a0 = lo[r, 0] - x
             a1 = lo[r, 1] - y
@@ -438,14 +442,7 @@ def observe_rows(
                 s1 = q[i, 1] - q[j, 1]
                 d2 = s0 * s0 + s1 * s1
                 if d2 <= sr2:
-                    pos = count
-                    while pos > 0 and (key[pos - 1] > d2 or (key[pos - 1] == d2 and who[pos - 1] > other)):
-                        key[pos] = key[pos - 1]
-                        who[pos] = who[pos - 1]
-                        pos -= 1
-                    key[pos] = d2
-                    who[pos] = other
-                    count += 1
+                    count = _insert_sorted(key, who, count, d2, other)
             for rank in range(count):
                 if rank >= k_robots:
                     if key[rank] < active:
