@@ -4,8 +4,8 @@ Usage::
 
     python baselines/train.py --algo ppo --seed 0 --out baselines/models   # RantzerNav-v1
     python baselines/train.py --env RantzerNav-v0 --algo ppo --seed 0 --out baselines/models
-    python baselines/train.py --env formation:square --algo ppo --seed 0 --out baselines/models
-    python baselines/train.py --env formation_v1:square --algo ppo --seed 0 --out baselines/models
+    python baselines/train.py --env formation:square --algo ppo --seed 0 --out baselines/models      # formation_v1
+    python baselines/train.py --env formation_v0:square --algo ppo --seed 0 --out baselines/models   # frozen v0
 
 Writes ``OUT/<algo>-<env>.zip``, ``OUT/<algo>-<env>.vecnormalize.pkl`` (if the hyperparameters normalise) and
 ``OUT/<algo>-<env>.json`` (command, env id and ``env_version``, seed, steps, wall time, package versions,
@@ -18,10 +18,12 @@ below ``rantzer_envs.seeding.EVAL_SEED_BASE`` (1_000_000). The final evaluation 
 ``evaluation_seed(0, i) = 1_000_000 + i``; the bench's own scenes and step budget, not the training env_kwargs);
 its outcomes are ``success``, ``collision``, ``stalled`` and ``timeout``.
 
-``formation_v1:PRESET`` trains on the batched formation_v1 (one engine for all copies,
-:class:`~rantzer_envs.sb3.BatchedFormationVecEnv`); the bench plays formation_v0 only, so its final and periodic
-evaluations are :func:`~rantzer_envs.sb3.formation_v1_eval.evaluate_formation_v1` (the ``random`` suite: the
-env's own episodes of the evaluation seeds, with the training env_kwargs).
+``formation:PRESET`` (or ``formation_v1:PRESET``; recorded as ``formation_v1:PRESET``) trains on the batched
+formation_v1 (one engine for all copies, :class:`~rantzer_envs.sb3.BatchedFormationVecEnv`);
+``formation_v0:PRESET`` trains the frozen v0 (recorded as ``formation:PRESET``, the id of v0's hyperparameter
+blocks and older JSONs). formation_v1's final and periodic evaluations are
+:func:`~rantzer_envs.sb3.formation_v1_eval.evaluate_formation_v1` (the ``random`` suite: the env's own episodes of
+the evaluation seeds, with the training env_kwargs).
 
 A ``formation_v1`` run whose ``env_kwargs`` hold a ``mix`` (one batched engine per group: several team sizes and
 tasks behind one VecEnv, :class:`~rantzer_envs.sb3.mixed_vec_env.MixedFormationVecEnv`) records ``"env":
@@ -69,7 +71,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--env",
         default=DEFAULT_ENV,
         help=f"Gymnasium id (default {DEFAULT_ENV}; RantzerNav-v0 for the first version), formation:PRESET "
-        "(formation_v0) or formation_v1:PRESET",
+        "(formation_v1, also formation_v1:PRESET) or formation_v0:PRESET (the frozen v0)",
     )
     p.add_argument("--algo", choices=ALGOS, default=None, help="required unless --evaluate-only")
     p.add_argument("--timesteps", type=int, default=None, help="env steps (default: n_timesteps of the file)")
@@ -342,6 +344,9 @@ def evaluate_only(zips: list[Path], suite: str | None, episodes: int | None) -> 
 def main(argv: list[str] | None = None) -> int:
     """Train, save and evaluate; returns the process exit code."""
     args = build_parser().parse_args(argv)
+    from rantzer_envs.sb3.make import training_env_id
+
+    args.env = training_env_id(args.env)  # formation:PRESET is formation_v1, formation_v0:PRESET the frozen v0
     if args.evaluate_only is not None:
         return evaluate_only(args.evaluate_only, args.eval_suite, args.eval_episodes)
     if args.algo is None:

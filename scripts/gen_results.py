@@ -49,10 +49,7 @@ NAV_SUITES = ("paper", "random", "dense", "trap", "forest")
 #: holonomic robot suite by suite, the unicycle on the sampled suites (its default policies: the offset-point
 #: and gradient-tracking baselines and the unicycle PPO), the formation suites (the formation default run).
 RUNS: tuple[tuple[str, list[str]], ...] = (
-    *(
-        (suite, [arg for p in _NAV_POLICIES for arg in ("--policy", p)] + ["--suite", suite])
-        for suite in NAV_SUITES
-    ),
+    *((suite, [arg for p in _NAV_POLICIES for arg in ("--policy", p)] + ["--suite", suite]) for suite in NAV_SUITES),
     ("unicycle", ["--env-arg", "kinematics=unicycle", *(a for s in NAV_SUITES[1:] for a in ("--suite", s))]),
     ("formation", ["--env", "formation"]),
 )

@@ -41,6 +41,8 @@ from rantzer_envs.validation import is_int
 
 FORMATION_PREFIX = "formation:"
 FORMATION_V1_PREFIX = "formation_v1:"
+#: The command-line spelling of the frozen formation_v0 (:func:`training_env_id`).
+FORMATION_V0_PREFIX = "formation_v0:"
 
 
 def formation_preset(env_id: str) -> str | None:
@@ -61,6 +63,18 @@ def formation_v1_preset(env_id: str) -> str | None:
             raise ValueError(f"env={env_id!r}: formation_v1 spec needs a preset, e.g. 'formation_v1:square'")
         return preset
     return None
+
+
+def training_env_id(spec: str) -> str:
+    """The env id a training run records for a command-line ``--env``: ``formation:PRESET`` is ``formation_v1``
+    (``"formation_v1:PRESET"``), as every tool defaults to v1; ``formation_v0:PRESET`` is the frozen v0, recorded as
+    ``"formation:PRESET"`` (the id of v0's hyperparameter blocks and of the checkpoint JSONs written before v1).
+    Other ids are returned as they are."""
+    if spec.startswith(FORMATION_V0_PREFIX):
+        return FORMATION_PREFIX + spec[len(FORMATION_V0_PREFIX) :]
+    if spec.startswith(FORMATION_PREFIX):
+        return FORMATION_V1_PREFIX + spec[len(FORMATION_PREFIX) :]
+    return spec
 
 
 def env_file_stem(env_id: str) -> str:

@@ -58,8 +58,8 @@ def test_train_save_reload_evaluate(tmp_path: Path, algo: str, env_id: str) -> N
     out = tmp_path / "out"
     steps = 2400 if env_id.startswith("formation") else 3000 if env_id == "RantzerNav-v1" else 1500
     cmd = [sys.executable, str(TRAIN), "--algo", algo, "--timesteps", str(steps), "--seed", "3"]
-    if env_id != "RantzerNav-v1":  # the default env
-        cmd += ["--env", env_id]
+    if env_id != "RantzerNav-v1":  # the default env; formation_v0 is asked for as formation_v0:PRESET
+        cmd += ["--env", "formation_v0:square" if env_id == "formation:square" else env_id]
     cmd += ["--hyperparams", str(hp), "--out", str(out), "--eval-episodes", "2", "--eval-freq", "1000"]
     cmd += ["--eval-cb-episodes", "1", "--no-progress"]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from rantzer_envs.sb3.evaluation import evaluate_episodes
-from rantzer_envs.sb3.make import env_file_stem, formation_preset, make_vec_env
+from rantzer_envs.sb3.make import env_file_stem, formation_preset, make_vec_env, training_env_id
 from rantzer_envs.seeding import EVAL_SEED_BASE, evaluation_seeds
 
 
@@ -25,6 +25,10 @@ class Still:
 
 def test_specs_and_names() -> None:
     assert formation_preset("formation:square") == "square"
+    # the command line: formation:PRESET is formation_v1 (the default version), formation_v0:PRESET the frozen v0
+    assert training_env_id("formation:square") == training_env_id("formation_v1:square") == "formation_v1:square"
+    assert training_env_id("formation_v0:square") == "formation:square"
+    assert training_env_id("RantzerNav-v0") == "RantzerNav-v0"
     assert formation_preset("RantzerNav-v0") is None
     assert env_file_stem("formation:square") == "formation-square"
     with pytest.raises(ValueError, match="needs a preset"):
