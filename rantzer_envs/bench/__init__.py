@@ -3,17 +3,11 @@
 >>> from rantzer_envs.bench import BenchConfig, run
 >>> results = run(BenchConfig(suites=["paper"], policies=["analytic:k=0.2", "zero"], workers=1))  # doctest: +SKIP
 
-One path from a config to the report: :class:`BenchConfig` (:mod:`~rantzer_envs.bench.config`) ->
-:func:`build_plan`: a :class:`Plan` of policy specs (:mod:`~rantzer_envs.bench.specs`) and suite episodes
-(:mod:`~rantzer_envs.bench.suites`, drawn through :meth:`SuiteContext.env_draw`) cut into jobs -> jobs rolled
-out (:mod:`~rantzer_envs.bench.rollout`, actors :mod:`~rantzer_envs.bench.actors`, outcomes
-:mod:`~rantzer_envs.bench.tracker`) in processes or on Ray (:mod:`~rantzer_envs.bench.execute`) ->
-:class:`Results` (rates with Wilson intervals and paired tests, :mod:`~rantzer_envs.bench.metrics`) -> the
-table, JSON, CSV (:mod:`~rantzer_envs.bench.report`) and plots (:mod:`~rantzer_envs.bench.plots`).
-:mod:`~rantzer_envs.bench.cli` is the command line over :func:`run`. Outside the bench, :func:`play` runs one
-policy (or a model in memory) on given episodes, e.g. :func:`random_episodes` of a list of seeds. Importing
-this package imports neither torch nor Stable-Baselines3.
-"""
+One path from a config to the report (``docs/bench.md``, "From Python"): :class:`BenchConfig` ->
+:func:`build_plan` (a :class:`Plan`: policies, suite episodes, jobs) -> the jobs rolled out in processes or
+on Ray -> :class:`Results` (rates, Wilson intervals, paired tests) -> table, JSON, CSV and plots. :func:`play`
+runs one policy (or a model in memory) on given episodes. Importing this package imports neither torch nor
+Stable-Baselines3."""
 
 from rantzer_envs.bench.actors import make_actor, nav_gain
 from rantzer_envs.bench.config import DEFAULT_MAX_STEPS, FORMATION_MAX_STEPS, BenchConfig

@@ -1,9 +1,6 @@
-"""Policies of a :class:`~rantzer_envs.bench.specs.PolicySpec` as actors: observations in, actions out.
-
-An actor serves ``B`` episodes stepped together (rows of a batched env, or the agents of one formation
-episode): ``actor(obs (B, D)) -> actions (B, 2)``. Everything an actor draws at random comes from
-generators seeded by the episode's seed, so actions never depend on how episodes are batched.
-"""
+"""Policies as actors: ``actor(obs (B, D)) -> actions (B, 2)`` for ``B`` episodes stepped together (rows of
+a batched env, or the agents of a formation episode). Random draws come from generators seeded by the
+episode's seed, so actions never depend on the batching."""
 
 from __future__ import annotations
 
@@ -234,22 +231,10 @@ def make_actor(
     batched: bool = True,
     model: Any = None,
 ) -> Actor:
-    """An actor for ``episodes`` stepped together (nav: a row each; formation: one episode, a row per agent).
-
-    Parameters
-    ----------
-    spec : PolicySpec
-    episodes : sequence of Episode
-        The episodes of the batch; a formation batch is one episode.
-    rows : int, optional
-        Rows of the observation batch (default ``len(episodes)``; the number of agents for a formation).
-    env : env, optional
-        The env the batch runs in (the analytic policies read its observation layout and ``v_max``).
-    batched : bool
-        False: one navigation episode stepped alone (the analytic policy's own ``predict`` is used).
-    model : object, optional
-        The ``sb3`` or ``module`` policy's object, already loaded (loaded from the spec when None).
-    """
+    """An actor for ``episodes`` stepped together (navigation: a row each; formation: one episode with
+    ``rows`` agents) in ``env`` (the analytic policies read its layout and config). ``batched=False``: one
+    navigation episode alone (the policy's single-observation ``predict``); ``model``: the ``sb3``/``module``
+    object already loaded."""
     n = len(episodes) if rows is None else rows
     if spec.kind == "zero":
         return _zero_actor

@@ -1,9 +1,5 @@
-"""The benchmark's configuration: :class:`BenchConfig`, a frozen, validated description of one run.
-
-``rantzer bench`` builds one from its options; a notebook or a training loop builds one directly and passes it
-to :func:`rantzer_envs.bench.run`. Every invalid value raises ``ValueError`` naming the field, the value and
-the rule.
-"""
+""":class:`BenchConfig`, a frozen, validated description of one run (``ValueError`` naming the field, the value and
+the rule on any invalid value); ``rantzer bench`` builds one from its options."""
 
 from __future__ import annotations
 
@@ -80,57 +76,10 @@ def _env_args(value: object) -> EnvArgs:
 
 @dataclass(frozen=True)
 class BenchConfig:
-    """One benchmark run (every field has the default of ``rantzer bench`` without options).
-
-    Attributes
-    ----------
-    env : {"nav", "formation"}
-        The navigation env ``RantzerNav`` or the formation env ``formation_v1`` (``formation_v0``).
-    env_version : {0, 1} or None
-        The env version (None: 1, ``RantzerNav-v1`` / ``formation_v1``) of the analytic, ``random``, ``zero``
-        and ``module:`` policies, and of an ``sb3:`` checkpoint whose version is neither in its metadata JSON
-        nor (navigation) told by its observation shape. A checkpoint with metadata runs on the version it was
-        trained on; a policy skips the suites of the other version (``docs/bench.md``, "Env versions").
-    suites : sequence of str or None
-        Registered suite names (:data:`rantzer_envs.bench.SUITES`); None: the env's default suites (nav:
-        ``paper``, ``random`` and ``trap``; formation_v1: ``formation-random``, ``-swap``, ``-dense``, ``-trap``,
-        ``-passage``; formation_v0: ``preset`` when the formation has a start, and ``random``), or none when
-        ``scene_files`` are given.
-    scene_files : sequence of str
-        Navigation scene files: the ``files`` suite.
-    formation : str or None
-        Formation preset or file of the ``formation_v0`` suites (``env="formation"``; it sets ``env_version``
-        to 0; default ``square``).
-    policies : sequence of str or None
-        Policy spec strings (``docs/bench.md``); None: the default policies (the analytic ones and the
-        shipped PPO checkpoint when it exists).
-    episodes : int or None
-        Episodes of every counted suite (``random``, ``dense``, ``trap``, ``forest``, the ``formation-*`` suites,
-        and the seeded starts of a scene file without one); None: each suite's own default (random 200, dense
-        100, trap 50, forest 20; formation-random 50, -swap 40, -dense 40, -trap 12, -passage 20).
-    seed : int
-        Evaluation seed, any integer ``>= 0``: episode ``k`` of a suite is reset with
-        ``rantzer_envs.seeding.evaluation_seed(seed, k)``, never a training seed.
-    max_steps : int or None
-        Step budget of an episode (None: 1000 for navigation, 3000 for the ``forest`` suite and formations).
-    stall_speed, stall_window
-        The stall detector (``docs/bench.md``, "Outcomes").
-    env_args : mapping
-        Env keyword arguments, e.g. ``{"dt": 0.05}``; stored as sorted ``(key, value)`` pairs.
-    workers : int or None
-        Processes (or Ray CPUs); None: the CPU count, at most 8. Results never depend on it.
-    backend : {"process", "ray"}
-    address : str or None
-        A running Ray cluster (``backend="ray"``).
-    chunk : int or None
-        Episodes per job (None: 100 for batched policies, 20 for the others).
-    sweep_gain : sequence of float, str or None
-        Gain factors ``k_a / (M m1)`` of the analytic controller to sweep (or ``"LO:HI:N"``).
-    plot_episodes : int
-        Episodes of a sampled suite (``random``) plotted.
-    plots : bool
-        Write the PNG plots (needs matplotlib, the ``render`` extra).
-    """
+    """One benchmark run: every field has the default of ``rantzer bench`` without options (the option of the
+    same name, ``docs/bench.md``); None means the env's or suite's own default. ``env_args`` is stored as sorted
+    ``(key, value)`` pairs, ``sweep_gain`` (factors or ``"LO:HI:N"``) as a tuple of factors; ``formation`` sets
+    ``env_version`` to 0. Results never depend on ``workers``, ``backend`` or ``chunk``."""
 
     env: EnvKind = "nav"
     env_version: int | None = None

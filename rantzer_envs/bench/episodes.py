@@ -23,27 +23,10 @@ DEFAULT_RANDOM_EPISODES = 200
 
 @dataclass(frozen=True)
 class Episode:
-    """One seeded episode of a suite.
-
-    Attributes
-    ----------
-    suite : str
-        Suite name (``paper``, ``random``, ``files``, ``preset``, ...).
-    episode : int
-        Index within the suite.
-    seed : int
-        Seed of the env reset (and of the scene draw for random suites); from the evaluation stream.
-    scene : NavScene or FormationSpec
-        The scene the episode runs on; a navigation scene always has its ``start`` set (drawn by the
-        env's seeded reset when the scene or file gives none).
-    env_scene : NavScene or None
-        What the env is given: the fixed scene (its start may be None: the env draws it from the
-        seed), or None for the env's own random scene of the seed. Formations: None.
-    safe_gain : float or None
-        The auditor's safe gain of the scene, once computed (``analytic:safe``, ``--sweep-gain``).
-    env_args : tuple of (str, value)
-        Env keyword arguments of this episode's suite, over the run's (``dense``: its ``random_scenes``).
-    """
+    """One seeded episode of a suite: episode ``episode`` of suite ``suite``, reset with ``seed``, on ``scene``
+    (a navigation scene always has its start). ``env_scene`` is what the env is given (the fixed scene, or None
+    for the env's own random scene of the seed; formation_v1: the world); ``safe_gain`` is the auditor's, once
+    computed; ``env_args`` are the suite's own env arguments over the run's (``dense``: its ``random_scenes``)."""
 
     suite: str
     episode: int
@@ -61,13 +44,9 @@ class Episode:
 
 @dataclass
 class SuiteContext:
-    """What a suite builder gets: the evaluation seed, the episode count, the env and its arguments.
-
-    ``episodes`` is the run's ``--episodes`` (None: each suite's own default, :attr:`SuiteDef.episodes`);
-    a builder reads its count with :meth:`count`. ``workers`` is how many processes a costly builder
-    (``trap``) may use; its episodes never depend on it. The single envs that draw starts and random scenes
-    live as long as the context (one benchmark run), never in a module global.
-    """
+    """What a suite builder gets: the evaluation seed, ``episodes`` (None: each suite's own count, read with
+    :meth:`count`), the env arguments and version, and ``workers`` a costly builder may use (its episodes never
+    depend on it). The envs that draw scenes and starts live as long as the context (one run)."""
 
     seed: int = 0
     episodes: int | None = None
@@ -92,13 +71,9 @@ class SuiteContext:
         return tuple(sorted({**dict(self.env_args), **dict(extra)}.items()))
 
     def draw_env(self, extra: EnvArgs = (), version: int | None = None) -> Any:
-        """The run's single ``RantzerNavEnv`` with ``env_args`` (and a suite's ``extra`` arguments over them),
-        made on first use: version 1, whose seeded reset draws with the one episode sampler
-        (:mod:`rantzer_envs.scenes.sampling`), whatever ``version`` (kept for the callers) or ``env_version``.
-
-        The episodes it draws are those of every policy, whatever version it runs on: each engine is given
-        them (:class:`~rantzer_envs.bench.rollout.NavSim`; ``tests/bench/test_bench_versions.py``).
-        """
+        """The run's single ``RantzerNavEnv`` with ``env_args`` (``extra`` over them), made on first use: always
+        version 1, whose seeded reset is the one episode sampler; every engine is then given the episodes it draws
+        (``version`` is kept for the callers)."""
         key = (tuple(extra), 1)
         if key not in self._draw_envs:
             from rantzer_envs.envs.nav.single import RantzerNavEnv
@@ -109,12 +84,8 @@ class SuiteContext:
     def env_draw(
         self, seed: int, scene: NavScene | None = None, extra: EnvArgs = (), version: int | None = None
     ) -> NavScene:
-        """The scene (with its start) a single ``RantzerNav`` env has after ``reset(seed=seed)``.
-
-        ``scene=None``: the env's own random scene of that seed (the training distribution, or with
-        ``extra`` env arguments a suite's own); a fixed scene without a start gets the start the env
-        draws from the seed.
-        """
+        """The scene (with its start) a ``RantzerNav`` env has after ``reset(seed=seed)``: its own random scene
+        (``scene=None``; ``extra``: a suite's arguments), or ``scene`` with the start the env draws."""
         env = self.draw_env(extra, version)
         env.reset(seed=seed, options={"scene": scene})
         q = env.position

@@ -1,11 +1,6 @@
 """:func:`run`: a :class:`~rantzer_envs.bench.config.BenchConfig` in, :class:`~rantzer_envs.bench.results.Results`
-out - the whole benchmark as a library call (``rantzer bench`` is a thin layer over it) - and the backends that
-spread its jobs over processes (spawn-safe) or Ray tasks.
-
-Work is cut into jobs of a fixed number of episodes before any backend sees it, and every episode is seeded by
-its own seed, so the per-episode results are the same for ``--workers 1``, ``--workers N`` and
-``--backend ray``. Results come back in job order.
-"""
+out, and the backends that run its jobs in processes (spawn) or Ray tasks. Jobs are cut before any backend
+sees them and every episode has its own seed, so results never depend on the workers or the backend."""
 
 from __future__ import annotations
 
@@ -37,31 +32,16 @@ def run(
 ) -> Results:
     """Run a benchmark: every policy on every suite episode, then the rates, intervals and paired tests.
 
-    Parameters
-    ----------
-    config : BenchConfig or Plan
-        The run (a :class:`Plan` is a config already validated by :func:`~rantzer_envs.bench.plan.build_plan`).
-    out : path, optional
-        Write ``results.json``, ``episodes.csv`` and the plots there (as ``rantzer bench --out``), and keep the
-        auditor's safe gains in ``out/safe_gains.json`` for later runs. None: nothing is written
-        (``Results.write`` writes later).
-    progress : callable, optional
-        Called with the episode count of every finished job.
-    on_start : callable, optional
-        Called once with the total episode count, before the first episode runs.
-
-    Raises
-    ------
-    ValueError
-        On any bad input (a policy that does not load, a scene file that does not parse, ...).
+    ``config`` may be a :class:`Plan` already built. ``out``: write ``results.json``, ``episodes.csv``, the plots
+    and the cache ``safe_gains.json`` there (as ``rantzer bench --out``). ``on_start(total episodes)`` is called
+    once before the first episode, ``progress(n)`` after every job. ``ValueError`` on any bad input.
 
     Examples
     --------
     >>> from rantzer_envs.bench import BenchConfig, run
     >>> results = run(BenchConfig(suites=["paper"], policies=["analytic:k=0.2", "zero"], workers=1))
     >>> results.rate("analytic:k=0.2", "paper").count  # paper-fig1 reached; the two narrow gaps trap it
-    1
-    """
+    1"""
     started = time.perf_counter()
     plan = config if isinstance(config, Plan) else build_plan(config)
     cfg = plan.config
@@ -97,9 +77,8 @@ def run_jobs(
     address: str | None = None,
     progress: Progress | None = None,
 ) -> list[JobResult]:
-    """Run ``jobs`` (in this process when ``workers == 1``, else over ``workers`` spawned processes or, with
-    ``backend="ray"``, the Ray cluster at ``address`` or a local one of ``workers`` CPUs) and return their
-    results in job order; ``progress`` is called with the episode count of each finished job."""
+    """Run ``jobs`` (here when ``workers == 1``, else over spawned processes or Ray tasks) and return their
+    results in job order."""
     results: list[Any] = [None] * len(jobs)
     for k, result in _finished(jobs, workers, backend, address):
         results[k] = result

@@ -1,16 +1,10 @@
-"""The ``formation_v1`` side of ``rantzer bench``: the suites ``formation-random``, ``-swap``, ``-dense``, ``-trap``
-and ``-passage`` (``docs/bench.md``, "Formation suites"), the engine that plays one of their episodes, and the
-``k_f`` of an analytic spec on an episode's formation (paper, safe, or a number).
+"""The ``formation_v1`` side of ``rantzer bench`` (``docs/bench.md``, "Formation suites"): the suites
+``formation-random``, ``-swap``, ``-dense``, ``-trap`` and ``-passage``, the engine that plays one of their
+episodes, and the ``k_f`` of an analytic spec on an episode's formation.
 
-An episode is drawn once, from its reset seed: a shape (a :class:`FormationSpec` whose ``start`` is the
-episode's start and whose ``arena`` is its walls), a world (``Episode.env_scene``: the obstacles and the arena,
-as ``formation_v1`` reads a fixed scene) and, for ``task="goal"``, the goal (``Episode.env_args``). Random
-starts, goals and obstacle fields are those of ``formation_v1``'s own episode sampler (a reset of the env with
-the suite's arguments); every policy's engine is then built with that shape, world and goal and reset with the
-start (plus, for an ``sb3:`` policy, the observation settings of its checkpoint), so every policy plays the same
-episodes. Shapes are shared by :data:`STARTS_PER_SHAPE` consecutive episodes (so the auditor's safe ``k_f``
-is computed once per shape).
-"""
+An episode is drawn once from its reset seed: a shape (``scene``, whose ``start`` and ``arena`` are the
+episode's), a world (``env_scene``) and, for ``task="goal"``, the goal (``env_args``); random parts come from
+``formation_v1``'s own sampler. :data:`STARTS_PER_SHAPE` consecutive episodes share a shape."""
 
 from __future__ import annotations
 
@@ -397,15 +391,9 @@ def analytic_v1_policy(spec: Any, episode: Episode, engine: Any) -> Any:
 
 
 class FormationV1Sim:
-    """One ``formation_v1`` episode in the batched engine at ``B = 1`` (the agents are the rows): the episode's
-    shape, world and goal, the run's env arguments and ``obs_kwargs`` (an ``sb3:`` policy's), reset with its start.
-
-    Budgets and windows count steps at ``dt = 0.1`` (as navigation: the same simulated time at any ``dt``). An
-    analytic policy at ``k_f`` above the paper gain runs at the env's default ``dt`` divided by
-    ``sqrt(stiffness)``: the default ``dt`` keeps a full step below half the gap where repulsion balances an
-    attraction of ``4 v_max``, and that gap shrinks as the square root of the attraction
-    (``docs/bench.md``, "Formation suites").
-    """
+    """One ``formation_v1`` episode in the batched engine at ``B = 1`` (the agents are the rows), reset with
+    its start. Budgets and windows count steps at ``dt = 0.1``; an analytic policy stiffer than the paper gain
+    runs at the default ``dt`` over ``sqrt(stiffness)`` (``docs/bench.md``, "Formation suites")."""
 
     def __init__(self, episode: Episode, env_args: EnvArgs, obs_kwargs: dict[str, Any], stiff: float = 1.0) -> None:
         spec = episode.scene

@@ -16,34 +16,9 @@ CONFIDENCE = 0.95
 
 @dataclass(frozen=True)
 class EpisodeResult:
-    """One episode of one policy.
-
-    Attributes
-    ----------
-    policy, suite, scene : str
-        Policy spec, suite name and scene label.
-    episode, seed : int
-        Index within the suite and the reset seed.
-    outcome : str
-        One of :data:`OUTCOMES` (see ``docs/bench.md``).
-    steps : int
-        Env steps taken.
-    time_to_goal : float
-        Simulated time to the goal (``steps * dt``) on success, else ``nan``.
-    path_length : float
-        Length of the travelled path (summed over robots for formations).
-    straight_line : float
-        Start-to-goal distance (nav); ``nan`` for formations.
-    min_clearance : float
-        Smallest surface distance to any obstacle (nav) or between robots (formation) seen.
-    control_effort : float
-        ``sum_t |u_t|^2 dt`` of the applied velocity (summed over robots).
-    final_distance : float
-        Distance to the goal at the end (nav); largest edge error (formation).
-    episode_return : float
-        Undiscounted sum of the env's rewards over the episode's steps (formation: the mean over agents);
-        not a column of ``episodes.csv`` (the rewards depend on the env's reward weights).
-    """
+    """One episode of one policy: the columns of ``episodes.csv`` (``docs/bench.md``, "Metrics" and
+    "``episodes.csv``"; ``nan`` where undefined), and ``episode_return``, the sum of the env's rewards (formation:
+    the agents' mean), which is not a column (it depends on the env's reward weights)."""
 
     policy: str
     suite: str
@@ -119,12 +94,9 @@ def summarize(results: Sequence[EpisodeResult]) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class PairedComparison:
-    """Exact McNemar test of success between two policies on the same episodes.
-
-    ``a_only`` counts episodes where A succeeded and B did not, ``b_only`` the reverse. The p-value
-    is the two-sided binomial test of ``a_only`` out of ``a_only + b_only`` against 1/2 (1.0 when
-    there are no discordant pairs).
-    """
+    """Exact McNemar test of success between two policies on the same episodes: ``a_only`` (A succeeded, B
+    not), ``b_only`` the reverse; ``p_value`` is the two-sided binomial test of ``a_only`` out of the discordant
+    pairs against 1/2 (1.0 without any)."""
 
     suite: str
     policy_a: str

@@ -44,19 +44,9 @@ SHIPPED_PPO_UNICYCLE = Path("baselines") / "models" / "ppo-unicycle-RantzerNav-v
 
 @dataclass(frozen=True)
 class Plan:
-    """A validated run: what :func:`rantzer_envs.bench.run` executes.
-
-    Attributes
-    ----------
-    config : BenchConfig
-    policies : tuple of PolicySpec
-    suites : dict of str to tuple of Episode
-    versions : dict of str to int
-        The ``RantzerNav`` version of each ``sb3:`` policy (by spec text); the others run on
-        ``config.default_env_version``.
-    notes : tuple of str
-        What the plan decided that the user should know (the version of each checkpoint and why).
-    """
+    """A validated run, what :func:`rantzer_envs.bench.run` executes: the config, the checked policies, the
+    suites' episodes, the version of each ``sb3:`` policy (by spec text; the others run on
+    ``config.default_env_version``) and the notes for the user."""
 
     config: BenchConfig
     policies: tuple[PolicySpec, ...]
@@ -197,17 +187,8 @@ def _sb3_default(name: str) -> list[str]:
 def default_policies(
     env: str, formation: str | None = None, version: int = 1, kinematics: str = "holonomic"
 ) -> list[str]:
-    """The default policies: the analytic ones and the shipped PPO checkpoints that exist (when the ``train``
-    extra that loads them is installed).
-
-    Navigation: ``baselines/models/ppo-RantzerNav-v1.zip`` (PPO from scratch on RantzerNav-v1) and
-    ``baselines/models/ppo-RantzerNav-v0.zip`` (the imitation warm start; it runs on RantzerNav-v0, from its
-    metadata); formation_v1: ``analytic:paper``, ``analytic:safe`` and the team policy
-    ``baselines/models/ppo-formation-v1.zip``; formation_v0 ``PRESET``: ``analytic:paper``, ``zero`` and
-    ``baselines/models/ppo-formation-PRESET.zip``. A unicycle or differential drive (``kinematics``):
-    ``offset-point:safe``, ``gradient-tracking:paper`` and, for the unicycle,
-    ``baselines/models/ppo-unicycle-RantzerNav-v1.zip``.
-    """
+    """The default policies (``docs/bench.md``, "The default run"): the analytic ones and the shipped
+    checkpoints in ``baselines/models`` that exist (when stable-baselines3 is installed)."""
     if env == "nav" and kinematics != "holonomic":
         ppo = _sb3_default(SHIPPED_PPO_UNICYCLE.name) if kinematics == "unicycle" else []
         return ["offset-point:safe", "gradient-tracking:paper", *ppo]

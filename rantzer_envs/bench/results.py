@@ -35,22 +35,9 @@ Trajectories = dict[tuple[str, int], dict[str, tuple[EpisodeResult, FloatArray]]
 
 @dataclass(frozen=True)
 class Results:
-    """What :func:`rantzer_envs.bench.run` returns.
-
-    Attributes
-    ----------
-    plan : Plan
-        The validated run (``plan.config`` is the :class:`~rantzer_envs.bench.config.BenchConfig`).
-    episodes : tuple of EpisodeResult
-        Every episode of every policy (then of the ``sweep_gain`` points), in the order of
-        ``episodes.csv``.
-    document : dict
-        The ``results.json`` document (``docs/bench.md``).
-    trajectories : dict
-        The recorded trajectories of the plotted episodes.
-    notes : list of str
-        Remarks of the run (e.g. plots skipped without matplotlib).
-    """
+    """What :func:`rantzer_envs.bench.run` returns: the plan, every episode (the policies', then the sweep
+    points', in the order of ``episodes.csv``), the ``results.json`` document, the recorded trajectories of the
+    plotted episodes, and the run's notes."""
 
     plan: Plan
     episodes: tuple[EpisodeResult, ...]

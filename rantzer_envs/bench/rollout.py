@@ -1,13 +1,9 @@
-"""Roll out a job - one policy on a list of suite episodes - and return one :class:`EpisodeResult` per episode.
+"""Roll out a job - one policy on a list of suite episodes - into one :class:`EpisodeResult` per episode.
 
-Batched-capable policies (analytic, SB3, random, zero, user objects with ``batched = True``) run their
-episodes as rows of the native batched navigation env (``RantzerNavVectorEnv``, one per shared
-``env_scene``); the others step one ``RantzerNavEnv`` at a time; a formation episode runs with a row per agent,
-in the ``formation_v0`` parallel env or in ``formation_v1``'s engine (:mod:`rantzer_envs.bench.formation`).
-Every episode is seeded by its own seed, so results do not depend on the batching or the chunking
-(``tests/bench``). A navigation job runs on its ``env_version``; every episode is checked to start where its
-suite says (the pairing of policies that run on different versions or engines).
-"""
+Batched policies run their navigation episodes as rows of ``RantzerNavVectorEnv`` (one per shared
+``env_scene``), the others one ``RantzerNavEnv`` at a time; a formation episode has a row per agent. Every
+episode is seeded by its own seed and checked to start where its suite says, so results depend neither on the
+batching nor on the chunking, and policies on different versions or engines stay paired."""
 
 from __future__ import annotations
 
@@ -48,21 +44,10 @@ NAV_REFERENCE_DT = float(NavConfig().dt)
 
 @dataclass(frozen=True)
 class RunSettings:
-    """How episodes are stepped.
-
-    Attributes
-    ----------
-    max_steps : int
-        Step budget of an episode (``timeout`` after it). Navigation step counts (this and the windows) are at
-        RantzerNav's default ``dt = 0.1``; at another ``dt`` they are scaled to the same simulated time.
-    stall_speed, stall_window : float, int
-        An episode slower than ``stall_speed x v_max`` for ``stall_window`` steps away from the goal is stalled.
-    confine_steps, confine_window : float, int
-        One whose robots stay ``confine_window`` steps in a box of ``confine_steps`` step lengths
-        (``v_max dt``) is stalled too (oscillation in a trap); ``confine_steps = 0`` disables the test.
-    env_args : tuple of (str, value)
-        Keyword arguments of the env (``--env-arg``), e.g. ``(("dt", 0.05),)``.
-    """
+    """How episodes are stepped (``docs/bench.md``, "Outcomes"): the step budget, the stall detector
+    (``stall_speed x v_max`` for ``stall_window`` steps) and the oscillation test (``confine_window`` steps in a
+    box of ``confine_steps`` step lengths; 0 disables it), counted at RantzerNav's default ``dt`` (scaled to the
+    same simulated time at another), and the env's keyword arguments."""
 
     max_steps: int = DEFAULT_MAX_STEPS
     stall_speed: float = DEFAULT_STALL_SPEED
@@ -307,12 +292,9 @@ def _result(job: Job, episode: Episode, tracker: Tracker, b: int, sim: Any) -> E
 
 
 def run_job(job: Job, model: Any = None) -> JobResult:
-    """Run one job (in this process); the function every parallel backend calls.
-
-    The policy's checkpoint or module is loaded here, once per job, and dropped with it; ``model`` runs an
-    object already in memory instead (a model being trained). Navigation episodes are stepped together in the
-    batched env when ``job.batched`` (None: when the policy can).
-    """
+    """Run one job in this process (every backend calls this): its checkpoint or module is loaded here and
+    dropped with it, unless ``model`` (an object in memory) is given; ``job.batched`` None: batched when the
+    policy can."""
     if not job.episodes:
         return JobResult((), ())
     model = model if model is not None else load_policy(job.policy)
@@ -362,11 +344,8 @@ def split_jobs(
     batched: bool | None = None,
     env_version: int | None = None,
 ) -> list[Job]:
-    """Cut a policy's episodes into jobs of ``chunk`` episodes (fixed, whatever the worker count).
-
-    The first ``record`` episodes of every suite have their trajectories recorded; navigation jobs run on
-    ``env_version`` (None: the default, 1).
-    """
+    """Cut a policy's episodes into jobs of ``chunk`` episodes (whatever the worker count), recording the
+    first ``record`` episodes of every suite."""
     if chunk < 1:
         raise ValueError(f"chunk={chunk!r}: must be >= 1")
     version = None if env_version is None else check_env_version(env_version)
@@ -388,31 +367,10 @@ def play(
     batched: bool | None = None,
     chunk: int = DEFAULT_CHUNK,
 ) -> tuple[EpisodeResult, ...]:
-    """Play ``policy`` on ``episodes`` in this process, in the jobs of ``chunk`` episodes a bench run cuts.
-
-    Parameters
-    ----------
-    policy : PolicySpec or str
-        A policy spec (a string is parsed for the env of the episodes).
-    episodes : sequence of Episode
-        E.g. :func:`~rantzer_envs.bench.suites.random_episodes` or a registered suite's.
-    settings : RunSettings, optional
-        Step budget, stall detector and env arguments (default: the bench's).
-    env_version : int, optional
-        The ``RantzerNav`` version (None: 1).
-    model : object, optional
-        An object with an SB3-style ``predict`` in memory (a model being trained), played as the ``sb3`` or
-        ``module`` spec ``policy``; a ``module`` object says with ``batched = True`` that it takes batches.
-    batched : bool, optional
-        Force the batched env (True) or one env at a time (False); None: as the policy can.
-    chunk : int
-        Episodes per job.
-
-    Returns
-    -------
-    tuple of EpisodeResult
-        One per episode, in order.
-    """
+    """Play ``policy`` (a spec, or its string for the episodes' env) on ``episodes`` in this process, in the jobs
+    a bench run cuts, and return one :class:`EpisodeResult` per episode. ``model``: an object with an SB3-style
+    ``predict`` played as the ``sb3``/``module`` spec (``batched = True`` on it: it takes batches); ``batched``
+    forces (or forbids) the batched env."""
     from rantzer_envs.bench.specs import parse_policy
 
     formation = bool(episodes) and isinstance(episodes[0].scene, FormationSpec)

@@ -1,10 +1,6 @@
-"""The auditor's safe gain of every suite scene, computed once per distinct scene and cached on disk.
-
-``analytic:safe`` and ``--sweep-gain`` need :func:`rantzer_envs.audit.safe_gain` per scene (about half
-a second for a random 8-obstacle scene). The values are computed in the parent before the episodes
-are dispatched (over ``--workers`` processes), stored in ``OUT/safe_gains.json`` keyed by a
-fingerprint of the scene's geometry (start and name excluded), and reused by later runs.
-"""
+"""The auditor's safe gain of every suite scene (``analytic:safe``, ``--sweep-gain``), computed once per
+distinct scene in the parent (over ``--workers``) and cached in ``OUT/safe_gains.json`` by a fingerprint of
+the scene's geometry."""
 
 from __future__ import annotations
 
@@ -43,12 +39,7 @@ def _bound(repulsion: RepulsiveProfile, obstacles: tuple[Obstacle, ...], robot_r
 
 
 def paper_bound(scene: NavScene) -> float:
-    """Bound (6) ``M m1`` of a scene, memoised per process by its obstacles (not its goal or start).
-
-    A suite repeats one map over goals and starts (``forest``), and ``m1`` costs about 0.6 ms per distinct
-    radius: seconds for the forest's 2500 discs. The value is a pure function of the frozen obstacles, so
-    the memo can never be stale.
-    """
+    """Bound (6) ``M m1`` of a scene, memoised per process by its obstacles (seconds for the forest)."""
     return _bound(scene.repulsion, scene.obstacles, scene.robot_radius)
 
 

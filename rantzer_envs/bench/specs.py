@@ -45,32 +45,9 @@ DEFAULT_TRACK = 1.0
 
 @dataclass(frozen=True)
 class PolicySpec:
-    """A parsed policy spec.
-
-    Attributes
-    ----------
-    text : str
-        The spec string as given (the policy's label in every output).
-    kind : {"analytic", "sb3", "random", "zero", "module"}
-    gain : str or float or None
-        ``"paper"``, ``"safe"`` or an explicit gain, for ``analytic``.
-    factor : float or None
-        Factor of the ``"paper"`` gain (None: the policy's default, 1.1).
-    integrator : {"flow", "euler"}
-        How the navigation controller is sampled (``AnalyticNavPolicy``'s ``integrator``).
-    speed : {"gradient", "rescaled"}
-        How fast the navigation controller travels its curves (``AnalyticNavPolicy``'s ``speed``).
-    algo : str or None
-        SB3 algorithm class name, for ``sb3``.
-    path : str or None
-        Checkpoint path, for ``sb3``.
-    target : str or None
-        ``module:callable``, for ``module``.
-    offset : float
-        The offset ``l`` of ``offset-point`` (``OffsetPointPolicy``'s ``offset``).
-    track : float
-        The tracking gain ``k`` of ``gradient-tracking`` (``GradientTrackingPolicy``'s ``k``).
-    """
+    """A parsed policy spec: ``text`` as given (its label everywhere), ``kind``, and the fields of its kind
+    (``gain``/``factor``/``integrator``/``speed`` of the analytic ones, ``offset`` of ``offset-point``, ``track`` of
+    ``gradient-tracking``, ``algo``/``path`` of ``sb3``, ``target`` of ``module``); ``docs/bench.md``, "Policies"."""
 
     text: str
     kind: PolicyKind
@@ -336,12 +313,8 @@ def _metadata(spec: PolicySpec) -> dict[str, Any] | None:
 
 
 def metadata_version(spec: PolicySpec, env: EnvKind = "nav") -> int | None:
-    """The version recorded in the checkpoint's metadata JSON, or None (no file, no env of ``env`` in it).
-
-    Navigation: ``"env_version"`` or the version of a ``RantzerNav`` id; formation: 1 for ``"env":
-    "formation_v1"``, 0 for ``"formation_v0"`` or a ``"formation:PRESET"`` training id. Raises ``ValueError``
-    when the file exists but is not JSON or records an unknown version.
-    """
+    """The version in the checkpoint's metadata JSON (``"env_version"`` or that of the ``"env"`` id; formation:
+    ``formation_v1`` 1, ``formation_v0`` or ``formation:PRESET`` 0), or None; ``ValueError`` on a bad file."""
     meta = _metadata(spec)
     if meta is None:
         return None
@@ -449,12 +422,9 @@ def checkpoint_version(spec: PolicySpec, model: Any, env_args: dict[str, Any], e
 def check_sb3_fits(
     spec: PolicySpec, env: EnvKind, formation: str | None, env_args: dict[str, Any], explicit: int | None
 ) -> tuple[int, str]:
-    """Load an ``sb3:`` checkpoint: it must take the env's (per-agent) observations and give its 2-d actions.
-
-    Returns ``(version, how it was found)``: navigation :func:`checkpoint_version`; formation the version of its
-    metadata, else ``explicit``, else 1. A ``formation_v1`` checkpoint is checked against each suite's episodes
-    later (:func:`rantzer_envs.bench.plan.build_plan`: its ``obs_kwargs`` decide its observation there).
-    """
+    """Load an ``sb3:`` checkpoint and check it takes the env's observations and gives its actions; returns
+    ``(version, how it was found)`` (formation: its metadata's, else ``explicit``, else 1; a ``formation_v1``
+    checkpoint is checked per suite by :func:`~rantzer_envs.bench.plan.build_plan`)."""
     model = load_sb3(spec)
     if env == "nav":
         found = checkpoint_version(spec, model, env_args, explicit)

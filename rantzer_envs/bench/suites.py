@@ -45,30 +45,10 @@ Builder = Callable[[SuiteContext], tuple[Episode, ...]]
 
 @dataclass(frozen=True)
 class SuiteDef:
-    """A registered suite.
-
-    Attributes
-    ----------
-    name : str
-        The ``--suite`` name (and the suite's key in every output).
-    env : {"nav", "formation"}
-    build : callable
-        ``build(context) -> tuple of Episode``.
-    sampled : bool
-        Episodes drawn from a distribution (many, alike): only the first ``--plot-episodes`` are
-        plotted, ``results.json`` lists the first 10 scenes, and a gain sweep draws one curve for the
-        whole suite. False: every episode is its own named scene (plotted, listed, one curve each).
-    default : bool
-        Run when no ``--suite`` (nor ``--scene``) is given (formation ``preset`` also needs a start).
-    episodes : int or None
-        The suite's episode count without ``--episodes`` (None: a fixed suite).
-    max_steps : int or None
-        The suite's step budget without ``--max-steps`` (None: the env's, 1000 for navigation).
-    env_versions : tuple of int
-        The env versions that take its scenes (``dense`` and ``forest`` have more obstacles than the ``K = 8``
-        rows ``RantzerNav-v0`` observes; formation ``preset`` and ``random`` are ``formation_v0``'s, the
-        ``formation-*`` suites ``formation_v1``'s); a policy on another version skips the suite, with a note.
-    """
+    """A registered suite: ``build(context) -> episodes``. ``sampled``: episodes drawn from a distribution
+    (only ``--plot-episodes`` of them plotted, ten listed in ``results.json``, one sweep curve for the suite);
+    ``default``: run without ``--suite``; ``episodes``, ``max_steps``: its own count and step budget (None: fixed
+    suite, the env's budget); ``env_versions``: the versions that take its scenes (a policy on another skips it)."""
 
     name: str
     env: EnvKind

@@ -20,29 +20,10 @@ CONFINE_EVERY = 10
 
 
 class Tracker:
-    """Bookkeeping for ``B`` episodes stepped together.
-
-    Parameters
-    ----------
-    positions : array, shape (B, R, 2)
-        Initial positions of the ``R`` robots of every episode.
-    dt : float
-        Env time step.
-    stall_speed : float
-        Speed (length / time) under which an episode is stalled when it stays under it ``window`` steps.
-    window : int
-        Steps of the stall window.
-    confine_side : float
-        Side (length) of the box an oscillating robot stays in to be stalled (0 disables the test).
-    confine_window : int
-        Steps it must stay in that box.
-    clearance : array, shape (B,)
-        Initial surface distance to the nearest obstacle, wall or robot.
-    distance : array, shape (B,)
-        Initial goal distance (formation: largest edge error).
-    record : array of bool, shape (B,)
-        Episodes whose trajectory is kept.
-    """
+    """Bookkeeping for ``B`` episodes stepped together from ``positions (B, R, 2)``: an episode is stalled after
+    ``window`` steps under ``stall_speed`` (length / time) without progress, or ``confine_window`` steps in a box
+    of side ``confine_side`` (0: no such test); ``clearance`` and ``distance`` (B,) are the initial ones, and the
+    trajectories of the ``record`` rows are kept."""
 
     def __init__(
         self,

@@ -1,36 +1,12 @@
-"""The ``trap`` suite: random scenes with a planted gap trap, each certified by the auditor.
+"""The ``trap`` suite: random scenes with a planted gap trap, each certified by the auditor
+(``docs/bench.md``, "How the suites are generated").
 
-Episode ``k`` of ``--seed S`` (reset seed ``s = evaluation_seed(S, k)``) draws candidates from
-``numpy.random.default_rng([s, TRAP_STREAM])`` until one is certified:
-
-1. **A random scene** of RantzerNav's own sampler (:func:`~rantzer_envs.scenes.sampling.draw_scenes`,
-   with the run's ``random_scenes``: by default radii 0.3-0.8 in ``[-5, 5]^2``) of two obstacles fewer than
-   the ``random`` suite's 8, and its goal.
-2. **A gap trap** (docs/theory.md, "The gap trap") planted near the goal: two discs of one radius (uniform
-   in the scenes' ``radius_range``) with a surface gap uniform in :data:`TRAP_GAPS` (plus twice the robot
-   radius), centred at a distance uniform in :data:`TRAP_DISTANCE` from the goal in a uniform direction,
-   the gap's axis pointing at the goal. Random obstacles whose repulsion zones meet the pair's, or that
-   would cover the start, are removed, so a scene has at most 8 obstacles (``RantzerNav-v0`` takes it).
-3. **The start** on the far side of the pair, outside every repulsion zone: beyond the pair's zones by a
-   depth uniform in :data:`START_DEPTH` along the axis, off the axis by a uniform fraction of
-   :data:`START_OFFSET` times half the pair's centre distance.
-
-A candidate is kept when (:func:`certify_trap`)
-
-(a) the auditor's flow (:func:`~rantzer_envs.audit.flows.navigation_flow`, the integrator of its basin
-    estimates) from the start at the paper gain ``k_p = 1.1 M m1`` stops at a point that the auditor's
-    critical-point search reports as a spurious minimum (within :data:`MINIMUM_TOLERANCE`): a spurious
-    minimum exists and the start lies in its basin;
-(b) ``analytic:paper`` on ``RantzerNav-v1`` (the env's discrete dynamics, the run's env arguments) does not
-    reach the goal from the start within the bench's default step budget;
-(c) the auditor's safe gain (``sup T`` of the trap-gain spectrum, docs/theory.md, "What is true") is
-    finite and above ``k_p``: a gain exists at which ``q*`` is the only minimum (``analytic:safe`` uses it,
-    and it is stored in the episode so the bench does not compute it again).
-
-So ``analytic:paper`` is trapped on every episode by construction. The candidates of an episode depend on
-its seed alone: the suite is the same whatever the worker count (the episodes are certified in parallel
-over ``--workers`` processes). A certification costs about a second of CPU (mostly the spectrum).
-"""
+Episode ``k`` (reset seed ``s``) draws candidates from ``default_rng([s, TRAP_STREAM])`` (:func:`plant_trap`:
+a random scene of :data:`PLANTED` obstacles fewer, two discs of one radius planted near the goal with a narrow
+gap facing it, a start behind them outside every zone) until :func:`certify_trap` keeps one: (a) the auditor's
+flow from the start at the paper gain stops at a certified spurious minimum, (b) ``analytic:paper`` on
+``RantzerNav-v1`` does not reach the goal, (c) the auditor's safe gain ``sup T`` is finite and above the
+paper gain (it is kept in the episode). Candidates depend on the seed alone."""
 
 from __future__ import annotations
 
@@ -65,17 +41,8 @@ TRAP_STREAM = 0x54524150
 
 @dataclass(frozen=True)
 class TrapCertificate:
-    """What the auditor found for a kept candidate.
-
-    Attributes
-    ----------
-    paper_gain : float
-        ``k_p = 1.1 M m1`` of the scene.
-    minimum : (float, float)
-        The spurious minimum at ``k_p`` that the flow from the start ends in.
-    safe_gain : float
-        ``sup T``: above it ``q*`` is the only minimum.
-    """
+    """What the auditor found for a kept candidate: ``k_p = 1.1 M m1``, the spurious minimum the flow
+    ends in, and the safe gain ``sup T``."""
 
     paper_gain: float
     minimum: Point
