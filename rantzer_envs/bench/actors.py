@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.bench.episodes import Episode
-from rantzer_envs.bench.safe_gains import paper_bound
+from rantzer_envs.bench.safe_gains import formation_k_f, paper_bound, stiffness
 from rantzer_envs.bench.specs import PolicySpec, load_policy
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.core.profile import FloatArray
@@ -200,10 +200,22 @@ class _UnicycleNavActor:
         return act
 
 
+def analytic_v1_policy(spec: Any, episode: Episode, engine: Any) -> Any:
+    """``formation_v1``'s analytic policy of an ``analytic:`` spec on an episode: ``k_f`` of :func:`formation_k_f`,
+    and its attraction cap (4 ``v_max`` at the paper gain, the attraction the env's default ``dt`` is designed for)
+    raised with :func:`~rantzer_envs.bench.safe_gains.stiffness` (the engine's ``dt`` is lowered with it,
+    :class:`~rantzer_envs.bench.rollout.FormationV1Sim`)."""
+    from rantzer_envs.policies.analytic_formation import ATTRACTION_CAP, AnalyticFormationV1Policy
+
+    shape = engine.config.spec
+    k_f = formation_k_f(shape, spec.gain, spec.factor, episode.safe_gain)
+    cap = ATTRACTION_CAP * stiffness(shape, k_f)
+    return AnalyticFormationV1Policy.from_env(engine, gain=k_f, attraction_cap=cap)
+
+
 def _analytic_formation_actor(spec: PolicySpec, episode: Episode, env: Any) -> Actor:
     """Controller (8) on ``formation_v0`` at the ``k_f`` of :func:`~rantzer_envs.bench.formation.formation_k_f`;
     ``formation_v1``'s analytic policy on its engine (:func:`~rantzer_envs.bench.formation.analytic_v1_policy`)."""
-    from rantzer_envs.bench.formation import analytic_v1_policy, formation_k_f
     from rantzer_envs.envs.formation.v1.engine import FormationBatch
     from rantzer_envs.policies.analytic_formation import AnalyticFormationPolicy
 

@@ -49,13 +49,9 @@ def run(
     if folder is not None and folder.exists() and not folder.is_dir():
         raise ValueError(f"out={str(folder)!r}: exists and is not a directory")
     safe = any(p.gain == "safe" and p.kind == "analytic" for p in plan.policies)
-    if cfg.env == "nav" and (safe or cfg.sweep_gain is not None):
-        cache = folder / "safe_gains.json" if folder is not None else None
+    if safe or cfg.sweep_gain is not None:
+        cache = folder / "safe_gains.json" if folder is not None and cfg.env == "nav" else None
         plan = dataclasses.replace(plan, suites=attach_safe_gains(plan.suites, cache, workers=cfg.worker_count))
-    if cfg.env == "formation" and any(p.gain == "safe" for p in plan.policies):
-        from rantzer_envs.bench.formation import attach_formation_safe_gains
-
-        plan = dataclasses.replace(plan, suites=attach_formation_safe_gains(plan.suites, workers=cfg.worker_count))
     main = plan.jobs(plan.policies, record=cfg.plots)
     swept = plan.jobs(sweep_policies(cfg.factors), record=False)
     if on_start is not None:

@@ -1,6 +1,6 @@
 """The ``formation_v1`` side of ``rantzer bench`` (``docs/bench.md``, "Formation suites"): the suites
-``formation-random``, ``-swap``, ``-dense``, ``-trap`` and ``-passage``, the engine that plays one of their
-episodes, and the ``k_f`` of an analytic spec on an episode's formation.
+``formation-random``, ``-swap``, ``-dense``, ``-trap`` and ``-passage`` (their episodes are played by
+:class:`~rantzer_envs.bench.rollout.FormationV1Sim`).
 
 An episode is drawn once from its reset seed: a shape (``scene``, whose ``start`` and ``arena`` are the
 episode's), a world (``env_scene``) and, for ``task="goal"``, the goal (``env_args``); random parts come from
@@ -9,8 +9,6 @@ episode's), a world (``env_scene``) and, for ``task="goal"``, the goal (``env_ar
 from __future__ import annotations
 
 import dataclasses
-import functools
-import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -18,7 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.bench.episodes import EnvArgs, Episode, SuiteContext, parallel_map
-from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation
+from rantzer_envs.bench.rollout import formation_engine, succeeds
+from rantzer_envs.bench.safe_gains import TRAP_PRESETS, _shape_key, certified_minima, paper_gain
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.envs.formation.v1.config import random_shape_arena
 from rantzer_envs.scenes import formations as fp
@@ -34,8 +33,7 @@ RANDOM_SIZES, SWAP_SIZES, DENSE_SIZES, PASSAGE_SIZES = (4, 16), (4, 8), (4, 12),
 DENSE_SPACING = (1.05, 1.5)
 #: ``formation-swap``: each robot's start is jittered uniformly in a disc of this radius, in units of ``L``.
 SWAP_JITTER = 0.02
-#: ``formation-trap``: the presets, and the disc (in shortest edges) around a minimum a start is drawn in.
-TRAP_PRESETS = ("trap-square", "trap-random7")
+#: ``formation-trap``: the disc (in shortest edges) around a preset's minimum a start is drawn in.
 TRAP_RADIUS = 0.05
 MAX_DRAWS = 200
 #: Candidate starts of a trap episode flowed together.
@@ -48,22 +46,9 @@ GAP_MARGIN = (0.5, 1.5)
 FIELD_OBSTACLES, PASSAGE_HALF = 20, 6.0
 #: Default episode counts.
 EPISODES = {"random": 50, "swap": 40, "dense": 40, "trap": 12, "passage": 20}
-#: ``analytic:safe``: the auditor's safe gain times ``1 + SAFE_MARGIN`` (never below the paper gain).
-SAFE_MARGIN = 0.1
-#: Structured starts seeding the auditor's search for a suite's shape (the trap presets use all of them).
-SAFE_SEEDS = 24
-#: Budgets and windows of ``formation_v1`` episodes count steps at this ``dt`` (as navigation's).
-REFERENCE_DT = 0.1
 
 
 # -- drawing -----------------------------------------------------------------------------------------------------
-def _engine(kernels: str = "numpy", **kwargs: Any) -> Any:
-    """``formation_v1``'s engine at ``B = 1`` (numpy kernels: the draws; ``"auto"``: playing)."""
-    from rantzer_envs.envs.formation.v1.engine import FormationBatch
-
-    return FormationBatch(1, kernels=kernels, autoreset=False, **kwargs)
-
-
 def _world(spec: FormationSpec, arena: Any, obstacles: Sequence[tuple[float, float, float]]) -> NavScene:
     """The fixed ``formation_v1`` scene (walls ``arena``, discs ``(cx, cy, r)``) as the env reads it."""
     from rantzer_envs.envs.formation.v1.config import FormationV1Config
@@ -88,7 +73,7 @@ def _episode(
 def env_episode(suite: str, k: int, seed: int, spec: FormationSpec | None, **kwargs: Any) -> Episode:
     """Episode ``k`` as ``formation_v1`` draws it at ``reset(seed=seed)`` with ``kwargs`` (``spec``: the fixed
     shape; None: the shape the env drew, ``shape="random"``)."""
-    eng = _engine(formation=spec if spec is not None else "random", **kwargs)
+    eng = formation_engine(formation=spec if spec is not None else "random", **kwargs)
     eng.reset(seed=seed)
     desired = eng.desired[0]
     if spec is None:
@@ -225,7 +210,7 @@ def passage_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
             start = _centred(spec) + centre
             try:
                 world = _world(spec, ((-h, -h), (h, h)), discs)
-                eng = _engine(formation=spec, scene=world, task="goal", goal=tuple(goal))
+                eng = formation_engine(formation=spec, scene=world, task="goal", goal=tuple(goal))
                 eng.reset(seed=s, options={"start": start})
             except ValueError:  # a slot or a start robot in a disc's zone, or outside the walls: draw again
                 continue
@@ -236,43 +221,7 @@ def passage_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
     return tuple(out)
 
 
-# -- the trap suite and the auditor's safe gain ---------------------------------------------------------------------
-def paper_gain(spec: FormationSpec, factor: float = PAPER_GAIN_FACTOR) -> float:
-    """``factor x`` bound (11) of ``spec``."""
-    return factor * gain_bound_formation(spec.repulsion, spec.robot_radius, spec.degrees)
-
-
-def _shape_key(spec: FormationSpec) -> FormationSpec:
-    return dataclasses.replace(spec, start=None, arena=None, name="custom")
-
-
-@functools.lru_cache(maxsize=64)
-def certified_minima(shape: FormationSpec, seeds_limit: int | None = None) -> tuple[tuple[FloatArray, ...], float]:
-    """The formation auditor at the paper gain: ``(certified spurious minima, safe gain)``. Newton is seeded at the
-    structured starts (:func:`~rantzer_envs.audit.formation_search.structured_starts`, at most ``seeds_limit``) and
-    the stalled ends of controller (8)'s flow from them; the safe gain is the auditor's bisection on certified minima
-    (:func:`~rantzer_envs.audit.formation_search.safe_formation_gain`), 0 when none is found at the paper gain."""
-    from rantzer_envs.audit.formation_critical import solve_critical_points
-    from rantzer_envs.audit.formation_search import flow_ends, safe_formation_gain, structured_starts
-
-    k_p = paper_gain(shape)
-    starts, _ = structured_starts(shape, 0, limit=seeds_limit)
-    seeds = np.concatenate([starts, flow_ends(shape, k_p, starts)])
-    points = solve_critical_points(shape, k_p, seeds)
-    minima = tuple(p.q for p in points if p.spurious_minimum)
-    if not minima:
-        return (), 0.0
-    bound = gain_bound_formation(shape.repulsion, shape.robot_radius, shape.degrees)
-    return minima, float(safe_formation_gain(shape, bound, seeds, known={k_p: tuple(points)}).gain)
-
-
-def auditor_safe_gain(spec: FormationSpec) -> float:
-    """The auditor's safe ``k_f`` of an episode's shape (0: no spurious minimum found at the paper gain), with
-    :data:`SAFE_SEEDS` structured starts (all of them for the trap presets); memoised per distinct shape."""
-    limit = None if spec.name in TRAP_PRESETS else SAFE_SEEDS
-    return certified_minima(_shape_key(spec), limit)[1]
-
-
+# -- the trap suite ---------------------------------------------------------------------
 def trapped(spec: FormationSpec, k_f: float, starts: FloatArray, max_steps: int = 2000) -> NDArray[np.bool_]:
     """Which of ``starts`` ``(C, N, 2)`` lie in a spurious basin: controller (8)'s flow from it (the auditor's) does not
     reach the formation in ``max_steps`` and Newton from its end converges to a certified spurious minimum."""
@@ -292,15 +241,6 @@ def trapped(spec: FormationSpec, k_f: float, starts: FloatArray, max_steps: int 
     return out
 
 
-def _escapes(episode: Episode, env_args: EnvArgs) -> bool:
-    """Whether ``analytic:safe`` on ``formation_v1`` (the bench's default settings) reaches the formation."""
-    from rantzer_envs.bench.rollout import Job, RunSettings, run_job
-    from rantzer_envs.bench.specs import parse_policy
-
-    job = Job(parse_policy("analytic:safe", "formation"), (episode,), RunSettings(env_args=env_args), env_version=1)
-    return run_job(job).results[0].outcome == "success"
-
-
 def _trap_episode(args: tuple[int, int, tuple[tuple[FloatArray, ...], float], EnvArgs]) -> Episode:
     k, seed, (minima, safe), env_args = args
     spec = fp.formation_spec(TRAP_PRESETS[k % len(TRAP_PRESETS)])
@@ -317,7 +257,7 @@ def _trap_episode(args: tuple[int, int, tuple[tuple[FloatArray, ...], float], En
         for c in np.flatnonzero(free)[trapped(spec, k_p, starts[free])]:
             episode = _episode("formation-trap", k, seed, spec, starts[c], spec.arena, None, spec.name)
             episode = dataclasses.replace(episode, safe_gain=safe)
-            if _escapes(episode, env_args):
+            if succeeds("analytic:safe", episode, env_args):  # analytic:safe escapes the trap
                 return episode
     raise RuntimeError(f"formation-trap, episode {k} (seed {seed}): no certified trap in {MAX_DRAWS} draws")
 
@@ -339,152 +279,3 @@ def trap_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
     found = parallel_map(_preset_minima, list(TRAP_PRESETS), min(ctx.workers, len(TRAP_PRESETS)))
     args = [(k, s, found[k % len(found)], ctx.env_args) for k, s in enumerate(seeds)]
     return tuple(parallel_map(_trap_episode, args, ctx.workers))
-
-
-def attach_formation_safe_gains(
-    suites: dict[str, tuple[Episode, ...]], workers: int = 1
-) -> dict[str, tuple[Episode, ...]]:
-    """Every ``formation_v1`` episode with ``safe_gain`` set (computed once per distinct shape, over ``workers``)."""
-    todo: dict[FormationSpec, FormationSpec] = {}
-    for episodes in suites.values():
-        for e in episodes:
-            if isinstance(e.scene, FormationSpec) and e.safe_gain is None:
-                todo.setdefault(_shape_key(e.scene), e.scene)
-    known = dict(zip(todo, parallel_map(auditor_safe_gain, list(todo.values()), workers)))
-
-    def attach(e: Episode) -> Episode:
-        if not isinstance(e.scene, FormationSpec) or e.safe_gain is not None:
-            return e
-        return dataclasses.replace(e, safe_gain=known[_shape_key(e.scene)])
-
-    return {name: tuple(map(attach, episodes)) for name, episodes in suites.items()}
-
-
-def formation_k_f(spec: FormationSpec, gain: str | float, factor: float | None, safe: float | None) -> float:
-    """``k_f`` of an analytic spec: a number; ``"paper"`` = ``factor`` (1.1) x bound (11); ``"safe"`` = the paper gain
-    when the auditor finds no spurious minimum at it (``safe == 0``), else ``(1 + SAFE_MARGIN) x`` its safe gain."""
-    k_p = paper_gain(spec, PAPER_GAIN_FACTOR if factor is None else factor)
-    if gain == "paper":
-        return k_p
-    if gain == "safe":
-        safe = auditor_safe_gain(spec) if safe is None else safe
-        return k_p if safe <= 0 else max(k_p, (1.0 + SAFE_MARGIN) * safe)
-    return float(gain)
-
-
-# -- playing an episode ----------------------------------------------------------------------------------------------
-def stiffness(spec: FormationSpec, k_f: float) -> float:
-    """``max(1, k_f / k_p)``: how much stiffer the analytic policy at ``k_f`` is than at the paper gain ``k_p``."""
-    return max(1.0, k_f / paper_gain(spec))
-
-
-def analytic_v1_policy(spec: Any, episode: Episode, engine: Any) -> Any:
-    """``formation_v1``'s analytic policy of an ``analytic:`` spec on an episode: ``k_f`` of :func:`formation_k_f`,
-    and its attraction cap (4 ``v_max`` at the paper gain, the attraction the env's default ``dt`` is designed for)
-    raised with :func:`stiffness` (the engine's ``dt`` is lowered with it, :class:`FormationV1Sim`)."""
-    from rantzer_envs.policies.analytic_formation import ATTRACTION_CAP, AnalyticFormationV1Policy
-
-    shape = engine.config.spec
-    k_f = formation_k_f(shape, spec.gain, spec.factor, episode.safe_gain)
-    cap = ATTRACTION_CAP * stiffness(shape, k_f)
-    return AnalyticFormationV1Policy.from_env(engine, gain=k_f, attraction_cap=cap)
-
-
-class FormationV1Sim:
-    """One ``formation_v1`` episode in the batched engine at ``B = 1`` (the agents are the rows), reset with
-    its start. Budgets and windows count steps at ``dt = 0.1``; an analytic policy stiffer than the paper gain
-    runs at the default ``dt`` over ``sqrt(stiffness)`` (``docs/bench.md``, "Formation suites")."""
-
-    def __init__(self, episode: Episode, env_args: EnvArgs, obs_kwargs: dict[str, Any], stiff: float = 1.0) -> None:
-        spec = episode.scene
-        assert isinstance(spec, FormationSpec) and spec.start is not None
-        kwargs = {**dict(env_args), **obs_kwargs, **dict(episode.env_args)}
-        kwargs.update(formation=spec, scene=episode.env_scene, max_cycles=2**31 - 1)
-        if stiff > 1.0 and "dt" not in kwargs:
-            from rantzer_envs.envs.formation.v1.config import FormationV1Config
-
-            kwargs["dt"] = FormationV1Config.from_kwargs(**kwargs).dt / math.sqrt(stiff)
-        self.engine = _engine("auto", **kwargs)
-        self.env = self.engine
-        self.spec = spec
-        cfg = self.engine.config
-        self.dt, self.reference_dt = float(cfg.dt), REFERENCE_DT
-        self.v_max = float(cfg.v_max)
-        self.rows = spec.num_robots
-        self.goal_task = cfg.task == "goal"
-        self._arena = np.asarray(cfg.arena, dtype=np.float64)
-        self._edges, self._offsets = spec.edge_array, spec.offset_array
-        self._slots: FloatArray | None = None
-        self._centers, self._radii = np.zeros((0, 2)), np.zeros(0)
-
-    def _frame(self, obs: Any, info: dict[str, Any], trunc: Any = None, reward: Any = None) -> Any:
-        from rantzer_envs.bench.rollout import Frame
-
-        q = self.engine.positions[0]
-        r_a = self.spec.robot_radius
-        diff = q[:, None] - q[None]
-        d2 = np.einsum("ijk,ijk->ij", diff, diff)
-        np.fill_diagonal(d2, np.inf)
-        gaps = [
-            math.sqrt(float(d2.min())) - 2 * r_a,
-            float(min((q - self._arena[0]).min(), (self._arena[1] - q).min())) - r_a,
-        ]
-        if len(self._radii):
-            to = q[:, None] - self._centers[None]
-            gaps.append(float(np.min(np.sqrt(np.einsum("ijk,ijk->ij", to, to)) - self._radii)) - r_a)
-        return Frame(
-            np.asarray(obs[0]),
-            q[None],
-            np.asarray(info["is_success"], dtype=bool).reshape(1),
-            np.array([bool(np.any(info["collision"]))]),
-            np.zeros(1, dtype=bool) if trunc is None else np.asarray(trunc, dtype=bool).reshape(1),
-            np.array([min(gaps)]),
-            np.array([self.error(q)]),
-            np.zeros(1) if reward is None else np.array([float(np.mean(reward))]),
-        )
-
-    def error(self, q: FloatArray) -> float:
-        """The largest edge error ``|q_i - q_j - c_ij|`` (and goal-slot error ``|q_i - q* - c_i|``, goal task)."""
-        err = q[self._edges[:, 0]] - q[self._edges[:, 1]] - self._offsets
-        out = float(np.einsum("ij,ij->i", err, err).max())
-        if self._slots is not None:
-            gap = q - self._slots
-            out = max(out, float(np.einsum("ij,ij->i", gap, gap).max()))
-        return math.sqrt(out)
-
-    def reset(self, episodes: Sequence[Episode]) -> Any:
-        assert self.spec.start is not None
-        obs, info = self.engine.reset(seed=episodes[0].seed, options={"start": np.array(self.spec.start)})
-        self._slots = self.engine.goals[0] + self.engine.desired[0] if self.goal_task else None
-        world = self.engine.obstacles[0]  # the episode's, once reset
-        self._centers, self._radii = world[:, :2], world[:, 2]
-        return self._frame(obs, info)
-
-    def step(self, actions: np.ndarray) -> Any:
-        obs, reward, _term, trunc, info = self.engine.step(np.asarray(actions, dtype=np.float64)[None])
-        return self._frame(obs, info, trunc, reward)
-
-    def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
-        """``(nan, the final formation error of :meth:`error`)``."""
-        return math.nan, self.error(final)
-
-
-def make_sim(episode: Episode, env_args: EnvArgs, policy: Any) -> FormationV1Sim:
-    """The engine of ``episode`` for ``policy`` (a ``PolicySpec``); ``ValueError`` in one line when an ``sb3:``
-    checkpoint's ``obs_kwargs`` do not fit the episode."""
-    from rantzer_envs.bench.specs import obs_kwargs
-
-    extra = obs_kwargs(policy) if policy.kind == "sb3" else {}
-    stiff = 1.0
-    if policy.kind == "analytic":
-        assert isinstance(episode.scene, FormationSpec)
-        stiff = stiffness(episode.scene, formation_k_f(episode.scene, policy.gain, policy.factor, episode.safe_gain))
-    try:
-        return FormationV1Sim(episode, env_args, extra, stiff)
-    except ValueError as exc:
-        if not extra:
-            raise
-        raise ValueError(
-            f"policy {policy.text!r}: its obs_kwargs {extra} do not fit episode {episode.episode} of suite "
-            f"{episode.suite!r} ({str(exc).splitlines()[0]})"
-        ) from None

@@ -18,6 +18,7 @@ from rantzer_envs.bench.rollout import (
     SINGLE_CHUNK,
     Job,
     RunSettings,
+    make_sim,
     split_jobs,
 )
 from rantzer_envs.bench.safe_gains import paper_bound
@@ -26,6 +27,8 @@ from rantzer_envs.bench.specs import (
     check_policy,
     check_policy_kinematics,
     check_sb3_fits,
+    check_spaces,
+    load_sb3,
     make_env,
     parse_policy,
     robot_kinematics,
@@ -288,9 +291,6 @@ def env_name(env: str, version: int) -> str:
 def check_team_policies(plan: Plan) -> None:
     """Every ``sb3:`` policy on ``formation_v1`` takes the observations of the first episode of each suite it runs
     (its engine built with the checkpoint's ``obs_kwargs``); ``ValueError`` in one line otherwise."""
-    from rantzer_envs.bench.formation import make_sim
-    from rantzer_envs.bench.specs import check_spaces, load_sb3
-
     for p in plan.policies:
         if p.kind != "sb3" or plan.env_version(p) != 1:
             continue

@@ -16,9 +16,17 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from rantzer_envs.bench.actors import make_actor
-from rantzer_envs.bench.episodes import EnvArgs, Episode
+from rantzer_envs.bench.episodes import EnvArgs, EnvKind, Episode
 from rantzer_envs.bench.metrics import EpisodeResult
-from rantzer_envs.bench.specs import DEFAULT_ENV_VERSION, PolicySpec, check_env_version, load_policy
+from rantzer_envs.bench.safe_gains import formation_k_f, stiffness
+from rantzer_envs.bench.specs import (
+    DEFAULT_ENV_VERSION,
+    PolicySpec,
+    check_env_version,
+    load_policy,
+    obs_kwargs,
+    parse_policy,
+)
 from rantzer_envs.bench.tracker import SUCCESS, Tracker
 from rantzer_envs.core.profile import FloatArray
 from rantzer_envs.envs.nav.config import NavConfig
@@ -38,7 +46,7 @@ DEFAULT_CONFINE_WINDOW = 100
 #: Episodes per job: batched policies, and policies stepped one env at a time.
 DEFAULT_CHUNK = 100
 SINGLE_CHUNK = 20
-#: RantzerNav's default ``dt``: navigation step budgets and windows are counted at it.
+#: RantzerNav's default ``dt``: navigation and formation_v1 step budgets and windows are counted at it.
 NAV_REFERENCE_DT = float(NavConfig().dt)
 
 
@@ -210,6 +218,109 @@ class FormationSim:
         return math.nan, float(np.max(self.env.edge_errors()))
 
 
+def formation_engine(kernels: str = "numpy", **kwargs: Any) -> Any:
+    """``formation_v1``'s engine at ``B = 1`` (numpy kernels: the suites' draws; ``"auto"``: playing)."""
+    from rantzer_envs.envs.formation.v1.engine import FormationBatch
+
+    return FormationBatch(1, kernels=kernels, autoreset=False, **kwargs)
+
+
+class FormationV1Sim:
+    """One ``formation_v1`` episode in the batched engine at ``B = 1`` (the agents are the rows), reset with
+    its start. Budgets and windows count steps at ``dt = 0.1``; an analytic policy stiffer than the paper gain
+    runs at the default ``dt`` over ``sqrt(stiffness)`` (``docs/bench.md``, "Formation suites")."""
+
+    def __init__(self, episode: Episode, env_args: EnvArgs, obs_kwargs: dict[str, Any], stiff: float = 1.0) -> None:
+        spec = episode.scene
+        assert isinstance(spec, FormationSpec) and spec.start is not None
+        kwargs = {**dict(env_args), **obs_kwargs, **dict(episode.env_args)}
+        kwargs.update(formation=spec, scene=episode.env_scene, max_cycles=2**31 - 1)
+        if stiff > 1.0 and "dt" not in kwargs:
+            from rantzer_envs.envs.formation.v1.config import FormationV1Config
+
+            kwargs["dt"] = FormationV1Config.from_kwargs(**kwargs).dt / math.sqrt(stiff)
+        self.engine = formation_engine("auto", **kwargs)
+        self.env = self.engine
+        self.spec = spec
+        cfg = self.engine.config
+        self.dt, self.reference_dt = float(cfg.dt), NAV_REFERENCE_DT
+        self.v_max = float(cfg.v_max)
+        self.rows = spec.num_robots
+        self.goal_task = cfg.task == "goal"
+        self._arena = np.asarray(cfg.arena, dtype=np.float64)
+        self._edges, self._offsets = spec.edge_array, spec.offset_array
+        self._slots: FloatArray | None = None
+        self._centers, self._radii = np.zeros((0, 2)), np.zeros(0)
+
+    def _frame(self, obs: Any, info: dict[str, Any], trunc: Any = None, reward: Any = None) -> Any:
+        q = self.engine.positions[0]
+        r_a = self.spec.robot_radius
+        diff = q[:, None] - q[None]
+        d2 = np.einsum("ijk,ijk->ij", diff, diff)
+        np.fill_diagonal(d2, np.inf)
+        gaps = [
+            math.sqrt(float(d2.min())) - 2 * r_a,
+            float(min((q - self._arena[0]).min(), (self._arena[1] - q).min())) - r_a,
+        ]
+        if len(self._radii):
+            to = q[:, None] - self._centers[None]
+            gaps.append(float(np.min(np.sqrt(np.einsum("ijk,ijk->ij", to, to)) - self._radii)) - r_a)
+        return Frame(
+            np.asarray(obs[0]),
+            q[None],
+            np.asarray(info["is_success"], dtype=bool).reshape(1),
+            np.array([bool(np.any(info["collision"]))]),
+            np.zeros(1, dtype=bool) if trunc is None else np.asarray(trunc, dtype=bool).reshape(1),
+            np.array([min(gaps)]),
+            np.array([self.error(q)]),
+            np.zeros(1) if reward is None else np.array([float(np.mean(reward))]),
+        )
+
+    def error(self, q: FloatArray) -> float:
+        """The largest edge error ``|q_i - q_j - c_ij|`` (and goal-slot error ``|q_i - q* - c_i|``, goal task)."""
+        err = q[self._edges[:, 0]] - q[self._edges[:, 1]] - self._offsets
+        out = float(np.einsum("ij,ij->i", err, err).max())
+        if self._slots is not None:
+            gap = q - self._slots
+            out = max(out, float(np.einsum("ij,ij->i", gap, gap).max()))
+        return math.sqrt(out)
+
+    def reset(self, episodes: Sequence[Episode]) -> Any:
+        assert self.spec.start is not None
+        obs, info = self.engine.reset(seed=episodes[0].seed, options={"start": np.array(self.spec.start)})
+        self._slots = self.engine.goals[0] + self.engine.desired[0] if self.goal_task else None
+        world = self.engine.obstacles[0]  # the episode's, once reset
+        self._centers, self._radii = world[:, :2], world[:, 2]
+        return self._frame(obs, info)
+
+    def step(self, actions: np.ndarray) -> Any:
+        obs, reward, _term, trunc, info = self.engine.step(np.asarray(actions, dtype=np.float64)[None])
+        return self._frame(obs, info, trunc, reward)
+
+    def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
+        """``(nan, the final formation error of :meth:`error`)``."""
+        return math.nan, self.error(final)
+
+
+def make_sim(episode: Episode, env_args: EnvArgs, policy: Any) -> FormationV1Sim:
+    """The engine of ``episode`` for ``policy`` (a ``PolicySpec``); ``ValueError`` in one line when an ``sb3:``
+    checkpoint's ``obs_kwargs`` do not fit the episode."""
+    extra = obs_kwargs(policy) if policy.kind == "sb3" else {}
+    stiff = 1.0
+    if policy.kind == "analytic":
+        assert isinstance(episode.scene, FormationSpec)
+        stiff = stiffness(episode.scene, formation_k_f(episode.scene, policy.gain, policy.factor, episode.safe_gain))
+    try:
+        return FormationV1Sim(episode, env_args, extra, stiff)
+    except ValueError as exc:
+        if not extra:
+            raise
+        raise ValueError(
+            f"policy {policy.text!r}: its obs_kwargs {extra} do not fit episode {episode.episode} of suite "
+            f"{episode.suite!r} ({str(exc).splitlines()[0]})"
+        ) from None
+
+
 def _steps(count: int, sim: Any) -> int:
     """``count`` steps at the reference ``dt`` of the sim, in its own steps (the same simulated time)."""
     return max(1, round(count * sim.reference_dt / sim.dt))
@@ -232,8 +343,6 @@ def _make_sim(job: Job, episodes: list[Episode], batched: bool) -> Any:
     if isinstance(spec, FormationSpec) and job.env_version == 0:
         return FormationSim(spec, episodes[0].suite != "preset", job.settings.max_steps + 1, job.settings.env_args)
     if isinstance(spec, FormationSpec):
-        from rantzer_envs.bench.formation import make_sim
-
         return make_sim(episodes[0], job.settings.env_args, job.policy)
     return NavSim(episodes, job.episode_env_args(episodes[0]), batched)
 
@@ -371,8 +480,6 @@ def play(
     a bench run cuts, and return one :class:`EpisodeResult` per episode. ``model``: an object with an SB3-style
     ``predict`` played as the ``sb3``/``module`` spec (``batched = True`` on it: it takes batches); ``batched``
     forces (or forbids) the batched env."""
-    from rantzer_envs.bench.specs import parse_policy
-
     formation = bool(episodes) and isinstance(episodes[0].scene, FormationSpec)
     spec = parse_policy(policy, "formation" if formation else "nav") if isinstance(policy, str) else policy
     if model is not None and spec.kind not in ("sb3", "module"):
@@ -381,3 +488,10 @@ def play(
         spec, tuple(episodes), settings or RunSettings(), chunk=chunk, batched=batched, env_version=env_version
     )
     return tuple(r for job in jobs for r in run_job(job, model).results)
+
+
+def succeeds(policy: str, episode: Episode, env_args: EnvArgs) -> bool:
+    """Whether ``policy`` on version 1 of the episode's env (the bench's default settings) reaches its goal."""
+    env: EnvKind = "formation" if isinstance(episode.scene, FormationSpec) else "nav"
+    job = Job(parse_policy(policy, env), (episode,), RunSettings(env_args=env_args), env_version=1)
+    return run_job(job).results[0].outcome == "success"

@@ -16,6 +16,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from rantzer_envs.bench.episodes import EnvArgs, Episode, SuiteContext, parallel_map
+from rantzer_envs.bench.rollout import succeeds
 from rantzer_envs.envs.nav.config import NavConfig, RandomScenes
 from rantzer_envs.scenes.model import NavScene, Obstacle, Point
 
@@ -111,16 +112,6 @@ def plant_trap(rng: np.random.Generator, env_args: EnvArgs = ()) -> NavScene | N
         return None
 
 
-def _reaches_in_env(scene: NavScene, seed: int, env_args: EnvArgs) -> bool:
-    """Whether ``analytic:paper`` on ``RantzerNav-v1`` reaches the goal of ``scene`` from its start."""
-    from rantzer_envs.bench.rollout import Job, RunSettings, run_job
-    from rantzer_envs.bench.specs import parse_policy
-
-    episode = Episode("trap", 0, seed, scene, env_scene=scene)
-    job = Job(parse_policy("analytic:paper"), (episode,), RunSettings(env_args=env_args), env_version=1)
-    return run_job(job).results[0].outcome == "success"
-
-
 def certify_trap(scene: NavScene, seed: int = 0, env_args: EnvArgs = ()) -> TrapCertificate | None:
     """The auditor's certificate of a candidate (conditions (a) to (c) of the module docstring), or None."""
     from rantzer_envs.audit import default_gain
@@ -136,7 +127,7 @@ def certify_trap(scene: NavScene, seed: int = 0, env_args: EnvArgs = ()) -> Trap
     flow = navigation_flow(scene, k_p, np.array([scene.start]), dt=0.2, max_steps=3000, field=geometry.field)
     if int(flow.outcome[0]) != FlowOutcome.STALLED:
         return None
-    if _reaches_in_env(scene, seed, env_args):
+    if succeeds("analytic:paper", Episode("trap", 0, seed, scene, env_scene=scene), env_args):
         return None
     final = flow.final[0]
     minima = [c.q for c in find_critical_points(scene, k_p, geometry=geometry) if c.spurious_minimum]

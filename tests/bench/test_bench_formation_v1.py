@@ -12,6 +12,7 @@ import pytest
 
 from rantzer_envs.bench import BenchConfig, SuiteContext, build_plan, parse_policy, play, run
 from rantzer_envs.bench import formation as fb
+from rantzer_envs.bench.safe_gains import formation_k_f
 from rantzer_envs.bench.suites import build_suite
 from rantzer_envs.scenes.model import FormationSpec
 
@@ -127,12 +128,12 @@ def test_trap_starts_are_trapped_at_the_paper_gain() -> None:
 def test_analytic_gains() -> None:
     spec = fb.fp.square()
     k_p = fb.paper_gain(spec)
-    assert fb.formation_k_f(spec, "paper", None, None) == pytest.approx(k_p)
-    assert fb.formation_k_f(spec, "paper", 2.0, None) == pytest.approx(2.0 / 1.1 * k_p)
-    assert fb.formation_k_f(spec, "safe", None, 0.0) == pytest.approx(k_p)  # no spurious minimum found
-    assert fb.formation_k_f(spec, "safe", None, 10.0) == pytest.approx(11.0)
-    assert fb.formation_k_f(spec, "safe", None, 0.1 * k_p) == pytest.approx(k_p)  # never below the paper gain
-    assert fb.formation_k_f(spec, 0.7, None, None) == 0.7
+    assert formation_k_f(spec, "paper", None, None) == pytest.approx(k_p)
+    assert formation_k_f(spec, "paper", 2.0, None) == pytest.approx(2.0 / 1.1 * k_p)
+    assert formation_k_f(spec, "safe", None, 0.0) == pytest.approx(k_p)  # no spurious minimum found
+    assert formation_k_f(spec, "safe", None, 10.0) == pytest.approx(11.0)
+    assert formation_k_f(spec, "safe", None, 0.1 * k_p) == pytest.approx(k_p)  # never below the paper gain
+    assert formation_k_f(spec, 0.7, None, None) == 0.7
     assert parse_policy("analytic:k_f=safe", "formation").gain == "safe"
     assert parse_policy("analytic:safe", "formation").gain == "safe"
 
