@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.bench.episodes import Episode
-from rantzer_envs.bench.safe_gains import formation_k_f, paper_bound, stiffness
+from rantzer_envs.bench.safe_gains import _compute, formation_k_f, paper_bound, scene_key, stiffness
 from rantzer_envs.bench.specs import PolicySpec, load_policy
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.core.profile import FloatArray
@@ -65,17 +65,29 @@ def _zero_actor(obs: np.ndarray) -> FloatArray:
     return np.zeros((obs.shape[0], 2))
 
 
-def nav_gain(spec: PolicySpec, episode: Episode) -> float:
-    """``k_a`` of an analytic spec on an episode's scene: :func:`rantzer_envs.policies.gains.scene_gain` with the
-    safe gain the bench has cached (``episode.safe_gain``) and ``M m1`` memoised per process
-    (:func:`~rantzer_envs.bench.safe_gains.paper_bound`: ~20 ms for 8 obstacles, seconds for the forest)."""
+def _gain(spec: PolicySpec, scene: NavScene, safe: float | None) -> float:
+    """:func:`rantzer_envs.policies.gains.scene_gain` of a spec on a scene without its start, given its safe gain
+    and with ``M m1`` memoised per process (:func:`~rantzer_envs.bench.safe_gains.paper_bound`)."""
     from rantzer_envs.policies.gains import scene_gain
 
-    scene = episode.scene
-    assert isinstance(scene, NavScene) and spec.gain is not None
+    assert spec.gain is not None
     factor = PAPER_GAIN_FACTOR if spec.factor is None else spec.factor
     bound = paper_bound(scene) if isinstance(spec.gain, str) else None
-    return scene_gain(scene.with_start(None), spec.gain, factor, safe=episode.safe_gain, bound=bound)
+    return scene_gain(scene, spec.gain, factor, safe=safe, bound=bound)
+
+
+def nav_gain(spec: PolicySpec, episode: Episode) -> float:
+    """``k_a`` of an analytic spec on an episode's scene (with the safe gain the bench has cached)."""
+    assert isinstance(episode.scene, NavScene)
+    return _gain(spec, episode.scene.with_start(None), episode.safe_gain)
+
+
+def _profile(episodes: Sequence[Episode]) -> Any:
+    """The repulsion profile every scene of a batch shares (``ValueError`` otherwise)."""
+    profile = episodes[0].scene.repulsion
+    if any(e.scene.repulsion != profile for e in episodes):
+        raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
+    return profile
 
 
 class _AnalyticNavActor:
@@ -85,9 +97,7 @@ class _AnalyticNavActor:
         from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
 
         scenes = [e.scene for e in episodes]
-        profile = scenes[0].repulsion
-        if any(s.repulsion != profile for s in scenes):
-            raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
+        profile = _profile(episodes)
         if any(s.robot_radius != scenes[0].robot_radius for s in scenes):
             raise ValueError("analytic batch: every scene of a batch must share its robot radius")
         k_a = np.array([nav_gain(spec, e) for e in episodes], dtype=np.float64)
@@ -112,8 +122,6 @@ class _AnalyticNavActor:
 @functools.lru_cache(maxsize=1024)
 def _inflated_safe_gain(key: str, scene: NavScene) -> float:
     """The auditor's safe gain of an inflated scene (``key``: its fingerprint), once per process."""
-    from rantzer_envs.bench.safe_gains import _compute
-
     return _compute(scene)
 
 
@@ -137,17 +145,11 @@ def unicycle_gain(spec: PolicySpec, episode: Episode, offset: float | None = Non
     navigation guarantee holds for the offset point) or of ``gradient-tracking`` (on the scene itself)."""
     if spec.kind != "offset-point":
         return nav_gain(spec, episode)
-    from rantzer_envs.bench.safe_gains import scene_key
-    from rantzer_envs.policies.gains import scene_gain
     from rantzer_envs.scenes.offset import offset_scene
 
-    scene = episode.scene
-    assert isinstance(scene, NavScene) and spec.gain is not None
-    inflated = offset_scene(scene.with_start(None), episode_offset(spec, episode) if offset is None else offset)
-    factor = PAPER_GAIN_FACTOR if spec.factor is None else spec.factor
-    safe = _inflated_safe_gain(scene_key(inflated), inflated) if spec.gain == "safe" else None
-    bound = paper_bound(inflated) if isinstance(spec.gain, str) else None
-    return scene_gain(inflated, spec.gain, factor, safe=safe, bound=bound)
+    assert isinstance(episode.scene, NavScene)
+    inflated = offset_scene(episode.scene.with_start(None), episode_offset(spec, episode) if offset is None else offset)
+    return _gain(spec, inflated, _inflated_safe_gain(scene_key(inflated), inflated) if spec.gain == "safe" else None)
 
 
 class _UnicycleNavActor:
@@ -158,10 +160,7 @@ class _UnicycleNavActor:
     def __init__(self, spec: PolicySpec, episodes: Sequence[Episode], layout: Any, config: Any) -> None:
         from rantzer_envs.policies.unicycle_nav import GradientTrackingPolicy, OffsetPointPolicy
 
-        scenes = [e.scene for e in episodes]
-        profile = scenes[0].repulsion
-        if any(s.repulsion != profile for s in scenes):
-            raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
+        profile = _profile(episodes)
         kin = config.robot_kinematics
         self.kin = kin
         self.rows = len(episodes)

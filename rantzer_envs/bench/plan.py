@@ -36,13 +36,10 @@ from rantzer_envs.bench.specs import (
 from rantzer_envs.bench.suites import FILES_DEF, FILES_SUITE, SUITES, Episode, SuiteContext, SuiteDef, file_suite
 from rantzer_envs.scenes.model import NavScene
 
-SHIPPED_PPO = Path("baselines") / "models" / "ppo-RantzerNav-v0.zip"
-#: The shipped RantzerNav-v1 checkpoint (PPO from scratch), a default policy beside the v0 one.
-SHIPPED_PPO_V1 = Path("baselines") / "models" / "ppo-RantzerNav-v1.zip"
+#: Where the shipped checkpoints are (in the working directory or the source checkout).
+MODELS = Path("baselines") / "models"
 #: The shipped formation_v1 team policy (one policy shared by the agents, any N).
-SHIPPED_TEAM = Path("baselines") / "models" / "ppo-formation-v1.zip"
-#: PPO from scratch for the unicycle (``--env-arg kinematics=unicycle``).
-SHIPPED_PPO_UNICYCLE = Path("baselines") / "models" / "ppo-unicycle-RantzerNav-v1.zip"
+TEAM = "ppo-formation-v1.zip"
 
 
 @dataclass(frozen=True)
@@ -161,23 +158,16 @@ def _scene_info(episode: Episode) -> dict[str, Any]:
     return info
 
 
-def shipped_checkpoint(name: str = SHIPPED_PPO.name) -> Path | None:
-    """``baselines/models/NAME`` in the working directory or the source checkout, if present."""
+def _sb3_default(name: str) -> list[str]:
+    """``sb3:PPO:baselines/models/NAME`` when that file exists and stable-baselines3 (the train extra) loads it."""
     import rantzer_envs
 
-    for root in (Path.cwd(), Path(rantzer_envs.__file__).resolve().parents[1]):
-        path = root / SHIPPED_PPO.parent / name
-        if path.is_file():
-            return path
-    return None
-
-
-def _sb3_default(name: str) -> list[str]:
-    ckpt = shipped_checkpoint(name)
+    found = [root / MODELS / name for root in (Path.cwd(), Path(rantzer_envs.__file__).resolve().parents[1])]
+    ckpt = next((path for path in found if path.is_file()), None)
     if ckpt is None:
         return []
     try:
-        import stable_baselines3  # noqa: F401  (the train extra: without it the checkpoint cannot load)
+        import stable_baselines3  # noqa: F401
     except ImportError:
         return []
     try:
@@ -193,13 +183,14 @@ def default_policies(
     """The default policies (``docs/bench.md``, "The default run"): the analytic ones and the shipped
     checkpoints in ``baselines/models`` that exist (when stable-baselines3 is installed)."""
     if env == "nav" and kinematics != "holonomic":
-        ppo = _sb3_default(SHIPPED_PPO_UNICYCLE.name) if kinematics == "unicycle" else []
+        ppo = _sb3_default("ppo-unicycle-RantzerNav-v1.zip") if kinematics == "unicycle" else []
         return ["offset-point:safe", "gradient-tracking:paper", *ppo]
     if env == "formation" and version == 1:
-        return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_TEAM.name)]
+        return ["analytic:paper", "analytic:safe", *_sb3_default(TEAM)]
     if env == "formation":
         return ["analytic:paper", "zero", *_sb3_default(f"ppo-formation-{formation or 'square'}.zip")]
-    return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_PPO_V1.name), *_sb3_default(SHIPPED_PPO.name)]
+    ppo = [*_sb3_default("ppo-RantzerNav-v1.zip"), *_sb3_default("ppo-RantzerNav-v0.zip")]
+    return ["analytic:paper", "analytic:safe", *ppo]
 
 
 def check_env_args(config: BenchConfig) -> None:
@@ -220,8 +211,8 @@ def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, in
     specs = [parse_policy(t, config.env) for t in texts]
     versions: dict[str, int] = {}
     notes: list[str] = []
-    if config.env == "formation" and version == 1 and not config.policies and not _sb3_default(SHIPPED_TEAM.name):
-        notes.append(f"no team policy {SHIPPED_TEAM} (or no stable-baselines3): running the analytic policies only")
+    if config.env == "formation" and version == 1 and not config.policies and not _sb3_default(TEAM):
+        notes.append(f"no team policy {MODELS / TEAM} (or no stable-baselines3): running the analytic policies only")
     for k, s in enumerate(specs):
         if s.text in (p.text for p in specs[:k]):
             raise ValueError(f"policy {s.text!r}: given twice")

@@ -166,14 +166,6 @@ class NavSim:
         obs, reward, _terminated, truncated, info = self.env.step(act)
         return self._frame(obs, info, truncated, reward)
 
-    def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
-        """``(straight start-goal distance, final goal distance)`` of an episode ended at ``final (R, 2)``."""
-        scene = episode.scene
-        assert isinstance(scene, NavScene) and scene.start is not None
-        goal = np.asarray(scene.goal, dtype=np.float64)
-        straight = float(np.linalg.norm(goal - np.asarray(scene.start, dtype=np.float64)))
-        return straight, float(np.linalg.norm(goal - final[0]))
-
 
 class FormationSim:
     """One formation episode in :class:`~rantzer_envs.envs.formation.env.FormationEnv`; agents are the rows."""
@@ -212,10 +204,6 @@ class FormationSim:
         act = {a: np.asarray(actions[k], dtype=np.float32) for k, a in enumerate(self.agents)}
         obs, rewards, _term, trunc, infos = self.env.step(act)
         return self._frame(obs, infos, trunc[self.agents[0]], float(np.mean([rewards[a] for a in self.agents])))
-
-    def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
-        """``(nan, the largest edge error |q_i - q_j - c_ij| now)``."""
-        return math.nan, float(np.max(self.env.edge_errors()))
 
 
 def formation_engine(kernels: str = "numpy", **kwargs: Any) -> Any:
@@ -297,10 +285,6 @@ class FormationV1Sim:
         obs, reward, _term, trunc, info = self.engine.step(np.asarray(actions, dtype=np.float64)[None])
         return self._frame(obs, info, trunc, reward)
 
-    def lengths(self, episode: Episode, final: FloatArray) -> tuple[float, float]:
-        """``(nan, the final formation error of :meth:`error`)``."""
-        return math.nan, self.error(final)
-
 
 def make_sim(episode: Episode, env_args: EnvArgs, policy: Any) -> FormationV1Sim:
     """The engine of ``episode`` for ``policy`` (a ``PolicySpec``); ``ValueError`` in one line when an ``sb3:``
@@ -381,7 +365,13 @@ def _rollout(sim: Any, actor: Any, tracker: Tracker, obs: np.ndarray, job: Job) 
 
 def _result(job: Job, episode: Episode, tracker: Tracker, b: int, sim: Any) -> EpisodeResult:
     steps = int(tracker.steps[b])
-    straight, final = sim.lengths(episode, tracker.last[b])
+    scene = episode.scene
+    straight, final = math.nan, float(tracker.distance[b])  # formation: the last step's formation error
+    if isinstance(scene, NavScene):
+        assert scene.start is not None
+        goal = np.asarray(scene.goal, dtype=np.float64)
+        straight = float(np.linalg.norm(goal - np.asarray(scene.start, dtype=np.float64)))
+        final = float(np.linalg.norm(goal - tracker.last[b][0]))
     return EpisodeResult(
         policy=job.policy.text,
         suite=episode.suite,

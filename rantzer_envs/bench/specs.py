@@ -370,14 +370,10 @@ def check_policy_kinematics(spec: PolicySpec, env_args: dict[str, Any]) -> None:
 def metadata_kinematics(spec: PolicySpec) -> str | None:
     """The kinematics a checkpoint was trained with (its metadata's ``hyperparams.env_kwargs.kinematics``,
     ``"holonomic"`` when absent), or None without a metadata file."""
-    path = metadata_path(str(spec.path))
-    if not path.is_file():
+    meta = _metadata(spec)
+    if meta is None:
         return None
-    try:
-        meta = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-        return None  # metadata_version reports it
-    kwargs = ((meta.get("hyperparams") or {}).get("env_kwargs") or {}) if isinstance(meta, dict) else {}
+    kwargs = (meta.get("hyperparams") or {}).get("env_kwargs") or {}
     return str(kwargs.get("kinematics", "holonomic")) if isinstance(kwargs, dict) else "holonomic"
 
 
