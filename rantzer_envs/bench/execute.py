@@ -53,33 +53,17 @@ def run(
         cache = folder / "safe_gains.json" if folder is not None and cfg.env == "nav" else None
         plan = dataclasses.replace(plan, suites=attach_safe_gains(plan.suites, cache, workers=cfg.worker_count))
     main = plan.jobs(plan.policies, record=cfg.plots)
-    swept = plan.jobs(sweep_policies(cfg.factors), record=False)
+    jobs = main + plan.jobs(sweep_policies(cfg.factors), record=False)
     if on_start is not None:
-        on_start(sum(len(j.episodes) for j in main + swept))
-    job_results = run_jobs(
-        main + swept, workers=cfg.worker_count, backend=cfg.backend, address=cfg.address, progress=progress
-    )
+        on_start(sum(len(j.episodes) for j in jobs))
+    job_results: list[Any] = [None] * len(jobs)
+    for k, result in _finished(jobs, cfg.worker_count, cfg.backend, cfg.address):
+        job_results[k] = result
+        if progress is not None:
+            progress(len(jobs[k].episodes))
     results = collect(plan, job_results[: len(main)], job_results[len(main) :], time.perf_counter() - started)
     if folder is not None:
         results.write(folder)
-    return results
-
-
-def run_jobs(
-    jobs: Sequence[Job],
-    *,
-    workers: int = 1,
-    backend: str = "process",
-    address: str | None = None,
-    progress: Progress | None = None,
-) -> list[JobResult]:
-    """Run ``jobs`` (here when ``workers == 1``, else over spawned processes or Ray tasks) and return their
-    results in job order."""
-    results: list[Any] = [None] * len(jobs)
-    for k, result in _finished(jobs, workers, backend, address):
-        results[k] = result
-        if progress is not None:
-            progress(len(jobs[k].episodes))
     return results
 
 

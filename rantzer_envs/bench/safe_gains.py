@@ -59,9 +59,8 @@ def _load(path: Path) -> dict[str, float]:
     except (OSError, ValueError):
         return {}
     gains = data.get("gains") if isinstance(data, dict) and data.get("version") == CACHE_VERSION else None
-    return (
-        {str(k): float(v) for k, v in gains.items() if isinstance(v, (int, float))} if isinstance(gains, dict) else {}
-    )
+    gains = gains if isinstance(gains, dict) else {}
+    return {str(k): float(v) for k, v in gains.items() if isinstance(v, (int, float))}
 
 
 def paper_gain(spec: FormationSpec, factor: float = PAPER_GAIN_FACTOR) -> float:

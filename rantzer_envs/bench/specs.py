@@ -137,14 +137,8 @@ def _parse_unicycle(text: str, kind: PolicyKind, rest: str) -> PolicySpec:
         if name in seen:
             raise ValueError(f"policy {text!r}: two {name} suffixes")
         seen.add(name)
-        if name == "l":
-            spec = dataclasses.replace(spec, offset=_positive(text, value, "l"))
-        elif name == "track":
-            spec = dataclasses.replace(spec, track=_positive(text, value, "track"))
-        elif name == "integrator":
-            spec = dataclasses.replace(spec, integrator=suffix)
-        else:
-            spec = dataclasses.replace(spec, speed=suffix)
+        given: dict[str, Any] = {{"l": "offset"}.get(name, name): _positive(text, value, name) if sep else suffix}
+        spec = dataclasses.replace(spec, **given)
     return spec
 
 
@@ -320,15 +314,9 @@ def metadata_version(spec: PolicySpec, env: EnvKind = "nav") -> int | None:
         return None
     env_id = meta.get("env")
     if env == "formation":
-        if not isinstance(env_id, str):
-            return None
-        return (
-            1
-            if env_id == "formation_v1"
-            else 0
-            if env_id == "formation_v0" or env_id.startswith("formation:")
-            else None
-        )
+        if env_id == "formation_v1":
+            return 1
+        return 0 if isinstance(env_id, str) and (env_id == "formation_v0" or env_id.startswith("formation:")) else None
     if meta.get("env_version") is not None:
         return check_env_version(meta["env_version"], f"{metadata_path(str(spec.path)).name}: env_version")
     return env_id_version(env_id)
