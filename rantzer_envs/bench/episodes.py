@@ -54,7 +54,7 @@ class SuiteContext:
     formation: FormationSpec | None = None
     env_version: int = 1
     workers: int = 1
-    _draw_envs: dict[tuple[EnvArgs, int], Any] = field(default_factory=dict, init=False, repr=False)
+    _draw_envs: dict[EnvArgs, Any] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         self.seed = as_int(self.seed, "seed", minimum=0)
@@ -66,27 +66,20 @@ class SuiteContext:
         """The episode count of a counted suite: ``episodes``, or the suite's ``default``."""
         return default if self.episodes is None else self.episodes
 
-    def merged_args(self, extra: EnvArgs = ()) -> EnvArgs:
-        """The run's ``env_args`` with ``extra`` (a suite's own arguments) over them, sorted by key."""
-        return tuple(sorted({**dict(self.env_args), **dict(extra)}.items()))
-
-    def draw_env(self, extra: EnvArgs = (), version: int | None = None) -> Any:
+    def draw_env(self, extra: EnvArgs = ()) -> Any:
         """The run's single ``RantzerNavEnv`` with ``env_args`` (``extra`` over them), made on first use: always
-        version 1, whose seeded reset is the one episode sampler; every engine is then given the episodes it draws
-        (``version`` is kept for the callers)."""
-        key = (tuple(extra), 1)
-        if key not in self._draw_envs:
+        version 1, whose seeded reset is the one episode sampler (every engine is then given its episodes)."""
+        if extra not in self._draw_envs:
             from rantzer_envs.envs.nav.single import RantzerNavEnv
 
-            self._draw_envs[key] = RantzerNavEnv(**dict(self.merged_args(extra)), version=key[1])
-        return self._draw_envs[key]
+            kwargs = dict(sorted({**dict(self.env_args), **dict(extra)}.items()))
+            self._draw_envs[extra] = RantzerNavEnv(**kwargs, version=1)
+        return self._draw_envs[extra]
 
-    def env_draw(
-        self, seed: int, scene: NavScene | None = None, extra: EnvArgs = (), version: int | None = None
-    ) -> NavScene:
+    def env_draw(self, seed: int, scene: NavScene | None = None, extra: EnvArgs = ()) -> NavScene:
         """The scene (with its start) a ``RantzerNav`` env has after ``reset(seed=seed)``: its own random scene
         (``scene=None``; ``extra``: a suite's arguments), or ``scene`` with the start the env draws."""
-        env = self.draw_env(extra, version)
+        env = self.draw_env(extra)
         env.reset(seed=seed, options={"scene": scene})
         q = env.position
         assert env.scene is not None

@@ -18,22 +18,8 @@ import numpy as np
 from rantzer_envs.bench.metrics import OUTCOMES, EpisodeResult, paired_comparisons, summarize
 
 SCHEMA_VERSION = 1
-CSV_COLUMNS = (
-    "policy",
-    "suite",
-    "scene",
-    "episode",
-    "seed",
-    "outcome",
-    "steps",
-    "time_to_goal",
-    "path_length",
-    "straight_line",
-    "path_ratio",
-    "min_clearance",
-    "control_effort",
-    "final_distance",
-)
+CSV_COLUMNS = ("policy", "suite", "scene", "episode", "seed", "outcome", "steps", "time_to_goal", "path_length",
+               "straight_line", "path_ratio", "min_clearance", "control_effort", "final_distance")  # fmt: skip
 
 
 def _clean(value: Any) -> Any:

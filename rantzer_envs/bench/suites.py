@@ -82,9 +82,7 @@ def dense_env_args(env_args: EnvArgs = ()) -> EnvArgs:
 def _dense(ctx: SuiteContext) -> tuple[Episode, ...]:
     extra = dense_env_args(ctx.env_args)
     seeds = ctx.seeds(ctx.count(DENSE_EPISODES))
-    return tuple(
-        Episode("dense", k, s, ctx.env_draw(s, extra=extra, version=1), env_args=extra) for k, s in enumerate(seeds)
-    )
+    return tuple(Episode("dense", k, s, ctx.env_draw(s, extra=extra), env_args=extra) for k, s in enumerate(seeds))
 
 
 def _forest_points(base: NavScene) -> Callable[[np.random.Generator], Point]:
