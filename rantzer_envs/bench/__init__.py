@@ -15,7 +15,7 @@ from rantzer_envs.bench.episodes import Episode, SuiteContext
 from rantzer_envs.bench.execute import run
 from rantzer_envs.bench.metrics import EpisodeResult, PairedComparison
 from rantzer_envs.bench.plan import Plan, build_plan
-from rantzer_envs.bench.results import Rate, Results
+from rantzer_envs.bench.report import Rate, Results
 from rantzer_envs.bench.rollout import RunSettings, play
 from rantzer_envs.bench.specs import PolicySpec, check_env_version, check_policy, env_id_version, parse_policy
 from rantzer_envs.bench.suites import SUITES, SuiteDef, file_suite, paper_suite, random_episodes, random_suite

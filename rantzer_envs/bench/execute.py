@@ -1,4 +1,4 @@
-""":func:`run`: a :class:`~rantzer_envs.bench.config.BenchConfig` in, :class:`~rantzer_envs.bench.results.Results`
+""":func:`run`: a :class:`~rantzer_envs.bench.config.BenchConfig` in, :class:`~rantzer_envs.bench.report.Results`
 out, and the backends that run its jobs in processes (spawn) or Ray tasks. Jobs are cut before any backend
 sees them and every episode has its own seed, so results never depend on the workers or the backend."""
 
@@ -15,7 +15,7 @@ from typing import Any
 
 from rantzer_envs.bench.config import BenchConfig
 from rantzer_envs.bench.plan import Plan, build_plan
-from rantzer_envs.bench.results import Results, collect, sweep_policies
+from rantzer_envs.bench.report import Results, collect, sweep_policies
 from rantzer_envs.bench.rollout import Job, JobResult, run_job
 from rantzer_envs.bench.safe_gains import attach_safe_gains
 
