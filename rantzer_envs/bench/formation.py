@@ -92,13 +92,9 @@ def _groups(ctx: SuiteContext, name: str) -> list[tuple[int, int, np.random.Gene
     return [(k, s, np.random.default_rng([first[k], STREAM])) for k, s in enumerate(seeds)]
 
 
-def _size(rng: np.random.Generator, sizes: tuple[int, int]) -> int:
-    return int(rng.integers(sizes[0], sizes[1] + 1))
-
-
 def _random_shape(rng: np.random.Generator, sizes: tuple[int, int]) -> FormationSpec:
     """A random shape and graph of ``formation_v1``'s ``shape="random"`` (:func:`random_formation`)."""
-    n = _size(rng, sizes)
+    n = int(rng.integers(sizes[0], sizes[1] + 1))
     return fp.random_formation(n, int(rng.integers(0, 2**31 - 1)))
 
 

@@ -193,16 +193,6 @@ def default_policies(
     return ["analytic:paper", "analytic:safe", *ppo]
 
 
-def check_env_args(config: BenchConfig) -> None:
-    """The env must take ``env_args`` (``ValueError`` naming the bad argument otherwise)."""
-    if not config.env_args:
-        return
-    try:
-        make_env(config.env, dict(config.env_args), config.default_env_version)
-    except TypeError as exc:
-        raise ValueError(f"env_args: {exc}") from None
-
-
 def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, int], list[str]]:
     """The parsed and checked policies, the version of each ``sb3:`` one and the notes on them."""
     version = config.default_env_version
@@ -258,7 +248,11 @@ def _suites(config: BenchConfig) -> dict[str, tuple[Episode, ...]]:
 
 def build_plan(config: BenchConfig) -> Plan:
     """Parse and check the policies, draw the suites; ``ValueError`` on any bad input."""
-    check_env_args(config)
+    if config.env_args:  # the env must take them
+        try:
+            make_env(config.env, dict(config.env_args), config.default_env_version)
+        except TypeError as exc:
+            raise ValueError(f"env_args: {exc}") from None
     policies, versions, notes = _policies(config)
     plan = Plan(config=config, policies=policies, suites=_suites(config), versions=versions)
     why = " (more obstacles than its table of max_obstacles rows)" if config.env == "nav" else ""

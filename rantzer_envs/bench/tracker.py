@@ -61,8 +61,7 @@ class Tracker:
         # half the stall speed over half the window
         self.confine_progress = 0.25 * stall_speed * confine_window * dt
         self.record = np.asarray(record, dtype=bool)
-        keep = self.record
-        self.trajectories: list[list[FloatArray]] = [[q[b].copy()] if k else [] for b, k in enumerate(keep)]
+        self.trajectories: list[list[FloatArray]] = [[q[b].copy()] if k else [] for b, k in enumerate(self.record)]
 
     @property
     def active(self) -> BoolArray:
