@@ -1,9 +1,6 @@
-"""Policies of a :class:`~rantzer_envs.bench.specs.PolicySpec` as actors: observations in, actions out.
-
-An actor serves ``B`` episodes stepped together (rows of a batched env, or the agents of one formation
-episode): ``actor(obs (B, D)) -> actions (B, 2)``. Everything an actor draws at random comes from
-generators seeded by the episode's seed, so actions never depend on how episodes are batched.
-"""
+"""Policies as actors: ``actor(obs (B, D)) -> actions (B, 2)`` for ``B`` episodes stepped together (rows of
+a batched env, or the agents of a formation episode). Random draws come from generators seeded by the
+episode's seed, so actions never depend on the batching."""
 
 from __future__ import annotations
 
@@ -15,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.bench.episodes import Episode
-from rantzer_envs.bench.safe_gains import paper_bound
+from rantzer_envs.bench.safe_gains import _compute, formation_k_f, paper_bound, scene_key, stiffness
 from rantzer_envs.bench.specs import PolicySpec, load_policy
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR
 from rantzer_envs.core.profile import FloatArray
@@ -68,17 +65,29 @@ def _zero_actor(obs: np.ndarray) -> FloatArray:
     return np.zeros((obs.shape[0], 2))
 
 
-def nav_gain(spec: PolicySpec, episode: Episode) -> float:
-    """``k_a`` of an analytic spec on an episode's scene: :func:`rantzer_envs.policies.gains.scene_gain` with the
-    safe gain the bench has cached (``episode.safe_gain``) and ``M m1`` memoised per process
-    (:func:`~rantzer_envs.bench.safe_gains.paper_bound`: ~20 ms for 8 obstacles, seconds for the forest)."""
+def _gain(spec: PolicySpec, scene: NavScene, safe: float | None) -> float:
+    """:func:`rantzer_envs.policies.gains.scene_gain` of a spec on a scene without its start, given its safe gain
+    and with ``M m1`` memoised per process (:func:`~rantzer_envs.bench.safe_gains.paper_bound`)."""
     from rantzer_envs.policies.gains import scene_gain
 
-    scene = episode.scene
-    assert isinstance(scene, NavScene) and spec.gain is not None
+    assert spec.gain is not None
     factor = PAPER_GAIN_FACTOR if spec.factor is None else spec.factor
     bound = paper_bound(scene) if isinstance(spec.gain, str) else None
-    return scene_gain(scene.with_start(None), spec.gain, factor, safe=episode.safe_gain, bound=bound)
+    return scene_gain(scene, spec.gain, factor, safe=safe, bound=bound)
+
+
+def nav_gain(spec: PolicySpec, episode: Episode) -> float:
+    """``k_a`` of an analytic spec on an episode's scene (with the safe gain the bench has cached)."""
+    assert isinstance(episode.scene, NavScene)
+    return _gain(spec, episode.scene.with_start(None), episode.safe_gain)
+
+
+def _profile(episodes: Sequence[Episode]) -> Any:
+    """The repulsion profile every scene of a batch shares (``ValueError`` otherwise)."""
+    profile = episodes[0].scene.repulsion
+    if any(e.scene.repulsion != profile for e in episodes):
+        raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
+    return profile
 
 
 class _AnalyticNavActor:
@@ -88,9 +97,7 @@ class _AnalyticNavActor:
         from rantzer_envs.policies.analytic_nav import AnalyticNavPolicy
 
         scenes = [e.scene for e in episodes]
-        profile = scenes[0].repulsion
-        if any(s.repulsion != profile for s in scenes):
-            raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
+        profile = _profile(episodes)
         if any(s.robot_radius != scenes[0].robot_radius for s in scenes):
             raise ValueError("analytic batch: every scene of a batch must share its robot radius")
         k_a = np.array([nav_gain(spec, e) for e in episodes], dtype=np.float64)
@@ -115,8 +122,6 @@ class _AnalyticNavActor:
 @functools.lru_cache(maxsize=1024)
 def _inflated_safe_gain(key: str, scene: NavScene) -> float:
     """The auditor's safe gain of an inflated scene (``key``: its fingerprint), once per process."""
-    from rantzer_envs.bench.safe_gains import _compute
-
     return _compute(scene)
 
 
@@ -140,17 +145,11 @@ def unicycle_gain(spec: PolicySpec, episode: Episode, offset: float | None = Non
     navigation guarantee holds for the offset point) or of ``gradient-tracking`` (on the scene itself)."""
     if spec.kind != "offset-point":
         return nav_gain(spec, episode)
-    from rantzer_envs.bench.safe_gains import scene_key
-    from rantzer_envs.policies.gains import scene_gain
     from rantzer_envs.scenes.offset import offset_scene
 
-    scene = episode.scene
-    assert isinstance(scene, NavScene) and spec.gain is not None
-    inflated = offset_scene(scene.with_start(None), episode_offset(spec, episode) if offset is None else offset)
-    factor = PAPER_GAIN_FACTOR if spec.factor is None else spec.factor
-    safe = _inflated_safe_gain(scene_key(inflated), inflated) if spec.gain == "safe" else None
-    bound = paper_bound(inflated) if isinstance(spec.gain, str) else None
-    return scene_gain(inflated, spec.gain, factor, safe=safe, bound=bound)
+    assert isinstance(episode.scene, NavScene)
+    inflated = offset_scene(episode.scene.with_start(None), episode_offset(spec, episode) if offset is None else offset)
+    return _gain(spec, inflated, _inflated_safe_gain(scene_key(inflated), inflated) if spec.gain == "safe" else None)
 
 
 class _UnicycleNavActor:
@@ -161,10 +160,7 @@ class _UnicycleNavActor:
     def __init__(self, spec: PolicySpec, episodes: Sequence[Episode], layout: Any, config: Any) -> None:
         from rantzer_envs.policies.unicycle_nav import GradientTrackingPolicy, OffsetPointPolicy
 
-        scenes = [e.scene for e in episodes]
-        profile = scenes[0].repulsion
-        if any(s.repulsion != profile for s in scenes):
-            raise ValueError("analytic batch: every scene of a batch must share its repulsion profile")
+        profile = _profile(episodes)
         kin = config.robot_kinematics
         self.kin = kin
         self.rows = len(episodes)
@@ -203,10 +199,22 @@ class _UnicycleNavActor:
         return act
 
 
+def analytic_v1_policy(spec: Any, episode: Episode, engine: Any) -> Any:
+    """``formation_v1``'s analytic policy of an ``analytic:`` spec on an episode: ``k_f`` of :func:`formation_k_f`,
+    and its attraction cap (4 ``v_max`` at the paper gain, the attraction the env's default ``dt`` is designed for)
+    raised with :func:`~rantzer_envs.bench.safe_gains.stiffness` (the engine's ``dt`` is lowered with it,
+    :class:`~rantzer_envs.bench.rollout.FormationV1Sim`)."""
+    from rantzer_envs.policies.analytic_formation import ATTRACTION_CAP, AnalyticFormationV1Policy
+
+    shape = engine.config.spec
+    k_f = formation_k_f(shape, spec.gain, spec.factor, episode.safe_gain)
+    cap = ATTRACTION_CAP * stiffness(shape, k_f)
+    return AnalyticFormationV1Policy.from_env(engine, gain=k_f, attraction_cap=cap)
+
+
 def _analytic_formation_actor(spec: PolicySpec, episode: Episode, env: Any) -> Actor:
     """Controller (8) on ``formation_v0`` at the ``k_f`` of :func:`~rantzer_envs.bench.formation.formation_k_f`;
     ``formation_v1``'s analytic policy on its engine (:func:`~rantzer_envs.bench.formation.analytic_v1_policy`)."""
-    from rantzer_envs.bench.formation import analytic_v1_policy, formation_k_f
     from rantzer_envs.envs.formation.v1.engine import FormationBatch
     from rantzer_envs.policies.analytic_formation import AnalyticFormationPolicy
 
@@ -234,22 +242,10 @@ def make_actor(
     batched: bool = True,
     model: Any = None,
 ) -> Actor:
-    """An actor for ``episodes`` stepped together (nav: a row each; formation: one episode, a row per agent).
-
-    Parameters
-    ----------
-    spec : PolicySpec
-    episodes : sequence of Episode
-        The episodes of the batch; a formation batch is one episode.
-    rows : int, optional
-        Rows of the observation batch (default ``len(episodes)``; the number of agents for a formation).
-    env : env, optional
-        The env the batch runs in (the analytic policies read its observation layout and ``v_max``).
-    batched : bool
-        False: one navigation episode stepped alone (the analytic policy's own ``predict`` is used).
-    model : object, optional
-        The ``sb3`` or ``module`` policy's object, already loaded (loaded from the spec when None).
-    """
+    """An actor for ``episodes`` stepped together (navigation: a row each; formation: one episode with
+    ``rows`` agents) in ``env`` (the analytic policies read its layout and config). ``batched=False``: one
+    navigation episode alone (the policy's single-observation ``predict``); ``model``: the ``sb3``/``module``
+    object already loaded."""
     n = len(episodes) if rows is None else rows
     if spec.kind == "zero":
         return _zero_actor

@@ -18,6 +18,7 @@ from rantzer_envs.bench.rollout import (
     SINGLE_CHUNK,
     Job,
     RunSettings,
+    make_sim,
     split_jobs,
 )
 from rantzer_envs.bench.safe_gains import paper_bound
@@ -26,6 +27,8 @@ from rantzer_envs.bench.specs import (
     check_policy,
     check_policy_kinematics,
     check_sb3_fits,
+    check_spaces,
+    load_sb3,
     make_env,
     parse_policy,
     robot_kinematics,
@@ -33,30 +36,17 @@ from rantzer_envs.bench.specs import (
 from rantzer_envs.bench.suites import FILES_DEF, FILES_SUITE, SUITES, Episode, SuiteContext, SuiteDef, file_suite
 from rantzer_envs.scenes.model import NavScene
 
-SHIPPED_PPO = Path("baselines") / "models" / "ppo-RantzerNav-v0.zip"
-#: The shipped RantzerNav-v1 checkpoint (PPO from scratch), a default policy beside the v0 one.
-SHIPPED_PPO_V1 = Path("baselines") / "models" / "ppo-RantzerNav-v1.zip"
+#: Where the shipped checkpoints are (in the working directory or the source checkout).
+MODELS = Path("baselines") / "models"
 #: The shipped formation_v1 team policy (one policy shared by the agents, any N).
-SHIPPED_TEAM = Path("baselines") / "models" / "ppo-formation-v1.zip"
-#: PPO from scratch for the unicycle (``--env-arg kinematics=unicycle``).
-SHIPPED_PPO_UNICYCLE = Path("baselines") / "models" / "ppo-unicycle-RantzerNav-v1.zip"
+TEAM = "ppo-formation-v1.zip"
 
 
 @dataclass(frozen=True)
 class Plan:
-    """A validated run: what :func:`rantzer_envs.bench.run` executes.
-
-    Attributes
-    ----------
-    config : BenchConfig
-    policies : tuple of PolicySpec
-    suites : dict of str to tuple of Episode
-    versions : dict of str to int
-        The ``RantzerNav`` version of each ``sb3:`` policy (by spec text); the others run on
-        ``config.default_env_version``.
-    notes : tuple of str
-        What the plan decided that the user should know (the version of each checkpoint and why).
-    """
+    """A validated run, what :func:`rantzer_envs.bench.run` executes: the config, the checked policies, the
+    suites' episodes, the version of each ``sb3:`` policy (by spec text; the others run on
+    ``config.default_env_version``) and the notes for the user."""
 
     config: BenchConfig
     policies: tuple[PolicySpec, ...]
@@ -168,23 +158,16 @@ def _scene_info(episode: Episode) -> dict[str, Any]:
     return info
 
 
-def shipped_checkpoint(name: str = SHIPPED_PPO.name) -> Path | None:
-    """``baselines/models/NAME`` in the working directory or the source checkout, if present."""
+def _sb3_default(name: str) -> list[str]:
+    """``sb3:PPO:baselines/models/NAME`` when that file exists and stable-baselines3 (the train extra) loads it."""
     import rantzer_envs
 
-    for root in (Path.cwd(), Path(rantzer_envs.__file__).resolve().parents[1]):
-        path = root / SHIPPED_PPO.parent / name
-        if path.is_file():
-            return path
-    return None
-
-
-def _sb3_default(name: str) -> list[str]:
-    ckpt = shipped_checkpoint(name)
+    found = [root / MODELS / name for root in (Path.cwd(), Path(rantzer_envs.__file__).resolve().parents[1])]
+    ckpt = next((path for path in found if path.is_file()), None)
     if ckpt is None:
         return []
     try:
-        import stable_baselines3  # noqa: F401  (the train extra: without it the checkpoint cannot load)
+        import stable_baselines3  # noqa: F401
     except ImportError:
         return []
     try:
@@ -197,35 +180,17 @@ def _sb3_default(name: str) -> list[str]:
 def default_policies(
     env: str, formation: str | None = None, version: int = 1, kinematics: str = "holonomic"
 ) -> list[str]:
-    """The default policies: the analytic ones and the shipped PPO checkpoints that exist (when the ``train``
-    extra that loads them is installed).
-
-    Navigation: ``baselines/models/ppo-RantzerNav-v1.zip`` (PPO from scratch on RantzerNav-v1) and
-    ``baselines/models/ppo-RantzerNav-v0.zip`` (the imitation warm start; it runs on RantzerNav-v0, from its
-    metadata); formation_v1: ``analytic:paper``, ``analytic:safe`` and the team policy
-    ``baselines/models/ppo-formation-v1.zip``; formation_v0 ``PRESET``: ``analytic:paper``, ``zero`` and
-    ``baselines/models/ppo-formation-PRESET.zip``. A unicycle or differential drive (``kinematics``):
-    ``offset-point:safe``, ``gradient-tracking:paper`` and, for the unicycle,
-    ``baselines/models/ppo-unicycle-RantzerNav-v1.zip``.
-    """
+    """The default policies (``docs/bench.md``, "The default run"): the analytic ones and the shipped
+    checkpoints in ``baselines/models`` that exist (when stable-baselines3 is installed)."""
     if env == "nav" and kinematics != "holonomic":
-        ppo = _sb3_default(SHIPPED_PPO_UNICYCLE.name) if kinematics == "unicycle" else []
+        ppo = _sb3_default("ppo-unicycle-RantzerNav-v1.zip") if kinematics == "unicycle" else []
         return ["offset-point:safe", "gradient-tracking:paper", *ppo]
     if env == "formation" and version == 1:
-        return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_TEAM.name)]
+        return ["analytic:paper", "analytic:safe", *_sb3_default(TEAM)]
     if env == "formation":
         return ["analytic:paper", "zero", *_sb3_default(f"ppo-formation-{formation or 'square'}.zip")]
-    return ["analytic:paper", "analytic:safe", *_sb3_default(SHIPPED_PPO_V1.name), *_sb3_default(SHIPPED_PPO.name)]
-
-
-def check_env_args(config: BenchConfig) -> None:
-    """The env must take ``env_args`` (``ValueError`` naming the bad argument otherwise)."""
-    if not config.env_args:
-        return
-    try:
-        make_env(config.env, dict(config.env_args), config.default_env_version)
-    except TypeError as exc:
-        raise ValueError(f"env_args: {exc}") from None
+    ppo = [*_sb3_default("ppo-RantzerNav-v1.zip"), *_sb3_default("ppo-RantzerNav-v0.zip")]
+    return ["analytic:paper", "analytic:safe", *ppo]
 
 
 def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, int], list[str]]:
@@ -236,8 +201,8 @@ def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, in
     specs = [parse_policy(t, config.env) for t in texts]
     versions: dict[str, int] = {}
     notes: list[str] = []
-    if config.env == "formation" and version == 1 and not config.policies and not _sb3_default(SHIPPED_TEAM.name):
-        notes.append(f"no team policy {SHIPPED_TEAM} (or no stable-baselines3): running the analytic policies only")
+    if config.env == "formation" and version == 1 and not config.policies and not _sb3_default(TEAM):
+        notes.append(f"no team policy {MODELS / TEAM} (or no stable-baselines3): running the analytic policies only")
     for k, s in enumerate(specs):
         if s.text in (p.text for p in specs[:k]):
             raise ValueError(f"policy {s.text!r}: given twice")
@@ -283,7 +248,11 @@ def _suites(config: BenchConfig) -> dict[str, tuple[Episode, ...]]:
 
 def build_plan(config: BenchConfig) -> Plan:
     """Parse and check the policies, draw the suites; ``ValueError`` on any bad input."""
-    check_env_args(config)
+    if config.env_args:  # the env must take them
+        try:
+            make_env(config.env, dict(config.env_args), config.default_env_version)
+        except TypeError as exc:
+            raise ValueError(f"env_args: {exc}") from None
     policies, versions, notes = _policies(config)
     plan = Plan(config=config, policies=policies, suites=_suites(config), versions=versions)
     why = " (more obstacles than its table of max_obstacles rows)" if config.env == "nav" else ""
@@ -307,9 +276,6 @@ def env_name(env: str, version: int) -> str:
 def check_team_policies(plan: Plan) -> None:
     """Every ``sb3:`` policy on ``formation_v1`` takes the observations of the first episode of each suite it runs
     (its engine built with the checkpoint's ``obs_kwargs``); ``ValueError`` in one line otherwise."""
-    from rantzer_envs.bench.formation import make_sim
-    from rantzer_envs.bench.specs import check_spaces, load_sb3
-
     for p in plan.policies:
         if p.kind != "sb3" or plan.env_version(p) != 1:
             continue
