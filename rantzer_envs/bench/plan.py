@@ -215,7 +215,7 @@ def _policies(config: BenchConfig) -> tuple[tuple[PolicySpec, ...], dict[str, in
             s, config.env, config.formation, dict(config.env_args), config.env_version
         )
         if versions[s.text] != config.default_env_version:
-            notes.append(f"{s.text} runs on {env_name(config.env, versions[s.text])} ({how})")
+            notes.append(f"{s.text} runs on {env_name(config.env, versions[s.text])} ({how}); same scenes and starts")
     return tuple(specs), versions, notes
 
 

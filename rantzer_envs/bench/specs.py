@@ -37,8 +37,8 @@ SPEC_HELP = f"{ANALYTIC_HELP}, {UNICYCLE_HELP}, sb3:ALGO:PATH.zip, random, zero 
 #: The policy kinds that command a unicycle's ``(v, omega)``, and those that command a holonomic velocity.
 UNICYCLE_KINDS = ("offset-point", "gradient-tracking")
 HOLONOMIC_KINDS = ("analytic",)
-#: The offset-point policy's default offset ``l`` (below the goal tolerance 0.1: docs/theory.md, "Robots that
-#: cannot move sideways") and gradient tracking's default gain ``k``.
+#: The offset-point policy's default offset ``l``, below the goal tolerance 0.1 (docs/theory.md,
+#: "Robots that cannot move sideways"), and gradient tracking's default gain ``k``.
 DEFAULT_OFFSET = 0.01
 DEFAULT_TRACK = 1.0
 
