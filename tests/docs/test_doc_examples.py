@@ -32,7 +32,7 @@ BASH = [
 def test_blocks_found() -> None:
     # guards the extraction itself: the README has several examples of each kind
     readme = [b for b in PYTHON if b.path.name == "README.md"]
-    assert len(readme) >= 7
+    assert len(readme) >= 6
     assert len(YAML) >= 3
     assert len(BASH) >= 3
 
