@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import functools
 import pickle
+import types
 import warnings
 from typing import Any
 
@@ -39,20 +40,27 @@ def test_parallel_api(kwargs: dict[str, Any]) -> None:
     parallel_api_test(formation_v1.parallel_env(**kwargs), num_cycles=150)
 
 
-@pytest.mark.parametrize("kwargs", PRESET_KWARGS[:3] + WORLD_KWARGS[:4], ids=_ids)
+@pytest.mark.parametrize("kwargs", PRESET_KWARGS + WORLD_KWARGS, ids=_ids)
 def test_aec_api(kwargs: dict[str, Any]) -> None:
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Agent's (minimum|maximum) observation space value")
         api_test(formation_v1.env(**kwargs), num_cycles=60)
 
 
-@pytest.mark.parametrize("kwargs", WORLD_KWARGS[:4], ids=_ids)
+@pytest.mark.parametrize("kwargs", PRESET_KWARGS + WORLD_KWARGS, ids=_ids)
 def test_parallel_seed(kwargs: dict[str, Any]) -> None:
     parallel_seed_test(functools.partial(formation_v1.parallel_env, **kwargs))
 
 
-def test_max_cycles() -> None:
-    max_cycles_test(formation_v1)
+@pytest.mark.parametrize("kwargs", [{}, *PRESET_KWARGS, *WORLD_KWARGS], ids=lambda kw: _ids(kw) or "default")
+def test_max_cycles(kwargs: dict[str, Any]) -> None:
+    """PettingZoo's max_cycles_test builds ``mod.parallel_env(max_cycles=...)`` and ``mod.env(max_cycles=...)``:
+    a module-like view of formation_v1 with these arguments bound."""
+    mod = types.SimpleNamespace(
+        parallel_env=functools.partial(formation_v1.parallel_env, **kwargs),
+        env=functools.partial(formation_v1.env, **kwargs),
+    )
+    max_cycles_test(mod)
 
 
 def _rollout(env: Any, seed: int, steps: int) -> list[np.ndarray]:
