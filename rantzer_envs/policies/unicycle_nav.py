@@ -19,6 +19,7 @@ and return unicycle actions ``(v, omega)`` in units of ``(v_max, omega_max)``.
 
 from __future__ import annotations
 
+import abc
 from typing import Any, Literal
 
 import numpy as np
@@ -43,7 +44,7 @@ Integrator = Literal["flow", "euler"]
 HOLD_SHRINK = 1e-3
 
 
-class _RobotFramePolicy:
+class _RobotFramePolicy(abc.ABC):
     """Shared decoding of robot-frame observations and the gain per row."""
 
     def __init__(
@@ -66,9 +67,9 @@ class _RobotFramePolicy:
         gains = np.broadcast_to(np.asarray(self.k_a, dtype=np.float64), (n,))
         return fields, gains, single
 
+    @abc.abstractmethod
     def command(self, obs: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The commanded ``(v, omega)`` (length / time, rad / time), each ``(B,)`` (or scalars-as-``(1,)``)."""
-        raise NotImplementedError
 
     def predict(
         self,

@@ -22,6 +22,7 @@ version 1 wall rows become features of their own (masked like the obstacle rows)
 
 from __future__ import annotations
 
+import abc
 import math
 from typing import Any
 
@@ -260,8 +261,9 @@ class FramedActorCriticPolicy(ActorCriticPolicy):
     read from the observation): ``forward``, ``evaluate_actions`` and ``get_distribution`` all go through the
     subclass's ``_distribution(obs, latent_pi)``."""
 
+    @abc.abstractmethod
     def _distribution(self, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:
-        raise NotImplementedError
+        """The action distribution of ``obs`` from the actor's latent ``latent_pi``."""
 
     def _latents(self, obs: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         features = self.extract_features(obs)
