@@ -103,6 +103,18 @@ def _section(title: str, body: str, extra: list[str]) -> list[str]:
     return out + ([*extra, ""] if extra else [])
 
 
+#: The sections of an env page, in order (Gymnasium's and PettingZoo's env pages).
+SECTIONS = (
+    "Description", "Action Space", "Observation Space", "Rewards", "Starting State", "Episode End", "Arguments",
+    "Version History",
+)  # fmt: skip
+
+
+def _sections(sec: dict[str, str], extras: dict[str, list[str]]) -> list[str]:
+    """Every section of :data:`SECTIONS` from the docstring's ``sec``, each with its live ``extras`` lines."""
+    return [line for title in SECTIONS for line in _section(title, sec[title], extras.get(title, []))]
+
+
 # -- RantzerNav --------------------------------------------------------------------------------------------
 def nav_observation_table(env: Any) -> list[str]:
     """Field, index, shape and bounds of every observation entry of a live RantzerNav env."""
@@ -198,14 +210,16 @@ def nav_page(version: int = 1) -> str:
         else "[RantzerNav-v1](rantzer_nav.md), the current version"
     )
     out = [f"# {main}", "", GENERATED, "", summary, "", f"See also {other}.", "", *glance, ""]
-    out += _section("Description", sec["Description"], [])
-    out += _section("Action Space", sec["Action Space"], [f"Live: `{env.action_space}`."])
-    out += _section("Observation Space", sec["Observation Space"], obs_extra)
-    out += _section("Rewards", sec["Rewards"], reward_extra)
-    out += _section("Starting State", sec["Starting State"], [])
-    out += _section("Episode End", sec["Episode End"], [f"Registered `max_episode_steps`: {steps}."])
-    out += _section("Arguments", sec["Arguments"], args_extra)
-    out += _section("Version History", sec["Version History"], [])
+    out += _sections(
+        sec,
+        {
+            "Action Space": [f"Live: `{env.action_space}`."],
+            "Observation Space": obs_extra,
+            "Rewards": reward_extra,
+            "Episode End": [f"Registered `max_episode_steps`: {steps}."],
+            "Arguments": args_extra,
+        },
+    )
     for e in [*envs.values(), lidar]:
         e.close()
     return "\n".join(out).rstrip() + "\n"
@@ -277,14 +291,15 @@ def formation_page() -> str:
         f"Agents `robot_0 ... robot_{{N-1}}`; metadata `{FormationEnv.metadata}`.",
         "",
     ]
-    out += _section("Description", sec["Description"], [])
-    out += _section("Action Space", sec["Action Space"], [f"Live: `{env.action_space(agent)}`."])
-    out += _section("Observation Space", sec["Observation Space"], obs_extra)
-    out += _section("Rewards", sec["Rewards"], weights)
-    out += _section("Starting State", sec["Starting State"], [])
-    out += _section("Episode End", sec["Episode End"], [])
-    out += _section("Arguments", sec["Arguments"], args_extra)
-    out += _section("Version History", sec["Version History"], [])
+    out += _sections(
+        sec,
+        {
+            "Action Space": [f"Live: `{env.action_space(agent)}`."],
+            "Observation Space": obs_extra,
+            "Rewards": weights,
+            "Arguments": args_extra,
+        },
+    )
     env.close()
     return "\n".join(out).rstrip() + "\n"
 
@@ -367,14 +382,15 @@ def formation_v1_page() -> str:
         f"Agents `robot_0 ... robot_{{N-1}}`; metadata `{FormationV1Env.metadata}`.",
         "",
     ]
-    out += _section("Description", sec["Description"], [])
-    out += _section("Action Space", sec["Action Space"], [f"Live: `{table.action_space(agent)}`."])
-    out += _section("Observation Space", sec["Observation Space"], obs_extra)
-    out += _section("Rewards", sec["Rewards"], weights)
-    out += _section("Starting State", sec["Starting State"], [])
-    out += _section("Episode End", sec["Episode End"], [])
-    out += _section("Arguments", sec["Arguments"], args_extra)
-    out += _section("Version History", sec["Version History"], [])
+    out += _sections(
+        sec,
+        {
+            "Action Space": [f"Live: `{table.action_space(agent)}`."],
+            "Observation Space": obs_extra,
+            "Rewards": weights,
+            "Arguments": args_extra,
+        },
+    )
     return "\n".join(out).rstrip() + "\n"
 
 
