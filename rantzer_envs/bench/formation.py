@@ -9,7 +9,7 @@ episode's), a world (``env_scene``) and, for ``task="goal"``, the goal (``env_ar
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -46,6 +46,9 @@ GAP_MARGIN = (0.5, 1.5)
 FIELD_OBSTACLES, PASSAGE_HALF = 20, 6.0
 #: Default episode counts.
 EPISODES = {"random": 50, "swap": 40, "dense": 40, "trap": 12, "passage": 20}
+#: The zero-shot team sizes (``formation-random16``, ``formation-random32``: not in the default run), and their
+#: default episode counts.
+LARGE_TEAMS = {16: 50, 32: 20}
 
 
 # -- drawing -----------------------------------------------------------------------------------------------------
@@ -111,6 +114,22 @@ def random_suite(ctx: SuiteContext) -> tuple[Episode, ...]:
         spec = dataclasses.replace(spec, arena=random_shape_arena(spec.num_robots))  # the walls of shape="random"
         out.append(env_episode("formation-random", k, s, spec, start="random"))
     return tuple(out)
+
+
+def large_team_suite(n: int) -> Callable[[SuiteContext], tuple[Episode, ...]]:
+    """``formation-random{n}``: as ``formation-random`` with every shape of exactly ``n`` robots (the team sizes a
+    policy trained on smaller teams meets zero-shot)."""
+
+    def build(ctx: SuiteContext) -> tuple[Episode, ...]:
+        seeds = ctx.seeds(ctx.count(LARGE_TEAMS[n]))
+        out = []
+        for k, s in enumerate(seeds):
+            rng = np.random.default_rng([seeds[k - k % STARTS_PER_SHAPE], STREAM, n])
+            spec = dataclasses.replace(_random_shape(rng, (n, n)), arena=random_shape_arena(n))
+            out.append(env_episode(f"formation-random{n}", k, s, spec, start="random"))
+        return tuple(out)
+
+    return build
 
 
 def _ring(n: int) -> FormationSpec:

@@ -7,9 +7,10 @@ batching nor on the chunking, and policies on different versions or engines stay
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -396,6 +397,29 @@ def run_job(job: Job, model: Any = None) -> JobResult:
     policy can."""
     if not job.episodes:
         return JobResult((), ())
+    with _one_torch_thread(job.policy.kind == "sb3"):
+        return _run_job(job, model)
+
+
+@contextlib.contextmanager
+def _one_torch_thread(sb3: bool) -> Iterator[None]:
+    """An ``sb3:`` job predicts with one torch thread (restored after): its forward passes are a few rows wide,
+    and torch's intra-op threads on cores that the other workers (or other jobs) keep busy cost far more than
+    they give (a 16-robot formation episode at load 4 took 4x the wall time with torch's default threads)."""
+    if not sb3:
+        yield
+        return
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def _run_job(job: Job, model: Any) -> JobResult:
     model = model if model is not None else load_policy(job.policy)
     formation = isinstance(job.episodes[0].scene, FormationSpec)
     if formation and job.env_version is None:  # a formation episode with a world is a formation_v1 episode

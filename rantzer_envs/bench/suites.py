@@ -188,6 +188,17 @@ SUITES: dict[tuple[EnvKind, str], SuiteDef] = {
                 (name, getattr(fb, f"{name}_suite"), count) for name, count in fb.EPISODES.items()
             )
         ),
+        *(
+            SuiteDef(
+                f"formation-random{n}",
+                "formation",
+                fb.large_team_suite(n),
+                sampled=True,
+                episodes=count,
+                env_versions=(1,),
+            )
+            for n, count in fb.LARGE_TEAMS.items()
+        ),
     )
 }
 

@@ -13,10 +13,10 @@ import pytest
 from rantzer_envs.bench import BenchConfig, SuiteContext, build_plan, parse_policy, play, run
 from rantzer_envs.bench import formation as fb
 from rantzer_envs.bench.safe_gains import formation_k_f
-from rantzer_envs.bench.suites import build_suite
+from rantzer_envs.bench.suites import SUITES, build_suite
 from rantzer_envs.scenes.model import FormationSpec
 
-V1_SUITES = ("formation-random", "formation-swap", "formation-dense", "formation-passage")
+V1_SUITES = ("formation-random", "formation-swap", "formation-dense", "formation-passage", "formation-random16")
 
 
 def _key(e: Any) -> tuple[Any, ...]:
@@ -54,6 +54,18 @@ def test_suite_shapes_follow_their_rules() -> None:
     assert all(4 <= n <= 8 for n in sizes)
     for e in build_suite("formation", "formation-passage", SuiteContext(episodes=4)):
         assert dict(e.env_args)["task"] == "goal" and len(e.env_scene.obstacles) > 0
+
+
+@pytest.mark.parametrize("n", sorted(fb.LARGE_TEAMS))
+def test_large_team_suites_have_exactly_n_robots(n: int) -> None:
+    from rantzer_envs.envs.formation.v1.config import random_shape_arena
+
+    episodes = build_suite("formation", f"formation-random{n}", SuiteContext(episodes=6))
+    assert [e.scene.num_robots for e in episodes] == [n] * 6
+    assert all(e.scene.arena == random_shape_arena(n) for e in episodes)
+    shapes = [e.scene.offsets for e in episodes]
+    assert shapes[0] == shapes[fb.STARTS_PER_SHAPE - 1] != shapes[fb.STARTS_PER_SHAPE]  # 5 starts per shape
+    assert not SUITES[("formation", f"formation-random{n}")].default  # not in the default run
 
 
 def test_every_policy_plays_the_same_episodes() -> None:
