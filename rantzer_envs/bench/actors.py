@@ -5,6 +5,7 @@ episode's seed, so actions never depend on the batching."""
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -128,16 +129,39 @@ def _inflated_safe_gain(key: str, scene: NavScene) -> float:
 #: The share of the largest offset a scene allows (:func:`~rantzer_envs.scenes.offset.max_offset`) that caps the
 #: offset-point policy's offset in that scene.
 OFFSET_CAP = 0.5
+#: The share of a scene's narrowest gap (:func:`narrowest_gap`) that caps the offset-point policy's default offset
+#: in that scene: the inflation narrows every gap by ``2 l``, so it keeps at least half of each.
+OFFSET_GAP_SHARE = 0.25
+
+
+@functools.lru_cache(maxsize=256)
+def narrowest_gap(scene: NavScene) -> float:
+    """The smallest positive surface gap between two obstacles whose repulsion zones overlap (the inflated radii,
+    so the gap the robot's centre has), ``inf`` when there is none: where a gap trap can be (docs/theory.md,
+    "What is true"), and what the offset point's inflation narrows by ``2 l``."""
+    from rantzer_envs.audit.geometry import overlapping_pairs
+
+    pairs = np.asarray(overlapping_pairs(scene), dtype=np.intp).reshape(-1, 2)
+    c, r = scene.centers, scene.inflated_radii
+    gaps = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1) - r[pairs[:, 0]] - r[pairs[:, 1]]
+    gaps = gaps[gaps > 0.0]
+    return float(np.min(gaps)) if gaps.size else math.inf
 
 
 def episode_offset(spec: PolicySpec, episode: Episode) -> float:
     """The offset ``l`` of an ``offset-point`` spec in an episode's scene: the spec's, capped at
-    :data:`OFFSET_CAP` of the largest the scene allows (a goal near an obstacle's zone allows only a small one)."""
+    :data:`OFFSET_CAP` of the largest the scene allows (a goal near an obstacle's zone allows only a small one);
+    the default offset (no ``:l=L``) is also capped at :data:`OFFSET_GAP_SHARE` of the scene's narrowest gap. An
+    inflation that nearly closes a gap leaves a spurious minimum in it up to gains far above the auditor's safe gain
+    of the inflated scene (docs/theory.md, "Robots that cannot move sideways")."""
     from rantzer_envs.scenes.offset import max_offset
 
     scene = episode.scene
     assert isinstance(scene, NavScene)
-    return min(spec.offset, OFFSET_CAP * max_offset(scene))
+    cap = OFFSET_CAP * max_offset(scene)
+    if not spec.offset_given:
+        cap = min(cap, OFFSET_GAP_SHARE * narrowest_gap(scene.with_start(None)))
+    return min(spec.offset, cap)
 
 
 def unicycle_gain(spec: PolicySpec, episode: Episode, offset: float | None = None) -> float:

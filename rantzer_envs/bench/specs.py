@@ -46,8 +46,9 @@ DEFAULT_TRACK = 1.0
 @dataclass(frozen=True)
 class PolicySpec:
     """A parsed policy spec: ``text`` as given (its label everywhere), ``kind``, and the fields of its kind
-    (``gain``/``factor``/``integrator``/``speed`` of the analytic ones, ``offset`` of ``offset-point``, ``track`` of
-    ``gradient-tracking``, ``algo``/``path`` of ``sb3``, ``target`` of ``module``); ``docs/bench.md``, "Policies"."""
+    (``gain``/``factor``/``integrator``/``speed`` of the analytic ones, ``offset`` of ``offset-point`` and
+    ``offset_given`` when its ``:l=L`` gave it, ``track`` of ``gradient-tracking``, ``algo``/``path`` of ``sb3``,
+    ``target`` of ``module``); ``docs/bench.md``, "Policies"."""
 
     text: str
     kind: PolicyKind
@@ -59,6 +60,7 @@ class PolicySpec:
     path: str | None = None
     target: str | None = None
     offset: float = DEFAULT_OFFSET
+    offset_given: bool = False
     track: float = DEFAULT_TRACK
 
     @property
@@ -138,6 +140,8 @@ def _parse_unicycle(text: str, kind: PolicyKind, rest: str) -> PolicySpec:
             raise ValueError(f"policy {text!r}: two {name} suffixes")
         seen.add(name)
         given: dict[str, Any] = {{"l": "offset"}.get(name, name): _positive(text, value, name) if sep else suffix}
+        if name == "l":
+            given["offset_given"] = True
         spec = dataclasses.replace(spec, **given)
     return spec
 

@@ -3,6 +3,7 @@ pairing of policies and robots, and holonomic and unicycle rows of one suite on 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -10,10 +11,13 @@ import numpy as np
 import pytest
 
 from rantzer_envs.bench import BenchConfig, run
-from rantzer_envs.bench.actors import episode_offset
+from rantzer_envs.bench.actors import OFFSET_GAP_SHARE, episode_offset, narrowest_gap
+from rantzer_envs.bench.episodes import Episode, SuiteContext
 from rantzer_envs.bench.plan import default_policies
+from rantzer_envs.bench.rollout import RunSettings, play
 from rantzer_envs.bench.specs import DEFAULT_OFFSET, parse_policy
-from rantzer_envs.bench.suites import random_suite
+from rantzer_envs.bench.suites import SUITES, build_suite, random_suite
+from rantzer_envs.bench.trap import trap_episode
 from rantzer_envs.scenes.offset import max_offset, offset_scene
 
 UNICYCLE = {"kinematics": "unicycle"}
@@ -98,3 +102,33 @@ def test_holonomic_and_unicycle_rows_play_the_same_episodes(tmp_path: Path) -> N
         assert np.allclose([e.straight_line for e in uni.episodes if e.policy == policy], straight)
     doc = json.loads((tmp_path / "uni" / "results.json").read_text())
     assert doc["config"]["env_args"] == UNICYCLE
+
+
+#: The episodes of the seed-0 unicycle run where ``offset-point:safe`` stalled before its default offset was capped
+#: at a share of the narrowest gap.
+FORMER_STALLS = {"trap": 18, "forest": 12}
+
+
+def _formerly_stalled() -> list[tuple[Episode, RunSettings]]:
+    """Trap episode 18 and forest episode 12 of the seed-0 unicycle run, where ``offset-point:safe`` with ``l = 0.01``
+    stalled: that inflation left 0.0005 of the trap's gap 0.0202 and 0.0004 of the forest's narrowest gap 0.0104,
+    and the offset point stopped at a spurious minimum in it."""
+    ctx = SuiteContext(seed=0, episodes=FORMER_STALLS["forest"] + 1, env_args=tuple(UNICYCLE.items()))
+    k = FORMER_STALLS["trap"]
+    trap = trap_episode(k, ctx.seeds(k + 1)[k], ctx.env_args)
+    forest = build_suite("nav", "forest", ctx)[FORMER_STALLS["forest"]]
+    settings = RunSettings(env_args=ctx.env_args)
+    return [(trap, settings), (forest, dataclasses.replace(settings, max_steps=SUITES[("nav", "forest")].max_steps))]
+
+
+@pytest.mark.slow
+def test_the_default_offset_keeps_half_of_the_narrowest_gap_and_the_former_stalls_succeed() -> None:
+    default, given = parse_policy("offset-point:safe"), parse_policy("offset-point:safe:l=0.01")
+    assert not default.offset_given and given.offset_given
+    for episode, settings in _formerly_stalled():
+        gap = narrowest_gap(episode.scene.with_start(None))
+        assert gap < 4 * DEFAULT_OFFSET  # the cap bites: the default l = 0.01 would nearly close it
+        assert episode_offset(default, episode) == OFFSET_GAP_SHARE * gap
+        assert episode_offset(given, episode) == DEFAULT_OFFSET  # an explicit l is the user's
+        (result,) = play(default, [episode], settings)
+        assert (result.episode, result.outcome) == (FORMER_STALLS[episode.suite], "success")
