@@ -111,8 +111,8 @@ FORMER_STALLS = {"trap": 18, "forest": 12}
 
 def _formerly_stalled() -> list[tuple[Episode, RunSettings]]:
     """Trap episode 18 and forest episode 12 of the seed-0 unicycle run, where ``offset-point:safe`` with ``l = 0.01``
-    stalled: that inflation left 0.0005 of the trap's gap 0.0202 and 0.0004 of the forest's narrowest gap 0.0104,
-    and the offset point stopped at a spurious minimum in it."""
+    stalled at a spurious minimum of the inflated scene: in what that inflation left of the trap's gap 0.0202
+    (0.0005), and in the corner between two forest discs 0.0163 apart that it made overlap."""
     ctx = SuiteContext(seed=0, episodes=FORMER_STALLS["forest"] + 1, env_args=tuple(UNICYCLE.items()))
     k = FORMER_STALLS["trap"]
     trap = trap_episode(k, ctx.seeds(k + 1)[k], ctx.env_args)
