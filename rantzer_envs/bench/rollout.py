@@ -112,6 +112,7 @@ class Frame(NamedTuple):
     clearance: FloatArray  #: surface distance to the nearest obstacle, wall or robot, shape (B,)
     distance: FloatArray  #: goal distance (formation: the largest edge error), shape (B,)
     reward: FloatArray  #: the env's reward (formation: the agents' mean), shape (B,) (0 at a reset)
+    heading: FloatArray | None = None  #: robot headings (rad), shape (B, R); None: robots without a heading
 
 
 def _column(value: Any, rows: int, dtype: Any = np.float64) -> np.ndarray:
@@ -138,6 +139,7 @@ class NavSim:
             self.env = RantzerNavEnv(scene=scene, **dict(env_args))
         self.dt, self.reference_dt = float(self.env.config.dt), NAV_REFERENCE_DT
         self.v_max = float(self.env.config.v_max)
+        self.omega_max = float(getattr(self.env.config, "omega_max", 0.0))  # v0 has no heading
 
     def _frame(self, obs: Any, info: dict[str, Any], truncated: Any = None, reward: Any = None) -> Frame:
         n, no = self.rows, np.zeros(self.rows, dtype=bool)
@@ -150,6 +152,7 @@ class NavSim:
             _column(info["clearance"], n),
             _column(info["distance"], n),
             np.zeros(n) if reward is None else _column(reward, n),
+            None if "heading" not in info else _column(info["heading"], n).reshape(n, 1),
         )
 
     def reset(self, episodes: Sequence[Episode]) -> Frame:
@@ -447,6 +450,8 @@ def _run_job(job: Job, model: Any) -> JobResult:
             confine_window=_steps(s.confine_window, sim),
             clearance=start.clearance,
             record=record[rows],
+            stall_turn=s.stall_speed * getattr(sim, "omega_max", 0.0),
+            heading=start.heading,
         )
         rows_arg = sim.rows if formation else None
         actor = make_actor(job.policy, episodes, rows=rows_arg, env=sim.env, batched=batched or formation, model=model)

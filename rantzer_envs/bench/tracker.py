@@ -37,12 +37,17 @@ class Tracker:
         clearance: FloatArray,
         distance: FloatArray,
         record: BoolArray,
+        stall_turn: float = 0.0,
+        heading: FloatArray | None = None,
     ) -> None:
         q = np.array(positions, dtype=np.float64)
         self.batch = q.shape[0]
         self.dt = dt
         self.window = window
         self.stall_step = stall_speed * dt
+        # robots with a heading: a step that turns one by this much (rad) is not a step at rest
+        self.turn_step = stall_turn * dt
+        self.heading = None if heading is None else np.array(heading, dtype=np.float64).reshape(q.shape[:2])
         self.slow = np.zeros(self.batch, dtype=np.int64)
         self.progress_min = 0.5 * stall_speed * window * dt
         self.distance = np.array(distance, dtype=np.float64).reshape(self.batch)
@@ -77,9 +82,10 @@ class Tracker:
         clearance: FloatArray,
         distance: FloatArray,
         reward: FloatArray | None = None,
+        heading: FloatArray | None = None,
     ) -> None:
-        """Account one env step of the running episodes (and its ``reward``, summed into ``returns``); finished
-        ones are left untouched."""
+        """Account one env step of the running episodes (and its ``reward``, summed into ``returns``; ``heading``
+        ``(B, R)``, robots with a heading); finished ones are left untouched."""
         act = self.active
         if reward is not None:
             self.returns[act] += np.asarray(reward, dtype=np.float64).reshape(self.batch)[act]
@@ -98,6 +104,11 @@ class Tracker:
         for b in np.flatnonzero(act & self.record):
             self.trajectories[b].append(q[b].copy())
         slow = np.max(delta, axis=-1) < self.stall_step
+        if heading is not None and self.heading is not None:
+            theta = np.asarray(heading, dtype=np.float64).reshape(self.heading.shape)
+            turn = np.abs(np.angle(np.exp(1j * (theta - self.heading))))  # wrapped to [0, pi]
+            slow &= np.max(turn, axis=-1) < self.turn_step  # turning in place is not coming to rest
+            self.heading = np.where(act[:, None], theta, self.heading)
         fresh = act & slow & (self.slow == 0)
         self.streak_distance[fresh] = self.distance[fresh]
         self.slow[act] = np.where(slow, self.slow + 1, 0)[act]

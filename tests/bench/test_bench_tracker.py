@@ -106,3 +106,22 @@ def test_oscillation_in_place_is_a_stall(batch: int) -> None:
             break
     assert [t.outcome(b) for b in range(batch)] == ["stalled"] * batch
     assert t.steps[0] == 20  # the first check (every 10 steps) with a full window
+
+
+def test_turning_in_place_is_not_at_rest() -> None:
+    """A unicycle turning in place (row 0, at omega = 1 rad per time unit) is not stalled however long the turn; one
+    that neither moves nor turns (rows 1, 2) is, and so is a robot without a heading that stands still."""
+    kw = {"dt": 0.1, "stall_speed": 0.01, "window": 3}
+    three = {"clearance": np.ones(3), "distance": np.full(3, 5.0), "record": np.zeros(3, dtype=bool)}
+    t = Tracker(np.zeros((3, 1, 2)), stall_turn=0.01, heading=np.zeros((3, 1)), **kw, **three)
+    one = {"clearance": np.ones(1), "distance": np.full(1, 5.0), "record": np.zeros(1, dtype=bool)}
+    plain = Tracker(np.zeros((1, 1, 2)), **kw, **one)
+    no = np.zeros(3, dtype=bool)
+    theta = np.zeros((3, 1))
+    for _ in range(40):  # 4 time units: more than a half turn
+        theta = theta.copy()
+        theta[0] = np.angle(np.exp(1j * (theta[0] + 0.1)))  # wrapped at pi: still a turn of 0.1
+        t.update(np.zeros((3, 1, 2)), no, no, no, np.ones(3), np.full(3, 5.0), None, theta)
+        plain.update(np.zeros((1, 1, 2)), no[:1], no[:1], no[:1], np.ones(1), np.full(1, 5.0))
+    assert [t.outcome(b) for b in range(3)] == ["running", "stalled", "stalled"]
+    assert plain.outcome(0) == "stalled"
