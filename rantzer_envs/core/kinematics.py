@@ -193,8 +193,9 @@ class Kinematics:
         self, a0: float, a1: float, previous: tuple[float, float] | None = None, dt: float = 1.0
     ) -> tuple[float, float]:
         """:meth:`command` of one finite action on Python floats (the single env's twin, equal to it)."""
-        a0 = min(1.0, max(-1.0, a0))
-        a1 = min(1.0, max(-1.0, a1))
+        # clipped to [-1, 1] (as min(1, max(-1, a)); conditionals cost half the two calls)
+        a0 = 1.0 if a0 > 1.0 else (-1.0 if a0 < -1.0 else a0)
+        a1 = 1.0 if a1 > 1.0 else (-1.0 if a1 < -1.0 else a1)
         if self.kind == "diff_drive":
             left, right = a0 * self.v_max, a1 * self.v_max
             v, omega = 0.5 * (right + left), (right - left) / self.wheel_base

@@ -122,11 +122,21 @@ def frame_pairs(layout: NavObservationLayout) -> NDArray[np.intp]:
     return np.stack([first, first + 1], axis=1)
 
 
-def to_robot_frame_xy(buf: list[float], firsts: list[int], theta: float) -> None:
+def to_robot_frame_xy(buf: list[float], firsts: list[int], theta: float, zeros: list[int] | tuple[()] = ()) -> None:
     """:func:`to_robot_frame` of one observation held as a list of floats, in place; ``firsts``: the first
-    index of each pair (``frame_pairs(layout)[:, 0].tolist()``). The single env's twin."""
+    index of each pair (``frame_pairs(layout)[:, 0].tolist()``). The single env's twin.
+
+    ``zeros``: the first indices of more pairs that hold ``(0.0, 0.0)`` (the table's padding rows), set to
+    their rotation without the arithmetic: ``(c 0 + s 0, c 0 - s 0)`` is ``(+0, +0)`` unless ``c < 0``, where
+    the signs of the zeros follow ``s``."""
     c, s = math.cos(theta), math.sin(theta)
     for i in firsts:
         dx, dy = buf[i], buf[i + 1]
         buf[i] = c * dx + s * dy
         buf[i + 1] = c * dy - s * dx
+    if zeros and c < 0.0:
+        z0 = c * 0.0 + s * 0.0
+        z1 = c * 0.0 - s * 0.0
+        for i in zeros:
+            buf[i] = z0
+            buf[i + 1] = z1

@@ -232,8 +232,15 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._max_active = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self.layout = make_layout(cfg)
         self._kin = cfg.robot_kinematics  # None: holonomic
-        # the first index of each (dx, dy) pair the robot's frame rotates (None: holonomic, world frame)
-        self._pairs = frame_pairs(self.layout)[:, 0].tolist() if self._kin is not None else None
+        # the first index of each (dx, dy) pair the robot's frame rotates (None: holonomic, world frame), split
+        # by the number m of sensed obstacle rows: the goal's, the m rows' and the walls' pairs, and the padding
+        # rows' (zeros: to_robot_frame_xy sets their rotation without the arithmetic)
+        self._pairs: list[tuple[list[int], list[int]]] | None = None
+        if self._kin is not None:
+            firsts = frame_pairs(self.layout)[:, 0].tolist()
+            k = cfg.max_obstacles
+            walls = firsts[1 + k :]
+            self._pairs = [(firsts[: 1 + m] + walls, firsts[1 + m : 1 + k]) for m in range(k + 1)]
         self._limited = self._kin is not None and (self._kin.accel_max is not None or self._kin.alpha_max is not None)
         # the robot's frame rotates the offsets: a component may reach sqrt(2) times the world box's bound
         bound = self.position_bound if self._kin is None else math.sqrt(2.0) * self.position_bound
@@ -430,7 +437,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 buf, x, y, cands, self._table_k, self.sensing_range, self._d, self._arena, self._rho
             )
             if self._pairs is not None:  # a unicycle senses in its own frame
-                to_robot_frame_xy(buf, self._pairs, self._theta)
+                rotated, zeros = self._pairs[min(self._count, self._table_k)]  # the rows sensed
+                to_robot_frame_xy(buf, rotated, self._theta, zeros)
             obs = np.array(buf, dtype=np.float32)
         else:
             _, self._count, clear_o = sense_table_xy(x, y, cands, max(1, len(cands)), self.sensing_range, self._d)
