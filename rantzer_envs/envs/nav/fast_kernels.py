@@ -181,6 +181,21 @@ def _surfaces(
     return best, cnt
 
 
+@_inline
+def _heading_trig(i: int, theta: float, trig: np.ndarray) -> tuple[float, float]:
+    """``(cos theta, sin theta)`` of row ``i``'s heading, from the cache ``trig`` ``(3, B)`` (the heading it
+    holds them for, its cosine, its sine) when it holds this heading (a zero is recomputed: ``sin(-0.0)`` keeps
+    the sign), else computed and cached: the sensing's rotation and the next step's arc read one pair."""
+    if theta == trig[0, i] and theta != 0.0:
+        return trig[1, i], trig[2, i]
+    ct = math.cos(theta)
+    st = math.sin(theta)
+    trig[0, i] = theta
+    trig[1, i] = ct
+    trig[2, i] = st
+    return ct, st
+
+
 @_jit
 def sense_rows(
     q: np.ndarray,
@@ -207,6 +222,8 @@ def sense_rows(
     surf: np.ndarray,
     scratch: np.ndarray,
     stayed: np.ndarray,
+    theta: np.ndarray,
+    trig: np.ndarray,
 ) -> int:
     """The final positions and what the robots sense there.
 
@@ -220,11 +237,19 @@ def sense_rows(
     stayed put (their discs are those gathered at ``q``: a caller whose discs depend on the position
     re-gathers them there and senses again without ``stay``).
 
+    A unicycle's headings ``theta`` ``(B,)`` (empty: a holonomic robot, the world frame) rotate every offset
+    into its frame as it is written, in float64, then rounded once (:func:`~rantzer_envs.envs.nav.heading.
+    to_robot_frame` of the float64 table, the zero rows included); their cosines and sines come from, and go
+    to, the cache ``trig`` (:func:`_heading_trig`).
+
     Returns the first row where an obstacle with active repulsion (``beta < d``) would be dropped from the
     table (:func:`~rantzer_envs.world.sensing.too_many_active`), else -1.
     """
     n = q.shape[0]
     c = cx.shape[0]
+    rotate = theta.shape[0] > 0
+    ct = 1.0
+    st = 0.0
     w = min(c, k)
     first_bad = -1
     base = 2 + 4 * k
@@ -262,8 +287,13 @@ def sense_rows(
             nearest[i], count[i] = _surfaces(i, x, y, cx, cy, radius, surf, sensing_range)
         gx = goal[i, 0] - x
         gy = goal[i, 1] - y
-        obs[i, 0] = gx
-        obs[i, 1] = gy
+        if rotate:
+            ct, st = _heading_trig(i, theta[i], trig)
+            obs[i, 0] = ct * gx + st * gy
+            obs[i, 1] = ct * gy - st * gx
+        else:
+            obs[i, 0] = gx
+            obs[i, 1] = gy
         m = 0  # sensing.sense_geometry: the K nearest in range, nearest first (ties by slot)
         if count[i]:
             for j in range(c):  # the candidates in range, in slot order
@@ -282,8 +312,14 @@ def sense_rows(
                 j = order[p]
                 if rank < w:
                     col = 2 + 4 * rank
-                    obs[i, col] = cx[j, i] - x
-                    obs[i, col + 1] = cy[j, i] - y
+                    ox = cx[j, i] - x
+                    oy = cy[j, i] - y
+                    if rotate:
+                        obs[i, col] = ct * ox + st * oy
+                        obs[i, col + 1] = ct * oy - st * ox
+                    else:
+                        obs[i, col] = ox
+                        obs[i, col + 1] = oy
                     obs[i, col + 2] = radius[j, i]
                     obs[i, col + 3] = 1.0
                 else:  # beyond the table: dropped
@@ -292,13 +328,27 @@ def sense_rows(
                 first_bad = i
             m = min(m, w)
         obs[i, 2 + 4 * m : base] = 0.0  # a slice: filled like memset (a loop of scalar stores is 6x slower)
+        if rotate and m < k:  # the rotated zeros of the padding rows (signed as the rotation signs them)
+            z0 = ct * 0.0 + st * 0.0
+            z1 = ct * 0.0 - st * 0.0
+            for p in range(m, k):
+                obs[i, 2 + 4 * p] = z0
+                obs[i, 3 + 4 * p] = z1
         near = nearest[i]
         clear[i] = min(min(wall, near if near <= sensing_range else np.inf), sensing_range)
         dist[i] = math.sqrt(gx * gx + gy * gy)
         if walls:
             vals = _wall_rows(x, y, lo[i, 0], lo[i, 1], hi[i, 0], hi[i, 1], sensing_range, wall_rho)
-            for col in range(12):
-                obs[i, base + col] = vals[col]
+            if rotate:
+                for col in range(0, 12, 3):
+                    u = vals[col]
+                    v = vals[col + 1]
+                    obs[i, base + col] = ct * u + st * v
+                    obs[i, base + col + 1] = ct * v - st * u
+                    obs[i, base + col + 2] = vals[col + 2]
+            else:
+                for col in range(12):
+                    obs[i, base + col] = vals[col]
     return first_bad
 
 
@@ -497,6 +547,16 @@ def _smallest_root(a: float, bp: float, c: float) -> float:
     return np.inf
 
 
+@_inline
+def _wrap_shifted(y: float) -> float:
+    """``y % (2 pi)`` (kinematics.wrap_angle before its ``- pi``): ``y`` itself in ``(0, 2 pi)``, where the
+    remainder is exact, without the remainder's call (a third of the arc's motion)."""
+    tau = 2.0 * math.pi
+    if 0.0 < y < tau:
+        return y
+    return y % tau
+
+
 @_jit
 def arc_rows(
     q: np.ndarray,
@@ -524,6 +584,7 @@ def arc_rows(
     new_theta: np.ndarray,
     collided: np.ndarray,
     scratch: np.ndarray,
+    trig: np.ndarray,
 ) -> int:
     """The motion of every unicycle (or differential drive): ``new`` ``(B, 2)``, ``new_theta`` and ``collided``
     ``(B,)`` (outputs), and the commands ``command`` ``(B, 2)`` (read as the last ones, written).
@@ -535,7 +596,7 @@ def arc_rows(
     off by ``skin`` of arc length). A row turning by more than ``piece_turn`` in the step is not swept here:
     ``collided`` is left False and ``new`` unwritten for it, and the return value counts those rows (the caller
     sweeps them in pieces). Returns ``-(rows whose action is not finite)`` when there is one (then nothing is
-    written). ``scratch`` ``(8, B)`` float64.
+    written). ``scratch`` ``(8, B)`` float64; ``trig`` the headings' cosines and sines (:func:`_heading_trig`).
     """
     n = q.shape[0]
     c = cx.shape[0]
@@ -568,8 +629,9 @@ def arc_rows(
         command[i, 1] = w
         xs[i] = q[i, 0]
         ys[i] = q[i, 1]
-        cts[i] = math.cos(theta[i])
-        sts[i] = math.sin(theta[i])
+        ct, st = _heading_trig(i, theta[i], trig)
+        cts[i] = ct
+        sts[i] = st
         vs[i] = v
         ws[i] = w
         reach = abs(v) * dt
@@ -644,25 +706,6 @@ def arc_rows(
         mid = th + half
         new[i, 0] = x + chord * math.cos(mid)
         new[i, 1] = y + chord * math.sin(mid)
-        new_theta[i] = (th + turn + math.pi) % (2.0 * math.pi) - math.pi
+        new_theta[i] = _wrap_shifted(th + turn + math.pi) - math.pi
         collided[i] = hit
     return turning
-
-
-@_jit
-def rotate_rows(obs: np.ndarray, theta: np.ndarray, k: int, walls: bool, scratch: np.ndarray) -> None:
-    """heading.to_robot_frame on float64 observations ``(B, size)`` in place (goal, obstacle rows, wall rows):
-    the cosines and sines first (``scratch`` ``(2, B)``), then pair by pair, branch-free along the rows."""
-    n = obs.shape[0]
-    cs, sn = scratch[0], scratch[1]
-    for i in range(n):
-        cs[i] = math.cos(theta[i])
-        sn[i] = math.sin(theta[i])
-    npairs = 1 + k + (4 if walls else 0)
-    for p in range(npairs):
-        col = 0 if p == 0 else (2 + 4 * (p - 1) if p <= k else 2 + 4 * k + 3 * (p - 1 - k))
-        for i in range(n):
-            dx = obs[i, col]
-            dy = obs[i, col + 1]
-            obs[i, col] = cs[i] * dx + sn[i] * dy
-            obs[i, col + 1] = cs[i] * dy - sn[i] * dx

@@ -70,6 +70,10 @@ class CompiledStep(NumpyStep):
         super().__init__(rows, layout, max_episode_steps)
         self._fast = fast
         self._buffers: dict[int, NDArray[np.float64]] = {}
+        self._no_heading = np.empty(0)  # a holonomic robot senses in the world frame
+        # a unicycle's headings, their cosines and sines (NaN: none cached), shared by the sensing's rotation
+        # and the next step's arc (fast_kernels._heading_trig)
+        self._trig = np.full((3, rows.num_envs + 8), np.nan)  # padded as the scratch rows
 
     def step(self, actions: Any) -> StepParts:
         """:meth:`NumpyStep.step` on the compiled kernels: the same results."""
@@ -95,8 +99,8 @@ class CompiledStep(NumpyStep):
         slots = r._slots_of
         if slots is not None:
             slots.update(new, fast=fast)  # in place: the sweep above was the last reader of the old candidates
-        # every value is written; a unicycle's in float64, rotated into its frame, then rounded once
-        obs = np.empty((n, self.layout.size), dtype=np.float32 if r._kin is None else np.float64)
+        # every value is written (a unicycle's rotated into its frame in float64, then rounded once)
+        obs = np.empty((n, self.layout.size), dtype=np.float32)
         count = np.empty(n, dtype=np.int64)
         dist = np.empty(n)
         clear = np.empty(n)
@@ -109,9 +113,6 @@ class CompiledStep(NumpyStep):
         r._count = count
         if first_bad >= 0:
             self._raise_too_many_active(int(first_bad))
-        if r._kin is not None:
-            fast.rotate_rows(obs, r._theta, self.config.max_obstacles, self.layout.walls, self._scratch(3, 2))
-            obs = obs.astype(np.float32)
         pdist = r._progress_distance(new, dist)
         terms = np.empty((len(REWARD_TERMS), n))
         reward = np.empty(n)
@@ -205,6 +206,7 @@ class CompiledStep(NumpyStep):
             theta,
             collided,
             self._scratch(0, 8),
+            self._trig,
         )
         if out < 0:
             return -int(out)
@@ -266,6 +268,8 @@ class CompiledStep(NumpyStep):
                 self._scratch(1, discs.cx.shape[0]),
                 self._scratch(2, 3),
                 stayed,
+                self._no_heading if r._kin is None else r._theta,
+                self._trig,
             )
         )
 
@@ -293,4 +297,5 @@ class CompiledStep(NumpyStep):
         state = self.__dict__.copy()
         state["_fast"] = None  # compiled code: found again on unpickling (the env keeps it or steps on numpy)
         state["_buffers"] = {}
+        state["_trig"] = np.full((3, self.rows.num_envs + 8), np.nan)
         return state
