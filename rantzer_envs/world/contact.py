@@ -283,7 +283,7 @@ def sweep_arc_geometry(
     more than ``pi / 2`` in the step are swept by :func:`arc_contact_time` in pieces.
     """
     n = state.shape[0]
-    ct, st = np.cos(state[:, 2]), np.sin(state[:, 2])
+    theta = state[:, 2]  # its cosine and sine only for the rows near a disc or a wall (elementwise: the same)
     reach = np.abs(v) * duration
     reach *= 1.0 + _CANDIDATE_SLACK
     reach += floor
@@ -292,7 +292,8 @@ def sweep_arc_geometry(
     if pairs.size:
         envs = pairs % n
         ox, oy = geo.ox.ravel()[pairs], geo.oy.ravel()[pairs]  # c_o - q = -m
-        ce, se, ve, we = ct[envs], st[envs], v[envs], omega[envs]
+        te = theta[envs]
+        ce, se, ve, we = np.cos(te), np.sin(te), v[envs], omega[envs]
         me = -(ox * ce + oy * se)
         mn = ox * se - oy * ce
         c = np.maximum(geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs], 0.0)
@@ -305,7 +306,8 @@ def sweep_arc_geometry(
     near = np.flatnonzero(np.minimum(np.minimum(h0, h1), np.minimum(h2, h3)) <= reach)
     if near.size:
         hn = np.maximum(np.stack([h0[near], h1[near], h2[near], h3[near]], 1), 0.0)
-        cn, sn = ct[near, None], st[near, None]
+        tn = theta[near, None]
+        cn, sn = np.cos(tn), np.sin(tn)
         we = np.concatenate([cn, -cn, sn, -sn], axis=1)
         wn = np.concatenate([-sn, sn, cn, -cn], axis=1)
         vb, wb = v[near, None], omega[near, None]

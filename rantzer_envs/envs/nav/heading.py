@@ -85,29 +85,42 @@ def _advance(
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Hold ``(v, omega)`` up to the contact time ``t`` ``(B,)`` (``dt``: none), backed off by the skin."""
     collided = t < dt
-    speed = np.abs(v)
-    with np.errstate(divide="ignore"):
+    held = np.full(t.shape, dt)
+    hit = np.flatnonzero(collided)
+    if hit.size:  # the back-off of the colliding rows only
+        speed = np.abs(v[hit])
         back = np.where(speed > 0.0, CONTACT_SKIN / np.where(speed > 0.0, speed, 1.0), 0.0)
-    held = np.where(collided, np.maximum(0.0, t - back), dt)
+        held[hit] = np.maximum(0.0, t[hit] - back)
     new = unicycle_motion(state, v, omega, held)
     new[:, 2] = wrap_angle(new[:, 2])
     return new, collided
 
 
 def to_robot_frame(
-    obs: NDArray[np.floating], layout: NavObservationLayout, theta: FloatArray, pairs: NDArray[np.intp] | None = None
+    obs: NDArray[np.floating],
+    layout: NavObservationLayout,
+    theta: FloatArray,
+    pairs: NDArray[np.intp] | None = None,
+    out: NDArray[np.floating] | None = None,
 ) -> None:
     """Rotate the offsets of table observations ``(B, size)`` in place by ``-theta`` ``(B,)``: the goal,
     every obstacle row's ``(dx, dy)`` and every wall row's ``(dx, dy)`` (radii and flags unchanged).
-    ``pairs``: :func:`frame_pairs` of ``layout`` (computed when not given)."""
+    ``pairs``: :func:`frame_pairs` of ``layout`` (computed when not given). ``out``: the rotated offsets are
+    written there instead (in float64, rounded once to its dtype; e.g. ``obs.astype(np.float32)``, which holds
+    the other entries), ``obs`` is only read."""
     layout.require("table", "to_robot_frame")
     idx = frame_pairs(layout) if pairs is None else pairs
     c = np.cos(theta)[:, None]
     s = np.sin(theta)[:, None]
-    dx = obs[:, idx[:, 0]].astype(np.float64)
-    dy = obs[:, idx[:, 1]].astype(np.float64)
-    obs[:, idx[:, 0]] = c * dx + s * dy
-    obs[:, idx[:, 1]] = c * dy - s * dx
+    dx = obs[:, idx[:, 0]].astype(np.float64, copy=False)
+    dy = obs[:, idx[:, 1]].astype(np.float64, copy=False)
+    x = c * dx
+    x += s * dy
+    y = c * dy
+    y -= s * dx
+    target = obs if out is None else out
+    target[:, idx[:, 0]] = x
+    target[:, idx[:, 1]] = y
 
 
 def frame_pairs(layout: NavObservationLayout) -> NDArray[np.intp]:

@@ -244,10 +244,11 @@ class NumpyStep:
         clear = np.minimum(np.minimum(wall, t.clearance), r.sensing_range)
         if table:
             wall_rows(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]), walls)
-            if r._kin is not None:
-                to_robot_frame(buf, self.layout, r._theta, self._pairs)
-                buf = buf.astype(np.float32)
-            obs = buf
+            if r._kin is not None:  # rounded once: the float32 copy receives the rotated offsets
+                obs = buf.astype(np.float32)
+                to_robot_frame(buf, self.layout, r._theta, self._pairs, out=obs)
+            else:
+                obs = buf
         else:
             obs = self.layout.encode(goal, lidar=self._lidar(q))
         return Sensed(obs, np.sqrt(goal[:, 0] * goal[:, 0] + goal[:, 1] * goal[:, 1]), clear)
