@@ -134,6 +134,7 @@ def sense_geometry(
     d: float | FloatArray,
     table: bool = True,
     out: FloatArray | None = None,
+    pad: tuple[FloatArray, FloatArray] | None = None,
 ) -> Sensed:
     """:func:`sense_table` from the slot-major relative geometry of ``C`` candidates of ``B`` robots.
 
@@ -153,6 +154,10 @@ def sense_geometry(
     out : array, shape (B, K, 4), optional
         Zeros to write the table rows ``(dx, dy, R, valid)`` into (e.g. a view of a float32 observation
         buffer: the values are rounded once, when written); the returned offsets and radii are views of it.
+    pad : pair of arrays, shape (B,), optional
+        The offsets ``(dx, dy)`` of each robot's padding rows (default zeros) where this call writes padding
+        rows; ``out`` holds them already in the rows it leaves alone (a robot sensing in its own frame pads with
+        the rotated zeros, whose signs follow its heading).
     """
     c, n = surface.shape
     rows_out = np.zeros((n, k, 4)) if out is None else out
@@ -199,8 +204,11 @@ def sense_geometry(
     flat = cols[:, :w] * n
     flat += rows[:, None]
     dest = rows_out[:, :w] if dense else np.empty((rows.size, w, 4))
+    fill: tuple[float | FloatArray, ...] = (0.0, 0.0, 0.0)
+    if pad is not None:  # the padding rows' offsets of the rows written here
+        fill = (pad[0][rows, None], pad[1][rows, None], 0.0)
     for col, field in enumerate((fx, fy, fr)):
-        np.copyto(dest[:, :, col], np.where(keep, field.take(flat), 0.0))
+        np.copyto(dest[:, :, col], np.where(keep, field.take(flat), fill[col]))
     dest[:, :, 3] = keep
     if not dense:
         rows_out[rows, :w] = dest

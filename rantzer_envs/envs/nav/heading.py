@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from rantzer_envs.core.kinematics import unicycle_motion, wrap_angle
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
@@ -110,17 +110,22 @@ def to_robot_frame(
     the other entries), ``obs`` is only read."""
     layout.require("table", "to_robot_frame")
     idx = frame_pairs(layout) if pairs is None else pairs
-    c = np.cos(theta)[:, None]
-    s = np.sin(theta)[:, None]
     dx = obs[:, idx[:, 0]].astype(np.float64, copy=False)
     dy = obs[:, idx[:, 1]].astype(np.float64, copy=False)
-    x = c * dx
-    x += s * dy
-    y = c * dy
-    y -= s * dx
+    x, y = rotate(np.cos(theta)[:, None], np.sin(theta)[:, None], dx, dy)
     target = obs if out is None else out
     target[:, idx[:, 0]] = x
     target[:, idx[:, 1]] = y
+
+
+def rotate(c: ArrayLike, s: ArrayLike, dx: ArrayLike, dy: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Offsets ``(dx, dy)`` in the frame of headings of cosines ``c`` and sines ``s`` (broadcasting), in
+    float64: ``(c dx + s dy, c dy - s dx)``."""
+    x = np.multiply(c, dx, dtype=np.float64)
+    x += np.multiply(s, dy, dtype=np.float64)
+    y = np.multiply(c, dy, dtype=np.float64)
+    y -= np.multiply(s, dx, dtype=np.float64)
+    return x, y
 
 
 def frame_pairs(layout: NavObservationLayout) -> NDArray[np.intp]:

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame, unicycle_advance_geometry
+from rantzer_envs.envs.nav.heading import rotate, unicycle_advance_geometry
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
@@ -116,8 +116,6 @@ class NumpyStep:
         self.config = rows.config
         self.max_episode_steps = max_episode_steps
         self._angles = ray_angles(rows.config.num_rays)
-        # the (dx, dy) columns a unicycle's observation rotates into its frame
-        self._pairs = frame_pairs(layout) if rows._kin is not None and layout.mode == "table" else None
 
     def step(self, actions: Any) -> StepParts:
         """One step of every row with ``actions`` ``(B, 2)`` (checked: finite, shape)."""
@@ -232,23 +230,34 @@ class NumpyStep:
         d = float(r._d[0])
         goal = r._goal - q
         rows = None
+        ox, oy = geo.ox, geo.oy
+        pad = None
+        frame = table and r._kin is not None
         if table:  # sensed straight into the float32 observations (each value rounded once, as the single env)
-            # a unicycle's are rotated into its frame first, in float64 (rounded once after the rotation)
-            buf = np.zeros((n, self.layout.size), dtype=np.float32 if r._kin is None else np.float64)
+            buf = np.zeros((n, self.layout.size), dtype=np.float32)
             goal_view, rows, walls = self.layout.table_views(buf)
-            goal_view[:] = goal
-        t = sense_geometry(q, geo.ox, geo.oy, geo.d2, geo.surface, r._discs.radius, k, r.sensing_range, d, table, rows)
+            if frame:  # a unicycle's in its frame: every offset rotated in float64 before it is written
+                c, s = np.cos(r._theta), np.sin(r._theta)
+                goal_view[:, 0], goal_view[:, 1] = rotate(c, s, goal[:, 0], goal[:, 1])
+                ox, oy = rotate(c, s, ox, oy)  # the candidates' (C, B), which the table rows copy
+                pad = rotate(c, s, 0.0, 0.0)  # and its padding rows: the rotated zeros (signed by the heading)
+                rows[:, :, 0] = pad[0][:, None]
+                rows[:, :, 1] = pad[1][:, None]
+            else:
+                goal_view[:] = goal
+        t = sense_geometry(q, ox, oy, geo.d2, geo.surface, r._discs.radius, k, r.sensing_range, d, table, rows, pad)
         r._count = t.count
         if wall is None:
             wall = self._wall_clearance(q)
         clear = np.minimum(np.minimum(wall, t.clearance), r.sensing_range)
         if table:
-            wall_rows(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]), walls)
-            if r._kin is not None:  # rounded once: the float32 copy receives the rotated offsets
-                obs = buf.astype(np.float32)
-                to_robot_frame(buf, self.layout, r._theta, self._pairs, out=obs)
+            if frame:  # the wall rows in float64, rotated, then rounded once
+                w64 = wall_rows(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]))
+                walls[:, :, 0], walls[:, :, 1] = rotate(c[:, None], s[:, None], w64[:, :, 0], w64[:, :, 1])
+                walls[:, :, 2] = w64[:, :, 2]
             else:
-                obs = buf
+                wall_rows(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]), walls)
+            obs = buf
         else:
             obs = self.layout.encode(goal, lidar=self._lidar(q))
         return Sensed(obs, np.sqrt(goal[:, 0] * goal[:, 0] + goal[:, 1] * goal[:, 1]), clear)
