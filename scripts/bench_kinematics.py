@@ -9,8 +9,11 @@ they end), ``kinematics="unicycle"`` against the default holonomic robot, on the
 ``--batched [B ...]``: the batched env's whole step (sweep, auto-resets, sensing, reward) at ``B = 1024`` (or the
 sizes given) on the numpy kernels and, with numba, the compiled ones, the same seeded random scenes and actions
 for both robots. The target is ``<= 1.2x`` (docs/theory.md, "Robots that cannot move sideways").
+``--clock cpu`` times the steps by the thread's CPU time instead of the wall clock (on a busy machine the
+other processes' share of the cores then does not count; the steps are single-threaded).
 
     python scripts/bench_kinematics.py [--rows 1 1024] [--discs 8] [--steps 200] [--repeats 5] [--env] [--batched]
+                                       [--clock {wall,cpu}]
 """
 
 from __future__ import annotations
@@ -24,15 +27,20 @@ import numpy as np
 from rantzer_envs.envs.nav.heading import unicycle_advance_geometry
 from rantzer_envs.world.contact import Discs, geometry, sweep_geometry
 
+#: The clocks of ``--clock``: the wall clock, or the calling thread's CPU time.
+CLOCKS: dict[str, Callable[[], float]] = {"wall": time.perf_counter, "cpu": time.thread_time}
 
-def _best(fn: Callable[[], object], steps: int) -> float:
-    t0 = time.perf_counter()
+
+def _best(fn: Callable[[], object], steps: int, clock: Callable[[], float] = time.perf_counter) -> float:
+    t0 = clock()
     for _ in range(steps):
         fn()
-    return (time.perf_counter() - t0) / steps
+    return (clock() - t0) / steps
 
 
-def measure(rows: int, discs: int, steps: int, repeats: int, seed: int = 0) -> dict[str, float]:
+def measure(
+    rows: int, discs: int, steps: int, repeats: int, seed: int = 0, clock: Callable[[], float] = time.perf_counter
+) -> dict[str, float]:
     """Seconds per step of both kinematics (best of ``repeats``) and their ratio."""
     rng = np.random.default_rng(seed)
     centers = rng.uniform(-4.0, 4.0, (rows, discs, 2))
@@ -58,13 +66,15 @@ def measure(rows: int, discs: int, steps: int, repeats: int, seed: int = 0) -> d
 
     best = {"holonomic": np.inf, "unicycle": np.inf}
     for _ in range(repeats):
-        best["holonomic"] = min(best["holonomic"], _best(holonomic, steps))
-        best["unicycle"] = min(best["unicycle"], _best(unicycle, steps))
+        best["holonomic"] = min(best["holonomic"], _best(holonomic, steps, clock))
+        best["unicycle"] = min(best["unicycle"], _best(unicycle, steps, clock))
     best["ratio"] = best["unicycle"] / best["holonomic"]
     return best
 
 
-def measure_env(steps: int, repeats: int, seed: int = 0) -> dict[str, float]:
+def measure_env(
+    steps: int, repeats: int, seed: int = 0, clock: Callable[[], float] = time.perf_counter
+) -> dict[str, float]:
     """Seconds per step of the single env, holonomic and unicycle (best of ``repeats``), and their ratio."""
     from rantzer_envs.envs.nav.single import RantzerNavEnv
 
@@ -74,16 +84,18 @@ def measure_env(steps: int, repeats: int, seed: int = 0) -> dict[str, float]:
     for r in range(repeats):
         for kind, env in envs.items():
             env.reset(seed=seed + r)
-            t0 = time.perf_counter()
+            t0 = clock()
             for a in actions:
                 _, _, terminated, truncated, _ = env.step(a)
                 if terminated or truncated:
                     env.reset()
-            best[kind] = min(best[kind], (time.perf_counter() - t0) / steps)
+            best[kind] = min(best[kind], (clock() - t0) / steps)
     return {"holonomic": best["holonomic"], "unicycle": best["unicycle"], "ratio": best["unicycle"] / best["holonomic"]}
 
 
-def measure_batched(rows: int, kernels: str, steps: int, repeats: int, seed: int = 0) -> dict[str, float]:
+def measure_batched(
+    rows: int, kernels: str, steps: int, repeats: int, seed: int = 0, clock: Callable[[], float] = time.perf_counter
+) -> dict[str, float]:
     """Seconds per step of the batched env (``kernels``), holonomic and unicycle, on the same seeded random
     scenes and actions (best of ``repeats`` interleaved rounds), and their ratio."""
     from rantzer_envs.envs.nav.vector import RantzerNavVectorEnv
@@ -97,10 +109,10 @@ def measure_batched(rows: int, kernels: str, steps: int, repeats: int, seed: int
     for r in range(repeats):
         for kind, env in envs.items():
             env.reset(seed=seed + r)
-            t0 = time.perf_counter()
+            t0 = clock()
             for a in actions:
                 env.step(a)
-            best[kind] = min(best[kind], (time.perf_counter() - t0) / steps)
+            best[kind] = min(best[kind], (clock() - t0) / steps)
     return {"holonomic": best["holonomic"], "unicycle": best["unicycle"], "ratio": best["unicycle"] / best["holonomic"]}
 
 
@@ -120,15 +132,19 @@ def main(argv: list[str] | None = None) -> int:
         help="also the batched env's whole step at these batch sizes (default 1024), numpy and numba kernels "
         "(target <= 1.2x)",
     )
+    parser.add_argument(
+        "--clock", choices=sorted(CLOCKS), default="wall", help="wall clock (default) or the thread's CPU time"
+    )
     args = parser.parse_args(argv)
+    clock = CLOCKS[args.clock]
     for rows in args.rows:
-        r = measure(rows, args.discs, args.steps, args.repeats)
+        r = measure(rows, args.discs, args.steps, args.repeats, clock=clock)
         print(
             f"B={rows:5d} M={args.discs}: holonomic {r['holonomic'] * 1e6:9.1f} us/step, "
             f"unicycle {r['unicycle'] * 1e6:9.1f} us/step, ratio {r['ratio']:.2f}x"
         )
     if args.env:
-        r = measure_env(10 * args.steps, args.repeats)
+        r = measure_env(10 * args.steps, args.repeats, clock=clock)
         print(
             f"single env: holonomic {r['holonomic'] * 1e6:9.1f} us/step, "
             f"unicycle {r['unicycle'] * 1e6:9.1f} us/step, ratio {r['ratio']:.2f}x (target <= 1.2x)"
@@ -139,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
         kernels = ["numpy"] + (["numba"] if compiled_kernels() is not None else [])
         for rows in args.batched or [1024]:
             for kind in kernels:
-                r = measure_batched(rows, kind, args.steps, args.repeats)
+                r = measure_batched(rows, kind, args.steps, args.repeats, clock=clock)
                 print(
                     f"batched env ({kind}) B={rows}: holonomic {r['holonomic'] * 1e6:9.1f} us/step, "
                     f"unicycle {r['unicycle'] * 1e6:9.1f} us/step, ratio {r['ratio']:.2f}x (target <= 1.2x)"

@@ -19,3 +19,11 @@ def test_bench_kinematics_prints_a_ratio_per_batch_size(capsys) -> None:
     lines = lines[:2]
     for line, rows in zip(lines, (1, 16)):
         assert re.search(rf"B=\s*{rows} M=8: holonomic .* us/step, unicycle .* us/step, ratio \d+\.\d+x", line)
+
+
+def test_bench_kinematics_times_by_cpu_time_on_request(capsys) -> None:
+    module = load_script(SCRIPT, "bench_kinematics")
+    assert module.CLOCKS["cpu"] is not module.CLOCKS["wall"]
+    assert module.main(["--rows", "4", "--steps", "2", "--repeats", "1", "--clock", "cpu"]) == 0
+    (line,) = capsys.readouterr().out.strip().splitlines()
+    assert re.search(r"B=\s*4 M=8: holonomic .* us/step, unicycle .* us/step, ratio \d+\.\d+x", line)
