@@ -328,7 +328,7 @@ def sense_rows(
                 first_bad = i
             m = min(m, w)
         obs[i, 2 + 4 * m : base] = 0.0  # a slice: filled like memset (a loop of scalar stores is 6x slower)
-        if rotate and m < k:  # the rotated zeros of the padding rows (signed as the rotation signs them)
+        if rotate and m < k and ct < 0.0:  # the padding rows' rotated zeros: +0 (the slice's) unless ct < 0
             z0 = ct * 0.0 + st * 0.0
             z1 = ct * 0.0 - st * 0.0
             for p in range(m, k):
