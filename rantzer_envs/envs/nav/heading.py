@@ -97,25 +97,17 @@ def _advance(
 
 
 def to_robot_frame(
-    obs: NDArray[np.floating],
-    layout: NavObservationLayout,
-    theta: FloatArray,
-    pairs: NDArray[np.intp] | None = None,
-    out: NDArray[np.floating] | None = None,
+    obs: NDArray[np.floating], layout: NavObservationLayout, theta: FloatArray, pairs: NDArray[np.intp] | None = None
 ) -> None:
     """Rotate the offsets of table observations ``(B, size)`` in place by ``-theta`` ``(B,)``: the goal,
-    every obstacle row's ``(dx, dy)`` and every wall row's ``(dx, dy)`` (radii and flags unchanged).
-    ``pairs``: :func:`frame_pairs` of ``layout`` (computed when not given). ``out``: the rotated offsets are
-    written there instead (in float64, rounded once to its dtype; e.g. ``obs.astype(np.float32)``, which holds
-    the other entries), ``obs`` is only read."""
+    every obstacle row's ``(dx, dy)`` and every wall row's ``(dx, dy)`` (radii and flags unchanged), each by
+    :func:`rotate` in float64. ``pairs``: :func:`frame_pairs` of ``layout`` (computed when not given). The
+    batched env rotates its offsets as it senses them (the same values); this is the whole table's rotation."""
     layout.require("table", "to_robot_frame")
     idx = frame_pairs(layout) if pairs is None else pairs
-    dx = obs[:, idx[:, 0]].astype(np.float64, copy=False)
-    dy = obs[:, idx[:, 1]].astype(np.float64, copy=False)
-    x, y = rotate(np.cos(theta)[:, None], np.sin(theta)[:, None], dx, dy)
-    target = obs if out is None else out
-    target[:, idx[:, 0]] = x
-    target[:, idx[:, 1]] = y
+    dx = obs[:, idx[:, 0]].astype(np.float64)
+    dy = obs[:, idx[:, 1]].astype(np.float64)
+    obs[:, idx[:, 0]], obs[:, idx[:, 1]] = rotate(np.cos(theta)[:, None], np.sin(theta)[:, None], dx, dy)
 
 
 def rotate(c: ArrayLike, s: ArrayLike, dx: ArrayLike, dy: ArrayLike) -> tuple[FloatArray, FloatArray]:
