@@ -7,7 +7,9 @@ Kinematics`): the held command ``(v, omega)`` moves the robot along the exact ar
 (:func:`rantzer_envs.world.contact.arc_contact_time`), backed off by the contact skin along the arc, as the
 holonomic step backs off along its segment. The observation of such a robot has the goal, the obstacle and
 the wall offsets rotated into its frame (``x`` ahead, ``y`` to its left): what a real robot senses. Both
-functions are vectorised over rows, so the single env (one row) and the batched env share them.
+functions are vectorised over rows, so the single env (one row) and the batched env share them, and so does
+``formation_v1`` (rows of robots): :func:`unicycle_hold_geometry` gives it the time each robot holds its arc,
+:func:`rotate_pairs` its observations in the robots' frames.
 """
 
 from __future__ import annotations
@@ -76,19 +78,42 @@ def unicycle_advance_geometry(
     """:func:`unicycle_advance` from the batched env's slot-major :class:`~rantzer_envs.world.contact.Discs`
     and their :class:`~rantzer_envs.world.contact.Geometry` at the rows' positions (only the discs within
     the arc's length are solved: :func:`rantzer_envs.world.contact.sweep_arc_geometry`)."""
-    alpha = sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor)
-    return _advance(state, v, omega, dt, alpha * dt)
+    return _advance(state, v, omega, dt, sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor) * dt)
+
+
+def unicycle_hold_geometry(
+    state: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    dt: float,
+    geo: Geometry,
+    discs: Discs,
+    lo: FloatArray,
+    hi: FloatArray,
+    floor: float,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """The times ``(B,)`` each row holds its command in :func:`unicycle_advance_geometry` (``dt``, or the
+    first contact backed off by the skin: :func:`held_time`) and which rows collided, without moving them:
+    for a caller (the formation) that shortens the arcs further before it moves the rows."""
+    return held_time(v, dt, sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor) * dt)
+
+
+def held_time(v: FloatArray, dt: float, t: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """The time ``(B,)`` a row holding the forward speed ``v`` moves when its first contact is at ``t``
+    (``dt``: none): ``dt``, or ``t`` less the contact skin (arc length :data:`CONTACT_SKIN`, so ``CONTACT_SKIN /
+    |v|`` in time, never below 0); and which rows collided (``t < dt``)."""
+    collided = t < dt
+    speed = np.abs(v)
+    with np.errstate(divide="ignore"):
+        back = np.where(speed > 0.0, CONTACT_SKIN / np.where(speed > 0.0, speed, 1.0), 0.0)
+    return np.where(collided, np.maximum(0.0, t - back), dt), collided
 
 
 def _advance(
     state: FloatArray, v: FloatArray, omega: FloatArray, dt: float, t: FloatArray
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Hold ``(v, omega)`` up to the contact time ``t`` ``(B,)`` (``dt``: none), backed off by the skin."""
-    collided = t < dt
-    speed = np.abs(v)
-    with np.errstate(divide="ignore"):
-        back = np.where(speed > 0.0, CONTACT_SKIN / np.where(speed > 0.0, speed, 1.0), 0.0)
-    held = np.where(collided, np.maximum(0.0, t - back), dt)
+    held, collided = held_time(v, dt, t)
     new = unicycle_motion(state, v, omega, held)
     new[:, 2] = wrap_angle(new[:, 2])
     return new, collided
@@ -101,7 +126,13 @@ def to_robot_frame(
     every obstacle row's ``(dx, dy)`` and every wall row's ``(dx, dy)`` (radii and flags unchanged).
     ``pairs``: :func:`frame_pairs` of ``layout`` (computed when not given)."""
     layout.require("table", "to_robot_frame")
-    idx = frame_pairs(layout) if pairs is None else pairs
+    rotate_pairs(obs, frame_pairs(layout) if pairs is None else pairs, theta)
+
+
+def rotate_pairs(obs: NDArray[np.floating], idx: NDArray[np.intp], theta: FloatArray) -> None:
+    """Rotate the ``(dx, dy)`` pairs at the flat indices ``idx`` ``(P, 2)`` of observations ``obs`` ``(B, size)``
+    in place by ``-theta`` ``(B,)`` (in float64): ``(c dx + s dy, c dy - s dx)``, the offsets in the frame of
+    robots of heading ``theta`` (``x`` ahead, ``y`` to the left)."""
     c = np.cos(theta)[:, None]
     s = np.sin(theta)[:, None]
     dx = obs[:, idx[:, 0]].astype(np.float64)
