@@ -342,6 +342,17 @@ def formation_v1_page() -> str:
     _, _, _, _, infos = table.step({a: np.zeros(2, dtype=np.float32) for a in table.agents})
     obs_extra = _formation_v1_layout(table, '`formation="square", task="goal", obstacles=8`')
     obs_extra += ["", *_formation_v1_layout(lidar, '`formation="square", obstacles=8, observation="lidar"`')]
+    uni = formation_v1.parallel_env(formation="square", task="goal", obstacles=8, kinematics="unicycle")
+    field_of = {i: name for name, s in uni.layout.slices.items() for i in range(s.start, s.stop)}
+    firsts = [field_of[int(i)] for i in uni.layout.frame_pairs()[:, 0]]
+    frame_rows = [[f"`{name}`", str(firsts.count(name))] for name in uni.layout.slices if name in firsts]
+    obs_extra += [
+        "",
+        '### The pairs a robot with a heading sees in its frame (`kinematics="unicycle"`, the arguments of the',
+        "table layout above; `env.layout.frame_pairs()`)",
+        "",
+        *_table(["field", "(dx, dy) pairs rotated by -theta"], frame_rows),
+    ]
     preset_rows = []
     for name in FORMATION_PRESETS:
         e = formation_v1.parallel_env(formation=name)
@@ -385,7 +396,9 @@ def formation_v1_page() -> str:
     out += _sections(
         sec,
         {
-            "Action Space": [f"Live: `{table.action_space(agent)}`."],
+            "Action Space": [
+                f'Live: `{table.action_space(agent)}`; with `kinematics="unicycle"`: `{uni.action_space(agent)}`.'
+            ],
             "Observation Space": obs_extra,
             "Rewards": weights,
             "Arguments": args_extra,

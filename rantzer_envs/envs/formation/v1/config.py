@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from rantzer_envs.core.bounds import PAPER_GAIN_FACTOR, gain_bound_formation
+from rantzer_envs.core.kinematics import KINEMATICS, Kinematics
 from rantzer_envs.core.profile import RepulsiveProfile
 from rantzer_envs.envs.formation.config import default_dt, formation_kwargs
 from rantzer_envs.envs.nav.config import RandomScenes
@@ -64,6 +65,12 @@ DEFAULT_KWARGS: dict[str, Any] = {
     "max_cycles": None,
     "dt": None,
     "v_max": None,
+    "kinematics": "holonomic",
+    "omega_max": 1.0,
+    "forward_only": False,
+    "accel_max": None,
+    "alpha_max": None,
+    "wheel_base": None,
     "render_mode": None,
 }
 
@@ -224,6 +231,12 @@ class FormationV1Config:
     max_cycles: int
     dt: float
     v_max: float
+    kinematics: str
+    omega_max: float
+    forward_only: bool
+    accel_max: float | None
+    alpha_max: float | None
+    wheel_base: float
     render_mode: str | None
     length_scale: float = field(init=False)
     arena: tuple[Point, Point] = field(init=False)
@@ -287,11 +300,39 @@ class FormationV1Config:
             set_(self, "goal", as_point(self.goal, "goal"))
         if self.start == "spec" and (spec.start is None or self.shape == "random" or self.task == "goal"):
             raise ValueError("start='spec': needs a formation with start positions, shape='fixed' and task='shape'")
+        if self.kinematics not in KINEMATICS:
+            raise ValueError(f"kinematics={self.kinematics!r}: must be one of {KINEMATICS}")
+        kin = self.robot_kinematics_of(self.kinematics)  # validates omega_max, wheel_base, the limits
+        for name in ("omega_max", "wheel_base", "accel_max", "alpha_max"):
+            set_(self, name, getattr(kin, name))
+        set_(self, "forward_only", kin.forward_only)
+        if self.kinematics != "holonomic" and self.observation != "table":
+            raise ValueError(
+                f"kinematics={self.kinematics!r}: needs observation='table' (got observation={self.observation!r}; "
+                "the lidar's rays are in the world frame)"
+            )
         if spec.sensing_range < math.sqrt(spec.repulsion.d) * (1 - 1e-12):
             raise ValueError(
                 f"sensing_range={spec.sensing_range!r}: must be >= sqrt(d)={math.sqrt(spec.repulsion.d):.6g} so that "
                 "every obstacle with active repulsion is sensed (docs/theory.md, 'The repulsive profile')"
             )
+
+    def robot_kinematics_of(self, kind: str) -> Kinematics:
+        """The :class:`~rantzer_envs.core.kinematics.Kinematics` of this config's limits for ``kind``."""
+        return Kinematics(
+            kind=kind,
+            v_max=self.v_max,
+            omega_max=self.omega_max,
+            forward_only=self.forward_only,
+            accel_max=self.accel_max,
+            alpha_max=self.alpha_max,
+            wheel_base=self.wheel_base,
+        )
+
+    @property
+    def robot_kinematics(self) -> Kinematics | None:
+        """The robots' kinematics model, None for the holonomic robot."""
+        return None if self.kinematics == "holonomic" else self.robot_kinematics_of(self.kinematics)
 
     @property
     def num_robots(self) -> int:
@@ -321,7 +362,8 @@ class FormationV1Config:
         Unknown keys raise ``ValueError``. Derived defaults: ``v_max = L`` per time unit; ``dt`` as
         ``formation_v0``; ``max_cycles`` twice the steps to cross the arena diagonal at full speed (at least
         500); ``max_sensed = min(N - 1, 8)``; ``max_degree`` the formation's (8 for ``shape="random"``);
-        ``lidar_range = 2 L``; ``goal_gain`` the formation gain (bound (11) times 1.1).
+        ``lidar_range = 2 L``; ``goal_gain`` the formation gain (bound (11) times 1.1); ``wheel_base`` the
+        robot's diameter ``2 r_a``.
         """
         args = formation_kwargs(kwargs, DEFAULT_KWARGS)
         formation = args["formation"]
@@ -372,6 +414,12 @@ class FormationV1Config:
             max_cycles=1 if args["max_cycles"] is None else args["max_cycles"],
             dt=dt,
             v_max=v_max,
+            kinematics=args["kinematics"],
+            omega_max=args["omega_max"],
+            forward_only=args["forward_only"],
+            accel_max=args["accel_max"],
+            alpha_max=args["alpha_max"],
+            wheel_base=2.0 * spec.robot_radius if args["wheel_base"] is None else args["wheel_base"],
             render_mode=args["render_mode"],
         )
         if args["max_cycles"] is None:

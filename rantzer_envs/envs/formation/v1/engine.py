@@ -22,11 +22,13 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
+from rantzer_envs.core.kinematics import unicycle_motion, wrap_angle
 from rantzer_envs.envs.formation.v1 import kernels as K
 from rantzer_envs.envs.formation.v1.config import FormationV1Config
 from rantzer_envs.envs.formation.v1.episodes import Episode, EpisodeSampler
 from rantzer_envs.envs.formation.v1.fast_step import FormationFastStep
 from rantzer_envs.envs.formation.v1.layout import FormationV1Layout
+from rantzer_envs.envs.nav.heading import rotate_pairs, unicycle_hold_geometry
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
 from rantzer_envs.scenes.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.world.contact import Discs, geometry, sweep_geometry
@@ -51,8 +53,9 @@ class FormationBatch(FormationFastStep):
         ``B``.
     kernels : {"auto", "numpy", "numba"}
         The step kernels: ``"numba"`` the compiled twin (:mod:`~rantzer_envs.envs.formation.v1.fast_kernels`, the
-        same results; table observations of at most ``SCAN_LIMIT`` obstacles and 24 robots), ``"numpy"`` the
-        reference, ``"auto"`` numba when it imports.
+        same results; holonomic robots, table observations of at most ``SCAN_LIMIT`` obstacles and 24 robots;
+        a unicycle or a differential drive steps on numpy, as its arc motion and arc contact are the navigation
+        env's numpy functions), ``"numpy"`` the reference, ``"auto"`` numba when it imports.
     autoreset : bool
         Reset rows that ended at the next step (True) or leave them to :meth:`reset_rows` (False).
     """
@@ -85,7 +88,11 @@ class FormationBatch(FormationFastStep):
         self.single_action_space = spaces.Box(-1.0, 1.0, (2,), dtype=np.float32)
         m = cfg.num_obstacles
         self.num_obstacles = m
-        self.state_size = 4 * n + (2 if cfg.task == "goal" else 0) + 3 * m
+        #: the robots' kinematics (None: holonomic); a unicycle's (or diff drive's) headings, last commands
+        #: ``(v, omega)`` (for the acceleration limits) and the observation pairs it sees in its own frame
+        self._kin = cfg.robot_kinematics
+        self._limited = self._kin is not None and (self._kin.accel_max is not None or self._kin.alpha_max is not None)
+        self.state_size = 4 * n + (2 if cfg.task == "goal" else 0) + 3 * m + (0 if self._kin is None else n)
         self.state_space = spaces.Box(-np.inf, np.inf, (self.state_size,), dtype=np.float32)
         # constants of the step
         r_a = spec.robot_radius
@@ -130,6 +137,9 @@ class FormationBatch(FormationFastStep):
         self._goal_pot = np.zeros(rows)
         self._collided = np.zeros((b, n), dtype=bool)
         self._obs = np.zeros((b, n, self.layout.size), dtype=np.float32)
+        self._theta = np.zeros(rows)
+        self._command = np.zeros((rows, 2))
+        self._frame = None if self._kin is None else self.layout.frame_pairs()
         self._world: tuple[Discs, Any] | None = None
         self._started = False
 
@@ -139,7 +149,8 @@ class FormationBatch(FormationFastStep):
     ) -> tuple[NDArray[np.float32], dict[str, Any]]:
         """Reset every row: row ``b`` draws its episode from a generator seeded ``seed + b`` (``seed=None``: the
         rows' own generators, from fresh entropy at the first reset). ``options`` (``B = 1``): ``"start"``
-        ``(N, 2)``, ``"goal"`` ``(2,)``. Returns observations ``(B, N, D)`` and infos."""
+        ``(N, 2)``, ``"goal"`` ``(2,)``, ``"heading"`` ``(N,)`` (a unicycle or a differential drive). Returns
+        observations ``(B, N, D)`` and infos (``"heading"`` ``(B, N)`` for a robot with a heading)."""
         self._seed_rows(np.arange(self.num_envs), seed)
         self._load_rows(np.arange(self.num_envs), options)
         self._started = True
@@ -148,6 +159,8 @@ class FormationBatch(FormationFastStep):
             "is_success": success,
             "collision": np.zeros((self.num_envs, self.num_agents), dtype=bool),
         }
+        if self._kin is not None:
+            infos["heading"] = self.headings
         return obs, infos
 
     def reset_rows(self, mask: NDArray[np.bool_], seed: int | None = None) -> NDArray[np.float32]:
@@ -171,7 +184,8 @@ class FormationBatch(FormationFastStep):
     ) -> tuple[NDArray[np.float32], NDArray[np.float32], BoolArray, BoolArray, dict[str, Any]]:
         """One step of every row: ``actions`` ``(B, N, 2)``. Returns observations ``(B, N, D)``, rewards
         ``(B, N)``, terminated and truncated ``(B,)`` and infos (``"is_success"`` ``(B,)``, ``"collision"``
-        ``(B, N)``, ``"reward_terms"`` ``{name: (B, N)}``; ``"reset"`` ``(B,)`` the rows auto-reset by this step)."""
+        ``(B, N)``, ``"reward_terms"`` ``{name: (B, N)}``; ``"reset"`` ``(B,)`` the rows auto-reset by this step;
+        ``"heading"`` ``(B, N)`` for a robot with a heading)."""
         if not self._started:
             raise RuntimeError("step() before reset(); call reset() first")
         b, n = self.num_envs, self.num_agents
@@ -204,22 +218,32 @@ class FormationBatch(FormationFastStep):
             "reward_terms": {k: v.astype(np.float32) for k, v in terms.items()},
             "reset": resetting,
         }
+        if self._kin is not None:
+            infos["heading"] = self.headings
         return obs, reward.astype(np.float32), terminated, truncated, infos
 
     def state(self) -> NDArray[np.float32]:
         """The global state of every row ``(B, S)``: ``[q / L (2N), c / L (2N), q* / L (2, task "goal"),
-        obstacles (cx, cy, r) / L (3M)]``."""
+        obstacles (cx, cy, r) / L (3M), theta (N, a robot with a heading: rad, not divided by L)]``."""
         b, n = self.num_envs, self.num_agents
         parts = [self._q.reshape(b, 2 * n), self._desired.reshape(b, 2 * n)]
         if self.config.task == "goal":
             parts.append(self._goal)
         parts.append(self._obstacles.reshape(b, -1))
-        return (np.concatenate(parts, axis=1) / self.config.length_scale).astype(np.float32)
+        out = np.concatenate(parts, axis=1) / self.config.length_scale
+        if self._kin is not None:
+            out = np.concatenate([out, self._theta.reshape(b, n)], axis=1)
+        return out.astype(np.float32)
 
     @property
     def positions(self) -> FloatArray:
         """Robot positions ``(B, N, 2)`` (a copy)."""
         return self._q.reshape(self.num_envs, self.num_agents, 2).copy()
+
+    @property
+    def headings(self) -> FloatArray:
+        """Robot headings ``theta`` (rad, in ``[-pi, pi)``) ``(B, N)`` (a copy; zeros for holonomic robots)."""
+        return self._theta.reshape(self.num_envs, self.num_agents).copy()
 
     @property
     def goals(self) -> FloatArray:
@@ -289,8 +313,29 @@ class FormationBatch(FormationFastStep):
         episodes = self.sampler.draw(rngs, options)
         for r, ep in zip(rows.tolist(), episodes):
             self._load(r, ep)
+        if self._kin is not None:
+            self._load_headings(rows, rngs, options)
+        elif options and "heading" in options:
+            raise ValueError("options['heading']: only robots with a heading (kinematics='unicycle' or 'diff_drive')")
         self._steps[rows] = 0
         self._pending[rows] = False
+
+    def _load_headings(self, rows: NDArray[np.intp], rngs: list[Any], options: dict[str, Any] | None) -> None:
+        """The headings of the robots of ``rows``: uniform in ``[-pi, pi)`` from each row's generator, drawn
+        after its episode (so the holonomic robots' episode of a seed is unchanged), or ``options["heading"]``
+        ``(N,)``; the last commands are zero."""
+        n = self.num_agents
+        given = None
+        if options and "heading" in options:
+            given = np.asarray(options["heading"], dtype=np.float64)
+            if given.shape != (n,) or not np.isfinite(given).all():
+                raise ValueError(f"options['heading']: must be {n} finite angles (rad), got {options['heading']!r}")
+        for r, rng in zip(rows.tolist(), rngs):
+            sl = slice(r * n, (r + 1) * n)
+            self._theta[sl] = rng.uniform(-np.pi, np.pi, n)
+            if given is not None:
+                self._theta[sl] = wrap_angle(given)
+            self._command[sl] = 0.0
 
     def _load(self, r: int, ep: Episode) -> None:
         n = self.num_agents
@@ -343,6 +388,8 @@ class FormationBatch(FormationFastStep):
         :meth:`~rantzer_envs.envs.formation.v1.fast_step.FormationFastStep._compiled_step_applies`."""
         if self._compiled_step_applies():
             return self._move_compiled(a, resetting)
+        if self._kin is not None:
+            return self._move_arcs(a, resetting)
         cfg = self.config
         b, n = self.num_envs, self.num_agents
         delta = K.displacement(a, cfg.step_length)
@@ -364,6 +411,52 @@ class FormationBatch(FormationFastStep):
         new, stuck = self._settle(q, new, pairs)
         collided |= stuck
         return new, collided
+
+    def _move_arcs(self, a: FloatArray, resetting: BoolArray) -> tuple[FloatArray, BoolArray]:
+        """:meth:`_move` of unicycles (or differential drives): each robot holds its command ``(v, omega)``
+        along the exact arc (:func:`~rantzer_envs.core.kinematics.unicycle_motion`).
+
+        What is swept: (1) each robot's arc against its candidate discs and its walls, exactly
+        (:func:`~rantzer_envs.envs.nav.heading.unicycle_hold_geometry`, the navigation env's arc contact),
+        stopping :data:`~rantzer_envs.world.pymunk_world.CONTACT_SKIN` (arc length) before the first contact;
+        (2) robot pairs: the holonomic rule :func:`~rantzer_envs.envs.formation.v1.kernels.hold_back` on the
+        *chords* of those arcs (start to end point), each robot's fraction of its chord then taken as the same
+        fraction of its time on the arc (a prefix of an arc swept clear in (1), so still clear of discs and
+        walls); (3) the exact check of the end points (:meth:`_settle`: a robot that would overlap a disc, a
+        wall or a robot stays where it was). Not swept: two robots' arcs against each other (an arc, and a
+        point at a fraction of its time, lie within its sagitta ``(|v| / |omega|) (1 - cos(omega dt / 2))``,
+        about ``|v omega| dt^2 / 8``, of its chord), so two robots may pass closer than ``2 r_a`` within a
+        step by about that much; they never end a step overlapping, and no robot ever enters an obstacle or
+        a wall. The heading turns with the time held (a robot sent back by the end-point check keeps its new
+        heading, as the navigation env's robot)."""
+        kin = self._kin
+        assert kin is not None
+        n = self.num_agents
+        dt = float(self.config.dt)
+        previous = (self._command[:, 0], self._command[:, 1]) if self._limited else None
+        v, omega = kin.command(a, previous, dt)
+        if resetting.any():
+            rows = np.flatnonzero(np.repeat(resetting, n))
+            v[rows] = 0.0
+            omega[rows] = 0.0
+        self._command[:, 0] = v
+        self._command[:, 1] = omega
+        q = self._q
+        state = np.empty((q.shape[0], 3))
+        state[:, 0:2] = q
+        state[:, 2] = self._theta
+        held, hit_static = unicycle_hold_geometry(
+            state, v, omega, dt, self._geo, self._discs, self._inner_lo, self._inner_hi, self._floor
+        )
+        end = unicycle_motion(state, v, omega, held)
+        pairs = self._pairs
+        frac, hit_robot = K.hold_back(np.ones(q.shape[0]), end[:, 0:2] - q, pairs, self._sep, self._contact)
+        moved = np.flatnonzero(frac < 1.0)
+        if moved.size:
+            end[moved] = unicycle_motion(state[moved], v[moved], omega[moved], frac[moved] * held[moved])
+        self._theta = wrap_angle(end[:, 2])
+        new, stuck = self._settle(q, np.ascontiguousarray(end[:, 0:2]), pairs)
+        return new, hit_static | hit_robot | stuck
 
     def _settle(self, q: FloatArray, new: FloatArray, pairs: NDArray[np.int64]) -> tuple[FloatArray, BoolArray]:
         """Exact check of the final positions: robots that would overlap a disc, a wall or a robot stay at ``q``
@@ -420,6 +513,8 @@ class FormationBatch(FormationFastStep):
             v["goal"][:] = to_goal
         if "goal_flag" in v:
             v["goal_flag"][:] = float(cfg.task == "goal")
+        if self._frame is not None:  # a robot with a heading senses the offsets in its own frame
+            rotate_pairs(buf, self._frame, self._theta)
         buf *= self._scale_vec
         self._obs = buf.astype(np.float32).reshape(b, n, -1)
         success = err2.reshape(b, -1).max(axis=1, initial=0.0) < self._tol2

@@ -5,7 +5,9 @@
 :mod:`~rantzer_envs.envs.formation.v1.fast_kernels` when they apply (table observations, at most
 :data:`~rantzer_envs.envs.nav.single.SCAN_LIMIT` obstacles, at most
 :data:`~rantzer_envs.envs.formation.v1.kernels.BRUTE_FORCE_MAX` robots per copy); the lidar mode, large scenes
-and large teams keep the numpy path. The rules, their order and the results are the numpy engine's: the
+and large teams keep the numpy path, and so do robots with a heading (``kinematics="unicycle"`` or
+``"diff_drive"``): their arc motion and arc contact are the navigation env's numpy functions (one copy of each
+equation), which these loops do not compile. The rules, their order and the results are the numpy engine's: the
 resets, the reward terms and the endings stay in the engine. numba is optional (the ``fast`` extra); without it
 ``kernels="auto"`` picks numpy.
 """
@@ -39,6 +41,7 @@ class FormationFastStep:
     num_envs: int
     num_agents: int
     _indexed: bool
+    _kin: Any
     _q: FloatArray
     _obstacles: FloatArray
     _lo: FloatArray
@@ -92,6 +95,7 @@ class FormationFastStep:
             and self.layout.mode == "table"
             and not self._indexed
             and self.num_agents <= K.BRUTE_FORCE_MAX
+            and self._kin is None
         )
 
     def _starts(self) -> NDArray[np.int64]:

@@ -91,6 +91,20 @@ class FormationV1Layout:
         if self.mode != mode:
             raise ValueError(f"{who}: needs observation={mode!r}, but the env observes in {self.mode!r} mode")
 
+    def frame_pairs(self) -> NDArray[np.intp]:
+        """The flat indices ``(P, 2)`` of every ``(dx, dy)`` pair of a table observation (each edge error, each
+        sensed-robot, obstacle and wall row's offset, and the goal): those a robot with a heading observes in
+        its own frame (:func:`rantzer_envs.envs.nav.heading.rotate_pairs`; radii and flags are not rotated)."""
+        self.require("table", "frame_pairs")
+        s = self.slices
+        firsts = [np.arange(s["errors"].start, s["errors"].stop, 2)]
+        for name, width in (("robots", 3), ("obstacles", 4), ("walls", 3)):
+            firsts.append(np.arange(s[name].start, s[name].stop, width))
+        if "goal" in s:
+            firsts.append(np.array([s["goal"].start]))
+        first = np.concatenate(firsts).astype(np.intp)
+        return np.stack([first, first + 1], axis=1)
+
     def views(self, buf: NDArray[Any]) -> dict[str, NDArray[Any]]:
         """Writable views of the fields of observations ``buf`` ``(R, size)``: ``errors (R, D, 2)``,
         ``neighbour_valid (R, D)``, ``robots (R, K, 3)``, ``obstacles (R, K_o, 4)``, ``walls (R, 4, 3)``,

@@ -29,11 +29,30 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
     (scene model, presets, files, random fields, spatial index, sensing, swept contacts, lidar) is
     ``RantzerNav-v1``'s. Contacts are exact: a robot never enters an obstacle, another robot or a wall.
 
+    With ``kinematics="unicycle"`` or ``"diff_drive"`` each robot is a unicycle of state ``(x, y, theta)``
+    that cannot move sideways (docs/theory.md, "Robots that cannot move sideways"), with the navigation env's
+    options: the command ``(v, omega)`` is held over the step along the exact arc (not Euler), swept exactly
+    against the obstacles and the walls up to the first contact; robot pairs are held back on the chords of
+    their arcs (the holonomic rule) and the end points are checked exactly, so a robot never enters an
+    obstacle or a wall and never ends a step overlapping another robot (two arcs are not swept against each
+    other between their end points). Each robot's heading is drawn uniformly in ``[-pi, pi)`` at every reset
+    from the reset's generator, after the whole episode (the positions, shapes and obstacles of a seed are
+    the holonomic robots'), or given by ``reset(options={"heading": theta})``; ``env.headings``,
+    ``infos[a]["heading"]`` (the batched engine's ``headings`` and ``infos["heading"]`` ``(B, N)``). These
+    robots run the numpy kernels: the compiled step is the holonomic robot's.
+
     ## Action Space
 
     Per agent ``Box(-1, 1, (2,), float32)``: a velocity in units of ``v_max``, clipped to ``[-1, 1]`` per
     component, then scaled into the unit disc; robot ``i`` moves by ``dt * v_max * a_i`` unless it touches
     something. NaN/inf, mis-shaped or missing actions raise ``ValueError`` naming the agent.
+
+    ``kinematics="unicycle"``: the action is ``(v, omega)`` in units of ``(v_max, omega_max)``, each clipped
+    to ``[-1, 1]`` (``v`` to ``[0, 1]`` with ``forward_only=True``); ``kinematics="diff_drive"``: the wheel
+    speeds ``(v_l, v_r)`` in units of ``v_max``, clipped to ``[-1, 1]``, i.e. ``v = (v_r + v_l) / 2``,
+    ``omega = (v_r - v_l) / wheel_base`` (``v`` clipped to ``v >= 0`` with ``forward_only``). With
+    ``accel_max`` (``alpha_max``) the change of ``v`` (``omega``) from the robot's last command is clipped
+    to ``accel_max dt`` (``alpha_max dt``) per step; the last command is zero at a reset.
 
     ## Observation Space
 
@@ -55,7 +74,16 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
     robots or obstacles beyond the ``K`` (``K_o``) nearest is allowed only while none of them has active
     repulsion (``beta < d``); otherwise the step raises a ``ValueError`` naming ``max_sensed``
     (``max_obstacles``). ``state()`` is the global state ``[q / L (2N), c / L (2N), q* / L (2, goal task),
-    obstacles (cx, cy, r) / L (3M)]`` for centralised critics.
+    obstacles (cx, cy, r) / L (3M)]`` for centralised critics (followed by the headings ``theta (N)`` in
+    radians for a robot with a heading).
+
+    The heading per mode. ``kinematics="holonomic"``: every offset is in the world frame (the robot has no
+    heading). ``kinematics="unicycle"`` and ``"diff_drive"`` (table observations only: the lidar's rays are
+    in the world frame, so ``observation="lidar"`` raises ``ValueError``): the layout and the bounds are the
+    same, but every ``(dx, dy)`` pair is in robot ``i``'s frame, rotated by ``-theta_i`` (``x`` ahead, ``y``
+    to its left), as a real robot senses them: the edge errors ``q_i - q_j - c_ij``, the sensed robots
+    ``q_j - q_i``, the obstacle centres ``q_o - q_i``, the wall offsets and the goal offset. Radii, flags
+    and lengths are unchanged; the heading itself is not observed (``infos[a]["heading"]``, ``state()``).
 
     ## Rewards
 
@@ -90,7 +118,8 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
     max_degree=None, task="shape", goal=None, goal_gain=None, scene=None, obstacles=None, start="auto",
     max_sensed=None, max_obstacles=4, goal_flag=False, observation="table", num_rays=16, lidar_range=None,
     reward="agent", collision_penalty=1.0, success_bonus=10.0, terminate_on_collision=False, success_tolerance=0.02,
-    max_cycles=None, dt=None, v_max=None, render_mode=None)``. ``formation``: a formation preset, file or
+    max_cycles=None, dt=None, v_max=None, kinematics="holonomic", omega_max=1.0, forward_only=False,
+    accel_max=None, alpha_max=None, wheel_base=None, render_mode=None)``. ``formation``: a formation preset, file or
     ``FormationSpec`` (robots and the fixed shape); ``shape="random"``: a new random shape of ``num_robots``
     robots each episode; ``scene``: a fixed world (a navigation preset or scene file with an arena, a
     ``NavScene``, or ``{"arena": [[x0, y0], [x1, y1]], "obstacles": [{"center": [x, y], "radius": r}]}``);
@@ -98,13 +127,19 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
     :class:`~rantzer_envs.envs.formation.v1.config.ObstacleField`); ``goal``: a fixed ``q*``;
     ``goal_gain``: ``k_g`` of the analytic policy's goal term (reported, not used by the env);
     ``goal_flag=True``: the shape and goal tasks share one observation size (the goal columns and a flag).
+    ``kinematics``: ``"holonomic"`` (the paper's ``q_i' = u_i``), ``"unicycle"`` or ``"diff_drive"``
+    (Description, Action Space); ``omega_max``: the unicycle's turn-rate limit (rad / time, ``> 0``);
+    ``forward_only``: ``v >= 0``; ``accel_max``, ``alpha_max``: limits of ``|dv/dt|`` and ``|d omega/dt|``
+    (``> 0``; None: none); ``wheel_base``: the differential drive's wheel base (``> 0``; None: the robot's
+    diameter ``2 r_a``). Every bad value (an unknown kinematics, ``omega_max <= 0``, a wheel base or a limit
+    ``<= 0``, ``forward_only`` not a bool) raises ``ValueError`` naming the field.
     ``formation_v1.batched_env(num_envs=B, ...)`` steps ``B`` copies at once.
 
     ## Version History
 
     * v1: obstacles and walls (the navigation world), local observations independent of ``N`` and ``M``,
       lidar, the goal task, a new shape per episode, contacts hold back the touching robots only, a batched
-      engine.
+      engine; the unicycle and the differential drive (``kinematics``).
     * v0: initial release (``formation_v0``, frozen).
     """
 
@@ -140,6 +175,11 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
         """Robot positions ``(N, 2)`` (a copy)."""
         return self.engine.positions[0]
 
+    @property
+    def headings(self) -> NDArray[np.float64]:
+        """Robot headings ``theta`` (rad, in ``[-pi, pi)``) ``(N,)`` (a copy; zeros for holonomic robots)."""
+        return self.engine.headings[0]
+
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, ObsType], dict[str, dict[str, Any]]]:
@@ -148,6 +188,9 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
         self._live = frozenset(self.agents)
         success = bool(infos["is_success"][0])
         out = {a: {"is_success": success, "collision": False, "agent_collided": False} for a in self.agents}
+        if "heading" in infos:
+            for a, theta in zip(self.agents, infos["heading"][0].tolist()):
+                out[a]["heading"] = theta
         if self.render_mode == "human":
             self.render()
         return dict(zip(self.agents, obs[0])), out
@@ -184,6 +227,9 @@ class FormationV1Env(ParallelEnv[str, ObsType, ActionType]):
         infos = {
             a: agent_info({k: t[i] for k, t in terms.items()}, success, any_hit, flags[i]) for i, a in enumerate(agents)
         }
+        if "heading" in info:
+            for a, theta in zip(agents, info["heading"][0].tolist()):
+                infos[a]["heading"] = theta
         observations, terminations, truncations = end_step(self, obs[0], bool(term[0]), bool(trunc[0]))
         return observations, rewards, terminations, truncations, infos
 
