@@ -6,7 +6,9 @@ speed ``v`` and the turn rate ``omega``, an action being ``(v, omega)`` in units
 ``v_max``; with the wheel base ``b`` it is the unicycle ``v = (v_r + v_l) / 2``, ``omega = (v_r - v_l) / b``
 (:func:`diff_drive_to_unicycle`). A command held for ``t`` moves the robot along an arc, exactly
 (:func:`unicycle_motion`): the chord of the arc has the direction ``theta + omega t / 2`` and the length
-``v t sinc(omega t / 2)``, which has no ``1 / omega`` and is exact in the straight-line limit ``omega -> 0``.
+``v t sinc(omega t / 2)``, which has no ``1 / omega`` and is exact in the straight-line limit ``omega -> 0``;
+:func:`unicycle_motion_trig` carries the heading's cosine and sine from step to step by the angle-addition
+formulas (one sine and one cosine per step, of half the turn).
 All functions are vectorised over leading axes and never mutate their inputs.
 """
 
@@ -62,6 +64,7 @@ def unicycle_motion(state: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLi
               q(t) = q + v t \\, \\mathrm{sinc}(\\omega t / 2) \\, e(\\theta + \\omega t / 2)
 
     (the arc of radius ``v / omega``; the straight segment ``q + v t e(theta)`` at ``omega = 0``, continuously).
+    The chord's direction is ``e(theta)`` turned by ``omega t / 2`` (:func:`unicycle_motion_trig`).
 
     Parameters
     ----------
@@ -76,27 +79,84 @@ def unicycle_motion(state: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLi
         ``(x(t), y(t), theta + omega t)``; the angle is not wrapped (:func:`wrap_angle`).
     """
     s = np.asarray(state, dtype=np.float64)
+    return _arc(s, np.cos(s[..., 2]), np.sin(s[..., 2]), v, omega, t)[0]
+
+
+def unicycle_motion_trig(
+    state: ArrayLike, c: ArrayLike, s: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """:func:`unicycle_motion` from the heading's cosine ``c`` and sine ``s`` (``(cos theta, sin theta)`` of
+    ``state``'s ``theta``, known), and the new heading's cosine and sine: no sine or cosine of ``theta``.
+
+    With ``(c_h, s_h) = (cos, sin)(omega t / 2)``, the angle-addition formulas give the chord's direction
+    ``e(theta + omega t / 2) = (c c_h - s s_h, s c_h + c s_h)`` and the new heading's ``e(theta + omega t)``
+    as that direction turned by ``omega t / 2`` again, divided by its norm (1 up to rounding: the rounding of
+    a heading carried from step to step does not grow). The state's angle is ``theta + omega t`` as in
+    :func:`unicycle_motion` (not wrapped).
+
+    Returns
+    -------
+    state : array, shape (..., 3)
+    c, s : arrays, shape (...)
+        ``(cos, sin)(theta + omega t)``.
+    """
+    return _arc(np.asarray(state, dtype=np.float64), c, s, v, omega, t, turned=True)
+
+
+def _arc(
+    s: FloatArray, c: ArrayLike, sn: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLike, turned: bool = False
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The one copy of the arc (``turned``: with the new heading's cosine and sine, else empty arrays)."""
+    ct = np.asarray(c, dtype=np.float64)
+    st = np.asarray(sn, dtype=np.float64)
     tt = np.asarray(t, dtype=np.float64)
     turn = np.asarray(omega, dtype=np.float64) * tt
     half = 0.5 * turn
+    ch, sh = np.cos(half), np.sin(half)
     chord = np.asarray(v, dtype=np.float64) * tt
-    chord = chord * sinc(half)
-    mid = s[..., 2] + half
-    out = np.empty(np.broadcast_shapes(s.shape, (*mid.shape, 3)))
-    out[..., 0] = s[..., 0] + chord * np.cos(mid)
-    out[..., 1] = s[..., 1] + chord * np.sin(mid)
+    zero = half == 0.0  # sinc(half) = sh / half, 1 at 0
+    chord = chord * (sh / half if not zero.any() else np.where(zero, 1.0, sh / np.where(zero, 1.0, half)))
+    dc = ct * ch - st * sh  # e(theta + half)
+    ds = st * ch + ct * sh
+    out = np.empty(np.broadcast_shapes(s.shape, (*np.shape(dc), 3)))
+    out[..., 0] = s[..., 0] + chord * dc
+    out[..., 1] = s[..., 1] + chord * ds
     out[..., 2] = s[..., 2] + turn
-    return out
+    if not turned:
+        return out, _EMPTY, _EMPTY
+    nc = dc * ch - ds * sh  # e(theta + turn), renormalised
+    ns = ds * ch + dc * sh
+    inv = 1.0 / np.sqrt(nc * nc + ns * ns)
+    return out, nc * inv, ns * inv
+
+
+_EMPTY = np.empty(0)
 
 
 def unicycle_motion_xy(
     x: float, y: float, theta: float, v: float, omega: float, t: float
 ) -> tuple[float, float, float]:
     """:func:`unicycle_motion` of one robot on Python floats (the single env's twin, equal to rounding)."""
+    return unicycle_motion_trig_xy(x, y, theta, math.cos(theta), math.sin(theta), v, omega, t)[:3]
+
+
+def unicycle_motion_trig_xy(
+    x: float, y: float, theta: float, c: float, s: float, v: float, omega: float, t: float
+) -> tuple[float, float, float, float, float]:
+    """:func:`unicycle_motion_trig` of one robot on Python floats: ``(x, y, theta, c, s)`` after the arc."""
     half = 0.5 * (omega * t)
-    chord = v * t * (math.sin(half) / half if half != 0.0 else 1.0)
-    mid = theta + half
-    return x + chord * math.cos(mid), y + chord * math.sin(mid), theta + omega * t
+    ch = _cos(half)
+    sh = _sin(half)
+    chord = v * t * (sh / half) if half != 0.0 else v * t  # sinc(half) = 1 at 0
+    dc = c * ch - s * sh
+    ds = s * ch + c * sh
+    nc = dc * ch - ds * sh
+    ns = ds * ch + dc * sh
+    inv = 1.0 / _sqrt(nc * nc + ns * ns)
+    return x + chord * dc, y + chord * ds, theta + omega * t, nc * inv, ns * inv
+
+
+_cos, _sin, _sqrt = math.cos, math.sin, math.sqrt  # one robot's step: no attribute look-ups
 
 
 def diff_drive_to_unicycle(left: ArrayLike, right: ArrayLike, wheel_base: float) -> tuple[FloatArray, FloatArray]:

@@ -274,13 +274,15 @@ def sweep_arc_geometry(
     lo: FloatArray,
     hi: FloatArray,
     floor: float,
+    trig: tuple[FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """:func:`arc_contact_time` from the :class:`Geometry` at the rows' positions, as a fraction of
     ``duration`` ``(B,)`` (1: no contact): the batched env's arc counterpart of :func:`sweep_geometry`.
 
     Only pairs whose surface lies within the arc's length ``|v| duration`` are solved (necessary for a
     contact; the relative slack and the absolute ``floor`` as in :func:`sweep_geometry`). Rows turning by
-    more than ``pi / 2`` in the step are swept by :func:`arc_contact_time` in pieces.
+    more than ``pi / 2`` in the step are swept by :func:`arc_contact_time` in pieces. ``trig``: the cosines
+    and sines ``(B,)`` of the rows' headings when known (else computed).
     """
     n = state.shape[0]
     theta = state[:, 2]  # its cosine and sine only for the rows near a disc or a wall (elementwise: the same)
@@ -292,8 +294,8 @@ def sweep_arc_geometry(
     if pairs.size:
         envs = pairs % n
         ox, oy = geo.ox.ravel()[pairs], geo.oy.ravel()[pairs]  # c_o - q = -m
-        te = theta[envs]
-        ce, se, ve, we = np.cos(te), np.sin(te), v[envs], omega[envs]
+        ce, se = _trig_of(theta, trig, envs)
+        ve, we = v[envs], omega[envs]
         me = -(ox * ce + oy * se)
         mn = ox * se - oy * ce
         c = np.maximum(geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs], 0.0)
@@ -306,8 +308,8 @@ def sweep_arc_geometry(
     near = np.flatnonzero(np.minimum(np.minimum(h0, h1), np.minimum(h2, h3)) <= reach)
     if near.size:
         hn = np.maximum(np.stack([h0[near], h1[near], h2[near], h3[near]], 1), 0.0)
-        tn = theta[near, None]
-        cn, sn = np.cos(tn), np.sin(tn)
+        cn, sn = _trig_of(theta, trig, near)
+        cn, sn = cn[:, None], sn[:, None]
         we = np.concatenate([cn, -cn, sn, -sn], axis=1)
         wn = np.concatenate([-sn, sn, cn, -cn], axis=1)
         vb, wb = v[near, None], omega[near, None]
@@ -336,6 +338,16 @@ def sweep_arc_geometry(
     return alpha
 
 
+def _trig_of(
+    theta: FloatArray, trig: tuple[FloatArray, FloatArray] | None, rows: NDArray[np.intp]
+) -> tuple[FloatArray, FloatArray]:
+    """The cosines and sines of the headings of ``rows``: given (``trig``), else computed."""
+    if trig is None:
+        th = theta[rows]
+        return np.cos(th), np.sin(th)
+    return trig[0][rows], trig[1][rows]
+
+
 def _smallest_root_xy(a: float, bp: float, c: float) -> float:
     """:func:`smallest_root` of one quadratic on Python floats."""
     disc = bp * bp - a * c
@@ -358,10 +370,11 @@ def arc_contact_time_xy(
     discs: list[tuple[float, float, float]],
     lo: tuple[float, float],
     hi: tuple[float, float],
+    trig: tuple[float, float] | None = None,
 ) -> float:
     """:func:`arc_contact_time` of one robot on Python floats (the single env's twin, equal to rounding):
-    ``discs`` ``(cx, cy, rho)``, the box ``lo, hi``. A step turning more than ``pi / 2`` is handed to
-    :func:`arc_contact_time`."""
+    ``discs`` ``(cx, cy, rho)``, the box ``lo, hi``; ``trig``: ``(cos theta, sin theta)`` when known. A step
+    turning more than ``pi / 2`` is handed to :func:`arc_contact_time`."""
     if abs(omega) * duration > _ARC_PIECE_TURN:
         cen = np.array([(cx, cy) for cx, cy, _ in discs], dtype=np.float64).reshape(-1, 2)
         rho = np.array([r for _, _, r in discs], dtype=np.float64)
@@ -369,7 +382,7 @@ def arc_contact_time_xy(
         return float(
             arc_contact_time(state, np.array([v]), np.array([omega]), duration, cen, rho, np.array(lo), np.array(hi))[0]
         )
-    ct, st = math.cos(theta), math.sin(theta)
+    ct, st = (math.cos(theta), math.sin(theta)) if trig is None else trig
     vv, ww, wq = v * v, omega * v, 0.25 * omega * omega
     best = math.inf
     for cx, cy, r in discs:

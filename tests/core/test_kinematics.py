@@ -160,3 +160,31 @@ def test_the_scalar_twins_equal_the_arrays(kind: str) -> None:
         np.testing.assert_allclose(
             unicycle_motion_xy(*state.tolist(), float(v), omega, 0.1), expect, rtol=0, atol=1e-15
         )
+
+
+def test_the_carried_heading_stays_the_heading_over_a_long_rollout() -> None:
+    from rantzer_envs.core.kinematics import unicycle_motion_trig, unicycle_motion_trig_xy
+
+    rng = np.random.default_rng(21)
+    rows = 32
+    state = np.zeros((rows, 3))
+    state[:, 2] = rng.uniform(-np.pi, np.pi, rows)
+    c, s = np.cos(state[:, 2]), np.sin(state[:, 2])
+    for k in range(5000):
+        v, omega = rng.uniform(-1.0, 1.0, rows), rng.uniform(-3.0, 3.0, rows)
+        omega[: rows // 4] = 0.0  # straight lines too (sinc at 0)
+        t = rng.uniform(0.0, 0.1, rows)
+        expect = unicycle_motion(state, v, omega, t)  # from theta: the sines and cosines evaluated
+        moved, c1, s1 = unicycle_motion_trig(state, c, s, v, omega, t)
+        np.testing.assert_allclose(moved, expect, rtol=0, atol=1e-12)
+        if k % 500 == 0:  # the one-robot twin
+            i = k % rows
+            one = unicycle_motion_trig_xy(*state[i].tolist(), float(c[i]), float(s[i]), v[i], omega[i], t[i])
+            np.testing.assert_allclose(one, [*moved[i], c1[i], s1[i]], rtol=0, atol=1e-15)
+        c, s = c1, s1
+        state = moved
+        state[:, 2] = wrap_angle(state[:, 2])
+    # no drift: the carried cosines and sines are those of the heading, of norm 1
+    np.testing.assert_allclose(c, np.cos(state[:, 2]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(s, np.sin(state[:, 2]), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(c * c + s * s, 1.0, rtol=0, atol=1e-15)

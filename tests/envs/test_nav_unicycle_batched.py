@@ -137,6 +137,35 @@ def test_compiled_step_equals_numpy_step(robot: dict[str, Any], scene: NavScene 
     assert ended >= 16
 
 
+@pytest.mark.parametrize("robot", [ROBOTS[0], ROBOTS[3]], ids=["unicycle", "fast_turn"])
+def test_compiled_step_equals_numpy_step_over_a_long_rollout(robot: dict[str, Any]) -> None:
+    """The compiled arc (with the headings' cosines and sines carried by angle addition) is the numpy one's
+    twin over long episodes: flags exact, values to 1e-12, and the carried cosines and sines stay the
+    headings'."""
+    fast = RantzerNavVectorEnv(16, scene=FIELD, max_episode_steps=1000, kernels="numba", **robot)
+    slow = RantzerNavVectorEnv(16, scene=FIELD, max_episode_steps=1000, kernels="numpy", **robot)
+    assert (fast.kernels, slow.kernels) == ("numba", "numpy")
+    fast.reset(seed=2)
+    slow.reset(seed=2)
+    rng = np.random.default_rng(4)
+    for _ in range(1500):
+        a = rng.uniform(-1.0, 1.0, (16, 2)).astype(np.float32)
+        a[:, 0] = np.abs(a[:, 0]) * 0.3  # slowly, turning: long episodes, contacts now and then
+        (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) = fast.step(a), slow.step(a)
+        for x, y in ((te1, te2), (tr1, tr2), (i1["collision"], i2["collision"])):
+            np.testing.assert_array_equal(x, y)
+        np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r1, r2, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.positions, slow.positions, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(fast.headings, slow.headings, rtol=0, atol=1e-12)
+    for env in (fast, slow):
+        trig = env.rows._trig[:, :16]
+        held = trig[0] == env.headings  # the rows whose cosine and sine are cached for their heading
+        assert held.sum() >= 8
+        np.testing.assert_allclose(trig[1, held], np.cos(env.headings[held]), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(trig[2, held], np.sin(env.headings[held]), rtol=0, atol=1e-12)
+
+
 def test_a_bad_action_changes_nothing() -> None:
     for kernels in ("numba", "numpy"):
         env = RantzerNavVectorEnv(2, kinematics="unicycle", accel_max=1.0, kernels=kernels)

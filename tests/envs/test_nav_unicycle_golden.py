@@ -34,31 +34,33 @@ STEPS = 150
 ROWS = 8
 
 #: sha256 (first 16 hex digits) of each rollout, recorded on the step before it was made faster (this
-#: machine's libm: a platform whose sin, cos or atan round differently records its own).
+#: machine's libm: a platform whose sin, cos or atan round differently records its own). The robots with a
+#: heading re-recorded once, when the arc took the angle-addition formulas (kinematics.unicycle_motion_trig:
+#: a change at the rounding level, every flag of 400-step rollouts the same, every value within 3e-14).
 SINGLE = {
     ("holonomic", "random"): "18a24ba03b6d5bfa",
     ("holonomic", "fixed"): "d92403b8125e2059",
-    ("unicycle", "random"): "c2d2caee34bfc92e",
-    ("unicycle", "fixed"): "98a842118ce86394",
-    ("diff_drive", "random"): "6ba085048a485754",
-    ("diff_drive", "fixed"): "33b06bc5aaeb9927",
-    ("limited", "random"): "e32920a7800e6e8e",
-    ("limited", "fixed"): "81113cef6225f689",
-    ("fast_turn", "random"): "804d085100fc0ca7",
-    ("fast_turn", "fixed"): "15cea4ad6ba2a166",
+    ("unicycle", "random"): "6725b55d954c4105",
+    ("unicycle", "fixed"): "ecc22dc1e4e69299",
+    ("diff_drive", "random"): "97c226c02d4b789a",
+    ("diff_drive", "fixed"): "34d0564fb47b5e19",
+    ("limited", "random"): "2c3f6dc0cb819c67",
+    ("limited", "fixed"): "28f987da5cd700cb",
+    ("fast_turn", "random"): "97ae12697129ffbd",
+    ("fast_turn", "fixed"): "76748e81b89966b6",
 }
 #: The batched env's, numpy and numba kernels alike.
 BATCHED = {
     ("holonomic", "random"): "e1bb296994894859",
     ("holonomic", "fixed"): "543bfbe4bc0ea41b",
-    ("unicycle", "random"): "37ef7493c6d555fc",
-    ("unicycle", "fixed"): "c624c533c660a95a",
-    ("diff_drive", "random"): "0d49a2d651f37216",
-    ("diff_drive", "fixed"): "a563678d8e5ca91d",
-    ("limited", "random"): "29ce5d7b8f875ded",
-    ("limited", "fixed"): "8eaef42537ea4b49",
-    ("fast_turn", "random"): "a5610ef0e457bcd1",
-    ("fast_turn", "fixed"): "9e58de07138a12ed",
+    ("unicycle", "random"): "3957cd41c1edef5a",
+    ("unicycle", "fixed"): "d7712c463bcaef60",
+    ("diff_drive", "random"): "e862ac40581cfb87",
+    ("diff_drive", "fixed"): "63bb9b8d60cb4d48",
+    ("limited", "random"): "7a7c28e447472c5e",
+    ("limited", "fixed"): "364179171c01f827",
+    ("fast_turn", "random"): "332be15d40002cc7",
+    ("fast_turn", "fixed"): "442999cc5199a2d3",
 }
 
 

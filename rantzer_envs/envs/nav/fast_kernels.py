@@ -185,7 +185,9 @@ def _surfaces(
 def _heading_trig(i: int, theta: float, trig: np.ndarray) -> tuple[float, float]:
     """``(cos theta, sin theta)`` of row ``i``'s heading, from the cache ``trig`` ``(3, B)`` (the heading it
     holds them for, its cosine, its sine) when it holds this heading (a zero is recomputed: ``sin(-0.0)`` keeps
-    the sign), else computed and cached: the sensing's rotation and the next step's arc read one pair."""
+    the sign), else computed and cached: the sensing's rotation and the next step's arc read one pair, and
+    the arc writes the new heading's (:func:`arc_rows`). The twin of :func:`~rantzer_envs.envs.nav.heading.
+    heading_trig`."""
     if theta == trig[0, i] and theta != 0.0:
         return trig[1, i], trig[2, i]
     ct = math.cos(theta)
@@ -596,7 +598,9 @@ def arc_rows(
     off by ``skin`` of arc length). A row turning by more than ``piece_turn`` in the step is not swept here:
     ``collided`` is left False and ``new`` unwritten for it, and the return value counts those rows (the caller
     sweeps them in pieces). Returns ``-(rows whose action is not finite)`` when there is one (then nothing is
-    written). ``scratch`` ``(8, B)`` float64; ``trig`` the headings' cosines and sines (:func:`_heading_trig`).
+    written). ``scratch`` ``(8, B)`` float64; ``trig`` the headings' cosines and sines (:func:`_heading_trig`),
+    read, and written for the new headings of the rows swept here (the angle-addition formulas of
+    :func:`~rantzer_envs.core.kinematics.unicycle_motion_trig`, in the same order: the same bits).
     """
     n = q.shape[0]
     c = cx.shape[0]
@@ -699,13 +703,24 @@ def arc_rows(
             speed = abs(v)
             back = skin / speed if speed > 0.0 else 0.0
             held = max(0.0, t - back)
+        # kinematics.unicycle_motion_trig: the chord's direction and the new heading by angle addition
         turn = w * held
         half = 0.5 * turn
+        ch = math.cos(half)
+        sh = math.sin(half)
         chord = v * held
-        chord = chord * (math.sin(half) / half if half != 0.0 else 1.0)
-        mid = th + half
-        new[i, 0] = x + chord * math.cos(mid)
-        new[i, 1] = y + chord * math.sin(mid)
-        new_theta[i] = _wrap_shifted(th + turn + math.pi) - math.pi
+        chord = chord * (sh / half if half != 0.0 else 1.0)
+        dc = ct * ch - st * sh
+        ds = st * ch + ct * sh
+        new[i, 0] = x + chord * dc
+        new[i, 1] = y + chord * ds
+        nc = dc * ch - ds * sh
+        ns = ds * ch + dc * sh
+        inv = 1.0 / math.sqrt(nc * nc + ns * ns)
+        th = _wrap_shifted(th + turn + math.pi) - math.pi
+        new_theta[i] = th
+        trig[0, i] = th
+        trig[1, i] = nc * inv
+        trig[2, i] = ns * inv
         collided[i] = hit
     return turning

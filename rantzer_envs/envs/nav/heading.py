@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rantzer_envs.core.kinematics import unicycle_motion, wrap_angle
+from rantzer_envs.core.kinematics import unicycle_motion, unicycle_motion_trig, wrap_angle
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
 from rantzer_envs.world.contact import Discs, Geometry, arc_contact_time, sweep_arc_geometry
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
@@ -36,6 +36,7 @@ def unicycle_advance(
     rho: FloatArray,
     lo: FloatArray,
     hi: FloatArray,
+    trig: FloatArray | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """The states after one step of rows holding ``(v, omega)`` for ``dt``, and which rows collided.
 
@@ -58,10 +59,14 @@ def unicycle_advance(
         ``theta`` wrapped to ``[-pi, pi)``; a colliding row stops :data:`CONTACT_SKIN` (arc length) before
         its contact (never before its start).
     collided : bool array, shape (B,)
+
+    ``trig`` ``(3, B)``: the rows' :func:`heading_trig` cache, holding the cosines and sines of ``state``'s
+    headings (looked up), which the motion reads and updates to the new headings'
+    (:func:`~rantzer_envs.core.kinematics.unicycle_motion_trig`); None: from ``theta``, nothing cached.
     """
     v = np.asarray(v, dtype=np.float64)
     omega = np.asarray(omega, dtype=np.float64)
-    return _advance(state, v, omega, dt, arc_contact_time(state, v, omega, dt, centers, rho, lo, hi))
+    return _advance(state, v, omega, dt, arc_contact_time(state, v, omega, dt, centers, rho, lo, hi), trig)
 
 
 def unicycle_advance_geometry(
@@ -74,11 +79,15 @@ def unicycle_advance_geometry(
     lo: FloatArray,
     hi: FloatArray,
     floor: float,
+    trig: FloatArray | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """:func:`unicycle_advance` from the batched env's slot-major :class:`~rantzer_envs.world.contact.Discs`
     and their :class:`~rantzer_envs.world.contact.Geometry` at the rows' positions (only the discs within
-    the arc's length are solved: :func:`rantzer_envs.world.contact.sweep_arc_geometry`)."""
-    return _advance(state, v, omega, dt, sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor) * dt)
+    the arc's length are solved: :func:`rantzer_envs.world.contact.sweep_arc_geometry`); ``trig`` as there,
+    the sweep reading its cosines and sines too."""
+    cs = None if trig is None else (trig[1], trig[2])
+    alpha = sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor, cs)
+    return _advance(state, v, omega, dt, alpha * dt, trig)
 
 
 def unicycle_hold_geometry(
@@ -113,13 +122,42 @@ def held_time(v: FloatArray, dt: float, t: FloatArray) -> tuple[FloatArray, NDAr
 
 
 def _advance(
-    state: FloatArray, v: FloatArray, omega: FloatArray, dt: float, t: FloatArray
+    state: FloatArray, v: FloatArray, omega: FloatArray, dt: float, t: FloatArray, trig: FloatArray | None
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Hold ``(v, omega)`` up to the contact time ``t`` ``(B,)`` (``dt``: none), backed off by the skin."""
     held, collided = held_time(v, dt, t)
-    new = unicycle_motion(state, v, omega, held)
+    if trig is None:
+        new = unicycle_motion(state, v, omega, held)
+        new[:, 2] = wrap_angle(new[:, 2])
+        return new, collided
+    new, trig[1], trig[2] = unicycle_motion_trig(state, trig[1], trig[2], v, omega, held)
     new[:, 2] = wrap_angle(new[:, 2])
+    trig[0] = new[:, 2]
     return new, collided
+
+
+def heading_trig(theta: FloatArray, trig: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The cosines and sines ``(B,)`` of the headings ``theta`` ``(B,)``, from the cache ``trig`` ``(3, B)``
+    (the heading each row holds them for, its cosine, its sine; updated in place) where it holds a row's
+    heading, else ``cos theta`` and ``sin theta`` (cached). A zero heading is always recomputed (``sin(-0.0)``
+    keeps the sign). A step writes the new headings' cosines and sines by the angle-addition formulas
+    (:func:`unicycle_advance`), so a heading's sine and cosine are evaluated once per episode, at its start.
+    The compiled kernels' ``_heading_trig`` is the twin, row by row."""
+    miss = np.flatnonzero((theta != trig[0]) | (theta == 0.0))
+    if miss.size:
+        th = theta[miss]
+        trig[0, miss] = th
+        trig[1, miss] = np.cos(th)
+        trig[2, miss] = np.sin(th)
+    return trig[1], trig[2]
+
+
+def heading_trig_xy(theta: float, trig: tuple[float, float, float]) -> tuple[float, float, float]:
+    """:func:`heading_trig` of one robot on Python floats: the cache ``trig`` ``(heading, cos, sin)`` for
+    ``theta`` (returned as it is when it holds ``theta``, a nonzero heading; else computed)."""
+    if theta == trig[0] and theta != 0.0:
+        return trig
+    return theta, math.cos(theta), math.sin(theta)
 
 
 def to_robot_frame(
@@ -171,7 +209,13 @@ def to_robot_frame_xy(buf: list[float], firsts: list[int], theta: float, zeros: 
     ``zeros``: the first indices of more pairs that hold ``(0.0, 0.0)`` (the table's padding rows), set to
     their rotation without the arithmetic: ``(c 0 + s 0, c 0 - s 0)`` is ``(+0, +0)`` unless ``c < 0``, where
     the signs of the zeros follow ``s``."""
-    c, s = math.cos(theta), math.sin(theta)
+    to_robot_frame_trig_xy(buf, firsts, math.cos(theta), math.sin(theta), zeros)
+
+
+def to_robot_frame_trig_xy(
+    buf: list[float], firsts: list[int], c: float, s: float, zeros: list[int] | tuple[()] = ()
+) -> None:
+    """:func:`to_robot_frame_xy` from the heading's cosine ``c`` and sine ``s`` (:func:`heading_trig_xy`)."""
     for i in firsts:
         dx, dy = buf[i], buf[i + 1]
         buf[i] = c * dx + s * dy

@@ -12,13 +12,13 @@ import numpy as np
 from gymnasium.envs.registration import load_env_creator
 from numpy.typing import NDArray
 
-from rantzer_envs.core.kinematics import unicycle_motion_xy
+from rantzer_envs.core.kinematics import unicycle_motion_trig_xy
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.compiled import compiled_free_search, compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame_xy
+from rantzer_envs.envs.nav.heading import frame_pairs, heading_trig_xy, to_robot_frame_trig_xy
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
@@ -261,6 +261,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._search = compiled_search()
         self._draw: SceneDraws | None = None
         self._theta = 0.0  # the heading of a unicycle or diff-drive robot
+        # the heading it holds the cosine and sine for, and them (heading.heading_trig_xy): computed at an
+        # episode's start, then carried by the steps' angle-addition formulas (kinematics.unicycle_motion_trig)
+        self._trig = (math.nan, 1.0, 0.0)
         self._command = (0.0, 0.0)  # its last (v, omega), for the acceleration limits
         self._clear = -math.inf  # the clearance at the robot (-inf: unknown, always sweep)
         # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
@@ -438,7 +441,10 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             )
             if self._pairs is not None:  # a unicycle senses in its own frame
                 rotated, zeros = self._pairs[min(self._count, self._table_k)]  # the rows sensed
-                to_robot_frame_xy(buf, rotated, self._theta, zeros)
+                th, c, s = self._trig
+                if th != self._theta or th == 0.0:  # heading.heading_trig_xy (a new episode's heading)
+                    self._trig = th, c, s = heading_trig_xy(self._theta, self._trig)
+                to_robot_frame_trig_xy(buf, rotated, c, s, zeros)
             obs = np.array(buf, dtype=np.float32)
         else:
             _, self._count, clear_o = sense_table_xy(x, y, cands, max(1, len(cands)), self.sensing_range, self._d)
@@ -580,17 +586,21 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         v, omega = kin.command_xy(ax, ay, self._command if self._limited else None, dt)
         self._command = (v, omega)
         t, collided = dt, False
+        th, c, s = self._trig
+        if th != self._theta or th == 0.0:  # heading.heading_trig_xy (a new episode's heading)
+            th, c, s = heading_trig_xy(self._theta, self._trig)
         if v != 0.0 and self._clear <= self._free_clearance:  # else the clearance exceeds the arc's length
             (x0, y0), (x1, y1) = self._arena
             rho = self._rho
             box = ((x0 + rho, y0 + rho), (x1 - rho, y1 - rho))
             t = arc_contact_time_xy(
-                self._x, self._y, self._theta, v, omega, dt, self._candidates(self._x, self._y), *box
+                self._x, self._y, self._theta, v, omega, dt, self._candidates(self._x, self._y), *box, (c, s)
             )
             if t < dt:  # stop the contact skin (arc length) before the contact, as the holonomic step does
                 t, collided = max(0.0, t - CONTACT_SKIN / abs(v)), True
-        nx, ny, th = unicycle_motion_xy(self._x, self._y, self._theta, v, omega, t)
-        self._theta = (th + math.pi) % (2.0 * math.pi) - math.pi
+        nx, ny, th, c, s = unicycle_motion_trig_xy(self._x, self._y, self._theta, c, s, v, omega, t)
+        self._theta = th = (th + math.pi) % (2.0 * math.pi) - math.pi
+        self._trig = (th, c, s)
         return nx, ny, collided
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:

@@ -71,9 +71,6 @@ class CompiledStep(NumpyStep):
         self._fast = fast
         self._buffers: dict[int, NDArray[np.float64]] = {}
         self._no_heading = np.empty(0)  # a holonomic robot senses in the world frame
-        # a unicycle's headings, their cosines and sines (NaN: none cached), shared by the sensing's rotation
-        # and the next step's arc (fast_kernels._heading_trig)
-        self._trig = np.full((3, rows.num_envs + 8), np.nan)  # padded as the scratch rows
 
     def step(self, actions: Any) -> StepParts:
         """:meth:`NumpyStep.step` on the compiled kernels: the same results."""
@@ -206,7 +203,7 @@ class CompiledStep(NumpyStep):
             theta,
             collided,
             self._scratch(0, 8),
-            self._trig,
+            r._trig,
         )
         if out < 0:
             return -int(out)
@@ -215,9 +212,11 @@ class CompiledStep(NumpyStep):
             state = np.concatenate([r._q[rows], r._theta[rows, None]], axis=1)
             cen = np.stack([discs.cx[:, rows].T, discs.cy[:, rows].T], axis=-1)
             lo, hi = r._inner_lo[rows], r._inner_hi[rows]
+            trig = r._trig[:, rows]  # their headings' cosines and sines, looked up by arc_rows
             moved, hit = unicycle_advance(
-                state, command[rows, 0], command[rows, 1], dt, cen, discs.radius[:, rows].T, lo, hi
+                state, command[rows, 0], command[rows, 1], dt, cen, discs.radius[:, rows].T, lo, hi, trig
             )
+            r._trig[:, rows] = trig
             new[rows] = moved[:, 0:2]
             theta[rows] = moved[:, 2]
             collided[rows] = hit
@@ -269,7 +268,7 @@ class CompiledStep(NumpyStep):
                 self._scratch(2, 3),
                 stayed,
                 self._no_heading if r._kin is None else r._theta,
-                self._trig,
+                r._trig,
             )
         )
 
@@ -297,5 +296,4 @@ class CompiledStep(NumpyStep):
         state = self.__dict__.copy()
         state["_fast"] = None  # compiled code: found again on unpickling (the env keeps it or steps on numpy)
         state["_buffers"] = {}
-        state["_trig"] = np.full((3, self.rows.num_envs + 8), np.nan)
         return state

@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.heading import rotate, unicycle_advance_geometry
+from rantzer_envs.envs.nav.heading import heading_trig, rotate, unicycle_advance_geometry
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
@@ -154,11 +154,23 @@ class NumpyStep:
         theta)`` (:func:`~rantzer_envs.envs.nav.heading.unicycle_advance_geometry`): the headings move with it
         (a row that would end inside keeps its new heading and its old position, as the single env)."""
         r = self.rows
-        state = np.empty((q.shape[0], 3))
+        n = q.shape[0]
+        state = np.empty((n, 3))
         state[:, 0:2] = q
         state[:, 2] = r._theta
+        trig = r._trig[:, :n]  # the headings' cosines and sines, carried to the new headings (a view)
+        heading_trig(r._theta, trig)
         moved, collided = unicycle_advance_geometry(
-            state, command[0], command[1], self.config.dt, r._geo, r._discs, r._inner_lo, r._inner_hi, r._sweep_floor
+            state,
+            command[0],
+            command[1],
+            self.config.dt,
+            r._geo,
+            r._discs,
+            r._inner_lo,
+            r._inner_hi,
+            r._sweep_floor,
+            trig,
         )
         r._theta = moved[:, 2].copy()
         return self._settle(q, np.ascontiguousarray(moved[:, 0:2]), collided)
@@ -237,7 +249,7 @@ class NumpyStep:
             buf = np.zeros((n, self.layout.size), dtype=np.float32)
             goal_view, rows, walls = self.layout.table_views(buf)
             if frame:  # a unicycle's in its frame: every offset rotated in float64 before it is written
-                c, s = np.cos(r._theta), np.sin(r._theta)
+                c, s = heading_trig(r._theta, r._trig[:, :n])
                 goal_view[:, 0], goal_view[:, 1] = rotate(c, s, goal[:, 0], goal[:, 1])
                 ox, oy = rotate(c, s, ox, oy)  # the candidates' (C, B), which the table rows copy
                 pad = rotate(c, s, 0.0, 0.0)  # and its padding rows: the rotated zeros (signed by the heading)

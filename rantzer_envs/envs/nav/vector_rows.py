@@ -113,6 +113,10 @@ class NavRows:
         self._kin = config.robot_kinematics
         self._theta = np.zeros(n)
         self._command = np.zeros((n, 2))
+        #: the headings' cosines and sines, each with the heading it holds them for (NaN: none), padded as the
+        #: compiled kernels' scratch rows: a heading's are computed at its episode's start, then carried by the
+        #: steps' angle-addition formulas (:func:`~rantzer_envs.envs.nav.heading.heading_trig`)
+        self._trig = np.full((3, n + 8), np.nan)
         self._goal = np.zeros((n, 2))
         self._count = np.zeros(n, dtype=np.int64)  # the obstacles sensed in range at the last sensing
         self._index: ObstacleIndex | None = None  # a large fixed scene: shared by every row
