@@ -152,14 +152,6 @@ def heading_trig(theta: FloatArray, trig: FloatArray) -> tuple[FloatArray, Float
     return trig[1], trig[2]
 
 
-def heading_trig_xy(theta: float, trig: tuple[float, float, float]) -> tuple[float, float, float]:
-    """:func:`heading_trig` of one robot on Python floats: the cache ``trig`` ``(heading, cos, sin)`` for
-    ``theta`` (returned as it is when it holds ``theta``, a nonzero heading; else computed)."""
-    if theta == trig[0] and theta != 0.0:
-        return trig
-    return theta, math.cos(theta), math.sin(theta)
-
-
 def to_robot_frame(
     obs: NDArray[np.floating], layout: NavObservationLayout, theta: FloatArray, pairs: NDArray[np.intp] | None = None
 ) -> None:
@@ -215,7 +207,8 @@ def to_robot_frame_xy(buf: list[float], firsts: list[int], theta: float, zeros: 
 def to_robot_frame_trig_xy(
     buf: list[float], firsts: list[int], c: float, s: float, zeros: list[int] | tuple[()] = ()
 ) -> None:
-    """:func:`to_robot_frame_xy` from the heading's cosine ``c`` and sine ``s`` (:func:`heading_trig_xy`)."""
+    """:func:`to_robot_frame_xy` from the heading's cosine ``c`` and sine ``s`` (the single env's, carried from
+    step to step by :func:`~rantzer_envs.core.kinematics.unicycle_motion_trig_xy`)."""
     for i in firsts:
         dx, dy = buf[i], buf[i + 1]
         buf[i] = c * dx + s * dy

@@ -18,7 +18,7 @@ from rantzer_envs.envs.nav.compiled import compiled_free_search, compiled_placer
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.heading import frame_pairs, heading_trig_xy, to_robot_frame_trig_xy
+from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame_trig_xy
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
@@ -261,9 +261,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._search = compiled_search()
         self._draw: SceneDraws | None = None
         self._theta = 0.0  # the heading of a unicycle or diff-drive robot
-        # the heading it holds the cosine and sine for, and them (heading.heading_trig_xy): computed at an
-        # episode's start, then carried by the steps' angle-addition formulas (kinematics.unicycle_motion_trig)
-        self._trig = (math.nan, 1.0, 0.0)
+        # its cosine and sine: computed at an episode's start, then carried by the steps' angle-addition
+        # formulas (kinematics.unicycle_motion_trig_xy), as the batched env's rows carry theirs
+        self._cos, self._sin = 1.0, 0.0
         self._command = (0.0, 0.0)  # its last (v, omega), for the acceleration limits
         self._clear = -math.inf  # the clearance at the robot (-inf: unknown, always sweep)
         # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
@@ -441,10 +441,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             )
             if self._pairs is not None:  # a unicycle senses in its own frame
                 rotated, zeros = self._pairs[min(self._count, self._table_k)]  # the rows sensed
-                th, c, s = self._trig
-                if th != self._theta or th == 0.0:  # heading.heading_trig_xy (a new episode's heading)
-                    self._trig = th, c, s = heading_trig_xy(self._theta, self._trig)
-                to_robot_frame_trig_xy(buf, rotated, c, s, zeros)
+                to_robot_frame_trig_xy(buf, rotated, self._cos, self._sin, zeros)
             obs = np.array(buf, dtype=np.float32)
         else:
             _, self._count, clear_o = sense_table_xy(x, y, cands, max(1, len(cands)), self.sensing_range, self._d)
@@ -495,7 +492,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         start = self._start(options.get("start"))
         self._x, self._y = start
         if self._kin is not None:
-            self._theta = float(self.np_random.uniform(-math.pi, math.pi))
+            self._theta = th = float(self.np_random.uniform(-math.pi, math.pi))
+            self._cos, self._sin = math.cos(th), math.sin(th)
             self._command = (0.0, 0.0)
         obs, dist, clear, _ = self._sense(self._x, self._y)
         self._dist = dist
@@ -586,9 +584,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         v, omega = kin.command_xy(ax, ay, self._command if self._limited else None, dt)
         self._command = (v, omega)
         t, collided = dt, False
-        th, c, s = self._trig
-        if th != self._theta or th == 0.0:  # heading.heading_trig_xy (a new episode's heading)
-            th, c, s = heading_trig_xy(self._theta, self._trig)
+        c, s = self._cos, self._sin
         if v != 0.0 and self._clear <= self._free_clearance:  # else the clearance exceeds the arc's length
             (x0, y0), (x1, y1) = self._arena
             rho = self._rho
@@ -599,8 +595,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             if t < dt:  # stop the contact skin (arc length) before the contact, as the holonomic step does
                 t, collided = max(0.0, t - CONTACT_SKIN / abs(v)), True
         nx, ny, th, c, s = unicycle_motion_trig_xy(self._x, self._y, self._theta, c, s, v, omega, t)
-        self._theta = th = (th + math.pi) % (2.0 * math.pi) - math.pi
-        self._trig = (th, c, s)
+        self._theta = (th + math.pi) % (2.0 * math.pi) - math.pi
+        self._cos, self._sin = c, s
         return nx, ny, collided
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:
