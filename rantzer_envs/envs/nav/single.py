@@ -58,6 +58,7 @@ WINDOW_MIN = 1.0
 INDEX_STEPS = 64.0
 #: Relative growth of the sensing window's reach over half its side (absorbs the rounding of its box).
 WINDOW_SLACK = 1e-6
+_PI, _TAU = math.pi, 2.0 * math.pi  # a unicycle's heading wrap, without the attribute look-ups
 
 #: The frozen version 0 env, loaded by its entry point when ``version=0`` is asked for (as Gymnasium loads a
 #: registered id), so that no version 1 module imports the legacy package.
@@ -595,7 +596,7 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
             if t < dt:  # stop the contact skin (arc length) before the contact, as the holonomic step does
                 t, collided = max(0.0, t - CONTACT_SKIN / abs(v)), True
         nx, ny, th, c, s = unicycle_motion_trig_xy(self._x, self._y, self._theta, c, s, v, omega, t)
-        self._theta = (th + math.pi) % (2.0 * math.pi) - math.pi
+        self._theta = (th + _PI) % _TAU - _PI
         self._cos, self._sin = c, s
         return nx, ny, collided
 
