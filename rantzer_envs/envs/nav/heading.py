@@ -100,11 +100,13 @@ def unicycle_hold_geometry(
     lo: FloatArray,
     hi: FloatArray,
     floor: float,
+    trig: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """The times ``(B,)`` each row holds its command in :func:`unicycle_advance_geometry` (``dt``, or the
     first contact backed off by the skin: :func:`held_time`) and which rows collided, without moving them:
-    for a caller (the formation) that shortens the arcs further before it moves the rows."""
-    return held_time(v, dt, sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor) * dt)
+    for a caller (the formation) that shortens the arcs further before it moves the rows. ``trig``: the
+    cosines and sines ``(B,)`` of the rows' headings when known (:func:`heading_trig`)."""
+    return held_time(v, dt, sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor, trig) * dt)
 
 
 def held_time(v: FloatArray, dt: float, t: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
@@ -163,13 +165,20 @@ def to_robot_frame(
     rotate_pairs(obs, frame_pairs(layout) if pairs is None else pairs, theta)
 
 
-def rotate_pairs(obs: NDArray[np.floating], idx: NDArray[np.intp], theta: FloatArray) -> None:
+def rotate_pairs(
+    obs: NDArray[np.floating],
+    idx: NDArray[np.intp],
+    theta: FloatArray,
+    trig: tuple[FloatArray, FloatArray] | None = None,
+) -> None:
     """Rotate the ``(dx, dy)`` pairs at the flat indices ``idx`` ``(P, 2)`` of observations ``obs`` ``(B, size)``
     in place by ``-theta`` ``(B,)`` (in float64): ``(c dx + s dy, c dy - s dx)``, the offsets in the frame of
-    robots of heading ``theta`` (``x`` ahead, ``y`` to the left)."""
+    robots of heading ``theta`` (``x`` ahead, ``y`` to the left); ``trig``: ``(cos theta, sin theta)`` when
+    known (:func:`heading_trig`)."""
+    c, s = (np.cos(theta), np.sin(theta)) if trig is None else trig
     dx = obs[:, idx[:, 0]].astype(np.float64)
     dy = obs[:, idx[:, 1]].astype(np.float64)
-    obs[:, idx[:, 0]], obs[:, idx[:, 1]] = rotate(np.cos(theta)[:, None], np.sin(theta)[:, None], dx, dy)
+    obs[:, idx[:, 0]], obs[:, idx[:, 1]] = rotate(c[:, None], s[:, None], dx, dy)
 
 
 def rotate(c: ArrayLike, s: ArrayLike, dx: ArrayLike, dy: ArrayLike) -> tuple[FloatArray, FloatArray]:

@@ -22,13 +22,13 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from numpy.typing import NDArray
 
-from rantzer_envs.core.kinematics import unicycle_motion, wrap_angle
+from rantzer_envs.core.kinematics import unicycle_motion_trig, wrap_angle
 from rantzer_envs.envs.formation.v1 import kernels as K
 from rantzer_envs.envs.formation.v1.config import FormationV1Config
 from rantzer_envs.envs.formation.v1.episodes import Episode, EpisodeSampler
 from rantzer_envs.envs.formation.v1.fast_step import FormationFastStep
 from rantzer_envs.envs.formation.v1.layout import FormationV1Layout
-from rantzer_envs.envs.nav.heading import rotate_pairs, unicycle_hold_geometry
+from rantzer_envs.envs.nav.heading import heading_trig, rotate_pairs, unicycle_hold_geometry
 from rantzer_envs.envs.nav.single import SCAN_LIMIT
 from rantzer_envs.scenes.spatial import SENTINEL, ObstacleIndex
 from rantzer_envs.world.contact import Discs, geometry, sweep_geometry
@@ -138,6 +138,9 @@ class FormationBatch(FormationFastStep):
         self._collided = np.zeros((b, n), dtype=bool)
         self._obs = np.zeros((b, n, self.layout.size), dtype=np.float32)
         self._theta = np.zeros(rows)
+        # the headings' cosines and sines with the heading each holds them for (NaN: none): computed at an
+        # episode's start, then carried by the arcs' angle-addition formulas (nav.heading.heading_trig)
+        self._trig = np.full((3, rows), np.nan)
         self._command = np.zeros((rows, 2))
         self._frame = None if self._kin is None else self.layout.frame_pairs()
         self._world: tuple[Discs, Any] | None = None
@@ -414,7 +417,8 @@ class FormationBatch(FormationFastStep):
 
     def _move_arcs(self, a: FloatArray, resetting: BoolArray) -> tuple[FloatArray, BoolArray]:
         """:meth:`_move` of unicycles (or differential drives): each robot holds its command ``(v, omega)``
-        along the exact arc (:func:`~rantzer_envs.core.kinematics.unicycle_motion`).
+        along the exact arc (:func:`~rantzer_envs.core.kinematics.unicycle_motion_trig`: the headings' cosines
+        and sines carried from step to step).
 
         What is swept: (1) each robot's arc against its candidate discs and its walls, exactly
         (:func:`~rantzer_envs.envs.nav.heading.unicycle_hold_geometry`, the navigation env's arc contact),
@@ -445,16 +449,21 @@ class FormationBatch(FormationFastStep):
         state = np.empty((q.shape[0], 3))
         state[:, 0:2] = q
         state[:, 2] = self._theta
+        trig = self._trig
+        c, s = heading_trig(self._theta, trig)
         held, hit_static = unicycle_hold_geometry(
-            state, v, omega, dt, self._geo, self._discs, self._inner_lo, self._inner_hi, self._floor
+            state, v, omega, dt, self._geo, self._discs, self._inner_lo, self._inner_hi, self._floor, (c, s)
         )
-        end = unicycle_motion(state, v, omega, held)
+        end, nc, ns = unicycle_motion_trig(state, c, s, v, omega, held)
         pairs = self._pairs
         frac, hit_robot = K.hold_back(np.ones(q.shape[0]), end[:, 0:2] - q, pairs, self._sep, self._contact)
         moved = np.flatnonzero(frac < 1.0)
         if moved.size:
-            end[moved] = unicycle_motion(state[moved], v[moved], omega[moved], frac[moved] * held[moved])
+            end[moved], nc[moved], ns[moved] = unicycle_motion_trig(
+                state[moved], c[moved], s[moved], v[moved], omega[moved], frac[moved] * held[moved]
+            )
         self._theta = wrap_angle(end[:, 2])
+        trig[0], trig[1], trig[2] = self._theta, nc, ns
         new, stuck = self._settle(q, np.ascontiguousarray(end[:, 0:2]), pairs)
         return new, hit_static | hit_robot | stuck
 
@@ -514,7 +523,7 @@ class FormationBatch(FormationFastStep):
         if "goal_flag" in v:
             v["goal_flag"][:] = float(cfg.task == "goal")
         if self._frame is not None:  # a robot with a heading senses the offsets in its own frame
-            rotate_pairs(buf, self._frame, self._theta)
+            rotate_pairs(buf, self._frame, self._theta, heading_trig(self._theta, self._trig))
         buf *= self._scale_vec
         self._obs = buf.astype(np.float32).reshape(b, n, -1)
         success = err2.reshape(b, -1).max(axis=1, initial=0.0) < self._tol2
