@@ -7,7 +7,9 @@ Kinematics`): the held command ``(v, omega)`` moves the robot along the exact ar
 (:func:`rantzer_envs.world.contact.arc_contact_time`), backed off by the contact skin along the arc, as the
 holonomic step backs off along its segment. The observation of such a robot has the goal, the obstacle and
 the wall offsets rotated into its frame (``x`` ahead, ``y`` to its left): what a real robot senses. Both
-functions are vectorised over rows, so the single env (one row) and the batched env share them.
+functions are vectorised over rows, so the single env (one row) and the batched env share them, and so does
+``formation_v1`` (rows of robots): :func:`unicycle_hold_geometry` gives it the time each robot holds its arc,
+:func:`rotate_pairs` its observations in the robots' frames.
 """
 
 from __future__ import annotations
@@ -15,9 +17,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
-from rantzer_envs.core.kinematics import unicycle_motion, wrap_angle
+from rantzer_envs.core.kinematics import unicycle_motion, unicycle_motion_trig, wrap_angle
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
 from rantzer_envs.world.contact import Discs, Geometry, arc_contact_time, sweep_arc_geometry
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
@@ -34,6 +36,7 @@ def unicycle_advance(
     rho: FloatArray,
     lo: FloatArray,
     hi: FloatArray,
+    trig: FloatArray | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """The states after one step of rows holding ``(v, omega)`` for ``dt``, and which rows collided.
 
@@ -56,10 +59,14 @@ def unicycle_advance(
         ``theta`` wrapped to ``[-pi, pi)``; a colliding row stops :data:`CONTACT_SKIN` (arc length) before
         its contact (never before its start).
     collided : bool array, shape (B,)
+
+    ``trig`` ``(3, B)``: the rows' :func:`heading_trig` cache, holding the cosines and sines of ``state``'s
+    headings (looked up), which the motion reads and updates to the new headings'
+    (:func:`~rantzer_envs.core.kinematics.unicycle_motion_trig`); None: from ``theta``, nothing cached.
     """
     v = np.asarray(v, dtype=np.float64)
     omega = np.asarray(omega, dtype=np.float64)
-    return _advance(state, v, omega, dt, arc_contact_time(state, v, omega, dt, centers, rho, lo, hi))
+    return _advance(state, v, omega, dt, arc_contact_time(state, v, omega, dt, centers, rho, lo, hi), trig)
 
 
 def unicycle_advance_geometry(
@@ -72,42 +79,116 @@ def unicycle_advance_geometry(
     lo: FloatArray,
     hi: FloatArray,
     floor: float,
+    trig: FloatArray | None = None,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """:func:`unicycle_advance` from the batched env's slot-major :class:`~rantzer_envs.world.contact.Discs`
     and their :class:`~rantzer_envs.world.contact.Geometry` at the rows' positions (only the discs within
-    the arc's length are solved: :func:`rantzer_envs.world.contact.sweep_arc_geometry`)."""
-    alpha = sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor)
-    return _advance(state, v, omega, dt, alpha * dt)
+    the arc's length are solved: :func:`rantzer_envs.world.contact.sweep_arc_geometry`); ``trig`` as there,
+    the sweep reading its cosines and sines too."""
+    cs = None if trig is None else (trig[1], trig[2])
+    alpha = sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor, cs)
+    return _advance(state, v, omega, dt, alpha * dt, trig)
+
+
+def unicycle_hold_geometry(
+    state: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    dt: float,
+    geo: Geometry,
+    discs: Discs,
+    lo: FloatArray,
+    hi: FloatArray,
+    floor: float,
+    trig: tuple[FloatArray, FloatArray] | None = None,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """The times ``(B,)`` each row holds its command in :func:`unicycle_advance_geometry` (``dt``, or the
+    first contact backed off by the skin: :func:`held_time`) and which rows collided, without moving them:
+    for a caller (the formation) that shortens the arcs further before it moves the rows. ``trig``: the
+    cosines and sines ``(B,)`` of the rows' headings when known (:func:`heading_trig`)."""
+    return held_time(v, dt, sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor, trig) * dt)
+
+
+def held_time(v: FloatArray, dt: float, t: FloatArray) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """The time ``(B,)`` a row holding the forward speed ``v`` moves when its first contact is at ``t``
+    (``dt``: none): ``dt``, or ``t`` less the contact skin (arc length :data:`CONTACT_SKIN`, so ``CONTACT_SKIN /
+    |v|`` in time, never below 0); and which rows collided (``t < dt``)."""
+    collided = t < dt
+    held = np.full(t.shape, dt)
+    hit = np.flatnonzero(collided)
+    if hit.size:  # the back-off of the colliding rows only
+        speed = np.abs(v[hit])
+        back = np.where(speed > 0.0, CONTACT_SKIN / np.where(speed > 0.0, speed, 1.0), 0.0)
+        held[hit] = np.maximum(0.0, t[hit] - back)
+    return held, collided
 
 
 def _advance(
-    state: FloatArray, v: FloatArray, omega: FloatArray, dt: float, t: FloatArray
+    state: FloatArray, v: FloatArray, omega: FloatArray, dt: float, t: FloatArray, trig: FloatArray | None
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
     """Hold ``(v, omega)`` up to the contact time ``t`` ``(B,)`` (``dt``: none), backed off by the skin."""
-    collided = t < dt
-    speed = np.abs(v)
-    with np.errstate(divide="ignore"):
-        back = np.where(speed > 0.0, CONTACT_SKIN / np.where(speed > 0.0, speed, 1.0), 0.0)
-    held = np.where(collided, np.maximum(0.0, t - back), dt)
-    new = unicycle_motion(state, v, omega, held)
+    held, collided = held_time(v, dt, t)
+    if trig is None:
+        new = unicycle_motion(state, v, omega, held)
+        new[:, 2] = wrap_angle(new[:, 2])
+        return new, collided
+    new, trig[1], trig[2] = unicycle_motion_trig(state, trig[1], trig[2], v, omega, held)
     new[:, 2] = wrap_angle(new[:, 2])
+    trig[0] = new[:, 2]
     return new, collided
+
+
+def heading_trig(theta: FloatArray, trig: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The cosines and sines ``(B,)`` of the headings ``theta`` ``(B,)``, from the cache ``trig`` ``(3, B)``
+    (the heading each row holds them for, its cosine, its sine; updated in place) where it holds a row's
+    heading, else ``cos theta`` and ``sin theta`` (cached). A zero heading is always recomputed (``sin(-0.0)``
+    keeps the sign). A step writes the new headings' cosines and sines by the angle-addition formulas
+    (:func:`unicycle_advance`), so a heading's sine and cosine are evaluated once per episode, at its start.
+    The compiled kernels' ``_heading_trig`` is the twin, row by row."""
+    miss = np.flatnonzero((theta != trig[0]) | (theta == 0.0))
+    if miss.size:
+        th = theta[miss]
+        trig[0, miss] = th
+        trig[1, miss] = np.cos(th)
+        trig[2, miss] = np.sin(th)
+    return trig[1], trig[2]
 
 
 def to_robot_frame(
     obs: NDArray[np.floating], layout: NavObservationLayout, theta: FloatArray, pairs: NDArray[np.intp] | None = None
 ) -> None:
     """Rotate the offsets of table observations ``(B, size)`` in place by ``-theta`` ``(B,)``: the goal,
-    every obstacle row's ``(dx, dy)`` and every wall row's ``(dx, dy)`` (radii and flags unchanged).
-    ``pairs``: :func:`frame_pairs` of ``layout`` (computed when not given)."""
+    every obstacle row's ``(dx, dy)`` and every wall row's ``(dx, dy)`` (radii and flags unchanged), each by
+    :func:`rotate` in float64. ``pairs``: :func:`frame_pairs` of ``layout`` (computed when not given). The
+    batched env rotates its offsets as it senses them (the same values); this is the whole table's rotation."""
     layout.require("table", "to_robot_frame")
-    idx = frame_pairs(layout) if pairs is None else pairs
-    c = np.cos(theta)[:, None]
-    s = np.sin(theta)[:, None]
+    rotate_pairs(obs, frame_pairs(layout) if pairs is None else pairs, theta)
+
+
+def rotate_pairs(
+    obs: NDArray[np.floating],
+    idx: NDArray[np.intp],
+    theta: FloatArray,
+    trig: tuple[FloatArray, FloatArray] | None = None,
+) -> None:
+    """Rotate the ``(dx, dy)`` pairs at the flat indices ``idx`` ``(P, 2)`` of observations ``obs`` ``(B, size)``
+    in place by ``-theta`` ``(B,)`` (in float64): ``(c dx + s dy, c dy - s dx)``, the offsets in the frame of
+    robots of heading ``theta`` (``x`` ahead, ``y`` to the left); ``trig``: ``(cos theta, sin theta)`` when
+    known (:func:`heading_trig`)."""
+    c, s = (np.cos(theta), np.sin(theta)) if trig is None else trig
     dx = obs[:, idx[:, 0]].astype(np.float64)
     dy = obs[:, idx[:, 1]].astype(np.float64)
-    obs[:, idx[:, 0]] = c * dx + s * dy
-    obs[:, idx[:, 1]] = c * dy - s * dx
+    obs[:, idx[:, 0]], obs[:, idx[:, 1]] = rotate(c[:, None], s[:, None], dx, dy)
+
+
+def rotate(c: ArrayLike, s: ArrayLike, dx: ArrayLike, dy: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Offsets ``(dx, dy)`` in the frame of headings of cosines ``c`` and sines ``s`` (broadcasting), in
+    float64: ``(c dx + s dy, c dy - s dx)``."""
+    x = np.multiply(c, dx, dtype=np.float64)
+    x += np.multiply(s, dy, dtype=np.float64)
+    y = np.multiply(c, dy, dtype=np.float64)
+    y -= np.multiply(s, dx, dtype=np.float64)
+    return x, y
 
 
 def frame_pairs(layout: NavObservationLayout) -> NDArray[np.intp]:
@@ -122,11 +203,28 @@ def frame_pairs(layout: NavObservationLayout) -> NDArray[np.intp]:
     return np.stack([first, first + 1], axis=1)
 
 
-def to_robot_frame_xy(buf: list[float], firsts: list[int], theta: float) -> None:
+def to_robot_frame_xy(buf: list[float], firsts: list[int], theta: float, zeros: list[int] | tuple[()] = ()) -> None:
     """:func:`to_robot_frame` of one observation held as a list of floats, in place; ``firsts``: the first
-    index of each pair (``frame_pairs(layout)[:, 0].tolist()``). The single env's twin."""
-    c, s = math.cos(theta), math.sin(theta)
+    index of each pair (``frame_pairs(layout)[:, 0].tolist()``). The single env's twin.
+
+    ``zeros``: the first indices of more pairs that hold ``(0.0, 0.0)`` (the table's padding rows), set to
+    their rotation without the arithmetic: ``(c 0 + s 0, c 0 - s 0)`` is ``(+0, +0)`` unless ``c < 0``, where
+    the signs of the zeros follow ``s``."""
+    to_robot_frame_trig_xy(buf, firsts, math.cos(theta), math.sin(theta), zeros)
+
+
+def to_robot_frame_trig_xy(
+    buf: list[float], firsts: list[int], c: float, s: float, zeros: list[int] | tuple[()] = ()
+) -> None:
+    """:func:`to_robot_frame_xy` from the heading's cosine ``c`` and sine ``s`` (the single env's, carried from
+    step to step by :func:`~rantzer_envs.core.kinematics.unicycle_motion_trig_xy`)."""
     for i in firsts:
         dx, dy = buf[i], buf[i + 1]
         buf[i] = c * dx + s * dy
         buf[i + 1] = c * dy - s * dx
+    if zeros and c < 0.0:
+        z0 = c * 0.0 + s * 0.0
+        z1 = c * 0.0 - s * 0.0
+        for i in zeros:
+            buf[i] = z0
+            buf[i + 1] = z1

@@ -12,13 +12,13 @@ import numpy as np
 from gymnasium.envs.registration import load_env_creator
 from numpy.typing import NDArray
 
-from rantzer_envs.core.kinematics import unicycle_motion_xy
+from rantzer_envs.core.kinematics import unicycle_motion_trig_xy
 from rantzer_envs.envs.nav import pipeline
 from rantzer_envs.envs.nav.compiled import compiled_free_search, compiled_placer, compiled_search
 from rantzer_envs.envs.nav.config import NavConfig
 from rantzer_envs.envs.nav.gains import GainReporter
 from rantzer_envs.envs.nav.geodesic import GeodesicGrid
-from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame_xy
+from rantzer_envs.envs.nav.heading import frame_pairs, to_robot_frame_trig_xy
 from rantzer_envs.envs.nav.layout import make_layout
 from rantzer_envs.envs.nav.scene_checks import (
     Arena,
@@ -58,6 +58,7 @@ WINDOW_MIN = 1.0
 INDEX_STEPS = 64.0
 #: Relative growth of the sensing window's reach over half its side (absorbs the rounding of its box).
 WINDOW_SLACK = 1e-6
+_PI, _TAU = math.pi, 2.0 * math.pi  # a unicycle's heading wrap, without the attribute look-ups
 
 #: The frozen version 0 env, loaded by its entry point when ``version=0`` is asked for (as Gymnasium loads a
 #: registered id), so that no version 1 module imports the legacy package.
@@ -232,8 +233,15 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._max_active = cfg.max_obstacles if cfg.observation_mode == "table" else None
         self.layout = make_layout(cfg)
         self._kin = cfg.robot_kinematics  # None: holonomic
-        # the first index of each (dx, dy) pair the robot's frame rotates (None: holonomic, world frame)
-        self._pairs = frame_pairs(self.layout)[:, 0].tolist() if self._kin is not None else None
+        # the first index of each (dx, dy) pair the robot's frame rotates (None: holonomic, world frame), split
+        # by the number m of sensed obstacle rows: the goal's, the m rows' and the walls' pairs, and the padding
+        # rows' (zeros: to_robot_frame_xy sets their rotation without the arithmetic)
+        self._pairs: list[tuple[list[int], list[int]]] | None = None
+        if self._kin is not None:
+            firsts = frame_pairs(self.layout)[:, 0].tolist()
+            k = cfg.max_obstacles
+            walls = firsts[1 + k :]
+            self._pairs = [(firsts[: 1 + m] + walls, firsts[1 + m : 1 + k]) for m in range(k + 1)]
         self._limited = self._kin is not None and (self._kin.accel_max is not None or self._kin.alpha_max is not None)
         # the robot's frame rotates the offsets: a component may reach sqrt(2) times the world box's bound
         bound = self.position_bound if self._kin is None else math.sqrt(2.0) * self.position_bound
@@ -254,6 +262,9 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         self._search = compiled_search()
         self._draw: SceneDraws | None = None
         self._theta = 0.0  # the heading of a unicycle or diff-drive robot
+        # its cosine and sine: computed at an episode's start, then carried by the steps' angle-addition
+        # formulas (kinematics.unicycle_motion_trig_xy), as the batched env's rows carry theirs
+        self._cos, self._sin = 1.0, 0.0
         self._command = (0.0, 0.0)  # its last (v, omega), for the acceleration limits
         self._clear = -math.inf  # the clearance at the robot (-inf: unknown, always sweep)
         # a motion is free when the clearance exceeds its length (<= v_max dt) by more than pymunk's rounding
@@ -430,7 +441,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
                 buf, x, y, cands, self._table_k, self.sensing_range, self._d, self._arena, self._rho
             )
             if self._pairs is not None:  # a unicycle senses in its own frame
-                to_robot_frame_xy(buf, self._pairs, self._theta)
+                rotated, zeros = self._pairs[min(self._count, self._table_k)]  # the rows sensed
+                to_robot_frame_trig_xy(buf, rotated, self._cos, self._sin, zeros)
             obs = np.array(buf, dtype=np.float32)
         else:
             _, self._count, clear_o = sense_table_xy(x, y, cands, max(1, len(cands)), self.sensing_range, self._d)
@@ -481,7 +493,8 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         start = self._start(options.get("start"))
         self._x, self._y = start
         if self._kin is not None:
-            self._theta = float(self.np_random.uniform(-math.pi, math.pi))
+            self._theta = th = float(self.np_random.uniform(-math.pi, math.pi))
+            self._cos, self._sin = math.cos(th), math.sin(th)
             self._command = (0.0, 0.0)
         obs, dist, clear, _ = self._sense(self._x, self._y)
         self._dist = dist
@@ -572,17 +585,19 @@ class RantzerNavEnv(gym.Env[ObsType, NDArray[np.float32]]):
         v, omega = kin.command_xy(ax, ay, self._command if self._limited else None, dt)
         self._command = (v, omega)
         t, collided = dt, False
+        c, s = self._cos, self._sin
         if v != 0.0 and self._clear <= self._free_clearance:  # else the clearance exceeds the arc's length
             (x0, y0), (x1, y1) = self._arena
             rho = self._rho
             box = ((x0 + rho, y0 + rho), (x1 - rho, y1 - rho))
             t = arc_contact_time_xy(
-                self._x, self._y, self._theta, v, omega, dt, self._candidates(self._x, self._y), *box
+                self._x, self._y, self._theta, v, omega, dt, self._candidates(self._x, self._y), *box, (c, s)
             )
             if t < dt:  # stop the contact skin (arc length) before the contact, as the holonomic step does
                 t, collided = max(0.0, t - CONTACT_SKIN / abs(v)), True
-        nx, ny, th = unicycle_motion_xy(self._x, self._y, self._theta, v, omega, t)
-        self._theta = (th + math.pi) % (2.0 * math.pi) - math.pi
+        nx, ny, th, c, s = unicycle_motion_trig_xy(self._x, self._y, self._theta, c, s, v, omega, t)
+        self._theta = (th + _PI) % _TAU - _PI
+        self._cos, self._sin = c, s
         return nx, ny, collided
 
     def step(self, action: object) -> tuple[ObsType, SupportsFloat, bool, bool, dict[str, Any]]:

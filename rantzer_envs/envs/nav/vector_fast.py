@@ -70,6 +70,7 @@ class CompiledStep(NumpyStep):
         super().__init__(rows, layout, max_episode_steps)
         self._fast = fast
         self._buffers: dict[int, NDArray[np.float64]] = {}
+        self._no_heading = np.empty(0)  # a holonomic robot senses in the world frame
 
     def step(self, actions: Any) -> StepParts:
         """:meth:`NumpyStep.step` on the compiled kernels: the same results."""
@@ -95,8 +96,8 @@ class CompiledStep(NumpyStep):
         slots = r._slots_of
         if slots is not None:
             slots.update(new, fast=fast)  # in place: the sweep above was the last reader of the old candidates
-        # every value is written; a unicycle's in float64, rotated into its frame, then rounded once
-        obs = np.empty((n, self.layout.size), dtype=np.float32 if r._kin is None else np.float64)
+        # every value is written (a unicycle's rotated into its frame in float64, then rounded once)
+        obs = np.empty((n, self.layout.size), dtype=np.float32)
         count = np.empty(n, dtype=np.int64)
         dist = np.empty(n)
         clear = np.empty(n)
@@ -109,9 +110,6 @@ class CompiledStep(NumpyStep):
         r._count = count
         if first_bad >= 0:
             self._raise_too_many_active(int(first_bad))
-        if r._kin is not None:
-            fast.rotate_rows(obs, r._theta, self.config.max_obstacles, self.layout.walls, self._scratch(3, 2))
-            obs = obs.astype(np.float32)
         pdist = r._progress_distance(new, dist)
         terms = np.empty((len(REWARD_TERMS), n))
         reward = np.empty(n)
@@ -205,6 +203,7 @@ class CompiledStep(NumpyStep):
             theta,
             collided,
             self._scratch(0, 8),
+            r._trig,
         )
         if out < 0:
             return -int(out)
@@ -213,9 +212,11 @@ class CompiledStep(NumpyStep):
             state = np.concatenate([r._q[rows], r._theta[rows, None]], axis=1)
             cen = np.stack([discs.cx[:, rows].T, discs.cy[:, rows].T], axis=-1)
             lo, hi = r._inner_lo[rows], r._inner_hi[rows]
+            trig = r._trig[:, rows]  # their headings' cosines and sines, looked up by arc_rows
             moved, hit = unicycle_advance(
-                state, command[rows, 0], command[rows, 1], dt, cen, discs.radius[:, rows].T, lo, hi
+                state, command[rows, 0], command[rows, 1], dt, cen, discs.radius[:, rows].T, lo, hi, trig
             )
+            r._trig[:, rows] = trig
             new[rows] = moved[:, 0:2]
             theta[rows] = moved[:, 2]
             collided[rows] = hit
@@ -266,6 +267,8 @@ class CompiledStep(NumpyStep):
                 self._scratch(1, discs.cx.shape[0]),
                 self._scratch(2, 3),
                 stayed,
+                self._no_heading if r._kin is None else r._theta,
+                r._trig,
             )
         )
 
