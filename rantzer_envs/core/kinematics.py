@@ -57,6 +57,16 @@ def heading(theta: ArrayLike) -> FloatArray:
     return np.stack([np.cos(th), np.sin(th)], axis=-1)
 
 
+def rotate(c: ArrayLike, s: ArrayLike, dx: ArrayLike, dy: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """Offsets ``(dx, dy)`` in the frame of headings of cosines ``c`` and sines ``s`` (broadcasting), in
+    float64: ``(c dx + s dy, c dy - s dx)``."""
+    x = np.multiply(c, dx, dtype=np.float64)
+    x += np.multiply(s, dy, dtype=np.float64)
+    y = np.multiply(c, dy, dtype=np.float64)
+    y -= np.multiply(s, dx, dtype=np.float64)
+    return x, y
+
+
 def unicycle_motion(state: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLike) -> FloatArray:
     """The exact state after holding ``(v, omega)`` for the time ``t``.
 
@@ -114,20 +124,33 @@ def _arc(
     half = 0.5 * turn
     ch, sh = np.cos(half), np.sin(half)
     chord = np.asarray(v, dtype=np.float64) * tt
-    zero = half == 0.0  # sinc(half) = sh / half, 1 at 0
-    chord = chord * (sh / half if not zero.any() else np.where(zero, 1.0, sh / np.where(zero, 1.0, half)))
-    dc = ct * ch - st * sh  # e(theta + half)
-    ds = st * ch + ct * sh
-    out = np.empty(np.broadcast_shapes(s.shape, (*np.shape(dc), 3)))
-    out[..., 0] = s[..., 0] + chord * dc
-    out[..., 1] = s[..., 1] + chord * ds
-    out[..., 2] = s[..., 2] + turn
+    if half.all():  # sinc(half) = sh / half, 1 at 0
+        chord *= sh / half
+    else:
+        zero = half == 0.0
+        chord = chord * np.where(zero, 1.0, sh / np.where(zero, 1.0, half))
+    dc = ct * ch  # e(theta + half)
+    dc -= st * sh
+    ds = st * ch
+    ds += ct * sh
+    shape = s.shape if s.shape[:-1] == dc.shape else np.broadcast_shapes(s.shape, (*dc.shape, 3))
+    out = np.empty(shape)
+    np.add(s[..., 0], chord * dc, out=out[..., 0])
+    np.add(s[..., 1], chord * ds, out=out[..., 1])
+    np.add(s[..., 2], turn, out=out[..., 2])
     if not turned:
         return out, _EMPTY, _EMPTY
-    nc = dc * ch - ds * sh  # e(theta + turn), renormalised
-    ns = ds * ch + dc * sh
-    inv = 1.0 / np.sqrt(nc * nc + ns * ns)
-    return out, nc * inv, ns * inv
+    nc = dc * ch  # e(theta + turn), renormalised
+    nc -= ds * sh
+    ns = ds * ch
+    ns += dc * sh
+    inv = nc * nc
+    inv += ns * ns
+    np.sqrt(inv, out=inv)
+    np.divide(1.0, inv, out=inv)
+    nc *= inv
+    ns *= inv
+    return out, nc, ns
 
 
 _EMPTY = np.empty(0)

@@ -301,24 +301,31 @@ def sweep_arc_geometry(
         c = np.maximum(geo.d2.ravel()[pairs] - discs.r2.ravel()[pairs], 0.0)
         root = smallest_root(ve * ve + we * ve * mn + 0.25 * we * we * c, -ve * me, c)
         np.minimum.at(best, envs, root)
-    # the four walls (outward normals +x, -x, +y, -y), only for the rows within reach of one (column by
-    # column: a reduction along a short axis, or a stack of columns, costs more than the arithmetic)
+    # the four walls (outward normals +x, -x, +y, -y), only the (row, wall) pairs within reach (as the discs:
+    # a wall farther than the arc's length is not met within the step); ``h`` wall-major (4, B)
     x, y = state[:, 0], state[:, 1]
-    h0, h1, h2, h3 = hi[:, 0] - x, x - lo[:, 0], hi[:, 1] - y, y - lo[:, 1]
-    near = np.flatnonzero(np.minimum(np.minimum(h0, h1), np.minimum(h2, h3)) <= reach)
+    h = np.empty((4, n))
+    np.subtract(hi[:, 0], x, out=h[0])
+    np.subtract(x, lo[:, 0], out=h[1])
+    np.subtract(hi[:, 1], y, out=h[2])
+    np.subtract(y, lo[:, 1], out=h[3])
+    near = np.flatnonzero(h <= reach)  # wall * B + row
     if near.size:
-        hn = np.maximum(np.stack([h0[near], h1[near], h2[near], h3[near]], 1), 0.0)
-        cn, sn = _trig_of(theta, trig, near)
-        cn, sn = cn[:, None], sn[:, None]
-        we = np.concatenate([cn, -cn, sn, -sn], axis=1)
-        wn = np.concatenate([-sn, sn, cn, -cn], axis=1)
-        vb, wb = v[near, None], omega[near, None]
-        wall = smallest_root(0.25 * hn * wb * wb - 0.5 * vb * wb * wn, 0.5 * vb * we, hn).min(axis=1)
-        best[near] = np.minimum(best[near], wall)
+        wall, rows = np.divmod(near, n)
+        hn = np.maximum(h.ravel()[near], 0.0)
+        cn, sn = _trig_of(theta, trig, rows)
+        first = wall < 2
+        we = np.where(first, cn, sn) * _WALL_E[wall]  # (c, -c, s, -s): a sign flip is exact
+        wn = np.where(first, sn, cn) * _WALL_N[wall]  # (-s, s, c, -c)
+        vb, wb = v[rows], omega[rows]
+        np.minimum.at(best, rows, smallest_root(0.25 * hn * wb * wb - 0.5 * vb * wb * wn, 0.5 * vb * we, hn))
     alpha = np.ones(n)
     hit = np.flatnonzero(np.isfinite(best))
     if hit.size:
-        alpha[hit] = np.minimum(_arc_time(best[hit], omega[hit]) / duration, 1.0)
+        sh = best[hit]  # finite: the time is sh atanc(omega sh / 2) (:func:`_arc_time`)
+        alpha[hit] = np.minimum(sh * atanc(0.5 * omega[hit] * sh) / duration, 1.0)
+    if float(np.max(np.abs(omega), initial=0.0)) * duration <= _ARC_PIECE_TURN:  # (the rounding is monotone)
+        return alpha
     turning = np.flatnonzero(np.abs(omega) * duration > _ARC_PIECE_TURN)
     if turning.size:
         cen = np.stack([discs.cx[:, turning].T, discs.cy[:, turning].T], axis=-1)
@@ -336,6 +343,12 @@ def sweep_arc_geometry(
             / duration
         )
     return alpha
+
+
+#: The signs of the walls' outward normals ``w`` against ``e(theta)`` and ``n(theta)``: ``w . e`` is
+#: ``(c, -c, s, -s)`` and ``w . n`` ``(-s, s, c, -c)`` for the walls ``+x, -x, +y, -y``.
+_WALL_E = np.array([1.0, -1.0, 1.0, -1.0])
+_WALL_N = np.array([-1.0, 1.0, 1.0, -1.0])
 
 
 def _trig_of(

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.core.kinematics import rotate
 from rantzer_envs.validation import as_int
 from rantzer_envs.world.row_sort import first_columns
 from rantzer_envs.world.walls import sense_walls_xy
@@ -134,7 +135,7 @@ def sense_geometry(
     d: float | FloatArray,
     table: bool = True,
     out: FloatArray | None = None,
-    pad: tuple[FloatArray, FloatArray] | None = None,
+    frame: tuple[FloatArray, FloatArray] | None = None,
 ) -> Sensed:
     """:func:`sense_table` from the slot-major relative geometry of ``C`` candidates of ``B`` robots.
 
@@ -154,14 +155,17 @@ def sense_geometry(
     out : array, shape (B, K, 4), optional
         Zeros to write the table rows ``(dx, dy, R, valid)`` into (e.g. a view of a float32 observation
         buffer: the values are rounded once, when written); the returned offsets and radii are views of it.
-    pad : pair of arrays, shape (B,), optional
-        The offsets ``(dx, dy)`` of each robot's padding rows (default zeros) where this call writes padding
-        rows; ``out`` holds them already in the rows it leaves alone (a robot sensing in its own frame pads with
-        the rotated zeros, whose signs follow its heading).
+    frame : pair of arrays, shape (B,), optional
+        The cosines and sines of the robots' headings: the table's offsets ``(dx, dy)`` in each robot's frame
+        (:func:`~rantzer_envs.core.kinematics.rotate`, in float64, only the sensed ones, before they are
+        written), its padding rows the rotated zeros (whose signs follow the heading).
     """
     c, n = surface.shape
     rows_out = np.zeros((n, k, 4)) if out is None else out
+    pad = None if frame is None else rotate(frame[0], frame[1], 0.0, 0.0)
     if c == 0:
+        if pad is not None and table:
+            _pad(rows_out, pad, slice(None))
         return _table(rows_out, np.zeros(n, np.int64), np.full(n, np.inf))
     valid = surface <= sensing_range
     if c < 256:  # a byte per robot: summing bytes is several times faster than the int64 reduction
@@ -175,14 +179,22 @@ def sense_geometry(
     fx, fy, fr = ox.ravel(), oy.ravel(), radius.ravel()  # slot-major flat: candidate j of robot b is j * B + b
     rows = np.flatnonzero(count > 1)
     dense = 2 * rows.size > n  # most robots sense several: sort every row, write the table rows in place
+    w = min(c, k)  # < k when there are fewer candidates than table rows: the rest stays zero (or padding)
     if dense:
         rows = np.arange(n)
+        if pad is not None and w < k:
+            _pad(rows_out, pad, slice(w, k))
     else:
+        if pad is not None:
+            _pad(rows_out, pad, slice(None))
         one = np.flatnonzero(count == 1)
         if one.size:  # one obstacle in range: it is row 0, found without sorting (the first valid slot)
             flat = np.argmax(valid.T[one], axis=1) * n + one  # argmax: the first True
-            rows_out[one, 0, 0] = fx[flat]
-            rows_out[one, 0, 1] = fy[flat]
+            gx, gy = fx[flat], fy[flat]
+            if frame is not None:
+                gx, gy = rotate(frame[0][one], frame[1][one], gx, gy)
+            rows_out[one, 0, 0] = gx
+            rows_out[one, 0, 1] = gy
             rows_out[one, 0, 2] = fr[flat]
             rows_out[one, 0, 3] = 1.0
         if rows.size == 0:
@@ -199,20 +211,28 @@ def sense_geometry(
             d_r = np.asarray(d)[..., r] if np.ndim(d) else d
             active = (d2[:, r] - radius[:, r] * radius[:, r] < d_r).T
             _check_dropped(q[r], cols[over, k:], key[over] <= sensing_range, active, k, count[r])
-    w = min(c, k)  # < k when there are fewer candidates than table rows: the rest stays zero
     keep = np.arange(w) < n_rows[:, None]
     flat = cols[:, :w] * n
     flat += rows[:, None]
     dest = rows_out[:, :w] if dense else np.empty((rows.size, w, 4))
     fill: tuple[float | FloatArray, ...] = (0.0, 0.0, 0.0)
-    if pad is not None:  # the padding rows' offsets of the rows written here
-        fill = (pad[0][rows, None], pad[1][rows, None], 0.0)
-    for col, field in enumerate((fx, fy, fr)):
-        np.copyto(dest[:, :, col], np.where(keep, field.take(flat), fill[col]))
+    gx, gy = fx.take(flat), fy.take(flat)
+    if frame is not None and pad is not None:  # the sensed offsets rotated, the padding rows' rotated zeros
+        cr, sr = (frame[0][:, None], frame[1][:, None]) if dense else (frame[0][rows, None], frame[1][rows, None])
+        gx, gy = rotate(cr, sr, gx, gy)
+        fill = (pad[0][:, None], pad[1][:, None], 0.0) if dense else (pad[0][rows, None], pad[1][rows, None], 0.0)
+    for col, g in enumerate((gx, gy, fr.take(flat))):
+        np.copyto(dest[:, :, col], np.where(keep, g, fill[col]))
     dest[:, :, 3] = keep
     if not dense:
         rows_out[rows, :w] = dest
     return _table(rows_out, count, clearance)
+
+
+def _pad(rows: FloatArray, pad: tuple[FloatArray, FloatArray], cols: slice) -> None:
+    """The padding rows' offsets ``pad`` ``(B,)`` each written into the table columns ``cols`` of ``rows``."""
+    rows[:, cols, 0] = pad[0][:, None]
+    rows[:, cols, 1] = pad[1][:, None]
 
 
 def _table(rows: FloatArray, count: IntArray, clearance: FloatArray) -> Sensed:

@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rantzer_envs.core.kinematics import rotate
+
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 Arena = tuple[tuple[float, float], tuple[float, float]]
@@ -101,6 +103,59 @@ def wall_rows(
         part[:, :, 2] = mask
         rows[outside] = part
     return rows
+
+
+def wall_rows_frame(
+    q: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    sensing_range: float,
+    robot_radius: float,
+    c: FloatArray,
+    s: FloatArray,
+    out: Any,
+) -> None:
+    """:func:`wall_rows` of robots of headings of cosines ``c`` and sines ``s`` ``(B,)``, their offsets in the
+    robots' frames (:func:`~rantzer_envs.core.kinematics.rotate` in float64: ``(c dx + s dy, c dy - s dx)``),
+    written into ``out`` ``(B, 4, 3)`` (zeros, e.g. a view of a float32 observation buffer: rounded once).
+
+    A robot inside the arena meets each wall straight across: the tangential offset of the walls ``x = lo_x``
+    and ``x = hi_x`` is ``dy = +0``, that of the other two ``dx = +0``, so the rotation of each is two products
+    and a sum with ``s dy = s 0`` or ``c dx = c 0`` (the same values, column by column); a robot outside
+    takes the whole rotation of :func:`wall_rows`' rows."""
+    a = lo - q
+    b = hi - q
+    if a.size and (a.max() > 0.0 or b.min() < 0.0):  # outside the arena (not reached by the envs' robots)
+        w64 = wall_rows(q, lo, hi, sensing_range, robot_radius)
+        out[:, :, 0], out[:, :, 1] = rotate(c[:, None], s[:, None], w64[:, :, 0], w64[:, :, 1])
+        out[:, :, 2] = w64[:, :, 2]
+        return
+    ma = np.abs(a)
+    ma -= robot_radius
+    ma = ma <= sensing_range
+    mb = np.abs(b)
+    mb -= robot_radius
+    mb = mb <= sensing_range
+    na = np.where(ma, a, 0.0)
+    nb = np.where(mb, b, 0.0)
+    cz = c * 0.0
+    sz = s * 0.0
+    for w, (m, n) in enumerate(((ma, na), (mb, nb))):  # x = lo_x, x = hi_x (w), y = lo_y, y = hi_y (w + 2)
+        nx, ny = n[:, 0], n[:, 1]
+        t = c * nx
+        t += sz
+        out[:, w, 0] = t
+        t = s * nx
+        np.subtract(cz, t, out=t)
+        out[:, w, 1] = t
+        t = s * ny
+        np.add(cz, t, out=t)
+        out[:, w + 2, 0] = t
+        t = c * ny
+        t -= sz
+        out[:, w + 2, 1] = t
+        out[:, w, 2] = m[:, 0]
+        out[:, w + 2, 2] = m[:, 1]
 
 
 def sense_walls_xy(

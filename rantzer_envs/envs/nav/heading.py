@@ -17,9 +17,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
-from rantzer_envs.core.kinematics import unicycle_motion, unicycle_motion_trig, wrap_angle
+from rantzer_envs.core.kinematics import rotate, unicycle_motion, unicycle_motion_trig, wrap_angle
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
 from rantzer_envs.world.contact import Discs, Geometry, arc_contact_time, sweep_arc_geometry
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
@@ -179,16 +179,6 @@ def rotate_pairs(
     dx = obs[:, idx[:, 0]].astype(np.float64)
     dy = obs[:, idx[:, 1]].astype(np.float64)
     obs[:, idx[:, 0]], obs[:, idx[:, 1]] = rotate(c[:, None], s[:, None], dx, dy)
-
-
-def rotate(c: ArrayLike, s: ArrayLike, dx: ArrayLike, dy: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """Offsets ``(dx, dy)`` in the frame of headings of cosines ``c`` and sines ``s`` (broadcasting), in
-    float64: ``(c dx + s dy, c dy - s dx)``."""
-    x = np.multiply(c, dx, dtype=np.float64)
-    x += np.multiply(s, dy, dtype=np.float64)
-    y = np.multiply(c, dy, dtype=np.float64)
-    y -= np.multiply(s, dx, dtype=np.float64)
-    return x, y
 
 
 def frame_pairs(layout: NavObservationLayout) -> NDArray[np.intp]:

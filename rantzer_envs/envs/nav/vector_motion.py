@@ -23,7 +23,7 @@ from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
 from rantzer_envs.world.lidar import lidar, ray_angles
 from rantzer_envs.world.sensing import sense_geometry
-from rantzer_envs.world.walls import wall_clearance, wall_rows
+from rantzer_envs.world.walls import wall_clearance, wall_rows, wall_rows_frame
 
 BoolArray = NDArray[np.bool_]
 
@@ -242,31 +242,26 @@ class NumpyStep:
         d = float(r._d[0])
         goal = r._goal - q
         rows = None
-        ox, oy = geo.ox, geo.oy
-        pad = None
+        cs = None
         frame = table and r._kin is not None
         if table:  # sensed straight into the float32 observations (each value rounded once, as the single env)
             buf = np.zeros((n, self.layout.size), dtype=np.float32)
             goal_view, rows, walls = self.layout.table_views(buf)
             if frame:  # a unicycle's in its frame: every offset rotated in float64 before it is written
-                c, s = heading_trig(r._theta, r._trig[:, :n])
+                cs = c, s = heading_trig(r._theta, r._trig[:, :n])
                 goal_view[:, 0], goal_view[:, 1] = rotate(c, s, goal[:, 0], goal[:, 1])
-                ox, oy = rotate(c, s, ox, oy)  # the candidates' (C, B), which the table rows copy
-                pad = rotate(c, s, 0.0, 0.0)  # and its padding rows: the rotated zeros (signed by the heading)
-                rows[:, :, 0] = pad[0][:, None]
-                rows[:, :, 1] = pad[1][:, None]
             else:
                 goal_view[:] = goal
-        t = sense_geometry(q, ox, oy, geo.d2, geo.surface, r._discs.radius, k, r.sensing_range, d, table, rows, pad)
+        t = sense_geometry(
+            q, geo.ox, geo.oy, geo.d2, geo.surface, r._discs.radius, k, r.sensing_range, d, table, rows, cs
+        )
         r._count = t.count
         if wall is None:
             wall = self._wall_clearance(q)
         clear = np.minimum(np.minimum(wall, t.clearance), r.sensing_range)
         if table:
             if frame:  # the wall rows in float64, rotated, then rounded once
-                w64 = wall_rows(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]))
-                walls[:, :, 0], walls[:, :, 1] = rotate(c[:, None], s[:, None], w64[:, :, 0], w64[:, :, 1])
-                walls[:, :, 2] = w64[:, :, 2]
+                wall_rows_frame(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]), c, s, walls)
             else:
                 wall_rows(q, ob.lo, ob.hi, r.sensing_range, float(ob.rho[0]), walls)
             obs = buf
