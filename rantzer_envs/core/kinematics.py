@@ -46,8 +46,19 @@ def atanc(z: ArrayLike) -> FloatArray:
 
 
 def wrap_angle(theta: ArrayLike) -> FloatArray:
-    """``theta`` wrapped into ``[-pi, pi)``."""
-    return (np.asarray(theta, dtype=np.float64) + np.pi) % (2.0 * np.pi) - np.pi
+    """``theta`` wrapped into ``[-pi, pi)``: ``(theta + pi) % (2 pi) - pi``, the remainder taken only where
+    ``theta + pi`` is not in ``(0, 2 pi)`` already (there it is exact: the same values, fewer passes)."""
+    y = np.asarray(theta, dtype=np.float64) + np.pi
+    if not y.ndim:
+        return y % _TAU - np.pi
+    out = np.flatnonzero(~((y > 0.0) & (y < _TAU)))  # NaN included
+    if out.size:
+        y[out] %= _TAU
+    y -= np.pi
+    return y
+
+
+_TAU = 2.0 * np.pi
 
 
 def heading(theta: ArrayLike) -> FloatArray:

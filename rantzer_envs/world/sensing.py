@@ -162,7 +162,7 @@ def sense_geometry(
     """
     c, n = surface.shape
     rows_out = np.zeros((n, k, 4)) if out is None else out
-    pad = None if frame is None else rotate(frame[0], frame[1], 0.0, 0.0)
+    pad = None if frame is None else rotated_zeros(*frame)
     if c == 0:
         if pad is not None and table:
             _pad(rows_out, pad, slice(None))
@@ -215,18 +215,26 @@ def sense_geometry(
     flat = cols[:, :w] * n
     flat += rows[:, None]
     dest = rows_out[:, :w] if dense else np.empty((rows.size, w, 4))
-    fill: tuple[float | FloatArray, ...] = (0.0, 0.0, 0.0)
-    gx, gy = fx.take(flat), fy.take(flat)
-    if frame is not None and pad is not None:  # the sensed offsets rotated, the padding rows' rotated zeros
+    gx = np.where(keep, fx.take(flat), 0.0)
+    gy = np.where(keep, fy.take(flat), 0.0)
+    if frame is not None:  # rotated as they are, so the padding rows' zeros become the rotated zeros
         cr, sr = (frame[0][:, None], frame[1][:, None]) if dense else (frame[0][rows, None], frame[1][rows, None])
         gx, gy = rotate(cr, sr, gx, gy)
-        fill = (pad[0][:, None], pad[1][:, None], 0.0) if dense else (pad[0][rows, None], pad[1][rows, None], 0.0)
-    for col, g in enumerate((gx, gy, fr.take(flat))):
-        np.copyto(dest[:, :, col], np.where(keep, g, fill[col]))
+    np.copyto(dest[:, :, 0], gx)
+    np.copyto(dest[:, :, 1], gy)
+    np.copyto(dest[:, :, 2], np.where(keep, fr.take(flat), 0.0))
     dest[:, :, 3] = keep
     if not dense:
         rows_out[rows, :w] = dest
     return _table(rows_out, count, clearance)
+
+
+def rotated_zeros(c: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The offset ``(0, 0)`` in the frames of headings of cosines ``c`` and sines ``s`` ``(B,)``: the
+    :func:`~rantzer_envs.core.kinematics.rotate` of zeros, ``(c 0 + s 0, c 0 - s 0)`` (signed zeros)."""
+    cz = c * 0.0
+    sz = s * 0.0
+    return cz + sz, np.subtract(cz, sz, out=cz)
 
 
 def _pad(rows: FloatArray, pad: tuple[FloatArray, FloatArray], cols: slice) -> None:

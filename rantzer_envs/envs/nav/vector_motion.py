@@ -155,8 +155,9 @@ class NumpyStep:
         (a row that would end inside keeps its new heading and its old position, as the single env)."""
         r = self.rows
         n = q.shape[0]
-        state = np.empty((n, 3))
-        state[:, 0:2] = q
+        state = np.empty((n, 3))  # column by column: a copy along a short axis costs more
+        state[:, 0] = q[:, 0]
+        state[:, 1] = q[:, 1]
         state[:, 2] = r._theta
         trig = r._trig[:, :n]  # the headings' cosines and sines, carried to the new headings (a view)
         heading_trig(r._theta, trig)
@@ -173,7 +174,10 @@ class NumpyStep:
             trig,
         )
         r._theta = moved[:, 2].copy()
-        return self._settle(q, np.ascontiguousarray(moved[:, 0:2]), collided)
+        new = np.empty((n, 2))
+        new[:, 0] = moved[:, 0]
+        new[:, 1] = moved[:, 1]
+        return self._settle(q, new, collided)
 
     def move(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
         """Collide against the candidates at ``q``, auto-reset, then find the geometry at the final
