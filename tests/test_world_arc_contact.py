@@ -113,3 +113,31 @@ def test_the_scalar_twin_equals_the_arc_sweep() -> None:
         discs = [(float(a), float(b), float(r)) for (a, b), r in zip(centers, rho)]
         got = arc_contact_time_xy(*start.tolist(), v, omega, 0.5, discs, tuple(LO), tuple(HI))
         assert got == pytest.approx(t, rel=1e-12, abs=1e-15)
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_the_few_wall_pairs_on_floats_equal_the_numpy_solve(seed: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The arc sweep's walls: a few (row, wall) pairs solved on Python floats give the numpy solve's fractions
+    bit for bit (rows near the walls and corners, a start on or past a wall, straight and turning rows)."""
+    import rantzer_envs.world.contact as contact
+
+    rng = np.random.default_rng(seed)
+    hits = 0
+    for rows in (1, 3, 12, 40):
+        state = np.column_stack([rng.uniform(-1.52, 1.52, (rows, 2)), rng.uniform(-np.pi, np.pi, rows)])
+        state[: rows // 2, :2] = np.sign(state[: rows // 2, :2]) * rng.choice([1.45, 1.5, 1.5000001], (rows // 2, 2))
+        v = rng.uniform(-3.0, 3.0, rows)
+        omega = np.where(rng.random(rows) < 0.3, 0.0, rng.uniform(-2.5, 2.5, rows))
+        slot = contact.Discs(*(np.full((1, rows), x) for x in (50.0, 50.0, 0.0, 0.0)))
+        lo, hi = np.broadcast_to(LO, (rows, 2)), np.broadcast_to(HI, (rows, 2))
+        trig = (np.cos(state[:, 2]), np.sin(state[:, 2]))
+        geo = contact.geometry(state[:, :2], slot)
+        out = {}
+        for few in (0, 10**6):
+            monkeypatch.setattr(contact, "_FEW_WALL_PAIRS", few)
+            for cs in (None, trig):
+                out[few, cs is None] = contact.sweep_arc_geometry(state, v, omega, 0.5, geo, slot, lo, hi, 1e-12, cs)
+        for key in (True, False):
+            assert out[0, key].tobytes() == out[10**6, key].tobytes()
+        hits += np.count_nonzero(out[0, True] < 1.0)
+    assert hits > 0

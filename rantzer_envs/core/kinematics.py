@@ -41,6 +41,8 @@ def sinc(z: ArrayLike) -> FloatArray:
 def atanc(z: ArrayLike) -> FloatArray:
     """``arctan(z) / z`` (1 at ``z = 0``), elementwise, to full relative precision for small ``z``."""
     za = np.asarray(z, dtype=np.float64)
+    if za.all():
+        return np.arctan(za) / za
     safe = np.where(za == 0.0, 1.0, za)
     return np.where(za == 0.0, 1.0, np.arctan(safe) / safe)
 

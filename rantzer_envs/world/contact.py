@@ -172,8 +172,7 @@ def smallest_root(a: FloatArray, bp: FloatArray, c: FloatArray) -> FloatArray:
     near = (bp > 0.0) & (disc >= 0.0)
     far = ~near & (a < 0.0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a far root may overflow to inf
-        out = np.where(near, c / (root + bp), np.where(far, (bp - root) / a, np.inf))
-    return np.where(near | far, out, np.inf)
+        return np.where(near, c / (root + bp), np.where(far, (bp - root) / a, np.inf))  # inf: neither
 
 
 def _arc_time(s: FloatArray, omega: FloatArray) -> FloatArray:
@@ -310,7 +309,9 @@ def sweep_arc_geometry(
     np.subtract(hi[:, 1], y, out=h[2])
     np.subtract(y, lo[:, 1], out=h[3])
     near = np.flatnonzero(h <= reach)  # wall * B + row
-    if near.size:
+    if 0 < near.size <= _FEW_WALL_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
+        _few_wall_contacts(best, near, n, h, theta, trig, v, omega)
+    elif near.size:
         wall, rows = np.divmod(near, n)
         hn = np.maximum(h.ravel()[near], 0.0)
         cn, sn = _trig_of(theta, trig, rows)
@@ -343,6 +344,46 @@ def sweep_arc_geometry(
             / duration
         )
     return alpha
+
+
+#: At most this many (row, wall) pairs are solved on Python floats (:func:`_few_wall_contacts`).
+_FEW_WALL_PAIRS = 16
+
+
+def _few_wall_contacts(
+    best: FloatArray,
+    near: NDArray[np.intp],
+    n: int,
+    h: FloatArray,
+    theta: FloatArray,
+    trig: tuple[FloatArray, FloatArray] | None,
+    v: FloatArray,
+    omega: FloatArray,
+) -> None:
+    """The wall pairs ``near`` (``wall * n + row``) of :func:`sweep_arc_geometry` on Python floats: ``best``
+    lowered in place to each pair's :func:`smallest_root`, operation for operation the numpy expressions (the
+    same roundings: a few pairs cost less than the numpy calls)."""
+    idx = near % n
+    rows = idx.tolist()
+    cs, sn = _trig_of(theta, trig, idx)
+    vs, ws, hs = v[idx].tolist(), omega[idx].tolist(), h.ravel()[near].tolist()
+    for f, r, c, s, hh, vb, wb in zip(near.tolist(), rows, cs.tolist(), sn.tolist(), hs, vs, ws):
+        w = f // n
+        hh = max(hh, 0.0)
+        we = (c, -c, s, -s)[w]
+        wn = (-s, s, c, -c)[w]
+        a = 0.25 * hh * wb * wb - 0.5 * vb * wb * wn
+        bp = 0.5 * vb * we
+        disc = bp * bp - a * hh
+        root = math.sqrt(disc) if disc > 0.0 else (0.0 if disc <= 0.0 else math.nan)
+        if bp > 0.0 and disc >= 0.0:
+            t = hh / (root + bp)
+        elif a < 0.0:
+            t = (bp - root) / a
+        else:
+            continue
+        if t < best[r] or t != t:
+            best[r] = t
 
 
 #: The signs of the walls' outward normals ``w`` against ``e(theta)`` and ``n(theta)``: ``w . e`` is

@@ -57,3 +57,39 @@ def test_the_row_rotation_equals_the_batched_one() -> None:
         to_robot_frame_xy(buf, pairs[:, 0].tolist(), float(theta[i]))
         rows[i] = buf
     np.testing.assert_allclose(rows, obs, rtol=0, atol=2e-7)
+
+
+def test_the_frame_sensing_equals_the_rotated_sensing() -> None:
+    """The table sensed in the robots' frames (``sense_geometry(frame=)``, ``wall_rows_frame``) holds the
+    rotations of the world-frame offsets bit for bit (float64, then rounded once), the padding rows the
+    rotated zeros, with robots inside and outside the arena."""
+    from rantzer_envs.core.kinematics import rotate
+    from rantzer_envs.world.contact import Discs, geometry
+    from rantzer_envs.world.sensing import sense_geometry
+    from rantzer_envs.world.walls import wall_rows, wall_rows_frame
+
+    rng = np.random.default_rng(8)
+    for n, c, k in ((64, 6, 4), (64, 3, 5), (5, 6, 4), (64, 0, 3)):
+        q = rng.uniform(-2.2, 2.2, (n, 2))
+        cx, cy = rng.uniform(-2.5, 2.5, (c, n)), rng.uniform(-2.5, 2.5, (c, n))
+        rad = rng.uniform(0.05, 0.3, (c, n))
+        discs = Discs(cx, cy, rad, rad * rad)
+        geo = geometry(q, discs)
+        theta = rng.uniform(-np.pi, np.pi, n)
+        theta[:3] = (0.0, np.pi / 2, -np.pi)
+        cos, sin = np.cos(theta), np.sin(theta)
+        lo, hi = np.full((n, 2), -2.0), np.full((n, 2), 2.0)
+        for sensing_range in (0.3, 1.5, 9.0):
+            got = np.zeros((n, k, 4), np.float32)
+            sense_geometry(q, geo.ox, geo.oy, geo.d2, geo.surface, rad, k, sensing_range, 0.01, True, got, (cos, sin))
+            world = sense_geometry(q, geo.ox, geo.oy, geo.d2, geo.surface, rad, k, sensing_range, 0.01)
+            want = world.rows.copy()
+            want[..., 0], want[..., 1] = rotate(cos[:, None], sin[:, None], want[..., 0], want[..., 1])
+            assert got.tobytes() == want.astype(np.float32).tobytes()
+            for inside in (True, False):
+                qq = np.clip(q, -2.0, 2.0) if inside else q
+                walls = np.zeros((n, 4, 3), np.float32)
+                wall_rows_frame(qq, lo, hi, sensing_range, 0.1, cos, sin, walls)
+                w64 = wall_rows(qq, lo, hi, sensing_range, 0.1)
+                w64[..., 0], w64[..., 1] = rotate(cos[:, None], sin[:, None], w64[..., 0], w64[..., 1])
+                assert walls.tobytes() == w64.astype(np.float32).tobytes()
