@@ -173,7 +173,9 @@ def run_section(doc: dict[str, Any]) -> list[str]:
     wall = doc.get("wall_seconds")
     lines = [f"## {name}", "", "```bash", run_command(doc), "```", ""]
     if wall is not None:
-        lines += [f"Wall time {wall:.0f} s (one worker; it depends on the machine and its load).", ""]
+        workers = int(cfg.get("workers") or 1)
+        how = "one worker" if workers == 1 else f"{workers} workers"
+        lines += [f"Wall time {wall:.0f} s ({how}; it depends on the machine and its load).", ""]
     header = ["policy", "suite", "n", "success", "collision", "stalled", "timeout", "t goal (med)",
               "path/line (med)", "min clear", "effort (mean)"]  # fmt: skip
     rows = []
