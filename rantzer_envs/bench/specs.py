@@ -371,11 +371,21 @@ def metadata_kinematics(spec: PolicySpec) -> str | None:
 
 def make_env(env: EnvKind, env_args: dict[str, Any], version: int = 1, formation: str | None = None) -> Any:
     """A single env of the run: ``RantzerNavEnv`` at ``version``, or the ``FormationEnv`` of ``formation``
-    (default ``square``), with the run's ``env_args``."""
+    (default ``square``), with the run's ``env_args`` (``formation_v1``, ``version=1``: its checked config)."""
     if env == "nav":
         from rantzer_envs.envs.nav.single import RantzerNavEnv
 
         return RantzerNavEnv(**env_args, version=version)
+    if version == 1:  # formation_v1: its config checks the arguments (it builds no engine)
+        from rantzer_envs.envs.formation.v1.config import FormationV1Config
+
+        kinematics = env_args.get("kinematics", "holonomic")
+        if kinematics != "holonomic":
+            raise ValueError(
+                f"env_args.kinematics={kinematics!r}: the formation suites' policies (controller (8)) command "
+                "holonomic robots; rantzer bench --env formation runs kinematics='holonomic' only"
+            )
+        return FormationV1Config.from_kwargs(formation=formation or "square", **env_args)
     from rantzer_envs.envs.formation.env import FormationEnv
 
     return FormationEnv(formation=formation or "square", **env_args)

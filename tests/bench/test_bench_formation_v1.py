@@ -171,11 +171,22 @@ def test_versions() -> None:
         ({"policies": ["analytic:k_f=-1"]}, "k_f='-1' must be a finite number > 0"),
         ({"policies": ["analytic:k_f=fast"]}, "k_f='fast' must be a number"),
         ({"policies": ["analytic:k=1"]}, "takes analytic:k_f="),
+        ({"env_args": {"kinematics": "unicycle"}}, "env_args.kinematics='unicycle': the formation suites' policies"),
+        ({"env_args": {"bogus": 1}}, "unknown keyword argument.*bogus"),
     ],
 )
 def test_bad_input(kwargs: dict[str, Any], needle: str) -> None:
     with pytest.raises(ValueError, match=needle):
         build_plan(BenchConfig(env="formation", **kwargs))
+
+
+def test_formation_v1_arguments_are_formation_v1s() -> None:
+    """A formation_v1 run's env_args are checked by formation_v1 (which takes max_obstacles), not by formation_v0."""
+    plan = build_plan(
+        BenchConfig(env="formation", suites=["formation-swap"], policies=["analytic:paper"], episodes=1,
+                    env_args={"max_obstacles": 6})
+    )  # fmt: skip
+    assert plan.config.env_args == (("max_obstacles", 6),)
 
 
 @pytest.mark.parametrize(
