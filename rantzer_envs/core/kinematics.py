@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -284,6 +285,13 @@ class Kinematics:
             value = getattr(self, name)
             if value is not None:
                 set_(self, name, as_real(value, name, minimum=0.0, strict=True))
+
+    @classmethod
+    def of_limits(cls, kind: str, limits: Any) -> Kinematics:
+        """The model ``kind`` with the limits of ``limits``, an env config (its ``v_max``, ``omega_max``,
+        ``forward_only``, ``accel_max``, ``alpha_max`` and ``wheel_base``)."""
+        names = ("v_max", "omega_max", "forward_only", "accel_max", "alpha_max", "wheel_base")
+        return cls(kind, **{name: getattr(limits, name) for name in names})
 
     def command_xy(
         self, a0: float, a1: float, previous: tuple[float, float] | None = None, dt: float = 1.0

@@ -293,15 +293,7 @@ class NavConfig:
 
     def robot_kinematics_of(self, kind: str) -> Kinematics:
         """The :class:`~rantzer_envs.core.kinematics.Kinematics` of this config's limits for ``kind``."""
-        return Kinematics(
-            kind=kind,
-            v_max=self.v_max,
-            omega_max=self.omega_max,
-            forward_only=self.forward_only,
-            accel_max=self.accel_max,
-            alpha_max=self.alpha_max,
-            wheel_base=self.wheel_base,
-        )
+        return Kinematics.of_limits(kind, self)
 
     @property
     def robot_kinematics(self) -> Kinematics | None:
