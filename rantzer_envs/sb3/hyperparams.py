@@ -122,10 +122,11 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
     "set_width": int,
     "mean_scale": _FLOAT,
     "skip": bool,
+    "turn_gain": _FLOAT,
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).
-POLICIES = ("MlpPolicy", "GoalFramePolicy", "RobotFramePolicy", "TeamSetPolicy")
+POLICIES = ("MlpPolicy", "GoalFramePolicy", "RobotFramePolicy", "OffsetFramePolicy", "TeamSetPolicy")
 
 
 @dataclass(frozen=True)
@@ -219,15 +220,16 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     if policy not in POLICIES:
         raise ValueError(f"{where}.policy={policy!r}: must be one of {POLICIES}")
     for key in ("mirror", "squash", "goal_range", "log_std_min"):
-        owners = ("GoalFramePolicy", "RobotFramePolicy") if key in ("mirror", "goal_range") else ("GoalFramePolicy",)
+        framed = ("GoalFramePolicy", "RobotFramePolicy", "OffsetFramePolicy")
+        owners = framed if key in ("mirror", "goal_range") else ("GoalFramePolicy",)
         if key in policy_kwargs and policy not in owners:
-            raise ValueError(
-                f"{where}.policy_kwargs.{key}: is an option of {' and '.join(owners)} only (policy={policy!r})"
-            )
+            raise ValueError(f"{where}.policy_kwargs.{key}: is an option of {_names(owners)} only (policy={policy!r})")
+    if "turn_gain" in policy_kwargs and policy != "OffsetFramePolicy":
+        raise ValueError(f"{where}.policy_kwargs.turn_gain: is an option of OffsetFramePolicy only (policy={policy!r})")
     for key in ("layout", "set_hidden", "set_width", "mean_scale", "skip"):
         if key in policy_kwargs and policy != "TeamSetPolicy":
             raise ValueError(f"{where}.policy_kwargs.{key}: is an option of TeamSetPolicy only (policy={policy!r})")
-    if policy in ("GoalFramePolicy", "RobotFramePolicy", "TeamSetPolicy") and algo != "ppo":
+    if policy in ("GoalFramePolicy", "RobotFramePolicy", "OffsetFramePolicy", "TeamSetPolicy") and algo != "ppo":
         raise ValueError(f"{where}.policy={policy!r}: is an actor-critic policy, for algo ppo only (got {algo!r})")
     pretrain = block.get("pretrain")
     if pretrain is not None:
@@ -334,6 +336,11 @@ def resolve_learning_rate(value: float | int | str) -> float | Callable[[float],
     return float(value)
 
 
+def _names(names: tuple[str, ...]) -> str:
+    """``"A"``, ``"A and B"``, ``"A, B and C"``."""
+    return names[0] if len(names) == 1 else f"{', '.join(names[:-1])} and {names[-1]}"
+
+
 def resolve_policy(name: str) -> Any:
     """What SB3 takes as ``policy``: the name itself for SB3's policies, the class for this package's."""
     if name == "GoalFramePolicy":
@@ -344,6 +351,10 @@ def resolve_policy(name: str) -> Any:
         from rantzer_envs.sb3.robot_frame import RobotFramePolicy
 
         return RobotFramePolicy
+    if name == "OffsetFramePolicy":
+        from rantzer_envs.sb3.robot_frame import OffsetFramePolicy
+
+        return OffsetFramePolicy
     if name == "TeamSetPolicy":
         from rantzer_envs.sb3.team_policy import TeamSetPolicy
 

@@ -23,6 +23,7 @@ each other and are not supported. The policy reads raw observations (the feature
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import torch as th
@@ -30,10 +31,24 @@ from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
-from rantzer_envs.sb3.frame_dist import GoalFrameGaussian
-from rantzer_envs.sb3.goal_frame import FramedActorCriticPolicy, _goal_range, wall_sign
+from rantzer_envs.sb3.frame_dist import GoalFrameGaussian, RadialTanhGaussian
+from rantzer_envs.sb3.goal_frame import (
+    FramedActorCriticPolicy,
+    GoalFrameFeatures,
+    _goal_range,
+    goal_frame,
+    table_layout,
+    wall_sign,
+)
 
-__all__ = ["RobotFrameFeatures", "RobotFramePolicy", "robot_frame_layout"]
+__all__ = [
+    "OffsetFrameFeatures",
+    "OffsetFramePolicy",
+    "OffsetPointGaussian",
+    "RobotFrameFeatures",
+    "RobotFramePolicy",
+    "robot_frame_layout",
+]
 
 #: Features of the goal: min(d, 1), min(d, 5) / 5, log(min(d, goal_range) + 0.01), x / d, y / d.
 GOAL_FEATURES = 5
@@ -45,21 +60,30 @@ _WALLS = len(WALL_NAMES)
 _EPS = 1e-6
 
 
-def robot_frame_layout(observation_space: spaces.Space) -> NavObservationLayout:
-    """The version 1 table layout (``2 + 4 K + 12`` floats, wall rows last) of a unicycle's observation space."""
+def robot_frame_layout(observation_space: spaces.Space, policy: str = "RobotFramePolicy") -> NavObservationLayout:
+    """The version 1 table layout (``2 + 4 K + 12`` floats, wall rows last) of a unicycle's observation space,
+    recognised by its shape and its bounds (a version 0 table of the same length is refused)."""
     shape = getattr(observation_space, "shape", None)
     extra = WALL_ROW * _WALLS
-    if (
-        not isinstance(observation_space, spaces.Box)
-        or shape is None
-        or len(shape) != 1
-        or shape[0] < GOAL_SIZE + ROW + extra
-        or (shape[0] - GOAL_SIZE - extra) % ROW
-    ):
+    ok = (
+        isinstance(observation_space, spaces.Box)
+        and shape is not None
+        and len(shape) == 1
+        and shape[0] >= GOAL_SIZE + ROW + extra
+        and (shape[0] - GOAL_SIZE - extra) % ROW == 0
+    )
+    if ok:
+        assert isinstance(observation_space, spaces.Box)
+        try:
+            ok = table_layout(observation_space).walls
+        except ValueError:
+            ok = False
+    if not ok:
         raise ValueError(
-            f"observation_space={observation_space!r}: RobotFramePolicy needs a RantzerNav-v1 table observation, "
+            f"observation_space={observation_space!r}: {policy} needs a RantzerNav-v1 table observation, "
             "a Box of shape (2 + 4 K + 12,) (version=1, observation_mode='table')"
         )
+    assert shape is not None
     return NavObservationLayout("table", max_obstacles=(shape[0] - GOAL_SIZE - extra) // ROW, walls=True)
 
 
@@ -160,3 +184,116 @@ class RobotFramePolicy(FramedActorCriticPolicy):
         axis = th.zeros(flat.shape[0], 2, dtype=flat.dtype)
         axis[:, 0] = 1.0
         return dist.with_axis(axis, features.sign(flat))
+
+
+class OffsetPointGaussian(RadialTanhGaussian):
+    """:class:`~rantzer_envs.sb3.frame_dist.RadialTanhGaussian` (a velocity ``u`` in the unit disk, sampled in the
+    goal frame and rotated into the robot's frame) followed by the offset-point map ``(v, omega) = (u_x, k u_y)``.
+
+    With ``k = v_max / (l omega_max)`` this is the feedback linearisation of docs/theory.md, "Robots that cannot
+    move sideways": the point ``l`` ahead of the robot moves with velocity ``u v_max`` (while ``|k u_y| <= 1``;
+    beyond, the env clips the turn rate). The map is linear with determinant ``k``, so log-probabilities stay
+    exact (``log p(a) = log p_u(u) - log k``).
+    """
+
+    def __init__(self, action_dim: int, turn_gain: float) -> None:
+        super().__init__(action_dim)
+        self.turn_gain = float(turn_gain)
+
+    def _action(self, u: th.Tensor) -> th.Tensor:
+        return th.stack((u[:, 0], self.turn_gain * u[:, 1]), dim=1)
+
+    def log_prob(self, actions: th.Tensor) -> th.Tensor:
+        u = th.stack((actions[:, 0], actions[:, 1] / self.turn_gain), dim=1)
+        return super().log_prob(u) - math.log(self.turn_gain)
+
+    def sample(self) -> th.Tensor:
+        return self._action(super().sample())
+
+    def mode(self) -> th.Tensor:
+        return self._action(super().mode())
+
+
+class OffsetFrameFeatures(GoalFrameFeatures):
+    """:class:`~rantzer_envs.sb3.goal_frame.GoalFrameFeatures` of a unicycle's table observation (the goal-frame,
+    optionally mirrored, features of the goal, the obstacle rows and the wall rows), followed by the robot's heading
+    in that frame, ``(cos, sin)`` of its angle from the goal direction (reflected with the frame)."""
+
+    def __init__(self, observation_space: spaces.Space, mirror: bool = True, goal_range: float | None = None) -> None:
+        robot_frame_layout(observation_space, "OffsetFramePolicy")
+        super().__init__(observation_space, mirror=mirror, goal_range=goal_range)
+        self._features_dim += 2
+
+    def forward(self, observations: th.Tensor) -> th.Tensor:
+        obs = observations.reshape(observations.shape[0], -1)
+        _, u = goal_frame(obs)
+        heading_lateral = -u[:, 1]
+        if self.mirror:
+            heading_lateral = heading_lateral * self.frame_sign(obs, u)
+        return th.cat((super().forward(obs), u[:, 0:1], heading_lateral[:, None]), dim=1)
+
+
+class OffsetFramePolicy(FramedActorCriticPolicy):
+    """A goal-frame velocity policy for a unicycle, tracked at an offset point (``policy: OffsetFramePolicy``).
+
+    The network is :class:`~rantzer_envs.sb3.goal_frame.GoalFramePolicy`'s (rotation-equivariant, optionally
+    mirrored, radially squashed Gaussian), fed :class:`OffsetFrameFeatures` (its features plus the robot's
+    heading in the goal frame). Its velocity ``u`` (in the robot's frame, inside the unit disk) becomes the env's
+    action ``(v, omega) = (u_x, turn_gain u_y)`` (:class:`OffsetPointGaussian`): the offset-point feedback
+    linearisation with ``l = v_max / (turn_gain omega_max)``, so the network learns what a holonomic robot would,
+    and the map, not the network, turns the robot. It is still PPO from scratch: no analytic controller and no
+    imitation are in it. The action must be ``(v, omega)`` (``kinematics="unicycle"``).
+
+    Accepts the usual ``ActorCriticPolicy`` arguments; ``mirror`` (default True), ``goal_range`` as in
+    :class:`~rantzer_envs.sb3.goal_frame.GoalFrameFeatures`, ``turn_gain`` (default 3, ``> 0``). gSDE and a
+    non-shared features extractor are not supported.
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Space,
+        *args: Any,
+        mirror: bool = True,
+        goal_range: float | None = None,
+        turn_gain: float = 3.0,
+        **kwargs: Any,
+    ) -> None:
+        if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
+            raise ValueError(f"action_space={action_space!r}: OffsetFramePolicy needs the (v, omega) Box of shape (2,)")
+        robot_frame_layout(observation_space, "OffsetFramePolicy")
+        for key in ("features_extractor_class", "use_sde"):
+            if kwargs.get(key) not in (None, False):
+                raise ValueError(f"OffsetFramePolicy: {key}={kwargs[key]!r} is not supported")
+        if kwargs.get("share_features_extractor", True) is not True:
+            raise ValueError("OffsetFramePolicy: share_features_extractor=False is not supported")
+        if not isinstance(mirror, bool):
+            raise ValueError(f"mirror={mirror!r}: must be True or False")
+        if isinstance(turn_gain, bool) or not isinstance(turn_gain, (int, float)) or not 0 < turn_gain < math.inf:
+            raise ValueError(f"turn_gain={turn_gain!r}: must be a finite number > 0 (omega per unit of lateral u)")
+        kwargs["features_extractor_class"] = OffsetFrameFeatures
+        kwargs["features_extractor_kwargs"] = {"mirror": mirror, "goal_range": goal_range}
+        self.mirror = mirror
+        self.goal_range = _goal_range(goal_range)
+        self.turn_gain = float(turn_gain)
+        super().__init__(observation_space, action_space, *args, **kwargs)
+        self.action_dist = OffsetPointGaussian(2, self.turn_gain)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.pop("features_extractor_class", None)
+        data.pop("features_extractor_kwargs", None)
+        data["mirror"] = self.mirror
+        data["goal_range"] = self.goal_range
+        data["turn_gain"] = self.turn_gain
+        return data
+
+    def _distribution(self, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:
+        flat = obs.reshape(obs.shape[0], -1).float()
+        _, u = goal_frame(flat)
+        dist = self.action_dist
+        assert isinstance(dist, OffsetPointGaussian)
+        dist.proba_distribution(self.action_net(latent_pi), self.log_std)
+        features = self.features_extractor
+        assert isinstance(features, OffsetFrameFeatures)
+        return dist.with_axis(u, features.frame_sign(flat, u) if self.mirror else None)
