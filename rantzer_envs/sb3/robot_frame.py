@@ -58,6 +58,8 @@ ROW_FEATURES = 7
 WALL_FEATURES = 6
 _WALLS = len(WALL_NAMES)
 _EPS = 1e-6
+#: The sides :class:`OffsetFrameFeatures` can mirror by.
+MIRROR_BY = ("nearest", "goal")
 
 
 def robot_frame_layout(observation_space: spaces.Space, policy: str = "RobotFramePolicy") -> NavObservationLayout:
@@ -217,12 +219,32 @@ class OffsetPointGaussian(RadialTanhGaussian):
 class OffsetFrameFeatures(GoalFrameFeatures):
     """:class:`~rantzer_envs.sb3.goal_frame.GoalFrameFeatures` of a unicycle's table observation (the goal-frame,
     optionally mirrored, features of the goal, the obstacle rows and the wall rows), followed by the robot's heading
-    in that frame, ``(cos, sin)`` of its angle from the goal direction (reflected with the frame)."""
+    in that frame, ``(cos, sin)`` of its angle from the goal direction (reflected with the frame).
 
-    def __init__(self, observation_space: spaces.Space, mirror: bool = True, goal_range: float | None = None) -> None:
+    ``mirror_by`` says which side the mirrored frame fixes: ``"nearest"`` (GoalFrameFeatures' rule: the nearest
+    sensed thing lies left of the goal direction; no reflection when nothing is sensed) or ``"goal"`` (the goal
+    lies left of the heading, so the heading's angle from the goal direction is never positive). A robot's
+    translation moves the first side, its turns never do; the second moves only as the robot turns."""
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        mirror: bool = True,
+        goal_range: float | None = None,
+        mirror_by: str = "nearest",
+    ) -> None:
         robot_frame_layout(observation_space, "OffsetFramePolicy")
+        if mirror_by not in MIRROR_BY:
+            raise ValueError(f"mirror_by={mirror_by!r}: must be one of {MIRROR_BY}")
         super().__init__(observation_space, mirror=mirror, goal_range=goal_range)
+        self.mirror_by = mirror_by
         self._features_dim += 2
+
+    def frame_sign(self, obs: th.Tensor, u: th.Tensor) -> th.Tensor:
+        """The reflection of the mirrored frame ``(B,)`` (``+1``: none), by ``mirror_by``."""
+        if self.mirror_by == "goal":
+            return th.where(u[:, 1] < 0, -1.0, 1.0).to(obs.dtype)
+        return super().frame_sign(obs, u)
 
     def forward(self, observations: th.Tensor) -> th.Tensor:
         obs = observations.reshape(observations.shape[0], -1)
@@ -245,8 +267,8 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
     imitation are in it. The action must be ``(v, omega)`` (``kinematics="unicycle"``).
 
     Accepts the usual ``ActorCriticPolicy`` arguments; ``mirror`` (default True), ``goal_range`` as in
-    :class:`~rantzer_envs.sb3.goal_frame.GoalFrameFeatures`, ``turn_gain`` (default 3, ``> 0``). gSDE and a
-    non-shared features extractor are not supported.
+    :class:`~rantzer_envs.sb3.goal_frame.GoalFrameFeatures`, ``mirror_by`` as in :class:`OffsetFrameFeatures`,
+    ``turn_gain`` (default 3, ``> 0``). gSDE and a non-shared features extractor are not supported.
     """
 
     def __init__(
@@ -257,6 +279,7 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
         mirror: bool = True,
         goal_range: float | None = None,
         turn_gain: float = 3.0,
+        mirror_by: str = "nearest",
         **kwargs: Any,
     ) -> None:
         if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
@@ -271,9 +294,12 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
             raise ValueError(f"mirror={mirror!r}: must be True or False")
         if isinstance(turn_gain, bool) or not isinstance(turn_gain, (int, float)) or not 0 < turn_gain < math.inf:
             raise ValueError(f"turn_gain={turn_gain!r}: must be a finite number > 0 (omega per unit of lateral u)")
+        if mirror_by not in MIRROR_BY:
+            raise ValueError(f"mirror_by={mirror_by!r}: must be one of {MIRROR_BY}")
         kwargs["features_extractor_class"] = OffsetFrameFeatures
-        kwargs["features_extractor_kwargs"] = {"mirror": mirror, "goal_range": goal_range}
+        kwargs["features_extractor_kwargs"] = {"mirror": mirror, "goal_range": goal_range, "mirror_by": mirror_by}
         self.mirror = mirror
+        self.mirror_by = mirror_by
         self.goal_range = _goal_range(goal_range)
         self.turn_gain = float(turn_gain)
         super().__init__(observation_space, action_space, *args, **kwargs)
@@ -286,6 +312,7 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
         data["mirror"] = self.mirror
         data["goal_range"] = self.goal_range
         data["turn_gain"] = self.turn_gain
+        data["mirror_by"] = self.mirror_by
         return data
 
     def _distribution(self, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:

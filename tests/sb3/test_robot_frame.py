@@ -25,8 +25,9 @@ def _env() -> gym.Env:
     return gym.make("RantzerNav-v1", kinematics="unicycle", random_scenes={"num_obstacles": 12})
 
 
-def _model(mirror: bool = True, seed: int = 0) -> PPO:
+def _model(mirror: bool = True, seed: int = 0, mirror_by: str = "nearest") -> PPO:
     kwargs = {"net_arch": {"pi": [16], "vf": [16]}, "turn_gain": GAIN, "mirror": mirror, "log_std_init": -0.5}
+    kwargs["mirror_by"] = mirror_by
     return PPO(OffsetFramePolicy, _env(), policy_kwargs=kwargs, n_steps=32, batch_size=32, seed=seed, device="cpu")
 
 
@@ -98,6 +99,21 @@ def test_a_mirrored_policy_reflects_its_turn_with_the_scene() -> None:
     sensed = (obs[:, 5] > 0.5) | (obs[:, 2 + 4 * k + 2 :: 3] > 0.5).any(axis=1)
     obs = obs[sensed]
     assert len(obs) >= 20
+    _check_reflection(model, obs)
+
+
+def test_mirrored_by_the_goal_side_it_reflects_its_turn_everywhere() -> None:
+    """``mirror_by="goal"``: the side is the goal's, defined wherever the goal is not dead ahead or behind."""
+    model = _model(mirror=True, seed=5, mirror_by="goal")
+    obs = _observations(100)
+    assert np.all(np.abs(obs[:, 1]) > 1e-6)
+    _check_reflection(model, obs)
+    features = model.policy.features_extractor
+    heading_lateral = features(th.as_tensor(obs))[:, -1].detach().numpy()
+    assert np.all(heading_lateral <= 0.0)  # the goal lies left of the heading in the mirrored frame
+
+
+def _check_reflection(model: PPO, obs: np.ndarray) -> None:
     a, _ = model.predict(obs, deterministic=True)
     b, _ = model.predict(_reflect(obs), deterministic=True)
     np.testing.assert_allclose(b[:, 0], a[:, 0], atol=1e-5)
@@ -134,6 +150,7 @@ def test_save_and_load_keep_the_turn_gain(tmp_path: Path) -> None:
         ({"turn_gain": True}, r"turn_gain=True: must be a finite number > 0"),
         ({"mirror": "yes"}, r"mirror='yes': must be True or False"),
         ({"use_sde": True}, r"OffsetFramePolicy: use_sde=True is not supported"),
+        ({"mirror_by": "left"}, r"mirror_by='left': must be one of \('nearest', 'goal'\)"),
     ],
 )
 def test_bad_arguments_name_the_field(kwargs: dict, match: str) -> None:
