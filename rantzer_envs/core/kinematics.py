@@ -130,7 +130,46 @@ def unicycle_motion_trig(
 def _arc(
     s: FloatArray, c: ArrayLike, sn: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLike, turned: bool = False
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """The one copy of the arc (``turned``: with the new heading's cosine and sine, else empty arrays)."""
+    """The arc of states ``s`` ``(..., 3)`` (``turned``: with the new heading's cosine and sine, else empty
+    arrays)."""
+    turn, ch, sh, chord, dc, ds = _chord(c, sn, v, omega, t)
+    shape = s.shape if s.shape[:-1] == dc.shape else np.broadcast_shapes(s.shape, (*dc.shape, 3))
+    out = np.empty(shape)
+    _move(s[..., 0], s[..., 1], s[..., 2], turn, chord, dc, ds, (out[..., 0], out[..., 1], out[..., 2]))
+    if not turned:
+        return out, _EMPTY, _EMPTY
+    return (out, *_turned(dc, ds, ch, sh))
+
+
+def unicycle_motion_trig_cols(
+    x: FloatArray,
+    y: FloatArray,
+    theta: FloatArray,
+    c: FloatArray,
+    s: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    t: FloatArray,
+    out: tuple[FloatArray, FloatArray, FloatArray | None] | None = None,
+    trig_out: tuple[FloatArray, FloatArray] | None = None,
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """:func:`unicycle_motion_trig` of states held as their columns ``x, y, theta`` (arrays ``(B,)``): ``(x, y,
+    theta, c, s)`` after the arc, the same values. ``out``: arrays to write ``x, y, theta`` into (None: a new
+    array), ``trig_out`` the new cosines and sines (they may be ``c`` and ``s`` themselves, read before)."""
+    turn, ch, sh, chord, dc, ds = _chord(c, s, v, omega, t)
+    ox, oy, oth = (np.empty(dc.shape), np.empty(dc.shape), None) if out is None else out
+    if oth is None:
+        oth = np.empty(dc.shape)
+    _move(x, y, theta, turn, chord, dc, ds, (ox, oy, oth))
+    nc, ns = _turned(dc, ds, ch, sh, trig_out)
+    return ox, oy, oth, nc, ns
+
+
+def _chord(
+    c: ArrayLike, sn: ArrayLike, v: ArrayLike, omega: ArrayLike, t: ArrayLike
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+    """The one copy of the arc's chord: the turn ``omega t``, ``(cos, sin)(omega t / 2)``, the chord's length
+    ``v t sinc(omega t / 2)`` and its direction ``e(theta + omega t / 2)`` from ``(c, sn) = e(theta)``."""
     ct = np.asarray(c, dtype=np.float64)
     st = np.asarray(sn, dtype=np.float64)
     tt = np.asarray(t, dtype=np.float64)
@@ -147,16 +186,37 @@ def _arc(
     dc -= st * sh
     ds = st * ch
     ds += ct * sh
-    shape = s.shape if s.shape[:-1] == dc.shape else np.broadcast_shapes(s.shape, (*dc.shape, 3))
-    out = np.empty(shape)
-    np.add(s[..., 0], chord * dc, out=out[..., 0])
-    np.add(s[..., 1], chord * ds, out=out[..., 1])
-    np.add(s[..., 2], turn, out=out[..., 2])
-    if not turned:
-        return out, _EMPTY, _EMPTY
-    nc = dc * ch  # e(theta + turn), renormalised
+    return turn, ch, sh, chord, dc, ds
+
+
+def _move(
+    x: ArrayLike,
+    y: ArrayLike,
+    theta: ArrayLike,
+    turn: FloatArray,
+    chord: FloatArray,
+    dc: FloatArray,
+    ds: FloatArray,
+    out: tuple[FloatArray, FloatArray, FloatArray],
+) -> None:
+    """The one copy of the state's move along the chord: ``(x + chord dc, y + chord ds, theta + turn)``."""
+    np.add(x, chord * dc, out=out[0])
+    np.add(y, chord * ds, out=out[1])
+    np.add(theta, turn, out=out[2])
+
+
+def _turned(
+    dc: FloatArray, ds: FloatArray, ch: FloatArray, sh: FloatArray, out: tuple[FloatArray, FloatArray] | None = None
+) -> tuple[FloatArray, FloatArray]:
+    """The one copy of the new heading ``e(theta + omega t)``: the chord's direction turned by ``omega t / 2``
+    again, renormalised (written into ``out`` when given)."""
+    if out is None:
+        nc = dc * ch
+        ns = ds * ch
+    else:
+        nc = np.multiply(dc, ch, out=out[0])
+        ns = np.multiply(ds, ch, out=out[1])
     nc -= ds * sh
-    ns = ds * ch
     ns += dc * sh
     inv = nc * nc
     inv += ns * ns
@@ -164,7 +224,7 @@ def _arc(
     np.divide(1.0, inv, out=inv)
     nc *= inv
     ns *= inv
-    return out, nc, ns
+    return nc, ns
 
 
 _EMPTY = np.empty(0)

@@ -290,7 +290,9 @@ def sweep_arc_geometry(
     reach += floor
     pairs = np.flatnonzero(geo.surface <= reach)  # slot-major flat indices: slot * B + env
     best = np.full(n, np.inf)
-    if pairs.size:
+    if 0 < pairs.size <= _FEW_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
+        _few_disc_contacts(best, pairs, n, geo, discs, theta, trig, v, omega)
+    elif pairs.size:
         envs = pairs % n
         ox, oy = geo.ox.ravel()[pairs], geo.oy.ravel()[pairs]  # c_o - q = -m
         ce, se = _trig_of(theta, trig, envs)
@@ -309,7 +311,7 @@ def sweep_arc_geometry(
     np.subtract(hi[:, 1], y, out=h[2])
     np.subtract(y, lo[:, 1], out=h[3])
     near = np.flatnonzero(h <= reach)  # wall * B + row
-    if 0 < near.size <= _FEW_WALL_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
+    if 0 < near.size <= _FEW_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
         _few_wall_contacts(best, near, n, h, theta, trig, v, omega)
     elif near.size:
         wall, rows = np.divmod(near, n)
@@ -346,8 +348,52 @@ def sweep_arc_geometry(
     return alpha
 
 
-#: At most this many (row, wall) pairs are solved on Python floats (:func:`_few_wall_contacts`).
-_FEW_WALL_PAIRS = 16
+#: At most this many (row, disc) or (row, wall) pairs are solved on Python floats (:func:`_few_disc_contacts`,
+#: :func:`_few_wall_contacts`).
+_FEW_PAIRS = 16
+
+
+def _few_disc_contacts(
+    best: FloatArray,
+    pairs: NDArray[np.intp],
+    n: int,
+    geo: Geometry,
+    discs: Discs,
+    theta: FloatArray,
+    trig: tuple[FloatArray, FloatArray] | None,
+    v: FloatArray,
+    omega: FloatArray,
+) -> None:
+    """The disc pairs ``pairs`` (``slot * n + row``) of :func:`sweep_arc_geometry` on Python floats: ``best``
+    lowered in place to each pair's :func:`smallest_root` as ``np.minimum.at`` does (in the pairs' order; a NaN
+    kept, an equal root taken), operation for operation the numpy expressions (the same roundings: a few
+    pairs cost less than the numpy calls)."""
+    envs = pairs % n
+    cs, sn = _trig_of(theta, trig, envs)
+    for p, e, ce, se in zip(pairs.tolist(), envs.tolist(), cs.tolist(), sn.tolist()):
+        ox, oy = geo.ox.item(p), geo.oy.item(p)  # c_o - q = -m
+        ve, we = v.item(e), omega.item(e)
+        me = -(ox * ce + oy * se)
+        mn = ox * se - oy * ce
+        c = geo.d2.item(p) - discs.r2.item(p)
+        if not (c > 0.0 or c != c):  # np.maximum(c, 0.0)
+            c = 0.0
+        t = _smallest_root_np(ve * ve + we * ve * mn + 0.25 * we * we * c, -ve * me, c)
+        cur = best.item(e)
+        if cur == cur and not cur < t:  # np.minimum(cur, t): t unless cur is smaller or NaN
+            best[e] = t
+
+
+def _smallest_root_np(a: float, bp: float, c: float) -> float:
+    """:func:`smallest_root` of one quadratic on Python floats, its numpy expressions step for step (the
+    same value, NaN and signed zeros included)."""
+    disc = bp * bp - a * c
+    root = math.sqrt(disc) if disc > 0.0 else (0.0 if disc <= 0.0 else math.nan)
+    if bp > 0.0 and disc >= 0.0:
+        return c / (root + bp)
+    if a < 0.0:
+        return (bp - root) / a
+    return math.inf
 
 
 def _few_wall_contacts(

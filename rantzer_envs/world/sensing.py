@@ -136,6 +136,7 @@ def sense_geometry(
     table: bool = True,
     out: FloatArray | None = None,
     frame: tuple[FloatArray, FloatArray] | None = None,
+    padded: bool = False,
 ) -> Sensed:
     """:func:`sense_table` from the slot-major relative geometry of ``C`` candidates of ``B`` robots.
 
@@ -159,10 +160,13 @@ def sense_geometry(
         The cosines and sines of the robots' headings: the table's offsets ``(dx, dy)`` in each robot's frame
         (:func:`~rantzer_envs.core.kinematics.rotate`, in float64, only the sensed ones, before they are
         written), its padding rows the rotated zeros (whose signs follow the heading).
+    padded : bool
+        ``out`` holds the rotated zeros of ``frame`` in every row's offsets already (and zeros in its other
+        fields, e.g. :func:`~rantzer_envs.envs.nav.heading.frame_buffer`): the padding rows are not written.
     """
     c, n = surface.shape
     rows_out = np.zeros((n, k, 4)) if out is None else out
-    pad = None if frame is None else rotated_zeros(*frame)
+    pad = None if frame is None or padded else rotated_zeros(*frame)
     if c == 0:
         if pad is not None and table:
             _pad(rows_out, pad, slice(None))

@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from rantzer_envs.core.kinematics import rotate, unicycle_motion, unicycle_motion_trig, wrap_angle
+from rantzer_envs.core.kinematics import rotate, unicycle_motion, unicycle_motion_trig_cols, wrap_angle
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
 from rantzer_envs.world.contact import Discs, Geometry, arc_contact_time, sweep_arc_geometry
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
@@ -90,6 +90,27 @@ def unicycle_advance_geometry(
     return _advance(state, v, omega, dt, alpha * dt, trig)
 
 
+def unicycle_move_geometry(
+    state: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    dt: float,
+    geo: Geometry,
+    discs: Discs,
+    lo: FloatArray,
+    hi: FloatArray,
+    floor: float,
+    trig: FloatArray,
+    xy: FloatArray,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """:func:`unicycle_advance_geometry` with the rows' :func:`heading_trig` cache ``trig`` ``(3, B)``, the new
+    positions written into ``xy`` ``(B, 2)``: the new headings ``(B,)`` (wrapped, a new array) and which rows
+    collided; the same values, without the ``(B, 3)`` state built and taken apart again (the batched env)."""
+    alpha = sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor, (trig[1], trig[2]))
+    held, collided = held_time(v, dt, alpha * dt)
+    return _arc_rows(state, v, omega, held, trig, xy), collided
+
+
 def unicycle_hold_geometry(
     state: FloatArray,
     v: FloatArray,
@@ -116,11 +137,20 @@ def held_time(v: FloatArray, dt: float, t: FloatArray) -> tuple[FloatArray, NDAr
     collided = t < dt
     held = np.full(t.shape, dt)
     hit = np.flatnonzero(collided)
-    if hit.size:  # the back-off of the colliding rows only
+    if 0 < hit.size <= _FEW_HITS and v.dtype == np.float64:  # a few rows: on Python floats, step for step
+        for i in hit.tolist():
+            vi = abs(v.item(i))
+            rest = t.item(i) - (CONTACT_SKIN / vi if vi > 0.0 else 0.0)
+            held[i] = 0.0 if 0.0 > rest else rest  # np.maximum(0.0, rest), NaN kept
+    elif hit.size:  # the back-off of the colliding rows only
         speed = np.abs(v[hit])
         back = np.where(speed > 0.0, CONTACT_SKIN / np.where(speed > 0.0, speed, 1.0), 0.0)
         held[hit] = np.maximum(0.0, t[hit] - back)
     return held, collided
+
+
+#: At most this many colliding rows are backed off on Python floats (:func:`held_time`).
+_FEW_HITS = 16
 
 
 def _advance(
@@ -132,10 +162,24 @@ def _advance(
         new = unicycle_motion(state, v, omega, held)
         new[:, 2] = wrap_angle(new[:, 2])
         return new, collided
-    new, trig[1], trig[2] = unicycle_motion_trig(state, trig[1], trig[2], v, omega, held)
-    new[:, 2] = wrap_angle(new[:, 2])
-    trig[0] = new[:, 2]
+    new = np.empty(state.shape)
+    new[:, 2] = _arc_rows(state, v, omega, held, trig, new)
     return new, collided
+
+
+def _arc_rows(
+    state: FloatArray, v: FloatArray, omega: FloatArray, held: FloatArray, trig: FloatArray, xy: FloatArray
+) -> FloatArray:
+    """The arc of ``state`` ``(B, 3)`` held for ``held`` (:func:`~rantzer_envs.core.kinematics.
+    unicycle_motion_trig`, on its columns): the positions written into ``xy``, the cache ``trig`` updated to
+    the new headings, which are returned (wrapped)."""
+    cs = (trig[1], trig[2])
+    _, _, theta, _, _ = unicycle_motion_trig_cols(
+        state[:, 0], state[:, 1], state[:, 2], *cs, v, omega, held, (xy[:, 0], xy[:, 1], None), cs
+    )
+    theta = wrap_angle(theta)
+    trig[0] = theta
+    return theta
 
 
 def heading_trig(theta: FloatArray, trig: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -152,6 +196,29 @@ def heading_trig(theta: FloatArray, trig: FloatArray) -> tuple[FloatArray, Float
         trig[1, miss] = np.cos(th)
         trig[2, miss] = np.sin(th)
     return trig[1], trig[2]
+
+
+def frame_templates(layout: NavObservationLayout) -> NDArray[np.float32]:
+    """The three observation rows ``(3, size)`` (float32) :func:`frame_buffer` starts a robot's from: zeros,
+    but the offsets ``(dx, dy)`` of the obstacle table's rows the rotated zeros of a heading of cosine ``c``
+    and sine ``s`` (:func:`~rantzer_envs.world.sensing.rotated_zeros`, ``(c 0 + s 0, c 0 - s 0)``): row 0
+    ``(+0, +0)`` (``c`` of sign bit clear), row 1 ``(+0, -0)`` (``c``'s set, ``s``'s clear), row 2 ``(-0, +0)``
+    (both set)."""
+    layout.require("table", "frame_templates")
+    rows = np.zeros((3, layout.size), dtype=np.float32)
+    first = GOAL_SIZE + ROW * np.arange(layout.max_obstacles)
+    rows[1, first + 1] = -0.0
+    rows[2, first] = -0.0
+    return rows
+
+
+def frame_buffer(templates: NDArray[np.float32], c: FloatArray, s: FloatArray) -> NDArray[np.float32]:
+    """A new table observation buffer ``(B, size)`` (float32) for robots of headings of cosines ``c`` and sines
+    ``s`` ``(B,)`` (finite): each row its :func:`frame_templates` row, chosen by the sign bits of ``c`` and
+    ``s``, so the table's padding rows hold their rotated zeros before anything is sensed (zeros elsewhere)."""
+    pick = np.signbit(s).view(np.uint8) + np.uint8(1)
+    pick *= np.signbit(c).view(np.uint8)
+    return templates.take(pick, axis=0)
 
 
 def to_robot_frame(

@@ -17,7 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rantzer_envs.envs.nav import pipeline
-from rantzer_envs.envs.nav.heading import heading_trig, rotate, unicycle_advance_geometry
+from rantzer_envs.envs.nav.heading import (
+    frame_buffer,
+    frame_templates,
+    heading_trig,
+    rotate,
+    unicycle_move_geometry,
+)
 from rantzer_envs.envs.nav.layout import NavObservationLayout
 from rantzer_envs.envs.nav.vector_rows import NavRows
 from rantzer_envs.world.contact import geometry, sweep_geometry, update_geometry
@@ -116,6 +122,9 @@ class NumpyStep:
         self.config = rows.config
         self.max_episode_steps = max_episode_steps
         self._angles = ray_angles(rows.config.num_rays)
+        #: a unicycle's table observations start from these rows (the padding's rotated zeros: frame_buffer)
+        table_frame = layout.mode == "table" and rows._kin is not None
+        self._frame_rows = frame_templates(layout) if table_frame else None
 
     def step(self, actions: Any) -> StepParts:
         """One step of every row with ``actions`` ``(B, 2)`` (checked: finite, shape)."""
@@ -151,7 +160,7 @@ class NumpyStep:
 
     def move_arc(self, q: NDArray[np.float64], command: tuple[NDArray[np.float64], NDArray[np.float64]]) -> Any:
         """:meth:`move` of a unicycle holding ``command`` ``(v, omega)`` along the exact arc from ``(q,
-        theta)`` (:func:`~rantzer_envs.envs.nav.heading.unicycle_advance_geometry`): the headings move with it
+        theta)`` (:func:`~rantzer_envs.envs.nav.heading.unicycle_move_geometry`): the headings move with it
         (a row that would end inside keeps its new heading and its old position, as the single env)."""
         r = self.rows
         n = q.shape[0]
@@ -161,7 +170,8 @@ class NumpyStep:
         state[:, 2] = r._theta
         trig = r._trig[:, :n]  # the headings' cosines and sines, carried to the new headings (a view)
         heading_trig(r._theta, trig)
-        moved, collided = unicycle_advance_geometry(
+        new = np.empty((n, 2))
+        r._theta, collided = unicycle_move_geometry(
             state,
             command[0],
             command[1],
@@ -172,11 +182,8 @@ class NumpyStep:
             r._inner_hi,
             r._sweep_floor,
             trig,
+            new,
         )
-        r._theta = moved[:, 2].copy()
-        new = np.empty((n, 2))
-        new[:, 0] = moved[:, 0]
-        new[:, 1] = moved[:, 1]
         return self._settle(q, new, collided)
 
     def move(self, q: NDArray[np.float64], delta: NDArray[np.float64]) -> Any:
@@ -249,15 +256,18 @@ class NumpyStep:
         cs = None
         frame = table and r._kin is not None
         if table:  # sensed straight into the float32 observations (each value rounded once, as the single env)
-            buf = np.zeros((n, self.layout.size), dtype=np.float32)
-            goal_view, rows, walls = self.layout.table_views(buf)
             if frame:  # a unicycle's in its frame: every offset rotated in float64 before it is written
+                assert self._frame_rows is not None
                 cs = c, s = heading_trig(r._theta, r._trig[:, :n])
+                buf = frame_buffer(self._frame_rows, c, s)  # the padding rows' rotated zeros written
+                goal_view, rows, walls = self.layout.table_views(buf)
                 goal_view[:, 0], goal_view[:, 1] = rotate(c, s, goal[:, 0], goal[:, 1])
             else:
+                buf = np.zeros((n, self.layout.size), dtype=np.float32)
+                goal_view, rows, walls = self.layout.table_views(buf)
                 goal_view[:] = goal
         t = sense_geometry(
-            q, geo.ox, geo.oy, geo.d2, geo.surface, r._discs.radius, k, r.sensing_range, d, table, rows, cs
+            q, geo.ox, geo.oy, geo.d2, geo.surface, r._discs.radius, k, r.sensing_range, d, table, rows, cs, frame
         )
         r._count = t.count
         if wall is None:
