@@ -177,7 +177,7 @@ def _chord(
     half = 0.5 * turn
     ch, sh = np.cos(half), np.sin(half)
     chord = np.asarray(v, dtype=np.float64) * tt
-    if half.all():  # sinc(half) = sh / half, 1 at 0
+    if np.count_nonzero(half) == half.size:  # sinc(half) = sh / half, 1 at 0
         chord *= sh / half
     else:
         zero = half == 0.0

@@ -283,8 +283,26 @@ def sweep_arc_geometry(
     more than ``pi / 2`` in the step are swept by :func:`arc_contact_time` in pieces. ``trig``: the cosines
     and sines ``(B,)`` of the rows' headings when known (else computed).
     """
-    n = state.shape[0]
-    theta = state[:, 2]  # its cosine and sine only for the rows near a disc or a wall (elementwise: the same)
+    return sweep_arc_columns(state[:, 0], state[:, 1], state[:, 2], v, omega, duration, geo, discs, lo, hi, floor, trig)
+
+
+def sweep_arc_columns(
+    x: FloatArray,
+    y: FloatArray,
+    theta: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    duration: float,
+    geo: Geometry,
+    discs: Discs,
+    lo: FloatArray,
+    hi: FloatArray,
+    floor: float,
+    trig: tuple[FloatArray, FloatArray] | None = None,
+) -> FloatArray:
+    """:func:`sweep_arc_geometry` of the states held as their columns ``x, y, theta`` ``(B,)`` (the batched
+    env's positions and headings, no ``(B, 3)`` state built): the same fractions."""
+    n = theta.shape[0]  # theta's cosine and sine only for the rows near a disc or a wall (elementwise: the same)
     reach = np.abs(v) * duration
     reach *= 1.0 + _CANDIDATE_SLACK
     reach += floor
@@ -304,7 +322,6 @@ def sweep_arc_geometry(
         np.minimum.at(best, envs, root)
     # the four walls (outward normals +x, -x, +y, -y), only the (row, wall) pairs within reach (as the discs:
     # a wall farther than the arc's length is not met within the step); ``h`` wall-major (4, B)
-    x, y = state[:, 0], state[:, 1]
     h = np.empty((4, n))
     np.subtract(hi[:, 0], x, out=h[0])
     np.subtract(x, lo[:, 0], out=h[1])
@@ -324,17 +341,19 @@ def sweep_arc_geometry(
         np.minimum.at(best, rows, smallest_root(0.25 * hn * wb * wb - 0.5 * vb * wb * wn, 0.5 * vb * we, hn))
     alpha = np.ones(n)
     hit = np.flatnonzero(np.isfinite(best))
-    if hit.size:
+    if 0 < hit.size <= _FEW_PAIRS:  # a few rows: the time on Python floats but for the arctangents
+        _few_arc_times(alpha, hit, best, omega, duration)
+    elif hit.size:
         sh = best[hit]  # finite: the time is sh atanc(omega sh / 2) (:func:`_arc_time`)
         alpha[hit] = np.minimum(sh * atanc(0.5 * omega[hit] * sh) / duration, 1.0)
-    if float(np.max(np.abs(omega), initial=0.0)) * duration <= _ARC_PIECE_TURN:  # (the rounding is monotone)
+    if (float(np.abs(omega).max()) if omega.size else 0.0) * duration <= _ARC_PIECE_TURN:  # (rounding: monotone)
         return alpha
     turning = np.flatnonzero(np.abs(omega) * duration > _ARC_PIECE_TURN)
     if turning.size:
         cen = np.stack([discs.cx[:, turning].T, discs.cy[:, turning].T], axis=-1)
         alpha[turning] = (
             arc_contact_time(
-                state[turning],
+                np.stack((x[turning], y[turning], theta[turning]), axis=1),
                 v[turning],
                 omega[turning],
                 duration,
@@ -368,9 +387,10 @@ def _few_disc_contacts(
     lowered in place to each pair's :func:`smallest_root` as ``np.minimum.at`` does (in the pairs' order; a NaN
     kept, an equal root taken), operation for operation the numpy expressions (the same roundings: a few
     pairs cost less than the numpy calls)."""
-    envs = pairs % n
-    cs, sn = _trig_of(theta, trig, envs)
-    for p, e, ce, se in zip(pairs.tolist(), envs.tolist(), cs.tolist(), sn.tolist()):
+    flat = pairs.tolist()
+    envs = [p % n for p in flat]
+    cs, sn = _pair_trig(theta, trig, envs)
+    for p, e, ce, se in zip(flat, envs, cs, sn):
         ox, oy = geo.ox.item(p), geo.oy.item(p)  # c_o - q = -m
         ve, we = v.item(e), omega.item(e)
         me = -(ox * ce + oy * se)
@@ -382,6 +402,30 @@ def _few_disc_contacts(
         cur = best.item(e)
         if cur == cur and not cur < t:  # np.minimum(cur, t): t unless cur is smaller or NaN
             best[e] = t
+
+
+def _pair_trig(
+    theta: FloatArray, trig: tuple[FloatArray, FloatArray] | None, rows: list[int]
+) -> tuple[list[float], list[float]]:
+    """:func:`_trig_of` of a few ``rows`` as Python floats (looked up one by one when known)."""
+    if trig is None:
+        cs, sn = _trig_of(theta, None, np.array(rows, dtype=np.intp))
+        return cs.tolist(), sn.tolist()
+    return [trig[0].item(r) for r in rows], [trig[1].item(r) for r in rows]
+
+
+def _few_arc_times(
+    alpha: FloatArray, hit: NDArray[np.intp], best: FloatArray, omega: FloatArray, duration: float
+) -> None:
+    """``alpha[hit] = min(s atanc(omega s / 2) / duration, 1)`` of :func:`sweep_arc_geometry` for the rows
+    ``hit`` of finite ``best = s``, on Python floats but for ``np.arctan`` (one call, on the same array as
+    there): :func:`~rantzer_envs.core.kinematics.atanc`, ``np.minimum`` (NaN kept), operation for operation."""
+    rows = hit.tolist()
+    sh = [best.item(i) for i in rows]
+    z = [0.5 * omega.item(i) * s for i, s in zip(rows, sh)]
+    for i, s, zi, at in zip(rows, sh, z, np.arctan(np.array(z)).tolist()):
+        t = s * (at / zi if zi != 0.0 else 1.0) / duration
+        alpha[i] = t if t < 1.0 or t != t else 1.0
 
 
 def _smallest_root_np(a: float, bp: float, c: float) -> float:
@@ -409,13 +453,12 @@ def _few_wall_contacts(
     """The wall pairs ``near`` (``wall * n + row``) of :func:`sweep_arc_geometry` on Python floats: ``best``
     lowered in place to each pair's :func:`smallest_root`, operation for operation the numpy expressions (the
     same roundings: a few pairs cost less than the numpy calls)."""
-    idx = near % n
-    rows = idx.tolist()
-    cs, sn = _trig_of(theta, trig, idx)
-    vs, ws, hs = v[idx].tolist(), omega[idx].tolist(), h.ravel()[near].tolist()
-    for f, r, c, s, hh, vb, wb in zip(near.tolist(), rows, cs.tolist(), sn.tolist(), hs, vs, ws):
+    flat = near.tolist()
+    rows = [f % n for f in flat]
+    cs, sn = _pair_trig(theta, trig, rows)
+    for f, r, c, s in zip(flat, rows, cs, sn):
         w = f // n
-        hh = max(hh, 0.0)
+        hh, vb, wb = max(h.item(f), 0.0), v.item(r), omega.item(r)
         we = (c, -c, s, -s)[w]
         wn = (-s, s, c, -c)[w]
         a = 0.25 * hh * wb * wb - 0.5 * vb * wb * wn

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 
 from rantzer_envs.core.kinematics import rotate, unicycle_motion, unicycle_motion_trig_cols, wrap_angle
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
-from rantzer_envs.world.contact import Discs, Geometry, arc_contact_time, sweep_arc_geometry
+from rantzer_envs.world.contact import Discs, Geometry, arc_contact_time, sweep_arc_columns, sweep_arc_geometry
 from rantzer_envs.world.pymunk_world import CONTACT_SKIN
 
 FloatArray = NDArray[np.float64]
@@ -91,7 +91,8 @@ def unicycle_advance_geometry(
 
 
 def unicycle_move_geometry(
-    state: FloatArray,
+    q: FloatArray,
+    theta: FloatArray,
     v: FloatArray,
     omega: FloatArray,
     dt: float,
@@ -103,12 +104,14 @@ def unicycle_move_geometry(
     trig: FloatArray,
     xy: FloatArray,
 ) -> tuple[FloatArray, NDArray[np.bool_]]:
-    """:func:`unicycle_advance_geometry` with the rows' :func:`heading_trig` cache ``trig`` ``(3, B)``, the new
-    positions written into ``xy`` ``(B, 2)``: the new headings ``(B,)`` (wrapped, a new array) and which rows
-    collided; the same values, without the ``(B, 3)`` state built and taken apart again (the batched env)."""
-    alpha = sweep_arc_geometry(state, v, omega, dt, geo, discs, lo, hi, floor, (trig[1], trig[2]))
+    """:func:`unicycle_advance_geometry` of the rows at ``q`` ``(B, 2)`` of headings ``theta`` ``(B,)``, with their
+    :func:`heading_trig` cache ``trig`` ``(3, B)``, the new positions written into ``xy`` ``(B, 2)``: the new
+    headings ``(B,)`` (wrapped, a new array) and which rows collided; the same values, without a ``(B, 3)``
+    state built and taken apart again (the batched env)."""
+    x, y = q[:, 0], q[:, 1]
+    alpha = sweep_arc_columns(x, y, theta, v, omega, dt, geo, discs, lo, hi, floor, (trig[1], trig[2]))
     held, collided = held_time(v, dt, alpha * dt)
-    return _arc_rows(state, v, omega, held, trig, xy), collided
+    return _arc_rows(x, y, theta, v, omega, held, trig, xy), collided
 
 
 def unicycle_hold_geometry(
@@ -163,20 +166,25 @@ def _advance(
         new[:, 2] = wrap_angle(new[:, 2])
         return new, collided
     new = np.empty(state.shape)
-    new[:, 2] = _arc_rows(state, v, omega, held, trig, new)
+    new[:, 2] = _arc_rows(state[:, 0], state[:, 1], state[:, 2], v, omega, held, trig, new)
     return new, collided
 
 
 def _arc_rows(
-    state: FloatArray, v: FloatArray, omega: FloatArray, held: FloatArray, trig: FloatArray, xy: FloatArray
+    x: FloatArray,
+    y: FloatArray,
+    theta: FloatArray,
+    v: FloatArray,
+    omega: FloatArray,
+    held: FloatArray,
+    trig: FloatArray,
+    xy: FloatArray,
 ) -> FloatArray:
-    """The arc of ``state`` ``(B, 3)`` held for ``held`` (:func:`~rantzer_envs.core.kinematics.
-    unicycle_motion_trig`, on its columns): the positions written into ``xy``, the cache ``trig`` updated to
-    the new headings, which are returned (wrapped)."""
+    """The arc of the states ``(x, y, theta)`` ``(B,)`` held for ``held`` (:func:`~rantzer_envs.core.kinematics.
+    unicycle_motion_trig`, on their columns): the positions written into ``xy`` ``(B, 2)``, the cache ``trig``
+    updated to the new headings, which are returned (wrapped)."""
     cs = (trig[1], trig[2])
-    _, _, theta, _, _ = unicycle_motion_trig_cols(
-        state[:, 0], state[:, 1], state[:, 2], *cs, v, omega, held, (xy[:, 0], xy[:, 1], None), cs
-    )
+    _, _, theta, _, _ = unicycle_motion_trig_cols(x, y, theta, *cs, v, omega, held, (xy[:, 0], xy[:, 1], None), cs)
     theta = wrap_angle(theta)
     trig[0] = theta
     return theta
@@ -189,7 +197,11 @@ def heading_trig(theta: FloatArray, trig: FloatArray) -> tuple[FloatArray, Float
     keeps the sign). A step writes the new headings' cosines and sines by the angle-addition formulas
     (:func:`unicycle_advance`), so a heading's sine and cosine are evaluated once per episode, at its start.
     The compiled kernels' ``_heading_trig`` is the twin, row by row."""
-    miss = np.flatnonzero((theta != trig[0]) | (theta == 0.0))
+    hit = np.equal(theta, trig[0])
+    np.logical_and(hit, theta, out=hit)  # held and not zero
+    if np.count_nonzero(hit) == hit.size:
+        return trig[1], trig[2]
+    miss = np.flatnonzero(~hit)
     if miss.size:
         th = theta[miss]
         trig[0, miss] = th
@@ -216,8 +228,7 @@ def frame_buffer(templates: NDArray[np.float32], c: FloatArray, s: FloatArray) -
     """A new table observation buffer ``(B, size)`` (float32) for robots of headings of cosines ``c`` and sines
     ``s`` ``(B,)`` (finite): each row its :func:`frame_templates` row, chosen by the sign bits of ``c`` and
     ``s``, so the table's padding rows hold their rotated zeros before anything is sensed (zeros elsewhere)."""
-    pick = np.signbit(s).view(np.uint8) + np.uint8(1)
-    pick *= np.signbit(c).view(np.uint8)
+    pick = np.left_shift(np.signbit(c).view(np.uint8), np.signbit(s).view(np.uint8))  # (c's bit) << (s's bit)
     return templates.take(pick, axis=0)
 
 

@@ -164,15 +164,12 @@ class NumpyStep:
         (a row that would end inside keeps its new heading and its old position, as the single env)."""
         r = self.rows
         n = q.shape[0]
-        state = np.empty((n, 3))  # column by column: a copy along a short axis costs more
-        state[:, 0] = q[:, 0]
-        state[:, 1] = q[:, 1]
-        state[:, 2] = r._theta
         trig = r._trig[:, :n]  # the headings' cosines and sines, carried to the new headings (a view)
         heading_trig(r._theta, trig)
         new = np.empty((n, 2))
         r._theta, collided = unicycle_move_geometry(
-            state,
+            q,
+            r._theta,
             command[0],
             command[1],
             self.config.dt,
