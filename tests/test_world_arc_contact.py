@@ -141,3 +141,40 @@ def test_the_few_wall_pairs_on_floats_equal_the_numpy_solve(seed: int, monkeypat
             assert out[0, key].tobytes() == out[10**6, key].tobytes()
         hits += np.count_nonzero(out[0, True] < 1.0)
     assert hits > 0
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_the_few_disc_pairs_and_hit_rows_on_floats_equal_the_numpy_solve(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The arc sweep's discs: a few (row, disc) pairs solved on Python floats, and a few colliding rows' arc
+    times, give the numpy solve's fractions bit for bit (discs within the arc's reach, one touching its robot,
+    straight and turning rows, forward and backward)."""
+    import rantzer_envs.world.contact as contact
+
+    rng = np.random.default_rng(seed)
+    hits = 0
+    for rows in (1, 3, 12, 40):
+        state = np.column_stack([rng.uniform(-1.0, 1.0, (rows, 2)), rng.uniform(-np.pi, np.pi, rows)])
+        v = rng.uniform(-3.0, 3.0, rows)
+        omega = np.where(rng.random(rows) < 0.3, 0.0, rng.uniform(-2.5, 2.5, rows))
+        radius = rng.uniform(0.05, 0.3, (3, rows))
+        angle = rng.uniform(-np.pi, np.pi, (3, rows))
+        dist = radius + rng.uniform(0.0, 0.8, (3, rows))
+        dist[0, 0] = radius[0, 0]  # a disc touching its robot (c = 0 up to rounding)
+        cx = state[:, 0] + dist * np.cos(angle)
+        cy = state[:, 1] + dist * np.sin(angle)
+        slot = contact.Discs(cx, cy, radius, radius * radius)
+        lo, hi = np.broadcast_to(LO, (rows, 2)), np.broadcast_to(HI, (rows, 2))
+        trig = (np.cos(state[:, 2]), np.sin(state[:, 2]))
+        geo = contact.geometry(state[:, :2], slot)
+        out = {}
+        for few in (0, 10**6):
+            monkeypatch.setattr(contact, "_FEW_DISC_PAIRS", few)
+            monkeypatch.setattr(contact, "_FEW_HIT_ROWS", few)
+            for cs in (None, trig):
+                out[few, cs is None] = contact.sweep_arc_geometry(state, v, omega, 0.5, geo, slot, lo, hi, 1e-12, cs)
+        for key in (True, False):
+            assert out[0, key].tobytes() == out[10**6, key].tobytes()
+        hits += np.count_nonzero(out[0, True] < 1.0)
+    assert hits > 0

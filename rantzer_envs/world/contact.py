@@ -308,7 +308,7 @@ def sweep_arc_columns(
     reach += floor
     pairs = np.flatnonzero(geo.surface <= reach)  # slot-major flat indices: slot * B + env
     best = np.full(n, np.inf)
-    if 0 < pairs.size <= _FEW_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
+    if 0 < pairs.size <= _FEW_DISC_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
         _few_disc_contacts(best, pairs, n, geo, discs, theta, trig, v, omega)
     elif pairs.size:
         envs = pairs % n
@@ -328,7 +328,7 @@ def sweep_arc_columns(
     np.subtract(hi[:, 1], y, out=h[2])
     np.subtract(y, lo[:, 1], out=h[3])
     near = np.flatnonzero(h <= reach)  # wall * B + row
-    if 0 < near.size <= _FEW_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
+    if 0 < near.size <= _FEW_WALL_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
         _few_wall_contacts(best, near, n, h, theta, trig, v, omega)
     elif near.size:
         wall, rows = np.divmod(near, n)
@@ -341,7 +341,7 @@ def sweep_arc_columns(
         np.minimum.at(best, rows, smallest_root(0.25 * hn * wb * wb - 0.5 * vb * wb * wn, 0.5 * vb * we, hn))
     alpha = np.ones(n)
     hit = np.flatnonzero(np.isfinite(best))
-    if 0 < hit.size <= _FEW_PAIRS:  # a few rows: the time on Python floats but for the arctangents
+    if 0 < hit.size <= _FEW_HIT_ROWS:  # a few rows: the time on Python floats but for the arctangents
         _few_arc_times(alpha, hit, best, omega, duration)
     elif hit.size:
         sh = best[hit]  # finite: the time is sh atanc(omega sh / 2) (:func:`_arc_time`)
@@ -367,9 +367,11 @@ def sweep_arc_columns(
     return alpha
 
 
-#: At most this many (row, disc) or (row, wall) pairs are solved on Python floats (:func:`_few_disc_contacts`,
-#: :func:`_few_wall_contacts`).
-_FEW_PAIRS = 16
+#: At most this many (row, wall) pairs are solved on Python floats (:func:`_few_wall_contacts`), and as many
+#: (row, disc) pairs (:func:`_few_disc_contacts`) and colliding rows' arc times (:func:`_few_arc_times`).
+_FEW_WALL_PAIRS = 16
+_FEW_DISC_PAIRS = 16
+_FEW_HIT_ROWS = 16
 
 
 def _few_disc_contacts(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from rantzer_envs.core.kinematics import unicycle_motion
 from rantzer_envs.envs.nav.heading import to_robot_frame, unicycle_advance
@@ -93,3 +94,40 @@ def test_the_frame_sensing_equals_the_rotated_sensing() -> None:
                 w64 = wall_rows(qq, lo, hi, sensing_range, 0.1)
                 w64[..., 0], w64[..., 1] = rotate(cos[:, None], sin[:, None], w64[..., 0], w64[..., 1])
                 assert walls.tobytes() == w64.astype(np.float32).tobytes()
+
+
+def test_the_few_colliding_rows_back_off_as_the_numpy_rows(monkeypatch: pytest.MonkeyPatch) -> None:
+    """held_time: a few colliding rows backed off on Python floats give the numpy back-off bit for bit
+    (speeds zero, negative, too slow to back off by the skin, contacts at 0)."""
+    import rantzer_envs.envs.nav.heading as heading
+
+    rng = np.random.default_rng(4)
+    v = np.concatenate([rng.uniform(-2.0, 2.0, 9), [0.0, -0.0, 1e-9, -1e-9, 5.0]])
+    t = np.concatenate([rng.uniform(0.0, 0.1, 9), [0.0, 0.05, 0.1, 1e-12, 0.0]])
+    t[:4] = 0.1  # no contact
+    out = {}
+    for few in (0, 10**6):
+        monkeypatch.setattr(heading, "_FEW_HITS", few)
+        out[few] = heading.held_time(v, 0.1, t)
+    assert out[0][0].tobytes() == out[10**6][0].tobytes()
+    np.testing.assert_array_equal(out[0][1], out[10**6][1])
+
+
+def test_the_frame_buffer_holds_the_padding_rotated_zeros() -> None:
+    """frame_buffer: zeros but the table rows' offsets, which hold the rotated zeros (sensing.rotated_zeros,
+    signs included) of every heading, including the signed zeros of the cosine and the sine."""
+    from rantzer_envs.envs.nav.heading import frame_buffer, frame_templates
+    from rantzer_envs.world.sensing import rotated_zeros
+
+    layout = NavObservationLayout("table", max_obstacles=3, walls=True)
+    theta = np.random.default_rng(2).uniform(-np.pi, np.pi, 12)
+    c = np.concatenate([np.cos(theta), [0.0, -0.0, 0.0, -0.0, 1.0, -1.0]])
+    s = np.concatenate([np.sin(theta), [0.0, 0.0, -0.0, -0.0, -0.0, -0.0]])
+    buf = frame_buffer(frame_templates(layout), c, s)
+    want = np.zeros((c.size, layout.size), dtype=np.float32)
+    _, rows, *_ = layout.table_views(want)
+    zx, zy = rotated_zeros(c, s)
+    rows[:, :, 0] = zx[:, None]
+    rows[:, :, 1] = zy[:, None]
+    assert buf.dtype == np.float32
+    assert buf.tobytes() == want.tobytes()

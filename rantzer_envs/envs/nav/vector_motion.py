@@ -248,17 +248,22 @@ class NumpyStep:
         k = self.config.max_obstacles if table else 1
         # every row holds the same kind of scene (a switch resets them all): one zone parameter, one radius
         d = float(r._d[0])
-        goal = r._goal - q
         rows = None
         cs = None
         frame = table and r._kin is not None
+        if frame:  # the goal offset's columns (the rotation and the distance read them)
+            gx = r._goal[:, 0] - q[:, 0]
+            gy = r._goal[:, 1] - q[:, 1]
+        else:
+            goal = r._goal - q
+            gx, gy = goal[:, 0], goal[:, 1]
         if table:  # sensed straight into the float32 observations (each value rounded once, as the single env)
             if frame:  # a unicycle's in its frame: every offset rotated in float64 before it is written
                 assert self._frame_rows is not None
                 cs = c, s = heading_trig(r._theta, r._trig[:, :n])
                 buf = frame_buffer(self._frame_rows, c, s)  # the padding rows' rotated zeros written
                 goal_view, rows, walls = self.layout.table_views(buf)
-                goal_view[:, 0], goal_view[:, 1] = rotate(c, s, goal[:, 0], goal[:, 1])
+                goal_view[:, 0], goal_view[:, 1] = rotate(c, s, gx, gy)
             else:
                 buf = np.zeros((n, self.layout.size), dtype=np.float32)
                 goal_view, rows, walls = self.layout.table_views(buf)
@@ -278,7 +283,7 @@ class NumpyStep:
             obs = buf
         else:
             obs = self.layout.encode(goal, lidar=self._lidar(q))
-        return Sensed(obs, np.sqrt(goal[:, 0] * goal[:, 0] + goal[:, 1] * goal[:, 1]), clear)
+        return Sensed(obs, np.sqrt(gx * gx + gy * gy), clear)
 
     def _lidar(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         r = self.rows
