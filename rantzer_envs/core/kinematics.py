@@ -54,7 +54,7 @@ def wrap_angle(theta: ArrayLike) -> FloatArray:
     y = np.asarray(theta, dtype=np.float64) + np.pi
     if not y.ndim:
         return y % _TAU - np.pi
-    out = np.flatnonzero(~((y > 0.0) & (y < _TAU)))  # NaN included
+    out = (~((y > 0.0) & (y < _TAU))).ravel().nonzero()[0]  # NaN included (np.flatnonzero, without its wrapper)
     if out.size:
         y[out] %= _TAU
     y -= np.pi

@@ -306,8 +306,10 @@ def sweep_arc_columns(
     reach = np.abs(v) * duration
     reach *= 1.0 + _CANDIDATE_SLACK
     reach += floor
-    pairs = np.flatnonzero(geo.surface <= reach)  # slot-major flat indices: slot * B + env
-    best = np.full(n, np.inf)
+    # (ndarray methods here: np.flatnonzero's and np.full's Python wrappers cost as much as a pass)
+    pairs = (geo.surface <= reach).ravel().nonzero()[0]  # slot-major flat indices: slot * B + env
+    best = np.empty(n)
+    best.fill(np.inf)
     if 0 < pairs.size <= _FEW_DISC_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
         _few_disc_contacts(best, pairs, n, geo, discs, theta, trig, v, omega)
     elif pairs.size:
@@ -327,7 +329,7 @@ def sweep_arc_columns(
     np.subtract(x, lo[:, 0], out=h[1])
     np.subtract(hi[:, 1], y, out=h[2])
     np.subtract(y, lo[:, 1], out=h[3])
-    near = np.flatnonzero(h <= reach)  # wall * B + row
+    near = (h <= reach).ravel().nonzero()[0]  # wall * B + row
     if 0 < near.size <= _FEW_WALL_PAIRS:  # a few pairs: on Python floats (the same IEEE operations, no calls)
         _few_wall_contacts(best, near, n, h, theta, trig, v, omega)
     elif near.size:
@@ -339,8 +341,9 @@ def sweep_arc_columns(
         wn = np.where(first, sn, cn) * _WALL_N[wall]  # (-s, s, c, -c)
         vb, wb = v[rows], omega[rows]
         np.minimum.at(best, rows, smallest_root(0.25 * hn * wb * wb - 0.5 * vb * wb * wn, 0.5 * vb * we, hn))
-    alpha = np.ones(n)
-    hit = np.flatnonzero(np.isfinite(best))
+    alpha = np.empty(n)
+    alpha.fill(1.0)
+    hit = np.isfinite(best).nonzero()[0]
     if 0 < hit.size <= _FEW_HIT_ROWS:  # a few rows: the time on Python floats but for the arctangents
         _few_arc_times(alpha, hit, best, omega, duration)
     elif hit.size:

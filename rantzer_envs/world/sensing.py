@@ -222,7 +222,7 @@ def sense_geometry(
     gx = np.where(keep, fx.take(flat), 0.0)
     gy = np.where(keep, fy.take(flat), 0.0)
     if frame is not None:  # rotated as they are, so the padding rows' zeros become the rotated zeros
-        each = np.repeat(rows, w)  # each robot's cosine and sine repeated along its row (a broadcast costs more)
+        each = rows.repeat(w)  # each robot's cosine and sine repeated along its row (a broadcast costs more)
         gx, gy = rotate(frame[0].take(each).reshape(gx.shape), frame[1].take(each).reshape(gx.shape), gx, gy)
     np.copyto(dest[:, :, 0], gx)
     np.copyto(dest[:, :, 1], gy)

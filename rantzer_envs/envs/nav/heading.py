@@ -138,8 +138,9 @@ def held_time(v: FloatArray, dt: float, t: FloatArray) -> tuple[FloatArray, NDAr
     (``dt``: none): ``dt``, or ``t`` less the contact skin (arc length :data:`CONTACT_SKIN`, so ``CONTACT_SKIN /
     |v|`` in time, never below 0); and which rows collided (``t < dt``)."""
     collided = t < dt
-    held = np.full(t.shape, dt)
-    hit = np.flatnonzero(collided)
+    held = np.empty(t.shape)  # (ndarray methods: np.full's and np.flatnonzero's wrappers cost as a pass)
+    held.fill(dt)
+    hit = collided.nonzero()[0]
     if 0 < hit.size <= _FEW_HITS and v.dtype == np.float64:  # a few rows: on Python floats, step for step
         for i in hit.tolist():
             vi = abs(v.item(i))
@@ -201,7 +202,7 @@ def heading_trig(theta: FloatArray, trig: FloatArray) -> tuple[FloatArray, Float
     np.logical_and(hit, theta, out=hit)  # held and not zero
     if np.count_nonzero(hit) == hit.size:
         return trig[1], trig[2]
-    miss = np.flatnonzero(~hit)
+    miss = (~hit).nonzero()[0]
     if miss.size:
         th = theta[miss]
         trig[0, miss] = th
