@@ -184,6 +184,7 @@ def sense_geometry(
     rows = np.flatnonzero(count > 1)
     dense = 2 * rows.size > n  # most robots sense several: sort every row, write the table rows in place
     w = min(c, k)  # < k when there are fewer candidates than table rows: the rest stays zero (or padding)
+    later = None  # the robots sensing one obstacle, rotated with those sensing several (one pass)
     if dense:
         rows = np.arange(n)
         if pad is not None and w < k:
@@ -195,12 +196,12 @@ def sense_geometry(
         if one.size:  # one obstacle in range: it is row 0, found without sorting (the first valid slot)
             flat = np.argmax(valid.T[one], axis=1) * n + one  # argmax: the first True
             gx, gy = fx[flat], fy[flat]
-            if frame is not None:
-                gx, gy = rotate(frame[0][one], frame[1][one], gx, gy)
-            rows_out[one, 0, 0] = gx
-            rows_out[one, 0, 1] = gy
-            rows_out[one, 0, 2] = fr[flat]
-            rows_out[one, 0, 3] = 1.0
+            if frame is not None and rows.size:
+                later = (one, gx, gy, fr[flat])
+            else:
+                if frame is not None:
+                    gx, gy = rotate(frame[0][one], frame[1][one], gx, gy)
+                _first_row(rows_out, one, gx, gy, fr[flat])
         if rows.size == 0:
             return _table(rows_out, count, clearance)
     # env-major (rows, C) keys of the robots that sense several: the sort runs along those rows (those out of
@@ -223,7 +224,15 @@ def sense_geometry(
     gy = np.where(keep, fy.take(flat), 0.0)
     if frame is not None:  # rotated as they are, so the padding rows' zeros become the rotated zeros
         each = rows.repeat(w)  # each robot's cosine and sine repeated along its row (a broadcast costs more)
-        gx, gy = rotate(frame[0].take(each).reshape(gx.shape), frame[1].take(each).reshape(gx.shape), gx, gy)
+        vx, vy = gx.ravel(), gy.ravel()
+        if later is not None:  # the robots sensing one obstacle first, in the same rotation
+            each, vx, vy = (np.concatenate((a, b)) for a, b in ((later[0], each), (later[1], vx), (later[2], vy)))
+        vx, vy = rotate(frame[0].take(each), frame[1].take(each), vx, vy)
+        if later is not None:
+            m = later[0].size
+            _first_row(rows_out, later[0], vx[:m], vy[:m], later[3])
+            vx, vy = vx[m:], vy[m:]
+        gx, gy = vx.reshape(gx.shape), vy.reshape(gy.shape)
     np.copyto(dest[:, :, 0], gx)
     np.copyto(dest[:, :, 1], gy)
     np.copyto(dest[:, :, 2], np.where(keep, fr.take(flat), 0.0))
@@ -231,6 +240,14 @@ def sense_geometry(
     if not dense:
         rows_out[rows, :w] = dest
     return _table(rows_out, count, clearance)
+
+
+def _first_row(rows: FloatArray, which: NDArray[np.intp], dx: FloatArray, dy: FloatArray, r: FloatArray) -> None:
+    """The table rows ``which`` sense one obstacle: its row ``(dx, dy, R, 1)`` is their first."""
+    rows[which, 0, 0] = dx
+    rows[which, 0, 1] = dy
+    rows[which, 0, 2] = r
+    rows[which, 0, 3] = 1.0
 
 
 def rotated_zeros(c: FloatArray, s: FloatArray) -> tuple[FloatArray, FloatArray]:
