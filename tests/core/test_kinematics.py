@@ -188,3 +188,27 @@ def test_the_carried_heading_stays_the_heading_over_a_long_rollout() -> None:
     np.testing.assert_allclose(c, np.cos(state[:, 2]), rtol=0, atol=1e-12)
     np.testing.assert_allclose(s, np.sin(state[:, 2]), rtol=0, atol=1e-12)
     np.testing.assert_allclose(c * c + s * s, 1.0, rtol=0, atol=1e-15)
+
+
+def test_the_arc_on_columns_is_the_arc_on_states() -> None:
+    """unicycle_motion_trig_cols: the same bits as unicycle_motion_trig, into new arrays or into given ones
+    (the new cosines and sines written over the old ones, as the batched env does)."""
+    from rantzer_envs.core.kinematics import unicycle_motion_trig, unicycle_motion_trig_cols
+
+    rng = np.random.default_rng(8)
+    rows = 64
+    state = np.column_stack([rng.uniform(-3.0, 3.0, (rows, 2)), rng.uniform(-np.pi, np.pi, rows)])
+    v, omega, t = rng.uniform(-1.0, 1.0, rows), rng.uniform(-3.0, 3.0, rows), rng.uniform(0.0, 0.1, rows)
+    omega[:8] = 0.0
+    t[8:12] = 0.0
+    c, s = np.cos(state[:, 2]), np.sin(state[:, 2])
+    moved, c1, s1 = unicycle_motion_trig(state, c, s, v, omega, t)
+    want = [moved[:, 0], moved[:, 1], moved[:, 2], c1, s1]
+    got = unicycle_motion_trig_cols(state[:, 0], state[:, 1], state[:, 2], c, s, v, omega, t)
+    xy, cc, ss = np.empty((rows, 2)), c.copy(), s.copy()
+    into = unicycle_motion_trig_cols(
+        state[:, 0], state[:, 1], state[:, 2], cc, ss, v, omega, t, (xy[:, 0], xy[:, 1], None), (cc, ss)
+    )
+    for a, b, d in zip(want, got, into):
+        assert a.tobytes() == np.ascontiguousarray(b).tobytes() == np.ascontiguousarray(d).tobytes()
+    assert xy.tobytes() == moved[:, :2].copy().tobytes() and cc.tobytes() == c1.tobytes()
