@@ -2,25 +2,25 @@
 # (v, omega) in units of (v_max, omega_max) = (1, 1 rad per unit time), observations in the robot's frame): the
 # shipped models/ppo-unicycle-RantzerNav-v1.zip (seed 0). Train with
 #   python baselines/train.py --algo ppo --seed 0 --hyperparams baselines/hyperparams/ppo-unicycle.yml \
-#       --name ppo-unicycle-RantzerNav-v1 --time-limit 2700
-# RobotFramePolicy (rantzer_envs.sb3.robot_frame): features of the robot-frame table, the frame reflected so the
-# nearest sensed thing lies on the left (the action's omega reflected with it). Small random scenes with many
-# narrow pairs (12 obstacles, probability 0.6), the geodesic progress term kept 0.25 from every surface, a larger
-# collision penalty (50) and time cost (0.02) than the defaults. On the batched env (vec_env native).
-# Measured (seed 0, one torch thread, load average 8 to 14 on 2 cores from other jobs): 2,179,104 steps in the
-# 2700 s limit; rantzer bench --env-arg kinematics=unicycle, seed 0: random 58% [51-65] success, 6% collisions,
-# 35% stalled (200 episodes); dense 37% [28-47], 4% collisions (100). Below the targets (95% / 85%).
+#       --name ppo-unicycle-RantzerNav-v1 --out baselines/models --eval-freq 0 --eval-episodes 200 --no-progress \
+#       --time-limit 1500
+# OffsetFramePolicy (rantzer_envs.sb3.robot_frame): GoalFramePolicy's network (goal-frame features of the goal, the
+# obstacle rows and the wall rows, plus the robot's heading in that frame; radially squashed Gaussian) whose
+# velocity u is tracked at an offset point, (v, omega) = (u_x, turn_gain u_y): the offset-point map of
+# docs/theory.md, "Robots that cannot move sideways", with l = 1/3; the frame mirrored so that the goal lies left of
+# the heading (mirror_by: goal). Small random scenes with many narrow pairs (12 obstacles, probability 0.6), the
+# geodesic progress term kept 0.25 from every surface, collision penalty 30. 2 M env steps (baselines/README.md).
 RantzerNav-v1:
-  n_timesteps: 20000000
+  n_timesteps: 2000000
   n_envs: 32
-  policy: RobotFramePolicy
+  policy: OffsetFramePolicy
   normalize: {norm_obs: false, norm_reward: true}
   vec_env: native
   env_kwargs:
     kinematics: unicycle
     progress_metric: geodesic
     geodesic_clearance: 0.25
-    reward_weights: {collision: 50.0, time: 0.02}
+    reward_weights: {collision: 30.0}
     random_scenes: {num_obstacles: 12, narrow_gap_prob: 0.6}
   n_steps: 256
   batch_size: 1024
@@ -33,6 +33,8 @@ RantzerNav-v1:
   policy_kwargs:
     net_arch: {pi: [128, 128], vf: [128, 128]}
     activation_fn: tanh
-    log_std_init: -1.0
+    log_std_init: -1.5
     mirror: true
+    mirror_by: goal
+    turn_gain: 3.0
     goal_range: 10.0

@@ -43,6 +43,7 @@ NAV_SCRATCH = MODELS / "ppo-scratch-RantzerNav-v0.zip"
 NAV_V1 = MODELS / "ppo-RantzerNav-v1.zip"
 NAV_TRAP = MODELS / "ppo-trap-RantzerNav-v1.zip"
 FORMATION = MODELS / "ppo-formation-square.zip"
+NAV_UNICYCLE = MODELS / "ppo-unicycle-RantzerNav-v1.zip"
 #: RantzerNav-v0, first 20 random episodes (19 and 16 of 20): success floors, collision ceiling of the first.
 NAV_FLOOR = 0.90
 NAV_COLLISION_CEILING = 0.05
@@ -56,12 +57,15 @@ V1_FOREST_FLOOR = 0.70
 #: 0.8, so the former first 20's 19 were luck); random-suite floor (19 of 20), collisions.
 TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.75, 0.90, 0.05
 FORMATION_FLOOR = 0.80
+#: The unicycle (PPO from scratch, OffsetFramePolicy), first 20 episodes with ``--env-arg kinematics=unicycle``
+#: (17 random with 2 collisions, 14 dense; on 200 random episodes 96% with 2% collisions, on 100 dense 74%).
+UNICYCLE_FLOOR, UNICYCLE_COLLISION_CEILING, UNICYCLE_DENSE_FLOOR = 0.80, 0.15, 0.65
 
 
 @pytest.mark.parametrize(
     "path",
-    [NAV, NAV_SCRATCH, NAV_V1, NAV_TRAP, FORMATION],
-    ids=["nav", "nav-scratch", "nav-v1", "nav-trap-v1", "formation"],
+    [NAV, NAV_SCRATCH, NAV_V1, NAV_TRAP, FORMATION, NAV_UNICYCLE],
+    ids=["nav", "nav-scratch", "nav-v1", "nav-trap-v1", "formation", "nav-unicycle-v1"],
 )
 def test_checkpoint_files(path: Path) -> None:
     assert path.is_file(), f"{path} is missing"
@@ -80,6 +84,12 @@ def test_checkpoint_files(path: Path) -> None:
         assert meta["hyperparams"]["policy"] == "GoalFramePolicy"
         assert 0 < meta["train_wall_time_s"] <= 30 * 60
         assert 0 < meta.get("total_train_wall_time_s", meta["train_wall_time_s"]) <= 30 * 60  # a whole curriculum
+    if path == NAV_UNICYCLE:  # a unicycle from scratch, in at most 45 minutes
+        assert meta["env"] == "RantzerNav-v1" and meta["hyperparams"]["env_kwargs"]["kinematics"] == "unicycle"
+        assert meta["hyperparams"]["pretrain"] is None and meta["pretrain"] is None and meta["init_from"] is None
+        assert meta["hyperparams"]["policy"] == "OffsetFramePolicy"
+        assert 0 < meta["train_wall_time_s"] <= 45 * 60
+        assert meta["evaluation"]["episodes"] == 200 and "kinematics=unicycle" in meta["evaluation"]["command"]
 
 
 #: A string of a checkpoint JSON that names a file: a path with a folder, or a file name with one of these suffixes.
@@ -187,6 +197,18 @@ def test_nav_v1_checkpoints_bench(tmp_path: Path) -> None:
     assert trap_trap["success_rate"]["value"] >= TRAP_FLOOR, trap_trap
     assert trap_random["success_rate"]["value"] >= TRAP_RANDOM_FLOOR, trap_random
     assert trap_random["collision_rate"]["value"] <= TRAP_COLLISION_CEILING, trap_random
+
+
+@pytest.mark.slow
+def test_unicycle_checkpoint_bench(tmp_path: Path) -> None:
+    spec = f"sb3:PPO:{NAV_UNICYCLE}"
+    args = ["--env-arg", "kinematics=unicycle", "--policy", spec, "--suite", "random", "--suite", "dense"]
+    out = _bench(tmp_path, *args, "--episodes", "20")
+    res, dense = out["results"][spec]["random"], out["results"][spec]["dense"]
+    assert res["episodes"] == dense["episodes"] == 20
+    assert res["success_rate"]["value"] >= UNICYCLE_FLOOR, res
+    assert res["collision_rate"]["value"] <= UNICYCLE_COLLISION_CEILING, res
+    assert dense["success_rate"]["value"] >= UNICYCLE_DENSE_FLOOR, dense
 
 
 @pytest.mark.slow
