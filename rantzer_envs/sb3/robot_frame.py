@@ -192,9 +192,9 @@ class OffsetPointGaussian(RadialTanhGaussian):
     """:class:`~rantzer_envs.sb3.frame_dist.RadialTanhGaussian` (a velocity ``u`` in the unit disk, sampled in the
     goal frame and rotated into the robot's frame) followed by the offset-point map ``(v, omega) = (u_x, k u_y)``.
 
-    With ``k = v_max / (l omega_max)`` this is the feedback linearisation of docs/theory.md, "Robots that cannot
-    move sideways": the point ``l`` ahead of the robot moves with velocity ``u v_max`` (while ``|k u_y| <= 1``;
-    beyond, the env clips the turn rate). The map is linear with determinant ``k``, so log-probabilities stay
+    With ``k = v_max / (l omega_max)`` this is the feedback linearisation of docs/theory.md,
+    "Robots that cannot move sideways": the point ``l`` ahead of the robot moves with velocity ``u v_max`` (while
+    ``|k u_y| <= 1``; beyond, the env clips the turn rate). The map is linear with determinant ``k``, so log-probabilities stay
     exact (``log p(a) = log p_u(u) - log k``).
     """
 
