@@ -194,8 +194,8 @@ class OffsetPointGaussian(RadialTanhGaussian):
 
     With ``k = v_max / (l omega_max)`` this is the feedback linearisation of docs/theory.md,
     "Robots that cannot move sideways": the point ``l`` ahead of the robot moves with velocity ``u v_max`` (while
-    ``|k u_y| <= 1``; beyond, the env clips the turn rate). The map is linear with determinant ``k``, so log-probabilities stay
-    exact (``log p(a) = log p_u(u) - log k``).
+    ``|k u_y| <= 1``; beyond, the env clips the turn rate). The map is linear with determinant ``k``, so
+    log-probabilities stay exact (``log p(a) = log p_u(u) - log k``).
     """
 
     def __init__(self, action_dim: int, turn_gain: float) -> None:
