@@ -89,6 +89,24 @@ def robot_frame_layout(observation_space: spaces.Space, policy: str = "RobotFram
     return NavObservationLayout("table", max_obstacles=(shape[0] - GOAL_SIZE - extra) // ROW, walls=True)
 
 
+def check_unicycle_policy(
+    policy: str, observation_space: spaces.Space, action_space: spaces.Space, kwargs: dict[str, Any], mirror: object
+) -> None:
+    """The arguments a robot-frame policy ``policy`` refuses (``ValueError`` naming the field): an action space
+    other than the ``(v, omega)`` Box, an observation other than the v1 table, a features extractor of its own,
+    gSDE, a non-shared extractor, a ``mirror`` that is not a bool."""
+    if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
+        raise ValueError(f"action_space={action_space!r}: {policy} needs the (v, omega) Box of shape (2,)")
+    robot_frame_layout(observation_space, policy)
+    for key in ("features_extractor_class", "use_sde"):
+        if kwargs.get(key) not in (None, False):
+            raise ValueError(f"{policy}: {key}={kwargs[key]!r} is not supported")
+    if kwargs.get("share_features_extractor", True) is not True:
+        raise ValueError(f"{policy}: share_features_extractor=False is not supported")
+    if not isinstance(mirror, bool):
+        raise ValueError(f"mirror={mirror!r}: must be True or False")
+
+
 def frame_sign(obs: th.Tensor, k: int) -> th.Tensor:
     """The reflection ``s`` ``(B,)`` of the mirrored robot frame: ``-1`` where the nearest sensed thing lies
     right of the heading (``y < 0``), else ``+1``."""
@@ -151,16 +169,7 @@ class RobotFramePolicy(FramedActorCriticPolicy):
         goal_range: float | None = None,
         **kwargs: Any,
     ) -> None:
-        if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
-            raise ValueError(f"action_space={action_space!r}: RobotFramePolicy needs the (v, omega) Box of shape (2,)")
-        robot_frame_layout(observation_space)
-        for key in ("features_extractor_class", "use_sde"):
-            if kwargs.get(key) not in (None, False):
-                raise ValueError(f"RobotFramePolicy: {key}={kwargs[key]!r} is not supported")
-        if kwargs.get("share_features_extractor", True) is not True:
-            raise ValueError("RobotFramePolicy: share_features_extractor=False is not supported")
-        if not isinstance(mirror, bool):
-            raise ValueError(f"mirror={mirror!r}: must be True or False")
+        check_unicycle_policy("RobotFramePolicy", observation_space, action_space, kwargs, mirror)
         kwargs["features_extractor_class"] = RobotFrameFeatures
         kwargs["features_extractor_kwargs"] = {"mirror": mirror, "goal_range": goal_range}
         self.mirror = mirror
@@ -282,20 +291,9 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
         mirror_by: str = "nearest",
         **kwargs: Any,
     ) -> None:
-        if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
-            raise ValueError(f"action_space={action_space!r}: OffsetFramePolicy needs the (v, omega) Box of shape (2,)")
-        robot_frame_layout(observation_space, "OffsetFramePolicy")
-        for key in ("features_extractor_class", "use_sde"):
-            if kwargs.get(key) not in (None, False):
-                raise ValueError(f"OffsetFramePolicy: {key}={kwargs[key]!r} is not supported")
-        if kwargs.get("share_features_extractor", True) is not True:
-            raise ValueError("OffsetFramePolicy: share_features_extractor=False is not supported")
-        if not isinstance(mirror, bool):
-            raise ValueError(f"mirror={mirror!r}: must be True or False")
+        check_unicycle_policy("OffsetFramePolicy", observation_space, action_space, kwargs, mirror)
         if isinstance(turn_gain, bool) or not isinstance(turn_gain, (int, float)) or not 0 < turn_gain < math.inf:
             raise ValueError(f"turn_gain={turn_gain!r}: must be a finite number > 0 (omega per unit of lateral u)")
-        if mirror_by not in MIRROR_BY:
-            raise ValueError(f"mirror_by={mirror_by!r}: must be one of {MIRROR_BY}")
         kwargs["features_extractor_class"] = OffsetFrameFeatures
         kwargs["features_extractor_kwargs"] = {"mirror": mirror, "goal_range": goal_range, "mirror_by": mirror_by}
         self.mirror = mirror
