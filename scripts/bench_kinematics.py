@@ -12,7 +12,7 @@ for both robots. The target is ``<= 1.2x`` (docs/theory.md, "Robots that cannot 
 ``--clock cpu`` times the steps by the thread's CPU time instead of the wall clock (on a busy machine the
 other processes' share of the cores then does not count; the steps are single-threaded).
 
-    python scripts/bench_kinematics.py [--rows 1 1024] [--discs 8] [--steps 200] [--repeats 5] [--env] [--batched]
+    python scripts/bench_kinematics.py [--rows 1 1024] [--discs 8] [--steps 200] [--repeats 15] [--env] [--batched]
                                        [--clock {wall,cpu}]
 """
 
@@ -121,7 +121,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rows", type=int, nargs="+", default=[1, 1024], help="batch sizes B")
     parser.add_argument("--discs", type=int, default=8, help="candidate discs per row")
     parser.add_argument("--steps", type=int, default=200, help="steps per round")
-    parser.add_argument("--repeats", type=int, default=5, help="interleaved rounds (best kept)")
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=15,
+        help="interleaved rounds, the best kept (with 5 the batched ratio swung from 1.09 to 1.30 between runs)",
+    )
     parser.add_argument("--env", action="store_true", help="also the single env's step (target <= 1.2x)")
     parser.add_argument(
         "--batched",

@@ -124,6 +124,8 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
     "skip": bool,
     "turn_gain": _FLOAT,
     "mirror_by": str,
+    "heading": bool,
+    "row_set": int,
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).
@@ -225,7 +227,7 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
         owners = framed if key in ("mirror", "goal_range") else ("GoalFramePolicy",)
         if key in policy_kwargs and policy not in owners:
             raise ValueError(f"{where}.policy_kwargs.{key}: is an option of {_names(owners)} only (policy={policy!r})")
-    for key in ("turn_gain", "mirror_by"):
+    for key in ("turn_gain", "mirror_by", "heading", "row_set"):
         if key in policy_kwargs and policy != "OffsetFramePolicy":
             raise ValueError(f"{where}.policy_kwargs.{key}: is an option of OffsetFramePolicy only (policy={policy!r})")
     for key in ("layout", "set_hidden", "set_width", "mean_scale", "skip"):

@@ -29,9 +29,12 @@ from typing import Any
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
 
 from rantzer_envs.envs.nav.layout import GOAL_SIZE, ROW, WALL_NAMES, WALL_ROW, NavObservationLayout
 from rantzer_envs.sb3.frame_dist import GoalFrameGaussian, RadialTanhGaussian
+from rantzer_envs.sb3.goal_frame import GOAL_FEATURES as GOAL_FRAME_GOAL_FEATURES
+from rantzer_envs.sb3.goal_frame import ROW_FEATURES as GOAL_FRAME_ROW_FEATURES
 from rantzer_envs.sb3.goal_frame import (
     FramedActorCriticPolicy,
     GoalFrameFeatures,
@@ -228,7 +231,14 @@ class OffsetPointGaussian(RadialTanhGaussian):
 class OffsetFrameFeatures(GoalFrameFeatures):
     """:class:`~rantzer_envs.sb3.goal_frame.GoalFrameFeatures` of a unicycle's table observation (the goal-frame,
     optionally mirrored, features of the goal, the obstacle rows and the wall rows), followed by the robot's heading
-    in that frame, ``(cos, sin)`` of its angle from the goal direction (reflected with the frame).
+    in that frame, ``(cos, sin)`` of its angle from the goal direction (reflected with the frame); with
+    ``heading=False`` not (the features are then the holonomic policy's: the velocity they give does not depend on
+    the heading, and the offset-point map alone turns the robot; ``mirror_by`` must then be ``"nearest"``).
+
+    ``row_set=W > 0`` replaces the ``7 K`` features of the obstacle rows by ``W`` features of the set of sensed
+    obstacles: a shared encoder (two ``tanh`` layers of width ``W``) of each valid row, max-pooled over the rows
+    (zero when none is sensed). The rows are sorted by distance, so where two obstacles are about equally near, a
+    small motion swaps rows 0 and 1 and the flat features jump; the pooled ones do not depend on the rows' order.
 
     ``mirror_by`` says which side the mirrored frame fixes: ``"nearest"`` (GoalFrameFeatures' rule: the nearest
     sensed thing lies left of the goal direction; no reflection when nothing is sensed) or ``"goal"`` (the goal
@@ -241,13 +251,44 @@ class OffsetFrameFeatures(GoalFrameFeatures):
         mirror: bool = True,
         goal_range: float | None = None,
         mirror_by: str = "nearest",
+        heading: bool = True,
+        row_set: int = 0,
     ) -> None:
         robot_frame_layout(observation_space, "OffsetFramePolicy")
         if mirror_by not in MIRROR_BY:
             raise ValueError(f"mirror_by={mirror_by!r}: must be one of {MIRROR_BY}")
+        if not isinstance(heading, bool):
+            raise ValueError(f"heading={heading!r}: must be True or False")
+        if not heading and mirror and mirror_by == "goal":
+            raise ValueError(
+                "heading=False with mirror_by='goal': the goal's side of the heading is the heading; "
+                "use mirror_by='nearest' or mirror=False"
+            )
+        if isinstance(row_set, bool) or not isinstance(row_set, int) or row_set < 0:
+            raise ValueError(f"row_set={row_set!r}: must be an int >= 0 (0: the flat rows)")
         super().__init__(observation_space, mirror=mirror, goal_range=goal_range)
         self.mirror_by = mirror_by
-        self._features_dim += 2
+        self.heading = heading
+        if heading:
+            self._features_dim += 2
+        self.row_set = row_set
+        self.row_encoder: nn.Module | None = None
+        if row_set:
+            self.row_encoder = nn.Sequential(
+                nn.Linear(GOAL_FRAME_ROW_FEATURES, row_set), nn.Tanh(), nn.Linear(row_set, row_set), nn.Tanh()
+            )
+            self._features_dim += row_set - GOAL_FRAME_ROW_FEATURES * self.max_obstacles
+
+    def _pooled(self, features: th.Tensor) -> th.Tensor:
+        """GoalFrameFeatures' ``features`` with the obstacle rows replaced by their max-pooled encoding."""
+        assert self.row_encoder is not None
+        n, k = features.shape[0], self.max_obstacles
+        start, stop = GOAL_FRAME_GOAL_FEATURES, GOAL_FRAME_GOAL_FEATURES + GOAL_FRAME_ROW_FEATURES * k
+        rows = features[:, start:stop].reshape(n, k, GOAL_FRAME_ROW_FEATURES)
+        valid = rows[:, :, 0:1] > 0.5
+        encoded = th.where(valid, self.row_encoder(rows), th.tensor(-math.inf, dtype=features.dtype))
+        pooled = th.where(valid.any(dim=1), encoded.max(dim=1).values, th.zeros((), dtype=features.dtype))
+        return th.cat((features[:, :start], pooled, features[:, stop:]), dim=1)
 
     def frame_sign(self, obs: th.Tensor, u: th.Tensor) -> th.Tensor:
         """The reflection of the mirrored frame ``(B,)`` (``+1``: none), by ``mirror_by``."""
@@ -257,11 +298,16 @@ class OffsetFrameFeatures(GoalFrameFeatures):
 
     def forward(self, observations: th.Tensor) -> th.Tensor:
         obs = observations.reshape(observations.shape[0], -1)
+        features = super().forward(obs)
+        if self.row_encoder is not None:
+            features = self._pooled(features)
+        if not self.heading:
+            return features
         _, u = goal_frame(obs)
         heading_lateral = -u[:, 1]
         if self.mirror:
             heading_lateral = heading_lateral * self.frame_sign(obs, u)
-        return th.cat((super().forward(obs), u[:, 0:1], heading_lateral[:, None]), dim=1)
+        return th.cat((features, u[:, 0:1], heading_lateral[:, None]), dim=1)
 
 
 class OffsetFramePolicy(FramedActorCriticPolicy):
@@ -276,8 +322,9 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
     imitation are in it. The action must be ``(v, omega)`` (``kinematics="unicycle"``).
 
     Accepts the usual ``ActorCriticPolicy`` arguments; ``mirror`` (default True), ``goal_range`` as in
-    :class:`~rantzer_envs.sb3.goal_frame.GoalFrameFeatures`, ``mirror_by`` as in :class:`OffsetFrameFeatures`,
-    ``turn_gain`` (default 3, ``> 0``). gSDE and a non-shared features extractor are not supported.
+    :class:`~rantzer_envs.sb3.goal_frame.GoalFrameFeatures`, ``mirror_by``, ``heading`` (default True) and
+    ``row_set`` (default 0) as in :class:`OffsetFrameFeatures`, ``turn_gain`` (default 3, ``> 0``). gSDE and a
+    non-shared features extractor are not supported.
     """
 
     def __init__(
@@ -289,15 +336,25 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
         goal_range: float | None = None,
         turn_gain: float = 3.0,
         mirror_by: str = "nearest",
+        heading: bool = True,
+        row_set: int = 0,
         **kwargs: Any,
     ) -> None:
         check_unicycle_policy("OffsetFramePolicy", observation_space, action_space, kwargs, mirror)
         if isinstance(turn_gain, bool) or not isinstance(turn_gain, (int, float)) or not 0 < turn_gain < math.inf:
             raise ValueError(f"turn_gain={turn_gain!r}: must be a finite number > 0 (omega per unit of lateral u)")
         kwargs["features_extractor_class"] = OffsetFrameFeatures
-        kwargs["features_extractor_kwargs"] = {"mirror": mirror, "goal_range": goal_range, "mirror_by": mirror_by}
+        kwargs["features_extractor_kwargs"] = {
+            "mirror": mirror,
+            "goal_range": goal_range,
+            "mirror_by": mirror_by,
+            "heading": heading,
+            "row_set": row_set,
+        }
         self.mirror = mirror
         self.mirror_by = mirror_by
+        self.heading = heading
+        self.row_set = row_set
         self.goal_range = _goal_range(goal_range)
         self.turn_gain = float(turn_gain)
         super().__init__(observation_space, action_space, *args, **kwargs)
@@ -311,6 +368,8 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
         data["goal_range"] = self.goal_range
         data["turn_gain"] = self.turn_gain
         data["mirror_by"] = self.mirror_by
+        data["heading"] = self.heading
+        data["row_set"] = self.row_set
         return data
 
     def _distribution(self, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:

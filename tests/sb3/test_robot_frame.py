@@ -130,6 +130,51 @@ def test_the_heading_features_are_the_heading_in_the_goal_frame() -> None:
     assert features.features_dim == out.shape[1] + features(th.as_tensor(obs)).shape[1] - 2
 
 
+@pytest.mark.parametrize("mirror", [False, True])
+def test_without_the_heading_the_features_are_the_holonomic_policys(mirror: bool) -> None:
+    """``heading=False``: GoalFrameFeatures' features, so the goal-frame velocity does not see the heading."""
+    from rantzer_envs.sb3.goal_frame import GoalFrameFeatures
+
+    env = _env()
+    without = OffsetFrameFeatures(env.observation_space, mirror=mirror, heading=False)
+    holonomic = GoalFrameFeatures(env.observation_space, mirror=mirror)
+    with_heading = OffsetFrameFeatures(env.observation_space, mirror=mirror)
+    obs = th.as_tensor(_observations(8))
+    assert without.features_dim == holonomic.features_dim == with_heading.features_dim - 2
+    th.testing.assert_close(without(obs), holonomic(obs))
+    th.testing.assert_close(without(obs), with_heading(obs)[:, :-2])
+
+
+def test_a_row_set_does_not_depend_on_the_order_of_the_rows() -> None:
+    """``row_set=W``: the pooled obstacle features are the same for any order of the sensed rows (the flat ones
+    are not), and W of them replace the 7 K flat ones."""
+    env = _env()
+    th.manual_seed(0)
+    pooled = OffsetFrameFeatures(env.observation_space, mirror=True, mirror_by="goal", row_set=16)
+    flat = OffsetFrameFeatures(env.observation_space, mirror=True, mirror_by="goal")
+    k = pooled.max_obstacles
+    assert pooled.features_dim == flat.features_dim - 7 * k + 16
+    rng = np.random.default_rng(4)
+    obs = np.zeros((6, env.observation_space.shape[0]), dtype=np.float32)
+    obs[:, 0:2] = rng.uniform(-4, 4, (6, 2))
+    rows = obs[:, 2 : 2 + 4 * k].reshape(6, k, 4)  # (x, y, inflated radius, valid) per row
+    rows[:, :3, 0:2] = rng.uniform(-2, 2, (6, 3, 2))
+    rows[:, :3, 2] = rng.uniform(0.3, 0.8, (6, 3))
+    rows[:, :3, 3] = 1.0
+    obs = th.as_tensor(obs)
+    swapped = obs.clone()
+    swapped[:, 2 : 2 + 4 * k] = th.as_tensor(rows[:, [1, 2, 0, *range(3, k)]].reshape(6, -1))
+    th.testing.assert_close(pooled(swapped), pooled(obs))
+    assert (flat(swapped) - flat(obs)).abs().max() > 1e-2
+    dropped = obs.clone()
+    dropped[:, 2 + 4 * 2 : 2 + 4 * 3] = 0.0  # the third row unsensed: the pooled features see it
+    assert (pooled(dropped) - pooled(obs)).abs().max() > 1e-4
+    none = th.zeros_like(obs[:1])
+    none[:, 0:2] = th.tensor([3.0, 1.0])
+    features = pooled(none)
+    assert th.isfinite(features).all()
+
+
 def test_save_and_load_keep_the_turn_gain(tmp_path: Path) -> None:
     model = _model(seed=2)
     model.learn(64)
@@ -138,6 +183,7 @@ def test_save_and_load_keep_the_turn_gain(tmp_path: Path) -> None:
     model.save(tmp_path / "m.zip")
     loaded = PPO.load(tmp_path / "m.zip", device="cpu")
     assert isinstance(loaded.policy, OffsetFramePolicy) and loaded.policy.turn_gain == GAIN
+    assert loaded.policy.heading is True
     after, _ = loaded.predict(obs, deterministic=True)
     np.testing.assert_array_equal(after, before)
 
@@ -151,6 +197,10 @@ def test_save_and_load_keep_the_turn_gain(tmp_path: Path) -> None:
         ({"mirror": "yes"}, r"mirror='yes': must be True or False"),
         ({"use_sde": True}, r"OffsetFramePolicy: use_sde=True is not supported"),
         ({"mirror_by": "left"}, r"mirror_by='left': must be one of \('nearest', 'goal'\)"),
+        ({"heading": 1}, r"heading=1: must be True or False"),
+        ({"row_set": -1}, r"row_set=-1: must be an int >= 0"),
+        ({"row_set": 8.0}, r"row_set=8.0: must be an int >= 0"),
+        ({"heading": False, "mirror_by": "goal"}, r"heading=False with mirror_by='goal'"),
     ],
 )
 def test_bad_arguments_name_the_field(kwargs: dict, match: str) -> None:
@@ -170,9 +220,12 @@ def test_it_needs_the_unicycle_table() -> None:
 
 def test_hyperparameter_files_name_it(tmp_path: Path) -> None:
     f = tmp_path / "h.yml"
-    f.write_text("RantzerNav-v1:\n  policy: OffsetFramePolicy\n  policy_kwargs: {turn_gain: 2.0, mirror: false}\n")
+    f.write_text("RantzerNav-v1:\n  policy: OffsetFramePolicy\n  policy_kwargs: {turn_gain: 2.0, heading: false}\n")
     hp = load_hyperparams(f, "RantzerNav-v1", "ppo")
-    assert resolve_policy(hp.policy) is OffsetFramePolicy
+    assert resolve_policy(hp.policy) is OffsetFramePolicy and hp.policy_kwargs["heading"] is False
+    f.write_text("RantzerNav-v1:\n  policy: GoalFramePolicy\n  policy_kwargs: {heading: false}\n")
+    with pytest.raises(ValueError, match=r"policy_kwargs.heading: is an option of OffsetFramePolicy only"):
+        load_hyperparams(f, "RantzerNav-v1", "ppo")
     f.write_text("RantzerNav-v1:\n  policy: RobotFramePolicy\n  policy_kwargs: {turn_gain: 2.0}\n")
     with pytest.raises(ValueError, match=r"policy_kwargs.turn_gain: is an option of OffsetFramePolicy only"):
         load_hyperparams(f, "RantzerNav-v1", "ppo")
