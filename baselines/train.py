@@ -55,13 +55,20 @@ from pathlib import Path
 from typing import Any, NoReturn
 
 HERE = Path(__file__).resolve().parent
-ALGOS = ("ppo", "sac", "td3")
+ALGOS = ("ppo", "ppo_lstm", "sac", "td3")
 #: The bench suite of the final evaluation without ``--eval-suite``.
 DEFAULT_EVAL_SUITE = "random"
 #: The env trained on without ``--env``.
 DEFAULT_ENV = "RantzerNav-v1"
 #: The env kwargs of the robot's kinematics, passed to the final evaluation's bench run as its env arguments.
 ROBOT_KEYS = ("kinematics", "omega_max", "forward_only", "accel_max", "alpha_max", "wheel_base")
+
+
+def algo_class(algo: str) -> Any:
+    """The SB3 algorithm class of ``--algo``."""
+    from rantzer_envs.sb3.hyperparams import algo_class as resolve
+
+    return resolve(algo)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -206,6 +213,7 @@ def evaluate_on_suite(
     import numpy as np
 
     from rantzer_envs.bench import BenchConfig, run
+    from rantzer_envs.sb3.hyperparams import ALGO_CLASSES
     from rantzer_envs.sb3.make import formation_preset, formation_v1_preset
 
     if formation_v1_preset(env_id) is not None and "mix" in (env_kwargs or {}):
@@ -215,7 +223,7 @@ def evaluate_on_suite(
 
     preset = formation_preset(env_id)
     where: dict[str, Any] = {"env": "nav"} if preset is None else {"env": "formation", "formation": preset}
-    spec = f"sb3:{algo.upper()}:{model_path}"
+    spec = f"sb3:{ALGO_CLASSES[algo]}:{model_path}"
     # a robot that cannot move sideways is part of the env of the run (rantzer bench --env-arg kinematics=...)
     robot = {k: v for k, v in (env_kwargs or {}).items() if k in ROBOT_KEYS and preset is None}
     t0 = time.perf_counter()
@@ -229,7 +237,7 @@ def evaluate_on_suite(
     rows = [r for r in results.episodes if r.policy == spec and r.suite == suite]
     outcomes = [r.outcome for r in rows]
     n = len(rows)
-    shown = f"sb3:{algo.upper()}:{repo_relative(model_path)}"
+    shown = f"sb3:{ALGO_CLASSES[algo]}:{repo_relative(model_path)}"
     formation = "" if preset is None else f" --env formation --formation {preset}"
     formation += "".join(f" --env-arg {k}={v}" for k, v in robot.items())
     return {
@@ -251,14 +259,12 @@ def evaluate_formation_v1_block(
     """The ``evaluation`` block of a ``formation_v1:PRESET`` checkpoint: the zip on the env's own episodes of the
     evaluation seeds ``1_000_000 + i`` (suite ``random``, the only one), by
     :func:`~rantzer_envs.sb3.formation_v1_eval.evaluate_formation_v1`."""
-    from stable_baselines3 import PPO, SAC, TD3
-
     from rantzer_envs.sb3.evaluation import evaluate_episodes
     from rantzer_envs.seeding import evaluation_seeds
 
     if suite != DEFAULT_EVAL_SUITE:
         fail(f"--eval-suite={suite}: {env_id} is evaluated on its own seeded episodes only (suite 'random')")
-    model = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo].load(str(model_path), device="cpu")
+    model = algo_class(algo).load(str(model_path), device="cpu")
     t0 = time.perf_counter()
     result = evaluate_episodes(model, env_id, evaluation_seeds(0, episodes), env_kwargs=env_kwargs)
     block = result.as_dict()
@@ -278,8 +284,6 @@ def evaluate_mix_block(
     episodes of the evaluation seeds ``1_000_000 + i``
     (:func:`~rantzer_envs.sb3.formation_v1_eval.evaluate_formation_v1` with the common ``env_kwargs`` and the
     group's)."""
-    from stable_baselines3 import PPO, SAC, TD3
-
     from rantzer_envs.sb3.formation_v1_eval import evaluate_formation_v1
     from rantzer_envs.sb3.make import formation_v1_preset
     from rantzer_envs.sb3.mixed_vec_env import parse_mix
@@ -287,7 +291,7 @@ def evaluate_mix_block(
 
     preset = formation_v1_preset(env_id)
     assert preset is not None
-    model = {"ppo": PPO, "sac": SAC, "td3": TD3}[algo].load(str(model_path), device="cpu")
+    model = algo_class(algo).load(str(model_path), device="cpu")
     common = {k: v for k, v in env_kwargs.items() if k not in ("mix", "time_penalty")}
     t0 = time.perf_counter()
     groups = []
@@ -355,7 +359,6 @@ def main(argv: list[str] | None = None) -> int:
     eval_suite = args.eval_suite or DEFAULT_EVAL_SUITE
     import numpy as np
     import torch
-    from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -406,7 +409,7 @@ def main(argv: list[str] | None = None) -> int:
         dim = int(train_env.action_space.shape[0])  # type: ignore[index]
         sigma = float(noise_std) * np.ones(dim)
         algo_kwargs["action_noise"] = NormalActionNoise(mean=np.zeros(dim), sigma=sigma)
-    algo_cls = {"ppo": PPO, "sac": SAC, "td3": TD3}[args.algo]
+    algo_cls = algo_class(args.algo)
     model = algo_cls(
         resolve_policy(hp.policy),
         train_env,

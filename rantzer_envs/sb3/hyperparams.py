@@ -49,7 +49,12 @@ COMMON_KEYS: dict[str, type | tuple[type, ...]] = {
 _FLOAT = (float, int)
 #: Keys of the training run per algorithm (not passed to the algorithm): ``log_std_floor`` clamps the policy's
 #: ``log_std`` parameter (:class:`rantzer_envs.sb3.log_std_floor.LogStdFloor`).
-TRAIN_KEYS: dict[str, dict[str, type | tuple[type, ...]]] = {"ppo": {"log_std_floor": _FLOAT}, "sac": {}, "td3": {}}
+TRAIN_KEYS: dict[str, dict[str, type | tuple[type, ...]]] = {
+    "ppo": {"log_std_floor": _FLOAT},
+    "ppo_lstm": {"log_std_floor": _FLOAT},
+    "sac": {},
+    "td3": {},
+}
 _SHARED: dict[str, type | tuple[type, ...]] = {
     "learning_rate": (float, int, str),
     "gamma": _FLOAT,
@@ -98,6 +103,10 @@ ALGO_KEYS: dict[str, dict[str, type | tuple[type, ...]]] = {
         "action_noise_std": _FLOAT,
     },
 }
+#: sb3-contrib's RecurrentPPO (``--algo ppo_lstm``, the rl-zoo's name) takes PPO's arguments.
+ALGO_KEYS["ppo_lstm"] = dict(ALGO_KEYS["ppo"])
+#: The algorithm class of each ``algo`` (its name in a bench spec ``sb3:ALGO:PATH.zip``).
+ALGO_CLASSES = {"ppo": "PPO", "ppo_lstm": "RecurrentPPO", "sac": "SAC", "td3": "TD3"}
 VEC_ENV_KINDS = ("auto", "native", "dummy", "subproc")
 NORMALIZE_KEYS: dict[str, type | tuple[type, ...]] = {
     "norm_obs": bool,
@@ -126,10 +135,20 @@ POLICY_KWARG_KEYS: dict[str, type | tuple[type, ...]] = {
     "mirror_by": str,
     "heading": bool,
     "row_set": int,
+    "lstm_hidden_size": int,
+    "n_lstm_layers": int,
+    "enable_critic_lstm": bool,
 }
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu")
 #: Policy names a block may give: SB3's own, plus this package's (resolved by :func:`resolve_policy`).
-POLICIES = ("MlpPolicy", "GoalFramePolicy", "RobotFramePolicy", "OffsetFramePolicy", "TeamSetPolicy")
+POLICIES = (
+    "MlpPolicy",
+    "GoalFramePolicy",
+    "RobotFramePolicy",
+    "OffsetFramePolicy",
+    "TeamSetPolicy",
+    "RecurrentOffsetFramePolicy",
+)
 
 
 @dataclass(frozen=True)
@@ -223,13 +242,24 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
     if policy not in POLICIES:
         raise ValueError(f"{where}.policy={policy!r}: must be one of {POLICIES}")
     for key in ("mirror", "squash", "goal_range", "log_std_min"):
-        framed = ("GoalFramePolicy", "RobotFramePolicy", "OffsetFramePolicy")
+        framed = ("GoalFramePolicy", "RobotFramePolicy", "OffsetFramePolicy", "RecurrentOffsetFramePolicy")
         owners = framed if key in ("mirror", "goal_range") else ("GoalFramePolicy",)
         if key in policy_kwargs and policy not in owners:
             raise ValueError(f"{where}.policy_kwargs.{key}: is an option of {_names(owners)} only (policy={policy!r})")
+    offset = ("OffsetFramePolicy", "RecurrentOffsetFramePolicy")
     for key in ("turn_gain", "mirror_by", "heading", "row_set"):
-        if key in policy_kwargs and policy != "OffsetFramePolicy":
-            raise ValueError(f"{where}.policy_kwargs.{key}: is an option of OffsetFramePolicy only (policy={policy!r})")
+        if key in policy_kwargs and policy not in offset:
+            raise ValueError(f"{where}.policy_kwargs.{key}: is an option of {_names(offset)} only (policy={policy!r})")
+    for key in ("lstm_hidden_size", "n_lstm_layers", "enable_critic_lstm"):
+        if key in policy_kwargs and policy != "RecurrentOffsetFramePolicy":
+            raise ValueError(
+                f"{where}.policy_kwargs.{key}: is an option of RecurrentOffsetFramePolicy only (policy={policy!r})"
+            )
+    if (policy == "RecurrentOffsetFramePolicy") != (algo == "ppo_lstm"):
+        raise ValueError(
+            f"{where}.policy={policy!r} with algo {algo!r}: RecurrentOffsetFramePolicy is the policy of algo ppo_lstm"
+            " (sb3-contrib's RecurrentPPO), and the only one"
+        )
     for key in ("layout", "set_hidden", "set_width", "mean_scale", "skip"):
         if key in policy_kwargs and policy != "TeamSetPolicy":
             raise ValueError(f"{where}.policy_kwargs.{key}: is an option of TeamSetPolicy only (policy={policy!r})")
@@ -363,9 +393,26 @@ def resolve_policy(name: str) -> Any:
         from rantzer_envs.sb3.team_policy import TeamSetPolicy
 
         return TeamSetPolicy
+    if name == "RecurrentOffsetFramePolicy":
+        from rantzer_envs.sb3.recurrent_frame import RecurrentOffsetFramePolicy
+
+        return RecurrentOffsetFramePolicy
     if name not in POLICIES:
         raise ValueError(f"policy={name!r}: must be one of {POLICIES}")
     return name
+
+
+def algo_class(algo: str) -> Any:
+    """The SB3 algorithm class of ``algo`` (:data:`ALGO_CLASSES`; ``ppo_lstm`` is sb3-contrib's ``RecurrentPPO``)."""
+    if algo not in ALGO_CLASSES:
+        raise ValueError(f"algo={algo!r}: must be one of {tuple(ALGO_CLASSES)}")
+    if algo == "ppo_lstm":
+        from sb3_contrib import RecurrentPPO
+
+        return RecurrentPPO
+    import stable_baselines3
+
+    return getattr(stable_baselines3, ALGO_CLASSES[algo])
 
 
 def torch_policy_kwargs(policy_kwargs: Mapping[str, Any]) -> dict[str, Any]:

@@ -93,7 +93,8 @@ def test_shipped_scratch_file_parses() -> None:
         (
             "policy_kwargs: {mirror: true}",
             "ppo",
-            r"policy_kwargs.mirror: is an option of GoalFramePolicy, RobotFramePolicy and OffsetFramePolicy only",
+            r"policy_kwargs.mirror: is an option of GoalFramePolicy, RobotFramePolicy, OffsetFramePolicy and "
+            r"RecurrentOffsetFramePolicy only",
         ),
         ("policy: CnnPolicy", "ppo", r"policy='CnnPolicy': must be one of"),
         ("normalize: true\n  pretrain: {iterations: 2}", "ppo", r"pretrain: needs a policy on raw observations"),

@@ -224,8 +224,14 @@ def test_hyperparameter_files_name_it(tmp_path: Path) -> None:
     hp = load_hyperparams(f, "RantzerNav-v1", "ppo")
     assert resolve_policy(hp.policy) is OffsetFramePolicy and hp.policy_kwargs["heading"] is False
     f.write_text("RantzerNav-v1:\n  policy: GoalFramePolicy\n  policy_kwargs: {heading: false}\n")
-    with pytest.raises(ValueError, match=r"policy_kwargs.heading: is an option of OffsetFramePolicy only"):
+    with pytest.raises(
+        ValueError,
+        match=r"policy_kwargs.heading: is an option of OffsetFramePolicy and RecurrentOffsetFramePolicy only",
+    ):
         load_hyperparams(f, "RantzerNav-v1", "ppo")
     f.write_text("RantzerNav-v1:\n  policy: RobotFramePolicy\n  policy_kwargs: {turn_gain: 2.0}\n")
-    with pytest.raises(ValueError, match=r"policy_kwargs.turn_gain: is an option of OffsetFramePolicy only"):
+    with pytest.raises(
+        ValueError,
+        match=r"policy_kwargs.turn_gain: is an option of OffsetFramePolicy and RecurrentOffsetFramePolicy only",
+    ):
         load_hyperparams(f, "RantzerNav-v1", "ppo")
