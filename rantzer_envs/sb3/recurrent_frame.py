@@ -10,7 +10,6 @@ Needs sb3-contrib (``pip install rantzer-envs[train]``).
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import torch as th
@@ -19,8 +18,13 @@ from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 from sb3_contrib.common.recurrent.type_aliases import RNNStates
 from stable_baselines3.common.distributions import Distribution
 
-from rantzer_envs.sb3.goal_frame import GoalFrameGaussian, _goal_range, goal_frame
-from rantzer_envs.sb3.robot_frame import OffsetFrameFeatures, OffsetPointGaussian, check_unicycle_policy
+from rantzer_envs.sb3.goal_frame import GoalFrameGaussian
+from rantzer_envs.sb3.robot_frame import (
+    OffsetPointGaussian,
+    offset_frame_distribution,
+    offset_frame_parameters,
+    offset_frame_setup,
+)
 
 __all__ = ["RecurrentOffsetFramePolicy"]
 
@@ -48,41 +52,27 @@ class RecurrentOffsetFramePolicy(RecurrentActorCriticPolicy):
         row_set: int = 0,
         **kwargs: Any,
     ) -> None:
-        check_unicycle_policy("RecurrentOffsetFramePolicy", observation_space, action_space, kwargs, mirror)
         if kwargs.get("shared_lstm"):
             raise ValueError("RecurrentOffsetFramePolicy: shared_lstm=True is not supported")
-        if isinstance(turn_gain, bool) or not isinstance(turn_gain, (int, float)) or not 0 < turn_gain < math.inf:
-            raise ValueError(f"turn_gain={turn_gain!r}: must be a finite number > 0 (omega per unit of lateral u)")
-        kwargs["features_extractor_class"] = OffsetFrameFeatures
-        kwargs["features_extractor_kwargs"] = {
-            "mirror": mirror,
-            "goal_range": goal_range,
-            "mirror_by": mirror_by,
-            "heading": heading,
-            "row_set": row_set,
-        }
-        self.mirror = mirror
-        self.mirror_by = mirror_by
-        self.heading = heading
-        self.row_set = row_set
-        self.goal_range = _goal_range(goal_range)
-        self.turn_gain = float(turn_gain)
+        offset_frame_setup(
+            self,
+            observation_space,
+            action_space,
+            kwargs,
+            mirror=mirror,
+            goal_range=goal_range,
+            turn_gain=turn_gain,
+            mirror_by=mirror_by,
+            heading=heading,
+            row_set=row_set,
+        )
         #: The observations whose action distribution is being built (set by the three methods that build one).
         self._frame_obs: th.Tensor | None = None
         super().__init__(observation_space, action_space, *args, **kwargs)
-        self.action_dist = OffsetPointGaussian(2, self.turn_gain)
+        self.action_dist = OffsetPointGaussian(2, float(turn_gain))
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()
-        data.pop("features_extractor_class", None)
-        data.pop("features_extractor_kwargs", None)
-        data["mirror"] = self.mirror
-        data["goal_range"] = self.goal_range
-        data["turn_gain"] = self.turn_gain
-        data["mirror_by"] = self.mirror_by
-        data["heading"] = self.heading
-        data["row_set"] = self.row_set
-        return data
+        return offset_frame_parameters(self, super()._get_constructor_parameters())
 
     # The parent builds the distribution from the latent alone; the frame it is turned back with is the
     # observation's, so each method that builds one keeps its observations for ``_get_action_dist_from_latent``.
@@ -116,11 +106,4 @@ class RecurrentOffsetFramePolicy(RecurrentActorCriticPolicy):
     def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> GoalFrameGaussian:
         if self._frame_obs is None:
             raise RuntimeError("RecurrentOffsetFramePolicy: an action distribution needs its observations")
-        flat = self._frame_obs.reshape(self._frame_obs.shape[0], -1).float()
-        _, u = goal_frame(flat)
-        dist = self.action_dist
-        assert isinstance(dist, OffsetPointGaussian)
-        dist.proba_distribution(self.action_net(latent_pi), self.log_std)
-        features = self.features_extractor
-        assert isinstance(features, OffsetFrameFeatures)
-        return dist.with_axis(u, features.frame_sign(flat, u) if self.mirror else None)
+        return offset_frame_distribution(self, self._frame_obs, latent_pi)

@@ -45,11 +45,15 @@ from rantzer_envs.sb3.goal_frame import (
 )
 
 __all__ = [
+    "OFFSET_OPTIONS",
     "OffsetFrameFeatures",
     "OffsetFramePolicy",
     "OffsetPointGaussian",
     "RobotFrameFeatures",
     "RobotFramePolicy",
+    "offset_frame_distribution",
+    "offset_frame_parameters",
+    "offset_frame_setup",
     "robot_frame_layout",
 ]
 
@@ -310,6 +314,68 @@ class OffsetFrameFeatures(GoalFrameFeatures):
         return th.cat((features, u[:, 0:1], heading_lateral[:, None]), dim=1)
 
 
+#: The options :class:`OffsetFramePolicy` and its recurrent twin save beside SB3's.
+OFFSET_OPTIONS = ("mirror", "goal_range", "turn_gain", "mirror_by", "heading", "row_set")
+
+
+def offset_frame_setup(
+    policy: Any,
+    observation_space: spaces.Space,
+    action_space: spaces.Space,
+    kwargs: dict[str, Any],
+    *,
+    mirror: bool,
+    goal_range: float | None,
+    turn_gain: float,
+    mirror_by: str,
+    heading: bool,
+    row_set: int,
+) -> None:
+    """Checks the arguments of an offset-frame policy (``ValueError`` naming the field), keeps its options as
+    attributes of ``policy`` and puts :class:`OffsetFrameFeatures` with them into SB3's ``kwargs``."""
+    name = type(policy).__name__
+    check_unicycle_policy(name, observation_space, action_space, kwargs, mirror)
+    if isinstance(turn_gain, bool) or not isinstance(turn_gain, (int, float)) or not 0 < turn_gain < math.inf:
+        raise ValueError(f"turn_gain={turn_gain!r}: must be a finite number > 0 (omega per unit of lateral u)")
+    kwargs["features_extractor_class"] = OffsetFrameFeatures
+    kwargs["features_extractor_kwargs"] = {
+        "mirror": mirror,
+        "goal_range": goal_range,
+        "mirror_by": mirror_by,
+        "heading": heading,
+        "row_set": row_set,
+    }
+    policy.mirror = mirror
+    policy.mirror_by = mirror_by
+    policy.heading = heading
+    policy.row_set = row_set
+    policy.goal_range = _goal_range(goal_range)
+    policy.turn_gain = float(turn_gain)
+
+
+def offset_frame_parameters(policy: Any, data: dict[str, Any]) -> dict[str, Any]:
+    """SB3's saved constructor parameters ``data`` of an offset-frame policy, with its options in place of the
+    features extractor (which the policy builds itself)."""
+    data.pop("features_extractor_class", None)
+    data.pop("features_extractor_kwargs", None)
+    for key in OFFSET_OPTIONS:
+        data[key] = getattr(policy, key)
+    return data
+
+
+def offset_frame_distribution(policy: Any, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:
+    """The action distribution of an offset-frame policy from the latent ``latent_pi`` of the observations
+    ``obs``: its :class:`OffsetPointGaussian`, turned back from their (mirrored) goal frame."""
+    flat = obs.reshape(obs.shape[0], -1).float()
+    _, u = goal_frame(flat)
+    dist = policy.action_dist
+    assert isinstance(dist, OffsetPointGaussian)
+    dist.proba_distribution(policy.action_net(latent_pi), policy.log_std)
+    features = policy.features_extractor
+    assert isinstance(features, OffsetFrameFeatures)
+    return dist.with_axis(u, features.frame_sign(flat, u) if policy.mirror else None)
+
+
 class OffsetFramePolicy(FramedActorCriticPolicy):
     """A goal-frame velocity policy for a unicycle, tracked at an offset point (``policy: OffsetFramePolicy``).
 
@@ -340,44 +406,23 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
         row_set: int = 0,
         **kwargs: Any,
     ) -> None:
-        check_unicycle_policy("OffsetFramePolicy", observation_space, action_space, kwargs, mirror)
-        if isinstance(turn_gain, bool) or not isinstance(turn_gain, (int, float)) or not 0 < turn_gain < math.inf:
-            raise ValueError(f"turn_gain={turn_gain!r}: must be a finite number > 0 (omega per unit of lateral u)")
-        kwargs["features_extractor_class"] = OffsetFrameFeatures
-        kwargs["features_extractor_kwargs"] = {
-            "mirror": mirror,
-            "goal_range": goal_range,
-            "mirror_by": mirror_by,
-            "heading": heading,
-            "row_set": row_set,
-        }
-        self.mirror = mirror
-        self.mirror_by = mirror_by
-        self.heading = heading
-        self.row_set = row_set
-        self.goal_range = _goal_range(goal_range)
-        self.turn_gain = float(turn_gain)
+        offset_frame_setup(
+            self,
+            observation_space,
+            action_space,
+            kwargs,
+            mirror=mirror,
+            goal_range=goal_range,
+            turn_gain=turn_gain,
+            mirror_by=mirror_by,
+            heading=heading,
+            row_set=row_set,
+        )
         super().__init__(observation_space, action_space, *args, **kwargs)
-        self.action_dist = OffsetPointGaussian(2, self.turn_gain)
+        self.action_dist = OffsetPointGaussian(2, float(turn_gain))
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()
-        data.pop("features_extractor_class", None)
-        data.pop("features_extractor_kwargs", None)
-        data["mirror"] = self.mirror
-        data["goal_range"] = self.goal_range
-        data["turn_gain"] = self.turn_gain
-        data["mirror_by"] = self.mirror_by
-        data["heading"] = self.heading
-        data["row_set"] = self.row_set
-        return data
+        return offset_frame_parameters(self, super()._get_constructor_parameters())
 
     def _distribution(self, obs: th.Tensor, latent_pi: th.Tensor) -> GoalFrameGaussian:
-        flat = obs.reshape(obs.shape[0], -1).float()
-        _, u = goal_frame(flat)
-        dist = self.action_dist
-        assert isinstance(dist, OffsetPointGaussian)
-        dist.proba_distribution(self.action_net(latent_pi), self.log_std)
-        features = self.features_extractor
-        assert isinstance(features, OffsetFrameFeatures)
-        return dist.with_axis(u, features.frame_sign(flat, u) if self.mirror else None)
+        return offset_frame_distribution(self, obs, latent_pi)

@@ -7,7 +7,6 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 import torch as th
@@ -20,13 +19,9 @@ from rantzer_envs.bench.actors import _PredictActor
 from rantzer_envs.sb3.hyperparams import algo_class, load_hyperparams, resolve_policy
 from rantzer_envs.sb3.recurrent_frame import RecurrentOffsetFramePolicy
 from rantzer_envs.sb3.robot_frame import OffsetFramePolicy
+from tests.sb3.unicycle_models import reflect_table, unicycle_env, unicycle_observations
 
 GAIN = 2.5
-ENV_KWARGS = {"kinematics": "unicycle", "random_scenes": {"num_obstacles": 12}}
-
-
-def _env() -> gym.Env:
-    return gym.make("RantzerNav-v1", **ENV_KWARGS)
 
 
 def _model(seed: int = 0, mirror_by: str = "goal") -> RecurrentPPO:
@@ -37,22 +32,10 @@ def _model(seed: int = 0, mirror_by: str = "goal") -> RecurrentPPO:
         "mirror_by": mirror_by,
         "log_std_init": -0.5,
     }
+    env = unicycle_env()
     return RecurrentPPO(
-        RecurrentOffsetFramePolicy, _env(), policy_kwargs=kwargs, n_steps=32, batch_size=32, seed=seed, device="cpu"
+        RecurrentOffsetFramePolicy, env, policy_kwargs=kwargs, n_steps=32, batch_size=32, seed=seed, device="cpu"
     )
-
-
-def _observations(n: int = 24) -> np.ndarray:
-    env = _env()
-    obs, _ = env.reset(seed=3)
-    out = [obs]
-    rng = np.random.default_rng(0)
-    while len(out) < n:
-        obs, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        out.append(obs)
-        if term or trunc:
-            obs, _ = env.reset()
-    return np.stack(out)
 
 
 def _zero_states(model: RecurrentPPO, n: int) -> RNNStates:
@@ -61,19 +44,9 @@ def _zero_states(model: RecurrentPPO, n: int) -> RNNStates:
     return RNNStates((zeros, zeros.clone()), (zeros.clone(), zeros.clone()))
 
 
-def _reflect(obs: np.ndarray) -> np.ndarray:
-    """The robot-frame table reflected about the heading: every offset's ``y`` negated."""
-    out = obs.copy()
-    k = (obs.shape[1] - 2 - 12) // 4
-    out[:, 1] *= -1
-    out[:, 3 : 2 + 4 * k : 4] *= -1
-    out[:, 2 + 4 * k + 1 :: 3] *= -1
-    return out
-
-
 def test_evaluate_actions_agrees_with_the_sampled_log_probabilities() -> None:
     model = _model()
-    obs = th.as_tensor(_observations())
+    obs = th.as_tensor(unicycle_observations())
     n = obs.shape[0]
     starts = th.ones(n)
     actions, _, log_prob, _ = model.policy(obs, _zero_states(model, n), starts)
@@ -87,11 +60,11 @@ def test_from_a_fresh_memory_it_is_the_mirrored_offset_point_policy() -> None:
     """Reflecting the scene about the heading reflects the turn and keeps the speed (the frame, the mirror and the
     map are OffsetFramePolicy's); and the distribution is built on each observation's own frame."""
     model = _model(seed=5)
-    obs = _observations(100)
+    obs = unicycle_observations(100)
     assert np.all(np.abs(obs[:, 1]) > 1e-6)
     starts = np.ones(len(obs), dtype=bool)
     a, _ = model.predict(obs, episode_start=starts, deterministic=True)
-    b, _ = model.predict(_reflect(obs), episode_start=starts, deterministic=True)
+    b, _ = model.predict(reflect_table(obs), episode_start=starts, deterministic=True)
     np.testing.assert_allclose(b[:, 0], a[:, 0], atol=1e-5)
     np.testing.assert_allclose(b[:, 1], -a[:, 1], atol=1e-5)
 
@@ -99,7 +72,7 @@ def test_from_a_fresh_memory_it_is_the_mirrored_offset_point_policy() -> None:
 def test_the_memory_changes_the_action() -> None:
     """The same observation answered after another history gives another action: the policy is not memoryless."""
     model = _model(seed=1)
-    obs = _observations(12)
+    obs = unicycle_observations(12)
     state = None
     for k in range(len(obs) - 1):
         _, state = model.predict(obs[k : k + 1], state=state, episode_start=np.array([k == 0]), deterministic=True)
@@ -108,7 +81,7 @@ def test_the_memory_changes_the_action() -> None:
     assert not np.allclose(after, fresh, atol=1e-6)
 
 
-def test_a_distribution_needs_its_observations() -> None:
+def test_a_distribution_needs_itsunicycle_observations() -> None:
     model = _model()
     with pytest.raises(RuntimeError, match="needs its observations"):
         model.policy._get_action_dist_from_latent(th.zeros(1, 16))
@@ -117,7 +90,7 @@ def test_a_distribution_needs_its_observations() -> None:
 def test_save_and_load_keep_the_policy(tmp_path: Path) -> None:
     model = _model(seed=2)
     model.learn(64)
-    obs = _observations(6)
+    obs = unicycle_observations(6)
     starts = np.ones(len(obs), dtype=bool)
     before, state = model.predict(obs, episode_start=starts, deterministic=True)
     model.save(tmp_path / "m.zip")
@@ -137,7 +110,7 @@ def test_the_bench_carries_its_memory_from_step_to_step(tmp_path: Path) -> None:
     path = tmp_path / "lstm.zip"
     model.save(path)
     loaded = RecurrentPPO.load(path, device="cpu")
-    obs = _observations(15).reshape(5, 3, -1)
+    obs = unicycle_observations(15).reshape(5, 3, -1)
     actor = _PredictActor(loaded, rows=3, batched=True)
     state = None
     for k in range(5):
@@ -184,14 +157,14 @@ def test_hyperparameter_files_tie_it_to_ppo_lstm(tmp_path: Path) -> None:
     ],
 )
 def test_bad_arguments_name_the_field(kwargs: dict, match: str) -> None:
-    env = _env()
+    env = unicycle_env()
     with pytest.raises(ValueError, match=match):
         RecurrentOffsetFramePolicy(env.observation_space, env.action_space, lambda _: 3e-4, **kwargs)
 
 
 def test_it_shares_the_memoryless_policys_features() -> None:
     """From a fresh memory the features are OffsetFramePolicy's (the same extractor class and arguments)."""
-    env = _env()
+    env = unicycle_env()
     lstm = RecurrentOffsetFramePolicy(env.observation_space, env.action_space, lambda _: 3e-4, row_set=4)
     flat = OffsetFramePolicy(env.observation_space, env.action_space, lambda _: 3e-4, row_set=4)
     assert type(lstm.features_extractor) is type(flat.features_extractor)

@@ -17,41 +17,16 @@ import rantzer_envs  # noqa: F401  (registers the envs)
 from rantzer_envs.sb3.frame_dist import RadialTanhGaussian
 from rantzer_envs.sb3.hyperparams import load_hyperparams, resolve_policy
 from rantzer_envs.sb3.robot_frame import OffsetFrameFeatures, OffsetFramePolicy, OffsetPointGaussian
+from tests.sb3.unicycle_models import reflect_table, unicycle_env, unicycle_observations
 
 GAIN = 2.5
-
-
-def _env() -> gym.Env:
-    return gym.make("RantzerNav-v1", kinematics="unicycle", random_scenes={"num_obstacles": 12})
 
 
 def _model(mirror: bool = True, seed: int = 0, mirror_by: str = "nearest") -> PPO:
     kwargs = {"net_arch": {"pi": [16], "vf": [16]}, "turn_gain": GAIN, "mirror": mirror, "log_std_init": -0.5}
     kwargs["mirror_by"] = mirror_by
-    return PPO(OffsetFramePolicy, _env(), policy_kwargs=kwargs, n_steps=32, batch_size=32, seed=seed, device="cpu")
-
-
-def _observations(n: int = 24) -> np.ndarray:
-    env = _env()
-    obs, _ = env.reset(seed=3)
-    out = [obs]
-    rng = np.random.default_rng(0)
-    while len(out) < n:
-        obs, _, term, trunc, _ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        out.append(obs)
-        if term or trunc:
-            obs, _ = env.reset()
-    return np.stack(out)
-
-
-def _reflect(obs: np.ndarray) -> np.ndarray:
-    """The robot-frame table reflected about the heading: every offset's ``y`` negated."""
-    out = obs.copy()
-    k = (obs.shape[1] - 2 - 12) // 4
-    out[:, 1] *= -1
-    out[:, 3 : 2 + 4 * k : 4] *= -1
-    out[:, 2 + 4 * k + 1 :: 3] *= -1
-    return out
+    env = unicycle_env()
+    return PPO(OffsetFramePolicy, env, policy_kwargs=kwargs, n_steps=32, batch_size=32, seed=seed, device="cpu")
 
 
 def test_the_action_map_keeps_log_probabilities_exact() -> None:
@@ -83,7 +58,7 @@ def test_the_action_map_keeps_log_probabilities_exact() -> None:
 
 def test_evaluate_actions_agrees_with_the_sampled_log_probabilities() -> None:
     model = _model()
-    obs = th.as_tensor(_observations())
+    obs = th.as_tensor(unicycle_observations())
     actions, _, log_prob = model.policy(obs)
     _, again, entropy = model.policy.evaluate_actions(obs, actions)
     np.testing.assert_allclose(again.detach().numpy(), log_prob.detach().numpy(), rtol=1e-5, atol=1e-5)
@@ -94,7 +69,7 @@ def test_a_mirrored_policy_reflects_its_turn_with_the_scene() -> None:
     """Where something is sensed (the mirror's side is then defined), reflecting the scene about the heading
     reflects the turn and keeps the speed."""
     model = _model(mirror=True, seed=4)
-    obs = _observations(400)
+    obs = unicycle_observations(400)
     k = (obs.shape[1] - 2 - 12) // 4
     sensed = (obs[:, 5] > 0.5) | (obs[:, 2 + 4 * k + 2 :: 3] > 0.5).any(axis=1)
     obs = obs[sensed]
@@ -105,7 +80,7 @@ def test_a_mirrored_policy_reflects_its_turn_with_the_scene() -> None:
 def test_mirrored_by_the_goal_side_it_reflects_its_turn_everywhere() -> None:
     """``mirror_by="goal"``: the side is the goal's, defined wherever the goal is not dead ahead or behind."""
     model = _model(mirror=True, seed=5, mirror_by="goal")
-    obs = _observations(100)
+    obs = unicycle_observations(100)
     assert np.all(np.abs(obs[:, 1]) > 1e-6)
     _check_reflection(model, obs)
     features = model.policy.features_extractor
@@ -115,13 +90,13 @@ def test_mirrored_by_the_goal_side_it_reflects_its_turn_everywhere() -> None:
 
 def _check_reflection(model: PPO, obs: np.ndarray) -> None:
     a, _ = model.predict(obs, deterministic=True)
-    b, _ = model.predict(_reflect(obs), deterministic=True)
+    b, _ = model.predict(reflect_table(obs), deterministic=True)
     np.testing.assert_allclose(b[:, 0], a[:, 0], atol=1e-5)
     np.testing.assert_allclose(b[:, 1], -a[:, 1], atol=1e-5)
 
 
 def test_the_heading_features_are_the_heading_in_the_goal_frame() -> None:
-    env = _env()
+    env = unicycle_env()
     features = OffsetFrameFeatures(env.observation_space, mirror=False)
     obs = np.zeros((3, env.observation_space.shape[0]), dtype=np.float32)
     obs[:, 0:2] = [[2.0, 0.0], [-3.0, 0.0], [0.0, 1.5]]  # goal ahead, behind, to the left
@@ -135,11 +110,11 @@ def test_without_the_heading_the_features_are_the_holonomic_policys(mirror: bool
     """``heading=False``: GoalFrameFeatures' features, so the goal-frame velocity does not see the heading."""
     from rantzer_envs.sb3.goal_frame import GoalFrameFeatures
 
-    env = _env()
+    env = unicycle_env()
     without = OffsetFrameFeatures(env.observation_space, mirror=mirror, heading=False)
     holonomic = GoalFrameFeatures(env.observation_space, mirror=mirror)
     with_heading = OffsetFrameFeatures(env.observation_space, mirror=mirror)
-    obs = th.as_tensor(_observations(8))
+    obs = th.as_tensor(unicycle_observations(8))
     assert without.features_dim == holonomic.features_dim == with_heading.features_dim - 2
     th.testing.assert_close(without(obs), holonomic(obs))
     th.testing.assert_close(without(obs), with_heading(obs)[:, :-2])
@@ -148,7 +123,7 @@ def test_without_the_heading_the_features_are_the_holonomic_policys(mirror: bool
 def test_a_row_set_does_not_depend_on_the_order_of_the_rows() -> None:
     """``row_set=W``: the pooled obstacle features are the same for any order of the sensed rows (the flat ones
     are not), and W of them replace the 7 K flat ones."""
-    env = _env()
+    env = unicycle_env()
     th.manual_seed(0)
     pooled = OffsetFrameFeatures(env.observation_space, mirror=True, mirror_by="goal", row_set=16)
     flat = OffsetFrameFeatures(env.observation_space, mirror=True, mirror_by="goal")
@@ -178,7 +153,7 @@ def test_a_row_set_does_not_depend_on_the_order_of_the_rows() -> None:
 def test_save_and_load_keep_the_turn_gain(tmp_path: Path) -> None:
     model = _model(seed=2)
     model.learn(64)
-    obs = _observations(6)
+    obs = unicycle_observations(6)
     before, _ = model.predict(obs, deterministic=True)
     model.save(tmp_path / "m.zip")
     loaded = PPO.load(tmp_path / "m.zip", device="cpu")
@@ -204,13 +179,13 @@ def test_save_and_load_keep_the_turn_gain(tmp_path: Path) -> None:
     ],
 )
 def test_bad_arguments_name_the_field(kwargs: dict, match: str) -> None:
-    env = _env()
+    env = unicycle_env()
     with pytest.raises(ValueError, match=match):
         OffsetFramePolicy(env.observation_space, env.action_space, lambda _: 3e-4, **kwargs)
 
 
 def test_it_needs_the_unicycle_table() -> None:
-    env = _env()
+    env = unicycle_env()
     v0_table = gym.make("RantzerNav-v0").observation_space
     with pytest.raises(ValueError, match="OffsetFramePolicy needs a RantzerNav-v1 table observation"):
         OffsetFramePolicy(v0_table, env.action_space, lambda _: 3e-4)
