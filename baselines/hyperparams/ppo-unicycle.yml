@@ -1,9 +1,10 @@
 # PPO from scratch (no imitation, no curriculum) for a unicycle on RantzerNav-v1 (kinematics: unicycle, the action
-# (v, omega) in units of (v_max, omega_max) = (1, 1 rad per unit time), observations in the robot's frame): the
-# shipped models/ppo-unicycle-RantzerNav-v1.zip (seed 0). Train with
+# (v, omega) in units of (v_max, omega_max) = (1, 1 rad per unit time), observations in the robot's frame): one run
+# of 2 M steps, shipped as models/ppo-unicycle-RantzerNav-v1.zip (seed 0; random 96%, dense 74%) before the
+# three-stage curriculum of hyperparams/curriculum/ppo-unicycle-stage{1,2,3}.yml, which now makes that file (see
+# baselines/README.md). Train with
 #   python baselines/train.py --algo ppo --seed 0 --hyperparams baselines/hyperparams/ppo-unicycle.yml \
-#       --name ppo-unicycle-RantzerNav-v1 --out baselines/models --eval-freq 0 --eval-episodes 200 --no-progress \
-#       --time-limit 1500
+#       --name ppo-unicycle-single-run --eval-freq 0 --eval-episodes 200 --no-progress --time-limit 1500
 # OffsetFramePolicy (rantzer_envs.sb3.robot_frame): GoalFramePolicy's network (goal-frame features of the goal, the
 # obstacle rows and the wall rows, plus the robot's heading in that frame; radially squashed Gaussian) whose
 # velocity u is tracked at an offset point, (v, omega) = (u_x, turn_gain u_y): the offset-point map of

@@ -57,9 +57,12 @@ V1_FOREST_FLOOR = 0.70
 #: 0.8, so the former first 20's 19 were luck); random-suite floor (19 of 20), collisions.
 TRAP_FLOOR, TRAP_RANDOM_FLOOR, TRAP_COLLISION_CEILING = 0.75, 0.90, 0.05
 FORMATION_FLOOR = 0.80
-#: The unicycle (PPO from scratch, OffsetFramePolicy), first 20 episodes with ``--env-arg kinematics=unicycle``
-#: (17 random with 2 collisions, 14 dense; on 200 random episodes 96% with 2% collisions, on 100 dense 74%).
-UNICYCLE_FLOOR, UNICYCLE_COLLISION_CEILING, UNICYCLE_DENSE_FLOOR = 0.80, 0.15, 0.65
+#: The unicycle (PPO from scratch, OffsetFramePolicy, a curriculum of three stages), first 20 episodes with
+#: ``--env-arg kinematics=unicycle`` (20 random, no collision; 17 dense; on 200 random episodes 100%, on 100 dense
+#: 86%): floors one episode below those counts.
+UNICYCLE_FLOOR, UNICYCLE_COLLISION_CEILING, UNICYCLE_DENSE_FLOOR = 0.95, 0.05, 0.80
+#: The unicycle curriculum's stage files, in order (the final JSON's ``init_from`` chain names them).
+UNICYCLE_STAGES = [f"baselines/hyperparams/curriculum/ppo-unicycle-stage{k}.yml" for k in (1, 2, 3)]
 
 
 @pytest.mark.parametrize(
@@ -84,11 +87,11 @@ def test_checkpoint_files(path: Path) -> None:
         assert meta["hyperparams"]["policy"] == "GoalFramePolicy"
         assert 0 < meta["train_wall_time_s"] <= 30 * 60
         assert 0 < meta.get("total_train_wall_time_s", meta["train_wall_time_s"]) <= 30 * 60  # a whole curriculum
-    if path == NAV_UNICYCLE:  # a unicycle from scratch, in at most 45 minutes
+    if path == NAV_UNICYCLE:  # a unicycle from scratch (a curriculum, no imitation), in at most 45 minutes in all
         assert meta["env"] == "RantzerNav-v1" and meta["hyperparams"]["env_kwargs"]["kinematics"] == "unicycle"
-        assert meta["hyperparams"]["pretrain"] is None and meta["pretrain"] is None and meta["init_from"] is None
+        assert meta["hyperparams"]["pretrain"] is None and meta["pretrain"] is None
         assert meta["hyperparams"]["policy"] == "OffsetFramePolicy"
-        assert 0 < meta["train_wall_time_s"] <= 45 * 60
+        assert 0 < meta["train_wall_time_s"] <= meta["total_train_wall_time_s"] <= 45 * 60  # the whole curriculum
         assert meta["evaluation"]["episodes"] == 200 and "kinematics=unicycle" in meta["evaluation"]["command"]
 
 
@@ -158,6 +161,30 @@ def test_v1_checkpoint_is_the_last_curriculum_stage() -> None:
     assert chain == [1_507_328] * 5 and meta["timesteps"] == 507_904
     assert meta["total_train_wall_time_s"] == pytest.approx(meta["train_wall_time_s"] + sum(own))
     assert meta["total_train_wall_time_s"] <= 30 * 60
+
+
+def test_unicycle_checkpoint_is_the_last_curriculum_stage() -> None:
+    """``ppo-unicycle-RantzerNav-v1`` was trained by the three unicycle stage files, in order, none of them
+    imitating, in <= 45 minutes in all."""
+    from rantzer_envs.sb3.hyperparams import load_hyperparams
+
+    meta = json.loads(NAV_UNICYCLE.with_suffix(".json").read_text())
+    blocks = [load_hyperparams(ROOT / stage, "RantzerNav-v1", "ppo") for stage in UNICYCLE_STAGES]
+    assert all(b.policy == "OffsetFramePolicy" and b.pretrain is None for b in blocks)
+    assert meta["hyperparams_file"] == UNICYCLE_STAGES[-1]
+    assert meta["hyperparams"]["env_kwargs"] == blocks[-1].env_kwargs
+    assert meta["hyperparams"]["policy_kwargs"] == blocks[-1].policy_kwargs
+    files, steps, own = [], [], []
+    node = meta["init_from"]
+    while node is not None:  # the earlier stages, latest first
+        files.append(node["hyperparams_file"])
+        steps.append(node["timesteps"])
+        own.append(node["train_wall_time_s"])
+        node = node["init_from"]
+    assert files[::-1] == UNICYCLE_STAGES[:-1]
+    assert steps == [2_007_040] * 2 and meta["timesteps"] == 1_007_616
+    assert meta["total_train_wall_time_s"] == pytest.approx(meta["train_wall_time_s"] + sum(own))
+    assert meta["total_train_wall_time_s"] <= 45 * 60
 
 
 def _bench(tmp_path: Path, *args: str) -> dict:
