@@ -10,6 +10,8 @@ Needs sb3-contrib (``pip install rantzer-envs[train]``).
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import torch as th
@@ -39,69 +41,46 @@ class RecurrentOffsetFramePolicy(RecurrentActorCriticPolicy):
     ``RecurrentActorCriticPolicy``'s. gSDE and a non-shared features extractor are not supported.
     """
 
-    def __init__(
-        self,
-        observation_space: spaces.Space,
-        action_space: spaces.Space,
-        *args: Any,
-        mirror: bool = True,
-        goal_range: float | None = None,
-        turn_gain: float = 3.0,
-        mirror_by: str = "nearest",
-        heading: bool = True,
-        row_set: int = 0,
-        **kwargs: Any,
-    ) -> None:
+    def __init__(self, observation_space: spaces.Space, action_space: spaces.Space, *args: Any, **kwargs: Any) -> None:
         if kwargs.get("shared_lstm"):
             raise ValueError("RecurrentOffsetFramePolicy: shared_lstm=True is not supported")
-        offset_frame_setup(
-            self,
-            observation_space,
-            action_space,
-            kwargs,
-            mirror=mirror,
-            goal_range=goal_range,
-            turn_gain=turn_gain,
-            mirror_by=mirror_by,
-            heading=heading,
-            row_set=row_set,
-        )
+        turn_gain = offset_frame_setup(self, observation_space, action_space, kwargs)  # OffsetFramePolicy's options
         #: The observations whose action distribution is being built (set by the three methods that build one).
         self._frame_obs: th.Tensor | None = None
         super().__init__(observation_space, action_space, *args, **kwargs)
-        self.action_dist = OffsetPointGaussian(2, float(turn_gain))
+        self.action_dist = OffsetPointGaussian(2, turn_gain)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         return offset_frame_parameters(self, super()._get_constructor_parameters())
+
+    @contextmanager
+    def _framed(self, obs: th.Tensor) -> Iterator[None]:
+        """Keeps ``obs`` for :meth:`_get_action_dist_from_latent` while the parent builds a distribution."""
+        self._frame_obs = obs
+        try:
+            yield
+        finally:
+            self._frame_obs = None
 
     # The parent builds the distribution from the latent alone; the frame it is turned back with is the
     # observation's, so each method that builds one keeps its observations for ``_get_action_dist_from_latent``.
     def forward(  # type: ignore[override]  # sb3-contrib's signature
         self, obs: th.Tensor, lstm_states: RNNStates, episode_starts: th.Tensor, deterministic: bool = False
     ) -> tuple[th.Tensor, th.Tensor, th.Tensor, RNNStates]:
-        self._frame_obs = obs
-        try:
+        with self._framed(obs):
             return super().forward(obs, lstm_states, episode_starts, deterministic)
-        finally:
-            self._frame_obs = None
 
     def get_distribution(  # type: ignore[override]  # sb3-contrib's signature
         self, obs: th.Tensor, lstm_states: tuple[th.Tensor, th.Tensor], episode_starts: th.Tensor
     ) -> tuple[Distribution, tuple[th.Tensor, ...]]:
-        self._frame_obs = obs
-        try:
+        with self._framed(obs):
             return super().get_distribution(obs, lstm_states, episode_starts)
-        finally:
-            self._frame_obs = None
 
     def evaluate_actions(  # type: ignore[override]  # sb3-contrib's signature
         self, obs: th.Tensor, actions: th.Tensor, lstm_states: RNNStates, episode_starts: th.Tensor
     ) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
-        self._frame_obs = obs
-        try:
+        with self._framed(obs):
             return super().evaluate_actions(obs, actions, lstm_states, episode_starts)
-        finally:
-            self._frame_obs = None
 
     def _get_action_dist_from_latent(self, latent_pi: th.Tensor) -> GoalFrameGaussian:
         if self._frame_obs is None:

@@ -45,6 +45,7 @@ from rantzer_envs.sb3.goal_frame import (
 )
 
 __all__ = [
+    "OFFSET_DEFAULTS",
     "OFFSET_OPTIONS",
     "OffsetFrameFeatures",
     "OffsetFramePolicy",
@@ -314,43 +315,39 @@ class OffsetFrameFeatures(GoalFrameFeatures):
         return th.cat((features, u[:, 0:1], heading_lateral[:, None]), dim=1)
 
 
-#: The options :class:`OffsetFramePolicy` and its recurrent twin save beside SB3's.
-OFFSET_OPTIONS = ("mirror", "goal_range", "turn_gain", "mirror_by", "heading", "row_set")
+#: The options of :class:`OffsetFramePolicy` and its recurrent twin, with their defaults (saved beside SB3's).
+OFFSET_DEFAULTS: dict[str, Any] = {
+    "mirror": True,
+    "goal_range": None,
+    "turn_gain": 3.0,
+    "mirror_by": "nearest",
+    "heading": True,
+    "row_set": 0,
+}
+OFFSET_OPTIONS = tuple(OFFSET_DEFAULTS)
 
 
 def offset_frame_setup(
-    policy: Any,
-    observation_space: spaces.Space,
-    action_space: spaces.Space,
-    kwargs: dict[str, Any],
-    *,
-    mirror: bool,
-    goal_range: float | None,
-    turn_gain: float,
-    mirror_by: str,
-    heading: bool,
-    row_set: int,
-) -> None:
-    """Checks the arguments of an offset-frame policy (``ValueError`` naming the field), keeps its options as
-    attributes of ``policy`` and puts :class:`OffsetFrameFeatures` with them into SB3's ``kwargs``."""
+    policy: Any, observation_space: spaces.Space, action_space: spaces.Space, kwargs: dict[str, Any]
+) -> float:
+    """Takes the options of an offset-frame policy (:data:`OFFSET_DEFAULTS`) out of SB3's ``kwargs``, checks them
+    (``ValueError`` naming the field), keeps them as attributes of ``policy`` and puts :class:`OffsetFrameFeatures`
+    with them into ``kwargs``; returns ``turn_gain``."""
+    opts = {key: kwargs.pop(key, default) for key, default in OFFSET_DEFAULTS.items()}
     name = type(policy).__name__
-    check_unicycle_policy(name, observation_space, action_space, kwargs, mirror)
+    check_unicycle_policy(name, observation_space, action_space, kwargs, opts["mirror"])
+    turn_gain = opts["turn_gain"]
     if isinstance(turn_gain, bool) or not isinstance(turn_gain, (int, float)) or not 0 < turn_gain < math.inf:
         raise ValueError(f"turn_gain={turn_gain!r}: must be a finite number > 0 (omega per unit of lateral u)")
     kwargs["features_extractor_class"] = OffsetFrameFeatures
     kwargs["features_extractor_kwargs"] = {
-        "mirror": mirror,
-        "goal_range": goal_range,
-        "mirror_by": mirror_by,
-        "heading": heading,
-        "row_set": row_set,
+        k: opts[k] for k in ("mirror", "goal_range", "mirror_by", "heading", "row_set")
     }
-    policy.mirror = mirror
-    policy.mirror_by = mirror_by
-    policy.heading = heading
-    policy.row_set = row_set
-    policy.goal_range = _goal_range(goal_range)
+    for key in ("mirror", "mirror_by", "heading", "row_set"):
+        setattr(policy, key, opts[key])
+    policy.goal_range = _goal_range(opts["goal_range"])
     policy.turn_gain = float(turn_gain)
+    return policy.turn_gain
 
 
 def offset_frame_parameters(policy: Any, data: dict[str, Any]) -> dict[str, Any]:
@@ -393,33 +390,10 @@ class OffsetFramePolicy(FramedActorCriticPolicy):
     non-shared features extractor are not supported.
     """
 
-    def __init__(
-        self,
-        observation_space: spaces.Space,
-        action_space: spaces.Space,
-        *args: Any,
-        mirror: bool = True,
-        goal_range: float | None = None,
-        turn_gain: float = 3.0,
-        mirror_by: str = "nearest",
-        heading: bool = True,
-        row_set: int = 0,
-        **kwargs: Any,
-    ) -> None:
-        offset_frame_setup(
-            self,
-            observation_space,
-            action_space,
-            kwargs,
-            mirror=mirror,
-            goal_range=goal_range,
-            turn_gain=turn_gain,
-            mirror_by=mirror_by,
-            heading=heading,
-            row_set=row_set,
-        )
+    def __init__(self, observation_space: spaces.Space, action_space: spaces.Space, *args: Any, **kwargs: Any) -> None:
+        turn_gain = offset_frame_setup(self, observation_space, action_space, kwargs)  # the options of the docstring
         super().__init__(observation_space, action_space, *args, **kwargs)
-        self.action_dist = OffsetPointGaussian(2, float(turn_gain))
+        self.action_dist = OffsetPointGaussian(2, turn_gain)
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         return offset_frame_parameters(self, super()._get_constructor_parameters())
