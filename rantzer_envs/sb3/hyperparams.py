@@ -147,6 +147,7 @@ POLICIES = (
     "RobotFramePolicy",
     "OffsetFramePolicy",
     "TeamSetPolicy",
+    "TeamEquivariantPolicy",
     "RecurrentOffsetFramePolicy",
 )
 
@@ -260,10 +261,13 @@ def parse_block(env_id: str, algo: str, block: Mapping[str, Any]) -> Hyperparams
             f"{where}.policy={policy!r} with algo {algo!r}: RecurrentOffsetFramePolicy is the policy of algo ppo_lstm"
             " (sb3-contrib's RecurrentPPO), and the only one"
         )
-    for key in ("layout", "set_hidden", "set_width", "mean_scale", "skip"):
-        if key in policy_kwargs and policy != "TeamSetPolicy":
-            raise ValueError(f"{where}.policy_kwargs.{key}: is an option of TeamSetPolicy only (policy={policy!r})")
-    if policy in ("GoalFramePolicy", "RobotFramePolicy", "OffsetFramePolicy", "TeamSetPolicy") and algo != "ppo":
+    team = ("TeamSetPolicy", "TeamEquivariantPolicy")
+    for key in ("layout", "set_hidden", "set_width", "mean_scale"):
+        if key in policy_kwargs and policy not in team:
+            raise ValueError(f"{where}.policy_kwargs.{key}: is an option of {_names(team)} only (policy={policy!r})")
+    if "skip" in policy_kwargs and policy != "TeamSetPolicy":
+        raise ValueError(f"{where}.policy_kwargs.skip: is an option of TeamSetPolicy only (policy={policy!r})")
+    if policy in ("GoalFramePolicy", "RobotFramePolicy", "OffsetFramePolicy", *team) and algo != "ppo":
         raise ValueError(f"{where}.policy={policy!r}: is an actor-critic policy, for algo ppo only (got {algo!r})")
     pretrain = block.get("pretrain")
     if pretrain is not None:
@@ -393,6 +397,10 @@ def resolve_policy(name: str) -> Any:
         from rantzer_envs.sb3.team_policy import TeamSetPolicy
 
         return TeamSetPolicy
+    if name == "TeamEquivariantPolicy":
+        from rantzer_envs.sb3.team_equivariant import TeamEquivariantPolicy
+
+        return TeamEquivariantPolicy
     if name == "RecurrentOffsetFramePolicy":
         from rantzer_envs.sb3.recurrent_frame import RecurrentOffsetFramePolicy
 
