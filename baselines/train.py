@@ -29,11 +29,8 @@ A ``formation_v1`` run whose ``env_kwargs`` hold a ``mix`` (one batched engine p
 tasks behind one VecEnv, :class:`~rantzer_envs.sb3.mixed_vec_env.MixedFormationVecEnv`) records ``"env":
 "formation_v1"``, the spec in ``"env_spec"`` and the observation arguments in ``"obs_kwargs"`` (what the bench adds
 to a suite's episode arguments); its final evaluation is :func:`evaluate_mix_block` (each group's own episodes).
-The team policy (``baselines/models/ppo-formation-v1.zip``, docs/training.md)::
-
-    nice -n 5 python baselines/train.py --env formation_v1:random --algo ppo \
-        --hyperparams baselines/hyperparams/ppo-team.yml --seed 0 --name ppo-formation-v1 --out baselines/models \
-        --eval-freq 0 --threads 1 --time-limit 3300
+The team policy (``baselines/models/ppo-formation-v1.zip``, docs/training.md) is such a run in two stages
+(``baselines/curriculum.py`` with ``baselines/hyperparams/curriculum/ppo-formation-v1-stage{1,2}.yml``).
 
 Re-evaluate shipped checkpoints with today's evaluation code (rewrites the ``evaluation`` block of each JSON,
 same suite and episode count unless given)::
@@ -286,13 +283,13 @@ def evaluate_mix_block(
     group's)."""
     from rantzer_envs.sb3.formation_v1_eval import evaluate_formation_v1
     from rantzer_envs.sb3.make import formation_v1_preset
-    from rantzer_envs.sb3.mixed_vec_env import parse_mix
+    from rantzer_envs.sb3.mixed_vec_env import VEC_ENV_KEYS, parse_mix
     from rantzer_envs.seeding import evaluation_seeds
 
     preset = formation_v1_preset(env_id)
     assert preset is not None
     model = algo_class(algo).load(str(model_path), device="cpu")
-    common = {k: v for k, v in env_kwargs.items() if k not in ("mix", "time_penalty")}
+    common = {k: v for k, v in env_kwargs.items() if k != "mix" and k not in VEC_ENV_KEYS}
     t0 = time.perf_counter()
     groups = []
     for _, kwargs in parse_mix(env_kwargs["mix"], common):

@@ -6,8 +6,8 @@
   ``formation_v1.batched_env(num_envs=n_envs, formation=PRESET, **env_kwargs)`` (the same slots, stepped at once);
   with ``env_kwargs["mix"]`` (a list of groups ``{n_copies, ...formation_v1 arguments}`` whose ``n_copies`` add
   up to ``n_envs``) a :class:`~rantzer_envs.sb3.mixed_vec_env.MixedFormationVecEnv` of one batched engine per
-  group (the other ``env_kwargs`` are common to every group, but ``time_penalty``, the mixed VecEnv's), e.g. one
-  team size per group.
+  group (the other ``env_kwargs`` are common to every group, but ``time_penalty`` and ``precision_shaping``, the
+  mixed VecEnv's), e.g. one team size per group.
 * a Gymnasium id -> ``vec_env="native"`` (or ``"auto"`` when the id registers a ``vector_entry_point`` that
   :func:`sb3_compatible` accepts): :class:`~rantzer_envs.sb3.GymVectorVecEnv` over ``gymnasium.make_vec(id,
   n_envs, vectorization_mode="vector_entry_point")``; ``"dummy"``/``"subproc"`` (and ``"auto"`` otherwise):
@@ -33,7 +33,7 @@ from stable_baselines3.common.vec_env import (
 )
 
 from rantzer_envs.sb3.batched_vec_env import BatchedFormationVecEnv
-from rantzer_envs.sb3.mixed_vec_env import MixedFormationVecEnv, parse_mix
+from rantzer_envs.sb3.mixed_vec_env import VEC_ENV_KEYS, MixedFormationVecEnv, parse_mix
 from rantzer_envs.sb3.parallel_vec_env import ParallelEnvVecEnv
 from rantzer_envs.sb3.vector_vec_env import GymVectorVecEnv
 from rantzer_envs.seeding import check_training_seed
@@ -145,12 +145,12 @@ def make_vec_env(
         return VecMonitor(venv)
     preset_v1 = formation_v1_preset(env_id)
     if preset_v1 is not None and "mix" in kwargs:
-        common = {k: v for k, v in kwargs.items() if k not in ("mix", "time_penalty")}
+        common = {k: v for k, v in kwargs.items() if k != "mix" and k not in VEC_ENV_KEYS}
         groups = parse_mix(kwargs["mix"], {"formation": preset_v1, **common})
         total = sum(n for n, _ in groups)
         if total != n_envs:
             raise ValueError(f"mix: the groups' n_copies add up to {total}, but n_envs={n_envs}; they must agree")
-        venv = MixedFormationVecEnv(groups, time_penalty=kwargs.get("time_penalty", 0.0))
+        venv = MixedFormationVecEnv(groups, **{k: kwargs[k] for k in VEC_ENV_KEYS if k in kwargs})
         venv.seed(seed)
         return VecMonitor(venv)
     if preset_v1 is not None:

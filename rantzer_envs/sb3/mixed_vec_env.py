@@ -11,6 +11,22 @@ seeded ``seed + offset_g + b`` (``offset_g`` the copies of the groups before it)
 terms are potential differences, whose sum over an episode does not depend on how fast the team moves (and the
 success bonus, hundreds of steps ahead, is discounted away): without a cost of time a learner is as well off
 creeping as moving, and creeping touches nothing.
+
+``precision_shaping`` ``w`` (training only) adds ``w (Phi(o') - Phi(o))`` to each slot's reward, with
+``Phi(o) = -log(PRECISION_EPS + r(o))`` and ``r(o)`` the robot's largest error in its own observation ``o`` (its
+edge errors ``|q_i - q_j - c_ij|`` and, in the goal task, its goal-slot error, in ``L``); at an episode's end ``o'``
+is the terminal observation. The env's formation term is the decrease of a quadratic, which fades near the shape:
+from an error of ``0.04 L`` to the evaluation's tolerance of ``0.02 L`` it pays ``6e-4``, less than one step of the
+time penalty. The log potential pays ``w log(5/3)`` (0.51 w) for the same progress. A potential difference, it adds
+up over an episode to ``w (Phi(end) - Phi(start))`` however the robot moves.
+
+``clearance_shaping`` ``w_c`` (training only) adds ``w_c (Psi(o') - Psi(o))``, a barrier potential of the robot's
+sensed rows: ``Psi(o) = sum_rows min(0, log(max(c, CLEARANCE_EPS) / c_max))`` with ``c`` the row's clearance (a
+sensed robot: centre distance minus ``2 r_a``; an obstacle: distance to its inflated radius; a wall: distance
+minus ``r_a``; in ``L``) and ``c_max`` its clearance at the edge of the sensing range (so that a row enters and
+leaves at 0). The env's collision penalty comes at the contact only; the barrier charges each step of approach
+and pays back each step of retreat, so that passing a robot costs nothing in the end but closing in on it costs
+at once.
 """
 
 from __future__ import annotations
@@ -26,6 +42,13 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvO
 from rantzer_envs.sb3.batched_vec_env import BatchedFormationVecEnv
 from rantzer_envs.sb3.slot_vec_env import SlotVecEnv
 from rantzer_envs.validation import is_int
+
+#: ``env_kwargs`` of a mixed run that are this VecEnv's own (training rewards), not formation_v1 arguments.
+VEC_ENV_KEYS = ("time_penalty", "precision_shaping", "clearance_shaping")
+#: ``eps`` of the precision potential ``-log(eps + r)`` (in ``L``): half the evaluation's success tolerance.
+PRECISION_EPS = 0.01
+#: Smallest clearance (in ``L``) of the barrier ``log(c / c_max)``: a contact counts as this clearance.
+CLEARANCE_EPS = 0.005
 
 
 def parse_mix(mix: object, common: Mapping[str, Any]) -> list[tuple[int, dict[str, Any]]]:
@@ -57,6 +80,10 @@ class MixedFormationVecEnv(SlotVecEnv):
     kernels : {"auto", "numpy", "numba"}
     time_penalty : float
         Subtracted from every reward (``>= 0``; module docstring).
+    precision_shaping : float
+        Weight of the log-error potential difference added to every reward (``>= 0``; module docstring).
+    clearance_shaping : float
+        Weight of the clearance barrier's potential difference added to every reward (``>= 0``; module docstring).
     """
 
     def __init__(
@@ -65,10 +92,20 @@ class MixedFormationVecEnv(SlotVecEnv):
         seed: int | None = None,
         kernels: str = "auto",
         time_penalty: float = 0.0,
+        precision_shaping: float = 0.0,
+        clearance_shaping: float = 0.0,
     ) -> None:
-        if isinstance(time_penalty, bool) or not isinstance(time_penalty, (int, float)) or not time_penalty >= 0:
-            raise ValueError(f"time_penalty={time_penalty!r}: must be a number >= 0")
+        weights = (
+            ("time_penalty", time_penalty),
+            ("precision_shaping", precision_shaping),
+            ("clearance_shaping", clearance_shaping),
+        )
+        for name, value in weights:
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
+                raise ValueError(f"{name}={value!r}: must be a number >= 0")
         self.time_penalty = float(time_penalty)
+        self.precision_shaping = float(precision_shaping)
+        self.clearance_shaping = float(clearance_shaping)
         if not groups:
             raise ValueError("groups: must hold at least one (n_copies, env_kwargs) group")
         self.groups = [BatchedFormationVecEnv(n_copies=n, kernels=kernels, **dict(kw)) for n, kw in groups]
@@ -90,6 +127,9 @@ class MixedFormationVecEnv(SlotVecEnv):
         super().__init__(int(self._bounds[-1]), space, self.groups[0].action_space)
         self.render_mode = None
         self._actions: np.ndarray | None = None
+        self._layout = self.groups[0].engine.layout
+        self._potential: np.ndarray | None = None
+        self._clearance_scales = [self._scales(g) for g in self.groups]
         if seed is not None:
             self.seed(seed)
 
@@ -110,6 +150,7 @@ class MixedFormationVecEnv(SlotVecEnv):
         obs = np.concatenate([np.asarray(g.reset()) for g in self.groups], axis=0)
         self._reset_seeds()
         self._reset_options()
+        self._potential = self.potential(obs)
         return obs
 
     def step_wait(self) -> VecEnvStepReturn:
@@ -125,7 +166,66 @@ class MixedFormationVecEnv(SlotVecEnv):
             dones.append(d)
             infos.extend(i)
         reward = np.concatenate(rewards) - np.float32(self.time_penalty)
-        return np.concatenate(obs), reward, np.concatenate(dones), infos
+        new_obs, done = np.concatenate(obs), np.concatenate(dones)
+        if self.precision_shaping > 0.0 or self.clearance_shaping > 0.0:
+            reached = new_obs
+            if done.any():
+                reached = new_obs.copy()
+                for i in np.flatnonzero(done):
+                    reached[i] = infos[i]["terminal_observation"]
+            before = self._potential if self._potential is not None else self.potential(new_obs)
+            reward = reward + (self.potential(reached) - before)
+            self._potential = self.potential(new_obs)
+        return new_obs, reward.astype(np.float32), done, infos
+
+    def potential(self, obs: np.ndarray) -> np.ndarray:
+        """The weighted shaping potential of every slot's observation ``(num_envs, D)`` -> ``(num_envs,)``."""
+        out = np.zeros(obs.shape[0], dtype=np.float32)
+        if self.precision_shaping > 0.0:
+            out += np.float32(self.precision_shaping) * self.precision_potential(obs)
+        if self.clearance_shaping > 0.0:
+            out += np.float32(self.clearance_shaping) * self.clearance_potential(obs)
+        return out
+
+    @staticmethod
+    def _scales(group: BatchedFormationVecEnv) -> tuple[float, float, float]:
+        """``(2 r_a, r_a, R_s)`` of a group, in its observations' unit ``L``."""
+        cfg = group.engine.config
+        scale = cfg.length_scale
+        return 2 * cfg.spec.robot_radius / scale, cfg.spec.robot_radius / scale, cfg.spec.sensing_range / scale
+
+    def clearance_potential(self, obs: np.ndarray) -> np.ndarray:
+        """``Psi(o)`` (module docstring) of observations ``(num_envs, D)`` in slot order -> ``(num_envs,)``."""
+        s = self._layout.slices
+        out = np.zeros(obs.shape[0], dtype=np.float32)
+        for g, (pair, radius, reach) in enumerate(self._clearance_scales):
+            o = obs[self._bounds[g] : self._bounds[g + 1]]
+            m = o.shape[0]
+            robots = o[:, s["robots"]].reshape(m, -1, 3)
+            obst = o[:, s["obstacles"]].reshape(m, -1, 4)
+            walls = o[:, s["walls"]].reshape(m, -1, 3)
+            rows = (
+                (np.linalg.norm(robots[..., :2], axis=-1) - pair, robots[..., 2], reach - pair),
+                (np.linalg.norm(obst[..., :2], axis=-1) - obst[..., 2], obst[..., 3], reach - radius),
+                (np.linalg.norm(walls[..., :2], axis=-1) - radius, walls[..., 2], reach - radius),
+            )
+            total = np.zeros(m)
+            for clear, valid, top in rows:
+                term = np.minimum(0.0, np.log(np.maximum(clear, CLEARANCE_EPS) / top))
+                total += np.where(valid > 0.5, term, 0.0).sum(axis=1)
+            out[self._bounds[g] : self._bounds[g + 1]] = total
+        return out
+
+    def precision_potential(self, obs: np.ndarray) -> np.ndarray:
+        """``Phi(o) = -log(PRECISION_EPS + r(o))`` of observations ``(M, D)`` -> ``(M,)`` (module docstring)."""
+        s = self._layout.slices
+        m = obs.shape[0]
+        errors = obs[:, s["errors"]].reshape(m, -1, 2)
+        valid = obs[:, s["neighbour_valid"]] > 0.5
+        r = np.where(valid, np.linalg.norm(errors, axis=-1), 0.0).max(axis=1)
+        if "goal" in s:
+            r = np.maximum(r, np.linalg.norm(obs[:, s["goal"]], axis=-1))
+        return (-np.log(PRECISION_EPS + r)).astype(np.float32)
 
     def close(self) -> None:
         for g in self.groups:

@@ -172,3 +172,61 @@ def test_a_saved_skip_policy_loads_and_acts_on_sixteen_robots(tmp_path: Path) ->
         assert actions.shape == (32, 2) and np.all(np.abs(actions) <= 1.0)
         np.testing.assert_allclose(actions, expected, atol=1e-6)
         obs, *_ = env.step(actions.reshape(2, 16, 2))
+
+
+def test_precision_shaping_adds_the_log_error_potential_difference() -> None:
+    groups = [(2, {"shape": "random", "num_robots": 3, **LAYOUT})]
+    plain, shaped = MixedFormationVecEnv(groups, seed=4), MixedFormationVecEnv(groups, seed=4, precision_shaping=2.0)
+    obs0 = plain.reset()
+    np.testing.assert_array_equal(shaped.reset(), obs0)
+    lay = layout_of(LAYOUT)
+    errors = obs0[:, lay.slices["errors"]].reshape(6, -1, 2)
+    r = np.where(obs0[:, lay.slices["neighbour_valid"]] > 0.5, np.linalg.norm(errors, axis=-1), 0).max(axis=1)
+    np.testing.assert_allclose(shaped.precision_potential(obs0), -np.log(0.01 + r), rtol=1e-6)
+    actions = np.random.default_rng(0).uniform(-1, 1, (6, 2)).astype(np.float32)
+    obs1, r0, *_ = plain.step(actions)
+    _, r1, *_ = shaped.step(actions)
+    expected = r0 + 2.0 * (shaped.precision_potential(obs1) - shaped.precision_potential(obs0))
+    np.testing.assert_allclose(r1, expected, atol=1e-5)
+    assert np.abs(r1 - r0).max() > 1e-4  # the term is there
+    with pytest.raises(ValueError, match="precision_shaping=-0.5"):
+        MixedFormationVecEnv(groups, precision_shaping=-0.5)
+
+
+def test_precision_shaping_at_an_episode_end_uses_the_terminal_observation() -> None:
+    groups = [(1, {"shape": "random", "num_robots": 3, "max_cycles": 2, **LAYOUT})]
+    venv = MixedFormationVecEnv(groups, seed=1, precision_shaping=1.0)
+    plain = MixedFormationVecEnv(groups, seed=1)
+    venv.reset()
+    plain.reset()
+    zero = np.zeros((3, 2), dtype=np.float32)
+    venv.step(zero)
+    plain.step(zero)
+    _, shaped, dones, infos = venv.step(zero)
+    _, base, *_ = plain.step(zero)
+    assert dones.all()
+    # standing still: the terminal observation's errors are the previous step's, so the potential term is 0
+    np.testing.assert_allclose(shaped, base, atol=1e-6)
+    assert all("terminal_observation" in i for i in infos)
+
+
+def test_clearance_shaping_is_a_barrier_of_the_sensed_rows() -> None:
+    from rantzer_envs.sb3.mixed_vec_env import CLEARANCE_EPS
+
+    groups = [(1, {"shape": "random", "num_robots": 3, **LAYOUT})]
+    venv = MixedFormationVecEnv(groups, seed=0, clearance_shaping=1.0)
+    obs = venv.reset()
+    cfg = venv.groups[0].engine.config
+    pair, radius = 2 * cfg.spec.robot_radius / cfg.length_scale, cfg.spec.robot_radius / cfg.length_scale
+    reach = cfg.spec.sensing_range / cfg.length_scale
+    lay = layout_of(LAYOUT)
+    probe = np.zeros((3, obs.shape[1]), dtype=np.float32)
+    v = lay.views(probe)
+    v["robots"][0][0] = (pair, 0.0, 1.0)  # in contact
+    v["robots"][1][0] = (0.0, reach, 1.0)  # at the edge of the sensing range
+    v["walls"][2][0] = (-(radius + 0.5 * (reach - radius)), 0.0, 1.0)  # halfway into the range
+    v["robots"][2][1] = (9.0, 9.0, 0.0)  # a padded row counts for nothing
+    psi = venv.clearance_potential(probe)
+    np.testing.assert_allclose(psi, [np.log(CLEARANCE_EPS / (reach - pair)), 0.0, np.log(0.5)], rtol=1e-5, atol=1e-6)
+    with pytest.raises(ValueError, match="clearance_shaping=-1"):
+        MixedFormationVecEnv(groups, clearance_shaping=-1)
