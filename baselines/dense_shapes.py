@@ -3,9 +3,9 @@
 Each is a random shape (:func:`~rantzer_envs.scenes.formations.random_formation`, seeds 100 + k, never the seed
 of a preset) of ``N`` robots at the generic presets' scale, shrunk so that its nearest pair of robots lies
 ``f`` repulsion zones ``sqrt(d + 4 r_a^2)`` apart, ``f`` from 1.05 to 1.5: the regime of the ``trap-*`` presets
-and of the dense formation suite (the repulsion is inactive at the shape, barely). The team policy's training mix
-(``baselines/hyperparams/ppo-team.yml``) plays them with random starts, so that it also sees formations whose
-length scale ``L`` is about half the generic one. Run from the repository root::
+and of the dense formation suite (the repulsion is inactive at the shape, barely). The team policies' training
+mix (``baselines/hyperparams/experimental/team-equivariant.yml``) plays them with random starts, so that it also
+sees formations whose length scale ``L`` is about half the generic one. Run from the repository root::
 
     python baselines/dense_shapes.py
 """

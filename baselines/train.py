@@ -29,8 +29,10 @@ A ``formation_v1`` run whose ``env_kwargs`` hold a ``mix`` (one batched engine p
 tasks behind one VecEnv, :class:`~rantzer_envs.sb3.mixed_vec_env.MixedFormationVecEnv`) records ``"env":
 "formation_v1"``, the spec in ``"env_spec"`` and the observation arguments in ``"obs_kwargs"`` (what the bench adds
 to a suite's episode arguments); its final evaluation is :func:`evaluate_mix_block` (each group's own episodes).
-The team policy (``baselines/models/ppo-formation-v1.zip``, docs/training.md) is such a run in two stages
-(``baselines/curriculum.py`` with ``baselines/hyperparams/curriculum/ppo-formation-v1-stage{1,2}.yml``).
+A team-policy run (docs/training.md, "Team policies on formation_v1"; none is shipped yet)::
+
+    python baselines/train.py --env formation_v1:random --algo ppo --seed 0 --out rantzer-out/train \
+        --hyperparams baselines/hyperparams/experimental/team-equivariant.yml --eval-freq 0 --threads 2
 
 Re-evaluate shipped checkpoints with today's evaluation code (rewrites the ``evaluation`` block of each JSON,
 same suite and episode count unless given)::

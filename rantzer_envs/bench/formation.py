@@ -46,10 +46,11 @@ GAP_MARGIN = (0.5, 1.5)
 FIELD_OBSTACLES, PASSAGE_HALF = 20, 6.0
 #: Default episode counts.
 EPISODES = {"random": 50, "swap": 40, "dense": 40, "trap": 12, "passage": 20}
-#: The zero-shot team size (``formation-random16``: not in the default run), and its default episode count. (At
-#: N = 32 the env's random starts may put more robots in one robot's repulsion zone than the default ``max_sensed``
-#: of 8 senses, which the env refuses.)
-LARGE_TEAMS = {16: 50}
+#: The zero-shot team sizes (``formation-random16``, ``formation-random32``: not in the default run), and their
+#: default episode counts. (At N = 32 the env's random starts may put more robots in one robot's repulsion zone
+#: than the default ``max_sensed`` of 8 senses, which the env refuses: run the analytic policies there with
+#: ``--env-arg max_sensed=16``.)
+LARGE_TEAMS = {16: 50, 32: 20}
 
 
 # -- drawing -----------------------------------------------------------------------------------------------------

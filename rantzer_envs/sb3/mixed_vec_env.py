@@ -171,8 +171,8 @@ class MixedFormationVecEnv(SlotVecEnv):
             reached = new_obs
             if done.any():
                 reached = new_obs.copy()
-                for i in np.flatnonzero(done):
-                    reached[i] = infos[i]["terminal_observation"]
+                for k in np.flatnonzero(done):
+                    reached[k] = infos[int(k)]["terminal_observation"]
             before = self._potential if self._potential is not None else self.potential(new_obs)
             reward = reward + (self.potential(reached) - before)
             self._potential = self.potential(new_obs)

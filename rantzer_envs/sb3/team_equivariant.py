@@ -30,6 +30,7 @@ scratch). The critic is SB3's MLP on the invariant context.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 from typing import Any
 
@@ -137,10 +138,11 @@ class TeamEquivariantExtractor(BaseFeaturesExtractor):
         bounds = [0]
         for c in counts:
             bounds.append(bounds[-1] + c)
-        self._bounds = tuple(zip(bounds[:-1], bounds[1:]))
+        self._bounds = tuple(itertools.pairwise(bounds))
         onehot = torch.zeros(bounds[-1], len(SETS))
         for k, (a, b) in enumerate(self._bounds):
             onehot[a:b, k] = 1.0
+        self.onehot: torch.Tensor
         self.register_buffer("onehot", onehot, persistent=False)
         self.embed = _mlp(ROW_COLUMNS, hidden, width)
         self.message_rows = nn.Linear(ROW_COLUMNS, hidden)
@@ -165,8 +167,14 @@ class TeamEquivariantExtractor(BaseFeaturesExtractor):
         length = torch.linalg.vector_norm(vec, dim=-1, keepdim=True)
         radius = obst[..., 2:3]
         pad = vec.new_zeros(n, errors.shape[1] + robots.shape[1], 2)
-        extra = torch.cat([pad, torch.cat([radius, length[:, self._bounds[2][0] : self._bounds[2][1]] - radius], -1),
-                           vec.new_zeros(n, 4, 2)], dim=1)
+        extra = torch.cat(
+            [
+                pad,
+                torch.cat([radius, length[:, self._bounds[2][0] : self._bounds[2][1]] - radius], -1),
+                vec.new_zeros(n, 4, 2),
+            ],
+            dim=1,
+        )
         mask = torch.cat([nvalid, robots[..., 2], obst[..., 3], walls[..., 2]], dim=1) > 0.5
         attraction = -(errors * nvalid.unsqueeze(-1)).sum(dim=1)
         if self.layout.goal_flag:
@@ -187,9 +195,13 @@ class TeamEquivariantExtractor(BaseFeaturesExtractor):
         counts = torch.stack([mask[:, a:b].float().sum(1) for a, b in self._bounds[:3]], dim=-1)
         counts = counts / counts.new_tensor([self.layout.max_degree, 4.0, 2.0])
         own = torch.cat(
-            [length_features(torch.linalg.vector_norm(attraction, dim=-1, keepdim=True)),
-             length_features(torch.linalg.vector_norm(goal, dim=-1, keepdim=True)),
-             cos_sin(dir_a.unsqueeze(1), dir_g)[:, 0], flag, counts],
+            [
+                length_features(torch.linalg.vector_norm(attraction, dim=-1, keepdim=True)),
+                length_features(torch.linalg.vector_norm(goal, dim=-1, keepdim=True)),
+                cos_sin(dir_a.unsqueeze(1), dir_g)[:, 0],
+                flag,
+                counts,
+            ],
             dim=-1,
         )
         context = torch.cat([own, *pooled], dim=-1)
@@ -254,9 +266,12 @@ class TeamEquivariantPolicy(ActorCriticPolicy):
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
         extractors = {id(e): e for e in (self.pi_features_extractor, self.vf_features_extractor)}
         for extractor in extractors.values():
+            assert isinstance(extractor, TeamEquivariantExtractor)
             for mlp in (extractor.message, extractor.own_message):
-                nn.init.orthogonal_(mlp[-1].weight, gain=MESSAGE_GAIN)
-                nn.init.zeros_(mlp[-1].bias)
+                last = mlp[-1]
+                assert isinstance(last, nn.Linear)
+                nn.init.orthogonal_(last.weight, gain=MESSAGE_GAIN)
+                nn.init.zeros_(last.bias)
 
     def extract_features(self, obs: Any, features_extractor: Any = None) -> Any:
         """The context (for SB3's heads); the mean action is kept for :meth:`_get_action_dist_from_latent`."""

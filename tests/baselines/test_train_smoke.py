@@ -279,3 +279,32 @@ def test_evaluate_only_rewrites_the_block_with_todays_evaluation(tmp_path: Path)
     assert {k: v for k, v in json.loads(path.read_text()).items() if k != "evaluation"} == {
         k: v for k, v in meta.items() if k != "evaluation"
     }  # nothing else changes
+
+
+@pytest.mark.slow
+def test_the_experimental_team_block_trains_end_to_end(tmp_path: Path) -> None:
+    """``hyperparams/experimental/team-equivariant.yml`` (the equivariant team policy on a mix of team sizes, with
+    the mixed VecEnv's shaping terms), shortened to two small groups: it trains, saves, records its rewards and
+    loads as the policy it names."""
+    import yaml
+
+    from rantzer_envs.sb3.team_equivariant import TeamEquivariantPolicy
+
+    src = ROOT / "baselines" / "hyperparams" / "experimental" / "team-equivariant.yml"
+    block = yaml.safe_load(src.read_text())["formation_v1:random"]
+    block["env_kwargs"]["mix"] = [{"n_copies": 2, "num_robots": 3}, {"n_copies": 1, "num_robots": 4, "task": "goal",
+                                                                     "obstacles": 6}]  # fmt: skip
+    block.update(n_envs=3, n_steps=32, batch_size=80, n_timesteps=640)
+    hp = tmp_path / "team.yml"
+    hp.write_text(yaml.safe_dump({"formation_v1:random": block}))
+    out = tmp_path / "out"
+    cmd = [sys.executable, str(TRAIN), "--env", "formation_v1:random", "--algo", "ppo", "--seed", "0"]
+    cmd += ["--hyperparams", str(hp), "--out", str(out), "--eval-episodes", "1", "--eval-freq", "0", "--no-progress"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    meta = json.loads((out / "ppo-formation_v1-random.json").read_text())
+    kwargs = meta["hyperparams"]["env_kwargs"]
+    assert kwargs["precision_shaping"] == 1.0 and kwargs["clearance_shaping"] == 0.5 and kwargs["time_penalty"] == 0.01
+    assert meta["timesteps"] >= 640
+    model = PPO.load(out / "ppo-formation_v1-random.zip", device="cpu")
+    assert isinstance(model.policy, TeamEquivariantPolicy)

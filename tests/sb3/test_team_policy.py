@@ -189,7 +189,7 @@ def test_precision_shaping_adds_the_log_error_potential_difference() -> None:
     expected = r0 + 2.0 * (shaped.precision_potential(obs1) - shaped.precision_potential(obs0))
     np.testing.assert_allclose(r1, expected, atol=1e-5)
     assert np.abs(r1 - r0).max() > 1e-4  # the term is there
-    with pytest.raises(ValueError, match="precision_shaping=-0.5"):
+    with pytest.raises(ValueError, match=r"precision_shaping=-0\.5"):
         MixedFormationVecEnv(groups, precision_shaping=-0.5)
 
 
