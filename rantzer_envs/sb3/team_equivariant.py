@@ -40,7 +40,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from rantzer_envs.sb3.team_policy import LAYOUT_KEYS, ROBOT_SCALE, layout_of, masked_pool
+from rantzer_envs.sb3.team_policy import ROBOT_SCALE, layout_of, masked_pool, team_parameters, team_setup
 
 #: ``eps`` of ``dir(v)`` (in ``L``): below it a direction fades out linearly, so that messages are smooth at 0.
 DIRECTION_EPS = 0.01
@@ -231,6 +231,12 @@ class TeamEquivariantPolicy(ActorCriticPolicy):
         ``ActorCriticPolicy``'s (``net_arch``, ``activation_fn``, ``log_std_init``, ...).
     """
 
+    #: The options of :func:`~rantzer_envs.sb3.team_policy.team_setup`.
+    mean_scale: float
+    team_layout: dict[str, Any]
+    set_hidden: int
+    set_width: int
+
     def __init__(
         self,
         observation_space: spaces.Space,
@@ -242,8 +248,6 @@ class TeamEquivariantPolicy(ActorCriticPolicy):
         mean_scale: float = 1.0,
         **kwargs: Any,
     ) -> None:
-        if not (isinstance(mean_scale, (int, float)) and not isinstance(mean_scale, bool) and mean_scale > 0):
-            raise ValueError(f"mean_scale={mean_scale!r}: must be a number > 0")
         if not isinstance(action_space, spaces.Box) or action_space.shape != (2,):
             raise ValueError(f"action_space={action_space!r}: must be formation_v1's Box of shape (2,) (holonomic)")
         net_arch = kwargs.get("net_arch")
@@ -251,18 +255,8 @@ class TeamEquivariantPolicy(ActorCriticPolicy):
             raise ValueError(f"net_arch.pi={net_arch['pi']!r}: must be empty (the actor's mean is the extractor's)")
         if net_arch is None or isinstance(net_arch, list):
             kwargs["net_arch"] = {"pi": [], "vf": list(net_arch or [64, 64])}
-        unknown = sorted(set(layout or {}) - set(LAYOUT_KEYS))
-        if unknown:
-            raise ValueError(f"layout: unknown key(s) {unknown}; allowed are {sorted(LAYOUT_KEYS)}")
-        self.mean_scale = float(mean_scale)
-        self.team_layout = dict(layout or {})
-        self.set_hidden, self.set_width = int(set_hidden), int(set_width)
+        team_setup(self, TeamEquivariantExtractor, layout, set_hidden, set_width, mean_scale, kwargs)
         self._mean: torch.Tensor | None = None
-        kwargs.setdefault("features_extractor_class", TeamEquivariantExtractor)
-        kwargs.setdefault(
-            "features_extractor_kwargs",
-            {"layout": self.team_layout, "hidden": self.set_hidden, "width": self.set_width},
-        )
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
         extractors = {id(e): e for e in (self.pi_features_extractor, self.vf_features_extractor)}
         for extractor in extractors.values():
@@ -296,9 +290,7 @@ class TeamEquivariantPolicy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(
-            layout=self.team_layout, set_hidden=self.set_hidden, set_width=self.set_width, mean_scale=self.mean_scale
-        )
+        data.update(team_parameters(self))
         return data
 
     def _get_action_dist_from_latent(self, latent_pi: torch.Tensor) -> Any:

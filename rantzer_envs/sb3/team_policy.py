@@ -176,6 +176,42 @@ def clip_norm(v: torch.Tensor) -> torch.Tensor:
     return v / torch.clamp(torch.linalg.vector_norm(v, dim=-1, keepdim=True), min=1.0)
 
 
+def team_setup(
+    policy: Any,
+    extractor: type[BaseFeaturesExtractor],
+    layout: Mapping[str, Any] | None,
+    set_hidden: int,
+    set_width: int,
+    mean_scale: float,
+    kwargs: dict[str, Any],
+) -> None:
+    """The options a team policy shares (``layout``, ``set_hidden``, ``set_width``, ``mean_scale``): checked and
+    set on ``policy`` before SB3's ``__init__``, and ``extractor`` with them put in SB3's ``kwargs``."""
+    if not (isinstance(mean_scale, (int, float)) and not isinstance(mean_scale, bool) and mean_scale > 0):
+        raise ValueError(f"mean_scale={mean_scale!r}: must be a number > 0")
+    unknown = sorted(set(layout or {}) - set(LAYOUT_KEYS))
+    if unknown:
+        raise ValueError(f"layout: unknown key(s) {unknown}; allowed are {sorted(LAYOUT_KEYS)}")
+    policy.mean_scale = float(mean_scale)
+    policy.team_layout = dict(layout or {})
+    policy.set_hidden, policy.set_width = int(set_hidden), int(set_width)
+    kwargs.setdefault("features_extractor_class", extractor)
+    kwargs.setdefault(
+        "features_extractor_kwargs",
+        {"layout": policy.team_layout, "hidden": policy.set_hidden, "width": policy.set_width},
+    )
+
+
+def team_parameters(policy: Any) -> dict[str, Any]:
+    """The shared options of :func:`team_setup`, as a checkpoint saves them."""
+    return {
+        "layout": policy.team_layout,
+        "set_hidden": policy.set_hidden,
+        "set_width": policy.set_width,
+        "mean_scale": policy.mean_scale,
+    }
+
+
 class TeamSetPolicy(ActorCriticPolicy):
     """SB3's actor-critic policy on :class:`FormationSetExtractor` features (shared by actor and critic).
 
@@ -197,6 +233,12 @@ class TeamSetPolicy(ActorCriticPolicy):
         ``ActorCriticPolicy``'s (``net_arch``, ``activation_fn``, ``log_std_init``, ...).
     """
 
+    #: The options of :func:`~rantzer_envs.sb3.team_policy.team_setup`.
+    mean_scale: float
+    team_layout: dict[str, Any]
+    set_hidden: int
+    set_width: int
+
     def __init__(
         self,
         observation_space: spaces.Space,
@@ -209,18 +251,9 @@ class TeamSetPolicy(ActorCriticPolicy):
         skip: bool = False,
         **kwargs: Any,
     ) -> None:
-        if not (isinstance(mean_scale, (int, float)) and not isinstance(mean_scale, bool) and mean_scale > 0):
-            raise ValueError(f"mean_scale={mean_scale!r}: must be a number > 0")
-        self.mean_scale = float(mean_scale)
+        team_setup(self, FormationSetExtractor, layout, set_hidden, set_width, mean_scale, kwargs)
         self.skip = bool(skip)
         self._skip_features: torch.Tensor | None = None
-        self.team_layout = dict(layout or {})
-        self.set_hidden, self.set_width = int(set_hidden), int(set_width)
-        kwargs.setdefault("features_extractor_class", FormationSetExtractor)
-        kwargs.setdefault(
-            "features_extractor_kwargs",
-            {"layout": self.team_layout, "hidden": self.set_hidden, "width": self.set_width},
-        )
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
         if self.skip:
             self.skip_gains = nn.Parameter(torch.zeros(2))
@@ -243,13 +276,7 @@ class TeamSetPolicy(ActorCriticPolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(
-            layout=self.team_layout,
-            set_hidden=self.set_hidden,
-            set_width=self.set_width,
-            mean_scale=self.mean_scale,
-            skip=self.skip,
-        )
+        data.update(team_parameters(self), skip=self.skip)
         return data
 
     def _get_action_dist_from_latent(self, latent_pi: torch.Tensor) -> Any:

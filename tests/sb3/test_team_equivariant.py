@@ -14,6 +14,7 @@ from rantzer_envs.sb3.hyperparams import resolve_policy
 from rantzer_envs.sb3.mixed_vec_env import MixedFormationVecEnv, parse_mix
 from rantzer_envs.sb3.team_equivariant import TeamEquivariantExtractor, TeamEquivariantPolicy, direction, squash
 from rantzer_envs.sb3.team_policy import layout_of
+from tests.sb3.team_observations import shuffle_rows, team_observations
 
 LAYOUT = {"max_degree": 8, "max_sensed": 16, "max_obstacles": 4, "goal_flag": True}
 #: The fields of a table observation that hold (dx, dy) pairs, and their row widths.
@@ -35,12 +36,7 @@ def _policy(seed: int = 0, **kw: object) -> TeamEquivariantPolicy:
 
 
 def _observations(n: int, **kw: object) -> np.ndarray:
-    env = formation_v1.batched_env(2, autoreset=False, shape="random", num_robots=n, **LAYOUT, **kw)
-    obs, _ = env.reset(seed=3)
-    rng = np.random.default_rng(0)
-    for _ in range(3):
-        obs, *_ = env.step(rng.uniform(-1, 1, (2, n, 2)))
-    return obs.reshape(2 * n, -1)
+    return team_observations(n, LAYOUT, **kw)
 
 
 def _mean(policy: TeamEquivariantPolicy, obs: np.ndarray) -> np.ndarray:
@@ -62,16 +58,7 @@ def _rotated(obs: np.ndarray, theta: float) -> np.ndarray:
 
 
 def _shuffled(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    lay = layout_of(LAYOUT)
-    out = obs.copy()
-    for r in range(obs.shape[0]):
-        v = lay.views(out[r : r + 1])
-        p = rng.permutation(lay.max_degree)
-        v["errors"][0] = v["errors"][0][p]
-        v["neighbour_valid"][0] = v["neighbour_valid"][0][p]
-        v["robots"][0] = v["robots"][0][rng.permutation(lay.max_sensed)]
-        v["obstacles"][0] = v["obstacles"][0][rng.permutation(lay.max_obstacles)]
-    return out
+    return shuffle_rows(obs, LAYOUT, rng)
 
 
 @pytest.mark.parametrize(("n", "kw"), [(3, {"task": "goal", "obstacles": 12}), (8, {}), (32, {})])

@@ -12,6 +12,7 @@ import torch
 from rantzer_envs import formation_v1
 from rantzer_envs.sb3.mixed_vec_env import MixedFormationVecEnv, parse_mix
 from rantzer_envs.sb3.team_policy import FormationSetExtractor, TeamSetPolicy, layout_of, masked_pool
+from tests.sb3.team_observations import shuffle_rows, team_observations
 
 ROOT = Path(__file__).resolve().parents[2]
 LAYOUT = {"max_degree": 8, "max_sensed": 16, "max_obstacles": 4, "goal_flag": True}
@@ -26,12 +27,7 @@ def _policy(seed: int = 0) -> TeamSetPolicy:
 
 
 def _observations(n: int, **kw: object) -> np.ndarray:
-    env = formation_v1.batched_env(2, autoreset=False, shape="random", num_robots=n, **LAYOUT, **kw)
-    obs, _ = env.reset(seed=3)
-    rng = np.random.default_rng(0)
-    for _ in range(3):
-        obs, *_ = env.step(rng.uniform(-1, 1, (2, n, 2)))
-    return obs.reshape(2 * n, -1)
+    return team_observations(n, LAYOUT, **kw)
 
 
 def _act(policy: TeamSetPolicy, obs: np.ndarray) -> np.ndarray:
@@ -40,20 +36,7 @@ def _act(policy: TeamSetPolicy, obs: np.ndarray) -> np.ndarray:
 
 
 def _shuffle_rows(obs: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Permute, per observation, the neighbour slots (errors with their flags), the sensed robots and the
-    sensed obstacles (rows with their flags)."""
-    lay = layout_of(LAYOUT)
-    s = lay.slices
-    out = obs.copy()
-    for r in range(obs.shape[0]):
-        v = lay.views(out[r : r + 1])
-        p = rng.permutation(lay.max_degree)
-        v["errors"][0] = v["errors"][0][p]
-        v["neighbour_valid"][0] = v["neighbour_valid"][0][p]
-        v["robots"][0] = v["robots"][0][rng.permutation(lay.max_sensed)]
-        v["obstacles"][0] = v["obstacles"][0][rng.permutation(lay.max_obstacles)]
-    assert s["errors"].stop <= obs.shape[1]
-    return out
+    return shuffle_rows(obs, LAYOUT, rng)
 
 
 @pytest.mark.parametrize("n", [3, 32])
