@@ -6,8 +6,8 @@
   ``formation_v1.batched_env(num_envs=n_envs, formation=PRESET, **env_kwargs)`` (the same slots, stepped at once);
   with ``env_kwargs["mix"]`` (a list of groups ``{n_copies, ...formation_v1 arguments}`` whose ``n_copies`` add
   up to ``n_envs``) a :class:`~rantzer_envs.sb3.mixed_vec_env.MixedFormationVecEnv` of one batched engine per
-  group (the other ``env_kwargs`` are common to every group, but ``time_penalty`` and ``precision_shaping``, the
-  mixed VecEnv's), e.g. one team size per group.
+  group (the other ``env_kwargs`` are common to every group, but the mixed VecEnv's own training rewards,
+  ``VEC_ENV_KEYS``: ``time_penalty``, ``precision_shaping``, ``clearance_shaping``), e.g. one team size per group.
 * a Gymnasium id -> ``vec_env="native"`` (or ``"auto"`` when the id registers a ``vector_entry_point`` that
   :func:`sb3_compatible` accepts): :class:`~rantzer_envs.sb3.GymVectorVecEnv` over ``gymnasium.make_vec(id,
   n_envs, vectorization_mode="vector_entry_point")``; ``"dummy"``/``"subproc"`` (and ``"auto"`` otherwise):

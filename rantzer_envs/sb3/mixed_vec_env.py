@@ -129,7 +129,9 @@ class MixedFormationVecEnv(SlotVecEnv):
         self._actions: np.ndarray | None = None
         self._layout = self.groups[0].engine.layout
         self._potential: np.ndarray | None = None
-        self._clearance_scales = [self._scales(g) for g in self.groups]
+        # (2 r_a, r_a, R_s) of every slot's group, in its observations' unit L: columns (num_envs, 1) each
+        scales = np.concatenate([np.repeat([self._scales(g)], g.num_envs, axis=0) for g in self.groups])
+        self._pair, self._radius, self._reach = (scales[:, k : k + 1] for k in range(3))
         if seed is not None:
             self.seed(seed)
 
@@ -168,23 +170,26 @@ class MixedFormationVecEnv(SlotVecEnv):
         reward = np.concatenate(rewards) - np.float32(self.time_penalty)
         new_obs, done = np.concatenate(obs), np.concatenate(dones)
         if self.precision_shaping > 0.0 or self.clearance_shaping > 0.0:
-            reached = new_obs
-            if done.any():
-                reached = new_obs.copy()
-                for k in np.flatnonzero(done):
-                    reached[k] = infos[int(k)]["terminal_observation"]
-            before = self._potential if self._potential is not None else self.potential(new_obs)
-            reward = reward + (self.potential(reached) - before)
-            self._potential = self.potential(new_obs)
+            after = self.potential(new_obs)
+            reached = after
+            if done.any():  # those slots' new observations start the next episode: the step reached the terminal one
+                ended = np.flatnonzero(done)
+                terminal = np.stack([infos[int(k)]["terminal_observation"] for k in ended])
+                reached = after.copy()
+                reached[ended] = self.potential(terminal, ended)
+            before = self._potential if self._potential is not None else after
+            reward = reward + (reached - before)
+            self._potential = after
         return new_obs, reward.astype(np.float32), done, infos
 
-    def potential(self, obs: np.ndarray) -> np.ndarray:
-        """The weighted shaping potential of every slot's observation ``(num_envs, D)`` -> ``(num_envs,)``."""
+    def potential(self, obs: np.ndarray, slots: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """The weighted shaping potential of observations ``(M, D)`` of the slots ``slots`` (default: every slot,
+        in order) -> ``(M,)``."""
         out = np.zeros(obs.shape[0], dtype=np.float32)
         if self.precision_shaping > 0.0:
             out += np.float32(self.precision_shaping) * self.precision_potential(obs)
         if self.clearance_shaping > 0.0:
-            out += np.float32(self.clearance_shaping) * self.clearance_potential(obs)
+            out += np.float32(self.clearance_shaping) * self.clearance_potential(obs, slots)
         return out
 
     @staticmethod
@@ -194,27 +199,25 @@ class MixedFormationVecEnv(SlotVecEnv):
         scale = cfg.length_scale
         return 2 * cfg.spec.robot_radius / scale, cfg.spec.robot_radius / scale, cfg.spec.sensing_range / scale
 
-    def clearance_potential(self, obs: np.ndarray) -> np.ndarray:
-        """``Psi(o)`` (module docstring) of observations ``(num_envs, D)`` in slot order -> ``(num_envs,)``."""
+    def clearance_potential(self, obs: np.ndarray, slots: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """``Psi(o)`` (module docstring) of observations ``(M, D)`` of the slots ``slots`` (default: every slot, in
+        order) -> ``(M,)``."""
         s = self._layout.slices
-        out = np.zeros(obs.shape[0], dtype=np.float32)
-        for g, (pair, radius, reach) in enumerate(self._clearance_scales):
-            o = obs[self._bounds[g] : self._bounds[g + 1]]
-            m = o.shape[0]
-            robots = o[:, s["robots"]].reshape(m, -1, 3)
-            obst = o[:, s["obstacles"]].reshape(m, -1, 4)
-            walls = o[:, s["walls"]].reshape(m, -1, 3)
-            rows = (
-                (np.linalg.norm(robots[..., :2], axis=-1) - pair, robots[..., 2], reach - pair),
-                (np.linalg.norm(obst[..., :2], axis=-1) - obst[..., 2], obst[..., 3], reach - radius),
-                (np.linalg.norm(walls[..., :2], axis=-1) - radius, walls[..., 2], reach - radius),
-            )
-            total = np.zeros(m)
-            for clear, valid, top in rows:
-                term = np.minimum(0.0, np.log(np.maximum(clear, CLEARANCE_EPS) / top))
-                total += np.where(valid > 0.5, term, 0.0).sum(axis=1)
-            out[self._bounds[g] : self._bounds[g + 1]] = total
-        return out
+        m = obs.shape[0]
+        pair, radius, reach = self._pair[slots], self._radius[slots], self._reach[slots]
+        robots = obs[:, s["robots"]].reshape(m, -1, 3)
+        obst = obs[:, s["obstacles"]].reshape(m, -1, 4)
+        walls = obs[:, s["walls"]].reshape(m, -1, 3)
+        rows = (
+            (np.linalg.norm(robots[..., :2], axis=-1) - pair, robots[..., 2], reach - pair),
+            (np.linalg.norm(obst[..., :2], axis=-1) - obst[..., 2], obst[..., 3], reach - radius),
+            (np.linalg.norm(walls[..., :2], axis=-1) - radius, walls[..., 2], reach - radius),
+        )
+        total = np.zeros(m)
+        for clear, valid, top in rows:
+            term = np.minimum(0.0, np.log(np.maximum(clear, CLEARANCE_EPS) / top))
+            total += np.where(valid > 0.5, term, 0.0).sum(axis=1)
+        return total.astype(np.float32)
 
     def precision_potential(self, obs: np.ndarray) -> np.ndarray:
         """``Phi(o) = -log(PRECISION_EPS + r(o))`` of observations ``(M, D)`` -> ``(M,)`` (module docstring)."""

@@ -50,7 +50,8 @@ MESSAGE_GAIN = 0.1
 LENGTH_FEATURES = 4
 #: Width of a row's invariant features: its length features, the cosine and sine to ``A`` and to ``G``.
 ROW_FEATURES = LENGTH_FEATURES + 4
-#: Width of the robot's own invariants (:meth:`TeamEquivariantExtractor._own`).
+#: Width of the robot's own invariants: the length features of ``A`` and ``G``, the cosine and sine between them,
+#: the goal flag and the counts of valid neighbours, sensed robots and sensed obstacles.
 OWN_FEATURES = 2 * LENGTH_FEATURES + 2 + 1 + 3
 
 
