@@ -33,4 +33,5 @@ def shuffle_rows(obs: np.ndarray, layout: Mapping[str, Any], rng: np.random.Gene
         v["neighbour_valid"][0] = v["neighbour_valid"][0][p]
         v["robots"][0] = v["robots"][0][rng.permutation(lay.max_sensed)]
         v["obstacles"][0] = v["obstacles"][0][rng.permutation(lay.max_obstacles)]
+    assert lay.slices["errors"].stop <= obs.shape[1]
     return out
